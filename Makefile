@@ -1,0 +1,171 @@
+# spsw — top-level GNU Makefile.
+#
+#   make            build libraries, examples and tests into build/
+#   make demo       set up, build, render brainsmall.den through a server and nodes
+#   make test       set up, build, run every test (cmocka, integration, pytest)
+#   make asan       the cmocka suites under AddressSanitizer + UBSan (build/asan)
+#   make install    PREFIX=/usr/local DESTDIR= LIBDIR=$(PREFIX)/lib
+#   make uninstall / clean
+#
+# Layers (see docs and include/): lib/core -> libspsw (C11, libm, pthreads,
+# optional zlib); lib/gl -> libspsw-gl (OSMesa, server side only); lib/net ->
+# libspsw-net (libzmq).  Layer makefiles live in mk/*.mk and are included.
+
+PREFIX      ?= /usr/local
+LIBDIR      ?= $(PREFIX)/lib
+INCLUDEDIR  ?= $(PREFIX)/include
+BINDIR      ?= $(PREFIX)/bin
+PKGCONFIGDIR ?= $(LIBDIR)/pkgconfig
+DESTDIR     ?=
+
+BUILD       ?= build
+CC          ?= cc
+PKG_CONFIG  ?= pkg-config
+PYTHON      ?= python3
+
+VERSION_MAJOR := $(shell sed -n 's/^\#define SPSW_VERSION_MAJOR \([0-9]*\)/\1/p' include/spsw.h)
+VERSION_MINOR := $(shell sed -n 's/^\#define SPSW_VERSION_MINOR \([0-9]*\)/\1/p' include/spsw.h)
+VERSION_PATCH := $(shell sed -n 's/^\#define SPSW_VERSION_PATCH \([0-9]*\)/\1/p' include/spsw.h)
+VERSION     := $(VERSION_MAJOR).$(VERSION_MINOR).$(VERSION_PATCH)
+
+# Optional dependencies, detected once.
+HAVE_ZLIB   ?= $(shell $(PKG_CONFIG) --exists zlib 2>/dev/null && echo 1 || echo 0)
+HAVE_OSMESA ?= $(shell $(PKG_CONFIG) --exists osmesa 2>/dev/null && echo 1 || echo 0)
+HAVE_ZMQ    ?= $(shell $(PKG_CONFIG) --exists libzmq 2>/dev/null && echo 1 || echo 0)
+HAVE_CMOCKA ?= $(shell $(PKG_CONFIG) --exists cmocka 2>/dev/null && echo 1 || echo 0)
+
+WARN        := -Wall -Wextra -Wshadow -Wpointer-arith -Wstrict-prototypes -Wmissing-prototypes
+OPT         ?= -O2
+CFLAGS      ?= $(OPT) -g
+SPSW_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(WARN) -Iinclude -pthread
+ifeq ($(SAN),1)
+SPSW_CFLAGS += -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+SAN_LDFLAGS := -fsanitize=address,undefined
+endif
+LIB_CFLAGS  := $(SPSW_CFLAGS) -fPIC -fvisibility=hidden -DSPSW_BUILDING
+LDLIBS_CORE := -lm -pthread
+ifeq ($(HAVE_ZLIB),1)
+LIB_CFLAGS  += -DSPSW_HAVE_ZLIB
+LDLIBS_CORE += -lz
+endif
+ALL_LDFLAGS  = $(LDFLAGS) $(SAN_LDFLAGS)
+
+# ---------------------------------------------------------------- core library
+CORE_SRC    := $(wildcard lib/core/*.c)
+CORE_OBJ    := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
+CORE_SONAME := libspsw.so.$(VERSION_MAJOR)
+CORE_SO     := $(BUILD)/lib/libspsw.so.$(VERSION)
+CORE_A      := $(BUILD)/lib/libspsw.a
+
+# Things the layer makefiles append to.
+ALL_TARGETS    := $(CORE_SO) $(BUILD)/lib/libspsw.so $(CORE_A) $(BUILD)/lib/spsw.pc
+CMOCKA_TESTS   :=
+INSTALL_HEADERS := include/spsw.h
+INSTALL_LIBS   :=
+INSTALL_BINS   :=
+
+.PHONY: all lib demo test check run-tests asan setup install uninstall clean bench insitu-demo pytest
+
+all: lib
+
+$(BUILD)/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(LIB_CFLAGS) $(CFLAGS) -MMD -MP -c $< -o $@
+
+$(CORE_SO): $(CORE_OBJ)
+	@mkdir -p $(dir $@)
+	$(CC) -shared -Wl,-soname,$(CORE_SONAME) $(ALL_LDFLAGS) -o $@ $(CORE_OBJ) $(LDLIBS_CORE)
+
+$(BUILD)/lib/libspsw.so: $(CORE_SO)
+	ln -sf libspsw.so.$(VERSION) $(BUILD)/lib/$(CORE_SONAME)
+	ln -sf $(CORE_SONAME) $@
+
+$(CORE_A): $(CORE_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@ && $(AR) rcs $@ $(CORE_OBJ)
+
+$(BUILD)/lib/spsw.pc: Makefile
+	@mkdir -p $(dir $@)
+	printf '%s\n' 'prefix=$(PREFIX)' 'libdir=$(LIBDIR)' 'includedir=$(INCLUDEDIR)' '' \
+	  'Name: spsw' 'Description: parallel volume rendering by spatially partitioned shear-warp' \
+	  'Version: $(VERSION)' 'Libs: -L$${libdir} -lspsw' \
+	  'Libs.private: $(LDLIBS_CORE)' 'Cflags: -I$${includedir}' > $@
+
+# Layer makefiles (GL warp, ZeroMQ transport, in-situ, bench, python ...).
+-include $(sort $(wildcard mk/*.mk))
+
+# Programs and tests link the static core (no rpath games, works under ASan).
+PROG_CFLAGS := $(SPSW_CFLAGS)
+$(BUILD)/bin/spsw-render: examples/spsw-render.c examples/cli_common.c examples/cli_common.h $(CORE_A) $(RENDER_EXTRA_DEPS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(RENDER_EXTRA_CFLAGS) $(CFLAGS) -o $@ examples/spsw-render.c examples/cli_common.c \
+	  $(RENDER_EXTRA_LIBS) $(CORE_A) $(ALL_LDFLAGS) $(LDLIBS_CORE)
+ALL_TARGETS += $(BUILD)/bin/spsw-render
+INSTALL_BINS += $(BUILD)/bin/spsw-render
+
+# cmocka suites of the core: tests/core/test_*.c, each one binary.
+ifeq ($(HAVE_CMOCKA),1)
+CORE_TESTS := $(patsubst tests/core/%.c,$(BUILD)/tests/%,$(wildcard tests/core/test_*.c))
+$(BUILD)/tests/%: tests/core/%.c tests/core/testutil.h $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) -Ilib/core -Itests/core $(CFLAGS) -o $@ $< $(CORE_A) \
+	  $(ALL_LDFLAGS) $$($(PKG_CONFIG) --libs cmocka) $(LDLIBS_CORE)
+CMOCKA_TESTS += $(CORE_TESTS)
+endif
+
+lib: $(ALL_TARGETS) $(CMOCKA_TESTS)
+
+# ---------------------------------------------------------------- the two commands
+setup:
+	@sh scripts/setup.sh
+
+demo: setup
+	@$(MAKE) --no-print-directory all
+	@sh scripts/demo.sh
+
+test: setup
+	@$(MAKE) --no-print-directory all
+	@$(MAKE) --no-print-directory run-tests
+
+check: test
+
+# Every cmocka suite; then the layer hooks (integration, pytest) appended as
+# prerequisites of run-tests by mk/*.mk via RUN_TEST_HOOKS.
+run-tests: $(CMOCKA_TESTS)
+	@fail=0; for t in $(CMOCKA_TESTS); do \
+	  echo "== $$t"; SPSW_DATA_DIR=$(CURDIR)/tests/data timeout 900 $$t || fail=1; \
+	done; \
+	for h in $(RUN_TEST_HOOKS); do $(MAKE) --no-print-directory $$h || fail=1; done; \
+	if [ $$fail -ne 0 ]; then echo "SOME TESTS FAILED"; exit 1; fi; echo "ALL TESTS PASSED"
+
+asan:
+	@$(MAKE) --no-print-directory BUILD=build/asan SAN=1 OPT=-O1 HAVE_OSMESA=0 lib
+	@fail=0; for t in $(patsubst $(BUILD)/%,build/asan/%,$(CMOCKA_TESTS)); do \
+	  echo "== $$t (asan+ubsan)"; SPSW_TEST_QUICK=1 ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 timeout 1800 $$t || fail=1; \
+	done; \
+	if [ $$fail -ne 0 ]; then echo "ASAN SUITE FAILED"; exit 1; fi; echo "ASAN SUITE CLEAN"
+
+# ---------------------------------------------------------------- install
+install: all
+	install -d $(DESTDIR)$(LIBDIR) $(DESTDIR)$(INCLUDEDIR) $(DESTDIR)$(BINDIR) $(DESTDIR)$(PKGCONFIGDIR)
+	install -m 644 $(INSTALL_HEADERS) $(DESTDIR)$(INCLUDEDIR)/
+	install -m 755 $(CORE_SO) $(DESTDIR)$(LIBDIR)/
+	ln -sf libspsw.so.$(VERSION) $(DESTDIR)$(LIBDIR)/$(CORE_SONAME)
+	ln -sf $(CORE_SONAME) $(DESTDIR)$(LIBDIR)/libspsw.so
+	install -m 644 $(CORE_A) $(DESTDIR)$(LIBDIR)/
+	for l in $(INSTALL_LIBS); do cp -P $$l $(DESTDIR)$(LIBDIR)/; done
+	install -m 644 $(BUILD)/lib/spsw.pc $(DESTDIR)$(PKGCONFIGDIR)/
+	install -m 755 $(INSTALL_BINS) $(DESTDIR)$(BINDIR)/
+
+uninstall:
+	rm -f $(addprefix $(DESTDIR)$(INCLUDEDIR)/,$(notdir $(INSTALL_HEADERS)))
+	rm -f $(DESTDIR)$(LIBDIR)/libspsw.so* $(DESTDIR)$(LIBDIR)/libspsw.a
+	rm -f $(addprefix $(DESTDIR)$(LIBDIR)/,$(notdir $(INSTALL_LIBS)))
+	rm -f $(DESTDIR)$(PKGCONFIGDIR)/spsw.pc
+	rm -f $(addprefix $(DESTDIR)$(BINDIR)/,$(notdir $(INSTALL_BINS)))
+
+clean:
+	rm -rf build
+
+-include $(CORE_OBJ:.o=.d)

@@ -1,0 +1,558 @@
+/*
+ * spsw.h — the core of spsw, a library for parallel volume rendering by the
+ * spatially partitioned shear-warp method (Ogata, Muraki, Ma et al.).
+ *
+ * OVERVIEW
+ *   A volume is cut into boxes (any count) by a kd tree.  For a camera the
+ *   view is factored once, for the whole volume, into a shear and a warp
+ *   (spsw_factor_compute).  Every box is rendered independently into its
+ *   footprint: a rectangle of the one global base plane (spsw_render_box).
+ *   The partial images are composited front to back with the premultiplied
+ *   "over" operator along the kd tree, whose visibility order comes from the
+ *   eye (spsw_partition_order, spsw_composite_tree), and the final base plane
+ *   is warped to the screen (spsw_warp_cpu, or the OpenGL warp of spsw_gl.h).
+ *   With early ray termination off the image from N boxes equals the image
+ *   from one box up to float rounding: every sample belongs to exactly one box.
+ *
+ * USAGE SKETCH (error checks omitted)
+ *     spsw_volume_t *vol;   spsw_volume_read(&vol, "brainsmall.den", NULL, NULL, 0);
+ *     spsw_tf_t *tf;        spsw_tf_create_default(&tf, 0.0, 255.0, NULL);
+ *     spsw_camera_t cam;    spsw_camera_orbit(&cam, dims, spacing, 30, 20, 0, 0, 512, 512);
+ *     spsw_renderer_t *r;   spsw_renderer_create(&r, NULL);
+ *     spsw_renderer_set_tf(r, tf);
+ *     spsw_render_opts_t o; spsw_render_opts_default(&o);  o.parts = 8;
+ *     uint8_t *px = malloc(512 * 512 * 4);
+ *     spsw_render_image(r, vol, &cam, &o, px, 512 * 4, NULL);
+ *     spsw_write_png("head.png", px, 512, 512, 512 * 4);
+ *
+ * CONVENTIONS
+ *   - Status: functions return int, 0 on success or a negative SPSW_E* code;
+ *     spsw_strerror() names it.  Objects that carry state keep a message with
+ *     the details of their last error (spsw_renderer_errmsg); functions that
+ *     create objects from files take a caller buffer for the message.
+ *   - Memory: every create function takes an optional allocator (NULL means
+ *     malloc/free).  Out-of-memory returns SPSW_ENOMEM, never aborts.
+ *     X_destroy(NULL) is a no-op.  Caller-owned buffers are never freed here.
+ *   - Threads: no global state.  An object is used by one thread at a time;
+ *     distinct objects may be used concurrently.  Pure functions (factor,
+ *     footprint, composite, warp, partition queries) are reentrant.  A
+ *     renderer starts worker threads only when asked (spsw_renderer_set_threads).
+ *   - Voxel (x, y, z) sits at integer index position (x, y, z); memory is
+ *     x-fastest with caller strides.  World coordinates: world = spacing *
+ *     (index - (domain - 1) / 2), so the domain is centred on the origin.
+ *   - Pixels: partial images are premultiplied RGBA float32.  8-bit images
+ *     are RGBA, row 0 at the top of the screen, channel order R, G, B, A.
+ */
+#ifndef SPSW_H
+#define SPSW_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#if defined(SPSW_BUILDING) && defined(__GNUC__)
+#define SPSW_API __attribute__((visibility("default")))
+#else
+#define SPSW_API
+#endif
+
+/* ------------------------------------------------------------------------ */
+/* Version                                                                   */
+/* ------------------------------------------------------------------------ */
+#define SPSW_VERSION_MAJOR 0
+#define SPSW_VERSION_MINOR 1
+#define SPSW_VERSION_PATCH 0
+#define SPSW_VERSION_NUMBER \
+    (SPSW_VERSION_MAJOR * 10000 + SPSW_VERSION_MINOR * 100 + SPSW_VERSION_PATCH)
+
+/** Runtime version "MAJOR.MINOR.PATCH" of the loaded library; static string. */
+SPSW_API const char *spsw_version_string(void);
+/** Runtime version as MAJOR*10000 + MINOR*100 + PATCH. */
+SPSW_API int spsw_version_number(void);
+
+/* ------------------------------------------------------------------------ */
+/* Errors.  Values are never renumbered; new codes are appended.             */
+/* ------------------------------------------------------------------------ */
+#define SPSW_ERRNO_MAP(X)                                                   \
+    X(EINVAL, -1, "invalid argument")                                       \
+    X(ENOMEM, -2, "out of memory")                                          \
+    X(ERANGE, -3, "value out of range")                                     \
+    X(EIO, -4, "input/output error")                                        \
+    X(EFORMAT, -5, "malformed data or file")                                \
+    X(EUNSUPPORTED, -6, "not supported")                                    \
+    X(EVIEW, -7, "view not supported (eye inside the volume's slab)")       \
+    X(ENOGL, -8, "OpenGL (OSMesa) not available")                           \
+    X(EGL, -9, "OpenGL error")                                              \
+    X(ETIMEOUT, -10, "timed out")                                           \
+    X(EPROTO, -11, "protocol error")                                        \
+    X(ENET, -12, "network error")                                           \
+    X(ENODE, -13, "a render node failed")                                   \
+    X(ESTATE, -14, "call not valid in the current state")                   \
+    X(EDECOMP, -15, "bad domain decomposition")                             \
+    X(ETRUNC, -16, "truncated data")
+
+enum {
+    SPSW_OK = 0,
+#define SPSW__ERR_ENUM(name, value, text) SPSW_##name = (value),
+    SPSW_ERRNO_MAP(SPSW__ERR_ENUM)
+#undef SPSW__ERR_ENUM
+    SPSW__ERR_LAST = -17
+};
+
+/** Message for a status code; never NULL ("unknown error" for unknown codes). */
+SPSW_API const char *spsw_strerror(int code);
+/** Symbolic name of a status code ("SPSW_EINVAL"); never NULL. */
+SPSW_API const char *spsw_errname(int code);
+
+/* ------------------------------------------------------------------------ */
+/* Memory and logging                                                        */
+/* ------------------------------------------------------------------------ */
+typedef struct spsw_allocator {
+    void *(*alloc)(void *opaque, size_t size); /* returns NULL on failure */
+    void (*free)(void *opaque, void *ptr);     /* accepts NULL */
+    void *opaque;
+} spsw_allocator_t;
+
+/* ------------------------------------------------------------------------ */
+/* Volumes                                                                   */
+/* ------------------------------------------------------------------------ */
+typedef enum spsw_dtype {
+    SPSW_U8 = 1,  /* uint8_t */
+    SPSW_U16 = 2, /* uint16_t, host byte order */
+    SPSW_F32 = 3  /* float, host byte order */
+} spsw_dtype_t;
+
+/** Size in bytes of one scalar of a dtype, 0 for an invalid dtype. */
+SPSW_API size_t spsw_dtype_size(spsw_dtype_t dtype);
+
+/**
+ * Description of a scalar array.  dims are the voxels present in the array;
+ * offset is the global index of its voxel (0,0,0) inside a domain of
+ * domain[] voxels (a simulation rank's block with its halo: offset = block
+ * start - halo).  strides are in bytes between neighbours along x, y, z
+ * (0 = packed x-fastest); any sign or order is accepted as long as the
+ * addressed bytes lie in the array.
+ */
+typedef struct spsw_volume_desc {
+    spsw_dtype_t dtype;
+    int dims[3];           /* >= 1 each; the domain must be >= 2 on each axis */
+    ptrdiff_t strides[3];  /* bytes; 0 = packed */
+    const void *data;      /* borrowed unless copy != 0 */
+    int offset[3];         /* global index of array voxel (0,0,0); 0 for whole volumes */
+    int domain[3];         /* global domain size; 0,0,0 = dims */
+    double spacing[3];     /* world size of a voxel; 0 = 1.0 */
+    int copy;              /* nonzero: copy into volume-owned packed memory */
+} spsw_volume_desc_t;
+
+typedef struct spsw_volume spsw_volume_t;
+
+/**
+ * Create a volume from an array.  Without copy the data stays the caller's
+ * and must outlive the volume (or be replaced by spsw_volume_set_data).
+ * Errors: SPSW_EINVAL (NULL, bad dtype, dims < 1, domain < 2, array outside
+ * domain), SPSW_ERANGE (size overflow), SPSW_ENOMEM.
+ */
+SPSW_API int spsw_volume_create(spsw_volume_t **out, const spsw_volume_desc_t *desc,
+                                const spsw_allocator_t *alloc);
+SPSW_API void spsw_volume_destroy(spsw_volume_t *vol);
+
+/** Point a borrowed volume at new data of the same layout (in-situ: a new
+ *  time step).  SPSW_ESTATE if the volume owns a copy. */
+SPSW_API int spsw_volume_set_data(spsw_volume_t *vol, const void *data);
+
+/** The volume's description (data points at its memory; copy is 0). */
+SPSW_API int spsw_volume_get_desc(const spsw_volume_t *vol, spsw_volume_desc_t *out);
+
+/** Minimum and maximum scalar value of the array (scans it). */
+SPSW_API int spsw_volume_minmax(const spsw_volume_t *vol, double *vmin, double *vmax);
+
+/**
+ * Copy the global index region [lo, hi) into dst, packed x-fastest, in the
+ * volume's dtype.  The region must lie inside the array.  dst_size is checked
+ * against the region's byte size (SPSW_ERANGE when too small).
+ */
+SPSW_API int spsw_volume_copy_region(const spsw_volume_t *vol, const int lo[3], const int hi[3],
+                                     void *dst, size_t dst_size);
+
+/** Options of spsw_volume_read for raw files (ignored for .den/.nrrd). */
+typedef struct spsw_read_opts {
+    int dims[3];          /* raw: required */
+    spsw_dtype_t dtype;   /* raw: required */
+    size_t header_bytes;  /* raw: bytes to skip */
+    int big_endian;       /* raw: data is big endian */
+    double spacing[3];    /* 0 = 1.0 (or from the file) */
+} spsw_read_opts_t;
+
+/**
+ * Read a volume file chosen by extension: ".den" (VolPack density file),
+ * ".nrrd" (attached header) and ".nhdr" (detached header; raw or gzip
+ * encoding), anything else as raw with opts.  The volume owns its data.
+ * err (may be NULL) receives a one-line message on failure.
+ * Errors: SPSW_EIO (cannot open/read), SPSW_EFORMAT (bad header),
+ * SPSW_ETRUNC (file shorter than its header says), SPSW_EUNSUPPORTED
+ * (gzip without zlib, unknown NRRD type), SPSW_EINVAL, SPSW_ENOMEM.
+ */
+SPSW_API int spsw_volume_read(spsw_volume_t **out, const char *path, const spsw_read_opts_t *opts,
+                              char *err, size_t errlen);
+
+/**
+ * Procedural volumes, n voxels per side (n <= 0: the default size):
+ *   "marschner-lobb" f32 in [0,1] (default 41, the classic test signal),
+ *   "sphere"         u8 soft-edged ball (default 64),
+ *   "blobs"          u8 sum of Gaussian blobs, a stand-in for a large field (default 128).
+ * "name:n" in `name` is accepted too.  Errors: SPSW_EINVAL (unknown name),
+ * SPSW_ERANGE (n < 2 or too large), SPSW_ENOMEM.
+ */
+SPSW_API int spsw_volume_synthetic(spsw_volume_t **out, const char *name, int n,
+                                   const spsw_allocator_t *alloc);
+
+/* ------------------------------------------------------------------------ */
+/* Transfer function                                                         */
+/* ------------------------------------------------------------------------ */
+typedef struct spsw_tf spsw_tf_t;
+
+typedef struct spsw_tf_point {
+    double value;          /* scalar value in data units */
+    float r, g, b, a;      /* colour (not premultiplied) and opacity, [0,1] */
+} spsw_tf_point_t;
+
+/** An all-transparent lookup table of `entries` (>= 2; >= 256 recommended)
+ *  over the scalar range [vmin, vmax] (vmax > vmin). */
+SPSW_API int spsw_tf_create(spsw_tf_t **out, int entries, double vmin, double vmax,
+                            const spsw_allocator_t *alloc);
+SPSW_API void spsw_tf_destroy(spsw_tf_t *tf);
+
+/** The default transfer function (the CLI's): tuned for 8-bit MRI/CT data,
+ *  scaled to the range [vmin, vmax]; 1024 entries. */
+SPSW_API int spsw_tf_create_default(spsw_tf_t **out, double vmin, double vmax,
+                                    const spsw_allocator_t *alloc);
+
+/** Fill the table by piecewise-linear interpolation of control points
+ *  (sorted by value, n >= 1); constant beyond the end points. */
+SPSW_API int spsw_tf_set_points(spsw_tf_t *tf, const spsw_tf_point_t *pts, int n);
+
+/** Opacity times a ramp of gradient magnitude (data units per voxel):
+ *  0 below g_lo, 1 above g_hi, linear between.  g_lo = g_hi = 0 disables. */
+SPSW_API int spsw_tf_set_gradient_ramp(spsw_tf_t *tf, double g_lo, double g_hi);
+
+/** Replace the table (entries RGBA floats, not premultiplied); used by the
+ *  transport layer to ship a transfer function. */
+SPSW_API int spsw_tf_set_table(spsw_tf_t *tf, const float *rgba, int entries);
+
+typedef struct spsw_tf_info {
+    int entries;
+    double vmin, vmax;
+    double g_lo, g_hi;
+    const float *table;    /* entries * 4 floats, owned by the tf, valid until changed */
+} spsw_tf_info_t;
+SPSW_API int spsw_tf_get_info(const spsw_tf_t *tf, spsw_tf_info_t *out);
+
+/**
+ * Read a transfer-function text file.  Format (one directive per line, '#'
+ * starts a comment):
+ *     range LO HI            scalar range of the table (default: vmin vmax given)
+ *     entries N              table size (default 1024)
+ *     point V R G B A        control point (at least one)
+ *     gradient G_LO G_HI     gradient-magnitude opacity ramp (optional)
+ */
+SPSW_API int spsw_tf_read(spsw_tf_t **out, const char *path, double vmin, double vmax,
+                          const spsw_allocator_t *alloc, char *err, size_t errlen);
+
+/* ------------------------------------------------------------------------ */
+/* Shading                                                                   */
+/* ------------------------------------------------------------------------ */
+#define SPSW_MAX_LIGHTS 4
+
+typedef struct spsw_shading {
+    int enabled;            /* 0: emission-absorption only, no gradients */
+    float ambient, diffuse, specular, shininess;
+    int n_lights;           /* 1..SPSW_MAX_LIGHTS */
+    float light_dir[SPSW_MAX_LIGHTS][3];   /* towards the light, eye space */
+    float light_color[SPSW_MAX_LIGHTS][3];
+} spsw_shading_t;
+
+/** Phong shading with one white headlight slightly above-left of the eye. */
+SPSW_API void spsw_shading_default(spsw_shading_t *s);
+
+/* ------------------------------------------------------------------------ */
+/* Camera                                                                    */
+/* ------------------------------------------------------------------------ */
+typedef enum spsw_projection { SPSW_PARALLEL = 0, SPSW_PERSPECTIVE = 1 } spsw_projection_t;
+
+typedef struct spsw_camera {
+    double view[16];        /* world -> eye, row-major, rigid; eye looks down -z, +y up */
+    spsw_projection_t projection;
+    double fov_deg;         /* perspective: full vertical field of view, (0, 170) */
+    double ortho_height;    /* parallel: world height of the screen */
+    int width, height;      /* screen pixels */
+} spsw_camera_t;
+
+/** Look-at camera.  fov_deg <= 0 means parallel, with ortho_height the world
+ *  height of the screen.  Errors: SPSW_EINVAL (degenerate up, sizes). */
+SPSW_API int spsw_camera_lookat(spsw_camera_t *cam, const double eye[3], const double center[3],
+                                const double up[3], double fov_deg, double ortho_height,
+                                int width, int height);
+
+/**
+ * Orbit camera around the centre of a domain of `domain` voxels with the
+ * given spacing (NULL = 1).  World +z is up; azimuth 0, elevation 0 looks
+ * from -y towards +y; azimuth turns counter-clockwise seen from above;
+ * elevation lifts the eye towards +z.  distance <= 0: parallel, or for
+ * perspective far enough that the bounding sphere fits the field of view.
+ * fov_deg <= 0: parallel projection, screen height = bounding-sphere
+ * diameter.  Angles in degrees.
+ */
+SPSW_API int spsw_camera_orbit(spsw_camera_t *cam, const int domain[3], const double spacing[3],
+                               double azimuth, double elevation, double distance, double fov_deg,
+                               int width, int height);
+
+/* ------------------------------------------------------------------------ */
+/* Shear-warp factorisation                                                   */
+/* ------------------------------------------------------------------------ */
+/**
+ * The view factored for a whole domain.  Read-only for callers; filled by
+ * spsw_factor_compute.  Axes: slices are planes of constant index along
+ * `axis` (k); base-plane u runs along iaxis (i), v along jaxis (j).  Slice k
+ * maps to the base plane by u = scale_k * x_i + tu_k, v = scale_k * x_j + tv_k
+ * (spsw_factor_slice); scale_k is 1 under parallel projection.
+ */
+typedef struct spsw_factor {
+    spsw_camera_t camera;
+    int domain[3];
+    double spacing[3];
+    int axis, iaxis, jaxis;   /* principal axis and in-slice axes */
+    int kfront, kstep;        /* front slice index and +1/-1 towards the back */
+    double shear_u, shear_v;  /* parallel: base-plane shift per slice */
+    double off_u, off_v;      /* base-plane origin offset */
+    double eye[3];            /* perspective: eye in voxel index space */
+    double dir[3];            /* view direction (into the scene) in voxel index space */
+    int width, height;        /* global base-plane size in pixels */
+    double warp[9];           /* base plane (u, v, 1) -> screen pixel (x, y, w), row-major;
+                                 screen pixel centres at integer + 0.5, row 0 at top */
+    double obj2eye[16];       /* voxel index space -> eye space, row-major */
+    double sample_dist;       /* parallel: world distance between samples of consecutive slices */
+} spsw_factor_t;
+
+/** Factor the camera for a domain (spacing NULL = 1).  Errors: SPSW_EINVAL,
+ *  SPSW_EVIEW (perspective eye inside the domain's slab along the principal
+ *  axis), SPSW_ERANGE (base plane absurdly large). */
+SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
+                                 const double spacing[3]);
+
+/** Scale and translation of slice k (0 <= k < domain[axis]) on the base plane. */
+SPSW_API void spsw_factor_slice(const spsw_factor_t *f, int k, double *scale, double *tu, double *tv);
+
+/* ------------------------------------------------------------------------ */
+/* Partition and BSP order                                                   */
+/* ------------------------------------------------------------------------ */
+/** An axis-aligned box of global voxel indices, half-open [lo, hi). */
+typedef struct spsw_box {
+    int lo[3], hi[3];
+} spsw_box_t;
+
+/** A node of the kd (= BSP = compositing) tree.  Node 0 is the root. */
+typedef struct spsw_kdnode {
+    int axis;        /* split axis (internal nodes), -1 for leaves */
+    int cut;         /* child[0] owns indices < cut, child[1] >= cut */
+    int child[2];    /* node indices, -1 for leaves */
+    int parent;      /* -1 for the root */
+    int box;         /* leaf: box index; internal: -1 */
+    int first, count;/* the boxes below this node are first .. first+count-1 */
+} spsw_kdnode_t;
+
+typedef struct spsw_partition spsw_partition_t;
+
+/**
+ * Partition a domain into n >= 1 boxes by recursive kd splits of the longest
+ * axis into floor(n/2) and ceil(n/2) parts, cut in proportion.  Boxes are
+ * numbered in tree order, so siblings are adjacent.  Errors: SPSW_EINVAL,
+ * SPSW_ERANGE (n larger than the domain allows).
+ */
+SPSW_API int spsw_partition_create(spsw_partition_t **out, const int domain[3], int n,
+                                   const spsw_allocator_t *alloc);
+
+/**
+ * Build the BSP tree over boxes that a caller already has (in situ: the
+ * blocks of a simulation's ranks).  Box i keeps index i.  The boxes must
+ * tile the domain without gap or overlap and admit guillotine cuts (any
+ * regular block decomposition does).  Errors: SPSW_EDECOMP with err naming
+ * the offending boxes, SPSW_EINVAL, SPSW_ENOMEM.
+ */
+SPSW_API int spsw_partition_from_boxes(spsw_partition_t **out, const int domain[3],
+                                       const spsw_box_t *boxes, int n,
+                                       const spsw_allocator_t *alloc, char *err, size_t errlen);
+SPSW_API void spsw_partition_destroy(spsw_partition_t *p);
+
+SPSW_API int spsw_partition_count(const spsw_partition_t *p);
+SPSW_API int spsw_partition_node_count(const spsw_partition_t *p);
+SPSW_API int spsw_partition_get_domain(const spsw_partition_t *p, int domain[3]);
+
+/** Box i's owned range, and (ghost may be NULL) the voxel range it needs:
+ *  [lo-1, hi+1] clipped to the domain, returned half-open. */
+SPSW_API int spsw_partition_box(const spsw_partition_t *p, int i, spsw_box_t *owned,
+                                spsw_box_t *ghost);
+SPSW_API int spsw_partition_node(const spsw_partition_t *p, int i, spsw_kdnode_t *out);
+
+/** Which child (0 or 1) of internal node `node` is in front for the view. */
+SPSW_API int spsw_partition_front_child(const spsw_partition_t *p, int node, const spsw_factor_t *f);
+
+/** Front-to-back order of the boxes for a view: order[0] is the front box.
+ *  order must hold spsw_partition_count() ints. */
+SPSW_API int spsw_partition_order(const spsw_partition_t *p, const spsw_factor_t *f, int *order);
+
+/** The ghost range of a box inside a domain ([lo-1, hi+1] clipped, half-open). */
+SPSW_API void spsw_box_ghost(const spsw_box_t *owned, const int domain[3], spsw_box_t *ghost);
+
+/* ------------------------------------------------------------------------ */
+/* Partial images                                                            */
+/* ------------------------------------------------------------------------ */
+typedef struct spsw_rect {
+    int x, y, w, h;         /* w or h == 0: empty */
+} spsw_rect_t;
+
+/** A premultiplied RGBA float32 image placed at (x, y) of a larger plane
+ *  (the global base plane, or the screen for ray casting).  Pixel (px, py)
+ *  of the plane is at rgba[(py - y) * stride + 4 * (px - x)].  The caller
+ *  owns rgba (or uses spsw_plane_alloc / spsw_plane_free). */
+typedef struct spsw_plane {
+    int x, y, w, h;
+    size_t stride;          /* floats per row, >= 4 * w */
+    float *rgba;
+} spsw_plane_t;
+
+/** Allocate a zeroed plane for a rect (stride 4*w); alloc NULL = malloc. */
+SPSW_API int spsw_plane_alloc(spsw_plane_t *p, const spsw_rect_t *r, const spsw_allocator_t *alloc);
+SPSW_API void spsw_plane_free(spsw_plane_t *p, const spsw_allocator_t *alloc);
+/** Set all pixels to (0,0,0,0). */
+SPSW_API void spsw_plane_clear(spsw_plane_t *p);
+
+/** Smallest rect containing a and b (empty rects ignored). */
+SPSW_API void spsw_rect_union(const spsw_rect_t *a, const spsw_rect_t *b, spsw_rect_t *out);
+
+/** out = front over back.  out must contain both rects; out pixels outside
+ *  both are cleared.  out may be the same plane as front or back only if its
+ *  rect equals that plane's rect.  C = Cf + (1 - Af) Cb. */
+SPSW_API int spsw_composite_over(const spsw_plane_t *front, const spsw_plane_t *back,
+                                 spsw_plane_t *out);
+
+/** Merge src into dst in place: dst = src over dst (src_in_front != 0) or
+ *  dst over src.  dst must contain src's rect. */
+SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front);
+
+/** Composite per-box planes (planes[i] for box i) along the kd tree in the
+ *  view's BSP order into out (which must contain every plane's rect). */
+SPSW_API int spsw_composite_tree(const spsw_partition_t *p, const spsw_factor_t *f,
+                                 const spsw_plane_t *planes, spsw_plane_t *out,
+                                 const spsw_allocator_t *alloc);
+
+/* ------------------------------------------------------------------------ */
+/* Rendering                                                                 */
+/* ------------------------------------------------------------------------ */
+typedef struct spsw_renderer spsw_renderer_t;
+
+/** A render context: transfer function, shading, early-ray-termination
+ *  threshold, worker threads and scratch memory.  One thread at a time. */
+SPSW_API int spsw_renderer_create(spsw_renderer_t **out, const spsw_allocator_t *alloc);
+SPSW_API void spsw_renderer_destroy(spsw_renderer_t *r);
+
+/** The transfer function to use (borrowed: must outlive its use; it may be
+ *  changed between frames). */
+SPSW_API int spsw_renderer_set_tf(spsw_renderer_t *r, const spsw_tf_t *tf);
+/** Shading parameters (copied). */
+SPSW_API int spsw_renderer_set_shading(spsw_renderer_t *r, const spsw_shading_t *s);
+/** Early ray termination threshold in (0, 1]; 1.0 (the default) turns it off. */
+SPSW_API int spsw_renderer_set_ert(spsw_renderer_t *r, float threshold);
+/** Worker threads for one render call, 1..256 (default 1).  Results do not
+ *  depend on the count. */
+SPSW_API int spsw_renderer_set_threads(spsw_renderer_t *r, int threads);
+/** Details of the last error of this renderer (empty string if none). */
+SPSW_API const char *spsw_renderer_errmsg(const spsw_renderer_t *r);
+
+/** The rect of the global base plane that a box's owned samples can touch
+ *  for a view (empty rect possible). */
+SPSW_API int spsw_box_footprint(const spsw_factor_t *f, const spsw_box_t *box, spsw_rect_t *out);
+
+/**
+ * Shear-warp render one box into its footprint.  out must contain the
+ * footprint (spsw_box_footprint); it is cleared first.  The volume must hold
+ * the box's ghost range.  Needs a transfer function.  Errors: SPSW_EINVAL,
+ * SPSW_ESTATE (no tf), SPSW_ERANGE (volume lacks ghost voxels), SPSW_ENOMEM.
+ */
+SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                             const spsw_box_t *box, spsw_plane_t *out);
+
+/** The screen rect a box projects to (ray casting's partial image). */
+SPSW_API int spsw_raycast_footprint(const spsw_factor_t *f, const spsw_box_t *box, spsw_rect_t *out);
+
+/**
+ * Ray-cast one box into a screen-space partial image: rays from the pixel
+ * centres, clipped to the box's owned region, trilinear samples every `step`
+ * voxels, the same classification, shading, opacity correction and early
+ * ray termination as spsw_render_box.  out must contain
+ * spsw_raycast_footprint's rect.
+ */
+SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                              const spsw_box_t *box, float step, spsw_plane_t *out);
+
+/** Warp a base plane (full or partial) to the screen, bilinear, over a
+ *  background colour (non-premultiplied RGBA in [0,1]; NULL = transparent
+ *  black).  rgba8 holds height rows of stride bytes, row 0 at the top. */
+SPSW_API int spsw_warp_cpu(const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
+                           uint8_t *rgba8, int width, int height, size_t stride);
+
+/** Convert a screen-space plane (ray casting) to 8-bit RGBA over bg. */
+SPSW_API int spsw_plane_to_rgba8(const spsw_plane_t *screen, const float bg[4], uint8_t *rgba8,
+                                 int width, int height, size_t stride);
+
+/** A warp function (the CPU warp, or the OpenGL one of spsw_gl.h). */
+typedef int (*spsw_warp_fn)(void *user, const spsw_factor_t *f, const spsw_plane_t *base,
+                            const float bg[4], uint8_t *rgba8, int width, int height, size_t stride);
+
+typedef enum spsw_method { SPSW_SHEARWARP = 0, SPSW_RAYCAST = 1 } spsw_method_t;
+
+typedef struct spsw_render_opts {
+    int parts;              /* boxes, >= 1 */
+    spsw_method_t method;
+    float step;             /* ray casting step in voxels (default 0.5) */
+    float background[4];    /* default opaque black */
+    spsw_warp_fn warp;      /* NULL: spsw_warp_cpu */
+    void *warp_user;
+} spsw_render_opts_t;
+
+SPSW_API void spsw_render_opts_default(spsw_render_opts_t *o);
+
+/** Stage timings of one spsw_render_image call, milliseconds. */
+typedef struct spsw_stats {
+    double factor_ms, render_ms, composite_ms, warp_ms, total_ms;
+    int base_width, base_height;   /* base plane (shear-warp) */
+    int parts;
+} spsw_stats_t;
+
+/**
+ * The whole pipeline in one process: factor, partition into o->parts boxes,
+ * render every box (shear-warp or ray casting), composite in BSP order along
+ * the kd tree, warp; writes cam->width x cam->height 8-bit RGBA.
+ * stats may be NULL.
+ */
+SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_camera_t *cam,
+                               const spsw_render_opts_t *o, uint8_t *rgba8, size_t stride,
+                               spsw_stats_t *stats);
+
+/* ------------------------------------------------------------------------ */
+/* Image output                                                              */
+/* ------------------------------------------------------------------------ */
+/** Write 8-bit RGBA to a PNG file (zlib-compressed when built with zlib,
+ *  stored deflate blocks otherwise).  Errors: SPSW_EINVAL, SPSW_EIO. */
+SPSW_API int spsw_write_png(const char *path, const uint8_t *rgba8, int width, int height,
+                            size_t stride);
+/** Encode a PNG into memory; *out is malloc'ed (free() it), *out_len its size. */
+SPSW_API int spsw_encode_png(const uint8_t *rgba8, int width, int height, size_t stride,
+                             uint8_t **out, size_t *out_len);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* SPSW_H */
