@@ -1,0 +1,52 @@
+# mk/gl.mk — the GL warp layer (lib/gl -> libspsw-gl, OSMesa; server side only).
+# Included by the top-level Makefile.  Everything here is guarded by
+# HAVE_OSMESA (forced to 0 under `make asan`), so the tree builds without it.
+
+ifeq ($(HAVE_OSMESA),1)
+
+OSMESA_CFLAGS := $(shell $(PKG_CONFIG) --cflags osmesa)
+OSMESA_LIBS   := $(shell $(PKG_CONFIG) --libs osmesa)
+
+GL_SRC    := $(wildcard lib/gl/*.c)
+GL_OBJ    := $(GL_SRC:%.c=$(BUILD)/obj/%.o)
+GL_A      := $(BUILD)/lib/libspsw-gl.a
+GL_SONAME := libspsw-gl.so.$(VERSION_MAJOR)
+GL_SO     := $(BUILD)/lib/libspsw-gl.so.$(VERSION)
+
+$(GL_OBJ): CPPFLAGS += $(OSMESA_CFLAGS)
+
+$(GL_A): $(GL_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@ && $(AR) rcs $@ $(GL_OBJ)
+
+$(GL_SO): $(GL_OBJ) $(BUILD)/lib/libspsw.so
+	@mkdir -p $(dir $@)
+	$(CC) -shared -Wl,-soname,$(GL_SONAME) $(ALL_LDFLAGS) -o $@ $(GL_OBJ) \
+	  -L$(BUILD)/lib -lspsw $(OSMESA_LIBS) $(LDLIBS_CORE)
+
+$(BUILD)/lib/libspsw-gl.so: $(GL_SO)
+	ln -sf libspsw-gl.so.$(VERSION) $(BUILD)/lib/$(GL_SONAME)
+	ln -sf $(GL_SONAME) $@
+
+ALL_TARGETS     += $(GL_A) $(GL_SO) $(BUILD)/lib/libspsw-gl.so
+INSTALL_HEADERS += include/spsw_gl.h
+INSTALL_LIBS    += $(GL_A) $(GL_SO) $(BUILD)/lib/$(GL_SONAME) $(BUILD)/lib/libspsw-gl.so
+
+# spsw-render --warp gl|cpu (the rule is in the top-level Makefile).
+RENDER_EXTRA_DEPS   := $(GL_A)
+RENDER_EXTRA_CFLAGS := -DSPSW_HAVE_GL
+RENDER_EXTRA_LIBS   := $(GL_A) $(OSMESA_LIBS)
+
+# cmocka suites: tests/gl/test_*.c, each one binary, headless (OSMesa needs no X).
+ifeq ($(HAVE_CMOCKA),1)
+GL_TESTS := $(patsubst tests/gl/%.c,$(BUILD)/tests/gl/%,$(wildcard tests/gl/test_*.c))
+$(GL_TESTS): $(BUILD)/tests/gl/%: tests/gl/%.c $(wildcard tests/gl/*.h) $(GL_A) $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(OSMESA_CFLAGS) -Itests/gl $(CFLAGS) -o $@ $< $(GL_A) $(CORE_A) \
+	  $(ALL_LDFLAGS) $$($(PKG_CONFIG) --libs cmocka) $(OSMESA_LIBS) $(LDLIBS_CORE)
+CMOCKA_TESTS += $(GL_TESTS)
+endif
+
+-include $(GL_OBJ:.o=.d)
+
+endif

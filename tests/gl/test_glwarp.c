@@ -1,0 +1,630 @@
+/*
+ * test_glwarp.c — the OSMesa warp against a CPU warp, headless.
+ *
+ * Synthetic planes are checked against ref_warp, an independent double
+ * precision implementation of the warp contract written here (inverse warp
+ * of the pixel centre, bilinear with 0 outside the rect, premultiplied
+ * "over" the background, round to nearest).  Real base planes of
+ * brainsmall.den are checked against the core's spsw_warp_cpu (test_volume.c
+ * style code at the end of this file).  Tolerance: 2 levels per channel;
+ * every comparison prints its measured maximum.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <dirent.h>
+#include <errno.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "spsw.h"
+#include "spsw_gl.h"
+
+#define TOL 2
+
+/* ------------------------------------------------------------------ helpers */
+
+static double now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
+}
+
+static int g_max_seen; /* largest difference over the whole run */
+
+/* A synthetic premultiplied plane: smooth colour, varying alpha, a hard-edged
+ * transparent hole and an opaque stripe; stride in floats (>= 4w). */
+static float *make_plane(spsw_plane_t *p, int x, int y, int w, int h, size_t stride)
+{
+    float *px = calloc((size_t)h * stride + 1, sizeof(float));
+    assert_non_null(px);
+    for (int j = 0; j < h; j++) {
+        for (int i = 0; i < w; i++) {
+            float *q = px + (size_t)j * stride + 4 * (size_t)i;
+            double fx = (i + 0.5) / w, fy = (j + 0.5) / h;
+            double a = 0.15 + 0.85 * (0.5 + 0.5 * sin(7.0 * fx + 3.0 * fy));
+            double r = 0.5 + 0.5 * cos(11.0 * fx);
+            double g = 0.5 + 0.5 * sin(5.0 * fy + 1.0);
+            double b = fx * fy;
+            if (fabs(fx - 0.6) < 0.1 && fabs(fy - 0.4) < 0.15)
+                a = 0.0; /* hole */
+            if (fabs(fy - 0.75) < 0.05)
+                a = 1.0, r = 1.0, g = 0.9, b = 0.1; /* stripe */
+            q[0] = (float)(r * a);
+            q[1] = (float)(g * a);
+            q[2] = (float)(b * a);
+            q[3] = (float)a;
+        }
+    }
+    p->x = x;
+    p->y = y;
+    p->w = w;
+    p->h = h;
+    p->stride = stride;
+    p->rgba = px;
+    return px;
+}
+
+static double ref_fetch(const spsw_plane_t *p, int u, int v, int c)
+{
+    int lx = u - p->x, ly = v - p->y;
+    if (lx < 0 || ly < 0 || lx >= p->w || ly >= p->h)
+        return 0.0;
+    return p->rgba[(size_t)ly * p->stride + 4 * (size_t)lx + (size_t)c];
+}
+
+static uint8_t ref_q(double x)
+{
+    x = x < 0 ? 0 : x > 1 ? 1 : x;
+    return (uint8_t)(x * 255.0 + 0.5);
+}
+
+/* The warp contract, in double (see the header of this file). */
+static void ref_warp(const double m[9], const spsw_plane_t *p, const float bg[4], uint8_t *out,
+                     int width, int height, size_t stride)
+{
+    double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
+                 m[2] * (m[3] * m[7] - m[4] * m[6]);
+    double inv[9] = {
+        (m[4] * m[8] - m[5] * m[7]) / det, (m[2] * m[7] - m[1] * m[8]) / det,
+        (m[1] * m[5] - m[2] * m[4]) / det, (m[5] * m[6] - m[3] * m[8]) / det,
+        (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
+        (m[3] * m[7] - m[4] * m[6]) / det, (m[1] * m[6] - m[0] * m[7]) / det,
+        (m[0] * m[4] - m[1] * m[3]) / det,
+    };
+    double bgp[4] = { 0, 0, 0, 0 };
+    if (bg) {
+        for (int c = 0; c < 3; c++)
+            bgp[c] = (double)bg[c] * bg[3];
+        bgp[3] = bg[3];
+    }
+    for (int py = 0; py < height; py++) {
+        for (int px = 0; px < width; px++) {
+            double sx = px + 0.5, sy = py + 0.5;
+            double uh = inv[0] * sx + inv[1] * sy + inv[2];
+            double vh = inv[3] * sx + inv[4] * sy + inv[5];
+            double wh = inv[6] * sx + inv[7] * sy + inv[8];
+            double col[4] = { 0, 0, 0, 0 };
+            if (wh != 0.0 && p->w > 0 && p->h > 0) {
+                double u = uh / wh, v = vh / wh;
+                if (u > p->x - 2 && u < p->x + p->w + 1 && v > p->y - 2 && v < p->y + p->h + 1) {
+                    int u0 = (int)floor(u), v0 = (int)floor(v);
+                    double fu = u - u0, fv = v - v0;
+                    for (int c = 0; c < 4; c++)
+                        col[c] = (1 - fv) * ((1 - fu) * ref_fetch(p, u0, v0, c) +
+                                             fu * ref_fetch(p, u0 + 1, v0, c)) +
+                                 fv * ((1 - fu) * ref_fetch(p, u0, v0 + 1, c) +
+                                       fu * ref_fetch(p, u0 + 1, v0 + 1, c));
+                }
+            }
+            uint8_t *o = out + (size_t)py * stride + 4 * (size_t)px;
+            for (int c = 0; c < 4; c++)
+                o[c] = ref_q(col[c] + (1.0 - col[3]) * bgp[c]);
+        }
+    }
+}
+
+/* Largest per-channel difference; also counts pixels that differ at all. */
+static int max_diff(const uint8_t *a, const uint8_t *b, int width, int height, size_t stride,
+                    long *ndiff, int *where)
+{
+    int m = 0;
+    long n = 0;
+    for (int y = 0; y < height; y++)
+        for (int x = 0; x < width; x++)
+            for (int c = 0; c < 4; c++) {
+                size_t k = (size_t)y * stride + 4 * (size_t)x + (size_t)c;
+                int d = abs((int)a[k] - (int)b[k]);
+                if (d)
+                    n++;
+                if (d > m) {
+                    m = d;
+                    if (where)
+                        where[0] = x, where[1] = y, where[2] = c;
+                }
+            }
+    if (ndiff)
+        *ndiff = n;
+    return m;
+}
+
+static int count_nonbg(const uint8_t *img, int width, int height, size_t stride, const float bg[4])
+{
+    uint8_t bq[4] = { 0, 0, 0, 0 };
+    if (bg)
+        for (int c = 0; c < 4; c++)
+            bq[c] = ref_q(c < 3 ? (double)bg[c] * bg[3] : bg[3]);
+    int n = 0;
+    for (int y = 0; y < height; y++)
+        for (int x = 0; x < width; x++) {
+            const uint8_t *q = img + (size_t)y * stride + 4 * (size_t)x;
+            for (int c = 0; c < 4; c++)
+                if (abs((int)q[c] - (int)bq[c]) > 1) { /* float vs double rounding of ties */
+                    n++;
+                    break;
+                }
+        }
+    return n;
+}
+
+/* Warp p with m by GL and by ref_warp; assert <= TOL; returns the maximum. */
+static int check_synthetic(spsw_glwarp_t *g, const char *name, const double m[9],
+                           const spsw_plane_t *p, const float bg[4], int width, int height,
+                           size_t stride)
+{
+    spsw_factor_t f;
+    memset(&f, 0, sizeof f);
+    memcpy(f.warp, m, sizeof f.warp);
+    uint8_t *a = malloc((size_t)height * stride), *b = malloc((size_t)height * stride);
+    assert_non_null(a);
+    assert_non_null(b);
+    memset(a, 0x33, (size_t)height * stride);
+    memset(b, 0x33, (size_t)height * stride);
+    int rc = spsw_glwarp_warp(g, &f, p, bg, a, width, height, stride);
+    if (rc)
+        print_message("glwarp error: %s\n", spsw_glwarp_errmsg(g));
+    assert_int_equal(rc, 0);
+    ref_warp(m, p, bg, b, width, height, stride);
+    long nd = 0;
+    int where[3] = { 0, 0, 0 };
+    int d = max_diff(a, b, width, height, stride, &nd, where);
+    int covered = count_nonbg(b, width, height, stride, bg);
+    print_message("  %-34s screen %4dx%-4d plane %4dx%-4d max diff %d (%ld channels differ, "
+                  "%d px off-background)\n",
+                  name, width, height, p->w, p->h, d, nd, covered);
+    if (d > TOL)
+        print_message("  worst at (%d,%d) channel %d: gl %d ref %d\n", where[0], where[1],
+                      where[2], a[(size_t)where[1] * stride + 4 * (size_t)where[0] + where[2]],
+                      b[(size_t)where[1] * stride + 4 * (size_t)where[0] + where[2]]);
+    if (d > g_max_seen)
+        g_max_seen = d;
+    assert_true(d <= TOL);
+    free(a);
+    free(b);
+    return d;
+}
+
+/* Affine matrix: screen = s * R(theta) * (u - cu, v - cv) + (cx, cy). */
+static void affine(double m[9], double s, double theta_deg, double cu, double cv, double cx,
+                   double cy)
+{
+    double t = theta_deg * M_PI / 180.0, c = cos(t) * s, sn = sin(t) * s;
+    m[0] = c;
+    m[1] = -sn;
+    m[2] = cx - c * cu + sn * cv;
+    m[3] = sn;
+    m[4] = c;
+    m[5] = cy - sn * cu - c * cv;
+    m[6] = 0;
+    m[7] = 0;
+    m[8] = 1;
+}
+
+/* The affine rows over w = 1 + pu (u - cu) + pv (v - cv): (cu, cv) still maps
+ * to (cx, cy), and the scale falls off along (pu, pv) as under perspective. */
+static void projective(double m[9], double s, double theta_deg, double cu, double cv, double cx,
+                       double cy, double pu, double pv)
+{
+    affine(m, s, theta_deg, cu, cv, cx, cy);
+    m[6] = pu;
+    m[7] = pv;
+    m[8] = 1.0 - pu * cu - pv * cv;
+}
+
+/* -------------------------------------------------------------- fixtures */
+
+static int setup_gl(void **state)
+{
+    spsw_glwarp_t *g = NULL;
+    char err[256];
+    int rc = spsw_glwarp_create(&g, NULL, err, sizeof err);
+    if (rc) {
+        print_message("spsw_glwarp_create: %s (%s)\n", err, spsw_strerror(rc));
+        return -1;
+    }
+    *state = g;
+    return 0;
+}
+
+static int teardown_gl(void **state)
+{
+    spsw_glwarp_destroy(*state);
+    return 0;
+}
+
+/* ------------------------------------------------------------------ tests */
+
+static void test_create_info(void **state)
+{
+    (void)state;
+    spsw_glwarp_t *g = NULL;
+    char err[256] = "x";
+    assert_int_equal(spsw_glwarp_create(&g, NULL, err, sizeof err), 0);
+    assert_non_null(g);
+    assert_string_equal(err, "");
+    assert_string_equal(spsw_glwarp_errmsg(g), "");
+    spsw_glwarp_info_t info;
+    assert_int_equal(spsw_glwarp_get_info(g, &info), 0);
+    print_message("  GL: %s | %s | texture %s | max texture %d | max screen %d\n", info.renderer,
+                  info.version, info.texture_format, info.max_texture_size, info.max_screen_size);
+    assert_true(info.max_texture_size >= 64);
+    assert_true(info.max_screen_size >= 64);
+    assert_int_equal(spsw_glwarp_get_info(NULL, &info), SPSW_EINVAL);
+    assert_int_equal(spsw_glwarp_get_info(g, NULL), SPSW_EINVAL);
+    spsw_glwarp_destroy(g);
+    spsw_glwarp_destroy(NULL);
+    assert_non_null(spsw_glwarp_errmsg(NULL));
+
+    /* Two live contexts used alternately on one thread. */
+    spsw_glwarp_t *g1 = NULL, *g2 = NULL;
+    assert_int_equal(spsw_glwarp_create(&g1, NULL, NULL, 0), 0);
+    assert_int_equal(spsw_glwarp_create(&g2, NULL, NULL, 0), 0);
+    spsw_plane_t p;
+    float *px = make_plane(&p, 0, 0, 40, 30, 160);
+    double m[9];
+    affine(m, 1.3, 20, 20, 15, 32, 24);
+    for (int k = 0; k < 2; k++) {
+        check_synthetic(g1, "two contexts, first", m, &p, NULL, 64, 48, 256);
+        check_synthetic(g2, "two contexts, second", m, &p, NULL, 50, 40, 200);
+    }
+    spsw_glwarp_destroy(g1);
+    check_synthetic(g2, "after destroying the other", m, &p, NULL, 64, 48, 256);
+    spsw_glwarp_destroy(g2);
+    free(px);
+}
+
+static void test_create_errors(void **state)
+{
+    (void)state;
+    char err[256] = "";
+    assert_int_equal(spsw_glwarp_create(NULL, NULL, err, sizeof err), SPSW_EINVAL);
+    assert_true(strlen(err) > 0);
+    spsw_glwarp_t *g = (spsw_glwarp_t *)&err;
+    spsw_glwarp_opts_t o;
+    memset(&o, 0, sizeof o);
+    o.reserved[2] = 1;
+    err[0] = 0;
+    assert_int_equal(spsw_glwarp_create(&g, &o, err, sizeof err), SPSW_EINVAL);
+    assert_null(g);
+    assert_non_null(strstr(err, "reserved"));
+    o.reserved[2] = 0;
+    o.threads = 100000;
+    assert_int_equal(spsw_glwarp_create(&g, &o, err, sizeof err), SPSW_EINVAL);
+    assert_null(g);
+    /* errlen 0 / err NULL are accepted */
+    assert_int_equal(spsw_glwarp_create(&g, &o, NULL, 0), SPSW_EINVAL);
+    assert_int_equal(spsw_glwarp_create(&g, &o, err, 0), SPSW_EINVAL);
+}
+
+static void test_warp_errors(void **state)
+{
+    spsw_glwarp_t *g = *state;
+    spsw_plane_t p;
+    float *px = make_plane(&p, 0, 0, 8, 8, 32);
+    spsw_factor_t f;
+    memset(&f, 0, sizeof f);
+    double id[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+    memcpy(f.warp, id, sizeof id);
+    uint8_t img[16 * 16 * 4];
+    assert_int_equal(spsw_glwarp_warp(NULL, &f, &p, NULL, img, 16, 16, 64), SPSW_EINVAL);
+    assert_int_equal(spsw_glwarp_warp(g, NULL, &p, NULL, img, 16, 16, 64), SPSW_EINVAL);
+    assert_true(strlen(spsw_glwarp_errmsg(g)) > 0);
+    assert_int_equal(spsw_glwarp_warp(g, &f, NULL, NULL, img, 16, 16, 64), SPSW_EINVAL);
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, NULL, 16, 16, 64), SPSW_EINVAL);
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 0, 16, 64), SPSW_EINVAL);
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 16, -1, 64), SPSW_EINVAL);
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 16, 16, 63), SPSW_EINVAL);
+    spsw_plane_t bad = p;
+    bad.stride = 31;
+    assert_int_equal(spsw_glwarp_warp(g, &f, &bad, NULL, img, 16, 16, 64), SPSW_EINVAL);
+    bad = p;
+    bad.rgba = NULL;
+    assert_int_equal(spsw_glwarp_warp(g, &f, &bad, NULL, img, 16, 16, 64), SPSW_EINVAL);
+    f.warp[0] = 0; /* singular: rows 0 and ... */
+    f.warp[1] = 0;
+    f.warp[2] = 0;
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 16, 16, 64), SPSW_EINVAL);
+    assert_non_null(strstr(spsw_glwarp_errmsg(g), "singular"));
+    memcpy(f.warp, id, sizeof id);
+    f.warp[4] = NAN;
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 16, 16, 64), SPSW_EINVAL);
+    /* still works afterwards, and the message is cleared */
+    memcpy(f.warp, id, sizeof id);
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 16, 16, 64), 0);
+    assert_string_equal(spsw_glwarp_errmsg(g), "");
+    free(px);
+}
+
+static void test_texture_limit(void **state)
+{
+    spsw_glwarp_t *g = *state;
+    spsw_glwarp_info_t info;
+    assert_int_equal(spsw_glwarp_get_info(g, &info), 0);
+    int n = info.max_texture_size + 1;
+    spsw_plane_t p = { 0, 0, n, 1, 4 * (size_t)n, calloc(4 * (size_t)n, sizeof(float)) };
+    assert_non_null(p.rgba);
+    spsw_factor_t f;
+    memset(&f, 0, sizeof f);
+    f.warp[0] = f.warp[4] = f.warp[8] = 1;
+    uint8_t img[8 * 8 * 4];
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 8, 8, 32), SPSW_ERANGE);
+    print_message("  %s\n", spsw_glwarp_errmsg(g));
+    assert_non_null(strstr(spsw_glwarp_errmsg(g), "texture limit"));
+    p.w = 1; /* a tall one */
+    p.h = n;
+    p.stride = 4;
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 8, 8, 32), SPSW_ERANGE);
+    free(p.rgba);
+    /* screen beyond the render-target limit */
+    int sw = info.max_screen_size + 1;
+    uint8_t *wide = malloc(4 * (size_t)sw);
+    assert_non_null(wide);
+    float one[4] = { 0, 0, 0, 0 };
+    spsw_plane_t q = { 0, 0, 1, 1, 4, one };
+    assert_int_equal(spsw_glwarp_warp(g, &f, &q, NULL, wide, sw, 1, 4 * (size_t)sw), SPSW_ERANGE);
+    assert_non_null(strstr(spsw_glwarp_errmsg(g), "render-target limit"));
+    free(wide);
+    /* the context is still good */
+    uint8_t small[4 * 4 * 4];
+    assert_int_equal(spsw_glwarp_warp(g, &f, &q, NULL, small, 4, 4, 16), 0);
+}
+
+static void test_synthetic_views(void **state)
+{
+    spsw_glwarp_t *g = *state;
+    spsw_plane_t p;
+    float *px = make_plane(&p, 0, 0, 96, 80, 4 * 96);
+    double m[9];
+    const float bg[4] = { 0.1f, 0.2f, 0.3f, 1.0f };
+    affine(m, 1.0, 0, 48, 40, 64, 64);
+    check_synthetic(g, "identity-like", m, &p, bg, 128, 128, 512);
+    affine(m, 1.0, 45, 48, 40, 64, 64);
+    check_synthetic(g, "rotation 45", m, &p, bg, 128, 128, 512);
+    affine(m, 2.7, 30, 48, 40, 128, 128);
+    check_synthetic(g, "magnify 2.7 (plane smaller)", m, &p, bg, 256, 256, 1024);
+    affine(m, 0.35, -60, 48, 40, 20, 16);
+    check_synthetic(g, "minify 0.35 (plane larger)", m, &p, bg, 40, 32, 160);
+    double sh[9] = { 1.0, 0.7, 3.0, 0.2, 1.1, -5.0, 0, 0, 1 };
+    check_synthetic(g, "shear", sh, &p, bg, 200, 120, 800);
+    projective(m, 1.5, 10, 48, 40, 100, 100, 0.004, 0.002);
+    check_synthetic(g, "mild perspective", m, &p, bg, 200, 200, 800);
+    projective(m, 1.5, 35, 48, 40, 100, 100, 0.015, -0.009);
+    check_synthetic(g, "strong perspective", m, &p, bg, 200, 200, 800);
+    projective(m, 2.0, 80, 48, 40, 100, 100, 0.0, 0.0235);
+    check_synthetic(g, "grazing perspective", m, &p, bg, 200, 200, 800);
+    /* the w = 0 line crosses the plane: both halves of the projective map */
+    projective(m, 1.0, 0, 48, 40, 100, 100, 0.03, 0.0);
+    check_synthetic(g, "horizon through the plane", m, &p, bg, 200, 200, 800);
+    /* every corner at w < 0: the same map with the opposite sign */
+    affine(m, 1.3, 15, 48, 40, 64, 64);
+    for (int i = 0; i < 9; i++)
+        m[i] = -m[i];
+    check_synthetic(g, "negated matrix", m, &p, bg, 128, 128, 512);
+    free(px);
+}
+
+static void test_edge_cases(void **state)
+{
+    spsw_glwarp_t *g = *state;
+    spsw_plane_t p;
+    double m[9];
+    const float opaque[4] = { 0.9f, 0.5f, 0.2f, 1.0f };
+    const float half[4] = { 0.2f, 0.8f, 1.0f, 0.4f };
+
+    /* non-square plane and screen, partial plane away from the origin */
+    float *px = make_plane(&p, 37, -12, 150, 23, 4 * 150);
+    affine(m, 1.2, 25, 37 + 75, -12 + 11, 111, 35);
+    check_synthetic(g, "non-square, partial at (37,-12)", m, &p, opaque, 223, 71, 4 * 223);
+    free(px);
+
+    /* a 1-pixel-wide and a 1-pixel-high footprint */
+    px = make_plane(&p, 5, 3, 1, 60, 4);
+    affine(m, 1.0, 0, 5, 33, 31.5, 40);
+    check_synthetic(g, "1 pixel wide", m, &p, opaque, 64, 80, 256);
+    affine(m, 3.3, 17, 5, 33, 32, 40);
+    check_synthetic(g, "1 pixel wide, magnified", m, &p, half, 64, 80, 256);
+    free(px);
+    px = make_plane(&p, 0, 0, 70, 1, 280);
+    affine(m, 1.0, 90, 35, 0, 20, 40);
+    check_synthetic(g, "1 pixel high, turned 90", m, &p, NULL, 40, 80, 160);
+    free(px);
+    px = make_plane(&p, 0, 0, 1, 1, 4);
+    affine(m, 4.0, 0, 0, 0, 8, 8);
+    check_synthetic(g, "1x1 plane", m, &p, half, 16, 16, 64);
+    free(px);
+
+    /* plane much larger than the screen, and much smaller */
+    px = make_plane(&p, 0, 0, 900, 700, 4 * 900);
+    affine(m, 1.0, 12, 450, 350, 60, 50);
+    check_synthetic(g, "plane larger than the screen", m, &p, opaque, 120, 100, 480);
+    free(px);
+    px = make_plane(&p, 0, 0, 6, 4, 24);
+    affine(m, 1.0, 0, 3, 2, 150, 150);
+    check_synthetic(g, "plane smaller than the screen", m, &p, opaque, 300, 300, 1200);
+    free(px);
+
+    /* odd strides on both sides (not multiples of 4 floats / 4 bytes) */
+    px = make_plane(&p, 2, 2, 33, 41, 4 * 33 + 3);
+    affine(m, 1.7, 33, 18, 22, 40, 37);
+    check_synthetic(g, "odd strides", m, &p, half, 81, 75, 4 * 81 + 5);
+    free(px);
+
+    /* backgrounds: NULL (transparent), opaque, semi-transparent, white */
+    px = make_plane(&p, 0, 0, 50, 50, 200);
+    affine(m, 1.0, 20, 25, 25, 40, 40);
+    const float white[4] = { 1, 1, 1, 1 };
+    check_synthetic(g, "background NULL", m, &p, NULL, 80, 80, 320);
+    check_synthetic(g, "background opaque", m, &p, opaque, 80, 80, 320);
+    check_synthetic(g, "background alpha 0.4", m, &p, half, 80, 80, 320);
+    check_synthetic(g, "background white", m, &p, white, 80, 80, 320);
+    /* The background really is there: a corner pixel is the bg (+-1 for ties). */
+    spsw_factor_t f;
+    memset(&f, 0, sizeof f);
+    memcpy(f.warp, m, sizeof m);
+    uint8_t img[80 * 80 * 4];
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, half, img, 80, 80, 320), 0);
+    assert_true(abs(img[0] - ref_q(0.2 * 0.4)) <= 1);
+    assert_true(abs(img[1] - ref_q(0.8 * 0.4)) <= 1);
+    assert_true(abs(img[2] - ref_q(1.0 * 0.4)) <= 1);
+    assert_true(abs(img[3] - ref_q(0.4)) <= 1);
+    assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 80, 80, 320), 0);
+    assert_int_equal(img[0] | img[1] | img[2] | img[3], 0);
+    free(px);
+
+    /* an empty plane gives the plain background */
+    spsw_plane_t e = { 10, 10, 0, 0, 0, NULL };
+    memset(img, 7, sizeof img);
+    assert_int_equal(spsw_glwarp_warp(g, &f, &e, opaque, img, 80, 80, 320), 0);
+    assert_int_equal(count_nonbg(img, 80, 80, 320, opaque), 0);
+}
+
+/* Sizes change from call to call on one context (render target and texture
+ * reallocated), and the output must not depend on the history. */
+static void test_resize(void **state)
+{
+    spsw_glwarp_t *g = *state;
+    static const int sizes[][4] = {
+        { 64, 64, 30, 30 }, { 300, 120, 30, 30 }, { 300, 120, 200, 17 },
+        { 17, 300, 5, 90 }, { 64, 64, 30, 30 }, { 512, 512, 400, 380 },
+        { 1, 1, 1, 1 },     { 64, 64, 30, 30 },
+    };
+    for (size_t i = 0; i < sizeof sizes / sizeof sizes[0]; i++) {
+        spsw_plane_t p;
+        float *px = make_plane(&p, 0, 0, sizes[i][2], sizes[i][3], 4 * (size_t)sizes[i][2]);
+        double m[9];
+        affine(m, (double)sizes[i][0] / sizes[i][2] * 0.8, 10.0 * (double)i, sizes[i][2] / 2.0,
+               sizes[i][3] / 2.0, sizes[i][0] / 2.0, sizes[i][1] / 2.0);
+        char name[64];
+        snprintf(name, sizeof name, "resize step %zu", i);
+        check_synthetic(g, name, m, &p, NULL, sizes[i][0], sizes[i][1], 4 * (size_t)sizes[i][0]);
+        free(px);
+    }
+}
+
+/* --------------------------------------------------- llvmpipe thread count */
+
+static int count_llvmpipe_threads(void)
+{
+    DIR *d = opendir("/proc/self/task");
+    if (!d)
+        return -1;
+    struct dirent *e;
+    int n = 0;
+    while ((e = readdir(d))) {
+        if (e->d_name[0] == '.')
+            continue;
+        char path[300], comm[64] = "";
+        snprintf(path, sizeof path, "/proc/self/task/%s/comm", e->d_name);
+        FILE *f = fopen(path, "r");
+        if (!f)
+            continue;
+        if (fgets(comm, sizeof comm, f) && !strncmp(comm, "llvmpipe", 8))
+            n++;
+        fclose(f);
+    }
+    closedir(d);
+    return n;
+}
+
+/* Child mode: create a GL warp with `threads`, exit with the thread count. */
+static int thread_probe(int threads)
+{
+    spsw_glwarp_opts_t o;
+    memset(&o, 0, sizeof o);
+    o.threads = threads;
+    spsw_glwarp_t *g = NULL;
+    char err[256];
+    if (spsw_glwarp_create(&g, &o, err, sizeof err)) {
+        fprintf(stderr, "probe: %s\n", err);
+        return 200;
+    }
+    int n = count_llvmpipe_threads();
+    spsw_glwarp_destroy(g);
+    return n < 0 ? 201 : n;
+}
+
+static int run_probe(int threads)
+{
+    char arg[16];
+    snprintf(arg, sizeof arg, "%d", threads);
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        execl("/proc/self/exe", "test_glwarp", "--thread-probe", arg, (char *)NULL);
+        _exit(202);
+    }
+    int status = 0;
+    for (int i = 0; i < 3000; i++) { /* 30 s */
+        pid_t r = waitpid(pid, &status, WNOHANG);
+        if (r == pid)
+            return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+        struct timespec ts = { 0, 10 * 1000 * 1000 };
+        nanosleep(&ts, NULL);
+    }
+    kill(pid, SIGKILL);
+    waitpid(pid, &status, 0);
+    fail_msg("thread probe timed out");
+    return -1;
+}
+
+static void test_threads(void **state)
+{
+    (void)state;
+    static const int asks[][2] = { { 1, 1 }, { 3, 3 }, { -1, 0 } };
+    for (size_t i = 0; i < sizeof asks / sizeof asks[0]; i++) {
+        int n = run_probe(asks[i][0]);
+        print_message("  opts.threads = %d -> %d llvmpipe threads\n", asks[i][0], n);
+        assert_int_equal(n, asks[i][1]);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    if (argc == 3 && !strcmp(argv[1], "--thread-probe"))
+        return thread_probe(atoi(argv[2]));
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_create_info),
+        cmocka_unit_test(test_create_errors),
+        cmocka_unit_test_setup_teardown(test_warp_errors, setup_gl, teardown_gl),
+        cmocka_unit_test_setup_teardown(test_texture_limit, setup_gl, teardown_gl),
+        cmocka_unit_test_setup_teardown(test_synthetic_views, setup_gl, teardown_gl),
+        cmocka_unit_test_setup_teardown(test_edge_cases, setup_gl, teardown_gl),
+        cmocka_unit_test_setup_teardown(test_resize, setup_gl, teardown_gl),
+        cmocka_unit_test(test_threads),
+    };
+    int rc = cmocka_run_group_tests_name("glwarp", tests, NULL, NULL);
+    printf("glwarp: largest GL-vs-CPU difference over all comparisons: %d level(s)\n", g_max_seen);
+    (void)now_ms;
+    return rc;
+}
