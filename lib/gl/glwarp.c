@@ -261,11 +261,11 @@ static int glw_finite_warp(const double m[9])
 }
 
 /* The core of a frame: target and texture ready, program bound. */
-static int glw_draw(spsw_glwarp_t *g, const double m[9], const spsw_plane_t *base,
-                    const float bgp[4], int width, int height)
+static int glw_draw(spsw_glwarp_t *g, const double m[9], double sw, double sh,
+                    const spsw_plane_t *base, const float bgp[4])
 {
     glBindFramebuffer(GL_FRAMEBUFFER, g->fbo);
-    glViewport(0, 0, width, height);
+    glViewport(0, 0, g->fb_w, g->fb_h);
     glDisable(GL_BLEND);
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_CULL_FACE);
@@ -288,9 +288,9 @@ static int glw_draw(spsw_glwarp_t *g, const double m[9], const spsw_plane_t *bas
         double x = m[0] * u + m[1] * v + m[2];
         double y = m[3] * u + m[4] * v + m[5];
         double w = m[6] * u + m[7] * v + m[8];
-        /* screen pixel x -> NDC 2x/width - 1, and the same for y without the
-         * usual flip: screen row r is GL window row r. */
-        double cx = 2.0 * x / width - w, cy = 2.0 * y / height - w;
+        /* screen x -> NDC 2x/sw - 1, and the same for y without the usual
+         * flip: screen row r is GL window row r. */
+        double cx = 2.0 * x / sw - w, cy = 2.0 * y / sh - w;
         vtx[0][i][0] = (float)cx;
         vtx[0][i][1] = (float)cy;
         vtx[0][i][2] = 0.0f;
@@ -340,8 +340,11 @@ static int glw_read(spsw_glwarp_t *g, uint8_t *rgba8, int width, int height, siz
     return glw_check(g, "reading the screen back");
 }
 
-static int glw_frame(spsw_glwarp_t *g, const double m[9], const spsw_plane_t *base,
-                     const float bg[4], uint8_t *rgba8, int width, int height, size_t stride)
+/* m maps the base plane to a screen of sw x sh pixels; the output image of
+ * width x height covers that screen (scaled when the sizes differ). */
+static int glw_frame(spsw_glwarp_t *g, const double m[9], double sw, double sh,
+                     const spsw_plane_t *base, const float bg[4], uint8_t *rgba8, int width,
+                     int height, size_t stride)
 {
     float bgp[4] = { 0, 0, 0, 0 };
     if (bg) {
@@ -359,7 +362,7 @@ static int glw_frame(spsw_glwarp_t *g, const double m[9], const spsw_plane_t *ba
         rc = glw_upload(g, base);
     if (!rc) {
         glUseProgram(g->prog);
-        rc = glw_draw(g, m, base, bgp, width, height);
+        rc = glw_draw(g, m, sw, sh, base, bgp);
     }
     if (!rc)
         rc = glw_read(g, rgba8, width, height, stride);
@@ -387,7 +390,11 @@ int spsw_glwarp_warp(void *user, const spsw_factor_t *f, const spsw_plane_t *bas
         glw_seterr(g, "GL warp: warp matrix is singular or not finite");
         return SPSW_EINVAL;
     }
-    return glw_frame(g, f->warp, base, bg, rgba8, width, height, stride);
+    /* f->warp maps to the camera's screen; like spsw_warp_cpu, an output of
+     * another size shows that screen scaled. */
+    double sw = f->camera.width > 0 ? f->camera.width : width;
+    double sh = f->camera.height > 0 ? f->camera.height : height;
+    return glw_frame(g, f->warp, sw, sh, base, bg, rgba8, width, height, stride);
 }
 
 /* Start-up self-test on a 2x2 screen: a 1x2 texture (opaque red over a
@@ -404,7 +411,7 @@ static int glw_selftest(spsw_glwarp_t *g)
     const uint8_t want[16] = { 255, 0, 0, 255, 0, 255, 0, 255, 0, 128, 128, 255, 0, 255, 0, 255 };
     uint8_t got[16];
     memset(got, 0x5a, sizeof got);
-    int rc = glw_frame(g, m, &p, bg, got, 2, 2, 8);
+    int rc = glw_frame(g, m, 2, 2, &p, bg, got, 2, 2, 8);
     if (rc)
         return rc;
     for (int i = 0; i < 16; i++) {

@@ -91,8 +91,8 @@ static uint8_t ref_q(double x)
 }
 
 /* The warp contract, in double (see the header of this file). */
-static void ref_warp(const double m[9], const spsw_plane_t *p, const float bg[4], uint8_t *out,
-                     int width, int height, size_t stride)
+static void ref_warp(const double m[9], double cam_w, double cam_h, const spsw_plane_t *p,
+                     const float bg[4], uint8_t *out, int width, int height, size_t stride)
 {
     double det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
                  m[2] * (m[3] * m[7] - m[4] * m[6]);
@@ -111,7 +111,7 @@ static void ref_warp(const double m[9], const spsw_plane_t *p, const float bg[4]
     }
     for (int py = 0; py < height; py++) {
         for (int px = 0; px < width; px++) {
-            double sx = px + 0.5, sy = py + 0.5;
+            double sx = (px + 0.5) * cam_w / width, sy = (py + 0.5) * cam_h / height;
             double uh = inv[0] * sx + inv[1] * sy + inv[2];
             double vh = inv[3] * sx + inv[4] * sy + inv[5];
             double wh = inv[6] * sx + inv[7] * sy + inv[8];
@@ -178,41 +178,61 @@ static int count_nonbg(const uint8_t *img, int width, int height, size_t stride,
     return n;
 }
 
-/* Warp p with m by GL and by ref_warp; assert <= TOL; returns the maximum. */
-static int check_synthetic(spsw_glwarp_t *g, const char *name, const double m[9],
-                           const spsw_plane_t *p, const float bg[4], int width, int height,
-                           size_t stride)
+/* Warp p with m (to a cam_w x cam_h screen, shown at width x height) by GL,
+ * by spsw_warp_cpu and by ref_warp; assert GL is within TOL of both. */
+static int check_synthetic_cam(spsw_glwarp_t *g, const char *name, const double m[9],
+                               const spsw_plane_t *p, const float bg[4], int cam_w, int cam_h,
+                               int width, int height, size_t stride)
 {
     spsw_factor_t f;
     memset(&f, 0, sizeof f);
     memcpy(f.warp, m, sizeof f.warp);
-    uint8_t *a = malloc((size_t)height * stride), *b = malloc((size_t)height * stride);
+    f.camera.width = cam_w;
+    f.camera.height = cam_h;
+    size_t n = (size_t)height * stride;
+    uint8_t *a = malloc(n), *b = malloc(n), *c = malloc(n);
     assert_non_null(a);
     assert_non_null(b);
-    memset(a, 0x33, (size_t)height * stride);
-    memset(b, 0x33, (size_t)height * stride);
+    assert_non_null(c);
+    memset(a, 0x33, n);
+    memset(b, 0x33, n);
+    memset(c, 0x33, n);
+    double t0 = now_ms();
     int rc = spsw_glwarp_warp(g, &f, p, bg, a, width, height, stride);
+    double t1 = now_ms();
     if (rc)
         print_message("glwarp error: %s\n", spsw_glwarp_errmsg(g));
     assert_int_equal(rc, 0);
-    ref_warp(m, p, bg, b, width, height, stride);
+    assert_int_equal(spsw_warp_cpu(&f, p, bg, c, width, height, stride), 0);
+    double t2 = now_ms();
+    ref_warp(m, cam_w, cam_h, p, bg, b, width, height, stride);
     long nd = 0;
     int where[3] = { 0, 0, 0 };
-    int d = max_diff(a, b, width, height, stride, &nd, where);
-    int covered = count_nonbg(b, width, height, stride, bg);
-    print_message("  %-34s screen %4dx%-4d plane %4dx%-4d max diff %d (%ld channels differ, "
-                  "%d px off-background)\n",
-                  name, width, height, p->w, p->h, d, nd, covered);
+    int d = max_diff(a, c, width, height, stride, &nd, where);
+    int dref = max_diff(a, b, width, height, stride, NULL, NULL);
+    int covered = count_nonbg(c, width, height, stride, bg);
+    print_message("  %-32s screen %4dx%-4d plane %4dx%-4d max diff %d vs cpu (%ld channels "
+                  "differ), %d vs ref; %d px drawn; gl %.2f ms cpu %.2f ms\n",
+                  name, width, height, p->w, p->h, d, nd, dref, covered, t1 - t0, t2 - t1);
     if (d > TOL)
-        print_message("  worst at (%d,%d) channel %d: gl %d ref %d\n", where[0], where[1],
+        print_message("  worst at (%d,%d) channel %d: gl %d cpu %d\n", where[0], where[1],
                       where[2], a[(size_t)where[1] * stride + 4 * (size_t)where[0] + where[2]],
-                      b[(size_t)where[1] * stride + 4 * (size_t)where[0] + where[2]]);
+                      c[(size_t)where[1] * stride + 4 * (size_t)where[0] + where[2]]);
     if (d > g_max_seen)
         g_max_seen = d;
     assert_true(d <= TOL);
+    assert_true(dref <= TOL);
     free(a);
     free(b);
+    free(c);
     return d;
+}
+
+static int check_synthetic(spsw_glwarp_t *g, const char *name, const double m[9],
+                           const spsw_plane_t *p, const float bg[4], int width, int height,
+                           size_t stride)
+{
+    return check_synthetic_cam(g, name, m, p, bg, width, height, width, height, stride);
 }
 
 /* Affine matrix: screen = s * R(theta) * (u - cu, v - cv) + (cx, cy). */
@@ -460,6 +480,7 @@ static void test_edge_cases(void **state)
     check_synthetic(g, "1 pixel high, turned 90", m, &p, NULL, 40, 80, 160);
     free(px);
     px = make_plane(&p, 0, 0, 1, 1, 4);
+    px[0] = 0.3f, px[1] = 0.6f, px[2] = 0.1f, px[3] = 0.8f; /* (make_plane's hole) */
     affine(m, 4.0, 0, 0, 0, 8, 8);
     check_synthetic(g, "1x1 plane", m, &p, half, 16, 16, 64);
     free(px);
@@ -472,6 +493,14 @@ static void test_edge_cases(void **state)
     px = make_plane(&p, 0, 0, 6, 4, 24);
     affine(m, 1.0, 0, 3, 2, 150, 150);
     check_synthetic(g, "plane smaller than the screen", m, &p, opaque, 300, 300, 1200);
+    free(px);
+
+    /* output size differs from the camera's screen: shown scaled */
+    px = make_plane(&p, 0, 0, 60, 45, 240);
+    affine(m, 2.0, 15, 30, 22, 100, 75);
+    check_synthetic_cam(g, "camera 200x150 shown at 90x70", m, &p, half, 200, 150, 90, 70, 360);
+    check_synthetic_cam(g, "camera 200x150 shown at 333x250", m, &p, half, 200, 150, 333, 250,
+                        4 * 333);
     free(px);
 
     /* odd strides on both sides (not multiples of 4 floats / 4 bytes) */
@@ -492,6 +521,7 @@ static void test_edge_cases(void **state)
     spsw_factor_t f;
     memset(&f, 0, sizeof f);
     memcpy(f.warp, m, sizeof m);
+    f.camera.width = f.camera.height = 80;
     uint8_t img[80 * 80 * 4];
     assert_int_equal(spsw_glwarp_warp(g, &f, &p, half, img, 80, 80, 320), 0);
     assert_true(abs(img[0] - ref_q(0.2 * 0.4)) <= 1);
@@ -530,6 +560,201 @@ static void test_resize(void **state)
         check_synthetic(g, name, m, &p, NULL, sizes[i][0], sizes[i][1], 4 * (size_t)sizes[i][0]);
         free(px);
     }
+}
+
+/* ------------------------------------------------- real volume, real factors */
+
+#define BRAIN "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
+
+typedef struct vol_fixture {
+    spsw_glwarp_t *g;
+    spsw_volume_t *vol;
+    spsw_tf_t *tf;
+    spsw_renderer_t *r;
+    int dims[3];
+} vol_fixture_t;
+
+static int setup_vol(void **state)
+{
+    vol_fixture_t *v = calloc(1, sizeof *v);
+    if (!v)
+        return -1;
+    *state = v;
+    char err[256] = "";
+    if (access(BRAIN, R_OK) != 0)
+        return 0; /* the tests skip */
+    if (spsw_glwarp_create(&v->g, NULL, err, sizeof err)) {
+        print_message("spsw_glwarp_create: %s\n", err);
+        return -1;
+    }
+    if (spsw_volume_read(&v->vol, BRAIN, NULL, err, sizeof err)) {
+        print_message("spsw_volume_read: %s\n", err);
+        return -1;
+    }
+    spsw_volume_desc_t d;
+    double lo, hi;
+    if (spsw_volume_get_desc(v->vol, &d) || spsw_volume_minmax(v->vol, &lo, &hi) ||
+        spsw_tf_create_default(&v->tf, lo, hi, NULL) || spsw_renderer_create(&v->r, NULL) ||
+        spsw_renderer_set_tf(v->r, v->tf))
+        return -1;
+    spsw_shading_t sh;
+    spsw_shading_default(&sh);
+    if (spsw_renderer_set_shading(v->r, &sh))
+        return -1;
+    memcpy(v->dims, d.dims, sizeof v->dims);
+    return 0;
+}
+
+static int teardown_vol(void **state)
+{
+    vol_fixture_t *v = *state;
+    if (!v)
+        return 0;
+    spsw_renderer_destroy(v->r);
+    spsw_tf_destroy(v->tf);
+    spsw_volume_destroy(v->vol);
+    spsw_glwarp_destroy(v->g);
+    free(v);
+    return 0;
+}
+
+typedef struct view {
+    double az, el, dist, fov;
+} view_t;
+
+/* Render `box` (NULL = the whole volume) for a view into its footprint and
+ * warp it both ways; returns the maximum difference. */
+static int check_view(vol_fixture_t *v, const char *label, const view_t *vw, int width,
+                      int height, const spsw_box_t *box_in, const float bg[4])
+{
+    spsw_camera_t cam;
+    spsw_factor_t f;
+    assert_int_equal(spsw_camera_orbit(&cam, v->dims, NULL, vw->az, vw->el, vw->dist, vw->fov,
+                                       width, height), 0);
+    int rc = spsw_factor_compute(&f, &cam, v->dims, NULL);
+    if (rc)
+        print_message("factor az %g el %g dist %g fov %g: %s\n", vw->az, vw->el, vw->dist,
+                      vw->fov, spsw_strerror(rc));
+    assert_int_equal(rc, 0);
+    spsw_box_t box = { { 0, 0, 0 }, { v->dims[0], v->dims[1], v->dims[2] } };
+    if (box_in)
+        box = *box_in;
+    spsw_rect_t fp;
+    assert_int_equal(spsw_box_footprint(&f, &box, &fp), 0);
+    spsw_plane_t plane;
+    assert_int_equal(spsw_plane_alloc(&plane, &fp, NULL), 0);
+    double t0 = now_ms();
+    rc = spsw_render_box(v->r, v->vol, &f, &box, &plane);
+    if (rc)
+        print_message("render: %s\n", spsw_renderer_errmsg(v->r));
+    assert_int_equal(rc, 0);
+    double t1 = now_ms();
+    size_t stride = 4 * (size_t)width, n = stride * (size_t)height;
+    uint8_t *a = malloc(n), *c = malloc(n);
+    assert_non_null(a);
+    assert_non_null(c);
+    rc = spsw_glwarp_warp(v->g, &f, &plane, bg, a, width, height, stride);
+    if (rc)
+        print_message("glwarp: %s\n", spsw_glwarp_errmsg(v->g));
+    assert_int_equal(rc, 0);
+    double t2 = now_ms();
+    assert_int_equal(spsw_warp_cpu(&f, &plane, bg, c, width, height, stride), 0);
+    double t3 = now_ms();
+    long nd = 0;
+    int where[3] = { 0, 0, 0 };
+    int d = max_diff(a, c, width, height, stride, &nd, where);
+    int drawn = count_nonbg(c, width, height, stride, bg);
+    print_message("  %-6s az %6.1f el %5.1f fov %5.1f dist %5.0f axis %d base %3dx%-3d "
+                  "plane %3dx%-3d@(%d,%d): max diff %d (%ld ch differ), %5.1f%% drawn; "
+                  "render %.0f ms, warp gl %.2f cpu %.2f ms\n",
+                  label, vw->az, vw->el, vw->fov, vw->dist, f.axis, f.width, f.height, plane.w,
+                  plane.h, plane.x, plane.y, d, nd, 100.0 * drawn / (width * height), t1 - t0,
+                  t2 - t1, t3 - t2);
+    if (d > TOL)
+        print_message("  worst at (%d,%d) channel %d: gl %d cpu %d\n", where[0], where[1],
+                      where[2], a[(size_t)where[1] * stride + 4 * (size_t)where[0] + where[2]],
+                      c[(size_t)where[1] * stride + 4 * (size_t)where[0] + where[2]]);
+    if (d > g_max_seen)
+        g_max_seen = d;
+    /* not a vacuous comparison: the head covers a good part of the screen */
+    assert_true(drawn > width * height / 100);
+    assert_true(d <= TOL);
+    free(a);
+    free(c);
+    spsw_plane_free(&plane, NULL);
+    return d;
+}
+
+static const view_t k_views[] = {
+    { 0, 0, 0, 0 },    { 30, 20, 0, 0 },   { 45, 0, 0, 0 },   { 45, 35.26, 0, 0 },
+    { 90, 10, 0, 0 },  { 135, -30, 0, 0 }, { 200, 60, 0, 0 }, { 315, 45, 0, 0 },
+    { 44.9, 0.2, 0, 0 }, { 10, 89, 0, 0 },
+};
+
+static void test_volume_parallel(void **state)
+{
+    vol_fixture_t *v = *state;
+    if (!v->vol) {
+        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
+        skip();
+    }
+    const float bg[4] = { 0.05f, 0.1f, 0.2f, 1.0f };
+    int worst = 0;
+    for (size_t i = 0; i < sizeof k_views / sizeof k_views[0]; i++) {
+        int d = check_view(v, "par", &k_views[i], 256, 256, NULL, bg);
+        worst = d > worst ? d : worst;
+    }
+    print_message("  parallel: %zu views, largest difference %d level(s)\n",
+                  sizeof k_views / sizeof k_views[0], worst);
+}
+
+static void test_volume_perspective(void **state)
+{
+    vol_fixture_t *v = *state;
+    if (!v->vol) {
+        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
+        skip();
+    }
+    const float bg[4] = { 0.05f, 0.1f, 0.2f, 1.0f };
+    int worst = 0;
+    for (size_t i = 0; i < sizeof k_views / sizeof k_views[0]; i++) {
+        view_t vw = k_views[i];
+        vw.fov = 40;
+        int d = check_view(v, "persp", &vw, 256, 256, NULL, bg);
+        worst = d > worst ? d : worst;
+    }
+    /* near-degenerate: wide angle from close by, at and around 45 degrees
+     * (principal-axis switch) and at grazing elevation */
+    static const view_t hard[] = {
+        { 0, 0, 70, 100 },   { 0, 0, 66, 140 },     { 45, 0, 100, 100 },  { 44.5, 1, 95, 110 },
+        { 45, 35.26, 120, 100 }, { 30, 80, 50, 120 }, { 60, 44.8, 90, 110 }, { 170, -60, 60, 130 },
+    };
+    for (size_t i = 0; i < sizeof hard / sizeof hard[0]; i++) {
+        int d = check_view(v, "wide", &hard[i], 256, 256, NULL, bg);
+        worst = d > worst ? d : worst;
+    }
+    print_message("  perspective: %zu views, largest difference %d level(s)\n",
+                  sizeof k_views / sizeof k_views[0] + sizeof hard / sizeof hard[0], worst);
+}
+
+/* Non-square screens, partial planes of a sub-box, transparent background. */
+static void test_volume_partial(void **state)
+{
+    vol_fixture_t *v = *state;
+    if (!v->vol) {
+        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
+        skip();
+    }
+    spsw_box_t half = { { v->dims[0] / 2, 0, 0 }, { v->dims[0], v->dims[1], v->dims[2] } };
+    spsw_box_t corner = { { 0, v->dims[1] / 3, v->dims[2] / 2 },
+                          { v->dims[0] / 2, v->dims[1], v->dims[2] } };
+    const view_t a = { 30, 20, 0, 0 }, b = { 120, -25, 0, 35 };
+    check_view(v, "half", &a, 320, 200, &half, NULL);
+    check_view(v, "half", &b, 200, 320, &half, NULL);
+    check_view(v, "corner", &a, 300, 300, &corner, NULL);
+    check_view(v, "corner", &b, 160, 90, &corner, NULL);
+    const view_t big = { 45, 30, 0, 30 };
+    check_view(v, "big", &big, 1024, 768, NULL, NULL);
 }
 
 /* --------------------------------------------------- llvmpipe thread count */
@@ -621,10 +846,12 @@ int main(int argc, char **argv)
         cmocka_unit_test_setup_teardown(test_synthetic_views, setup_gl, teardown_gl),
         cmocka_unit_test_setup_teardown(test_edge_cases, setup_gl, teardown_gl),
         cmocka_unit_test_setup_teardown(test_resize, setup_gl, teardown_gl),
+        cmocka_unit_test_setup_teardown(test_volume_parallel, setup_vol, teardown_vol),
+        cmocka_unit_test_setup_teardown(test_volume_perspective, setup_vol, teardown_vol),
+        cmocka_unit_test_setup_teardown(test_volume_partial, setup_vol, teardown_vol),
         cmocka_unit_test(test_threads),
     };
     int rc = cmocka_run_group_tests_name("glwarp", tests, NULL, NULL);
     printf("glwarp: largest GL-vs-CPU difference over all comparisons: %d level(s)\n", g_max_seen);
-    (void)now_ms;
     return rc;
 }
