@@ -1,0 +1,190 @@
+/* Partial images and the premultiplied "over" operator. */
+#include <string.h>
+
+#include "internal.h"
+
+SPSW_API int spsw_plane_alloc(spsw_plane_t *p, const spsw_rect_t *r, const spsw_allocator_t *alloc)
+{
+    if (!p || !r || r->w < 0 || r->h < 0) return SPSW_EINVAL;
+    memset(p, 0, sizeof *p);
+    p->x = r->x;
+    p->y = r->y;
+    p->w = r->w;
+    p->h = r->h;
+    p->stride = 4 * (size_t)r->w;
+    if (r->w == 0 || r->h == 0) return SPSW_OK;
+    size_t n;
+    if (spsw__mul_size(p->stride, (size_t)r->h, &n)) return SPSW_ERANGE;
+    p->rgba = spsw__calloc(alloc, n, sizeof(float));
+    if (!p->rgba) return SPSW_ENOMEM;
+    return SPSW_OK;
+}
+
+SPSW_API void spsw_plane_free(spsw_plane_t *p, const spsw_allocator_t *alloc)
+{
+    if (!p) return;
+    spsw__free(alloc, p->rgba);
+    p->rgba = NULL;
+}
+
+SPSW_API void spsw_plane_clear(spsw_plane_t *p)
+{
+    if (!p || !p->rgba) return;
+    for (int y = 0; y < p->h; y++) memset(p->rgba + (size_t)y * p->stride, 0, sizeof(float) * 4 * (size_t)p->w);
+}
+
+SPSW_API void spsw_rect_union(const spsw_rect_t *a, const spsw_rect_t *b, spsw_rect_t *out)
+{
+    int ea = !a || a->w <= 0 || a->h <= 0, eb = !b || b->w <= 0 || b->h <= 0;
+    if (ea && eb) { *out = (spsw_rect_t){0, 0, 0, 0}; return; }
+    if (ea) { *out = *b; return; }
+    if (eb) { *out = *a; return; }
+    int x0 = a->x < b->x ? a->x : b->x, y0 = a->y < b->y ? a->y : b->y;
+    int x1 = a->x + a->w > b->x + b->w ? a->x + a->w : b->x + b->w;
+    int y1 = a->y + a->h > b->y + b->h ? a->y + a->h : b->y + b->h;
+    *out = (spsw_rect_t){x0, y0, x1 - x0, y1 - y0};
+}
+
+static int plane_ok(const spsw_plane_t *p)
+{
+    if (!p || p->w < 0 || p->h < 0) return 0;
+    if (p->w == 0 || p->h == 0) return 1;
+    return p->rgba != NULL && p->stride >= 4 * (size_t)p->w;
+}
+
+static int contains(const spsw_plane_t *d, const spsw_plane_t *s)
+{
+    if (s->w == 0 || s->h == 0) return 1;
+    return s->x >= d->x && s->y >= d->y && s->x + s->w <= d->x + d->w && s->y + s->h <= d->y + d->h;
+}
+
+SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front)
+{
+    if (!plane_ok(dst) || !plane_ok(src)) return SPSW_EINVAL;
+    if (!contains(dst, src)) return SPSW_ERANGE;
+    for (int y = 0; y < src->h; y++) {
+        const float *s = src->rgba + (size_t)y * src->stride;
+        float *d = dst->rgba + (size_t)(y + src->y - dst->y) * dst->stride + 4 * (size_t)(src->x - dst->x);
+        if (src_in_front) {
+            for (int x = 0; x < src->w; x++, s += 4, d += 4) {
+                float t = 1.0f - s[3];
+                d[0] = s[0] + t * d[0];
+                d[1] = s[1] + t * d[1];
+                d[2] = s[2] + t * d[2];
+                d[3] = s[3] + t * d[3];
+            }
+        } else {
+            for (int x = 0; x < src->w; x++, s += 4, d += 4) {
+                float t = 1.0f - d[3];
+                d[0] += t * s[0];
+                d[1] += t * s[1];
+                d[2] += t * s[2];
+                d[3] += t * s[3];
+            }
+        }
+    }
+    return SPSW_OK;
+}
+
+static int same_rect(const spsw_plane_t *a, const spsw_plane_t *b)
+{
+    return a->x == b->x && a->y == b->y && a->w == b->w && a->h == b->h;
+}
+
+SPSW_API int spsw_composite_over(const spsw_plane_t *front, const spsw_plane_t *back, spsw_plane_t *out)
+{
+    if (!plane_ok(front) || !plane_ok(back) || !plane_ok(out)) return SPSW_EINVAL;
+    if (!contains(out, front) || !contains(out, back)) return SPSW_ERANGE;
+    if (out->rgba && out->rgba == back->rgba) {
+        if (!same_rect(out, back)) return SPSW_EINVAL;
+        return spsw_plane_merge(out, front, 1);
+    }
+    if (out->rgba && out->rgba == front->rgba) {
+        if (!same_rect(out, front)) return SPSW_EINVAL;
+        return spsw_plane_merge(out, back, 0);
+    }
+    spsw_plane_clear(out);
+    int rc = spsw_plane_merge(out, back, 0); /* 0 + (1 - 0) * back: an exact copy */
+    if (rc < 0) return rc;
+    return spsw_plane_merge(out, front, 1);
+}
+
+typedef struct {
+    const spsw_partition_t *p;
+    const spsw_factor_t *f;
+    const spsw_plane_t *planes;
+    const spsw_allocator_t *alloc;
+} tree_t;
+
+static void subtree_rect(const tree_t *t, int node, spsw_rect_t *r)
+{
+    const spsw_kdnode_t *nd = &t->p->nodes[node];
+    if (nd->axis < 0) {
+        const spsw_plane_t *pl = &t->planes[nd->box];
+        *r = (spsw_rect_t){pl->x, pl->y, pl->w, pl->h};
+        return;
+    }
+    spsw_rect_t a, b;
+    subtree_rect(t, nd->child[0], &a);
+    subtree_rect(t, nd->child[1], &b);
+    spsw_rect_union(&a, &b, r);
+}
+
+/* Composite the subtree into a plane; *owned says whether it must be freed. */
+static int tree_rec(const tree_t *t, int node, spsw_plane_t *res, int *owned)
+{
+    const spsw_kdnode_t *nd = &t->p->nodes[node];
+    if (nd->axis < 0) {
+        *res = t->planes[nd->box];
+        *owned = 0;
+        return SPSW_OK;
+    }
+    int fc = spsw_partition_front_child(t->p, node, t->f);
+    spsw_plane_t a, b;
+    int oa = 0, ob = 0;
+    int rc = tree_rec(t, nd->child[fc], &a, &oa);
+    if (rc == SPSW_OK) rc = tree_rec(t, nd->child[1 - fc], &b, &ob);
+    if (rc == SPSW_OK) {
+        spsw_rect_t ra = {a.x, a.y, a.w, a.h}, rb = {b.x, b.y, b.w, b.h}, u;
+        spsw_rect_union(&ra, &rb, &u);
+        if (oa && same_rect(&a, &(spsw_plane_t){u.x, u.y, u.w, u.h, 0, 0})) {
+            rc = spsw_plane_merge(&a, &b, 0);
+            *res = a; *owned = 1; oa = 0;
+        } else if (ob && same_rect(&b, &(spsw_plane_t){u.x, u.y, u.w, u.h, 0, 0})) {
+            rc = spsw_plane_merge(&b, &a, 1);
+            *res = b; *owned = 1; ob = 0;
+        } else {
+            rc = spsw_plane_alloc(res, &u, t->alloc);
+            if (rc == SPSW_OK) {
+                rc = spsw_composite_over(&a, &b, res);
+                *owned = 1;
+                if (rc < 0) { spsw_plane_free(res, t->alloc); *owned = 0; }
+            }
+        }
+    }
+    if (oa) spsw_plane_free(&a, t->alloc);
+    if (ob) spsw_plane_free(&b, t->alloc);
+    return rc;
+}
+
+SPSW_API int spsw_composite_tree(const spsw_partition_t *p, const spsw_factor_t *f,
+                                 const spsw_plane_t *planes, spsw_plane_t *out,
+                                 const spsw_allocator_t *alloc)
+{
+    if (!p || !f || !planes || !plane_ok(out)) return SPSW_EINVAL;
+    for (int i = 0; i < p->n; i++)
+        if (!plane_ok(&planes[i])) return SPSW_EINVAL;
+    tree_t t = {p, f, planes, alloc};
+    spsw_rect_t all;
+    subtree_rect(&t, 0, &all);
+    spsw_plane_t whole = {all.x, all.y, all.w, all.h, 0, NULL};
+    if (!contains(out, &whole)) return SPSW_ERANGE;
+    spsw_plane_t res;
+    int owned = 0;
+    int rc = tree_rec(&t, 0, &res, &owned);
+    if (rc < 0) return rc;
+    spsw_plane_clear(out);
+    rc = spsw_plane_merge(out, &res, 0);
+    if (owned) spsw_plane_free(&res, alloc);
+    return rc;
+}

@@ -1,0 +1,182 @@
+/* Cross-file internals of the spsw core.  Not installed; symbols spsw__*. */
+#ifndef SPSW_INTERNAL_H
+#define SPSW_INTERNAL_H
+
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+#include "spsw.h"
+
+#define SPSW__ERRMSG_LEN 256
+
+/* Allocation through an optional allocator (NULL = malloc/free). */
+void *spsw__alloc(const spsw_allocator_t *a, size_t size);
+void *spsw__calloc(const spsw_allocator_t *a, size_t n, size_t size); /* overflow-checked */
+void spsw__free(const spsw_allocator_t *a, void *p);
+void spsw__alloc_copy(spsw_allocator_t *dst, const spsw_allocator_t *src);
+
+/* Overflow-checked size arithmetic: 0 on success, -1 on overflow. */
+int spsw__mul_size(size_t a, size_t b, size_t *out);
+
+/* snprintf into an optional error buffer. */
+void spsw__seterr(char *err, size_t errlen, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
+struct spsw_volume {
+    spsw_allocator_t alloc;
+    spsw_dtype_t dtype;
+    int dims[3], offset[3], domain[3];
+    ptrdiff_t strides[3];
+    const unsigned char *data;
+    void *owned;           /* non-NULL when the volume owns its data */
+    double spacing[3];
+};
+
+/* Scalar at array-local index (no bounds checks). */
+static inline float spsw__voxel(const spsw_volume_t *v, int x, int y, int z)
+{
+    const unsigned char *p = v->data + (ptrdiff_t)x * v->strides[0] + (ptrdiff_t)y * v->strides[1] +
+                             (ptrdiff_t)z * v->strides[2];
+    switch (v->dtype) {
+    case SPSW_U8: return (float)*p;
+    case SPSW_U16: { uint16_t s; memcpy(&s, p, 2); return (float)s; }
+    default: { float f; memcpy(&f, p, 4); return f; }
+    }
+}
+
+/* Does the volume's array hold the global region [lo, hi)? */
+int spsw__volume_holds(const spsw_volume_t *v, const spsw_box_t *region);
+
+struct spsw_tf {
+    spsw_allocator_t alloc;
+    int entries;
+    double vmin, vmax;
+    double g_lo, g_hi;
+    float *table;          /* entries * 4: r, g, b, a */
+};
+
+/* Classification and shading shared by shear-warp and ray casting. */
+typedef struct spsw__classify {
+    const float *table;    /* rgba */
+    int entries;
+    float vmin, scale;     /* index = (value - vmin) * scale */
+    int grad_ramp;         /* modulate opacity by gradient magnitude */
+    float g_lo, g_inv;
+    int shade;
+    float ka, kd, ks, shininess;
+    int n_lights;
+    float L[SPSW_MAX_LIGHTS][3];   /* unit, world space, towards the light */
+    float Hv[SPSW_MAX_LIGHTS][3];  /* unit half vectors, world space */
+    float Lc[SPSW_MAX_LIGHTS][3];
+    float inv_spacing[3];  /* index-space gradient -> world-space gradient */
+    float ert;             /* early ray termination threshold (>= 1: off) */
+} spsw__classify_t;
+
+/* Prepare classification for a factorised view.  0 or negative status. */
+int spsw__classify_init(spsw__classify_t *c, const spsw_tf_t *tf, const spsw_shading_t *sh,
+                        const spsw_factor_t *f, float ert);
+
+/* Sample classification in two steps so that transparent samples cost only
+ * a table lookup: spsw__tf_alpha() looks the scalar up (returns the table
+ * opacity, 0 = nothing to add, and the lookup position), spsw__shade()
+ * finishes with the index-space gradient g (data units per voxel) and the
+ * opacity exponent e (sample distance / unit), writing premultiplied rgba
+ * and returning the corrected opacity. */
+typedef struct { int i; float fr; } spsw__tfpos_t;
+static inline float spsw__tf_alpha(const spsw__classify_t *c, float value, spsw__tfpos_t *pos);
+static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *pos, float a,
+                                const float g[3], float e, float out[4]);
+
+struct spsw_partition {
+    spsw_allocator_t alloc;
+    int domain[3];
+    int n;                 /* boxes */
+    int n_nodes;
+    spsw_box_t *boxes;
+    spsw_kdnode_t *nodes;
+};
+
+struct spsw_renderer {
+    spsw_allocator_t alloc;
+    const spsw_tf_t *tf;
+    spsw_shading_t shading;
+    float ert;
+    int threads;
+    char errmsg[SPSW__ERRMSG_LEN];
+};
+
+void spsw__renderer_error(spsw_renderer_t *r, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+
+/* Base-plane pixel range of a box's owned samples along one in-slice axis
+ * for a slice with the given scale and translation: [*p0, *p1). */
+void spsw__owned_pixels(int lo, int hi, int n, double s, double t, int limit, int *p0, int *p1);
+
+/* Matrix helpers (row-major 4x4). */
+void spsw__mat4_mul(const double a[16], const double b[16], double out[16]);
+int spsw__mat4_invert(const double m[16], double out[16]);
+void spsw__mat4_apply(const double m[16], const double p[4], double out[4]);
+
+/* Run fn(arg, t, nthreads) on nthreads threads (t = 0..n-1); 0 or SPSW_ENOMEM. */
+int spsw__parallel(int nthreads, void (*fn)(void *arg, int t, int nt), void *arg);
+
+/* ------------------------------------------------------------------ */
+#include <math.h>
+static inline float spsw__tf_alpha(const spsw__classify_t *c, float value, spsw__tfpos_t *pos)
+{
+    float fi = (value - c->vmin) * c->scale;
+    const int last = c->entries - 1;
+    int i;
+    float fr;
+    if (!(fi > 0.0f)) { i = 0; fr = 0.0f; }
+    else if (fi >= (float)last) { i = last - 1; fr = 1.0f; }
+    else { i = (int)fi; fr = fi - (float)i; if (i >= last) { i = last - 1; fr = 1.0f; } }
+    pos->i = i;
+    pos->fr = fr;
+    const float *t0 = c->table + 4 * i;
+    return t0[3] + fr * (t0[7] - t0[3]);
+}
+
+static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *pos, float a,
+                                const float g[3], float e, float out[4])
+{
+    const float *t0 = c->table + 4 * pos->i, *t1 = t0 + 4;
+    const float fr = pos->fr;
+    float gw[3] = {g[0] * c->inv_spacing[0], g[1] * c->inv_spacing[1], g[2] * c->inv_spacing[2]};
+    float gm = sqrtf(gw[0] * gw[0] + gw[1] * gw[1] + gw[2] * gw[2]);
+    if (c->grad_ramp) {
+        float m = (gm - c->g_lo) * c->g_inv;
+        m = m < 0.0f ? 0.0f : (m > 1.0f ? 1.0f : m);
+        a *= m;
+        if (a <= 0.0f) return 0.0f;
+    }
+    if (a > 1.0f) a = 1.0f;
+    /* opacity correction for the sample distance: 1 - (1 - a)^e */
+    if (e != 1.0f) a = (a >= 1.0f) ? 1.0f : -expm1f(e * log1pf(-a));
+    float r = t0[0] + fr * (t1[0] - t0[0]);
+    float gg = t0[1] + fr * (t1[1] - t0[1]);
+    float b = t0[2] + fr * (t1[2] - t0[2]);
+    if (c->shade) {
+        float cr = c->ka, cg = c->ka, cb = c->ka, sr = 0.0f, sg = 0.0f, sb = 0.0f;
+        if (gm > 1e-6f) {
+            float inv = 1.0f / gm;
+            float n0 = gw[0] * inv, n1 = gw[1] * inv, n2 = gw[2] * inv;
+            for (int l = 0; l < c->n_lights; l++) {
+                float d = fabsf(n0 * c->L[l][0] + n1 * c->L[l][1] + n2 * c->L[l][2]);
+                float h = fabsf(n0 * c->Hv[l][0] + n1 * c->Hv[l][1] + n2 * c->Hv[l][2]);
+                float sp = c->ks > 0.0f ? powf(h, c->shininess) * c->ks : 0.0f;
+                cr += c->kd * d * c->Lc[l][0]; cg += c->kd * d * c->Lc[l][1]; cb += c->kd * d * c->Lc[l][2];
+                sr += sp * c->Lc[l][0]; sg += sp * c->Lc[l][1]; sb += sp * c->Lc[l][2];
+            }
+        }
+        r = r * cr + sr; gg = gg * cg + sg; b = b * cb + sb;
+        if (r > 1.0f) r = 1.0f;
+        if (gg > 1.0f) gg = 1.0f;
+        if (b > 1.0f) b = 1.0f;
+    }
+    out[0] = r * a; out[1] = gg * a; out[2] = b * a; out[3] = a;
+    return a;
+}
+
+#endif

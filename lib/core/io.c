@@ -1,0 +1,513 @@
+/* Volume readers (.den, NRRD, raw) and procedural volumes. */
+#include <ctype.h>
+#include <errno.h>
+#include <limits.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#ifdef SPSW_HAVE_ZLIB
+#include <zlib.h>
+#endif
+
+#include "internal.h"
+
+#define MAX_AXIS 65536
+
+static int make_owned(spsw_volume_t **out, spsw_dtype_t dt, const int dims[3], const double sp[3],
+                      void *buf)
+{
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = dt;
+    d.data = buf;
+    for (int i = 0; i < 3; i++) {
+        d.dims[i] = dims[i];
+        d.spacing[i] = sp ? sp[i] : 1.0;
+    }
+    int rc = spsw_volume_create(out, &d, NULL);
+    if (rc < 0) {
+        free(buf);
+        return rc;
+    }
+    (*out)->owned = buf; /* buffer from malloc: volumes made here use the default allocator */
+    return SPSW_OK;
+}
+
+static int check_dims(const int dims[3], size_t elem, size_t *bytes, char *err, size_t errlen)
+{
+    size_t n = elem;
+    for (int i = 0; i < 3; i++) {
+        if (dims[i] < 2 || dims[i] > MAX_AXIS) {
+            spsw__seterr(err, errlen, "volume size %d on axis %d out of range 2..%d", dims[i], i,
+                         MAX_AXIS);
+            return SPSW_EFORMAT;
+        }
+        if (spsw__mul_size(n, (size_t)dims[i], &n)) return SPSW_ERANGE;
+    }
+    *bytes = n;
+    return SPSW_OK;
+}
+
+static void swap_bytes(void *buf, size_t n, size_t elem)
+{
+    unsigned char *p = buf;
+    if (elem == 1) return;
+    for (size_t i = 0; i < n; i++, p += elem)
+        for (size_t a = 0, b = elem - 1; a < b; a++, b--) {
+            unsigned char t = p[a];
+            p[a] = p[b];
+            p[b] = t;
+        }
+}
+
+static int read_exact(FILE *f, void *buf, size_t n, const char *path, char *err, size_t errlen)
+{
+    size_t got = fread(buf, 1, n, f);
+    if (got != n) {
+        if (ferror(f)) {
+            spsw__seterr(err, errlen, "%s: read error: %s", path, strerror(errno));
+            return SPSW_EIO;
+        }
+        spsw__seterr(err, errlen, "%s: truncated: expected %zu data bytes, found %zu", path, n, got);
+        return SPSW_ETRUNC;
+    }
+    return SPSW_OK;
+}
+
+static int host_big_endian(void)
+{
+    const uint16_t one = 1;
+    unsigned char b;
+    memcpy(&b, &one, 1);
+    return b == 0;
+}
+
+/* ---------------------------------------------------------------- .den */
+static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
+                    size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return SPSW_EIO;
+    }
+    unsigned char h[62];
+    size_t got = fread(h, 1, sizeof h, f);
+    if (got != sizeof h) {
+        fclose(f);
+        spsw__seterr(err, errlen, "%s: truncated .den header (%zu of 62 bytes)", path, got);
+        return got == 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
+    }
+    int swab;
+    if (h[0] == 1 && h[1] == 0) swab = host_big_endian();
+    else if (h[0] == 0 && h[1] == 1) swab = !host_big_endian();
+    else {
+        fclose(f);
+        spsw__seterr(err, errlen, "%s: not a VolPack .den file (bad version field)", path);
+        return SPSW_EFORMAT;
+    }
+    /* little-endian view of the header: fields as written by the file's host */
+    int le = (h[0] == 1);
+    int dims[3];
+    for (int i = 0; i < 3; i++) {
+        const unsigned char *p = h + 2 + 2 * (24 + i); /* map_len after 8 triples of shorts */
+        dims[i] = le ? (p[0] | p[1] << 8) : (p[1] | p[0] << 8);
+    }
+    const unsigned char *q = h + 58;
+    uint32_t len = le ? (uint32_t)(q[0] | q[1] << 8 | q[2] << 16 | (uint32_t)q[3] << 24)
+                      : (uint32_t)(q[3] | q[2] << 8 | q[1] << 16 | (uint32_t)q[0] << 24);
+    (void)swab;
+    size_t bytes;
+    int rc = check_dims(dims, 1, &bytes, err, errlen);
+    if (rc < 0) {
+        fclose(f);
+        return rc;
+    }
+    if ((size_t)len != bytes) {
+        fclose(f);
+        spsw__seterr(err, errlen, "%s: inconsistent .den header: length %u but %dx%dx%d", path, len,
+                     dims[0], dims[1], dims[2]);
+        return SPSW_EFORMAT;
+    }
+    void *buf = malloc(bytes);
+    if (!buf) {
+        fclose(f);
+        return SPSW_ENOMEM;
+    }
+    rc = read_exact(f, buf, bytes, path, err, errlen);
+    fclose(f);
+    if (rc < 0) {
+        free(buf);
+        return rc;
+    }
+    return make_owned(out, SPSW_U8, dims, o ? o->spacing : NULL, buf);
+}
+
+/* ---------------------------------------------------------------- raw */
+static int read_raw(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
+                    size_t errlen)
+{
+    if (!o) {
+        spsw__seterr(err, errlen, "%s: raw file needs dims and dtype", path);
+        return SPSW_EINVAL;
+    }
+    size_t elem = spsw_dtype_size(o->dtype);
+    if (!elem) {
+        spsw__seterr(err, errlen, "%s: raw file needs a dtype (u8, u16, f32)", path);
+        return SPSW_EINVAL;
+    }
+    size_t bytes;
+    int rc = check_dims(o->dims, elem, &bytes, err, errlen);
+    if (rc < 0) return rc == SPSW_EFORMAT ? SPSW_EINVAL : rc;
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return SPSW_EIO;
+    }
+    if (o->header_bytes && fseek(f, (long)o->header_bytes, SEEK_SET) != 0) {
+        fclose(f);
+        spsw__seterr(err, errlen, "%s: cannot skip %zu header bytes", path, o->header_bytes);
+        return SPSW_EIO;
+    }
+    void *buf = malloc(bytes);
+    if (!buf) {
+        fclose(f);
+        return SPSW_ENOMEM;
+    }
+    rc = read_exact(f, buf, bytes, path, err, errlen);
+    fclose(f);
+    if (rc < 0) {
+        free(buf);
+        return rc;
+    }
+    if (o->big_endian != host_big_endian()) swap_bytes(buf, bytes / elem, elem);
+    return make_owned(out, o->dtype, o->dims, o->spacing, buf);
+}
+
+/* ---------------------------------------------------------------- NRRD */
+static char *trim(char *s)
+{
+    while (isspace((unsigned char)*s)) s++;
+    size_t n = strlen(s);
+    while (n && isspace((unsigned char)s[n - 1])) s[--n] = 0;
+    return s;
+}
+
+static int nrrd_type(const char *t, spsw_dtype_t *dt)
+{
+    static const char *u8[] = {"uchar", "unsigned char", "uint8", "uint8_t", NULL};
+    static const char *u16[] = {"ushort", "unsigned short", "unsigned short int", "uint16",
+                                "uint16_t", NULL};
+    static const char *f32[] = {"float", NULL};
+    for (int i = 0; u8[i]; i++)
+        if (!strcmp(t, u8[i])) { *dt = SPSW_U8; return 0; }
+    for (int i = 0; u16[i]; i++)
+        if (!strcmp(t, u16[i])) { *dt = SPSW_U16; return 0; }
+    for (int i = 0; f32[i]; i++)
+        if (!strcmp(t, f32[i])) { *dt = SPSW_F32; return 0; }
+    return -1;
+}
+
+static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
+                     size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return SPSW_EIO;
+    }
+    char line[4096];
+    int rc = SPSW_OK;
+    if (!fgets(line, sizeof line, f) || strncmp(line, "NRRD000", 7) != 0) {
+        fclose(f);
+        spsw__seterr(err, errlen, "%s: not a NRRD file (no NRRD000x magic)", path);
+        return SPSW_EFORMAT;
+    }
+    spsw_dtype_t dt = 0;
+    int have_type = 0, dim = 0, dims[3] = {0, 0, 0}, gzip = 0, big = 0;
+    long byte_skip = 0, line_skip = 0;
+    double sp[3] = {1, 1, 1};
+    char datafile[2048] = "";
+    int ln = 1;
+    while (fgets(line, sizeof line, f)) {
+        ln++;
+        if (strchr(line, '\n') == NULL && !feof(f)) {
+            rc = SPSW_EFORMAT;
+            spsw__seterr(err, errlen, "%s:%d: header line too long", path, ln);
+            break;
+        }
+        char *s = trim(line);
+        if (*s == 0) break; /* end of header */
+        if (*s == '#') continue;
+        char *colon = strstr(s, ":=");
+        if (colon) continue; /* key/value pairs: ignored */
+        colon = strchr(s, ':');
+        if (!colon) {
+            rc = SPSW_EFORMAT;
+            spsw__seterr(err, errlen, "%s:%d: malformed header line", path, ln);
+            break;
+        }
+        *colon = 0;
+        char *key = trim(s), *val = trim(colon + 1);
+        if (!strcmp(key, "type")) {
+            if (nrrd_type(val, &dt)) {
+                rc = SPSW_EUNSUPPORTED;
+                spsw__seterr(err, errlen, "%s: NRRD type '%s' not supported (uint8, uint16, float)",
+                             path, val);
+                break;
+            }
+            have_type = 1;
+        } else if (!strcmp(key, "dimension")) {
+            dim = atoi(val);
+        } else if (!strcmp(key, "sizes")) {
+            if (sscanf(val, "%d %d %d", &dims[0], &dims[1], &dims[2]) != 3) {
+                rc = SPSW_EFORMAT;
+                spsw__seterr(err, errlen, "%s: bad sizes '%s'", path, val);
+                break;
+            }
+        } else if (!strcmp(key, "encoding")) {
+            if (!strcmp(val, "raw")) gzip = 0;
+            else if (!strcmp(val, "gzip") || !strcmp(val, "gz")) gzip = 1;
+            else {
+                rc = SPSW_EUNSUPPORTED;
+                spsw__seterr(err, errlen, "%s: NRRD encoding '%s' not supported (raw, gzip)", path,
+                             val);
+                break;
+            }
+        } else if (!strcmp(key, "endian")) {
+            big = !strcmp(val, "big");
+        } else if (!strcmp(key, "spacings")) {
+            double a, b, c;
+            if (sscanf(val, "%lf %lf %lf", &a, &b, &c) == 3 && a > 0 && b > 0 && c > 0) {
+                sp[0] = a; sp[1] = b; sp[2] = c;
+            }
+        } else if (!strcmp(key, "space directions")) {
+            double v[9];
+            if (sscanf(val, " (%lf,%lf,%lf) (%lf,%lf,%lf) (%lf,%lf,%lf)", &v[0], &v[1], &v[2], &v[3],
+                       &v[4], &v[5], &v[6], &v[7], &v[8]) == 9)
+                for (int i = 0; i < 3; i++) {
+                    double n = sqrt(v[3 * i] * v[3 * i] + v[3 * i + 1] * v[3 * i + 1] +
+                                    v[3 * i + 2] * v[3 * i + 2]);
+                    if (n > 0) sp[i] = n;
+                }
+        } else if (!strcmp(key, "byte skip")) {
+            byte_skip = atol(val);
+        } else if (!strcmp(key, "line skip")) {
+            line_skip = atol(val);
+        } else if (!strcmp(key, "data file") || !strcmp(key, "datafile")) {
+            if (strlen(val) >= sizeof datafile - 1) {
+                rc = SPSW_EFORMAT;
+                break;
+            }
+            strcpy(datafile, val);
+        }
+    }
+    if (rc == SPSW_OK && (!have_type || dim != 3)) {
+        rc = SPSW_EFORMAT;
+        spsw__seterr(err, errlen, "%s: NRRD header needs type and dimension: 3", path);
+    }
+    if (rc == SPSW_OK && (byte_skip < 0 || line_skip < 0)) {
+        rc = SPSW_EUNSUPPORTED;
+        spsw__seterr(err, errlen, "%s: negative byte/line skip not supported", path);
+    }
+    size_t elem = spsw_dtype_size(dt), bytes = 0;
+    if (rc == SPSW_OK) rc = check_dims(dims, elem, &bytes, err, errlen);
+    if (rc < 0) {
+        fclose(f);
+        return rc;
+    }
+    char dpath[4096];
+    const char *src = path;
+    if (datafile[0]) {
+        if (!strcmp(datafile, "LIST") || strchr(datafile, '%')) {
+            fclose(f);
+            spsw__seterr(err, errlen, "%s: multi-file NRRD data not supported", path);
+            return SPSW_EUNSUPPORTED;
+        }
+        fclose(f);
+        if (datafile[0] == '/') snprintf(dpath, sizeof dpath, "%s", datafile);
+        else {
+            const char *slash = strrchr(path, '/');
+            int dl = slash ? (int)(slash - path + 1) : 0;
+            snprintf(dpath, sizeof dpath, "%.*s%s", dl, path, datafile);
+        }
+        src = dpath;
+        f = fopen(dpath, "rb");
+        if (!f) {
+            spsw__seterr(err, errlen, "%s: cannot open data file %s: %s", path, dpath, strerror(errno));
+            return SPSW_EIO;
+        }
+    }
+    for (long i = 0; i < line_skip; i++) {
+        int c;
+        while ((c = fgetc(f)) != EOF && c != '\n') {}
+    }
+    if (!gzip && byte_skip && fseek(f, byte_skip, SEEK_CUR) != 0) {
+        fclose(f);
+        return SPSW_EIO;
+    }
+    void *buf = malloc(bytes);
+    if (!buf) {
+        fclose(f);
+        return SPSW_ENOMEM;
+    }
+    if (!gzip) {
+        rc = read_exact(f, buf, bytes, src, err, errlen);
+        fclose(f);
+    } else {
+#ifdef SPSW_HAVE_ZLIB
+        long pos = ftell(f);
+        FILE *g = fopen(src, "rb");
+        fclose(f);
+        gzFile z = NULL;
+        if (g && fseek(g, pos, SEEK_SET) == 0) z = gzdopen(dup(fileno(g)), "rb");
+        if (g) fclose(g);
+        if (!z) {
+            rc = SPSW_EIO;
+            spsw__seterr(err, errlen, "%s: cannot open gzip stream", src);
+        } else {
+            if (byte_skip) gzseek(z, byte_skip, SEEK_SET);
+            size_t done = 0;
+            while (done < bytes) {
+                unsigned chunk = (bytes - done) > (1u << 30) ? (1u << 30) : (unsigned)(bytes - done);
+                int n = gzread(z, (char *)buf + done, chunk);
+                if (n <= 0) break;
+                done += (size_t)n;
+            }
+            int zerr = 0;
+            const char *zmsg = gzerror(z, &zerr);
+            if (done != bytes) {
+                rc = zerr < 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
+                spsw__seterr(err, errlen, "%s: gzip data %s: got %zu of %zu bytes", src,
+                             zerr < 0 ? zmsg : "truncated", done, bytes);
+            }
+            gzclose(z);
+        }
+#else
+        fclose(f);
+        rc = SPSW_EUNSUPPORTED;
+        spsw__seterr(err, errlen, "%s: gzip NRRD needs spsw built with zlib", src);
+#endif
+    }
+    if (rc < 0) {
+        free(buf);
+        return rc;
+    }
+    if (elem > 1 && big != host_big_endian()) swap_bytes(buf, bytes / elem, elem);
+    if (o && o->spacing[0] > 0) memcpy(sp, o->spacing, sizeof sp);
+    return make_owned(out, dt, dims, sp, buf);
+}
+
+static int ends_with(const char *s, const char *suf)
+{
+    size_t a = strlen(s), b = strlen(suf);
+    if (a < b) return 0;
+    for (size_t i = 0; i < b; i++)
+        if (tolower((unsigned char)s[a - b + i]) != suf[i]) return 0;
+    return 1;
+}
+
+SPSW_API int spsw_volume_read(spsw_volume_t **out, const char *path, const spsw_read_opts_t *opts,
+                              char *err, size_t errlen)
+{
+    if (err && errlen) err[0] = 0;
+    if (!out || !path) {
+        spsw__seterr(err, errlen, "NULL argument");
+        return SPSW_EINVAL;
+    }
+    *out = NULL;
+    if (ends_with(path, ".den")) return read_den(out, path, opts, err, errlen);
+    if (ends_with(path, ".nrrd") || ends_with(path, ".nhdr")) return read_nrrd(out, path, opts, err, errlen);
+    return read_raw(out, path, opts, err, errlen);
+}
+
+/* ---------------------------------------------------------------- synthetic */
+static float ml_value(double x, double y, double z)
+{
+    const double fm = 6.0, alpha = 0.25;
+    double r = sqrt(x * x + y * y);
+    double rho = cos(2.0 * M_PI * fm * cos(M_PI * r / 2.0));
+    return (float)((1.0 - sin(M_PI * z / 2.0) + alpha * (1.0 + rho)) / (2.0 * (1.0 + alpha)));
+}
+
+static double smooth01(double e0, double e1, double x)
+{
+    double t = (x - e0) / (e1 - e0);
+    t = t < 0 ? 0 : (t > 1 ? 1 : t);
+    return t * t * (3 - 2 * t);
+}
+
+SPSW_API int spsw_volume_synthetic(spsw_volume_t **out, const char *name, int n,
+                                   const spsw_allocator_t *alloc)
+{
+    if (!out || !name) return SPSW_EINVAL;
+    *out = NULL;
+    char base[64];
+    const char *colon = strchr(name, ':');
+    size_t bl = colon ? (size_t)(colon - name) : strlen(name);
+    if (bl >= sizeof base) return SPSW_EINVAL;
+    memcpy(base, name, bl);
+    base[bl] = 0;
+    if (colon) {
+        char *end;
+        long v = strtol(colon + 1, &end, 10);
+        if (*end || end == colon + 1) return SPSW_EINVAL;
+        if (v < 2 || v > 2048) return SPSW_ERANGE;
+        n = (int)v;
+    }
+    int kind = !strcmp(base, "marschner-lobb") ? 0 : !strcmp(base, "sphere") ? 1 : !strcmp(base, "blobs") ? 2 : -1;
+    if (kind < 0) return SPSW_EINVAL;
+    if (n <= 0) n = kind == 0 ? 41 : kind == 1 ? 64 : 128;
+    if (n < 2 || n > 2048) return SPSW_ERANGE;
+    spsw_dtype_t dt = kind == 0 ? SPSW_F32 : SPSW_U8;
+    size_t elem = spsw_dtype_size(dt), total;
+    if (spsw__mul_size((size_t)n * (size_t)n, (size_t)n * elem, &total)) return SPSW_ERANGE;
+    void *buf = spsw__alloc(alloc, total);
+    if (!buf) return SPSW_ENOMEM;
+    double c[8][4];
+    if (kind == 2) {
+        uint32_t s = 12345u;
+        for (int b = 0; b < 8; b++)
+            for (int a = 0; a < 4; a++) {
+                s = s * 1664525u + 1013904223u;
+                c[b][a] = (double)(s >> 8) / (double)(1u << 24);
+            }
+    }
+    double h = 2.0 / (n - 1);
+    for (int z = 0; z < n; z++)
+        for (int y = 0; y < n; y++)
+            for (int x = 0; x < n; x++) {
+                double px = -1 + h * x, py = -1 + h * y, pz = -1 + h * z;
+                size_t i = ((size_t)z * n + y) * n + x;
+                if (kind == 0) {
+                    ((float *)buf)[i] = ml_value(px, py, pz);
+                } else if (kind == 1) {
+                    double r = sqrt(px * px + py * py + pz * pz);
+                    double v = 150.0 * (1.0 - smooth01(0.6, 0.8, r)) + 100.0 * (1.0 - smooth01(0.2, 0.35, r));
+                    ((uint8_t *)buf)[i] = (uint8_t)(v > 255 ? 255 : v);
+                } else {
+                    double v = 0;
+                    for (int b = 0; b < 8; b++) {
+                        double dx = px - (c[b][0] * 1.2 - 0.6), dy = py - (c[b][1] * 1.2 - 0.6),
+                               dz = pz - (c[b][2] * 1.2 - 0.6), w = 0.08 + 0.15 * c[b][3];
+                        v += exp(-(dx * dx + dy * dy + dz * dz) / (2 * w * w));
+                    }
+                    v = 255.0 * (v > 1 ? 1 : v);
+                    ((uint8_t *)buf)[i] = (uint8_t)v;
+                }
+            }
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = dt;
+    d.data = buf;
+    d.dims[0] = d.dims[1] = d.dims[2] = n;
+    int rc = spsw_volume_create(out, &d, alloc);
+    if (rc < 0) {
+        spsw__free(alloc, buf);
+        return rc;
+    }
+    (*out)->owned = buf;
+    return SPSW_OK;
+}

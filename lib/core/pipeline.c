@@ -1,0 +1,117 @@
+/* The whole single-process pipeline: factor, partition, render every box,
+ * composite along the kd tree in BSP order, warp. */
+#include <string.h>
+#include <time.h>
+
+#include "internal.h"
+
+static double now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+SPSW_API void spsw_render_opts_default(spsw_render_opts_t *o)
+{
+    if (!o) return;
+    memset(o, 0, sizeof *o);
+    o->parts = 1;
+    o->method = SPSW_SHEARWARP;
+    o->step = 0.5f;
+    o->background[3] = 1.0f;
+}
+
+SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_camera_t *cam,
+                               const spsw_render_opts_t *o, uint8_t *rgba8, size_t stride,
+                               spsw_stats_t *stats)
+{
+    if (!r) return SPSW_EINVAL;
+    r->errmsg[0] = 0;
+    if (!vol || !cam || !o || !rgba8) {
+        spsw__renderer_error(r, "spsw_render_image: NULL argument");
+        return SPSW_EINVAL;
+    }
+    if (o->method != SPSW_SHEARWARP && o->method != SPSW_RAYCAST) {
+        spsw__renderer_error(r, "unknown method %d", (int)o->method);
+        return SPSW_EINVAL;
+    }
+    if (stride < 4 * (size_t)(cam->width > 0 ? cam->width : 0)) {
+        spsw__renderer_error(r, "stride %zu too small for width %d", stride, cam->width);
+        return SPSW_EINVAL;
+    }
+    for (int d = 0; d < 3; d++)
+        if (vol->offset[d] != 0 || vol->dims[d] != vol->domain[d]) {
+            spsw__renderer_error(r, "spsw_render_image needs a whole volume (this one is a block)");
+            return SPSW_EINVAL;
+        }
+    spsw_stats_t st;
+    memset(&st, 0, sizeof st);
+    double t0 = now_ms();
+    spsw_factor_t f;
+    int rc = spsw_factor_compute(&f, cam, vol->domain, vol->spacing);
+    if (rc < 0) {
+        spsw__renderer_error(r, "cannot factor the view: %s", spsw_strerror(rc));
+        return rc;
+    }
+    double t1 = now_ms();
+    st.factor_ms = t1 - t0;
+    st.base_width = f.width;
+    st.base_height = f.height;
+    st.parts = o->parts;
+    spsw_partition_t *p = NULL;
+    rc = spsw_partition_create(&p, vol->domain, o->parts, &r->alloc);
+    if (rc < 0) {
+        spsw__renderer_error(r, "cannot partition %dx%dx%d into %d boxes: %s", vol->domain[0],
+                             vol->domain[1], vol->domain[2], o->parts, spsw_strerror(rc));
+        return rc;
+    }
+    const int n = o->parts;
+    spsw_plane_t *planes = spsw__calloc(&r->alloc, (size_t)n, sizeof *planes);
+    spsw_plane_t final;
+    memset(&final, 0, sizeof final);
+    if (!planes) {
+        rc = SPSW_ENOMEM;
+        goto done;
+    }
+    const int ray = o->method == SPSW_RAYCAST;
+    for (int i = 0; i < n && rc == SPSW_OK; i++) {
+        spsw_box_t b;
+        spsw_rect_t fp;
+        spsw_partition_box(p, i, &b, NULL);
+        rc = ray ? spsw_raycast_footprint(&f, &b, &fp) : spsw_box_footprint(&f, &b, &fp);
+        if (rc == SPSW_OK) rc = spsw_plane_alloc(&planes[i], &fp, &r->alloc);
+        if (rc == SPSW_OK)
+            rc = ray ? spsw_raycast_box(r, vol, &f, &b, o->step, &planes[i])
+                     : spsw_render_box(r, vol, &f, &b, &planes[i]);
+    }
+    if (rc < 0) goto done;
+    double t2 = now_ms();
+    st.render_ms = t2 - t1;
+    spsw_rect_t all = {0, 0, 0, 0};
+    for (int i = 0; i < n; i++) {
+        spsw_rect_t ri = {planes[i].x, planes[i].y, planes[i].w, planes[i].h};
+        spsw_rect_union(&all, &ri, &all);
+    }
+    rc = spsw_plane_alloc(&final, &all, &r->alloc);
+    if (rc == SPSW_OK) rc = spsw_composite_tree(p, &f, planes, &final, &r->alloc);
+    if (rc < 0) goto done;
+    double t3 = now_ms();
+    st.composite_ms = t3 - t2;
+    if (ray) rc = spsw_plane_to_rgba8(&final, o->background, rgba8, cam->width, cam->height, stride);
+    else if (o->warp) rc = o->warp(o->warp_user, &f, &final, o->background, rgba8, cam->width, cam->height, stride);
+    else rc = spsw_warp_cpu(&f, &final, o->background, rgba8, cam->width, cam->height, stride);
+    if (rc < 0) spsw__renderer_error(r, "warp failed: %s", spsw_strerror(rc));
+    double t4 = now_ms();
+    st.warp_ms = t4 - t3;
+    st.total_ms = t4 - t0;
+done:
+    if (rc < 0 && r->errmsg[0] == 0) spsw__renderer_error(r, "%s", spsw_strerror(rc));
+    if (planes)
+        for (int i = 0; i < n; i++) spsw_plane_free(&planes[i], &r->alloc);
+    spsw__free(&r->alloc, planes);
+    spsw_plane_free(&final, &r->alloc);
+    spsw_partition_destroy(p);
+    if (stats) *stats = st;
+    return rc;
+}

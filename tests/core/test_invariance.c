@@ -1,0 +1,122 @@
+/* The paper's seam claim made exact: with early ray termination off, the
+ * image from N boxes equals the image from one box, for every N, view and
+ * projection, up to float rounding. */
+#include "testutil.h"
+
+typedef struct { double az, el; } view_t;
+
+/* the six principal directions, views at and near 45 degrees, oblique ones */
+static const view_t VIEWS[] = {
+    {0, 0}, {90, 0}, {180, 0}, {270, 0}, {0, 90}, {0, -90},
+    {45, 0}, {44.9, 0.1}, {45, 35.26439}, {135.2, -44.8}, {30, 20}, {-62.5, 71.3}, {200, -15}, {10, 45},
+};
+static const int PARTS[] = {2, 3, 5, 7, 8, 12, 16};
+
+static void check_volume(spsw_volume_t *vol, const char *name)
+{
+    spsw_tf_t *tf = tu_default_tf(vol);
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(vol, &d);
+    const int nviews = (int)(sizeof VIEWS / sizeof VIEWS[0]);
+    const int nparts = (int)(sizeof PARTS / sizeof PARTS[0]);
+    double worst = 0;
+    int worst8 = 0, cases = 0;
+    for (int proj = 0; proj < 2; proj++)
+        for (int vi = 0; vi < nviews; vi++) {
+            if (tu_quick() && vi % 3 != 0) continue;
+            spsw_camera_t cam;
+            assert_int_equal(spsw_camera_orbit(&cam, d.domain, d.spacing, VIEWS[vi].az, VIEWS[vi].el, 0,
+                                               proj ? 40.0 : 0.0, 96, 96), 0);
+            spsw_factor_t f;
+            assert_int_equal(spsw_factor_compute(&f, &cam, d.domain, d.spacing), 0);
+            spsw_plane_t ref;
+            tu_render_plane(r, vol, &f, 1, 0, 0, &ref);
+            assert_true(tu_plane_sum_alpha(&ref) > 1.0); /* something is visible */
+            uint8_t *img1 = malloc(96 * 96 * 4), *imgn = malloc(96 * 96 * 4);
+            assert_int_equal(spsw_warp_cpu(&f, &ref, NULL, img1, 96, 96, 96 * 4), 0);
+            for (int pi = 0; pi < nparts; pi++) {
+                if (tu_quick() && pi % 2) continue;
+                spsw_plane_t pn;
+                tu_render_plane(r, vol, &f, PARTS[pi], 0, 0, &pn);
+                double m = tu_plane_maxdiff(&ref, &pn);
+                assert_int_equal(spsw_warp_cpu(&f, &pn, NULL, imgn, 96, 96, 96 * 4), 0);
+                int m8 = tu_rgba_maxdiff(img1, imgn, 96 * 96 * 4);
+                if (m > 1e-5 || m8 > 1)
+                    fprintf(stderr, "%s %s az=%g el=%g N=%d: float max diff %.3g, 8-bit %d\n", name,
+                            proj ? "perspective" : "parallel", VIEWS[vi].az, VIEWS[vi].el, PARTS[pi], m, m8);
+                assert_true(m <= 1e-5);
+                assert_true(m8 <= 1);
+                if (m > worst) worst = m;
+                if (m8 > worst8) worst8 = m8;
+                cases++;
+                spsw_plane_free(&pn, NULL);
+            }
+            free(img1);
+            free(imgn);
+            spsw_plane_free(&ref, NULL);
+        }
+    printf("%s: %d cases, worst float difference %.3g, worst 8-bit difference %d\n", name, cases, worst, worst8);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+}
+
+static void test_marschner_lobb(void **state)
+{
+    (void)state;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "marschner-lobb", 41, NULL), 0);
+    check_volume(v, "marschner-lobb 41^3");
+    spsw_volume_destroy(v);
+}
+
+static void test_brain(void **state)
+{
+    (void)state;
+    spsw_volume_t *v = tu_brain();
+    if (!v) {
+        printf("brainsmall.den not found at %s (install libvolpack1-dev)\n", BRAIN_PATH);
+        skip();
+    }
+    check_volume(v, "brainsmall.den");
+    spsw_volume_destroy(v);
+}
+
+/* Threads split base-plane rows: results must not depend on the count. */
+static void test_threads_invariant(void **state)
+{
+    (void)state;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "blobs", 48, NULL), 0);
+    spsw_tf_t *tf = tu_default_tf(v);
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    spsw_renderer_set_tf(r, tf);
+    int dom[3] = {48, 48, 48};
+    spsw_camera_t cam;
+    assert_int_equal(spsw_camera_orbit(&cam, dom, NULL, 33, 21, 0, 30, 64, 64), 0);
+    spsw_factor_t f;
+    assert_int_equal(spsw_factor_compute(&f, &cam, dom, NULL), 0);
+    spsw_plane_t a, b;
+    tu_render_plane(r, v, &f, 3, 0, 0, &a);
+    assert_int_equal(spsw_renderer_set_threads(r, 3), 0);
+    tu_render_plane(r, v, &f, 3, 0, 0, &b);
+    assert_true(tu_plane_maxdiff(&a, &b) == 0.0);
+    spsw_plane_free(&a, NULL);
+    spsw_plane_free(&b, NULL);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_marschner_lobb),
+        cmocka_unit_test(test_brain),
+        cmocka_unit_test(test_threads_invariant),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
