@@ -1,0 +1,378 @@
+"""The ZeroMQ server and render nodes of libspsw-net (include/spsw_net.h)."""
+
+import ctypes
+import os
+import subprocess
+import sys
+from ctypes import byref
+
+import numpy as np
+
+from . import _cdefs, _lib
+from ._core import (Factor, Image, Plane, TransferFunction, Volume, _background, _camera,
+                    _fbuf, _new_image, _number, _posint, _size, shading_default, _box_from)
+
+_LEVELS = {"error": _cdefs.SPSW_LOG_ERROR, "warn": _cdefs.SPSW_LOG_WARN,
+           "info": _cdefs.SPSW_LOG_INFO, "debug": _cdefs.SPSW_LOG_DEBUG}
+_LEVEL_NAMES = {v: k for k, v in _LEVELS.items()}
+
+
+def _net():
+    return _lib.load_layer("spsw-net", _cdefs.NET_API, "spsw.Server/spsw.Node", "libzmq")
+
+
+def available():
+    """True if libspsw-net loads."""
+    try:
+        _net()
+        return True
+    except _lib.LayerUnavailable:
+        return False
+
+
+def _log_callback(log):
+    """A C log callback calling log(level_name, line); exceptions are swallowed
+    (they cannot cross the C frames)."""
+    if log is None:
+        return _cdefs.LOG_FN()
+    if not callable(log):
+        raise TypeError("log must be a callable log(level, line) or None, got %r" % (log,))
+
+    def cb(user, level, line):
+        try:
+            log(_LEVEL_NAMES.get(level, str(level)), (line or b"").decode("utf-8", "replace"))
+        except Exception:
+            pass
+    return _cdefs.LOG_FN(cb)
+
+
+def _level(level):
+    if level not in _LEVELS:
+        raise ValueError("log_level must be one of %s, got %r" % (sorted(_LEVELS), level))
+    return _LEVELS[level]
+
+
+def _stats(lib, fn, ptr):
+    st = _cdefs.NetStats()
+    fn(ptr, byref(st))
+    return {k: int(getattr(st, k)) for k, _ in _cdefs.NetStats._fields_}
+
+
+def _timeout(v, what):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        raise TypeError("%s must be an integer number of milliseconds, got %r" % (what, v))
+    return int(v)
+
+
+class Server:
+    """The paper's server (``spsw_server_t``) in file mode: it partitions
+    ``volume`` over ``nodes`` render nodes, sends every node its box, and per
+    frame sends the camera, receives the composited base plane and warps it.
+
+    ``Server(volume, nodes, bind="tcp://127.0.0.1:*", tf=None, ...)``; read
+    ``endpoint`` for the bound port, start the nodes (:meth:`Node.spawn`, or
+    :class:`Node` objects in threads), then :meth:`start` and
+    :meth:`render`.  ``tf=None``: the CLI's default for the volume.
+    ``log(level, line)`` receives the library's log lines.  Closing the
+    server (or leaving its ``with`` block) sends STOP to the nodes.
+    """
+
+    def __init__(self, volume, nodes, bind="tcp://127.0.0.1:*", tf=None, shading=True,
+                 ert=1.0, warp="cpu", startup_timeout_ms=60000, frame_timeout_ms=5000,
+                 heartbeat_ms=1000, log=None, log_level="info"):
+        self._ptr = None
+        lib = _net()
+        if not isinstance(volume, Volume):
+            raise TypeError("Server needs a spsw.Volume, got %s" % type(volume).__name__)
+        opts = _cdefs.ServerOpts()
+        lib.spsw_server_opts_default(byref(opts))
+        if not isinstance(bind, str):
+            raise TypeError("bind must be an endpoint string, got %r" % (bind,))
+        self._bind = bind.encode()
+        opts.bind = self._bind
+        opts.nodes = _posint(nodes, "nodes")
+        opts.volume = volume._handle()
+        opts.startup_timeout_ms = _timeout(startup_timeout_ms, "startup_timeout_ms")
+        opts.frame_timeout_ms = _timeout(frame_timeout_ms, "frame_timeout_ms")
+        opts.heartbeat_ms = _timeout(heartbeat_ms, "heartbeat_ms")
+        self._log = _log_callback(log)
+        opts.log = self._log
+        opts.log_level = _level(log_level)
+        ptr = _cdefs.ServerP()
+        err = _lib.errbuf()
+        lib.spsw_server_create(byref(ptr), byref(opts), err, len(err))
+        self._ptr = ptr
+        self._lib = lib
+        self._volume = volume
+        self.nodes = opts.nodes
+        self._tf = None
+        self._gl = None
+        self._warp_keep = None
+        self.last_stats = None
+        self.set_tf(tf)
+        self.set_shading(shading)
+        self.set_ert(ert)
+        self.set_warp(warp)
+
+    # --- life cycle
+    def _handle(self):
+        if not self._ptr:
+            raise ValueError("operation on a closed spsw.Server")
+        return self._ptr
+
+    @property
+    def closed(self):
+        return not self._ptr
+
+    def close(self):
+        """Send STOP to the nodes and free the server (idempotent)."""
+        p, self._ptr = self._ptr, None
+        if p:
+            self._lib.spsw_server_destroy(p)
+        gl, self._gl = self._gl, None
+        if gl is not None:
+            gl.close()
+
+    def __enter__(self):
+        self._handle()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    @property
+    def endpoint(self):
+        """The bound endpoint with its real port, for the nodes to connect to."""
+        return self._lib.spsw_server_endpoint(self._handle()).decode()
+
+    @property
+    def errmsg(self):
+        return self._lib.spsw_server_errmsg(self._handle()).decode("utf-8", "replace")
+
+    def start(self):
+        """Wait for the nodes to register, assign boxes, send the blocks."""
+        self._lib.spsw_server_start(self._handle())
+
+    def stop(self):
+        """Send STOP to every node (idempotent)."""
+        self._lib.spsw_server_stop(self._handle())
+
+    # --- settings
+    def set_tf(self, tf):
+        if tf is None:
+            tf = TransferFunction.for_volume(self._volume)
+        if not isinstance(tf, TransferFunction):
+            raise TypeError("tf must be a spsw.TransferFunction or None, got %s"
+                            % type(tf).__name__)
+        self._lib.spsw_server_set_tf(self._handle(), tf._handle())
+        self._tf = tf
+
+    def set_shading(self, shading):
+        if shading is True or shading is None:
+            s = shading_default(True)
+        elif shading is False:
+            s = shading_default(False)
+        elif isinstance(shading, _cdefs.Shading):
+            s = shading
+        else:
+            raise TypeError("shading must be True, False or a spsw.Shading, got %r" % (shading,))
+        self._lib.spsw_server_set_shading(self._handle(), byref(s))
+
+    def set_ert(self, threshold):
+        t = _number(threshold, "ert")
+        if not 0.0 < t <= 1.0:
+            raise ValueError("ert must be in (0, 1], got %r" % t)
+        self._lib.spsw_server_set_ert(self._handle(), t)
+
+    def set_warp(self, warp):
+        """"cpu", "gl" or a spsw.GLWarp."""
+        if warp is None or warp == "cpu":
+            self._lib.spsw_server_set_warp(self._handle(), _cdefs.WARP_FN(), None)
+            self._warp_keep = None
+            return
+        from . import _gl
+        if warp == "gl":
+            if self._gl is None:
+                self._gl = _gl.GLWarp()
+            warp = self._gl
+        if not isinstance(warp, _gl.GLWarp):
+            raise ValueError('warp must be "cpu", "gl" or a spsw.GLWarp, got %r' % (warp,))
+        self._lib.spsw_server_set_warp(self._handle(), warp._fn(),
+                                       ctypes.cast(warp._handle(), ctypes.c_void_p))
+        self._warp_keep = warp
+
+    # --- frames
+    def render(self, camera=None, size=(512, 512), background=(0.0, 0.0, 0.0, 1.0)):
+        """Render one frame on the nodes; returns an :class:`spsw.Image`
+        (stats in ``Image.stats`` and ``last_stats``).  A node that is gone
+        or late raises :class:`spsw.Error` (SPSW_ENODE / SPSW_ETIMEOUT)
+        naming it; the server stays usable."""
+        w, h = _size(size)
+        cam = _camera(camera).struct(self._volume, (w, h))
+        img = _new_image(w, h)
+        st = _cdefs.ServerFrameStats()
+        self._lib.spsw_server_render_frame(self._handle(), byref(cam),
+                                           _fbuf(_background(background)),
+                                           img.ctypes.data_as(_cdefs._u8P), img.strides[0],
+                                           byref(st))
+        stats = {k: getattr(st, k) for k, _ in _cdefs.ServerFrameStats._fields_
+                 if k != "final_rect"}
+        r = st.final_rect
+        stats["final_rect"] = (r.x, r.y, r.w, r.h)
+        img.stats = stats
+        self.last_stats = stats
+        return img
+
+    def last_base(self):
+        """(Plane, Factor) of the last frame: a copy of the composited base
+        plane and the view's factorisation."""
+        pp = ctypes.POINTER(_cdefs.PlaneStruct)()
+        fp = ctypes.POINTER(_cdefs.FactorStruct)()
+        self._lib.spsw_server_last_base(self._handle(), byref(pp), byref(fp))
+        p = pp.contents
+        if p.w > 0 and p.h > 0:
+            rows = np.ctypeslib.as_array(p.rgba, shape=(p.h, p.stride))
+            rgba = rows[:, :4 * p.w].reshape(p.h, p.w, 4).copy()
+        else:
+            rgba = np.zeros((max(p.h, 0), max(p.w, 0), 4), dtype=np.float32)
+        f = Factor.__new__(Factor)
+        f.struct = _cdefs.FactorStruct()
+        ctypes.pointer(f.struct)[0] = fp.contents
+        f.size = (f.struct.camera.width, f.struct.camera.height)
+        return Plane(rgba, p.x, p.y), f
+
+    def node_info(self, i):
+        """Registration info of node i: dict of index, pid, host, endpoint,
+        owned and ghost boxes."""
+        info = _cdefs.ServerNodeInfo()
+        self._lib.spsw_server_node_info(self._handle(), _posint(i, "i", 0), byref(info))
+        return {"index": info.index, "pid": info.pid, "host": info.host.decode(),
+                "endpoint": info.endpoint.decode(), "owned": _box_from(info.owned),
+                "ghost": _box_from(info.ghost)}
+
+    @property
+    def stats(self):
+        """Message counters (dict of spsw_net_stats_t)."""
+        return _stats(self._lib, self._lib.spsw_server_get_stats, self._handle())
+
+    def __repr__(self):
+        if self.closed:
+            return "<spsw.Server closed>"
+        return "<spsw.Server %s nodes=%d>" % (self.endpoint, self.nodes)
+
+
+class Node:
+    """A render node (``spsw_node_t``): ``Node(connect)`` binds its peer
+    socket, connects to the server at ``connect`` and registers.  Drive it
+    with :meth:`run` (until the server says STOP) or :meth:`poll`.  The
+    calls release the GIL, so nodes can run in Python threads; or start
+    them as processes with :meth:`Node.spawn`."""
+
+    def __init__(self, connect, listen="tcp://127.0.0.1:*", threads=1,
+                 server_timeout_ms=10000, log=None, log_level="info"):
+        self._ptr = None
+        lib = _net()
+        if not isinstance(connect, str) or not isinstance(listen, str):
+            raise TypeError("connect and listen must be endpoint strings")
+        opts = _cdefs.NodeOpts()
+        lib.spsw_node_opts_default(byref(opts))
+        self._strings = (connect.encode(), listen.encode())
+        opts.connect, opts.listen = self._strings
+        opts.threads = _posint(threads, "threads")
+        opts.server_timeout_ms = _timeout(server_timeout_ms, "server_timeout_ms")
+        self._log = _log_callback(log)
+        opts.log = self._log
+        opts.log_level = _level(log_level)
+        ptr = _cdefs.NodeP()
+        err = _lib.errbuf()
+        lib.spsw_node_create(byref(ptr), byref(opts), err, len(err))
+        self._ptr = ptr
+        self._lib = lib
+
+    def _handle(self):
+        if not self._ptr:
+            raise ValueError("operation on a closed spsw.Node")
+        return self._ptr
+
+    @property
+    def closed(self):
+        return not self._ptr
+
+    def close(self):
+        p, self._ptr = self._ptr, None
+        if p:
+            self._lib.spsw_node_destroy(p)
+
+    def __enter__(self):
+        self._handle()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    @property
+    def endpoint(self):
+        return self._lib.spsw_node_endpoint(self._handle()).decode()
+
+    @property
+    def index(self):
+        """Node index assigned by the server, -1 before assignment."""
+        return self._lib.spsw_node_index(self._handle())
+
+    @property
+    def errmsg(self):
+        return self._lib.spsw_node_errmsg(self._handle()).decode("utf-8", "replace")
+
+    def poll(self, timeout_ms=100):
+        """Handle what arrives within timeout_ms; True when the server sent
+        STOP, False to keep polling; raises spsw.Error when the server is gone."""
+        return self._lib.spsw_node_poll(self._handle(), _timeout(timeout_ms, "timeout_ms")) == 1
+
+    def run(self):
+        """Serve until the server sends STOP."""
+        self._lib.spsw_node_run(self._handle())
+
+    @property
+    def stats(self):
+        return _stats(self._lib, self._lib.spsw_node_get_stats, self._handle())
+
+    @staticmethod
+    def spawn(connect, threads=1, server_timeout_ms=10000, python=None, **popen):
+        """Start a node in a new Python process (``python -m spsw.node``);
+        returns the subprocess.Popen.  The child finds the same libraries
+        (SPSW_LIBRARY_PATH is set to this process's library directory)."""
+        env = dict(popen.pop("env", None) or os.environ)
+        libdir = os.path.dirname(os.path.abspath(_lib.CORE_PATH)) if os.sep in _lib.CORE_PATH \
+            else None
+        if libdir:
+            env["SPSW_LIBRARY_PATH"] = os.pathsep.join(
+                [libdir] + [d for d in env.get("SPSW_LIBRARY_PATH", "").split(os.pathsep) if d])
+        pkg_parent = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        env["PYTHONPATH"] = os.pathsep.join(
+            [pkg_parent] + [d for d in env.get("PYTHONPATH", "").split(os.pathsep) if d])
+        cmd = [python or sys.executable, "-m", "spsw.node", "--connect", connect,
+               "--threads", str(_posint(threads, "threads")),
+               "--server-timeout-ms", str(_timeout(server_timeout_ms, "server_timeout_ms"))]
+        return subprocess.Popen(cmd, env=env, **popen)
+
+    def __repr__(self):
+        if self.closed:
+            return "<spsw.Node closed>"
+        return "<spsw.Node %s index=%d>" % (self.endpoint, self.index)
+
+
+__all__ = ["Server", "Node", "available", "Image"]

@@ -1,0 +1,98 @@
+"""Every mirrored struct has the C compiler's size and field offsets."""
+
+import importlib.util
+import os
+import shutil
+import subprocess
+
+import pytest
+
+from conftest import REPO
+
+_spec = importlib.util.spec_from_file_location(
+    "spsw_cdefs_only", os.path.join(REPO, "bindings", "python", "spsw", "_cdefs.py"))
+cdefs = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(cdefs)
+
+
+def _c_layout(tmp_path, structs, headers, cflags=()):
+    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler to read the C layout")
+    lines = ["#include <stdio.h>", "#include <stddef.h>"]
+    lines += ["#include \"%s\"" % h for h in headers]
+    lines.append("int main(void) {")
+    for cname, py in structs:
+        lines.append('printf("%%s sizeof %%zu\\n", "%s", sizeof(%s));' % (cname, cname))
+        for field in py._fields_:
+            lines.append('printf("%%s %%s %%zu\\n", "%s", "%s", offsetof(%s, %s));'
+                         % (cname, field[0], cname, field[0]))
+    lines.append("return 0; }")
+    src = tmp_path / "layout.c"
+    src.write_text("\n".join(lines) + "\n")
+    exe = tmp_path / "layout"
+    subprocess.run([cc, "-std=c11", "-I", os.path.join(REPO, "include")] + list(cflags) +
+                   [str(src), "-o", str(exe)], check=True, capture_output=True, timeout=60)
+    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True, timeout=30)
+    table = {}
+    for line in out.stdout.splitlines():
+        cname, field, value = line.split()
+        table[(cname, field)] = int(value)
+    return table
+
+
+def _check(table, structs):
+    bad = []
+    for cname, py in structs:
+        import ctypes
+        if table[(cname, "sizeof")] != ctypes.sizeof(py):
+            bad.append("sizeof(%s): C %d, ctypes %d" % (cname, table[(cname, "sizeof")],
+                                                        ctypes.sizeof(py)))
+        for field in py._fields_:
+            off = getattr(py, field[0]).offset
+            if table[(cname, field[0])] != off:
+                bad.append("%s.%s: C offset %d, ctypes %d" % (cname, field[0],
+                                                              table[(cname, field[0])], off))
+    assert not bad, "\n".join(bad)
+
+
+def test_core_struct_layout(tmp_path):
+    table = _c_layout(tmp_path, cdefs.CORE_STRUCTS, ["spsw.h"])
+    _check(table, cdefs.CORE_STRUCTS)
+    assert len(cdefs.CORE_STRUCTS) >= 14
+
+
+def test_gl_struct_layout(tmp_path):
+    if not os.path.exists(os.path.join(REPO, "include", "spsw_gl.h")):
+        pytest.skip("include/spsw_gl.h not there")
+    _check(_c_layout(tmp_path, cdefs.GL_STRUCTS, ["spsw_gl.h"]), cdefs.GL_STRUCTS)
+
+
+def test_net_struct_layout(tmp_path):
+    if not os.path.exists(os.path.join(REPO, "include", "spsw_net.h")):
+        pytest.skip("include/spsw_net.h not there")
+    try:
+        flags = subprocess.run(["pkg-config", "--cflags", "libzmq"], capture_output=True,
+                               text=True, check=True, timeout=30).stdout.split()
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("libzmq headers not available")
+    _check(_c_layout(tmp_path, cdefs.NET_STRUCTS, ["spsw_net.h"], flags), cdefs.NET_STRUCTS)
+
+
+@pytest.mark.parametrize("header,table", [("spsw.h", "CORE_API"), ("spsw_gl.h", "GL_API"),
+                                          ("spsw_net.h", "NET_API")])
+def test_api_covers_header(header, table):
+    """Every SPSW_API function of the header is declared exactly once."""
+    import re
+    path = os.path.join(REPO, "include", header)
+    if not os.path.exists(path):
+        pytest.skip("%s not there" % header)
+    with open(path) as fh:
+        text = fh.read()
+    names = set(re.findall(r"SPSW_API[^;(]*?\b(spsw_\w+)\s*\(", text))
+    assert names, "no SPSW_API functions found in %s" % header
+    declared = set(getattr(cdefs, table))
+    missing = sorted(names - declared)
+    extra = sorted(declared - names)
+    assert not missing, "not declared in spsw/_cdefs.py: %s" % missing
+    assert not extra, "declared but not in %s: %s" % (header, extra)
