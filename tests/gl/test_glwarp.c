@@ -18,6 +18,7 @@
 #include <dirent.h>
 #include <errno.h>
 #include <math.h>
+#include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -562,6 +563,64 @@ static void test_resize(void **state)
     }
 }
 
+/* Distinct objects on distinct threads at the same time. */
+typedef struct conc_arg {
+    int seed, rc, worst;
+} conc_arg_t;
+
+static void *conc_main(void *p)
+{
+    conc_arg_t *a = p;
+    spsw_glwarp_t *g = NULL;
+    a->rc = spsw_glwarp_create(&g, NULL, NULL, 0);
+    if (a->rc)
+        return NULL;
+    spsw_plane_t pl;
+    float *px = make_plane(&pl, a->seed, -a->seed, 70 + a->seed, 50, 4 * (size_t)(70 + a->seed));
+    uint8_t *x = malloc(160 * 120 * 4), *y = malloc(160 * 120 * 4);
+    for (int i = 0; i < 25 && !a->rc && x && y; i++) {
+        spsw_factor_t f;
+        memset(&f, 0, sizeof f);
+        projective(f.warp, 1.1 + 0.02 * i, 7.0 * i + a->seed, pl.x + 35, pl.y + 25, 80, 60,
+                   0.0005 * i, -0.0003 * i);
+        f.camera.width = 160;
+        f.camera.height = 120;
+        a->rc = spsw_glwarp_warp(g, &f, &pl, NULL, x, 160, 120, 640);
+        if (!a->rc)
+            a->rc = spsw_warp_cpu(&f, &pl, NULL, y, 160, 120, 640);
+        int d = max_diff(x, y, 160, 120, 640, NULL, NULL);
+        a->worst = d > a->worst ? d : a->worst;
+    }
+    if (!x || !y)
+        a->rc = SPSW_ENOMEM;
+    free(x);
+    free(y);
+    free(px);
+    spsw_glwarp_destroy(g);
+    return NULL;
+}
+
+static void test_concurrent(void **state)
+{
+    (void)state;
+    pthread_t t[3];
+    conc_arg_t a[3];
+    for (int i = 0; i < 3; i++) {
+        a[i].seed = 3 * i;
+        a[i].rc = 0;
+        a[i].worst = 0;
+        assert_int_equal(pthread_create(&t[i], NULL, conc_main, &a[i]), 0);
+    }
+    for (int i = 0; i < 3; i++) {
+        pthread_join(t[i], NULL);
+        print_message("  thread %d: rc %d, max diff %d over 25 frames\n", i, a[i].rc, a[i].worst);
+        assert_int_equal(a[i].rc, 0);
+        assert_true(a[i].worst <= TOL);
+        if (a[i].worst > g_max_seen)
+            g_max_seen = a[i].worst;
+    }
+}
+
 /* ------------------------------------------------- real volume, real factors */
 
 #define BRAIN "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
@@ -799,28 +858,89 @@ static int thread_probe(int threads)
     return n < 0 ? 201 : n;
 }
 
+/* Run this binary again as `test_glwarp MODE ARG` with an extra environment
+ * variable (NULL = none); its stdout goes to out.  Returns the exit status,
+ * fails the test after 30 s. */
+static int run_child(const char *mode, const char *arg, const char *env, char *out, size_t outlen)
+{
+    int fds[2];
+    assert_int_equal(pipe(fds), 0);
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        close(fds[0]);
+        dup2(fds[1], 1);
+        if (env) {
+            char buf[128];
+            snprintf(buf, sizeof buf, "%s", env);
+            char *eq = strchr(buf, '=');
+            if (eq) {
+                *eq = 0;
+                setenv(buf, eq + 1, 1);
+            }
+        }
+        execl("/proc/self/exe", "test_glwarp", mode, arg, (char *)NULL);
+        _exit(202);
+    }
+    close(fds[1]);
+    size_t got = 0;
+    int status = 0, done = 0;
+    for (int i = 0; i < 3000 && !done; i++) { /* 30 s */
+        pid_t r = waitpid(pid, &status, WNOHANG);
+        if (r == pid)
+            done = 1;
+        else {
+            struct timespec ts = { 0, 10 * 1000 * 1000 };
+            nanosleep(&ts, NULL);
+        }
+    }
+    if (!done) {
+        kill(pid, SIGKILL);
+        waitpid(pid, &status, 0);
+        close(fds[0]);
+        fail_msg("child %s %s timed out", mode, arg);
+    }
+    ssize_t k;
+    while (out && got + 1 < outlen && (k = read(fds[0], out + got, outlen - 1 - got)) > 0)
+        got += (size_t)k;
+    if (out && outlen)
+        out[got] = 0;
+    close(fds[0]);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
 static int run_probe(int threads)
 {
     char arg[16];
     snprintf(arg, sizeof arg, "%d", threads);
-    pid_t pid = fork();
-    assert_true(pid >= 0);
-    if (pid == 0) {
-        execl("/proc/self/exe", "test_glwarp", "--thread-probe", arg, (char *)NULL);
-        _exit(202);
-    }
-    int status = 0;
-    for (int i = 0; i < 3000; i++) { /* 30 s */
-        pid_t r = waitpid(pid, &status, WNOHANG);
-        if (r == pid)
-            return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-        struct timespec ts = { 0, 10 * 1000 * 1000 };
-        nanosleep(&ts, NULL);
-    }
-    kill(pid, SIGKILL);
-    waitpid(pid, &status, 0);
-    fail_msg("thread probe timed out");
-    return -1;
+    return run_child("--thread-probe", arg, NULL, NULL, 0);
+}
+
+/* Child mode: create with default options, print the message, exit with -rc. */
+static int create_probe(void)
+{
+    spsw_glwarp_t *g = NULL;
+    char err[256] = "";
+    int rc = spsw_glwarp_create(&g, NULL, err, sizeof err);
+    printf("%s", err);
+    spsw_glwarp_destroy(g);
+    return -rc;
+}
+
+/* A GL too old for the warp (Mesa's version override stands in for a
+ * machine whose OSMesa lacks GL 2): create fails with SPSW_ENOGL and a
+ * message a server can print before falling back to the CPU warp. */
+static void test_create_no_gl2(void **state)
+{
+    (void)state;
+    char out[512];
+    int st = run_child("--create-probe", "", "MESA_GL_VERSION_OVERRIDE=1.4", out, sizeof out);
+    print_message("  GL 1.4: exit %d, message \"%s\"\n", st, out);
+    assert_int_equal(st, -SPSW_ENOGL);
+    assert_non_null(strstr(out, "GL warp"));
+    assert_non_null(strstr(out, "GL 2.0"));
+    st = run_child("--create-probe", "", NULL, out, sizeof out);
+    assert_int_equal(st, 0);
 }
 
 static void test_threads(void **state)
@@ -838,6 +958,8 @@ int main(int argc, char **argv)
 {
     if (argc == 3 && !strcmp(argv[1], "--thread-probe"))
         return thread_probe(atoi(argv[2]));
+    if (argc == 3 && !strcmp(argv[1], "--create-probe"))
+        return create_probe();
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_create_info),
         cmocka_unit_test(test_create_errors),
@@ -849,6 +971,8 @@ int main(int argc, char **argv)
         cmocka_unit_test_setup_teardown(test_volume_parallel, setup_vol, teardown_vol),
         cmocka_unit_test_setup_teardown(test_volume_perspective, setup_vol, teardown_vol),
         cmocka_unit_test_setup_teardown(test_volume_partial, setup_vol, teardown_vol),
+        cmocka_unit_test(test_concurrent),
+        cmocka_unit_test(test_create_no_gl2),
         cmocka_unit_test(test_threads),
     };
     int rc = cmocka_run_group_tests_name("glwarp", tests, NULL, NULL);
