@@ -1,0 +1,269 @@
+/*
+ * spsw_net.h — the ZeroMQ transport of spsw: the paper's server and render
+ * nodes as objects whose loops a program runs whole or drives step by step.
+ *
+ * OVERVIEW
+ *   One server (camera, final image, warp) and N nodes (one box each).
+ *   Nodes connect to the server's ROUTER socket and register with the
+ *   endpoint on which they listen for their peers.  When N nodes are there,
+ *   the server partitions the volume (spsw_partition_create), tells every
+ *   node its box, its place in the compositing tree and its peers'
+ *   endpoints, and in file mode sends every node its box with ghost voxels
+ *   in chunks.  Per frame the server sends the camera and the render
+ *   settings; every node renders its footprint, merges the partial images of
+ *   its subtree peer to peer along the kd tree (front/back role per frame
+ *   from the view), and the tree's root sends the final base plane to the
+ *   server, which warps it.  The wire protocol is in docs/PROTOCOL.md.
+ *
+ *   This is the only public spsw header that includes <zmq.h>: a program
+ *   may pass its own ZeroMQ context (opts.zmq_context) to share it.
+ *
+ * USAGE SKETCH (error checks omitted)
+ *   server:
+ *     spsw_server_opts_t so;  spsw_server_opts_default(&so);
+ *     so.nodes = 4;  so.volume = vol;  so.bind = "tcp://127.0.0.1:*";
+ *     spsw_server_t *s;       spsw_server_create(&s, &so);
+ *     printf("%s\n", spsw_server_endpoint(s));      start the nodes ...
+ *     spsw_server_start(s);                          register, distribute
+ *     spsw_server_set_tf(s, tf);
+ *     for (...) spsw_server_render_frame(s, &cam, bg, rgba8, stride, NULL);
+ *     spsw_server_destroy(s);                        sends STOP to the nodes
+ *   node:
+ *     spsw_node_opts_t no;    spsw_node_opts_default(&no);
+ *     no.connect = "tcp://127.0.0.1:5555";
+ *     spsw_node_t *n;         spsw_node_create(&n, &no);
+ *     spsw_node_run(n);       or: while ((rc = spsw_node_poll(n, 100)) == 0) {...}
+ *     spsw_node_destroy(n);
+ *
+ * THREADS
+ *   A server or node object is used by one thread at a time; distinct
+ *   objects may live in distinct threads of one process (they may share a
+ *   ZeroMQ context, which is thread-safe).  Nothing here starts threads
+ *   except the renderer workers a node is asked for (opts.threads).
+ *
+ * ERRORS AND LOGGING
+ *   Functions return 0 or a negative SPSW_E* code (spsw.h); the object keeps
+ *   a message with the details (spsw_server_errmsg, spsw_node_errmsg).  The
+ *   library never prints: every dropped message, registration, failure is
+ *   reported through the optional log callback, one line each.
+ */
+#ifndef SPSW_NET_H
+#define SPSW_NET_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <zmq.h>
+#include "spsw.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Version of the wire protocol (docs/PROTOCOL.md).  A message of another
+ *  version is dropped. */
+#define SPSW_PROTOCOL_VERSION 1
+
+/* ------------------------------------------------------------------------ */
+/* Logging, limits, counters                                                 */
+/* ------------------------------------------------------------------------ */
+typedef enum spsw_log_level {
+    SPSW_LOG_ERROR = 0,
+    SPSW_LOG_WARN = 1,
+    SPSW_LOG_INFO = 2,
+    SPSW_LOG_DEBUG = 3
+} spsw_log_level_t;
+
+/** Log callback: one line (no trailing newline), valid during the call. */
+typedef void (*spsw_log_fn)(void *user, spsw_log_level_t level, const char *line);
+
+/** Bounds on what a peer may make this process allocate or wait for. */
+typedef struct spsw_net_limits {
+    size_t max_msg_bytes;     /* largest message accepted (header included); also
+                                 ZMQ_MAXMSGSIZE, so libzmq drops bigger frames.
+                                 Default 256 MiB. */
+    size_t max_volume_bytes;  /* largest block a node accepts (file mode); default 2 GiB */
+    size_t chunk_bytes;       /* volume chunk size the server sends; default 1 MiB */
+    int max_image_side;       /* largest base-plane / screen side in pixels; default 16384 */
+    int max_nodes;            /* default 1024 */
+    int max_tf_entries;       /* default 65536 */
+    int hwm;                  /* ZMQ_SNDHWM/RCVHWM in messages (frames); default 16 */
+} spsw_net_limits_t;
+
+/** Fill the default limits. */
+SPSW_API void spsw_net_limits_default(spsw_net_limits_t *l);
+
+/** Message counters of a server or node (monotonic since creation). */
+typedef struct spsw_net_stats {
+    uint64_t msgs_in, msgs_out;
+    uint64_t bytes_in, bytes_out;
+    uint64_t dropped;            /* sum of the dropped_* counters */
+    uint64_t dropped_malformed;  /* short header, bad magic, length mismatch, bad fields, extra parts */
+    uint64_t dropped_version;    /* wrong protocol version */
+    uint64_t dropped_unknown;    /* unknown message type */
+    uint64_t dropped_oversize;   /* length above the configured bound */
+    uint64_t dropped_stale;      /* for a frame that is not the current one */
+    uint64_t dropped_unexpected; /* valid, but not expected now or from this sender */
+} spsw_net_stats_t;
+
+/** CURVE security (optional).  All keys are Z85 strings of 40 characters.
+ *  The server and every node's peer socket act as CURVE servers with the
+ *  cluster's key pair; clients know its public key and authenticate with a
+ *  client key pair that the receiving side checks (ZAP) when
+ *  client_public is set.  NULL fields: plain TCP (loopback only by default). */
+typedef struct spsw_net_curve {
+    const char *server_public;   /* the cluster key pair ... */
+    const char *server_secret;   /* ... (nodes need it to serve their peers) */
+    const char *client_public;   /* the one client key pair allowed */
+    const char *client_secret;
+} spsw_net_curve_t;
+
+/* ------------------------------------------------------------------------ */
+/* Server                                                                    */
+/* ------------------------------------------------------------------------ */
+typedef struct spsw_server spsw_server_t;
+
+typedef struct spsw_server_opts {
+    const char *bind;             /* endpoint; default "tcp://127.0.0.1:*" (port * or 0:
+                                     a free port, see spsw_server_endpoint) */
+    int nodes;                    /* N >= 1 */
+    const spsw_volume_t *volume;  /* file mode: borrowed until spsw_server_start
+                                     returns; must hold the whole domain */
+    int startup_timeout_ms;       /* registration + distribution; default 60000; <0 = forever */
+    int frame_timeout_ms;         /* deadline of one frame; default 5000 */
+    int heartbeat_ms;             /* ping idle nodes this often; default 1000 */
+    spsw_net_limits_t limits;
+    spsw_net_curve_t curve;
+    spsw_log_fn log;              /* NULL: silent */
+    void *log_user;
+    spsw_log_level_t log_level;   /* lines up to this level; default SPSW_LOG_INFO */
+    void *zmq_context;            /* NULL: the server creates and owns one */
+    const spsw_allocator_t *alloc;
+} spsw_server_opts_t;
+
+SPSW_API void spsw_server_opts_default(spsw_server_opts_t *o);
+
+/** Create a server and bind its socket.  Errors: SPSW_EINVAL, SPSW_ENET
+ *  (bind failed; err names the endpoint), SPSW_ENOMEM.  err may be NULL. */
+SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o, char *err,
+                                size_t errlen);
+/** Send STOP to the nodes (if started) and free everything; NULL is a no-op. */
+SPSW_API void spsw_server_destroy(spsw_server_t *s);
+
+/** The bound endpoint with the real port ("tcp://127.0.0.1:40123"); owned by s. */
+SPSW_API const char *spsw_server_endpoint(const spsw_server_t *s);
+
+/**
+ * Wait for opts.nodes nodes to register, assign boxes and the compositing
+ * tree, send every node its block (file mode) and wait until all are ready.
+ * Errors: SPSW_ETIMEOUT (err says how many registered / which node is not
+ * ready), SPSW_ENODE, SPSW_ENET, SPSW_ESTATE (called twice).
+ */
+SPSW_API int spsw_server_start(spsw_server_t *s);
+
+/** Transfer function for the next frames (copied; shipped before the next
+ *  frame).  Shading and early ray termination likewise (NULL shading = default). */
+SPSW_API int spsw_server_set_tf(spsw_server_t *s, const spsw_tf_t *tf);
+SPSW_API int spsw_server_set_shading(spsw_server_t *s, const spsw_shading_t *sh);
+SPSW_API int spsw_server_set_ert(spsw_server_t *s, float threshold);
+/** Warp function (NULL: spsw_warp_cpu); user is passed to it. */
+SPSW_API int spsw_server_set_warp(spsw_server_t *s, spsw_warp_fn warp, void *user);
+
+/** Timings of one frame, milliseconds. */
+typedef struct spsw_server_frame_stats {
+    uint32_t frame;            /* frame id */
+    double total_ms;           /* camera sent -> warped */
+    double nodes_ms;           /* camera sent -> final base plane received */
+    double render_max_ms;      /* slowest node's render */
+    double merge_max_ms;       /* slowest node's merging (waiting included) */
+    double warp_ms;
+    int base_width, base_height; /* global base plane */
+    spsw_rect_t final_rect;    /* footprint of the final base plane */
+} spsw_server_frame_stats_t;
+
+/**
+ * Render one frame: send cam and the settings to every node, receive the
+ * composited base plane within opts.frame_timeout_ms, warp it over bg
+ * (NULL: opaque black) into rgba8 (cam->height rows of stride bytes).
+ * A node that is gone or does not answer in time makes the call fail with
+ * SPSW_ENODE / SPSW_ETIMEOUT and an errmsg naming the node; the server
+ * stays usable (a later frame is tried afresh).  st may be NULL.
+ */
+SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam, const float bg[4],
+                                      uint8_t *rgba8, size_t stride, spsw_server_frame_stats_t *st);
+
+/** The last frame's composited base plane (server-owned, valid until the
+ *  next frame) and its factorisation; SPSW_ESTATE before a frame. */
+SPSW_API int spsw_server_last_base(const spsw_server_t *s, const spsw_plane_t **base,
+                                   const spsw_factor_t **f);
+
+/** Send STOP to every node (idempotent). */
+SPSW_API int spsw_server_stop(spsw_server_t *s);
+
+SPSW_API const char *spsw_server_errmsg(const spsw_server_t *s);
+SPSW_API int spsw_server_get_stats(const spsw_server_t *s, spsw_net_stats_t *st);
+
+/** Registration info of node i (after start): its pid, host and peer endpoint. */
+typedef struct spsw_server_node_info {
+    int index;
+    long pid;
+    char host[64];
+    char endpoint[256];
+    spsw_box_t owned, ghost;
+} spsw_server_node_info_t;
+SPSW_API int spsw_server_node_info(const spsw_server_t *s, int i, spsw_server_node_info_t *out);
+
+/* ------------------------------------------------------------------------ */
+/* Node                                                                      */
+/* ------------------------------------------------------------------------ */
+typedef struct spsw_node spsw_node_t;
+
+typedef struct spsw_node_opts {
+    const char *connect;          /* the server's endpoint (required) */
+    const char *listen;           /* where peers reach this node; default
+                                     "tcp://127.0.0.1:*" (a free port) */
+    int threads;                  /* renderer threads, default 1 */
+    int server_timeout_ms;        /* server silent this long (no ping) = gone; default 10000;
+                                     also the registration deadline; <0 = forever */
+    spsw_net_limits_t limits;
+    spsw_net_curve_t curve;
+    spsw_log_fn log;
+    void *log_user;
+    spsw_log_level_t log_level;
+    void *zmq_context;            /* NULL: the node creates and owns one */
+    const spsw_allocator_t *alloc;
+} spsw_node_opts_t;
+
+SPSW_API void spsw_node_opts_default(spsw_node_opts_t *o);
+
+/** Create a node: bind its peer socket, connect to the server and send
+ *  REGISTER.  Errors: SPSW_EINVAL, SPSW_ENET (bind/connect), SPSW_ENOMEM. */
+SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char *err, size_t errlen);
+SPSW_API void spsw_node_destroy(spsw_node_t *n);
+
+/** The bound peer endpoint with its real port; owned by n. */
+SPSW_API const char *spsw_node_endpoint(const spsw_node_t *n);
+
+/**
+ * Handle what arrives within timeout_ms (0: only what is there; <0: block
+ * until something happens): assignment, volume chunks, transfer function,
+ * frames, peer images.  A frame is rendered and merged inside the call that
+ * receives its camera; waiting for peers is done by later calls.
+ * Returns 0 (keep polling), 1 (the server sent STOP: done), or a negative
+ * error: SPSW_ENET when the server is gone (disconnected or silent for
+ * server_timeout_ms), SPSW_ETIMEOUT when no assignment came in time.
+ * Bad messages are dropped and counted, never returned as errors.
+ */
+SPSW_API int spsw_node_poll(spsw_node_t *n, int timeout_ms);
+
+/** spsw_node_poll until STOP (returns 0) or an error. */
+SPSW_API int spsw_node_run(spsw_node_t *n);
+
+/** Node index assigned by the server (-1 before assignment). */
+SPSW_API int spsw_node_index(const spsw_node_t *n);
+SPSW_API const char *spsw_node_errmsg(const spsw_node_t *n);
+SPSW_API int spsw_node_get_stats(const spsw_node_t *n, spsw_net_stats_t *st);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* SPSW_NET_H */

@@ -1,0 +1,256 @@
+/* Shared ZeroMQ helpers of libspsw-net: logging, drop accounting, socket
+ * options, receiving with header checks, sending with a deadline. */
+#include "net.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+
+SPSW_API void spsw_net_limits_default(spsw_net_limits_t *l)
+{
+    if (!l) return;
+    memset(l, 0, sizeof *l);
+    l->max_msg_bytes = (size_t)256 << 20;
+    l->max_volume_bytes = (size_t)2 << 30;
+    l->chunk_bytes = (size_t)1 << 20;
+    l->max_image_side = 16384;
+    l->max_nodes = 1024;
+    l->max_tf_entries = 65536;
+    l->hwm = 16;
+}
+
+void spsw__copy_limits(spsw_net_limits_t *dst, const spsw_net_limits_t *src)
+{
+    spsw_net_limits_t d;
+    spsw_net_limits_default(&d);
+    *dst = *src;
+    if (dst->max_msg_bytes < 4096) dst->max_msg_bytes = d.max_msg_bytes;
+    if (dst->max_volume_bytes == 0) dst->max_volume_bytes = d.max_volume_bytes;
+    if (dst->chunk_bytes == 0) dst->chunk_bytes = d.chunk_bytes;
+    if (dst->chunk_bytes > dst->max_msg_bytes - 1024) dst->chunk_bytes = dst->max_msg_bytes - 1024;
+    if (dst->max_image_side <= 0) dst->max_image_side = d.max_image_side;
+    if (dst->max_nodes <= 0) dst->max_nodes = d.max_nodes;
+    if (dst->max_tf_entries <= 0) dst->max_tf_entries = d.max_tf_entries;
+    if (dst->hwm <= 0) dst->hwm = d.hwm;
+}
+
+void spsw__log(spsw__net_t *n, spsw_log_level_t level, const char *fmt, ...)
+{
+    if (!n->log || (int)level > n->log_level) return;
+    char line[768];
+    int k = snprintf(line, sizeof line, "%s: ", n->who);
+    if (k < 0) k = 0;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line + k, sizeof line - (size_t)k, fmt, ap);
+    va_end(ap);
+    n->log(n->log_user, level, line);
+}
+
+void spsw__drop(spsw__net_t *n, int reason, const char *from, const spsw__hdr_t *h, const char *detail)
+{
+    const char *why;
+    switch (reason) {
+    case SPSW__R_VERSION: n->stats.dropped_version++; why = spsw__reject_name(reason); break;
+    case SPSW__R_TYPE: n->stats.dropped_unknown++; why = spsw__reject_name(reason); break;
+    case SPSW__R_OVERSIZE: n->stats.dropped_oversize++; why = spsw__reject_name(reason); break;
+    case SPSW__DROP_STALE: n->stats.dropped_stale++; why = "stale frame"; break;
+    case SPSW__DROP_UNEXPECTED: n->stats.dropped_unexpected++; why = "unexpected"; break;
+    case SPSW__DROP_PARTS: n->stats.dropped_malformed++; why = "wrong number of message parts"; break;
+    default: n->stats.dropped_malformed++; why = spsw__reject_name(reason); break;
+    }
+    n->stats.dropped++;
+    if (h && reason != SPSW__R_SHORT && reason != SPSW__R_MAGIC && reason != SPSW__DROP_PARTS)
+        spsw__log(n, SPSW_LOG_WARN,
+                  "dropped message from %s: %s (type %u %s, version %u, frame %u, length %llu)%s%s",
+                  from, why, (unsigned)h->type, spsw__msg_name(h->type), (unsigned)h->version,
+                  (unsigned)h->frame, (unsigned long long)h->length, detail ? ": " : "",
+                  detail ? detail : "");
+    else
+        spsw__log(n, SPSW_LOG_WARN, "dropped message from %s: %s%s%s", from, why, detail ? ": " : "",
+                  detail ? detail : "");
+}
+
+double spsw__now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
+
+static int setint(spsw__net_t *n, void *s, int opt, int v, const char *name)
+{
+    if (zmq_setsockopt(s, opt, &v, sizeof v) != 0) {
+        spsw__log(n, SPSW_LOG_ERROR, "zmq_setsockopt(%s): %s", name, zmq_strerror(zmq_errno()));
+        return SPSW_ENET;
+    }
+    return 0;
+}
+
+int spsw__sock_common(spsw__net_t *n, void *sock, int heartbeat_ms, int heartbeat_timeout_ms)
+{
+    int rc = 0;
+    rc |= setint(n, sock, ZMQ_LINGER, 200, "ZMQ_LINGER");
+    rc |= setint(n, sock, ZMQ_SNDHWM, n->lim.hwm, "ZMQ_SNDHWM");
+    rc |= setint(n, sock, ZMQ_RCVHWM, n->lim.hwm, "ZMQ_RCVHWM");
+    int64_t mx = (int64_t)n->lim.max_msg_bytes;
+    if (zmq_setsockopt(sock, ZMQ_MAXMSGSIZE, &mx, sizeof mx) != 0) rc = SPSW_ENET;
+    if (heartbeat_ms > 0) {
+        rc |= setint(n, sock, ZMQ_HEARTBEAT_IVL, heartbeat_ms, "ZMQ_HEARTBEAT_IVL");
+        rc |= setint(n, sock, ZMQ_HEARTBEAT_TIMEOUT, heartbeat_timeout_ms > 0 ? heartbeat_timeout_ms
+                                                                             : 3 * heartbeat_ms,
+                     "ZMQ_HEARTBEAT_TIMEOUT");
+    }
+    return rc ? SPSW_ENET : 0;
+}
+
+int spsw__sock_curve(spsw__net_t *n, void *sock, int as_server)
+{
+    const spsw_net_curve_t *c = &n->curve;
+    if (!c->server_public && !c->server_secret) return 0;
+    if (!zmq_has("curve")) {
+        spsw__log(n, SPSW_LOG_ERROR, "CURVE requested but libzmq lacks it");
+        return SPSW_EUNSUPPORTED;
+    }
+    if (as_server) {
+        if (!c->server_secret || strlen(c->server_secret) != 40) return SPSW_EINVAL;
+        int one = 1;
+        if (zmq_setsockopt(sock, ZMQ_CURVE_SERVER, &one, sizeof one) != 0 ||
+            zmq_setsockopt(sock, ZMQ_CURVE_SECRETKEY, c->server_secret, 40) != 0)
+            return SPSW_ENET;
+        return 0;
+    }
+    if (!c->server_public || strlen(c->server_public) != 40) return SPSW_EINVAL;
+    char pub[41], sec[41];
+    if (c->client_public && c->client_secret) {
+        if (strlen(c->client_public) != 40 || strlen(c->client_secret) != 40) return SPSW_EINVAL;
+        memcpy(pub, c->client_public, 41);
+        memcpy(sec, c->client_secret, 41);
+    } else if (zmq_curve_keypair(pub, sec) != 0) {
+        return SPSW_ENET;
+    }
+    if (zmq_setsockopt(sock, ZMQ_CURVE_SERVERKEY, c->server_public, 40) != 0 ||
+        zmq_setsockopt(sock, ZMQ_CURVE_PUBLICKEY, pub, 40) != 0 ||
+        zmq_setsockopt(sock, ZMQ_CURVE_SECRETKEY, sec, 40) != 0)
+        return SPSW_ENET;
+    return 0;
+}
+
+int spsw__endpoint_norm(const char *in, char *out, size_t cap)
+{
+    size_t n = strlen(in);
+    if (n == 0 || n + 1 > cap) return SPSW_EINVAL;
+    memcpy(out, in, n + 1);
+    if (n >= 2 && strcmp(out + n - 2, ":0") == 0) out[n - 1] = '*';
+    return 0;
+}
+
+int spsw__last_endpoint(void *sock, char *out, size_t cap)
+{
+    size_t len = cap;
+    if (zmq_getsockopt(sock, ZMQ_LAST_ENDPOINT, out, &len) != 0) return SPSW_ENET;
+    out[cap - 1] = '\0';
+    return 0;
+}
+
+static void drain_parts(void *sock)
+{
+    int more = 1;
+    size_t sz = sizeof more;
+    while (zmq_getsockopt(sock, ZMQ_RCVMORE, &more, &sz) == 0 && more) {
+        zmq_msg_t m;
+        zmq_msg_init(&m);
+        if (zmq_msg_recv(&m, sock, ZMQ_DONTWAIT) < 0) {
+            zmq_msg_close(&m);
+            break;
+        }
+        zmq_msg_close(&m);
+        sz = sizeof more;
+    }
+}
+
+int spsw__recv(spsw__net_t *n, void *sock, int router, spsw__rx_t *rx, const char *from)
+{
+    memset(rx, 0, sizeof *rx);
+    if (router) {
+        zmq_msg_t id;
+        zmq_msg_init(&id);
+        if (zmq_msg_recv(&id, sock, ZMQ_DONTWAIT) < 0) {
+            int e = zmq_errno();
+            zmq_msg_close(&id);
+            return (e == EAGAIN || e == EINTR) ? 0 : SPSW_ENET;
+        }
+        size_t il = zmq_msg_size(&id);
+        if (il > sizeof rx->id) il = sizeof rx->id;
+        memcpy(rx->id, zmq_msg_data(&id), il);
+        rx->idlen = il;
+        int more = zmq_msg_more(&id);
+        zmq_msg_close(&id);
+        if (!more) {
+            spsw__drop(n, SPSW__DROP_PARTS, from, NULL, "routing id without body");
+            return 0;
+        }
+    }
+    zmq_msg_init(&rx->body);
+    if (zmq_msg_recv(&rx->body, sock, ZMQ_DONTWAIT) < 0) {
+        int e = zmq_errno();
+        zmq_msg_close(&rx->body);
+        return (e == EAGAIN || e == EINTR) ? 0 : SPSW_ENET;
+    }
+    rx->has_body = 1;
+    size_t len = zmq_msg_size(&rx->body);
+    n->stats.msgs_in++;
+    n->stats.bytes_in += len;
+    if (zmq_msg_more(&rx->body)) {
+        drain_parts(sock);
+        spsw__drop(n, SPSW__DROP_PARTS, from, NULL, "more than one body part");
+        spsw__rx_close(rx);
+        return 0;
+    }
+    int r = spsw__hdr_parse(zmq_msg_data(&rx->body), len, n->lim.max_msg_bytes, &rx->hdr);
+    if (r != SPSW__OK) {
+        char d[64];
+        snprintf(d, sizeof d, "%zu bytes received", len);
+        spsw__drop(n, r, from, &rx->hdr, d);
+        spsw__rx_close(rx);
+        return 0;
+    }
+    rx->payload = (const uint8_t *)zmq_msg_data(&rx->body) + SPSW__HDR_SIZE;
+    rx->plen = len - SPSW__HDR_SIZE;
+    return 1;
+}
+
+void spsw__rx_close(spsw__rx_t *rx)
+{
+    if (rx->has_body) zmq_msg_close(&rx->body);
+    rx->has_body = 0;
+}
+
+int spsw__send(spsw__net_t *n, void *sock, const uint8_t *id, size_t idlen, const void *buf,
+               size_t len, double deadline_ms)
+{
+    for (;;) {
+        int rc = 0;
+        if (id) rc = zmq_send(sock, id, idlen, ZMQ_SNDMORE | ZMQ_DONTWAIT);
+        if (rc >= 0) {
+            rc = zmq_send(sock, buf, len, ZMQ_DONTWAIT);
+            if (rc >= 0) {
+                n->stats.msgs_out++;
+                n->stats.bytes_out += len;
+                return 0;
+            }
+        }
+        int e = zmq_errno();
+        if (e == EHOSTUNREACH) return SPSW_ENODE;
+        if (e != EAGAIN && e != EINTR) {
+            spsw__log(n, SPSW_LOG_ERROR, "send failed: %s", zmq_strerror(e));
+            return SPSW_ENET;
+        }
+        if (spsw__now_ms() >= deadline_ms) return SPSW_ETIMEOUT;
+        /* Queue full: wait for room (ROUTER reports POLLOUT per any peer, so
+         * poll briefly and retry). */
+        zmq_pollitem_t it = {sock, 0, ZMQ_POLLOUT, 0};
+        zmq_poll(&it, 1, 2);
+    }
+}

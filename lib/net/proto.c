@@ -1,0 +1,629 @@
+/* The spsw wire protocol: header checks and message codec (docs/PROTOCOL.md). */
+#include "proto.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "spsw_net.h"
+
+const char *spsw__msg_name(int type)
+{
+    static const char *const names[] = {"?",     "REGISTER", "ASSIGN", "BLOCK", "READY",
+                                        "TF",    "FRAME",    "IMAGE",  "RENDERED", "DONE",
+                                        "ERROR", "STOP",     "PING"};
+    if (type < 1 || type > SPSW__MSG_TYPE_MAX) return "unknown";
+    return names[type];
+}
+
+const char *spsw__reject_name(int r)
+{
+    switch (r) {
+    case SPSW__OK: return "ok";
+    case SPSW__R_SHORT: return "truncated header";
+    case SPSW__R_MAGIC: return "bad magic";
+    case SPSW__R_VERSION: return "wrong protocol version";
+    case SPSW__R_TYPE: return "unknown message type";
+    case SPSW__R_OVERSIZE: return "length above the configured bound";
+    case SPSW__R_LENGTH: return "length does not match the bytes received";
+    case SPSW__R_FIELDS: return "malformed payload";
+    default: return "rejected";
+    }
+}
+
+static void le16(uint8_t *p, uint16_t v) { p[0] = (uint8_t)v; p[1] = (uint8_t)(v >> 8); }
+static void le32(uint8_t *p, uint32_t v)
+{
+    for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i));
+}
+static void le64(uint8_t *p, uint64_t v)
+{
+    for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i));
+}
+static uint16_t rd16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
+static uint32_t rd32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+static uint64_t rd64(const uint8_t *p)
+{
+    return (uint64_t)rd32(p) | ((uint64_t)rd32(p + 4) << 32);
+}
+
+void spsw__hdr_write(uint8_t out[SPSW__HDR_SIZE], const spsw__hdr_t *h)
+{
+    le32(out, h->magic);
+    le16(out + 4, h->version);
+    le16(out + 6, h->type);
+    le32(out + 8, h->frame);
+    le32(out + 12, (uint32_t)h->sender);
+    le64(out + 16, h->length);
+}
+
+int spsw__hdr_parse(const void *buf, size_t n, size_t max_msg, spsw__hdr_t *h)
+{
+    const uint8_t *p = buf;
+    memset(h, 0, sizeof *h);
+    if (n < SPSW__HDR_SIZE) return SPSW__R_SHORT;
+    h->magic = rd32(p);
+    h->version = rd16(p + 4);
+    h->type = rd16(p + 6);
+    h->frame = rd32(p + 8);
+    h->sender = (int32_t)rd32(p + 12);
+    h->length = rd64(p + 16);
+    if (h->magic != SPSW__MAGIC) return SPSW__R_MAGIC;
+    if (h->version != SPSW_PROTOCOL_VERSION) return SPSW__R_VERSION;
+    if (h->type < 1 || h->type > SPSW__MSG_TYPE_MAX) return SPSW__R_TYPE;
+    if (h->length > (uint64_t)max_msg || h->length > (uint64_t)max_msg - SPSW__HDR_SIZE)
+        return SPSW__R_OVERSIZE;
+    if (h->length != (uint64_t)(n - SPSW__HDR_SIZE)) return SPSW__R_LENGTH;
+    return SPSW__OK;
+}
+
+/* ---------------------------------------------------------------- writer */
+void spsw__wbuf_init(spsw__wbuf_t *w, const spsw_allocator_t *a)
+{
+    memset(w, 0, sizeof *w);
+    w->alloc = a;
+}
+
+void spsw__wbuf_fixed(spsw__wbuf_t *w, void *mem, size_t cap)
+{
+    memset(w, 0, sizeof *w);
+    w->p = mem;
+    w->cap = cap;
+    w->fixed = 1;
+}
+
+void spsw__wbuf_free(spsw__wbuf_t *w)
+{
+    if (!w->fixed && w->p) {
+        if (w->alloc && w->alloc->free) w->alloc->free(w->alloc->opaque, w->p);
+        else free(w->p);
+    }
+    w->p = NULL;
+    w->len = w->cap = 0;
+}
+
+static uint8_t *wbuf_room(spsw__wbuf_t *w, size_t n)
+{
+    if (w->err) return NULL;
+    if (n > SIZE_MAX - w->len) { w->err = SPSW_ERANGE; return NULL; }
+    if (w->len + n > w->cap) {
+        if (w->fixed) { w->err = SPSW_ERANGE; return NULL; }
+        size_t cap = w->cap ? w->cap : 256;
+        while (cap < w->len + n) {
+            if (cap > SIZE_MAX / 2) { w->err = SPSW_ERANGE; return NULL; }
+            cap *= 2;
+        }
+        uint8_t *np;
+        if (w->alloc && w->alloc->alloc) {
+            np = w->alloc->alloc(w->alloc->opaque, cap);
+            if (np && w->p) memcpy(np, w->p, w->len);
+            if (np && w->p) {
+                if (w->alloc->free) w->alloc->free(w->alloc->opaque, w->p);
+            }
+        } else {
+            np = realloc(w->p, cap);
+        }
+        if (!np) { w->err = SPSW_ENOMEM; return NULL; }
+        w->p = np;
+        w->cap = cap;
+    }
+    uint8_t *r = w->p + w->len;
+    w->len += n;
+    return r;
+}
+
+void spsw__put_bytes(spsw__wbuf_t *w, const void *p, size_t n)
+{
+    uint8_t *d = wbuf_room(w, n);
+    if (d && n) memcpy(d, p, n);
+}
+void spsw__put_u8(spsw__wbuf_t *w, uint8_t v) { spsw__put_bytes(w, &v, 1); }
+void spsw__put_u16(spsw__wbuf_t *w, uint16_t v)
+{
+    uint8_t *d = wbuf_room(w, 2);
+    if (d) le16(d, v);
+}
+void spsw__put_u32(spsw__wbuf_t *w, uint32_t v)
+{
+    uint8_t *d = wbuf_room(w, 4);
+    if (d) le32(d, v);
+}
+void spsw__put_i32(spsw__wbuf_t *w, int32_t v) { spsw__put_u32(w, (uint32_t)v); }
+void spsw__put_u64(spsw__wbuf_t *w, uint64_t v)
+{
+    uint8_t *d = wbuf_room(w, 8);
+    if (d) le64(d, v);
+}
+void spsw__put_f32(spsw__wbuf_t *w, float v)
+{
+    uint32_t u;
+    memcpy(&u, &v, 4);
+    spsw__put_u32(w, u);
+}
+void spsw__put_f64(spsw__wbuf_t *w, double v)
+{
+    uint64_t u;
+    memcpy(&u, &v, 8);
+    spsw__put_u64(w, u);
+}
+void spsw__put_str(spsw__wbuf_t *w, const char *s)
+{
+    size_t n = s ? strlen(s) : 0;
+    if (n > SPSW__STR_MAX) { w->err = SPSW_ERANGE; return; }
+    spsw__put_u16(w, (uint16_t)n);
+    spsw__put_bytes(w, s, n);
+}
+void spsw__put_box(spsw__wbuf_t *w, const spsw_box_t *b)
+{
+    for (int i = 0; i < 3; i++) spsw__put_i32(w, b->lo[i]);
+    for (int i = 0; i < 3; i++) spsw__put_i32(w, b->hi[i]);
+}
+
+void spsw__msg_begin(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender)
+{
+    spsw__hdr_t h = {SPSW__MAGIC, SPSW_PROTOCOL_VERSION, (uint16_t)type, frame, sender, 0};
+    uint8_t *d = wbuf_room(w, SPSW__HDR_SIZE);
+    if (d) spsw__hdr_write(d, &h);
+}
+
+void spsw__msg_finish(spsw__wbuf_t *w)
+{
+    if (w->err || w->len < SPSW__HDR_SIZE) return;
+    le64(w->p + 16, (uint64_t)(w->len - SPSW__HDR_SIZE));
+}
+
+/* ---------------------------------------------------------------- reader */
+void spsw__rbuf_init(spsw__rbuf_t *r, const void *p, size_t n)
+{
+    r->p = p;
+    r->len = n;
+    r->off = 0;
+    r->err = 0;
+}
+
+const uint8_t *spsw__get_bytes(spsw__rbuf_t *r, size_t n)
+{
+    if (r->err || n > r->len - r->off) { r->err = 1; return NULL; }
+    const uint8_t *p = r->p + r->off;
+    r->off += n;
+    return p;
+}
+uint8_t spsw__get_u8(spsw__rbuf_t *r)
+{
+    const uint8_t *p = spsw__get_bytes(r, 1);
+    return p ? p[0] : 0;
+}
+uint16_t spsw__get_u16(spsw__rbuf_t *r)
+{
+    const uint8_t *p = spsw__get_bytes(r, 2);
+    return p ? rd16(p) : 0;
+}
+uint32_t spsw__get_u32(spsw__rbuf_t *r)
+{
+    const uint8_t *p = spsw__get_bytes(r, 4);
+    return p ? rd32(p) : 0;
+}
+int32_t spsw__get_i32(spsw__rbuf_t *r) { return (int32_t)spsw__get_u32(r); }
+uint64_t spsw__get_u64(spsw__rbuf_t *r)
+{
+    const uint8_t *p = spsw__get_bytes(r, 8);
+    return p ? rd64(p) : 0;
+}
+float spsw__get_f32(spsw__rbuf_t *r)
+{
+    uint32_t u = spsw__get_u32(r);
+    float f;
+    memcpy(&f, &u, 4);
+    if (!isfinite(f)) { r->err = 1; return 0.0f; }
+    return f;
+}
+double spsw__get_f64(spsw__rbuf_t *r)
+{
+    uint64_t u = spsw__get_u64(r);
+    double d;
+    memcpy(&d, &u, 8);
+    if (!isfinite(d)) { r->err = 1; return 0.0; }
+    return d;
+}
+void spsw__get_str(spsw__rbuf_t *r, char *out, size_t cap)
+{
+    uint16_t n = spsw__get_u16(r);
+    out[0] = '\0';
+    if (r->err) return;
+    if (n > SPSW__STR_MAX || (size_t)n >= cap) { r->err = 1; return; }
+    const uint8_t *p = spsw__get_bytes(r, n);
+    if (!p) return;
+    for (uint16_t i = 0; i < n; i++)
+        if (p[i] < 0x20 || p[i] > 0x7e) { r->err = 1; return; } /* printable ASCII only */
+    memcpy(out, p, n);
+    out[n] = '\0';
+}
+void spsw__get_box(spsw__rbuf_t *r, spsw_box_t *b)
+{
+    for (int i = 0; i < 3; i++) b->lo[i] = spsw__get_i32(r);
+    for (int i = 0; i < 3; i++) b->hi[i] = spsw__get_i32(r);
+}
+size_t spsw__remaining(const spsw__rbuf_t *r) { return r->err ? 0 : r->len - r->off; }
+
+void spsw__floats_to_le(uint8_t *dst, const float *src, size_t n)
+{
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    memcpy(dst, src, n * sizeof(float));
+#else
+    for (size_t i = 0; i < n; i++) {
+        uint32_t u;
+        memcpy(&u, &src[i], 4);
+        le32(dst + 4 * i, u);
+    }
+#endif
+}
+
+void spsw__floats_from_le(float *dst, const uint8_t *src, size_t n)
+{
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    memcpy(dst, src, n * sizeof(float));
+#else
+    for (size_t i = 0; i < n; i++) {
+        uint32_t u = rd32(src + 4 * i);
+        memcpy(&dst[i], &u, 4);
+    }
+#endif
+}
+
+/* ---------------------------------------------------------------- messages */
+void spsw__enc_register(spsw__wbuf_t *w, const spsw__msg_register_t *m)
+{
+    spsw__msg_begin(w, SPSW__MSG_REGISTER, 0, SPSW__SENDER_NONE);
+    spsw__put_u32(w, m->pid);
+    spsw__put_str(w, m->host);
+    spsw__put_str(w, m->endpoint);
+    spsw__put_u32(w, m->flags);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    memset(m, 0, sizeof *m);
+    m->pid = spsw__get_u32(&r);
+    spsw__get_str(&r, m->host, sizeof m->host);
+    spsw__get_str(&r, m->endpoint, sizeof m->endpoint);
+    m->flags = spsw__get_u32(&r);
+    if (r.err || spsw__remaining(&r) != 0 || m->flags != 0 || m->endpoint[0] == '\0')
+        return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+void spsw__enc_assign(spsw__wbuf_t *w, const spsw__msg_assign_t *m)
+{
+    spsw__msg_begin(w, SPSW__MSG_ASSIGN, 0, SPSW__SENDER_SERVER);
+    spsw__put_i32(w, m->index);
+    spsw__put_i32(w, m->nnodes);
+    for (int i = 0; i < 3; i++) spsw__put_i32(w, m->domain[i]);
+    for (int i = 0; i < 3; i++) spsw__put_f64(w, m->spacing[i]);
+    spsw__put_box(w, &m->owned);
+    spsw__put_box(w, &m->ghost);
+    spsw__put_u8(w, m->dtype);
+    spsw__put_u64(w, m->block_bytes);
+    spsw__put_i32(w, m->kdnodes);
+    spsw__put_i32(w, m->leaf);
+    spsw__put_i32(w, m->target);
+    spsw__put_i32(w, m->target_kdnode);
+    spsw__put_str(w, m->target_endpoint);
+    spsw__put_u32(w, m->nmerge);
+    for (uint32_t i = 0; i < m->nmerge && i < SPSW__MAX_MERGES; i++) {
+        spsw__put_i32(w, m->merge[i].kdnode);
+        spsw__put_i32(w, m->merge[i].child);
+        spsw__put_i32(w, m->merge[i].from);
+    }
+    spsw__msg_finish(w);
+}
+
+static int box_ok(const spsw_box_t *b, const int32_t dom[3])
+{
+    for (int i = 0; i < 3; i++)
+        if (b->lo[i] < 0 || b->hi[i] > dom[i] || b->lo[i] >= b->hi[i]) return 0;
+    return 1;
+}
+
+int spsw__dec_assign(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_assign_t *m)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    memset(m, 0, sizeof *m);
+    m->index = spsw__get_i32(&r);
+    m->nnodes = spsw__get_i32(&r);
+    for (int i = 0; i < 3; i++) m->domain[i] = spsw__get_i32(&r);
+    for (int i = 0; i < 3; i++) m->spacing[i] = spsw__get_f64(&r);
+    spsw__get_box(&r, &m->owned);
+    spsw__get_box(&r, &m->ghost);
+    m->dtype = spsw__get_u8(&r);
+    m->block_bytes = spsw__get_u64(&r);
+    m->kdnodes = spsw__get_i32(&r);
+    m->leaf = spsw__get_i32(&r);
+    m->target = spsw__get_i32(&r);
+    m->target_kdnode = spsw__get_i32(&r);
+    spsw__get_str(&r, m->target_endpoint, sizeof m->target_endpoint);
+    m->nmerge = spsw__get_u32(&r);
+    if (r.err || m->nmerge > SPSW__MAX_MERGES) return SPSW__R_FIELDS;
+    for (uint32_t i = 0; i < m->nmerge; i++) {
+        m->merge[i].kdnode = spsw__get_i32(&r);
+        m->merge[i].child = spsw__get_i32(&r);
+        m->merge[i].from = spsw__get_i32(&r);
+    }
+    if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
+    if (m->nnodes < 1 || m->nnodes > lim->max_nodes || m->index < 0 || m->index >= m->nnodes)
+        return SPSW__R_FIELDS;
+    if (m->kdnodes != 2 * m->nnodes - 1 || m->leaf < 0 || m->leaf >= m->kdnodes) return SPSW__R_FIELDS;
+    for (int i = 0; i < 3; i++) {
+        if (m->domain[i] < 2 || m->domain[i] > (1 << 20)) return SPSW__R_FIELDS;
+        if (!(m->spacing[i] > 0.0)) return SPSW__R_FIELDS;
+    }
+    if (!box_ok(&m->owned, m->domain) || !box_ok(&m->ghost, m->domain)) return SPSW__R_FIELDS;
+    for (int i = 0; i < 3; i++)
+        if (m->ghost.lo[i] > m->owned.lo[i] || m->ghost.hi[i] < m->owned.hi[i]) return SPSW__R_FIELDS;
+    size_t es = spsw_dtype_size((spsw_dtype_t)m->dtype);
+    if (es == 0) return SPSW__R_FIELDS;
+    uint64_t bytes = es;
+    for (int i = 0; i < 3; i++) bytes *= (uint64_t)(m->ghost.hi[i] - m->ghost.lo[i]);
+    if (bytes != m->block_bytes || bytes > (uint64_t)lim->max_volume_bytes) return SPSW__R_FIELDS;
+    if (m->target < -1 || m->target >= m->nnodes || m->target == m->index) return SPSW__R_FIELDS;
+    if (m->target >= 0 && m->target_endpoint[0] == '\0') return SPSW__R_FIELDS;
+    if (m->target_kdnode < 0 || m->target_kdnode >= m->kdnodes) return SPSW__R_FIELDS;
+    for (uint32_t i = 0; i < m->nmerge; i++) {
+        if (m->merge[i].kdnode < 0 || m->merge[i].kdnode >= m->kdnodes) return SPSW__R_FIELDS;
+        if (m->merge[i].child < 0 || m->merge[i].child >= m->kdnodes) return SPSW__R_FIELDS;
+        if (m->merge[i].from < 0 || m->merge[i].from >= m->nnodes || m->merge[i].from == m->index)
+            return SPSW__R_FIELDS;
+    }
+    return SPSW__OK;
+}
+
+int spsw__dec_block(const uint8_t *pl, size_t n, uint64_t *offset, uint64_t *total,
+                    const uint8_t **data, size_t *len)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    *offset = spsw__get_u64(&r);
+    *total = spsw__get_u64(&r);
+    if (r.err) return SPSW__R_FIELDS;
+    *len = spsw__remaining(&r);
+    *data = spsw__get_bytes(&r, *len);
+    if (r.err || *len == 0 || *offset > *total || *len > *total - *offset) return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+void spsw__enc_tf(spsw__wbuf_t *w, uint32_t serial, const spsw_tf_info_t *tf)
+{
+    spsw__msg_begin(w, SPSW__MSG_TF, 0, SPSW__SENDER_SERVER);
+    spsw__put_u32(w, serial);
+    spsw__put_i32(w, tf->entries);
+    spsw__put_f64(w, tf->vmin);
+    spsw__put_f64(w, tf->vmax);
+    spsw__put_f64(w, tf->g_lo);
+    spsw__put_f64(w, tf->g_hi);
+    if (tf->entries > 0) {
+        size_t nf = (size_t)tf->entries * 4;
+        uint8_t *d = wbuf_room(w, nf * 4);
+        if (d) spsw__floats_to_le(d, tf->table, nf);
+    }
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_tf(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_tf_t *m)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    memset(m, 0, sizeof *m);
+    m->serial = spsw__get_u32(&r);
+    m->entries = spsw__get_i32(&r);
+    m->vmin = spsw__get_f64(&r);
+    m->vmax = spsw__get_f64(&r);
+    m->g_lo = spsw__get_f64(&r);
+    m->g_hi = spsw__get_f64(&r);
+    if (r.err || m->entries < 2 || m->entries > lim->max_tf_entries || !(m->vmax > m->vmin) ||
+        m->g_lo < 0 || m->g_hi < m->g_lo)
+        return SPSW__R_FIELDS;
+    if (spsw__remaining(&r) != (size_t)m->entries * 16) return SPSW__R_FIELDS;
+    m->table_le = spsw__get_bytes(&r, (size_t)m->entries * 16);
+    for (int i = 0; i < m->entries * 4; i++) {
+        uint32_t u = rd32(m->table_le + 4 * i);
+        float f;
+        memcpy(&f, &u, 4);
+        if (!(f >= 0.0f && f <= 1.0f)) return SPSW__R_FIELDS;
+    }
+    return r.err ? SPSW__R_FIELDS : SPSW__OK;
+}
+
+void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m)
+{
+    spsw__msg_begin(w, SPSW__MSG_FRAME, frame, SPSW__SENDER_SERVER);
+    spsw__put_u32(w, m->tf_serial);
+    for (int i = 0; i < 16; i++) spsw__put_f64(w, m->cam.view[i]);
+    spsw__put_u8(w, (uint8_t)m->cam.projection);
+    spsw__put_f64(w, m->cam.fov_deg);
+    spsw__put_f64(w, m->cam.ortho_height);
+    spsw__put_i32(w, m->cam.width);
+    spsw__put_i32(w, m->cam.height);
+    spsw__put_f32(w, m->ert);
+    const spsw_shading_t *s = &m->shading;
+    spsw__put_i32(w, s->enabled);
+    spsw__put_f32(w, s->ambient);
+    spsw__put_f32(w, s->diffuse);
+    spsw__put_f32(w, s->specular);
+    spsw__put_f32(w, s->shininess);
+    spsw__put_i32(w, s->n_lights);
+    for (int l = 0; l < SPSW_MAX_LIGHTS; l++) {
+        for (int i = 0; i < 3; i++) spsw__put_f32(w, s->light_dir[l][i]);
+        for (int i = 0; i < 3; i++) spsw__put_f32(w, s->light_color[l][i]);
+    }
+    spsw__put_i32(w, m->kdnodes);
+    spsw__put_bytes(w, m->front, (size_t)(m->kdnodes > 0 ? m->kdnodes : 0));
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_frame_t *m)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    memset(m, 0, sizeof *m);
+    m->tf_serial = spsw__get_u32(&r);
+    for (int i = 0; i < 16; i++) m->cam.view[i] = spsw__get_f64(&r);
+    uint8_t proj = spsw__get_u8(&r);
+    m->cam.fov_deg = spsw__get_f64(&r);
+    m->cam.ortho_height = spsw__get_f64(&r);
+    m->cam.width = spsw__get_i32(&r);
+    m->cam.height = spsw__get_i32(&r);
+    m->ert = spsw__get_f32(&r);
+    spsw_shading_t *s = &m->shading;
+    s->enabled = spsw__get_i32(&r);
+    s->ambient = spsw__get_f32(&r);
+    s->diffuse = spsw__get_f32(&r);
+    s->specular = spsw__get_f32(&r);
+    s->shininess = spsw__get_f32(&r);
+    s->n_lights = spsw__get_i32(&r);
+    for (int l = 0; l < SPSW_MAX_LIGHTS; l++) {
+        for (int i = 0; i < 3; i++) s->light_dir[l][i] = spsw__get_f32(&r);
+        for (int i = 0; i < 3; i++) s->light_color[l][i] = spsw__get_f32(&r);
+    }
+    m->kdnodes = spsw__get_i32(&r);
+    if (r.err || proj > 1) return SPSW__R_FIELDS;
+    m->cam.projection = (spsw_projection_t)proj;
+    if (m->cam.width < 1 || m->cam.height < 1 || m->cam.width > lim->max_image_side ||
+        m->cam.height > lim->max_image_side)
+        return SPSW__R_FIELDS;
+    if (!(m->ert > 0.0f && m->ert <= 1.0f)) return SPSW__R_FIELDS;
+    if (s->n_lights < 0 || s->n_lights > SPSW_MAX_LIGHTS) return SPSW__R_FIELDS;
+    if (m->kdnodes < 1 || m->kdnodes > SPSW__MAX_KDNODES || spsw__remaining(&r) != (size_t)m->kdnodes)
+        return SPSW__R_FIELDS;
+    m->front = spsw__get_bytes(&r, (size_t)m->kdnodes);
+    if (r.err) return SPSW__R_FIELDS;
+    for (int i = 0; i < m->kdnodes; i++)
+        if (m->front[i] > 1) return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+int spsw__image_msg_size(const spsw_rect_t *r, size_t *out)
+{
+    if (r->w < 0 || r->h < 0) return SPSW_EINVAL;
+    size_t px = (size_t)r->w * (size_t)r->h;
+    if (r->w && px / (size_t)r->w != (size_t)r->h) return SPSW_ERANGE;
+    if (px > (SIZE_MAX - 64) / 16) return SPSW_ERANGE;
+    *out = SPSW__HDR_SIZE + 20 + px * 16;
+    return 0;
+}
+
+void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode,
+                     const spsw_plane_t *p)
+{
+    int pw = (p->w > 0 && p->h > 0) ? p->w : 0, ph = pw ? p->h : 0;
+    spsw__msg_begin(w, SPSW__MSG_IMAGE, frame, sender);
+    spsw__put_i32(w, kdnode);
+    spsw__put_i32(w, p->x);
+    spsw__put_i32(w, p->y);
+    spsw__put_i32(w, pw);
+    spsw__put_i32(w, ph);
+    for (int y = 0; y < ph; y++) {
+        uint8_t *d = wbuf_room(w, (size_t)pw * 16);
+        if (!d) break;
+        spsw__floats_to_le(d, p->rgba + (size_t)y * p->stride, (size_t)pw * 4);
+    }
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_image_t *m)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    memset(m, 0, sizeof *m);
+    m->kdnode = spsw__get_i32(&r);
+    m->rect.x = spsw__get_i32(&r);
+    m->rect.y = spsw__get_i32(&r);
+    m->rect.w = spsw__get_i32(&r);
+    m->rect.h = spsw__get_i32(&r);
+    if (r.err || m->kdnode < 0 || m->kdnode >= SPSW__MAX_KDNODES) return SPSW__R_FIELDS;
+    if (m->rect.w < 0 || m->rect.h < 0 || m->rect.w > lim->max_image_side ||
+        m->rect.h > lim->max_image_side || (m->rect.w == 0) != (m->rect.h == 0))
+        return SPSW__R_FIELDS;
+    size_t bytes = (size_t)m->rect.w * (size_t)m->rect.h * 16;
+    if (spsw__remaining(&r) != bytes) return SPSW__R_FIELDS;
+    m->pixels_le = bytes ? spsw__get_bytes(&r, bytes) : NULL;
+    return r.err ? SPSW__R_FIELDS : SPSW__OK;
+}
+
+void spsw__enc_simple(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender)
+{
+    spsw__msg_begin(w, type, frame, sender);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_empty(const uint8_t *pl, size_t n)
+{
+    (void)pl;
+    return n == 0 ? SPSW__OK : SPSW__R_FIELDS;
+}
+
+void spsw__enc_done(spsw__wbuf_t *w, uint32_t frame, int32_t sender, double render_ms, double merge_ms)
+{
+    spsw__msg_begin(w, SPSW__MSG_DONE, frame, sender);
+    spsw__put_f64(w, render_ms);
+    spsw__put_f64(w, merge_ms);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_done(const uint8_t *pl, size_t n, double *render_ms, double *merge_ms)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    *render_ms = spsw__get_f64(&r);
+    *merge_ms = spsw__get_f64(&r);
+    if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+void spsw__enc_error(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t code, const char *msg)
+{
+    char buf[SPSW__STR_MAX + 1];
+    size_t k = 0;
+    for (const char *s = msg ? msg : ""; *s && k < SPSW__STR_MAX; s++)
+        buf[k++] = (*s >= 0x20 && *s <= 0x7e) ? *s : '?';
+    buf[k] = '\0';
+    spsw__msg_begin(w, SPSW__MSG_ERROR, frame, sender);
+    spsw__put_i32(w, code);
+    spsw__put_str(w, buf);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_error(const uint8_t *pl, size_t n, int32_t *code, char *msg, size_t cap)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    *code = spsw__get_i32(&r);
+    spsw__get_str(&r, msg, cap);
+    if (r.err || spsw__remaining(&r) != 0 || *code >= 0 || *code < -1000) return SPSW__R_FIELDS;
+    return SPSW__OK;
+}

@@ -1,0 +1,191 @@
+/* The spsw wire protocol (docs/PROTOCOL.md): header and message codec.
+ * Internal to libspsw-net (symbols spsw__*); pure functions, no sockets. */
+#ifndef SPSW_NET_PROTO_H
+#define SPSW_NET_PROTO_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include "spsw.h"
+
+#define SPSW__MAGIC 0x57535053u /* bytes "SPSW" on the wire */
+#define SPSW__HDR_SIZE 24
+#define SPSW__SENDER_SERVER (-1)
+#define SPSW__SENDER_NONE (-2)
+#define SPSW__STR_MAX 255
+
+enum spsw__msg_type {
+    SPSW__MSG_REGISTER = 1, /* node -> server */
+    SPSW__MSG_ASSIGN = 2,   /* server -> node */
+    SPSW__MSG_BLOCK = 3,    /* server -> node: a chunk of the node's block */
+    SPSW__MSG_READY = 4,    /* node -> server: block complete */
+    SPSW__MSG_TF = 5,       /* server -> node */
+    SPSW__MSG_FRAME = 6,    /* server -> node: camera and settings */
+    SPSW__MSG_IMAGE = 7,    /* node -> node, root -> server: a partial image */
+    SPSW__MSG_RENDERED = 8, /* node -> server: own box rendered */
+    SPSW__MSG_DONE = 9,     /* node -> server: image passed on */
+    SPSW__MSG_ERROR = 10,   /* node -> server */
+    SPSW__MSG_STOP = 11,    /* server -> node */
+    SPSW__MSG_PING = 12,    /* server -> node */
+    SPSW__MSG_TYPE_MAX = 12
+};
+
+const char *spsw__msg_name(int type);
+
+typedef struct spsw__hdr {
+    uint32_t magic;
+    uint16_t version;
+    uint16_t type;
+    uint32_t frame;
+    int32_t sender;
+    uint64_t length; /* payload bytes after the header */
+} spsw__hdr_t;
+
+/* Why a message was refused (0 = accepted). */
+enum spsw__reject {
+    SPSW__OK = 0,
+    SPSW__R_SHORT,      /* fewer bytes than a header */
+    SPSW__R_MAGIC,
+    SPSW__R_VERSION,
+    SPSW__R_TYPE,
+    SPSW__R_OVERSIZE,   /* declared length above the bound */
+    SPSW__R_LENGTH,     /* declared length differs from the bytes received */
+    SPSW__R_FIELDS      /* payload fields malformed or out of bounds */
+};
+const char *spsw__reject_name(int r);
+
+void spsw__hdr_write(uint8_t out[SPSW__HDR_SIZE], const spsw__hdr_t *h);
+/* Check the header of a received message of n bytes; max_msg bounds the total. */
+int spsw__hdr_parse(const void *buf, size_t n, size_t max_msg, spsw__hdr_t *h);
+
+/* ---- byte writer / reader (little endian) ---- */
+typedef struct spsw__wbuf {
+    uint8_t *p;
+    size_t len, cap;
+    int fixed;  /* p is caller memory of cap bytes: never grown */
+    int err;    /* sticky: SPSW_ENOMEM or SPSW_ERANGE */
+    const spsw_allocator_t *alloc;
+} spsw__wbuf_t;
+
+void spsw__wbuf_init(spsw__wbuf_t *w, const spsw_allocator_t *a);
+void spsw__wbuf_fixed(spsw__wbuf_t *w, void *mem, size_t cap);
+void spsw__wbuf_free(spsw__wbuf_t *w);
+void spsw__put_bytes(spsw__wbuf_t *w, const void *p, size_t n);
+void spsw__put_u8(spsw__wbuf_t *w, uint8_t v);
+void spsw__put_u16(spsw__wbuf_t *w, uint16_t v);
+void spsw__put_u32(spsw__wbuf_t *w, uint32_t v);
+void spsw__put_i32(spsw__wbuf_t *w, int32_t v);
+void spsw__put_u64(spsw__wbuf_t *w, uint64_t v);
+void spsw__put_f32(spsw__wbuf_t *w, float v);
+void spsw__put_f64(spsw__wbuf_t *w, double v);
+void spsw__put_str(spsw__wbuf_t *w, const char *s); /* u16 length + bytes, <= SPSW__STR_MAX */
+void spsw__put_box(spsw__wbuf_t *w, const spsw_box_t *b);
+/* Start a message: header with length 0, patched by spsw__msg_finish. */
+void spsw__msg_begin(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender);
+void spsw__msg_finish(spsw__wbuf_t *w);
+
+typedef struct spsw__rbuf {
+    const uint8_t *p;
+    size_t len, off;
+    int err; /* sticky: set when a read runs past the end or a field is bad */
+} spsw__rbuf_t;
+
+void spsw__rbuf_init(spsw__rbuf_t *r, const void *p, size_t n);
+uint8_t spsw__get_u8(spsw__rbuf_t *r);
+uint16_t spsw__get_u16(spsw__rbuf_t *r);
+uint32_t spsw__get_u32(spsw__rbuf_t *r);
+int32_t spsw__get_i32(spsw__rbuf_t *r);
+uint64_t spsw__get_u64(spsw__rbuf_t *r);
+float spsw__get_f32(spsw__rbuf_t *r);
+double spsw__get_f64(spsw__rbuf_t *r); /* NaN/inf set err */
+const uint8_t *spsw__get_bytes(spsw__rbuf_t *r, size_t n);
+/* String into out (NUL-terminated); err when longer than cap-1 or SPSW__STR_MAX. */
+void spsw__get_str(spsw__rbuf_t *r, char *out, size_t cap);
+void spsw__get_box(spsw__rbuf_t *r, spsw_box_t *b);
+size_t spsw__remaining(const spsw__rbuf_t *r);
+
+/* Copy n floats little-endian <-> host. */
+void spsw__floats_to_le(uint8_t *dst, const float *src, size_t n);
+void spsw__floats_from_le(float *dst, const uint8_t *src, size_t n);
+
+/* ---- messages ---- */
+typedef struct spsw__msg_register {
+    uint32_t pid;
+    char host[64];
+    char endpoint[SPSW__STR_MAX + 1];
+    uint32_t flags; /* must be 0 in protocol version 1 (in situ reserved) */
+} spsw__msg_register_t;
+
+#define SPSW__MAX_MERGES 64
+typedef struct spsw__merge {
+    int32_t kdnode;  /* internal kd node merged here (its front[] entry decides) */
+    int32_t child;   /* its child[1]: the subtree whose image arrives */
+    int32_t from;    /* node index that sends that image */
+} spsw__merge_t;
+
+typedef struct spsw__msg_assign {
+    int32_t index, nnodes;
+    int32_t domain[3];
+    double spacing[3];
+    spsw_box_t owned, ghost;
+    uint8_t dtype;          /* spsw_dtype_t of the block that follows */
+    uint64_t block_bytes;   /* bytes of the ghost box, packed */
+    int32_t kdnodes;        /* nodes in the kd tree (front[] length of FRAME) */
+    int32_t leaf;           /* this box's kd leaf */
+    int32_t target;         /* node index to send the subtree image to, -1 = server */
+    int32_t target_kdnode;  /* kd node the sent image represents */
+    char target_endpoint[SPSW__STR_MAX + 1];
+    uint32_t nmerge;
+    spsw__merge_t merge[SPSW__MAX_MERGES];
+} spsw__msg_assign_t;
+
+typedef struct spsw__msg_tf {
+    uint32_t serial;
+    int32_t entries;
+    double vmin, vmax, g_lo, g_hi;
+    const uint8_t *table_le; /* entries*4 f32 LE, points into the message */
+} spsw__msg_tf_t;
+
+#define SPSW__MAX_KDNODES 8192
+typedef struct spsw__msg_frame {
+    uint32_t tf_serial;
+    spsw_camera_t cam;
+    float ert;
+    spsw_shading_t shading;
+    int32_t kdnodes;
+    const uint8_t *front; /* kdnodes bytes (0/1; leaves 0), points into the message */
+} spsw__msg_frame_t;
+
+typedef struct spsw__msg_image {
+    int32_t kdnode;
+    spsw_rect_t rect;
+    const uint8_t *pixels_le; /* w*h*4 f32 LE, points into the message */
+} spsw__msg_image_t;
+
+/* Encoders append a whole message (header included) to w. */
+void spsw__enc_register(spsw__wbuf_t *w, const spsw__msg_register_t *m);
+void spsw__enc_assign(spsw__wbuf_t *w, const spsw__msg_assign_t *m);
+void spsw__enc_tf(spsw__wbuf_t *w, uint32_t serial, const spsw_tf_info_t *tf);
+void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m);
+/* Bytes of an IMAGE message for a plane of this rect. */
+int spsw__image_msg_size(const spsw_rect_t *r, size_t *out);
+void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode,
+                     const spsw_plane_t *p);
+void spsw__enc_simple(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender);
+void spsw__enc_done(spsw__wbuf_t *w, uint32_t frame, int32_t sender, double render_ms,
+                    double merge_ms);
+void spsw__enc_error(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t code, const char *msg);
+
+/* Decoders take the payload (after the header); return 0 or SPSW__R_FIELDS. */
+typedef struct spsw_net_limits spsw_net_limits_t;
+int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m);
+int spsw__dec_assign(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_assign_t *m);
+int spsw__dec_block(const uint8_t *pl, size_t n, uint64_t *offset, uint64_t *total,
+                    const uint8_t **data, size_t *len);
+int spsw__dec_tf(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_tf_t *m);
+int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_frame_t *m);
+int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_image_t *m);
+int spsw__dec_done(const uint8_t *pl, size_t n, double *render_ms, double *merge_ms);
+int spsw__dec_error(const uint8_t *pl, size_t n, int32_t *code, char *msg, size_t cap);
+int spsw__dec_empty(const uint8_t *pl, size_t n);
+
+#endif
