@@ -27,7 +27,8 @@
  *   One spsw_glwarp_t is used by one thread at a time; distinct objects may
  *   be used from distinct threads.  Each call makes the object's OSMesa
  *   context current on the calling thread and leaves it current (the
- *   previous context of the thread is not restored).  The object owns one
+ *   previous context of the thread is not restored; destroy leaves no
+ *   context current on the calling thread).  The object owns one
  *   context for its whole life; render target and texture are resized when
  *   the screen or base-plane size changes.
  *
