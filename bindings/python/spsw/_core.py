@@ -322,6 +322,9 @@ class Volume(_Handle):
         if self._layout is None or self._array is None:
             raise ValueError("set_data needs a volume that wraps a numpy array without copy")
         arr, copied = self._check_array(array)
+        if arr.dtype != self._layout[2]:
+            raise TypeError("set_data needs dtype %s like the volume's, got %s"
+                            % (self._layout[2], arr.dtype))
         if copied or (arr.shape, arr.strides, arr.dtype) != self._layout:
             raise ValueError("set_data needs an array of the same layout: shape %r strides %r "
                              "dtype %s, got %r %r %s" % (self._layout + (array.shape,

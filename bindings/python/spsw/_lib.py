@@ -197,14 +197,18 @@ def _is_path(c):
 def _open(stem):
     """Open the first loadable candidate; returns (CDLL, path, tried)."""
     tried = []
+    explicit = os.environ.get("SPSW_LIBRARY") if stem == "spsw" else None
     for c in _candidates(stem):
+        if explicit and c == explicit and _is_path(c) and not os.path.exists(c):
+            raise ImportError("spsw: SPSW_LIBRARY=%s does not exist; unset it or point it at "
+                              "libspsw.so.%d (build it with make)" % (c, API_MAJOR))
         if _is_path(c) and not os.path.exists(c):
             continue
         try:
             lib = ctypes.CDLL(c)
         except OSError as e:
             tried.append("%s (%s)" % (c, e))
-            if stem == "spsw" and c == os.environ.get("SPSW_LIBRARY"):
+            if explicit and c == explicit:
                 # an explicit choice that fails must not be silently replaced
                 raise ImportError("cannot load SPSW_LIBRARY=%s: %s" % (c, e))
             continue

@@ -1,6 +1,79 @@
+"""Shared fixtures.  The library comes from SPSW_LIBRARY_PATH (set by
+`make test` to build/lib) or, from the source tree, build/lib."""
+
 import os
+import subprocess
 import sys
+
+import numpy as np
+import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, os.pardir, os.pardir, os.pardir))
 sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(HERE))   # the spsw package, without pip install
+
+BIN_DIR = os.environ.get("SPSW_BIN_DIR") or os.path.join(REPO, "build", "bin")
+SIZE = (128, 128)
+
+
+def _brainsmall():
+    cands = []
+    if os.environ.get("SPSW_DATA_DIR"):
+        cands.append(os.path.join(os.environ["SPSW_DATA_DIR"], "brainsmall.den"))
+    cands.append("/usr/share/doc/libvolpack1-dev/examples/brainsmall.den")
+    for c in cands:
+        if os.path.isfile(c):
+            return c
+    return None
+
+
+BRAINSMALL = _brainsmall()
+
+
+@pytest.fixture(scope="session")
+def brain_path():
+    if BRAINSMALL is None:
+        pytest.skip("brainsmall.den not found (apt-get install libvolpack1-dev)")
+    return BRAINSMALL
+
+
+@pytest.fixture(scope="session")
+def brain(brain_path):
+    import spsw
+    v = spsw.read_volume(brain_path)
+    yield v
+    v.close()
+
+
+@pytest.fixture(scope="session")
+def render_bin():
+    exe = os.path.join(BIN_DIR, "spsw-render")
+    if not os.access(exe, os.X_OK):
+        pytest.skip("%s not built (run make)" % exe)
+    return exe
+
+
+def run_cli(exe, args, out, timeout=120):
+    """Run spsw-render with args writing `out`; return the decoded PNG."""
+    import pngdecode
+    p = subprocess.run([exe] + list(args) + ["--out", str(out)], capture_output=True, text=True,
+                       timeout=timeout)
+    assert p.returncode == 0, "spsw-render %s failed (%d): %s" % (" ".join(args), p.returncode,
+                                                                   p.stderr)
+    return pngdecode.read(str(out))
+
+
+def blob_array(shape=(40, 48, 56), seed=1):
+    """A non-cubic uint8 test volume (nz, ny, nx): two soft balls and a slab,
+    asymmetric on every axis so axis mix-ups change the image."""
+    nz, ny, nx = shape
+    z, y, x = np.meshgrid(np.linspace(-1, 1, nz), np.linspace(-1, 1, ny), np.linspace(-1, 1, nx),
+                          indexing="ij")
+    f = np.exp(-((x - 0.3) ** 2 + (y + 0.2) ** 2 + z ** 2) / 0.12)
+    f += 0.8 * np.exp(-((x + 0.45) ** 2 + (y - 0.35) ** 2 + (z - 0.3) ** 2) / 0.05)
+    f += 0.5 * ((x > 0.55) & (x < 0.75) & (y < 0.2))
+    rng = np.random.default_rng(seed)
+    f += 0.03 * rng.random(shape)
+    f = f / f.max()
+    return np.round(f * 255).astype(np.uint8)
