@@ -340,21 +340,86 @@ static int glw_read(spsw_glwarp_t *g, uint8_t *rgba8, int width, int height, siz
     return glw_check(g, "reading the screen back");
 }
 
+/* The part of `base` that can reach the screen: the bounding box of the
+ * inverse-warped screen rectangle, grown by two texels (bilinear support and
+ * rounding), clipped to the plane.  Only valid when the screen does not
+ * contain the image of the plane's line at infinity (w' of the four screen
+ * corners all of one sign); then the screen's preimage is the convex
+ * quadrilateral of its corners.  Texels outside it are never sampled by a
+ * pixel centre, so uploading the sub-rect gives the same image while a
+ * plane much larger than the screen (zoomed-in views) costs only what is
+ * seen.  Returns 1 and fills *out when a proper sub-rect applies. */
+static int glw_visible(const double m[9], double sw, double sh, const spsw_plane_t *base,
+                       spsw_plane_t *out)
+{
+    double a = m[0], b = m[1], c = m[2], d = m[3], e = m[4], f = m[5], g = m[6], h = m[7],
+           i = m[8];
+    double inv[9] = { e * i - f * h, c * h - b * i, b * f - c * e,
+                      f * g - d * i, a * i - c * g, c * d - a * f,
+                      d * h - e * g, b * g - a * h, a * e - b * d }; /* adjugate: scale-free */
+    const double cx[4] = { 0, sw, 0, sw }, cy[4] = { 0, 0, sh, sh };
+    double umin = INFINITY, umax = -INFINITY, vmin = INFINITY, vmax = -INFINITY;
+    int pos = 0, neg = 0;
+    for (int k = 0; k < 4; k++) {
+        double uh = inv[0] * cx[k] + inv[1] * cy[k] + inv[2];
+        double vh = inv[3] * cx[k] + inv[4] * cy[k] + inv[5];
+        double wh = inv[6] * cx[k] + inv[7] * cy[k] + inv[8];
+        double scale = fabs(inv[6] * cx[k]) + fabs(inv[7] * cy[k]) + fabs(inv[8]);
+        if (!(fabs(wh) > 1e-9 * scale))
+            return 0; /* a corner near the horizon: keep the whole plane */
+        pos += wh > 0;
+        neg += wh < 0;
+        double u = uh / wh, v = vh / wh;
+        umin = u < umin ? u : umin;
+        umax = u > umax ? u : umax;
+        vmin = v < vmin ? v : vmin;
+        vmax = v > vmax ? v : vmax;
+    }
+    if (pos && neg)
+        return 0;
+    if (!(umin > -1e15 && umax < 1e15 && vmin > -1e15 && vmax < 1e15))
+        return 0;
+    double lo_u = floor(umin) - 2, hi_u = floor(umax) + 3; /* half-open */
+    double lo_v = floor(vmin) - 2, hi_v = floor(vmax) + 3;
+    double px0 = base->x, px1 = (double)base->x + base->w;
+    double py0 = base->y, py1 = (double)base->y + base->h;
+    lo_u = lo_u > px0 ? lo_u : px0;
+    hi_u = hi_u < px1 ? hi_u : px1;
+    lo_v = lo_v > py0 ? lo_v : py0;
+    hi_v = hi_v < py1 ? hi_v : py1;
+    if (lo_u == px0 && hi_u == px1 && lo_v == py0 && hi_v == py1)
+        return 0; /* all of it is visible */
+    *out = *base;
+    if (hi_u <= lo_u || hi_v <= lo_v) {
+        out->w = out->h = 0; /* nothing of the plane reaches the screen */
+        return 1;
+    }
+    int ox = (int)lo_u - base->x, oy = (int)lo_v - base->y;
+    out->x = (int)lo_u;
+    out->y = (int)lo_v;
+    out->w = (int)(hi_u - lo_u);
+    out->h = (int)(hi_v - lo_v);
+    out->rgba = base->rgba + (size_t)oy * base->stride + 4 * (size_t)ox;
+    return 1;
+}
+
 /* m maps the base plane to a screen of sw x sh pixels; the output image of
  * width x height covers that screen (scaled when the sizes differ). */
 static int glw_frame(spsw_glwarp_t *g, const double m[9], double sw, double sh,
                      const spsw_plane_t *base, const float bg[4], uint8_t *rgba8, int width,
                      int height, size_t stride)
 {
+    /* premultiplied as spsw_warp_cpu does it (no clamping before the final
+     * one, which the RGBA8 target does) */
     float bgp[4] = { 0, 0, 0, 0 };
     if (bg) {
-        float a = bg[3] < 0 ? 0 : bg[3] > 1 ? 1 : bg[3];
-        for (int c = 0; c < 3; c++) {
-            float v = bg[c] < 0 ? 0 : bg[c] > 1 ? 1 : bg[c];
-            bgp[c] = v * a;
-        }
-        bgp[3] = a;
+        for (int c = 0; c < 3; c++)
+            bgp[c] = bg[c] * bg[3];
+        bgp[3] = bg[3];
     }
+    spsw_plane_t vis;
+    if (base->w > 0 && base->h > 0 && glw_visible(m, sw, sh, base, &vis))
+        base = &vis;
     int rc = glw_make_current(g);
     if (!rc)
         rc = glw_target(g, width, height);

@@ -395,16 +395,27 @@ static void test_texture_limit(void **state)
     int n = info.max_texture_size + 1;
     spsw_plane_t p = { 0, 0, n, 1, 4 * (size_t)n, calloc(4 * (size_t)n, sizeof(float)) };
     assert_non_null(p.rgba);
+    for (int i = 0; i < n; i++)
+        p.rgba[4 * i + 3] = p.rgba[4 * i] = (float)(i % 7) / 7.0f;
     spsw_factor_t f;
     memset(&f, 0, sizeof f);
-    f.warp[0] = f.warp[4] = f.warp[8] = 1;
+    f.camera.width = f.camera.height = 8;
+    /* squeezed so that all of it is on the screen: too large */
+    f.warp[0] = 8.0 / n;
+    f.warp[4] = f.warp[8] = 1;
     uint8_t img[8 * 8 * 4];
     assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 8, 8, 32), SPSW_ERANGE);
     print_message("  %s\n", spsw_glwarp_errmsg(g));
     assert_non_null(strstr(spsw_glwarp_errmsg(g), "texture limit"));
+    /* the same plane at scale 1: only 8 + a few texels reach the screen and
+     * are uploaded, so it works (and matches the CPU) */
+    double id[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+    check_synthetic(g, "over the limit, mostly off-screen", id, &p, NULL, 8, 8, 32);
     p.w = 1; /* a tall one */
     p.h = n;
     p.stride = 4;
+    f.warp[0] = 1;
+    f.warp[4] = 8.0 / n;
     assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 8, 8, 32), SPSW_ERANGE);
     free(p.rgba);
     /* screen beyond the render-target limit */
@@ -447,6 +458,23 @@ static void test_synthetic_views(void **state)
     /* the w = 0 line crosses the plane: both halves of the projective map */
     projective(m, 1.0, 0, 48, 40, 100, 100, 0.03, 0.0);
     check_synthetic(g, "horizon through the plane", m, &p, bg, 200, 200, 800);
+    /* zoomed in: only a part of a large plane reaches the screen (the warp
+     * uploads just that part); cuts pass near every screen edge */
+    float *big = make_plane(&p, -40, 25, 700, 520, 4 * 700);
+    affine(m, 3.1, 20, 300, 280, 100, 80);
+    check_synthetic(g, "zoomed in, affine", m, &p, bg, 200, 160, 800);
+    projective(m, 2.5, -35, 100, 400, 100, 80, 0.003, -0.002);
+    check_synthetic(g, "zoomed in, perspective", m, &p, bg, 200, 160, 800);
+    projective(m, 0.8, 10, 300, 300, 100, 80, 0.0, 0.012);
+    check_synthetic(g, "zoomed in, horizon on screen", m, &p, bg, 200, 160, 800);
+    affine(m, 1.0, 0, 300, 300, -2000, 80);
+    check_synthetic(g, "plane entirely off-screen", m, &p, bg, 200, 160, 800);
+    free(big);
+    p.x = p.y = 0;
+    p.w = 96;
+    p.h = 80;
+    p.stride = 4 * 96;
+    p.rgba = px;
     /* every corner at w < 0: the same map with the opposite sign */
     affine(m, 1.3, 15, 48, 40, 64, 64);
     for (int i = 0; i < 9; i++)
