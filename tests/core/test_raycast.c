@@ -1,0 +1,175 @@
+/* The comparison ray caster: partition invariance, and image agreement with
+ * shear-warp (the two methods render the same picture). */
+#include "testutil.h"
+
+#define BRAIN_MIN_PSNR 35.0 /* measured worst 36.98 dB; a one-pixel misregistration gives ~32 */
+#define BRAIN_MAX_P99 24.0 /* measured worst 19 */
+#define ML_MIN_PSNR 23.5 /* measured worst 25.36 dB */
+#define ML_MAX_P99 90.0 /* measured worst 74 */
+
+static const double VIEWS[][2] = {{0, 0}, {30, 20}, {45, 0}, {135, -35}, {250, 60}, {0, 90}};
+static const int PARTS[] = {2, 3, 7, 8, 16};
+
+static void invariance(spsw_volume_t *vol, const char *name)
+{
+    spsw_tf_t *tf = tu_default_tf(vol);
+    spsw_renderer_t *r;
+    spsw_renderer_create(&r, NULL);
+    spsw_renderer_set_tf(r, tf);
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(vol, &d);
+    double worst = 0;
+    int worst8 = 0, cases = 0;
+    enum { S = 72 };
+    uint8_t *a = malloc(S * S * 4), *b = malloc(S * S * 4);
+    for (int proj = 0; proj < 2; proj++)
+        for (int vi = 0; vi < 6; vi++) {
+            if (tu_quick() && vi % 2) continue;
+            spsw_camera_t cam;
+            assert_int_equal(spsw_camera_orbit(&cam, d.domain, d.spacing, VIEWS[vi][0], VIEWS[vi][1], 0, proj ? 35 : 0, S, S), 0);
+            spsw_factor_t f;
+            assert_int_equal(spsw_factor_compute(&f, &cam, d.domain, d.spacing), 0);
+            spsw_plane_t ref;
+            tu_render_plane(r, vol, &f, 1, 1, 0.5f, &ref);
+            assert_true(tu_plane_sum_alpha(&ref) > 1.0);
+            spsw_plane_to_rgba8(&ref, NULL, a, S, S, S * 4);
+            for (int pi = 0; pi < 5; pi++) {
+                if (tu_quick() && pi % 2) continue;
+                spsw_plane_t pn;
+                tu_render_plane(r, vol, &f, PARTS[pi], 1, 0.5f, &pn);
+                double m = tu_plane_maxdiff(&ref, &pn);
+                spsw_plane_to_rgba8(&pn, NULL, b, S, S, S * 4);
+                int m8 = tu_rgba_maxdiff(a, b, S * S * 4);
+                if (m > worst) worst = m;
+                if (m8 > worst8) worst8 = m8;
+                cases++;
+                if (m8 > 1) fprintf(stderr, "%s proj=%d view=%d N=%d: 8-bit diff %d (float %.3g)\n", name, proj, vi, PARTS[pi], m8, m);
+                assert_true(m8 <= 1);
+                spsw_plane_free(&pn, NULL);
+            }
+            spsw_plane_free(&ref, NULL);
+        }
+    printf("%s ray casting: %d cases, worst float difference %.3g, worst 8-bit difference %d\n", name, cases, worst, worst8);
+    free(a);
+    free(b);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+}
+
+static void test_raycast_invariance(void **state)
+{
+    (void)state;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "marschner-lobb", 33, NULL), 0);
+    invariance(v, "marschner-lobb 33^3");
+    spsw_volume_destroy(v);
+    v = tu_brain();
+    if (!v) skip();
+    invariance(v, "brainsmall.den");
+    spsw_volume_destroy(v);
+}
+
+/* Agreement of shear-warp and ray casting (step 0.5 voxel) at 512x512.
+ * Figures measured when this test was written (see docs/QUALITY.md): PSNR of
+ * the RGB channels and the 99th percentile of the per-pixel max-channel error. */
+typedef struct { double psnr, p99; } agree_t;
+
+static agree_t agreement(spsw_renderer_t *r, const spsw_volume_t *vol, double az, double el, double fov, int S)
+{
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(vol, &d);
+    spsw_camera_t cam;
+    assert_int_equal(spsw_camera_orbit(&cam, d.domain, d.spacing, az, el, 0, fov, S, S), 0);
+    spsw_render_opts_t o;
+    spsw_render_opts_default(&o);
+    size_t n = (size_t)S * S * 4;
+    uint8_t *a = malloc(n), *b = malloc(n);
+    o.method = SPSW_SHEARWARP;
+    assert_int_equal(spsw_render_image(r, vol, &cam, &o, a, (size_t)S * 4, NULL), 0);
+    o.method = SPSW_RAYCAST;
+    o.step = 0.5f;
+    assert_int_equal(spsw_render_image(r, vol, &cam, &o, b, (size_t)S * 4, NULL), 0);
+    double se = 0;
+    int hist[256] = {0};
+    for (size_t p = 0; p < n; p += 4) {
+        int m = 0;
+        for (int c = 0; c < 3; c++) {
+            int e = abs((int)a[p + c] - (int)b[p + c]);
+            se += (double)e * e;
+            if (e > m) m = e;
+        }
+        hist[m]++;
+    }
+    agree_t res;
+    double mse = se / ((double)S * S * 3);
+    res.psnr = mse > 0 ? 10 * log10(255.0 * 255.0 / mse) : 99.0;
+    long long acc = 0, target = (long long)((double)S * S * 0.99);
+    res.p99 = 255;
+    for (int i = 0; i < 256; i++) {
+        acc += hist[i];
+        if (acc >= target) { res.p99 = i; break; }
+    }
+    free(a);
+    free(b);
+    return res;
+}
+
+static void agree_volume(spsw_volume_t *v, spsw_tf_t *tf, const char *name, double min_psnr, double max_p99)
+{
+    spsw_renderer_t *r;
+    spsw_renderer_create(&r, NULL);
+    spsw_renderer_set_tf(r, tf);
+    spsw_renderer_set_threads(r, 2);
+    const int S = tu_quick() ? 128 : 512;
+    const double views[][2] = {{30, 20}, {120, -30}, {45, 0}, {200, 70}};
+    double worst_psnr = 1e9, worst_p99 = 0;
+    for (int proj = 0; proj < 2; proj++)
+        for (int vi = 0; vi < 4; vi++) {
+            if (tu_quick() && vi) continue;
+            agree_t g = agreement(r, v, views[vi][0], views[vi][1], proj ? 30 : 0, S);
+            printf("%s %s az=%g el=%g: PSNR %.2f dB, p99 error %.0f levels\n", name,
+                   proj ? "perspective" : "parallel", views[vi][0], views[vi][1], g.psnr, g.p99);
+            if (g.psnr < worst_psnr) worst_psnr = g.psnr;
+            if (g.p99 > worst_p99) worst_p99 = g.p99;
+        }
+    printf("%s: worst PSNR %.2f dB (threshold %.1f), worst p99 %.0f (threshold %.0f)\n", name, worst_psnr, min_psnr, worst_p99, max_p99);
+    assert_true(worst_psnr >= min_psnr);
+    assert_true(worst_p99 <= max_p99);
+    spsw_renderer_destroy(r);
+}
+
+static void test_agreement_brain(void **state)
+{
+    (void)state;
+    spsw_volume_t *v = tu_brain();
+    if (!v) skip();
+    spsw_tf_t *tf = tu_default_tf(v);
+    agree_volume(v, tf, "brainsmall.den", BRAIN_MIN_PSNR, BRAIN_MAX_P99);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
+static void test_agreement_ml(void **state)
+{
+    (void)state;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "marschner-lobb", 41, NULL), 0);
+    /* the classic rendering of the test signal: a soft iso-surface at 0.5 */
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create(&tf, 1024, 0.0, 1.0, NULL), 0);
+    const spsw_tf_point_t pts[] = {{0.40, 1, 0.9f, 0.8f, 0}, {0.5, 1, 0.9f, 0.8f, 0.5f}, {0.6, 1, 0.9f, 0.8f, 0}};
+    assert_int_equal(spsw_tf_set_points(tf, pts, 3), 0);
+    agree_volume(v, tf, "marschner-lobb 41^3", ML_MIN_PSNR, ML_MAX_P99);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_raycast_invariance),
+        cmocka_unit_test(test_agreement_brain),
+        cmocka_unit_test(test_agreement_ml),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
