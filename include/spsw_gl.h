@@ -24,11 +24,12 @@
  *     spsw_glwarp_destroy(g);
  *
  * THREADS AND GL STATE
- *   One spsw_glwarp_t is used by one thread at a time; distinct objects may
- *   be used from distinct threads.  Each call makes the object's OSMesa
- *   context current on the calling thread and leaves it current (the
- *   previous context of the thread is not restored; destroy leaves no
- *   context current on the calling thread).  The object owns one
+ *   One spsw_glwarp_t is used by one thread at a time (it may move from
+ *   thread to thread between calls); distinct objects may be used from
+ *   distinct threads concurrently.  Each call makes the object's OSMesa
+ *   context current on the calling thread and releases it before returning,
+ *   so afterwards no context is current on that thread (a context of the
+ *   caller's own that was current is not restored).  The object owns one
  *   context for its whole life; render target and texture are resized when
  *   the screen or base-plane size changes.
  *

@@ -80,9 +80,10 @@ static int glw_check(spsw_glwarp_t *g, const char *what)
     return first == GL_OUT_OF_MEMORY ? SPSW_ENOMEM : SPSW_EGL;
 }
 
-/* Always made current (cheap when it already is): comparing with
- * OSMesaGetCurrentContext could be fooled by a destroyed context whose
- * address a new one reuses. */
+/* The context is current only inside our calls: made current on entry and
+ * released on exit, so it is never left current on a thread that may stop
+ * using it while another thread takes over (a server that warps from a
+ * worker thread), and it is never current on two threads at once. */
 static int glw_make_current(spsw_glwarp_t *g)
 {
     if (!OSMesaMakeCurrent(g->ctx, g->dummy, GL_UNSIGNED_BYTE, 1, 1)) {
@@ -90,6 +91,11 @@ static int glw_make_current(spsw_glwarp_t *g)
         return SPSW_EGL;
     }
     return 0;
+}
+
+static void glw_release(void)
+{
+    OSMesaMakeCurrent(NULL, NULL, GL_UNSIGNED_BYTE, 0, 0);
 }
 
 static const char glw_vs[] =
@@ -421,8 +427,9 @@ static int glw_frame(spsw_glwarp_t *g, const double m[9], double sw, double sh,
     if (base->w > 0 && base->h > 0 && glw_visible(m, sw, sh, base, &vis))
         base = &vis;
     int rc = glw_make_current(g);
-    if (!rc)
-        rc = glw_target(g, width, height);
+    if (rc)
+        return rc;
+    rc = glw_target(g, width, height);
     if (!rc && base->w > 0 && base->h > 0)
         rc = glw_upload(g, base);
     if (!rc) {
@@ -431,6 +438,7 @@ static int glw_frame(spsw_glwarp_t *g, const double m[9], double sw, double sh,
     }
     if (!rc)
         rc = glw_read(g, rgba8, width, height, stride);
+    glw_release();
     return rc;
 }
 
@@ -511,6 +519,28 @@ static int glw_has_ext(const char *ext)
     return 0;
 }
 
+/* Program, texture and framebuffer objects of a fresh, current context. */
+static int glw_objects(spsw_glwarp_t *g)
+{
+    int rc = glw_program(g);
+    if (rc)
+        return rc;
+    glGenTextures(1, &g->tex);
+    glGenFramebuffers(1, &g->fbo);
+    glGenRenderbuffers(1, &g->rb);
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D, g->tex);
+    const float border[4] = { 0, 0, 0, 0 };
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_BORDER);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_BORDER);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAX_LEVEL, 0);
+    glTexParameterfv(GL_TEXTURE_2D, GL_TEXTURE_BORDER_COLOR, border);
+    return glw_check(g, "creating the texture and framebuffer objects");
+
+}
+
 static int glw_init(spsw_glwarp_t *g)
 {
     static const int attribs[] = {
@@ -544,6 +574,7 @@ static int glw_init(spsw_glwarp_t *g)
         glw_seterr(g, "GL warp: GL %s (%s) lacks framebuffer objects", g->version, g->renderer);
         return SPSW_ENOGL;
     }
+    int have_float = major >= 3 || glw_has_ext("GL_ARB_texture_float");
     GLint mt = 0, mr = 0, vp[2] = { 0, 0 };
     glGetIntegerv(GL_MAX_TEXTURE_SIZE, &mt);
     glGetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &mr);
@@ -555,34 +586,17 @@ static int glw_init(spsw_glwarp_t *g)
     if (vp[1] < g->max_screen)
         g->max_screen = vp[1];
     int rc = glw_check(g, "querying the context");
+    if (!rc)
+        rc = glw_objects(g);
+    glw_release();
     if (rc)
         return rc;
-    rc = glw_program(g);
-    if (rc)
-        return rc;
-    glGenTextures(1, &g->tex);
-    glGenFramebuffers(1, &g->fbo);
-    glGenRenderbuffers(1, &g->rb);
-    glActiveTexture(GL_TEXTURE0);
-    glBindTexture(GL_TEXTURE_2D, g->tex);
-    const float border[4] = { 0, 0, 0, 0 };
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_BORDER);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_BORDER);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAX_LEVEL, 0);
-    glTexParameterfv(GL_TEXTURE_2D, GL_TEXTURE_BORDER_COLOR, border);
-    rc = glw_check(g, "creating the texture and framebuffer objects");
-    if (rc)
-        return rc;
-
     /* Texture format: float if the GL has it, else 16-bit normalised
      * (premultiplied values lie in [0,1]); the self-test decides. */
     static const struct { GLenum ifmt; const char *name; int needs_float; } fmts[] = {
         { GL_RGBA32F, "GL_RGBA32F", 1 },
         { GL_RGBA16, "GL_RGBA16", 0 },
     };
-    int have_float = major >= 3 || glw_has_ext("GL_ARB_texture_float");
     char first_err[GLW_ERRLEN] = "";
     rc = SPSW_ENOGL;
     for (size_t i = 0; i < sizeof fmts / sizeof fmts[0]; i++) {

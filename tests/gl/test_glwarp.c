@@ -649,6 +649,60 @@ static void test_concurrent(void **state)
     }
 }
 
+/* One object handed from thread to thread (a server warping from a worker):
+ * create here, warp on another thread, then here again. */
+typedef struct mig_arg {
+    spsw_glwarp_t *g;
+    const spsw_plane_t *p;
+    const double *m;
+    int rc, d;
+} mig_arg_t;
+
+static int mig_frame(spsw_glwarp_t *g, const spsw_plane_t *p, const double *m, int *d)
+{
+    spsw_factor_t f;
+    memset(&f, 0, sizeof f);
+    memcpy(f.warp, m, sizeof f.warp);
+    f.camera.width = f.camera.height = 96;
+    uint8_t x[96 * 96 * 4], y[96 * 96 * 4];
+    int rc = spsw_glwarp_warp(g, &f, p, NULL, x, 96, 96, 384);
+    if (!rc)
+        rc = spsw_warp_cpu(&f, p, NULL, y, 96, 96, 384);
+    *d = max_diff(x, y, 96, 96, 384, NULL, NULL);
+    return rc;
+}
+
+static void *mig_main(void *v)
+{
+    mig_arg_t *a = v;
+    a->rc = mig_frame(a->g, a->p, a->m, &a->d);
+    return NULL;
+}
+
+static void test_thread_migration(void **state)
+{
+    spsw_glwarp_t *g = *state;
+    spsw_plane_t p;
+    float *px = make_plane(&p, 0, 0, 64, 64, 256);
+    double m[9];
+    projective(m, 1.2, 30, 32, 32, 48, 48, 0.004, 0.001);
+    int d = 0;
+    assert_int_equal(mig_frame(g, &p, m, &d), 0);
+    assert_true(d <= TOL);
+    for (int k = 0; k < 3; k++) {
+        mig_arg_t a = { g, &p, m, -1, 99 };
+        pthread_t t;
+        assert_int_equal(pthread_create(&t, NULL, mig_main, &a), 0);
+        pthread_join(t, NULL);
+        assert_int_equal(a.rc, 0);
+        assert_true(a.d <= TOL);
+        assert_int_equal(mig_frame(g, &p, m, &d), 0);
+        assert_true(d <= TOL);
+    }
+    print_message("  created on the main thread, warped on 3 other threads and back: ok\n");
+    free(px);
+}
+
 /* ------------------------------------------------- real volume, real factors */
 
 #define BRAIN "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
@@ -1000,6 +1054,7 @@ int main(int argc, char **argv)
         cmocka_unit_test_setup_teardown(test_volume_perspective, setup_vol, teardown_vol),
         cmocka_unit_test_setup_teardown(test_volume_partial, setup_vol, teardown_vol),
         cmocka_unit_test(test_concurrent),
+        cmocka_unit_test_setup_teardown(test_thread_migration, setup_gl, teardown_gl),
         cmocka_unit_test(test_create_no_gl2),
         cmocka_unit_test(test_threads),
     };
