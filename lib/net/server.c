@@ -821,6 +821,8 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
                     s->frame_timeout_ms, list);
     }
     double t1 = spsw__now_ms();
+    static const float black[4] = {0, 0, 0, 1};
+    if (!bg) bg = black;
     spsw_warp_fn wf = s->warp ? s->warp : cpu_warp;
     rc = wf(s->warp ? s->warp_user : NULL, &s->factor, &s->base, bg, rgba8, cam->width, cam->height,
             stride);

@@ -1,0 +1,409 @@
+/* cmocka: server and nodes in one process (node threads, loopback TCP):
+ * images equal spsw_render_image with the same partition, camera and
+ * transfer-function changes, a hung node, hostile messages, bounds. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <zmq.h>
+
+#include "proto.h"
+#include "spsw_net.h"
+
+#define W 64
+#define H 64
+
+typedef struct nthread {
+    pthread_t th;
+    spsw_node_t *node;
+    atomic_int hang;   /* stop polling (a node that falls silent) */
+    atomic_int quit;
+    int result;
+} nthread_t;
+
+static void *node_main(void *arg)
+{
+    nthread_t *t = arg;
+    for (;;) {
+        if (atomic_load(&t->quit)) { t->result = 2; break; }
+        if (atomic_load(&t->hang)) {
+            struct timespec ts = {0, 10 * 1000 * 1000};
+            nanosleep(&ts, NULL);
+            continue;
+        }
+        int rc = spsw_node_poll(t->node, 20);
+        if (rc != 0) { t->result = rc; break; }
+    }
+    return NULL;
+}
+
+typedef struct rig {
+    spsw_volume_t *vol;
+    spsw_tf_t *tf;
+    spsw_server_t *srv;
+    int n;
+    nthread_t nt[8];
+    char log[8192];
+    size_t loglen;
+    pthread_mutex_t mu;
+} rig_t;
+
+static void logcb(void *user, spsw_log_level_t level, const char *line)
+{
+    rig_t *r = user;
+    (void)level;
+    pthread_mutex_lock(&r->mu);
+    int k = snprintf(r->log + r->loglen, sizeof r->log - r->loglen, "%s\n", line);
+    if (k > 0 && (size_t)k < sizeof r->log - r->loglen) r->loglen += (size_t)k;
+    pthread_mutex_unlock(&r->mu);
+}
+
+static void rig_up(rig_t *r, int n, const spsw_net_limits_t *node_limits, int expect_start_ok)
+{
+    memset(r, 0, sizeof *r);
+    pthread_mutex_init(&r->mu, NULL);
+    r->n = n;
+    assert_int_equal(spsw_volume_synthetic(&r->vol, "sphere", 32, NULL), 0);
+    assert_int_equal(spsw_tf_create_default(&r->tf, 0, 255, NULL), 0);
+    spsw_server_opts_t so;
+    spsw_server_opts_default(&so);
+    so.nodes = n;
+    so.volume = r->vol;
+    so.frame_timeout_ms = 1500;
+    so.startup_timeout_ms = expect_start_ok ? 20000 : 1500;
+    so.log = logcb;
+    so.log_user = r;
+    so.limits.chunk_bytes = 4096; /* many chunks per block */
+    char err[256];
+    assert_int_equal(spsw_server_create(&r->srv, &so, err, sizeof err), 0);
+    for (int i = 0; i < n; i++) {
+        spsw_node_opts_t no;
+        spsw_node_opts_default(&no);
+        no.connect = spsw_server_endpoint(r->srv);
+        no.log = logcb;
+        no.log_user = r;
+        if (node_limits) no.limits = *node_limits;
+        assert_int_equal(spsw_node_create(&r->nt[i].node, &no, err, sizeof err), 0);
+        assert_true(strncmp(spsw_node_endpoint(r->nt[i].node), "tcp://127.0.0.1:", 16) == 0);
+        assert_int_equal(pthread_create(&r->nt[i].th, NULL, node_main, &r->nt[i]), 0);
+    }
+    int rc = spsw_server_start(r->srv);
+    if (expect_start_ok) {
+        if (rc) fprintf(stderr, "start: %s\n%s", spsw_server_errmsg(r->srv), r->log);
+        assert_int_equal(rc, 0);
+        assert_int_equal(spsw_server_set_tf(r->srv, r->tf), 0);
+    } else {
+        assert_int_equal(rc, SPSW_ETIMEOUT);
+    }
+}
+
+static void rig_down(rig_t *r)
+{
+    spsw_server_destroy(r->srv); /* STOP: node threads end with 1 */
+    for (int i = 0; i < r->n; i++) {
+        atomic_store(&r->nt[i].hang, 0);
+        /* a node that was assigned gets STOP; others are told to quit */
+        struct timespec ts = {0, 200 * 1000 * 1000};
+        nanosleep(&ts, NULL);
+        atomic_store(&r->nt[i].quit, 1);
+        pthread_join(r->nt[i].th, NULL);
+        spsw_node_destroy(r->nt[i].node);
+    }
+    spsw_tf_destroy(r->tf);
+    spsw_volume_destroy(r->vol);
+    pthread_mutex_destroy(&r->mu);
+}
+
+static int max_diff(const uint8_t *a, const uint8_t *b, size_t n)
+{
+    int m = 0;
+    for (size_t i = 0; i < n; i++) {
+        int d = abs((int)a[i] - (int)b[i]);
+        if (d > m) m = d;
+    }
+    return m;
+}
+
+static void reference(rig_t *r, const spsw_camera_t *cam, const spsw_tf_t *tf, int parts, uint8_t *out)
+{
+    spsw_renderer_t *rr;
+    assert_int_equal(spsw_renderer_create(&rr, NULL), 0);
+    spsw_renderer_set_tf(rr, tf);
+    spsw_render_opts_t o;
+    spsw_render_opts_default(&o);
+    o.parts = parts;
+    assert_int_equal(spsw_render_image(rr, r->vol, cam, &o, out, W * 4, NULL), 0);
+    spsw_renderer_destroy(rr);
+}
+
+static void camera(rig_t *r, double az, double fov, spsw_camera_t *cam)
+{
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(r->vol, &d);
+    assert_int_equal(spsw_camera_orbit(cam, d.domain, d.spacing, az, 20, 0, fov, W, H), 0);
+}
+
+static int nonblank(const uint8_t *px)
+{
+    int n = 0;
+    for (int i = 0; i < W * H; i++) n += px[4 * i] > 8 || px[4 * i + 1] > 8 || px[4 * i + 2] > 8;
+    return n;
+}
+
+static void run_equal(int n)
+{
+    rig_t r;
+    rig_up(&r, n, NULL, 1);
+    uint8_t a[W * H * 4], b[W * H * 4];
+    for (int k = 0; k < 3; k++) {
+        spsw_camera_t cam;
+        camera(&r, 30 + 50 * k, k == 2 ? 40 : 0, &cam);
+        spsw_server_frame_stats_t st;
+        int rc = spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, &st);
+        if (rc) fprintf(stderr, "%s\n%s", spsw_server_errmsg(r.srv), r.log);
+        assert_int_equal(rc, 0);
+        reference(&r, &cam, r.tf, n, b);
+        assert_true(max_diff(a, b, sizeof a) <= 1);
+        assert_true(nonblank(a) > 100);
+        assert_int_equal(st.frame, (uint32_t)k + 1);
+    }
+    const spsw_plane_t *base;
+    const spsw_factor_t *f;
+    assert_int_equal(spsw_server_last_base(r.srv, &base, &f), 0);
+    assert_true(base->w > 0 && base->w <= f->width);
+    spsw_net_stats_t ns;
+    spsw_server_get_stats(r.srv, &ns);
+    assert_int_equal(ns.dropped, 0);
+    rig_down(&r);
+}
+
+static void test_equal_1(void **st) { (void)st; run_equal(1); }
+static void test_equal_3(void **st) { (void)st; run_equal(3); }
+static void test_equal_4(void **st) { (void)st; run_equal(4); }
+
+static void test_tf_change(void **st)
+{
+    (void)st;
+    rig_t r;
+    rig_up(&r, 2, NULL, 1);
+    uint8_t a[W * H * 4], b[W * H * 4];
+    spsw_camera_t cam;
+    camera(&r, 10, 0, &cam);
+    assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL), 0);
+    spsw_tf_t *tf2;
+    assert_int_equal(spsw_tf_create(&tf2, 256, 0, 255, NULL), 0);
+    spsw_tf_point_t pts[2] = {{0, 1, 0, 0, 0}, {255, 0, 1, 0, 0.5f}};
+    assert_int_equal(spsw_tf_set_points(tf2, pts, 2), 0);
+    assert_int_equal(spsw_server_set_tf(r.srv, tf2), 0);
+    assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL), 0);
+    reference(&r, &cam, tf2, 2, b);
+    assert_true(max_diff(a, b, sizeof a) <= 1);
+    reference(&r, &cam, r.tf, 2, b);
+    assert_true(max_diff(a, b, sizeof a) > 10); /* the new tf did take effect */
+    spsw_tf_destroy(tf2);
+    rig_down(&r);
+}
+
+static void test_hung_node(void **st)
+{
+    (void)st;
+    rig_t r;
+    rig_up(&r, 3, NULL, 1);
+    uint8_t a[W * H * 4], b[W * H * 4];
+    spsw_camera_t cam;
+    camera(&r, 10, 0, &cam);
+    assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL), 0);
+    int victim = spsw_node_index(r.nt[1].node);
+    atomic_store(&r.nt[1].hang, 1);
+    struct timespec ts = {0, 50 * 1000 * 1000};
+    nanosleep(&ts, NULL);
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    int rc = spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    double ms = (t1.tv_sec - t0.tv_sec) * 1e3 + (t1.tv_nsec - t0.tv_nsec) * 1e-6;
+    assert_int_equal(rc, SPSW_ETIMEOUT);
+    char want[32];
+    snprintf(want, sizeof want, "node %d (", victim);
+    assert_non_null(strstr(spsw_server_errmsg(r.srv), want));
+    assert_true(ms < 1500 + 1000); /* the deadline, not a hang */
+    /* the node wakes up: its stale messages are dropped, the next frame renders */
+    atomic_store(&r.nt[1].hang, 0);
+    camera(&r, 70, 0, &cam);
+    rc = spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL);
+    if (rc) fprintf(stderr, "%s\n%s", spsw_server_errmsg(r.srv), r.log);
+    assert_int_equal(rc, 0);
+    reference(&r, &cam, r.tf, 3, b);
+    assert_true(max_diff(a, b, sizeof a) <= 1);
+    rig_down(&r);
+}
+
+static void send_raw(void *s, const void *p, size_t n)
+{
+    assert_true(zmq_send(s, p, n, 0) >= 0);
+}
+
+static void test_hostile(void **st)
+{
+    (void)st;
+    rig_t r;
+    rig_up(&r, 2, NULL, 1);
+    uint8_t a[W * H * 4], b[W * H * 4];
+    spsw_camera_t cam;
+    camera(&r, 10, 0, &cam);
+    assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL), 0);
+    void *ctx = zmq_ctx_new();
+    void *s1 = zmq_socket(ctx, ZMQ_DEALER), *s2 = zmq_socket(ctx, ZMQ_DEALER);
+    int linger = 1000;
+    zmq_setsockopt(s1, ZMQ_LINGER, &linger, sizeof linger);
+    zmq_setsockopt(s2, ZMQ_LINGER, &linger, sizeof linger);
+    assert_int_equal(zmq_connect(s1, spsw_server_endpoint(r.srv)), 0);
+    assert_int_equal(zmq_connect(s2, spsw_node_endpoint(r.nt[0].node)), 0);
+    uint8_t m[64];
+    memset(m, 0xaa, sizeof m);
+    spsw__hdr_t h = {SPSW__MAGIC, 99, SPSW__MSG_IMAGE, 2, 1, 0};
+    for (int k = 0; k < 2; k++) {
+        void *s = k ? s2 : s1;
+        send_raw(s, m, 5);                   /* truncated header */
+        spsw__hdr_write(m, &h);
+        send_raw(s, m, SPSW__HDR_SIZE);      /* wrong version */
+        spsw__hdr_t o = h;
+        o.version = SPSW_PROTOCOL_VERSION;
+        o.length = (uint64_t)1 << 40;
+        spsw__hdr_write(m, &o);
+        send_raw(s, m, SPSW__HDR_SIZE + 8);  /* oversized length */
+        o.length = 16;
+        o.type = 77;
+        spsw__hdr_write(m, &o);
+        send_raw(s, m, SPSW__HDR_SIZE + 16); /* unknown type */
+        o.type = SPSW__MSG_IMAGE;
+        spsw__hdr_write(m, &o);
+        send_raw(s, m, SPSW__HDR_SIZE + 16); /* malformed IMAGE */
+    }
+    /* a stale but well-formed image from "node 1" to node 0 */
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw_plane_t e;
+    memset(&e, 0, sizeof e);
+    spsw__enc_image(&w, 1, 1, 2, &e);
+    send_raw(s2, w.p, w.len);
+    spsw__wbuf_free(&w);
+    struct timespec ts = {0, 200 * 1000 * 1000};
+    nanosleep(&ts, NULL);
+    camera(&r, 40, 30, &cam);
+    int rc = spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL);
+    if (rc) fprintf(stderr, "%s\n%s", spsw_server_errmsg(r.srv), r.log);
+    assert_int_equal(rc, 0);
+    reference(&r, &cam, r.tf, 2, b);
+    assert_true(max_diff(a, b, sizeof a) <= 1);
+    spsw_net_stats_t ss, ns;
+    spsw_server_get_stats(r.srv, &ss);
+    assert_true(ss.dropped >= 5);
+    assert_true(ss.dropped_version >= 1);
+    assert_true(ss.dropped_oversize >= 1);
+    assert_true(ss.dropped_unknown >= 1);
+    assert_true(ss.dropped_malformed >= 1);  /* the truncated header */
+    assert_true(ss.dropped_unexpected >= 1); /* the IMAGE from an unregistered peer */
+    /* node 0 got its share; which thread holds index 0 does not matter, sum them */
+    uint64_t dropped = 0, stale = 0;
+    for (int i = 0; i < 2; i++) {
+        spsw_node_get_stats(r.nt[i].node, &ns);
+        dropped += ns.dropped;
+        stale += ns.dropped_stale + ns.dropped_unexpected;
+    }
+    assert_true(dropped >= 6);
+    assert_true(stale >= 1);
+    pthread_mutex_lock(&r.mu);
+    assert_non_null(strstr(r.log, "wrong protocol version"));
+    assert_non_null(strstr(r.log, "truncated header"));
+    pthread_mutex_unlock(&r.mu);
+    zmq_close(s1);
+    zmq_close(s2);
+    zmq_ctx_term(ctx);
+    rig_down(&r);
+}
+
+static void test_volume_bound(void **st)
+{
+    (void)st;
+    /* nodes that accept at most 1000 bytes refuse the ASSIGN of a 32^3 block:
+     * the server's start-up fails with a clear error, nothing hangs */
+    spsw_net_limits_t l;
+    spsw_net_limits_default(&l);
+    l.max_volume_bytes = 1000;
+    rig_t r;
+    rig_up(&r, 2, &l, 0);
+    assert_non_null(strstr(spsw_server_errmsg(r.srv), "not ready"));
+    pthread_mutex_lock(&r.mu);
+    assert_non_null(strstr(r.log, "bad ASSIGN"));
+    pthread_mutex_unlock(&r.mu);
+    rig_down(&r);
+}
+
+static void test_api_errors(void **st)
+{
+    (void)st;
+    spsw_server_t *s;
+    spsw_server_opts_t so;
+    spsw_server_opts_default(&so);
+    char err[256];
+    assert_int_equal(spsw_server_create(NULL, &so, err, sizeof err), SPSW_EINVAL);
+    so.nodes = 0;
+    assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), SPSW_EINVAL);
+    so.nodes = 1;
+    assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), SPSW_EUNSUPPORTED); /* no volume */
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
+    so.volume = v;
+    so.bind = "tcp://not-an-address:x";
+    assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), SPSW_ENET);
+    assert_non_null(strstr(err, "cannot bind"));
+    so.bind = NULL;
+    assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), 0);
+    uint8_t px[16];
+    spsw_camera_t cam;
+    int dom[3] = {16, 16, 16};
+    spsw_camera_orbit(&cam, dom, NULL, 0, 0, 0, 0, 2, 2);
+    assert_int_equal(spsw_server_render_frame(s, &cam, NULL, px, 8, NULL), SPSW_ESTATE);
+    const spsw_plane_t *b;
+    assert_int_equal(spsw_server_last_base(s, &b, NULL), SPSW_ESTATE);
+    spsw_server_destroy(s);
+    spsw_server_destroy(NULL);
+    spsw_volume_destroy(v);
+    spsw_node_t *n;
+    spsw_node_opts_t no;
+    spsw_node_opts_default(&no);
+    assert_int_equal(spsw_node_create(&n, &no, err, sizeof err), SPSW_EINVAL); /* no connect */
+    no.connect = "tcp://127.0.0.1:1";
+    no.listen = "tcp://bad address";
+    assert_int_equal(spsw_node_create(&n, &no, err, sizeof err), SPSW_ENET);
+    /* no server: registration times out */
+    no.listen = NULL;
+    no.server_timeout_ms = 300;
+    assert_int_equal(spsw_node_create(&n, &no, err, sizeof err), 0);
+    assert_int_equal(spsw_node_index(n), -1);
+    int rc;
+    while ((rc = spsw_node_poll(n, 100)) == 0) {}
+    assert_int_equal(rc, SPSW_ETIMEOUT);
+    spsw_node_destroy(n);
+    spsw_node_destroy(NULL);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_api_errors), cmocka_unit_test(test_equal_1),
+        cmocka_unit_test(test_equal_3),    cmocka_unit_test(test_equal_4),
+        cmocka_unit_test(test_tf_change),  cmocka_unit_test(test_hung_node),
+        cmocka_unit_test(test_hostile),    cmocka_unit_test(test_volume_bound),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,594 @@
+/* cmocka: the wire protocol codec — header checks, every message's round
+ * trip, and hostile input (truncation, bad fields, random bytes). */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "net.h"
+#include "proto.h"
+
+static spsw_net_limits_t lim(void)
+{
+    spsw_net_limits_t l;
+    spsw_net_limits_default(&l);
+    return l;
+}
+
+static void test_header_roundtrip(void **st)
+{
+    (void)st;
+    uint8_t b[SPSW__HDR_SIZE + 8];
+    spsw__hdr_t h = {SPSW__MAGIC, SPSW_PROTOCOL_VERSION, SPSW__MSG_DONE, 77, 5, 8}, g;
+    spsw__hdr_write(b, &h);
+    assert_memory_equal(b, "SPSW", 4); /* magic reads "SPSW" on the wire */
+    assert_int_equal(spsw__hdr_parse(b, sizeof b, 1 << 20, &g), SPSW__OK);
+    assert_int_equal(g.type, SPSW__MSG_DONE);
+    assert_int_equal(g.frame, 77);
+    assert_int_equal(g.sender, 5);
+    assert_int_equal(g.length, 8);
+}
+
+static void test_header_rejects(void **st)
+{
+    (void)st;
+    uint8_t b[64];
+    spsw__hdr_t h = {SPSW__MAGIC, SPSW_PROTOCOL_VERSION, SPSW__MSG_READY, 0, 0, 0}, g;
+    for (size_t n = 0; n < SPSW__HDR_SIZE; n++) {
+        spsw__hdr_write(b, &h);
+        assert_int_equal(spsw__hdr_parse(b, n, 1 << 20, &g), SPSW__R_SHORT);
+    }
+    spsw__hdr_t bad = h;
+    bad.magic = 0x12345678;
+    spsw__hdr_write(b, &bad);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE, 1 << 20, &g), SPSW__R_MAGIC);
+    bad = h;
+    bad.version = SPSW_PROTOCOL_VERSION + 1;
+    spsw__hdr_write(b, &bad);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE, 1 << 20, &g), SPSW__R_VERSION);
+    bad = h;
+    bad.type = 0;
+    spsw__hdr_write(b, &bad);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE, 1 << 20, &g), SPSW__R_TYPE);
+    bad.type = SPSW__MSG_TYPE_MAX + 1;
+    spsw__hdr_write(b, &bad);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE, 1 << 20, &g), SPSW__R_TYPE);
+    bad = h;
+    bad.length = UINT64_MAX;
+    spsw__hdr_write(b, &bad);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE, 1 << 20, &g), SPSW__R_OVERSIZE);
+    bad.length = (1 << 20); /* header + length exceeds the bound by the header size */
+    spsw__hdr_write(b, &bad);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE, 1 << 20, &g), SPSW__R_OVERSIZE);
+    bad.length = 10; /* declares 10, carries 4 */
+    spsw__hdr_write(b, &bad);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE + 4, 1 << 20, &g), SPSW__R_LENGTH);
+    bad.length = 4;
+    spsw__hdr_write(b, &bad);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE + 10, 1 << 20, &g), SPSW__R_LENGTH);
+    assert_int_equal(spsw__hdr_parse(b, SPSW__HDR_SIZE + 4, 1 << 20, &g), SPSW__OK);
+}
+
+/* Every strict prefix of a valid message's payload must be refused by its
+ * decoder, and so must the payload with a trailing byte. */
+typedef int (*dec_fn)(const uint8_t *pl, size_t n);
+
+static void check_prefixes(const spsw__wbuf_t *w, dec_fn dec)
+{
+    spsw__hdr_t h;
+    assert_int_equal(spsw__hdr_parse(w->p, w->len, 1 << 28, &h), SPSW__OK);
+    const uint8_t *pl = w->p + SPSW__HDR_SIZE;
+    size_t n = w->len - SPSW__HDR_SIZE;
+    assert_int_equal(dec(pl, n), SPSW__OK);
+    for (size_t k = 0; k < n; k++) {
+        /* copy so ASan sees reads past the prefix */
+        uint8_t *c = malloc(k ? k : 1);
+        memcpy(c, pl, k);
+        assert_int_not_equal(dec(c, k), SPSW__OK);
+        free(c);
+    }
+    uint8_t *c = malloc(n + 1);
+    memcpy(c, pl, n);
+    c[n] = 0;
+    assert_int_not_equal(dec(c, n + 1), SPSW__OK);
+    free(c);
+}
+
+static int dec_reg(const uint8_t *pl, size_t n)
+{
+    spsw__msg_register_t m;
+    return spsw__dec_register(pl, n, &m);
+}
+
+static void test_register(void **st)
+{
+    (void)st;
+    spsw__msg_register_t m = {1234, "host-a", "tcp://127.0.0.1:5000", 0}, g;
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_register(&w, &m);
+    assert_int_equal(w.err, 0);
+    assert_int_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    assert_int_equal(g.pid, 1234);
+    assert_string_equal(g.host, "host-a");
+    assert_string_equal(g.endpoint, "tcp://127.0.0.1:5000");
+    check_prefixes(&w, dec_reg);
+    /* a control character in a string is refused */
+    w.len = 0;
+    snprintf(m.host, sizeof m.host, "bad\nhost");
+    spsw__enc_register(&w, &m);
+    assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    /* flags are reserved */
+    w.len = 0;
+    snprintf(m.host, sizeof m.host, "ok");
+    m.flags = 1;
+    spsw__enc_register(&w, &m);
+    assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    /* an over-long string cannot be encoded */
+    w.len = 0;
+    char longs[400];
+    memset(longs, 'a', sizeof longs - 1);
+    longs[sizeof longs - 1] = 0;
+    spsw__put_str(&w, longs);
+    assert_int_equal(w.err, SPSW_ERANGE);
+    spsw__wbuf_free(&w);
+}
+
+static spsw__msg_assign_t good_assign(void)
+{
+    spsw__msg_assign_t a;
+    memset(&a, 0, sizeof a);
+    a.index = 1;
+    a.nnodes = 2;
+    a.domain[0] = a.domain[1] = a.domain[2] = 32;
+    a.spacing[0] = a.spacing[1] = a.spacing[2] = 1.0;
+    a.owned = (spsw_box_t){{16, 0, 0}, {32, 32, 32}};
+    a.ghost = (spsw_box_t){{15, 0, 0}, {32, 32, 32}};
+    a.dtype = SPSW_U8;
+    a.block_bytes = 17 * 32 * 32;
+    a.kdnodes = 3;
+    a.leaf = 2;
+    a.target = 0;
+    a.target_kdnode = 2;
+    snprintf(a.target_endpoint, sizeof a.target_endpoint, "tcp://127.0.0.1:4000");
+    return a;
+}
+
+static int dec_asg(const uint8_t *pl, size_t n)
+{
+    spsw__msg_assign_t m;
+    spsw_net_limits_t l = lim();
+    return spsw__dec_assign(pl, n, &l, &m);
+}
+
+static int assign_ok(const spsw__msg_assign_t *a, const spsw_net_limits_t *l)
+{
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_assign(&w, a);
+    spsw__msg_assign_t g;
+    int rc = spsw__dec_assign(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, l, &g);
+    spsw__wbuf_free(&w);
+    return rc;
+}
+
+static void test_assign(void **st)
+{
+    (void)st;
+    spsw_net_limits_t l = lim();
+    spsw__msg_assign_t a = good_assign(), g;
+    a.nmerge = 0;
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_assign(&w, &a);
+    assert_int_equal(spsw__dec_assign(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &g), 0);
+    assert_int_equal(g.block_bytes, a.block_bytes);
+    assert_string_equal(g.target_endpoint, a.target_endpoint);
+    check_prefixes(&w, dec_asg);
+    spsw__wbuf_free(&w);
+    /* root with one merge */
+    a = good_assign();
+    a.index = 0;
+    a.owned = (spsw_box_t){{0, 0, 0}, {16, 32, 32}};
+    a.ghost = (spsw_box_t){{0, 0, 0}, {18, 32, 32}};
+    a.block_bytes = 18 * 32 * 32;
+    a.leaf = 1;
+    a.target = -1;
+    a.target_kdnode = 0;
+    a.target_endpoint[0] = 0;
+    a.nmerge = 1;
+    a.merge[0] = (spsw__merge_t){0, 2, 1};
+    assert_int_equal(assign_ok(&a, &l), 0);
+    spsw__msg_assign_t b;
+    b = a; b.block_bytes++;                      assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.ghost.lo[0] = 1;                    assert_int_not_equal(assign_ok(&b, &l), 0); /* ghost misses owned */
+    b = a; b.owned.hi[1] = 33;                   assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.target = 0;                         assert_int_not_equal(assign_ok(&b, &l), 0); /* to itself */
+    b = a; b.target = 5;                         assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.kdnodes = 7;                        assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.dtype = 9;                          assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.merge[0].from = 0;                  assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.merge[0].child = 3;                 assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.spacing[2] = -1;                    assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.spacing[1] = NAN;                   assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.nnodes = 5000;                      assert_int_not_equal(assign_ok(&b, &l), 0);
+    /* the configured volume bound */
+    spsw_net_limits_t small = l;
+    small.max_volume_bytes = 1000;
+    assert_int_not_equal(assign_ok(&a, &small), 0);
+    /* nmerge above the array size is refused before reading */
+    spsw__wbuf_init(&w, NULL);
+    b = a;
+    b.nmerge = 1;
+    spsw__enc_assign(&w, &b);
+    /* patch nmerge (the u32 before the merge list) to a huge count */
+    size_t at = w.len - 12 - 4;
+    w.p[at] = 0xff; w.p[at + 1] = 0xff; w.p[at + 2] = 0xff; w.p[at + 3] = 0x7f;
+    assert_int_not_equal(spsw__dec_assign(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &g), 0);
+    spsw__wbuf_free(&w);
+}
+
+static void test_block(void **st)
+{
+    (void)st;
+    uint8_t pl[16 + 4];
+    spsw__wbuf_t w;
+    spsw__wbuf_fixed(&w, pl, sizeof pl);
+    spsw__put_u64(&w, 96);
+    spsw__put_u64(&w, 100);
+    spsw__put_u32(&w, 0xabcdef01);
+    uint64_t off, total;
+    const uint8_t *d;
+    size_t n;
+    assert_int_equal(spsw__dec_block(pl, sizeof pl, &off, &total, &d, &n), 0);
+    assert_int_equal(off, 96);
+    assert_int_equal(n, 4);
+    /* past the end of the block */
+    w.len = 0;
+    spsw__put_u64(&w, 97);
+    spsw__put_u64(&w, 100);
+    assert_int_not_equal(spsw__dec_block(pl, sizeof pl, &off, &total, &d, &n), 0);
+    /* offset beyond total, empty chunk */
+    w.len = 0;
+    spsw__put_u64(&w, UINT64_MAX);
+    spsw__put_u64(&w, 100);
+    assert_int_not_equal(spsw__dec_block(pl, sizeof pl, &off, &total, &d, &n), 0);
+    assert_int_not_equal(spsw__dec_block(pl, 16, &off, &total, &d, &n), 0);
+    assert_int_not_equal(spsw__dec_block(pl, 7, &off, &total, &d, &n), 0);
+}
+
+static spsw__msg_frame_t good_frame(uint8_t *front)
+{
+    spsw__msg_frame_t m;
+    memset(&m, 0, sizeof m);
+    int dom[3] = {32, 32, 32};
+    spsw_camera_orbit(&m.cam, dom, NULL, 30, 20, 0, 0, 64, 48);
+    m.tf_serial = 3;
+    m.ert = 0.95f;
+    spsw_shading_default(&m.shading);
+    m.kdnodes = 3;
+    front[0] = 1;
+    front[1] = front[2] = 0;
+    m.front = front;
+    return m;
+}
+
+static int dec_frm(const uint8_t *pl, size_t n)
+{
+    spsw__msg_frame_t m;
+    spsw_net_limits_t l = lim();
+    return spsw__dec_frame(pl, n, &l, &m);
+}
+
+static int frame_ok(const spsw__msg_frame_t *m)
+{
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_frame(&w, 9, m);
+    int rc = dec_frm(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE);
+    spsw__wbuf_free(&w);
+    return rc;
+}
+
+static void test_frame(void **st)
+{
+    (void)st;
+    uint8_t front[3];
+    spsw__msg_frame_t m = good_frame(front), g;
+    spsw_net_limits_t l = lim();
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_frame(&w, 9, &m);
+    assert_int_equal(spsw__dec_frame(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &g), 0);
+    assert_memory_equal(g.cam.view, m.cam.view, sizeof m.cam.view);
+    assert_int_equal(g.cam.width, 64);
+    assert_int_equal(g.cam.height, 48);
+    assert_true(g.ert == m.ert);
+    assert_memory_equal(&g.shading, &m.shading, sizeof m.shading);
+    assert_memory_equal(g.front, front, 3);
+    check_prefixes(&w, dec_frm);
+    spsw__wbuf_free(&w);
+    spsw__msg_frame_t b;
+    uint8_t f2[3] = {2, 0, 0};
+    b = m; b.ert = 0;                  assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.ert = 1.5f;               assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.cam.width = 0;            assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.cam.height = 100000;      assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.cam.view[3] = NAN;        assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.cam.view[5] = INFINITY;   assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.shading.n_lights = 9;     assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.front = f2;               assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.cam.projection = (spsw_projection_t)7; assert_int_not_equal(frame_ok(&b), 0);
+}
+
+static int dec_img(const uint8_t *pl, size_t n)
+{
+    spsw__msg_image_t m;
+    spsw_net_limits_t l = lim();
+    return spsw__dec_image(pl, n, &l, &m);
+}
+
+static void test_image(void **st)
+{
+    (void)st;
+    spsw_rect_t r = {3, 4, 5, 2};
+    spsw_plane_t p;
+    assert_int_equal(spsw_plane_alloc(&p, &r, NULL), 0);
+    for (int i = 0; i < 5 * 2 * 4; i++) p.rgba[i] = (float)i / 64.0f;
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_image(&w, 4, 2, 6, &p);
+    size_t sz;
+    assert_int_equal(spsw__image_msg_size(&r, &sz), 0);
+    assert_int_equal(sz, w.len);
+    spsw__msg_image_t m;
+    spsw_net_limits_t l = lim();
+    assert_int_equal(spsw__dec_image(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m), 0);
+    assert_int_equal(m.kdnode, 6);
+    assert_memory_equal(&m.rect, &r, sizeof r);
+    float back[40];
+    spsw__floats_from_le(back, m.pixels_le, 40);
+    assert_memory_equal(back, p.rgba, sizeof back);
+    check_prefixes(&w, dec_img);
+    /* empty image */
+    spsw__wbuf_free(&w);
+    spsw_plane_t e;
+    memset(&e, 0, sizeof e);
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_image(&w, 4, 2, 6, &e);
+    assert_int_equal(spsw__dec_image(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m), 0);
+    assert_int_equal(m.rect.w, 0);
+    assert_null(m.pixels_le);
+    /* w = 0 with h > 0, negative and huge sizes */
+    uint8_t pl[20];
+    spsw__wbuf_t q;
+    int bad[][5] = {{0, 0, 0, 0, 5}, {0, 0, 0, -1, -1}, {0, 0, 0, 100000, 1}, {-5, 0, 0, 1, 1}};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        spsw__wbuf_fixed(&q, pl, sizeof pl);
+        for (int k = 0; k < 5; k++) spsw__put_i32(&q, bad[i][k]);
+        assert_int_not_equal(spsw__dec_image(pl, sizeof pl, &l, &m), 0);
+    }
+    /* a rect whose pixel count overflows 32-bit products, with a tiny body */
+    spsw__wbuf_fixed(&q, pl, sizeof pl);
+    int huge[5] = {0, 0, 0, 16384, 16384};
+    for (int k = 0; k < 5; k++) spsw__put_i32(&q, huge[k]);
+    assert_int_not_equal(spsw__dec_image(pl, sizeof pl, &l, &m), 0);
+    spsw__wbuf_free(&w);
+    spsw_plane_free(&p, NULL);
+}
+
+static int dec_tfm(const uint8_t *pl, size_t n)
+{
+    spsw__msg_tf_t m;
+    spsw_net_limits_t l = lim();
+    return spsw__dec_tf(pl, n, &l, &m);
+}
+
+static void test_tf(void **st)
+{
+    (void)st;
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    spsw_tf_info_t info;
+    assert_int_equal(spsw_tf_get_info(tf, &info), 0);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_tf(&w, 7, &info);
+    spsw__msg_tf_t m;
+    spsw_net_limits_t l = lim();
+    assert_int_equal(spsw__dec_tf(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m), 0);
+    assert_int_equal(m.serial, 7);
+    assert_int_equal(m.entries, info.entries);
+    float *t = malloc(sizeof(float) * 4 * (size_t)m.entries);
+    spsw__floats_from_le(t, m.table_le, (size_t)m.entries * 4);
+    assert_memory_equal(t, info.table, sizeof(float) * 4 * (size_t)m.entries);
+    free(t);
+    check_prefixes(&w, dec_tfm);
+    /* a table value outside [0,1] */
+    float *bad = (float *)(void *)(w.p + w.len - 4); /* last float, LE host */
+    float keep = *bad;
+    *bad = 2.0f;
+    assert_int_not_equal(spsw__dec_tf(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m), 0);
+    *bad = keep;
+    /* the entries bound */
+    spsw_net_limits_t small = l;
+    small.max_tf_entries = 16;
+    assert_int_not_equal(spsw__dec_tf(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &small, &m), 0);
+    spsw__wbuf_free(&w);
+    spsw_tf_destroy(tf);
+}
+
+static void test_small_messages(void **st)
+{
+    (void)st;
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_done(&w, 3, 1, 1.5, 2.5);
+    double a, b;
+    assert_int_equal(spsw__dec_done(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &a, &b), 0);
+    assert_true(a == 1.5 && b == 2.5);
+    assert_int_not_equal(spsw__dec_done(w.p + SPSW__HDR_SIZE, 8, &a, &b), 0);
+    w.len = 0;
+    spsw__enc_error(&w, 3, 1, SPSW_ENOMEM, "no\tmemory");
+    int32_t code;
+    char msg[64];
+    assert_int_equal(spsw__dec_error(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &code, msg, sizeof msg), 0);
+    assert_int_equal(code, SPSW_ENOMEM);
+    assert_string_equal(msg, "no?memory"); /* control characters replaced */
+    char tiny[4];
+    assert_int_not_equal(spsw__dec_error(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &code, tiny, sizeof tiny), 0);
+    w.len = 0;
+    spsw__enc_simple(&w, SPSW__MSG_STOP, 1, -1);
+    assert_int_equal(w.len, SPSW__HDR_SIZE);
+    assert_int_equal(spsw__dec_empty(w.p + SPSW__HDR_SIZE, 0), 0);
+    assert_int_not_equal(spsw__dec_empty(w.p, 1), 0);
+    spsw__wbuf_free(&w);
+    assert_string_equal(spsw__msg_name(SPSW__MSG_IMAGE), "IMAGE");
+    assert_string_equal(spsw__msg_name(400), "unknown");
+}
+
+/* Random payloads through every decoder: no crash, no read out of bounds. */
+static void test_random_payloads(void **st)
+{
+    (void)st;
+    spsw_net_limits_t l = lim();
+    srand(12345);
+    int n_iter = getenv("SPSW_TEST_QUICK") ? 2000 : 20000;
+    for (int it = 0; it < n_iter; it++) {
+        size_t n = (size_t)(rand() % 300);
+        uint8_t *p = malloc(n ? n : 1);
+        for (size_t i = 0; i < n; i++) p[i] = (uint8_t)(rand() & 0xff);
+        if (n >= 4 && (it & 1)) memset(p, 0, 4); /* small leading counts */
+        spsw__msg_register_t r;
+        spsw__msg_assign_t a;
+        spsw__msg_tf_t t;
+        spsw__msg_frame_t f;
+        spsw__msg_image_t im;
+        uint64_t o, tot;
+        const uint8_t *d;
+        size_t dl;
+        double x, y;
+        int32_t c;
+        char msg[64];
+        spsw__hdr_t h;
+        (void)spsw__hdr_parse(p, n, 1 << 20, &h);
+        (void)spsw__dec_register(p, n, &r);
+        (void)spsw__dec_assign(p, n, &l, &a);
+        (void)spsw__dec_tf(p, n, &l, &t);
+        (void)spsw__dec_frame(p, n, &l, &f);
+        (void)spsw__dec_image(p, n, &l, &im);
+        (void)spsw__dec_block(p, n, &o, &tot, &d, &dl);
+        (void)spsw__dec_done(p, n, &x, &y);
+        (void)spsw__dec_error(p, n, &c, msg, sizeof msg);
+        free(p);
+    }
+}
+
+/* Single-byte mutations of a valid FRAME and ASSIGN: decoded or refused, never out of bounds. */
+static void test_mutations(void **st)
+{
+    (void)st;
+    spsw_net_limits_t l = lim();
+    uint8_t front[3];
+    spsw__msg_frame_t m = good_frame(front);
+    spsw__msg_assign_t a = good_assign();
+    spsw__wbuf_t w[2];
+    spsw__wbuf_init(&w[0], NULL);
+    spsw__wbuf_init(&w[1], NULL);
+    spsw__enc_frame(&w[0], 1, &m);
+    spsw__enc_assign(&w[1], &a);
+    for (int k = 0; k < 2; k++) {
+        size_t n = w[k].len - SPSW__HDR_SIZE;
+        for (size_t i = 0; i < n; i++)
+            for (int v = 0; v < 256; v += 51) {
+                uint8_t *c = malloc(n);
+                memcpy(c, w[k].p + SPSW__HDR_SIZE, n);
+                c[i] = (uint8_t)v;
+                spsw__msg_frame_t f;
+                spsw__msg_assign_t g;
+                if (k == 0) {
+                    if (spsw__dec_frame(c, n, &l, &f) == 0) {
+                        assert_true(f.kdnodes >= 1 && f.cam.width >= 1);
+                        for (int q = 0; q < f.kdnodes; q++) assert_true(f.front[q] <= 1);
+                    }
+                } else if (spsw__dec_assign(c, n, &l, &g) == 0) {
+                    assert_true(g.index >= 0 && g.index < g.nnodes);
+                    assert_true(g.nmerge <= SPSW__MAX_MERGES);
+                    assert_true(g.block_bytes <= l.max_volume_bytes);
+                }
+                free(c);
+            }
+    }
+    spsw__wbuf_free(&w[0]);
+    spsw__wbuf_free(&w[1]);
+}
+
+static int fail_after;
+static void *fa_alloc(void *o, size_t n)
+{
+    (void)o;
+    if (fail_after-- <= 0) return NULL;
+    return malloc(n);
+}
+static void fa_free(void *o, void *p)
+{
+    (void)o;
+    free(p);
+}
+
+static void test_writer_errors(void **st)
+{
+    (void)st;
+    uint8_t b[8];
+    spsw__wbuf_t w;
+    spsw__wbuf_fixed(&w, b, sizeof b);
+    spsw__put_u64(&w, 1);
+    assert_int_equal(w.err, 0);
+    spsw__put_u8(&w, 1);
+    assert_int_equal(w.err, SPSW_ERANGE); /* fixed buffer full */
+    spsw_allocator_t al = {fa_alloc, fa_free, NULL};
+    fail_after = 0;
+    spsw__wbuf_init(&w, &al);
+    spsw__enc_simple(&w, SPSW__MSG_READY, 0, 0);
+    assert_int_equal(w.err, SPSW_ENOMEM);
+    spsw__wbuf_free(&w);
+    fail_after = 1; /* first block succeeds, growth fails */
+    spsw__wbuf_init(&w, &al);
+    uint8_t big[1000] = {0};
+    spsw__put_bytes(&w, big, 100);
+    assert_int_equal(w.err, 0);
+    spsw__put_bytes(&w, big, sizeof big);
+    assert_int_equal(w.err, SPSW_ENOMEM);
+    spsw__wbuf_free(&w);
+}
+
+static void test_endpoint_norm(void **st)
+{
+    (void)st;
+    char out[64];
+    assert_int_equal(spsw__endpoint_norm("tcp://127.0.0.1:0", out, sizeof out), 0);
+    assert_string_equal(out, "tcp://127.0.0.1:*");
+    assert_int_equal(spsw__endpoint_norm("tcp://127.0.0.1:5000", out, sizeof out), 0);
+    assert_string_equal(out, "tcp://127.0.0.1:5000");
+    assert_int_not_equal(spsw__endpoint_norm("", out, sizeof out), 0);
+    assert_int_not_equal(spsw__endpoint_norm("tcp://a-very-long-host-name-here:1", out, 8), 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_header_roundtrip), cmocka_unit_test(test_header_rejects),
+        cmocka_unit_test(test_register),         cmocka_unit_test(test_assign),
+        cmocka_unit_test(test_block),            cmocka_unit_test(test_frame),
+        cmocka_unit_test(test_image),            cmocka_unit_test(test_tf),
+        cmocka_unit_test(test_small_messages),   cmocka_unit_test(test_random_payloads),
+        cmocka_unit_test(test_mutations),        cmocka_unit_test(test_writer_errors),
+        cmocka_unit_test(test_endpoint_norm),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
