@@ -19,6 +19,7 @@ void spsw_cli_defaults(spsw_cli_t *c)
     c->step = 0.5f;
     c->threads = 1;
     c->background[3] = 1.0f;
+    c->up_axis = SPSW_AXIS_POS_Z;
 }
 
 static int parse_double(const char *s, double *out)
@@ -65,7 +66,7 @@ int spsw_cli_parse_common(spsw_cli_t *c, int argc, char **argv, int *i)
     static const char *with_value[] = {"--volume", "--synthetic", "--dims", "--dtype", "--header-bytes",
                                        "--spacing", "--size", "--parts", "--azimuth", "--elevation",
                                        "--distance", "--perspective", "--ert", "--tf", "--out",
-                                       "--method", "--step", "--warp", "--threads", "--background", NULL};
+                                       "--method", "--step", "--warp", "--threads", "--background", "--up", NULL};
     int needs = 0;
     for (int k = 0; with_value[k]; k++)
         if (!strcmp(o, with_value[k])) needs = 1;
@@ -133,6 +134,13 @@ int spsw_cli_parse_common(spsw_cli_t *c, int argc, char **argv, int *i)
     } else if (!strcmp(o, "--warp")) {
         if (strcmp(v, "gl") && strcmp(v, "cpu")) goto bad;
         c->warp = v;
+    } else if (!strcmp(o, "--up")) {
+        static const char *ax[] = {"x", "y", "z", "-x", "-y", "-z"};
+        int found = -1;
+        for (int k = 0; k < 6; k++)
+            if (!strcmp(v, ax[k]) || (v[0] == '+' && !strcmp(v + 1, ax[k]))) found = k;
+        if (found < 0) goto bad;
+        c->up_axis = found;
     } else if (!strcmp(o, "--threads")) {
         if (parse_int(v, &n) || n < 1 || n > 256) goto bad;
         c->threads = n;
@@ -173,6 +181,7 @@ void spsw_cli_print_common_help(FILE *f)
             "  --size WxH             screen size (default 512x512)\n"
             "  --azimuth DEG          orbit azimuth around +z (default 30; 0 looks from -y)\n"
             "  --elevation DEG        orbit elevation (default 20)\n"
+            "  --up x|y|z|-x|-y|-z    world axis that points up on screen (default z; brainsmall.den: -y)\n"
             "  --distance D           eye distance from the centre, world units (default: fit)\n"
             "  --perspective FOV_DEG  perspective projection with this vertical field of view (default parallel)\n"
             "Rendering:\n"
@@ -237,8 +246,8 @@ int spsw_cli_camera(const spsw_cli_t *c, const spsw_volume_t *vol, double azimut
 {
     spsw_volume_desc_t d;
     spsw_volume_get_desc(vol, &d);
-    int rc = spsw_camera_orbit(cam, d.domain, d.spacing, azimuth, c->elevation, c->distance, c->fov,
-                               c->width, c->height);
+    int rc = spsw_camera_orbit_axis(cam, d.domain, d.spacing, c->up_axis, azimuth, c->elevation,
+                                    c->distance, c->fov, c->width, c->height);
     if (rc < 0) fprintf(stderr, "error: camera: %s\n", spsw_strerror(rc));
     return rc;
 }

@@ -309,6 +309,22 @@ SPSW_API int spsw_camera_orbit(spsw_camera_t *cam, const int domain[3], const do
                                double azimuth, double elevation, double distance, double fov_deg,
                                int width, int height);
 
+/** Up axes of spsw_camera_orbit_axis. */
+enum {
+    SPSW_AXIS_POS_X = 0, SPSW_AXIS_POS_Y = 1, SPSW_AXIS_POS_Z = 2,
+    SPSW_AXIS_NEG_X = 3, SPSW_AXIS_NEG_Y = 4, SPSW_AXIS_NEG_Z = 5
+};
+
+/**
+ * Orbit camera with a chosen world axis as up (MRI data often has -y up).
+ * With up axis a (sign s), the frame is right-handed (c, b, a) with
+ * b = (a + 2) mod 3 and c = s * axis (a + 1) mod 3: azimuth 0, elevation 0
+ * looks from -b towards +b.  SPSW_AXIS_POS_Z gives spsw_camera_orbit.
+ */
+SPSW_API int spsw_camera_orbit_axis(spsw_camera_t *cam, const int domain[3], const double spacing[3],
+                                    int up_axis, double azimuth, double elevation, double distance,
+                                    double fov_deg, int width, int height);
+
 /* ------------------------------------------------------------------------ */
 /* Shear-warp factorisation                                                   */
 /* ------------------------------------------------------------------------ */

@@ -70,24 +70,45 @@ static double bounding_radius(const int domain[3], const double sp[3])
     return sqrt(r2);
 }
 
-SPSW_API int spsw_camera_orbit(spsw_camera_t *cam, const int domain[3], const double spacing[3],
-                               double az, double el, double distance, double fov_deg, int width,
-                               int height)
+SPSW_API int spsw_camera_orbit_axis(spsw_camera_t *cam, const int domain[3], const double spacing[3],
+                                    int up_axis, double az, double el, double distance, double fov_deg,
+                                    int width, int height)
 {
     if (!cam || !domain || !isfinite(az) || !isfinite(el) || !isfinite(distance)) return SPSW_EINVAL;
+    if (up_axis < 0 || up_axis > 5) return SPSW_EINVAL;
     for (int d = 0; d < 3; d++) {
         if (domain[d] < 2) return SPSW_EINVAL;
         if (spacing && !(spacing[d] > 0)) return SPSW_EINVAL;
     }
     if (fov_deg > 0 && !(fov_deg < 170.0)) return SPSW_EINVAL;
+    /* a right-handed frame (c, b, a): a is up, az = 0 looks from -b towards +b */
+    const int ax = up_axis % 3, neg = up_axis >= 3;
+    const int bx = (ax + 2) % 3, cx = (ax + 1) % 3;
+    double A[3] = {0, 0, 0}, Bv[3] = {0, 0, 0}, C[3] = {0, 0, 0};
+    A[ax] = neg ? -1 : 1;
+    Bv[bx] = 1;
+    C[cx] = neg ? -1 : 1;
     double R = bounding_radius(domain, spacing);
     double a = az * M_PI / 180.0, e = el * M_PI / 180.0;
-    double dir[3] = {sin(a) * cos(e), -cos(a) * cos(e), sin(e)};
-    double up[3] = {-sin(a) * sin(e), cos(a) * sin(e), cos(e)};
+    double dl[3] = {sin(a) * cos(e), -cos(a) * cos(e), sin(e)};
+    double ul[3] = {-sin(a) * sin(e), cos(a) * sin(e), cos(e)};
+    double dir[3], up[3];
+    for (int i = 0; i < 3; i++) {
+        dir[i] = dl[0] * C[i] + dl[1] * Bv[i] + dl[2] * A[i];
+        up[i] = ul[0] * C[i] + ul[1] * Bv[i] + ul[2] * A[i];
+    }
     if (distance <= 0) distance = fov_deg > 0 ? 1.05 * R / sin(0.5 * fov_deg * M_PI / 180.0) : 3.0 * R;
     double eye[3] = {distance * dir[0], distance * dir[1], distance * dir[2]};
     double c[3] = {0, 0, 0};
     return spsw_camera_lookat(cam, eye, c, up, fov_deg, 2.1 * R, width, height);
+}
+
+SPSW_API int spsw_camera_orbit(spsw_camera_t *cam, const int domain[3], const double spacing[3],
+                               double az, double el, double distance, double fov_deg, int width,
+                               int height)
+{
+    return spsw_camera_orbit_axis(cam, domain, spacing, SPSW_AXIS_POS_Z, az, el, distance, fov_deg,
+                                  width, height);
 }
 
 /* ---------------------------------------------------------------- factor */
