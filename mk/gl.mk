@@ -47,6 +47,14 @@ $(GL_TESTS): $(BUILD)/tests/gl/%: tests/gl/%.c $(wildcard tests/gl/*.h) $(GL_A) 
 CMOCKA_TESTS += $(GL_TESTS)
 endif
 
+# End to end: spsw-render --warp gl against --warp cpu, and the fallback
+# message when the GL cannot do the warp (run by `make test`).
+.PHONY: gl-render-check
+gl-render-check: $(BUILD)/bin/spsw-render
+	@echo "== gl-render-check"
+	@timeout 600 $(PYTHON) tests/gl/render_compare.py $(BUILD)
+RUN_TEST_HOOKS += gl-render-check
+
 -include $(GL_OBJ:.o=.d)
 
 endif
