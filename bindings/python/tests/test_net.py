@@ -1,0 +1,245 @@
+"""A server with spawned render nodes, driven from Python (libspsw-net)."""
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import spsw
+from conftest import BIN_DIR, SIZE, blob_array
+
+try:
+    spsw.Server              # noqa: B018  (the layer loads on first use)
+    from spsw import _net
+    HAVE_NET = _net.available()
+except (ImportError, spsw.LayerUnavailable):
+    HAVE_NET = False
+
+pytestmark = pytest.mark.skipif(not HAVE_NET, reason="libspsw-net not built (needs libzmq)")
+
+
+class Nodes:
+    """Node processes spawned for a server; on exit the server is closed
+    (STOP) and the processes are waited for, killed if they linger."""
+
+    def __init__(self, server, n, **kw):
+        self.server = server
+        self.procs = [spsw.Node.spawn(server.endpoint, **kw) for _ in range(n)]
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.server.close()
+        for p in self.procs:
+            if p.poll() is None:
+                try:
+                    p.wait(timeout=10)
+                except Exception:
+                    p.kill()
+                    p.wait(timeout=10)
+
+    def codes(self):
+        return [p.wait(timeout=10) for p in self.procs]
+
+
+def test_server_with_spawned_nodes_matches_render():
+    vol = spsw.Volume(blob_array())
+    views = [spsw.Camera.orbit(30, 20), spsw.Camera.orbit(200, -35, fov=40),
+             spsw.Camera.orbit(100, 70)]
+    lines = []
+    with spsw.Server(vol, 3, startup_timeout_ms=30000, frame_timeout_ms=10000,
+                     log=lambda level, line: lines.append((level, line))) as srv:
+        assert srv.endpoint.startswith("tcp://127.0.0.1:")
+        with Nodes(srv, 3) as nodes:
+            srv.start()
+            infos = [srv.node_info(i) for i in range(3)]
+            assert sorted(i["pid"] for i in infos) == sorted(p.pid for p in nodes.procs)
+            boxes = spsw.partition(vol, 3).boxes
+            assert sorted((i["owned"].lo, i["owned"].hi) for i in infos) == \
+                sorted((b.lo, b.hi) for b in boxes)
+            for cam in views:
+                img = srv.render(cam, size=SIZE, background=(0.1, 0.1, 0.2, 1))
+                ref = spsw.render(vol, cam, size=SIZE, parts=3, background=(0.1, 0.1, 0.2, 1))
+                assert img.shape == ref.shape
+                assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+                assert np.count_nonzero(img[..., :3] > 40) > 500
+                assert img.stats["frame"] >= 1 and img.stats["base_width"] > 0
+                # the server's composited base plane, warped from Python
+                plane, f = srv.last_base()
+                assert np.array_equal(spsw.warp(f, plane, (0.1, 0.1, 0.2, 1)), img)
+            st = srv.stats
+            assert st["dropped"] == 0 and st["msgs_in"] > 0
+            srv.close()                          # sends STOP
+            assert nodes.codes() == [0, 0, 0]
+    assert any("registered" in line for _, line in lines)
+
+
+def test_server_settings_reach_the_nodes():
+    vol = spsw.Volume(blob_array())
+    tf = spsw.TransferFunction([(0, 0, 0, 0, 0), (120, 0.2, 0.9, 0.3, 0.05),
+                                (255, 1, 1, 0.5, 0.7)])
+    with spsw.Server(vol, 2, tf=tf, shading=False, startup_timeout_ms=30000) as srv:
+        with Nodes(srv, 2):
+            srv.start()
+            cam = spsw.Camera.orbit(60, 10)
+            img = srv.render(cam, size=SIZE)
+            ref = spsw.render(vol, cam, tf=tf, size=SIZE, parts=2, shading=False)
+            assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+            srv.set_tf(None)                     # back to the CLI default
+            srv.set_shading(True)
+            img = srv.render(cam, size=SIZE)
+            ref = spsw.render(vol, cam, size=SIZE, parts=2)
+            assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+
+
+def test_nodes_in_threads_of_this_process():
+    vol = spsw.Volume(blob_array())
+    with spsw.Server(vol, 2, startup_timeout_ms=30000) as srv:
+        nodes = [spsw.Node(srv.endpoint) for _ in range(2)]
+        errors = []
+
+        def run(n):
+            try:
+                n.run()
+            except Exception as e:              # pragma: no cover - reported below
+                errors.append(e)
+        threads = [threading.Thread(target=run, args=(n,), daemon=True) for n in nodes]
+        for t in threads:
+            t.start()
+        srv.start()
+        img = srv.render(size=SIZE)
+        ref = spsw.render(vol, size=SIZE, parts=2)
+        assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+        srv.stop()
+        for t in threads:
+            t.join(timeout=20)
+        assert not any(t.is_alive() for t in threads)
+        assert not errors
+        assert sorted(n.index for n in nodes) == [0, 1]
+        assert all(n.stats["msgs_in"] > 0 for n in nodes)
+        for n in nodes:
+            n.close()
+
+
+def test_node_poll_step_by_step():
+    vol = spsw.Volume(blob_array())
+    with spsw.Server(vol, 1, startup_timeout_ms=30000) as srv:
+        node = spsw.Node(srv.endpoint)
+        assert node.index == -1 and node.endpoint.startswith("tcp://127.0.0.1:")
+        stop = threading.Event()
+        done = []
+
+        def loop():
+            while not stop.is_set():
+                if node.poll(50):
+                    done.append(True)
+                    return
+        t = threading.Thread(target=loop, daemon=True)
+        t.start()
+        srv.start()
+        assert srv.render(size=(64, 64)).shape == (64, 64, 4)
+        srv.stop()
+        t.join(timeout=20)
+        stop.set()
+        assert done == [True]
+        node.close()
+
+
+def test_startup_timeout_names_the_problem():
+    vol = spsw.Volume(blob_array())
+    with spsw.Server(vol, 2, startup_timeout_ms=1500) as srv:
+        with Nodes(srv, 1, server_timeout_ms=1500):
+            t0 = time.monotonic()
+            with pytest.raises(spsw.Error) as e:
+                srv.start()
+            assert time.monotonic() - t0 < 15
+            assert e.value.name == "SPSW_ETIMEOUT"
+            assert e.value.detail
+
+
+def test_dead_node_fails_the_frame_and_names_it():
+    vol = spsw.Volume(blob_array())
+    with spsw.Server(vol, 2, startup_timeout_ms=30000, frame_timeout_ms=2000,
+                     heartbeat_ms=200) as srv:
+        with Nodes(srv, 2) as nodes:
+            srv.start()
+            assert srv.render(size=(64, 64)).shape == (64, 64, 4)
+            victim = nodes.procs[0]
+            index = next(i for i in range(2) if srv.node_info(i)["pid"] == victim.pid)
+            os.kill(victim.pid, signal.SIGKILL)
+            victim.wait(timeout=10)
+            t0 = time.monotonic()
+            with pytest.raises(spsw.Error) as e:
+                srv.render(size=(64, 64))
+            assert time.monotonic() - t0 < 15
+            assert e.value.name in ("SPSW_ENODE", "SPSW_ETIMEOUT")
+            assert "node %d" % index in e.value.detail or str(victim.pid) in e.value.detail, \
+                e.value.detail
+            # the server is still usable: the next frame fails the same way, no hang
+            with pytest.raises(spsw.Error):
+                srv.render(size=(64, 64))
+
+
+def test_python_server_with_c_nodes():
+    exe = os.path.join(BIN_DIR, "spsw-node")
+    if not os.access(exe, os.X_OK):
+        pytest.skip("spsw-node not built")
+    import subprocess
+    vol = spsw.Volume(blob_array())
+    with spsw.Server(vol, 2, startup_timeout_ms=30000) as srv:
+        procs = [subprocess.Popen([exe, "--connect", srv.endpoint], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE) for _ in range(2)]
+        try:
+            srv.start()
+            cam = spsw.Camera.orbit(320, 15, fov=35)
+            img = srv.render(cam, size=SIZE)
+            ref = spsw.render(vol, cam, size=SIZE, parts=2)
+            assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+            srv.close()
+            assert [p.wait(timeout=15) for p in procs] == [0, 0]
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.kill()
+                    p.wait(timeout=10)
+
+
+def test_server_argument_checks():
+    vol = spsw.Volume(blob_array())
+    with pytest.raises(TypeError, match="Volume"):
+        spsw.Server(blob_array(), 2)
+    with pytest.raises(ValueError, match="nodes"):
+        spsw.Server(vol, 0)
+    with pytest.raises(TypeError, match="log"):
+        spsw.Server(vol, 1, log="stderr")
+    with pytest.raises(spsw.Error) as e:
+        spsw.Server(vol, 1, bind="tcp://256.1.1.1:99999")
+    assert e.value.detail
+    with pytest.raises(spsw.Error):
+        spsw.Node("tcp://127.0.0.1:1", listen="bogus://x")
+
+
+def test_server_warps_with_gl():
+    from spsw import _gl
+    if not _gl.available():
+        pytest.skip("libspsw-gl not built")
+    vol = spsw.Volume(blob_array())
+    try:
+        srv = spsw.Server(vol, 2, warp="gl", startup_timeout_ms=30000)
+    except spsw.Error as e:
+        if e.name == "SPSW_ENOGL":
+            pytest.skip(str(e))
+        raise
+    with srv, Nodes(srv, 2):
+        srv.start()
+        cam = spsw.Camera.orbit(15, 40, fov=30)
+        img = srv.render(cam, size=SIZE)
+        ref = spsw.render(vol, cam, size=SIZE, parts=2, warp="gl")
+        assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+        srv.set_warp("cpu")
+        cpu = srv.render(cam, size=SIZE)
+        assert np.abs(cpu.astype(int) - img.astype(int)).max() <= 2
