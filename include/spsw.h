@@ -407,7 +407,9 @@ SPSW_API int spsw_partition_node_count(const spsw_partition_t *p);
 SPSW_API int spsw_partition_get_domain(const spsw_partition_t *p, int domain[3]);
 
 /** Box i's owned range, and (ghost may be NULL) the voxel range it needs:
- *  [lo-1, hi+1] clipped to the domain, returned half-open. */
+ *  voxels lo-1 .. hi+1 inclusive, clipped to the domain, returned half-open
+ *  as [lo-1, hi+2): voxels lo .. hi for interpolation, one more on each side
+ *  for central-difference gradients. */
 SPSW_API int spsw_partition_box(const spsw_partition_t *p, int i, spsw_box_t *owned,
                                 spsw_box_t *ghost);
 SPSW_API int spsw_partition_node(const spsw_partition_t *p, int i, spsw_kdnode_t *out);
@@ -419,7 +421,8 @@ SPSW_API int spsw_partition_front_child(const spsw_partition_t *p, int node, con
  *  order must hold spsw_partition_count() ints. */
 SPSW_API int spsw_partition_order(const spsw_partition_t *p, const spsw_factor_t *f, int *order);
 
-/** The ghost range of a box inside a domain ([lo-1, hi+1] clipped, half-open). */
+/** The ghost range of a box inside a domain: voxels lo-1 .. hi+1 inclusive,
+ *  clipped, returned half-open as [lo-1, hi+2). */
 SPSW_API void spsw_box_ghost(const spsw_box_t *owned, const int domain[3], spsw_box_t *ghost);
 
 /* ------------------------------------------------------------------------ */

@@ -262,7 +262,7 @@ SPSW_API void spsw_box_ghost(const spsw_box_t *b, const int domain[3], spsw_box_
 {
     for (int d = 0; d < 3; d++) {
         g->lo[d] = b->lo[d] > 0 ? b->lo[d] - 1 : 0;
-        g->hi[d] = b->hi[d] + 1 < domain[d] ? b->hi[d] + 1 : domain[d];
+        g->hi[d] = b->hi[d] + 2 < domain[d] ? b->hi[d] + 2 : domain[d]; /* voxel hi+1 inclusive */
     }
 }
 

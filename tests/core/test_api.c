@@ -356,7 +356,7 @@ static void test_partition(void **state)
             for (int d = 0; d < 3; d++) {
                 assert_true(b.lo[d] < b.hi[d]);
                 assert_int_equal(g.lo[d], b.lo[d] ? b.lo[d] - 1 : 0);
-                assert_int_equal(g.hi[d], b.hi[d] < dom[d] ? b.hi[d] + 1 : dom[d]);
+                assert_int_equal(g.hi[d], b.hi[d] + 2 < dom[d] ? b.hi[d] + 2 : dom[d]);
                 vox *= b.hi[d] - b.lo[d];
             }
             if (vox < minv) minv = vox;
@@ -654,6 +654,72 @@ static void test_strided_volume(void **state)
     free(big);
 }
 
+/* Every box rendered from a block that holds exactly its ghost range (as a
+ * render node has it) equals the box rendered from the whole volume. */
+static void test_block_volumes(void **state)
+{
+    (void)state;
+    spsw_volume_t *whole;
+    assert_int_equal(spsw_volume_synthetic(&whole, "blobs", 30, NULL), 0);
+    spsw_tf_t *tf = tu_default_tf(whole);
+    spsw_renderer_t *r;
+    spsw_renderer_create(&r, NULL);
+    spsw_renderer_set_tf(r, tf);
+    int dom[3] = {30, 30, 30};
+    spsw_partition_t *p;
+    assert_int_equal(spsw_partition_create(&p, dom, 7, NULL), 0);
+    const double views[][3] = {{20, 30, 0}, {200, -50, 0}, {110, 10, 40}};
+    for (int vi = 0; vi < 3; vi++) {
+        spsw_camera_t cam;
+        assert_int_equal(spsw_camera_orbit(&cam, dom, NULL, views[vi][0], views[vi][1], 0, views[vi][2], 40, 40), 0);
+        spsw_factor_t f;
+        assert_int_equal(spsw_factor_compute(&f, &cam, dom, NULL), 0);
+        for (int i = 0; i < 7; i++) {
+            spsw_box_t b, g;
+            spsw_partition_box(p, i, &b, &g);
+            size_t n = (size_t)(g.hi[0] - g.lo[0]) * (g.hi[1] - g.lo[1]) * (g.hi[2] - g.lo[2]);
+            uint8_t *blk = malloc(n);
+            assert_int_equal(spsw_volume_copy_region(whole, g.lo, g.hi, blk, n), 0);
+            assert_int_equal(spsw_volume_copy_region(whole, g.lo, g.hi, blk, n - 1), SPSW_ERANGE);
+            spsw_volume_desc_t d;
+            memset(&d, 0, sizeof d);
+            d.dtype = SPSW_U8;
+            d.data = blk;
+            for (int a = 0; a < 3; a++) {
+                d.dims[a] = g.hi[a] - g.lo[a];
+                d.offset[a] = g.lo[a];
+                d.domain[a] = dom[a];
+            }
+            spsw_volume_t *bv;
+            assert_int_equal(spsw_volume_create(&bv, &d, NULL), 0);
+            spsw_rect_t fp;
+            spsw_box_footprint(&f, &b, &fp);
+            spsw_plane_t p1, p2;
+            spsw_plane_alloc(&p1, &fp, NULL);
+            spsw_plane_alloc(&p2, &fp, NULL);
+            assert_int_equal(spsw_render_box(r, whole, &f, &b, &p1), 0);
+            assert_int_equal(spsw_render_box(r, bv, &f, &b, &p2), 0);
+            if (fp.w > 0) assert_true(tu_plane_maxdiff(&p1, &p2) == 0.0);
+            spsw_raycast_footprint(&f, &b, &fp);
+            spsw_plane_free(&p1, NULL);
+            spsw_plane_free(&p2, NULL);
+            spsw_plane_alloc(&p1, &fp, NULL);
+            spsw_plane_alloc(&p2, &fp, NULL);
+            assert_int_equal(spsw_raycast_box(r, whole, &f, &b, 0.5f, &p1), 0);
+            assert_int_equal(spsw_raycast_box(r, bv, &f, &b, 0.5f, &p2), 0);
+            if (fp.w > 0) assert_true(tu_plane_maxdiff(&p1, &p2) == 0.0);
+            spsw_plane_free(&p1, NULL);
+            spsw_plane_free(&p2, NULL);
+            spsw_volume_destroy(bv);
+            free(blk);
+        }
+    }
+    spsw_partition_destroy(p);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(whole);
+}
+
 static void test_render_errors(void **state)
 {
     (void)state;
@@ -702,7 +768,7 @@ static void test_render_errors(void **state)
     spsw_box_footprint(&f, &left, &fp);
     spsw_plane_t lp;
     spsw_plane_alloc(&lp, &fp, NULL);
-    assert_int_equal(spsw_render_box(r, bv, &f, &left, &lp), SPSW_ERANGE); /* needs x = 8 */
+    assert_int_equal(spsw_render_box(r, bv, &f, &left, &lp), SPSW_ERANGE); /* needs x = 8, 9 */
     assert_non_null(strstr(spsw_renderer_errmsg(r), "ghost"));
     /* perspective eye inside the volume */
     double e2[3] = {0.5, 0.5, 0.5}, c2[3] = {0, 30, 0};
@@ -747,6 +813,7 @@ int main(void)
         cmocka_unit_test(test_over),
         cmocka_unit_test(test_slab_opacity),
         cmocka_unit_test(test_strided_volume),
+        cmocka_unit_test(test_block_volumes),
         cmocka_unit_test(test_render_errors),
         cmocka_unit_test(test_png),
     };
