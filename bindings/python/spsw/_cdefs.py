@@ -147,6 +147,8 @@ CORE_STRUCTS = [
 SPSW_U8, SPSW_U16, SPSW_F32 = 1, 2, 3
 SPSW_PARALLEL, SPSW_PERSPECTIVE = 0, 1
 SPSW_SHEARWARP, SPSW_RAYCAST = 0, 1
+SPSW_AXIS_POS_X, SPSW_AXIS_POS_Y, SPSW_AXIS_POS_Z = 0, 1, 2
+SPSW_AXIS_NEG_X, SPSW_AXIS_NEG_Y, SPSW_AXIS_NEG_Z = 3, 4, 5
 
 # opaque handle types: distinct pointer types, so a tf cannot be passed as a volume
 class _Opaque(Structure):
@@ -203,6 +205,8 @@ CORE_API = {
                                    c_double, c_int, c_int], PLAIN),
     "spsw_camera_orbit": (c_int, [POINTER(CameraStruct), _int3, _dbl3, c_double, c_double,
                                   c_double, c_double, c_int, c_int], PLAIN),
+    "spsw_camera_orbit_axis": (c_int, [POINTER(CameraStruct), _int3, _dbl3, c_int, c_double,
+                                       c_double, c_double, c_double, c_int, c_int], PLAIN),
     "spsw_factor_compute": (c_int, [_fP, POINTER(CameraStruct), _int3, _dbl3], PLAIN),
     "spsw_factor_slice": (None, [_fP, c_int, POINTER(c_double), POINTER(c_double),
                                  POINTER(c_double)], None),

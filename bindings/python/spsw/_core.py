@@ -24,6 +24,7 @@ _NP_DTYPE = {v: k for k, v in _DTYPES.items()}
 _DTYPE_NAMES = {"u8": _lib.SPSW_U8, "uint8": _lib.SPSW_U8, "u16": _lib.SPSW_U16,
                 "uint16": _lib.SPSW_U16, "f32": _lib.SPSW_F32, "float32": _lib.SPSW_F32}
 _METHODS = {"shearwarp": _lib.SPSW_SHEARWARP, "raycast": _lib.SPSW_RAYCAST}
+_UP_AXES = {"x": 0, "y": 1, "z": 2, "+x": 0, "+y": 1, "+z": 2, "-x": 3, "-y": 4, "-z": 5}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -566,12 +567,14 @@ class Camera:
     """A view description, resolved against a volume and an image size when
     it is used (:meth:`struct`); one Camera serves volumes of any size.
 
-    * ``Camera.orbit(azimuth=30, elevation=20, distance=None, fov=None)`` is
-      exactly the CLI's ``--azimuth A --elevation E [--distance D]
-      [--perspective FOV]``: degrees; ``fov=None`` is parallel projection
+    * ``Camera.orbit(azimuth=30, elevation=20, distance=None, fov=None, up="z")``
+      is exactly the CLI's ``--azimuth A --elevation E [--distance D]
+      [--perspective FOV] [--up AXIS]``: degrees; ``fov=None`` is parallel projection
       (screen height = the domain's bounding-sphere diameter), ``distance=None``
-      is the CLI's automatic distance.  It calls ``spsw_camera_orbit`` with the
-      volume's domain and spacing at render time.
+      is the CLI's automatic distance; ``up`` the world axis that points up on
+      screen ("x", "y", "z", "-x", "-y", "-z"; brainsmall.den has "-y").  It
+      calls ``spsw_camera_orbit_axis`` with the volume's domain and spacing
+      at render time.
     * ``Camera.look_at(eye, center=(0, 0, 0), up=(0, 0, 1), fov=None,
       height=None)`` in world coordinates (the domain is centred on the
       origin); parallel when ``fov`` is None, with ``height`` the world height
@@ -585,7 +588,9 @@ class Camera:
         self.params = params
 
     @classmethod
-    def orbit(cls, azimuth=30.0, elevation=20.0, distance=None, fov=None):
+    def orbit(cls, azimuth=30.0, elevation=20.0, distance=None, fov=None, up="z"):
+        if up not in _UP_AXES:
+            raise ValueError("up must be one of %s, got %r" % (", ".join(sorted(_UP_AXES)), up))
         azimuth = _number(azimuth, "azimuth")
         elevation = _number(elevation, "elevation")
         distance = 0.0 if distance is None else _number(distance, "distance")
@@ -594,7 +599,8 @@ class Camera:
             raise ValueError("fov must be in (0, 170) degrees, or None for parallel; got %r" % fov)
         if distance < 0:
             raise ValueError("distance must be > 0, or None for automatic; got %r" % distance)
-        return cls("orbit", azimuth=azimuth, elevation=elevation, distance=distance, fov=fov)
+        return cls("orbit", azimuth=azimuth, elevation=elevation, distance=distance, fov=fov,
+                   up=up)
 
     @classmethod
     def look_at(cls, eye, center=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), fov=None, height=None):
@@ -626,8 +632,10 @@ class Camera:
         cam = _lib.CameraStruct()
         p = self.params
         if self.kind == "orbit":
-            core.spsw_camera_orbit(byref(cam), _arr3(c_int, domain), _arr3(c_double, spacing),
-                                   p["azimuth"], p["elevation"], p["distance"], p["fov"], w, h)
+            core.spsw_camera_orbit_axis(byref(cam), _arr3(c_int, domain),
+                                        _arr3(c_double, spacing), _UP_AXES[p["up"]],
+                                        p["azimuth"], p["elevation"], p["distance"], p["fov"],
+                                        w, h)
         elif self.kind == "lookat":
             height = p["height"]
             if p["fov"] <= 0 and height is None:

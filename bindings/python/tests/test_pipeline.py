@@ -51,9 +51,6 @@ def documented_ghost(b, dims):
                     tuple(min(h + 2, d) for h, d in zip(b.hi, dims)))
 
 
-@pytest.mark.xfail(strict=False, reason="core: spsw_box_ghost returns hi+1 (half-open) on the "
-                   "high side, one voxel short of spsw.h's [lo-1, hi+1] inclusive; shading "
-                   "from such a block differs from the whole volume at the high faces")
 def test_ghost_range_is_the_documented_one():
     dims = (56, 48, 40)
     for b in spsw.partition(dims, 6):

@@ -16,6 +16,9 @@ CASES = [
      dict(camera=spsw.Camera.orbit(200, 35, fov=40), parts=4)),
     (["--perspective", "30", "--distance", "400"],
      dict(camera=spsw.Camera.orbit(30, 20, distance=400, fov=30))),
+    (["--up", "-y", "--azimuth", "20", "--elevation", "10", "--parts", "2"],
+     dict(camera=spsw.Camera.orbit(20, 10, up="-y"), parts=2)),
+    (["--up", "x", "--perspective", "45"], dict(camera=spsw.Camera.orbit(up="x", fov=45))),
     (["--method", "raycast", "--parts", "2", "--step", "0.7"],
      dict(method="raycast", parts=2, step=0.7)),
     (["--no-shading", "--background", "0.2,0.3,0.4", "--ert", "0.95", "--threads", "2",
@@ -25,7 +28,7 @@ CASES = [
 
 
 @pytest.mark.parametrize("cli,kw", CASES, ids=["default", "parts3", "persp", "distance",
-                                                "raycast", "noshade-bg-ert"])
+                                                "up-y", "up-x", "raycast", "noshade-bg-ert"])
 def test_parity_with_cli_brainsmall(render_bin, brain_path, brain, tmp_path, cli, kw):
     ref = run_cli(render_bin, ["--volume", brain_path, "--size", "%dx%d" % SIZE,
                                "--warp", "cpu"] + cli, tmp_path / "cli.png")
