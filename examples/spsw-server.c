@@ -31,6 +31,7 @@ typedef struct sopts {
     int frames;
     double rotate;
     double timeout_s, startup_s;
+    double interval_s;
     int verbose, quiet;
     const char *raw_pattern;
     const char *curve_key, *curve_secret_file;
@@ -56,6 +57,7 @@ static void usage(FILE *f)
             "  --out PATTERN          PNG path; one %%d (e.g. %%04d) is replaced by the frame number\n"
             "  --raw PATTERN          also write raw RGBA8 (width*height*4 bytes) per frame\n"
             "  --timeout SEC          deadline of one frame (default 5)\n"
+            "  --interval SEC         pause between frames (default 0)\n"
             "  --startup-timeout SEC  registration and distribution deadline (default 60)\n"
             "  --curve-server-key K   Z85 public key of the cluster key pair (enables CURVE)\n"
             "  --curve-secret-file F  file with its Z85 secret key\n"
@@ -226,15 +228,18 @@ int main(int argc, char **argv)
             i++;
             continue;
         }
-        if (v && (!strcmp(a, "--rotate") || !strcmp(a, "--timeout") || !strcmp(a, "--startup-timeout"))) {
+        if (v && (!strcmp(a, "--rotate") || !strcmp(a, "--timeout") || !strcmp(a, "--startup-timeout") ||
+                  !strcmp(a, "--interval"))) {
             char *end;
             double d = strtod(v, &end);
-            if (*end || d != d || (strcmp(a, "--rotate") && !(d > 0))) {
+            if (*end || d != d || (!strcmp(a, "--interval") && !(d >= 0 && d < 3600)) ||
+                (strcmp(a, "--rotate") && strcmp(a, "--interval") && !(d > 0 && d < 1e6))) {
                 fprintf(stderr, "error: bad value '%s' for %s\n", v, a);
                 return SPSW_CLI_EXIT_USAGE;
             }
             if (!strcmp(a, "--rotate")) so.rotate = d;
             else if (!strcmp(a, "--timeout")) so.timeout_s = d;
+            else if (!strcmp(a, "--interval")) so.interval_s = d;
             else so.startup_s = d;
             i++;
             continue;
@@ -358,6 +363,11 @@ int main(int argc, char **argv)
         goto out_gl;
     }
     for (int f = 0; f < so.frames; f++) {
+        if (f > 0 && so.interval_s > 0) {
+            struct timespec ts = {(time_t)so.interval_s,
+                                  (long)((so.interval_s - (double)(time_t)so.interval_s) * 1e9)};
+            nanosleep(&ts, NULL);
+        }
         double az = c.azimuth + f * so.rotate;
         if (spsw_cli_camera(&c, vol, az, &cam) < 0) goto out_gl;
         spsw_server_frame_stats_t st;

@@ -1,0 +1,213 @@
+"""spsw-server and spsw-node as real processes on 127.0.0.1: equality with
+spsw-render, camera changes, dead nodes, a dead server, hostile input."""
+import os
+import re
+import signal
+import socket
+import subprocess
+import time
+
+import pytest
+
+from conftest import BRAIN, INJECT, exe, free_port, pid_alive, render
+from pngutil import max_diff, nonblank
+
+SIZE = "128x128"
+
+
+def volume_args(name):
+    if name == "brain":
+        if not os.path.exists(BRAIN):
+            pytest.skip("brainsmall.den not installed (libvolpack1-dev)")
+        return ["--volume", BRAIN]
+    return ["--synthetic", name]
+
+
+# nodes, volume: every count the issue names, three data sets
+CASES = [(1, "brain"), (2, "marschner-lobb"), (3, "brain"), (4, "sphere:48"), (8, "sphere:48")]
+
+
+@pytest.mark.parametrize("fov", [0, 35], ids=["parallel", "perspective"])
+@pytest.mark.parametrize("nodes,vol", CASES, ids=["%d-%s" % c for c in CASES])
+def test_server_equals_render(procs, tmp_path, nodes, vol, fov):
+    view = volume_args(vol) + ["--size", SIZE, "--elevation", "25"]
+    if fov:
+        view += ["--perspective", str(fov)]
+    # two frames: the camera changes between them
+    srv = procs([exe("spsw-server")] + view + ["--nodes", nodes, "--spawn", "--frames", 2, "--rotate", 55,
+                                                "--azimuth", 20, "--warp", "cpu", "--out", "f%02d.png",
+                                                "--timeout", 10])
+    rc = srv.wait(120)
+    assert rc == 0, srv.buf
+    assert "frame 2/2" in srv.buf
+    for k, az in enumerate((20, 75)):
+        ref = render(tmp_path, view + ["--parts", nodes, "--azimuth", az], "ref%d.png" % k)
+        got = os.path.join(str(tmp_path), "f%02d.png" % k)
+        assert max_diff(got, ref) <= 1, "frame %d differs from spsw-render --parts %d" % (k, nodes)
+        assert nonblank(got) > 500
+    f0 = os.path.join(str(tmp_path), "f00.png")
+    f1 = os.path.join(str(tmp_path), "f01.png")
+    assert max_diff(f0, f1) > 10  # the camera change took effect
+
+
+def start_manual(procs, nodes, extra):
+    """A server bound to a chosen port and nodes started by the test."""
+    port = free_port()
+    ep = "tcp://127.0.0.1:%d" % port
+    srv = procs([exe("spsw-server"), "--bind", ep, "--nodes", nodes] + extra)
+    srv.wait_for(r"waiting for %d nodes" % nodes, 30)
+    node_ports = [free_port() for _ in range(nodes)]
+    ns = [procs([exe("spsw-node"), "--connect", ep, "--listen", "tcp://127.0.0.1:%d" % p]) for p in node_ports]
+    return ep, srv, ns, node_ports
+
+
+def test_manual_nodes_and_stop(procs, tmp_path):
+    """Nodes started by hand register; on the server's STOP they exit 0."""
+    ep, srv, ns, _ = start_manual(procs, 3, ["--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
+                                             "--frames", 2, "--out", "m%d.png"])
+    assert srv.wait(60) == 0, srv.buf
+    for n in ns:
+        assert n.wait(10) == 0, n.buf
+        assert "stop received" in n.buf
+    ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 3, "--azimuth", 40], "r.png")
+    assert max_diff(os.path.join(str(tmp_path), "m1.png"), ref) <= 1
+
+
+def raw_garbage(port, data):
+    s = socket.create_connection(("127.0.0.1", port), timeout=5)
+    try:
+        s.sendall(data)
+        time.sleep(0.1)
+    finally:
+        s.close()
+
+
+def inject(endpoint, *kinds):
+    if not os.access(INJECT, os.X_OK):
+        pytest.fail("%s is not built" % INJECT)
+    r = subprocess.run([INJECT, endpoint] + list(kinds), capture_output=True, text=True, timeout=20)
+    assert r.returncode == 0, r.stderr
+
+
+def test_hostile_input(procs, tmp_path):
+    """Garbage bytes, a truncated header, a wrong version, an oversized length
+    (and more) to the server's and a node's ports: both survive, the next
+    frames render and equal the reference."""
+    ep, srv, ns, node_ports = start_manual(procs, 2, ["--synthetic", "marschner-lobb", "--size", SIZE,
+                                                      "--warp", "cpu", "--frames", 3, "--rotate", 30,
+                                                      "--interval", "1.5", "--out", "h%d.png"])
+    srv.wait_for(r"frame 1/3", 60)
+    port = int(ep.rsplit(":", 1)[1])
+    for p in [port] + node_ports:
+        raw_garbage(p, os.urandom(3000))
+        raw_garbage(p, b"\xff" + b"\x00" * 8 + b"\x7f" + b"\x03\x00NULL" + os.urandom(100))
+        inject("tcp://127.0.0.1:%d" % p, "truncated", "version", "oversize", "all")
+    assert srv.wait(60) == 0, srv.buf
+    out = srv.buf
+    assert "truncated header" in out
+    assert "wrong protocol version" in out
+    assert "length above the configured bound" in out
+    assert re.search(r"dropped \d+ bad messages", out)
+    node_out = "".join(n.pump() for n in ns)
+    assert "wrong protocol version" in node_out and "truncated header" in node_out, node_out
+    for k in (1, 2):
+        ref = render(tmp_path, ["--synthetic", "marschner-lobb", "--size", SIZE, "--parts", 2,
+                                "--azimuth", 30 + 30 * k], "r%d.png" % k)
+        assert max_diff(os.path.join(str(tmp_path), "h%d.png" % k), ref) <= 1
+    for n in ns:
+        assert n.wait(10) == 0, n.buf
+
+
+def registered_pids(text):
+    return {int(i): int(p) for i, p in re.findall(r"registered node (\d+) \(pid (\d+) on", text)}
+
+
+def test_node_killed(procs, tmp_path):
+    """A node killed mid-run: the frame fails within the deadline with an
+    error naming the node; the server exits 1 and leaves no process behind."""
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
+                 "--nodes", 3, "--spawn", "--frames", 1000, "--interval", "0.05", "--timeout", 2,
+                 "--out", "k%d.png"])
+    srv.wait_for(r"frame 2/1000", 60)
+    pids = registered_pids(srv.buf)
+    assert len(pids) == 3
+    victim = 1
+    t0 = time.time()
+    os.kill(pids[victim], signal.SIGKILL)
+    rc = srv.wait(20)
+    took = time.time() - t0
+    assert rc == 1, srv.buf
+    assert took < 2 + 8, "took %.1f s" % took
+    assert re.search(r"error: .*node %d \(pid %d" % (victim, pids[victim]), srv.buf), srv.buf
+    time.sleep(0.5)
+    for i, pid in pids.items():
+        assert not pid_alive(pid), "node %d (pid %d) still running" % (i, pid)
+
+
+def test_node_silent(procs, tmp_path):
+    """A node that stops answering (SIGSTOP): the frame fails within the
+    deadline with an error naming it, instead of hanging."""
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
+                 "--nodes", 2, "--spawn", "--frames", 1000, "--interval", "0.05", "--timeout", 1.5,
+                 "--out", "s%d.png"])
+    srv.wait_for(r"frame 2/1000", 60)
+    pids = registered_pids(srv.buf)
+    os.kill(pids[0], signal.SIGSTOP)
+    try:
+        t0 = time.time()
+        rc = srv.wait(20)
+        assert rc == 1, srv.buf
+        assert time.time() - t0 < 1.5 + 6
+        assert re.search(r"error: .*node 0 \(pid %d" % pids[0], srv.buf), srv.buf
+    finally:
+        try:
+            os.kill(pids[0], signal.SIGCONT)
+            os.kill(pids[0], signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def test_server_killed(procs, tmp_path):
+    """The server killed mid-run: every node notices and exits (non-zero)."""
+    ep, srv, ns, _ = start_manual(procs, 3, ["--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
+                                             "--frames", 1000, "--interval", "0.05", "--out", "x%d.png"])
+    srv.wait_for(r"frame 2/1000", 60)
+    srv.p.send_signal(signal.SIGKILL)
+    srv.wait(10)
+    for n in ns:
+        assert n.wait(15) == 1, n.buf
+        assert "gone" in n.buf, n.buf
+
+
+def test_spawned_nodes_exit_with_server(procs, tmp_path):
+    """Spawned nodes do not outlive a killed server."""
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
+                 "--nodes", 2, "--spawn", "--frames", 1000, "--interval", "0.05", "--out", "y%d.png"])
+    srv.wait_for(r"frame 2/1000", 60)
+    pids = registered_pids(srv.buf)
+    srv.p.send_signal(signal.SIGKILL)
+    srv.wait(10)
+    end = time.time() + 15
+    while time.time() < end and any(pid_alive(p) for p in pids.values()):
+        time.sleep(0.1)
+    assert not any(pid_alive(p) for p in pids.values())
+
+
+def test_bad_arguments(tmp_path):
+    srv = exe("spsw-server")
+    for args in (["--synthetic", "sphere:32", "--out", "a%s.png"],             # unsafe pattern
+                 ["--synthetic", "sphere:32", "--frames", 3, "--out", "a.png"],  # no frame number
+                 ["--synthetic", "sphere:32", "--nodes", 0, "--out", "a.png"],
+                 ["--out", "a.png"],                                              # no volume
+                 ["--synthetic", "sphere:32", "--bind", "tcp://bogus:x", "--out", "a.png"]):
+        r = subprocess.run([srv] + [str(a) for a in args], cwd=str(tmp_path), capture_output=True, text=True,
+                           timeout=20)
+        assert r.returncode in (1, 2), (args, r.stderr)
+        assert "error" in r.stderr, (args, r.stderr)
+    r = subprocess.run([exe("spsw-node")], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 2 and "--connect" in r.stderr
+
+
+def test_nodes_never_link_gl():
+    r = subprocess.run(["ldd", exe("spsw-node")], capture_output=True, text=True, timeout=20)
+    assert "OSMesa" not in r.stdout and "libGL" not in r.stdout, r.stdout
