@@ -103,6 +103,12 @@ $(BUILD)/bin/spsw-render: examples/spsw-render.c examples/cli_common.c examples/
 ALL_TARGETS += $(BUILD)/bin/spsw-render
 INSTALL_BINS += $(BUILD)/bin/spsw-render
 
+# The README's API example, built so that it cannot rot.
+$(BUILD)/bin/spsw-example-minimal: examples/minimal.c $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(CFLAGS) -o $@ $< $(CORE_A) $(ALL_LDFLAGS) $(LDLIBS_CORE)
+ALL_TARGETS += $(BUILD)/bin/spsw-example-minimal
+
 # cmocka suites of the core: tests/core/test_*.c, each one binary.
 ifeq ($(HAVE_CMOCKA),1)
 CORE_TESTS := $(patsubst tests/core/%.c,$(BUILD)/tests/%,$(wildcard tests/core/test_*.c))
