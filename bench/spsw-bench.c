@@ -1,0 +1,671 @@
+/*
+ * spsw-bench: the in-process measurements of the spsw benchmark (Fig. 8 and
+ * Fig. 9 of the paper).  One JSON record per line on stdout; progress on
+ * stderr.  Driven by bench/run.py (make bench).
+ *
+ *   spsw-bench fig8 --volume NAME [--den PATH] [--sizes 256,512,768]
+ *              [--nodes 1,2,4,8,16] [--methods shearwarp,raycast]
+ *              [--views 36] [--frames 20] [--rc-frames 20] [--warmup 2]
+ *              [--step 1.0] [--images DIR]
+ *   spsw-bench writevol --volume NAME [--den PATH] --out FILE.raw
+ *              (writes the volume raw and prints one JSON line with dims,
+ *              spacing, so spsw-server can read the same data)
+ *
+ * fig8, for each method and node count N: the volume is cut into N boxes
+ * (spsw_partition_create, the server's partition); per frame every box is
+ * rendered (spsw_render_box / spsw_raycast_box, one thread) and timed, the
+ * partial images are merged along the kd tree (spsw_composite_over into the
+ * union rect, each merge timed), and the frame's critical path is computed
+ * on the tree: finish(leaf) = its render time, finish(node) = max(finish of
+ * the children) + the merge; then the final image is warped (shear-warp,
+ * spsw_warp_cpu) or converted (ray casting, spsw_plane_to_rgba8), timed.
+ * Built with libzmq (BENCH_HAVE_ZMQ), every merge's incoming image is also
+ * sent for real through a ZeroMQ tcp loopback socket pair and that transfer
+ * timed; Tm, Tx, Tset of full images are measured for the Fig. 9 model.
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "common.h"
+#include "spsw.h"
+
+#ifdef BENCH_HAVE_ZMQ
+#include <zmq.h>
+#endif
+
+#define MAXN 64
+#define MAXS 8
+static const float BG[4] = {0, 0, 0, 1};
+
+typedef struct {
+    float *buf;
+    size_t cap; /* floats */
+} gbuf_t;
+
+static int gbuf_plane(gbuf_t *g, const spsw_rect_t *r, spsw_plane_t *p)
+{
+    size_t need = (size_t)(r->w > 0 ? r->w : 1) * (size_t)(r->h > 0 ? r->h : 1) * 4;
+    if (need > g->cap) {
+        float *nb = realloc(g->buf, need * sizeof(float));
+        if (!nb) return SPSW_ENOMEM;
+        memset(nb, 0, need * sizeof(float)); /* touch the pages outside the timings */
+        g->buf = nb;
+        g->cap = need;
+    }
+    p->x = r->x;
+    p->y = r->y;
+    p->w = r->w;
+    p->h = r->h;
+    p->stride = 4 * (size_t)(r->w > 0 ? r->w : 0);
+    p->rgba = g->buf;
+    return SPSW_OK;
+}
+
+/* ---------------------------------------------------------------- zmq */
+typedef struct {
+    void *ctx, *a, *b;        /* a -> b one way, and back for the ping */
+    char *rbuf;
+    size_t rcap;
+    int ok;
+} link_t;
+
+static void link_close(link_t *l)
+{
+#ifdef BENCH_HAVE_ZMQ
+    if (l->a) zmq_close(l->a);
+    if (l->b) zmq_close(l->b);
+    if (l->ctx) zmq_ctx_term(l->ctx);
+#endif
+    free(l->rbuf);
+    memset(l, 0, sizeof *l);
+}
+
+static int link_open(link_t *l)
+{
+    memset(l, 0, sizeof *l);
+#ifdef BENCH_HAVE_ZMQ
+    l->ctx = zmq_ctx_new();
+    if (!l->ctx) return -1;
+    l->a = zmq_socket(l->ctx, ZMQ_PAIR);
+    l->b = zmq_socket(l->ctx, ZMQ_PAIR);
+    if (!l->a || !l->b) goto fail;
+    int linger = 0, tmo = 10000;
+    zmq_setsockopt(l->a, ZMQ_LINGER, &linger, sizeof linger);
+    zmq_setsockopt(l->b, ZMQ_LINGER, &linger, sizeof linger);
+    zmq_setsockopt(l->a, ZMQ_RCVTIMEO, &tmo, sizeof tmo);
+    zmq_setsockopt(l->b, ZMQ_RCVTIMEO, &tmo, sizeof tmo);
+    zmq_setsockopt(l->a, ZMQ_SNDTIMEO, &tmo, sizeof tmo);
+    zmq_setsockopt(l->b, ZMQ_SNDTIMEO, &tmo, sizeof tmo);
+    if (zmq_bind(l->b, "tcp://127.0.0.1:*") != 0) goto fail;
+    char ep[256];
+    size_t epl = sizeof ep;
+    if (zmq_getsockopt(l->b, ZMQ_LAST_ENDPOINT, ep, &epl) != 0) goto fail;
+    if (zmq_connect(l->a, ep) != 0) goto fail;
+    /* wait for the connection: one ping */
+    char c = 1;
+    if (zmq_send(l->a, &c, 1, 0) != 1 || zmq_recv(l->b, &c, 1, 0) != 1) goto fail;
+    l->ok = 1;
+    return 0;
+fail:
+    fprintf(stderr, "spsw-bench: zmq loopback set-up failed: %s\n", zmq_strerror(zmq_errno()));
+    link_close(l);
+    return -1;
+#else
+    return -1;
+#endif
+}
+
+/* One-way time of a message of n bytes from a to b (both in this thread:
+ * libzmq's I/O threads carry it over TCP), ms; <0 on failure. */
+static double link_send(link_t *l, const void *data, size_t n)
+{
+#ifdef BENCH_HAVE_ZMQ
+    if (!l->ok) return -1;
+    if (n > l->rcap) {
+        char *nb = realloc(l->rbuf, n ? n : 1);
+        if (!nb) return -1;
+        memset(nb, 0, n);
+        l->rbuf = nb;
+        l->rcap = n;
+    }
+    double t0 = bench_now_ms();
+    if (zmq_send(l->a, data, n, 0) != (int)n) return -1;
+    int got = zmq_recv(l->b, l->rbuf, l->rcap, 0);
+    double t1 = bench_now_ms();
+    if (got != (int)n) return -1;
+    return t1 - t0;
+#else
+    (void)l; (void)data; (void)n;
+    return -1;
+#endif
+}
+
+/* Half a small-message round trip, ms. */
+static double link_ping(link_t *l)
+{
+#ifdef BENCH_HAVE_ZMQ
+    char c = 7, d;
+    double t0 = bench_now_ms();
+    if (zmq_send(l->a, &c, 1, 0) != 1 || zmq_recv(l->b, &d, 1, 0) != 1) return -1;
+    if (zmq_send(l->b, &d, 1, 0) != 1 || zmq_recv(l->a, &c, 1, 0) != 1) return -1;
+    return 0.5 * (bench_now_ms() - t0);
+#else
+    (void)l;
+    return -1;
+#endif
+}
+
+/* ---------------------------------------------------------------- tree */
+typedef struct {
+    const spsw_partition_t *p;
+    const spsw_factor_t *f;
+    spsw_kdnode_t nodes[2 * MAXN];
+    int nn;
+    spsw_plane_t leaf[MAXN];
+    gbuf_t leafbuf[MAXN];
+    spsw_plane_t res[2 * MAXN];  /* result plane of each node (leaf: its plane) */
+    gbuf_t nodebuf[2 * MAXN];
+    double merge_ms[2 * MAXN], tx_ms[2 * MAXN];
+    double render_ms[MAXN];
+    link_t *link;
+} tree_t;
+
+/* Merge the subtree of `node` (timing every merge); result in t->res[node]. */
+static int tree_merge(tree_t *t, int node)
+{
+    const spsw_kdnode_t *nd = &t->nodes[node];
+    t->merge_ms[node] = 0;
+    t->tx_ms[node] = 0;
+    if (nd->axis < 0) {
+        t->res[node] = t->leaf[nd->box];
+        return 0;
+    }
+    int rc = tree_merge(t, nd->child[0]);
+    if (rc == 0) rc = tree_merge(t, nd->child[1]);
+    if (rc < 0) return rc;
+    int fc = spsw_partition_front_child(t->p, node, t->f);
+    const spsw_plane_t *a = &t->res[nd->child[fc]], *b = &t->res[nd->child[1 - fc]];
+    spsw_rect_t ra = {a->x, a->y, a->w, a->h}, rb = {b->x, b->y, b->w, b->h}, u;
+    spsw_rect_union(&ra, &rb, &u);
+    rc = gbuf_plane(&t->nodebuf[node], &u, &t->res[node]);
+    if (rc < 0) return rc;
+    if (t->link && t->link->ok) {
+        /* the second child's image travels to the first child's node */
+        const spsw_plane_t *s = &t->res[nd->child[1]];
+        size_t bytes = (size_t)s->w * s->h * 4 * sizeof(float);
+        double tx = link_send(t->link, s->rgba, bytes);
+        t->tx_ms[node] = tx < 0 ? NAN : tx;
+    }
+    double t0 = bench_now_ms();
+    rc = spsw_composite_over(a, b, &t->res[node]);
+    t->merge_ms[node] = bench_now_ms() - t0;
+    return rc;
+}
+
+/* Critical path below `node`: leaves start at their render time (or 0 when
+ * leaves0), each internal node adds its merge (and transfer when with_tx).
+ * *chain gets the merge(+tx) time along the path that sets the maximum. */
+static double tree_crit(const tree_t *t, int node, int leaves0, int with_tx, double *chain)
+{
+    const spsw_kdnode_t *nd = &t->nodes[node];
+    if (nd->axis < 0) {
+        *chain = 0;
+        return leaves0 ? 0 : t->render_ms[nd->box];
+    }
+    double c0, c1;
+    double f0 = tree_crit(t, nd->child[0], leaves0, with_tx, &c0);
+    double f1 = tree_crit(t, nd->child[1], leaves0, with_tx, &c1);
+    double step = t->merge_ms[node] + (with_tx ? t->tx_ms[node] : 0);
+    if (f0 >= f1) {
+        *chain = c0 + step;
+        return f0 + step;
+    }
+    *chain = c1 + step;
+    return f1 + step;
+}
+
+/* ---------------------------------------------------------------- options */
+typedef struct {
+    const char *volume, *den, *images, *out;
+    int sizes[MAXS], nsizes;
+    int nodes[16], nnodes;
+    int do_sw, do_rc;
+    int views, frames, rc_frames, warmup;
+    double step;
+} opts_t;
+
+static void usage(void)
+{
+    fprintf(stderr, "usage: spsw-bench fig8 --volume NAME [--den PATH] [--sizes 256,512,768] "
+                    "[--nodes 1,2,4,8,16]\n"
+                    "                  [--methods shearwarp,raycast] [--views 36] [--frames 20] "
+                    "[--rc-frames 20]\n"
+                    "                  [--warmup 2] [--step 1.0] [--images DIR]\n"
+                    "       spsw-bench writevol --volume NAME [--den PATH] --out FILE.raw\n");
+}
+
+static int parse(int argc, char **argv, opts_t *o)
+{
+    memset(o, 0, sizeof *o);
+    o->den = "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den";
+    o->sizes[0] = 256; o->sizes[1] = 512; o->sizes[2] = 768; o->nsizes = 3;
+    int dn[5] = {1, 2, 4, 8, 16};
+    memcpy(o->nodes, dn, sizeof dn);
+    o->nnodes = 5;
+    o->do_sw = o->do_rc = 1;
+    o->views = 36;
+    o->frames = 20;
+    o->rc_frames = -1;
+    o->warmup = 2;
+    o->step = 1.0;
+    for (int i = 2; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!v) { fprintf(stderr, "spsw-bench: %s needs a value\n", a); return -1; }
+        i++;
+        if (!strcmp(a, "--volume")) o->volume = v;
+        else if (!strcmp(a, "--den")) o->den = v;
+        else if (!strcmp(a, "--images")) o->images = v;
+        else if (!strcmp(a, "--out")) o->out = v;
+        else if (!strcmp(a, "--sizes")) { if ((o->nsizes = bench_parse_ints(v, o->sizes, MAXS)) < 1) return -1; }
+        else if (!strcmp(a, "--nodes")) {
+            if ((o->nnodes = bench_parse_ints(v, o->nodes, 16)) < 1) return -1;
+            for (int k = 0; k < o->nnodes; k++) if (o->nodes[k] > MAXN) return -1;
+        } else if (!strcmp(a, "--methods")) {
+            o->do_sw = strstr(v, "shearwarp") != NULL;
+            o->do_rc = strstr(v, "raycast") != NULL;
+            if (!o->do_sw && !o->do_rc) return -1;
+        } else if (!strcmp(a, "--views")) o->views = atoi(v);
+        else if (!strcmp(a, "--frames")) o->frames = atoi(v);
+        else if (!strcmp(a, "--rc-frames")) o->rc_frames = atoi(v);
+        else if (!strcmp(a, "--warmup")) o->warmup = atoi(v);
+        else if (!strcmp(a, "--step")) o->step = atof(v);
+        else { fprintf(stderr, "spsw-bench: unknown option %s\n", a); return -1; }
+    }
+    if (o->rc_frames < 0) o->rc_frames = o->frames;
+    if (!o->volume || o->views < 1 || o->frames < 1 || o->rc_frames < 1 || o->warmup < 0 ||
+        !(o->step > 0)) return -1;
+    return 0;
+}
+
+/* ---------------------------------------------------------------- fig8 */
+typedef struct {
+    double *crit, *crit_tx, *rmax, *rsum, *chain, *warp, *comp, *comp_tx;
+} series_t;
+
+static int series_alloc(series_t *s, int n)
+{
+    double **f[] = {&s->crit, &s->crit_tx, &s->rmax, &s->rsum, &s->chain, &s->warp, &s->comp, &s->comp_tx};
+    for (size_t i = 0; i < sizeof f / sizeof f[0]; i++) {
+        *f[i] = calloc((size_t)n, sizeof(double));
+        if (!*f[i]) return -1;
+    }
+    return 0;
+}
+
+static void series_free(series_t *s)
+{
+    free(s->crit); free(s->crit_tx); free(s->rmax); free(s->rsum);
+    free(s->chain); free(s->warp); free(s->comp); free(s->comp_tx);
+}
+
+typedef struct {
+    const char *method, *volume;
+    int dims[3];
+    const char *views_note;
+} ctx_t;
+
+static void emit(const ctx_t *c, const char *exp, int image, int nodes, const char *metric,
+                 const char *unit, double *v, int n, const char *extra)
+{
+    bench_rec_t r = {exp, c->method, c->volume, {c->dims[0], c->dims[1], c->dims[2]}, image, nodes, 1,
+                     metric, unit, extra};
+    bench_stat_t s;
+    /* drop NaN samples (failed transfers) rather than report them */
+    int m = 0;
+    for (int i = 0; i < n; i++) if (!isnan(v[i])) v[m++] = v[i];
+    if (m == 0) return;
+    bench_stat(v, m, &s);
+    bench_emit(stdout, &r, &s);
+}
+
+/* Render the boxes of one frame and merge them; fills t's timings. */
+static int frame_nodes(tree_t *t, spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                       int ray, double step, int n)
+{
+    t->f = f;
+    for (int i = 0; i < n; i++) {
+        spsw_box_t b;
+        spsw_rect_t fp;
+        spsw_partition_box(t->p, i, &b, NULL);
+        int rc = ray ? spsw_raycast_footprint(f, &b, &fp) : spsw_box_footprint(f, &b, &fp);
+        if (rc < 0) return rc;
+        rc = gbuf_plane(&t->leafbuf[i], &fp, &t->leaf[i]);
+        if (rc < 0) return rc;
+        double t0 = bench_now_ms();
+        rc = ray ? spsw_raycast_box(r, vol, f, &b, (float)step, &t->leaf[i])
+                 : spsw_render_box(r, vol, f, &b, &t->leaf[i]);
+        t->render_ms[i] = bench_now_ms() - t0;
+        if (rc < 0) {
+            fprintf(stderr, "spsw-bench: render failed: %s\n", spsw_renderer_errmsg(r));
+            return rc;
+        }
+    }
+    return tree_merge(t, 0);
+}
+
+static void frame_stats(const tree_t *t, int n, series_t *s, int k)
+{
+    double chain, dummy;
+    s->crit[k] = tree_crit(t, 0, 0, 0, &chain);
+    s->chain[k] = chain;
+    s->crit_tx[k] = t->link && t->link->ok ? tree_crit(t, 0, 0, 1, &dummy) : NAN;
+    s->comp[k] = tree_crit(t, 0, 1, 0, &dummy);
+    s->comp_tx[k] = t->link && t->link->ok ? tree_crit(t, 0, 1, 1, &dummy) : NAN;
+    double mx = 0, sum = 0;
+    for (int i = 0; i < n; i++) {
+        if (t->render_ms[i] > mx) mx = t->render_ms[i];
+        sum += t->render_ms[i];
+    }
+    s->rmax[k] = mx;
+    s->rsum[k] = sum;
+}
+
+static void emit_series(const ctx_t *c, int image, int n, series_t *s, int frames, const char *extra)
+{
+    double *tmp = malloc((size_t)frames * sizeof *tmp);
+    if (!tmp) return;
+    /* frame time = critical path + warp */
+    for (int k = 0; k < frames; k++) tmp[k] = s->crit[k] + s->warp[k];
+    emit(c, "fig8", image, n, "frame_critical_path", "ms", tmp, frames, extra);
+    int have_tx = !isnan(s->crit_tx[0]);
+    if (have_tx) {
+        for (int k = 0; k < frames; k++) tmp[k] = s->crit_tx[k] + s->warp[k];
+        emit(c, "fig8", image, n, "frame_critical_path_with_loopback_transfers", "ms", tmp, frames, extra);
+    }
+    memcpy(tmp, s->rmax, (size_t)frames * sizeof *tmp);
+    emit(c, "fig8", image, n, "render_slowest_box", "ms", tmp, frames, extra);
+    memcpy(tmp, s->rsum, (size_t)frames * sizeof *tmp);
+    emit(c, "fig8", image, n, "render_all_boxes_serial", "ms", tmp, frames, extra);
+    memcpy(tmp, s->chain, (size_t)frames * sizeof *tmp);
+    emit(c, "fig8", image, n, "composite_chain_on_critical_path", "ms", tmp, frames, extra);
+    memcpy(tmp, s->warp, (size_t)frames * sizeof *tmp);
+    emit(c, "fig8", image, n, "warp", "ms", tmp, frames, extra);
+    memcpy(tmp, s->comp, (size_t)frames * sizeof *tmp);
+    emit(c, "fig9", image, n, "composite_tree", "ms", tmp, frames, extra);
+    if (have_tx) {
+        memcpy(tmp, s->comp_tx, (size_t)frames * sizeof *tmp);
+        emit(c, "fig9", image, n, "composite_tree_with_loopback_transfers", "ms", tmp, frames, extra);
+    }
+    free(tmp);
+}
+
+/* Tm, Tx of a full w x h image, and Tset, for the Fig. 9 model. */
+static void model_inputs(const ctx_t *c, link_t *link, int image, int w, int h, int reps)
+{
+    spsw_rect_t r = {0, 0, w, h};
+    spsw_plane_t a, b, o;
+    if (spsw_plane_alloc(&a, &r, NULL) < 0) return;
+    if (spsw_plane_alloc(&b, &r, NULL) < 0) { spsw_plane_free(&a, NULL); return; }
+    if (spsw_plane_alloc(&o, &r, NULL) < 0) { spsw_plane_free(&a, NULL); spsw_plane_free(&b, NULL); return; }
+    for (size_t i = 0; i < (size_t)w * h; i++) {
+        float al = (float)((i * 37) % 101) / 100.0f, bl = (float)((i * 11) % 97) / 96.0f;
+        a.rgba[4 * i + 0] = a.rgba[4 * i + 1] = a.rgba[4 * i + 2] = 0.8f * al;
+        a.rgba[4 * i + 3] = al;
+        b.rgba[4 * i + 0] = b.rgba[4 * i + 1] = b.rgba[4 * i + 2] = 0.7f * bl;
+        b.rgba[4 * i + 3] = bl;
+    }
+    double *v = calloc((size_t)reps, sizeof *v);
+    char extra[128];
+    snprintf(extra, sizeof extra, "\"pixels\": [%d, %d]", w, h);
+    if (v) {
+        spsw_composite_over(&a, &b, &o); /* warm */
+        for (int k = 0; k < reps; k++) {
+            double t0 = bench_now_ms();
+            spsw_composite_over(&a, &b, &o);
+            v[k] = bench_now_ms() - t0;
+        }
+        emit(c, "fig9", image, 2, "Tm_merge_full_image", "ms", v, reps, extra);
+        if (link && link->ok) {
+            size_t bytes = (size_t)w * h * 16;
+            double ping[64];
+            for (int k = 0; k < 64; k++) ping[k] = link_ping(link);
+            bench_stat_t ps;
+            bench_stat(ping, 64, &ps);
+            link_send(link, a.rgba, bytes); /* warm */
+            int ok = 1;
+            for (int k = 0; k < reps && ok; k++) {
+                double tx = link_send(link, a.rgba, bytes);
+                if (tx < 0) ok = 0;
+                v[k] = tx - ps.median;
+                if (v[k] < 0) v[k] = 0;
+            }
+            if (ok) {
+                snprintf(extra, sizeof extra, "\"pixels\": [%d, %d], \"bytes\": %zu, \"transport\": \"zmq tcp loopback\"",
+                         w, h, bytes);
+                emit(c, "fig9", image, 2, "Tx_transfer_full_image", "ms", v, reps, extra);
+            }
+        }
+    }
+    free(v);
+    spsw_plane_free(&a, NULL);
+    spsw_plane_free(&b, NULL);
+    spsw_plane_free(&o, NULL);
+}
+
+static void emit_tset(const ctx_t *c, link_t *link, int reps)
+{
+    if (!link || !link->ok) return;
+    double *v = calloc((size_t)reps, sizeof *v);
+    if (!v) return;
+    for (int k = 0; k < 16; k++) link_ping(link);
+    for (int k = 0; k < reps; k++) v[k] = link_ping(link);
+    emit(c, "fig9", 0, 2, "Tset_small_message_half_round_trip", "ms", v, reps,
+         "\"bytes\": 1, \"transport\": \"zmq tcp loopback\"");
+    free(v);
+}
+
+static void save_image(const opts_t *o, const ctx_t *c, int n, int s, const uint8_t *px)
+{
+    if (!o->images) return;
+    char path[1024];
+    snprintf(path, sizeof path, "%s/fig8_%s_%s_n%d_%d.png", o->images, c->volume, c->method, n, s);
+    for (char *p = path + strlen(o->images) + 1; *p; p++)
+        if (*p == ':') *p = '-';
+    spsw_write_png(path, px, s, s, 4 * (size_t)s);
+}
+
+static int run_fig8(const opts_t *o)
+{
+    char err[512] = "";
+    spsw_volume_t *vol = NULL;
+    spsw_tf_t *tf = NULL;
+    spsw_renderer_t *r = NULL;
+    uint8_t *px = NULL;
+    tree_t *t = calloc(1, sizeof *t);
+    link_t link;
+    memset(&link, 0, sizeof link);
+    int rc = bench_volume(&vol, o->volume, o->den, err, sizeof err);
+    if (rc < 0) { fprintf(stderr, "spsw-bench: %s\n", err); free(t); return 2; }
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(vol, &d);
+    int maxs = 0;
+    for (int i = 0; i < o->nsizes; i++) if (o->sizes[i] > maxs) maxs = o->sizes[i];
+    px = malloc((size_t)maxs * maxs * 4);
+    if (!t || !px || bench_tf(&tf) < 0 || spsw_renderer_create(&r, NULL) < 0) { rc = SPSW_ENOMEM; goto out; }
+    spsw_shading_t sh;
+    bench_shading(&sh);
+    spsw_renderer_set_tf(r, tf);
+    spsw_renderer_set_shading(r, &sh);
+    spsw_renderer_set_ert(r, BENCH_ERT);
+    spsw_renderer_set_threads(r, 1);
+    const int have_link = link_open(&link) == 0;
+    t->link = have_link ? &link : NULL;
+    ctx_t c = {"", o->volume, {d.dims[0], d.dims[1], d.dims[2]}, NULL};
+    /* strip the ":S" of quick volumes from the name in the records? keep it: dims say the size */
+    fprintf(stderr, "spsw-bench: %s %dx%dx%d, zmq loopback %s\n", o->volume, d.dims[0], d.dims[1], d.dims[2],
+            have_link ? "on" : "off");
+
+    /* Fig. 9 model inputs: Tset; Tm/Tx for full base planes and full screens */
+    c.method = "zmq";
+    emit_tset(&c, t->link, 200);
+    {
+        spsw_camera_t cam;
+        spsw_factor_t f;
+        bench_camera(&cam, vol, 0, o->views, o->sizes[0], o->sizes[0]);
+        if (spsw_factor_compute(&f, &cam, d.domain, d.spacing) == 0 && o->do_sw) {
+            c.method = "shearwarp";
+            model_inputs(&c, t->link, 0, f.width, f.height, 20);
+        }
+        if (o->do_rc) {
+            c.method = "raycast";
+            for (int si = 0; si < o->nsizes; si++)
+                model_inputs(&c, t->link, o->sizes[si], o->sizes[si], o->sizes[si], 20);
+        }
+    }
+
+    for (int m = 0; m < 2 && rc >= 0; m++) {
+        const int ray = m == 1;
+        if ((ray && !o->do_rc) || (!ray && !o->do_sw)) continue;
+        c.method = ray ? "raycast" : "shearwarp";
+        const int frames = ray ? o->rc_frames : o->frames;
+        for (int ni = 0; ni < o->nnodes && rc >= 0; ni++) {
+            const int n = o->nodes[ni];
+            spsw_partition_t *p = NULL;
+            rc = spsw_partition_create(&p, d.domain, n, NULL);
+            if (rc < 0) { fprintf(stderr, "spsw-bench: cannot partition into %d: %s\n", n, spsw_strerror(rc)); break; }
+            t->p = p;
+            t->nn = spsw_partition_node_count(p);
+            for (int k = 0; k < t->nn; k++) spsw_partition_node(p, k, &t->nodes[k]);
+            series_t ser[MAXS];
+            memset(ser, 0, sizeof ser);
+            for (int si = 0; si < o->nsizes; si++)
+                if (series_alloc(&ser[si], frames) < 0) rc = SPSW_ENOMEM;
+            double tstart = bench_now_ms();
+            if (!ray) {
+                /* The base plane and every node's work do not depend on the
+                 * screen size: render and merge once per view, warp per screen. */
+                for (int k = -o->warmup; k < frames && rc >= 0; k++) {
+                    int view = k < 0 ? bench_view_index(frames + k, frames, o->views) : bench_view_index(k, frames, o->views);
+                    spsw_camera_t cam;
+                    spsw_factor_t f, fs;
+                    bench_camera(&cam, vol, view, o->views, o->sizes[0], o->sizes[0]);
+                    rc = spsw_factor_compute(&f, &cam, d.domain, d.spacing);
+                    if (rc == 0) rc = frame_nodes(t, r, vol, &f, 0, o->step, n);
+                    for (int si = 0; si < o->nsizes && rc >= 0; si++) {
+                        const int S = o->sizes[si];
+                        bench_camera(&cam, vol, view, o->views, S, S);
+                        rc = spsw_factor_compute(&fs, &cam, d.domain, d.spacing);
+                        if (rc < 0) break;
+                        if (fs.width != f.width || fs.height != f.height || fs.shear_u != f.shear_u ||
+                            fs.shear_v != f.shear_v || fs.off_u != f.off_u || fs.off_v != f.off_v) {
+                            fprintf(stderr, "spsw-bench: base plane depends on the screen size; "
+                                            "cannot share the node work\n");
+                            rc = SPSW_EINVAL;
+                            break;
+                        }
+                        double t0 = bench_now_ms();
+                        rc = spsw_warp_cpu(&fs, &t->res[0], BG, px, S, S, 4 * (size_t)S);
+                        double w = bench_now_ms() - t0;
+                        if (k >= 0) {
+                            frame_stats(t, n, &ser[si], k);
+                            ser[si].warp[k] = w;
+                        }
+                        if (k == 0 && (ni == 0 || ni == o->nnodes - 1) && si == o->nsizes - 1) save_image(o, &c, n, S, px);
+                    }
+                }
+            } else {
+                for (int si = 0; si < o->nsizes && rc >= 0; si++) {
+                    const int S = o->sizes[si];
+                    for (int k = -o->warmup; k < frames && rc >= 0; k++) {
+                        int view = k < 0 ? bench_view_index(frames + k, frames, o->views) : bench_view_index(k, frames, o->views);
+                        spsw_camera_t cam;
+                        spsw_factor_t f;
+                        bench_camera(&cam, vol, view, o->views, S, S);
+                        rc = spsw_factor_compute(&f, &cam, d.domain, d.spacing);
+                        if (rc == 0) rc = frame_nodes(t, r, vol, &f, 1, o->step, n);
+                        if (rc < 0) break;
+                        double t0 = bench_now_ms();
+                        rc = spsw_plane_to_rgba8(&t->res[0], BG, px, S, S, 4 * (size_t)S);
+                        double w = bench_now_ms() - t0;
+                        if (k >= 0) {
+                            frame_stats(t, n, &ser[si], k);
+                            ser[si].warp[k] = w;
+                        }
+                        if (k == 0 && (ni == 0 || ni == o->nnodes - 1) && si == o->nsizes - 1) save_image(o, &c, n, S, px);
+                    }
+                }
+            }
+            if (rc >= 0) {
+                for (int si = 0; si < o->nsizes; si++) {
+                    char extra[256];
+                    snprintf(extra, sizeof extra,
+                             "\"views\": %d, \"rotation_views\": %d, \"warmup\": %d, \"ert\": %.2f%s%s",
+                             frames < o->views ? frames : o->views, o->views, o->warmup, (double)BENCH_ERT,
+                             ray ? ", \"step\": " : "", "");
+                    if (ray) {
+                        size_t l = strlen(extra);
+                        snprintf(extra + l, sizeof extra - l, "%.3g", o->step);
+                    }
+                    emit_series(&c, o->sizes[si], n, &ser[si], frames, extra);
+                }
+                fprintf(stderr, "spsw-bench: %s %s n=%d: %d frames in %.1f s\n", o->volume, c.method, n, frames,
+                        (bench_now_ms() - tstart) / 1000.0);
+            }
+            for (int si = 0; si < o->nsizes; si++) series_free(&ser[si]);
+            spsw_partition_destroy(p);
+            t->p = NULL;
+        }
+    }
+out:
+    if (rc < 0) fprintf(stderr, "spsw-bench: failed: %s\n", spsw_strerror(rc));
+    link_close(&link);
+    if (t) {
+        for (int i = 0; i < MAXN; i++) free(t->leafbuf[i].buf);
+        for (int i = 0; i < 2 * MAXN; i++) free(t->nodebuf[i].buf);
+        free(t);
+    }
+    free(px);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(vol);
+    return rc < 0 ? 1 : 0;
+}
+
+static int run_writevol(const opts_t *o)
+{
+    char err[512] = "";
+    spsw_volume_t *vol = NULL;
+    if (!o->out) { usage(); return 2; }
+    int rc = bench_volume(&vol, o->volume, o->den, err, sizeof err);
+    if (rc < 0) { fprintf(stderr, "spsw-bench: %s\n", err); return 2; }
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(vol, &d);
+    size_t bytes = (size_t)d.dims[0] * d.dims[1] * d.dims[2] * spsw_dtype_size(d.dtype);
+    FILE *f = fopen(o->out, "wb");
+    int ok = f && fwrite(d.data, 1, bytes, f) == bytes;
+    if (f && fclose(f) != 0) ok = 0;
+    if (!ok) fprintf(stderr, "spsw-bench: cannot write %s: %s\n", o->out, strerror(errno));
+    else
+        printf("{\"volume\": \"%s\", \"path\": \"%s\", \"dims\": [%d, %d, %d], \"dtype\": \"u8\", "
+               "\"spacing\": [%.9g, %.9g, %.9g]}\n",
+               o->volume, o->out, d.dims[0], d.dims[1], d.dims[2], d.spacing[0], d.spacing[1], d.spacing[2]);
+    spsw_volume_destroy(vol);
+    return ok ? 0 : 1;
+}
+
+int main(int argc, char **argv)
+{
+    opts_t o;
+    if (argc < 2 || parse(argc, argv, &o) < 0) {
+        usage();
+        return 2;
+    }
+    if (!strcmp(argv[1], "fig8")) return run_fig8(&o);
+    if (!strcmp(argv[1], "writevol")) return run_writevol(&o);
+    usage();
+    return 2;
+}
