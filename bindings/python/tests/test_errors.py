@@ -212,6 +212,20 @@ def test_loader_honours_environment(tmp_path):
     assert os.path.dirname(p.stdout.strip()) == libdir
 
 
+def test_loader_prefers_library_next_to_package(tmp_path):
+    pkg = tmp_path / "site" / "spsw"
+    shutil.copytree(os.path.join(PKG_PARENT, "spsw"), pkg,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(os.path.realpath(spsw.library_path), pkg / "libspsw.so.0")
+    p = _run_import({"PYTHONPATH": str(tmp_path / "site")}, tmp_path,
+                    "import spsw; print(spsw.library_path); "
+                    "print(spsw.render(spsw.synthetic('sphere', 16), size=(8, 8)).shape)")
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.split()
+    assert lines[0] == str(pkg / "libspsw.so.0")
+    assert "(8," in p.stdout
+
+
 def test_loader_checks_major_version(tmp_path):
     cc = shutil.which("cc")
     if cc is None:

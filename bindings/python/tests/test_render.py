@@ -214,6 +214,17 @@ def test_look_at_camera():
     assert np.count_nonzero(persp[..., :3]) > 500
 
 
+def test_camera_from_struct():
+    vol = spsw.Volume(blob_array())
+    cam = spsw.Camera.orbit(80, -10, fov=25)
+    c = cam.struct(vol, SIZE)
+    assert isinstance(c, spsw.CameraStruct) and (c.width, c.height) == SIZE
+    assert c.projection == 1 and c.fov_deg == 25
+    again = spsw.Camera.from_struct(c)
+    assert np.array_equal(spsw.render(vol, again, size=SIZE), spsw.render(vol, cam, size=SIZE))
+    assert np.array_equal(spsw.render(vol, c, size=SIZE), spsw.render(vol, cam, size=SIZE))
+
+
 def test_image_png_roundtrip(tmp_path):
     img = spsw.render(spsw.Volume(blob_array()), size=(80, 60), background=(0.1, 0.2, 0.3, 1))
     assert isinstance(img, spsw.Image) and img.shape == (60, 80, 4)
