@@ -469,6 +469,12 @@ static void test_synthetic_views(void **state)
     check_synthetic(g, "zoomed in, horizon on screen", m, &p, bg, 200, 160, 800);
     affine(m, 1.0, 0, 300, 300, -2000, 80);
     check_synthetic(g, "plane entirely off-screen", m, &p, bg, 200, 160, 800);
+    affine(m, 400.0, 33, 301.3, 299.6, 32, 32);
+    check_synthetic(g, "magnified 400x", m, &p, bg, 64, 64, 256);
+    projective(m, 150.0, -12, 123.4, 321.1, 32, 32, 0.05, 0.02);
+    check_synthetic(g, "magnified 150x, perspective", m, &p, bg, 64, 64, 256);
+    affine(m, 1.0 / 9.0, 5, 300, 300, 32, 32);
+    check_synthetic(g, "minified 9x", m, &p, bg, 64, 64, 256);
     free(big);
     p.x = p.y = 0;
     p.w = 96;
