@@ -8,8 +8,10 @@
  * rasteriser's perspective-correct interpolation reproduces the inverse
  * warp of spsw_warp_cpu exactly; the fragment shader composites the
  * premultiplied background; the RGBA8 framebuffer object quantises with
- * round-to-nearest as the CPU warp does.  Screen row y is GL window row y
- * (the projection flips y), so glReadPixels returns row 0 = top directly.
+ * round-to-nearest as the CPU warp does.  The y mapping has none of the
+ * usual flip: screen row y is GL window row y, so glReadPixels (bottom row
+ * of GL first) returns screen row 0 = top first, with no copy.  Only the
+ * part of the plane that can reach the screen is uploaded (glw_visible).
  */
 #define GL_GLEXT_PROTOTYPES 1
 #include "spsw_gl.h"
