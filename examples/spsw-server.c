@@ -8,6 +8,7 @@
  * sends each its box, renders F frames (frame f at azimuth + f * DEG) and
  * writes them to PATTERN (printf-style frame number, e.g. frames/f%04d.png). */
 #include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <signal.h>
 #include <stdio.h>
@@ -61,6 +62,8 @@ static void usage(FILE *f)
             "  --startup-timeout SEC  registration and distribution deadline (default 60)\n"
             "  --curve-server-key K   Z85 public key of the cluster key pair (enables CURVE)\n"
             "  --curve-secret-file F  file with its Z85 secret key\n"
+            "  --curve-keygen FILE    write a new cluster key pair's secret to FILE (mode 0600),\n"
+            "                         print its public key on stdout, and exit\n"
             "  --verbose | --quiet\n\n");
     spsw_cli_print_common_help(f);
     fprintf(f, "  --help                 this text\n\n"
@@ -210,6 +213,21 @@ int main(int argc, char **argv)
             return 0;
         }
         if (!strcmp(a, "--spawn")) { so.spawn = 1; continue; }
+        if (v && !strcmp(a, "--curve-keygen")) {
+            char pub[41], sec[41];
+            if (zmq_curve_keypair(pub, sec) != 0) {
+                fprintf(stderr, "error: cannot make a CURVE key pair: %s\n", zmq_strerror(zmq_errno()));
+                return 1;
+            }
+            int fd = open(v, O_WRONLY | O_CREAT | O_TRUNC, 0600);
+            FILE *kf = fd >= 0 ? fdopen(fd, "w") : NULL;
+            if (!kf || fprintf(kf, "%s\n", sec) < 0 || fclose(kf) != 0) {
+                fprintf(stderr, "error: cannot write %s: %s\n", v, strerror(errno));
+                return 1;
+            }
+            printf("%s\n", pub);
+            return 0;
+        }
         if (!strcmp(a, "--verbose")) { so.verbose = 1; continue; }
         if (!strcmp(a, "--quiet")) { so.quiet = 1; continue; }
         if (v && !strcmp(a, "--bind")) { so.bind = v; i++; continue; }
@@ -363,10 +381,9 @@ int main(int argc, char **argv)
         goto out_gl;
     }
     for (int f = 0; f < so.frames; f++) {
-        if (f > 0 && so.interval_s > 0) {
-            struct timespec ts = {(time_t)so.interval_s,
-                                  (long)((so.interval_s - (double)(time_t)so.interval_s) * 1e9)};
-            nanosleep(&ts, NULL);
+        if (f > 0 && so.interval_s > 0 && spsw_server_poll(srv, (int)(so.interval_s * 1000)) < 0) {
+            fprintf(stderr, "error: %s\n", spsw_server_errmsg(srv));
+            goto out_gl;
         }
         double az = c.azimuth + f * so.rotate;
         if (spsw_cli_camera(&c, vol, az, &cam) < 0) goto out_gl;

@@ -105,15 +105,20 @@ typedef struct spsw_net_stats {
     uint64_t dropped_unexpected; /* valid, but not expected now or from this sender */
 } spsw_net_stats_t;
 
-/** CURVE security (optional).  All keys are Z85 strings of 40 characters.
- *  The server and every node's peer socket act as CURVE servers with the
- *  cluster's key pair; clients know its public key and authenticate with a
- *  client key pair that the receiving side checks (ZAP) when
- *  client_public is set.  NULL fields: plain TCP (loopback only by default). */
+/** CURVE security (optional).  All keys are Z85 strings of 40 characters
+ *  (zmq_curve_keypair; `spsw-server --curve-keygen FILE` makes a pair).
+ *  The server and every node's peer inbox are CURVE servers with the
+ *  cluster key pair (server_public, server_secret: nodes need both, since
+ *  they serve their peers).  Clients present client_public/client_secret,
+ *  or the cluster key pair itself when those are NULL; a ZAP handler in the
+ *  object's ZeroMQ context accepts only that one client key, so a peer
+ *  without the keys can neither connect nor read the traffic.  All NULL:
+ *  plain TCP (loopback only by default).  Objects that share a ZeroMQ
+ *  context must share one CURVE configuration (one ZAP handler per context). */
 typedef struct spsw_net_curve {
     const char *server_public;   /* the cluster key pair ... */
     const char *server_secret;   /* ... (nodes need it to serve their peers) */
-    const char *client_public;   /* the one client key pair allowed */
+    const char *client_public;   /* the one client key pair allowed (NULL: the cluster pair) */
     const char *client_secret;
 } spsw_net_curve_t;
 
@@ -190,6 +195,11 @@ typedef struct spsw_server_frame_stats {
  */
 SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam, const float bg[4],
                                       uint8_t *rgba8, size_t stride, spsw_server_frame_stats_t *st);
+
+/** Between frames: answer CURVE handshakes and drop (count, log) whatever
+ *  arrives, for timeout_ms (0: only what is there).  A program that pauses
+ *  between frames should wait here rather than sleep. */
+SPSW_API int spsw_server_poll(spsw_server_t *s, int timeout_ms);
 
 /** The last frame's composited base plane (server-owned, valid until the
  *  next frame) and its factorisation; SPSW_ESTATE before a frame. */

@@ -105,36 +105,109 @@ int spsw__sock_common(spsw__net_t *n, void *sock, int heartbeat_ms, int heartbea
     return rc ? SPSW_ENET : 0;
 }
 
+int spsw__curve_on(const spsw__net_t *n)
+{
+    return n->curve.server_public != NULL || n->curve.server_secret != NULL;
+}
+
 int spsw__sock_curve(spsw__net_t *n, void *sock, int as_server)
 {
     const spsw_net_curve_t *c = &n->curve;
-    if (!c->server_public && !c->server_secret) return 0;
+    if (!spsw__curve_on(n)) return 0;
     if (!zmq_has("curve")) {
         spsw__log(n, SPSW_LOG_ERROR, "CURVE requested but libzmq lacks it");
         return SPSW_EUNSUPPORTED;
     }
+    if (!c->server_public || strlen(c->server_public) != 40) return SPSW_EINVAL;
     if (as_server) {
         if (!c->server_secret || strlen(c->server_secret) != 40) return SPSW_EINVAL;
         int one = 1;
         if (zmq_setsockopt(sock, ZMQ_CURVE_SERVER, &one, sizeof one) != 0 ||
-            zmq_setsockopt(sock, ZMQ_CURVE_SECRETKEY, c->server_secret, 40) != 0)
+            zmq_setsockopt(sock, ZMQ_CURVE_SECRETKEY, c->server_secret, 40) != 0 ||
+            zmq_setsockopt(sock, ZMQ_ZAP_DOMAIN, "spsw", 4) != 0)
             return SPSW_ENET;
         return 0;
     }
-    if (!c->server_public || strlen(c->server_public) != 40) return SPSW_EINVAL;
-    char pub[41], sec[41];
-    if (c->client_public && c->client_secret) {
-        if (strlen(c->client_public) != 40 || strlen(c->client_secret) != 40) return SPSW_EINVAL;
-        memcpy(pub, c->client_public, 41);
-        memcpy(sec, c->client_secret, 41);
-    } else if (zmq_curve_keypair(pub, sec) != 0) {
-        return SPSW_ENET;
-    }
+    /* Clients present the client key pair, or the cluster key pair itself. */
+    const char *pub = c->client_public ? c->client_public : c->server_public;
+    const char *sec = c->client_public ? c->client_secret : c->server_secret;
+    if (!sec || strlen(pub) != 40 || strlen(sec) != 40) return SPSW_EINVAL;
     if (zmq_setsockopt(sock, ZMQ_CURVE_SERVERKEY, c->server_public, 40) != 0 ||
         zmq_setsockopt(sock, ZMQ_CURVE_PUBLICKEY, pub, 40) != 0 ||
         zmq_setsockopt(sock, ZMQ_CURVE_SECRETKEY, sec, 40) != 0)
         return SPSW_ENET;
     return 0;
+}
+
+int spsw__zap_open(spsw__net_t *n, void *ctx, void **zap)
+{
+    *zap = NULL;
+    if (!spsw__curve_on(n)) return 0;
+    const char *allowed = n->curve.client_public ? n->curve.client_public : n->curve.server_public;
+    if (!allowed || strlen(allowed) != 40 || !zmq_z85_decode(n->zap_key, allowed)) return SPSW_EINVAL;
+    void *s = zmq_socket(ctx, ZMQ_REP);
+    if (!s) return SPSW_ENET;
+    int linger = 0;
+    zmq_setsockopt(s, ZMQ_LINGER, &linger, sizeof linger);
+    if (zmq_bind(s, "inproc://zeromq.zap.01") != 0) {
+        int e = zmq_errno();
+        zmq_close(s);
+        if (e == EADDRINUSE) return 0; /* another spsw object of this context answers */
+        return SPSW_ENET;
+    }
+    *zap = s;
+    return 0;
+}
+
+/* Answer pending ZAP requests: accept CURVE clients with the allowed key. */
+void spsw__zap_serve(spsw__net_t *n, void *zap)
+{
+    if (!zap) return;
+    for (;;) {
+        zmq_msg_t part[8];
+        int np = 0, more = 1;
+        while (more && np < 8) {
+            zmq_msg_init(&part[np]);
+            if (zmq_msg_recv(&part[np], zap, ZMQ_DONTWAIT) < 0) {
+                zmq_msg_close(&part[np]);
+                if (np == 0) return;
+                break;
+            }
+            more = zmq_msg_more(&part[np]);
+            np++;
+        }
+        while (more) { /* drain an over-long request */
+            zmq_msg_t x;
+            zmq_msg_init(&x);
+            if (zmq_msg_recv(&x, zap, ZMQ_DONTWAIT) < 0) { zmq_msg_close(&x); break; }
+            more = zmq_msg_more(&x);
+            zmq_msg_close(&x);
+        }
+        /* version, request id, domain, address, identity, mechanism, credentials */
+        int ok = np == 7 && zmq_msg_size(&part[5]) == 5 && memcmp(zmq_msg_data(&part[5]), "CURVE", 5) == 0 &&
+                 zmq_msg_size(&part[6]) == 32 && memcmp(zmq_msg_data(&part[6]), n->zap_key, 32) == 0;
+        char addr[64] = "?";
+        if (np > 3) {
+            size_t al = zmq_msg_size(&part[3]) < sizeof addr - 1 ? zmq_msg_size(&part[3]) : sizeof addr - 1;
+            memcpy(addr, zmq_msg_data(&part[3]), al);
+            addr[al] = '\0';
+        }
+        if (!ok) {
+            n->stats.dropped++;
+            n->stats.dropped_unexpected++;
+            spsw__log(n, SPSW_LOG_WARN, "refused a connection from %s: CURVE client key not allowed", addr);
+        }
+        const char *status = ok ? "200" : "400";
+        const char *text = ok ? "OK" : "client key not allowed";
+        zmq_send(zap, "1.0", 3, ZMQ_SNDMORE);
+        if (np > 1) zmq_send(zap, zmq_msg_data(&part[1]), zmq_msg_size(&part[1]), ZMQ_SNDMORE);
+        else zmq_send(zap, "", 0, ZMQ_SNDMORE);
+        zmq_send(zap, status, 3, ZMQ_SNDMORE);
+        zmq_send(zap, text, strlen(text), ZMQ_SNDMORE);
+        zmq_send(zap, "", 0, ZMQ_SNDMORE);
+        zmq_send(zap, "", 0, 0);
+        for (int i = 0; i < np; i++) zmq_msg_close(&part[i]);
+    }
 }
 
 int spsw__endpoint_norm(const char *in, char *out, size_t cap)

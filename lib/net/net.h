@@ -14,6 +14,7 @@ typedef struct spsw__net {
     spsw_net_limits_t lim;
     spsw_net_curve_t curve;
     char who[32]; /* "server", "node 3" */
+    uint8_t zap_key[32]; /* the CURVE client public key allowed (binary) */
 } spsw__net_t;
 
 void spsw__log(spsw__net_t *n, spsw_log_level_t level, const char *fmt, ...)
@@ -33,7 +34,12 @@ double spsw__now_ms(void);
  * message size, heartbeats.  Returns 0 or SPSW_ENET. */
 int spsw__sock_common(spsw__net_t *n, void *sock, int heartbeat_ms, int heartbeat_timeout_ms);
 /* CURVE: act as a server (bind side) or client (connect side) if configured. */
+int spsw__curve_on(const spsw__net_t *n);
 int spsw__sock_curve(spsw__net_t *n, void *sock, int as_server);
+/* The ZAP handler of a context (CURVE only; *zap stays NULL otherwise, or
+ * when another object of the same context already serves ZAP). */
+int spsw__zap_open(spsw__net_t *n, void *ctx, void **zap);
+void spsw__zap_serve(spsw__net_t *n, void *zap);
 
 /* Copy an endpoint, turning a trailing ":0" port into ":*". */
 int spsw__endpoint_norm(const char *in, char *out, size_t cap);

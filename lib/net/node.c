@@ -21,7 +21,7 @@ struct spsw_node {
     spsw__net_t net;
     void *ctx;
     int own_ctx;
-    void *srv, *peer, *out, *mon;
+    void *srv, *peer, *out, *mon, *zap;
     char endpoint[256];
     char connect[256];
     int threads;
@@ -118,6 +118,7 @@ SPSW_API void spsw_node_destroy(spsw_node_t *n)
     }
     if (n->peer) zmq_close(n->peer);
     if (n->out) zmq_close(n->out);
+    if (n->zap) zmq_close(n->zap);
     if (n->own_ctx && n->ctx) zmq_ctx_term(n->ctx);
     for (int i = 0; i < SPSW__MAX_MERGES; i++) plane_release(n, &n->pend[i].img);
     plane_release(n, &n->acc);
@@ -186,6 +187,10 @@ SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char
         n->own_ctx = 1;
     }
     if (!n->ctx) rc = SPSW_ENET;
+    if (!rc) {
+        rc = spsw__zap_open(&n->net, n->ctx, &n->zap);
+        if (rc && err) snprintf(err, errlen, "CURVE set-up failed (keys must be 40-character Z85)");
+    }
     /* peer socket: where children send their images */
     if (!rc) n->peer = zmq_socket(n->ctx, ZMQ_ROUTER);
     if (!rc && !n->peer) rc = SPSW_ENET;
@@ -643,8 +648,13 @@ SPSW_API int spsw_node_poll(spsw_node_t *n, int timeout_ms)
     if (!n) return SPSW_EINVAL;
     if (n->stopped) return 1;
     if (n->gone) return SPSW_ENET;
-    zmq_pollitem_t it[3] = {{n->srv, 0, ZMQ_POLLIN, 0}, {n->peer, 0, ZMQ_POLLIN, 0}, {n->mon, 0, ZMQ_POLLIN, 0}};
+    zmq_pollitem_t it[4] = {{n->srv, 0, ZMQ_POLLIN, 0}, {n->peer, 0, ZMQ_POLLIN, 0},
+                            {n->mon, 0, ZMQ_POLLIN, 0}, {n->zap, 0, ZMQ_POLLIN, 0}};
     int nit = n->mon ? 3 : 2;
+    if (n->zap) {
+        if (nit == 2) it[2] = it[3];
+        nit++;
+    }
     long to = timeout_ms;
     if (n->state == ST_REGISTERED && n->server_timeout_ms >= 0) {
         double left = n->t_created + n->server_timeout_ms - spsw__now_ms();
@@ -659,9 +669,10 @@ SPSW_API int spsw_node_poll(spsw_node_t *n, int timeout_ms)
         return nfail(n, SPSW_ENET, "poll failed: %s", zmq_strerror(zmq_errno()));
     }
     int rc = 0;
+    if (n->zap) spsw__zap_serve(&n->net, n->zap);
     if (it[0].revents & ZMQ_POLLIN) rc = handle_server(n);
     if (!rc && !n->stopped && (it[1].revents & ZMQ_POLLIN)) rc = handle_peer(n);
-    if (!rc && !n->stopped && nit > 2 && (it[2].revents & ZMQ_POLLIN)) {
+    if (!rc && !n->stopped && n->mon && (it[2].revents & ZMQ_POLLIN)) {
         /* Take what the server sent before it went away (a STOP) first. */
         rc = handle_server(n);
         if (!rc && !n->stopped) rc = handle_monitor(n);

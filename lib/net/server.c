@@ -26,6 +26,7 @@ struct spsw_server {
     void *ctx;
     int own_ctx;
     void *sock;
+    void *zap;
     char endpoint[256];
     int nnodes, nreg;
     snode_t *nodes;
@@ -189,6 +190,13 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
             return SPSW_ENET;
         }
     }
+    rc = spsw__zap_open(&s->net, s->ctx, &s->zap);
+    if (rc) {
+        if (err) snprintf(err, errlen, "CURVE set-up failed (keys must be 40-character Z85): %s",
+                          spsw_strerror(rc));
+        spsw_server_destroy(s);
+        return rc;
+    }
     s->sock = zmq_socket(s->ctx, ZMQ_ROUTER);
     if (!s->sock) {
         spsw_server_destroy(s);
@@ -242,6 +250,7 @@ SPSW_API void spsw_server_destroy(spsw_server_t *s)
     if (!s) return;
     send_stop(s);
     if (s->sock) zmq_close(s->sock);
+    if (s->zap) zmq_close(s->zap);
     if (s->own_ctx && s->ctx) zmq_ctx_term(s->ctx);
     spsw_partition_destroy(s->part);
     s_free(s, s->front);
@@ -278,10 +287,17 @@ SPSW_API int spsw_server_node_info(const spsw_server_t *s, int i, spsw_server_no
 static int wait_in(spsw_server_t *s, double ms)
 {
     if (ms < 0) ms = 0;
-    zmq_pollitem_t it = {s->sock, 0, ZMQ_POLLIN, 0};
-    int rc = zmq_poll(&it, 1, (long)(ms + 0.999));
-    if (rc < 0) return zmq_errno() == EINTR ? 0 : SPSW_ENET;
-    return (it.revents & ZMQ_POLLIN) ? 1 : 0;
+    double end = spsw__now_ms() + ms;
+    for (;;) {
+        zmq_pollitem_t it[2] = {{s->sock, 0, ZMQ_POLLIN, 0}, {s->zap, 0, ZMQ_POLLIN, 0}};
+        double left = end - spsw__now_ms();
+        if (left < 0) left = 0;
+        int rc = zmq_poll(it, s->zap ? 2 : 1, (long)(left + 0.999));
+        if (rc < 0) return zmq_errno() == EINTR ? 0 : SPSW_ENET;
+        if (s->zap && (it[1].revents & ZMQ_POLLIN)) spsw__zap_serve(&s->net, s->zap);
+        if (it[0].revents & ZMQ_POLLIN) return 1;
+        if (spsw__now_ms() >= end) return 0;
+    }
 }
 
 /* Handle a REGISTER during start-up. */
@@ -847,4 +863,33 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
         st->final_rect.h = s->base.h;
     }
     return 0;
+}
+
+SPSW_API int spsw_server_poll(spsw_server_t *s, int timeout_ms)
+{
+    if (!s) return SPSW_EINVAL;
+    double end = spsw__now_ms() + (timeout_ms > 0 ? timeout_ms : 0);
+    for (;;) {
+        double left = end - spsw__now_ms();
+        int pr = wait_in(s, left > 0 ? left : 0);
+        if (pr < 0) return fail(s, pr, "poll failed");
+        while (pr > 0) {
+            spsw__rx_t rx;
+            int g = spsw__recv(&s->net, s->sock, 1, &rx, "peer");
+            if (g < 0) return fail(s, g, "receive failed");
+            if (g > 0) {
+                char from[64];
+                peer_label(s, &rx, from, sizeof from);
+                int i = find_node(s, rx.id, rx.idlen);
+                if (i >= 0 && rx.hdr.sender == i && rx.hdr.frame != 0 && rx.hdr.frame <= s->frame)
+                    spsw__drop(&s->net, SPSW__DROP_STALE, from, &rx.hdr, NULL);
+                else
+                    spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx.hdr, "between frames");
+                spsw__rx_close(&rx);
+            }
+            pr = wait_in(s, 0);
+            if (pr < 0) return fail(s, pr, "poll failed");
+        }
+        if (spsw__now_ms() >= end) return 0;
+    }
 }

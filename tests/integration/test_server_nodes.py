@@ -211,3 +211,31 @@ def test_bad_arguments(tmp_path):
 def test_nodes_never_link_gl():
     r = subprocess.run(["ldd", exe("spsw-node")], capture_output=True, text=True, timeout=20)
     assert "OSMesa" not in r.stdout and "libGL" not in r.stdout, r.stdout
+
+
+def test_curve(procs, tmp_path):
+    """CURVE: frames render with the cluster key pair; plain clients and
+    CURVE clients with another key get nowhere (the latter refused by ZAP)."""
+    r = subprocess.run([exe("spsw-server"), "--curve-keygen", "cluster.key"], cwd=str(tmp_path),
+                       capture_output=True, text=True, timeout=20)
+    assert r.returncode == 0, r.stderr
+    pub = r.stdout.strip()
+    assert len(pub) == 40
+    assert oct(os.stat(os.path.join(str(tmp_path), "cluster.key")).st_mode & 0o777) == "0o600"
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 2,
+                 "--spawn", "--frames", 3, "--rotate", 20, "--interval", "1.2", "--out", "c%d.png",
+                 "--curve-server-key", pub, "--curve-secret-file", "cluster.key"])
+    m = srv.wait_for(r"frame 1/3", 60)
+    ep = re.search(r"endpoint (tcp://\S+)", srv.buf).group(1)
+    node_ep = re.search(r"registered node 1 \(pid \d+ on \S+ (tcp://[^)]+)\)", srv.buf).group(1)
+    inject(ep, "all")                    # plain client: handshake fails, never seen
+    raw_garbage(int(ep.rsplit(":", 1)[1]), os.urandom(500))
+    env = dict(os.environ, SPSW_INJECT_CURVE=pub)
+    for target in (ep, node_ep):         # CURVE client with an unknown key: refused by ZAP
+        r = subprocess.run([INJECT, target, "version"], env=env, capture_output=True, text=True, timeout=20)
+        assert r.returncode == 0
+    assert srv.wait(60) == 0, srv.buf
+    assert "refused a connection" in srv.buf
+    assert "wrong protocol version" not in srv.buf  # nothing got through to the message checks
+    ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 70], "r.png")
+    assert max_diff(os.path.join(str(tmp_path), "c2.png"), ref) <= 1

@@ -2,6 +2,7 @@
  *
  *   spsw-net-inject ENDPOINT KIND...
  *
+ * Environment: SPSW_INJECT_CURVE=KEY connects by CURVE with a random client key.
  * KIND: truncated | magic | version | unknown | oversize | length |
  *       multipart | fields | stale | empty | all.
  * Connects a DEALER socket (a ROUTER peer sees an ordinary client), sends
@@ -80,6 +81,16 @@ int main(int argc, char **argv)
     void *s = zmq_socket(ctx, ZMQ_DEALER);
     int linger = 2000;
     zmq_setsockopt(s, ZMQ_LINGER, &linger, sizeof linger);
+    /* SPSW_INJECT_CURVE=<server public key>: connect by CURVE with a fresh
+     * (not allowed) client key pair. */
+    const char *ck = getenv("SPSW_INJECT_CURVE");
+    if (ck && strlen(ck) == 40) {
+        char pub[41], sec[41];
+        zmq_curve_keypair(pub, sec);
+        zmq_setsockopt(s, ZMQ_CURVE_SERVERKEY, ck, 40);
+        zmq_setsockopt(s, ZMQ_CURVE_PUBLICKEY, pub, 40);
+        zmq_setsockopt(s, ZMQ_CURVE_SECRETKEY, sec, 40);
+    }
     if (zmq_connect(s, argv[1]) != 0) {
         fprintf(stderr, "spsw-net-inject: cannot connect to %s: %s\n", argv[1], zmq_strerror(zmq_errno()));
         return 1;

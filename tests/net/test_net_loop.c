@@ -66,6 +66,8 @@ static void logcb(void *user, spsw_log_level_t level, const char *line)
     pthread_mutex_unlock(&r->mu);
 }
 
+static const spsw_net_curve_t *rig_curve;
+
 static void rig_up(rig_t *r, int n, const spsw_net_limits_t *node_limits, int expect_start_ok)
 {
     memset(r, 0, sizeof *r);
@@ -82,6 +84,7 @@ static void rig_up(rig_t *r, int n, const spsw_net_limits_t *node_limits, int ex
     so.log = logcb;
     so.log_user = r;
     so.limits.chunk_bytes = 4096; /* many chunks per block */
+    if (rig_curve) so.curve = *rig_curve;
     char err[256];
     assert_int_equal(spsw_server_create(&r->srv, &so, err, sizeof err), 0);
     for (int i = 0; i < n; i++) {
@@ -91,6 +94,7 @@ static void rig_up(rig_t *r, int n, const spsw_net_limits_t *node_limits, int ex
         no.log = logcb;
         no.log_user = r;
         if (node_limits) no.limits = *node_limits;
+        if (rig_curve) no.curve = *rig_curve;
         assert_int_equal(spsw_node_create(&r->nt[i].node, &no, err, sizeof err), 0);
         assert_true(strncmp(spsw_node_endpoint(r->nt[i].node), "tcp://127.0.0.1:", 16) == 0);
         assert_int_equal(pthread_create(&r->nt[i].th, NULL, node_main, &r->nt[i]), 0);
@@ -348,6 +352,52 @@ static void test_volume_bound(void **st)
     rig_down(&r);
 }
 
+static void test_curve(void **st)
+{
+    (void)st;
+    char pub[41], sec[41];
+    assert_int_equal(zmq_curve_keypair(pub, sec), 0);
+    spsw_net_curve_t c = {pub, sec, NULL, NULL};
+    rig_curve = &c;
+    rig_t r;
+    rig_up(&r, 2, NULL, 1);
+    uint8_t a[W * H * 4], b[W * H * 4];
+    spsw_camera_t cam;
+    camera(&r, 10, 0, &cam);
+    assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL), 0);
+    reference(&r, &cam, r.tf, 2, b);
+    assert_true(max_diff(a, b, sizeof a) <= 1);
+    /* a CURVE client with another key is refused by the server's ZAP handler */
+    void *ctx = zmq_ctx_new();
+    void *s1 = zmq_socket(ctx, ZMQ_DEALER);
+    char p2[41], s2[41];
+    zmq_curve_keypair(p2, s2);
+    zmq_setsockopt(s1, ZMQ_CURVE_SERVERKEY, pub, 40);
+    zmq_setsockopt(s1, ZMQ_CURVE_PUBLICKEY, p2, 40);
+    zmq_setsockopt(s1, ZMQ_CURVE_SECRETKEY, s2, 40);
+    int linger = 0;
+    zmq_setsockopt(s1, ZMQ_LINGER, &linger, sizeof linger);
+    assert_int_equal(zmq_connect(s1, spsw_server_endpoint(r.srv)), 0);
+    zmq_send(s1, "x", 1, ZMQ_DONTWAIT);
+    assert_int_equal(spsw_server_poll(r.srv, 500), 0);
+    pthread_mutex_lock(&r.mu);
+    assert_non_null(strstr(r.log, "refused a connection"));
+    pthread_mutex_unlock(&r.mu);
+    zmq_close(s1);
+    zmq_ctx_term(ctx);
+    /* bad keys are refused at creation */
+    spsw_server_t *bad;
+    spsw_server_opts_t so;
+    spsw_server_opts_default(&so);
+    so.volume = r.vol;
+    so.curve.server_public = "short";
+    so.curve.server_secret = sec;
+    char err[256];
+    assert_int_equal(spsw_server_create(&bad, &so, err, sizeof err), SPSW_EINVAL);
+    rig_down(&r);
+    rig_curve = NULL;
+}
+
 static void test_api_errors(void **st)
 {
     (void)st;
@@ -404,6 +454,7 @@ int main(void)
         cmocka_unit_test(test_equal_3),    cmocka_unit_test(test_equal_4),
         cmocka_unit_test(test_tf_change),  cmocka_unit_test(test_hung_node),
         cmocka_unit_test(test_hostile),    cmocka_unit_test(test_volume_bound),
+        cmocka_unit_test(test_curve),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
