@@ -59,7 +59,10 @@ struct spsw_tf {
 /* Classification and shading shared by shear-warp and ray casting. */
 typedef struct spsw__classify {
     const float *table;    /* rgba */
+    const float *atab;     /* opacity per entry: table + 3 (stride 4) or a corrected copy (stride 1) */
+    int astride;
     int entries;
+    float lead_thresh;     /* values below this classify to exactly zero opacity (-inf: none) */
     float vmin, scale;     /* index = (value - vmin) * scale */
     int grad_ramp;         /* modulate opacity by gradient magnitude */
     float g_lo, g_inv;
@@ -134,8 +137,8 @@ static inline float spsw__tf_alpha(const spsw__classify_t *c, float value, spsw_
     else { i = (int)fi; fr = fi - (float)i; if (i >= last) { i = last - 1; fr = 1.0f; } }
     pos->i = i;
     pos->fr = fr;
-    const float *t0 = c->table + 4 * i;
-    return t0[3] + fr * (t0[7] - t0[3]);
+    const float *a0 = c->atab + (ptrdiff_t)i * c->astride;
+    return a0[0] + fr * (a0[c->astride] - a0[0]);
 }
 
 static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *pos, float a,

@@ -72,6 +72,8 @@ typedef struct {
     spsw_plane_t *out;
     spsw__classify_t cls;
     int need_grad;
+    float e_const;         /* parallel: opacity exponent of every sample (1 when pre-corrected) */
+    float *atab;           /* pre-corrected opacity table (parallel, no gradient ramp) */
     size_t scratch_floats;
     float **scratch;       /* per thread */
 } sw_job_t;
@@ -96,9 +98,15 @@ static inline float load(spsw_dtype_t dt, const unsigned char *p)
 }
 
 /* Fill the per-slice table of (value, gx, gy, gz) for voxels [i0,i1]x[j0,j1]
- * of slice k.  Gradients by central differences in index space, indices
- * clamped to the domain (and, defensively, to the array). */
-static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1, float *tab)
+ * of slice k, and per voxel row the span [lo, hi] of "active" voxels (value
+ * at or above the transfer function's leading transparent range; lo > hi:
+ * none).  A cell whose four corners are all inactive interpolates a value in
+ * that range, so its sample has exactly zero opacity and is skipped.
+ * Gradients (central differences in index space, indices clamped to the
+ * domain and, defensively, to the array) are computed only where a sample
+ * can use them. */
+static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1, float *tab,
+                       int *span)
 {
     const spsw_volume_t *v = J->v;
     const spsw_factor_t *f = J->f;
@@ -108,28 +116,51 @@ static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1,
     const int li = oi, hi_i = oi + v->dims[ia] - 1, lj = oj, hj = oj + v->dims[ja] - 1;
     const int lk = ok, hk = ok + v->dims[ka] - 1;
     const spsw_dtype_t dt = v->dtype;
-    const int w = i1 - i0 + 1;
+    const int w = i1 - i0 + 1, nrows = j1 - j0 + 1;
+    const float lead = J->cls.lead_thresh;
     const int km = k > lk ? k - 1 : lk, kp = k < hk ? k + 1 : hk;
     for (int jj = j0; jj <= j1; jj++) {
+        const unsigned char *row = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(k - ok) * sk;
+        float *t = tab + (size_t)(jj - j0) * w * 4;
+        int lo = i1 + 1, hi = i0 - 1;
+        for (int ii = i0; ii <= i1; ii++, t += 4) {
+            const float val = load(dt, row + (ptrdiff_t)(ii - oi) * si);
+            t[0] = val;
+            if (val >= lead) {
+                if (ii < lo) lo = ii;
+                hi = ii;
+            }
+        }
+        span[2 * (jj - j0)] = lo;
+        span[2 * (jj - j0) + 1] = hi;
+    }
+    if (!J->need_grad) return;
+    for (int r = 0; r < nrows; r++) {
+        /* cells of rows r-1 and r use this row's voxels: columns of the spans
+         * of rows r-1 .. r+1, one more on each side */
+        int lo = i1 + 1, hi = i0 - 1;
+        for (int q = r - 1; q <= r + 1; q++) {
+            if (q < 0 || q >= nrows) continue;
+            if (span[2 * q] < lo) lo = span[2 * q];
+            if (span[2 * q + 1] > hi) hi = span[2 * q + 1];
+        }
+        if (lo > hi) continue;
+        lo = lo - 1 < i0 ? i0 : lo - 1;
+        hi = hi + 1 > i1 ? i1 : hi + 1;
+        const int jj = j0 + r;
         const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
         const unsigned char *row = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(k - ok) * sk;
         const unsigned char *rjm = v->data + (ptrdiff_t)(jm - oj) * sj + (ptrdiff_t)(k - ok) * sk;
         const unsigned char *rjp = v->data + (ptrdiff_t)(jp - oj) * sj + (ptrdiff_t)(k - ok) * sk;
         const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
         const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
-        float *t = tab + (size_t)(jj - j0) * w * 4;
-        for (int ii = i0; ii <= i1; ii++, t += 4) {
+        float *t = tab + ((size_t)r * w + (size_t)(lo - i0)) * 4;
+        for (int ii = lo; ii <= hi; ii++, t += 4) {
             const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
-            t[0] = load(dt, row + o);
-            if (!J->need_grad) continue;
             const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
-            float g[3];
-            g[0] = 0.5f * (load(dt, row + (ptrdiff_t)(ip - oi) * si) - load(dt, row + (ptrdiff_t)(im - oi) * si));
-            g[1] = 0.5f * (load(dt, rjp + o) - load(dt, rjm + o));
-            g[2] = 0.5f * (load(dt, rkp + o) - load(dt, rkm + o));
-            t[1 + ia] = g[0];
-            t[1 + ja] = g[1];
-            t[1 + ka] = g[2];
+            t[1 + ia] = 0.5f * (load(dt, row + (ptrdiff_t)(ip - oi) * si) - load(dt, row + (ptrdiff_t)(im - oi) * si));
+            t[1 + ja] = 0.5f * (load(dt, rjp + o) - load(dt, rjm + o));
+            t[1 + ka] = 0.5f * (load(dt, rkp + o) - load(dt, rkm + o));
         }
     }
 }
@@ -148,11 +179,13 @@ static void sw_thread(void *arg, int t, int nt)
     const int vb1 = out->y + (int)((long long)out->h * (t + 1) / nt);
     if (vb1 <= vb0) return;
     float *tab = J->scratch[t];
+    int *span = (int *)(tab + J->scratch_floats);
     const float ert = J->cls.ert;
     const int use_ert = ert < 1.0f;
     const double ek = f->eye[ka];
     const double dk_world = persp ? ((double)f->kfront - ek) * f->spacing[ka] : 0.0;
     const double inv_dk = persp ? 1.0 / fabs((double)f->kfront - ek) : 0.0;
+    const float e_par = J->e_const;
     const int k_first = f->kstep > 0 ? b->lo[ka] : b->hi[ka] - 1;
     const int nsl = b->hi[ka] - b->lo[ka];
     for (int n = 0; n < nsl; n++) {
@@ -173,20 +206,37 @@ static void sw_thread(void *arg, int t, int nt)
         const int jc0 = cell_of((qa - tv) * inv_s, b->lo[ja], b->hi[ja], nj);
         const int jc1 = cell_of((qb - 1 - tv) * inv_s, b->lo[ja], b->hi[ja], nj);
         const int tw = ic1 - ic0 + 2;
-        if ((size_t)tw * (size_t)(jc1 - jc0 + 2) * 4 > J->scratch_floats) continue; /* cannot happen */
-        precompute(J, k, ic0, ic1 + 1, jc0, jc1 + 1, tab);
+        precompute(J, k, ic0, ic1 + 1, jc0, jc1 + 1, tab, span);
         for (int v = qa; v < qb; v++) {
             const double y = (v - tv) * inv_s;
-            const int j0 = cell_of(y, b->lo[ja], b->hi[ja], nj);
+            int j0 = cell_of(y, b->lo[ja], b->hi[ja], nj);
+            if (j0 < jc0) j0 = jc0; /* rounding: stay inside the precomputed region */
+            if (j0 > jc1) j0 = jc1;
+            const int r = j0 - jc0;
+            /* cells with an active corner in this pair of voxel rows */
+            int clo = span[2 * r] < span[2 * r + 2] ? span[2 * r] : span[2 * r + 2];
+            int chi = span[2 * r + 1] > span[2 * r + 3] ? span[2 * r + 1] : span[2 * r + 3];
+            if (clo > chi) continue;
+            clo -= 1;
+            int ua = (int)floor(clo * s + tu), ub = (int)ceil((chi + 1) * s + tu) + 1;
+            if (ua < pa) ua = pa;
+            if (ub > pb) ub = pb;
+            if (ua >= ub) continue;
             const float fy = (float)(y - j0);
-            const float *r0 = tab + (size_t)(j0 - jc0) * tw * 4, *r1 = r0 + (size_t)tw * 4;
-            float *px = out->rgba + (size_t)(v - out->y) * out->stride + 4 * (size_t)(pa - out->x);
-            double x = (pa - tu) * inv_s;
+            const float *r0 = tab + (size_t)r * tw * 4, *r1 = r0 + (size_t)tw * 4;
+            float *px = out->rgba + (size_t)(v - out->y) * out->stride + 4 * (size_t)(ua - out->x);
+            double x = (ua - tu) * inv_s;
             double dyw = 0;
             if (persp) dyw = (v - f->off_v - f->eye[ja]) * f->spacing[ja];
-            for (int u = pa; u < pb; u++, px += 4, x += inv_s) {
+            for (int u = ua; u < ub; u++, px += 4, x += inv_s) {
                 if (use_ert && px[3] >= ert) continue;
-                const int i0 = cell_of(x, b->lo[ia], b->hi[ia], ni);
+                /* x > -1, so truncation is floor where it matters; the region
+                 * [ic0, ic1] holds cell_of of the row's exact end positions
+                 * (within the box's and domain's cells), and the incremental x
+                 * may round across a cell boundary at the row's ends */
+                int i0 = (int)x;
+                if (i0 < ic0) i0 = ic0;
+                if (i0 > ic1) i0 = ic1;
                 const float fx = (float)(x - i0);
                 const float *c00 = r0 + 4 * (i0 - ic0), *c10 = c00 + 4;
                 const float *c01 = r1 + 4 * (i0 - ic0), *c11 = c01 + 4;
@@ -203,7 +253,7 @@ static void sw_thread(void *arg, int t, int nt)
                     const double dxw = (u - f->off_u - f->eye[ia]) * f->spacing[ia];
                     e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
                 } else {
-                    e = (float)f->sample_dist;
+                    e = e_par;
                 }
                 float smp[4];
                 if (spsw__shade(&J->cls, &pos, a, g, e, smp) <= 0.0f) continue;
@@ -281,12 +331,29 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
      * needs more voxel rows than the box has) */
     const int bi = box->hi[f->iaxis] - box->lo[f->iaxis] + 3, bj = box->hi[f->jaxis] - box->lo[f->jaxis] + 3;
     J.scratch_floats = (size_t)bi * (size_t)bj * 4;
+    const size_t scratch_bytes = J.scratch_floats * sizeof(float) + (size_t)(bj + 2) * 2 * sizeof(int);
+    /* Parallel projection: every sample is one slice spacing apart, so the
+     * opacity correction is folded into a copy of the table once per call. */
+    J.e_const = (float)f->sample_dist;
+    if (f->camera.projection == SPSW_PARALLEL && !J.cls.grad_ramp) {
+        J.atab = spsw__alloc(&r->alloc, sizeof(float) * (size_t)J.cls.entries);
+        if (!J.atab) return SPSW_ENOMEM;
+        const double e = f->sample_dist;
+        for (int i = 0; i < J.cls.entries; i++) {
+            double a = r->tf->table[4 * i + 3];
+            J.atab[i] = (float)(a >= 1.0 ? 1.0 : -expm1(e * log1p(-a)));
+        }
+        J.cls.atab = J.atab;
+        J.cls.astride = 1;
+        J.e_const = 1.0f;
+    }
     float *scr[256];
     J.scratch = scr;
     for (int t = 0; t < nt; t++) {
-        scr[t] = spsw__alloc(&r->alloc, J.scratch_floats * sizeof(float));
+        scr[t] = spsw__alloc(&r->alloc, scratch_bytes);
         if (!scr[t]) {
             for (int q = 0; q < t; q++) spsw__free(&r->alloc, scr[q]);
+            spsw__free(&r->alloc, J.atab);
             spsw__renderer_error(r, "out of memory for %zu bytes of slice scratch", J.scratch_floats * 4);
             return SPSW_ENOMEM;
         }
@@ -294,5 +361,6 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     }
     rc = spsw__parallel(nt, sw_thread, &J);
     for (int t = 0; t < nt; t++) spsw__free(&r->alloc, scr[t]);
+    spsw__free(&r->alloc, J.atab);
     return rc;
 }

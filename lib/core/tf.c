@@ -227,9 +227,16 @@ int spsw__classify_init(spsw__classify_t *c, const spsw_tf_t *tf, const spsw_sha
 {
     memset(c, 0, sizeof *c);
     c->table = tf->table;
+    c->atab = tf->table + 3;
+    c->astride = 4;
     c->entries = tf->entries;
     c->vmin = (float)tf->vmin;
     c->scale = (float)((tf->entries - 1) / (tf->vmax - tf->vmin));
+    /* Leading run of zero opacity: a lookup at index < first_nz - 1 interpolates
+     * two zero entries.  Keep a margin of one entry against float rounding. */
+    int first_nz = 0;
+    while (first_nz < tf->entries && tf->table[4 * first_nz + 3] <= 0.0f) first_nz++;
+    c->lead_thresh = first_nz >= 3 ? (float)(tf->vmin + (first_nz - 2) / (double)c->scale) : -INFINITY;
     c->grad_ramp = tf->g_hi > tf->g_lo;
     c->g_lo = (float)tf->g_lo;
     c->g_inv = c->grad_ramp ? (float)(1.0 / (tf->g_hi - tf->g_lo)) : 0.0f;
