@@ -527,12 +527,14 @@ static int run_fig8(const opts_t *o)
         }
     }
 
-    for (int m = 0; m < 2 && rc >= 0; m++) {
-        const int ray = m == 1;
-        if ((ray && !o->do_rc) || (!ray && !o->do_sw)) continue;
-        c.method = ray ? "raycast" : "shearwarp";
-        const int frames = ray ? o->rc_frames : o->frames;
-        for (int ni = 0; ni < o->nnodes && rc >= 0; ni++) {
+    /* node counts outer, methods inner: both sides of a ratio are measured
+     * close together in time */
+    for (int ni = 0; ni < o->nnodes && rc >= 0; ni++) {
+        for (int m = 0; m < 2 && rc >= 0; m++) {
+            const int ray = m == 1;
+            if ((ray && !o->do_rc) || (!ray && !o->do_sw)) continue;
+            c.method = ray ? "raycast" : "shearwarp";
+            const int frames = ray ? o->rc_frames : o->frames;
             const int n = o->nodes[ni];
             spsw_partition_t *p = NULL;
             rc = spsw_partition_create(&p, d.domain, n, NULL);

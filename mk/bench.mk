@@ -25,7 +25,11 @@ $(BUILD)/bin/spsw-bench: bench/spsw-bench.c $(BENCH_DEPS)
 	$(CC) $(CPPFLAGS) $(BENCH_CFLAGS) $(BENCH_ZMQ_CFLAGS) $(CFLAGS) -o $@ bench/spsw-bench.c $(BENCH_COMMON) \
 	  $(BENCH_ZMQ_LIBS) $(BENCH_LIBS)
 
-BENCH_BINS := $(BUILD)/bin/spsw-bench
+$(BUILD)/bin/spsw-bench-rsswrap: bench/rss-wrap.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ bench/rss-wrap.c $(ALL_LDFLAGS)
+
+BENCH_BINS := $(BUILD)/bin/spsw-bench $(BUILD)/bin/spsw-bench-rsswrap
 ifeq ($(HAVE_VOLPACK),1)
 $(BUILD)/bin/spsw-bench-volpack: bench/bench-volpack.c $(BENCH_DEPS)
 	@mkdir -p $(dir $@)
@@ -60,3 +64,4 @@ bench-quick: setup
 # tables; no plots, no timing thresholds.
 bench-smoke: $(BENCH_BINS)
 	timeout 300 $(BENCH_RUN) --smoke --out $(BUILD)/bench-smoke
+RUN_TEST_HOOKS += bench-smoke
