@@ -359,6 +359,7 @@ NET_API = {
     "spsw_server_set_warp": (c_int, [ServerP, WARP_FN, c_void_p], _SRV),
     "spsw_server_render_frame": (c_int, [ServerP, POINTER(CameraStruct), _fltP, _u8P, c_size_t,
                                          POINTER(ServerFrameStats)], _SRV),
+    "spsw_server_poll": (c_int, [ServerP, c_int], _SRV),
     "spsw_server_last_base": (c_int, [ServerP, POINTER(_plP), POINTER(_fP)], _SRV),
     "spsw_server_stop": (c_int, [ServerP], _SRV),
     "spsw_server_errmsg": (c_char_p, [ServerP], None),

@@ -264,7 +264,9 @@ class LayerUnavailable(RuntimeError):
 
 
 def load_layer(stem, table, what, header):
-    """Load lib<stem> (an optional layer), declare `table` on it, cache it."""
+    """Load lib<stem> (an optional layer), declare `table` on it, cache it.
+    Functions the library lacks (older than the header) are listed in
+    ``lib._missing``; calling them raises LayerUnavailable (see need())."""
     if stem in _layers:
         lib = _layers[stem]
         if isinstance(lib, Exception):
@@ -279,13 +281,29 @@ def load_layer(stem, table, what, header):
         _layers[stem] = err
         raise err
     lib._name = path
-    declare(lib, table)
+    lib._missing = set(declare(lib, table, missing_ok=True))
     _layers[stem] = lib
     return lib
+
+
+def need(lib, name):
+    """The function `name` of a layer library, or LayerUnavailable when the
+    built library is older than this package."""
+    if name in getattr(lib, "_missing", ()):
+        raise LayerUnavailable("%s lacks %s: rebuild it (make)" % (lib._name, name))
+    return getattr(lib, name)
 
 
 def as_bytes_path(path):
     return os.fsencode(os.fspath(path))
 
 
-__all__ = ["core", "Error", "LayerUnavailable"]
+# The struct mirrors and enums are re-exported from _cdefs for the other modules.
+__all__ = ["core", "Error", "LayerUnavailable", "load_layer", "need", "declare", "errbuf",
+           "as_bytes_path", "libc_free", "CORE_PATH", "SOURCE_ROOT", "API_MAJOR",
+           "CORE_API", "CORE_STRUCTS", "PLAIN", "RENDERER", "WARP_FN", "Allocator",
+           "BoxStruct", "CameraStruct", "FactorStruct", "KdNode", "PartitionP", "PlaneStruct",
+           "ReadOpts", "Rect", "RenderOpts", "RendererP", "SPSW_F32", "SPSW_PARALLEL",
+           "SPSW_PERSPECTIVE", "SPSW_RAYCAST", "SPSW_SHEARWARP", "SPSW_U16", "SPSW_U8",
+           "Shading", "Stats", "TfInfo", "TfP", "TfPoint", "VolumeDesc", "VolumeP", "_fltP",
+           "_u8P"]

@@ -58,6 +58,35 @@ def _stats(lib, fn, ptr):
     return {k: int(getattr(st, k)) for k, _ in _cdefs.NetStats._fields_}
 
 
+_CURVE_KEYS = ("server_public", "server_secret", "client_public", "client_secret")
+
+
+def _curve(curve, opts_curve):
+    """Fill spsw_net_curve_t from a dict of Z85 keys; returns the bytes kept
+    alive by the caller."""
+    if curve is None:
+        return ()
+    if not isinstance(curve, dict):
+        raise TypeError("curve must be a dict with keys %s, got %r" % (", ".join(_CURVE_KEYS),
+                                                                      curve))
+    unknown = set(curve) - set(_CURVE_KEYS)
+    if unknown:
+        raise ValueError("unknown curve keys %s (use %s)" % (sorted(unknown),
+                                                            ", ".join(_CURVE_KEYS)))
+    keep = []
+    for k in _CURVE_KEYS:
+        v = curve.get(k)
+        if v is None:
+            continue
+        if isinstance(v, str):
+            v = v.encode()
+        if not isinstance(v, bytes) or len(v) != 40:
+            raise ValueError("curve %s must be a 40-character Z85 key" % k)
+        keep.append(v)
+        setattr(opts_curve, k, v)
+    return tuple(keep)
+
+
 def _timeout(v, what):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
         raise TypeError("%s must be an integer number of milliseconds, got %r" % (what, v))
@@ -73,13 +102,15 @@ class Server:
     ``endpoint`` for the bound port, start the nodes (:meth:`Node.spawn`, or
     :class:`Node` objects in threads), then :meth:`start` and
     :meth:`render`.  ``tf=None``: the CLI's default for the volume.
-    ``log(level, line)`` receives the library's log lines.  Closing the
+    ``log(level, line)`` receives the library's log lines; ``curve`` is a
+    dict of Z85 keys (server_public, server_secret, client_public,
+    client_secret; see spsw_net_curve_t) for CURVE security.  Closing the
     server (or leaving its ``with`` block) sends STOP to the nodes.
     """
 
     def __init__(self, volume, nodes, bind="tcp://127.0.0.1:*", tf=None, shading=True,
                  ert=1.0, warp="cpu", startup_timeout_ms=60000, frame_timeout_ms=5000,
-                 heartbeat_ms=1000, log=None, log_level="info"):
+                 heartbeat_ms=1000, log=None, log_level="info", curve=None):
         self._ptr = None
         lib = _net()
         if not isinstance(volume, Volume):
@@ -95,6 +126,7 @@ class Server:
         opts.startup_timeout_ms = _timeout(startup_timeout_ms, "startup_timeout_ms")
         opts.frame_timeout_ms = _timeout(frame_timeout_ms, "frame_timeout_ms")
         opts.heartbeat_ms = _timeout(heartbeat_ms, "heartbeat_ms")
+        self._curve = _curve(curve, opts.curve)
         self._log = _log_callback(log)
         opts.log = self._log
         opts.log_level = _level(log_level)
@@ -159,6 +191,12 @@ class Server:
     def start(self):
         """Wait for the nodes to register, assign boxes, send the blocks."""
         self._lib.spsw_server_start(self._handle())
+
+    def poll(self, timeout_ms=0):
+        """Between frames: answer CURVE handshakes and drop what arrives,
+        for timeout_ms (wait here rather than sleep)."""
+        _lib.need(self._lib, "spsw_server_poll")(self._handle(),
+                                                 _timeout(timeout_ms, "timeout_ms"))
 
     def stop(self):
         """Send STOP to every node (idempotent)."""
@@ -271,12 +309,13 @@ class Server:
 class Node:
     """A render node (``spsw_node_t``): ``Node(connect)`` binds its peer
     socket, connects to the server at ``connect`` and registers.  Drive it
-    with :meth:`run` (until the server says STOP) or :meth:`poll`.  The
+    with :meth:`run` (until the server says STOP) or :meth:`poll`;
+    ``curve`` as for :class:`Server` (nodes need the cluster key pair).  The
     calls release the GIL, so nodes can run in Python threads; or start
     them as processes with :meth:`Node.spawn`."""
 
     def __init__(self, connect, listen="tcp://127.0.0.1:*", threads=1,
-                 server_timeout_ms=10000, log=None, log_level="info"):
+                 server_timeout_ms=10000, log=None, log_level="info", curve=None):
         self._ptr = None
         lib = _net()
         if not isinstance(connect, str) or not isinstance(listen, str):
@@ -287,6 +326,7 @@ class Node:
         opts.connect, opts.listen = self._strings
         opts.threads = _posint(threads, "threads")
         opts.server_timeout_ms = _timeout(server_timeout_ms, "server_timeout_ms")
+        self._curve = _curve(curve, opts.curve)
         self._log = _log_callback(log)
         opts.log = self._log
         opts.log_level = _level(log_level)
