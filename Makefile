@@ -84,12 +84,22 @@ $(CORE_A): $(CORE_OBJ)
 	@mkdir -p $(dir $@)
 	rm -f $@ && $(AR) rcs $@ $(CORE_OBJ)
 
-$(BUILD)/lib/spsw.pc: Makefile
-	@mkdir -p $(dir $@)
+# spsw.pc: written for the PREFIX/LIBDIR/INCLUDEDIR in force (again at install).
+define write_pc
 	printf '%s\n' 'prefix=$(PREFIX)' 'libdir=$(LIBDIR)' 'includedir=$(INCLUDEDIR)' '' \
 	  'Name: spsw' 'Description: parallel volume rendering by spatially partitioned shear-warp' \
 	  'Version: $(VERSION)' 'Libs: -L$${libdir} -lspsw' \
-	  'Libs.private: $(LDLIBS_CORE)' 'Cflags: -I$${includedir}' > $@
+	  'Libs.private: $(LDLIBS_CORE)' 'Cflags: -I$${includedir}' > $(1)
+endef
+$(BUILD)/lib/spsw.pc: Makefile
+	@mkdir -p $(dir $@)
+	$(call write_pc,$@)
+
+# Command-line, ABI and install checks of the core (after the cmocka suites).
+RUN_TEST_HOOKS += cli-check
+.PHONY: cli-check
+cli-check: $(BUILD)/bin/spsw-render $(CORE_SO) $(BUILD)/lib/libspsw.so
+	@echo "== cli-check"; BUILD=$(BUILD) sh tests/cli/run.sh
 
 # Layer makefiles (GL warp, ZeroMQ transport, in-situ, bench, python ...).
 -include $(sort $(wildcard mk/*.mk))
@@ -161,7 +171,7 @@ install: all
 	ln -sf $(CORE_SONAME) $(DESTDIR)$(LIBDIR)/libspsw.so
 	install -m 644 $(CORE_A) $(DESTDIR)$(LIBDIR)/
 	for l in $(INSTALL_LIBS); do cp -P $$l $(DESTDIR)$(LIBDIR)/; done
-	install -m 644 $(BUILD)/lib/spsw.pc $(DESTDIR)$(PKGCONFIGDIR)/
+	$(call write_pc,$(DESTDIR)$(PKGCONFIGDIR)/spsw.pc)
 	install -m 755 $(INSTALL_BINS) $(DESTDIR)$(BINDIR)/
 
 uninstall:

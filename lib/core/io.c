@@ -150,12 +150,12 @@ static int read_raw(spsw_volume_t **out, const char *path, const spsw_read_opts_
                     size_t errlen)
 {
     if (!o) {
-        spsw__seterr(err, errlen, "%s: raw file needs dims and dtype", path);
+        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, u16, f32)", path);
         return SPSW_EINVAL;
     }
     size_t elem = spsw_dtype_size(o->dtype);
-    if (!elem) {
-        spsw__seterr(err, errlen, "%s: raw file needs a dtype (u8, u16, f32)", path);
+    if (!elem || o->dims[0] == 0) {
+        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, u16, f32)", path);
         return SPSW_EINVAL;
     }
     size_t bytes;
