@@ -9,6 +9,21 @@
 #include "spsw_gl.h"
 #endif
 
+#ifdef SPSW_HAVE_GL
+/* The GL warp, falling back to the CPU warp for a frame it cannot do (a
+ * visible base plane over the texture limit, a GL error). */
+static int warp_gl_or_cpu(void *user, const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
+                          uint8_t *rgba8, int width, int height, size_t stride)
+{
+    int rc = spsw_glwarp_warp(user, f, base, bg, rgba8, width, height, stride);
+    if (rc < 0) {
+        fprintf(stderr, "warning: %s; this frame is warped on the CPU\n", spsw_glwarp_errmsg(user));
+        rc = spsw_warp_cpu(f, base, bg, rgba8, width, height, stride);
+    }
+    return rc;
+}
+#endif
+
 static void usage(FILE *f)
 {
     fprintf(f,
@@ -73,7 +88,7 @@ int main(int argc, char **argv)
             fprintf(stderr, "warning: OpenGL warp unavailable (%s); using the CPU warp\n", err);
             gl = NULL;
         } else {
-            o.warp = spsw_glwarp_warp;
+            o.warp = warp_gl_or_cpu;
             o.warp_user = gl;
         }
     }

@@ -42,7 +42,8 @@ SPSW_API int spsw_warp_cpu(const spsw_factor_t *f, const spsw_plane_t *base, con
     double Hi[9];
     if (invert3(f->warp, Hi) < 0) return SPSW_EINVAL;
     /* the warp maps the camera's screen; scale if the output size differs */
-    const double sx = (double)f->camera.width / width, sy = (double)f->camera.height / height;
+    const double sx = f->camera.width > 0 ? (double)f->camera.width / width : 1.0;
+    const double sy = f->camera.height > 0 ? (double)f->camera.height / height : 1.0;
     const float b0 = bg ? bg[0] * bg[3] : 0, b1 = bg ? bg[1] * bg[3] : 0, b2 = bg ? bg[2] * bg[3] : 0,
                 b3 = bg ? bg[3] : 0;
     const int empty = base->w == 0 || base->h == 0;
