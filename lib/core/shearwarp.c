@@ -65,6 +65,7 @@ SPSW_API const char *spsw_renderer_errmsg(const spsw_renderer_t *r)
 }
 
 /* ---------------------------------------------------------------- kernel */
+#define SW_CHUNK 16 /* footprint rows per unit of work */
 typedef struct {
     const spsw_volume_t *v;
     const spsw_factor_t *f;
@@ -174,10 +175,10 @@ static void sw_thread(void *arg, int t, int nt)
     const int ia = f->iaxis, ja = f->jaxis, ka = f->axis;
     const int ni = f->domain[ia], nj = f->domain[ja];
     const int persp = f->camera.projection == SPSW_PERSPECTIVE;
-    /* this thread's band of footprint rows */
-    const int vb0 = out->y + (int)((long long)out->h * t / nt);
-    const int vb1 = out->y + (int)((long long)out->h * (t + 1) / nt);
-    if (vb1 <= vb0) return;
+    /* this thread's rows: chunks of SW_CHUNK footprint rows, dealt round robin
+     * (results do not depend on the split: every pixel is independent) */
+    const int nchunks = (out->h + SW_CHUNK - 1) / SW_CHUNK;
+    if (t >= nchunks) return;
     float *tab = J->scratch[t];
     int *span = (int *)(tab + J->scratch_floats);
     const float ert = J->cls.ert;
@@ -195,11 +196,15 @@ static void sw_thread(void *arg, int t, int nt)
         int pa, pb, qa, qb;
         spsw__owned_pixels(b->lo[ia], b->hi[ia], ni, s, tu, f->width, &pa, &pb);
         spsw__owned_pixels(b->lo[ja], b->hi[ja], nj, s, tv, f->height, &qa, &qb);
-        if (qa < vb0) qa = vb0;
-        if (qb > vb1) qb = vb1;
         if (pa < out->x) pa = out->x;
         if (pb > out->x + out->w) pb = out->x + out->w;
         if (pb <= pa || qb <= qa) continue;
+        const int qa_slice = qa, qb_slice = qb;
+        for (int ch = t; ch < nchunks; ch += nt) {
+        const int vb0 = out->y + ch * SW_CHUNK, vb1 = vb0 + SW_CHUNK;
+        qa = qa_slice < vb0 ? vb0 : qa_slice;
+        qb = qb_slice > vb1 ? vb1 : qb_slice;
+        if (qb <= qa) continue;
         const double inv_s = 1.0 / s;
         const int ic0 = cell_of((pa - tu) * inv_s, b->lo[ia], b->hi[ia], ni);
         const int ic1 = cell_of((pb - 1 - tu) * inv_s, b->lo[ia], b->hi[ia], ni);
@@ -264,6 +269,7 @@ static void sw_thread(void *arg, int t, int nt)
                 px[3] += tr * smp[3];
             }
         }
+        } /* chunks */
     }
 }
 
@@ -326,7 +332,7 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     if (rc < 0) return rc;
     J.need_grad = J.cls.shade || J.cls.grad_ramp;
     int nt = r->threads;
-    if (nt > fp.h) nt = fp.h;
+    if (nt > (fp.h + SW_CHUNK - 1) / SW_CHUNK) nt = (fp.h + SW_CHUNK - 1) / SW_CHUNK;
     /* scratch: one slice of the box plus a margin (scale <= 1 so a band never
      * needs more voxel rows than the box has) */
     const int bi = box->hi[f->iaxis] - box->lo[f->iaxis] + 3, bj = box->hi[f->jaxis] - box->lo[f->jaxis] + 3;
