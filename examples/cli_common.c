@@ -20,6 +20,7 @@ void spsw_cli_defaults(spsw_cli_t *c)
     c->threads = 1;
     c->background[3] = 1.0f;
     c->up_axis = SPSW_AXIS_POS_Z;
+    c->zoom = 1.0;
 }
 
 static int parse_double(const char *s, double *out)
@@ -66,7 +67,7 @@ int spsw_cli_parse_common(spsw_cli_t *c, int argc, char **argv, int *i)
     static const char *with_value[] = {"--volume", "--synthetic", "--dims", "--dtype", "--header-bytes",
                                        "--spacing", "--size", "--parts", "--azimuth", "--elevation",
                                        "--distance", "--perspective", "--ert", "--tf", "--out",
-                                       "--method", "--step", "--warp", "--threads", "--background", "--up", NULL};
+                                       "--method", "--step", "--warp", "--threads", "--background", "--up", "--zoom", NULL};
     int needs = 0;
     for (int k = 0; with_value[k]; k++)
         if (!strcmp(o, with_value[k])) needs = 1;
@@ -134,6 +135,9 @@ int spsw_cli_parse_common(spsw_cli_t *c, int argc, char **argv, int *i)
     } else if (!strcmp(o, "--warp")) {
         if (strcmp(v, "gl") && strcmp(v, "cpu")) goto bad;
         c->warp = v;
+    } else if (!strcmp(o, "--zoom")) {
+        if (parse_double(v, &d) || !(d > 0.01 && d < 100)) goto bad;
+        c->zoom = d;
     } else if (!strcmp(o, "--up")) {
         static const char *ax[] = {"x", "y", "z", "-x", "-y", "-z"};
         int found = -1;
@@ -184,6 +188,7 @@ void spsw_cli_print_common_help(FILE *f)
             "  --up x|y|z|-x|-y|-z    world axis that points up on screen (default z; brainsmall.den: -y)\n"
             "  --distance D           eye distance from the centre, world units (default: fit)\n"
             "  --perspective FOV_DEG  perspective projection with this vertical field of view (default parallel)\n"
+            "  --zoom Z               magnify by Z about the screen centre (default 1: the bounding sphere fits)\n"
             "Rendering:\n"
             "  --method shearwarp|raycast   renderer (default shearwarp)\n"
             "  --step S               ray-casting step in voxels (default 0.5)\n"
@@ -248,6 +253,7 @@ int spsw_cli_camera(const spsw_cli_t *c, const spsw_volume_t *vol, double azimut
     spsw_volume_get_desc(vol, &d);
     int rc = spsw_camera_orbit_axis(cam, d.domain, d.spacing, c->up_axis, azimuth, c->elevation,
                                     c->distance, c->fov, c->width, c->height);
+    if (rc == 0 && c->zoom != 1.0) rc = spsw_camera_zoom(cam, c->zoom);
     if (rc < 0) fprintf(stderr, "error: camera: %s\n", spsw_strerror(rc));
     return rc;
 }

@@ -28,6 +28,7 @@ typedef struct spsw_cli {
     float background[4];       /* --background R,G,B[,A] (default 0,0,0,1) */
     int no_shading;            /* --no-shading */
     int up_axis;               /* --up x|y|z|-x|-y|-z (default z) */
+    double zoom;               /* --zoom Z (default 1) */
 } spsw_cli_t;
 
 void spsw_cli_defaults(spsw_cli_t *c);

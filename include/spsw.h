@@ -309,6 +309,11 @@ SPSW_API int spsw_camera_orbit(spsw_camera_t *cam, const int domain[3], const do
                                double azimuth, double elevation, double distance, double fov_deg,
                                int width, int height);
 
+/** Magnify the view by `factor` (> 0) about the screen centre: parallel
+ *  projection divides ortho_height, perspective narrows the field of view
+ *  (tan(fov/2) / factor).  The eye does not move. */
+SPSW_API int spsw_camera_zoom(spsw_camera_t *cam, double factor);
+
 /** Up axes of spsw_camera_orbit_axis. */
 enum {
     SPSW_AXIS_POS_X = 0, SPSW_AXIS_POS_Y = 1, SPSW_AXIS_POS_Z = 2,

@@ -11,7 +11,7 @@ if [ ! -f "$DATA" ]; then
 fi
 mkdir -p "$OUT"
 rm -f "$OUT"/frame_*.png
-VIEW="--volume $DATA --up -y --elevation 10 --azimuth 0 --size 512x512"
+VIEW="--volume $DATA --up -y --elevation 10 --azimuth 0 --zoom 1.6 --size 512x512"
 if [ -x "$BUILD/bin/spsw-server" ] && [ -x "$BUILD/bin/spsw-node" ]; then
   echo "demo: spsw-server --spawn --nodes 4: 36 frames of a rotation (10 degrees apart)"
   "$BUILD/bin/spsw-server" $VIEW --bind tcp://127.0.0.1:0 --nodes 4 --spawn \

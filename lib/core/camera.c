@@ -111,6 +111,20 @@ SPSW_API int spsw_camera_orbit(spsw_camera_t *cam, const int domain[3], const do
                                   width, height);
 }
 
+SPSW_API int spsw_camera_zoom(spsw_camera_t *cam, double factor)
+{
+    if (!cam || !(factor > 0) || !isfinite(factor)) return SPSW_EINVAL;
+    if (cam->projection == SPSW_PERSPECTIVE) {
+        double t = tan(0.5 * cam->fov_deg * M_PI / 180.0) / factor;
+        double fov = 2.0 * atan(t) * 180.0 / M_PI;
+        if (!(fov > 0 && fov < 170)) return SPSW_ERANGE;
+        cam->fov_deg = fov;
+    } else {
+        cam->ortho_height /= factor;
+    }
+    return SPSW_OK;
+}
+
 /* ---------------------------------------------------------------- factor */
 static void slice_xform(const spsw_factor_t *f, int k, double *s, double *tu, double *tv)
 {
