@@ -132,7 +132,8 @@ typedef struct spsw_server_opts {
                                      a free port, see spsw_server_endpoint) */
     int nodes;                    /* N >= 1 */
     const spsw_volume_t *volume;  /* file mode: borrowed until spsw_server_start
-                                     returns; must hold the whole domain */
+                                     returns; must hold the whole domain.  NULL: in
+                                     situ (nodes from spsw_node_create_insitu) */
     int startup_timeout_ms;       /* registration + distribution; default 60000; <0 = forever */
     int frame_timeout_ms;         /* deadline of one frame; default 5000 */
     int heartbeat_ms;             /* ping idle nodes this often; default 1000 */
@@ -248,6 +249,23 @@ SPSW_API void spsw_node_opts_default(spsw_node_opts_t *o);
 /** Create a node: bind its peer socket, connect to the server and send
  *  REGISTER.  Errors: SPSW_EINVAL, SPSW_ENET (bind/connect), SPSW_ENOMEM. */
 SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char *err, size_t errlen);
+/**
+ * In situ: a node that renders a block the caller already holds (a
+ * simulation rank's array with its halo), in place, without a copy.
+ * block wraps the array (spsw_volume_create without copy, with offset =
+ * the array's global start and domain = the global grid); owned is the box
+ * the rank owns (no halo), inside the array.  The server must be in in-situ
+ * mode (opts.volume NULL): it builds the compositing tree from the boxes
+ * all nodes declare (spsw_partition_from_boxes) and refuses, naming the
+ * nodes, a decomposition with a gap or overlap or a halo thinner than the
+ * ghost range ([lo-1, hi+1] of the owned box, clipped to the domain).
+ * block must outlive the node; a new time step is spsw_volume_set_data on
+ * it between polls (frames render whatever it points at when their camera
+ * arrives).  Errors as spsw_node_create, SPSW_EINVAL (owned not inside block).
+ */
+SPSW_API int spsw_node_create_insitu(spsw_node_t **out, const spsw_node_opts_t *o,
+                                     const spsw_volume_t *block, const spsw_box_t *owned, char *err,
+                                     size_t errlen);
 SPSW_API void spsw_node_destroy(spsw_node_t *n);
 
 /** The bound peer endpoint with its real port; owned by n. */

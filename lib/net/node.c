@@ -33,6 +33,8 @@ struct spsw_node {
     uint8_t *block;
     uint64_t block_got;
     spsw_volume_t *vol;
+    const spsw_volume_t *insitu; /* borrowed block (in situ), else NULL */
+    spsw_box_t insitu_owned;
     spsw_renderer_t *r;
     spsw_tf_t *tf;
     uint32_t tf_serial;
@@ -153,11 +155,22 @@ static void send_error(spsw_node_t *n, uint32_t frame, int code, const char *msg
     if (!n->w.err) send_srv(n, n->w.p, n->w.len);
 }
 
-SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char *err, size_t errlen)
+static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_volume_t *block,
+                       const spsw_box_t *owned, char *err, size_t errlen)
 {
     if (err && errlen) err[0] = '\0';
     if (!out || !o || !o->connect) return SPSW_EINVAL;
     *out = NULL;
+    spsw_volume_desc_t bd;
+    if (block) {
+        if (!owned || spsw_volume_get_desc(block, &bd) != 0) return SPSW_EINVAL;
+        for (int i = 0; i < 3; i++)
+            if (owned->lo[i] < bd.offset[i] || owned->hi[i] > bd.offset[i] + bd.dims[i] ||
+                owned->lo[i] >= owned->hi[i]) {
+                if (err) snprintf(err, errlen, "the owned box is not inside the attached array");
+                return SPSW_EINVAL;
+            }
+    }
     if (o->alloc && (!o->alloc->alloc || !o->alloc->free)) return SPSW_EINVAL;
     if (strlen(o->connect) >= 256 || (o->listen && strlen(o->listen) >= 250)) return SPSW_EINVAL;
     spsw_node_t *n = o->alloc ? o->alloc->alloc(o->alloc->opaque, sizeof *n) : malloc(sizeof *n);
@@ -179,6 +192,10 @@ SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char
     n->t_created = spsw__now_ms();
     n->as.index = SPSW__SENDER_NONE;
     snprintf(n->connect, sizeof n->connect, "%s", o->connect);
+    if (block) {
+        n->insitu = block;
+        n->insitu_owned = *owned;
+    }
     int rc = 0;
     if (o->zmq_context) {
         n->ctx = o->zmq_context;
@@ -233,6 +250,17 @@ SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char
         for (char *c = m.host; *c; c++)
             if (*c < 0x20 || *c > 0x7e) *c = '?';
         snprintf(m.endpoint, sizeof m.endpoint, "%s", n->endpoint);
+        if (block) {
+            m.flags = SPSW__REG_INSITU;
+            m.owned = *owned;
+            for (int i = 0; i < 3; i++) {
+                m.array.lo[i] = bd.offset[i];
+                m.array.hi[i] = bd.offset[i] + bd.dims[i];
+                m.domain[i] = bd.domain[i];
+                m.spacing[i] = bd.spacing[i] > 0 ? bd.spacing[i] : 1.0;
+            }
+            m.dtype = (uint8_t)bd.dtype;
+        }
         n->w.len = 0;
         spsw__enc_register(&n->w, &m);
         rc = n->w.err ? n->w.err : send_srv(n, n->w.p, n->w.len);
@@ -244,6 +272,32 @@ SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char
     }
     spsw__log(&n->net, SPSW_LOG_INFO, "listening on %s, registering with %s", n->endpoint, o->connect);
     *out = n;
+    return 0;
+}
+
+SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char *err, size_t errlen)
+{
+    return node_create(out, o, NULL, NULL, err, errlen);
+}
+
+SPSW_API int spsw_node_create_insitu(spsw_node_t **out, const spsw_node_opts_t *o,
+                                     const spsw_volume_t *block, const spsw_box_t *owned, char *err,
+                                     size_t errlen)
+{
+    if (!block || !owned) return SPSW_EINVAL;
+    return node_create(out, o, block, owned, err, errlen);
+}
+
+static int become_ready(spsw_node_t *n)
+{
+    int rc = spsw_renderer_create(&n->r, n_al(n));
+    if (!rc) rc = spsw_renderer_set_threads(n->r, n->threads);
+    if (rc) return nfail(n, rc, "cannot create the renderer: %s", spsw_strerror(rc));
+    n->state = ST_READY;
+    n->w.len = 0;
+    spsw__enc_simple(&n->w, SPSW__MSG_READY, 0, n->as.index);
+    rc = n->w.err ? n->w.err : send_srv(n, n->w.p, n->w.len);
+    if (rc) return nfail(n, rc, "cannot send READY");
     return 0;
 }
 
@@ -259,9 +313,18 @@ static int on_assign(spsw_node_t *n, const spsw__rx_t *rx)
         spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "bad ASSIGN");
         return 0;
     }
+    if ((a.dtype == 0) != (n->insitu != NULL)) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr,
+                   n->insitu ? "ASSIGN with a block for an in-situ node" : "ASSIGN without a block");
+        return 0;
+    }
+    if (n->insitu && memcmp(&a.owned, &n->insitu_owned, sizeof a.owned) != 0) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "ASSIGN of another box than declared");
+        return 0;
+    }
     n->front = n_alloc(n, (size_t)a.kdnodes);
-    n->block = n_alloc(n, a.block_bytes ? (size_t)a.block_bytes : 1);
-    if (!n->block || !n->front) return nfail(n, SPSW_ENOMEM, "out of memory for a block of %llu bytes",
+    n->block = n->insitu ? NULL : n_alloc(n, a.block_bytes ? (size_t)a.block_bytes : 1);
+    if ((!n->block && !n->insitu) || !n->front) return nfail(n, SPSW_ENOMEM, "out of memory for a block of %llu bytes",
                                 (unsigned long long)a.block_bytes);
     if (a.target >= 0) {
         n->out = zmq_socket(n->ctx, ZMQ_DEALER);
@@ -277,6 +340,7 @@ static int on_assign(spsw_node_t *n, const spsw__rx_t *rx)
               a.owned.lo[0], a.owned.hi[0], a.owned.lo[1], a.owned.hi[1], a.owned.lo[2], a.owned.hi[2],
               a.domain[0], a.domain[1], a.domain[2], (unsigned)a.nmerge,
               a.target < 0 ? "the server" : "node ", a.target < 0 ? "" : a.target_endpoint);
+    if (n->insitu) return become_ready(n);
     return 0;
 }
 
@@ -309,14 +373,8 @@ static int on_block(spsw_node_t *n, const spsw__rx_t *rx)
     d.data = n->block;
     int rc = spsw_volume_create(&n->vol, &d, n_al(n));
     if (rc) return nfail(n, rc, "cannot wrap the received block: %s", spsw_strerror(rc));
-    rc = spsw_renderer_create(&n->r, n_al(n));
-    if (!rc) rc = spsw_renderer_set_threads(n->r, n->threads);
-    if (rc) return nfail(n, rc, "cannot create the renderer: %s", spsw_strerror(rc));
-    n->state = ST_READY;
-    n->w.len = 0;
-    spsw__enc_simple(&n->w, SPSW__MSG_READY, 0, n->as.index);
-    rc = n->w.err ? n->w.err : send_srv(n, n->w.p, n->w.len);
-    if (rc) return nfail(n, rc, "cannot send READY");
+    rc = become_ready(n);
+    if (rc) return rc;
     spsw__log(&n->net, SPSW_LOG_DEBUG, "block of %llu bytes received", (unsigned long long)total);
     return 0;
 }
@@ -491,7 +549,8 @@ static int on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     spsw_rect_t fp;
     rc = spsw_box_footprint(&n->f, &n->as.owned, &fp);
     if (!rc) rc = plane_new(n, &n->acc, &fp);
-    if (!rc && n->acc.w > 0) rc = spsw_render_box(n->r, n->vol, &n->f, &n->as.owned, &n->acc);
+    if (!rc && n->acc.w > 0)
+        rc = spsw_render_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, &n->acc);
     if (rc) {
         frame_fail(n, rc, "render failed: %s %s", spsw_strerror(rc), spsw_renderer_errmsg(n->r));
         return 0;
@@ -540,9 +599,14 @@ static int handle_server(spsw_node_t *n)
             case SPSW__MSG_ERROR: {
                 int32_t code;
                 char msg[SPSW__STR_MAX + 1];
-                if (spsw__dec_error(rx.payload, rx.plen, &code, msg, sizeof msg) == 0)
+                if (spsw__dec_error(rx.payload, rx.plen, &code, msg, sizeof msg) == 0) {
+                    if (n->state == ST_REGISTERED) { /* refused at registration */
+                        spsw__rx_close(&rx);
+                        n->gone = 1;
+                        return nfail(n, code, "the server refused this node: %s", msg);
+                    }
                     spsw__log(&n->net, SPSW_LOG_ERROR, "server says: %s", msg);
-                else
+                } else
                     spsw__drop(&n->net, SPSW__R_FIELDS, "server", h, "bad ERROR");
                 break;
             }

@@ -301,8 +301,17 @@ void spsw__enc_register(spsw__wbuf_t *w, const spsw__msg_register_t *m)
     spsw__put_str(w, m->host);
     spsw__put_str(w, m->endpoint);
     spsw__put_u32(w, m->flags);
+    if (m->flags & SPSW__REG_INSITU) {
+        spsw__put_box(w, &m->owned);
+        spsw__put_box(w, &m->array);
+        for (int i = 0; i < 3; i++) spsw__put_i32(w, m->domain[i]);
+        for (int i = 0; i < 3; i++) spsw__put_f64(w, m->spacing[i]);
+        spsw__put_u8(w, m->dtype);
+    }
     spsw__msg_finish(w);
 }
+
+static int box_ok(const spsw_box_t *b, const int32_t dom[3]);
 
 int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m)
 {
@@ -313,8 +322,21 @@ int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m)
     spsw__get_str(&r, m->host, sizeof m->host);
     spsw__get_str(&r, m->endpoint, sizeof m->endpoint);
     m->flags = spsw__get_u32(&r);
-    if (r.err || spsw__remaining(&r) != 0 || m->flags != 0 || m->endpoint[0] == '\0')
-        return SPSW__R_FIELDS;
+    if (r.err || (m->flags & ~SPSW__REG_INSITU) || m->endpoint[0] == '\0') return SPSW__R_FIELDS;
+    if (m->flags & SPSW__REG_INSITU) {
+        spsw__get_box(&r, &m->owned);
+        spsw__get_box(&r, &m->array);
+        for (int i = 0; i < 3; i++) m->domain[i] = spsw__get_i32(&r);
+        for (int i = 0; i < 3; i++) m->spacing[i] = spsw__get_f64(&r);
+        m->dtype = spsw__get_u8(&r);
+        if (r.err || spsw_dtype_size((spsw_dtype_t)m->dtype) == 0) return SPSW__R_FIELDS;
+        for (int i = 0; i < 3; i++) {
+            if (m->domain[i] < 2 || m->domain[i] > (1 << 20) || !(m->spacing[i] > 0.0)) return SPSW__R_FIELDS;
+            if (m->array.lo[i] > m->owned.lo[i] || m->array.hi[i] < m->owned.hi[i]) return SPSW__R_FIELDS;
+        }
+        if (!box_ok(&m->owned, m->domain) || !box_ok(&m->array, m->domain)) return SPSW__R_FIELDS;
+    }
+    if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
     return SPSW__OK;
 }
 
@@ -386,11 +408,15 @@ int spsw__dec_assign(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, 
     if (!box_ok(&m->owned, m->domain) || !box_ok(&m->ghost, m->domain)) return SPSW__R_FIELDS;
     for (int i = 0; i < 3; i++)
         if (m->ghost.lo[i] > m->owned.lo[i] || m->ghost.hi[i] < m->owned.hi[i]) return SPSW__R_FIELDS;
-    size_t es = spsw_dtype_size((spsw_dtype_t)m->dtype);
-    if (es == 0) return SPSW__R_FIELDS;
-    uint64_t bytes = es;
-    for (int i = 0; i < 3; i++) bytes *= (uint64_t)(m->ghost.hi[i] - m->ghost.lo[i]);
-    if (bytes != m->block_bytes || bytes > (uint64_t)lim->max_volume_bytes) return SPSW__R_FIELDS;
+    if (m->dtype == 0) { /* in situ: the node holds its block */
+        if (m->block_bytes != 0) return SPSW__R_FIELDS;
+    } else {
+        size_t es = spsw_dtype_size((spsw_dtype_t)m->dtype);
+        if (es == 0) return SPSW__R_FIELDS;
+        uint64_t bytes = es;
+        for (int i = 0; i < 3; i++) bytes *= (uint64_t)(m->ghost.hi[i] - m->ghost.lo[i]);
+        if (bytes != m->block_bytes || bytes > (uint64_t)lim->max_volume_bytes) return SPSW__R_FIELDS;
+    }
     if (m->target < -1 || m->target >= m->nnodes || m->target == m->index) return SPSW__R_FIELDS;
     if (m->target >= 0 && m->target_endpoint[0] == '\0') return SPSW__R_FIELDS;
     if (m->target_kdnode < 0 || m->target_kdnode >= m->kdnodes) return SPSW__R_FIELDS;

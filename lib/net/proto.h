@@ -112,8 +112,15 @@ typedef struct spsw__msg_register {
     uint32_t pid;
     char host[64];
     char endpoint[SPSW__STR_MAX + 1];
-    uint32_t flags; /* must be 0 in protocol version 1 (in situ reserved) */
+    uint32_t flags; /* 0 (file mode) or SPSW__REG_INSITU */
+    /* SPSW__REG_INSITU: the block the node already holds */
+    spsw_box_t owned;      /* the box it owns */
+    spsw_box_t array;      /* the global index range of its array (halo included) */
+    int32_t domain[3];
+    double spacing[3];
+    uint8_t dtype;
 } spsw__msg_register_t;
+#define SPSW__REG_INSITU 1u
 
 #define SPSW__MAX_MERGES 64
 typedef struct spsw__merge {
@@ -127,7 +134,7 @@ typedef struct spsw__msg_assign {
     int32_t domain[3];
     double spacing[3];
     spsw_box_t owned, ghost;
-    uint8_t dtype;          /* spsw_dtype_t of the block that follows */
+    uint8_t dtype;          /* spsw_dtype_t of the block that follows; 0: in situ, no block */
     uint64_t block_bytes;   /* bytes of the ghost box, packed */
     int32_t kdnodes;        /* nodes in the kd tree (front[] length of FRAME) */
     int32_t leaf;           /* this box's kd leaf */

@@ -15,6 +15,8 @@ typedef struct snode {
     int ready;
     spsw_box_t owned, ghost;
     int target; /* -1: root (sends to the server) */
+    int insitu;
+    spsw__msg_register_t decl; /* in situ: what the node declared */
     uint32_t rendered_frame, done_frame;
     double render_ms, merge_ms;
 } snode_t;
@@ -31,6 +33,7 @@ struct spsw_server {
     int nnodes, nreg;
     snode_t *nodes;
     const spsw_volume_t *volume;
+    int insitu;
     int domain[3];
     double spacing[3];
     int startup_timeout_ms, frame_timeout_ms, heartbeat_ms;
@@ -176,9 +179,7 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
             return SPSW_EINVAL;
         }
     } else {
-        if (err) snprintf(err, errlen, "no volume: in-situ mode is not implemented in protocol version 1");
-        spsw_server_destroy(s);
-        return SPSW_EUNSUPPORTED;
+        s->insitu = 1; /* the nodes declare their blocks */
     }
     if (o->zmq_context) {
         s->ctx = o->zmq_context;
@@ -316,6 +317,18 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "bad REGISTER");
         return;
     }
+    if (((m.flags & SPSW__REG_INSITU) != 0) != (s->insitu != 0)) {
+        const char *why = s->insitu ? "this server is in situ: nodes must declare their block "
+                                      "(spsw_node_create_insitu)"
+                                    : "this server sends the volume (file mode): in-situ nodes are refused";
+        spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, why);
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, s->has_alloc ? &s->alloc : NULL);
+        spsw__enc_error(&w, 0, SPSW__SENDER_SERVER, SPSW_ESTATE, why);
+        if (!w.err) spsw__send(&s->net, s->sock, rx->id, rx->idlen, w.p, w.len, spsw__now_ms() + 100);
+        spsw__wbuf_free(&w);
+        return;
+    }
     if (strncmp(m.endpoint, "tcp://", 6) != 0 && strncmp(m.endpoint, "ipc://", 6) != 0 &&
         strncmp(m.endpoint, "inproc://", 9) != 0) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "REGISTER endpoint is not tcp/ipc/inproc");
@@ -327,6 +340,8 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
     nd->pid = (long)m.pid;
     snprintf(nd->host, sizeof nd->host, "%s", m.host);
     snprintf(nd->endpoint, sizeof nd->endpoint, "%s", m.endpoint);
+    nd->insitu = (m.flags & SPSW__REG_INSITU) != 0;
+    nd->decl = m;
     s->nreg++;
     char nm[400];
     spsw__log(&s->net, SPSW_LOG_INFO, "registered %s (%d of %d)", node_name(s, s->nreg - 1, nm, sizeof nm),
@@ -364,12 +379,17 @@ static int build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
         int wlo = a->owned.lo[d] > 0 ? a->owned.lo[d] - 1 : 0;
         if (a->ghost.lo[d] > wlo) a->ghost.lo[d] = wlo;
     }
-    spsw_volume_desc_t vd;
-    spsw_volume_get_desc(s->volume, &vd);
-    a->dtype = (uint8_t)vd.dtype;
-    uint64_t bytes = spsw_dtype_size(vd.dtype);
-    for (int d = 0; d < 3; d++) bytes *= (uint64_t)(a->ghost.hi[d] - a->ghost.lo[d]);
-    a->block_bytes = bytes;
+    if (s->insitu) {
+        a->dtype = 0;
+        a->block_bytes = 0;
+    } else {
+        spsw_volume_desc_t vd;
+        spsw_volume_get_desc(s->volume, &vd);
+        a->dtype = (uint8_t)vd.dtype;
+        uint64_t bytes = spsw_dtype_size(vd.dtype);
+        for (int d = 0; d < 3; d++) bytes *= (uint64_t)(a->ghost.hi[d] - a->ghost.lo[d]);
+        a->block_bytes = bytes;
+    }
     a->kdnodes = s->kdn;
     a->leaf = -1;
     for (int k = 0; k < s->kdn; k++) {
@@ -456,6 +476,91 @@ static void startup_msg(spsw_server_t *s, spsw__rx_t *rx, int *nready)
     spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, "during start-up");
 }
 
+static int box_cmp(const void *pa, const void *pb)
+{
+    const snode_t *a = pa, *b = pb;
+    for (int d = 2; d >= 0; d--)
+        if (a->decl.owned.lo[d] != b->decl.owned.lo[d]) return a->decl.owned.lo[d] < b->decl.owned.lo[d] ? -1 : 1;
+    return 0;
+}
+
+static const char *box_str(const spsw_box_t *b, char *buf, size_t cap)
+{
+    snprintf(buf, cap, "[%d,%d)x[%d,%d)x[%d,%d)", b->lo[0], b->hi[0], b->lo[1], b->hi[1], b->lo[2], b->hi[2]);
+    return buf;
+}
+
+/* Tell every registered node that start-up failed (they exit at once). */
+static void refuse_all(spsw_server_t *s)
+{
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, s->has_alloc ? &s->alloc : NULL);
+    spsw__enc_error(&w, 0, SPSW__SENDER_SERVER, SPSW_EDECOMP, s->errmsg);
+    for (int i = 0; i < s->nreg && !w.err; i++)
+        spsw__send(&s->net, s->sock, s->nodes[i].id, s->nodes[i].idlen, w.p, w.len, spsw__now_ms() + 100);
+    spsw__wbuf_free(&w);
+}
+
+/* In situ: build the tree from the declared boxes, check domain and halos. */
+static int insitu_partition(spsw_server_t *s)
+{
+    char nm[400], nm2[400], b1[96], b2[96];
+    qsort(s->nodes, (size_t)s->nnodes, sizeof(snode_t), box_cmp);
+    const spsw__msg_register_t *d0 = &s->nodes[0].decl;
+    for (int i = 1; i < s->nnodes; i++) {
+        const spsw__msg_register_t *d = &s->nodes[i].decl;
+        if (memcmp(d->domain, d0->domain, sizeof d->domain) != 0 || d->dtype != d0->dtype)
+            return fail(s, SPSW_EDECOMP, "in-situ decomposition refused: %s declares a %dx%dx%d domain of dtype %d, "
+                        "%s a %dx%dx%d domain of dtype %d", node_name(s, i, nm, sizeof nm), d->domain[0],
+                        d->domain[1], d->domain[2], d->dtype, node_name(s, 0, nm2, sizeof nm2), d0->domain[0],
+                        d0->domain[1], d0->domain[2], d0->dtype);
+        for (int k = 0; k < 3; k++)
+            if (d->spacing[k] != d0->spacing[k])
+                return fail(s, SPSW_EDECOMP, "in-situ decomposition refused: %s and %s declare different spacings",
+                            node_name(s, i, nm, sizeof nm), node_name(s, 0, nm2, sizeof nm2));
+    }
+    for (int k = 0; k < 3; k++) {
+        s->domain[k] = d0->domain[k];
+        s->spacing[k] = d0->spacing[k];
+    }
+    spsw_box_t *boxes = s_alloc(s, sizeof(spsw_box_t) * (size_t)s->nnodes);
+    if (!boxes) return fail(s, SPSW_ENOMEM, "out of memory");
+    for (int i = 0; i < s->nnodes; i++) boxes[i] = s->nodes[i].decl.owned;
+    char perr[512] = "";
+    int rc = spsw_partition_from_boxes(&s->part, s->domain, boxes, s->nnodes, s->has_alloc ? &s->alloc : NULL,
+                                       perr, sizeof perr);
+    s_free(s, boxes);
+    if (rc) {
+        /* the core names boxes by index: give the node of each box */
+        char map[600] = "";
+        size_t k = 0;
+        for (int i = 0; i < s->nnodes && k + 80 < sizeof map; i++) {
+            int wr = snprintf(map + k, sizeof map - k, "%sbox %d = node %d (pid %ld) %s", i ? "; " : "", i, i,
+                              s->nodes[i].pid, box_str(&s->nodes[i].decl.owned, b1, sizeof b1));
+            if (wr > 0) k += (size_t)wr;
+        }
+        return fail(s, SPSW_EDECOMP, "in-situ decomposition refused: %s [%s]", perr[0] ? perr : spsw_strerror(rc),
+                    map);
+    }
+    for (int i = 0; i < s->nnodes; i++) {
+        const spsw__msg_register_t *d = &s->nodes[i].decl;
+        spsw_box_t need;
+        spsw_box_ghost(&d->owned, s->domain, &need);
+        for (int k = 0; k < 3; k++) {
+            int want = d->owned.hi[k] + 2 < s->domain[k] ? d->owned.hi[k] + 2 : s->domain[k];
+            if (need.hi[k] < want) need.hi[k] = want;
+        }
+        for (int k = 0; k < 3; k++)
+            if (d->array.lo[k] > need.lo[k] || d->array.hi[k] < need.hi[k])
+                return fail(s, SPSW_EDECOMP, "in-situ decomposition refused: %s: halo too thin: its array %s "
+                            "lacks part of the ghost range %s (one voxel below, two above the owned box %s, "
+                            "clipped to the domain)", node_name(s, i, nm, sizeof nm),
+                            box_str(&d->array, b1, sizeof b1), box_str(&need, b2, sizeof b2),
+                            box_str(&d->owned, nm2, sizeof nm2));
+    }
+    return 0;
+}
+
 SPSW_API int spsw_server_start(spsw_server_t *s)
 {
     if (!s) return SPSW_EINVAL;
@@ -486,10 +591,19 @@ SPSW_API int spsw_server_start(spsw_server_t *s)
         }
     }
     /* 2. partition and assignment */
-    int rc = spsw_partition_create(&s->part, s->domain, s->nnodes, s->has_alloc ? &s->alloc : NULL);
-    if (rc)
-        return fail(s, rc, "cannot partition %dx%dx%d into %d boxes: %s", s->domain[0], s->domain[1],
-                    s->domain[2], s->nnodes, spsw_strerror(rc));
+    int rc;
+    if (s->insitu) {
+        rc = insitu_partition(s);
+        if (rc) {
+            refuse_all(s);
+            return rc;
+        }
+    } else {
+        rc = spsw_partition_create(&s->part, s->domain, s->nnodes, s->has_alloc ? &s->alloc : NULL);
+        if (rc)
+            return fail(s, rc, "cannot partition %dx%dx%d into %d boxes: %s", s->domain[0], s->domain[1],
+                        s->domain[2], s->nnodes, spsw_strerror(rc));
+    }
     s->kdn = spsw_partition_node_count(s->part);
     s->front = s_alloc(s, (size_t)s->kdn);
     if (!s->front) return fail(s, SPSW_ENOMEM, "out of memory");
@@ -518,7 +632,7 @@ SPSW_API int spsw_server_start(spsw_server_t *s)
     size_t chunk = s->net.lim.chunk_bytes;
     uint8_t *blk = NULL;
     size_t blk_cap = 0;
-    for (int i = 0; i < s->nnodes && rc == 0; i++) {
+    for (int i = 0; i < s->nnodes && rc == 0 && !s->insitu; i++) {
         const spsw_box_t *g = &s->nodes[i].ghost;
         spsw_volume_desc_t vd;
         spsw_volume_get_desc(s->volume, &vd);

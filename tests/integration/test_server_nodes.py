@@ -239,3 +239,24 @@ def test_curve(procs, tmp_path):
     assert "wrong protocol version" not in srv.buf  # nothing got through to the message checks
     ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 70], "r.png")
     assert max_diff(os.path.join(str(tmp_path), "c2.png"), ref) <= 1
+
+
+def test_server_silent(procs, tmp_path):
+    """A server that stops answering (SIGSTOP): ZMTP heartbeats time out and
+    the nodes exit after --server-timeout instead of waiting forever."""
+    port = free_port()
+    ep = "tcp://127.0.0.1:%d" % port
+    srv = procs([exe("spsw-server"), "--bind", ep, "--nodes", 2, "--synthetic", "sphere:32", "--size", "64x64",
+                 "--warp", "cpu", "--frames", 1000, "--interval", "0.05", "--out", "z%d.png"])
+    srv.wait_for(r"waiting for 2 nodes", 30)
+    ns = [procs([exe("spsw-node"), "--connect", ep, "--server-timeout", "2"]) for _ in range(2)]
+    srv.wait_for(r"frame 2/1000", 60)
+    srv.p.send_signal(signal.SIGSTOP)
+    try:
+        t0 = time.time()
+        for n in ns:
+            assert n.wait(15) == 1, n.buf
+            assert "gone" in n.buf
+        assert time.time() - t0 < 12
+    finally:
+        srv.p.send_signal(signal.SIGCONT)

@@ -398,6 +398,171 @@ static void test_curve(void **st)
     rig_curve = NULL;
 }
 
+/* ---- in situ: nodes render blocks they hold (slabs along z with a halo) */
+typedef struct irig {
+    spsw_server_t *srv;
+    int n;
+    nthread_t nt[4];
+    spsw_volume_t *blk[4];
+    uint8_t *mem[4];
+    spsw_box_t owned[4];
+    rig_t logs;
+} irig_t;
+
+static void slab(const spsw_volume_t *src, const spsw_box_t *arr, uint8_t *mem)
+{
+    size_t n = (size_t)(arr->hi[0] - arr->lo[0]) * (size_t)(arr->hi[1] - arr->lo[1]) * (size_t)(arr->hi[2] - arr->lo[2]);
+    assert_int_equal(spsw_volume_copy_region(src, arr->lo, arr->hi, mem, n), 0);
+}
+
+/* cuts: z boundaries (n+1 values); halo: voxels of halo on each side;
+ * overlap: make box 1 start one slice early */
+static int irig_up(irig_t *r, const spsw_volume_t *src, int n, const int *cuts, int halo, int overlap)
+{
+    memset(r, 0, sizeof *r);
+    pthread_mutex_init(&r->logs.mu, NULL);
+    r->n = n;
+    spsw_server_opts_t so;
+    spsw_server_opts_default(&so);
+    so.nodes = n;
+    so.volume = NULL;
+    so.frame_timeout_ms = 1500;
+    so.startup_timeout_ms = 10000;
+    so.log = logcb;
+    so.log_user = &r->logs;
+    char err[256];
+    assert_int_equal(spsw_server_create(&r->srv, &so, err, sizeof err), 0);
+    spsw_volume_desc_t sd;
+    spsw_volume_get_desc(src, &sd);
+    for (int i = 0; i < n; i++) {
+        spsw_box_t o = {{0, 0, cuts[i]}, {sd.dims[0], sd.dims[1], cuts[i + 1]}};
+        if (overlap && i == 1) o.lo[2]--;
+        spsw_box_t a = o;
+        a.lo[2] = o.lo[2] - halo > 0 ? o.lo[2] - halo : 0;
+        a.hi[2] = o.hi[2] + halo < sd.dims[2] ? o.hi[2] + halo : sd.dims[2];
+        r->owned[i] = o;
+        r->mem[i] = malloc((size_t)sd.dims[0] * sd.dims[1] * (a.hi[2] - a.lo[2]));
+        slab(src, &a, r->mem[i]);
+        spsw_volume_desc_t d;
+        memset(&d, 0, sizeof d);
+        d.dtype = SPSW_U8;
+        d.dims[0] = sd.dims[0];
+        d.dims[1] = sd.dims[1];
+        d.dims[2] = a.hi[2] - a.lo[2];
+        d.offset[2] = a.lo[2];
+        memcpy(d.domain, sd.dims, sizeof d.domain);
+        d.data = r->mem[i];
+        assert_int_equal(spsw_volume_create(&r->blk[i], &d, NULL), 0);
+        spsw_node_opts_t no;
+        spsw_node_opts_default(&no);
+        no.connect = spsw_server_endpoint(r->srv);
+        no.log = logcb;
+        no.log_user = &r->logs;
+        assert_int_equal(spsw_node_create_insitu(&r->nt[i].node, &no, r->blk[i], &o, err, sizeof err), 0);
+        assert_int_equal(pthread_create(&r->nt[i].th, NULL, node_main, &r->nt[i]), 0);
+    }
+    return spsw_server_start(r->srv);
+}
+
+static void irig_down(irig_t *r)
+{
+    spsw_server_destroy(r->srv);
+    for (int i = 0; i < r->n; i++) {
+        struct timespec ts = {0, 100 * 1000 * 1000};
+        nanosleep(&ts, NULL);
+        atomic_store(&r->nt[i].quit, 1);
+        pthread_join(r->nt[i].th, NULL);
+        spsw_node_destroy(r->nt[i].node);
+        spsw_volume_destroy(r->blk[i]);
+        free(r->mem[i]);
+    }
+    pthread_mutex_destroy(&r->logs.mu);
+}
+
+static void test_insitu(void **st)
+{
+    (void)st;
+    spsw_volume_t *a, *b;
+    assert_int_equal(spsw_volume_synthetic(&a, "sphere", 32, NULL), 0);
+    assert_int_equal(spsw_volume_synthetic(&b, "blobs", 32, NULL), 0);
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    int cuts[4] = {0, 9, 20, 32}; /* uneven slabs */
+    irig_t r;
+    int rc = irig_up(&r, a, 3, cuts, 2, 0);
+    if (rc) fprintf(stderr, "%s\n%s", spsw_server_errmsg(r.srv), r.logs.log);
+    assert_int_equal(rc, 0);
+    assert_int_equal(spsw_server_set_tf(r.srv, tf), 0);
+    uint8_t px[W * H * 4], ref[W * H * 4];
+    spsw_camera_t cam;
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(a, &d);
+    spsw_camera_orbit(&cam, d.domain, d.spacing, 35, 25, 0, 0, W, H);
+    rig_t fake; /* reference() only needs vol */
+    fake.vol = a;
+    assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, px, W * 4, NULL), 0);
+    reference(&fake, &cam, tf, 1, ref);
+    assert_true(max_diff(px, ref, sizeof px) <= 1);
+    /* a new time step: every rank points its block at new data */
+    uint8_t *mem2[3];
+    for (int i = 0; i < 3; i++) {
+        atomic_store(&r.nt[i].hang, 1);
+    }
+    struct timespec ts = {0, 100 * 1000 * 1000};
+    nanosleep(&ts, NULL); /* the node threads are out of spsw_node_poll */
+    for (int i = 0; i < 3; i++) {
+        spsw_volume_desc_t bd;
+        spsw_volume_get_desc(r.blk[i], &bd);
+        spsw_box_t arr = {{bd.offset[0], bd.offset[1], bd.offset[2]},
+                          {bd.offset[0] + bd.dims[0], bd.offset[1] + bd.dims[1], bd.offset[2] + bd.dims[2]}};
+        mem2[i] = malloc((size_t)bd.dims[0] * bd.dims[1] * bd.dims[2]);
+        slab(b, &arr, mem2[i]);
+        assert_int_equal(spsw_volume_set_data(r.blk[i], mem2[i]), 0);
+        atomic_store(&r.nt[i].hang, 0);
+    }
+    assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, px, W * 4, NULL), 0);
+    fake.vol = b;
+    reference(&fake, &cam, tf, 1, ref);
+    assert_true(max_diff(px, ref, sizeof px) <= 1);
+    irig_down(&r);
+    for (int i = 0; i < 3; i++) free(mem2[i]);
+    /* a halo too thin: refused, naming the node; the nodes are told and stop */
+    int cuts2[3] = {0, 16, 32};
+    rc = irig_up(&r, a, 2, cuts2, 0, 0);
+    if (rc != SPSW_EDECOMP || !strstr(spsw_server_errmsg(r.srv), "halo too thin"))
+        fprintf(stderr, "rc %d: %s\n", rc, spsw_server_errmsg(r.srv));
+    assert_int_equal(rc, SPSW_EDECOMP);
+    assert_non_null(strstr(spsw_server_errmsg(r.srv), "halo too thin"));
+    assert_non_null(strstr(spsw_server_errmsg(r.srv), "node 0 (pid"));
+    for (int i = 0; i < 2; i++) {
+        pthread_join(r.nt[i].th, NULL); /* ended by the server's refusal */
+        assert_int_equal(r.nt[i].result, SPSW_EDECOMP);
+        assert_non_null(strstr(spsw_node_errmsg(r.nt[i].node), "refused"));
+        r.nt[i].th = pthread_self(); /* joined */
+    }
+    spsw_server_destroy(r.srv);
+    for (int i = 0; i < 2; i++) {
+        spsw_node_destroy(r.nt[i].node);
+        spsw_volume_destroy(r.blk[i]);
+        free(r.mem[i]);
+    }
+    pthread_mutex_destroy(&r.logs.mu);
+    /* a gap (two slabs that stop at z = 20 of 32) */
+    rc = irig_up(&r, a, 2, cuts, 2, 0);
+    assert_int_equal(rc, SPSW_EDECOMP);
+    assert_non_null(strstr(spsw_server_errmsg(r.srv), "gap"));
+    irig_down(&r);
+    /* overlapping boxes: refused, naming boxes and nodes */
+    rc = irig_up(&r, a, 3, cuts, 2, 1);
+    assert_int_equal(rc, SPSW_EDECOMP);
+    assert_non_null(strstr(spsw_server_errmsg(r.srv), "decomposition refused"));
+    assert_non_null(strstr(spsw_server_errmsg(r.srv), "box 1 = node 1 (pid"));
+    irig_down(&r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(a);
+    spsw_volume_destroy(b);
+}
+
 static void test_api_errors(void **st)
 {
     (void)st;
@@ -409,7 +574,6 @@ static void test_api_errors(void **st)
     so.nodes = 0;
     assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), SPSW_EINVAL);
     so.nodes = 1;
-    assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), SPSW_EUNSUPPORTED); /* no volume */
     spsw_volume_t *v;
     assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     so.volume = v;
@@ -454,7 +618,7 @@ int main(void)
         cmocka_unit_test(test_equal_3),    cmocka_unit_test(test_equal_4),
         cmocka_unit_test(test_tf_change),  cmocka_unit_test(test_hung_node),
         cmocka_unit_test(test_hostile),    cmocka_unit_test(test_volume_bound),
-        cmocka_unit_test(test_curve),
+        cmocka_unit_test(test_curve),      cmocka_unit_test(test_insitu),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

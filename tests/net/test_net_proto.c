@@ -108,7 +108,11 @@ static int dec_reg(const uint8_t *pl, size_t n)
 static void test_register(void **st)
 {
     (void)st;
-    spsw__msg_register_t m = {1234, "host-a", "tcp://127.0.0.1:5000", 0}, g;
+    spsw__msg_register_t m, g;
+    memset(&m, 0, sizeof m);
+    m.pid = 1234;
+    snprintf(m.host, sizeof m.host, "host-a");
+    snprintf(m.endpoint, sizeof m.endpoint, "tcp://127.0.0.1:5000");
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
     spsw__enc_register(&w, &m);
@@ -123,11 +127,39 @@ static void test_register(void **st)
     snprintf(m.host, sizeof m.host, "bad\nhost");
     spsw__enc_register(&w, &m);
     assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
-    /* flags are reserved */
+    /* unknown flags are refused */
     w.len = 0;
     snprintf(m.host, sizeof m.host, "ok");
-    m.flags = 1;
+    m.flags = 2;
     spsw__enc_register(&w, &m);
+    assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    /* in situ: the declared block travels; inconsistent declarations are refused */
+    m.flags = SPSW__REG_INSITU;
+    m.owned = (spsw_box_t){{0, 0, 8}, {16, 16, 16}};
+    m.array = (spsw_box_t){{0, 0, 7}, {16, 16, 16}};
+    m.domain[0] = m.domain[1] = m.domain[2] = 16;
+    m.spacing[0] = m.spacing[1] = m.spacing[2] = 0.5;
+    m.dtype = SPSW_F32;
+    w.len = 0;
+    spsw__enc_register(&w, &m);
+    assert_int_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    assert_memory_equal(&g.array, &m.array, sizeof m.array);
+    assert_int_equal(g.dtype, SPSW_F32);
+    check_prefixes(&w, dec_reg);
+    spsw__msg_register_t b = m;
+    b.array.lo[2] = 9; /* array does not hold the owned box */
+    w.len = 0;
+    spsw__enc_register(&w, &b);
+    assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    b = m;
+    b.dtype = 0;
+    w.len = 0;
+    spsw__enc_register(&w, &b);
+    assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    b = m;
+    b.owned.hi[0] = 17; /* outside the domain */
+    w.len = 0;
+    spsw__enc_register(&w, &b);
     assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
     /* an over-long string cannot be encoded */
     w.len = 0;
@@ -212,6 +244,8 @@ static void test_assign(void **st)
     b = a; b.target = 5;                         assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.kdnodes = 7;                        assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.dtype = 9;                          assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.dtype = 0;                          assert_int_not_equal(assign_ok(&b, &l), 0); /* in situ needs 0 bytes */
+    b = a; b.dtype = 0; b.block_bytes = 0;       assert_int_equal(assign_ok(&b, &l), 0);
     b = a; b.merge[0].from = 0;                  assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.merge[0].child = 3;                 assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.spacing[2] = -1;                    assert_int_not_equal(assign_ok(&b, &l), 0);
