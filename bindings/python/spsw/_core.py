@@ -567,14 +567,16 @@ class Camera:
     """A view description, resolved against a volume and an image size when
     it is used (:meth:`struct`); one Camera serves volumes of any size.
 
-    * ``Camera.orbit(azimuth=30, elevation=20, distance=None, fov=None, up="z")``
-      is exactly the CLI's ``--azimuth A --elevation E [--distance D]
-      [--perspective FOV] [--up AXIS]``: degrees; ``fov=None`` is parallel projection
+    * ``Camera.orbit(azimuth=30, elevation=20, distance=None, fov=None, up="z",
+      zoom=1)`` is exactly the CLI's ``--azimuth A --elevation E [--distance D]
+      [--perspective FOV] [--up AXIS] [--zoom Z]``: degrees; ``fov=None`` is
+      parallel projection
       (screen height = the domain's bounding-sphere diameter), ``distance=None``
       is the CLI's automatic distance; ``up`` the world axis that points up on
       screen ("x", "y", "z", "-x", "-y", "-z"; brainsmall.den has "-y").  It
       calls ``spsw_camera_orbit_axis`` with the volume's domain and spacing
-      at render time.
+      at render time, then ``spsw_camera_zoom`` (magnification about the
+      screen centre) when zoom != 1.
     * ``Camera.look_at(eye, center=(0, 0, 0), up=(0, 0, 1), fov=None,
       height=None)`` in world coordinates (the domain is centred on the
       origin); parallel when ``fov`` is None, with ``height`` the world height
@@ -588,7 +590,7 @@ class Camera:
         self.params = params
 
     @classmethod
-    def orbit(cls, azimuth=30.0, elevation=20.0, distance=None, fov=None, up="z"):
+    def orbit(cls, azimuth=30.0, elevation=20.0, distance=None, fov=None, up="z", zoom=1.0):
         if up not in _UP_AXES:
             raise ValueError("up must be one of %s, got %r" % (", ".join(sorted(_UP_AXES)), up))
         azimuth = _number(azimuth, "azimuth")
@@ -600,10 +602,11 @@ class Camera:
         if distance < 0:
             raise ValueError("distance must be > 0, or None for automatic; got %r" % distance)
         return cls("orbit", azimuth=azimuth, elevation=elevation, distance=distance, fov=fov,
-                   up=up)
+                   up=up, zoom=_zoom(zoom))
 
     @classmethod
-    def look_at(cls, eye, center=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), fov=None, height=None):
+    def look_at(cls, eye, center=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), fov=None, height=None,
+                zoom=1.0):
         eye = _float_n(eye, 3, "eye")
         center = _float_n(center, 3, "center")
         up = _float_n(up, 3, "up")
@@ -614,7 +617,8 @@ class Camera:
             height = _number(height, "height")
             if height <= 0:
                 raise ValueError("height must be > 0, got %r" % height)
-        return cls("lookat", eye=eye, center=center, up=up, fov=fov, height=height)
+        return cls("lookat", eye=eye, center=center, up=up, fov=fov, height=height,
+                   zoom=_zoom(zoom))
 
     @classmethod
     def from_struct(cls, cam):
@@ -624,11 +628,12 @@ class Camera:
         ctypes.pointer(c)[0] = cam
         return cls("struct", struct=c)
 
-    def struct(self, volume, size):
-        """The ``spsw_camera_t`` for a volume (or a dims triple (x, y, z))
-        and an image size (width, height)."""
+    def struct(self, volume, size, spacing=None):
+        """The ``spsw_camera_t`` for a volume (or a dims triple (x, y, z),
+        with `spacing`) and an image size (width, height)."""
         w, h = _size(size)
-        domain, spacing = _domain_spacing(volume)
+        domain, vspacing = _domain_spacing(volume)
+        spacing = vspacing if spacing is None else _float_n(spacing, 3, "spacing", True)
         cam = _lib.CameraStruct()
         p = self.params
         if self.kind == "orbit":
@@ -649,12 +654,21 @@ class Camera:
         else:
             ctypes.pointer(cam)[0] = p["struct"]
             cam.width, cam.height = w, h
+        if p.get("zoom", 1.0) != 1.0:
+            core.spsw_camera_zoom(byref(cam), p["zoom"])
         return cam
 
     def __repr__(self):
         return "spsw.Camera.%s(%s)" % (
             "look_at" if self.kind == "lookat" else self.kind,
             ", ".join("%s=%r" % kv for kv in self.params.items()))
+
+
+def _zoom(z):
+    z = _number(z, "zoom")
+    if z <= 0:
+        raise ValueError("zoom must be > 0, got %r" % z)
+    return z
 
 
 def _camera(camera):
@@ -1207,6 +1221,9 @@ class Renderer(_Handle):
     def _use_tf_for(self, volume):
         """With tf=None, install the CLI default for this volume."""
         if self._tf is not None:
+            if self._tf.closed:
+                raise ValueError("the renderer's transfer function was closed; set renderer.tf "
+                                 "to a live one (or None for the default)")
             return
         tf = TransferFunction.for_volume(volume)
         core.spsw_renderer_set_tf(self._handle(), tf._handle())

@@ -10,7 +10,8 @@ import numpy as np
 
 from . import _cdefs, _lib
 from ._core import (Factor, Image, Plane, TransferFunction, Volume, _background, _camera,
-                    _fbuf, _new_image, _number, _posint, _size, shading_default, _box_from)
+                    _fbuf, _float_n, _int3, _new_image, _number, _posint, _size,
+                    shading_default, _box_from)
 
 _LEVELS = {"error": _cdefs.SPSW_LOG_ERROR, "warn": _cdefs.SPSW_LOG_WARN,
            "info": _cdefs.SPSW_LOG_INFO, "debug": _cdefs.SPSW_LOG_DEBUG}
@@ -102,6 +103,10 @@ class Server:
     ``endpoint`` for the bound port, start the nodes (:meth:`Node.spawn`, or
     :class:`Node` objects in threads), then :meth:`start` and
     :meth:`render`.  ``tf=None``: the CLI's default for the volume.
+    In situ, ``volume=None``: the nodes are :meth:`Node.insitu` objects that
+    declare the blocks their simulation holds; give ``domain`` (x, y, z) and
+    ``spacing`` for the cameras, and ``tf`` (``tf=None``: the default over
+    ``value_range``, 0..255 unless given).
     ``log(level, line)`` receives the library's log lines; ``curve`` is a
     dict of Z85 keys (server_public, server_secret, client_public,
     client_secret; see spsw_net_curve_t) for CURVE security.  Closing the
@@ -110,11 +115,24 @@ class Server:
 
     def __init__(self, volume, nodes, bind="tcp://127.0.0.1:*", tf=None, shading=True,
                  ert=1.0, warp="cpu", startup_timeout_ms=60000, frame_timeout_ms=5000,
-                 heartbeat_ms=1000, log=None, log_level="info", curve=None):
+                 heartbeat_ms=1000, log=None, log_level="info", curve=None, domain=None,
+                 spacing=None, value_range=(0.0, 255.0)):
         self._ptr = None
         lib = _net()
-        if not isinstance(volume, Volume):
-            raise TypeError("Server needs a spsw.Volume, got %s" % type(volume).__name__)
+        if volume is None:
+            # in situ: the nodes hold the data; the camera needs the domain
+            if domain is None:
+                raise ValueError("an in-situ Server (volume=None) needs domain=(x, y, z) "
+                                 "(and spacing=) to resolve cameras")
+            self._geometry = (_int3(domain, "domain", 2),
+                              (1.0, 1.0, 1.0) if spacing is None
+                              else _float_n(spacing, 3, "spacing", True))
+        elif not isinstance(volume, Volume):
+            raise TypeError("Server needs a spsw.Volume (or None for in situ), got %s"
+                            % type(volume).__name__)
+        else:
+            self._geometry = None
+        self._value_range = _float_n(value_range, 2, "value_range")
         opts = _cdefs.ServerOpts()
         lib.spsw_server_opts_default(byref(opts))
         if not isinstance(bind, str):
@@ -122,7 +140,7 @@ class Server:
         self._bind = bind.encode()
         opts.bind = self._bind
         opts.nodes = _posint(nodes, "nodes")
-        opts.volume = volume._handle()
+        opts.volume = volume._handle() if volume is not None else None
         opts.startup_timeout_ms = _timeout(startup_timeout_ms, "startup_timeout_ms")
         opts.frame_timeout_ms = _timeout(frame_timeout_ms, "frame_timeout_ms")
         opts.heartbeat_ms = _timeout(heartbeat_ms, "heartbeat_ms")
@@ -205,7 +223,8 @@ class Server:
     # --- settings
     def set_tf(self, tf):
         if tf is None:
-            tf = TransferFunction.for_volume(self._volume)
+            tf = (TransferFunction.for_volume(self._volume) if self._volume is not None
+                  else TransferFunction.default(*self._value_range))
         if not isinstance(tf, TransferFunction):
             raise TypeError("tf must be a spsw.TransferFunction or None, got %s"
                             % type(tf).__name__)
@@ -253,7 +272,10 @@ class Server:
         or late raises :class:`spsw.Error` (SPSW_ENODE / SPSW_ETIMEOUT)
         naming it; the server stays usable."""
         w, h = _size(size)
-        cam = _camera(camera).struct(self._volume, (w, h))
+        if self._volume is not None:
+            cam = _camera(camera).struct(self._volume, (w, h))
+        else:
+            cam = _camera(camera).struct(self._geometry[0], (w, h), spacing=self._geometry[1])
         img = _new_image(w, h)
         st = _cdefs.ServerFrameStats()
         self._lib.spsw_server_render_frame(self._handle(), byref(cam),
@@ -318,6 +340,44 @@ class Node:
                  server_timeout_ms=10000, log=None, log_level="info", curve=None):
         self._ptr = None
         lib = _net()
+        opts = self._opts(lib, connect, listen, threads, server_timeout_ms, log, log_level,
+                          curve)
+        ptr = _cdefs.NodeP()
+        err = _lib.errbuf()
+        lib.spsw_node_create(byref(ptr), byref(opts), err, len(err))
+        self._ptr = ptr
+        self._lib = lib
+
+    @classmethod
+    def insitu(cls, connect, block, owned, listen="tcp://127.0.0.1:*", threads=1,
+               server_timeout_ms=10000, log=None, log_level="info", curve=None):
+        """In situ: a node that renders `block` (a spsw.Volume wrapping a
+        rank's array with its halo: offset = the array's global start,
+        domain = the global grid) in place, owning the Box `owned` (no halo).
+        A new time step is ``block.set_data(array)`` between polls.  The
+        server must be in situ (``Server(None, ...)``); it checks that the
+        declared boxes tile the domain and that the halos cover the ghost
+        ranges."""
+        from ._core import _box_struct
+        if not isinstance(block, Volume):
+            raise TypeError("insitu needs block=spsw.Volume(array, offset=..., domain=...), "
+                            "got %s" % type(block).__name__)
+        self = cls.__new__(cls)
+        self._ptr = None
+        lib = _net()
+        opts = self._opts(lib, connect, listen, threads, server_timeout_ms, log, log_level,
+                          curve)
+        box = _box_struct(owned)
+        ptr = _cdefs.NodeP()
+        err = _lib.errbuf()
+        _lib.need(lib, "spsw_node_create_insitu")(byref(ptr), byref(opts), block._handle(),
+                                                  byref(box), err, len(err))
+        self._ptr = ptr
+        self._lib = lib
+        self._block = block       # must outlive the node
+        return self
+
+    def _opts(self, lib, connect, listen, threads, server_timeout_ms, log, log_level, curve):
         if not isinstance(connect, str) or not isinstance(listen, str):
             raise TypeError("connect and listen must be endpoint strings")
         opts = _cdefs.NodeOpts()
@@ -330,11 +390,7 @@ class Node:
         self._log = _log_callback(log)
         opts.log = self._log
         opts.log_level = _level(log_level)
-        ptr = _cdefs.NodeP()
-        err = _lib.errbuf()
-        lib.spsw_node_create(byref(ptr), byref(opts), err, len(err))
-        self._ptr = ptr
-        self._lib = lib
+        return opts
 
     def _handle(self):
         if not self._ptr:

@@ -177,6 +177,15 @@ def test_closed_handles_refuse_use():
     tf.close()
     with pytest.raises(ValueError, match="closed"):
         spsw.Renderer(tf=tf)
+    # a transfer function closed while a renderer borrows it is refused, not used
+    vol = spsw.Volume(blob_array())
+    tf = spsw.TransferFunction.default()
+    with spsw.Renderer(tf=tf) as r:
+        tf.close()
+        with pytest.raises(ValueError, match="transfer function was closed"):
+            r.render(vol, size=(16, 16))
+        r.tf = None
+        assert r.render(vol, size=(16, 16)).shape == (16, 16, 4)
 
 
 def _run_import(env, cwd, code="import spsw; print(spsw.library_path)"):

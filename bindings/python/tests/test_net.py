@@ -280,3 +280,85 @@ def test_server_warps_with_gl():
         srv.set_warp("cpu")
         cpu = srv.render(cam, size=SIZE)
         assert np.abs(cpu.astype(int) - img.astype(int)).max() <= 2
+
+
+def _ghost(b, dims):
+    return spsw.Box(tuple(max(l - 1, 0) for l in b.lo),
+                    tuple(min(h + 2, d) for h, d in zip(b.hi, dims)))
+
+
+def _run_threads(nodes):
+    errors = []
+
+    def run(n):
+        try:
+            n.run()
+        except Exception as e:              # pragma: no cover - reported by the test
+            errors.append(e)
+    threads = [threading.Thread(target=run, args=(n,), daemon=True) for n in nodes]
+    for t in threads:
+        t.start()
+    return threads, errors
+
+
+def test_insitu_nodes_render_their_blocks_in_place():
+    """In situ: each node wraps its rank's block (a view with halo, no copy);
+    the server only knows the domain."""
+    a = blob_array()
+    whole = spsw.Volume(a)
+    dims = whole.dims
+    boxes = spsw.partition(dims, 3).boxes
+    cam = spsw.Camera.orbit(40, 25, fov=30)
+    with spsw.Server(None, 3, domain=dims, startup_timeout_ms=30000) as srv:
+        blocks = []
+        for b in boxes:
+            g = _ghost(b, dims)
+            blk = spsw.Volume(a[g.slices], offset=g.lo, domain=dims)
+            assert not blk.copied
+            blocks.append(blk)
+        nodes = [spsw.Node.insitu(srv.endpoint, blk, b) for blk, b in zip(blocks, boxes)]
+        threads, errors = _run_threads(nodes)
+        srv.start()
+        img = srv.render(cam, size=SIZE)
+        ref = spsw.render(whole, cam, size=SIZE, parts=3)
+        assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+        assert np.count_nonzero(img[..., :3] > 40) > 500
+        # a new time step: the simulation writes into its arrays in place
+        a[:] = a[::-1, :, :]
+        img2 = srv.render(cam, size=SIZE)
+        ref2 = spsw.render(spsw.Volume(a), cam, size=SIZE, parts=3)
+        assert np.abs(img2.astype(int) - ref2.astype(int)).max() <= 1
+        assert not np.array_equal(img, img2)
+        srv.stop()
+        for t in threads:
+            t.join(timeout=20)
+        assert not errors
+        for n in nodes:
+            close_node(n)
+
+
+def test_insitu_server_refuses_a_gap():
+    a = blob_array()
+    dims = (a.shape[2], a.shape[1], a.shape[0])
+    left = spsw.Box((0, 0, 0), (20, dims[1], dims[2]))
+    right = spsw.Box((22, 0, 0), dims)                # columns 20, 21 belong to nobody
+    with spsw.Server(None, 2, domain=dims, startup_timeout_ms=5000) as srv:
+        nodes = []
+        for b in (left, right):
+            g = _ghost(b, dims)
+            nodes.append(spsw.Node.insitu(srv.endpoint, spsw.Volume(
+                a[g.slices], offset=g.lo, domain=dims), b, server_timeout_ms=3000))
+        threads, errors = _run_threads(nodes)
+        with pytest.raises(spsw.Error) as e:
+            srv.start()
+        assert e.value.name in ("SPSW_EDECOMP", "SPSW_ENODE"), e.value
+        assert e.value.detail
+        srv.close()
+        for t in threads:
+            t.join(timeout=20)
+        for n in nodes:
+            close_node(n)
+    with pytest.raises(ValueError, match="domain"):
+        spsw.Server(None, 2)
+    with pytest.raises(TypeError, match="block"):
+        spsw.Node.insitu("tcp://127.0.0.1:1", a, left)

@@ -18,7 +18,10 @@ CASES = [
      dict(camera=spsw.Camera.orbit(30, 20, distance=400, fov=30))),
     (["--up", "-y", "--azimuth", "20", "--elevation", "10", "--parts", "2"],
      dict(camera=spsw.Camera.orbit(20, 10, up="-y"), parts=2)),
-    (["--up", "x", "--perspective", "45"], dict(camera=spsw.Camera.orbit(up="x", fov=45))),
+    (["--up", "x", "--perspective", "45", "--zoom", "1.7"],
+     dict(camera=spsw.Camera.orbit(up="x", fov=45, zoom=1.7))),
+    (["--zoom", "2.5", "--up", "-y", "--parts", "3"],
+     dict(camera=spsw.Camera.orbit(up="-y", zoom=2.5), parts=3)),
     (["--method", "raycast", "--parts", "2", "--step", "0.7"],
      dict(method="raycast", parts=2, step=0.7)),
     (["--no-shading", "--background", "0.2,0.3,0.4", "--ert", "0.95", "--threads", "2",
@@ -28,7 +31,8 @@ CASES = [
 
 
 @pytest.mark.parametrize("cli,kw", CASES, ids=["default", "parts3", "persp", "distance",
-                                                "up-y", "up-x", "raycast", "noshade-bg-ert"])
+                                                "up-y", "up-x-zoom", "zoom", "raycast",
+                                                "noshade-bg-ert"])
 def test_parity_with_cli_brainsmall(render_bin, brain_path, brain, tmp_path, cli, kw):
     ref = run_cli(render_bin, ["--volume", brain_path, "--size", "%dx%d" % SIZE,
                                "--warp", "cpu"] + cli, tmp_path / "cli.png")
