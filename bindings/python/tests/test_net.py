@@ -362,3 +362,57 @@ def test_insitu_server_refuses_a_gap():
         spsw.Server(None, 2)
     with pytest.raises(TypeError, match="block"):
         spsw.Node.insitu("tcp://127.0.0.1:1", a, left)
+
+
+def _curve_keypair():
+    import ctypes
+    import ctypes.util
+    name = ctypes.util.find_library("zmq") or "libzmq.so.5"
+    try:
+        z = ctypes.CDLL(name)
+    except OSError:
+        pytest.skip("libzmq not loadable for key generation")
+    pub, sec = ctypes.create_string_buffer(41), ctypes.create_string_buffer(41)
+    if z.zmq_curve_keypair(pub, sec) != 0:
+        pytest.skip("libzmq built without CURVE")
+    return pub.value.decode(), sec.value.decode()
+
+
+def test_curve_secured_server_and_nodes():
+    pub, sec = _curve_keypair()
+    keys = {"server_public": pub, "server_secret": sec}
+    vol = spsw.Volume(blob_array())
+    with spsw.Server(vol, 2, curve=keys, startup_timeout_ms=30000) as srv:
+        nodes = [spsw.Node(srv.endpoint, curve=keys) for _ in range(2)]
+        threads, errors = _run_threads(nodes)
+        srv.start()
+        img = srv.render(size=SIZE)
+        ref = spsw.render(vol, size=SIZE, parts=2)
+        assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+        srv.stop()
+        for t in threads:
+            t.join(timeout=20)
+        assert not errors
+        for n in nodes:
+            close_node(n)
+
+
+def test_curve_refuses_a_node_without_the_keys():
+    pub, sec = _curve_keypair()
+    other_pub, other_sec = _curve_keypair()
+    vol = spsw.Volume(blob_array())
+    with spsw.Server(vol, 1, curve={"server_public": pub, "server_secret": sec},
+                     startup_timeout_ms=1500) as srv:
+        intruder = spsw.Node(srv.endpoint, server_timeout_ms=1500,
+                             curve={"server_public": other_pub, "server_secret": other_sec})
+        threads, errors = _run_threads([intruder])
+        with pytest.raises(spsw.Error) as e:
+            srv.start()
+        assert e.value.name == "SPSW_ETIMEOUT"
+        srv.close()
+        threads[0].join(timeout=20)
+        close_node(intruder)
+    with pytest.raises(ValueError, match="40-character"):
+        spsw.Node("tcp://127.0.0.1:1", curve={"server_public": "short"})
+    with pytest.raises(ValueError, match="unknown curve keys"):
+        spsw.Node("tcp://127.0.0.1:1", curve={"public": pub})
