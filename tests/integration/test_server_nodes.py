@@ -223,9 +223,9 @@ def test_curve(procs, tmp_path):
     assert len(pub) == 40
     assert oct(os.stat(os.path.join(str(tmp_path), "cluster.key")).st_mode & 0o777) == "0o600"
     srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 2,
-                 "--spawn", "--frames", 3, "--rotate", 20, "--interval", "1.2", "--out", "c%d.png",
+                 "--spawn", "--frames", 8, "--rotate", 20, "--interval", "1.0", "--out", "c%d.png",
                  "--curve-server-key", pub, "--curve-secret-file", "cluster.key"])
-    m = srv.wait_for(r"frame 1/3", 60)
+    srv.wait_for(r"frame 1/8", 60)
     ep = re.search(r"endpoint (tcp://\S+)", srv.buf).group(1)
     node_ep = re.search(r"registered node 1 \(pid \d+ on \S+ (tcp://[^)]+)\)", srv.buf).group(1)
     inject(ep, "all")                    # plain client: handshake fails, never seen
@@ -234,11 +234,12 @@ def test_curve(procs, tmp_path):
     for target in (ep, node_ep):         # CURVE client with an unknown key: refused by ZAP
         r = subprocess.run([INJECT, target, "version"], env=env, capture_output=True, text=True, timeout=20)
         assert r.returncode == 0
+    srv.wait_for(r"server: refused a connection from 127\.0\.0\.1: CURVE client key not allowed", 10)
+    srv.wait_for(r"node 1: refused a connection", 10)
     assert srv.wait(60) == 0, srv.buf
-    assert "refused a connection" in srv.buf
     assert "wrong protocol version" not in srv.buf  # nothing got through to the message checks
-    ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 70], "r.png")
-    assert max_diff(os.path.join(str(tmp_path), "c2.png"), ref) <= 1
+    ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 170], "r.png")
+    assert max_diff(os.path.join(str(tmp_path), "c7.png"), ref) <= 1
 
 
 def test_server_silent(procs, tmp_path):
