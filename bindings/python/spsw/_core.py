@@ -972,6 +972,10 @@ class Plane:
         odd row strides) are copied; outputs must be addressable."""
         a = self.rgba
         h, w = a.shape[0], a.shape[1]
+        if a.size == 0:                      # an empty rect: no pixels to address
+            s = _lib.PlaneStruct()
+            s.x, s.y, s.w, s.h, s.stride = self.x, self.y, w, h, 4 * w
+            return s, a
         packed = a.flags.aligned and (w <= 1 or a.strides[1] == 16) and a.strides[2] == 4
         rows_ok = h <= 1 or (a.strides[0] > 0 and a.strides[0] % 4 == 0
                              and a.strides[0] >= 16 * w)

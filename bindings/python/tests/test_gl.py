@@ -75,3 +75,13 @@ def test_gl_errors_carry_the_gl_message(glwarp):
     g.close()
     with pytest.raises(ValueError, match="closed"):
         spsw.render(vol, size=(32, 32), warp=g)
+
+
+def test_gl_warp_is_a_c_function_pointer(glwarp):
+    """warp="gl" hands the core spsw_glwarp_warp itself, not a Python callback."""
+    import ctypes
+    from spsw import _gl
+    lib = _gl._gl()
+    fn = glwarp._fn()
+    assert ctypes.cast(fn, ctypes.c_void_p).value == \
+        ctypes.cast(lib.spsw_glwarp_warp, ctypes.c_void_p).value

@@ -196,6 +196,13 @@ def test_composite_over_formula():
     out2 = spsw.composite_over((big[:, ::2], (2, 1)), back)
     assert np.array_equal(out2.rgba, out.rgba)
     assert np.allclose(spsw.composite_over(F, B).rgba, expect, atol=1e-6)
+    # empty partial images (a box whose footprint is empty) compose as nothing
+    empty = spsw.Plane.empty(0, 0, 0, 0)
+    assert spsw.composite_over(empty, empty).rect == (0, 0, 0, 0)
+    alone = spsw.composite_over(empty, front)
+    assert alone.rect == front.rect and np.array_equal(alone.rgba, front.rgba)
+    thin = spsw.composite_over(spsw.Plane(front.rgba[:1], 2, 1), spsw.Plane(back.rgba[:, :1], 4, 3))
+    assert thin.rect == (2, 1, 5, 6)
 
 
 def test_raycast_pipeline_matches_render():
