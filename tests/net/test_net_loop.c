@@ -563,6 +563,42 @@ static void test_insitu(void **st)
     spsw_volume_destroy(b);
 }
 
+/* An in-situ node at a file-mode server, and a file-mode node at an in-situ
+ * server: each is refused with an ERROR and stops at once. */
+static void test_mode_mismatch(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
+    for (int insitu_server = 0; insitu_server < 2; insitu_server++) {
+        spsw_server_opts_t so;
+        spsw_server_opts_default(&so);
+        so.volume = insitu_server ? NULL : v;
+        so.startup_timeout_ms = 300;
+        spsw_server_t *s;
+        char err[256];
+        assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), 0);
+        spsw_node_opts_t no;
+        spsw_node_opts_default(&no);
+        no.connect = spsw_server_endpoint(s);
+        spsw_node_t *n;
+        spsw_box_t owned = {{0, 0, 0}, {16, 16, 16}};
+        if (insitu_server) assert_int_equal(spsw_node_create(&n, &no, err, sizeof err), 0);
+        else assert_int_equal(spsw_node_create_insitu(&n, &no, v, &owned, err, sizeof err), 0);
+        assert_int_equal(spsw_server_start(s), SPSW_ETIMEOUT); /* nobody acceptable registered */
+        int rc;
+        while ((rc = spsw_node_poll(n, 100)) == 0) {}
+        assert_int_equal(rc, SPSW_ESTATE);
+        assert_non_null(strstr(spsw_node_errmsg(n), "refused"));
+        spsw_net_stats_t ns;
+        spsw_server_get_stats(s, &ns);
+        assert_true(ns.dropped_unexpected >= 1);
+        spsw_node_destroy(n);
+        spsw_server_destroy(s);
+    }
+    spsw_volume_destroy(v);
+}
+
 static void test_api_errors(void **st)
 {
     (void)st;
@@ -619,6 +655,7 @@ int main(void)
         cmocka_unit_test(test_tf_change),  cmocka_unit_test(test_hung_node),
         cmocka_unit_test(test_hostile),    cmocka_unit_test(test_volume_bound),
         cmocka_unit_test(test_curve),      cmocka_unit_test(test_insitu),
+        cmocka_unit_test(test_mode_mismatch),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
