@@ -64,7 +64,7 @@ INSTALL_HEADERS := include/spsw.h
 INSTALL_LIBS   :=
 INSTALL_BINS   :=
 
-.PHONY: all lib demo test check run-tests asan setup install uninstall clean bench insitu-demo pytest
+.PHONY: all lib demo test check run-tests asan asan-run setup install uninstall clean bench insitu-demo pytest
 
 all: lib
 
@@ -155,8 +155,11 @@ run-tests: $(CMOCKA_TESTS)
 	if [ $$fail -ne 0 ]; then echo "SOME TESTS FAILED"; exit 1; fi; echo "ALL TESTS PASSED"
 
 asan:
-	@$(MAKE) --no-print-directory BUILD=build/asan SAN=1 OPT=-O1 HAVE_OSMESA=0 lib
-	@fail=0; for t in $(patsubst $(BUILD)/%,build/asan/%,$(CMOCKA_TESTS)); do \
+	@$(MAKE) --no-print-directory BUILD=build/asan SAN=1 OPT=-O1 HAVE_OSMESA=0 asan-run
+
+# (inside the sanitizer build: CMOCKA_TESTS are the build/asan binaries)
+asan-run: lib
+	@fail=0; for t in $(CMOCKA_TESTS); do \
 	  echo "== $$t (asan+ubsan)"; SPSW_TEST_QUICK=1 ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 timeout 1800 $$t || fail=1; \
 	done; \
