@@ -14,6 +14,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -119,6 +120,24 @@ static int read_key(const char *path, char out[41])
     buf[strcspn(buf, "\r\n ")] = '\0';
     if (strlen(buf) != 40) return -1;
     memcpy(out, buf, 41);
+    return 0;
+}
+
+/* mkdir -p of the directory part of path. */
+static int make_parent_dirs(const char *path)
+{
+    char buf[PATH_MAX];
+    snprintf(buf, sizeof buf, "%s", path);
+    char *slash = strrchr(buf, '/');
+    if (!slash || slash == buf) return 0;
+    *slash = '\0';
+    for (char *p = buf + 1; *p; p++) {
+        if (*p != '/') continue;
+        *p = '\0';
+        if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
+        *p = '/';
+    }
+    if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
     return 0;
 }
 
@@ -329,6 +348,10 @@ int main(int argc, char **argv)
         goto out;
     }
     fprintf(stderr, "spsw-server: endpoint %s\n", spsw_server_endpoint(srv));
+    if (!so.curve_key && strncmp(spsw_server_endpoint(srv), "tcp://127.", 10) != 0 &&
+        strncmp(spsw_server_endpoint(srv), "ipc://", 6) != 0 && strncmp(spsw_server_endpoint(srv), "inproc://", 9) != 0)
+        fprintf(stderr, "spsw-server: warning: listening beyond loopback without CURVE: anyone who can reach "
+                        "this port can register as a node (see --curve-keygen)\n");
     if (so.spawn) {
         char dir[PATH_MAX];
         self_dir(argv[0], dir, sizeof dir);
@@ -395,6 +418,10 @@ int main(int argc, char **argv)
         }
         char name[PATH_MAX];
         format_name(name, sizeof name, c.out, f);
+        if (f == 0 && make_parent_dirs(name) != 0) {
+            fprintf(stderr, "error: cannot create the directory of %s: %s\n", name, strerror(errno));
+            goto out_gl;
+        }
         rc = spsw_write_png(name, px, c.width, c.height, stride);
         if (rc < 0) {
             fprintf(stderr, "error: cannot write %s: %s\n", name, spsw_strerror(rc));
