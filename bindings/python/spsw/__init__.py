@@ -30,6 +30,7 @@ __all__ = [
     "Camera", "Factor", "Box", "Partition", "partition", "bsp_order", "box_ghost", "Plane",
     "composite_over", "composite_tree", "Image", "encode_png", "write_png", "Renderer", "render",
     "warp", "plane_to_image", "version", "library_path", "GLWarp", "Server", "Node",
+    "InSitu",
 ]
 
 
@@ -38,7 +39,7 @@ def __getattr__(name):
     if name == "GLWarp":
         from ._gl import GLWarp
         return GLWarp
-    if name in ("Server", "Node"):
+    if name in ("Server", "Node", "InSitu"):
         from . import _net
         return getattr(_net, name)
     raise AttributeError("module 'spsw' has no attribute %r" % name)

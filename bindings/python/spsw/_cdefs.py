@@ -379,3 +379,56 @@ NET_API = {
     "spsw_node_errmsg": (c_char_p, [NodeP], None),
     "spsw_node_get_stats": (c_int, [NodeP, POINTER(NetStats)], _NODE),
 }
+
+
+# --------------------------------------------------------------------------- in situ (spsw_net.h)
+SPSW_INSITU_RENDERED = 1
+SPSW_INSITU_STOPPED = 2
+
+
+class InsituBlock(Structure):
+    _fields_ = [("data", c_void_p), ("dtype", c_int), ("strides", c_ssize_t * 3),
+                ("owned_lo", c_int * 3), ("owned_hi", c_int * 3),
+                ("halo_lo", c_int * 3), ("halo_hi", c_int * 3),
+                ("domain", c_int * 3), ("spacing", c_double * 3)]
+
+
+class InsituOpts(Structure):
+    _fields_ = [("node", NodeOpts), ("every", c_int), ("stall_ms", c_int),
+                ("report_range", c_int)]
+
+
+class InsituStats(Structure):
+    _fields_ = [("steps", c_uint64), ("frames_rendered", c_uint64), ("frames_missed", c_uint64),
+                ("reports_sent", c_uint64), ("reports_dropped", c_uint64),
+                ("max_call_ms", c_double)]
+
+
+class ServerStepInfo(Structure):
+    _fields_ = [("step", c_uint64), ("reported_step", c_uint64), ("lead", c_int),
+                ("skipped", c_uint64), ("have_range", c_int), ("vmin", c_double),
+                ("vmax", c_double)]
+
+
+InsituP = POINTER(_opaque("spsw_insitu"))
+
+INSITU_STRUCTS = [("spsw_insitu_block_t", InsituBlock), ("spsw_insitu_opts_t", InsituOpts),
+                  ("spsw_insitu_stats_t", InsituStats),
+                  ("spsw_server_step_info_t", ServerStepInfo)]
+
+
+INSITU_API = {
+    "spsw_insitu_opts_default": (None, [POINTER(InsituOpts)], None),
+    "spsw_insitu_create": (c_int, [POINTER(InsituP), POINTER(InsituOpts), POINTER(InsituBlock),
+                                   c_char_p, c_size_t], ("buffer", 3)),
+    "spsw_insitu_destroy": (None, [InsituP], None),
+    "spsw_insitu_step": (c_int, [InsituP, c_uint64, c_void_p], "insitu"),
+    "spsw_insitu_poll": (c_int, [InsituP, c_int], "insitu"),
+    "spsw_insitu_get_stats": (c_int, [InsituP, POINTER(InsituStats)], "insitu"),
+    "spsw_insitu_node": (NodeP, [InsituP], None),
+    "spsw_server_insitu_enable": (c_int, [ServerP, c_int], _SRV),
+    "spsw_server_render_step": (c_int, [ServerP, POINTER(CameraStruct), _fltP, _u8P, c_size_t,
+                                        c_uint64, POINTER(ServerStepInfo),
+                                        POINTER(ServerFrameStats)], _SRV),
+    "spsw_server_insitu_range": (c_int, [ServerP, POINTER(c_double), POINTER(c_double)], _SRV),
+}

@@ -724,7 +724,8 @@ class Factor:
         """(scale, tu, tv) of slice k on the base plane."""
         k = _posint(k, "k", 0)
         if k >= self.struct.domain[self.struct.axis]:
-            raise ValueError("slice %d outside 0..%d" % (k, self.struct.domain[self.struct.axis] - 1))
+            raise ValueError("slice %d outside 0..%d"
+                             % (k, self.struct.domain[self.struct.axis] - 1))
         s, u, v = c_double(), c_double(), c_double()
         core.spsw_factor_slice(byref(self.struct), k, byref(s), byref(u), byref(v))
         return s.value, u.value, v.value

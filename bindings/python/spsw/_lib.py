@@ -114,6 +114,21 @@ def _errcheck_errmsg(lib, errmsg_name):
     return check
 
 
+def _errcheck_insitu(lib):
+    """In-situ functions: the details are the errmsg of the rank's node."""
+    def check(rc, func, args):
+        if rc < 0:
+            detail = ""
+            if args and args[0]:
+                node = lib.spsw_insitu_node(args[0])
+                if node:
+                    msg = lib.spsw_node_errmsg(node)
+                    detail = msg.decode("utf-8", "replace") if msg else ""
+            raise Error(rc, detail, func.__name__)
+        return rc
+    return check
+
+
 def errbuf():
     """A zeroed buffer for the C API's ``char *err, size_t errlen`` pairs."""
     return ctypes.create_string_buffer(ERRBUF_LEN)
@@ -150,6 +165,8 @@ def declare(lib, table, missing_ok=False):
             fn.errcheck = _errcheck_buffer(check[1])
         elif isinstance(check, tuple) and check[0] == "errmsg":
             fn.errcheck = _errcheck_errmsg(lib, check[1])
+        elif check == "insitu":
+            fn.errcheck = _errcheck_insitu(lib)
     if missing and not missing_ok:
         raise ImportError("%s lacks %s: it is older than this spsw package; rebuild it (make)"
                           % (getattr(lib, "_name", "the library"), ", ".join(missing)))

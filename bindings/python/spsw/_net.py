@@ -8,7 +8,7 @@ from ctypes import byref
 
 import numpy as np
 
-from . import _cdefs, _lib
+from . import _cdefs, _core, _lib
 from ._core import (Factor, Image, Plane, TransferFunction, Volume, _background, _camera,
                     _fbuf, _float_n, _int3, _new_image, _number, _posint, _size,
                     shading_default, _box_from)
@@ -19,7 +19,8 @@ _LEVEL_NAMES = {v: k for k, v in _LEVELS.items()}
 
 
 def _net():
-    return _lib.load_layer("spsw-net", _cdefs.NET_API, "spsw.Server/spsw.Node", "libzmq")
+    return _lib.load_layer("spsw-net", dict(_cdefs.NET_API, **_cdefs.INSITU_API),
+                           "spsw.Server/spsw.Node", "libzmq")
 
 
 def available():
@@ -308,6 +309,67 @@ class Server:
         f.size = (f.struct.camera.width, f.struct.camera.height)
         return Plane(rgba, p.x, p.y), f
 
+    # --- in situ, scheduled on simulation steps (spsw.InSitu ranks)
+    def insitu_enable(self, lead=0):
+        """Schedule frames on the ranks' simulation steps (call before
+        start; the ranks are :class:`spsw.InSitu` objects).  lead: report
+        periods ahead of the newest reported step (0: the default, 2)."""
+        _lib.need(self._lib, "spsw_server_insitu_enable")(self._handle(),
+                                                          _posint(lead, "lead", 0))
+
+    def render_step(self, camera=None, size=(512, 512), background=(0.0, 0.0, 0.0, 1.0),
+                    min_step=0, retries=8):
+        """Render the running simulation at the first step >= max(min_step,
+        newest reported step + lead * K) that all ranks reach.  Returns an
+        Image whose ``stats`` include ``step`` (the step shown) and the
+        scheduling info, or None when the simulation has ended.  A frame
+        skipped because a rank had passed its step is retried (the server
+        raises its lead) up to `retries` times, then Error SPSW_ETIMEOUT."""
+        fn = _lib.need(self._lib, "spsw_server_render_step")
+        w, h = _size(size)
+        if self._volume is not None:
+            cam = _camera(camera).struct(self._volume, (w, h))
+        else:
+            cam = _camera(camera).struct(self._geometry[0], (w, h), spacing=self._geometry[1])
+        if isinstance(min_step, bool) or not isinstance(min_step, (int, np.integer)) \
+                or min_step < 0:
+            raise ValueError("min_step must be an integer >= 0, got %r" % (min_step,))
+        retries = _posint(retries, "retries", 0)
+        bg = _fbuf(_background(background))
+        img = _new_image(w, h)
+        info = _cdefs.ServerStepInfo()
+        st = _cdefs.ServerFrameStats()
+        for _ in range(retries + 1):
+            rc = fn(self._handle(), byref(cam), bg, img.ctypes.data_as(_cdefs._u8P),
+                    img.strides[0], int(min_step), byref(info), byref(st))
+            if rc == 1:
+                return None
+            if rc == 0:
+                stats = {k: getattr(st, k) for k, _ in _cdefs.ServerFrameStats._fields_
+                         if k != "final_rect"}
+                r = st.final_rect
+                stats["final_rect"] = (r.x, r.y, r.w, r.h)
+                stats.update({k: getattr(info, k) for k, _ in _cdefs.ServerStepInfo._fields_})
+                img.stats = stats
+                self.last_stats = stats
+                return img
+        raise _lib.Error(-10,  # SPSW_ETIMEOUT
+                         "%d frames in a row were skipped (a rank had passed the step)"
+                         % (retries + 1), "spsw_server_render_step")
+
+    def insitu_range(self):
+        """(vmin, vmax): union of the ranks' latest reported value ranges,
+        or None before the first reports."""
+        fn = _lib.need(self._lib, "spsw_server_insitu_range")
+        lo, hi = ctypes.c_double(), ctypes.c_double()
+        try:
+            fn(self._handle(), byref(lo), byref(hi))
+        except _lib.Error as e:
+            if e.name == "SPSW_ESTATE":
+                return None
+            raise
+        return lo.value, hi.value
+
     def node_info(self, i):
         """Registration info of node i: dict of index, pid, host, endpoint,
         owned and ghost boxes."""
@@ -471,4 +533,154 @@ class Node:
         return "<spsw.Node %s index=%d>" % (self.endpoint, self.index)
 
 
-__all__ = ["Server", "Node", "available", "Image"]
+class InSitu:
+    """A simulation rank that renders its block in place, scheduled on its
+    time steps (``spsw_insitu_t``).
+
+    ``InSitu(connect, array, owned, domain, origin=None, halo=None, ...)``:
+    ``array`` is the rank's numpy array (nz, ny, nx) with its halo, used in
+    place (any strides); ``owned`` the :class:`spsw.Box` the rank owns
+    (global, no halo); ``domain`` the global grid (x, y, z).  Where the array
+    sits: ``origin`` = global index (x, y, z) of ``array[0, 0, 0]`` (may be
+    negative for periodic halos), or ``halo`` = a uniform width (int or per
+    axis), or neither when the array is exactly the owned box.  The renderer
+    needs one voxel below and two above the owned box (clipped to the
+    domain); the server refuses a thinner halo naming the rank.
+
+    Call :meth:`step` once per time step on every rank with the same step
+    numbers, after the array holds that step; the server
+    (``Server(None, n, domain=...)`` + :meth:`Server.insitu_enable`) asks for
+    frames with :meth:`Server.render_step`.
+    """
+
+    def __init__(self, connect, array, owned, domain, origin=None, halo=None, spacing=None,
+                 every=1, stall_ms=50, report_range=True, listen="tcp://127.0.0.1:*",
+                 threads=1, server_timeout_ms=10000, log=None, log_level="info", curve=None):
+        self._ptr = None
+        lib = _net()
+        create = _lib.need(lib, "spsw_insitu_create")
+        from ._core import Box
+        arr, copied = Volume._check_array(array)
+        if copied:
+            raise ValueError("InSitu needs an array the core can address in place (no "
+                             "broadcast or misaligned strides)")
+        if not isinstance(owned, Box):
+            raise TypeError("owned must be a spsw.Box, got %s" % type(owned).__name__)
+        domain = _int3(domain, "domain", 2)
+        nz, ny, nx = arr.shape
+        dims = (nx, ny, nz)
+        odims = owned.dims
+        if origin is not None and halo is not None:
+            raise ValueError("give origin or halo, not both")
+        if origin is not None:
+            origin = _int3(origin, "origin")
+        elif halo is not None:
+            hw = (halo,) * 3 if isinstance(halo, (int, np.integer)) else halo
+            hw = _int3(hw, "halo", 0)
+            origin = tuple(l - w for l, w in zip(owned.lo, hw))
+        else:
+            origin = owned.lo
+        halo_lo = tuple(l - o for l, o in zip(owned.lo, origin))
+        halo_hi = tuple(o + d - h for o, d, h in zip(origin, dims, owned.hi))
+        if min(halo_lo + halo_hi) < 0 or any(d <= 0 for d in odims):
+            raise ValueError("the array (dims %r at origin %r) does not contain the owned box "
+                             "%r..%r" % (dims, origin, owned.lo, owned.hi))
+        blk = _cdefs.InsituBlock()
+        blk.data = arr.ctypes.data
+        blk.dtype = _core._DTYPES[arr.dtype]
+        sz, sy, sx = arr.strides
+        blk.strides[:] = (sx, sy, sz)
+        blk.owned_lo[:] = owned.lo
+        blk.owned_hi[:] = owned.hi
+        blk.halo_lo[:] = halo_lo
+        blk.halo_hi[:] = halo_hi
+        blk.domain[:] = domain
+        blk.spacing[:] = (1.0, 1.0, 1.0) if spacing is None else \
+            _float_n(spacing, 3, "spacing", True)
+        opts = _cdefs.InsituOpts()
+        lib.spsw_insitu_opts_default(byref(opts))
+        node = Node.__new__(Node)
+        opts.node = node._opts(lib, connect, listen, threads, server_timeout_ms, log, log_level,
+                               curve)
+        self._keep_opts = node          # owns the strings and the log callback
+        opts.every = _posint(every, "every")
+        opts.stall_ms = _timeout(stall_ms, "stall_ms")
+        opts.report_range = 1 if report_range else 0
+        ptr = _cdefs.InsituP()
+        err = _lib.errbuf()
+        create(byref(ptr), byref(opts), byref(blk), err, len(err))
+        self._ptr = ptr
+        self._lib = lib
+        self._array = arr
+        self._layout = (arr.shape, arr.strides, arr.dtype)
+
+    def _handle(self):
+        if not self._ptr:
+            raise ValueError("operation on a closed spsw.InSitu")
+        return self._ptr
+
+    @property
+    def closed(self):
+        return not self._ptr
+
+    def close(self):
+        """Tell the server the simulation ends (best effort) and free."""
+        p, self._ptr = self._ptr, None
+        if p:
+            self._lib.spsw_insitu_destroy(p)
+
+    def __enter__(self):
+        self._handle()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    _RESULT = {0: None, _cdefs.SPSW_INSITU_RENDERED: "rendered",
+               _cdefs.SPSW_INSITU_STOPPED: "stopped"}
+
+    def step(self, step, array=None):
+        """After the array holds time step `step` (increasing, the same on
+        every rank): render if a frame was scheduled for it, handle
+        messages.  `array`: this step's array if it moved (same layout).
+        Returns None, "rendered" or "stopped"; raises spsw.Error (SPSW_ENET:
+        the server is gone -- the simulation may go on without it)."""
+        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0:
+            raise ValueError("step must be an integer >= 0, got %r" % (step,))
+        ptr = None
+        if array is not None:
+            arr, copied = Volume._check_array(array)
+            if copied or (arr.shape, arr.strides, arr.dtype) != self._layout:
+                raise ValueError("step(array=...) needs the same shape, strides and dtype as "
+                                 "the first array %r" % (self._layout,))
+            ptr = ctypes.c_void_p(arr.ctypes.data)
+            self._array = arr
+        return self._RESULT[self._lib.spsw_insitu_step(self._handle(), int(step), ptr)]
+
+    def poll(self, timeout_ms=0):
+        """Handle messages for up to timeout_ms without a new step."""
+        return self._RESULT[self._lib.spsw_insitu_poll(self._handle(),
+                                                      _timeout(timeout_ms, "timeout_ms"))]
+
+    @property
+    def index(self):
+        return self._lib.spsw_node_index(self._lib.spsw_insitu_node(self._handle()))
+
+    @property
+    def stats(self):
+        st = _cdefs.InsituStats()
+        self._lib.spsw_insitu_get_stats(self._handle(), byref(st))
+        return {k: getattr(st, k) for k, _ in _cdefs.InsituStats._fields_}
+
+    def __repr__(self):
+        return "<spsw.InSitu%s>" % (" closed" if self.closed else " index=%d" % self.index)
+
+
+__all__ = ["Server", "Node", "InSitu", "available", "Image"]

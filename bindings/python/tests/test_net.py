@@ -416,3 +416,79 @@ def test_curve_refuses_a_node_without_the_keys():
         spsw.Node("tcp://127.0.0.1:1", curve={"server_public": "short"})
     with pytest.raises(ValueError, match="unknown curve keys"):
         spsw.Node("tcp://127.0.0.1:1", curve={"public": pub})
+
+
+def _has_insitu_steps():
+    lib = _net._net()
+    return "spsw_insitu_create" not in lib._missing
+
+
+def test_insitu_ranks_scheduled_on_simulation_steps():
+    """spsw.InSitu ranks advance a toy simulation in threads; the server
+    renders the step it schedules, and every rank renders that same step."""
+    if not _has_insitu_steps():
+        pytest.skip("libspsw-net without the step-scheduled in-situ API")
+    field = blob_array()
+    dims = (field.shape[2], field.shape[1], field.shape[0])
+    boxes = spsw.partition(dims, 3).boxes
+    ghosts = [_ghost(b, dims) for b in boxes]
+    cam = spsw.Camera.orbit(30, 20)
+
+    def state(step):                           # the simulation's field at a step
+        return np.roll(field, 2 * step, axis=2)
+
+    with spsw.Server(None, 3, domain=dims, startup_timeout_ms=30000,
+                     frame_timeout_ms=15000) as srv:
+        srv.insitu_enable()
+        arrays = [np.ascontiguousarray(state(0)[g.slices]) for g in ghosts]
+        ranks = [spsw.InSitu(srv.endpoint, a, b, dims, origin=g.lo)
+                 for a, b, g in zip(arrays, boxes, ghosts)]
+        stop = threading.Event()
+        rendered = {i: [] for i in range(3)}
+        errors = []
+
+        def simulate(i):
+            try:
+                step = 0
+                while not stop.is_set() and step < 100000:
+                    arrays[i][...] = state(step)[ghosts[i].slices]
+                    r = ranks[i].step(step)
+                    if r == "rendered":
+                        rendered[i].append(step)
+                    if r == "stopped":
+                        return
+                    step += 1
+                    time.sleep(0.001)
+            except Exception as e:              # pragma: no cover - reported below
+                errors.append(e)
+        threads = [threading.Thread(target=simulate, args=(i,), daemon=True) for i in range(3)]
+        for t in threads:
+            t.start()
+        try:
+            srv.start()
+            shown = []
+            for k in range(2):
+                img = srv.render_step(cam, size=SIZE, min_step=(shown[-1] + 3 if shown else 0))
+                assert img is not None
+                s = img.stats["step"]
+                shown.append(s)
+                ref = spsw.render(spsw.Volume(np.ascontiguousarray(state(s))), cam, size=SIZE,
+                                  parts=3)
+                assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1, s
+            assert shown[1] >= shown[0] + 3
+            lo, hi = srv.insitu_range()
+            assert 0 <= lo < hi <= 255
+        finally:
+            srv.stop()
+            stop.set()
+            for t in threads:
+                t.join(timeout=20)
+        assert not errors, errors
+        for i in range(3):
+            assert rendered[i][:2] == shown, (i, rendered[i], shown)
+            st = ranks[i].stats
+            assert st["frames_rendered"] >= 2 and st["frames_missed"] == 0
+        for r in ranks:
+            r.close()
+    with pytest.raises(ValueError, match="does not contain"):
+        spsw.InSitu("tcp://127.0.0.1:1", field[:10], boxes[0], dims)

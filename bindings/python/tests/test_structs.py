@@ -80,6 +80,19 @@ def test_net_struct_layout(tmp_path):
     _check(_c_layout(tmp_path, cdefs.NET_STRUCTS, ["spsw_net.h"], flags), cdefs.NET_STRUCTS)
 
 
+def test_insitu_struct_layout(tmp_path):
+    path = os.path.join(REPO, "include", "spsw_net.h")
+    if not os.path.exists(path) or "spsw_insitu_block_t" not in open(path).read():
+        pytest.skip("spsw_net.h has no step-scheduled in-situ API")
+    try:
+        flags = subprocess.run(["pkg-config", "--cflags", "libzmq"], capture_output=True,
+                               text=True, check=True, timeout=30).stdout.split()
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("libzmq headers not available")
+    _check(_c_layout(tmp_path, cdefs.INSITU_STRUCTS, ["spsw_net.h"], flags),
+           cdefs.INSITU_STRUCTS)
+
+
 @pytest.mark.parametrize("header,table", [("spsw.h", "CORE_API"), ("spsw_gl.h", "GL_API"),
                                           ("spsw_net.h", "NET_API")])
 def test_api_covers_header(header, table):
@@ -93,6 +106,8 @@ def test_api_covers_header(header, table):
     names = set(re.findall(r"SPSW_API[^;(]*?\b(spsw_\w+)\s*\(", text))
     assert names, "no SPSW_API functions found in %s" % header
     declared = set(getattr(cdefs, table))
+    if table == "NET_API" and names & set(cdefs.INSITU_API):
+        declared |= set(cdefs.INSITU_API)       # the in-situ section, when the header has it
     missing = sorted(names - declared)
     extra = sorted(declared - names)
     assert not extra, "declared but not in %s: %s" % (header, extra)
