@@ -291,6 +291,102 @@ SPSW_API int spsw_node_index(const spsw_node_t *n);
 SPSW_API const char *spsw_node_errmsg(const spsw_node_t *n);
 SPSW_API int spsw_node_get_stats(const spsw_node_t *n, spsw_net_stats_t *st);
 
+/* ------------------------------------------------------------------------ */
+/* In situ: a simulation rank renders its block in place (docs/INSITU.md)    */
+/* ------------------------------------------------------------------------ */
+/** A rank's block as the simulation holds it.  The array spans the global
+ *  index range [owned_lo - halo_lo, owned_hi + halo_hi) on each axis; what
+ *  lies outside the domain (periodic or boundary halos) is never read.  The
+ *  renderer needs the ghost range of the owned box (one voxel below, two
+ *  above, clipped to the domain, DESIGN.md 3): a thinner halo is refused by
+ *  the server with an error naming the rank. */
+typedef struct spsw_insitu_block {
+    const void *data;             /* the array's first voxel (global index owned_lo - halo_lo) */
+    spsw_dtype_t dtype;
+    ptrdiff_t strides[3];         /* bytes between neighbours along x, y, z; 0 = packed */
+    int owned_lo[3], owned_hi[3]; /* the box the rank owns, global, half-open */
+    int halo_lo[3], halo_hi[3];   /* halo widths below / above the box, per axis (>= 0) */
+    int domain[3];                /* global grid */
+    double spacing[3];            /* world size of a voxel; 0 = 1 */
+} spsw_insitu_block_t;
+
+typedef struct spsw_insitu_opts {
+    spsw_node_opts_t node;        /* connect (required), listen, threads, limits, log, ... */
+    int every;                    /* K >= 1: the rank reports every K steps and frames are
+                                     scheduled on multiples of K; default 1 */
+    int stall_ms;                 /* longest wait for one network send inside a call; a full
+                                     queue drops the message instead; default 50 */
+    int report_range;             /* send the block's min/max with each report; default 1 */
+} spsw_insitu_opts_t;
+
+typedef struct spsw_insitu spsw_insitu_t;
+
+SPSW_API void spsw_insitu_opts_default(spsw_insitu_opts_t *o);
+/** Wrap the block (no copy) and register with the server as an in-situ node.
+ *  Errors: SPSW_EINVAL (err says what), as spsw_node_create otherwise. */
+SPSW_API int spsw_insitu_create(spsw_insitu_t **out, const spsw_insitu_opts_t *o,
+                                const spsw_insitu_block_t *b, char *err, size_t errlen);
+/** Tell the server the simulation ends (best effort, bounded) and free. */
+SPSW_API void spsw_insitu_destroy(spsw_insitu_t *in);
+
+#define SPSW_INSITU_RENDERED 1 /* spsw_insitu_step rendered this step for a frame */
+#define SPSW_INSITU_STOPPED 2  /* the server sent STOP: nothing more is rendered */
+/**
+ * Call once per time step on every rank, with the same step numbers on all
+ * ranks (increasing), after the block (halo included) holds step `step`.
+ * data: the array of this step (same layout), or NULL for the same pointer.
+ * The data must not change until the next call.  Renders the block when a
+ * frame was scheduled for this step (the first step >= the server's AT_STEP),
+ * handles messages and merges without waiting for peers, and never waits on
+ * the network longer than stall_ms per send.  Returns 0,
+ * SPSW_INSITU_RENDERED, SPSW_INSITU_STOPPED, or a negative error
+ * (SPSW_ENET: the server is gone; the simulation may go on without it).
+ */
+SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data);
+/** Handle messages for up to timeout_ms without a new step (optional, e.g.
+ *  while the simulation waits in MPI).  Same returns as spsw_insitu_step. */
+SPSW_API int spsw_insitu_poll(spsw_insitu_t *in, int timeout_ms);
+
+typedef struct spsw_insitu_stats {
+    uint64_t steps;               /* spsw_insitu_step calls */
+    uint64_t frames_rendered;     /* steps rendered for a frame */
+    uint64_t frames_missed;       /* frames refused: their step had passed here */
+    uint64_t reports_sent, reports_dropped; /* STEP reports (dropped: queue full) */
+    double max_call_ms;           /* longest spsw_insitu_step call (rendering included) */
+} spsw_insitu_stats_t;
+SPSW_API int spsw_insitu_get_stats(const spsw_insitu_t *in, spsw_insitu_stats_t *st);
+SPSW_API spsw_node_t *spsw_insitu_node(spsw_insitu_t *in);
+
+/** Server side.  Call after spsw_server_create with opts.volume NULL and
+ *  before spsw_server_start.  lead: how many report periods ahead of the
+ *  newest reported step a frame is scheduled (0: default 2); it doubles
+ *  (up to 64) after a frame is skipped because a rank had passed its step. */
+SPSW_API int spsw_server_insitu_enable(spsw_server_t *s, int lead);
+
+typedef struct spsw_server_step_info {
+    uint64_t step;                /* the simulation step the frame shows */
+    uint64_t reported_step;       /* newest step all ranks had reported at scheduling */
+    int lead;                     /* report periods of lead now in use */
+    uint64_t skipped;             /* frames skipped so far (a rank had passed the step) */
+    int have_range;               /* vmin/vmax: union of the ranks' latest reports */
+    double vmin, vmax;
+} spsw_server_step_info_t;
+
+/**
+ * In situ: render a frame of the running simulation at the first step >=
+ * max(min_step, newest reported step + lead * K) that all ranks reach; all
+ * ranks render that same step.  Waits up to opts.frame_timeout_ms for the
+ * first reports and for the frame.  Returns 0 (frame in rgba8, info->step),
+ * 1 (the simulation ended: a rank said so; no frame), 2 (frame skipped: a
+ * rank had already passed the step; the lead was raised; try again), or a
+ * negative error as spsw_server_render_frame.  info and st may be NULL.
+ */
+SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam, const float bg[4],
+                                     uint8_t *rgba8, size_t stride, uint64_t min_step,
+                                     spsw_server_step_info_t *info, spsw_server_frame_stats_t *st);
+/** Union of the ranks' latest reported value ranges (SPSW_ESTATE: none yet). */
+SPSW_API int spsw_server_insitu_range(const spsw_server_t *s, double *vmin, double *vmax);
+
 #ifdef __cplusplus
 }
 #endif

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include "net.h"
+#include "insitu.h"
 
 enum { ST_REGISTERED = 0, ST_ASSIGNED = 1, ST_READY = 2 };
 
@@ -50,6 +51,13 @@ struct spsw_node {
     double t_render_ms, t_merge0;
     spsw__wbuf_t w;
     char errmsg[512];
+    /* in situ (lib/net/insitu.c): hooks, a held frame, send deadline */
+    spsw__node_hooks_t hk;
+    int held, send_ms;
+    spsw_camera_t h_cam;
+    float h_ert;
+    spsw_shading_t h_shading;
+    uint32_t h_tf_serial;
 };
 
 static const spsw_allocator_t *n_al(const spsw_node_t *n) { return n->has_alloc ? &n->alloc : NULL; }
@@ -145,7 +153,7 @@ SPSW_API int spsw_node_get_stats(const spsw_node_t *n, spsw_net_stats_t *st)
 
 static int send_srv(spsw_node_t *n, const void *buf, size_t len)
 {
-    return spsw__send(&n->net, n->srv, NULL, 0, buf, len, spsw__now_ms() + 2000);
+    return spsw__send(&n->net, n->srv, NULL, 0, buf, len, spsw__now_ms() + n->send_ms);
 }
 
 static void send_error(spsw_node_t *n, uint32_t frame, int code, const char *msg)
@@ -189,6 +197,7 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
     snprintf(n->net.who, sizeof n->net.who, "node");
     n->threads = o->threads > 0 ? o->threads : 1;
     n->server_timeout_ms = o->server_timeout_ms;
+    n->send_ms = 2000;
     n->t_created = spsw__now_ms();
     n->as.index = SPSW__SENDER_NONE;
     snprintf(n->connect, sizeof n->connect, "%s", o->connect);
@@ -422,6 +431,7 @@ static void frame_fail(spsw_node_t *n, int code, const char *fmt, ...)
     spsw__log(&n->net, SPSW_LOG_ERROR, "frame %u: %s", (unsigned)n->frame, msg);
     send_error(n, n->frame, code, msg);
     n->busy = 0;
+    n->held = 0;
     plane_release(n, &n->acc);
 }
 
@@ -454,7 +464,7 @@ static int merge_into(spsw_node_t *n, spsw_plane_t *in, int in_front)
 /* Merge pending images in schedule order; pass the result on when complete. */
 static void progress(spsw_node_t *n)
 {
-    if (!n->busy) return;
+    if (!n->busy || n->held) return; /* a held frame merges once rendered */
     while (n->step < n->as.nmerge) {
         pend_t *p = &n->pend[n->step];
         if (!p->valid || p->frame != n->frame) return;
@@ -490,7 +500,7 @@ static void progress(spsw_node_t *n)
     }
     int rc;
     if (n->as.target < 0) rc = send_srv(n, n->w.p, n->w.len);
-    else rc = spsw__send(&n->net, n->out, NULL, 0, n->w.p, n->w.len, spsw__now_ms() + 2000);
+    else rc = spsw__send(&n->net, n->out, NULL, 0, n->w.p, n->w.len, spsw__now_ms() + n->send_ms);
     if (rc) {
         if (n->as.target >= 0)
             frame_fail(n, rc, "cannot send the image to node %d (%s)", n->as.target, n->as.target_endpoint);
@@ -506,6 +516,7 @@ static void progress(spsw_node_t *n)
     plane_release(n, &n->acc);
 }
 
+static int render_frame(spsw_node_t *n);
 static int on_frame(spsw_node_t *n, const spsw__rx_t *rx)
 {
     spsw__msg_frame_t m;
@@ -527,6 +538,7 @@ static int on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     plane_release(n, &n->acc);
     n->frame = rx->hdr.frame;
     n->busy = 1;
+    n->held = 0;
     n->step = 0;
     for (uint32_t i = 0; i < n->as.nmerge; i++)
         if (n->pend[i].valid && n->pend[i].frame != n->frame) {
@@ -534,18 +546,41 @@ static int on_frame(spsw_node_t *n, const spsw__rx_t *rx)
             n->pend[i].valid = 0;
         }
     memcpy(n->front, m.front, (size_t)m.kdnodes);
+    n->h_cam = m.cam;
+    n->h_ert = m.ert;
+    n->h_shading = m.shading;
+    n->h_tf_serial = m.tf_serial;
+    if (n->hk.gate) { /* in situ: render at the simulation step the server named */
+        char msg[256] = "";
+        int g = n->hk.gate(n->hk.user, n->frame, msg, sizeof msg);
+        if (g < 0) {
+            frame_fail(n, g, "%s", msg);
+            return 0;
+        }
+        if (g == 1) {
+            n->held = 1;
+            return 0;
+        }
+    }
+    return render_frame(n);
+}
+
+/* Render the current frame's own box (settings in h_*), then merge. */
+static int render_frame(spsw_node_t *n)
+{
+    n->held = 0;
     double t0 = spsw__now_ms();
-    if (!n->have_tf || m.tf_serial != n->tf_serial) {
-        frame_fail(n, SPSW_ESTATE, "transfer function %u not received", (unsigned)m.tf_serial);
+    if (!n->have_tf || n->h_tf_serial != n->tf_serial) {
+        frame_fail(n, SPSW_ESTATE, "transfer function %u not received", (unsigned)n->h_tf_serial);
         return 0;
     }
-    int rc = spsw_factor_compute(&n->f, &m.cam, n->as.domain, n->as.spacing);
+    int rc = spsw_factor_compute(&n->f, &n->h_cam, n->as.domain, n->as.spacing);
     if (rc) {
         frame_fail(n, rc, "cannot factor the camera: %s", spsw_strerror(rc));
         return 0;
     }
-    spsw_renderer_set_ert(n->r, m.ert);
-    spsw_renderer_set_shading(n->r, &m.shading);
+    spsw_renderer_set_ert(n->r, n->h_ert);
+    spsw_renderer_set_shading(n->r, &n->h_shading);
     spsw_rect_t fp;
     rc = spsw_box_footprint(&n->f, &n->as.owned, &fp);
     if (!rc) rc = plane_new(n, &n->acc, &fp);
@@ -596,6 +631,10 @@ static int handle_server(spsw_node_t *n)
                 }
                 break;
             case SPSW__MSG_PING: break;
+            case SPSW__MSG_AT_STEP: /* in situ only */
+                if (!n->hk.rx || n->hk.rx(n->hk.user, &rx) != 1)
+                    spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", h, "not an in-situ node");
+                break;
             case SPSW__MSG_ERROR: {
                 int32_t code;
                 char msg[SPSW__STR_MAX + 1];
@@ -754,3 +793,29 @@ SPSW_API int spsw_node_run(spsw_node_t *n)
         if (rc < 0) return rc;
     }
 }
+
+/* ---------------------------------------------------------------- in-situ hooks (insitu.h) */
+void spsw__node_set_hooks(spsw_node_t *n, const spsw__node_hooks_t *h)
+{
+    if (h) n->hk = *h;
+    else memset(&n->hk, 0, sizeof n->hk);
+}
+void spsw__node_set_send_timeout(spsw_node_t *n, int ms) { n->send_ms = ms > 0 ? ms : 0; }
+int spsw__node_held(const spsw_node_t *n, uint32_t *frame)
+{
+    if (!n->held || !n->busy) return 0;
+    if (frame) *frame = n->frame;
+    return 1;
+}
+int spsw__node_render_held(spsw_node_t *n)
+{
+    if (!n->held || !n->busy) return 0;
+    return render_frame(n);
+}
+void spsw__node_fail_held(spsw_node_t *n, int code, const char *msg)
+{
+    if (n->held && n->busy) frame_fail(n, code, "%s", msg);
+}
+int spsw__node_ready(const spsw_node_t *n) { return n->state == ST_READY && !n->gone && !n->stopped; }
+int spsw__node_send_server(spsw_node_t *n, const void *buf, size_t len) { return send_srv(n, buf, len); }
+spsw__net_t *spsw__node_net(spsw_node_t *n) { return &n->net; }

@@ -11,7 +11,7 @@ const char *spsw__msg_name(int type)
 {
     static const char *const names[] = {"?",     "REGISTER", "ASSIGN", "BLOCK", "READY",
                                         "TF",    "FRAME",    "IMAGE",  "RENDERED", "DONE",
-                                        "ERROR", "STOP",     "PING"};
+                                        "ERROR", "STOP",     "PING",   "STEP", "AT_STEP"};
     if (type < 1 || type > SPSW__MSG_TYPE_MAX) return "unknown";
     return names[type];
 }

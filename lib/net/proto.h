@@ -26,7 +26,10 @@ enum spsw__msg_type {
     SPSW__MSG_ERROR = 10,   /* node -> server */
     SPSW__MSG_STOP = 11,    /* server -> node */
     SPSW__MSG_PING = 12,    /* server -> node */
-    SPSW__MSG_TYPE_MAX = 12
+    /* in situ (docs/PROTOCOL.md "In-situ extension", lib/net/insitu.c) */
+    SPSW__MSG_STEP = 13,    /* node -> server: step reached (+ value range) */
+    SPSW__MSG_AT_STEP = 14, /* server -> node: render frame <frame> at this step */
+    SPSW__MSG_TYPE_MAX = 14
 };
 
 const char *spsw__msg_name(int type);

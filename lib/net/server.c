@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "net.h"
+#include "insitu.h"
 
 typedef struct snode {
     uint8_t id[256];
@@ -55,6 +56,7 @@ struct spsw_server {
     size_t base_cap; /* floats allocated in base.rgba */
     int have_base;
     spsw_factor_t factor;
+    spsw__server_hooks_t hk; /* in situ (lib/net/insitu.c) */
     char errmsg[1024];
 };
 
@@ -250,6 +252,7 @@ SPSW_API void spsw_server_destroy(spsw_server_t *s)
 {
     if (!s) return;
     send_stop(s);
+    if (s->hk.destroy) s->hk.destroy(s->hk.user);
     if (s->sock) zmq_close(s->sock);
     if (s->zap) zmq_close(s->zap);
     if (s->own_ctx && s->ctx) zmq_ctx_term(s->ctx);
@@ -458,6 +461,7 @@ static void startup_msg(spsw_server_t *s, spsw__rx_t *rx, int *nready)
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "sender field does not match the connection");
         return;
     }
+    if (s->hk.rx && s->hk.rx(s->hk.user, i, rx) == 1) return; /* in situ: STEP */
     if (rx->hdr.type == SPSW__MSG_READY && spsw__dec_empty(rx->payload, rx->plen) == 0 &&
         !s->nodes[i].ready) {
         s->nodes[i].ready = 1;
@@ -826,6 +830,10 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
     }
     uint32_t fr = ++s->frame;
     double deadline = t0 + s->frame_timeout_ms;
+    if (s->hk.pre_frame) { /* in situ: AT_STEP */
+        rc = s->hk.pre_frame(s->hk.user, fr);
+        if (rc) return fail(s, rc, "frame %u: %s", (unsigned)fr, s->errmsg);
+    }
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, s->has_alloc ? &s->alloc : NULL);
     if (s->tf_sent != s->tf_serial) {
@@ -885,6 +893,8 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
                 spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, h, "not a registered node");
             } else if (h->sender != i) {
                 spsw__drop(&s->net, SPSW__R_FIELDS, from, h, "sender field does not match the connection");
+            } else if (s->hk.rx && s->hk.rx(s->hk.user, i, &rx) == 1) {
+                /* in situ: STEP, consumed */
             } else if (h->frame != fr) {
                 spsw__drop(&s->net, SPSW__DROP_STALE, from, h, NULL);
             } else if (h->type == SPSW__MSG_RENDERED && spsw__dec_empty(rx.payload, rx.plen) == 0) {
@@ -995,7 +1005,9 @@ SPSW_API int spsw_server_poll(spsw_server_t *s, int timeout_ms)
                 char from[64];
                 peer_label(s, &rx, from, sizeof from);
                 int i = find_node(s, rx.id, rx.idlen);
-                if (i >= 0 && rx.hdr.sender == i && rx.hdr.frame != 0 && rx.hdr.frame <= s->frame)
+                if (i >= 0 && rx.hdr.sender == i && s->hk.rx && s->hk.rx(s->hk.user, i, &rx) == 1) {
+                    /* in situ: STEP, consumed */
+                } else if (i >= 0 && rx.hdr.sender == i && rx.hdr.frame != 0 && rx.hdr.frame <= s->frame)
                     spsw__drop(&s->net, SPSW__DROP_STALE, from, &rx.hdr, NULL);
                 else
                     spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx.hdr, "between frames");
@@ -1007,3 +1019,21 @@ SPSW_API int spsw_server_poll(spsw_server_t *s, int timeout_ms)
         if (spsw__now_ms() >= end) return 0;
     }
 }
+
+/* ---------------------------------------------------------------- in-situ hooks (insitu.h) */
+void spsw__server_set_hooks(spsw_server_t *s, const spsw__server_hooks_t *h)
+{
+    if (s->hk.destroy && (!h || h->user != s->hk.user)) s->hk.destroy(s->hk.user);
+    if (h) s->hk = *h;
+    else memset(&s->hk, 0, sizeof s->hk);
+}
+int spsw__server_send_node(spsw_server_t *s, int i, const void *buf, size_t len, double deadline_ms)
+{
+    if (i < 0 || i >= s->nreg) return SPSW_EINVAL;
+    return send_to(s, i, buf, len, deadline_ms);
+}
+int spsw__server_nnodes(const spsw_server_t *s) { return s->nnodes; }
+void *spsw__server_hook_user(const spsw_server_t *s) { return s->hk.user; }
+int spsw__server_frame_timeout(const spsw_server_t *s) { return s->frame_timeout_ms; }
+int spsw__server_started(const spsw_server_t *s) { return s->started && !s->stopped; }
+spsw__net_t *spsw__server_net(spsw_server_t *s) { return &s->net; }

@@ -1,0 +1,509 @@
+/* In situ: a simulation rank renders its block in place; the server
+ * schedules frames on simulation steps (docs/INSITU.md, docs/PROTOCOL.md
+ * "In-situ extension").
+ *
+ * Node side: spsw_insitu_t wraps an in-situ spsw_node_t over the caller's
+ * array (no copy).  Every K steps it sends STEP {step, K, min/max}.  A FRAME
+ * comes with an AT_STEP {T} just before it; the node holds the FRAME until
+ * the simulation's first step >= T and renders it in that spsw_insitu_step
+ * call (so every rank renders the same step), or refuses it (STEP with
+ * MISSED, then ERROR) when that step has already passed here.
+ *
+ * Server side: spsw_server_render_step chooses T = max(min_step, newest step
+ * reported by all ranks + lead*K), sends AT_STEP before the FRAME (a hook
+ * in spsw_server_render_frame) and collects the STEP messages. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "insitu.h"
+
+enum {
+    STEPF_RANGE = 1u,    /* vmin/vmax valid */
+    STEPF_RENDERED = 2u, /* rendering frame <hdr.frame> at this step */
+    STEPF_MISSED = 4u,   /* frame <hdr.frame> refused: its step passed here */
+    STEPF_END = 8u,      /* the simulation ends */
+    STEPF_ALL = 15u
+};
+#define STEP_PAYLOAD 32 /* u64 step, u32 every, u32 flags, f64 vmin, f64 vmax */
+
+static void enc_step(spsw__wbuf_t *w, uint32_t frame, int32_t sender, uint64_t step, uint32_t every,
+                     uint32_t flags, double vmin, double vmax)
+{
+    spsw__msg_begin(w, SPSW__MSG_STEP, frame, sender);
+    spsw__put_u64(w, step);
+    spsw__put_u32(w, every);
+    spsw__put_u32(w, flags);
+    spsw__put_f64(w, vmin);
+    spsw__put_f64(w, vmax);
+    spsw__msg_finish(w);
+}
+
+/* ======================================================================== */
+/* Node side                                                                 */
+/* ======================================================================== */
+struct spsw_insitu {
+    spsw_node_t *node;
+    spsw_volume_t *vol;
+    spsw_allocator_t alloc;
+    int has_alloc;
+    int every, stall_ms, report_range;
+    ptrdiff_t clip_off; /* bytes from the caller's data to the first voxel inside the domain */
+    uint64_t cur, prev;
+    int have_cur, have_prev;
+    int have_at;
+    uint32_t at_frame;
+    uint64_t at_step;
+    int stopped, failed;
+    spsw__wbuf_t w;
+    spsw_insitu_stats_t st;
+};
+
+SPSW_API void spsw_insitu_opts_default(spsw_insitu_opts_t *o)
+{
+    if (!o) return;
+    memset(o, 0, sizeof *o);
+    spsw_node_opts_default(&o->node);
+    o->every = 1;
+    o->stall_ms = 50;
+    o->report_range = 1;
+}
+
+static int send_step(spsw_insitu_t *in, uint32_t frame, uint32_t flags)
+{
+    double vmin = 0, vmax = 0;
+    if (in->report_range && (flags & (STEPF_END | STEPF_MISSED)) == 0 &&
+        spsw_volume_minmax(in->vol, &vmin, &vmax) == 0)
+        flags |= STEPF_RANGE;
+    in->w.len = 0;
+    enc_step(&in->w, frame, spsw_node_index(in->node), in->cur, (uint32_t)in->every, flags, vmin, vmax);
+    if (in->w.err) return in->w.err;
+    spsw__node_set_send_timeout(in->node, in->stall_ms);
+    int rc = spsw__node_send_server(in->node, in->w.p, in->w.len);
+    if (rc == 0) in->st.reports_sent++;
+    else in->st.reports_dropped++;
+    return rc;
+}
+
+/* AT_STEP from the server: the step at which to render the next FRAME. */
+static int node_rx(void *user, const spsw__rx_t *rx)
+{
+    spsw_insitu_t *in = user;
+    if (rx->hdr.type != SPSW__MSG_AT_STEP) return 0;
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, rx->payload, rx->plen);
+    uint64_t t = spsw__get_u64(&r);
+    if (r.err || spsw__remaining(&r) != 0 || rx->hdr.frame == 0) {
+        spsw__drop(spsw__node_net(in->node), SPSW__R_FIELDS, "server", &rx->hdr, "bad AT_STEP");
+        return 1;
+    }
+    in->have_at = 1;
+    in->at_frame = rx->hdr.frame;
+    in->at_step = t;
+    return 1;
+}
+
+/* 1 when the data attached now is the first step >= t (render now). */
+static int is_first_at_or_after(const spsw_insitu_t *in, uint64_t t)
+{
+    return in->have_cur && in->cur >= t && (!in->have_prev || in->prev < t);
+}
+
+static int node_gate(void *user, uint32_t frame, char *msg, size_t cap)
+{
+    spsw_insitu_t *in = user;
+    if (!in->have_at || in->at_frame != frame) return 0; /* plain server: render on arrival */
+    uint64_t t = in->at_step;
+    if (is_first_at_or_after(in, t)) {
+        send_step(in, frame, STEPF_RENDERED);
+        in->st.frames_rendered++;
+        return 0;
+    }
+    if (in->have_cur && in->cur >= t) {
+        send_step(in, frame, STEPF_MISSED);
+        in->st.frames_missed++;
+        snprintf(msg, cap, "in situ: frame %u was scheduled for step %llu, which this rank has passed "
+                 "(it is at step %llu)", (unsigned)frame, (unsigned long long)t,
+                 (unsigned long long)in->cur);
+        return SPSW_ESTATE;
+    }
+    return 1; /* hold until the simulation gets there */
+}
+
+SPSW_API int spsw_insitu_create(spsw_insitu_t **out, const spsw_insitu_opts_t *o,
+                                const spsw_insitu_block_t *b, char *err, size_t errlen)
+{
+    if (err && errlen) err[0] = '\0';
+    if (!out || !o || !b || !b->data) return SPSW_EINVAL;
+    *out = NULL;
+#define BAD(...)                                           \
+    do {                                                   \
+        if (err) snprintf(err, errlen, __VA_ARGS__);       \
+        return SPSW_EINVAL;                                \
+    } while (0)
+    if (o->every < 1) BAD("every must be >= 1");
+    if (o->stall_ms < 0) BAD("stall_ms must be >= 0");
+    size_t vs = spsw_dtype_size(b->dtype);
+    if (vs == 0) BAD("unknown dtype %d", (int)b->dtype);
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = b->dtype;
+    ptrdiff_t packed = (ptrdiff_t)vs, off = 0;
+    spsw_box_t owned;
+    for (int k = 0; k < 3; k++) {
+        if (b->domain[k] < 2) BAD("domain[%d] = %d (>= 2 needed)", k, b->domain[k]);
+        if (b->owned_lo[k] < 0 || b->owned_hi[k] > b->domain[k] || b->owned_lo[k] >= b->owned_hi[k])
+            BAD("owned range [%d,%d) on axis %d is empty or outside the domain 0..%d", b->owned_lo[k],
+                b->owned_hi[k], k, b->domain[k]);
+        if (b->halo_lo[k] < 0 || b->halo_hi[k] < 0) BAD("negative halo on axis %d", k);
+        int alo = b->owned_lo[k] - b->halo_lo[k], ahi = b->owned_hi[k] + b->halo_hi[k];
+        ptrdiff_t stride = b->strides[k] ? b->strides[k] : packed;
+        packed *= (ptrdiff_t)(ahi - alo);
+        int clo = alo < 0 ? 0 : alo, chi = ahi > b->domain[k] ? b->domain[k] : ahi;
+        off += (ptrdiff_t)(clo - alo) * stride;
+        d.dims[k] = chi - clo;
+        d.offset[k] = clo;
+        d.strides[k] = stride;
+        d.domain[k] = b->domain[k];
+        d.spacing[k] = b->spacing[k];
+        owned.lo[k] = b->owned_lo[k];
+        owned.hi[k] = b->owned_hi[k];
+    }
+#undef BAD
+    const spsw_allocator_t *al = o->node.alloc;
+    spsw_insitu_t *in = al ? al->alloc(al->opaque, sizeof *in) : malloc(sizeof *in);
+    if (!in) return SPSW_ENOMEM;
+    memset(in, 0, sizeof *in);
+    if (al) {
+        in->alloc = *al;
+        in->has_alloc = 1;
+    }
+    in->every = o->every;
+    in->stall_ms = o->stall_ms;
+    in->report_range = o->report_range;
+    in->clip_off = off;
+    spsw__wbuf_init(&in->w, in->has_alloc ? &in->alloc : NULL);
+    d.data = (const uint8_t *)b->data + off;
+    int rc = spsw_volume_create(&in->vol, &d, al);
+    if (rc) {
+        if (err) snprintf(err, errlen, "cannot wrap the block: %s", spsw_strerror(rc));
+        spsw_insitu_destroy(in);
+        return rc;
+    }
+    rc = spsw_node_create_insitu(&in->node, &o->node, in->vol, &owned, err, errlen);
+    if (rc) {
+        spsw_insitu_destroy(in);
+        return rc;
+    }
+    spsw__node_hooks_t h = {in, node_rx, node_gate};
+    spsw__node_set_hooks(in->node, &h);
+    spsw__node_set_send_timeout(in->node, in->stall_ms);
+    *out = in;
+    return 0;
+}
+
+SPSW_API void spsw_insitu_destroy(spsw_insitu_t *in)
+{
+    if (!in) return;
+    if (in->node && !in->stopped && !in->failed && spsw__node_ready(in->node)) {
+        spsw__node_set_send_timeout(in->node, in->stall_ms);
+        spsw__node_fail_held(in->node, SPSW_ESTATE, "in situ: the simulation ended before the frame's step");
+        send_step(in, 0, STEPF_END);
+    }
+    spsw_node_destroy(in->node);
+    spsw_volume_destroy(in->vol);
+    spsw__wbuf_free(&in->w);
+    if (in->has_alloc) in->alloc.free(in->alloc.opaque, in);
+    else free(in);
+}
+
+SPSW_API spsw_node_t *spsw_insitu_node(spsw_insitu_t *in) { return in ? in->node : NULL; }
+
+SPSW_API int spsw_insitu_get_stats(const spsw_insitu_t *in, spsw_insitu_stats_t *st)
+{
+    if (!in || !st) return SPSW_EINVAL;
+    *st = in->st;
+    return 0;
+}
+
+/* spsw_node_poll with the node's sends bounded; 0, STOPPED or an error. */
+static int poll_node(spsw_insitu_t *in, int timeout_ms)
+{
+    if (in->stopped) return SPSW_INSITU_STOPPED;
+    if (in->failed) return in->failed;
+    spsw__node_set_send_timeout(in->node, in->stall_ms);
+    int rc = spsw_node_poll(in->node, timeout_ms);
+    if (rc == 1) {
+        in->stopped = 1;
+        return SPSW_INSITU_STOPPED;
+    }
+    if (rc < 0) in->failed = rc;
+    return rc;
+}
+
+SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data)
+{
+    if (!in) return SPSW_EINVAL;
+    if (in->have_cur && step <= in->cur) return SPSW_EINVAL; /* steps must increase */
+    double t0 = spsw__now_ms();
+    if (data) {
+        int rc = spsw_volume_set_data(in->vol, (const uint8_t *)data + in->clip_off);
+        if (rc) return rc;
+    }
+    in->prev = in->cur;
+    in->have_prev = in->have_cur;
+    in->cur = step;
+    in->have_cur = 1;
+    in->st.steps++;
+    int rendered = 0;
+    uint64_t before = in->st.frames_rendered;
+    /* 1. what arrived since the last step (a FRAME for this step is rendered here) */
+    int rc = poll_node(in, 0);
+    /* 2. a held frame whose step has come */
+    uint32_t hf;
+    if (rc == 0 && spsw__node_held(in->node, &hf)) {
+        if (in->have_at && in->at_frame == hf && is_first_at_or_after(in, in->at_step)) {
+            send_step(in, hf, STEPF_RENDERED);
+            in->st.frames_rendered++;
+            spsw__node_set_send_timeout(in->node, in->stall_ms);
+            rc = spsw__node_render_held(in->node);
+        }
+    }
+    if (in->st.frames_rendered != before) rendered = 1;
+    /* 3. the report of this step */
+    if (rc == 0 && spsw__node_ready(in->node) && (step % (uint64_t)in->every == 0 || in->st.reports_sent == 0))
+        send_step(in, 0, 0); /* a full queue drops it: counted, never waited for */
+    /* 4. merges of images that came in meanwhile */
+    if (rc == 0) rc = poll_node(in, 0);
+    double dt = spsw__now_ms() - t0;
+    if (dt > in->st.max_call_ms) in->st.max_call_ms = dt;
+    if (rc < 0) return rc;
+    if (rc == SPSW_INSITU_STOPPED) return rc;
+    return rendered ? SPSW_INSITU_RENDERED : 0;
+}
+
+SPSW_API int spsw_insitu_poll(spsw_insitu_t *in, int timeout_ms)
+{
+    if (!in) return SPSW_EINVAL;
+    uint64_t before = in->st.frames_rendered;
+    int rc = poll_node(in, timeout_ms);
+    if (rc != 0) return rc;
+    return in->st.frames_rendered != before ? SPSW_INSITU_RENDERED : 0;
+}
+
+/* ======================================================================== */
+/* Server side                                                               */
+/* ======================================================================== */
+typedef struct ins_node {
+    int have;            /* reported at least once */
+    uint64_t step;       /* newest reported step */
+    uint32_t every;
+    int have_range;
+    double vmin, vmax;
+    int ended;
+    uint32_t rendered_frame, missed_frame;
+    uint64_t rendered_step;
+} ins_node_t;
+
+typedef struct ins_srv {
+    spsw_server_t *s;
+    int n;
+    ins_node_t *nd;
+    uint64_t at_step;
+    int lead, lead0;
+    uint64_t skipped;
+    int armed; /* pre_frame sends AT_STEP only for spsw_server_render_step */
+    uint32_t cur_frame; /* the frame id pre_frame saw */
+} ins_srv_t;
+
+static int srv_rx(void *user, int i, const spsw__rx_t *rx)
+{
+    ins_srv_t *is = user;
+    if (rx->hdr.type != SPSW__MSG_STEP) return 0;
+    spsw__net_t *net = spsw__server_net(is->s);
+    char from[32];
+    snprintf(from, sizeof from, "node %d", i);
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, rx->payload, rx->plen);
+    uint64_t step = spsw__get_u64(&r);
+    uint32_t every = spsw__get_u32(&r);
+    uint32_t flags = spsw__get_u32(&r);
+    double vmin = spsw__get_f64(&r), vmax = spsw__get_f64(&r);
+    if (r.err || spsw__remaining(&r) != 0 || every < 1 || (flags & ~STEPF_ALL) || i < 0 || i >= is->n ||
+        ((flags & STEPF_RANGE) && !(vmin <= vmax))) {
+        spsw__drop(net, SPSW__R_FIELDS, from, &rx->hdr, "bad STEP");
+        return 1;
+    }
+    ins_node_t *nd = &is->nd[i];
+    if (!nd->have || step >= nd->step) {
+        nd->step = step;
+        nd->have = 1;
+    }
+    nd->every = every;
+    if (flags & STEPF_RANGE) {
+        nd->have_range = 1;
+        nd->vmin = vmin;
+        nd->vmax = vmax;
+    }
+    if (flags & STEPF_END) nd->ended = 1;
+    if (flags & STEPF_RENDERED) {
+        nd->rendered_frame = rx->hdr.frame;
+        nd->rendered_step = step;
+    }
+    if (flags & STEPF_MISSED) nd->missed_frame = rx->hdr.frame;
+    return 1;
+}
+
+static int srv_pre_frame(void *user, uint32_t frame)
+{
+    ins_srv_t *is = user;
+    if (!is->armed) return 0;
+    is->cur_frame = frame;
+    uint8_t buf[SPSW__HDR_SIZE + 8];
+    spsw__wbuf_t w;
+    spsw__wbuf_fixed(&w, buf, sizeof buf);
+    spsw__msg_begin(&w, SPSW__MSG_AT_STEP, frame, SPSW__SENDER_SERVER);
+    spsw__put_u64(&w, is->at_step);
+    spsw__msg_finish(&w);
+    if (w.err) return w.err;
+    double deadline = spsw__now_ms() + 1000;
+    for (int i = 0; i < is->n; i++) {
+        int rc = spsw__server_send_node(is->s, i, w.p, w.len, deadline);
+        if (rc) return rc;
+    }
+    return 0;
+}
+
+static void srv_destroy(void *user)
+{
+    ins_srv_t *is = user;
+    free(is->nd);
+    free(is);
+}
+
+SPSW_API int spsw_server_insitu_enable(spsw_server_t *s, int lead)
+{
+    if (!s || lead < 0 || lead > 64) return SPSW_EINVAL;
+    if (spsw__server_started(s)) return SPSW_ESTATE;
+    if (spsw__server_hook_user(s)) return SPSW_ESTATE; /* already enabled */
+    ins_srv_t *is = calloc(1, sizeof *is);
+    if (!is) return SPSW_ENOMEM;
+    is->s = s;
+    is->n = spsw__server_nnodes(s);
+    is->nd = calloc((size_t)is->n, sizeof *is->nd);
+    if (!is->nd) {
+        free(is);
+        return SPSW_ENOMEM;
+    }
+    is->lead = is->lead0 = lead ? lead : 2;
+    spsw__server_hooks_t h = {is, srv_rx, srv_pre_frame, srv_destroy};
+    spsw__server_set_hooks(s, &h);
+    return 0;
+}
+
+static int range_of(const ins_srv_t *is, double *vmin, double *vmax)
+{
+    int have = 0;
+    for (int i = 0; i < is->n; i++) {
+        if (!is->nd[i].have_range) continue;
+        if (!have || is->nd[i].vmin < *vmin) *vmin = is->nd[i].vmin;
+        if (!have || is->nd[i].vmax > *vmax) *vmax = is->nd[i].vmax;
+        have = 1;
+    }
+    return have;
+}
+
+SPSW_API int spsw_server_insitu_range(const spsw_server_t *s, double *vmin, double *vmax)
+{
+    if (!s || !vmin || !vmax) return SPSW_EINVAL;
+    const ins_srv_t *is = spsw__server_hook_user(s);
+    if (!is) return SPSW_ESTATE;
+    return range_of(is, vmin, vmax) ? 0 : SPSW_ESTATE;
+}
+
+static int any_ended(const ins_srv_t *is)
+{
+    for (int i = 0; i < is->n; i++)
+        if (is->nd[i].ended) return 1;
+    return 0;
+}
+
+SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam, const float bg[4],
+                                     uint8_t *rgba8, size_t stride, uint64_t min_step,
+                                     spsw_server_step_info_t *info, spsw_server_frame_stats_t *st)
+{
+    if (!s || !cam || !rgba8) return SPSW_EINVAL;
+    ins_srv_t *is = spsw__server_hook_user(s);
+    if (!is || !spsw__server_started(s)) return SPSW_ESTATE;
+    if (info) memset(info, 0, sizeof *info);
+    /* 1. the newest reports (wait for a first one from every rank) */
+    double deadline = spsw__now_ms() + spsw__server_frame_timeout(s);
+    int rc = spsw_server_poll(s, 0);
+    for (;;) {
+        if (rc < 0) return rc;
+        if (any_ended(is)) return 1;
+        int all = 1;
+        for (int i = 0; i < is->n; i++) all &= is->nd[i].have;
+        if (all) break;
+        if (spsw__now_ms() >= deadline) return SPSW_ETIMEOUT;
+        rc = spsw_server_poll(s, 20);
+    }
+    uint64_t newest = 0, oldest = UINT64_MAX;
+    uint32_t every = 1;
+    for (int i = 0; i < is->n; i++) {
+        if (is->nd[i].step > newest) newest = is->nd[i].step;
+        if (is->nd[i].step < oldest) oldest = is->nd[i].step;
+        if (is->nd[i].every > every) every = is->nd[i].every;
+    }
+    /* 2. schedule: a multiple of K, lead report periods ahead of the newest step */
+    uint64_t t = (newest / every + (uint64_t)is->lead) * every;
+    if (t < min_step) t = min_step;
+    is->at_step = t;
+    is->armed = 1;
+    is->cur_frame = 0;
+    spsw_server_frame_stats_t fst;
+    rc = spsw_server_render_frame(s, cam, bg, rgba8, stride, &fst);
+    is->armed = 0;
+    uint32_t fr = is->cur_frame;
+    if (info) {
+        info->reported_step = oldest;
+        info->have_range = range_of(is, &info->vmin, &info->vmax);
+    }
+    if (rc < 0) {
+        int missed = 0;
+        for (int i = 0; i < is->n; i++)
+            if (fr != 0 && is->nd[i].missed_frame == fr) missed = 1;
+        if (missed) {
+            is->skipped++;
+            is->lead = is->lead * 2 > 64 ? 64 : is->lead * 2;
+            if (info) {
+                info->lead = is->lead;
+                info->skipped = is->skipped;
+            }
+            return 2;
+        }
+        if (any_ended(is)) return 1;
+        return rc;
+    }
+    /* 3. consistency: every rank that said which step it rendered (a report
+     * may be dropped on a full queue) rendered the same one */
+    uint64_t shown = t;
+    int said = 0;
+    for (int i = 0; i < is->n; i++) {
+        if (is->nd[i].rendered_frame != fr) continue;
+        if (said && is->nd[i].rendered_step != shown) {
+            spsw__log(spsw__server_net(s), SPSW_LOG_ERROR, "in situ: frame %u: ranks rendered different steps",
+                      (unsigned)fr);
+            return SPSW_EPROTO;
+        }
+        shown = is->nd[i].rendered_step;
+        said = 1;
+    }
+    if (info) {
+        info->step = shown;
+        info->lead = is->lead;
+        info->skipped = is->skipped;
+    }
+    if (st) *st = fst;
+    return 0;
+}
