@@ -261,3 +261,22 @@ def test_server_silent(procs, tmp_path):
         assert time.time() - t0 < 12
     finally:
         srv.p.send_signal(signal.SIGCONT)
+
+
+def test_default_warp_and_raw(procs, tmp_path):
+    """With the default warp (GL when built with OSMesa, else CPU) the server
+    equals spsw-render with its default warp; --raw writes the same pixels."""
+    view = ["--volume", BRAIN] if os.path.exists(BRAIN) else ["--synthetic", "marschner-lobb"]
+    view += ["--size", SIZE, "--azimuth", "60", "--perspective", "30"]
+    srv = procs([exe("spsw-server")] + view + ["--nodes", 3, "--spawn", "--out", "g.png", "--raw", "g.rgba"])
+    assert srv.wait(60) == 0, srv.buf
+    r = subprocess.run([exe("spsw-render")] + [str(a) for a in view] + ["--parts", "3", "--out", "ref.png"],
+                       cwd=str(tmp_path), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    got, ref = os.path.join(str(tmp_path), "g.png"), os.path.join(str(tmp_path), "ref.png")
+    assert max_diff(got, ref) <= 1
+    from pngutil import read_png
+    w, h, ch, px = read_png(got)
+    with open(os.path.join(str(tmp_path), "g.rgba"), "rb") as f:
+        raw = f.read()
+    assert (w, h, ch) == (128, 128, 4) and raw == px
