@@ -303,11 +303,17 @@ void spsw__rx_close(spsw__rx_t *rx)
 int spsw__send(spsw__net_t *n, void *sock, const uint8_t *id, size_t idlen, const void *buf,
                size_t len, double deadline_ms)
 {
+    int id_sent = 0; /* once the routing id is queued, only the body may follow */
     for (;;) {
         int rc = 0;
-        if (id) rc = zmq_send(sock, id, idlen, ZMQ_SNDMORE | ZMQ_DONTWAIT);
+        if (id && !id_sent) {
+            rc = zmq_send(sock, id, idlen, ZMQ_SNDMORE | ZMQ_DONTWAIT);
+            if (rc >= 0) id_sent = 1;
+        }
         if (rc >= 0) {
-            rc = zmq_send(sock, buf, len, ZMQ_DONTWAIT);
+            /* after a routing id the body goes without DONTWAIT: a ROUTER
+             * never blocks, and a half-sent message must not stay queued */
+            rc = zmq_send(sock, buf, len, id_sent ? 0 : ZMQ_DONTWAIT);
             if (rc >= 0) {
                 n->stats.msgs_out++;
                 n->stats.bytes_out += len;
