@@ -599,6 +599,210 @@ static void test_mode_mismatch(void **st)
     spsw_volume_destroy(v);
 }
 
+/* ---- a hand-driven fake node speaking the protocol over a raw DEALER */
+typedef struct fake {
+    void *ctx, *s;
+    int index;
+} fake_t;
+
+static int fake_recv(fake_t *f, spsw__hdr_t *h, uint8_t **pl, size_t *n, int ms)
+{
+    zmq_pollitem_t it = {f->s, 0, ZMQ_POLLIN, 0};
+    if (zmq_poll(&it, 1, ms) <= 0) return -1;
+    zmq_msg_t m;
+    zmq_msg_init(&m);
+    assert_true(zmq_msg_recv(&m, f->s, 0) >= 0);
+    size_t len = zmq_msg_size(&m);
+    assert_int_equal(spsw__hdr_parse(zmq_msg_data(&m), len, 1 << 28, h), SPSW__OK);
+    *n = len - SPSW__HDR_SIZE;
+    *pl = malloc(*n ? *n : 1);
+    memcpy(*pl, (uint8_t *)zmq_msg_data(&m) + SPSW__HDR_SIZE, *n);
+    zmq_msg_close(&m);
+    return h->type;
+}
+
+static void fake_send(fake_t *f, const spsw__wbuf_t *w) { assert_true(zmq_send(f->s, w->p, w->len, 0) >= 0); }
+
+/* Register and take ASSIGN + BLOCKs until READY; returns the assignment. */
+static void fake_join(fake_t *f, const char *ep, spsw__msg_assign_t *a)
+{
+    f->ctx = zmq_ctx_new();
+    f->s = zmq_socket(f->ctx, ZMQ_DEALER);
+    int linger = 0;
+    zmq_setsockopt(f->s, ZMQ_LINGER, &linger, sizeof linger);
+    assert_int_equal(zmq_connect(f->s, ep), 0);
+    spsw__msg_register_t m;
+    memset(&m, 0, sizeof m);
+    m.pid = 1;
+    snprintf(m.host, sizeof m.host, "fake");
+    snprintf(m.endpoint, sizeof m.endpoint, "tcp://127.0.0.1:9");
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_register(&w, &m);
+    fake_send(f, &w);
+    spsw__hdr_t h;
+    uint8_t *pl;
+    size_t n;
+    spsw_net_limits_t l;
+    spsw_net_limits_default(&l);
+    assert_int_equal(fake_recv(f, &h, &pl, &n, 5000), SPSW__MSG_ASSIGN);
+    assert_int_equal(spsw__dec_assign(pl, n, &l, a), 0);
+    free(pl);
+    f->index = a->index;
+    uint64_t got = 0;
+    while (got < a->block_bytes) {
+        assert_int_equal(fake_recv(f, &h, &pl, &n, 5000), SPSW__MSG_BLOCK);
+        got += n - 16;
+        free(pl);
+    }
+    w.len = 0;
+    spsw__enc_simple(&w, SPSW__MSG_READY, 0, f->index);
+    fake_send(f, &w);
+    spsw__wbuf_free(&w);
+}
+
+typedef struct fwork {
+    spsw_server_t *srv;
+    spsw_camera_t cam;
+    int rc;
+    char msg[1024];
+} fwork_t;
+
+static void *frame_main(void *arg)
+{
+    fwork_t *w = arg;
+    uint8_t px[W * H * 4];
+    w->rc = spsw_server_render_frame(w->srv, &w->cam, NULL, px, W * 4, NULL);
+    snprintf(w->msg, sizeof w->msg, "%s", spsw_server_errmsg(w->srv));
+    return NULL;
+}
+
+typedef struct jarg {
+    fake_t *f;
+    const char *ep;
+    spsw__msg_assign_t *a;
+} jarg_t;
+
+static void *join_main(void *arg)
+{
+    jarg_t *j = arg;
+    fake_join(j->f, j->ep, j->a);
+    return NULL;
+}
+
+/* Wait for the next FRAME (skipping TF); returns its frame id. */
+static uint32_t fake_next_frame(fake_t *f)
+{
+    for (;;) {
+        spsw__hdr_t h;
+        uint8_t *pl;
+        size_t n;
+        int t = fake_recv(f, &h, &pl, &n, 5000);
+        free(pl);
+        assert_true(t == SPSW__MSG_TF || t == SPSW__MSG_FRAME);
+        if (t == SPSW__MSG_FRAME) return h.frame;
+    }
+}
+
+static void test_fake_node(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    spsw_server_opts_t so;
+    spsw_server_opts_default(&so);
+    so.volume = v;
+    so.nodes = 1;
+    so.frame_timeout_ms = 800;
+    spsw_server_t *srv;
+    char err[256];
+    assert_int_equal(spsw_server_create(&srv, &so, err, sizeof err), 0);
+    fake_t f;
+    spsw__msg_assign_t a;
+    jarg_t ja = {&f, spsw_server_endpoint(srv), &a};
+    pthread_t jt;
+    assert_int_equal(pthread_create(&jt, NULL, join_main, &ja), 0);
+    assert_int_equal(spsw_server_start(srv), 0);
+    pthread_join(jt, NULL);
+    assert_int_equal(a.target, -1);
+    assert_int_equal(spsw_server_set_tf(srv, tf), 0);
+    fwork_t fw;
+    memset(&fw, 0, sizeof fw);
+    fw.srv = srv;
+    int dom[3] = {16, 16, 16};
+    spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    pthread_t ft;
+
+    /* 1. the node reports an ERROR: the frame fails at once, quoting it */
+    assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
+    uint32_t fr = fake_next_frame(&f);
+    spsw__enc_error(&w, fr, f.index, SPSW_ENOMEM, "fake node out of memory");
+    fake_send(&f, &w);
+    pthread_join(ft, NULL);
+    assert_int_equal(fw.rc, SPSW_ENODE);
+    assert_non_null(strstr(fw.msg, "node 0 (pid 1 on fake"));
+    assert_non_null(strstr(fw.msg, "fake node out of memory"));
+
+    /* 2. a spoofed sender field and an image outside the base plane are
+     *    dropped; without a valid image the frame fails by its deadline */
+    spsw_net_stats_t s0, s1;
+    spsw_server_get_stats(srv, &s0);
+    assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
+    fr = fake_next_frame(&f);
+    spsw_rect_t r = {1000, 0, 2, 2}; /* the base plane of a 16^3 volume is far smaller */
+    spsw_plane_t p;
+    assert_int_equal(spsw_plane_alloc(&p, &r, NULL), 0);
+    w.len = 0;
+    spsw__enc_image(&w, fr, 5, 0, &p); /* sender 5: not this connection's node */
+    fake_send(&f, &w);
+    w.len = 0;
+    spsw__enc_image(&w, fr, f.index, 0, &p); /* outside the base plane */
+    fake_send(&f, &w);
+    w.len = 0;
+    spsw__enc_simple(&w, SPSW__MSG_RENDERED, fr, f.index);
+    fake_send(&f, &w);
+    pthread_join(ft, NULL);
+    assert_int_equal(fw.rc, SPSW_ETIMEOUT);
+    assert_non_null(strstr(fw.msg, "node 0 (pid 1"));
+    spsw_server_get_stats(srv, &s1);
+    assert_true(s1.dropped_malformed >= s0.dropped_malformed + 2);
+
+    /* 3. late messages of the failed frame are stale; a proper (empty)
+     *    final image with DONE completes the next frame */
+    assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
+    uint32_t fr2 = fake_next_frame(&f);
+    w.len = 0;
+    spsw__enc_done(&w, fr, f.index, 1, 1); /* for the old frame */
+    fake_send(&f, &w);
+    spsw_plane_t e;
+    memset(&e, 0, sizeof e);
+    w.len = 0;
+    spsw__enc_image(&w, fr2, f.index, 0, &e);
+    fake_send(&f, &w);
+    w.len = 0;
+    spsw__enc_done(&w, fr2, f.index, 1, 1);
+    fake_send(&f, &w);
+    pthread_join(ft, NULL);
+    assert_int_equal(fw.rc, 0);
+    spsw_server_get_stats(srv, &s0);
+    assert_true(s0.dropped_stale >= s1.dropped_stale + 1);
+    const spsw_plane_t *base;
+    assert_int_equal(spsw_server_last_base(srv, &base, NULL), 0);
+    assert_int_equal(base->w, 1); /* nothing visible: a 1x1 transparent plane */
+
+    spsw_plane_free(&p, NULL);
+    spsw__wbuf_free(&w);
+    spsw_server_destroy(srv);
+    zmq_close(f.s);
+    zmq_ctx_term(f.ctx);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
 static void test_api_errors(void **st)
 {
     (void)st;
@@ -655,7 +859,7 @@ int main(void)
         cmocka_unit_test(test_tf_change),  cmocka_unit_test(test_hung_node),
         cmocka_unit_test(test_hostile),    cmocka_unit_test(test_volume_bound),
         cmocka_unit_test(test_curve),      cmocka_unit_test(test_insitu),
-        cmocka_unit_test(test_mode_mismatch),
+        cmocka_unit_test(test_mode_mismatch), cmocka_unit_test(test_fake_node),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
