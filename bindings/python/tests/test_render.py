@@ -289,3 +289,23 @@ def test_renderer_reuse_and_stats():
     assert r.closed
     with pytest.raises(ValueError, match="closed"):
         r.render(vol, size=SIZE)
+
+
+def test_read_volume_raw_and_nrrd(tmp_path):
+    a = blob_array().astype(np.uint16) * 100
+    nz, ny, nx = a.shape
+    be = tmp_path / "vol_be.raw"
+    be.write_bytes(b"HDR!" + a.astype(">u2").tobytes())
+    v = spsw.read_volume(be, dims=(nx, ny, nz), dtype=np.uint16, header_bytes=4,
+                         big_endian=True, spacing=(1, 2, 3))
+    assert v.dtype == np.uint16 and v.spacing == (1.0, 2.0, 3.0)
+    assert np.array_equal(v.array, a)
+    f = a.astype(np.float32) / 3.0
+    nrrd = tmp_path / "vol.nrrd"
+    nrrd.write_bytes(("NRRD0004\ntype: float\ndimension: 3\nsizes: %d %d %d\n"
+                      "spacings: 0.5 0.5 1.25\nendian: little\nencoding: raw\n\n"
+                      % (nx, ny, nz)).encode() + f.astype("<f4").tobytes())
+    w = spsw.read_volume(nrrd)
+    assert w.dtype == np.float32 and w.shape == f.shape
+    assert np.array_equal(w.array, f)
+    assert w.spacing == (0.5, 0.5, 1.25)
