@@ -780,7 +780,11 @@ SPSW_API int spsw_node_poll(spsw_node_t *n, int timeout_ms)
         rc = handle_server(n);
         if (!rc && !n->stopped) rc = handle_monitor(n);
     }
-    if (rc) return rc;
+    if (rc) {
+        /* tell the server why this node stops (best effort) */
+        if (!n->gone) send_error(n, n->frame, rc, n->errmsg);
+        return rc;
+    }
     return n->stopped ? 1 : 0;
 }
 

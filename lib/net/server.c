@@ -58,6 +58,7 @@ struct spsw_server {
     spsw_factor_t factor;
     spsw__server_hooks_t hk; /* in situ (lib/net/insitu.c) */
     char errmsg[1024];
+    char node_failed[900]; /* start-up: a node reported ERROR */
 };
 
 static void *s_alloc(spsw_server_t *s, size_t n)
@@ -473,7 +474,9 @@ static void startup_msg(spsw_server_t *s, spsw__rx_t *rx, int *nready)
         int32_t code;
         char msg[SPSW__STR_MAX + 1];
         if (spsw__dec_error(rx->payload, rx->plen, &code, msg, sizeof msg) == 0) {
-            spsw__log(&s->net, SPSW_LOG_ERROR, "node %d reports: %s (%s)", i, msg, spsw_strerror(code));
+            char nm[400];
+            node_name(s, i, nm, sizeof nm);
+            snprintf(s->node_failed, sizeof s->node_failed, "%s failed: %s (%s)", nm, msg, spsw_errname(code));
             return;
         }
     }
@@ -682,8 +685,10 @@ SPSW_API int spsw_server_start(spsw_server_t *s)
     s_free(s, blk);
     spsw__wbuf_free(&w);
     if (rc) return rc;
+    if (s->node_failed[0]) return fail(s, SPSW_ENODE, "start-up failed: %s", s->node_failed);
     /* 4. wait until every node is ready */
     while (nready < s->nnodes) {
+        if (s->node_failed[0]) return fail(s, SPSW_ENODE, "start-up failed: %s", s->node_failed);
         double left = deadline - spsw__now_ms();
         if (left <= 0) {
             char nm[400] = "?";
@@ -791,6 +796,20 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
         return 0;
     }
     size_t nf = (size_t)r->w * (size_t)r->h * 4;
+    if (nf == 0) { /* nothing visible: a 1x1 transparent plane, so every warp accepts it */
+        if (s->base_cap < 4) {
+            float *p = s_alloc(s, 4 * sizeof(float));
+            if (!p) return SPSW_ENOMEM;
+            s_free(s, s->base.rgba);
+            s->base.rgba = p;
+            s->base_cap = 4;
+        }
+        memset(s->base.rgba, 0, 4 * sizeof(float));
+        s->base.x = s->base.y = 0;
+        s->base.w = s->base.h = 1;
+        s->base.stride = 4;
+        return 1;
+    }
     if (nf > s->base_cap) {
         float *p = s_alloc(s, nf * sizeof(float));
         if (!p) return SPSW_ENOMEM;
