@@ -212,13 +212,16 @@ int main(int argc, char **argv)
     double *tv = calloc((size_t)(frames > steps ? frames : steps), sizeof *tv);
     double *ts = calloc((size_t)(frames > steps ? frames : steps), sizeof *ts);
     double *tc = calloc((size_t)steps, sizeof *tc);
+    const int nmax = frames > steps ? frames : steps;
+    double *cv = calloc((size_t)nmax, sizeof *cv), *cs = calloc((size_t)nmax, sizeof *cs);
+    double *cc2 = calloc((size_t)nmax, sizeof *cc2);
     uint8_t *px = malloc((size_t)size * size * 4);
     spsw_tf_t *tf = NULL;
     spsw_renderer_t *r = NULL;
     vp_t vp;
     memset(&vp, 0, sizeof vp);
     int status = 1;
-    if (!stepA || !stepB || !tv || !ts || !tc || !px) goto out;
+    if (!stepA || !stepB || !tv || !ts || !tc || !cv || !cs || !cc2 || !px) goto out;
     memcpy(stepA, d.data, n);
     for (size_t i = 0; i < n; i++) stepB[i] = (i % (size_t)d.dims[0]) ? stepA[i - 1] : stepA[i];
     spsw_volume_desc_t bd = d;
@@ -247,20 +250,22 @@ int main(int argc, char **argv)
     for (int k = -warmup; k < frames; k++) {
         int view = bench_view_index(k < 0 ? frames + k : k, frames, views);
         vp_view(&vp, view, views);
-        double a = bench_now_ms();
+        double ac = bench_cpu_ms(), a = bench_now_ms();
         if (vp_frame(&vp) < 0) goto out;
-        double b = bench_now_ms();
+        double b = bench_now_ms(), bc = bench_cpu_ms();
         spsw_camera_t cam;
         if (bench_camera(&cam, vol, view, views, size, size) < 0) goto out;
-        double c = bench_now_ms();
+        double cc = bench_cpu_ms(), c = bench_now_ms();
         if (spsw_render_image(r, vol, &cam, &ro, px, 4 * (size_t)size, NULL) < 0) {
             fprintf(stderr, "spsw-bench-volpack: spsw: %s\n", spsw_renderer_errmsg(r));
             goto out;
         }
-        double e = bench_now_ms();
+        double e = bench_now_ms(), ec = bench_cpu_ms();
         if (k >= 0) {
             tv[k] = b - a;
             ts[k] = e - c;
+            cv[k] = bc - ac;
+            cs[k] = ec - cc;
         }
         if (k == 0) {
             save_png(images, "volpack", volname, size, vp.img);
@@ -273,35 +278,40 @@ int main(int argc, char **argv)
              "\"classified RLE volume: vpShadeTable + vpRenderClassifiedVolume\", \"classify_once_ms\": %.3f",
              frames < views ? frames : views, views, warmup, (double)BENCH_ERT, classify_once);
     emit("volpack", volname, d.dims, size, "frame", tv, frames, extra);
+    emit("volpack", volname, d.dims, size, "frame_cpu", cv, frames, extra);
     snprintf(extra, sizeof extra,
              "\"views\": %d, \"rotation_views\": %d, \"warmup\": %d, \"ert\": %.2f, \"path\": "
              "\"spsw_render_image, 1 box, CPU warp\"",
              frames < views ? frames : views, views, warmup, (double)BENCH_ERT);
     emit("spsw", volname, d.dims, size, "frame", ts, frames, extra);
+    emit("spsw", volname, d.dims, size, "frame_cpu", cs, frames, extra);
 
     /* (b) per simulation step: new data each step */
     for (int k = -warmup; k < steps; k++) {
         int view = bench_view_index(k < 0 ? steps + k : k, steps, views);
         unsigned char *data = ((k + warmup) % 2) ? stepB : stepA;
         vp_view(&vp, view, views);
-        double a = bench_now_ms();
+        double ac = bench_cpu_ms(), a = bench_now_ms();
         if (vp_classify(&vp, data) < 0) goto out;
-        double a2 = bench_now_ms();
+        double a2 = bench_now_ms(), a2c = bench_cpu_ms();
         if (vp_frame(&vp) < 0) goto out;
-        double b = bench_now_ms();
+        double b = bench_now_ms(), bc = bench_cpu_ms();
         spsw_camera_t cam;
         if (bench_camera(&cam, vol, view, views, size, size) < 0) goto out;
-        double c = bench_now_ms();
+        double cc = bench_cpu_ms(), c = bench_now_ms();
         if (spsw_volume_set_data(vol, data) < 0 ||
             spsw_render_image(r, vol, &cam, &ro, px, 4 * (size_t)size, NULL) < 0) {
             fprintf(stderr, "spsw-bench-volpack: spsw: %s\n", spsw_renderer_errmsg(r));
             goto out;
         }
-        double e = bench_now_ms();
+        double e = bench_now_ms(), ec = bench_cpu_ms();
         if (k >= 0) {
             tv[k] = b - a;
             tc[k] = a2 - a;
+            cc2[k] = a2c - ac;
             ts[k] = e - c;
+            cv[k] = bc - ac;
+            cs[k] = ec - cc;
         }
     }
     snprintf(extra, sizeof extra,
@@ -309,12 +319,15 @@ int main(int argc, char **argv)
              "\"vpClassifyScalars (normals + classification + RLE) + vpShadeTable + vpRenderClassifiedVolume\"",
              steps < views ? steps : views, views, warmup, (double)BENCH_ERT);
     emit("volpack", volname, d.dims, size, "step", tv, steps, extra);
+    emit("volpack", volname, d.dims, size, "step_cpu", cv, steps, extra);
     emit("volpack", volname, d.dims, size, "step_classify_part", tc, steps, extra);
+    emit("volpack", volname, d.dims, size, "step_classify_part_cpu", cc2, steps, extra);
     snprintf(extra, sizeof extra,
              "\"views\": %d, \"rotation_views\": %d, \"warmup\": %d, \"ert\": %.2f, \"path\": "
              "\"spsw_volume_set_data + spsw_render_image, 1 box, CPU warp\"",
              steps < views ? steps : views, views, warmup, (double)BENCH_ERT);
     emit("spsw", volname, d.dims, size, "step", ts, steps, extra);
+    emit("spsw", volname, d.dims, size, "step_cpu", cs, steps, extra);
     status = 0;
 out:
     vp_destroy(&vp);
@@ -327,6 +340,9 @@ out:
     free(tv);
     free(ts);
     free(tc);
+    free(cv);
+    free(cs);
+    free(cc2);
     free(px);
     return status;
 }

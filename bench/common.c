@@ -14,6 +14,13 @@ double bench_now_ms(void)
     return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
+double bench_cpu_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -249,6 +256,12 @@ int bench_volume(spsw_volume_t **out, const char *name, const char *den_path, ch
         for (int i = 0; i < 3; i++) d.spacing[i] = 1.0;
     } else if (!strcmp(base, "head") || !strcmp(base, "brainsmall")) {
         spsw_volume_t *src;
+        FILE *probe = fopen(den_path, "rb");
+        if (!probe) {
+            snprintf(err, errlen, "cannot open %s (Debian package libvolpack1-dev ships it)", den_path);
+            return SPSW_EIO;
+        }
+        fclose(probe);
         rc = spsw_volume_read(&src, den_path, NULL, err, errlen);
         if (rc < 0) return rc;
         spsw_volume_desc_t sd;

@@ -11,6 +11,10 @@
 
 /* Monotonic clock, milliseconds. */
 double bench_now_ms(void);
+/* CPU time of the calling thread, milliseconds: the time it really ran,
+ * whatever else shares the core (a shared machine's time-slicing does not
+ * count; cache and memory-bandwidth effects still do). */
+double bench_cpu_ms(void);
 
 /* Order statistics of n samples (the array is sorted in place). */
 typedef struct bench_stat {

@@ -118,7 +118,18 @@ class Job:
         self.reader.start()
 
     def _read(self):
-        self.out, self.err = self.proc.communicate()
+        errs = []
+
+        def err_reader():
+            for line in self.proc.stderr:
+                errs.append(line)
+                print("  " + line.rstrip(), file=sys.stderr, flush=True)   # progress of the harness
+        th = threading.Thread(target=err_reader, daemon=True)
+        th.start()
+        self.out = self.proc.stdout.read()
+        self.proc.wait()
+        th.join()
+        self.err = "".join(errs)
 
     def done(self):
         return self.proc is not None and not self.reader.is_alive()
@@ -396,13 +407,20 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
     if head_vol:
         L.append("## Headline: ray casting / shear-warp at %d² on %s" % (big, head_vol))
         L.append("")
-        L.append("| nodes | shear-warp critical path | ray casting critical path | ray casting / shear-warp |")
-        L.append("|---:|---:|---:|---:|")
+        L.append("Critical path per frame (thread CPU time; see Fig. 8 below), and the same ratio from wall-clock "
+                 "times.")
+        L.append("")
+        L.append("| nodes | shear-warp critical path | ray casting critical path | ray casting / shear-warp | "
+                 "same, wall clock |")
+        L.append("|---:|---:|---:|---:|---:|")
         for n in plan["nodes"]:
-            sw = ix.get("fig8", "shearwarp", head_vol, big, n, "frame_critical_path")
-            rc = ix.get("fig8", "raycast", head_vol, big, n, "frame_critical_path")
+            sw = ix.get("fig8", "shearwarp", head_vol, big, n, "frame_critical_path_cpu")
+            rc = ix.get("fig8", "raycast", head_vol, big, n, "frame_critical_path_cpu")
+            rw = ratio(ix.get("fig8", "raycast", head_vol, big, n, "frame_critical_path"),
+                       ix.get("fig8", "shearwarp", head_vol, big, n, "frame_critical_path"))
             rt = ratio(rc, sw)
-            L.append("| %d | %s | %s | %s |" % (n, cell(sw), cell(rc), ("**%.2f×**" % rt) if rt else "–"))
+            L.append("| %d | %s | %s | %s | %s |" % (n, cell(sw), cell(rc), ("**%.2f×**" % rt) if rt else "–",
+                                                     ("%.2f×" % rw) if rw else "–"))
         L.append("")
     # --- fig 8
     L.append("## Fig. 8: frame time including compositing")
@@ -410,7 +428,10 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
     L.append("*Critical path* (what a cluster with one core per node would see): the slowest box's render plus the "
              "merges along the kd tree (finish(node) = max(finish(children)) + merge), plus the warp "
              "(shear-warp, CPU) or the conversion of the screen image (ray casting); every box rendered and every "
-             "merge timed in one process, one thread, network transfer not included (see Fig. 9). "
+             "merge timed in one process, one thread, network transfer not included (see Fig. 9). The main "
+             "columns add up *thread CPU times* (CLOCK_THREAD_CPUTIME_ID: the time the harness thread really "
+             "ran, so time slices lost to other processes on this shared machine do not count); the *wall* "
+             "columns add up wall-clock times of the same renders and merges. "
              "*Server wall* is the wall time of a frame through `spsw-server --spawn` with real `spsw-node` "
              "processes, all on this %s-core machine (so with more than %s nodes they share the cores); "
              "spsw-server renders by shear-warp only, so ray casting has no wall-time column." %
@@ -420,19 +441,21 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
         r0 = next(r for r in recs if r["volume"] == v and r["experiment"] == "fig8")
         L.append("### %s (%s)" % (v, "×".join(map(str, r0["dims"]))))
         L.append("")
-        L.append("| screen | nodes | shear-warp critical path | ray casting critical path | RC / SW | "
-                 "SW speed-up vs 1 node | SW server wall |")
-        L.append("|---:|---:|---:|---:|---:|---:|---:|")
+        L.append("| screen | nodes | SW critical path | RC critical path | RC / SW | SW speed-up vs 1 node | "
+                 "SW critical path, wall | RC critical path, wall | SW server wall |")
+        L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for s in plan["sizes"]:
-            sw1 = ix.get("fig8", "shearwarp", v, s, plan["nodes"][0], "frame_critical_path")
+            sw1 = ix.get("fig8", "shearwarp", v, s, plan["nodes"][0], "frame_critical_path_cpu")
             for n in plan["nodes"]:
-                sw = ix.get("fig8", "shearwarp", v, s, n, "frame_critical_path")
-                rc = ix.get("fig8", "raycast", v, s, n, "frame_critical_path")
+                sw = ix.get("fig8", "shearwarp", v, s, n, "frame_critical_path_cpu")
+                rc = ix.get("fig8", "raycast", v, s, n, "frame_critical_path_cpu")
+                sww = ix.get("fig8", "shearwarp", v, s, n, "frame_critical_path")
+                rcw = ix.get("fig8", "raycast", v, s, n, "frame_critical_path")
                 wall = ix.get("fig8", "shearwarp", v, s, n, "frame_wall_server")
                 rt, sp = ratio(rc, sw), ratio(sw1, sw)
-                L.append("| %d² | %d | %s | %s | %s | %s | %s |" % (
+                L.append("| %d² | %d | %s | %s | %s | %s | %s | %s | %s |" % (
                     s, n, cell(sw), cell(rc), ("%.2f×" % rt) if rt else "–", ("%.2f×" % sp) if sp else "–",
-                    cell(wall)))
+                    cell(sww), cell(rcw), cell(wall)))
         L.append("")
     # server-only volumes at sizes not in fig8 are in the table above when present
     # --- fig 9
@@ -496,9 +519,12 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
                  "data each step): VolPack must compute normals and classify (vpClassifyScalars) before rendering; "
                  "spsw points its volume at the new array and renders.")
         L.append("")
-        L.append("| volume | image | per frame: VolPack | per frame: spsw | spsw / VolPack | per step: VolPack "
-                 "(of which classify) | per step: spsw | spsw / VolPack |")
-        L.append("|---|---:|---:|---:|---:|---:|---:|---:|")
+        L.append("Cells are thread CPU times (median [min–max]); the *wall* columns give the same ratio from "
+                 "wall-clock times.")
+        L.append("")
+        L.append("| volume | image | per frame: VolPack | per frame: spsw | spsw / VolPack | wall | per step: VolPack "
+                 "(of which classify) | per step: spsw | spsw / VolPack | wall |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         seen = []
         for r in vp:
             key = (r["volume"], r["image"])
@@ -506,15 +532,18 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
                 continue
             seen.append(key)
             v, s = key
-            vf = ix.get("volpack", "volpack", v, s, 1, "frame")
-            sf = ix.get("volpack", "spsw", v, s, 1, "frame")
-            vs = ix.get("volpack", "volpack", v, s, 1, "step")
-            vc = ix.get("volpack", "volpack", v, s, 1, "step_classify_part")
-            ss = ix.get("volpack", "spsw", v, s, 1, "step")
+            vf = ix.get("volpack", "volpack", v, s, 1, "frame_cpu")
+            sf = ix.get("volpack", "spsw", v, s, 1, "frame_cpu")
+            vs = ix.get("volpack", "volpack", v, s, 1, "step_cpu")
+            vc = ix.get("volpack", "volpack", v, s, 1, "step_classify_part_cpu")
+            ss = ix.get("volpack", "spsw", v, s, 1, "step_cpu")
+            w1 = ratio(ix.get("volpack", "spsw", v, s, 1, "frame"), ix.get("volpack", "volpack", v, s, 1, "frame"))
+            w2 = ratio(ix.get("volpack", "spsw", v, s, 1, "step"), ix.get("volpack", "volpack", v, s, 1, "step"))
             r1, r2 = ratio(sf, vf), ratio(ss, vs)
-            L.append("| %s (%s) | %d² | %s | %s | %s | %s (%s) | %s | %s |" % (
-                v, "×".join(map(str, r["dims"])), s, cell(vf), cell(sf), ("%.2f×" % r1) if r1 else "–",
-                cell(vs), fmt(vc["median"]) if vc else "–", cell(ss), ("%.2f×" % r2) if r2 else "–"))
+            L.append("| %s (%s) | %d² | %s | %s | %s | %s | %s (%s) | %s | %s | %s |" % (
+                v, "×".join(map(str, r["dims"])), s, cell(vf), cell(sf), ("**%.2f×**" % r1) if r1 else "–",
+                ("%.2f×" % w1) if w1 else "–", cell(vs), fmt(vc["median"]) if vc else "–", cell(ss),
+                ("**%.2f×**" % r2) if r2 else "–", ("%.2f×" % w2) if w2 else "–"))
         L.append("")
     # --- memory
     mem = [r for r in recs if r["experiment"] == "memory"]
@@ -581,11 +610,11 @@ def plots(recs, plan, outdir):
     for ax, v in zip(axes[0], vols):
         for s, col in zip(plan["sizes"], ("tab:blue", "tab:orange", "tab:green", "tab:red")):
             for meth, ls, mk, lab in (("shearwarp", "-", "o", "shear-warp"), ("raycast", "--", "s", "ray casting")):
-                pts = [(n, ix.get("fig8", meth, v, s, n, "frame_critical_path")) for n in nodes]
+                pts = [(n, ix.get("fig8", meth, v, s, n, "frame_critical_path_cpu")) for n in nodes]
                 pts = [(n, r["median"]) for n, r in pts if r]
                 if pts:
                     ax.plot([p[0] for p in pts], [p[1] for p in pts], ls, marker=mk, color=col,
-                            label="%s %d² (critical path)" % (lab, s))
+                            label="%s %d² (critical path, CPU time)" % (lab, s))
             pts = [(n, ix.get("fig8", "shearwarp", v, s, n, "frame_wall_server")) for n in nodes]
             pts = [(n, r["median"]) for n, r in pts if r]
             if pts:
@@ -642,7 +671,7 @@ def plots(recs, plan, outdir):
     plt.close(fig)
     files.append(p)
     # volpack
-    vp = [r for r in recs if r["experiment"] == "volpack" and r["metric"] in ("frame", "step")]
+    vp = [r for r in recs if r["experiment"] == "volpack" and r["metric"] in ("frame_cpu", "step_cpu")]
     if vp:
         keys = []
         for r in vp:
@@ -655,9 +684,9 @@ def plots(recs, plan, outdir):
             vals = [(ix.get("volpack", meth, k[0], k[1], 1, k[2]) or {"median": 0})["median"] for k in keys]
             ax.bar([x + off for x in xs], vals, 0.4, label=meth, color=col)
         ax.set_xticks(list(xs))
-        ax.set_xticklabels(["%s %d²\nper %s" % k for k in keys], fontsize=7)
+        ax.set_xticklabels(["%s %d²\nper %s" % (k[0], k[1], k[2].replace("_cpu", "")) for k in keys], fontsize=7)
         ax.set_yscale("log")
-        ax.set_ylabel("ms (median)")
+        ax.set_ylabel("thread CPU time, ms (median)")
         ax.legend()
         ax.grid(True, axis="y", alpha=0.3)
         fig.tight_layout()

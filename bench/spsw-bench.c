@@ -169,8 +169,8 @@ typedef struct {
     gbuf_t leafbuf[MAXN];
     spsw_plane_t res[2 * MAXN];  /* result plane of each node (leaf: its plane) */
     gbuf_t nodebuf[2 * MAXN];
-    double merge_ms[2 * MAXN], tx_ms[2 * MAXN];
-    double render_ms[MAXN];
+    double merge_ms[2 * MAXN], tx_ms[2 * MAXN], merge_cpu[2 * MAXN];
+    double render_ms[MAXN], render_cpu[MAXN];
     link_t *link;
 } tree_t;
 
@@ -179,6 +179,7 @@ static int tree_merge(tree_t *t, int node)
 {
     const spsw_kdnode_t *nd = &t->nodes[node];
     t->merge_ms[node] = 0;
+    t->merge_cpu[node] = 0;
     t->tx_ms[node] = 0;
     if (nd->axis < 0) {
         t->res[node] = t->leaf[nd->box];
@@ -200,26 +201,28 @@ static int tree_merge(tree_t *t, int node)
         double tx = link_send(t->link, s->rgba, bytes);
         t->tx_ms[node] = tx < 0 ? NAN : tx;
     }
-    double t0 = bench_now_ms();
+    double c0 = bench_cpu_ms(), t0 = bench_now_ms();
     rc = spsw_composite_over(a, b, &t->res[node]);
     t->merge_ms[node] = bench_now_ms() - t0;
+    t->merge_cpu[node] = bench_cpu_ms() - c0;
     return rc;
 }
 
 /* Critical path below `node`: leaves start at their render time (or 0 when
  * leaves0), each internal node adds its merge (and transfer when with_tx).
+ * cpu: thread CPU times instead of wall times (transfers are wall times).
  * *chain gets the merge(+tx) time along the path that sets the maximum. */
-static double tree_crit(const tree_t *t, int node, int leaves0, int with_tx, double *chain)
+static double tree_crit(const tree_t *t, int node, int leaves0, int with_tx, int cpu, double *chain)
 {
     const spsw_kdnode_t *nd = &t->nodes[node];
     if (nd->axis < 0) {
         *chain = 0;
-        return leaves0 ? 0 : t->render_ms[nd->box];
+        return leaves0 ? 0 : cpu ? t->render_cpu[nd->box] : t->render_ms[nd->box];
     }
     double c0, c1;
-    double f0 = tree_crit(t, nd->child[0], leaves0, with_tx, &c0);
-    double f1 = tree_crit(t, nd->child[1], leaves0, with_tx, &c1);
-    double step = t->merge_ms[node] + (with_tx ? t->tx_ms[node] : 0);
+    double f0 = tree_crit(t, nd->child[0], leaves0, with_tx, cpu, &c0);
+    double f1 = tree_crit(t, nd->child[1], leaves0, with_tx, cpu, &c1);
+    double step = (cpu ? t->merge_cpu[node] : t->merge_ms[node]) + (with_tx ? t->tx_ms[node] : 0);
     if (f0 >= f1) {
         *chain = c0 + step;
         return f0 + step;
@@ -294,11 +297,13 @@ static int parse(int argc, char **argv, opts_t *o)
 /* ---------------------------------------------------------------- fig8 */
 typedef struct {
     double *crit, *crit_tx, *rmax, *rsum, *chain, *warp, *comp, *comp_tx;
+    double *crit_cpu, *rmax_cpu, *rsum_cpu, *warp_cpu, *comp_cpu;
 } series_t;
 
 static int series_alloc(series_t *s, int n)
 {
-    double **f[] = {&s->crit, &s->crit_tx, &s->rmax, &s->rsum, &s->chain, &s->warp, &s->comp, &s->comp_tx};
+    double **f[] = {&s->crit, &s->crit_tx, &s->rmax, &s->rsum, &s->chain, &s->warp, &s->comp, &s->comp_tx,
+                    &s->crit_cpu, &s->rmax_cpu, &s->rsum_cpu, &s->warp_cpu, &s->comp_cpu};
     for (size_t i = 0; i < sizeof f / sizeof f[0]; i++) {
         *f[i] = calloc((size_t)n, sizeof(double));
         if (!*f[i]) return -1;
@@ -310,6 +315,7 @@ static void series_free(series_t *s)
 {
     free(s->crit); free(s->crit_tx); free(s->rmax); free(s->rsum);
     free(s->chain); free(s->warp); free(s->comp); free(s->comp_tx);
+    free(s->crit_cpu); free(s->rmax_cpu); free(s->rsum_cpu); free(s->warp_cpu); free(s->comp_cpu);
 }
 
 typedef struct {
@@ -345,10 +351,11 @@ static int frame_nodes(tree_t *t, spsw_renderer_t *r, const spsw_volume_t *vol, 
         if (rc < 0) return rc;
         rc = gbuf_plane(&t->leafbuf[i], &fp, &t->leaf[i]);
         if (rc < 0) return rc;
-        double t0 = bench_now_ms();
+        double c0 = bench_cpu_ms(), t0 = bench_now_ms();
         rc = ray ? spsw_raycast_box(r, vol, f, &b, (float)step, &t->leaf[i])
                  : spsw_render_box(r, vol, f, &b, &t->leaf[i]);
         t->render_ms[i] = bench_now_ms() - t0;
+        t->render_cpu[i] = bench_cpu_ms() - c0;
         if (rc < 0) {
             fprintf(stderr, "spsw-bench: render failed: %s\n", spsw_renderer_errmsg(r));
             return rc;
@@ -360,18 +367,24 @@ static int frame_nodes(tree_t *t, spsw_renderer_t *r, const spsw_volume_t *vol, 
 static void frame_stats(const tree_t *t, int n, series_t *s, int k)
 {
     double chain, dummy;
-    s->crit[k] = tree_crit(t, 0, 0, 0, &chain);
+    s->crit[k] = tree_crit(t, 0, 0, 0, 0, &chain);
     s->chain[k] = chain;
-    s->crit_tx[k] = t->link && t->link->ok ? tree_crit(t, 0, 0, 1, &dummy) : NAN;
-    s->comp[k] = tree_crit(t, 0, 1, 0, &dummy);
-    s->comp_tx[k] = t->link && t->link->ok ? tree_crit(t, 0, 1, 1, &dummy) : NAN;
-    double mx = 0, sum = 0;
+    s->crit_tx[k] = t->link && t->link->ok ? tree_crit(t, 0, 0, 1, 0, &dummy) : NAN;
+    s->comp[k] = tree_crit(t, 0, 1, 0, 0, &dummy);
+    s->comp_tx[k] = t->link && t->link->ok ? tree_crit(t, 0, 1, 1, 0, &dummy) : NAN;
+    s->crit_cpu[k] = tree_crit(t, 0, 0, 0, 1, &dummy);
+    s->comp_cpu[k] = tree_crit(t, 0, 1, 0, 1, &dummy);
+    double mx = 0, sum = 0, mxc = 0, sumc = 0;
     for (int i = 0; i < n; i++) {
         if (t->render_ms[i] > mx) mx = t->render_ms[i];
         sum += t->render_ms[i];
+        if (t->render_cpu[i] > mxc) mxc = t->render_cpu[i];
+        sumc += t->render_cpu[i];
     }
     s->rmax[k] = mx;
     s->rsum[k] = sum;
+    s->rmax_cpu[k] = mxc;
+    s->rsum_cpu[k] = sumc;
 }
 
 static void emit_series(const ctx_t *c, int image, int n, series_t *s, int frames, const char *extra)
@@ -386,6 +399,14 @@ static void emit_series(const ctx_t *c, int image, int n, series_t *s, int frame
         for (int k = 0; k < frames; k++) tmp[k] = s->crit_tx[k] + s->warp[k];
         emit(c, "fig8", image, n, "frame_critical_path_with_loopback_transfers", "ms", tmp, frames, extra);
     }
+    for (int k = 0; k < frames; k++) tmp[k] = s->crit_cpu[k] + s->warp_cpu[k];
+    emit(c, "fig8", image, n, "frame_critical_path_cpu", "ms", tmp, frames, extra);
+    memcpy(tmp, s->rmax_cpu, (size_t)frames * sizeof *tmp);
+    emit(c, "fig8", image, n, "render_slowest_box_cpu", "ms", tmp, frames, extra);
+    memcpy(tmp, s->rsum_cpu, (size_t)frames * sizeof *tmp);
+    emit(c, "fig8", image, n, "render_all_boxes_serial_cpu", "ms", tmp, frames, extra);
+    memcpy(tmp, s->comp_cpu, (size_t)frames * sizeof *tmp);
+    emit(c, "fig9", image, n, "composite_tree_cpu", "ms", tmp, frames, extra);
     memcpy(tmp, s->rmax, (size_t)frames * sizeof *tmp);
     emit(c, "fig8", image, n, "render_slowest_box", "ms", tmp, frames, extra);
     memcpy(tmp, s->rsum, (size_t)frames * sizeof *tmp);
@@ -569,12 +590,13 @@ static int run_fig8(const opts_t *o)
                             rc = SPSW_EINVAL;
                             break;
                         }
-                        double t0 = bench_now_ms();
+                        double c0 = bench_cpu_ms(), t0 = bench_now_ms();
                         rc = spsw_warp_cpu(&fs, &t->res[0], BG, px, S, S, 4 * (size_t)S);
-                        double w = bench_now_ms() - t0;
+                        double w = bench_now_ms() - t0, wc = bench_cpu_ms() - c0;
                         if (k >= 0) {
                             frame_stats(t, n, &ser[si], k);
                             ser[si].warp[k] = w;
+                            ser[si].warp_cpu[k] = wc;
                         }
                         if (k == 0 && (ni == 0 || ni == o->nnodes - 1) && si == o->nsizes - 1) save_image(o, &c, n, S, px);
                     }
@@ -590,12 +612,13 @@ static int run_fig8(const opts_t *o)
                         rc = spsw_factor_compute(&f, &cam, d.domain, d.spacing);
                         if (rc == 0) rc = frame_nodes(t, r, vol, &f, 1, o->step, n);
                         if (rc < 0) break;
-                        double t0 = bench_now_ms();
+                        double c0 = bench_cpu_ms(), t0 = bench_now_ms();
                         rc = spsw_plane_to_rgba8(&t->res[0], BG, px, S, S, 4 * (size_t)S);
-                        double w = bench_now_ms() - t0;
+                        double w = bench_now_ms() - t0, wc = bench_cpu_ms() - c0;
                         if (k >= 0) {
                             frame_stats(t, n, &ser[si], k);
                             ser[si].warp[k] = w;
+                            ser[si].warp_cpu[k] = wc;
                         }
                         if (k == 0 && (ni == 0 || ni == o->nnodes - 1) && si == o->nsizes - 1) save_image(o, &c, n, S, px);
                     }
@@ -604,14 +627,12 @@ static int run_fig8(const opts_t *o)
             if (rc >= 0) {
                 for (int si = 0; si < o->nsizes; si++) {
                     char extra[256];
-                    snprintf(extra, sizeof extra,
-                             "\"views\": %d, \"rotation_views\": %d, \"warmup\": %d, \"ert\": %.2f%s%s",
-                             frames < o->views ? frames : o->views, o->views, o->warmup, (double)BENCH_ERT,
-                             ray ? ", \"step\": " : "", "");
-                    if (ray) {
-                        size_t l = strlen(extra);
-                        snprintf(extra + l, sizeof extra - l, "%.3g", o->step);
-                    }
+                    int l = snprintf(extra, sizeof extra,
+                                     "\"views\": %d, \"rotation_views\": %d, \"warmup\": %d, \"ert\": %.2f",
+                                     frames < o->views ? frames : o->views, o->views, o->warmup,
+                                     (double)BENCH_ERT);
+                    if (ray && l > 0 && (size_t)l < sizeof extra)
+                        snprintf(extra + l, sizeof extra - (size_t)l, ", \"step\": %.3g", o->step);
                     emit_series(&c, o->sizes[si], n, &ser[si], frames, extra);
                 }
                 fprintf(stderr, "spsw-bench: %s %s n=%d: %d frames in %.1f s\n", o->volume, c.method, n, frames,
