@@ -6,10 +6,22 @@ argtypes and how its status is checked.  tests/test_structs.py compares
 every struct size and field offset with what the C compiler says.
 """
 
+import ctypes
 from ctypes import (CFUNCTYPE, POINTER, Structure, c_char, c_char_p, c_double, c_float, c_int,
                     c_long, c_size_t, c_ssize_t, c_uint8, c_uint32, c_uint64, c_void_p)
 
 # --------------------------------------------------------------------------- structs
+#: Bytes of slack behind every struct the library fills for us (stats, infos,
+#: descriptions): a library that appended fields to one of them (the layout
+#: test would say so) cannot write past our memory.
+OUT_SLACK = 256
+
+
+def out_struct(T):
+    """A zeroed T for the C library to fill, backed by a buffer with slack."""
+    return T.from_buffer(bytearray(ctypes.sizeof(T) + OUT_SLACK))
+
+
 # Mirrors of include/spsw.h, in its order; every field, same names.
 class Allocator(Structure):
     _fields_ = [("alloc", CFUNCTYPE(c_void_p, c_void_p, c_size_t)),

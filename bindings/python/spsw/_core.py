@@ -262,7 +262,7 @@ class Volume(_Handle):
 
     def desc(self):
         """The C description (``spsw_volume_desc_t``)."""
-        d = _lib.VolumeDesc()
+        d = _lib.out_struct(_lib.VolumeDesc)
         core.spsw_volume_get_desc(self._handle(), byref(d))
         return d
 
@@ -509,7 +509,7 @@ class TransferFunction(_Handle):
         core.spsw_tf_set_table(self._handle(), t.ctypes.data_as(_lib._fltP), t.shape[0])
 
     def info(self):
-        i = _lib.TfInfo()
+        i = _lib.out_struct(_lib.TfInfo)
         core.spsw_tf_get_info(self._handle(), byref(i))
         return i
 
@@ -883,7 +883,7 @@ class Partition(_Handle):
         p = self._handle()
         out = []
         for i in range(core.spsw_partition_node_count(p)):
-            k = _lib.KdNode()
+            k = _lib.out_struct(_lib.KdNode)
             core.spsw_partition_node(p, i, byref(k))
             out.append(k)
         return out
@@ -1277,7 +1277,7 @@ class Renderer(_Handle):
             opts.warp_user = ctypes.cast(user, ctypes.c_void_p)
         self._use_tf_for(volume)
         img = _new_image(w, h)
-        st = _lib.Stats()
+        st = _lib.out_struct(_lib.Stats)
         core.spsw_render_image(self._handle(), volume._handle(), byref(cam), byref(opts),
                                img.ctypes.data_as(_lib._u8P), img.strides[0], byref(st))
         stats = {k: getattr(st, k) for k, _ in _lib.Stats._fields_}

@@ -51,7 +51,7 @@ class GLWarp(_Handle):
     def info(self):
         """What the context runs on: dict of renderer, version, texture_format,
         max_texture_size, max_screen_size."""
-        i = _cdefs.GlwarpInfo()
+        i = _cdefs.out_struct(_cdefs.GlwarpInfo)
         self._lib.spsw_glwarp_get_info(self._handle(), byref(i))
         return {"renderer": (i.renderer or b"").decode(), "version": (i.version or b"").decode(),
                 "texture_format": (i.texture_format or b"").decode(),

@@ -136,6 +136,7 @@ def errbuf():
 
 # Re-exported for the rest of the package (spsw._lib.X).
 from ._cdefs import (CORE_API, CORE_STRUCTS, PLAIN, RENDERER, WARP_FN, Allocator,  # noqa: F401
+                     out_struct,
                      BoxStruct, CameraStruct, FactorStruct, KdNode, PartitionP, PlaneStruct,
                      ReadOpts, Rect, RenderOpts, RendererP, SPSW_F32, SPSW_PARALLEL,
                      SPSW_PERSPECTIVE, SPSW_RAYCAST, SPSW_SHEARWARP, SPSW_U16, SPSW_U8, Shading,
@@ -323,4 +324,4 @@ __all__ = ["core", "Error", "LayerUnavailable", "load_layer", "need", "declare",
            "ReadOpts", "Rect", "RenderOpts", "RendererP", "SPSW_F32", "SPSW_PARALLEL",
            "SPSW_PERSPECTIVE", "SPSW_RAYCAST", "SPSW_SHEARWARP", "SPSW_U16", "SPSW_U8",
            "Shading", "Stats", "TfInfo", "TfP", "TfPoint", "VolumeDesc", "VolumeP", "_fltP",
-           "_u8P"]
+           "_u8P", "out_struct"]

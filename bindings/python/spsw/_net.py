@@ -55,7 +55,7 @@ def _level(level):
 
 
 def _stats(lib, fn, ptr):
-    st = _cdefs.NetStats()
+    st = _cdefs.out_struct(_cdefs.NetStats)
     fn(ptr, byref(st))
     return {k: int(getattr(st, k)) for k, _ in _cdefs.NetStats._fields_}
 
@@ -278,7 +278,7 @@ class Server:
         else:
             cam = _camera(camera).struct(self._geometry[0], (w, h), spacing=self._geometry[1])
         img = _new_image(w, h)
-        st = _cdefs.ServerFrameStats()
+        st = _cdefs.out_struct(_cdefs.ServerFrameStats)
         self._lib.spsw_server_render_frame(self._handle(), byref(cam),
                                            _fbuf(_background(background)),
                                            img.ctypes.data_as(_cdefs._u8P), img.strides[0],
@@ -337,8 +337,8 @@ class Server:
         retries = _posint(retries, "retries", 0)
         bg = _fbuf(_background(background))
         img = _new_image(w, h)
-        info = _cdefs.ServerStepInfo()
-        st = _cdefs.ServerFrameStats()
+        info = _cdefs.out_struct(_cdefs.ServerStepInfo)
+        st = _cdefs.out_struct(_cdefs.ServerFrameStats)
         for _ in range(retries + 1):
             rc = fn(self._handle(), byref(cam), bg, img.ctypes.data_as(_cdefs._u8P),
                     img.strides[0], int(min_step), byref(info), byref(st))
@@ -373,7 +373,7 @@ class Server:
     def node_info(self, i):
         """Registration info of node i: dict of index, pid, host, endpoint,
         owned and ghost boxes."""
-        info = _cdefs.ServerNodeInfo()
+        info = _cdefs.out_struct(_cdefs.ServerNodeInfo)
         self._lib.spsw_server_node_info(self._handle(), _posint(i, "i", 0), byref(info))
         return {"index": info.index, "pid": info.pid, "host": info.host.decode(),
                 "endpoint": info.endpoint.decode(), "owned": _box_from(info.owned),
@@ -675,7 +675,7 @@ class InSitu:
 
     @property
     def stats(self):
-        st = _cdefs.InsituStats()
+        st = _cdefs.out_struct(_cdefs.InsituStats)
         self._lib.spsw_insitu_get_stats(self._handle(), byref(st))
         return {k: getattr(st, k) for k, _ in _cdefs.InsituStats._fields_}
 

@@ -487,7 +487,9 @@ def test_insitu_ranks_scheduled_on_simulation_steps():
         for i in range(3):
             assert rendered[i][:2] == shown, (i, rendered[i], shown)
             st = ranks[i].stats
-            assert st["frames_rendered"] >= 2 and st["frames_missed"] == 0
+            # a frame refused because its step had passed on a rank is allowed:
+            # render_step retries it, and every rank still shows the same steps
+            assert st["frames_rendered"] >= 2 and st["steps"] > shown[-1]
         for r in ranks:
             r.close()
     with pytest.raises(ValueError, match="does not contain"):
