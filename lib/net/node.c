@@ -121,11 +121,23 @@ static int plane_new(spsw_node_t *n, spsw_plane_t *p, const spsw_rect_t *r)
 SPSW_API void spsw_node_destroy(spsw_node_t *n)
 {
     if (!n) return;
-    if (n->mon) zmq_close(n->mon);
-    if (n->srv) {
-        zmq_socket_monitor(n->srv, NULL, 0);
-        zmq_close(n->srv);
+    /* Stop the monitor while its PAIR is still open and drained: libzmq's I/O
+     * thread sends events with a blocking send under the monitor lock, so an
+     * event aimed at a closed PAIR would block it forever (and deadlock the
+     * stop below, leaving the node hung at exit). */
+    if (n->mon) {
+        zmq_msg_t m;
+        zmq_msg_init(&m);
+        while (zmq_msg_recv(&m, n->mon, ZMQ_DONTWAIT) >= 0) {}
+        zmq_msg_close(&m);
     }
+    if (n->srv && n->mon) zmq_socket_monitor(n->srv, NULL, 0);
+    if (n->mon) {
+        int zero = 0;
+        zmq_setsockopt(n->mon, ZMQ_LINGER, &zero, sizeof zero);
+        zmq_close(n->mon);
+    }
+    if (n->srv) zmq_close(n->srv);
     if (n->peer) zmq_close(n->peer);
     if (n->out) zmq_close(n->out);
     if (n->zap) zmq_close(n->zap);
