@@ -572,6 +572,9 @@ SPSW_API int spsw_server_start(spsw_server_t *s)
 {
     if (!s) return SPSW_EINVAL;
     if (s->started) return fail(s, SPSW_ESTATE, "server already started");
+    if (s->part)
+        return fail(s, SPSW_ESTATE, "an earlier start failed after the assignment; destroy the server "
+                                    "and create a new one");
     double t0 = spsw__now_ms();
     double deadline = s->startup_timeout_ms < 0 ? 1e300 : t0 + s->startup_timeout_ms;
     int nready = 0;

@@ -346,6 +346,7 @@ static void test_volume_bound(void **st)
     rig_t r;
     rig_up(&r, 2, &l, 0);
     assert_non_null(strstr(spsw_server_errmsg(r.srv), "not ready"));
+    assert_int_equal(spsw_server_start(r.srv), SPSW_ESTATE); /* no second try on a half-started server */
     pthread_mutex_lock(&r.mu);
     assert_non_null(strstr(r.log, "bad ASSIGN"));
     pthread_mutex_unlock(&r.mu);
