@@ -25,15 +25,19 @@ enum {
     STEPF_END = 8u,      /* the simulation ends */
     STEPF_ALL = 15u
 };
-#define STEP_PAYLOAD 32 /* u64 step, u32 every, u32 flags, f64 vmin, f64 vmax */
+/* STEP payload, 40 bytes: u64 step, u32 every, u32 flags, f64 t_ms (the
+ * node's monotonic clock when the step was reached), f64 vmin, f64 vmax. */
+#define REPORT_MIN_MS 5.0 /* plain reports at most this often */
+#define MAX_EXTRAPOLATE_MS 250.0 /* the server extrapolates a report's step at most this far */
 
 static void enc_step(spsw__wbuf_t *w, uint32_t frame, int32_t sender, uint64_t step, uint32_t every,
-                     uint32_t flags, double vmin, double vmax)
+                     uint32_t flags, double t_ms, double vmin, double vmax)
 {
     spsw__msg_begin(w, SPSW__MSG_STEP, frame, sender);
     spsw__put_u64(w, step);
     spsw__put_u32(w, every);
     spsw__put_u32(w, flags);
+    spsw__put_f64(w, t_ms);
     spsw__put_f64(w, vmin);
     spsw__put_f64(w, vmax);
     spsw__msg_finish(w);
@@ -51,6 +55,7 @@ struct spsw_insitu {
     ptrdiff_t clip_off; /* bytes from the caller's data to the first voxel inside the domain */
     uint64_t cur, prev;
     int have_cur, have_prev;
+    double t_cur, t_report; /* when step cur was attached; when the last plain report went out */
     int have_at;
     uint32_t at_frame;
     uint64_t at_step;
@@ -76,10 +81,14 @@ static int send_step(spsw_insitu_t *in, uint32_t frame, uint32_t flags)
         spsw_volume_minmax(in->vol, &vmin, &vmax) == 0)
         flags |= STEPF_RANGE;
     in->w.len = 0;
-    enc_step(&in->w, frame, spsw_node_index(in->node), in->cur, (uint32_t)in->every, flags, vmin, vmax);
+    enc_step(&in->w, frame, spsw_node_index(in->node), in->cur, (uint32_t)in->every, flags, in->t_cur, vmin,
+             vmax);
     if (in->w.err) return in->w.err;
-    spsw__node_set_send_timeout(in->node, in->stall_ms);
+    /* a plain report is never waited for (the next one supersedes it); the
+     * flagged ones (RENDERED, MISSED, END) wait up to stall_ms */
+    spsw__node_set_send_timeout(in->node, flags & ~STEPF_RANGE ? in->stall_ms : 0);
     int rc = spsw__node_send_server(in->node, in->w.p, in->w.len);
+    spsw__node_set_send_timeout(in->node, in->stall_ms);
     if (rc == 0) in->st.reports_sent++;
     else in->st.reports_dropped++;
     return rc;
@@ -254,8 +263,11 @@ SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data
     in->have_prev = in->have_cur;
     in->cur = step;
     in->have_cur = 1;
+    in->t_cur = t0;
     in->st.steps++;
     int rendered = 0;
+    /* every send of this call shares one budget of stall_ms */
+    spsw__node_set_send_until(in->node, t0 + in->stall_ms);
     uint64_t before = in->st.frames_rendered;
     /* 1. what arrived since the last step (a FRAME for this step is rendered here) */
     int rc = poll_node(in, 0);
@@ -271,10 +283,14 @@ SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data
     }
     if (in->st.frames_rendered != before) rendered = 1;
     /* 3. the report of this step */
-    if (rc == 0 && spsw__node_ready(in->node) && (step % (uint64_t)in->every == 0 || in->st.reports_sent == 0))
-        send_step(in, 0, 0); /* a full queue drops it: counted, never waited for */
+    if (rc == 0 && spsw__node_ready(in->node) &&
+        ((step % (uint64_t)in->every == 0 && t0 - in->t_report >= REPORT_MIN_MS) || in->st.reports_sent == 0)) {
+        send_step(in, 0, 0); /* a full queue drops it at once: counted */
+        in->t_report = t0;
+    }
     /* 4. merges of images that came in meanwhile */
     if (rc == 0) rc = poll_node(in, 0);
+    spsw__node_set_send_until(in->node, 0);
     double dt = spsw__now_ms() - t0;
     if (dt > in->st.max_call_ms) in->st.max_call_ms = dt;
     if (rc < 0) return rc;
@@ -303,6 +319,12 @@ typedef struct ins_node {
     int ended;
     uint32_t rendered_frame, missed_frame;
     uint64_t rendered_step;
+    double t_node;       /* the node's clock at the newest reported step */
+    double min_off;      /* min over reports of (arrival on our clock - t_node): clock offset
+                            plus the fastest delivery; arrival - t_node - min_off = queueing */
+    double rate;         /* steps per ms of the node's clock, smoothed (0: unknown) */
+    uint64_t ref_step;   /* rate reference point (>= 20 ms older) */
+    double ref_t;
 } ins_node_t;
 
 typedef struct ins_srv {
@@ -311,6 +333,8 @@ typedef struct ins_srv {
     ins_node_t *nd;
     uint64_t at_step;
     int lead, lead0;
+    double lead_ms;      /* wall-clock lead, from the ranks' step rate */
+    int ok_run;          /* frames in a row without a skip */
     uint64_t skipped;
     int armed; /* pre_frame sends AT_STEP only for spsw_server_render_step */
     uint32_t cur_frame; /* the frame id pre_frame saw */
@@ -328,6 +352,7 @@ static int srv_rx(void *user, int i, const spsw__rx_t *rx)
     uint64_t step = spsw__get_u64(&r);
     uint32_t every = spsw__get_u32(&r);
     uint32_t flags = spsw__get_u32(&r);
+    double tn = spsw__get_f64(&r);
     double vmin = spsw__get_f64(&r), vmax = spsw__get_f64(&r);
     if (r.err || spsw__remaining(&r) != 0 || every < 1 || (flags & ~STEPF_ALL) || i < 0 || i >= is->n ||
         ((flags & STEPF_RANGE) && !(vmin <= vmax))) {
@@ -335,7 +360,19 @@ static int srv_rx(void *user, int i, const spsw__rx_t *rx)
         return 1;
     }
     ins_node_t *nd = &is->nd[i];
-    if (!nd->have || step >= nd->step) {
+    double off = spsw__now_ms() - tn;
+    if (!nd->have || off < nd->min_off) nd->min_off = off;
+    if (!nd->have) {
+        nd->ref_step = step;
+        nd->ref_t = tn;
+    } else if (step > nd->ref_step && tn - nd->ref_t >= 20) {
+        double inst = (double)(step - nd->ref_step) / (tn - nd->ref_t);
+        nd->rate = nd->rate > 0 ? 0.5 * nd->rate + 0.5 * inst : inst;
+        nd->ref_step = step;
+        nd->ref_t = tn;
+    }
+    if (!nd->have || step > nd->step) {
+        nd->t_node = tn;
         nd->step = step;
         nd->have = 1;
     }
@@ -396,6 +433,7 @@ SPSW_API int spsw_server_insitu_enable(spsw_server_t *s, int lead)
         return SPSW_ENOMEM;
     }
     is->lead = is->lead0 = lead ? lead : 2;
+    is->lead_ms = 50;
     spsw__server_hooks_t h = {is, srv_rx, srv_pre_frame, srv_destroy};
     spsw__server_set_hooks(s, &h);
     return 0;
@@ -450,13 +488,24 @@ SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam,
     }
     uint64_t newest = 0, oldest = UINT64_MAX;
     uint32_t every = 1;
+    double now = spsw__now_ms(), est = 0;
     for (int i = 0; i < is->n; i++) {
-        if (is->nd[i].step > newest) newest = is->nd[i].step;
-        if (is->nd[i].step < oldest) oldest = is->nd[i].step;
-        if (is->nd[i].every > every) every = is->nd[i].every;
+        const ins_node_t *nd = &is->nd[i];
+        if (nd->step > newest) newest = nd->step;
+        if (nd->step < oldest) oldest = nd->step;
+        if (nd->every > every) every = nd->every;
+        /* where the rank is now (its clock is about now - min_off) and
+         * lead_ms later, at its reported pace */
+        double age = now - nd->min_off - nd->t_node;
+        if (age < 0) age = 0;
+        if (age > MAX_EXTRAPOLATE_MS) age = MAX_EXTRAPOLATE_MS; /* old news: let a miss tell */
+        double e = (double)nd->step + nd->rate * (age + is->lead_ms);
+        if (e > est) est = e;
     }
-    /* 2. schedule: a multiple of K, lead report periods ahead of the newest step */
+    /* 2. schedule: a multiple of K, at least lead report periods ahead of the
+     * newest report and ahead of where the ranks will be after lead_ms */
     uint64_t t = (newest / every + (uint64_t)is->lead) * every;
+    if (est < 1e18 && (uint64_t)est >= t) t = ((uint64_t)est / every + 1) * every;
     if (t < min_step) t = min_step;
     is->at_step = t;
     is->armed = 1;
@@ -475,10 +524,12 @@ SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam,
             if (fr != 0 && is->nd[i].missed_frame == fr) missed = 1;
         if (missed) {
             is->skipped++;
+            is->ok_run = 0;
             is->lead = is->lead * 2 > 64 ? 64 : is->lead * 2;
+            is->lead_ms = is->lead_ms * 2 > 5000 ? 5000 : is->lead_ms * 2;
             if (info) {
                 info->lead = is->lead;
-                info->skipped = is->skipped;
+                        info->skipped = is->skipped;
             }
             return 2;
         }
@@ -498,6 +549,11 @@ SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam,
         }
         shown = is->nd[i].rendered_step;
         said = 1;
+    }
+    if (++is->ok_run >= 4) { /* latency recovered: come back towards the defaults */
+        is->ok_run = 0;
+        if (is->lead > is->lead0) is->lead--;
+        if (is->lead_ms > 50) is->lead_ms *= 0.8;
     }
     if (info) {
         info->step = shown;

@@ -20,6 +20,8 @@ typedef struct spsw__node_hooks {
 void spsw__node_set_hooks(spsw_node_t *n, const spsw__node_hooks_t *h);
 /* Deadline of one send to the server or the parent (default 2000 ms). */
 void spsw__node_set_send_timeout(spsw_node_t *n, int ms);
+/* Absolute cap (spsw__now_ms clock) on every send deadline; 0 removes it. */
+void spsw__node_set_send_until(spsw_node_t *n, double until_ms);
 /* 1 and *frame when a frame is held. */
 int spsw__node_held(const spsw_node_t *n, uint32_t *frame);
 /* Render the held frame now (no-op when none is held). */

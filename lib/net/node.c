@@ -54,6 +54,7 @@ struct spsw_node {
     /* in situ (lib/net/insitu.c): hooks, a held frame, send deadline */
     spsw__node_hooks_t hk;
     int held, send_ms;
+    double send_until; /* absolute cap on send deadlines (0: none) */
     spsw_camera_t h_cam;
     float h_ert;
     spsw_shading_t h_shading;
@@ -163,9 +164,15 @@ SPSW_API int spsw_node_get_stats(const spsw_node_t *n, spsw_net_stats_t *st)
     return 0;
 }
 
+static double send_deadline(const spsw_node_t *n)
+{
+    double d = spsw__now_ms() + n->send_ms;
+    return n->send_until > 0 && n->send_until < d ? n->send_until : d;
+}
+
 static int send_srv(spsw_node_t *n, const void *buf, size_t len)
 {
-    return spsw__send(&n->net, n->srv, NULL, 0, buf, len, spsw__now_ms() + n->send_ms);
+    return spsw__send(&n->net, n->srv, NULL, 0, buf, len, send_deadline(n));
 }
 
 static void send_error(spsw_node_t *n, uint32_t frame, int code, const char *msg)
@@ -512,7 +519,7 @@ static void progress(spsw_node_t *n)
     }
     int rc;
     if (n->as.target < 0) rc = send_srv(n, n->w.p, n->w.len);
-    else rc = spsw__send(&n->net, n->out, NULL, 0, n->w.p, n->w.len, spsw__now_ms() + n->send_ms);
+    else rc = spsw__send(&n->net, n->out, NULL, 0, n->w.p, n->w.len, send_deadline(n));
     if (rc) {
         if (n->as.target >= 0)
             frame_fail(n, rc, "cannot send the image to node %d (%s)", n->as.target, n->as.target_endpoint);
@@ -817,6 +824,7 @@ void spsw__node_set_hooks(spsw_node_t *n, const spsw__node_hooks_t *h)
     else memset(&n->hk, 0, sizeof n->hk);
 }
 void spsw__node_set_send_timeout(spsw_node_t *n, int ms) { n->send_ms = ms > 0 ? ms : 0; }
+void spsw__node_set_send_until(spsw_node_t *n, double until_ms) { n->send_until = until_ms; }
 int spsw__node_held(const spsw_node_t *n, uint32_t *frame)
 {
     if (!n->held || !n->busy) return 0;
