@@ -1,0 +1,288 @@
+"""In-situ mode end to end: the Gray-Scott MPI simulation (1-4 ranks) rendered
+by spsw-insitu-server while it runs; bad decompositions refused naming the
+ranks; a stalled viewer does not stall the simulation.
+
+Real processes on 127.0.0.1 (free ports), each under a timeout; every process
+started here is killed (by its own process group) when a test ends."""
+import os
+import re
+import signal
+import struct
+import subprocess
+import time
+import zlib
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
+BUILD = os.environ.get("SPSW_BUILD", os.path.join(ROOT, "build"))
+BIN = os.path.join(BUILD, "bin")
+TF = os.path.join(ROOT, "examples", "insitu", "grayscott.tf")
+HAVE_MPI = os.environ.get("SPSW_HAVE_MPI", "1" if os.path.exists(os.path.join(BIN, "spsw-grayscott")) else "") == "1"
+need_mpi = pytest.mark.skipif(not HAVE_MPI, reason="no mpicc: spsw-grayscott not built")
+
+MPI_ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_plm_rsh_agent="false", OMPI_MCA_btl_vader_single_copy_mechanism="none")
+
+
+def exe(name, sub="bin"):
+    path = os.path.join(BUILD, sub, name)
+    if not os.access(path, os.X_OK):
+        pytest.fail("%s is not built (run make)" % path)
+    return path
+
+
+def read_png(path):
+    """RGBA8 PNG (as spsw_write_png writes it) -> uint8 array h x w x 4."""
+    d = open(path, "rb").read()
+    assert d[:8] == b"\x89PNG\r\n\x1a\n", path
+    i, idat = 8, b""
+    while i < len(d):
+        n, = struct.unpack(">I", d[i:i + 4])
+        t, c = d[i + 4:i + 8], d[i + 8:i + 8 + n]
+        i += 12 + n
+        if t == b"IHDR":
+            w, h, bd, ct = struct.unpack(">IIBB", c[:10])
+            assert bd == 8 and ct == 6, "RGBA8 expected"
+        elif t == b"IDAT":
+            idat += c
+    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, w * 4 + 1)
+    out = np.zeros((h, w * 4), np.int32)
+    prev = np.zeros(w * 4, np.int32)
+    for y in range(h):
+        f, line = raw[y, 0], raw[y, 1:].astype(np.int32)
+        if f == 0:
+            cur = line
+        elif f == 2:
+            cur = (line + prev) & 255
+        else:  # 1 sub, 3 average, 4 paeth: sequential along the row
+            cur = np.zeros(w * 4, np.int32)
+            for x in range(w * 4):
+                a = cur[x - 4] if x >= 4 else 0
+                b = prev[x]
+                c = prev[x - 4] if x >= 4 else 0
+                if f == 1:
+                    p = a
+                elif f == 3:
+                    p = (a + b) // 2
+                else:
+                    q = a + b - c
+                    pa, pb, pc = abs(q - a), abs(q - b), abs(q - c)
+                    p = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
+                cur[x] = (line[x] + p) & 255
+        out[y] = cur
+        prev = cur
+    return out.reshape(h, w, 4).astype(np.uint8)
+
+
+class Group:
+    """Processes started by one test, each in its own process group."""
+
+    def __init__(self):
+        self.procs = []
+
+    def start(self, args, log, env=None):
+        f = open(log, "w")
+        p = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=f, stderr=subprocess.STDOUT,
+                             env=env, start_new_session=True)
+        f.close()
+        self.procs.append(p)
+        return p
+
+    def wait(self, p, timeout):
+        try:
+            return p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            pytest.fail("%s did not finish within %d s" % (p.args[0], timeout))
+
+    def cleanup(self):
+        for p in self.procs:
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                p.wait(timeout=10)
+
+
+@pytest.fixture
+def group():
+    g = Group()
+    yield g
+    g.cleanup()
+
+
+def run_insitu(group, tmp, ranks, grid, server_args, sim_args, timeout=120):
+    """Start the server, then mpirun the simulation against it.  Returns
+    (server rc, server log, sim rc, sim log)."""
+    ep = os.path.join(tmp, "endpoint")
+    slog, mlog = os.path.join(tmp, "server.log"), os.path.join(tmp, "sim.log")
+    srv = group.start([exe("spsw-insitu-server"), "--nodes", str(ranks), "--endpoint-file", ep,
+                       "--tf", TF, "--range", "0,0.45", "--timeout", "30"] + server_args, slog)
+    t0 = time.time()
+    while not os.path.exists(ep):
+        if srv.poll() is not None or time.time() - t0 > 20:
+            pytest.fail("server did not start:\n" + open(slog).read())
+        time.sleep(0.05)
+    endpoint = open(ep).read().strip()
+    sim = group.start(["mpirun", "--oversubscribe", "--allow-run-as-root", "--bind-to", "none",
+                       "-np", str(ranks), exe("spsw-grayscott"), "--connect", endpoint,
+                       "--grid", ",".join(map(str, grid))] + sim_args, mlog, env=MPI_ENV)
+    src = group.wait(srv, timeout)
+    mrc = group.wait(sim, timeout)
+    return src, open(slog).read(), mrc, open(mlog).read()
+
+
+FRAME_RE = re.compile(r"frame (\d+): step (\d+) .*-> (\S+)")
+
+
+@need_mpi
+@pytest.mark.parametrize("ranks", [1, 2, 3, 4])
+def test_frames_match_file_mode(group, tmp_path, ranks):
+    tmp = str(tmp_path)
+    grid = (30, 26, 34)  # uneven blocks for 3 and 4 ranks
+    size = "128x128"
+    src, slog, mrc, mlog = run_insitu(
+        group, tmp, ranks, grid,
+        ["--frames", "3", "--every", "40", "--size", size, "--out", os.path.join(tmp, "f%d.png")],
+        ["--steps", "100000", "--every", "5", "--exit-on-stop", "--dump-dir", tmp])
+    assert src == 0, slog
+    assert mrc == 0, mlog
+    frames = [(int(a), int(b), c) for a, b, c in FRAME_RE.findall(slog)]
+    assert [f[0] for f in frames] == [0, 1, 2], slog
+    steps = [f[1] for f in frames]
+    assert steps[1] >= steps[0] + 40 and steps[2] >= steps[1] + 40, steps
+    imgs = [read_png(f[2]) for f in frames]
+    # the frames show an evolving field
+    assert np.abs(imgs[0].astype(int) - imgs[2].astype(int)).max() > 20
+    assert (imgs[0][..., :3] > 0).mean() > 0.02, "frame 0 is (nearly) empty"
+    # frame 1 equals a file-mode render of the field dumped at its step
+    dump = os.path.join(tmp, "v_%06d.raw" % steps[1])
+    assert os.path.getsize(dump) == 4 * grid[0] * grid[1] * grid[2]
+    ref = os.path.join(tmp, "ref.png")
+    r = subprocess.run([exe("spsw-render"), "--volume", dump, "--dims", ",".join(map(str, grid)),
+                        "--dtype", "f32", "--tf", TF, "--size", size, "--warp", "cpu", "--out", ref],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    diff = np.abs(imgs[1].astype(int) - read_png(ref).astype(int)).max()
+    assert diff <= 1, "in-situ frame differs from the file-mode render by %d levels" % diff
+    m = re.search(r"frames (\d+) missed (\d+)", mlog)
+    assert m and int(m.group(1)) >= 3, mlog
+
+
+BAD = {
+    # case: (texts the server's message must contain, rank whose endpoint it must name or None)
+    "gap": (["gap", "box 0 = node 0", "[0,9)x[0,16)x[0,12)", "box 1 = node 1", "[10,20)x[0,16)x[0,12)"], None),
+    "overlap": (["boxes 0 and 2 overlap", "[0,8)x[0,16)x[0,12)", "[6,20)x[8,16)x[0,12)"], None),
+    "thin-low": (["halo too thin", "ghost range [9,20)x[0,16)x[0,12)"], 1),
+    "thin-high": (["halo too thin", "ghost range [0,12)x[0,16)x[0,12)"], 0),
+    "pinwheel": (["not a guillotine decomposition"], None),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_decomposition_refused(case):
+    r = subprocess.run([exe("insitu-decomp", "tests"), case], capture_output=True, text=True, timeout=60)
+    out = r.stdout
+    assert r.returncode == 0, "not refused (rc %d):\n%s%s" % (r.returncode, out, r.stderr)
+    server = [l for l in out.splitlines() if l.startswith("server: ")]
+    assert server and "in-situ decomposition refused" in server[0] and "SPSW_EDECOMP" in server[0], out
+    texts, who = BAD[case]
+    for t in texts:
+        assert t in server[0], (t, server[0])
+    eps = dict(re.findall(r"rank (\d+): box \S+ endpoint (\S+)", out))
+    if who is not None:
+        assert eps[str(who)] in server[0], "the message does not name rank %d: %s" % (who, server[0])
+        for other, ep in eps.items():
+            if int(other) != who:
+                assert ep not in server[0]
+    # every rank is told why, with the same message
+    told = re.findall(r"rank \d+: the server refused this node: in-situ decomposition refused", out)
+    assert len(told) == len(eps), out
+
+
+@pytest.mark.parametrize("case", ["good", "periodic"])
+def test_good_decomposition_accepted(case):
+    r = subprocess.run([exe("insitu-decomp", "tests"), case], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 3, r.stdout + r.stderr
+    assert "accepted; frame: rendered" in r.stdout
+
+
+def sim_stats(log):
+    m = re.search(r"mean_ms ([\d.]+) max_ms ([\d.]+) frames (\d+) missed (\d+) dropped (\d+) insitu_max_ms ([\d.]+)", log)
+    assert m, log
+    return dict(mean=float(m.group(1)), max=float(m.group(2)), frames=int(m.group(3)),
+                dropped=int(m.group(5)), call_max=float(m.group(6)))
+
+
+def read_times(path):
+    """rank 0's per-step record: step -> (start ms since the run began, duration ms)"""
+    out = {}
+    for line in open(path):
+        st, t, dt = line.split()
+        out[int(st)] = (float(t), float(dt))
+    return out
+
+
+@need_mpi
+def test_stalled_viewer_does_not_stall_simulation(group, tmp_path):
+    """The viewer (server) stops reading for 3 s after frame 0.  While it is
+    stalled the simulation must keep stepping at a normal pace, and no step
+    may take longer than the longest step of a run without a stall plus the
+    bound on a send (stall_ms) and some scheduling noise."""
+    bound_ms = 50
+    stall_ms = 3000
+    grid = (40, 40, 40)
+    common_srv = ["--frames", "3", "--every", "10", "--size", "96x96"]
+    common_sim = ["--steps", "100000", "--every", "5", "--stall-ms", str(bound_ms), "--exit-on-stop"]
+    res = {}
+    for name, extra in (("free", []), ("stalled", ["--stall-after", "0", "--stall-ms", str(stall_ms)])):
+        d = tmp_path / name
+        d.mkdir()
+        src, slog, mrc, mlog = run_insitu(group, str(d), 2, grid,
+                                          common_srv + extra + ["--out", str(d / "f%d.png")],
+                                          common_sim + ["--times", str(d / "times")])
+        assert src == 0 and mrc == 0, slog + mlog
+        steps = [int(b) for _, b, _ in FRAME_RE.findall(slog)]
+        assert len(steps) == 3, slog
+        res[name] = (sim_stats(mlog), steps, read_times(str(d / "times")))
+    free, steps_f, times_f = res["free"]
+    stalled, steps_s, times_s = res["stalled"]
+    s0, s1 = steps_s[0], steps_s[1]
+    window = times_s[s1][0] - times_s[s0][0]
+    rate_s = (s1 - s0) / window
+    last = max(times_f)
+    rate_f = last / (times_f[last][0] + times_f[last][1])
+    max_win = max(times_s[k][1] for k in range(s0, s1 + 1))
+    max_free = max(v[1] for v in times_f.values())
+    print("free: %.1f steps/ms, longest step %.1f ms; stalled viewer: %d steps in %.0f ms (%.1f steps/ms), "
+          "longest step %.1f ms, longest spsw_insitu_step %.1f ms, reports dropped %d"
+          % (rate_f, max_free, s1 - s0, window, rate_s, max_win, stalled["call_max"], stalled["dropped"]))
+    assert window >= stall_ms - 200, "frame 1 came before the stall ended?"
+    # the simulation kept its pace while the viewer was stalled
+    assert rate_s >= 0.2 * rate_f, (rate_s, rate_f)
+    # and no step waited for the viewer beyond the bound (+ scheduling noise on a loaded machine)
+    assert max_win <= max_free + bound_ms + 250, (max_win, max_free)
+    assert max_win < 1000
+
+
+def test_send_bound_with_full_queue():
+    """A really full queue (inproc, high-water mark 1): the rank renders a
+    frame the server gave up on while the server is not reading.  With a
+    20 ms bound no spsw_insitu_step call takes much longer than 20 ms plus
+    the render; with a 1500 ms bound the same run waits ~1.5 s, so it is the
+    bound that keeps the simulation going."""
+    def run(bound):
+        r = subprocess.run([exe("insitu-stall-bound", "tests"), str(bound)], capture_output=True, text=True,
+                           timeout=60)
+        assert r.returncode == 0, r.stdout + r.stderr
+        m = re.search(r"max_call_ms ([\d.]+) dropped (\d+) frames (\d+)", r.stdout)
+        assert m, r.stdout
+        return float(m.group(1)), int(m.group(2)), int(m.group(3))
+    call, dropped, frames = run(20)
+    assert frames == 2 and dropped > 0, (call, dropped, frames)  # the queue was full, both frames rendered
+    assert call < 20 + 150, call
+    call_big, _, _ = run(1500)
+    assert call_big > 1000, call_big
