@@ -14,9 +14,27 @@ typedef struct {
     int need_grad;
     double Einv[16];
     double step;
+    /* empty-space skipping: the maximum voxel value of every brick of
+     * RC_BRICK^3 cells of the box; a brick whose maximum is below the
+     * transfer function's leading transparent range holds only zero-opacity
+     * samples, so rays jump across it (on the same global sample grid) */
+    float *bmax;
+    int cl[3], ch[3], nb[3];
+    ptrdiff_t corner[8];   /* byte offsets of a cell's 8 corners */
+    float e_const;         /* opacity exponent of every sample (1: folded into the table) */
+    float *atab;           /* pre-corrected opacity table (isotropic spacing, no gradient ramp) */
 } rc_job_t;
 
+#define RC_BRICK 4
+
 static inline int clampi(int x, int lo, int hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+static inline float load(spsw_dtype_t dt, const unsigned char *p)
+{
+    if (dt == SPSW_U8) return (float)*p;
+    if (dt == SPSW_U16) { uint16_t s; memcpy(&s, p, 2); return (float)s; }
+    float f; memcpy(&f, p, 4); return f;
+}
 
 static inline float fetch(const spsw_volume_t *v, const int g[3])
 {
@@ -55,6 +73,7 @@ static void rc_thread(void *arg, int t, int nt)
     }
     const float ert = J->cls.ert;
     const double step = J->step;
+    const spsw_dtype_t dt = v->dtype;
     for (int py = y0; py < y1; py++) {
         float *px = out->rgba + (size_t)(py - out->y) * out->stride;
         for (int pxi = out->x; pxi < out->x + out->w; pxi++, px += 4) {
@@ -75,7 +94,7 @@ static void rc_thread(void *arg, int t, int nt)
             /* world length of one step */
             double wl = 0;
             for (int a = 0; a < 3; a++) wl += (d[a] * f->spacing[a]) * (d[a] * f->spacing[a]);
-            const float e = (float)(step * sqrt(wl));
+            const float e = J->atab ? J->e_const : (float)(step * sqrt(wl));
             double t0 = 0, t1 = INFINITY;
             int miss = 0;
             for (int a = 0; a < 3 && !miss; a++) {
@@ -106,34 +125,65 @@ static void rc_thread(void *arg, int t, int nt)
                 float fr[3];
                 for (int a = 0; a < 3; a++) {
                     int ci = (int)floor(p[a]);
-                    if (ci < b->lo[a]) ci = b->lo[a];
-                    if (ci > b->hi[a] - 1) ci = b->hi[a] - 1;
-                    if (ci > f->domain[a] - 2) ci = f->domain[a] - 2;
-                    if (ci < 0) ci = 0;
+                    if (ci < J->cl[a]) ci = J->cl[a];
+                    if (ci > J->ch[a]) ci = J->ch[a];
                     c[a] = ci;
                     fr[a] = (float)(p[a] - ci);
                 }
-                float w[8], val = 0;
-                int g8[8][3];
-                for (int q = 0; q < 8; q++) {
-                    g8[q][0] = c[0] + (q & 1);
-                    g8[q][1] = c[1] + ((q >> 1) & 1);
-                    g8[q][2] = c[2] + ((q >> 2) & 1);
-                    w[q] = ((q & 1) ? fr[0] : 1 - fr[0]) * ((q & 2) ? fr[1] : 1 - fr[1]) * ((q & 4) ? fr[2] : 1 - fr[2]);
-                    val += w[q] * fetch(v, g8[q]);
+                if (J->bmax) {
+                    int bi[3];
+                    for (int a = 0; a < 3; a++) bi[a] = (c[a] - J->cl[a]) / RC_BRICK;
+                    if (J->bmax[((size_t)bi[2] * J->nb[1] + bi[1]) * J->nb[0] + bi[0]] < J->cls.lead_thresh) {
+                        double texit = INFINITY;
+                        for (int a = 0; a < 3; a++) {
+                            const double c0 = J->cl[a] + bi[a] * RC_BRICK, c1 = c0 + RC_BRICK;
+                            if (d[a] > 0) texit = fmin(texit, (c1 - o[a]) / d[a]);
+                            else if (d[a] < 0) texit = fmin(texit, (c0 - o[a]) / d[a]);
+                        }
+                        /* resume at the last sample that might still round into
+                         * this brick: nothing non-transparent is skipped */
+                        long long mn = (long long)floor(texit / step) - 1;
+                        if (mn > m) m = mn;
+                        continue;
+                    }
                 }
+                const float w0 = 1 - fr[0], w1 = 1 - fr[1], w2 = 1 - fr[2];
+                const float w[8] = {w0 * w1 * w2, fr[0] * w1 * w2, w0 * fr[1] * w2, fr[0] * fr[1] * w2,
+                                    w0 * w1 * fr[2], fr[0] * w1 * fr[2], w0 * fr[1] * fr[2], fr[0] * fr[1] * fr[2]};
+                const unsigned char *base = v->data + (ptrdiff_t)(c[0] - v->offset[0]) * v->strides[0] +
+                                            (ptrdiff_t)(c[1] - v->offset[1]) * v->strides[1] +
+                                            (ptrdiff_t)(c[2] - v->offset[2]) * v->strides[2];
+                float val = 0;
+                for (int q = 0; q < 8; q++) val += w[q] * load(dt, base + J->corner[q]);
                 spsw__tfpos_t pos;
                 float al = spsw__tf_alpha(&J->cls, val, &pos);
                 if (al <= 0.0f) continue;
                 float g[3] = {0, 0, 0};
-                if (J->need_grad)
-                    for (int q = 0; q < 8; q++) {
-                        float gq[3];
-                        voxel_grad(v, g8[q], gq);
-                        g[0] += w[q] * gq[0];
-                        g[1] += w[q] * gq[1];
-                        g[2] += w[q] * gq[2];
+                if (J->need_grad) {
+                    /* interior cells: neighbours at fixed offsets; at the
+                     * array's border, indices clamped as in voxel_grad */
+                    int inner = 1;
+                    for (int a = 0; a < 3; a++)
+                        if (c[a] - 1 < v->offset[a] || c[a] + 2 > v->offset[a] + v->dims[a] - 1) inner = 0;
+                    if (inner) {
+                        for (int q = 0; q < 8; q++) {
+                            const unsigned char *pq = base + J->corner[q];
+                            const float wq = 0.5f * w[q];
+                            g[0] += wq * (load(dt, pq + v->strides[0]) - load(dt, pq - v->strides[0]));
+                            g[1] += wq * (load(dt, pq + v->strides[1]) - load(dt, pq - v->strides[1]));
+                            g[2] += wq * (load(dt, pq + v->strides[2]) - load(dt, pq - v->strides[2]));
+                        }
+                    } else {
+                        for (int q = 0; q < 8; q++) {
+                            const int gq3[3] = {c[0] + (q & 1), c[1] + ((q >> 1) & 1), c[2] + ((q >> 2) & 1)};
+                            float gq[3];
+                            voxel_grad(v, gq3, gq);
+                            g[0] += w[q] * gq[0];
+                            g[1] += w[q] * gq[1];
+                            g[2] += w[q] * gq[2];
+                        }
                     }
+                }
                 float s[4];
                 if (spsw__shade(&J->cls, &pos, al, g, e, s) <= 0.0f) continue;
                 const float tr = 1.0f - px[3];
@@ -199,6 +249,59 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
     if (rc < 0) return rc;
     J.need_grad = J.cls.shade || J.cls.grad_ramp;
     if (spsw__mat4_invert(f->obj2eye, J.Einv) < 0) return SPSW_EINVAL;
+    for (int a = 0; a < 3; a++) {
+        const int n = f->domain[a];
+        J.cl[a] = box->lo[a] < n - 2 ? box->lo[a] : n - 2;
+        J.ch[a] = box->hi[a] - 1 < n - 2 ? box->hi[a] - 1 : n - 2;
+        if (J.ch[a] < J.cl[a]) J.ch[a] = J.cl[a];
+        J.nb[a] = (J.ch[a] - J.cl[a]) / RC_BRICK + 1;
+    }
+    if (isfinite(J.cls.lead_thresh)) {
+        J.bmax = spsw__alloc(&r->alloc, sizeof(float) * (size_t)J.nb[0] * J.nb[1] * J.nb[2]);
+        if (!J.bmax) return SPSW_ENOMEM;
+        for (int bz = 0; bz < J.nb[2]; bz++)
+            for (int by = 0; by < J.nb[1]; by++)
+                for (int bx = 0; bx < J.nb[0]; bx++) {
+                    const int bb[3] = {bx, by, bz};
+                    int g0[3], g1[3];
+                    for (int a = 0; a < 3; a++) {
+                        g0[a] = J.cl[a] + bb[a] * RC_BRICK;
+                        g1[a] = g0[a] + RC_BRICK; /* last cell + 1 = its far corner voxel */
+                        if (g1[a] > J.ch[a] + 1) g1[a] = J.ch[a] + 1;
+                    }
+                    float mx = -INFINITY;
+                    for (int z = g0[2]; z <= g1[2]; z++)
+                        for (int y = g0[1]; y <= g1[1]; y++)
+                            for (int x = g0[0]; x <= g1[0]; x++) {
+                                const int g[3] = {x, y, z};
+                                float val = fetch(vol, g);
+                                if (val > mx) mx = val;
+                            }
+                    J.bmax[((size_t)bz * J.nb[1] + by) * J.nb[0] + bx] = mx;
+                }
+    }
+    for (int q = 0; q < 8; q++)
+        J.corner[q] = (q & 1) * vol->strides[0] + ((q >> 1) & 1) * vol->strides[1] + ((q >> 2) & 1) * vol->strides[2];
+    /* isotropic spacing: every step has the same world length, so the opacity
+     * correction is folded into a copy of the table once per call */
+    if (f->spacing[0] == f->spacing[1] && f->spacing[1] == f->spacing[2] && !J.cls.grad_ramp) {
+        J.atab = spsw__alloc(&r->alloc, sizeof(float) * (size_t)J.cls.entries);
+        if (!J.atab) {
+            spsw__free(&r->alloc, J.bmax);
+            return SPSW_ENOMEM;
+        }
+        const double e = step * f->spacing[0];
+        for (int i = 0; i < J.cls.entries; i++) {
+            double a = r->tf->table[4 * i + 3];
+            J.atab[i] = (float)(a >= 1.0 ? 1.0 : -expm1(e * log1p(-a)));
+        }
+        J.cls.atab = J.atab;
+        J.cls.astride = 1;
+        J.e_const = 1.0f;
+    }
     int nt = r->threads > out->h ? out->h : r->threads;
-    return spsw__parallel(nt, rc_thread, &J);
+    rc = spsw__parallel(nt, rc_thread, &J);
+    spsw__free(&r->alloc, J.bmax);
+    spsw__free(&r->alloc, J.atab);
+    return rc;
 }
