@@ -20,9 +20,6 @@ def test_example_runs(tmp_path):
     except ImportError:
         pass
     p = subprocess.run(args, capture_output=True, text=True, timeout=120)
-    if p.returncode != 0 and "did not stop" in p.stderr:
-        from test_net import KNOWN_EXIT_HANG
-        pytest.xfail(KNOWN_EXIT_HANG)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "max difference 0" in p.stdout, p.stdout
     a = pngdecode.read(str(tmp_path / "render.png"))

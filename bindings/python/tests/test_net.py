@@ -22,20 +22,11 @@ except (ImportError, spsw.LayerUnavailable):
 pytestmark = pytest.mark.skipif(not HAVE_NET, reason="libspsw-net not built (needs libzmq)")
 
 
-# A known defect of the net layer (reported; not in these files): after STOP a
-# node sometimes deadlocks in spsw_node_destroy -- lib/net/node.c closes the
-# monitor PAIR socket and then calls zmq_socket_monitor(srv, NULL, 0) while
-# libzmq's I/O thread, holding the monitor mutex, blocks sending the
-# DISCONNECTED event to that closed PAIR.  Seen in about 1 of 10-30 runs with
-# C and Python nodes alike.  Tests that check a clean exit xfail with this
-# text when a node hangs there, instead of failing at random; anything else
-# (a non-zero exit, a wrong image) still fails.
-KNOWN_EXIT_HANG = ("net layer: node hung in spsw_node_destroy after STOP (monitor socket "
-                   "closed before zmq_socket_monitor(srv, NULL, 0)); see the binding's report")
-
-
+# A node that does not exit after STOP is a failure.  (Until 3071393 the
+# net layer could deadlock in spsw_node_destroy, closing the monitor's PAIR
+# socket before stopping the monitor; that is fixed, so a hang is a bug again.)
 def wait_exit(procs, timeout=10):
-    """Exit codes of node processes; xfail if one hangs after STOP."""
+    """Exit codes of node processes; fails if one hangs after STOP."""
     codes, hung = [], []
     for p in procs:
         try:
@@ -46,17 +37,17 @@ def wait_exit(procs, timeout=10):
             p.wait(timeout=10)
             codes.append(None)
     if hung:
-        pytest.xfail("%s (pids %s)" % (KNOWN_EXIT_HANG, hung))
+        pytest.fail("node processes %s did not exit after STOP" % hung)
     return codes
 
 
 def close_node(node, timeout=10):
-    """node.close() in a helper thread; xfail if it deadlocks (see above)."""
+    """node.close() in a helper thread; fails if it deadlocks."""
     t = threading.Thread(target=node.close, daemon=True)
     t.start()
     t.join(timeout)
     if t.is_alive():
-        pytest.xfail(KNOWN_EXIT_HANG)
+        pytest.fail("spsw_node_destroy did not return within %s s" % timeout)
 
 
 class Nodes:
