@@ -45,6 +45,14 @@ static inline float spsw__voxel(const spsw_volume_t *v, int x, int y, int z)
     }
 }
 
+/* One scalar of a dtype at p, as float. */
+static inline float spsw__load(spsw_dtype_t dt, const unsigned char *p)
+{
+    if (dt == SPSW_U8) return (float)*p;
+    if (dt == SPSW_U16) { uint16_t s; memcpy(&s, p, 2); return (float)s; }
+    float f; memcpy(&f, p, 4); return f;
+}
+
 /* Does the volume's array hold the global region [lo, hi)? */
 int spsw__volume_holds(const spsw_volume_t *v, const spsw_box_t *region);
 
@@ -90,6 +98,20 @@ typedef struct { int i; float fr; } spsw__tfpos_t;
 static inline float spsw__tf_alpha(const spsw__classify_t *c, float value, spsw__tfpos_t *pos);
 static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *pos, float a,
                                 const float g[3], float e, float out[4]);
+
+/* When every sample of a call lies the same world distance e from the
+ * next (parallel shear-warp; ray casting with isotropic spacing) and no
+ * gradient ramp modulates opacity, fold the opacity correction into a copy of
+ * the table: *buf (free it with spsw__free) becomes c's opacity table and the
+ * exponent to pass per sample is 1.  Otherwise *buf = NULL, nothing changes. */
+int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
+                        const spsw_allocator_t *alloc, float **buf);
+
+/* The checks shared by spsw_render_box and spsw_raycast_box: the volume fits
+ * the view's domain and holds the box's ghost range, out is a valid plane
+ * containing fp (the box's footprint).  Sets the renderer's message. */
+int spsw__check_render(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                       const spsw_box_t *box, const spsw_plane_t *out, const spsw_rect_t *fp);
 
 struct spsw_partition {
     spsw_allocator_t alloc;

@@ -29,13 +29,6 @@ typedef struct {
 
 static inline int clampi(int x, int lo, int hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
-static inline float load(spsw_dtype_t dt, const unsigned char *p)
-{
-    if (dt == SPSW_U8) return (float)*p;
-    if (dt == SPSW_U16) { uint16_t s; memcpy(&s, p, 2); return (float)s; }
-    float f; memcpy(&f, p, 4); return f;
-}
-
 static inline float fetch(const spsw_volume_t *v, const int g[3])
 {
     return spsw__voxel(v, g[0] - v->offset[0], g[1] - v->offset[1], g[2] - v->offset[2]);
@@ -154,7 +147,7 @@ static void rc_thread(void *arg, int t, int nt)
                                             (ptrdiff_t)(c[1] - v->offset[1]) * v->strides[1] +
                                             (ptrdiff_t)(c[2] - v->offset[2]) * v->strides[2];
                 float val = 0;
-                for (int q = 0; q < 8; q++) val += w[q] * load(dt, base + J->corner[q]);
+                for (int q = 0; q < 8; q++) val += w[q] * spsw__load(dt, base + J->corner[q]);
                 spsw__tfpos_t pos;
                 float al = spsw__tf_alpha(&J->cls, val, &pos);
                 if (al <= 0.0f) continue;
@@ -169,9 +162,9 @@ static void rc_thread(void *arg, int t, int nt)
                         for (int q = 0; q < 8; q++) {
                             const unsigned char *pq = base + J->corner[q];
                             const float wq = 0.5f * w[q];
-                            g[0] += wq * (load(dt, pq + v->strides[0]) - load(dt, pq - v->strides[0]));
-                            g[1] += wq * (load(dt, pq + v->strides[1]) - load(dt, pq - v->strides[1]));
-                            g[2] += wq * (load(dt, pq + v->strides[2]) - load(dt, pq - v->strides[2]));
+                            g[0] += wq * (spsw__load(dt, pq + v->strides[0]) - spsw__load(dt, pq - v->strides[0]));
+                            g[1] += wq * (spsw__load(dt, pq + v->strides[1]) - spsw__load(dt, pq - v->strides[1]));
+                            g[2] += wq * (spsw__load(dt, pq + v->strides[2]) - spsw__load(dt, pq - v->strides[2]));
                         }
                     } else {
                         for (int q = 0; q < 8; q++) {
@@ -213,29 +206,15 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
         spsw__renderer_error(r, "spsw_raycast_box: no transfer function set");
         return SPSW_ESTATE;
     }
-    for (int d = 0; d < 3; d++)
-        if (vol->domain[d] != f->domain[d]) {
-            spsw__renderer_error(r, "volume domain differs from the view's");
-            return SPSW_EINVAL;
-        }
     spsw_rect_t fp;
     int rc = spsw_raycast_footprint(f, box, &fp);
     if (rc < 0) {
-        spsw__renderer_error(r, "box is empty or outside the domain");
+        spsw__renderer_error(r, "box [%d,%d)x[%d,%d)x[%d,%d) is empty or outside the domain",
+                             box->lo[0], box->hi[0], box->lo[1], box->hi[1], box->lo[2], box->hi[2]);
         return rc;
     }
-    if (out->w < 0 || out->h < 0 || (out->w > 0 && out->h > 0 && (!out->rgba || out->stride < 4 * (size_t)out->w)))
-        return SPSW_EINVAL;
-    if (fp.w > 0 && (fp.x < out->x || fp.y < out->y || fp.x + fp.w > out->x + out->w || fp.y + fp.h > out->y + out->h)) {
-        spsw__renderer_error(r, "output plane does not contain the box's screen footprint");
-        return SPSW_ERANGE;
-    }
-    spsw_box_t ghost;
-    spsw_box_ghost(box, f->domain, &ghost);
-    if (!spsw__volume_holds(vol, &ghost)) {
-        spsw__renderer_error(r, "volume array lacks the box's ghost range");
-        return SPSW_ERANGE;
-    }
+    rc = spsw__check_render(r, vol, f, box, out, &fp);
+    if (rc < 0) return rc;
     spsw_plane_clear(out);
     if (out->w == 0 || out->h == 0) return SPSW_OK;
     rc_job_t J;
@@ -282,22 +261,14 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
     }
     for (int q = 0; q < 8; q++)
         J.corner[q] = (q & 1) * vol->strides[0] + ((q >> 1) & 1) * vol->strides[1] + ((q >> 2) & 1) * vol->strides[2];
-    /* isotropic spacing: every step has the same world length, so the opacity
-     * correction is folded into a copy of the table once per call */
-    if (f->spacing[0] == f->spacing[1] && f->spacing[1] == f->spacing[2] && !J.cls.grad_ramp) {
-        J.atab = spsw__alloc(&r->alloc, sizeof(float) * (size_t)J.cls.entries);
-        if (!J.atab) {
+    /* isotropic spacing: every step has the same world length */
+    if (f->spacing[0] == f->spacing[1] && f->spacing[1] == f->spacing[2]) {
+        rc = spsw__classify_fold(&J.cls, r->tf, step * f->spacing[0], &r->alloc, &J.atab);
+        if (rc < 0) {
             spsw__free(&r->alloc, J.bmax);
-            return SPSW_ENOMEM;
+            return rc;
         }
-        const double e = step * f->spacing[0];
-        for (int i = 0; i < J.cls.entries; i++) {
-            double a = r->tf->table[4 * i + 3];
-            J.atab[i] = (float)(a >= 1.0 ? 1.0 : -expm1(e * log1p(-a)));
-        }
-        J.cls.atab = J.atab;
-        J.cls.astride = 1;
-        J.e_const = 1.0f;
+        if (J.atab) J.e_const = 1.0f;
     }
     int nt = r->threads > out->h ? out->h : r->threads;
     rc = spsw__parallel(nt, rc_thread, &J);

@@ -91,12 +91,6 @@ static inline int cell_of(double x, int lo, int hi, int n)
     return c;
 }
 
-static inline float load(spsw_dtype_t dt, const unsigned char *p)
-{
-    if (dt == SPSW_U8) return (float)*p;
-    if (dt == SPSW_U16) { uint16_t s; memcpy(&s, p, 2); return (float)s; }
-    float f; memcpy(&f, p, 4); return f;
-}
 
 /* Fill the per-slice table of (value, gx, gy, gz) for voxels [i0,i1]x[j0,j1]
  * of slice k, and per voxel row the span [lo, hi] of "active" voxels (value
@@ -125,7 +119,7 @@ static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1,
         float *t = tab + (size_t)(jj - j0) * w * 4;
         int lo = i1 + 1, hi = i0 - 1;
         for (int ii = i0; ii <= i1; ii++, t += 4) {
-            const float val = load(dt, row + (ptrdiff_t)(ii - oi) * si);
+            const float val = spsw__load(dt, row + (ptrdiff_t)(ii - oi) * si);
             t[0] = val;
             if (val >= lead) {
                 if (ii < lo) lo = ii;
@@ -159,9 +153,9 @@ static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1,
         for (int ii = lo; ii <= hi; ii++, t += 4) {
             const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
             const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
-            t[1 + ia] = 0.5f * (load(dt, row + (ptrdiff_t)(ip - oi) * si) - load(dt, row + (ptrdiff_t)(im - oi) * si));
-            t[1 + ja] = 0.5f * (load(dt, rjp + o) - load(dt, rjm + o));
-            t[1 + ka] = 0.5f * (load(dt, rkp + o) - load(dt, rkm + o));
+            t[1 + ia] = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) - spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
+            t[1 + ja] = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
+            t[1 + ka] = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
         }
     }
 }
@@ -286,13 +280,6 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
         spsw__renderer_error(r, "spsw_render_box: no transfer function set");
         return SPSW_ESTATE;
     }
-    for (int d = 0; d < 3; d++)
-        if (vol->domain[d] != f->domain[d]) {
-            spsw__renderer_error(r, "volume domain %dx%dx%d differs from the view's %dx%dx%d",
-                                 vol->domain[0], vol->domain[1], vol->domain[2], f->domain[0],
-                                 f->domain[1], f->domain[2]);
-            return SPSW_EINVAL;
-        }
     spsw_rect_t fp;
     int rc = spsw_box_footprint(f, box, &fp);
     if (rc < 0) {
@@ -300,26 +287,8 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
                              box->lo[0], box->hi[0], box->lo[1], box->hi[1], box->lo[2], box->hi[2]);
         return rc;
     }
-    if (out->w < 0 || out->h < 0 || (out->w > 0 && out->h > 0 && (!out->rgba || out->stride < 4 * (size_t)out->w))) {
-        spsw__renderer_error(r, "output plane has no pixels or a bad stride");
-        return SPSW_EINVAL;
-    }
-    if (fp.w > 0 && (fp.x < out->x || fp.y < out->y || fp.x + fp.w > out->x + out->w ||
-                     fp.y + fp.h > out->y + out->h)) {
-        spsw__renderer_error(r, "output plane %dx%d+%d+%d does not contain the footprint %dx%d+%d+%d",
-                             out->w, out->h, out->x, out->y, fp.w, fp.h, fp.x, fp.y);
-        return SPSW_ERANGE;
-    }
-    spsw_box_t ghost;
-    spsw_box_ghost(box, f->domain, &ghost);
-    if (!spsw__volume_holds(vol, &ghost)) {
-        spsw__renderer_error(r, "volume array [%d,%d)x[%d,%d)x[%d,%d) lacks the box's ghost range "
-                             "[%d,%d)x[%d,%d)x[%d,%d)", vol->offset[0], vol->offset[0] + vol->dims[0],
-                             vol->offset[1], vol->offset[1] + vol->dims[1], vol->offset[2],
-                             vol->offset[2] + vol->dims[2], ghost.lo[0], ghost.hi[0], ghost.lo[1],
-                             ghost.hi[1], ghost.lo[2], ghost.hi[2]);
-        return SPSW_ERANGE;
-    }
+    rc = spsw__check_render(r, vol, f, box, out, &fp);
+    if (rc < 0) return rc;
     spsw_plane_clear(out);
     if (fp.w == 0) return SPSW_OK;
     sw_job_t J;
@@ -338,20 +307,12 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     const int bi = box->hi[f->iaxis] - box->lo[f->iaxis] + 3, bj = box->hi[f->jaxis] - box->lo[f->jaxis] + 3;
     J.scratch_floats = (size_t)bi * (size_t)bj * 4;
     const size_t scratch_bytes = J.scratch_floats * sizeof(float) + (size_t)(bj + 2) * 2 * sizeof(int);
-    /* Parallel projection: every sample is one slice spacing apart, so the
-     * opacity correction is folded into a copy of the table once per call. */
+    /* Parallel projection: every sample is one slice spacing apart. */
     J.e_const = (float)f->sample_dist;
-    if (f->camera.projection == SPSW_PARALLEL && !J.cls.grad_ramp) {
-        J.atab = spsw__alloc(&r->alloc, sizeof(float) * (size_t)J.cls.entries);
-        if (!J.atab) return SPSW_ENOMEM;
-        const double e = f->sample_dist;
-        for (int i = 0; i < J.cls.entries; i++) {
-            double a = r->tf->table[4 * i + 3];
-            J.atab[i] = (float)(a >= 1.0 ? 1.0 : -expm1(e * log1p(-a)));
-        }
-        J.cls.atab = J.atab;
-        J.cls.astride = 1;
-        J.e_const = 1.0f;
+    if (f->camera.projection == SPSW_PARALLEL) {
+        rc = spsw__classify_fold(&J.cls, r->tf, f->sample_dist, &r->alloc, &J.atab);
+        if (rc < 0) return rc;
+        if (J.atab) J.e_const = 1.0f;
     }
     float *scr[256];
     J.scratch = scr;
@@ -369,4 +330,38 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     for (int t = 0; t < nt; t++) spsw__free(&r->alloc, scr[t]);
     spsw__free(&r->alloc, J.atab);
     return rc;
+}
+
+int spsw__check_render(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                       const spsw_box_t *box, const spsw_plane_t *out, const spsw_rect_t *fp)
+{
+    for (int d = 0; d < 3; d++)
+        if (vol->domain[d] != f->domain[d]) {
+            spsw__renderer_error(r, "volume domain %dx%dx%d differs from the view's %dx%dx%d",
+                                 vol->domain[0], vol->domain[1], vol->domain[2], f->domain[0],
+                                 f->domain[1], f->domain[2]);
+            return SPSW_EINVAL;
+        }
+    if (out->w < 0 || out->h < 0 ||
+        (out->w > 0 && out->h > 0 && (!out->rgba || out->stride < 4 * (size_t)out->w))) {
+        spsw__renderer_error(r, "output plane has no pixels or a bad stride");
+        return SPSW_EINVAL;
+    }
+    if (fp->w > 0 && (fp->x < out->x || fp->y < out->y || fp->x + fp->w > out->x + out->w ||
+                      fp->y + fp->h > out->y + out->h)) {
+        spsw__renderer_error(r, "output plane %dx%d+%d+%d does not contain the footprint %dx%d+%d+%d",
+                             out->w, out->h, out->x, out->y, fp->w, fp->h, fp->x, fp->y);
+        return SPSW_ERANGE;
+    }
+    spsw_box_t ghost;
+    spsw_box_ghost(box, f->domain, &ghost);
+    if (!spsw__volume_holds(vol, &ghost)) {
+        spsw__renderer_error(r, "volume array [%d,%d)x[%d,%d)x[%d,%d) lacks the box's ghost range "
+                             "[%d,%d)x[%d,%d)x[%d,%d)", vol->offset[0], vol->offset[0] + vol->dims[0],
+                             vol->offset[1], vol->offset[1] + vol->dims[1], vol->offset[2],
+                             vol->offset[2] + vol->dims[2], ghost.lo[0], ghost.hi[0], ghost.lo[1],
+                             ghost.hi[1], ghost.lo[2], ghost.hi[2]);
+        return SPSW_ERANGE;
+    }
+    return SPSW_OK;
 }

@@ -269,3 +269,20 @@ int spsw__classify_init(spsw__classify_t *c, const spsw_tf_t *tf, const spsw_sha
     }
     return SPSW_OK;
 }
+
+int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
+                        const spsw_allocator_t *alloc, float **buf)
+{
+    *buf = NULL;
+    if (c->grad_ramp) return SPSW_OK;
+    float *t = spsw__alloc(alloc, sizeof(float) * (size_t)c->entries);
+    if (!t) return SPSW_ENOMEM;
+    for (int i = 0; i < c->entries; i++) {
+        double a = tf->table[4 * i + 3];
+        t[i] = (float)(a >= 1.0 ? 1.0 : -expm1(e * log1p(-a)));
+    }
+    c->atab = t;
+    c->astride = 1;
+    *buf = t;
+    return SPSW_OK;
+}
