@@ -19,7 +19,8 @@
  * default 10), --stall-ms B (default 50), --F F --k K (default 0.035 0.065),
  * --seed S, --dump-dir DIR (write v of every rendered step as DIR/v_STEP.raw,
  * global f32 x-fastest), --times FILE (rank 0: per-step wall times),
- * --quiet.  On exit rank 0 prints one line of statistics:
+ * --exit-on-stop (all ranks leave when the server has sent STOP),
+ * --curve-server-key K --curve-secret-file F (CURVE, as spsw-server), --quiet.  On exit rank 0 prints one line of statistics:
  *   grayscott: steps S ranks P grid X,Y,Z mean_ms M max_ms X frames R missed Q dropped D
  */
 #define _GNU_SOURCE
@@ -197,6 +198,21 @@ static int dump(const sim_t *s, const char *dir, uint64_t st)
     return 0;
 }
 
+/* The Z85 secret key: the first line of path (as spsw-server --curve-keygen writes it). */
+static int read_key(const char *path, char out[41])
+{
+    FILE *f = fopen(path, "r");
+    if (!f) return -1;
+    char buf[128] = "";
+    int ok = fgets(buf, sizeof buf, f) != NULL;
+    fclose(f);
+    if (!ok) return -1;
+    buf[strcspn(buf, "\r\n ")] = '\0';
+    if (strlen(buf) != 40) return -1;
+    memcpy(out, buf, 41);
+    return 0;
+}
+
 static int parse_ints(const char *a, int *out, int n)
 {
     int k = sscanf(a, "%d,%d,%d", &out[0], &out[1], &out[2]);
@@ -219,6 +235,8 @@ int main(int argc, char **argv)
     MPI_Comm_rank(MPI_COMM_WORLD, &s.rank);
     MPI_Comm_size(MPI_COMM_WORLD, &s.nranks);
     const char *connect = NULL, *listen = NULL, *dump_dir = NULL, *times_path = NULL;
+    const char *curve_key = NULL, *curve_file = NULL;
+    char secret[41] = "";
     int steps = 1000, every = 10, stall_ms = 50, quiet = 0, exit_on_stop = 0;
     unsigned seed = 1;
     s.N[0] = s.N[1] = s.N[2] = 64;
@@ -249,6 +267,8 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--seed")) seed = (unsigned)strtoul(v, NULL, 10);
         else if (!strcmp(a, "--dump-dir")) dump_dir = v;
         else if (!strcmp(a, "--times")) times_path = v;
+        else if (!strcmp(a, "--curve-server-key")) curve_key = v;
+        else if (!strcmp(a, "--curve-secret-file")) curve_file = v;
         else bad = 1;
         if (bad || steps < 1 || every < 1 || s.N[0] < 4 || s.N[1] < 4 || s.N[2] < 4) {
             if (s.rank == 0)
@@ -257,6 +277,12 @@ int main(int argc, char **argv)
             return 2;
         }
         i++;
+    }
+    if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && read_key(curve_file, secret) != 0)) {
+        if (s.rank == 0)
+            fprintf(stderr, "grayscott: CURVE needs --curve-server-key and a readable --curve-secret-file\n");
+        MPI_Finalize();
+        return 2;
     }
     int periods[3] = {1, 1, 1};
     MPI_Dims_create(s.nranks, 3, s.pdims);
@@ -309,6 +335,10 @@ int main(int argc, char **argv)
         o.node.log_level = SPSW_LOG_WARN;
         o.every = every;
         o.stall_ms = stall_ms;
+        if (curve_key) {
+            o.node.curve.server_public = curve_key;
+            o.node.curve.server_secret = secret;
+        }
         spsw_insitu_block_t b;
         memset(&b, 0, sizeof b);
         b.data = s.v[s.cur];

@@ -30,6 +30,21 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
     fprintf(stderr, "spsw-insitu-server: %s%s\n", level == SPSW_LOG_ERROR ? "error: " : "", line);
 }
 
+/* The Z85 secret key: the first line of path (as spsw-server --curve-keygen writes it). */
+static int read_key(const char *path, char out[41])
+{
+    FILE *f = fopen(path, "r");
+    if (!f) return -1;
+    char buf[128] = "";
+    int ok = fgets(buf, sizeof buf, f) != NULL;
+    fclose(f);
+    if (!ok) return -1;
+    buf[strcspn(buf, "\r\n ")] = '\0';
+    if (strlen(buf) != 40) return -1;
+    memcpy(out, buf, 41);
+    return 0;
+}
+
 static void usage(FILE *f)
 {
     fprintf(f,
@@ -45,6 +60,8 @@ static void usage(FILE *f)
             "  --timeout SEC          deadline of one frame (default 20)\n"
             "  --startup-timeout SEC  registration deadline (default 60)\n"
             "  --stall-after F --stall-ms MS  test: after frame F stop reading for MS ms\n"
+            "  --curve-server-key K --curve-secret-file F  CURVE (keys from spsw-server --curve-keygen;\n"
+            "                         the ranks need the same two)\n"
             "  --quiet\n");
     spsw_cli_print_common_help(f);
 }
@@ -93,7 +110,8 @@ int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    const char *bind = "tcp://127.0.0.1:*", *epfile = NULL;
+    const char *bind = "tcp://127.0.0.1:*", *epfile = NULL, *curve_key = NULL, *curve_file = NULL;
+    char secret[41] = "";
     int nodes = 0, frames = 20, lead = 0, quiet = 0, stall_after = -1, stall_ms = 0;
     long every = 0;
     double rotate = 0, timeout_s = 20, startup_s = 60, rlo = 0, rhi = 0;
@@ -120,6 +138,8 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--startup-timeout") && v) startup_s = atof(v);
         else if (!strcmp(a, "--stall-after") && v) stall_after = atoi(v);
         else if (!strcmp(a, "--stall-ms") && v) stall_ms = atoi(v);
+        else if (!strcmp(a, "--curve-server-key") && v) curve_key = v;
+        else if (!strcmp(a, "--curve-secret-file") && v) curve_file = v;
         else if (!strcmp(a, "--range") && v) {
             if (sscanf(v, "%lf,%lf", &rlo, &rhi) != 2 || !(rhi > rlo)) {
                 fprintf(stderr, "spsw-insitu-server: error: --range wants LO,HI with HI > LO\n");
@@ -148,8 +168,17 @@ int main(int argc, char **argv)
         fprintf(stderr, "spsw-insitu-server: error: no volume in situ: the ranks hold the data\n");
         return SPSW_CLI_EXIT_USAGE;
     }
+    if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && read_key(curve_file, secret) != 0)) {
+        fprintf(stderr, "spsw-insitu-server: error: CURVE needs --curve-server-key and a readable "
+                        "--curve-secret-file\n");
+        return SPSW_CLI_EXIT_USAGE;
+    }
     spsw_server_opts_t so;
     spsw_server_opts_default(&so);
+    if (curve_key) {
+        so.curve.server_public = curve_key;
+        so.curve.server_secret = secret;
+    }
     so.bind = bind;
     so.nodes = nodes;
     so.volume = NULL;
