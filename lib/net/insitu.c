@@ -216,8 +216,8 @@ SPSW_API void spsw_insitu_destroy(spsw_insitu_t *in)
     if (!in) return;
     if (in->node && !in->stopped && !in->failed && spsw__node_ready(in->node)) {
         spsw__node_set_send_timeout(in->node, in->stall_ms);
+        send_step(in, 0, STEPF_END); /* first: the server reads it before the ERROR below */
         spsw__node_fail_held(in->node, SPSW_ESTATE, "in situ: the simulation ended before the frame's step");
-        send_step(in, 0, STEPF_END);
     }
     spsw_node_destroy(in->node);
     spsw_volume_destroy(in->vol);
@@ -533,6 +533,7 @@ SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam,
             }
             return 2;
         }
+        spsw_server_poll(s, 0); /* an END right behind the failure */
         if (any_ended(is)) return 1;
         return rc;
     }
