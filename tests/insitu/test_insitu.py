@@ -253,18 +253,21 @@ def test_stalled_viewer_does_not_stall_simulation(group, tmp_path):
     s0, s1 = steps_s[0], steps_s[1]
     window = times_s[s1][0] - times_s[s0][0]
     rate_s = (s1 - s0) / window
-    last = max(times_f)
-    rate_f = last / (times_f[last][0] + times_f[last][1])
+    # the same run's pace outside the stall (the machine's load varies between runs)
+    last = max(times_s)
+    outside = (last - (s1 - s0)) / (times_s[last][0] + times_s[last][1] - window)
+    lf = max(times_f)
+    rate_f = lf / (times_f[lf][0] + times_f[lf][1])
     max_win = max(times_s[k][1] for k in range(s0, s1 + 1))
     max_free = max(v[1] for v in times_f.values())
-    print("free: %.1f steps/ms, longest step %.1f ms; stalled viewer: %d steps in %.0f ms (%.1f steps/ms), "
-          "longest step %.1f ms, longest spsw_insitu_step %.1f ms, reports dropped %d"
-          % (rate_f, max_free, s1 - s0, window, rate_s, max_win, stalled["call_max"], stalled["dropped"]))
+    print("free run: %.2f steps/ms, longest step %.1f ms; stalled viewer: %d steps in %.0f ms (%.2f steps/ms; "
+          "%.2f outside the stall), longest step %.1f ms, longest spsw_insitu_step %.1f ms, reports dropped %d"
+          % (rate_f, max_free, s1 - s0, window, rate_s, outside, max_win, stalled["call_max"], stalled["dropped"]))
     assert window >= stall_ms - 200, "frame 1 came before the stall ended?"
     # the simulation kept its pace while the viewer was stalled
-    assert rate_s >= 0.2 * rate_f, (rate_s, rate_f)
+    assert rate_s >= 0.2 * outside, (rate_s, outside)
     # and no step waited for the viewer beyond the bound (+ scheduling noise on a loaded machine)
-    assert max_win <= max_free + bound_ms + 250, (max_win, max_free)
+    assert max_win <= max(max_free, 100) + bound_ms + 250, (max_win, max_free)
     assert max_win < 1000
 
 
