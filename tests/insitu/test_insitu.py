@@ -97,13 +97,35 @@ class Group:
         except subprocess.TimeoutExpired:
             pytest.fail("%s did not finish within %d s" % (p.args[0], timeout))
 
+    @staticmethod
+    def session(sid):
+        """pids of the processes of session sid (mpirun puts each rank in its
+        own process group, but they stay in the session started here)."""
+        out = []
+        for d in os.listdir("/proc"):
+            if d.isdigit():
+                try:
+                    with open("/proc/%s/stat" % d) as f:
+                        if int(f.read().rsplit(")", 1)[1].split()[3]) == sid:
+                            out.append(int(d))
+                except (OSError, ValueError, IndexError):
+                    pass
+        return out
+
     def cleanup(self):
         for p in self.procs:
             if p.poll() is None:
+                p.send_signal(signal.SIGTERM)  # mpirun forwards it to its ranks
                 try:
-                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    pass
+            for pid in self.session(p.pid):
+                try:
+                    os.kill(pid, signal.SIGKILL)
                 except ProcessLookupError:
                     pass
+            if p.poll() is None:
                 p.wait(timeout=10)
 
 
