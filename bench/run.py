@@ -556,15 +556,16 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
                  "that runs the real node as its child. Cells are median [min–max] over the node processes, MiB. "
                  "The server process (VmHWM sampled from /proc) holds the whole volume.")
         L.append("")
-        L.append("| volume | nodes | node peak RSS | server peak RSS |")
-        L.append("|---|---:|---:|---:|")
+        L.append("| volume | nodes | node peak RSS | cross-check: VmHWM sampled from /proc | server peak RSS |")
+        L.append("|---|---:|---:|---:|---:|")
         ss = max(plan["server_sizes"])
         for v in plan["server_volumes"]:
             for n in plan["server_nodes"]:
                 a = ix.get("memory", "shearwarp", v, ss, n, "node_peak_rss")
+                c = ix.get("memory", "shearwarp", v, ss, n, "node_vmhwm_sampled")
                 b = ix.get("memory", "shearwarp", v, ss, n, "server_peak_rss")
                 if a or b:
-                    L.append("| %s | %d | %s | %s |" % (v, n, cell(a), fmt(b["median"]) if b else "–"))
+                    L.append("| %s | %d | %s | %s | %s |" % (v, n, cell(a), cell(c), fmt(b["median"]) if b else "–"))
         L.append("")
     else:
         L.append("Not measured in this run: spsw-server / spsw-node were not available (see the log).")
@@ -765,6 +766,37 @@ def check(recs, md, expect):
 
 
 # ------------------------------------------------------------------ main
+def write_outputs(recs, machine, plan, mode, out, no_plots):
+    plots_note = "skipped (--no-plots)"
+    if not no_plots and mode != "smoke":
+        if ensure_matplotlib():
+            try:
+                files = plots(recs, plan, out)
+                plots_note = ", ".join("`%s`" % os.path.relpath(p, out) for p in files)
+            except Exception as e:  # a plot must not lose the tables
+                plots_note = "failed (%s: %s); the tables above are complete" % (type(e).__name__, e)
+        else:
+            plots_note = "skipped: matplotlib could not be installed; the tables above are complete"
+    elif mode == "smoke":
+        plots_note = "not drawn in the smoke run"
+    md = tables(recs, machine, plan, mode, machine.get("elapsed_s", 0), plots_note)
+    with open(os.path.join(out, "results.md"), "w") as f:
+        f.write(md + "\n")
+    return md
+
+
+def tables_only(a, plan):
+    out = os.path.abspath(a.out or os.path.join(os.path.abspath(a.build), "bench"))
+    with open(os.path.join(out, "results.json")) as f:
+        recs = json.load(f)
+    with open(os.path.join(out, "machine.json")) as f:
+        machine = json.load(f)
+    mode = machine.get("mode", "full")
+    write_outputs(recs, machine, dict(PLANS[mode]), mode, out, a.no_plots)
+    log("rewrote %s/results.md from %d records" % (out, len(recs)))
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build", default="build", help="build directory (binaries in BUILD/bin)")
@@ -776,9 +808,13 @@ def main():
     ap.add_argument("--den", default=DEN, help="brainsmall.den")
     ap.add_argument("--no-server", action="store_true", help="skip the spsw-server runs")
     ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--tables-only", action="store_true",
+                    help="measure nothing: rewrite results.md and the plots from OUT/results.json and machine.json")
     a = ap.parse_args()
     mode = "smoke" if a.smoke else "quick" if a.quick else "full"
     plan = dict(PLANS[mode])
+    if a.tables_only:
+        return tables_only(a, plan)
     if a.jobs:
         plan["jobs"] = a.jobs
     build = os.path.abspath(a.build)
@@ -860,21 +896,7 @@ def main():
     with open(os.path.join(out, "machine.json"), "w") as f:
         json.dump(machine, f, indent=1)
 
-    plots_note = "skipped (--no-plots)"
-    if not a.no_plots and not a.smoke:
-        if ensure_matplotlib():
-            try:
-                files = plots(recs, plan, out)
-                plots_note = ", ".join("`%s`" % os.path.relpath(p, out) for p in files)
-            except Exception as e:  # a plot must not lose the tables
-                plots_note = "failed (%s: %s); the tables above are complete" % (type(e).__name__, e)
-        else:
-            plots_note = "skipped: matplotlib could not be installed; the tables above are complete"
-    elif a.smoke:
-        plots_note = "not drawn in the smoke run"
-    md = tables(recs, machine, plan, mode, elapsed, plots_note)
-    with open(os.path.join(out, "results.md"), "w") as f:
-        f.write(md + "\n")
+    md = write_outputs(recs, machine, plan, mode, out, a.no_plots)
     shutil.rmtree(work, ignore_errors=True)
     log("%d records in %s/results.json, tables in results.md (%.0f s)" % (len(recs), out, elapsed))
     if a.smoke:

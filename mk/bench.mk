@@ -5,6 +5,8 @@
 #   build/bin/spsw-bench          Fig. 8 / Fig. 9 in one process (core; libzmq
 #                                 for the loopback transfers when found)
 #   build/bin/spsw-bench-volpack  spsw vs VolPack (links -lvolpack, only here)
+#   build/bin/spsw-bench-rsswrap  stands in for spsw-node under spsw-server
+#                                 --spawn and records the real node's peak RSS
 #   bench/run.py                  the driver: runs them (and spsw-server with
 #                                 real spsw-node processes), writes
 #                                 build/bench/results.{json,md} and PNG plots
@@ -49,7 +51,7 @@ endif
 BENCH_RUN = $(PYTHON) bench/run.py --build $(BUILD)
 
 .PHONY: bench bench-quick bench-smoke bench-bins
-bench-bins: $(BENCH_BINS) $(BENCH_NET_BINS) $(BUILD)/bin/spsw-render
+bench-bins: $(BENCH_BINS) $(BENCH_NET_BINS)
 
 bench: setup
 	@$(MAKE) --no-print-directory bench-bins
