@@ -821,6 +821,7 @@ def main():
     out = os.path.abspath(a.out or os.path.join(build, "bench"))
     imgdir = os.path.join(out, "img")
     work = os.path.join(out, "work")
+    shutil.rmtree(imgdir, ignore_errors=True)   # the images of this run only
     for d in (out, imgdir, work):
         os.makedirs(d, exist_ok=True)
     bins = {k: os.path.join(build, "bin", v) for k, v in
