@@ -475,8 +475,11 @@ def test_insitu_ranks_scheduled_on_simulation_steps():
             for t in threads:
                 t.join(timeout=20)
         assert not errors, errors
+        # every shown step was rendered by every rank; a rank may also have
+        # rendered a scheduled step that the frame then skipped because
+        # another rank had already passed it (docs/INSITU.md: skip policy)
         for i in range(3):
-            assert rendered[i][:2] == shown, (i, rendered[i], shown)
+            assert set(shown) <= set(rendered[i]), (i, rendered[i], shown)
             st = ranks[i].stats
             # a frame refused because its step had passed on a rank is allowed:
             # render_step retries it, and every rank still shows the same steps
