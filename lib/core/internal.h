@@ -73,6 +73,8 @@ typedef struct spsw__classify {
     float lead_thresh;     /* values below this classify to exactly zero opacity (-inf: none) */
     float vmin, scale;     /* index = (value - vmin) * scale */
     int grad_ramp;         /* modulate opacity by gradient magnitude */
+    int folded;            /* atab holds opacities corrected for the exponent fold_e */
+    float fold_e;
     float g_lo, g_inv;
     int shade;
     float ka, kd, ks, shininess;
@@ -100,10 +102,11 @@ static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *
                                 const float g[3], float e, float out[4]);
 
 /* When every sample of a call lies the same world distance e from the
- * next (parallel shear-warp; ray casting with isotropic spacing) and no
- * gradient ramp modulates opacity, fold the opacity correction into a copy of
- * the table: *buf (free it with spsw__free) becomes c's opacity table and the
- * exponent to pass per sample is 1.  Otherwise *buf = NULL, nothing changes. */
+ * next (parallel shear-warp; ray casting with isotropic spacing), fold the
+ * opacity correction into a copy of the table: *buf (free it with
+ * spsw__free) becomes c's opacity table and the exponent to pass per sample
+ * is 1.  With a gradient ramp, spsw__shade corrects exactly the samples whose
+ * opacity the ramp scales down (0 < m < 1) from the raw table. */
 int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
                         const spsw_allocator_t *alloc, float **buf);
 
@@ -172,8 +175,15 @@ static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *
     float gm = sqrtf(gw[0] * gw[0] + gw[1] * gw[1] + gw[2] * gw[2]);
     if (c->grad_ramp) {
         float m = (gm - c->g_lo) * c->g_inv;
-        m = m < 0.0f ? 0.0f : (m > 1.0f ? 1.0f : m);
-        a *= m;
+        if (!(m > 0.0f)) return 0.0f;
+        if (m < 1.0f) {
+            if (c->folded) {
+                /* the folded table corrected a, not a * m: correct here */
+                a = t0[3] + fr * (t1[3] - t0[3]);
+                e = c->fold_e;
+            }
+            a *= m;
+        } /* m >= 1: a as looked up (corrected already when folded) */
         if (a <= 0.0f) return 0.0f;
     }
     if (a > 1.0f) a = 1.0f;

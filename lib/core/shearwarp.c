@@ -74,8 +74,10 @@ typedef struct {
     spsw__classify_t cls;
     int need_grad;
     float e_const;         /* parallel: opacity exponent of every sample (1 when pre-corrected) */
+    float gb2;             /* squared gradient-magnitude activity threshold (< 0: none) */
     float *atab;           /* pre-corrected opacity table (parallel, no gradient ramp) */
     size_t scratch_floats;
+    int scratch_rows;
     float **scratch;       /* per thread */
 } sw_job_t;
 
@@ -101,7 +103,7 @@ static inline int cell_of(double x, int lo, int hi, int n)
  * domain and, defensively, to the array) are computed only where a sample
  * can use them. */
 static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1, float *tab,
-                       int *span)
+                       int *span, int *spanb)
 {
     const spsw_volume_t *v = J->v;
     const spsw_factor_t *f = J->f;
@@ -139,6 +141,8 @@ static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1,
             if (span[2 * q] < lo) lo = span[2 * q];
             if (span[2 * q + 1] > hi) hi = span[2 * q + 1];
         }
+        spanb[2 * r] = i1 + 1;
+        spanb[2 * r + 1] = i0 - 1;
         if (lo > hi) continue;
         lo = lo - 1 < i0 ? i0 : lo - 1;
         hi = hi + 1 > i1 ? i1 : hi + 1;
@@ -156,6 +160,17 @@ static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1,
             t[1 + ia] = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) - spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
             t[1 + ja] = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
             t[1 + ka] = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
+            if (J->gb2 >= 0.0f) {
+                /* gradient-magnitude activity: a cell whose corners all have
+                 * |g| <= g_lo interpolates |g| <= g_lo (norm convexity), so its
+                 * sample's opacity is exactly 0 */
+                const float gx = t[1] * J->cls.inv_spacing[0], gy = t[2] * J->cls.inv_spacing[1],
+                            gz = t[3] * J->cls.inv_spacing[2];
+                if (gx * gx + gy * gy + gz * gz > J->gb2) {
+                    if (ii < spanb[2 * r]) spanb[2 * r] = ii;
+                    spanb[2 * r + 1] = ii;
+                }
+            }
         }
     }
 }
@@ -175,6 +190,7 @@ static void sw_thread(void *arg, int t, int nt)
     if (t >= nchunks) return;
     float *tab = J->scratch[t];
     int *span = (int *)(tab + J->scratch_floats);
+    int *spanb = span + 2 * (J->scratch_rows + 2);
     const float ert = J->cls.ert;
     const int use_ert = ert < 1.0f;
     const double ek = f->eye[ka];
@@ -205,7 +221,7 @@ static void sw_thread(void *arg, int t, int nt)
         const int jc0 = cell_of((qa - tv) * inv_s, b->lo[ja], b->hi[ja], nj);
         const int jc1 = cell_of((qb - 1 - tv) * inv_s, b->lo[ja], b->hi[ja], nj);
         const int tw = ic1 - ic0 + 2;
-        precompute(J, k, ic0, ic1 + 1, jc0, jc1 + 1, tab, span);
+        precompute(J, k, ic0, ic1 + 1, jc0, jc1 + 1, tab, span, spanb);
         for (int v = qa; v < qb; v++) {
             const double y = (v - tv) * inv_s;
             int j0 = cell_of(y, b->lo[ja], b->hi[ja], nj);
@@ -217,6 +233,13 @@ static void sw_thread(void *arg, int t, int nt)
             int chi = span[2 * r + 1] > span[2 * r + 3] ? span[2 * r + 1] : span[2 * r + 3];
             if (clo > chi) continue;
             clo -= 1;
+            if (J->gb2 >= 0.0f) {
+                const int blo = (spanb[2 * r] < spanb[2 * r + 2] ? spanb[2 * r] : spanb[2 * r + 2]) - 1;
+                const int bhi = spanb[2 * r + 1] > spanb[2 * r + 3] ? spanb[2 * r + 1] : spanb[2 * r + 3];
+                if (blo > clo) clo = blo;
+                if (bhi < chi) chi = bhi;
+                if (clo > chi) continue;
+            }
             int ua = (int)floor(clo * s + tu), ub = (int)ceil((chi + 1) * s + tu) + 1;
             if (ua < pa) ua = pa;
             if (ub > pb) ub = pb;
@@ -306,7 +329,13 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
      * needs more voxel rows than the box has) */
     const int bi = box->hi[f->iaxis] - box->lo[f->iaxis] + 3, bj = box->hi[f->jaxis] - box->lo[f->jaxis] + 3;
     J.scratch_floats = (size_t)bi * (size_t)bj * 4;
-    const size_t scratch_bytes = J.scratch_floats * sizeof(float) + (size_t)(bj + 2) * 2 * sizeof(int);
+    J.scratch_rows = bj;
+    const size_t scratch_bytes = J.scratch_floats * sizeof(float) + (size_t)(bj + 2) * 4 * sizeof(int);
+    J.gb2 = -1.0f;
+    if (J.cls.grad_ramp && J.cls.g_lo > 0.0f) {
+        const float gb = J.cls.g_lo * (1.0f - 1e-4f); /* margin against rounding */
+        J.gb2 = gb * gb;
+    }
     /* Parallel projection: every sample is one slice spacing apart. */
     J.e_const = (float)f->sample_dist;
     if (f->camera.projection == SPSW_PARALLEL) {

@@ -274,7 +274,6 @@ int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
                         const spsw_allocator_t *alloc, float **buf)
 {
     *buf = NULL;
-    if (c->grad_ramp) return SPSW_OK;
     float *t = spsw__alloc(alloc, sizeof(float) * (size_t)c->entries);
     if (!t) return SPSW_ENOMEM;
     for (int i = 0; i < c->entries; i++) {
@@ -283,6 +282,8 @@ int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
     }
     c->atab = t;
     c->astride = 1;
+    c->folded = 1;
+    c->fold_e = (float)e;
     *buf = t;
     return SPSW_OK;
 }

@@ -12,9 +12,8 @@ static const view_t VIEWS[] = {
 };
 static const int PARTS[] = {2, 3, 5, 7, 8, 12, 16};
 
-static void check_volume(spsw_volume_t *vol, const char *name)
+static void check_volume_tf(spsw_volume_t *vol, spsw_tf_t *tf, const char *name)
 {
-    spsw_tf_t *tf = tu_default_tf(vol);
     spsw_renderer_t *r;
     assert_int_equal(spsw_renderer_create(&r, NULL), 0);
     assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
@@ -60,7 +59,32 @@ static void check_volume(spsw_volume_t *vol, const char *name)
         }
     printf("%s: %d cases, worst float difference %.3g, worst 8-bit difference %d\n", name, cases, worst, worst8);
     spsw_renderer_destroy(r);
+}
+
+static void check_volume(spsw_volume_t *vol, const char *name)
+{
+    spsw_tf_t *tf = tu_default_tf(vol);
+    check_volume_tf(vol, tf, name);
     spsw_tf_destroy(tf);
+}
+
+/* VolPack's example classification: opacity = density ramp (from value 0,
+ * so no transparent leading range) times a gradient-magnitude ramp; the
+ * gradient-magnitude skipping and the opacity folding of the ramp's samples
+ * must keep the seams exact too. */
+static void test_brain_gradient_ramp(void **state)
+{
+    (void)state;
+    spsw_volume_t *v = tu_brain();
+    if (!v) skip();
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create(&tf, 256, 0, 255, NULL), 0);
+    const spsw_tf_point_t pts[] = {{0, 1, 1, 1, 0}, {24, 1, 1, 1, 1}, {255, 1, 1, 1, 1}};
+    assert_int_equal(spsw_tf_set_points(tf, pts, 3), 0);
+    assert_int_equal(spsw_tf_set_gradient_ramp(tf, 5, 20), 0);
+    check_volume_tf(v, tf, "brainsmall.den, density x gradient ramp");
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
 }
 
 static void test_marschner_lobb(void **state)
@@ -116,6 +140,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_marschner_lobb),
         cmocka_unit_test(test_brain),
+        cmocka_unit_test(test_brain_gradient_ramp),
         cmocka_unit_test(test_threads_invariant),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
