@@ -110,11 +110,13 @@ static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *
 int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
                         const spsw_allocator_t *alloc, float **buf);
 
-/* The checks shared by spsw_render_box and spsw_raycast_box: the volume fits
- * the view's domain and holds the box's ghost range, out is a valid plane
- * containing fp (the box's footprint).  Sets the renderer's message. */
+/* The checks shared by spsw_render_box and spsw_raycast_box (raycast != 0):
+ * arguments, a transfer function, the box's footprint (returned in fp: base
+ * plane or screen), the volume fits the view's domain and holds the box's
+ * ghost range, out is a valid plane containing fp.  Resets and sets the
+ * renderer's message. */
 int spsw__check_render(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
-                       const spsw_box_t *box, const spsw_plane_t *out, const spsw_rect_t *fp);
+                       const spsw_box_t *box, const spsw_plane_t *out, int raycast, spsw_rect_t *fp);
 
 struct spsw_partition {
     spsw_allocator_t alloc;

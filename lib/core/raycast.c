@@ -192,29 +192,13 @@ static void rc_thread(void *arg, int t, int nt)
 SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
                               const spsw_box_t *box, float step, spsw_plane_t *out)
 {
-    if (!r) return SPSW_EINVAL;
-    r->errmsg[0] = 0;
-    if (!vol || !f || !box || !out) {
-        spsw__renderer_error(r, "spsw_raycast_box: NULL argument");
-        return SPSW_EINVAL;
-    }
+    spsw_rect_t fp;
+    int rc = spsw__check_render(r, vol, f, box, out, 1, &fp);
+    if (rc < 0) return rc;
     if (!(step >= 0.01f && step <= 16.0f)) {
         spsw__renderer_error(r, "ray step %g outside [0.01, 16] voxels", (double)step);
         return SPSW_EINVAL;
     }
-    if (!r->tf) {
-        spsw__renderer_error(r, "spsw_raycast_box: no transfer function set");
-        return SPSW_ESTATE;
-    }
-    spsw_rect_t fp;
-    int rc = spsw_raycast_footprint(f, box, &fp);
-    if (rc < 0) {
-        spsw__renderer_error(r, "box [%d,%d)x[%d,%d)x[%d,%d) is empty or outside the domain",
-                             box->lo[0], box->hi[0], box->lo[1], box->hi[1], box->lo[2], box->hi[2]);
-        return rc;
-    }
-    rc = spsw__check_render(r, vol, f, box, out, &fp);
-    if (rc < 0) return rc;
     spsw_plane_clear(out);
     if (out->w == 0 || out->h == 0) return SPSW_OK;
     rc_job_t J;

@@ -293,24 +293,8 @@ static void sw_thread(void *arg, int t, int nt)
 SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
                              const spsw_box_t *box, spsw_plane_t *out)
 {
-    if (!r) return SPSW_EINVAL;
-    r->errmsg[0] = 0;
-    if (!vol || !f || !box || !out) {
-        spsw__renderer_error(r, "spsw_render_box: NULL argument");
-        return SPSW_EINVAL;
-    }
-    if (!r->tf) {
-        spsw__renderer_error(r, "spsw_render_box: no transfer function set");
-        return SPSW_ESTATE;
-    }
     spsw_rect_t fp;
-    int rc = spsw_box_footprint(f, box, &fp);
-    if (rc < 0) {
-        spsw__renderer_error(r, "box [%d,%d)x[%d,%d)x[%d,%d) is empty or outside the domain",
-                             box->lo[0], box->hi[0], box->lo[1], box->hi[1], box->lo[2], box->hi[2]);
-        return rc;
-    }
-    rc = spsw__check_render(r, vol, f, box, out, &fp);
+    int rc = spsw__check_render(r, vol, f, box, out, 0, &fp);
     if (rc < 0) return rc;
     spsw_plane_clear(out);
     if (fp.w == 0) return SPSW_OK;
@@ -362,8 +346,25 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
 }
 
 int spsw__check_render(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
-                       const spsw_box_t *box, const spsw_plane_t *out, const spsw_rect_t *fp)
+                       const spsw_box_t *box, const spsw_plane_t *out, int raycast, spsw_rect_t *fp)
 {
+    const char *fn = raycast ? "spsw_raycast_box" : "spsw_render_box";
+    if (!r) return SPSW_EINVAL;
+    r->errmsg[0] = 0;
+    if (!vol || !f || !box || !out || !fp) {
+        spsw__renderer_error(r, "%s: NULL argument", fn);
+        return SPSW_EINVAL;
+    }
+    if (!r->tf) {
+        spsw__renderer_error(r, "%s: no transfer function set", fn);
+        return SPSW_ESTATE;
+    }
+    int rc = raycast ? spsw_raycast_footprint(f, box, fp) : spsw_box_footprint(f, box, fp);
+    if (rc < 0) {
+        spsw__renderer_error(r, "box [%d,%d)x[%d,%d)x[%d,%d) is empty or outside the domain",
+                             box->lo[0], box->hi[0], box->lo[1], box->hi[1], box->lo[2], box->hi[2]);
+        return rc;
+    }
     for (int d = 0; d < 3; d++)
         if (vol->domain[d] != f->domain[d]) {
             spsw__renderer_error(r, "volume domain %dx%dx%d differs from the view's %dx%dx%d",
