@@ -127,7 +127,11 @@ class _Handle:
         p = self._ptr
         self._ptr = None
         if p:
-            type(self)._destroy(p)
+            self._free(p)
+
+    def _free(self, p):
+        """Destroy the C object p (subclasses whose library loads lazily override)."""
+        type(self)._destroy(p)
 
     @property
     def closed(self):
@@ -135,7 +139,7 @@ class _Handle:
 
     def _handle(self):
         if not self._ptr:
-            raise ValueError("operation on a closed %s" % type(self).__name__)
+            raise ValueError("operation on a closed spsw.%s" % type(self).__name__)
         return self._ptr
 
     def __enter__(self):

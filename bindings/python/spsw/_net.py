@@ -95,7 +95,7 @@ def _timeout(v, what):
     return int(v)
 
 
-class Server:
+class Server(_core._Handle):
     """The paper's server (``spsw_server_t``) in file mode: it partitions
     ``volume`` over ``nodes`` render nodes, sends every node its box, and per
     frame sends the camera, receives the composited base plane and warps it.
@@ -166,37 +166,15 @@ class Server:
         self.set_warp(warp)
 
     # --- life cycle
-    def _handle(self):
-        if not self._ptr:
-            raise ValueError("operation on a closed spsw.Server")
-        return self._ptr
-
-    @property
-    def closed(self):
-        return not self._ptr
-
     def close(self):
         """Send STOP to the nodes and free the server (idempotent)."""
-        p, self._ptr = self._ptr, None
-        if p:
-            self._lib.spsw_server_destroy(p)
-        gl, self._gl = self._gl, None
+        super().close()
+        gl, self._gl = getattr(self, "_gl", None), None
         if gl is not None:
             gl.close()
 
-    def __enter__(self):
-        self._handle()
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
+    def _free(self, p):
+        self._lib.spsw_server_destroy(p)
 
     @property
     def endpoint(self):
@@ -390,7 +368,7 @@ class Server:
         return "<spsw.Server %s nodes=%d>" % (self.endpoint, self.nodes)
 
 
-class Node:
+class Node(_core._Handle):
     """A render node (``spsw_node_t``): ``Node(connect)`` binds its peer
     socket, connects to the server at ``connect`` and registers.  Drive it
     with :meth:`run` (until the server says STOP) or :meth:`poll`;
@@ -454,33 +432,8 @@ class Node:
         opts.log_level = _level(log_level)
         return opts
 
-    def _handle(self):
-        if not self._ptr:
-            raise ValueError("operation on a closed spsw.Node")
-        return self._ptr
-
-    @property
-    def closed(self):
-        return not self._ptr
-
-    def close(self):
-        p, self._ptr = self._ptr, None
-        if p:
-            self._lib.spsw_node_destroy(p)
-
-    def __enter__(self):
-        self._handle()
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
+    def _free(self, p):
+        self._lib.spsw_node_destroy(p)
 
     @property
     def endpoint(self):
@@ -533,7 +486,7 @@ class Node:
         return "<spsw.Node %s index=%d>" % (self.endpoint, self.index)
 
 
-class InSitu:
+class InSitu(_core._Handle):
     """A simulation rank that renders its block in place, scheduled on its
     time steps (``spsw_insitu_t``).
 
@@ -614,34 +567,12 @@ class InSitu:
         self._array = arr
         self._layout = (arr.shape, arr.strides, arr.dtype)
 
-    def _handle(self):
-        if not self._ptr:
-            raise ValueError("operation on a closed spsw.InSitu")
-        return self._ptr
-
-    @property
-    def closed(self):
-        return not self._ptr
-
     def close(self):
         """Tell the server the simulation ends (best effort) and free."""
-        p, self._ptr = self._ptr, None
-        if p:
-            self._lib.spsw_insitu_destroy(p)
+        super().close()
 
-    def __enter__(self):
-        self._handle()
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
+    def _free(self, p):
+        self._lib.spsw_insitu_destroy(p)
 
     _RESULT = {0: None, _cdefs.SPSW_INSITU_RENDERED: "rendered",
                _cdefs.SPSW_INSITU_STOPPED: "stopped"}
