@@ -247,6 +247,26 @@ int main(int argc, char **argv)
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         int bad = 0;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            if (s.rank == 0)
+                printf("usage: mpirun -np P spsw-grayscott [--connect EP] [options]\n"
+                       "3D Gray-Scott reaction-diffusion over P MPI ranks, each rank an spsw in-situ node.\n"
+                       "  --connect EP          in-situ server endpoint (none: simulate only)\n"
+                       "  --listen EP           where peers reach this rank (default tcp://127.0.0.1:*)\n"
+                       "  --grid N|X,Y,Z        global grid (default 64)\n"
+                       "  --steps S             time steps (default 1000)\n"
+                       "  --every K             report/frame period in steps (default 10)\n"
+                       "  --stall-ms B          longest a step may wait on the viewer (default 50)\n"
+                       "  --F F --k K           feed and kill rates (default 0.035 0.065)\n"
+                       "  --seed S              initial seeds\n"
+                       "  --dump-dir DIR        write v of every rendered step as DIR/v_STEP.raw (f32, x-fastest)\n"
+                       "  --times FILE          rank 0: per-step wall times\n"
+                       "  --exit-on-stop        all ranks leave when the server sends STOP\n"
+                       "  --curve-server-key K --curve-secret-file F   CURVE, as spsw-server\n"
+                       "  --quiet\n");
+            MPI_Finalize();
+            return 0;
+        }
         if (!strcmp(a, "--quiet")) {
             quiet = 1;
             continue;
@@ -272,7 +292,7 @@ int main(int argc, char **argv)
         else bad = 1;
         if (bad || steps < 1 || every < 1 || s.N[0] < 4 || s.N[1] < 4 || s.N[2] < 4) {
             if (s.rank == 0)
-                fprintf(stderr, "grayscott: bad option %s (see the comment at the top of grayscott.c)\n", a);
+                fprintf(stderr, "grayscott: bad option or value %s (see --help)\n", a);
             MPI_Finalize();
             return 2;
         }
