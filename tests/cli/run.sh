@@ -55,11 +55,14 @@ if [ -f "$B" ]; then
 fi
 expect 2 "eye inside" -- $R --synthetic sphere:32 --perspective 60 --distance 5 --out "$T/x.png"
 
-# ABI: only spsw_ symbols exported; SONAME set
-so=$BUILD/lib/libspsw.so
-extra=$(nm -D --defined-only "$so" | awk '{print $3}' | grep -v '^spsw_' | grep -v '^_' || true)
-if [ -n "$extra" ]; then bad "libspsw.so exports non-spsw symbols: $extra"; else ok; fi
-if readelf -d "$so" | grep -q 'SONAME.*libspsw.so.0'; then ok; else bad "no SONAME libspsw.so.0"; fi
+# ABI: every shared library exports only spsw_ symbols and carries its SONAME
+for lib in libspsw libspsw-gl libspsw-net; do
+  so=$BUILD/lib/$lib.so
+  [ -e "$so" ] || continue   # the optional layers need OSMesa / libzmq
+  extra=$(nm -D --defined-only "$so" | awk '{print $3}' | grep -v '^spsw_' | grep -v '^_' || true)
+  if [ -n "$extra" ]; then bad "$lib.so exports non-spsw symbols: $extra"; else ok; fi
+  if readelf -d "$so" | grep -q "SONAME.*$lib.so.0"; then ok; else bad "no SONAME $lib.so.0"; fi
+done
 
 # install into a prefix, build the README example with pkg-config, run it
 if make --no-print-directory -s install PREFIX="$T/prefix" >"$T/inst.log" 2>&1; then
