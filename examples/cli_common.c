@@ -283,3 +283,17 @@ double spsw_cli_now_ms(void)
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
+
+int spsw_cli_read_key(const char *path, char out[41])
+{
+    FILE *f = fopen(path, "r");
+    if (!f) return -1;
+    char buf[128] = "";
+    int ok = fgets(buf, sizeof buf, f) != NULL;
+    fclose(f);
+    if (!ok) return -1;
+    buf[strcspn(buf, "\r\n ")] = '\0';
+    if (strlen(buf) != 40) return -1;
+    memcpy(out, buf, 41);
+    return 0;
+}

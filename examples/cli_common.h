@@ -56,6 +56,10 @@ int spsw_cli_camera(const spsw_cli_t *c, const spsw_volume_t *vol, double azimut
 /* Print a line of stage timings ("--stats") or a JSON object ("--stats-json"). */
 void spsw_cli_print_stats(const spsw_cli_t *c, const spsw_stats_t *st, FILE *f);
 
+/* Read a Z85 key (40 characters) from the first line of path, as
+ * spsw-server --curve-keygen writes it.  0 or -1. */
+int spsw_cli_read_key(const char *path, char out[41]);
+
 /* Monotonic clock in milliseconds. */
 double spsw_cli_now_ms(void);
 

@@ -11,6 +11,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "cli_common.h"
 #include "spsw_net.h"
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -33,19 +34,6 @@ static void usage(FILE *f)
             "  --quiet | --verbose\n");
 }
 
-static int read_key(const char *path, char out[41])
-{
-    FILE *f = fopen(path, "r");
-    if (!f) return -1;
-    char buf[128] = "";
-    int ok = fgets(buf, sizeof buf, f) != NULL;
-    fclose(f);
-    if (!ok) return -1;
-    buf[strcspn(buf, "\r\n ")] = '\0';
-    if (strlen(buf) != 40) return -1;
-    memcpy(out, buf, 41);
-    return 0;
-}
 
 int main(int argc, char **argv)
 {
@@ -84,7 +72,7 @@ int main(int argc, char **argv)
             o.curve.server_public = v;
             i++;
         } else if (v && !strcmp(a, "--curve-secret-file")) {
-            if (read_key(v, secret) != 0) {
+            if (spsw_cli_read_key(v, secret) != 0) {
                 fprintf(stderr, "spsw-node: cannot read a 40-character Z85 key from %s\n", v);
                 return 2;
             }

@@ -109,19 +109,6 @@ static void format_name(char *out, size_t cap, const char *pattern, int frame)
     out[k] = '\0';
 }
 
-static int read_key(const char *path, char out[41])
-{
-    FILE *f = fopen(path, "r");
-    if (!f) return -1;
-    char buf[128] = "";
-    int ok = fgets(buf, sizeof buf, f) != NULL;
-    fclose(f);
-    if (!ok) return -1;
-    buf[strcspn(buf, "\r\n ")] = '\0';
-    if (strlen(buf) != 40) return -1;
-    memcpy(out, buf, 41);
-    return 0;
-}
 
 /* mkdir -p of the directory part of path. */
 static int make_parent_dirs(const char *path)
@@ -309,7 +296,7 @@ int main(int argc, char **argv)
     }
     static char secret[41];
     if ((so.curve_key == NULL) != (so.curve_secret_file == NULL) ||
-        (so.curve_secret_file && read_key(so.curve_secret_file, secret) != 0)) {
+        (so.curve_secret_file && spsw_cli_read_key(so.curve_secret_file, secret) != 0)) {
         fprintf(stderr, "error: CURVE needs --curve-server-key and a readable --curve-secret-file\n");
         return SPSW_CLI_EXIT_USAGE;
     }

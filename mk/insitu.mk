@@ -36,10 +36,10 @@ INSTALL_BINS += $(BUILD)/bin/spsw-insitu-server
 
 ifneq ($(MPICC),)
 # mpicc wraps $(CC) with MPI's flags; -D_GNU_SOURCE for pwrite in the demo.
-$(BUILD)/bin/spsw-grayscott: examples/insitu/grayscott.c $(INSITU_NET_A) $(CORE_A)
+$(BUILD)/bin/spsw-grayscott: examples/insitu/grayscott.c examples/cli_common.c examples/cli_common.h $(INSITU_NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	OMPI_CC=$(CC) $(MPICC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(filter-out -D_POSIX_C_SOURCE=200809L,$(SPSW_CFLAGS)) \
-	  $(CFLAGS) -o $@ $< $(INSITU_LIBS)
+	  -Iexamples $(CFLAGS) -o $@ $< examples/cli_common.c $(INSITU_LIBS)
 ALL_TARGETS += $(BUILD)/bin/spsw-grayscott
 INSITU_HAVE_MPI := 1
 endif

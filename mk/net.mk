@@ -29,9 +29,9 @@ $(NET_A): $(NET_OBJ)
 NET_PROG_LIBS = $(NET_A) $(CORE_A) $(ALL_LDFLAGS) $(ZMQ_LIBS) $(LDLIBS_CORE)
 
 # Render nodes never link OSMesa.
-$(BUILD)/bin/spsw-node: examples/spsw-node.c $(NET_A) $(CORE_A)
+$(BUILD)/bin/spsw-node: examples/spsw-node.c examples/cli_common.c examples/cli_common.h $(NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ examples/spsw-node.c $(NET_PROG_LIBS)
+	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ examples/spsw-node.c examples/cli_common.c $(NET_PROG_LIBS)
 
 # The server warps with the GL warp when the GL layer is built.
 $(BUILD)/bin/spsw-server: examples/spsw-server.c examples/cli_common.c examples/cli_common.h $(NET_A) $(CORE_A) $(RENDER_EXTRA_DEPS)

@@ -36,6 +36,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "cli_common.h"
 #include "spsw_net.h"
 
 #define H 2 /* halo width on every side (the renderer needs 1 below, 2 above) */
@@ -198,20 +199,6 @@ static int dump(const sim_t *s, const char *dir, uint64_t st)
     return 0;
 }
 
-/* The Z85 secret key: the first line of path (as spsw-server --curve-keygen writes it). */
-static int read_key(const char *path, char out[41])
-{
-    FILE *f = fopen(path, "r");
-    if (!f) return -1;
-    char buf[128] = "";
-    int ok = fgets(buf, sizeof buf, f) != NULL;
-    fclose(f);
-    if (!ok) return -1;
-    buf[strcspn(buf, "\r\n ")] = '\0';
-    if (strlen(buf) != 40) return -1;
-    memcpy(out, buf, 41);
-    return 0;
-}
 
 static int parse_ints(const char *a, int *out, int n)
 {
@@ -298,7 +285,7 @@ int main(int argc, char **argv)
         }
         i++;
     }
-    if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && read_key(curve_file, secret) != 0)) {
+    if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && spsw_cli_read_key(curve_file, secret) != 0)) {
         if (s.rank == 0)
             fprintf(stderr, "grayscott: CURVE needs --curve-server-key and a readable --curve-secret-file\n");
         MPI_Finalize();

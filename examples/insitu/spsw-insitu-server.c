@@ -30,20 +30,6 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
     fprintf(stderr, "spsw-insitu-server: %s%s\n", level == SPSW_LOG_ERROR ? "error: " : "", line);
 }
 
-/* The Z85 secret key: the first line of path (as spsw-server --curve-keygen writes it). */
-static int read_key(const char *path, char out[41])
-{
-    FILE *f = fopen(path, "r");
-    if (!f) return -1;
-    char buf[128] = "";
-    int ok = fgets(buf, sizeof buf, f) != NULL;
-    fclose(f);
-    if (!ok) return -1;
-    buf[strcspn(buf, "\r\n ")] = '\0';
-    if (strlen(buf) != 40) return -1;
-    memcpy(out, buf, 41);
-    return 0;
-}
 
 static void usage(FILE *f)
 {
@@ -168,7 +154,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "spsw-insitu-server: error: no volume in situ: the ranks hold the data\n");
         return SPSW_CLI_EXIT_USAGE;
     }
-    if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && read_key(curve_file, secret) != 0)) {
+    if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && spsw_cli_read_key(curve_file, secret) != 0)) {
         fprintf(stderr, "spsw-insitu-server: error: CURVE needs --curve-server-key and a readable "
                         "--curve-secret-file\n");
         return SPSW_CLI_EXIT_USAGE;
