@@ -3,10 +3,11 @@
 # and 4 spsw-node processes (ZeroMQ over loopback) into build/demo/.
 set -eu
 BUILD=${BUILD:-build}
-DATA=/usr/share/doc/libvolpack1-dev/examples/brainsmall.den
+. tests/testdata.sh   # SPSW_BRAIN: $SPSW_DATA_DIR, tests/data, then Debian's doc directory
+DATA=$SPSW_BRAIN
 OUT=$BUILD/demo
-if [ ! -f "$DATA" ]; then
-  echo "demo: $DATA not found: install Debian's libvolpack1-dev (make setup does, as root)" >&2
+if [ -z "$DATA" ]; then
+  echo "demo: brainsmall.den not found in \$SPSW_DATA_DIR, tests/data or /usr/share/doc/libvolpack1-dev/examples: run make setup (it fetches libvolpack1-dev's .deb if needed)" >&2
   exit 1
 fi
 mkdir -p "$OUT"

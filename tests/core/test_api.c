@@ -148,7 +148,7 @@ static void test_den(void **state)
 {
     (void)state;
     spsw_volume_t *v = tu_brain();
-    if (!v) skip();
+    if (!v) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     spsw_volume_desc_t d;
     spsw_volume_get_desc(v, &d);
     assert_int_equal(d.dims[0], 128);
@@ -156,7 +156,7 @@ static void test_den(void **state)
     assert_int_equal(d.dims[2], 84);
     assert_int_equal(d.dtype, SPSW_U8);
     /* truncated copy: 62-byte header + 1000 bytes */
-    FILE *f = fopen(BRAIN_PATH, "rb");
+    FILE *f = fopen(td_brain_path(), "rb");
     unsigned char buf[1062];
     assert_int_equal(fread(buf, 1, sizeof buf, f), sizeof buf);
     fclose(f);
@@ -269,7 +269,7 @@ static void test_nrrd_gzip(void **state)
         snprintf(p, sizeof p, "%s/%s", tmpdir, names[i]);
         int rc = spsw_volume_read(&v, p, NULL, err, sizeof err);
 #ifndef SPSW_TEST_NO_ZLIB
-        if (rc == SPSW_EUNSUPPORTED) skip();
+        if (rc == SPSW_EUNSUPPORTED) SPSW_TEST_SKIP("built without zlib (install zlib1g-dev)");
         assert_int_equal(rc, SPSW_OK);
         spsw_volume_desc_t d;
         spsw_volume_get_desc(v, &d);

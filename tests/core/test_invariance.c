@@ -76,7 +76,7 @@ static void test_brain_gradient_ramp(void **state)
 {
     (void)state;
     spsw_volume_t *v = tu_brain();
-    if (!v) skip();
+    if (!v) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     spsw_tf_t *tf;
     assert_int_equal(spsw_tf_create(&tf, 256, 0, 255, NULL), 0);
     const spsw_tf_point_t pts[] = {{0, 1, 1, 1, 0}, {24, 1, 1, 1, 1}, {255, 1, 1, 1, 1}};
@@ -100,10 +100,7 @@ static void test_brain(void **state)
 {
     (void)state;
     spsw_volume_t *v = tu_brain();
-    if (!v) {
-        printf("brainsmall.den not found at %s (install libvolpack1-dev)\n", BRAIN_PATH);
-        skip();
-    }
+    if (!v) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     check_volume(v, "brainsmall.den");
     spsw_volume_destroy(v);
 }

@@ -64,7 +64,7 @@ static void test_raycast_invariance(void **state)
     invariance(v, "marschner-lobb 33^3");
     spsw_volume_destroy(v);
     v = tu_brain();
-    if (!v) skip();
+    if (!v) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     invariance(v, "brainsmall.den");
     spsw_volume_destroy(v);
 }
@@ -142,7 +142,7 @@ static void test_agreement_brain(void **state)
 {
     (void)state;
     spsw_volume_t *v = tu_brain();
-    if (!v) skip();
+    if (!v) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     spsw_tf_t *tf = tu_default_tf(v);
     agree_volume(v, tf, "brainsmall.den", BRAIN_MIN_PSNR, BRAIN_MAX_P99);
     spsw_tf_destroy(tf);

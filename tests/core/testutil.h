@@ -13,8 +13,7 @@
 #include <string.h>
 
 #include "spsw.h"
-
-#define BRAIN_PATH "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
+#include "../testdata.h"
 
 static inline int tu_quick(void) { return getenv("SPSW_TEST_QUICK") != NULL; }
 
@@ -22,7 +21,10 @@ static inline spsw_volume_t *tu_brain(void)
 {
     spsw_volume_t *v = NULL;
     char err[256];
-    if (spsw_volume_read(&v, BRAIN_PATH, NULL, err, sizeof err) < 0) return NULL;
+    const char *path = td_brain_path();
+    if (!path) return NULL;
+    /* present but unreadable is a failure, never a skip */
+    if (spsw_volume_read(&v, path, NULL, err, sizeof err) < 0) fail_msg("%s: %s", path, err);
     return v;
 }
 

@@ -18,7 +18,10 @@ import sys
 import tempfile
 import zlib
 
-BRAIN = "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import testdata  # noqa: E402
+
+BRAIN = testdata.brain_path()
 TOL = 2
 
 
@@ -87,9 +90,9 @@ def main():
     if len(sys.argv) != 2:
         raise SystemExit(__doc__)
     exe = os.path.join(sys.argv[1], "bin", "spsw-render")
-    if not os.path.exists(BRAIN):
-        print(f"gl-render-check: SKIPPED: {BRAIN} is absent (Debian package libvolpack1-dev)")
-        return 0
+    if BRAIN is None:
+        print(f"SPSW-SKIPPED-RUNNER: gl-render-check: {testdata.NO_BRAIN}")
+        return 1 if testdata.in_ci() else 0
     views = [
         ["--azimuth", "30", "--elevation", "20"],
         ["--azimuth", "45", "--elevation", "0", "--parts", "3"],

@@ -711,7 +711,7 @@ static void test_thread_migration(void **state)
 
 /* ------------------------------------------------- real volume, real factors */
 
-#define BRAIN "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
+#include "../testdata.h"
 
 typedef struct vol_fixture {
     spsw_glwarp_t *g;
@@ -728,13 +728,14 @@ static int setup_vol(void **state)
         return -1;
     *state = v;
     char err[256] = "";
-    if (access(BRAIN, R_OK) != 0)
-        return 0; /* the tests skip */
+    const char *brain = td_brain_path();
+    if (!brain)
+        return 0; /* the tests skip (fail under CI=true) */
     if (spsw_glwarp_create(&v->g, NULL, err, sizeof err)) {
         print_message("spsw_glwarp_create: %s\n", err);
         return -1;
     }
-    if (spsw_volume_read(&v->vol, BRAIN, NULL, err, sizeof err)) {
+    if (spsw_volume_read(&v->vol, brain, NULL, err, sizeof err)) {
         print_message("spsw_volume_read: %s\n", err);
         return -1;
     }
@@ -841,10 +842,8 @@ static const view_t k_views[] = {
 static void test_volume_parallel(void **state)
 {
     vol_fixture_t *v = *state;
-    if (!v->vol) {
-        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
-        skip();
-    }
+    if (!v->vol)
+        SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     const float bg[4] = { 0.05f, 0.1f, 0.2f, 1.0f };
     int worst = 0;
     for (size_t i = 0; i < sizeof k_views / sizeof k_views[0]; i++) {
@@ -858,10 +857,8 @@ static void test_volume_parallel(void **state)
 static void test_volume_perspective(void **state)
 {
     vol_fixture_t *v = *state;
-    if (!v->vol) {
-        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
-        skip();
-    }
+    if (!v->vol)
+        SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     const float bg[4] = { 0.05f, 0.1f, 0.2f, 1.0f };
     int worst = 0;
     for (size_t i = 0; i < sizeof k_views / sizeof k_views[0]; i++) {
@@ -888,10 +885,8 @@ static void test_volume_perspective(void **state)
 static void test_volume_partial(void **state)
 {
     vol_fixture_t *v = *state;
-    if (!v->vol) {
-        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
-        skip();
-    }
+    if (!v->vol)
+        SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     spsw_box_t half = { { v->dims[0] / 2, 0, 0 }, { v->dims[0], v->dims[1], v->dims[2] } };
     spsw_box_t corner = { { 0, v->dims[1] / 3, v->dims[2] / 2 },
                           { v->dims[0] / 2, v->dims[1], v->dims[2] } };

@@ -13,10 +13,12 @@ import pytest
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
+sys.path.insert(0, os.path.join(ROOT, "tests"))
+import testdata  # noqa: E402
 BUILD = os.environ.get("SPSW_BUILD", os.path.join(ROOT, "build"))
 BIN = os.path.join(BUILD, "bin")
 INJECT = os.path.join(BUILD, "tests", "spsw-net-inject")
-BRAIN = "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
+BRAIN = testdata.brain_path()
 
 
 def exe(name):

@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+import testdata
 from conftest import BRAIN, INJECT, exe, free_port, pid_alive, render
 from pngutil import max_diff, nonblank
 
@@ -17,8 +18,8 @@ SIZE = "128x128"
 
 def volume_args(name):
     if name == "brain":
-        if not os.path.exists(BRAIN):
-            pytest.skip("brainsmall.den not installed (libvolpack1-dev)")
+        if BRAIN is None:
+            testdata.need_skip(testdata.NO_BRAIN)
         return ["--volume", BRAIN]
     return ["--synthetic", name]
 
@@ -266,7 +267,7 @@ def test_server_silent(procs, tmp_path):
 def test_default_warp_and_raw(procs, tmp_path):
     """With the default warp (GL when built with OSMesa, else CPU) the server
     equals spsw-render with its default warp; --raw writes the same pixels."""
-    view = ["--volume", BRAIN] if os.path.exists(BRAIN) else ["--synthetic", "marschner-lobb"]
+    view = ["--volume", BRAIN] if BRAIN else ["--synthetic", "marschner-lobb"]
     view += ["--size", SIZE, "--azimuth", "60", "--perspective", "30"]
     srv = procs([exe("spsw-server")] + view + ["--nodes", 3, "--spawn", "--out", "g.png", "--raw", "g.rgba"])
     assert srv.wait(60) == 0, srv.buf

@@ -17,24 +17,16 @@ BIN_DIR = os.environ.get("SPSW_BIN_DIR") or os.path.join(REPO, "build", "bin")
 SIZE = (128, 128)
 
 
-def _brainsmall():
-    cands = []
-    if os.environ.get("SPSW_DATA_DIR"):
-        cands.append(os.path.join(os.environ["SPSW_DATA_DIR"], "brainsmall.den"))
-    cands.append("/usr/share/doc/libvolpack1-dev/examples/brainsmall.den")
-    for c in cands:
-        if os.path.isfile(c):
-            return c
-    return None
+sys.path.insert(0, os.path.join(REPO, "tests"))
+import testdata  # noqa: E402  (tests/testdata.py: the one data-path helper)
 
-
-BRAINSMALL = _brainsmall()
+BRAINSMALL = testdata.brain_path()
 
 
 @pytest.fixture(scope="session")
 def brain_path():
     if BRAINSMALL is None:
-        pytest.skip("brainsmall.den not found (apt-get install libvolpack1-dev)")
+        testdata.need_skip(testdata.NO_BRAIN)
     return BRAINSMALL
 
 
@@ -50,7 +42,7 @@ def brain(brain_path):
 def render_bin():
     exe = os.path.join(BIN_DIR, "spsw-render")
     if not os.access(exe, os.X_OK):
-        pytest.skip("%s not built (run make)" % exe)
+        testdata.need_skip("%s not built (run make)" % exe)
     return exe
 
 
