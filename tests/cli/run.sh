@@ -5,7 +5,8 @@
 set -u
 BUILD=${BUILD:-build}
 R=$BUILD/bin/spsw-render
-B=/usr/share/doc/libvolpack1-dev/examples/brainsmall.den
+. tests/testdata.sh
+B=$SPSW_BRAIN
 T=$(mktemp -d /tmp/spsw-cli.XXXXXX)
 trap 'rm -rf "$T"' EXIT
 pass=0 fail=0
@@ -38,7 +39,11 @@ expect 2 "cannot open" -- $R --volume /nonexistent.den --out "$T/x.png"
 expect 2 "needs dims and a dtype" -- $R --volume /etc/hostname --out "$T/x.png"
 printf 'garbage' > "$T/g.den"
 expect 2 "truncated" -- $R --volume "$T/g.den" --out "$T/x.png"
-if [ -f "$B" ]; then
+if [ -z "$B" ]; then
+  echo "SPSW-SKIPPED-RUNNER: cli-check real-data checks: brainsmall.den not found in \$SPSW_DATA_DIR, tests/data or /usr/share/doc/libvolpack1-dev/examples (run make setup)"
+  case ${CI:-} in true|1) bad "CI=true: brainsmall.den is missing";; esac
+fi
+if [ -n "$B" ]; then
   head -c 100000 "$B" > "$T/t.den"
   expect 2 "truncated" -- $R --volume "$T/t.den" --out "$T/x.png"
   head -c 1000 "$B" | tail -c 938 > "$T/t.raw"
@@ -50,8 +55,13 @@ if [ -f "$B" ]; then
   expect 1 "cannot write" -- $R --volume "$B" --size 64x64 --warp cpu --out /nonexistent/dir/x.png
   printf 'NRRD0004\ntype: uint8\ndimension: 3\nsizes: 128 128 84\nencoding: raw\n\n' > "$T/h.nrrd"
   tail -c +63 "$B" >> "$T/h.nrrd"
+  # the same voxels through the NRRD reader give the same image, byte for byte
+  expect 0 "" -- $R --volume "$B" --size 64x64 --warp cpu --out "$T/den.png"
   expect 0 "" -- $R --volume "$T/h.nrrd" --size 64x64 --warp cpu --out "$T/n.png"
-  cmp -s "$T/n.png" "$T/ok.png" >/dev/null 2>&1 || true
+  if cmp -s "$T/n.png" "$T/den.png"; then ok; else bad "NRRD copy of brainsmall.den renders differently from the .den"; fi
+  # and a different view really is a different image (the comparison can fail)
+  expect 0 "" -- $R --volume "$T/h.nrrd" --size 64x64 --warp cpu --azimuth 40 --out "$T/n40.png"
+  if cmp -s "$T/n40.png" "$T/den.png"; then bad "azimuth 40 renders the same bytes as azimuth 0"; else ok; fi
 fi
 expect 2 "eye inside" -- $R --synthetic sphere:32 --perspective 60 --distance 5 --out "$T/x.png"
 
@@ -70,7 +80,7 @@ if make --no-print-directory -s install PREFIX="$T/prefix" >"$T/inst.log" 2>&1; 
   PKG_CONFIG_PATH="$T/prefix/lib/pkgconfig" cc -std=c11 examples/minimal.c -o "$T/minimal" \
       $(PKG_CONFIG_PATH="$T/prefix/lib/pkgconfig" pkg-config --cflags --libs spsw) -Wl,-rpath,"$T/prefix/lib" \
       && ok || bad "README example does not build against the installed library"
-  if [ -f "$B" ] && [ -x "$T/minimal" ]; then (cd "$T" && ./minimal "$B") && [ -s "$T/head.png" ] && ok || bad "installed example did not render"; fi
+  if [ -n "$B" ] && [ -x "$T/minimal" ]; then (cd "$T" && ./minimal "$B") && [ -s "$T/head.png" ] && ok || bad "installed example did not render"; fi
   make --no-print-directory -s uninstall PREFIX="$T/prefix" >/dev/null 2>&1
   left=$(find "$T/prefix" -type f | wc -l)
   [ "$left" -eq 0 ] && ok || bad "uninstall left $left files"
