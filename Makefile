@@ -122,7 +122,7 @@ ALL_TARGETS += $(BUILD)/bin/spsw-example-minimal
 # cmocka suites of the core: tests/core/test_*.c, each one binary.
 ifeq ($(HAVE_CMOCKA),1)
 CORE_TESTS := $(patsubst tests/core/%.c,$(BUILD)/tests/%,$(wildcard tests/core/test_*.c))
-$(BUILD)/tests/%: tests/core/%.c tests/core/testutil.h $(CORE_A)
+$(BUILD)/tests/%: tests/core/%.c tests/core/testutil.h tests/testdata.h $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) -Ilib/core -Itests/core $(CFLAGS) -o $@ $< $(CORE_A) \
 	  $(ALL_LDFLAGS) $$($(PKG_CONFIG) --libs cmocka) $(LDLIBS_CORE)
@@ -146,13 +146,37 @@ test: setup
 check: test
 
 # Every cmocka suite; then the layer hooks (integration, pytest) appended as
-# prerequisites of run-tests by mk/*.mk via RUN_TEST_HOOKS.
+# prerequisites of run-tests by mk/*.mk via RUN_TEST_HOOKS.  Each runner's
+# output goes to the terminal and to $(BUILD)/test-logs/; scripts/test-summary.sh
+# then prints one total of passed / failed / skipped over all runners, the
+# reason of every skip, and as its last line "N passed, N failed, N skipped"
+# (under CI=true a skip of a test whose dependency the set-up installs fails).
+# Layers that vanish because a dependency is missing count as skipped.
+SKIPPED_LAYERS :=
+ifneq ($(HAVE_CMOCKA),1)
+SKIPPED_LAYERS += "cmocka suites (tests/core, tests/gl, tests/net): libcmocka not found by pkg-config (libcmocka-dev)"
+endif
+ifneq ($(HAVE_OSMESA),1)
+SKIPPED_LAYERS += "GL warp tests (tests/gl): OSMesa not found by pkg-config (libosmesa6-dev)"
+endif
+ifneq ($(HAVE_ZMQ),1)
+SKIPPED_LAYERS += "transport and in-situ tests (tests/net, tests/integration, tests/insitu): libzmq not found by pkg-config (libzmq3-dev)"
+endif
+TEST_LOGS := $(BUILD)/test-logs
 run-tests: $(CMOCKA_TESTS)
-	@fail=0; for t in $(CMOCKA_TESTS); do \
-	  echo "== $$t"; SPSW_DATA_DIR=$(CURDIR)/tests/data timeout 900 $$t || fail=1; \
+	@rm -rf $(TEST_LOGS) && mkdir -p $(TEST_LOGS); \
+	for t in $(CMOCKA_TESTS); do \
+	  echo "== $$t"; \
+	  { SPSW_DATA_DIR=$(CURDIR)/tests/data timeout 900 $$t 2>&1; echo "SPSW-RUNNER-EXIT: $$?"; } \
+	    | tee $(TEST_LOGS)/$$(basename $$t).log | grep -v '^SPSW-RUNNER-EXIT'; \
 	done; \
-	for h in $(RUN_TEST_HOOKS); do $(MAKE) --no-print-directory $$h || fail=1; done; \
-	if [ $$fail -ne 0 ]; then echo "SOME TESTS FAILED"; exit 1; fi; echo "ALL TESTS PASSED"
+	for h in $(RUN_TEST_HOOKS); do \
+	  { $(MAKE) --no-print-directory $$h 2>&1; echo "SPSW-RUNNER-EXIT: $$?"; } \
+	    | tee $(TEST_LOGS)/$$h.log | grep -v '^SPSW-RUNNER-EXIT'; \
+	done; \
+	for l in $(SKIPPED_LAYERS); do echo "SPSW-SKIPPED-RUNNER: $$l"; done > $(TEST_LOGS)/missing-layers.log; \
+	echo "SPSW-RUNNER-EXIT: 0" >> $(TEST_LOGS)/missing-layers.log; \
+	sh scripts/test-summary.sh $(TEST_LOGS)
 
 asan:
 	@$(MAKE) --no-print-directory BUILD=build/asan SAN=1 OPT=-O1 HAVE_OSMESA=0 asan-run

@@ -40,7 +40,7 @@ RENDER_EXTRA_LIBS   := $(GL_A) $(OSMESA_LIBS)
 # cmocka suites: tests/gl/test_*.c, each one binary, headless (OSMesa needs no X).
 ifeq ($(HAVE_CMOCKA),1)
 GL_TESTS := $(patsubst tests/gl/%.c,$(BUILD)/tests/gl/%,$(wildcard tests/gl/test_*.c))
-$(GL_TESTS): $(BUILD)/tests/gl/%: tests/gl/%.c $(wildcard tests/gl/*.h) $(GL_A) $(CORE_A)
+$(GL_TESTS): $(BUILD)/tests/gl/%: tests/gl/%.c $(wildcard tests/gl/*.h) tests/testdata.h $(GL_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(OSMESA_CFLAGS) -Itests/gl $(CFLAGS) -o $@ $< $(GL_A) $(CORE_A) \
 	  $(ALL_LDFLAGS) $$($(PKG_CONFIG) --libs cmocka) $(OSMESA_LIBS) $(LDLIBS_CORE)

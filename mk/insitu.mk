@@ -72,9 +72,9 @@ insitu-test: $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUIL
     $(if $(INSITU_HAVE_MPI),$(BUILD)/bin/spsw-grayscott)
 	@echo "== in-situ tests (tests/insitu)"
 	@if ! $(PYTHON) -c "import numpy, pytest" >/dev/null 2>&1; then \
-	  echo "insitu-test: SKIPPED: $(PYTHON) lacks numpy or pytest"; exit 0; fi; \
+	  echo "SPSW-SKIPPED-RUNNER: insitu-test: $(PYTHON) lacks numpy or pytest"; case "$$CI" in true|1) exit 1;; esac; exit 0; fi; \
 	SPSW_BUILD=$(abspath $(BUILD)) SPSW_HAVE_MPI=$(INSITU_HAVE_MPI) PYTHONDONTWRITEBYTECODE=1 \
-	  timeout 600 $(PYTHON) -m pytest -q -p no:cacheprovider tests/insitu
+	  timeout 600 $(PYTHON) -m pytest -q -rs -p no:cacheprovider tests/insitu
 RUN_TEST_HOOKS += insitu-test
 
 else

@@ -66,7 +66,7 @@ endif
 # Integration tests: real spsw-server / spsw-node processes on loopback.
 .PHONY: net-integration
 net-integration: $(BUILD)/bin/spsw-server $(BUILD)/bin/spsw-node $(BUILD)/bin/spsw-render $(BUILD)/tests/spsw-net-inject
-	SPSW_BUILD=$(abspath $(BUILD)) timeout 900 $(PYTHON) -m pytest -q tests/integration
+	SPSW_BUILD=$(abspath $(BUILD)) timeout 900 $(PYTHON) -m pytest -q -rs -p no:cacheprovider tests/integration
 RUN_TEST_HOOKS += net-integration
 
 endif

@@ -16,8 +16,8 @@ pytest: $(PYTEST_DEPS)
 	@echo "== pytest bindings/python/tests (library from $(BUILD)/lib)"
 	SPSW_LIBRARY_PATH=$(CURDIR)/$(BUILD)/lib SPSW_BIN_DIR=$(CURDIR)/$(BUILD)/bin \
 	  SPSW_DATA_DIR=$(CURDIR)/tests/data PYTHONDONTWRITEBYTECODE=1 \
-	  timeout 900 $(PYTHON) -m pytest -q -p no:cacheprovider bindings/python/tests
+	  timeout 900 $(PYTHON) -m pytest -q -rs -p no:cacheprovider bindings/python/tests
 else
 pytest:
-	@echo "== pytest: SKIPPED: $(PYTHON) lacks numpy or pytest (run: $(PYTHON) -m pip install numpy pytest)"
+	@echo "SPSW-SKIPPED-RUNNER: pytest bindings/python/tests: $(PYTHON) lacks numpy or pytest (run: $(PYTHON) -m pip install numpy pytest)"; case "$$CI" in true|1) exit 1;; esac
 endif
