@@ -233,11 +233,15 @@ static void test_nrrd_raw(void **state)
                          "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 5 4\nencoding: raw\n\n",
                          "NRRD0004\nthis line is wrong\n\n", "P6\n"};
     const int want[] = {SPSW_EFORMAT, SPSW_EUNSUPPORTED, SPSW_EUNSUPPORTED, SPSW_EFORMAT, SPSW_EFORMAT, SPSW_EFORMAT};
+    /* each message names the file and the actual problem (case 0: a 2-D
+     * header; the reader reports its two sizes) */
+    const char *says[] = {"sizes '5 4'", "'double'", "'bzip2'", "sizes '5 4'", ":2: malformed", "magic"};
     for (int i = 0; i < 6; i++) {
         snprintf(p, sizeof p, "%s/bad%d.nrrd", tmpdir, i);
         write_file(p, bad[i], strlen(bad[i]));
+        err[0] = 0;
         assert_int_equal(spsw_volume_read(&v, p, NULL, err, sizeof err), want[i]);
-        assert_true(strlen(err) > 0);
+        if (!strstr(err, p) || !strstr(err, says[i])) fail_msg("NRRD case %d: \"%s\" does not say \"%s\"", i, err, says[i]);
     }
     /* truncated attached data */
     snprintf(p, sizeof p, "%s/c.nrrd", tmpdir);
@@ -318,12 +322,15 @@ static void test_tf(void **state)
     spsw_tf_destroy(tf);
     const char *bads[] = {"point 0 0 0\n", "range 1\npoint 0 0 0 0 0\n", "colour 1 2 3\n", "# nothing\n",
                           "point 0 0 0 0 2\n"};
+    const char *says[] = {":1: cannot parse 'point 0 0 0'", ":1: cannot parse 'range 1'", ":1: cannot parse 'colour",
+                          "no 'point' lines", "[0,1]"};
     for (int i = 0; i < 5; i++) {
         write_file(p, bads[i], strlen(bads[i]));
+        err[0] = 0;
         int rc = spsw_tf_read(&tf, p, 0, 255, NULL, err, sizeof err);
         assert_true(rc == SPSW_EFORMAT || rc == SPSW_ERANGE);
         assert_null(tf);
-        assert_true(strlen(err) > 0);
+        if (!strstr(err, p) || !strstr(err, says[i])) fail_msg("tf case %d: \"%s\" does not say \"%s\"", i, err, says[i]);
     }
 }
 
@@ -742,15 +749,18 @@ static void test_render_errors(void **state)
     spsw_plane_t pl;
     spsw_plane_alloc(&pl, &fp, NULL);
     assert_int_equal(spsw_render_box(r, v, &f, &b, &pl), SPSW_ESTATE); /* no tf */
-    assert_true(strlen(spsw_renderer_errmsg(r)) > 0);
+    assert_non_null(strstr(spsw_renderer_errmsg(r), "no transfer function"));
     spsw_tf_t *tf = tu_default_tf(v);
     spsw_renderer_set_tf(r, tf);
     spsw_box_t bad = {{0, 0, 0}, {17, 16, 16}};
     assert_int_equal(spsw_render_box(r, v, &f, &bad, &pl), SPSW_EINVAL);
+    assert_non_null(strstr(spsw_renderer_errmsg(r), "[0,17)"));
     spsw_plane_t tiny = pl;
     tiny.w = fp.w - 1;
     assert_int_equal(spsw_render_box(r, v, &f, &b, &tiny), SPSW_ERANGE);
+    assert_non_null(strstr(spsw_renderer_errmsg(r), "does not contain the footprint"));
     assert_int_equal(spsw_raycast_box(r, v, &f, &b, 0.0f, &pl), SPSW_EINVAL);
+    assert_non_null(strstr(spsw_renderer_errmsg(r), "step 0"));
     assert_int_equal(spsw_renderer_set_ert(r, 0.0f), SPSW_EINVAL);
     assert_int_equal(spsw_renderer_set_ert(r, 1.5f), SPSW_EINVAL);
     assert_int_equal(spsw_renderer_set_threads(r, 0), SPSW_EINVAL);

@@ -330,7 +330,7 @@ static void test_create_errors(void **state)
     (void)state;
     char err[256] = "";
     assert_int_equal(spsw_glwarp_create(NULL, NULL, err, sizeof err), SPSW_EINVAL);
-    assert_true(strlen(err) > 0);
+    assert_non_null(strstr(err, "out is NULL")); /* names the problem, not just any text */
     spsw_glwarp_t *g = (spsw_glwarp_t *)&err;
     spsw_glwarp_opts_t o;
     memset(&o, 0, sizeof o);
@@ -360,7 +360,7 @@ static void test_warp_errors(void **state)
     uint8_t img[16 * 16 * 4];
     assert_int_equal(spsw_glwarp_warp(NULL, &f, &p, NULL, img, 16, 16, 64), SPSW_EINVAL);
     assert_int_equal(spsw_glwarp_warp(g, NULL, &p, NULL, img, 16, 16, 64), SPSW_EINVAL);
-    assert_true(strlen(spsw_glwarp_errmsg(g)) > 0);
+    assert_non_null(strstr(spsw_glwarp_errmsg(g), "NULL pointer"));
     assert_int_equal(spsw_glwarp_warp(g, &f, NULL, NULL, img, 16, 16, 64), SPSW_EINVAL);
     assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, NULL, 16, 16, 64), SPSW_EINVAL);
     assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 0, 16, 64), SPSW_EINVAL);

@@ -7,11 +7,17 @@
  * the domain, as a periodic simulation has: accepted).
  * Prints one line per rank ("rank R: box ... endpoint EP"), then
  * "server: <message>" and "rank R: <message>" for each refused rank.
+ * The ranks hold a procedural field (two soft blobs, halos included, wrapped
+ * periodically outside the domain); an accepted decomposition's frame must
+ * equal spsw_render_image of the whole field (early ray termination off, so
+ * the partition does not matter) within 1 level and must not be blank:
+ * "image: max diff D, P% covered".
  * Exit 0 refused, 3 accepted, 1 something else went wrong. */
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <math.h>
 #include <time.h>
 
 #include "spsw_net.h"
@@ -49,6 +55,50 @@ static void *step_ranks(void *arg)
         nanosleep(&ts, NULL);
     }
     return NULL;
+}
+
+static double field(int x, int y, int z, const int dom[3])
+{
+    x = (x + dom[0]) % dom[0];
+    y = (y + dom[1]) % dom[1];
+    z = (z + dom[2]) % dom[2];
+    double a = ((x - 8.0) * (x - 8.0) + (y - 7.0) * (y - 7.0) + (z - 5.0) * (z - 5.0)) / 20.0;
+    double b = ((x - 15.0) * (x - 15.0) + (y - 10.0) * (y - 10.0) + (z - 7.0) * (z - 7.0)) / 8.0;
+    double v = exp(-a) + 0.5 * exp(-b);
+    return v > 1.0 ? 1.0 : v;
+}
+
+/* The frame rendered in one process from the whole field. */
+static int reference(const int dom[3], const spsw_camera_t *cam, const float bg[4], uint8_t *px)
+{
+    size_t cells = (size_t)dom[0] * dom[1] * dom[2];
+    float *all = malloc(cells * sizeof(float));
+    if (!all) return -1;
+    for (int z = 0; z < dom[2]; z++)
+        for (int y = 0; y < dom[1]; y++)
+            for (int x = 0; x < dom[0]; x++) all[((size_t)z * dom[1] + y) * dom[0] + x] = (float)field(x, y, z, dom);
+    spsw_volume_desc_t vd;
+    memset(&vd, 0, sizeof vd);
+    vd.dtype = SPSW_F32;
+    for (int k = 0; k < 3; k++) vd.dims[k] = dom[k];
+    vd.data = all;
+    spsw_volume_t *v = NULL;
+    spsw_tf_t *tf = NULL;
+    spsw_renderer_t *r = NULL;
+    int rc = spsw_volume_create(&v, &vd, NULL);
+    if (!rc) rc = spsw_tf_create_default(&tf, 0, 1, NULL);
+    if (!rc) rc = spsw_renderer_create(&r, NULL);
+    if (!rc) rc = spsw_renderer_set_tf(r, tf);
+    if (!rc) rc = spsw_renderer_set_ert(r, 1.0f);
+    spsw_render_opts_t o;
+    spsw_render_opts_default(&o);
+    memcpy(o.background, bg, sizeof o.background);
+    if (!rc) rc = spsw_render_image(r, v, cam, &o, px, (size_t)cam->width * 4, NULL);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+    free(all);
+    return rc;
 }
 
 #define B(x0, x1, y0, y1, z0, z1, h0, h1) {{x0, y0, z0}, {x1, y1, z1}, {h0, h0, h0}, {h1, h1, h1}}
@@ -116,6 +166,17 @@ int main(int argc, char **argv)
         size_t cells = 1;
         for (int k = 0; k < 3; k++) cells *= (size_t)(d[r].hi[k] - d[r].lo[k] + d[r].hlo[k] + d[r].hhi[k]);
         arr[r] = calloc(cells, sizeof(float));
+        if (arr[r]) {
+            int nx = d[r].hi[0] - d[r].lo[0] + d[r].hlo[0] + d[r].hhi[0];
+            int ny = d[r].hi[1] - d[r].lo[1] + d[r].hlo[1] + d[r].hhi[1];
+            int nz = d[r].hi[2] - d[r].lo[2] + d[r].hlo[2] + d[r].hhi[2];
+            for (int z = 0; z < nz; z++)
+                for (int y = 0; y < ny; y++)
+                    for (int x = 0; x < nx; x++)
+                        arr[r][((size_t)z * ny + y) * nx + x] =
+                            (float)field(d[r].lo[0] - d[r].hlo[0] + x, d[r].lo[1] - d[r].hlo[1] + y,
+                                         d[r].lo[2] - d[r].hlo[2] + z, domain);
+        }
         spsw_insitu_opts_t o;
         spsw_insitu_opts_default(&o);
         o.node.connect = spsw_server_endpoint(s);
@@ -149,18 +210,41 @@ int main(int argc, char **argv)
         spsw_tf_t *tf = NULL;
         spsw_tf_create_default(&tf, 0, 1, NULL);
         spsw_server_set_tf(s, tf);
+        spsw_server_set_ert(s, 1.0f);
         spsw_tf_destroy(tf);
+        const float bg[4] = {0, 0, 0, 1};
         spsw_camera_t cam;
         double sp[3] = {1, 1, 1};
         spsw_camera_orbit(&cam, domain, sp, 30, 20, 0, 0, 64, 64);
-        uint8_t px[64 * 64 * 4];
+        static uint8_t px[64 * 64 * 4];
         spsw_server_step_info_t info;
         int fr = 2;
         for (int tries = 0; tries < 10 && fr == 2; tries++) /* 2: skipped (a loaded machine), again */
-            fr = spsw_server_render_step(s, &cam, NULL, px, 64 * 4, 0, &info, NULL);
+            fr = spsw_server_render_step(s, &cam, bg, px, 64 * 4, 0, &info, NULL);
         printf("accepted; frame: %s, step %llu\n", fr == 0 ? "rendered" : spsw_server_errmsg(s),
                (unsigned long long)info.step);
         status = fr == 0 ? 3 : 1;
+        if (fr == 0) {
+            static uint8_t ref[64 * 64 * 4];
+            if (reference(domain, &cam, bg, ref) != 0) {
+                printf("reference render failed\n");
+                status = 1;
+            } else {
+                int worst = 0;
+                long covered = 0;
+                for (int i = 0; i < 64 * 64; i++) {
+                    int lit = 0;
+                    for (int ch = 0; ch < 4; ch++) {
+                        int df = abs((int)px[4 * i + ch] - (int)ref[4 * i + ch]);
+                        if (df > worst) worst = df;
+                        if (ch < 3 && ref[4 * i + ch] > 8) lit = 1;
+                    }
+                    covered += lit;
+                }
+                printf("image: max diff %d, %.1f%% covered\n", worst, 100.0 * covered / (64 * 64));
+                if (worst > 1 || covered < 64 * 64 / 20) status = 1;
+            }
+        }
     }
     if (good) {
         t.stop = 1;

@@ -5,8 +5,10 @@
  * timeout) and sleeps 2 s without reading.  The rank, stepping every
  * millisecond, reaches that step during the stall, renders it and must send
  * RENDERED, its image and DONE into the full queue: each send may wait at
- * most STALL_MS.  Prints "max_call_ms X dropped D frames F ..." and exits 0
- * (1 on set-up errors).  With a large STALL_MS the same run shows the wait,
+ * most STALL_MS, and all sends of one call share that one budget.  Prints
+ * "max_call_ms X dropped D frames F ... render_ms R", R being the longest
+ * of 5 renders of the same block and view done here beforehand (the
+ * render part of a rendering call), and exits 0 (1 on set-up errors).  With a large STALL_MS the same run shows the wait,
  * so the bound is what keeps the rank going. */
 #include <pthread.h>
 #include <stdio.h>
@@ -98,6 +100,40 @@ int main(int argc, char **argv)
         fprintf(stderr, "rank: %s\n", err);
         return 1;
     }
+    /* the render part of a rendering call: the same block, view and size */
+    double render_ms = 0;
+    {
+        spsw_volume_desc_t vd;
+        memset(&vd, 0, sizeof vd);
+        vd.dtype = SPSW_F32;
+        for (int k = 0; k < 3; k++) vd.dims[k] = DOM[k];
+        vd.data = block;
+        spsw_volume_t *vol = NULL;
+        spsw_tf_t *tf = NULL;
+        spsw_renderer_t *r = NULL;
+        if (spsw_volume_create(&vol, &vd, NULL) || spsw_tf_create_default(&tf, 0, 1, NULL) ||
+            spsw_renderer_create(&r, NULL) || spsw_renderer_set_tf(r, tf)) {
+            fprintf(stderr, "render set-up failed\n");
+            return 1;
+        }
+        spsw_camera_t cam;
+        double sp[3] = {1, 1, 1};
+        spsw_camera_orbit(&cam, DOM, sp, 30, 20, 0, 0, 32, 32);
+        spsw_render_opts_t ro;
+        spsw_render_opts_default(&ro);
+        static uint8_t px[32 * 32 * 4];
+        for (int i = 0; i < 5; i++) {
+            struct timespec a, z;
+            clock_gettime(CLOCK_MONOTONIC, &a);
+            spsw_render_image(r, vol, &cam, &ro, px, 32 * 4, NULL);
+            clock_gettime(CLOCK_MONOTONIC, &z);
+            double ms = (z.tv_sec - a.tv_sec) * 1e3 + (z.tv_nsec - a.tv_nsec) * 1e-6;
+            if (ms > render_ms) render_ms = ms;
+        }
+        spsw_renderer_destroy(r);
+        spsw_tf_destroy(tf);
+        spsw_volume_destroy(vol);
+    }
     pthread_t th;
     pthread_create(&th, NULL, server_main, &t);
     uint64_t st = 0;
@@ -111,9 +147,9 @@ int main(int argc, char **argv)
     pthread_join(th, NULL);
     spsw_insitu_stats_t is;
     spsw_insitu_get_stats(in, &is);
-    printf("max_call_ms %.1f dropped %llu frames %d steps %llu server %s frame %s\n", is.max_call_ms,
-           (unsigned long long)is.reports_dropped, frames, (unsigned long long)st, spsw_errname(t.rc),
-           spsw_errname(t.frame_rc));
+    printf("max_call_ms %.1f dropped %llu frames %d steps %llu server %s frame %s render_ms %.2f\n",
+           is.max_call_ms, (unsigned long long)is.reports_dropped, frames, (unsigned long long)st,
+           spsw_errname(t.rc), spsw_errname(t.frame_rc), render_ms);
     spsw_insitu_destroy(in);
     spsw_server_destroy(t.s);
     zmq_ctx_term(ctx);

@@ -230,6 +230,10 @@ def test_good_decomposition_accepted(case):
     r = subprocess.run([exe("insitu-decomp", "tests"), case], capture_output=True, text=True, timeout=60)
     assert r.returncode == 3, r.stdout + r.stderr
     assert "accepted; frame: rendered" in r.stdout
+    # the frame is the field's image (decomp.c compares it with spsw_render_image)
+    m = re.search(r"image: max diff (\d+), ([\d.]+)% covered", r.stdout)
+    assert m, r.stdout
+    assert int(m.group(1)) <= 1 and float(m.group(2)) >= 5.0, r.stdout
 
 
 def sim_stats(log):
@@ -293,21 +297,34 @@ def test_stalled_viewer_does_not_stall_simulation(group, tmp_path):
     assert max_win < 1000
 
 
+# The documented budget (docs/INSITU.md: all sends of one spsw_insitu_step
+# call share one budget of stall_ms) and the margin the check allows on top
+# of it for scheduling on a loaded machine (docs/QUALITY.md).  A call that
+# gave each of its three frame sends (STEP+RENDERED, IMAGE, DONE) its own
+# budget would take about 3 x STALL_BUDGET_MS.
+STALL_BUDGET_MS = 60
+STALL_MARGIN_MS = 30
+
+
 def test_send_bound_with_full_queue():
     """A really full queue (inproc, high-water mark 1): the rank renders a
-    frame the server gave up on while the server is not reading.  With a
-    20 ms bound no spsw_insitu_step call takes much longer than 20 ms plus
-    the render; with a 1500 ms bound the same run waits ~1.5 s, so it is the
-    bound that keeps the simulation going."""
+    frame the server gave up on while the server is not reading.  The longest
+    spsw_insitu_step call, minus the time of the render itself, stays within
+    the one shared budget (+ a small margin); with a 1500 ms budget the same
+    run waits ~1.5 s, so it is the bound that keeps the simulation going."""
     def run(bound):
         r = subprocess.run([exe("insitu-stall-bound", "tests"), str(bound)], capture_output=True, text=True,
                            timeout=60)
         assert r.returncode == 0, r.stdout + r.stderr
-        m = re.search(r"max_call_ms ([\d.]+) dropped (\d+) frames (\d+)", r.stdout)
+        m = re.search(r"max_call_ms ([\d.]+) dropped (\d+) frames (\d+) .* render_ms ([\d.]+)", r.stdout)
         assert m, r.stdout
-        return float(m.group(1)), int(m.group(2)), int(m.group(3))
-    call, dropped, frames = run(20)
+        return float(m.group(1)), int(m.group(2)), int(m.group(3)), float(m.group(4))
+    call, dropped, frames, render = run(STALL_BUDGET_MS)
+    print("stall budget %d ms: longest call %.1f ms, render %.2f ms, reports dropped %d"
+          % (STALL_BUDGET_MS, call, render, dropped))
     assert frames == 2 and dropped > 0, (call, dropped, frames)  # the queue was full, both frames rendered
-    assert call < 20 + 150, call
-    call_big, _, _ = run(1500)
+    # the call really waited on the full queue (else this run tests nothing)
+    assert call - render >= 0.5 * STALL_BUDGET_MS, (call, render)
+    assert call - render <= STALL_BUDGET_MS + STALL_MARGIN_MS, (call, render)
+    call_big, _, _, _ = run(1500)
     assert call_big > 1000, call_big

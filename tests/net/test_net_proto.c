@@ -486,18 +486,67 @@ static void test_small_messages(void **st)
     assert_string_equal(spsw__msg_name(400), "unknown");
 }
 
-/* Random payloads through every decoder: no crash, no read out of bounds. */
+/* Random payloads through every decoder: no crash, no read out of bounds
+ * (ASan), and whatever a decoder accepts satisfies the bounds it promises,
+ * with its pointers inside the payload.  Half the payloads are valid
+ * messages with a few bytes changed, truncated or extended, so every
+ * decoder accepts some of them (counted, and required). */
+#define IN_BUF(q, len, p, n) ((const uint8_t *)(q) >= (p) && (const uint8_t *)(q) + (len) <= (p) + (n))
 static void test_random_payloads(void **st)
 {
     (void)st;
     spsw_net_limits_t l = lim();
     srand(12345);
-    int n_iter = getenv("SPSW_TEST_QUICK") ? 2000 : 20000;
+    /* valid payloads to start from */
+    spsw__wbuf_t seeds[8];
+    for (int i = 0; i < 8; i++) spsw__wbuf_init(&seeds[i], NULL);
+    spsw__msg_register_t rg;
+    memset(&rg, 0, sizeof rg);
+    rg.pid = 77;
+    snprintf(rg.host, sizeof rg.host, "host");
+    snprintf(rg.endpoint, sizeof rg.endpoint, "tcp://127.0.0.1:5555");
+    spsw__enc_register(&seeds[0], &rg);
+    spsw__msg_assign_t ga = good_assign();
+    spsw__enc_assign(&seeds[1], &ga);
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create(&tf, 8, 0, 1, NULL), 0);
+    spsw_tf_info_t ti;
+    assert_int_equal(spsw_tf_get_info(tf, &ti), 0);
+    spsw__enc_tf(&seeds[2], 3, &ti);
+    uint8_t front[3];
+    spsw__msg_frame_t gf = good_frame(front);
+    spsw__enc_frame(&seeds[3], 2, &gf);
+    spsw_rect_t rr = {3, 4, 2, 3};
+    spsw_plane_t pl;
+    assert_int_equal(spsw_plane_alloc(&pl, &rr, NULL), 0);
+    spsw__enc_image(&seeds[4], 2, 0, 1, &pl);
+    spsw__msg_begin(&seeds[5], SPSW__MSG_BLOCK, 0, -1);
+    spsw__put_u64(&seeds[5], 8);
+    spsw__put_u64(&seeds[5], 40);
+    for (int i = 0; i < 12; i++) spsw__put_u8(&seeds[5], (uint8_t)i);
+    spsw__msg_finish(&seeds[5]);
+    spsw__enc_done(&seeds[6], 2, 0, 1.5, 2.5);
+    spsw__enc_error(&seeds[7], 2, 0, -3, "something broke");
+    long acc[9] = {0};
+    int n_iter = getenv("SPSW_TEST_QUICK") ? 4000 : 40000;
     for (int it = 0; it < n_iter; it++) {
-        size_t n = (size_t)(rand() % 300);
-        uint8_t *p = malloc(n ? n : 1);
-        for (size_t i = 0; i < n; i++) p[i] = (uint8_t)(rand() & 0xff);
-        if (n >= 4 && (it & 1)) memset(p, 0, 4); /* small leading counts */
+        size_t n;
+        uint8_t *p;
+        if (it & 1) {
+            const spsw__wbuf_t *sd = &seeds[(it / 2) % 8];
+            size_t sn = sd->len - SPSW__HDR_SIZE;
+            int how = rand() % 4;
+            n = how == 1 ? (size_t)(rand() % (int)(sn + 1)) : how == 2 ? sn + 1 + (size_t)(rand() % 8) : sn;
+            p = malloc(n ? n : 1);
+            for (size_t i = 0; i < n; i++) p[i] = i < sn ? sd->p[SPSW__HDR_SIZE + i] : (uint8_t)rand();
+            int k = how == 3 ? 1 + rand() % 3 : 0;
+            for (int j = 0; j < k && n > 0; j++) p[(size_t)rand() % n] = (uint8_t)rand();
+        } else {
+            n = (size_t)(rand() % 300);
+            p = malloc(n ? n : 1);
+            for (size_t i = 0; i < n; i++) p[i] = (uint8_t)(rand() & 0xff);
+            if (n >= 4 && (it & 2)) memset(p, 0, 4); /* small leading counts */
+        }
         spsw__msg_register_t r;
         spsw__msg_assign_t a;
         spsw__msg_tf_t t;
@@ -510,17 +559,63 @@ static void test_random_payloads(void **st)
         int32_t c;
         char msg[64];
         spsw__hdr_t h;
-        (void)spsw__hdr_parse(p, n, 1 << 20, &h);
-        (void)spsw__dec_register(p, n, &r);
-        (void)spsw__dec_assign(p, n, &l, &a);
-        (void)spsw__dec_tf(p, n, &l, &t);
-        (void)spsw__dec_frame(p, n, &l, &f);
-        (void)spsw__dec_image(p, n, &l, &im);
-        (void)spsw__dec_block(p, n, &o, &tot, &d, &dl);
-        (void)spsw__dec_done(p, n, &x, &y);
-        (void)spsw__dec_error(p, n, &c, msg, sizeof msg);
+        if (spsw__hdr_parse(p, n, 1 << 20, &h) == SPSW__OK) {
+            acc[0]++;
+            assert_true(n >= SPSW__HDR_SIZE && h.length == n - SPSW__HDR_SIZE);
+            assert_true(h.type >= 1 && h.type <= SPSW__MSG_TYPE_MAX);
+        }
+        if (spsw__dec_register(p, n, &r) == 0) {
+            acc[1]++;
+            assert_true(memchr(r.host, 0, sizeof r.host) != NULL);
+            assert_true(memchr(r.endpoint, 0, sizeof r.endpoint) != NULL);
+        }
+        if (spsw__dec_assign(p, n, &l, &a) == 0) {
+            acc[2]++;
+            assert_true(a.index >= 0 && a.index < a.nnodes && a.nnodes <= l.max_nodes);
+            assert_true(a.nmerge <= SPSW__MAX_MERGES);
+            assert_true(a.block_bytes <= l.max_volume_bytes);
+            assert_true(memchr(a.target_endpoint, 0, sizeof a.target_endpoint) != NULL);
+        }
+        if (spsw__dec_tf(p, n, &l, &t) == 0) {
+            acc[3]++;
+            assert_true(t.entries >= 1 && t.entries <= l.max_tf_entries);
+            assert_true(IN_BUF(t.table_le, (size_t)t.entries * 16, p, n));
+            assert_true(t.table_le + (size_t)t.entries * 16 == p + n); /* nothing after the table */
+        }
+        if (spsw__dec_frame(p, n, &l, &f) == 0) {
+            acc[4]++;
+            assert_true(f.kdnodes >= 1 && f.kdnodes <= SPSW__MAX_KDNODES);
+            assert_true(IN_BUF(f.front, (size_t)f.kdnodes, p, n));
+            assert_true(f.front + f.kdnodes == p + n); /* nothing after front[] */
+            for (int q = 0; q < f.kdnodes; q++) assert_true(f.front[q] <= 1);
+            assert_true(f.cam.width >= 1 && f.cam.width <= l.max_image_side);
+            assert_true(f.cam.height >= 1 && f.cam.height <= l.max_image_side);
+        }
+        if (spsw__dec_image(p, n, &l, &im) == 0) {
+            acc[5]++;
+            assert_true(im.rect.w >= 0 && im.rect.h >= 0);
+            assert_true(im.rect.w <= l.max_image_side && im.rect.h <= l.max_image_side);
+            if (im.rect.w > 0) assert_true(IN_BUF(im.pixels_le, (size_t)im.rect.w * im.rect.h * 16, p, n));
+            else assert_null(im.pixels_le); /* an empty image has no pixels */
+        }
+        if (spsw__dec_block(p, n, &o, &tot, &d, &dl) == 0) {
+            acc[6]++;
+            assert_true(dl > 0 && o <= tot && dl <= tot - o);
+            assert_true(IN_BUF(d, dl, p, n) && d + dl == p + n);
+        }
+        if (spsw__dec_done(p, n, &x, &y) == 0) acc[7]++;
+        if (spsw__dec_error(p, n, &c, msg, sizeof msg) == 0) {
+            acc[8]++;
+            assert_true(memchr(msg, 0, sizeof msg) != NULL);
+        }
         free(p);
     }
+    printf("  accepted: header %ld register %ld assign %ld tf %ld frame %ld image %ld block %ld done %ld error %ld\n",
+           acc[0], acc[1], acc[2], acc[3], acc[4], acc[5], acc[6], acc[7], acc[8]);
+    for (int i = 1; i < 9; i++) assert_true(acc[i] > 0);
+    spsw_plane_free(&pl, NULL);
+    spsw_tf_destroy(tf);
+    for (int i = 0; i < 8; i++) spsw__wbuf_free(&seeds[i]);
 }
 
 /* Single-byte mutations of a valid FRAME and ASSIGN: decoded or refused, never out of bounds. */
