@@ -178,6 +178,12 @@ run-tests: $(CMOCKA_TESTS)
 	echo "SPSW-RUNNER-EXIT: 0" >> $(TEST_LOGS)/missing-layers.log; \
 	sh scripts/test-summary.sh $(TEST_LOGS)
 
+# Mutation testing (docs/QUALITY.md): every mutation of tests/mutations/mutations.txt
+# applied in a scratch copy of the tree must make its suites fail.  Minutes; not in CI.
+.PHONY: mutation-check
+mutation-check: setup
+	@$(PYTHON) scripts/mutation-check.py
+
 asan:
 	@$(MAKE) --no-print-directory BUILD=build/asan SAN=1 OPT=-O1 HAVE_OSMESA=0 asan-run
 

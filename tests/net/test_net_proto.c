@@ -595,7 +595,10 @@ static void test_random_payloads(void **st)
             acc[5]++;
             assert_true(im.rect.w >= 0 && im.rect.h >= 0);
             assert_true(im.rect.w <= l.max_image_side && im.rect.h <= l.max_image_side);
-            if (im.rect.w > 0) assert_true(IN_BUF(im.pixels_le, (size_t)im.rect.w * im.rect.h * 16, p, n));
+            if (im.rect.w > 0) {
+                assert_true(IN_BUF(im.pixels_le, (size_t)im.rect.w * im.rect.h * 16, p, n));
+                assert_true(im.pixels_le + (size_t)im.rect.w * im.rect.h * 16 == p + n); /* nothing after */
+            }
             else assert_null(im.pixels_le); /* an empty image has no pixels */
         }
         if (spsw__dec_block(p, n, &o, &tot, &d, &dl) == 0) {
