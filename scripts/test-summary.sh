@@ -53,10 +53,10 @@ for log in "$dir"/*.log; do
     /^[A-Za-z0-9_.-]+: [0-9]+ passed, [0-9]+ failed/ {
         n = split($0, w, /[ ,]+/); p += w[2]; f += w[4]; have = 1; next }
     END {
-      if (!have) { if (rc == 0) p = 1; else f = 1 }
+      if (!have) { if (rc != 0) f = 1; else if (rs == 0) p = 1 }  # a runner that only skipped passes nothing
       else if (rc != 0 && f == 0) { f = 1; print "FAILNAME\t" name ": exited " rc " with no failed test counted (crash or timeout?)" }
       if (!have && rc != 0) print "FAILNAME\t" name ": exited " rc
-      print "COUNT\t" name "\t" p "\t" f "\t" s + rs
+      print "COUNT\t" name "\t" p + 0 "\t" f + 0 "\t" s + rs + 0
     }' "$log" >> "$tmp"
 done
 

@@ -256,8 +256,8 @@ def read_times(path):
 def test_stalled_viewer_does_not_stall_simulation(group, tmp_path):
     """The viewer (server) stops reading for 3 s after frame 0.  While it is
     stalled the simulation must keep stepping at a normal pace, and no step
-    may take longer than the longest step of a run without a stall plus the
-    bound on a send (stall_ms) and some scheduling noise."""
+    may take longer than the longest step of the same run outside the stall
+    plus the bound on a send (stall_ms) and some scheduling noise."""
     bound_ms = 50
     stall_ms = 3000
     grid = (40, 40, 40)
@@ -292,9 +292,13 @@ def test_stalled_viewer_does_not_stall_simulation(group, tmp_path):
     assert window >= stall_ms - 200, "frame 1 came before the stall ended?"
     # the simulation kept its pace while the viewer was stalled
     assert rate_s >= 0.2 * outside, (rate_s, outside)
-    # and no step waited for the viewer beyond the bound (+ scheduling noise on a loaded machine)
-    assert max_win <= max(max_free, 100) + bound_ms + 250, (max_win, max_free)
-    assert max_win < 1000
+    # and no step waited for the viewer beyond the bound: the longest step
+    # inside the stall against the longest step of the same run outside it
+    # (the free run only informs; the load differs between runs), plus the
+    # bound and scheduling noise; and far below the stall itself
+    max_out = max(v[1] for k, v in times_s.items() if k < s0 or k > s1)
+    assert max_win <= max(max_out, 100) + bound_ms + 250, (max_win, max_out, max_free)
+    assert max_win < stall_ms / 3, (max_win, stall_ms)
 
 
 # The documented budget (docs/INSITU.md: all sends of one spsw_insitu_step

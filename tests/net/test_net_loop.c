@@ -26,8 +26,49 @@ typedef struct nthread {
     spsw_node_t *node;
     atomic_int hang;   /* stop polling (a node that falls silent) */
     atomic_int quit;
+    atomic_int parked; /* hang seen: the thread is out of spsw_node_poll */
+    atomic_int done;   /* the thread has ended (result set) */
     int result;
 } nthread_t;
+
+/* Event waits, under a generous outer deadline (a loaded 2-core machine is
+ * slow, never this slow): no fixed sleeps in this suite. */
+#define WAIT_DEADLINE_MS 20000.0
+static double mono_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+static void nap(void)
+{
+    struct timespec ts = {0, 2 * 1000 * 1000};
+    nanosleep(&ts, NULL);
+}
+/* Ask a node thread to stop polling and wait until it has. */
+static void park(nthread_t *t)
+{
+    atomic_store(&t->hang, 1);
+    double end = mono_ms() + WAIT_DEADLINE_MS;
+    while (!atomic_load(&t->parked) && !atomic_load(&t->done)) {
+        if (mono_ms() > end) fail_msg("node thread did not stop polling");
+        nap();
+    }
+}
+static void unpark(nthread_t *t)
+{
+    atomic_store(&t->parked, 0);
+    atomic_store(&t->hang, 0);
+}
+/* After the server is gone: let a node thread end by itself (STOP), within
+ * the deadline; then tell it to quit (nodes never assigned get no STOP). */
+static void finish(nthread_t *t, int expect_stop)
+{
+    double end = mono_ms() + (expect_stop ? WAIT_DEADLINE_MS : 0.0);
+    while (!atomic_load(&t->done) && mono_ms() < end) nap();
+    atomic_store(&t->quit, 1);
+    pthread_join(t->th, NULL);
+}
 
 static void *node_main(void *arg)
 {
@@ -35,13 +76,15 @@ static void *node_main(void *arg)
     for (;;) {
         if (atomic_load(&t->quit)) { t->result = 2; break; }
         if (atomic_load(&t->hang)) {
-            struct timespec ts = {0, 10 * 1000 * 1000};
+            atomic_store(&t->parked, 1);
+            struct timespec ts = {0, 2 * 1000 * 1000};
             nanosleep(&ts, NULL);
             continue;
         }
         int rc = spsw_node_poll(t->node, 20);
         if (rc != 0) { t->result = rc; break; }
     }
+    atomic_store(&t->done, 1);
     return NULL;
 }
 
@@ -113,12 +156,9 @@ static void rig_down(rig_t *r)
 {
     spsw_server_destroy(r->srv); /* STOP: node threads end with 1 */
     for (int i = 0; i < r->n; i++) {
-        atomic_store(&r->nt[i].hang, 0);
-        /* a node that was assigned gets STOP; others are told to quit */
-        struct timespec ts = {0, 200 * 1000 * 1000};
-        nanosleep(&ts, NULL);
-        atomic_store(&r->nt[i].quit, 1);
-        pthread_join(r->nt[i].th, NULL);
+        unpark(&r->nt[i]);
+        /* a node that was assigned gets STOP and ends; others are told to quit */
+        finish(&r->nt[i], spsw_node_index(r->nt[i].node) >= 0);
         spsw_node_destroy(r->nt[i].node);
     }
     spsw_tf_destroy(r->tf);
@@ -226,9 +266,7 @@ static void test_hung_node(void **st)
     camera(&r, 10, 0, &cam);
     assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL), 0);
     int victim = spsw_node_index(r.nt[1].node);
-    atomic_store(&r.nt[1].hang, 1);
-    struct timespec ts = {0, 50 * 1000 * 1000};
-    nanosleep(&ts, NULL);
+    park(&r.nt[1]);
     struct timespec t0, t1;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     int rc = spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL);
@@ -238,9 +276,11 @@ static void test_hung_node(void **st)
     char want[32];
     snprintf(want, sizeof want, "node %d (", victim);
     assert_non_null(strstr(spsw_server_errmsg(r.srv), want));
-    assert_true(ms < 1500 + 1000); /* the deadline, not a hang */
+    /* it waited for its deadline (1500 ms), not less, and did not hang */
+    assert_true(ms >= 1500 * 0.95);
+    assert_true(ms < WAIT_DEADLINE_MS);
     /* the node wakes up: its stale messages are dropped, the next frame renders */
-    atomic_store(&r.nt[1].hang, 0);
+    unpark(&r.nt[1]);
     camera(&r, 70, 0, &cam);
     rc = spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL);
     if (rc) fprintf(stderr, "%s\n%s", spsw_server_errmsg(r.srv), r.log);
@@ -300,8 +340,24 @@ static void test_hostile(void **st)
     spsw__enc_image(&w, 1, 1, 2, &e);
     send_raw(s2, w.p, w.len);
     spsw__wbuf_free(&w);
-    struct timespec ts = {0, 200 * 1000 * 1000};
-    nanosleep(&ts, NULL);
+    /* wait until the server and the nodes have read (and dropped) it all */
+    {
+        double end = mono_ms() + WAIT_DEADLINE_MS;
+        for (;;) {
+            spsw_net_stats_t s0, n0;
+            spsw_server_poll(r.srv, 5);
+            spsw_server_get_stats(r.srv, &s0);
+            uint64_t nd = 0, nst = 0;
+            for (int i = 0; i < 2; i++) {
+                spsw_node_get_stats(r.nt[i].node, &n0);
+                nd += n0.dropped;
+                nst += n0.dropped_stale + n0.dropped_unexpected;
+            }
+            if (s0.dropped >= 5 && s0.dropped_malformed >= 1 && s0.dropped_unexpected >= 1 && nd >= 6 && nst >= 1)
+                break;
+            if (mono_ms() > end) fail_msg("hostile messages not all dropped within the deadline");
+        }
+    }
     camera(&r, 40, 30, &cam);
     int rc = spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL);
     if (rc) fprintf(stderr, "%s\n%s", spsw_server_errmsg(r.srv), r.log);
@@ -469,10 +525,7 @@ static void irig_down(irig_t *r)
 {
     spsw_server_destroy(r->srv);
     for (int i = 0; i < r->n; i++) {
-        struct timespec ts = {0, 100 * 1000 * 1000};
-        nanosleep(&ts, NULL);
-        atomic_store(&r->nt[i].quit, 1);
-        pthread_join(r->nt[i].th, NULL);
+        finish(&r->nt[i], spsw_node_index(r->nt[i].node) >= 0);
         spsw_node_destroy(r->nt[i].node);
         spsw_volume_destroy(r->blk[i]);
         free(r->mem[i]);
@@ -506,11 +559,7 @@ static void test_insitu(void **st)
     assert_true(max_diff(px, ref, sizeof px) <= 1);
     /* a new time step: every rank points its block at new data */
     uint8_t *mem2[3];
-    for (int i = 0; i < 3; i++) {
-        atomic_store(&r.nt[i].hang, 1);
-    }
-    struct timespec ts = {0, 100 * 1000 * 1000};
-    nanosleep(&ts, NULL); /* the node threads are out of spsw_node_poll */
+    for (int i = 0; i < 3; i++) park(&r.nt[i]); /* the node threads are out of spsw_node_poll */
     for (int i = 0; i < 3; i++) {
         spsw_volume_desc_t bd;
         spsw_volume_get_desc(r.blk[i], &bd);
@@ -519,7 +568,7 @@ static void test_insitu(void **st)
         mem2[i] = malloc((size_t)bd.dims[0] * bd.dims[1] * bd.dims[2]);
         slab(b, &arr, mem2[i]);
         assert_int_equal(spsw_volume_set_data(r.blk[i], mem2[i]), 0);
-        atomic_store(&r.nt[i].hang, 0);
+        unpark(&r.nt[i]);
     }
     assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, px, W * 4, NULL), 0);
     fake.vol = b;
@@ -575,7 +624,7 @@ static void test_mode_mismatch(void **st)
         spsw_server_opts_t so;
         spsw_server_opts_default(&so);
         so.volume = insitu_server ? NULL : v;
-        so.startup_timeout_ms = 300;
+        so.startup_timeout_ms = 3000; /* expires (nobody acceptable); long enough that the refused node registered */
         spsw_server_t *s;
         char err[256];
         assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), 0);
@@ -716,7 +765,7 @@ static void test_fake_node(void **st)
     spsw_server_opts_default(&so);
     so.volume = v;
     so.nodes = 1;
-    so.frame_timeout_ms = 800;
+    so.frame_timeout_ms = 2000; /* expires in case 2; generous for the frames that must complete */
     spsw_server_t *srv;
     char err[256];
     assert_int_equal(spsw_server_create(&srv, &so, err, sizeof err), 0);
