@@ -111,6 +111,7 @@ static void slab_case(const double spacing[3], const double *angles, int na, dou
     slab_t s;
     slab_init(&s, spacing);
     double worst = 0;
+    int bad = 0, cases = 0;
     for (int m = 0; m < 3; m++)
         for (int ai = 0; ai < na; ai++) {
             double d;
@@ -120,13 +121,19 @@ static void slab_case(const double spacing[3], const double *angles, int na, dou
             double Lest = log1p(-A) / log1p(-s.a0);
             double err = fabs(Lest - L) / d;
             if (err > worst) worst = err;
-            if (err > 1.1)
+            cases++;
+            if (err > 1.1) {
+                bad++;
                 fprintf(stderr, "slab %s fov %g angle %g method %d: opacity %.5f (path %.3f) expected %.5f "
                         "(path %.3f, sample %.3f)\n", what, fov, angles[ai], m, A, Lest,
                         1 - pow(1 - s.a0, L), L, d);
-            assert_true(err <= 1.1);
+            }
         }
-    printf("slab %s fov %g: worst path error %.3f samples (limit 1.1)\n", what, fov, worst);
+    /* every case is checked before failing, so a mutation shows at which
+     * angles and methods it is caught */
+    printf("slab %s fov %g: worst path error %.3f samples (limit 1.1), %d of %d cases outside\n", what, fov,
+           worst, bad, cases);
+    assert_int_equal(bad, 0);
     slab_free(&s);
 }
 

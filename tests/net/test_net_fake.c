@@ -5,6 +5,7 @@
  *     frame fails by its deadline instead of completing with the spoof);
  *   - a valid current-frame IMAGE from a node that is not the tree's root
  *     is not taken as the final image;
+ *   - a duplicate REGISTER and an extra node are dropped, frames go on;
  *   - STEP codec: every malformed STEP is dropped and counted, a valid one
  *     is taken (its value range shows in spsw_server_insitu_range).
  * Node side, a fake server on a raw ROUTER socket:
@@ -335,6 +336,69 @@ static void test_image_from_wrong_peer(void **st)
     spsw_server_destroy(srv);
     fake_close(&f[0]);
     fake_close(&f[1]);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
+/* A second REGISTER from a registered node, and an extra node once all are
+ * registered: both dropped as unexpected, no second ASSIGN, and frames go on. */
+static void test_duplicate_and_extra_register(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    fake_t f, x;
+    spsw_server_t *srv = fake_rig(&f, 1, 0, v, 5000);
+    assert_int_equal(spsw_server_set_tf(srv, tf), 0);
+    spsw_net_stats_t s0, s1;
+    spsw_server_get_stats(srv, &s0);
+    spsw__msg_register_t m;
+    memset(&m, 0, sizeof m);
+    m.pid = 99;
+    snprintf(m.host, sizeof m.host, "again");
+    snprintf(m.endpoint, sizeof m.endpoint, "tcp://127.0.0.1:9");
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_register(&w, &m);
+    fake_send(&f, &w); /* duplicate */
+    fake_connect(&x, spsw_server_endpoint(srv));
+    fake_send(&x, &w); /* extra */
+    double end = now_ms() + DEADLINE_MS;
+    do {
+        spsw_server_poll(srv, 10);
+        spsw_server_get_stats(srv, &s1);
+        if (now_ms() > end) fail_msg("duplicate/extra REGISTER not dropped");
+    } while (s1.dropped_unexpected < s0.dropped_unexpected + 2);
+    spsw_server_node_info_t ni;
+    assert_int_equal(spsw_server_node_info(srv, 0, &ni), 0);
+    assert_int_equal(ni.pid, 4242); /* still the first registration */
+    assert_string_equal(ni.host, "fakehost");
+    /* the extra peer got nothing (no ASSIGN) while the registered node renders */
+    fwork_t fw;
+    memset(&fw, 0, sizeof fw);
+    fw.srv = srv;
+    int dom[3] = {16, 16, 16};
+    spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
+    pthread_t ft;
+    assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
+    uint32_t fr = fake_next_frame(&f); /* the duplicate brought no second ASSIGN: FRAME comes next */
+    valid_image(&w, fr, f.index, f.a.target_kdnode);
+    fake_send(&f, &w);
+    w.len = 0;
+    spsw__enc_done(&w, fr, f.index, 1, 1);
+    fake_send(&f, &w);
+    pthread_join(ft, NULL);
+    assert_int_equal(fw.rc, 0);
+    spsw__hdr_t h;
+    uint8_t *pl;
+    size_t n;
+    assert_int_equal(fake_recv(x.s, &h, &pl, &n, 0), -1);
+    spsw__wbuf_free(&w);
+    spsw_server_destroy(srv);
+    fake_close(&f);
+    fake_close(&x);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
 }
@@ -673,6 +737,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_spoofed_sender_valid_rect),
         cmocka_unit_test(test_image_from_wrong_peer),
+        cmocka_unit_test(test_duplicate_and_extra_register),
         cmocka_unit_test(test_step_codec),
         cmocka_unit_test(test_node_block_checks),
         cmocka_unit_test(test_at_step_codec),

@@ -188,6 +188,20 @@ static void reference(rig_t *r, const spsw_camera_t *cam, const spsw_tf_t *tf, i
     spsw_renderer_destroy(rr);
 }
 
+/* reference() with an early-ray-termination threshold (per box, as the nodes do). */
+static void reference_ert(rig_t *r, const spsw_camera_t *cam, int parts, float ert, uint8_t *out)
+{
+    spsw_renderer_t *rr;
+    assert_int_equal(spsw_renderer_create(&rr, NULL), 0);
+    spsw_renderer_set_tf(rr, r->tf);
+    assert_int_equal(spsw_renderer_set_ert(rr, ert), 0);
+    spsw_render_opts_t o;
+    spsw_render_opts_default(&o);
+    o.parts = parts;
+    assert_int_equal(spsw_render_image(rr, r->vol, cam, &o, out, W * 4, NULL), 0);
+    spsw_renderer_destroy(rr);
+}
+
 static void camera(rig_t *r, double az, double fov, spsw_camera_t *cam)
 {
     spsw_volume_desc_t d;
@@ -232,6 +246,35 @@ static void run_equal(int n)
 static void test_equal_1(void **st) { (void)st; run_equal(1); }
 static void test_equal_3(void **st) { (void)st; run_equal(3); }
 static void test_equal_4(void **st) { (void)st; run_equal(4); }
+
+/* spsw_server_set_ert reaches the nodes: the frame equals the one-process
+ * render with the same threshold per box, and differs from the one without
+ * termination (else the threshold would not have been tested). */
+static void test_server_ert(void **st)
+{
+    (void)st;
+    rig_t r;
+    rig_up(&r, 3, NULL, 1);
+    uint8_t a[W * H * 4], b[W * H * 4], off[W * H * 4];
+    spsw_camera_t cam;
+    camera(&r, 35, 0, &cam);
+    assert_int_equal(spsw_server_set_ert(r.srv, 0.0f), SPSW_EINVAL);
+    assert_int_equal(spsw_server_set_ert(r.srv, 1.5f), SPSW_EINVAL);
+    assert_int_equal(spsw_server_set_ert(NULL, 0.5f), SPSW_EINVAL);
+    assert_int_equal(spsw_server_set_ert(r.srv, 0.2f), 0);
+    int rc = spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL);
+    if (rc) fprintf(stderr, "%s\n%s", spsw_server_errmsg(r.srv), r.log);
+    assert_int_equal(rc, 0);
+    reference_ert(&r, &cam, 3, 0.2f, b);
+    reference_ert(&r, &cam, 3, 1.0f, off);
+    assert_true(max_diff(a, b, sizeof a) <= 1);
+    assert_true(max_diff(off, b, sizeof b) > 4);
+    /* and back to no termination */
+    assert_int_equal(spsw_server_set_ert(r.srv, 1.0f), 0);
+    assert_int_equal(spsw_server_render_frame(r.srv, &cam, NULL, a, W * 4, NULL), 0);
+    assert_true(max_diff(a, off, sizeof a) <= 1);
+    rig_down(&r);
+}
 
 static void test_tf_change(void **st)
 {
@@ -907,6 +950,7 @@ int main(void)
         cmocka_unit_test(test_api_errors), cmocka_unit_test(test_equal_1),
         cmocka_unit_test(test_equal_3),    cmocka_unit_test(test_equal_4),
         cmocka_unit_test(test_tf_change),  cmocka_unit_test(test_hung_node),
+        cmocka_unit_test(test_server_ert),
         cmocka_unit_test(test_hostile),    cmocka_unit_test(test_volume_bound),
         cmocka_unit_test(test_curve),      cmocka_unit_test(test_insitu),
         cmocka_unit_test(test_mode_mismatch), cmocka_unit_test(test_fake_node),
