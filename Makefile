@@ -175,7 +175,8 @@ run-tests: $(CMOCKA_TESTS)
 	    | tee $(TEST_LOGS)/$$h.log | grep -v '^SPSW-RUNNER-EXIT'; \
 	done; \
 	for l in $(SKIPPED_LAYERS); do echo "SPSW-SKIPPED-RUNNER: $$l"; done > $(TEST_LOGS)/missing-layers.log; \
-	echo "SPSW-RUNNER-EXIT: 0" >> $(TEST_LOGS)/missing-layers.log; \
+	if [ -s $(TEST_LOGS)/missing-layers.log ]; then echo "SPSW-RUNNER-EXIT: 0" >> $(TEST_LOGS)/missing-layers.log; \
+	else rm -f $(TEST_LOGS)/missing-layers.log; fi; \
 	sh scripts/test-summary.sh $(TEST_LOGS)
 
 # Mutation testing (docs/QUALITY.md): every mutation of tests/mutations/mutations.txt
