@@ -80,7 +80,11 @@ static void budget_free(void *o, void *p) { (void)o; free(p); }
 static void test_enomem(void **state)
 {
     (void)state;
-    for (int k = 0; k < 6; k++) {
+    /* budgets from 0 up to past the last allocation of the whole sequence,
+     * so every step, spsw_render_image included, runs out once (every
+     * single allocation of spsw_render_image: test_oracles.c) */
+    int render_enomem = 0, render_ok = 0;
+    for (int k = 0; k < 60; k++) {
         budget_t b = {k};
         spsw_allocator_t a = {budget_alloc, budget_free, &b};
         spsw_volume_t *v = NULL;
@@ -106,6 +110,8 @@ static void test_enomem(void **state)
                 uint8_t img[32 * 32 * 4];
                 int rc5 = spsw_render_image(r, v, &cam, &o, img, 32 * 4, NULL);
                 assert_true(rc5 == SPSW_OK || rc5 == SPSW_ENOMEM);
+                render_enomem += rc5 == SPSW_ENOMEM;
+                render_ok += rc5 == SPSW_OK;
             }
             spsw_tf_destroy(tf);
             spsw_renderer_destroy(r);
@@ -116,6 +122,8 @@ static void test_enomem(void **state)
             assert_null(v);
         }
     }
+    assert_true(render_enomem > 0); /* the budget reached the render's allocations */
+    assert_true(render_ok > 0);     /* and the last budgets were enough */
 }
 
 /* ------------------------------------------------------------ readers */
