@@ -160,8 +160,26 @@ SPSW_API int spsw_volume_create(spsw_volume_t **out, const spsw_volume_desc_t *d
 SPSW_API void spsw_volume_destroy(spsw_volume_t *vol);
 
 /** Point a borrowed volume at new data of the same layout (in-situ: a new
- *  time step).  SPSW_ESTATE if the volume owns a copy. */
+ *  time step); starts a new data generation (see spsw_volume_touch).
+ *  SPSW_ESTATE if the volume owns a copy. */
 SPSW_API int spsw_volume_set_data(spsw_volume_t *vol, const void *data);
+
+/**
+ * Say that the array's contents changed in place (a simulation wrote its
+ * next step into the same memory).  Renderers keep preprocessed forms of a
+ * volume (which cells can contribute, their gradients) keyed by the
+ * volume's data generation and the transfer function's; a new generation
+ * starts at spsw_volume_create, spsw_volume_set_data, spsw_volume_touch and
+ * spsw_insitu_step, and nothing of an older generation is ever used again.
+ * Data changed without one of these calls may render from the old
+ * preprocessed form.  Transfer functions start a new generation at every
+ * spsw_tf_set_* call by themselves.
+ */
+SPSW_API int spsw_volume_touch(spsw_volume_t *vol);
+
+/** The volume's current data generation: a number unique in the process,
+ *  new at every change listed under spsw_volume_touch (0 for NULL). */
+SPSW_API unsigned long long spsw_volume_generation(const spsw_volume_t *vol);
 
 /** The volume's description (data points at its memory; copy is 0). */
 SPSW_API int spsw_volume_get_desc(const spsw_volume_t *vol, spsw_volume_desc_t *out);
@@ -489,9 +507,50 @@ SPSW_API int spsw_renderer_set_tf(spsw_renderer_t *r, const spsw_tf_t *tf);
 SPSW_API int spsw_renderer_set_shading(spsw_renderer_t *r, const spsw_shading_t *s);
 /** Early ray termination threshold in (0, 1]; 1.0 (the default) turns it off. */
 SPSW_API int spsw_renderer_set_ert(spsw_renderer_t *r, float threshold);
-/** Worker threads for one render call, 1..256 (default 1).  Results do not
- *  depend on the count. */
+/** Worker threads, 1..256, or 0 for every online processor (default 1).
+ *  The renderer starts them once (at the first render call that uses them)
+ *  and keeps them parked between calls until it is destroyed or the count
+ *  changes.  Results do not depend on the count. */
 SPSW_API int spsw_renderer_set_threads(spsw_renderer_t *r, int threads);
+/** The number of threads a render call uses (after 0 = all processors). */
+SPSW_API int spsw_renderer_get_threads(const spsw_renderer_t *r);
+
+/**
+ * Bytes of preprocessed boxes the renderer may keep (default
+ * SPSW_CACHE_DEFAULT_BYTES).  The shear-warp renderer preprocesses a box
+ * for a principal axis once per (volume generation, transfer function
+ * generation): it keeps, per slice and voxel row, the runs of cells that can
+ * contribute a non-zero opacity and the value and gradient of their corner
+ * voxels (16 bytes per kept voxel plus 16 per run); every later frame of
+ * the same data and transfer function touches only those.  A box that does
+ * not fit the limit is rendered by the same kernel in slabs of slices,
+ * preprocessed each frame into scratch memory (the limit still bounds it
+ * to a slab) — slower, never a failure.  0 keeps nothing (every frame
+ * preprocesses).  Images do not depend on the limit.
+ */
+#define SPSW_CACHE_DEFAULT_BYTES ((size_t)1 << 30)
+SPSW_API int spsw_renderer_set_cache_limit(spsw_renderer_t *r, size_t bytes);
+
+/** What a renderer's shear-warp cache holds now and did so far. */
+typedef struct spsw_cache_info {
+    size_t bytes;           /* preprocessed boxes kept */
+    size_t voxels;          /* voxels kept in them (each 16 bytes) */
+    size_t runs;            /* cell runs kept in them */
+    int entries;            /* (box, axis) entries kept */
+    unsigned long builds;   /* preprocessing passes of whole boxes */
+    unsigned long hits;     /* box renders served from a kept entry */
+    unsigned long slabbed;  /* box renders that did not fit and went by slabs */
+} spsw_cache_info_t;
+SPSW_API int spsw_renderer_get_cache_info(const spsw_renderer_t *r, spsw_cache_info_t *out);
+
+/**
+ * Per-sample arithmetic.  0 (the default): the specular power h^shininess
+ * and the opacity correction 1-(1-a)^e come from tables with linear
+ * interpolation (2048 and 4096 entries), which change an 8-bit image by at
+ * most a level or two (docs/QUALITY.md has the measured figure).  Nonzero:
+ * powf, expm1f and log1pf per sample, as the ray caster does.
+ */
+SPSW_API int spsw_renderer_set_exact(spsw_renderer_t *r, int exact);
 /** Details of the last error of this renderer (empty string if none). */
 SPSW_API const char *spsw_renderer_errmsg(const spsw_renderer_t *r);
 

@@ -153,39 +153,3 @@ int spsw__mat4_invert(const double m[16], double out[16])
     return SPSW_OK;
 }
 
-typedef struct {
-    void (*fn)(void *, int, int);
-    void *arg;
-    int t, nt;
-} spsw__job_t;
-
-static void *spsw__job_main(void *p)
-{
-    spsw__job_t *j = p;
-    j->fn(j->arg, j->t, j->nt);
-    return NULL;
-}
-
-int spsw__parallel(int nthreads, void (*fn)(void *arg, int t, int nt), void *arg)
-{
-    if (nthreads <= 1) {
-        fn(arg, 0, 1);
-        return SPSW_OK;
-    }
-    pthread_t tid[256];
-    spsw__job_t jobs[256];
-    int started = 0;
-    if (nthreads > 256) nthreads = 256;
-    for (int t = 1; t < nthreads; t++) {
-        jobs[t] = (spsw__job_t){fn, arg, t, nthreads};
-        if (pthread_create(&tid[t], NULL, spsw__job_main, &jobs[t]) != 0) break;
-        started = t;
-    }
-    if (started != nthreads - 1) {
-        /* Could not start every worker: run all the missing shares here. */
-        for (int t = started + 1; t < nthreads; t++) fn(arg, t, nthreads);
-    }
-    fn(arg, 0, nthreads);
-    for (int t = 1; t <= started; t++) pthread_join(tid[t], NULL);
-    return SPSW_OK;
-}

@@ -31,6 +31,7 @@ struct spsw_volume {
     const unsigned char *data;
     void *owned;           /* non-NULL when the volume owns its data */
     double spacing[3];
+    unsigned long long serial; /* new for every data generation (create, set_data, touch) */
 };
 
 /* Scalar at array-local index (no bounds checks). */
@@ -62,7 +63,26 @@ struct spsw_tf {
     double vmin, vmax;
     double g_lo, g_hi;
     float *table;          /* entries * 4: r, g, b, a */
+    int *nz_prefix;        /* entries + 1: count of entries with opacity > 0 before each index */
+    unsigned long long serial; /* new for every change of the table or the ramp */
 };
+
+/* Recount tf->nz_prefix and give the transfer function a new serial. */
+void spsw__tf_changed(spsw_tf_t *tf);
+
+/* Unique, never reused serial numbers (cache keys). */
+unsigned long long spsw__next_serial(void);
+
+/* Worker threads owned by a renderer (pool.c). */
+#define SPSW__MAX_THREADS 256
+typedef struct spsw__pool spsw__pool_t;
+int spsw__pool_create(spsw__pool_t **out, int nthreads, const spsw_allocator_t *alloc);
+void spsw__pool_destroy(spsw__pool_t *p);
+int spsw__pool_size(const spsw__pool_t *p);
+/* fn(arg, t, n) for t = 0..n-1, n <= nt (fewer when workers could not be
+ * started); share 0 runs on the calling thread.  Results must not depend on n. */
+void spsw__pool_run(spsw__pool_t *p, int nt, void (*fn)(void *arg, int t, int nt), void *arg);
+int spsw__cpu_count(void);
 
 /* Classification and shading shared by shear-warp and ray casting. */
 typedef struct spsw__classify {
@@ -109,6 +129,8 @@ static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *
  * opacity the ramp scales down (0 < m < 1) from the raw table. */
 int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
                         const spsw_allocator_t *alloc, float **buf);
+/* The same into a caller's buffer of tf->entries floats. */
+void spsw__classify_fold_into(spsw__classify_t *c, const spsw_tf_t *tf, double e, float *buf);
 
 /* The checks shared by spsw_render_box and spsw_raycast_box (raycast != 0):
  * arguments, a transfer function, the box's footprint (returned in fp: base
@@ -127,14 +149,36 @@ struct spsw_partition {
     spsw_kdnode_t *nodes;
 };
 
+typedef struct spsw__swcache spsw__swcache_t; /* shearwarp.c */
+
+#define SPSW__POW_N 2048  /* specular power table: h in [0, 1] */
+#define SPSW__LOG_N 4096  /* log(1 - a) table: a in [0, 1] */
+
 struct spsw_renderer {
     spsw_allocator_t alloc;
     const spsw_tf_t *tf;
     spsw_shading_t shading;
     float ert;
-    int threads;
+    int threads;           /* shares of a parallel section */
+    int exact;             /* per-sample powf/expm1f/log1pf instead of tables */
+    size_t cache_limit;    /* bytes of preprocessed boxes kept (0: none kept) */
+    spsw__pool_t *pool;    /* threads - 1 workers, started when threads > 1 */
+    spsw__swcache_t *sw;   /* shear-warp caches and scratch */
+    void *scratch;         /* spsw_render_image's planes, reused */
+    float pow_shininess;   /* what pow_tab holds (NAN: nothing) */
+    float pow_tab[SPSW__POW_N + 2];
+    float log_tab[SPSW__LOG_N + 2];
     char errmsg[SPSW__ERRMSG_LEN];
 };
+
+/* spsw_warp_cpu on the renderer's threads (r NULL: the calling thread). */
+int spsw__warp(spsw_renderer_t *r, const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
+               uint8_t *rgba8, int width, int height, size_t stride);
+/* Release what spsw_render_image keeps in the renderer. */
+void spsw__renderer_free_scratch(spsw_renderer_t *r);
+
+/* Run fn on the renderer's threads (see spsw__pool_run). */
+void spsw__renderer_run(spsw_renderer_t *r, int nt, void (*fn)(void *arg, int t, int nt), void *arg);
 
 void spsw__renderer_error(spsw_renderer_t *r, const char *fmt, ...)
     __attribute__((format(printf, 2, 3)));
@@ -148,8 +192,6 @@ void spsw__mat4_mul(const double a[16], const double b[16], double out[16]);
 int spsw__mat4_invert(const double m[16], double out[16]);
 void spsw__mat4_apply(const double m[16], const double p[4], double out[4]);
 
-/* Run fn(arg, t, nthreads) on nthreads threads (t = 0..n-1); 0 or SPSW_ENOMEM. */
-int spsw__parallel(int nthreads, void (*fn)(void *arg, int t, int nt), void *arg);
 
 /* ------------------------------------------------------------------ */
 #include <math.h>

@@ -12,6 +12,68 @@ static double now_ms(void)
     return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
+/* Planes kept from call to call: one per box and the composited one. */
+typedef struct {
+    spsw_plane_t *planes;
+    size_t *caps;          /* floats allocated behind each plane (last: final) */
+    int n;
+    spsw_plane_t final;
+} pipe_scratch_t;
+
+void spsw__renderer_free_scratch(spsw_renderer_t *r)
+{
+    pipe_scratch_t *s = r->scratch;
+    if (!s) return;
+    for (int i = 0; i < s->n; i++) spsw__free(&r->alloc, s->planes[i].rgba);
+    spsw__free(&r->alloc, s->final.rgba);
+    spsw__free(&r->alloc, s->planes);
+    spsw__free(&r->alloc, s->caps);
+    spsw__free(&r->alloc, s);
+    r->scratch = NULL;
+}
+
+/* Give plane p the rect, reusing its memory when large enough. */
+static int plane_fit(spsw_renderer_t *r, spsw_plane_t *p, size_t *cap, const spsw_rect_t *rc)
+{
+    size_t n;
+    if (spsw__mul_size(4 * (size_t)rc->w, (size_t)rc->h, &n)) return SPSW_ERANGE;
+    if (n > *cap || !p->rgba) {
+        spsw__free(&r->alloc, p->rgba);
+        p->rgba = NULL;
+        *cap = 0;
+        if (n > 0) {
+            p->rgba = spsw__calloc(&r->alloc, n, sizeof(float));
+            if (!p->rgba) return SPSW_ENOMEM;
+            *cap = n;
+        }
+    }
+    /* (not cleared: the renderers and the compositor clear what they write) */
+    p->x = rc->x;
+    p->y = rc->y;
+    p->w = rc->w;
+    p->h = rc->h;
+    p->stride = 4 * (size_t)rc->w;
+    return SPSW_OK;
+}
+
+static pipe_scratch_t *pipe_scratch(spsw_renderer_t *r, int n)
+{
+    pipe_scratch_t *s = r->scratch;
+    if (s && s->n == n) return s;
+    spsw__renderer_free_scratch(r);
+    s = spsw__calloc(&r->alloc, 1, sizeof *s);
+    if (!s) return NULL;
+    r->scratch = s;
+    s->planes = spsw__calloc(&r->alloc, (size_t)n, sizeof *s->planes);
+    s->caps = spsw__calloc(&r->alloc, (size_t)n + 1, sizeof *s->caps);
+    if (!s->planes || !s->caps) {
+        spsw__renderer_free_scratch(r);
+        return NULL;
+    }
+    s->n = n;
+    return s;
+}
+
 SPSW_API void spsw_render_opts_default(spsw_render_opts_t *o)
 {
     if (!o) return;
@@ -67,20 +129,19 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
         return rc;
     }
     const int n = o->parts;
-    spsw_plane_t *planes = spsw__calloc(&r->alloc, (size_t)n, sizeof *planes);
-    spsw_plane_t final;
-    memset(&final, 0, sizeof final);
-    if (!planes) {
+    pipe_scratch_t *ps = pipe_scratch(r, n);
+    if (!ps) {
         rc = SPSW_ENOMEM;
         goto done;
     }
+    spsw_plane_t *planes = ps->planes;
     const int ray = o->method == SPSW_RAYCAST;
     for (int i = 0; i < n && rc == SPSW_OK; i++) {
         spsw_box_t b;
         spsw_rect_t fp;
         spsw_partition_box(p, i, &b, NULL);
         rc = ray ? spsw_raycast_footprint(&f, &b, &fp) : spsw_box_footprint(&f, &b, &fp);
-        if (rc == SPSW_OK) rc = spsw_plane_alloc(&planes[i], &fp, &r->alloc);
+        if (rc == SPSW_OK) rc = plane_fit(r, &planes[i], &ps->caps[i], &fp);
         if (rc == SPSW_OK)
             rc = ray ? spsw_raycast_box(r, vol, &f, &b, o->step, &planes[i])
                      : spsw_render_box(r, vol, &f, &b, &planes[i]);
@@ -93,24 +154,24 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
         spsw_rect_t ri = {planes[i].x, planes[i].y, planes[i].w, planes[i].h};
         spsw_rect_union(&all, &ri, &all);
     }
-    rc = spsw_plane_alloc(&final, &all, &r->alloc);
-    if (rc == SPSW_OK) rc = spsw_composite_tree(p, &f, planes, &final, &r->alloc);
-    if (rc < 0) goto done;
+    const spsw_plane_t *final = &planes[0];
+    if (n > 1) {
+        rc = plane_fit(r, &ps->final, &ps->caps[n], &all);
+        if (rc == SPSW_OK) rc = spsw_composite_tree(p, &f, planes, &ps->final, &r->alloc);
+        if (rc < 0) goto done;
+        final = &ps->final;
+    }
     double t3 = now_ms();
     st.composite_ms = t3 - t2;
-    if (ray) rc = spsw_plane_to_rgba8(&final, o->background, rgba8, cam->width, cam->height, stride);
-    else if (o->warp) rc = o->warp(o->warp_user, &f, &final, o->background, rgba8, cam->width, cam->height, stride);
-    else rc = spsw_warp_cpu(&f, &final, o->background, rgba8, cam->width, cam->height, stride);
+    if (ray) rc = spsw_plane_to_rgba8(final, o->background, rgba8, cam->width, cam->height, stride);
+    else if (o->warp) rc = o->warp(o->warp_user, &f, final, o->background, rgba8, cam->width, cam->height, stride);
+    else rc = spsw__warp(r, &f, final, o->background, rgba8, cam->width, cam->height, stride);
     if (rc < 0) spsw__renderer_error(r, "warp failed: %s", spsw_strerror(rc));
     double t4 = now_ms();
     st.warp_ms = t4 - t3;
     st.total_ms = t4 - t0;
 done:
     if (rc < 0 && r->errmsg[0] == 0) spsw__renderer_error(r, "%s", spsw_strerror(rc));
-    if (planes)
-        for (int i = 0; i < n; i++) spsw_plane_free(&planes[i], &r->alloc);
-    spsw__free(&r->alloc, planes);
-    spsw_plane_free(&final, &r->alloc);
     spsw_partition_destroy(p);
     if (stats) *stats = st;
     return rc;

@@ -255,7 +255,7 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
         if (J.atab) J.e_const = 1.0f;
     }
     int nt = r->threads > out->h ? out->h : r->threads;
-    rc = spsw__parallel(nt, rc_thread, &J);
+    spsw__renderer_run(r, nt, rc_thread, &J);
     spsw__free(&r->alloc, J.bmax);
     spsw__free(&r->alloc, J.atab);
     return rc;

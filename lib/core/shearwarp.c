@@ -1,10 +1,100 @@
 /* Shear-warp rendering of one box into its footprint of the global base
- * plane, and the renderer object. */
+ * plane, and the renderer object.
+ *
+ * The kernel works in two passes over a box, for the view's principal axis:
+ *
+ *  1. Preprocess (once per volume generation x transfer-function generation
+ *     x box x axis, kept in the renderer's cache; or per slab of slices each
+ *     frame when the cache limit does not allow keeping it): for every slice
+ *     and every row of cells, the runs of cells that can give a sample a
+ *     non-zero opacity, and for the corner voxels of those cells their value
+ *     and central-difference gradient, packed in the order the frame reads
+ *     them.  A cell is left out only when none of its samples can have
+ *     opacity: its corner values span a range of the transfer function whose
+ *     entries are all transparent (bilinear interpolation stays inside the
+ *     range), or, under a gradient-magnitude ramp, every corner's |g| is at
+ *     or below the ramp's start (norm convexity).  So skipping changes no
+ *     pixel.
+ *  2. Render: slices front to back; per base-plane row, only the pixels
+ *     that fall on a kept cell are visited, and with early ray termination
+ *     pixels that became opaque are jumped over by path-compressed links
+ *     (Lacroute's opaque-pixel skipping).  Rows are dealt to the renderer's
+ *     threads in chunks; every pixel is computed from its global (u, v,
+ *     slice) alone, so the image does not depend on the box split, the
+ *     thread count, the cache or the slab size.
+ */
 #include <math.h>
+#include <stdatomic.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
+
+#define SW_CHUNK 16        /* base-plane rows per unit of render work */
+#define SW_MAX_ENTRIES 64  /* (box, axis) entries a renderer keeps */
+
+/* ------------------------------------------------------------ data layout */
+typedef struct {
+    int32_t c0, c1;        /* cells [c0, c1] (global index along i) */
+    uint32_t o0, o1;       /* voxel c0 of voxel row j and of row j + 1 in the segment's vox */
+} sw_run_t;
+
+typedef struct {           /* what one building thread appended */
+    sw_run_t *runs;
+    size_t nruns, cap_runs;
+    float *vox;            /* 4 floats a voxel: value, gradient along x, y, z (index space) */
+    size_t nvox, cap_vox;
+} sw_seg_t;
+
+typedef struct {
+    /* key */
+    unsigned long long vol_serial, tf_serial;
+    spsw_box_t box;
+    int axis;
+    unsigned long last_use;
+    /* geometry */
+    int ia, ja;
+    int ci0, ci1, cj0, cj1;    /* cells held along i and j (inclusive) */
+    int kb0, kb1;              /* the box's slices [kb0, kb1) */
+    int k0, k1;                /* slices held now [k0, k1) */
+    int ncj;
+    uint32_t *rowstart;        /* per held slice: ncj + 1 run indices into its segment */
+    uint16_t *slice_seg;       /* per held slice: its segment */
+    size_t cap_rows, cap_slices;
+    sw_seg_t *seg;
+    int nseg;
+    size_t bytes;
+} sw_slab_t;
+
+typedef struct {
+    size_t cap;
+    void *mem;
+} sw_buf_t;
+
+struct spsw__swcache {
+    sw_slab_t *e[SW_MAX_ENTRIES];
+    int n;
+    sw_slab_t *work;           /* slab mode's slab, reused */
+    unsigned long tick;
+    unsigned long builds, hits, slabbed;
+    unsigned long long nofit_vol, nofit_tf; /* a key known not to fit */
+    spsw_box_t nofit_box;
+    int nofit_axis;
+    sw_buf_t scr[SPSW__MAX_THREADS]; /* preprocessing scratch per thread */
+    sw_buf_t skip;             /* opaque-pixel links */
+    sw_buf_t fold;             /* folded opacity table */
+};
+
+/* ------------------------------------------------------------ renderer */
+static void make_log_tab(float *t)
+{
+    for (int i = 0; i <= SPSW__LOG_N; i++) {
+        double a = (double)i / SPSW__LOG_N;
+        t[i] = a >= 1.0 ? -1e30f : (float)log1p(-a);
+    }
+    t[SPSW__LOG_N + 1] = t[SPSW__LOG_N];
+}
 
 SPSW_API int spsw_renderer_create(spsw_renderer_t **out, const spsw_allocator_t *alloc)
 {
@@ -13,16 +103,48 @@ SPSW_API int spsw_renderer_create(spsw_renderer_t **out, const spsw_allocator_t 
     *out = r;
     if (!r) return SPSW_ENOMEM;
     spsw__alloc_copy(&r->alloc, alloc);
+    r->sw = spsw__calloc(alloc, 1, sizeof *r->sw);
+    if (!r->sw) {
+        spsw__free(alloc, r);
+        *out = NULL;
+        return SPSW_ENOMEM;
+    }
     spsw_shading_default(&r->shading);
     r->ert = 1.0f;
     r->threads = 1;
+    r->cache_limit = SPSW_CACHE_DEFAULT_BYTES;
+    r->pow_shininess = NAN;
+    make_log_tab(r->log_tab);
     return SPSW_OK;
 }
+
+static void slab_free(const spsw_allocator_t *a, sw_slab_t *s)
+{
+    if (!s) return;
+    for (int i = 0; i < s->nseg; i++) {
+        spsw__free(a, s->seg[i].runs);
+        spsw__free(a, s->seg[i].vox);
+    }
+    spsw__free(a, s->seg);
+    spsw__free(a, s->rowstart);
+    spsw__free(a, s->slice_seg);
+    spsw__free(a, s);
+}
+
 
 SPSW_API void spsw_renderer_destroy(spsw_renderer_t *r)
 {
     if (!r) return;
     spsw_allocator_t a = r->alloc;
+    spsw__pool_destroy(r->pool);
+    spsw__swcache_t *c = r->sw;
+    for (int i = 0; i < c->n; i++) slab_free(&a, c->e[i]);
+    slab_free(&a, c->work);
+    for (int t = 0; t < SPSW__MAX_THREADS; t++) spsw__free(&a, c->scr[t].mem);
+    spsw__free(&a, c->skip.mem);
+    spsw__free(&a, c->fold.mem);
+    spsw__free(&a, c);
+    spsw__renderer_free_scratch(r);
     spsw__free(&a, r);
 }
 
@@ -54,8 +176,73 @@ SPSW_API int spsw_renderer_set_ert(spsw_renderer_t *r, float t)
 
 SPSW_API int spsw_renderer_set_threads(spsw_renderer_t *r, int n)
 {
-    if (!r || n < 1 || n > 256) return SPSW_EINVAL;
+    if (!r || n < 0 || n > SPSW__MAX_THREADS) return SPSW_EINVAL;
+    if (n == 0) n = spsw__cpu_count();
+    if (n != r->threads) {
+        spsw__pool_destroy(r->pool);
+        r->pool = NULL;
+    }
     r->threads = n;
+    return SPSW_OK;
+}
+
+SPSW_API int spsw_renderer_get_threads(const spsw_renderer_t *r)
+{
+    return r ? r->threads : 0;
+}
+
+SPSW_API int spsw_renderer_set_exact(spsw_renderer_t *r, int exact)
+{
+    if (!r) return SPSW_EINVAL;
+    r->exact = exact != 0;
+    return SPSW_OK;
+}
+
+static void cache_drop(spsw_renderer_t *r, int i)
+{
+    spsw__swcache_t *c = r->sw;
+    slab_free(&r->alloc, c->e[i]);
+    c->e[i] = c->e[--c->n];
+}
+
+static size_t cache_bytes(const spsw__swcache_t *c)
+{
+    size_t b = 0;
+    for (int i = 0; i < c->n; i++) b += c->e[i]->bytes;
+    return b;
+}
+
+SPSW_API int spsw_renderer_set_cache_limit(spsw_renderer_t *r, size_t bytes)
+{
+    if (!r) return SPSW_EINVAL;
+    r->cache_limit = bytes;
+    spsw__swcache_t *c = r->sw;
+    while (c->n > 0 && cache_bytes(c) > bytes) {
+        int lru = 0;
+        for (int i = 1; i < c->n; i++)
+            if (c->e[i]->last_use < c->e[lru]->last_use) lru = i;
+        cache_drop(r, lru);
+    }
+    c->nofit_vol = 0;
+    return SPSW_OK;
+}
+
+SPSW_API int spsw_renderer_get_cache_info(const spsw_renderer_t *r, spsw_cache_info_t *out)
+{
+    if (!r || !out) return SPSW_EINVAL;
+    memset(out, 0, sizeof *out);
+    const spsw__swcache_t *c = r->sw;
+    for (int i = 0; i < c->n; i++) {
+        out->bytes += c->e[i]->bytes;
+        for (int s = 0; s < c->e[i]->nseg; s++) {
+            out->voxels += c->e[i]->seg[s].nvox;
+            out->runs += c->e[i]->seg[s].nruns;
+        }
+    }
+    out->entries = c->n;
+    out->builds = c->builds;
+    out->hits = c->hits;
+    out->slabbed = c->slabbed;
     return SPSW_OK;
 }
 
@@ -64,143 +251,507 @@ SPSW_API const char *spsw_renderer_errmsg(const spsw_renderer_t *r)
     return r ? r->errmsg : "";
 }
 
-/* ---------------------------------------------------------------- kernel */
-#define SW_CHUNK 16 /* footprint rows per unit of work */
+void spsw__renderer_run(spsw_renderer_t *r, int nt, void (*fn)(void *arg, int t, int nt), void *arg)
+{
+    if (nt > r->threads) nt = r->threads;
+    if (nt > 1 && !r->pool) {
+        /* no pool (or no threads could be started): run the shares here */
+        if (spsw__pool_create(&r->pool, r->threads, &r->alloc) < 0) r->pool = NULL;
+    }
+    spsw__pool_run(nt > 1 ? r->pool : NULL, nt, fn, arg);
+}
+
+/* Grow a scratch buffer to at least n bytes (contents not kept). */
+static void *buf_need(const spsw_allocator_t *a, sw_buf_t *b, size_t n)
+{
+    if (b->cap >= n && b->mem) return b->mem;
+    spsw__free(a, b->mem);
+    b->cap = 0;
+    b->mem = spsw__alloc(a, n ? n : 1);
+    if (b->mem) b->cap = n;
+    return b->mem;
+}
+
+/* ------------------------------------------------------------ per sample */
+typedef struct {
+    spsw__classify_t cls;
+    const int *nz;         /* transfer function: nonzero-opacity prefix counts */
+    int need_grad;
+    int exact;
+    float gb2;             /* squared gradient-magnitude activity bound (< 0: none) */
+    float e_const;         /* parallel: opacity exponent (1 when folded) */
+    const float *pow_tab, *log_tab;
+} sw_cls_t;
+
+static inline float corr_alpha(const float *lt, float a, float e)
+{
+    if (a >= 1.0f) return 1.0f;
+    const float fa = a * (float)SPSW__LOG_N;
+    const int i = (int)fa;
+    float L;
+    if (i >= SPSW__LOG_N - 1) L = log1pf(-a);
+    else L = lt[i] + (fa - (float)i) * (lt[i + 1] - lt[i]);
+    return -expm1f(e * L);
+}
+
+static inline float pow_lut(const float *pt, float h)
+{
+    const float fh = h * (float)SPSW__POW_N;
+    const int i = (int)fh;
+    if (i >= SPSW__POW_N) return pt[SPSW__POW_N];
+    return pt[i] + (fh - (float)i) * (pt[i + 1] - pt[i]);
+}
+
+/* spsw__shade with the tables (the same order of operations otherwise). */
+static inline float shade_fast(const sw_cls_t *C, const spsw__tfpos_t *pos, float a, const float g[3],
+                               float e, float out[4])
+{
+    const spsw__classify_t *c = &C->cls;
+    const float *t0 = c->table + 4 * pos->i, *t1 = t0 + 4;
+    const float fr = pos->fr;
+    const float gw0 = g[0] * c->inv_spacing[0], gw1 = g[1] * c->inv_spacing[1], gw2 = g[2] * c->inv_spacing[2];
+    const float gm2 = gw0 * gw0 + gw1 * gw1 + gw2 * gw2;
+    float gm = -1.0f;
+    if (c->grad_ramp) {
+        if (!(gm2 > C->gb2)) return 0.0f; /* |g| <= g_lo: m <= 0 */
+        gm = sqrtf(gm2);
+        float m = (gm - c->g_lo) * c->g_inv;
+        if (!(m > 0.0f)) return 0.0f;
+        if (m < 1.0f) {
+            if (c->folded) {
+                a = t0[3] + fr * (t1[3] - t0[3]);
+                e = c->fold_e;
+            }
+            a *= m;
+        }
+        if (a <= 0.0f) return 0.0f;
+    }
+    if (a > 1.0f) a = 1.0f;
+    if (e != 1.0f) a = corr_alpha(C->log_tab, a, e);
+    float r = t0[0] + fr * (t1[0] - t0[0]);
+    float gg = t0[1] + fr * (t1[1] - t0[1]);
+    float b = t0[2] + fr * (t1[2] - t0[2]);
+    if (c->shade) {
+        float cr = c->ka, cg = c->ka, cb = c->ka, sr = 0.0f, sg = 0.0f, sb = 0.0f;
+        if (gm < 0.0f) gm = sqrtf(gm2);
+        if (gm > 1e-6f) {
+            const float inv = 1.0f / gm;
+            const float n0 = gw0 * inv, n1 = gw1 * inv, n2 = gw2 * inv;
+            for (int l = 0; l < c->n_lights; l++) {
+                const float d = fabsf(n0 * c->L[l][0] + n1 * c->L[l][1] + n2 * c->L[l][2]);
+                const float h = fabsf(n0 * c->Hv[l][0] + n1 * c->Hv[l][1] + n2 * c->Hv[l][2]);
+                const float sp = c->ks > 0.0f ? pow_lut(C->pow_tab, h) * c->ks : 0.0f;
+                cr += c->kd * d * c->Lc[l][0]; cg += c->kd * d * c->Lc[l][1]; cb += c->kd * d * c->Lc[l][2];
+                sr += sp * c->Lc[l][0]; sg += sp * c->Lc[l][1]; sb += sp * c->Lc[l][2];
+            }
+        }
+        r = r * cr + sr; gg = gg * cg + sg; b = b * cb + sb;
+        if (r > 1.0f) r = 1.0f;
+        if (gg > 1.0f) gg = 1.0f;
+        if (b > 1.0f) b = 1.0f;
+    }
+    out[0] = r * a; out[1] = gg * a; out[2] = b * a; out[3] = a;
+    return a;
+}
+
+/* Bilinear sample of the four corner records, classified and shaded. */
+static inline float sample(const sw_cls_t *C, const float *p00, const float *p10, const float *p01,
+                           const float *p11, float fx, float fy, float e, float out[4])
+{
+    const float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
+    const float val = w00 * p00[0] + w10 * p10[0] + w01 * p01[0] + w11 * p11[0];
+    spsw__tfpos_t pos;
+    const float a = spsw__tf_alpha(&C->cls, val, &pos);
+    if (a <= 0.0f) return 0.0f;
+    float g[3];
+    for (int c = 0; c < 3; c++) g[c] = w00 * p00[1 + c] + w10 * p10[1 + c] + w01 * p01[1 + c] + w11 * p11[1 + c];
+    if (C->exact) return spsw__shade(&C->cls, &pos, a, g, e, out);
+    return shade_fast(C, &pos, a, g, e, out);
+}
+
+/* Can a sample interpolated from corner values in [mn, mx] have opacity?
+ * (Conservative: the range is widened against rounding of the bilinear
+ * weights; NaN counts as "can".) */
+static inline int range_opaque(const sw_cls_t *C, float mn, float mx)
+{
+    if (!(mn == mn) || !(mx == mx)) return 1;
+    const spsw__classify_t *c = &C->cls;
+    const float tol = 1e-5f * (fabsf(mn) + fabsf(mx));
+    const float fa = (mn - tol - c->vmin) * c->scale, fb = (mx + tol - c->vmin) * c->scale;
+    const int last = c->entries - 1;
+    int lo, hi;
+    if (!(fa > 0.0f)) lo = 0;
+    else if (fa >= (float)last) lo = last - 1;
+    else lo = (int)fa;
+    if (!(fb > 0.0f)) hi = 0;
+    else if (fb >= (float)last) hi = last;
+    else hi = (int)fb + 1;
+    if (hi > last) hi = last;
+    return C->nz[hi + 1] - C->nz[lo] != 0;
+}
+
+/* ------------------------------------------------------------ preprocess */
 typedef struct {
     const spsw_volume_t *v;
     const spsw_factor_t *f;
-    const spsw_box_t *box;
-    spsw_plane_t *out;
-    spsw__classify_t cls;
-    int need_grad;
-    float e_const;         /* parallel: opacity exponent of every sample (1 when pre-corrected) */
-    float gb2;             /* squared gradient-magnitude activity threshold (< 0: none) */
-    float *atab;           /* pre-corrected opacity table (parallel, no gradient ramp) */
-    size_t scratch_floats;
-    int scratch_rows;
-    float **scratch;       /* per thread */
-} sw_job_t;
+    sw_slab_t *S;
+    const sw_cls_t *C;
+    const spsw_allocator_t *alloc;
+    spsw__swcache_t *cache;
+    atomic_int next;           /* next slice to build (index from k0) */
+    atomic_size_t bytes;       /* bytes appended so far */
+    size_t budget;             /* stop (overflow) above this */
+    atomic_int overflow, nomem;
+} sw_build_t;
 
-/* Cell index for a sample coordinate along an in-slice axis: clamped to the
- * box's cells and the domain's. */
-static inline int cell_of(double x, int lo, int hi, int n)
+static int grow(const spsw_allocator_t *a, void **p, size_t *cap, size_t need, size_t elem, size_t *bytes)
 {
-    int c = (int)floor(x);
-    if (c < lo) c = lo;
-    if (c > hi - 1) c = hi - 1;
-    if (c > n - 2) c = n - 2;
-    if (c < 0) c = 0;
-    return c;
+    if (need <= *cap) return 0;
+    size_t nc = *cap ? *cap : 256;
+    while (nc < need) nc *= 2;
+    void *q = spsw__alloc(a, nc * elem);
+    if (!q) return -1;
+    if (*p && *cap) memcpy(q, *p, *cap * elem);
+    spsw__free(a, *p);
+    *bytes += (nc - *cap) * elem;
+    *p = q;
+    *cap = nc;
+    return 0;
 }
 
-
-/* Fill the per-slice table of (value, gx, gy, gz) for voxels [i0,i1]x[j0,j1]
- * of slice k, and per voxel row the span [lo, hi] of "active" voxels (value
- * at or above the transfer function's leading transparent range; lo > hi:
- * none).  A cell whose four corners are all inactive interpolates a value in
- * that range, so its sample has exactly zero opacity and is skipped.
- * Gradients (central differences in index space, indices clamped to the
- * domain and, defensively, to the array) are computed only where a sample
- * can use them. */
-static void precompute(const sw_job_t *J, int k, int i0, int i1, int j0, int j1, float *tab,
-                       int *span, int *spanb)
+/* Build slice k of the slab into segment sg.  Returns 0, -1 (no memory). */
+static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, size_t *added)
 {
-    const spsw_volume_t *v = J->v;
-    const spsw_factor_t *f = J->f;
-    const int ia = f->iaxis, ja = f->jaxis, ka = f->axis;
+    const spsw_volume_t *v = B->v;
+    const sw_slab_t *S = B->S;
+    const sw_cls_t *C = B->C;
+    const int ia = S->ia, ja = S->ja, ka = S->axis;
+    const int ni = S->ci1 - S->ci0 + 2, nj = S->cj1 - S->cj0 + 2; /* voxels */
+    const int nci = ni - 1, ncj = nj - 1;
     const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
     const int oi = v->offset[ia], oj = v->offset[ja], ok = v->offset[ka];
     const int li = oi, hi_i = oi + v->dims[ia] - 1, lj = oj, hj = oj + v->dims[ja] - 1;
     const int lk = ok, hk = ok + v->dims[ka] - 1;
     const spsw_dtype_t dt = v->dtype;
-    const int w = i1 - i0 + 1, nrows = j1 - j0 + 1;
-    const float lead = J->cls.lead_thresh;
+    const size_t nv = (size_t)ni * nj;
+    float *V = (float *)scr;                       /* nv values */
+    float *G = V + nv;                             /* 3 nv gradients */
+    unsigned char *cell = (unsigned char *)(G + 3 * nv); /* nci * ncj: 1 value test passed, 2 kept */
+    unsigned char *need = cell + (size_t)nci * ncj; /* nv */
+    int *ivA = (int *)(((uintptr_t)(need + nv) + 15) & ~(uintptr_t)15); /* intervals of two voxel rows */
+    int *ivB = ivA + 3 * (ni + 1);
     const int km = k > lk ? k - 1 : lk, kp = k < hk ? k + 1 : hk;
-    for (int jj = j0; jj <= j1; jj++) {
-        const unsigned char *row = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(k - ok) * sk;
-        float *t = tab + (size_t)(jj - j0) * w * 4;
-        int lo = i1 + 1, hi = i0 - 1;
-        for (int ii = i0; ii <= i1; ii++, t += 4) {
-            const float val = spsw__load(dt, row + (ptrdiff_t)(ii - oi) * si);
-            t[0] = val;
-            if (val >= lead) {
-                if (ii < lo) lo = ii;
-                hi = ii;
-            }
-        }
-        span[2 * (jj - j0)] = lo;
-        span[2 * (jj - j0) + 1] = hi;
+    const unsigned char *base = v->data + (ptrdiff_t)(k - ok) * sk;
+    /* values */
+    for (int y = 0; y < nj; y++) {
+        const unsigned char *row = base + (ptrdiff_t)(S->cj0 + y - oj) * sj + (ptrdiff_t)(S->ci0 - oi) * si;
+        float *o = V + (size_t)y * ni;
+        if (dt == SPSW_U8 && si == 1)
+            for (int x = 0; x < ni; x++) o[x] = (float)row[x];
+        else
+            for (int x = 0; x < ni; x++) o[x] = spsw__load(dt, row + (ptrdiff_t)x * si);
     }
-    if (!J->need_grad) return;
-    for (int r = 0; r < nrows; r++) {
-        /* cells of rows r-1 and r use this row's voxels: columns of the spans
-         * of rows r-1 .. r+1, one more on each side */
-        int lo = i1 + 1, hi = i0 - 1;
-        for (int q = r - 1; q <= r + 1; q++) {
-            if (q < 0 || q >= nrows) continue;
-            if (span[2 * q] < lo) lo = span[2 * q];
-            if (span[2 * q + 1] > hi) hi = span[2 * q + 1];
+    /* value test per cell */
+    int any = 0;
+    for (int y = 0; y < ncj; y++) {
+        const float *r0 = V + (size_t)y * ni, *r1 = r0 + ni;
+        unsigned char *cr = cell + (size_t)y * nci;
+        float pmn = r0[0] < r1[0] ? r0[0] : r1[0], pmx = r0[0] < r1[0] ? r1[0] : r0[0];
+        for (int x = 0; x < nci; x++) {
+            const float a = r0[x + 1], b = r1[x + 1];
+            const float qmn = a < b ? a : b, qmx = a < b ? b : a;
+            const float mn = pmn < qmn ? pmn : qmn, mx = pmx > qmx ? pmx : qmx;
+            cr[x] = (unsigned char)range_opaque(C, mn, mx);
+            any |= cr[x];
+            pmn = qmn;
+            pmx = qmx;
         }
-        spanb[2 * r] = i1 + 1;
-        spanb[2 * r + 1] = i0 - 1;
-        if (lo > hi) continue;
-        lo = lo - 1 < i0 ? i0 : lo - 1;
-        hi = hi + 1 > i1 ? i1 : hi + 1;
-        const int jj = j0 + r;
-        const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
-        const unsigned char *row = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(k - ok) * sk;
-        const unsigned char *rjm = v->data + (ptrdiff_t)(jm - oj) * sj + (ptrdiff_t)(k - ok) * sk;
-        const unsigned char *rjp = v->data + (ptrdiff_t)(jp - oj) * sj + (ptrdiff_t)(k - ok) * sk;
-        const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
-        const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
-        float *t = tab + ((size_t)r * w + (size_t)(lo - i0)) * 4;
-        for (int ii = lo; ii <= hi; ii++, t += 4) {
-            const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
-            const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
-            t[1 + ia] = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) - spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
-            t[1 + ja] = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
-            t[1 + ka] = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
-            if (J->gb2 >= 0.0f) {
-                /* gradient-magnitude activity: a cell whose corners all have
-                 * |g| <= g_lo interpolates |g| <= g_lo (norm convexity), so its
-                 * sample's opacity is exactly 0 */
-                const float gx = t[1] * J->cls.inv_spacing[0], gy = t[2] * J->cls.inv_spacing[1],
-                            gz = t[3] * J->cls.inv_spacing[2];
-                if (gx * gx + gy * gy + gz * gz > J->gb2) {
-                    if (ii < spanb[2 * r]) spanb[2 * r] = ii;
-                    spanb[2 * r + 1] = ii;
+    }
+    if (!any) {
+        memset(cell, 0, (size_t)nci * ncj);
+    } else if (C->need_grad) {
+        /* gradients of the corners of the cells that passed */
+        memset(need, 0, nv);
+        for (int y = 0; y < ncj; y++) {
+            const unsigned char *cr = cell + (size_t)y * nci;
+            unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
+            for (int x = 0; x < nci; x++)
+                if (cr[x]) n0[x] = n0[x + 1] = n1[x] = n1[x + 1] = 1;
+        }
+        for (int y = 0; y < nj; y++) {
+            const int jj = S->cj0 + y;
+            const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
+            const unsigned char *row = base + (ptrdiff_t)(jj - oj) * sj;
+            const unsigned char *rjm = base + (ptrdiff_t)(jm - oj) * sj;
+            const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
+            const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
+            const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
+            const unsigned char *nr = need + (size_t)y * ni;
+            float *g = G + (size_t)y * ni * 3;
+            for (int x = 0; x < ni; x++) {
+                if (!nr[x]) continue;
+                const int ii = S->ci0 + x;
+                const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
+                const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
+                float *gx = g + 3 * x;
+                gx[ia] = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) - spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
+                gx[ja] = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
+                gx[ka] = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
+                if (C->gb2 >= 0.0f) {
+                    const float wx = gx[0] * C->cls.inv_spacing[0], wy = gx[1] * C->cls.inv_spacing[1],
+                                wz = gx[2] * C->cls.inv_spacing[2];
+                    need[(size_t)y * ni + x] = (wx * wx + wy * wy + wz * wz > C->gb2) ? 2 : 1;
                 }
             }
         }
+        if (C->gb2 >= 0.0f)
+            for (int y = 0; y < ncj; y++) {
+                unsigned char *cr = cell + (size_t)y * nci;
+                const unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
+                for (int x = 0; x < nci; x++)
+                    if (cr[x] && n0[x] != 2 && n0[x + 1] != 2 && n1[x] != 2 && n1[x + 1] != 2) cr[x] = 0;
+            }
+    }
+    /* pack: voxel row y holds the corners of the kept cells of rows y - 1 and y */
+    int *prev = ivA, *cur = ivB, nprev = 0;
+    uint32_t *rs = S->rowstart + (size_t)(k - S->k0) * (ncj + 1);
+    for (int y = 0; y < nj; y++) {
+        const unsigned char *ca = y > 0 ? cell + (size_t)(y - 1) * nci : NULL;
+        const unsigned char *cb = y < ncj ? cell + (size_t)y * nci : NULL;
+        int ncur = 0;
+        int x = 0;
+        while (x < nci) {
+            if (!((ca && ca[x]) || (cb && cb[x]))) { x++; continue; }
+            int x1 = x;
+            while (x1 + 1 < nci && ((ca && ca[x1 + 1]) || (cb && cb[x1 + 1]))) x1++;
+            /* voxels [x, x1 + 1] */
+            const size_t cnt = (size_t)(x1 + 2 - x);
+            if (grow(B->alloc, (void **)&sg->vox, &sg->cap_vox, sg->nvox + cnt, 4 * sizeof(float), added) < 0)
+                return -1;
+            float *o = sg->vox + 4 * sg->nvox;
+            const float *vr = V + (size_t)y * ni, *gr = G + (size_t)y * ni * 3;
+            for (int q = x; q <= x1 + 1; q++, o += 4) {
+                o[0] = vr[q];
+                if (C->need_grad) {
+                    o[1] = gr[3 * q];
+                    o[2] = gr[3 * q + 1];
+                    o[3] = gr[3 * q + 2];
+                } else {
+                    o[1] = o[2] = o[3] = 0.0f;
+                }
+            }
+            cur[3 * ncur] = x;
+            cur[3 * ncur + 1] = x1 + 1;
+            cur[3 * ncur + 2] = (int)sg->nvox;
+            ncur++;
+            sg->nvox += cnt;
+            x = x1 + 2;
+        }
+        if (y > 0) {
+            /* runs of cell row y - 1: voxels in rows y - 1 (prev) and y (cur) */
+            const int yc = y - 1;
+            rs[yc] = (uint32_t)sg->nruns;
+            int pa = 0, pb = 0;
+            x = 0;
+            while (x < nci) {
+                if (!ca[x]) { x++; continue; }
+                int x1 = x;
+                while (x1 + 1 < nci && ca[x1 + 1]) x1++;
+                while (pa < nprev && prev[3 * pa + 1] < x) pa++;
+                while (pb < ncur && cur[3 * pb + 1] < x) pb++;
+                if (grow(B->alloc, (void **)&sg->runs, &sg->cap_runs, sg->nruns + 1, sizeof(sw_run_t), added) < 0)
+                    return -1;
+                sw_run_t *rn = &sg->runs[sg->nruns++];
+                rn->c0 = S->ci0 + x;
+                rn->c1 = S->ci0 + x1;
+                rn->o0 = (uint32_t)(prev[3 * pa + 2] + (x - prev[3 * pa]));
+                rn->o1 = (uint32_t)(cur[3 * pb + 2] + (x - cur[3 * pb]));
+                x = x1 + 1;
+            }
+        }
+        int *t = prev;
+        prev = cur;
+        cur = t;
+        nprev = ncur;
+    }
+    rs[ncj] = (uint32_t)sg->nruns;
+    return 0;
+}
+
+static size_t build_scratch_bytes(const sw_slab_t *S)
+{
+    const size_t ni = (size_t)(S->ci1 - S->ci0 + 2), nj = (size_t)(S->cj1 - S->cj0 + 2);
+    return ni * nj * 16 + (ni - 1) * (nj - 1) + ni * nj + 16 + 2 * 3 * (ni + 1) * sizeof(int) + 64;
+}
+
+static void build_thread(void *arg, int t, int nt)
+{
+    (void)nt;
+    sw_build_t *B = arg;
+    sw_slab_t *S = B->S;
+    sw_seg_t *sg = &S->seg[t];
+    unsigned char *scr = B->cache->scr[t].mem;
+    const int nsl = S->k1 - S->k0;
+    for (;;) {
+        if (atomic_load(&B->overflow) || atomic_load(&B->nomem)) return;
+        const int n = atomic_fetch_add(&B->next, 1);
+        if (n >= nsl) return;
+        size_t added = 0;
+        if (build_slice(B, S->k0 + n, sg, scr, &added) < 0) {
+            atomic_store(&B->nomem, 1);
+            return;
+        }
+        S->slice_seg[n] = (uint16_t)t;
+        if (atomic_fetch_add(&B->bytes, added) + added > B->budget) atomic_store(&B->overflow, 1);
     }
 }
 
-static void sw_thread(void *arg, int t, int nt)
+static size_t seg_bytes(const sw_seg_t *s)
 {
-    sw_job_t *J = arg;
-    const spsw_factor_t *f = J->f;
-    const spsw_box_t *b = J->box;
-    spsw_plane_t *out = J->out;
+    return s->cap_runs * sizeof(sw_run_t) + s->cap_vox * 4 * sizeof(float);
+}
+
+/* Prepare slab S for the box and axis, slices [k0, k1), nseg segments;
+ * keeps the buffers S already has.  0 or -1 (no memory). */
+static int slab_setup(const spsw_allocator_t *a, sw_slab_t *S, const spsw_factor_t *f, const spsw_box_t *b,
+                      int k0, int k1, int nseg)
+{
     const int ia = f->iaxis, ja = f->jaxis, ka = f->axis;
+    S->box = *b;
+    S->axis = ka;
+    S->ia = ia;
+    S->ja = ja;
     const int ni = f->domain[ia], nj = f->domain[ja];
+    S->ci0 = b->lo[ia] < ni - 2 ? b->lo[ia] : ni - 2;
+    S->ci1 = (b->hi[ia] - 1 < ni - 2 ? b->hi[ia] - 1 : ni - 2);
+    if (S->ci1 < S->ci0) S->ci1 = S->ci0;
+    S->cj0 = b->lo[ja] < nj - 2 ? b->lo[ja] : nj - 2;
+    S->cj1 = (b->hi[ja] - 1 < nj - 2 ? b->hi[ja] - 1 : nj - 2);
+    if (S->cj1 < S->cj0) S->cj1 = S->cj0;
+    S->ncj = S->cj1 - S->cj0 + 1;
+    S->kb0 = b->lo[ka];
+    S->kb1 = b->hi[ka];
+    S->k0 = k0;
+    S->k1 = k1;
+    const size_t nsl = (size_t)(k1 - k0), nrows = nsl * (size_t)(S->ncj + 1);
+    if (nrows > S->cap_rows) {
+        spsw__free(a, S->rowstart);
+        S->cap_rows = 0;
+        S->rowstart = spsw__calloc(a, nrows, sizeof(uint32_t));
+        if (!S->rowstart) return -1;
+        S->cap_rows = nrows;
+    }
+    if (nsl > S->cap_slices) {
+        spsw__free(a, S->slice_seg);
+        S->cap_slices = 0;
+        S->slice_seg = spsw__calloc(a, nsl, sizeof(uint16_t));
+        if (!S->slice_seg) return -1;
+        S->cap_slices = nsl;
+    }
+    if (nseg > S->nseg) {
+        sw_seg_t *ns = spsw__calloc(a, (size_t)nseg, sizeof *ns);
+        if (!ns) return -1;
+        if (S->seg) memcpy(ns, S->seg, sizeof *ns * (size_t)S->nseg);
+        spsw__free(a, S->seg);
+        S->seg = ns;
+        S->nseg = nseg;
+    }
+    for (int i = 0; i < S->nseg; i++) S->seg[i].nruns = S->seg[i].nvox = 0;
+    return 0;
+}
+
+/* Preprocess slices [k0, k1) of S on the renderer's threads.  Returns 0,
+ * 1 (over budget), or SPSW_ENOMEM. */
+static int slab_build(spsw_renderer_t *r, sw_slab_t *S, const spsw_volume_t *v, const spsw_factor_t *f,
+                      const sw_cls_t *C, size_t budget)
+{
+    spsw__swcache_t *c = r->sw;
+    int nt = r->threads;
+    if (nt > S->k1 - S->k0) nt = S->k1 - S->k0;
+    if (nt < 1) nt = 1;
+    const size_t sb = build_scratch_bytes(S);
+    for (int t = 0; t < nt; t++)
+        if (!buf_need(&r->alloc, &c->scr[t], sb)) return SPSW_ENOMEM;
+    sw_build_t B;
+    memset(&B, 0, sizeof B);
+    B.v = v;
+    B.f = f;
+    B.S = S;
+    B.C = C;
+    B.alloc = &r->alloc;
+    B.cache = c;
+    B.budget = budget;
+    size_t held = 0;
+    for (int i = 0; i < S->nseg; i++) held += seg_bytes(&S->seg[i]);
+    held += S->cap_rows * sizeof(uint32_t) + S->cap_slices * sizeof(uint16_t);
+    atomic_init(&B.next, 0);
+    atomic_init(&B.bytes, held);
+    atomic_init(&B.overflow, held > budget);
+    atomic_init(&B.nomem, 0);
+    spsw__renderer_run(r, nt, build_thread, &B);
+    S->bytes = atomic_load(&B.bytes);
+    if (atomic_load(&B.nomem)) return SPSW_ENOMEM;
+    if (atomic_load(&B.overflow)) return 1;
+    return 0;
+}
+
+/* ------------------------------------------------------------ render */
+typedef struct {
+    const spsw_factor_t *f;
+    const sw_slab_t *S;
+    spsw_plane_t *out;
+    const sw_cls_t *C;
+    int *skip;             /* (out->w + 1) per row, or NULL without ERT */
+    int init_skip;
+} sw_render_t;
+
+static inline int skip_find(int *s, int u)
+{
+    while (s[u] != u) {
+        s[u] = s[s[u]];
+        u = s[u];
+    }
+    return u;
+}
+
+/* First pixel u >= lo with (u - tu) * inv_s >= X (at most hi). */
+static inline int first_at(double X, double s, double tu, double inv_s, int lo, int hi)
+{
+    double e = ceil(X * s + tu);
+    int u = e < lo ? lo : (e > hi ? hi : (int)e);
+    while (u > lo && (u - 1 - tu) * inv_s >= X) u--;
+    while (u < hi && (u - tu) * inv_s < X) u++;
+    return u;
+}
+
+static void render_thread(void *arg, int t, int nt)
+{
+    sw_render_t *R = arg;
+    const spsw_factor_t *f = R->f;
+    const sw_slab_t *S = R->S;
+    const sw_cls_t *C = R->C;
+    spsw_plane_t *out = R->out;
+    const int ia = S->ia, ja = S->ja, ka = S->axis;
+    const int ni = f->domain[ia], nj = f->domain[ja];
+    const spsw_box_t *b = &S->box;
     const int persp = f->camera.projection == SPSW_PERSPECTIVE;
-    /* this thread's rows: chunks of SW_CHUNK footprint rows, dealt round robin
-     * (results do not depend on the split: every pixel is independent) */
     const int nchunks = (out->h + SW_CHUNK - 1) / SW_CHUNK;
+    const float ert = C->cls.ert;
+    const int use_ert = R->skip != NULL;
+    const size_t sstride = (size_t)out->w + 1;
     if (t >= nchunks) return;
-    float *tab = J->scratch[t];
-    int *span = (int *)(tab + J->scratch_floats);
-    int *spanb = span + 2 * (J->scratch_rows + 2);
-    const float ert = J->cls.ert;
-    const int use_ert = ert < 1.0f;
+    if (use_ert && R->init_skip)
+        for (int ch = t; ch < nchunks; ch += nt)
+            for (int v = ch * SW_CHUNK; v < out->h && v < (ch + 1) * SW_CHUNK; v++) {
+                int *s = R->skip + (size_t)v * sstride;
+                for (int u = 0; u <= out->w; u++) s[u] = u;
+            }
     const double ek = f->eye[ka];
     const double dk_world = persp ? ((double)f->kfront - ek) * f->spacing[ka] : 0.0;
     const double inv_dk = persp ? 1.0 / fabs((double)f->kfront - ek) : 0.0;
-    const float e_par = J->e_const;
-    const int k_first = f->kstep > 0 ? b->lo[ka] : b->hi[ka] - 1;
-    const int nsl = b->hi[ka] - b->lo[ka];
+    const int nsl = S->k1 - S->k0;
     for (int n = 0; n < nsl; n++) {
-        const int k = k_first + n * f->kstep;
+        const int k = f->kstep > 0 ? S->k0 + n : S->k1 - 1 - n;
         double s, tu, tv;
         spsw_factor_slice(f, k, &s, &tu, &tv);
         int pa, pb, qa, qb;
@@ -208,86 +759,97 @@ static void sw_thread(void *arg, int t, int nt)
         spsw__owned_pixels(b->lo[ja], b->hi[ja], nj, s, tv, f->height, &qa, &qb);
         if (pa < out->x) pa = out->x;
         if (pb > out->x + out->w) pb = out->x + out->w;
+        if (qa < out->y) qa = out->y;
+        if (qb > out->y + out->h) qb = out->y + out->h;
         if (pb <= pa || qb <= qa) continue;
-        const int qa_slice = qa, qb_slice = qb;
-        for (int ch = t; ch < nchunks; ch += nt) {
-        const int vb0 = out->y + ch * SW_CHUNK, vb1 = vb0 + SW_CHUNK;
-        qa = qa_slice < vb0 ? vb0 : qa_slice;
-        qb = qb_slice > vb1 ? vb1 : qb_slice;
-        if (qb <= qa) continue;
         const double inv_s = 1.0 / s;
-        const int ic0 = cell_of((pa - tu) * inv_s, b->lo[ia], b->hi[ia], ni);
-        const int ic1 = cell_of((pb - 1 - tu) * inv_s, b->lo[ia], b->hi[ia], ni);
-        const int jc0 = cell_of((qa - tv) * inv_s, b->lo[ja], b->hi[ja], nj);
-        const int jc1 = cell_of((qb - 1 - tv) * inv_s, b->lo[ja], b->hi[ja], nj);
-        const int tw = ic1 - ic0 + 2;
-        precompute(J, k, ic0, ic1 + 1, jc0, jc1 + 1, tab, span, spanb);
-        for (int v = qa; v < qb; v++) {
-            const double y = (v - tv) * inv_s;
-            int j0 = cell_of(y, b->lo[ja], b->hi[ja], nj);
-            if (j0 < jc0) j0 = jc0; /* rounding: stay inside the precomputed region */
-            if (j0 > jc1) j0 = jc1;
-            const int r = j0 - jc0;
-            /* cells with an active corner in this pair of voxel rows */
-            int clo = span[2 * r] < span[2 * r + 2] ? span[2 * r] : span[2 * r + 2];
-            int chi = span[2 * r + 1] > span[2 * r + 3] ? span[2 * r + 1] : span[2 * r + 3];
-            if (clo > chi) continue;
-            clo -= 1;
-            if (J->gb2 >= 0.0f) {
-                const int blo = (spanb[2 * r] < spanb[2 * r + 2] ? spanb[2 * r] : spanb[2 * r + 2]) - 1;
-                const int bhi = spanb[2 * r + 1] > spanb[2 * r + 3] ? spanb[2 * r + 1] : spanb[2 * r + 3];
-                if (blo > clo) clo = blo;
-                if (bhi < chi) chi = bhi;
-                if (clo > chi) continue;
-            }
-            int ua = (int)floor(clo * s + tu), ub = (int)ceil((chi + 1) * s + tu) + 1;
-            if (ua < pa) ua = pa;
-            if (ub > pb) ub = pb;
-            if (ua >= ub) continue;
-            const float fy = (float)(y - j0);
-            const float *r0 = tab + (size_t)r * tw * 4, *r1 = r0 + (size_t)tw * 4;
-            float *px = out->rgba + (size_t)(v - out->y) * out->stride + 4 * (size_t)(ua - out->x);
-            double x = (ua - tu) * inv_s;
-            double dyw = 0;
-            if (persp) dyw = (v - f->off_v - f->eye[ja]) * f->spacing[ja];
-            for (int u = ua; u < ub; u++, px += 4, x += inv_s) {
-                if (use_ert && px[3] >= ert) continue;
-                /* x > -1, so truncation is floor where it matters; the region
-                 * [ic0, ic1] holds cell_of of the row's exact end positions
-                 * (within the box's and domain's cells), and the incremental x
-                 * may round across a cell boundary at the row's ends */
-                int i0 = (int)x;
-                if (i0 < ic0) i0 = ic0;
-                if (i0 > ic1) i0 = ic1;
-                const float fx = (float)(x - i0);
-                const float *c00 = r0 + 4 * (i0 - ic0), *c10 = c00 + 4;
-                const float *c01 = r1 + 4 * (i0 - ic0), *c11 = c01 + 4;
-                const float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
-                const float val = w00 * c00[0] + w10 * c10[0] + w01 * c01[0] + w11 * c11[0];
-                spsw__tfpos_t pos;
-                float a = spsw__tf_alpha(&J->cls, val, &pos);
-                if (a <= 0.0f) continue;
-                float g[3];
-                for (int c = 0; c < 3; c++)
-                    g[c] = w00 * c00[1 + c] + w10 * c10[1 + c] + w01 * c01[1 + c] + w11 * c11[1 + c];
-                float e;
-                if (persp) {
-                    const double dxw = (u - f->off_u - f->eye[ia]) * f->spacing[ia];
-                    e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
-                } else {
-                    e = e_par;
+        const sw_seg_t *sg = &S->seg[S->slice_seg[k - S->k0]];
+        const uint32_t *rs = S->rowstart + (size_t)(k - S->k0) * (S->ncj + 1);
+        const sw_run_t *runs = sg->runs;
+        const float *vox = sg->vox;
+        for (int ch = t; ch < nchunks; ch += nt) {
+            const int vb0 = out->y + ch * SW_CHUNK, vb1 = vb0 + SW_CHUNK;
+            const int v0 = qa < vb0 ? vb0 : qa, v1 = qb > vb1 ? vb1 : qb;
+            for (int v = v0; v < v1; v++) {
+                const double y = (v - tv) * inv_s;
+                int j = (int)y;
+                if (j < S->cj0) j = S->cj0;
+                if (j > S->cj1) j = S->cj1;
+                const uint32_t r0 = rs[j - S->cj0], r1 = rs[j - S->cj0 + 1];
+                if (r0 == r1) continue;
+                const float fy = (float)(y - j);
+                float *prow = out->rgba + (size_t)(v - out->y) * out->stride;
+                int *sk = use_ert ? R->skip + (size_t)(v - out->y) * sstride : NULL;
+                double dyw = 0;
+                if (persp) dyw = (v - f->off_v - f->eye[ja]) * f->spacing[ja];
+                for (uint32_t q = r0; q < r1; q++) {
+                    const sw_run_t *rn = &runs[q];
+                    const int ua = rn->c0 <= S->ci0 ? pa : first_at(rn->c0, s, tu, inv_s, pa, pb);
+                    const int ub = rn->c1 >= S->ci1 ? pb : first_at(rn->c1 + 1, s, tu, inv_s, pa, pb);
+                    if (ua >= ub) continue;
+                    const float *b0 = vox + 4 * (size_t)rn->o0, *b1 = vox + 4 * (size_t)rn->o1;
+                    int u = ua;
+                    if (use_ert) u = out->x + skip_find(sk, ua - out->x);
+                    while (u < ub) {
+                        float *px = prow + 4 * (size_t)(u - out->x);
+                        const double x = (u - tu) * inv_s;
+                        int i = (int)x;
+                        if (i < rn->c0) i = rn->c0;
+                        if (i > rn->c1) i = rn->c1;
+                        const float fx = (float)(x - i);
+                        const float *p00 = b0 + 4 * (size_t)(i - rn->c0), *p01 = b1 + 4 * (size_t)(i - rn->c0);
+                        float e = C->e_const;
+                        if (persp) {
+                            const double dxw = (u - f->off_u - f->eye[ia]) * f->spacing[ia];
+                            e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
+                        }
+                        float smp[4];
+                        if (sample(C, p00, p00 + 4, p01, p01 + 4, fx, fy, e, smp) > 0.0f) {
+                            const float tr = 1.0f - px[3];
+                            px[0] += tr * smp[0];
+                            px[1] += tr * smp[1];
+                            px[2] += tr * smp[2];
+                            px[3] += tr * smp[3];
+                        }
+                        if (use_ert) {
+                            const int lu = u - out->x;
+                            if (px[3] >= ert) sk[lu] = lu + 1;
+                            u = sk[lu + 1] == lu + 1 ? u + 1 : out->x + skip_find(sk, lu + 1);
+                        } else {
+                            u++;
+                        }
+                    }
                 }
-                float smp[4];
-                if (spsw__shade(&J->cls, &pos, a, g, e, smp) <= 0.0f) continue;
-                const float tr = 1.0f - px[3];
-                px[0] += tr * smp[0];
-                px[1] += tr * smp[1];
-                px[2] += tr * smp[2];
-                px[3] += tr * smp[3];
             }
         }
-        } /* chunks */
     }
+}
+
+static void slab_render(spsw_renderer_t *r, const sw_slab_t *S, const spsw_factor_t *f, spsw_plane_t *out,
+                        const sw_cls_t *C, int *skip, int init_skip)
+{
+    sw_render_t R = {f, S, out, C, skip, init_skip};
+    int nt = r->threads;
+    const int nchunks = (out->h + SW_CHUNK - 1) / SW_CHUNK;
+    if (nt > nchunks) nt = nchunks;
+    spsw__renderer_run(r, nt, render_thread, &R);
+}
+
+/* ------------------------------------------------------------ entry */
+static int key_match(const sw_slab_t *e, const spsw_volume_t *v, const spsw_tf_t *tf, const spsw_box_t *b,
+                     int axis)
+{
+    return e->vol_serial == v->serial && e->tf_serial == tf->serial && e->axis == axis &&
+           !memcmp(&e->box, b, sizeof *b);
+}
+
+static void prepare_tables(spsw_renderer_t *r)
+{
+    const float sh = r->shading.shininess;
+    if (r->pow_shininess == sh) return;
+    for (int i = 0; i <= SPSW__POW_N; i++) r->pow_tab[i] = powf((float)i / SPSW__POW_N, sh);
+    r->pow_tab[SPSW__POW_N + 1] = r->pow_tab[SPSW__POW_N];
+    r->pow_shininess = sh;
 }
 
 SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
@@ -298,51 +860,139 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     if (rc < 0) return rc;
     spsw_plane_clear(out);
     if (fp.w == 0) return SPSW_OK;
-    sw_job_t J;
-    memset(&J, 0, sizeof J);
-    J.v = vol;
-    J.f = f;
-    J.box = box;
-    J.out = out;
-    rc = spsw__classify_init(&J.cls, r->tf, &r->shading, f, r->ert);
+    spsw__swcache_t *c = r->sw;
+    sw_cls_t C;
+    memset(&C, 0, sizeof C);
+    rc = spsw__classify_init(&C.cls, r->tf, &r->shading, f, r->ert);
     if (rc < 0) return rc;
-    J.need_grad = J.cls.shade || J.cls.grad_ramp;
-    int nt = r->threads;
-    if (nt > (fp.h + SW_CHUNK - 1) / SW_CHUNK) nt = (fp.h + SW_CHUNK - 1) / SW_CHUNK;
-    /* scratch: one slice of the box plus a margin (scale <= 1 so a band never
-     * needs more voxel rows than the box has) */
-    const int bi = box->hi[f->iaxis] - box->lo[f->iaxis] + 3, bj = box->hi[f->jaxis] - box->lo[f->jaxis] + 3;
-    J.scratch_floats = (size_t)bi * (size_t)bj * 4;
-    J.scratch_rows = bj;
-    const size_t scratch_bytes = J.scratch_floats * sizeof(float) + (size_t)(bj + 2) * 4 * sizeof(int);
-    J.gb2 = -1.0f;
-    if (J.cls.grad_ramp && J.cls.g_lo > 0.0f) {
-        const float gb = J.cls.g_lo * (1.0f - 1e-4f); /* margin against rounding */
-        J.gb2 = gb * gb;
+    C.nz = r->tf->nz_prefix;
+    C.need_grad = C.cls.shade || C.cls.grad_ramp;
+    C.exact = r->exact;
+    C.gb2 = -1.0f;
+    if (C.cls.grad_ramp && C.cls.g_lo > 0.0f) {
+        const float gb = C.cls.g_lo * (1.0f - 1e-4f); /* margin against rounding */
+        C.gb2 = gb * gb;
     }
-    /* Parallel projection: every sample is one slice spacing apart. */
-    J.e_const = (float)f->sample_dist;
+    prepare_tables(r);
+    C.pow_tab = r->pow_tab;
+    C.log_tab = r->log_tab;
+    C.e_const = (float)f->sample_dist;
     if (f->camera.projection == SPSW_PARALLEL) {
-        rc = spsw__classify_fold(&J.cls, r->tf, f->sample_dist, &r->alloc, &J.atab);
-        if (rc < 0) return rc;
-        if (J.atab) J.e_const = 1.0f;
-    }
-    float *scr[256];
-    J.scratch = scr;
-    for (int t = 0; t < nt; t++) {
-        scr[t] = spsw__alloc(&r->alloc, scratch_bytes);
-        if (!scr[t]) {
-            for (int q = 0; q < t; q++) spsw__free(&r->alloc, scr[q]);
-            spsw__free(&r->alloc, J.atab);
-            spsw__renderer_error(r, "out of memory for %zu bytes of slice scratch", J.scratch_floats * 4);
+        float *fold = buf_need(&r->alloc, &c->fold, sizeof(float) * (size_t)r->tf->entries);
+        if (!fold) {
+            spsw__renderer_error(r, "out of memory for the opacity table");
             return SPSW_ENOMEM;
         }
-        if (!J.need_grad) memset(scr[t], 0, J.scratch_floats * sizeof(float));
+        spsw__classify_fold_into(&C.cls, r->tf, f->sample_dist, fold);
+        C.e_const = 1.0f;
     }
-    rc = spsw__parallel(nt, sw_thread, &J);
-    for (int t = 0; t < nt; t++) spsw__free(&r->alloc, scr[t]);
-    spsw__free(&r->alloc, J.atab);
-    return rc;
+    int *skip = NULL;
+    if (r->ert < 1.0f) {
+        skip = buf_need(&r->alloc, &c->skip, sizeof(int) * ((size_t)out->w + 1) * (size_t)out->h);
+        if (!skip) {
+            spsw__renderer_error(r, "out of memory for %d x %d opaque-pixel links", out->w + 1, out->h);
+            return SPSW_ENOMEM;
+        }
+    }
+    const int ka = f->axis;
+    c->tick++;
+    /* a kept entry? */
+    for (int i = 0; i < c->n; i++)
+        if (key_match(c->e[i], vol, r->tf, box, ka)) {
+            c->e[i]->last_use = c->tick;
+            c->hits++;
+            slab_render(r, c->e[i], f, out, &C, skip, 1);
+            return SPSW_OK;
+        }
+    const int nseg = r->threads;
+    const int known_nofit = c->nofit_vol == vol->serial && c->nofit_tf == r->tf->serial &&
+                            c->nofit_axis == ka && !memcmp(&c->nofit_box, box, sizeof *box);
+    if (r->cache_limit > 0 && !known_nofit) {
+        size_t others = cache_bytes(c);
+        sw_slab_t *S = NULL;
+        /* reuse the buffers of the least recently used entry of this box and axis, or of any
+         * entry when the table is full */
+        int reuse = -1;
+        for (int i = 0; i < c->n; i++)
+            if (c->e[i]->axis == ka && !memcmp(&c->e[i]->box, box, sizeof *box) &&
+                (reuse < 0 || c->e[i]->last_use < c->e[reuse]->last_use))
+                reuse = i;
+        if (reuse < 0 && c->n == SW_MAX_ENTRIES) {
+            reuse = 0;
+            for (int i = 1; i < c->n; i++)
+                if (c->e[i]->last_use < c->e[reuse]->last_use) reuse = i;
+        }
+        if (reuse >= 0) {
+            S = c->e[reuse];
+            others -= S->bytes;
+            c->e[reuse] = c->e[--c->n];
+        } else {
+            S = spsw__calloc(&r->alloc, 1, sizeof *S);
+            if (!S) return SPSW_ENOMEM;
+        }
+        for (;;) {
+            if (slab_setup(&r->alloc, S, f, box, box->lo[ka], box->hi[ka], nseg) < 0) {
+                slab_free(&r->alloc, S);
+                spsw__renderer_error(r, "out of memory for the preprocessed box");
+                return SPSW_ENOMEM;
+            }
+            const size_t budget = r->cache_limit > others ? r->cache_limit - others : 0;
+            rc = slab_build(r, S, vol, f, &C, budget);
+            if (rc == 1 && c->n > 0) {
+                /* over the limit with others kept: make room (least recently used first) and retry */
+                int lru = 0;
+                for (int i = 1; i < c->n; i++)
+                    if (c->e[i]->last_use < c->e[lru]->last_use) lru = i;
+                others -= c->e[lru]->bytes;
+                cache_drop(r, lru);
+                continue;
+            }
+            break;
+        }
+        if (rc == 0) {
+            S->vol_serial = vol->serial;
+            S->tf_serial = r->tf->serial;
+            S->last_use = c->tick;
+            c->e[c->n++] = S;
+            c->builds++;
+            slab_render(r, S, f, out, &C, skip, 1);
+            return SPSW_OK;
+        }
+        slab_free(&r->alloc, S);
+        if (rc < 0) {
+            spsw__renderer_error(r, "out of memory while preprocessing the box");
+            return rc;
+        }
+        /* does not fit even alone: remember, and go by slabs */
+        c->nofit_vol = vol->serial;
+        c->nofit_tf = r->tf->serial;
+        c->nofit_axis = ka;
+        c->nofit_box = *box;
+    }
+    /* slab mode: preprocess and render a few slices at a time, front to back */
+    c->slabbed++;
+    if (!c->work) {
+        c->work = spsw__calloc(&r->alloc, 1, sizeof *c->work);
+        if (!c->work) return SPSW_ENOMEM;
+    }
+    const int slab = r->threads * 2 > 16 ? r->threads * 2 : 16;
+    const int kb0 = box->lo[ka], kb1 = box->hi[ka], nsl = kb1 - kb0;
+    for (int n0 = 0; n0 < nsl; n0 += slab) {
+        const int n1 = n0 + slab < nsl ? n0 + slab : nsl;
+        const int k0 = f->kstep > 0 ? kb0 + n0 : kb1 - n1, k1 = f->kstep > 0 ? kb0 + n1 : kb1 - n0;
+        sw_slab_t *W = c->work;
+        if (slab_setup(&r->alloc, W, f, box, k0, k1, nseg) < 0) {
+            spsw__renderer_error(r, "out of memory for a slab of slices");
+            return SPSW_ENOMEM;
+        }
+        rc = slab_build(r, W, vol, f, &C, SIZE_MAX);
+        if (rc < 0) {
+            spsw__renderer_error(r, "out of memory while preprocessing a slab");
+            return rc;
+        }
+        slab_render(r, W, f, out, &C, skip, n0 == 0);
+    }
+    return SPSW_OK;
 }
 
 int spsw__check_render(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,

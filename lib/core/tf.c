@@ -26,7 +26,10 @@ SPSW_API int spsw_tf_create(spsw_tf_t **out, int entries, double vmin, double vm
     spsw_tf_t *tf = spsw__calloc(alloc, 1, sizeof *tf);
     if (!tf) return SPSW_ENOMEM;
     tf->table = spsw__calloc(alloc, (size_t)entries * 4, sizeof(float));
-    if (!tf->table) {
+    tf->nz_prefix = spsw__calloc(alloc, (size_t)entries + 1, sizeof(int));
+    if (!tf->table || !tf->nz_prefix) {
+        spsw__free(alloc, tf->table);
+        spsw__free(alloc, tf->nz_prefix);
         spsw__free(alloc, tf);
         return SPSW_ENOMEM;
     }
@@ -34,8 +37,17 @@ SPSW_API int spsw_tf_create(spsw_tf_t **out, int entries, double vmin, double vm
     tf->entries = entries;
     tf->vmin = vmin;
     tf->vmax = vmax;
+    spsw__tf_changed(tf);
     *out = tf;
     return SPSW_OK;
+}
+
+void spsw__tf_changed(spsw_tf_t *tf)
+{
+    tf->nz_prefix[0] = 0;
+    for (int e = 0; e < tf->entries; e++)
+        tf->nz_prefix[e + 1] = tf->nz_prefix[e] + (tf->table[4 * e + 3] > 0.0f);
+    tf->serial = spsw__next_serial();
 }
 
 SPSW_API void spsw_tf_destroy(spsw_tf_t *tf)
@@ -43,6 +55,7 @@ SPSW_API void spsw_tf_destroy(spsw_tf_t *tf)
     if (!tf) return;
     spsw_allocator_t a = tf->alloc;
     spsw__free(&a, tf->table);
+    spsw__free(&a, tf->nz_prefix);
     spsw__free(&a, tf);
 }
 
@@ -75,6 +88,7 @@ SPSW_API int spsw_tf_set_points(spsw_tf_t *tf, const spsw_tf_point_t *p, int n)
         o[2] = (float)(a->b + t * (b->b - a->b));
         o[3] = (float)(a->a + t * (b->a - a->a));
     }
+    spsw__tf_changed(tf);
     return SPSW_OK;
 }
 
@@ -84,6 +98,7 @@ SPSW_API int spsw_tf_set_gradient_ramp(spsw_tf_t *tf, double g_lo, double g_hi)
     if (!(g_lo == 0 && g_hi == 0) && !(g_hi > g_lo)) return SPSW_EINVAL;
     tf->g_lo = g_lo;
     tf->g_hi = g_hi;
+    spsw__tf_changed(tf);
     return SPSW_OK;
 }
 
@@ -93,6 +108,7 @@ SPSW_API int spsw_tf_set_table(spsw_tf_t *tf, const float *rgba, int entries)
     for (int i = 0; i < 4 * entries; i++)
         if (!(rgba[i] >= 0.0f && rgba[i] <= 1.0f)) return SPSW_ERANGE;
     memcpy(tf->table, rgba, sizeof(float) * 4 * (size_t)entries);
+    spsw__tf_changed(tf);
     return SPSW_OK;
 }
 
@@ -276,6 +292,13 @@ int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
     *buf = NULL;
     float *t = spsw__alloc(alloc, sizeof(float) * (size_t)c->entries);
     if (!t) return SPSW_ENOMEM;
+    spsw__classify_fold_into(c, tf, e, t);
+    *buf = t;
+    return SPSW_OK;
+}
+
+void spsw__classify_fold_into(spsw__classify_t *c, const spsw_tf_t *tf, double e, float *t)
+{
     for (int i = 0; i < c->entries; i++) {
         double a = tf->table[4 * i + 3];
         t[i] = (float)(a >= 1.0 ? 1.0 : -expm1(e * log1p(-a)));
@@ -284,6 +307,4 @@ int spsw__classify_fold(spsw__classify_t *c, const spsw_tf_t *tf, double e,
     c->astride = 1;
     c->folded = 1;
     c->fold_e = (float)e;
-    *buf = t;
-    return SPSW_OK;
 }

@@ -88,6 +88,7 @@ SPSW_API int spsw_volume_create(spsw_volume_t **out, const spsw_volume_desc_t *d
         v->strides[1] = v->strides[0] * v->dims[0];
         v->strides[2] = v->strides[1] * v->dims[1];
     }
+    v->serial = spsw__next_serial();
     *out = v;
     return SPSW_OK;
 }
@@ -105,7 +106,20 @@ SPSW_API int spsw_volume_set_data(spsw_volume_t *v, const void *data)
     if (!v || !data) return SPSW_EINVAL;
     if (v->owned) return SPSW_ESTATE;
     v->data = data;
+    v->serial = spsw__next_serial();
     return SPSW_OK;
+}
+
+SPSW_API int spsw_volume_touch(spsw_volume_t *v)
+{
+    if (!v) return SPSW_EINVAL;
+    v->serial = spsw__next_serial();
+    return SPSW_OK;
+}
+
+SPSW_API unsigned long long spsw_volume_generation(const spsw_volume_t *v)
+{
+    return v ? v->serial : 0;
 }
 
 SPSW_API int spsw_volume_get_desc(const spsw_volume_t *v, spsw_volume_desc_t *out)

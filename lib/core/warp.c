@@ -33,53 +33,139 @@ static inline void texel(const spsw_plane_t *p, int x, int y, float out[4])
     memcpy(out, p->rgba + (size_t)y * p->stride + 4 * (size_t)x, sizeof(float) * 4);
 }
 
-SPSW_API int spsw_warp_cpu(const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
-                           uint8_t *rgba8, int width, int height, size_t stride)
+typedef struct {
+    const spsw_plane_t *base;
+    double Hi[9];
+    double sx, sy;
+    float b0, b1, b2, b3;
+    uint8_t bg8[4];
+    uint8_t *rgba8;
+    int width, height;
+    size_t stride;
+} warp_job_t;
+
+/* Bilinear texel of the base plane at (u, v) relative to its origin, with
+ * u, v > -1 and u < w, v < h; texels outside the plane are transparent. */
+static inline void bilinear(const spsw_plane_t *p, float u, float v, float c[4])
+{
+    const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
+    const float fx = u - (float)x0, fy = v - (float)y0;
+    float t00[4], t10[4], t01[4], t11[4];
+    if (x0 >= 0 && y0 >= 0 && x0 + 1 < p->w && y0 + 1 < p->h) {
+        const float *a = p->rgba + (size_t)y0 * p->stride + 4 * (size_t)x0, *b = a + p->stride;
+        for (int ch = 0; ch < 4; ch++) {
+            t00[ch] = a[ch];
+            t10[ch] = a[4 + ch];
+            t01[ch] = b[ch];
+            t11[ch] = b[4 + ch];
+        }
+    } else {
+        texel(p, x0, y0, t00);
+        texel(p, x0 + 1, y0, t10);
+        texel(p, x0, y0 + 1, t01);
+        texel(p, x0 + 1, y0 + 1, t11);
+    }
+    for (int ch = 0; ch < 4; ch++)
+        c[ch] = (1 - fy) * ((1 - fx) * t00[ch] + fx * t10[ch]) + fy * ((1 - fx) * t01[ch] + fx * t11[ch]);
+}
+
+static inline void put(const warp_job_t *J, uint8_t *o, const float c[4])
+{
+    const float t = 1.0f - c[3];
+    o[0] = to8(c[0] + t * J->b0);
+    o[1] = to8(c[1] + t * J->b1);
+    o[2] = to8(c[2] + t * J->b2);
+    o[3] = to8(c[3] + t * J->b3);
+}
+
+/* Rows [h * t / nt, h * (t + 1) / nt) of the screen.  Under a parallel
+ * projection the warp is affine: base-plane coordinates are linear along a
+ * screen row, so a row costs two multiply-adds a pixel and no division;
+ * under perspective one division a pixel. */
+static void warp_rows(void *arg, int t, int nt)
+{
+    const warp_job_t *J = arg;
+    const spsw_plane_t *base = J->base;
+    const double *Hi = J->Hi;
+    const int empty = base->w == 0 || base->h == 0;
+    const int affine = Hi[6] == 0.0 && Hi[7] == 0.0;
+    const float bw = (float)base->w, bh = (float)base->h;
+    const int y0 = (int)((long long)J->height * t / nt), y1 = (int)((long long)J->height * (t + 1) / nt);
+    for (int py = y0; py < y1; py++) {
+        uint8_t *o = J->rgba8 + (size_t)py * J->stride;
+        const double Y = (py + 0.5) * J->sy;
+        if (empty || (affine && !(Hi[8] > 0 || Hi[8] < 0))) {
+            for (int px = 0; px < J->width; px++, o += 4) memcpy(o, J->bg8, 4);
+            continue;
+        }
+        if (affine) {
+            const double iw = 1.0 / Hi[8];
+            const float u0 = (float)((Hi[0] * 0.5 * J->sx + Hi[1] * Y + Hi[2]) * iw - base->x);
+            const float v0 = (float)((Hi[3] * 0.5 * J->sx + Hi[4] * Y + Hi[5]) * iw - base->y);
+            const float du = (float)(Hi[0] * J->sx * iw), dv = (float)(Hi[3] * J->sx * iw);
+            for (int px = 0; px < J->width; px++, o += 4) {
+                const float u = u0 + (float)px * du, v = v0 + (float)px * dv;
+                if (u > -1.0f && v > -1.0f && u < bw && v < bh) {
+                    float c[4];
+                    bilinear(base, u, v, c);
+                    put(J, o, c);
+                } else {
+                    memcpy(o, J->bg8, 4);
+                }
+            }
+        } else {
+            for (int px = 0; px < J->width; px++, o += 4) {
+                const double X = (px + 0.5) * J->sx;
+                const double w = Hi[6] * X + Hi[7] * Y + Hi[8];
+                if (w > 0 || w < 0) {
+                    const double iw = 1.0 / w;
+                    const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
+                    const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
+                    if (u > -1.0 && v > -1.0 && u < base->w && v < base->h) {
+                        float c[4];
+                        bilinear(base, (float)u, (float)v, c);
+                        put(J, o, c);
+                        continue;
+                    }
+                }
+                memcpy(o, J->bg8, 4);
+            }
+        }
+    }
+}
+
+int spsw__warp(spsw_renderer_t *r, const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
+               uint8_t *rgba8, int width, int height, size_t stride)
 {
     if (!f || !base || !rgba8 || width < 1 || height < 1 || stride < 4 * (size_t)width) return SPSW_EINVAL;
     if (base->w < 0 || base->h < 0 || (base->w > 0 && base->h > 0 && (!base->rgba || base->stride < 4 * (size_t)base->w)))
         return SPSW_EINVAL;
-    double Hi[9];
-    if (invert3(f->warp, Hi) < 0) return SPSW_EINVAL;
+    warp_job_t J;
+    memset(&J, 0, sizeof J);
+    if (invert3(f->warp, J.Hi) < 0) return SPSW_EINVAL;
     /* the warp maps the camera's screen; scale if the output size differs */
-    const double sx = f->camera.width > 0 ? (double)f->camera.width / width : 1.0;
-    const double sy = f->camera.height > 0 ? (double)f->camera.height / height : 1.0;
-    const float b0 = bg ? bg[0] * bg[3] : 0, b1 = bg ? bg[1] * bg[3] : 0, b2 = bg ? bg[2] * bg[3] : 0,
-                b3 = bg ? bg[3] : 0;
-    const int empty = base->w == 0 || base->h == 0;
-    for (int py = 0; py < height; py++) {
-        uint8_t *o = rgba8 + (size_t)py * stride;
-        const double Y = (py + 0.5) * sy;
-        for (int px = 0; px < width; px++, o += 4) {
-            float c[4] = {0, 0, 0, 0};
-            if (!empty) {
-                const double X = (px + 0.5) * sx;
-                double w = Hi[6] * X + Hi[7] * Y + Hi[8];
-                if (w > 0 || w < 0) {
-                    double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) / w - base->x;
-                    double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) / w - base->y;
-                    if (u > -1.0 && v > -1.0 && u < base->w && v < base->h) {
-                        int x0 = (int)floor(u), y0 = (int)floor(v);
-                        float fx = (float)(u - x0), fy = (float)(v - y0);
-                        float t00[4], t10[4], t01[4], t11[4];
-                        texel(base, x0, y0, t00);
-                        texel(base, x0 + 1, y0, t10);
-                        texel(base, x0, y0 + 1, t01);
-                        texel(base, x0 + 1, y0 + 1, t11);
-                        for (int ch = 0; ch < 4; ch++)
-                            c[ch] = (1 - fy) * ((1 - fx) * t00[ch] + fx * t10[ch]) +
-                                    fy * ((1 - fx) * t01[ch] + fx * t11[ch]);
-                    }
-                }
-            }
-            const float t = 1.0f - c[3];
-            o[0] = to8(c[0] + t * b0);
-            o[1] = to8(c[1] + t * b1);
-            o[2] = to8(c[2] + t * b2);
-            o[3] = to8(c[3] + t * b3);
-        }
-    }
+    J.sx = f->camera.width > 0 ? (double)f->camera.width / width : 1.0;
+    J.sy = f->camera.height > 0 ? (double)f->camera.height / height : 1.0;
+    J.b0 = bg ? bg[0] * bg[3] : 0;
+    J.b1 = bg ? bg[1] * bg[3] : 0;
+    J.b2 = bg ? bg[2] * bg[3] : 0;
+    J.b3 = bg ? bg[3] : 0;
+    const float zero[4] = {0, 0, 0, 0};
+    put(&J, J.bg8, zero);
+    J.base = base;
+    J.rgba8 = rgba8;
+    J.width = width;
+    J.height = height;
+    J.stride = stride;
+    if (r) spsw__renderer_run(r, r->threads > height ? height : r->threads, warp_rows, &J);
+    else warp_rows(&J, 0, 1);
     return SPSW_OK;
+}
+
+SPSW_API int spsw_warp_cpu(const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
+                           uint8_t *rgba8, int width, int height, size_t stride)
+{
+    return spsw__warp(NULL, f, base, bg, rgba8, width, height, stride);
 }
 
 SPSW_API int spsw_plane_to_rgba8(const spsw_plane_t *s, const float bg[4], uint8_t *rgba8, int width,

@@ -753,7 +753,11 @@ static void test_render_errors(void **state)
     assert_int_equal(spsw_raycast_box(r, v, &f, &b, 0.0f, &pl), SPSW_EINVAL);
     assert_int_equal(spsw_renderer_set_ert(r, 0.0f), SPSW_EINVAL);
     assert_int_equal(spsw_renderer_set_ert(r, 1.5f), SPSW_EINVAL);
-    assert_int_equal(spsw_renderer_set_threads(r, 0), SPSW_EINVAL);
+    assert_int_equal(spsw_renderer_set_threads(r, -1), SPSW_EINVAL);
+    assert_int_equal(spsw_renderer_set_threads(r, 257), SPSW_EINVAL);
+    assert_int_equal(spsw_renderer_set_threads(r, 0), SPSW_OK); /* every online processor */
+    assert_true(spsw_renderer_get_threads(r) >= 1);
+    assert_int_equal(spsw_renderer_set_threads(r, 1), SPSW_OK);
     /* a block volume lacking its ghost voxels */
     uint8_t blk[8 * 16 * 16] = {0};
     spsw_volume_desc_t d;
