@@ -260,8 +260,9 @@ SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char
  * nodes, a decomposition with a gap or overlap or a halo thinner than the
  * ghost range ([lo-1, hi+1] of the owned box, clipped to the domain).
  * block must outlive the node; a new time step is spsw_volume_set_data on
- * it between polls (frames render whatever it points at when their camera
- * arrives).  Errors as spsw_node_create, SPSW_EINVAL (owned not inside block).
+ * it between polls, or the same array rewritten in place (frames render
+ * whatever it holds when their camera arrives: the node's renderer keeps no
+ * preprocessed form of the block across frames).  Errors as spsw_node_create, SPSW_EINVAL (owned not inside block).
  */
 SPSW_API int spsw_node_create_insitu(spsw_node_t **out, const spsw_node_opts_t *o,
                                      const spsw_volume_t *block, const spsw_box_t *owned, char *err,
@@ -334,7 +335,9 @@ SPSW_API void spsw_insitu_destroy(spsw_insitu_t *in);
 /**
  * Call once per time step on every rank, with the same step numbers on all
  * ranks (increasing), after the block (halo included) holds step `step`.
- * data: the array of this step (same layout), or NULL for the same pointer.
+ * data: the array of this step (same layout), or NULL for the same pointer
+ * (written in place).  Either way the step is a new data generation
+ * (spsw_volume_touch): nothing preprocessed for an earlier step is used.
  * The data must not change until the next call.  Renders the block when a
  * frame was scheduled for this step (the first step >= the server's AT_STEP),
  * handles messages and merges without waiting for peers, and never waits on

@@ -283,6 +283,21 @@ typedef struct {
     const float *pow_tab, *log_tab;
 } sw_cls_t;
 
+/* exp(x) for x <= 0, relative error about 2e-7: 2^n by the exponent bits,
+ * 2^f for f in [-0.5, 0.5] by a degree-6 polynomial. */
+static inline float exp_neg(float x)
+{
+    if (!(x > -87.0f)) return 0.0f;
+    const float t = x * 1.44269504f;
+    const int n = (int)(t - 0.5f); /* t <= 0: rounds to nearest */
+    const float f = (t - (float)n) * 0.693147181f;
+    const float p = 1.0f + f * (1.0f + f * (0.5f + f * (1.0f / 6 + f * (1.0f / 24 + f * (1.0f / 120 + f * (1.0f / 720))))));
+    union { float f; int32_t i; } sc;
+    sc.i = (n + 127) << 23;
+    return p * sc.f;
+}
+
+/* 1 - (1 - a)^e: log(1 - a) from the table (exactly near a = 1), then exp. */
 static inline float corr_alpha(const float *lt, float a, float e)
 {
     if (a >= 1.0f) return 1.0f;
@@ -291,7 +306,7 @@ static inline float corr_alpha(const float *lt, float a, float e)
     float L;
     if (i >= SPSW__LOG_N - 1) L = log1pf(-a);
     else L = lt[i] + (fa - (float)i) * (lt[i + 1] - lt[i]);
-    return -expm1f(e * L);
+    return 1.0f - exp_neg(e * L);
 }
 
 static inline float pow_lut(const float *pt, float h)

@@ -255,10 +255,10 @@ SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data
     if (!in) return SPSW_EINVAL;
     if (in->have_cur && step <= in->cur) return SPSW_EINVAL; /* steps must increase */
     double t0 = spsw__now_ms();
-    if (data) {
-        int rc = spsw_volume_set_data(in->vol, (const uint8_t *)data + in->clip_off);
-        if (rc) return rc;
-    }
+    /* a new step is new data, whether in a new array or written in place */
+    int src = data ? spsw_volume_set_data(in->vol, (const uint8_t *)data + in->clip_off)
+                   : spsw_volume_touch(in->vol);
+    if (src) return src;
     in->prev = in->cur;
     in->have_prev = in->have_cur;
     in->cur = step;

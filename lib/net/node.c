@@ -320,6 +320,9 @@ static int become_ready(spsw_node_t *n)
 {
     int rc = spsw_renderer_create(&n->r, n_al(n));
     if (!rc) rc = spsw_renderer_set_threads(n->r, n->threads);
+    /* a borrowed in-situ block may be rewritten in place at any time (its
+     * owner need not tell): preprocess it every frame, keep nothing */
+    if (!rc && n->insitu) rc = spsw_renderer_set_cache_limit(n->r, 0);
     if (rc) return nfail(n, rc, "cannot create the renderer: %s", spsw_strerror(rc));
     n->state = ST_READY;
     n->w.len = 0;

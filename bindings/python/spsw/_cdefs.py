@@ -8,7 +8,8 @@ every struct size and field offset with what the C compiler says.
 
 import ctypes
 from ctypes import (CFUNCTYPE, POINTER, Structure, c_char, c_char_p, c_double, c_float, c_int,
-                    c_long, c_size_t, c_ssize_t, c_uint8, c_uint32, c_uint64, c_void_p)
+                    c_long, c_size_t, c_ssize_t, c_uint8, c_uint32, c_uint64, c_ulong, c_ulonglong,
+                    c_void_p)
 
 # --------------------------------------------------------------------------- structs
 #: Bytes of slack behind every struct the library fills for us (stats, infos,
@@ -130,6 +131,11 @@ class RenderOpts(Structure):
                 ("warp_user", c_void_p)]
 
 
+class CacheInfo(Structure):
+    _fields_ = [("bytes", c_size_t), ("voxels", c_size_t), ("runs", c_size_t), ("entries", c_int),
+                ("builds", c_ulong), ("hits", c_ulong), ("slabbed", c_ulong)]
+
+
 class Stats(Structure):
     _fields_ = [("factor_ms", c_double), ("render_ms", c_double),
                 ("composite_ms", c_double), ("warp_ms", c_double), ("total_ms", c_double),
@@ -197,6 +203,8 @@ CORE_API = {
     "spsw_volume_create": (c_int, [POINTER(VolumeP), POINTER(VolumeDesc), AllocP], PLAIN),
     "spsw_volume_destroy": (None, [VolumeP], None),
     "spsw_volume_set_data": (c_int, [VolumeP, c_void_p], PLAIN),
+    "spsw_volume_touch": (c_int, [VolumeP], PLAIN),
+    "spsw_volume_generation": (c_ulonglong, [VolumeP], None),
     "spsw_volume_get_desc": (c_int, [VolumeP, POINTER(VolumeDesc)], PLAIN),
     "spsw_volume_minmax": (c_int, [VolumeP, POINTER(c_double), POINTER(c_double)], PLAIN),
     "spsw_volume_copy_region": (c_int, [VolumeP, _int3, _int3, c_void_p, c_size_t], PLAIN),
@@ -249,6 +257,10 @@ CORE_API = {
     "spsw_renderer_set_shading": (c_int, [RendererP, POINTER(Shading)], RENDERER),
     "spsw_renderer_set_ert": (c_int, [RendererP, c_float], RENDERER),
     "spsw_renderer_set_threads": (c_int, [RendererP, c_int], RENDERER),
+    "spsw_renderer_get_threads": (c_int, [RendererP], None),
+    "spsw_renderer_set_cache_limit": (c_int, [RendererP, c_size_t], RENDERER),
+    "spsw_renderer_get_cache_info": (c_int, [RendererP, POINTER(CacheInfo)], RENDERER),
+    "spsw_renderer_set_exact": (c_int, [RendererP, c_int], RENDERER),
     "spsw_renderer_errmsg": (c_char_p, [RendererP], None),
     "spsw_box_footprint": (c_int, [_fP, POINTER(BoxStruct), POINTER(Rect)], PLAIN),
     "spsw_render_box": (c_int, [RendererP, VolumeP, _fP, POINTER(BoxStruct), _plP], RENDERER),

@@ -1,0 +1,289 @@
+/* The shear-warp kernel's caches and tables: a kept (preprocessed) box,
+ * slabs preprocessed per frame, any thread count and any cache limit give
+ * the same pixels; a new data or transfer-function generation is never
+ * rendered from an older one's preprocessed form; the tabulated
+ * per-sample arithmetic stays within two 8-bit levels of the exact one. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "spsw.h"
+#include "testutil.h"
+
+/* VolPack's example classification (the benchmark's): opacity ramp 0..24 in
+ * value times a gradient-magnitude ramp 5..20. */
+static spsw_tf_t *ramp_tf(void)
+{
+    spsw_tf_t *tf = NULL;
+    assert_int_equal(spsw_tf_create(&tf, 256, 0.0, 255.0, NULL), 0);
+    const spsw_tf_point_t p[] = {{0, 1, 1, 1, 0}, {24, 1, 1, 1, 1}, {255, 1, 1, 1, 1}};
+    assert_int_equal(spsw_tf_set_points(tf, p, 3), 0);
+    assert_int_equal(spsw_tf_set_gradient_ramp(tf, 5.0, 20.0), 0);
+    return tf;
+}
+
+static void view(spsw_factor_t *f, const spsw_volume_t *v, double az, double el, int persp)
+{
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(v, &d);
+    spsw_camera_t cam;
+    const double sp[3] = {1, 1, 1};
+    assert_int_equal(spsw_camera_orbit(&cam, d.domain, sp, az, el, 0, persp ? 30 : 0, 96, 96), 0);
+    assert_int_equal(spsw_factor_compute(f, &cam, d.domain, d.spacing), 0);
+}
+
+static spsw_renderer_t *renderer(const spsw_tf_t *tf, float ert, int threads, size_t limit)
+{
+    spsw_renderer_t *r = NULL;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
+    assert_int_equal(spsw_renderer_set_ert(r, ert), 0);
+    assert_int_equal(spsw_renderer_set_threads(r, threads), 0);
+    assert_int_equal(spsw_renderer_set_cache_limit(r, limit), 0);
+    return r;
+}
+
+/* kept box == slabs == threads, bit for bit, for a volume and tf */
+static void same_pixels(const spsw_volume_t *v, const spsw_tf_t *tf, const char *name)
+{
+    const double views[][2] = {{0, 0}, {35, 20}, {100, -40}, {200, 70}, {290, 10}};
+    const int nv = tu_quick() ? 2 : 5;
+    for (int persp = 0; persp < 2; persp++)
+        for (int e = 0; e < 2; e++) {
+            const float ert = e ? 0.95f : 1.0f;
+            spsw_renderer_t *kept = renderer(tf, ert, 1, SPSW_CACHE_DEFAULT_BYTES);
+            spsw_renderer_t *slab = renderer(tf, ert, 1, 0);
+            spsw_renderer_t *tiny = renderer(tf, ert, 3, 4096);
+            for (int q = 0; q < nv; q++) {
+                spsw_factor_t f;
+                view(&f, v, views[q][0], views[q][1], persp);
+                for (int n = 1; n <= 3; n += 2) {
+                    spsw_plane_t a, a2, b, c;
+                    tu_render_plane(kept, v, &f, n, 0, 0, &a);  /* builds */
+                    tu_render_plane(kept, v, &f, n, 0, 0, &a2); /* from the kept boxes */
+                    tu_render_plane(slab, v, &f, n, 0, 0, &b);
+                    tu_render_plane(tiny, v, &f, n, 0, 0, &c);
+                    const double d1 = tu_plane_maxdiff(&a, &a2), d2 = tu_plane_maxdiff(&a, &b),
+                                 d3 = tu_plane_maxdiff(&a, &c);
+                    if (d1 != 0 || d2 != 0 || d3 != 0)
+                        printf("%s view %d persp %d ert %.2f n %d: kept/again %g kept/slabs %g kept/3 threads %g\n",
+                               name, q, persp, ert, n, d1, d2, d3);
+                    assert_true(d1 == 0 && d2 == 0 && d3 == 0);
+                    assert_true(tu_plane_sum_alpha(&a) > 1.0);
+                    spsw_plane_free(&a, NULL);
+                    spsw_plane_free(&a2, NULL);
+                    spsw_plane_free(&b, NULL);
+                    spsw_plane_free(&c, NULL);
+                }
+            }
+            spsw_cache_info_t ki, si, ti;
+            assert_int_equal(spsw_renderer_get_cache_info(kept, &ki), 0);
+            assert_int_equal(spsw_renderer_get_cache_info(slab, &si), 0);
+            assert_int_equal(spsw_renderer_get_cache_info(tiny, &ti), 0);
+            assert_true(ki.builds >= 1 && ki.hits >= (unsigned long)nv * 4 && ki.slabbed == 0);
+            assert_true(ki.bytes > 0 && ki.voxels > 0 && ki.runs > 0);
+            assert_true(si.builds == 0 && si.hits == 0 && si.slabbed == (unsigned long)nv * 4 && si.bytes == 0);
+            assert_true(ti.slabbed > 0 && ti.bytes <= 4096);
+            spsw_renderer_destroy(kept);
+            spsw_renderer_destroy(slab);
+            spsw_renderer_destroy(tiny);
+        }
+}
+
+static void test_cache_slabs_threads_same(void **state)
+{
+    (void)state;
+    spsw_volume_t *ml = NULL, *blobs = NULL;
+    assert_int_equal(spsw_volume_synthetic(&ml, "marschner-lobb", 33, NULL), 0);
+    assert_int_equal(spsw_volume_synthetic(&blobs, "blobs", 48, NULL), 0);
+    spsw_tf_t *tml = tu_default_tf(ml), *tb = tu_default_tf(blobs), *tr = ramp_tf();
+    same_pixels(ml, tml, "marschner-lobb");
+    same_pixels(blobs, tb, "blobs");
+    same_pixels(blobs, tr, "blobs, gradient ramp");
+    spsw_volume_t *brain = tu_brain();
+    if (brain) {
+        same_pixels(brain, tr, "brainsmall, gradient ramp");
+        spsw_volume_destroy(brain);
+    } else {
+        printf("brainsmall.den not found at %s: real-data part skipped\n", BRAIN_PATH);
+    }
+    spsw_tf_destroy(tml);
+    spsw_tf_destroy(tb);
+    spsw_tf_destroy(tr);
+    spsw_volume_destroy(ml);
+    spsw_volume_destroy(blobs);
+}
+
+/* Modify the array in place, touch, render: the image is a fresh volume's. */
+static void test_generations(void **state)
+{
+    (void)state;
+    spsw_volume_t *src = NULL;
+    assert_int_equal(spsw_volume_synthetic(&src, "blobs", 40, NULL), 0);
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(src, &d);
+    const size_t n = (size_t)d.dims[0] * d.dims[1] * d.dims[2];
+    uint8_t *arr = malloc(n), *arr2 = malloc(n);
+    assert_non_null(arr);
+    assert_non_null(arr2);
+    memcpy(arr, d.data, n);
+    spsw_volume_desc_t bd = d;
+    bd.data = arr;
+    bd.copy = 0;
+    spsw_volume_t *v = NULL;
+    assert_int_equal(spsw_volume_create(&v, &bd, NULL), 0);
+    spsw_tf_t *tf = ramp_tf();
+    spsw_renderer_t *r = renderer(tf, 1.0f, 1, SPSW_CACHE_DEFAULT_BYTES);
+    spsw_shading_t sh;
+    spsw_shading_default(&sh);
+    sh.enabled = 1;
+    assert_int_equal(spsw_renderer_set_shading(r, &sh), 0);
+    spsw_factor_t f;
+    view(&f, v, 30, 25, 0);
+    spsw_plane_t p0, p1, ref;
+    const unsigned long long g0 = spsw_volume_generation(v);
+    tu_render_plane(r, v, &f, 2, 0, 0, &p0);
+    /* the simulation writes its next step into the same array: shift by 3 voxels along x */
+    for (size_t i = 0; i < n; i++) arr[i] = (i % (size_t)d.dims[0]) >= 3 ? ((const uint8_t *)d.data)[i - 3] : 0;
+    assert_int_equal(spsw_volume_touch(v), 0);
+    assert_true(spsw_volume_generation(v) != g0);
+    tu_render_plane(r, v, &f, 2, 0, 0, &p1);
+    /* a fresh volume and a fresh renderer on a copy of the new data */
+    memcpy(arr2, arr, n);
+    bd.data = arr2;
+    spsw_volume_t *fresh = NULL;
+    assert_int_equal(spsw_volume_create(&fresh, &bd, NULL), 0);
+    spsw_renderer_t *r2 = renderer(tf, 1.0f, 1, SPSW_CACHE_DEFAULT_BYTES);
+    assert_int_equal(spsw_renderer_set_shading(r2, &sh), 0);
+    tu_render_plane(r2, fresh, &f, 2, 0, 0, &ref);
+    assert_true(tu_plane_maxdiff(&p0, &p1) > 0.01);
+    assert_true(tu_plane_maxdiff(&p1, &ref) == 0);
+    spsw_plane_free(&p1, NULL);
+    spsw_plane_free(&ref, NULL);
+    /* set_data to another array starts a generation too */
+    const unsigned long long g1 = spsw_volume_generation(v);
+    assert_int_equal(spsw_volume_set_data(v, d.data), 0);
+    assert_true(spsw_volume_generation(v) != g1);
+    tu_render_plane(r, v, &f, 2, 0, 0, &p1);
+    assert_true(tu_plane_maxdiff(&p0, &p1) == 0);
+    spsw_plane_free(&p1, NULL);
+    /* changing the transfer function in place: as a fresh renderer renders it */
+    const spsw_tf_point_t p[] = {{0, 1, 0.5f, 0.2f, 0}, {60, 1, 0.5f, 0.2f, 0}, {120, 1, 1, 1, 0.6f}};
+    assert_int_equal(spsw_tf_set_points(tf, p, 3), 0);
+    tu_render_plane(r, v, &f, 2, 0, 0, &p1);
+    spsw_renderer_t *r3 = renderer(tf, 1.0f, 1, SPSW_CACHE_DEFAULT_BYTES);
+    assert_int_equal(spsw_renderer_set_shading(r3, &sh), 0);
+    tu_render_plane(r3, v, &f, 2, 0, 0, &ref);
+    assert_true(tu_plane_maxdiff(&p0, &p1) > 0.01);
+    assert_true(tu_plane_maxdiff(&p1, &ref) == 0);
+    spsw_cache_info_t ci;
+    spsw_renderer_get_cache_info(r, &ci);
+    assert_true(ci.builds >= 4);
+    assert_int_equal(spsw_volume_touch(NULL), SPSW_EINVAL);
+    assert_true(spsw_volume_generation(NULL) == 0);
+    spsw_plane_free(&p0, NULL);
+    spsw_plane_free(&p1, NULL);
+    spsw_plane_free(&ref, NULL);
+    spsw_renderer_destroy(r);
+    spsw_renderer_destroy(r2);
+    spsw_renderer_destroy(r3);
+    spsw_volume_destroy(v);
+    spsw_volume_destroy(fresh);
+    spsw_volume_destroy(src);
+    spsw_tf_destroy(tf);
+    free(arr);
+    free(arr2);
+}
+
+/* Tables against powf/expm1f/log1pf: the 8-bit image moves by <= 2 levels. */
+static int exact_vs_tables(const spsw_volume_t *v, const spsw_tf_t *tf, int persp, const char *name)
+{
+    spsw_shading_t sh;
+    spsw_shading_default(&sh);
+    sh.enabled = 1;
+    sh.ambient = 0.18f;
+    sh.diffuse = 0.35f;
+    sh.specular = 0.39f;
+    sh.shininess = 10.0f;
+    int worst = 0;
+    spsw_renderer_t *a = renderer(tf, 0.95f, 1, SPSW_CACHE_DEFAULT_BYTES);
+    spsw_renderer_t *b = renderer(tf, 0.95f, 1, SPSW_CACHE_DEFAULT_BYTES);
+    assert_int_equal(spsw_renderer_set_shading(a, &sh), 0);
+    assert_int_equal(spsw_renderer_set_shading(b, &sh), 0);
+    assert_int_equal(spsw_renderer_set_exact(b, 1), 0);
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(v, &d);
+    const int W = 160;
+    uint8_t *ia = malloc(4 * W * W), *ib = malloc(4 * W * W);
+    assert_non_null(ia);
+    assert_non_null(ib);
+    spsw_render_opts_t o;
+    spsw_render_opts_default(&o);
+    for (int q = 0; q < (tu_quick() ? 2 : 6); q++) {
+        spsw_camera_t cam;
+        assert_int_equal(spsw_camera_orbit(&cam, d.domain, d.spacing, q * 37.0, 20.0, 0, persp ? 30 : 0, W, W), 0);
+        assert_int_equal(spsw_render_image(a, v, &cam, &o, ia, 4 * W, NULL), 0);
+        assert_int_equal(spsw_render_image(b, v, &cam, &o, ib, 4 * W, NULL), 0);
+        int m = tu_rgba_maxdiff(ia, ib, 4 * (size_t)W * W);
+        if (m > worst) worst = m;
+    }
+    printf("%s, %s: tables vs exact, worst 8-bit difference %d\n", name, persp ? "perspective" : "parallel", worst);
+    assert_true(worst <= 2);
+    free(ia);
+    free(ib);
+    spsw_renderer_destroy(a);
+    spsw_renderer_destroy(b);
+    return worst;
+}
+
+static void test_tables_within_two_levels(void **state)
+{
+    (void)state;
+    spsw_volume_t *blobs = NULL;
+    assert_int_equal(spsw_volume_synthetic(&blobs, "blobs", 64, NULL), 0);
+    spsw_tf_t *tr = ramp_tf();
+    for (int persp = 0; persp < 2; persp++) exact_vs_tables(blobs, tr, persp, "blobs 64");
+    spsw_volume_t *brain = tu_brain();
+    if (brain) {
+        for (int persp = 0; persp < 2; persp++) exact_vs_tables(brain, tr, persp, "brainsmall");
+        spsw_volume_destroy(brain);
+    } else {
+        printf("brainsmall.den not found at %s: real-data part skipped\n", BRAIN_PATH);
+    }
+    spsw_tf_destroy(tr);
+    spsw_volume_destroy(blobs);
+}
+
+static void test_api_errors(void **state)
+{
+    (void)state;
+    assert_int_equal(spsw_renderer_set_cache_limit(NULL, 0), SPSW_EINVAL);
+    assert_int_equal(spsw_renderer_get_cache_info(NULL, NULL), SPSW_EINVAL);
+    assert_int_equal(spsw_renderer_set_exact(NULL, 1), SPSW_EINVAL);
+    assert_int_equal(spsw_renderer_get_threads(NULL), 0);
+    spsw_renderer_t *r = NULL;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    assert_int_equal(spsw_renderer_get_cache_info(r, NULL), SPSW_EINVAL);
+    spsw_cache_info_t ci;
+    assert_int_equal(spsw_renderer_get_cache_info(r, &ci), 0);
+    assert_true(ci.entries == 0 && ci.bytes == 0 && ci.builds == 0);
+    assert_int_equal(spsw_renderer_get_threads(r), 1);
+    spsw_renderer_destroy(r);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_api_errors),
+        cmocka_unit_test(test_cache_slabs_threads_same),
+        cmocka_unit_test(test_generations),
+        cmocka_unit_test(test_tables_within_two_levels),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
