@@ -177,6 +177,15 @@ static void emit(const char *method, const char *vol, const int dims[3], int siz
     bench_emit(stdout, &r, &s);
 }
 
+static void emit_t(const char *method, const char *vol, const int dims[3], int size, int threads, const char *metric,
+                   const char *unit, double *v, int n, const char *extra)
+{
+    bench_rec_t r = {"volpack", method, vol, {dims[0], dims[1], dims[2]}, size, 1, threads, metric, unit, extra};
+    bench_stat_t s;
+    bench_stat(v, n, &s);
+    bench_emit(stdout, &r, &s);
+}
+
 int main(int argc, char **argv)
 {
     const char *volname = NULL, *den = "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den", *images = NULL;
@@ -285,6 +294,78 @@ int main(int argc, char **argv)
              frames < views ? frames : views, views, warmup, (double)BENCH_ERT);
     emit("spsw", volname, d.dims, size, "frame", ts, frames, extra);
     emit("spsw", volname, d.dims, size, "frame_cpu", cs, frames, extra);
+
+    /* what the renderer keeps for this volume after the rotation (all principal axes seen) */
+    {
+        spsw_cache_info_t ci;
+        spsw_renderer_get_cache_info(r, &ci);
+        double b = (double)ci.bytes, vx = (double)ci.voxels, per = ci.voxels ? b / vx : 0.0;
+        snprintf(extra, sizeof extra, "\"entries\": %d, \"runs\": %zu, \"volume_voxels\": %zu, \"builds\": %lu, "
+                 "\"hits\": %lu, \"how\": \"spsw_renderer_get_cache_info after the per-frame rotation\"",
+                 ci.entries, ci.runs, n, ci.builds, ci.hits);
+        emit_t("spsw", volname, d.dims, size, 1, "cache_bytes", "bytes", &b, 1, extra);
+        emit_t("spsw", volname, d.dims, size, 1, "cache_voxels", "voxels", &vx, 1, extra);
+        emit_t("spsw", volname, d.dims, size, 1, "cache_bytes_per_kept_voxel", "bytes", &per, 1, extra);
+    }
+
+    /* (a2) the same frames with 2 threads (wall clock: thread scaling), and
+     * (a3) perspective (30 degrees, the same orbit), one thread, CPU time */
+    {
+        spsw_renderer_t *r2 = NULL;
+        if (spsw_renderer_create(&r2, NULL) < 0) goto out;
+        spsw_renderer_set_tf(r2, tf);
+        spsw_renderer_set_shading(r2, &sh);
+        spsw_renderer_set_ert(r2, BENCH_ERT);
+        spsw_renderer_set_threads(r2, 2);
+        double *t1 = calloc((size_t)frames, sizeof *t1), *t2 = calloc((size_t)frames, sizeof *t2);
+        double *tp = calloc((size_t)frames, sizeof *tp), *tq = calloc((size_t)frames, sizeof *tq);
+        int ok = t1 && t2 && tp && tq;
+        for (int k = -warmup; ok && k < frames; k++) {
+            int view = bench_view_index(k < 0 ? frames + k : k, frames, views);
+            spsw_camera_t cam, pc;
+            if (bench_camera(&cam, vol, view, views, size, size) < 0) { ok = 0; break; }
+            spsw_volume_desc_t vd;
+            spsw_volume_get_desc(vol, &vd);
+            if (spsw_camera_orbit(&pc, vd.domain, vd.spacing, 360.0 * view / views, 20.0, 0.0, 30.0, size, size) < 0) {
+                ok = 0;
+                break;
+            }
+            double a = bench_now_ms();
+            ok = spsw_render_image(r, vol, &cam, &ro, px, 4 * (size_t)size, NULL) == 0;
+            double b = bench_now_ms();
+            ok = ok && spsw_render_image(r2, vol, &cam, &ro, px, 4 * (size_t)size, NULL) == 0;
+            double c = bench_now_ms(), pc0 = bench_cpu_ms();
+            ok = ok && spsw_render_image(r, vol, &pc, &ro, px, 4 * (size_t)size, NULL) == 0;
+            double pc1 = bench_cpu_ms(), qc0 = bench_cpu_ms();
+            ok = ok && spsw_render_image(r, vol, &cam, &ro, px, 4 * (size_t)size, NULL) == 0;
+            double qc1 = bench_cpu_ms();
+            if (k >= 0) {
+                t1[k] = b - a;
+                t2[k] = c - b;
+                tp[k] = pc1 - pc0;
+                tq[k] = qc1 - qc0;
+            }
+            if (k == 0) save_png(images, "spsw-perspective", volname, size, px);
+        }
+        if (ok) {
+            snprintf(extra, sizeof extra, "\"views\": %d, \"warmup\": %d, \"ert\": %.2f, \"how\": \"wall clock, "
+                     "1 and 2 threads alternating frame by frame\"", frames < views ? frames : views, warmup,
+                     (double)BENCH_ERT);
+            emit_t("spsw", volname, d.dims, size, 1, "frame_wall_1thread", "ms", t1, frames, extra);
+            emit_t("spsw", volname, d.dims, size, 2, "frame_wall_2threads", "ms", t2, frames, extra);
+            snprintf(extra, sizeof extra, "\"views\": %d, \"warmup\": %d, \"ert\": %.2f, \"fov_deg\": 30, "
+                     "\"how\": \"thread CPU time, perspective and parallel alternating frame by frame\"",
+                     frames < views ? frames : views, warmup, (double)BENCH_ERT);
+            emit_t("spsw", volname, d.dims, size, 1, "frame_perspective_cpu", "ms", tp, frames, extra);
+            emit_t("spsw", volname, d.dims, size, 1, "frame_parallel_cpu", "ms", tq, frames, extra);
+        }
+        free(t1);
+        free(t2);
+        free(tp);
+        free(tq);
+        spsw_renderer_destroy(r2);
+        if (!ok) goto out;
+    }
 
     /* (b) per simulation step: new data each step */
     for (int k = -warmup; k < steps; k++) {

@@ -39,7 +39,8 @@ PLANS = {
     "full": dict(
         fig8_volumes=["cube256", "neuron", "head"], sizes=[256, 512, 768], nodes=[1, 2, 4, 8, 16],
         frames=20, rc_frames=20, warmup=1, views=36,
-        volpack=[("brainsmall", 512), ("cube256", 512)], vp_frames=20, vp_steps=20,
+        volpack=[(v, s) for v in ("brainsmall", "neuron", "cube256") for s in (256, 512, 768)],
+        vp_frames=20, vp_steps=20,
         server_volumes=["head", "neuron", "cube256"], server_sizes=[256, 512, 768],
         server_nodes=[1, 2, 4, 8, 16], server_frames=20, server_warmup=1, jobs=2),
     "quick": dict(
@@ -545,6 +546,33 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
                 ("%.2f×" % w1) if w1 else "–", cell(vs), fmt(vc["median"]) if vc else "–", cell(ss),
                 ("**%.2f×**" % r2) if r2 else "–", ("%.2f×" % w2) if w2 else "–"))
         L.append("")
+        L.append("### spsw's shear-warp: threads, perspective, preprocessed-box memory")
+        L.append("")
+        L.append("From the same runs. *Threads*: the per-frame render of the table above with 1 and 2 threads, "
+                 "alternating frame by frame, wall clock (thread scaling). *Perspective*: the same orbit with a "
+                 "30° perspective camera against the parallel one, alternating frame by frame, one thread, thread "
+                 "CPU time. *Cache*: what the renderer keeps after the rotation (one entry per principal axis "
+                 "seen: runs of the cells that can contribute and their corner voxels' value and gradient), in "
+                 "MiB, in bytes per kept voxel, and the kept voxels as a share of the volume's.")
+        L.append("")
+        L.append("| volume | image | 1 thread (wall) | 2 threads (wall) | speed-up | parallel | perspective | "
+                 "perspective / parallel | cache MiB | bytes / kept voxel | kept voxels / volume voxels |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for v, s in seen:
+            t1 = ix.get("volpack", "spsw", v, s, 1, "frame_wall_1thread")
+            t2 = ix.get("volpack", "spsw", v, s, 1, "frame_wall_2threads")
+            pa = ix.get("volpack", "spsw", v, s, 1, "frame_parallel_cpu")
+            pe = ix.get("volpack", "spsw", v, s, 1, "frame_perspective_cpu")
+            cb = ix.get("volpack", "spsw", v, s, 1, "cache_bytes")
+            cv = ix.get("volpack", "spsw", v, s, 1, "cache_voxels")
+            sp, pp = ratio(t1, t2), ratio(pe, pa)
+            nvox = (cb or {}).get("volume_voxels")
+            L.append("| %s | %d² | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+                v, s, cell(t1), cell(t2), ("**%.2f×**" % sp) if sp else "–", cell(pa), cell(pe),
+                ("**%.2f×**" % pp) if pp else "–", fmt(cb["median"] / 2**20) if cb else "–",
+                fmt(cb["median"] / cv["median"]) if (cb and cv and cv["median"]) else "–",
+                ("%.1f %%" % (100.0 * cv["median"] / nvox)) if (cv and nvox) else "–"))
+        L.append("")
     # --- memory
     mem = [r for r in recs if r["experiment"] == "memory"]
     L.append("## Memory: peak RSS per node process")
@@ -744,7 +772,7 @@ def check(recs, md, expect):
             errs.append("record %d: repeats %r" % (i, r["repeats"]))
         if not (isinstance(r["dims"], list) and len(r["dims"]) == 3 and all(d >= 1 for d in r["dims"])):
             errs.append("record %d: dims %r" % (i, r["dims"]))
-        if r["unit"] not in ("ms", "MiB"):
+        if r["unit"] not in ("ms", "MiB", "bytes", "voxels"):
             errs.append("record %d: unit %r" % (i, r["unit"]))
         if r["nodes"] < 1 or r["threads"] < 1:
             errs.append("record %d: nodes/threads %r" % (i, r))
@@ -759,6 +787,12 @@ def check(recs, md, expect):
             sl = ix.get("fig8", r["method"], r["volume"], r["image"], r["nodes"], "render_slowest_box")
             if sl is None or sl["min"] > r["max"] + 1e-9:
                 errs.append("critical path below the slowest box: %r" % r)
+    if any(r["experiment"] == "volpack" for r in recs):
+        for m in ("frame_wall_2threads", "frame_perspective_cpu", "cache_bytes"):
+            if not any(r["experiment"] == "volpack" and r["metric"] == m for r in recs):
+                errs.append("no volpack/%s records" % m)
+        if "### spsw's shear-warp: threads" not in md:
+            errs.append("results.md lacks the threads/perspective/cache table")
     for h in ("## Fig. 8", "## Fig. 9", "Machine:"):
         if h not in md:
             errs.append("results.md lacks %r" % h)
