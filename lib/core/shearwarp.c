@@ -281,6 +281,7 @@ typedef struct {
     float gb2;             /* squared gradient-magnitude activity bound (< 0: none) */
     float e_const;         /* parallel: opacity exponent (1 when folded) */
     const float *pow_tab, *log_tab;
+    const uint16_t *u8_first; /* u8 data: [mn] = least mx with range_opaque(mn, mx), 256: none */
 } sw_cls_t;
 
 /* exp(x) for x <= 0, relative error about 2e-7: 2^n by the exponent bits,
@@ -468,6 +469,23 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
     }
     /* value test per cell */
     int any = 0;
+    if (C->u8_first) {
+        const uint16_t *T = C->u8_first;
+        for (int y = 0; y < ncj; y++) {
+            const float *r0 = V + (size_t)y * ni, *r1 = r0 + ni;
+            unsigned char *cr = cell + (size_t)y * nci;
+            int pmn = (int)(r0[0] < r1[0] ? r0[0] : r1[0]), pmx = (int)(r0[0] < r1[0] ? r1[0] : r0[0]);
+            for (int x = 0; x < nci; x++) {
+                const int a = (int)r0[x + 1], b = (int)r1[x + 1];
+                const int qmn = a < b ? a : b, qmx = a < b ? b : a;
+                const int mn = pmn < qmn ? pmn : qmn, mx = pmx > qmx ? pmx : qmx;
+                cr[x] = (unsigned char)(mx >= T[mn]);
+                any |= cr[x];
+                pmn = qmn;
+                pmx = qmx;
+            }
+        }
+    } else
     for (int y = 0; y < ncj; y++) {
         const float *r0 = V + (size_t)y * ni, *r1 = r0 + ni;
         unsigned char *cr = cell + (size_t)y * nci;
@@ -509,9 +527,16 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
                 const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
                 const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
                 float *gx = g + 3 * x;
-                gx[ia] = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) - spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
-                gx[ja] = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
-                gx[ka] = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
+                if (dt == SPSW_U8) {
+                    gx[ia] = 0.5f * ((float)row[(ptrdiff_t)(ip - oi) * si] - (float)row[(ptrdiff_t)(im - oi) * si]);
+                    gx[ja] = 0.5f * ((float)rjp[o] - (float)rjm[o]);
+                    gx[ka] = 0.5f * ((float)rkp[o] - (float)rkm[o]);
+                } else {
+                    gx[ia] = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) -
+                                     spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
+                    gx[ja] = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
+                    gx[ka] = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
+                }
                 if (C->gb2 >= 0.0f) {
                     const float wx = gx[0] * C->cls.inv_spacing[0], wy = gx[1] * C->cls.inv_spacing[1],
                                 wz = gx[2] * C->cls.inv_spacing[2];
@@ -919,6 +944,16 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
             slab_render(r, c->e[i], f, out, &C, skip, 1);
             return SPSW_OK;
         }
+    uint16_t u8_first[256];
+    if (vol->dtype == SPSW_U8) {
+        /* range_opaque(mn, mx) is monotone in mx: the least opaque mx per mn */
+        for (int mn = 0; mn < 256; mn++) {
+            int mx = mn;
+            while (mx < 256 && !range_opaque(&C, (float)mn, (float)mx)) mx++;
+            u8_first[mn] = (uint16_t)mx;
+        }
+        C.u8_first = u8_first;
+    }
     const int nseg = r->threads;
     const int known_nofit = c->nofit_vol == vol->serial && c->nofit_tf == r->tf->serial &&
                             c->nofit_axis == ka && !memcmp(&c->nofit_box, box, sizeof *box);
