@@ -17,7 +17,7 @@ void spsw_cli_defaults(spsw_cli_t *c)
     c->ert = 1.0f;
     c->method = SPSW_SHEARWARP;
     c->step = 0.5f;
-    c->threads = 1;
+    c->threads = 0; /* every processor */
     c->background[3] = 1.0f;
     c->up_axis = SPSW_AXIS_POS_Z;
     c->zoom = 1.0;
@@ -146,7 +146,7 @@ int spsw_cli_parse_common(spsw_cli_t *c, int argc, char **argv, int *i)
         if (found < 0) goto bad;
         c->up_axis = found;
     } else if (!strcmp(o, "--threads")) {
-        if (parse_int(v, &n) || n < 1 || n > 256) goto bad;
+        if (parse_int(v, &n) || n < 0 || n > 256) goto bad;
         c->threads = n;
     } else if (!strcmp(o, "--background")) {
         n = parse_list(v, l, 3, 4);
@@ -196,7 +196,7 @@ void spsw_cli_print_common_help(FILE *f)
             "  --ert T                early ray termination threshold in (0,1]; 1 = off (default)\n"
             "  --tf FILE              transfer function file (see docs/TF.md); default suits 8-bit MRI/CT\n"
             "  --no-shading           emission-absorption only\n"
-            "  --threads N            worker threads per renderer (default 1)\n"
+            "  --threads N            worker threads per renderer, 0 = every processor (default 0)\n"
             "  --warp gl|cpu          warp by OpenGL texture mapping (OSMesa) or on the CPU (default gl if built)\n"
             "  --background R,G,B[,A] background colour in [0,1] (default 0,0,0,1)\n"
             "Output:\n"

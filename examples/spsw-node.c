@@ -27,7 +27,7 @@ static void usage(FILE *f)
             "usage: spsw-node --connect tcp://HOST:PORT [options]\n"
             "  --connect EP        the server's endpoint (required)\n"
             "  --listen EP         where peers reach this node (default tcp://127.0.0.1:*)\n"
-            "  --threads N         renderer threads (default 1)\n"
+            "  --threads N         renderer threads, 0 = every processor (default 0)\n"
             "  --server-timeout S  the server counts as gone after S seconds of silence (default 10)\n"
             "  --curve-server-key K  the server key pair's public key (Z85), enables CURVE\n"
             "  --curve-secret-file F file with the server key pair's secret key (Z85)\n"
@@ -35,10 +35,17 @@ static void usage(FILE *f)
 }
 
 
+static int online_cpus(void)
+{
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n < 1 ? 1 : (n > 256 ? 256 : (int)n);
+}
+
 int main(int argc, char **argv)
 {
     spsw_node_opts_t o;
     spsw_node_opts_default(&o);
+    o.threads = online_cpus();
     o.log = log_stderr;
     static char secret[41];
     for (int i = 1; i < argc; i++) {
@@ -59,9 +66,10 @@ int main(int argc, char **argv)
             i++;
         } else if (v && !strcmp(a, "--threads")) {
             o.threads = atoi(v);
+            if (o.threads == 0) o.threads = online_cpus();
             i++;
             if (o.threads < 1 || o.threads > 256) {
-                fprintf(stderr, "spsw-node: --threads must be 1..256\n");
+                fprintf(stderr, "spsw-node: --threads must be 0..256\n");
                 return 2;
             }
         } else if (v && !strcmp(a, "--server-timeout")) {

@@ -1217,11 +1217,13 @@ class Renderer(_Handle):
 
     @threads.setter
     def threads(self, n):
-        n = _posint(n, "threads")
-        if n > 256:
-            raise ValueError("threads must be in 1..256, got %d" % n)
+        if isinstance(n, bool) or not isinstance(n, (int,)) and not hasattr(n, "__index__"):
+            raise TypeError("threads must be an integer, got %r" % (n,))
+        n = int(n)
+        if n < 0 or n > 256:
+            raise ValueError("threads must be in 0..256 (0 = every processor), got %d" % n)
         core.spsw_renderer_set_threads(self._handle(), n)
-        self._threads = n
+        self._threads = core.spsw_renderer_get_threads(self._handle())
 
     @property
     def errmsg(self):
@@ -1332,7 +1334,7 @@ class Renderer(_Handle):
 
 
 def render(volume, camera=None, tf=None, size=(512, 512), parts=1, method="shearwarp",
-           warp="cpu", ert=1.0, threads=1, background=(0.0, 0.0, 0.0, 1.0), step=0.5,
+           warp="cpu", ert=1.0, threads=0, background=(0.0, 0.0, 0.0, 1.0), step=0.5,
            shading=True):
     """Render a volume to an (h, w, 4) uint8 :class:`Image`.
 

@@ -55,7 +55,7 @@ def test_render_rejects_bad_arguments():
         (dict(parts=0), ValueError, "parts"),
         (dict(ert=0.0), ValueError, "ert"),
         (dict(ert=1.5), ValueError, "ert"),
-        (dict(threads=0), ValueError, "threads"),
+        (dict(threads=-1), ValueError, "threads"),
         (dict(threads=1000), ValueError, "threads"),
         (dict(background=(1, 2)), ValueError, "background"),
         (dict(background=(0, 0, 2)), ValueError, r"\[0, 1\]"),
