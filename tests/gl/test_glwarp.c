@@ -330,7 +330,7 @@ static void test_create_errors(void **state)
     (void)state;
     char err[256] = "";
     assert_int_equal(spsw_glwarp_create(NULL, NULL, err, sizeof err), SPSW_EINVAL);
-    assert_true(strlen(err) > 0);
+    assert_non_null(strstr(err, "out is NULL")); /* names the problem, not just any text */
     spsw_glwarp_t *g = (spsw_glwarp_t *)&err;
     spsw_glwarp_opts_t o;
     memset(&o, 0, sizeof o);
@@ -360,7 +360,7 @@ static void test_warp_errors(void **state)
     uint8_t img[16 * 16 * 4];
     assert_int_equal(spsw_glwarp_warp(NULL, &f, &p, NULL, img, 16, 16, 64), SPSW_EINVAL);
     assert_int_equal(spsw_glwarp_warp(g, NULL, &p, NULL, img, 16, 16, 64), SPSW_EINVAL);
-    assert_true(strlen(spsw_glwarp_errmsg(g)) > 0);
+    assert_non_null(strstr(spsw_glwarp_errmsg(g), "NULL pointer"));
     assert_int_equal(spsw_glwarp_warp(g, &f, NULL, NULL, img, 16, 16, 64), SPSW_EINVAL);
     assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, NULL, 16, 16, 64), SPSW_EINVAL);
     assert_int_equal(spsw_glwarp_warp(g, &f, &p, NULL, img, 0, 16, 64), SPSW_EINVAL);
@@ -711,7 +711,7 @@ static void test_thread_migration(void **state)
 
 /* ------------------------------------------------- real volume, real factors */
 
-#define BRAIN "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
+#include "../testdata.h"
 
 typedef struct vol_fixture {
     spsw_glwarp_t *g;
@@ -728,13 +728,14 @@ static int setup_vol(void **state)
         return -1;
     *state = v;
     char err[256] = "";
-    if (access(BRAIN, R_OK) != 0)
-        return 0; /* the tests skip */
+    const char *brain = td_brain_path();
+    if (!brain)
+        return 0; /* the tests skip (fail under CI=true) */
     if (spsw_glwarp_create(&v->g, NULL, err, sizeof err)) {
         print_message("spsw_glwarp_create: %s\n", err);
         return -1;
     }
-    if (spsw_volume_read(&v->vol, BRAIN, NULL, err, sizeof err)) {
+    if (spsw_volume_read(&v->vol, brain, NULL, err, sizeof err)) {
         print_message("spsw_volume_read: %s\n", err);
         return -1;
     }
@@ -841,10 +842,8 @@ static const view_t k_views[] = {
 static void test_volume_parallel(void **state)
 {
     vol_fixture_t *v = *state;
-    if (!v->vol) {
-        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
-        skip();
-    }
+    if (!v->vol)
+        SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     const float bg[4] = { 0.05f, 0.1f, 0.2f, 1.0f };
     int worst = 0;
     for (size_t i = 0; i < sizeof k_views / sizeof k_views[0]; i++) {
@@ -858,10 +857,8 @@ static void test_volume_parallel(void **state)
 static void test_volume_perspective(void **state)
 {
     vol_fixture_t *v = *state;
-    if (!v->vol) {
-        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
-        skip();
-    }
+    if (!v->vol)
+        SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     const float bg[4] = { 0.05f, 0.1f, 0.2f, 1.0f };
     int worst = 0;
     for (size_t i = 0; i < sizeof k_views / sizeof k_views[0]; i++) {
@@ -888,10 +885,8 @@ static void test_volume_perspective(void **state)
 static void test_volume_partial(void **state)
 {
     vol_fixture_t *v = *state;
-    if (!v->vol) {
-        print_message("  SKIPPED: %s is absent (Debian package libvolpack1-dev)\n", BRAIN);
-        skip();
-    }
+    if (!v->vol)
+        SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON);
     spsw_box_t half = { { v->dims[0] / 2, 0, 0 }, { v->dims[0], v->dims[1], v->dims[2] } };
     spsw_box_t corner = { { 0, v->dims[1] / 3, v->dims[2] / 2 },
                           { v->dims[0] / 2, v->dims[1], v->dims[2] } };
