@@ -110,14 +110,13 @@ static void test_cache_slabs_threads_same(void **state)
     if (brain) {
         same_pixels(brain, tr, "brainsmall, gradient ramp");
         spsw_volume_destroy(brain);
-    } else {
-        printf("brainsmall.den not found at %s: real-data part skipped\n", BRAIN_PATH);
     }
     spsw_tf_destroy(tml);
     spsw_tf_destroy(tb);
     spsw_tf_destroy(tr);
     spsw_volume_destroy(ml);
     spsw_volume_destroy(blobs);
+    if (!brain) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON); /* the synthetic volumes ran */
 }
 
 /* Modify the array in place, touch, render: the image is a fresh volume's. */
@@ -253,11 +252,10 @@ static void test_tables_within_two_levels(void **state)
     if (brain) {
         for (int persp = 0; persp < 2; persp++) exact_vs_tables(brain, tr, persp, "brainsmall");
         spsw_volume_destroy(brain);
-    } else {
-        printf("brainsmall.den not found at %s: real-data part skipped\n", BRAIN_PATH);
     }
     spsw_tf_destroy(tr);
     spsw_volume_destroy(blobs);
+    if (!brain) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON); /* the synthetic volume ran */
 }
 
 static void test_api_errors(void **state)

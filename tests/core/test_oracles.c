@@ -306,10 +306,6 @@ static void sweep_case(const char *what, const char *synth, int parts, int threa
     spsw_volume_t *v;
     assert_int_equal(spsw_volume_synthetic(&v, synth, 24, NULL), 0);
     spsw_tf_t *tf = tu_default_tf(v);
-    spsw_renderer_t *r;
-    assert_int_equal(spsw_renderer_create(&r, &al), 0);
-    assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
-    assert_int_equal(spsw_renderer_set_threads(r, threads), 0);
     spsw_volume_desc_t d;
     spsw_volume_get_desc(v, &d);
     spsw_camera_t cam;
@@ -319,28 +315,41 @@ static void sweep_case(const char *what, const char *synth, int parts, int threa
     o.parts = parts;
     o.method = method;
     uint8_t good[40 * 36 * 4], img[40 * 36 * 4];
-    const long base_live = c.live;
+    /* A renderer keeps its threads, scratch and preprocessed boxes across
+     * calls, so the allocations of a call are those of its first call on a
+     * fresh renderer: count them, then fail each one once on a fresh
+     * renderer; the same renderer must then render correctly, and free
+     * everything when destroyed. */
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, &al), 0);
+    assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
+    assert_int_equal(spsw_renderer_set_threads(r, threads), 0);
     const long c0 = c.calls;
     assert_int_equal(spsw_render_image(r, v, &cam, &o, good, 40 * 4, NULL), 0);
     const long n = c.calls - c0;
-    assert_int_equal(c.live, base_live);
-    assert_true(n >= parts + 2); /* the planes array, one plane per box, the final plane, ... */
+    assert_int_equal(spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL), 0);
+    assert_memory_equal(img, good, sizeof img);
+    spsw_renderer_destroy(r);
+    assert_int_equal(c.live, 0);
+    assert_true(n >= parts + 1); /* at least the planes array and one plane per box */
     for (long k = 0; k < n; k++) {
+        assert_int_equal(spsw_renderer_create(&r, &al), 0);
+        assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
+        assert_int_equal(spsw_renderer_set_threads(r, threads), 0);
         c.fail_at = c.calls + k;
         int rc = spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL);
         if (rc != SPSW_ENOMEM)
             fail_msg("%s: allocation %ld of %ld failed, spsw_render_image returned %d (%s)", what, k, n, rc,
                      spsw_errname(rc));
-        if (c.live != base_live) fail_msg("%s: allocation %ld failed: %ld allocation(s) leaked", what, k, c.live - base_live);
         assert_true(strlen(spsw_renderer_errmsg(r)) > 0);
+        c.fail_at = -1;
+        memset(img, 0, sizeof img);
+        assert_int_equal(spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL), 0);
+        assert_memory_equal(img, good, sizeof img); /* nothing left half-done */
+        spsw_renderer_destroy(r);
+        if (c.live != 0) fail_msg("%s: allocation %ld failed: %ld allocation(s) leaked", what, k, c.live);
     }
-    c.fail_at = -1;
-    memset(img, 0, sizeof img);
-    assert_int_equal(spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL), 0);
-    assert_memory_equal(img, good, sizeof img); /* nothing left half-done */
     printf("  %s: %ld allocations, each failed once: SPSW_ENOMEM, no leak\n", what, n);
-    spsw_renderer_destroy(r);
-    assert_int_equal(c.live, 0);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
 }
