@@ -177,26 +177,85 @@ SPSW_API int spsw_volume_minmax(const spsw_volume_t *vol, double *vmin, double *
 SPSW_API int spsw_volume_copy_region(const spsw_volume_t *vol, const int lo[3], const int hi[3],
                                      void *dst, size_t dst_size);
 
-/** Options of spsw_volume_read for raw files (ignored for .den/.nrrd). */
+/** Options of spsw_volume_read.  A zeroed struct is the default; dims,
+ *  dtype, header_bytes and big_endian concern raw files only. */
 typedef struct spsw_read_opts {
     int dims[3];          /* raw: required */
     spsw_dtype_t dtype;   /* raw: required */
     size_t header_bytes;  /* raw: bytes to skip */
     int big_endian;       /* raw: data is big endian */
     double spacing[3];    /* 0 = 1.0 (or from the file) */
+    size_t max_bytes;     /* NIfTI, .vti: cap on the bytes of the volume as
+                             stored (SPSW_ERANGE beyond); 0 = no cap beyond
+                             what the file's size can hold */
+    const char *array;    /* .vti: name of the point-data array (borrowed for
+                             the call); NULL = the active Scalars, else the first */
 } spsw_read_opts_t;
+
+/** Scalar type as found in a file, before the conversion on read. */
+typedef enum spsw_file_type {
+    SPSW_FT_NONE = 0,
+    SPSW_FT_U8, SPSW_FT_I8, SPSW_FT_U16, SPSW_FT_I16, SPSW_FT_U32, SPSW_FT_I32,
+    SPSW_FT_U64, SPSW_FT_I64, SPSW_FT_F32, SPSW_FT_F64
+} spsw_file_type_t;
+
+/** Name of a file scalar type ("int16", "float64"); "none" for unknown. */
+SPSW_API const char *spsw_file_type_name(spsw_file_type_t t);
+
+/**
+ * What a reader found in a file (spsw_volume_read_info).  Orientation:
+ * axes[i] is the unit world direction of array axis i (x, y, z): RAS+ for
+ * NIfTI (from the sform when sform_code > 0, else the qform when
+ * qform_code > 0, else the identity), the Direction matrix's columns for
+ * .vti (identity when absent), the identity otherwise.  origin is the world
+ * position of voxel (0, 0, 0) in the same frame.  The volume itself stays
+ * axis-aligned (index space): orientation is information for the caller.
+ */
+typedef struct spsw_read_info {
+    char format[16];              /* "den", "nrrd", "raw", "nifti-1", "nifti-2", "analyze", "vti" */
+    spsw_file_type_t file_type;   /* scalar type in the file */
+    spsw_dtype_t dtype;           /* scalar type of the volume (after conversion) */
+    int dims[3];
+    double spacing[3];
+    double scl_slope, scl_inter;  /* NIfTI scaling applied (1, 0 when none) */
+    int scaled;                   /* nonzero: value = slope * stored + inter was applied */
+    int qform_code, sform_code;   /* NIfTI codes (0 otherwise) */
+    char orient_source[8];        /* "sform", "qform", "pixdim", "vti", "none" */
+    double origin[3];
+    double axes[3][3];            /* axes[i][k]: component k of array axis i */
+    char axcodes[4];              /* nearest RAS letters of each axis ("LPS"), NIfTI only, else "" */
+    int extra_volumes;            /* NIfTI 4D+: volumes beyond the first (not read) */
+    int whole_extent[6];          /* .vti: WholeExtent */
+    int extent[6];                /* .vti: extent of the volume read */
+    char array[64];               /* .vti: name of the array read (truncated) */
+} spsw_read_info_t;
 
 /**
  * Read a volume file chosen by extension: ".den" (VolPack density file),
  * ".nrrd" (attached header) and ".nhdr" (detached header; raw or gzip
- * encoding), anything else as raw with opts.  The volume owns its data.
+ * encoding), ".nii", ".nii.gz", ".hdr"/".img" pairs (NIfTI-1, NIfTI-2,
+ * Analyze 7.5; gzip needs zlib), ".vti" (VTK XML ImageData: ascii, base64,
+ * raw appended, zlib-compressed), anything else as raw with opts.  The
+ * volume owns its data.  Types: u8 stays u8, u16 stays u16 unless scaled,
+ * every other file type (and any NIfTI data with scl_slope != 0 other than
+ * slope 1, intercept 0) becomes f32 with the scaling applied.  Every size
+ * in a header is checked against the file's size (for gzip/zlib: what the
+ * compressed bytes can expand to) and opts->max_bytes before anything is
+ * allocated.  See docs/FORMATS.md.
  * err (may be NULL) receives a one-line message on failure.
- * Errors: SPSW_EIO (cannot open/read), SPSW_EFORMAT (bad header),
- * SPSW_ETRUNC (file shorter than its header says), SPSW_EUNSUPPORTED
- * (gzip without zlib, unknown NRRD type), SPSW_EINVAL, SPSW_ENOMEM.
+ * Errors: SPSW_EIO (cannot open/read; "not found" for a missing file),
+ * SPSW_EFORMAT (bad header), SPSW_ETRUNC (file shorter than its header
+ * says), SPSW_EUNSUPPORTED (gzip without zlib, unknown type, several
+ * components), SPSW_ERANGE (over opts->max_bytes), SPSW_EINVAL, SPSW_ENOMEM.
  */
 SPSW_API int spsw_volume_read(spsw_volume_t **out, const char *path, const spsw_read_opts_t *opts,
                               char *err, size_t errlen);
+
+/** spsw_volume_read that also fills info (may be NULL; zeroed first) with
+ *  what was found in the file.  Same errors. */
+SPSW_API int spsw_volume_read_info(spsw_volume_t **out, const char *path,
+                                   const spsw_read_opts_t *opts, spsw_read_info_t *info,
+                                   char *err, size_t errlen);
 
 /**
  * Procedural volumes, n voxels per side (n <= 0: the default size):

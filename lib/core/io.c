@@ -1,4 +1,5 @@
-/* Volume readers (.den, NRRD, raw) and procedural volumes. */
+/* Volume readers (.den, NRRD, raw; dispatch to NIfTI and .vti), the helpers
+ * they share, and procedural volumes. */
 #include <ctype.h>
 #include <errno.h>
 #include <limits.h>
@@ -12,11 +13,24 @@
 #endif
 
 #include "internal.h"
+#include "io_internal.h"
 
-#define MAX_AXIS 65536
+#define MAX_AXIS SPSW__MAX_AXIS
 
-static int make_owned(spsw_volume_t **out, spsw_dtype_t dt, const int dims[3], const double sp[3],
-                      void *buf)
+static void swap_bytes(void *buf, size_t n, size_t elem)
+{
+    unsigned char *p = buf;
+    if (elem == 1) return;
+    for (size_t i = 0; i < n; i++, p += elem)
+        for (size_t a = 0, b = elem - 1; a < b; a++, b--) {
+            unsigned char t = p[a];
+            p[a] = p[b];
+            p[b] = t;
+        }
+}
+
+int spsw__read_make_owned(spsw_volume_t **out, spsw_dtype_t dt, const int dims[3], const double sp[3],
+                          void *buf)
 {
     spsw_volume_desc_t d;
     memset(&d, 0, sizeof d);
@@ -35,6 +49,8 @@ static int make_owned(spsw_volume_t **out, spsw_dtype_t dt, const int dims[3], c
     return SPSW_OK;
 }
 
+#define make_owned spsw__read_make_owned
+
 static int check_dims(const int dims[3], size_t elem, size_t *bytes, char *err, size_t errlen)
 {
     size_t n = elem;
@@ -50,16 +66,159 @@ static int check_dims(const int dims[3], size_t elem, size_t *bytes, char *err, 
     return SPSW_OK;
 }
 
-static void swap_bytes(void *buf, size_t n, size_t elem)
+int spsw__read_check_dims(const int dims[3], size_t elem, size_t *bytes, const char *path,
+                          char *err, size_t errlen)
 {
-    unsigned char *p = buf;
-    if (elem == 1) return;
-    for (size_t i = 0; i < n; i++, p += elem)
-        for (size_t a = 0, b = elem - 1; a < b; a++, b--) {
-            unsigned char t = p[a];
-            p[a] = p[b];
-            p[b] = t;
+    size_t n = elem;
+    for (int i = 0; i < 3; i++) {
+        if (dims[i] < 2 || dims[i] > MAX_AXIS) {
+            spsw__seterr(err, errlen, "%s: volume size %d on axis %d out of range 2..%d", path,
+                         dims[i], i, MAX_AXIS);
+            return SPSW_EFORMAT;
         }
+        if (spsw__mul_size(n, (size_t)dims[i], &n)) {
+            spsw__seterr(err, errlen, "%s: volume %dx%dx%d too large", path, dims[0], dims[1],
+                         dims[2]);
+            return SPSW_ERANGE;
+        }
+    }
+    *bytes = n;
+    return SPSW_OK;
+}
+
+int spsw__read_check_cap(uint64_t need, uint64_t cap, const char *path, const char *what,
+                         char *err, size_t errlen)
+{
+    if (need <= cap) return SPSW_OK;
+    spsw__seterr(err, errlen, "%s: truncated: header announces %llu bytes of %s but the file can "
+                 "hold at most %llu", path, (unsigned long long)need, what, (unsigned long long)cap);
+    return SPSW_ETRUNC;
+}
+
+int spsw__read_check_max(size_t stored, const spsw_read_opts_t *o, const char *path, char *err,
+                         size_t errlen)
+{
+    if (o && o->max_bytes && stored > o->max_bytes) {
+        spsw__seterr(err, errlen, "%s: volume needs %zu bytes, over the limit of %zu (max_bytes)",
+                     path, stored, o->max_bytes);
+        return SPSW_ERANGE;
+    }
+    return SPSW_OK;
+}
+
+int spsw__open_error(const char *path, char *err, size_t errlen)
+{
+    if (errno == ENOENT) spsw__seterr(err, errlen, "%s: not found", path);
+    else spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+    return SPSW_EIO;
+}
+
+/* ---------------------------------------------------------------- file types */
+SPSW_API const char *spsw_file_type_name(spsw_file_type_t t)
+{
+    static const char *names[] = {"none", "uint8", "int8", "uint16", "int16", "uint32", "int32",
+                                  "uint64", "int64", "float32", "float64"};
+    if ((int)t < 0 || (int)t > (int)SPSW_FT_F64) return "none";
+    return names[t];
+}
+
+size_t spsw__file_type_size(spsw_file_type_t t)
+{
+    switch (t) {
+    case SPSW_FT_U8: case SPSW_FT_I8: return 1;
+    case SPSW_FT_U16: case SPSW_FT_I16: return 2;
+    case SPSW_FT_U32: case SPSW_FT_I32: case SPSW_FT_F32: return 4;
+    case SPSW_FT_U64: case SPSW_FT_I64: case SPSW_FT_F64: return 8;
+    default: return 0;
+    }
+}
+
+spsw_dtype_t spsw__stored_dtype(spsw_file_type_t t, int scaled)
+{
+    if (!scaled && t == SPSW_FT_U8) return SPSW_U8;
+    if (!scaled && t == SPSW_FT_U16) return SPSW_U16;
+    return SPSW_F32;
+}
+
+static double load_ft(spsw_file_type_t t, const unsigned char *p, int swap)
+{
+    unsigned char b[8];
+    size_t e = spsw__file_type_size(t);
+    for (size_t i = 0; i < e; i++) b[i] = swap ? p[e - 1 - i] : p[i];
+    switch (t) {
+    case SPSW_FT_U8: return b[0];
+    case SPSW_FT_I8: return (int8_t)b[0];
+    case SPSW_FT_U16: { uint16_t v; memcpy(&v, b, 2); return v; }
+    case SPSW_FT_I16: { int16_t v; memcpy(&v, b, 2); return v; }
+    case SPSW_FT_U32: { uint32_t v; memcpy(&v, b, 4); return v; }
+    case SPSW_FT_I32: { int32_t v; memcpy(&v, b, 4); return v; }
+    case SPSW_FT_U64: { uint64_t v; memcpy(&v, b, 8); return (double)v; }
+    case SPSW_FT_I64: { int64_t v; memcpy(&v, b, 8); return (double)v; }
+    case SPSW_FT_F32: { float v; memcpy(&v, b, 4); return v; }
+    case SPSW_FT_F64: { double v; memcpy(&v, b, 8); return v; }
+    default: return 0;
+    }
+}
+
+void spsw__convert(void *dst, spsw_dtype_t dt, const void *src, spsw_file_type_t t, size_t n,
+                   int swap, int scaled, double slope, double inter)
+{
+    const unsigned char *s = src;
+    size_t e = spsw__file_type_size(t);
+    if (dt == SPSW_U8) {
+        if (dst != src) memcpy(dst, src, n);
+        return;
+    }
+    if (dt == SPSW_U16) {
+        if (dst != src) memcpy(dst, src, n * 2);
+        if (swap) swap_bytes(dst, n, 2);
+        return;
+    }
+    float *d = dst;
+    for (size_t i = 0; i < n; i++) {
+        double v = load_ft(t, s + i * e, swap);
+        if (scaled) v = v * slope + inter;
+        d[i] = (float)v;
+    }
+}
+
+int spsw__convert_owned(void *raw, size_t n, spsw_file_type_t t, int swap, int scaled,
+                        double slope, double inter, void **out_buf, spsw_dtype_t *out_dt)
+{
+    spsw_dtype_t dt = spsw__stored_dtype(t, scaled);
+    void *dst = raw;
+    if (dt == SPSW_F32 && t != SPSW_FT_F32) {
+        dst = malloc(n ? n * sizeof(float) : 1); /* n * 4 <= n * elem * 4: checked by the caller */
+        if (!dst) {
+            free(raw);
+            return SPSW_ENOMEM;
+        }
+    }
+    spsw__convert(dst, dt, raw, t, n, swap, scaled, slope, inter);
+    if (dst != raw) free(raw);
+    *out_buf = dst;
+    *out_dt = dt;
+    return SPSW_OK;
+}
+
+void spsw__info_identity(spsw_read_info_t *info)
+{
+    for (int i = 0; i < 3; i++) {
+        info->origin[i] = 0;
+        for (int k = 0; k < 3; k++) info->axes[i][k] = i == k ? 1.0 : 0.0;
+    }
+}
+
+void spsw__info_axcodes(spsw_read_info_t *info)
+{
+    static const char pos[] = "RAS", neg[] = "LPI";
+    for (int i = 0; i < 3; i++) {
+        int best = 0;
+        for (int k = 1; k < 3; k++)
+            if (fabs(info->axes[i][k]) > fabs(info->axes[i][best])) best = k;
+        info->axcodes[i] = info->axes[i][best] < 0 ? neg[best] : pos[best];
+    }
+    info->axcodes[3] = 0;
 }
 
 static int read_exact(FILE *f, void *buf, size_t n, const char *path, char *err, size_t errlen)
@@ -76,13 +235,15 @@ static int read_exact(FILE *f, void *buf, size_t n, const char *path, char *err,
     return SPSW_OK;
 }
 
-static int host_big_endian(void)
+int spsw__host_big_endian(void)
 {
     const uint16_t one = 1;
     unsigned char b;
     memcpy(&b, &one, 1);
     return b == 0;
 }
+
+#define host_big_endian spsw__host_big_endian
 
 /* ---------------------------------------------------------------- .den */
 static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
@@ -409,18 +570,69 @@ static int ends_with(const char *s, const char *suf)
     return 1;
 }
 
-SPSW_API int spsw_volume_read(spsw_volume_t **out, const char *path, const spsw_read_opts_t *opts,
-                              char *err, size_t errlen)
+/* Does path name a NIfTI/Analyze file?  ".img" only when no raw options
+ * are given (a raw .img with --dims stays raw). */
+static int is_nifti_path(const char *path, const spsw_read_opts_t *o)
 {
+    if (ends_with(path, ".nii") || ends_with(path, ".nii.gz") || ends_with(path, ".hdr") ||
+        ends_with(path, ".hdr.gz"))
+        return 1;
+    if (ends_with(path, ".img") || ends_with(path, ".img.gz")) return !o || o->dims[0] == 0;
+    return 0;
+}
+
+static void info_basic(spsw_read_info_t *info, const char *format, const spsw_volume_t *v)
+{
+    snprintf(info->format, sizeof info->format, "%s", format);
+    info->dtype = v->dtype;
+    info->file_type = v->dtype == SPSW_U8 ? SPSW_FT_U8 : v->dtype == SPSW_U16 ? SPSW_FT_U16
+                                                                               : SPSW_FT_F32;
+    for (int i = 0; i < 3; i++) {
+        info->dims[i] = v->dims[i];
+        info->spacing[i] = v->spacing[i];
+    }
+    info->scl_slope = 1.0;
+    spsw__info_identity(info);
+    snprintf(info->orient_source, sizeof info->orient_source, "none");
+}
+
+SPSW_API int spsw_volume_read_info(spsw_volume_t **out, const char *path,
+                                   const spsw_read_opts_t *opts, spsw_read_info_t *info,
+                                   char *err, size_t errlen)
+{
+    spsw_read_info_t scratch;
     if (err && errlen) err[0] = 0;
+    if (!info) info = &scratch;
+    memset(info, 0, sizeof *info);
     if (!out || !path) {
         spsw__seterr(err, errlen, "NULL argument");
         return SPSW_EINVAL;
     }
     *out = NULL;
-    if (ends_with(path, ".den")) return read_den(out, path, opts, err, errlen);
-    if (ends_with(path, ".nrrd") || ends_with(path, ".nhdr")) return read_nrrd(out, path, opts, err, errlen);
-    return read_raw(out, path, opts, err, errlen);
+    int rc;
+    const char *fmt;
+    if (ends_with(path, ".den")) {
+        rc = read_den(out, path, opts, err, errlen);
+        fmt = "den";
+    } else if (ends_with(path, ".nrrd") || ends_with(path, ".nhdr")) {
+        rc = read_nrrd(out, path, opts, err, errlen);
+        fmt = "nrrd";
+    } else if (is_nifti_path(path, opts)) {
+        return spsw__read_nifti(out, path, opts, info, err, errlen);
+    } else if (ends_with(path, ".vti")) {
+        return spsw__read_vti(out, path, opts, info, err, errlen);
+    } else {
+        rc = read_raw(out, path, opts, err, errlen);
+        fmt = "raw";
+    }
+    if (rc == SPSW_OK) info_basic(info, fmt, *out);
+    return rc;
+}
+
+SPSW_API int spsw_volume_read(spsw_volume_t **out, const char *path, const spsw_read_opts_t *opts,
+                              char *err, size_t errlen)
+{
+    return spsw_volume_read_info(out, path, opts, NULL, err, errlen);
 }
 
 /* ---------------------------------------------------------------- synthetic */

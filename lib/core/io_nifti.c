@@ -1,0 +1,556 @@
+/* NIfTI-1, NIfTI-2 and Analyze 7.5 reader: .nii, .nii.gz, .hdr/.img pairs
+ * (either half may be gzipped).  No dependency beyond the optional zlib. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#ifdef SPSW_HAVE_ZLIB
+#include <zlib.h>
+#endif
+
+#include "io_internal.h"
+
+#define NII1_HDR 348
+#define NII2_HDR 540
+#define PATH_MAX_LEN 4096
+
+/* ---------------------------------------------------------------- input */
+/* A file read either plainly or through zlib (gzip magic 1f 8b). */
+typedef struct src {
+    FILE *f;
+#ifdef SPSW_HAVE_ZLIB
+    gzFile z;
+#endif
+    int gz;
+    uint64_t size;   /* bytes on disk */
+    uint64_t pos;    /* decoded bytes consumed */
+} src_t;
+
+static int src_open(src_t *s, const char *path, char *err, size_t errlen)
+{
+    memset(s, 0, sizeof *s);
+    s->f = fopen(path, "rb");
+    if (!s->f) return spsw__open_error(path, err, errlen);
+    struct stat st;
+    if (fstat(fileno(s->f), &st) != 0 || !S_ISREG(st.st_mode)) {
+        fclose(s->f);
+        s->f = NULL;
+        spsw__seterr(err, errlen, "%s: not a regular file", path);
+        return SPSW_EIO;
+    }
+    s->size = (uint64_t)st.st_size;
+    unsigned char m[2] = {0, 0};
+    size_t got = fread(m, 1, 2, s->f);
+    rewind(s->f);
+    if (got == 2 && m[0] == 0x1f && m[1] == 0x8b) {
+#ifdef SPSW_HAVE_ZLIB
+        /* gzopen on the path again: the FILE keeps its own descriptor. */
+        s->z = gzopen(path, "rb");
+        fclose(s->f);
+        s->f = NULL;
+        if (!s->z) {
+            spsw__seterr(err, errlen, "%s: cannot open gzip stream", path);
+            return SPSW_EIO;
+        }
+        gzbuffer(s->z, 1 << 16);
+        s->gz = 1;
+#else
+        fclose(s->f);
+        s->f = NULL;
+        spsw__seterr(err, errlen, "%s: gzip-compressed NIfTI needs spsw built with zlib", path);
+        return SPSW_EUNSUPPORTED;
+#endif
+    }
+    return SPSW_OK;
+}
+
+static void src_close(src_t *s)
+{
+    if (s->f) fclose(s->f);
+#ifdef SPSW_HAVE_ZLIB
+    if (s->z) gzclose(s->z);
+#endif
+    memset(s, 0, sizeof *s);
+}
+
+/* Largest number of decoded bytes the file can deliver from here. */
+static uint64_t src_capacity(const src_t *s)
+{
+    if (!s->gz) return s->size > s->pos ? s->size - s->pos : 0;
+    if (s->size > (UINT64_MAX - SPSW__INFLATE_SLACK) / SPSW__INFLATE_RATIO) return UINT64_MAX;
+    return s->size * SPSW__INFLATE_RATIO + SPSW__INFLATE_SLACK;
+}
+
+/* Read up to n bytes; returns the count, *zerr < 0 on a stream error. */
+static size_t src_read(src_t *s, void *buf, size_t n, int *zerr)
+{
+    size_t done = 0;
+    *zerr = 0;
+#ifdef SPSW_HAVE_ZLIB
+    if (s->gz) {
+        while (done < n) {
+            unsigned chunk = (n - done) > (1u << 30) ? (1u << 30) : (unsigned)(n - done);
+            int k = gzread(s->z, (char *)buf + done, chunk);
+            if (k <= 0) {
+                gzerror(s->z, zerr);
+                if (*zerr == Z_BUF_ERROR) *zerr = 0; /* truncated stream: reported as short */
+                break;
+            }
+            done += (size_t)k;
+        }
+        s->pos += done;
+        return done;
+    }
+#endif
+    done = fread(buf, 1, n, s->f);
+    if (done < n && ferror(s->f)) *zerr = -1;
+    s->pos += done;
+    return done;
+}
+
+static int src_skip_to(src_t *s, uint64_t off, const char *path, char *err, size_t errlen)
+{
+    if (off < s->pos) {
+        spsw__seterr(err, errlen, "%s: data offset %llu inside the header", path,
+                     (unsigned long long)off);
+        return SPSW_EFORMAT;
+    }
+    unsigned char tmp[4096];
+    while (s->pos < off) {
+        uint64_t left = off - s->pos;
+        size_t k = left > sizeof tmp ? sizeof tmp : (size_t)left;
+        int zerr;
+        size_t got = src_read(s, tmp, k, &zerr);
+        if (got != k) {
+            spsw__seterr(err, errlen, "%s: truncated before the data offset %llu", path,
+                         (unsigned long long)off);
+            return zerr < 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
+        }
+    }
+    return SPSW_OK;
+}
+
+/* ---------------------------------------------------------------- fields */
+static void get(const unsigned char *h, size_t off, size_t n, int swap, void *out)
+{
+    unsigned char b[8];
+    for (size_t i = 0; i < n; i++) b[i] = swap ? h[off + n - 1 - i] : h[off + i];
+    memcpy(out, b, n);
+}
+static int16_t g16(const unsigned char *h, size_t off, int swap) { int16_t v; get(h, off, 2, swap, &v); return v; }
+static int32_t g32(const unsigned char *h, size_t off, int swap) { int32_t v; get(h, off, 4, swap, &v); return v; }
+static int64_t g64(const unsigned char *h, size_t off, int swap) { int64_t v; get(h, off, 8, swap, &v); return v; }
+static double gf32(const unsigned char *h, size_t off, int swap) { float v; get(h, off, 4, swap, &v); return v; }
+static double gf64(const unsigned char *h, size_t off, int swap) { double v; get(h, off, 8, swap, &v); return v; }
+
+static spsw_file_type_t nifti_type(int code)
+{
+    switch (code) {
+    case 2: return SPSW_FT_U8;
+    case 4: return SPSW_FT_I16;
+    case 8: return SPSW_FT_I32;
+    case 16: return SPSW_FT_F32;
+    case 64: return SPSW_FT_F64;
+    case 256: return SPSW_FT_I8;
+    case 512: return SPSW_FT_U16;
+    case 768: return SPSW_FT_U32;
+    case 1024: return SPSW_FT_I64;
+    case 1280: return SPSW_FT_U64;
+    default: return SPSW_FT_NONE;
+    }
+}
+
+/* Everything the reader takes from either header version. */
+typedef struct hdr {
+    int version;          /* 0 Analyze, 1, 2 */
+    int pair;             /* header and data in separate files */
+    int swap;
+    int64_t dim[8];
+    int datatype, bitpix;
+    double pixdim[8];
+    double vox_offset;    /* NIfTI-1 stores a float */
+    double slope, inter;
+    int qform_code, sform_code;
+    double qb, qc, qd, qx, qy, qz;
+    double srow[3][4];
+} hdr_t;
+
+static int parse_header(hdr_t *H, const unsigned char *h, size_t got, const char *path, char *err,
+                        size_t errlen)
+{
+    memset(H, 0, sizeof *H);
+    if (got < 4) {
+        spsw__seterr(err, errlen, "%s: truncated NIfTI header (%zu bytes)", path, got);
+        return got == 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
+    }
+    int32_t sz;
+    memcpy(&sz, h, 4);
+    int swap = 0;
+    if (sz != NII1_HDR && sz != NII2_HDR) {
+        swap = 1;
+        sz = g32(h, 0, 1);
+    }
+    if (sz != NII1_HDR && sz != NII2_HDR) {
+        spsw__seterr(err, errlen, "%s: not a NIfTI/Analyze file (sizeof_hdr is neither 348 nor 540)",
+                     path);
+        return SPSW_EFORMAT;
+    }
+    if ((size_t)sz > got) {
+        spsw__seterr(err, errlen, "%s: truncated NIfTI header (%zu of %d bytes)", path, got, (int)sz);
+        return SPSW_ETRUNC;
+    }
+    H->swap = swap;
+    if (sz == NII1_HDR) {
+        const unsigned char *m = h + 344;
+        if (!memcmp(m, "n+1", 4)) H->version = 1;
+        else if (!memcmp(m, "ni1", 4)) { H->version = 1; H->pair = 1; }
+        else { H->version = 0; H->pair = 1; } /* Analyze 7.5: no magic */
+        for (int i = 0; i < 8; i++) H->dim[i] = g16(h, 40 + 2 * i, swap);
+        H->datatype = g16(h, 70, swap);
+        H->bitpix = g16(h, 72, swap);
+        for (int i = 0; i < 8; i++) H->pixdim[i] = gf32(h, 76 + 4 * i, swap);
+        H->vox_offset = gf32(h, 108, swap);
+        if (H->version) {
+            H->slope = gf32(h, 112, swap);
+            H->inter = gf32(h, 116, swap);
+            H->qform_code = g16(h, 252, swap);
+            H->sform_code = g16(h, 254, swap);
+            H->qb = gf32(h, 256, swap); H->qc = gf32(h, 260, swap); H->qd = gf32(h, 264, swap);
+            H->qx = gf32(h, 268, swap); H->qy = gf32(h, 272, swap); H->qz = gf32(h, 276, swap);
+            for (int r = 0; r < 3; r++)
+                for (int c = 0; c < 4; c++) H->srow[r][c] = gf32(h, 280 + 16 * r + 4 * c, swap);
+        }
+    } else {
+        const unsigned char *m = h + 4;
+        static const unsigned char tail[4] = {'\r', '\n', 0x1a, '\n'};
+        if (!memcmp(m, "n+2", 4) && !memcmp(m + 4, tail, 4)) H->version = 2;
+        else if (!memcmp(m, "ni2", 4) && !memcmp(m + 4, tail, 4)) { H->version = 2; H->pair = 1; }
+        else {
+            spsw__seterr(err, errlen, "%s: NIfTI-2 header without a valid magic (n+2 / ni2)", path);
+            return SPSW_EFORMAT;
+        }
+        H->datatype = g16(h, 12, swap);
+        H->bitpix = g16(h, 14, swap);
+        for (int i = 0; i < 8; i++) H->dim[i] = g64(h, 16 + 8 * i, swap);
+        for (int i = 0; i < 8; i++) H->pixdim[i] = gf64(h, 104 + 8 * i, swap);
+        int64_t vo = g64(h, 168, swap);
+        if (vo < 0) {
+            spsw__seterr(err, errlen, "%s: negative vox_offset %lld", path, (long long)vo);
+            return SPSW_EFORMAT;
+        }
+        H->vox_offset = (double)vo;
+        H->slope = gf64(h, 176, swap);
+        H->inter = gf64(h, 184, swap);
+        H->qform_code = g32(h, 344, swap);
+        H->sform_code = g32(h, 348, swap);
+        H->qb = gf64(h, 352, swap); H->qc = gf64(h, 360, swap); H->qd = gf64(h, 368, swap);
+        H->qx = gf64(h, 376, swap); H->qy = gf64(h, 384, swap); H->qz = gf64(h, 392, swap);
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 4; c++) H->srow[r][c] = gf64(h, 400 + 32 * r + 8 * c, swap);
+    }
+    return SPSW_OK;
+}
+
+/* ---------------------------------------------------------------- orientation */
+static int finite3(const double *v, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+static void orient(const hdr_t *H, spsw_read_info_t *info)
+{
+    spsw__info_identity(info);
+    info->qform_code = H->qform_code;
+    info->sform_code = H->sform_code;
+    if (H->version == 0) {
+        snprintf(info->orient_source, sizeof info->orient_source, "none");
+        return;
+    }
+    if (H->sform_code > 0 && finite3(&H->srow[0][0], 12)) {
+        double ax[3][3];
+        int ok = 1;
+        for (int i = 0; i < 3 && ok; i++) {
+            double n = 0;
+            for (int k = 0; k < 3; k++) n += H->srow[k][i] * H->srow[k][i];
+            n = sqrt(n);
+            if (!(n > 0)) ok = 0;
+            for (int k = 0; k < 3 && ok; k++) ax[i][k] = H->srow[k][i] / n;
+        }
+        if (ok) {
+            memcpy(info->axes, ax, sizeof ax);
+            for (int k = 0; k < 3; k++) info->origin[k] = H->srow[k][3];
+            snprintf(info->orient_source, sizeof info->orient_source, "sform");
+            spsw__info_axcodes(info);
+            return;
+        }
+    }
+    double q[6] = {H->qb, H->qc, H->qd, H->qx, H->qy, H->qz};
+    if (H->qform_code > 0 && finite3(q, 6)) {
+        double b = H->qb, c = H->qc, d = H->qd;
+        double a = 1.0 - (b * b + c * c + d * d);
+        if (a < 1e-7) { /* 180-degree rotation: renormalise (b, c, d) */
+            double n = sqrt(b * b + c * c + d * d);
+            if (n > 0) { b /= n; c /= n; d /= n; }
+            a = 0;
+        } else {
+            a = sqrt(a);
+        }
+        double R[3][3] = {{a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)},
+                          {2 * (b * c + a * d), a * a + c * c - b * b - d * d, 2 * (c * d - a * b)},
+                          {2 * (b * d - a * c), 2 * (c * d + a * b), a * a + d * d - c * c - b * b}};
+        double qfac = H->pixdim[0] < 0 ? -1.0 : 1.0;
+        for (int i = 0; i < 3; i++)
+            for (int k = 0; k < 3; k++) info->axes[i][k] = R[k][i] * (i == 2 ? qfac : 1.0);
+        info->origin[0] = H->qx;
+        info->origin[1] = H->qy;
+        info->origin[2] = H->qz;
+        snprintf(info->orient_source, sizeof info->orient_source, "qform");
+        spsw__info_axcodes(info);
+        return;
+    }
+    snprintf(info->orient_source, sizeof info->orient_source, "pixdim");
+    spsw__info_axcodes(info);
+}
+
+/* ---------------------------------------------------------------- paths */
+static int has_suffix(const char *s, const char *suf)
+{
+    size_t a = strlen(s), b = strlen(suf);
+    if (a < b) return 0;
+    for (size_t i = 0; i < b; i++) {
+        char x = s[a - b + i];
+        if (x >= 'A' && x <= 'Z') x = (char)(x - 'A' + 'a');
+        if (x != suf[i]) return 0;
+    }
+    return 1;
+}
+
+static int file_exists(const char *p)
+{
+    struct stat st;
+    return stat(p, &st) == 0;
+}
+
+/* The sibling of a .hdr/.img path: from_ext replaced by to_ext, trying the
+ * name with and without ".gz".  Returns 0, or -1 when the path is too long. */
+static int sibling(const char *path, char *out, size_t outlen, const char *to_ext)
+{
+    size_t n = strlen(path);
+    int gz = has_suffix(path, ".gz");
+    size_t stem = n - 4 - (gz ? 3 : 0);
+    if (stem + 8 >= outlen) return -1;
+    memcpy(out, path, stem);
+    /* keep the case of the original extension's first letter */
+    int upper = path[stem + 1] >= 'A' && path[stem + 1] <= 'Z';
+    for (int i = 0; i < 4; i++) {
+        char ch = to_ext[i];
+        if (upper && ch >= 'a' && ch <= 'z') ch = (char)(ch - 'a' + 'A');
+        out[stem + i] = ch;
+    }
+    out[stem + 4] = 0;
+    if (gz) strcpy(out + stem + 4, path + n - 3);
+    if (file_exists(out)) return 0;
+    /* the other compression state */
+    if (gz) out[stem + 4] = 0;
+    else strcpy(out + stem + 4, ".gz");
+    if (file_exists(out)) return 0;
+    /* neither exists: report the plain name */
+    if (gz) strcpy(out + stem + 4, path + n - 3);
+    else out[stem + 4] = 0;
+    return 0;
+}
+
+/* ---------------------------------------------------------------- reader */
+int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
+                     spsw_read_info_t *info, char *err, size_t errlen)
+{
+    char hpath[PATH_MAX_LEN], dpath[PATH_MAX_LEN];
+    int given_img = has_suffix(path, ".img") || has_suffix(path, ".img.gz");
+    if (strlen(path) >= sizeof hpath) {
+        spsw__seterr(err, errlen, "path too long");
+        return SPSW_EINVAL;
+    }
+    if (given_img) {
+        if (sibling(path, hpath, sizeof hpath, ".hdr") < 0) return SPSW_EINVAL;
+    } else {
+        snprintf(hpath, sizeof hpath, "%s", path);
+    }
+    src_t s;
+    int rc = src_open(&s, hpath, err, errlen);
+    if (rc < 0) return rc;
+    unsigned char h[NII2_HDR];
+    memset(h, 0, sizeof h);
+    int zerr;
+    size_t got = src_read(&s, h, NII1_HDR, &zerr);
+    if (got == NII1_HDR) {
+        int32_t sz;
+        memcpy(&sz, h, 4);
+        if (sz == NII2_HDR || g32(h, 0, 1) == NII2_HDR) got += src_read(&s, h + NII1_HDR, NII2_HDR - NII1_HDR, &zerr);
+    }
+    if (zerr < 0) {
+        src_close(&s);
+        spsw__seterr(err, errlen, "%s: corrupt gzip stream in the header", hpath);
+        return SPSW_EFORMAT;
+    }
+    hdr_t H;
+    rc = parse_header(&H, h, got, hpath, err, errlen);
+    if (rc < 0) {
+        src_close(&s);
+        return rc;
+    }
+    int single_ext = has_suffix(path, ".nii") || has_suffix(path, ".nii.gz");
+    if (single_ext && H.pair) {
+        src_close(&s);
+        spsw__seterr(err, errlen, "%s: a .nii file needs the single-file magic (n+1 / n+2)", path);
+        return SPSW_EFORMAT;
+    }
+    /* (a .hdr with the single-file magic n+1 carries its data itself) */
+
+    /* dimensions */
+    int64_t nd = H.dim[0];
+    if (nd < 1 || nd > 7) {
+        src_close(&s);
+        spsw__seterr(err, errlen, "%s: dim[0] = %lld, not 1..7", hpath, (long long)nd);
+        return SPSW_EFORMAT;
+    }
+    int dims[3];
+    for (int i = 0; i < 3; i++) {
+        int64_t v = i < nd ? H.dim[i + 1] : 1;
+        if (v < 1 || v > SPSW__MAX_AXIS) {
+            src_close(&s);
+            spsw__seterr(err, errlen, "%s: dim[%d] = %lld out of range 1..%d", hpath, i + 1,
+                         (long long)v, SPSW__MAX_AXIS);
+            return SPSW_EFORMAT;
+        }
+        dims[i] = (int)v;
+    }
+    int64_t extra = 1;
+    for (int i = 4; i <= nd; i++) {
+        if (H.dim[i] < 1) {
+            src_close(&s);
+            spsw__seterr(err, errlen, "%s: dim[%d] = %lld, must be >= 1", hpath, i,
+                         (long long)H.dim[i]);
+            return SPSW_EFORMAT;
+        }
+        extra = extra > INT32_MAX / H.dim[i] ? INT32_MAX : extra * H.dim[i];
+    }
+    spsw_file_type_t ft = nifti_type(H.datatype);
+    if (ft == SPSW_FT_NONE) {
+        src_close(&s);
+        spsw__seterr(err, errlen, "%s: NIfTI datatype %d not supported (uint8, int8, int16, uint16, "
+                     "int32, uint32, int64, uint64, float32, float64)", hpath, H.datatype);
+        return SPSW_EUNSUPPORTED;
+    }
+    size_t elem = spsw__file_type_size(ft);
+    if (H.bitpix != (int)(8 * elem)) {
+        src_close(&s);
+        spsw__seterr(err, errlen, "%s: bitpix %d does not match datatype %d (%s)", hpath, H.bitpix,
+                     H.datatype, spsw_file_type_name(ft));
+        return SPSW_EFORMAT;
+    }
+    size_t bytes;
+    rc = spsw__read_check_dims(dims, elem, &bytes, hpath, err, errlen);
+    if (rc < 0) {
+        src_close(&s);
+        return rc;
+    }
+    size_t nvox = bytes / elem;
+    int scaled = 0;
+    double slope = 1.0, inter = 0.0;
+    if (H.version && isfinite(H.slope) && H.slope != 0.0) {
+        slope = H.slope;
+        inter = isfinite(H.inter) ? H.inter : 0.0;
+        scaled = !(slope == 1.0 && inter == 0.0);
+    }
+    spsw_dtype_t sdt = spsw__stored_dtype(ft, scaled);
+    size_t stored;
+    if (spsw__mul_size(nvox, spsw_dtype_size(sdt), &stored)) {
+        src_close(&s);
+        return SPSW_ERANGE;
+    }
+    rc = spsw__read_check_max(stored, o, hpath, err, errlen);
+    if (rc < 0) {
+        src_close(&s);
+        return rc;
+    }
+
+    /* where the data is */
+    if (!(H.vox_offset >= 0) || H.vox_offset > 9.0e18) {
+        src_close(&s);
+        spsw__seterr(err, errlen, "%s: bad vox_offset %g", hpath, H.vox_offset);
+        return SPSW_EFORMAT;
+    }
+    uint64_t voff = (uint64_t)H.vox_offset;
+    const char *datapath = hpath;
+    if (H.pair) {
+        src_close(&s);
+        if (given_img) snprintf(dpath, sizeof dpath, "%s", path);
+        else if (sibling(hpath, dpath, sizeof dpath, ".img") < 0) return SPSW_EINVAL;
+        datapath = dpath;
+        rc = src_open(&s, dpath, err, errlen);
+        if (rc < 0) return rc;
+    } else if (voff < (uint64_t)(H.version == 2 ? NII2_HDR : NII1_HDR)) {
+        src_close(&s);
+        spsw__seterr(err, errlen, "%s: vox_offset %llu inside the header", hpath,
+                     (unsigned long long)voff);
+        return SPSW_EFORMAT;
+    }
+    /* bound before allocating: the data must fit in what the file can hold */
+    uint64_t cap = src_capacity(&s);
+    if (!s.gz) cap = s.size > voff ? s.size - voff : 0;
+    rc = spsw__read_check_cap(bytes, cap, datapath, "voxel data", err, errlen);
+    if (rc == SPSW_OK) rc = src_skip_to(&s, voff, datapath, err, errlen);
+    if (rc < 0) {
+        src_close(&s);
+        return rc;
+    }
+    void *raw = malloc(bytes);
+    if (!raw) {
+        src_close(&s);
+        return SPSW_ENOMEM;
+    }
+    got = src_read(&s, raw, bytes, &zerr);
+    src_close(&s);
+    if (got != bytes) {
+        free(raw);
+        if (zerr < 0) {
+            spsw__seterr(err, errlen, "%s: corrupt gzip data after %zu of %zu bytes", datapath, got,
+                         bytes);
+            return SPSW_EFORMAT;
+        }
+        spsw__seterr(err, errlen, "%s: truncated: expected %zu data bytes, found %zu", datapath,
+                     bytes, got);
+        return SPSW_ETRUNC;
+    }
+    int swap = H.swap;
+    void *buf;
+    spsw_dtype_t dt;
+    rc = spsw__convert_owned(raw, nvox, ft, swap, scaled, slope, inter, &buf, &dt);
+    if (rc < 0) return rc;
+    double sp[3];
+    for (int i = 0; i < 3; i++) {
+        double p = fabs(H.pixdim[i + 1]);
+        sp[i] = (isfinite(p) && p > 0) ? p : 1.0;
+        if (o && o->spacing[i] > 0) sp[i] = o->spacing[i];
+    }
+    rc = spsw__read_make_owned(out, dt, dims, sp, buf);
+    if (rc < 0) return rc;
+    snprintf(info->format, sizeof info->format, "%s",
+             H.version == 2 ? "nifti-2" : H.version == 1 ? "nifti-1" : "analyze");
+    info->file_type = ft;
+    info->dtype = dt;
+    for (int i = 0; i < 3; i++) {
+        info->dims[i] = dims[i];
+        info->spacing[i] = sp[i];
+    }
+    info->scl_slope = scaled ? slope : 1.0;
+    info->scl_inter = scaled ? inter : 0.0;
+    info->scaled = scaled;
+    info->extra_volumes = (int)(extra - 1);
+    orient(&H, info);
+    return SPSW_OK;
+}
