@@ -319,7 +319,8 @@ static int decode_binary(vti_t *v, rd_t *r, const arr_t *a, size_t n, size_t ele
     if (!v->zlib) {
         uint64_t len;
         if (rd_uint(v, r, &len) < 0)
-            return fail(v, SPSW_ETRUNC, "array %s: truncated block header", a->name);
+            return r->bad ? fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name)
+                          : fail(v, SPSW_ETRUNC, "array %s: truncated block header", a->name);
         if (len != need)
             return fail(v, len < need ? SPSW_ETRUNC : SPSW_EFORMAT,
                         "array %s: block header says %llu bytes, the extent needs %llu", a->name,
@@ -339,7 +340,8 @@ static int decode_binary(vti_t *v, rd_t *r, const arr_t *a, size_t n, size_t ele
 #ifdef SPSW_HAVE_ZLIB
     uint64_t nb, bs, last;
     if (rd_uint(v, r, &nb) < 0 || rd_uint(v, r, &bs) < 0 || rd_uint(v, r, &last) < 0)
-        return fail(v, SPSW_ETRUNC, "array %s: truncated compression header", a->name);
+        return r->bad ? fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name)
+                      : fail(v, SPSW_ETRUNC, "array %s: truncated compression header", a->name);
     /* the block-size table must fit in the file */
     int rc = SPSW_OK;
     if (nb > rd_cap(r) / (uint64_t)v->hsize)
@@ -363,7 +365,8 @@ static int decode_binary(vti_t *v, rd_t *r, const arr_t *a, size_t n, size_t ele
     for (uint64_t i = 0; i < nb; i++) {
         if (rd_uint(v, r, &cs[i]) < 0) {
             free(cs);
-            return fail(v, SPSW_ETRUNC, "array %s: truncated compression header", a->name);
+            return r->bad ? fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name)
+                          : fail(v, SPSW_ETRUNC, "array %s: truncated compression header", a->name);
         }
         csum += cs[i];
         if (cs[i] > cmax) cmax = cs[i];
