@@ -45,7 +45,28 @@ class ReadOpts(Structure):
                 ("dtype", c_int),
                 ("header_bytes", c_size_t),
                 ("big_endian", c_int),
-                ("spacing", c_double * 3)]
+                ("spacing", c_double * 3),
+                ("max_bytes", c_size_t),
+                ("array", c_char_p)]
+
+
+class ReadInfo(Structure):
+    _fields_ = [("format", c_char * 16),
+                ("file_type", c_int),
+                ("dtype", c_int),
+                ("dims", c_int * 3),
+                ("spacing", c_double * 3),
+                ("scl_slope", c_double), ("scl_inter", c_double),
+                ("scaled", c_int),
+                ("qform_code", c_int), ("sform_code", c_int),
+                ("orient_source", c_char * 8),
+                ("origin", c_double * 3),
+                ("axes", (c_double * 3) * 3),
+                ("axcodes", c_char * 4),
+                ("extra_volumes", c_int),
+                ("whole_extent", c_int * 6),
+                ("extent", c_int * 6),
+                ("array", c_char * 64)]
 
 
 class TfPoint(Structure):
@@ -142,6 +163,7 @@ CORE_STRUCTS = [
     ("spsw_allocator_t", Allocator),
     ("spsw_volume_desc_t", VolumeDesc),
     ("spsw_read_opts_t", ReadOpts),
+    ("spsw_read_info_t", ReadInfo),
     ("spsw_tf_point_t", TfPoint),
     ("spsw_tf_info_t", TfInfo),
     ("spsw_shading_t", Shading),
@@ -202,6 +224,9 @@ CORE_API = {
     "spsw_volume_copy_region": (c_int, [VolumeP, _int3, _int3, c_void_p, c_size_t], PLAIN),
     "spsw_volume_read": (c_int, [POINTER(VolumeP), c_char_p, POINTER(ReadOpts),
                                  c_char_p, c_size_t], ("buffer", 3)),
+    "spsw_volume_read_info": (c_int, [POINTER(VolumeP), c_char_p, POINTER(ReadOpts),
+                                      POINTER(ReadInfo), c_char_p, c_size_t], ("buffer", 4)),
+    "spsw_file_type_name": (c_char_p, [c_int], None),
     "spsw_volume_synthetic": (c_int, [POINTER(VolumeP), c_char_p, c_int, AllocP], PLAIN),
     "spsw_tf_create": (c_int, [POINTER(TfP), c_int, c_double, c_double, AllocP], PLAIN),
     "spsw_tf_destroy": (None, [TfP], None),

@@ -187,6 +187,8 @@ class Volume(_Handle):
     """
 
     _destroy = core.spsw_volume_destroy
+    #: what the reader found in the file (a dict; see read_volume), None otherwise
+    file_info = None
 
     def __init__(self, array, spacing=None, *, offset=None, domain=None, copy=False):
         desc, arr, copied = self._describe(array, spacing, offset, domain, bool(copy))
@@ -356,10 +358,25 @@ class Volume(_Handle):
                                                                      self.spacing)
 
 
-def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, spacing=None):
-    """Read a volume file: .den (VolPack), .nrrd/.nhdr, anything else raw
-    (then ``dims`` (x, y, z) and ``dtype`` ("u8"/"u16"/"f32" or a numpy
-    dtype) are required)."""
+def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, spacing=None,
+                array=None, max_bytes=0):
+    """Read a volume file, chosen by extension: .den (VolPack), .nrrd/.nhdr,
+    .nii/.nii.gz/.hdr/.img (NIfTI-1, NIfTI-2, Analyze), .vti (VTK XML
+    ImageData); anything else is raw (then ``dims`` (x, y, z) and ``dtype``
+    ("u8"/"u16"/"f32" or a numpy dtype) are required).
+
+    ``array`` names the .vti point-data array (default: the active Scalars,
+    else the first); ``max_bytes`` (0 = none) caps the bytes of the volume.
+    uint8 stays uint8, uint16 stays uint16 unless scaled, every other file
+    type becomes float32 with NIfTI's scl_slope/scl_inter applied.
+
+    The returned :class:`Volume` carries ``file_info``, a dict of what the
+    reader found: format, file_type, dtype, dims, spacing, scl_slope,
+    scl_inter, scaled, qform_code, sform_code, orient_source, origin, axes
+    (unit world direction of each array axis, RAS+ for NIfTI), axcodes
+    ("LPS"...), extra_volumes, whole_extent, extent, array.
+    See docs/FORMATS.md.
+    """
     opts = _lib.ReadOpts()
     if dims is not None:
         opts.dims[:] = _int3(dims, "dims", 1)
@@ -378,10 +395,46 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
     opts.big_endian = 1 if big_endian else 0
     if spacing is not None:
         opts.spacing[:] = _float_n(spacing, 3, "spacing", True)
+    opts.max_bytes = _posint(max_bytes, "max_bytes", 0)
+    name = None
+    if array is not None:
+        if not isinstance(array, str):
+            raise TypeError("array must be a str, got %r" % (array,))
+        name = array.encode("utf-8")
+        opts.array = name              # kept alive by `name` for the call
+    info = _lib.ReadInfo()
     ptr = _lib.VolumeP()
     err = _lib.errbuf()
-    core.spsw_volume_read(byref(ptr), _lib.as_bytes_path(path), byref(opts), err, len(err))
-    return Volume._from_ptr(ptr)
+    core.spsw_volume_read_info(byref(ptr), _lib.as_bytes_path(path), byref(opts), byref(info),
+                               err, len(err))
+    vol = Volume._from_ptr(ptr)
+    vol.file_info = _info_dict(info)
+    return vol
+
+
+def _info_dict(info):
+    dec = lambda b: b.decode("utf-8", "replace")  # noqa: E731
+    inv = {v: k for k, v in _DTYPES.items()}
+    return {
+        "format": dec(info.format),
+        "file_type": dec(core.spsw_file_type_name(info.file_type)),
+        "dtype": np.dtype(inv[info.dtype]) if info.dtype in inv else None,
+        "dims": tuple(info.dims),
+        "spacing": tuple(info.spacing),
+        "scl_slope": info.scl_slope,
+        "scl_inter": info.scl_inter,
+        "scaled": bool(info.scaled),
+        "qform_code": info.qform_code,
+        "sform_code": info.sform_code,
+        "orient_source": dec(info.orient_source),
+        "origin": tuple(info.origin),
+        "axes": tuple(tuple(row) for row in info.axes),
+        "axcodes": dec(info.axcodes),
+        "extra_volumes": info.extra_volumes,
+        "whole_extent": tuple(info.whole_extent),
+        "extent": tuple(info.extent),
+        "array": dec(info.array),
+    }
 
 
 def synthetic(name, n=0):

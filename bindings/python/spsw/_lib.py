@@ -138,7 +138,7 @@ def errbuf():
 from ._cdefs import (CORE_API, CORE_STRUCTS, PLAIN, RENDERER, WARP_FN, Allocator,  # noqa: F401
                      out_struct,
                      BoxStruct, CameraStruct, FactorStruct, KdNode, PartitionP, PlaneStruct,
-                     ReadOpts, Rect, RenderOpts, RendererP, SPSW_F32, SPSW_PARALLEL,
+                     ReadInfo, ReadOpts, Rect, RenderOpts, RendererP, SPSW_F32, SPSW_PARALLEL,
                      SPSW_PERSPECTIVE, SPSW_RAYCAST, SPSW_SHEARWARP, SPSW_U16, SPSW_U8, Shading,
                      Stats, TfInfo, TfP, TfPoint, VolumeDesc, VolumeP, _fltP, _u8P)
 
@@ -321,7 +321,7 @@ __all__ = ["core", "Error", "LayerUnavailable", "load_layer", "need", "declare",
            "as_bytes_path", "libc_free", "CORE_PATH", "SOURCE_ROOT", "API_MAJOR",
            "CORE_API", "CORE_STRUCTS", "PLAIN", "RENDERER", "WARP_FN", "Allocator",
            "BoxStruct", "CameraStruct", "FactorStruct", "KdNode", "PartitionP", "PlaneStruct",
-           "ReadOpts", "Rect", "RenderOpts", "RendererP", "SPSW_F32", "SPSW_PARALLEL",
+           "ReadInfo", "ReadOpts", "Rect", "RenderOpts", "RendererP", "SPSW_F32", "SPSW_PARALLEL",
            "SPSW_PERSPECTIVE", "SPSW_RAYCAST", "SPSW_SHEARWARP", "SPSW_U16", "SPSW_U8",
            "Shading", "Stats", "TfInfo", "TfP", "TfPoint", "VolumeDesc", "VolumeP", "_fltP",
            "_u8P", "out_struct"]

@@ -109,7 +109,7 @@ def test_c_errors_raise_spsw_error(tmp_path):
     err = e.value
     assert err.code == -4 and err.name == "SPSW_EIO"
     assert err.strerror == "input/output error"
-    assert err.function == "spsw_volume_read"
+    assert err.function == "spsw_volume_read_info"   # read_volume also returns file_info
     assert err.detail                               # the C side's message
     assert "SPSW_EIO" in str(err) and err.strerror in str(err)
 
