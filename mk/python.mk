@@ -21,3 +21,9 @@ else
 pytest:
 	@echo "== pytest: SKIPPED: $(PYTHON) lacks numpy or pytest (run: $(PYTHON) -m pip install numpy pytest)"
 endif
+
+# A platform wheel with libspsw (and the GL / net layers where their
+# dependencies exist) compiled and bundled: $(BUILD)/wheel/spsw-*.whl.
+.PHONY: wheel
+wheel:
+	$(PYTHON) -m pip wheel --no-deps -w $(BUILD)/wheel bindings/python

@@ -184,7 +184,8 @@ def _env_dirs():
 
 
 def _candidates(stem):
-    """Where to look for lib<stem>, in order: next to the package, the
+    """Where to look for lib<stem>, in order: next to the package (where a
+    wheel -- pip install ./bindings/python -- bundles it), the
     environment (SPSW_LIBRARY for the core, a file; SPSW_LIBRARY_PATH,
     directories), the source tree's build/lib, the SONAME through the
     dynamic loader's own search, then ctypes.util.find_library."""
@@ -242,7 +243,9 @@ def _load_core():
     global _core, CORE_PATH
     lib, path, tried = _open("spsw")
     if lib is None:
-        hint = "run make in the spsw repository" if SOURCE_ROOT else "install libspsw"
+        hint = ("run make in the spsw repository" if SOURCE_ROOT else
+                "reinstall with pip install ./bindings/python from the spsw repository, which "
+                "bundles it, or install libspsw")
         raise ImportError(
             "spsw: cannot find the shared library libspsw.so.%d (%s, or set SPSW_LIBRARY to "
             "the library file or SPSW_LIBRARY_PATH to its directory)%s"
