@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #ifdef SPSW_HAVE_ZLIB
 #include <zlib.h>
@@ -245,6 +246,16 @@ int spsw__host_big_endian(void)
 
 #define host_big_endian spsw__host_big_endian
 
+/* Bytes left in f from its position (for bounding header sizes before
+ * allocating); UINT64_MAX when unknown. */
+static uint64_t file_left(FILE *f)
+{
+    struct stat st;
+    long pos = ftell(f);
+    if (pos < 0 || fstat(fileno(f), &st) != 0 || !S_ISREG(st.st_mode)) return UINT64_MAX;
+    return (uint64_t)st.st_size > (uint64_t)pos ? (uint64_t)st.st_size - (uint64_t)pos : 0;
+}
+
 /* ---------------------------------------------------------------- .den */
 static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
                     size_t errlen)
@@ -292,6 +303,11 @@ static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_
                      dims[0], dims[1], dims[2]);
         return SPSW_EFORMAT;
     }
+    rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
+    if (rc < 0) {
+        fclose(f);
+        return rc;
+    }
     void *buf = malloc(bytes);
     if (!buf) {
         fclose(f);
@@ -331,6 +347,11 @@ static int read_raw(spsw_volume_t **out, const char *path, const spsw_read_opts_
         fclose(f);
         spsw__seterr(err, errlen, "%s: cannot skip %zu header bytes", path, o->header_bytes);
         return SPSW_EIO;
+    }
+    rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
+    if (rc < 0) {
+        fclose(f);
+        return rc;
     }
     void *buf = malloc(bytes);
     if (!buf) {
@@ -508,6 +529,17 @@ static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts
     if (!gzip && byte_skip && fseek(f, byte_skip, SEEK_CUR) != 0) {
         fclose(f);
         return SPSW_EIO;
+    }
+    {
+        uint64_t left = file_left(f);
+        if (gzip && left != UINT64_MAX)
+            left = left > (UINT64_MAX - SPSW__INFLATE_SLACK) / SPSW__INFLATE_RATIO
+                       ? UINT64_MAX : left * SPSW__INFLATE_RATIO + SPSW__INFLATE_SLACK;
+        rc = spsw__read_check_cap(bytes, left, src, "voxel data", err, errlen);
+        if (rc < 0) {
+            fclose(f);
+            return rc;
+        }
     }
     void *buf = malloc(bytes);
     if (!buf) {

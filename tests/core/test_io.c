@@ -807,6 +807,41 @@ static void test_truncation_sweep(void **state)
     free(c.p);
 }
 
+/* The older readers bound their headers the same way. */
+static void test_nrrd_den_raw_bounded(void **state)
+{
+    (void)state;
+    spsw_volume_t *v = NULL;
+    char err[256];
+    const char *nrrd[2] = {"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 60000 60000 60000\n"
+                           "encoding: raw\n\nabc",
+                           "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 60000 60000 60000\n"
+                           "encoding: gzip\n\nabc"};
+    for (int i = 0; i < 2; i++) {
+        write_file(tpath("h.nrrd"), nrrd[i], strlen(nrrd[i]));
+        int rc = spsw_volume_read(&v, tpath("h.nrrd"), NULL, err, sizeof err);
+        assert_true(rc == SPSW_ETRUNC || (i == 1 && rc == SPSW_EUNSUPPORTED));
+        assert_null(v);
+    }
+    /* .den: 1000^3 voxels announced by a 62-byte file */
+    unsigned char den[62];
+    memset(den, 0, sizeof den);
+    den[0] = 1;
+    for (int i = 0; i < 3; i++) p16(den, 2 + 2 * (24 + i), 1000, 0);
+    p32(den, 58, 1000000000, 0);
+    write_file(tpath("h.den"), den, sizeof den);
+    assert_int_equal(spsw_volume_read(&v, tpath("h.den"), NULL, err, sizeof err), SPSW_ETRUNC);
+    /* raw: dims beyond the file */
+    spsw_read_opts_t o;
+    memset(&o, 0, sizeof o);
+    o.dims[0] = o.dims[1] = o.dims[2] = 60000;
+    o.dtype = SPSW_F32;
+    write_file(tpath("h.bin"), den, sizeof den);
+    assert_int_equal(spsw_volume_read(&v, tpath("h.bin"), &o, err, sizeof err), SPSW_ETRUNC);
+    assert_non_null(strstr(err, "can hold at most 62"));
+    assert_null(v);
+}
+
 static int setup(void **state)
 {
     (void)state;
@@ -836,6 +871,7 @@ int main(void)
         cmocka_unit_test(test_vti_appended),
         cmocka_unit_test(test_vti_pieces_and_hostile),
         cmocka_unit_test(test_truncation_sweep),
+        cmocka_unit_test(test_nrrd_den_raw_bounded),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
