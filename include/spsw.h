@@ -571,6 +571,8 @@ SPSW_API int spsw_renderer_set_ert(spsw_renderer_t *r, float threshold);
  *  and keeps them parked between calls until it is destroyed or the count
  *  changes.  Results do not depend on the count. */
 SPSW_API int spsw_renderer_set_threads(spsw_renderer_t *r, int threads);
+/** (With more than one thread, the renderer's allocator is called from its
+ *  worker threads concurrently: it must be thread-safe.) */
 /** The number of threads a render call uses (after 0 = all processors). */
 SPSW_API int spsw_renderer_get_threads(const spsw_renderer_t *r);
 

@@ -283,18 +283,18 @@ typedef struct counting {
 
 static void *counting_alloc(void *o, size_t n)
 {
-    counting_t *c = o;
-    long k = c->calls++;
-    if (k == c->fail_at) return NULL;
+    counting_t *c = o; /* called from the renderer's worker threads too: atomics */
+    long k = __atomic_fetch_add(&c->calls, 1, __ATOMIC_SEQ_CST);
+    if (k == __atomic_load_n(&c->fail_at, __ATOMIC_SEQ_CST)) return NULL;
     void *p = malloc(n);
-    if (p) c->live++;
+    if (p) __atomic_fetch_add(&c->live, 1, __ATOMIC_SEQ_CST);
     return p;
 }
 
 static void counting_free(void *o, void *p)
 {
     counting_t *c = o;
-    if (p) c->live--;
+    if (p) __atomic_fetch_sub(&c->live, 1, __ATOMIC_SEQ_CST);
     free(p);
 }
 
@@ -337,11 +337,21 @@ static void sweep_case(const char *what, const char *synth, int parts, int threa
         assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
         assert_int_equal(spsw_renderer_set_threads(r, threads), 0);
         c.fail_at = c.calls + k;
+        memset(img, 0, sizeof img);
         int rc = spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL);
-        if (rc != SPSW_ENOMEM)
+        /* SPSW_ENOMEM, or -- where the library has a fallback (worker threads
+         * that cannot be started: their shares run on the calling thread) --
+         * success with the same image */
+        if (rc == SPSW_OK) {
+            if (threads < 2 || memcmp(img, good, sizeof img) != 0)
+                fail_msg("%s: allocation %ld of %ld failed, spsw_render_image returned 0 (%s)", what, k, n,
+                         threads < 2 ? "no fallback without threads" : "with a different image");
+        } else if (rc != SPSW_ENOMEM) {
             fail_msg("%s: allocation %ld of %ld failed, spsw_render_image returned %d (%s)", what, k, n, rc,
                      spsw_errname(rc));
-        assert_true(strlen(spsw_renderer_errmsg(r)) > 0);
+        } else {
+            assert_true(strlen(spsw_renderer_errmsg(r)) > 0);
+        }
         c.fail_at = -1;
         memset(img, 0, sizeof img);
         assert_int_equal(spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL), 0);
