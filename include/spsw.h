@@ -160,8 +160,26 @@ SPSW_API int spsw_volume_create(spsw_volume_t **out, const spsw_volume_desc_t *d
 SPSW_API void spsw_volume_destroy(spsw_volume_t *vol);
 
 /** Point a borrowed volume at new data of the same layout (in-situ: a new
- *  time step).  SPSW_ESTATE if the volume owns a copy. */
+ *  time step); starts a new data generation (see spsw_volume_touch).
+ *  SPSW_ESTATE if the volume owns a copy. */
 SPSW_API int spsw_volume_set_data(spsw_volume_t *vol, const void *data);
+
+/**
+ * Say that the array's contents changed in place (a simulation wrote its
+ * next step into the same memory).  Renderers keep preprocessed forms of a
+ * volume (which cells can contribute, their gradients) keyed by the
+ * volume's data generation and the transfer function's; a new generation
+ * starts at spsw_volume_create, spsw_volume_set_data, spsw_volume_touch and
+ * spsw_insitu_step, and nothing of an older generation is ever used again.
+ * Data changed without one of these calls may render from the old
+ * preprocessed form.  Transfer functions start a new generation at every
+ * spsw_tf_set_* call by themselves.
+ */
+SPSW_API int spsw_volume_touch(spsw_volume_t *vol);
+
+/** The volume's current data generation: a number unique in the process,
+ *  new at every change listed under spsw_volume_touch (0 for NULL). */
+SPSW_API unsigned long long spsw_volume_generation(const spsw_volume_t *vol);
 
 /** The volume's description (data points at its memory; copy is 0). */
 SPSW_API int spsw_volume_get_desc(const spsw_volume_t *vol, spsw_volume_desc_t *out);
@@ -177,26 +195,85 @@ SPSW_API int spsw_volume_minmax(const spsw_volume_t *vol, double *vmin, double *
 SPSW_API int spsw_volume_copy_region(const spsw_volume_t *vol, const int lo[3], const int hi[3],
                                      void *dst, size_t dst_size);
 
-/** Options of spsw_volume_read for raw files (ignored for .den/.nrrd). */
+/** Options of spsw_volume_read.  A zeroed struct is the default; dims,
+ *  dtype, header_bytes and big_endian concern raw files only. */
 typedef struct spsw_read_opts {
     int dims[3];          /* raw: required */
     spsw_dtype_t dtype;   /* raw: required */
     size_t header_bytes;  /* raw: bytes to skip */
     int big_endian;       /* raw: data is big endian */
     double spacing[3];    /* 0 = 1.0 (or from the file) */
+    size_t max_bytes;     /* NIfTI, .vti: cap on the bytes of the volume as
+                             stored (SPSW_ERANGE beyond); 0 = no cap beyond
+                             what the file's size can hold */
+    const char *array;    /* .vti: name of the point-data array (borrowed for
+                             the call); NULL = the active Scalars, else the first */
 } spsw_read_opts_t;
+
+/** Scalar type as found in a file, before the conversion on read. */
+typedef enum spsw_file_type {
+    SPSW_FT_NONE = 0,
+    SPSW_FT_U8, SPSW_FT_I8, SPSW_FT_U16, SPSW_FT_I16, SPSW_FT_U32, SPSW_FT_I32,
+    SPSW_FT_U64, SPSW_FT_I64, SPSW_FT_F32, SPSW_FT_F64
+} spsw_file_type_t;
+
+/** Name of a file scalar type ("int16", "float64"); "none" for unknown. */
+SPSW_API const char *spsw_file_type_name(spsw_file_type_t t);
+
+/**
+ * What a reader found in a file (spsw_volume_read_info).  Orientation:
+ * axes[i] is the unit world direction of array axis i (x, y, z): RAS+ for
+ * NIfTI (from the sform when sform_code > 0, else the qform when
+ * qform_code > 0, else the identity), the Direction matrix's columns for
+ * .vti (identity when absent), the identity otherwise.  origin is the world
+ * position of voxel (0, 0, 0) in the same frame.  The volume itself stays
+ * axis-aligned (index space): orientation is information for the caller.
+ */
+typedef struct spsw_read_info {
+    char format[16];              /* "den", "nrrd", "raw", "nifti-1", "nifti-2", "analyze", "vti" */
+    spsw_file_type_t file_type;   /* scalar type in the file */
+    spsw_dtype_t dtype;           /* scalar type of the volume (after conversion) */
+    int dims[3];
+    double spacing[3];
+    double scl_slope, scl_inter;  /* NIfTI scaling applied (1, 0 when none) */
+    int scaled;                   /* nonzero: value = slope * stored + inter was applied */
+    int qform_code, sform_code;   /* NIfTI codes (0 otherwise) */
+    char orient_source[8];        /* "sform", "qform", "pixdim", "vti", "none" */
+    double origin[3];
+    double axes[3][3];            /* axes[i][k]: component k of array axis i */
+    char axcodes[4];              /* nearest RAS letters of each axis ("LPS"), NIfTI only, else "" */
+    int extra_volumes;            /* NIfTI 4D+: volumes beyond the first (not read) */
+    int whole_extent[6];          /* .vti: WholeExtent */
+    int extent[6];                /* .vti: extent of the volume read */
+    char array[64];               /* .vti: name of the array read (truncated) */
+} spsw_read_info_t;
 
 /**
  * Read a volume file chosen by extension: ".den" (VolPack density file),
  * ".nrrd" (attached header) and ".nhdr" (detached header; raw or gzip
- * encoding), anything else as raw with opts.  The volume owns its data.
+ * encoding), ".nii", ".nii.gz", ".hdr"/".img" pairs (NIfTI-1, NIfTI-2,
+ * Analyze 7.5; gzip needs zlib), ".vti" (VTK XML ImageData: ascii, base64,
+ * raw appended, zlib-compressed), anything else as raw with opts.  The
+ * volume owns its data.  Types: u8 stays u8, u16 stays u16 unless scaled,
+ * every other file type (and any NIfTI data with scl_slope != 0 other than
+ * slope 1, intercept 0) becomes f32 with the scaling applied.  Every size
+ * in a header is checked against the file's size (for gzip/zlib: what the
+ * compressed bytes can expand to) and opts->max_bytes before anything is
+ * allocated.  See docs/FORMATS.md.
  * err (may be NULL) receives a one-line message on failure.
- * Errors: SPSW_EIO (cannot open/read), SPSW_EFORMAT (bad header),
- * SPSW_ETRUNC (file shorter than its header says), SPSW_EUNSUPPORTED
- * (gzip without zlib, unknown NRRD type), SPSW_EINVAL, SPSW_ENOMEM.
+ * Errors: SPSW_EIO (cannot open/read; "not found" for a missing file),
+ * SPSW_EFORMAT (bad header), SPSW_ETRUNC (file shorter than its header
+ * says), SPSW_EUNSUPPORTED (gzip without zlib, unknown type, several
+ * components), SPSW_ERANGE (over opts->max_bytes), SPSW_EINVAL, SPSW_ENOMEM.
  */
 SPSW_API int spsw_volume_read(spsw_volume_t **out, const char *path, const spsw_read_opts_t *opts,
                               char *err, size_t errlen);
+
+/** spsw_volume_read that also fills info (may be NULL; zeroed first) with
+ *  what was found in the file.  Same errors. */
+SPSW_API int spsw_volume_read_info(spsw_volume_t **out, const char *path,
+                                   const spsw_read_opts_t *opts, spsw_read_info_t *info,
+                                   char *err, size_t errlen);
 
 /**
  * Procedural volumes, n voxels per side (n <= 0: the default size):
@@ -489,9 +566,52 @@ SPSW_API int spsw_renderer_set_tf(spsw_renderer_t *r, const spsw_tf_t *tf);
 SPSW_API int spsw_renderer_set_shading(spsw_renderer_t *r, const spsw_shading_t *s);
 /** Early ray termination threshold in (0, 1]; 1.0 (the default) turns it off. */
 SPSW_API int spsw_renderer_set_ert(spsw_renderer_t *r, float threshold);
-/** Worker threads for one render call, 1..256 (default 1).  Results do not
- *  depend on the count. */
+/** Worker threads, 1..256, or 0 for every online processor (default 1).
+ *  The renderer starts them once (at the first render call that uses them)
+ *  and keeps them parked between calls until it is destroyed or the count
+ *  changes.  Results do not depend on the count. */
 SPSW_API int spsw_renderer_set_threads(spsw_renderer_t *r, int threads);
+/** (With more than one thread, the renderer's allocator is called from its
+ *  worker threads concurrently: it must be thread-safe.) */
+/** The number of threads a render call uses (after 0 = all processors). */
+SPSW_API int spsw_renderer_get_threads(const spsw_renderer_t *r);
+
+/**
+ * Bytes of preprocessed boxes the renderer may keep (default
+ * SPSW_CACHE_DEFAULT_BYTES).  The shear-warp renderer preprocesses a box
+ * for a principal axis once per (volume generation, transfer function
+ * generation): it keeps, per slice and voxel row, the runs of cells that can
+ * contribute a non-zero opacity and the value and gradient of their corner
+ * voxels (16 bytes per kept voxel plus 16 per run); every later frame of
+ * the same data and transfer function touches only those.  A box that does
+ * not fit the limit is rendered by the same kernel in slabs of slices,
+ * preprocessed each frame into scratch memory (the limit still bounds it
+ * to a slab) — slower, never a failure.  0 keeps nothing (every frame
+ * preprocesses).  Images do not depend on the limit.
+ */
+#define SPSW_CACHE_DEFAULT_BYTES ((size_t)1 << 30)
+SPSW_API int spsw_renderer_set_cache_limit(spsw_renderer_t *r, size_t bytes);
+
+/** What a renderer's shear-warp cache holds now and did so far. */
+typedef struct spsw_cache_info {
+    size_t bytes;           /* preprocessed boxes kept */
+    size_t voxels;          /* voxels kept in them (each 16 bytes) */
+    size_t runs;            /* cell runs kept in them */
+    int entries;            /* (box, axis) entries kept */
+    unsigned long builds;   /* preprocessing passes of whole boxes */
+    unsigned long hits;     /* box renders served from a kept entry */
+    unsigned long slabbed;  /* box renders that did not fit and went by slabs */
+} spsw_cache_info_t;
+SPSW_API int spsw_renderer_get_cache_info(const spsw_renderer_t *r, spsw_cache_info_t *out);
+
+/**
+ * Per-sample arithmetic.  0 (the default): the specular power h^shininess
+ * and the opacity correction 1-(1-a)^e come from tables with linear
+ * interpolation (2048 and 4096 entries), which change an 8-bit image by at
+ * most a level or two (docs/QUALITY.md has the measured figure).  Nonzero:
+ * powf, expm1f and log1pf per sample, as the ray caster does.
+ */
+SPSW_API int spsw_renderer_set_exact(spsw_renderer_t *r, int exact);
 /** Details of the last error of this renderer (empty string if none). */
 SPSW_API const char *spsw_renderer_errmsg(const spsw_renderer_t *r);
 

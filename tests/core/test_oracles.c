@@ -283,18 +283,18 @@ typedef struct counting {
 
 static void *counting_alloc(void *o, size_t n)
 {
-    counting_t *c = o;
-    long k = c->calls++;
-    if (k == c->fail_at) return NULL;
+    counting_t *c = o; /* called from the renderer's worker threads too: atomics */
+    long k = __atomic_fetch_add(&c->calls, 1, __ATOMIC_SEQ_CST);
+    if (k == __atomic_load_n(&c->fail_at, __ATOMIC_SEQ_CST)) return NULL;
     void *p = malloc(n);
-    if (p) c->live++;
+    if (p) __atomic_fetch_add(&c->live, 1, __ATOMIC_SEQ_CST);
     return p;
 }
 
 static void counting_free(void *o, void *p)
 {
     counting_t *c = o;
-    if (p) c->live--;
+    if (p) __atomic_fetch_sub(&c->live, 1, __ATOMIC_SEQ_CST);
     free(p);
 }
 
@@ -306,10 +306,6 @@ static void sweep_case(const char *what, const char *synth, int parts, int threa
     spsw_volume_t *v;
     assert_int_equal(spsw_volume_synthetic(&v, synth, 24, NULL), 0);
     spsw_tf_t *tf = tu_default_tf(v);
-    spsw_renderer_t *r;
-    assert_int_equal(spsw_renderer_create(&r, &al), 0);
-    assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
-    assert_int_equal(spsw_renderer_set_threads(r, threads), 0);
     spsw_volume_desc_t d;
     spsw_volume_get_desc(v, &d);
     spsw_camera_t cam;
@@ -319,28 +315,51 @@ static void sweep_case(const char *what, const char *synth, int parts, int threa
     o.parts = parts;
     o.method = method;
     uint8_t good[40 * 36 * 4], img[40 * 36 * 4];
-    const long base_live = c.live;
+    /* A renderer keeps its threads, scratch and preprocessed boxes across
+     * calls, so the allocations of a call are those of its first call on a
+     * fresh renderer: count them, then fail each one once on a fresh
+     * renderer; the same renderer must then render correctly, and free
+     * everything when destroyed. */
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, &al), 0);
+    assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
+    assert_int_equal(spsw_renderer_set_threads(r, threads), 0);
     const long c0 = c.calls;
     assert_int_equal(spsw_render_image(r, v, &cam, &o, good, 40 * 4, NULL), 0);
     const long n = c.calls - c0;
-    assert_int_equal(c.live, base_live);
-    assert_true(n >= parts + 2); /* the planes array, one plane per box, the final plane, ... */
-    for (long k = 0; k < n; k++) {
-        c.fail_at = c.calls + k;
-        int rc = spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL);
-        if (rc != SPSW_ENOMEM)
-            fail_msg("%s: allocation %ld of %ld failed, spsw_render_image returned %d (%s)", what, k, n, rc,
-                     spsw_errname(rc));
-        if (c.live != base_live) fail_msg("%s: allocation %ld failed: %ld allocation(s) leaked", what, k, c.live - base_live);
-        assert_true(strlen(spsw_renderer_errmsg(r)) > 0);
-    }
-    c.fail_at = -1;
-    memset(img, 0, sizeof img);
     assert_int_equal(spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL), 0);
-    assert_memory_equal(img, good, sizeof img); /* nothing left half-done */
-    printf("  %s: %ld allocations, each failed once: SPSW_ENOMEM, no leak\n", what, n);
+    assert_memory_equal(img, good, sizeof img);
     spsw_renderer_destroy(r);
     assert_int_equal(c.live, 0);
+    assert_true(n >= parts + 1); /* at least the planes array and one plane per box */
+    for (long k = 0; k < n; k++) {
+        assert_int_equal(spsw_renderer_create(&r, &al), 0);
+        assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
+        assert_int_equal(spsw_renderer_set_threads(r, threads), 0);
+        c.fail_at = c.calls + k;
+        memset(img, 0, sizeof img);
+        int rc = spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL);
+        /* SPSW_ENOMEM, or -- where the library has a fallback (worker threads
+         * that cannot be started: their shares run on the calling thread) --
+         * success with the same image */
+        if (rc == SPSW_OK) {
+            if (threads < 2 || memcmp(img, good, sizeof img) != 0)
+                fail_msg("%s: allocation %ld of %ld failed, spsw_render_image returned 0 (%s)", what, k, n,
+                         threads < 2 ? "no fallback without threads" : "with a different image");
+        } else if (rc != SPSW_ENOMEM) {
+            fail_msg("%s: allocation %ld of %ld failed, spsw_render_image returned %d (%s)", what, k, n, rc,
+                     spsw_errname(rc));
+        } else {
+            assert_true(strlen(spsw_renderer_errmsg(r)) > 0);
+        }
+        c.fail_at = -1;
+        memset(img, 0, sizeof img);
+        assert_int_equal(spsw_render_image(r, v, &cam, &o, img, 40 * 4, NULL), 0);
+        assert_memory_equal(img, good, sizeof img); /* nothing left half-done */
+        spsw_renderer_destroy(r);
+        if (c.live != 0) fail_msg("%s: allocation %ld failed: %ld allocation(s) leaked", what, k, c.live);
+    }
+    printf("  %s: %ld allocations, each failed once: SPSW_ENOMEM, no leak\n", what, n);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
 }

@@ -8,7 +8,8 @@ every struct size and field offset with what the C compiler says.
 
 import ctypes
 from ctypes import (CFUNCTYPE, POINTER, Structure, c_char, c_char_p, c_double, c_float, c_int,
-                    c_long, c_size_t, c_ssize_t, c_uint8, c_uint32, c_uint64, c_void_p)
+                    c_long, c_size_t, c_ssize_t, c_uint8, c_uint32, c_uint64, c_ulong, c_ulonglong,
+                    c_void_p)
 
 # --------------------------------------------------------------------------- structs
 #: Bytes of slack behind every struct the library fills for us (stats, infos,
@@ -45,7 +46,28 @@ class ReadOpts(Structure):
                 ("dtype", c_int),
                 ("header_bytes", c_size_t),
                 ("big_endian", c_int),
-                ("spacing", c_double * 3)]
+                ("spacing", c_double * 3),
+                ("max_bytes", c_size_t),
+                ("array", c_char_p)]
+
+
+class ReadInfo(Structure):
+    _fields_ = [("format", c_char * 16),
+                ("file_type", c_int),
+                ("dtype", c_int),
+                ("dims", c_int * 3),
+                ("spacing", c_double * 3),
+                ("scl_slope", c_double), ("scl_inter", c_double),
+                ("scaled", c_int),
+                ("qform_code", c_int), ("sform_code", c_int),
+                ("orient_source", c_char * 8),
+                ("origin", c_double * 3),
+                ("axes", (c_double * 3) * 3),
+                ("axcodes", c_char * 4),
+                ("extra_volumes", c_int),
+                ("whole_extent", c_int * 6),
+                ("extent", c_int * 6),
+                ("array", c_char * 64)]
 
 
 class TfPoint(Structure):
@@ -130,6 +152,11 @@ class RenderOpts(Structure):
                 ("warp_user", c_void_p)]
 
 
+class CacheInfo(Structure):
+    _fields_ = [("bytes", c_size_t), ("voxels", c_size_t), ("runs", c_size_t), ("entries", c_int),
+                ("builds", c_ulong), ("hits", c_ulong), ("slabbed", c_ulong)]
+
+
 class Stats(Structure):
     _fields_ = [("factor_ms", c_double), ("render_ms", c_double),
                 ("composite_ms", c_double), ("warp_ms", c_double), ("total_ms", c_double),
@@ -142,6 +169,7 @@ CORE_STRUCTS = [
     ("spsw_allocator_t", Allocator),
     ("spsw_volume_desc_t", VolumeDesc),
     ("spsw_read_opts_t", ReadOpts),
+    ("spsw_read_info_t", ReadInfo),
     ("spsw_tf_point_t", TfPoint),
     ("spsw_tf_info_t", TfInfo),
     ("spsw_shading_t", Shading),
@@ -197,11 +225,16 @@ CORE_API = {
     "spsw_volume_create": (c_int, [POINTER(VolumeP), POINTER(VolumeDesc), AllocP], PLAIN),
     "spsw_volume_destroy": (None, [VolumeP], None),
     "spsw_volume_set_data": (c_int, [VolumeP, c_void_p], PLAIN),
+    "spsw_volume_touch": (c_int, [VolumeP], PLAIN),
+    "spsw_volume_generation": (c_ulonglong, [VolumeP], None),
     "spsw_volume_get_desc": (c_int, [VolumeP, POINTER(VolumeDesc)], PLAIN),
     "spsw_volume_minmax": (c_int, [VolumeP, POINTER(c_double), POINTER(c_double)], PLAIN),
     "spsw_volume_copy_region": (c_int, [VolumeP, _int3, _int3, c_void_p, c_size_t], PLAIN),
     "spsw_volume_read": (c_int, [POINTER(VolumeP), c_char_p, POINTER(ReadOpts),
                                  c_char_p, c_size_t], ("buffer", 3)),
+    "spsw_volume_read_info": (c_int, [POINTER(VolumeP), c_char_p, POINTER(ReadOpts),
+                                      POINTER(ReadInfo), c_char_p, c_size_t], ("buffer", 4)),
+    "spsw_file_type_name": (c_char_p, [c_int], None),
     "spsw_volume_synthetic": (c_int, [POINTER(VolumeP), c_char_p, c_int, AllocP], PLAIN),
     "spsw_tf_create": (c_int, [POINTER(TfP), c_int, c_double, c_double, AllocP], PLAIN),
     "spsw_tf_destroy": (None, [TfP], None),
@@ -249,6 +282,10 @@ CORE_API = {
     "spsw_renderer_set_shading": (c_int, [RendererP, POINTER(Shading)], RENDERER),
     "spsw_renderer_set_ert": (c_int, [RendererP, c_float], RENDERER),
     "spsw_renderer_set_threads": (c_int, [RendererP, c_int], RENDERER),
+    "spsw_renderer_get_threads": (c_int, [RendererP], None),
+    "spsw_renderer_set_cache_limit": (c_int, [RendererP, c_size_t], RENDERER),
+    "spsw_renderer_get_cache_info": (c_int, [RendererP, POINTER(CacheInfo)], RENDERER),
+    "spsw_renderer_set_exact": (c_int, [RendererP, c_int], RENDERER),
     "spsw_renderer_errmsg": (c_char_p, [RendererP], None),
     "spsw_box_footprint": (c_int, [_fP, POINTER(BoxStruct), POINTER(Rect)], PLAIN),
     "spsw_render_box": (c_int, [RendererP, VolumeP, _fP, POINTER(BoxStruct), _plP], RENDERER),

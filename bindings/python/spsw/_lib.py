@@ -138,7 +138,7 @@ def errbuf():
 from ._cdefs import (CORE_API, CORE_STRUCTS, PLAIN, RENDERER, WARP_FN, Allocator,  # noqa: F401
                      out_struct,
                      BoxStruct, CameraStruct, FactorStruct, KdNode, PartitionP, PlaneStruct,
-                     ReadOpts, Rect, RenderOpts, RendererP, SPSW_F32, SPSW_PARALLEL,
+                     ReadInfo, ReadOpts, Rect, RenderOpts, RendererP, SPSW_F32, SPSW_PARALLEL,
                      SPSW_PERSPECTIVE, SPSW_RAYCAST, SPSW_SHEARWARP, SPSW_U16, SPSW_U8, Shading,
                      Stats, TfInfo, TfP, TfPoint, VolumeDesc, VolumeP, _fltP, _u8P)
 
@@ -184,7 +184,8 @@ def _env_dirs():
 
 
 def _candidates(stem):
-    """Where to look for lib<stem>, in order: next to the package, the
+    """Where to look for lib<stem>, in order: next to the package (where a
+    wheel -- pip install ./bindings/python -- bundles it), the
     environment (SPSW_LIBRARY for the core, a file; SPSW_LIBRARY_PATH,
     directories), the source tree's build/lib, the SONAME through the
     dynamic loader's own search, then ctypes.util.find_library."""
@@ -242,7 +243,9 @@ def _load_core():
     global _core, CORE_PATH
     lib, path, tried = _open("spsw")
     if lib is None:
-        hint = "run make in the spsw repository" if SOURCE_ROOT else "install libspsw"
+        hint = ("run make in the spsw repository" if SOURCE_ROOT else
+                "reinstall with pip install ./bindings/python from the spsw repository, which "
+                "bundles it, or install libspsw")
         raise ImportError(
             "spsw: cannot find the shared library libspsw.so.%d (%s, or set SPSW_LIBRARY to "
             "the library file or SPSW_LIBRARY_PATH to its directory)%s"
@@ -321,7 +324,7 @@ __all__ = ["core", "Error", "LayerUnavailable", "load_layer", "need", "declare",
            "as_bytes_path", "libc_free", "CORE_PATH", "SOURCE_ROOT", "API_MAJOR",
            "CORE_API", "CORE_STRUCTS", "PLAIN", "RENDERER", "WARP_FN", "Allocator",
            "BoxStruct", "CameraStruct", "FactorStruct", "KdNode", "PartitionP", "PlaneStruct",
-           "ReadOpts", "Rect", "RenderOpts", "RendererP", "SPSW_F32", "SPSW_PARALLEL",
+           "ReadInfo", "ReadOpts", "Rect", "RenderOpts", "RendererP", "SPSW_F32", "SPSW_PARALLEL",
            "SPSW_PERSPECTIVE", "SPSW_RAYCAST", "SPSW_SHEARWARP", "SPSW_U16", "SPSW_U8",
            "Shading", "Stats", "TfInfo", "TfP", "TfPoint", "VolumeDesc", "VolumeP", "_fltP",
            "_u8P", "out_struct"]

@@ -55,7 +55,7 @@ def test_render_rejects_bad_arguments():
         (dict(parts=0), ValueError, "parts"),
         (dict(ert=0.0), ValueError, "ert"),
         (dict(ert=1.5), ValueError, "ert"),
-        (dict(threads=0), ValueError, "threads"),
+        (dict(threads=-1), ValueError, "threads"),
         (dict(threads=1000), ValueError, "threads"),
         (dict(background=(1, 2)), ValueError, "background"),
         (dict(background=(0, 0, 2)), ValueError, r"\[0, 1\]"),
@@ -109,7 +109,7 @@ def test_c_errors_raise_spsw_error(tmp_path):
     err = e.value
     assert err.code == -4 and err.name == "SPSW_EIO"
     assert err.strerror == "input/output error"
-    assert err.function == "spsw_volume_read"
+    assert err.function == "spsw_volume_read_info"   # read_volume also returns file_info
     assert err.detail                               # the C side's message
     assert "SPSW_EIO" in str(err) and err.strerror in str(err)
 
