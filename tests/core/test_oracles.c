@@ -417,6 +417,69 @@ static void test_threads_invariant_raycast(void **state)
     spsw_volume_destroy(v);
 }
 
+/* ------------------------------------- early ray termination, as specified */
+
+/* With threshold t, a ray stops once its opacity reaches t: a pixel that
+ * ends below t composited every sample (it equals the render without
+ * termination); a pixel at or above t has at most the opacity it has
+ * without termination.  And termination really happened somewhere. */
+static void ert_case(spsw_renderer_t *r, const spsw_volume_t *v, const spsw_factor_t *f, int raycast, float t)
+{
+    spsw_plane_t off, on;
+    assert_int_equal(spsw_renderer_set_ert(r, 1.0f), 0);
+    tu_render_plane(r, v, f, 1, raycast, 0.5f, &off);
+    assert_int_equal(spsw_renderer_set_ert(r, t), 0);
+    tu_render_plane(r, v, f, 1, raycast, 0.5f, &on);
+    long stopped = 0, below = 0;
+    for (int y = 0; y < on.h; y++)
+        for (int x = 0; x < on.w; x++) {
+            const float *a = off.rgba + (size_t)y * off.stride + 4 * (size_t)x;
+            const float *b = on.rgba + (size_t)y * on.stride + 4 * (size_t)x;
+            if (b[3] < t - 1e-6f) {
+                below++;
+                for (int ch = 0; ch < 4; ch++)
+                    if (fabsf(a[ch] - b[ch]) > 1e-6f)
+                        fail_msg("%s ert %g: pixel (%d,%d) ended at opacity %g < threshold, without termination %g "
+                                 "(channel %d: %g vs %g)", raycast ? "raycast" : "shear-warp", t, x, y, b[3], a[3], ch,
+                                 b[ch], a[ch]);
+            } else {
+                assert_true(b[3] <= a[3] + 1e-5f);
+                if (b[3] < a[3] - 1e-3f) stopped++;
+            }
+        }
+    printf("  %s ert %.2f: %ld pixels stopped early, %ld below the threshold unchanged\n",
+           raycast ? "ray casting" : "shear-warp", t, stopped, below);
+    assert_true(stopped > 20 && below > 20);
+    spsw_plane_free(&off, NULL);
+    spsw_plane_free(&on, NULL);
+    assert_int_equal(spsw_renderer_set_ert(r, 1.0f), 0);
+}
+
+static void test_early_ray_termination(void **state)
+{
+    (void)state;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "blobs", 40, NULL), 0);
+    spsw_tf_t *tf = tu_default_tf(v);
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    spsw_renderer_set_tf(r, tf);
+    int dom[3] = {40, 40, 40};
+    for (int persp = 0; persp < 2; persp++) {
+        spsw_camera_t cam;
+        assert_int_equal(spsw_camera_orbit(&cam, dom, NULL, 27, 18, 0, persp ? 35 : 0, 64, 64), 0);
+        spsw_factor_t f;
+        assert_int_equal(spsw_factor_compute(&f, &cam, dom, NULL), 0);
+        for (int rc = 0; rc < 2; rc++) {
+            ert_case(r, v, &f, rc, 0.5f);
+            ert_case(r, v, &f, rc, 0.9f);
+        }
+    }
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -425,6 +488,7 @@ int main(void)
         cmocka_unit_test(test_warp_reference),
         cmocka_unit_test(test_render_image_enomem_sweep),
         cmocka_unit_test(test_threads_invariant_raycast),
+        cmocka_unit_test(test_early_ray_termination),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
