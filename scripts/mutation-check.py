@@ -20,6 +20,7 @@ goes to stdout and to build/mutation-check/result.md, suite logs to
 build/mutation-check/<id>.log.
 """
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -87,6 +88,21 @@ def parse(path):
             sys.exit("mutation-check: %s: needs file:, suites: (known: %s) and a <<< snippet >>>"
                      % (m["id"], " ".join(SUITES)))
     return muts
+
+
+def caught_by(log):
+    """The first failing test named in a suite log (cmocka, pytest), or ''."""
+    pats = [r"^\[  FAILED  \] (test_\w+)$", r"^FAILED (\S+)", r"^(\S+\.py:\d+): \w*Error",
+            r"^FAIL: (.*)$"]
+    try:
+        text = open(log, errors="replace").read()
+    except OSError:
+        return ""
+    for p in pats:
+        m = re.search(p, text, re.M)
+        if m:
+            return m.group(1)
+    return ""
 
 
 def run(cmd, cwd, log, timeout=1800):
@@ -157,6 +173,9 @@ def main():
                             rc, _ = run(SUITES[s], scratch, log)
                             if rc:
                                 res = "caught (%s)" % s
+                                by = caught_by(log)
+                                if by:
+                                    res += ": " + by
                                 break
                 finally:
                     with open(path, "w") as f:
