@@ -6,6 +6,8 @@
  *   - a valid current-frame IMAGE from a node that is not the tree's root
  *     is not taken as the final image;
  *   - a duplicate REGISTER and an extra node are dropped, frames go on;
+ *   - a real final image above max_msg_bytes (ZMQ_MAXMSGSIZE) fails the
+ *     frame cleanly;
  *   - STEP codec: every malformed STEP is dropped and counted, a valid one
  *     is taken (its value range shows in spsw_server_insitu_range).
  * Node side, a fake server on a raw ROUTER socket:
@@ -145,10 +147,12 @@ static void *join_main(void *arg)
 }
 
 /* Start a server of `nodes` fake nodes (threads join while it starts). */
+static const spsw_net_limits_t *rig_limits; /* NULL: defaults */
 static spsw_server_t *fake_rig(fake_t *f, int nodes, int insitu, const spsw_volume_t *v, int frame_timeout_ms)
 {
     spsw_server_opts_t so;
     spsw_server_opts_default(&so);
+    if (rig_limits) so.limits = *rig_limits;
     so.volume = insitu ? NULL : v;
     so.nodes = nodes;
     so.frame_timeout_ms = frame_timeout_ms;
@@ -399,6 +403,77 @@ static void test_duplicate_and_extra_register(void **st)
     spsw_server_destroy(srv);
     fake_close(&f);
     fake_close(&x);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
+/* A real, valid final IMAGE larger than the server's max_msg_bytes (which
+ * is also ZMQ_MAXMSGSIZE): libzmq drops the connection before allocating
+ * it, so the frame fails by its deadline naming the node -- no crash, no
+ * hang, no oversized allocation -- while the same node's small image had
+ * completed the frame before. */
+static void test_frame_above_maxmsgsize(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 32, NULL), 0);
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create(&tf, 64, 0, 255, NULL), 0); /* a TF message well below the bound */
+    spsw_tf_point_t pt[2] = {{0, 1, 1, 1, 0}, {255, 1, 1, 1, 0.5f}};
+    assert_int_equal(spsw_tf_set_points(tf, pt, 2), 0);
+    spsw_net_limits_t l;
+    spsw_net_limits_default(&l);
+    l.max_msg_bytes = 16384;
+    rig_limits = &l;
+    fake_t f;
+    spsw_server_t *srv = fake_rig(&f, 1, 0, v, 1500);
+    rig_limits = NULL;
+    assert_int_equal(spsw_server_set_tf(srv, tf), 0);
+    fwork_t fw;
+    memset(&fw, 0, sizeof fw);
+    fw.srv = srv;
+    int dom[3] = {32, 32, 32};
+    spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    /* 1. a small image: the frame completes */
+    pthread_t ft;
+    assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
+    uint32_t fr = fake_next_frame(&f);
+    valid_image(&w, fr, f.index, f.a.target_kdnode);
+    fake_send(&f, &w);
+    w.len = 0;
+    spsw__enc_done(&w, fr, f.index, 1, 1);
+    fake_send(&f, &w);
+    pthread_join(ft, NULL);
+    if (fw.rc) fprintf(stderr, "small image: %s\n", fw.msg);
+    assert_int_equal(fw.rc, 0);
+    const spsw_plane_t *base;
+    const spsw_factor_t *fac;
+    assert_int_equal(spsw_server_last_base(srv, &base, &fac), 0);
+    /* 2. a valid image of 34x34 pixels: 18.5 KB, above the 16 KiB bound */
+    assert_true(fac->width >= 34 && fac->height >= 34);
+    assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
+    fr = fake_next_frame(&f);
+    spsw_rect_t r = {0, 0, 34, 34};
+    spsw_plane_t p;
+    assert_int_equal(spsw_plane_alloc(&p, &r, NULL), 0);
+    for (int i = 0; i < 34 * 34 * 4; i++) p.rgba[i] = 0.5f;
+    w.len = 0;
+    spsw__enc_image(&w, fr, f.index, f.a.target_kdnode, &p);
+    assert_true(w.len > l.max_msg_bytes);
+    fake_send(&f, &w);
+    w.len = 0;
+    spsw__enc_done(&w, fr, f.index, 1, 1);
+    fake_send(&f, &w);
+    pthread_join(ft, NULL);
+    if (fw.rc != SPSW_ETIMEOUT) fprintf(stderr, "oversized image: rc %d: %s\n", fw.rc, fw.msg);
+    assert_int_equal(fw.rc, SPSW_ETIMEOUT);
+    assert_non_null(strstr(fw.msg, "node 0 (pid 4242 on fakehost"));
+    spsw_plane_free(&p, NULL);
+    spsw__wbuf_free(&w);
+    spsw_server_destroy(srv);
+    fake_close(&f);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
 }
@@ -738,6 +813,7 @@ int main(void)
         cmocka_unit_test(test_spoofed_sender_valid_rect),
         cmocka_unit_test(test_image_from_wrong_peer),
         cmocka_unit_test(test_duplicate_and_extra_register),
+        cmocka_unit_test(test_frame_above_maxmsgsize),
         cmocka_unit_test(test_step_codec),
         cmocka_unit_test(test_node_block_checks),
         cmocka_unit_test(test_at_step_codec),

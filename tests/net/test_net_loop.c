@@ -479,11 +479,57 @@ static void test_curve(void **st)
     zmq_setsockopt(s1, ZMQ_LINGER, &linger, sizeof linger);
     assert_int_equal(zmq_connect(s1, spsw_server_endpoint(r.srv)), 0);
     zmq_send(s1, "x", 1, ZMQ_DONTWAIT);
-    assert_int_equal(spsw_server_poll(r.srv, 500), 0);
-    pthread_mutex_lock(&r.mu);
-    assert_non_null(strstr(r.log, "refused a connection"));
-    pthread_mutex_unlock(&r.mu);
+    {
+        double end = mono_ms() + WAIT_DEADLINE_MS;
+        for (;;) {
+            assert_int_equal(spsw_server_poll(r.srv, 20), 0);
+            pthread_mutex_lock(&r.mu);
+            int seen = strstr(r.log, "refused a connection") != NULL;
+            pthread_mutex_unlock(&r.mu);
+            if (seen) break;
+            if (mono_ms() > end) fail_msg("the server's ZAP handler did not refuse the foreign key");
+        }
+    }
     zmq_close(s1);
+    /* a plain (non-CURVE) client at a node's inbox is never heard: a
+     * well-formed stale IMAGE from it is not even counted, while the same
+     * message from a CURVE client with the cluster key is (dropped as stale) */
+    spsw_node_t *nd = r.nt[0].node;
+    spsw_net_stats_t n0, n1;
+    spsw_node_get_stats(nd, &n0);
+    void *plain = zmq_socket(ctx, ZMQ_DEALER), *cur = zmq_socket(ctx, ZMQ_DEALER);
+    zmq_setsockopt(plain, ZMQ_LINGER, &linger, sizeof linger);
+    zmq_setsockopt(cur, ZMQ_LINGER, &linger, sizeof linger);
+    zmq_setsockopt(cur, ZMQ_CURVE_SERVERKEY, pub, 40);
+    zmq_setsockopt(cur, ZMQ_CURVE_PUBLICKEY, pub, 40);
+    zmq_setsockopt(cur, ZMQ_CURVE_SECRETKEY, sec, 40);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw_plane_t e;
+    memset(&e, 0, sizeof e);
+    spsw__enc_image(&w, 1, 1 - spsw_node_index(nd), 2, &e); /* frame 1: long past */
+    assert_int_equal(zmq_connect(plain, spsw_node_endpoint(nd)), 0);
+    zmq_send(plain, w.p, w.len, ZMQ_DONTWAIT);
+    assert_int_equal(zmq_connect(cur, spsw_node_endpoint(nd)), 0);
+    assert_true(zmq_send(cur, w.p, w.len, 0) >= 0);
+    assert_true(zmq_send(cur, w.p, w.len, 0) >= 0);
+    {
+        double end = mono_ms() + WAIT_DEADLINE_MS;
+        for (;;) {
+            spsw_node_get_stats(nd, &n1);
+            if (n1.dropped >= n0.dropped + 2) break;
+            if (mono_ms() > end) fail_msg("the CURVE client's messages did not reach the node");
+            nap();
+        }
+        /* a grace period: it can only let a broken build pass, never fail a good one */
+        double grace = mono_ms() + 200;
+        while (mono_ms() < grace) nap();
+        spsw_node_get_stats(nd, &n1);
+    }
+    assert_int_equal(n1.dropped, n0.dropped + 2);
+    spsw__wbuf_free(&w);
+    zmq_close(plain);
+    zmq_close(cur);
     zmq_ctx_term(ctx);
     /* bad keys are refused at creation */
     spsw_server_t *bad;
