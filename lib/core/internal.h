@@ -168,6 +168,8 @@ struct spsw_renderer {
     float pow_shininess;   /* what pow_tab holds (NAN: nothing) */
     float pow_tab[SPSW__POW_N + 2];
     float log_tab[SPSW__LOG_N + 2];
+    float corr_e;          /* what corr_tab holds (NAN: nothing) */
+    float corr_tab[SPSW__LOG_N + 2];
     char errmsg[SPSW__ERRMSG_LEN];
 };
 

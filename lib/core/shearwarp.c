@@ -114,6 +114,7 @@ SPSW_API int spsw_renderer_create(spsw_renderer_t **out, const spsw_allocator_t 
     r->threads = 1;
     r->cache_limit = SPSW_CACHE_DEFAULT_BYTES;
     r->pow_shininess = NAN;
+    r->corr_e = NAN;
     make_log_tab(r->log_tab);
     return SPSW_OK;
 }
@@ -281,6 +282,7 @@ typedef struct {
     float gb2;             /* squared gradient-magnitude activity bound (< 0: none) */
     float e_const;         /* parallel: opacity exponent (1 when folded) */
     const float *pow_tab, *log_tab;
+    const float *corr_tab;  /* parallel: 1 - (1 - x)^fold_e for x in [0, 1] (SPSW__LOG_N + 2) */
     const uint16_t *u8_first; /* u8 data: [mn] = least mx with range_opaque(mn, mx), 256: none */
 } sw_cls_t;
 
@@ -343,7 +345,15 @@ static inline float shade_fast(const sw_cls_t *C, const spsw__tfpos_t *pos, floa
         if (a <= 0.0f) return 0.0f;
     }
     if (a > 1.0f) a = 1.0f;
-    if (e != 1.0f) a = corr_alpha(C->log_tab, a, e);
+    if (e != 1.0f) {
+        if (C->corr_tab && e == c->fold_e) {
+            const float fa = a * (float)SPSW__LOG_N;
+            const int i = (int)fa;
+            a = C->corr_tab[i] + (fa - (float)i) * (C->corr_tab[i + 1] - C->corr_tab[i]);
+        } else {
+            a = corr_alpha(C->log_tab, a, e);
+        }
+    }
     float r = t0[0] + fr * (t1[0] - t0[0]);
     float gg = t0[1] + fr * (t1[1] - t0[1]);
     float b = t0[2] + fr * (t1[2] - t0[2]);
@@ -757,8 +767,8 @@ static inline int skip_find(int *s, int u)
 /* First pixel u >= lo with (u - tu) * inv_s >= X (at most hi). */
 static inline int first_at(double X, double s, double tu, double inv_s, int lo, int hi)
 {
-    double e = ceil(X * s + tu);
-    int u = e < lo ? lo : (e > hi ? hi : (int)e);
+    const double e = X * s + tu; /* the loops below settle the exact pixel */
+    int u = e <= lo ? lo : (e >= hi ? hi : (int)e);
     while (u > lo && (u - 1 - tu) * inv_s >= X) u--;
     while (u < hi && (u - tu) * inv_s < X) u++;
     return u;
@@ -822,13 +832,26 @@ static void render_thread(void *arg, int t, int nt)
                 int *sk = use_ert ? R->skip + (size_t)(v - out->y) * sstride : NULL;
                 double dyw = 0;
                 if (persp) dyw = (v - f->off_v - f->eye[ja]) * f->spacing[ja];
-                for (uint32_t q = r0; q < r1; q++) {
+                /* walk the runs and the non-opaque pixels together: a run
+                 * whose pixels are all opaque costs an integer compare */
+                int u = pa;
+                if (use_ert) {
+                    u = out->x + skip_find(sk, pa - out->x);
+                    if (u >= pb) continue;
+                }
+                for (uint32_t q = r0; q < r1 && u < pb; q++) {
                     const sw_run_t *rn = &runs[q];
-                    const int ua = rn->c0 <= S->ci0 ? pa : first_at(rn->c0, s, tu, inv_s, pa, pb);
+                    if (use_ert && rn->c1 < S->ci1) {
+                        int cu = (int)((u - tu) * inv_s);
+                        if (cu < S->ci0) cu = S->ci0;
+                        if (rn->c1 < cu) continue; /* every pixel of this run is behind u */
+                    }
+                    int ua = rn->c0 <= S->ci0 ? pa : first_at(rn->c0, s, tu, inv_s, pa, pb);
                     const int ub = rn->c1 >= S->ci1 ? pb : first_at(rn->c1 + 1, s, tu, inv_s, pa, pb);
+                    if (ua < u) ua = u;
                     if (ua >= ub) continue;
                     const float *b0 = vox + 4 * (size_t)rn->o0, *b1 = vox + 4 * (size_t)rn->o1;
-                    int u = ua;
+                    u = ua;
                     if (use_ert) u = out->x + skip_find(sk, ua - out->x);
                     while (u < ub) {
                         float *px = prow + 4 * (size_t)(u - out->x);
@@ -859,6 +882,7 @@ static void render_thread(void *arg, int t, int nt)
                             u++;
                         }
                     }
+                    if (!use_ert) u = pa; /* without links every run starts from its own first pixel */
                 }
             }
         }
@@ -925,6 +949,18 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
         }
         spsw__classify_fold_into(&C.cls, r->tf, f->sample_dist, fold);
         C.e_const = 1.0f;
+        if (C.cls.grad_ramp) {
+            const float e = C.cls.fold_e;
+            if (!(r->corr_e == e)) {
+                for (int i = 0; i <= SPSW__LOG_N; i++) {
+                    const double x = (double)i / SPSW__LOG_N;
+                    r->corr_tab[i] = (float)(x >= 1.0 ? 1.0 : -expm1(e * log1p(-x)));
+                }
+                r->corr_tab[SPSW__LOG_N + 1] = 1.0f;
+                r->corr_e = e;
+            }
+            C.corr_tab = r->corr_tab;
+        }
     }
     int *skip = NULL;
     if (r->ert < 1.0f) {

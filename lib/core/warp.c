@@ -44,30 +44,88 @@ typedef struct {
     size_t stride;
 } warp_job_t;
 
+#if defined(__GNUC__) || defined(__clang__)
+/* Four channels at once with the compiler's vector extension (SSE on
+ * x86-64, NEON on arm64, scalar code elsewhere); the same arithmetic as
+ * the scalar path, lane by lane. */
+typedef float v4f __attribute__((vector_size(16)));
+typedef int32_t v4i __attribute__((vector_size(16)));
+
+static inline v4f ld4(const float *p)
+{
+    v4f v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+static inline v4f texel4(const spsw_plane_t *p, int x, int y)
+{
+    if (x < 0 || y < 0 || x >= p->w || y >= p->h) return (v4f){0, 0, 0, 0};
+    return ld4(p->rgba + (size_t)y * p->stride + 4 * (size_t)x);
+}
+
 /* Bilinear texel of the base plane at (u, v) relative to its origin, with
- * u, v > -1 and u < w, v < h; texels outside the plane are transparent. */
+ * u, v > -1 and u < w, v < h, over the background, to 8 bits in o.
+ * Texels outside the plane are transparent. */
+static inline void warp_px(const warp_job_t *J, const spsw_plane_t *p, float u, float v, uint8_t *o)
+{
+    const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
+    const float fx = u - (float)x0, fy = v - (float)y0;
+    v4f t00, t10, t01, t11;
+    if (x0 >= 0 && y0 >= 0 && x0 + 1 < p->w && y0 + 1 < p->h) {
+        const float *a = p->rgba + (size_t)y0 * p->stride + 4 * (size_t)x0, *b = a + p->stride;
+        t00 = ld4(a);
+        t10 = ld4(a + 4);
+        t01 = ld4(b);
+        t11 = ld4(b + 4);
+    } else {
+        t00 = texel4(p, x0, y0);
+        t10 = texel4(p, x0 + 1, y0);
+        t01 = texel4(p, x0, y0 + 1);
+        t11 = texel4(p, x0 + 1, y0 + 1);
+    }
+    if (t00[3] + t10[3] + t01[3] + t11[3] == 0.0f) { /* premultiplied: all four empty */
+        memcpy(o, J->bg8, 4);
+        return;
+    }
+    const v4f c = (1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11);
+    const v4f bg = {J->b0, J->b1, J->b2, J->b3};
+    v4f x = c + (1.0f - c[3]) * bg;
+    const v4f zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
+    x = (v4f)((v4i)x & (x > zero));             /* !(x > 0) -> 0 (NaN too) */
+    const v4i lt = x < one;
+    x = (v4f)(((v4i)x & lt) | ((v4i)one & ~lt)); /* x >= 1 -> 1 */
+    const v4i q = __builtin_convertvector(x * 255.0f + 0.5f, v4i);
+    o[0] = (uint8_t)q[0];
+    o[1] = (uint8_t)q[1];
+    o[2] = (uint8_t)q[2];
+    o[3] = (uint8_t)q[3];
+}
+#else
 static inline void bilinear(const spsw_plane_t *p, float u, float v, float c[4])
 {
     const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
     const float fx = u - (float)x0, fy = v - (float)y0;
     float t00[4], t10[4], t01[4], t11[4];
-    if (x0 >= 0 && y0 >= 0 && x0 + 1 < p->w && y0 + 1 < p->h) {
-        const float *a = p->rgba + (size_t)y0 * p->stride + 4 * (size_t)x0, *b = a + p->stride;
-        for (int ch = 0; ch < 4; ch++) {
-            t00[ch] = a[ch];
-            t10[ch] = a[4 + ch];
-            t01[ch] = b[ch];
-            t11[ch] = b[4 + ch];
-        }
-    } else {
-        texel(p, x0, y0, t00);
-        texel(p, x0 + 1, y0, t10);
-        texel(p, x0, y0 + 1, t01);
-        texel(p, x0 + 1, y0 + 1, t11);
-    }
+    texel(p, x0, y0, t00);
+    texel(p, x0 + 1, y0, t10);
+    texel(p, x0, y0 + 1, t01);
+    texel(p, x0 + 1, y0 + 1, t11);
     for (int ch = 0; ch < 4; ch++)
         c[ch] = (1 - fy) * ((1 - fx) * t00[ch] + fx * t10[ch]) + fy * ((1 - fx) * t01[ch] + fx * t11[ch]);
 }
+
+static inline void warp_px(const warp_job_t *J, const spsw_plane_t *p, float u, float v, uint8_t *o)
+{
+    float c[4];
+    bilinear(p, u, v, c);
+    const float t = 1.0f - c[3];
+    o[0] = to8(c[0] + t * J->b0);
+    o[1] = to8(c[1] + t * J->b1);
+    o[2] = to8(c[2] + t * J->b2);
+    o[3] = to8(c[3] + t * J->b3);
+}
+#endif
 
 static inline void put(const warp_job_t *J, uint8_t *o, const float c[4])
 {
@@ -106,9 +164,7 @@ static void warp_rows(void *arg, int t, int nt)
             for (int px = 0; px < J->width; px++, o += 4) {
                 const float u = u0 + (float)px * du, v = v0 + (float)px * dv;
                 if (u > -1.0f && v > -1.0f && u < bw && v < bh) {
-                    float c[4];
-                    bilinear(base, u, v, c);
-                    put(J, o, c);
+                    warp_px(J, base, u, v, o);
                 } else {
                     memcpy(o, J->bg8, 4);
                 }
@@ -122,9 +178,7 @@ static void warp_rows(void *arg, int t, int nt)
                     const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
                     const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
                     if (u > -1.0 && v > -1.0 && u < base->w && v < base->h) {
-                        float c[4];
-                        bilinear(base, (float)u, (float)v, c);
-                        put(J, o, c);
+                        warp_px(J, base, (float)u, (float)v, o);
                         continue;
                     }
                 }
