@@ -43,8 +43,10 @@ typedef struct {
 typedef struct {           /* what one building thread appended */
     sw_run_t *runs;
     size_t nruns, cap_runs;
-    float *vox;            /* 4 floats a voxel: value, gradient along x, y, z (index space) */
-    size_t nvox, cap_vox;
+    unsigned char *vox;    /* a record a voxel: value, gradient along x, y, z (index space),
+                              as 4 floats, or for u8 data as 4 int16 (value, 2 x gradient:
+                              exact, since u8 central differences are multiples of 0.5) */
+    size_t nvox, cap_vox;  /* records */
 } sw_seg_t;
 
 typedef struct {
@@ -59,6 +61,7 @@ typedef struct {
     int kb0, kb1;              /* the box's slices [kb0, kb1) */
     int k0, k1;                /* slices held now [k0, k1) */
     int ncj;
+    int rec;                   /* bytes a voxel record: 8 (int16, u8 data) or 16 (float) */
     uint32_t *rowstart;        /* per held slice: ncj + 1 run indices into its segment */
     uint16_t *slice_seg;       /* per held slice: its segment */
     size_t cap_rows, cap_slices;
@@ -576,18 +579,32 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
             while (x1 + 1 < nci && ((ca && ca[x1 + 1]) || (cb && cb[x1 + 1]))) x1++;
             /* voxels [x, x1 + 1] */
             const size_t cnt = (size_t)(x1 + 2 - x);
-            if (grow(B->alloc, (void **)&sg->vox, &sg->cap_vox, sg->nvox + cnt, 4 * sizeof(float), added) < 0)
+            if (grow(B->alloc, (void **)&sg->vox, &sg->cap_vox, sg->nvox + cnt, (size_t)S->rec, added) < 0)
                 return -1;
-            float *o = sg->vox + 4 * sg->nvox;
             const float *vr = V + (size_t)y * ni, *gr = G + (size_t)y * ni * 3;
-            for (int q = x; q <= x1 + 1; q++, o += 4) {
-                o[0] = vr[q];
-                if (C->need_grad) {
-                    o[1] = gr[3 * q];
-                    o[2] = gr[3 * q + 1];
-                    o[3] = gr[3 * q + 2];
-                } else {
-                    o[1] = o[2] = o[3] = 0.0f;
+            if (S->rec == 8) {
+                int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
+                for (int q = x; q <= x1 + 1; q++, o += 4) {
+                    o[0] = (int16_t)vr[q];
+                    if (C->need_grad) {
+                        o[1] = (int16_t)(2.0f * gr[3 * q]);
+                        o[2] = (int16_t)(2.0f * gr[3 * q + 1]);
+                        o[3] = (int16_t)(2.0f * gr[3 * q + 2]);
+                    } else {
+                        o[1] = o[2] = o[3] = 0;
+                    }
+                }
+            } else {
+                float *o = (float *)(void *)(sg->vox + 16 * sg->nvox);
+                for (int q = x; q <= x1 + 1; q++, o += 4) {
+                    o[0] = vr[q];
+                    if (C->need_grad) {
+                        o[1] = gr[3 * q];
+                        o[2] = gr[3 * q + 1];
+                        o[3] = gr[3 * q + 2];
+                    } else {
+                        o[1] = o[2] = o[3] = 0.0f;
+                    }
                 }
             }
             cur[3 * ncur] = x;
@@ -656,16 +673,26 @@ static void build_thread(void *arg, int t, int nt)
     }
 }
 
-static size_t seg_bytes(const sw_seg_t *s)
+static size_t seg_bytes(const sw_seg_t *s, int rec)
 {
-    return s->cap_runs * sizeof(sw_run_t) + s->cap_vox * 4 * sizeof(float);
+    return s->cap_runs * sizeof(sw_run_t) + s->cap_vox * (size_t)rec;
 }
 
 /* Prepare slab S for the box and axis, slices [k0, k1), nseg segments;
  * keeps the buffers S already has.  0 or -1 (no memory). */
 static int slab_setup(const spsw_allocator_t *a, sw_slab_t *S, const spsw_factor_t *f, const spsw_box_t *b,
-                      int k0, int k1, int nseg)
+                      int k0, int k1, int nseg, spsw_dtype_t dt)
 {
+    const int rec = dt == SPSW_U8 ? 8 : 16;
+    if (rec != S->rec) {
+        /* record size changes: the voxel buffers' capacities are in records */
+        for (int i = 0; i < S->nseg; i++) {
+            spsw__free(a, S->seg[i].vox);
+            S->seg[i].vox = NULL;
+            S->seg[i].cap_vox = 0;
+        }
+        S->rec = rec;
+    }
     const int ia = f->iaxis, ja = f->jaxis, ka = f->axis;
     S->box = *b;
     S->axis = ka;
@@ -732,7 +759,7 @@ static int slab_build(spsw_renderer_t *r, sw_slab_t *S, const spsw_volume_t *v, 
     B.cache = c;
     B.budget = budget;
     size_t held = 0;
-    for (int i = 0; i < S->nseg; i++) held += seg_bytes(&S->seg[i]);
+    for (int i = 0; i < S->nseg; i++) held += seg_bytes(&S->seg[i], S->rec);
     held += S->cap_rows * sizeof(uint32_t) + S->cap_slices * sizeof(uint16_t);
     atomic_init(&B.next, 0);
     atomic_init(&B.bytes, held);
@@ -754,6 +781,21 @@ typedef struct {
     int *skip;             /* (out->w + 1) per row, or NULL without ERT */
     int init_skip;
 } sw_render_t;
+
+/* A voxel record as 4 floats (int16 records convert exactly). */
+static inline void rec_load(const unsigned char *p, size_t rec, float o[4])
+{
+    if (rec == 8) {
+        int16_t q[4];
+        memcpy(q, p, sizeof q);
+        o[0] = (float)q[0];
+        o[1] = 0.5f * (float)q[1];
+        o[2] = 0.5f * (float)q[2];
+        o[3] = 0.5f * (float)q[3];
+    } else {
+        memcpy(o, p, 4 * sizeof(float));
+    }
+}
 
 static inline int skip_find(int *s, int u)
 {
@@ -816,7 +858,8 @@ static void render_thread(void *arg, int t, int nt)
         const sw_seg_t *sg = &S->seg[S->slice_seg[k - S->k0]];
         const uint32_t *rs = S->rowstart + (size_t)(k - S->k0) * (S->ncj + 1);
         const sw_run_t *runs = sg->runs;
-        const float *vox = sg->vox;
+        const unsigned char *vox = sg->vox;
+        const size_t rec = (size_t)S->rec;
         for (int ch = t; ch < nchunks; ch += nt) {
             const int vb0 = out->y + ch * SW_CHUNK, vb1 = vb0 + SW_CHUNK;
             const int v0 = qa < vb0 ? vb0 : qa, v1 = qb > vb1 ? vb1 : qb;
@@ -850,7 +893,7 @@ static void render_thread(void *arg, int t, int nt)
                     const int ub = rn->c1 >= S->ci1 ? pb : first_at(rn->c1 + 1, s, tu, inv_s, pa, pb);
                     if (ua < u) ua = u;
                     if (ua >= ub) continue;
-                    const float *b0 = vox + 4 * (size_t)rn->o0, *b1 = vox + 4 * (size_t)rn->o1;
+                    const unsigned char *b0 = vox + rec * rn->o0, *b1 = vox + rec * rn->o1;
                     u = ua;
                     if (use_ert) u = out->x + skip_find(sk, ua - out->x);
                     while (u < ub) {
@@ -860,14 +903,19 @@ static void render_thread(void *arg, int t, int nt)
                         if (i < rn->c0) i = rn->c0;
                         if (i > rn->c1) i = rn->c1;
                         const float fx = (float)(x - i);
-                        const float *p00 = b0 + 4 * (size_t)(i - rn->c0), *p01 = b1 + 4 * (size_t)(i - rn->c0);
+                        float c00[4], c10[4], c01[4], c11[4];
+                        const size_t oi = rec * (size_t)(i - rn->c0);
+                        rec_load(b0 + oi, rec, c00);
+                        rec_load(b0 + oi + rec, rec, c10);
+                        rec_load(b1 + oi, rec, c01);
+                        rec_load(b1 + oi + rec, rec, c11);
                         float e = C->e_const;
                         if (persp) {
                             const double dxw = (u - f->off_u - f->eye[ia]) * f->spacing[ia];
                             e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
                         }
                         float smp[4];
-                        if (sample(C, p00, p00 + 4, p01, p01 + 4, fx, fy, e, smp) > 0.0f) {
+                        if (sample(C, c00, c10, c01, c11, fx, fy, e, smp) > 0.0f) {
                             const float tr = 1.0f - px[3];
                             px[0] += tr * smp[0];
                             px[1] += tr * smp[1];
@@ -1017,7 +1065,7 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
             if (!S) return SPSW_ENOMEM;
         }
         for (;;) {
-            if (slab_setup(&r->alloc, S, f, box, box->lo[ka], box->hi[ka], nseg) < 0) {
+            if (slab_setup(&r->alloc, S, f, box, box->lo[ka], box->hi[ka], nseg, vol->dtype) < 0) {
                 slab_free(&r->alloc, S);
                 spsw__renderer_error(r, "out of memory for the preprocessed box");
                 return SPSW_ENOMEM;
@@ -1067,7 +1115,7 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
         const int n1 = n0 + slab < nsl ? n0 + slab : nsl;
         const int k0 = f->kstep > 0 ? kb0 + n0 : kb1 - n1, k1 = f->kstep > 0 ? kb0 + n1 : kb1 - n0;
         sw_slab_t *W = c->work;
-        if (slab_setup(&r->alloc, W, f, box, k0, k1, nseg) < 0) {
+        if (slab_setup(&r->alloc, W, f, box, k0, k1, nseg, vol->dtype) < 0) {
             spsw__renderer_error(r, "out of memory for a slab of slices");
             return SPSW_ENOMEM;
         }
