@@ -579,15 +579,18 @@ SPSW_API int spsw_renderer_get_threads(const spsw_renderer_t *r);
 /**
  * Bytes of preprocessed boxes the renderer may keep (default
  * SPSW_CACHE_DEFAULT_BYTES).  The shear-warp renderer preprocesses a box
- * for a principal axis once per (volume generation, transfer function
- * generation): it keeps, per slice and voxel row, the runs of cells that can
+ * for a principal axis per (volume generation, transfer function
+ * generation): per slice and voxel row, the runs of cells that can
  * contribute a non-zero opacity and the value and gradient of their corner
- * voxels (16 bytes per kept voxel plus 16 per run); every later frame of
- * the same data and transfer function touches only those.  A box that does
- * not fit the limit is rendered by the same kernel in slabs of slices,
- * preprocessed each frame into scratch memory (the limit still bounds it
- * to a slab) — slower, never a failure.  0 keeps nothing (every frame
- * preprocesses).  Images do not depend on the limit.
+ * voxels (8 bytes per kept voxel for u8 data, 16 otherwise, plus 16 per
+ * run).  The first frame of a (generation, box, axis) is rendered in slabs
+ * of slices, front to back, preprocessed into scratch memory as they come;
+ * with early ray termination, slabs whose pixels are all opaque are never
+ * preprocessed (a simulation rendering each step once pays for no more).
+ * A second frame of the same key preprocesses the whole box and keeps it;
+ * every later frame touches only what it kept.  A box that does not fit
+ * the limit keeps going by slabs — slower, never a failure.  0 keeps
+ * nothing.  Images do not depend on the limit or the path.
  */
 #define SPSW_CACHE_DEFAULT_BYTES ((size_t)1 << 30)
 SPSW_API int spsw_renderer_set_cache_limit(spsw_renderer_t *r, size_t bytes);
@@ -600,7 +603,8 @@ typedef struct spsw_cache_info {
     int entries;            /* (box, axis) entries kept */
     unsigned long builds;   /* preprocessing passes of whole boxes */
     unsigned long hits;     /* box renders served from a kept entry */
-    unsigned long slabbed;  /* box renders that did not fit and went by slabs */
+    unsigned long slabbed;  /* box renders that went by slabs (a key's first frame, or no fit) */
+    unsigned long slabs_skipped; /* slabs never preprocessed: their pixels were opaque already */
 } spsw_cache_info_t;
 SPSW_API int spsw_renderer_get_cache_info(const spsw_renderer_t *r, spsw_cache_info_t *out);
 

@@ -84,6 +84,13 @@ struct spsw__swcache {
     unsigned long long nofit_vol, nofit_tf; /* a key known not to fit */
     spsw_box_t nofit_box;
     int nofit_axis;
+    struct {                   /* keys rendered once by slabs: a second frame builds */
+        unsigned long long vol, tf;
+        spsw_box_t box;
+        int axis;
+    } seen[SW_MAX_ENTRIES];
+    int nseen;
+    unsigned long slabs_skipped; /* slabs behind opaque pixels, never preprocessed */
     sw_buf_t scr[SPSW__MAX_THREADS]; /* preprocessing scratch per thread */
     sw_buf_t skip;             /* opaque-pixel links */
     sw_buf_t fold;             /* folded opacity table */
@@ -247,6 +254,7 @@ SPSW_API int spsw_renderer_get_cache_info(const spsw_renderer_t *r, spsw_cache_i
     out->builds = c->builds;
     out->hits = c->hits;
     out->slabbed = c->slabbed;
+    out->slabs_skipped = c->slabs_skipped;
     return SPSW_OK;
 }
 
@@ -431,7 +439,53 @@ typedef struct {
     atomic_size_t bytes;       /* bytes appended so far */
     size_t budget;             /* stop (overflow) above this */
     atomic_int overflow, nomem;
+    const int *skip;           /* slab mode with ERT: opaque-pixel links at the slab's start */
+    const spsw_plane_t *out;
 } sw_build_t;
+
+/* Next pixel at or after u (plane-relative) that is not opaque; reads only. */
+static inline int skip_peek(const int *s, int u)
+{
+    while (s[u] != u) u = s[u];
+    return u;
+}
+
+/* Keep only cells with a pixel that is not opaque yet (slab mode: those
+ * pixels stay opaque, so a hidden cell's samples would never be taken). */
+static void mask_hidden(const sw_build_t *B, int k, unsigned char *cell, unsigned char *vis)
+{
+    const sw_slab_t *S = B->S;
+    const spsw_factor_t *f = B->f;
+    const spsw_plane_t *out = B->out;
+    const int nci = S->ci1 - S->ci0 + 1, ncj = S->ncj;
+    const spsw_box_t *b = &S->box;
+    double s, tu, tv;
+    spsw_factor_slice(f, k, &s, &tu, &tv);
+    int pa, pb, qa, qb;
+    spsw__owned_pixels(b->lo[S->ia], b->hi[S->ia], f->domain[S->ia], s, tu, f->width, &pa, &pb);
+    spsw__owned_pixels(b->lo[S->ja], b->hi[S->ja], f->domain[S->ja], s, tv, f->height, &qa, &qb);
+    if (pa < out->x) pa = out->x;
+    if (pb > out->x + out->w) pb = out->x + out->w;
+    if (qa < out->y) qa = out->y;
+    if (qb > out->y + out->h) qb = out->y + out->h;
+    memset(vis, 0, (size_t)nci * ncj);
+    const double inv_s = 1.0 / s;
+    const size_t ss = (size_t)out->w + 1;
+    for (int v = qa; v < qb; v++) {
+        int j = (int)((v - tv) * inv_s);
+        if (j < S->cj0) j = S->cj0;
+        if (j > S->cj1) j = S->cj1;
+        unsigned char *vr = vis + (size_t)(j - S->cj0) * nci;
+        const int *sk = B->skip + (size_t)(v - out->y) * ss;
+        for (int u = out->x + skip_peek(sk, pa - out->x); u < pb; u = out->x + skip_peek(sk, u + 1 - out->x)) {
+            int i = (int)((u - tu) * inv_s);
+            if (i < S->ci0) i = S->ci0;
+            if (i > S->ci1) i = S->ci1;
+            vr[i - S->ci0] = 1;
+        }
+    }
+    for (size_t q = 0; q < (size_t)nci * ncj; q++) cell[q] &= vis[q];
+}
 
 static int grow(const spsw_allocator_t *a, void **p, size_t *cap, size_t need, size_t elem, size_t *bytes)
 {
@@ -513,18 +567,25 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
             pmx = qmx;
         }
     }
+    if (any && B->skip) {
+        unsigned char *vis = (unsigned char *)(ivB + 3 * (ni + 1));
+        mask_hidden(B, k, cell, vis);
+    }
     if (!any) {
         memset(cell, 0, (size_t)nci * ncj);
     } else if (C->need_grad) {
-        /* gradients of the corners of the cells that passed */
-        memset(need, 0, nv);
-        for (int y = 0; y < ncj; y++) {
-            const unsigned char *cr = cell + (size_t)y * nci;
-            unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
-            for (int x = 0; x < nci; x++)
-                if (cr[x]) n0[x] = n0[x + 1] = n1[x] = n1[x + 1] = 1;
-        }
+        /* gradients of every voxel of the voxel rows that hold a corner of a
+         * cell that passed (whole rows, without branches: cheaper than
+         * picking voxels), and whether |g| is above the ramp's start */
         for (int y = 0; y < nj; y++) {
+            int use = 0;
+            if (y > 0) use |= memchr(cell + (size_t)(y - 1) * nci, 1, (size_t)nci) != NULL;
+            if (y < ncj) use |= memchr(cell + (size_t)y * nci, 1, (size_t)nci) != NULL;
+            unsigned char *hot = need + (size_t)y * ni;
+            if (!use) {
+                memset(hot, 0, (size_t)ni);
+                continue;
+            }
             const int jj = S->cj0 + y;
             const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
             const unsigned char *row = base + (ptrdiff_t)(jj - oj) * sj;
@@ -532,37 +593,37 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
             const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
             const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
             const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
-            const unsigned char *nr = need + (size_t)y * ni;
             float *g = G + (size_t)y * ni * 3;
+            const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
+                        isk = C->cls.inv_spacing[ka];
             for (int x = 0; x < ni; x++) {
-                if (!nr[x]) continue;
                 const int ii = S->ci0 + x;
                 const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
                 const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
-                float *gx = g + 3 * x;
+                float di, dj, dk;
                 if (dt == SPSW_U8) {
-                    gx[ia] = 0.5f * ((float)row[(ptrdiff_t)(ip - oi) * si] - (float)row[(ptrdiff_t)(im - oi) * si]);
-                    gx[ja] = 0.5f * ((float)rjp[o] - (float)rjm[o]);
-                    gx[ka] = 0.5f * ((float)rkp[o] - (float)rkm[o]);
+                    di = 0.5f * ((float)row[(ptrdiff_t)(ip - oi) * si] - (float)row[(ptrdiff_t)(im - oi) * si]);
+                    dj = 0.5f * ((float)rjp[o] - (float)rjm[o]);
+                    dk = 0.5f * ((float)rkp[o] - (float)rkm[o]);
                 } else {
-                    gx[ia] = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) -
-                                     spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
-                    gx[ja] = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
-                    gx[ka] = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
+                    di = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) -
+                                 spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
+                    dj = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
+                    dk = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
                 }
-                if (C->gb2 >= 0.0f) {
-                    const float wx = gx[0] * C->cls.inv_spacing[0], wy = gx[1] * C->cls.inv_spacing[1],
-                                wz = gx[2] * C->cls.inv_spacing[2];
-                    need[(size_t)y * ni + x] = (wx * wx + wy * wy + wz * wz > C->gb2) ? 2 : 1;
-                }
+                float *gx = g + 3 * x;
+                gx[ia] = di;
+                gx[ja] = dj;
+                gx[ka] = dk;
+                const float wi = di * isi, wj = dj * isj, wk = dk * isk;
+                hot[x] = (unsigned char)(wi * wi + wj * wj + wk * wk > gb2);
             }
         }
         if (C->gb2 >= 0.0f)
             for (int y = 0; y < ncj; y++) {
                 unsigned char *cr = cell + (size_t)y * nci;
                 const unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
-                for (int x = 0; x < nci; x++)
-                    if (cr[x] && n0[x] != 2 && n0[x + 1] != 2 && n1[x] != 2 && n1[x + 1] != 2) cr[x] = 0;
+                for (int x = 0; x < nci; x++) cr[x] &= (unsigned char)(n0[x] | n0[x + 1] | n1[x] | n1[x + 1]);
             }
     }
     /* pack: voxel row y holds the corners of the kept cells of rows y - 1 and y */
@@ -573,10 +634,17 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
         const unsigned char *cb = y < ncj ? cell + (size_t)y * nci : NULL;
         int ncur = 0;
         int x = 0;
+        /* cells of rows y - 1 and y, or-ed (into need, no longer used for this row) */
+        unsigned char *both = need + (size_t)y * ni;
+        if (ca && cb) for (int q = 0; q < nci; q++) both[q] = ca[q] | cb[q];
+        else memcpy(both, ca ? ca : cb, (size_t)nci);
+        both[nci] = 0; /* sentinel */
         while (x < nci) {
-            if (!((ca && ca[x]) || (cb && cb[x]))) { x++; continue; }
+            const unsigned char *hit = memchr(both + x, 1, (size_t)(nci - x));
+            if (!hit) break;
+            x = (int)(hit - both);
             int x1 = x;
-            while (x1 + 1 < nci && ((ca && ca[x1 + 1]) || (cb && cb[x1 + 1]))) x1++;
+            while (both[x1 + 1]) x1++;
             /* voxels [x, x1 + 1] */
             const size_t cnt = (size_t)(x1 + 2 - x);
             if (grow(B->alloc, (void **)&sg->vox, &sg->cap_vox, sg->nvox + cnt, (size_t)S->rec, added) < 0)
@@ -648,7 +716,7 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
 static size_t build_scratch_bytes(const sw_slab_t *S)
 {
     const size_t ni = (size_t)(S->ci1 - S->ci0 + 2), nj = (size_t)(S->cj1 - S->cj0 + 2);
-    return ni * nj * 16 + (ni - 1) * (nj - 1) + ni * nj + 16 + 2 * 3 * (ni + 1) * sizeof(int) + 64;
+    return ni * nj * 16 + 2 * (ni - 1) * (nj - 1) + ni * nj + 16 + 2 * 3 * (ni + 1) * sizeof(int) + 64;
 }
 
 static void build_thread(void *arg, int t, int nt)
@@ -740,7 +808,7 @@ static int slab_setup(const spsw_allocator_t *a, sw_slab_t *S, const spsw_factor
 /* Preprocess slices [k0, k1) of S on the renderer's threads.  Returns 0,
  * 1 (over budget), or SPSW_ENOMEM. */
 static int slab_build(spsw_renderer_t *r, sw_slab_t *S, const spsw_volume_t *v, const spsw_factor_t *f,
-                      const sw_cls_t *C, size_t budget)
+                      const sw_cls_t *C, size_t budget, const int *skip, const spsw_plane_t *out)
 {
     spsw__swcache_t *c = r->sw;
     int nt = r->threads;
@@ -758,6 +826,8 @@ static int slab_build(spsw_renderer_t *r, sw_slab_t *S, const spsw_volume_t *v, 
     B.alloc = &r->alloc;
     B.cache = c;
     B.budget = budget;
+    B.skip = skip;
+    B.out = out;
     size_t held = 0;
     for (int i = 0; i < S->nseg; i++) held += seg_bytes(&S->seg[i], S->rec);
     held += S->cap_rows * sizeof(uint32_t) + S->cap_slices * sizeof(uint16_t);
@@ -780,6 +850,7 @@ typedef struct {
     const sw_cls_t *C;
     int *skip;             /* (out->w + 1) per row, or NULL without ERT */
     int init_skip;
+    long opaque[SPSW__MAX_THREADS]; /* pixels each share saw become opaque */
 } sw_render_t;
 
 /* A voxel record as 4 floats (int16 records convert exactly). */
@@ -842,6 +913,7 @@ static void render_thread(void *arg, int t, int nt)
     const double dk_world = persp ? ((double)f->kfront - ek) * f->spacing[ka] : 0.0;
     const double inv_dk = persp ? 1.0 / fabs((double)f->kfront - ek) : 0.0;
     const int nsl = S->k1 - S->k0;
+    long nopaque = 0;
     for (int n = 0; n < nsl; n++) {
         const int k = f->kstep > 0 ? S->k0 + n : S->k1 - 1 - n;
         double s, tu, tv;
@@ -924,7 +996,10 @@ static void render_thread(void *arg, int t, int nt)
                         }
                         if (use_ert) {
                             const int lu = u - out->x;
-                            if (px[3] >= ert) sk[lu] = lu + 1;
+                            if (px[3] >= ert) {
+                                sk[lu] = lu + 1;
+                                nopaque++;
+                            }
                             u = sk[lu + 1] == lu + 1 ? u + 1 : out->x + skip_find(sk, lu + 1);
                         } else {
                             u++;
@@ -935,16 +1010,45 @@ static void render_thread(void *arg, int t, int nt)
             }
         }
     }
+    R->opaque[t] = nopaque;
 }
 
-static void slab_render(spsw_renderer_t *r, const sw_slab_t *S, const spsw_factor_t *f, spsw_plane_t *out,
+/* Render the slab's slices; returns how many pixels became opaque. */
+static long slab_render(spsw_renderer_t *r, const sw_slab_t *S, const spsw_factor_t *f, spsw_plane_t *out,
                         const sw_cls_t *C, int *skip, int init_skip)
 {
-    sw_render_t R = {f, S, out, C, skip, init_skip};
+    sw_render_t R;
+    memset(&R, 0, sizeof R);
+    R.f = f;
+    R.S = S;
+    R.out = out;
+    R.C = C;
+    R.skip = skip;
+    R.init_skip = init_skip;
     int nt = r->threads;
     const int nchunks = (out->h + SW_CHUNK - 1) / SW_CHUNK;
     if (nt > nchunks) nt = nchunks;
     spsw__renderer_run(r, nt, render_thread, &R);
+    long n = 0;
+    for (int t = 0; t < nt && t < SPSW__MAX_THREADS; t++) n += R.opaque[t];
+    return n;
+}
+
+/* Are all the pixels slices [k0, k1) of the box can touch opaque already? */
+static int slab_hidden(const spsw_factor_t *f, const spsw_box_t *box, int k0, int k1, const spsw_plane_t *out,
+                       int *skip)
+{
+    spsw_box_t sb = *box;
+    sb.lo[f->axis] = k0;
+    sb.hi[f->axis] = k1;
+    spsw_rect_t fp;
+    if (spsw_box_footprint(f, &sb, &fp) < 0 || fp.w == 0) return 1;
+    const size_t ss = (size_t)out->w + 1;
+    const int x0 = fp.x - out->x, x1 = fp.x + fp.w - out->x;
+    if (x0 < 0 || x1 > out->w || fp.y < out->y || fp.y + fp.h > out->y + out->h) return 0;
+    for (int v = fp.y; v < fp.y + fp.h; v++)
+        if (skip_find(skip + (size_t)(v - out->y) * ss, x0) < x1) return 0;
+    return 1;
 }
 
 /* ------------------------------------------------------------ entry */
@@ -1039,9 +1143,24 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
         C.u8_first = u8_first;
     }
     const int nseg = r->threads;
+    /* The first frame of a key goes by slabs (front to back, and slabs whose
+     * pixels are all opaque are never preprocessed): a simulation that renders
+     * each step once pays only for what its frame needs.  A second frame of
+     * the same key builds the box and keeps it. */
+    int seen = 0;
+    for (int i = 0; i < c->nseen && !seen; i++)
+        seen = c->seen[i].vol == vol->serial && c->seen[i].tf == r->tf->serial && c->seen[i].axis == ka &&
+               !memcmp(&c->seen[i].box, box, sizeof *box);
+    if (!seen) {
+        const int at = c->nseen < SW_MAX_ENTRIES ? c->nseen++ : (int)(c->tick % SW_MAX_ENTRIES);
+        c->seen[at].vol = vol->serial;
+        c->seen[at].tf = r->tf->serial;
+        c->seen[at].axis = ka;
+        c->seen[at].box = *box;
+    }
     const int known_nofit = c->nofit_vol == vol->serial && c->nofit_tf == r->tf->serial &&
                             c->nofit_axis == ka && !memcmp(&c->nofit_box, box, sizeof *box);
-    if (r->cache_limit > 0 && !known_nofit) {
+    if (r->cache_limit > 0 && !known_nofit && seen) {
         size_t others = cache_bytes(c);
         sw_slab_t *S = NULL;
         /* reuse the buffers of the least recently used entry of this box and axis, or of any
@@ -1071,7 +1190,7 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
                 return SPSW_ENOMEM;
             }
             const size_t budget = r->cache_limit > others ? r->cache_limit - others : 0;
-            rc = slab_build(r, S, vol, f, &C, budget);
+            rc = slab_build(r, S, vol, f, &C, budget, NULL, out);
             if (rc == 1 && c->n > 0) {
                 /* over the limit with others kept: make room (least recently used first) and retry */
                 int lru = 0;
@@ -1109,22 +1228,29 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
         c->work = spsw__calloc(&r->alloc, 1, sizeof *c->work);
         if (!c->work) return SPSW_ENOMEM;
     }
-    const int slab = r->threads * 2 > 16 ? r->threads * 2 : 16;
+    const int slab = r->threads * 2 > 4 ? r->threads * 2 : 4;
     const int kb0 = box->lo[ka], kb1 = box->hi[ka], nsl = kb1 - kb0;
+    long opaque = 0;
+    const long fp_px = (long)fp.w * fp.h;
     for (int n0 = 0; n0 < nsl; n0 += slab) {
         const int n1 = n0 + slab < nsl ? n0 + slab : nsl;
         const int k0 = f->kstep > 0 ? kb0 + n0 : kb1 - n1, k1 = f->kstep > 0 ? kb0 + n1 : kb1 - n0;
+        if (skip && n0 > 0 && slab_hidden(f, box, k0, k1, out, skip)) {
+            c->slabs_skipped++;
+            continue;
+        }
         sw_slab_t *W = c->work;
         if (slab_setup(&r->alloc, W, f, box, k0, k1, nseg, vol->dtype) < 0) {
             spsw__renderer_error(r, "out of memory for a slab of slices");
             return SPSW_ENOMEM;
         }
-        rc = slab_build(r, W, vol, f, &C, SIZE_MAX);
+        /* hidden cells are worth looking for once a quarter of the footprint is opaque */
+        rc = slab_build(r, W, vol, f, &C, SIZE_MAX, skip && 4 * opaque >= fp_px ? skip : NULL, out);
         if (rc < 0) {
             spsw__renderer_error(r, "out of memory while preprocessing a slab");
             return rc;
         }
-        slab_render(r, W, f, out, &C, skip, n0 == 0);
+        opaque += slab_render(r, W, f, out, &C, skip, n0 == 0);
     }
     return SPSW_OK;
 }

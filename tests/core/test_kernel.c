@@ -65,8 +65,10 @@ static void same_pixels(const spsw_volume_t *v, const spsw_tf_t *tf, const char 
                 view(&f, v, views[q][0], views[q][1], persp);
                 for (int n = 1; n <= 3; n += 2) {
                     spsw_plane_t a, a2, b, c;
-                    tu_render_plane(kept, v, &f, n, 0, 0, &a);  /* builds */
-                    tu_render_plane(kept, v, &f, n, 0, 0, &a2); /* from the kept boxes */
+                    tu_render_plane(kept, v, &f, n, 0, 0, &a);  /* first frame: by slabs */
+                    tu_render_plane(kept, v, &f, n, 0, 0, &a2); /* second: builds and keeps */
+                    spsw_plane_free(&a2, NULL);
+                    tu_render_plane(kept, v, &f, n, 0, 0, &a2); /* third: from the kept boxes */
                     tu_render_plane(slab, v, &f, n, 0, 0, &b);
                     tu_render_plane(tiny, v, &f, n, 0, 0, &c);
                     const double d1 = tu_plane_maxdiff(&a, &a2), d2 = tu_plane_maxdiff(&a, &b),
@@ -86,7 +88,9 @@ static void same_pixels(const spsw_volume_t *v, const spsw_tf_t *tf, const char 
             assert_int_equal(spsw_renderer_get_cache_info(kept, &ki), 0);
             assert_int_equal(spsw_renderer_get_cache_info(slab, &si), 0);
             assert_int_equal(spsw_renderer_get_cache_info(tiny, &ti), 0);
-            assert_true(ki.builds >= 1 && ki.hits >= (unsigned long)nv * 4 && ki.slabbed == 0);
+            /* keys are view-independent: a later view of the same axis hits at once */
+            assert_true(ki.builds >= 1 && ki.slabbed >= 1 && ki.hits >= (unsigned long)nv * 4);
+            assert_true(ki.builds + ki.hits + ki.slabbed == (unsigned long)nv * 12);
             assert_true(ki.bytes > 0 && ki.voxels > 0 && ki.runs > 0);
             assert_true(si.builds == 0 && si.hits == 0 && si.slabbed == (unsigned long)nv * 4 && si.bytes == 0);
             assert_true(ti.slabbed > 0 && ti.bytes <= 4096);
@@ -183,7 +187,7 @@ static void test_generations(void **state)
     assert_true(tu_plane_maxdiff(&p1, &ref) == 0);
     spsw_cache_info_t ci;
     spsw_renderer_get_cache_info(r, &ci);
-    assert_true(ci.builds >= 4);
+    assert_true(ci.builds + ci.slabbed >= 4);
     assert_int_equal(spsw_volume_touch(NULL), SPSW_EINVAL);
     assert_true(spsw_volume_generation(NULL) == 0);
     spsw_plane_free(&p0, NULL);

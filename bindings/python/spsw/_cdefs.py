@@ -154,7 +154,7 @@ class RenderOpts(Structure):
 
 class CacheInfo(Structure):
     _fields_ = [("bytes", c_size_t), ("voxels", c_size_t), ("runs", c_size_t), ("entries", c_int),
-                ("builds", c_ulong), ("hits", c_ulong), ("slabbed", c_ulong)]
+                ("builds", c_ulong), ("hits", c_ulong), ("slabbed", c_ulong), ("slabs_skipped", c_ulong)]
 
 
 class Stats(Structure):
