@@ -153,6 +153,7 @@ typedef struct spsw__swcache spsw__swcache_t; /* shearwarp.c */
 
 #define SPSW__POW_N 2048  /* specular power table: h in [0, 1] */
 #define SPSW__LOG_N 4096  /* log(1 - a) table: a in [0, 1] */
+#define SPSW__CORR_N 1024 /* 1 - (1 - a)^e for the view's e (parallel, gradient ramp) */
 
 struct spsw_renderer {
     spsw_allocator_t alloc;
@@ -169,7 +170,7 @@ struct spsw_renderer {
     float pow_tab[SPSW__POW_N + 2];
     float log_tab[SPSW__LOG_N + 2];
     float corr_e;          /* what corr_tab holds (NAN: nothing) */
-    float corr_tab[SPSW__LOG_N + 2];
+    float corr_tab[SPSW__CORR_N + 2];
     char errmsg[SPSW__ERRMSG_LEN];
 };
 

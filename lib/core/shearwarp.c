@@ -293,7 +293,7 @@ typedef struct {
     float gb2;             /* squared gradient-magnitude activity bound (< 0: none) */
     float e_const;         /* parallel: opacity exponent (1 when folded) */
     const float *pow_tab, *log_tab;
-    const float *corr_tab;  /* parallel: 1 - (1 - x)^fold_e for x in [0, 1] (SPSW__LOG_N + 2) */
+    const float *corr_tab;  /* parallel: 1 - (1 - x)^fold_e for x in [0, 1] (SPSW__CORR_N + 2) */
     const uint16_t *u8_first; /* u8 data: [mn] = least mx with range_opaque(mn, mx), 256: none */
 } sw_cls_t;
 
@@ -358,7 +358,7 @@ static inline float shade_fast(const sw_cls_t *C, const spsw__tfpos_t *pos, floa
     if (a > 1.0f) a = 1.0f;
     if (e != 1.0f) {
         if (C->corr_tab && e == c->fold_e) {
-            const float fa = a * (float)SPSW__LOG_N;
+            const float fa = a * (float)SPSW__CORR_N;
             const int i = (int)fa;
             a = C->corr_tab[i] + (fa - (float)i) * (C->corr_tab[i + 1] - C->corr_tab[i]);
         } else {
@@ -1104,11 +1104,12 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
         if (C.cls.grad_ramp) {
             const float e = C.cls.fold_e;
             if (!(r->corr_e == e)) {
-                for (int i = 0; i <= SPSW__LOG_N; i++) {
-                    const double x = (double)i / SPSW__LOG_N;
-                    r->corr_tab[i] = (float)(x >= 1.0 ? 1.0 : -expm1(e * log1p(-x)));
+                /* per view (e follows the view): float math, 1025 entries */
+                for (int i = 0; i <= SPSW__CORR_N; i++) {
+                    const float x = (float)i / SPSW__CORR_N;
+                    r->corr_tab[i] = x >= 1.0f ? 1.0f : -expm1f(e * log1pf(-x));
                 }
-                r->corr_tab[SPSW__LOG_N + 1] = 1.0f;
+                r->corr_tab[SPSW__CORR_N + 1] = 1.0f;
                 r->corr_e = e;
             }
             C.corr_tab = r->corr_tab;
