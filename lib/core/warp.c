@@ -67,7 +67,8 @@ static inline v4f texel4(const spsw_plane_t *p, int x, int y)
 /* Bilinear texel of the base plane at (u, v) relative to its origin, with
  * u, v > -1 and u < w, v < h, over the background, to 8 bits in o.
  * Texels outside the plane are transparent. */
-static inline void warp_px(const warp_job_t *J, const spsw_plane_t *p, float u, float v, uint8_t *o)
+static inline __attribute__((always_inline)) void warp_px(const warp_job_t *J, const spsw_plane_t *p, float u,
+                                                          float v, uint8_t *o)
 {
     const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
     const float fx = u - (float)x0, fy = v - (float)y0;
@@ -161,14 +162,43 @@ static void warp_rows(void *arg, int t, int nt)
             const float u0 = (float)((Hi[0] * 0.5 * J->sx + Hi[1] * Y + Hi[2]) * iw - base->x);
             const float v0 = (float)((Hi[3] * 0.5 * J->sx + Hi[4] * Y + Hi[5]) * iw - base->y);
             const float du = (float)(Hi[0] * J->sx * iw), dv = (float)(Hi[3] * J->sx * iw);
-            for (int px = 0; px < J->width; px++, o += 4) {
-                const float u = u0 + (float)px * du, v = v0 + (float)px * dv;
-                if (u > -1.0f && v > -1.0f && u < bw && v < bh) {
-                    warp_px(J, base, u, v, o);
-                } else {
-                    memcpy(o, J->bg8, 4);
+            /* the pixels of the row inside the plane's footprint form one
+             * interval (u and v are linear in px): find it, then no tests */
+            int a = 0, b = J->width;
+            double lo = 0.0, hi = (double)J->width;
+            const double cu[2] = {-1.0, (double)bw}, cv[2] = {-1.0, (double)bh};
+            for (int q = 0; q < 2; q++) {
+                const double d = q ? dv : du, o0 = q ? v0 : u0, l0 = q ? cv[0] : cu[0], h0 = q ? cv[1] : cu[1];
+                if (d > 0) {
+                    if ((l0 - o0) / d > lo) lo = (l0 - o0) / d;
+                    if ((h0 - o0) / d < hi) hi = (h0 - o0) / d;
+                } else if (d < 0) {
+                    if ((h0 - o0) / d > lo) lo = (h0 - o0) / d;
+                    if ((l0 - o0) / d < hi) hi = (l0 - o0) / d;
+                } else if (!(o0 > l0 && o0 < h0)) {
+                    hi = lo; /* constant and outside */
                 }
             }
+#define INSIDE(p) (u0 + (float)(p) * du > -1.0f && v0 + (float)(p) * dv > -1.0f && \
+                   u0 + (float)(p) * du < bw && v0 + (float)(p) * dv < bh)
+            if (hi <= lo) {
+                a = b = 0;
+            } else {
+                a = lo < 0 ? 0 : (lo > J->width ? J->width : (int)lo);
+                b = hi > J->width ? J->width : (hi < 0 ? 0 : (int)hi + 1);
+                /* settle the ends on the exact float test */
+                while (a > 0 && INSIDE(a - 1)) a--;
+                while (a < b && !INSIDE(a)) a++;
+                if (b > J->width) b = J->width;
+                while (b < J->width && INSIDE(b)) b++;
+                while (b > a && !INSIDE(b - 1)) b--;
+            }
+#undef INSIDE
+            uint32_t bgw;
+            memcpy(&bgw, J->bg8, 4);
+            for (int px = 0; px < a; px++, o += 4) memcpy(o, &bgw, 4);
+            for (int px = a; px < b; px++, o += 4) warp_px(J, base, u0 + (float)px * du, v0 + (float)px * dv, o);
+            for (int px = b; px < J->width; px++, o += 4) memcpy(o, &bgw, 4);
         } else {
             for (int px = 0; px < J->width; px++, o += 4) {
                 const double X = (px + 0.5) * J->sx;
