@@ -548,8 +548,9 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
         L.append("")
         L.append("### spsw's shear-warp: threads, perspective, preprocessed-box memory")
         L.append("")
-        L.append("From the same runs. *Threads*: the per-frame render of the table above with 1 and 2 threads, "
-                 "alternating frame by frame, wall clock (thread scaling). *Perspective*: the same orbit with a "
+        L.append("From the same runs (each VolPack job runs alone on the machine). *Threads*: the per-frame "
+                 "render of the table above, all frames with 1 thread, then all with 2 (two renderers, each with "
+                 "its preprocessed boxes warm), wall clock (thread scaling). *Perspective*: the same orbit with a "
                  "30° perspective camera against the parallel one, alternating frame by frame, one thread, thread "
                  "CPU time. *Cache*: what the renderer keeps after the rotation (one entry per principal axis "
                  "seen: runs of the cells that can contribute and their corner voxels' value and gradient), in "
@@ -881,9 +882,10 @@ def main():
             "--views", str(plan["views"]), "--frames", str(plan["frames"]), "--rc-frames", str(plan["rc_frames"]),
             "--warmup", str(plan["warmup"]), "--step", "1.0", "--images", imgdir]))
     have_vp = os.access(bins["volpack"], os.X_OK) and bool(plan["volpack"])
+    vp_jobs = []
     if have_vp:
         for v, s in plan["volpack"]:
-            jobs.append(Job("volpack %s" % v, [
+            vp_jobs.append(Job("volpack %s" % v, [
                 bins["volpack"], "--volume", v, "--den", a.den, "--size", str(s), "--views", str(plan["views"]),
                 "--frames", str(plan["vp_frames"]), "--steps", str(plan["vp_steps"]),
                 "--warmup", str(plan["warmup"]), "--images", imgdir]))
@@ -891,6 +893,9 @@ def main():
         log("spsw-bench-volpack not built (VolPack missing): the VolPack comparison is skipped")
     recs = []
     for j, r in run_pool(jobs, plan["jobs"], 3600):
+        recs.extend(r)
+    # the VolPack jobs measure 2-thread scaling too: one at a time, alone
+    for j, r in run_pool(vp_jobs, 1, 3600):
         recs.extend(r)
 
     # real processes: spsw-server --spawn with spsw-node, alone on the machine
