@@ -91,6 +91,8 @@ struct spsw__swcache {
     } seen[SW_MAX_ENTRIES];
     int nseen;
     unsigned long slabs_skipped; /* slabs behind opaque pixels, never preprocessed */
+    unsigned long long u8_tf;  /* the transfer function u8_first was made for (0: none) */
+    uint16_t u8_first[256];
     sw_buf_t scr[SPSW__MAX_THREADS]; /* preprocessing scratch per thread */
     sw_buf_t skip;             /* opaque-pixel links */
     sw_buf_t fold;             /* folded opacity table */
@@ -1133,15 +1135,18 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
             slab_render(r, c->e[i], f, out, &C, skip, 1);
             return SPSW_OK;
         }
-    uint16_t u8_first[256];
     if (vol->dtype == SPSW_U8) {
-        /* range_opaque(mn, mx) is monotone in mx: the least opaque mx per mn */
-        for (int mn = 0; mn < 256; mn++) {
-            int mx = mn;
-            while (mx < 256 && !range_opaque(&C, (float)mn, (float)mx)) mx++;
-            u8_first[mn] = (uint16_t)mx;
+        /* range_opaque(mn, mx) is monotone in mx: the least opaque mx per mn,
+         * once per transfer-function generation */
+        if (c->u8_tf != r->tf->serial) {
+            for (int mn = 0; mn < 256; mn++) {
+                int mx = mn;
+                while (mx < 256 && !range_opaque(&C, (float)mn, (float)mx)) mx++;
+                c->u8_first[mn] = (uint16_t)mx;
+            }
+            c->u8_tf = r->tf->serial;
         }
-        C.u8_first = u8_first;
+        C.u8_first = c->u8_first;
     }
     const int nseg = r->threads;
     /* The first frame of a key goes by slabs (front to back, and slabs whose
