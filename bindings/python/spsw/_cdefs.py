@@ -167,6 +167,7 @@ class Stats(Structure):
 #: (C type name, ctypes mirror) for the struct-layout test.
 CORE_STRUCTS = [
     ("spsw_allocator_t", Allocator),
+    ("spsw_cache_info_t", CacheInfo),
     ("spsw_volume_desc_t", VolumeDesc),
     ("spsw_read_opts_t", ReadOpts),
     ("spsw_read_info_t", ReadInfo),

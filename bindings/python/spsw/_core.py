@@ -175,7 +175,11 @@ class Volume(_Handle):
     sign, are passed to the C core as they are: a strided view (a slice, a
     transposed or Fortran-ordered array, a block with a halo) is rendered in
     place without a copy.  The volume keeps a reference to the array; when
-    the array's contents change, the next render sees them.  Only arrays the
+    the array's contents change, the next render sees them: renderers keep
+    preprocessed forms of a volume (see :meth:`touch`), so a volume that
+    wraps an array starts a new data generation before each render unless
+    it is marked ``static`` (then call :meth:`touch` after writing into the
+    array yourself, and repeated renders reuse the preprocessing).  Only arrays the
     core cannot address in place -- broadcast (zero) strides or misaligned
     data -- are copied, explicitly (``copied`` is then True).  With
     ``copy=True`` the core copies the voxels into its own memory.
@@ -198,6 +202,8 @@ class Volume(_Handle):
         self._array = None if copy else arr
         self.copied = copied
         self._layout = (arr.shape, arr.strides, arr.dtype)
+        # a copy (ours or the core's) cannot change behind the core's back
+        self.static = bool(copy) or copied
 
     @staticmethod
     def _check_array(array):
@@ -253,6 +259,7 @@ class Volume(_Handle):
         self._array = None
         self.copied = False
         self._layout = None
+        self.static = True  # the library's own memory, read-only from Python
         return self
 
     @classmethod
@@ -316,6 +323,23 @@ class Volume(_Handle):
         iface = {"version": 3, "shape": tuple(reversed(d.dims)), "typestr": dt.str,
                  "data": (d.data, True), "strides": tuple(reversed(st))}
         return np.asarray(_ArrayView(self, iface))
+
+    def touch(self):
+        """Say that the array's contents changed in place
+        (``spsw_volume_touch``): renderers drop what they preprocessed for
+        the old contents.  Needed only for a ``static`` volume."""
+        core.spsw_volume_touch(self._handle())
+
+    @property
+    def generation(self):
+        """The data generation (``spsw_volume_generation``): new after
+        :meth:`touch`, :meth:`set_data`, and -- for a non-static wrapped
+        array -- before every render."""
+        return core.spsw_volume_generation(self._handle())
+
+    def _before_render(self):
+        if not getattr(self, "static", True):
+            core.spsw_volume_touch(self._handle())
 
     def minmax(self):
         """(min, max) of the scalars (scans the array)."""
@@ -1308,6 +1332,27 @@ class Renderer(_Handle):
             return warp._fn(), warp._handle()
         raise ValueError('warp must be "cpu", "gl" or a spsw.GLWarp, got %r' % (warp,))
 
+    @property
+    def cache_limit(self):
+        """Bytes of preprocessed boxes this renderer may keep
+        (``spsw_renderer_set_cache_limit``; default 1 GiB, 0 keeps none)."""
+        return getattr(self, "_cache_limit", 1 << 30)
+
+    @cache_limit.setter
+    def cache_limit(self, n):
+        n = int(n)
+        if n < 0:
+            raise ValueError("cache_limit must be >= 0 bytes, got %d" % n)
+        core.spsw_renderer_set_cache_limit(self._handle(), n)
+        self._cache_limit = n
+
+    def cache_info(self):
+        """What the shear-warp cache holds and did (``spsw_renderer_get_cache_info``),
+        as a dict: bytes, voxels, runs, entries, builds, hits, slabbed, slabs_skipped."""
+        ci = _lib.CacheInfo()
+        core.spsw_renderer_get_cache_info(self._handle(), byref(ci))
+        return {k: getattr(ci, k) for k, _ in _lib.CacheInfo._fields_}
+
     def render(self, volume, camera=None, size=(512, 512), parts=1, method="shearwarp",
                warp="cpu", step=0.5, background=(0.0, 0.0, 0.0, 1.0)):
         """The whole pipeline (``spsw_render_image``): factor, partition into
@@ -1335,6 +1380,7 @@ class Renderer(_Handle):
             opts.warp = fn
             opts.warp_user = ctypes.cast(user, ctypes.c_void_p)
         self._use_tf_for(volume)
+        volume._before_render()
         img = _new_image(w, h)
         st = _lib.out_struct(_lib.Stats)
         core.spsw_render_image(self._handle(), volume._handle(), byref(cam), byref(opts),
@@ -1357,6 +1403,7 @@ class Renderer(_Handle):
         if r.w <= 0 or r.h <= 0:
             return out
         self._use_tf_for(volume)
+        volume._before_render()
         s, keep = out._struct(writable=True)
         core.spsw_render_box(self._handle(), volume._handle(), byref(f.struct), byref(b),
                              byref(s))
@@ -1377,6 +1424,7 @@ class Renderer(_Handle):
         if r.w <= 0 or r.h <= 0:
             return out
         self._use_tf_for(volume)
+        volume._before_render()
         s, keep = out._struct(writable=True)
         core.spsw_raycast_box(self._handle(), volume._handle(), byref(f.struct), byref(b), step,
                               byref(s))

@@ -137,7 +137,7 @@ def errbuf():
 # Re-exported for the rest of the package (spsw._lib.X).
 from ._cdefs import (CORE_API, CORE_STRUCTS, PLAIN, RENDERER, WARP_FN, Allocator,  # noqa: F401
                      out_struct,
-                     BoxStruct, CameraStruct, FactorStruct, KdNode, PartitionP, PlaneStruct,
+                     BoxStruct, CacheInfo, CameraStruct, FactorStruct, KdNode, PartitionP, PlaneStruct,
                      ReadInfo, ReadOpts, Rect, RenderOpts, RendererP, SPSW_F32, SPSW_PARALLEL,
                      SPSW_PERSPECTIVE, SPSW_RAYCAST, SPSW_SHEARWARP, SPSW_U16, SPSW_U8, Shading,
                      Stats, TfInfo, TfP, TfPoint, VolumeDesc, VolumeP, _fltP, _u8P)
