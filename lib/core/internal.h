@@ -117,9 +117,16 @@ int spsw__classify_init(spsw__classify_t *c, const spsw_tf_t *tf, const spsw_sha
  * opacity exponent e (sample distance / unit), writing premultiplied rgba
  * and returning the corrected opacity. */
 typedef struct { int i; float fr; } spsw__tfpos_t;
+/* Tables for spsw__shade (NULL: powf, expm1f and log1pf per sample). */
+typedef struct spsw__luts {
+    const float *pow_tab;  /* h^shininess for h in [0, 1]: SPSW__POW_N + 2 entries */
+    const float *log_tab;  /* log(1 - a) for a in [0, 1]: SPSW__LOG_N + 2 */
+    const float *corr_tab; /* 1 - (1 - a)^fold_e: SPSW__CORR_N + 2, or NULL */
+    float gb2;             /* squared |g| at or below which the ramp gives 0 (< 0: none) */
+} spsw__luts_t;
 static inline float spsw__tf_alpha(const spsw__classify_t *c, float value, spsw__tfpos_t *pos);
 static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *pos, float a,
-                                const float g[3], float e, float out[4]);
+                                const float g[3], float e, float out[4], const spsw__luts_t *lut);
 
 /* When every sample of a call lies the same world distance e from the
  * next (parallel shear-warp; ray casting with isotropic spacing), fold the
@@ -213,13 +220,51 @@ static inline float spsw__tf_alpha(const spsw__classify_t *c, float value, spsw_
     return a0[0] + fr * (a0[c->astride] - a0[0]);
 }
 
+/* exp(x) for x <= 0, relative error about 2e-7: 2^n by the exponent bits,
+ * 2^f for f in [-0.5, 0.5] by a degree-6 polynomial. */
+static inline float spsw__exp_neg(float x)
+{
+    if (!(x > -87.0f)) return 0.0f;
+    const float t = x * 1.44269504f;
+    const int n = (int)(t - 0.5f); /* t <= 0: rounds to nearest */
+    const float f = (t - (float)n) * 0.693147181f;
+    const float p = 1.0f + f * (1.0f + f * (0.5f + f * (1.0f / 6 + f * (1.0f / 24 + f * (1.0f / 120 + f * (1.0f / 720))))));
+    union { float f; int32_t i; } sc;
+    sc.i = (n + 127) << 23;
+    return p * sc.f;
+}
+
+/* Linear interpolation in a table of n + 1 samples of [0, 1] (and a copy of
+ * the last behind it); x in [0, 1]. */
+static inline float spsw__lerp01(const float *t, int n, float x)
+{
+    const float fx = x * (float)n;
+    const int i = (int)fx;
+    if (i >= n) return t[n];
+    return t[i] + (fx - (float)i) * (t[i + 1] - t[i]);
+}
+
+/* 1 - (1 - a)^e: log(1 - a) from the table (exactly near a = 1), then exp. */
+static inline float spsw__corr_alpha(const float *lt, float a, float e)
+{
+    if (a >= 1.0f) return 1.0f;
+    const float fa = a * (float)SPSW__LOG_N;
+    const int i = (int)fa;
+    float L;
+    if (i >= SPSW__LOG_N - 1) L = log1pf(-a);
+    else L = lt[i] + (fa - (float)i) * (lt[i + 1] - lt[i]);
+    return 1.0f - spsw__exp_neg(e * L);
+}
+
 static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *pos, float a,
-                                const float g[3], float e, float out[4])
+                                const float g[3], float e, float out[4], const spsw__luts_t *lut)
 {
     const float *t0 = c->table + 4 * pos->i, *t1 = t0 + 4;
     const float fr = pos->fr;
-    float gw[3] = {g[0] * c->inv_spacing[0], g[1] * c->inv_spacing[1], g[2] * c->inv_spacing[2]};
-    float gm = sqrtf(gw[0] * gw[0] + gw[1] * gw[1] + gw[2] * gw[2]);
+    const float gw0 = g[0] * c->inv_spacing[0], gw1 = g[1] * c->inv_spacing[1], gw2 = g[2] * c->inv_spacing[2];
+    const float gm2 = gw0 * gw0 + gw1 * gw1 + gw2 * gw2;
+    if (lut && c->grad_ramp && !(gm2 > lut->gb2)) return 0.0f; /* |g| <= g_lo: m <= 0, no sqrt */
+    const float gm = sqrtf(gm2);
     if (c->grad_ramp) {
         float m = (gm - c->g_lo) * c->g_inv;
         if (!(m > 0.0f)) return 0.0f;
@@ -235,19 +280,25 @@ static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *
     }
     if (a > 1.0f) a = 1.0f;
     /* opacity correction for the sample distance: 1 - (1 - a)^e */
-    if (e != 1.0f) a = (a >= 1.0f) ? 1.0f : -expm1f(e * log1pf(-a));
+    if (e != 1.0f) {
+        if (!lut) a = (a >= 1.0f) ? 1.0f : -expm1f(e * log1pf(-a));
+        else if (lut->corr_tab && e == c->fold_e) a = spsw__lerp01(lut->corr_tab, SPSW__CORR_N, a);
+        else a = spsw__corr_alpha(lut->log_tab, a, e);
+    }
     float r = t0[0] + fr * (t1[0] - t0[0]);
     float gg = t0[1] + fr * (t1[1] - t0[1]);
     float b = t0[2] + fr * (t1[2] - t0[2]);
     if (c->shade) {
         float cr = c->ka, cg = c->ka, cb = c->ka, sr = 0.0f, sg = 0.0f, sb = 0.0f;
         if (gm > 1e-6f) {
-            float inv = 1.0f / gm;
-            float n0 = gw[0] * inv, n1 = gw[1] * inv, n2 = gw[2] * inv;
+            const float inv = 1.0f / gm;
+            const float n0 = gw0 * inv, n1 = gw1 * inv, n2 = gw2 * inv;
             for (int l = 0; l < c->n_lights; l++) {
-                float d = fabsf(n0 * c->L[l][0] + n1 * c->L[l][1] + n2 * c->L[l][2]);
-                float h = fabsf(n0 * c->Hv[l][0] + n1 * c->Hv[l][1] + n2 * c->Hv[l][2]);
-                float sp = c->ks > 0.0f ? powf(h, c->shininess) * c->ks : 0.0f;
+                const float d = fabsf(n0 * c->L[l][0] + n1 * c->L[l][1] + n2 * c->L[l][2]);
+                const float h = fabsf(n0 * c->Hv[l][0] + n1 * c->Hv[l][1] + n2 * c->Hv[l][2]);
+                float sp = 0.0f;
+                if (c->ks > 0.0f)
+                    sp = (lut ? spsw__lerp01(lut->pow_tab, SPSW__POW_N, h) : powf(h, c->shininess)) * c->ks;
                 cr += c->kd * d * c->Lc[l][0]; cg += c->kd * d * c->Lc[l][1]; cb += c->kd * d * c->Lc[l][2];
                 sr += sp * c->Lc[l][0]; sg += sp * c->Lc[l][1]; sb += sp * c->Lc[l][2];
             }

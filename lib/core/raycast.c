@@ -178,7 +178,7 @@ static void rc_thread(void *arg, int t, int nt)
                     }
                 }
                 float s[4];
-                if (spsw__shade(&J->cls, &pos, al, g, e, s) <= 0.0f) continue;
+                if (spsw__shade(&J->cls, &pos, al, g, e, s, NULL) <= 0.0f) continue;
                 const float tr = 1.0f - px[3];
                 px[0] += tr * s[0];
                 px[1] += tr * s[1];

@@ -294,104 +294,9 @@ typedef struct {
     int exact;
     float gb2;             /* squared gradient-magnitude activity bound (< 0: none) */
     float e_const;         /* parallel: opacity exponent (1 when folded) */
-    const float *pow_tab, *log_tab;
-    const float *corr_tab;  /* parallel: 1 - (1 - x)^fold_e for x in [0, 1] (SPSW__CORR_N + 2) */
+    spsw__luts_t lut;       /* tables of the per-sample arithmetic */
     const uint16_t *u8_first; /* u8 data: [mn] = least mx with range_opaque(mn, mx), 256: none */
 } sw_cls_t;
-
-/* exp(x) for x <= 0, relative error about 2e-7: 2^n by the exponent bits,
- * 2^f for f in [-0.5, 0.5] by a degree-6 polynomial. */
-static inline float exp_neg(float x)
-{
-    if (!(x > -87.0f)) return 0.0f;
-    const float t = x * 1.44269504f;
-    const int n = (int)(t - 0.5f); /* t <= 0: rounds to nearest */
-    const float f = (t - (float)n) * 0.693147181f;
-    const float p = 1.0f + f * (1.0f + f * (0.5f + f * (1.0f / 6 + f * (1.0f / 24 + f * (1.0f / 120 + f * (1.0f / 720))))));
-    union { float f; int32_t i; } sc;
-    sc.i = (n + 127) << 23;
-    return p * sc.f;
-}
-
-/* 1 - (1 - a)^e: log(1 - a) from the table (exactly near a = 1), then exp. */
-static inline float corr_alpha(const float *lt, float a, float e)
-{
-    if (a >= 1.0f) return 1.0f;
-    const float fa = a * (float)SPSW__LOG_N;
-    const int i = (int)fa;
-    float L;
-    if (i >= SPSW__LOG_N - 1) L = log1pf(-a);
-    else L = lt[i] + (fa - (float)i) * (lt[i + 1] - lt[i]);
-    return 1.0f - exp_neg(e * L);
-}
-
-static inline float pow_lut(const float *pt, float h)
-{
-    const float fh = h * (float)SPSW__POW_N;
-    const int i = (int)fh;
-    if (i >= SPSW__POW_N) return pt[SPSW__POW_N];
-    return pt[i] + (fh - (float)i) * (pt[i + 1] - pt[i]);
-}
-
-/* spsw__shade with the tables (the same order of operations otherwise). */
-static inline float shade_fast(const sw_cls_t *C, const spsw__tfpos_t *pos, float a, const float g[3],
-                               float e, float out[4])
-{
-    const spsw__classify_t *c = &C->cls;
-    const float *t0 = c->table + 4 * pos->i, *t1 = t0 + 4;
-    const float fr = pos->fr;
-    const float gw0 = g[0] * c->inv_spacing[0], gw1 = g[1] * c->inv_spacing[1], gw2 = g[2] * c->inv_spacing[2];
-    const float gm2 = gw0 * gw0 + gw1 * gw1 + gw2 * gw2;
-    float gm = -1.0f;
-    if (c->grad_ramp) {
-        if (!(gm2 > C->gb2)) return 0.0f; /* |g| <= g_lo: m <= 0 */
-        gm = sqrtf(gm2);
-        float m = (gm - c->g_lo) * c->g_inv;
-        if (!(m > 0.0f)) return 0.0f;
-        if (m < 1.0f) {
-            if (c->folded) {
-                a = t0[3] + fr * (t1[3] - t0[3]);
-                e = c->fold_e;
-            }
-            a *= m;
-        }
-        if (a <= 0.0f) return 0.0f;
-    }
-    if (a > 1.0f) a = 1.0f;
-    if (e != 1.0f) {
-        if (C->corr_tab && e == c->fold_e) {
-            const float fa = a * (float)SPSW__CORR_N;
-            const int i = (int)fa;
-            a = C->corr_tab[i] + (fa - (float)i) * (C->corr_tab[i + 1] - C->corr_tab[i]);
-        } else {
-            a = corr_alpha(C->log_tab, a, e);
-        }
-    }
-    float r = t0[0] + fr * (t1[0] - t0[0]);
-    float gg = t0[1] + fr * (t1[1] - t0[1]);
-    float b = t0[2] + fr * (t1[2] - t0[2]);
-    if (c->shade) {
-        float cr = c->ka, cg = c->ka, cb = c->ka, sr = 0.0f, sg = 0.0f, sb = 0.0f;
-        if (gm < 0.0f) gm = sqrtf(gm2);
-        if (gm > 1e-6f) {
-            const float inv = 1.0f / gm;
-            const float n0 = gw0 * inv, n1 = gw1 * inv, n2 = gw2 * inv;
-            for (int l = 0; l < c->n_lights; l++) {
-                const float d = fabsf(n0 * c->L[l][0] + n1 * c->L[l][1] + n2 * c->L[l][2]);
-                const float h = fabsf(n0 * c->Hv[l][0] + n1 * c->Hv[l][1] + n2 * c->Hv[l][2]);
-                const float sp = c->ks > 0.0f ? pow_lut(C->pow_tab, h) * c->ks : 0.0f;
-                cr += c->kd * d * c->Lc[l][0]; cg += c->kd * d * c->Lc[l][1]; cb += c->kd * d * c->Lc[l][2];
-                sr += sp * c->Lc[l][0]; sg += sp * c->Lc[l][1]; sb += sp * c->Lc[l][2];
-            }
-        }
-        r = r * cr + sr; gg = gg * cg + sg; b = b * cb + sb;
-        if (r > 1.0f) r = 1.0f;
-        if (gg > 1.0f) gg = 1.0f;
-        if (b > 1.0f) b = 1.0f;
-    }
-    out[0] = r * a; out[1] = gg * a; out[2] = b * a; out[3] = a;
-    return a;
-}
 
 /* Bilinear sample of the four corner records, classified and shaded. */
 static inline float sample(const sw_cls_t *C, const float *p00, const float *p10, const float *p01,
@@ -404,8 +309,7 @@ static inline float sample(const sw_cls_t *C, const float *p00, const float *p10
     if (a <= 0.0f) return 0.0f;
     float g[3];
     for (int c = 0; c < 3; c++) g[c] = w00 * p00[1 + c] + w10 * p10[1 + c] + w01 * p01[1 + c] + w11 * p11[1 + c];
-    if (C->exact) return spsw__shade(&C->cls, &pos, a, g, e, out);
-    return shade_fast(C, &pos, a, g, e, out);
+    return spsw__shade(&C->cls, &pos, a, g, e, out, C->exact ? NULL : &C->lut);
 }
 
 /* Can a sample interpolated from corner values in [mn, mx] have opacity?
@@ -1092,8 +996,9 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
         C.gb2 = gb * gb;
     }
     prepare_tables(r);
-    C.pow_tab = r->pow_tab;
-    C.log_tab = r->log_tab;
+    C.lut.pow_tab = r->pow_tab;
+    C.lut.log_tab = r->log_tab;
+    C.lut.gb2 = C.gb2;
     C.e_const = (float)f->sample_dist;
     if (f->camera.projection == SPSW_PARALLEL) {
         float *fold = buf_need(&r->alloc, &c->fold, sizeof(float) * (size_t)r->tf->entries);
@@ -1114,7 +1019,7 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
                 r->corr_tab[SPSW__CORR_N + 1] = 1.0f;
                 r->corr_e = e;
             }
-            C.corr_tab = r->corr_tab;
+            C.lut.corr_tab = r->corr_tab;
         }
     }
     int *skip = NULL;
