@@ -51,8 +51,11 @@ endif
 ALL_LDFLAGS  = $(LDFLAGS) $(SAN_LDFLAGS)
 
 # ---------------------------------------------------------------- core library
+# lib/common (allocation, clocks, error buffers) goes into every library.
+COMMON_SRC  := $(wildcard lib/common/*.c)
+COMMON_OBJ  := $(COMMON_SRC:%.c=$(BUILD)/obj/%.o)
 CORE_SRC    := $(wildcard lib/core/*.c)
-CORE_OBJ    := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
+CORE_OBJ    := $(CORE_SRC:%.c=$(BUILD)/obj/%.o) $(COMMON_OBJ)
 CORE_SONAME := libspsw.so.$(VERSION_MAJOR)
 CORE_SO     := $(BUILD)/lib/libspsw.so.$(VERSION)
 CORE_A      := $(BUILD)/lib/libspsw.a
@@ -101,8 +104,12 @@ RUN_TEST_HOOKS += cli-check
 cli-check: $(BUILD)/bin/spsw-render $(CORE_SO) $(BUILD)/lib/libspsw.so
 	@echo "== cli-check"; BUILD=$(BUILD) sh tests/cli/run.sh
 
-# Layer makefiles (GL warp, ZeroMQ transport, in-situ, bench, python ...).
--include $(sort $(wildcard mk/*.mk))
+# Layer makefiles, in this order: a file may use what the files before it
+# define (insitu.mk uses net.mk's libraries, bench.mk and python.mk the
+# test hooks of all of them).  A new mk/*.mk not listed here is read last.
+MK_ORDER := gl net insitu python bench
+-include $(MK_ORDER:%=mk/%.mk)
+-include $(sort $(filter-out $(MK_ORDER:%=mk/%.mk),$(wildcard mk/*.mk)))
 
 # Programs and tests link the static core (no rpath games, works under ASan).
 PROG_CFLAGS := $(SPSW_CFLAGS)

@@ -458,7 +458,12 @@ typedef struct spsw_kdnode {
     int child[2];    /* node indices, -1 for leaves */
     int parent;      /* -1 for the root */
     int box;         /* leaf: box index; internal: -1 */
-    int first, count;/* the boxes below this node are first .. first+count-1 */
+    int first, count;/* the node's leaves are positions first .. first+count-1
+                        of the tree-order leaf list (depth first, child[0]
+                        first).  spsw_partition_create numbers boxes in that
+                        order, so these are also its box indices;
+                        spsw_partition_from_boxes keeps the caller's box
+                        numbering, so there they are positions, not boxes. */
 } spsw_kdnode_t;
 
 typedef struct spsw_partition spsw_partition_t;
@@ -506,6 +511,45 @@ SPSW_API int spsw_partition_order(const spsw_partition_t *p, const spsw_factor_t
 /** The ghost range of a box inside a domain: voxels lo-1 .. hi+1 inclusive,
  *  clipped, returned half-open as [lo-1, hi+2). */
 SPSW_API void spsw_box_ghost(const spsw_box_t *owned, const int domain[3], spsw_box_t *ghost);
+
+/* ---- The compositing schedule (the paper's binary-tree compositing)
+ *
+ * One process per box.  Each kd subtree is represented by the box of its
+ * leftmost leaf: that box's process renders its own box, then, walking up
+ * from its leaf while it is the child[0] of its parent, receives the image
+ * of the parent's child[1] subtree from that subtree's representative and
+ * merges it into its own (in the view's BSP order, spsw_partition_front_child
+ * of the merge's kd node: child 1 in front means the incoming image goes in
+ * front).  At the first parent where it is child[1] it sends its image to the
+ * parent's representative and is done; the representative of the root (box
+ * of the leftmost leaf) holds the final image.  The schedule depends on the
+ * partition only, not on the view: compute it once, reuse it every frame.
+ * The image of subtree k covers the footprint of spsw_partition_subtree_box. */
+#define SPSW_MAX_MERGES 64  /* merges of one box (tree depth; spsw partitions stay far below) */
+
+typedef struct spsw_merge_step {
+    int kdnode;   /* internal kd node this merge completes (its front child orders it) */
+    int child;    /* that node's child[1]: the subtree whose image arrives */
+    int from;     /* the box whose process sends it (the subtree's representative) */
+} spsw_merge_step_t;
+
+typedef struct spsw_schedule {
+    int box;            /* the box this schedule is for */
+    int leaf;           /* its kd leaf */
+    int nmerge;         /* merges, bottom-up, in the order they happen */
+    spsw_merge_step_t merge[SPSW_MAX_MERGES];
+    int target;         /* box to send the merged image to; -1: none, it is the final image */
+    int target_kdnode;  /* kd node whose image is sent (0, the root, when target is -1) */
+} spsw_schedule_t;
+
+/** The schedule of box `box`.  Errors: SPSW_EINVAL, SPSW_ERANGE (more than
+ *  SPSW_MAX_MERGES merges). */
+SPSW_API int spsw_partition_schedule(const spsw_partition_t *p, int box, spsw_schedule_t *out);
+/** The representative box of kd subtree `kdnode` (its leftmost leaf's box),
+ *  or a negative status (SPSW_EINVAL). */
+SPSW_API int spsw_partition_representative(const spsw_partition_t *p, int kdnode);
+/** The box a kd subtree covers (the union of its boxes: a kd subtree is a box). */
+SPSW_API int spsw_partition_subtree_box(const spsw_partition_t *p, int kdnode, spsw_box_t *out);
 
 /* ------------------------------------------------------------------------ */
 /* Partial images                                                            */

@@ -8,7 +8,7 @@ OSMESA_CFLAGS := $(shell $(PKG_CONFIG) --cflags osmesa)
 OSMESA_LIBS   := $(shell $(PKG_CONFIG) --libs osmesa)
 
 GL_SRC    := $(wildcard lib/gl/*.c)
-GL_OBJ    := $(GL_SRC:%.c=$(BUILD)/obj/%.o)
+GL_OBJ    := $(GL_SRC:%.c=$(BUILD)/obj/%.o) $(COMMON_OBJ)
 GL_A      := $(BUILD)/lib/libspsw-gl.a
 GL_SONAME := libspsw-gl.so.$(VERSION_MAJOR)
 GL_SO     := $(BUILD)/lib/libspsw-gl.so.$(VERSION)

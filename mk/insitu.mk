@@ -2,7 +2,7 @@
 # Gray–Scott MPI demo, their tests, `make insitu-demo`.
 # The library part (lib/net/insitu.c) is built with libspsw-net by
 # mk/net.mk.  Everything here needs libzmq; the MPI program needs mpicc.
-# (This file is read before mk/net.mk: only literal paths in prerequisites.)
+# (Read after mk/net.mk: see MK_ORDER in the Makefile.)
 
 INSITU_DIR := $(BUILD)/insitu
 INSITU_P   ?= 4

@@ -6,7 +6,7 @@ ZMQ_CFLAGS  := $(shell $(PKG_CONFIG) --cflags libzmq 2>/dev/null)
 ZMQ_LIBS    := $(shell $(PKG_CONFIG) --libs libzmq 2>/dev/null)
 
 NET_SRC     := $(wildcard lib/net/*.c)
-NET_OBJ     := $(NET_SRC:%.c=$(BUILD)/obj/%.o)
+NET_OBJ     := $(NET_SRC:%.c=$(BUILD)/obj/%.o) $(COMMON_OBJ)
 NET_SONAME  := libspsw-net.so.$(VERSION_MAJOR)
 NET_SO      := $(BUILD)/lib/libspsw-net.so.$(VERSION)
 NET_A       := $(BUILD)/lib/libspsw-net.a

@@ -7,21 +7,9 @@
 #include <stdint.h>
 #include <string.h>
 #include "spsw.h"
+#include "../common/common.h"
 
 #define SPSW__ERRMSG_LEN 256
-
-/* Allocation through an optional allocator (NULL = malloc/free). */
-void *spsw__alloc(const spsw_allocator_t *a, size_t size);
-void *spsw__calloc(const spsw_allocator_t *a, size_t n, size_t size); /* overflow-checked */
-void spsw__free(const spsw_allocator_t *a, void *p);
-void spsw__alloc_copy(spsw_allocator_t *dst, const spsw_allocator_t *src);
-
-/* Overflow-checked size arithmetic: 0 on success, -1 on overflow. */
-int spsw__mul_size(size_t a, size_t b, size_t *out);
-
-/* snprintf into an optional error buffer. */
-void spsw__seterr(char *err, size_t errlen, const char *fmt, ...)
-    __attribute__((format(printf, 3, 4)));
 
 struct spsw_volume {
     spsw_allocator_t alloc;

@@ -5,12 +5,6 @@
 
 #include "internal.h"
 
-static double now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
-}
 
 /* Planes kept from call to call: one per box and the composited one. */
 typedef struct {
@@ -109,14 +103,14 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
         }
     spsw_stats_t st;
     memset(&st, 0, sizeof st);
-    double t0 = now_ms();
+    double t0 = spsw__now_ms();
     spsw_factor_t f;
     int rc = spsw_factor_compute(&f, cam, vol->domain, vol->spacing);
     if (rc < 0) {
         spsw__renderer_error(r, "cannot factor the view: %s", spsw_strerror(rc));
         return rc;
     }
-    double t1 = now_ms();
+    double t1 = spsw__now_ms();
     st.factor_ms = t1 - t0;
     st.base_width = f.width;
     st.base_height = f.height;
@@ -147,7 +141,7 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
                      : spsw_render_box(r, vol, &f, &b, &planes[i]);
     }
     if (rc < 0) goto done;
-    double t2 = now_ms();
+    double t2 = spsw__now_ms();
     st.render_ms = t2 - t1;
     spsw_rect_t all = {0, 0, 0, 0};
     for (int i = 0; i < n; i++) {
@@ -161,13 +155,13 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
         if (rc < 0) goto done;
         final = &ps->final;
     }
-    double t3 = now_ms();
+    double t3 = spsw__now_ms();
     st.composite_ms = t3 - t2;
     if (ray) rc = spsw_plane_to_rgba8(final, o->background, rgba8, cam->width, cam->height, stride);
     else if (o->warp) rc = o->warp(o->warp_user, &f, final, o->background, rgba8, cam->width, cam->height, stride);
     else rc = spsw__warp(r, &f, final, o->background, rgba8, cam->width, cam->height, stride);
     if (rc < 0) spsw__renderer_error(r, "warp failed: %s", spsw_strerror(rc));
-    double t4 = now_ms();
+    double t4 = spsw__now_ms();
     st.warp_ms = t4 - t3;
     st.total_ms = t4 - t0;
 done:

@@ -49,8 +49,7 @@ static void enc_step(spsw__wbuf_t *w, uint32_t frame, int32_t sender, uint64_t s
 struct spsw_insitu {
     spsw_node_t *node;
     spsw_volume_t *vol;
-    spsw_allocator_t alloc;
-    int has_alloc;
+    spsw_allocator_t alloc; /* all zero: malloc/free */
     int every, stall_ms, report_range;
     ptrdiff_t clip_off; /* bytes from the caller's data to the first voxel inside the domain */
     uint64_t cur, prev;
@@ -180,18 +179,14 @@ SPSW_API int spsw_insitu_create(spsw_insitu_t **out, const spsw_insitu_opts_t *o
     }
 #undef BAD
     const spsw_allocator_t *al = o->node.alloc;
-    spsw_insitu_t *in = al ? al->alloc(al->opaque, sizeof *in) : malloc(sizeof *in);
+    spsw_insitu_t *in = spsw__calloc(al, 1, sizeof *in);
     if (!in) return SPSW_ENOMEM;
-    memset(in, 0, sizeof *in);
-    if (al) {
-        in->alloc = *al;
-        in->has_alloc = 1;
-    }
+    spsw__alloc_copy(&in->alloc, al);
     in->every = o->every;
     in->stall_ms = o->stall_ms;
     in->report_range = o->report_range;
     in->clip_off = off;
-    spsw__wbuf_init(&in->w, in->has_alloc ? &in->alloc : NULL);
+    spsw__wbuf_init(&in->w, spsw__alloc_or_null(&in->alloc));
     d.data = (const uint8_t *)b->data + off;
     int rc = spsw_volume_create(&in->vol, &d, al);
     if (rc) {
@@ -222,8 +217,8 @@ SPSW_API void spsw_insitu_destroy(spsw_insitu_t *in)
     spsw_node_destroy(in->node);
     spsw_volume_destroy(in->vol);
     spsw__wbuf_free(&in->w);
-    if (in->has_alloc) in->alloc.free(in->alloc.opaque, in);
-    else free(in);
+    spsw_allocator_t a = in->alloc;
+    spsw__free(&a, in);
 }
 
 SPSW_API spsw_node_t *spsw_insitu_node(spsw_insitu_t *in) { return in ? in->node : NULL; }
@@ -328,6 +323,7 @@ typedef struct ins_node {
 } ins_node_t;
 
 typedef struct ins_srv {
+    spsw_allocator_t alloc; /* the server's */
     spsw_server_t *s;
     int n;
     ins_node_t *nd;
@@ -414,8 +410,9 @@ static int srv_pre_frame(void *user, uint32_t frame)
 static void srv_destroy(void *user)
 {
     ins_srv_t *is = user;
-    free(is->nd);
-    free(is);
+    spsw_allocator_t a = is->alloc;
+    spsw__free(&a, is->nd);
+    spsw__free(&a, is);
 }
 
 SPSW_API int spsw_server_insitu_enable(spsw_server_t *s, int lead)
@@ -423,13 +420,15 @@ SPSW_API int spsw_server_insitu_enable(spsw_server_t *s, int lead)
     if (!s || lead < 0 || lead > 64) return SPSW_EINVAL;
     if (spsw__server_started(s)) return SPSW_ESTATE;
     if (spsw__server_hook_user(s)) return SPSW_ESTATE; /* already enabled */
-    ins_srv_t *is = calloc(1, sizeof *is);
+    const spsw_allocator_t *al = spsw__server_alloc(s); /* the server's allocator */
+    ins_srv_t *is = spsw__calloc(al, 1, sizeof *is);
     if (!is) return SPSW_ENOMEM;
+    spsw__alloc_copy(&is->alloc, al);
     is->s = s;
     is->n = spsw__server_nnodes(s);
-    is->nd = calloc((size_t)is->n, sizeof *is->nd);
+    is->nd = spsw__calloc(al, (size_t)is->n, sizeof *is->nd);
     if (!is->nd) {
-        free(is);
+        spsw__free(al, is);
         return SPSW_ENOMEM;
     }
     is->lead = is->lead0 = lead ? lead : 2;

@@ -72,13 +72,6 @@ void spsw__drop(spsw__net_t *n, int reason, const char *from, const spsw__hdr_t 
                   detail ? detail : "");
 }
 
-double spsw__now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
-}
-
 static int setint(spsw__net_t *n, void *s, int opt, int v, const char *name)
 {
     if (zmq_setsockopt(s, opt, &v, sizeof v) != 0) {

@@ -3,6 +3,7 @@
 #define SPSW_NET_INTERNAL_H
 
 #include <stdarg.h>
+#include "../common/common.h"
 #include "proto.h"
 #include "spsw_net.h"
 
@@ -27,8 +28,13 @@ void spsw__log(spsw__net_t *n, spsw_log_level_t level, const char *fmt, ...)
 #define SPSW__DROP_PARTS (-3)
 void spsw__drop(spsw__net_t *n, int reason, const char *from, const spsw__hdr_t *h, const char *detail);
 
-/* Monotonic milliseconds. */
-double spsw__now_ms(void);
+/* Is a peer's rect empty, or inside the width x height base plane?  In
+ * 64-bit arithmetic: a forged x = INT32_MAX, w = 1 must not wrap into range. */
+static inline int spsw__rect_in_plane(const spsw_rect_t *r, int width, int height)
+{
+    if (r->w <= 0 || r->h <= 0) return r->w >= 0 && r->h >= 0;
+    return r->x >= 0 && r->y >= 0 && (int64_t)r->x + r->w <= width && (int64_t)r->y + r->h <= height;
+}
 
 /* Socket options common to every socket: linger, high-water marks, max
  * message size, heartbeats.  Returns 0 or SPSW_ENET. */

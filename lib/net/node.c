@@ -17,8 +17,7 @@ typedef struct pend {
 } pend_t;
 
 struct spsw_node {
-    spsw_allocator_t alloc;
-    int has_alloc;
+    spsw_allocator_t alloc; /* all zero: malloc/free */
     spsw__net_t net;
     void *ctx;
     int own_ctx;
@@ -61,17 +60,9 @@ struct spsw_node {
     uint32_t h_tf_serial;
 };
 
-static const spsw_allocator_t *n_al(const spsw_node_t *n) { return n->has_alloc ? &n->alloc : NULL; }
-static void *n_alloc(spsw_node_t *n, size_t sz)
-{
-    return n->has_alloc ? n->alloc.alloc(n->alloc.opaque, sz) : malloc(sz);
-}
-static void n_free(spsw_node_t *n, void *p)
-{
-    if (!p) return;
-    if (n->has_alloc) n->alloc.free(n->alloc.opaque, p);
-    else free(p);
-}
+static const spsw_allocator_t *n_al(const spsw_node_t *n) { return spsw__alloc_or_null(&n->alloc); }
+static void *n_alloc(spsw_node_t *n, size_t sz) { return spsw__alloc(&n->alloc, sz); }
+static void n_free(spsw_node_t *n, void *p) { spsw__free(&n->alloc, p); }
 
 static int nfail(spsw_node_t *n, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 static int nfail(spsw_node_t *n, int code, const char *fmt, ...)
@@ -198,15 +189,10 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
                 return SPSW_EINVAL;
             }
     }
-    if (o->alloc && (!o->alloc->alloc || !o->alloc->free)) return SPSW_EINVAL;
     if (strlen(o->connect) >= 256 || (o->listen && strlen(o->listen) >= 250)) return SPSW_EINVAL;
-    spsw_node_t *n = o->alloc ? o->alloc->alloc(o->alloc->opaque, sizeof *n) : malloc(sizeof *n);
+    spsw_node_t *n = spsw__calloc(o->alloc, 1, sizeof *n);
     if (!n) return SPSW_ENOMEM;
-    memset(n, 0, sizeof *n);
-    if (o->alloc) {
-        n->alloc = *o->alloc;
-        n->has_alloc = 1;
-    }
+    spsw__alloc_copy(&n->alloc, o->alloc);
     spsw__wbuf_init(&n->w, n_al(n));
     n->net.log = o->log;
     n->net.log_user = o->log_user;
@@ -492,8 +478,8 @@ static void progress(spsw_node_t *n)
         if (!p->valid || p->frame != n->frame) return;
         spsw_plane_t *in = &p->img;
         p->valid = 0;
-        if (in->w > 0 && (in->x < 0 || in->y < 0 || in->x + in->w > n->f.width ||
-                          in->y + in->h > n->f.height)) {
+        const spsw_rect_t ir = {in->x, in->y, in->w, in->h};
+        if (!spsw__rect_in_plane(&ir, n->f.width, n->f.height)) {
             spsw__log(&n->net, SPSW_LOG_WARN, "dropped image of node %d for frame %u: outside the base plane",
                       n->as.merge[n->step].from, (unsigned)p->frame);
             n->net.stats.dropped++;

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "spsw_net.h"
+#include "../common/common.h"
 
 const char *spsw__msg_name(int type)
 {
@@ -97,10 +98,7 @@ void spsw__wbuf_fixed(spsw__wbuf_t *w, void *mem, size_t cap)
 
 void spsw__wbuf_free(spsw__wbuf_t *w)
 {
-    if (!w->fixed && w->p) {
-        if (w->alloc && w->alloc->free) w->alloc->free(w->alloc->opaque, w->p);
-        else free(w->p);
-    }
+    if (!w->fixed) spsw__free(w->alloc, w->p);
     w->p = NULL;
     w->len = w->cap = 0;
 }
@@ -116,17 +114,10 @@ static uint8_t *wbuf_room(spsw__wbuf_t *w, size_t n)
             if (cap > SIZE_MAX / 2) { w->err = SPSW_ERANGE; return NULL; }
             cap *= 2;
         }
-        uint8_t *np;
-        if (w->alloc && w->alloc->alloc) {
-            np = w->alloc->alloc(w->alloc->opaque, cap);
-            if (np && w->p) memcpy(np, w->p, w->len);
-            if (np && w->p) {
-                if (w->alloc->free) w->alloc->free(w->alloc->opaque, w->p);
-            }
-        } else {
-            np = realloc(w->p, cap);
-        }
+        uint8_t *np = spsw__alloc(w->alloc, cap);
         if (!np) { w->err = SPSW_ENOMEM; return NULL; }
+        if (w->p) memcpy(np, w->p, w->len);
+        spsw__free(w->alloc, w->p);
         w->p = np;
         w->cap = cap;
     }

@@ -23,8 +23,7 @@ typedef struct snode {
 } snode_t;
 
 struct spsw_server {
-    spsw_allocator_t alloc;
-    int has_alloc;
+    spsw_allocator_t alloc; /* all zero: malloc/free */
     spsw__net_t net;
     void *ctx;
     int own_ctx;
@@ -61,17 +60,8 @@ struct spsw_server {
     char node_failed[900]; /* start-up: a node reported ERROR */
 };
 
-static void *s_alloc(spsw_server_t *s, size_t n)
-{
-    if (s->has_alloc) return s->alloc.alloc(s->alloc.opaque, n);
-    return malloc(n);
-}
-static void s_free(spsw_server_t *s, void *p)
-{
-    if (!p) return;
-    if (s->has_alloc) s->alloc.free(s->alloc.opaque, p);
-    else free(p);
-}
+static void *s_alloc(spsw_server_t *s, size_t n) { return spsw__alloc(&s->alloc, n); }
+static void s_free(spsw_server_t *s, void *p) { spsw__free(&s->alloc, p); }
 
 static int fail(spsw_server_t *s, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 static int fail(spsw_server_t *s, int code, const char *fmt, ...)
@@ -138,14 +128,9 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
         if (err) snprintf(err, errlen, "nodes must be 1..%d", lim.max_nodes);
         return SPSW_EINVAL;
     }
-    if (o->alloc && (!o->alloc->alloc || !o->alloc->free)) return SPSW_EINVAL;
-    spsw_server_t *s = o->alloc ? o->alloc->alloc(o->alloc->opaque, sizeof *s) : malloc(sizeof *s);
+    spsw_server_t *s = spsw__calloc(o->alloc, 1, sizeof *s);
     if (!s) return SPSW_ENOMEM;
-    memset(s, 0, sizeof *s);
-    if (o->alloc) {
-        s->alloc = *o->alloc;
-        s->has_alloc = 1;
-    }
+    spsw__alloc_copy(&s->alloc, o->alloc);
     s->net.log = o->log;
     s->net.log_user = o->log_user;
     s->net.log_level = o->log_level;
@@ -159,12 +144,11 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
     s->heartbeat_ms = o->heartbeat_ms;
     s->ert = 1.0f;
     spsw_shading_default(&s->shading);
-    s->nodes = s_alloc(s, sizeof(snode_t) * (size_t)s->nnodes);
+    s->nodes = spsw__calloc(&s->alloc, (size_t)s->nnodes, sizeof(snode_t));
     if (!s->nodes) {
         s_free(s, s);
         return SPSW_ENOMEM;
     }
-    memset(s->nodes, 0, sizeof(snode_t) * (size_t)s->nnodes);
     int rc = 0;
     if (s->volume) {
         spsw_volume_desc_t d;
@@ -327,7 +311,7 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
                                     : "this server sends the volume (file mode): in-situ nodes are refused";
         spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, why);
         spsw__wbuf_t w;
-        spsw__wbuf_init(&w, s->has_alloc ? &s->alloc : NULL);
+        spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
         spsw__enc_error(&w, 0, SPSW__SENDER_SERVER, SPSW_ESTATE, why);
         if (!w.err) spsw__send(&s->net, s->sock, rx->id, rx->idlen, w.p, w.len, spsw__now_ms() + 100);
         spsw__wbuf_free(&w);
@@ -352,17 +336,6 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
               s->nreg, s->nnodes);
 }
 
-/* Representative node (box) of a kd subtree: the box of its leftmost leaf. */
-static int rep_of(const spsw_partition_t *p, int k)
-{
-    spsw_kdnode_t nd;
-    for (;;) {
-        if (spsw_partition_node(p, k, &nd) != 0) return -1;
-        if (nd.child[0] < 0) return nd.box;
-        k = nd.child[0];
-    }
-}
-
 static int build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
 {
     memset(a, 0, sizeof *a);
@@ -374,15 +347,6 @@ static int build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
     }
     int rc = spsw_partition_box(s->part, i, &a->owned, &a->ghost);
     if (rc) return rc;
-    /* A box needs voxels [lo-1, hi+1] (DESIGN.md 3): hi+1 for the gradient at
-     * hi.  Make sure the block holds them even if the core's ghost range is
-     * one voxel short on the high side. */
-    for (int d = 0; d < 3; d++) {
-        int want = a->owned.hi[d] + 2 < s->domain[d] ? a->owned.hi[d] + 2 : s->domain[d];
-        if (a->ghost.hi[d] < want) a->ghost.hi[d] = want;
-        int wlo = a->owned.lo[d] > 0 ? a->owned.lo[d] - 1 : 0;
-        if (a->ghost.lo[d] > wlo) a->ghost.lo[d] = wlo;
-    }
     if (s->insitu) {
         a->dtype = 0;
         a->block_bytes = 0;
@@ -395,33 +359,19 @@ static int build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
         a->block_bytes = bytes;
     }
     a->kdnodes = s->kdn;
-    a->leaf = -1;
-    for (int k = 0; k < s->kdn; k++) {
-        spsw_kdnode_t nd;
-        spsw_partition_node(s->part, k, &nd);
-        if (nd.child[0] < 0 && nd.box == i) a->leaf = k;
-    }
-    if (a->leaf < 0) return SPSW_EINVAL;
-    int cur = a->leaf;
-    a->target = -1;
-    a->target_kdnode = 0;
-    for (;;) {
-        spsw_kdnode_t cn, pn;
-        spsw_partition_node(s->part, cur, &cn);
-        if (cn.parent < 0) break;
-        spsw_partition_node(s->part, cn.parent, &pn);
-        if (pn.child[0] == cur) {
-            if (a->nmerge >= SPSW__MAX_MERGES) return SPSW_ERANGE;
-            a->merge[a->nmerge].kdnode = cn.parent;
-            a->merge[a->nmerge].child = pn.child[1];
-            a->merge[a->nmerge].from = rep_of(s->part, pn.child[1]);
-            a->nmerge++;
-            cur = cn.parent;
-        } else {
-            a->target = rep_of(s->part, pn.child[0]);
-            a->target_kdnode = cur;
-            break;
-        }
+    /* the core computes the schedule; ASSIGN carries it */
+    spsw_schedule_t sc;
+    rc = spsw_partition_schedule(s->part, i, &sc);
+    if (rc) return rc;
+    if (sc.nmerge > SPSW__MAX_MERGES) return SPSW_ERANGE;
+    a->leaf = sc.leaf;
+    a->target = sc.target;
+    a->target_kdnode = sc.target_kdnode;
+    a->nmerge = (uint32_t)sc.nmerge;
+    for (int m = 0; m < sc.nmerge; m++) {
+        a->merge[m].kdnode = sc.merge[m].kdnode;
+        a->merge[m].child = sc.merge[m].child;
+        a->merge[m].from = sc.merge[m].from;
     }
     if (a->target >= 0)
         snprintf(a->target_endpoint, sizeof a->target_endpoint, "%s", s->nodes[a->target].endpoint);
@@ -501,7 +451,7 @@ static const char *box_str(const spsw_box_t *b, char *buf, size_t cap)
 static void refuse_all(spsw_server_t *s)
 {
     spsw__wbuf_t w;
-    spsw__wbuf_init(&w, s->has_alloc ? &s->alloc : NULL);
+    spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
     spsw__enc_error(&w, 0, SPSW__SENDER_SERVER, SPSW_EDECOMP, s->errmsg);
     for (int i = 0; i < s->nreg && !w.err; i++)
         spsw__send(&s->net, s->sock, s->nodes[i].id, s->nodes[i].idlen, w.p, w.len, spsw__now_ms() + 100);
@@ -534,7 +484,7 @@ static int insitu_partition(spsw_server_t *s)
     if (!boxes) return fail(s, SPSW_ENOMEM, "out of memory");
     for (int i = 0; i < s->nnodes; i++) boxes[i] = s->nodes[i].decl.owned;
     char perr[512] = "";
-    int rc = spsw_partition_from_boxes(&s->part, s->domain, boxes, s->nnodes, s->has_alloc ? &s->alloc : NULL,
+    int rc = spsw_partition_from_boxes(&s->part, s->domain, boxes, s->nnodes, spsw__alloc_or_null(&s->alloc),
                                        perr, sizeof perr);
     s_free(s, boxes);
     if (rc) {
@@ -553,10 +503,6 @@ static int insitu_partition(spsw_server_t *s)
         const spsw__msg_register_t *d = &s->nodes[i].decl;
         spsw_box_t need;
         spsw_box_ghost(&d->owned, s->domain, &need);
-        for (int k = 0; k < 3; k++) {
-            int want = d->owned.hi[k] + 2 < s->domain[k] ? d->owned.hi[k] + 2 : s->domain[k];
-            if (need.hi[k] < want) need.hi[k] = want;
-        }
         for (int k = 0; k < 3; k++)
             if (d->array.lo[k] > need.lo[k] || d->array.hi[k] < need.hi[k])
                 return fail(s, SPSW_EDECOMP, "in-situ decomposition refused: %s: halo too thin: its array %s "
@@ -609,7 +555,7 @@ SPSW_API int spsw_server_start(spsw_server_t *s)
             return rc;
         }
     } else {
-        rc = spsw_partition_create(&s->part, s->domain, s->nnodes, s->has_alloc ? &s->alloc : NULL);
+        rc = spsw_partition_create(&s->part, s->domain, s->nnodes, spsw__alloc_or_null(&s->alloc));
         if (rc)
             return fail(s, rc, "cannot partition %dx%dx%d into %d boxes: %s", s->domain[0], s->domain[1],
                         s->domain[2], s->nnodes, spsw_strerror(rc));
@@ -618,7 +564,7 @@ SPSW_API int spsw_server_start(spsw_server_t *s)
     s->front = s_alloc(s, (size_t)s->kdn);
     if (!s->front) return fail(s, SPSW_ENOMEM, "out of memory");
     spsw__wbuf_t w;
-    spsw__wbuf_init(&w, s->has_alloc ? &s->alloc : NULL);
+    spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
     for (int i = 0; i < s->nnodes && rc == 0; i++) {
         spsw__msg_assign_t a;
         rc = build_assign(s, i, &a);
@@ -793,8 +739,7 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
         return 0;
     }
     const spsw_rect_t *r = &m.rect;
-    if (r->w > 0 && (r->x < 0 || r->y < 0 || r->x + r->w > s->factor.width ||
-                     r->y + r->h > s->factor.height)) {
+    if (!spsw__rect_in_plane(r, s->factor.width, s->factor.height)) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE outside the base plane");
         return 0;
     }
@@ -857,7 +802,7 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
         if (rc) return fail(s, rc, "frame %u: %s", (unsigned)fr, s->errmsg);
     }
     spsw__wbuf_t w;
-    spsw__wbuf_init(&w, s->has_alloc ? &s->alloc : NULL);
+    spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
     if (s->tf_sent != s->tf_serial) {
         spsw__enc_tf(&w, s->tf_serial, &s->tf);
         for (int i = 0; i < s->nnodes && !w.err; i++) {
@@ -1055,6 +1000,7 @@ int spsw__server_send_node(spsw_server_t *s, int i, const void *buf, size_t len,
     return send_to(s, i, buf, len, deadline_ms);
 }
 int spsw__server_nnodes(const spsw_server_t *s) { return s->nnodes; }
+const spsw_allocator_t *spsw__server_alloc(const spsw_server_t *s) { return &s->alloc; }
 void *spsw__server_hook_user(const spsw_server_t *s) { return s->hk.user; }
 int spsw__server_frame_timeout(const spsw_server_t *s) { return s->frame_timeout_ms; }
 int spsw__server_started(const spsw_server_t *s) { return s->started && !s->stopped; }

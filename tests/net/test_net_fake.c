@@ -279,6 +279,70 @@ static void test_spoofed_sender_valid_rect(void **st)
     spsw_volume_destroy(v);
 }
 
+/* Issue 14, defect 2: a final IMAGE whose rect passes a 32-bit check only by
+ * overflowing (x = INT32_MAX, w = 1) is dropped as malformed: the frame fails
+ * by its deadline (no UB, no blank frame taken), the next frame succeeds. */
+static void test_overflowing_rect(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    fake_t f;
+    spsw_server_t *srv = fake_rig(&f, 1, 0, v, 1500);
+    assert_int_equal(spsw_server_set_tf(srv, tf), 0);
+    fwork_t fw;
+    memset(&fw, 0, sizeof fw);
+    fw.srv = srv;
+    int dom[3] = {16, 16, 16};
+    spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    const int32_t forged[][2] = {{INT32_MAX, 0}, {0, INT32_MAX}, {INT32_MAX - 1, INT32_MAX - 1}};
+    for (size_t c = 0; c < sizeof forged / sizeof forged[0]; c++) {
+        spsw_net_stats_t s0, s1;
+        spsw_server_get_stats(srv, &s0);
+        pthread_t ft;
+        assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
+        uint32_t fr = fake_next_frame(&f);
+        float px[4] = {1, 1, 1, 1};
+        spsw_plane_t p = {forged[c][0], forged[c][1], 2, 2, 8, NULL};
+        float four[16];
+        for (int i = 0; i < 16; i++) four[i] = px[i % 4];
+        p.rgba = four;
+        w.len = 0;
+        spsw__enc_image(&w, fr, f.index, f.a.target_kdnode, &p);
+        assert_int_equal(w.err, 0);
+        fake_send(&f, &w);
+        w.len = 0;
+        spsw__enc_done(&w, fr, f.index, 1, 1);
+        fake_send(&f, &w);
+        pthread_join(ft, NULL);
+        if (fw.rc != SPSW_ETIMEOUT) fprintf(stderr, "forged rect: rc %d: %s\n", fw.rc, fw.msg);
+        assert_int_equal(fw.rc, SPSW_ETIMEOUT);
+        assert_non_null(strstr(fw.msg, "final image missing"));
+        spsw_server_get_stats(srv, &s1);
+        assert_true(s1.dropped_malformed >= s0.dropped_malformed + 1);
+    }
+    /* a valid image completes the next frame */
+    pthread_t ft;
+    assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
+    uint32_t fr = fake_next_frame(&f);
+    valid_image(&w, fr, f.index, f.a.target_kdnode);
+    fake_send(&f, &w);
+    w.len = 0;
+    spsw__enc_done(&w, fr, f.index, 1, 1);
+    fake_send(&f, &w);
+    pthread_join(ft, NULL);
+    assert_int_equal(fw.rc, 0);
+    spsw__wbuf_free(&w);
+    spsw_server_destroy(srv);
+    fake_close(&f);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
 /* Two fake nodes: only the root's (target -1) IMAGE is the final image. */
 static void test_image_from_wrong_peer(void **st)
 {
@@ -811,6 +875,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_spoofed_sender_valid_rect),
+        cmocka_unit_test(test_overflowing_rect),
         cmocka_unit_test(test_image_from_wrong_peer),
         cmocka_unit_test(test_duplicate_and_extra_register),
         cmocka_unit_test(test_frame_above_maxmsgsize),

@@ -711,6 +711,20 @@ static void test_endpoint_norm(void **st)
     assert_int_not_equal(spsw__endpoint_norm("tcp://a-very-long-host-name-here:1", out, 8), 0);
 }
 
+/* The rect check of peer images (server: the final image; node: a merged
+ * peer image) in 64-bit: a forged x = INT32_MAX, w = 1 must not wrap. */
+static void test_rect_in_plane(void **st)
+{
+    (void)st;
+    const spsw_rect_t ok[] = {{0, 0, 0, 0}, {0, 0, 64, 48}, {63, 47, 1, 1}, {10, 5, 20, 30}};
+    for (size_t i = 0; i < sizeof ok / sizeof ok[0]; i++) assert_true(spsw__rect_in_plane(&ok[i], 64, 48));
+    const spsw_rect_t bad[] = {{INT32_MAX, 0, 1, 1}, {0, INT32_MAX, 1, 1}, {INT32_MAX, INT32_MAX, 1, 1},
+                               {1, 0, INT32_MAX, 1}, {0, 1, 1, INT32_MAX}, {-1, 0, 2, 2},
+                               {0, INT32_MIN, 1, 1}, {INT32_MIN, 0, 1, 1}, {0, 0, 65, 1},
+                               {0, 0, 1, 49}, {64, 0, 1, 1}, {0, 0, -1, 1}, {0, 0, 1, -1}};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) assert_false(spsw__rect_in_plane(&bad[i], 64, 48));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -720,7 +734,7 @@ int main(void)
         cmocka_unit_test(test_image),            cmocka_unit_test(test_tf),
         cmocka_unit_test(test_small_messages),   cmocka_unit_test(test_random_payloads),
         cmocka_unit_test(test_mutations),        cmocka_unit_test(test_writer_errors),
-        cmocka_unit_test(test_endpoint_norm),
+        cmocka_unit_test(test_endpoint_norm),    cmocka_unit_test(test_rect_in_plane),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

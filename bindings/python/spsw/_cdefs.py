@@ -128,6 +128,19 @@ class KdNode(Structure):
                 ("box", c_int), ("first", c_int), ("count", c_int)]
 
 
+SPSW_MAX_MERGES = 64
+
+
+class MergeStep(Structure):
+    _fields_ = [("kdnode", c_int), ("child", c_int), ("from", c_int)]
+
+
+class Schedule(Structure):
+    _fields_ = [("box", c_int), ("leaf", c_int), ("nmerge", c_int),
+                ("merge", MergeStep * SPSW_MAX_MERGES),
+                ("target", c_int), ("target_kdnode", c_int)]
+
+
 class Rect(Structure):
     _fields_ = [("x", c_int), ("y", c_int), ("w", c_int), ("h", c_int)]
 
@@ -178,6 +191,8 @@ CORE_STRUCTS = [
     ("spsw_factor_t", FactorStruct),
     ("spsw_box_t", BoxStruct),
     ("spsw_kdnode_t", KdNode),
+    ("spsw_merge_step_t", MergeStep),
+    ("spsw_schedule_t", Schedule),
     ("spsw_rect_t", Rect),
     ("spsw_plane_t", PlaneStruct),
     ("spsw_render_opts_t", RenderOpts),
@@ -270,6 +285,9 @@ CORE_API = {
     "spsw_partition_front_child": (c_int, [PartitionP, c_int, _fP], PLAIN),
     "spsw_partition_order": (c_int, [PartitionP, _fP, POINTER(c_int)], PLAIN),
     "spsw_box_ghost": (None, [POINTER(BoxStruct), _int3, POINTER(BoxStruct)], None),
+    "spsw_partition_schedule": (c_int, [PartitionP, c_int, POINTER(Schedule)], PLAIN),
+    "spsw_partition_representative": (c_int, [PartitionP, c_int], PLAIN),
+    "spsw_partition_subtree_box": (c_int, [PartitionP, c_int, POINTER(BoxStruct)], PLAIN),
     "spsw_plane_alloc": (c_int, [_plP, POINTER(Rect), AllocP], PLAIN),
     "spsw_plane_free": (None, [_plP, AllocP], None),
     "spsw_plane_clear": (None, [_plP], None),

@@ -1,0 +1,269 @@
+/* The compositing schedule (spsw_partition_schedule & co.): structure, and
+ * executing it box by box — as the nodes do, each merging only what the
+ * schedule names — gives the image spsw_composite_tree gives, for every
+ * view's BSP order, kd partitions of 1..24 boxes and box decompositions. */
+#include "testutil.h"
+
+/* A deterministic partial image per box: its footprint, pseudo-random
+ * premultiplied pixels. */
+static void fill_planes(const spsw_partition_t *p, const spsw_factor_t *f, spsw_plane_t *pl, unsigned seed)
+{
+    const int n = spsw_partition_count(p);
+    for (int i = 0; i < n; i++) {
+        spsw_box_t b;
+        spsw_rect_t fp;
+        assert_int_equal(spsw_partition_box(p, i, &b, NULL), 0);
+        assert_int_equal(spsw_box_footprint(f, &b, &fp), 0);
+        assert_int_equal(spsw_plane_alloc(&pl[i], &fp, NULL), 0);
+        for (int y = 0; y < pl[i].h; y++)
+            for (int x = 0; x < pl[i].w; x++) {
+                float *px = pl[i].rgba + (size_t)y * pl[i].stride + 4 * (size_t)x;
+                seed = seed * 1103515245u + 12345u;
+                float a = (float)((seed >> 8) & 1023) / 1023.0f;
+                for (int c = 0; c < 3; c++) {
+                    seed = seed * 1103515245u + 12345u;
+                    px[c] = a * (float)((seed >> 8) & 255) / 255.0f;
+                }
+                px[3] = a;
+            }
+    }
+}
+
+/* Run every box's schedule: a box's image is its own plane, merged with
+ * what arrives, in schedule order; arrivals come from the boxes that the
+ * schedule says send to it.  Returns the root representative's image. */
+static void run_schedule(const spsw_partition_t *p, const spsw_factor_t *f, const spsw_plane_t *pl,
+                         spsw_plane_t *result)
+{
+    const int n = spsw_partition_count(p);
+    spsw_schedule_t *sc = calloc((size_t)n, sizeof *sc);
+    spsw_plane_t *acc = calloc((size_t)n, sizeof *acc);
+    int *done = calloc((size_t)n, sizeof *done);
+    assert_non_null(sc);
+    assert_non_null(acc);
+    assert_non_null(done);
+    int roots = 0, root = -1;
+    for (int i = 0; i < n; i++) {
+        assert_int_equal(spsw_partition_schedule(p, i, &sc[i]), 0);
+        assert_int_equal(sc[i].box, i);
+        spsw_rect_t r = {pl[i].x, pl[i].y, pl[i].w, pl[i].h};
+        assert_int_equal(spsw_plane_alloc(&acc[i], &r, NULL), 0);
+        assert_int_equal(spsw_plane_merge(&acc[i], &pl[i], 1), 0);
+        if (sc[i].target < 0) {
+            roots++;
+            root = i;
+            assert_int_equal(sc[i].target_kdnode, 0);
+        }
+    }
+    assert_int_equal(roots, 1);
+    /* each sender is named by exactly one merge of its target */
+    for (int i = 0; i < n; i++) {
+        if (sc[i].target < 0) continue;
+        const spsw_schedule_t *t = &sc[sc[i].target];
+        int named = 0;
+        for (int m = 0; m < t->nmerge; m++)
+            if (t->merge[m].from == i) {
+                assert_int_equal(t->merge[m].child, sc[i].target_kdnode);
+                named++;
+            }
+        assert_int_equal(named, 1);
+    }
+    /* execute: repeatedly let any box whose next sender is done merge */
+    int *step = calloc((size_t)n, sizeof *step);
+    assert_non_null(step);
+    for (int progress = 1; progress;) {
+        progress = 0;
+        for (int i = 0; i < n; i++) {
+            if (done[i]) continue;
+            while (step[i] < sc[i].nmerge && done[sc[i].merge[step[i]].from]) {
+                const spsw_merge_step_t *m = &sc[i].merge[step[i]];
+                const spsw_plane_t *in = &acc[m->from];
+                spsw_rect_t ra = {acc[i].x, acc[i].y, acc[i].w, acc[i].h}, rb = {in->x, in->y, in->w, in->h}, u;
+                spsw_rect_union(&ra, &rb, &u);
+                spsw_plane_t out;
+                assert_int_equal(spsw_plane_alloc(&out, &u, NULL), 0);
+                /* our image is always the child[0] subtree of m->kdnode */
+                if (spsw_partition_front_child(p, m->kdnode, f) == 1)
+                    assert_int_equal(spsw_composite_over(in, &acc[i], &out), 0);
+                else
+                    assert_int_equal(spsw_composite_over(&acc[i], in, &out), 0);
+                spsw_plane_free(&acc[i], NULL);
+                acc[i] = out;
+                step[i]++;
+                progress = 1;
+            }
+            if (step[i] == sc[i].nmerge) {
+                done[i] = 1;
+                progress = 1;
+            }
+        }
+    }
+    for (int i = 0; i < n; i++) assert_true(done[i]);
+    *result = acc[root];
+    for (int i = 0; i < n; i++)
+        if (i != root) spsw_plane_free(&acc[i], NULL);
+    free(step);
+    free(done);
+    free(acc);
+    free(sc);
+}
+
+static void check_partition(const spsw_partition_t *p, const int domain[3])
+{
+    const int n = spsw_partition_count(p), nk = spsw_partition_node_count(p);
+    /* subtree boxes: the root is the domain, a leaf is its box, an internal
+     * node is its children's union cut at its plane */
+    for (int k = 0; k < nk; k++) {
+        spsw_kdnode_t nd;
+        spsw_box_t sb;
+        assert_int_equal(spsw_partition_node(p, k, &nd), 0);
+        assert_int_equal(spsw_partition_subtree_box(p, k, &sb), 0);
+        if (k == 0)
+            for (int d = 0; d < 3; d++) {
+                assert_int_equal(sb.lo[d], 0);
+                assert_int_equal(sb.hi[d], domain[d]);
+            }
+        if (nd.child[0] < 0) {
+            spsw_box_t b;
+            assert_int_equal(spsw_partition_box(p, nd.box, &b, NULL), 0);
+            assert_memory_equal(&b, &sb, sizeof b);
+            assert_int_equal(spsw_partition_representative(p, k), nd.box);
+        } else {
+            spsw_box_t a, c;
+            assert_int_equal(spsw_partition_subtree_box(p, nd.child[0], &a), 0);
+            assert_int_equal(spsw_partition_subtree_box(p, nd.child[1], &c), 0);
+            assert_int_equal(a.hi[nd.axis], nd.cut);
+            assert_int_equal(c.lo[nd.axis], nd.cut);
+            assert_int_equal(a.lo[nd.axis], sb.lo[nd.axis]);
+            assert_int_equal(c.hi[nd.axis], sb.hi[nd.axis]);
+            assert_int_equal(spsw_partition_representative(p, k), spsw_partition_representative(p, nd.child[0]));
+        }
+    }
+    int merges = 0;
+    for (int i = 0; i < n; i++) {
+        spsw_schedule_t s;
+        assert_int_equal(spsw_partition_schedule(p, i, &s), 0);
+        merges += s.nmerge;
+    }
+    assert_int_equal(merges, n - 1); /* one merge per internal node */
+    /* views: the executed schedule equals the tree composite */
+    /* (azimuth, elevation, fov): principal axes x, y and z, both signs, both projections */
+    const double views[][3] = {{20, 15, 0}, {110, -30, 0}, {200, 70, 0}, {290, -75, 30}, {45, 35, 40}, {160, 5, 25}};
+    for (size_t v = 0; v < sizeof views / sizeof views[0]; v++) {
+        spsw_camera_t cam;
+        assert_int_equal(spsw_camera_orbit(&cam, domain, NULL, views[v][0], views[v][1], 0, views[v][2], 64, 64), 0);
+        spsw_factor_t f;
+        double sp[3] = {1, 1, 1};
+        assert_int_equal(spsw_factor_compute(&f, &cam, domain, sp), 0);
+        spsw_plane_t *pl = calloc((size_t)n, sizeof *pl);
+        assert_non_null(pl);
+        fill_planes(p, &f, pl, 77u + (unsigned)v);
+        spsw_rect_t all = {0, 0, f.width, f.height};
+        spsw_plane_t ref, got;
+        assert_int_equal(spsw_plane_alloc(&ref, &all, NULL), 0);
+        assert_int_equal(spsw_composite_tree(p, &f, pl, &ref, NULL), 0);
+        run_schedule(p, &f, pl, &got);
+        double worst = 0;
+        for (int y = 0; y < ref.h; y++)
+            for (int x = 0; x < ref.w; x++)
+                for (int c = 0; c < 4; c++) {
+                    int gx = x - got.x, gy = y - got.y;
+                    float g = (gx >= 0 && gy >= 0 && gx < got.w && gy < got.h)
+                                  ? got.rgba[(size_t)gy * got.stride + 4 * (size_t)gx + c] : 0.0f;
+                    double d = fabs((double)g - ref.rgba[(size_t)y * ref.stride + 4 * (size_t)x + c]);
+                    if (d > worst) worst = d;
+                }
+        assert_true(worst <= 1e-6);
+        spsw_plane_free(&ref, NULL);
+        spsw_plane_free(&got, NULL);
+        for (int i = 0; i < n; i++) spsw_plane_free(&pl[i], NULL);
+        free(pl);
+    }
+}
+
+static void test_kd_partitions(void **state)
+{
+    (void)state;
+    const int domain[3] = {40, 33, 27};
+    for (int n = 1; n <= 24; n++) {
+        spsw_partition_t *p = NULL;
+        assert_int_equal(spsw_partition_create(&p, domain, n, NULL), 0);
+        check_partition(p, domain);
+        spsw_partition_destroy(p);
+    }
+}
+
+/* Boxes of a 3x2x2 block decomposition, numbered in the caller's order
+ * (x fastest: not the tree order, which cuts x first), through spsw_partition_from_boxes. */
+static void test_declared_boxes(void **state)
+{
+    (void)state;
+    const int domain[3] = {30, 20, 24};
+    const int cx[4] = {0, 9, 21, 30}, cy[3] = {0, 12, 20}, cz[3] = {0, 10, 24};
+    spsw_box_t boxes[12];
+    int n = 0;
+    for (int k = 0; k < 2; k++)
+        for (int j = 0; j < 2; j++)
+            for (int i = 0; i < 3; i++) {
+                spsw_box_t b = {{cx[i], cy[j], cz[k]}, {cx[i + 1], cy[j + 1], cz[k + 1]}};
+                boxes[n++] = b;
+            }
+    spsw_partition_t *p = NULL;
+    char err[256];
+    assert_int_equal(spsw_partition_from_boxes(&p, domain, boxes, n, NULL, err, sizeof err), 0);
+    /* first/count as the header says: positions in the tree-order leaf list */
+    int stack[64], top = 0, pos = 0, nonid = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+        spsw_kdnode_t nd;
+        assert_int_equal(spsw_partition_node(p, stack[--top], &nd), 0);
+        if (nd.child[0] < 0) {
+            assert_int_equal(nd.first, pos);
+            assert_int_equal(nd.count, 1);
+            nonid += nd.box != pos;
+            pos++;
+        } else {
+            spsw_kdnode_t a, c;
+            assert_int_equal(spsw_partition_node(p, nd.child[0], &a), 0);
+            assert_int_equal(spsw_partition_node(p, nd.child[1], &c), 0);
+            assert_int_equal(a.first, nd.first);
+            assert_int_equal(c.first, a.first + a.count);
+            assert_int_equal(a.count + c.count, nd.count);
+            stack[top++] = nd.child[1];
+            stack[top++] = nd.child[0];
+        }
+    }
+    assert_int_equal(pos, n);
+    assert_true(nonid > 0); /* the caller's numbering is not the tree order here */
+    check_partition(p, domain);
+    spsw_partition_destroy(p);
+}
+
+static void test_errors(void **state)
+{
+    (void)state;
+    const int domain[3] = {8, 8, 8};
+    spsw_partition_t *p = NULL;
+    assert_int_equal(spsw_partition_create(&p, domain, 4, NULL), 0);
+    spsw_schedule_t s;
+    spsw_box_t b;
+    assert_int_equal(spsw_partition_schedule(NULL, 0, &s), SPSW_EINVAL);
+    assert_int_equal(spsw_partition_schedule(p, 4, &s), SPSW_EINVAL);
+    assert_int_equal(spsw_partition_schedule(p, -1, &s), SPSW_EINVAL);
+    assert_int_equal(spsw_partition_schedule(p, 0, NULL), SPSW_EINVAL);
+    assert_int_equal(spsw_partition_representative(p, spsw_partition_node_count(p)), SPSW_EINVAL);
+    assert_int_equal(spsw_partition_representative(NULL, 0), SPSW_EINVAL);
+    assert_int_equal(spsw_partition_subtree_box(p, -1, &b), SPSW_EINVAL);
+    assert_int_equal(spsw_partition_subtree_box(p, 0, NULL), SPSW_EINVAL);
+    spsw_partition_destroy(p);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_kd_partitions),
+        cmocka_unit_test(test_declared_boxes),
+        cmocka_unit_test(test_errors),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
