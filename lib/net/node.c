@@ -67,12 +67,10 @@ static void n_free(spsw_node_t *n, void *p) { spsw__free(&n->alloc, p); }
 static int nfail(spsw_node_t *n, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 static int nfail(spsw_node_t *n, int code, const char *fmt, ...)
 {
-    char tmp[sizeof n->errmsg];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(tmp, sizeof tmp, fmt, ap);
+    spsw__vsetmsg(n->errmsg, sizeof n->errmsg, fmt, ap);
     va_end(ap);
-    memcpy(n->errmsg, tmp, sizeof tmp);
     spsw__log(&n->net, SPSW_LOG_ERROR, "%s", n->errmsg);
     return code;
 }

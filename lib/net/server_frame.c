@@ -1,0 +1,265 @@
+/* The spsw server's frames: FRAME (and the transfer function when it
+ * changed) to every node, RENDERED/DONE/IMAGE/ERROR back, blame when a
+ * frame misses its deadline, the warp of the root's image. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "server_internal.h"
+
+
+static int cpu_warp(void *user, const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
+                    uint8_t *rgba8, int w, int h, size_t stride)
+{
+    (void)user;
+    return spsw_warp_cpu(f, base, bg, rgba8, w, h, stride);
+}
+/* Take the final IMAGE of the frame into s->base. */
+static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
+{
+    spsw__msg_image_t m;
+    if (spsw__dec_image(rx->payload, rx->plen, &s->net.lim, &m) != 0 || m.kdnode != 0) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "bad final IMAGE");
+        return 0;
+    }
+    const spsw_rect_t *r = &m.rect;
+    if (!spsw__rect_in_plane(r, s->factor.width, s->factor.height)) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE outside the base plane");
+        return 0;
+    }
+    size_t nf = (size_t)r->w * (size_t)r->h * 4;
+    if (nf == 0) { /* nothing visible: a 1x1 transparent plane, so every warp accepts it */
+        if (s->base_cap < 4) {
+            float *p = spsw__srv_alloc(s, 4 * sizeof(float));
+            if (!p) return SPSW_ENOMEM;
+            spsw__srv_free(s, s->base.rgba);
+            s->base.rgba = p;
+            s->base_cap = 4;
+        }
+        memset(s->base.rgba, 0, 4 * sizeof(float));
+        s->base.x = s->base.y = 0;
+        s->base.w = s->base.h = 1;
+        s->base.stride = 4;
+        return 1;
+    }
+    if (nf > s->base_cap) {
+        float *p = spsw__srv_alloc(s, nf * sizeof(float));
+        if (!p) return SPSW_ENOMEM;
+        spsw__srv_free(s, s->base.rgba);
+        s->base.rgba = p;
+        s->base_cap = nf;
+    }
+    s->base.x = r->x;
+    s->base.y = r->y;
+    s->base.w = r->w;
+    s->base.h = r->h;
+    s->base.stride = (size_t)r->w * 4;
+    if (nf) spsw__floats_from_le(s->base.rgba, m.pixels_le, nf);
+    return 1;
+}
+/* Step 1: factor the view, each kd node's front child, and send the frame
+ * (the transfer function first when it changed). */
+static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, double deadline)
+{
+    int rc = spsw_factor_compute(&s->factor, cam, s->domain, s->spacing);
+    if (rc) return spsw__srv_fail(s, rc, "cannot factor the camera: %s", spsw_strerror(rc));
+    for (int k = 0; k < s->kdn; k++) {
+        spsw_kdnode_t nd;
+        spsw_partition_node(s->part, k, &nd);
+        s->front[k] = nd.child[0] >= 0 ? (uint8_t)spsw_partition_front_child(s->part, k, &s->factor) : 0;
+    }
+    if (s->hk.pre_frame) { /* in situ: AT_STEP */
+        rc = s->hk.pre_frame(s->hk.user, fr);
+        if (rc) return spsw__srv_fail(s, rc, "frame %u: %s", (unsigned)fr, s->errmsg);
+    }
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
+    if (s->tf_sent != s->tf_serial) {
+        spsw__enc_tf(&w, s->tf_serial, &s->tf);
+        for (int i = 0; i < s->nnodes && !w.err; i++) {
+            rc = spsw__srv_send_to(s, i, w.p, w.len, deadline);
+            if (rc) {
+                spsw__wbuf_free(&w);
+                return spsw__srv_fail(s, rc, "frame %u: %s", (unsigned)fr, s->errmsg);
+            }
+        }
+        s->tf_sent = s->tf_serial;
+        w.len = 0;
+    }
+    spsw__msg_frame_t fm;
+    memset(&fm, 0, sizeof fm);
+    fm.tf_serial = s->tf_serial;
+    fm.cam = *cam;
+    fm.ert = s->ert;
+    fm.shading = s->shading;
+    fm.kdnodes = s->kdn;
+    fm.front = s->front;
+    spsw__enc_frame(&w, fr, &fm);
+    if (w.err) {
+        spsw__wbuf_free(&w);
+        return spsw__srv_fail(s, w.err, "cannot encode FRAME");
+    }
+    for (int i = 0; i < s->nnodes; i++) {
+        rc = spsw__srv_send_to(s, i, w.p, w.len, deadline);
+        if (rc) {
+            spsw__wbuf_free(&w);
+            s->tf_sent = 0; /* resend the tf next time: a node may have missed it */
+            return spsw__srv_fail(s, rc, "frame %u: %s", (unsigned)fr, s->errmsg);
+        }
+    }
+    spsw__wbuf_free(&w);
+    return 0;
+}
+
+/* Step 2: what comes back during the frame. */
+typedef struct {
+    uint32_t fr;
+    int ndone, have_img;
+    double t_img;
+} frame_t;
+
+static int frame_msg(spsw_server_t *s, spsw__rx_t *rx, int i, const char *from, void *ctx)
+{
+    frame_t *fs = ctx;
+    const spsw__hdr_t *h = &rx->hdr;
+    if (h->frame != fs->fr) {
+        spsw__drop(&s->net, SPSW__DROP_STALE, from, h, NULL);
+    } else if (h->type == SPSW__MSG_RENDERED && spsw__dec_empty(rx->payload, rx->plen) == 0) {
+        s->nodes[i].rendered_frame = fs->fr;
+    } else if (h->type == SPSW__MSG_DONE) {
+        double rm, mm;
+        if (spsw__dec_done(rx->payload, rx->plen, &rm, &mm) != 0) {
+            spsw__drop(&s->net, SPSW__R_FIELDS, from, h, "bad DONE");
+        } else if (s->nodes[i].done_frame != fs->fr) {
+            s->nodes[i].done_frame = fs->fr;
+            s->nodes[i].rendered_frame = fs->fr;
+            s->nodes[i].render_ms = rm;
+            s->nodes[i].merge_ms = mm;
+            fs->ndone++;
+        }
+    } else if (h->type == SPSW__MSG_IMAGE && s->nodes[i].target == -1 && !fs->have_img) {
+        int t = take_image(s, rx, from);
+        if (t < 0) return spsw__srv_fail(s, t, "frame %u: out of memory for the base plane", (unsigned)fs->fr);
+        if (t > 0) {
+            fs->have_img = 1;
+            fs->t_img = spsw__now_ms();
+        }
+    } else if (h->type == SPSW__MSG_ERROR) {
+        int32_t code;
+        char msg[SPSW__STR_MAX + 1];
+        if (spsw__dec_error(rx->payload, rx->plen, &code, msg, sizeof msg) == 0) {
+            char nm[400];
+            spsw__srv_node_name(s, i, nm, sizeof nm);
+            return spsw__srv_fail(s, SPSW_ENODE, "frame %u failed: %s: %s (%s)", (unsigned)fs->fr, nm, msg,
+                                  spsw_errname(code));
+        }
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, h, "bad ERROR");
+    } else {
+        spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, h, "during a frame");
+    }
+    return 0;
+}
+
+static int frame_complete(spsw_server_t *s, void *ctx)
+{
+    const frame_t *fs = ctx;
+    return fs->have_img && fs->ndone == s->nnodes;
+}
+
+/* Step 3 (deadline passed): blame the nodes that did not render; else the
+ * nodes that did not finish although every image they wait for was passed on. */
+static int frame_blame(spsw_server_t *s, uint32_t fr)
+{
+    char list[900] = "";
+    size_t k = 0;
+    int nblame = 0;
+    for (int pass = 0; pass < 2 && nblame == 0; pass++) {
+        for (int i = 0; i < s->nnodes; i++) {
+            snode_t *nd = &s->nodes[i];
+            int bad = pass == 0 ? nd->rendered_frame != fr : nd->done_frame != fr;
+            if (!bad) continue;
+            char nm[400];
+            spsw__srv_node_name(s, i, nm, sizeof nm);
+            int wr = snprintf(list + k, sizeof list - k, "%s%s", nblame ? ", " : "", nm);
+            if (wr > 0 && (size_t)wr < sizeof list - k) k += (size_t)wr;
+            nblame++;
+        }
+    }
+    if (nblame == 0) snprintf(list, sizeof list, "the root node (final image missing)");
+    return spsw__srv_fail(s, SPSW_ETIMEOUT, "frame %u failed: no answer within %d ms from %s", (unsigned)fr,
+                          s->frame_timeout_ms, list);
+}
+
+static void frame_stats(const spsw_server_t *s, const frame_t *fs, double t0, double t1, double t2,
+                        spsw_server_frame_stats_t *st)
+{
+    memset(st, 0, sizeof *st);
+    st->frame = fs->fr;
+    st->total_ms = t2 - t0;
+    st->nodes_ms = fs->t_img - t0;
+    st->warp_ms = t2 - t1;
+    for (int i = 0; i < s->nnodes; i++) {
+        if (s->nodes[i].render_ms > st->render_max_ms) st->render_max_ms = s->nodes[i].render_ms;
+        if (s->nodes[i].merge_ms > st->merge_max_ms) st->merge_max_ms = s->nodes[i].merge_ms;
+    }
+    st->base_width = s->factor.width;
+    st->base_height = s->factor.height;
+    st->final_rect.x = s->base.x;
+    st->final_rect.y = s->base.y;
+    st->final_rect.w = s->base.w;
+    st->final_rect.h = s->base.h;
+}
+
+SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam, const float bg[4],
+                                      uint8_t *rgba8, size_t stride, spsw_server_frame_stats_t *st)
+{
+    if (!s || !cam || !rgba8) return SPSW_EINVAL;
+    if (!s->started) return spsw__srv_fail(s, SPSW_ESTATE, "server not started");
+    if (s->stopped) return spsw__srv_fail(s, SPSW_ESTATE, "server stopped");
+    if (!s->tf_table) return spsw__srv_fail(s, SPSW_ESTATE, "no transfer function set");
+    if (cam->width < 1 || cam->height < 1 || cam->width > s->net.lim.max_image_side ||
+        cam->height > s->net.lim.max_image_side)
+        return spsw__srv_fail(s, SPSW_ERANGE, "image size %dx%d outside 1..%d", cam->width, cam->height,
+                              s->net.lim.max_image_side);
+    if (stride < (size_t)cam->width * 4) return SPSW_EINVAL;
+    const double t0 = spsw__now_ms();
+    s->have_base = 0;
+    frame_t fs = {++s->frame, 0, 0, 0};
+    const double deadline = t0 + s->frame_timeout_ms;
+    int rc = frame_send(s, cam, fs.fr, deadline);
+    if (rc) return rc;
+    const spsw__srv_phase_t ph = {"during a frame", NULL, frame_msg, frame_complete, &fs};
+    rc = spsw__srv_pump(s, deadline, &ph);
+    if (rc < 0) return rc;
+    if (rc == 0) return frame_blame(s, fs.fr);
+    const double t1 = spsw__now_ms();
+    static const float black[4] = {0, 0, 0, 1};
+    if (!bg) bg = black;
+    spsw_warp_fn wf = s->warp ? s->warp : cpu_warp;
+    rc = wf(s->warp ? s->warp_user : NULL, &s->factor, &s->base, bg, rgba8, cam->width, cam->height, stride);
+    if (rc) return spsw__srv_fail(s, rc, "frame %u: warp failed: %s", (unsigned)fs.fr, spsw_strerror(rc));
+    s->have_base = 1;
+    if (st) frame_stats(s, &fs, t0, t1, spsw__now_ms(), st);
+    return 0;
+}
+
+/* Between frames: late answers of earlier frames are stale, anything else
+ * unexpected (in-situ STEPs are taken by the hooks in the receive loop). */
+static int between_msg(spsw_server_t *s, spsw__rx_t *rx, int i, const char *from, void *ctx)
+{
+    (void)i;
+    (void)ctx;
+    if (rx->hdr.frame != 0 && rx->hdr.frame <= s->frame)
+        spsw__drop(&s->net, SPSW__DROP_STALE, from, &rx->hdr, NULL);
+    else
+        spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, "between frames");
+    return 0;
+}
+
+SPSW_API int spsw_server_poll(spsw_server_t *s, int timeout_ms)
+{
+    if (!s) return SPSW_EINVAL;
+    const spsw__srv_phase_t ph = {"between frames", NULL, between_msg, NULL, NULL};
+    int rc = spsw__srv_pump(s, spsw__now_ms() + (timeout_ms > 0 ? timeout_ms : 0), &ph);
+    return rc < 0 ? rc : 0;
+}

@@ -1,0 +1,100 @@
+/* The spsw server's state, shared by its three files:
+ *   server.c        the object: create/destroy, settings, the receive loop
+ *   server_start.c  start-up: registration, partition, assignment, blocks
+ *   server_frame.c  frames: FRAME out, images and DONEs in, blame, warp
+ * Not installed; symbols spsw__srv_*. */
+#ifndef SPSW_SERVER_INTERNAL_H
+#define SPSW_SERVER_INTERNAL_H
+
+#include "net.h"
+#include "insitu.h"
+
+typedef struct snode {
+    uint8_t id[256];
+    size_t idlen;
+    long pid;
+    char host[64];
+    char endpoint[SPSW__STR_MAX + 1];
+    int ready;
+    spsw_box_t owned, ghost;
+    int target; /* -1: root (sends to the server) */
+    int declared; /* registered with its own box (an in-situ rank) */
+    spsw__msg_register_t decl; /* what a declaring node declared */
+    uint32_t rendered_frame, done_frame;
+    double render_ms, merge_ms;
+} snode_t;
+
+struct spsw_server {
+    spsw_allocator_t alloc; /* all zero: malloc/free */
+    spsw__net_t net;
+    void *ctx;
+    int own_ctx;
+    void *sock;
+    void *zap;
+    char endpoint[256];
+    int nnodes, nreg;
+    snode_t *nodes;
+    const spsw_volume_t *volume;
+    /* Where the boxes come from.  0: the server partitions its volume and
+     * sends each node its block (file mode).  1: the nodes declare their
+     * boxes and hold their data (in-situ ranks).  Step scheduling, the other
+     * meaning of "in situ", lives in the hooks below (lib/net/insitu.c). */
+    int declared;
+    int domain[3];
+    double spacing[3];
+    int startup_timeout_ms, frame_timeout_ms, heartbeat_ms;
+    spsw_partition_t *part;
+    int kdn;
+    uint8_t *front;
+    int started, stopped;
+    /* settings */
+    float *tf_table;
+    spsw_tf_info_t tf;
+    uint32_t tf_serial, tf_sent;
+    spsw_shading_t shading;
+    float ert;
+    spsw_warp_fn warp;
+    void *warp_user;
+    /* frames */
+    uint32_t frame;
+    spsw_plane_t base;
+    size_t base_cap; /* floats allocated in base.rgba */
+    int have_base;
+    spsw_factor_t factor;
+    spsw__server_hooks_t hk; /* step scheduling (lib/net/insitu.c) */
+    char errmsg[1024];
+    char node_failed[900]; /* start-up: a node reported ERROR */
+};
+
+static inline void *spsw__srv_alloc(spsw_server_t *s, size_t n) { return spsw__alloc(&s->alloc, n); }
+static inline void spsw__srv_free(spsw_server_t *s, void *p) { spsw__free(&s->alloc, p); }
+
+/* Set the server's message (also logged at debug level); returns code. */
+int spsw__srv_fail(spsw_server_t *s, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+/* "node 3 (pid 42 on host, tcp://...)" */
+const char *spsw__srv_node_name(const spsw_server_t *s, int i, char *buf, size_t cap);
+/* Registered node of a connection id, or -1. */
+int spsw__srv_find_node(const spsw_server_t *s, const uint8_t *id, size_t idlen);
+/* Send to node i by its deadline; fails (with the message set) naming it. */
+int spsw__srv_send_to(spsw_server_t *s, int i, const void *buf, size_t len, double deadline);
+
+/* ---- the one receive loop
+ * Every message goes through the same checks before a phase sees it: the
+ * peer is registered (else only a phase's on_register may take a
+ * REGISTER), its header's sender field matches the connection, and the
+ * in-situ hooks may consume it (STEP).  Then the phase's on_msg decides;
+ * it returns 0 to go on or a negative status to end the loop (with the
+ * server's message set). */
+typedef struct spsw__srv_phase {
+    const char *name;  /* "during start-up", "during a frame", "between frames": for drops */
+    void (*on_register)(spsw_server_t *s, spsw__rx_t *rx, const char *from); /* NULL: REGISTER dropped */
+    int (*on_msg)(spsw_server_t *s, spsw__rx_t *rx, int node, const char *from, void *ctx);
+    int (*done)(spsw_server_t *s, void *ctx); /* NULL: run until the deadline */
+    void *ctx;
+} spsw__srv_phase_t;
+
+/* Receive and dispatch until done (returns 1), the deadline (0; messages
+ * already queued are still taken), or an error (< 0, message set). */
+int spsw__srv_pump(spsw_server_t *s, double deadline_ms, const spsw__srv_phase_t *ph);
+
+#endif
