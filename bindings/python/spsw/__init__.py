@@ -12,15 +12,27 @@ Axis order follows the C API: dims, domain, offset, spacing and box corners
 are (x, y, z); numpy volume arrays are shaped (nz, ny, nx).  See
 docs/PYTHON.md for the step-by-step pipeline (partition, BSP order,
 per-box base planes, over compositing, warp).
+
+The package is layered (bindings/python/README.md has the module map);
+importing it opens libspsw only -- the optional layers' libraries
+(libspsw-gl, libspsw-net) are opened when first used.
 """
 
 from ._lib import Error, LayerUnavailable, Shading
 from ._lib import CameraStruct, FactorStruct
 from ._lib import CORE_PATH as library_path
-from ._core import (Volume, read_volume, synthetic, TransferFunction, default_tf_range,
-                    shading_default, Camera, Factor, Box, Partition, partition, bsp_order,
-                    box_ghost, Plane, composite_over, composite_tree, Image, encode_png,
-                    write_png, Renderer, render, warp, plane_to_image, version)
+from ._lib import version
+from ._volume import Volume, read_volume, synthetic
+from ._tf import TransferFunction, default_tf_range, shading_default
+from ._box import Box, box_ghost
+from ._camera import Camera, Factor
+from ._partition import Partition, partition, bsp_order
+from ._image import (Plane, composite_over, composite_tree, Image, encode_png, write_png,
+                     plane_to_image)
+from ._gl import GLWarp
+from ._warp import warp
+from ._render import Renderer, render
+from ._net import Server, Node, InSitu
 
 __version__ = "0.1.0"
 
@@ -33,13 +45,3 @@ __all__ = [
     "InSitu",
 ]
 
-
-def __getattr__(name):
-    # The optional layers load their libraries on first use only.
-    if name == "GLWarp":
-        from ._gl import GLWarp
-        return GLWarp
-    if name in ("Server", "Node", "InSitu"):
-        from . import _net
-        return getattr(_net, name)
-    raise AttributeError("module 'spsw' has no attribute %r" % name)

@@ -1,10 +1,17 @@
-"""The OpenGL (OSMesa) warp of libspsw-gl (include/spsw_gl.h)."""
+"""The OpenGL (OSMesa) warp of libspsw-gl (include/spsw_gl.h): :class:`GLWarp`.
+
+Importing this module loads nothing; libspsw-gl is opened when the first
+GLWarp is made (or :func:`available` asks).  Which warp a call uses is
+decided by :func:`spsw._warp.resolve_warp`."""
 
 import ctypes
 from ctypes import byref
 
 from . import _cdefs, _lib
-from ._core import _Handle, _background, _factor, _fbuf, _new_image, _plane, _posint
+from ._args import _background, _fbuf, _posint
+from ._camera import _factor
+from ._handle import _Handle
+from ._image import _new_image, _plane
 
 
 def _gl():

@@ -319,8 +319,13 @@ def as_bytes_path(path):
     return os.fsencode(os.fspath(path))
 
 
+def version():
+    """The loaded library's version string."""
+    return core.spsw_version_string().decode()
+
+
 # The struct mirrors and enums are re-exported from _cdefs for the other modules.
-__all__ = ["core", "Error", "LayerUnavailable", "load_layer", "need", "declare", "errbuf",
+__all__ = ["core", "version", "Error", "LayerUnavailable", "load_layer", "need", "declare", "errbuf",
            "as_bytes_path", "libc_free", "CORE_PATH", "SOURCE_ROOT", "API_MAJOR",
            "CORE_API", "CORE_STRUCTS", "PLAIN", "RENDERER", "WARP_FN", "Allocator",
            "BoxStruct", "CameraStruct", "FactorStruct", "KdNode", "PartitionP", "PlaneStruct",

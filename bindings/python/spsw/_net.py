@@ -8,10 +8,15 @@ from ctypes import byref
 
 import numpy as np
 
-from . import _cdefs, _core, _lib
-from ._core import (Factor, Image, Plane, TransferFunction, Volume, _background, _camera,
-                    _fbuf, _float_n, _int3, _new_image, _number, _posint, _size,
-                    shading_default, _box_from)
+from . import _cdefs, _lib
+from ._args import _background, _fbuf, _float_n, _int3, _number, _posint, _size
+from ._box import Box, _box_from, _box_struct
+from ._camera import Factor, _camera
+from ._handle import _Handle
+from ._image import Image, Plane, _new_image
+from ._tf import TransferFunction, _shading
+from ._volume import _DTYPES, Volume
+from ._warp import resolve_warp
 
 _LEVELS = {"error": _cdefs.SPSW_LOG_ERROR, "warn": _cdefs.SPSW_LOG_WARN,
            "info": _cdefs.SPSW_LOG_INFO, "debug": _cdefs.SPSW_LOG_DEBUG}
@@ -95,7 +100,7 @@ def _timeout(v, what):
     return int(v)
 
 
-class Server(_core._Handle):
+class Server(_Handle):
     """The paper's server (``spsw_server_t``) in file mode: it partitions
     ``volume`` over ``nodes`` render nodes, sends every node its box, and per
     frame sends the camera, receives the composited base plane and warps it.
@@ -211,15 +216,7 @@ class Server(_core._Handle):
         self._tf = tf
 
     def set_shading(self, shading):
-        if shading is True or shading is None:
-            s = shading_default(True)
-        elif shading is False:
-            s = shading_default(False)
-        elif isinstance(shading, _cdefs.Shading):
-            s = shading
-        else:
-            raise TypeError("shading must be True, False or a spsw.Shading, got %r" % (shading,))
-        self._lib.spsw_server_set_shading(self._handle(), byref(s))
+        self._lib.spsw_server_set_shading(self._handle(), byref(_shading(shading)))
 
     def set_ert(self, threshold):
         t = _number(threshold, "ert")
@@ -228,21 +225,15 @@ class Server(_core._Handle):
         self._lib.spsw_server_set_ert(self._handle(), t)
 
     def set_warp(self, warp):
-        """"cpu", "gl" or a spsw.GLWarp."""
-        if warp is None or warp == "cpu":
+        """"cpu", "gl" or a spsw.GLWarp (see :func:`spsw._warp.resolve_warp`;
+        "gl" makes one context per server)."""
+        ctx, self._gl = resolve_warp(warp, self._gl)
+        if ctx is None:
             self._lib.spsw_server_set_warp(self._handle(), _cdefs.WARP_FN(), None)
-            self._warp_keep = None
-            return
-        from . import _gl
-        if warp == "gl":
-            if self._gl is None:
-                self._gl = _gl.GLWarp()
-            warp = self._gl
-        if not isinstance(warp, _gl.GLWarp):
-            raise ValueError('warp must be "cpu", "gl" or a spsw.GLWarp, got %r' % (warp,))
-        self._lib.spsw_server_set_warp(self._handle(), warp._fn(),
-                                       ctypes.cast(warp._handle(), ctypes.c_void_p))
-        self._warp_keep = warp
+        else:
+            self._lib.spsw_server_set_warp(self._handle(), ctx._fn(),
+                                           ctypes.cast(ctx._handle(), ctypes.c_void_p))
+        self._warp_keep = ctx
 
     # --- frames
     def render(self, camera=None, size=(512, 512), background=(0.0, 0.0, 0.0, 1.0)):
@@ -368,7 +359,7 @@ class Server(_core._Handle):
         return "<spsw.Server %s nodes=%d>" % (self.endpoint, self.nodes)
 
 
-class Node(_core._Handle):
+class Node(_Handle):
     """A render node (``spsw_node_t``): ``Node(connect)`` binds its peer
     socket, connects to the server at ``connect`` and registers.  Drive it
     with :meth:`run` (until the server says STOP) or :meth:`poll`;
@@ -398,7 +389,6 @@ class Node(_core._Handle):
         server must be in situ (``Server(None, ...)``); it checks that the
         declared boxes tile the domain and that the halos cover the ghost
         ranges."""
-        from ._core import _box_struct
         if not isinstance(block, Volume):
             raise TypeError("insitu needs block=spsw.Volume(array, offset=..., domain=...), "
                             "got %s" % type(block).__name__)
@@ -486,7 +476,7 @@ class Node(_core._Handle):
         return "<spsw.Node %s index=%d>" % (self.endpoint, self.index)
 
 
-class InSitu(_core._Handle):
+class InSitu(_Handle):
     """A simulation rank that renders its block in place, scheduled on its
     time steps (``spsw_insitu_t``).
 
@@ -512,7 +502,6 @@ class InSitu(_core._Handle):
         self._ptr = None
         lib = _net()
         create = _lib.need(lib, "spsw_insitu_create")
-        from ._core import Box
         arr, copied = Volume._check_array(array)
         if copied:
             raise ValueError("InSitu needs an array the core can address in place (no "
@@ -540,7 +529,7 @@ class InSitu(_core._Handle):
                              "%r..%r" % (dims, origin, owned.lo, owned.hi))
         blk = _cdefs.InsituBlock()
         blk.data = arr.ctypes.data
-        blk.dtype = _core._DTYPES[arr.dtype]
+        blk.dtype = _DTYPES[arr.dtype]
         sz, sy, sx = arr.strides
         blk.strides[:] = (sx, sy, sz)
         blk.owned_lo[:] = owned.lo

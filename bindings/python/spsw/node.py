@@ -14,6 +14,7 @@ def main(argv=None):
     ap.add_argument("--server-timeout-ms", type=int, default=10000)
     ap.add_argument("--verbose", action="store_true", help="print the log lines on stderr")
     a = ap.parse_args(argv)
+    # imported late on purpose: --help and argument errors work without libspsw
     import spsw
 
     def log(level, line):

@@ -1,0 +1,207 @@
+"""The view: :class:`Camera` (a description resolved against a volume and
+an image size) and :class:`Factor`, the shear-warp factorisation of a view
+for a whole domain (``spsw_factor_t``)."""
+
+import ctypes
+from ctypes import byref, c_double, c_int
+
+import numpy as np
+
+from . import _lib
+from ._args import _arr3, _domain_spacing, _float_n, _number, _posint, _size
+from ._box import _box_struct
+from ._lib import core
+
+_UP_AXES = {"x": 0, "y": 1, "z": 2, "+x": 0, "+y": 1, "+z": 2, "-x": 3, "-y": 4, "-z": 5}
+
+
+class Camera:
+    """A view description, resolved against a volume and an image size when
+    it is used (:meth:`struct`); one Camera serves volumes of any size.
+
+    * ``Camera.orbit(azimuth=30, elevation=20, distance=None, fov=None, up="z",
+      zoom=1)`` is exactly the CLI's ``--azimuth A --elevation E [--distance D]
+      [--perspective FOV] [--up AXIS] [--zoom Z]``: degrees; ``fov=None`` is
+      parallel projection
+      (screen height = the domain's bounding-sphere diameter), ``distance=None``
+      is the CLI's automatic distance; ``up`` the world axis that points up on
+      screen ("x", "y", "z", "-x", "-y", "-z"; brainsmall.den has "-y").  It
+      calls ``spsw_camera_orbit_axis`` with the volume's domain and spacing
+      at render time, then ``spsw_camera_zoom`` (magnification about the
+      screen centre) when zoom != 1.
+    * ``Camera.look_at(eye, center=(0, 0, 0), up=(0, 0, 1), fov=None,
+      height=None)`` in world coordinates (the domain is centred on the
+      origin); parallel when ``fov`` is None, with ``height`` the world height
+      of the screen (None: the same height an orbit camera would use).
+    * ``Camera.from_struct(spsw_camera_t)`` takes a complete C camera (its own
+      width/height are then replaced by the render size).
+    """
+
+    def __init__(self, kind, **params):
+        self.kind = kind
+        self.params = params
+
+    @classmethod
+    def orbit(cls, azimuth=30.0, elevation=20.0, distance=None, fov=None, up="z", zoom=1.0):
+        if up not in _UP_AXES:
+            raise ValueError("up must be one of %s, got %r" % (", ".join(sorted(_UP_AXES)), up))
+        azimuth = _number(azimuth, "azimuth")
+        elevation = _number(elevation, "elevation")
+        distance = 0.0 if distance is None else _number(distance, "distance")
+        fov = 0.0 if fov is None else _number(fov, "fov")
+        if fov < 0 or fov >= 170:
+            raise ValueError("fov must be in (0, 170) degrees, or None for parallel; got %r" % fov)
+        if distance < 0:
+            raise ValueError("distance must be > 0, or None for automatic; got %r" % distance)
+        return cls("orbit", azimuth=azimuth, elevation=elevation, distance=distance, fov=fov,
+                   up=up, zoom=_zoom(zoom))
+
+    @classmethod
+    def look_at(cls, eye, center=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), fov=None, height=None,
+                zoom=1.0):
+        eye = _float_n(eye, 3, "eye")
+        center = _float_n(center, 3, "center")
+        up = _float_n(up, 3, "up")
+        fov = 0.0 if fov is None else _number(fov, "fov")
+        if fov < 0 or fov >= 170:
+            raise ValueError("fov must be in (0, 170) degrees, or None for parallel; got %r" % fov)
+        if height is not None:
+            height = _number(height, "height")
+            if height <= 0:
+                raise ValueError("height must be > 0, got %r" % height)
+        return cls("lookat", eye=eye, center=center, up=up, fov=fov, height=height,
+                   zoom=_zoom(zoom))
+
+    @classmethod
+    def from_struct(cls, cam):
+        if not isinstance(cam, _lib.CameraStruct):
+            raise TypeError("from_struct needs a spsw.CameraStruct, got %s" % type(cam).__name__)
+        c = _lib.CameraStruct()
+        ctypes.pointer(c)[0] = cam
+        return cls("struct", struct=c)
+
+    def struct(self, volume, size, spacing=None):
+        """The ``spsw_camera_t`` for a volume (or a dims triple (x, y, z),
+        with `spacing`) and an image size (width, height)."""
+        w, h = _size(size)
+        domain, vspacing = _domain_spacing(volume)
+        spacing = vspacing if spacing is None else _float_n(spacing, 3, "spacing", True)
+        cam = _lib.CameraStruct()
+        p = self.params
+        if self.kind == "orbit":
+            core.spsw_camera_orbit_axis(byref(cam), _arr3(c_int, domain),
+                                        _arr3(c_double, spacing), _UP_AXES[p["up"]],
+                                        p["azimuth"], p["elevation"], p["distance"], p["fov"],
+                                        w, h)
+        elif self.kind == "lookat":
+            height = p["height"]
+            if p["fov"] <= 0 and height is None:
+                ref = _lib.CameraStruct()
+                core.spsw_camera_orbit(byref(ref), _arr3(c_int, domain),
+                                       _arr3(c_double, spacing), 0.0, 0.0, 0.0, 0.0, w, h)
+                height = ref.ortho_height
+            core.spsw_camera_lookat(byref(cam), _arr3(c_double, p["eye"]),
+                                    _arr3(c_double, p["center"]), _arr3(c_double, p["up"]),
+                                    p["fov"], height or 0.0, w, h)
+        else:
+            ctypes.pointer(cam)[0] = p["struct"]
+            cam.width, cam.height = w, h
+        if p.get("zoom", 1.0) != 1.0:
+            core.spsw_camera_zoom(byref(cam), p["zoom"])
+        return cam
+
+    def __repr__(self):
+        return "spsw.Camera.%s(%s)" % (
+            "look_at" if self.kind == "lookat" else self.kind,
+            ", ".join("%s=%r" % kv for kv in self.params.items()))
+
+
+def _zoom(z):
+    z = _number(z, "zoom")
+    if z <= 0:
+        raise ValueError("zoom must be > 0, got %r" % z)
+    return z
+
+
+def _camera(camera):
+    if camera is None:
+        return Camera.orbit()
+    if isinstance(camera, _lib.CameraStruct):
+        return Camera.from_struct(camera)
+    if not isinstance(camera, Camera):
+        raise TypeError("camera must be a spsw.Camera (Camera.orbit / Camera.look_at), got %s"
+                        % type(camera).__name__)
+    return camera
+
+
+class Factor:
+    """The shear-warp factorisation of a view for a whole domain
+    (``spsw_factor_t``): ``Factor(volume, camera=None, size=(512, 512))``.
+
+    ``volume`` may also be a dims triple (x, y, z) (spacing 1).  Attributes
+    mirror the C struct: ``axis`` (principal axis), ``base_size`` (global
+    base-plane width, height), ``warp_matrix`` (3x3, base plane -> screen),
+    ``struct`` (the C struct itself).
+    """
+
+    def __init__(self, volume, camera=None, size=(512, 512)):
+        cam = _camera(camera).struct(volume, size)
+        domain, spacing = _domain_spacing(volume)
+        self.struct = _lib.FactorStruct()
+        core.spsw_factor_compute(byref(self.struct), byref(cam), _arr3(c_int, domain),
+                                 _arr3(c_double, spacing))
+        self.size = (cam.width, cam.height)
+
+    def __getattr__(self, name):
+        if name == "struct":
+            raise AttributeError(name)
+        v = getattr(self.struct, name)
+        if isinstance(v, ctypes.Array):
+            return tuple(v)
+        return v
+
+    @property
+    def base_size(self):
+        return self.struct.width, self.struct.height
+
+    @property
+    def warp_matrix(self):
+        return np.array(self.struct.warp[:], dtype=np.float64).reshape(3, 3)
+
+    @property
+    def perspective(self):
+        return self.struct.camera.projection == _lib.SPSW_PERSPECTIVE
+
+    def slice(self, k):
+        """(scale, tu, tv) of slice k on the base plane."""
+        k = _posint(k, "k", 0)
+        if k >= self.struct.domain[self.struct.axis]:
+            raise ValueError("slice %d outside 0..%d"
+                             % (k, self.struct.domain[self.struct.axis] - 1))
+        s, u, v = c_double(), c_double(), c_double()
+        core.spsw_factor_slice(byref(self.struct), k, byref(s), byref(u), byref(v))
+        return s.value, u.value, v.value
+
+    def footprint(self, box):
+        """Base-plane rect (x, y, w, h) a box's samples can touch."""
+        r = _lib.Rect()
+        core.spsw_box_footprint(byref(self.struct), byref(_box_struct(box)), byref(r))
+        return (r.x, r.y, r.w, r.h)
+
+    def raycast_footprint(self, box):
+        """Screen rect (x, y, w, h) a box projects to."""
+        r = _lib.Rect()
+        core.spsw_raycast_footprint(byref(self.struct), byref(_box_struct(box)), byref(r))
+        return (r.x, r.y, r.w, r.h)
+
+    def __repr__(self):
+        return "<spsw.Factor axis=%d base=%dx%d %s>" % (
+            self.struct.axis, self.struct.width, self.struct.height,
+            "perspective" if self.perspective else "parallel")
+
+
+def _factor(f):
+    if not isinstance(f, Factor):
+        raise TypeError("expected a spsw.Factor (spsw.Factor(volume, camera, size)), got %s"
+                        % type(f).__name__)
+    return f

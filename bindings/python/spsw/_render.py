@@ -1,0 +1,245 @@
+"""Rendering: :class:`Renderer` (``spsw_renderer_t``) and :func:`render`,
+the whole pipeline in one call."""
+
+import ctypes
+from ctypes import byref
+
+from . import _lib
+from ._args import _background, _number, _posint, _size
+from ._box import _box_struct
+from ._camera import _camera, _factor
+from ._handle import _Handle
+from ._image import Plane, _new_image
+from ._lib import core
+from ._tf import TransferFunction, _shading
+from ._volume import Volume
+from ._warp import resolve_warp
+
+_METHODS = {"shearwarp": _lib.SPSW_SHEARWARP, "raycast": _lib.SPSW_RAYCAST}
+
+
+class Renderer(_Handle):
+    """A render context (``spsw_renderer_t``): transfer function, shading,
+    early-ray-termination threshold, worker threads.  One thread at a time.
+
+    ``tf=None`` means the CLI's default transfer function for each volume
+    rendered (:meth:`TransferFunction.for_volume`).  ``shading`` is True
+    (the default Phong headlight), False (emission-absorption only) or a
+    :class:`spsw.Shading` struct.
+    """
+
+    _destroy = core.spsw_renderer_destroy
+
+    def __init__(self, tf=None, shading=True, ert=1.0, threads=1):
+        ptr = _lib.RendererP()
+        core.spsw_renderer_create(byref(ptr), None)
+        self._ptr = ptr
+        self._tf = None
+        self._own_tf = None
+        self._gl = None
+        self.tf = tf
+        self.shading = shading
+        self.ert = ert
+        self.threads = threads
+        self.last_stats = None
+
+    def close(self):
+        gl, self._gl = self._gl, None
+        if gl is not None:
+            gl.close()
+        super().close()
+        own, self._own_tf = self._own_tf, None
+        if own is not None:
+            own.close()
+
+    @property
+    def tf(self):
+        return self._tf
+
+    @tf.setter
+    def tf(self, tf):
+        if tf is not None and not isinstance(tf, TransferFunction):
+            raise TypeError("tf must be a spsw.TransferFunction or None, got %s"
+                            % type(tf).__name__)
+        if tf is not None:
+            core.spsw_renderer_set_tf(self._handle(), tf._handle())
+        self._tf = tf       # keeps the borrowed tf alive
+
+    @property
+    def shading(self):
+        return self._shading
+
+    @shading.setter
+    def shading(self, s):
+        st = _shading(s)
+        core.spsw_renderer_set_shading(self._handle(), byref(st))
+        self._shading = st
+
+    @property
+    def ert(self):
+        return self._ert
+
+    @ert.setter
+    def ert(self, t):
+        t = _number(t, "ert")
+        if not 0.0 < t <= 1.0:
+            raise ValueError("ert (early ray termination threshold) must be in (0, 1], got %r" % t)
+        core.spsw_renderer_set_ert(self._handle(), t)
+        self._ert = t
+
+    @property
+    def threads(self):
+        return self._threads
+
+    @threads.setter
+    def threads(self, n):
+        if isinstance(n, bool) or not isinstance(n, (int,)) and not hasattr(n, "__index__"):
+            raise TypeError("threads must be an integer, got %r" % (n,))
+        n = int(n)
+        if n < 0 or n > 256:
+            raise ValueError("threads must be in 0..256 (0 = every processor), got %d" % n)
+        core.spsw_renderer_set_threads(self._handle(), n)
+        self._threads = core.spsw_renderer_get_threads(self._handle())
+
+    @property
+    def errmsg(self):
+        return core.spsw_renderer_errmsg(self._handle()).decode("utf-8", "replace")
+
+    def _use_tf_for(self, volume):
+        """With tf=None, install the CLI default for this volume."""
+        if self._tf is not None:
+            if self._tf.closed:
+                raise ValueError("the renderer's transfer function was closed; set renderer.tf "
+                                 "to a live one (or None for the default)")
+            return
+        tf = TransferFunction.for_volume(volume)
+        core.spsw_renderer_set_tf(self._handle(), tf._handle())
+        old, self._own_tf = self._own_tf, tf
+        if old is not None:
+            old.close()
+
+    def _warp_opts(self, warp):
+        """(warp fn or None, user pointer) for "cpu", "gl" or a GLWarp (see
+        :func:`resolve_warp`; "gl" makes one context per renderer)."""
+        ctx, self._gl = resolve_warp(warp, self._gl)
+        if ctx is None:
+            return None, None
+        return ctx._fn(), ctx._handle()
+
+    @property
+    def cache_limit(self):
+        """Bytes of preprocessed boxes this renderer may keep
+        (``spsw_renderer_set_cache_limit``; default 1 GiB, 0 keeps none)."""
+        return getattr(self, "_cache_limit", 1 << 30)
+
+    @cache_limit.setter
+    def cache_limit(self, n):
+        n = int(n)
+        if n < 0:
+            raise ValueError("cache_limit must be >= 0 bytes, got %d" % n)
+        core.spsw_renderer_set_cache_limit(self._handle(), n)
+        self._cache_limit = n
+
+    def cache_info(self):
+        """What the shear-warp cache holds and did (``spsw_renderer_get_cache_info``),
+        as a dict: bytes, voxels, runs, entries, builds, hits, slabbed, slabs_skipped."""
+        ci = _lib.CacheInfo()
+        core.spsw_renderer_get_cache_info(self._handle(), byref(ci))
+        return {k: getattr(ci, k) for k, _ in _lib.CacheInfo._fields_}
+
+    def render(self, volume, camera=None, size=(512, 512), parts=1, method="shearwarp",
+               warp="cpu", step=0.5, background=(0.0, 0.0, 0.0, 1.0)):
+        """The whole pipeline (``spsw_render_image``): factor, partition into
+        `parts` boxes, render each, composite in BSP order, warp.  Returns an
+        :class:`Image` (h, w, 4) uint8; ``Image.stats`` and ``last_stats``
+        hold the stage timings."""
+        if not isinstance(volume, Volume):
+            raise TypeError("render needs a spsw.Volume (spsw.Volume(array)), got %s"
+                            % type(volume).__name__)
+        w, h = _size(size)
+        cam = _camera(camera).struct(volume, (w, h))
+        if method not in _METHODS:
+            raise ValueError('method must be "shearwarp" or "raycast", got %r' % (method,))
+        opts = _lib.RenderOpts()
+        core.spsw_render_opts_default(byref(opts))
+        opts.parts = _posint(parts, "parts")
+        opts.method = _METHODS[method]
+        step = _number(step, "step")
+        if step <= 0:
+            raise ValueError("step must be > 0, got %r" % step)
+        opts.step = step
+        opts.background[:] = _background(background)
+        fn, user = self._warp_opts(warp)
+        if fn is not None:
+            opts.warp = fn
+            opts.warp_user = ctypes.cast(user, ctypes.c_void_p)
+        self._use_tf_for(volume)
+        volume._before_render()
+        img = _new_image(w, h)
+        st = _lib.out_struct(_lib.Stats)
+        core.spsw_render_image(self._handle(), volume._handle(), byref(cam), byref(opts),
+                               img.ctypes.data_as(_lib._u8P), img.strides[0], byref(st))
+        stats = {k: getattr(st, k) for k, _ in _lib.Stats._fields_}
+        img.stats = stats
+        self.last_stats = stats
+        return img
+
+    def render_box(self, volume, factor, box):
+        """Shear-warp one box into its footprint of the global base plane;
+        returns a :class:`Plane` (float32 premultiplied RGBA)."""
+        f = _factor(factor)
+        if not isinstance(volume, Volume):
+            raise TypeError("render_box needs a spsw.Volume, got %s" % type(volume).__name__)
+        b = _box_struct(box)
+        r = _lib.Rect()
+        core.spsw_box_footprint(byref(f.struct), byref(b), byref(r))
+        out = Plane.empty(r.x, r.y, max(r.w, 0), max(r.h, 0))
+        if r.w <= 0 or r.h <= 0:
+            return out
+        self._use_tf_for(volume)
+        volume._before_render()
+        s, keep = out._struct(writable=True)
+        core.spsw_render_box(self._handle(), volume._handle(), byref(f.struct), byref(b),
+                             byref(s))
+        return out
+
+    def raycast_box(self, volume, factor, box, step=0.5):
+        """Ray-cast one box into its screen-space partial image (a Plane)."""
+        f = _factor(factor)
+        if not isinstance(volume, Volume):
+            raise TypeError("raycast_box needs a spsw.Volume, got %s" % type(volume).__name__)
+        step = _number(step, "step")
+        if step <= 0:
+            raise ValueError("step must be > 0, got %r" % step)
+        b = _box_struct(box)
+        r = _lib.Rect()
+        core.spsw_raycast_footprint(byref(f.struct), byref(b), byref(r))
+        out = Plane.empty(r.x, r.y, max(r.w, 0), max(r.h, 0))
+        if r.w <= 0 or r.h <= 0:
+            return out
+        self._use_tf_for(volume)
+        volume._before_render()
+        s, keep = out._struct(writable=True)
+        core.spsw_raycast_box(self._handle(), volume._handle(), byref(f.struct), byref(b), step,
+                              byref(s))
+        return out
+
+    def __repr__(self):
+        return "<spsw.Renderer%s>" % (" closed" if self.closed else "")
+
+
+def render(volume, camera=None, tf=None, size=(512, 512), parts=1, method="shearwarp",
+           warp="cpu", ert=1.0, threads=0, background=(0.0, 0.0, 0.0, 1.0), step=0.5,
+           shading=True):
+    """Render a volume to an (h, w, 4) uint8 :class:`Image`.
+
+    The keywords mean what the CLI's options mean: ``camera`` defaults to
+    ``Camera.orbit(30, 20)``; ``tf=None`` is the CLI's default transfer
+    function; ``parts`` boxes; ``method`` "shearwarp" or "raycast" (``step``
+    in voxels); ``warp`` "cpu" or "gl" (OSMesa, needs libspsw-gl); ``ert``
+    the early-ray-termination threshold (1.0 = off); ``background`` RGBA in
+    [0, 1]; ``shading`` False = --no-shading.
+    """
+    with Renderer(tf, shading=shading, ert=ert, threads=threads) as r:
+        return r.render(volume, camera, size=size, parts=parts, method=method, warp=warp,
+                        step=step, background=background)

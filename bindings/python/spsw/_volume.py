@@ -1,0 +1,336 @@
+"""Volumes: :class:`Volume` (``spsw_volume_t``, a numpy array wrapped in
+place or the library's own memory), :func:`read_volume` (the file readers)
+and :func:`synthetic` (the core's procedural volumes)."""
+
+import ctypes
+from ctypes import byref, c_double, c_int
+
+import numpy as np
+
+from . import _lib
+from ._args import _arr3, _float_n, _int3, _posint
+from ._handle import _Handle
+from ._lib import core
+
+
+_DTYPES = {
+    np.dtype(np.uint8): _lib.SPSW_U8,
+    np.dtype(np.uint16): _lib.SPSW_U16,
+    np.dtype(np.float32): _lib.SPSW_F32,
+}
+_NP_DTYPE = {v: k for k, v in _DTYPES.items()}
+_DTYPE_NAMES = {"u8": _lib.SPSW_U8, "uint8": _lib.SPSW_U8, "u16": _lib.SPSW_U16,
+                "uint16": _lib.SPSW_U16, "f32": _lib.SPSW_F32, "float32": _lib.SPSW_F32}
+
+
+class _ArrayView:
+    """Exposes C-owned voxels to numpy and keeps their owner alive."""
+
+    def __init__(self, owner, iface):
+        self._owner = owner
+        self.__array_interface__ = iface
+
+
+class Volume(_Handle):
+    """A scalar volume for rendering (``spsw_volume_t``).
+
+    ``Volume(array, spacing=None)`` wraps a numpy array of dtype uint8,
+    uint16 or float32 (host byte order) shaped (nz, ny, nx), i.e. indexed
+    ``array[z, y, x]``.  The array's byte strides, in any order and of any
+    sign, are passed to the C core as they are: a strided view (a slice, a
+    transposed or Fortran-ordered array, a block with a halo) is rendered in
+    place without a copy.  The volume keeps a reference to the array; when
+    the array's contents change, the next render sees them: renderers keep
+    preprocessed forms of a volume (see :meth:`touch`), so a volume that
+    wraps an array starts a new data generation before each render unless
+    it is marked ``static`` (then call :meth:`touch` after writing into the
+    array yourself, and repeated renders reuse the preprocessing).  Only arrays the
+    core cannot address in place -- broadcast (zero) strides or misaligned
+    data -- are copied, explicitly (``copied`` is then True).  With
+    ``copy=True`` the core copies the voxels into its own memory.
+
+    ``spacing`` is the world size of a voxel (x, y, z), default 1.  For a
+    simulation rank's block inside a larger domain, give ``offset`` (global
+    index (x, y, z) of ``array[0, 0, 0]``) and ``domain`` (global size
+    (x, y, z)).
+    """
+
+    _destroy = core.spsw_volume_destroy
+    #: what the reader found in the file (a dict; see read_volume), None otherwise
+    file_info = None
+
+    def __init__(self, array, spacing=None, *, offset=None, domain=None, copy=False):
+        desc, arr, copied = self._describe(array, spacing, offset, domain, bool(copy))
+        ptr = _lib.VolumeP()
+        core.spsw_volume_create(byref(ptr), byref(desc), None)
+        self._ptr = ptr
+        self._array = None if copy else arr
+        self.copied = copied
+        self._layout = (arr.shape, arr.strides, arr.dtype)
+        # a copy (ours or the core's) cannot change behind the core's back
+        self.static = bool(copy) or copied
+
+    @staticmethod
+    def _check_array(array):
+        if not isinstance(array, np.ndarray):
+            raise TypeError("spsw.Volume needs a numpy array (uint8, uint16 or float32, shaped "
+                            "(nz, ny, nx)), got %s" % type(array).__name__)
+        dt = array.dtype
+        if dt.newbyteorder("=") in _DTYPES and not dt.isnative:
+            raise TypeError("spsw.Volume: array has non-native byte order (%s); convert it with "
+                            "array.astype(array.dtype.newbyteorder('='))" % dt.str)
+        if dt not in _DTYPES:
+            raise TypeError("spsw.Volume: unsupported dtype %s; use uint8, uint16 or float32 "
+                            "(e.g. array.astype(numpy.float32))" % dt)
+        if array.ndim != 3:
+            raise ValueError("spsw.Volume: array must be 3-D, shaped (nz, ny, nx); got shape %r"
+                             % (array.shape,))
+        if min(array.shape) < 1:
+            raise ValueError("spsw.Volume: array has an empty axis, shape %r" % (array.shape,))
+        if not array.flags.aligned or 0 in array.strides:
+            return np.ascontiguousarray(array), True
+        return array, False
+
+    @classmethod
+    def _describe(cls, array, spacing, offset, domain, copy):
+        arr, copied = cls._check_array(array)
+        nz, ny, nx = arr.shape
+        dims = (nx, ny, nz)
+        off = (0, 0, 0) if offset is None else _int3(offset, "offset", 0)
+        dom = dims if domain is None else _int3(domain, "domain", 1)
+        if min(dom) < 2:
+            raise ValueError("spsw.Volume: the domain must be >= 2 voxels on every axis, got "
+                             "(x, y, z) = %r (array shape %r)" % (dom, arr.shape))
+        if any(o + d > D for o, d, D in zip(off, dims, dom)):
+            raise ValueError("spsw.Volume: the array (dims %r at offset %r) does not fit in the "
+                             "domain %r" % (dims, off, dom))
+        sp = (1.0, 1.0, 1.0) if spacing is None else _float_n(spacing, 3, "spacing", True)
+        desc = _lib.VolumeDesc()
+        desc.dtype = _DTYPES[arr.dtype]
+        desc.dims[:] = dims
+        sz, sy, sx = arr.strides
+        desc.strides[:] = (sx, sy, sz)
+        desc.data = arr.ctypes.data
+        desc.offset[:] = off
+        desc.domain[:] = dom
+        desc.spacing[:] = sp
+        desc.copy = 1 if copy else 0
+        return desc, arr, copied
+
+    @classmethod
+    def _from_ptr(cls, ptr):
+        self = cls.__new__(cls)
+        self._ptr = ptr
+        self._array = None
+        self.copied = False
+        self._layout = None
+        self.static = True  # the library's own memory, read-only from Python
+        return self
+
+    @classmethod
+    def synthetic(cls, name, n=0):
+        """A procedural volume of the core: "marschner-lobb" (float32),
+        "sphere" or "blobs" (uint8), n voxels per side (0 = default)."""
+        if not isinstance(name, str):
+            raise TypeError("synthetic volume name must be a str, got %r" % (name,))
+        n = _posint(n, "n", 0)
+        ptr = _lib.VolumeP()
+        core.spsw_volume_synthetic(byref(ptr), name.encode(), n, None)
+        return cls._from_ptr(ptr)
+
+    def desc(self):
+        """The C description (``spsw_volume_desc_t``)."""
+        d = _lib.out_struct(_lib.VolumeDesc)
+        core.spsw_volume_get_desc(self._handle(), byref(d))
+        return d
+
+    def _domain_and_spacing(self):
+        """(domain, spacing): what a camera or a partition of this volume uses."""
+        d = self.desc()
+        return tuple(d.domain), tuple(d.spacing)
+
+    @property
+    def dims(self):
+        """Voxels of the array, (x, y, z)."""
+        return tuple(self.desc().dims)
+
+    @property
+    def shape(self):
+        """numpy shape of the array, (nz, ny, nx)."""
+        return tuple(reversed(self.desc().dims))
+
+    @property
+    def domain(self):
+        """Size of the global domain, (x, y, z)."""
+        return tuple(self.desc().domain)
+
+    @property
+    def offset(self):
+        """Global index (x, y, z) of the array's voxel (0, 0, 0)."""
+        return tuple(self.desc().offset)
+
+    @property
+    def spacing(self):
+        """World size of a voxel, (x, y, z)."""
+        return tuple(self.desc().spacing)
+
+    @property
+    def dtype(self):
+        return _NP_DTYPE[self.desc().dtype]
+
+    @property
+    def array(self):
+        """The voxels as a numpy array (nz, ny, nx): the wrapped array itself,
+        or a read-only view of the library's memory (valid while this object
+        lives; the view keeps it alive)."""
+        if self._array is not None:
+            return self._array
+        d = self.desc()
+        dt = _NP_DTYPE[d.dtype]
+        st = list(d.strides)
+        if st == [0, 0, 0]:
+            st = [dt.itemsize, dt.itemsize * d.dims[0], dt.itemsize * d.dims[0] * d.dims[1]]
+        iface = {"version": 3, "shape": tuple(reversed(d.dims)), "typestr": dt.str,
+                 "data": (d.data, True), "strides": tuple(reversed(st))}
+        return np.asarray(_ArrayView(self, iface))
+
+    def touch(self):
+        """Say that the array's contents changed in place
+        (``spsw_volume_touch``): renderers drop what they preprocessed for
+        the old contents.  Needed only for a ``static`` volume."""
+        core.spsw_volume_touch(self._handle())
+
+    @property
+    def generation(self):
+        """The data generation (``spsw_volume_generation``): new after
+        :meth:`touch`, :meth:`set_data`, and -- for a non-static wrapped
+        array -- before every render."""
+        return core.spsw_volume_generation(self._handle())
+
+    def _before_render(self):
+        if not getattr(self, "static", True):
+            core.spsw_volume_touch(self._handle())
+
+    def minmax(self):
+        """(min, max) of the scalars (scans the array)."""
+        lo, hi = c_double(), c_double()
+        core.spsw_volume_minmax(self._handle(), byref(lo), byref(hi))
+        return lo.value, hi.value
+
+    def set_data(self, array):
+        """Point a wrapped volume at a new array of exactly the same shape,
+        strides and dtype (in situ: the next time step), without a copy."""
+        if self._layout is None or self._array is None:
+            raise ValueError("set_data needs a volume that wraps a numpy array without copy")
+        arr, copied = self._check_array(array)
+        if arr.dtype != self._layout[2]:
+            raise TypeError("set_data needs dtype %s like the volume's, got %s"
+                            % (self._layout[2], arr.dtype))
+        if copied or (arr.shape, arr.strides, arr.dtype) != self._layout:
+            raise ValueError("set_data needs an array of the same layout: shape %r strides %r "
+                             "dtype %s, got %r %r %s" % (self._layout + (array.shape,
+                                                         array.strides, array.dtype)))
+        core.spsw_volume_set_data(self._handle(), ctypes.c_void_p(arr.ctypes.data))
+        self._array = arr
+
+    def copy_region(self, lo, hi):
+        """Copy the global region [lo, hi) (x, y, z) into a new packed array
+        shaped (nz, ny, nx)."""
+        lo = _int3(lo, "lo")
+        hi = _int3(hi, "hi")
+        if any(h <= l for l, h in zip(lo, hi)):
+            raise ValueError("empty region lo=%r hi=%r" % (lo, hi))
+        out = np.empty((hi[2] - lo[2], hi[1] - lo[1], hi[0] - lo[0]), dtype=self.dtype)
+        core.spsw_volume_copy_region(self._handle(), _arr3(c_int, lo), _arr3(c_int, hi),
+                                     ctypes.c_void_p(out.ctypes.data), out.nbytes)
+        return out
+
+    def __repr__(self):
+        if self.closed:
+            return "<spsw.Volume closed>"
+        return "<spsw.Volume dims(x,y,z)=%r dtype=%s spacing=%r>" % (self.dims, self.dtype,
+                                                                     self.spacing)
+
+
+def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, spacing=None,
+                array=None, max_bytes=0):
+    """Read a volume file, chosen by extension: .den (VolPack), .nrrd/.nhdr,
+    .nii/.nii.gz/.hdr/.img (NIfTI-1, NIfTI-2, Analyze), .vti (VTK XML
+    ImageData); anything else is raw (then ``dims`` (x, y, z) and ``dtype``
+    ("u8"/"u16"/"f32" or a numpy dtype) are required).
+
+    ``array`` names the .vti point-data array (default: the active Scalars,
+    else the first); ``max_bytes`` (0 = none) caps the bytes of the volume.
+    uint8 stays uint8, uint16 stays uint16 unless scaled, every other file
+    type becomes float32 with NIfTI's scl_slope/scl_inter applied.
+
+    The returned :class:`Volume` carries ``file_info``, a dict of what the
+    reader found: format, file_type, dtype, dims, spacing, scl_slope,
+    scl_inter, scaled, qform_code, sform_code, orient_source, origin, axes
+    (unit world direction of each array axis, RAS+ for NIfTI), axcodes
+    ("LPS"...), extra_volumes, whole_extent, extent, array.
+    See docs/FORMATS.md.
+    """
+    opts = _lib.ReadOpts()
+    if dims is not None:
+        opts.dims[:] = _int3(dims, "dims", 1)
+    if dtype is not None:
+        if isinstance(dtype, str) and dtype in _DTYPE_NAMES:
+            opts.dtype = _DTYPE_NAMES[dtype]
+        else:
+            try:
+                dt = np.dtype(dtype)
+            except TypeError:
+                raise TypeError("dtype must be u8, u16, f32 or a numpy dtype, got %r" % (dtype,))
+            if dt not in _DTYPES:
+                raise TypeError("unsupported dtype %s; use uint8, uint16 or float32" % dt)
+            opts.dtype = _DTYPES[dt]
+    opts.header_bytes = _posint(header_bytes, "header_bytes", 0)
+    opts.big_endian = 1 if big_endian else 0
+    if spacing is not None:
+        opts.spacing[:] = _float_n(spacing, 3, "spacing", True)
+    opts.max_bytes = _posint(max_bytes, "max_bytes", 0)
+    name = None
+    if array is not None:
+        if not isinstance(array, str):
+            raise TypeError("array must be a str, got %r" % (array,))
+        name = array.encode("utf-8")
+        opts.array = name              # kept alive by `name` for the call
+    info = _lib.ReadInfo()
+    ptr = _lib.VolumeP()
+    err = _lib.errbuf()
+    core.spsw_volume_read_info(byref(ptr), _lib.as_bytes_path(path), byref(opts), byref(info),
+                               err, len(err))
+    vol = Volume._from_ptr(ptr)
+    vol.file_info = _info_dict(info)
+    return vol
+
+
+def _info_dict(info):
+    dec = lambda b: b.decode("utf-8", "replace")  # noqa: E731
+    inv = {v: k for k, v in _DTYPES.items()}
+    return {
+        "format": dec(info.format),
+        "file_type": dec(core.spsw_file_type_name(info.file_type)),
+        "dtype": np.dtype(inv[info.dtype]) if info.dtype in inv else None,
+        "dims": tuple(info.dims),
+        "spacing": tuple(info.spacing),
+        "scl_slope": info.scl_slope,
+        "scl_inter": info.scl_inter,
+        "scaled": bool(info.scaled),
+        "qform_code": info.qform_code,
+        "sform_code": info.sform_code,
+        "orient_source": dec(info.orient_source),
+        "origin": tuple(info.origin),
+        "axes": tuple(tuple(row) for row in info.axes),
+        "axcodes": dec(info.axcodes),
+        "extra_volumes": info.extra_volumes,
+        "whole_extent": tuple(info.whole_extent),
+        "extent": tuple(info.extent),
+        "array": dec(info.array),
+    }
+
+
+def synthetic(name, n=0):
+    """Shorthand for :meth:`Volume.synthetic`."""
+    return Volume.synthetic(name, n)
