@@ -422,6 +422,8 @@ class Node(_Handle):
         opts.log_level = _level(log_level)
         return opts
 
+    # _free, endpoint, errmsg: the shape of Server's, on purpose (`duplicates`
+    # pairs them), over the node's own C functions.
     def _free(self, p):
         self._lib.spsw_node_destroy(p)
 

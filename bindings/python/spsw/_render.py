@@ -75,6 +75,8 @@ class Renderer(_Handle):
         core.spsw_renderer_set_shading(self._handle(), byref(st))
         self._shading = st
 
+    # ert and threads are alike in shape (`duplicates` pairs them), on purpose:
+    # each checks its own range with its own message before its own C setter.
     @property
     def ert(self):
         return self._ert
@@ -190,18 +192,9 @@ class Renderer(_Handle):
         f = _factor(factor)
         if not isinstance(volume, Volume):
             raise TypeError("render_box needs a spsw.Volume, got %s" % type(volume).__name__)
-        b = _box_struct(box)
-        r = _lib.Rect()
-        core.spsw_box_footprint(byref(f.struct), byref(b), byref(r))
-        out = Plane.empty(r.x, r.y, max(r.w, 0), max(r.h, 0))
-        if r.w <= 0 or r.h <= 0:
-            return out
-        self._use_tf_for(volume)
-        volume._before_render()
-        s, keep = out._struct(writable=True)
-        core.spsw_render_box(self._handle(), volume._handle(), byref(f.struct), byref(b),
-                             byref(s))
-        return out
+        return self._box_plane(volume, f, box, core.spsw_box_footprint,
+                               lambda fs, bs, ps: core.spsw_render_box(
+                                   self._handle(), volume._handle(), fs, bs, ps))
 
     def raycast_box(self, volume, factor, box, step=0.5):
         """Ray-cast one box into its screen-space partial image (a Plane)."""
@@ -211,17 +204,24 @@ class Renderer(_Handle):
         step = _number(step, "step")
         if step <= 0:
             raise ValueError("step must be > 0, got %r" % step)
+        return self._box_plane(volume, f, box, core.spsw_raycast_footprint,
+                               lambda fs, bs, ps: core.spsw_raycast_box(
+                                   self._handle(), volume._handle(), fs, bs, step, ps))
+
+    def _box_plane(self, volume, f, box, footprint, draw):
+        """What render_box and raycast_box share: a Plane over the box's
+        rect as the C function `footprint` gives it (returned empty when the
+        rect is), filled by ``draw(factor*, box*, plane*)``."""
         b = _box_struct(box)
         r = _lib.Rect()
-        core.spsw_raycast_footprint(byref(f.struct), byref(b), byref(r))
+        footprint(byref(f.struct), byref(b), byref(r))
         out = Plane.empty(r.x, r.y, max(r.w, 0), max(r.h, 0))
         if r.w <= 0 or r.h <= 0:
             return out
         self._use_tf_for(volume)
         volume._before_render()
         s, keep = out._struct(writable=True)
-        core.spsw_raycast_box(self._handle(), volume._handle(), byref(f.struct), byref(b), step,
-                              byref(s))
+        draw(byref(f.struct), byref(b), byref(s))
         return out
 
     def __repr__(self):

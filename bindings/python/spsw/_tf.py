@@ -139,6 +139,8 @@ class TransferFunction(_Handle):
         core.spsw_tf_get_info(self._handle(), byref(i))
         return i
 
+    # range, entries, gradient: one field each of spsw_tf_info_t, alike in
+    # shape on purpose (`duplicates` pairs them).
     @property
     def range(self):
         i = self.info()

@@ -292,6 +292,17 @@ def _run_threads(nodes):
     return threads, errors
 
 
+def _stop_and_close(srv, threads, errors, nodes):
+    """The end of a test with nodes in threads: STOP, the threads' run()
+    returns, none of them failed, the nodes close."""
+    srv.stop()
+    for t in threads:
+        t.join(timeout=20)
+    assert not errors
+    for n in nodes:
+        close_node(n)
+
+
 def test_insitu_nodes_render_their_blocks_in_place():
     """In situ: each node wraps its rank's block (a view with halo, no copy);
     the server only knows the domain."""
@@ -320,12 +331,7 @@ def test_insitu_nodes_render_their_blocks_in_place():
         ref2 = spsw.render(spsw.Volume(a), cam, size=SIZE, parts=3)
         assert np.abs(img2.astype(int) - ref2.astype(int)).max() <= 1
         assert not np.array_equal(img, img2)
-        srv.stop()
-        for t in threads:
-            t.join(timeout=20)
-        assert not errors
-        for n in nodes:
-            close_node(n)
+        _stop_and_close(srv, threads, errors, nodes)
 
 
 def test_insitu_server_refuses_a_gap():
@@ -380,12 +386,7 @@ def test_curve_secured_server_and_nodes():
         img = srv.render(size=SIZE)
         ref = spsw.render(vol, size=SIZE, parts=2)
         assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
-        srv.stop()
-        for t in threads:
-            t.join(timeout=20)
-        assert not errors
-        for n in nodes:
-            close_node(n)
+        _stop_and_close(srv, threads, errors, nodes)
 
 
 def test_curve_refuses_a_node_without_the_keys():

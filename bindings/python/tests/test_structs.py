@@ -69,14 +69,19 @@ def test_gl_struct_layout(tmp_path):
     _check(_c_layout(tmp_path, cdefs.GL_STRUCTS, ["spsw_gl.h"]), cdefs.GL_STRUCTS)
 
 
+def _zmq_cflags():
+    """The compiler flags for zmq.h (spsw_net.h includes it), or skip."""
+    try:
+        return subprocess.run(["pkg-config", "--cflags", "libzmq"], capture_output=True,
+                              text=True, check=True, timeout=30).stdout.split()
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("libzmq headers not available")
+
+
 def test_net_struct_layout(tmp_path):
     if not os.path.exists(os.path.join(REPO, "include", "spsw_net.h")):
         pytest.skip("include/spsw_net.h not there")
-    try:
-        flags = subprocess.run(["pkg-config", "--cflags", "libzmq"], capture_output=True,
-                               text=True, check=True, timeout=30).stdout.split()
-    except (OSError, subprocess.CalledProcessError):
-        pytest.skip("libzmq headers not available")
+    flags = _zmq_cflags()
     _check(_c_layout(tmp_path, cdefs.NET_STRUCTS, ["spsw_net.h"], flags), cdefs.NET_STRUCTS)
 
 
@@ -84,11 +89,7 @@ def test_insitu_struct_layout(tmp_path):
     path = os.path.join(REPO, "include", "spsw_net.h")
     if not os.path.exists(path) or "spsw_insitu_block_t" not in open(path).read():
         pytest.skip("spsw_net.h has no step-scheduled in-situ API")
-    try:
-        flags = subprocess.run(["pkg-config", "--cflags", "libzmq"], capture_output=True,
-                               text=True, check=True, timeout=30).stdout.split()
-    except (OSError, subprocess.CalledProcessError):
-        pytest.skip("libzmq headers not available")
+    flags = _zmq_cflags()
     _check(_c_layout(tmp_path, cdefs.INSITU_STRUCTS, ["spsw_net.h"], flags),
            cdefs.INSITU_STRUCTS)
 
