@@ -5,16 +5,15 @@ This is the only module that touches ``ctypes.CDLL``.  It
 * finds the shared core library (see :func:`_candidates` for the search
   order) and checks that its major version is the one this package was
   written for;
-* mirrors the structs of ``include/spsw.h`` field by field
-  (``tests/test_structs.py`` compares every size and offset with the C
-  compiler's);
-* declares every C function once, with ``restype``/``argtypes``; functions
-  that return a status get an ``errcheck`` that turns a negative code into
-  :class:`spsw.Error` carrying ``spsw_strerror`` (and, where the C API keeps
-  one, the detailed message of the object or of the caller's error buffer).
+* declares every C function of the tables in :mod:`spsw._cdefs` (the
+  struct mirrors and function declarations, re-exported here) once, with
+  ``restype``/``argtypes``; functions that return a status get an
+  ``errcheck`` that turns a negative code into :class:`spsw.Error` carrying
+  ``spsw_strerror`` (and, where the C API keeps one, the detailed message of
+  the object or of the caller's error buffer).
 
 The optional layers (``libspsw-gl``, ``libspsw-net``) are loaded on first use
-by :func:`load_gl` and :func:`load_net`.
+by :func:`load_layer` (called from ``_gl`` and ``_net``).
 """
 
 import ctypes
