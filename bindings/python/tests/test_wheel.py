@@ -59,6 +59,9 @@ def test_wheel_builds_bundles_and_imports(tmp_path):
     assert "none-any" not in name and name.endswith(".whl") and "linux" in name, name
     names = zipfile.ZipFile(wheels[0]).namelist()
     assert "spsw/libspsw.so.0" in names, names
+    modules = sorted(f for f in os.listdir(os.path.join(REPO, "bindings", "python", "spsw"))
+                     if f.endswith(".py"))
+    assert [m for m in modules if "spsw/" + m not in names] == [], names
 
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
