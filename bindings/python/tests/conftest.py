@@ -46,6 +46,17 @@ def render_bin():
     return exe
 
 
+def package_env():
+    """os.environ for a child Python that imports this source tree's spsw
+    package (bindings/python first on PYTHONPATH)."""
+    env = dict(os.environ)
+    parent = os.path.join(REPO, "bindings", "python")
+    env["PYTHONPATH"] = os.pathsep.join(
+        [parent] + [d for d in env.get("PYTHONPATH", "").split(os.pathsep) if d])
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
+
+
 def run_cli(exe, args, out, timeout=120):
     """Run spsw-render with args writing `out`; return the decoded PNG."""
     import pngdecode

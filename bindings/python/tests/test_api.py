@@ -7,13 +7,10 @@ The check runs in a fresh interpreter so that submodules other tests import
 do not show up in ``dir(spsw)``."""
 
 import json
-import os
 import subprocess
 import sys
 
-from conftest import REPO
-
-PKG_PARENT = os.path.join(REPO, "bindings", "python")
+from conftest import package_env
 
 #: The names ``dir(spsw)`` showed (without a leading underscore).
 PUBLIC = [
@@ -36,11 +33,8 @@ print(json.dumps({"dir": sorted(n for n in dir(spsw) if not n.startswith("_")),
 
 
 def _probe():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([PKG_PARENT] + [d for d in env.get("PYTHONPATH", "")
-                                                        .split(os.pathsep) if d])
-    r = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, env=env,
-                       timeout=60)
+    r = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True,
+                       env=package_env(), timeout=60)
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
 

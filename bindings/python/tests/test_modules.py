@@ -14,7 +14,7 @@ import sys
 
 import pytest
 
-from conftest import REPO
+from conftest import REPO, package_env
 
 PKG_PARENT = os.path.join(REPO, "bindings", "python")
 PKG_DIR = os.path.join(PKG_PARENT, "spsw")
@@ -203,14 +203,25 @@ print(json.dumps(sorted(m for m in sys.modules if m.startswith("spsw."))))
 
 @pytest.mark.parametrize("mod", _modules())
 def test_module_imports_alone(mod):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([PKG_PARENT] + [d for d in env.get("PYTHONPATH", "")
-                                                        .split(os.pathsep) if d])
-    env["PYTHONDONTWRITEBYTECODE"] = "1"
     r = subprocess.run([sys.executable, "-c", ALONE, _qual(mod), PKG_DIR],
-                       capture_output=True, text=True, env=env, timeout=60)
+                       capture_output=True, text=True, env=package_env(), timeout=60)
     assert r.returncode == 0, "import %s alone failed:\n%s" % (_qual(mod), r.stderr[-3000:])
     # what got loaded is what the ast graph says the module needs, no more
     graph, _ = _graph()
     want = sorted(_qual(m) for m in _closure(graph, mod) if m != "__init__")
     assert json.loads(r.stdout) == want
+
+
+def test_import_opens_the_core_library_only():
+    """Every module is imported by ``import spsw``, _gl and _net too; the
+    optional layers' libraries (and so OSMesa, libzmq) are opened only when
+    first used -- a render node never maps OSMesa."""
+    if not os.path.exists("/proc/self/maps"):
+        pytest.skip("no /proc/self/maps here")
+    r = subprocess.run([sys.executable, "-c", "import spsw, spsw.node; "
+                        "print(open('/proc/self/maps').read())"],
+                       capture_output=True, text=True, env=package_env(), timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "libspsw.so" in r.stdout
+    for lib in ("libspsw-gl", "libspsw-net", "OSMesa", "libzmq"):
+        assert lib not in r.stdout, lib
