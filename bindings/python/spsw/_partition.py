@@ -101,6 +101,39 @@ class Partition(_Handle):
         core.spsw_partition_order(self._handle(), byref(f.struct), out)
         return list(out)
 
+    def schedule(self, box):
+        """Box `box`'s part of the binary-tree compositing
+        (``spsw_partition_schedule``): a dict with ``box``, ``leaf``,
+        ``merges`` (bottom-up list of ``(kdnode, child, from_box)``: merge
+        the image of subtree ``child`` sent by ``from_box``, ordered by
+        ``front_child(kdnode, factor)``), ``target`` (box to send the merged
+        image to, -1 for the final image) and ``target_kdnode``."""
+        box = _posint(box, "box", 0)
+        if box >= len(self):
+            raise ValueError("box %d of a partition of %d boxes" % (box, len(self)))
+        sc = _lib.out_struct(_lib.Schedule)
+        core.spsw_partition_schedule(self._handle(), box, byref(sc))
+        merges = [(m.kdnode, m.child, getattr(m, "from")) for m in sc.merge[:sc.nmerge]]
+        return {"box": sc.box, "leaf": sc.leaf, "merges": merges, "target": sc.target,
+                "target_kdnode": sc.target_kdnode}
+
+    def _kdnode(self, k):
+        k = _posint(k, "kdnode", 0)
+        if k >= core.spsw_partition_node_count(self._handle()):
+            raise ValueError("kd node %d of a tree of %d nodes"
+                             % (k, core.spsw_partition_node_count(self._handle())))
+        return k
+
+    def representative(self, kdnode):
+        """The box that represents kd subtree `kdnode` (its leftmost leaf's)."""
+        return core.spsw_partition_representative(self._handle(), self._kdnode(kdnode))
+
+    def subtree_box(self, kdnode):
+        """The :class:`Box` kd subtree `kdnode` covers."""
+        b = _lib.BoxStruct()
+        core.spsw_partition_subtree_box(self._handle(), self._kdnode(kdnode), byref(b))
+        return _box_from(b)
+
     def __repr__(self):
         if self.closed:
             return "<spsw.Partition closed>"
