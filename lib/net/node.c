@@ -10,6 +10,16 @@
 
 enum { ST_REGISTERED = 0, ST_ASSIGNED = 1, ST_READY = 2 };
 
+/* What the server socket's monitor reports: (dis)connections, and a CURVE
+ * handshake the server refused (libzmq >= 4.3), so that a node with the
+ * wrong key says so instead of "the server is gone". */
+#ifdef ZMQ_EVENT_HANDSHAKE_FAILED_AUTH
+#define MON_AUTH_EVENTS (ZMQ_EVENT_HANDSHAKE_FAILED_AUTH | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL)
+#else
+#define MON_AUTH_EVENTS 0
+#endif
+#define MON_EVENTS (ZMQ_EVENT_CONNECTED | ZMQ_EVENT_DISCONNECTED | MON_AUTH_EVENTS)
+
 typedef struct pend {
     int valid;
     uint32_t frame;
@@ -245,7 +255,7 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
     if (!rc && strncmp(o->connect, "inproc://", 9) != 0) {
         char mep[64];
         snprintf(mep, sizeof mep, "inproc://spsw-node-mon-%p", (void *)n);
-        if (zmq_socket_monitor(n->srv, mep, ZMQ_EVENT_CONNECTED | ZMQ_EVENT_DISCONNECTED) != 0) rc = SPSW_ENET;
+        if (zmq_socket_monitor(n->srv, mep, MON_EVENTS) != 0) rc = SPSW_ENET;
         if (!rc) n->mon = zmq_socket(n->ctx, ZMQ_PAIR);
         if (!rc && (!n->mon || zmq_connect(n->mon, mep) != 0)) rc = SPSW_ENET;
     }
@@ -745,6 +755,12 @@ static int handle_monitor(spsw_node_t *n)
             zmq_msg_close(&b);
         }
         if (ev == ZMQ_EVENT_CONNECTED) n->connected_once = 1;
+        if (MON_AUTH_EVENTS && (ev & MON_AUTH_EVENTS)) {
+            n->gone = 1;
+            return nfail(n, SPSW_ENET, "authentication failed: the server at %s refused this node's CURVE "
+                                       "handshake (it needs the cluster key pair, or the client pair the "
+                                       "server allows)", n->connect);
+        }
         if (ev == ZMQ_EVENT_DISCONNECTED && n->connected_once) {
             n->gone = 1;
             return nfail(n, SPSW_ENET, "the server at %s is gone (disconnected)", n->connect);

@@ -702,6 +702,47 @@ static void test_insitu(void **st)
     spsw_volume_destroy(b);
 }
 
+/* Issue 14, defect 8: a node whose CURVE client key the server does not
+ * allow stops with "authentication failed", not "the server is gone". */
+static void test_curve_refused_node(void **st)
+{
+    (void)st;
+    char pub[41], sec[41], p2[41], s2[41];
+    assert_int_equal(zmq_curve_keypair(pub, sec), 0);
+    assert_int_equal(zmq_curve_keypair(p2, s2), 0);
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
+    spsw_server_opts_t so;
+    spsw_server_opts_default(&so);
+    so.volume = v;
+    so.curve.server_public = pub;
+    so.curve.server_secret = sec;
+    spsw_server_t *s;
+    char err[256];
+    assert_int_equal(spsw_server_create(&s, &so, err, sizeof err), 0);
+    spsw_node_opts_t no;
+    spsw_node_opts_default(&no);
+    no.connect = spsw_server_endpoint(s);
+    no.curve.server_public = pub;
+    no.curve.server_secret = sec;
+    no.curve.client_public = p2; /* a client pair this server does not allow */
+    no.curve.client_secret = s2;
+    spsw_node_t *n;
+    assert_int_equal(spsw_node_create(&n, &no, err, sizeof err), 0);
+    int rc = 0;
+    double end = mono_ms() + WAIT_DEADLINE_MS;
+    while (rc == 0) {
+        assert_int_equal(spsw_server_poll(s, 10), 0); /* serves the ZAP request */
+        rc = spsw_node_poll(n, 10);
+        if (mono_ms() > end) fail_msg("the refused node did not stop");
+    }
+    assert_int_equal(rc, SPSW_ENET);
+    if (!strstr(spsw_node_errmsg(n), "authentication failed")) fail_msg("message: %s", spsw_node_errmsg(n));
+    spsw_node_destroy(n);
+    spsw_server_destroy(s);
+    spsw_volume_destroy(v);
+}
+
 /* An in-situ node at a file-mode server, and a file-mode node at an in-situ
  * server: each is refused with an ERROR and stops at once. */
 static void test_mode_mismatch(void **st)
@@ -998,7 +1039,8 @@ int main(void)
         cmocka_unit_test(test_tf_change),  cmocka_unit_test(test_hung_node),
         cmocka_unit_test(test_server_ert),
         cmocka_unit_test(test_hostile),    cmocka_unit_test(test_volume_bound),
-        cmocka_unit_test(test_curve),      cmocka_unit_test(test_insitu),
+        cmocka_unit_test(test_curve),      cmocka_unit_test(test_curve_refused_node),
+        cmocka_unit_test(test_insitu),
         cmocka_unit_test(test_mode_mismatch), cmocka_unit_test(test_fake_node),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
