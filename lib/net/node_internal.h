@@ -1,0 +1,97 @@
+/* The spsw render node's state, shared by its three files:
+ *   node.c        the object: create/destroy, the poll loop over the server,
+ *                 peer and monitor sockets, dispatch of server messages
+ *   node_start.c  start-up: ASSIGN, BLOCK, TF, READY
+ *   node_frame.c  frames: FRAME, render, merge the peers' images in the
+ *                 schedule's order, send on
+ * Not installed; symbols spsw__nd_*. */
+#ifndef SPSW_NODE_INTERNAL_H
+#define SPSW_NODE_INTERNAL_H
+
+#include "net.h"
+#include "insitu.h"
+
+enum { ST_REGISTERED = 0, ST_ASSIGNED = 1, ST_READY = 2 };
+
+/* What the server socket's monitor reports: (dis)connections, and a CURVE
+ * handshake the server refused (libzmq >= 4.3), so that a node with the
+ * wrong key says so instead of "the server is gone". */
+#ifdef ZMQ_EVENT_HANDSHAKE_FAILED_AUTH
+#define MON_AUTH_EVENTS (ZMQ_EVENT_HANDSHAKE_FAILED_AUTH | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL)
+#else
+#define MON_AUTH_EVENTS 0
+#endif
+#define MON_EVENTS (ZMQ_EVENT_CONNECTED | ZMQ_EVENT_DISCONNECTED | MON_AUTH_EVENTS)
+
+typedef struct pend {
+    int valid;
+    uint32_t frame;
+    spsw_plane_t img;
+} pend_t;
+
+struct spsw_node {
+    spsw_allocator_t alloc; /* all zero: malloc/free */
+    spsw__net_t net;
+    void *ctx;
+    int own_ctx;
+    void *srv, *peer, *out, *mon, *zap;
+    char endpoint[256];
+    char connect[256];
+    int threads;
+    int server_timeout_ms;
+    double t_created;
+    int connected_once, gone, stopped;
+    int state;
+    spsw__msg_assign_t as;
+    uint8_t *block;
+    uint64_t block_got;
+    spsw_volume_t *vol;
+    const spsw_volume_t *insitu; /* borrowed block (in situ), else NULL */
+    spsw_box_t insitu_owned;
+    spsw_renderer_t *r;
+    spsw_tf_t *tf;
+    uint32_t tf_serial;
+    int have_tf;
+    /* frame state */
+    uint32_t frame;
+    int busy;
+    uint32_t step;
+    spsw_factor_t f;
+    spsw_plane_t acc;
+    uint8_t *front; /* per kd node: which child is in front this frame */
+    pend_t pend[SPSW__MAX_MERGES];
+    double t_render_ms, t_merge0;
+    spsw__wbuf_t w;
+    char errmsg[512];
+    /* in situ (lib/net/insitu.c): hooks, a held frame, send deadline */
+    spsw__node_hooks_t hk;
+    int held, send_ms;
+    double send_until; /* absolute cap on send deadlines (0: none) */
+    spsw_camera_t h_cam;
+    float h_ert;
+    spsw_shading_t h_shading;
+    uint32_t h_tf_serial;
+};
+
+static inline const spsw_allocator_t *n_al(const spsw_node_t *n) { return spsw__alloc_or_null(&n->alloc); }
+static inline void *n_alloc(spsw_node_t *n, size_t sz) { return spsw__alloc(&n->alloc, sz); }
+static inline void n_free(spsw_node_t *n, void *p) { spsw__free(&n->alloc, p); }
+
+/* node.c */
+int spsw__nd_fail(spsw_node_t *n, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+double spsw__nd_send_deadline(const spsw_node_t *n);
+int spsw__nd_send_srv(spsw_node_t *n, const void *buf, size_t len);
+void spsw__nd_send_error(spsw_node_t *n, uint32_t frame, int code, const char *msg);
+/* node_start.c: handlers of the server's start-up messages (0 or < 0: stop) */
+int spsw__nd_on_assign(spsw_node_t *n, const spsw__rx_t *rx);
+int spsw__nd_on_block(spsw_node_t *n, const spsw__rx_t *rx);
+int spsw__nd_on_tf(spsw_node_t *n, const spsw__rx_t *rx);
+/* node_frame.c */
+void spsw__nd_plane_release(spsw_node_t *n, spsw_plane_t *p);
+int spsw__nd_plane_new(spsw_node_t *n, spsw_plane_t *p, const spsw_rect_t *r);
+void spsw__nd_frame_fail(spsw_node_t *n, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx);
+int spsw__nd_render_frame(spsw_node_t *n);
+int spsw__nd_on_peer_image(spsw_node_t *n, const spsw__rx_t *rx, const char *from);
+
+#endif

@@ -1,0 +1,135 @@
+/* The spsw render node's start-up: ASSIGN (box, ghost box, compositing
+ * schedule), the block in BLOCK chunks, the transfer function, READY. */
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "node_internal.h"
+
+static int become_ready(spsw_node_t *n)
+{
+    int rc = spsw_renderer_create(&n->r, n_al(n));
+    if (!rc) rc = spsw_renderer_set_threads(n->r, n->threads);
+    /* a borrowed in-situ block may be rewritten in place at any time (its
+     * owner need not tell): preprocess it every frame, keep nothing */
+    if (!rc && n->insitu) rc = spsw_renderer_set_cache_limit(n->r, 0);
+    if (rc) return spsw__nd_fail(n, rc, "cannot create the renderer: %s", spsw_strerror(rc));
+    n->state = ST_READY;
+    n->w.len = 0;
+    spsw__enc_simple(&n->w, SPSW__MSG_READY, 0, n->as.index);
+    rc = n->w.err ? n->w.err : spsw__nd_send_srv(n, n->w.p, n->w.len);
+    if (rc) return spsw__nd_fail(n, rc, "cannot send READY");
+    return 0;
+}
+
+/* ---------------------------------------------------------------- server messages */
+int spsw__nd_on_assign(spsw_node_t *n, const spsw__rx_t *rx)
+{
+    spsw__msg_assign_t a;
+    if (n->state != ST_REGISTERED) {
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", &rx->hdr, "already assigned");
+        return 0;
+    }
+    if (spsw__dec_assign(rx->payload, rx->plen, &n->net.lim, &a) != 0) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "bad ASSIGN");
+        return 0;
+    }
+    if ((a.dtype == 0) != (n->insitu != NULL)) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr,
+                   n->insitu ? "ASSIGN with a block for an in-situ node" : "ASSIGN without a block");
+        return 0;
+    }
+    if (n->insitu && memcmp(&a.owned, &n->insitu_owned, sizeof a.owned) != 0) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "ASSIGN of another box than declared");
+        return 0;
+    }
+    n->front = n_alloc(n, (size_t)a.kdnodes);
+    n->block = n->insitu ? NULL : n_alloc(n, a.block_bytes ? (size_t)a.block_bytes : 1);
+    if ((!n->block && !n->insitu) || !n->front) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a block of %llu bytes",
+                                (unsigned long long)a.block_bytes);
+    if (a.target >= 0) {
+        n->out = zmq_socket(n->ctx, ZMQ_DEALER);
+        if (!n->out || spsw__sock_common(&n->net, n->out, 0, 0) != 0 ||
+            spsw__sock_curve(&n->net, n->out, 0) != 0 || zmq_connect(n->out, a.target_endpoint) != 0)
+            return spsw__nd_fail(n, SPSW_ENET, "cannot connect to node %d at %s", a.target, a.target_endpoint);
+    }
+    n->as = a;
+    n->block_got = 0;
+    n->state = ST_ASSIGNED;
+    snprintf(n->net.who, sizeof n->net.who, "node %d", a.index);
+    spsw__log(&n->net, SPSW_LOG_INFO, "box [%d,%d)x[%d,%d)x[%d,%d) of %dx%dx%d, %u merges, sends to %s%s",
+              a.owned.lo[0], a.owned.hi[0], a.owned.lo[1], a.owned.hi[1], a.owned.lo[2], a.owned.hi[2],
+              a.domain[0], a.domain[1], a.domain[2], (unsigned)a.nmerge,
+              a.target < 0 ? "the server" : "node ", a.target < 0 ? "" : a.target_endpoint);
+    if (n->insitu) return become_ready(n);
+    return 0;
+}
+
+int spsw__nd_on_block(spsw_node_t *n, const spsw__rx_t *rx)
+{
+    uint64_t off, total;
+    const uint8_t *data;
+    size_t len;
+    if (n->state != ST_ASSIGNED) {
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", &rx->hdr, "BLOCK when not receiving a block");
+        return 0;
+    }
+    if (spsw__dec_block(rx->payload, rx->plen, &off, &total, &data, &len) != 0 ||
+        total != n->as.block_bytes || off != n->block_got) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "bad BLOCK (offset/total)");
+        return 0;
+    }
+    memcpy(n->block + off, data, len);
+    n->block_got += len;
+    if (n->block_got < total) return 0;
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = (spsw_dtype_t)n->as.dtype;
+    for (int i = 0; i < 3; i++) {
+        d.dims[i] = n->as.ghost.hi[i] - n->as.ghost.lo[i];
+        d.offset[i] = n->as.ghost.lo[i];
+        d.domain[i] = n->as.domain[i];
+        d.spacing[i] = n->as.spacing[i];
+    }
+    d.data = n->block;
+    int rc = spsw_volume_create(&n->vol, &d, n_al(n));
+    if (rc) return spsw__nd_fail(n, rc, "cannot wrap the received block: %s", spsw_strerror(rc));
+    rc = become_ready(n);
+    if (rc) return rc;
+    spsw__log(&n->net, SPSW_LOG_DEBUG, "block of %llu bytes received", (unsigned long long)total);
+    return 0;
+}
+
+int spsw__nd_on_tf(spsw_node_t *n, const spsw__rx_t *rx)
+{
+    spsw__msg_tf_t m;
+    if (n->state != ST_READY) {
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", &rx->hdr, "TF before the block is complete");
+        return 0;
+    }
+    if (spsw__dec_tf(rx->payload, rx->plen, &n->net.lim, &m) != 0) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "bad TF");
+        return 0;
+    }
+    spsw_tf_t *tf = NULL;
+    float *tab = n_alloc(n, (size_t)m.entries * 4 * sizeof(float));
+    if (!tab) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a transfer function");
+    spsw__floats_from_le(tab, m.table_le, (size_t)m.entries * 4);
+    int rc = spsw_tf_create(&tf, m.entries, m.vmin, m.vmax, n_al(n));
+    if (!rc) rc = spsw_tf_set_table(tf, tab, m.entries);
+    if (!rc) rc = spsw_tf_set_gradient_ramp(tf, m.g_lo, m.g_hi);
+    n_free(n, tab);
+    if (!rc) rc = spsw_renderer_set_tf(n->r, tf);
+    if (rc) {
+        spsw_tf_destroy(tf);
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "TF refused by the core");
+        return 0;
+    }
+    spsw_tf_destroy(n->tf);
+    n->tf = tf;
+    n->tf_serial = m.serial;
+    n->have_tf = 1;
+    return 0;
+}
