@@ -1,7 +1,7 @@
 /* spsw-node: a render node of the spsw server (spsw_net.h).
  *
  *   spsw-node --connect tcp://HOST:PORT [--listen ENDPOINT] [--threads N]
- *             [--server-timeout SEC] [--quiet | --verbose]
+ *             [--server-timeout SEC] [--quiet | --verbose]   (--help lists all)
  *
  * Registers with the server, receives its box, renders and merges frames
  * until the server says STOP (exit 0) or is gone (exit 1). */
@@ -21,24 +21,55 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
             line);
 }
 
-static void usage(FILE *f)
-{
-    fprintf(f,
-            "usage: spsw-node --connect tcp://HOST:PORT [options]\n"
-            "  --connect EP        the server's endpoint (required)\n"
-            "  --listen EP         where peers reach this node (default tcp://127.0.0.1:*)\n"
-            "  --threads N         renderer threads, 0 = every processor (default 0)\n"
-            "  --server-timeout S  the server counts as gone after S seconds of silence (default 10)\n"
-            "  --curve-server-key K  the server key pair's public key (Z85), enables CURVE\n"
-            "  --curve-secret-file F file with the server key pair's secret key (Z85)\n"
-            "  --quiet | --verbose\n");
-}
-
-
 static int online_cpus(void)
 {
     long n = sysconf(_SC_NPROCESSORS_ONLN);
     return n < 1 ? 1 : (n > 256 ? 256 : (int)n);
+}
+
+enum { N_CONNECT = 1, N_LISTEN, N_THREADS, N_SERVER_TIMEOUT, N_CURVE_KEY, N_CURVE_SECRET, N_QUIET, N_VERBOSE };
+
+static const spsw_cli_opt_t node_opts[] = {
+    SPSW_CLI_HEADING("Node:"),
+    {"connect", "EP", N_CONNECT, "the server's endpoint (required)"},
+    {"listen", "EP", N_LISTEN, "where peers reach this node (default tcp://127.0.0.1:*)"},
+    {"threads", "N", N_THREADS, "renderer threads, 0 = every processor (default 0)"},
+    {"server-timeout", "SEC", N_SERVER_TIMEOUT,
+     "the server counts as gone after SEC seconds of silence (default 10;\n0 = never)"},
+    {"curve-server-key", "K", N_CURVE_KEY, "the server key pair's public key (Z85), enables CURVE"},
+    {"curve-secret-file", "F", N_CURVE_SECRET, "file with the server key pair's secret key (Z85)"},
+    {"quiet", NULL, N_QUIET, "warnings and errors only"},
+    {"verbose", NULL, N_VERBOSE, "debug messages"},
+    SPSW_CLI_END};
+
+static int handle_node_opt(void *user, int id, const char *v)
+{
+    static char secret[41];
+    spsw_node_opts_t *o = user;
+    double s;
+    switch (id) {
+    case N_CONNECT: o->connect = v; return 0;
+    case N_LISTEN: o->listen = v; return 0;
+    case N_THREADS:
+        if (spsw_cli_parse_int(v, 0, 256, &o->threads)) return -1;
+        if (o->threads == 0) o->threads = online_cpus();
+        return 0;
+    case N_SERVER_TIMEOUT:
+        if (spsw_cli_parse_double(v, &s) || s < 0 || s > 1e6) return -1;
+        o->server_timeout_ms = s > 0 ? (int)(s * 1000) : -1;
+        return 0;
+    case N_CURVE_KEY: o->curve.server_public = v; return 0;
+    case N_CURVE_SECRET:
+        if (spsw_cli_read_key(v, secret) != 0) {
+            spsw_cli_error("cannot read a 40-character Z85 key from %s", v);
+            return -2;
+        }
+        o->curve.server_secret = secret;
+        return 0;
+    case N_QUIET: o->log_level = SPSW_LOG_WARN; return 0;
+    case N_VERBOSE: o->log_level = SPSW_LOG_DEBUG; return 0;
+    }
+    return -1;
 }
 
 int main(int argc, char **argv)
@@ -47,66 +78,29 @@ int main(int argc, char **argv)
     spsw_node_opts_default(&o);
     o.threads = online_cpus();
     o.log = log_stderr;
-    static char secret[41];
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            usage(stdout);
-            return 0;
-        } else if (!strcmp(a, "--quiet")) {
-            o.log_level = SPSW_LOG_WARN;
-        } else if (!strcmp(a, "--verbose")) {
-            o.log_level = SPSW_LOG_DEBUG;
-        } else if (v && !strcmp(a, "--connect")) {
-            o.connect = v;
-            i++;
-        } else if (v && !strcmp(a, "--listen")) {
-            o.listen = v;
-            i++;
-        } else if (v && !strcmp(a, "--threads")) {
-            o.threads = atoi(v);
-            if (o.threads == 0) o.threads = online_cpus();
-            i++;
-            if (o.threads < 1 || o.threads > 256) {
-                fprintf(stderr, "spsw-node: --threads must be 0..256\n");
-                return 2;
-            }
-        } else if (v && !strcmp(a, "--server-timeout")) {
-            double s = atof(v);
-            o.server_timeout_ms = s > 0 ? (int)(s * 1000) : -1;
-            i++;
-        } else if (v && !strcmp(a, "--curve-server-key")) {
-            o.curve.server_public = v;
-            i++;
-        } else if (v && !strcmp(a, "--curve-secret-file")) {
-            if (spsw_cli_read_key(v, secret) != 0) {
-                fprintf(stderr, "spsw-node: cannot read a 40-character Z85 key from %s\n", v);
-                return 2;
-            }
-            o.curve.server_secret = secret;
-            i++;
-        } else {
-            fprintf(stderr, "spsw-node: unknown or incomplete option '%s'\n", a);
-            usage(stderr);
-            return 2;
-        }
-    }
+    const spsw_cli_group_t groups[] = {{node_opts, handle_node_opt, &o}};
+    const spsw_cli_prog_t prog = {
+        "spsw-node", "--connect tcp://HOST:PORT [options]",
+        "A render node of spsw-server: registers with the server, receives its box, renders and\n"
+        "merges frames until the server says STOP.",
+        "Exit status: 0 the server said STOP, 2 bad arguments, 1 the server is gone or another failure.",
+        groups, 1};
+    int pr = spsw_cli_parse(&prog, argc, argv);
+    if (pr) return pr == SPSW_CLI_DONE ? 0 : pr;
     if (!o.connect) {
-        fprintf(stderr, "spsw-node: --connect is required\n");
-        usage(stderr);
-        return 2;
+        spsw_cli_error("--connect EP is required (see --help)");
+        return SPSW_CLI_EXIT_USAGE;
     }
     if ((o.curve.server_public == NULL) != (o.curve.server_secret == NULL)) {
-        fprintf(stderr, "spsw-node: CURVE needs both --curve-server-key and --curve-secret-file\n");
-        return 2;
+        spsw_cli_error("CURVE needs both --curve-server-key and --curve-secret-file");
+        return SPSW_CLI_EXIT_USAGE;
     }
     signal(SIGPIPE, SIG_IGN);
     spsw_node_t *n;
     char err[512];
     int rc = spsw_node_create(&n, &o, err, sizeof err);
     if (rc) {
-        fprintf(stderr, "spsw-node: %s (%s)\n", err, spsw_strerror(rc));
+        spsw_cli_error("%s (%s)", err, spsw_strerror(rc));
         return 1;
     }
     rc = spsw_node_run(n);

@@ -1,4 +1,4 @@
-/* spsw-render: render a volume to a PNG in one process. */
+/* spsw-render: render a volume to an image (PNG, PPM, PAM or raw) in one process. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -6,37 +6,6 @@
 
 #include "cli_common.h"
 #include "spsw.h"
-#ifdef SPSW_HAVE_GL
-#include "spsw_gl.h"
-#endif
-
-#ifdef SPSW_HAVE_GL
-/* The GL warp, falling back to the CPU warp for a frame it cannot do (a
- * visible base plane over the texture limit, a GL error). */
-static int warp_gl_or_cpu(void *user, const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
-                          uint8_t *rgba8, int width, int height, size_t stride)
-{
-    int rc = spsw_glwarp_warp(user, f, base, bg, rgba8, width, height, stride);
-    if (rc < 0) {
-        fprintf(stderr, "warning: %s; this frame is warped on the CPU\n", spsw_glwarp_errmsg(user));
-        rc = spsw_warp_cpu(f, base, bg, rgba8, width, height, stride);
-    }
-    return rc;
-}
-#endif
-
-static void usage(FILE *f)
-{
-    fprintf(f,
-            "usage: spsw-render (--volume PATH | --synthetic NAME[:N]) [options] --out FILE.png\n"
-            "       spsw-render --info FILE [--array NAME]\n"
-            "Renders a volume by spatially partitioned shear-warp (or ray casting) in one process.\n\n");
-    spsw_cli_print_common_help(f);
-    fprintf(f, "  --info FILE            print what the reader found (dims, types, spacing, orientation,\n"
-               "                         value range, NaN count) and exit without rendering\n"
-               "  --array NAME           .vti: the point-data array to read (default: active Scalars, else first)\n");
-    fprintf(f, "  --help                 this text\n\nExit status: 0 success, 2 bad arguments or input, 1 rendering failure.\n");
-}
 
 static const char *dtype_name(spsw_dtype_t t)
 {
@@ -52,7 +21,7 @@ static int print_info(const char *path, const spsw_read_opts_t *ro)
     char err[512];
     int rc = spsw_volume_read_info(&vol, path, ro, &in, err, sizeof err);
     if (rc < 0) {
-        fprintf(stderr, "error: %s (%s)\n", err[0] ? err : path, spsw_strerror(rc));
+        spsw_cli_error("%s (%s)", err[0] ? err : path, spsw_strerror(rc));
         return SPSW_CLI_EXIT_USAGE;
     }
     spsw_volume_desc_t d;
@@ -100,47 +69,60 @@ static int print_info(const char *path, const spsw_read_opts_t *ro)
     return 0;
 }
 
+enum { R_INFO = 1, R_OUT };
+
+static const spsw_cli_opt_t render_opts[] = {
+    SPSW_CLI_HEADING("Output:"),
+    {"out", "FILE", R_OUT,
+     "output image, by extension: .png; .ppm (binary P6, RGB, alpha dropped);\n"
+     ".pam (P7 RGB_ALPHA); .raw (RGBA 8-bit, width*height*4 bytes, no header,\n"
+     "row-major, top row first); any other extension is an error"},
+    {"info", "FILE", R_INFO,
+     "print what the reader found (dims, types, spacing, orientation,\n"
+     "value range, NaN count) and exit without rendering"},
+    SPSW_CLI_END};
+
+typedef struct rargs {
+    spsw_cli_t *c;
+    const char *info;
+} rargs_t;
+
+static int handle_render_opt(void *user, int id, const char *v)
+{
+    rargs_t *a = user;
+    if (id == R_INFO) a->info = v;
+    else a->c->out = v;
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    const char *info = NULL;
-    for (int i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
-            return 0;
-        }
-        if ((!strcmp(argv[i], "--info") || !strcmp(argv[i], "--array"))) {
-            if (i + 1 >= argc) {
-                fprintf(stderr, "error: %s needs a value (see --help)\n", argv[i]);
-                return SPSW_CLI_EXIT_USAGE;
-            }
-            if (!strcmp(argv[i], "--info")) info = argv[++i];
-            else c.read_opts.array = argv[++i];
-            continue;
-        }
-        int r = spsw_cli_parse_common(&c, argc, argv, &i);
-        if (r < 0) return SPSW_CLI_EXIT_USAGE;
-        if (r == 0) {
-            fprintf(stderr, "error: unknown option '%s' (see --help)\n", argv[i]);
-            return SPSW_CLI_EXIT_USAGE;
-        }
-    }
-    if (info) return print_info(info, &c.read_opts);
+    rargs_t ra = {&c, NULL};
+    const spsw_cli_group_t groups[] = {{render_opts, handle_render_opt, &ra}, SPSW_CLI_VOLUME_GROUPS(&c)};
+    const spsw_cli_prog_t prog = {
+        "spsw-render",
+        "(--volume PATH | --synthetic NAME[:N]) [options] --out FILE\n--info FILE [--array NAME]",
+        "Renders a volume by spatially partitioned shear-warp (or ray casting) in one process.",
+        "Exit status: 0 success, 2 bad arguments or input, 1 rendering or writing failure.",
+        groups, (int)(sizeof groups / sizeof groups[0])};
+    int pr = spsw_cli_parse(&prog, argc, argv);
+    if (pr) return pr == SPSW_CLI_DONE ? 0 : pr;
+    if (ra.info) return print_info(ra.info, &c.read_opts);
     if (spsw_cli_validate(&c) < 0) return SPSW_CLI_EXIT_USAGE;
     if (!c.out) {
-        fprintf(stderr, "error: --out FILE.png is required\n");
+        spsw_cli_error("--out FILE is required (FILE.png, .ppm, .pam or .raw)");
         return SPSW_CLI_EXIT_USAGE;
     }
+    if (spsw_cli_check_image_path("--out", c.out) < 0) return SPSW_CLI_EXIT_USAGE;
     spsw_volume_t *vol = NULL;
     spsw_tf_t *tf = NULL;
     spsw_renderer_t *r = NULL;
     uint8_t *px = NULL;
     int status = SPSW_CLI_EXIT_USAGE;
-    if (spsw_cli_load_volume(&c, &vol) < 0) goto out;
-    if (spsw_cli_load_tf(&c, vol, &tf) < 0) goto out;
     spsw_camera_t cam;
-    if (spsw_cli_camera(&c, vol, c.azimuth, &cam) < 0) goto out;
+    if (spsw_cli_load_scene(&c, &vol, &tf, &cam) < 0) goto out;
     status = 1;
     if (spsw_renderer_create(&r, NULL) < 0) goto out;
     spsw_shading_t sh;
@@ -155,48 +137,27 @@ int main(int argc, char **argv)
     o.method = c.method;
     o.step = c.step;
     memcpy(o.background, c.background, sizeof o.background);
-#ifdef SPSW_HAVE_GL
-    spsw_glwarp_t *gl = NULL;
-    if (c.method == SPSW_SHEARWARP && (!c.warp || !strcmp(c.warp, "gl"))) {
-        char err[256] = "";
-        spsw_glwarp_opts_t go;
-        memset(&go, 0, sizeof go);
-        go.threads = c.threads;
-        if (spsw_glwarp_create(&gl, &go, err, sizeof err) < 0) {
-            fprintf(stderr, "warning: OpenGL warp unavailable (%s); using the CPU warp\n", err);
-            gl = NULL;
-        } else {
-            o.warp = warp_gl_or_cpu;
-            o.warp_user = gl;
-        }
-    }
-#else
-    if (c.warp && !strcmp(c.warp, "gl"))
-        fprintf(stderr, "warning: built without OSMesa; using the CPU warp\n");
-#endif
+    spsw_cli_warp_t warp;
+    spsw_cli_warp_open(&c, &warp);
+    o.warp = warp.fn;
+    o.warp_user = warp.user;
     px = malloc((size_t)c.width * c.height * 4);
     if (!px) {
-        fprintf(stderr, "error: out of memory\n");
+        spsw_cli_error("out of memory");
         goto out_gl;
     }
     spsw_stats_t st;
     int rc = spsw_render_image(r, vol, &cam, &o, px, (size_t)c.width * 4, &st);
     if (rc < 0) {
-        fprintf(stderr, "error: rendering failed: %s (%s)\n", spsw_renderer_errmsg(r), spsw_strerror(rc));
+        spsw_cli_error("rendering failed: %s (%s)", spsw_renderer_errmsg(r), spsw_strerror(rc));
         status = rc == SPSW_ERANGE || rc == SPSW_EVIEW || rc == SPSW_EINVAL ? SPSW_CLI_EXIT_USAGE : 1;
         goto out_gl;
     }
     if (c.stats) spsw_cli_print_stats(&c, &st, stderr);
-    rc = spsw_write_png(c.out, px, c.width, c.height, (size_t)c.width * 4);
-    if (rc < 0) {
-        fprintf(stderr, "error: cannot write %s: %s\n", c.out, spsw_strerror(rc));
-        goto out_gl;
-    }
+    if (spsw_cli_write_image(c.out, px, c.width, c.height, (size_t)c.width * 4) < 0) goto out_gl;
     status = 0;
 out_gl:
-#ifdef SPSW_HAVE_GL
-    spsw_glwarp_destroy(gl);
-#endif
+    spsw_cli_warp_close(&warp);
 out:
     free(px);
     spsw_renderer_destroy(r);

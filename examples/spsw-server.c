@@ -22,9 +22,6 @@
 #include "cli_common.h"
 #include "spsw.h"
 #include "spsw_net.h"
-#ifdef SPSW_HAVE_GL
-#include "spsw_gl.h"
-#endif
 
 typedef struct sopts {
     const char *bind;
@@ -45,86 +42,85 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
     fprintf(stderr, "spsw-server: %s%s\n", level == SPSW_LOG_ERROR ? "error: " : "", line);
 }
 
-static void usage(FILE *f)
+enum { S_BIND = 1, S_NODES, S_SPAWN, S_FRAMES, S_ROTATE, S_OUT, S_RAW, S_TIMEOUT, S_INTERVAL, S_STARTUP,
+       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_VERBOSE, S_QUIET };
+
+static const spsw_cli_opt_t server_opts[] = {
+    SPSW_CLI_HEADING("Server:"),
+    {"bind", "EP", S_BIND, "endpoint to bind (default tcp://127.0.0.1:0; port 0 or * = free port)"},
+    {"nodes", "N", S_NODES, "render nodes (default: --parts, else 1)"},
+    {"spawn", NULL, S_SPAWN, "start the N spsw-node processes next to this binary"},
+    {"frames", "F", S_FRAMES, "frames to render (default 1)"},
+    {"rotate", "DEG", S_ROTATE, "azimuth step between frames (default 10)"},
+    {"out", "PATTERN", S_OUT,
+     "image path; one %d (e.g. %04d) is replaced by the frame number, %% is a %;\n"
+     "the extension picks the format: .png, .ppm, .pam or .raw (as spsw-render --out);\n"
+     "missing directories are created"},
+    {"raw", "PATTERN", S_RAW, "also write raw RGBA8 (width*height*4 bytes, top row first) per frame"},
+    {"timeout", "SEC", S_TIMEOUT, "deadline of one frame (default 5)"},
+    {"interval", "SEC", S_INTERVAL, "pause between frames (default 0)"},
+    {"startup-timeout", "SEC", S_STARTUP, "registration and distribution deadline (default 60)"},
+    {"curve-server-key", "K", S_CURVE_KEY, "Z85 public key of the cluster key pair (enables CURVE)"},
+    {"curve-secret-file", "F", S_CURVE_SECRET, "file with its Z85 secret key"},
+    {"curve-keygen", "FILE", S_KEYGEN,
+     "write a new cluster key pair's secret to FILE (mode 0600),\n"
+     "print its public key on stdout, and exit"},
+    {"verbose", NULL, S_VERBOSE, "log every message exchange"},
+    {"quiet", NULL, S_QUIET, "warnings and errors only"},
+    SPSW_CLI_END};
+
+typedef struct sargs {
+    spsw_cli_t *c;
+    sopts_t *so;
+    const char *keygen;
+} sargs_t;
+
+static int handle_server_opt(void *user, int id, const char *v)
 {
-    fprintf(f,
-            "usage: spsw-server (--volume PATH | --synthetic NAME[:N]) --nodes N [options] --out PATTERN\n"
-            "Renders frames with N spsw-node processes (spatially partitioned shear-warp over ZeroMQ).\n\n"
-            "Server options:\n"
-            "  --bind EP              endpoint to bind (default tcp://127.0.0.1:0; port 0 or * = free port)\n"
-            "  --nodes N              render nodes (default: --parts, else 1)\n"
-            "  --spawn                start the N spsw-node processes next to this binary\n"
-            "  --frames F             frames to render (default 1)\n"
-            "  --rotate DEG           azimuth step between frames (default 10)\n"
-            "  --out PATTERN          PNG path; one %%d (e.g. %%04d) is replaced by the frame number\n"
-            "  --raw PATTERN          also write raw RGBA8 (width*height*4 bytes) per frame\n"
-            "  --timeout SEC          deadline of one frame (default 5)\n"
-            "  --interval SEC         pause between frames (default 0)\n"
-            "  --startup-timeout SEC  registration and distribution deadline (default 60)\n"
-            "  --curve-server-key K   Z85 public key of the cluster key pair (enables CURVE)\n"
-            "  --curve-secret-file F  file with its Z85 secret key\n"
-            "  --curve-keygen FILE    write a new cluster key pair's secret to FILE (mode 0600),\n"
-            "                         print its public key on stdout, and exit\n"
-            "  --verbose | --quiet\n\n");
-    spsw_cli_print_common_help(f);
-    fprintf(f, "  --help                 this text\n\n"
-               "Exit status: 0 all frames written, 2 bad arguments or input, 1 failure (a node lost ...).\n");
+    sargs_t *a = user;
+    sopts_t *so = a->so;
+    double d;
+    switch (id) {
+    case S_BIND: so->bind = v; return 0;
+    case S_NODES: return spsw_cli_parse_int(v, 1, 100000, &so->nodes);
+    case S_SPAWN: so->spawn = 1; return 0;
+    case S_FRAMES: return spsw_cli_parse_int(v, 1, 100000, &so->frames);
+    case S_ROTATE: return spsw_cli_parse_double(v, &so->rotate);
+    case S_OUT: a->c->out = v; return 0;
+    case S_RAW: so->raw_pattern = v; return 0;
+    case S_CURVE_KEY: so->curve_key = v; return 0;
+    case S_CURVE_SECRET: so->curve_secret_file = v; return 0;
+    case S_KEYGEN: a->keygen = v; return 0;
+    case S_VERBOSE: so->verbose = 1; return 0;
+    case S_QUIET: so->quiet = 1; return 0;
+    }
+    if (spsw_cli_parse_double(v, &d)) return -1;
+    if (id == S_INTERVAL) {
+        if (!(d >= 0 && d < 3600)) return -1;
+        so->interval_s = d;
+        return 0;
+    }
+    if (!(d > 0 && d < 1e6)) return -1;
+    if (id == S_TIMEOUT) so->timeout_s = d;
+    else so->startup_s = d;
+    return 0;
 }
 
-/* Accept a pattern with at most one %[0][width]d conversion (and %%). */
-static int check_pattern(const char *p, int *nconv)
+/* --curve-keygen FILE: exit status. */
+static int curve_keygen(const char *path)
 {
-    *nconv = 0;
-    for (const char *s = p; *s; s++) {
-        if (*s != '%') continue;
-        s++;
-        if (*s == '%') continue;
-        while (*s >= '0' && *s <= '9') s++;
-        if (*s != 'd') return -1;
-        (*nconv)++;
+    char pub[41], sec[41];
+    if (zmq_curve_keypair(pub, sec) != 0) {
+        spsw_cli_error("cannot make a CURVE key pair: %s", zmq_strerror(zmq_errno()));
+        return 1;
     }
-    return *nconv <= 1 ? 0 : -1;
-}
-
-static void format_name(char *out, size_t cap, const char *pattern, int frame)
-{
-    size_t k = 0;
-    for (const char *s = pattern; *s && k + 1 < cap; s++) {
-        if (*s != '%') {
-            out[k++] = *s;
-            continue;
-        }
-        s++;
-        if (*s == '%') {
-            out[k++] = '%';
-            continue;
-        }
-        int zero = 0, width = 0;
-        if (*s == '0') zero = 1;
-        while (*s >= '0' && *s <= '9') width = width * 10 + (*s++ - '0');
-        char num[32];
-        snprintf(num, sizeof num, zero ? "%0*d" : "%*d", width > 20 ? 20 : width, frame);
-        for (const char *n = num; *n && k + 1 < cap; n++) out[k++] = *n;
+    int fd = open(path, O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    FILE *kf = fd >= 0 ? fdopen(fd, "w") : NULL;
+    if (!kf || fprintf(kf, "%s\n", sec) < 0 || fclose(kf) != 0) {
+        spsw_cli_error("cannot write %s: %s", path, strerror(errno));
+        return 1;
     }
-    out[k] = '\0';
-}
-
-
-/* mkdir -p of the directory part of path. */
-static int make_parent_dirs(const char *path)
-{
-    char buf[PATH_MAX];
-    snprintf(buf, sizeof buf, "%s", path);
-    char *slash = strrchr(buf, '/');
-    if (!slash || slash == buf) return 0;
-    *slash = '\0';
-    for (char *p = buf + 1; *p; p++) {
-        if (*p != '/') continue;
-        *p = '\0';
-        if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
-        *p = '/';
-    }
-    if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
+    printf("%s\n", pub);
     return 0;
 }
 
@@ -159,9 +155,7 @@ static pid_t spawn_node(const char *dir, const char *endpoint, int threads, cons
     argv[k++] = endpoint;
     argv[k++] = "--threads";
     argv[k++] = th;
-    if (so->verbose) argv[k++] = "--verbose";
-    else if (!so->quiet) argv[k++] = "--quiet";
-    else argv[k++] = "--quiet";
+    argv[k++] = so->verbose ? "--verbose" : "--quiet";
     if (so->curve_key) {
         argv[k++] = "--curve-server-key";
         argv[k++] = so->curve_key;
@@ -211,93 +205,43 @@ int main(int argc, char **argv)
     so.rotate = 10;
     so.timeout_s = 5;
     so.startup_s = 60;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            usage(stdout);
-            return 0;
-        }
-        if (!strcmp(a, "--spawn")) { so.spawn = 1; continue; }
-        if (v && !strcmp(a, "--curve-keygen")) {
-            char pub[41], sec[41];
-            if (zmq_curve_keypair(pub, sec) != 0) {
-                fprintf(stderr, "error: cannot make a CURVE key pair: %s\n", zmq_strerror(zmq_errno()));
-                return 1;
-            }
-            int fd = open(v, O_WRONLY | O_CREAT | O_TRUNC, 0600);
-            FILE *kf = fd >= 0 ? fdopen(fd, "w") : NULL;
-            if (!kf || fprintf(kf, "%s\n", sec) < 0 || fclose(kf) != 0) {
-                fprintf(stderr, "error: cannot write %s: %s\n", v, strerror(errno));
-                return 1;
-            }
-            printf("%s\n", pub);
-            return 0;
-        }
-        if (!strcmp(a, "--verbose")) { so.verbose = 1; continue; }
-        if (!strcmp(a, "--quiet")) { so.quiet = 1; continue; }
-        if (v && !strcmp(a, "--bind")) { so.bind = v; i++; continue; }
-        if (v && !strcmp(a, "--raw")) { so.raw_pattern = v; i++; continue; }
-        if (v && !strcmp(a, "--curve-server-key")) { so.curve_key = v; i++; continue; }
-        if (v && !strcmp(a, "--curve-secret-file")) { so.curve_secret_file = v; i++; continue; }
-        if (v && (!strcmp(a, "--nodes") || !strcmp(a, "--frames"))) {
-            char *end;
-            long n = strtol(v, &end, 10);
-            if (*end || n < 1 || n > 100000) {
-                fprintf(stderr, "error: %s wants a positive integer, not '%s'\n", a, v);
-                return SPSW_CLI_EXIT_USAGE;
-            }
-            if (!strcmp(a, "--nodes")) so.nodes = (int)n;
-            else so.frames = (int)n;
-            i++;
-            continue;
-        }
-        if (v && (!strcmp(a, "--rotate") || !strcmp(a, "--timeout") || !strcmp(a, "--startup-timeout") ||
-                  !strcmp(a, "--interval"))) {
-            char *end;
-            double d = strtod(v, &end);
-            if (*end || d != d || (!strcmp(a, "--interval") && !(d >= 0 && d < 3600)) ||
-                (strcmp(a, "--rotate") && strcmp(a, "--interval") && !(d > 0 && d < 1e6))) {
-                fprintf(stderr, "error: bad value '%s' for %s\n", v, a);
-                return SPSW_CLI_EXIT_USAGE;
-            }
-            if (!strcmp(a, "--rotate")) so.rotate = d;
-            else if (!strcmp(a, "--timeout")) so.timeout_s = d;
-            else if (!strcmp(a, "--interval")) so.interval_s = d;
-            else so.startup_s = d;
-            i++;
-            continue;
-        }
-        int r = spsw_cli_parse_common(&c, argc, argv, &i);
-        if (r < 0) return SPSW_CLI_EXIT_USAGE;
-        if (r == 0) {
-            fprintf(stderr, "error: unknown option '%s' (see --help)\n", a);
-            return SPSW_CLI_EXIT_USAGE;
-        }
-    }
+    sargs_t sa = {&c, &so, NULL};
+    const spsw_cli_group_t groups[] = {{server_opts, handle_server_opt, &sa}, SPSW_CLI_VOLUME_GROUPS(&c)};
+    const spsw_cli_prog_t prog = {
+        "spsw-server",
+        "(--volume PATH | --synthetic NAME[:N]) --nodes N [options] --out PATTERN\n--curve-keygen FILE",
+        "Renders frames with N spsw-node processes (spatially partitioned shear-warp over ZeroMQ).\n"
+        "--method must be shearwarp; --parts is the default of --nodes; --threads goes to spawned nodes.",
+        "Exit status: 0 all frames written, 2 bad arguments or input, 1 failure (a node lost ...).",
+        groups, (int)(sizeof groups / sizeof groups[0])};
+    int pr = spsw_cli_parse(&prog, argc, argv);
+    if (pr) return pr == SPSW_CLI_DONE ? 0 : pr;
+    if (sa.keygen) return curve_keygen(sa.keygen);
     if (spsw_cli_validate(&c) < 0) return SPSW_CLI_EXIT_USAGE;
     if (c.method != SPSW_SHEARWARP) {
-        fprintf(stderr, "error: spsw-server renders by shear-warp only (--method shearwarp)\n");
+        spsw_cli_error("spsw-server renders by shear-warp only (--method shearwarp)");
         return SPSW_CLI_EXIT_USAGE;
     }
     if (so.nodes == 0) so.nodes = c.parts > 0 ? c.parts : 1;
     if (!c.out) {
-        fprintf(stderr, "error: --out PATTERN is required\n");
+        spsw_cli_error("--out PATTERN is required");
         return SPSW_CLI_EXIT_USAGE;
     }
     int nconv, nconv_raw = 0;
-    if (check_pattern(c.out, &nconv) < 0 || (so.raw_pattern && check_pattern(so.raw_pattern, &nconv_raw) < 0)) {
-        fprintf(stderr, "error: --out/--raw pattern may hold one %%d conversion (e.g. %%04d) and %%%%\n");
+    if (spsw_cli_frame_pattern(c.out, &nconv) < 0 ||
+        (so.raw_pattern && spsw_cli_frame_pattern(so.raw_pattern, &nconv_raw) < 0)) {
+        spsw_cli_error("--out/--raw pattern may hold one %%d conversion (e.g. %%04d) and %%%%");
         return SPSW_CLI_EXIT_USAGE;
     }
+    if (spsw_cli_check_image_path("--out", c.out) < 0) return SPSW_CLI_EXIT_USAGE;
     if (so.frames > 1 && (nconv == 0 || (so.raw_pattern && nconv_raw == 0))) {
-        fprintf(stderr, "error: --frames %d needs a frame number in --out (e.g. frames/f%%04d.png)\n", so.frames);
+        spsw_cli_error("--frames %d needs a frame number in --out (e.g. frames/f%%04d.png)", so.frames);
         return SPSW_CLI_EXIT_USAGE;
     }
     static char secret[41];
     if ((so.curve_key == NULL) != (so.curve_secret_file == NULL) ||
         (so.curve_secret_file && spsw_cli_read_key(so.curve_secret_file, secret) != 0)) {
-        fprintf(stderr, "error: CURVE needs --curve-server-key and a readable --curve-secret-file\n");
+        spsw_cli_error("CURVE needs --curve-server-key and a readable --curve-secret-file");
         return SPSW_CLI_EXIT_USAGE;
     }
     signal(SIGPIPE, SIG_IGN);
@@ -307,11 +251,10 @@ int main(int argc, char **argv)
     spsw_server_t *srv = NULL;
     uint8_t *px = NULL;
     pid_t *pids = NULL;
+    spsw_cli_warp_t warp = {NULL, NULL, NULL};
     int status = SPSW_CLI_EXIT_USAGE;
-    if (spsw_cli_load_volume(&c, &vol) < 0) goto out;
-    if (spsw_cli_load_tf(&c, vol, &tf) < 0) goto out;
     spsw_camera_t cam;
-    if (spsw_cli_camera(&c, vol, c.azimuth, &cam) < 0) goto out;
+    if (spsw_cli_load_scene(&c, &vol, &tf, &cam) < 0) goto out;
     status = 1;
 
     spsw_server_opts_t o;
@@ -330,7 +273,7 @@ int main(int argc, char **argv)
     char err[512] = "";
     int rc = spsw_server_create(&srv, &o, err, sizeof err);
     if (rc < 0) {
-        fprintf(stderr, "error: %s (%s)\n", err[0] ? err : "cannot create the server", spsw_strerror(rc));
+        spsw_cli_error("%s (%s)", err[0] ? err : "cannot create the server", spsw_strerror(rc));
         status = rc == SPSW_EINVAL ? SPSW_CLI_EXIT_USAGE : 1;
         goto out;
     }
@@ -347,7 +290,7 @@ int main(int argc, char **argv)
         for (int i = 0; i < so.nodes; i++) {
             pids[i] = spawn_node(dir, spsw_server_endpoint(srv), c.threads, &so, so.curve_secret_file);
             if (pids[i] < 0) {
-                fprintf(stderr, "error: fork: %s\n", strerror(errno));
+                spsw_cli_error("fork: %s", strerror(errno));
                 goto out;
             }
         }
@@ -358,7 +301,7 @@ int main(int argc, char **argv)
     }
     rc = spsw_server_start(srv);
     if (rc < 0) {
-        fprintf(stderr, "error: start-up failed: %s\n", spsw_server_errmsg(srv));
+        spsw_cli_error("start-up failed: %s", spsw_server_errmsg(srv));
         goto out;
     }
     spsw_shading_t sh;
@@ -366,33 +309,17 @@ int main(int argc, char **argv)
     spsw_server_set_tf(srv, tf);
     spsw_server_set_shading(srv, &sh);
     spsw_server_set_ert(srv, c.ert);
-#ifdef SPSW_HAVE_GL
-    spsw_glwarp_t *gl = NULL;
-    if (!c.warp || !strcmp(c.warp, "gl")) {
-        char gerr[256] = "";
-        spsw_glwarp_opts_t go;
-        memset(&go, 0, sizeof go);
-        go.threads = c.threads;
-        if (spsw_glwarp_create(&gl, &go, gerr, sizeof gerr) < 0) {
-            fprintf(stderr, "spsw-server: warning: OpenGL warp unavailable (%s); using the CPU warp\n", gerr);
-            gl = NULL;
-        } else {
-            spsw_server_set_warp(srv, spsw_glwarp_warp, gl);
-        }
-    }
-#else
-    if (c.warp && !strcmp(c.warp, "gl"))
-        fprintf(stderr, "spsw-server: warning: built without OSMesa; using the CPU warp\n");
-#endif
+    spsw_cli_warp_open(&c, &warp);
+    if (warp.fn) spsw_server_set_warp(srv, warp.fn, warp.user);
     size_t stride = (size_t)c.width * 4;
     px = malloc(stride * (size_t)c.height);
     if (!px) {
-        fprintf(stderr, "error: out of memory\n");
+        spsw_cli_error("out of memory");
         goto out_gl;
     }
     for (int f = 0; f < so.frames; f++) {
         if (f > 0 && so.interval_s > 0 && spsw_server_poll(srv, (int)(so.interval_s * 1000)) < 0) {
-            fprintf(stderr, "error: %s\n", spsw_server_errmsg(srv));
+            spsw_cli_error("%s", spsw_server_errmsg(srv));
             goto out_gl;
         }
         double az = c.azimuth + f * so.rotate;
@@ -400,30 +327,26 @@ int main(int argc, char **argv)
         spsw_server_frame_stats_t st;
         rc = spsw_server_render_frame(srv, &cam, c.background, px, stride, &st);
         if (rc < 0) {
-            fprintf(stderr, "error: %s\n", spsw_server_errmsg(srv));
+            spsw_cli_error("%s", spsw_server_errmsg(srv));
             goto out_gl;
         }
         char name[PATH_MAX];
-        format_name(name, sizeof name, c.out, f);
-        if (f == 0 && make_parent_dirs(name) != 0) {
-            fprintf(stderr, "error: cannot create the directory of %s: %s\n", name, strerror(errno));
+        if (spsw_cli_frame_path(name, sizeof name, c.out, f) < 0) {
+            spsw_cli_error("--out %s: the path of frame %d is too long", c.out, f);
             goto out_gl;
         }
-        rc = spsw_write_png(name, px, c.width, c.height, stride);
-        if (rc < 0) {
-            fprintf(stderr, "error: cannot write %s: %s\n", name, spsw_strerror(rc));
+        if (f == 0 && spsw_cli_make_parent_dirs(name) != 0) {
+            spsw_cli_error("cannot create the directory of %s: %s", name, strerror(errno));
             goto out_gl;
         }
+        if (spsw_cli_write_image(name, px, c.width, c.height, stride) < 0) goto out_gl;
         if (so.raw_pattern) {
             char rname[PATH_MAX];
-            format_name(rname, sizeof rname, so.raw_pattern, f);
-            FILE *fp = fopen(rname, "wb");
-            int ok = fp && fwrite(px, 1, stride * (size_t)c.height, fp) == stride * (size_t)c.height;
-            if (fp && fclose(fp) != 0) ok = 0;
-            if (!ok) {
-                fprintf(stderr, "error: cannot write %s\n", rname);
+            if (spsw_cli_frame_path(rname, sizeof rname, so.raw_pattern, f) < 0) {
+                spsw_cli_error("--raw %s: the path of frame %d is too long", so.raw_pattern, f);
                 goto out_gl;
             }
+            if (spsw_cli_write_raw(rname, px, c.width, c.height, stride) < 0) goto out_gl;
         }
         fprintf(stderr,
                 "spsw-server: frame %d/%d azimuth %.1f: %.1f ms (nodes %.1f, render max %.1f, merge max %.1f, "
@@ -452,10 +375,8 @@ out_gl:
                     (unsigned long long)ns.dropped_oversize, (unsigned long long)ns.dropped_stale,
                     (unsigned long long)ns.dropped_unexpected);
     }
-#ifdef SPSW_HAVE_GL
-    spsw_glwarp_destroy(gl);
-#endif
 out:
+    spsw_cli_warp_close(&warp);
     spsw_server_destroy(srv); /* STOP to the nodes */
     if (pids) reap_children(pids, so.nodes, 3000);
     free(pids);

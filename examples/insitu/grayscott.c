@@ -14,13 +14,8 @@
  *
  *   mpirun -np 4 grayscott --connect tcp://127.0.0.1:5555 --steps 2000
  *
- * Options: --connect EP (none: simulate only), --listen EP, --grid N|X,Y,Z
- * (default 64), --steps S (default 1000), --every K (report/frame period,
- * default 10), --stall-ms B (default 50), --F F --k K (default 0.035 0.065),
- * --seed S, --dump-dir DIR (write v of every rendered step as DIR/v_STEP.raw,
- * global f32 x-fastest), --times FILE (rank 0: per-step wall times),
- * --exit-on-stop (all ranks leave when the server has sent STOP),
- * --curve-server-key K --curve-secret-file F (CURVE, as spsw-server), --quiet.  On exit rank 0 prints one line of statistics:
+ * Options: see the table gs_opts below (or spsw-grayscott --help).  On
+ * exit rank 0 prints one line of statistics:
  *   grayscott: steps S ranks P grid X,Y,Z mean_ms M max_ms X frames R missed Q dropped D
  */
 #define _GNU_SOURCE
@@ -54,13 +49,6 @@ typedef struct sim {
     MPI_Datatype send_lo[3], send_hi[3], recv_lo[3], recv_hi[3];
     double Du, Dv, F, k;
 } sim_t;
-
-static double now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
-}
 
 static size_t idx(const sim_t *s, int x, int y, int z) /* array indices, halo included */
 {
@@ -214,80 +202,96 @@ static void log_line(void *user, spsw_log_level_t level, const char *line)
     if (level <= SPSW_LOG_WARN) fprintf(stderr, "grayscott[rank %d]: %s\n", rank, line);
 }
 
+enum { G_CONNECT = 1, G_LISTEN, G_GRID, G_STEPS, G_EVERY, G_STALL_MS, G_F, G_K, G_SEED, G_DUMP_DIR, G_TIMES,
+       G_EXIT_ON_STOP, G_CURVE_KEY, G_CURVE_SECRET, G_QUIET };
+
+static const spsw_cli_opt_t gs_opts[] = {
+    SPSW_CLI_HEADING("Simulation:"),
+    {"connect", "EP", G_CONNECT, "in-situ server endpoint (none: simulate only)"},
+    {"listen", "EP", G_LISTEN, "where peers reach this rank (default tcp://127.0.0.1:*)"},
+    {"grid", "N|X,Y,Z", G_GRID, "global grid, each side >= 4 (default 64)"},
+    {"steps", "S", G_STEPS, "time steps (default 1000)"},
+    {"every", "K", G_EVERY, "report/frame period in steps (default 10)"},
+    {"stall-ms", "B", G_STALL_MS, "longest a step may wait on the viewer (default 50)"},
+    {"F", "F", G_F, "feed rate (default 0.035)"},
+    {"k", "K", G_K, "kill rate (default 0.065)"},
+    {"seed", "S", G_SEED, "initial seeds (default 1)"},
+    {"dump-dir", "DIR", G_DUMP_DIR, "write v of every rendered step as DIR/v_STEP.raw (f32, x-fastest)"},
+    {"times", "FILE", G_TIMES, "rank 0: per-step wall times"},
+    {"exit-on-stop", NULL, G_EXIT_ON_STOP, "all ranks leave when the server sends STOP"},
+    {"curve-server-key", "K", G_CURVE_KEY, "CURVE public key, as spsw-server"},
+    {"curve-secret-file", "F", G_CURVE_SECRET, "file with its secret key"},
+    {"quiet", NULL, G_QUIET, "no per-rank messages"},
+    SPSW_CLI_END};
+
+typedef struct gargs {
+    sim_t *s;
+    const char *connect, *listen, *dump_dir, *times_path, *curve_key, *curve_file;
+    int steps, every, stall_ms, quiet, exit_on_stop, seed;
+} gargs_t;
+
+static int handle_gs_opt(void *user, int id, const char *v)
+{
+    gargs_t *a = user;
+    switch (id) {
+    case G_CONNECT: a->connect = v; return 0;
+    case G_LISTEN: a->listen = v; return 0;
+    case G_DUMP_DIR: a->dump_dir = v; return 0;
+    case G_TIMES: a->times_path = v; return 0;
+    case G_CURVE_KEY: a->curve_key = v; return 0;
+    case G_CURVE_SECRET: a->curve_file = v; return 0;
+    case G_QUIET: a->quiet = 1; return 0;
+    case G_EXIT_ON_STOP: a->exit_on_stop = 1; return 0;
+    case G_GRID: return parse_ints(v, a->s->N, 3) || a->s->N[0] < 4 || a->s->N[1] < 4 || a->s->N[2] < 4 ? -1 : 0;
+    case G_STEPS: return spsw_cli_parse_int(v, 1, 2147483647, &a->steps);
+    case G_EVERY: return spsw_cli_parse_int(v, 1, 2147483647, &a->every);
+    case G_STALL_MS: return spsw_cli_parse_int(v, 0, 3600000, &a->stall_ms);
+    case G_SEED: return spsw_cli_parse_int(v, 0, 2147483647, &a->seed);
+    case G_F: return spsw_cli_parse_double(v, &a->s->F);
+    case G_K: return spsw_cli_parse_double(v, &a->s->k);
+    }
+    return -1;
+}
+
 int main(int argc, char **argv)
 {
-    MPI_Init(&argc, &argv);
     sim_t s;
     memset(&s, 0, sizeof s);
-    MPI_Comm_rank(MPI_COMM_WORLD, &s.rank);
-    MPI_Comm_size(MPI_COMM_WORLD, &s.nranks);
-    const char *connect = NULL, *listen = NULL, *dump_dir = NULL, *times_path = NULL;
-    const char *curve_key = NULL, *curve_file = NULL;
-    char secret[41] = "";
-    int steps = 1000, every = 10, stall_ms = 50, quiet = 0, exit_on_stop = 0;
-    unsigned seed = 1;
     s.N[0] = s.N[1] = s.N[2] = 64;
     s.Du = 0.16;
     s.Dv = 0.08;
     s.F = 0.035;
     s.k = 0.065;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-        int bad = 0;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            if (s.rank == 0)
-                printf("usage: mpirun -np P spsw-grayscott [--connect EP] [options]\n"
-                       "3D Gray-Scott reaction-diffusion over P MPI ranks, each rank an spsw in-situ node.\n"
-                       "  --connect EP          in-situ server endpoint (none: simulate only)\n"
-                       "  --listen EP           where peers reach this rank (default tcp://127.0.0.1:*)\n"
-                       "  --grid N|X,Y,Z        global grid (default 64)\n"
-                       "  --steps S             time steps (default 1000)\n"
-                       "  --every K             report/frame period in steps (default 10)\n"
-                       "  --stall-ms B          longest a step may wait on the viewer (default 50)\n"
-                       "  --F F --k K           feed and kill rates (default 0.035 0.065)\n"
-                       "  --seed S              initial seeds\n"
-                       "  --dump-dir DIR        write v of every rendered step as DIR/v_STEP.raw (f32, x-fastest)\n"
-                       "  --times FILE          rank 0: per-step wall times\n"
-                       "  --exit-on-stop        all ranks leave when the server sends STOP\n"
-                       "  --curve-server-key K --curve-secret-file F   CURVE, as spsw-server\n"
-                       "  --quiet\n");
-            MPI_Finalize();
-            return 0;
-        }
-        if (!strcmp(a, "--quiet")) {
-            quiet = 1;
-            continue;
-        }
-        if (!strcmp(a, "--exit-on-stop")) {
-            exit_on_stop = 1;
-            continue;
-        }
-        if (!v) bad = 1;
-        else if (!strcmp(a, "--connect")) connect = v;
-        else if (!strcmp(a, "--listen")) listen = v;
-        else if (!strcmp(a, "--grid")) bad = parse_ints(v, s.N, 3);
-        else if (!strcmp(a, "--steps")) steps = atoi(v);
-        else if (!strcmp(a, "--every")) every = atoi(v);
-        else if (!strcmp(a, "--stall-ms")) stall_ms = atoi(v);
-        else if (!strcmp(a, "--F")) s.F = atof(v);
-        else if (!strcmp(a, "--k")) s.k = atof(v);
-        else if (!strcmp(a, "--seed")) seed = (unsigned)strtoul(v, NULL, 10);
-        else if (!strcmp(a, "--dump-dir")) dump_dir = v;
-        else if (!strcmp(a, "--times")) times_path = v;
-        else if (!strcmp(a, "--curve-server-key")) curve_key = v;
-        else if (!strcmp(a, "--curve-secret-file")) curve_file = v;
-        else bad = 1;
-        if (bad || steps < 1 || every < 1 || s.N[0] < 4 || s.N[1] < 4 || s.N[2] < 4) {
-            if (s.rank == 0)
-                fprintf(stderr, "grayscott: bad option or value %s (see --help)\n", a);
-            MPI_Finalize();
-            return 2;
-        }
-        i++;
+    gargs_t ga = {&s, NULL, NULL, NULL, NULL, NULL, NULL, 1000, 10, 50, 0, 0, 1};
+    const spsw_cli_group_t groups[] = {{gs_opts, handle_gs_opt, &ga}};
+    const spsw_cli_prog_t prog = {
+        "spsw-grayscott", "[--connect EP] [options]    (under mpirun -np P)",
+        "3D Gray-Scott reaction-diffusion over P MPI ranks, each rank an spsw in-situ node\n"
+        "(docs/INSITU.md).  On exit rank 0 prints one line of statistics.",
+        "Exit status: 0 done, 2 bad arguments, 1 failure.", groups, 1};
+    /* --help and --version work without mpirun */
+    if (spsw_cli_wants_info(argc, argv)) {
+        int pr = spsw_cli_parse(&prog, argc, argv);
+        return pr == SPSW_CLI_DONE ? 0 : pr;
     }
+    MPI_Init(&argc, &argv);
+    MPI_Comm_rank(MPI_COMM_WORLD, &s.rank);
+    MPI_Comm_size(MPI_COMM_WORLD, &s.nranks);
+    spsw_cli_set_quiet(s.rank != 0); /* one message, not one per rank */
+    int pr = spsw_cli_parse(&prog, argc, argv);
+    spsw_cli_set_quiet(0);
+    if (pr) {
+        MPI_Finalize();
+        return pr == SPSW_CLI_DONE ? 0 : pr;
+    }
+    const char *connect = ga.connect, *listen = ga.listen, *dump_dir = ga.dump_dir, *times_path = ga.times_path;
+    const char *curve_key = ga.curve_key, *curve_file = ga.curve_file;
+    char secret[41] = "";
+    int steps = ga.steps, every = ga.every, stall_ms = ga.stall_ms, quiet = ga.quiet, exit_on_stop = ga.exit_on_stop;
+    unsigned seed = (unsigned)ga.seed;
     if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && spsw_cli_read_key(curve_file, secret) != 0)) {
         if (s.rank == 0)
-            fprintf(stderr, "grayscott: CURVE needs --curve-server-key and a readable --curve-secret-file\n");
+            spsw_cli_error("CURVE needs --curve-server-key and a readable --curve-secret-file");
         MPI_Finalize();
         return 2;
     }
@@ -374,10 +378,10 @@ int main(int argc, char **argv)
     spsw_insitu_stats_t last;
     memset(&last, 0, sizeof last);
     if (times_path && s.rank == 0) tf = fopen(times_path, "w");
-    double sum = 0, mx = 0, t_begin = now_ms();
+    double sum = 0, mx = 0, t_begin = spsw_cli_now_ms();
     int done = 0;
     for (int st = 1; st <= steps; st++) {
-        double t0 = now_ms();
+        double t0 = spsw_cli_now_ms();
         step(&s);
         if (in) {
             int rc = spsw_insitu_step(in, (uint64_t)st, s.v[s.cur]);
@@ -394,7 +398,7 @@ int main(int argc, char **argv)
                 stopped_here = 1;
             }
         }
-        double dt = now_ms() - t0;
+        double dt = spsw_cli_now_ms() - t0;
         sum += dt;
         done = st;
         if (dt > mx) mx = dt;
@@ -421,8 +425,8 @@ int main(int argc, char **argv)
     MPI_Reduce(&drop, &gdrop, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, 0, MPI_COMM_WORLD);
     /* let the last frame's merges finish before leaving */
     if (in) {
-        double end = now_ms() + 200;
-        while (now_ms() < end && spsw_insitu_poll(in, 20) >= 0) {
+        double end = spsw_cli_now_ms() + 200;
+        while (spsw_cli_now_ms() < end && spsw_insitu_poll(in, 20) >= 0) {
         }
     }
     spsw_insitu_destroy(in);

@@ -2,7 +2,7 @@
  *
  *   spsw-insitu-server --nodes P [--bind tcp://127.0.0.1:PORT] --out frames/f%04d.png
  *                      [--frames F] [--every K] [--rotate DEG] [--range LO,HI]
- *                      [view, transfer-function and size options of spsw-render]
+ *                      [view, transfer-function and size options of spsw-render; --help]
  *
  * Waits for P in-situ nodes (simulation ranks using spsw_insitu_create),
  * builds the compositing tree from the boxes they declare (refusing a bad
@@ -17,7 +17,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "cli_common.h"
@@ -31,46 +30,72 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 }
 
 
-static void usage(FILE *f)
-{
-    fprintf(f,
-            "usage: spsw-insitu-server --nodes P --out PATTERN [options]\n"
-            "  --bind EP              endpoint (default tcp://127.0.0.1:*; the bound one is printed)\n"
-            "  --endpoint-file FILE   also write the bound endpoint to FILE\n"
-            "  --frames F             frames to render (default 20)\n"
-            "  --every K              at least K simulation steps between frames (default 0)\n"
-            "  --rotate DEG           azimuth step per frame (default 0)\n"
-            "  --range LO,HI          transfer-function range (default: the ranks' reported min/max,\n"
-            "                         widened as the field evolves)\n"
-            "  --lead L               schedule frames L report periods ahead (default 2)\n"
-            "  --timeout SEC          deadline of one frame (default 20)\n"
-            "  --startup-timeout SEC  registration deadline (default 60)\n"
-            "  --stall-after F --stall-ms MS  test: after frame F stop reading for MS ms\n"
-            "  --curve-server-key K --curve-secret-file F  CURVE (keys from spsw-server --curve-keygen;\n"
-            "                         the ranks need the same two)\n"
-            "  --quiet\n");
-    spsw_cli_print_common_help(f);
-}
+enum { I_BIND = 1, I_EPFILE, I_NODES, I_FRAMES, I_EVERY, I_ROTATE, I_RANGE, I_LEAD, I_TIMEOUT, I_STARTUP,
+       I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_OUT, I_QUIET };
 
-static void format_name(char *out, size_t cap, const char *pattern, int frame)
+static const spsw_cli_opt_t insitu_opts[] = {
+    SPSW_CLI_HEADING("In situ:"),
+    {"nodes", "P", I_NODES, "simulation ranks (required)"},
+    {"out", "PATTERN", I_OUT,
+     "image path; one %d (e.g. %04d) is replaced by the frame number, %% is a %;\n"
+     "the extension picks the format: .png, .ppm, .pam or .raw (as spsw-render --out)"},
+    {"bind", "EP", I_BIND, "endpoint (default tcp://127.0.0.1:*; the bound one is printed)"},
+    {"endpoint-file", "FILE", I_EPFILE, "also write the bound endpoint to FILE"},
+    {"frames", "F", I_FRAMES, "frames to render (default 20)"},
+    {"every", "K", I_EVERY, "at least K simulation steps between frames (default 0)"},
+    {"rotate", "DEG", I_ROTATE, "azimuth step per frame (default 0)"},
+    {"range", "LO,HI", I_RANGE,
+     "transfer-function range (default: the ranks' reported min/max,\n"
+     "widened as the field evolves)"},
+    {"lead", "L", I_LEAD, "schedule frames L report periods ahead (default 2)"},
+    {"timeout", "SEC", I_TIMEOUT, "deadline of one frame (default 20)"},
+    {"startup-timeout", "SEC", I_STARTUP, "registration deadline (default 60)"},
+    {"stall-after", "F", I_STALL_AFTER, "test: after frame F stop reading for --stall-ms"},
+    {"stall-ms", "MS", I_STALL_MS, "test: how long to stop reading"},
+    {"curve-server-key", "K", I_CURVE_KEY, "CURVE public key (from spsw-server --curve-keygen)"},
+    {"curve-secret-file", "F", I_CURVE_SECRET, "file with its secret key (the ranks need the same two)"},
+    {"quiet", NULL, I_QUIET, "errors only"},
+    SPSW_CLI_END};
+
+typedef struct iargs {
+    spsw_cli_t *c;
+    const char *bind, *epfile, *curve_key, *curve_file;
+    int nodes, frames, lead, quiet, stall_after, stall_ms, fixed_range, every;
+    double rotate, timeout_s, startup_s, rlo, rhi;
+} iargs_t;
+
+static int handle_insitu_opt(void *user, int id, const char *v)
 {
-    if (strstr(pattern, "%")) {
-        /* one integer conversion, e.g. %d or %04d */
-        const char *p = strchr(pattern, '%');
-        char fmt[32];
-        size_t k = 0;
-        fmt[k++] = '%';
-        p++;
-        while ((*p >= '0' && *p <= '9') && k < 20) fmt[k++] = *p++;
-        fmt[k++] = 'd';
-        fmt[k] = '\0';
-        char num[32];
-        snprintf(num, sizeof num, fmt, frame);
-        size_t pre = (size_t)(strchr(pattern, '%') - pattern);
-        snprintf(out, cap, "%.*s%s%s", (int)pre, pattern, num, *p == 'd' ? p + 1 : p);
-    } else {
-        snprintf(out, cap, "%s", pattern);
+    iargs_t *a = user;
+    double d;
+    switch (id) {
+    case I_BIND: a->bind = v; return 0;
+    case I_EPFILE: a->epfile = v; return 0;
+    case I_OUT: a->c->out = v; return 0;
+    case I_CURVE_KEY: a->curve_key = v; return 0;
+    case I_CURVE_SECRET: a->curve_file = v; return 0;
+    case I_QUIET: a->quiet = 1; return 0;
+    case I_NODES: return spsw_cli_parse_int(v, 1, 100000, &a->nodes);
+    case I_FRAMES: return spsw_cli_parse_int(v, 1, 100000000, &a->frames);
+    case I_EVERY: return spsw_cli_parse_int(v, 0, 2147483647, &a->every);
+    case I_LEAD: return spsw_cli_parse_int(v, 0, 64, &a->lead);
+    case I_STALL_AFTER: return spsw_cli_parse_int(v, -1, 100000000, &a->stall_after);
+    case I_STALL_MS: return spsw_cli_parse_int(v, 0, 3600000, &a->stall_ms);
+    case I_ROTATE: return spsw_cli_parse_double(v, &a->rotate);
+    case I_RANGE: {
+        char tail;
+        if (sscanf(v, "%lf,%lf%c", &a->rlo, &a->rhi, &tail) != 2 || !(a->rhi > a->rlo)) {
+            spsw_cli_error("--range wants LO,HI with HI > LO, not '%s'", v);
+            return -2;
+        }
+        a->fixed_range = 1;
+        return 0;
     }
+    }
+    if (spsw_cli_parse_double(v, &d) || !(d > 0 && d < 1e6)) return -1;
+    if (id == I_TIMEOUT) a->timeout_s = d;
+    else a->startup_s = d;
+    return 0;
 }
 
 static int make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf)
@@ -79,84 +104,50 @@ static int make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf)
     if (c->tf_path) {
         char err[512] = "";
         int rc = spsw_tf_read(tf, c->tf_path, lo, hi, NULL, err, sizeof err);
-        if (rc < 0) fprintf(stderr, "spsw-insitu-server: error: %s\n", err[0] ? err : spsw_strerror(rc));
+        if (rc < 0) spsw_cli_error("%s", err[0] ? err : spsw_strerror(rc));
         return rc;
     }
     return spsw_tf_create_default(tf, lo, hi, NULL);
-}
-
-static double now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
 }
 
 int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    const char *bind = "tcp://127.0.0.1:*", *epfile = NULL, *curve_key = NULL, *curve_file = NULL;
+    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 20, 60, 0, 0};
+    const spsw_cli_group_t groups[] = {{insitu_opts, handle_insitu_opt, &ia},
+                                       SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, &c),
+                                       SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c)};
+    const spsw_cli_prog_t prog = {
+        "spsw-insitu-server", "--nodes P --out PATTERN [options]",
+        "The server of an in-situ run (docs/INSITU.md): waits for P simulation ranks, builds the\n"
+        "compositing tree from the boxes they declare and renders F frames of the running simulation.",
+        "Exit status: 0 frames written (or the simulation ended first), 2 bad arguments, 1 failure.",
+        groups, 3};
+    int pr = spsw_cli_parse(&prog, argc, argv);
+    if (pr) return pr == SPSW_CLI_DONE ? 0 : pr;
+    const char *bind = ia.bind, *epfile = ia.epfile, *curve_key = ia.curve_key, *curve_file = ia.curve_file;
     char secret[41] = "";
-    int nodes = 0, frames = 20, lead = 0, quiet = 0, stall_after = -1, stall_ms = 0;
-    long every = 0;
-    double rotate = 0, timeout_s = 20, startup_s = 60, rlo = 0, rhi = 0;
-    int fixed_range = 0;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            usage(stdout);
-            return 0;
-        }
-        if (!strcmp(a, "--quiet")) {
-            quiet = 1;
-            continue;
-        }
-        int mine = 1;
-        if (!strcmp(a, "--bind") && v) bind = v;
-        else if (!strcmp(a, "--endpoint-file") && v) epfile = v;
-        else if (!strcmp(a, "--nodes") && v) nodes = atoi(v);
-        else if (!strcmp(a, "--frames") && v) frames = atoi(v);
-        else if (!strcmp(a, "--every") && v) every = atol(v);
-        else if (!strcmp(a, "--rotate") && v) rotate = atof(v);
-        else if (!strcmp(a, "--lead") && v) lead = atoi(v);
-        else if (!strcmp(a, "--timeout") && v) timeout_s = atof(v);
-        else if (!strcmp(a, "--startup-timeout") && v) startup_s = atof(v);
-        else if (!strcmp(a, "--stall-after") && v) stall_after = atoi(v);
-        else if (!strcmp(a, "--stall-ms") && v) stall_ms = atoi(v);
-        else if (!strcmp(a, "--curve-server-key") && v) curve_key = v;
-        else if (!strcmp(a, "--curve-secret-file") && v) curve_file = v;
-        else if (!strcmp(a, "--range") && v) {
-            if (sscanf(v, "%lf,%lf", &rlo, &rhi) != 2 || !(rhi > rlo)) {
-                fprintf(stderr, "spsw-insitu-server: error: --range wants LO,HI with HI > LO\n");
-                return SPSW_CLI_EXIT_USAGE;
-            }
-            fixed_range = 1;
-        } else
-            mine = 0;
-        if (mine) {
-            i++;
-            continue;
-        }
-        int r = spsw_cli_parse_common(&c, argc, argv, &i);
-        if (r < 0) return SPSW_CLI_EXIT_USAGE;
-        if (r == 0) {
-            fprintf(stderr, "spsw-insitu-server: error: unknown option '%s' (see --help)\n", a);
-            return SPSW_CLI_EXIT_USAGE;
-        }
-    }
-    if (nodes < 1 || frames < 1 || every < 0 || lead < 0 || lead > 64 || !c.out) {
-        fprintf(stderr, "spsw-insitu-server: error: --nodes P >= 1 and --out PATTERN are required "
-                        "(--frames >= 1, --every >= 0, --lead 0..64)\n");
+    int nodes = ia.nodes, frames = ia.frames, lead = ia.lead, quiet = ia.quiet, stall_after = ia.stall_after;
+    int stall_ms = ia.stall_ms, fixed_range = ia.fixed_range;
+    long every = ia.every;
+    double rotate = ia.rotate, timeout_s = ia.timeout_s, startup_s = ia.startup_s, rlo = ia.rlo, rhi = ia.rhi;
+    int nconv;
+    if (nodes < 1 || !c.out) {
+        spsw_cli_error("--nodes P >= 1 and --out PATTERN are required (see --help)");
         return SPSW_CLI_EXIT_USAGE;
     }
-    if (c.volume_path || c.synthetic) {
-        fprintf(stderr, "spsw-insitu-server: error: no volume in situ: the ranks hold the data\n");
+    if (spsw_cli_frame_pattern(c.out, &nconv) < 0) {
+        spsw_cli_error("--out pattern may hold one %%d conversion (e.g. %%04d) and %%%%");
+        return SPSW_CLI_EXIT_USAGE;
+    }
+    if (spsw_cli_check_image_path("--out", c.out) < 0) return SPSW_CLI_EXIT_USAGE;
+    if (frames > 1 && nconv == 0) {
+        spsw_cli_error("--frames %d needs a frame number in --out (e.g. frames/f%%04d.png)", frames);
         return SPSW_CLI_EXIT_USAGE;
     }
     if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && spsw_cli_read_key(curve_file, secret) != 0)) {
-        fprintf(stderr, "spsw-insitu-server: error: CURVE needs --curve-server-key and a readable "
-                        "--curve-secret-file\n");
+        spsw_cli_error("CURVE needs --curve-server-key and a readable --curve-secret-file");
         return SPSW_CLI_EXIT_USAGE;
     }
     spsw_server_opts_t so;
@@ -176,7 +167,7 @@ int main(int argc, char **argv)
     char err[512];
     int rc = spsw_server_create(&s, &so, err, sizeof err);
     if (rc) {
-        fprintf(stderr, "spsw-insitu-server: error: %s\n", err[0] ? err : spsw_strerror(rc));
+        spsw_cli_error("%s", err[0] ? err : spsw_strerror(rc));
         return 1;
     }
     printf("endpoint %s\n", spsw_server_endpoint(s));
@@ -186,7 +177,7 @@ int main(int argc, char **argv)
         snprintf(tmp, sizeof tmp, "%s.tmp", epfile);
         FILE *f = fopen(tmp, "w");
         if (!f || fprintf(f, "%s\n", spsw_server_endpoint(s)) < 0 || fclose(f) != 0 || rename(tmp, epfile) != 0) {
-            fprintf(stderr, "spsw-insitu-server: error: cannot write %s\n", epfile);
+            spsw_cli_error("cannot write %s", epfile);
             spsw_server_destroy(s);
             return 1;
         }
@@ -194,7 +185,7 @@ int main(int argc, char **argv)
     rc = spsw_server_insitu_enable(s, lead);
     if (!rc) rc = spsw_server_start(s);
     if (rc) {
-        fprintf(stderr, "spsw-insitu-server: error: %s\n", spsw_server_errmsg(s)[0] ? spsw_server_errmsg(s)
+        spsw_cli_error("%s", spsw_server_errmsg(s)[0] ? spsw_server_errmsg(s)
                                                                                    : spsw_strerror(rc));
         spsw_server_destroy(s);
         return 1;
@@ -213,10 +204,10 @@ int main(int argc, char **argv)
     /* the transfer function's range: fixed, or from the ranks' reports */
     double lo = rlo, hi = rhi;
     if (!fixed_range) {
-        double end = now_ms() + so.frame_timeout_ms;
+        double end = spsw_cli_now_ms() + so.frame_timeout_ms;
         while (spsw_server_insitu_range(s, &lo, &hi) != 0) {
-            if (now_ms() > end) {
-                fprintf(stderr, "spsw-insitu-server: error: no value range reported within %.0f s\n", timeout_s);
+            if (spsw_cli_now_ms() > end) {
+                spsw_cli_error("no value range reported within %.0f s", timeout_s);
                 spsw_server_destroy(s);
                 return 1;
             }
@@ -249,7 +240,7 @@ int main(int argc, char **argv)
                                     c.distance, c.fov, c.width, c.height);
         if (rc == 0 && c.zoom != 1.0) rc = spsw_camera_zoom(&cam, c.zoom);
         if (rc) {
-            fprintf(stderr, "spsw-insitu-server: error: camera: %s\n", spsw_strerror(rc));
+            spsw_cli_error("camera: %s", spsw_strerror(rc));
             status = 1;
             break;
         }
@@ -268,7 +259,7 @@ int main(int argc, char **argv)
         }
         spsw_server_step_info_t info;
         spsw_server_frame_stats_t st;
-        double t0 = now_ms();
+        double t0 = spsw_cli_now_ms();
         rc = spsw_server_render_step(s, &cam, c.background, px, stride, min_step, &info, &st);
         if (rc == 1) {
             fprintf(stderr, "spsw-insitu-server: the simulation ended after %d of %d frames\n", f, frames);
@@ -280,24 +271,26 @@ int main(int argc, char **argv)
                 fprintf(stderr, "spsw-insitu-server: frame %d skipped: a rank had passed the step; lead now %d\n",
                         f, info.lead);
             if (skipped > 20) {
-                fprintf(stderr, "spsw-insitu-server: error: %d frames skipped in a row\n", skipped);
+                spsw_cli_error("%d frames skipped in a row", skipped);
                 status = 1;
                 break;
             }
             continue;
         }
         if (rc < 0) {
-            fprintf(stderr, "spsw-insitu-server: error: frame %d: %s\n", f,
+            spsw_cli_error("frame %d: %s", f,
                     spsw_server_errmsg(s)[0] ? spsw_server_errmsg(s) : spsw_strerror(rc));
             status = 1;
             break;
         }
         skipped = 0;
         char path[1024];
-        format_name(path, sizeof path, c.out, f);
-        rc = spsw_write_png(path, px, c.width, c.height, stride);
-        if (rc) {
-            fprintf(stderr, "spsw-insitu-server: error: cannot write %s: %s\n", path, spsw_strerror(rc));
+        if (spsw_cli_frame_path(path, sizeof path, c.out, f) < 0) {
+            spsw_cli_error("--out %s: the path of frame %d is too long", c.out, f);
+            status = 1;
+            break;
+        }
+        if (spsw_cli_write_image(path, px, c.width, c.height, stride) < 0) {
             status = 1;
             break;
         }
@@ -305,7 +298,7 @@ int main(int argc, char **argv)
             fprintf(stderr,
                     "spsw-insitu-server: frame %d: step %llu (reported %llu, lead %d) range %g..%g %.1f ms -> %s\n",
                     f, (unsigned long long)info.step, (unsigned long long)info.reported_step, info.lead, lo, hi,
-                    now_ms() - t0, path);
+                    spsw_cli_now_ms() - t0, path);
         min_step = info.step + (uint64_t)(every > 0 ? every : 1);
         if (f == stall_after && stall_ms > 0) {
             if (!quiet) fprintf(stderr, "spsw-insitu-server: stalling %d ms (not reading)\n", stall_ms);

@@ -25,7 +25,7 @@ expect() {
 expect 0 "" -- $R --help
 expect 2 "unknown option" -- $R --synthetic sphere --frobnicate --out "$T/x.png"
 expect 2 "exactly one of" -- $R --out "$T/x.png"
-expect 2 "out FILE.png" -- $R --synthetic sphere
+expect 2 "out FILE is required" -- $R --synthetic sphere
 expect 2 "bad value" -- $R --synthetic sphere --size 0x10 --out "$T/x.png"
 expect 2 "bad value" -- $R --synthetic sphere --size 10 --out "$T/x.png"
 expect 2 "bad value" -- $R --synthetic sphere --parts -3 --out "$T/x.png"
