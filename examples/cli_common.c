@@ -397,7 +397,10 @@ static int handle_volume(spsw_cli_t *c, int id, const char *v)
             c->read_opts.dims[k] = (int)l[k];
         }
         return 0;
-    case C_DTYPE: return spsw_cli_parse_dtype(v, &c->read_opts.dtype);
+    case C_DTYPE:
+        if (spsw_cli_parse_dtype(v, &c->read_opts.dtype) == 0) return 0;
+        spsw_cli_error("bad value '%s' for --dtype: the types are " SPSW_CLI_DTYPE_NAMES, v);
+        return -2;
     case C_HEADER_BYTES:
         if (spsw_cli_parse_int(v, 0, 2147483647, &n)) return -1;
         c->read_opts.header_bytes = (size_t)n;

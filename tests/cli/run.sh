@@ -1,7 +1,10 @@
 #!/bin/sh
-# Command-line, install and ABI checks of the core: bad input gives a clear
-# message and exit status 2 (never a crash); the shared library exports only
-# spsw_ symbols and carries its SONAME; make install + pkg-config work.
+# Command-line, install and ABI checks: bad input gives a clear message and
+# exit status 2 (never a crash); every program parses the same way (--help,
+# --version, --opt=value, "did you mean"); dtype spellings, the raw size
+# check, output by extension, frame patterns; the README's C example is
+# examples/minimal.c; the shared libraries export only spsw_ symbols and
+# carry their SONAME; then tests/cli/install.sh (make install, pkg-config).
 set -u
 BUILD=${BUILD:-build}
 R=$BUILD/bin/spsw-render
@@ -74,18 +77,112 @@ for lib in libspsw libspsw-gl libspsw-net; do
   if readelf -d "$so" | grep -q "SONAME.*$lib.so.0"; then ok; else bad "no SONAME $lib.so.0"; fi
 done
 
-# install into a prefix, build the README example with pkg-config, run it
-if make --no-print-directory -s install PREFIX="$T/prefix" >"$T/inst.log" 2>&1; then
-  ok
-  PKG_CONFIG_PATH="$T/prefix/lib/pkgconfig" cc -std=c11 examples/minimal.c -o "$T/minimal" \
-      $(PKG_CONFIG_PATH="$T/prefix/lib/pkgconfig" pkg-config --cflags --libs spsw) -Wl,-rpath,"$T/prefix/lib" \
-      && ok || bad "README example does not build against the installed library"
-  if [ -n "$B" ] && [ -x "$T/minimal" ]; then (cd "$T" && ./minimal "$B") && [ -s "$T/head.png" ] && ok || bad "installed example did not render"; fi
-  make --no-print-directory -s uninstall PREFIX="$T/prefix" >/dev/null 2>&1
-  left=$(find "$T/prefix" -type f | wc -l)
-  [ "$left" -eq 0 ] && ok || bad "uninstall left $left files"
-else
-  bad "make install failed"; cat "$T/inst.log"
+# ---- the option parser, the same for every program (issue 13 / 17)
+VERSION=$(sed -n 's/^#define SPSW_VERSION_\(MAJOR\|MINOR\|PATCH\) \([0-9]*\).*/\2/p' include/spsw.h | paste -sd.)
+for b in spsw-render spsw-server spsw-node spsw-insitu-server spsw-grayscott; do
+  X=$BUILD/bin/$b
+  [ -x "$X" ] || continue
+  expect 0 "" -- $X --help
+  grep -q "^usage: $b " "$T/out" && grep -q -- "--version" "$T/out" && ok || bad "$b --help: no usage line or no --version"
+  dups=$(sed -n 's/^  \(--[a-zA-Z0-9-]*\).*/\1/p' "$T/out" | sort | uniq -d)
+  [ -z "$dups" ] && ok || bad "$b --help lists more than once: $dups"
+  expect 0 "" -- $X --version
+  grep -qx "$b $VERSION (libspsw $VERSION)" "$T/out" && ok || bad "$b --version says '$(cat "$T/out")', want '$b $VERSION (libspsw $VERSION)'"
+  expect 2 "^$b: error: unknown option '--frobnicate' (see --help)" -- $X --frobnicate
+  expect 2 "^$b: error: unexpected argument 'stray'" -- $X stray
+  expect 2 "^$b: error: option '--version=1' takes no value" -- $X --version=1
+done
+expect 2 "did you mean --volume?" -- $R --volme x --out "$T/x.png"
+expect 2 "did you mean --elevation?" -- $R --synthetic sphere --elevatoin 3 --out "$T/x.png"
+expect 2 "ambiguous option '--st'" -- $R --st
+expect 2 "option --size needs a value" -- $R --synthetic sphere --out "$T/x.png" --size
+[ -x "$BUILD/bin/spsw-node" ] && expect 2 "did you mean --connect?" -- $BUILD/bin/spsw-node --conect tcp://127.0.0.1:1
+[ -x "$BUILD/bin/spsw-node" ] && expect 2 "bad value '300' for --threads" -- $BUILD/bin/spsw-node --threads=300 --connect tcp://x:1
+[ -x "$BUILD/bin/spsw-server" ] && expect 2 "did you mean --frames?" -- $BUILD/bin/spsw-server --synthetic sphere --farmes 2 --out "$T/x.png"
+# --opt=value and --opt value give the same image
+expect 0 "" -- $R --synthetic=sphere:24 --size=40x32 --azimuth=50 --warp=cpu --out="$T/eq1.png"
+expect 0 "" -- $R --synthetic sphere:24 --size 40x32 --azimuth 50 --warp cpu --out "$T/eq2.png"
+cmp -s "$T/eq1.png" "$T/eq2.png" && ok || bad "--opt=value renders differently from --opt value"
+# one GL fallback policy, written in --help of the programs that warp
+for b in spsw-render spsw-server; do
+  [ -x "$BUILD/bin/$b" ] || continue
+  "$BUILD/bin/$b" --help | grep -q "that frame is warped on the CPU" && ok || bad "$b --help does not state the GL fallback"
+done
+
+# ---- dtype spellings, case-insensitive; a bad one lists the accepted names
+head -c 4096 /dev/zero > "$T/u8.raw"; head -c 8192 /dev/zero > "$T/u16.raw"; head -c 16384 /dev/zero > "$T/f32.raw"
+for t in u8:u8 uint8:u8 UINT8:u8 uchar:u8 byte:u8 u16:u16 uint16:u16 UInt16:u16 ushort:u16 \
+         f32:f32 float32:f32 float:f32 FLOAT:f32 single:f32; do
+  expect 0 "" -- $R --volume "$T/${t#*:}.raw" --dims 16,16,16 --dtype "${t%:*}" --size 16x16 --warp cpu --out "$T/d.png"
+done
+expect 2 "the types are u8|uint8" -- $R --volume "$T/u8.raw" --dims 16,16,16 --dtype int7 --out "$T/d.png"
+$R --help | grep -q "f32|float32|float|single" && ok || bad "--help does not list the dtype spellings"
+
+# ---- raw size check: both sizes named; --allow-trailing accepts a longer file
+head -c 4100 /dev/zero > "$T/long.raw"
+expect 2 "is 4100 bytes, but --header-bytes 0 + 16x16x16 voxels x 1 bytes = 4096 bytes: extra bytes" -- \
+  $R --volume "$T/long.raw" --dims 16,16,16 --dtype u8 --size 16x16 --out "$T/d.png"
+expect 2 "allow-trailing" -- $R --volume "$T/long.raw" --dims 16,16,16 --dtype u8 --out "$T/d.png"
+expect 0 "" -- $R --volume "$T/long.raw" --dims 16,16,16 --dtype u8 --allow-trailing --size 16x16 --warp cpu --out "$T/d.png"
+expect 0 "" -- $R --volume "$T/long.raw" --dims 16,16,16 --dtype u8 --header-bytes 4 --size 16x16 --warp cpu --out "$T/d.png"
+expect 2 "is 4096 bytes, but --header-bytes 0 + 16x16x16 voxels x 2 bytes = 8192 bytes: truncated" -- \
+  $R --volume "$T/u8.raw" --dims 16,16,16 --dtype u16 --out "$T/d.png"
+
+# ---- output by extension
+for e in png PNG ppm pam raw; do
+  expect 0 "" -- $R --synthetic sphere:24 --size 40x30 --warp cpu --out "$T/o.$e"
+done
+[ "$(head -c 8 "$T/o.png" | od -An -c | tr -d ' ')" = "211PNG\r\n032\n" ] && ok || bad ".png is not a PNG"
+[ "$(head -n 3 "$T/o.ppm" | tr '\n' ' ')" = "P6 40 30 255 " ] && ok || bad ".ppm header: $(head -n 3 "$T/o.ppm")"
+[ "$(wc -c < "$T/o.ppm")" -eq $((13 + 40 * 30 * 3)) ] && ok || bad ".ppm size $(wc -c < "$T/o.ppm")"
+head -n 7 "$T/o.pam" | tr '\n' ' ' | grep -qx "P7 WIDTH 40 HEIGHT 30 DEPTH 4 MAXVAL 255 TUPLTYPE RGB_ALPHA ENDHDR " && ok || bad ".pam header"
+[ "$(wc -c < "$T/o.raw")" -eq $((40 * 30 * 4)) ] && ok || bad ".raw is $(wc -c < "$T/o.raw") bytes, want 40*30*4"
+# the .pam's pixels are the .raw's bytes (RGBA, top row first) and the .ppm's without alpha
+tail -c $((40 * 30 * 4)) "$T/o.pam" | cmp -s - "$T/o.raw" && ok || bad ".pam pixels differ from .raw"
+if command -v python3 >/dev/null 2>&1; then
+  python3 -c 'import sys; r=open(sys.argv[1],"rb").read(); p=open(sys.argv[2],"rb").read()[13:]; sys.exit(0 if bytes(b for i,b in enumerate(r) if i%4!=3)==p else 1)' \
+    "$T/o.raw" "$T/o.ppm" && ok || bad ".ppm pixels are not the .raw's RGB"
 fi
+rm -f "$T/x.jpg"
+expect 2 "cannot write '.jpg' images; the file name must end in .png, .ppm, .pam or .raw" -- \
+  $R --synthetic sphere --out "$T/x.jpg" --stats
+[ ! -e "$T/x.jpg" ] && [ ! -s "$T/err" -o -z "$(grep stats: "$T/err")" ] && ok || bad "--out x.jpg rendered or wrote something"
+expect 2 "no extension" -- $R --synthetic sphere --out "$T/noext"
+expect 1 "cannot write /nonexistent/dir/x.png: No such file or directory" -- $R --synthetic sphere:16 --size 16x16 --warp cpu --out /nonexistent/dir/x.png
+mkdir -p "$T/ro" && chmod 555 "$T/ro"
+if [ "$(id -u)" -ne 0 ]; then
+  expect 1 "cannot write $T/ro/x.png: Permission denied" -- $R --synthetic sphere:16 --size 16x16 --warp cpu --out "$T/ro/x.png"
+fi
+mkdir -p "$T/dir.png"
+expect 1 "cannot write $T/dir.png: Is a directory" -- $R --synthetic sphere:16 --size 16x16 --warp cpu --out "$T/dir.png"
+chmod 755 "$T/ro"
+
+# ---- frame patterns and image types of the servers
+S=$BUILD/bin/spsw-server
+if [ -x "$S" ]; then
+  expect 2 "cannot write '.jpg' images" -- $S --synthetic sphere:16 --out "$T/f%d.jpg"
+  expect 2 "one %d conversion" -- $S --synthetic sphere:16 --out "$T/f%d%d.png"
+  expect 0 "" -- timeout 120 $S --synthetic sphere:24 --size 32x32 --warp cpu --nodes 2 --spawn --quiet \
+    --frames 3 --out "$T/fr/f%03d.ppm" --raw "$T/fr/r%d.rgba"
+  [ -s "$T/fr/f000.ppm" ] && [ -s "$T/fr/f002.ppm" ] && [ ! -e "$T/fr/f003.ppm" ] && ok || bad "server frames: $(ls "$T/fr" 2>&1)"
+  [ "$(wc -c < "$T/fr/r1.rgba")" -eq $((32 * 32 * 4)) ] && ok || bad "--raw frame size"
+  tail -c $((32 * 32 * 3)) "$T/fr/f001.ppm" > "$T/rgb1"
+  python3 -c 'import sys; r=open(sys.argv[1],"rb").read(); p=open(sys.argv[2],"rb").read(); sys.exit(0 if bytes(b for i,b in enumerate(r) if i%4!=3)==p else 1)' \
+    "$T/fr/r1.rgba" "$T/rgb1" && ok || bad "--raw frame 1 is not --out frame 1"
+fi
+I=$BUILD/bin/spsw-insitu-server
+if [ -x "$I" ]; then
+  expect 2 "cannot write '.gif' images" -- $I --nodes 2 --out "$T/f%d.gif"
+  expect 2 "needs a frame number" -- $I --nodes 2 --frames 3 --out "$T/f.png"
+  expect 2 "did you mean --nodes?" -- $I --ndoes 2 --out "$T/f%d.png"
+fi
+
+# ---- the README's C example is examples/minimal.c, byte for byte
+awk '/^## The C API/ { s = 1 } s && /^```c$/ { c = 1; next } c && /^```$/ { exit } c' README.md > "$T/readme.c"
+if [ -s "$T/readme.c" ] && cmp -s "$T/readme.c" examples/minimal.c; then ok
+else bad "README's C example differs from examples/minimal.c:"; diff "$T/readme.c" examples/minimal.c | head -20; fi
+
 echo "cli-check: $pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+# make install, pkg-config and programs run from the prefix with no environment
+sh tests/cli/install.sh; inst=$?
+[ "$fail" -eq 0 ] && [ "$inst" -eq 0 ]
