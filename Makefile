@@ -4,7 +4,7 @@
 #   make demo       set up, build, render brainsmall.den through a server and nodes
 #   make test       set up, build, run every test (cmocka, integration, pytest)
 #   make asan       the cmocka suites under AddressSanitizer + UBSan (build/asan)
-#   make install    PREFIX=/usr/local DESTDIR= LIBDIR=$(PREFIX)/lib
+#   make install    PREFIX=/usr/local DESTDIR= LIBDIR=$(PREFIX)/lib (see "install" below)
 #   make uninstall / clean
 #
 # Layers (see docs and include/): lib/core -> libspsw (C11, libm, pthreads,
@@ -84,16 +84,24 @@ $(CORE_A): $(CORE_OBJ)
 	@mkdir -p $(dir $@)
 	rm -f $@ && $(AR) rcs $@ $(CORE_OBJ)
 
-# spsw.pc: written for the PREFIX/LIBDIR/INCLUDEDIR in force (again at install).
+# pkg-config files, written for the PREFIX/LIBDIR/INCLUDEDIR in force (again
+# at install): $(call write_pc,FILE,NAME,DESCRIPTION,REQUIRES,REQUIRES.PRIVATE,LIBS,LIBS.PRIVATE).
+# Libs carries PC_RPATH: -Wl,-rpath,LIBDIR when LIBDIR is not a directory the
+# dynamic loader searches anyway, so that a program built with
+# `pkg-config --libs spsw` runs with no LD_LIBRARY_PATH (PC_RPATH= leaves it out).
+COMMA       := ,
+SYSTEM_LIBDIRS := /lib /lib64 /usr/lib /usr/lib64 $(addprefix /usr/lib/,$(shell $(CC) -print-multiarch 2>/dev/null))
+PC_RPATH    ?= $(if $(filter $(SYSTEM_LIBDIRS),$(patsubst %/,%,$(LIBDIR))),,-Wl$(COMMA)-rpath$(COMMA)$${libdir})
 define write_pc
 	printf '%s\n' 'prefix=$(PREFIX)' 'libdir=$(LIBDIR)' 'includedir=$(INCLUDEDIR)' '' \
-	  'Name: spsw' 'Description: parallel volume rendering by spatially partitioned shear-warp' \
-	  'Version: $(VERSION)' 'Libs: -L$${libdir} -lspsw' \
-	  'Libs.private: $(LDLIBS_CORE)' 'Cflags: -I$${includedir}' > $(1)
+	  'Name: $(2)' 'Description: $(3)' 'Version: $(VERSION)' \
+	  $(if $(4),'Requires: $(4)') $(if $(5),'Requires.private: $(5)') \
+	  'Libs: -L$${libdir} $(6) $(PC_RPATH)' $(if $(7),'Libs.private: $(7)') 'Cflags: -I$${includedir}' > $(1)
 endef
+PC_CORE = $(call write_pc,$(1),spsw,parallel volume rendering by spatially partitioned shear-warp,,,-lspsw,$(LDLIBS_CORE))
 $(BUILD)/lib/spsw.pc: Makefile
 	@mkdir -p $(dir $@)
-	$(call write_pc,$@)
+	$(call PC_CORE,$@)
 
 # Command-line, ABI and install checks of the core (after the cmocka suites).
 RUN_TEST_HOOKS += cli-check
@@ -197,23 +205,59 @@ asan-run: lib
 	if [ $$fail -ne 0 ]; then echo "ASAN SUITE FAILED"; exit 1; fi; echo "ASAN SUITE CLEAN"
 
 # ---------------------------------------------------------------- install
-install: all
-	install -d $(DESTDIR)$(LIBDIR) $(DESTDIR)$(INCLUDEDIR) $(DESTDIR)$(BINDIR) $(DESTDIR)$(PKGCONFIGDIR)
+# make install PREFIX=/usr/local [DESTDIR=] [LIBDIR=] [INCLUDEDIR=] [BINDIR=]
+# [MANDIR=] [PC_RPATH=]: the public headers; every library that was built,
+# shared (with its SONAME links) and static, each with its pkg-config file
+# (spsw, spsw-gl, spsw-net); every program that was built (spsw-grayscott
+# too when mpicc was found); a man page per program, generated from its
+# --help by man/help2man.sh.
+# Finding the libraries at run time, with no LD_LIBRARY_PATH or ldconfig:
+# the programs link the static libraries, so they need no libspsw*.so;
+# libspsw-gl.so and libspsw-net.so carry RUNPATH $ORIGIN (they find
+# libspsw.so.0 next to them); a program built with `pkg-config --libs` gets
+# -Wl,-rpath,LIBDIR from PC_RPATH (see write_pc above).
+MANDIR      ?= $(PREFIX)/share/man
+MAN1DIR     ?= $(MANDIR)/man1
+MAN_PAGES    = $(patsubst $(BUILD)/bin/%,$(BUILD)/man/%.1,$(INSTALL_BINS))
+PC_GL  = $(call write_pc,$(1),spsw-gl,the spsw warp by OpenGL texture mapping through OSMesa,spsw,osmesa,-lspsw-gl,)
+PC_NET = $(call write_pc,$(1),spsw-net,the spsw server and render nodes over ZeroMQ,spsw libzmq,,-lspsw-net,)
+
+ifdef GL_SO
+$(GL_SO): private ALL_LDFLAGS = $(LDFLAGS) $(SAN_LDFLAGS) -Wl,-rpath,'$$ORIGIN'
+endif
+ifdef NET_SO
+$(NET_SO): private ALL_LDFLAGS = $(LDFLAGS) $(SAN_LDFLAGS) -Wl,-rpath,'$$ORIGIN'
+endif
+
+$(BUILD)/man/%.1: $(BUILD)/bin/% man/help2man.sh
+	@mkdir -p $(dir $@)
+	sh man/help2man.sh $< > $@.tmp && mv $@.tmp $@
+
+.PHONY: man
+man: $(MAN_PAGES)
+
+install: all man
+	install -d $(DESTDIR)$(LIBDIR) $(DESTDIR)$(INCLUDEDIR) $(DESTDIR)$(BINDIR) $(DESTDIR)$(PKGCONFIGDIR) \
+	  $(DESTDIR)$(MAN1DIR)
 	install -m 644 $(INSTALL_HEADERS) $(DESTDIR)$(INCLUDEDIR)/
 	install -m 755 $(CORE_SO) $(DESTDIR)$(LIBDIR)/
 	ln -sf libspsw.so.$(VERSION) $(DESTDIR)$(LIBDIR)/$(CORE_SONAME)
 	ln -sf $(CORE_SONAME) $(DESTDIR)$(LIBDIR)/libspsw.so
 	install -m 644 $(CORE_A) $(DESTDIR)$(LIBDIR)/
 	for l in $(INSTALL_LIBS); do cp -P $$l $(DESTDIR)$(LIBDIR)/; done
-	$(call write_pc,$(DESTDIR)$(PKGCONFIGDIR)/spsw.pc)
+	$(call PC_CORE,$(DESTDIR)$(PKGCONFIGDIR)/spsw.pc)
+	$(if $(GL_SO),$(call PC_GL,$(DESTDIR)$(PKGCONFIGDIR)/spsw-gl.pc))
+	$(if $(NET_SO),$(call PC_NET,$(DESTDIR)$(PKGCONFIGDIR)/spsw-net.pc))
 	install -m 755 $(INSTALL_BINS) $(DESTDIR)$(BINDIR)/
+	install -m 644 $(MAN_PAGES) $(DESTDIR)$(MAN1DIR)/
 
 uninstall:
 	rm -f $(addprefix $(DESTDIR)$(INCLUDEDIR)/,$(notdir $(INSTALL_HEADERS)))
 	rm -f $(DESTDIR)$(LIBDIR)/libspsw.so* $(DESTDIR)$(LIBDIR)/libspsw.a
 	rm -f $(addprefix $(DESTDIR)$(LIBDIR)/,$(notdir $(INSTALL_LIBS)))
-	rm -f $(DESTDIR)$(PKGCONFIGDIR)/spsw.pc
+	rm -f $(addprefix $(DESTDIR)$(PKGCONFIGDIR)/,spsw.pc spsw-gl.pc spsw-net.pc)
 	rm -f $(addprefix $(DESTDIR)$(BINDIR)/,$(notdir $(INSTALL_BINS)))
+	rm -f $(addprefix $(DESTDIR)$(MAN1DIR)/,$(notdir $(MAN_PAGES)))
 
 clean:
 	rm -rf build

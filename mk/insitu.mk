@@ -41,6 +41,7 @@ $(BUILD)/bin/spsw-grayscott: examples/insitu/grayscott.c examples/cli_common.c e
 	OMPI_CC=$(CC) $(MPICC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(filter-out -D_POSIX_C_SOURCE=200809L,$(SPSW_CFLAGS)) \
 	  -Iexamples $(CFLAGS) -o $@ $< examples/cli_common.c $(INSITU_LIBS)
 ALL_TARGETS += $(BUILD)/bin/spsw-grayscott
+INSTALL_BINS += $(BUILD)/bin/spsw-grayscott
 INSITU_HAVE_MPI := 1
 endif
 
