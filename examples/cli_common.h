@@ -184,6 +184,9 @@ int spsw_cli_write_raw(const char *path, const uint8_t *rgba8, int width, int he
  * *nconv = 0 or 1) or -1 for anything else.  spsw_cli_frame_path: the path
  * of one frame; -1 when it does not fit in cap. */
 int spsw_cli_frame_pattern(const char *pattern, int *nconv);
+#define SPSW_CLI_PATTERN_HELP                                                                      \
+    "image path; one %d (e.g. %04d) is replaced by the frame number, %% is a %;\n"                \
+    "the extension picks the format: .png, .ppm, .pam or .raw (as spsw-render --out)"
 int spsw_cli_frame_path(char *out, size_t cap, const char *pattern, int frame);
 
 /* mkdir -p of the directory part of path.  0 or -1 (errno set). */

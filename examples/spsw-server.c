@@ -53,8 +53,7 @@ static const spsw_cli_opt_t server_opts[] = {
     {"frames", "F", S_FRAMES, "frames to render (default 1)"},
     {"rotate", "DEG", S_ROTATE, "azimuth step between frames (default 10)"},
     {"out", "PATTERN", S_OUT,
-     "image path; one %d (e.g. %04d) is replaced by the frame number, %% is a %;\n"
-     "the extension picks the format: .png, .ppm, .pam or .raw (as spsw-render --out);\n"
+     SPSW_CLI_PATTERN_HELP ";\n"
      "missing directories are created"},
     {"raw", "PATTERN", S_RAW, "also write raw RGBA8 (width*height*4 bytes, top row first) per frame"},
     {"timeout", "SEC", S_TIMEOUT, "deadline of one frame (default 5)"},

@@ -37,8 +37,7 @@ static const spsw_cli_opt_t insitu_opts[] = {
     SPSW_CLI_HEADING("In situ:"),
     {"nodes", "P", I_NODES, "simulation ranks (required)"},
     {"out", "PATTERN", I_OUT,
-     "image path; one %d (e.g. %04d) is replaced by the frame number, %% is a %;\n"
-     "the extension picks the format: .png, .ppm, .pam or .raw (as spsw-render --out)"},
+     SPSW_CLI_PATTERN_HELP},
     {"bind", "EP", I_BIND, "endpoint (default tcp://127.0.0.1:*; the bound one is printed)"},
     {"endpoint-file", "FILE", I_EPFILE, "also write the bound endpoint to FILE"},
     {"frames", "F", I_FRAMES, "frames to render (default 20)"},
