@@ -169,7 +169,7 @@ static int dump(const sim_t *s, const char *dir, uint64_t st)
     snprintf(path, sizeof path, "%s/v_%06llu.raw", dir, (unsigned long long)st);
     int fd = open(path, O_WRONLY | O_CREAT, 0644);
     if (fd < 0) {
-        fprintf(stderr, "grayscott: rank %d: cannot open %s: %s\n", s->rank, path, strerror(errno));
+        spsw_cli_error("rank %d: cannot open %s: %s", s->rank, path, strerror(errno));
         return -1;
     }
     const float *v = s->v[s->cur];
@@ -178,7 +178,7 @@ static int dump(const sim_t *s, const char *dir, uint64_t st)
             off_t g = (((off_t)(s->lo[2] + z) * s->N[1] + (s->lo[1] + y)) * s->N[0] + s->lo[0]) * 4;
             ssize_t want = (ssize_t)s->n[0] * 4;
             if (pwrite(fd, v + idx(s, H, y + H, z + H), (size_t)want, g) != want) {
-                fprintf(stderr, "grayscott: rank %d: short write to %s\n", s->rank, path);
+                spsw_cli_error("rank %d: short write to %s", s->rank, path);
                 close(fd);
                 return -1;
             }
@@ -310,7 +310,7 @@ int main(int argc, char **argv)
         MPI_Cart_shift(s.cart, 2 - ax, 1, &s.nb_lo[ax], &s.nb_hi[ax]);
         split(s.N[ax], s.pdims[ax], s.coords[ax], &s.lo[ax], &s.n[ax]);
         if (s.n[ax] < H) {
-            if (s.rank == 0) fprintf(stderr, "grayscott: grid too small for %d ranks\n", s.nranks);
+            if (s.rank == 0) spsw_cli_error("grid too small for %d ranks", s.nranks);
             MPI_Finalize();
             return 2;
         }
@@ -328,7 +328,7 @@ int main(int argc, char **argv)
         s.u[b] = calloc(cells, sizeof(float));
         s.v[b] = calloc(cells, sizeof(float));
         if (!s.u[b] || !s.v[b]) {
-            fprintf(stderr, "grayscott: rank %d: out of memory\n", s.rank);
+            spsw_cli_error("rank %d: out of memory", s.rank);
             MPI_Abort(MPI_COMM_WORLD, 1);
         }
     }
