@@ -170,6 +170,14 @@ if [ -x "$S" ]; then
   python3 -c 'import sys; r=open(sys.argv[1],"rb").read(); p=open(sys.argv[2],"rb").read(); sys.exit(0 if bytes(b for i,b in enumerate(r) if i%4!=3)==p else 1)' \
     "$T/fr/r1.rgba" "$T/rgb1" && ok || bad "--raw frame 1 is not --out frame 1"
 fi
+# the one GL fallback policy, in spsw-server too: a GL without shaders gives
+# a warning and the CPU warp's image, not a failed frame
+if [ -x "$S" ] && ldd "$S" | grep -q OSMesa; then
+  expect 0 "OpenGL warp unavailable (.*); using the CPU warp" -- env MESA_GL_VERSION_OVERRIDE=1.4 timeout 120 \
+    $S --synthetic sphere:24 --size 32x32 --nodes 1 --spawn --quiet --out "$T/gl14.png"
+  expect 0 "" -- timeout 120 $S --synthetic sphere:24 --size 32x32 --nodes 1 --spawn --quiet --warp cpu --out "$T/cpu.png"
+  cmp -s "$T/gl14.png" "$T/cpu.png" && ok || bad "spsw-server's GL fallback image is not the CPU warp's"
+fi
 I=$BUILD/bin/spsw-insitu-server
 if [ -x "$I" ]; then
   expect 2 "cannot write '.gif' images" -- $I --nodes 2 --out "$T/f%d.gif"
