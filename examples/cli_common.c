@@ -759,7 +759,7 @@ static int write_image(const char *path, img_format_t fmt, const uint8_t *rgba8,
         ok = 0;
         err = errno;
     }
-    free(png);
+    spsw_free(png);
     if (!ok) {
         spsw_cli_error("cannot write %s: %s", path, err ? strerror(err) : "write error");
         return -1;

@@ -67,6 +67,11 @@ extern "C" {
 #define SPSW_VERSION_PATCH 0
 #define SPSW_VERSION_NUMBER \
     (SPSW_VERSION_MAJOR * 10000 + SPSW_VERSION_MINOR * 100 + SPSW_VERSION_PATCH)
+/* "MAJOR.MINOR.PATCH" of the header compiled against */
+#define SPSW__VSTR2(x) #x
+#define SPSW__VSTR(x) SPSW__VSTR2(x)
+#define SPSW_VERSION_STRING \
+    SPSW__VSTR(SPSW_VERSION_MAJOR) "." SPSW__VSTR(SPSW_VERSION_MINOR) "." SPSW__VSTR(SPSW_VERSION_PATCH)
 
 /** Runtime version "MAJOR.MINOR.PATCH" of the loaded library; static string. */
 SPSW_API const char *spsw_version_string(void);
@@ -737,12 +742,16 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
 /* Image output                                                              */
 /* ------------------------------------------------------------------------ */
 /** Write 8-bit RGBA to a PNG file (zlib-compressed when built with zlib,
- *  stored deflate blocks otherwise).  Errors: SPSW_EINVAL, SPSW_EIO. */
+ *  stored deflate blocks otherwise).  Errors: SPSW_EINVAL, SPSW_ENOMEM,
+ *  SPSW_EIO (then errno holds the OS cause, e.g. ENOENT, for strerror). */
 SPSW_API int spsw_write_png(const char *path, const uint8_t *rgba8, int width, int height,
                             size_t stride);
-/** Encode a PNG into memory; *out is malloc'ed (free() it), *out_len its size. */
+/** Encode a PNG into memory: *out (release it with spsw_free), *out_len its size. */
 SPSW_API int spsw_encode_png(const uint8_t *rgba8, int width, int height, size_t stride,
                              uint8_t **out, size_t *out_len);
+/** Release memory that the library allocated for the caller (the buffer of
+ *  spsw_encode_png).  NULL is a no-op. */
+SPSW_API void spsw_free(void *p);
 
 #ifdef __cplusplus
 }

@@ -7,14 +7,7 @@
 
 #include "internal.h"
 
-#define SPSW__STR2(x) #x
-#define SPSW__STR(x) SPSW__STR2(x)
-
-SPSW_API const char *spsw_version_string(void)
-{
-    return SPSW__STR(SPSW_VERSION_MAJOR) "." SPSW__STR(SPSW_VERSION_MINOR) "." SPSW__STR(
-        SPSW_VERSION_PATCH);
-}
+SPSW_API const char *spsw_version_string(void) { return SPSW_VERSION_STRING; }
 
 SPSW_API int spsw_version_number(void) { return SPSW_VERSION_NUMBER; }
 

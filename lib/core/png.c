@@ -132,9 +132,22 @@ SPSW_API int spsw_write_png(const char *path, const uint8_t *rgba8, int width, i
     int rc = spsw_encode_png(rgba8, width, height, stride, &png, &n);
     if (rc < 0) return rc;
     FILE *f = fopen(path, "wb");
-    if (!f) { free(png); return SPSW_EIO; }
+    if (!f) {
+        int e = errno;
+        free(png);
+        errno = e; /* the caller's strerror names the cause */
+        return SPSW_EIO;
+    }
     size_t w = fwrite(png, 1, n, f);
+    int e = w != n ? errno : 0;
     int cl = fclose(f);
+    if (cl != 0 && !e) e = errno;
     free(png);
-    return (w != n || cl != 0) ? SPSW_EIO : SPSW_OK;
+    if (w != n || cl != 0) {
+        errno = e ? e : EIO;
+        return SPSW_EIO;
+    }
+    return SPSW_OK;
 }
+
+SPSW_API void spsw_free(void *p) { free(p); }

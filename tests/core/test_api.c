@@ -1,4 +1,5 @@
 /* Core API: error paths, readers, partition, BSP order, over, opacity. */
+#include <errno.h>
 #include <unistd.h>
 
 #include "testutil.h"
@@ -17,6 +18,7 @@ static void test_strerror(void **state)
     char v[32];
     snprintf(v, sizeof v, "%d.%d.%d", SPSW_VERSION_MAJOR, SPSW_VERSION_MINOR, SPSW_VERSION_PATCH);
     assert_string_equal(spsw_version_string(), v);
+    assert_string_equal(SPSW_VERSION_STRING, v);
 }
 
 static void test_volume_errors(void **state)
@@ -814,9 +816,12 @@ static void test_png(void **state)
     assert_int_equal(spsw_encode_png(img, 3, 2, 12, &png, &n), 0);
     assert_true(n > 57);
     assert_memory_equal(png, "\x89PNG\r\n\x1a\n", 8);
-    free(png);
+    spsw_free(png);
+    spsw_free(NULL);
     assert_int_equal(spsw_encode_png(img, 0, 2, 12, &png, &n), SPSW_EINVAL);
+    errno = 0;
     assert_int_equal(spsw_write_png("/nonexistent/dir/x.png", img, 3, 2, 12), SPSW_EIO);
+    assert_int_equal(errno, ENOENT); /* the cause survives for strerror */
 }
 
 int main(void)

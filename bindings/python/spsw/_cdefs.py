@@ -320,6 +320,7 @@ CORE_API = {
     "spsw_write_png": (c_int, [c_char_p, _u8P, c_int, c_int, c_size_t], PLAIN),
     "spsw_encode_png": (c_int, [_u8P, c_int, c_int, c_size_t, POINTER(_u8P),
                                 POINTER(c_size_t)], PLAIN),
+    "spsw_free": (None, [c_void_p], None),
 }
 
 

@@ -198,7 +198,7 @@ def encode_png(img):
     try:
         return ctypes.string_at(out, n.value)
     finally:
-        _lib.libc_free(out)
+        core.spsw_free(out)
 
 
 def write_png(path, img):

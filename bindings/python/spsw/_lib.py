@@ -270,9 +270,6 @@ def _load_core():
 
 
 core = _load_core()
-_libc = ctypes.CDLL(None)
-libc_free = _libc.free
-libc_free.restype, libc_free.argtypes = None, [c_void_p]
 
 
 # Optional layers -------------------------------------------------------------
@@ -325,7 +322,7 @@ def version():
 
 # The struct mirrors and enums are re-exported from _cdefs for the other modules.
 __all__ = ["core", "version", "Error", "LayerUnavailable", "load_layer", "need", "declare", "errbuf",
-           "as_bytes_path", "libc_free", "CORE_PATH", "SOURCE_ROOT", "API_MAJOR",
+           "as_bytes_path", "CORE_PATH", "SOURCE_ROOT", "API_MAJOR",
            "CORE_API", "CORE_STRUCTS", "PLAIN", "RENDERER", "WARP_FN", "Allocator",
            "BoxStruct", "CameraStruct", "FactorStruct", "KdNode", "PartitionP", "PlaneStruct",
            "ReadInfo", "ReadOpts", "Rect", "RenderOpts", "RendererP", "Schedule", "SPSW_F32", "SPSW_PARALLEL",
