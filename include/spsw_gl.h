@@ -33,14 +33,14 @@
  *   context for its whole life; render target and texture are resized when
  *   the screen or base-plane size changes.
  *
- *   opts->threads sets the llvmpipe rasteriser thread count through the
- *   driver's only interface for it, the process environment variable
- *   LP_NUM_THREADS (setenv).  llvmpipe reads it once per process, when the
- *   first OSMesa context is created, so the setting of the first
- *   spsw_glwarp_create (or the environment) wins for the whole process.
- *   setenv is not safe against concurrent getenv in other threads: create
- *   the first GL warp before starting threads, or set LP_NUM_THREADS in the
- *   environment yourself and pass 0.
+ *   The llvmpipe rasteriser's thread count has one interface, the process
+ *   environment variable LP_NUM_THREADS, read once per process when the
+ *   first OSMesa context is created.  The library never changes the
+ *   environment (setenv is not safe against getenv in other threads): set
+ *   LP_NUM_THREADS yourself (export it, or setenv before starting threads
+ *   and before the first GL warp).  opts->threads != 0 states the count you
+ *   set: spsw_glwarp_create checks LP_NUM_THREADS says so (N, or 0 for < 0)
+ *   and fails with SPSW_EINVAL naming the variable otherwise.
  */
 #ifndef SPSW_GL_H
 #define SPSW_GL_H
@@ -54,9 +54,10 @@ extern "C" {
 typedef struct spsw_glwarp spsw_glwarp_t;
 
 typedef struct spsw_glwarp_opts {
-    int threads;               /* llvmpipe rasteriser threads, 0 = leave the driver default;
-                                  > 0: that many worker threads; < 0: none (rasterise in the
-                                  calling thread).  See THREADS above: process-wide. */
+    int threads;               /* llvmpipe rasteriser threads: 0 = whatever the environment
+                                  says; > 0: that many worker threads; < 0: none (rasterise
+                                  in the calling thread).  Nonzero is checked against
+                                  LP_NUM_THREADS, which the caller sets (THREADS above). */
     int reserved[4];           /* must be 0 */
 } spsw_glwarp_opts_t;
 

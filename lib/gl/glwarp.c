@@ -653,11 +653,23 @@ int spsw_glwarp_create(spsw_glwarp_t **out, const spsw_glwarp_opts_t *opts, char
         return SPSW_ENOMEM;
     }
     if (o.threads != 0) {
-        /* llvmpipe's only thread setting; read when the process's first
-         * OSMesa context creates the driver screen (see spsw_gl.h). */
-        char n[16];
-        snprintf(n, sizeof n, "%d", o.threads < 0 ? 0 : o.threads);
-        setenv("LP_NUM_THREADS", n, 1);
+        /* llvmpipe reads its thread count only from the environment, when
+         * the process's first OSMesa context creates the driver screen.  The
+         * library never changes the environment (setenv races with getenv
+         * in the caller's other threads): it checks that the caller did. */
+        const int want = o.threads < 0 ? 0 : o.threads;
+        const char *env = getenv("LP_NUM_THREADS");
+        char *end = NULL;
+        long have = env ? strtol(env, &end, 10) : -1;
+        if (!env || end == env || *end != '\0' || have != want) {
+            if (err && errlen)
+                snprintf(err, errlen,
+                         "GL warp: opts.threads = %d needs LP_NUM_THREADS=%d in the environment before the "
+                         "process's first GL context (it is %s%s%s; the library does not change the "
+                         "environment)", o.threads, want, env ? "\"" : "unset", env ? env : "", env ? "\"" : "");
+            spsw_glwarp_destroy(g);
+            return SPSW_EINVAL;
+        }
     }
     int rc = glw_init(g);
     if (rc) {

@@ -953,6 +953,7 @@ static int run_child(const char *mode, const char *arg, const char *env, char *o
     if (pid == 0) {
         close(fds[0]);
         dup2(fds[1], 1);
+        unsetenv("LP_NUM_THREADS"); /* only what the case asks for */
         if (env) {
             char buf[128];
             snprintf(buf, sizeof buf, "%s", env);
@@ -992,11 +993,12 @@ static int run_child(const char *mode, const char *arg, const char *env, char *o
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
-static int run_probe(int threads)
+/* The caller sets LP_NUM_THREADS (the library never does); env NULL: unset. */
+static int run_probe(int threads, const char *env)
 {
     char arg[16];
     snprintf(arg, sizeof arg, "%d", threads);
-    return run_child("--thread-probe", arg, NULL, NULL, 0);
+    return run_child("--thread-probe", arg, env, NULL, 0);
 }
 
 /* Child mode: create with default options, print the message, exit with -rc. */
@@ -1031,10 +1033,16 @@ static void test_threads(void **state)
     (void)state;
     static const int asks[][2] = { { 1, 1 }, { 3, 3 }, { -1, 0 } };
     for (size_t i = 0; i < sizeof asks / sizeof asks[0]; i++) {
-        int n = run_probe(asks[i][0]);
-        print_message("  opts.threads = %d -> %d llvmpipe threads\n", asks[i][0], n);
+        char env[32];
+        snprintf(env, sizeof env, "LP_NUM_THREADS=%d", asks[i][1]);
+        int n = run_probe(asks[i][0], env);
+        print_message("  %s, opts.threads = %d -> %d llvmpipe threads\n", env, asks[i][0], n);
         assert_int_equal(n, asks[i][1]);
     }
+    /* the library does not set it: a count the environment does not say is refused */
+    assert_int_equal(run_probe(3, NULL), 200);
+    assert_int_equal(run_probe(3, "LP_NUM_THREADS=2"), 200);
+    assert_int_equal(run_probe(0, "LP_NUM_THREADS=2"), 2); /* 0: the environment's */
 }
 
 int main(int argc, char **argv)

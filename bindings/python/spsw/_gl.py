@@ -5,6 +5,7 @@ GLWarp is made (or :func:`available` asks).  Which warp a call uses is
 decided by :func:`spsw._warp.resolve_warp`."""
 
 import ctypes
+import os
 from ctypes import byref
 
 from . import _cdefs, _lib
@@ -42,6 +43,11 @@ class GLWarp(_Handle):
         type(self)._destroy = lib.spsw_glwarp_destroy
         opts = _cdefs.GlwarpOpts()
         opts.threads = _posint(threads, "threads", -1)
+        if opts.threads and "LP_NUM_THREADS" not in os.environ:
+            # llvmpipe's only thread setting is the environment, and the C
+            # library never changes it; a Python program sets it here (read
+            # once per process, at the first GL context: spsw_gl.h)
+            os.environ["LP_NUM_THREADS"] = str(max(opts.threads, 0))
         ptr = _cdefs.GlwarpP()
         err = _lib.errbuf()
         lib.spsw_glwarp_create(byref(ptr), byref(opts), err, len(err))
