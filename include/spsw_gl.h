@@ -74,6 +74,10 @@ typedef struct spsw_glwarp_opts {
  */
 SPSW_API int spsw_glwarp_create(spsw_glwarp_t **out, const spsw_glwarp_opts_t *opts, char *err,
                                 size_t errlen);
+/** spsw_glwarp_create taking all the object's memory from alloc (NULL =
+ *  malloc/free; OSMesa's own memory is the driver's).  Same errors. */
+SPSW_API int spsw_glwarp_create_alloc(spsw_glwarp_t **out, const spsw_glwarp_opts_t *opts,
+                                      const spsw_allocator_t *alloc, char *err, size_t errlen);
 /** Destroy the context and its GL objects.  NULL is a no-op. */
 SPSW_API void spsw_glwarp_destroy(spsw_glwarp_t *g);
 

@@ -15,6 +15,7 @@
  */
 #define GL_GLEXT_PROTOTYPES 1
 #include "spsw_gl.h"
+#include "../common/common.h"
 
 #include <GL/osmesa.h>
 #include <GL/gl.h>
@@ -29,6 +30,7 @@
 #define GLW_ERRLEN 256
 
 struct spsw_glwarp {
+    spsw_allocator_t alloc;     /* all zero: malloc/free */
     OSMesaContext ctx;
     uint8_t dummy[16];          /* OSMesa's own 1x1 colour buffer; we draw into the FBO */
     GLuint prog, tex, fbo, rb;
@@ -226,12 +228,12 @@ static int glw_upload(spsw_glwarp_t *g, const spsw_plane_t *p)
         /* A row length in pixels cannot express this stride: repack. */
         size_t need = (size_t)p->w * (size_t)p->h * 4 * sizeof(float);
         if (need > g->scratch_bytes) {
-            float *n = malloc(need);
+            float *n = spsw__alloc(&g->alloc, need);
             if (!n) {
                 glw_seterr(g, "GL warp: out of memory repacking a %dx%d base plane", p->w, p->h);
                 return SPSW_ENOMEM;
             }
-            free(g->scratch);
+            spsw__free(&g->alloc, g->scratch);
             g->scratch = n;
             g->scratch_bytes = need;
         }
@@ -623,6 +625,12 @@ static int glw_init(spsw_glwarp_t *g)
 int spsw_glwarp_create(spsw_glwarp_t **out, const spsw_glwarp_opts_t *opts, char *err,
                        size_t errlen)
 {
+    return spsw_glwarp_create_alloc(out, opts, NULL, err, errlen);
+}
+
+int spsw_glwarp_create_alloc(spsw_glwarp_t **out, const spsw_glwarp_opts_t *opts,
+                             const spsw_allocator_t *alloc, char *err, size_t errlen)
+{
     if (err && errlen)
         err[0] = 0;
     if (!out) {
@@ -646,12 +654,13 @@ int spsw_glwarp_create(spsw_glwarp_t **out, const spsw_glwarp_opts_t *opts, char
             snprintf(err, errlen, "GL warp: %d rasteriser threads is too many", o.threads);
         return SPSW_EINVAL;
     }
-    spsw_glwarp_t *g = calloc(1, sizeof *g);
+    spsw_glwarp_t *g = spsw__calloc(alloc, 1, sizeof *g);
     if (!g) {
         if (err && errlen)
             snprintf(err, errlen, "GL warp: out of memory");
         return SPSW_ENOMEM;
     }
+    spsw__alloc_copy(&g->alloc, alloc);
     if (o.threads != 0) {
         /* llvmpipe reads its thread count only from the environment, when
          * the process's first OSMesa context creates the driver screen.  The
@@ -702,8 +711,9 @@ void spsw_glwarp_destroy(spsw_glwarp_t *g)
         }
         OSMesaDestroyContext(g->ctx);
     }
-    free(g->scratch);
-    free(g);
+    spsw_allocator_t a = g->alloc;
+    spsw__free(&a, g->scratch);
+    spsw__free(&a, g);
 }
 
 const char *spsw_glwarp_errmsg(const spsw_glwarp_t *g)

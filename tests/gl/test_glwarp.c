@@ -325,6 +325,25 @@ static void test_create_info(void **state)
     free(px);
 }
 
+/* spsw_glwarp_create_alloc takes the object's memory from the allocator. */
+typedef struct { int allocs, frees; } gl_counts_t;
+static void *gl_count_alloc(void *o, size_t n) { ((gl_counts_t *)o)->allocs++; return malloc(n); }
+static void gl_count_free(void *o, void *p) { if (p) ((gl_counts_t *)o)->frees++; free(p); }
+
+static void test_create_alloc(void **state)
+{
+    (void)state;
+    gl_counts_t c = { 0, 0 };
+    spsw_allocator_t a = { gl_count_alloc, gl_count_free, &c };
+    spsw_glwarp_t *g = NULL;
+    char err[256] = "";
+    int rc = spsw_glwarp_create_alloc(&g, NULL, &a, err, sizeof err);
+    if (rc) fail_msg("create_alloc: %s", err);
+    assert_true(c.allocs >= 1);
+    spsw_glwarp_destroy(g);
+    assert_int_equal(c.frees, c.allocs);
+}
+
 static void test_create_errors(void **state)
 {
     (void)state;
@@ -1054,6 +1073,7 @@ int main(int argc, char **argv)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_create_info),
         cmocka_unit_test(test_create_errors),
+        cmocka_unit_test(test_create_alloc),
         cmocka_unit_test_setup_teardown(test_warp_errors, setup_gl, teardown_gl),
         cmocka_unit_test_setup_teardown(test_texture_limit, setup_gl, teardown_gl),
         cmocka_unit_test_setup_teardown(test_synthetic_views, setup_gl, teardown_gl),

@@ -343,6 +343,8 @@ GL_STRUCTS = [("spsw_glwarp_opts_t", GlwarpOpts), ("spsw_glwarp_info_t", GlwarpI
 GL_API = {
     "spsw_glwarp_create": (c_int, [POINTER(GlwarpP), POINTER(GlwarpOpts), c_char_p, c_size_t],
                            ("buffer", 2)),
+    "spsw_glwarp_create_alloc": (c_int, [POINTER(GlwarpP), POINTER(GlwarpOpts), AllocP, c_char_p,
+                                         c_size_t], ("buffer", 3)),
     "spsw_glwarp_destroy": (None, [GlwarpP], None),
     "spsw_glwarp_errmsg": (c_char_p, [GlwarpP], None),
     "spsw_glwarp_warp": (c_int, [c_void_p, _fP, _plP, _fltP, _u8P, c_int, c_int, c_size_t],
