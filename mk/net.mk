@@ -74,3 +74,6 @@ net-integration: $(BUILD)/bin/spsw-server $(BUILD)/bin/spsw-node $(BUILD)/bin/sp
 RUN_TEST_HOOKS += net-integration
 
 endif
+
+# header dependencies of the net objects (a changed net.h rebuilds them)
+-include $(NET_OBJ:.o=.d)

@@ -265,24 +265,33 @@ int spsw__recv(spsw__net_t *n, void *sock, int router, spsw__rx_t *rx, const cha
         return (e == EAGAIN || e == EINTR) ? 0 : SPSW_ENET;
     }
     rx->has_body = 1;
-    size_t len = zmq_msg_size(&rx->body);
-    n->stats.msgs_in++;
-    n->stats.bytes_in += len;
     if (zmq_msg_more(&rx->body)) {
+        n->stats.msgs_in++;
+        n->stats.bytes_in += zmq_msg_size(&rx->body);
         drain_parts(sock);
         spsw__drop(n, SPSW__DROP_PARTS, from, NULL, "more than one body part");
         spsw__rx_close(rx);
         return 0;
     }
-    int r = spsw__hdr_parse(zmq_msg_data(&rx->body), len, n->lim.max_msg_bytes, &rx->hdr);
+    if (!spsw__rx_take(n, rx, zmq_msg_data(&rx->body), zmq_msg_size(&rx->body), from)) {
+        spsw__rx_close(rx);
+        return 0;
+    }
+    return 1;
+}
+
+int spsw__rx_take(spsw__net_t *n, spsw__rx_t *rx, const uint8_t *data, size_t len, const char *from)
+{
+    n->stats.msgs_in++;
+    n->stats.bytes_in += len;
+    int r = spsw__hdr_parse(data, len, n->lim.max_msg_bytes, &rx->hdr);
     if (r != SPSW__OK) {
         char d[64];
         snprintf(d, sizeof d, "%zu bytes received", len);
         spsw__drop(n, r, from, &rx->hdr, d);
-        spsw__rx_close(rx);
         return 0;
     }
-    rx->payload = (const uint8_t *)zmq_msg_data(&rx->body) + SPSW__HDR_SIZE;
+    rx->payload = data + SPSW__HDR_SIZE;
     rx->plen = len - SPSW__HDR_SIZE;
     return 1;
 }
@@ -291,6 +300,8 @@ void spsw__rx_close(spsw__rx_t *rx)
 {
     if (rx->has_body) zmq_msg_close(&rx->body);
     rx->has_body = 0;
+    spsw__free(NULL, rx->mem);
+    rx->mem = NULL;
 }
 
 int spsw__send(spsw__net_t *n, void *sock, const uint8_t *id, size_t idlen, const void *buf,

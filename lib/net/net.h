@@ -58,6 +58,7 @@ typedef struct spsw__rx {
     size_t idlen;
     zmq_msg_t body;
     int has_body;
+    uint8_t *mem;          /* in-memory transport: the message, malloc'ed */
     spsw__hdr_t hdr;
     const uint8_t *payload;
     size_t plen;
@@ -69,6 +70,10 @@ typedef struct spsw__rx {
  * socket error.  from names the peer in log lines. */
 int spsw__recv(spsw__net_t *n, void *sock, int router, spsw__rx_t *rx, const char *from);
 void spsw__rx_close(spsw__rx_t *rx);
+/* The transport-independent half of a receive: count the len bytes at data,
+ * check the header (limits, version, length), point rx->hdr/payload into
+ * data.  1 usable, 0 dropped (counted, logged). */
+int spsw__rx_take(spsw__net_t *n, spsw__rx_t *rx, const uint8_t *data, size_t len, const char *from);
 
 /* Send a message (with a routing id first when id != NULL), retrying on a
  * full queue until deadline_ms (absolute, spsw__now_ms clock).  Returns 0,
@@ -78,5 +83,44 @@ int spsw__send(spsw__net_t *n, void *sock, const uint8_t *id, size_t idlen, cons
                size_t len, double deadline_ms);
 
 void spsw__copy_limits(spsw_net_limits_t *dst, const spsw_net_limits_t *src);
+
+/* ---- the transport seam of the server's state machine
+ * The server talks to its peers only through these three calls: whole
+ * protocol messages, each with the peer's routing id.  spsw__tp_zmq is the
+ * ZeroMQ ROUTER socket (plus the ZAP handler it serves while waiting);
+ * spsw__tp_mem (transport_mem.c) is an in-memory queue that the
+ * deterministic tests drive (tests/net/test_net_mem.c). */
+typedef struct spsw__tp {
+    /* 1: a message is waiting; 0: none within ms (it waited that long); < 0: error */
+    int (*wait)(struct spsw__tp *t, double ms);
+    /* as spsw__recv on a ROUTER socket */
+    int (*recv)(struct spsw__tp *t, spsw__rx_t *rx, const char *from);
+    /* as spsw__send with a routing id */
+    int (*send)(struct spsw__tp *t, const uint8_t *id, size_t idlen, const void *buf, size_t len,
+                double deadline_ms);
+    spsw__net_t *net;
+    void *sock, *zap; /* spsw__tp_zmq */
+    void *mem;        /* spsw__tp_mem */
+} spsw__tp_t;
+
+void spsw__tp_zmq(spsw__tp_t *t, spsw__net_t *n, void *sock, void *zap);
+
+/* In-memory transport.  Messages the server sends go to on_send (which may
+ * answer by pushing messages, drop them, or fail the send with a status);
+ * messages pushed with spsw__tp_mem_push are what the server receives, in
+ * order.  When the server waits on an empty queue, on_idle runs first (it
+ * may push); if the queue stays empty the wait sleeps its whole time. */
+typedef struct spsw__tp_mem {
+    struct spsw__tp_mem_msg *q;
+    size_t head, count, cap;
+    int (*on_send)(void *user, const uint8_t *id, size_t idlen, const uint8_t *buf, size_t len);
+    void (*on_idle)(void *user);
+    void *user;
+} spsw__tp_mem_t;
+
+void spsw__tp_mem(spsw__tp_t *t, spsw__net_t *n, spsw__tp_mem_t *m);
+/* Queue a message from peer id (copied).  0 or SPSW_ENOMEM. */
+int spsw__tp_mem_push(spsw__tp_mem_t *m, const uint8_t *id, size_t idlen, const void *buf, size_t len);
+void spsw__tp_mem_clear(spsw__tp_mem_t *m);
 
 #endif

@@ -59,8 +59,8 @@ static void peer_label(const spsw_server_t *s, const spsw__rx_t *rx, char *buf, 
         k += snprintf(buf + k, cap - (size_t)k, "%02x", rx->id[j]);
 }
 
-SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o, char *err,
-                                size_t errlen)
+/* The object and its settings, no transport yet. */
+static int server_new(spsw_server_t **out, const spsw_server_opts_t *o, char *err, size_t errlen)
 {
     if (err && errlen) err[0] = '\0';
     if (!out || !o) return SPSW_EINVAL;
@@ -111,13 +111,20 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
     } else {
         s->declared = 1; /* the nodes declare their blocks */
     }
+    *out = s;
+    return 0;
+}
+
+/* The ROUTER socket (CURVE and ZAP when configured), bound; the transport on it. */
+static int server_sockets(spsw_server_t *s, const spsw_server_opts_t *o, char *err, size_t errlen)
+{
+    int rc;
     if (o->zmq_context) {
         s->ctx = o->zmq_context;
     } else {
         s->ctx = zmq_ctx_new();
         s->own_ctx = 1;
         if (!s->ctx) {
-            spsw_server_destroy(s);
             return SPSW_ENET;
         }
     }
@@ -125,12 +132,10 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
     if (rc) {
         if (err) snprintf(err, errlen, "CURVE set-up failed (keys must be 40-character Z85): %s",
                           spsw_strerror(rc));
-        spsw_server_destroy(s);
         return rc;
     }
     s->sock = zmq_socket(s->ctx, ZMQ_ROUTER);
     if (!s->sock) {
-        spsw_server_destroy(s);
         return SPSW_ENET;
     }
     int one = 1;
@@ -139,7 +144,6 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
     if (rc == 0) rc = spsw__sock_curve(&s->net, s->sock, 1);
     if (rc) {
         if (err) snprintf(err, errlen, "socket options: %s", spsw_strerror(rc));
-        spsw_server_destroy(s);
         return rc;
     }
     char ep[256];
@@ -147,24 +151,57 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
         zmq_bind(s->sock, ep) != 0) {
         if (err) snprintf(err, errlen, "cannot bind %s: %s", o->bind ? o->bind : "(null)",
                           zmq_strerror(zmq_errno()));
-        spsw_server_destroy(s);
         return SPSW_ENET;
     }
     spsw__last_endpoint(s->sock, s->endpoint, sizeof s->endpoint);
+    spsw__tp_zmq(&s->tp, &s->net, s->sock, s->zap);
     spsw__log(&s->net, SPSW_LOG_INFO, "listening on %s for %d nodes", s->endpoint, s->nnodes);
+    return 0;
+}
+
+SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o, char *err,
+                                size_t errlen)
+{
+    if (err && errlen) err[0] = '\0';
+    if (!out) return SPSW_EINVAL;
+    *out = NULL;
+    spsw_server_t *s = NULL;
+    int rc = server_new(&s, o, err, errlen);
+    if (rc) return rc;
+    rc = server_sockets(s, o, err, errlen);
+    if (rc) {
+        spsw_server_destroy(s);
+        return rc;
+    }
     *out = s;
     return 0;
 }
 
+int spsw__server_create_mem(spsw_server_t **out, const spsw_server_opts_t *o, spsw__tp_mem_t *m, char *err,
+                            size_t errlen)
+{
+    if (err && errlen) err[0] = '\0';
+    if (!out) return SPSW_EINVAL;
+    *out = NULL;
+    spsw_server_t *s = NULL;
+    int rc = server_new(&s, o, err, errlen);
+    if (rc) return rc;
+    spsw__tp_mem(&s->tp, &s->net, m);
+    snprintf(s->endpoint, sizeof s->endpoint, "mem://");
+    *out = s;
+    return 0;
+}
+
+
 static void send_stop(spsw_server_t *s)
 {
-    if (!s->sock || s->stopped) return;
+    if (!s->tp.send || s->stopped) return;
     uint8_t buf[SPSW__HDR_SIZE];
     spsw__wbuf_t w;
     spsw__wbuf_fixed(&w, buf, sizeof buf);
     spsw__enc_simple(&w, SPSW__MSG_STOP, s->frame, SPSW__SENDER_SERVER);
     for (int i = 0; i < s->nreg; i++)
-        spsw__send(&s->net, s->sock, s->nodes[i].id, s->nodes[i].idlen, buf, w.len,
+        s->tp.send(&s->tp, s->nodes[i].id, s->nodes[i].idlen, buf, w.len,
                    spsw__now_ms() + 100);
     s->stopped = 1;
 }
@@ -274,7 +311,7 @@ SPSW_API int spsw_server_last_base(const spsw_server_t *s, const spsw_plane_t **
 
 int spsw__srv_send_to(spsw_server_t *s, int i, const void *buf, size_t len, double deadline)
 {
-    int rc = spsw__send(&s->net, s->sock, s->nodes[i].id, s->nodes[i].idlen, buf, len, deadline);
+    int rc = s->tp.send(&s->tp, s->nodes[i].id, s->nodes[i].idlen, buf, len, deadline);
     if (rc) {
         char nm[400];
         spsw__srv_node_name(s, i, nm, sizeof nm);
@@ -285,22 +322,6 @@ int spsw__srv_send_to(spsw_server_t *s, int i, const void *buf, size_t len, doub
     return 0;
 }
 
-/* Poll the socket for up to ms. 1 readable, 0 not, <0 error. */
-static int wait_in(spsw_server_t *s, double ms)
-{
-    if (ms < 0) ms = 0;
-    double end = spsw__now_ms() + ms;
-    for (;;) {
-        zmq_pollitem_t it[2] = {{s->sock, 0, ZMQ_POLLIN, 0}, {s->zap, 0, ZMQ_POLLIN, 0}};
-        double left = end - spsw__now_ms();
-        if (left < 0) left = 0;
-        int rc = zmq_poll(it, s->zap ? 2 : 1, (long)(left + 0.999));
-        if (rc < 0) return zmq_errno() == EINTR ? 0 : SPSW_ENET;
-        if (s->zap && (it[1].revents & ZMQ_POLLIN)) spsw__zap_serve(&s->net, s->zap);
-        if (it[0].revents & ZMQ_POLLIN) return 1;
-        if (spsw__now_ms() >= end) return 0;
-    }
-}
 
 /* The checks every message passes before a phase sees it, then the phase. */
 static int dispatch(spsw_server_t *s, spsw__rx_t *rx, const spsw__srv_phase_t *ph)
@@ -334,11 +355,11 @@ int spsw__srv_pump(spsw_server_t *s, double deadline_ms, const spsw__srv_phase_t
     for (;;) {
         if (ph->done && ph->done(s, ph->ctx)) return 1;
         const double left = deadline_ms - spsw__now_ms();
-        int pr = wait_in(s, left > 0 ? left : 0);
+        int pr = s->tp.wait(&s->tp, left > 0 ? left : 0);
         if (pr < 0) return spsw__srv_fail(s, pr, "poll failed");
         if (pr == 0) return 0; /* deadline */
         spsw__rx_t rx;
-        int g = spsw__recv(&s->net, s->sock, 1, &rx, "peer");
+        int g = s->tp.recv(&s->tp, &rx, "peer");
         if (g < 0) return spsw__srv_fail(s, g, "receive failed");
         if (g == 0) continue; /* dropped by the codec */
         int rc = dispatch(s, &rx, ph);

@@ -31,6 +31,7 @@ struct spsw_server {
     int own_ctx;
     void *sock;
     void *zap;
+    spsw__tp_t tp;  /* how the state machine talks: sock (+ zap), or memory in tests */
     char endpoint[256];
     int nnodes, nreg;
     snode_t *nodes;
@@ -92,6 +93,10 @@ typedef struct spsw__srv_phase {
     int (*done)(spsw_server_t *s, void *ctx); /* NULL: run until the deadline */
     void *ctx;
 } spsw__srv_phase_t;
+
+/* A server on the in-memory transport m (tests: no sockets). */
+int spsw__server_create_mem(spsw_server_t **out, const spsw_server_opts_t *o, spsw__tp_mem_t *m, char *err,
+                            size_t errlen);
 
 /* Receive and dispatch until done (returns 1), the deadline (0; messages
  * already queued are still taken), or an error (< 0, message set). */

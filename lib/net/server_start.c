@@ -32,7 +32,7 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
         spsw__wbuf_t w;
         spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
         spsw__enc_error(&w, 0, SPSW__SENDER_SERVER, SPSW_ESTATE, why);
-        if (!w.err) spsw__send(&s->net, s->sock, rx->id, rx->idlen, w.p, w.len, spsw__now_ms() + 100);
+        if (!w.err) s->tp.send(&s->tp, rx->id, rx->idlen, w.p, w.len, spsw__now_ms() + 100);
         spsw__wbuf_free(&w);
         return;
     }
@@ -157,7 +157,7 @@ static void refuse_all(spsw_server_t *s)
     spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
     spsw__enc_error(&w, 0, SPSW__SENDER_SERVER, SPSW_EDECOMP, s->errmsg);
     for (int i = 0; i < s->nreg && !w.err; i++)
-        spsw__send(&s->net, s->sock, s->nodes[i].id, s->nodes[i].idlen, w.p, w.len, spsw__now_ms() + 100);
+        s->tp.send(&s->tp, s->nodes[i].id, s->nodes[i].idlen, w.p, w.len, spsw__now_ms() + 100);
     spsw__wbuf_free(&w);
 }
 /* Declared boxes (in-situ ranks): build the tree from them, check the
