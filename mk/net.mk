@@ -51,7 +51,8 @@ INSTALL_LIBS += $(NET_SO) $(BUILD)/lib/$(NET_SONAME) $(BUILD)/lib/libspsw-net.so
 INSTALL_BINS += $(BUILD)/bin/spsw-node $(BUILD)/bin/spsw-server
 
 ifeq ($(HAVE_CMOCKA),1)
-NET_TESTS := $(BUILD)/tests/test_net_proto $(BUILD)/tests/test_net_loop $(BUILD)/tests/test_net_fake
+NET_TESTS := $(BUILD)/tests/test_net_proto $(BUILD)/tests/test_net_loop $(BUILD)/tests/test_net_fake \
+  $(BUILD)/tests/test_net_mem
 $(BUILD)/tests/test_net_proto: tests/net/test_net_proto.c lib/net/proto.h lib/net/net.h $(NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
@@ -61,6 +62,10 @@ $(BUILD)/tests/test_net_loop: tests/net/test_net_loop.c $(NET_A) $(CORE_A)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
 	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)
 $(BUILD)/tests/test_net_fake: tests/net/test_net_fake.c lib/net/proto.h $(NET_A) $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
+	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)
+$(BUILD)/tests/test_net_mem: tests/net/test_net_mem.c lib/net/server_internal.h lib/net/net.h $(NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
 	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)
