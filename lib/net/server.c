@@ -159,8 +159,9 @@ static int server_sockets(spsw_server_t *s, const spsw_server_opts_t *o, char *e
     return 0;
 }
 
-SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o, char *err,
-                                size_t errlen)
+/* A server on ZeroMQ sockets (m NULL) or on the in-memory transport m. */
+static int server_create(spsw_server_t **out, const spsw_server_opts_t *o, spsw__tp_mem_t *m, char *err,
+                         size_t errlen)
 {
     if (err && errlen) err[0] = '\0';
     if (!out) return SPSW_EINVAL;
@@ -168,8 +169,10 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
     spsw_server_t *s = NULL;
     int rc = server_new(&s, o, err, errlen);
     if (rc) return rc;
-    rc = server_sockets(s, o, err, errlen);
-    if (rc) {
+    if (m) {
+        spsw__tp_mem(&s->tp, &s->net, m);
+        snprintf(s->endpoint, sizeof s->endpoint, "mem://");
+    } else if ((rc = server_sockets(s, o, err, errlen)) != 0) {
         spsw_server_destroy(s);
         return rc;
     }
@@ -177,19 +180,16 @@ SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o
     return 0;
 }
 
+SPSW_API int spsw_server_create(spsw_server_t **out, const spsw_server_opts_t *o, char *err,
+                                size_t errlen)
+{
+    return server_create(out, o, NULL, err, errlen);
+}
+
 int spsw__server_create_mem(spsw_server_t **out, const spsw_server_opts_t *o, spsw__tp_mem_t *m, char *err,
                             size_t errlen)
 {
-    if (err && errlen) err[0] = '\0';
-    if (!out) return SPSW_EINVAL;
-    *out = NULL;
-    spsw_server_t *s = NULL;
-    int rc = server_new(&s, o, err, errlen);
-    if (rc) return rc;
-    spsw__tp_mem(&s->tp, &s->net, m);
-    snprintf(s->endpoint, sizeof s->endpoint, "mem://");
-    *out = s;
-    return 0;
+    return m ? server_create(out, o, m, err, errlen) : SPSW_EINVAL;
 }
 
 
