@@ -408,39 +408,27 @@ static int grow(const spsw_allocator_t *a, void **p, size_t *cap, size_t need, s
     return 0;
 }
 
-/* Build slice k of the slab into segment sg.  Returns 0, -1 (no memory). */
-static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, size_t *added)
+/* Slice k's voxel values (the cells' corners) as floats, row by row. */
+static void slice_values(const sw_build_t *B, const unsigned char *base, int ni, int nj, float *V)
 {
     const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
-    const sw_cls_t *C = B->C;
-    const int ia = S->ia, ja = S->ja, ka = S->axis;
-    const int ni = S->ci1 - S->ci0 + 2, nj = S->cj1 - S->cj0 + 2; /* voxels */
-    const int nci = ni - 1, ncj = nj - 1;
-    const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
-    const int oi = v->offset[ia], oj = v->offset[ja], ok = v->offset[ka];
-    const int li = oi, hi_i = oi + v->dims[ia] - 1, lj = oj, hj = oj + v->dims[ja] - 1;
-    const int lk = ok, hk = ok + v->dims[ka] - 1;
-    const spsw_dtype_t dt = v->dtype;
-    const size_t nv = (size_t)ni * nj;
-    float *V = (float *)scr;                       /* nv values */
-    float *G = V + nv;                             /* 3 nv gradients */
-    unsigned char *cell = (unsigned char *)(G + 3 * nv); /* nci * ncj: 1 value test passed, 2 kept */
-    unsigned char *need = cell + (size_t)nci * ncj; /* nv */
-    int *ivA = (int *)(((uintptr_t)(need + nv) + 15) & ~(uintptr_t)15); /* intervals of two voxel rows */
-    int *ivB = ivA + 3 * (ni + 1);
-    const int km = k > lk ? k - 1 : lk, kp = k < hk ? k + 1 : hk;
-    const unsigned char *base = v->data + (ptrdiff_t)(k - ok) * sk;
-    /* values */
+    const ptrdiff_t si = v->strides[S->ia], sj = v->strides[S->ja];
+    const int oi = v->offset[S->ia], oj = v->offset[S->ja];
     for (int y = 0; y < nj; y++) {
         const unsigned char *row = base + (ptrdiff_t)(S->cj0 + y - oj) * sj + (ptrdiff_t)(S->ci0 - oi) * si;
         float *o = V + (size_t)y * ni;
-        if (dt == SPSW_U8 && si == 1)
+        if (v->dtype == SPSW_U8 && si == 1)
             for (int x = 0; x < ni; x++) o[x] = (float)row[x];
         else
-            for (int x = 0; x < ni; x++) o[x] = spsw__load(dt, row + (ptrdiff_t)x * si);
+            for (int x = 0; x < ni; x++) o[x] = spsw__load(v->dtype, row + (ptrdiff_t)x * si);
     }
-    /* value test per cell */
+}
+
+/* The value test per cell: cell = 1 where a sample interpolated from its four
+ * corners can have opacity.  Returns whether any cell passed. */
+static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, int ncj, unsigned char *cell)
+{
     int any = 0;
     if (C->u8_first) {
         const uint16_t *T = C->u8_first;
@@ -458,7 +446,8 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
                 pmx = qmx;
             }
         }
-    } else
+        return any;
+    }
     for (int y = 0; y < ncj; y++) {
         const float *r0 = V + (size_t)y * ni, *r1 = r0 + ni;
         unsigned char *cr = cell + (size_t)y * nci;
@@ -473,142 +462,199 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
             pmx = qmx;
         }
     }
-    if (any && B->skip) {
-        unsigned char *vis = (unsigned char *)(ivB + 3 * (ni + 1));
-        mask_hidden(B, k, cell, vis);
-    }
-    if (!any) {
-        memset(cell, 0, (size_t)nci * ncj);
-    } else if (C->need_grad) {
-        /* gradients of every voxel of the voxel rows that hold a corner of a
-         * cell that passed (whole rows, without branches: cheaper than
-         * picking voxels), and whether |g| is above the ramp's start */
-        for (int y = 0; y < nj; y++) {
-            int use = 0;
-            if (y > 0) use |= memchr(cell + (size_t)(y - 1) * nci, 1, (size_t)nci) != NULL;
-            if (y < ncj) use |= memchr(cell + (size_t)y * nci, 1, (size_t)nci) != NULL;
-            unsigned char *hot = need + (size_t)y * ni;
-            if (!use) {
-                memset(hot, 0, (size_t)ni);
-                continue;
-            }
-            const int jj = S->cj0 + y;
-            const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
-            const unsigned char *row = base + (ptrdiff_t)(jj - oj) * sj;
-            const unsigned char *rjm = base + (ptrdiff_t)(jm - oj) * sj;
-            const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
-            const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
-            const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
-            float *g = G + (size_t)y * ni * 3;
-            const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
-                        isk = C->cls.inv_spacing[ka];
-            for (int x = 0; x < ni; x++) {
-                const int ii = S->ci0 + x;
-                const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
-                const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
-                float di, dj, dk;
-                if (dt == SPSW_U8) {
-                    di = 0.5f * ((float)row[(ptrdiff_t)(ip - oi) * si] - (float)row[(ptrdiff_t)(im - oi) * si]);
-                    dj = 0.5f * ((float)rjp[o] - (float)rjm[o]);
-                    dk = 0.5f * ((float)rkp[o] - (float)rkm[o]);
-                } else {
-                    di = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) -
-                                 spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
-                    dj = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
-                    dk = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
-                }
-                float *gx = g + 3 * x;
-                gx[ia] = di;
-                gx[ja] = dj;
-                gx[ka] = dk;
-                const float wi = di * isi, wj = dj * isj, wk = dk * isk;
-                hot[x] = (unsigned char)(wi * wi + wj * wj + wk * wk > gb2);
-            }
+    return any;
+}
+
+/* Central-difference gradients of every voxel of voxel row y (data units per
+ * voxel, in axis order x, y, z) into g, and hot[x] = |g| above the ramp's start. */
+static void gradient_row(const sw_build_t *B, int k, int y, float *g, unsigned char *hot)
+{
+    const spsw_volume_t *v = B->v;
+    const sw_slab_t *S = B->S;
+    const sw_cls_t *C = B->C;
+    const int ia = S->ia, ja = S->ja, ka = S->axis;
+    const int ni = S->ci1 - S->ci0 + 2;
+    const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
+    const int oi = v->offset[ia], oj = v->offset[ja], ok = v->offset[ka];
+    const int li = oi, hi_i = oi + v->dims[ia] - 1, lj = oj, hj = oj + v->dims[ja] - 1;
+    const int lk = ok, hk = ok + v->dims[ka] - 1;
+    const int km = k > lk ? k - 1 : lk, kp = k < hk ? k + 1 : hk;
+    const spsw_dtype_t dt = v->dtype;
+    const unsigned char *base = v->data + (ptrdiff_t)(k - ok) * sk;
+    const int jj = S->cj0 + y;
+    const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
+    const unsigned char *row = base + (ptrdiff_t)(jj - oj) * sj;
+    const unsigned char *rjm = base + (ptrdiff_t)(jm - oj) * sj;
+    const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
+    const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
+    const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
+    const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
+                isk = C->cls.inv_spacing[ka];
+    for (int x = 0; x < ni; x++) {
+        const int ii = S->ci0 + x;
+        const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
+        const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
+        float di, dj, dk;
+        if (dt == SPSW_U8) {
+            di = 0.5f * ((float)row[(ptrdiff_t)(ip - oi) * si] - (float)row[(ptrdiff_t)(im - oi) * si]);
+            dj = 0.5f * ((float)rjp[o] - (float)rjm[o]);
+            dk = 0.5f * ((float)rkp[o] - (float)rkm[o]);
+        } else {
+            di = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) -
+                         spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
+            dj = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
+            dk = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
         }
-        if (C->gb2 >= 0.0f)
-            for (int y = 0; y < ncj; y++) {
-                unsigned char *cr = cell + (size_t)y * nci;
-                const unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
-                for (int x = 0; x < nci; x++) cr[x] &= (unsigned char)(n0[x] | n0[x + 1] | n1[x] | n1[x + 1]);
-            }
+        float *gx = g + 3 * x;
+        gx[ia] = di;
+        gx[ja] = dj;
+        gx[ka] = dk;
+        const float wi = di * isi, wj = dj * isj, wk = dk * isk;
+        hot[x] = (unsigned char)(wi * wi + wj * wj + wk * wk > gb2);
     }
+}
+
+/* The gradient test: gradients of every voxel of the voxel rows that hold a
+ * corner of a cell that passed (whole rows, without branches: cheaper than
+ * picking voxels), and cells whose four corners are all at or below the
+ * ramp's start are dropped. */
+static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float *G, unsigned char *cell,
+                              unsigned char *need)
+{
+    const int nci = ni - 1, ncj = nj - 1;
+    for (int y = 0; y < nj; y++) {
+        int use = 0;
+        if (y > 0) use |= memchr(cell + (size_t)(y - 1) * nci, 1, (size_t)nci) != NULL;
+        if (y < ncj) use |= memchr(cell + (size_t)y * nci, 1, (size_t)nci) != NULL;
+        unsigned char *hot = need + (size_t)y * ni;
+        if (!use) memset(hot, 0, (size_t)ni);
+        else gradient_row(B, k, y, G + (size_t)y * ni * 3, hot);
+    }
+    if (B->C->gb2 >= 0.0f)
+        for (int y = 0; y < ncj; y++) {
+            unsigned char *cr = cell + (size_t)y * nci;
+            const unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
+            for (int x = 0; x < nci; x++) cr[x] &= (unsigned char)(n0[x] | n0[x + 1] | n1[x] | n1[x + 1]);
+        }
+}
+
+/* Append voxels [x0, x1] of voxel row y (value and gradient) as records. */
+static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, const float *gr, int x0, int x1)
+{
+    const int grad = B->C->need_grad;
+    if (B->S->rec == 8) {
+        int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
+        for (int q = x0; q <= x1; q++, o += 4) {
+            o[0] = (int16_t)vr[q];
+            o[1] = grad ? (int16_t)(2.0f * gr[3 * q]) : 0;
+            o[2] = grad ? (int16_t)(2.0f * gr[3 * q + 1]) : 0;
+            o[3] = grad ? (int16_t)(2.0f * gr[3 * q + 2]) : 0;
+        }
+    } else {
+        float *o = (float *)(void *)(sg->vox + 16 * sg->nvox);
+        for (int q = x0; q <= x1; q++, o += 4) {
+            o[0] = vr[q];
+            o[1] = grad ? gr[3 * q] : 0.0f;
+            o[2] = grad ? gr[3 * q + 1] : 0.0f;
+            o[3] = grad ? gr[3 * q + 2] : 0.0f;
+        }
+    }
+    sg->nvox += (size_t)(x1 - x0 + 1);
+}
+
+/* Voxel row y holds the corners of the kept cells of cell rows y - 1 and y
+ * (or-ed into both, nci + 1 bytes): append its runs of voxels; cur gets
+ * (first voxel, last voxel, record offset) per run.  Returns the number of
+ * runs, or -1 (no memory). */
+static int pack_voxel_row(sw_build_t *B, sw_seg_t *sg, const float *vr, const float *gr, const unsigned char *both,
+                          int nci, int *cur, size_t *added)
+{
+    int ncur = 0, x = 0;
+    while (x < nci) {
+        const unsigned char *hit = memchr(both + x, 1, (size_t)(nci - x));
+        if (!hit) break;
+        x = (int)(hit - both);
+        int x1 = x;
+        while (both[x1 + 1]) x1++;
+        /* voxels [x, x1 + 1] */
+        const size_t cnt = (size_t)(x1 + 2 - x);
+        if (grow(B->alloc, (void **)&sg->vox, &sg->cap_vox, sg->nvox + cnt, (size_t)B->S->rec, added) < 0)
+            return -1;
+        cur[3 * ncur] = x;
+        cur[3 * ncur + 1] = x1 + 1;
+        cur[3 * ncur + 2] = (int)sg->nvox;
+        put_records(B, sg, vr, gr, x, x1 + 1);
+        ncur++;
+        x = x1 + 2;
+    }
+    return ncur;
+}
+
+/* The runs of kept cells of cell row ca, their corners in the voxel runs of
+ * the rows below (prev) and above (cur).  0 or -1 (no memory). */
+static int pack_cell_row(sw_build_t *B, sw_seg_t *sg, const unsigned char *ca, int nci, const int *prev,
+                         int nprev, const int *cur, int ncur, size_t *added)
+{
+    const sw_slab_t *S = B->S;
+    int pa = 0, pb = 0, x = 0;
+    while (x < nci) {
+        if (!ca[x]) {
+            x++;
+            continue;
+        }
+        int x1 = x;
+        while (x1 + 1 < nci && ca[x1 + 1]) x1++;
+        while (pa < nprev && prev[3 * pa + 1] < x) pa++;
+        while (pb < ncur && cur[3 * pb + 1] < x) pb++;
+        if (grow(B->alloc, (void **)&sg->runs, &sg->cap_runs, sg->nruns + 1, sizeof(sw_run_t), added) < 0)
+            return -1;
+        sw_run_t *rn = &sg->runs[sg->nruns++];
+        rn->c0 = S->ci0 + x;
+        rn->c1 = S->ci0 + x1;
+        rn->o0 = (uint32_t)(prev[3 * pa + 2] + (x - prev[3 * pa]));
+        rn->o1 = (uint32_t)(cur[3 * pb + 2] + (x - cur[3 * pb]));
+        x = x1 + 1;
+    }
+    return 0;
+}
+
+/* Build slice k of the slab into segment sg: values, the value test, the
+ * hidden-cell mask (slab mode), the gradient test, then the records and runs
+ * of the kept cells.  Returns 0, -1 (no memory). */
+static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, size_t *added)
+{
+    const spsw_volume_t *v = B->v;
+    const sw_slab_t *S = B->S;
+    const int ni = S->ci1 - S->ci0 + 2, nj = S->cj1 - S->cj0 + 2; /* voxels */
+    const int nci = ni - 1, ncj = nj - 1;
+    const size_t nv = (size_t)ni * nj;
+    float *V = (float *)scr;                       /* nv values */
+    float *G = V + nv;                             /* 3 nv gradients */
+    unsigned char *cell = (unsigned char *)(G + 3 * nv); /* nci * ncj: 1 value test passed, 2 kept */
+    unsigned char *need = cell + (size_t)nci * ncj; /* nv */
+    int *ivA = (int *)(((uintptr_t)(need + nv) + 15) & ~(uintptr_t)15); /* intervals of two voxel rows */
+    int *ivB = ivA + 3 * (ni + 1);
+    slice_values(B, v->data + (ptrdiff_t)(k - v->offset[S->axis]) * v->strides[S->axis], ni, nj, V);
+    const int any = cells_by_value(B->C, V, ni, nci, ncj, cell);
+    if (any && B->skip) mask_hidden(B, k, cell, (unsigned char *)(ivB + 3 * (ni + 1)));
+    if (!any) memset(cell, 0, (size_t)nci * ncj);
+    else if (B->C->need_grad) cells_by_gradient(B, k, ni, nj, G, cell, need);
     /* pack: voxel row y holds the corners of the kept cells of rows y - 1 and y */
     int *prev = ivA, *cur = ivB, nprev = 0;
     uint32_t *rs = S->rowstart + (size_t)(k - S->k0) * (ncj + 1);
     for (int y = 0; y < nj; y++) {
         const unsigned char *ca = y > 0 ? cell + (size_t)(y - 1) * nci : NULL;
         const unsigned char *cb = y < ncj ? cell + (size_t)y * nci : NULL;
-        int ncur = 0;
-        int x = 0;
         /* cells of rows y - 1 and y, or-ed (into need, no longer used for this row) */
         unsigned char *both = need + (size_t)y * ni;
         if (ca && cb) for (int q = 0; q < nci; q++) both[q] = ca[q] | cb[q];
         else memcpy(both, ca ? ca : cb, (size_t)nci);
         both[nci] = 0; /* sentinel */
-        while (x < nci) {
-            const unsigned char *hit = memchr(both + x, 1, (size_t)(nci - x));
-            if (!hit) break;
-            x = (int)(hit - both);
-            int x1 = x;
-            while (both[x1 + 1]) x1++;
-            /* voxels [x, x1 + 1] */
-            const size_t cnt = (size_t)(x1 + 2 - x);
-            if (grow(B->alloc, (void **)&sg->vox, &sg->cap_vox, sg->nvox + cnt, (size_t)S->rec, added) < 0)
-                return -1;
-            const float *vr = V + (size_t)y * ni, *gr = G + (size_t)y * ni * 3;
-            if (S->rec == 8) {
-                int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
-                for (int q = x; q <= x1 + 1; q++, o += 4) {
-                    o[0] = (int16_t)vr[q];
-                    if (C->need_grad) {
-                        o[1] = (int16_t)(2.0f * gr[3 * q]);
-                        o[2] = (int16_t)(2.0f * gr[3 * q + 1]);
-                        o[3] = (int16_t)(2.0f * gr[3 * q + 2]);
-                    } else {
-                        o[1] = o[2] = o[3] = 0;
-                    }
-                }
-            } else {
-                float *o = (float *)(void *)(sg->vox + 16 * sg->nvox);
-                for (int q = x; q <= x1 + 1; q++, o += 4) {
-                    o[0] = vr[q];
-                    if (C->need_grad) {
-                        o[1] = gr[3 * q];
-                        o[2] = gr[3 * q + 1];
-                        o[3] = gr[3 * q + 2];
-                    } else {
-                        o[1] = o[2] = o[3] = 0.0f;
-                    }
-                }
-            }
-            cur[3 * ncur] = x;
-            cur[3 * ncur + 1] = x1 + 1;
-            cur[3 * ncur + 2] = (int)sg->nvox;
-            ncur++;
-            sg->nvox += cnt;
-            x = x1 + 2;
-        }
-        if (y > 0) {
-            /* runs of cell row y - 1: voxels in rows y - 1 (prev) and y (cur) */
-            const int yc = y - 1;
-            rs[yc] = (uint32_t)sg->nruns;
-            int pa = 0, pb = 0;
-            x = 0;
-            while (x < nci) {
-                if (!ca[x]) { x++; continue; }
-                int x1 = x;
-                while (x1 + 1 < nci && ca[x1 + 1]) x1++;
-                while (pa < nprev && prev[3 * pa + 1] < x) pa++;
-                while (pb < ncur && cur[3 * pb + 1] < x) pb++;
-                if (grow(B->alloc, (void **)&sg->runs, &sg->cap_runs, sg->nruns + 1, sizeof(sw_run_t), added) < 0)
-                    return -1;
-                sw_run_t *rn = &sg->runs[sg->nruns++];
-                rn->c0 = S->ci0 + x;
-                rn->c1 = S->ci0 + x1;
-                rn->o0 = (uint32_t)(prev[3 * pa + 2] + (x - prev[3 * pa]));
-                rn->o1 = (uint32_t)(cur[3 * pb + 2] + (x - cur[3 * pb]));
-                x = x1 + 1;
-            }
+        const int ncur = pack_voxel_row(B, sg, V + (size_t)y * ni, G + (size_t)y * ni * 3, both, nci, cur, added);
+        if (ncur < 0) return -1;
+        if (y > 0) { /* runs of cell row y - 1: voxels in rows y - 1 (prev) and y (cur) */
+            rs[y - 1] = (uint32_t)sg->nruns;
+            if (pack_cell_row(B, sg, ca, nci, prev, nprev, cur, ncur, added) < 0) return -1;
         }
         int *t = prev;
         prev = cur;
@@ -974,6 +1020,196 @@ static void prepare_tables(spsw_renderer_t *r)
     r->pow_shininess = sh;
 }
 
+/* The frame's classification: transfer function, shading, the opacity table
+ * folded for the view's sample distance (parallel), the per-view opacity
+ * correction table (gradient ramp), the shading tables. */
+static int frame_classify(spsw_renderer_t *r, const spsw_factor_t *f, sw_cls_t *C)
+{
+    spsw__swcache_t *c = r->sw;
+    memset(C, 0, sizeof *C);
+    int rc = spsw__classify_init(&C->cls, r->tf, &r->shading, f, r->ert);
+    if (rc < 0) return rc;
+    C->nz = r->tf->nz_prefix;
+    C->need_grad = C->cls.shade || C->cls.grad_ramp;
+    C->exact = r->exact;
+    C->gb2 = -1.0f;
+    if (C->cls.grad_ramp && C->cls.g_lo > 0.0f) {
+        const float gb = C->cls.g_lo * (1.0f - 1e-4f); /* margin against rounding */
+        C->gb2 = gb * gb;
+    }
+    prepare_tables(r);
+    C->lut.pow_tab = r->pow_tab;
+    C->lut.log_tab = r->log_tab;
+    C->lut.gb2 = C->gb2;
+    C->e_const = (float)f->sample_dist;
+    if (f->camera.projection != SPSW_PARALLEL) return SPSW_OK;
+    float *fold = buf_need(&r->alloc, &c->fold, sizeof(float) * (size_t)r->tf->entries);
+    if (!fold) {
+        spsw__renderer_error(r, "out of memory for the opacity table");
+        return SPSW_ENOMEM;
+    }
+    spsw__classify_fold_into(&C->cls, r->tf, f->sample_dist, fold);
+    C->e_const = 1.0f;
+    if (C->cls.grad_ramp) {
+        const float e = C->cls.fold_e;
+        if (!(r->corr_e == e)) {
+            /* per view (e follows the view): float math, 1025 entries */
+            for (int i = 0; i <= SPSW__CORR_N; i++) {
+                const float x = (float)i / SPSW__CORR_N;
+                r->corr_tab[i] = x >= 1.0f ? 1.0f : -expm1f(e * log1pf(-x));
+            }
+            r->corr_tab[SPSW__CORR_N + 1] = 1.0f;
+            r->corr_e = e;
+        }
+        C->lut.corr_tab = r->corr_tab;
+    }
+    return SPSW_OK;
+}
+
+/* u8 data: range_opaque(mn, mx) is monotone in mx, so the least opaque mx
+ * per mn is a table, built once per transfer-function generation. */
+static void u8_table(spsw__swcache_t *c, const spsw_tf_t *tf, sw_cls_t *C)
+{
+    if (c->u8_tf != tf->serial) {
+        for (int mn = 0; mn < 256; mn++) {
+            int mx = mn;
+            while (mx < 256 && !range_opaque(C, (float)mn, (float)mx)) mx++;
+            c->u8_first[mn] = (uint16_t)mx;
+        }
+        c->u8_tf = tf->serial;
+    }
+    C->u8_first = c->u8_first;
+}
+
+/* Has this key (data and TF generation, box, axis) been rendered before?
+ * Records it when not. */
+static int seen_before(spsw__swcache_t *c, const spsw_volume_t *vol, const spsw_tf_t *tf, const spsw_box_t *box,
+                       int ka)
+{
+    for (int i = 0; i < c->nseen; i++)
+        if (c->seen[i].vol == vol->serial && c->seen[i].tf == tf->serial && c->seen[i].axis == ka &&
+            !memcmp(&c->seen[i].box, box, sizeof *box))
+            return 1;
+    const int at = c->nseen < SW_MAX_ENTRIES ? c->nseen++ : (int)(c->tick % SW_MAX_ENTRIES);
+    c->seen[at].vol = vol->serial;
+    c->seen[at].tf = tf->serial;
+    c->seen[at].axis = ka;
+    c->seen[at].box = *box;
+    return 0;
+}
+
+/* Buffers for a new entry: those of the least recently used entry of this
+ * box and axis, or of any entry when the table is full, or new ones.  The
+ * entry leaves the table; *others is what the rest of the table holds. */
+static sw_slab_t *entry_for(spsw_renderer_t *r, const spsw_box_t *box, int ka, size_t *others)
+{
+    spsw__swcache_t *c = r->sw;
+    *others = cache_bytes(c);
+    int reuse = -1;
+    for (int i = 0; i < c->n; i++)
+        if (c->e[i]->axis == ka && !memcmp(&c->e[i]->box, box, sizeof *box) &&
+            (reuse < 0 || c->e[i]->last_use < c->e[reuse]->last_use))
+            reuse = i;
+    if (reuse < 0 && c->n == SW_MAX_ENTRIES) {
+        reuse = 0;
+        for (int i = 1; i < c->n; i++)
+            if (c->e[i]->last_use < c->e[reuse]->last_use) reuse = i;
+    }
+    if (reuse < 0) return spsw__calloc(&r->alloc, 1, sizeof(sw_slab_t));
+    sw_slab_t *S = c->e[reuse];
+    *others -= S->bytes;
+    c->e[reuse] = c->e[--c->n];
+    return S;
+}
+
+/* Preprocess the whole box, keep it, render from it.  1: rendered; 0: it does
+ * not fit the cache limit even alone (remembered: render by slabs); < 0: error. */
+static int build_and_render(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                            const spsw_box_t *box, const sw_cls_t *C, int *skip, spsw_plane_t *out)
+{
+    spsw__swcache_t *c = r->sw;
+    const int ka = f->axis;
+    size_t others;
+    sw_slab_t *S = entry_for(r, box, ka, &others);
+    if (!S) return SPSW_ENOMEM;
+    int rc;
+    for (;;) {
+        if (slab_setup(&r->alloc, S, f, box, box->lo[ka], box->hi[ka], r->threads, vol->dtype) < 0) {
+            slab_free(&r->alloc, S);
+            spsw__renderer_error(r, "out of memory for the preprocessed box");
+            return SPSW_ENOMEM;
+        }
+        const size_t budget = r->cache_limit > others ? r->cache_limit - others : 0;
+        rc = slab_build(r, S, vol, f, C, budget, NULL, out);
+        if (rc != 1 || c->n == 0) break;
+        /* over the limit with others kept: make room (least recently used first) and retry */
+        int lru = 0;
+        for (int i = 1; i < c->n; i++)
+            if (c->e[i]->last_use < c->e[lru]->last_use) lru = i;
+        others -= c->e[lru]->bytes;
+        cache_drop(r, lru);
+    }
+    if (rc == 0) {
+        S->vol_serial = vol->serial;
+        S->tf_serial = r->tf->serial;
+        S->last_use = c->tick;
+        c->e[c->n++] = S;
+        c->builds++;
+        slab_render(r, S, f, out, C, skip, 1);
+        return 1;
+    }
+    slab_free(&r->alloc, S);
+    if (rc < 0) {
+        spsw__renderer_error(r, "out of memory while preprocessing the box");
+        return rc;
+    }
+    c->nofit_vol = vol->serial;
+    c->nofit_tf = r->tf->serial;
+    c->nofit_axis = ka;
+    c->nofit_box = *box;
+    return 0;
+}
+
+/* Slab mode: preprocess and render a few slices at a time, front to back;
+ * slabs whose pixels are all opaque already are skipped. */
+static int render_by_slabs(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                           const spsw_box_t *box, const spsw_rect_t *fp, const sw_cls_t *C, int *skip,
+                           spsw_plane_t *out)
+{
+    spsw__swcache_t *c = r->sw;
+    c->slabbed++;
+    if (!c->work) {
+        c->work = spsw__calloc(&r->alloc, 1, sizeof *c->work);
+        if (!c->work) return SPSW_ENOMEM;
+    }
+    const int ka = f->axis;
+    const int slab = r->threads * 2 > 4 ? r->threads * 2 : 4;
+    const int kb0 = box->lo[ka], kb1 = box->hi[ka], nsl = kb1 - kb0;
+    long opaque = 0;
+    const long fp_px = (long)fp->w * fp->h;
+    for (int n0 = 0; n0 < nsl; n0 += slab) {
+        const int n1 = n0 + slab < nsl ? n0 + slab : nsl;
+        const int k0 = f->kstep > 0 ? kb0 + n0 : kb1 - n1, k1 = f->kstep > 0 ? kb0 + n1 : kb1 - n0;
+        if (skip && n0 > 0 && slab_hidden(f, box, k0, k1, out, skip)) {
+            c->slabs_skipped++;
+            continue;
+        }
+        sw_slab_t *W = c->work;
+        if (slab_setup(&r->alloc, W, f, box, k0, k1, r->threads, vol->dtype) < 0) {
+            spsw__renderer_error(r, "out of memory for a slab of slices");
+            return SPSW_ENOMEM;
+        }
+        /* hidden cells are worth looking for once a quarter of the footprint is opaque */
+        int rc = slab_build(r, W, vol, f, C, SIZE_MAX, skip && 4 * opaque >= fp_px ? skip : NULL, out);
+        if (rc < 0) {
+            spsw__renderer_error(r, "out of memory while preprocessing a slab");
+            return rc;
+        }
+        opaque += slab_render(r, W, f, out, C, skip, n0 == 0);
+    }
+    return SPSW_OK;
+}
+
 SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
                              const spsw_box_t *box, spsw_plane_t *out)
 {
@@ -984,44 +1220,8 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     if (fp.w == 0) return SPSW_OK;
     spsw__swcache_t *c = r->sw;
     sw_cls_t C;
-    memset(&C, 0, sizeof C);
-    rc = spsw__classify_init(&C.cls, r->tf, &r->shading, f, r->ert);
+    rc = frame_classify(r, f, &C);
     if (rc < 0) return rc;
-    C.nz = r->tf->nz_prefix;
-    C.need_grad = C.cls.shade || C.cls.grad_ramp;
-    C.exact = r->exact;
-    C.gb2 = -1.0f;
-    if (C.cls.grad_ramp && C.cls.g_lo > 0.0f) {
-        const float gb = C.cls.g_lo * (1.0f - 1e-4f); /* margin against rounding */
-        C.gb2 = gb * gb;
-    }
-    prepare_tables(r);
-    C.lut.pow_tab = r->pow_tab;
-    C.lut.log_tab = r->log_tab;
-    C.lut.gb2 = C.gb2;
-    C.e_const = (float)f->sample_dist;
-    if (f->camera.projection == SPSW_PARALLEL) {
-        float *fold = buf_need(&r->alloc, &c->fold, sizeof(float) * (size_t)r->tf->entries);
-        if (!fold) {
-            spsw__renderer_error(r, "out of memory for the opacity table");
-            return SPSW_ENOMEM;
-        }
-        spsw__classify_fold_into(&C.cls, r->tf, f->sample_dist, fold);
-        C.e_const = 1.0f;
-        if (C.cls.grad_ramp) {
-            const float e = C.cls.fold_e;
-            if (!(r->corr_e == e)) {
-                /* per view (e follows the view): float math, 1025 entries */
-                for (int i = 0; i <= SPSW__CORR_N; i++) {
-                    const float x = (float)i / SPSW__CORR_N;
-                    r->corr_tab[i] = x >= 1.0f ? 1.0f : -expm1f(e * log1pf(-x));
-                }
-                r->corr_tab[SPSW__CORR_N + 1] = 1.0f;
-                r->corr_e = e;
-            }
-            C.lut.corr_tab = r->corr_tab;
-        }
-    }
     int *skip = NULL;
     if (r->ert < 1.0f) {
         skip = buf_need(&r->alloc, &c->skip, sizeof(int) * ((size_t)out->w + 1) * (size_t)out->h);
@@ -1032,138 +1232,26 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     }
     const int ka = f->axis;
     c->tick++;
-    /* a kept entry? */
-    for (int i = 0; i < c->n; i++)
+    for (int i = 0; i < c->n; i++) /* a kept entry? */
         if (key_match(c->e[i], vol, r->tf, box, ka)) {
             c->e[i]->last_use = c->tick;
             c->hits++;
             slab_render(r, c->e[i], f, out, &C, skip, 1);
             return SPSW_OK;
         }
-    if (vol->dtype == SPSW_U8) {
-        /* range_opaque(mn, mx) is monotone in mx: the least opaque mx per mn,
-         * once per transfer-function generation */
-        if (c->u8_tf != r->tf->serial) {
-            for (int mn = 0; mn < 256; mn++) {
-                int mx = mn;
-                while (mx < 256 && !range_opaque(&C, (float)mn, (float)mx)) mx++;
-                c->u8_first[mn] = (uint16_t)mx;
-            }
-            c->u8_tf = r->tf->serial;
-        }
-        C.u8_first = c->u8_first;
-    }
-    const int nseg = r->threads;
+    if (vol->dtype == SPSW_U8) u8_table(c, r->tf, &C);
     /* The first frame of a key goes by slabs (front to back, and slabs whose
      * pixels are all opaque are never preprocessed): a simulation that renders
      * each step once pays only for what its frame needs.  A second frame of
      * the same key builds the box and keeps it. */
-    int seen = 0;
-    for (int i = 0; i < c->nseen && !seen; i++)
-        seen = c->seen[i].vol == vol->serial && c->seen[i].tf == r->tf->serial && c->seen[i].axis == ka &&
-               !memcmp(&c->seen[i].box, box, sizeof *box);
-    if (!seen) {
-        const int at = c->nseen < SW_MAX_ENTRIES ? c->nseen++ : (int)(c->tick % SW_MAX_ENTRIES);
-        c->seen[at].vol = vol->serial;
-        c->seen[at].tf = r->tf->serial;
-        c->seen[at].axis = ka;
-        c->seen[at].box = *box;
-    }
+    const int seen = seen_before(c, vol, r->tf, box, ka);
     const int known_nofit = c->nofit_vol == vol->serial && c->nofit_tf == r->tf->serial &&
                             c->nofit_axis == ka && !memcmp(&c->nofit_box, box, sizeof *box);
     if (r->cache_limit > 0 && !known_nofit && seen) {
-        size_t others = cache_bytes(c);
-        sw_slab_t *S = NULL;
-        /* reuse the buffers of the least recently used entry of this box and axis, or of any
-         * entry when the table is full */
-        int reuse = -1;
-        for (int i = 0; i < c->n; i++)
-            if (c->e[i]->axis == ka && !memcmp(&c->e[i]->box, box, sizeof *box) &&
-                (reuse < 0 || c->e[i]->last_use < c->e[reuse]->last_use))
-                reuse = i;
-        if (reuse < 0 && c->n == SW_MAX_ENTRIES) {
-            reuse = 0;
-            for (int i = 1; i < c->n; i++)
-                if (c->e[i]->last_use < c->e[reuse]->last_use) reuse = i;
-        }
-        if (reuse >= 0) {
-            S = c->e[reuse];
-            others -= S->bytes;
-            c->e[reuse] = c->e[--c->n];
-        } else {
-            S = spsw__calloc(&r->alloc, 1, sizeof *S);
-            if (!S) return SPSW_ENOMEM;
-        }
-        for (;;) {
-            if (slab_setup(&r->alloc, S, f, box, box->lo[ka], box->hi[ka], nseg, vol->dtype) < 0) {
-                slab_free(&r->alloc, S);
-                spsw__renderer_error(r, "out of memory for the preprocessed box");
-                return SPSW_ENOMEM;
-            }
-            const size_t budget = r->cache_limit > others ? r->cache_limit - others : 0;
-            rc = slab_build(r, S, vol, f, &C, budget, NULL, out);
-            if (rc == 1 && c->n > 0) {
-                /* over the limit with others kept: make room (least recently used first) and retry */
-                int lru = 0;
-                for (int i = 1; i < c->n; i++)
-                    if (c->e[i]->last_use < c->e[lru]->last_use) lru = i;
-                others -= c->e[lru]->bytes;
-                cache_drop(r, lru);
-                continue;
-            }
-            break;
-        }
-        if (rc == 0) {
-            S->vol_serial = vol->serial;
-            S->tf_serial = r->tf->serial;
-            S->last_use = c->tick;
-            c->e[c->n++] = S;
-            c->builds++;
-            slab_render(r, S, f, out, &C, skip, 1);
-            return SPSW_OK;
-        }
-        slab_free(&r->alloc, S);
-        if (rc < 0) {
-            spsw__renderer_error(r, "out of memory while preprocessing the box");
-            return rc;
-        }
-        /* does not fit even alone: remember, and go by slabs */
-        c->nofit_vol = vol->serial;
-        c->nofit_tf = r->tf->serial;
-        c->nofit_axis = ka;
-        c->nofit_box = *box;
+        rc = build_and_render(r, vol, f, box, &C, skip, out);
+        if (rc != 0) return rc < 0 ? rc : SPSW_OK;
     }
-    /* slab mode: preprocess and render a few slices at a time, front to back */
-    c->slabbed++;
-    if (!c->work) {
-        c->work = spsw__calloc(&r->alloc, 1, sizeof *c->work);
-        if (!c->work) return SPSW_ENOMEM;
-    }
-    const int slab = r->threads * 2 > 4 ? r->threads * 2 : 4;
-    const int kb0 = box->lo[ka], kb1 = box->hi[ka], nsl = kb1 - kb0;
-    long opaque = 0;
-    const long fp_px = (long)fp.w * fp.h;
-    for (int n0 = 0; n0 < nsl; n0 += slab) {
-        const int n1 = n0 + slab < nsl ? n0 + slab : nsl;
-        const int k0 = f->kstep > 0 ? kb0 + n0 : kb1 - n1, k1 = f->kstep > 0 ? kb0 + n1 : kb1 - n0;
-        if (skip && n0 > 0 && slab_hidden(f, box, k0, k1, out, skip)) {
-            c->slabs_skipped++;
-            continue;
-        }
-        sw_slab_t *W = c->work;
-        if (slab_setup(&r->alloc, W, f, box, k0, k1, nseg, vol->dtype) < 0) {
-            spsw__renderer_error(r, "out of memory for a slab of slices");
-            return SPSW_ENOMEM;
-        }
-        /* hidden cells are worth looking for once a quarter of the footprint is opaque */
-        rc = slab_build(r, W, vol, f, &C, SIZE_MAX, skip && 4 * opaque >= fp_px ? skip : NULL, out);
-        if (rc < 0) {
-            spsw__renderer_error(r, "out of memory while preprocessing a slab");
-            return rc;
-        }
-        opaque += slab_render(r, W, f, out, &C, skip, n0 == 0);
-    }
-    return SPSW_OK;
+    return render_by_slabs(r, vol, f, box, &fp, &C, skip, out);
 }
 
 int spsw__check_render(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
