@@ -5,6 +5,7 @@
 #include "internal.h"
 
 #define MAX_BASE_PIXELS (1LL << 28)
+#define MAX_BASE_SIDE (1LL << 24) /* each side; off_u + W then fits an int with room */
 
 static void cross3(const double a[3], const double b[3], double o[3])
 {
@@ -233,10 +234,21 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
         }
         f->sample_dist = 0; /* per ray */
     }
+    /* A view matrix with huge (finite) entries can make the eye, the shear
+     * or the extent non-finite: refuse it before any float-to-int
+     * conversion, and bound each side on its own (W * H alone lets a
+     * -inf side through with a finite one). */
+    if (!(isfinite(umin) && isfinite(umax) && isfinite(vmin) && isfinite(vmax)) ||
+        !(isfinite(f->shear_u) && isfinite(f->shear_v) && isfinite(f->sample_dist)))
+        return SPSW_ERANGE;
+    for (int d = 0; d < 3; d++)
+        if (!isfinite(f->eye[d]) || !isfinite(f->dir[d])) return SPSW_ERANGE;
     f->off_u = -floor(umin);
     f->off_v = -floor(vmin);
     double W = floor(umax + f->off_u) + 2, H = floor(vmax + f->off_v) + 2;
-    if (!(W * H <= (double)MAX_BASE_PIXELS)) return SPSW_ERANGE;
+    if (!(W >= 2 && H >= 2 && W <= (double)MAX_BASE_SIDE && H <= (double)MAX_BASE_SIDE &&
+          W * H <= (double)MAX_BASE_PIXELS))
+        return SPSW_ERANGE;
     f->width = (int)W;
     f->height = (int)H;
 
@@ -274,6 +286,10 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
         f->warp[3 + c] = ay * EB[1][c] + 0.5 * Hs * wrow[c];
         f->warp[6 + c] = wrow[c];
     }
+    for (int c = 0; c < 9; c++)
+        if (!isfinite(f->warp[c])) return SPSW_ERANGE;
+    for (int c = 0; c < 16; c++)
+        if (!isfinite(f->obj2eye[c])) return SPSW_ERANGE;
     return SPSW_OK;
 }
 

@@ -409,7 +409,7 @@ static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts
     }
     spsw_dtype_t dt = 0;
     int have_type = 0, dim = 0, dims[3] = {0, 0, 0}, gzip = 0, big = 0;
-    long byte_skip = 0, line_skip = 0;
+    long long byte_skip = 0, line_skip = 0;
     double sp[3] = {1, 1, 1};
     char datafile[2048] = "";
     int ln = 1;
@@ -474,10 +474,18 @@ static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts
                                     v[3 * i + 2] * v[3 * i + 2]);
                     if (n > 0) sp[i] = n;
                 }
-        } else if (!strcmp(key, "byte skip")) {
-            byte_skip = atol(val);
-        } else if (!strcmp(key, "line skip")) {
-            line_skip = atol(val);
+        } else if (!strcmp(key, "byte skip") || !strcmp(key, "line skip")) {
+            /* bounded by the file size below; here only a valid number */
+            char *end;
+            errno = 0;
+            long long v = strtoll(val, &end, 10);
+            if (end == val || *end || errno == ERANGE) {
+                rc = SPSW_EFORMAT;
+                spsw__seterr(err, errlen, "%s:%d: bad %s '%s'", path, ln, key, val);
+                break;
+            }
+            if (key[0] == 'b') byte_skip = v;
+            else line_skip = v;
         } else if (!strcmp(key, "data file") || !strcmp(key, "datafile")) {
             if (strlen(val) >= sizeof datafile - 1) {
                 rc = SPSW_EFORMAT;
@@ -522,20 +530,50 @@ static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts
             return SPSW_EIO;
         }
     }
-    for (long i = 0; i < line_skip; i++) {
+    /* Every skipped line takes at least one byte, every skipped byte one
+     * (gzip: of the inflated stream): a skip beyond what the file holds is a
+     * truncated file, found before reading or allocating anything. */
+    {
+        uint64_t left = file_left(f);
+        if ((uint64_t)line_skip > left) {
+            fclose(f);
+            spsw__seterr(err, errlen, "%s: truncated: line skip %lld but %llu bytes left", src,
+                         line_skip, (unsigned long long)left);
+            return SPSW_ETRUNC;
+        }
+    }
+    for (long long i = 0; i < line_skip; i++) {
         int c;
         while ((c = fgetc(f)) != EOF && c != '\n') {}
+        if (c == EOF) {
+            fclose(f);
+            spsw__seterr(err, errlen, "%s: truncated: the file ends within line skip %lld", src,
+                         line_skip);
+            return SPSW_ETRUNC;
+        }
     }
-    if (!gzip && byte_skip && fseek(f, byte_skip, SEEK_CUR) != 0) {
-        fclose(f);
-        return SPSW_EIO;
+    if (!gzip && byte_skip) {
+        uint64_t left = file_left(f);
+        if ((uint64_t)byte_skip > left) {
+            fclose(f);
+            spsw__seterr(err, errlen, "%s: truncated: byte skip %lld but %llu bytes left", src,
+                         byte_skip, (unsigned long long)left);
+            return SPSW_ETRUNC;
+        }
+        if (fseeko(f, (off_t)byte_skip, SEEK_CUR) != 0) {
+            fclose(f);
+            spsw__seterr(err, errlen, "%s: cannot skip %lld bytes", src, byte_skip);
+            return SPSW_EIO;
+        }
     }
     {
         uint64_t left = file_left(f);
         if (gzip && left != UINT64_MAX)
             left = left > (UINT64_MAX - SPSW__INFLATE_SLACK) / SPSW__INFLATE_RATIO
                        ? UINT64_MAX : left * SPSW__INFLATE_RATIO + SPSW__INFLATE_SLACK;
-        rc = spsw__read_check_cap(bytes, left, src, "voxel data", err, errlen);
+        uint64_t need = bytes;
+        if (gzip) need = (uint64_t)byte_skip > UINT64_MAX - need ? UINT64_MAX : need + (uint64_t)byte_skip;
+        rc = spsw__read_check_cap(need, left, src, "voxel data", err, errlen);
         if (rc < 0) {
             fclose(f);
             return rc;
@@ -561,7 +599,14 @@ static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts
             rc = SPSW_EIO;
             spsw__seterr(err, errlen, "%s: cannot open gzip stream", src);
         } else {
-            if (byte_skip) gzseek(z, byte_skip, SEEK_SET);
+            if (byte_skip && gzseek(z, (z_off_t)byte_skip, SEEK_SET) != (z_off_t)byte_skip) {
+                gzclose(z);
+                z = NULL;
+                rc = SPSW_ETRUNC;
+                spsw__seterr(err, errlen, "%s: gzip data ends within byte skip %lld", src, byte_skip);
+            }
+        }
+        if (z) {
             size_t done = 0;
             while (done < bytes) {
                 unsigned chunk = (bytes - done) > (1u << 30) ? (1u << 30) : (unsigned)(bytes - done);

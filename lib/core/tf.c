@@ -23,6 +23,9 @@ SPSW_API int spsw_tf_create(spsw_tf_t **out, int entries, double vmin, double vm
     *out = NULL;
     if (entries < 2 || entries > TF_MAX_ENTRIES) return SPSW_ERANGE;
     if (!(vmax > vmin) || !isfinite(vmin) || !isfinite(vmax)) return SPSW_EINVAL;
+    /* the width must be finite too (vmin = -1.7e308, vmax = 1.7e308
+     * overflows), and so must the lookup scale (entries - 1) / width */
+    if (!isfinite(vmax - vmin) || !isfinite((entries - 1) / (vmax - vmin))) return SPSW_ERANGE;
     spsw_tf_t *tf = spsw__calloc(alloc, 1, sizeof *tf);
     if (!tf) return SPSW_ENOMEM;
     tf->table = spsw__calloc(alloc, (size_t)entries * 4, sizeof(float));
@@ -70,17 +73,24 @@ SPSW_API int spsw_tf_set_points(spsw_tf_t *tf, const spsw_tf_point_t *p, int n)
             if (!(c[k] >= 0.0f && c[k] <= 1.0f)) return SPSW_ERANGE;
     }
     for (int e = 0; e < tf->entries; e++) {
+        /* finite: spsw_tf_create refuses ranges whose width overflows */
         double v = tf->vmin + (tf->vmax - tf->vmin) * e / (tf->entries - 1);
         const spsw_tf_point_t *a = &p[0], *b = &p[0];
         double t = 0.0;
-        if (v <= p[0].value) a = b = &p[0];
+        if (!(v > p[0].value)) a = b = &p[0]; /* (NaN cannot happen; it would land here) */
         else if (v >= p[n - 1].value) a = b = &p[n - 1];
         else {
-            int i = 1;
-            while (p[i].value < v) i++;
+            int i = 1; /* n >= 2 here, and p[n - 1].value > v ends the scan */
+            while (i < n - 1 && p[i].value < v) i++;
             a = &p[i - 1];
             b = &p[i];
-            t = b->value > a->value ? (v - a->value) / (b->value - a->value) : 1.0;
+            /* (v - a) / (b - a) in [0, 1]; with points at -1e308 and 1e308
+             * the differences overflow: take them at half scale */
+            double span = b->value - a->value;
+            if (isfinite(span)) t = span > 0 ? (v - a->value) / span : 1.0;
+            else t = (0.5 * v - 0.5 * a->value) / (0.5 * b->value - 0.5 * a->value);
+            if (!(t >= 0.0)) t = 0.0;
+            if (t > 1.0) t = 1.0;
         }
         float *o = tf->table + 4 * e;
         o[0] = (float)(a->r + t * (b->r - a->r));
@@ -174,7 +184,15 @@ SPSW_API int spsw_tf_read(spsw_tf_t **out, const char *path, double vmin, double
         if (!strcmp(kw, "range")) {
             if (sscanf(rest, "%lf %lf %1s", &lo, &hi, extra) != 2) goto bad;
         } else if (!strcmp(kw, "entries")) {
-            if (sscanf(rest, "%d %1s", &entries, extra) != 1) goto bad;
+            long en;
+            if (sscanf(rest, "%ld %1s", &en, extra) != 1) goto bad;
+            if (en < 2 || en > TF_MAX_ENTRIES) {
+                spsw__seterr(err, errlen, "%s:%d: entries %ld outside 2..%d", path, ln, en,
+                             TF_MAX_ENTRIES);
+                rc = SPSW_ERANGE;
+                break;
+            }
+            entries = (int)en;
         } else if (!strcmp(kw, "gradient")) {
             if (sscanf(rest, "%lf %lf %1s", &g0, &g1, extra) != 2) goto bad;
         } else if (!strcmp(kw, "point")) {
