@@ -298,9 +298,11 @@ void spsw__owned_pixels(int lo, int hi, int n, double s, double t, int limit, in
 {
     double a = ceil((double)lo * s + t);
     double b = hi >= n ? floor((double)(n - 1) * s + t) + 1.0 : ceil((double)hi * s + t);
-    if (a < 0) a = 0;
-    if (b > limit) b = limit;
-    if (b < a) b = a;
+    /* clamp to [0, limit] before the conversion (and NaN to 0) */
+    if (!(a > 0)) a = 0;
+    if (a > limit) a = limit;
+    if (!(b < limit)) b = limit;
+    if (!(b >= a)) b = a;
     *p0 = (int)a;
     *p1 = (int)b;
 }
@@ -340,6 +342,15 @@ SPSW_API int spsw_box_footprint(const spsw_factor_t *f, const spsw_box_t *box, s
     return SPSW_OK;
 }
 
+/* v clamped to [0, n] as an int; NaN gives nan_to. */
+static int clamp_px(double v, int n, int nan_to)
+{
+    if (v != v) return nan_to;
+    if (v <= 0) return 0;
+    if (v >= n) return n;
+    return (int)v;
+}
+
 SPSW_API int spsw_raycast_footprint(const spsw_factor_t *f, const spsw_box_t *box, spsw_rect_t *out)
 {
     if (!f || !box || !out) return SPSW_EINVAL;
@@ -375,10 +386,12 @@ SPSW_API int spsw_raycast_footprint(const spsw_factor_t *f, const spsw_box_t *bo
         x0 = 0; y0 = 0; x1 = c->width; y1 = c->height;
     } else {
         /* pixel p's ray passes through its centre p + 0.5 */
-        x0 = (int)fmax(0, floor(xmin - 1.0));
-        x1 = (int)fmin(c->width, ceil(xmax + 1.0));
-        y0 = (int)fmax(0, floor(ymin - 1.0));
-        y1 = (int)fmin(c->height, ceil(ymax + 1.0));
+        /* clamped to the screen before the conversion: a far-off or
+         * non-finite corner must not reach (int) */
+        x0 = clamp_px(floor(xmin - 1.0), c->width, 0);
+        x1 = clamp_px(ceil(xmax + 1.0), c->width, c->width);
+        y0 = clamp_px(floor(ymin - 1.0), c->height, 0);
+        y1 = clamp_px(ceil(ymax + 1.0), c->height, c->height);
     }
     if (x1 <= x0 || y1 <= y0) *out = (spsw_rect_t){0, 0, 0, 0};
     else *out = (spsw_rect_t){x0, y0, x1 - x0, y1 - y0};

@@ -7,6 +7,7 @@ SPSW_API int spsw_plane_alloc(spsw_plane_t *p, const spsw_rect_t *r, const spsw_
 {
     if (!p || !r || r->w < 0 || r->h < 0) return SPSW_EINVAL;
     memset(p, 0, sizeof *p);
+    if (!spsw__rect_valid(r->x, r->y, r->w, r->h)) return SPSW_ERANGE; /* x + w beyond INT32_MAX */
     p->x = r->x;
     p->y = r->y;
     p->w = r->w;
@@ -35,27 +36,34 @@ SPSW_API void spsw_plane_clear(spsw_plane_t *p)
 
 SPSW_API void spsw_rect_union(const spsw_rect_t *a, const spsw_rect_t *b, spsw_rect_t *out)
 {
-    int ea = !a || a->w <= 0 || a->h <= 0, eb = !b || b->w <= 0 || b->h <= 0;
+    if (!out) return;
+    /* Invalid rects (corner beyond INT32_MAX) count as empty; a union whose
+     * width or height does not fit an int is returned empty too: a plane
+     * that should contain the inputs then does not, and the callers'
+     * containment checks refuse them (SPSW_ERANGE), never wrap. */
+    int ea = !a || a->w <= 0 || a->h <= 0 || !spsw__rect_valid(a->x, a->y, a->w, a->h);
+    int eb = !b || b->w <= 0 || b->h <= 0 || !spsw__rect_valid(b->x, b->y, b->w, b->h);
     if (ea && eb) { *out = (spsw_rect_t){0, 0, 0, 0}; return; }
     if (ea) { *out = *b; return; }
     if (eb) { *out = *a; return; }
-    int x0 = a->x < b->x ? a->x : b->x, y0 = a->y < b->y ? a->y : b->y;
-    int x1 = a->x + a->w > b->x + b->w ? a->x + a->w : b->x + b->w;
-    int y1 = a->y + a->h > b->y + b->h ? a->y + a->h : b->y + b->h;
-    *out = (spsw_rect_t){x0, y0, x1 - x0, y1 - y0};
+    int64_t x0 = a->x < b->x ? a->x : b->x, y0 = a->y < b->y ? a->y : b->y;
+    int64_t ax1 = (int64_t)a->x + a->w, bx1 = (int64_t)b->x + b->w;
+    int64_t ay1 = (int64_t)a->y + a->h, by1 = (int64_t)b->y + b->h;
+    int64_t x1 = ax1 > bx1 ? ax1 : bx1, y1 = ay1 > by1 ? ay1 : by1;
+    if (x1 - x0 > INT32_MAX || y1 - y0 > INT32_MAX) { *out = (spsw_rect_t){0, 0, 0, 0}; return; }
+    *out = (spsw_rect_t){(int)x0, (int)y0, (int)(x1 - x0), (int)(y1 - y0)};
 }
 
 static int plane_ok(const spsw_plane_t *p)
 {
-    if (!p || p->w < 0 || p->h < 0) return 0;
+    if (!p || !spsw__rect_valid(p->x, p->y, p->w, p->h)) return 0;
     if (p->w == 0 || p->h == 0) return 1;
     return p->rgba != NULL && p->stride >= 4 * (size_t)p->w;
 }
 
 static int contains(const spsw_plane_t *d, const spsw_plane_t *s)
 {
-    if (s->w == 0 || s->h == 0) return 1;
-    return s->x >= d->x && s->y >= d->y && s->x + s->w <= d->x + d->w && s->y + s->h <= d->y + d->h;
+    return spsw__rect_contains(d->x, d->y, d->w, d->h, s->x, s->y, s->w, s->h);
 }
 
 SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front)
@@ -64,7 +72,9 @@ SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int sr
     if (!contains(dst, src)) return SPSW_ERANGE;
     for (int y = 0; y < src->h; y++) {
         const float *s = src->rgba + (size_t)y * src->stride;
-        float *d = dst->rgba + (size_t)(y + src->y - dst->y) * dst->stride + 4 * (size_t)(src->x - dst->x);
+        /* offsets in 64-bit: src->x - dst->x may exceed INT32_MAX */
+        float *d = dst->rgba + (size_t)((int64_t)y + src->y - dst->y) * dst->stride +
+                   4 * (size_t)((int64_t)src->x - dst->x);
         if (src_in_front) {
             for (int x = 0; x < src->w; x++, s += 4, d += 4) {
                 float t = 1.0f - s[3];

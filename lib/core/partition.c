@@ -10,6 +10,20 @@ static long long box_voxels(const spsw_box_t *b)
     return (long long)(b->hi[0] - b->lo[0]) * (b->hi[1] - b->lo[1]) * (b->hi[2] - b->lo[2]);
 }
 
+/* Voxels of a domain (each side >= 2): -1 when the product exceeds 2^62,
+ * which keeps box_voxels of any box inside it, and sums of those up to the
+ * total plus one more box, free of overflow. */
+#define MAX_DOMAIN_VOXELS (1LL << 62)
+static long long domain_voxels(const int domain[3])
+{
+    long long total = 1;
+    for (int d = 0; d < 3; d++) {
+        if (total > MAX_DOMAIN_VOXELS / domain[d]) return -1;
+        total *= domain[d];
+    }
+    return total;
+}
+
 typedef struct {
     spsw_partition_t *p;
     int next_node, next_box;
@@ -79,12 +93,10 @@ SPSW_API int spsw_partition_create(spsw_partition_t **out, const int domain[3], 
     if (!out) return SPSW_EINVAL;
     *out = NULL;
     if (!domain || n < 1) return SPSW_EINVAL;
-    long long total = 1;
-    for (int d = 0; d < 3; d++) {
+    for (int d = 0; d < 3; d++)
         if (domain[d] < 2) return SPSW_EINVAL;
-        total *= domain[d];
-    }
-    if (n > total || n > (1 << 24)) return SPSW_ERANGE;
+    long long total = domain_voxels(domain); /* (a product of ints overflowed here) */
+    if (total < 0 || n > total || n > (1 << 24)) return SPSW_ERANGE;
     spsw_partition_t *p;
     int rc = alloc_partition(&p, domain, n, alloc);
     if (rc < 0) return rc;
@@ -174,10 +186,14 @@ SPSW_API int spsw_partition_from_boxes(spsw_partition_t **out, const int domain[
     if (!out) return SPSW_EINVAL;
     *out = NULL;
     if (!domain || !boxes || n < 1 || n > 4096) return SPSW_EINVAL;
-    long long total = 1, sum = 0;
-    for (int d = 0; d < 3; d++) {
+    long long sum = 0;
+    for (int d = 0; d < 3; d++)
         if (domain[d] < 2) return SPSW_EINVAL;
-        total *= domain[d];
+    long long total = domain_voxels(domain);
+    if (total < 0) {
+        spsw__seterr(err, errlen, "domain %dx%dx%d has more than 2^62 voxels", domain[0], domain[1],
+                     domain[2]);
+        return SPSW_ERANGE;
     }
     for (int i = 0; i < n; i++) {
         const spsw_box_t *b = &boxes[i];
@@ -188,7 +204,8 @@ SPSW_API int spsw_partition_from_boxes(spsw_partition_t **out, const int domain[
                              domain[1], domain[2]);
                 return SPSW_EDECOMP;
             }
-        sum += box_voxels(b);
+        sum += box_voxels(b);          /* each <= total <= 2^62 */
+        if (sum > total) sum = total + 1; /* overlap, reported below; no overflow */
     }
     for (int i = 0; i < n; i++)
         for (int j = i + 1; j < n; j++) {
@@ -262,7 +279,7 @@ SPSW_API void spsw_box_ghost(const spsw_box_t *b, const int domain[3], spsw_box_
 {
     for (int d = 0; d < 3; d++) {
         g->lo[d] = b->lo[d] > 0 ? b->lo[d] - 1 : 0;
-        g->hi[d] = b->hi[d] + 2 < domain[d] ? b->hi[d] + 2 : domain[d]; /* voxel hi+1 inclusive */
+        g->hi[d] = (long long)b->hi[d] + 2 < domain[d] ? b->hi[d] + 2 : domain[d]; /* voxel hi+1 inclusive */
     }
 }
 

@@ -1193,13 +1193,12 @@ int spsw__check_render(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_
                                  f->domain[1], f->domain[2]);
             return SPSW_EINVAL;
         }
-    if (out->w < 0 || out->h < 0 ||
+    if (!spsw__rect_valid(out->x, out->y, out->w, out->h) ||
         (out->w > 0 && out->h > 0 && (!out->rgba || out->stride < 4 * (size_t)out->w))) {
         spsw__renderer_error(r, "output plane has no pixels or a bad stride");
         return SPSW_EINVAL;
     }
-    if (fp->w > 0 && (fp->x < out->x || fp->y < out->y || fp->x + fp->w > out->x + out->w ||
-                      fp->y + fp->h > out->y + out->h)) {
+    if (fp->w > 0 && !spsw__rect_contains(out->x, out->y, out->w, out->h, fp->x, fp->y, fp->w, fp->h)) {
         spsw__renderer_error(r, "output plane %dx%d+%d+%d does not contain the footprint %dx%d+%d+%d",
                              out->w, out->h, out->x, out->y, fp->w, fp->h, fp->x, fp->y);
         return SPSW_ERANGE;

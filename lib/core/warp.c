@@ -222,7 +222,8 @@ int spsw__warp(spsw_renderer_t *r, const spsw_factor_t *f, const spsw_plane_t *b
                uint8_t *rgba8, int width, int height, size_t stride)
 {
     if (!f || !base || !rgba8 || width < 1 || height < 1 || stride < 4 * (size_t)width) return SPSW_EINVAL;
-    if (base->w < 0 || base->h < 0 || (base->w > 0 && base->h > 0 && (!base->rgba || base->stride < 4 * (size_t)base->w)))
+    if (!spsw__rect_valid(base->x, base->y, base->w, base->h) ||
+        (base->w > 0 && base->h > 0 && (!base->rgba || base->stride < 4 * (size_t)base->w)))
         return SPSW_EINVAL;
     warp_job_t J;
     memset(&J, 0, sizeof J);
@@ -256,13 +257,19 @@ SPSW_API int spsw_plane_to_rgba8(const spsw_plane_t *s, const float bg[4], uint8
                                  int height, size_t stride)
 {
     if (!s || !rgba8 || width < 1 || height < 1 || stride < 4 * (size_t)width) return SPSW_EINVAL;
+    if (!spsw__rect_valid(s->x, s->y, s->w, s->h) ||
+        (s->w > 0 && s->h > 0 && (!s->rgba || s->stride < 4 * (size_t)s->w)))
+        return SPSW_EINVAL;
     const float b0 = bg ? bg[0] * bg[3] : 0, b1 = bg ? bg[1] * bg[3] : 0, b2 = bg ? bg[2] * bg[3] : 0,
                 b3 = bg ? bg[3] : 0;
     for (int py = 0; py < height; py++) {
         uint8_t *o = rgba8 + (size_t)py * stride;
         for (int px = 0; px < width; px++, o += 4) {
             float c[4];
-            texel(s, px - s->x, py - s->y, c);
+            /* px - s->x in 64-bit: s->x may be near INT32_MIN */
+            const int64_t tx = (int64_t)px - s->x, ty = (int64_t)py - s->y;
+            if (tx < 0 || ty < 0 || tx >= s->w || ty >= s->h) c[0] = c[1] = c[2] = c[3] = 0.0f;
+            else texel(s, (int)tx, (int)ty, c);
             const float t = 1.0f - c[3];
             o[0] = to8(c[0] + t * b0);
             o[1] = to8(c[1] + t * b1);

@@ -336,6 +336,251 @@ static void test_short_files_no_alloc(void **state)
     if (rc != SPSW_ETRUNC) fail_msg(".vti: rc %d", rc);
 }
 
+
+/* ---------------------------------------------------------------- geometry */
+#define IMAX INT32_MAX
+#define IMIN INT32_MIN
+
+static void test_plane_alloc_edges(void **state)
+{
+    (void)state;
+    spsw_plane_t p;
+    const spsw_rect_t bad[] = {{IMAX, 0, 1, 1}, {0, IMAX, 1, 1}, {IMAX - 1, 0, 2, 1},
+                               {0, IMAX - 2, 1, 3}, {1, 1, IMAX, 1}, {5, 0, IMAX, 1}};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        int rc = spsw_plane_alloc(&p, &bad[i], NULL);
+        if (rc != SPSW_ERANGE) fail_msg("rect %zu: rc %d", i, rc);
+        assert_null(p.rgba);
+    }
+    const spsw_rect_t neg = {0, 0, -1, 1};
+    assert_int_equal(spsw_plane_alloc(&p, &neg, NULL), SPSW_EINVAL);
+    /* the last representable pixel, the first one, empty rects anywhere */
+    const spsw_rect_t good[] = {{IMAX - 1, IMAX - 1, 1, 1}, {IMIN, IMIN, 1, 1}, {IMAX, IMAX, 0, 0},
+                                {IMAX, 0, 0, 5}, {IMIN, 0, 2, 2}};
+    for (size_t i = 0; i < sizeof good / sizeof good[0]; i++) {
+        assert_int_equal(spsw_plane_alloc(&p, &good[i], NULL), 0);
+        spsw_plane_free(&p, NULL);
+    }
+}
+
+static void test_rect_union_edges(void **state)
+{
+    (void)state;
+    spsw_rect_t u;
+    /* each valid, the union IMAX - IMIN wide: does not fit, returned empty */
+    spsw_rect_t a = {IMAX - 1, 0, 1, 1}, b = {IMIN, 0, 1, 1};
+    spsw_rect_union(&a, &b, &u);
+    assert_true(u.w == 0 && u.h == 0);
+    spsw_rect_t c = {0, IMIN, 1, 1}, d = {0, IMAX - 1, 1, 1};
+    spsw_rect_union(&c, &d, &u);
+    assert_true(u.w == 0 && u.h == 0);
+    /* an invalid rect (x + w wraps) counts as empty */
+    spsw_rect_t e = {IMAX, IMAX, 1, 1}, g = {0, 0, 2, 2};
+    spsw_rect_union(&e, &g, &u);
+    assert_true(u.x == 0 && u.y == 0 && u.w == 2 && u.h == 2);
+    spsw_rect_union(&g, &e, &u);
+    assert_true(u.x == 0 && u.y == 0 && u.w == 2 && u.h == 2);
+    spsw_rect_union(&e, &e, &u);
+    assert_true(u.w == 0 && u.h == 0);
+    /* near the edges, still exact */
+    spsw_rect_t h = {IMAX - 3, 0, 1, 1}, k = {IMAX - 1, 5, 1, 1};
+    spsw_rect_union(&h, &k, &u);
+    assert_true(u.x == IMAX - 3 && u.y == 0 && u.w == 3 && u.h == 6);
+    spsw_rect_t m = {IMIN, IMIN, 1, 1}, q = {IMIN + 2, IMIN + 3, 1, 1};
+    spsw_rect_union(&m, &q, &u);
+    assert_true(u.x == IMIN && u.y == IMIN && u.w == 3 && u.h == 4);
+    /* the widest union that fits */
+    spsw_rect_t r0 = {0, 0, 1, 1}, r1 = {IMAX - 1, 0, 1, 1};
+    spsw_rect_union(&r0, &r1, &u);
+    assert_true(u.x == 0 && u.w == IMAX);
+}
+
+static void fill(spsw_plane_t *p, float v)
+{
+    for (int y = 0; y < p->h; y++)
+        for (int x = 0; x < 4 * p->w; x++) p->rgba[(size_t)y * p->stride + x] = v;
+}
+
+/* The forged IMAGE of issue 14 defect 1 (x = y = INT32_MAX, w = h = 1)
+ * reaches spsw_plane_merge: refused, never a wild write. */
+static void test_merge_over_edges(void **state)
+{
+    (void)state;
+    spsw_plane_t dst;
+    const spsw_rect_t r = {0, 0, 4, 4};
+    assert_int_equal(spsw_plane_alloc(&dst, &r, NULL), 0);
+    float px[4] = {1, 1, 1, 1};
+    spsw_plane_t s = {IMAX, IMAX, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_merge(&dst, &s, 1), SPSW_EINVAL);
+    assert_int_equal(spsw_plane_merge(&s, &dst, 1), SPSW_EINVAL);
+    s = (spsw_plane_t){IMIN, 0, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_merge(&dst, &s, 1), SPSW_ERANGE);
+    s = (spsw_plane_t){IMAX - 1, 0, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_merge(&dst, &s, 0), SPSW_ERANGE);
+    s = (spsw_plane_t){3, 3, 1, IMAX, 4, px};
+    assert_int_equal(spsw_plane_merge(&dst, &s, 0), SPSW_EINVAL);
+    s = (spsw_plane_t){3, 3, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_merge(&dst, &s, 1), 0);
+    assert_true(dst.rgba[3 * dst.stride + 12] == 1.0f);
+    /* a destination at the far edge: src - dst offsets exceed INT32_MAX */
+    spsw_plane_t far;
+    const spsw_rect_t fr = {IMAX - 4, IMAX - 4, 4, 4};
+    assert_int_equal(spsw_plane_alloc(&far, &fr, NULL), 0);
+    s = (spsw_plane_t){IMIN, IMIN, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_merge(&far, &s, 1), SPSW_ERANGE);
+    s = (spsw_plane_t){IMAX - 1, IMAX - 1, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_merge(&far, &s, 1), 0);
+    assert_true(far.rgba[3 * far.stride + 12 + 3] == 1.0f);
+    /* composite_over with the same edges */
+    spsw_plane_t out;
+    assert_int_equal(spsw_plane_alloc(&out, &r, NULL), 0);
+    fill(&dst, 0.25f);
+    s = (spsw_plane_t){IMAX, 0, 1, 1, 4, px};
+    assert_int_equal(spsw_composite_over(&s, &dst, &out), SPSW_EINVAL);
+    assert_int_equal(spsw_composite_over(&dst, &s, &out), SPSW_EINVAL);
+    s = (spsw_plane_t){IMIN, 0, 1, 1, 4, px};
+    assert_int_equal(spsw_composite_over(&s, &dst, &out), SPSW_ERANGE);
+    spsw_plane_t bad_out = {IMAX, 0, 4, 4, 16, out.rgba};
+    assert_int_equal(spsw_composite_over(&dst, &dst, &bad_out), SPSW_EINVAL);
+    assert_int_equal(spsw_composite_over(&dst, &dst, &out), 0);
+    spsw_plane_free(&out, NULL);
+    spsw_plane_free(&far, NULL);
+    spsw_plane_free(&dst, NULL);
+}
+
+static void test_composite_tree_edges(void **state)
+{
+    (void)state;
+    const int dom[3] = {16, 16, 16};
+    spsw_partition_t *p = NULL;
+    assert_int_equal(spsw_partition_create(&p, dom, 2, NULL), 0);
+    spsw_camera_t c;
+    assert_int_equal(spsw_camera_orbit(&c, dom, NULL, 30, 20, 0, 0, 32, 32), 0);
+    spsw_factor_t f;
+    assert_int_equal(spsw_factor_compute(&f, &c, dom, NULL), 0);
+    float px[4] = {0.5f, 0.5f, 0.5f, 0.5f};
+    spsw_plane_t pl[2] = {{IMAX - 1, 0, 1, 1, 4, px}, {IMIN, 0, 1, 1, 4, px}};
+    spsw_plane_t out;
+    const spsw_rect_t r = {0, 0, 4, 4};
+    assert_int_equal(spsw_plane_alloc(&out, &r, NULL), 0);
+    /* the union of the two does not fit an int: refused */
+    assert_int_equal(spsw_composite_tree(p, &f, pl, &out, NULL), SPSW_ERANGE);
+    pl[0] = (spsw_plane_t){IMAX, 0, 1, 1, 4, px};
+    assert_int_equal(spsw_composite_tree(p, &f, pl, &out, NULL), SPSW_EINVAL);
+    pl[0] = (spsw_plane_t){0, 0, 1, 1, 4, px};
+    pl[1] = (spsw_plane_t){3, 3, 1, 1, 4, px};
+    assert_int_equal(spsw_composite_tree(p, &f, pl, &out, NULL), 0);
+    spsw_plane_free(&out, NULL);
+    spsw_partition_destroy(p);
+}
+
+static void test_footprint_edges(void **state)
+{
+    (void)state;
+    const int dom[3] = {16, 16, 16};
+    spsw_camera_t c;
+    spsw_factor_t f;
+    spsw_rect_t fp;
+    assert_int_equal(spsw_camera_orbit(&c, dom, NULL, 30, 20, 0, 0, 32, 32), 0);
+    assert_int_equal(spsw_factor_compute(&f, &c, dom, NULL), 0);
+    spsw_box_t b = {{0, 0, 0}, {IMAX, 16, 16}};
+    assert_int_equal(spsw_box_footprint(&f, &b, &fp), SPSW_EINVAL);
+    assert_int_equal(spsw_raycast_footprint(&f, &b, &fp), SPSW_EINVAL);
+    b = (spsw_box_t){{IMIN, 0, 0}, {16, 16, 16}};
+    assert_int_equal(spsw_box_footprint(&f, &b, &fp), SPSW_EINVAL);
+    b = (spsw_box_t){{0, 0, 0}, {16, 16, 16}};
+    assert_int_equal(spsw_box_footprint(&f, &b, &fp), 0);
+    assert_true(fp.x >= 0 && fp.y >= 0 && fp.x + fp.w <= f.width && fp.y + fp.h <= f.height);
+    /* a screen 1e-300 world units high: projected corners far beyond int */
+    c.ortho_height = 1e-300;
+    assert_int_equal(spsw_factor_compute(&f, &c, dom, NULL), 0);
+    assert_int_equal(spsw_raycast_footprint(&f, &b, &fp), 0);
+    assert_true(fp.x >= 0 && fp.y >= 0 && fp.x + fp.w <= 32 && fp.y + fp.h <= 32);
+    /* a huge ortho height: the box shrinks to a point */
+    c.ortho_height = 1e300;
+    assert_int_equal(spsw_factor_compute(&f, &c, dom, NULL), 0);
+    assert_int_equal(spsw_raycast_footprint(&f, &b, &fp), 0);
+    assert_true(fp.x >= 0 && fp.y >= 0 && fp.x + fp.w <= 32 && fp.y + fp.h <= 32);
+    /* ghost of a box ending at INT32_MAX (hi + 2 wrapped) */
+    const int big[3] = {IMAX, IMAX, IMAX};
+    spsw_box_t o = {{IMAX - 3, 0, 0}, {IMAX, 4, 4}}, g;
+    spsw_box_ghost(&o, big, &g);
+    assert_int_equal(g.lo[0], IMAX - 4);
+    assert_int_equal(g.hi[0], IMAX);
+    assert_int_equal(g.hi[1], 6);
+}
+
+static void test_partition_edges(void **state)
+{
+    (void)state;
+    spsw_partition_t *p = NULL;
+    char err[256];
+    /* (2^31 - 1)^3 voxels: the product overflowed a long long */
+    const int big[3] = {IMAX, IMAX, IMAX};
+    assert_int_equal(spsw_partition_create(&p, big, 2, NULL), SPSW_ERANGE);
+    assert_null(p);
+    spsw_box_t b[2] = {{{0, 0, 0}, {IMAX, IMAX, IMAX}}, {{0, 0, 0}, {IMAX, IMAX, IMAX}}};
+    assert_int_equal(spsw_partition_from_boxes(&p, big, b, 2, NULL, err, sizeof err), SPSW_ERANGE);
+    /* 2^62 voxels and overlapping boxes each that large: the sum must not wrap */
+    const int dom[3] = {1 << 21, 1 << 21, 1 << 20};
+    spsw_box_t w[4];
+    for (int i = 0; i < 4; i++) w[i] = (spsw_box_t){{0, 0, 0}, {1 << 21, 1 << 21, 1 << 20}};
+    int rc = spsw_partition_from_boxes(&p, dom, w, 4, NULL, err, sizeof err);
+    assert_int_equal(rc, SPSW_EDECOMP);
+    assert_non_null(strstr(err, "overlap"));
+}
+
+static void test_plane_to_rgba8_edges(void **state)
+{
+    (void)state;
+    uint8_t o[4 * 4 * 4];
+    float px[4] = {1, 1, 1, 1};
+    const float bg[4] = {0, 0, 0, 1};
+    spsw_plane_t s = {IMIN + 1, IMIN + 1, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_to_rgba8(&s, bg, o, 4, 4, 16), 0);
+    assert_int_equal(o[0], 0); /* nothing of the plane on screen */
+    assert_int_equal(o[3], 255);
+    s = (spsw_plane_t){IMAX, 0, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_to_rgba8(&s, bg, o, 4, 4, 16), SPSW_EINVAL);
+    s = (spsw_plane_t){2, 1, 1, 1, 4, px};
+    assert_int_equal(spsw_plane_to_rgba8(&s, bg, o, 4, 4, 16), 0);
+    assert_int_equal(o[16 + 8], 255);
+    const int dom[3] = {16, 16, 16};
+    spsw_camera_t c;
+    spsw_factor_t f;
+    assert_int_equal(spsw_camera_orbit(&c, dom, NULL, 30, 20, 0, 0, 4, 4), 0);
+    assert_int_equal(spsw_factor_compute(&f, &c, dom, NULL), 0);
+    s = (spsw_plane_t){IMAX, IMAX, 1, 1, 4, px};
+    assert_int_equal(spsw_warp_cpu(&f, &s, bg, o, 4, 4, 16), SPSW_EINVAL);
+    s = (spsw_plane_t){IMIN, IMIN, 1, 1, 4, px};
+    assert_int_equal(spsw_warp_cpu(&f, &s, bg, o, 4, 4, 16), 0);
+}
+
+static void test_render_box_plane_edges(void **state)
+{
+    (void)state;
+    spsw_volume_t *v = NULL;
+    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
+    spsw_tf_t *tf = tu_default_tf(v);
+    spsw_renderer_t *r = NULL;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    spsw_renderer_set_tf(r, tf);
+    const int dom[3] = {16, 16, 16};
+    spsw_camera_t c;
+    spsw_factor_t f;
+    assert_int_equal(spsw_camera_orbit(&c, dom, NULL, 30, 20, 0, 0, 32, 32), 0);
+    assert_int_equal(spsw_factor_compute(&f, &c, dom, NULL), 0);
+    spsw_box_t b = {{0, 0, 0}, {16, 16, 16}};
+    float px[4] = {0};
+    spsw_plane_t out = {IMAX, IMAX, 1, 1, 4, px};
+    assert_int_equal(spsw_render_box(r, v, &f, &b, &out), SPSW_EINVAL);
+    out = (spsw_plane_t){IMIN, IMIN, 1, 1, 4, px};
+    assert_int_equal(spsw_render_box(r, v, &f, &b, &out), SPSW_ERANGE);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
 /* ---------------------------------------------------------------- fixture */
 static int setup(void **state)
 {
@@ -363,6 +608,14 @@ int main(void)
         cmocka_unit_test(test_factor_nonfinite_base_plane),
         cmocka_unit_test(test_factor_sweep),
         cmocka_unit_test(test_short_files_no_alloc),
+        cmocka_unit_test(test_plane_alloc_edges),
+        cmocka_unit_test(test_rect_union_edges),
+        cmocka_unit_test(test_merge_over_edges),
+        cmocka_unit_test(test_composite_tree_edges),
+        cmocka_unit_test(test_footprint_edges),
+        cmocka_unit_test(test_partition_edges),
+        cmocka_unit_test(test_plane_to_rgba8_edges),
+        cmocka_unit_test(test_render_box_plane_edges),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
