@@ -304,6 +304,7 @@ static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_
         return SPSW_EFORMAT;
     }
     rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
+    if (rc == SPSW_OK) rc = spsw__read_check_max(bytes, o, path, err, errlen);
     if (rc < 0) {
         fclose(f);
         return rc;
@@ -349,6 +350,7 @@ static int read_raw(spsw_volume_t **out, const char *path, const spsw_read_opts_
         return SPSW_EIO;
     }
     rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
+    if (rc == SPSW_OK) rc = spsw__read_check_max(bytes, o, path, err, errlen);
     if (rc < 0) {
         fclose(f);
         return rc;
@@ -524,6 +526,13 @@ static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts
             snprintf(dpath, sizeof dpath, "%.*s%s", dl, path, datafile);
         }
         src = dpath;
+        /* only a regular file: a FIFO or a device named by the header could
+         * block the reader or feed it without end (no size to bound by) */
+        struct stat dst;
+        if (stat(dpath, &dst) == 0 && !S_ISREG(dst.st_mode)) {
+            spsw__seterr(err, errlen, "%s: data file %s is not a regular file", path, dpath);
+            return SPSW_EUNSUPPORTED;
+        }
         f = fopen(dpath, "rb");
         if (!f) {
             spsw__seterr(err, errlen, "%s: cannot open data file %s: %s", path, dpath, strerror(errno));
@@ -574,6 +583,7 @@ static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts
         uint64_t need = bytes;
         if (gzip) need = (uint64_t)byte_skip > UINT64_MAX - need ? UINT64_MAX : need + (uint64_t)byte_skip;
         rc = spsw__read_check_cap(need, left, src, "voxel data", err, errlen);
+        if (rc == SPSW_OK) rc = spsw__read_check_max(bytes, o, src, err, errlen);
         if (rc < 0) {
             fclose(f);
             return rc;

@@ -337,6 +337,49 @@ static void test_short_files_no_alloc(void **state)
 }
 
 
+
+/* Found while writing the reader fuzz targets: a NRRD "data file" naming a
+ * device or FIFO (no size to bound by: /dev/zero fed a 4 GiB read) is
+ * refused, and max_bytes caps the .den, NRRD and raw readers too. */
+static void test_nrrd_data_file_and_max_bytes(void **state)
+{
+    (void)state;
+    char err[256];
+    spsw_volume_t *v = NULL;
+    write_str(tpath("z.nrrd"), "NRRD0004\ntype: float\ndimension: 3\nsizes: 1024 1024 1024\n"
+                               "encoding: raw\ndata file: /dev/zero\n\n");
+    alarm(20);
+    assert_int_equal(spsw_volume_read(&v, tpath("z.nrrd"), NULL, err, sizeof err), SPSW_EUNSUPPORTED);
+    assert_non_null(strstr(err, "not a regular file"));
+    alarm(0);
+    spsw_read_opts_t o;
+    memset(&o, 0, sizeof o);
+    o.max_bytes = 7;
+    write_str(tpath("m.nrrd"), "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n12345678");
+    assert_int_equal(spsw_volume_read(&v, tpath("m.nrrd"), &o, err, sizeof err), SPSW_ERANGE);
+    assert_non_null(strstr(err, "max_bytes"));
+    o.max_bytes = 8;
+    assert_int_equal(spsw_volume_read(&v, tpath("m.nrrd"), &o, err, sizeof err), 0);
+    spsw_volume_destroy(v);
+    unsigned char den[62 + 8];
+    memset(den, 0, sizeof den);
+    den[0] = 1;
+    for (int i = 0; i < 3; i++) den[2 + 2 * (24 + i)] = 2;
+    den[58] = 8;
+    write_file(tpath("m.den"), den, sizeof den);
+    o.max_bytes = 7;
+    assert_int_equal(spsw_volume_read(&v, tpath("m.den"), &o, err, sizeof err), SPSW_ERANGE);
+    o.max_bytes = 0;
+    assert_int_equal(spsw_volume_read(&v, tpath("m.den"), &o, err, sizeof err), 0);
+    spsw_volume_destroy(v);
+    o.dims[0] = o.dims[1] = o.dims[2] = 2;
+    o.dtype = SPSW_U8;
+    o.max_bytes = 4;
+    write_file(tpath("m.bin"), den, sizeof den);
+    assert_int_equal(spsw_volume_read(&v, tpath("m.bin"), &o, err, sizeof err), SPSW_ERANGE);
+    assert_null(v);
+}
+
 /* ---------------------------------------------------------------- geometry */
 #define IMAX INT32_MAX
 #define IMIN INT32_MIN
@@ -608,6 +651,7 @@ int main(void)
         cmocka_unit_test(test_factor_nonfinite_base_plane),
         cmocka_unit_test(test_factor_sweep),
         cmocka_unit_test(test_short_files_no_alloc),
+        cmocka_unit_test(test_nrrd_data_file_and_max_bytes),
         cmocka_unit_test(test_plane_alloc_edges),
         cmocka_unit_test(test_rect_union_edges),
         cmocka_unit_test(test_merge_over_edges),

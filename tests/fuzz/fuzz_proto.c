@@ -1,0 +1,256 @@
+/* libFuzzer targets of the wire codec (lib/net/proto.c), one per decoder,
+ * chosen at compile time with -DFUZZ_MSG=<name>:
+ *   msg       a whole message: spsw__hdr_parse, then the decoder its type
+ *             names (the way net.c dispatches)
+ *   register assign block tf frame image done error
+ *             the payload of one message type
+ * Oracle: a payload a decoder accepts re-encodes (spsw__enc_*) to a
+ * message whose header parses and whose payload decodes to the same
+ * fields and is byte-identical to the input (the codec is canonical).
+ * IMAGE also goes through spsw_plane_merge into a fixed plane (the core's
+ * own rect checks must refuse what does not fit, never write outside). */
+#include "fuzz.h"
+
+#include "proto.h"
+#include "spsw_net.h"
+
+#define MSG_register 1
+#define MSG_assign 2
+#define MSG_block 3
+#define MSG_tf 5
+#define MSG_frame 6
+#define MSG_image 7
+#define MSG_done 9
+#define MSG_error 10
+#define MSG_msg 100
+#define CAT_(a, b) a##b
+#define CAT(a, b) CAT_(a, b)
+#define WHICH CAT(MSG_, FUZZ_MSG)
+
+static spsw_net_limits_t lim = {(size_t)256 << 20, (size_t)2 << 30, (size_t)1 << 20, 16384, 1024, 65536, 16};
+
+/* w holds one whole message: parse its header, return its payload. */
+static const uint8_t *reparse(const spsw__wbuf_t *w, int type, size_t *n)
+{
+    spsw__hdr_t h;
+    FUZZ_CHECK(w->err == 0);
+    FUZZ_CHECK(spsw__hdr_parse(w->p, w->len, lim.max_msg_bytes, &h) == SPSW__OK);
+    FUZZ_CHECK(h.type == type);
+    *n = w->len - SPSW__HDR_SIZE;
+    return w->p + SPSW__HDR_SIZE;
+}
+
+static void same_bytes(const uint8_t *a, size_t na, const uint8_t *b, size_t nb)
+{
+    FUZZ_CHECK(na == nb);
+    FUZZ_CHECK(na == 0 || memcmp(a, b, na) == 0);
+}
+
+static void rt_register(const uint8_t *d, size_t n)
+{
+    spsw__msg_register_t m, m2;
+    if (spsw__dec_register(d, n, &m) != SPSW__OK) return;
+    FUZZ_CHECK(m.endpoint[0] != 0 && strlen(m.host) < sizeof m.host);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_register(&w, &m);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_REGISTER, &n2);
+    FUZZ_CHECK(spsw__dec_register(p2, n2, &m2) == SPSW__OK);
+    FUZZ_CHECK(memcmp(&m, &m2, sizeof m) == 0);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
+static void rt_assign(const uint8_t *d, size_t n)
+{
+    spsw__msg_assign_t m, m2;
+    if (spsw__dec_assign(d, n, &lim, &m) != SPSW__OK) return;
+    FUZZ_CHECK(m.nnodes >= 1 && m.index >= 0 && m.index < m.nnodes && m.nmerge <= SPSW__MAX_MERGES);
+    for (int i = 0; i < 3; i++) {
+        FUZZ_CHECK(m.ghost.lo[i] >= 0 && m.ghost.hi[i] <= m.domain[i] && m.ghost.lo[i] < m.ghost.hi[i]);
+        FUZZ_CHECK(isfinite(m.spacing[i]) && m.spacing[i] > 0);
+    }
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_assign(&w, &m);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_ASSIGN, &n2);
+    FUZZ_CHECK(spsw__dec_assign(p2, n2, &lim, &m2) == SPSW__OK);
+    FUZZ_CHECK(memcmp(&m, &m2, sizeof m) == 0);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
+static void rt_block(const uint8_t *d, size_t n)
+{
+    uint64_t off, total;
+    const uint8_t *data;
+    size_t len;
+    if (spsw__dec_block(d, n, &off, &total, &data, &len) != SPSW__OK) return;
+    FUZZ_CHECK(len > 0 && off <= total && len <= total - off);
+    FUZZ_CHECK(data >= d && data + len == d + n);
+}
+
+static void rt_tf(const uint8_t *d, size_t n)
+{
+    spsw__msg_tf_t m, m2;
+    if (spsw__dec_tf(d, n, &lim, &m) != SPSW__OK) return;
+    FUZZ_CHECK(m.entries >= 2 && m.entries <= lim.max_tf_entries && m.vmax > m.vmin);
+    float *tab = malloc((size_t)m.entries * 16);
+    FUZZ_CHECK(tab != NULL);
+    spsw__floats_from_le(tab, m.table_le, (size_t)m.entries * 4);
+    /* what a node does with it: the core must accept it or refuse it cleanly,
+     * and an accepted one is finite */
+    spsw_tf_t *tf = NULL;
+    int rc = spsw_tf_create(&tf, m.entries, m.vmin, m.vmax, NULL);
+    if (rc == 0) {
+        FUZZ_CHECK(spsw_tf_set_table(tf, tab, m.entries) == 0);
+        if (m.g_lo != 0 || m.g_hi != 0) (void)spsw_tf_set_gradient_ramp(tf, m.g_lo, m.g_hi);
+        spsw_tf_info_t in;
+        FUZZ_CHECK(spsw_tf_get_info(tf, &in) == 0);
+        FUZZ_CHECK(isfinite(in.vmax - in.vmin));
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, NULL);
+        in.g_lo = m.g_lo;
+        in.g_hi = m.g_hi;
+        spsw__enc_tf(&w, m.serial, &in);
+        size_t n2;
+        const uint8_t *p2 = reparse(&w, SPSW__MSG_TF, &n2);
+        FUZZ_CHECK(spsw__dec_tf(p2, n2, &lim, &m2) == SPSW__OK);
+        FUZZ_CHECK(m2.serial == m.serial && m2.entries == m.entries && m2.vmin == m.vmin &&
+                   m2.vmax == m.vmax && m2.g_lo == m.g_lo && m2.g_hi == m.g_hi);
+        same_bytes(d, n, p2, n2);
+        spsw__wbuf_free(&w);
+        spsw_tf_destroy(tf);
+    } else {
+        FUZZ_CHECK(rc == SPSW_ERANGE || rc == SPSW_EINVAL);
+    }
+    free(tab);
+}
+
+static void rt_frame(const uint8_t *d, size_t n)
+{
+    spsw__msg_frame_t m, m2;
+    if (spsw__dec_frame(d, n, &lim, &m) != SPSW__OK) return;
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_frame(&w, 7, &m);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_FRAME, &n2);
+    FUZZ_CHECK(spsw__dec_frame(p2, n2, &lim, &m2) == SPSW__OK);
+    FUZZ_CHECK(memcmp(&m.cam, &m2.cam, sizeof m.cam) == 0);
+    FUZZ_CHECK(memcmp(&m.shading, &m2.shading, sizeof m.shading) == 0);
+    FUZZ_CHECK(m.kdnodes == m2.kdnodes && m.ert == m2.ert && m.tf_serial == m2.tf_serial);
+    same_bytes(m.front, (size_t)m.kdnodes, m2.front, (size_t)m2.kdnodes);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
+static void rt_image(const uint8_t *d, size_t n)
+{
+    spsw__msg_image_t m, m2;
+    if (spsw__dec_image(d, n, &lim, &m) != SPSW__OK) return;
+    spsw_plane_t src;
+    memset(&src, 0, sizeof src);
+    src.x = m.rect.x;
+    src.y = m.rect.y;
+    src.w = m.rect.w;
+    src.h = m.rect.h;
+    src.stride = 4 * (size_t)m.rect.w;
+    size_t np = (size_t)m.rect.w * (size_t)m.rect.h * 4;
+    src.rgba = malloc(np ? np * sizeof(float) : 1);
+    FUZZ_CHECK(src.rgba != NULL);
+    if (np) spsw__floats_from_le(src.rgba, m.pixels_le, np);
+    /* round trip */
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_image(&w, 3, 1, m.kdnode, &src);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_IMAGE, &n2);
+    FUZZ_CHECK(spsw__dec_image(p2, n2, &lim, &m2) == SPSW__OK);
+    FUZZ_CHECK(m2.kdnode == m.kdnode && memcmp(&m2.rect, &m.rect, sizeof m.rect) == 0);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+    /* into a 64 x 64 plane at (-8, 16): merge succeeds exactly when the
+     * rect fits (64-bit arithmetic here), else it is refused */
+    spsw_plane_t dst;
+    const spsw_rect_t dr = {-8, 16, 64, 64};
+    FUZZ_CHECK(spsw_plane_alloc(&dst, &dr, NULL) == 0);
+    int fits = m.rect.w == 0 ||
+               ((int64_t)m.rect.x >= dr.x && (int64_t)m.rect.y >= dr.y &&
+                (int64_t)m.rect.x + m.rect.w <= (int64_t)dr.x + dr.w &&
+                (int64_t)m.rect.y + m.rect.h <= (int64_t)dr.y + dr.h);
+    int rc = spsw_plane_merge(&dst, &src, m.kdnode & 1);
+    if (fits) FUZZ_CHECK(rc == 0);
+    else FUZZ_CHECK(rc == SPSW_ERANGE || rc == SPSW_EINVAL);
+    spsw_plane_free(&dst, NULL);
+    free(src.rgba);
+}
+
+static void rt_done(const uint8_t *d, size_t n)
+{
+    double a, b, a2, b2;
+    if (spsw__dec_done(d, n, &a, &b) != SPSW__OK) return;
+    FUZZ_CHECK(isfinite(a) && isfinite(b));
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_done(&w, 1, 0, a, b);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_DONE, &n2);
+    FUZZ_CHECK(spsw__dec_done(p2, n2, &a2, &b2) == SPSW__OK);
+    FUZZ_CHECK(memcmp(&a, &a2, sizeof a) == 0 && memcmp(&b, &b2, sizeof b) == 0);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
+static void rt_error(const uint8_t *d, size_t n)
+{
+    int32_t code, code2;
+    char msg[SPSW__STR_MAX + 1], msg2[SPSW__STR_MAX + 1];
+    if (spsw__dec_error(d, n, &code, msg, sizeof msg) != SPSW__OK) return;
+    FUZZ_CHECK(code < 0 && strlen(msg) <= SPSW__STR_MAX);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_error(&w, 1, 0, code, msg);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_ERROR, &n2);
+    FUZZ_CHECK(spsw__dec_error(p2, n2, &code2, msg2, sizeof msg2) == SPSW__OK);
+    FUZZ_CHECK(code == code2 && strcmp(msg, msg2) == 0);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
+static void dispatch(int type, const uint8_t *d, size_t n)
+{
+    switch (type) {
+    case SPSW__MSG_REGISTER: rt_register(d, n); break;
+    case SPSW__MSG_ASSIGN: rt_assign(d, n); break;
+    case SPSW__MSG_BLOCK: rt_block(d, n); break;
+    case SPSW__MSG_TF: rt_tf(d, n); break;
+    case SPSW__MSG_FRAME: rt_frame(d, n); break;
+    case SPSW__MSG_IMAGE: rt_image(d, n); break;
+    case SPSW__MSG_DONE: rt_done(d, n); break;
+    case SPSW__MSG_ERROR: rt_error(d, n); break;
+    default: (void)spsw__dec_empty(d, n); break;
+    }
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+#if WHICH == MSG_msg
+    spsw__hdr_t h;
+    /* a small bound too, so that OVERSIZE is reachable */
+    size_t max = size > 0 && (data[0] & 1) ? 4096 : lim.max_msg_bytes;
+    int r = spsw__hdr_parse(data, size, max, &h);
+    if (r != SPSW__OK) return 0;
+    FUZZ_CHECK(h.length == size - SPSW__HDR_SIZE && h.type >= 1 && h.type <= SPSW__MSG_TYPE_MAX);
+    uint8_t hb[SPSW__HDR_SIZE];
+    spsw__hdr_write(hb, &h);
+    FUZZ_CHECK(memcmp(hb, data, SPSW__HDR_SIZE) == 0);
+    dispatch(h.type, data + SPSW__HDR_SIZE, size - SPSW__HDR_SIZE);
+#else
+    dispatch(WHICH, data, size);
+#endif
+    return 0;
+}

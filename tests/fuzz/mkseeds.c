@@ -1,0 +1,239 @@
+/* Writes the seed corpus of the codec targets (tests/fuzz/corpus/proto_*,
+ * insitu_step, factor) and their reproducers (tests/fuzz/repro/) with the
+ * real encoders:  make fuzz-seeds.
+ * Usage: mkseeds CORPUS_DIR REPRO_DIR. */
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "proto.h"
+#include "spsw.h"
+
+static const char *outdir;
+
+static void put_file(const char *target, const char *name, const void *p, size_t n)
+{
+    char path[1024];
+    if (mkdir(outdir, 0755) != 0 && errno != EEXIST) exit(1);
+    snprintf(path, sizeof path, "%s/%s", outdir, target);
+    if (mkdir(path, 0755) != 0 && errno != EEXIST) exit(1);
+    snprintf(path, sizeof path, "%s/%s/%s", outdir, target, name);
+    FILE *f = fopen(path, "wb");
+    if (!f || fwrite(p, 1, n, f) != n) exit(1);
+    fclose(f);
+}
+
+/* w holds one message: the payload to proto_<t>, the whole to proto_msg */
+static void emit(const char *t, const char *name, spsw__wbuf_t *w)
+{
+    char tn[64], mn[128];
+    if (w->err) exit(1);
+    snprintf(tn, sizeof tn, "proto_%s", t);
+    put_file(tn, name, w->p + SPSW__HDR_SIZE, w->len - SPSW__HDR_SIZE);
+    snprintf(mn, sizeof mn, "%s-%s", t, name);
+    put_file("proto_msg", mn, w->p, w->len);
+    w->len = 0;
+}
+
+static void frame_of(spsw__msg_frame_t *m, const spsw_camera_t *c, int kd, uint8_t *front)
+{
+    memset(m, 0, sizeof *m);
+    m->tf_serial = 1;
+    m->cam = *c;
+    m->ert = 0.95f;
+    spsw_shading_default(&m->shading);
+    m->kdnodes = kd;
+    for (int i = 0; i < kd; i++) front[i] = (uint8_t)(i & 1);
+    m->front = front;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc != 3) return 2;
+    outdir = argv[1];
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+
+    spsw__msg_register_t rg;
+    memset(&rg, 0, sizeof rg);
+    rg.pid = 1234;
+    strcpy(rg.host, "node-a");
+    strcpy(rg.endpoint, "tcp://127.0.0.1:5601");
+    spsw__enc_register(&w, &rg);
+    emit("register", "file", &w);
+    rg.flags = SPSW__REG_INSITU;
+    rg.owned = (spsw_box_t){{0, 0, 0}, {32, 64, 64}};
+    rg.array = (spsw_box_t){{0, 0, 0}, {33, 64, 64}};
+    for (int i = 0; i < 3; i++) { rg.domain[i] = 64; rg.spacing[i] = 1.0; }
+    rg.dtype = SPSW_F32;
+    spsw__enc_register(&w, &rg);
+    emit("register", "insitu", &w);
+
+    spsw__msg_assign_t as;
+    memset(&as, 0, sizeof as);
+    as.index = 1;
+    as.nnodes = 2;
+    for (int i = 0; i < 3; i++) { as.domain[i] = 16; as.spacing[i] = 1.0; }
+    as.owned = (spsw_box_t){{8, 0, 0}, {16, 16, 16}};
+    as.ghost = (spsw_box_t){{7, 0, 0}, {16, 16, 16}};
+    as.dtype = SPSW_U8;
+    as.block_bytes = 9 * 16 * 16;
+    as.kdnodes = 3;
+    as.leaf = 2;
+    as.target = 0;
+    as.target_kdnode = 2;
+    strcpy(as.target_endpoint, "tcp://127.0.0.1:5602");
+    spsw__enc_assign(&w, &as);
+    emit("assign", "leaf", &w);
+    as.index = 0;
+    as.owned = (spsw_box_t){{0, 0, 0}, {8, 16, 16}};
+    as.ghost = (spsw_box_t){{0, 0, 0}, {10, 16, 16}};
+    as.block_bytes = 10 * 16 * 16;
+    as.leaf = 1;
+    as.target = -1;
+    as.target_kdnode = 0;
+    as.target_endpoint[0] = 0;
+    as.nmerge = 1;
+    as.merge[0] = (spsw__merge_t){0, 2, 1};
+    spsw__enc_assign(&w, &as);
+    emit("assign", "root", &w);
+    as.dtype = 0;
+    as.block_bytes = 0;
+    spsw__enc_assign(&w, &as);
+    emit("assign", "insitu", &w);
+
+    uint8_t blk[16 + 40];
+    memset(blk, 0, sizeof blk);
+    blk[8] = 40; /* offset 0, total 40 */
+    for (int i = 0; i < 40; i++) blk[16 + i] = (uint8_t)i;
+    spsw__msg_begin(&w, SPSW__MSG_BLOCK, 0, SPSW__SENDER_SERVER);
+    spsw__put_bytes(&w, blk, sizeof blk);
+    spsw__msg_finish(&w);
+    emit("block", "whole", &w);
+
+    spsw_tf_t *tf = NULL;
+    spsw_tf_info_t ti;
+    if (spsw_tf_create(&tf, 4, 0, 255, NULL) != 0) return 1;
+    spsw_tf_point_t pt[2] = {{0, 0, 0, 0, 0}, {255, 1, 0.5f, 0.25f, 1}};
+    spsw_tf_set_points(tf, pt, 2);
+    spsw_tf_get_info(tf, &ti);
+    spsw__enc_tf(&w, 1, &ti);
+    emit("tf", "ramp4", &w);
+    ti.g_lo = 1;
+    ti.g_hi = 10;
+    spsw__enc_tf(&w, 2, &ti);
+    emit("tf", "gradient", &w);
+    spsw_tf_destroy(tf);
+
+    const int dom[3] = {64, 64, 40};
+    spsw_camera_t c;
+    uint8_t front[7];
+    spsw__msg_frame_t fm;
+    const double views[][3] = {{30, 20, 0}, {0, 0, 0}, {90, 45, 0}, {200, -30, 0}, {45, 89, 0}};
+    for (int v = 0; v < 5; v++) {
+        for (int persp = 0; persp < 2; persp++) {
+            spsw_camera_orbit(&c, dom, NULL, views[v][0], views[v][1], views[v][2], persp ? 30 : 0, 48, 32);
+            frame_of(&fm, &c, v & 1 ? 7 : 3, front);
+            spsw__enc_frame(&w, 1, &fm);
+            char name[64];
+            snprintf(name, sizeof name, "view%d-%s", v, persp ? "persp" : "par");
+            /* factor: 7 bytes of domain and spacing choice, then the payload */
+            uint8_t pre[7] = {62, 0, 62, 0, 38, 0, (uint8_t)(v << 6)};
+            size_t n = 7 + w.len - SPSW__HDR_SIZE;
+            uint8_t *buf = malloc(n);
+            memcpy(buf, pre, 7);
+            memcpy(buf + 7, w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE);
+            put_file("factor", name, buf, n);
+            free(buf);
+            if (v < 2) emit("frame", name, &w);
+            w.len = 0;
+        }
+    }
+
+    float px[2 * 3 * 4];
+    for (int i = 0; i < 24; i++) px[i] = (float)(i % 4) / 4.0f;
+    spsw_plane_t pl = {-8, 16, 2, 3, 8, px};
+    spsw__enc_image(&w, 1, 1, 2, &pl);
+    emit("image", "2x3", &w);
+    pl = (spsw_plane_t){40, 70, 0, 0, 0, NULL};
+    spsw__enc_image(&w, 1, 1, 0, &pl);
+    emit("image", "empty", &w);
+
+    spsw__enc_done(&w, 1, 0, 12.5, 3.25);
+    emit("done", "times", &w);
+    spsw__enc_error(&w, 1, 0, SPSW_ERANGE, "volume array lacks the box's ghost range");
+    emit("error", "range", &w);
+    spsw__enc_simple(&w, SPSW__MSG_READY, 0, 0);
+    put_file("proto_msg", "ready", w.p, w.len);
+    w.len = 0;
+    spsw__enc_simple(&w, SPSW__MSG_STOP, 0, SPSW__SENDER_SERVER);
+    put_file("proto_msg", "stop", w.p, w.len);
+    w.len = 0;
+
+    /* in situ: a tag byte (0 AT_STEP, 1 STEP) then the payload */
+    uint8_t at[9] = {0, 100, 0, 0, 0, 0, 0, 0, 0};
+    put_file("insitu_step", "at_step", at, sizeof at);
+    spsw__msg_begin(&w, SPSW__MSG_STEP, 1, 0);
+    spsw__put_u64(&w, 100);
+    spsw__put_u32(&w, 10);
+    spsw__put_u32(&w, 3);
+    spsw__put_f64(&w, 1234.5);
+    spsw__put_f64(&w, 0.0);
+    spsw__put_f64(&w, 0.45);
+    spsw__msg_finish(&w);
+    uint8_t st[41];
+    st[0] = 1;
+    memcpy(st + 1, w.p + SPSW__HDR_SIZE, 40);
+    put_file("insitu_step", "step_range", st, sizeof st);
+    st[1 + 12] = 8; /* flags: END */
+    put_file("insitu_step", "step_end", st, sizeof st);
+
+    w.len = 0;
+    /* ---- reproducers (issue 14) */
+    outdir = argv[2];
+    /* defect 6: a FRAME with finite fields whose factorisation gave a base
+     * plane of height INT_MIN (domain 128 x 128 x 84, spacing 1) */
+    memset(&c, 0, sizeof c);
+    const double bad[16] = {1, 0, 0, 0, 0, 1.7e308, -1e-05, 0, -1e300, 0, 1, 1e300, 0, 0, 0, 1};
+    memcpy(c.view, bad, sizeof bad);
+    c.projection = SPSW_PERSPECTIVE;
+    c.fov_deg = 30;
+    c.ortho_height = 200;
+    c.width = c.height = 64;
+    frame_of(&fm, &c, 3, front);
+    spsw__enc_frame(&w, 1, &fm);
+    {
+        uint8_t pre[7] = {126, 0, 126, 0, 82, 0, 0};
+        size_t n = 7 + w.len - SPSW__HDR_SIZE;
+        uint8_t *buf = malloc(n);
+        memcpy(buf, pre, 7);
+        memcpy(buf + 7, w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE);
+        put_file("factor", "int-min-base-plane", buf, n);
+        free(buf);
+    }
+    w.len = 0;
+    /* defect 1 at the core: IMAGE at x = y = INT32_MAX, 1 x 1 (x + w wraps) */
+    float one[4] = {1, 1, 1, 1};
+    pl = (spsw_plane_t){INT32_MAX, INT32_MAX, 1, 1, 4, one};
+    spsw__enc_image(&w, 1, 1, 1, &pl);
+    put_file("proto_image", "rect-int32-max", w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE);
+    put_file("proto_msg", "image-rect-int32-max", w.p, w.len);
+    w.len = 0;
+    pl = (spsw_plane_t){INT32_MIN, 0, 1, 1, 4, one};
+    spsw__enc_image(&w, 1, 1, 1, &pl);
+    put_file("proto_image", "rect-int32-min", w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE);
+    w.len = 0;
+    /* defect 4 through the wire: a TF range of width inf */
+    if (spsw_tf_create(&tf, 4, 0, 1, NULL) != 0) return 1;
+    spsw_tf_get_info(tf, &ti);
+    ti.vmin = -1.7e308;
+    ti.vmax = 1.7e308;
+    spsw__enc_tf(&w, 3, &ti);
+    put_file("proto_tf", "range-overflow", w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE);
+    w.len = 0;
+    spsw_tf_destroy(tf);
+    spsw__wbuf_free(&w);
+    return 0;
+}
