@@ -158,7 +158,8 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
     if (!sane_size(cam->width, cam->height)) return SPSW_EINVAL;
     if (cam->projection != SPSW_PARALLEL && cam->projection != SPSW_PERSPECTIVE) return SPSW_EINVAL;
     if (cam->projection == SPSW_PERSPECTIVE && !(cam->fov_deg > 0 && cam->fov_deg < 170)) return SPSW_EINVAL;
-    if (cam->projection == SPSW_PARALLEL && !(cam->ortho_height > 0)) return SPSW_EINVAL;
+    if (cam->projection == SPSW_PARALLEL && !(cam->ortho_height > 0 && isfinite(cam->ortho_height)))
+        return SPSW_EINVAL; /* inf gave a zero (singular) warp */
     for (int i = 0; i < 16; i++)
         if (!isfinite(cam->view[i])) return SPSW_EINVAL;
     memset(f, 0, sizeof *f);

@@ -197,6 +197,10 @@ static void test_factor_nonfinite_base_plane(void **state)
     rc = spsw_factor_compute(&f, &c, dom, NULL);
     if (rc == 0) assert_factor_sane(&f);
     else assert_true(rc == SPSW_ERANGE || rc == SPSW_EINVAL);
+    /* an infinite screen height gave a singular (all-zero) warp */
+    assert_int_equal(spsw_camera_orbit(&c, dom, NULL, 30, 20, 0, 0, 64, 64), 0);
+    c.ortho_height = INFINITY;
+    assert_int_equal(spsw_factor_compute(&f, &c, dom, NULL), SPSW_EINVAL);
     /* tiny spacing: the eye in voxel space overflows */
     double sp[3] = {1e-300, 1e-300, 1e-300};
     assert_int_equal(spsw_camera_orbit(&c, dom, NULL, 30, 20, 0, 30, 64, 64), 0);
