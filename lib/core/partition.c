@@ -204,8 +204,10 @@ SPSW_API int spsw_partition_from_boxes(spsw_partition_t **out, const int domain[
                              domain[1], domain[2]);
                 return SPSW_EDECOMP;
             }
-        sum += box_voxels(b);          /* each <= total <= 2^62 */
-        if (sum > total) sum = total + 1; /* overlap, reported below; no overflow */
+        /* each box <= total <= 2^62; past the total (an overlap, reported
+         * below) the sum stays at total + 1 instead of overflowing */
+        long long bv = box_voxels(b);
+        sum = bv > total - sum ? total + 1 : sum + bv;
     }
     for (int i = 0; i < n; i++)
         for (int j = i + 1; j < n; j++) {
