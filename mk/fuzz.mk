@@ -54,7 +54,7 @@ fuzz-replay: $(FUZZ_REPLAY)
 	@for t in $(FUZZ_REPLAY); do $$t || exit 1; done
 
 # ------------------------------------------------------------ libFuzzer (clang)
-FUZZ_CORE_SRC := $(wildcard lib/core/*.c)
+FUZZ_CORE_SRC := $(wildcard lib/core/*.c lib/common/*.c)
 FUZZ_CORE_OBJ := $(FUZZ_CORE_SRC:%.c=$(FUZZ_DIR)/obj/%.o)
 FUZZ_LIB      := $(FUZZ_DIR)/libspsw-fuzz.a
 FUZZ_ZLIB_DEF := $(if $(filter 1,$(HAVE_ZLIB)),-DSPSW_HAVE_ZLIB)

@@ -19,23 +19,6 @@ void spsw__alloc_copy(spsw_allocator_t *dst, const spsw_allocator_t *src);
 /* Overflow-checked size arithmetic: 0 on success, -1 on overflow. */
 int spsw__mul_size(size_t a, size_t b, size_t *out);
 
-/* Rect geometry in 64-bit (issue 14): a rect is valid when w, h >= 0 and
- * its far corner x + w, y + h is representable as an int (so x = INT32_MAX,
- * w = 1 is refused instead of wrapping).  Empty rects (w or h 0) are valid
- * wherever they sit. */
-static inline int spsw__rect_valid(int x, int y, int w, int h)
-{
-    return w >= 0 && h >= 0 && (int64_t)x + w <= INT32_MAX && (int64_t)y + h <= INT32_MAX;
-}
-/* Does the rect (ox, oy, ow, oh) contain (x, y, w, h)?  Both valid; an empty
- * inner rect is contained anywhere. */
-static inline int spsw__rect_contains(int ox, int oy, int ow, int oh, int x, int y, int w, int h)
-{
-    if (w == 0 || h == 0) return 1;
-    return (int64_t)x >= ox && (int64_t)y >= oy && (int64_t)x + w <= (int64_t)ox + ow &&
-           (int64_t)y + h <= (int64_t)oy + oh;
-}
-
 /* snprintf into an optional error buffer. */
 void spsw__seterr(char *err, size_t errlen, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
@@ -327,6 +310,23 @@ static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *
     }
     out[0] = r * a; out[1] = gg * a; out[2] = b * a; out[3] = a;
     return a;
+}
+
+/* Rect geometry in 64-bit (issue 14): a rect is valid when w, h >= 0 and
+ * its far corner x + w, y + h is representable as an int (so x = INT32_MAX,
+ * w = 1 is refused instead of wrapping).  Empty rects (w or h 0) are valid
+ * wherever they sit. */
+static inline int spsw__rect_valid(int x, int y, int w, int h)
+{
+    return w >= 0 && h >= 0 && (int64_t)x + w <= INT32_MAX && (int64_t)y + h <= INT32_MAX;
+}
+/* Does the rect (ox, oy, ow, oh) contain (x, y, w, h)?  Both valid; an empty
+ * inner rect is contained anywhere. */
+static inline int spsw__rect_contains(int ox, int oy, int ow, int oh, int x, int y, int w, int h)
+{
+    if (w == 0 || h == 0) return 1;
+    return (int64_t)x >= ox && (int64_t)y >= oy && (int64_t)x + w <= (int64_t)ox + ow &&
+           (int64_t)y + h <= (int64_t)oy + oh;
 }
 
 #endif
