@@ -5,6 +5,7 @@
 #include "internal.h"
 
 #define MAX_BASE_PIXELS (1LL << 28)
+#define MAX_BASE_SIDE (1LL << 24) /* each side; off_u + W then fits an int with room */
 
 static void cross3(const double a[3], const double b[3], double o[3])
 {
@@ -157,7 +158,8 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
     if (!sane_size(cam->width, cam->height)) return SPSW_EINVAL;
     if (cam->projection != SPSW_PARALLEL && cam->projection != SPSW_PERSPECTIVE) return SPSW_EINVAL;
     if (cam->projection == SPSW_PERSPECTIVE && !(cam->fov_deg > 0 && cam->fov_deg < 170)) return SPSW_EINVAL;
-    if (cam->projection == SPSW_PARALLEL && !(cam->ortho_height > 0)) return SPSW_EINVAL;
+    if (cam->projection == SPSW_PARALLEL && !(cam->ortho_height > 0 && isfinite(cam->ortho_height)))
+        return SPSW_EINVAL; /* inf gave a zero (singular) warp */
     for (int i = 0; i < 16; i++)
         if (!isfinite(cam->view[i])) return SPSW_EINVAL;
     memset(f, 0, sizeof *f);
@@ -233,10 +235,21 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
         }
         f->sample_dist = 0; /* per ray */
     }
+    /* A view matrix with huge (finite) entries can make the eye, the shear
+     * or the extent non-finite: refuse it before any float-to-int
+     * conversion, and bound each side on its own (W * H alone lets a
+     * -inf side through with a finite one). */
+    if (!(isfinite(umin) && isfinite(umax) && isfinite(vmin) && isfinite(vmax)) ||
+        !(isfinite(f->shear_u) && isfinite(f->shear_v) && isfinite(f->sample_dist)))
+        return SPSW_ERANGE;
+    for (int d = 0; d < 3; d++)
+        if (!isfinite(f->eye[d]) || !isfinite(f->dir[d])) return SPSW_ERANGE;
     f->off_u = -floor(umin);
     f->off_v = -floor(vmin);
     double W = floor(umax + f->off_u) + 2, H = floor(vmax + f->off_v) + 2;
-    if (!(W * H <= (double)MAX_BASE_PIXELS)) return SPSW_ERANGE;
+    if (!(W >= 2 && H >= 2 && W <= (double)MAX_BASE_SIDE && H <= (double)MAX_BASE_SIDE &&
+          W * H <= (double)MAX_BASE_PIXELS))
+        return SPSW_ERANGE;
     f->width = (int)W;
     f->height = (int)H;
 
@@ -274,6 +287,10 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
         f->warp[3 + c] = ay * EB[1][c] + 0.5 * Hs * wrow[c];
         f->warp[6 + c] = wrow[c];
     }
+    for (int c = 0; c < 9; c++)
+        if (!isfinite(f->warp[c])) return SPSW_ERANGE;
+    for (int c = 0; c < 16; c++)
+        if (!isfinite(f->obj2eye[c])) return SPSW_ERANGE;
     return SPSW_OK;
 }
 
@@ -282,9 +299,11 @@ void spsw__owned_pixels(int lo, int hi, int n, double s, double t, int limit, in
 {
     double a = ceil((double)lo * s + t);
     double b = hi >= n ? floor((double)(n - 1) * s + t) + 1.0 : ceil((double)hi * s + t);
-    if (a < 0) a = 0;
-    if (b > limit) b = limit;
-    if (b < a) b = a;
+    /* clamp to [0, limit] before the conversion (and NaN to 0) */
+    if (!(a > 0)) a = 0;
+    if (a > limit) a = limit;
+    if (!(b < limit)) b = limit;
+    if (!(b >= a)) b = a;
     *p0 = (int)a;
     *p1 = (int)b;
 }
@@ -324,6 +343,15 @@ SPSW_API int spsw_box_footprint(const spsw_factor_t *f, const spsw_box_t *box, s
     return SPSW_OK;
 }
 
+/* v clamped to [0, n] as an int; NaN gives nan_to. */
+static int clamp_px(double v, int n, int nan_to)
+{
+    if (v != v) return nan_to;
+    if (v <= 0) return 0;
+    if (v >= n) return n;
+    return (int)v;
+}
+
 SPSW_API int spsw_raycast_footprint(const spsw_factor_t *f, const spsw_box_t *box, spsw_rect_t *out)
 {
     if (!f || !box || !out) return SPSW_EINVAL;
@@ -359,10 +387,12 @@ SPSW_API int spsw_raycast_footprint(const spsw_factor_t *f, const spsw_box_t *bo
         x0 = 0; y0 = 0; x1 = c->width; y1 = c->height;
     } else {
         /* pixel p's ray passes through its centre p + 0.5 */
-        x0 = (int)fmax(0, floor(xmin - 1.0));
-        x1 = (int)fmin(c->width, ceil(xmax + 1.0));
-        y0 = (int)fmax(0, floor(ymin - 1.0));
-        y1 = (int)fmin(c->height, ceil(ymax + 1.0));
+        /* clamped to the screen before the conversion: a far-off or
+         * non-finite corner must not reach (int) */
+        x0 = clamp_px(floor(xmin - 1.0), c->width, 0);
+        x1 = clamp_px(ceil(xmax + 1.0), c->width, c->width);
+        y0 = clamp_px(floor(ymin - 1.0), c->height, 0);
+        y1 = clamp_px(ceil(ymax + 1.0), c->height, c->height);
     }
     if (x1 <= x0 || y1 <= y0) *out = (spsw_rect_t){0, 0, 0, 0};
     else *out = (spsw_rect_t){x0, y0, x1 - x0, y1 - y0};
