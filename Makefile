@@ -114,8 +114,9 @@ cli-check: $(BUILD)/bin/spsw-render $(CORE_SO) $(BUILD)/lib/libspsw.so
 
 # Layer makefiles, in this order: a file may use what the files before it
 # define (insitu.mk uses net.mk's libraries, bench.mk and python.mk the
-# test hooks of all of them).  A new mk/*.mk not listed here is read last.
-MK_ORDER := gl net insitu python bench
+# test hooks of all of them; fuzz.mk the core and net sources).  A new
+# mk/*.mk not listed here is read last.
+MK_ORDER := gl net insitu python bench fuzz
 -include $(MK_ORDER:%=mk/%.mk)
 -include $(sort $(filter-out $(MK_ORDER:%=mk/%.mk),$(wildcard mk/*.mk)))
 

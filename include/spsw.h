@@ -208,7 +208,7 @@ typedef struct spsw_read_opts {
     size_t header_bytes;  /* raw: bytes to skip */
     int big_endian;       /* raw: data is big endian */
     double spacing[3];    /* 0 = 1.0 (or from the file) */
-    size_t max_bytes;     /* NIfTI, .vti: cap on the bytes of the volume as
+    size_t max_bytes;     /* every reader: cap on the bytes of the volume as
                              stored (SPSW_ERANGE beyond); 0 = no cap beyond
                              what the file's size can hold */
     const char *array;    /* .vti: name of the point-data array (borrowed for
@@ -302,7 +302,9 @@ typedef struct spsw_tf_point {
 } spsw_tf_point_t;
 
 /** An all-transparent lookup table of `entries` (>= 2; >= 256 recommended)
- *  over the scalar range [vmin, vmax] (vmax > vmin). */
+ *  over the scalar range [vmin, vmax] (vmax > vmin, both finite).
+ *  Errors: SPSW_EINVAL, SPSW_ERANGE (vmax - vmin or the lookup scale not
+ *  finite, e.g. a range of +-1.7e308), SPSW_ENOMEM. */
 SPSW_API int spsw_tf_create(spsw_tf_t **out, int entries, double vmin, double vmax,
                             const spsw_allocator_t *alloc);
 SPSW_API void spsw_tf_destroy(spsw_tf_t *tf);
@@ -439,9 +441,11 @@ typedef struct spsw_factor {
     double sample_dist;       /* parallel: world distance between samples of consecutive slices */
 } spsw_factor_t;
 
-/** Factor the camera for a domain (spacing NULL = 1).  Errors: SPSW_EINVAL,
- *  SPSW_EVIEW (perspective eye inside the domain's slab along the principal
- *  axis), SPSW_ERANGE (base plane absurdly large). */
+/** Factor the camera for a domain (spacing NULL = 1).  Errors: SPSW_EINVAL
+ *  (also an infinite parallel ortho_height), SPSW_EVIEW (perspective eye
+ *  inside the domain's slab along the principal axis), SPSW_ERANGE (base
+ *  plane absurdly large, or any derived quantity — extent, eye, shear,
+ *  sample distance, warp — not finite). */
 SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
                                  const double spacing[3]);
 
@@ -573,13 +577,16 @@ typedef struct spsw_plane {
     float *rgba;
 } spsw_plane_t;
 
-/** Allocate a zeroed plane for a rect (stride 4*w); alloc NULL = malloc. */
+/** Allocate a zeroed plane for a rect (stride 4*w); alloc NULL = malloc.
+ *  Errors: SPSW_EINVAL (NULL, negative size), SPSW_ERANGE (x + w or y + h
+ *  past INT32_MAX: checked in 64-bit), SPSW_ENOMEM. */
 SPSW_API int spsw_plane_alloc(spsw_plane_t *p, const spsw_rect_t *r, const spsw_allocator_t *alloc);
 SPSW_API void spsw_plane_free(spsw_plane_t *p, const spsw_allocator_t *alloc);
 /** Set all pixels to (0,0,0,0). */
 SPSW_API void spsw_plane_clear(spsw_plane_t *p);
 
-/** Smallest rect containing a and b (empty rects ignored). */
+/** Smallest rect containing a and b (empty and invalid rects ignored; a
+ *  union that does not fit an int comes back empty). */
 SPSW_API void spsw_rect_union(const spsw_rect_t *a, const spsw_rect_t *b, spsw_rect_t *out);
 
 /** out = front over back.  out must contain both rects; out pixels outside

@@ -586,6 +586,10 @@ int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
     if (m->rect.w < 0 || m->rect.h < 0 || m->rect.w > lim->max_image_side ||
         m->rect.h > lim->max_image_side || (m->rect.w == 0) != (m->rect.h == 0))
         return SPSW__R_FIELDS;
+    /* a base-plane rect: not negative, its far corner an int (64-bit check) */
+    if (m->rect.w > 0 && (m->rect.x < 0 || m->rect.y < 0 || (int64_t)m->rect.x + m->rect.w > INT32_MAX ||
+                          (int64_t)m->rect.y + m->rect.h > INT32_MAX))
+        return SPSW__R_FIELDS;
     size_t bytes = (size_t)m->rect.w * (size_t)m->rect.h * 16;
     if (spsw__remaining(&r) != bytes) return SPSW__R_FIELDS;
     m->pixels_le = bytes ? spsw__get_bytes(&r, bytes) : NULL;

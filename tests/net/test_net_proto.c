@@ -723,6 +723,22 @@ static void test_rect_in_plane(void **st)
                                {0, INT32_MIN, 1, 1}, {INT32_MIN, 0, 1, 1}, {0, 0, 65, 1},
                                {0, 0, 1, 49}, {64, 0, 1, 1}, {0, 0, -1, 1}, {0, 0, 1, -1}};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) assert_false(spsw__rect_in_plane(&bad[i], 64, 48));
+    /* and the IMAGE decoder refuses a rect whose far corner is not an int, or a negative corner */
+    spsw_net_limits_t lim;
+    spsw_net_limits_default(&lim);
+    const int32_t corners[][2] = {{INT32_MAX, 0}, {0, INT32_MAX - 1}, {-1, 0}, {0, -5}, {INT32_MAX - 2, 0}};
+    for (size_t i = 0; i < sizeof corners / sizeof corners[0]; i++) {
+        float px[16] = {0};
+        spsw_plane_t p = {corners[i][0], corners[i][1], 2, 2, 8, px};
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, NULL);
+        spsw__enc_image(&w, 3, 1, 0, &p);
+        assert_int_equal(w.err, 0);
+        spsw__msg_image_t m;
+        int want = corners[i][0] == INT32_MAX - 2 ? SPSW__OK : SPSW__R_FIELDS; /* INT32_MAX - 2 + 2 still fits */
+        assert_int_equal(spsw__dec_image(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &lim, &m), want);
+        spsw__wbuf_free(&w);
+    }
 }
 
 int main(void)
