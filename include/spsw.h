@@ -280,6 +280,14 @@ SPSW_API int spsw_volume_read_info(spsw_volume_t **out, const char *path,
                                    const spsw_read_opts_t *opts, spsw_read_info_t *info,
                                    char *err, size_t errlen);
 
+/** spsw_volume_read_info whose volume (object and data) lives in alloc's
+ *  memory (NULL = malloc/free).  The readers decode into malloc'ed buffers
+ *  first, so with an allocator the peak is twice the volume for the moment
+ *  of the copy.  Same errors. */
+SPSW_API int spsw_volume_read_alloc(spsw_volume_t **out, const char *path, const spsw_read_opts_t *opts,
+                                    const spsw_allocator_t *alloc, spsw_read_info_t *info, char *err,
+                                    size_t errlen);
+
 /**
  * Procedural volumes, n voxels per side (n <= 0: the default size):
  *   "marschner-lobb" f32 in [0,1] (default 41, the classic test signal),

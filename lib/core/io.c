@@ -722,6 +722,26 @@ SPSW_API int spsw_volume_read(spsw_volume_t **out, const char *path, const spsw_
     return spsw_volume_read_info(out, path, opts, NULL, err, errlen);
 }
 
+SPSW_API int spsw_volume_read_alloc(spsw_volume_t **out, const char *path, const spsw_read_opts_t *opts,
+                                    const spsw_allocator_t *alloc, spsw_read_info_t *info, char *err,
+                                    size_t errlen)
+{
+    if (!spsw__alloc_or_null(alloc)) return spsw_volume_read_info(out, path, opts, info, err, errlen);
+    if (out) *out = NULL;
+    spsw_volume_t *tmp = NULL;
+    int rc = spsw_volume_read_info(&tmp, path, opts, info, err, errlen);
+    if (rc) return rc;
+    /* the reader's buffers are malloc'ed: move the volume into alloc's memory */
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(tmp, &d);
+    d.copy = 1;
+    rc = spsw_volume_create(out, &d, alloc);
+    spsw_volume_destroy(tmp);
+    if (rc) spsw__seterr(err, errlen, "%s: cannot copy the volume into the allocator's memory: %s", path,
+                         spsw_strerror(rc));
+    return rc;
+}
+
 /* ---------------------------------------------------------------- synthetic */
 static float ml_value(double x, double y, double z)
 {

@@ -858,6 +858,42 @@ static int teardown(void **state)
     return system(cmd) == 0 ? 0 : -1;
 }
 
+/* spsw_volume_read_alloc: the volume (object and data) in the allocator's
+ * memory, the same voxels as spsw_volume_read, all of it given back. */
+typedef struct { long allocs, frees; size_t bytes; } io_counts_t;
+static void *io_alloc(void *o, size_t n) { io_counts_t *c = o; c->allocs++; c->bytes += n; return malloc(n); }
+static void io_free(void *o, void *p) { if (p) ((io_counts_t *)o)->frees++; free(p); }
+
+static void test_read_alloc(void **state)
+{
+    (void)state;
+    const char *path = td_brain_path();
+    if (!path) SPSW_TEST_SKIP("brainsmall.den not found");
+    spsw_volume_t *a = NULL, *b = NULL;
+    char err[256];
+    assert_int_equal(spsw_volume_read(&a, path, NULL, err, sizeof err), 0);
+    io_counts_t c = {0, 0, 0};
+    spsw_allocator_t al = {io_alloc, io_free, &c};
+    spsw_read_info_t info;
+    assert_int_equal(spsw_volume_read_alloc(&b, path, NULL, &al, &info, err, sizeof err), 0);
+    assert_string_equal(info.format, "den");
+    spsw_volume_desc_t da, db;
+    spsw_volume_get_desc(a, &da);
+    spsw_volume_get_desc(b, &db);
+    assert_memory_equal(da.dims, db.dims, sizeof da.dims);
+    const size_t n = (size_t)da.dims[0] * da.dims[1] * da.dims[2];
+    assert_true(c.bytes >= n); /* the voxels live in the allocator's memory */
+    assert_memory_equal(da.data, db.data, n);
+    spsw_volume_destroy(b);
+    assert_int_equal(c.frees, c.allocs);
+    /* a missing file: the same error, nothing allocated */
+    c.allocs = c.frees = 0;
+    assert_int_equal(spsw_volume_read_alloc(&b, "/nonexistent/x.den", NULL, &al, NULL, err, sizeof err), SPSW_EIO);
+    assert_null(b);
+    assert_int_equal(c.allocs, 0);
+    spsw_volume_destroy(a);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -872,6 +908,7 @@ int main(void)
         cmocka_unit_test(test_vti_pieces_and_hostile),
         cmocka_unit_test(test_truncation_sweep),
         cmocka_unit_test(test_nrrd_den_raw_bounded),
+        cmocka_unit_test(test_read_alloc),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -248,6 +248,8 @@ CORE_API = {
     "spsw_volume_copy_region": (c_int, [VolumeP, _int3, _int3, c_void_p, c_size_t], PLAIN),
     "spsw_volume_read": (c_int, [POINTER(VolumeP), c_char_p, POINTER(ReadOpts),
                                  c_char_p, c_size_t], ("buffer", 3)),
+    "spsw_volume_read_alloc": (c_int, [POINTER(VolumeP), c_char_p, POINTER(ReadOpts), AllocP,
+                                       POINTER(ReadInfo), c_char_p, c_size_t], ("buffer", 5)),
     "spsw_volume_read_info": (c_int, [POINTER(VolumeP), c_char_p, POINTER(ReadOpts),
                                       POINTER(ReadInfo), c_char_p, c_size_t], ("buffer", 4)),
     "spsw_file_type_name": (c_char_p, [c_int], None),
