@@ -46,145 +46,197 @@ static void voxel_grad(const spsw_volume_t *v, const int g[3], float out[3])
     }
 }
 
+/* The camera's per-ray constants (once per thread). */
+typedef struct {
+    int persp;
+    double fl, aspect, hh, hw;
+} ray_cam_t;
+
+static void ray_cam(const spsw_camera_t *cam, ray_cam_t *rc)
+{
+    rc->persp = cam->projection == SPSW_PERSPECTIVE;
+    rc->fl = rc->persp ? 1.0 / tan(0.5 * cam->fov_deg * M_PI / 180.0) : 0.0;
+    rc->aspect = (double)cam->width / cam->height;
+    rc->hh = 0.5 * cam->ortho_height;
+    rc->hw = rc->hh * rc->aspect;
+}
+
+/* The ray of screen pixel (pxi, py) in index space: origin o, unit direction
+ * d; *e is the opacity exponent of one step along it. */
+static void ray_of(const rc_job_t *J, const ray_cam_t *rc, int pxi, int py, double o[4], double d[4], float *e)
+{
+    const spsw_factor_t *f = J->f;
+    const spsw_camera_t *cam = &f->camera;
+    const int persp = rc->persp;
+    const double fl = rc->fl, aspect = rc->aspect, hh = rc->hh, hw = rc->hw;
+    const double xn = 2.0 * (pxi + 0.5) / cam->width - 1.0, yn = 1.0 - 2.0 * (py + 0.5) / cam->height;
+    double oe[4], de[4];
+    if (persp) {
+        oe[0] = oe[1] = oe[2] = 0; oe[3] = 1;
+        de[0] = xn * aspect / fl; de[1] = yn / fl; de[2] = -1; de[3] = 0;
+    } else {
+        oe[0] = xn * hw; oe[1] = yn * hh; oe[2] = 0; oe[3] = 1;
+        de[0] = 0; de[1] = 0; de[2] = -1; de[3] = 0;
+    }
+    spsw__mat4_apply(J->Einv, oe, o);
+    spsw__mat4_apply(J->Einv, de, d);
+    double dn = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    for (int a = 0; a < 3; a++) d[a] /= dn;
+    /* world length of one step */
+    double wl = 0;
+    for (int a = 0; a < 3; a++) wl += (d[a] * f->spacing[a]) * (d[a] * f->spacing[a]);
+    *e = J->atab ? J->e_const : (float)(J->step * sqrt(wl));
+}
+
+/* The ray's parameter interval inside [lo, hi]; 0 when it misses. */
+static int ray_clip(const double lo[3], const double hi[3], const double o[4], const double d[4], double *t0,
+                    double *t1)
+{
+    *t0 = 0;
+    *t1 = INFINITY;
+    for (int a = 0; a < 3; a++) {
+        if (fabs(d[a]) < 1e-300) {
+            if (o[a] < lo[a] || o[a] > hi[a]) return 0;
+            continue;
+        }
+        double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+        if (ta > tb) { double q = ta; ta = tb; tb = q; }
+        if (ta > *t0) *t0 = ta;
+        if (tb < *t1) *t1 = tb;
+    }
+    return *t1 >= *t0;
+}
+
+/* Trilinear gradient at a sample in cell c (weights w, corner base): interior
+ * cells by fixed offsets, cells at the array's border with indices clamped
+ * as in voxel_grad. */
+static void sample_grad(const rc_job_t *J, const unsigned char *base, const int c[3], const float w[8], float g[3])
+{
+    const spsw_volume_t *v = J->v;
+    const spsw_dtype_t dt = v->dtype;
+    int inner = 1;
+    for (int a = 0; a < 3; a++)
+        if (c[a] - 1 < v->offset[a] || c[a] + 2 > v->offset[a] + v->dims[a] - 1) inner = 0;
+    if (inner) {
+        for (int q = 0; q < 8; q++) {
+            const unsigned char *pq = base + J->corner[q];
+            const float wq = 0.5f * w[q];
+            g[0] += wq * (spsw__load(dt, pq + v->strides[0]) - spsw__load(dt, pq - v->strides[0]));
+            g[1] += wq * (spsw__load(dt, pq + v->strides[1]) - spsw__load(dt, pq - v->strides[1]));
+            g[2] += wq * (spsw__load(dt, pq + v->strides[2]) - spsw__load(dt, pq - v->strides[2]));
+        }
+        return;
+    }
+    for (int q = 0; q < 8; q++) {
+        const int gq3[3] = {c[0] + (q & 1), c[1] + ((q >> 1) & 1), c[2] + ((q >> 2) & 1)};
+        float gq[3];
+        voxel_grad(v, gq3, gq);
+        g[0] += w[q] * gq[0];
+        g[1] += w[q] * gq[1];
+        g[2] += w[q] * gq[2];
+    }
+}
+
+/* Is brick-skipping on and the sample's brick transparent?  Then *m becomes
+ * the last step that might still round into the brick. */
+static int skip_brick(const rc_job_t *J, const int c[3], const double o[4], const double d[4], long long *m)
+{
+    if (!J->bmax) return 0;
+    int bi[3];
+    for (int a = 0; a < 3; a++) bi[a] = (c[a] - J->cl[a]) / RC_BRICK;
+    if (J->bmax[((size_t)bi[2] * J->nb[1] + bi[1]) * J->nb[0] + bi[0]] >= J->cls.lead_thresh) return 0;
+    double texit = INFINITY;
+    for (int a = 0; a < 3; a++) {
+        const double c0 = J->cl[a] + bi[a] * RC_BRICK, c1 = c0 + RC_BRICK;
+        if (d[a] > 0) texit = fmin(texit, (c1 - o[a]) / d[a]);
+        else if (d[a] < 0) texit = fmin(texit, (c0 - o[a]) / d[a]);
+    }
+    /* resume at the last sample that might still round into this brick:
+     * nothing non-transparent is skipped */
+    long long mn = (long long)floor(texit / J->step) - 1;
+    if (mn > *m) *m = mn;
+    return 1;
+}
+
+/* March one ray over steps m0..m1, compositing the box's own samples into px. */
+static void march(const rc_job_t *J, const double o[4], const double d[4], float e, long long m0, long long m1,
+                  float *px)
+{
+    const spsw_factor_t *f = J->f;
+    const spsw_box_t *b = J->box;
+    const spsw_volume_t *v = J->v;
+    const float ert = J->cls.ert;
+    const double step = J->step;
+    const spsw_dtype_t dt = v->dtype;
+    for (long long m = m0; m <= m1; m++) {
+        if (ert < 1.0f && px[3] >= ert) break;
+        const double tm = (double)m * step;
+        double p[3];
+        int own = 1;
+        for (int a = 0; a < 3; a++) {
+            p[a] = o[a] + tm * d[a];
+            if (p[a] < b->lo[a]) own = 0;
+            else if (b->hi[a] >= f->domain[a] ? p[a] > f->domain[a] - 1 : p[a] >= b->hi[a]) own = 0;
+        }
+        if (!own) continue;
+        int c[3];
+        float fr[3];
+        for (int a = 0; a < 3; a++) {
+            int ci = (int)floor(p[a]);
+            if (ci < J->cl[a]) ci = J->cl[a];
+            if (ci > J->ch[a]) ci = J->ch[a];
+            c[a] = ci;
+            fr[a] = (float)(p[a] - ci);
+        }
+        if (skip_brick(J, c, o, d, &m)) continue;
+        const float w0 = 1 - fr[0], w1 = 1 - fr[1], w2 = 1 - fr[2];
+        const float w[8] = {w0 * w1 * w2, fr[0] * w1 * w2, w0 * fr[1] * w2, fr[0] * fr[1] * w2,
+                            w0 * w1 * fr[2], fr[0] * w1 * fr[2], w0 * fr[1] * fr[2], fr[0] * fr[1] * fr[2]};
+        const unsigned char *base = v->data + (ptrdiff_t)(c[0] - v->offset[0]) * v->strides[0] +
+                                    (ptrdiff_t)(c[1] - v->offset[1]) * v->strides[1] +
+                                    (ptrdiff_t)(c[2] - v->offset[2]) * v->strides[2];
+        float val = 0;
+        for (int q = 0; q < 8; q++) val += w[q] * spsw__load(dt, base + J->corner[q]);
+        spsw__tfpos_t pos;
+        float al = spsw__tf_alpha(&J->cls, val, &pos);
+        if (al <= 0.0f) continue;
+        float g[3] = {0, 0, 0};
+        if (J->need_grad) sample_grad(J, base, c, w, g);
+        float s[4];
+        if (spsw__shade(&J->cls, &pos, al, g, e, s, NULL) <= 0.0f) continue;
+        const float tr = 1.0f - px[3];
+        px[0] += tr * s[0];
+        px[1] += tr * s[1];
+        px[2] += tr * s[2];
+        px[3] += tr * s[3];
+    }
+}
+
+/* Rows [y0, y1) of the job's screen plane: share t of nt. */
 static void rc_thread(void *arg, int t, int nt)
 {
     rc_job_t *J = arg;
     const spsw_factor_t *f = J->f;
-    const spsw_camera_t *cam = &f->camera;
     const spsw_box_t *b = J->box;
-    const spsw_volume_t *v = J->v;
     spsw_plane_t *out = J->out;
-    const int persp = cam->projection == SPSW_PERSPECTIVE;
     const int y0 = out->y + (int)((long long)out->h * t / nt), y1 = out->y + (int)((long long)out->h * (t + 1) / nt);
-    const double fl = persp ? 1.0 / tan(0.5 * cam->fov_deg * M_PI / 180.0) : 0.0;
-    const double aspect = (double)cam->width / cam->height;
-    const double hh = 0.5 * cam->ortho_height, hw = hh * aspect;
     double lo[3], hi[3];
     for (int d = 0; d < 3; d++) {
         lo[d] = b->lo[d];
         hi[d] = b->hi[d] >= f->domain[d] ? f->domain[d] - 1 : b->hi[d];
     }
-    const float ert = J->cls.ert;
-    const double step = J->step;
-    const spsw_dtype_t dt = v->dtype;
+    ray_cam_t rc;
+    ray_cam(&f->camera, &rc);
     for (int py = y0; py < y1; py++) {
         float *px = out->rgba + (size_t)(py - out->y) * out->stride;
         for (int pxi = out->x; pxi < out->x + out->w; pxi++, px += 4) {
-            const double xn = 2.0 * (pxi + 0.5) / cam->width - 1.0, yn = 1.0 - 2.0 * (py + 0.5) / cam->height;
-            double oe[4], de[4];
-            if (persp) {
-                oe[0] = oe[1] = oe[2] = 0; oe[3] = 1;
-                de[0] = xn * aspect / fl; de[1] = yn / fl; de[2] = -1; de[3] = 0;
-            } else {
-                oe[0] = xn * hw; oe[1] = yn * hh; oe[2] = 0; oe[3] = 1;
-                de[0] = 0; de[1] = 0; de[2] = -1; de[3] = 0;
-            }
-            double o[4], d[4];
-            spsw__mat4_apply(J->Einv, oe, o);
-            spsw__mat4_apply(J->Einv, de, d);
-            double dn = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-            for (int a = 0; a < 3; a++) d[a] /= dn;
-            /* world length of one step */
-            double wl = 0;
-            for (int a = 0; a < 3; a++) wl += (d[a] * f->spacing[a]) * (d[a] * f->spacing[a]);
-            const float e = J->atab ? J->e_const : (float)(step * sqrt(wl));
-            double t0 = 0, t1 = INFINITY;
-            int miss = 0;
-            for (int a = 0; a < 3 && !miss; a++) {
-                if (fabs(d[a]) < 1e-300) {
-                    if (o[a] < lo[a] || o[a] > hi[a]) miss = 1;
-                    continue;
-                }
-                double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
-                if (ta > tb) { double q = ta; ta = tb; tb = q; }
-                if (ta > t0) t0 = ta;
-                if (tb < t1) t1 = tb;
-            }
-            if (miss || t1 < t0) continue;
-            long long m0 = (long long)ceil(t0 / step) - 1, m1 = (long long)floor(t1 / step) + 1;
+            double o[4], d[4], t0, t1;
+            float e;
+            ray_of(J, &rc, pxi, py, o, d, &e);
+            if (!ray_clip(lo, hi, o, d, &t0, &t1)) continue;
+            long long m0 = (long long)ceil(t0 / J->step) - 1, m1 = (long long)floor(t1 / J->step) + 1;
             if (m0 < 0) m0 = 0;
-            for (long long m = m0; m <= m1; m++) {
-                if (ert < 1.0f && px[3] >= ert) break;
-                const double tm = (double)m * step;
-                double p[3];
-                int own = 1;
-                for (int a = 0; a < 3; a++) {
-                    p[a] = o[a] + tm * d[a];
-                    if (p[a] < b->lo[a]) own = 0;
-                    else if (b->hi[a] >= f->domain[a] ? p[a] > f->domain[a] - 1 : p[a] >= b->hi[a]) own = 0;
-                }
-                if (!own) continue;
-                int c[3];
-                float fr[3];
-                for (int a = 0; a < 3; a++) {
-                    int ci = (int)floor(p[a]);
-                    if (ci < J->cl[a]) ci = J->cl[a];
-                    if (ci > J->ch[a]) ci = J->ch[a];
-                    c[a] = ci;
-                    fr[a] = (float)(p[a] - ci);
-                }
-                if (J->bmax) {
-                    int bi[3];
-                    for (int a = 0; a < 3; a++) bi[a] = (c[a] - J->cl[a]) / RC_BRICK;
-                    if (J->bmax[((size_t)bi[2] * J->nb[1] + bi[1]) * J->nb[0] + bi[0]] < J->cls.lead_thresh) {
-                        double texit = INFINITY;
-                        for (int a = 0; a < 3; a++) {
-                            const double c0 = J->cl[a] + bi[a] * RC_BRICK, c1 = c0 + RC_BRICK;
-                            if (d[a] > 0) texit = fmin(texit, (c1 - o[a]) / d[a]);
-                            else if (d[a] < 0) texit = fmin(texit, (c0 - o[a]) / d[a]);
-                        }
-                        /* resume at the last sample that might still round into
-                         * this brick: nothing non-transparent is skipped */
-                        long long mn = (long long)floor(texit / step) - 1;
-                        if (mn > m) m = mn;
-                        continue;
-                    }
-                }
-                const float w0 = 1 - fr[0], w1 = 1 - fr[1], w2 = 1 - fr[2];
-                const float w[8] = {w0 * w1 * w2, fr[0] * w1 * w2, w0 * fr[1] * w2, fr[0] * fr[1] * w2,
-                                    w0 * w1 * fr[2], fr[0] * w1 * fr[2], w0 * fr[1] * fr[2], fr[0] * fr[1] * fr[2]};
-                const unsigned char *base = v->data + (ptrdiff_t)(c[0] - v->offset[0]) * v->strides[0] +
-                                            (ptrdiff_t)(c[1] - v->offset[1]) * v->strides[1] +
-                                            (ptrdiff_t)(c[2] - v->offset[2]) * v->strides[2];
-                float val = 0;
-                for (int q = 0; q < 8; q++) val += w[q] * spsw__load(dt, base + J->corner[q]);
-                spsw__tfpos_t pos;
-                float al = spsw__tf_alpha(&J->cls, val, &pos);
-                if (al <= 0.0f) continue;
-                float g[3] = {0, 0, 0};
-                if (J->need_grad) {
-                    /* interior cells: neighbours at fixed offsets; at the
-                     * array's border, indices clamped as in voxel_grad */
-                    int inner = 1;
-                    for (int a = 0; a < 3; a++)
-                        if (c[a] - 1 < v->offset[a] || c[a] + 2 > v->offset[a] + v->dims[a] - 1) inner = 0;
-                    if (inner) {
-                        for (int q = 0; q < 8; q++) {
-                            const unsigned char *pq = base + J->corner[q];
-                            const float wq = 0.5f * w[q];
-                            g[0] += wq * (spsw__load(dt, pq + v->strides[0]) - spsw__load(dt, pq - v->strides[0]));
-                            g[1] += wq * (spsw__load(dt, pq + v->strides[1]) - spsw__load(dt, pq - v->strides[1]));
-                            g[2] += wq * (spsw__load(dt, pq + v->strides[2]) - spsw__load(dt, pq - v->strides[2]));
-                        }
-                    } else {
-                        for (int q = 0; q < 8; q++) {
-                            const int gq3[3] = {c[0] + (q & 1), c[1] + ((q >> 1) & 1), c[2] + ((q >> 2) & 1)};
-                            float gq[3];
-                            voxel_grad(v, gq3, gq);
-                            g[0] += w[q] * gq[0];
-                            g[1] += w[q] * gq[1];
-                            g[2] += w[q] * gq[2];
-                        }
-                    }
-                }
-                float s[4];
-                if (spsw__shade(&J->cls, &pos, al, g, e, s, NULL) <= 0.0f) continue;
-                const float tr = 1.0f - px[3];
-                px[0] += tr * s[0];
-                px[1] += tr * s[1];
-                px[2] += tr * s[2];
-                px[3] += tr * s[3];
-            }
+            march(J, o, d, e, m0, m1, px);
         }
     }
 }
