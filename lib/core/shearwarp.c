@@ -839,127 +839,159 @@ static inline int first_at(double X, double s, double tu, double inv_s, int lo, 
     return u;
 }
 
-static void render_thread(void *arg, int t, int nt)
+/* One slice's placement on the base plane and its preprocessed cells. */
+typedef struct {
+    double s, tu, tv, inv_s;   /* scale and translation of the slice */
+    int pa, pb, qa, qb;        /* its owned pixels [pa, pb) x [qa, qb), inside the plane */
+    const uint32_t *rs;        /* first run of each cell row (ncj + 1) */
+    const sw_run_t *runs;
+    const unsigned char *vox;  /* corner records */
+} sw_slice_t;
+
+/* Composite slice sl into base-plane row v: walk the row's runs of cells
+ * and the row's non-opaque pixels together (a run whose pixels are all
+ * opaque costs an integer compare).  Returns the pixels that became opaque. */
+static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
 {
-    sw_render_t *R = arg;
     const spsw_factor_t *f = R->f;
     const sw_slab_t *S = R->S;
     const sw_cls_t *C = R->C;
     spsw_plane_t *out = R->out;
     const int ia = S->ia, ja = S->ja, ka = S->axis;
-    const int ni = f->domain[ia], nj = f->domain[ja];
-    const spsw_box_t *b = &S->box;
     const int persp = f->camera.projection == SPSW_PERSPECTIVE;
-    const int nchunks = (out->h + SW_CHUNK - 1) / SW_CHUNK;
     const float ert = C->cls.ert;
     const int use_ert = R->skip != NULL;
-    const size_t sstride = (size_t)out->w + 1;
+    const size_t rec = (size_t)S->rec;
+    const double s = sl->s, tu = sl->tu, tv = sl->tv, inv_s = sl->inv_s;
+    const int pa = sl->pa, pb = sl->pb;
+    long nopaque = 0;
+    const double y = (v - tv) * inv_s;
+    int j = (int)y;
+    if (j < S->cj0) j = S->cj0;
+    if (j > S->cj1) j = S->cj1;
+    const uint32_t r0 = sl->rs[j - S->cj0], r1 = sl->rs[j - S->cj0 + 1];
+    if (r0 == r1) return 0;
+    const float fy = (float)(y - j);
+    float *prow = out->rgba + (size_t)(v - out->y) * out->stride;
+    int *sk = use_ert ? R->skip + (size_t)(v - out->y) * ((size_t)out->w + 1) : NULL;
+    double dyw = 0, dk_world = 0, inv_dk = 0;
+    if (persp) {
+        const double ek = f->eye[ka];
+        dyw = (v - f->off_v - f->eye[ja]) * f->spacing[ja];
+        dk_world = ((double)f->kfront - ek) * f->spacing[ka];
+        inv_dk = 1.0 / fabs((double)f->kfront - ek);
+    }
+    int u = pa;
+    if (use_ert) {
+        u = out->x + skip_find(sk, pa - out->x);
+        if (u >= pb) return 0;
+    }
+    for (uint32_t q = r0; q < r1 && u < pb; q++) {
+        const sw_run_t *rn = &sl->runs[q];
+        if (use_ert && rn->c1 < S->ci1) {
+            int cu = (int)((u - tu) * inv_s);
+            if (cu < S->ci0) cu = S->ci0;
+            if (rn->c1 < cu) continue; /* every pixel of this run is behind u */
+        }
+        int ua = rn->c0 <= S->ci0 ? pa : first_at(rn->c0, s, tu, inv_s, pa, pb);
+        const int ub = rn->c1 >= S->ci1 ? pb : first_at(rn->c1 + 1, s, tu, inv_s, pa, pb);
+        if (ua < u) ua = u;
+        if (ua >= ub) continue;
+        const unsigned char *b0 = sl->vox + rec * rn->o0, *b1 = sl->vox + rec * rn->o1;
+        u = ua;
+        if (use_ert) u = out->x + skip_find(sk, ua - out->x);
+        while (u < ub) {
+            float *px = prow + 4 * (size_t)(u - out->x);
+            const double x = (u - tu) * inv_s;
+            int i = (int)x;
+            if (i < rn->c0) i = rn->c0;
+            if (i > rn->c1) i = rn->c1;
+            const float fx = (float)(x - i);
+            float c00[4], c10[4], c01[4], c11[4];
+            const size_t oi = rec * (size_t)(i - rn->c0);
+            rec_load(b0 + oi, rec, c00);
+            rec_load(b0 + oi + rec, rec, c10);
+            rec_load(b1 + oi, rec, c01);
+            rec_load(b1 + oi + rec, rec, c11);
+            float e = C->e_const;
+            if (persp) {
+                const double dxw = (u - f->off_u - f->eye[ia]) * f->spacing[ia];
+                e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
+            }
+            float smp[4];
+            if (sample(C, c00, c10, c01, c11, fx, fy, e, smp) > 0.0f) {
+                const float tr = 1.0f - px[3];
+                px[0] += tr * smp[0];
+                px[1] += tr * smp[1];
+                px[2] += tr * smp[2];
+                px[3] += tr * smp[3];
+            }
+            if (use_ert) {
+                const int lu = u - out->x;
+                if (px[3] >= ert) {
+                    sk[lu] = lu + 1;
+                    nopaque++;
+                }
+                u = sk[lu + 1] == lu + 1 ? u + 1 : out->x + skip_find(sk, lu + 1);
+            } else {
+                u++;
+            }
+        }
+        if (!use_ert) u = pa; /* without links every run starts from its own first pixel */
+    }
+    return nopaque;
+}
+
+/* Where slice k lands on the plane; 0 when none of its owned pixels do. */
+static int slice_at(const sw_render_t *R, int k, sw_slice_t *sl)
+{
+    const spsw_factor_t *f = R->f;
+    const sw_slab_t *S = R->S;
+    const spsw_plane_t *out = R->out;
+    const spsw_box_t *b = &S->box;
+    const int ia = S->ia, ja = S->ja;
+    spsw_factor_slice(f, k, &sl->s, &sl->tu, &sl->tv);
+    spsw__owned_pixels(b->lo[ia], b->hi[ia], f->domain[ia], sl->s, sl->tu, f->width, &sl->pa, &sl->pb);
+    spsw__owned_pixels(b->lo[ja], b->hi[ja], f->domain[ja], sl->s, sl->tv, f->height, &sl->qa, &sl->qb);
+    if (sl->pa < out->x) sl->pa = out->x;
+    if (sl->pb > out->x + out->w) sl->pb = out->x + out->w;
+    if (sl->qa < out->y) sl->qa = out->y;
+    if (sl->qb > out->y + out->h) sl->qb = out->y + out->h;
+    if (sl->pb <= sl->pa || sl->qb <= sl->qa) return 0;
+    sl->inv_s = 1.0 / sl->s;
+    const sw_seg_t *sg = &S->seg[S->slice_seg[k - S->k0]];
+    sl->rs = S->rowstart + (size_t)(k - S->k0) * (S->ncj + 1);
+    sl->runs = sg->runs;
+    sl->vox = sg->vox;
+    return 1;
+}
+
+/* Share t of nt: the slab's slices front to back over this share's chunks
+ * of base-plane rows (chunks t, t + nt, ...), so no two threads touch a pixel. */
+static void render_thread(void *arg, int t, int nt)
+{
+    sw_render_t *R = arg;
+    const spsw_factor_t *f = R->f;
+    const sw_slab_t *S = R->S;
+    spsw_plane_t *out = R->out;
+    const int nchunks = (out->h + SW_CHUNK - 1) / SW_CHUNK;
     if (t >= nchunks) return;
-    if (use_ert && R->init_skip)
+    if (R->skip && R->init_skip)
         for (int ch = t; ch < nchunks; ch += nt)
             for (int v = ch * SW_CHUNK; v < out->h && v < (ch + 1) * SW_CHUNK; v++) {
-                int *s = R->skip + (size_t)v * sstride;
+                int *s = R->skip + (size_t)v * ((size_t)out->w + 1);
                 for (int u = 0; u <= out->w; u++) s[u] = u;
             }
-    const double ek = f->eye[ka];
-    const double dk_world = persp ? ((double)f->kfront - ek) * f->spacing[ka] : 0.0;
-    const double inv_dk = persp ? 1.0 / fabs((double)f->kfront - ek) : 0.0;
     const int nsl = S->k1 - S->k0;
     long nopaque = 0;
     for (int n = 0; n < nsl; n++) {
         const int k = f->kstep > 0 ? S->k0 + n : S->k1 - 1 - n;
-        double s, tu, tv;
-        spsw_factor_slice(f, k, &s, &tu, &tv);
-        int pa, pb, qa, qb;
-        spsw__owned_pixels(b->lo[ia], b->hi[ia], ni, s, tu, f->width, &pa, &pb);
-        spsw__owned_pixels(b->lo[ja], b->hi[ja], nj, s, tv, f->height, &qa, &qb);
-        if (pa < out->x) pa = out->x;
-        if (pb > out->x + out->w) pb = out->x + out->w;
-        if (qa < out->y) qa = out->y;
-        if (qb > out->y + out->h) qb = out->y + out->h;
-        if (pb <= pa || qb <= qa) continue;
-        const double inv_s = 1.0 / s;
-        const sw_seg_t *sg = &S->seg[S->slice_seg[k - S->k0]];
-        const uint32_t *rs = S->rowstart + (size_t)(k - S->k0) * (S->ncj + 1);
-        const sw_run_t *runs = sg->runs;
-        const unsigned char *vox = sg->vox;
-        const size_t rec = (size_t)S->rec;
+        sw_slice_t sl;
+        if (!slice_at(R, k, &sl)) continue;
         for (int ch = t; ch < nchunks; ch += nt) {
             const int vb0 = out->y + ch * SW_CHUNK, vb1 = vb0 + SW_CHUNK;
-            const int v0 = qa < vb0 ? vb0 : qa, v1 = qb > vb1 ? vb1 : qb;
-            for (int v = v0; v < v1; v++) {
-                const double y = (v - tv) * inv_s;
-                int j = (int)y;
-                if (j < S->cj0) j = S->cj0;
-                if (j > S->cj1) j = S->cj1;
-                const uint32_t r0 = rs[j - S->cj0], r1 = rs[j - S->cj0 + 1];
-                if (r0 == r1) continue;
-                const float fy = (float)(y - j);
-                float *prow = out->rgba + (size_t)(v - out->y) * out->stride;
-                int *sk = use_ert ? R->skip + (size_t)(v - out->y) * sstride : NULL;
-                double dyw = 0;
-                if (persp) dyw = (v - f->off_v - f->eye[ja]) * f->spacing[ja];
-                /* walk the runs and the non-opaque pixels together: a run
-                 * whose pixels are all opaque costs an integer compare */
-                int u = pa;
-                if (use_ert) {
-                    u = out->x + skip_find(sk, pa - out->x);
-                    if (u >= pb) continue;
-                }
-                for (uint32_t q = r0; q < r1 && u < pb; q++) {
-                    const sw_run_t *rn = &runs[q];
-                    if (use_ert && rn->c1 < S->ci1) {
-                        int cu = (int)((u - tu) * inv_s);
-                        if (cu < S->ci0) cu = S->ci0;
-                        if (rn->c1 < cu) continue; /* every pixel of this run is behind u */
-                    }
-                    int ua = rn->c0 <= S->ci0 ? pa : first_at(rn->c0, s, tu, inv_s, pa, pb);
-                    const int ub = rn->c1 >= S->ci1 ? pb : first_at(rn->c1 + 1, s, tu, inv_s, pa, pb);
-                    if (ua < u) ua = u;
-                    if (ua >= ub) continue;
-                    const unsigned char *b0 = vox + rec * rn->o0, *b1 = vox + rec * rn->o1;
-                    u = ua;
-                    if (use_ert) u = out->x + skip_find(sk, ua - out->x);
-                    while (u < ub) {
-                        float *px = prow + 4 * (size_t)(u - out->x);
-                        const double x = (u - tu) * inv_s;
-                        int i = (int)x;
-                        if (i < rn->c0) i = rn->c0;
-                        if (i > rn->c1) i = rn->c1;
-                        const float fx = (float)(x - i);
-                        float c00[4], c10[4], c01[4], c11[4];
-                        const size_t oi = rec * (size_t)(i - rn->c0);
-                        rec_load(b0 + oi, rec, c00);
-                        rec_load(b0 + oi + rec, rec, c10);
-                        rec_load(b1 + oi, rec, c01);
-                        rec_load(b1 + oi + rec, rec, c11);
-                        float e = C->e_const;
-                        if (persp) {
-                            const double dxw = (u - f->off_u - f->eye[ia]) * f->spacing[ia];
-                            e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
-                        }
-                        float smp[4];
-                        if (sample(C, c00, c10, c01, c11, fx, fy, e, smp) > 0.0f) {
-                            const float tr = 1.0f - px[3];
-                            px[0] += tr * smp[0];
-                            px[1] += tr * smp[1];
-                            px[2] += tr * smp[2];
-                            px[3] += tr * smp[3];
-                        }
-                        if (use_ert) {
-                            const int lu = u - out->x;
-                            if (px[3] >= ert) {
-                                sk[lu] = lu + 1;
-                                nopaque++;
-                            }
-                            u = sk[lu + 1] == lu + 1 ? u + 1 : out->x + skip_find(sk, lu + 1);
-                        } else {
-                            u++;
-                        }
-                    }
-                    if (!use_ert) u = pa; /* without links every run starts from its own first pixel */
-                }
-            }
+            const int v0 = sl.qa < vb0 ? vb0 : sl.qa, v1 = sl.qb > vb1 ? vb1 : sl.qb;
+            for (int v = v0; v < v1; v++) nopaque += render_row(R, &sl, v);
         }
     }
     R->opaque[t] = nopaque;
