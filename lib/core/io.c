@@ -394,33 +394,99 @@ static int nrrd_type(const char *t, spsw_dtype_t *dt)
     return -1;
 }
 
-static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
-                     size_t errlen)
+/* What a NRRD header says (the fields spsw reads). */
+typedef struct {
+    spsw_dtype_t dt;
+    int have_type, dim, dims[3], gzip, big;
+    long long byte_skip, line_skip;
+    double sp[3];
+    char datafile[2048];
+} nrrd_hdr_t;
+
+/* One "key: value" line of the header into h.  0 or a status (err set). */
+static int nrrd_field(const char *path, int ln, const char *key, const char *val, nrrd_hdr_t *h, char *err,
+                      size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
-    char line[4096];
     int rc = SPSW_OK;
+    if (!strcmp(key, "type")) {
+        if (nrrd_type(val, &h->dt)) {
+            rc = SPSW_EUNSUPPORTED;
+            spsw__seterr(err, errlen, "%s: NRRD type '%s' not supported (uint8, uint16, float)",
+                         path, val);
+            return rc;
+        }
+        h->have_type = 1;
+    } else if (!strcmp(key, "dimension")) {
+        h->dim = atoi(val);
+    } else if (!strcmp(key, "sizes")) {
+        if (sscanf(val, "%d %d %d", &h->dims[0], &h->dims[1], &h->dims[2]) != 3) {
+            rc = SPSW_EFORMAT;
+            spsw__seterr(err, errlen, "%s: bad sizes '%s'", path, val);
+            return rc;
+        }
+    } else if (!strcmp(key, "encoding")) {
+        if (!strcmp(val, "raw")) h->gzip = 0;
+        else if (!strcmp(val, "gzip") || !strcmp(val, "gz")) h->gzip = 1;
+        else {
+            rc = SPSW_EUNSUPPORTED;
+            spsw__seterr(err, errlen, "%s: NRRD encoding '%s' not supported (raw, gzip)", path,
+                         val);
+            return rc;
+        }
+    } else if (!strcmp(key, "endian")) {
+        h->big = !strcmp(val, "big");
+    } else if (!strcmp(key, "spacings")) {
+        double a, b, c;
+        if (sscanf(val, "%lf %lf %lf", &a, &b, &c) == 3 && a > 0 && b > 0 && c > 0) {
+            h->sp[0] = a; h->sp[1] = b; h->sp[2] = c;
+        }
+    } else if (!strcmp(key, "space directions")) {
+        double v[9];
+        if (sscanf(val, " (%lf,%lf,%lf) (%lf,%lf,%lf) (%lf,%lf,%lf)", &v[0], &v[1], &v[2], &v[3],
+                   &v[4], &v[5], &v[6], &v[7], &v[8]) == 9)
+            for (int i = 0; i < 3; i++) {
+                double n = sqrt(v[3 * i] * v[3 * i] + v[3 * i + 1] * v[3 * i + 1] +
+                                v[3 * i + 2] * v[3 * i + 2]);
+                if (n > 0) h->sp[i] = n;
+            }
+    } else if (!strcmp(key, "byte skip") || !strcmp(key, "line skip")) {
+        /* bounded by the file size below; here only a valid number */
+        char *end;
+        errno = 0;
+        long long v = strtoll(val, &end, 10);
+        if (end == val || *end || errno == ERANGE) {
+            rc = SPSW_EFORMAT;
+            spsw__seterr(err, errlen, "%s:%d: bad %s '%s'", path, ln, key, val);
+            return rc;
+        }
+        if (key[0] == 'b') h->byte_skip = v;
+        else h->line_skip = v;
+    } else if (!strcmp(key, "data file") || !strcmp(key, "datafile")) {
+        if (strlen(val) >= sizeof h->datafile - 1) {
+            rc = SPSW_EFORMAT;
+            return rc;
+        }
+        strcpy(h->datafile, val);
+    }
+    return rc;
+}
+
+/* The header, from the line after the magic to the blank line that ends it. */
+static int nrrd_header(FILE *f, const char *path, nrrd_hdr_t *h, char *err, size_t errlen)
+{
+    char line[4096];
+    memset(h, 0, sizeof *h);
+    h->sp[0] = h->sp[1] = h->sp[2] = 1;
     if (!fgets(line, sizeof line, f) || strncmp(line, "NRRD000", 7) != 0) {
-        fclose(f);
         spsw__seterr(err, errlen, "%s: not a NRRD file (no NRRD000x magic)", path);
         return SPSW_EFORMAT;
     }
-    spsw_dtype_t dt = 0;
-    int have_type = 0, dim = 0, dims[3] = {0, 0, 0}, gzip = 0, big = 0;
-    long long byte_skip = 0, line_skip = 0;
-    double sp[3] = {1, 1, 1};
-    char datafile[2048] = "";
     int ln = 1;
     while (fgets(line, sizeof line, f)) {
         ln++;
         if (strchr(line, '\n') == NULL && !feof(f)) {
-            rc = SPSW_EFORMAT;
             spsw__seterr(err, errlen, "%s:%d: header line too long", path, ln);
-            break;
+            return SPSW_EFORMAT;
         }
         char *s = trim(line);
         if (*s == 0) break; /* end of header */
@@ -429,223 +495,191 @@ static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts
         if (colon) continue; /* key/value pairs: ignored */
         colon = strchr(s, ':');
         if (!colon) {
-            rc = SPSW_EFORMAT;
             spsw__seterr(err, errlen, "%s:%d: malformed header line", path, ln);
-            break;
+            return SPSW_EFORMAT;
         }
         *colon = 0;
-        char *key = trim(s), *val = trim(colon + 1);
-        if (!strcmp(key, "type")) {
-            if (nrrd_type(val, &dt)) {
-                rc = SPSW_EUNSUPPORTED;
-                spsw__seterr(err, errlen, "%s: NRRD type '%s' not supported (uint8, uint16, float)",
-                             path, val);
-                break;
-            }
-            have_type = 1;
-        } else if (!strcmp(key, "dimension")) {
-            dim = atoi(val);
-        } else if (!strcmp(key, "sizes")) {
-            if (sscanf(val, "%d %d %d", &dims[0], &dims[1], &dims[2]) != 3) {
-                rc = SPSW_EFORMAT;
-                spsw__seterr(err, errlen, "%s: bad sizes '%s'", path, val);
-                break;
-            }
-        } else if (!strcmp(key, "encoding")) {
-            if (!strcmp(val, "raw")) gzip = 0;
-            else if (!strcmp(val, "gzip") || !strcmp(val, "gz")) gzip = 1;
-            else {
-                rc = SPSW_EUNSUPPORTED;
-                spsw__seterr(err, errlen, "%s: NRRD encoding '%s' not supported (raw, gzip)", path,
-                             val);
-                break;
-            }
-        } else if (!strcmp(key, "endian")) {
-            big = !strcmp(val, "big");
-        } else if (!strcmp(key, "spacings")) {
-            double a, b, c;
-            if (sscanf(val, "%lf %lf %lf", &a, &b, &c) == 3 && a > 0 && b > 0 && c > 0) {
-                sp[0] = a; sp[1] = b; sp[2] = c;
-            }
-        } else if (!strcmp(key, "space directions")) {
-            double v[9];
-            if (sscanf(val, " (%lf,%lf,%lf) (%lf,%lf,%lf) (%lf,%lf,%lf)", &v[0], &v[1], &v[2], &v[3],
-                       &v[4], &v[5], &v[6], &v[7], &v[8]) == 9)
-                for (int i = 0; i < 3; i++) {
-                    double n = sqrt(v[3 * i] * v[3 * i] + v[3 * i + 1] * v[3 * i + 1] +
-                                    v[3 * i + 2] * v[3 * i + 2]);
-                    if (n > 0) sp[i] = n;
-                }
-        } else if (!strcmp(key, "byte skip") || !strcmp(key, "line skip")) {
-            /* bounded by the file size below; here only a valid number */
-            char *end;
-            errno = 0;
-            long long v = strtoll(val, &end, 10);
-            if (end == val || *end || errno == ERANGE) {
-                rc = SPSW_EFORMAT;
-                spsw__seterr(err, errlen, "%s:%d: bad %s '%s'", path, ln, key, val);
-                break;
-            }
-            if (key[0] == 'b') byte_skip = v;
-            else line_skip = v;
-        } else if (!strcmp(key, "data file") || !strcmp(key, "datafile")) {
-            if (strlen(val) >= sizeof datafile - 1) {
-                rc = SPSW_EFORMAT;
-                break;
-            }
-            strcpy(datafile, val);
-        }
+        int rc = nrrd_field(path, ln, trim(s), trim(colon + 1), h, err, errlen);
+        if (rc < 0) return rc;
     }
-    if (rc == SPSW_OK && (!have_type || dim != 3)) {
-        rc = SPSW_EFORMAT;
+    if (!h->have_type || h->dim != 3) {
         spsw__seterr(err, errlen, "%s: NRRD header needs type and dimension: 3", path);
+        return SPSW_EFORMAT;
     }
-    if (rc == SPSW_OK && (byte_skip < 0 || line_skip < 0)) {
-        rc = SPSW_EUNSUPPORTED;
+    if (h->byte_skip < 0 || h->line_skip < 0) {
         spsw__seterr(err, errlen, "%s: negative byte/line skip not supported", path);
+        return SPSW_EUNSUPPORTED;
     }
-    size_t elem = spsw_dtype_size(dt), bytes = 0;
-    if (rc == SPSW_OK) rc = check_dims(dims, elem, &bytes, err, errlen);
-    if (rc < 0) {
-        fclose(f);
-        return rc;
+    return SPSW_OK;
+}
+
+/* A detached header: close *f, open the data file it names (a regular file
+ * only: a FIFO or a device could block the reader or feed it without end)
+ * into *f, its path into dpath. */
+static int nrrd_open_data(const char *path, const nrrd_hdr_t *h, FILE **f, char *dpath, size_t cap, char *err,
+                          size_t errlen)
+{
+    fclose(*f);
+    *f = NULL;
+    if (!strcmp(h->datafile, "LIST") || strchr(h->datafile, '%')) {
+        spsw__seterr(err, errlen, "%s: multi-file NRRD data not supported", path);
+        return SPSW_EUNSUPPORTED;
     }
-    char dpath[4096];
-    const char *src = path;
-    if (datafile[0]) {
-        if (!strcmp(datafile, "LIST") || strchr(datafile, '%')) {
-            fclose(f);
-            spsw__seterr(err, errlen, "%s: multi-file NRRD data not supported", path);
-            return SPSW_EUNSUPPORTED;
-        }
-        fclose(f);
-        if (datafile[0] == '/') snprintf(dpath, sizeof dpath, "%s", datafile);
-        else {
-            const char *slash = strrchr(path, '/');
-            int dl = slash ? (int)(slash - path + 1) : 0;
-            snprintf(dpath, sizeof dpath, "%.*s%s", dl, path, datafile);
-        }
-        src = dpath;
-        /* only a regular file: a FIFO or a device named by the header could
-         * block the reader or feed it without end (no size to bound by) */
-        struct stat dst;
-        if (stat(dpath, &dst) == 0 && !S_ISREG(dst.st_mode)) {
-            spsw__seterr(err, errlen, "%s: data file %s is not a regular file", path, dpath);
-            return SPSW_EUNSUPPORTED;
-        }
-        f = fopen(dpath, "rb");
-        if (!f) {
-            spsw__seterr(err, errlen, "%s: cannot open data file %s: %s", path, dpath, strerror(errno));
-            return SPSW_EIO;
-        }
+    if (h->datafile[0] == '/') snprintf(dpath, cap, "%s", h->datafile);
+    else {
+        const char *slash = strrchr(path, '/');
+        int dl = slash ? (int)(slash - path + 1) : 0;
+        snprintf(dpath, cap, "%.*s%s", dl, path, h->datafile);
     }
-    /* Every skipped line takes at least one byte, every skipped byte one
-     * (gzip: of the inflated stream): a skip beyond what the file holds is a
-     * truncated file, found before reading or allocating anything. */
-    {
-        uint64_t left = file_left(f);
-        if ((uint64_t)line_skip > left) {
-            fclose(f);
-            spsw__seterr(err, errlen, "%s: truncated: line skip %lld but %llu bytes left", src,
-                         line_skip, (unsigned long long)left);
-            return SPSW_ETRUNC;
-        }
+    struct stat dst;
+    if (stat(dpath, &dst) == 0 && !S_ISREG(dst.st_mode)) {
+        spsw__seterr(err, errlen, "%s: data file %s is not a regular file", path, dpath);
+        return SPSW_EUNSUPPORTED;
     }
-    for (long long i = 0; i < line_skip; i++) {
+    *f = fopen(dpath, "rb");
+    if (!*f) {
+        spsw__seterr(err, errlen, "%s: cannot open data file %s: %s", path, dpath, strerror(errno));
+        return SPSW_EIO;
+    }
+    return SPSW_OK;
+}
+
+/* Skip the header's line and byte skips, then check that the data (bytes;
+ * gzip: what the rest of the file can inflate to) is there.  Every skipped
+ * line takes at least one byte, every skipped byte one: a skip beyond what
+ * the file holds is a truncated file, found before reading or allocating. */
+static int nrrd_skip(FILE *f, const char *src, const nrrd_hdr_t *h, size_t bytes, const spsw_read_opts_t *o,
+                     char *err, size_t errlen)
+{
+    uint64_t left = file_left(f);
+    if ((uint64_t)h->line_skip > left) {
+        spsw__seterr(err, errlen, "%s: truncated: line skip %lld but %llu bytes left", src, h->line_skip,
+                     (unsigned long long)left);
+        return SPSW_ETRUNC;
+    }
+    for (long long i = 0; i < h->line_skip; i++) {
         int c;
         while ((c = fgetc(f)) != EOF && c != '\n') {}
         if (c == EOF) {
-            fclose(f);
-            spsw__seterr(err, errlen, "%s: truncated: the file ends within line skip %lld", src,
-                         line_skip);
+            spsw__seterr(err, errlen, "%s: truncated: the file ends within line skip %lld", src, h->line_skip);
             return SPSW_ETRUNC;
         }
     }
-    if (!gzip && byte_skip) {
-        uint64_t left = file_left(f);
-        if ((uint64_t)byte_skip > left) {
-            fclose(f);
-            spsw__seterr(err, errlen, "%s: truncated: byte skip %lld but %llu bytes left", src,
-                         byte_skip, (unsigned long long)left);
+    if (!h->gzip && h->byte_skip) {
+        left = file_left(f);
+        if ((uint64_t)h->byte_skip > left) {
+            spsw__seterr(err, errlen, "%s: truncated: byte skip %lld but %llu bytes left", src, h->byte_skip,
+                         (unsigned long long)left);
             return SPSW_ETRUNC;
         }
-        if (fseeko(f, (off_t)byte_skip, SEEK_CUR) != 0) {
-            fclose(f);
-            spsw__seterr(err, errlen, "%s: cannot skip %lld bytes", src, byte_skip);
+        if (fseeko(f, (off_t)h->byte_skip, SEEK_CUR) != 0) {
+            spsw__seterr(err, errlen, "%s: cannot skip %lld bytes", src, h->byte_skip);
             return SPSW_EIO;
         }
     }
-    {
-        uint64_t left = file_left(f);
-        if (gzip && left != UINT64_MAX)
-            left = left > (UINT64_MAX - SPSW__INFLATE_SLACK) / SPSW__INFLATE_RATIO
-                       ? UINT64_MAX : left * SPSW__INFLATE_RATIO + SPSW__INFLATE_SLACK;
-        uint64_t need = bytes;
-        if (gzip) need = (uint64_t)byte_skip > UINT64_MAX - need ? UINT64_MAX : need + (uint64_t)byte_skip;
-        rc = spsw__read_check_cap(need, left, src, "voxel data", err, errlen);
-        if (rc == SPSW_OK) rc = spsw__read_check_max(bytes, o, src, err, errlen);
-        if (rc < 0) {
-            fclose(f);
-            return rc;
+    left = file_left(f);
+    if (h->gzip && left != UINT64_MAX)
+        left = left > (UINT64_MAX - SPSW__INFLATE_SLACK) / SPSW__INFLATE_RATIO
+                   ? UINT64_MAX : left * SPSW__INFLATE_RATIO + SPSW__INFLATE_SLACK;
+    uint64_t need = bytes;
+    if (h->gzip) need = (uint64_t)h->byte_skip > UINT64_MAX - need ? UINT64_MAX : need + (uint64_t)h->byte_skip;
+    int rc = spsw__read_check_cap(need, left, src, "voxel data", err, errlen);
+    if (rc == SPSW_OK) rc = spsw__read_check_max(bytes, o, src, err, errlen);
+    return rc;
+}
+
+/* The gzip-encoded data from f's position (after the byte skip of the
+ * inflated stream) into buf; closes f. */
+static int nrrd_read_gzip(FILE *f, const char *src, long long byte_skip, void *buf, size_t bytes, char *err,
+                          size_t errlen)
+{
+    int rc = SPSW_OK;
+#ifdef SPSW_HAVE_ZLIB
+    long pos = ftell(f);
+    FILE *g = fopen(src, "rb");
+    fclose(f);
+    gzFile z = NULL;
+    if (g && fseek(g, pos, SEEK_SET) == 0) z = gzdopen(dup(fileno(g)), "rb");
+    if (g) fclose(g);
+    if (!z) {
+        rc = SPSW_EIO;
+        spsw__seterr(err, errlen, "%s: cannot open gzip stream", src);
+    } else {
+        if (byte_skip && gzseek(z, (z_off_t)byte_skip, SEEK_SET) != (z_off_t)byte_skip) {
+            gzclose(z);
+            z = NULL;
+            rc = SPSW_ETRUNC;
+            spsw__seterr(err, errlen, "%s: gzip data ends within byte skip %lld", src, byte_skip);
         }
     }
-    void *buf = malloc(bytes);
-    if (!buf) {
-        fclose(f);
-        return SPSW_ENOMEM;
+    if (z) {
+        size_t done = 0;
+        while (done < bytes) {
+            unsigned chunk = (bytes - done) > (1u << 30) ? (1u << 30) : (unsigned)(bytes - done);
+            int n = gzread(z, (char *)buf + done, chunk);
+            if (n <= 0) break;
+            done += (size_t)n;
+        }
+        int zerr = 0;
+        const char *zmsg = gzerror(z, &zerr);
+        if (done != bytes) {
+            rc = zerr < 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
+            spsw__seterr(err, errlen, "%s: gzip data %s: got %zu of %zu bytes", src,
+                         zerr < 0 ? zmsg : "truncated", done, bytes);
+        }
+        gzclose(z);
     }
-    if (!gzip) {
+#else
+    (void)byte_skip;
+    (void)buf;
+    (void)bytes;
+    fclose(f);
+    rc = SPSW_EUNSUPPORTED;
+    spsw__seterr(err, errlen, "%s: gzip NRRD needs spsw built with zlib", src);
+#endif
+    return rc;
+}
+
+/* A NRRD file (attached or detached header, raw or gzip): header, data
+ * file, skips, then the voxels. */
+static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
+                     size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return SPSW_EIO;
+    }
+    nrrd_hdr_t h;
+    int rc = nrrd_header(f, path, &h, err, errlen);
+    size_t elem = spsw_dtype_size(h.dt), bytes = 0;
+    if (rc == SPSW_OK) rc = check_dims(h.dims, elem, &bytes, err, errlen);
+    char dpath[4096];
+    const char *src = path;
+    if (rc == SPSW_OK && h.datafile[0]) {
+        rc = nrrd_open_data(path, &h, &f, dpath, sizeof dpath, err, errlen);
+        src = dpath;
+    }
+    if (rc == SPSW_OK) rc = nrrd_skip(f, src, &h, bytes, o, err, errlen);
+    void *buf = rc == SPSW_OK ? malloc(bytes) : NULL;
+    if (rc == SPSW_OK && !buf) rc = SPSW_ENOMEM;
+    if (rc < 0) {
+        if (f) fclose(f);
+        return rc;
+    }
+    if (!h.gzip) {
         rc = read_exact(f, buf, bytes, src, err, errlen);
         fclose(f);
     } else {
-#ifdef SPSW_HAVE_ZLIB
-        long pos = ftell(f);
-        FILE *g = fopen(src, "rb");
-        fclose(f);
-        gzFile z = NULL;
-        if (g && fseek(g, pos, SEEK_SET) == 0) z = gzdopen(dup(fileno(g)), "rb");
-        if (g) fclose(g);
-        if (!z) {
-            rc = SPSW_EIO;
-            spsw__seterr(err, errlen, "%s: cannot open gzip stream", src);
-        } else {
-            if (byte_skip && gzseek(z, (z_off_t)byte_skip, SEEK_SET) != (z_off_t)byte_skip) {
-                gzclose(z);
-                z = NULL;
-                rc = SPSW_ETRUNC;
-                spsw__seterr(err, errlen, "%s: gzip data ends within byte skip %lld", src, byte_skip);
-            }
-        }
-        if (z) {
-            size_t done = 0;
-            while (done < bytes) {
-                unsigned chunk = (bytes - done) > (1u << 30) ? (1u << 30) : (unsigned)(bytes - done);
-                int n = gzread(z, (char *)buf + done, chunk);
-                if (n <= 0) break;
-                done += (size_t)n;
-            }
-            int zerr = 0;
-            const char *zmsg = gzerror(z, &zerr);
-            if (done != bytes) {
-                rc = zerr < 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
-                spsw__seterr(err, errlen, "%s: gzip data %s: got %zu of %zu bytes", src,
-                             zerr < 0 ? zmsg : "truncated", done, bytes);
-            }
-            gzclose(z);
-        }
-#else
-        fclose(f);
-        rc = SPSW_EUNSUPPORTED;
-        spsw__seterr(err, errlen, "%s: gzip NRRD needs spsw built with zlib", src);
-#endif
+        rc = nrrd_read_gzip(f, src, h.byte_skip, buf, bytes, err, errlen);
     }
     if (rc < 0) {
         free(buf);
         return rc;
     }
-    if (elem > 1 && big != host_big_endian()) swap_bytes(buf, bytes / elem, elem);
-    if (o && o->spacing[0] > 0) memcpy(sp, o->spacing, sizeof sp);
-    return make_owned(out, dt, dims, sp, buf);
+    if (elem > 1 && h.big != host_big_endian()) swap_bytes(buf, bytes / elem, elem);
+    if (o && o->spacing[0] > 0) memcpy(h.sp, o->spacing, sizeof h.sp);
+    return make_owned(out, h.dt, h.dims, h.sp, buf);
 }
 
 static int ends_with(const char *s, const char *suf)
