@@ -151,19 +151,12 @@ SPSW_API void spsw_factor_slice(const spsw_factor_t *f, int k, double *scale, do
     if (tv) *tv = b;
 }
 
-SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
-                                 const double spacing[3])
+/* Step 1, the axes: the object-to-eye matrix, the view direction and the
+ * eye in voxel index space, and the principal axis k (largest component of
+ * the direction, or of the eye-to-centre vector in perspective).  Fills
+ * f->domain/spacing/obj2eye/dir/eye/axis/iaxis/jaxis. */
+static int factor_axes(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3], const double spacing[3])
 {
-    if (!f || !cam || !domain) return SPSW_EINVAL;
-    if (!sane_size(cam->width, cam->height)) return SPSW_EINVAL;
-    if (cam->projection != SPSW_PARALLEL && cam->projection != SPSW_PERSPECTIVE) return SPSW_EINVAL;
-    if (cam->projection == SPSW_PERSPECTIVE && !(cam->fov_deg > 0 && cam->fov_deg < 170)) return SPSW_EINVAL;
-    if (cam->projection == SPSW_PARALLEL && !(cam->ortho_height > 0 && isfinite(cam->ortho_height)))
-        return SPSW_EINVAL; /* inf gave a zero (singular) warp */
-    for (int i = 0; i < 16; i++)
-        if (!isfinite(cam->view[i])) return SPSW_EINVAL;
-    memset(f, 0, sizeof *f);
-    f->camera = *cam;
     double M[16] = {0};
     for (int d = 0; d < 3; d++) {
         if (domain[d] < 2) return SPSW_EINVAL;
@@ -177,7 +170,6 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
     spsw__mat4_mul(cam->view, M, f->obj2eye);
     double Einv[16];
     if (spsw__mat4_invert(f->obj2eye, Einv) < 0) return SPSW_EINVAL;
-
     /* View direction (into the scene) and eye in voxel index space. */
     double d4[4] = {0, 0, -1, 0}, dobj[4], e4[4] = {0, 0, 0, 1}, eobj[4];
     spsw__mat4_apply(Einv, d4, dobj);
@@ -196,7 +188,16 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
     f->axis = k;
     f->iaxis = (k + 1) % 3;
     f->jaxis = (k + 2) % 3;
-    const int ni = domain[f->iaxis], nj = domain[f->jaxis], nk = domain[k];
+    return SPSW_OK;
+}
+
+/* Step 2, the base plane: the shear (parallel) or the per-slice scale
+ * (perspective), the front slice and direction, the extent of all slices
+ * sheared onto the plane, and from it the plane's size and offsets. */
+static int factor_base_plane(spsw_factor_t *f, int persp)
+{
+    const int k = f->axis;
+    const int ni = f->domain[f->iaxis], nj = f->domain[f->jaxis], nk = f->domain[k];
     double umin, umax, vmin, vmax;
     if (!persp) {
         f->shear_u = -f->dir[f->iaxis] / f->dir[k];
@@ -252,7 +253,14 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
         return SPSW_ERANGE;
     f->width = (int)W;
     f->height = (int)H;
+    return SPSW_OK;
+}
 
+/* Step 3, the warp: base plane (u, v, 1) -> object point -> eye -> screen,
+ * one 3x3 matrix (affine in parallel, projective in perspective). */
+static int factor_warp(spsw_factor_t *f, const spsw_camera_t *cam, int persp)
+{
+    const int k = f->axis;
     /* Warp: base plane (u, v, 1) -> object point -> eye -> screen. */
     double B[4][3] = {{0}};
     double kref = persp ? f->kfront : 0.0;
@@ -292,6 +300,26 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
     for (int c = 0; c < 16; c++)
         if (!isfinite(f->obj2eye[c])) return SPSW_ERANGE;
     return SPSW_OK;
+}
+
+SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
+                                 const double spacing[3])
+{
+    if (!f || !cam || !domain) return SPSW_EINVAL;
+    if (!sane_size(cam->width, cam->height)) return SPSW_EINVAL;
+    if (cam->projection != SPSW_PARALLEL && cam->projection != SPSW_PERSPECTIVE) return SPSW_EINVAL;
+    if (cam->projection == SPSW_PERSPECTIVE && !(cam->fov_deg > 0 && cam->fov_deg < 170)) return SPSW_EINVAL;
+    if (cam->projection == SPSW_PARALLEL && !(cam->ortho_height > 0 && isfinite(cam->ortho_height)))
+        return SPSW_EINVAL; /* inf gave a zero (singular) warp */
+    for (int i = 0; i < 16; i++)
+        if (!isfinite(cam->view[i])) return SPSW_EINVAL;
+    memset(f, 0, sizeof *f);
+    f->camera = *cam;
+    const int persp = cam->projection == SPSW_PERSPECTIVE;
+    int rc = factor_axes(f, cam, domain, spacing);
+    if (rc == SPSW_OK) rc = factor_base_plane(f, persp);
+    if (rc == SPSW_OK) rc = factor_warp(f, cam, persp);
+    return rc;
 }
 
 /* ---------------------------------------------------------------- footprints */
