@@ -7,6 +7,12 @@
 #include "proto.h"
 #include "spsw_net.h"
 
+/* Bytes of an endpoint string, NUL included: the server's and the nodes'
+ * own, what REGISTER carries, spsw_server_node_info_t.endpoint. */
+#define SPSW__ENDPOINT_MAX 256
+/* Bytes of a ZeroMQ routing id (libzmq allows 1..255). */
+#define SPSW__ID_MAX 256
+
 typedef struct spsw__net {
     spsw_log_fn log;
     void *log_user;
@@ -54,7 +60,7 @@ int spsw__last_endpoint(void *sock, char *out, size_t cap);
 
 /* A received message.  For ROUTER sockets id holds the peer's routing id. */
 typedef struct spsw__rx {
-    uint8_t id[256];
+    uint8_t id[SPSW__ID_MAX];
     size_t idlen;
     zmq_msg_t body;
     int has_body;

@@ -95,43 +95,11 @@ void spsw__nd_send_error(spsw_node_t *n, uint32_t frame, int code, const char *m
     if (!n->w.err) spsw__nd_send_srv(n, n->w.p, n->w.len);
 }
 
-static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_volume_t *block,
-                       const spsw_box_t *owned, char *err, size_t errlen)
+/* The node's sockets: the peer inbox (ROUTER, bound: where children send
+ * their images), the server connection (DEALER) with a monitor that tells
+ * when the server is gone or refused the CURVE handshake, ZAP for CURVE. */
+static int node_sockets(spsw_node_t *n, const spsw_node_opts_t *o, char *err, size_t errlen)
 {
-    if (err && errlen) err[0] = '\0';
-    if (!out || !o || !o->connect) return SPSW_EINVAL;
-    *out = NULL;
-    spsw_volume_desc_t bd;
-    if (block) {
-        if (!owned || spsw_volume_get_desc(block, &bd) != 0) return SPSW_EINVAL;
-        for (int i = 0; i < 3; i++)
-            if (owned->lo[i] < bd.offset[i] || owned->hi[i] > bd.offset[i] + bd.dims[i] ||
-                owned->lo[i] >= owned->hi[i]) {
-                if (err) snprintf(err, errlen, "the owned box is not inside the attached array");
-                return SPSW_EINVAL;
-            }
-    }
-    if (strlen(o->connect) >= 256 || (o->listen && strlen(o->listen) >= 250)) return SPSW_EINVAL;
-    spsw_node_t *n = spsw__calloc(o->alloc, 1, sizeof *n);
-    if (!n) return SPSW_ENOMEM;
-    spsw__alloc_copy(&n->alloc, o->alloc);
-    spsw__wbuf_init(&n->w, n_al(n));
-    n->net.log = o->log;
-    n->net.log_user = o->log_user;
-    n->net.log_level = o->log_level;
-    spsw__copy_limits(&n->net.lim, &o->limits);
-    n->net.curve = o->curve;
-    snprintf(n->net.who, sizeof n->net.who, "node");
-    n->threads = o->threads > 0 ? o->threads : 1;
-    n->server_timeout_ms = o->server_timeout_ms;
-    n->send_ms = 2000;
-    n->t_created = spsw__now_ms();
-    n->as.index = SPSW__SENDER_NONE;
-    snprintf(n->connect, sizeof n->connect, "%s", o->connect);
-    if (block) {
-        n->insitu = block;
-        n->insitu_owned = *owned;
-    }
     int rc = 0;
     if (o->zmq_context) {
         n->ctx = o->zmq_context;
@@ -149,7 +117,7 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
     if (!rc && !n->peer) rc = SPSW_ENET;
     if (!rc) rc = spsw__sock_common(&n->net, n->peer, 1000, 5000);
     if (!rc) rc = spsw__sock_curve(&n->net, n->peer, 1);
-    char ep[256];
+    char ep[SPSW__ENDPOINT_MAX];
     if (!rc) {
         if (spsw__endpoint_norm(o->listen ? o->listen : "tcp://127.0.0.1:*", ep, sizeof ep) != 0 ||
             zmq_bind(n->peer, ep) != 0) {
@@ -177,30 +145,77 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
         if (err) snprintf(err, errlen, "cannot connect to %s: %s", o->connect, zmq_strerror(zmq_errno()));
         rc = SPSW_ENET;
     }
-    if (!rc) {
-        spsw__msg_register_t m;
-        memset(&m, 0, sizeof m);
-        m.pid = (uint32_t)getpid();
-        if (gethostname(m.host, sizeof m.host - 1) != 0) snprintf(m.host, sizeof m.host, "?");
-        m.host[sizeof m.host - 1] = '\0';
-        for (char *c = m.host; *c; c++)
-            if (*c < 0x20 || *c > 0x7e) *c = '?';
-        snprintf(m.endpoint, sizeof m.endpoint, "%s", n->endpoint);
-        if (block) {
-            m.flags = SPSW__REG_INSITU;
-            m.owned = *owned;
-            for (int i = 0; i < 3; i++) {
-                m.array.lo[i] = bd.offset[i];
-                m.array.hi[i] = bd.offset[i] + bd.dims[i];
-                m.domain[i] = bd.domain[i];
-                m.spacing[i] = bd.spacing[i] > 0 ? bd.spacing[i] : 1.0;
-            }
-            m.dtype = (uint8_t)bd.dtype;
+    return rc;
+}
+
+/* REGISTER: who this node is, where its inbox is, and (in situ) the box it
+ * owns and the array it holds. */
+static int node_register(spsw_node_t *n, const spsw_volume_desc_t *bd, const spsw_box_t *owned)
+{
+    spsw__msg_register_t m;
+    memset(&m, 0, sizeof m);
+    m.pid = (uint32_t)getpid();
+    if (gethostname(m.host, sizeof m.host - 1) != 0) snprintf(m.host, sizeof m.host, "?");
+    m.host[sizeof m.host - 1] = '\0';
+    for (char *c = m.host; *c; c++)
+        if (*c < 0x20 || *c > 0x7e) *c = '?';
+    snprintf(m.endpoint, sizeof m.endpoint, "%s", n->endpoint);
+    if (owned) {
+        m.flags = SPSW__REG_INSITU;
+        m.owned = *owned;
+        for (int i = 0; i < 3; i++) {
+            m.array.lo[i] = bd->offset[i];
+            m.array.hi[i] = bd->offset[i] + bd->dims[i];
+            m.domain[i] = bd->domain[i];
+            m.spacing[i] = bd->spacing[i] > 0 ? bd->spacing[i] : 1.0;
         }
-        n->w.len = 0;
-        spsw__enc_register(&n->w, &m);
-        rc = n->w.err ? n->w.err : spsw__nd_send_srv(n, n->w.p, n->w.len);
+        m.dtype = (uint8_t)bd->dtype;
     }
+    n->w.len = 0;
+    spsw__enc_register(&n->w, &m);
+    return n->w.err ? n->w.err : spsw__nd_send_srv(n, n->w.p, n->w.len);
+}
+
+static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_volume_t *block,
+                       const spsw_box_t *owned, char *err, size_t errlen)
+{
+    if (err && errlen) err[0] = '\0';
+    if (!out || !o || !o->connect) return SPSW_EINVAL;
+    *out = NULL;
+    spsw_volume_desc_t bd;
+    if (block) {
+        if (!owned || spsw_volume_get_desc(block, &bd) != 0) return SPSW_EINVAL;
+        for (int i = 0; i < 3; i++)
+            if (owned->lo[i] < bd.offset[i] || owned->hi[i] > bd.offset[i] + bd.dims[i] ||
+                owned->lo[i] >= owned->hi[i]) {
+                if (err) snprintf(err, errlen, "the owned box is not inside the attached array");
+                return SPSW_EINVAL;
+            }
+    }
+    if (strlen(o->connect) >= SPSW__ENDPOINT_MAX || (o->listen && strlen(o->listen) >= SPSW__ENDPOINT_MAX - 6))
+        return SPSW_EINVAL;
+    spsw_node_t *n = spsw__calloc(o->alloc, 1, sizeof *n);
+    if (!n) return SPSW_ENOMEM;
+    spsw__alloc_copy(&n->alloc, o->alloc);
+    spsw__wbuf_init(&n->w, n_al(n));
+    n->net.log = o->log;
+    n->net.log_user = o->log_user;
+    n->net.log_level = o->log_level;
+    spsw__copy_limits(&n->net.lim, &o->limits);
+    n->net.curve = o->curve;
+    snprintf(n->net.who, sizeof n->net.who, "node");
+    n->threads = o->threads > 0 ? o->threads : 1;
+    n->server_timeout_ms = o->server_timeout_ms;
+    n->send_ms = 2000;
+    n->t_created = spsw__now_ms();
+    n->as.index = SPSW__SENDER_NONE;
+    snprintf(n->connect, sizeof n->connect, "%s", o->connect);
+    if (block) {
+        n->insitu = block;
+        n->insitu_owned = *owned;
+    }
+    int rc = node_sockets(n, o, err, errlen);
+    if (!rc) rc = node_register(n, block ? &bd : NULL, block ? owned : NULL);
     if (rc) {
         if (err && err[0] == '\0') snprintf(err, errlen, "node set-up failed: %s", spsw_strerror(rc));
         spsw_node_destroy(n);

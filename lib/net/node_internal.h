@@ -35,8 +35,8 @@ struct spsw_node {
     void *ctx;
     int own_ctx;
     void *srv, *peer, *out, *mon, *zap;
-    char endpoint[256];
-    char connect[256];
+    char endpoint[SPSW__ENDPOINT_MAX];
+    char connect[SPSW__ENDPOINT_MAX];
     int threads;
     int server_timeout_ms;
     double t_created;

@@ -146,7 +146,7 @@ static int server_sockets(spsw_server_t *s, const spsw_server_opts_t *o, char *e
         if (err) snprintf(err, errlen, "socket options: %s", spsw_strerror(rc));
         return rc;
     }
-    char ep[256];
+    char ep[SPSW__ENDPOINT_MAX];
     if (spsw__endpoint_norm(o->bind ? o->bind : "tcp://127.0.0.1:*", ep, sizeof ep) != 0 ||
         zmq_bind(s->sock, ep) != 0) {
         if (err) snprintf(err, errlen, "cannot bind %s: %s", o->bind ? o->bind : "(null)",

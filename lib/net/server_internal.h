@@ -10,7 +10,7 @@
 #include "insitu.h"
 
 typedef struct snode {
-    uint8_t id[256];
+    uint8_t id[SPSW__ID_MAX];
     size_t idlen;
     long pid;
     char host[64];
@@ -32,7 +32,7 @@ struct spsw_server {
     void *sock;
     void *zap;
     spsw__tp_t tp;  /* how the state machine talks: sock (+ zap), or memory in tests */
-    char endpoint[256];
+    char endpoint[SPSW__ENDPOINT_MAX];
     int nnodes, nreg;
     snode_t *nodes;
     const spsw_volume_t *volume;

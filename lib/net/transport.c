@@ -47,7 +47,7 @@ void spsw__tp_zmq(spsw__tp_t *t, spsw__net_t *n, void *sock, void *zap)
 
 /* ---------------------------------------------------------------- in memory */
 struct spsw__tp_mem_msg {
-    uint8_t id[256];
+    uint8_t id[SPSW__ID_MAX];
     size_t idlen;
     uint8_t *buf;
     size_t len;
