@@ -365,6 +365,9 @@ static int sibling(const char *path, char *out, size_t outlen, const char *to_ex
 }
 
 /* ---------------------------------------------------------------- reader */
+/* Long: the header's fields are checked in the order the format defines
+ * them, each refusal next to its field, then the data; a split (header,
+ * data) is listed in the issue 13 closing note. */
 int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
                      spsw_read_info_t *info, char *err, size_t errlen)
 {

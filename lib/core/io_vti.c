@@ -312,7 +312,9 @@ static int fail(vti_t *v, int rc, const char *fmt, ...)
 }
 
 /* Binary array (header + data, maybe compressed) of n values of elem bytes
- * from r into raw (allocated here). */
+ * from r into raw (allocated here).  Long: the header's block table and the
+ * blocks' bounds are checked where they are read, against what the file
+ * can hold; a split is listed in the issue 13 closing note. */
 static int decode_binary(vti_t *v, rd_t *r, const arr_t *a, size_t n, size_t elem, void **raw)
 {
     uint64_t need = (uint64_t)n * elem;
@@ -553,6 +555,10 @@ static int read_array_attrs(vti_t *v, const tag_t *t, arr_t *a)
     return SPSW_OK;
 }
 
+/* The XML walk: one loop over the elements of the file (VTKFile, ImageData,
+ * Piece, PointData, DataArray, AppendedData) with each element's attribute
+ * checks in place.  Long for that reason; a split is listed in the issue 13
+ * closing note. */
 static int parse(vti_t *v, const spsw_read_opts_t *o, spsw_read_info_t *info, piece_t **pieces,
                  int *npieces)
 {
@@ -706,6 +712,9 @@ static int ext_dims(const int e[6], int d[3])
     return 0;
 }
 
+/* Long: the pieces are assembled into the whole extent here, with the
+ * conversion; a split (parse, assemble, convert) is listed in the issue 13
+ * closing note. */
 int spsw__read_vti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
                    spsw_read_info_t *info, char *err, size_t errlen)
 {

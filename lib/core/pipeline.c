@@ -78,12 +78,10 @@ SPSW_API void spsw_render_opts_default(spsw_render_opts_t *o)
     o->background[3] = 1.0f;
 }
 
-SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_camera_t *cam,
-                               const spsw_render_opts_t *o, uint8_t *rgba8, size_t stride,
-                               spsw_stats_t *stats)
+/* The arguments spsw_render_image accepts (message set otherwise). */
+static int image_args(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_camera_t *cam,
+                      const spsw_render_opts_t *o, const uint8_t *rgba8, size_t stride)
 {
-    if (!r) return SPSW_EINVAL;
-    r->errmsg[0] = 0;
     if (!vol || !cam || !o || !rgba8) {
         spsw__renderer_error(r, "spsw_render_image: NULL argument");
         return SPSW_EINVAL;
@@ -101,11 +99,41 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
             spsw__renderer_error(r, "spsw_render_image needs a whole volume (this one is a block)");
             return SPSW_EINVAL;
         }
+    return SPSW_OK;
+}
+
+/* Every box of the partition into its plane (its footprint, kept buffers). */
+static int render_boxes(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                        const spsw_partition_t *p, const spsw_render_opts_t *o, pipe_scratch_t *ps)
+{
+    const int ray = o->method == SPSW_RAYCAST;
+    int rc = SPSW_OK;
+    for (int i = 0; i < o->parts && rc == SPSW_OK; i++) {
+        spsw_box_t b;
+        spsw_rect_t fp;
+        spsw_partition_box(p, i, &b, NULL);
+        rc = ray ? spsw_raycast_footprint(f, &b, &fp) : spsw_box_footprint(f, &b, &fp);
+        if (rc == SPSW_OK) rc = plane_fit(r, &ps->planes[i], &ps->caps[i], &fp);
+        if (rc == SPSW_OK)
+            rc = ray ? spsw_raycast_box(r, vol, f, &b, o->step, &ps->planes[i])
+                     : spsw_render_box(r, vol, f, &b, &ps->planes[i]);
+    }
+    return rc;
+}
+
+SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_camera_t *cam,
+                               const spsw_render_opts_t *o, uint8_t *rgba8, size_t stride,
+                               spsw_stats_t *stats)
+{
+    if (!r) return SPSW_EINVAL;
+    r->errmsg[0] = 0;
+    int rc = image_args(r, vol, cam, o, rgba8, stride);
+    if (rc < 0) return rc;
     spsw_stats_t st;
     memset(&st, 0, sizeof st);
     double t0 = spsw__now_ms();
     spsw_factor_t f;
-    int rc = spsw_factor_compute(&f, cam, vol->domain, vol->spacing);
+    rc = spsw_factor_compute(&f, cam, vol->domain, vol->spacing);
     if (rc < 0) {
         spsw__renderer_error(r, "cannot factor the view: %s", spsw_strerror(rc));
         return rc;
@@ -130,16 +158,7 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
     }
     spsw_plane_t *planes = ps->planes;
     const int ray = o->method == SPSW_RAYCAST;
-    for (int i = 0; i < n && rc == SPSW_OK; i++) {
-        spsw_box_t b;
-        spsw_rect_t fp;
-        spsw_partition_box(p, i, &b, NULL);
-        rc = ray ? spsw_raycast_footprint(&f, &b, &fp) : spsw_box_footprint(&f, &b, &fp);
-        if (rc == SPSW_OK) rc = plane_fit(r, &planes[i], &ps->caps[i], &fp);
-        if (rc == SPSW_OK)
-            rc = ray ? spsw_raycast_box(r, vol, &f, &b, o->step, &planes[i])
-                     : spsw_render_box(r, vol, &f, &b, &planes[i]);
-    }
+    rc = render_boxes(r, vol, &f, p, o, ps);
     if (rc < 0) goto done;
     double t2 = spsw__now_ms();
     st.render_ms = t2 - t1;

@@ -850,7 +850,10 @@ typedef struct {
 
 /* Composite slice sl into base-plane row v: walk the row's runs of cells
  * and the row's non-opaque pixels together (a run whose pixels are all
- * opaque costs an integer compare).  Returns the pixels that became opaque. */
+ * opaque costs an integer compare).  Returns the pixels that became opaque.
+ * Long on purpose: it is the kernel's innermost work, one loop nest whose
+ * run walk and skip-link walk share the pixel cursor u; split, a dozen
+ * values would cross a call per run. */
 static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
 {
     const spsw_factor_t *f = R->f;

@@ -465,15 +465,10 @@ static int any_ended(const ins_srv_t *is)
     return 0;
 }
 
-SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam, const float bg[4],
-                                     uint8_t *rgba8, size_t stride, uint64_t min_step,
-                                     spsw_server_step_info_t *info, spsw_server_frame_stats_t *st)
+/* Step 1: the newest reports (wait for a first one from every rank).
+ * 0, 1 (a rank ended) or a status. */
+static int step_reports(spsw_server_t *s, const ins_srv_t *is)
 {
-    if (!s || !cam || !rgba8) return SPSW_EINVAL;
-    ins_srv_t *is = spsw__server_hook_user(s);
-    if (!is || !spsw__server_started(s)) return SPSW_ESTATE;
-    if (info) memset(info, 0, sizeof *info);
-    /* 1. the newest reports (wait for a first one from every rank) */
     double deadline = spsw__now_ms() + spsw__server_frame_timeout(s);
     int rc = spsw_server_poll(s, 0);
     for (;;) {
@@ -481,17 +476,25 @@ SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam,
         if (any_ended(is)) return 1;
         int all = 1;
         for (int i = 0; i < is->n; i++) all &= is->nd[i].have;
-        if (all) break;
+        if (all) return 0;
         if (spsw__now_ms() >= deadline) return SPSW_ETIMEOUT;
         rc = spsw_server_poll(s, 20);
     }
-    uint64_t newest = 0, oldest = UINT64_MAX;
+}
+
+/* Step 2: the step to show, a multiple of K, at least lead report periods
+ * ahead of the newest report and ahead of where the ranks will be after
+ * lead_ms at their reported pace; *oldest is the oldest report. */
+static uint64_t step_schedule(const ins_srv_t *is, uint64_t min_step, uint64_t *oldest)
+{
+    uint64_t newest = 0;
     uint32_t every = 1;
     double now = spsw__now_ms(), est = 0;
+    *oldest = UINT64_MAX;
     for (int i = 0; i < is->n; i++) {
         const ins_node_t *nd = &is->nd[i];
         if (nd->step > newest) newest = nd->step;
-        if (nd->step < oldest) oldest = nd->step;
+        if (nd->step < *oldest) *oldest = nd->step;
         if (nd->every > every) every = nd->every;
         /* where the rank is now (its clock is about now - min_off) and
          * lead_ms later, at its reported pace */
@@ -501,11 +504,64 @@ SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam,
         double e = (double)nd->step + nd->rate * (age + is->lead_ms);
         if (e > est) est = e;
     }
-    /* 2. schedule: a multiple of K, at least lead report periods ahead of the
-     * newest report and ahead of where the ranks will be after lead_ms */
     uint64_t t = (newest / every + (uint64_t)is->lead) * every;
     if (est < 1e18 && (uint64_t)est >= t) t = ((uint64_t)est / every + 1) * every;
-    if (t < min_step) t = min_step;
+    return t < min_step ? min_step : t;
+}
+
+/* A failed frame: a rank that missed the step makes it a skipped frame (2)
+ * with a longer lead; an END right behind the failure ends the run (1). */
+static int step_failed(spsw_server_t *s, ins_srv_t *is, uint32_t fr, int rc, spsw_server_step_info_t *info)
+{
+    int missed = 0;
+    for (int i = 0; i < is->n; i++)
+        if (fr != 0 && is->nd[i].missed_frame == fr) missed = 1;
+    if (missed) {
+        is->skipped++;
+        is->ok_run = 0;
+        is->lead = is->lead * 2 > 64 ? 64 : is->lead * 2;
+        is->lead_ms = is->lead_ms * 2 > 5000 ? 5000 : is->lead_ms * 2;
+        if (info) {
+            info->lead = is->lead;
+            info->skipped = is->skipped;
+        }
+        return 2;
+    }
+    spsw_server_poll(s, 0);
+    if (any_ended(is)) return 1;
+    return rc;
+}
+
+/* Step 3, consistency: every rank that said which step it rendered (a
+ * report may be dropped on a full queue) rendered the same one: *shown. */
+static int step_shown(spsw_server_t *s, const ins_srv_t *is, uint32_t fr, uint64_t *shown)
+{
+    int said = 0;
+    for (int i = 0; i < is->n; i++) {
+        if (is->nd[i].rendered_frame != fr) continue;
+        if (said && is->nd[i].rendered_step != *shown) {
+            spsw__log(spsw__server_net(s), SPSW_LOG_ERROR, "in situ: frame %u: ranks rendered different steps",
+                      (unsigned)fr);
+            return SPSW_EPROTO;
+        }
+        *shown = is->nd[i].rendered_step;
+        said = 1;
+    }
+    return 0;
+}
+
+SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam, const float bg[4],
+                                     uint8_t *rgba8, size_t stride, uint64_t min_step,
+                                     spsw_server_step_info_t *info, spsw_server_frame_stats_t *st)
+{
+    if (!s || !cam || !rgba8) return SPSW_EINVAL;
+    ins_srv_t *is = spsw__server_hook_user(s);
+    if (!is || !spsw__server_started(s)) return SPSW_ESTATE;
+    if (info) memset(info, 0, sizeof *info);
+    int rc = step_reports(s, is);
+    if (rc != 0) return rc;
+    uint64_t oldest;
+    const uint64_t t = step_schedule(is, min_step, &oldest);
     is->at_step = t;
     is->armed = 1;
     is->cur_frame = 0;
@@ -517,39 +573,10 @@ SPSW_API int spsw_server_render_step(spsw_server_t *s, const spsw_camera_t *cam,
         info->reported_step = oldest;
         info->have_range = range_of(is, &info->vmin, &info->vmax);
     }
-    if (rc < 0) {
-        int missed = 0;
-        for (int i = 0; i < is->n; i++)
-            if (fr != 0 && is->nd[i].missed_frame == fr) missed = 1;
-        if (missed) {
-            is->skipped++;
-            is->ok_run = 0;
-            is->lead = is->lead * 2 > 64 ? 64 : is->lead * 2;
-            is->lead_ms = is->lead_ms * 2 > 5000 ? 5000 : is->lead_ms * 2;
-            if (info) {
-                info->lead = is->lead;
-                        info->skipped = is->skipped;
-            }
-            return 2;
-        }
-        spsw_server_poll(s, 0); /* an END right behind the failure */
-        if (any_ended(is)) return 1;
-        return rc;
-    }
-    /* 3. consistency: every rank that said which step it rendered (a report
-     * may be dropped on a full queue) rendered the same one */
+    if (rc < 0) return step_failed(s, is, fr, rc, info);
     uint64_t shown = t;
-    int said = 0;
-    for (int i = 0; i < is->n; i++) {
-        if (is->nd[i].rendered_frame != fr) continue;
-        if (said && is->nd[i].rendered_step != shown) {
-            spsw__log(spsw__server_net(s), SPSW_LOG_ERROR, "in situ: frame %u: ranks rendered different steps",
-                      (unsigned)fr);
-            return SPSW_EPROTO;
-        }
-        shown = is->nd[i].rendered_step;
-        said = 1;
-    }
+    rc = step_shown(s, is, fr, &shown);
+    if (rc < 0) return rc;
     if (++is->ok_run >= 4) { /* latency recovered: come back towards the defaults */
         is->ok_run = 0;
         if (is->lead > is->lead0) is->lead--;
