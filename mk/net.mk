@@ -65,7 +65,7 @@ $(BUILD)/tests/test_net_fake: tests/net/test_net_fake.c lib/net/proto.h $(NET_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
 	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)
-$(BUILD)/tests/test_net_mem: tests/net/test_net_mem.c lib/net/server_internal.h lib/net/net.h $(NET_A) $(CORE_A)
+$(BUILD)/tests/test_net_mem: tests/net/test_net_mem.c lib/net/server_internal.h lib/net/node_internal.h lib/net/net.h $(NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
 	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)

@@ -125,8 +125,33 @@ typedef struct spsw__tp_mem {
 } spsw__tp_mem_t;
 
 void spsw__tp_mem(spsw__tp_t *t, spsw__net_t *n, spsw__tp_mem_t *m);
+
+/* ---- the transport seam of the node's state machine
+ * A node talks to the server (SPSW__NT_SERVER), receives its peers' images
+ * (SPSW__NT_PEERS), sends its subtree's image to its target node
+ * (SPSW__NT_TARGET), and learns from its connection's monitor that the
+ * server is gone or refused it (SPSW__NT_EVENTS).  The ZeroMQ version is in
+ * node.c; spsw__ntp_mem_t is the in-memory one for the deterministic tests:
+ * sends go to on_send, the test pushes what the node receives and the
+ * monitor events (SPSW__NT_EV_*). */
+enum { SPSW__NT_SERVER = 1, SPSW__NT_PEERS = 2, SPSW__NT_EVENTS = 4, SPSW__NT_TARGET = 8 };
+enum { SPSW__NT_EV_NONE = 0, SPSW__NT_EV_CONNECTED, SPSW__NT_EV_GONE, SPSW__NT_EV_AUTH };
+typedef struct spsw__ntp_mem {
+    spsw__tp_mem_t srv, peers;  /* what the node receives (ids ignored) */
+    int events[16];
+    int nev;
+    int (*on_send)(void *user, int to, const uint8_t *buf, size_t len);
+    void *user;
+    char target[SPSW__ENDPOINT_MAX]; /* where the node connected its target link */
+} spsw__ntp_mem_t;
+/* Queue a message for the node: from SPSW__NT_SERVER or SPSW__NT_PEERS. */
+int spsw__ntp_mem_push(spsw__ntp_mem_t *m, int from, const void *buf, size_t len);
+void spsw__ntp_mem_clear(spsw__ntp_mem_t *m);
 /* Queue a message from peer id (copied).  0 or SPSW_ENOMEM. */
 int spsw__tp_mem_push(spsw__tp_mem_t *m, const uint8_t *id, size_t idlen, const void *buf, size_t len);
 void spsw__tp_mem_clear(spsw__tp_mem_t *m);
+/* Take the next queued message as a receive would (header checks, drop
+ * counting): 1, 0 (none, or the one taken was dropped). */
+int spsw__tp_mem_pop(spsw__tp_mem_t *m, spsw__net_t *net, spsw__rx_t *rx, const char *from);
 
 #endif

@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "node_internal.h"
@@ -83,9 +84,119 @@ double spsw__nd_send_deadline(const spsw_node_t *n)
     return n->send_until > 0 && n->send_until < d ? n->send_until : d;
 }
 
+/* ---------------------------------------------------------------- the transport seam */
+static int mem_send(spsw_node_t *n, int to, const void *buf, size_t len)
+{
+    int rc = n->mem->on_send ? n->mem->on_send(n->mem->user, to, buf, len) : 0;
+    if (rc == 0) {
+        n->net.stats.msgs_out++;
+        n->net.stats.bytes_out += len;
+    }
+    return rc;
+}
+
 int spsw__nd_send_srv(spsw_node_t *n, const void *buf, size_t len)
 {
+    if (n->mem) return mem_send(n, SPSW__NT_SERVER, buf, len);
     return spsw__send(&n->net, n->srv, NULL, 0, buf, len, spsw__nd_send_deadline(n));
+}
+
+int spsw__nd_send_target(spsw_node_t *n, const void *buf, size_t len)
+{
+    if (n->mem) return mem_send(n, SPSW__NT_TARGET, buf, len);
+    return spsw__send(&n->net, n->out, NULL, 0, buf, len, spsw__nd_send_deadline(n));
+}
+
+int spsw__nd_connect_target(spsw_node_t *n, const char *endpoint)
+{
+    if (n->mem) {
+        snprintf(n->mem->target, sizeof n->mem->target, "%s", endpoint);
+        return 0;
+    }
+    n->out = zmq_socket(n->ctx, ZMQ_DEALER);
+    if (!n->out || spsw__sock_common(&n->net, n->out, 0, 0) != 0 || spsw__sock_curve(&n->net, n->out, 0) != 0 ||
+        zmq_connect(n->out, endpoint) != 0)
+        return SPSW_ENET;
+    return 0;
+}
+
+/* The next usable message from the server or the peers: 1; 0 when none is
+ * left (dropped ones are skipped); < 0 on a socket error. */
+static int nt_recv(spsw_node_t *n, int from, spsw__rx_t *rx)
+{
+    const char *label = from == SPSW__NT_SERVER ? "server" : "a peer";
+    if (n->mem) {
+        spsw__tp_mem_t *q = from == SPSW__NT_SERVER ? &n->mem->srv : &n->mem->peers;
+        while (q->count > 0)
+            if (spsw__tp_mem_pop(q, &n->net, rx, label) == 1) return 1;
+        return 0;
+    }
+    void *sock = from == SPSW__NT_SERVER ? n->srv : n->peer;
+    for (;;) {
+        int g = spsw__recv(&n->net, sock, from == SPSW__NT_PEERS, rx, label);
+        if (g != 0) return g;
+        int ev = 0;
+        size_t sz = sizeof ev;
+        if (zmq_getsockopt(sock, ZMQ_EVENTS, &ev, &sz) != 0 || !(ev & ZMQ_POLLIN)) return 0;
+    }
+}
+
+/* The next monitor event (SPSW__NT_EV_*), SPSW__NT_EV_NONE when none. */
+static int nt_event(spsw_node_t *n)
+{
+    if (n->mem) {
+        if (n->mem->nev == 0) return SPSW__NT_EV_NONE;
+        const int e = n->mem->events[0];
+        memmove(n->mem->events, n->mem->events + 1, sizeof(int) * (size_t)(--n->mem->nev));
+        return e;
+    }
+    for (;;) {
+        zmq_msg_t a, b;
+        zmq_msg_init(&a);
+        if (zmq_msg_recv(&a, n->mon, ZMQ_DONTWAIT) < 0) {
+            zmq_msg_close(&a);
+            return SPSW__NT_EV_NONE;
+        }
+        uint16_t ev = 0;
+        if (zmq_msg_size(&a) >= 2) memcpy(&ev, zmq_msg_data(&a), 2);
+        int more = zmq_msg_more(&a);
+        zmq_msg_close(&a);
+        if (more) {
+            zmq_msg_init(&b);
+            zmq_msg_recv(&b, n->mon, 0);
+            zmq_msg_close(&b);
+        }
+        if (ev == ZMQ_EVENT_CONNECTED) return SPSW__NT_EV_CONNECTED;
+        if (MON_AUTH_EVENTS && (ev & MON_AUTH_EVENTS)) return SPSW__NT_EV_AUTH;
+        if (ev == ZMQ_EVENT_DISCONNECTED) return SPSW__NT_EV_GONE;
+    }
+}
+
+/* Which of server, peers and events have something within ms (SPSW__NT_*
+ * bits); 0 for none, < 0 on error.  Serves CURVE's ZAP requests. */
+static int nt_poll(spsw_node_t *n, long ms)
+{
+    if (n->mem) {
+        int r = (n->mem->srv.count ? SPSW__NT_SERVER : 0) | (n->mem->peers.count ? SPSW__NT_PEERS : 0) |
+                (n->mem->nev ? SPSW__NT_EVENTS : 0);
+        if (!r && ms > 0) {
+            struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
+            nanosleep(&ts, NULL);
+        }
+        return r;
+    }
+    zmq_pollitem_t it[4] = {{n->srv, 0, ZMQ_POLLIN, 0}, {n->peer, 0, ZMQ_POLLIN, 0},
+                            {n->mon, 0, ZMQ_POLLIN, 0}, {n->zap, 0, ZMQ_POLLIN, 0}};
+    int nit = n->mon ? 3 : 2;
+    if (n->zap) {
+        if (nit == 2) it[2] = it[3];
+        nit++;
+    }
+    int pr = zmq_poll(it, nit, ms);
+    if (pr < 0) return zmq_errno() == EINTR ? 0 : SPSW_ENET;
+    if (n->zap) spsw__zap_serve(&n->net, n->zap);
+    return ((it[0].revents & ZMQ_POLLIN) ? SPSW__NT_SERVER : 0) | ((it[1].revents & ZMQ_POLLIN) ? SPSW__NT_PEERS : 0) |
+           ((n->mon && (it[2].revents & ZMQ_POLLIN)) ? SPSW__NT_EVENTS : 0);
 }
 
 void spsw__nd_send_error(spsw_node_t *n, uint32_t frame, int code, const char *msg)
@@ -177,7 +288,7 @@ static int node_register(spsw_node_t *n, const spsw_volume_desc_t *bd, const sps
 }
 
 static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_volume_t *block,
-                       const spsw_box_t *owned, char *err, size_t errlen)
+                       const spsw_box_t *owned, spsw__ntp_mem_t *mem, char *err, size_t errlen)
 {
     if (err && errlen) err[0] = '\0';
     if (!out || !o || !o->connect) return SPSW_EINVAL;
@@ -214,7 +325,13 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
         n->insitu = block;
         n->insitu_owned = *owned;
     }
-    int rc = node_sockets(n, o, err, errlen);
+    int rc = 0;
+    if (mem) {
+        n->mem = mem;
+        snprintf(n->endpoint, sizeof n->endpoint, "tcp://127.0.0.1:1"); /* what REGISTER carries */
+    } else {
+        rc = node_sockets(n, o, err, errlen);
+    }
     if (!rc) rc = node_register(n, block ? &bd : NULL, block ? owned : NULL);
     if (rc) {
         if (err && err[0] == '\0') snprintf(err, errlen, "node set-up failed: %s", spsw_strerror(rc));
@@ -228,7 +345,7 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
 
 SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char *err, size_t errlen)
 {
-    return node_create(out, o, NULL, NULL, err, errlen);
+    return node_create(out, o, NULL, NULL, NULL, err, errlen);
 }
 
 SPSW_API int spsw_node_create_insitu(spsw_node_t **out, const spsw_node_opts_t *o,
@@ -236,21 +353,23 @@ SPSW_API int spsw_node_create_insitu(spsw_node_t **out, const spsw_node_opts_t *
                                      size_t errlen)
 {
     if (!block || !owned) return SPSW_EINVAL;
-    return node_create(out, o, block, owned, err, errlen);
+    return node_create(out, o, block, owned, NULL, err, errlen);
+}
+
+int spsw__node_create_mem(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_volume_t *block,
+                          const spsw_box_t *owned, spsw__ntp_mem_t *m, char *err, size_t errlen)
+{
+    if (!m) return SPSW_EINVAL;
+    return node_create(out, o, block, owned, m, err, errlen);
 }
 
 static int handle_server(spsw_node_t *n)
 {
     for (;;) {
         spsw__rx_t rx;
-        int g = spsw__recv(&n->net, n->srv, 0, &rx, "server");
+        int g = nt_recv(n, SPSW__NT_SERVER, &rx);
         if (g < 0) return spsw__nd_fail(n, g, "receive from the server failed");
-        if (g == 0) {
-            int ev = 0;
-            size_t sz = sizeof ev;
-            if (zmq_getsockopt(n->srv, ZMQ_EVENTS, &ev, &sz) != 0 || !(ev & ZMQ_POLLIN)) return 0;
-            continue;
-        }
+        if (g == 0) return 0;
         int rc = 0;
         const spsw__hdr_t *h = &rx.hdr;
         if (h->sender != SPSW__SENDER_SERVER) {
@@ -301,14 +420,9 @@ static int handle_peer(spsw_node_t *n)
 {
     for (;;) {
         spsw__rx_t rx;
-        int g = spsw__recv(&n->net, n->peer, 1, &rx, "a peer");
+        int g = nt_recv(n, SPSW__NT_PEERS, &rx);
         if (g < 0) return spsw__nd_fail(n, g, "receive from peers failed");
-        if (g == 0) {
-            int ev = 0;
-            size_t sz = sizeof ev;
-            if (zmq_getsockopt(n->peer, ZMQ_EVENTS, &ev, &sz) != 0 || !(ev & ZMQ_POLLIN)) return 0;
-            continue;
-        }
+        if (g == 0) return 0;
         char from[48];
         if (rx.hdr.sender >= 0 && rx.hdr.sender < n->as.nnodes) snprintf(from, sizeof from, "node %d", (int)rx.hdr.sender);
         else snprintf(from, sizeof from, "a peer");
@@ -323,29 +437,16 @@ static int handle_peer(spsw_node_t *n)
 static int handle_monitor(spsw_node_t *n)
 {
     for (;;) {
-        zmq_msg_t a, b;
-        zmq_msg_init(&a);
-        if (zmq_msg_recv(&a, n->mon, ZMQ_DONTWAIT) < 0) {
-            zmq_msg_close(&a);
-            return 0;
-        }
-        uint16_t ev = 0;
-        if (zmq_msg_size(&a) >= 2) memcpy(&ev, zmq_msg_data(&a), 2);
-        int more = zmq_msg_more(&a);
-        zmq_msg_close(&a);
-        if (more) {
-            zmq_msg_init(&b);
-            zmq_msg_recv(&b, n->mon, 0);
-            zmq_msg_close(&b);
-        }
-        if (ev == ZMQ_EVENT_CONNECTED) n->connected_once = 1;
-        if (MON_AUTH_EVENTS && (ev & MON_AUTH_EVENTS)) {
+        const int ev = nt_event(n);
+        if (ev == SPSW__NT_EV_NONE) return 0;
+        if (ev == SPSW__NT_EV_CONNECTED) n->connected_once = 1;
+        if (ev == SPSW__NT_EV_AUTH) {
             n->gone = 1;
             return spsw__nd_fail(n, SPSW_ENET, "authentication failed: the server at %s refused this node's CURVE "
-                                       "handshake (it needs the cluster key pair, or the client pair the "
-                                       "server allows)", n->connect);
+                                               "handshake (it needs the cluster key pair, or the client pair the "
+                                               "server allows)", n->connect);
         }
-        if (ev == ZMQ_EVENT_DISCONNECTED && n->connected_once) {
+        if (ev == SPSW__NT_EV_GONE && n->connected_once) {
             n->gone = 1;
             return spsw__nd_fail(n, SPSW_ENET, "the server at %s is gone (disconnected)", n->connect);
         }
@@ -357,13 +458,6 @@ SPSW_API int spsw_node_poll(spsw_node_t *n, int timeout_ms)
     if (!n) return SPSW_EINVAL;
     if (n->stopped) return 1;
     if (n->gone) return SPSW_ENET;
-    zmq_pollitem_t it[4] = {{n->srv, 0, ZMQ_POLLIN, 0}, {n->peer, 0, ZMQ_POLLIN, 0},
-                            {n->mon, 0, ZMQ_POLLIN, 0}, {n->zap, 0, ZMQ_POLLIN, 0}};
-    int nit = n->mon ? 3 : 2;
-    if (n->zap) {
-        if (nit == 2) it[2] = it[3];
-        nit++;
-    }
     long to = timeout_ms;
     if (n->state == ST_REGISTERED && n->server_timeout_ms >= 0) {
         double left = n->t_created + n->server_timeout_ms - spsw__now_ms();
@@ -372,16 +466,12 @@ SPSW_API int spsw_node_poll(spsw_node_t *n, int timeout_ms)
                          n->server_timeout_ms);
         if (to < 0 || to > (long)left + 1) to = (long)left + 1;
     }
-    int pr = zmq_poll(it, nit, to);
-    if (pr < 0) {
-        if (zmq_errno() == EINTR) return 0;
-        return spsw__nd_fail(n, SPSW_ENET, "poll failed: %s", zmq_strerror(zmq_errno()));
-    }
+    int pr = nt_poll(n, to);
+    if (pr < 0) return spsw__nd_fail(n, SPSW_ENET, "poll failed: %s", zmq_strerror(zmq_errno()));
     int rc = 0;
-    if (n->zap) spsw__zap_serve(&n->net, n->zap);
-    if (it[0].revents & ZMQ_POLLIN) rc = handle_server(n);
-    if (!rc && !n->stopped && (it[1].revents & ZMQ_POLLIN)) rc = handle_peer(n);
-    if (!rc && !n->stopped && n->mon && (it[2].revents & ZMQ_POLLIN)) {
+    if (pr & SPSW__NT_SERVER) rc = handle_server(n);
+    if (!rc && !n->stopped && (pr & SPSW__NT_PEERS)) rc = handle_peer(n);
+    if (!rc && !n->stopped && (pr & SPSW__NT_EVENTS)) {
         /* Take what the server sent before it went away (a STOP) first. */
         rc = handle_server(n);
         if (!rc && !n->stopped) rc = handle_monitor(n);

@@ -110,7 +110,7 @@ static void progress(spsw_node_t *n)
     }
     int rc;
     if (n->as.target < 0) rc = spsw__nd_send_srv(n, n->w.p, n->w.len);
-    else rc = spsw__send(&n->net, n->out, NULL, 0, n->w.p, n->w.len, spsw__nd_send_deadline(n));
+    else rc = spsw__nd_send_target(n, n->w.p, n->w.len);
     if (rc) {
         if (n->as.target >= 0)
             spsw__nd_frame_fail(n, rc, "cannot send the image to node %d (%s)", n->as.target, n->as.target_endpoint);

@@ -35,6 +35,7 @@ struct spsw_node {
     void *ctx;
     int own_ctx;
     void *srv, *peer, *out, *mon, *zap;
+    spsw__ntp_mem_t *mem; /* the in-memory transport (tests), else NULL: the sockets above */
     char endpoint[SPSW__ENDPOINT_MAX];
     char connect[SPSW__ENDPOINT_MAX];
     int threads;
@@ -81,6 +82,13 @@ static inline void n_free(spsw_node_t *n, void *p) { spsw__free(&n->alloc, p); }
 int spsw__nd_fail(spsw_node_t *n, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 double spsw__nd_send_deadline(const spsw_node_t *n);
 int spsw__nd_send_srv(spsw_node_t *n, const void *buf, size_t len);
+/* The transport seam (ZeroMQ sockets, or n->mem): the subtree's image to the
+ * target node, and the target link itself. */
+int spsw__nd_send_target(spsw_node_t *n, const void *buf, size_t len);
+int spsw__nd_connect_target(spsw_node_t *n, const char *endpoint);
+/* A node on the in-memory transport m (tests: no sockets). */
+int spsw__node_create_mem(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_volume_t *block,
+                          const spsw_box_t *owned, spsw__ntp_mem_t *m, char *err, size_t errlen);
 void spsw__nd_send_error(spsw_node_t *n, uint32_t frame, int code, const char *msg);
 /* node_start.c: handlers of the server's start-up messages (0 or < 0: stop) */
 int spsw__nd_on_assign(spsw_node_t *n, const spsw__rx_t *rx);

@@ -50,9 +50,7 @@ int spsw__nd_on_assign(spsw_node_t *n, const spsw__rx_t *rx)
     if ((!n->block && !n->insitu) || !n->front) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a block of %llu bytes",
                                 (unsigned long long)a.block_bytes);
     if (a.target >= 0) {
-        n->out = zmq_socket(n->ctx, ZMQ_DEALER);
-        if (!n->out || spsw__sock_common(&n->net, n->out, 0, 0) != 0 ||
-            spsw__sock_curve(&n->net, n->out, 0) != 0 || zmq_connect(n->out, a.target_endpoint) != 0)
+        if (spsw__nd_connect_target(n, a.target_endpoint) != 0)
             return spsw__nd_fail(n, SPSW_ENET, "cannot connect to node %d at %s", a.target, a.target_endpoint);
     }
     n->as = a;

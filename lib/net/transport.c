@@ -99,7 +99,11 @@ static int mem_wait(spsw__tp_t *t, double ms)
 
 static int mem_recv(spsw__tp_t *t, spsw__rx_t *rx, const char *from)
 {
-    spsw__tp_mem_t *m = t->mem;
+    return spsw__tp_mem_pop(t->mem, t->net, rx, from);
+}
+
+int spsw__tp_mem_pop(spsw__tp_mem_t *m, spsw__net_t *net, spsw__rx_t *rx, const char *from)
+{
     memset(rx, 0, sizeof *rx);
     if (m->count == 0) return 0;
     struct spsw__tp_mem_msg e = m->q[m->head];
@@ -108,7 +112,7 @@ static int mem_recv(spsw__tp_t *t, spsw__rx_t *rx, const char *from)
     memcpy(rx->id, e.id, e.idlen);
     rx->idlen = e.idlen;
     rx->mem = e.buf; /* released by spsw__rx_close */
-    if (!spsw__rx_take(t->net, rx, e.buf, e.len, from)) {
+    if (!spsw__rx_take(net, rx, e.buf, e.len, from)) {
         spsw__rx_close(rx);
         return 0;
     }
@@ -135,4 +139,18 @@ void spsw__tp_mem(spsw__tp_t *t, spsw__net_t *n, spsw__tp_mem_t *m)
     t->send = mem_send;
     t->net = n;
     t->mem = m;
+}
+
+/* ---------------------------------------------------------------- node, in memory */
+int spsw__ntp_mem_push(spsw__ntp_mem_t *m, int from, const void *buf, size_t len)
+{
+    const uint8_t id[1] = {0};
+    return spsw__tp_mem_push(from == SPSW__NT_SERVER ? &m->srv : &m->peers, id, sizeof id, buf, len);
+}
+
+void spsw__ntp_mem_clear(spsw__ntp_mem_t *m)
+{
+    spsw__tp_mem_clear(&m->srv);
+    spsw__tp_mem_clear(&m->peers);
+    m->nev = 0;
 }

@@ -1,4 +1,5 @@
-/* cmocka: the server's state machine on the in-memory transport — no
+/* cmocka: the server's and the node's state machines on the in-memory
+ * transports — no
  * sockets, no threads, no processes.  Scripted nodes answer what the server
  * sends (ASSIGN -> READY once the block is complete, FRAME -> RENDERED,
  * the root's IMAGE, DONE), and a fault is injected at every step of a
@@ -19,6 +20,7 @@
 #include <string.h>
 
 #include "server_internal.h"
+#include "node_internal.h"
 
 #define NN 4          /* nodes */
 #define FRAME_MS 60   /* frame deadline: only failing cases wait for it */
@@ -350,6 +352,308 @@ static void test_startup(void **st)
     spsw_volume_destroy(v);
 }
 
+
+/* ================================================================ the node
+ * A scripted server and peer: node 0 of a 2-box partition (the root: it
+ * merges box 1's image) gets ASSIGN, its block, TF and FRAME; box 1's image
+ * comes as a peer would send it.  The oracle: the node's final IMAGE is
+ * the over of the two boxes' planes rendered here with the same renderer
+ * settings, bit for bit. */
+typedef struct {
+    spsw__ntp_mem_t mem;
+    int readys, rendered, dones, images, to_target;
+    uint32_t last_frame;
+    uint8_t *img;   /* the last IMAGE to the server (payload copy) */
+    size_t img_len;
+} nrig_t;
+
+static int n_on_send(void *user, int to, const uint8_t *buf, size_t len)
+{
+    nrig_t *r = user;
+    spsw__hdr_t h;
+    assert_int_equal(spsw__hdr_parse(buf, len, (size_t)1 << 30, &h), SPSW__OK);
+    if (to == SPSW__NT_TARGET) {
+        r->to_target++;
+        return 0;
+    }
+    assert_int_equal(to, SPSW__NT_SERVER);
+    r->last_frame = h.frame;
+    if (h.type == SPSW__MSG_READY) r->readys++;
+    if (h.type == SPSW__MSG_RENDERED) r->rendered++;
+    if (h.type == SPSW__MSG_DONE) r->dones++;
+    if (h.type == SPSW__MSG_IMAGE) {
+        r->images++;
+        free(r->img);
+        r->img_len = len - SPSW__HDR_SIZE;
+        r->img = malloc(r->img_len ? r->img_len : 1);
+        memcpy(r->img, buf + SPSW__HDR_SIZE, r->img_len);
+    }
+    return 0;
+}
+
+typedef struct {
+    spsw_volume_t *v;
+    spsw_tf_t *tf;
+    spsw_partition_t *p;
+    spsw_factor_t f;
+    spsw_camera_t cam;
+    spsw_plane_t pl[2];   /* the boxes' planes, rendered here */
+    spsw_node_t *node;
+    nrig_t r;
+} nworld_t;
+
+static void npush(nworld_t *w, int from, spsw__wbuf_t *b)
+{
+    assert_int_equal(b->err, 0);
+    assert_int_equal(spsw__ntp_mem_push(&w->r.mem, from, b->p, b->len), 0);
+}
+
+static void npoll(nworld_t *w)
+{
+    for (int i = 0; i < 8; i++) assert_true(spsw_node_poll(w->node, 0) >= 0);
+}
+
+static void peer_image(nworld_t *w, uint32_t fr, int32_t sender, const spsw_plane_t *p)
+{
+    spsw_schedule_t sc;
+    assert_int_equal(spsw_partition_schedule(w->p, 0, &sc), 0);
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_image(&b, fr, sender, sc.merge[0].child, p);
+    npush(w, SPSW__NT_PEERS, &b);
+    spsw__wbuf_free(&b);
+}
+
+static void frame_msg(nworld_t *w, uint32_t fr)
+{
+    spsw__msg_frame_t fm;
+    memset(&fm, 0, sizeof fm);
+    const int nk = spsw_partition_node_count(w->p);
+    uint8_t front[16] = {0};
+    for (int k = 0; k < nk; k++) {
+        spsw_kdnode_t nd;
+        spsw_partition_node(w->p, k, &nd);
+        front[k] = nd.child[0] >= 0 ? (uint8_t)spsw_partition_front_child(w->p, k, &w->f) : 0;
+    }
+    fm.tf_serial = 1;
+    fm.cam = w->cam;
+    fm.ert = 1.0f;
+    spsw_shading_default(&fm.shading);
+    fm.kdnodes = nk;
+    fm.front = front;
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_frame(&b, fr, &fm);
+    npush(w, SPSW__NT_SERVER, &b);
+    spsw__wbuf_free(&b);
+}
+
+/* The node's final image of the last frame equals front over back of the
+ * two planes (in the view's order), exactly. */
+static void check_final(nworld_t *w)
+{
+    spsw_net_limits_t lim;
+    spsw_net_limits_default(&lim);
+    spsw__msg_image_t m;
+    assert_non_null(w->r.img);
+    assert_int_equal(spsw__dec_image(w->r.img, w->r.img_len, &lim, &m), 0);
+    spsw_rect_t a = {w->pl[0].x, w->pl[0].y, w->pl[0].w, w->pl[0].h}, c = {w->pl[1].x, w->pl[1].y, w->pl[1].w, w->pl[1].h}, u;
+    spsw_rect_union(&a, &c, &u);
+    spsw_plane_t ref;
+    assert_int_equal(spsw_plane_alloc(&ref, &u, NULL), 0);
+    int f1 = spsw_partition_front_child(w->p, 0, &w->f) == 1; /* box 1 (child 1) in front? */
+    assert_int_equal(f1 ? spsw_composite_over(&w->pl[1], &w->pl[0], &ref) : spsw_composite_over(&w->pl[0], &w->pl[1], &ref), 0);
+    assert_memory_equal(&m.rect, &u, sizeof u);
+    for (size_t i = 0; i < (size_t)u.w * u.h * 4; i++) {
+        float got;
+        memcpy(&got, m.pixels_le + 4 * i, 4); /* little-endian host */
+        if (got != ref.rgba[i]) fail_msg("final image differs at float %zu: %g vs %g", i, got, ref.rgba[i]);
+    }
+    spsw_plane_free(&ref, NULL);
+}
+
+static void nworld_up(nworld_t *w)
+{
+    memset(w, 0, sizeof *w);
+    assert_int_equal(spsw_volume_synthetic(&w->v, "sphere", 16, NULL), 0);
+    assert_int_equal(spsw_tf_create_default(&w->tf, 0, 255, NULL), 0);
+    int dom[3] = {16, 16, 16};
+    assert_int_equal(spsw_partition_create(&w->p, dom, 2, NULL), 0);
+    assert_int_equal(spsw_camera_orbit(&w->cam, dom, NULL, 30, 20, 0, 0, W, H), 0);
+    assert_int_equal(spsw_factor_compute(&w->f, &w->cam, dom, NULL), 0);
+    spsw_renderer_t *rr;
+    assert_int_equal(spsw_renderer_create(&rr, NULL), 0);
+    assert_int_equal(spsw_renderer_set_tf(rr, w->tf), 0);
+    for (int i = 0; i < 2; i++) {
+        spsw_box_t b;
+        spsw_rect_t fp;
+        spsw_partition_box(w->p, i, &b, NULL);
+        assert_int_equal(spsw_box_footprint(&w->f, &b, &fp), 0);
+        assert_int_equal(spsw_plane_alloc(&w->pl[i], &fp, NULL), 0);
+        assert_int_equal(spsw_render_box(rr, w->v, &w->f, &b, &w->pl[i]), 0);
+    }
+    spsw_renderer_destroy(rr);
+    w->r.mem.on_send = n_on_send;
+    w->r.mem.user = &w->r;
+    spsw_node_opts_t no;
+    spsw_node_opts_default(&no);
+    no.connect = "tcp://127.0.0.1:9";
+    no.log_level = SPSW_LOG_ERROR;
+    char err[256];
+    assert_int_equal(spsw__node_create_mem(&w->node, &no, NULL, NULL, &w->r.mem, err, sizeof err), 0);
+    /* ASSIGN: box 0 with its schedule, then its block in two chunks */
+    spsw__msg_assign_t a;
+    memset(&a, 0, sizeof a);
+    spsw_schedule_t sc;
+    assert_int_equal(spsw_partition_schedule(w->p, 0, &sc), 0);
+    assert_int_equal(sc.target, -1);
+    assert_int_equal(sc.nmerge, 1);
+    a.index = 0;
+    a.nnodes = 2;
+    for (int d = 0; d < 3; d++) {
+        a.domain[d] = 16;
+        a.spacing[d] = 1.0;
+    }
+    spsw_partition_box(w->p, 0, &a.owned, &a.ghost);
+    a.dtype = SPSW_U8;
+    size_t bytes = 1;
+    for (int d = 0; d < 3; d++) bytes *= (size_t)(a.ghost.hi[d] - a.ghost.lo[d]);
+    a.block_bytes = bytes;
+    a.kdnodes = spsw_partition_node_count(w->p);
+    a.leaf = sc.leaf;
+    a.target = -1;
+    a.nmerge = 1;
+    a.merge[0].kdnode = sc.merge[0].kdnode;
+    a.merge[0].child = sc.merge[0].child;
+    a.merge[0].from = sc.merge[0].from;
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_assign(&b, &a);
+    npush(w, SPSW__NT_SERVER, &b);
+    uint8_t *blk = malloc(bytes);
+    assert_int_equal(spsw_volume_copy_region(w->v, a.ghost.lo, a.ghost.hi, blk, bytes), 0);
+    const size_t half = bytes / 2;
+    for (int c = 0; c < 2; c++) {
+        b.len = 0;
+        spsw__msg_begin(&b, SPSW__MSG_BLOCK, 0, SPSW__SENDER_SERVER);
+        spsw__put_u64(&b, c ? half : 0);
+        spsw__put_u64(&b, bytes);
+        spsw__put_bytes(&b, blk + (c ? half : 0), c ? bytes - half : half);
+        spsw__msg_finish(&b);
+        npush(w, SPSW__NT_SERVER, &b);
+    }
+    free(blk);
+    spsw_tf_info_t ti;
+    assert_int_equal(spsw_tf_get_info(w->tf, &ti), 0);
+    b.len = 0;
+    spsw__enc_tf(&b, 1, &ti);
+    npush(w, SPSW__NT_SERVER, &b);
+    spsw__wbuf_free(&b);
+    npoll(w);
+    assert_int_equal(w->r.readys, 1);
+    assert_int_equal(spsw_node_index(w->node), 0);
+}
+
+static void nworld_down(nworld_t *w)
+{
+    spsw_node_destroy(w->node);
+    spsw__ntp_mem_clear(&w->r.mem);
+    free(w->r.img);
+    for (int i = 0; i < 2; i++) spsw_plane_free(&w->pl[i], NULL);
+    spsw_partition_destroy(w->p);
+    spsw_tf_destroy(w->tf);
+    spsw_volume_destroy(w->v);
+}
+
+static void test_node_frames(void **st)
+{
+    (void)st;
+    nworld_t w;
+    nworld_up(&w);
+    spsw_net_stats_t s0, s1;
+    /* 1. in order: FRAME, the peer's image: the final image is exact */
+    frame_msg(&w, 1);
+    npoll(&w);
+    assert_int_equal(w.r.rendered, 1);
+    assert_int_equal(w.r.images, 0); /* waits for box 1 */
+    peer_image(&w, 1, 1, &w.pl[1]);
+    npoll(&w);
+    assert_int_equal(w.r.images, 1);
+    assert_int_equal(w.r.dones, 1);
+    check_final(&w);
+    /* 2. the same image again (duplicate): dropped as stale, nothing sent */
+    spsw_node_get_stats(w.node, &s0);
+    peer_image(&w, 1, 1, &w.pl[1]);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped_stale, s0.dropped_stale + 1);
+    assert_int_equal(w.r.images, 1);
+    /* 3. the peer is faster: frame 2's image before frame 2's FRAME is kept */
+    peer_image(&w, 2, 1, &w.pl[1]);
+    npoll(&w);
+    assert_int_equal(w.r.images, 1);
+    frame_msg(&w, 2);
+    npoll(&w);
+    assert_int_equal(w.r.images, 2);
+    check_final(&w);
+    /* 4. frame 3: a stale image (frame 2), one from a node the schedule does
+     * not name, and one with a rect past INT32_MAX are all dropped; the
+     * frame waits, and completes with the right one */
+    frame_msg(&w, 3);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s0);
+    peer_image(&w, 2, 1, &w.pl[1]);
+    peer_image(&w, 3, 5, &w.pl[1]);
+    spsw_plane_t forged = w.pl[1];
+    forged.x = INT32_MAX;
+    peer_image(&w, 3, 1, &forged);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(w.r.images, 2);
+    assert_int_equal(s1.dropped, s0.dropped + 3);
+    peer_image(&w, 3, 1, &w.pl[1]);
+    npoll(&w);
+    assert_int_equal(w.r.images, 3);
+    assert_int_equal(w.r.last_frame, 3);
+    check_final(&w);
+    /* 5. a new FRAME while one waits abandons it: frame 5's image completes 5 */
+    frame_msg(&w, 4);
+    npoll(&w);
+    frame_msg(&w, 5);
+    npoll(&w);
+    peer_image(&w, 5, 1, &w.pl[1]);
+    npoll(&w);
+    assert_int_equal(w.r.images, 4);
+    assert_int_equal(w.r.last_frame, 5);
+    check_final(&w);
+    /* 6. STOP ends the node's loop */
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_simple(&b, SPSW__MSG_STOP, 5, SPSW__SENDER_SERVER);
+    npush(&w, SPSW__NT_SERVER, &b);
+    spsw__wbuf_free(&b);
+    assert_int_equal(spsw_node_poll(w.node, 0), 1);
+    nworld_down(&w);
+}
+
+/* The connection's monitor: the server gone after it was there, and a
+ * refused CURVE handshake, each end the node with its own message. */
+static void test_node_events(void **st)
+{
+    (void)st;
+    for (int c = 0; c < 2; c++) {
+        nworld_t w;
+        nworld_up(&w);
+        w.r.mem.events[w.r.mem.nev++] = SPSW__NT_EV_CONNECTED;
+        w.r.mem.events[w.r.mem.nev++] = c ? SPSW__NT_EV_AUTH : SPSW__NT_EV_GONE;
+        int rc = spsw_node_poll(w.node, 0);
+        assert_int_equal(rc, SPSW_ENET);
+        const char *msg = spsw_node_errmsg(w.node);
+        if (!strstr(msg, c ? "authentication failed" : "is gone")) fail_msg("%s", msg);
+        nworld_down(&w);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -357,6 +661,8 @@ int main(void)
         cmocka_unit_test(test_every_step),
         cmocka_unit_test(test_killed_node),
         cmocka_unit_test(test_startup),
+        cmocka_unit_test(test_node_frames),
+        cmocka_unit_test(test_node_events),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
