@@ -256,6 +256,15 @@ static int factor_base_plane(spsw_factor_t *f, int persp)
     return SPSW_OK;
 }
 
+void spsw__camera_proj(const spsw_camera_t *cam, spsw__proj_t *p)
+{
+    p->persp = cam->projection == SPSW_PERSPECTIVE;
+    p->fl = p->persp ? 1.0 / tan(0.5 * cam->fov_deg * M_PI / 180.0) : 0.0;
+    p->aspect = (double)cam->width / cam->height;
+    p->hh = 0.5 * cam->ortho_height;
+    p->hw = p->hh * cam->width / cam->height;
+}
+
 /* Step 3, the warp: base plane (u, v, 1) -> object point -> eye -> screen,
  * one 3x3 matrix (affine in parallel, projective in perspective). */
 static int factor_warp(spsw_factor_t *f, const spsw_camera_t *cam, int persp)
@@ -279,15 +288,15 @@ static int factor_warp(spsw_factor_t *f, const spsw_camera_t *cam, int persp)
         }
     const double Ws = cam->width, Hs = cam->height;
     double ax, ay, wrow[3];
+    spsw__proj_t pj;
+    spsw__camera_proj(cam, &pj);
     if (!persp) {
-        double hh = 0.5 * cam->ortho_height, hw = hh * Ws / Hs;
-        ax = Ws / (2 * hw);
-        ay = -Hs / (2 * hh);
+        ax = Ws / (2 * pj.hw);
+        ay = -Hs / (2 * pj.hh);
         wrow[0] = 0; wrow[1] = 0; wrow[2] = 1;
     } else {
-        double fl = 1.0 / tan(0.5 * cam->fov_deg * M_PI / 180.0);
-        ax = (fl * Hs / Ws) * Ws / 2;
-        ay = -fl * Hs / 2;
+        ax = (pj.fl * Hs / Ws) * Ws / 2;
+        ay = -pj.fl * Hs / 2;
         for (int c = 0; c < 3; c++) wrow[c] = -EB[2][c];
     }
     for (int c = 0; c < 3; c++) {
@@ -385,6 +394,8 @@ SPSW_API int spsw_raycast_footprint(const spsw_factor_t *f, const spsw_box_t *bo
     if (!f || !box || !out) return SPSW_EINVAL;
     if (!box_valid(box, f->domain)) return SPSW_EINVAL;
     const spsw_camera_t *c = &f->camera;
+    spsw__proj_t pj;
+    spsw__camera_proj(c, &pj);
     double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
     int behind = 0;
     for (int m = 0; m < 8; m++) {
@@ -398,13 +409,11 @@ SPSW_API int spsw_raycast_footprint(const spsw_factor_t *f, const spsw_box_t *bo
         double x, y;
         if (c->projection == SPSW_PERSPECTIVE) {
             if (e[2] > -1e-9) { behind = 1; break; }
-            double fl = 1.0 / tan(0.5 * c->fov_deg * M_PI / 180.0);
-            x = (fl * c->height / c->width) * e[0] / -e[2];
-            y = fl * e[1] / -e[2];
+            x = (pj.fl * c->height / c->width) * e[0] / -e[2];
+            y = pj.fl * e[1] / -e[2];
         } else {
-            double hh = 0.5 * c->ortho_height, hw = hh * c->width / c->height;
-            x = e[0] / hw;
-            y = e[1] / hh;
+            x = e[0] / pj.hw;
+            y = e[1] / pj.hh;
         }
         double px = (x + 1) * 0.5 * c->width, py = (1 - y) * 0.5 * c->height;
         xmin = fmin(xmin, px); xmax = fmax(xmax, px);

@@ -185,6 +185,16 @@ void spsw__renderer_error(spsw_renderer_t *r, const char *fmt, ...)
  * for a slice with the given scale and translation: [*p0, *p1). */
 void spsw__owned_pixels(int lo, int hi, int n, double s, double t, int limit, int *p0, int *p1);
 
+/* The camera's projection, written once (camera.c): eye space to
+ * normalised screen [-1, 1]^2 is x = fl * e0 / (aspect * -e2), y = fl * e1 /
+ * -e2 in perspective (fl = 1 / tan(fov / 2)), x = e0 / hw, y = e1 / hh in
+ * parallel (hh = ortho_height / 2, hw = hh * width / height). */
+typedef struct {
+    int persp;
+    double fl, aspect, hh, hw;
+} spsw__proj_t;
+void spsw__camera_proj(const spsw_camera_t *cam, spsw__proj_t *p);
+
 /* Matrix helpers (row-major 4x4). */
 void spsw__mat4_mul(const double a[16], const double b[16], double out[16]);
 int spsw__mat4_invert(const double m[16], double out[16]);

@@ -46,24 +46,9 @@ static void voxel_grad(const spsw_volume_t *v, const int g[3], float out[3])
     }
 }
 
-/* The camera's per-ray constants (once per thread). */
-typedef struct {
-    int persp;
-    double fl, aspect, hh, hw;
-} ray_cam_t;
-
-static void ray_cam(const spsw_camera_t *cam, ray_cam_t *rc)
-{
-    rc->persp = cam->projection == SPSW_PERSPECTIVE;
-    rc->fl = rc->persp ? 1.0 / tan(0.5 * cam->fov_deg * M_PI / 180.0) : 0.0;
-    rc->aspect = (double)cam->width / cam->height;
-    rc->hh = 0.5 * cam->ortho_height;
-    rc->hw = rc->hh * rc->aspect;
-}
-
 /* The ray of screen pixel (pxi, py) in index space: origin o, unit direction
  * d; *e is the opacity exponent of one step along it. */
-static void ray_of(const rc_job_t *J, const ray_cam_t *rc, int pxi, int py, double o[4], double d[4], float *e)
+static void ray_of(const rc_job_t *J, const spsw__proj_t *rc, int pxi, int py, double o[4], double d[4], float *e)
 {
     const spsw_factor_t *f = J->f;
     const spsw_camera_t *cam = &f->camera;
@@ -225,8 +210,8 @@ static void rc_thread(void *arg, int t, int nt)
         lo[d] = b->lo[d];
         hi[d] = b->hi[d] >= f->domain[d] ? f->domain[d] - 1 : b->hi[d];
     }
-    ray_cam_t rc;
-    ray_cam(&f->camera, &rc);
+    spsw__proj_t rc; /* the camera's constants, once per thread */
+    spsw__camera_proj(&f->camera, &rc);
     for (int py = y0; py < y1; py++) {
         float *px = out->rgba + (size_t)(py - out->y) * out->stride;
         for (int pxi = out->x; pxi < out->x + out->w; pxi++, px += 4) {
