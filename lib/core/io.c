@@ -256,6 +256,27 @@ static uint64_t file_left(FILE *f)
     return (uint64_t)st.st_size > (uint64_t)pos ? (uint64_t)st.st_size - (uint64_t)pos : 0;
 }
 
+/* The bytes voxel bytes at f's position, bounded by what the file holds
+ * and opts->max_bytes before anything is allocated, into *buf (malloc'ed).
+ * Closes f. */
+static int read_voxels(FILE *f, size_t bytes, const char *path, const spsw_read_opts_t *o, void **buf, char *err,
+                       size_t errlen)
+{
+    int rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
+    if (rc == SPSW_OK) rc = spsw__read_check_max(bytes, o, path, err, errlen);
+    if (rc == SPSW_OK) {
+        *buf = malloc(bytes);
+        if (!*buf) rc = SPSW_ENOMEM;
+    }
+    if (rc == SPSW_OK) rc = read_exact(f, *buf, bytes, path, err, errlen);
+    fclose(f);
+    if (rc < 0) {
+        free(*buf);
+        *buf = NULL;
+    }
+    return rc;
+}
+
 /* ---------------------------------------------------------------- .den */
 static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
                     size_t errlen)
@@ -303,23 +324,9 @@ static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_
                      dims[0], dims[1], dims[2]);
         return SPSW_EFORMAT;
     }
-    rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
-    if (rc == SPSW_OK) rc = spsw__read_check_max(bytes, o, path, err, errlen);
-    if (rc < 0) {
-        fclose(f);
-        return rc;
-    }
-    void *buf = malloc(bytes);
-    if (!buf) {
-        fclose(f);
-        return SPSW_ENOMEM;
-    }
-    rc = read_exact(f, buf, bytes, path, err, errlen);
-    fclose(f);
-    if (rc < 0) {
-        free(buf);
-        return rc;
-    }
+    void *buf = NULL;
+    rc = read_voxels(f, bytes, path, o, &buf, err, errlen);
+    if (rc < 0) return rc;
     return make_owned(out, SPSW_U8, dims, o ? o->spacing : NULL, buf);
 }
 
@@ -349,23 +356,9 @@ static int read_raw(spsw_volume_t **out, const char *path, const spsw_read_opts_
         spsw__seterr(err, errlen, "%s: cannot skip %zu header bytes", path, o->header_bytes);
         return SPSW_EIO;
     }
-    rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
-    if (rc == SPSW_OK) rc = spsw__read_check_max(bytes, o, path, err, errlen);
-    if (rc < 0) {
-        fclose(f);
-        return rc;
-    }
-    void *buf = malloc(bytes);
-    if (!buf) {
-        fclose(f);
-        return SPSW_ENOMEM;
-    }
-    rc = read_exact(f, buf, bytes, path, err, errlen);
-    fclose(f);
-    if (rc < 0) {
-        free(buf);
-        return rc;
-    }
+    void *buf = NULL;
+    rc = read_voxels(f, bytes, path, o, &buf, err, errlen);
+    if (rc < 0) return rc;
     if (o->big_endian != host_big_endian()) swap_bytes(buf, bytes / elem, elem);
     return make_owned(out, o->dtype, o->dims, o->spacing, buf);
 }
