@@ -18,30 +18,9 @@
 
 #include "insitu.h"
 
-enum {
-    STEPF_RANGE = 1u,    /* vmin/vmax valid */
-    STEPF_RENDERED = 2u, /* rendering frame <hdr.frame> at this step */
-    STEPF_MISSED = 4u,   /* frame <hdr.frame> refused: its step passed here */
-    STEPF_END = 8u,      /* the simulation ends */
-    STEPF_ALL = 15u
-};
-/* STEP payload, 40 bytes: u64 step, u32 every, u32 flags, f64 t_ms (the
- * node's monotonic clock when the step was reached), f64 vmin, f64 vmax. */
 #define REPORT_MIN_MS 5.0 /* plain reports at most this often */
 #define MAX_EXTRAPOLATE_MS 250.0 /* the server extrapolates a report's step at most this far */
 
-static void enc_step(spsw__wbuf_t *w, uint32_t frame, int32_t sender, uint64_t step, uint32_t every,
-                     uint32_t flags, double t_ms, double vmin, double vmax)
-{
-    spsw__msg_begin(w, SPSW__MSG_STEP, frame, sender);
-    spsw__put_u64(w, step);
-    spsw__put_u32(w, every);
-    spsw__put_u32(w, flags);
-    spsw__put_f64(w, t_ms);
-    spsw__put_f64(w, vmin);
-    spsw__put_f64(w, vmax);
-    spsw__msg_finish(w);
-}
 
 /* ======================================================================== */
 /* Node side                                                                 */
@@ -76,16 +55,16 @@ SPSW_API void spsw_insitu_opts_default(spsw_insitu_opts_t *o)
 static int send_step(spsw_insitu_t *in, uint32_t frame, uint32_t flags)
 {
     double vmin = 0, vmax = 0;
-    if (in->report_range && (flags & (STEPF_END | STEPF_MISSED)) == 0 &&
+    if (in->report_range && (flags & (SPSW__STEPF_END | SPSW__STEPF_MISSED)) == 0 &&
         spsw_volume_minmax(in->vol, &vmin, &vmax) == 0)
-        flags |= STEPF_RANGE;
+        flags |= SPSW__STEPF_RANGE;
     in->w.len = 0;
-    enc_step(&in->w, frame, spsw_node_index(in->node), in->cur, (uint32_t)in->every, flags, in->t_cur, vmin,
-             vmax);
+    const spsw__msg_step_t sm = {in->cur, (uint32_t)in->every, flags, in->t_cur, vmin, vmax};
+    spsw__enc_step(&in->w, frame, spsw_node_index(in->node), &sm);
     if (in->w.err) return in->w.err;
     /* a plain report is never waited for (the next one supersedes it); the
      * flagged ones (RENDERED, MISSED, END) wait up to stall_ms */
-    spsw__node_set_send_timeout(in->node, flags & ~STEPF_RANGE ? in->stall_ms : 0);
+    spsw__node_set_send_timeout(in->node, flags & ~SPSW__STEPF_RANGE ? in->stall_ms : 0);
     int rc = spsw__node_send_server(in->node, in->w.p, in->w.len);
     spsw__node_set_send_timeout(in->node, in->stall_ms);
     if (rc == 0) in->st.reports_sent++;
@@ -98,10 +77,8 @@ static int node_rx(void *user, const spsw__rx_t *rx)
 {
     spsw_insitu_t *in = user;
     if (rx->hdr.type != SPSW__MSG_AT_STEP) return 0;
-    spsw__rbuf_t r;
-    spsw__rbuf_init(&r, rx->payload, rx->plen);
-    uint64_t t = spsw__get_u64(&r);
-    if (r.err || spsw__remaining(&r) != 0 || rx->hdr.frame == 0) {
+    uint64_t t;
+    if (spsw__dec_at_step(rx->payload, rx->plen, &t) != SPSW__OK || rx->hdr.frame == 0) {
         spsw__drop(spsw__node_net(in->node), SPSW__R_FIELDS, "server", &rx->hdr, "bad AT_STEP");
         return 1;
     }
@@ -123,12 +100,12 @@ static int node_gate(void *user, uint32_t frame, char *msg, size_t cap)
     if (!in->have_at || in->at_frame != frame) return 0; /* plain server: render on arrival */
     uint64_t t = in->at_step;
     if (is_first_at_or_after(in, t)) {
-        send_step(in, frame, STEPF_RENDERED);
+        send_step(in, frame, SPSW__STEPF_RENDERED);
         in->st.frames_rendered++;
         return 0;
     }
     if (in->have_cur && in->cur >= t) {
-        send_step(in, frame, STEPF_MISSED);
+        send_step(in, frame, SPSW__STEPF_MISSED);
         in->st.frames_missed++;
         snprintf(msg, cap, "in situ: frame %u was scheduled for step %llu, which this rank has passed "
                  "(it is at step %llu)", (unsigned)frame, (unsigned long long)t,
@@ -211,7 +188,7 @@ SPSW_API void spsw_insitu_destroy(spsw_insitu_t *in)
     if (!in) return;
     if (in->node && !in->stopped && !in->failed && spsw__node_ready(in->node)) {
         spsw__node_set_send_timeout(in->node, in->stall_ms);
-        send_step(in, 0, STEPF_END); /* first: the server reads it before the ERROR below */
+        send_step(in, 0, SPSW__STEPF_END); /* first: the server reads it before the ERROR below */
         spsw__node_fail_held(in->node, SPSW_ESTATE, "in situ: the simulation ended before the frame's step");
     }
     spsw_node_destroy(in->node);
@@ -270,7 +247,7 @@ SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data
     uint32_t hf;
     if (rc == 0 && spsw__node_held(in->node, &hf)) {
         if (in->have_at && in->at_frame == hf && is_first_at_or_after(in, in->at_step)) {
-            send_step(in, hf, STEPF_RENDERED);
+            send_step(in, hf, SPSW__STEPF_RENDERED);
             in->st.frames_rendered++;
             spsw__node_set_send_timeout(in->node, in->stall_ms);
             rc = spsw__node_render_held(in->node);
@@ -343,18 +320,14 @@ static int srv_rx(void *user, int i, const spsw__rx_t *rx)
     spsw__net_t *net = spsw__server_net(is->s);
     char from[32];
     snprintf(from, sizeof from, "node %d", i);
-    spsw__rbuf_t r;
-    spsw__rbuf_init(&r, rx->payload, rx->plen);
-    uint64_t step = spsw__get_u64(&r);
-    uint32_t every = spsw__get_u32(&r);
-    uint32_t flags = spsw__get_u32(&r);
-    double tn = spsw__get_f64(&r);
-    double vmin = spsw__get_f64(&r), vmax = spsw__get_f64(&r);
-    if (r.err || spsw__remaining(&r) != 0 || every < 1 || (flags & ~STEPF_ALL) || i < 0 || i >= is->n ||
-        ((flags & STEPF_RANGE) && !(vmin <= vmax))) {
+    spsw__msg_step_t sm;
+    if (spsw__dec_step(rx->payload, rx->plen, &sm) != SPSW__OK || i < 0 || i >= is->n) {
         spsw__drop(net, SPSW__R_FIELDS, from, &rx->hdr, "bad STEP");
         return 1;
     }
+    const uint64_t step = sm.step;
+    const uint32_t every = sm.every, flags = sm.flags;
+    const double tn = sm.t_ms, vmin = sm.vmin, vmax = sm.vmax;
     ins_node_t *nd = &is->nd[i];
     double off = spsw__now_ms() - tn;
     if (!nd->have || off < nd->min_off) nd->min_off = off;
@@ -373,17 +346,17 @@ static int srv_rx(void *user, int i, const spsw__rx_t *rx)
         nd->have = 1;
     }
     nd->every = every;
-    if (flags & STEPF_RANGE) {
+    if (flags & SPSW__STEPF_RANGE) {
         nd->have_range = 1;
         nd->vmin = vmin;
         nd->vmax = vmax;
     }
-    if (flags & STEPF_END) nd->ended = 1;
-    if (flags & STEPF_RENDERED) {
+    if (flags & SPSW__STEPF_END) nd->ended = 1;
+    if (flags & SPSW__STEPF_RENDERED) {
         nd->rendered_frame = rx->hdr.frame;
         nd->rendered_step = step;
     }
-    if (flags & STEPF_MISSED) nd->missed_frame = rx->hdr.frame;
+    if (flags & SPSW__STEPF_MISSED) nd->missed_frame = rx->hdr.frame;
     return 1;
 }
 
@@ -395,9 +368,7 @@ static int srv_pre_frame(void *user, uint32_t frame)
     uint8_t buf[SPSW__HDR_SIZE + 8];
     spsw__wbuf_t w;
     spsw__wbuf_fixed(&w, buf, sizeof buf);
-    spsw__msg_begin(&w, SPSW__MSG_AT_STEP, frame, SPSW__SENDER_SERVER);
-    spsw__put_u64(&w, is->at_step);
-    spsw__msg_finish(&w);
+    spsw__enc_at_step(&w, frame, is->at_step);
     if (w.err) return w.err;
     double deadline = spsw__now_ms() + 1000;
     for (int i = 0; i < is->n; i++) {

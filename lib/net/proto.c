@@ -648,3 +648,47 @@ int spsw__dec_error(const uint8_t *pl, size_t n, int32_t *code, char *msg, size_
     if (r.err || spsw__remaining(&r) != 0 || *code >= 0 || *code < -1000) return SPSW__R_FIELDS;
     return SPSW__OK;
 }
+
+/* ---------------------------------------------------------------- in situ: STEP, AT_STEP */
+void spsw__enc_step(spsw__wbuf_t *w, uint32_t frame, int32_t sender, const spsw__msg_step_t *m)
+{
+    spsw__msg_begin(w, SPSW__MSG_STEP, frame, sender);
+    spsw__put_u64(w, m->step);
+    spsw__put_u32(w, m->every);
+    spsw__put_u32(w, m->flags);
+    spsw__put_f64(w, m->t_ms);
+    spsw__put_f64(w, m->vmin);
+    spsw__put_f64(w, m->vmax);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_step(const uint8_t *pl, size_t n, spsw__msg_step_t *m)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    m->step = spsw__get_u64(&r);
+    m->every = spsw__get_u32(&r);
+    m->flags = spsw__get_u32(&r);
+    m->t_ms = spsw__get_f64(&r);
+    m->vmin = spsw__get_f64(&r);
+    m->vmax = spsw__get_f64(&r);
+    if (r.err || spsw__remaining(&r) != 0 || m->every < 1 || (m->flags & ~(uint32_t)SPSW__STEPF_ALL) ||
+        ((m->flags & SPSW__STEPF_RANGE) && !(m->vmin <= m->vmax)))
+        return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+void spsw__enc_at_step(spsw__wbuf_t *w, uint32_t frame, uint64_t step)
+{
+    spsw__msg_begin(w, SPSW__MSG_AT_STEP, frame, SPSW__SENDER_SERVER);
+    spsw__put_u64(w, step);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_at_step(const uint8_t *pl, size_t n, uint64_t *step)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    *step = spsw__get_u64(&r);
+    return r.err || spsw__remaining(&r) != 0 ? SPSW__R_FIELDS : SPSW__OK;
+}

@@ -185,6 +185,28 @@ void spsw__enc_done(spsw__wbuf_t *w, uint32_t frame, int32_t sender, double rend
                     double merge_ms);
 void spsw__enc_error(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t code, const char *msg);
 
+/* In situ (docs/INSITU.md).  STEP, rank -> server, 40 bytes: u64 step, u32
+ * every, u32 flags, f64 t_ms (the rank's monotonic clock when it reached the
+ * step), f64 vmin, f64 vmax.  AT_STEP, server -> rank, 8 bytes: u64 step at
+ * which to render the FRAME that follows (frame field != 0). */
+enum {
+    SPSW__STEPF_RANGE = 1u,    /* vmin/vmax valid */
+    SPSW__STEPF_RENDERED = 2u, /* rendering frame <hdr.frame> at this step */
+    SPSW__STEPF_MISSED = 4u,   /* frame <hdr.frame> refused: its step passed here */
+    SPSW__STEPF_END = 8u,      /* the simulation ends */
+    SPSW__STEPF_ALL = 15u
+};
+typedef struct spsw__msg_step {
+    uint64_t step;
+    uint32_t every, flags;
+    double t_ms, vmin, vmax;
+} spsw__msg_step_t;
+void spsw__enc_step(spsw__wbuf_t *w, uint32_t frame, int32_t sender, const spsw__msg_step_t *m);
+/* every >= 1, only known flags, finite values, vmin <= vmax when RANGE. */
+int spsw__dec_step(const uint8_t *pl, size_t n, spsw__msg_step_t *m);
+void spsw__enc_at_step(spsw__wbuf_t *w, uint32_t frame, uint64_t step);
+int spsw__dec_at_step(const uint8_t *pl, size_t n, uint64_t *step);
+
 /* Decoders take the payload (after the header); return 0 or SPSW__R_FIELDS. */
 typedef struct spsw_net_limits spsw_net_limits_t;
 int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m);
