@@ -82,3 +82,14 @@ endif
 
 # header dependencies of the net objects (a changed net.h rebuilds them)
 -include $(NET_OBJ:.o=.d)
+
+# make soak: a bounded long run on loopback (scripts/soak.py); fails when a
+# process's RSS grows beyond SOAK_RSS_MB (+ SOAK_RSS_FRACTION) after warm-up.
+SOAK_NODES  ?= 8
+SOAK_FRAMES ?= 600
+SOAK_SIZE   ?= 256
+SOAK_VOLUME ?= blobs:64
+.PHONY: soak
+soak: $(BUILD)/bin/spsw-server $(BUILD)/bin/spsw-node
+	BUILD=$(BUILD) SOAK_NODES=$(SOAK_NODES) SOAK_FRAMES=$(SOAK_FRAMES) SOAK_SIZE=$(SOAK_SIZE) \
+	  SOAK_VOLUME=$(SOAK_VOLUME) $(PYTHON) scripts/soak.py
