@@ -34,10 +34,12 @@ JOBS = os.environ.get("MUTATION_JOBS", "2")
 
 # suite name -> shell command run in the scratch tree after `make all`
 SUITES = {
-    "core": "for t in test_api test_invariance test_raycast test_oracles; do "
+    # every cmocka suite of tests/core (test_harden, test_kernel, ... included)
+    "core": "for s in tests/core/test_*.c; do t=$(basename $s .c); "
             "echo \"== $t\"; SPSW_DATA_DIR=$PWD/tests/data timeout 900 build/tests/$t || exit 1; done",
     "cli": "make --no-print-directory cli-check",
-    "net": "for t in test_net_proto test_net_loop test_net_fake; do echo \"== $t\"; timeout 900 build/tests/$t || exit 1; done",
+    "net": "for s in tests/net/test_net_*.c; do t=$(basename $s .c); echo \"== $t\"; "
+           "timeout 900 build/tests/$t || exit 1; done",
     "integration": "make --no-print-directory net-integration",
     "insitu": "make --no-print-directory insitu-test",
     "gl": "timeout 900 build/tests/gl/test_glwarp && make --no-print-directory gl-render-check",
