@@ -61,7 +61,7 @@ extern "C" {
 
 /** Version of the wire protocol (docs/PROTOCOL.md).  A message of another
  *  version is dropped. */
-#define SPSW_PROTOCOL_VERSION 1
+#define SPSW_PROTOCOL_VERSION 2
 
 /* ------------------------------------------------------------------------ */
 /* Logging, limits, counters                                                 */

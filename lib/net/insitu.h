@@ -52,6 +52,8 @@ void spsw__server_set_hooks(spsw_server_t *s, const spsw__server_hooks_t *h);
 int spsw__server_send_node(spsw_server_t *s, int i, const void *buf, size_t len, double deadline_ms);
 int spsw__server_nnodes(const spsw_server_t *s);
 const spsw_allocator_t *spsw__server_alloc(const spsw_server_t *s);
+/* The session token of the server's start-up (0 before it). */
+uint64_t spsw__server_session(const spsw_server_t *s);
 void *spsw__server_hook_user(const spsw_server_t *s);
 int spsw__server_frame_timeout(const spsw_server_t *s);
 int spsw__server_started(const spsw_server_t *s);

@@ -5,6 +5,7 @@
 #include <errno.h>
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
 #include <time.h>
 
 SPSW_API void spsw_net_limits_default(spsw_net_limits_t *l)
@@ -336,4 +337,20 @@ int spsw__send(spsw__net_t *n, void *sock, const uint8_t *id, size_t idlen, cons
         zmq_pollitem_t it = {sock, 0, ZMQ_POLLOUT, 0};
         zmq_poll(&it, 1, 2);
     }
+}
+
+uint64_t spsw__session_token(void)
+{
+    uint64_t t = 0;
+    FILE *f = fopen("/dev/urandom", "rb");
+    if (f) {
+        if (fread(&t, sizeof t, 1, f) != 1) t = 0;
+        fclose(f);
+    }
+    if (t == 0) { /* no entropy source: still unique per process and start-up */
+        double ms = spsw__now_ms();
+        memcpy(&t, &ms, sizeof t);
+        t ^= (uint64_t)getpid() << 32;
+    }
+    return t ? t : 1;
 }

@@ -90,6 +90,10 @@ int spsw__send(spsw__net_t *n, void *sock, const uint8_t *id, size_t idlen, cons
 
 void spsw__copy_limits(spsw_net_limits_t *dst, const spsw_net_limits_t *src);
 
+/* A random, nonzero 64-bit token (/dev/urandom, else the clock and the
+ * pid): the session a server hands its nodes in ASSIGN. */
+uint64_t spsw__session_token(void);
+
 /* ---- the transport seam of the server's state machine
  * The server talks to its peers only through these three calls: whole
  * protocol messages, each with the peer's routing id.  spsw__tp_zmq is the

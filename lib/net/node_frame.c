@@ -103,7 +103,7 @@ static void progress(spsw_node_t *n)
     }
     /* complete: send on */
     n->w.len = 0;
-    spsw__enc_image(&n->w, n->frame, n->as.index, n->as.target_kdnode, &n->acc);
+    spsw__enc_image_tok(&n->w, n->frame, n->as.index, n->as.target_kdnode, n->as.session, &n->acc);
     if (n->w.err) {
         spsw__nd_frame_fail(n, n->w.err, "cannot encode the image");
         return;
@@ -219,6 +219,10 @@ int spsw__nd_on_peer_image(spsw_node_t *n, const spsw__rx_t *rx, const char *fro
     }
     if (spsw__dec_image(rx->payload, rx->plen, &n->net.lim, &m) != 0) {
         spsw__drop(&n->net, SPSW__R_FIELDS, from, h, "bad IMAGE");
+        return 0;
+    }
+    if (m.token != n->as.session) { /* not from a peer of this start-up */
+        spsw__drop(&n->net, SPSW__R_FIELDS, from, h, "IMAGE without this session's token");
         return 0;
     }
     int k = -1;

@@ -353,6 +353,7 @@ void spsw__enc_assign(spsw__wbuf_t *w, const spsw__msg_assign_t *m)
         spsw__put_i32(w, m->merge[i].child);
         spsw__put_i32(w, m->merge[i].from);
     }
+    spsw__put_u64(w, m->session);
     spsw__msg_finish(w);
 }
 
@@ -388,7 +389,8 @@ int spsw__dec_assign(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, 
         m->merge[i].child = spsw__get_i32(&r);
         m->merge[i].from = spsw__get_i32(&r);
     }
-    if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
+    m->session = spsw__get_u64(&r);
+    if (r.err || spsw__remaining(&r) != 0 || m->session == 0) return SPSW__R_FIELDS;
     if (m->nnodes < 1 || m->nnodes > lim->max_nodes || m->index < 0 || m->index >= m->nnodes)
         return SPSW__R_FIELDS;
     if (m->kdnodes != 2 * m->nnodes - 1 || m->leaf < 0 || m->leaf >= m->kdnodes) return SPSW__R_FIELDS;
@@ -550,12 +552,18 @@ int spsw__image_msg_size(const spsw_rect_t *r, size_t *out)
     size_t px = (size_t)r->w * (size_t)r->h;
     if (r->w && px / (size_t)r->w != (size_t)r->h) return SPSW_ERANGE;
     if (px > (SIZE_MAX - 64) / 16) return SPSW_ERANGE;
-    *out = SPSW__HDR_SIZE + 20 + px * 16;
+    *out = SPSW__HDR_SIZE + 20 + px * 16 + 8;
     return 0;
 }
 
 void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode,
                      const spsw_plane_t *p)
+{
+    spsw__enc_image_tok(w, frame, sender, kdnode, 0, p);
+}
+
+void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
+                         const spsw_plane_t *p)
 {
     int pw = (p->w > 0 && p->h > 0) ? p->w : 0, ph = pw ? p->h : 0;
     spsw__msg_begin(w, SPSW__MSG_IMAGE, frame, sender);
@@ -569,6 +577,7 @@ void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kd
         if (!d) break;
         spsw__floats_to_le(d, p->rgba + (size_t)y * p->stride, (size_t)pw * 4);
     }
+    spsw__put_u64(w, token);
     spsw__msg_finish(w);
 }
 
@@ -591,8 +600,9 @@ int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
                           (int64_t)m->rect.y + m->rect.h > INT32_MAX))
         return SPSW__R_FIELDS;
     size_t bytes = (size_t)m->rect.w * (size_t)m->rect.h * 16;
-    if (spsw__remaining(&r) != bytes) return SPSW__R_FIELDS;
+    if (spsw__remaining(&r) != bytes + 8) return SPSW__R_FIELDS;
     m->pixels_le = bytes ? spsw__get_bytes(&r, bytes) : NULL;
+    m->token = spsw__get_u64(&r);
     return r.err ? SPSW__R_FIELDS : SPSW__OK;
 }
 

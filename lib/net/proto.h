@@ -146,6 +146,7 @@ typedef struct spsw__msg_assign {
     char target_endpoint[SPSW__STR_MAX + 1];
     uint32_t nmerge;
     spsw__merge_t merge[SPSW__MAX_MERGES];
+    uint64_t session;       /* this start-up's token: every IMAGE carries it (never 0) */
 } spsw__msg_assign_t;
 
 typedef struct spsw__msg_tf {
@@ -169,6 +170,7 @@ typedef struct spsw__msg_image {
     int32_t kdnode;
     spsw_rect_t rect;
     const uint8_t *pixels_le; /* w*h*4 f32 LE, points into the message */
+    uint64_t token;           /* the session of the ASSIGN the sender got */
 } spsw__msg_image_t;
 
 /* Encoders append a whole message (header included) to w. */
@@ -180,6 +182,9 @@ void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m
 int spsw__image_msg_size(const spsw_rect_t *r, size_t *out);
 void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode,
                      const spsw_plane_t *p);
+/* The same with the session token (what nodes and the server accept). */
+void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
+                        const spsw_plane_t *p);
 void spsw__enc_simple(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender);
 void spsw__enc_done(spsw__wbuf_t *w, uint32_t frame, int32_t sender, double render_ms,
                     double merge_ms);

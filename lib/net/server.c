@@ -384,6 +384,7 @@ int spsw__server_send_node(spsw_server_t *s, int i, const void *buf, size_t len,
 
 int spsw__server_nnodes(const spsw_server_t *s) { return s->nnodes; }
 const spsw_allocator_t *spsw__server_alloc(const spsw_server_t *s) { return &s->alloc; }
+uint64_t spsw__server_session(const spsw_server_t *s) { return s->session; }
 void *spsw__server_hook_user(const spsw_server_t *s) { return s->hk.user; }
 int spsw__server_frame_timeout(const spsw_server_t *s) { return s->frame_timeout_ms; }
 int spsw__server_started(const spsw_server_t *s) { return s->started && !s->stopped; }

@@ -22,6 +22,10 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "bad final IMAGE");
         return 0;
     }
+    if (m.token != s->session) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE without this session's token");
+        return 0;
+    }
     const spsw_rect_t *r = &m.rect;
     if (!spsw__rect_in_plane(r, s->factor.width, s->factor.height)) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE outside the base plane");

@@ -48,6 +48,7 @@ struct spsw_server {
     int kdn;
     uint8_t *front;
     int started, stopped;
+    uint64_t session; /* this start-up's token (ASSIGN), checked on every IMAGE */
     /* settings */
     float *tf_table;
     spsw_tf_info_t tf;

@@ -77,6 +77,7 @@ static int build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
         a->block_bytes = bytes;
     }
     a->kdnodes = s->kdn;
+    a->session = s->session;
     /* the core computes the schedule; ASSIGN carries it */
     spsw_schedule_t sc;
     rc = spsw_partition_schedule(s->part, i, &sc);
@@ -362,6 +363,7 @@ SPSW_API int spsw_server_start(spsw_server_t *s)
     const double t0 = spsw__now_ms();
     const double deadline = s->startup_timeout_ms < 0 ? 1e300 : t0 + s->startup_timeout_ms;
     start_t st = {0};
+    s->session = spsw__session_token();
     int rc = register_all(s, deadline, &st);
     if (rc == 0) rc = assign_all(s, deadline);
     if (rc == 0 && !s->declared) rc = send_blocks(s, deadline, &st);

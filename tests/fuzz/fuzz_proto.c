@@ -165,7 +165,7 @@ static void rt_image(const uint8_t *d, size_t n)
     /* round trip */
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
-    spsw__enc_image(&w, 3, 1, m.kdnode, &src);
+    spsw__enc_image_tok(&w, 3, 1, m.kdnode, m.token, &src);
     size_t n2;
     const uint8_t *p2 = reparse(&w, SPSW__MSG_IMAGE, &n2);
     FUZZ_CHECK(spsw__dec_image(p2, n2, &lim, &m2) == SPSW__OK);

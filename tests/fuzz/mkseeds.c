@@ -73,6 +73,7 @@ int main(int argc, char **argv)
 
     spsw__msg_assign_t as;
     memset(&as, 0, sizeof as);
+    as.session = 0x5e551011ull;
     as.index = 1;
     as.nnodes = 2;
     for (int i = 0; i < 3; i++) { as.domain[i] = 16; as.spacing[i] = 1.0; }
@@ -155,10 +156,11 @@ int main(int argc, char **argv)
     float px[2 * 3 * 4];
     for (int i = 0; i < 24; i++) px[i] = (float)(i % 4) / 4.0f;
     spsw_plane_t pl = {-8, 16, 2, 3, 8, px};
-    spsw__enc_image(&w, 1, 1, 2, &pl);
+    pl.x = 8; /* a base-plane rect is never negative */
+    spsw__enc_image_tok(&w, 1, 1, 2, 0x5e551011ull, &pl);
     emit("image", "2x3", &w);
     pl = (spsw_plane_t){40, 70, 0, 0, 0, NULL};
-    spsw__enc_image(&w, 1, 1, 0, &pl);
+    spsw__enc_image_tok(&w, 1, 1, 0, 0x5e551011ull, &pl);
     emit("image", "empty", &w);
 
     spsw__enc_done(&w, 1, 0, 12.5, 3.25);
@@ -217,12 +219,12 @@ int main(int argc, char **argv)
     /* defect 1 at the core: IMAGE at x = y = INT32_MAX, 1 x 1 (x + w wraps) */
     float one[4] = {1, 1, 1, 1};
     pl = (spsw_plane_t){INT32_MAX, INT32_MAX, 1, 1, 4, one};
-    spsw__enc_image(&w, 1, 1, 1, &pl);
+    spsw__enc_image_tok(&w, 1, 1, 1, 0x5e551011ull, &pl);
     put_file("proto_image", "rect-int32-max", w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE);
     put_file("proto_msg", "image-rect-int32-max", w.p, w.len);
     w.len = 0;
     pl = (spsw_plane_t){INT32_MIN, 0, 1, 1, 4, one};
-    spsw__enc_image(&w, 1, 1, 1, &pl);
+    spsw__enc_image_tok(&w, 1, 1, 1, 0x5e551011ull, &pl);
     put_file("proto_image", "rect-int32-min", w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE);
     w.len = 0;
     /* defect 4 through the wire: a TF range of width inf */

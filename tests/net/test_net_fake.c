@@ -206,14 +206,14 @@ static uint32_t fake_next_frame(fake_t *f)
 
 /* A valid final image for the server: a 2x2 opaque patch at the corner of
  * the base plane. */
-static void valid_image(spsw__wbuf_t *w, uint32_t fr, int32_t sender, int32_t kdnode)
+static void valid_image(spsw__wbuf_t *w, uint32_t fr, int32_t sender, int32_t kdnode, uint64_t token)
 {
     spsw_rect_t r = {0, 0, 2, 2};
     spsw_plane_t p;
     assert_int_equal(spsw_plane_alloc(&p, &r, NULL), 0);
     for (int i = 0; i < 16; i++) p.rgba[i] = 1.0f;
     w->len = 0;
-    spsw__enc_image(w, fr, sender, kdnode, &p);
+    spsw__enc_image_tok(w, fr, sender, kdnode, token, &p);
     spsw_plane_free(&p, NULL);
 }
 
@@ -242,7 +242,7 @@ static void test_spoofed_sender_valid_rect(void **st)
     pthread_t ft;
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     uint32_t fr = fake_next_frame(&f);
-    valid_image(&w, fr, f.index + 3, f.a.target_kdnode);
+    valid_image(&w, fr, f.index + 3, f.a.target_kdnode, f.a.session);
     fake_send(&f, &w);
     w.len = 0;
     spsw__enc_done(&w, fr, f.index + 3, 1, 1);
@@ -258,7 +258,7 @@ static void test_spoofed_sender_valid_rect(void **st)
      *    the server's base plane is the fake's image (the oracle can pass) */
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     fr = fake_next_frame(&f);
-    valid_image(&w, fr, f.index, f.a.target_kdnode);
+    valid_image(&w, fr, f.index, f.a.target_kdnode, f.a.session);
     fake_send(&f, &w);
     w.len = 0;
     spsw__enc_done(&w, fr, f.index, 1, 1);
@@ -299,7 +299,9 @@ static void test_overflowing_rect(void **st)
     spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
-    const int32_t forged[][2] = {{INT32_MAX, 0}, {0, INT32_MAX}, {INT32_MAX - 1, INT32_MAX - 1}};
+    /* the last: an in-range rect without this session's token (issue 14, defect 1: a local process
+     * that never got an ASSIGN cannot pass an image off as the root's) */
+    const int32_t forged[][2] = {{INT32_MAX, 0}, {0, INT32_MAX}, {INT32_MAX - 1, INT32_MAX - 1}, {0, 0}};
     for (size_t c = 0; c < sizeof forged / sizeof forged[0]; c++) {
         spsw_net_stats_t s0, s1;
         spsw_server_get_stats(srv, &s0);
@@ -312,7 +314,8 @@ static void test_overflowing_rect(void **st)
         for (int i = 0; i < 16; i++) four[i] = px[i % 4];
         p.rgba = four;
         w.len = 0;
-        spsw__enc_image(&w, fr, f.index, f.a.target_kdnode, &p);
+        const uint64_t tok = forged[c][0] == 0 && forged[c][1] == 0 ? f.a.session ^ 0x5a5a : f.a.session;
+        spsw__enc_image_tok(&w, fr, f.index, f.a.target_kdnode, tok, &p);
         assert_int_equal(w.err, 0);
         fake_send(&f, &w);
         w.len = 0;
@@ -329,7 +332,7 @@ static void test_overflowing_rect(void **st)
     pthread_t ft;
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     uint32_t fr = fake_next_frame(&f);
-    valid_image(&w, fr, f.index, f.a.target_kdnode);
+    valid_image(&w, fr, f.index, f.a.target_kdnode, f.a.session);
     fake_send(&f, &w);
     w.len = 0;
     spsw__enc_done(&w, fr, f.index, 1, 1);
@@ -372,7 +375,7 @@ static void test_image_from_wrong_peer(void **st)
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     uint32_t fr = fake_next_frame(&f[0]);
     assert_int_equal(fake_next_frame(&f[1]), fr);
-    valid_image(&w, fr, f[leaf].index, f[root].a.target_kdnode);
+    valid_image(&w, fr, f[leaf].index, f[root].a.target_kdnode, f[root].a.session);
     fake_send(&f[leaf], &w);
     for (int i = 0; i < 2; i++) {
         w.len = 0;
@@ -389,7 +392,7 @@ static void test_image_from_wrong_peer(void **st)
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     fr = fake_next_frame(&f[0]);
     assert_int_equal(fake_next_frame(&f[1]), fr);
-    valid_image(&w, fr, f[root].index, f[root].a.target_kdnode);
+    valid_image(&w, fr, f[root].index, f[root].a.target_kdnode, f[root].a.session);
     fake_send(&f[root], &w);
     for (int i = 0; i < 2; i++) {
         w.len = 0;
@@ -452,7 +455,7 @@ static void test_duplicate_and_extra_register(void **st)
     pthread_t ft;
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     uint32_t fr = fake_next_frame(&f); /* the duplicate brought no second ASSIGN: FRAME comes next */
-    valid_image(&w, fr, f.index, f.a.target_kdnode);
+    valid_image(&w, fr, f.index, f.a.target_kdnode, f.a.session);
     fake_send(&f, &w);
     w.len = 0;
     spsw__enc_done(&w, fr, f.index, 1, 1);
@@ -504,7 +507,7 @@ static void test_frame_above_maxmsgsize(void **st)
     pthread_t ft;
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     uint32_t fr = fake_next_frame(&f);
-    valid_image(&w, fr, f.index, f.a.target_kdnode);
+    valid_image(&w, fr, f.index, f.a.target_kdnode, f.a.session);
     fake_send(&f, &w);
     w.len = 0;
     spsw__enc_done(&w, fr, f.index, 1, 1);
@@ -524,7 +527,7 @@ static void test_frame_above_maxmsgsize(void **st)
     assert_int_equal(spsw_plane_alloc(&p, &r, NULL), 0);
     for (int i = 0; i < 34 * 34 * 4; i++) p.rgba[i] = 0.5f;
     w.len = 0;
-    spsw__enc_image(&w, fr, f.index, f.a.target_kdnode, &p);
+    spsw__enc_image_tok(&w, fr, f.index, f.a.target_kdnode, f.a.session, &p);
     assert_true(w.len > l.max_msg_bytes);
     fake_send(&f, &w);
     w.len = 0;
@@ -727,6 +730,7 @@ static void fill_assign(spsw__msg_assign_t *a, int insitu)
     memset(a, 0, sizeof *a);
     a->index = 0;
     a->nnodes = 1;
+    a->session = 0x1234abcdull;
     for (int d = 0; d < 3; d++) {
         a->domain[d] = 8;
         a->spacing[d] = 1;

@@ -17,6 +17,7 @@
 
 #include "proto.h"
 #include "spsw_net.h"
+#include "insitu.h" /* spsw__server_session */
 
 #define W 64
 #define H 64
@@ -380,7 +381,7 @@ static void test_hostile(void **st)
     spsw__wbuf_init(&w, NULL);
     spsw_plane_t e;
     memset(&e, 0, sizeof e);
-    spsw__enc_image(&w, 1, 1, 2, &e);
+    spsw__enc_image_tok(&w, 1, 1, 2, spsw__server_session(r.srv), &e);
     send_raw(s2, w.p, w.len);
     spsw__wbuf_free(&w);
     /* wait until the server and the nodes have read (and dropped) it all */
@@ -937,10 +938,10 @@ static void test_fake_node(void **st)
     spsw_plane_t p;
     assert_int_equal(spsw_plane_alloc(&p, &r, NULL), 0);
     w.len = 0;
-    spsw__enc_image(&w, fr, 5, 0, &p); /* sender 5: not this connection's node */
+    spsw__enc_image_tok(&w, fr, 5, 0, a.session, &p); /* sender 5: not this connection's node */
     fake_send(&f, &w);
     w.len = 0;
-    spsw__enc_image(&w, fr, f.index, 0, &p); /* outside the base plane */
+    spsw__enc_image_tok(&w, fr, f.index, 0, a.session, &p); /* outside the base plane */
     fake_send(&f, &w);
     w.len = 0;
     spsw__enc_simple(&w, SPSW__MSG_RENDERED, fr, f.index);
@@ -961,7 +962,7 @@ static void test_fake_node(void **st)
     spsw_plane_t e;
     memset(&e, 0, sizeof e);
     w.len = 0;
-    spsw__enc_image(&w, fr2, f.index, 0, &e);
+    spsw__enc_image_tok(&w, fr2, f.index, 0, a.session, &e);
     fake_send(&f, &w);
     w.len = 0;
     spsw__enc_done(&w, fr2, f.index, 1, 1);

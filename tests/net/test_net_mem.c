@@ -37,6 +37,7 @@ typedef struct {
     struct {
         uint8_t id[2];
         int index, target, target_kdnode, ready_sent, dead, never_ready, error_at_start;
+        uint64_t session;
         uint64_t block_bytes, block_got;
     } nd[NN];
     /* the fault of the next frame: node, kind, what */
@@ -87,7 +88,7 @@ static void answer(rig_t *r, int i, int kind, uint32_t fr)
             float px[16];
             for (int k = 0; k < 16; k++) px[k] = 1.0f;
             spsw_plane_t p = {0, 0, 2, 2, 8, px};
-            spsw__enc_image(&w, fr, r->nd[i].index, r->nd[i].target_kdnode, &p);
+            spsw__enc_image_tok(&w, fr, r->nd[i].index, r->nd[i].target_kdnode, r->nd[i].session, &p);
         }
         push(r, i, &w);
     }
@@ -114,6 +115,7 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         r->nd[i].target = a.target;
         r->nd[i].target_kdnode = a.target_kdnode;
         r->nd[i].block_bytes = a.block_bytes;
+        r->nd[i].session = a.session;
         if (r->nd[i].error_at_start) {
             spsw__wbuf_t w;
             spsw__wbuf_init(&w, NULL);
@@ -413,15 +415,22 @@ static void npoll(nworld_t *w)
     for (int i = 0; i < 8; i++) assert_true(spsw_node_poll(w->node, 0) >= 0);
 }
 
-static void peer_image(nworld_t *w, uint32_t fr, int32_t sender, const spsw_plane_t *p)
+#define NSESSION 0x5e5510e5ull
+
+static void peer_image_tok(nworld_t *w, uint32_t fr, int32_t sender, const spsw_plane_t *p, uint64_t tok)
 {
     spsw_schedule_t sc;
     assert_int_equal(spsw_partition_schedule(w->p, 0, &sc), 0);
     spsw__wbuf_t b;
     spsw__wbuf_init(&b, NULL);
-    spsw__enc_image(&b, fr, sender, sc.merge[0].child, p);
+    spsw__enc_image_tok(&b, fr, sender, sc.merge[0].child, tok, p);
     npush(w, SPSW__NT_PEERS, &b);
     spsw__wbuf_free(&b);
+}
+
+static void peer_image(nworld_t *w, uint32_t fr, int32_t sender, const spsw_plane_t *p)
+{
+    peer_image_tok(w, fr, sender, p, NSESSION);
 }
 
 static void frame_msg(nworld_t *w, uint32_t fr)
@@ -526,6 +535,7 @@ static void nworld_up(nworld_t *w)
     a.merge[0].kdnode = sc.merge[0].kdnode;
     a.merge[0].child = sc.merge[0].child;
     a.merge[0].from = sc.merge[0].from;
+    a.session = NSESSION;
     spsw__wbuf_t b;
     spsw__wbuf_init(&b, NULL);
     spsw__enc_assign(&b, &a);
@@ -597,7 +607,8 @@ static void test_node_frames(void **st)
     assert_int_equal(w.r.images, 2);
     check_final(&w);
     /* 4. frame 3: a stale image (frame 2), one from a node the schedule does
-     * not name, and one with a rect past INT32_MAX are all dropped; the
+     * not name, one with a rect past INT32_MAX and one without this
+     * session's token are all dropped; the
      * frame waits, and completes with the right one */
     frame_msg(&w, 3);
     npoll(&w);
@@ -607,10 +618,11 @@ static void test_node_frames(void **st)
     spsw_plane_t forged = w.pl[1];
     forged.x = INT32_MAX;
     peer_image(&w, 3, 1, &forged);
+    peer_image_tok(&w, 3, 1, &w.pl[1], NSESSION + 1); /* not this session's token */
     npoll(&w);
     spsw_node_get_stats(w.node, &s1);
     assert_int_equal(w.r.images, 2);
-    assert_int_equal(s1.dropped, s0.dropped + 3);
+    assert_int_equal(s1.dropped, s0.dropped + 4);
     peer_image(&w, 3, 1, &w.pl[1]);
     npoll(&w);
     assert_int_equal(w.r.images, 3);

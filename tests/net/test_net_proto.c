@@ -175,6 +175,7 @@ static spsw__msg_assign_t good_assign(void)
 {
     spsw__msg_assign_t a;
     memset(&a, 0, sizeof a);
+    a.session = 0x0123456789abcdefull;
     a.index = 1;
     a.nnodes = 2;
     a.domain[0] = a.domain[1] = a.domain[2] = 32;
@@ -220,6 +221,16 @@ static void test_assign(void **st)
     spsw__enc_assign(&w, &a);
     assert_int_equal(spsw__dec_assign(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &g), 0);
     assert_int_equal(g.block_bytes, a.block_bytes);
+    assert_true(g.session == a.session);
+    {   /* a session of 0 is no session: refused */
+        spsw__msg_assign_t z = a;
+        z.session = 0;
+        spsw__wbuf_t wz;
+        spsw__wbuf_init(&wz, NULL);
+        spsw__enc_assign(&wz, &z);
+        assert_int_equal(spsw__dec_assign(wz.p + SPSW__HDR_SIZE, wz.len - SPSW__HDR_SIZE, &l, &g), SPSW__R_FIELDS);
+        spsw__wbuf_free(&wz);
+    }
     assert_string_equal(g.target_endpoint, a.target_endpoint);
     check_prefixes(&w, dec_asg);
     spsw__wbuf_free(&w);
@@ -376,7 +387,7 @@ static void test_image(void **st)
     for (int i = 0; i < 5 * 2 * 4; i++) p.rgba[i] = (float)i / 64.0f;
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
-    spsw__enc_image(&w, 4, 2, 6, &p);
+    spsw__enc_image_tok(&w, 4, 2, 6, 0xfeedull, &p);
     size_t sz;
     assert_int_equal(spsw__image_msg_size(&r, &sz), 0);
     assert_int_equal(sz, w.len);
@@ -384,6 +395,7 @@ static void test_image(void **st)
     spsw_net_limits_t l = lim();
     assert_int_equal(spsw__dec_image(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m), 0);
     assert_int_equal(m.kdnode, 6);
+    assert_true(m.token == 0xfeedull);
     assert_memory_equal(&m.rect, &r, sizeof r);
     float back[40];
     spsw__floats_from_le(back, m.pixels_le, 40);
@@ -597,7 +609,7 @@ static void test_random_payloads(void **st)
             assert_true(im.rect.w <= l.max_image_side && im.rect.h <= l.max_image_side);
             if (im.rect.w > 0) {
                 assert_true(IN_BUF(im.pixels_le, (size_t)im.rect.w * im.rect.h * 16, p, n));
-                assert_true(im.pixels_le + (size_t)im.rect.w * im.rect.h * 16 == p + n); /* nothing after */
+                assert_true(im.pixels_le + (size_t)im.rect.w * im.rect.h * 16 + 8 == p + n); /* then the token */
             }
             else assert_null(im.pixels_le); /* an empty image has no pixels */
         }
