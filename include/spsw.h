@@ -124,10 +124,27 @@ typedef struct spsw_allocator {
 /* ------------------------------------------------------------------------ */
 /* Volumes                                                                   */
 /* ------------------------------------------------------------------------ */
+/**
+ * Scalar types of a volume's array, all in host byte order.  The values
+ * are part of the ABI and of the wire protocol (never renumbered).  The
+ * renderers load every voxel as a float and do all their arithmetic in
+ * float32 after the load: integers beyond 2^24 in magnitude (i32, u32) and
+ * every f64 value are rounded to the nearest float when loaded (an f64
+ * beyond FLT_MAX loads as an infinity).  spsw_volume_minmax scans in double.
+ * Non-finite values (NaN, +-inf) of the float types are transparent: every
+ * sample interpolated from a non-finite voxel classifies to opacity 0, so
+ * the cells around such a voxel render empty, and nothing else is affected
+ * (a finite sample next to one is shaded without a gradient direction).
+ */
 typedef enum spsw_dtype {
     SPSW_U8 = 1,  /* uint8_t */
-    SPSW_U16 = 2, /* uint16_t, host byte order */
-    SPSW_F32 = 3  /* float, host byte order */
+    SPSW_U16 = 2, /* uint16_t */
+    SPSW_F32 = 3, /* float */
+    SPSW_I8 = 4,  /* int8_t */
+    SPSW_I16 = 5, /* int16_t (CT Hounsfield units, most NIfTI files) */
+    SPSW_I32 = 6, /* int32_t */
+    SPSW_U32 = 7, /* uint32_t */
+    SPSW_F64 = 8  /* double (numpy's default float) */
 } spsw_dtype_t;
 
 /** Size in bytes of one scalar of a dtype, 0 for an invalid dtype. */
@@ -189,7 +206,12 @@ SPSW_API unsigned long long spsw_volume_generation(const spsw_volume_t *vol);
 /** The volume's description (data points at its memory; copy is 0). */
 SPSW_API int spsw_volume_get_desc(const spsw_volume_t *vol, spsw_volume_desc_t *out);
 
-/** Minimum and maximum scalar value of the array (scans it). */
+/**
+ * Minimum and maximum finite scalar value of the array (scans it, in
+ * double: exact for every dtype).  NaN and +-inf are skipped.  SPSW_ERANGE
+ * when the array holds no finite value at all (an all-NaN field); *vmin and
+ * *vmax are then NaN.  SPSW_EINVAL for NULL arguments.
+ */
 SPSW_API int spsw_volume_minmax(const spsw_volume_t *vol, double *vmin, double *vmax);
 
 /**
@@ -259,9 +281,12 @@ typedef struct spsw_read_info {
  * encoding), ".nii", ".nii.gz", ".hdr"/".img" pairs (NIfTI-1, NIfTI-2,
  * Analyze 7.5; gzip needs zlib), ".vti" (VTK XML ImageData: ascii, base64,
  * raw appended, zlib-compressed), anything else as raw with opts.  The
- * volume owns its data.  Types: u8 stays u8, u16 stays u16 unless scaled,
- * every other file type (and any NIfTI data with scl_slope != 0 other than
- * slope 1, intercept 0) becomes f32 with the scaling applied.  Every size
+ * volume owns its data.  Types: the file's scalar type is kept when it is
+ * a native dtype (uint8, int8, uint16, int16, uint32, int32, float32,
+ * float64: NIfTI, .vti, NRRD; raw files are read as opts->dtype); 64-bit
+ * integers become f32.  NIfTI data with a scaling (scl_slope != 0 other
+ * than slope 1, intercept 0) becomes f32 with value = slope * stored +
+ * inter applied in double and rounded once to float.  Every size
  * in a header is checked against the file's size (for gzip/zlib: what the
  * compressed bytes can expand to) and opts->max_bytes before anything is
  * allocated.  See docs/FORMATS.md.

@@ -36,9 +36,10 @@ SPSW_API const char *spsw_errname(int code)
 SPSW_API size_t spsw_dtype_size(spsw_dtype_t dtype)
 {
     switch (dtype) {
-    case SPSW_U8: return 1;
-    case SPSW_U16: return 2;
-    case SPSW_F32: return 4;
+    case SPSW_U8: case SPSW_I8: return 1;
+    case SPSW_U16: case SPSW_I16: return 2;
+    case SPSW_F32: case SPSW_I32: case SPSW_U32: return 4;
+    case SPSW_F64: return 8;
     default: return 0;
     }
 }

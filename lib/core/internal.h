@@ -2,6 +2,7 @@
 #ifndef SPSW_INTERNAL_H
 #define SPSW_INTERNAL_H
 
+#include <float.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -22,24 +23,40 @@ struct spsw_volume {
     unsigned long long serial; /* new for every data generation (create, set_data, touch) */
 };
 
+/* One scalar of a dtype at p, as float (f64, and i32/u32 beyond 2^24, are
+ * rounded to the nearest float: the renderers compute in float32).  The
+ * native types first, in the order the kernels meet them most. */
+static inline float spsw__load(spsw_dtype_t dt, const unsigned char *p)
+{
+    switch (dt) {
+    case SPSW_U8: return (float)*p;
+    case SPSW_U16: { uint16_t s; memcpy(&s, p, 2); return (float)s; }
+    case SPSW_I16: { int16_t s; memcpy(&s, p, 2); return (float)s; }
+    case SPSW_F64: { double d; memcpy(&d, p, 8); return (float)d; }
+    case SPSW_I8: return (float)(int8_t)*p;
+    case SPSW_I32: { int32_t s; memcpy(&s, p, 4); return (float)s; }
+    case SPSW_U32: { uint32_t s; memcpy(&s, p, 4); return (float)s; }
+    default: { float f; memcpy(&f, p, 4); return f; }
+    }
+}
+
+/* One scalar of a dtype at p, exactly, as double (range scans). */
+static inline double spsw__load_d(spsw_dtype_t dt, const unsigned char *p)
+{
+    switch (dt) {
+    case SPSW_F64: { double d; memcpy(&d, p, 8); return d; }
+    case SPSW_I32: { int32_t s; memcpy(&s, p, 4); return s; }
+    case SPSW_U32: { uint32_t s; memcpy(&s, p, 4); return s; }
+    default: return spsw__load(dt, p);
+    }
+}
+
 /* Scalar at array-local index (no bounds checks). */
 static inline float spsw__voxel(const spsw_volume_t *v, int x, int y, int z)
 {
     const unsigned char *p = v->data + (ptrdiff_t)x * v->strides[0] + (ptrdiff_t)y * v->strides[1] +
                              (ptrdiff_t)z * v->strides[2];
-    switch (v->dtype) {
-    case SPSW_U8: return (float)*p;
-    case SPSW_U16: { uint16_t s; memcpy(&s, p, 2); return (float)s; }
-    default: { float f; memcpy(&f, p, 4); return f; }
-    }
-}
-
-/* One scalar of a dtype at p, as float. */
-static inline float spsw__load(spsw_dtype_t dt, const unsigned char *p)
-{
-    if (dt == SPSW_U8) return (float)*p;
-    if (dt == SPSW_U16) { uint16_t s; memcpy(&s, p, 2); return (float)s; }
-    float f; memcpy(&f, p, 4); return f;
+    return spsw__load(v->dtype, p);
 }
 
 /* Does the volume's array hold the global region [lo, hi)? */
@@ -209,8 +226,13 @@ static inline float spsw__tf_alpha(const spsw__classify_t *c, float value, spsw_
     const int last = c->entries - 1;
     int i;
     float fr;
-    if (!(fi > 0.0f)) { i = 0; fr = 0.0f; }
-    else if (fi >= (float)last) { i = last - 1; fr = 1.0f; }
+    if (!(fi > 0.0f)) {
+        i = 0; fr = 0.0f;
+        if (!(value >= -FLT_MAX)) { pos->i = 0; pos->fr = 0.0f; return 0.0f; } /* NaN, -inf: transparent */
+    } else if (fi >= (float)last) {
+        i = last - 1; fr = 1.0f;
+        if (value > FLT_MAX) { pos->i = i; pos->fr = fr; return 0.0f; } /* +inf: transparent */
+    }
     else { i = (int)fi; fr = fi - (float)i; if (i >= last) { i = last - 1; fr = 1.0f; } }
     pos->i = i;
     pos->fr = fr;

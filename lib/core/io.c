@@ -134,11 +134,40 @@ size_t spsw__file_type_size(spsw_file_type_t t)
     }
 }
 
+spsw_dtype_t spsw__native_dtype(spsw_file_type_t t)
+{
+    switch (t) {
+    case SPSW_FT_U8: return SPSW_U8;
+    case SPSW_FT_I8: return SPSW_I8;
+    case SPSW_FT_U16: return SPSW_U16;
+    case SPSW_FT_I16: return SPSW_I16;
+    case SPSW_FT_U32: return SPSW_U32;
+    case SPSW_FT_I32: return SPSW_I32;
+    case SPSW_FT_F32: return SPSW_F32;
+    case SPSW_FT_F64: return SPSW_F64;
+    default: return (spsw_dtype_t)0; /* 64-bit integers, none */
+    }
+}
+
+spsw_file_type_t spsw__dtype_file_type(spsw_dtype_t dt)
+{
+    switch (dt) {
+    case SPSW_U8: return SPSW_FT_U8;
+    case SPSW_I8: return SPSW_FT_I8;
+    case SPSW_U16: return SPSW_FT_U16;
+    case SPSW_I16: return SPSW_FT_I16;
+    case SPSW_U32: return SPSW_FT_U32;
+    case SPSW_I32: return SPSW_FT_I32;
+    case SPSW_F32: return SPSW_FT_F32;
+    case SPSW_F64: return SPSW_FT_F64;
+    default: return SPSW_FT_NONE;
+    }
+}
+
 spsw_dtype_t spsw__stored_dtype(spsw_file_type_t t, int scaled)
 {
-    if (!scaled && t == SPSW_FT_U8) return SPSW_U8;
-    if (!scaled && t == SPSW_FT_U16) return SPSW_U16;
-    return SPSW_F32;
+    spsw_dtype_t dt = spsw__native_dtype(t);
+    return scaled || dt == 0 ? SPSW_F32 : dt;
 }
 
 static double load_ft(spsw_file_type_t t, const unsigned char *p, int swap)
@@ -166,13 +195,9 @@ void spsw__convert(void *dst, spsw_dtype_t dt, const void *src, spsw_file_type_t
 {
     const unsigned char *s = src;
     size_t e = spsw__file_type_size(t);
-    if (dt == SPSW_U8) {
-        if (dst != src) memcpy(dst, src, n);
-        return;
-    }
-    if (dt == SPSW_U16) {
-        if (dst != src) memcpy(dst, src, n * 2);
-        if (swap) swap_bytes(dst, n, 2);
+    if (!scaled && spsw__dtype_file_type(dt) == t) { /* native: the file's bytes in host order */
+        if (dst != src) memcpy(dst, src, n * e);
+        if (swap && e > 1) swap_bytes(dst, n, e);
         return;
     }
     float *d = dst;
@@ -188,7 +213,7 @@ int spsw__convert_owned(void *raw, size_t n, spsw_file_type_t t, int swap, int s
 {
     spsw_dtype_t dt = spsw__stored_dtype(t, scaled);
     void *dst = raw;
-    if (dt == SPSW_F32 && t != SPSW_FT_F32) {
+    if (spsw__dtype_file_type(dt) != t) { /* converted to f32 */
         dst = malloc(n ? n * sizeof(float) : 1); /* n * 4 <= n * elem * 4: checked by the caller */
         if (!dst) {
             free(raw);
@@ -335,12 +360,12 @@ static int read_raw(spsw_volume_t **out, const char *path, const spsw_read_opts_
                     size_t errlen)
 {
     if (!o) {
-        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, u16, f32)", path);
+        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, i8, u16, i16, u32, i32, f32, f64)", path);
         return SPSW_EINVAL;
     }
     size_t elem = spsw_dtype_size(o->dtype);
     if (!elem || o->dims[0] == 0) {
-        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, u16, f32)", path);
+        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, i8, u16, i16, u32, i32, f32, f64)", path);
         return SPSW_EINVAL;
     }
     size_t bytes;
@@ -378,12 +403,18 @@ static int nrrd_type(const char *t, spsw_dtype_t *dt)
     static const char *u16[] = {"ushort", "unsigned short", "unsigned short int", "uint16",
                                 "uint16_t", NULL};
     static const char *f32[] = {"float", NULL};
-    for (int i = 0; u8[i]; i++)
-        if (!strcmp(t, u8[i])) { *dt = SPSW_U8; return 0; }
-    for (int i = 0; u16[i]; i++)
-        if (!strcmp(t, u16[i])) { *dt = SPSW_U16; return 0; }
-    for (int i = 0; f32[i]; i++)
-        if (!strcmp(t, f32[i])) { *dt = SPSW_F32; return 0; }
+    static const char *i8[] = {"signed char", "int8", "int8_t", NULL};
+    static const char *i16[] = {"short", "short int", "signed short", "signed short int", "int16",
+                                "int16_t", NULL};
+    static const char *i32[] = {"int", "signed int", "int32", "int32_t", NULL};
+    static const char *u32[] = {"uint", "unsigned int", "uint32", "uint32_t", NULL};
+    static const char *f64[] = {"double", NULL};
+    static const struct { const char **names; spsw_dtype_t dt; } tab[] = {
+        {u8, SPSW_U8}, {u16, SPSW_U16}, {f32, SPSW_F32}, {i8, SPSW_I8},
+        {i16, SPSW_I16}, {i32, SPSW_I32}, {u32, SPSW_U32}, {f64, SPSW_F64}};
+    for (size_t k = 0; k < sizeof tab / sizeof tab[0]; k++)
+        for (int i = 0; tab[k].names[i]; i++)
+            if (!strcmp(t, tab[k].names[i])) { *dt = tab[k].dt; return 0; }
     return -1;
 }
 
@@ -404,7 +435,7 @@ static int nrrd_field(const char *path, int ln, const char *key, const char *val
     if (!strcmp(key, "type")) {
         if (nrrd_type(val, &h->dt)) {
             rc = SPSW_EUNSUPPORTED;
-            spsw__seterr(err, errlen, "%s: NRRD type '%s' not supported (uint8, uint16, float)",
+            spsw__seterr(err, errlen, "%s: NRRD type '%s' not supported (uint8, int8, uint16, int16, uint32, int32, float, double)",
                          path, val);
             return rc;
         }
@@ -699,8 +730,7 @@ static void info_basic(spsw_read_info_t *info, const char *format, const spsw_vo
 {
     snprintf(info->format, sizeof info->format, "%s", format);
     info->dtype = v->dtype;
-    info->file_type = v->dtype == SPSW_U8 ? SPSW_FT_U8 : v->dtype == SPSW_U16 ? SPSW_FT_U16
-                                                                               : SPSW_FT_F32;
+    info->file_type = spsw__dtype_file_type(v->dtype);
     for (int i = 0; i < 3; i++) {
         info->dims[i] = v->dims[i];
         info->spacing[i] = v->spacing[i];

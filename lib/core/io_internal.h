@@ -41,9 +41,13 @@ int spsw__open_error(const char *path, char *err, size_t errlen);
 int spsw__host_big_endian(void);
 size_t spsw__file_type_size(spsw_file_type_t t);
 
-/* The volume dtype a file type is stored as (u8 -> u8, u16 -> u16 when not
- * scaled, everything else f32). */
+/* The volume dtype a file type is stored as: its native dtype when not
+ * scaled, f32 when scaled and for 64-bit integers. */
 spsw_dtype_t spsw__stored_dtype(spsw_file_type_t t, int scaled);
+/* The native dtype of a file type (0 for 64-bit integers), and back
+ * (SPSW_FT_NONE for an invalid dtype). */
+spsw_dtype_t spsw__native_dtype(spsw_file_type_t t);
+spsw_file_type_t spsw__dtype_file_type(spsw_dtype_t dt);
 
 /* Convert n scalars of file type t at src (byte-swapped first when swap)
  * into dst of dtype dt (= spsw__stored_dtype(t, scaled)), applying
@@ -53,7 +57,7 @@ void spsw__convert(void *dst, spsw_dtype_t dt, const void *src, spsw_file_type_t
                    int swap, int scaled, double slope, double inter);
 
 /* Convert a packed buffer read from a file into the stored dtype: either
- * in place (u8, u16 unscaled) or into a new buffer, freeing raw.  *out_buf
+ * in place (native types unscaled, f32 scaled) or into a new buffer, freeing raw.  *out_buf
  * is the stored data.  SPSW_ENOMEM (raw freed) on failure. */
 int spsw__convert_owned(void *raw, size_t n, spsw_file_type_t t, int swap, int scaled,
                         double slope, double inter, void **out_buf, spsw_dtype_t *out_dt);

@@ -35,7 +35,9 @@ static void test_volume_errors(void **state)
     d.dims[0] = d.dims[1] = d.dims[2] = 4;
     assert_int_equal(spsw_volume_create(&v, &d, NULL), SPSW_EINVAL); /* no data */
     d.data = data;
-    d.dtype = 7;
+    d.dtype = 0;
+    assert_int_equal(spsw_volume_create(&v, &d, NULL), SPSW_EINVAL); /* bad dtype */
+    d.dtype = (spsw_dtype_t)(SPSW_F64 + 1);
     assert_int_equal(spsw_volume_create(&v, &d, NULL), SPSW_EINVAL); /* bad dtype */
     d.dtype = SPSW_U8;
     d.dims[1] = 0;
@@ -238,14 +240,14 @@ static void test_nrrd_raw(void **state)
     assert_int_equal(spsw_volume_read(&v, q, NULL, err, sizeof err), SPSW_EINVAL);
     /* malformed header, unsupported type and encoding */
     const char *bad[] = {"NRRD0004\ntype: uint16\ndimension: 2\nsizes: 5 4\nencoding: raw\n\n",
-                         "NRRD0004\ntype: double\ndimension: 3\nsizes: 5 4 3\nencoding: raw\n\n",
+                         "NRRD0004\ntype: int64\ndimension: 3\nsizes: 5 4 3\nencoding: raw\n\n",
                          "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 5 4 3\nencoding: bzip2\n\n",
                          "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 5 4\nencoding: raw\n\n",
                          "NRRD0004\nthis line is wrong\n\n", "P6\n"};
     const int want[] = {SPSW_EFORMAT, SPSW_EUNSUPPORTED, SPSW_EUNSUPPORTED, SPSW_EFORMAT, SPSW_EFORMAT, SPSW_EFORMAT};
     /* each message names the file and the actual problem (case 0: a 2-D
      * header; the reader reports its two sizes) */
-    const char *says[] = {"sizes '5 4'", "'double'", "'bzip2'", "sizes '5 4'", ":2: malformed", "magic"};
+    const char *says[] = {"sizes '5 4'", "'int64'", "'bzip2'", "sizes '5 4'", ":2: malformed", "magic"};
     for (int i = 0; i < 6; i++) {
         snprintf(p, sizeof p, "%s/bad%d.nrrd", tmpdir, i);
         write_file(p, bad[i], strlen(bad[i]));

@@ -312,7 +312,7 @@ static void test_nifti2_f64_sform(void **state)
     assert_int_equal(spsw_volume_read_info(&v, p, NULL, &info, err, sizeof err), 0);
     assert_string_equal(info.format, "nifti-2");
     assert_int_equal(info.file_type, SPSW_FT_F64);
-    assert_int_equal(info.dtype, SPSW_F32);
+    assert_int_equal(info.dtype, SPSW_F64); /* kept: a native dtype */
     assert_false(info.scaled);
     assert_string_equal(info.orient_source, "sform");
     assert_string_equal(info.axcodes, "LPS");
@@ -320,10 +320,11 @@ static void test_nifti2_f64_sform(void **state)
     assert_true(info.origin[2] == 7);
     spsw_volume_desc_t d;
     spsw_volume_get_desc(v, &d);
-    const float *f = d.data;
+    assert_int_equal(d.dtype, SPSW_F64);
+    const double *f = d.data;
     for (int i = 0; i < 12; i++) {
         if (i == 5) assert_true(isnan(f[i]));
-        else assert_true(f[i] == (float)(i * 0.25 - 1.0));
+        else assert_true(f[i] == i * 0.25 - 1.0);
     }
     assert_true(d.spacing[2] == 3);
     spsw_volume_destroy(v);
@@ -524,8 +525,10 @@ static void check_vti_values(spsw_volume_t *v, spsw_dtype_t want, double scale, 
     assert_int_equal(d.dims[2], VZ);
     for (int i = 0; i < VN; i++) {
         double x = want == SPSW_F32 ? ((const float *)d.data)[i]
+                 : want == SPSW_F64 ? ((const double *)d.data)[i]
                  : want == SPSW_U16 ? ((const uint16_t *)d.data)[i] : ((const uint8_t *)d.data)[i];
-        double e = want == SPSW_F32 ? (double)(float)(vval(i) * scale + off) : (double)(i * 3 + 1);
+        double e = want == SPSW_F32 || want == SPSW_F64 ? (double)(float)(vval(i) * scale + off)
+                                                        : (double)(i * 3 + 1);
         if (x != e) print_message("voxel %d: %g, want %g\n", i, x, e);
         assert_true(x == e);
     }
@@ -611,8 +614,8 @@ static void test_vti_binary_inline(void **state)
                 assert_int_equal(info.file_type, SPSW_FT_I16);
                 spsw_volume_desc_t d;
                 spsw_volume_get_desc(v, &d);
-                assert_int_equal(d.dtype, SPSW_F32);
-                for (int i = 0; i < VN; i++) assert_true(((const float *)d.data)[i] == s[i]);
+                assert_int_equal(d.dtype, SPSW_I16); /* kept: a native dtype */
+                for (int i = 0; i < VN; i++) assert_true(((const int16_t *)d.data)[i] == s[i]);
                 spsw_volume_destroy(v);
                 /* corrupt base64 */
                 char *q = strstr((char *)b.p, "binary\">\n  ") + 14;
@@ -683,7 +686,7 @@ static void test_vti_appended(void **state)
                 rc = read_vti("d.vti", &b, NULL, &v, &info, err);
                 if (rc) print_message("f64 zl %d b64 %d u64 %d: %s\n", zl, b64, u64, err);
                 assert_int_equal(rc, 0);
-                check_vti_values(v, SPSW_F32, 1, 0);
+                check_vti_values(v, SPSW_F64, 1, 0);
                 assert_int_equal(info.file_type, SPSW_FT_F64);
                 spsw_volume_destroy(v);
                 free(b.p);
