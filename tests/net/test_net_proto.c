@@ -156,6 +156,17 @@ static void test_register(void **st)
     w.len = 0;
     spsw__enc_register(&w, &b);
     assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    b.dtype = SPSW_F64 + 1;
+    w.len = 0;
+    spsw__enc_register(&w, &b);
+    assert_int_not_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    for (int dt = SPSW_U8; dt <= SPSW_F64; dt++) { /* every native dtype is declared */
+        b.dtype = (uint8_t)dt;
+        w.len = 0;
+        spsw__enc_register(&w, &b);
+        assert_int_equal(spsw__dec_register(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+        assert_int_equal(g.dtype, dt);
+    }
     b = m;
     b.owned.hi[0] = 17; /* outside the domain */
     w.len = 0;
@@ -246,6 +257,15 @@ static void test_assign(void **st)
     b = a; b.dtype = 9;                          assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.dtype = 0;                          assert_int_not_equal(assign_ok(&b, &l), 0); /* in situ needs 0 bytes */
     b = a; b.dtype = 0; b.block_bytes = 0;       assert_int_equal(assign_ok(&b, &l), 0);
+    /* every native dtype travels, block_bytes = ghost voxels x its size */
+    for (int dt = SPSW_U8; dt <= SPSW_F64; dt++) {
+        b = a;
+        b.dtype = (uint8_t)dt;
+        b.block_bytes = 18 * 32 * 32 * (uint64_t)spsw_dtype_size((spsw_dtype_t)dt);
+        assert_int_equal(assign_ok(&b, &l), 0);
+        b.block_bytes = 18 * 32 * 32;
+        if (dt != SPSW_U8 && dt != SPSW_I8) assert_int_not_equal(assign_ok(&b, &l), 0);
+    }
     b = a; b.merge[0].from = 0;                  assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.merge[0].child = 3;                 assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.spacing[2] = -1;                    assert_int_not_equal(assign_ok(&b, &l), 0);
