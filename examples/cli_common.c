@@ -281,6 +281,11 @@ int spsw_cli_parse_dtype(const char *s, spsw_dtype_t *out)
         {"u8", SPSW_U8},   {"uint8", SPSW_U8},    {"uchar", SPSW_U8},   {"byte", SPSW_U8},
         {"u16", SPSW_U16}, {"uint16", SPSW_U16},  {"ushort", SPSW_U16}, {"f32", SPSW_F32},
         {"float32", SPSW_F32}, {"float", SPSW_F32}, {"single", SPSW_F32},
+        {"i8", SPSW_I8},   {"int8", SPSW_I8},     {"schar", SPSW_I8},
+        {"i16", SPSW_I16}, {"int16", SPSW_I16},   {"short", SPSW_I16},
+        {"i32", SPSW_I32}, {"int32", SPSW_I32},   {"int", SPSW_I32},
+        {"u32", SPSW_U32}, {"uint32", SPSW_U32},  {"uint", SPSW_U32},
+        {"f64", SPSW_F64}, {"float64", SPSW_F64}, {"double", SPSW_F64},
     };
     for (size_t k = 0; k < sizeof names / sizeof names[0]; k++)
         if (!strcasecmp(s, names[k].name)) {

@@ -75,7 +75,9 @@ int spsw_cli_parse_int(const char *s, int min, int max, int *out);
 int spsw_cli_parse_double(const char *s, double *out);
 /* u8 uint8 uchar byte | u16 uint16 ushort | f32 float32 float single, any case */
 int spsw_cli_parse_dtype(const char *s, spsw_dtype_t *out);
-#define SPSW_CLI_DTYPE_NAMES "u8|uint8|uchar|byte, u16|uint16|ushort, f32|float32|float|single (any case)"
+#define SPSW_CLI_DTYPE_NAMES                                                                \
+    "u8|uint8|uchar|byte, i8|int8|schar, u16|uint16|ushort, i16|int16|short, "           \
+    "u32|uint32|uint, i32|int32|int, f32|float32|float|single, f64|float64|double (any case)"
 
 /* ------------------------------------------------------------ common options */
 

@@ -9,7 +9,32 @@
 
 static const char *dtype_name(spsw_dtype_t t)
 {
-    return t == SPSW_U8 ? "u8" : t == SPSW_U16 ? "u16" : t == SPSW_F32 ? "f32" : "?";
+    switch (t) {
+    case SPSW_U8: return "u8";
+    case SPSW_I8: return "i8";
+    case SPSW_U16: return "u16";
+    case SPSW_I16: return "i16";
+    case SPSW_U32: return "u32";
+    case SPSW_I32: return "i32";
+    case SPSW_F32: return "f32";
+    case SPSW_F64: return "f64";
+    default: return "?";
+    }
+}
+
+/* Voxel i of a packed array of dtype t. */
+static double value_at(spsw_dtype_t t, const void *data, size_t i)
+{
+    switch (t) {
+    case SPSW_U8: return ((const uint8_t *)data)[i];
+    case SPSW_I8: return ((const int8_t *)data)[i];
+    case SPSW_U16: return ((const uint16_t *)data)[i];
+    case SPSW_I16: return ((const int16_t *)data)[i];
+    case SPSW_U32: return ((const uint32_t *)data)[i];
+    case SPSW_I32: return ((const int32_t *)data)[i];
+    case SPSW_F64: return ((const double *)data)[i];
+    default: return ((const float *)data)[i];
+    }
 }
 
 /* --info: what was read, without rendering.  Exit status 0, or 2 when the
@@ -29,8 +54,7 @@ static int print_info(const char *path, const spsw_read_opts_t *ro)
     size_t n = (size_t)d.dims[0] * d.dims[1] * d.dims[2], nans = 0, finite = 0;
     double lo = INFINITY, hi = -INFINITY;
     for (size_t i = 0; i < n; i++) { /* volumes from files are packed */
-        double v = d.dtype == SPSW_U8 ? ((const uint8_t *)d.data)[i]
-                 : d.dtype == SPSW_U16 ? ((const uint16_t *)d.data)[i] : ((const float *)d.data)[i];
+        double v = value_at(d.dtype, d.data, i);
         if (isnan(v)) { nans++; continue; }
         if (isinf(v)) continue;
         finite++;
