@@ -897,6 +897,211 @@ static void test_read_alloc(void **state)
     spsw_volume_destroy(a);
 }
 
+/* Every native file type is kept as it is, in NIfTI (both byte orders,
+ * with the identity scaling 1/0 too), NRRD and raw; a scaled one still
+ * becomes f32; NIfTI's 64-bit integers become f32 (NRRD refuses them). */
+typedef struct { int nifti; const char *nrrd; spsw_dtype_t dt; spsw_file_type_t ft; int bits; } native_t;
+static const native_t NATIVE[] = {
+    {2, "uchar", SPSW_U8, SPSW_FT_U8, 8},       {256, "signed char", SPSW_I8, SPSW_FT_I8, 8},
+    {512, "ushort", SPSW_U16, SPSW_FT_U16, 16}, {4, "short", SPSW_I16, SPSW_FT_I16, 16},
+    {768, "uint", SPSW_U32, SPSW_FT_U32, 32},   {8, "int", SPSW_I32, SPSW_FT_I32, 32},
+    {16, "float", SPSW_F32, SPSW_FT_F32, 32},   {64, "double", SPSW_F64, SPSW_FT_F64, 64},
+};
+
+/* Value i of the test pattern in file type ft, as the double it is. */
+static double native_val(spsw_file_type_t ft, int i)
+{
+    switch (ft) {
+    case SPSW_FT_U8: return (i * 11) % 256;
+    case SPSW_FT_I8: return (i * 11) % 256 - 128;
+    case SPSW_FT_U16: return i * 2711;
+    case SPSW_FT_I16: return i * 1373 - 32000;
+    case SPSW_FT_U32: return 4000000000.0 - i * 123456789.0;
+    case SPSW_FT_I32: return i * 98765431.0 - 2000000000.0;
+    case SPSW_FT_F32: return (double)(float)(i * 0.37 - 4.1);
+    default: return i * 0.1 - 1e-300 * i; /* not a float */
+    }
+}
+
+static void put_native(unsigned char *p, spsw_file_type_t ft, double x, int big)
+{
+    switch (ft) {
+    case SPSW_FT_U8: { uint8_t v = (uint8_t)x; put(p, 0, &v, 1, big); break; }
+    case SPSW_FT_I8: { int8_t v = (int8_t)x; put(p, 0, &v, 1, big); break; }
+    case SPSW_FT_U16: { uint16_t v = (uint16_t)x; put(p, 0, &v, 2, big); break; }
+    case SPSW_FT_I16: { int16_t v = (int16_t)x; put(p, 0, &v, 2, big); break; }
+    case SPSW_FT_U32: { uint32_t v = (uint32_t)x; put(p, 0, &v, 4, big); break; }
+    case SPSW_FT_I32: { int32_t v = (int32_t)x; put(p, 0, &v, 4, big); break; }
+    case SPSW_FT_F32: { float v = (float)x; put(p, 0, &v, 4, big); break; }
+    default: put(p, 0, &x, 8, big); break;
+    }
+}
+
+static double native_at(const spsw_volume_desc_t *d, int i)
+{
+    const unsigned char *p = (const unsigned char *)d->data + (size_t)i * spsw_dtype_size(d->dtype);
+    switch (d->dtype) {
+    case SPSW_U8: return *p;
+    case SPSW_I8: return (int8_t)*p;
+    case SPSW_U16: { uint16_t v; memcpy(&v, p, 2); return v; }
+    case SPSW_I16: { int16_t v; memcpy(&v, p, 2); return v; }
+    case SPSW_U32: { uint32_t v; memcpy(&v, p, 4); return v; }
+    case SPSW_I32: { int32_t v; memcpy(&v, p, 4); return v; }
+    case SPSW_F32: { float v; memcpy(&v, p, 4); return v; }
+    default: { double v; memcpy(&v, p, 8); return v; }
+    }
+}
+
+static void check_native(spsw_volume_t *v, const native_t *t, const char *what)
+{
+    spsw_volume_desc_t d;
+    assert_int_equal(spsw_volume_get_desc(v, &d), 0);
+    if (d.dtype != t->dt) fail_msg("%s %s: dtype %d, want %d", what, spsw_file_type_name(t->ft), d.dtype, t->dt);
+    assert_int_equal(d.dims[0] * d.dims[1] * d.dims[2], 24);
+    for (int i = 0; i < 24; i++)
+        if (native_at(&d, i) != native_val(t->ft, i))
+            fail_msg("%s %s voxel %d: %.17g, want %.17g", what, spsw_file_type_name(t->ft), i, native_at(&d, i),
+                     native_val(t->ft, i));
+}
+
+static void test_native_types_kept(void **state)
+{
+    (void)state;
+    for (size_t k = 0; k < sizeof NATIVE / sizeof NATIVE[0]; k++) {
+        const native_t *t = &NATIVE[k];
+        const size_t e = (size_t)t->bits / 8;
+        for (int big = 0; big < 2; big++) {
+            /* NIfTI-1, unscaled (slope 0) and with the identity scaling (1, 0) */
+            for (int ident = 0; ident < 2; ident++) {
+                nii_t n = nii_int16();
+                n.big = big;
+                n.datatype = t->nifti;
+                n.bitpix = t->bits;
+                n.slope = ident ? 1 : 0;
+                n.inter = 0;
+                unsigned char h[544], vb[8];
+                buf_t b = {0};
+                bput(&b, h, nii_header(&n, h));
+                for (int i = 0; i < 24; i++) {
+                    put_native(vb, t->ft, native_val(t->ft, i), big);
+                    bput(&b, vb, e);
+                }
+                const char *p = tpath("native.nii");
+                write_file(p, b.p, b.n);
+                free(b.p);
+                spsw_volume_t *v = NULL;
+                spsw_read_info_t info;
+                char err[256];
+                int rc = spsw_volume_read_info(&v, p, NULL, &info, err, sizeof err);
+                if (rc) fail_msg("%s: %s", spsw_file_type_name(t->ft), err);
+                check_native(v, t, "nifti");
+                assert_int_equal(info.file_type, t->ft);
+                assert_int_equal(info.dtype, t->dt);
+                assert_false(info.scaled);
+                spsw_volume_destroy(v);
+            }
+            /* NRRD, attached header */
+            {
+                char hdr[256];
+                snprintf(hdr, sizeof hdr, "NRRD0004\ntype: %s\ndimension: 3\nsizes: 4 3 2\nendian: %s\nencoding: raw\n\n",
+                         t->nrrd, big ? "big" : "little");
+                buf_t b = {0};
+                bstr(&b, hdr);
+                unsigned char vb[8];
+                for (int i = 0; i < 24; i++) {
+                    put_native(vb, t->ft, native_val(t->ft, i), big);
+                    bput(&b, vb, e);
+                }
+                const char *p = tpath("native.nrrd");
+                write_file(p, b.p, b.n);
+                free(b.p);
+                spsw_volume_t *v = NULL;
+                char err[256];
+                int rc = spsw_volume_read(&v, p, NULL, err, sizeof err);
+                if (rc) fail_msg("%s: %s", t->nrrd, err);
+                check_native(v, t, "nrrd");
+                spsw_volume_destroy(v);
+            }
+            /* raw with the dtype in the options */
+            {
+                buf_t b = {0};
+                unsigned char vb[8];
+                for (int i = 0; i < 24; i++) {
+                    put_native(vb, t->ft, native_val(t->ft, i), big);
+                    bput(&b, vb, e);
+                }
+                const char *p = tpath("native.raw");
+                write_file(p, b.p, b.n);
+                free(b.p);
+                spsw_read_opts_t o;
+                memset(&o, 0, sizeof o);
+                o.dims[0] = 4; o.dims[1] = 3; o.dims[2] = 2;
+                o.dtype = t->dt;
+                o.big_endian = big;
+                spsw_volume_t *v = NULL;
+                spsw_read_info_t info;
+                char err[256];
+                int rc = spsw_volume_read_info(&v, p, &o, &info, err, sizeof err);
+                if (rc) fail_msg("raw %s: %s", spsw_file_type_name(t->ft), err);
+                check_native(v, t, "raw");
+                assert_int_equal(info.file_type, t->ft);
+                spsw_volume_destroy(v);
+            }
+        }
+    }
+    /* a scaled int32 NIfTI becomes f32 (slope applied in double, rounded once) */
+    nii_t n = nii_int16();
+    n.datatype = 8;
+    n.bitpix = 32;
+    n.slope = 0.25;
+    n.inter = 3;
+    unsigned char h[544], vb[8];
+    buf_t b = {0};
+    bput(&b, h, nii_header(&n, h));
+    for (int i = 0; i < 24; i++) {
+        put_native(vb, SPSW_FT_I32, native_val(SPSW_FT_I32, i), 0);
+        bput(&b, vb, 4);
+    }
+    const char *p = tpath("scaled32.nii");
+    write_file(p, b.p, b.n);
+    free(b.p);
+    spsw_volume_t *v = NULL;
+    spsw_read_info_t info;
+    char err[256];
+    assert_int_equal(spsw_volume_read_info(&v, p, NULL, &info, err, sizeof err), 0);
+    assert_int_equal(info.dtype, SPSW_F32);
+    assert_true(info.scaled);
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(v, &d);
+    for (int i = 0; i < 24; i++)
+        assert_true(((const float *)d.data)[i] == (float)(native_val(SPSW_FT_I32, i) * 0.25 + 3));
+    spsw_volume_destroy(v);
+    /* int64 is no native dtype: f32 from NIfTI, refused by NRRD */
+    n = nii_int16();
+    n.datatype = 1024;
+    n.bitpix = 64;
+    n.slope = 0;
+    b = (buf_t){0};
+    bput(&b, h, nii_header(&n, h));
+    for (int i = 0; i < 24; i++) {
+        int64_t q = (int64_t)i * 3 - 40;
+        put(vb, 0, &q, 8, 0);
+        bput(&b, vb, 8);
+    }
+    write_file(tpath("i64.nii"), b.p, b.n);
+    free(b.p);
+    assert_int_equal(spsw_volume_read_info(&v, tpath("i64.nii"), NULL, &info, err, sizeof err), 0);
+    assert_int_equal(info.dtype, SPSW_F32);
+    assert_int_equal(info.file_type, SPSW_FT_I64);
+    spsw_volume_get_desc(v, &d);
+    for (int i = 0; i < 24; i++) assert_true(((const float *)d.data)[i] == (float)(i * 3 - 40));
+    spsw_volume_destroy(v);
+    const char *hdr = "NRRD0004\ntype: int64\ndimension: 3\nsizes: 4 3 2\nencoding: raw\n\n";
+    write_file(tpath("i64.nrrd"), hdr, strlen(hdr));
+    assert_int_equal(spsw_volume_read(&v, tpath("i64.nrrd"), NULL, err, sizeof err), SPSW_EUNSUPPORTED);
+    assert_non_null(strstr(err, "int64"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -912,6 +1117,7 @@ int main(void)
         cmocka_unit_test(test_truncation_sweep),
         cmocka_unit_test(test_nrrd_den_raw_bounded),
         cmocka_unit_test(test_read_alloc),
+        cmocka_unit_test(test_native_types_kept),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -13,14 +13,26 @@ from ._handle import _Handle
 from ._lib import core
 
 
+# numpy dtype (native byte order) -> spsw_dtype_t: every native dtype goes in without a copy
 _DTYPES = {
     np.dtype(np.uint8): _lib.SPSW_U8,
+    np.dtype(np.int8): _lib.SPSW_I8,
     np.dtype(np.uint16): _lib.SPSW_U16,
+    np.dtype(np.int16): _lib.SPSW_I16,
+    np.dtype(np.uint32): _lib.SPSW_U32,
+    np.dtype(np.int32): _lib.SPSW_I32,
     np.dtype(np.float32): _lib.SPSW_F32,
+    np.dtype(np.float64): _lib.SPSW_F64,
 }
 _NP_DTYPE = {v: k for k, v in _DTYPES.items()}
-_DTYPE_NAMES = {"u8": _lib.SPSW_U8, "uint8": _lib.SPSW_U8, "u16": _lib.SPSW_U16,
-                "uint16": _lib.SPSW_U16, "f32": _lib.SPSW_F32, "float32": _lib.SPSW_F32}
+_DTYPE_NAMES = {"u8": _lib.SPSW_U8, "uint8": _lib.SPSW_U8, "i8": _lib.SPSW_I8, "int8": _lib.SPSW_I8,
+                "u16": _lib.SPSW_U16, "uint16": _lib.SPSW_U16, "i16": _lib.SPSW_I16,
+                "int16": _lib.SPSW_I16, "u32": _lib.SPSW_U32, "uint32": _lib.SPSW_U32,
+                "i32": _lib.SPSW_I32, "int32": _lib.SPSW_I32, "f32": _lib.SPSW_F32,
+                "float32": _lib.SPSW_F32, "f64": _lib.SPSW_F64, "float64": _lib.SPSW_F64,
+                "double": _lib.SPSW_F64}
+#: the supported numpy dtypes, named in TypeErrors
+_SUPPORTED = "uint8, int8, uint16, int16, uint32, int32, float32 or float64"
 
 
 class _ArrayView:
@@ -35,7 +47,9 @@ class Volume(_Handle):
     """A scalar volume for rendering (``spsw_volume_t``).
 
     ``Volume(array, spacing=None)`` wraps a numpy array of dtype uint8,
-    uint16 or float32 (host byte order) shaped (nz, ny, nx), i.e. indexed
+    int8, uint16, int16, uint32, int32, float32 or float64 (host byte order;
+    float64 -- numpy's default -- is rendered in place too, each voxel
+    rounded to float32 when the renderer loads it) shaped (nz, ny, nx), i.e. indexed
     ``array[z, y, x]``.  The array's byte strides, in any order and of any
     sign, are passed to the C core as they are: a strided view (a slice, a
     transposed or Fortran-ordered array, a block with a halo) is rendered in
@@ -73,15 +87,15 @@ class Volume(_Handle):
     @staticmethod
     def _check_array(array):
         if not isinstance(array, np.ndarray):
-            raise TypeError("spsw.Volume needs a numpy array (uint8, uint16 or float32, shaped "
-                            "(nz, ny, nx)), got %s" % type(array).__name__)
+            raise TypeError("spsw.Volume needs a numpy array (%s, shaped (nz, ny, nx)), got %s"
+                            % (_SUPPORTED, type(array).__name__))
         dt = array.dtype
         if dt.newbyteorder("=") in _DTYPES and not dt.isnative:
             raise TypeError("spsw.Volume: array has non-native byte order (%s); convert it with "
                             "array.astype(array.dtype.newbyteorder('='))" % dt.str)
         if dt not in _DTYPES:
-            raise TypeError("spsw.Volume: unsupported dtype %s; use uint8, uint16 or float32 "
-                            "(e.g. array.astype(numpy.float32))" % dt)
+            raise TypeError("spsw.Volume: unsupported dtype %s; use %s "
+                            "(e.g. array.astype(numpy.float32))" % (dt, _SUPPORTED))
         if array.ndim != 3:
             raise ValueError("spsw.Volume: array must be 3-D, shaped (nz, ny, nx); got shape %r"
                              % (array.shape,))
@@ -212,9 +226,17 @@ class Volume(_Handle):
             core.spsw_volume_touch(self._handle())
 
     def minmax(self):
-        """(min, max) of the scalars (scans the array)."""
+        """(min, max) of the finite scalars (scans the array, in double; NaN
+        and +-inf are skipped).  Raises :class:`spsw.Error` (SPSW_ERANGE,
+        "the volume has no finite value") when there is none."""
         lo, hi = c_double(), c_double()
-        core.spsw_volume_minmax(self._handle(), byref(lo), byref(hi))
+        try:
+            core.spsw_volume_minmax(self._handle(), byref(lo), byref(hi))
+        except _lib.Error as e:
+            if e.name != "SPSW_ERANGE":
+                raise
+            raise _lib.Error(e.code, "the volume has no finite value (every voxel is NaN or "
+                             "+-inf)", "spsw_volume_minmax") from None
         return lo.value, hi.value
 
     def set_data(self, array):
@@ -257,12 +279,16 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
     """Read a volume file, chosen by extension: .den (VolPack), .nrrd/.nhdr,
     .nii/.nii.gz/.hdr/.img (NIfTI-1, NIfTI-2, Analyze), .vti (VTK XML
     ImageData); anything else is raw (then ``dims`` (x, y, z) and ``dtype``
-    ("u8"/"u16"/"f32" or a numpy dtype) are required).
+    ("u8", "i8", "u16", "i16", "u32", "i32", "f32", "f64", their long names,
+    or a numpy dtype) are required).
 
     ``array`` names the .vti point-data array (default: the active Scalars,
     else the first); ``max_bytes`` (0 = none) caps the bytes of the volume.
-    uint8 stays uint8, uint16 stays uint16 unless scaled, every other file
-    type becomes float32 with NIfTI's scl_slope/scl_inter applied.
+    The file's type is kept when it is a native dtype (uint8, int8,
+    uint16, int16, uint32, int32, float32, float64): the volume's array
+    then has that numpy dtype.  NIfTI data with scl_slope/scl_inter
+    becomes float32 with the scaling applied (in double, rounded once);
+    64-bit integers become float32.
 
     The returned :class:`Volume` carries ``file_info``, a dict of what the
     reader found: format, file_type, dtype, dims, spacing, scl_slope,
@@ -281,9 +307,10 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
             try:
                 dt = np.dtype(dtype)
             except TypeError:
-                raise TypeError("dtype must be u8, u16, f32 or a numpy dtype, got %r" % (dtype,))
+                raise TypeError("dtype must be one of %s or a numpy dtype, got %r"
+                                % (", ".join(sorted(_DTYPE_NAMES)), dtype))
             if dt not in _DTYPES:
-                raise TypeError("unsupported dtype %s; use uint8, uint16 or float32" % dt)
+                raise TypeError("unsupported dtype %s; use %s" % (dt, _SUPPORTED))
             opts.dtype = _DTYPES[dt]
     opts.header_bytes = _posint(header_bytes, "header_bytes", 0)
     opts.big_endian = 1 if big_endian else 0
