@@ -310,7 +310,9 @@ static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *
     float b = t0[2] + fr * (t1[2] - t0[2]);
     if (c->shade) {
         float cr = c->ka, cg = c->ka, cb = c->ka, sr = 0.0f, sg = 0.0f, sb = 0.0f;
-        if (gm > 1e-6f) {
+        /* an infinite or NaN gradient (next to a non-finite voxel) has no
+         * direction: ambient only, as for a zero gradient */
+        if (gm > 1e-6f && gm <= FLT_MAX) {
             const float inv = 1.0f / gm;
             const float n0 = gw0 * inv, n1 = gw1 * inv, n2 = gw2 * inv;
             for (int l = 0; l < c->n_lights; l++) {
