@@ -38,6 +38,8 @@ typedef struct {
         uint8_t id[2];
         int index, target, target_kdnode, ready_sent, dead, never_ready, error_at_start;
         uint64_t block_bytes, block_got;
+        uint8_t dtype;
+        spsw_box_t ghost;
     } nd[NN];
     /* the fault of the next frame: node, kind, what */
     int f_node, f_kind, f_what;
@@ -114,6 +116,8 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         r->nd[i].target = a.target;
         r->nd[i].target_kdnode = a.target_kdnode;
         r->nd[i].block_bytes = a.block_bytes;
+        r->nd[i].dtype = a.dtype;
+        r->nd[i].ghost = a.ghost;
         if (r->nd[i].error_at_start) {
             spsw__wbuf_t w;
             spsw__wbuf_init(&w, NULL);
@@ -150,6 +154,44 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         }
     }
     return 0;
+}
+
+/* The sphere in dtype dt (values s, or s - 128 for i8), owned. */
+static spsw_volume_t *sphere_as(spsw_dtype_t dt)
+{
+    spsw_volume_t *u8;
+    assert_int_equal(spsw_volume_synthetic(&u8, "sphere", 16, NULL), 0);
+    if (dt == SPSW_U8) return u8;
+    enum { NV = 16 * 16 * 16 };
+    uint8_t src[NV];
+    int lo[3] = {0, 0, 0}, hi[3] = {16, 16, 16};
+    assert_int_equal(spsw_volume_copy_region(u8, lo, hi, src, sizeof src), 0);
+    spsw_volume_destroy(u8);
+    const size_t e = spsw_dtype_size(dt);
+    unsigned char *buf = malloc(NV * e);
+    assert_non_null(buf);
+    for (size_t i = 0; i < NV; i++) {
+        unsigned char *q = buf + i * e;
+        switch (dt) {
+        case SPSW_I8: { int8_t x = (int8_t)(src[i] - 128); memcpy(q, &x, 1); break; }
+        case SPSW_U16: { uint16_t x = src[i]; memcpy(q, &x, 2); break; }
+        case SPSW_I16: { int16_t x = src[i]; memcpy(q, &x, 2); break; }
+        case SPSW_U32: { uint32_t x = src[i]; memcpy(q, &x, 4); break; }
+        case SPSW_I32: { int32_t x = src[i]; memcpy(q, &x, 4); break; }
+        case SPSW_F32: { float x = src[i]; memcpy(q, &x, 4); break; }
+        default: { double x = src[i]; memcpy(q, &x, 8); break; }
+        }
+    }
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = dt;
+    d.dims[0] = d.dims[1] = d.dims[2] = 16;
+    d.data = buf;
+    d.copy = 1;
+    spsw_volume_t *v = NULL;
+    assert_int_equal(spsw_volume_create(&v, &d, NULL), 0);
+    free(buf);
+    return v;
 }
 
 static spsw_server_t *rig_up(rig_t *r, spsw_volume_t *v, spsw_tf_t *tf)
@@ -234,6 +276,35 @@ static void test_frames(void **st)
     spsw__tp_mem_clear(&r.mem);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
+}
+
+/* The server partitions a volume of any dtype: each ASSIGN names it and
+ * the block is the ghost box times its size. */
+static void test_frames_dtypes(void **st)
+{
+    (void)st;
+    const spsw_dtype_t dts[] = {SPSW_I16, SPSW_F64, SPSW_U32};
+    for (size_t k = 0; k < sizeof dts / sizeof dts[0]; k++) {
+        spsw_volume_t *v = sphere_as(dts[k]);
+        spsw_tf_t *tf;
+        assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+        rig_t r;
+        spsw_server_t *s = rig_up(&r, v, tf);
+        register_all(&r, -1);
+        assert_int_equal(spsw_server_start(s), 0);
+        for (int i = 0; i < NN; i++) {
+            assert_int_equal(r.nd[i].dtype, dts[k]);
+            uint64_t want = spsw_dtype_size(dts[k]);
+            for (int d = 0; d < 3; d++) want *= (uint64_t)(r.nd[i].ghost.hi[d] - r.nd[i].ghost.lo[d]);
+            assert_int_equal(r.nd[i].block_bytes, want);
+            assert_int_equal(r.nd[i].block_got, want);
+        }
+        frame(s, 0, NULL);
+        spsw_server_destroy(s);
+        spsw__tp_mem_clear(&r.mem);
+        spsw_tf_destroy(tf);
+        spsw_volume_destroy(v);
+    }
 }
 
 /* Every message of a frame, from the root and from a leaf, dropped /
@@ -472,11 +543,12 @@ static void check_final(nworld_t *w)
     spsw_plane_free(&ref, NULL);
 }
 
-static void nworld_up(nworld_t *w)
+static void nworld_up_dt(nworld_t *w, spsw_dtype_t dt)
 {
     memset(w, 0, sizeof *w);
-    assert_int_equal(spsw_volume_synthetic(&w->v, "sphere", 16, NULL), 0);
-    assert_int_equal(spsw_tf_create_default(&w->tf, 0, 255, NULL), 0);
+    w->v = sphere_as(dt);
+    if (dt == SPSW_I8) assert_int_equal(spsw_tf_create_default(&w->tf, -128, 127, NULL), 0);
+    else assert_int_equal(spsw_tf_create_default(&w->tf, 0, 255, NULL), 0);
     int dom[3] = {16, 16, 16};
     assert_int_equal(spsw_partition_create(&w->p, dom, 2, NULL), 0);
     assert_int_equal(spsw_camera_orbit(&w->cam, dom, NULL, 30, 20, 0, 0, W, H), 0);
@@ -515,8 +587,8 @@ static void nworld_up(nworld_t *w)
         a.spacing[d] = 1.0;
     }
     spsw_partition_box(w->p, 0, &a.owned, &a.ghost);
-    a.dtype = SPSW_U8;
-    size_t bytes = 1;
+    a.dtype = (uint8_t)dt;
+    size_t bytes = spsw_dtype_size(dt);
     for (int d = 0; d < 3; d++) bytes *= (size_t)(a.ghost.hi[d] - a.ghost.lo[d]);
     a.block_bytes = bytes;
     a.kdnodes = spsw_partition_node_count(w->p);
@@ -554,6 +626,8 @@ static void nworld_up(nworld_t *w)
     assert_int_equal(spsw_node_index(w->node), 0);
 }
 
+static void nworld_up(nworld_t *w) { nworld_up_dt(w, SPSW_U8); }
+
 static void nworld_down(nworld_t *w)
 {
     spsw_node_destroy(w->node);
@@ -563,6 +637,28 @@ static void nworld_down(nworld_t *w)
     spsw_partition_destroy(w->p);
     spsw_tf_destroy(w->tf);
     spsw_volume_destroy(w->v);
+}
+
+/* A node takes every dtype: the ASSIGN names it, the block carries it, and
+ * the final image is exactly the over of the two boxes rendered here. */
+static void test_node_dtypes(void **st)
+{
+    (void)st;
+    const spsw_dtype_t dts[] = {SPSW_I8, SPSW_U16, SPSW_I16, SPSW_U32, SPSW_I32, SPSW_F32, SPSW_F64};
+    for (size_t k = 0; k < sizeof dts / sizeof dts[0]; k++) {
+        nworld_t w;
+        nworld_up_dt(&w, dts[k]);
+        assert_true(w.pl[0].w > 0);
+        frame_msg(&w, 1);
+        npoll(&w);
+        assert_int_equal(w.r.rendered, 1);
+        peer_image(&w, 1, 1, &w.pl[1]);
+        npoll(&w);
+        assert_int_equal(w.r.images, 1);
+        assert_int_equal(w.r.dones, 1);
+        check_final(&w);
+        nworld_down(&w);
+    }
 }
 
 static void test_node_frames(void **st)
@@ -658,10 +754,12 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_frames),
+        cmocka_unit_test(test_frames_dtypes),
         cmocka_unit_test(test_every_step),
         cmocka_unit_test(test_killed_node),
         cmocka_unit_test(test_startup),
         cmocka_unit_test(test_node_frames),
+        cmocka_unit_test(test_node_dtypes),
         cmocka_unit_test(test_node_events),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
