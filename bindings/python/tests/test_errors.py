@@ -16,11 +16,16 @@ PKG_PARENT = os.path.join(REPO, "bindings", "python")
 
 
 @pytest.mark.parametrize("bad,exc,match", [
-    (np.zeros((4, 4, 4), np.float64), TypeError, "unsupported dtype float64"),
-    (np.zeros((4, 4, 4), np.int32), TypeError, "unsupported dtype int32"),
-    (np.zeros((4, 4, 4), np.int8), TypeError, "unsupported dtype"),
+    (np.zeros((4, 4, 4), np.int64), TypeError, "unsupported dtype int64; use uint8, int8, uint16, "
+                                               "int16, uint32, int32, float32 or float64"),
+    (np.zeros((4, 4, 4), np.uint64), TypeError, "unsupported dtype uint64"),
+    (np.zeros((4, 4, 4), np.float16), TypeError, "unsupported dtype float16"),
+    (np.zeros((4, 4, 4), np.complex64), TypeError, "unsupported dtype complex64"),
+    (np.zeros((4, 4, 4), np.bool_), TypeError, "unsupported dtype bool"),
     (np.zeros((4, 4, 4), ">u2"), TypeError, "byte order"),
     (np.zeros((4, 4, 4), ">f4"), TypeError, "byte order"),
+    (np.zeros((4, 4, 4), ">i2"), TypeError, "byte order"),
+    (np.zeros((4, 4, 4), ">f8"), TypeError, "byte order"),
     (np.zeros((4, 4), np.uint8), ValueError, "3-D"),
     (np.zeros((2, 4, 4, 4), np.uint8), ValueError, "3-D"),
     (np.zeros((0, 4, 4), np.uint8), ValueError, "empty axis"),
