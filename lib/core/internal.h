@@ -25,18 +25,20 @@ struct spsw_volume {
 
 /* One scalar of a dtype at p, as float (f64, and i32/u32 beyond 2^24, are
  * rounded to the nearest float: the renderers compute in float32).  The
- * native types first, in the order the kernels meet them most. */
+ * first three tests are the ones the kernels had before the other dtypes,
+ * in the same order, so u8/u16/f32 loads cost what they did. */
 static inline float spsw__load(spsw_dtype_t dt, const unsigned char *p)
 {
+    if (dt == SPSW_U8) return (float)*p;
+    if (dt == SPSW_U16) { uint16_t s; memcpy(&s, p, 2); return (float)s; }
+    if (dt == SPSW_F32) { float f; memcpy(&f, p, 4); return f; }
     switch (dt) {
-    case SPSW_U8: return (float)*p;
-    case SPSW_U16: { uint16_t s; memcpy(&s, p, 2); return (float)s; }
     case SPSW_I16: { int16_t s; memcpy(&s, p, 2); return (float)s; }
     case SPSW_F64: { double d; memcpy(&d, p, 8); return (float)d; }
     case SPSW_I8: return (float)(int8_t)*p;
     case SPSW_I32: { int32_t s; memcpy(&s, p, 4); return (float)s; }
     case SPSW_U32: { uint32_t s; memcpy(&s, p, 4); return (float)s; }
-    default: { float f; memcpy(&f, p, 4); return f; }
+    default: return 0.0f; /* no other dtype reaches a volume */
     }
 }
 
