@@ -353,6 +353,51 @@ SPSW_API int spsw_tf_get_info(const spsw_tf_t *tf, spsw_tf_info_t *out);
 SPSW_API int spsw_tf_read(spsw_tf_t **out, const char *path, double vmin, double vmax,
                           const spsw_allocator_t *alloc, char *err, size_t errlen);
 
+/**
+ * A transfer function from a named colormap or a whole preset (docs/TF.md
+ * shows each one).
+ *
+ * `name` is either
+ *   - a colormap: "viridis", "magma", "inferno", "plasma", "gray", "bone",
+ *     "cool-warm" (spsw_tf_colormap_names), stretched over [vmin, vmax]; the
+ *     opacity is `opacity`, or "linear" when `opacity` is NULL; or
+ *   - a whole preset (spsw_tf_preset_names), colour and opacity together:
+ *       "ct-bone"         CT in Hounsfield units: colormap bone over
+ *                         -500..1500 HU, opacity ramp:200,1000 (in HU)
+ *       "ct-soft-tissue"  CT in Hounsfield units: cool-warm over -200..300 HU,
+ *                         opacity ramp:-100,100 (in HU) times 0.2
+ *       "mri"             any range: gray over [vmin, vmax], opacity
+ *                         ramp:0.1,0.5*0.6 (fractions of the range)
+ *     The CT presets mean what they say only when [vmin, vmax] is in HU
+ *     (e.g. -1024..3071); a non-NULL `opacity` replaces the preset's opacity.
+ *
+ * `opacity` is one of (positions as FRACTIONS of [vmin, vmax], in [0, 1]):
+ *     linear            0 at vmin rising to 1 at vmax
+ *     sigmoid:C,W       1 / (1 + exp(-(t - C) / W)), W in (0, 1]: 0.5 at C
+ *     ramp:LO,HI        0 up to LO, 1 from HI on, linear between (LO < HI)
+ *     step:V            0 below V, 1 from V on
+ *   each optionally followed by "*AMAX" (AMAX in (0, 1]) to scale the
+ *   opacity to at most AMAX: "sigmoid:0.5,0.1*0.3".  Opacity is per unit
+ *   length as everywhere (docs/TF.md).
+ *
+ * The table has `entries` entries (0 means 1024; else 2..2^20) over
+ * [vmin, vmax] (finite, vmin < vmax).  Colours are the colormap's, linear
+ * between its control points.  *out is the caller's (spsw_tf_destroy).
+ * Errors: SPSW_EINVAL (NULL, unknown name: `err` lists the known ones; bad
+ * opacity spec: `err` says why and lists the forms; bad range),
+ * SPSW_ERANGE (entries), SPSW_ENOMEM.  `err` (may be NULL) gets a message
+ * on failure.
+ */
+SPSW_API int spsw_tf_create_preset(spsw_tf_t **out, const char *name, const char *opacity,
+                                   double vmin, double vmax, int entries,
+                                   const spsw_allocator_t *alloc, char *err, size_t errlen);
+
+/** The colormap names spsw_tf_create_preset knows: a static array of static
+ *  strings ending with NULL ("viridis", ..., "cool-warm", NULL). */
+SPSW_API const char *const *spsw_tf_colormap_names(void);
+/** The whole-preset names ("ct-bone", "ct-soft-tissue", "mri", NULL); static. */
+SPSW_API const char *const *spsw_tf_preset_names(void);
+
 /* ------------------------------------------------------------------------ */
 /* Shading                                                                   */
 /* ------------------------------------------------------------------------ */
