@@ -312,7 +312,7 @@ static int parse_list(const char *s, double *v, int min_n, int max_n)
 
 enum {
     C_VOLUME = SPSW_CLI_ID_COMMON, C_SYNTHETIC, C_DIMS, C_DTYPE, C_HEADER_BYTES, C_SPACING, C_ALLOW_TRAILING,
-    C_ARRAY, C_SIZE, C_AZIMUTH, C_ELEVATION, C_UP, C_DISTANCE, C_PERSPECTIVE, C_ZOOM, C_TF, C_NO_SHADING,
+    C_ARRAY, C_SIZE, C_AZIMUTH, C_ELEVATION, C_UP, C_DISTANCE, C_PERSPECTIVE, C_ZOOM, C_TF, C_COLORMAP, C_OPACITY, C_NO_SHADING,
     C_ERT, C_BACKGROUND, C_METHOD, C_STEP, C_PARTS, C_THREADS, C_WARP, C_STATS, C_STATS_JSON
 };
 
@@ -343,7 +343,17 @@ const spsw_cli_opt_t spsw_cli_view_opts[] = {
 
 const spsw_cli_opt_t spsw_cli_look_opts[] = {
     SPSW_CLI_HEADING("Look:"),
-    {"tf", "FILE", C_TF, "transfer function file (see docs/TF.md); default suits 8-bit MRI/CT"},
+    {"tf", "FILE|preset:NAME", C_TF,
+     "transfer function file, or a whole preset: ct-bone, ct-soft-tissue (CT in\n"
+     "Hounsfield units), mri (docs/TF.md); default suits 8-bit MRI/CT"},
+    {"colormap", "NAME", C_COLORMAP, "colour by a colormap over the value range: viridis, magma,\n"
+     "inferno, plasma, gray, bone, cool-warm"},
+    {"opacity", "SPEC", C_OPACITY,
+     "opacity by a preset: linear, sigmoid:CENTER,WIDTH, ramp:LO,HI or step:V,\n"
+     "positions as fractions of the value range in [0,1], optionally *AMAX\n"
+     "(\"ramp:0.2,0.6*0.5\"); default linear, or the --tf preset's; the colours\n"
+     "are gray without --colormap. The value range is 0..255 for 8-bit data,\n"
+     "else the data's min..max"},
     {"no-shading", NULL, C_NO_SHADING, "emission-absorption only"},
     {"ert", "T", C_ERT, "early ray termination threshold in (0,1]; 1 = off (default)"},
     {"background", "R,G,B[,A]", C_BACKGROUND, "background colour in [0,1] (default 0,0,0,1)"},
@@ -451,12 +461,59 @@ static int handle_view(spsw_cli_t *c, int id, const char *v)
     return 1;
 }
 
+/* Does the library know this colormap / preset / opacity spec?  0, or -1
+ * after the message (the library's: it lists the known names or forms). */
+static int check_preset(const char *opt, const char *name, const char *opacity)
+{
+    spsw_tf_t *tf = NULL;
+    char err[512] = "";
+    int rc = spsw_tf_create_preset(&tf, name, opacity, 0.0, 1.0, 2, NULL, err, sizeof err);
+    spsw_tf_destroy(tf);
+    if (rc < 0) spsw_cli_error("bad value '%s' for %s: %s", opacity ? opacity : name, opt,
+                               err[0] ? err : spsw_strerror(rc));
+    return rc < 0 ? -1 : 0;
+}
+
+/* --tf FILE excludes --colormap and --opacity; --tf preset:NAME excludes
+ * --colormap (whichever comes second is the error). */
+static int look_conflict(const spsw_cli_t *c)
+{
+    if (c->tf_path && (c->colormap || c->opacity)) {
+        spsw_cli_error("--tf FILE gives colours and opacity itself: drop --%s, or use --tf preset:NAME",
+                       c->colormap ? "colormap" : "opacity");
+        return -2;
+    }
+    if (c->tf_preset && c->colormap) {
+        spsw_cli_error("--tf preset:%s comes with its own colours: give --tf preset:NAME or --colormap, "
+                       "not both", c->tf_preset);
+        return -2;
+    }
+    return 0;
+}
+
 static int handle_look(spsw_cli_t *c, int id, const char *v)
 {
     double d, l[4];
     int n;
     switch (id) {
-    case C_TF: c->tf_path = v; return 0;
+    case C_TF:
+        if (!strncmp(v, "preset:", 7)) {
+            if (check_preset("--tf", v + 7, NULL) < 0) return -2;
+            c->tf_preset = v + 7;
+            c->tf_path = NULL;
+        } else {
+            c->tf_path = v;
+            c->tf_preset = NULL;
+        }
+        return look_conflict(c);
+    case C_COLORMAP:
+        if (check_preset("--colormap", v, NULL) < 0) return -2;
+        c->colormap = v;
+        return look_conflict(c);
+    case C_OPACITY:
+        if (check_preset("--opacity", "gray", v) < 0) return -2;
+        c->opacity = v;
+        return look_conflict(c);
     case C_NO_SHADING: c->no_shading = 1; return 0;
     case C_ERT:
         if (spsw_cli_parse_double(v, &d) || !(d > 0 && d <= 1)) return -1;
@@ -588,11 +645,20 @@ int spsw_cli_load_tf(const spsw_cli_t *c, const spsw_volume_t *vol, spsw_tf_t **
         spsw_volume_minmax(vol, &lo, &hi);
         if (!(hi > lo)) hi = lo + 1;
     }
+    return spsw_cli_make_tf(c, lo, hi, tf);
+}
+
+int spsw_cli_make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf)
+{
     int rc;
+    char err[512] = "";
     if (c->tf_path) {
-        char err[512] = "";
         rc = spsw_tf_read(tf, c->tf_path, lo, hi, NULL, err, sizeof err);
         if (rc < 0) spsw_cli_error("%s", err[0] ? err : spsw_strerror(rc));
+    } else if (c->tf_preset || c->colormap || c->opacity) {
+        const char *name = c->tf_preset ? c->tf_preset : c->colormap ? c->colormap : "gray";
+        rc = spsw_tf_create_preset(tf, name, c->opacity, lo, hi, 0, NULL, err, sizeof err);
+        if (rc < 0) spsw_cli_error("transfer function %s: %s", name, err[0] ? err : spsw_strerror(rc));
     } else {
         rc = spsw_tf_create_default(tf, lo, hi, NULL);
         if (rc < 0) spsw_cli_error("default transfer function: %s", spsw_strerror(rc));

@@ -91,6 +91,9 @@ typedef struct spsw_cli {
     double fov;                /* --perspective FOV_DEG (0 = parallel) */
     float ert;                 /* --ert T (default 1.0 = off) */
     const char *tf_path;       /* --tf FILE */
+    const char *tf_preset;     /* --tf preset:NAME (NAME; a whole preset or a colormap) */
+    const char *colormap;      /* --colormap NAME */
+    const char *opacity;       /* --opacity SPEC */
     const char *out;           /* --out (each program has its own row for it) */
     int stats;                 /* --stats (1 = text on stderr), --stats-json (2) */
     spsw_method_t method;      /* --method shearwarp|raycast */
@@ -107,7 +110,7 @@ typedef struct spsw_cli {
  * spsw_cli_handle_common and its spsw_cli_t as the group's handler and user. */
 extern const spsw_cli_opt_t spsw_cli_volume_opts[];  /* --volume --synthetic --dims --dtype ... */
 extern const spsw_cli_opt_t spsw_cli_view_opts[];    /* --size --azimuth --elevation --up ... */
-extern const spsw_cli_opt_t spsw_cli_look_opts[];    /* --tf --no-shading --ert --background */
+extern const spsw_cli_opt_t spsw_cli_look_opts[];    /* --tf --colormap --opacity --no-shading --ert --background */
 extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --threads --warp */
 extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
 int spsw_cli_handle_common(void *cli, int id, const char *value);
@@ -132,6 +135,10 @@ int spsw_cli_validate(const spsw_cli_t *c);
  * --allow-trailing). */
 int spsw_cli_load_volume(const spsw_cli_t *c, spsw_volume_t **vol);
 int spsw_cli_load_tf(const spsw_cli_t *c, const spsw_volume_t *vol, spsw_tf_t **tf);
+/* The transfer function the options ask for over [lo, hi]: --tf FILE, a
+ * preset (--tf preset:NAME, --colormap, --opacity) or the default.  The
+ * range spsw_cli_load_tf passes is 0..255 for u8 volumes, else min..max. */
+int spsw_cli_make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf);
 void spsw_cli_shading(const spsw_cli_t *c, spsw_shading_t *s);
 
 /* The three above and the camera at c->azimuth, in that order; stops at the

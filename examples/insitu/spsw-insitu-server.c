@@ -100,13 +100,7 @@ static int handle_insitu_opt(void *user, int id, const char *v)
 static int make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf)
 {
     if (!(hi > lo)) hi = lo + 1e-6;
-    if (c->tf_path) {
-        char err[512] = "";
-        int rc = spsw_tf_read(tf, c->tf_path, lo, hi, NULL, err, sizeof err);
-        if (rc < 0) spsw_cli_error("%s", err[0] ? err : spsw_strerror(rc));
-        return rc;
-    }
-    return spsw_tf_create_default(tf, lo, hi, NULL);
+    return spsw_cli_make_tf(c, lo, hi, tf);
 }
 
 int main(int argc, char **argv)

@@ -185,6 +185,49 @@ if [ -x "$I" ]; then
   expect 2 "did you mean --nodes?" -- $I --ndoes 2 --out "$T/f%d.png"
 fi
 
+# ---- colormaps and opacity presets (issue 17): every name renders, names
+# and specs are checked when parsed, --tf FILE excludes them
+CMAPS="viridis magma inferno plasma gray bone cool-warm"
+for m in $CMAPS; do
+  $R --help | grep -q -- "$m" && ok || bad "--help does not name the colormap $m"
+  expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --colormap "$m" --opacity ramp:0.2,0.8 --out "$T/cm-$m.png"
+done
+cmp -s "$T/cm-viridis.png" "$T/cm-magma.png" && bad "viridis and magma render the same bytes" || ok
+for p in ct-bone ct-soft-tissue mri; do
+  expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --tf "preset:$p" --out "$T/pr-$p.png"
+done
+for o in linear sigmoid:0.5,0.1 ramp:0.1,0.4 step:0.3 'sigmoid:0.5,0.05*0.25'; do
+  expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --colormap plasma --opacity "$o" --out "$T/op.png"
+done
+# --opacity alone colours gray; --tf preset:COLORMAP is --colormap COLORMAP
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --opacity step:0.3 --out "$T/g1.png"
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --colormap=gray --opacity=step:0.3 --out "$T/g2.png"
+cmp -s "$T/g1.png" "$T/g2.png" && ok || bad "--opacity alone is not --colormap gray"
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --tf preset:viridis --opacity ramp:0.2,0.8 --out "$T/v2.png"
+cmp -s "$T/v2.png" "$T/cm-viridis.png" && ok || bad "--tf preset:viridis differs from --colormap viridis"
+# a preset's opacity is replaced by --opacity
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --tf preset:mri --opacity step:0.9 --out "$T/m2.png"
+cmp -s "$T/m2.png" "$T/pr-mri.png" && bad "--opacity does not change --tf preset:mri" || ok
+expect 2 "bad value 'jet' for --colormap: unknown colormap or preset 'jet': the colormaps are viridis, magma, inferno, plasma, gray, bone, cool-warm; the presets are ct-bone, ct-soft-tissue, mri" -- \
+  $R --synthetic blobs:32 --colormap jet --out "$T/x.png"
+expect 2 "bad value 'ct-lung' for --tf: unknown colormap or preset" -- $R --synthetic blobs:32 --tf preset:ct-lung --out "$T/x.png"
+expect 2 "(the ramp needs LO < HI): the opacity specs are linear, sigmoid:CENTER,WIDTH, ramp:LO,HI, step:V" -- \
+  $R --synthetic blobs:32 --opacity ramp:0.6,0.2 --out "$T/x.png"
+expect 2 "bad value 'sigmoid:50,10' for --opacity: .*fractions of the range in \[0, 1\]" -- $R --synthetic blobs:32 --opacity sigmoid:50,10 --out "$T/x.png"
+expect 2 "bad value 'step:0.5\*2' for --opacity" -- $R --synthetic blobs:32 --opacity 'step:0.5*2' --out "$T/x.png"
+expect 2 "--tf FILE gives colours and opacity itself: drop --colormap" -- $R --synthetic blobs:32 --colormap magma --tf /etc/hostname --out "$T/x.png"
+expect 2 "--tf FILE gives colours and opacity itself: drop --opacity" -- $R --synthetic blobs:32 --tf /etc/hostname --opacity linear --out "$T/x.png"
+expect 2 "give --tf preset:NAME or --colormap, not both" -- $R --synthetic blobs:32 --tf preset:mri --colormap bone --out "$T/x.png"
+# the servers share the options: 2 nodes give spsw-render --parts 2's image
+if [ -x "$S" ]; then
+  expect 0 "" -- timeout 120 $S --synthetic blobs:32 --size 48x48 --warp cpu --nodes 2 --spawn --quiet \
+    --colormap magma --opacity sigmoid:0.4,0.1 --out "$T/srv-cm.png"
+  expect 0 "" -- $R --synthetic blobs:32 --size 48x48 --warp cpu --parts 2 --colormap magma --opacity sigmoid:0.4,0.1 --out "$T/ren-cm.png"
+  cmp -s "$T/srv-cm.png" "$T/ren-cm.png" && ok || bad "spsw-server --colormap renders differently from spsw-render --parts 2"
+  expect 2 "bad value 'nope' for --tf" -- $S --synthetic blobs:32 --tf preset:nope --out "$T/x.png"
+fi
+[ -x "$I" ] && expect 2 "bad value 'jet' for --colormap" -- $I --nodes 2 --colormap jet --out "$T/f%d.png"
+
 # ---- the README's C example is examples/minimal.c, byte for byte
 awk '/^## The C API/ { s = 1 } s && /^```c$/ { c = 1; next } c && /^```$/ { exit } c' README.md > "$T/readme.c"
 if [ -s "$T/readme.c" ] && cmp -s "$T/readme.c" examples/minimal.c; then ok
