@@ -1,6 +1,7 @@
 """How a sample gets its colour: :class:`TransferFunction` (``spsw_tf_t``),
-:func:`default_tf_range` (what ``tf=None`` means) and the shading
-parameters (:func:`shading_default`)."""
+its named colormaps and presets (:meth:`TransferFunction.preset`,
+:func:`colormaps`, :func:`tf_presets`), :func:`default_tf_range` (what
+``tf=None`` means) and the shading parameters (:func:`shading_default`)."""
 
 from ctypes import byref
 
@@ -10,6 +11,28 @@ from . import _lib
 from ._args import _float_n, _number, _posint
 from ._handle import _Handle
 from ._lib import core
+
+
+def _names(fn):
+    arr = fn()
+    out = []
+    i = 0
+    while arr[i] is not None:
+        out.append(arr[i].decode("ascii"))
+        i += 1
+    return out
+
+
+def colormaps():
+    """The names of the library's colormaps (``spsw_tf_colormap_names``):
+    ``['viridis', 'magma', 'inferno', 'plasma', 'gray', 'bone', 'cool-warm']``."""
+    return _names(core.spsw_tf_colormap_names)
+
+
+def tf_presets():
+    """The names of the library's whole presets (``spsw_tf_preset_names``):
+    ``['ct-bone', 'ct-soft-tissue', 'mri']`` (docs/TF.md gives their ranges)."""
+    return _names(core.spsw_tf_preset_names)
 
 
 def default_tf_range(volume):
@@ -85,6 +108,51 @@ class TransferFunction(_Handle):
         ptr = _lib.TfP()
         core.spsw_tf_create_default(byref(ptr), vmin, vmax, None)
         return cls._from_ptr(ptr)
+
+    @classmethod
+    def preset(cls, name, opacity=None, vmin=0.0, vmax=255.0, entries=256):
+        """A transfer function from a named colormap or a whole preset
+        (``spsw_tf_create_preset``; docs/TF.md shows each one).
+
+        ``name`` is one of :func:`colormaps` (stretched over [vmin, vmax]),
+        one of :func:`tf_presets` (``"ct-bone"``, ``"ct-soft-tissue"``: CT in
+        Hounsfield units; ``"mri"``), or a colormap object such as a
+        matplotlib ``Colormap``: anything callable that maps an array of
+        positions in [0, 1] to an (n, 4) or (n, 3) array of RGB(A) in [0, 1];
+        it is sampled at each table entry (its own alpha is ignored).
+
+        ``opacity`` is a spec string, positions as fractions of the range:
+        ``"linear"``, ``"sigmoid:CENTER,WIDTH"``, ``"ramp:LO,HI"``,
+        ``"step:V"``, each optionally followed by ``"*AMAX"``; None means
+        the preset's opacity, or linear for a colormap.  Unknown names and bad
+        specs raise :class:`spsw.Error` (SPSW_EINVAL) whose message lists the
+        known names or the forms.
+        """
+        vmin, vmax = _number(vmin, "vmin"), _number(vmax, "vmax")
+        if not vmax > vmin:
+            raise ValueError("vmax must be > vmin, got (%r, %r)" % (vmin, vmax))
+        entries = _posint(entries, "entries", 2)
+        if opacity is not None and not isinstance(opacity, str):
+            raise TypeError("opacity must be a spec string such as 'sigmoid:0.5,0.1' or None, "
+                            "got %r" % (opacity,))
+        cmap = None
+        if not isinstance(name, str):
+            if not callable(name):
+                raise TypeError("name must be a colormap or preset name (%s; %s) or a colormap "
+                                "object such as matplotlib's, got %r"
+                                % (", ".join(colormaps()), ", ".join(tf_presets()), name))
+            cmap, name = name, "gray"
+        ptr = _lib.TfP()
+        err = _lib.errbuf()
+        core.spsw_tf_create_preset(byref(ptr), name.encode("utf-8"),
+                                   None if opacity is None else opacity.encode("utf-8"),
+                                   vmin, vmax, entries, None, err, len(err))
+        self = cls._from_ptr(ptr)
+        if cmap is not None:
+            t = self.table
+            t[:, :3] = _sample_colormap(cmap, entries)
+            self.set_table(t)
+        return self
 
     @classmethod
     def for_volume(cls, volume):
@@ -165,6 +233,21 @@ class TransferFunction(_Handle):
         if self.closed:
             return "<spsw.TransferFunction closed>"
         return "<spsw.TransferFunction range=%r entries=%d>" % (self.range, self.entries)
+
+
+def _sample_colormap(cmap, entries):
+    """RGB of a colormap object at entries positions 0 .. 1, checked."""
+    try:
+        rgb = np.asarray(cmap(np.linspace(0.0, 1.0, entries)), dtype=np.float64)
+    except Exception as e:  # what a foreign callable raises is its own
+        raise TypeError("the colormap object could not be sampled: %s" % (e,))
+    if rgb.ndim != 2 or rgb.shape[0] != entries or rgb.shape[1] not in (3, 4):
+        raise ValueError("a colormap object must map n positions to (n, 3) or (n, 4) colours, "
+                         "got shape %r" % (rgb.shape,))
+    rgb = rgb[:, :3]
+    if not np.all(np.isfinite(rgb)) or np.any(rgb < 0) or np.any(rgb > 1):
+        raise ValueError("the colormap object gave colours outside [0, 1]")
+    return rgb
 
 
 def shading_default(enabled=True):
