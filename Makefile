@@ -135,6 +135,16 @@ $(BUILD)/bin/spsw-example-minimal: examples/minimal.c $(CORE_A)
 	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(CFLAGS) -o $@ $< $(CORE_A) $(ALL_LDFLAGS) $(LDLIBS_CORE)
 ALL_TARGETS += $(BUILD)/bin/spsw-example-minimal
 
+# The strips of docs/TF.md (colormaps, opacity presets, whole presets), drawn
+# by the library itself; the PNGs are committed, `make tf-strips` redraws them.
+.PHONY: tf-strips
+$(BUILD)/bin/spsw-tf-strips: scripts/tf-strips.c $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(CFLAGS) -o $@ $< $(CORE_A) $(ALL_LDFLAGS) $(LDLIBS_CORE)
+ALL_TARGETS += $(BUILD)/bin/spsw-tf-strips
+tf-strips: $(BUILD)/bin/spsw-tf-strips
+	$(BUILD)/bin/spsw-tf-strips docs/img
+
 # cmocka suites of the core: tests/core/test_*.c, each one binary.
 ifeq ($(HAVE_CMOCKA),1)
 CORE_TESTS := $(patsubst tests/core/%.c,$(BUILD)/tests/%,$(wildcard tests/core/test_*.c))
