@@ -109,7 +109,7 @@ $(BUILD)/lib/spsw.pc: Makefile
 # Command-line, ABI and install checks of the core (after the cmocka suites).
 RUN_TEST_HOOKS += cli-check
 .PHONY: cli-check
-cli-check: $(BUILD)/bin/spsw-render $(CORE_SO) $(BUILD)/lib/libspsw.so
+cli-check: $(BUILD)/bin/spsw-render $(BUILD)/bin/spsw-tf-strips $(CORE_SO) $(BUILD)/lib/libspsw.so
 	@echo "== cli-check"; BUILD=$(BUILD) sh tests/cli/run.sh
 
 # Layer makefiles, in this order: a file may use what the files before it

@@ -218,6 +218,15 @@ expect 2 "bad value 'step:0.5\*2' for --opacity" -- $R --synthetic blobs:32 --op
 expect 2 "--tf FILE gives colours and opacity itself: drop --colormap" -- $R --synthetic blobs:32 --colormap magma --tf /etc/hostname --out "$T/x.png"
 expect 2 "--tf FILE gives colours and opacity itself: drop --opacity" -- $R --synthetic blobs:32 --tf /etc/hostname --opacity linear --out "$T/x.png"
 expect 2 "give --tf preset:NAME or --colormap, not both" -- $R --synthetic blobs:32 --tf preset:mri --colormap bone --out "$T/x.png"
+# the committed strips of docs/TF.md are what `make tf-strips` draws now
+if [ -x "$BUILD/bin/spsw-tf-strips" ]; then
+  mkdir -p "$T/strips"
+  "$BUILD/bin/spsw-tf-strips" "$T/strips" > "$T/strips.list" && ok || bad "spsw-tf-strips failed"
+  for f in "$T"/strips/*.png; do
+    cmp -s "$f" "docs/img/${f##*/}" && ok || bad "docs/img/${f##*/} is not what make tf-strips draws (run make tf-strips)"
+  done
+  [ "$(ls "$T"/strips | wc -l)" -eq 15 ] && ok || bad "spsw-tf-strips wrote $(ls "$T"/strips | wc -l) strips, want 15"
+fi
 # the servers share the options: 2 nodes give spsw-render --parts 2's image
 if [ -x "$S" ]; then
   expect 0 "" -- timeout 120 $S --synthetic blobs:32 --size 48x48 --warp cpu --nodes 2 --spawn --quiet \
