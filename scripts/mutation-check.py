@@ -42,6 +42,7 @@ SUITES = {
     "insitu": "make --no-print-directory insitu-test",
     "gl": "timeout 900 build/tests/gl/test_glwarp && make --no-print-directory gl-render-check",
     "python": "make --no-print-directory pytest",
+    "presets": "timeout 300 build/tests/test_tf_presets",
 }
 
 

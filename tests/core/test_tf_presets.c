@@ -159,6 +159,26 @@ static void test_opacity_shapes(void **state)
     assert_float_equal(t[4 * 1600 + 3], 0.5, 1e-6);   /* 600 HU */
     assert_float_equal(t[4 * 2000 + 3], 1.0, 1e-6);   /* 1000 HU */
     spsw_tf_destroy(tf);
+    /* ... and its colours span bone over -500..1500 HU: black up to -500,
+     * white from 1500 on, whatever the table's range */
+    assert_int_equal(spsw_tf_create_preset(&tf, "ct-bone", NULL, -1000, 2000, 3001, NULL, NULL, 0), 0);
+    t = table_of(tf, &n);
+    for (int c = 0; c < 3; c++) {
+        assert_float_equal(t[4 * 0 + c], 0.0, 0);      /* -1000 HU */
+        assert_float_equal(t[4 * 500 + c], 0.0, 1e-6); /* -500 HU */
+        assert_float_equal(t[4 * 2500 + c], 1.0, 1e-6); /* 1500 HU */
+    }
+    /* 500 HU: half-way along bone, whose red rises linearly to 0.652778 at 0.746032 */
+    assert_float_equal(t[4 * 1500 + 0], 0.652778 * 0.5 / 0.746032, 1e-4);
+    spsw_tf_destroy(tf);
+    /* mri's colour is gray over the whole range */
+    assert_int_equal(spsw_tf_create_preset(&tf, "mri", NULL, 0, 255, 256, NULL, NULL, 0), 0);
+    t = table_of(tf, &n);
+    assert_float_equal(t[4 * 51 + 1], 0.2, 1e-6);
+    assert_float_equal(t[4 * 51 + 3], 0.15, 1e-6); /* ramp:0.1,0.5*0.6 at 0.2 */
+    assert_float_equal(t[4 * 25 + 3], 0.0, 0);     /* below 0.1 */
+    assert_float_equal(t[4 * 255 + 3], 0.6, 1e-6);
+    spsw_tf_destroy(tf);
     /* an opacity given replaces the preset's */
     assert_int_equal(spsw_tf_create_preset(&tf, "ct-bone", "step:0.5", -1000, 2000, 3001, NULL, NULL, 0), 0);
     t = table_of(tf, &n);
