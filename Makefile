@@ -109,7 +109,7 @@ $(BUILD)/lib/spsw.pc: Makefile
 # Command-line, ABI and install checks of the core (after the cmocka suites).
 RUN_TEST_HOOKS += cli-check
 .PHONY: cli-check
-cli-check: $(BUILD)/bin/spsw-render $(CORE_SO) $(BUILD)/lib/libspsw.so
+cli-check: $(BUILD)/bin/spsw-render $(BUILD)/bin/spsw-tf-strips $(CORE_SO) $(BUILD)/lib/libspsw.so
 	@echo "== cli-check"; BUILD=$(BUILD) sh tests/cli/run.sh
 
 # Layer makefiles, in this order: a file may use what the files before it
@@ -134,6 +134,16 @@ $(BUILD)/bin/spsw-example-minimal: examples/minimal.c $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(CFLAGS) -o $@ $< $(CORE_A) $(ALL_LDFLAGS) $(LDLIBS_CORE)
 ALL_TARGETS += $(BUILD)/bin/spsw-example-minimal
+
+# The strips of docs/TF.md (colormaps, opacity presets, whole presets), drawn
+# by the library itself; the PNGs are committed, `make tf-strips` redraws them.
+.PHONY: tf-strips
+$(BUILD)/bin/spsw-tf-strips: scripts/tf-strips.c $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(CFLAGS) -o $@ $< $(CORE_A) $(ALL_LDFLAGS) $(LDLIBS_CORE)
+ALL_TARGETS += $(BUILD)/bin/spsw-tf-strips
+tf-strips: $(BUILD)/bin/spsw-tf-strips
+	$(BUILD)/bin/spsw-tf-strips docs/img
 
 # cmocka suites of the core: tests/core/test_*.c, each one binary.
 ifeq ($(HAVE_CMOCKA),1)
