@@ -647,7 +647,11 @@ int spsw_cli_load_tf(const spsw_cli_t *c, const spsw_volume_t *vol, spsw_tf_t **
     spsw_volume_get_desc(vol, &d);
     double lo = 0, hi = 255;
     if (d.dtype != SPSW_U8) {
-        spsw_volume_minmax(vol, &lo, &hi);
+        if (spsw_volume_minmax(vol, &lo, &hi) == SPSW_ERANGE) {
+            spsw_cli_error("%s: the volume has no finite value (all NaN or infinite): no value range for the "
+                           "transfer function", c->volume_path ? c->volume_path : "the volume");
+            return SPSW_ERANGE;
+        }
         if (!(hi > lo)) hi = lo + 1;
     }
     return spsw_cli_make_tf(c, lo, hi, tf);

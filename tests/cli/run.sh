@@ -118,6 +118,10 @@ done
 expect 2 "the types are u8|uint8" -- $R --volume "$T/u8.raw" --dims 16,16,16 --dtype int7 --out "$T/d.png"
 $R --help | grep -q "f32|float32|float|single" && ok || bad "--help does not list the dtype spellings"
 
+# ---- an all-NaN float volume: the cause named, not "invalid argument"
+python3 -c "import struct,sys; sys.stdout.buffer.write(struct.pack('<f', float('nan')) * 512)" > "$T/nan.raw"
+expect 2 "no finite value" -- $R --volume "$T/nan.raw" --dims 8,8,8 --dtype f32 --out "$T/nan.png"
+
 # ---- raw size check: both sizes named; --allow-trailing accepts a longer file
 head -c 4100 /dev/zero > "$T/long.raw"
 expect 2 "is 4100 bytes, but --header-bytes 0 + 16x16x16 voxels x 1 bytes = 4096 bytes: extra bytes" -- \
