@@ -73,8 +73,11 @@ static inline void fuzz_check_volume(const spsw_volume_t *v, const spsw_read_inf
     volatile uint8_t b = ((const uint8_t *)d.data)[n - 1];
     (void)a;
     (void)b;
+    /* a range exists unless a float volume has no finite value (SPSW_ERANGE) */
     double lo, hi;
-    FUZZ_CHECK(spsw_volume_minmax(v, &lo, &hi) == 0 || d.dtype == SPSW_F32);
+    const int mm = spsw_volume_minmax(v, &lo, &hi);
+    FUZZ_CHECK(mm == 0 || ((d.dtype == SPSW_F32 || d.dtype == SPSW_F64) && mm == SPSW_ERANGE));
+    FUZZ_CHECK(mm != 0 || (isfinite(lo) && isfinite(hi) && lo <= hi));
 }
 
 #endif
