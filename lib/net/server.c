@@ -323,6 +323,15 @@ int spsw__srv_send_to(spsw_server_t *s, int i, const void *buf, size_t len, doub
 }
 
 
+void spsw__srv_refuse(spsw_server_t *s, const spsw__rx_t *rx, const char *why)
+{
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
+    spsw__enc_error(&w, 0, SPSW__SENDER_SERVER, SPSW_ESTATE, why);
+    if (!w.err) s->tp.send(&s->tp, rx->id, rx->idlen, w.p, w.len, spsw__now_ms() + 100);
+    spsw__wbuf_free(&w);
+}
+
 /* The checks every message passes before a phase sees it, then the phase. */
 static int dispatch(spsw_server_t *s, spsw__rx_t *rx, const spsw__srv_phase_t *ph)
 {
@@ -330,8 +339,13 @@ static int dispatch(spsw_server_t *s, spsw__rx_t *rx, const spsw__srv_phase_t *p
     peer_label(s, rx, from, sizeof from);
     const int i = spsw__srv_find_node(s, rx->id, rx->idlen);
     if (rx->hdr.type == SPSW__MSG_REGISTER) { /* only start-up registers */
-        if (ph->on_register) ph->on_register(s, rx, from);
-        else spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, ph->name);
+        if (ph->on_register) {
+            ph->on_register(s, rx, from);
+        } else {
+            spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, ph->name);
+            /* a new peer is told, so it stops instead of waiting for an ASSIGN */
+            if (i < 0) spsw__srv_refuse(s, rx, "the server has started: all node slots are taken");
+        }
         return 0;
     }
     if (i < 0) {

@@ -18,6 +18,7 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
     }
     if (s->nreg >= s->nnodes) {
         spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, "all nodes already registered");
+        spsw__srv_refuse(s, rx, "all node slots of this server are taken");
         return;
     }
     if (rx->idlen > sizeof s->nodes[0].id || spsw__dec_register(rx->payload, rx->plen, &m) != 0) {
@@ -29,11 +30,7 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
                                       "(spsw_node_create_insitu)"
                                     : "this server sends the volume (file mode): in-situ nodes are refused";
         spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, why);
-        spsw__wbuf_t w;
-        spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
-        spsw__enc_error(&w, 0, SPSW__SENDER_SERVER, SPSW_ESTATE, why);
-        if (!w.err) s->tp.send(&s->tp, rx->id, rx->idlen, w.p, w.len, spsw__now_ms() + 100);
-        spsw__wbuf_free(&w);
+        spsw__srv_refuse(s, rx, why);
         return;
     }
     if (strncmp(m.endpoint, "tcp://", 6) != 0 && strncmp(m.endpoint, "ipc://", 6) != 0 &&

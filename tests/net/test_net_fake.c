@@ -462,10 +462,19 @@ static void test_duplicate_and_extra_register(void **st)
     fake_send(&f, &w);
     pthread_join(ft, NULL);
     assert_int_equal(fw.rc, 0);
+    /* the extra peer got no ASSIGN: only an ERROR that says why (issue 14,
+     * defect 3: a refused node is told, instead of waiting for its timeout) */
     spsw__hdr_t h;
     uint8_t *pl;
     size_t n;
-    assert_int_equal(fake_recv(x.s, &h, &pl, &n, 0), -1);
+    assert_int_equal(fake_recv(x.s, &h, &pl, &n, (int)DEADLINE_MS), SPSW__MSG_ERROR);
+    int32_t code;
+    char msg[SPSW__STR_MAX + 1];
+    assert_int_equal(spsw__dec_error(pl, n, &code, msg, sizeof msg), 0);
+    free(pl);
+    assert_int_equal(code, SPSW_ESTATE);
+    if (!strstr(msg, "slots")) fail_msg("refusal: %s", msg);
+    assert_int_equal(fake_recv(x.s, &h, &pl, &n, 0), -1); /* and nothing else */
     spsw__wbuf_free(&w);
     spsw_server_destroy(srv);
     fake_close(&f);
