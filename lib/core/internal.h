@@ -336,21 +336,7 @@ static inline float spsw__shade(const spsw__classify_t *c, const spsw__tfpos_t *
     return a;
 }
 
-/* Rect geometry in 64-bit (issue 14): a rect is valid when w, h >= 0 and
- * its far corner x + w, y + h is representable as an int (so x = INT32_MAX,
- * w = 1 is refused instead of wrapping).  Empty rects (w or h 0) are valid
- * wherever they sit. */
-static inline int spsw__rect_valid(int x, int y, int w, int h)
-{
-    return w >= 0 && h >= 0 && (int64_t)x + w <= INT32_MAX && (int64_t)y + h <= INT32_MAX;
-}
-/* Does the rect (ox, oy, ow, oh) contain (x, y, w, h)?  Both valid; an empty
- * inner rect is contained anywhere. */
-static inline int spsw__rect_contains(int ox, int oy, int ow, int oh, int x, int y, int w, int h)
-{
-    if (w == 0 || h == 0) return 1;
-    return (int64_t)x >= ox && (int64_t)y >= oy && (int64_t)x + w <= (int64_t)ox + ow &&
-           (int64_t)y + h <= (int64_t)oy + oh;
-}
+/* Rect geometry in 64-bit: spsw__rect_valid / spsw__rect_contains are in
+ * lib/common/common.h (the net layer checks peers' rects with them too). */
 
 #endif

@@ -38,8 +38,7 @@ void spsw__drop(spsw__net_t *n, int reason, const char *from, const spsw__hdr_t 
  * 64-bit arithmetic: a forged x = INT32_MAX, w = 1 must not wrap into range. */
 static inline int spsw__rect_in_plane(const spsw_rect_t *r, int width, int height)
 {
-    if (r->w <= 0 || r->h <= 0) return r->w >= 0 && r->h >= 0;
-    return r->x >= 0 && r->y >= 0 && (int64_t)r->x + r->w <= width && (int64_t)r->y + r->h <= height;
+    return spsw__rect_valid(r->x, r->y, r->w, r->h) && spsw__rect_contains(0, 0, width, height, r->x, r->y, r->w, r->h);
 }
 
 /* Socket options common to every socket: linger, high-water marks, max
@@ -151,6 +150,8 @@ typedef struct spsw__ntp_mem {
 /* Queue a message for the node: from SPSW__NT_SERVER or SPSW__NT_PEERS. */
 int spsw__ntp_mem_push(spsw__ntp_mem_t *m, int from, const void *buf, size_t len);
 void spsw__ntp_mem_clear(spsw__ntp_mem_t *m);
+/* The node's send on the in-memory transport: to on_send, counted when taken. */
+int spsw__ntp_mem_send(spsw__ntp_mem_t *m, spsw__net_t *net, int to, const void *buf, size_t len);
 /* Queue a message from peer id (copied).  0 or SPSW_ENOMEM. */
 int spsw__tp_mem_push(spsw__tp_mem_t *m, const uint8_t *id, size_t idlen, const void *buf, size_t len);
 void spsw__tp_mem_clear(spsw__tp_mem_t *m);

@@ -4,7 +4,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "node_internal.h"
@@ -85,25 +84,16 @@ double spsw__nd_send_deadline(const spsw_node_t *n)
 }
 
 /* ---------------------------------------------------------------- the transport seam */
-static int mem_send(spsw_node_t *n, int to, const void *buf, size_t len)
-{
-    int rc = n->mem->on_send ? n->mem->on_send(n->mem->user, to, buf, len) : 0;
-    if (rc == 0) {
-        n->net.stats.msgs_out++;
-        n->net.stats.bytes_out += len;
-    }
-    return rc;
-}
 
 int spsw__nd_send_srv(spsw_node_t *n, const void *buf, size_t len)
 {
-    if (n->mem) return mem_send(n, SPSW__NT_SERVER, buf, len);
+    if (n->mem) return spsw__ntp_mem_send(n->mem, &n->net, SPSW__NT_SERVER, buf, len);
     return spsw__send(&n->net, n->srv, NULL, 0, buf, len, spsw__nd_send_deadline(n));
 }
 
 int spsw__nd_send_target(spsw_node_t *n, const void *buf, size_t len)
 {
-    if (n->mem) return mem_send(n, SPSW__NT_TARGET, buf, len);
+    if (n->mem) return spsw__ntp_mem_send(n->mem, &n->net, SPSW__NT_TARGET, buf, len);
     return spsw__send(&n->net, n->out, NULL, 0, buf, len, spsw__nd_send_deadline(n));
 }
 
@@ -179,10 +169,7 @@ static int nt_poll(spsw_node_t *n, long ms)
     if (n->mem) {
         int r = (n->mem->srv.count ? SPSW__NT_SERVER : 0) | (n->mem->peers.count ? SPSW__NT_PEERS : 0) |
                 (n->mem->nev ? SPSW__NT_EVENTS : 0);
-        if (!r && ms > 0) {
-            struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
-            nanosleep(&ts, NULL);
-        }
+        if (!r) spsw__sleep_ms((double)ms);
         return r;
     }
     zmq_pollitem_t it[4] = {{n->srv, 0, ZMQ_POLLIN, 0}, {n->peer, 0, ZMQ_POLLIN, 0},

@@ -596,8 +596,8 @@ int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
         m->rect.h > lim->max_image_side || (m->rect.w == 0) != (m->rect.h == 0))
         return SPSW__R_FIELDS;
     /* a base-plane rect: not negative, its far corner an int (64-bit check) */
-    if (m->rect.w > 0 && (m->rect.x < 0 || m->rect.y < 0 || (int64_t)m->rect.x + m->rect.w > INT32_MAX ||
-                          (int64_t)m->rect.y + m->rect.h > INT32_MAX))
+    if (m->rect.w > 0 &&
+        (m->rect.x < 0 || m->rect.y < 0 || !spsw__rect_valid(m->rect.x, m->rect.y, m->rect.w, m->rect.h)))
         return SPSW__R_FIELDS;
     size_t bytes = (size_t)m->rect.w * (size_t)m->rect.h * 16;
     if (spsw__remaining(&r) != bytes + 8) return SPSW__R_FIELDS;

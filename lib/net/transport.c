@@ -3,7 +3,6 @@
  * machine without sockets, threads or processes. */
 #include <errno.h>
 #include <string.h>
-#include <time.h>
 
 #include "net.h"
 
@@ -85,15 +84,22 @@ void spsw__tp_mem_clear(spsw__tp_mem_t *m)
     m->head = m->count = m->cap = 0;
 }
 
+/* A send taken (rc 0) counts as sent, as spsw__send counts it. */
+static int count_out(spsw__net_t *net, int rc, size_t len)
+{
+    if (rc == 0) {
+        net->stats.msgs_out++;
+        net->stats.bytes_out += len;
+    }
+    return rc;
+}
+
 static int mem_wait(spsw__tp_t *t, double ms)
 {
     spsw__tp_mem_t *m = t->mem;
     if (m->count == 0 && m->on_idle) m->on_idle(m->user);
     if (m->count > 0) return 1;
-    if (ms > 0) { /* nobody will answer: the wait takes its whole time, as a socket's would */
-        struct timespec ts = {(time_t)(ms / 1000), (long)((ms - 1000.0 * (double)(time_t)(ms / 1000)) * 1e6)};
-        nanosleep(&ts, NULL);
-    }
+    spsw__sleep_ms(ms); /* nobody will answer: the wait takes its whole time, as a socket's would */
     return 0;
 }
 
@@ -123,12 +129,7 @@ static int mem_send(spsw__tp_t *t, const uint8_t *id, size_t idlen, const void *
 {
     (void)deadline;
     spsw__tp_mem_t *m = t->mem;
-    int rc = m->on_send ? m->on_send(m->user, id, idlen, buf, len) : 0;
-    if (rc == 0) {
-        t->net->stats.msgs_out++;
-        t->net->stats.bytes_out += len;
-    }
-    return rc;
+    return count_out(t->net, m->on_send ? m->on_send(m->user, id, idlen, buf, len) : 0, len);
 }
 
 void spsw__tp_mem(spsw__tp_t *t, spsw__net_t *n, spsw__tp_mem_t *m)
@@ -146,6 +147,11 @@ int spsw__ntp_mem_push(spsw__ntp_mem_t *m, int from, const void *buf, size_t len
 {
     const uint8_t id[1] = {0};
     return spsw__tp_mem_push(from == SPSW__NT_SERVER ? &m->srv : &m->peers, id, sizeof id, buf, len);
+}
+
+int spsw__ntp_mem_send(spsw__ntp_mem_t *m, spsw__net_t *net, int to, const void *buf, size_t len)
+{
+    return count_out(net, m->on_send ? m->on_send(m->user, to, buf, len) : 0, len);
 }
 
 void spsw__ntp_mem_clear(spsw__ntp_mem_t *m)
