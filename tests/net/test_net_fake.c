@@ -217,21 +217,43 @@ static void valid_image(spsw__wbuf_t *w, uint32_t fr, int32_t sender, int32_t kd
     spsw_plane_free(&p, NULL);
 }
 
+/* A valid final image and DONE of frame fr from fake node f (the root). */
+static void answer_frame(fake_t *f, spsw__wbuf_t *w, uint32_t fr)
+{
+    valid_image(w, fr, f->index, f->a.target_kdnode, f->a.session);
+    fake_send(f, w);
+    w->len = 0;
+    spsw__enc_done(w, fr, f->index, 1, 1);
+    fake_send(f, w);
+}
+
+/* The data of every case: a 16^3 sphere and the default TF. */
+static void sphere_and_tf(spsw_volume_t **v, spsw_tf_t **tf)
+{
+    assert_int_equal(spsw_volume_synthetic(v, "sphere", 16, NULL), 0);
+    assert_int_equal(spsw_tf_create_default(tf, 0, 255, NULL), 0);
+}
+
+/* A frame of srv for frame_main: the sphere's usual view. */
+static void frame_work(fwork_t *fw, spsw_server_t *srv)
+{
+    memset(fw, 0, sizeof *fw);
+    fw->srv = srv;
+    int dom[3] = {16, 16, 16};
+    spsw_camera_orbit(&fw->cam, dom, NULL, 30, 20, 0, 0, W, H);
+}
+
 static void test_spoofed_sender_valid_rect(void **st)
 {
     (void)st;
     spsw_volume_t *v;
-    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    sphere_and_tf(&v, &tf);
     fake_t f;
     spsw_server_t *srv = fake_rig(&f, 1, 0, v, 1500);
     assert_int_equal(spsw_server_set_tf(srv, tf), 0);
     fwork_t fw;
-    memset(&fw, 0, sizeof fw);
-    fw.srv = srv;
-    int dom[3] = {16, 16, 16};
-    spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
+    frame_work(&fw, srv);
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
     spsw_net_stats_t s0, s1;
@@ -258,11 +280,7 @@ static void test_spoofed_sender_valid_rect(void **st)
      *    the server's base plane is the fake's image (the oracle can pass) */
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     fr = fake_next_frame(&f);
-    valid_image(&w, fr, f.index, f.a.target_kdnode, f.a.session);
-    fake_send(&f, &w);
-    w.len = 0;
-    spsw__enc_done(&w, fr, f.index, 1, 1);
-    fake_send(&f, &w);
+    answer_frame(&f, &w, fr);
     pthread_join(ft, NULL);
     if (fw.rc != 0) fprintf(stderr, "valid sender: rc %d: %s\n", fw.rc, fw.msg);
     assert_int_equal(fw.rc, 0);
@@ -286,17 +304,13 @@ static void test_overflowing_rect(void **st)
 {
     (void)st;
     spsw_volume_t *v;
-    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    sphere_and_tf(&v, &tf);
     fake_t f;
     spsw_server_t *srv = fake_rig(&f, 1, 0, v, 1500);
     assert_int_equal(spsw_server_set_tf(srv, tf), 0);
     fwork_t fw;
-    memset(&fw, 0, sizeof fw);
-    fw.srv = srv;
-    int dom[3] = {16, 16, 16};
-    spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
+    frame_work(&fw, srv);
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
     /* the last: an in-range rect without this session's token (issue 14, defect 1: a local process
@@ -332,11 +346,7 @@ static void test_overflowing_rect(void **st)
     pthread_t ft;
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     uint32_t fr = fake_next_frame(&f);
-    valid_image(&w, fr, f.index, f.a.target_kdnode, f.a.session);
-    fake_send(&f, &w);
-    w.len = 0;
-    spsw__enc_done(&w, fr, f.index, 1, 1);
-    fake_send(&f, &w);
+    answer_frame(&f, &w, fr);
     pthread_join(ft, NULL);
     assert_int_equal(fw.rc, 0);
     spsw__wbuf_free(&w);
@@ -351,9 +361,8 @@ static void test_image_from_wrong_peer(void **st)
 {
     (void)st;
     spsw_volume_t *v;
-    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    sphere_and_tf(&v, &tf);
     fake_t f[2];
     spsw_server_t *srv = fake_rig(f, 2, 0, v, 1500);
     assert_int_equal(spsw_server_set_tf(srv, tf), 0);
@@ -361,10 +370,7 @@ static void test_image_from_wrong_peer(void **st)
     assert_int_equal(f[root].a.target, -1);
     assert_int_equal(f[leaf].a.target, f[root].index);
     fwork_t fw;
-    memset(&fw, 0, sizeof fw);
-    fw.srv = srv;
-    int dom[3] = {16, 16, 16};
-    spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
+    frame_work(&fw, srv);
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
     spsw_net_stats_t s0, s1;
@@ -417,9 +423,8 @@ static void test_duplicate_and_extra_register(void **st)
 {
     (void)st;
     spsw_volume_t *v;
-    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    sphere_and_tf(&v, &tf);
     fake_t f, x;
     spsw_server_t *srv = fake_rig(&f, 1, 0, v, 5000);
     assert_int_equal(spsw_server_set_tf(srv, tf), 0);
@@ -448,18 +453,11 @@ static void test_duplicate_and_extra_register(void **st)
     assert_string_equal(ni.host, "fakehost");
     /* the extra peer got nothing (no ASSIGN) while the registered node renders */
     fwork_t fw;
-    memset(&fw, 0, sizeof fw);
-    fw.srv = srv;
-    int dom[3] = {16, 16, 16};
-    spsw_camera_orbit(&fw.cam, dom, NULL, 30, 20, 0, 0, W, H);
+    frame_work(&fw, srv);
     pthread_t ft;
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     uint32_t fr = fake_next_frame(&f); /* the duplicate brought no second ASSIGN: FRAME comes next */
-    valid_image(&w, fr, f.index, f.a.target_kdnode, f.a.session);
-    fake_send(&f, &w);
-    w.len = 0;
-    spsw__enc_done(&w, fr, f.index, 1, 1);
-    fake_send(&f, &w);
+    answer_frame(&f, &w, fr);
     pthread_join(ft, NULL);
     assert_int_equal(fw.rc, 0);
     /* the extra peer got no ASSIGN: only an ERROR that says why (issue 14,
@@ -516,11 +514,7 @@ static void test_frame_above_maxmsgsize(void **st)
     pthread_t ft;
     assert_int_equal(pthread_create(&ft, NULL, frame_main, &fw), 0);
     uint32_t fr = fake_next_frame(&f);
-    valid_image(&w, fr, f.index, f.a.target_kdnode, f.a.session);
-    fake_send(&f, &w);
-    w.len = 0;
-    spsw__enc_done(&w, fr, f.index, 1, 1);
-    fake_send(&f, &w);
+    answer_frame(&f, &w, fr);
     pthread_join(ft, NULL);
     if (fw.rc) fprintf(stderr, "small image: %s\n", fw.msg);
     assert_int_equal(fw.rc, 0);

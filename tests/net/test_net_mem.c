@@ -217,6 +217,19 @@ static spsw_server_t *rig_up(rig_t *r, spsw_volume_t *v, spsw_tf_t *tf)
     return s;
 }
 
+/* The data every server case renders: a 16^3 sphere and the default TF. */
+static void sphere_and_tf(spsw_volume_t **v, spsw_tf_t **tf)
+{
+    assert_int_equal(spsw_volume_synthetic(v, "sphere", 16, NULL), 0);
+    assert_int_equal(spsw_tf_create_default(tf, 0, 255, NULL), 0);
+}
+
+static void rig_down(rig_t *r, spsw_server_t *s)
+{
+    spsw_server_destroy(s);
+    spsw__tp_mem_clear(&r->mem);
+}
+
 static void register_all(rig_t *r, int dup_of)
 {
     spsw__wbuf_t w;
@@ -260,9 +273,8 @@ static void test_frames(void **st)
 {
     (void)st;
     spsw_volume_t *v;
-    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    sphere_and_tf(&v, &tf);
     rig_t r;
     spsw_server_t *s = rig_up(&r, v, tf);
     register_all(&r, -1);
@@ -274,8 +286,7 @@ static void test_frames(void **st)
     const spsw_plane_t *base;
     assert_int_equal(spsw_server_last_base(s, &base, NULL), 0);
     assert_int_equal(base->w, 2); /* the root's image */
-    spsw_server_destroy(s);
-    spsw__tp_mem_clear(&r.mem);
+    rig_down(&r, s);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
 }
@@ -302,8 +313,7 @@ static void test_frames_dtypes(void **st)
             assert_int_equal(r.nd[i].block_got, want);
         }
         frame(s, 0, NULL);
-        spsw_server_destroy(s);
-        spsw__tp_mem_clear(&r.mem);
+        rig_down(&r, s);
         spsw_tf_destroy(tf);
         spsw_volume_destroy(v);
     }
@@ -315,9 +325,8 @@ static void test_every_step(void **st)
 {
     (void)st;
     spsw_volume_t *v;
-    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    sphere_and_tf(&v, &tf);
     rig_t r;
     spsw_server_t *s = rig_up(&r, v, tf);
     register_all(&r, -1);
@@ -355,8 +364,7 @@ static void test_every_step(void **st)
     spsw_net_stats_t ns;
     spsw_server_get_stats(s, &ns);
     assert_true(ns.dropped_stale >= 5); /* every stale answer was counted as such */
-    spsw_server_destroy(s);
-    spsw__tp_mem_clear(&r.mem);
+    rig_down(&r, s);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
 }
@@ -366,9 +374,8 @@ static void test_killed_node(void **st)
 {
     (void)st;
     spsw_volume_t *v;
-    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    sphere_and_tf(&v, &tf);
     rig_t r;
     spsw_server_t *s = rig_up(&r, v, tf);
     register_all(&r, -1);
@@ -382,8 +389,7 @@ static void test_killed_node(void **st)
     frame(s, SPSW_ETIMEOUT, name);
     r.f_what = F_NONE;
     frame(s, SPSW_ETIMEOUT, name);
-    spsw_server_destroy(s);
-    spsw__tp_mem_clear(&r.mem);
+    rig_down(&r, s);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
 }
@@ -394,9 +400,8 @@ static void test_startup(void **st)
 {
     (void)st;
     spsw_volume_t *v;
-    assert_int_equal(spsw_volume_synthetic(&v, "sphere", 16, NULL), 0);
     spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create_default(&tf, 0, 255, NULL), 0);
+    sphere_and_tf(&v, &tf);
     for (int c = 0; c < 3; c++) {
         rig_t r;
         spsw_server_t *s = rig_up(&r, v, tf);
@@ -418,8 +423,7 @@ static void test_startup(void **st)
             assert_int_equal(rc, SPSW_ENODE);
             if (!strstr(msg, "node 1 (pid 1001") || !strstr(msg, "cannot hold the block")) fail_msg("%s", msg);
         }
-        spsw_server_destroy(s);
-        spsw__tp_mem_clear(&r.mem);
+        rig_down(&r, s);
     }
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
