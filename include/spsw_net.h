@@ -342,7 +342,9 @@ SPSW_API void spsw_insitu_destroy(spsw_insitu_t *in);
  * frame was scheduled for this step (the first step >= the server's AT_STEP),
  * handles messages and merges without waiting for peers, and never waits on
  * the network longer than stall_ms per send.  Returns 0,
- * SPSW_INSITU_RENDERED, SPSW_INSITU_STOPPED, or a negative error
+ * SPSW_INSITU_RENDERED, SPSW_INSITU_STOPPED, or a negative error.  A call
+ * that rendered returns RENDERED even when STOP arrived during it; STOPPED
+ * is sticky and every later call returns it
  * (SPSW_ENET: the server is gone; the simulation may go on without it).
  */
 SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data);

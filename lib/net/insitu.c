@@ -266,8 +266,10 @@ SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data
     double dt = spsw__now_ms() - t0;
     if (dt > in->st.max_call_ms) in->st.max_call_ms = dt;
     if (rc < 0) return rc;
-    if (rc == SPSW_INSITU_STOPPED) return rc;
-    return rendered ? SPSW_INSITU_RENDERED : 0;
+    /* a step rendered in the same call that saw STOP says so: STOPPED is
+     * sticky and the next call reports it */
+    if (rendered) return SPSW_INSITU_RENDERED;
+    return rc == SPSW_INSITU_STOPPED ? rc : 0;
 }
 
 SPSW_API int spsw_insitu_poll(spsw_insitu_t *in, int timeout_ms)
@@ -275,8 +277,9 @@ SPSW_API int spsw_insitu_poll(spsw_insitu_t *in, int timeout_ms)
     if (!in) return SPSW_EINVAL;
     uint64_t before = in->st.frames_rendered;
     int rc = poll_node(in, timeout_ms);
-    if (rc != 0) return rc;
-    return in->st.frames_rendered != before ? SPSW_INSITU_RENDERED : 0;
+    if (rc < 0) return rc;
+    if (in->st.frames_rendered != before) return SPSW_INSITU_RENDERED;
+    return rc;
 }
 
 /* ======================================================================== */
