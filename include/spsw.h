@@ -639,6 +639,39 @@ SPSW_API int spsw_partition_representative(const spsw_partition_t *p, int kdnode
 SPSW_API int spsw_partition_subtree_box(const spsw_partition_t *p, int kdnode, spsw_box_t *out);
 
 /* ------------------------------------------------------------------------ */
+/* Render modes                                                              */
+/* ------------------------------------------------------------------------ */
+/**
+ * Render modes: what a ray makes of its samples.
+ *  - SPSW_MODE_COMPOSITE (the default): emission and absorption with the
+ *    transfer function, shading and the "over" operator.
+ *  - SPSW_MODE_MIP / SPSW_MODE_MINIP: the largest / smallest data value
+ *    among the ray's samples (maximum / minimum intensity projection).
+ *  - SPSW_MODE_AVERAGE: the mean of the samples' data values (X-ray-like).
+ * The projection modes sample where composite rendering does (one bilinear
+ * sample per slice for shear-warp, trilinear samples every `step` for ray
+ * casting, each sample owned by exactly one box); non-finite samples are
+ * left out.  Shading, opacity correction, the gradient ramp and early ray
+ * termination do not apply.  Their partial planes hold, per pixel,
+ * (value, samples, 0, 0) instead of RGBA: value is the max / min / sum of
+ * the samples' data values and samples their count (0: no sample).  Such
+ * planes are combined with spsw_plane_merge_mode (max, min and sums are
+ * associative and commutative, so any partition gives the same image to
+ * float rounding) and turned into premultiplied RGBA by
+ * spsw_plane_project_finish: the projected value (the mean for AVERAGE)
+ * looked up in the transfer function, its colour times its opacity; a
+ * pixel without samples stays transparent.  spsw_render_image does all of
+ * that itself.
+ */
+typedef enum spsw_mode {
+    SPSW_MODE_COMPOSITE = 0,
+    SPSW_MODE_MIP = 1,
+    SPSW_MODE_MINIP = 2,
+    SPSW_MODE_AVERAGE = 3
+} spsw_mode_t;
+#define SPSW_MODE_COUNT 4
+
+/* ------------------------------------------------------------------------ */
 /* Partial images                                                            */
 /* ------------------------------------------------------------------------ */
 typedef struct spsw_rect {
@@ -676,12 +709,26 @@ SPSW_API int spsw_composite_over(const spsw_plane_t *front, const spsw_plane_t *
 /** Merge src into dst in place: dst = src over dst (src_in_front != 0) or
  *  dst over src.  dst must contain src's rect. */
 SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front);
+/** spsw_plane_merge for any render mode: SPSW_MODE_COMPOSITE is the "over"
+ *  merge; the projection modes combine (value, samples) pixels by max, min
+ *  or sum (src_in_front then makes no difference).  SPSW_EINVAL for an
+ *  unknown mode. */
+SPSW_API int spsw_plane_merge_mode(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front,
+                                   spsw_mode_t mode);
 
 /** Composite per-box planes (planes[i] for box i) along the kd tree in the
  *  view's BSP order into out (which must contain every plane's rect). */
 SPSW_API int spsw_composite_tree(const spsw_partition_t *p, const spsw_factor_t *f,
                                  const spsw_plane_t *planes, spsw_plane_t *out,
                                  const spsw_allocator_t *alloc);
+/** spsw_composite_tree for any render mode (see spsw_plane_merge_mode). */
+SPSW_API int spsw_composite_tree_mode(const spsw_partition_t *p, const spsw_factor_t *f,
+                                      const spsw_plane_t *planes, spsw_plane_t *out,
+                                      const spsw_allocator_t *alloc, spsw_mode_t mode);
+/** Turn a projection mode's (value, samples) plane into premultiplied RGBA
+ *  in place through the transfer function (see spsw_mode_t).  COMPOSITE
+ *  leaves the plane as it is.  SPSW_EINVAL for NULL or an unknown mode. */
+SPSW_API int spsw_plane_project_finish(spsw_plane_t *p, spsw_mode_t mode, const spsw_tf_t *tf);
 
 /* ------------------------------------------------------------------------ */
 /* Rendering                                                                 */
@@ -752,6 +799,16 @@ SPSW_API int spsw_renderer_get_cache_info(const spsw_renderer_t *r, spsw_cache_i
 SPSW_API int spsw_renderer_set_exact(spsw_renderer_t *r, int exact);
 /** Details of the last error of this renderer (empty string if none). */
 SPSW_API const char *spsw_renderer_errmsg(const spsw_renderer_t *r);
+/** Set the renderer's mode (default SPSW_MODE_COMPOSITE).  SPSW_EINVAL for
+ *  an unknown mode. */
+SPSW_API int spsw_renderer_set_mode(spsw_renderer_t *r, spsw_mode_t mode);
+SPSW_API spsw_mode_t spsw_renderer_get_mode(const spsw_renderer_t *r);
+/** "composite", "mip", "minip", "average"; "unknown" otherwise. */
+SPSW_API const char *spsw_mode_name(spsw_mode_t mode);
+/** The mode of a name (the names above, case-insensitive; also "max" for
+ *  mip, "min" for minip, "mean" for average).  SPSW_EINVAL if unknown. */
+SPSW_API int spsw_mode_parse(const char *name, spsw_mode_t *out);
+
 
 /** The rect of the global base plane that a box's owned samples can touch
  *  for a view (empty rect possible). */

@@ -66,6 +66,41 @@ static int contains(const spsw_plane_t *d, const spsw_plane_t *s)
     return spsw__rect_contains(d->x, d->y, d->w, d->h, s->x, s->y, s->w, s->h);
 }
 
+/* One row of a projection mode's merge: (value, samples) pixels. */
+static void merge_row_project(float *d, const float *s, int n, spsw_mode_t mode)
+{
+    for (int x = 0; x < n; x++, s += 4, d += 4) {
+        if (!(s[1] > 0.0f)) continue;               /* no samples behind src */
+        if (mode == SPSW_MODE_AVERAGE || !(d[1] > 0.0f)) {
+            d[0] = mode == SPSW_MODE_AVERAGE ? d[0] + s[0] : s[0];
+        } else if (mode == SPSW_MODE_MIP ? s[0] > d[0] : s[0] < d[0]) {
+            d[0] = s[0];
+        }
+        d[1] += s[1];
+    }
+}
+
+static int mode_ok(spsw_mode_t m)
+{
+    return m == SPSW_MODE_COMPOSITE || m == SPSW_MODE_MIP || m == SPSW_MODE_MINIP || m == SPSW_MODE_AVERAGE;
+}
+
+SPSW_API int spsw_plane_merge_mode(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front,
+                                   spsw_mode_t mode)
+{
+    if (!mode_ok(mode)) return SPSW_EINVAL;
+    if (mode == SPSW_MODE_COMPOSITE) return spsw_plane_merge(dst, src, src_in_front);
+    if (!plane_ok(dst) || !plane_ok(src)) return SPSW_EINVAL;
+    if (!contains(dst, src)) return SPSW_ERANGE;
+    for (int y = 0; y < src->h; y++) {
+        const float *s = src->rgba + (size_t)y * src->stride;
+        float *d = dst->rgba + (size_t)((int64_t)y + src->y - dst->y) * dst->stride +
+                   4 * (size_t)((int64_t)src->x - dst->x);
+        merge_row_project(d, s, src->w, mode);
+    }
+    return SPSW_OK;
+}
+
 SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front)
 {
     if (!plane_ok(dst) || !plane_ok(src)) return SPSW_EINVAL;
@@ -101,22 +136,29 @@ static int same_rect(const spsw_plane_t *a, const spsw_plane_t *b)
     return a->x == b->x && a->y == b->y && a->w == b->w && a->h == b->h;
 }
 
-SPSW_API int spsw_composite_over(const spsw_plane_t *front, const spsw_plane_t *back, spsw_plane_t *out)
+/* out = front over back (or their projection merge); see spsw_composite_over. */
+static int over_mode(const spsw_plane_t *front, const spsw_plane_t *back, spsw_plane_t *out, spsw_mode_t mode)
 {
     if (!plane_ok(front) || !plane_ok(back) || !plane_ok(out)) return SPSW_EINVAL;
     if (!contains(out, front) || !contains(out, back)) return SPSW_ERANGE;
     if (out->rgba && out->rgba == back->rgba) {
         if (!same_rect(out, back)) return SPSW_EINVAL;
-        return spsw_plane_merge(out, front, 1);
+        return spsw_plane_merge_mode(out, front, 1, mode);
     }
     if (out->rgba && out->rgba == front->rgba) {
         if (!same_rect(out, front)) return SPSW_EINVAL;
-        return spsw_plane_merge(out, back, 0);
+        return spsw_plane_merge_mode(out, back, 0, mode);
     }
     spsw_plane_clear(out);
-    int rc = spsw_plane_merge(out, back, 0); /* 0 + (1 - 0) * back: an exact copy */
+    /* into a cleared plane: an exact copy (0 + (1 - 0) * back; or no samples yet) */
+    int rc = spsw_plane_merge_mode(out, back, 0, mode);
     if (rc < 0) return rc;
-    return spsw_plane_merge(out, front, 1);
+    return spsw_plane_merge_mode(out, front, 1, mode);
+}
+
+SPSW_API int spsw_composite_over(const spsw_plane_t *front, const spsw_plane_t *back, spsw_plane_t *out)
+{
+    return over_mode(front, back, out, SPSW_MODE_COMPOSITE);
 }
 
 typedef struct {
@@ -124,6 +166,7 @@ typedef struct {
     const spsw_factor_t *f;
     const spsw_plane_t *planes;
     const spsw_allocator_t *alloc;
+    spsw_mode_t mode;
 } tree_t;
 
 static void subtree_rect(const tree_t *t, int node, spsw_rect_t *r)
@@ -158,15 +201,15 @@ static int tree_rec(const tree_t *t, int node, spsw_plane_t *res, int *owned)
         spsw_rect_t ra = {a.x, a.y, a.w, a.h}, rb = {b.x, b.y, b.w, b.h}, u;
         spsw_rect_union(&ra, &rb, &u);
         if (oa && same_rect(&a, &(spsw_plane_t){u.x, u.y, u.w, u.h, 0, 0})) {
-            rc = spsw_plane_merge(&a, &b, 0);
+            rc = spsw_plane_merge_mode(&a, &b, 0, t->mode);
             *res = a; *owned = 1; oa = 0;
         } else if (ob && same_rect(&b, &(spsw_plane_t){u.x, u.y, u.w, u.h, 0, 0})) {
-            rc = spsw_plane_merge(&b, &a, 1);
+            rc = spsw_plane_merge_mode(&b, &a, 1, t->mode);
             *res = b; *owned = 1; ob = 0;
         } else {
             rc = spsw_plane_alloc(res, &u, t->alloc);
             if (rc == SPSW_OK) {
-                rc = spsw_composite_over(&a, &b, res);
+                rc = over_mode(&a, &b, res, t->mode);
                 *owned = 1;
                 if (rc < 0) { spsw_plane_free(res, t->alloc); *owned = 0; }
             }
@@ -177,14 +220,14 @@ static int tree_rec(const tree_t *t, int node, spsw_plane_t *res, int *owned)
     return rc;
 }
 
-SPSW_API int spsw_composite_tree(const spsw_partition_t *p, const spsw_factor_t *f,
-                                 const spsw_plane_t *planes, spsw_plane_t *out,
-                                 const spsw_allocator_t *alloc)
+SPSW_API int spsw_composite_tree_mode(const spsw_partition_t *p, const spsw_factor_t *f,
+                                      const spsw_plane_t *planes, spsw_plane_t *out,
+                                      const spsw_allocator_t *alloc, spsw_mode_t mode)
 {
-    if (!p || !f || !planes || !plane_ok(out)) return SPSW_EINVAL;
+    if (!p || !f || !planes || !plane_ok(out) || !mode_ok(mode)) return SPSW_EINVAL;
     for (int i = 0; i < p->n; i++)
         if (!plane_ok(&planes[i])) return SPSW_EINVAL;
-    tree_t t = {p, f, planes, alloc};
+    tree_t t = {p, f, planes, alloc, mode};
     spsw_rect_t all;
     subtree_rect(&t, 0, &all);
     spsw_plane_t whole = {all.x, all.y, all.w, all.h, 0, NULL};
@@ -194,7 +237,14 @@ SPSW_API int spsw_composite_tree(const spsw_partition_t *p, const spsw_factor_t 
     int rc = tree_rec(&t, 0, &res, &owned);
     if (rc < 0) return rc;
     spsw_plane_clear(out);
-    rc = spsw_plane_merge(out, &res, 0);
+    rc = spsw_plane_merge_mode(out, &res, 0, mode);
     if (owned) spsw_plane_free(&res, alloc);
     return rc;
+}
+
+SPSW_API int spsw_composite_tree(const spsw_partition_t *p, const spsw_factor_t *f,
+                                 const spsw_plane_t *planes, spsw_plane_t *out,
+                                 const spsw_allocator_t *alloc)
+{
+    return spsw_composite_tree_mode(p, f, planes, out, alloc, SPSW_MODE_COMPOSITE);
 }

@@ -176,6 +176,7 @@ struct spsw_renderer {
     float ert;
     int threads;           /* shares of a parallel section */
     int exact;             /* per-sample powf/expm1f/log1pf instead of tables */
+    spsw_mode_t mode;      /* composite or a projection (project.c) */
     size_t cache_limit;    /* bytes of preprocessed boxes kept (0: none kept) */
     spsw__pool_t *pool;    /* threads - 1 workers, started when threads > 1 */
     spsw__swcache_t *sw;   /* shear-warp caches and scratch */
@@ -191,6 +192,12 @@ struct spsw_renderer {
 /* spsw_warp_cpu on the renderer's threads (r NULL: the calling thread). */
 int spsw__warp(spsw_renderer_t *r, const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
                uint8_t *rgba8, int width, int height, size_t stride);
+/* Projection modes (project.c): shear-warp of a box into (value, samples)
+ * pixels (out cleared, footprint non-empty, arguments checked), and one
+ * sample added to such a pixel (NaN and infinities left out). */
+int spsw__project_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
+                      const spsw_box_t *box, spsw_plane_t *out);
+void spsw__project_sample(float *px, float val, spsw_mode_t mode);
 /* Release what spsw_render_image keeps in the renderer. */
 void spsw__renderer_free_scratch(spsw_renderer_t *r);
 

@@ -167,13 +167,15 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
         spsw_rect_t ri = {planes[i].x, planes[i].y, planes[i].w, planes[i].h};
         spsw_rect_union(&all, &ri, &all);
     }
-    const spsw_plane_t *final = &planes[0];
+    spsw_plane_t *final = &planes[0];
     if (n > 1) {
         rc = plane_fit(r, &ps->final, &ps->caps[n], &all);
-        if (rc == SPSW_OK) rc = spsw_composite_tree(p, &f, planes, &ps->final, &r->alloc);
+        if (rc == SPSW_OK) rc = spsw_composite_tree_mode(p, &f, planes, &ps->final, &r->alloc, r->mode);
         if (rc < 0) goto done;
         final = &ps->final;
     }
+    /* a projection's (value, samples) pixels become RGBA before the warp */
+    if (r->mode != SPSW_MODE_COMPOSITE) spsw_plane_project_finish(final, r->mode, r->tf);
     double t3 = spsw__now_ms();
     st.composite_ms = t3 - t2;
     if (ray) rc = spsw_plane_to_rgba8(final, o->background, rgba8, cam->width, cam->height, stride);

@@ -23,6 +23,7 @@ typedef struct {
     ptrdiff_t corner[8];   /* byte offsets of a cell's 8 corners */
     float e_const;         /* opacity exponent of every sample (1: folded into the table) */
     float *atab;           /* pre-corrected opacity table (isotropic spacing, no gradient ramp) */
+    spsw_mode_t mode;      /* composite, or a projection: march_project */
 } rc_job_t;
 
 #define RC_BRICK 4
@@ -197,6 +198,46 @@ static void march(const rc_job_t *J, const double o[4], const double d[4], float
     }
 }
 
+/* A projection mode's march: the box's own samples over steps m0..m1 into
+ * px = (value, samples); the same sample positions and ownership as march. */
+static void march_project(const rc_job_t *J, const double o[4], const double d[4], long long m0, long long m1,
+                          float *px)
+{
+    const spsw_factor_t *f = J->f;
+    const spsw_box_t *b = J->box;
+    const spsw_volume_t *v = J->v;
+    const spsw_dtype_t dt = v->dtype;
+    for (long long m = m0; m <= m1; m++) {
+        const double tm = (double)m * J->step;
+        double p[3];
+        int own = 1;
+        for (int a = 0; a < 3; a++) {
+            p[a] = o[a] + tm * d[a];
+            if (p[a] < b->lo[a]) own = 0;
+            else if (b->hi[a] >= f->domain[a] ? p[a] > f->domain[a] - 1 : p[a] >= b->hi[a]) own = 0;
+        }
+        if (!own) continue;
+        int c[3];
+        float fr[3];
+        for (int a = 0; a < 3; a++) {
+            int ci = (int)floor(p[a]);
+            if (ci < J->cl[a]) ci = J->cl[a];
+            if (ci > J->ch[a]) ci = J->ch[a];
+            c[a] = ci;
+            fr[a] = (float)(p[a] - ci);
+        }
+        const float w0 = 1 - fr[0], w1 = 1 - fr[1], w2 = 1 - fr[2];
+        const float w[8] = {w0 * w1 * w2, fr[0] * w1 * w2, w0 * fr[1] * w2, fr[0] * fr[1] * w2,
+                            w0 * w1 * fr[2], fr[0] * w1 * fr[2], w0 * fr[1] * fr[2], fr[0] * fr[1] * fr[2]};
+        const unsigned char *base = v->data + (ptrdiff_t)(c[0] - v->offset[0]) * v->strides[0] +
+                                    (ptrdiff_t)(c[1] - v->offset[1]) * v->strides[1] +
+                                    (ptrdiff_t)(c[2] - v->offset[2]) * v->strides[2];
+        float val = 0;
+        for (int q = 0; q < 8; q++) val += w[q] * spsw__load(dt, base + J->corner[q]);
+        spsw__project_sample(px, val, J->mode);
+    }
+}
+
 /* Rows [y0, y1) of the job's screen plane: share t of nt. */
 static void rc_thread(void *arg, int t, int nt)
 {
@@ -221,7 +262,8 @@ static void rc_thread(void *arg, int t, int nt)
             if (!ray_clip(lo, hi, o, d, &t0, &t1)) continue;
             long long m0 = (long long)ceil(t0 / J->step) - 1, m1 = (long long)floor(t1 / J->step) + 1;
             if (m0 < 0) m0 = 0;
-            march(J, o, d, e, m0, m1, px);
+            if (J->mode == SPSW_MODE_COMPOSITE) march(J, o, d, e, m0, m1, px);
+            else march_project(J, o, d, m0, m1, px);
         }
     }
 }
@@ -256,7 +298,8 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
         if (J.ch[a] < J.cl[a]) J.ch[a] = J.cl[a];
         J.nb[a] = (J.ch[a] - J.cl[a]) / RC_BRICK + 1;
     }
-    if (isfinite(J.cls.lead_thresh)) {
+    J.mode = r->mode;
+    if (J.mode == SPSW_MODE_COMPOSITE && isfinite(J.cls.lead_thresh)) {
         J.bmax = spsw__alloc(&r->alloc, sizeof(float) * (size_t)J.nb[0] * J.nb[1] * J.nb[2]);
         if (!J.bmax) return SPSW_ENOMEM;
         for (int bz = 0; bz < J.nb[2]; bz++)
@@ -283,7 +326,7 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
     for (int q = 0; q < 8; q++)
         J.corner[q] = (q & 1) * vol->strides[0] + ((q >> 1) & 1) * vol->strides[1] + ((q >> 2) & 1) * vol->strides[2];
     /* isotropic spacing: every step has the same world length */
-    if (f->spacing[0] == f->spacing[1] && f->spacing[1] == f->spacing[2]) {
+    if (J.mode == SPSW_MODE_COMPOSITE && f->spacing[0] == f->spacing[1] && f->spacing[1] == f->spacing[2]) {
         rc = spsw__classify_fold(&J.cls, r->tf, step * f->spacing[0], &r->alloc, &J.atab);
         if (rc < 0) {
             spsw__free(&r->alloc, J.bmax);

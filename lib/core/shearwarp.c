@@ -1253,6 +1253,7 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     if (rc < 0) return rc;
     spsw_plane_clear(out);
     if (fp.w == 0) return SPSW_OK;
+    if (r->mode != SPSW_MODE_COMPOSITE) return spsw__project_box(r, vol, f, box, out);
     spsw__swcache_t *c = r->sw;
     sw_cls_t C;
     rc = frame_classify(r, f, &C);

@@ -65,7 +65,7 @@ static inline void tu_render_plane(spsw_renderer_t *r, const spsw_volume_t *vol,
     spsw_rect_t all = raycast ? (spsw_rect_t){0, 0, f->camera.width, f->camera.height}
                               : (spsw_rect_t){0, 0, f->width, f->height};
     assert_int_equal(spsw_plane_alloc(out, &all, NULL), 0);
-    assert_int_equal(spsw_composite_tree(p, f, pl, out, NULL), 0);
+    assert_int_equal(spsw_composite_tree_mode(p, f, pl, out, NULL, spsw_renderer_get_mode(r)), 0);
     for (int i = 0; i < n; i++) spsw_plane_free(&pl[i], NULL);
     free(pl);
     spsw_partition_destroy(p);
