@@ -318,7 +318,7 @@ static int parse_list(const char *s, double *v, int min_n, int max_n)
 enum {
     C_VOLUME = SPSW_CLI_ID_COMMON, C_SYNTHETIC, C_DIMS, C_DTYPE, C_HEADER_BYTES, C_SPACING, C_ALLOW_TRAILING,
     C_ARRAY, C_SIZE, C_AZIMUTH, C_ELEVATION, C_UP, C_DISTANCE, C_PERSPECTIVE, C_ZOOM, C_TF, C_COLORMAP, C_OPACITY, C_NO_SHADING,
-    C_ERT, C_BACKGROUND, C_METHOD, C_STEP, C_PARTS, C_THREADS, C_WARP, C_STATS, C_STATS_JSON
+    C_ERT, C_BACKGROUND, C_METHOD, C_STEP, C_PARTS, C_THREADS, C_WARP, C_STATS, C_STATS_JSON, C_MODE
 };
 
 const spsw_cli_opt_t spsw_cli_volume_opts[] = {
@@ -367,6 +367,11 @@ const spsw_cli_opt_t spsw_cli_look_opts[] = {
 const spsw_cli_opt_t spsw_cli_render_opts[] = {
     SPSW_CLI_HEADING("Rendering:"),
     {"method", "shearwarp|raycast", C_METHOD, "renderer (default shearwarp)"},
+    {"mode", "composite|mip|minip|average", C_MODE,
+     "what a ray makes of its samples: composite (emission-absorption with\n"
+     "the transfer function and shading, the default), mip / minip (maximum /\n"
+     "minimum intensity projection) or average (X-ray-like); the projected\n"
+     "value is coloured by the transfer function (docs/CLI.md)"},
     {"step", "S", C_STEP, "ray-casting step in voxels (default 0.5)"},
     {"parts", "N", C_PARTS, "partition into N boxes, rendered separately and composited (default 1)"},
     {"threads", "N", C_THREADS, "worker threads per renderer, 0 = every processor (default 0)"},
@@ -545,6 +550,7 @@ static int handle_render(spsw_cli_t *c, int id, const char *v)
         else if (!strcasecmp(v, "raycast")) c->method = SPSW_RAYCAST;
         else return -1;
         return 0;
+    case C_MODE: return spsw_mode_parse(v, &c->mode) == SPSW_OK ? 0 : -1;
     case C_STEP:
         if (spsw_cli_parse_double(v, &d) || !(d >= 0.01 && d <= 16)) return -1;
         c->step = (float)d;
@@ -664,7 +670,9 @@ int spsw_cli_make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf)
     if (c->tf_path) {
         rc = spsw_tf_read(tf, c->tf_path, lo, hi, NULL, err, sizeof err);
         if (rc < 0) spsw_cli_error("%s", err[0] ? err : spsw_strerror(rc));
-    } else if (c->tf_preset || c->colormap || c->opacity) {
+    } else if (c->tf_preset || c->colormap || c->opacity || c->mode != SPSW_MODE_COMPOSITE) {
+        /* a projection without a look of its own: gray with linear opacity,
+         * so the projected value reads as brightness */
         const char *name = c->tf_preset ? c->tf_preset : c->colormap ? c->colormap : "gray";
         rc = spsw_tf_create_preset(tf, name, c->opacity, lo, hi, 0, NULL, err, sizeof err);
         if (rc < 0) spsw_cli_error("transfer function %s: %s", name, err[0] ? err : spsw_strerror(rc));

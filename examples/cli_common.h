@@ -99,6 +99,7 @@ typedef struct spsw_cli {
     const char *out;           /* --out (each program has its own row for it) */
     int stats;                 /* --stats (1 = text on stderr), --stats-json (2) */
     spsw_method_t method;      /* --method shearwarp|raycast */
+    spsw_mode_t mode;          /* --mode composite|mip|minip|average (default composite) */
     float step;                /* --step S (ray casting, voxels; default 0.5) */
     const char *warp;          /* --warp gl|cpu (NULL = gl when built with it) */
     int threads;               /* --threads N (default 0 = every processor) */

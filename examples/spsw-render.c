@@ -154,6 +154,7 @@ int main(int argc, char **argv)
     spsw_renderer_set_tf(r, tf);
     spsw_renderer_set_shading(r, &sh);
     spsw_renderer_set_ert(r, c.ert);
+    spsw_renderer_set_mode(r, c.mode);
     spsw_renderer_set_threads(r, c.threads);
     spsw_render_opts_t o;
     spsw_render_opts_default(&o);

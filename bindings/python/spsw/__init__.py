@@ -27,10 +27,11 @@ from ._tf import TransferFunction, colormaps, default_tf_range, shading_default,
 from ._box import Box, box_ghost
 from ._camera import Camera, Factor
 from ._partition import Partition, partition, bsp_order
-from ._image import (Plane, composite_over, composite_tree, Image, encode_png, write_png,
+from ._image import (Plane, composite_over, composite_tree, finish_projection, Image, encode_png, write_png,
                      plane_to_image)
 from ._gl import GLWarp
 from ._warp import warp
+from ._args import MODES
 from ._render import Renderer, render
 from ._net import Server, Node, InSitu
 
@@ -40,7 +41,7 @@ __all__ = [
     "Error", "LayerUnavailable", "Shading", "CameraStruct", "FactorStruct", "Volume",
     "read_volume", "synthetic", "TransferFunction", "default_tf_range", "shading_default",
     "Camera", "Factor", "Box", "Partition", "partition", "bsp_order", "box_ghost", "Plane",
-    "composite_over", "composite_tree", "Image", "encode_png", "write_png", "Renderer", "render",
+    "composite_over", "composite_tree", "finish_projection", "MODES", "Image", "encode_png", "write_png", "Renderer", "render",
     "warp", "plane_to_image", "version", "library_path", "GLWarp", "Server", "Node",
     "InSitu", "colormaps", "tf_presets",
 ]

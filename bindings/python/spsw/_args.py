@@ -115,3 +115,14 @@ def _domain_spacing(volume):
     if own is not None:
         return own(volume)
     return _int3(volume, "dims", 2), (1.0, 1.0, 1.0)
+
+
+# render modes (spsw_mode_t), by the names spsw_mode_name gives
+MODES = {"composite": 0, "mip": 1, "minip": 2, "average": 3}
+
+
+def _mode(m):
+    """The spsw_mode_t of a mode name (case-insensitive)."""
+    if not isinstance(m, str) or m.lower() not in MODES:
+        raise ValueError("mode must be one of %s, got %r" % (", ".join(MODES), m))
+    return MODES[m.lower()]

@@ -8,10 +8,11 @@ from ctypes import byref, c_size_t
 import numpy as np
 
 from . import _lib
-from ._args import _background, _fbuf, _posint, _size
+from ._args import _background, _fbuf, _mode, _posint, _size
 from ._camera import _factor
 from ._lib import core
 from ._partition import Partition
+from ._tf import TransferFunction
 
 
 class Plane:
@@ -119,9 +120,13 @@ def composite_over(front, back):
     return out
 
 
-def composite_tree(partition, factor, planes):
+def composite_tree(partition, factor, planes, mode="composite"):
     """Composite per-box planes (planes[i] for box i) along the kd tree in
-    the view's BSP order -- what render(parts=N) does -- into a new Plane."""
+    the view's BSP order -- what render(parts=N) does -- into a new Plane.
+    For a projection mode ("mip", "minip", "average") the planes hold
+    (value, samples, 0, 0) pixels and are combined by max / min / sum
+    (:func:`finish_projection` turns the result into RGBA)."""
+    code = _mode(mode)
     if not isinstance(partition, Partition):
         raise TypeError("composite_tree needs a spsw.Partition, got %s" % type(partition).__name__)
     f = _factor(factor)
@@ -138,7 +143,25 @@ def composite_tree(partition, factor, planes):
         structs[i] = s
         keep.append(k)
     os_, ok = out._struct(writable=True)
-    core.spsw_composite_tree(partition._handle(), byref(f.struct), structs, byref(os_), None)
+    core.spsw_composite_tree_mode(partition._handle(), byref(f.struct), structs, byref(os_), None,
+                                  code)
+    return out
+
+
+def finish_projection(plane, mode, tf):
+    """A projection mode's (value, samples) plane as premultiplied RGBA: the
+    projected value (the mean for "average") looked up in the transfer
+    function ``tf``; pixels without samples transparent
+    (``spsw_plane_project_finish``).  Returns a new Plane."""
+    code = _mode(mode)
+    if not isinstance(tf, TransferFunction):
+        raise TypeError("finish_projection needs a spsw.TransferFunction, got %s" % type(tf).__name__)
+    src = _plane(plane, "plane")
+    x, y, w, h = src.rect
+    out = Plane.empty(x, y, w, h)
+    np.copyto(out.rgba, src.rgba)
+    os_, ok = out._struct(writable=True)
+    core.spsw_plane_project_finish(byref(os_), code, tf._handle())
     return out
 
 

@@ -5,13 +5,13 @@ import ctypes
 from ctypes import byref
 
 from . import _lib
-from ._args import _background, _number, _posint, _size
+from ._args import _background, _mode, _number, _posint, _size
 from ._box import _box_struct
 from ._camera import _camera, _factor
 from ._handle import _Handle
 from ._image import Plane, _new_image
 from ._lib import core
-from ._tf import TransferFunction, _shading
+from ._tf import TransferFunction, _shading, default_tf_range
 from ._volume import Volume
 from ._warp import resolve_warp
 
@@ -23,14 +23,17 @@ class Renderer(_Handle):
     early-ray-termination threshold, worker threads.  One thread at a time.
 
     ``tf=None`` means the CLI's default transfer function for each volume
-    rendered (:meth:`TransferFunction.for_volume`).  ``shading`` is True
+    rendered (:meth:`TransferFunction.for_volume`; for the projection modes
+    the CLI's gray colormap with linear opacity over the same range).
+    ``mode`` is "composite" (emission-absorption), "mip", "minip" or
+    "average" (docs/PYTHON.md).  ``shading`` is True
     (the default Phong headlight), False (emission-absorption only) or a
     :class:`spsw.Shading` struct.
     """
 
     _destroy = core.spsw_renderer_destroy
 
-    def __init__(self, tf=None, shading=True, ert=1.0, threads=1):
+    def __init__(self, tf=None, shading=True, ert=1.0, threads=1, mode="composite"):
         ptr = _lib.RendererP()
         core.spsw_renderer_create(byref(ptr), None)
         self._ptr = ptr
@@ -41,6 +44,7 @@ class Renderer(_Handle):
         self.shading = shading
         self.ert = ert
         self.threads = threads
+        self.mode = mode
         self.last_stats = None
 
     def close(self):
@@ -104,6 +108,17 @@ class Renderer(_Handle):
         self._threads = core.spsw_renderer_get_threads(self._handle())
 
     @property
+    def mode(self):
+        """The render mode: "composite", "mip", "minip" or "average"."""
+        return self._mode
+
+    @mode.setter
+    def mode(self, m):
+        code = _mode(m)
+        core.spsw_renderer_set_mode(self._handle(), code)
+        self._mode, self._mode_code = m.lower(), code
+
+    @property
     def errmsg(self):
         return core.spsw_renderer_errmsg(self._handle()).decode("utf-8", "replace")
 
@@ -114,7 +129,10 @@ class Renderer(_Handle):
                 raise ValueError("the renderer's transfer function was closed; set renderer.tf "
                                  "to a live one (or None for the default)")
             return
-        tf = TransferFunction.for_volume(volume)
+        if self._mode_code == 0:
+            tf = TransferFunction.for_volume(volume)
+        else:   # a projection: the projected value as brightness (as the CLI)
+            tf = TransferFunction.preset("gray", "linear", *default_tf_range(volume))
         core.spsw_renderer_set_tf(self._handle(), tf._handle())
         old, self._own_tf = self._own_tf, tf
         if old is not None:
@@ -230,7 +248,7 @@ class Renderer(_Handle):
 
 def render(volume, camera=None, tf=None, size=(512, 512), parts=1, method="shearwarp",
            warp="cpu", ert=1.0, threads=0, background=(0.0, 0.0, 0.0, 1.0), step=0.5,
-           shading=True):
+           shading=True, mode="composite"):
     """Render a volume to an (h, w, 4) uint8 :class:`Image`.
 
     The keywords mean what the CLI's options mean: ``camera`` defaults to
@@ -238,8 +256,9 @@ def render(volume, camera=None, tf=None, size=(512, 512), parts=1, method="shear
     function; ``parts`` boxes; ``method`` "shearwarp" or "raycast" (``step``
     in voxels); ``warp`` "cpu" or "gl" (OSMesa, needs libspsw-gl); ``ert``
     the early-ray-termination threshold (1.0 = off); ``background`` RGBA in
-    [0, 1]; ``shading`` False = --no-shading.
+    [0, 1]; ``shading`` False = --no-shading; ``mode`` "composite", "mip",
+    "minip" or "average" (--mode).
     """
-    with Renderer(tf, shading=shading, ert=ert, threads=threads) as r:
+    with Renderer(tf, shading=shading, ert=ert, threads=threads, mode=mode) as r:
         return r.render(volume, camera, size=size, parts=parts, method=method, warp=warp,
                         step=step, background=background)
