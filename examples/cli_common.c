@@ -550,7 +550,10 @@ static int handle_render(spsw_cli_t *c, int id, const char *v)
         else if (!strcasecmp(v, "raycast")) c->method = SPSW_RAYCAST;
         else return -1;
         return 0;
-    case C_MODE: return spsw_mode_parse(v, &c->mode) == SPSW_OK ? 0 : -1;
+    case C_MODE:
+        if (spsw_mode_parse(v, &c->mode) == SPSW_OK) return 0;
+        spsw_cli_error("bad value '%s' for --mode: the modes are composite, mip (max), minip (min), average (mean)", v);
+        return -2;
     case C_STEP:
         if (spsw_cli_parse_double(v, &d) || !(d >= 0.01 && d <= 16)) return -1;
         c->step = (float)d;

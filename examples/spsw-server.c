@@ -308,6 +308,7 @@ int main(int argc, char **argv)
     spsw_server_set_tf(srv, tf);
     spsw_server_set_shading(srv, &sh);
     spsw_server_set_ert(srv, c.ert);
+    spsw_server_set_mode(srv, c.mode);
     spsw_cli_warp_open(&c, &warp);
     if (warp.fn) spsw_server_set_warp(srv, warp.fn, warp.user);
     size_t stride = (size_t)c.width * 4;

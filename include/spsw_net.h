@@ -61,7 +61,7 @@ extern "C" {
 
 /** Version of the wire protocol (docs/PROTOCOL.md).  A message of another
  *  version is dropped. */
-#define SPSW_PROTOCOL_VERSION 2
+#define SPSW_PROTOCOL_VERSION 3
 
 /* ------------------------------------------------------------------------ */
 /* Logging, limits, counters                                                 */
@@ -171,6 +171,11 @@ SPSW_API int spsw_server_start(spsw_server_t *s);
 SPSW_API int spsw_server_set_tf(spsw_server_t *s, const spsw_tf_t *tf);
 SPSW_API int spsw_server_set_shading(spsw_server_t *s, const spsw_shading_t *sh);
 SPSW_API int spsw_server_set_ert(spsw_server_t *s, float threshold);
+/** Render mode of the following frames (spsw_mode_t; default composite):
+ *  the nodes render and merge in that mode, the server finishes the
+ *  projection through the transfer function before the warp.  SPSW_EINVAL
+ *  for an unknown mode. */
+SPSW_API int spsw_server_set_mode(spsw_server_t *s, spsw_mode_t mode);
 /** Warp function (NULL: spsw_warp_cpu); user is passed to it. */
 SPSW_API int spsw_server_set_warp(spsw_server_t *s, spsw_warp_fn warp, void *user);
 

@@ -61,7 +61,11 @@ static int merge_into(spsw_node_t *n, spsw_plane_t *in, int in_front)
     spsw_plane_t out;
     int rc = spsw__nd_plane_new(n, &out, &u);
     if (rc) return rc;
-    rc = in_front ? spsw_composite_over(in, acc, &out) : spsw_composite_over(acc, in, &out);
+    /* into the cleared union: the back image (an exact copy), then the front
+     * one; a projection mode merges (value, samples) by max / min / sum */
+    const spsw_mode_t mode = n->h_mode;
+    rc = spsw_plane_merge_mode(&out, in_front ? acc : in, 0, mode);
+    if (!rc) rc = spsw_plane_merge_mode(&out, in_front ? in : acc, 1, mode);
     if (rc) {
         spsw__nd_plane_release(n, &out);
         return rc;
@@ -157,6 +161,7 @@ int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     memcpy(n->front, m.front, (size_t)m.kdnodes);
     n->h_cam = m.cam;
     n->h_ert = m.ert;
+    n->h_mode = (spsw_mode_t)m.mode;
     n->h_shading = m.shading;
     n->h_tf_serial = m.tf_serial;
     if (n->hk.gate) { /* in situ: render at the simulation step the server named */
@@ -189,6 +194,7 @@ int spsw__nd_render_frame(spsw_node_t *n)
         return 0;
     }
     spsw_renderer_set_ert(n->r, n->h_ert);
+    spsw_renderer_set_mode(n->r, n->h_mode);
     spsw_renderer_set_shading(n->r, &n->h_shading);
     spsw_rect_t fp;
     rc = spsw_box_footprint(&n->f, &n->as.owned, &fp);

@@ -70,6 +70,7 @@ struct spsw_node {
     double send_until; /* absolute cap on send deadlines (0: none) */
     spsw_camera_t h_cam;
     float h_ert;
+    spsw_mode_t h_mode;
     spsw_shading_t h_shading;
     uint32_t h_tf_serial;
 };

@@ -489,6 +489,7 @@ void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m
     spsw__put_i32(w, m->cam.width);
     spsw__put_i32(w, m->cam.height);
     spsw__put_f32(w, m->ert);
+    spsw__put_u8(w, m->mode);
     const spsw_shading_t *s = &m->shading;
     spsw__put_i32(w, s->enabled);
     spsw__put_f32(w, s->ambient);
@@ -518,6 +519,7 @@ int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
     m->cam.width = spsw__get_i32(&r);
     m->cam.height = spsw__get_i32(&r);
     m->ert = spsw__get_f32(&r);
+    m->mode = spsw__get_u8(&r);
     spsw_shading_t *s = &m->shading;
     s->enabled = spsw__get_i32(&r);
     s->ambient = spsw__get_f32(&r);
@@ -530,7 +532,7 @@ int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
         for (int i = 0; i < 3; i++) s->light_color[l][i] = spsw__get_f32(&r);
     }
     m->kdnodes = spsw__get_i32(&r);
-    if (r.err || proj > 1) return SPSW__R_FIELDS;
+    if (r.err || proj > 1 || m->mode >= SPSW_MODE_COUNT) return SPSW__R_FIELDS;
     m->cam.projection = (spsw_projection_t)proj;
     if (m->cam.width < 1 || m->cam.height < 1 || m->cam.width > lim->max_image_side ||
         m->cam.height > lim->max_image_side)

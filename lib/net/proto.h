@@ -161,6 +161,7 @@ typedef struct spsw__msg_frame {
     uint32_t tf_serial;
     spsw_camera_t cam;
     float ert;
+    uint8_t mode;          /* spsw_mode_t (version 3) */
     spsw_shading_t shading;
     int32_t kdnodes;
     const uint8_t *front; /* kdnodes bytes (0/1; leaves 0), points into the message */

@@ -224,6 +224,7 @@ SPSW_API void spsw_server_destroy(spsw_server_t *s)
     spsw_partition_destroy(s->part);
     spsw__srv_free(s, s->front);
     spsw__srv_free(s, s->tf_table);
+    spsw_tf_destroy(s->tf_obj);
     spsw__srv_free(s, s->base.rgba);
     spsw__srv_free(s, s->nodes);
     spsw__srv_free(s, s);
@@ -261,8 +262,20 @@ SPSW_API int spsw_server_set_tf(spsw_server_t *s, const spsw_tf_t *tf)
     if (info.entries < 2 || info.entries > s->net.lim.max_tf_entries)
         return spsw__srv_fail(s, SPSW_ERANGE, "transfer function of %d entries (limit %d)", info.entries,
                     s->net.lim.max_tf_entries);
+    spsw_tf_t *copy = NULL;
+    rc = spsw_tf_create(&copy, info.entries, info.vmin, info.vmax, &s->alloc);
+    if (!rc) rc = spsw_tf_set_table(copy, info.table, info.entries);
+    if (rc) {
+        spsw_tf_destroy(copy);
+        return rc;
+    }
     float *t = spsw__srv_alloc(s, sizeof(float) * 4 * (size_t)info.entries);
-    if (!t) return SPSW_ENOMEM;
+    if (!t) {
+        spsw_tf_destroy(copy);
+        return SPSW_ENOMEM;
+    }
+    spsw_tf_destroy(s->tf_obj);
+    s->tf_obj = copy;
     memcpy(t, info.table, sizeof(float) * 4 * (size_t)info.entries);
     spsw__srv_free(s, s->tf_table);
     s->tf_table = t;
@@ -288,6 +301,13 @@ SPSW_API int spsw_server_set_ert(spsw_server_t *s, float threshold)
 {
     if (!s || !(threshold > 0.0f && threshold <= 1.0f)) return SPSW_EINVAL;
     s->ert = threshold;
+    return 0;
+}
+
+SPSW_API int spsw_server_set_mode(spsw_server_t *s, spsw_mode_t mode)
+{
+    if (!s || (int)mode < 0 || (int)mode >= SPSW_MODE_COUNT) return SPSW_EINVAL;
+    s->mode = mode;
     return 0;
 }
 

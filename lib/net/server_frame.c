@@ -95,6 +95,7 @@ static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, d
     fm.tf_serial = s->tf_serial;
     fm.cam = *cam;
     fm.ert = s->ert;
+    fm.mode = (uint8_t)s->mode;
     fm.shading = s->shading;
     fm.kdnodes = s->kdn;
     fm.front = s->front;
@@ -237,6 +238,8 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
     if (rc < 0) return rc;
     if (rc == 0) return frame_blame(s, fs.fr);
     const double t1 = spsw__now_ms();
+    /* a projection's (value, samples) base plane becomes RGBA for the warp */
+    if (s->mode != SPSW_MODE_COMPOSITE) spsw_plane_project_finish(&s->base, s->mode, s->tf_obj);
     static const float black[4] = {0, 0, 0, 1};
     if (!bg) bg = black;
     spsw_warp_fn wf = s->warp ? s->warp : cpu_warp;

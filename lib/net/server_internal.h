@@ -52,9 +52,11 @@ struct spsw_server {
     /* settings */
     float *tf_table;
     spsw_tf_info_t tf;
+    spsw_tf_t *tf_obj;     /* a copy, for finishing projection-mode frames */
     uint32_t tf_serial, tf_sent;
     spsw_shading_t shading;
     float ert;
+    spsw_mode_t mode;      /* render mode of the frames (spsw_server_set_mode) */
     spsw_warp_fn warp;
     void *warp_user;
     /* frames */

@@ -189,6 +189,19 @@ if [ -x "$I" ]; then
   expect 2 "did you mean --nodes?" -- $I --ndoes 2 --out "$T/f%d.png"
 fi
 
+# ---- render modes (issue 17): every mode renders and differs from the
+# others; a projection without a look is --colormap gray --opacity linear
+for m in composite mip minip average; do
+  $R --help | grep -q -- "$m" && ok || bad "--help does not name the mode $m"
+  expect 0 "" -- $R --synthetic marschner-lobb:24 --size 32x32 --warp cpu --mode "$m" --parts 3 --out "$T/mode-$m.png"
+done
+cmp -s "$T/mode-mip.png" "$T/mode-average.png" && bad "mip and average render the same bytes" || ok
+cmp -s "$T/mode-mip.png" "$T/mode-composite.png" && bad "mip and composite render the same bytes" || ok
+expect 0 "" -- $R --synthetic marschner-lobb:24 --size 32x32 --warp cpu --mode=MAX --colormap gray --opacity linear --parts 3 --out "$T/mode-max.png"
+cmp -s "$T/mode-mip.png" "$T/mode-max.png" && ok || bad "--mode mip is not --mode max with --colormap gray --opacity linear"
+expect 0 "" -- $R --synthetic marschner-lobb:24 --size 32x32 --warp cpu --mode mip --method raycast --out "$T/mode-rc.png"
+expect 2 "bad value 'xray' for --mode: the modes are composite, mip" -- $R --synthetic blobs:32 --mode xray --out "$T/x.png"
+
 # ---- colormaps and opacity presets (issue 17): every name renders, names
 # and specs are checked when parsed, --tf FILE excludes them
 CMAPS="viridis magma inferno plasma gray bone cool-warm"

@@ -335,6 +335,7 @@ static spsw__msg_frame_t good_frame(uint8_t *front)
     spsw_camera_orbit(&m.cam, dom, NULL, 30, 20, 0, 0, 64, 48);
     m.tf_serial = 3;
     m.ert = 0.95f;
+    m.mode = SPSW_MODE_AVERAGE;
     spsw_shading_default(&m.shading);
     m.kdnodes = 3;
     front[0] = 1;
@@ -374,6 +375,7 @@ static void test_frame(void **st)
     assert_int_equal(g.cam.width, 64);
     assert_int_equal(g.cam.height, 48);
     assert_true(g.ert == m.ert);
+    assert_int_equal(g.mode, SPSW_MODE_AVERAGE);
     assert_memory_equal(&g.shading, &m.shading, sizeof m.shading);
     assert_memory_equal(g.front, front, 3);
     check_prefixes(&w, dec_frm);
@@ -389,6 +391,8 @@ static void test_frame(void **st)
     b = m; b.shading.n_lights = 9;     assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.front = f2;               assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.cam.projection = (spsw_projection_t)7; assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.mode = SPSW_MODE_COUNT;   assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.mode = 255;               assert_int_not_equal(frame_ok(&b), 0);
 }
 
 static int dec_img(const uint8_t *pl, size_t n)

@@ -442,6 +442,7 @@ NET_API = {
     "spsw_server_set_tf": (c_int, [ServerP, TfP], _SRV),
     "spsw_server_set_shading": (c_int, [ServerP, POINTER(Shading)], _SRV),
     "spsw_server_set_ert": (c_int, [ServerP, c_float], _SRV),
+    "spsw_server_set_mode": (c_int, [ServerP, c_int], _SRV),
     "spsw_server_set_warp": (c_int, [ServerP, WARP_FN, c_void_p], _SRV),
     "spsw_server_render_frame": (c_int, [ServerP, POINTER(CameraStruct), _fltP, _u8P, c_size_t,
                                          POINTER(ServerFrameStats)], _SRV),

@@ -9,12 +9,12 @@ from ctypes import byref
 import numpy as np
 
 from . import _cdefs, _lib
-from ._args import _background, _fbuf, _float_n, _int3, _number, _posint, _size
+from ._args import _background, _fbuf, _float_n, _int3, _mode, _number, _posint, _size
 from ._box import Box, _box_from, _box_struct
 from ._camera import Factor, _camera
 from ._handle import _Handle
 from ._image import Image, Plane, _new_image
-from ._tf import TransferFunction, _shading
+from ._tf import TransferFunction, _shading, default_tf_range
 from ._volume import _DTYPES, Volume
 from ._warp import resolve_warp
 
@@ -122,7 +122,7 @@ class Server(_Handle):
     def __init__(self, volume, nodes, bind="tcp://127.0.0.1:*", tf=None, shading=True,
                  ert=1.0, warp="cpu", startup_timeout_ms=60000, frame_timeout_ms=5000,
                  heartbeat_ms=1000, log=None, log_level="info", curve=None, domain=None,
-                 spacing=None, value_range=(0.0, 255.0)):
+                 spacing=None, value_range=(0.0, 255.0), mode="composite"):
         self._ptr = None
         lib = _net()
         if volume is None:
@@ -165,6 +165,8 @@ class Server(_Handle):
         self._gl = None
         self._warp_keep = None
         self.last_stats = None
+        self._mode = "composite"
+        self.set_mode(mode)
         self.set_tf(tf)
         self.set_shading(shading)
         self.set_ert(ert)
@@ -205,10 +207,23 @@ class Server(_Handle):
         self._lib.spsw_server_stop(self._handle())
 
     # --- settings
+    def set_mode(self, mode):
+        """The render mode of the next frames: "composite", "mip", "minip" or
+        "average" (spsw_server_set_mode).  Give the transfer function after
+        it: set_tf(None) picks the mode's default (gray, linear opacity for a
+        projection, as spsw.render)."""
+        self._lib.spsw_server_set_mode(self._handle(), _mode(mode))
+        self._mode = mode.lower()
+
     def set_tf(self, tf):
         if tf is None:
-            tf = (TransferFunction.for_volume(self._volume) if self._volume is not None
-                  else TransferFunction.default(*self._value_range))
+            rng = (default_tf_range(self._volume) if self._volume is not None
+                   else self._value_range)
+            if self._mode != "composite":
+                tf = TransferFunction.preset("gray", "linear", *rng)
+            else:
+                tf = (TransferFunction.for_volume(self._volume) if self._volume is not None
+                      else TransferFunction.default(*self._value_range))
         if not isinstance(tf, TransferFunction):
             raise TypeError("tf must be a spsw.TransferFunction or None, got %s"
                             % type(tf).__name__)

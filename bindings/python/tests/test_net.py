@@ -107,6 +107,31 @@ def test_server_with_spawned_nodes_matches_render():
     assert any("registered" in line for _, line in lines)
 
 
+def test_server_render_modes_match_render():
+    """MIP, MinIP and average through real server and node processes: the
+    nodes render and merge (value, samples) planes, the server finishes
+    them; the image is spsw.render's in the same mode."""
+    vol = spsw.Volume(blob_array())
+    cam = spsw.Camera.orbit(40, 25)
+    with spsw.Server(vol, 3, startup_timeout_ms=30000, frame_timeout_ms=10000) as srv:
+        with Nodes(srv, 3) as nodes:
+            srv.start()
+            seen = {}
+            for mode in ("mip", "minip", "average", "composite"):
+                srv.set_mode(mode)
+                srv.set_tf(None)
+                img = srv.render(cam, size=SIZE)
+                ref = spsw.render(vol, cam, size=SIZE, parts=3, mode=mode)
+                assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1, mode
+                seen[mode] = img
+            assert not np.array_equal(seen["mip"], seen["average"])
+            assert (seen["mip"][..., 0].astype(int) >= seen["minip"][..., 0]).all()
+            with pytest.raises(ValueError):
+                srv.set_mode("xray")
+            srv.close()
+            assert nodes.codes() == [0, 0, 0]
+
+
 def test_server_settings_reach_the_nodes():
     vol = spsw.Volume(blob_array())
     tf = spsw.TransferFunction([(0, 0, 0, 0, 0), (120, 0.2, 0.9, 0.3, 0.05),
