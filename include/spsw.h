@@ -817,7 +817,9 @@ SPSW_API int spsw_box_footprint(const spsw_factor_t *f, const spsw_box_t *box, s
 /**
  * Shear-warp render one box into its footprint.  out must contain the
  * footprint (spsw_box_footprint); it is cleared first.  The volume must hold
- * the box's ghost range.  Needs a transfer function.  Errors: SPSW_EINVAL,
+ * the box's ghost range.  Needs a transfer function.  In a projection mode
+ * (spsw_renderer_set_mode) out receives (value, samples) pixels instead of
+ * RGBA (see spsw_mode_t); spsw_raycast_box likewise.  Errors: SPSW_EINVAL,
  * SPSW_ESTATE (no tf), SPSW_ERANGE (volume lacks ghost voxels), SPSW_ENOMEM.
  */
 SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
