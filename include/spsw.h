@@ -574,6 +574,14 @@ SPSW_API int spsw_partition_create(spsw_partition_t **out, const int domain[3], 
 SPSW_API int spsw_partition_from_boxes(spsw_partition_t **out, const int domain[3],
                                        const spsw_box_t *boxes, int n,
                                        const spsw_allocator_t *alloc, char *err, size_t errlen);
+/** spsw_partition_create over a region of the domain (a crop box): the n
+ *  boxes tile the region, the kd cuts are in the domain's indices, and the
+ *  boxes keep the partition rules of the domain (the far face of the
+ *  domain is owned closed, a region's face inside it open).  Errors as
+ *  spsw_partition_create; SPSW_EINVAL for a region outside the domain. */
+SPSW_API int spsw_partition_create_region(spsw_partition_t **out, const int domain[3],
+                                          const spsw_box_t *region, int n,
+                                          const spsw_allocator_t *alloc);
 SPSW_API void spsw_partition_destroy(spsw_partition_t *p);
 
 SPSW_API int spsw_partition_count(const spsw_partition_t *p);
@@ -803,6 +811,29 @@ SPSW_API const char *spsw_renderer_errmsg(const spsw_renderer_t *r);
  *  an unknown mode. */
 SPSW_API int spsw_renderer_set_mode(spsw_renderer_t *r, spsw_mode_t mode);
 SPSW_API spsw_mode_t spsw_renderer_get_mode(const spsw_renderer_t *r);
+/**
+ * Cropping and clipping (both renderers, every mode).
+ *
+ * A crop box keeps what a partition box with the same bounds would render:
+ * along each axis the sample positions p with lo <= p < hi (p <= n - 1 at
+ * the domain's far face, as for every box), clipped to the domain.
+ * spsw_render_box and spsw_raycast_box render box ∩ crop (an empty
+ * intersection leaves the cleared plane); spsw_render_image partitions the
+ * crop itself into o->parts boxes (spsw_partition_create_region), so no
+ * box is wasted outside it.  NULL removes the crop.  SPSW_EINVAL for
+ * lo >= hi on an axis.
+ *
+ * Clip planes (up to SPSW_MAX_CLIP_PLANES, world coordinates, see the top
+ * of this header): a sample at world position w is kept when
+ * a*w.x + b*w.y + c*w.z + d >= 0 for every plane (a, b, c, d) (the side
+ * the normal points to stays).  The test is a function of the sample's
+ * global position alone, so N boxes still give the image of one.  n = 0
+ * removes them.  SPSW_EINVAL for n outside 0..6, a non-finite coefficient
+ * or a zero normal.
+ */
+#define SPSW_MAX_CLIP_PLANES 6
+SPSW_API int spsw_renderer_set_crop(spsw_renderer_t *r, const spsw_box_t *crop);
+SPSW_API int spsw_renderer_set_clip_planes(spsw_renderer_t *r, const double planes[][4], int n);
 /** "composite", "mip", "minip", "average"; "unknown" otherwise. */
 SPSW_API const char *spsw_mode_name(spsw_mode_t mode);
 /** The mode of a name (the names above, case-insensitive; also "max" for

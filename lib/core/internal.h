@@ -177,6 +177,10 @@ struct spsw_renderer {
     int threads;           /* shares of a parallel section */
     int exact;             /* per-sample powf/expm1f/log1pf instead of tables */
     spsw_mode_t mode;      /* composite or a projection (project.c) */
+    int has_crop;          /* crop box and clip planes (clip.c) */
+    spsw_box_t crop;
+    int nclip;
+    double clip[SPSW_MAX_CLIP_PLANES][4];
     size_t cache_limit;    /* bytes of preprocessed boxes kept (0: none kept) */
     spsw__pool_t *pool;    /* threads - 1 workers, started when threads > 1 */
     spsw__swcache_t *sw;   /* shear-warp caches and scratch */
@@ -198,6 +202,25 @@ int spsw__warp(spsw_renderer_t *r, const spsw_factor_t *f, const spsw_plane_t *b
 int spsw__project_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
                       const spsw_box_t *box, spsw_plane_t *out);
 void spsw__project_sample(float *px, float val, spsw_mode_t mode);
+/* Clip planes of a frame in index space (clip.c): a sample at global index
+ * position p is kept when c[i] . p + e[i] >= 0 for every plane i. */
+typedef struct {
+    int n;
+    double c[SPSW_MAX_CLIP_PLANES][3], e[SPSW_MAX_CLIP_PLANES];
+} spsw__clip_t;
+void spsw__clip_prepare(const spsw_renderer_t *r, const spsw_factor_t *f, spsw__clip_t *c);
+/* Narrow a row's pixels [*pa, *pb) of slice k (row coordinate y, pixel
+ * u at i coordinate (u - tu) * inv_s) to the kept ones; 0 when none are. */
+int spsw__clip_row(const spsw__clip_t *c, int ia, int ja, int ka, double tu, double inv_s, double y, int k,
+                   int *pa, int *pb);
+static inline int spsw__clip_keep(const spsw__clip_t *c, const double p[3])
+{
+    for (int i = 0; i < c->n; i++)
+        if (!(c->c[i][0] * p[0] + c->c[i][1] * p[1] + c->c[i][2] * p[2] + c->e[i] >= 0)) return 0;
+    return 1;
+}
+/* *out = box ∩ the renderer's crop; 0 when that is empty. */
+int spsw__crop_box(const spsw_renderer_t *r, const spsw_box_t *box, spsw_box_t *out);
 /* Release what spsw_render_image keeps in the renderer. */
 void spsw__renderer_free_scratch(spsw_renderer_t *r);
 

@@ -87,28 +87,43 @@ static int alloc_partition(spsw_partition_t **out, const int domain[3], int n,
     return SPSW_OK;
 }
 
-SPSW_API int spsw_partition_create(spsw_partition_t **out, const int domain[3], int n,
-                                   const spsw_allocator_t *alloc)
+SPSW_API int spsw_partition_create_region(spsw_partition_t **out, const int domain[3],
+                                          const spsw_box_t *region, int n,
+                                          const spsw_allocator_t *alloc)
 {
     if (!out) return SPSW_EINVAL;
     *out = NULL;
-    if (!domain || n < 1) return SPSW_EINVAL;
+    if (!domain || !region || n < 1) return SPSW_EINVAL;
     for (int d = 0; d < 3; d++)
-        if (domain[d] < 2) return SPSW_EINVAL;
-    long long total = domain_voxels(domain); /* (a product of ints overflowed here) */
+        if (domain[d] < 2 || region->lo[d] < 0 || region->hi[d] > domain[d] || region->lo[d] >= region->hi[d])
+            return SPSW_EINVAL;
+    if (domain_voxels(domain) < 0) return SPSW_ERANGE; /* then no box product overflows */
+    long long total = box_voxels(region);
     if (total < 0 || n > total || n > (1 << 24)) return SPSW_ERANGE;
     spsw_partition_t *p;
     int rc = alloc_partition(&p, domain, n, alloc);
     if (rc < 0) return rc;
     build_t bt = {p, 0, 0};
-    spsw_box_t whole = {{0, 0, 0}, {domain[0], domain[1], domain[2]}};
-    rc = kd_split(&bt, whole, n, -1);
+    rc = kd_split(&bt, *region, n, -1);
     if (rc < 0) {
         spsw_partition_destroy(p);
         return rc;
     }
     *out = p;
     return SPSW_OK;
+}
+
+SPSW_API int spsw_partition_create(spsw_partition_t **out, const int domain[3], int n,
+                                   const spsw_allocator_t *alloc)
+{
+    if (!out) return SPSW_EINVAL;
+    *out = NULL;
+    if (!domain) return SPSW_EINVAL;
+    for (int d = 0; d < 3; d++)
+        if (domain[d] < 2) return SPSW_EINVAL;
+    if (domain_voxels(domain) < 0) return SPSW_ERANGE; /* (a product of ints overflowed here) */
+    spsw_box_t whole = {{0, 0, 0}, {domain[0], domain[1], domain[2]}};
+    return spsw_partition_create_region(out, domain, &whole, n, alloc);
 }
 
 /* ---- BSP over given boxes: recursive guillotine cuts ---- */

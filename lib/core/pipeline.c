@@ -144,7 +144,15 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
     st.base_height = f.height;
     st.parts = o->parts;
     spsw_partition_t *p = NULL;
-    rc = spsw_partition_create(&p, vol->domain, o->parts, &r->alloc);
+    /* the boxes tile the crop (the whole domain without one) */
+    spsw_box_t region = {{0, 0, 0}, {vol->domain[0], vol->domain[1], vol->domain[2]}};
+    if (!spsw__crop_box(r, &region, &region)) {
+        spsw__renderer_error(r, "the crop box [%d,%d)x[%d,%d)x[%d,%d) is outside the %dx%dx%d domain",
+                             r->crop.lo[0], r->crop.hi[0], r->crop.lo[1], r->crop.hi[1], r->crop.lo[2],
+                             r->crop.hi[2], vol->domain[0], vol->domain[1], vol->domain[2]);
+        return SPSW_ERANGE;
+    }
+    rc = spsw_partition_create_region(&p, vol->domain, &region, o->parts, &r->alloc);
     if (rc < 0) {
         spsw__renderer_error(r, "cannot partition %dx%dx%d into %d boxes: %s", vol->domain[0],
                              vol->domain[1], vol->domain[2], o->parts, spsw_strerror(rc));

@@ -85,6 +85,7 @@ typedef struct {
     spsw_plane_t *out;
     spsw_mode_t mode;
     int ci0, ci1, cj0, cj1;  /* cells along i and j (as the composite kernel clamps them) */
+    spsw__clip_t clip;
 } pj_job_t;
 
 /* Slice k's samples on base-plane row v, pixels [pa, pb). */
@@ -95,6 +96,7 @@ static void project_row(const pj_job_t *J, int k, double s, double tu, double tv
     const int ia = f->iaxis, ja = f->jaxis, ka = f->axis;
     const double inv_s = 1.0 / s;
     const double y = (v - tv) * inv_s;
+    if (J->clip.n && !spsw__clip_row(&J->clip, ia, ja, ka, tu, inv_s, y, k, &pa, &pb)) return;
     int j = (int)y;
     if (j < J->cj0) j = J->cj0;
     if (j > J->cj1) j = J->cj1;
@@ -160,6 +162,7 @@ int spsw__project_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_f
     J.box = box;
     J.out = out;
     J.mode = r->mode;
+    spsw__clip_prepare(r, f, &J.clip);
     const int ni = f->domain[f->iaxis], nj = f->domain[f->jaxis];
     /* the composite kernel's cell clamp: the last sample of the domain
      * interpolates cell n - 2 at fraction 1 */

@@ -24,6 +24,7 @@ typedef struct {
     float e_const;         /* opacity exponent of every sample (1: folded into the table) */
     float *atab;           /* pre-corrected opacity table (isotropic spacing, no gradient ramp) */
     spsw_mode_t mode;      /* composite, or a projection: march_project */
+    spsw__clip_t clip;     /* clip planes in index space (n = 0: none) */
 } rc_job_t;
 
 #define RC_BRICK 4
@@ -164,7 +165,7 @@ static void march(const rc_job_t *J, const double o[4], const double d[4], float
             if (p[a] < b->lo[a]) own = 0;
             else if (b->hi[a] >= f->domain[a] ? p[a] > f->domain[a] - 1 : p[a] >= b->hi[a]) own = 0;
         }
-        if (!own) continue;
+        if (!own || (J->clip.n && !spsw__clip_keep(&J->clip, p))) continue;
         int c[3];
         float fr[3];
         for (int a = 0; a < 3; a++) {
@@ -216,7 +217,7 @@ static void march_project(const rc_job_t *J, const double o[4], const double d[4
             if (p[a] < b->lo[a]) own = 0;
             else if (b->hi[a] >= f->domain[a] ? p[a] > f->domain[a] - 1 : p[a] >= b->hi[a]) own = 0;
         }
-        if (!own) continue;
+        if (!own || (J->clip.n && !spsw__clip_keep(&J->clip, p))) continue;
         int c[3];
         float fr[3];
         for (int a = 0; a < 3; a++) {
@@ -269,10 +270,10 @@ static void rc_thread(void *arg, int t, int nt)
 }
 
 SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
-                              const spsw_box_t *box, float step, spsw_plane_t *out)
+                              const spsw_box_t *whole, float step, spsw_plane_t *out)
 {
     spsw_rect_t fp;
-    int rc = spsw__check_render(r, vol, f, box, out, 1, &fp);
+    int rc = spsw__check_render(r, vol, f, whole, out, 1, &fp);
     if (rc < 0) return rc;
     if (!(step >= 0.01f && step <= 16.0f)) {
         spsw__renderer_error(r, "ray step %g outside [0.01, 16] voxels", (double)step);
@@ -280,6 +281,9 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
     }
     spsw_plane_clear(out);
     if (out->w == 0 || out->h == 0) return SPSW_OK;
+    spsw_box_t cropped; /* the box's part inside the crop: what it renders */
+    if (!spsw__crop_box(r, whole, &cropped)) return SPSW_OK;
+    const spsw_box_t *box = &cropped;
     rc_job_t J;
     memset(&J, 0, sizeof J);
     J.v = vol;
@@ -299,6 +303,7 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
         J.nb[a] = (J.ch[a] - J.cl[a]) / RC_BRICK + 1;
     }
     J.mode = r->mode;
+    spsw__clip_prepare(r, f, &J.clip);
     if (J.mode == SPSW_MODE_COMPOSITE && isfinite(J.cls.lead_thresh)) {
         J.bmax = spsw__alloc(&r->alloc, sizeof(float) * (size_t)J.nb[0] * J.nb[1] * J.nb[2]);
         if (!J.bmax) return SPSW_ENOMEM;

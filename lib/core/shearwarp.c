@@ -296,6 +296,7 @@ typedef struct {
     float e_const;         /* parallel: opacity exponent (1 when folded) */
     spsw__luts_t lut;       /* tables of the per-sample arithmetic */
     const uint16_t *u8_first; /* u8 data: [mn] = least mx with range_opaque(mn, mx), 256: none */
+    spsw__clip_t clip;     /* the frame's clip planes in index space (clip.n = 0: none) */
 } sw_cls_t;
 
 /* Bilinear sample of the four corner records, classified and shaded. */
@@ -843,6 +844,7 @@ static inline int first_at(double X, double s, double tu, double inv_s, int lo, 
 typedef struct {
     double s, tu, tv, inv_s;   /* scale and translation of the slice */
     int pa, pb, qa, qb;        /* its owned pixels [pa, pb) x [qa, qb), inside the plane */
+    int k;                     /* the slice */
     const uint32_t *rs;        /* first run of each cell row (ncj + 1) */
     const sw_run_t *runs;
     const unsigned char *vox;  /* corner records */
@@ -866,9 +868,10 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
     const int use_ert = R->skip != NULL;
     const size_t rec = (size_t)S->rec;
     const double s = sl->s, tu = sl->tu, tv = sl->tv, inv_s = sl->inv_s;
-    const int pa = sl->pa, pb = sl->pb;
+    int pa = sl->pa, pb = sl->pb;
     long nopaque = 0;
     const double y = (v - tv) * inv_s;
+    if (C->clip.n && !spsw__clip_row(&C->clip, ia, ja, ka, tu, inv_s, y, sl->k, &pa, &pb)) return 0;
     int j = (int)y;
     if (j < S->cj0) j = S->cj0;
     if (j > S->cj1) j = S->cj1;
@@ -954,6 +957,7 @@ static int slice_at(const sw_render_t *R, int k, sw_slice_t *sl)
     const spsw_box_t *b = &S->box;
     const int ia = S->ia, ja = S->ja;
     spsw_factor_slice(f, k, &sl->s, &sl->tu, &sl->tv);
+    sl->k = k;
     spsw__owned_pixels(b->lo[ia], b->hi[ia], f->domain[ia], sl->s, sl->tu, f->width, &sl->pa, &sl->pb);
     spsw__owned_pixels(b->lo[ja], b->hi[ja], f->domain[ja], sl->s, sl->tv, f->height, &sl->qa, &sl->qb);
     if (sl->pa < out->x) sl->pa = out->x;
@@ -1077,6 +1081,7 @@ static int frame_classify(spsw_renderer_t *r, const spsw_factor_t *f, sw_cls_t *
     C->lut.log_tab = r->log_tab;
     C->lut.gb2 = C->gb2;
     C->e_const = (float)f->sample_dist;
+    spsw__clip_prepare(r, f, &C->clip);
     if (f->camera.projection != SPSW_PARALLEL) return SPSW_OK;
     float *fold = buf_need(&r->alloc, &c->fold, sizeof(float) * (size_t)r->tf->entries);
     if (!fold) {
@@ -1246,12 +1251,16 @@ static int render_by_slabs(spsw_renderer_t *r, const spsw_volume_t *vol, const s
 }
 
 SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
-                             const spsw_box_t *box, spsw_plane_t *out)
+                             const spsw_box_t *whole, spsw_plane_t *out)
 {
     spsw_rect_t fp;
-    int rc = spsw__check_render(r, vol, f, box, out, 0, &fp);
+    int rc = spsw__check_render(r, vol, f, whole, out, 0, &fp);
     if (rc < 0) return rc;
     spsw_plane_clear(out);
+    spsw_box_t cropped; /* the box's part inside the crop: what it renders */
+    if (!spsw__crop_box(r, whole, &cropped)) return SPSW_OK;
+    const spsw_box_t *box = &cropped;
+    if (r->has_crop && spsw_box_footprint(f, box, &fp) < 0) return SPSW_OK;
     if (fp.w == 0) return SPSW_OK;
     if (r->mode != SPSW_MODE_COMPOSITE) return spsw__project_box(r, vol, f, box, out);
     spsw__swcache_t *c = r->sw;
