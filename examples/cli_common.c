@@ -3,6 +3,7 @@
 
 #include <errno.h>
 #include <getopt.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdlib.h>
@@ -318,7 +319,8 @@ static int parse_list(const char *s, double *v, int min_n, int max_n)
 enum {
     C_VOLUME = SPSW_CLI_ID_COMMON, C_SYNTHETIC, C_DIMS, C_DTYPE, C_HEADER_BYTES, C_SPACING, C_ALLOW_TRAILING,
     C_ARRAY, C_SIZE, C_AZIMUTH, C_ELEVATION, C_UP, C_DISTANCE, C_PERSPECTIVE, C_ZOOM, C_TF, C_COLORMAP, C_OPACITY, C_NO_SHADING,
-    C_ERT, C_BACKGROUND, C_METHOD, C_STEP, C_PARTS, C_THREADS, C_WARP, C_STATS, C_STATS_JSON, C_MODE
+    C_ERT, C_BACKGROUND, C_METHOD, C_STEP, C_PARTS, C_THREADS, C_WARP, C_STATS, C_STATS_JSON, C_MODE,
+    C_CROP, C_CLIP
 };
 
 const spsw_cli_opt_t spsw_cli_volume_opts[] = {
@@ -377,6 +379,16 @@ const spsw_cli_opt_t spsw_cli_render_opts[] = {
     {"threads", "N", C_THREADS, "worker threads per renderer, 0 = every processor (default 0)"},
     {"warp", "gl|cpu", C_WARP,
      "warp by OpenGL texture mapping (OSMesa) or on the CPU (default gl if built);\n" SPSW_CLI_WARP_POLICY},
+    SPSW_CLI_END};
+
+const spsw_cli_opt_t spsw_cli_crop_opts[] = {
+    SPSW_CLI_HEADING("Cropping and clipping:"),
+    {"crop", "X0:X1,Y0:Y1,Z0:Z1", C_CROP,
+     "render only the voxel index range [X0,X1) x [Y0,Y1) x [Z0,Z1) (what a\n"
+     "partition box with those bounds renders; --parts splits the crop)"},
+    {"clip", "A,B,C,D", C_CLIP,
+     "keep the side A*x + B*y + C*z + D >= 0 of a plane, in world coordinates\n"
+     "(voxel spacing, the volume centred on the origin); up to 6 --clip"},
     SPSW_CLI_END};
 
 const spsw_cli_opt_t spsw_cli_stats_opts[] = {
@@ -570,10 +582,75 @@ static int handle_render(spsw_cli_t *c, int id, const char *v)
     return 1;
 }
 
+/* "A:B" as a half-open range, A < B. */
+static int parse_range(const char *s, int *lo, int *hi)
+{
+    char *e;
+    long a = strtol(s, &e, 10);
+    if (e == s || *e != ':') return -1;
+    const char *t = e + 1;
+    long b = strtol(t, &e, 10);
+    if (e == t || (*e && *e != ',') || a < 0 || b > INT_MAX || a >= b) return -1;
+    *lo = (int)a;
+    *hi = (int)b;
+    return (int)(e - s);
+}
+
+static int handle_crop(spsw_cli_t *c, int id, const char *v)
+{
+    switch (id) {
+    case C_CROP: {
+        const char *p = v;
+        for (int d = 0; d < 3; d++) {
+            int n = parse_range(p, &c->crop.lo[d], &c->crop.hi[d]);
+            if (n < 0 || (d < 2 && p[n] != ',') || (d == 2 && p[n])) {
+                spsw_cli_error("bad value '%s' for --crop: give X0:X1,Y0:Y1,Z0:Z1, voxel index ranges with "
+                               "0 <= lo < hi", v);
+                return -2;
+            }
+            p += n + 1;
+        }
+        c->has_crop = 1;
+        return 0;
+    }
+    case C_CLIP: {
+        double q[4];
+        char *e;
+        const char *p = v;
+        for (int i = 0; i < 4; i++) {
+            q[i] = strtod(p, &e);
+            if (e == p || !isfinite(q[i]) || (i < 3 ? *e != ',' : *e != 0)) {
+                spsw_cli_error("bad value '%s' for --clip: give A,B,C,D (finite numbers)", v);
+                return -2;
+            }
+            p = e + 1;
+        }
+        if (q[0] == 0 && q[1] == 0 && q[2] == 0) {
+            spsw_cli_error("bad value '%s' for --clip: the normal (A, B, C) is zero", v);
+            return -2;
+        }
+        if (c->nclip >= SPSW_MAX_CLIP_PLANES) {
+            spsw_cli_error("more than %d --clip planes", SPSW_MAX_CLIP_PLANES);
+            return -2;
+        }
+        memcpy(c->clip[c->nclip++], q, sizeof q);
+        return 0;
+    }
+    }
+    return 1;
+}
+
+void spsw_cli_apply_clip(const spsw_cli_t *c, spsw_renderer_t *r)
+{
+    spsw_renderer_set_crop(r, c->has_crop ? &c->crop : NULL);
+    spsw_renderer_set_clip_planes(r, (const double(*)[4])c->clip, c->nclip);
+}
+
 int spsw_cli_handle_common(void *cli, int id, const char *value)
 {
     spsw_cli_t *c = cli;
     int rc = handle_volume(c, id, value);
+    if (rc == 1) rc = handle_crop(c, id, value);
     if (rc == 1) rc = handle_view(c, id, value);
     if (rc == 1) rc = handle_look(c, id, value);
     if (rc == 1) rc = handle_render(c, id, value);

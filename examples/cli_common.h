@@ -100,6 +100,10 @@ typedef struct spsw_cli {
     int stats;                 /* --stats (1 = text on stderr), --stats-json (2) */
     spsw_method_t method;      /* --method shearwarp|raycast */
     spsw_mode_t mode;          /* --mode composite|mip|minip|average (default composite) */
+    int has_crop;              /* --crop X0:X1,Y0:Y1,Z0:Z1 */
+    spsw_box_t crop;
+    int nclip;                 /* --clip A,B,C,D (repeatable) */
+    double clip[SPSW_MAX_CLIP_PLANES][4];
     float step;                /* --step S (ray casting, voxels; default 0.5) */
     const char *warp;          /* --warp gl|cpu (NULL = gl when built with it) */
     int threads;               /* --threads N (default 0 = every processor) */
@@ -116,13 +120,16 @@ extern const spsw_cli_opt_t spsw_cli_view_opts[];    /* --size --azimuth --eleva
 extern const spsw_cli_opt_t spsw_cli_look_opts[];    /* --tf --colormap --opacity --no-shading --ert --background */
 extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --threads --warp */
 extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
+extern const spsw_cli_opt_t spsw_cli_crop_opts[];    /* --crop --clip */
+/* The crop and clip planes of the options into a renderer. */
+void spsw_cli_apply_clip(const spsw_cli_t *c, spsw_renderer_t *r);
 int spsw_cli_handle_common(void *cli, int id, const char *value);
 #define SPSW_CLI_COMMON_GROUP(table, cli) {table, spsw_cli_handle_common, cli}
 /* Every common table, for the programs that render a volume they read. */
 #define SPSW_CLI_VOLUME_GROUPS(cli)                                                                     \
     SPSW_CLI_COMMON_GROUP(spsw_cli_volume_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, cli),   \
         SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_render_opts, cli), \
-        SPSW_CLI_COMMON_GROUP(spsw_cli_stats_opts, cli)
+        SPSW_CLI_COMMON_GROUP(spsw_cli_crop_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_stats_opts, cli)
 /* Ids of the common options (a program's own ids stay below SPSW_CLI_ID_COMMON). */
 enum { SPSW_CLI_ID_COMMON = 1000 };
 

@@ -155,6 +155,7 @@ int main(int argc, char **argv)
     spsw_renderer_set_shading(r, &sh);
     spsw_renderer_set_ert(r, c.ert);
     spsw_renderer_set_mode(r, c.mode);
+    spsw_cli_apply_clip(&c, r);
     spsw_renderer_set_threads(r, c.threads);
     spsw_render_opts_t o;
     spsw_render_opts_default(&o);

@@ -309,6 +309,8 @@ int main(int argc, char **argv)
     spsw_server_set_shading(srv, &sh);
     spsw_server_set_ert(srv, c.ert);
     spsw_server_set_mode(srv, c.mode);
+    spsw_server_set_crop(srv, c.has_crop ? &c.crop : NULL);
+    spsw_server_set_clip_planes(srv, (const double(*)[4])c.clip, c.nclip);
     spsw_cli_warp_open(&c, &warp);
     if (warp.fn) spsw_server_set_warp(srv, warp.fn, warp.user);
     size_t stride = (size_t)c.width * 4;

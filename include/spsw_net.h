@@ -176,6 +176,12 @@ SPSW_API int spsw_server_set_ert(spsw_server_t *s, float threshold);
  *  projection through the transfer function before the warp.  SPSW_EINVAL
  *  for an unknown mode. */
 SPSW_API int spsw_server_set_mode(spsw_server_t *s, spsw_mode_t mode);
+/** Crop box and clip planes of the following frames, as
+ *  spsw_renderer_set_crop / spsw_renderer_set_clip_planes (the nodes render
+ *  their box ∩ crop; a node outside the crop sends an empty image).  The
+ *  partition stays the one of start-up (the nodes hold their blocks). */
+SPSW_API int spsw_server_set_crop(spsw_server_t *s, const spsw_box_t *crop);
+SPSW_API int spsw_server_set_clip_planes(spsw_server_t *s, const double planes[][4], int n);
 /** Warp function (NULL: spsw_warp_cpu); user is passed to it. */
 SPSW_API int spsw_server_set_warp(spsw_server_t *s, spsw_warp_fn warp, void *user);
 

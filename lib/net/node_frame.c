@@ -162,6 +162,10 @@ int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     n->h_cam = m.cam;
     n->h_ert = m.ert;
     n->h_mode = (spsw_mode_t)m.mode;
+    n->h_has_crop = m.has_crop;
+    n->h_crop = m.crop;
+    n->h_nclip = m.nclip;
+    memcpy(n->h_clip, m.clip, sizeof n->h_clip);
     n->h_shading = m.shading;
     n->h_tf_serial = m.tf_serial;
     if (n->hk.gate) { /* in situ: render at the simulation step the server named */
@@ -195,6 +199,8 @@ int spsw__nd_render_frame(spsw_node_t *n)
     }
     spsw_renderer_set_ert(n->r, n->h_ert);
     spsw_renderer_set_mode(n->r, n->h_mode);
+    spsw_renderer_set_crop(n->r, n->h_has_crop ? &n->h_crop : NULL);
+    spsw_renderer_set_clip_planes(n->r, (const double(*)[4])n->h_clip, n->h_nclip);
     spsw_renderer_set_shading(n->r, &n->h_shading);
     spsw_rect_t fp;
     rc = spsw_box_footprint(&n->f, &n->as.owned, &fp);

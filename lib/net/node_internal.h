@@ -71,6 +71,9 @@ struct spsw_node {
     spsw_camera_t h_cam;
     float h_ert;
     spsw_mode_t h_mode;
+    int h_has_crop, h_nclip;  /* the held frame's crop and clip planes */
+    spsw_box_t h_crop;
+    double h_clip[SPSW_MAX_CLIP_PLANES][4];
     spsw_shading_t h_shading;
     uint32_t h_tf_serial;
 };

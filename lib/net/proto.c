@@ -490,6 +490,12 @@ void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m
     spsw__put_i32(w, m->cam.height);
     spsw__put_f32(w, m->ert);
     spsw__put_u8(w, m->mode);
+    spsw__put_u8(w, m->has_crop);
+    for (int d = 0; d < 3; d++) spsw__put_i32(w, m->crop.lo[d]);
+    for (int d = 0; d < 3; d++) spsw__put_i32(w, m->crop.hi[d]);
+    spsw__put_u8(w, m->nclip);
+    for (int i = 0; i < m->nclip && i < SPSW_MAX_CLIP_PLANES; i++)
+        for (int c = 0; c < 4; c++) spsw__put_f64(w, m->clip[i][c]);
     const spsw_shading_t *s = &m->shading;
     spsw__put_i32(w, s->enabled);
     spsw__put_f32(w, s->ambient);
@@ -520,6 +526,20 @@ int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
     m->cam.height = spsw__get_i32(&r);
     m->ert = spsw__get_f32(&r);
     m->mode = spsw__get_u8(&r);
+    m->has_crop = spsw__get_u8(&r);
+    for (int d = 0; d < 3; d++) m->crop.lo[d] = spsw__get_i32(&r);
+    for (int d = 0; d < 3; d++) m->crop.hi[d] = spsw__get_i32(&r);
+    m->nclip = spsw__get_u8(&r);
+    if (r.err || m->has_crop > 1 || m->nclip > SPSW_MAX_CLIP_PLANES) return SPSW__R_FIELDS;
+    for (int d = 0; d < 3; d++)
+        if (m->has_crop && m->crop.lo[d] >= m->crop.hi[d]) return SPSW__R_FIELDS;
+    for (int i = 0; i < m->nclip; i++) {
+        for (int c = 0; c < 4; c++) {
+            m->clip[i][c] = spsw__get_f64(&r);
+            if (!isfinite(m->clip[i][c])) return SPSW__R_FIELDS;
+        }
+        if (m->clip[i][0] == 0 && m->clip[i][1] == 0 && m->clip[i][2] == 0) return SPSW__R_FIELDS;
+    }
     spsw_shading_t *s = &m->shading;
     s->enabled = spsw__get_i32(&r);
     s->ambient = spsw__get_f32(&r);

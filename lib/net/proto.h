@@ -162,6 +162,10 @@ typedef struct spsw__msg_frame {
     spsw_camera_t cam;
     float ert;
     uint8_t mode;          /* spsw_mode_t (version 3) */
+    uint8_t has_crop;      /* crop box and clip planes (version 3) */
+    spsw_box_t crop;
+    uint8_t nclip;
+    double clip[SPSW_MAX_CLIP_PLANES][4];
     spsw_shading_t shading;
     int32_t kdnodes;
     const uint8_t *front; /* kdnodes bytes (0/1; leaves 0), points into the message */

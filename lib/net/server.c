@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <math.h>
 #include <string.h>
 
 #include "server_internal.h"
@@ -308,6 +309,31 @@ SPSW_API int spsw_server_set_mode(spsw_server_t *s, spsw_mode_t mode)
 {
     if (!s || (int)mode < 0 || (int)mode >= SPSW_MODE_COUNT) return SPSW_EINVAL;
     s->mode = mode;
+    return 0;
+}
+
+SPSW_API int spsw_server_set_crop(spsw_server_t *s, const spsw_box_t *crop)
+{
+    if (!s) return SPSW_EINVAL;
+    if (crop) {
+        for (int d = 0; d < 3; d++)
+            if (crop->lo[d] >= crop->hi[d]) return SPSW_EINVAL;
+        s->crop = *crop;
+    }
+    s->has_crop = crop != NULL;
+    return 0;
+}
+
+SPSW_API int spsw_server_set_clip_planes(spsw_server_t *s, const double planes[][4], int n)
+{
+    if (!s || n < 0 || n > SPSW_MAX_CLIP_PLANES || (n > 0 && !planes)) return SPSW_EINVAL;
+    for (int i = 0; i < n; i++) {
+        for (int c = 0; c < 4; c++)
+            if (!isfinite(planes[i][c])) return SPSW_EINVAL;
+        if (planes[i][0] == 0 && planes[i][1] == 0 && planes[i][2] == 0) return SPSW_EINVAL;
+    }
+    for (int i = 0; i < n; i++) memcpy(s->clip[i], planes[i], sizeof s->clip[i]);
+    s->nclip = n;
     return 0;
 }
 

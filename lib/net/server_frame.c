@@ -96,6 +96,10 @@ static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, d
     fm.cam = *cam;
     fm.ert = s->ert;
     fm.mode = (uint8_t)s->mode;
+    fm.has_crop = (uint8_t)s->has_crop;
+    fm.crop = s->crop;
+    fm.nclip = (uint8_t)s->nclip;
+    memcpy(fm.clip, s->clip, sizeof fm.clip);
     fm.shading = s->shading;
     fm.kdnodes = s->kdn;
     fm.front = s->front;

@@ -202,6 +202,25 @@ cmp -s "$T/mode-mip.png" "$T/mode-max.png" && ok || bad "--mode mip is not --mod
 expect 0 "" -- $R --synthetic marschner-lobb:24 --size 32x32 --warp cpu --mode mip --method raycast --out "$T/mode-rc.png"
 expect 2 "bad value 'xray' for --mode: the modes are composite, mip" -- $R --synthetic blobs:32 --mode xray --out "$T/x.png"
 
+# ---- crop and clip planes (issue 17): N boxes == 1 box through the CLI,
+# a crop changes the image, bad values are named
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --crop 4:30,0:16,2:32 --clip 0.5,0.2,-1,3 --parts 1 --out "$T/crop1.png"
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --crop=4:30,0:16,2:32 --clip=0.5,0.2,-1,3 --parts 5 --out "$T/crop5.raw"
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --crop 4:30,0:16,2:32 --clip 0.5,0.2,-1,3 --parts 1 --out "$T/crop1.raw"
+python3 - "$T/crop1.raw" "$T/crop5.raw" <<'PY' && ok || bad "--crop/--clip: 5 boxes differ from 1 by more than a level"
+import sys
+a, b = (open(p, "rb").read() for p in sys.argv[1:3])
+sys.exit(0 if len(a) == len(b) and max(abs(x - y) for x, y in zip(a, b)) <= 1 else 1)
+PY
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --out "$T/nocrop.png"
+cmp -s "$T/crop1.png" "$T/nocrop.png" && bad "--crop does not change the image" || ok
+expect 2 "bad value '4:3,0:16,2:32' for --crop: give X0:X1,Y0:Y1,Z0:Z1" -- $R --synthetic blobs:32 --crop 4:3,0:16,2:32 --out "$T/x.png"
+expect 2 "bad value '0:8,0:8' for --crop" -- $R --synthetic blobs:32 --crop 0:8,0:8 --out "$T/x.png"
+expect 2 "the normal (A, B, C) is zero" -- $R --synthetic blobs:32 --clip 0,0,0,2 --out "$T/x.png"
+expect 2 "bad value '1,2,3' for --clip: give A,B,C,D" -- $R --synthetic blobs:32 --clip 1,2,3 --out "$T/x.png"
+expect 2 "more than 6 --clip planes" -- $R --synthetic blobs:32 --clip 1,0,0,0 --clip 1,0,0,0 --clip 1,0,0,0 --clip 1,0,0,0 --clip 1,0,0,0 --clip 1,0,0,0 --clip 1,0,0,0 --out "$T/x.png"
+expect 2 "is outside the 32x32x32 domain" -- $R --synthetic blobs:32 --crop 40:50,0:8,0:8 --out "$T/x.png"
+
 # ---- colormaps and opacity presets (issue 17): every name renders, names
 # and specs are checked when parsed, --tf FILE excludes them
 CMAPS="viridis magma inferno plasma gray bone cool-warm"

@@ -336,6 +336,11 @@ static spsw__msg_frame_t good_frame(uint8_t *front)
     m.tf_serial = 3;
     m.ert = 0.95f;
     m.mode = SPSW_MODE_AVERAGE;
+    m.has_crop = 1;
+    m.crop = (spsw_box_t){{1, 2, 3}, {10, 20, 30}};
+    m.nclip = 2;
+    m.clip[0][0] = 1; m.clip[0][3] = -2.5;
+    m.clip[1][2] = -1; m.clip[1][3] = 0.25;
     spsw_shading_default(&m.shading);
     m.kdnodes = 3;
     front[0] = 1;
@@ -376,6 +381,10 @@ static void test_frame(void **st)
     assert_int_equal(g.cam.height, 48);
     assert_true(g.ert == m.ert);
     assert_int_equal(g.mode, SPSW_MODE_AVERAGE);
+    assert_int_equal(g.has_crop, 1);
+    assert_memory_equal(&g.crop, &m.crop, sizeof m.crop);
+    assert_int_equal(g.nclip, 2);
+    assert_memory_equal(g.clip, m.clip, 2 * sizeof m.clip[0]);
     assert_memory_equal(&g.shading, &m.shading, sizeof m.shading);
     assert_memory_equal(g.front, front, 3);
     check_prefixes(&w, dec_frm);
@@ -393,6 +402,12 @@ static void test_frame(void **st)
     b = m; b.cam.projection = (spsw_projection_t)7; assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.mode = SPSW_MODE_COUNT;   assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.mode = 255;               assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.has_crop = 2;             assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.crop.hi[1] = 2;           assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.has_crop = 0; b.crop.hi[1] = 2; assert_int_equal(frame_ok(&b), 0); /* no crop: not checked */
+    b = m; b.nclip = 7;                assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.clip[1][1] = NAN;         assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.clip[0][0] = 0;           assert_int_not_equal(frame_ok(&b), 0);
 }
 
 static int dec_img(const uint8_t *pl, size_t n)

@@ -1,6 +1,8 @@
 """Boxes of global voxel indices: :class:`Box` and :func:`box_ghost`, the
 unit of partitioning, footprints and in-situ ownership."""
 
+import ctypes
+import math
 from ctypes import byref, c_int
 
 from . import _lib
@@ -63,6 +65,41 @@ def _box_struct(box):
     b.lo[:] = box.lo
     b.hi[:] = box.hi
     return b
+
+
+def _crop_struct(crop):
+    """A crop box: a spsw.Box or ((x0, y0, z0), (x1, y1, z1)), half-open."""
+    if isinstance(crop, (Box, _lib.BoxStruct)):
+        b = _box_struct(crop)
+    else:
+        try:
+            lo, hi = crop
+            lo, hi = [int(v) for v in lo], [int(v) for v in hi]
+        except (TypeError, ValueError):
+            raise TypeError("crop must be a spsw.Box or ((x0, y0, z0), (x1, y1, z1)), got %r"
+                            % (crop,)) from None
+        if len(lo) != 3 or len(hi) != 3:
+            raise ValueError("crop needs three lows and three highs, got %r" % (crop,))
+        b = _lib.BoxStruct()
+        b.lo[:] = lo
+        b.hi[:] = hi
+    if any(b.lo[d] >= b.hi[d] for d in range(3)):
+        raise ValueError("crop box %r is empty on an axis (lo >= hi)" % ((tuple(b.lo), tuple(b.hi)),))
+    return b
+
+
+def _planes(planes):
+    """Clip planes: a sequence of up to 6 (a, b, c, d), as a ctypes array."""
+    rows = [] if planes is None else [tuple(float(v) for v in p) for p in planes]
+    if len(rows) > 6 or any(len(p) != 4 for p in rows):
+        raise ValueError("clip_planes must be up to 6 planes (a, b, c, d), got %r" % (planes,))
+    for p in rows:
+        if not all(math.isfinite(v) for v in p) or p[:3] == (0.0, 0.0, 0.0):
+            raise ValueError("clip plane %r needs finite numbers and a non-zero normal" % (p,))
+    arr = ((ctypes.c_double * 4) * max(1, len(rows)))()
+    for i, p in enumerate(rows):
+        arr[i][:] = p
+    return arr, len(rows)
 
 
 def _box_from(b, ghost=None, index=None):

@@ -10,7 +10,7 @@ import numpy as np
 
 from . import _cdefs, _lib
 from ._args import _background, _fbuf, _float_n, _int3, _mode, _number, _posint, _size
-from ._box import Box, _box_from, _box_struct
+from ._box import Box, _box_from, _box_struct, _crop_struct, _planes
 from ._camera import Factor, _camera
 from ._handle import _Handle
 from ._image import Image, Plane, _new_image
@@ -122,7 +122,8 @@ class Server(_Handle):
     def __init__(self, volume, nodes, bind="tcp://127.0.0.1:*", tf=None, shading=True,
                  ert=1.0, warp="cpu", startup_timeout_ms=60000, frame_timeout_ms=5000,
                  heartbeat_ms=1000, log=None, log_level="info", curve=None, domain=None,
-                 spacing=None, value_range=(0.0, 255.0), mode="composite"):
+                 spacing=None, value_range=(0.0, 255.0), mode="composite", crop=None,
+                 clip_planes=None):
         self._ptr = None
         lib = _net()
         if volume is None:
@@ -167,6 +168,8 @@ class Server(_Handle):
         self.last_stats = None
         self._mode = "composite"
         self.set_mode(mode)
+        self.set_crop(crop)
+        self.set_clip_planes(clip_planes)
         self.set_tf(tf)
         self.set_shading(shading)
         self.set_ert(ert)
@@ -214,6 +217,17 @@ class Server(_Handle):
         projection, as spsw.render)."""
         self._lib.spsw_server_set_mode(self._handle(), _mode(mode))
         self._mode = mode.lower()
+
+    def set_crop(self, crop):
+        """Crop box of the next frames (as Renderer.crop; the nodes render
+        their box ∩ crop, the partition stays the start-up one)."""
+        self._lib.spsw_server_set_crop(self._handle(),
+                                       None if crop is None else byref(_crop_struct(crop)))
+
+    def set_clip_planes(self, planes):
+        """Clip planes of the next frames (as Renderer.clip_planes)."""
+        arr, n = _planes(planes)
+        self._lib.spsw_server_set_clip_planes(self._handle(), arr, n)
 
     def set_tf(self, tf):
         if tf is None:

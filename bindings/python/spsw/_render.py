@@ -6,7 +6,7 @@ from ctypes import byref
 
 from . import _lib
 from ._args import _background, _mode, _number, _posint, _size
-from ._box import _box_struct
+from ._box import _box_struct, _crop_struct, _planes
 from ._camera import _camera, _factor
 from ._handle import _Handle
 from ._image import Plane, _new_image
@@ -33,7 +33,8 @@ class Renderer(_Handle):
 
     _destroy = core.spsw_renderer_destroy
 
-    def __init__(self, tf=None, shading=True, ert=1.0, threads=1, mode="composite"):
+    def __init__(self, tf=None, shading=True, ert=1.0, threads=1, mode="composite", crop=None,
+                 clip_planes=None):
         ptr = _lib.RendererP()
         core.spsw_renderer_create(byref(ptr), None)
         self._ptr = ptr
@@ -45,6 +46,8 @@ class Renderer(_Handle):
         self.ert = ert
         self.threads = threads
         self.mode = mode
+        self.crop = crop
+        self.clip_planes = clip_planes
         self.last_stats = None
 
     def close(self):
@@ -117,6 +120,35 @@ class Renderer(_Handle):
         code = _mode(m)
         core.spsw_renderer_set_mode(self._handle(), code)
         self._mode, self._mode_code = m.lower(), code
+
+    @property
+    def crop(self):
+        """The crop box ((x0, y0, z0), (x1, y1, z1)), half-open voxel indices,
+        or None (spsw_renderer_set_crop: what a partition box with those
+        bounds renders; render(parts=N) splits the crop)."""
+        return self._crop
+
+    @crop.setter
+    def crop(self, crop):
+        if crop is None:
+            core.spsw_renderer_set_crop(self._handle(), None)
+            self._crop = None
+            return
+        b = _crop_struct(crop)
+        core.spsw_renderer_set_crop(self._handle(), byref(b))
+        self._crop = (tuple(b.lo), tuple(b.hi))
+
+    @property
+    def clip_planes(self):
+        """Up to 6 planes (a, b, c, d) in world coordinates; samples with
+        a*x + b*y + c*z + d >= 0 are kept (spsw_renderer_set_clip_planes)."""
+        return self._clip
+
+    @clip_planes.setter
+    def clip_planes(self, planes):
+        arr, n = _planes(planes)
+        core.spsw_renderer_set_clip_planes(self._handle(), arr, n)
+        self._clip = [tuple(arr[i]) for i in range(n)]
 
     @property
     def errmsg(self):
@@ -248,7 +280,7 @@ class Renderer(_Handle):
 
 def render(volume, camera=None, tf=None, size=(512, 512), parts=1, method="shearwarp",
            warp="cpu", ert=1.0, threads=0, background=(0.0, 0.0, 0.0, 1.0), step=0.5,
-           shading=True, mode="composite"):
+           shading=True, mode="composite", crop=None, clip_planes=None):
     """Render a volume to an (h, w, 4) uint8 :class:`Image`.
 
     The keywords mean what the CLI's options mean: ``camera`` defaults to
@@ -257,8 +289,11 @@ def render(volume, camera=None, tf=None, size=(512, 512), parts=1, method="shear
     in voxels); ``warp`` "cpu" or "gl" (OSMesa, needs libspsw-gl); ``ert``
     the early-ray-termination threshold (1.0 = off); ``background`` RGBA in
     [0, 1]; ``shading`` False = --no-shading; ``mode`` "composite", "mip",
-    "minip" or "average" (--mode).
+    "minip" or "average" (--mode); ``crop`` a box ((x0, y0, z0), (x1, y1,
+    z1)) of voxel indices (--crop) and ``clip_planes`` up to 6 (a, b, c, d)
+    world planes (--clip).
     """
-    with Renderer(tf, shading=shading, ert=ert, threads=threads, mode=mode) as r:
+    with Renderer(tf, shading=shading, ert=ert, threads=threads, mode=mode, crop=crop,
+                  clip_planes=clip_planes) as r:
         return r.render(volume, camera, size=size, parts=parts, method=method, warp=warp,
                         step=step, background=background)
