@@ -724,6 +724,27 @@ SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int sr
 SPSW_API int spsw_plane_merge_mode(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front,
                                    spsw_mode_t mode);
 
+/**
+ * Sparse images (active-pixel encoding, for sending partial images): per
+ * row, u32 nruns, then per run u32 start, u32 count and count x 4 f32
+ * pixels, all little endian; a pixel is active when any of its floats is
+ * not +0.0, so decoding gives the same bits (lossless).  Fully transparent
+ * regions cost 4 bytes a row.  spsw_plane_sparse_bound: the most bytes a
+ * w x h plane can take (0 on overflow).  spsw_plane_encode_sparse writes
+ * *len bytes into buf (SPSW_ERANGE when cap is too small).
+ * spsw_plane_merge_sparse merges an encoded image of rect `rect` into dst
+ * straight from the encoding, as spsw_plane_merge_mode would merge the
+ * decoded plane; it checks the whole encoding first (runs inside the row,
+ * in order, not overlapping, at most ceil(w/2) a row, the length exact)
+ * and returns SPSW_EFORMAT without touching dst when anything is wrong.
+ * spsw_plane_sparse_check runs that check alone (*active_px may be NULL).
+ */
+SPSW_API size_t spsw_plane_sparse_bound(int w, int h);
+SPSW_API int spsw_plane_encode_sparse(const spsw_plane_t *p, uint8_t *buf, size_t cap, size_t *len);
+SPSW_API int spsw_plane_sparse_check(const spsw_rect_t *rect, const uint8_t *buf, size_t len, size_t *active_px);
+SPSW_API int spsw_plane_merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf, size_t len,
+                                     int src_in_front, spsw_mode_t mode);
+
 /** Composite per-box planes (planes[i] for box i) along the kd tree in the
  *  view's BSP order into out (which must contain every plane's rect). */
 SPSW_API int spsw_composite_tree(const spsw_partition_t *p, const spsw_factor_t *f,

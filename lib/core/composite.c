@@ -80,6 +80,30 @@ static void merge_row_project(float *d, const float *s, int n, spsw_mode_t mode)
     }
 }
 
+/* One row of any mode's merge: n pixels of s into d. */
+void spsw__merge_run(float *d, const float *s, int n, int src_in_front, spsw_mode_t mode)
+{
+    if (mode != SPSW_MODE_COMPOSITE) {
+        merge_row_project(d, s, n, mode);
+    } else if (src_in_front) {
+        for (int x = 0; x < n; x++, s += 4, d += 4) {
+            const float t = 1.0f - s[3];
+            d[0] = s[0] + t * d[0];
+            d[1] = s[1] + t * d[1];
+            d[2] = s[2] + t * d[2];
+            d[3] = s[3] + t * d[3];
+        }
+    } else {
+        for (int x = 0; x < n; x++, s += 4, d += 4) {
+            const float t = 1.0f - d[3];
+            d[0] += t * s[0];
+            d[1] += t * s[1];
+            d[2] += t * s[2];
+            d[3] += t * s[3];
+        }
+    }
+}
+
 static int mode_ok(spsw_mode_t m)
 {
     return m == SPSW_MODE_COMPOSITE || m == SPSW_MODE_MIP || m == SPSW_MODE_MINIP || m == SPSW_MODE_AVERAGE;

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the seed corpus of the reader and TF targets (tests/fuzz/corpus/
+"""Writes the seed corpus of the reader, TF and sparse-image targets (tests/fuzz/corpus/
 read_*, tf): small valid files of each format and variant, a few bytes
 each; and the file reproducers of issue 14 (tests/fuzz/repro/).
 Usage: python3 tests/fuzz/mkseeds.py [CORPUS_DIR [REPRO_DIR]]."""
@@ -110,6 +110,26 @@ with open(os.path.join(here, "..", "..", "examples", "insitu", "grayscott.tf")) 
     put("tf", "grayscott", f.read())
 
 # --- reproducers (issue 14): each failed (hang, NaN, huge allocation) before its fix
+# --- sparse images (spsw_plane_merge_sparse): u8 w-1, u8 h-1, u8 mode | 16*front, encoding
+def sparse(w, h, mode, rows, extra=b""):
+    body = b""
+    for runs in rows:
+        body += struct.pack("<I", len(runs))
+        for x0, px in runs:
+            body += struct.pack("<II", x0, len(px))
+            for p in px:
+                body += struct.pack("<4f", *p)
+    return bytes([w - 1, h - 1, mode]) + body + extra
+put("sparse", "empty-4x2", sparse(4, 2, 0, [[], []]))
+put("sparse", "runs-8x3", sparse(8, 3, 0, [[(0, [(0.1, 0.2, 0.3, 0.5)]), (3, [(0.5, 0.5, 0.5, 1.0), (0.2, 0, 0, 0.2)])],
+                                          [], [(7, [(0, 0, 0.1, 0.1)])]]))
+put("sparse", "mip-5x1", sparse(5, 1, 1, [[(1, [(3, 2, 0, 0), (7, 1, 0, 0)])]]))
+put("sparse", "avg-front-3x1", sparse(3, 1, 3 | 16, [[(0, [(9, 3, 0, 0), (1, 1, 0, 0), (2, 2, 0, 0)])]]))
+put("sparse", "bad-past-row", sparse(4, 1, 0, [[(3, [(1, 1, 1, 1), (1, 1, 1, 1)])]]))
+put("sparse", "bad-overlap", sparse(6, 1, 0, [[(0, [(1, 1, 1, 1), (1, 1, 1, 1)]), (1, [(1, 1, 1, 1)])]]))
+put("sparse", "bad-trailing", sparse(2, 1, 0, [[]], b"\x00"))
+put("sparse", "bad-huge-count", bytes([3, 0, 0]) + struct.pack("<III", 1, 0, 0xFFFFFFFF))
+
 out = repro
 # defect 4: TF range of width inf (NaN entries, p[1] of one point read)
 put("tf", "range-overflow", "range -1.7e308 1.7e308\npoint 0 1 1 1 1\n")
@@ -128,3 +148,4 @@ put("read_den", "short-62-bytes-4GiB", bytes(d))
 put("read_nifti", "short-8GiB", nii1((1024, 1024, 2048), 16, 32, b""))
 put("read_nrrd", "data-file-dev-zero", nrrd([("type", "float"), ("dimension", "3"), ("sizes", "1024 1024 1024"),
     ("encoding", "raw"), ("data file", "/dev/zero")], b""))
+

@@ -1,0 +1,172 @@
+/* Sparse (active-pixel) encoding of partial images, merged straight from
+ * the encoding.
+ *
+ * Layout, little endian: per row of the plane, u32 nruns, then per run
+ * u32 start (pixel offset in the row), u32 count, then count x 4 f32
+ * pixels.  A pixel is active when any of its four floats is not +0.0 (so
+ * the encoding is lossless: a decoded plane has the same bits).  Runs are
+ * maximal, so two runs of a row are separated by at least one inactive
+ * pixel and a row has at most ceil(w / 2) of them.  The decoder checks the
+ * whole buffer (every count against the row, the order of the runs, the
+ * length) before it writes a pixel, so a hostile encoding changes nothing.
+ */
+#include <string.h>
+
+#include "internal.h"
+
+static inline void put_u32(uint8_t *p, uint32_t v)
+{
+    p[0] = (uint8_t)v;
+    p[1] = (uint8_t)(v >> 8);
+    p[2] = (uint8_t)(v >> 16);
+    p[3] = (uint8_t)(v >> 24);
+}
+
+static inline uint32_t get_u32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+static void put_floats(uint8_t *p, const float *f, size_t n)
+{
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    memcpy(p, f, n * sizeof(float));
+#else
+    for (size_t i = 0; i < n; i++) {
+        uint32_t u;
+        memcpy(&u, &f[i], 4);
+        put_u32(p + 4 * i, u);
+    }
+#endif
+}
+
+static inline void get_px(const uint8_t *p, float o[4])
+{
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    memcpy(o, p, 4 * sizeof(float));
+#else
+    for (int i = 0; i < 4; i++) {
+        uint32_t u = get_u32(p + 4 * i);
+        memcpy(&o[i], &u, 4);
+    }
+#endif
+}
+
+static inline int active(const float *px)
+{
+    uint32_t u[4];
+    memcpy(u, px, sizeof u);
+    return (u[0] | u[1] | u[2] | u[3]) != 0;
+}
+
+SPSW_API size_t spsw_plane_sparse_bound(int w, int h)
+{
+    if (w < 0 || h < 0) return 0;
+    /* per row: the run count, ceil(w/2) run headers, w pixels */
+    const uint64_t row = 4 + 8 * (((uint64_t)w + 1) / 2) + 16 * (uint64_t)w;
+    const uint64_t n = row * (uint64_t)h;
+    if (h && n / (uint64_t)h != row) return 0;
+    if (n > SIZE_MAX) return 0;
+    return (size_t)n;
+}
+
+SPSW_API int spsw_plane_encode_sparse(const spsw_plane_t *p, uint8_t *buf, size_t cap, size_t *len)
+{
+    if (!p || !len || (cap && !buf) || p->w < 0 || p->h < 0) return SPSW_EINVAL;
+    if (p->w > 0 && p->h > 0 && (!p->rgba || p->stride < 4 * (size_t)p->w)) return SPSW_EINVAL;
+    size_t n = 0;
+    for (int y = 0; y < p->h; y++) {
+        const float *row = p->rgba + (size_t)y * p->stride;
+        const size_t at = n;
+        if (cap - n < 4 || n > cap) return SPSW_ERANGE;
+        n += 4;
+        uint32_t runs = 0;
+        int x = 0;
+        while (x < p->w) {
+            while (x < p->w && !active(row + 4 * (size_t)x)) x++;
+            if (x == p->w) break;
+            const int x0 = x;
+            while (x < p->w && active(row + 4 * (size_t)x)) x++;
+            const size_t cnt = (size_t)(x - x0), bytes = 8 + 16 * cnt;
+            if (cap - n < bytes) return SPSW_ERANGE;
+            put_u32(buf + n, (uint32_t)x0);
+            put_u32(buf + n + 4, (uint32_t)cnt);
+            put_floats(buf + n + 8, row + 4 * (size_t)x0, 4 * cnt);
+            n += bytes;
+            runs++;
+        }
+        put_u32(buf + at, runs);
+    }
+    *len = n;
+    return SPSW_OK;
+}
+
+/* Walk the encoding's headers: SPSW_OK when it is well formed for a w x h
+ * rect and exactly len bytes long; *active gets its pixel count. */
+static int sparse_check(const uint8_t *buf, size_t len, int w, int h, size_t *nactive)
+{
+    size_t n = 0, act = 0;
+    const uint32_t max_runs = (uint32_t)(((uint64_t)w + 1) / 2);
+    for (int y = 0; y < h; y++) {
+        if (len - n < 4 || n > len) return SPSW_EFORMAT;
+        const uint32_t runs = get_u32(buf + n);
+        n += 4;
+        if (runs > max_runs) return SPSW_EFORMAT;
+        uint64_t end = 0; /* first pixel after the previous run */
+        for (uint32_t r = 0; r < runs; r++) {
+            if (len - n < 8) return SPSW_EFORMAT;
+            const uint32_t x0 = get_u32(buf + n), cnt = get_u32(buf + n + 4);
+            n += 8;
+            if (cnt == 0 || x0 < end || (uint64_t)x0 + cnt > (uint64_t)w) return SPSW_EFORMAT;
+            if ((len - n) / 16 < cnt) return SPSW_EFORMAT;
+            n += 16 * (size_t)cnt;
+            act += cnt;
+            end = (uint64_t)x0 + cnt;
+        }
+    }
+    if (n != len) return SPSW_EFORMAT;
+    if (nactive) *nactive = act;
+    return SPSW_OK;
+}
+
+SPSW_API int spsw_plane_sparse_check(const spsw_rect_t *rect, const uint8_t *buf, size_t len, size_t *active_px)
+{
+    if (!rect || (len && !buf) || rect->w < 0 || rect->h < 0) return SPSW_EINVAL;
+    return sparse_check(buf, len, rect->w, rect->h, active_px);
+}
+
+SPSW_API int spsw_plane_merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf, size_t len,
+                                     int src_in_front, spsw_mode_t mode)
+{
+    if (!dst || !rect || (len && !buf) || rect->w < 0 || rect->h < 0) return SPSW_EINVAL;
+    if ((int)mode < 0 || (int)mode >= SPSW_MODE_COUNT) return SPSW_EINVAL;
+    if (!spsw__rect_valid(dst->x, dst->y, dst->w, dst->h) || !spsw__rect_valid(rect->x, rect->y, rect->w, rect->h))
+        return SPSW_EINVAL;
+    if (dst->w > 0 && dst->h > 0 && (!dst->rgba || dst->stride < 4 * (size_t)dst->w)) return SPSW_EINVAL;
+    int rc = sparse_check(buf, len, rect->w, rect->h, NULL);
+    if (rc < 0) return rc;
+    if (rect->w == 0 || rect->h == 0) return SPSW_OK;
+    if (!spsw__rect_contains(dst->x, dst->y, dst->w, dst->h, rect->x, rect->y, rect->w, rect->h))
+        return SPSW_ERANGE;
+    size_t n = 0;
+    for (int y = 0; y < rect->h; y++) {
+        const uint32_t runs = get_u32(buf + n);
+        n += 4;
+        float *drow = dst->rgba + (size_t)((int64_t)y + rect->y - dst->y) * dst->stride +
+                      4 * (size_t)((int64_t)rect->x - dst->x);
+        for (uint32_t r = 0; r < runs; r++) {
+            const uint32_t x0 = get_u32(buf + n), cnt = get_u32(buf + n + 4);
+            n += 8;
+            /* through a small aligned buffer: the encoding has no alignment */
+            for (uint32_t i = 0; i < cnt;) {
+                float s[4 * 64];
+                const uint32_t k = cnt - i < 64 ? cnt - i : 64;
+                for (uint32_t q = 0; q < k; q++) get_px(buf + n + 16 * (size_t)q, s + 4 * q);
+                spsw__merge_run(drow + 4 * ((size_t)x0 + i), s, (int)k, src_in_front, mode);
+                n += 16 * (size_t)k;
+                i += k;
+            }
+        }
+    }
+    return SPSW_OK;
+}
