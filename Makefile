@@ -116,7 +116,7 @@ cli-check: $(BUILD)/bin/spsw-render $(BUILD)/bin/spsw-tf-strips $(CORE_SO) $(BUI
 # define (insitu.mk uses net.mk's libraries, bench.mk and python.mk the
 # test hooks of all of them; fuzz.mk the core and net sources).  A new
 # mk/*.mk not listed here is read last.
-MK_ORDER := gl net insitu python bench fuzz
+MK_ORDER := gl net insitu mpi python bench fuzz
 -include $(MK_ORDER:%=mk/%.mk)
 -include $(sort $(filter-out $(MK_ORDER:%=mk/%.mk),$(wildcard mk/*.mk)))
 
