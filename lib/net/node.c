@@ -53,7 +53,7 @@ SPSW_API void spsw_node_destroy(spsw_node_t *n)
     if (n->out) zmq_close(n->out);
     if (n->zap) zmq_close(n->zap);
     if (n->own_ctx && n->ctx) zmq_ctx_term(n->ctx);
-    for (int i = 0; i < SPSW__MAX_MERGES; i++) spsw__nd_plane_release(n, &n->pend[i].img);
+    for (int i = 0; i < SPSW__MAX_MERGES; i++) n_free(n, n->pend[i].enc);
     spsw__nd_plane_release(n, &n->acc);
     spsw_renderer_destroy(n->r);
     spsw_tf_destroy(n->tf);

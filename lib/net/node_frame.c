@@ -45,34 +45,29 @@ void spsw__nd_frame_fail(spsw_node_t *n, int code, const char *fmt, ...)
     spsw__nd_plane_release(n, &n->acc);
 }
 
-/* acc = merge of acc and in (in in front or behind), over the union rect. */
-static int merge_into(spsw_node_t *n, spsw_plane_t *in, int in_front)
+/* acc = merge of acc and the sparse image p (in front or behind), straight
+ * from its encoding.  acc grows to the union rect only when p reaches past
+ * it (acc's pixels copied once); otherwise the merge is in place. */
+static int merge_into(spsw_node_t *n, const pend_t *p, int in_front)
 {
     spsw_plane_t *acc = &n->acc;
-    if (in->w <= 0 || in->h <= 0) return 0;
-    if (acc->w <= 0 || acc->h <= 0) {
-        spsw__nd_plane_release(n, acc);
-        *acc = *in;
-        memset(in, 0, sizeof *in);
-        return 0;
-    }
-    spsw_rect_t ra = {acc->x, acc->y, acc->w, acc->h}, rb = {in->x, in->y, in->w, in->h}, u;
-    spsw_rect_union(&ra, &rb, &u);
-    spsw_plane_t out;
-    int rc = spsw__nd_plane_new(n, &out, &u);
-    if (rc) return rc;
-    /* into the cleared union: the back image (an exact copy), then the front
-     * one; a projection mode merges (value, samples) by max / min / sum */
     const spsw_mode_t mode = n->h_mode;
-    rc = spsw_plane_merge_mode(&out, in_front ? acc : in, 0, mode);
-    if (!rc) rc = spsw_plane_merge_mode(&out, in_front ? in : acc, 1, mode);
-    if (rc) {
-        spsw__nd_plane_release(n, &out);
-        return rc;
+    if (p->rect.w <= 0 || p->rect.h <= 0) return 0;
+    spsw_rect_t ra = {acc->x, acc->y, acc->w, acc->h}, u;
+    spsw_rect_union(&ra, &p->rect, &u);
+    if (acc->w <= 0 || acc->h <= 0 || u.x != acc->x || u.y != acc->y || u.w != acc->w || u.h != acc->h) {
+        spsw_plane_t out;
+        int rc = spsw__nd_plane_new(n, &out, &u);
+        if (!rc && acc->w > 0 && acc->h > 0) rc = spsw_plane_merge_mode(&out, acc, 0, mode); /* an exact copy */
+        if (rc) {
+            spsw__nd_plane_release(n, &out);
+            return rc;
+        }
+        spsw__nd_plane_release(n, acc);
+        *acc = out;
     }
-    spsw__nd_plane_release(n, acc);
-    *acc = out;
-    return 0;
+    /* a projection mode merges (value, samples) by max / min / sum */
+    return spsw_plane_merge_sparse(acc, &p->rect, p->enc, p->len, in_front, mode);
 }
 
 /* Merge pending images in schedule order; pass the result on when complete. */
@@ -82,22 +77,18 @@ static void progress(spsw_node_t *n)
     while (n->step < n->as.nmerge) {
         pend_t *p = &n->pend[n->step];
         if (!p->valid || p->frame != n->frame) return;
-        spsw_plane_t *in = &p->img;
         p->valid = 0;
-        const spsw_rect_t ir = {in->x, in->y, in->w, in->h};
-        if (!spsw__rect_in_plane(&ir, n->f.width, n->f.height)) {
+        if (!spsw__rect_in_plane(&p->rect, n->f.width, n->f.height)) {
             spsw__log(&n->net, SPSW_LOG_WARN, "dropped image of node %d for frame %u: outside the base plane",
                       n->as.merge[n->step].from, (unsigned)p->frame);
             n->net.stats.dropped++;
             n->net.stats.dropped_malformed++;
-            spsw__nd_plane_release(n, in);
             return;
         }
         int kd = n->as.merge[n->step].kdnode;
         /* Our accumulated image is always the child[0] subtree of kd. */
         int in_front = n->front[kd] == 1;
-        int rc = merge_into(n, in, in_front);
-        spsw__nd_plane_release(n, in);
+        int rc = merge_into(n, p, in_front);
         if (rc) {
             spsw__nd_frame_fail(n, rc, "merging the image of node %d failed: %s", n->as.merge[n->step].from,
                        spsw_strerror(rc));
@@ -154,10 +145,7 @@ int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     n->held = 0;
     n->step = 0;
     for (uint32_t i = 0; i < n->as.nmerge; i++)
-        if (n->pend[i].valid && n->pend[i].frame != n->frame) {
-            spsw__nd_plane_release(n, &n->pend[i].img);
-            n->pend[i].valid = 0;
-        }
+        if (n->pend[i].valid && n->pend[i].frame != n->frame) n->pend[i].valid = 0;
     memcpy(n->front, m.front, (size_t)m.kdnodes);
     n->h_cam = m.cam;
     n->h_ert = m.ert;
@@ -253,11 +241,17 @@ int spsw__nd_on_peer_image(spsw_node_t *n, const spsw__rx_t *rx, const char *fro
         return 0;
     }
     pend_t *p = &n->pend[k];
-    spsw__nd_plane_release(n, &p->img);
     p->valid = 0;
-    int rc = spsw__nd_plane_new(n, &p->img, &m.rect);
-    if (rc) return spsw__nd_fail(n, rc, "out of memory for a peer image");
-    if (p->img.w > 0) spsw__floats_from_le(p->img.rgba, m.pixels_le, (size_t)m.rect.w * m.rect.h * 4);
+    if (m.enc_len > p->cap) { /* the buffer is kept across frames */
+        uint8_t *b = n_alloc(n, m.enc_len);
+        if (!b) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a peer image");
+        n_free(n, p->enc);
+        p->enc = b;
+        p->cap = m.enc_len;
+    }
+    if (m.enc_len) memcpy(p->enc, m.enc, m.enc_len);
+    p->len = m.enc_len;
+    p->rect = m.rect;
     p->valid = 1;
     p->frame = h->frame;
     progress(n);

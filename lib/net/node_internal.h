@@ -26,7 +26,9 @@ enum { ST_REGISTERED = 0, ST_ASSIGNED = 1, ST_READY = 2 };
 typedef struct pend {
     int valid;
     uint32_t frame;
-    spsw_plane_t img;
+    spsw_rect_t rect;      /* the image's rect */
+    uint8_t *enc;          /* its sparse encoding (checked), merged straight from here */
+    size_t len, cap;       /* bytes in enc, allocated (kept across frames) */
 } pend_t;
 
 struct spsw_node {

@@ -571,10 +571,9 @@ int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
 int spsw__image_msg_size(const spsw_rect_t *r, size_t *out)
 {
     if (r->w < 0 || r->h < 0) return SPSW_EINVAL;
-    size_t px = (size_t)r->w * (size_t)r->h;
-    if (r->w && px / (size_t)r->w != (size_t)r->h) return SPSW_ERANGE;
-    if (px > (SIZE_MAX - 64) / 16) return SPSW_ERANGE;
-    *out = SPSW__HDR_SIZE + 20 + px * 16 + 8;
+    const size_t bound = spsw_plane_sparse_bound(r->w, r->h);
+    if ((r->w && r->h && bound == 0) || bound > SIZE_MAX - 64) return SPSW_ERANGE;
+    *out = SPSW__HDR_SIZE + 28 + bound;
     return 0;
 }
 
@@ -584,6 +583,9 @@ void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kd
     spsw__enc_image_tok(w, frame, sender, kdnode, 0, p);
 }
 
+/* IMAGE (version 3): kdnode, rect, token, then the pixels sparse-encoded
+ * straight into the buffer (room for the bound, then the unused tail given
+ * back). */
 void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
                          const spsw_plane_t *p)
 {
@@ -594,12 +596,19 @@ void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_
     spsw__put_i32(w, p->y);
     spsw__put_i32(w, pw);
     spsw__put_i32(w, ph);
-    for (int y = 0; y < ph; y++) {
-        uint8_t *d = wbuf_room(w, (size_t)pw * 16);
-        if (!d) break;
-        spsw__floats_to_le(d, p->rgba + (size_t)y * p->stride, (size_t)pw * 4);
-    }
     spsw__put_u64(w, token);
+    const size_t bound = spsw_plane_sparse_bound(pw, ph);
+    if (pw && !bound) {
+        if (!w->err) w->err = SPSW_ERANGE;
+    } else if (bound) {
+        uint8_t *d = wbuf_room(w, bound);
+        if (d) {
+            const spsw_plane_t q = {p->x, p->y, pw, ph, p->stride, p->rgba};
+            size_t used = 0;
+            if (spsw_plane_encode_sparse(&q, d, bound, &used) < 0) w->err = SPSW_ERANGE;
+            else w->len -= bound - used;
+        }
+    }
     spsw__msg_finish(w);
 }
 
@@ -613,6 +622,7 @@ int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
     m->rect.y = spsw__get_i32(&r);
     m->rect.w = spsw__get_i32(&r);
     m->rect.h = spsw__get_i32(&r);
+    m->token = spsw__get_u64(&r);
     if (r.err || m->kdnode < 0 || m->kdnode >= SPSW__MAX_KDNODES) return SPSW__R_FIELDS;
     if (m->rect.w < 0 || m->rect.h < 0 || m->rect.w > lim->max_image_side ||
         m->rect.h > lim->max_image_side || (m->rect.w == 0) != (m->rect.h == 0))
@@ -621,11 +631,14 @@ int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
     if (m->rect.w > 0 &&
         (m->rect.x < 0 || m->rect.y < 0 || !spsw__rect_valid(m->rect.x, m->rect.y, m->rect.w, m->rect.h)))
         return SPSW__R_FIELDS;
-    size_t bytes = (size_t)m->rect.w * (size_t)m->rect.h * 16;
-    if (spsw__remaining(&r) != bytes + 8) return SPSW__R_FIELDS;
-    m->pixels_le = bytes ? spsw__get_bytes(&r, bytes) : NULL;
-    m->token = spsw__get_u64(&r);
-    return r.err ? SPSW__R_FIELDS : SPSW__OK;
+    /* the encoding: no longer than the rect can take, and well formed (every
+     * run inside its row, in order, the length exact) */
+    const size_t len = spsw__remaining(&r);
+    if (len > spsw_plane_sparse_bound(m->rect.w, m->rect.h)) return SPSW__R_FIELDS;
+    m->enc = len ? spsw__get_bytes(&r, len) : NULL;
+    m->enc_len = len;
+    if (r.err || spsw_plane_sparse_check(&m->rect, m->enc, len, NULL) != 0) return SPSW__R_FIELDS;
+    return SPSW__OK;
 }
 
 void spsw__enc_simple(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender)

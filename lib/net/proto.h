@@ -174,8 +174,10 @@ typedef struct spsw__msg_frame {
 typedef struct spsw__msg_image {
     int32_t kdnode;
     spsw_rect_t rect;
-    const uint8_t *pixels_le; /* w*h*4 f32 LE, points into the message */
     uint64_t token;           /* the session of the ASSIGN the sender got */
+    const uint8_t *enc;       /* the sparse encoding of the w x h pixels (spsw_plane_encode_sparse),
+                                 checked, points into the message */
+    size_t enc_len;
 } spsw__msg_image_t;
 
 /* Encoders append a whole message (header included) to w. */
@@ -184,6 +186,7 @@ void spsw__enc_assign(spsw__wbuf_t *w, const spsw__msg_assign_t *m);
 void spsw__enc_tf(spsw__wbuf_t *w, uint32_t serial, const spsw_tf_info_t *tf);
 void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m);
 /* Bytes of an IMAGE message for a plane of this rect. */
+/* The largest IMAGE message of a rect (header + fields + sparse bound). */
 int spsw__image_msg_size(const spsw_rect_t *r, size_t *out);
 void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode,
                      const spsw_plane_t *p);

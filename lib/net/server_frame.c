@@ -58,7 +58,12 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
     s->base.w = r->w;
     s->base.h = r->h;
     s->base.stride = (size_t)r->w * 4;
-    if (nf) spsw__floats_from_le(s->base.rgba, m.pixels_le, nf);
+    /* into the cleared plane straight from the encoding (checked by the decoder) */
+    spsw_plane_clear(&s->base);
+    if (spsw_plane_merge_sparse(&s->base, r, m.enc, m.enc_len, 0, s->mode) != 0) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE with a bad encoding");
+        return 0;
+    }
     return 1;
 }
 /* Step 1: factor the view, each kd node's front child, and send the frame

@@ -159,18 +159,27 @@ static void rt_image(const uint8_t *d, size_t n)
     src.h = m.rect.h;
     src.stride = 4 * (size_t)m.rect.w;
     size_t np = (size_t)m.rect.w * (size_t)m.rect.h * 4;
-    src.rgba = malloc(np ? np * sizeof(float) : 1);
+    src.rgba = calloc(np ? np : 1, sizeof(float));
     FUZZ_CHECK(src.rgba != NULL);
-    if (np) spsw__floats_from_le(src.rgba, m.pixels_le, np);
-    /* round trip */
+    /* the decoder checked the encoding: decoding it into a cleared plane works */
+    FUZZ_CHECK(spsw_plane_merge_sparse(&src, &m.rect, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
+    /* round trip: the re-encoded image decodes to the same pixels (a
+     * non-canonical encoding, e.g. a run of zero pixels, may shrink) */
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
     spsw__enc_image_tok(&w, 3, 1, m.kdnode, m.token, &src);
     size_t n2;
     const uint8_t *p2 = reparse(&w, SPSW__MSG_IMAGE, &n2);
     FUZZ_CHECK(spsw__dec_image(p2, n2, &lim, &m2) == SPSW__OK);
-    FUZZ_CHECK(m2.kdnode == m.kdnode && memcmp(&m2.rect, &m.rect, sizeof m.rect) == 0);
-    same_bytes(d, n, p2, n2);
+    FUZZ_CHECK(m2.kdnode == m.kdnode && memcmp(&m2.rect, &m.rect, sizeof m.rect) == 0 && m2.token == m.token);
+    FUZZ_CHECK(n2 <= n);
+    float *again = calloc(np ? np : 1, sizeof(float));
+    FUZZ_CHECK(again != NULL);
+    spsw_plane_t ag = src;
+    ag.rgba = again;
+    FUZZ_CHECK(spsw_plane_merge_sparse(&ag, &m.rect, m2.enc, m2.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
+    for (size_t i = 0; i < np; i++) FUZZ_CHECK(again[i] == src.rgba[i] || (again[i] != again[i] && src.rgba[i] != src.rgba[i]));
+    free(again);
     spsw__wbuf_free(&w);
     /* into a 64 x 64 plane at (-8, 16): merge succeeds exactly when the
      * rect fits (64-bit arithmetic here), else it is refused */

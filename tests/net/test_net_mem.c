@@ -548,11 +548,12 @@ static void check_final(nworld_t *w)
     int f1 = spsw_partition_front_child(w->p, 0, &w->f) == 1; /* box 1 (child 1) in front? */
     assert_int_equal(f1 ? spsw_composite_over(&w->pl[1], &w->pl[0], &ref) : spsw_composite_over(&w->pl[0], &w->pl[1], &ref), 0);
     assert_memory_equal(&m.rect, &u, sizeof u);
-    for (size_t i = 0; i < (size_t)u.w * u.h * 4; i++) {
-        float got;
-        memcpy(&got, m.pixels_le + 4 * i, 4); /* little-endian host */
-        if (got != ref.rgba[i]) fail_msg("final image differs at float %zu: %g vs %g", i, got, ref.rgba[i]);
-    }
+    spsw_plane_t got;
+    assert_int_equal(spsw_plane_alloc(&got, &u, NULL), 0);
+    assert_int_equal(spsw_plane_merge_sparse(&got, &u, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE), 0);
+    for (size_t i = 0; i < (size_t)u.w * u.h * 4; i++)
+        if (got.rgba[i] != ref.rgba[i]) fail_msg("final image differs at float %zu: %g vs %g", i, got.rgba[i], ref.rgba[i]);
+    spsw_plane_free(&got, NULL);
     spsw_plane_free(&ref, NULL);
 }
 

@@ -429,15 +429,17 @@ static void test_image(void **st)
     spsw__enc_image_tok(&w, 4, 2, 6, 0xfeedull, &p);
     size_t sz;
     assert_int_equal(spsw__image_msg_size(&r, &sz), 0);
-    assert_int_equal(sz, w.len);
+    assert_true(w.len <= sz); /* the bound of the sparse encoding */
+    assert_int_equal(w.len, SPSW__HDR_SIZE + 28 + 2 * (4 + 8 + 16 * 5)); /* each row one run of 5 */
     spsw__msg_image_t m;
     spsw_net_limits_t l = lim();
     assert_int_equal(spsw__dec_image(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m), 0);
     assert_int_equal(m.kdnode, 6);
     assert_true(m.token == 0xfeedull);
     assert_memory_equal(&m.rect, &r, sizeof r);
-    float back[40];
-    spsw__floats_from_le(back, m.pixels_le, 40);
+    float back[40] = {0};
+    spsw_plane_t bp = {3, 4, 5, 2, 20, back};
+    assert_int_equal(spsw_plane_merge_sparse(&bp, &m.rect, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE), 0);
     assert_memory_equal(back, p.rgba, sizeof back);
     check_prefixes(&w, dec_img);
     /* empty image */
@@ -448,7 +450,7 @@ static void test_image(void **st)
     spsw__enc_image(&w, 4, 2, 6, &e);
     assert_int_equal(spsw__dec_image(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m), 0);
     assert_int_equal(m.rect.w, 0);
-    assert_null(m.pixels_le);
+    assert_null(m.enc);
     /* w = 0 with h > 0, negative and huge sizes */
     uint8_t pl[20];
     spsw__wbuf_t q;
@@ -647,10 +649,11 @@ static void test_random_payloads(void **st)
             assert_true(im.rect.w >= 0 && im.rect.h >= 0);
             assert_true(im.rect.w <= l.max_image_side && im.rect.h <= l.max_image_side);
             if (im.rect.w > 0) {
-                assert_true(IN_BUF(im.pixels_le, (size_t)im.rect.w * im.rect.h * 16, p, n));
-                assert_true(im.pixels_le + (size_t)im.rect.w * im.rect.h * 16 + 8 == p + n); /* then the token */
+                assert_true(IN_BUF(im.enc, im.enc_len, p, n));
+                assert_true(im.enc + im.enc_len == p + n); /* the encoding ends the message */
+                assert_true(im.enc_len >= 4 * (size_t)im.rect.h);
             }
-            else assert_null(im.pixels_le); /* an empty image has no pixels */
+            else assert_null(im.enc); /* an empty image has no pixels */
         }
         if (spsw__dec_block(p, n, &o, &tot, &d, &dl) == 0) {
             acc[6]++;
