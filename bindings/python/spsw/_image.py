@@ -51,6 +51,30 @@ class Plane:
     def rect(self):
         return (self.x, self.y, self.w, self.h)
 
+    def to_sparse(self):
+        """The pixels as the core's lossless sparse encoding (bytes;
+        ``spsw_plane_encode_sparse``): what to send to another process,
+        e.g. with mpi4py.  The rect travels separately (``self.rect``)."""
+        s, keep = self._struct()
+        cap = core.spsw_plane_sparse_bound(self.w, self.h)
+        buf = ctypes.create_string_buffer(max(1, cap))
+        n = c_size_t()
+        core.spsw_plane_encode_sparse(byref(s), buf, cap, byref(n))
+        return buf.raw[:n.value]
+
+    def merge_sparse(self, rect, data, in_front=False, mode="composite"):
+        """Merge a sparse-encoded image of ``rect`` (x, y, w, h) into this
+        plane in place, as :func:`composite_over` / the mode's merge would
+        (``spsw_plane_merge_sparse``); the encoding is checked whole first
+        and a bad one raises spsw.Error (SPSW_EFORMAT) without a change."""
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise TypeError("data must be bytes, got %s" % type(data).__name__)
+        data = bytes(data)
+        r = _lib.Rect(*[int(v) for v in rect])
+        s, keep = self._struct(writable=True)
+        core.spsw_plane_merge_sparse(byref(s), byref(r), data, len(data), 1 if in_front else 0,
+                                     _mode(mode))
+
     def _struct(self, writable=False):
         """(PlaneStruct, keepalive array).  Inputs that the C layout cannot
         describe (pixel or channel strides other than packed, negative or

@@ -78,3 +78,25 @@ def test_server_and_nodes_crop_and_clip():
             assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
             srv.close()
             assert nodes.codes() == [0, 0, 0]
+
+
+def test_sparse_planes_from_python():
+    """Plane.to_sparse / merge_sparse: lossless, what composite_over gives,
+    a bad encoding refused without a change (the MPI path from Python)."""
+    rng = np.random.default_rng(3)
+    a = spsw.Plane.empty(2, 3, 17, 9)
+    mask = rng.random((9, 17)) < 0.3
+    alpha = rng.random((9, 17)).astype(np.float32) * mask
+    a.rgba[..., 3] = alpha
+    a.rgba[..., 0] = alpha * 0.5
+    data = a.to_sparse()
+    assert len(data) < a.rgba.nbytes
+    b = spsw.Plane.empty(0, 0, 24, 16)
+    b.merge_sparse(a.rect, data)
+    assert np.array_equal(b.rgba[3:12, 2:19], a.rgba)
+    before = b.rgba.copy()
+    with pytest.raises(spsw.Error, match="SPSW_EFORMAT"):
+        b.merge_sparse(a.rect, data[:-4])
+    assert np.array_equal(b.rgba, before)
+    with pytest.raises(spsw.Error):
+        b.merge_sparse((20, 0, 17, 9), data)       # not inside b
