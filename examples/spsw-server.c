@@ -210,17 +210,14 @@ int main(int argc, char **argv)
         "spsw-server",
         "(--volume PATH | --synthetic NAME[:N]) --nodes N [options] --out PATTERN\n--curve-keygen FILE",
         "Renders frames with N spsw-node processes (spatially partitioned shear-warp over ZeroMQ).\n"
-        "--method must be shearwarp; --parts is the default of --nodes; --threads goes to spawned nodes.",
+        "--method raycast has the nodes ray-cast their boxes (the paper's comparison);\n"
+        "--parts is the default of --nodes; --threads goes to spawned nodes.",
         "Exit status: 0 all frames written, 2 bad arguments or input, 1 failure (a node lost ...).",
         groups, (int)(sizeof groups / sizeof groups[0])};
     int pr = spsw_cli_parse(&prog, argc, argv);
     if (pr) return pr == SPSW_CLI_DONE ? 0 : pr;
     if (sa.keygen) return curve_keygen(sa.keygen);
     if (spsw_cli_validate(&c) < 0) return SPSW_CLI_EXIT_USAGE;
-    if (c.method != SPSW_SHEARWARP) {
-        spsw_cli_error("spsw-server renders by shear-warp only (--method shearwarp)");
-        return SPSW_CLI_EXIT_USAGE;
-    }
     if (so.nodes == 0) so.nodes = c.parts > 0 ? c.parts : 1;
     if (!c.out) {
         spsw_cli_error("--out PATTERN is required");
@@ -309,6 +306,7 @@ int main(int argc, char **argv)
     spsw_server_set_shading(srv, &sh);
     spsw_server_set_ert(srv, c.ert);
     spsw_server_set_mode(srv, c.mode);
+    spsw_server_set_method(srv, c.method, c.step);
     spsw_server_set_crop(srv, c.has_crop ? &c.crop : NULL);
     spsw_server_set_clip_planes(srv, (const double(*)[4])c.clip, c.nclip);
     spsw_cli_warp_open(&c, &warp);

@@ -181,6 +181,11 @@ SPSW_API int spsw_server_set_mode(spsw_server_t *s, spsw_mode_t mode);
  *  their box ∩ crop; a node outside the crop sends an empty image).  The
  *  partition stays the one of start-up (the nodes hold their blocks). */
 SPSW_API int spsw_server_set_crop(spsw_server_t *s, const spsw_box_t *crop);
+/** Renderer of the following frames: SPSW_SHEARWARP (default) or
+ *  SPSW_RAYCAST (the nodes ray-cast their boxes into screen-space images
+ *  every `step` voxels, in [0.01, 16]; the server converts the final image
+ *  without a warp), the paper's comparison through real processes. */
+SPSW_API int spsw_server_set_method(spsw_server_t *s, spsw_method_t method, float step);
 SPSW_API int spsw_server_set_clip_planes(spsw_server_t *s, const double planes[][4], int n);
 /** Warp function (NULL: spsw_warp_cpu); user is passed to it. */
 SPSW_API int spsw_server_set_warp(spsw_server_t *s, spsw_warp_fn warp, void *user);

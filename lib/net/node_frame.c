@@ -78,7 +78,10 @@ static void progress(spsw_node_t *n)
         pend_t *p = &n->pend[n->step];
         if (!p->valid || p->frame != n->frame) return;
         p->valid = 0;
-        if (!spsw__rect_in_plane(&p->rect, n->f.width, n->f.height)) {
+        /* images live in the base plane, or on the screen when ray casting */
+        const int pw = n->h_method == SPSW_RAYCAST ? n->f.camera.width : n->f.width;
+        const int ph = n->h_method == SPSW_RAYCAST ? n->f.camera.height : n->f.height;
+        if (!spsw__rect_in_plane(&p->rect, pw, ph)) {
             spsw__log(&n->net, SPSW_LOG_WARN, "dropped image of node %d for frame %u: outside the base plane",
                       n->as.merge[n->step].from, (unsigned)p->frame);
             n->net.stats.dropped++;
@@ -150,6 +153,8 @@ int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     n->h_cam = m.cam;
     n->h_ert = m.ert;
     n->h_mode = (spsw_mode_t)m.mode;
+    n->h_method = (spsw_method_t)m.method;
+    n->h_step = m.step;
     n->h_has_crop = m.has_crop;
     n->h_crop = m.crop;
     n->h_nclip = m.nclip;
@@ -191,10 +196,12 @@ int spsw__nd_render_frame(spsw_node_t *n)
     spsw_renderer_set_clip_planes(n->r, (const double(*)[4])n->h_clip, n->h_nclip);
     spsw_renderer_set_shading(n->r, &n->h_shading);
     spsw_rect_t fp;
-    rc = spsw_box_footprint(&n->f, &n->as.owned, &fp);
+    const int ray = n->h_method == SPSW_RAYCAST;
+    rc = ray ? spsw_raycast_footprint(&n->f, &n->as.owned, &fp) : spsw_box_footprint(&n->f, &n->as.owned, &fp);
     if (!rc) rc = spsw__nd_plane_new(n, &n->acc, &fp);
     if (!rc && n->acc.w > 0)
-        rc = spsw_render_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, &n->acc);
+        rc = ray ? spsw_raycast_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, n->h_step, &n->acc)
+                 : spsw_render_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, &n->acc);
     if (rc) {
         spsw__nd_frame_fail(n, rc, "render failed: %s %s", spsw_strerror(rc), spsw_renderer_errmsg(n->r));
         return 0;

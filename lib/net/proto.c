@@ -496,6 +496,8 @@ void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m
     spsw__put_u8(w, m->nclip);
     for (int i = 0; i < m->nclip && i < SPSW_MAX_CLIP_PLANES; i++)
         for (int c = 0; c < 4; c++) spsw__put_f64(w, m->clip[i][c]);
+    spsw__put_u8(w, m->method);
+    spsw__put_f32(w, m->step);
     const spsw_shading_t *s = &m->shading;
     spsw__put_i32(w, s->enabled);
     spsw__put_f32(w, s->ambient);
@@ -540,6 +542,10 @@ int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
         }
         if (m->clip[i][0] == 0 && m->clip[i][1] == 0 && m->clip[i][2] == 0) return SPSW__R_FIELDS;
     }
+    m->method = spsw__get_u8(&r);
+    m->step = spsw__get_f32(&r);
+    if (r.err || m->method > SPSW_RAYCAST) return SPSW__R_FIELDS;
+    if (m->method == SPSW_RAYCAST && !(m->step >= 0.01f && m->step <= 16.0f)) return SPSW__R_FIELDS;
     spsw_shading_t *s = &m->shading;
     s->enabled = spsw__get_i32(&r);
     s->ambient = spsw__get_f32(&r);

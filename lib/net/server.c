@@ -87,6 +87,7 @@ static int server_new(spsw_server_t **out, const spsw_server_opts_t *o, char *er
     s->frame_timeout_ms = o->frame_timeout_ms > 0 ? o->frame_timeout_ms : 5000;
     s->heartbeat_ms = o->heartbeat_ms;
     s->ert = 1.0f;
+    s->step = 0.5f;
     spsw_shading_default(&s->shading);
     s->nodes = spsw__calloc(&s->alloc, (size_t)s->nnodes, sizeof(snode_t));
     if (!s->nodes) {
@@ -309,6 +310,15 @@ SPSW_API int spsw_server_set_mode(spsw_server_t *s, spsw_mode_t mode)
 {
     if (!s || (int)mode < 0 || (int)mode >= SPSW_MODE_COUNT) return SPSW_EINVAL;
     s->mode = mode;
+    return 0;
+}
+
+SPSW_API int spsw_server_set_method(spsw_server_t *s, spsw_method_t method, float step)
+{
+    if (!s || (method != SPSW_SHEARWARP && method != SPSW_RAYCAST) || !(step >= 0.01f && step <= 16.0f))
+        return SPSW_EINVAL;
+    s->method = method;
+    s->step = step;
     return 0;
 }
 

@@ -27,7 +27,9 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
         return 0;
     }
     const spsw_rect_t *r = &m.rect;
-    if (!spsw__rect_in_plane(r, s->factor.width, s->factor.height)) {
+    const int ray = s->method == SPSW_RAYCAST; /* a screen-space image */
+    if (!spsw__rect_in_plane(r, ray ? s->factor.camera.width : s->factor.width,
+                             ray ? s->factor.camera.height : s->factor.height)) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE outside the base plane");
         return 0;
     }
@@ -101,6 +103,8 @@ static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, d
     fm.cam = *cam;
     fm.ert = s->ert;
     fm.mode = (uint8_t)s->mode;
+    fm.method = (uint8_t)s->method;
+    fm.step = s->step;
     fm.has_crop = (uint8_t)s->has_crop;
     fm.crop = s->crop;
     fm.nclip = (uint8_t)s->nclip;
@@ -251,8 +255,12 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
     if (s->mode != SPSW_MODE_COMPOSITE) spsw_plane_project_finish(&s->base, s->mode, s->tf_obj);
     static const float black[4] = {0, 0, 0, 1};
     if (!bg) bg = black;
-    spsw_warp_fn wf = s->warp ? s->warp : cpu_warp;
-    rc = wf(s->warp ? s->warp_user : NULL, &s->factor, &s->base, bg, rgba8, cam->width, cam->height, stride);
+    if (s->method == SPSW_RAYCAST) { /* the screen image: no warp */
+        rc = spsw_plane_to_rgba8(&s->base, bg, rgba8, cam->width, cam->height, stride);
+    } else {
+        spsw_warp_fn wf = s->warp ? s->warp : cpu_warp;
+        rc = wf(s->warp ? s->warp_user : NULL, &s->factor, &s->base, bg, rgba8, cam->width, cam->height, stride);
+    }
     if (rc) return spsw__srv_fail(s, rc, "frame %u: warp failed: %s", (unsigned)fs.fr, spsw_strerror(rc));
     s->have_base = 1;
     if (st) frame_stats(s, &fs, t0, t1, spsw__now_ms(), st);

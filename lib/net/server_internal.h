@@ -57,6 +57,8 @@ struct spsw_server {
     spsw_shading_t shading;
     float ert;
     spsw_mode_t mode;      /* render mode of the frames (spsw_server_set_mode) */
+    spsw_method_t method;  /* shear-warp, or ray casting on the nodes (spsw_server_set_method) */
+    float step;
     int has_crop, nclip;   /* crop box and clip planes of the frames */
     spsw_box_t crop;
     double clip[SPSW_MAX_CLIP_PLANES][4];

@@ -174,6 +174,17 @@ if [ -x "$S" ]; then
   python3 -c 'import sys; r=open(sys.argv[1],"rb").read(); p=open(sys.argv[2],"rb").read(); sys.exit(0 if bytes(b for i,b in enumerate(r) if i%4!=3)==p else 1)' \
     "$T/fr/r1.rgba" "$T/rgb1" && ok || bad "--raw frame 1 is not --out frame 1"
 fi
+# spsw-server --method raycast: the nodes ray-cast, the image is spsw-render's
+if [ -x "$S" ]; then
+  expect 0 "" -- timeout 120 $S --synthetic blobs:32 --size 32x32 --nodes 3 --spawn --quiet --method raycast \
+    --mode mip --out "$T/srv-rc.raw"
+  expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --parts 3 --method raycast --mode mip --out "$T/one-rc.raw"
+  python3 - "$T/srv-rc.raw" "$T/one-rc.raw" <<'PY' && ok || bad "spsw-server --method raycast differs from spsw-render"
+import sys
+a, b = (open(p, "rb").read() for p in sys.argv[1:3])
+sys.exit(0 if len(a) == len(b) and max(abs(x - y) for x, y in zip(a, b)) <= 1 else 1)
+PY
+fi
 # the one GL fallback policy, in spsw-server too: a GL without shaders gives
 # a warning and the CPU warp's image, not a failed frame
 if [ -x "$S" ] && ldd "$S" | grep -q OSMesa; then

@@ -339,6 +339,8 @@ static spsw__msg_frame_t good_frame(uint8_t *front)
     m.has_crop = 1;
     m.crop = (spsw_box_t){{1, 2, 3}, {10, 20, 30}};
     m.nclip = 2;
+    m.method = SPSW_RAYCAST;
+    m.step = 0.25f;
     m.clip[0][0] = 1; m.clip[0][3] = -2.5;
     m.clip[1][2] = -1; m.clip[1][3] = 0.25;
     spsw_shading_default(&m.shading);
@@ -384,6 +386,8 @@ static void test_frame(void **st)
     assert_int_equal(g.has_crop, 1);
     assert_memory_equal(&g.crop, &m.crop, sizeof m.crop);
     assert_int_equal(g.nclip, 2);
+    assert_int_equal(g.method, SPSW_RAYCAST);
+    assert_true(g.step == 0.25f);
     assert_memory_equal(g.clip, m.clip, 2 * sizeof m.clip[0]);
     assert_memory_equal(&g.shading, &m.shading, sizeof m.shading);
     assert_memory_equal(g.front, front, 3);
@@ -406,6 +410,10 @@ static void test_frame(void **st)
     b = m; b.crop.hi[1] = 2;           assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.has_crop = 0; b.crop.hi[1] = 2; assert_int_equal(frame_ok(&b), 0); /* no crop: not checked */
     b = m; b.nclip = 7;                assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.method = 2;               assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.step = 0;                 assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.step = NAN;               assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.method = SPSW_SHEARWARP; b.step = 0; assert_int_equal(frame_ok(&b), 0); /* unused */
     b = m; b.clip[1][1] = NAN;         assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.clip[0][0] = 0;           assert_int_not_equal(frame_ok(&b), 0);
 }

@@ -123,7 +123,7 @@ class Server(_Handle):
                  ert=1.0, warp="cpu", startup_timeout_ms=60000, frame_timeout_ms=5000,
                  heartbeat_ms=1000, log=None, log_level="info", curve=None, domain=None,
                  spacing=None, value_range=(0.0, 255.0), mode="composite", crop=None,
-                 clip_planes=None):
+                 clip_planes=None, method="shearwarp", step=0.5):
         self._ptr = None
         lib = _net()
         if volume is None:
@@ -170,6 +170,7 @@ class Server(_Handle):
         self.set_mode(mode)
         self.set_crop(crop)
         self.set_clip_planes(clip_planes)
+        self.set_method(method, step)
         self.set_tf(tf)
         self.set_shading(shading)
         self.set_ert(ert)
@@ -217,6 +218,17 @@ class Server(_Handle):
         projection, as spsw.render)."""
         self._lib.spsw_server_set_mode(self._handle(), _mode(mode))
         self._mode = mode.lower()
+
+    def set_method(self, method, step=0.5):
+        """"shearwarp" (default) or "raycast": the nodes ray-cast their boxes
+        into screen-space images every ``step`` voxels (spsw_server_set_method)."""
+        codes = {"shearwarp": 0, "raycast": 1}
+        if method not in codes:
+            raise ValueError('method must be "shearwarp" or "raycast", got %r' % (method,))
+        step = _number(step, "step")
+        if not 0.01 <= step <= 16:
+            raise ValueError("step must be in [0.01, 16] voxels, got %r" % step)
+        self._lib.spsw_server_set_method(self._handle(), codes[method], step)
 
     def set_crop(self, crop):
         """Crop box of the next frames (as Renderer.crop; the nodes render

@@ -100,3 +100,32 @@ def test_sparse_planes_from_python():
     assert np.array_equal(b.rgba, before)
     with pytest.raises(spsw.Error):
         b.merge_sparse((20, 0, 17, 9), data)       # not inside b
+
+
+@pytest.mark.parametrize("persp", [False, True])
+def test_server_ray_casts_through_nodes(persp):
+    """spsw-server's nodes ray-cast (the paper's comparison through real
+    processes): the image is spsw.render(method="raycast", parts=3)'s."""
+    vol = _vol()
+    cam = spsw.Camera.orbit(30, 20, fov=35 if persp else None)
+    with spsw.Server(vol, 3, startup_timeout_ms=30000, frame_timeout_ms=20000,
+                     method="raycast", step=0.5) as srv:
+        with Nodes(srv, 3) as nodes:
+            srv.start()
+            for mode in ("composite", "mip"):
+                srv.set_mode(mode)
+                srv.set_tf(None)
+                img = srv.render(cam, size=SIZE)
+                ref = spsw.render(vol, cam, size=SIZE, parts=3, method="raycast", mode=mode)
+                assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1, mode
+                assert np.count_nonzero(img[..., 0] > 30) > 100
+            srv.set_method("shearwarp")
+            srv.set_mode("composite")
+            srv.set_tf(None)
+            img = srv.render(cam, size=SIZE)
+            ref = spsw.render(vol, cam, size=SIZE, parts=3)
+            assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+            with pytest.raises(ValueError):
+                srv.set_method("splat")
+            srv.close()
+            assert nodes.codes() == [0, 0, 0]
