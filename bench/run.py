@@ -491,9 +491,16 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
             if tm:
                 L.append("| ray casting | screen %d² | %s | %s |" % (s, cell(tm), cell(tx)))
         L.append("")
-        L.append("| nodes | SW merges | SW merges + transfers | SW model | RC %d² merges | RC %d² merges + transfers "
-                 "| RC %d² model |" % (big, big, big))
-        L.append("|---:|---:|---:|---:|---:|---:|---:|")
+        L.append("Dense: each merge's image sent as w×h×16 bytes and merged by spsw_composite_over (the path "
+                 "before protocol 3). Sparse: the nodes' path now — the image sparse-encoded "
+                 "(spsw_plane_encode_sparse), sent, merged straight from the encoding (spsw_plane_merge_sparse); "
+                 "its result is checked bit for bit against the dense merge in every frame. Bytes: all merges' "
+                 "images of one frame.")
+        L.append("")
+        L.append("| nodes | SW merges | SW merges + transfers | SW sparse + transfers | SW bytes dense → sparse "
+                 "| SW model | RC %d² merges | RC %d² merges + transfers | RC sparse + transfers "
+                 "| RC bytes dense → sparse | RC %d² model |" % (big, big, big))
+        L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         rtm = ix.get("fig9", "raycast", v, big, 2, "Tm_merge_full_image")
         rtx = ix.get("fig9", "raycast", v, big, 2, "Tx_transfer_full_image")
         for n in plan["nodes"]:
@@ -501,9 +508,20 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
             b = ix.get("fig9", "shearwarp", v, big, n, "composite_tree_with_loopback_transfers")
             c = ix.get("fig9", "raycast", v, big, n, "composite_tree")
             d = ix.get("fig9", "raycast", v, big, n, "composite_tree_with_loopback_transfers")
+            bs = ix.get("fig9", "shearwarp", v, big, n, "composite_tree_sparse_with_loopback_transfers")
+            ds = ix.get("fig9", "raycast", v, big, n, "composite_tree_sparse_with_loopback_transfers")
+            def nbytes(meth):
+                bd = ix.get("fig9", meth, v, big, n, "image_bytes_dense")
+                bsp = ix.get("fig9", meth, v, big, n, "image_bytes_sparse")
+                if not bd or not bsp or not bd["median"]:
+                    return "—"
+                return "%.0f → %.0f KiB (%.0f%%)" % (bd["median"] / 1024, bsp["median"] / 1024,
+                                                      100.0 * bsp["median"] / bd["median"])
             ms = model(swm["median"], swx["median"], tset["median"], n) if (swm and swx and tset) else None
             mr = model(rtm["median"], rtx["median"], tset["median"], n) if (rtm and rtx and tset) else None
-            L.append("| %d | %s | %s | %s | %s | %s | %s |" % (n, cell(a), cell(b), fmt(ms), cell(c), cell(d), fmt(mr)))
+            L.append("| %d | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+                n, cell(a), cell(b), cell(bs), nbytes("shearwarp"), fmt(ms), cell(c), cell(d), cell(ds),
+                nbytes("raycast"), fmt(mr)))
         L.append("")
     # --- volpack
     vp = [r for r in recs if r["experiment"] == "volpack"]

@@ -170,9 +170,65 @@ typedef struct {
     spsw_plane_t res[2 * MAXN];  /* result plane of each node (leaf: its plane) */
     gbuf_t nodebuf[2 * MAXN];
     double merge_ms[2 * MAXN], tx_ms[2 * MAXN], merge_cpu[2 * MAXN];
+    /* the nodes' path since protocol 3: encode sparse, send, merge from the encoding */
+    double sp_ms[2 * MAXN], sp_tx_ms[2 * MAXN];
+    double bytes_dense, bytes_sparse;     /* per frame, every merge's image */
+    uint8_t *enc;                         /* the encoding buffer */
+    size_t enc_cap;
+    spsw_plane_t spres[2 * MAXN];         /* the sparse path's result planes (checked against res) */
+    gbuf_t spbuf[2 * MAXN];
     double render_ms[MAXN], render_cpu[MAXN];
     link_t *link;
 } tree_t;
+
+/* The same merge as the nodes do it now: child[1]'s image sparse-encoded
+ * (timed), sent (timed, when the link is up), merged from the encoding into
+ * a copy of child[0]'s image over the union.  Its result must be the dense
+ * merge's, bit for bit (else the bench fails). */
+static int tree_merge_sparse(tree_t *t, int node, int fc)
+{
+    const spsw_kdnode_t *nd = &t->nodes[node];
+    const spsw_plane_t *own = nd->child[0] >= 0 && t->nodes[nd->child[0]].axis < 0 ? &t->res[nd->child[0]]
+                                                                                   : &t->spres[nd->child[0]];
+    const spsw_plane_t *in = t->nodes[nd->child[1]].axis < 0 ? &t->res[nd->child[1]] : &t->spres[nd->child[1]];
+    const size_t cap = spsw_plane_sparse_bound(in->w, in->h);
+    if (cap > t->enc_cap) {
+        uint8_t *b = realloc(t->enc, cap);
+        if (!b) return SPSW_ENOMEM;
+        memset(b, 0, cap); /* touch the pages outside the timings */
+        t->enc = b;
+        t->enc_cap = cap;
+    }
+    spsw_rect_t u = {t->res[node].x, t->res[node].y, t->res[node].w, t->res[node].h};
+    int rc = gbuf_plane(&t->spbuf[node], &u, &t->spres[node]);
+    if (rc < 0) return rc;
+    double t0 = bench_now_ms();
+    size_t len = 0;
+    rc = spsw_plane_encode_sparse(in, t->enc, cap, &len);
+    if (rc < 0) return rc;
+    double t1 = bench_now_ms();
+    t->sp_tx_ms[node] = 0;
+    if (t->link && t->link->ok) {
+        double tx = link_send(t->link, t->enc, len);
+        t->sp_tx_ms[node] = tx < 0 ? NAN : tx;
+    }
+    double t2 = bench_now_ms();
+    spsw_plane_clear(&t->spres[node]);
+    rc = spsw_plane_merge(&t->spres[node], own, 0);
+    const spsw_rect_t ir = {in->x, in->y, in->w, in->h};
+    if (rc == 0) rc = spsw_plane_merge_sparse(&t->spres[node], &ir, t->enc, len, fc == 1, SPSW_MODE_COMPOSITE);
+    t->sp_ms[node] = (t1 - t0) + (bench_now_ms() - t2);
+    t->bytes_sparse += (double)len;
+    t->bytes_dense += 16.0 * in->w * in->h;
+    if (rc < 0) return rc;
+    const spsw_plane_t *d = &t->res[node], *s = &t->spres[node];
+    for (int y = 0; y < d->h; y++)
+        if (memcmp(d->rgba + (size_t)y * d->stride, s->rgba + (size_t)y * s->stride, 16 * (size_t)d->w)) {
+            fprintf(stderr, "spsw-bench: the sparse merge differs from the dense one (kd node %d)\n", node);
+            return SPSW_EFORMAT;
+        }
+    return 0;
+}
 
 /* Merge the subtree of `node` (timing every merge); result in t->res[node]. */
 static int tree_merge(tree_t *t, int node)
@@ -205,7 +261,8 @@ static int tree_merge(tree_t *t, int node)
     rc = spsw_composite_over(a, b, &t->res[node]);
     t->merge_ms[node] = bench_now_ms() - t0;
     t->merge_cpu[node] = bench_cpu_ms() - c0;
-    return rc;
+    if (rc < 0) return rc;
+    return tree_merge_sparse(t, node, fc);
 }
 
 /* Critical path below `node`: leaves start at their render time (or 0 when
@@ -229,6 +286,16 @@ static double tree_crit(const tree_t *t, int node, int leaves0, int with_tx, int
     }
     *chain = c1 + step;
     return f1 + step;
+}
+
+/* The compositing critical path of the sparse path (leaves at 0): encode +
+ * merge, plus the transfer when with_tx. */
+static double tree_crit_sparse(const tree_t *t, int node, int with_tx)
+{
+    const spsw_kdnode_t *nd = &t->nodes[node];
+    if (nd->axis < 0) return 0;
+    double f0 = tree_crit_sparse(t, nd->child[0], with_tx), f1 = tree_crit_sparse(t, nd->child[1], with_tx);
+    return (f0 > f1 ? f0 : f1) + t->sp_ms[node] + (with_tx ? t->sp_tx_ms[node] : 0);
 }
 
 /* ---------------------------------------------------------------- options */
@@ -298,12 +365,14 @@ static int parse(int argc, char **argv, opts_t *o)
 typedef struct {
     double *crit, *crit_tx, *rmax, *rsum, *chain, *warp, *comp, *comp_tx;
     double *crit_cpu, *rmax_cpu, *rsum_cpu, *warp_cpu, *comp_cpu;
+    double *comp_sp, *comp_sp_tx, *bytes_dense, *bytes_sparse; /* the sparse path */
 } series_t;
 
 static int series_alloc(series_t *s, int n)
 {
     double **f[] = {&s->crit, &s->crit_tx, &s->rmax, &s->rsum, &s->chain, &s->warp, &s->comp, &s->comp_tx,
-                    &s->crit_cpu, &s->rmax_cpu, &s->rsum_cpu, &s->warp_cpu, &s->comp_cpu};
+                    &s->crit_cpu, &s->rmax_cpu, &s->rsum_cpu, &s->warp_cpu, &s->comp_cpu,
+                    &s->comp_sp, &s->comp_sp_tx, &s->bytes_dense, &s->bytes_sparse};
     for (size_t i = 0; i < sizeof f / sizeof f[0]; i++) {
         *f[i] = calloc((size_t)n, sizeof(double));
         if (!*f[i]) return -1;
@@ -316,6 +385,7 @@ static void series_free(series_t *s)
     free(s->crit); free(s->crit_tx); free(s->rmax); free(s->rsum);
     free(s->chain); free(s->warp); free(s->comp); free(s->comp_tx);
     free(s->crit_cpu); free(s->rmax_cpu); free(s->rsum_cpu); free(s->warp_cpu); free(s->comp_cpu);
+    free(s->comp_sp); free(s->comp_sp_tx); free(s->bytes_dense); free(s->bytes_sparse);
 }
 
 typedef struct {
@@ -343,6 +413,7 @@ static int frame_nodes(tree_t *t, spsw_renderer_t *r, const spsw_volume_t *vol, 
                        int ray, double step, int n)
 {
     t->f = f;
+    t->bytes_dense = t->bytes_sparse = 0;
     for (int i = 0; i < n; i++) {
         spsw_box_t b;
         spsw_rect_t fp;
@@ -374,6 +445,10 @@ static void frame_stats(const tree_t *t, int n, series_t *s, int k)
     s->comp_tx[k] = t->link && t->link->ok ? tree_crit(t, 0, 1, 1, 0, &dummy) : NAN;
     s->crit_cpu[k] = tree_crit(t, 0, 0, 0, 1, &dummy);
     s->comp_cpu[k] = tree_crit(t, 0, 1, 0, 1, &dummy);
+    s->comp_sp[k] = tree_crit_sparse(t, 0, 0);
+    s->comp_sp_tx[k] = t->link && t->link->ok ? tree_crit_sparse(t, 0, 1) : NAN;
+    s->bytes_dense[k] = t->bytes_dense;
+    s->bytes_sparse[k] = t->bytes_sparse;
     double mx = 0, sum = 0, mxc = 0, sumc = 0;
     for (int i = 0; i < n; i++) {
         if (t->render_ms[i] > mx) mx = t->render_ms[i];
@@ -420,6 +495,16 @@ static void emit_series(const ctx_t *c, int image, int n, series_t *s, int frame
     if (have_tx) {
         memcpy(tmp, s->comp_tx, (size_t)frames * sizeof *tmp);
         emit(c, "fig9", image, n, "composite_tree_with_loopback_transfers", "ms", tmp, frames, extra);
+        memcpy(tmp, s->comp_sp_tx, (size_t)frames * sizeof *tmp);
+        emit(c, "fig9", image, n, "composite_tree_sparse_with_loopback_transfers", "ms", tmp, frames, extra);
+    }
+    memcpy(tmp, s->comp_sp, (size_t)frames * sizeof *tmp);
+    emit(c, "fig9", image, n, "composite_tree_sparse", "ms", tmp, frames, extra);
+    if (n > 1) {
+        memcpy(tmp, s->bytes_dense, (size_t)frames * sizeof *tmp);
+        emit(c, "fig9", image, n, "image_bytes_dense", "bytes", tmp, frames, extra);
+        memcpy(tmp, s->bytes_sparse, (size_t)frames * sizeof *tmp);
+        emit(c, "fig9", image, n, "image_bytes_sparse", "bytes", tmp, frames, extra);
     }
     free(tmp);
 }
@@ -649,6 +734,8 @@ out:
     if (t) {
         for (int i = 0; i < MAXN; i++) free(t->leafbuf[i].buf);
         for (int i = 0; i < 2 * MAXN; i++) free(t->nodebuf[i].buf);
+        for (int i = 0; i < 2 * MAXN; i++) free(t->spbuf[i].buf);
+        free(t->enc);
         free(t);
     }
     free(px);
