@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "cli_common.h"
+#include "cli_net.h"
 #include "spsw_net.h"
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -27,7 +28,8 @@ static int online_cpus(void)
     return n < 1 ? 1 : (n > 256 ? 256 : (int)n);
 }
 
-enum { N_CONNECT = 1, N_LISTEN, N_THREADS, N_SERVER_TIMEOUT, N_CURVE_KEY, N_CURVE_SECRET, N_QUIET, N_VERBOSE };
+enum { N_CONNECT = 1, N_LISTEN, N_THREADS, N_SERVER_TIMEOUT, N_CURVE_KEY, N_CURVE_SECRET, N_CURVE_FD, N_INSECURE,
+       N_QUIET, N_VERBOSE };
 
 static const spsw_cli_opt_t node_opts[] = {
     SPSW_CLI_HEADING("Node:"),
@@ -38,14 +40,27 @@ static const spsw_cli_opt_t node_opts[] = {
      "the server counts as gone after SEC seconds of silence (default 10;\n0 = never)"},
     {"curve-server-key", "K", N_CURVE_KEY, "the server key pair's public key (Z85), enables CURVE"},
     {"curve-secret-file", "F", N_CURVE_SECRET, "file with the server key pair's secret key (Z85)"},
+    {"curve-fd", "N", N_CURVE_FD,
+     "read the key pair (two Z85 lines) from the inherited file descriptor N\n"
+     "and close it (how spsw-server --spawn hands its nodes their keys)"},
+    {"insecure", NULL, N_INSECURE,
+     "allow --connect/--listen beyond loopback without CURVE (no\n"
+     "authentication: anyone who reaches the ports can read the images)"},
     {"quiet", NULL, N_QUIET, "warnings and errors only"},
     {"verbose", NULL, N_VERBOSE, "debug messages"},
     SPSW_CLI_END};
 
+typedef struct nargs {
+    spsw_node_opts_t *o;
+    int insecure, curve_fd;
+    int key_file; /* --curve-server-key or --curve-secret-file given */
+} nargs_t;
+
 static int handle_node_opt(void *user, int id, const char *v)
 {
     static char secret[41];
-    spsw_node_opts_t *o = user;
+    nargs_t *a = user;
+    spsw_node_opts_t *o = a->o;
     double s;
     switch (id) {
     case N_CONNECT: o->connect = v; return 0;
@@ -58,8 +73,11 @@ static int handle_node_opt(void *user, int id, const char *v)
         if (spsw_cli_parse_double(v, &s) || s < 0 || s > 1e6) return -1;
         o->server_timeout_ms = s > 0 ? (int)(s * 1000) : -1;
         return 0;
-    case N_CURVE_KEY: o->curve.server_public = v; return 0;
+    case N_CURVE_KEY: o->curve.server_public = v; a->key_file = 1; return 0;
+    case N_CURVE_FD: return spsw_cli_parse_int(v, 3, 65535, &a->curve_fd);
+    case N_INSECURE: a->insecure = 1; return 0;
     case N_CURVE_SECRET:
+        a->key_file = 1;
         if (spsw_cli_read_key(v, secret) != 0) {
             spsw_cli_error("cannot read a 40-character Z85 key from %s", v);
             return -2;
@@ -78,7 +96,8 @@ int main(int argc, char **argv)
     spsw_node_opts_default(&o);
     o.threads = online_cpus();
     o.log = log_stderr;
-    const spsw_cli_group_t groups[] = {{node_opts, handle_node_opt, &o}};
+    nargs_t na = {&o, 0, -1, 0};
+    const spsw_cli_group_t groups[] = {{node_opts, handle_node_opt, &na}};
     const spsw_cli_prog_t prog = {
         "spsw-node", "--connect tcp://HOST:PORT [options]",
         "A render node of spsw-server: registers with the server, receives its box, renders and\n"
@@ -91,9 +110,34 @@ int main(int argc, char **argv)
         spsw_cli_error("--connect EP is required (see --help)");
         return SPSW_CLI_EXIT_USAGE;
     }
+    static char fd_pub[41], fd_sec[41];
+    if (na.curve_fd >= 0) {
+        if (na.key_file) {
+            spsw_cli_error("--curve-fd and --curve-server-key/--curve-secret-file exclude each other");
+            return SPSW_CLI_EXIT_USAGE;
+        }
+        if (spsw_cli_keys_from_fd(na.curve_fd, fd_pub, fd_sec) != 0) {
+            spsw_cli_error("--curve-fd %d: no key pair (two 40-character Z85 lines) on that file descriptor",
+                           na.curve_fd);
+            return SPSW_CLI_EXIT_USAGE;
+        }
+        o.curve.server_public = fd_pub;
+        o.curve.server_secret = fd_sec;
+    }
     if ((o.curve.server_public == NULL) != (o.curve.server_secret == NULL)) {
         spsw_cli_error("CURVE needs both --curve-server-key and --curve-secret-file");
         return SPSW_CLI_EXIT_USAGE;
+    }
+    if (!o.curve.server_public) {
+        const char *lep = o.listen ? o.listen : "tcp://127.0.0.1:*";
+        const char *what = !spsw_cli_ep_local(o.connect) ? "--connect" : !spsw_cli_ep_local(lep) ? "--listen" : NULL;
+        if (what && !na.insecure) {
+            spsw_cli_insecure_refusal(what, what[2] == 'c' ? o.connect : lep);
+            return SPSW_CLI_EXIT_USAGE;
+        }
+        if (what)
+            fprintf(stderr, "spsw-node: warning: --insecure: no CURVE beyond loopback (%s %s): anyone who reaches "
+                            "this node or its server can read the images\n", what, what[2] == 'c' ? o.connect : lep);
     }
     signal(SIGPIPE, SIG_IGN);
     spsw_node_t *n;

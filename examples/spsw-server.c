@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "cli_common.h"
+#include "cli_net.h"
 #include "spsw.h"
 #include "spsw_net.h"
 
@@ -34,6 +35,7 @@ typedef struct sopts {
     int verbose, quiet;
     const char *raw_pattern;
     const char *curve_key, *curve_secret_file;
+    int insecure;
 } sopts_t;
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -43,7 +45,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 }
 
 enum { S_BIND = 1, S_NODES, S_SPAWN, S_FRAMES, S_ROTATE, S_OUT, S_RAW, S_TIMEOUT, S_INTERVAL, S_STARTUP,
-       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_VERBOSE, S_QUIET };
+       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_VERBOSE, S_QUIET };
 
 static const spsw_cli_opt_t server_opts[] = {
     SPSW_CLI_HEADING("Server:"),
@@ -64,6 +66,9 @@ static const spsw_cli_opt_t server_opts[] = {
     {"curve-keygen", "FILE", S_KEYGEN,
      "write a new cluster key pair's secret to FILE (mode 0600),\n"
      "print its public key on stdout, and exit"},
+    {"insecure", NULL, S_INSECURE,
+     "no CURVE: allow --bind beyond loopback without keys, and spawn\n"
+     "nodes without the ephemeral key pair (no authentication)"},
     {"verbose", NULL, S_VERBOSE, "log every message exchange"},
     {"quiet", NULL, S_QUIET, "warnings and errors only"},
     SPSW_CLI_END};
@@ -90,6 +95,7 @@ static int handle_server_opt(void *user, int id, const char *v)
     case S_CURVE_KEY: so->curve_key = v; return 0;
     case S_CURVE_SECRET: so->curve_secret_file = v; return 0;
     case S_KEYGEN: a->keygen = v; return 0;
+    case S_INSECURE: so->insecure = 1; return 0;
     case S_VERBOSE: so->verbose = 1; return 0;
     case S_QUIET: so->quiet = 1; return 0;
     }
@@ -139,29 +145,45 @@ static int self_dir(const char *argv0, char *out, size_t cap)
     return 0;
 }
 
-static pid_t spawn_node(const char *dir, const char *endpoint, int threads, const sopts_t *so,
-                        const char *curve_secret_file)
+/* The key pair the spawned nodes get (the cluster pair given, or an
+ * ephemeral one), or both NULL: no CURVE. */
+typedef struct keys {
+    const char *pub, *sec;
+} keys_t;
+
+/* Start one spsw-node.  Its keys go through a pipe inherited as
+ * --curve-fd N (docs/PROTOCOL.md, "Security"): never on its command line
+ * or in its environment, and no other child inherits that pipe. */
+static pid_t spawn_node(const char *dir, const char *endpoint, int threads, const sopts_t *so, const keys_t *k)
 {
-    char exe[PATH_MAX + 32], th[16];
+    char exe[PATH_MAX + 32], th[16], fdarg[16];
     snprintf(exe, sizeof exe, "%s/spsw-node", dir);
     snprintf(th, sizeof th, "%d", threads);
-    pid_t pid = fork();
-    if (pid != 0) return pid;
-    const char *argv[16];
-    int k = 0;
-    argv[k++] = exe;
-    argv[k++] = "--connect";
-    argv[k++] = endpoint;
-    argv[k++] = "--threads";
-    argv[k++] = th;
-    argv[k++] = so->verbose ? "--verbose" : "--quiet";
-    if (so->curve_key) {
-        argv[k++] = "--curve-server-key";
-        argv[k++] = so->curve_key;
-        argv[k++] = "--curve-secret-file";
-        argv[k++] = curve_secret_file;
+    int kfd = -1;
+    if (k->pub) {
+        kfd = spsw_cli_keys_pipe(k->pub, k->sec);
+        if (kfd < 0) return -1;
+        snprintf(fdarg, sizeof fdarg, "%d", kfd);
     }
-    argv[k] = NULL;
+    pid_t pid = fork();
+    if (pid != 0) {
+        if (kfd >= 0) close(kfd);
+        return pid;
+    }
+    if (kfd >= 0 && spsw_cli_pass_fd(kfd) != 0) _exit(127);
+    const char *argv[16];
+    int n = 0;
+    argv[n++] = exe;
+    argv[n++] = "--connect";
+    argv[n++] = endpoint;
+    argv[n++] = "--threads";
+    argv[n++] = th;
+    argv[n++] = so->verbose ? "--verbose" : "--quiet";
+    if (kfd >= 0) {
+        argv[n++] = "--curve-fd";
+        argv[n++] = fdarg;
+    }
+    argv[n] = NULL;
     execv(exe, (char *const *)argv);
     fprintf(stderr, "spsw-server: cannot run %s: %s\n", exe, strerror(errno));
     _exit(127);
@@ -243,6 +265,38 @@ int main(int argc, char **argv)
         spsw_cli_error("CURVE needs --curve-server-key and a readable --curve-secret-file");
         return SPSW_CLI_EXIT_USAGE;
     }
+    /* Secure by default: the cluster key pair given, else (--spawn) an
+     * ephemeral one for this run; without either, only loopback unless
+     * --insecure. */
+    static char eph_pub[41], eph_sec[41];
+    keys_t keys = {NULL, NULL};
+    if (so.curve_key && so.insecure) {
+        spsw_cli_error("--insecure and --curve-server-key exclude each other");
+        return SPSW_CLI_EXIT_USAGE;
+    }
+    if (so.curve_key) {
+        keys.pub = so.curve_key;
+        keys.sec = secret;
+    } else if (so.spawn && !so.insecure) {
+        if (!spsw_cli_have_curve()) {
+            fprintf(stderr, "spsw-server: warning: this libzmq is built without CURVE: the spawned nodes are not "
+                            "authenticated (only the session token guards their images)\n");
+        } else if (zmq_curve_keypair(eph_pub, eph_sec) != 0) {
+            spsw_cli_error("cannot make an ephemeral CURVE key pair: %s", zmq_strerror(zmq_errno()));
+            return 1;
+        } else {
+            keys.pub = eph_pub;
+            keys.sec = eph_sec;
+        }
+    }
+    if (!keys.pub && !spsw_cli_ep_local(so.bind)) {
+        if (!so.insecure) {
+            spsw_cli_insecure_refusal("--bind", so.bind);
+            return SPSW_CLI_EXIT_USAGE;
+        }
+        fprintf(stderr, "spsw-server: warning: --insecure: listening beyond loopback (%s) without CURVE: anyone "
+                        "who can reach this port can register as a node or read the images\n", so.bind);
+    }
     signal(SIGPIPE, SIG_IGN);
 
     spsw_volume_t *vol = NULL;
@@ -265,10 +319,8 @@ int main(int argc, char **argv)
     o.startup_timeout_ms = (int)(so.startup_s * 1000);
     o.log = log_stderr;
     o.log_level = so.verbose ? SPSW_LOG_DEBUG : so.quiet ? SPSW_LOG_WARN : SPSW_LOG_INFO;
-    if (so.curve_key) {
-        o.curve.server_public = so.curve_key;
-        o.curve.server_secret = secret;
-    }
+    o.curve.server_public = keys.pub;
+    o.curve.server_secret = keys.sec;
     char err[512] = "";
     int rc = spsw_server_create(&srv, &o, err, sizeof err);
     if (rc < 0) {
@@ -276,18 +328,17 @@ int main(int argc, char **argv)
         status = rc == SPSW_EINVAL ? SPSW_CLI_EXIT_USAGE : 1;
         goto out;
     }
-    fprintf(stderr, "spsw-server: endpoint %s\n", spsw_server_endpoint(srv));
-    if (!so.curve_key && strncmp(spsw_server_endpoint(srv), "tcp://127.", 10) != 0 &&
-        strncmp(spsw_server_endpoint(srv), "ipc://", 6) != 0 && strncmp(spsw_server_endpoint(srv), "inproc://", 9) != 0)
-        fprintf(stderr, "spsw-server: warning: listening beyond loopback without CURVE: anyone who can reach "
-                        "this port can register as a node (see --curve-keygen)\n");
+    fprintf(stderr, "spsw-server: endpoint %s (%s)\n", spsw_server_endpoint(srv),
+            keys.pub == eph_pub ? "CURVE, an ephemeral key pair for the spawned nodes"
+            : keys.pub          ? "CURVE, the cluster key pair"
+                                : "no CURVE");
     if (so.spawn) {
         char dir[PATH_MAX];
         self_dir(argv[0], dir, sizeof dir);
         pids = calloc((size_t)so.nodes, sizeof *pids);
         if (!pids) goto out;
         for (int i = 0; i < so.nodes; i++) {
-            pids[i] = spawn_node(dir, spsw_server_endpoint(srv), c.threads, &so, so.curve_secret_file);
+            pids[i] = spawn_node(dir, spsw_server_endpoint(srv), c.threads, &so, &keys);
             if (pids[i] < 0) {
                 spsw_cli_error("fork: %s", strerror(errno));
                 goto out;

@@ -16,10 +16,10 @@ INSITU_ZMQ_LIBS   := $(shell $(PKG_CONFIG) --libs libzmq 2>/dev/null)
 INSITU_LIBS = $(INSITU_NET_A) $(CORE_A) $(ALL_LDFLAGS) $(INSITU_ZMQ_LIBS) $(LDLIBS_CORE)
 
 $(BUILD)/bin/spsw-insitu-server: examples/insitu/spsw-insitu-server.c examples/cli_common.c \
-    examples/cli_common.h $(INSITU_NET_A) $(CORE_A)
+    examples/cli_common.h examples/cli_net.c examples/cli_net.h $(INSITU_NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(SPSW_CFLAGS) -Iexamples $(CFLAGS) -o $@ \
-	  examples/insitu/spsw-insitu-server.c examples/cli_common.c $(INSITU_LIBS)
+	  examples/insitu/spsw-insitu-server.c examples/cli_common.c examples/cli_net.c $(INSITU_LIBS)
 
 # A test driver that declares bad (and good) decompositions.
 $(BUILD)/tests/insitu-decomp: tests/insitu/decomp.c $(INSITU_NET_A) $(CORE_A)

@@ -29,15 +29,17 @@ $(NET_A): $(NET_OBJ)
 NET_PROG_LIBS = $(NET_A) $(CORE_A) $(ALL_LDFLAGS) $(ZMQ_LIBS) $(LDLIBS_CORE)
 
 # Render nodes never link OSMesa.
-$(BUILD)/bin/spsw-node: examples/spsw-node.c examples/cli_common.c examples/cli_common.h $(NET_A) $(CORE_A)
+CLI_NET := examples/cli_net.c examples/cli_net.h
+$(BUILD)/bin/spsw-node: examples/spsw-node.c examples/cli_common.c examples/cli_common.h $(CLI_NET) $(NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ examples/spsw-node.c examples/cli_common.c $(NET_PROG_LIBS)
+	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ examples/spsw-node.c examples/cli_common.c \
+	  examples/cli_net.c $(NET_PROG_LIBS)
 
 # The server warps with the GL warp when the GL layer is built.
-$(BUILD)/bin/spsw-server: examples/spsw-server.c examples/cli_common.c examples/cli_common.h $(NET_A) $(CORE_A) $(RENDER_EXTRA_DEPS)
+$(BUILD)/bin/spsw-server: examples/spsw-server.c examples/cli_common.c examples/cli_common.h $(CLI_NET) $(NET_A) $(CORE_A) $(RENDER_EXTRA_DEPS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) $(RENDER_EXTRA_CFLAGS) $(CFLAGS) -o $@ \
-	  examples/spsw-server.c examples/cli_common.c $(RENDER_EXTRA_LIBS) $(NET_PROG_LIBS)
+	  examples/spsw-server.c examples/cli_common.c examples/cli_net.c $(RENDER_EXTRA_LIBS) $(NET_PROG_LIBS)
 
 # A test helper that sends hand-made (bad) messages to a server or node.
 $(BUILD)/tests/spsw-net-inject: tests/net/inject.c lib/net/proto.h $(NET_A) $(CORE_A)

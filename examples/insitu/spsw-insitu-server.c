@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "cli_common.h"
+#include "cli_net.h"
 #include "spsw.h"
 #include "spsw_net.h"
 
@@ -31,7 +32,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 
 
 enum { I_BIND = 1, I_EPFILE, I_NODES, I_FRAMES, I_EVERY, I_ROTATE, I_RANGE, I_LEAD, I_TIMEOUT, I_STARTUP,
-       I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_OUT, I_QUIET };
+       I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_INSECURE, I_OUT, I_QUIET };
 
 static const spsw_cli_opt_t insitu_opts[] = {
     SPSW_CLI_HEADING("In situ:"),
@@ -53,13 +54,14 @@ static const spsw_cli_opt_t insitu_opts[] = {
     {"stall-ms", "MS", I_STALL_MS, "test: how long to stop reading"},
     {"curve-server-key", "K", I_CURVE_KEY, "CURVE public key (from spsw-server --curve-keygen)"},
     {"curve-secret-file", "F", I_CURVE_SECRET, "file with its secret key (the ranks need the same two)"},
+    {"insecure", NULL, I_INSECURE, "allow --bind beyond loopback without CURVE keys (no authentication)"},
     {"quiet", NULL, I_QUIET, "errors only"},
     SPSW_CLI_END};
 
 typedef struct iargs {
     spsw_cli_t *c;
     const char *bind, *epfile, *curve_key, *curve_file;
-    int nodes, frames, lead, quiet, stall_after, stall_ms, fixed_range, every;
+    int nodes, frames, lead, quiet, stall_after, stall_ms, fixed_range, every, insecure;
     double rotate, timeout_s, startup_s, rlo, rhi;
 } iargs_t;
 
@@ -74,6 +76,7 @@ static int handle_insitu_opt(void *user, int id, const char *v)
     case I_CURVE_KEY: a->curve_key = v; return 0;
     case I_CURVE_SECRET: a->curve_file = v; return 0;
     case I_QUIET: a->quiet = 1; return 0;
+    case I_INSECURE: a->insecure = 1; return 0;
     case I_NODES: return spsw_cli_parse_int(v, 1, 100000, &a->nodes);
     case I_FRAMES: return spsw_cli_parse_int(v, 1, 100000000, &a->frames);
     case I_EVERY: return spsw_cli_parse_int(v, 0, 2147483647, &a->every);
@@ -107,7 +110,7 @@ int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 20, 60, 0, 0};
+    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 20, 60, 0, 0};
     const spsw_cli_group_t groups[] = {{insitu_opts, handle_insitu_opt, &ia},
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, &c),
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c)};
@@ -142,6 +145,14 @@ int main(int argc, char **argv)
     if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && spsw_cli_read_key(curve_file, secret) != 0)) {
         spsw_cli_error("CURVE needs --curve-server-key and a readable --curve-secret-file");
         return SPSW_CLI_EXIT_USAGE;
+    }
+    if (!curve_key && !spsw_cli_ep_local(bind ? bind : "tcp://127.0.0.1:*")) {
+        if (!ia.insecure) {
+            spsw_cli_insecure_refusal("--bind", bind);
+            return SPSW_CLI_EXIT_USAGE;
+        }
+        fprintf(stderr, "spsw-insitu-server: warning: --insecure: listening beyond loopback (%s) without CURVE: "
+                        "anyone who can reach this port can register as a rank or read the images\n", bind);
     }
     spsw_server_opts_t so;
     spsw_server_opts_default(&so);

@@ -433,6 +433,15 @@ static int handle_monitor(spsw_node_t *n)
                                                "handshake (it needs the cluster key pair, or the client pair the "
                                                "server allows)", n->connect);
         }
+        if (ev == SPSW__NT_EV_GONE && n->connected_once && n->state == ST_REGISTERED && n->net.stats.msgs_in == 0) {
+            /* dropped before a single message came: the ZMTP handshake failed
+             * (a CURVE server closes on a client without CURVE, or the reverse) */
+            n->gone = 1;
+            return spsw__nd_fail(n, SPSW_ENET, "authentication failed: the server at %s closed the connection during "
+                                               "the handshake (a server with CURVE refuses a node without its keys; "
+                                               "--spawn clusters use an ephemeral key pair only their own nodes get)",
+                                 n->connect);
+        }
         if (ev == SPSW__NT_EV_GONE && n->connected_once) {
             n->gone = 1;
             return spsw__nd_fail(n, SPSW_ENET, "the server at %s is gone (disconnected)", n->connect);

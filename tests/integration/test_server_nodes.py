@@ -283,3 +283,58 @@ def test_default_warp_and_raw(procs, tmp_path):
     with open(os.path.join(str(tmp_path), "g.rgba"), "rb") as f:
         raw = f.read()
     assert (w, h, ch) == (128, 128, 4) and raw == px
+
+
+def test_spawn_is_authenticated(procs, tmp_path):
+    """Secure by default: --spawn makes an ephemeral CURVE key pair and hands
+    it to its nodes through an inherited pipe (--curve-fd), not on their
+    command line or in their environment; a plain node that connects to the
+    server is refused (authentication failed) and the frames go on."""
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 2,
+                 "--spawn", "--frames", 20, "--interval", "0.1", "--out", "a%02d.png"])
+    srv.wait_for(r"frame 1/20", 60)
+    assert re.search(r"endpoint tcp://127\.0\.0\.1:\d+ \(CURVE, an ephemeral key pair", srv.buf), srv.buf
+    ep = re.search(r"endpoint (tcp://\S+)", srv.buf).group(1)
+    for pid in registered_pids(srv.buf).values():
+        with open("/proc/%d/cmdline" % pid, "rb") as f:
+            argv = f.read().split(b"\0")
+        assert b"--curve-fd" in argv and not any(len(a) == 40 for a in argv), argv
+        with open("/proc/%d/environ" % pid, "rb") as f:
+            env = f.read()
+        assert b"CURVE" not in env.upper() or b"SPSW_INJECT_CURVE" in env, "a key in the environment?"
+        kfd = "/proc/%d/fd/%s" % (pid, argv[argv.index(b"--curve-fd") + 1].decode())
+        try:                                 # the key pipe was read and closed
+            assert not os.readlink(kfd).startswith("pipe:"), os.readlink(kfd)
+        except FileNotFoundError:
+            pass
+    rogue = procs([exe("spsw-node"), "--connect", ep, "--server-timeout", "5"])
+    assert rogue.wait(20) == 1, rogue.buf
+    assert "authentication failed" in rogue.buf, rogue.buf
+    inject(ep, "all")                    # a plain client's messages never reach the checks
+    assert srv.wait(60) == 0, srv.buf
+    assert "frame 20/20" in srv.buf
+    assert "registered node 2" not in srv.buf and "wrong protocol version" not in srv.buf, srv.buf
+    ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 220], "r.png")
+    assert max_diff(os.path.join(str(tmp_path), "a19.png"), ref) <= 1
+
+
+def test_insecure_is_explicit(procs, tmp_path):
+    """Without keys, an endpoint beyond loopback needs --insecure (server and
+    node refuse before binding or connecting, naming it and the key
+    options); --spawn --insecure runs without CURVE, and says so."""
+    for args in ([exe("spsw-server"), "--synthetic", "sphere:32", "--bind", "tcp://0.0.0.0:0", "--out", "b.png"],
+                 [exe("spsw-server"), "--synthetic", "sphere:32", "--bind", "tcp://192.0.2.1:0", "--out", "b.png"],
+                 [exe("spsw-node"), "--connect", "tcp://127.0.0.1:9", "--listen", "tcp://0.0.0.0:*"],
+                 [exe("spsw-node"), "--connect", "tcp://192.0.2.1:5555"]):
+        r = subprocess.run([str(a) for a in args], cwd=str(tmp_path), capture_output=True, text=True, timeout=20)
+        assert r.returncode == 2, (args, r.stderr)
+        assert "--insecure" in r.stderr and "--curve-server-key" in r.stderr, r.stderr
+    # the node's --insecure: a warning, then it tries (nothing listens at the
+    # TEST-NET address; it gives up after its registration deadline)
+    r = subprocess.run([exe("spsw-node"), "--connect", "tcp://192.0.2.1:5555", "--insecure", "--server-timeout",
+                        "0.3"], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 1 and "warning: --insecure" in r.stderr, r.stderr
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 2,
+                 "--spawn", "--insecure", "--out", "i.png"])
+    assert srv.wait(60) == 0, srv.buf
+    assert re.search(r"endpoint tcp://127\.0\.0\.1:\d+ \(no CURVE\)", srv.buf), srv.buf

@@ -1,0 +1,101 @@
+/* Security helpers of the networked programs (cli_net.h). */
+#define _GNU_SOURCE
+#include "cli_net.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <string.h>
+#include <unistd.h>
+#include <zmq.h>
+
+#include "cli_common.h"
+
+int spsw_cli_ep_local(const char *ep)
+{
+    if (!ep) return 0;
+    if (strncmp(ep, "ipc://", 6) == 0 || strncmp(ep, "inproc://", 9) == 0) return 1;
+    if (strncmp(ep, "tcp://", 6) != 0) return 0;
+    const char *h = ep + 6;
+    const char *semi = strchr(h, ';'); /* "src;dst" of a connect: the destination counts */
+    if (semi) h = semi + 1;
+    const char *colon = strrchr(h, ':');
+    size_t n = colon ? (size_t)(colon - h) : strlen(h);
+    if (n >= 4 && strncmp(h, "127.", 4) == 0) {
+        for (size_t i = 4; i < n; i++)
+            if (!((h[i] >= '0' && h[i] <= '9') || h[i] == '.')) return 0;
+        return 1;
+    }
+    return (n == 5 && strncmp(h, "[::1]", 5) == 0) || (n == 9 && strncmp(h, "localhost", 9) == 0) ||
+           (n == 2 && strncmp(h, "lo", 2) == 0);
+}
+
+int spsw_cli_have_curve(void) { return zmq_has("curve") != 0; }
+
+void spsw_cli_insecure_refusal(const char *what, const char *ep)
+{
+    spsw_cli_error("%s %s goes beyond loopback and no CURVE keys are set: anyone who can "
+                   "reach it could join the cluster or read its images; give --curve-server-key K and "
+                   "--curve-secret-file F (make them with spsw-server --curve-keygen FILE), or pass "
+                   "--insecure to run without authentication%s",
+                   what, ep, spsw_cli_have_curve() ? "" : " (this libzmq has no CURVE: only --insecure works)");
+}
+
+int spsw_cli_keys_pipe(const char pub[41], const char sec[41])
+{
+    int p[2];
+    if (pipe2(p, O_CLOEXEC) != 0) return -1;
+    char buf[82];
+    memcpy(buf, pub, 40);
+    buf[40] = '\n';
+    memcpy(buf + 41, sec, 40);
+    buf[81] = '\n';
+    ssize_t w = write(p[1], buf, sizeof buf);
+    int saved = errno;
+    memset(buf, 0, sizeof buf);
+    close(p[1]);
+    if (w != (ssize_t)sizeof buf) {
+        close(p[0]);
+        errno = w < 0 ? saved : EIO;
+        return -1;
+    }
+    return p[0];
+}
+
+int spsw_cli_pass_fd(int fd)
+{
+    int fl = fcntl(fd, F_GETFD);
+    return fl < 0 ? -1 : fcntl(fd, F_SETFD, fl & ~FD_CLOEXEC);
+}
+
+static int z85_key(const char *s)
+{
+    static const char z85[] = "0123456789abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ.-:+=^!/*?&<>()[]{}@%$#";
+    for (int i = 0; i < 40; i++)
+        if (!s[i] || !strchr(z85, s[i])) return 0;
+    return 1;
+}
+
+int spsw_cli_keys_from_fd(int fd, char pub[41], char sec[41])
+{
+    char buf[128];
+    size_t got = 0;
+    if (fd < 0 || fcntl(fd, F_GETFD) < 0) return -1;
+    for (;;) {
+        ssize_t r = read(fd, buf + got, sizeof buf - 1 - got);
+        if (r < 0 && errno == EINTR) continue;
+        if (r <= 0) break;
+        got += (size_t)r;
+        if (got == sizeof buf - 1) break;
+    }
+    close(fd);
+    buf[got] = '\0';
+    int ok = got == 82 && buf[40] == '\n' && buf[81] == '\n' && z85_key(buf) && z85_key(buf + 41);
+    if (ok) {
+        memcpy(pub, buf, 40);
+        pub[40] = '\0';
+        memcpy(sec, buf + 41, 40);
+        sec[40] = '\0';
+    }
+    memset(buf, 0, sizeof buf);
+    return ok ? 0 : -1;
+}

@@ -1,0 +1,34 @@
+/* What the networked programs (spsw-server, spsw-node, spsw-insitu-server)
+ * share about security: which endpoints stay on this machine, and the
+ * ephemeral CURVE key pair that `spsw-server --spawn` hands to the nodes it
+ * starts through an inherited pipe (never the command line or the
+ * environment).  docs/PROTOCOL.md, "Security". */
+#ifndef SPSW_CLI_NET_H
+#define SPSW_CLI_NET_H
+
+/* 1 when ep stays on this machine: ipc://, inproc://, or tcp:// on
+ * 127.x.x.x, [::1], localhost or the interface lo; 0 for anything else
+ * (0.0.0.0, *, another address or interface: counted as reachable from
+ * other machines). */
+int spsw_cli_ep_local(const char *ep);
+
+/* 1 when this libzmq has CURVE (zmq_has("curve")). */
+int spsw_cli_have_curve(void);
+
+/* The text of the refusal when ep would be reachable without
+ * authentication, for PROG's options: "--bind EP" / "--listen EP". */
+void spsw_cli_insecure_refusal(const char *what, const char *ep);
+
+/* A pipe whose read end holds the key pair (two Z85 lines) and then EOF:
+ * the write end is written and closed at once (82 bytes fit the pipe
+ * buffer, so nothing blocks); the read end is close-on-exec, so only the
+ * child that clears the flag (spsw_cli_pass_fd) inherits it.  Returns the
+ * read end, or -1 (errno set). */
+int spsw_cli_keys_pipe(const char pub[41], const char sec[41]);
+/* In a forked child before exec: keep fd open across exec.  0 or -1. */
+int spsw_cli_pass_fd(int fd);
+/* Read the key pair from fd (as spsw_cli_keys_pipe writes it) and close
+ * fd.  0, or -1 when the fd is not open or does not hold two keys. */
+int spsw_cli_keys_from_fd(int fd, char pub[41], char sec[41]);
+
+#endif
