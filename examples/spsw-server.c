@@ -36,6 +36,8 @@ typedef struct sopts {
     const char *raw_pattern;
     const char *curve_key, *curve_secret_file;
     int insecure;
+    int respawn;     /* --spawn: restarts per spawned node */
+    double rejoin_s; /* without --spawn: wait for a hand-started replacement */
 } sopts_t;
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -45,13 +47,20 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 }
 
 enum { S_BIND = 1, S_NODES, S_SPAWN, S_FRAMES, S_ROTATE, S_OUT, S_RAW, S_TIMEOUT, S_INTERVAL, S_STARTUP,
-       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_VERBOSE, S_QUIET };
+       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_RESPAWN, S_REJOIN, S_VERBOSE, S_QUIET };
 
 static const spsw_cli_opt_t server_opts[] = {
     SPSW_CLI_HEADING("Server:"),
     {"bind", "EP", S_BIND, "endpoint to bind (default tcp://127.0.0.1:0; port 0 or * = free port)"},
     {"nodes", "N", S_NODES, "render nodes (default: --parts, else 1)"},
     {"spawn", NULL, S_SPAWN, "start the N spsw-node processes next to this binary"},
+    {"respawn", "N", S_RESPAWN,
+     "with --spawn: restart a node that dies, at most N times per node\n"
+     "(default 3; 0: a dead node ends the run); the frame it was in fails\n"
+     "and is rendered again once its slot is filled"},
+    {"rejoin", "SEC", S_REJOIN,
+     "without --spawn: when a node is lost, wait up to SEC seconds for a\n"
+     "node started by hand to take its slot (default 0: the run ends)"},
     {"frames", "F", S_FRAMES, "frames to render (default 1)"},
     {"rotate", "DEG", S_ROTATE, "azimuth step between frames (default 10)"},
     {"out", "PATTERN", S_OUT,
@@ -96,10 +105,16 @@ static int handle_server_opt(void *user, int id, const char *v)
     case S_CURVE_SECRET: so->curve_secret_file = v; return 0;
     case S_KEYGEN: a->keygen = v; return 0;
     case S_INSECURE: so->insecure = 1; return 0;
+    case S_RESPAWN: return spsw_cli_parse_int(v, 0, 1000, &so->respawn);
     case S_VERBOSE: so->verbose = 1; return 0;
     case S_QUIET: so->quiet = 1; return 0;
     }
     if (spsw_cli_parse_double(v, &d)) return -1;
+    if (id == S_REJOIN) {
+        if (!(d >= 0 && d < 1e6)) return -1;
+        so->rejoin_s = d;
+        return 0;
+    }
     if (id == S_INTERVAL) {
         if (!(d >= 0 && d < 3600)) return -1;
         so->interval_s = d;
@@ -214,6 +229,80 @@ static void reap_children(pid_t *pids, int n, double wait_ms)
         }
 }
 
+/* What healing needs: the spawned children, their restarts, how to start one. */
+typedef struct heal {
+    spsw_server_t *srv;
+    const spsw_volume_t *vol;
+    const sopts_t *so;
+    const keys_t *keys;
+    const char *dir;
+    int threads;
+    pid_t *pids;
+    int *restarts;
+} heal_t;
+
+/* Node slot of a spawned child's pid, or -1 (it never registered). */
+static int slot_of(spsw_server_t *srv, int n, pid_t pid)
+{
+    for (int i = 0; i < n; i++) {
+        spsw_server_node_info_t ni;
+        if (spsw_server_node_info(srv, i, &ni) == 0 && ni.pid == (long)pid) return i;
+    }
+    return -1;
+}
+
+/* After a failed frame: restart the spawned nodes that died (--respawn) or
+ * wait for hand-started ones (--rejoin), and fill their slots.  1: frames
+ * can go on; 0: the run ends (the failure was not a lost node, or no
+ * restart is left, or nobody came). */
+static int heal(heal_t *h)
+{
+    const sopts_t *so = h->so;
+    int restarted = 0;
+    if (so->spawn) {
+        for (int k = 0; k < so->nodes; k++) {
+            int st;
+            if (h->pids[k] <= 0 || waitpid(h->pids[k], &st, WNOHANG) != h->pids[k]) continue;
+            const pid_t dead = h->pids[k];
+            h->pids[k] = 0;
+            const int slot = slot_of(h->srv, so->nodes, dead);
+            if (slot < 0) continue; /* never had a slot (a replacement that came too late) */
+            spsw_server_vacate(h->srv, slot);
+            if (h->restarts[k] >= so->respawn) {
+                spsw_cli_error("node %d (pid %ld) died%s; not restarted (--respawn %d)", slot, (long)dead,
+                               so->respawn ? " again" : "", so->respawn);
+                return 0;
+            }
+            h->pids[k] = spawn_node(h->dir, spsw_server_endpoint(h->srv), h->threads, so, h->keys);
+            if (h->pids[k] < 0) {
+                spsw_cli_error("fork: %s", strerror(errno));
+                h->pids[k] = 0;
+                return 0;
+            }
+            h->restarts[k]++;
+            restarted++;
+            fprintf(stderr, "spsw-server: node %d (pid %ld) died (%s %d): restarting it (restart %d of %d)\n", slot,
+                    (long)dead, WIFSIGNALED(st) ? "signal" : "exit status", WIFSIGNALED(st) ? WTERMSIG(st) : WEXITSTATUS(st),
+                    h->restarts[k], so->respawn);
+        }
+    }
+    int vac = spsw_server_vacancies(h->srv);
+    if (vac <= 0) return 0; /* every node is there: not a lost node */
+    double wait_s = so->spawn ? so->startup_s : so->rejoin_s;
+    if (!so->spawn && so->rejoin_s <= 0) return 0;
+    if (!so->spawn)
+        fprintf(stderr, "spsw-server: %d node slot%s vacant: waiting up to %.0f s for spsw-node --connect %s\n", vac,
+                vac == 1 ? "" : "s", wait_s, spsw_server_endpoint(h->srv));
+    double t0 = spsw_cli_now_ms();
+    if (spsw_server_replace_nodes(h->srv, h->vol, (int)(wait_s * 1000)) < 0) {
+        spsw_cli_error("%s", spsw_server_errmsg(h->srv));
+        return 0;
+    }
+    fprintf(stderr, "spsw-server: %d node slot%s filled in %.0f ms; frames resume\n", vac, vac == 1 ? "" : "s",
+            spsw_cli_now_ms() - t0);
+    return 1;
+}
+
 int main(int argc, char **argv)
 {
     spsw_cli_t c;
@@ -226,6 +315,7 @@ int main(int argc, char **argv)
     so.rotate = 10;
     so.timeout_s = 5;
     so.startup_s = 60;
+    so.respawn = 3;
     sargs_t sa = {&c, &so, NULL};
     const spsw_cli_group_t groups[] = {{server_opts, handle_server_opt, &sa}, SPSW_CLI_VOLUME_GROUPS(&c)};
     const spsw_cli_prog_t prog = {
@@ -304,6 +394,7 @@ int main(int argc, char **argv)
     spsw_server_t *srv = NULL;
     uint8_t *px = NULL;
     pid_t *pids = NULL;
+    int *restarts = NULL;
     spsw_cli_warp_t warp = {NULL, NULL, NULL};
     int status = SPSW_CLI_EXIT_USAGE;
     spsw_camera_t cam;
@@ -332,9 +423,11 @@ int main(int argc, char **argv)
             keys.pub == eph_pub ? "CURVE, an ephemeral key pair for the spawned nodes"
             : keys.pub          ? "CURVE, the cluster key pair"
                                 : "no CURVE");
+    char dir[PATH_MAX];
+    self_dir(argv[0], dir, sizeof dir);
+    restarts = calloc((size_t)so.nodes, sizeof *restarts);
+    if (!restarts) goto out;
     if (so.spawn) {
-        char dir[PATH_MAX];
-        self_dir(argv[0], dir, sizeof dir);
         pids = calloc((size_t)so.nodes, sizeof *pids);
         if (!pids) goto out;
         for (int i = 0; i < so.nodes; i++) {
@@ -378,7 +471,10 @@ int main(int argc, char **argv)
         rc = spsw_server_render_frame(srv, &cam, c.background, px, stride, &st);
         if (rc < 0) {
             spsw_cli_error("%s", spsw_server_errmsg(srv));
-            goto out_gl;
+            heal_t h = {srv, vol, &so, &keys, dir, c.threads, pids, restarts};
+            if (!heal(&h)) goto out_gl;
+            f--; /* the failed frame again, with every slot filled */
+            continue;
         }
         char name[PATH_MAX];
         if (spsw_cli_frame_path(name, sizeof name, c.out, f) < 0) {
@@ -430,6 +526,7 @@ out:
     spsw_server_destroy(srv); /* STOP to the nodes */
     if (pids) reap_children(pids, so.nodes, 3000);
     free(pids);
+    free(restarts);
     free(px);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(vol);

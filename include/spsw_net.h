@@ -61,7 +61,7 @@ extern "C" {
 
 /** Version of the wire protocol (docs/PROTOCOL.md).  A message of another
  *  version is dropped. */
-#define SPSW_PROTOCOL_VERSION 2
+#define SPSW_PROTOCOL_VERSION 3
 
 /* ------------------------------------------------------------------------ */
 /* Logging, limits, counters                                                 */
@@ -222,6 +222,31 @@ typedef struct spsw_server_node_info {
     spsw_box_t owned, ghost;
 } spsw_server_node_info_t;
 SPSW_API int spsw_server_node_info(const spsw_server_t *s, int i, spsw_server_node_info_t *out);
+
+/* A cluster that heals (file mode; docs/PROTOCOL.md, "Replacing a node").
+ * A node whose connection is gone (a send to it fails: it died, or ZMTP
+ * heartbeats timed it out) leaves its slot vacant; spsw_server_render_frame
+ * then fails at once (SPSW_ENODE, naming the slot) until the slot is
+ * filled.  A node that registers while a slot is vacant (started by hand,
+ * or restarted by the program) takes it. */
+/** Mark node i's slot vacant: the program knows its process is gone (it
+ *  started it and saw it exit).  SPSW_ESTATE before start. */
+SPSW_API int spsw_server_vacate(spsw_server_t *s, int i);
+/** Find the nodes whose connection is gone (vacating their slots) and
+ *  return the number of vacant slots (0 before start). */
+SPSW_API int spsw_server_vacancies(spsw_server_t *s);
+/**
+ * Fill the vacant slots: wait up to timeout_ms (< 0: forever) for new nodes
+ * to register, give each the slot's ASSIGN (the same box, schedule and
+ * session token) and its block copied from vol, wait for its READY, tell
+ * the nodes that send their images to a replaced node its new endpoint
+ * (RETARGET), and send the transfer function again with the next frame.
+ * vol is the volume the server started with (borrowed during the call;
+ * the same domain).  Returns 0 when no slot is vacant, SPSW_ETIMEOUT (the
+ * message names the slots still vacant), SPSW_EUNSUPPORTED (in situ: a
+ * rank's data cannot be resent), SPSW_ESTATE (not started), SPSW_EINVAL.
+ */
+SPSW_API int spsw_server_replace_nodes(spsw_server_t *s, const spsw_volume_t *vol, int timeout_ms);
 
 /* ------------------------------------------------------------------------ */
 /* Node                                                                      */

@@ -103,6 +103,12 @@ int spsw__nd_connect_target(spsw_node_t *n, const char *endpoint)
         snprintf(n->mem->target, sizeof n->mem->target, "%s", endpoint);
         return 0;
     }
+    if (n->out) { /* a new address for the target (RETARGET): what is queued for the old one goes */
+        int zero = 0;
+        zmq_setsockopt(n->out, ZMQ_LINGER, &zero, sizeof zero);
+        zmq_close(n->out);
+        n->out = NULL;
+    }
     n->out = zmq_socket(n->ctx, ZMQ_DEALER);
     if (!n->out || spsw__sock_common(&n->net, n->out, 0, 0) != 0 || spsw__sock_curve(&n->net, n->out, 0) != 0 ||
         zmq_connect(n->out, endpoint) != 0)
@@ -376,6 +382,7 @@ static int handle_server(spsw_node_t *n)
                 }
                 break;
             case SPSW__MSG_PING: break;
+            case SPSW__MSG_RETARGET: rc = spsw__nd_on_retarget(n, &rx); break;
             case SPSW__MSG_AT_STEP: /* in situ only */
                 if (!n->hk.rx || n->hk.rx(n->hk.user, &rx) != 1)
                     spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", h, "not an in-situ node");

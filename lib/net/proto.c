@@ -12,7 +12,8 @@ const char *spsw__msg_name(int type)
 {
     static const char *const names[] = {"?",     "REGISTER", "ASSIGN", "BLOCK", "READY",
                                         "TF",    "FRAME",    "IMAGE",  "RENDERED", "DONE",
-                                        "ERROR", "STOP",     "PING",   "STEP", "AT_STEP"};
+                                        "ERROR", "STOP",     "PING",   "STEP", "AT_STEP",
+                                        "RETARGET"};
     if (type < 1 || type > SPSW__MSG_TYPE_MAX) return "unknown";
     return names[type];
 }
@@ -701,4 +702,36 @@ int spsw__dec_at_step(const uint8_t *pl, size_t n, uint64_t *step)
     spsw__rbuf_init(&r, pl, n);
     *step = spsw__get_u64(&r);
     return r.err || spsw__remaining(&r) != 0 ? SPSW__R_FIELDS : SPSW__OK;
+}
+
+/* ---------------------------------------------------------------- RETARGET (a replaced node) */
+static int endpoint_ok(const char *e)
+{
+    return strncmp(e, "tcp://", 6) == 0 || strncmp(e, "ipc://", 6) == 0 || strncmp(e, "inproc://", 9) == 0;
+}
+
+void spsw__enc_retarget(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_retarget_t *m)
+{
+    spsw__msg_begin(w, SPSW__MSG_RETARGET, frame, SPSW__SENDER_SERVER);
+    spsw__put_i32(w, m->target);
+    spsw__put_i32(w, m->target_kdnode);
+    spsw__put_str(w, m->endpoint);
+    spsw__put_u64(w, m->session);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_retarget(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_retarget_t *m)
+{
+    spsw__rbuf_t r;
+    memset(m, 0, sizeof *m);
+    spsw__rbuf_init(&r, pl, n);
+    m->target = spsw__get_i32(&r);
+    m->target_kdnode = spsw__get_i32(&r);
+    spsw__get_str(&r, m->endpoint, sizeof m->endpoint);
+    m->session = spsw__get_u64(&r);
+    if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
+    if (m->target < 0 || m->target >= lim->max_nodes) return SPSW__R_FIELDS;
+    if (m->target_kdnode < 1 || m->target_kdnode >= SPSW__MAX_KDNODES) return SPSW__R_FIELDS;
+    if (!endpoint_ok(m->endpoint) || m->session == 0) return SPSW__R_FIELDS;
+    return SPSW__OK;
 }

@@ -29,7 +29,9 @@ enum spsw__msg_type {
     /* in situ (docs/PROTOCOL.md "In-situ extension", lib/net/insitu.c) */
     SPSW__MSG_STEP = 13,    /* node -> server: step reached (+ value range) */
     SPSW__MSG_AT_STEP = 14, /* server -> node: render frame <frame> at this step */
-    SPSW__MSG_TYPE_MAX = 14
+    /* a cluster that heals (docs/PROTOCOL.md "Replacing a node") */
+    SPSW__MSG_RETARGET = 15, /* server -> node: the node it sends to was replaced: its new endpoint */
+    SPSW__MSG_TYPE_MAX = 15
 };
 
 const char *spsw__msg_name(int type);
@@ -212,8 +214,23 @@ int spsw__dec_step(const uint8_t *pl, size_t n, spsw__msg_step_t *m);
 void spsw__enc_at_step(spsw__wbuf_t *w, uint32_t frame, uint64_t step);
 int spsw__dec_at_step(const uint8_t *pl, size_t n, uint64_t *step);
 
-/* Decoders take the payload (after the header); return 0 or SPSW__R_FIELDS. */
 typedef struct spsw_net_limits spsw_net_limits_t;
+/* RETARGET, server -> node (docs/PROTOCOL.md "Replacing a node"): the node
+ * this one sends its subtree's image to was replaced and listens at a new
+ * endpoint.  i32 target (0 .. max_nodes-1), i32 target_kdnode (1 ..
+ * SPSW__MAX_KDNODES-1: never the root, whose image goes to the server),
+ * str endpoint (tcp://, ipc:// or inproc://), u64 session (nonzero, the
+ * ASSIGN's).  The receiver also checks target and target_kdnode against
+ * its own ASSIGN: the schedule never changes, only the address. */
+typedef struct spsw__msg_retarget {
+    int32_t target, target_kdnode;
+    char endpoint[SPSW__STR_MAX + 1];
+    uint64_t session;
+} spsw__msg_retarget_t;
+void spsw__enc_retarget(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_retarget_t *m);
+int spsw__dec_retarget(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_retarget_t *m);
+
+/* Decoders take the payload (after the header); return 0 or SPSW__R_FIELDS. */
 int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m);
 int spsw__dec_assign(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_assign_t *m);
 int spsw__dec_block(const uint8_t *pl, size_t n, uint64_t *offset, uint64_t *total,

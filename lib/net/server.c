@@ -201,8 +201,8 @@ static void send_stop(spsw_server_t *s)
     spsw__wbuf_fixed(&w, buf, sizeof buf);
     spsw__enc_simple(&w, SPSW__MSG_STOP, s->frame, SPSW__SENDER_SERVER);
     for (int i = 0; i < s->nreg; i++)
-        s->tp.send(&s->tp, s->nodes[i].id, s->nodes[i].idlen, buf, w.len,
-                   spsw__now_ms() + 100);
+        if (s->nodes[i].idlen > 0)
+            s->tp.send(&s->tp, s->nodes[i].id, s->nodes[i].idlen, buf, w.len, spsw__now_ms() + 100);
     s->stopped = 1;
 }
 
@@ -311,10 +311,14 @@ SPSW_API int spsw_server_last_base(const spsw_server_t *s, const spsw_plane_t **
 
 int spsw__srv_send_to(spsw_server_t *s, int i, const void *buf, size_t len, double deadline)
 {
+    char nm[400];
+    if (s->nodes[i].vacant && !s->nodes[i].assigning)
+        return spsw__srv_fail(s, SPSW_ENODE, "%s is gone: its slot is vacant until a new node registers",
+                              spsw__srv_node_name(s, i, nm, sizeof nm));
     int rc = s->tp.send(&s->tp, s->nodes[i].id, s->nodes[i].idlen, buf, len, deadline);
     if (rc) {
-        char nm[400];
         spsw__srv_node_name(s, i, nm, sizeof nm);
+        if (rc == SPSW_ENODE && s->started) spsw__srv_vacate(s, i, "not connected");
         if (rc == SPSW_ENODE) return spsw__srv_fail(s, SPSW_ENODE, "%s is not connected (gone?)", nm);
         if (rc == SPSW_ETIMEOUT) return spsw__srv_fail(s, SPSW_ETIMEOUT, "%s does not take messages (queue full)", nm);
         return spsw__srv_fail(s, rc, "sending to %s failed", nm);
@@ -341,6 +345,8 @@ static int dispatch(spsw_server_t *s, spsw__rx_t *rx, const spsw__srv_phase_t *p
     if (rx->hdr.type == SPSW__MSG_REGISTER) { /* only start-up registers */
         if (ph->on_register) {
             ph->on_register(s, rx, from);
+        } else if (i < 0 && s->started && spsw__srv_vacant_count(s) > 0) {
+            spsw__srv_take_vacant(s, rx, from); /* a replacement (server_heal.c) */
         } else {
             spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr, ph->name);
             /* a new peer is told, so it stops instead of waiting for an ASSIGN */

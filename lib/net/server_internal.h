@@ -22,6 +22,10 @@ typedef struct snode {
     spsw__msg_register_t decl; /* what a declaring node declared */
     uint32_t rendered_frame, done_frame;
     double render_ms, merge_ms;
+    /* a cluster that heals (server_heal.c): the slot's node is gone (no
+     * connection: idlen 0); a new node registered in it (fresh), was sent
+     * its ASSIGN and block (assigning); vacant until its READY */
+    int vacant, fresh, assigning;
 } snode_t;
 
 struct spsw_server {
@@ -96,6 +100,20 @@ typedef struct spsw__srv_phase {
     int (*done)(spsw_server_t *s, void *ctx); /* NULL: run until the deadline */
     void *ctx;
 } spsw__srv_phase_t;
+
+/* Start-up's pieces that replacing a node reuses (server_start.c): node i's
+ * ASSIGN, and its block in chunks (drain: the phase that takes what
+ * arrives between chunks). */
+int spsw__srv_build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a);
+int spsw__srv_send_block(spsw_server_t *s, int i, const uint8_t *blk, size_t bytes, double deadline,
+                         const spsw__srv_phase_t *drain, spsw__wbuf_t *w);
+
+/* ---- a cluster that heals (server_heal.c, docs/PROTOCOL.md "Replacing a node") */
+/* Slot i's node is gone: forget its connection, frames fail until it is refilled. */
+void spsw__srv_vacate(spsw_server_t *s, int i, const char *why);
+int spsw__srv_vacant_count(const spsw_server_t *s);
+/* A REGISTER once started: into the lowest vacant slot, else refused. */
+void spsw__srv_take_vacant(spsw_server_t *s, spsw__rx_t *rx, const char *from);
 
 /* A server on the in-memory transport m (tests: no sockets). */
 int spsw__server_create_mem(spsw_server_t **out, const spsw_server_opts_t *o, spsw__tp_mem_t *m, char *err,

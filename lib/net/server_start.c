@@ -51,7 +51,7 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
     spsw__log(&s->net, SPSW_LOG_INFO, "registered %s (%d of %d)", spsw__srv_node_name(s, s->nreg - 1, nm, sizeof nm),
               s->nreg, s->nnodes);
 }
-static int build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
+int spsw__srv_build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
 {
     memset(a, 0, sizeof *a);
     a->index = i;
@@ -249,7 +249,7 @@ static int assign_all(spsw_server_t *s, double deadline)
     spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
     for (int i = 0; i < s->nnodes && rc == 0; i++) {
         spsw__msg_assign_t a;
-        rc = build_assign(s, i, &a);
+        rc = spsw__srv_build_assign(s, i, &a);
         if (rc) {
             spsw__srv_fail(s, rc, "cannot build the compositing schedule of node %d", i);
             break;
@@ -269,13 +269,10 @@ static int assign_all(spsw_server_t *s, double deadline)
     return rc;
 }
 
-/* Send one node its ghost box in chunks, taking READYs (and dropping junk)
- * between chunks so that no queue fills up. */
-static int send_block(spsw_server_t *s, int i, const uint8_t *blk, size_t bytes, double deadline, start_t *st,
-                      spsw__wbuf_t *w)
+int spsw__srv_send_block(spsw_server_t *s, int i, const uint8_t *blk, size_t bytes, double deadline,
+                         const spsw__srv_phase_t *drain, spsw__wbuf_t *w)
 {
     const size_t chunk = s->net.lim.chunk_bytes;
-    const spsw__srv_phase_t drain = {"during start-up", on_register, start_msg, NULL, st};
     int rc = 0;
     for (size_t off = 0; off < bytes && rc == 0; off += chunk) {
         size_t n = bytes - off < chunk ? bytes - off : chunk;
@@ -288,7 +285,7 @@ static int send_block(spsw_server_t *s, int i, const uint8_t *blk, size_t bytes,
         if (w->err) return spsw__srv_fail(s, w->err, "cannot encode BLOCK");
         rc = spsw__srv_send_to(s, i, w->p, w->len, deadline);
         if (rc == 0) {
-            int pr = spsw__srv_pump(s, 0, &drain); /* what is queued, no waiting */
+            int pr = spsw__srv_pump(s, 0, drain); /* what is queued, no waiting */
             if (pr < 0) rc = pr;
         }
     }
@@ -323,7 +320,8 @@ static int send_blocks(spsw_server_t *s, double deadline, start_t *st)
             spsw__srv_fail(s, rc, "cannot copy the block of node %d", i);
             break;
         }
-        rc = send_block(s, i, blk, bytes, deadline, st, &w);
+        const spsw__srv_phase_t drain = {"during start-up", on_register, start_msg, NULL, st};
+        rc = spsw__srv_send_block(s, i, blk, bytes, deadline, &drain, &w);
     }
     spsw__srv_free(s, blk);
     spsw__wbuf_free(&w);

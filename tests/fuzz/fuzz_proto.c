@@ -2,7 +2,7 @@
  * chosen at compile time with -DFUZZ_MSG=<name>:
  *   msg       a whole message: spsw__hdr_parse, then the decoder its type
  *             names (the way net.c dispatches)
- *   register assign block tf frame image done error
+ *   register assign block tf frame image done error retarget
  *             the payload of one message type
  * Oracle: a payload a decoder accepts re-encodes (spsw__enc_*) to a
  * message whose header parses and whose payload decodes to the same
@@ -22,6 +22,7 @@
 #define MSG_image 7
 #define MSG_done 9
 #define MSG_error 10
+#define MSG_retarget 15
 #define MSG_msg 100
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
@@ -221,6 +222,26 @@ static void rt_error(const uint8_t *d, size_t n)
     spsw__wbuf_free(&w);
 }
 
+/* RETARGET (a replaced node's new endpoint): bounded fields, canonical. */
+static void rt_retarget(const uint8_t *d, size_t n)
+{
+    spsw__msg_retarget_t m, m2;
+    if (spsw__dec_retarget(d, n, &lim, &m) != SPSW__OK) return;
+    FUZZ_CHECK(m.target >= 0 && m.target < lim.max_nodes);
+    FUZZ_CHECK(m.target_kdnode >= 1 && m.target_kdnode < SPSW__MAX_KDNODES && m.session != 0);
+    FUZZ_CHECK(strncmp(m.endpoint, "tcp://", 6) == 0 || strncmp(m.endpoint, "ipc://", 6) == 0 ||
+               strncmp(m.endpoint, "inproc://", 9) == 0);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_retarget(&w, 0, &m);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_RETARGET, &n2);
+    FUZZ_CHECK(spsw__dec_retarget(p2, n2, &lim, &m2) == SPSW__OK);
+    FUZZ_CHECK(memcmp(&m, &m2, sizeof m) == 0);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
 static void dispatch(int type, const uint8_t *d, size_t n)
 {
     switch (type) {
@@ -232,6 +253,7 @@ static void dispatch(int type, const uint8_t *d, size_t n)
     case SPSW__MSG_IMAGE: rt_image(d, n); break;
     case SPSW__MSG_DONE: rt_done(d, n); break;
     case SPSW__MSG_ERROR: rt_error(d, n); break;
+    case SPSW__MSG_RETARGET: rt_retarget(d, n); break;
     default: (void)spsw__dec_empty(d, n); break;
     }
 }

@@ -124,10 +124,11 @@ def registered_pids(text):
 
 
 def test_node_killed(procs, tmp_path):
-    """A node killed mid-run: the frame fails within the deadline with an
-    error naming the node; the server exits 1 and leaves no process behind."""
+    """A node killed mid-run without restarts (--respawn 0): the frame fails
+    within the deadline with an error naming the node; the server exits 1
+    and leaves no process behind."""
     srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
-                 "--nodes", 3, "--spawn", "--frames", 1000, "--interval", "0.05", "--timeout", 2,
+                 "--nodes", 3, "--spawn", "--respawn", 0, "--frames", 1000, "--interval", "0.05", "--timeout", 2,
                  "--out", "k%d.png"])
     srv.wait_for(r"frame 2/1000", 60)
     pids = registered_pids(srv.buf)
@@ -338,3 +339,69 @@ def test_insecure_is_explicit(procs, tmp_path):
                  "--spawn", "--insecure", "--out", "i.png"])
     assert srv.wait(60) == 0, srv.buf
     assert re.search(r"endpoint tcp://127\.0\.0\.1:\d+ \(no CURVE\)", srv.buf), srv.buf
+
+
+FRAME_RE = re.compile(r"spsw-server: frame (\d+)/(\d+) ")
+
+
+def test_node_replaced(procs, tmp_path):
+    """A cluster that heals: a spawned node killed mid-run is restarted, the
+    new node takes its slot (its block and TF again), the node that sends it
+    images is told its new endpoint (RETARGET: with 4 nodes node 3 sends to
+    node 2), and frames resume; the frame it died in fails naming it, no
+    frame is written with a missing part, and the last frames equal
+    spsw-render."""
+    frames = 40
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 4,
+                 "--spawn", "--frames", frames, "--rotate", 9, "--interval", "0.05", "--timeout", 2,
+                 "--out", "h%02d.png"])
+    srv.wait_for(r"frame 5/%d" % frames, 60)
+    pids = registered_pids(srv.buf)
+    assert len(pids) == 4
+    done_before = len(FRAME_RE.findall(srv.pump()))
+    t0 = time.time()
+    os.kill(pids[2], signal.SIGKILL)
+    srv.wait_for(r"error: .*node 2 \(pid %d" % pids[2], 20)        # the frame it was in fails, naming it
+    srv.wait_for(r"restarting it \(restart 1 of 3\)", 20)
+    # the first frame written after the error
+    end = time.time() + 30
+    while time.time() < end:
+        out = srv.pump()
+        tail = out[out.index("restarting it"):]
+        if FRAME_RE.search(tail):
+            break
+        time.sleep(0.01)
+    took = time.time() - t0
+    assert FRAME_RE.search(srv.buf[srv.buf.index("restarting it"):]), srv.buf
+    print("node killed under --spawn: frames resumed %.2f s later (frame deadline 2 s)" % took)
+    assert took < 30
+    assert srv.wait(60) == 0, srv.buf
+    new = registered_pids(srv.buf[srv.buf.index("restarting it"):])
+    assert 2 in new and new[2] != pids[2], srv.buf
+    assert "slot filled" in srv.buf and "frame %d/%d" % (frames, frames) in srv.buf
+    assert len(FRAME_RE.findall(srv.buf)) == frames and done_before >= 5
+    for k in (frames - 2, frames - 1):   # every frame was written once, the last ones equal the reference
+        ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 4,
+                                "--azimuth", 30 + 9 * k], "r%d.png" % k)
+        assert max_diff(os.path.join(str(tmp_path), "h%02d.png" % k), ref) <= 1
+    for k in range(frames):
+        assert os.path.exists(os.path.join(str(tmp_path), "h%02d.png" % k))
+
+
+def test_node_rejoins_by_hand(procs, tmp_path):
+    """Without --spawn, --rejoin SEC: a node started by hand takes the slot
+    of a lost one, and frames resume."""
+    ep, srv, ns, _ = start_manual(procs, 2, ["--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
+                                             "--frames", 30, "--interval", "0.05", "--timeout", 2, "--rejoin", 30,
+                                             "--out", "j%02d.png"])
+    srv.wait_for(r"frame 3/30", 60)
+    pids = registered_pids(srv.buf)
+    os.kill(pids[1], signal.SIGKILL)
+    srv.wait_for(r"waiting up to 30 s for spsw-node --connect", 20)
+    late = procs([exe("spsw-node"), "--connect", ep])
+    assert srv.wait(60) == 0, srv.buf
+    assert re.search(r"registered node 1 \(pid %d on .* in a vacant slot" % late.p.pid, srv.buf), srv.buf
+    assert late.wait(10) == 0, late.buf
+    ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 30 + 29 * 10],
+                 "r.png")
+    assert max_diff(os.path.join(str(tmp_path), "j29.png"), ref) <= 1

@@ -37,6 +37,9 @@ typedef struct {
     struct {
         uint8_t id[2];
         int index, target, target_kdnode, ready_sent, dead, never_ready, error_at_start;
+        int gone;        /* its connection is gone: every send fails with SPSW_ENODE */
+        int tfs;         /* TF messages it got */
+        char retarget[SPSW__STR_MAX + 1]; /* the endpoint of the last RETARGET it got */
         uint64_t session;
         uint64_t block_bytes, block_got;
         uint8_t dtype;
@@ -107,6 +110,7 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
     assert_int_equal(h.sender, SPSW__SENDER_SERVER);
     const uint8_t *pl = buf + SPSW__HDR_SIZE;
     const size_t pn = len - SPSW__HDR_SIZE;
+    if (r->nd[i].gone) return SPSW_ENODE;
     if (r->nd[i].dead) return 0; /* the message goes nowhere */
     spsw_net_limits_t lim;
     spsw_net_limits_default(&lim);
@@ -138,6 +142,15 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
             push_simple(r, i, SPSW__MSG_READY, 0);
             r->nd[i].ready_sent = 1;
         }
+    } else if (h.type == SPSW__MSG_TF) {
+        r->nd[i].tfs++;
+    } else if (h.type == SPSW__MSG_RETARGET) {
+        spsw__msg_retarget_t m;
+        assert_int_equal(spsw__dec_retarget(pl, pn, &lim, &m), 0);
+        assert_int_equal(m.target, r->nd[i].target);
+        assert_int_equal(m.target_kdnode, r->nd[i].target_kdnode);
+        assert_true(m.session == r->nd[i].session);
+        snprintf(r->nd[i].retarget, sizeof r->nd[i].retarget, "%s", m.endpoint);
     } else if (h.type == SPSW__MSG_FRAME) {
         r->frames_seen++;
         if (r->f_what == F_KILL && r->f_node == i) {
@@ -389,6 +402,87 @@ static void test_killed_node(void **st)
     frame(s, SPSW_ETIMEOUT, name);
     r.f_what = F_NONE;
     frame(s, SPSW_ETIMEOUT, name);
+    rig_down(&r, s);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
+/* A cluster that heals: a node whose connection is gone fails the frame
+ * naming it and leaves its slot vacant (the next frame fails at once); a
+ * new node that registers takes the slot, gets the slot's ASSIGN (same box
+ * and session), its whole block, and the TF with the next frame; the node
+ * that sends to it gets a RETARGET with its new endpoint; frames succeed. */
+static void test_replace_node(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    spsw_tf_t *tf;
+    sphere_and_tf(&v, &tf);
+    rig_t r;
+    spsw_server_t *s = rig_up(&r, v, tf);
+    register_all(&r, -1);
+    assert_int_equal(spsw_server_start(s), 0);
+    frame(s, 0, NULL);
+    /* a node that some other node sends to */
+    int k = -1, sender = -1;
+    for (int i = 0; i < NN && k < 0; i++)
+        for (int j = 0; j < NN; j++)
+            if (r.nd[j].target == i) {
+                k = i;
+                sender = j;
+                break;
+            }
+    assert_true(k >= 0);
+    const spsw_box_t ghost = r.nd[k].ghost;
+    const uint64_t session = r.nd[k].session;
+    r.nd[k].gone = 1;
+    char name[48];
+    snprintf(name, sizeof name, "node %d (pid %d", k, 1000 + k);
+    frame(s, SPSW_ENODE, name);
+    assert_int_equal(spsw_server_vacancies(s), 1);
+    frame(s, SPSW_ENODE, "its slot is vacant");
+    /* nobody comes: replace_nodes times out naming the slot */
+    assert_int_equal(spsw_server_replace_nodes(s, v, 30), SPSW_ETIMEOUT);
+    if (!strstr(spsw_server_errmsg(s), "still vacant")) fail_msg("%s", spsw_server_errmsg(s));
+    /* a volume of another domain is refused */
+    spsw_volume_t *other;
+    assert_int_equal(spsw_volume_synthetic(&other, "sphere", 12, NULL), 0);
+    assert_int_equal(spsw_server_replace_nodes(s, other, 30), SPSW_EINVAL);
+    spsw_volume_destroy(other);
+    /* the replacement: a new connection, a new endpoint */
+    r.nd[k].id[0] = 'R';
+    r.nd[k].gone = 0;
+    r.nd[k].block_got = 0;
+    r.nd[k].tfs = 0;
+    r.nd[k].session = 0;
+    memset(&r.nd[k].ghost, 0, sizeof r.nd[k].ghost);
+    spsw__msg_register_t m;
+    memset(&m, 0, sizeof m);
+    m.pid = 2000 + k;
+    snprintf(m.host, sizeof m.host, "mem");
+    snprintf(m.endpoint, sizeof m.endpoint, "tcp://127.0.0.1:%d", 3000 + k);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_register(&w, &m);
+    push(&r, k, &w);
+    spsw__wbuf_free(&w);
+    for (int i = 0; i < NN; i++) r.nd[i].retarget[0] = '\0';
+    assert_int_equal(spsw_server_replace_nodes(s, v, 500), 0);
+    assert_int_equal(spsw_server_vacancies(s), 0);
+    assert_memory_equal(&r.nd[k].ghost, &ghost, sizeof ghost); /* the same box */
+    assert_true(r.nd[k].session == session);
+    assert_int_equal(r.nd[k].block_got, r.nd[k].block_bytes);
+    for (int i = 0; i < NN; i++) /* RETARGET exactly to the nodes that send to k */
+        assert_int_equal(r.nd[i].retarget[0] != '\0', r.nd[i].target == k);
+    assert_string_equal(r.nd[sender].retarget, m.endpoint);
+    spsw_server_node_info_t ni;
+    assert_int_equal(spsw_server_node_info(s, k, &ni), 0);
+    assert_int_equal(ni.pid, 2000 + k);
+    frame(s, 0, NULL);
+    assert_int_equal(r.nd[k].tfs, 1); /* the TF came before its first frame */
+    frame(s, 0, NULL);
+    /* no slot vacant: nothing to do */
+    assert_int_equal(spsw_server_replace_nodes(s, v, 0), 0);
     rig_down(&r, s);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
@@ -748,6 +842,95 @@ static void test_node_frames(void **st)
     nworld_down(&w);
 }
 
+/* RETARGET: a non-root node reconnects its target link to the replaced
+ * node's new endpoint; one for another target, kd node or session, or
+ * before ASSIGN, is dropped and changes nothing. */
+static void retarget_msg(nworld_t *w, int32_t target, int32_t kd, const char *ep, uint64_t session)
+{
+    spsw__msg_retarget_t m;
+    memset(&m, 0, sizeof m);
+    m.target = target;
+    m.target_kdnode = kd;
+    snprintf(m.endpoint, sizeof m.endpoint, "%s", ep);
+    m.session = session;
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_retarget(&b, 0, &m);
+    npush(w, SPSW__NT_SERVER, &b);
+    spsw__wbuf_free(&b);
+}
+
+static void test_node_retarget(void **st)
+{
+    (void)st;
+    nworld_t w;
+    memset(&w, 0, sizeof w);
+    int dom[3] = {16, 16, 16};
+    assert_int_equal(spsw_partition_create(&w.p, dom, 2, NULL), 0);
+    w.r.mem.on_send = n_on_send;
+    w.r.mem.user = &w.r;
+    spsw_node_opts_t no;
+    spsw_node_opts_default(&no);
+    no.connect = "tcp://127.0.0.1:9";
+    no.log_level = SPSW_LOG_ERROR;
+    char err[256];
+    assert_int_equal(spsw__node_create_mem(&w.node, &no, NULL, NULL, &w.r.mem, err, sizeof err), 0);
+    spsw_net_stats_t s0, s1;
+    retarget_msg(&w, 0, 2, "tcp://127.0.0.1:4000", NSESSION); /* before ASSIGN */
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s0);
+    assert_int_equal(s0.dropped_unexpected, 1);
+    /* ASSIGN of box 1: it sends to node 0 */
+    spsw_schedule_t sc;
+    assert_int_equal(spsw_partition_schedule(w.p, 1, &sc), 0);
+    assert_int_equal(sc.target, 0);
+    spsw__msg_assign_t a;
+    memset(&a, 0, sizeof a);
+    a.index = 1;
+    a.nnodes = 2;
+    for (int d = 0; d < 3; d++) {
+        a.domain[d] = 16;
+        a.spacing[d] = 1.0;
+    }
+    spsw_partition_box(w.p, 1, &a.owned, &a.ghost);
+    a.dtype = SPSW_U8;
+    a.block_bytes = 1;
+    for (int d = 0; d < 3; d++) a.block_bytes *= (uint64_t)(a.ghost.hi[d] - a.ghost.lo[d]);
+    a.kdnodes = spsw_partition_node_count(w.p);
+    a.leaf = sc.leaf;
+    a.target = sc.target;
+    a.target_kdnode = sc.target_kdnode;
+    snprintf(a.target_endpoint, sizeof a.target_endpoint, "tcp://127.0.0.1:2000");
+    a.nmerge = (uint32_t)sc.nmerge;
+    a.session = NSESSION;
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_assign(&b, &a);
+    npush(&w, SPSW__NT_SERVER, &b);
+    spsw__wbuf_free(&b);
+    npoll(&w);
+    assert_int_equal(spsw_node_index(w.node), 1);
+    assert_string_equal(w.r.mem.target, "tcp://127.0.0.1:2000");
+    spsw_node_get_stats(w.node, &s0);
+    retarget_msg(&w, 1, sc.target_kdnode, "tcp://127.0.0.1:4001", NSESSION);     /* another target */
+    retarget_msg(&w, 0, sc.target_kdnode + 1, "tcp://127.0.0.1:4002", NSESSION); /* another kd node */
+    retarget_msg(&w, 0, sc.target_kdnode, "tcp://127.0.0.1:4003", NSESSION + 1); /* another session */
+    retarget_msg(&w, 0, sc.target_kdnode, "udp://127.0.0.1:4004", NSESSION);     /* malformed */
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped, s0.dropped + 4);
+    assert_string_equal(w.r.mem.target, "tcp://127.0.0.1:2000");
+    retarget_msg(&w, 0, sc.target_kdnode, "tcp://127.0.0.1:4005", NSESSION);
+    npoll(&w);
+    assert_string_equal(w.r.mem.target, "tcp://127.0.0.1:4005");
+    spsw_node_get_stats(w.node, &s0);
+    assert_int_equal(s0.dropped, s1.dropped);
+    spsw_node_destroy(w.node);
+    spsw__ntp_mem_clear(&w.r.mem);
+    free(w.r.img);
+    spsw_partition_destroy(w.p);
+}
+
 /* The connection's monitor: the server gone after it was there, and a
  * refused CURVE handshake, each end the node with its own message. */
 static void test_node_events(void **st)
@@ -774,9 +957,11 @@ int main(void)
         cmocka_unit_test(test_every_step),
         cmocka_unit_test(test_killed_node),
         cmocka_unit_test(test_startup),
+        cmocka_unit_test(test_replace_node),
         cmocka_unit_test(test_node_frames),
         cmocka_unit_test(test_node_dtypes),
         cmocka_unit_test(test_node_events),
+        cmocka_unit_test(test_node_retarget),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -653,6 +653,92 @@ static void test_random_payloads(void **st)
     for (int i = 0; i < 8; i++) spsw__wbuf_free(&seeds[i]);
 }
 
+/* RETARGET (a replaced node's new endpoint): round trip; every field
+ * bounded (target in 0..max_nodes-1, kd node 1..MAX_KDNODES-1, a
+ * tcp/ipc/inproc endpoint, a nonzero session); every truncation and every
+ * trailing byte refused; single-byte mutations decoded or refused, and an
+ * accepted one is in bounds. */
+static void test_retarget(void **st)
+{
+    (void)st;
+    spsw_net_limits_t l = lim();
+    spsw__msg_retarget_t m, g;
+    memset(&m, 0, sizeof m);
+    m.target = 3;
+    m.target_kdnode = 9;
+    snprintf(m.endpoint, sizeof m.endpoint, "tcp://10.0.0.7:40123");
+    m.session = 0x0123456789abcdefull;
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_retarget(&w, 0, &m);
+    spsw__hdr_t h;
+    assert_int_equal(spsw__hdr_parse(w.p, w.len, l.max_msg_bytes, &h), SPSW__OK);
+    assert_int_equal(h.type, SPSW__MSG_RETARGET);
+    assert_int_equal(h.sender, SPSW__SENDER_SERVER);
+    assert_string_equal(spsw__msg_name(SPSW__MSG_RETARGET), "RETARGET");
+    const uint8_t *pl = w.p + SPSW__HDR_SIZE;
+    const size_t n = w.len - SPSW__HDR_SIZE;
+    assert_int_equal(n, 4 + 4 + 2 + strlen(m.endpoint) + 8);
+    assert_int_equal(spsw__dec_retarget(pl, n, &l, &g), 0);
+    assert_memory_equal(&g, &m, sizeof m);
+    for (size_t k = 0; k < n; k++) assert_int_not_equal(spsw__dec_retarget(pl, k, &l, &g), 0);
+    uint8_t *longer = malloc(n + 1);
+    memcpy(longer, pl, n);
+    longer[n] = 0;
+    assert_int_not_equal(spsw__dec_retarget(longer, n + 1, &l, &g), 0);
+    free(longer);
+    /* each bound, one field at a time */
+    struct { int32_t target, kd; const char *ep; uint64_t session; int ok; } cases[] = {
+        {0, 1, "tcp://127.0.0.1:1", 1, 1},
+        {l.max_nodes - 1, SPSW__MAX_KDNODES - 1, "ipc:///tmp/n", 1, 1},
+        {0, 1, "inproc://n", 1, 1},
+        {-1, 1, "tcp://127.0.0.1:1", 1, 0},
+        {l.max_nodes, 1, "tcp://127.0.0.1:1", 1, 0},
+        {INT32_MIN, 1, "tcp://127.0.0.1:1", 1, 0},
+        {0, 0, "tcp://127.0.0.1:1", 1, 0},          /* the root never has a target */
+        {0, SPSW__MAX_KDNODES, "tcp://127.0.0.1:1", 1, 0},
+        {0, INT32_MAX, "tcp://127.0.0.1:1", 1, 0},
+        {0, 1, "", 1, 0},
+        {0, 1, "udp://127.0.0.1:1", 1, 0},
+        {0, 1, "tcp:/", 1, 0},
+        {0, 1, "tcp://127.0.0.1:1", 0, 0},          /* no session */
+    };
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        spsw__msg_retarget_t b;
+        memset(&b, 0, sizeof b);
+        b.target = cases[c].target;
+        b.target_kdnode = cases[c].kd;
+        snprintf(b.endpoint, sizeof b.endpoint, "%s", cases[c].ep);
+        b.session = cases[c].session;
+        w.len = 0;
+        spsw__enc_retarget(&w, 0, &b);
+        int rc = spsw__dec_retarget(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &g);
+        if ((rc == 0) != cases[c].ok) fail_msg("case %zu: rc %d", c, rc);
+    }
+    /* a control character in the endpoint */
+    w.len = 0;
+    spsw__enc_retarget(&w, 0, &m);
+    w.p[SPSW__HDR_SIZE + 10 + 3] = '\n';
+    assert_int_not_equal(spsw__dec_retarget(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &g), 0);
+    /* mutations */
+    w.len = 0;
+    spsw__enc_retarget(&w, 0, &m);
+    srand(4242);
+    for (int it = 0; it < 20000; it++) {
+        uint8_t buf[64];
+        assert_true(n <= sizeof buf);
+        memcpy(buf, pl, n);
+        int k = 1 + rand() % 3;
+        for (int j = 0; j < k; j++) buf[(size_t)rand() % n] = (uint8_t)rand();
+        if (spsw__dec_retarget(buf, n, &l, &g) == 0) {
+            assert_true(g.target >= 0 && g.target < l.max_nodes);
+            assert_true(g.target_kdnode >= 1 && g.target_kdnode < SPSW__MAX_KDNODES && g.session != 0);
+            assert_true(memchr(g.endpoint, 0, sizeof g.endpoint) != NULL);
+        }
+    }
+    spsw__wbuf_free(&w);
+}
+
 /* Single-byte mutations of a valid FRAME and ASSIGN: decoded or refused, never out of bounds. */
 static void test_mutations(void **st)
 {
@@ -783,6 +869,7 @@ int main(void)
         cmocka_unit_test(test_small_messages),   cmocka_unit_test(test_random_payloads),
         cmocka_unit_test(test_mutations),        cmocka_unit_test(test_writer_errors),
         cmocka_unit_test(test_endpoint_norm),    cmocka_unit_test(test_rect_in_plane),
+        cmocka_unit_test(test_retarget),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
