@@ -197,6 +197,7 @@ static int retarget(spsw_server_t *s, const uint8_t *replaced, double deadline)
         spsw__enc_retarget(&w, 0, &m);
         rc = w.err ? spsw__srv_fail(s, w.err, "cannot encode RETARGET") : spsw__srv_send_to(s, j, w.p, w.len, deadline);
         if (rc == 0) spsw__log(&s->net, SPSW_LOG_DEBUG, "node %d: sends to node %d at %s now", j, t, m.endpoint);
+        if (rc == SPSW_ENODE) rc = 0; /* node j went meanwhile: its slot is vacant, the next frame says so */
     }
     spsw__wbuf_free(&w);
     return rc;
