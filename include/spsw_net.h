@@ -248,6 +248,17 @@ SPSW_API int spsw_server_vacancies(spsw_server_t *s);
  */
 SPSW_API int spsw_server_replace_nodes(spsw_server_t *s, const spsw_volume_t *vol, int timeout_ms);
 
+/** In situ: allow partial frames (default off).  When a rank is gone (its
+ *  connection: a send to it fails), the frame it was in fails naming it;
+ *  with partial frames on, the next frames are rendered by the other ranks
+ *  (each then sends its own box's image to the server, which composites
+ *  them with the gone boxes empty) and spsw_server_last_partial says how
+ *  many ranks a frame lacks.  Off: every later frame fails naming the rank.
+ *  SPSW_EUNSUPPORTED for a file-mode server (it replaces nodes instead). */
+SPSW_API int spsw_server_allow_partial(spsw_server_t *s, int on);
+/** Ranks missing from the last frame (0: it was whole). */
+SPSW_API int spsw_server_last_partial(const spsw_server_t *s);
+
 /* ------------------------------------------------------------------------ */
 /* Node                                                                      */
 /* ------------------------------------------------------------------------ */

@@ -31,7 +31,13 @@ $(BUILD)/tests/insitu-stall-bound: tests/insitu/stall_bound.c $(INSITU_NET_A) $(
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ $< $(INSITU_LIBS)
 
-ALL_TARGETS += $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound
+# One rank as its own process (the tests kill one).
+$(BUILD)/tests/insitu-rank: tests/insitu/rank.c $(INSITU_NET_A) $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ $< $(INSITU_LIBS)
+
+ALL_TARGETS += $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound \
+               $(BUILD)/tests/insitu-rank
 INSTALL_BINS += $(BUILD)/bin/spsw-insitu-server
 
 ifneq ($(MPICC),)
@@ -68,7 +74,7 @@ insitu-demo:
 	@echo "insitu-demo: SKIPPED: no mpicc (Debian: apt-get install libopenmpi-dev openmpi-bin)"
 endif
 
-insitu-test: $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound \
+insitu-test: $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound $(BUILD)/tests/insitu-rank \
     $(BUILD)/bin/spsw-render \
     $(if $(INSITU_HAVE_MPI),$(BUILD)/bin/spsw-grayscott)
 	@echo "== in-situ tests (tests/insitu)"

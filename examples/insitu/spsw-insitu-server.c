@@ -32,7 +32,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 
 
 enum { I_BIND = 1, I_EPFILE, I_NODES, I_FRAMES, I_EVERY, I_ROTATE, I_RANGE, I_LEAD, I_TIMEOUT, I_STARTUP,
-       I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_INSECURE, I_OUT, I_QUIET };
+       I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_INSECURE, I_ALLOW_PARTIAL, I_OUT, I_QUIET };
 
 static const spsw_cli_opt_t insitu_opts[] = {
     SPSW_CLI_HEADING("In situ:"),
@@ -55,13 +55,16 @@ static const spsw_cli_opt_t insitu_opts[] = {
     {"curve-server-key", "K", I_CURVE_KEY, "CURVE public key (from spsw-server --curve-keygen)"},
     {"curve-secret-file", "F", I_CURVE_SECRET, "file with its secret key (the ranks need the same two)"},
     {"insecure", NULL, I_INSECURE, "allow --bind beyond loopback without CURVE keys (no authentication)"},
+    {"allow-partial", NULL, I_ALLOW_PARTIAL,
+     "when a rank is gone, go on with the others: its frame fails, the\n"
+     "next ones are partial (logged as such); default: the run ends"},
     {"quiet", NULL, I_QUIET, "errors only"},
     SPSW_CLI_END};
 
 typedef struct iargs {
     spsw_cli_t *c;
     const char *bind, *epfile, *curve_key, *curve_file;
-    int nodes, frames, lead, quiet, stall_after, stall_ms, fixed_range, every, insecure;
+    int nodes, frames, lead, quiet, stall_after, stall_ms, fixed_range, every, insecure, allow_partial;
     double rotate, timeout_s, startup_s, rlo, rhi;
 } iargs_t;
 
@@ -77,6 +80,7 @@ static int handle_insitu_opt(void *user, int id, const char *v)
     case I_CURVE_SECRET: a->curve_file = v; return 0;
     case I_QUIET: a->quiet = 1; return 0;
     case I_INSECURE: a->insecure = 1; return 0;
+    case I_ALLOW_PARTIAL: a->allow_partial = 1; return 0;
     case I_NODES: return spsw_cli_parse_int(v, 1, 100000, &a->nodes);
     case I_FRAMES: return spsw_cli_parse_int(v, 1, 100000000, &a->frames);
     case I_EVERY: return spsw_cli_parse_int(v, 0, 2147483647, &a->every);
@@ -110,7 +114,7 @@ int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 20, 60, 0, 0};
+    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 0, 20, 60, 0, 0};
     const spsw_cli_group_t groups[] = {{insitu_opts, handle_insitu_opt, &ia},
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, &c),
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c)};
@@ -187,6 +191,7 @@ int main(int argc, char **argv)
         }
     }
     rc = spsw_server_insitu_enable(s, lead);
+    if (!rc && ia.allow_partial) rc = spsw_server_allow_partial(s, 1);
     if (!rc) rc = spsw_server_start(s);
     if (rc) {
         spsw_cli_error("%s", spsw_server_errmsg(s)[0] ? spsw_server_errmsg(s)
@@ -237,7 +242,7 @@ int main(int argc, char **argv)
     }
     double spacing[3] = {1, 1, 1};
     uint64_t min_step = 0;
-    int f = 0, status = 0, skipped = 0;
+    int f = 0, status = 0, skipped = 0, lost_frames = 0, partial_frames = 0;
     while (f < frames) {
         spsw_camera_t cam;
         rc = spsw_camera_orbit_axis(&cam, domain, spacing, c.up_axis, c.azimuth + f * rotate, c.elevation,
@@ -284,9 +289,20 @@ int main(int argc, char **argv)
         if (rc < 0) {
             spsw_cli_error("frame %d: %s", f,
                     spsw_server_errmsg(s)[0] ? spsw_server_errmsg(s) : spsw_strerror(rc));
+            const int gone = spsw_server_vacancies(s);
+            if (gone > 0 && ia.allow_partial && gone < nodes && ++lost_frames <= 3) {
+                fprintf(stderr, "spsw-insitu-server: %d rank%s gone: going on with the others (--allow-partial)\n",
+                        gone, gone == 1 ? "" : "s");
+                continue; /* the same frame number again, partial */
+            }
+            if (gone > 0 && !ia.allow_partial)
+                fprintf(stderr, "spsw-insitu-server: a rank is gone: ending the run (--allow-partial goes on "
+                                "without it)\n");
             status = 1;
             break;
         }
+        lost_frames = 0;
+        const int missing = spsw_server_last_partial(s);
         skipped = 0;
         char path[1024];
         if (spsw_cli_frame_path(path, sizeof path, c.out, f) < 0) {
@@ -298,11 +314,12 @@ int main(int argc, char **argv)
             status = 1;
             break;
         }
-        if (!quiet)
+        if (missing > 0) partial_frames++;
+        if (!quiet || missing > 0)
             fprintf(stderr,
-                    "spsw-insitu-server: frame %d: step %llu (reported %llu, lead %d) range %g..%g %.1f ms -> %s\n",
+                    "spsw-insitu-server: frame %d: step %llu (reported %llu, lead %d) range %g..%g %.1f ms -> %s%s\n",
                     f, (unsigned long long)info.step, (unsigned long long)info.reported_step, info.lead, lo, hi,
-                    spsw_cli_now_ms() - t0, path);
+                    spsw_cli_now_ms() - t0, path, missing > 0 ? " PARTIAL" : "");
         min_step = info.step + (uint64_t)(every > 0 ? every : 1);
         if (f == stall_after && stall_ms > 0) {
             if (!quiet) fprintf(stderr, "spsw-insitu-server: stalling %d ms (not reading)\n", stall_ms);
@@ -310,7 +327,11 @@ int main(int argc, char **argv)
         }
         f++;
     }
-    if (status == 0) fprintf(stderr, "spsw-insitu-server: %d frames written (%s)\n", f, c.out);
+    if (status == 0)
+        fprintf(stderr, "spsw-insitu-server: %d frames written (%s)%s\n", f, c.out,
+                partial_frames ? ", some partial" : "");
+    if (status == 0 && partial_frames)
+        fprintf(stderr, "spsw-insitu-server: %d of them partial (a rank was gone)\n", partial_frames);
     free(px);
     spsw_tf_destroy(tf);
     spsw_server_destroy(s);

@@ -375,6 +375,7 @@ static int srv_pre_frame(void *user, uint32_t frame)
     if (w.err) return w.err;
     double deadline = spsw__now_ms() + 1000;
     for (int i = 0; i < is->n; i++) {
+        if (!spsw__server_node_live(is->s, i)) continue; /* a rank gone (partial frames) */
         int rc = spsw__server_send_node(is->s, i, w.p, w.len, deadline);
         if (rc) return rc;
     }
@@ -449,7 +450,7 @@ static int step_reports(spsw_server_t *s, const ins_srv_t *is)
         if (rc < 0) return rc;
         if (any_ended(is)) return 1;
         int all = 1;
-        for (int i = 0; i < is->n; i++) all &= is->nd[i].have;
+        for (int i = 0; i < is->n; i++) all &= is->nd[i].have || !spsw__server_node_live(s, i);
         if (all) return 0;
         if (spsw__now_ms() >= deadline) return SPSW_ETIMEOUT;
         rc = spsw_server_poll(s, 20);
@@ -467,6 +468,7 @@ static uint64_t step_schedule(const ins_srv_t *is, uint64_t min_step, uint64_t *
     *oldest = UINT64_MAX;
     for (int i = 0; i < is->n; i++) {
         const ins_node_t *nd = &is->nd[i];
+        if (!spsw__server_node_live(is->s, i)) continue; /* a rank gone (partial frames) */
         if (nd->step > newest) newest = nd->step;
         if (nd->step < *oldest) *oldest = nd->step;
         if (nd->every > every) every = nd->every;

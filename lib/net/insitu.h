@@ -57,6 +57,8 @@ uint64_t spsw__server_session(const spsw_server_t *s);
 void *spsw__server_hook_user(const spsw_server_t *s);
 int spsw__server_frame_timeout(const spsw_server_t *s);
 int spsw__server_started(const spsw_server_t *s);
+/* 0 when node i's slot is vacant (its rank is gone: --allow-partial). */
+int spsw__server_node_live(const spsw_server_t *s, int i);
 spsw__net_t *spsw__server_net(spsw_server_t *s);
 
 #endif

@@ -383,6 +383,7 @@ static int handle_server(spsw_node_t *n)
                 break;
             case SPSW__MSG_PING: break;
             case SPSW__MSG_RETARGET: rc = spsw__nd_on_retarget(n, &rx); break;
+            case SPSW__MSG_PARTIAL: rc = spsw__nd_on_partial(n, &rx); break;
             case SPSW__MSG_AT_STEP: /* in situ only */
                 if (!n->hk.rx || n->hk.rx(n->hk.user, &rx) != 1)
                     spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", h, "not an in-situ node");

@@ -28,3 +28,32 @@ int spsw__nd_on_retarget(spsw_node_t *n, const spsw__rx_t *rx)
     spsw__log(&n->net, SPSW_LOG_INFO, "node %d was replaced: sending to %s", m.target, m.endpoint);
     return 0;
 }
+
+/* PARTIAL (in situ, the server allows partial frames): a rank is gone, so
+ * the compositing tree has a hole; from now on this node sends its own
+ * box's image straight to the server (which composites what it gets) and
+ * merges nothing. */
+int spsw__nd_on_partial(spsw_node_t *n, const spsw__rx_t *rx)
+{
+    uint64_t session;
+    uint32_t gone;
+    if (n->state != ST_READY) {
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", &rx->hdr, "PARTIAL before the node is ready");
+        return 0;
+    }
+    if (spsw__dec_partial(rx->payload, rx->plen, &n->net.lim, &session, &gone) != 0 || session != n->as.session) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "bad PARTIAL");
+        return 0;
+    }
+    if (n->as.target == -1 && n->as.nmerge == 0 && n->as.target_kdnode == n->as.leaf) return 0; /* already */
+    for (uint32_t i = 0; i < n->as.nmerge; i++) {
+        spsw__nd_plane_release(n, &n->pend[i].img);
+        n->pend[i].valid = 0;
+    }
+    n->as.nmerge = 0;
+    n->as.target = -1;
+    n->as.target_kdnode = n->as.leaf;
+    spsw__log(&n->net, SPSW_LOG_WARN, "%u rank%s gone: partial frames, this node's image goes to the server", (unsigned)gone,
+              gone == 1 ? "" : "s");
+    return 0;
+}

@@ -96,6 +96,7 @@ int spsw__nd_on_block(spsw_node_t *n, const spsw__rx_t *rx);
 int spsw__nd_on_tf(spsw_node_t *n, const spsw__rx_t *rx);
 /* node_heal.c: RETARGET (the target node was replaced; 0 or < 0: stop) */
 int spsw__nd_on_retarget(spsw_node_t *n, const spsw__rx_t *rx);
+int spsw__nd_on_partial(spsw_node_t *n, const spsw__rx_t *rx);
 /* node_frame.c */
 void spsw__nd_plane_release(spsw_node_t *n, spsw_plane_t *p);
 int spsw__nd_plane_new(spsw_node_t *n, spsw_plane_t *p, const spsw_rect_t *r);

@@ -13,7 +13,7 @@ const char *spsw__msg_name(int type)
     static const char *const names[] = {"?",     "REGISTER", "ASSIGN", "BLOCK", "READY",
                                         "TF",    "FRAME",    "IMAGE",  "RENDERED", "DONE",
                                         "ERROR", "STOP",     "PING",   "STEP", "AT_STEP",
-                                        "RETARGET"};
+                                        "RETARGET", "PARTIAL"};
     if (type < 1 || type > SPSW__MSG_TYPE_MAX) return "unknown";
     return names[type];
 }
@@ -733,5 +733,25 @@ int spsw__dec_retarget(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim
     if (m->target < 0 || m->target >= lim->max_nodes) return SPSW__R_FIELDS;
     if (m->target_kdnode < 1 || m->target_kdnode >= SPSW__MAX_KDNODES) return SPSW__R_FIELDS;
     if (!endpoint_ok(m->endpoint) || m->session == 0) return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+/* ---------------------------------------------------------------- PARTIAL (in situ, a rank gone) */
+void spsw__enc_partial(spsw__wbuf_t *w, uint32_t frame, uint64_t session, uint32_t gone)
+{
+    spsw__msg_begin(w, SPSW__MSG_PARTIAL, frame, SPSW__SENDER_SERVER);
+    spsw__put_u64(w, session);
+    spsw__put_u32(w, gone);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_partial(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, uint64_t *session, uint32_t *gone)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    *session = spsw__get_u64(&r);
+    *gone = spsw__get_u32(&r);
+    if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
+    if (*session == 0 || *gone < 1 || *gone >= (uint32_t)lim->max_nodes) return SPSW__R_FIELDS;
     return SPSW__OK;
 }

@@ -31,7 +31,9 @@ enum spsw__msg_type {
     SPSW__MSG_AT_STEP = 14, /* server -> node: render frame <frame> at this step */
     /* a cluster that heals (docs/PROTOCOL.md "Replacing a node") */
     SPSW__MSG_RETARGET = 15, /* server -> node: the node it sends to was replaced: its new endpoint */
-    SPSW__MSG_TYPE_MAX = 15
+    SPSW__MSG_PARTIAL = 16,  /* server -> node (in situ, --allow-partial): a rank is gone, send
+                                your own box's image to the server from now on */
+    SPSW__MSG_TYPE_MAX = 16
 };
 
 const char *spsw__msg_name(int type);
@@ -229,6 +231,11 @@ typedef struct spsw__msg_retarget {
 } spsw__msg_retarget_t;
 void spsw__enc_retarget(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_retarget_t *m);
 int spsw__dec_retarget(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_retarget_t *m);
+
+/* PARTIAL, server -> node: u64 session (nonzero, the ASSIGN's), u32 gone
+ * (1 .. max_nodes-1: how many ranks are gone, for the log). */
+void spsw__enc_partial(spsw__wbuf_t *w, uint32_t frame, uint64_t session, uint32_t gone);
+int spsw__dec_partial(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, uint64_t *session, uint32_t *gone);
 
 /* Decoders take the payload (after the header); return 0 or SPSW__R_FIELDS. */
 int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m);

@@ -225,6 +225,7 @@ SPSW_API void spsw_server_destroy(spsw_server_t *s)
     spsw__srv_free(s, s->front);
     spsw__srv_free(s, s->tf_table);
     spsw__srv_free(s, s->base.rgba);
+    spsw__srv_partial_free(s);
     spsw__srv_free(s, s->nodes);
     spsw__srv_free(s, s);
 }
@@ -408,4 +409,5 @@ uint64_t spsw__server_session(const spsw_server_t *s) { return s->session; }
 void *spsw__server_hook_user(const spsw_server_t *s) { return s->hk.user; }
 int spsw__server_frame_timeout(const spsw_server_t *s) { return s->frame_timeout_ms; }
 int spsw__server_started(const spsw_server_t *s) { return s->started && !s->stopped; }
+int spsw__server_node_live(const spsw_server_t *s, int i) { return i >= 0 && i < s->nreg && !s->nodes[i].vacant; }
 spsw__net_t *spsw__server_net(spsw_server_t *s) { return &s->net; }

@@ -76,11 +76,16 @@ static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, d
         rc = s->hk.pre_frame(s->hk.user, fr);
         if (rc) return spsw__srv_fail(s, rc, "frame %u: %s", (unsigned)fr, s->errmsg);
     }
+    if (s->allow_partial) { /* in situ: a rank gone, the others go on */
+        rc = spsw__srv_partial_begin(s, fr, deadline);
+        if (rc) return rc;
+    }
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
     if (s->tf_sent != s->tf_serial) {
         spsw__enc_tf(&w, s->tf_serial, &s->tf);
         for (int i = 0; i < s->nnodes && !w.err; i++) {
+            if (s->gather && s->nodes[i].vacant) continue;
             rc = spsw__srv_send_to(s, i, w.p, w.len, deadline);
             if (rc) {
                 spsw__wbuf_free(&w);
@@ -104,6 +109,7 @@ static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, d
         return spsw__srv_fail(s, w.err, "cannot encode FRAME");
     }
     for (int i = 0; i < s->nnodes; i++) {
+        if (s->gather && s->nodes[i].vacant) continue;
         rc = spsw__srv_send_to(s, i, w.p, w.len, deadline);
         if (rc) {
             spsw__wbuf_free(&w);
@@ -141,6 +147,10 @@ static int frame_msg(spsw_server_t *s, spsw__rx_t *rx, int i, const char *from, 
             s->nodes[i].merge_ms = mm;
             fs->ndone++;
         }
+    } else if (h->type == SPSW__MSG_IMAGE && s->gather) {
+        int t = spsw__srv_partial_image(s, rx, i, from);
+        if (t < 0) return spsw__srv_fail(s, t, "frame %u: out of memory for a partial image", (unsigned)fs->fr);
+        if (t > 0) fs->t_img = spsw__now_ms();
     } else if (h->type == SPSW__MSG_IMAGE && s->nodes[i].target == -1 && !fs->have_img) {
         int t = take_image(s, rx, from);
         if (t < 0) return spsw__srv_fail(s, t, "frame %u: out of memory for the base plane", (unsigned)fs->fr);
@@ -167,6 +177,7 @@ static int frame_msg(spsw_server_t *s, spsw__rx_t *rx, int i, const char *from, 
 static int frame_complete(spsw_server_t *s, void *ctx)
 {
     const frame_t *fs = ctx;
+    if (s->gather) return spsw__srv_partial_complete(s, fs->ndone);
     return fs->have_img && fs->ndone == s->nnodes;
 }
 
@@ -180,6 +191,7 @@ static int frame_blame(spsw_server_t *s, uint32_t fr)
     for (int pass = 0; pass < 2 && nblame == 0; pass++) {
         for (int i = 0; i < s->nnodes; i++) {
             snode_t *nd = &s->nodes[i];
+            if (s->gather && nd->vacant) continue;
             int bad = pass == 0 ? nd->rendered_frame != fr : nd->done_frame != fr;
             if (!bad) continue;
             char nm[400];
@@ -236,6 +248,9 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
     rc = spsw__srv_pump(s, deadline, &ph);
     if (rc < 0) return rc;
     if (rc == 0) return frame_blame(s, fs.fr);
+    if (s->gather && (rc = spsw__srv_partial_finish(s)) != 0)
+        return spsw__srv_fail(s, rc, "frame %u: compositing the partial images failed: %s", (unsigned)fs.fr,
+                              spsw_strerror(rc));
     const double t1 = spsw__now_ms();
     static const float black[4] = {0, 0, 0, 1};
     if (!bg) bg = black;

@@ -20,7 +20,10 @@ void spsw__srv_vacate(spsw_server_t *s, int i, const char *why)
     nd->fresh = nd->assigning = 0;
     nd->ready = 0;
     nd->idlen = 0; /* its connection is forgotten: nothing from it is taken any more */
-    spsw__log(&s->net, SPSW_LOG_WARN, "%s is gone (%s): its slot is open for a new node", nm, why);
+    spsw__log(&s->net, SPSW_LOG_WARN, "%s is gone (%s): %s", nm, why,
+              s->declared ? (s->allow_partial ? "its box is left out of the next frames (partial)"
+                                              : "frames fail while it is gone (in situ: a rank cannot be replaced)")
+                          : "its slot is open for a new node");
 }
 
 int spsw__srv_vacant_count(const spsw_server_t *s)
@@ -264,4 +267,142 @@ SPSW_API int spsw_server_replace_nodes(spsw_server_t *s, const spsw_volume_t *vo
     s->tf_sent = 0; /* the new nodes need it; the others take it again */
     spsw__log(&s->net, SPSW_LOG_INFO, "every node slot is filled again (%.0f ms)", spsw__now_ms() - t0);
     return 0;
+}
+
+/* ---- partial frames (in situ): a rank gone, the others' images composited here */
+SPSW_API int spsw_server_allow_partial(spsw_server_t *s, int on)
+{
+    if (!s) return SPSW_EINVAL;
+    if (!s->declared)
+        return spsw__srv_fail(s, SPSW_EUNSUPPORTED, "partial frames are for in-situ servers (file mode replaces nodes)");
+    s->allow_partial = on != 0;
+    return 0;
+}
+
+SPSW_API int spsw_server_last_partial(const spsw_server_t *s)
+{
+    return s ? s->last_missing : SPSW_EINVAL;
+}
+
+void spsw__srv_partial_free(spsw_server_t *s)
+{
+    if (s->gplanes)
+        for (int i = 0; i < s->nnodes; i++) spsw__srv_free(s, s->gplanes[i].rgba);
+    spsw__srv_free(s, s->gplanes);
+    spsw__srv_free(s, s->ghave);
+    s->gplanes = NULL;
+    s->ghave = NULL;
+}
+
+int spsw__srv_partial_begin(spsw_server_t *s, uint32_t fr, double deadline)
+{
+    int gone = 0;
+    for (int i = 0; i < s->nreg; i++) gone += s->nodes[i].vacant;
+    s->last_missing = 0;
+    if (gone == 0) return 0;
+    if (gone >= s->nnodes) return spsw__srv_fail(s, SPSW_ENODE, "frame %u: every rank is gone", (unsigned)fr);
+    if (!s->gplanes) {
+        s->gplanes = spsw__calloc(&s->alloc, (size_t)s->nnodes, sizeof *s->gplanes);
+        s->ghave = spsw__calloc(&s->alloc, (size_t)s->nnodes, 1);
+        if (!s->gplanes || !s->ghave) {
+            spsw__srv_partial_free(s);
+            return spsw__srv_fail(s, SPSW_ENOMEM, "out of memory");
+        }
+    }
+    if (!s->gather) { /* the tree has a hole: every live node sends its own image here */
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
+        spsw__enc_partial(&w, 0, s->session, (uint32_t)gone);
+        int rc = w.err;
+        for (int i = 0; i < s->nnodes && rc == 0; i++)
+            if (!s->nodes[i].vacant) rc = spsw__srv_send_to(s, i, w.p, w.len, deadline);
+        spsw__wbuf_free(&w);
+        if (rc) return spsw__srv_fail(s, rc, "frame %u: %s", (unsigned)fr, s->errmsg);
+        s->gather = 1;
+        spsw__log(&s->net, SPSW_LOG_WARN, "%d rank%s gone: frames are partial from frame %u on", gone,
+                  gone == 1 ? "" : "s", (unsigned)fr);
+    }
+    memset(s->ghave, 0, (size_t)s->nnodes);
+    s->last_missing = gone;
+    return 0;
+}
+
+int spsw__srv_partial_image(spsw_server_t *s, const spsw__rx_t *rx, int i, const char *from)
+{
+    spsw__msg_image_t m;
+    if (spsw__dec_image(rx->payload, rx->plen, &s->net.lim, &m) != 0 || m.kdnode != s->nodes[i].leaf) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "bad partial IMAGE (not the node's own box)");
+        return 0;
+    }
+    if (m.token != s->session) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "partial IMAGE without this session's token");
+        return 0;
+    }
+    if (!spsw__rect_in_plane(&m.rect, s->factor.width, s->factor.height) || s->ghave[i]) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "partial IMAGE outside the base plane, or twice");
+        return 0;
+    }
+    spsw_plane_t *p = &s->gplanes[i];
+    spsw__srv_free(s, p->rgba);
+    memset(p, 0, sizeof *p);
+    p->x = m.rect.x;
+    p->y = m.rect.y;
+    const size_t nf = (size_t)m.rect.w * (size_t)m.rect.h * 4;
+    if (nf) {
+        p->rgba = spsw__srv_alloc(s, nf * sizeof(float));
+        if (!p->rgba) return SPSW_ENOMEM;
+        spsw__floats_from_le(p->rgba, m.pixels_le, nf);
+        p->w = m.rect.w;
+        p->h = m.rect.h;
+        p->stride = (size_t)m.rect.w * 4;
+    }
+    s->ghave[i] = 1;
+    return 1;
+}
+
+int spsw__srv_partial_complete(const spsw_server_t *s, int ndone)
+{
+    int live = 0;
+    for (int i = 0; i < s->nnodes; i++) {
+        if (s->nodes[i].vacant) continue;
+        if (!s->ghave[i]) return 0;
+        live++;
+    }
+    return ndone >= live;
+}
+
+/* The live boxes' images (the gone ones empty) along the kd tree in the
+ * view's order, into s->base. */
+int spsw__srv_partial_finish(spsw_server_t *s)
+{
+    spsw_rect_t u = {0, 0, 0, 0};
+    int any = 0;
+    for (int i = 0; i < s->nnodes; i++) {
+        spsw_plane_t *p = &s->gplanes[i];
+        if (s->nodes[i].vacant) { /* gone: empty */
+            spsw__srv_free(s, p->rgba);
+            memset(p, 0, sizeof *p);
+        }
+        if (p->w <= 0 || p->h <= 0) continue;
+        const spsw_rect_t r = {p->x, p->y, p->w, p->h};
+        if (any) spsw_rect_union(&u, &r, &u);
+        else u = r;
+        any = 1;
+    }
+    if (!any) u = (spsw_rect_t){0, 0, 1, 1}; /* nothing visible: a 1x1 transparent plane */
+    const size_t nf = (size_t)u.w * (size_t)u.h * 4;
+    if (nf > s->base_cap) {
+        float *q = spsw__srv_alloc(s, nf * sizeof(float));
+        if (!q) return SPSW_ENOMEM;
+        spsw__srv_free(s, s->base.rgba);
+        s->base.rgba = q;
+        s->base_cap = nf;
+    }
+    s->base.x = u.x;
+    s->base.y = u.y;
+    s->base.w = u.w;
+    s->base.h = u.h;
+    s->base.stride = (size_t)u.w * 4;
+    memset(s->base.rgba, 0, nf * sizeof(float));
+    return spsw_composite_tree(s->part, &s->factor, s->gplanes, &s->base, spsw__alloc_or_null(&s->alloc));
 }

@@ -26,6 +26,7 @@ typedef struct snode {
      * connection: idlen 0); a new node registered in it (fresh), was sent
      * its ASSIGN and block (assigning); vacant until its READY */
     int vacant, fresh, assigning;
+    int leaf; /* its box's kd leaf (partial frames: the image it sends) */
 } snode_t;
 
 struct spsw_server {
@@ -68,6 +69,13 @@ struct spsw_server {
     int have_base;
     spsw_factor_t factor;
     spsw__server_hooks_t hk; /* step scheduling (lib/net/insitu.c) */
+    /* partial frames (in situ, spsw_server_allow_partial; server_heal.c):
+     * once a rank is gone every live node sends its own box's image here
+     * (gather), composited by the server with the gone boxes empty */
+    int allow_partial, gather;
+    spsw_plane_t *gplanes; /* per node, this frame's image */
+    uint8_t *ghave;
+    int last_missing;      /* ranks missing from the last frame */
     char errmsg[1024];
     char node_failed[900]; /* start-up: a node reported ERROR */
 };
@@ -114,6 +122,15 @@ void spsw__srv_vacate(spsw_server_t *s, int i, const char *why);
 int spsw__srv_vacant_count(const spsw_server_t *s);
 /* A REGISTER once started: into the lowest vacant slot, else refused. */
 void spsw__srv_take_vacant(spsw_server_t *s, spsw__rx_t *rx, const char *from);
+
+/* Partial frames (in situ): before a frame, switch the live nodes to
+ * gather (PARTIAL) once a slot is vacant; during it, take a live node's
+ * own image; is it complete; composite into s->base; free. */
+int spsw__srv_partial_begin(spsw_server_t *s, uint32_t fr, double deadline);
+int spsw__srv_partial_image(spsw_server_t *s, const spsw__rx_t *rx, int i, const char *from);
+int spsw__srv_partial_complete(const spsw_server_t *s, int ndone);
+int spsw__srv_partial_finish(spsw_server_t *s);
+void spsw__srv_partial_free(spsw_server_t *s);
 
 /* A server on the in-memory transport m (tests: no sockets). */
 int spsw__server_create_mem(spsw_server_t **out, const spsw_server_opts_t *o, spsw__tp_mem_t *m, char *err,

@@ -93,6 +93,7 @@ int spsw__srv_build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
         snprintf(a->target_endpoint, sizeof a->target_endpoint, "%s", s->nodes[a->target].endpoint);
     s->nodes[i].owned = a->owned;
     s->nodes[i].ghost = a->ghost;
+    s->nodes[i].leaf = a->leaf;
     s->nodes[i].target = a->target;
     return 0;
 }

@@ -2,7 +2,7 @@
  * chosen at compile time with -DFUZZ_MSG=<name>:
  *   msg       a whole message: spsw__hdr_parse, then the decoder its type
  *             names (the way net.c dispatches)
- *   register assign block tf frame image done error retarget
+ *   register assign block tf frame image done error retarget partial
  *             the payload of one message type
  * Oracle: a payload a decoder accepts re-encodes (spsw__enc_*) to a
  * message whose header parses and whose payload decodes to the same
@@ -23,6 +23,7 @@
 #define MSG_done 9
 #define MSG_error 10
 #define MSG_retarget 15
+#define MSG_partial 16
 #define MSG_msg 100
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
@@ -242,6 +243,23 @@ static void rt_retarget(const uint8_t *d, size_t n)
     spsw__wbuf_free(&w);
 }
 
+/* PARTIAL (in situ, a rank gone): bounded, canonical. */
+static void rt_partial(const uint8_t *d, size_t n)
+{
+    uint64_t ses, ses2;
+    uint32_t gone, gone2;
+    if (spsw__dec_partial(d, n, &lim, &ses, &gone) != SPSW__OK) return;
+    FUZZ_CHECK(ses != 0 && gone >= 1 && gone < (uint32_t)lim.max_nodes);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_partial(&w, 0, ses, gone);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_PARTIAL, &n2);
+    FUZZ_CHECK(spsw__dec_partial(p2, n2, &lim, &ses2, &gone2) == SPSW__OK && ses2 == ses && gone2 == gone);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
 static void dispatch(int type, const uint8_t *d, size_t n)
 {
     switch (type) {
@@ -254,6 +272,7 @@ static void dispatch(int type, const uint8_t *d, size_t n)
     case SPSW__MSG_DONE: rt_done(d, n); break;
     case SPSW__MSG_ERROR: rt_error(d, n); break;
     case SPSW__MSG_RETARGET: rt_retarget(d, n); break;
+    case SPSW__MSG_PARTIAL: rt_partial(d, n); break;
     default: (void)spsw__dec_empty(d, n); break;
     }
 }

@@ -180,6 +180,8 @@ int main(int argc, char **argv)
     rt.target_kdnode = 1;
     spsw__enc_retarget(&w, 0, &rt);
     emit("retarget", "ipc", &w);
+    spsw__enc_partial(&w, 0, 0x5e551011ull, 1);
+    emit("partial", "one", &w);
     spsw__enc_simple(&w, SPSW__MSG_READY, 0, 0);
     put_file("proto_msg", "ready", w.p, w.len);
     w.len = 0;

@@ -332,3 +332,89 @@ def test_send_bound_with_full_queue():
     assert call - render <= STALL_BUDGET_MS + STALL_MARGIN_MS, (call, render)
     call_big, _, _, _ = run(1500)
     assert call_big > 1000, call_big
+
+
+def start_ranks(group, tmp, ranks, server_args):
+    """spsw-insitu-server and `ranks` insitu-rank processes (no MPI: each
+    rank its own process, so one can be killed).  Returns (server, its log
+    path, {rank: pid})."""
+    ep = os.path.join(tmp, "endpoint")
+    slog = os.path.join(tmp, "server.log")
+    srv = group.start([exe("spsw-insitu-server"), "--nodes", str(ranks), "--endpoint-file", ep, "--range", "0,1",
+                       "--size", "96x96"] + server_args, slog)
+    t0 = time.time()
+    while not os.path.exists(ep):
+        if srv.poll() is not None or time.time() - t0 > 20:
+            pytest.fail("server did not start:\n" + open(slog).read())
+        time.sleep(0.05)
+    endpoint = open(ep).read().strip()
+    logs = [os.path.join(tmp, "rank%d.log" % r) for r in range(ranks)]
+    for r in range(ranks):
+        group.start([exe("insitu-rank", "tests"), endpoint, str(r), str(ranks)], logs[r])
+    pids = {}
+    t0 = time.time()
+    while len(pids) < ranks and time.time() - t0 < 20:
+        for r in range(ranks):
+            m = re.search(r"rank %d: pid (\d+)" % r, open(logs[r]).read())
+            if m:
+                pids[r] = int(m.group(1))
+        time.sleep(0.02)
+    assert len(pids) == ranks, [open(lg).read() for lg in logs]
+    return srv, slog, pids
+
+
+def wait_log(path, pattern, timeout):
+    end = time.time() + timeout
+    while time.time() < end:
+        text = open(path).read()
+        if re.search(pattern, text):
+            return text
+        time.sleep(0.02)
+    pytest.fail("timeout waiting for /%s/ in:\n%s" % (pattern, open(path).read()))
+
+
+@pytest.mark.parametrize("partial", [True, False], ids=["allow-partial", "default"])
+def test_rank_gone(group, tmp_path, partial):
+    """A rank that disappears (killed): the frame it was in fails naming it.
+    With --allow-partial the others go on, every later frame is written and
+    logged PARTIAL (its box left out, the rest as before); by default the
+    run ends (exit 1) naming the rank and telling about --allow-partial,
+    and the other ranks are stopped."""
+    frames = 30
+    srv, slog, pids = start_ranks(group, str(tmp_path), 3,
+                                  ["--frames", str(frames), "--timeout", "3", "--out", str(tmp_path / "f%02d.png")]
+                                  + (["--allow-partial"] if partial else []))
+    wait_log(slog, r"frame 3: step", 60)
+    os.kill(pids[1], signal.SIGKILL)
+    rc = group.wait(srv, 60)
+    log = open(slog).read()
+    assert re.search(r"error: frame \d+: .*node 1 \(pid %d" % pids[1], log), log
+    if not partial:
+        assert rc == 1, log
+        assert "a rank is gone: ending the run (--allow-partial goes on without it)" in log, log
+        for r in (0, 2):                       # the others were told STOP
+            end = time.time() + 15
+            while time.time() < end and pid_alive(pids[r]):
+                time.sleep(0.05)
+            assert not pid_alive(pids[r]), "rank %d still running" % r
+        return
+    assert rc == 0, log
+    written = FRAME_RE.findall(log)
+    assert len(written) == frames, log
+    part = [int(f) for f in re.findall(r"frame (\d+): step .* PARTIAL", log)]
+    assert part and part == list(range(part[0], frames)), part   # every frame after the loss is partial
+    assert "%d of them partial" % len(part) in log
+    whole = read_png(str(tmp_path / ("f%02d.png" % (part[0] - 1))))
+    last = read_png(str(tmp_path / ("f%02d.png" % (frames - 1))))
+    cover = lambda im: int((im[:, :, :3].max(axis=2) > 8).sum())  # noqa: E731
+    print("rank gone: %d partial frames; covered pixels %d (whole) -> %d (partial)"
+          % (len(part), cover(whole), cover(last)))
+    assert 0 < cover(last) < cover(whole)      # the box is missing, the rest is there
+
+
+def pid_alive(pid):
+    try:
+        with open("/proc/%d/stat" % pid) as f:
+            return f.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return False

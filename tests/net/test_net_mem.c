@@ -931,6 +931,50 @@ static void test_node_retarget(void **st)
     spsw_partition_destroy(w.p);
 }
 
+/* PARTIAL (in situ, a rank gone): the node merges nothing any more and
+ * sends its own box's image (kd node = its leaf) straight to the server;
+ * one of another session is dropped and changes nothing. */
+static void test_node_partial(void **st)
+{
+    (void)st;
+    nworld_t w;
+    nworld_up(&w);
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_partial(&b, 0, NSESSION + 1, 1); /* another session */
+    npush(&w, SPSW__NT_SERVER, &b);
+    npoll(&w);
+    frame_msg(&w, 1);
+    npoll(&w);
+    assert_int_equal(w.r.images, 0); /* still waits for box 1 */
+    b.len = 0;
+    spsw__enc_partial(&b, 0, NSESSION, 1);
+    npush(&w, SPSW__NT_SERVER, &b);
+    spsw__wbuf_free(&b);
+    frame_msg(&w, 2);
+    npoll(&w);
+    assert_int_equal(w.r.images, 1); /* no wait: its own image went to the server */
+    assert_int_equal(w.r.dones, 1);
+    spsw_net_limits_t lim;
+    spsw_net_limits_default(&lim);
+    spsw__msg_image_t m;
+    assert_int_equal(spsw__dec_image(w.r.img, w.r.img_len, &lim, &m), 0);
+    spsw_schedule_t sc;
+    assert_int_equal(spsw_partition_schedule(w.p, 0, &sc), 0);
+    assert_int_equal(m.kdnode, sc.leaf);
+    const spsw_rect_t r0 = {w.pl[0].x, w.pl[0].y, w.pl[0].w, w.pl[0].h};
+    assert_memory_equal(&m.rect, &r0, sizeof r0); /* box 0 alone */
+    spsw_net_stats_t s0;
+    spsw_node_get_stats(w.node, &s0);
+    peer_image(&w, 2, 1, &w.pl[1]); /* a peer's image: not merged any more */
+    npoll(&w);
+    spsw_net_stats_t s1;
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped, s0.dropped + 1);
+    assert_int_equal(w.r.images, 1);
+    nworld_down(&w);
+}
+
 /* The connection's monitor: the server gone after it was there, and a
  * refused CURVE handshake, each end the node with its own message. */
 static void test_node_events(void **st)
@@ -962,6 +1006,7 @@ int main(void)
         cmocka_unit_test(test_node_dtypes),
         cmocka_unit_test(test_node_events),
         cmocka_unit_test(test_node_retarget),
+        cmocka_unit_test(test_node_partial),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

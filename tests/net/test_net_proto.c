@@ -739,6 +739,37 @@ static void test_retarget(void **st)
     spsw__wbuf_free(&w);
 }
 
+/* PARTIAL (in situ, a rank gone): session nonzero, gone in 1..max_nodes-1,
+ * exactly 12 bytes. */
+static void test_partial(void **st)
+{
+    (void)st;
+    spsw_net_limits_t l = lim();
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_partial(&w, 0, 0x5e55ull, 2);
+    assert_string_equal(spsw__msg_name(SPSW__MSG_PARTIAL), "PARTIAL");
+    uint64_t ses;
+    uint32_t gone;
+    assert_int_equal(w.len, SPSW__HDR_SIZE + 12);
+    assert_int_equal(spsw__dec_partial(w.p + SPSW__HDR_SIZE, 12, &l, &ses, &gone), 0);
+    assert_true(ses == 0x5e55ull && gone == 2);
+    for (size_t k = 0; k < 12; k++) assert_int_not_equal(spsw__dec_partial(w.p + SPSW__HDR_SIZE, k, &l, &ses, &gone), 0);
+    const struct { uint64_t ses; uint32_t gone; int ok; } cases[] = {
+        {1, 1, 1}, {1, (uint32_t)l.max_nodes - 1, 1}, {0, 1, 0}, {1, 0, 0}, {1, (uint32_t)l.max_nodes, 0},
+        {1, UINT32_MAX, 0}};
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        w.len = 0;
+        spsw__enc_partial(&w, 0, cases[c].ses, cases[c].gone);
+        int rc = spsw__dec_partial(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &ses, &gone);
+        if ((rc == 0) != cases[c].ok) fail_msg("case %zu: rc %d", c, rc);
+    }
+    uint8_t longer[13] = {0};
+    memcpy(longer, w.p + SPSW__HDR_SIZE, 12);
+    assert_int_not_equal(spsw__dec_partial(longer, 13, &l, &ses, &gone), 0);
+    spsw__wbuf_free(&w);
+}
+
 /* Single-byte mutations of a valid FRAME and ASSIGN: decoded or refused, never out of bounds. */
 static void test_mutations(void **st)
 {
@@ -869,7 +900,7 @@ int main(void)
         cmocka_unit_test(test_small_messages),   cmocka_unit_test(test_random_payloads),
         cmocka_unit_test(test_mutations),        cmocka_unit_test(test_writer_errors),
         cmocka_unit_test(test_endpoint_norm),    cmocka_unit_test(test_rect_in_plane),
-        cmocka_unit_test(test_retarget),
+        cmocka_unit_test(test_retarget),         cmocka_unit_test(test_partial),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
