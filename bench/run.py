@@ -204,7 +204,9 @@ def server_run(bins, vol, raw, size, nodes, frames, warmup, tfpath, workdir, kee
     outdir = os.path.join(workdir, "frames")
     shutil.rmtree(outdir, ignore_errors=True)
     os.makedirs(outdir)
-    base = [bins["server"], "--spawn", "--nodes", str(nodes), "--bind", "tcp://127.0.0.1:0",
+    # --insecure: no CURVE (loopback only), as when BENCH.md's figures were
+    # measured; a default --spawn run encrypts (about +2 ms per 512^2 frame)
+    base = [bins["server"], "--spawn", "--insecure", "--nodes", str(nodes), "--bind", "tcp://127.0.0.1:0",
             "--volume", raw["path"], "--dims", ",".join(map(str, raw["dims"])), "--dtype", "u8",
             "--spacing", ",".join("%.9g" % s for s in raw["spacing"]),
             "--tf", tfpath, "--ert", "0.95", "--warp", "cpu", "--size", "%dx%d" % (size, size),
