@@ -55,9 +55,9 @@ static const spsw_cli_opt_t server_opts[] = {
     {"nodes", "N", S_NODES, "render nodes (default: --parts, else 1)"},
     {"spawn", NULL, S_SPAWN, "start the N spsw-node processes next to this binary"},
     {"respawn", "N", S_RESPAWN,
-     "with --spawn: restart a node that dies, at most N times per node\n"
-     "(default 3; 0: a dead node ends the run); the frame it was in fails\n"
-     "and is rendered again once its slot is filled"},
+     "with --spawn: restart a node that dies, or stalls past the frame\n"
+     "deadline (killed first), at most N times per node (default 3; 0: the\n"
+     "run ends); the frame it was in fails and is rendered again"},
     {"rejoin", "SEC", S_REJOIN,
      "without --spawn: when a node is lost, wait up to SEC seconds for a\n"
      "node started by hand to take its slot (default 0: the run ends)"},
@@ -251,21 +251,30 @@ static int slot_of(spsw_server_t *srv, int n, pid_t pid)
     return -1;
 }
 
-/* After a failed frame: restart the spawned nodes that died (--respawn) or
- * wait for hand-started ones (--rejoin), and fill their slots.  1: frames
- * can go on; 0: the run ends (the failure was not a lost node, or no
- * restart is left, or nobody came). */
-static int heal(heal_t *h)
+/* After a failed frame: restart the spawned nodes that died, or that the
+ * frame waited for past its deadline (killed first), at most --respawn
+ * times each; or wait for hand-started ones (--rejoin); and fill their
+ * slots.  1: frames can go on; 0: the run ends (the failure was not a lost
+ * node, or no restart is left, or nobody came). */
+static int heal(heal_t *h, int frame_rc)
 {
     const sopts_t *so = h->so;
-    int restarted = 0;
     if (so->spawn) {
         for (int k = 0; k < so->nodes; k++) {
+            if (h->pids[k] <= 0) continue;
             int st;
-            if (h->pids[k] <= 0 || waitpid(h->pids[k], &st, WNOHANG) != h->pids[k]) continue;
+            pid_t w = waitpid(h->pids[k], &st, WNOHANG);
+            const int slot = slot_of(h->srv, so->nodes, h->pids[k]);
+            if (w == 0 && frame_rc == SPSW_ETIMEOUT && slot >= 0 && spsw_server_frame_blamed(h->srv, slot) == 1) {
+                if (h->restarts[k] >= so->respawn) continue; /* the run ends with the frame's error */
+                fprintf(stderr, "spsw-server: node %d (pid %ld) stalled past the frame deadline: killing it\n", slot,
+                        (long)h->pids[k]);
+                kill(h->pids[k], SIGKILL); /* also ends a stopped process */
+                w = waitpid(h->pids[k], &st, 0);
+            }
+            if (w != h->pids[k]) continue;
             const pid_t dead = h->pids[k];
             h->pids[k] = 0;
-            const int slot = slot_of(h->srv, so->nodes, dead);
             if (slot < 0) continue; /* never had a slot (a replacement that came too late) */
             spsw_server_vacate(h->srv, slot);
             if (h->restarts[k] >= so->respawn) {
@@ -280,7 +289,6 @@ static int heal(heal_t *h)
                 return 0;
             }
             h->restarts[k]++;
-            restarted++;
             fprintf(stderr, "spsw-server: node %d (pid %ld) died (%s %d): restarting it (restart %d of %d)\n", slot,
                     (long)dead, WIFSIGNALED(st) ? "signal" : "exit status", WIFSIGNALED(st) ? WTERMSIG(st) : WEXITSTATUS(st),
                     h->restarts[k], so->respawn);
@@ -472,7 +480,7 @@ int main(int argc, char **argv)
         if (rc < 0) {
             spsw_cli_error("%s", spsw_server_errmsg(srv));
             heal_t h = {srv, vol, &so, &keys, dir, c.threads, pids, restarts};
-            if (!heal(&h)) goto out_gl;
+            if (!heal(&h, rc)) goto out_gl;
             f--; /* the failed frame again, with every slot filled */
             continue;
         }

@@ -248,6 +248,12 @@ SPSW_API int spsw_server_vacancies(spsw_server_t *s);
  */
 SPSW_API int spsw_server_replace_nodes(spsw_server_t *s, const spsw_volume_t *vol, int timeout_ms);
 
+/** After a frame that failed by its deadline: 1 when node i is one the
+ *  frame waited for (the blame rule of docs/PROTOCOL.md: no RENDERED, or,
+ *  when every node rendered, no DONE), else 0.  A program that started the
+ *  node may kill and restart it (spsw-server --spawn does). */
+SPSW_API int spsw_server_frame_blamed(const spsw_server_t *s, int i);
+
 /** In situ: allow partial frames (default off).  When a rank is gone (its
  *  connection: a send to it fails), the frame it was in fails naming it;
  *  with partial frames on, the next frames are rendered by the other ranks

@@ -406,3 +406,15 @@ int spsw__srv_partial_finish(spsw_server_t *s)
     memset(s->base.rgba, 0, nf * sizeof(float));
     return spsw_composite_tree(s->part, &s->factor, s->gplanes, &s->base, spsw__alloc_or_null(&s->alloc));
 }
+
+/* ---- whom the last frame waited for */
+SPSW_API int spsw_server_frame_blamed(const spsw_server_t *s, int i)
+{
+    if (!s || i < 0 || i >= s->nreg) return SPSW_EINVAL;
+    if (s->frame == 0 || s->nodes[i].vacant) return 0;
+    int all_rendered = 1;
+    for (int j = 0; j < s->nreg; j++)
+        if (!s->nodes[j].vacant && s->nodes[j].rendered_frame != s->frame) all_rendered = 0;
+    const snode_t *nd = &s->nodes[i];
+    return all_rendered ? nd->done_frame != s->frame : nd->rendered_frame != s->frame;
+}

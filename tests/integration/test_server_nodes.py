@@ -149,10 +149,11 @@ def test_node_killed(procs, tmp_path):
 
 
 def test_node_silent(procs, tmp_path):
-    """A node that stops answering (SIGSTOP): the frame fails within the
-    deadline with an error naming it, instead of hanging."""
+    """A node that stops answering (SIGSTOP), without restarts (--respawn 0):
+    the frame fails within the deadline with an error naming it, instead of
+    hanging."""
     srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
-                 "--nodes", 2, "--spawn", "--frames", 1000, "--interval", "0.05", "--timeout", 1.5,
+                 "--nodes", 2, "--spawn", "--respawn", 0, "--frames", 1000, "--interval", "0.05", "--timeout", 1.5,
                  "--out", "s%d.png"])
     srv.wait_for(r"frame 2/1000", 60)
     pids = registered_pids(srv.buf)
@@ -405,3 +406,28 @@ def test_node_rejoins_by_hand(procs, tmp_path):
     ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 30 + 29 * 10],
                  "r.png")
     assert max_diff(os.path.join(str(tmp_path), "j29.png"), ref) <= 1
+
+
+def test_node_stalled_replaced(procs, tmp_path):
+    """A spawned node that stalls (SIGSTOP) past the frame deadline is named,
+    killed and restarted; frames resume and every frame is written."""
+    frames = 25
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 3,
+                 "--spawn", "--frames", frames, "--interval", "0.05", "--timeout", 1.5, "--out", "t%02d.png"])
+    srv.wait_for(r"frame 3/%d" % frames, 60)
+    pids = registered_pids(srv.buf)
+    os.kill(pids[1], signal.SIGSTOP)
+    try:
+        t0 = time.time()
+        srv.wait_for(r"error: .*node 1 \(pid %d" % pids[1], 20)
+        srv.wait_for(r"node 1 \(pid %d\) stalled past the frame deadline: killing it" % pids[1], 20)
+        srv.wait_for(r"slot filled", 30)
+        print("stalled node: replaced %.1f s after SIGSTOP (frame deadline 1.5 s)" % (time.time() - t0))
+        assert srv.wait(60) == 0, srv.buf
+    finally:
+        if pid_alive(pids[1]):
+            os.kill(pids[1], signal.SIGKILL)
+    assert not pid_alive(pids[1])
+    assert len(FRAME_RE.findall(srv.buf)) == frames, srv.buf
+    for k in range(frames):
+        assert os.path.exists(os.path.join(str(tmp_path), "t%02d.png" % k))
