@@ -407,6 +407,31 @@ static void test_killed_node(void **st)
     spsw_volume_destroy(v);
 }
 
+/* spsw_server_frame_blamed: after a frame that missed its deadline because
+ * node k never answered, exactly k is named; after a good frame, nobody. */
+static void test_frame_blamed(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    spsw_tf_t *tf;
+    sphere_and_tf(&v, &tf);
+    rig_t r;
+    spsw_server_t *s = rig_up(&r, v, tf);
+    register_all(&r, -1);
+    assert_int_equal(spsw_server_start(s), 0);
+    frame(s, 0, NULL);
+    for (int i = 0; i < NN; i++) assert_int_equal(spsw_server_frame_blamed(s, i), 0);
+    const int k = (root_of(&r) + 1) % NN;
+    r.f_node = k;
+    r.f_what = F_KILL;
+    frame(s, SPSW_ETIMEOUT, NULL);
+    for (int i = 0; i < NN; i++) assert_int_equal(spsw_server_frame_blamed(s, i), i == k);
+    assert_int_equal(spsw_server_frame_blamed(s, NN), SPSW_EINVAL);
+    rig_down(&r, s);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
 /* A cluster that heals: a node whose connection is gone fails the frame
  * naming it and leaves its slot vacant (the next frame fails at once); a
  * new node that registers takes the slot, gets the slot's ASSIGN (same box
@@ -1002,6 +1027,7 @@ int main(void)
         cmocka_unit_test(test_killed_node),
         cmocka_unit_test(test_startup),
         cmocka_unit_test(test_replace_node),
+        cmocka_unit_test(test_frame_blamed),
         cmocka_unit_test(test_node_frames),
         cmocka_unit_test(test_node_dtypes),
         cmocka_unit_test(test_node_events),
