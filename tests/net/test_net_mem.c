@@ -28,7 +28,7 @@
 #define H 64
 
 enum { K_RENDERED, K_IMAGE, K_DONE, K_N };
-enum { F_NONE, F_DROP, F_DUP, F_STALE, F_REORDER, F_KILL };
+enum { F_NONE, F_DROP, F_DUP, F_STALE, F_REORDER, F_KILL, F_WRONG_KD };
 static const char *const kind_name[K_N] = {"RENDERED", "IMAGE", "DONE"};
 
 typedef struct {
@@ -40,6 +40,7 @@ typedef struct {
         int gone;        /* its connection is gone: every send fails with SPSW_ENODE */
         int tfs;         /* TF messages it got */
         char retarget[SPSW__STR_MAX + 1]; /* the endpoint of the last RETARGET it got */
+        int leaf, partial; /* its kd leaf; PARTIAL received: it sends its own image to the server */
         uint64_t session;
         uint64_t block_bytes, block_got;
         uint8_t dtype;
@@ -92,8 +93,10 @@ static void answer(rig_t *r, int i, int kind, uint32_t fr)
         } else {
             float px[16];
             for (int k = 0; k < 16; k++) px[k] = 1.0f;
-            spsw_plane_t p = {0, 0, 2, 2, 8, px};
-            spsw__enc_image_tok(&w, fr, r->nd[i].index, r->nd[i].target_kdnode, r->nd[i].session, &p);
+            spsw_plane_t p = {2 * i, 0, 2, 2, 8, px};
+            int kd = r->nd[i].partial ? r->nd[i].leaf : r->nd[i].target_kdnode;
+            if (r->f_node == i && r->f_kind == kind && r->f_what == F_WRONG_KD) kd++; /* not its own box */
+            spsw__enc_image_tok(&w, fr, r->nd[i].index, kd, r->nd[i].session, &p);
         }
         push(r, i, &w);
     }
@@ -124,6 +127,11 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         r->nd[i].session = a.session;
         r->nd[i].dtype = a.dtype;
         r->nd[i].ghost = a.ghost;
+        r->nd[i].leaf = a.leaf;
+        if (a.dtype == 0 && !r->nd[i].error_at_start) { /* in situ: ready at once */
+            push_simple(r, i, SPSW__MSG_READY, 0);
+            r->nd[i].ready_sent = 1;
+        }
         if (r->nd[i].error_at_start) {
             spsw__wbuf_t w;
             spsw__wbuf_init(&w, NULL);
@@ -144,6 +152,12 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         }
     } else if (h.type == SPSW__MSG_TF) {
         r->nd[i].tfs++;
+    } else if (h.type == SPSW__MSG_PARTIAL) {
+        uint64_t ses;
+        uint32_t gone;
+        assert_int_equal(spsw__dec_partial(pl, pn, &lim, &ses, &gone), 0);
+        assert_true(ses == r->nd[i].session);
+        r->nd[i].partial = 1;
     } else if (h.type == SPSW__MSG_RETARGET) {
         spsw__msg_retarget_t m;
         assert_int_equal(spsw__dec_retarget(pl, pn, &lim, &m), 0);
@@ -157,7 +171,7 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
             r->nd[i].dead = 1;
             return 0;
         }
-        const int root = r->nd[i].target == -1;
+        const int root = r->nd[i].target == -1 || r->nd[i].partial;
         if (r->f_what == F_REORDER && r->f_node == i) { /* DONE first, RENDERED last */
             answer(r, i, K_DONE, h.frame);
             if (root) answer(r, i, K_IMAGE, h.frame);
@@ -405,6 +419,96 @@ static void test_killed_node(void **st)
     rig_down(&r, s);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(v);
+}
+
+/* In situ with partial frames: a rank whose connection is gone fails its
+ * frame naming it; the next frame sends PARTIAL to the others (never to the
+ * gone one), takes each live rank's own image (kd node = its leaf; one of
+ * another subtree is dropped), composites them with the gone box empty and
+ * says the frame lacks one rank; without partial frames every later frame
+ * fails naming it. */
+static void insitu_register_all(rig_t *r)
+{
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    for (int i = 0; i < r->n; i++) {
+        r->nd[i].id[0] = 'I';
+        r->nd[i].id[1] = (uint8_t)('0' + i);
+        spsw__msg_register_t m;
+        memset(&m, 0, sizeof m);
+        m.pid = 1000 + i;
+        snprintf(m.host, sizeof m.host, "mem");
+        snprintf(m.endpoint, sizeof m.endpoint, "tcp://127.0.0.1:%d", 2000 + i);
+        m.flags = SPSW__REG_INSITU;
+        for (int d = 0; d < 3; d++) {
+            m.owned.lo[d] = 0;
+            m.owned.hi[d] = 16;
+            m.domain[d] = 16;
+            m.spacing[d] = 1.0;
+        }
+        m.owned.lo[0] = 4 * i; /* slabs along x */
+        m.owned.hi[0] = 4 * i + 4;
+        for (int d = 0; d < 3; d++) {
+            m.array.lo[d] = m.owned.lo[d] > 0 ? m.owned.lo[d] - 1 : 0;
+            m.array.hi[d] = m.owned.hi[d] + 2 < 16 ? m.owned.hi[d] + 2 : 16;
+        }
+        m.dtype = SPSW_F32;
+        w.len = 0;
+        spsw__enc_register(&w, &m);
+        push(r, i, &w);
+    }
+    spsw__wbuf_free(&w);
+}
+
+static void test_insitu_partial(void **st)
+{
+    (void)st;
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create_default(&tf, 0, 1, NULL), 0);
+    for (int allow = 0; allow < 2; allow++) {
+        rig_t r;
+        spsw_server_t *s = rig_up(&r, NULL, tf);
+        if (allow) assert_int_equal(spsw_server_allow_partial(s, 1), 0);
+        insitu_register_all(&r);
+        assert_int_equal(spsw_server_start(s), 0);
+        frame(s, 0, NULL);
+        assert_int_equal(spsw_server_last_partial(s), 0);
+        const int k = 2;
+        r.nd[k].gone = 1;
+        char name[48];
+        snprintf(name, sizeof name, "node %d (pid %d", k, 1000 + k);
+        frame(s, SPSW_ENODE, name);
+        if (!allow) {
+            frame(s, SPSW_ENODE, name); /* every later frame fails naming it */
+            assert_int_equal(spsw_server_replace_nodes(s, NULL, 0), SPSW_EUNSUPPORTED);
+            rig_down(&r, s);
+            continue;
+        }
+        r.nd[k].gone = 0; /* nothing may be sent to it any more (its connection is forgotten) */
+        r.nd[k].dead = 1;
+        const int seen = r.frames_seen;
+        frame(s, 0, NULL);
+        assert_int_equal(r.frames_seen - seen, NN - 1);
+        for (int i = 0; i < NN; i++) assert_int_equal(r.nd[i].partial, i != k);
+        assert_int_equal(spsw_server_last_partial(s), 1);
+        const spsw_plane_t *base;
+        assert_int_equal(spsw_server_last_base(s, &base, NULL), 0);
+        assert_int_equal(base->x, 0); /* the live ranks' rects 2i..2i+2, i != k */
+        assert_int_equal(base->w, 2 * NN);
+        /* an image of another subtree than the rank's own box is dropped: the frame waits for it */
+        spsw_net_stats_t s0, s1;
+        spsw_server_get_stats(s, &s0);
+        r.f_node = (k + 1) % NN;
+        r.f_kind = K_IMAGE;
+        r.f_what = F_WRONG_KD;
+        frame(s, SPSW_ETIMEOUT, NULL);
+        spsw_server_get_stats(s, &s1);
+        assert_true(s1.dropped_malformed > s0.dropped_malformed);
+        r.f_what = F_NONE;
+        frame(s, 0, NULL);
+        rig_down(&r, s);
+    }
+    spsw_tf_destroy(tf);
 }
 
 /* spsw_server_frame_blamed: after a frame that missed its deadline because
@@ -1028,6 +1132,7 @@ int main(void)
         cmocka_unit_test(test_startup),
         cmocka_unit_test(test_replace_node),
         cmocka_unit_test(test_frame_blamed),
+        cmocka_unit_test(test_insitu_partial),
         cmocka_unit_test(test_node_frames),
         cmocka_unit_test(test_node_dtypes),
         cmocka_unit_test(test_node_events),
