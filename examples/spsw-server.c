@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "cli_common.h"
+#include "cli_net.h"
 #include "spsw.h"
 #include "spsw_net.h"
 
@@ -34,6 +35,9 @@ typedef struct sopts {
     int verbose, quiet;
     const char *raw_pattern;
     const char *curve_key, *curve_secret_file;
+    int insecure;
+    int respawn;     /* --spawn: restarts per spawned node */
+    double rejoin_s; /* without --spawn: wait for a hand-started replacement */
 } sopts_t;
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -43,13 +47,20 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 }
 
 enum { S_BIND = 1, S_NODES, S_SPAWN, S_FRAMES, S_ROTATE, S_OUT, S_RAW, S_TIMEOUT, S_INTERVAL, S_STARTUP,
-       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_VERBOSE, S_QUIET };
+       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_RESPAWN, S_REJOIN, S_VERBOSE, S_QUIET };
 
 static const spsw_cli_opt_t server_opts[] = {
     SPSW_CLI_HEADING("Server:"),
     {"bind", "EP", S_BIND, "endpoint to bind (default tcp://127.0.0.1:0; port 0 or * = free port)"},
     {"nodes", "N", S_NODES, "render nodes (default: --parts, else 1)"},
     {"spawn", NULL, S_SPAWN, "start the N spsw-node processes next to this binary"},
+    {"respawn", "N", S_RESPAWN,
+     "with --spawn: restart a node that dies, or stalls past the frame\n"
+     "deadline (killed first), at most N times per node (default 3; 0: the\n"
+     "run ends); the frame it was in fails and is rendered again"},
+    {"rejoin", "SEC", S_REJOIN,
+     "without --spawn: when a node is lost, wait up to SEC seconds for a\n"
+     "node started by hand to take its slot (default 0: the run ends)"},
     {"frames", "F", S_FRAMES, "frames to render (default 1)"},
     {"rotate", "DEG", S_ROTATE, "azimuth step between frames (default 10)"},
     {"out", "PATTERN", S_OUT,
@@ -64,6 +75,9 @@ static const spsw_cli_opt_t server_opts[] = {
     {"curve-keygen", "FILE", S_KEYGEN,
      "write a new cluster key pair's secret to FILE (mode 0600),\n"
      "print its public key on stdout, and exit"},
+    {"insecure", NULL, S_INSECURE,
+     "no CURVE: allow --bind beyond loopback without keys, and spawn\n"
+     "nodes without the ephemeral key pair (no authentication)"},
     {"verbose", NULL, S_VERBOSE, "log every message exchange"},
     {"quiet", NULL, S_QUIET, "warnings and errors only"},
     SPSW_CLI_END};
@@ -90,10 +104,17 @@ static int handle_server_opt(void *user, int id, const char *v)
     case S_CURVE_KEY: so->curve_key = v; return 0;
     case S_CURVE_SECRET: so->curve_secret_file = v; return 0;
     case S_KEYGEN: a->keygen = v; return 0;
+    case S_INSECURE: so->insecure = 1; return 0;
+    case S_RESPAWN: return spsw_cli_parse_int(v, 0, 1000, &so->respawn);
     case S_VERBOSE: so->verbose = 1; return 0;
     case S_QUIET: so->quiet = 1; return 0;
     }
     if (spsw_cli_parse_double(v, &d)) return -1;
+    if (id == S_REJOIN) {
+        if (!(d >= 0 && d < 1e6)) return -1;
+        so->rejoin_s = d;
+        return 0;
+    }
     if (id == S_INTERVAL) {
         if (!(d >= 0 && d < 3600)) return -1;
         so->interval_s = d;
@@ -139,29 +160,45 @@ static int self_dir(const char *argv0, char *out, size_t cap)
     return 0;
 }
 
-static pid_t spawn_node(const char *dir, const char *endpoint, int threads, const sopts_t *so,
-                        const char *curve_secret_file)
+/* The key pair the spawned nodes get (the cluster pair given, or an
+ * ephemeral one), or both NULL: no CURVE. */
+typedef struct keys {
+    const char *pub, *sec;
+} keys_t;
+
+/* Start one spsw-node.  Its keys go through a pipe inherited as
+ * --curve-fd N (docs/PROTOCOL.md, "Security"): never on its command line
+ * or in its environment, and no other child inherits that pipe. */
+static pid_t spawn_node(const char *dir, const char *endpoint, int threads, const sopts_t *so, const keys_t *k)
 {
-    char exe[PATH_MAX + 32], th[16];
+    char exe[PATH_MAX + 32], th[16], fdarg[16];
     snprintf(exe, sizeof exe, "%s/spsw-node", dir);
     snprintf(th, sizeof th, "%d", threads);
-    pid_t pid = fork();
-    if (pid != 0) return pid;
-    const char *argv[16];
-    int k = 0;
-    argv[k++] = exe;
-    argv[k++] = "--connect";
-    argv[k++] = endpoint;
-    argv[k++] = "--threads";
-    argv[k++] = th;
-    argv[k++] = so->verbose ? "--verbose" : "--quiet";
-    if (so->curve_key) {
-        argv[k++] = "--curve-server-key";
-        argv[k++] = so->curve_key;
-        argv[k++] = "--curve-secret-file";
-        argv[k++] = curve_secret_file;
+    int kfd = -1;
+    if (k->pub) {
+        kfd = spsw_cli_keys_pipe(k->pub, k->sec);
+        if (kfd < 0) return -1;
+        snprintf(fdarg, sizeof fdarg, "%d", kfd);
     }
-    argv[k] = NULL;
+    pid_t pid = fork();
+    if (pid != 0) {
+        if (kfd >= 0) close(kfd);
+        return pid;
+    }
+    if (kfd >= 0 && spsw_cli_pass_fd(kfd) != 0) _exit(127);
+    const char *argv[16];
+    int n = 0;
+    argv[n++] = exe;
+    argv[n++] = "--connect";
+    argv[n++] = endpoint;
+    argv[n++] = "--threads";
+    argv[n++] = th;
+    argv[n++] = so->verbose ? "--verbose" : "--quiet";
+    if (kfd >= 0) {
+        argv[n++] = "--curve-fd";
+        argv[n++] = fdarg;
+    }
+    argv[n] = NULL;
     execv(exe, (char *const *)argv);
     fprintf(stderr, "spsw-server: cannot run %s: %s\n", exe, strerror(errno));
     _exit(127);
@@ -192,6 +229,88 @@ static void reap_children(pid_t *pids, int n, double wait_ms)
         }
 }
 
+/* What healing needs: the spawned children, their restarts, how to start one. */
+typedef struct heal {
+    spsw_server_t *srv;
+    const spsw_volume_t *vol;
+    const sopts_t *so;
+    const keys_t *keys;
+    const char *dir;
+    int threads;
+    pid_t *pids;
+    int *restarts;
+} heal_t;
+
+/* Node slot of a spawned child's pid, or -1 (it never registered). */
+static int slot_of(spsw_server_t *srv, int n, pid_t pid)
+{
+    for (int i = 0; i < n; i++) {
+        spsw_server_node_info_t ni;
+        if (spsw_server_node_info(srv, i, &ni) == 0 && ni.pid == (long)pid) return i;
+    }
+    return -1;
+}
+
+/* After a failed frame: restart the spawned nodes that died, or that the
+ * frame waited for past its deadline (killed first), at most --respawn
+ * times each; or wait for hand-started ones (--rejoin); and fill their
+ * slots.  1: frames can go on; 0: the run ends (the failure was not a lost
+ * node, or no restart is left, or nobody came). */
+static int heal(heal_t *h, int frame_rc)
+{
+    const sopts_t *so = h->so;
+    if (so->spawn) {
+        for (int k = 0; k < so->nodes; k++) {
+            if (h->pids[k] <= 0) continue;
+            int st;
+            pid_t w = waitpid(h->pids[k], &st, WNOHANG);
+            const int slot = slot_of(h->srv, so->nodes, h->pids[k]);
+            if (w == 0 && frame_rc == SPSW_ETIMEOUT && slot >= 0 && spsw_server_frame_blamed(h->srv, slot) == 1) {
+                if (h->restarts[k] >= so->respawn) continue; /* the run ends with the frame's error */
+                fprintf(stderr, "spsw-server: node %d (pid %ld) stalled past the frame deadline: killing it\n", slot,
+                        (long)h->pids[k]);
+                kill(h->pids[k], SIGKILL); /* also ends a stopped process */
+                w = waitpid(h->pids[k], &st, 0);
+            }
+            if (w != h->pids[k]) continue;
+            const pid_t dead = h->pids[k];
+            h->pids[k] = 0;
+            if (slot < 0) continue; /* never had a slot (a replacement that came too late) */
+            spsw_server_vacate(h->srv, slot);
+            if (h->restarts[k] >= so->respawn) {
+                spsw_cli_error("node %d (pid %ld) died%s; not restarted (--respawn %d)", slot, (long)dead,
+                               so->respawn ? " again" : "", so->respawn);
+                return 0;
+            }
+            h->pids[k] = spawn_node(h->dir, spsw_server_endpoint(h->srv), h->threads, so, h->keys);
+            if (h->pids[k] < 0) {
+                spsw_cli_error("fork: %s", strerror(errno));
+                h->pids[k] = 0;
+                return 0;
+            }
+            h->restarts[k]++;
+            fprintf(stderr, "spsw-server: node %d (pid %ld) died (%s %d): restarting it (restart %d of %d)\n", slot,
+                    (long)dead, WIFSIGNALED(st) ? "signal" : "exit status", WIFSIGNALED(st) ? WTERMSIG(st) : WEXITSTATUS(st),
+                    h->restarts[k], so->respawn);
+        }
+    }
+    int vac = spsw_server_vacancies(h->srv);
+    if (vac <= 0) return 0; /* every node is there: not a lost node */
+    double wait_s = so->spawn ? so->startup_s : so->rejoin_s;
+    if (!so->spawn && so->rejoin_s <= 0) return 0;
+    if (!so->spawn)
+        fprintf(stderr, "spsw-server: %d node slot%s vacant: waiting up to %.0f s for spsw-node --connect %s\n", vac,
+                vac == 1 ? "" : "s", wait_s, spsw_server_endpoint(h->srv));
+    double t0 = spsw_cli_now_ms();
+    if (spsw_server_replace_nodes(h->srv, h->vol, (int)(wait_s * 1000)) < 0) {
+        spsw_cli_error("%s", spsw_server_errmsg(h->srv));
+        return 0;
+    }
+    fprintf(stderr, "spsw-server: %d node slot%s filled in %.0f ms; frames resume\n", vac, vac == 1 ? "" : "s",
+            spsw_cli_now_ms() - t0);
+    return 1;
+}
+
 int main(int argc, char **argv)
 {
     spsw_cli_t c;
@@ -204,6 +323,7 @@ int main(int argc, char **argv)
     so.rotate = 10;
     so.timeout_s = 5;
     so.startup_s = 60;
+    so.respawn = 3;
     sargs_t sa = {&c, &so, NULL};
     const spsw_cli_group_t groups[] = {{server_opts, handle_server_opt, &sa}, SPSW_CLI_VOLUME_GROUPS(&c)};
     const spsw_cli_prog_t prog = {
@@ -240,6 +360,38 @@ int main(int argc, char **argv)
         spsw_cli_error("CURVE needs --curve-server-key and a readable --curve-secret-file");
         return SPSW_CLI_EXIT_USAGE;
     }
+    /* Secure by default: the cluster key pair given, else (--spawn) an
+     * ephemeral one for this run; without either, only loopback unless
+     * --insecure. */
+    static char eph_pub[41], eph_sec[41];
+    keys_t keys = {NULL, NULL};
+    if (so.curve_key && so.insecure) {
+        spsw_cli_error("--insecure and --curve-server-key exclude each other");
+        return SPSW_CLI_EXIT_USAGE;
+    }
+    if (so.curve_key) {
+        keys.pub = so.curve_key;
+        keys.sec = secret;
+    } else if (so.spawn && !so.insecure) {
+        if (!spsw_cli_have_curve()) {
+            fprintf(stderr, "spsw-server: warning: this libzmq is built without CURVE: the spawned nodes are not "
+                            "authenticated (only the session token guards their images)\n");
+        } else if (zmq_curve_keypair(eph_pub, eph_sec) != 0) {
+            spsw_cli_error("cannot make an ephemeral CURVE key pair: %s", zmq_strerror(zmq_errno()));
+            return 1;
+        } else {
+            keys.pub = eph_pub;
+            keys.sec = eph_sec;
+        }
+    }
+    if (!keys.pub && !spsw_cli_ep_local(so.bind)) {
+        if (!so.insecure) {
+            spsw_cli_insecure_refusal("--bind", so.bind);
+            return SPSW_CLI_EXIT_USAGE;
+        }
+        fprintf(stderr, "spsw-server: warning: --insecure: listening beyond loopback (%s) without CURVE: anyone "
+                        "who can reach this port can register as a node or read the images\n", so.bind);
+    }
     signal(SIGPIPE, SIG_IGN);
 
     spsw_volume_t *vol = NULL;
@@ -247,6 +399,7 @@ int main(int argc, char **argv)
     spsw_server_t *srv = NULL;
     uint8_t *px = NULL;
     pid_t *pids = NULL;
+    int *restarts = NULL;
     spsw_cli_warp_t warp = {NULL, NULL, NULL};
     int status = SPSW_CLI_EXIT_USAGE;
     spsw_camera_t cam;
@@ -262,10 +415,8 @@ int main(int argc, char **argv)
     o.startup_timeout_ms = (int)(so.startup_s * 1000);
     o.log = log_stderr;
     o.log_level = so.verbose ? SPSW_LOG_DEBUG : so.quiet ? SPSW_LOG_WARN : SPSW_LOG_INFO;
-    if (so.curve_key) {
-        o.curve.server_public = so.curve_key;
-        o.curve.server_secret = secret;
-    }
+    o.curve.server_public = keys.pub;
+    o.curve.server_secret = keys.sec;
     char err[512] = "";
     int rc = spsw_server_create(&srv, &o, err, sizeof err);
     if (rc < 0) {
@@ -273,18 +424,19 @@ int main(int argc, char **argv)
         status = rc == SPSW_EINVAL ? SPSW_CLI_EXIT_USAGE : 1;
         goto out;
     }
-    fprintf(stderr, "spsw-server: endpoint %s\n", spsw_server_endpoint(srv));
-    if (!so.curve_key && strncmp(spsw_server_endpoint(srv), "tcp://127.", 10) != 0 &&
-        strncmp(spsw_server_endpoint(srv), "ipc://", 6) != 0 && strncmp(spsw_server_endpoint(srv), "inproc://", 9) != 0)
-        fprintf(stderr, "spsw-server: warning: listening beyond loopback without CURVE: anyone who can reach "
-                        "this port can register as a node (see --curve-keygen)\n");
+    fprintf(stderr, "spsw-server: endpoint %s (%s)\n", spsw_server_endpoint(srv),
+            keys.pub == eph_pub ? "CURVE, an ephemeral key pair for the spawned nodes"
+            : keys.pub          ? "CURVE, the cluster key pair"
+                                : "no CURVE");
+    char dir[PATH_MAX];
+    self_dir(argv[0], dir, sizeof dir);
+    restarts = calloc((size_t)so.nodes, sizeof *restarts);
+    if (!restarts) goto out;
     if (so.spawn) {
-        char dir[PATH_MAX];
-        self_dir(argv[0], dir, sizeof dir);
         pids = calloc((size_t)so.nodes, sizeof *pids);
         if (!pids) goto out;
         for (int i = 0; i < so.nodes; i++) {
-            pids[i] = spawn_node(dir, spsw_server_endpoint(srv), c.threads, &so, so.curve_secret_file);
+            pids[i] = spawn_node(dir, spsw_server_endpoint(srv), c.threads, &so, &keys);
             if (pids[i] < 0) {
                 spsw_cli_error("fork: %s", strerror(errno));
                 goto out;
@@ -328,7 +480,10 @@ int main(int argc, char **argv)
         rc = spsw_server_render_frame(srv, &cam, c.background, px, stride, &st);
         if (rc < 0) {
             spsw_cli_error("%s", spsw_server_errmsg(srv));
-            goto out_gl;
+            heal_t h = {srv, vol, &so, &keys, dir, c.threads, pids, restarts};
+            if (!heal(&h, rc)) goto out_gl;
+            f--; /* the failed frame again, with every slot filled */
+            continue;
         }
         char name[PATH_MAX];
         if (spsw_cli_frame_path(name, sizeof name, c.out, f) < 0) {
@@ -380,6 +535,7 @@ out:
     spsw_server_destroy(srv); /* STOP to the nodes */
     if (pids) reap_children(pids, so.nodes, 3000);
     free(pids);
+    free(restarts);
     free(px);
     spsw_tf_destroy(tf);
     spsw_volume_destroy(vol);

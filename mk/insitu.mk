@@ -16,10 +16,10 @@ INSITU_ZMQ_LIBS   := $(shell $(PKG_CONFIG) --libs libzmq 2>/dev/null)
 INSITU_LIBS = $(INSITU_NET_A) $(CORE_A) $(ALL_LDFLAGS) $(INSITU_ZMQ_LIBS) $(LDLIBS_CORE)
 
 $(BUILD)/bin/spsw-insitu-server: examples/insitu/spsw-insitu-server.c examples/cli_common.c \
-    examples/cli_common.h $(INSITU_NET_A) $(CORE_A)
+    examples/cli_common.h examples/cli_net.c examples/cli_net.h $(INSITU_NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(SPSW_CFLAGS) -Iexamples $(CFLAGS) -o $@ \
-	  examples/insitu/spsw-insitu-server.c examples/cli_common.c $(INSITU_LIBS)
+	  examples/insitu/spsw-insitu-server.c examples/cli_common.c examples/cli_net.c $(INSITU_LIBS)
 
 # A test driver that declares bad (and good) decompositions.
 $(BUILD)/tests/insitu-decomp: tests/insitu/decomp.c $(INSITU_NET_A) $(CORE_A)
@@ -31,7 +31,13 @@ $(BUILD)/tests/insitu-stall-bound: tests/insitu/stall_bound.c $(INSITU_NET_A) $(
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ $< $(INSITU_LIBS)
 
-ALL_TARGETS += $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound
+# One rank as its own process (the tests kill one).
+$(BUILD)/tests/insitu-rank: tests/insitu/rank.c $(INSITU_NET_A) $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ $< $(INSITU_LIBS)
+
+ALL_TARGETS += $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound \
+               $(BUILD)/tests/insitu-rank
 INSTALL_BINS += $(BUILD)/bin/spsw-insitu-server
 
 ifneq ($(MPICC),)
@@ -68,7 +74,7 @@ insitu-demo:
 	@echo "insitu-demo: SKIPPED: no mpicc (Debian: apt-get install libopenmpi-dev openmpi-bin)"
 endif
 
-insitu-test: $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound \
+insitu-test: $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound $(BUILD)/tests/insitu-rank \
     $(BUILD)/bin/spsw-render \
     $(if $(INSITU_HAVE_MPI),$(BUILD)/bin/spsw-grayscott)
 	@echo "== in-situ tests (tests/insitu)"

@@ -103,6 +103,12 @@ int spsw__nd_connect_target(spsw_node_t *n, const char *endpoint)
         snprintf(n->mem->target, sizeof n->mem->target, "%s", endpoint);
         return 0;
     }
+    if (n->out) { /* a new address for the target (RETARGET): what is queued for the old one goes */
+        int zero = 0;
+        zmq_setsockopt(n->out, ZMQ_LINGER, &zero, sizeof zero);
+        zmq_close(n->out);
+        n->out = NULL;
+    }
     n->out = zmq_socket(n->ctx, ZMQ_DEALER);
     if (!n->out || spsw__sock_common(&n->net, n->out, 0, 0) != 0 || spsw__sock_curve(&n->net, n->out, 0) != 0 ||
         zmq_connect(n->out, endpoint) != 0)
@@ -376,6 +382,8 @@ static int handle_server(spsw_node_t *n)
                 }
                 break;
             case SPSW__MSG_PING: break;
+            case SPSW__MSG_RETARGET: rc = spsw__nd_on_retarget(n, &rx); break;
+            case SPSW__MSG_PARTIAL: rc = spsw__nd_on_partial(n, &rx); break;
             case SPSW__MSG_AT_STEP: /* in situ only */
                 if (!n->hk.rx || n->hk.rx(n->hk.user, &rx) != 1)
                     spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", h, "not an in-situ node");
@@ -432,6 +440,15 @@ static int handle_monitor(spsw_node_t *n)
             return spsw__nd_fail(n, SPSW_ENET, "authentication failed: the server at %s refused this node's CURVE "
                                                "handshake (it needs the cluster key pair, or the client pair the "
                                                "server allows)", n->connect);
+        }
+        if (ev == SPSW__NT_EV_GONE && n->connected_once && n->state == ST_REGISTERED && n->net.stats.msgs_in == 0) {
+            /* dropped before a single message came: the ZMTP handshake failed
+             * (a CURVE server closes on a client without CURVE, or the reverse) */
+            n->gone = 1;
+            return spsw__nd_fail(n, SPSW_ENET, "authentication failed: the server at %s closed the connection during "
+                                               "the handshake (a server with CURVE refuses a node without its keys; "
+                                               "--spawn clusters use an ephemeral key pair only their own nodes get)",
+                                 n->connect);
         }
         if (ev == SPSW__NT_EV_GONE && n->connected_once) {
             n->gone = 1;

@@ -22,6 +22,11 @@ typedef struct snode {
     spsw__msg_register_t decl; /* what a declaring node declared */
     uint32_t rendered_frame, done_frame;
     double render_ms, merge_ms;
+    /* a cluster that heals (server_heal.c): the slot's node is gone (no
+     * connection: idlen 0); a new node registered in it (fresh), was sent
+     * its ASSIGN and block (assigning); vacant until its READY */
+    int vacant, fresh, assigning;
+    int leaf; /* its box's kd leaf (partial frames: the image it sends) */
 } snode_t;
 
 struct spsw_server {
@@ -71,6 +76,13 @@ struct spsw_server {
     int have_base;
     spsw_factor_t factor;
     spsw__server_hooks_t hk; /* step scheduling (lib/net/insitu.c) */
+    /* partial frames (in situ, spsw_server_allow_partial; server_heal.c):
+     * once a rank is gone every live node sends its own box's image here
+     * (gather), composited by the server with the gone boxes empty */
+    int allow_partial, gather;
+    spsw_plane_t *gplanes; /* per node, this frame's image */
+    uint8_t *ghave;
+    int last_missing;      /* ranks missing from the last frame */
     char errmsg[1024];
     char node_failed[900]; /* start-up: a node reported ERROR */
 };
@@ -103,6 +115,29 @@ typedef struct spsw__srv_phase {
     int (*done)(spsw_server_t *s, void *ctx); /* NULL: run until the deadline */
     void *ctx;
 } spsw__srv_phase_t;
+
+/* Start-up's pieces that replacing a node reuses (server_start.c): node i's
+ * ASSIGN, and its block in chunks (drain: the phase that takes what
+ * arrives between chunks). */
+int spsw__srv_build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a);
+int spsw__srv_send_block(spsw_server_t *s, int i, const uint8_t *blk, size_t bytes, double deadline,
+                         const spsw__srv_phase_t *drain, spsw__wbuf_t *w);
+
+/* ---- a cluster that heals (server_heal.c, docs/PROTOCOL.md "Replacing a node") */
+/* Slot i's node is gone: forget its connection, frames fail until it is refilled. */
+void spsw__srv_vacate(spsw_server_t *s, int i, const char *why);
+int spsw__srv_vacant_count(const spsw_server_t *s);
+/* A REGISTER once started: into the lowest vacant slot, else refused. */
+void spsw__srv_take_vacant(spsw_server_t *s, spsw__rx_t *rx, const char *from);
+
+/* Partial frames (in situ): before a frame, switch the live nodes to
+ * gather (PARTIAL) once a slot is vacant; during it, take a live node's
+ * own image; is it complete; composite into s->base; free. */
+int spsw__srv_partial_begin(spsw_server_t *s, uint32_t fr, double deadline);
+int spsw__srv_partial_image(spsw_server_t *s, const spsw__rx_t *rx, int i, const char *from);
+int spsw__srv_partial_complete(const spsw_server_t *s, int ndone);
+int spsw__srv_partial_finish(spsw_server_t *s);
+void spsw__srv_partial_free(spsw_server_t *s);
 
 /* A server on the in-memory transport m (tests: no sockets). */
 int spsw__server_create_mem(spsw_server_t **out, const spsw_server_opts_t *o, spsw__tp_mem_t *m, char *err,

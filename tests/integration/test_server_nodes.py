@@ -124,10 +124,11 @@ def registered_pids(text):
 
 
 def test_node_killed(procs, tmp_path):
-    """A node killed mid-run: the frame fails within the deadline with an
-    error naming the node; the server exits 1 and leaves no process behind."""
+    """A node killed mid-run without restarts (--respawn 0): the frame fails
+    within the deadline with an error naming the node; the server exits 1
+    and leaves no process behind."""
     srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
-                 "--nodes", 3, "--spawn", "--frames", 1000, "--interval", "0.05", "--timeout", 2,
+                 "--nodes", 3, "--spawn", "--respawn", 0, "--frames", 1000, "--interval", "0.05", "--timeout", 2,
                  "--out", "k%d.png"])
     srv.wait_for(r"frame 2/1000", 60)
     pids = registered_pids(srv.buf)
@@ -148,10 +149,11 @@ def test_node_killed(procs, tmp_path):
 
 
 def test_node_silent(procs, tmp_path):
-    """A node that stops answering (SIGSTOP): the frame fails within the
-    deadline with an error naming it, instead of hanging."""
+    """A node that stops answering (SIGSTOP), without restarts (--respawn 0):
+    the frame fails within the deadline with an error naming it, instead of
+    hanging."""
     srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
-                 "--nodes", 2, "--spawn", "--frames", 1000, "--interval", "0.05", "--timeout", 1.5,
+                 "--nodes", 2, "--spawn", "--respawn", 0, "--frames", 1000, "--interval", "0.05", "--timeout", 1.5,
                  "--out", "s%d.png"])
     srv.wait_for(r"frame 2/1000", 60)
     pids = registered_pids(srv.buf)
@@ -283,3 +285,149 @@ def test_default_warp_and_raw(procs, tmp_path):
     with open(os.path.join(str(tmp_path), "g.rgba"), "rb") as f:
         raw = f.read()
     assert (w, h, ch) == (128, 128, 4) and raw == px
+
+
+def test_spawn_is_authenticated(procs, tmp_path):
+    """Secure by default: --spawn makes an ephemeral CURVE key pair and hands
+    it to its nodes through an inherited pipe (--curve-fd), not on their
+    command line or in their environment; a plain node that connects to the
+    server is refused (authentication failed) and the frames go on."""
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 2,
+                 "--spawn", "--frames", 20, "--interval", "0.1", "--out", "a%02d.png"])
+    srv.wait_for(r"frame 1/20", 60)
+    assert re.search(r"endpoint tcp://127\.0\.0\.1:\d+ \(CURVE, an ephemeral key pair", srv.buf), srv.buf
+    ep = re.search(r"endpoint (tcp://\S+)", srv.buf).group(1)
+    for pid in registered_pids(srv.buf).values():
+        with open("/proc/%d/cmdline" % pid, "rb") as f:
+            argv = f.read().split(b"\0")
+        assert b"--curve-fd" in argv and not any(len(a) == 40 for a in argv), argv
+        with open("/proc/%d/environ" % pid, "rb") as f:
+            env = f.read()
+        assert b"CURVE" not in env.upper() or b"SPSW_INJECT_CURVE" in env, "a key in the environment?"
+        kfd = "/proc/%d/fd/%s" % (pid, argv[argv.index(b"--curve-fd") + 1].decode())
+        try:                                 # the key pipe was read and closed
+            assert not os.readlink(kfd).startswith("pipe:"), os.readlink(kfd)
+        except FileNotFoundError:
+            pass
+    rogue = procs([exe("spsw-node"), "--connect", ep, "--server-timeout", "5"])
+    assert rogue.wait(20) == 1, rogue.buf
+    assert "authentication failed" in rogue.buf, rogue.buf
+    inject(ep, "all")                    # a plain client's messages never reach the checks
+    assert srv.wait(60) == 0, srv.buf
+    assert "frame 20/20" in srv.buf
+    assert "registered node 2" not in srv.buf and "wrong protocol version" not in srv.buf, srv.buf
+    ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 220], "r.png")
+    assert max_diff(os.path.join(str(tmp_path), "a19.png"), ref) <= 1
+
+
+def test_insecure_is_explicit(procs, tmp_path):
+    """Without keys, an endpoint beyond loopback needs --insecure (server and
+    node refuse before binding or connecting, naming it and the key
+    options); --spawn --insecure runs without CURVE, and says so."""
+    for args in ([exe("spsw-server"), "--synthetic", "sphere:32", "--bind", "tcp://0.0.0.0:0", "--out", "b.png"],
+                 [exe("spsw-server"), "--synthetic", "sphere:32", "--bind", "tcp://192.0.2.1:0", "--out", "b.png"],
+                 [exe("spsw-node"), "--connect", "tcp://127.0.0.1:9", "--listen", "tcp://0.0.0.0:*"],
+                 [exe("spsw-node"), "--connect", "tcp://192.0.2.1:5555"]):
+        r = subprocess.run([str(a) for a in args], cwd=str(tmp_path), capture_output=True, text=True, timeout=20)
+        assert r.returncode == 2, (args, r.stderr)
+        assert "--insecure" in r.stderr and "--curve-server-key" in r.stderr, r.stderr
+    # the node's --insecure: a warning, then it tries (nothing listens at the
+    # TEST-NET address; it gives up after its registration deadline)
+    r = subprocess.run([exe("spsw-node"), "--connect", "tcp://192.0.2.1:5555", "--insecure", "--server-timeout",
+                        "0.3"], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 1 and "warning: --insecure" in r.stderr, r.stderr
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 2,
+                 "--spawn", "--insecure", "--out", "i.png"])
+    assert srv.wait(60) == 0, srv.buf
+    assert re.search(r"endpoint tcp://127\.0\.0\.1:\d+ \(no CURVE\)", srv.buf), srv.buf
+
+
+FRAME_RE = re.compile(r"spsw-server: frame (\d+)/(\d+) ")
+
+
+def test_node_replaced(procs, tmp_path):
+    """A cluster that heals: a spawned node killed mid-run is restarted, the
+    new node takes its slot (its block and TF again), the node that sends it
+    images is told its new endpoint (RETARGET: with 4 nodes node 3 sends to
+    node 2), and frames resume; the frame it died in fails naming it, no
+    frame is written with a missing part, and the last frames equal
+    spsw-render."""
+    frames = 40
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 4,
+                 "--spawn", "--frames", frames, "--rotate", 9, "--interval", "0.05", "--timeout", 2,
+                 "--out", "h%02d.png"])
+    srv.wait_for(r"frame 5/%d" % frames, 60)
+    pids = registered_pids(srv.buf)
+    assert len(pids) == 4
+    done_before = len(FRAME_RE.findall(srv.pump()))
+    t0 = time.time()
+    os.kill(pids[2], signal.SIGKILL)
+    srv.wait_for(r"error: .*node 2 \(pid %d" % pids[2], 20)        # the frame it was in fails, naming it
+    srv.wait_for(r"restarting it \(restart 1 of 3\)", 20)
+    # the first frame written after the error
+    end = time.time() + 30
+    while time.time() < end:
+        out = srv.pump()
+        tail = out[out.index("restarting it"):]
+        if FRAME_RE.search(tail):
+            break
+        time.sleep(0.01)
+    took = time.time() - t0
+    assert FRAME_RE.search(srv.buf[srv.buf.index("restarting it"):]), srv.buf
+    print("node killed under --spawn: frames resumed %.2f s later (frame deadline 2 s)" % took)
+    assert took < 30
+    assert srv.wait(60) == 0, srv.buf
+    new = registered_pids(srv.buf[srv.buf.index("restarting it"):])
+    assert 2 in new and new[2] != pids[2], srv.buf
+    assert "slot filled" in srv.buf and "frame %d/%d" % (frames, frames) in srv.buf
+    assert len(FRAME_RE.findall(srv.buf)) == frames and done_before >= 5
+    for k in (frames - 2, frames - 1):   # every frame was written once, the last ones equal the reference
+        ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 4,
+                                "--azimuth", 30 + 9 * k], "r%d.png" % k)
+        assert max_diff(os.path.join(str(tmp_path), "h%02d.png" % k), ref) <= 1
+    for k in range(frames):
+        assert os.path.exists(os.path.join(str(tmp_path), "h%02d.png" % k))
+
+
+def test_node_rejoins_by_hand(procs, tmp_path):
+    """Without --spawn, --rejoin SEC: a node started by hand takes the slot
+    of a lost one, and frames resume."""
+    ep, srv, ns, _ = start_manual(procs, 2, ["--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu",
+                                             "--frames", 30, "--interval", "0.05", "--timeout", 2, "--rejoin", 30,
+                                             "--out", "j%02d.png"])
+    srv.wait_for(r"frame 3/30", 60)
+    pids = registered_pids(srv.buf)
+    os.kill(pids[1], signal.SIGKILL)
+    srv.wait_for(r"waiting up to 30 s for spsw-node --connect", 20)
+    late = procs([exe("spsw-node"), "--connect", ep])
+    assert srv.wait(60) == 0, srv.buf
+    assert re.search(r"registered node 1 \(pid %d on .* in a vacant slot" % late.p.pid, srv.buf), srv.buf
+    assert late.wait(10) == 0, late.buf
+    ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 2, "--azimuth", 30 + 29 * 10],
+                 "r.png")
+    assert max_diff(os.path.join(str(tmp_path), "j29.png"), ref) <= 1
+
+
+def test_node_stalled_replaced(procs, tmp_path):
+    """A spawned node that stalls (SIGSTOP) past the frame deadline is named,
+    killed and restarted; frames resume and every frame is written."""
+    frames = 25
+    srv = procs([exe("spsw-server"), "--synthetic", "sphere:48", "--size", SIZE, "--warp", "cpu", "--nodes", 3,
+                 "--spawn", "--frames", frames, "--interval", "0.05", "--timeout", 1.5, "--out", "t%02d.png"])
+    srv.wait_for(r"frame 3/%d" % frames, 60)
+    pids = registered_pids(srv.buf)
+    os.kill(pids[1], signal.SIGSTOP)
+    try:
+        t0 = time.time()
+        srv.wait_for(r"error: .*node 1 \(pid %d" % pids[1], 20)
+        srv.wait_for(r"node 1 \(pid %d\) stalled past the frame deadline: killing it" % pids[1], 20)
+        srv.wait_for(r"slot filled", 30)
+        print("stalled node: replaced %.1f s after SIGSTOP (frame deadline 1.5 s)" % (time.time() - t0))
+        assert srv.wait(60) == 0, srv.buf
+    finally:
+        if pid_alive(pids[1]):
+            os.kill(pids[1], signal.SIGKILL)
+    assert not pid_alive(pids[1])
+    assert len(FRAME_RE.findall(srv.buf)) == frames, srv.buf
+    for k in range(frames):
+        assert os.path.exists(os.path.join(str(tmp_path), "t%02d.png" % k))
