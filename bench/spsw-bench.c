@@ -181,51 +181,79 @@ typedef struct {
     link_t *link;
 } tree_t;
 
-/* The same merge as the nodes do it now: child[1]'s image sparse-encoded
- * (timed), sent (timed, when the link is up), merged from the encoding into
- * a copy of child[0]'s image over the union.  Its result must be the dense
- * merge's, bit for bit (else the bench fails). */
-static int tree_merge_sparse(tree_t *t, int node, int fc)
+/* The nodes' compositing since protocol 3, in the same frame as the dense
+ * tree: every box's process renders into one accumulator over the
+ * footprint of the subtree it sends (spsw_partition_schedule's
+ * target_kdnode; here: its rendered image copied in, untimed); at each kd
+ * node the representative of child[1] sparse-encodes its accumulator
+ * (timed), sends it (timed, when the link is up), and the representative
+ * of child[0] merges it in place, straight from the encoding (timed).
+ * Returns the representative box of `node`. */
+static int sparse_rec(tree_t *t, int node)
 {
     const spsw_kdnode_t *nd = &t->nodes[node];
-    const spsw_plane_t *own = nd->child[0] >= 0 && t->nodes[nd->child[0]].axis < 0 ? &t->res[nd->child[0]]
-                                                                                   : &t->spres[nd->child[0]];
-    const spsw_plane_t *in = t->nodes[nd->child[1]].axis < 0 ? &t->res[nd->child[1]] : &t->spres[nd->child[1]];
+    t->sp_ms[node] = t->sp_tx_ms[node] = 0;
+    if (nd->axis < 0) return nd->box;
+    const int r0 = sparse_rec(t, nd->child[0]), r1 = sparse_rec(t, nd->child[1]);
+    if (r0 < 0 || r1 < 0) return -1;
+    spsw_plane_t *acc = &t->spres[r0];
+    const spsw_plane_t *in = &t->spres[r1];
     const size_t cap = spsw_plane_sparse_bound(in->w, in->h);
     if (cap > t->enc_cap) {
         uint8_t *b = realloc(t->enc, cap);
-        if (!b) return SPSW_ENOMEM;
+        if (!b) return -1;
         memset(b, 0, cap); /* touch the pages outside the timings */
         t->enc = b;
         t->enc_cap = cap;
     }
-    spsw_rect_t u = {t->res[node].x, t->res[node].y, t->res[node].w, t->res[node].h};
-    int rc = gbuf_plane(&t->spbuf[node], &u, &t->spres[node]);
-    if (rc < 0) return rc;
+    const int in_front = spsw_partition_front_child(t->p, node, t->f) == 1;
     double t0 = bench_now_ms();
     size_t len = 0;
-    rc = spsw_plane_encode_sparse(in, t->enc, cap, &len);
-    if (rc < 0) return rc;
+    if (spsw_plane_encode_sparse(in, t->enc, cap, &len) < 0) return -1;
     double t1 = bench_now_ms();
-    t->sp_tx_ms[node] = 0;
     if (t->link && t->link->ok) {
         double tx = link_send(t->link, t->enc, len);
         t->sp_tx_ms[node] = tx < 0 ? NAN : tx;
     }
     double t2 = bench_now_ms();
-    spsw_plane_clear(&t->spres[node]);
-    rc = spsw_plane_merge(&t->spres[node], own, 0);
     const spsw_rect_t ir = {in->x, in->y, in->w, in->h};
-    if (rc == 0) rc = spsw_plane_merge_sparse(&t->spres[node], &ir, t->enc, len, fc == 1, SPSW_MODE_COMPOSITE);
+    if (spsw_plane_merge_sparse(acc, &ir, t->enc, len, in_front, SPSW_MODE_COMPOSITE) < 0) return -1;
     t->sp_ms[node] = (t1 - t0) + (bench_now_ms() - t2);
     t->bytes_sparse += (double)len;
     t->bytes_dense += 16.0 * in->w * in->h;
-    if (rc < 0) return rc;
-    const spsw_plane_t *d = &t->res[node], *s = &t->spres[node];
-    for (int y = 0; y < d->h; y++)
-        if (memcmp(d->rgba + (size_t)y * d->stride, s->rgba + (size_t)y * s->stride, 16 * (size_t)d->w)) {
-            fprintf(stderr, "spsw-bench: the sparse merge differs from the dense one (kd node %d)\n", node);
-            return SPSW_EFORMAT;
+    return r0;
+}
+
+/* The sparse, in-place pass over the frame's boxes; its final image must be
+ * the dense tree's (t->res[0]) bit for bit, else the bench fails. */
+static int tree_sparse(tree_t *t, int ray, int n)
+{
+    for (int i = 0; i < n; i++) {
+        spsw_schedule_t sc;
+        spsw_box_t tb;
+        spsw_rect_t fp;
+        if (spsw_partition_schedule(t->p, i, &sc) < 0 || spsw_partition_subtree_box(t->p, sc.target_kdnode, &tb) < 0)
+            return SPSW_EINVAL;
+        int rc = ray ? spsw_raycast_footprint(t->f, &tb, &fp) : spsw_box_footprint(t->f, &tb, &fp);
+        if (rc == 0) rc = gbuf_plane(&t->spbuf[i], &fp, &t->spres[i]);
+        if (rc < 0) return rc;
+        spsw_plane_clear(&t->spres[i]);
+        if (t->leaf[i].w > 0 && (rc = spsw_plane_merge(&t->spres[i], &t->leaf[i], 0)) < 0) return rc;
+    }
+    const int root = sparse_rec(t, 0);
+    if (root < 0) return SPSW_ENOMEM;
+    const spsw_plane_t *d = &t->res[0], *s = &t->spres[root];
+    for (int y = 0; y < s->h; y++)
+        for (int x = 0; x < s->w; x++) {
+            const float *q = s->rgba + (size_t)y * s->stride + 4 * (size_t)x;
+            const int dx = s->x + x - d->x, dy = s->y + y - d->y;
+            const int inside = dx >= 0 && dy >= 0 && dx < d->w && dy < d->h;
+            static const float zero[4] = {0, 0, 0, 0};
+            const float *p = inside ? d->rgba + (size_t)dy * d->stride + 4 * (size_t)dx : zero;
+            if (memcmp(p, q, 16)) {
+                fprintf(stderr, "spsw-bench: the sparse in-place tree differs from the dense one\n");
+                return SPSW_EFORMAT;
+            }
         }
     return 0;
 }
@@ -261,8 +289,7 @@ static int tree_merge(tree_t *t, int node)
     rc = spsw_composite_over(a, b, &t->res[node]);
     t->merge_ms[node] = bench_now_ms() - t0;
     t->merge_cpu[node] = bench_cpu_ms() - c0;
-    if (rc < 0) return rc;
-    return tree_merge_sparse(t, node, fc);
+    return rc;
 }
 
 /* Critical path below `node`: leaves start at their render time (or 0 when
@@ -432,7 +459,8 @@ static int frame_nodes(tree_t *t, spsw_renderer_t *r, const spsw_volume_t *vol, 
             return rc;
         }
     }
-    return tree_merge(t, 0);
+    int rc = tree_merge(t, 0);
+    return rc < 0 ? rc : tree_sparse(t, ray, n);
 }
 
 static void frame_stats(const tree_t *t, int n, series_t *s, int k)

@@ -15,6 +15,30 @@ void spsw__nd_plane_release(spsw_node_t *n, spsw_plane_t *p)
     memset(p, 0, sizeof *p);
 }
 
+/* The accumulator over rect r, its memory kept across frames (not cleared:
+ * spsw_render_box / spsw_raycast_box clear the whole plane they render into). */
+static int acc_fit(spsw_node_t *n, const spsw_rect_t *r)
+{
+    spsw_plane_t *p = &n->acc;
+    const size_t need = r->w > 0 && r->h > 0 ? (size_t)r->w * (size_t)r->h * 4 : 0;
+    if (need > n->acc_cap || !p->rgba) {
+        n_free(n, p->rgba);
+        p->rgba = NULL;
+        n->acc_cap = 0;
+        if (need) {
+            p->rgba = n_alloc(n, need * sizeof(float));
+            if (!p->rgba) return SPSW_ENOMEM;
+            n->acc_cap = need;
+        }
+    }
+    p->x = r->x;
+    p->y = r->y;
+    p->w = need ? r->w : 0;
+    p->h = need ? r->h : 0;
+    p->stride = 4 * (size_t)p->w;
+    return 0;
+}
+
 int spsw__nd_plane_new(spsw_node_t *n, spsw_plane_t *p, const spsw_rect_t *r)
 {
     memset(p, 0, sizeof *p);
@@ -41,8 +65,7 @@ void spsw__nd_frame_fail(spsw_node_t *n, int code, const char *fmt, ...)
     spsw__log(&n->net, SPSW_LOG_ERROR, "frame %u: %s", (unsigned)n->frame, msg);
     spsw__nd_send_error(n, n->frame, code, msg);
     n->busy = 0;
-    n->held = 0;
-    spsw__nd_plane_release(n, &n->acc);
+    n->held = 0; /* (acc's memory is kept for the next frame) */
 }
 
 /* acc = merge of acc and the sparse image p (in front or behind), straight
@@ -65,6 +88,7 @@ static int merge_into(spsw_node_t *n, const pend_t *p, int in_front)
         }
         spsw__nd_plane_release(n, acc);
         *acc = out;
+        n->acc_cap = (size_t)out.w * (size_t)out.h * 4;
     }
     /* a projection mode merges (value, samples) by max / min / sum */
     return spsw_plane_merge_sparse(acc, &p->rect, p->enc, p->len, in_front, mode);
@@ -120,8 +144,7 @@ static void progress(spsw_node_t *n)
     n->w.len = 0;
     spsw__enc_done(&n->w, n->frame, n->as.index, n->t_render_ms, merge_ms);
     if (!n->w.err) spsw__nd_send_srv(n, n->w.p, n->w.len);
-    n->busy = 0;
-    spsw__nd_plane_release(n, &n->acc);
+    n->busy = 0; /* (acc's memory is kept for the next frame) */
 }
 
 int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
@@ -142,7 +165,6 @@ int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     if (n->busy)
         spsw__log(&n->net, SPSW_LOG_WARN, "frame %u abandoned (step %u of %u) for frame %u",
                   (unsigned)n->frame, (unsigned)n->step, (unsigned)n->as.nmerge, (unsigned)rx->hdr.frame);
-    spsw__nd_plane_release(n, &n->acc);
     n->frame = rx->hdr.frame;
     n->busy = 1;
     n->held = 0;
@@ -195,10 +217,13 @@ int spsw__nd_render_frame(spsw_node_t *n)
     spsw_renderer_set_crop(n->r, n->h_has_crop ? &n->h_crop : NULL);
     spsw_renderer_set_clip_planes(n->r, (const double(*)[4])n->h_clip, n->h_nclip);
     spsw_renderer_set_shading(n->r, &n->h_shading);
+    /* one buffer for the frame: the footprint of the subtree this node sends,
+     * rendered into, merged into in place, sent from */
     spsw_rect_t fp;
     const int ray = n->h_method == SPSW_RAYCAST;
-    rc = ray ? spsw_raycast_footprint(&n->f, &n->as.owned, &fp) : spsw_box_footprint(&n->f, &n->as.owned, &fp);
-    if (!rc) rc = spsw__nd_plane_new(n, &n->acc, &fp);
+    const spsw_box_t *tb = &n->as.target_box;
+    rc = ray ? spsw_raycast_footprint(&n->f, tb, &fp) : spsw_box_footprint(&n->f, tb, &fp);
+    if (!rc) rc = acc_fit(n, &fp);
     if (!rc && n->acc.w > 0)
         rc = ray ? spsw_raycast_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, n->h_step, &n->acc)
                  : spsw_render_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, &n->acc);

@@ -50,6 +50,7 @@ int spsw__nd_on_partial(spsw_node_t *n, const spsw__rx_t *rx)
     n->as.nmerge = 0;
     n->as.target = -1;
     n->as.target_kdnode = n->as.leaf;
+    n->as.target_box = n->as.owned; /* its own box's image, to the server */
     spsw__log(&n->net, SPSW_LOG_WARN, "%u rank%s gone: partial frames, this node's image goes to the server", (unsigned)gone,
               gone == 1 ? "" : "s");
     return 0;

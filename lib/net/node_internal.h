@@ -60,7 +60,8 @@ struct spsw_node {
     int busy;
     uint32_t step;
     spsw_factor_t f;
-    spsw_plane_t acc;
+    spsw_plane_t acc;      /* the image this node sends, over its target subtree's footprint */
+    size_t acc_cap;        /* floats allocated behind acc (kept across frames) */
     uint8_t *front; /* per kd node: which child is in front this frame */
     pend_t pend[SPSW__MAX_MERGES];
     double t_render_ms, t_merge0;

@@ -355,6 +355,7 @@ void spsw__enc_assign(spsw__wbuf_t *w, const spsw__msg_assign_t *m)
         spsw__put_i32(w, m->merge[i].from);
     }
     spsw__put_u64(w, m->session);
+    spsw__put_box(w, &m->target_box);
     spsw__msg_finish(w);
 }
 
@@ -391,6 +392,7 @@ int spsw__dec_assign(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, 
         m->merge[i].from = spsw__get_i32(&r);
     }
     m->session = spsw__get_u64(&r);
+    spsw__get_box(&r, &m->target_box);
     if (r.err || spsw__remaining(&r) != 0 || m->session == 0) return SPSW__R_FIELDS;
     if (m->nnodes < 1 || m->nnodes > lim->max_nodes || m->index < 0 || m->index >= m->nnodes)
         return SPSW__R_FIELDS;
@@ -399,9 +401,12 @@ int spsw__dec_assign(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, 
         if (m->domain[i] < 2 || m->domain[i] > (1 << 20)) return SPSW__R_FIELDS;
         if (!(m->spacing[i] > 0.0)) return SPSW__R_FIELDS;
     }
-    if (!box_ok(&m->owned, m->domain) || !box_ok(&m->ghost, m->domain)) return SPSW__R_FIELDS;
+    if (!box_ok(&m->owned, m->domain) || !box_ok(&m->ghost, m->domain) || !box_ok(&m->target_box, m->domain))
+        return SPSW__R_FIELDS;
     for (int i = 0; i < 3; i++)
-        if (m->ghost.lo[i] > m->owned.lo[i] || m->ghost.hi[i] < m->owned.hi[i]) return SPSW__R_FIELDS;
+        if (m->ghost.lo[i] > m->owned.lo[i] || m->ghost.hi[i] < m->owned.hi[i] ||
+            m->target_box.lo[i] > m->owned.lo[i] || m->target_box.hi[i] < m->owned.hi[i])
+            return SPSW__R_FIELDS;
     if (m->dtype == 0) { /* in situ: the node holds its block */
         if (m->block_bytes != 0) return SPSW__R_FIELDS;
     } else {

@@ -151,6 +151,8 @@ typedef struct spsw__msg_assign {
     uint32_t nmerge;
     spsw__merge_t merge[SPSW__MAX_MERGES];
     uint64_t session;       /* this start-up's token: every IMAGE carries it (never 0) */
+    spsw_box_t target_box;  /* the box of subtree target_kdnode (contains owned): the node
+                               accumulates its image over that box's footprint, in place */
 } spsw__msg_assign_t;
 
 typedef struct spsw__msg_tf {

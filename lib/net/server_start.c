@@ -83,6 +83,8 @@ int spsw__srv_build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
     a->leaf = sc.leaf;
     a->target = sc.target;
     a->target_kdnode = sc.target_kdnode;
+    rc = spsw_partition_subtree_box(s->part, sc.target_kdnode, &a->target_box);
+    if (rc < 0) return rc;
     a->nmerge = (uint32_t)sc.nmerge;
     for (int m = 0; m < sc.nmerge; m++) {
         a->merge[m].kdnode = sc.merge[m].kdnode;

@@ -85,6 +85,7 @@ int main(int argc, char **argv)
     as.leaf = 2;
     as.target = 0;
     as.target_kdnode = 2;
+    as.target_box = as.owned;
     strcpy(as.target_endpoint, "tcp://127.0.0.1:5602");
     spsw__enc_assign(&w, &as);
     emit("assign", "leaf", &w);
@@ -95,6 +96,7 @@ int main(int argc, char **argv)
     as.leaf = 1;
     as.target = -1;
     as.target_kdnode = 0;
+    as.target_box = (spsw_box_t){{0, 0, 0}, {16, 16, 16}}; /* the root: the whole domain */
     as.target_endpoint[0] = 0;
     as.nmerge = 1;
     as.merge[0] = (spsw__merge_t){0, 2, 1};

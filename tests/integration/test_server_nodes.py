@@ -379,7 +379,7 @@ def test_node_replaced(procs, tmp_path):
     assert srv.wait(60) == 0, srv.buf
     new = registered_pids(srv.buf[srv.buf.index("restarting it"):])
     assert 2 in new and new[2] != pids[2], srv.buf
-    assert "slot filled" in srv.buf and "frame %d/%d" % (frames, frames) in srv.buf
+    assert re.search(r"slots? filled", srv.buf) and "frame %d/%d" % (frames, frames) in srv.buf
     assert len(FRAME_RE.findall(srv.buf)) == frames and done_before >= 5
     for k in (frames - 2, frames - 1):   # every frame was written once, the last ones equal the reference
         ref = render(tmp_path, ["--synthetic", "sphere:48", "--size", SIZE, "--parts", 4,
@@ -421,7 +421,7 @@ def test_node_stalled_replaced(procs, tmp_path):
         t0 = time.time()
         srv.wait_for(r"error: .*node 1 \(pid %d" % pids[1], 20)
         srv.wait_for(r"node 1 \(pid %d\) stalled past the frame deadline: killing it" % pids[1], 20)
-        srv.wait_for(r"slot filled", 30)
+        srv.wait_for(r"slots? filled", 30) # (its waiting parent may be replaced too)
         print("stalled node: replaced %.1f s after SIGSTOP (frame deadline 1.5 s)" % (time.time() - t0))
         assert srv.wait(60) == 0, srv.buf
     finally:

@@ -746,6 +746,7 @@ static void fill_assign(spsw__msg_assign_t *a, int insitu)
     a->leaf = 0;
     a->target = -1;
     a->target_kdnode = 0;
+    a->target_box = a->owned; /* one node: its box is the whole tree */
     a->nmerge = 0;
 }
 

@@ -824,6 +824,7 @@ static void nworld_up_dt(nworld_t *w, spsw_dtype_t dt)
         a.spacing[d] = 1.0;
     }
     spsw_partition_box(w->p, 0, &a.owned, &a.ghost);
+    assert_int_equal(spsw_partition_subtree_box(w->p, sc.target_kdnode, &a.target_box), 0);
     a.dtype = (uint8_t)dt;
     size_t bytes = spsw_dtype_size(dt);
     for (int d = 0; d < 3; d++) bytes *= (size_t)(a.ghost.hi[d] - a.ghost.lo[d]);
@@ -1023,6 +1024,7 @@ static void test_node_retarget(void **st)
         a.spacing[d] = 1.0;
     }
     spsw_partition_box(w.p, 1, &a.owned, &a.ghost);
+    assert_int_equal(spsw_partition_subtree_box(w.p, sc.target_kdnode, &a.target_box), 0);
     a.dtype = SPSW_U8;
     a.block_bytes = 1;
     for (int d = 0; d < 3; d++) a.block_bytes *= (uint64_t)(a.ghost.hi[d] - a.ghost.lo[d]);

@@ -199,6 +199,7 @@ static spsw__msg_assign_t good_assign(void)
     a.leaf = 2;
     a.target = 0;
     a.target_kdnode = 2;
+    a.target_box = a.owned; /* a leaf that sends its own box */
     snprintf(a.target_endpoint, sizeof a.target_endpoint, "tcp://127.0.0.1:4000");
     return a;
 }
@@ -233,6 +234,7 @@ static void test_assign(void **st)
     assert_int_equal(spsw__dec_assign(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &g), 0);
     assert_int_equal(g.block_bytes, a.block_bytes);
     assert_true(g.session == a.session);
+    assert_memory_equal(&g.target_box, &a.target_box, sizeof a.target_box);
     {   /* a session of 0 is no session: refused */
         spsw__msg_assign_t z = a;
         z.session = 0;
@@ -254,6 +256,7 @@ static void test_assign(void **st)
     a.leaf = 1;
     a.target = -1;
     a.target_kdnode = 0;
+    a.target_box = (spsw_box_t){{0, 0, 0}, {32, 32, 32}}; /* the root: the whole domain */
     a.target_endpoint[0] = 0;
     a.nmerge = 1;
     a.merge[0] = (spsw__merge_t){0, 2, 1};
@@ -262,6 +265,9 @@ static void test_assign(void **st)
     b = a; b.block_bytes++;                      assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.ghost.lo[0] = 1;                    assert_int_not_equal(assign_ok(&b, &l), 0); /* ghost misses owned */
     b = a; b.owned.hi[1] = 33;                   assert_int_not_equal(assign_ok(&b, &l), 0);
+    b = a; b.target_box.lo[0] = 1;               assert_int_not_equal(assign_ok(&b, &l), 0); /* misses owned */
+    b = a; b.target_box.hi[2] = 33;              assert_int_not_equal(assign_ok(&b, &l), 0); /* past the domain */
+    b = a; b.target_box.hi[0] = 16;              assert_int_equal(assign_ok(&b, &l), 0);     /* just the box */
     b = a; b.target = 0;                         assert_int_not_equal(assign_ok(&b, &l), 0); /* to itself */
     b = a; b.target = 5;                         assert_int_not_equal(assign_ok(&b, &l), 0);
     b = a; b.kdnodes = 7;                        assert_int_not_equal(assign_ok(&b, &l), 0);
