@@ -445,7 +445,8 @@ SPSW_API void spsw_shading_default(spsw_shading_t *s);
 typedef enum spsw_projection { SPSW_PARALLEL = 0, SPSW_PERSPECTIVE = 1 } spsw_projection_t;
 
 typedef struct spsw_camera {
-    double view[16];        /* world -> eye, row-major, rigid; eye looks down -z, +y up */
+    double view[16];        /* world -> eye, row-major, rigid (or rigid then a mirror of
+                               eye x: spsw_camera_view); eye looks down -z, +y up */
     spsw_projection_t projection;
     double fov_deg;         /* perspective: full vertical field of view, (0, 170) */
     double ortho_height;    /* parallel: world height of the screen */
@@ -837,6 +838,97 @@ SPSW_API int spsw_encode_png(const uint8_t *rgba8, int width, int height, size_t
 /** Release memory that the library allocated for the caller (the buffer of
  *  spsw_encode_png).  NULL is a no-op. */
 SPSW_API void spsw_free(void *p);
+
+/* ------------------------------------------------------------------------ */
+/* Named views and fitting (lib/core/views.c)                                */
+/* ------------------------------------------------------------------------ */
+/**
+ * Named views.  The camera looks at the volume FROM the side the name
+ * says, towards the domain's centre:
+ *
+ *   anatomical (RAS+: x to the patient's Right, y Anterior, z Superior):
+ *     "anterior", "posterior", "left", "right"   up = superior
+ *     "superior", "inferior"                       up = anterior
+ *   the volume's own world axes (index axes scaled by the spacing):
+ *     "+x", "-x", "+y", "-y"                       up = +z
+ *     "+z", "-z"                                   up = +y
+ *
+ * "x" means "+x" (and so on); names are case-insensitive.  So the anterior
+ * view shows the face with the patient's left on the right of the screen,
+ * the superior view is seen from above with the nose up (the patient's
+ * right on the screen's right), the inferior view is the radiological one
+ * from the feet (the patient's left on the screen's right).  With the
+ * identity orientation "anterior" is "+y" and "superior" is "+z".
+ *
+ * The anatomical names need the volume's orientation: axes[i] is the RAS+
+ * unit direction of array axis i, as spsw_read_info_t.axes gives it for
+ * NIfTI files (NULL = the identity: array x, y, z are R, A, S).  A RAS
+ * direction r becomes the volume-frame vector w solving sum_i w_i axes[i]
+ * = r (the axes need not be orthogonal), normalised; up is then made
+ * perpendicular to the view direction.  The axis names ignore axes.
+ */
+/** The names spsw_view_frame knows, in the order above; static, NULL-ended. */
+SPSW_API const char *const *spsw_view_names(void);
+
+/** 1 for an anatomical name, 0 for an axis name, -1 for an unknown name. */
+SPSW_API int spsw_view_is_anatomical(const char *name);
+
+/** The named view in the volume's world frame: eye_dir is the unit vector
+ *  from the domain's centre towards the eye, up the unit screen-up vector
+ *  (perpendicular to eye_dir), right the unit screen-right vector.  right
+ *  is (-eye_dir) x up when the orientation is right-handed (det of axes >
+ *  0, and for the axis names), and the opposite when it is left-handed:
+ *  such an array is the mirror image of the anatomy, and a camera that
+ *  shows the anatomy as it is mirrors the screen (spsw_camera_view).
+ *  Errors: SPSW_EINVAL (NULL outputs, unknown name, singular or non-finite
+ *  axes, up parallel to the view). */
+SPSW_API int spsw_view_frame(const char *name, const double axes[3][3], double eye_dir[3], double up[3],
+                             double right[3]);
+
+/**
+ * Camera of a named view for a domain of `domain` voxels with the given
+ * spacing (NULL = 1), with the distances and the screen height of
+ * spsw_camera_orbit: distance <= 0 is automatic, fov_deg <= 0 is parallel
+ * projection with the bounding sphere fitting the screen.  For a
+ * left-handed orientation (det of axes < 0: many NIfTI files, e.g. LAS or
+ * LPI storage) the view matrix is look-at's with its first row negated, a
+ * rigid motion followed by a mirror of the screen's x, so that the image
+ * shows the anatomy unmirrored; every part of the core accepts it.  Same
+ * errors as spsw_view_frame and spsw_camera_lookat.
+ */
+SPSW_API int spsw_camera_view(spsw_camera_t *cam, const char *name, const double axes[3][3],
+                              const int domain[3], const double spacing[3], double distance,
+                              double fov_deg, int width, int height);
+
+/**
+ * The visible part of a volume for a transfer function: the smallest box
+ * (global voxel indices, half-open [lo, hi)) holding every voxel of the
+ * array whose value the table gives an opacity > 0 (the lookup and linear
+ * interpolation of the renderers; NaN and +-inf voxels never count; the
+ * gradient ramp is not applied, so the box may be larger than what shows).
+ * One pass over the array, no allocation, reentrant.
+ * SPSW_ERANGE when no voxel is visible (*box is then the whole array);
+ * SPSW_EINVAL for NULL arguments.
+ */
+SPSW_API int spsw_volume_visible_box(const spsw_volume_t *vol, const spsw_tf_t *tf, spsw_box_t *box);
+
+/**
+ * Frame a box of a domain (global voxel indices, half-open, as
+ * spsw_volume_visible_box gives it, with two voxels around it, for the
+ * interpolation and the warp's reconstruction, but at most one beyond
+ * the domain): the view direction stays, the
+ * eye moves sideways so that the box's centre is on the screen's centre,
+ * and the screen is made to hold the box's projection with `margin` (a
+ * fraction: 0.05 leaves 5 %) to spare along its tighter side.  Parallel:
+ * ortho_height changes; perspective: the eye keeps its depth and the field
+ * of view changes.  Apply spsw_camera_zoom afterwards for more.
+ * Errors: SPSW_EINVAL (NULL, empty box or one outside the domain, margin
+ * outside [0, 10]),
+ * SPSW_EVIEW (perspective: a corner at or behind the eye), SPSW_ERANGE
+ * (the field of view needed is outside (0, 170) degrees).
+ */
+SPSW_API int spsw_camera_fit_box(spsw_camera_t *cam, const int domain[3], const double spacing[3],
+                                 const spsw_box_t *box, double margin);
 
 #ifdef __cplusplus
 }
