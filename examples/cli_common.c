@@ -346,6 +346,23 @@ const spsw_cli_opt_t spsw_cli_view_opts[] = {
     {"zoom", "Z", C_ZOOM, "magnify by Z about the screen centre (default 1: the bounding sphere fits)"},
     SPSW_CLI_END};
 
+/* Named views and fitting: a table of its own (no heading: --help lists it
+ * under "View:", after spsw_cli_view_opts) */
+enum { C_VIEW = SPSW_CLI_ID_COMMON + 500, C_FIT };
+
+#define VIEW_NAMES "anterior, posterior, left, right, superior, inferior, +x, -x, +y, -y, +z, -z"
+
+const spsw_cli_opt_t spsw_cli_named_view_opts[] = {
+    {"view", "NAME", C_VIEW,
+     "look at the volume from a side: anterior, posterior, left, right (superior\n"
+     "up), superior, inferior (anterior up) by the file's RAS+ orientation\n"
+     "(NIfTI); +x, -x, +y, -y (+z up), +z, -z (+y up) for any volume; not with\n"
+     "--azimuth, --elevation or --up"},
+    {"fit", NULL, C_FIT,
+     "frame the visible part (voxels the transfer function gives opacity > 0)\n"
+     "instead of the whole domain; --zoom then magnifies that"},
+    SPSW_CLI_END};
+
 const spsw_cli_opt_t spsw_cli_look_opts[] = {
     SPSW_CLI_HEADING("Look:"),
     {"tf", "FILE|preset:NAME", C_TF,
@@ -561,10 +578,37 @@ static int handle_render(spsw_cli_t *c, int id, const char *v)
     return 1;
 }
 
+/* --view and --fit; notes --azimuth, --elevation and --up (they exclude
+ * --view, whichever comes second is the error) and passes them on (1). */
+static int handle_named_view(spsw_cli_t *c, int id, const char *v)
+{
+    const char *orbit = id == C_AZIMUTH ? "--azimuth" : id == C_ELEVATION ? "--elevation" : id == C_UP ? "--up" : NULL;
+    if (orbit) {
+        c->orbit_given = orbit;
+        if (!c->view) return 1;
+    } else if (id == C_VIEW) {
+        if (spsw_view_is_anatomical(v) < 0) {
+            spsw_cli_error("bad value '%s' for --view: the views are " VIEW_NAMES, v);
+            return -2;
+        }
+        c->view = v;
+        if (!c->orbit_given) return 0;
+    } else if (id == C_FIT) {
+        c->fit = 1;
+        return 0;
+    } else {
+        return 1;
+    }
+    spsw_cli_error("--view %s sets the direction and the up axis itself: drop %s (or --view)", c->view,
+                   c->orbit_given);
+    return -2;
+}
+
 int spsw_cli_handle_common(void *cli, int id, const char *value)
 {
     spsw_cli_t *c = cli;
-    int rc = handle_volume(c, id, value);
+    int rc = handle_named_view(c, id, value);
+    if (rc == 1) rc = handle_volume(c, id, value);
     if (rc == 1) rc = handle_view(c, id, value);
     if (rc == 1) rc = handle_look(c, id, value);
     if (rc == 1) rc = handle_render(c, id, value);
@@ -624,9 +668,10 @@ static int check_raw_size(const spsw_cli_t *c)
     return -1;
 }
 
-int spsw_cli_load_volume(const spsw_cli_t *c, spsw_volume_t **vol)
+int spsw_cli_load_volume(spsw_cli_t *c, spsw_volume_t **vol)
 {
     int rc;
+    c->have_info = 0;
     if (c->synthetic) {
         rc = spsw_volume_synthetic(vol, c->synthetic, 0, NULL);
         if (rc < 0)
@@ -636,8 +681,9 @@ int spsw_cli_load_volume(const spsw_cli_t *c, spsw_volume_t **vol)
     }
     if (read_as_raw(c->volume_path, &c->read_opts) && check_raw_size(c) < 0) return SPSW_EINVAL;
     char err[512] = "";
-    rc = spsw_volume_read(vol, c->volume_path, &c->read_opts, err, sizeof err);
+    rc = spsw_volume_read_info(vol, c->volume_path, &c->read_opts, &c->info, err, sizeof err);
     if (rc < 0) spsw_cli_error("%s", err[0] ? err : spsw_strerror(rc));
+    c->have_info = rc >= 0;
     return rc;
 }
 
@@ -681,21 +727,55 @@ void spsw_cli_shading(const spsw_cli_t *c, spsw_shading_t *s)
     if (c->no_shading) s->enabled = 0;
 }
 
+/* Does the volume read carry an anatomical (RAS+) orientation?  NIfTI's
+ * sform, qform or pixdim (method 1: the identity is RAS by definition). */
+static int has_anatomy(const spsw_cli_t *c)
+{
+    const char *o = c->info.orient_source;
+    return c->have_info && (!strcmp(o, "sform") || !strcmp(o, "qform") || !strcmp(o, "pixdim"));
+}
+
+/* The camera of --view NAME.  0 or a negative status after the message. */
+static int named_view(const spsw_cli_t *c, const spsw_volume_desc_t *d, spsw_camera_t *cam)
+{
+    const int anat = spsw_view_is_anatomical(c->view);
+    if (anat && !has_anatomy(c)) {
+        spsw_cli_error("--view %s needs the volume's anatomical orientation, which only NIfTI files carry; "
+                       "%s has %s: use +x, -x, +y, -y, +z or -z", c->view,
+                       c->volume_path ? c->volume_path : "a synthetic volume",
+                       c->have_info ? (strcmp(c->info.orient_source, "vti") ? "none" : "VTK axes, not RAS")
+                                    : "none");
+        return SPSW_EINVAL;
+    }
+    int rc = spsw_camera_view(cam, c->view, anat ? (const double(*)[3])c->info.axes : NULL, d->domain, d->spacing,
+                              c->distance, c->fov, c->width, c->height);
+    if (rc < 0) spsw_cli_error("--view %s: %s", c->view, spsw_strerror(rc));
+    return rc;
+}
+
 int spsw_cli_camera(const spsw_cli_t *c, const spsw_volume_t *vol, double azimuth, spsw_camera_t *cam)
 {
     spsw_volume_desc_t d;
     spsw_volume_get_desc(vol, &d);
-    int rc = spsw_camera_orbit_axis(cam, d.domain, d.spacing, c->up_axis, azimuth, c->elevation,
-                                    c->distance, c->fov, c->width, c->height);
+    int rc;
+    if (c->view) {
+        if ((rc = named_view(c, &d, cam)) < 0) return rc;
+    } else {
+        rc = spsw_camera_orbit_axis(cam, d.domain, d.spacing, c->up_axis, azimuth, c->elevation, c->distance,
+                                    c->fov, c->width, c->height);
+    }
+    if (rc == 0 && c->fit) rc = spsw_camera_fit_box(cam, d.domain, d.spacing, &c->fit_box, 0.05);
     if (rc == 0 && c->zoom != 1.0) rc = spsw_camera_zoom(cam, c->zoom);
     if (rc < 0) spsw_cli_error("camera: %s", spsw_strerror(rc));
     return rc;
 }
 
-int spsw_cli_load_scene(const spsw_cli_t *c, spsw_volume_t **vol, spsw_tf_t **tf, spsw_camera_t *cam)
+int spsw_cli_load_scene(spsw_cli_t *c, spsw_volume_t **vol, spsw_tf_t **tf, spsw_camera_t *cam)
 {
     int rc = spsw_cli_load_volume(c, vol);
     if (rc >= 0) rc = spsw_cli_load_tf(c, *vol, tf);
+    if (rc >= 0 && c->fit && spsw_volume_visible_box(*vol, *tf, &c->fit_box) == SPSW_ERANGE)
+        spsw_cli_warning("--fit: the transfer function makes no voxel visible; framing the whole volume");
     if (rc >= 0) rc = spsw_cli_camera(c, *vol, c->azimuth, cam);
     return rc;
 }

@@ -106,12 +106,23 @@ typedef struct spsw_cli {
     int no_shading;            /* --no-shading */
     int up_axis;               /* --up x|y|z|-x|-y|-z (default z) */
     double zoom;               /* --zoom Z (default 1) */
+
+    /* Named views and fitting (spsw_cli_named_view_opts) */
+    const char *view;          /* --view NAME (NULL: the orbit of --azimuth/--elevation/--up) */
+    int fit;                   /* --fit: frame the visible part of the volume */
+    const char *orbit_given;   /* "--azimuth", "--elevation" or "--up" when given (excludes --view) */
+    spsw_read_info_t info;     /* what the reader found (spsw_cli_load_volume); have_info */
+    int have_info;
+    spsw_box_t fit_box;        /* the visible box (spsw_cli_load_scene with --fit) */
 } spsw_cli_t;
 
 /* The common tables, by theme; a program takes the ones it uses, with
  * spsw_cli_handle_common and its spsw_cli_t as the group's handler and user. */
 extern const spsw_cli_opt_t spsw_cli_volume_opts[];  /* --volume --synthetic --dims --dtype ... */
 extern const spsw_cli_opt_t spsw_cli_view_opts[];    /* --size --azimuth --elevation --up ... */
+/* --view NAME --fit, listed under the View heading; the programs that read
+ * a volume (spsw-render, spsw-server: SPSW_CLI_VOLUME_GROUPS) take them */
+extern const spsw_cli_opt_t spsw_cli_named_view_opts[];
 extern const spsw_cli_opt_t spsw_cli_look_opts[];    /* --tf --colormap --opacity --no-shading --ert --background */
 extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --threads --warp */
 extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
@@ -120,6 +131,7 @@ int spsw_cli_handle_common(void *cli, int id, const char *value);
 /* Every common table, for the programs that render a volume they read. */
 #define SPSW_CLI_VOLUME_GROUPS(cli)                                                                     \
     SPSW_CLI_COMMON_GROUP(spsw_cli_volume_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, cli),   \
+        SPSW_CLI_COMMON_GROUP(spsw_cli_named_view_opts, cli),                                           \
         SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_render_opts, cli), \
         SPSW_CLI_COMMON_GROUP(spsw_cli_stats_opts, cli)
 /* Ids of the common options (a program's own ids stay below SPSW_CLI_ID_COMMON). */
@@ -135,7 +147,7 @@ int spsw_cli_validate(const spsw_cli_t *c);
  * negative spsw status on failure.  A raw volume's file must be exactly
  * header_bytes + dims x dtype size long (longer is accepted with
  * --allow-trailing). */
-int spsw_cli_load_volume(const spsw_cli_t *c, spsw_volume_t **vol);
+int spsw_cli_load_volume(spsw_cli_t *c, spsw_volume_t **vol);
 int spsw_cli_load_tf(const spsw_cli_t *c, const spsw_volume_t *vol, spsw_tf_t **tf);
 /* The transfer function the options ask for over [lo, hi]: --tf FILE, a
  * preset (--tf preset:NAME, --colormap, --opacity) or the default.  The
@@ -144,10 +156,13 @@ int spsw_cli_make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf);
 void spsw_cli_shading(const spsw_cli_t *c, spsw_shading_t *s);
 
 /* The three above and the camera at c->azimuth, in that order; stops at the
- * first failure (message printed, negative status). */
-int spsw_cli_load_scene(const spsw_cli_t *c, spsw_volume_t **vol, spsw_tf_t **tf, spsw_camera_t *cam);
+ * first failure (message printed, negative status).  With --fit it keeps
+ * the visible box of the volume under the transfer function in c->fit_box. */
+int spsw_cli_load_scene(spsw_cli_t *c, spsw_volume_t **vol, spsw_tf_t **tf, spsw_camera_t *cam);
 
-/* Orbit camera for the volume at the given azimuth (the other view options from c). */
+/* Orbit camera for the volume at the given azimuth (the other view options
+ * from c); with --view the named view instead (the azimuth is not used:
+ * every frame shows that view); with --fit framed on c->fit_box. */
 int spsw_cli_camera(const spsw_cli_t *c, const spsw_volume_t *vol, double azimuth, spsw_camera_t *cam);
 
 /* Print a line of stage timings ("--stats") or a JSON object ("--stats-json"). */

@@ -241,6 +241,22 @@ if [ -x "$S" ]; then
 fi
 [ -x "$I" ] && expect 2 "bad value 'jet' for --colormap" -- $I --nodes 2 --colormap jet --out "$T/f%d.png"
 
+# ---- named views and --fit (issue 16): names checked when parsed, --view
+# excludes the orbit options, anatomical names need a NIfTI orientation
+expect 2 "bad value 'front' for --view: the views are anterior, posterior, left, right, superior, inferior, +x, -x, +y, -y, +z, -z" -- \
+  $R --synthetic sphere:16 --view front --out "$T/x.png"
+expect 2 "--view +x sets the direction and the up axis itself: drop --azimuth (or --view)" -- \
+  $R --synthetic sphere:16 --azimuth 10 --view +x --out "$T/x.png"
+expect 2 "--view -z sets the direction and the up axis itself: drop --up (or --view)" -- \
+  $R --synthetic sphere:16 --view -z --up y --out "$T/x.png"
+expect 2 "--view anterior needs the volume's anatomical orientation" -- $R --synthetic sphere:16 --view anterior --out "$T/x.png"
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --view -y --out "$T/vy.png"
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --azimuth 0 --elevation 0 --out "$T/az0.png"
+cmp -s "$T/vy.png" "$T/az0.png" && ok || bad "--view -y is not --azimuth 0 --elevation 0"
+expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --view +z --fit --zoom 1.2 --out "$T/fit.png"
+printf 'point 0 1 1 1 0\n' > "$T/clear.tf"
+expect 0 "no voxel visible" -- $R --synthetic sphere:16 --size 32x32 --warp cpu --fit --tf "$T/clear.tf" --out "$T/x.png"
+
 # ---- the README's C example is examples/minimal.c, byte for byte
 awk '/^## The C API/ { s = 1 } s && /^```c$/ { c = 1; next } c && /^```$/ { exit } c' README.md > "$T/readme.c"
 if [ -s "$T/readme.c" ] && cmp -s "$T/readme.c" examples/minimal.c; then ok
