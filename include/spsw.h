@@ -254,7 +254,8 @@ SPSW_API const char *spsw_file_type_name(spsw_file_type_t t);
  * qform_code > 0, else the identity), the Direction matrix's columns for
  * .vti (identity when absent), the identity otherwise.  origin is the world
  * position of voxel (0, 0, 0) in the same frame.  The volume itself stays
- * axis-aligned (index space): orientation is information for the caller.
+ * axis-aligned (index space): orientation is information for the caller
+ * (spsw_camera_view places named views by axes).
  */
 typedef struct spsw_read_info {
     char format[16];              /* "den", "nrrd", "raw", "nifti-1", "nifti-2", "analyze", "vti" */

@@ -25,7 +25,7 @@ from ._lib import version
 from ._volume import Volume, read_volume, synthetic
 from ._tf import TransferFunction, colormaps, default_tf_range, shading_default, tf_presets
 from ._box import Box, box_ghost
-from ._camera import Camera, Factor
+from ._camera import Camera, Factor, view_names
 from ._partition import Partition, partition, bsp_order
 from ._image import (Plane, composite_over, composite_tree, Image, encode_png, write_png,
                      plane_to_image)
@@ -42,6 +42,6 @@ __all__ = [
     "Camera", "Factor", "Box", "Partition", "partition", "bsp_order", "box_ghost", "Plane",
     "composite_over", "composite_tree", "Image", "encode_png", "write_png", "Renderer", "render",
     "warp", "plane_to_image", "version", "library_path", "GLWarp", "Server", "Node",
-    "InSitu", "colormaps", "tf_presets",
+    "InSitu", "colormaps", "tf_presets", "view_names",
 ]
 

@@ -3,6 +3,7 @@ an image size) and :class:`Factor`, the shear-warp factorisation of a view
 for a whole domain (``spsw_factor_t``)."""
 
 import ctypes
+import warnings
 from ctypes import byref, c_double, c_int
 
 import numpy as np
@@ -11,6 +12,8 @@ from . import _lib
 from ._args import _arr3, _domain_spacing, _float_n, _number, _posint, _size
 from ._box import _box_struct
 from ._lib import core
+from ._tf import TransferFunction
+from ._volume import Volume, _axes
 
 _UP_AXES = {"x": 0, "y": 1, "z": 2, "+x": 0, "+y": 1, "+z": 2, "-x": 3, "-y": 4, "-z": 5}
 
@@ -33,8 +36,21 @@ class Camera:
       height=None)`` in world coordinates (the domain is centred on the
       origin); parallel when ``fov`` is None, with ``height`` the world height
       of the screen (None: the same height an orbit camera would use).
+    * ``Camera.view(name, axes=None, distance=None, fov=None, zoom=1,
+      fit=True)`` is the CLI's ``--view NAME [--fit]`` (``spsw_camera_view``):
+      the camera looks at the volume from a side, "anterior", "posterior",
+      "left", "right" (superior up), "superior", "inferior" (anterior up) by
+      the volume's RAS+ orientation (``Volume.axes``, or ``axes`` given
+      here), or "+x", "-x", "+y", "-y" (+z up), "+z", "-z" (+y up) for any
+      volume.  ``fit=True`` (the default of named views) frames the visible
+      part of the volume under the default transfer function
+      (:meth:`TransferFunction.for_volume`); ``fit=tf`` frames what a
+      given :class:`TransferFunction` shows, ``fit=False`` the whole domain.
     * ``Camera.from_struct(spsw_camera_t)`` takes a complete C camera (its own
       width/height are then replaced by the render size).
+
+    ``orbit`` and ``look_at`` take ``fit`` too (default False, so that they
+    mean what the CLI's options mean without ``--fit``).
     """
 
     def __init__(self, kind, **params):
@@ -42,7 +58,25 @@ class Camera:
         self.params = params
 
     @classmethod
-    def orbit(cls, azimuth=30.0, elevation=20.0, distance=None, fov=None, up="z", zoom=1.0):
+    def view(cls, name, axes=None, distance=None, fov=None, zoom=1.0, fit=True):
+        if not isinstance(name, str):
+            raise TypeError("view name must be a str, got %r" % (name,))
+        if core.spsw_view_is_anatomical(name.encode()) < 0:
+            raise ValueError("unknown view %r; the views are %s" % (name, ", ".join(view_names())))
+        if axes is not None:
+            axes = _axes(axes)
+        distance = 0.0 if distance is None else _number(distance, "distance")
+        fov = 0.0 if fov is None else _number(fov, "fov")
+        if fov < 0 or fov >= 170:
+            raise ValueError("fov must be in (0, 170) degrees, or None for parallel; got %r" % fov)
+        if distance < 0:
+            raise ValueError("distance must be > 0, or None for automatic; got %r" % distance)
+        return cls("view", name=name, axes=axes, distance=distance, fov=fov, zoom=_zoom(zoom),
+                   fit=_fit(fit))
+
+    @classmethod
+    def orbit(cls, azimuth=30.0, elevation=20.0, distance=None, fov=None, up="z", zoom=1.0,
+              fit=False):
         if up not in _UP_AXES:
             raise ValueError("up must be one of %s, got %r" % (", ".join(sorted(_UP_AXES)), up))
         azimuth = _number(azimuth, "azimuth")
@@ -53,12 +87,13 @@ class Camera:
             raise ValueError("fov must be in (0, 170) degrees, or None for parallel; got %r" % fov)
         if distance < 0:
             raise ValueError("distance must be > 0, or None for automatic; got %r" % distance)
+        kw = {"fit": _fit(fit)} if fit is not False else {}
         return cls("orbit", azimuth=azimuth, elevation=elevation, distance=distance, fov=fov,
-                   up=up, zoom=_zoom(zoom))
+                   up=up, zoom=_zoom(zoom), **kw)
 
     @classmethod
     def look_at(cls, eye, center=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), fov=None, height=None,
-                zoom=1.0):
+                zoom=1.0, fit=False):
         eye = _float_n(eye, 3, "eye")
         center = _float_n(center, 3, "center")
         up = _float_n(up, 3, "up")
@@ -69,8 +104,9 @@ class Camera:
             height = _number(height, "height")
             if height <= 0:
                 raise ValueError("height must be > 0, got %r" % height)
+        kw = {"fit": _fit(fit)} if fit is not False else {}
         return cls("lookat", eye=eye, center=center, up=up, fov=fov, height=height,
-                   zoom=_zoom(zoom))
+                   zoom=_zoom(zoom), **kw)
 
     @classmethod
     def from_struct(cls, cam):
@@ -103,9 +139,26 @@ class Camera:
             core.spsw_camera_lookat(byref(cam), _arr3(c_double, p["eye"]),
                                     _arr3(c_double, p["center"]), _arr3(c_double, p["up"]),
                                     p["fov"], height or 0.0, w, h)
+        elif self.kind == "view":
+            axes = p["axes"]
+            anatomical = core.spsw_view_is_anatomical(p["name"].encode()) == 1
+            if anatomical and axes is None:
+                axes = getattr(volume, "axes", None)
+                if axes is None:
+                    raise ValueError(
+                        "Camera.view(%r) needs the volume's anatomical (RAS+) orientation, and "
+                        "this volume has none: read it with spsw.Volume.from_nifti or "
+                        "spsw.read_volume of a NIfTI file, give spsw.Volume(..., axes=...), or "
+                        "pass Camera.view(name, axes=...); +x, -x, +y, -y, +z, -z need none"
+                        % p["name"])
+            ax = None if not anatomical else (c_double * 3 * 3)(*[(c_double * 3)(*r) for r in axes])
+            core.spsw_camera_view(byref(cam), p["name"].encode(), ax, _arr3(c_int, domain),
+                                  _arr3(c_double, spacing), p["distance"], p["fov"], w, h)
         else:
             ctypes.pointer(cam)[0] = p["struct"]
             cam.width, cam.height = w, h
+        if p.get("fit"):
+            _fit_camera(cam, volume, domain, spacing, p["fit"])
         if p.get("zoom", 1.0) != 1.0:
             core.spsw_camera_zoom(byref(cam), p["zoom"])
         return cam
@@ -114,6 +167,41 @@ class Camera:
         return "spsw.Camera.%s(%s)" % (
             "look_at" if self.kind == "lookat" else self.kind,
             ", ".join("%s=%r" % kv for kv in self.params.items()))
+
+
+def view_names():
+    """The names :meth:`Camera.view` knows (``spsw_view_names``)."""
+    names, p = [], core.spsw_view_names()
+    while p[len(names)]:
+        names.append(p[len(names)].decode())
+    return names
+
+
+def _fit(fit):
+    if fit is True or fit is False or isinstance(fit, TransferFunction):
+        return fit
+    raise TypeError("fit must be True, False or a spsw.TransferFunction, got %r" % (fit,))
+
+
+def _fit_camera(cam, volume, domain, spacing, fit):
+    """Frame the visible box of `volume` (``spsw_volume_visible_box`` under
+    the default transfer function, or the one given as `fit`)."""
+    if not isinstance(volume, Volume):
+        raise ValueError("fit needs a spsw.Volume to find its visible part, not %r" % (volume,))
+    tf = TransferFunction.for_volume(volume) if fit is True else fit
+    box = _lib.BoxStruct()
+    try:
+        rc = core.spsw_volume_visible_box(volume._handle(), tf._handle(), byref(box))
+    finally:
+        if fit is True:
+            tf.close()
+    if rc == -3:  # SPSW_ERANGE: nothing visible
+        warnings.warn("fit: the transfer function makes no voxel visible; framing the whole "
+                      "volume", stacklevel=4)
+    elif rc < 0:
+        raise _lib.Error(rc, "", "spsw_volume_visible_box")
+    core.spsw_camera_fit_box(byref(cam), _arr3(c_int, domain), _arr3(c_double, spacing),
+                             byref(box), 0.05)
 
 
 def _zoom(z):

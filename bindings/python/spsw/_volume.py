@@ -67,13 +67,31 @@ class Volume(_Handle):
     simulation rank's block inside a larger domain, give ``offset`` (global
     index (x, y, z) of ``array[0, 0, 0]``) and ``domain`` (global size
     (x, y, z)).
+
+    Orientation: ``axes`` (3x3: ``axes[i]`` is the RAS+ unit direction of
+    array axis i = x, y, z) and ``origin`` (the world position of voxel
+    (0, 0, 0)) are what the anatomical named views (:meth:`Camera.view`)
+    use; None means unknown.  :meth:`from_nifti` and :func:`read_volume`
+    of a NIfTI file set them from the file (sform, else qform, else
+    pixdim's identity); :meth:`from_vti` sets ``origin`` (VTK's frame is
+    not RAS, so ``axes`` stays None and ``file_info["axes"]`` has VTK's
+    Direction).  The voxels stay in index space: nothing is reoriented.
     """
 
     _destroy = core.spsw_volume_destroy
     #: what the reader found in the file (a dict; see read_volume), None otherwise
     file_info = None
+    #: RAS+ direction of each array axis (3 tuples of 3), None when unknown
+    axes = None
+    #: world position of voxel (0, 0, 0), None when unknown
+    origin = None
 
-    def __init__(self, array, spacing=None, *, offset=None, domain=None, copy=False):
+    def __init__(self, array, spacing=None, *, offset=None, domain=None, copy=False, axes=None,
+                 origin=None):
+        if axes is not None:
+            axes = _axes(axes)
+        if origin is not None:
+            origin = tuple(_float_n(origin, 3, "origin"))
         desc, arr, copied = self._describe(array, spacing, offset, domain, bool(copy))
         ptr = _lib.VolumeP()
         core.spsw_volume_create(byref(ptr), byref(desc), None)
@@ -83,6 +101,8 @@ class Volume(_Handle):
         self._layout = (arr.shape, arr.strides, arr.dtype)
         # a copy (ours or the core's) cannot change behind the core's back
         self.static = bool(copy) or copied
+        self.axes = axes
+        self.origin = origin
 
     @staticmethod
     def _check_array(array):
@@ -151,6 +171,62 @@ class Volume(_Handle):
         ptr = _lib.VolumeP()
         core.spsw_volume_synthetic(byref(ptr), name.encode(), n, None)
         return cls._from_ptr(ptr)
+
+    @classmethod
+    def from_nifti(cls, image, max_bytes=0):
+        """A volume from a NIfTI-1/-2 (or Analyze) file -- a path to .nii,
+        .nii.gz, .hdr/.img -- read by the core (:func:`read_volume`), or from
+        a nibabel image (``nibabel.load(...)``, a ``Nifti1Image`` or
+        ``Nifti2Image``), whose voxels are then wrapped without a copy where
+        numpy allows (nibabel's ``[x, y, z]`` array is the transposed view
+        spsw wants; scaled data becomes float, as nibabel computes it;
+        4-D images give their first volume).  Either way the volume keeps
+        the orientation: ``axes`` (RAS+ direction of each array axis, from
+        the sform, else the qform), ``origin``, and ``spacing`` from the
+        voxel sizes, so :meth:`Camera.view` names work."""
+        if isinstance(image, (str, bytes)) or hasattr(image, "__fspath__"):
+            vol = read_volume(image, max_bytes=max_bytes)
+            if vol.file_info["format"] not in ("nifti-1", "nifti-2", "analyze"):
+                fmt = vol.file_info["format"]
+                vol.close()
+                raise ValueError("from_nifti: %s is not a NIfTI or Analyze file (read as %s); use "
+                                 "spsw.read_volume" % (image, fmt))
+            return vol
+        if not hasattr(image, "affine") or not hasattr(image, "dataobj"):
+            raise TypeError("from_nifti needs a path or a nibabel image (with .affine and "
+                            ".dataobj), got %s" % type(image).__name__)
+        data = np.asanyarray(image.dataobj)
+        while data.ndim > 3:
+            data = data[..., 0]
+        if data.ndim != 3:
+            raise ValueError("from_nifti: the image has %d dimensions, need 3" % data.ndim)
+        data = np.asarray(data)
+        if data.dtype not in _DTYPES:
+            native = data.dtype.newbyteorder("=")
+            data = data.astype(native if native in _DTYPES else np.float32)
+        aff = np.asarray(image.affine, dtype=np.float64)
+        cols = aff[:3, :3]
+        sp = np.linalg.norm(cols, axis=0)
+        sp = np.where(sp > 0, sp, 1.0)
+        axes = tuple(tuple(float(v) for v in cols[:, i] / sp[i]) for i in range(3))
+        vol = cls(data.T, spacing=tuple(float(v) for v in sp), axes=axes,
+                  origin=tuple(float(v) for v in aff[:3, 3]))
+        vol.static = True   # nibabel's array is ours to read, not a simulation's to change
+        return vol
+
+    @classmethod
+    def from_vti(cls, path, array=None, max_bytes=0):
+        """A volume from a VTK XML ImageData file (:func:`read_volume`):
+        ``array`` names the point-data array.  ``origin`` and the spacing
+        come from the file; VTK's Direction is in ``file_info["axes"]``
+        (its world frame is not RAS, so ``axes`` stays None and only the
+        +x..-z views apply)."""
+        vol = read_volume(path, array=array, max_bytes=max_bytes)
+        if vol.file_info["format"] != "vti":
+            fmt = vol.file_info["format"]
+            vol.close()
+            raise ValueError("from_vti: %s is not a .vti file (read as %s)" % (path, fmt))
+        return vol
 
     def desc(self):
         """The C description (``spsw_volume_desc_t``)."""
@@ -290,8 +366,9 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
     becomes float32 with the scaling applied (in double, rounded once);
     64-bit integers become float32.
 
-    The returned :class:`Volume` carries ``file_info``, a dict of what the
-    reader found: format, file_type, dtype, dims, spacing, scl_slope,
+    The returned :class:`Volume` carries ``axes`` and ``origin`` for a
+    NIfTI file (see :class:`Volume`; ``origin`` also for .vti) and
+    ``file_info``, a dict of what the reader found: format, file_type, dtype, dims, spacing, scl_slope,
     scl_inter, scaled, qform_code, sform_code, orient_source, origin, axes
     (unit world direction of each array axis, RAS+ for NIfTI), axcodes
     ("LPS"...), extra_volumes, whole_extent, extent, array.
@@ -329,8 +406,20 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
     core.spsw_volume_read_info(byref(ptr), _lib.as_bytes_path(path), byref(opts), byref(info),
                                err, len(err))
     vol = Volume._from_ptr(ptr)
-    vol.file_info = _info_dict(info)
+    vol.file_info = fi = _info_dict(info)
+    if fi["orient_source"] in ("sform", "qform", "pixdim"):
+        vol.axes = fi["axes"]              # RAS+: the anatomical named views apply
+    if fi["orient_source"] != "none":
+        vol.origin = fi["origin"]
     return vol
+
+
+def _axes(axes):
+    a = np.asarray(axes, dtype=np.float64)
+    if a.shape != (3, 3) or not np.all(np.isfinite(a)):
+        raise ValueError("axes must be 3x3 finite numbers (axes[i] = RAS+ direction of array "
+                         "axis i), got %r" % (axes,))
+    return tuple(tuple(float(v) for v in row) for row in a)
 
 
 def _info_dict(info):
