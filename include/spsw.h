@@ -214,6 +214,48 @@ SPSW_API int spsw_volume_get_desc(const spsw_volume_t *vol, spsw_volume_desc_t *
  */
 SPSW_API int spsw_volume_minmax(const spsw_volume_t *vol, double *vmin, double *vmax);
 
+/* ---- Robust value ranges (lib/core/range.c) */
+
+/**
+ * Percentiles of the array's finite values (NaN and +-inf skipped):
+ * *lo is at most the lo_pct-th percentile and *hi at least the hi_pct-th
+ * (nearest rank: the value with ceil(p/100 * n) of the n finite values at
+ * or below it), both values the array holds, each the exact percentile
+ * or within a relative 1e-7 of it (integer data: exact).  Computed by
+ * histograms of 4096 bins over the values' ordered bit patterns (bins of
+ * ulps: a far outlier does not coarsen the bins where the data are),
+ * refined at most three times: at most five passes over the array
+ * (spsw_volume_minmax, a count, one per level; fewer when a level is
+ * exact), about 200 KiB from the volume's allocator whatever the array's
+ * size.  0 <= lo_pct <= hi_pct <=
+ * 100; (0, 100) is (min, max).  Errors: SPSW_EINVAL, SPSW_ERANGE (no
+ * finite value; *lo and *hi are then NaN), SPSW_ENOMEM.
+ */
+SPSW_API int spsw_volume_percentiles(const spsw_volume_t *vol, double lo_pct, double hi_pct, double *lo,
+                                     double *hi);
+
+/** How a transfer function's value range is taken from the data. */
+typedef enum spsw_range_mode {
+    SPSW_RANGE_ROBUST = 0, /* the default: 0..255 for u8 volumes, else the
+                              SPSW_RANGE_LO_PCT..SPSW_RANGE_HI_PCT percentiles
+                              (min..max when they coincide) */
+    SPSW_RANGE_MINMAX = 1  /* the exact finite min..max, for every dtype */
+} spsw_range_mode_t;
+#define SPSW_RANGE_LO_PCT 0.5
+#define SPSW_RANGE_HI_PCT 99.5
+
+/**
+ * The value range the programs and the Python binding give a transfer
+ * function when the user gives none (the CLI's --range, Python's
+ * default_tf_range).  A flat result is widened to [v, v + max(1, |v| *
+ * 1e-6)].  The robust range keeps a few extreme voxels (a hot pixel, a
+ * fill value, a far outlier of a simulation) from squeezing the
+ * transfer function's colours into a sliver.  Errors: SPSW_EINVAL,
+ * SPSW_ERANGE (no finite value), SPSW_ENOMEM.
+ */
+SPSW_API int spsw_volume_default_range(const spsw_volume_t *vol, spsw_range_mode_t mode, double *lo,
+                                       double *hi);
+
 /**
  * Copy the global index region [lo, hi) into dst, packed x-fastest, in the
  * volume's dtype.  The region must lie inside the array.  dst_size is checked
