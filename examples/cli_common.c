@@ -374,11 +374,21 @@ const spsw_cli_opt_t spsw_cli_look_opts[] = {
      "opacity by a preset: linear, sigmoid:CENTER,WIDTH, ramp:LO,HI or step:V,\n"
      "positions as fractions of the value range in [0,1], optionally *AMAX\n"
      "(\"ramp:0.2,0.6*0.5\"); default linear, or the --tf preset's; the colours\n"
-     "are gray without --colormap. The value range is 0..255 for 8-bit data,\n"
-     "else the data's min..max"},
+     "are gray without --colormap; the value range is --range's"},
     {"no-shading", NULL, C_NO_SHADING, "emission-absorption only"},
     {"ert", "T", C_ERT, "early ray termination threshold in (0,1]; 1 = off (default)"},
     {"background", "R,G,B[,A]", C_BACKGROUND, "background colour in [0,1] (default 0,0,0,1)"},
+    SPSW_CLI_END};
+
+/* The value range: a table of its own (no heading: --help lists it under
+ * "Look:", after spsw_cli_look_opts) */
+enum { C_RANGE = SPSW_CLI_ID_COMMON + 520 };
+
+const spsw_cli_opt_t spsw_cli_range_opts[] = {
+    {"range", "robust|minmax|LO,HI", C_RANGE,
+     "the value range of the transfer function: robust (default) is 0..255\n"
+     "for 8-bit data, else the 0.5th..99.5th percentiles of the finite values;\n"
+     "minmax the exact finite min..max; LO,HI a fixed range"},
     SPSW_CLI_END};
 
 const spsw_cli_opt_t spsw_cli_render_opts[] = {
@@ -604,10 +614,30 @@ static int handle_named_view(spsw_cli_t *c, int id, const char *v)
     return -2;
 }
 
+/* --range robust|minmax|LO,HI; 1 for another option. */
+static int handle_range(spsw_cli_t *c, int id, const char *v)
+{
+    if (id != C_RANGE) return 1;
+    double l[2];
+    c->range_fixed = 0;
+    if (!strcasecmp(v, "robust")) c->range_mode = SPSW_RANGE_ROBUST;
+    else if (!strcasecmp(v, "minmax")) c->range_mode = SPSW_RANGE_MINMAX;
+    else if (parse_list(v, l, 2, 2) == 2 && l[1] > l[0]) {
+        c->range_fixed = 1;
+        c->range_lo = l[0];
+        c->range_hi = l[1];
+    } else {
+        spsw_cli_error("bad value '%s' for --range: robust, minmax, or LO,HI with HI > LO", v);
+        return -2;
+    }
+    return 0;
+}
+
 int spsw_cli_handle_common(void *cli, int id, const char *value)
 {
     spsw_cli_t *c = cli;
     int rc = handle_named_view(c, id, value);
+    if (rc == 1) rc = handle_range(c, id, value);
     if (rc == 1) rc = handle_volume(c, id, value);
     if (rc == 1) rc = handle_view(c, id, value);
     if (rc == 1) rc = handle_look(c, id, value);
@@ -689,16 +719,18 @@ int spsw_cli_load_volume(spsw_cli_t *c, spsw_volume_t **vol)
 
 int spsw_cli_load_tf(const spsw_cli_t *c, const spsw_volume_t *vol, spsw_tf_t **tf)
 {
-    spsw_volume_desc_t d;
-    spsw_volume_get_desc(vol, &d);
-    double lo = 0, hi = 255;
-    if (d.dtype != SPSW_U8) {
-        if (spsw_volume_minmax(vol, &lo, &hi) == SPSW_ERANGE) {
+    double lo = c->range_lo, hi = c->range_hi;
+    if (!c->range_fixed) {
+        int rc = spsw_volume_default_range(vol, c->range_mode, &lo, &hi);
+        if (rc == SPSW_ERANGE) {
             spsw_cli_error("%s: the volume has no finite value (all NaN or infinite): no value range for the "
                            "transfer function", c->volume_path ? c->volume_path : "the volume");
             return SPSW_ERANGE;
         }
-        if (!(hi > lo)) hi = lo + 1;
+        if (rc < 0) {
+            spsw_cli_error("value range: %s", spsw_strerror(rc));
+            return rc;
+        }
     }
     return spsw_cli_make_tf(c, lo, hi, tf);
 }

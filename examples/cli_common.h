@@ -114,6 +114,11 @@ typedef struct spsw_cli {
     spsw_read_info_t info;     /* what the reader found (spsw_cli_load_volume); have_info */
     int have_info;
     spsw_box_t fit_box;        /* the visible box (spsw_cli_load_scene with --fit) */
+
+    /* The transfer function's value range (spsw_cli_range_opts) */
+    spsw_range_mode_t range_mode; /* --range robust (default) | minmax */
+    int range_fixed;           /* --range LO,HI given */
+    double range_lo, range_hi;
 } spsw_cli_t;
 
 /* The common tables, by theme; a program takes the ones it uses, with
@@ -123,6 +128,9 @@ extern const spsw_cli_opt_t spsw_cli_view_opts[];    /* --size --azimuth --eleva
 /* --view NAME --fit, listed under the View heading; the programs that read
  * a volume (spsw-render, spsw-server: SPSW_CLI_VOLUME_GROUPS) take them */
 extern const spsw_cli_opt_t spsw_cli_named_view_opts[];
+/* --range robust|minmax|LO,HI, listed under the Look heading (the same
+ * programs: SPSW_CLI_VOLUME_GROUPS) */
+extern const spsw_cli_opt_t spsw_cli_range_opts[];
 extern const spsw_cli_opt_t spsw_cli_look_opts[];    /* --tf --colormap --opacity --no-shading --ert --background */
 extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --threads --warp */
 extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
@@ -132,7 +140,8 @@ int spsw_cli_handle_common(void *cli, int id, const char *value);
 #define SPSW_CLI_VOLUME_GROUPS(cli)                                                                     \
     SPSW_CLI_COMMON_GROUP(spsw_cli_volume_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, cli),   \
         SPSW_CLI_COMMON_GROUP(spsw_cli_named_view_opts, cli),                                           \
-        SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_render_opts, cli), \
+        SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_range_opts, cli),   \
+        SPSW_CLI_COMMON_GROUP(spsw_cli_render_opts, cli),                                               \
         SPSW_CLI_COMMON_GROUP(spsw_cli_stats_opts, cli)
 /* Ids of the common options (a program's own ids stay below SPSW_CLI_ID_COMMON). */
 enum { SPSW_CLI_ID_COMMON = 1000 };
@@ -151,7 +160,9 @@ int spsw_cli_load_volume(spsw_cli_t *c, spsw_volume_t **vol);
 int spsw_cli_load_tf(const spsw_cli_t *c, const spsw_volume_t *vol, spsw_tf_t **tf);
 /* The transfer function the options ask for over [lo, hi]: --tf FILE, a
  * preset (--tf preset:NAME, --colormap, --opacity) or the default.  The
- * range spsw_cli_load_tf passes is 0..255 for u8 volumes, else min..max. */
+ * range spsw_cli_load_tf passes is --range LO,HI, else
+ * spsw_volume_default_range of --range's mode: by default 0..255 for u8
+ * volumes, else the 0.5th..99.5th percentiles of the finite values. */
 int spsw_cli_make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf);
 void spsw_cli_shading(const spsw_cli_t *c, spsw_shading_t *s);
 

@@ -23,7 +23,8 @@ from ._lib import CameraStruct, FactorStruct
 from ._lib import CORE_PATH as library_path
 from ._lib import version
 from ._volume import Volume, read_volume, synthetic
-from ._tf import TransferFunction, colormaps, default_tf_range, shading_default, tf_presets
+from ._tf import (TransferFunction, colormaps, default_tf_range, percentiles, shading_default,
+                  tf_presets)
 from ._box import Box, box_ghost
 from ._camera import Camera, Factor, view_names
 from ._partition import Partition, partition, bsp_order
@@ -42,6 +43,6 @@ __all__ = [
     "Camera", "Factor", "Box", "Partition", "partition", "bsp_order", "box_ghost", "Plane",
     "composite_over", "composite_tree", "Image", "encode_png", "write_png", "Renderer", "render",
     "warp", "plane_to_image", "version", "library_path", "GLWarp", "Server", "Node",
-    "InSitu", "colormaps", "tf_presets", "view_names",
+    "InSitu", "colormaps", "tf_presets", "view_names", "percentiles",
 ]
 

@@ -3,6 +3,7 @@ its named colormaps and presets (:meth:`TransferFunction.preset`,
 :func:`colormaps`, :func:`tf_presets`), :func:`default_tf_range` (what
 ``tf=None`` means) and the shading parameters (:func:`shading_default`)."""
 
+import ctypes
 from ctypes import byref
 
 import numpy as np
@@ -35,15 +36,40 @@ def tf_presets():
     return _names(core.spsw_tf_preset_names)
 
 
-def default_tf_range(volume):
-    """The scalar range the CLI gives the default transfer function: 0..255
-    for uint8 volumes, the data's min..max otherwise (widened when flat)."""
-    if volume.dtype == np.uint8:
-        return 0.0, 255.0
-    lo, hi = volume.minmax()
-    if not hi > lo:
-        hi = lo + 1.0
-    return lo, hi
+_RANGE_MODES = {"robust": 0, "minmax": 1}   # spsw_range_mode_t
+
+
+def default_tf_range(volume, mode="robust"):
+    """The scalar range the CLI gives a transfer function without
+    ``--range LO,HI`` (``spsw_volume_default_range``): ``mode="robust"``
+    (the default, the CLI's ``--range robust``) is 0..255 for uint8 volumes,
+    else the 0.5th..99.5th percentiles of the finite values (NaN and inf
+    skipped; min..max when they coincide); ``"minmax"`` is the exact finite
+    min..max for every dtype.  A flat range is widened to (v, v + max(1,
+    |v| * 1e-6)).  Raises :class:`spsw.Error` (SPSW_ERANGE, "the volume has
+    no finite value") when there is none."""
+    if mode not in _RANGE_MODES:
+        raise ValueError('mode must be "robust" or "minmax", got %r' % (mode,))
+    lo, hi = ctypes.c_double(), ctypes.c_double()
+    try:
+        core.spsw_volume_default_range(volume._handle(), _RANGE_MODES[mode], byref(lo), byref(hi))
+    except _lib.Error as e:
+        if e.name != "SPSW_ERANGE":
+            raise
+        raise _lib.Error(e.code, "the volume has no finite value (every voxel is NaN or "
+                         "+-inf)", "spsw_volume_default_range") from None
+    return lo.value, hi.value
+
+
+def percentiles(volume, lo_pct, hi_pct):
+    """(lo, hi): the lo_pct-th and hi_pct-th percentiles (0..100, nearest
+    rank) of the finite values (``spsw_volume_percentiles``: lo at most and
+    hi at least the exact percentile, values the array holds; exact for
+    integer data, within 1e-7 relative otherwise; O(n), bounded memory)."""
+    lo, hi = ctypes.c_double(), ctypes.c_double()
+    core.spsw_volume_percentiles(volume._handle(), _number(lo_pct, "lo_pct"),
+                                 _number(hi_pct, "hi_pct"), byref(lo), byref(hi))
+    return lo.value, hi.value
 
 
 class TransferFunction(_Handle):
@@ -155,9 +181,10 @@ class TransferFunction(_Handle):
         return self
 
     @classmethod
-    def for_volume(cls, volume):
-        """What ``tf=None`` means: the default over :func:`default_tf_range`."""
-        return cls.default(*default_tf_range(volume))
+    def for_volume(cls, volume, mode="robust"):
+        """What ``tf=None`` means: the default over :func:`default_tf_range`
+        (``mode="minmax"``: over the exact min..max)."""
+        return cls.default(*default_tf_range(volume, mode))
 
     @classmethod
     def read(cls, path, vmin=0.0, vmax=255.0):

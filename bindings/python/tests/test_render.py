@@ -76,7 +76,9 @@ def test_numpy_volume_matches_cli_raw_file(render_bin, tmp_path, dtype):
 
 def test_three_dtypes_render_alike():
     """uint8, uint16 and float32 versions of one field look the same with the
-    default transfer function (0..255 for uint8, data min..max otherwise)."""
+    default transfer function over the data's exact min..max (0..255 for this
+    uint8 field; the robust default range would take percentiles of the
+    others)."""
     a8 = blob_array()
     assert a8.min() == 0 and a8.max() == 255
     imgs = {}
@@ -84,7 +86,8 @@ def test_three_dtypes_render_alike():
                     ("f32", a8.astype(np.float32) / 255.0)]:
         vol = spsw.Volume(a)
         assert vol.dtype == a.dtype
-        imgs[name] = spsw.render(vol, size=SIZE, parts=2).astype(int)
+        tf = spsw.TransferFunction.for_volume(vol, "minmax")
+        imgs[name] = spsw.render(vol, tf=tf, size=SIZE, parts=2).astype(int)
     lit = np.count_nonzero(imgs["u8"][..., :3].sum(axis=2) > 30)
     assert lit > 2000, "the test volume renders almost empty (%d lit pixels)" % lit
     for name in ("u16", "f32"):
