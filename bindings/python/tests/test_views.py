@@ -249,3 +249,25 @@ def test_from_nibabel_image_agrees_with_the_core_reader(tmp_path):
     assert v4.copy_region((2, 3, 4), (3, 4, 5))[0, 0, 0] == 9
     for v in (ours, theirs, v4):
         v.close()
+
+
+def test_readme_quick_start_runs(tmp_path, monkeypatch):
+    """The README's Quick start blocks run as written, on a NIfTI file named
+    as they name it (written here, with a qform)."""
+    import os
+    import re
+    repo = os.path.normpath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
+    with open(os.path.join(repo, "README.md")) as f:
+        text = f.read()
+    section = text.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert len(blocks) == 2, "the Quick start has a NIfTI and a numpy block"
+    marker_file(tmp_path / "t1.nii.gz", QFORMS["ALI-lefthanded"])
+    monkeypatch.chdir(tmp_path)
+    for code in blocks:
+        assert len(code.strip().splitlines()) == 3
+        exec(compile(code, "README.md", "exec"), {})
+    import pngdecode
+    for name in ("t1.png", "field.png"):
+        img = pngdecode.read(str(tmp_path / name))
+        assert np.count_nonzero(img[..., :3].astype(int).sum(-1) > 30) > 1000, name
