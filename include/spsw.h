@@ -224,9 +224,10 @@ SPSW_API int spsw_volume_minmax(const spsw_volume_t *vol, double *vmin, double *
  * or within a relative 1e-7 of it (integer data: exact).  Computed by
  * histograms of 4096 bins over the values' ordered bit patterns (bins of
  * ulps: a far outlier does not coarsen the bins where the data are),
- * refined at most three times: at most five passes over the array
- * (spsw_volume_minmax, a count, one per level; fewer when a level is
- * exact), about 200 KiB from the volume's allocator whatever the array's
+ * refined at most three times: at most four passes over the array (the
+ * range and count, then one per level, stopping at the level where each
+ * percentile's bin holds a single value: integer data such as CT takes
+ * three), about 200 KiB from the volume's allocator whatever the array's
  * size.  0 <= lo_pct <= hi_pct <=
  * 100; (0, 100) is (min, max).  Errors: SPSW_EINVAL, SPSW_ERANGE (no
  * finite value; *lo and *hi are then NaN), SPSW_ENOMEM.

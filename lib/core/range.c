@@ -63,11 +63,23 @@ SPSW_API int spsw_volume_percentiles(const spsw_volume_t *v, double lo_pct, doub
                                      double *hi)
 {
     if (!v || !lo || !hi || !(lo_pct >= 0 && lo_pct <= hi_pct && hi_pct <= 100)) return SPSW_EINVAL;
-    double mn, mx;
-    int rc = spsw_volume_minmax(v, &mn, &mx);
-    if (rc < 0) {
+    /* pass 0: the finite minimum, maximum and count */
+    double mn = DBL_MAX, mx = -DBL_MAX;
+    uint64_t n = 0;
+    for (int z = 0; z < v->dims[2]; z++)
+        for (int y = 0; y < v->dims[1]; y++) {
+            const unsigned char *row = v->data + (ptrdiff_t)y * v->strides[1] + (ptrdiff_t)z * v->strides[2];
+            for (int x = 0; x < v->dims[0]; x++) {
+                const double s = spsw__load_d(v->dtype, row + (ptrdiff_t)x * v->strides[0]);
+                if (!(s >= -DBL_MAX && s <= DBL_MAX)) continue; /* NaN, +-inf */
+                n++;
+                if (s < mn) mn = s;
+                if (s > mx) mx = s;
+            }
+        }
+    if (n == 0) {
         *lo = *hi = NAN;
-        return rc;
+        return SPSW_ERANGE;
     }
     if (!(mx > mn)) {
         *lo = *hi = mn;
@@ -75,15 +87,6 @@ SPSW_API int spsw_volume_percentiles(const spsw_volume_t *v, double lo_pct, doub
     }
     target_t *T = spsw__calloc(&v->alloc, 2, sizeof *T);
     if (!T) return SPSW_ENOMEM;
-    uint64_t n = 0;
-    for (int z = 0; z < v->dims[2]; z++)
-        for (int y = 0; y < v->dims[1]; y++) {
-            const unsigned char *row = v->data + (ptrdiff_t)y * v->strides[1] + (ptrdiff_t)z * v->strides[2];
-            for (int x = 0; x < v->dims[0]; x++) {
-                const double s = spsw__load_d(v->dtype, row + (ptrdiff_t)x * v->strides[0]);
-                n += s >= -DBL_MAX && s <= DBL_MAX;
-            }
-        }
     const double pct[2] = {lo_pct, hi_pct};
     for (int i = 0; i < 2; i++) {
         /* nearest rank: the value with ceil(p * n) values at or below it */
@@ -116,10 +119,11 @@ SPSW_API int spsw_volume_percentiles(const spsw_volume_t *v, double lo_pct, doub
             }
         int exact = 1;
         for (int i = 0; i < 2; i++) {
-            exact &= T[i].width == 1;
             bin[i] = target_narrow(&T[i]);
+            /* done when the bin holds one value (one key, or all its values equal) */
+            exact &= T[i].width == 1 || T[i].vmin[bin[i]] == T[i].vmax[bin[i]];
         }
-        if (exact) break; /* one key per bin: the bins hold single values */
+        if (exact) break;
     }
     /* the low end: the smallest value of the bin holding its rank; the high
      * end: the largest of its bin (so the range holds the exact percentiles
