@@ -88,6 +88,10 @@ static int print_info(const char *path, const spsw_read_opts_t *ro)
     }
     if (finite) printf("value range: %.9g .. %.9g\n", lo, hi);
     else printf("value range: (no finite values)\n");
+    double rlo, rhi;
+    if (spsw_volume_default_range(vol, SPSW_RANGE_ROBUST, &rlo, &rhi) == 0)
+        printf("tf range:    %.9g .. %.9g (--range robust, the default%s)\n", rlo, rhi,
+               d.dtype == SPSW_U8 ? ": 8-bit data" : ": 0.5th..99.5th percentiles");
     printf("NaN count:   %zu\n", nans);
     spsw_volume_destroy(vol);
     return 0;
@@ -103,7 +107,7 @@ static const spsw_cli_opt_t render_opts[] = {
      "row-major, top row first); any other extension is an error"},
     {"info", "FILE", R_INFO,
      "print what the reader found (dims, types, spacing, orientation,\n"
-     "value range, NaN count) and exit without rendering"},
+     "value range, the default --range, NaN count) and exit without rendering"},
     SPSW_CLI_END};
 
 typedef struct rargs {

@@ -128,6 +128,8 @@ def test_info_cli(tmp_path, render_bin, int16_volume):
     assert "RAS+ axis codes RAS" in r.stdout and "NaN count:   0" in r.stdout
     lo, hi = int16_volume.min() * 2.0, int16_volume.max() * 2.0
     assert "value range: %.9g .. %.9g" % (lo, hi) in r.stdout
+    rlo, rhi = spsw.default_tf_range(spsw.read_volume(p))
+    assert "tf range:    %.9g .. %.9g (--range robust" % (rlo, rhi) in r.stdout
     r = subprocess.run([render_bin, "--info", str(tmp_path / "x.nii.gz")], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 2 and "not found" in r.stderr
