@@ -254,6 +254,13 @@ expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --view -y --out "
 expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --azimuth 0 --elevation 0 --out "$T/az0.png"
 cmp -s "$T/vy.png" "$T/az0.png" && ok || bad "--view -y is not --azimuth 0 --elevation 0"
 expect 0 "" -- $R --synthetic blobs:32 --size 32x32 --warp cpu --view +z --fit --zoom 1.2 --out "$T/fit.png"
+# the server shares them: 2 nodes from a named view, fitted, give spsw-render --parts 2's image
+if [ -x "$S" ]; then
+  expect 0 "" -- timeout 120 $S --synthetic blobs:32 --size 48x48 --warp cpu --nodes 2 --spawn --quiet \
+    --view -x --fit --range minmax --out "$T/srv-view.png"
+  expect 0 "" -- $R --synthetic blobs:32 --size 48x48 --warp cpu --parts 2 --view -x --fit --range minmax --out "$T/ren-view.png"
+  cmp -s "$T/srv-view.png" "$T/ren-view.png" && ok || bad "spsw-server --view -x --fit renders differently from spsw-render --parts 2"
+fi
 printf 'point 0 1 1 1 0\n' > "$T/clear.tf"
 expect 0 "no voxel visible" -- $R --synthetic sphere:16 --size 32x32 --warp cpu --fit --tf "$T/clear.tf" --out "$T/x.png"
 
