@@ -46,6 +46,8 @@ class Camera:
       part of the volume under the default transfer function
       (:meth:`TransferFunction.for_volume`); ``fit=tf`` frames what a
       given :class:`TransferFunction` shows, ``fit=False`` the whole domain.
+      A camera resolved against dims only (``struct((x, y, z), size)``, a
+      server without a volume in situ) frames the domain with ``fit=True``.
     * ``Camera.from_struct(spsw_camera_t)`` takes a complete C camera (its own
       width/height are then replaced by the render size).
 
@@ -187,6 +189,8 @@ def _fit_camera(cam, volume, domain, spacing, fit):
     """Frame the visible box of `volume` (``spsw_volume_visible_box`` under
     the default transfer function, or the one given as `fit`)."""
     if not isinstance(volume, Volume):
+        if fit is True:
+            return      # the default, resolved against dims only (an in-situ server): the domain
         raise ValueError("fit needs a spsw.Volume to find its visible part, not %r" % (volume,))
     tf = TransferFunction.for_volume(volume) if fit is True else fit
     box = _lib.BoxStruct()

@@ -175,6 +175,16 @@ def test_axis_views_need_no_orientation():
     vol.close()
 
 
+def test_fit_against_dims_only():
+    a = spsw.Camera.view("+x").struct((20, 30, 40), (32, 32))
+    b = spsw.Camera.view("+x", fit=False).struct((20, 30, 40), (32, 32))
+    assert bytes(a) == bytes(b)                       # the default frames the domain
+    tf = spsw.TransferFunction.default(0, 255)
+    with pytest.raises(ValueError, match="fit needs a spsw.Volume"):
+        spsw.Camera.view("+x", fit=tf).struct((20, 30, 40), (32, 32))
+    tf.close()
+
+
 def test_view_errors():
     vol = spsw.synthetic("sphere", 16)
     with pytest.raises(ValueError, match="unknown view 'front'; the views are anterior"):
