@@ -78,6 +78,13 @@ static inline void fuzz_check_volume(const spsw_volume_t *v, const spsw_read_inf
     const int mm = spsw_volume_minmax(v, &lo, &hi);
     FUZZ_CHECK(mm == 0 || ((d.dtype == SPSW_F32 || d.dtype == SPSW_F64) && mm == SPSW_ERANGE));
     FUZZ_CHECK(mm != 0 || (isfinite(lo) && isfinite(hi) && lo <= hi));
+    /* the robust default range exists exactly when the range does: finite,
+     * ordered, and inside min..max unless the volume is flat (then widened) */
+    double rlo, rhi;
+    const int dr = spsw_volume_default_range(v, SPSW_RANGE_ROBUST, &rlo, &rhi);
+    FUZZ_CHECK(dr == mm);
+    FUZZ_CHECK(dr != 0 || (isfinite(rlo) && isfinite(rhi) && rlo < rhi));
+    FUZZ_CHECK(dr != 0 || d.dtype == SPSW_U8 || !(hi > lo) || (rlo >= lo && rhi <= hi));
 }
 
 #endif
