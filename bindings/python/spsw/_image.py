@@ -165,14 +165,41 @@ class Image(np.ndarray):
         return encode_png(self)
 
     def _repr_png_(self):
+        """PNG bytes for Jupyter, also for views of an image: a channel or
+        any 2-D uint8 slice (``img[..., 0]``) shows as gray, (h, w, 3) as RGB,
+        (h, w, 2) as gray and alpha, (h, w, 1) as gray; crops and strides
+        as they are.  None (the text repr) for anything else."""
         try:
-            return encode_png(self)
+            return encode_png(_displayable(self))
         except (ValueError, TypeError):
             return None
 
     def save(self, path):
         """Write the image as a PNG file."""
         write_png(path, self)
+
+
+def _displayable(img):
+    """An (h, w, 4) uint8 RGBA array showing an Image or a view of one."""
+    a = np.asarray(img)
+    if a.dtype != np.uint8 or a.size == 0:
+        raise TypeError("not a uint8 image")
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[2] > 4:
+        raise ValueError("not an image shape: %r" % (a.shape,))
+    c = a.shape[2]
+    if c == 4:
+        return a
+    out = np.empty(a.shape[:2] + (4,), np.uint8)
+    out[..., 3] = 255
+    if c == 3:
+        out[..., :3] = a
+    else:                       # gray, or gray and alpha
+        out[..., :3] = a[..., :1]
+        if c == 2:
+            out[..., 3] = a[..., 1]
+    return out
 
 
 def _rgba8_arg(img):
