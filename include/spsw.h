@@ -945,6 +945,22 @@ SPSW_API int spsw_camera_view(spsw_camera_t *cam, const char *name, const double
                               double fov_deg, int width, int height);
 
 /**
+ * The orbit camera of spsw_camera_orbit in the patient's frame (`--up
+ * superior`): the eye turns about the superior axis of the orientation
+ * `axes` (as for the named views; NULL = the identity).  Azimuth 0,
+ * elevation 0 is the anterior view (spsw_camera_view "anterior"); the
+ * azimuth turns counter-clockwise seen from above: 90 is the left view,
+ * 180 the posterior, 270 the right; the elevation lifts the eye towards
+ * superior (up stays superior at 0 and tilts posterior on the way over the
+ * top, as in spsw_camera_orbit).  A left-handed orientation mirrors the
+ * screen as spsw_camera_view does.  Distances, projections and errors as
+ * spsw_camera_view.
+ */
+SPSW_API int spsw_camera_orbit_superior(spsw_camera_t *cam, const double axes[3][3], const int domain[3],
+                                        const double spacing[3], double azimuth, double elevation,
+                                        double distance, double fov_deg, int width, int height);
+
+/**
  * The visible part of a volume for a transfer function: the smallest box
  * (global voxel indices, half-open [lo, hi)) holding every voxel of the
  * array whose value the table gives an opacity > 0 (the lookup and linear

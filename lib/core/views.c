@@ -117,24 +117,23 @@ static void cross(const double a[3], const double b[3], double o[3])
 
 static double dot(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
-SPSW_API int spsw_view_frame(const char *name, const double axes[3][3], double eye_dir[3], double up[3],
-                             double right[3])
+/* The frame of a view given by the side the eye is on and the screen's up,
+ * both in the RAS+ frame when `anatomical` (mapped through axes, NULL = the
+ * identity), else in the volume's frame.  See spsw_view_frame. */
+static int frame_of(const double side[3], const double upv[3], int anatomical, const double axes[3][3],
+                    double eye_dir[3], double up[3], double right[3])
 {
-    if (!eye_dir || !up || !right) return SPSW_EINVAL;
-    const view_def_t *v = find_view(name);
-    if (!v) return SPSW_EINVAL;
     /* the screen's right in the name's frame: (view direction) x up, the
      * view direction being -side */
-    const double f[3] = {-v->side[0], -v->side[1], -v->side[2]};
+    const double f[3] = {-side[0], -side[1], -side[2]};
     double r[3];
-    cross(f, v->up, r);
-    if (v->anatomical && axes) {
-        if (solve_axes(axes, v->side, eye_dir) < 0 || solve_axes(axes, v->up, up) < 0 ||
-            solve_axes(axes, r, right) < 0)
+    cross(f, upv, r);
+    if (anatomical && axes) {
+        if (solve_axes(axes, side, eye_dir) < 0 || solve_axes(axes, upv, up) < 0 || solve_axes(axes, r, right) < 0)
             return SPSW_EINVAL;
     } else {
-        memcpy(eye_dir, v->side, sizeof v->side);
-        memcpy(up, v->up, sizeof v->up);
+        memcpy(eye_dir, side, 3 * sizeof *side);
+        memcpy(up, upv, 3 * sizeof *upv);
         memcpy(right, r, sizeof r);
     }
     if (unit3(eye_dir) < 0) return SPSW_EINVAL;
@@ -154,6 +153,15 @@ SPSW_API int spsw_view_frame(const char *name, const double axes[3][3], double e
     return SPSW_OK;
 }
 
+SPSW_API int spsw_view_frame(const char *name, const double axes[3][3], double eye_dir[3], double up[3],
+                             double right[3])
+{
+    if (!eye_dir || !up || !right) return SPSW_EINVAL;
+    const view_def_t *v = find_view(name);
+    if (!v) return SPSW_EINVAL;
+    return frame_of(v->side, v->up, v->anatomical, axes, eye_dir, up, right);
+}
+
 static double bounding_radius(const int domain[3], const double sp[3])
 {
     double r2 = 0;
@@ -164,9 +172,8 @@ static double bounding_radius(const int domain[3], const double sp[3])
     return sqrt(r2);
 }
 
-SPSW_API int spsw_camera_view(spsw_camera_t *cam, const char *name, const double axes[3][3],
-                              const int domain[3], const double spacing[3], double distance,
-                              double fov_deg, int width, int height)
+static int check_view_args(const spsw_camera_t *cam, const int domain[3], const double spacing[3],
+                           double distance, double fov_deg)
 {
     if (!cam || !domain || !isfinite(distance)) return SPSW_EINVAL;
     for (int d = 0; d < 3; d++) {
@@ -174,15 +181,20 @@ SPSW_API int spsw_camera_view(spsw_camera_t *cam, const char *name, const double
         if (spacing && !(spacing[d] > 0 && isfinite(spacing[d]))) return SPSW_EINVAL;
     }
     if (fov_deg > 0 && !(fov_deg < 170.0)) return SPSW_EINVAL;
-    double dir[3], up[3], right[3];
-    int rc = spsw_view_frame(name, axes, dir, up, right);
-    if (rc < 0) return rc;
-    /* the distances and screen height of spsw_camera_orbit_axis */
+    return SPSW_OK;
+}
+
+/* The camera of a frame (spsw_view_frame's vectors), at the distances and
+ * screen height of spsw_camera_orbit_axis. */
+static int camera_of_frame(spsw_camera_t *cam, const double dir[3], const double up[3], const double right[3],
+                           const int domain[3], const double spacing[3], double distance, double fov_deg,
+                           int width, int height)
+{
     double R = bounding_radius(domain, spacing);
     if (distance <= 0) distance = fov_deg > 0 ? 1.05 * R / sin(0.5 * fov_deg * M_PI / 180.0) : 3.0 * R;
     double eye[3] = {distance * dir[0], distance * dir[1], distance * dir[2]};
     const double c[3] = {0, 0, 0};
-    rc = spsw_camera_lookat(cam, eye, c, up, fov_deg, 2.1 * R, width, height);
+    int rc = spsw_camera_lookat(cam, eye, c, up, fov_deg, 2.1 * R, width, height);
     if (rc < 0) return rc;
     /* a left-handed orientation: the array is the mirror image of the
      * anatomy, so the screen's x is mirrored too (row 0 of the view becomes
@@ -190,6 +202,40 @@ SPSW_API int spsw_camera_view(spsw_camera_t *cam, const char *name, const double
     if (dot(cam->view, right) < 0)
         for (int i = 0; i < 4; i++) cam->view[i] = -cam->view[i] + 0.0;
     return SPSW_OK;
+}
+
+SPSW_API int spsw_camera_view(spsw_camera_t *cam, const char *name, const double axes[3][3],
+                              const int domain[3], const double spacing[3], double distance,
+                              double fov_deg, int width, int height)
+{
+    int rc = check_view_args(cam, domain, spacing, distance, fov_deg);
+    if (rc < 0) return rc;
+    double dir[3], up[3], right[3];
+    if ((rc = spsw_view_frame(name, axes, dir, up, right)) < 0) return rc;
+    return camera_of_frame(cam, dir, up, right, domain, spacing, distance, fov_deg, width, height);
+}
+
+SPSW_API int spsw_camera_orbit_superior(spsw_camera_t *cam, const double axes[3][3], const int domain[3],
+                                        const double spacing[3], double azimuth, double elevation,
+                                        double distance, double fov_deg, int width, int height)
+{
+    int rc = check_view_args(cam, domain, spacing, distance, fov_deg);
+    if (rc < 0) return rc;
+    if (!isfinite(azimuth) || !isfinite(elevation)) return SPSW_EINVAL;
+    /* spsw_camera_orbit_axis's frame (c, b, a) in RAS+: a = superior, the
+     * eye at azimuth 0 on -b = anterior, c = b x a = left */
+    static const double C[3] = {-1, 0, 0}, B[3] = {0, -1, 0}, A[3] = {0, 0, 1};
+    const double a = azimuth * M_PI / 180.0, e = elevation * M_PI / 180.0;
+    const double dl[3] = {sin(a) * cos(e), -cos(a) * cos(e), sin(e)};
+    const double ul[3] = {-sin(a) * sin(e), cos(a) * sin(e), cos(e)};
+    double side[3], upv[3];
+    for (int i = 0; i < 3; i++) {
+        side[i] = dl[0] * C[i] + dl[1] * B[i] + dl[2] * A[i];
+        upv[i] = ul[0] * C[i] + ul[1] * B[i] + ul[2] * A[i];
+    }
+    double dir[3], up[3], right[3];
+    if ((rc = frame_of(side, upv, 1, axes, dir, up, right)) < 0) return rc;
+    return camera_of_frame(cam, dir, up, right, domain, spacing, distance, fov_deg, width, height);
 }
 
 /* ---------------------------------------------------------------- fit */

@@ -213,6 +213,56 @@ static void test_frames_of_oblique_axes(void **st)
     assert_float_equal(sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]), 1, 1e-12);
 }
 
+static void assert_view_near(const spsw_camera_t *a, const spsw_camera_t *b)
+{
+    for (int i = 0; i < 16; i++)
+        if (fabs(a->view[i] - b->view[i]) > 1e-9) fail_msg("view[%d]: %.17g vs %.17g", i, a->view[i], b->view[i]);
+    assert_float_equal(a->ortho_height, b->ortho_height, 1e-12);
+}
+
+/* --up superior: the orbit in the patient's frame passes through the named
+ * side views, for both handednesses; with the identity it is the plain
+ * orbit turned by 180 degrees (azimuth 0 looks from -y there, from +y =
+ * anterior here). */
+static void test_orbit_superior(void **st)
+{
+    (void)st;
+    const int dom[3] = {NX, NY, NZ};
+    const double sp[3] = {1, 1.25, 1.5};
+    const struct { double az; const char *name; } ring[] = {{0, "anterior"}, {90, "left"}, {180, "posterior"},
+                                                          {270, "right"}, {-90, "right"}};
+    const double (*orients[3])[3] = {AXES, AXES_RH, NULL};
+    for (int o = 0; o < 3; o++)
+        for (size_t k = 0; k < sizeof ring / sizeof ring[0]; k++) {
+            spsw_camera_t a, b;
+            assert_int_equal(spsw_camera_orbit_superior(&a, orients[o], dom, sp, ring[k].az, 0, 0, 0, S, S), 0);
+            assert_int_equal(spsw_camera_view(&b, ring[k].name, orients[o], dom, sp, 0, 0, S, S), 0);
+            assert_view_near(&a, &b);
+        }
+    for (double az = -170; az < 360; az += 37.5)
+        for (double el = -60; el <= 80; el += 35) {
+            spsw_camera_t a, b;
+            assert_int_equal(spsw_camera_orbit_superior(&a, NULL, dom, sp, az, el, 0, 25, S, 2 * S), 0);
+            assert_int_equal(spsw_camera_orbit(&b, dom, sp, az + 180, el, 0, 25, S, 2 * S), 0);
+            assert_view_near(&a, &b);
+        }
+    /* the marker (LAS) seen at azimuth 45: between anterior (right, top) and
+     * left (left, top): top, near the middle; renders like any camera */
+    spsw_volume_t *v = marker_volume(4, 4, NZ - 5);
+    spsw_tf_t *tf = marker_tf();
+    spsw_camera_t c;
+    assert_int_equal(spsw_camera_orbit_superior(&c, AXES, dom, sp, 45, 10, 0, 0, S, S), 0);
+    shot_t s = render(v, tf, &c);
+    assert_true(s.n > 0 && S / 2.0 - s.cy > 3);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+    spsw_camera_t e;
+    assert_int_equal(spsw_camera_orbit_superior(&e, AXES, dom, sp, NAN, 0, 0, 0, S, S), SPSW_EINVAL);
+    const double flat[3][3] = {{1, 0, 0}, {1, 0, 0}, {0, 0, 1}};
+    assert_int_equal(spsw_camera_orbit_superior(&e, flat, dom, sp, 0, 0, 0, 0, S, S), SPSW_EINVAL);
+    assert_int_equal(spsw_camera_orbit_superior(NULL, AXES, dom, sp, 0, 0, 0, 0, S, S), SPSW_EINVAL);
+}
+
 static void test_view_errors(void **st)
 {
     (void)st;
@@ -336,6 +386,7 @@ int main(void)
         cmocka_unit_test(test_anatomical_views_put_the_marker_where_the_convention_says),
         cmocka_unit_test(test_axis_views),
         cmocka_unit_test(test_frames_of_oblique_axes),
+        cmocka_unit_test(test_orbit_superior),
         cmocka_unit_test(test_view_errors),
         cmocka_unit_test(test_visible_box),
         cmocka_unit_test(test_fit_frames_the_visible_box),
