@@ -340,7 +340,9 @@ const spsw_cli_opt_t spsw_cli_view_opts[] = {
     {"size", "WxH", C_SIZE, "screen size (default 512x512)"},
     {"azimuth", "DEG", C_AZIMUTH, "orbit azimuth around the up axis (default 30; 0 looks from -y)"},
     {"elevation", "DEG", C_ELEVATION, "orbit elevation (default 20)"},
-    {"up", "x|y|z|-x|-y|-z", C_UP, "world axis that points up on screen (default z; brainsmall.den: -y)"},
+    {"up", "x|y|z|-x|-y|-z|superior", C_UP,
+     "world axis that points up on screen (default z; brainsmall.den: -y);\n"
+     "superior: the patient's, by a NIfTI file's orientation (azimuth 0 = anterior)"},
     {"distance", "D", C_DISTANCE, "eye distance from the centre, world units (default: fit)"},
     {"perspective", "FOV_DEG", C_PERSPECTIVE, "perspective projection with this vertical field of view (default parallel)"},
     {"zoom", "Z", C_ZOOM, "magnify by Z about the screen centre (default 1: the bounding sphere fits)"},
@@ -595,6 +597,15 @@ static int handle_named_view(spsw_cli_t *c, int id, const char *v)
     const char *orbit = id == C_AZIMUTH ? "--azimuth" : id == C_ELEVATION ? "--elevation" : id == C_UP ? "--up" : NULL;
     if (orbit) {
         c->orbit_given = orbit;
+        if (id == C_UP) {
+            c->up_superior = !strcasecmp(v, "superior");
+            if (c->up_superior && !strcmp(spsw_cli_prog_name(), "spsw-insitu-server")) {
+                spsw_cli_error("--up superior needs a volume file's orientation (spsw-render, spsw-server); "
+                               "in situ, give --up x, y, z, -x, -y or -z");
+                return -2;
+            }
+            if (!c->view) return c->up_superior ? 0 : 1;
+        }
         if (!c->view) return 1;
     } else if (id == C_VIEW) {
         if (spsw_view_is_anatomical(v) < 0) {
@@ -767,16 +778,23 @@ static int has_anatomy(const spsw_cli_t *c)
     return c->have_info && (!strcmp(o, "sform") || !strcmp(o, "qform") || !strcmp(o, "pixdim"));
 }
 
+/* The message when `what` needs an anatomical orientation the volume lacks. */
+static void no_anatomy(const spsw_cli_t *c, const char *what, const char *instead)
+{
+    spsw_cli_error("%s needs the volume's anatomical orientation, which only NIfTI files carry; "
+                   "%s has %s: use %s", what, c->volume_path ? c->volume_path : "a synthetic volume",
+                   c->have_info ? (strcmp(c->info.orient_source, "vti") ? "none" : "VTK axes, not RAS") : "none",
+                   instead);
+}
+
 /* The camera of --view NAME.  0 or a negative status after the message. */
 static int named_view(const spsw_cli_t *c, const spsw_volume_desc_t *d, spsw_camera_t *cam)
 {
     const int anat = spsw_view_is_anatomical(c->view);
     if (anat && !has_anatomy(c)) {
-        spsw_cli_error("--view %s needs the volume's anatomical orientation, which only NIfTI files carry; "
-                       "%s has %s: use +x, -x, +y, -y, +z or -z", c->view,
-                       c->volume_path ? c->volume_path : "a synthetic volume",
-                       c->have_info ? (strcmp(c->info.orient_source, "vti") ? "none" : "VTK axes, not RAS")
-                                    : "none");
+        char what[64];
+        snprintf(what, sizeof what, "--view %s", c->view);
+        no_anatomy(c, what, "+x, -x, +y, -y, +z or -z");
         return SPSW_EINVAL;
     }
     int rc = spsw_camera_view(cam, c->view, anat ? (const double(*)[3])c->info.axes : NULL, d->domain, d->spacing,
@@ -792,6 +810,13 @@ int spsw_cli_camera(const spsw_cli_t *c, const spsw_volume_t *vol, double azimut
     int rc;
     if (c->view) {
         if ((rc = named_view(c, &d, cam)) < 0) return rc;
+    } else if (c->up_superior) {
+        if (!has_anatomy(c)) {
+            no_anatomy(c, "--up superior", "--up x, y, z, -x, -y or -z");
+            return SPSW_EINVAL;
+        }
+        rc = spsw_camera_orbit_superior(cam, (const double(*)[3])c->info.axes, d.domain, d.spacing, azimuth,
+                                        c->elevation, c->distance, c->fov, c->width, c->height);
     } else {
         rc = spsw_camera_orbit_axis(cam, d.domain, d.spacing, c->up_axis, azimuth, c->elevation, c->distance,
                                     c->fov, c->width, c->height);

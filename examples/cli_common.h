@@ -113,6 +113,7 @@ typedef struct spsw_cli {
     const char *orbit_given;   /* "--azimuth", "--elevation" or "--up" when given (excludes --view) */
     spsw_read_info_t info;     /* what the reader found (spsw_cli_load_volume); have_info */
     int have_info;
+    int up_superior;           /* --up superior: orbit in the patient's frame (spsw_camera_orbit_superior) */
     spsw_box_t fit_box;        /* the visible box (spsw_cli_load_scene with --fit) */
 
     /* The transfer function's value range (spsw_cli_range_opts) */

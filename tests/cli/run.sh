@@ -261,6 +261,8 @@ if [ -x "$S" ]; then
   expect 0 "" -- $R --synthetic blobs:32 --size 48x48 --warp cpu --parts 2 --view -x --fit --range minmax --out "$T/ren-view.png"
   cmp -s "$T/srv-view.png" "$T/ren-view.png" && ok || bad "spsw-server --view -x --fit renders differently from spsw-render --parts 2"
 fi
+expect 2 "--up superior needs the volume's anatomical orientation" -- $R --synthetic sphere:16 --up superior --out "$T/x.png"
+[ -x "$I" ] && expect 2 "--up superior needs a volume file's orientation" -- $I --nodes 2 --up superior --out "$T/f%d.png"
 printf 'point 0 1 1 1 0\n' > "$T/clear.tf"
 expect 0 "no voxel visible" -- $R --synthetic sphere:16 --size 32x32 --warp cpu --fit --tf "$T/clear.tf" --out "$T/x.png"
 

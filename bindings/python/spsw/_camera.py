@@ -31,7 +31,10 @@ class Camera:
       screen ("x", "y", "z", "-x", "-y", "-z"; brainsmall.den has "-y").  It
       calls ``spsw_camera_orbit_axis`` with the volume's domain and spacing
       at render time, then ``spsw_camera_zoom`` (magnification about the
-      screen centre) when zoom != 1.
+      screen centre) when zoom != 1.  ``up="superior"`` is the CLI's ``--up
+      superior``: the orbit in the patient's frame of the volume's ``axes``
+      (``spsw_camera_orbit_superior``: azimuth 0 is the anterior view, 90 the
+      left one, counter-clockwise seen from above).
     * ``Camera.look_at(eye, center=(0, 0, 0), up=(0, 0, 1), fov=None,
       height=None)`` in world coordinates (the domain is centred on the
       origin); parallel when ``fov`` is None, with ``height`` the world height
@@ -79,8 +82,9 @@ class Camera:
     @classmethod
     def orbit(cls, azimuth=30.0, elevation=20.0, distance=None, fov=None, up="z", zoom=1.0,
               fit=False):
-        if up not in _UP_AXES:
-            raise ValueError("up must be one of %s, got %r" % (", ".join(sorted(_UP_AXES)), up))
+        if up not in _UP_AXES and up != "superior":
+            raise ValueError("up must be one of %s or superior, got %r"
+                             % (", ".join(sorted(_UP_AXES)), up))
         azimuth = _number(azimuth, "azimuth")
         elevation = _number(elevation, "elevation")
         distance = 0.0 if distance is None else _number(distance, "distance")
@@ -126,7 +130,13 @@ class Camera:
         spacing = vspacing if spacing is None else _float_n(spacing, 3, "spacing", True)
         cam = _lib.CameraStruct()
         p = self.params
-        if self.kind == "orbit":
+        if self.kind == "orbit" and p["up"] == "superior":
+            core.spsw_camera_orbit_superior(byref(cam), _c_axes(_volume_axes(volume, "Camera.orbit("
+                                                                              "up='superior')")),
+                                            _arr3(c_int, domain), _arr3(c_double, spacing),
+                                            p["azimuth"], p["elevation"], p["distance"], p["fov"],
+                                            w, h)
+        elif self.kind == "orbit":
             core.spsw_camera_orbit_axis(byref(cam), _arr3(c_int, domain),
                                         _arr3(c_double, spacing), _UP_AXES[p["up"]],
                                         p["azimuth"], p["elevation"], p["distance"], p["fov"],
@@ -145,15 +155,10 @@ class Camera:
             axes = p["axes"]
             anatomical = core.spsw_view_is_anatomical(p["name"].encode()) == 1
             if anatomical and axes is None:
-                axes = getattr(volume, "axes", None)
-                if axes is None:
-                    raise ValueError(
-                        "Camera.view(%r) needs the volume's anatomical (RAS+) orientation, and "
-                        "this volume has none: read it with spsw.Volume.from_nifti or "
-                        "spsw.read_volume of a NIfTI file, give spsw.Volume(..., axes=...), or "
-                        "pass Camera.view(name, axes=...); +x, -x, +y, -y, +z, -z need none"
-                        % p["name"])
-            ax = None if not anatomical else (c_double * 3 * 3)(*[(c_double * 3)(*r) for r in axes])
+                axes = _volume_axes(volume, "Camera.view(%r)" % p["name"],
+                                    "pass Camera.view(name, axes=...); +x, -x, +y, -y, +z, -z "
+                                    "need none")
+            ax = _c_axes(axes) if anatomical else None
             core.spsw_camera_view(byref(cam), p["name"].encode(), ax, _arr3(c_int, domain),
                                   _arr3(c_double, spacing), p["distance"], p["fov"], w, h)
         else:
@@ -169,6 +174,19 @@ class Camera:
         return "spsw.Camera.%s(%s)" % (
             "look_at" if self.kind == "lookat" else self.kind,
             ", ".join("%s=%r" % kv for kv in self.params.items()))
+
+
+def _volume_axes(volume, what, alternative="or use up='x' ... '-z'"):
+    axes = getattr(volume, "axes", None)
+    if axes is None:
+        raise ValueError("%s needs the volume's anatomical (RAS+) orientation, and this volume "
+                         "has none: read it with spsw.Volume.from_nifti or spsw.read_volume of a "
+                         "NIfTI file, give spsw.Volume(..., axes=...), or %s" % (what, alternative))
+    return axes
+
+
+def _c_axes(axes):
+    return (c_double * 3 * 3)(*[(c_double * 3)(*r) for r in axes])
 
 
 def view_names():

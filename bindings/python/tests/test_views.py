@@ -175,6 +175,26 @@ def test_axis_views_need_no_orientation():
     vol.close()
 
 
+def test_up_superior_orbits_in_the_patients_frame(tmp_path, render_bin):
+    p = tmp_path / "m.nii"
+    marker_file(p, QFORMS["ALI-lefthanded"])
+    vol = spsw.read_volume(p)
+    for az, name in ((0, "anterior"), (90, "left"), (180, "posterior"), (270, "right")):
+        a = spsw.render(vol, spsw.Camera.orbit(az, 0, up="superior"), size=(S, S))
+        b = spsw.render(vol, spsw.Camera.view(name, fit=False), size=(S, S))
+        np.testing.assert_array_equal(a, b, err_msg="azimuth %d is not %s" % (az, name))
+    cli = run_cli(render_bin, ["--volume", str(p), "--up", "superior", "--azimuth", "40",
+                               "--elevation", "25", "--size", "%dx%d" % (S, S), "--warp", "cpu"],
+                  tmp_path / "u.png")
+    py = spsw.render(vol, spsw.Camera.orbit(40, 25, up="superior"), size=(S, S))
+    np.testing.assert_array_equal(cli, py)
+    with pytest.raises(ValueError, match="needs the volume's anatomical"):
+        spsw.render(spsw.synthetic("sphere", 16), spsw.Camera.orbit(up="superior"), size=(16, 16))
+    with pytest.raises(ValueError, match="or superior"):
+        spsw.Camera.orbit(up="inferior")
+    vol.close()
+
+
 def test_fit_against_dims_only():
     a = spsw.Camera.view("+x").struct((20, 30, 40), (32, 32))
     b = spsw.Camera.view("+x", fit=False).struct((20, 30, 40), (32, 32))
