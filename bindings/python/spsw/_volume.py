@@ -182,8 +182,10 @@ class Volume(_Handle):
         spsw wants; scaled data becomes float, as nibabel computes it;
         4-D images give their first volume).  Either way the volume keeps
         the orientation: ``axes`` (RAS+ direction of each array axis, from
-        the sform, else the qform), ``origin``, and ``spacing`` from the
-        voxel sizes, so :meth:`Camera.view` names work."""
+        the sform, else the qform, else -- neither code set -- the identity
+        as the core's reader has it, not nibabel's x-flipped fallback),
+        ``origin``, and ``spacing`` from the voxel sizes, so
+        :meth:`Camera.view` names work."""
         if isinstance(image, (str, bytes)) or hasattr(image, "__fspath__"):
             vol = read_volume(image, max_bytes=max_bytes)
             if vol.file_info["format"] not in ("nifti-1", "nifti-2", "analyze"):
@@ -205,6 +207,16 @@ class Volume(_Handle):
             native = data.dtype.newbyteorder("=")
             data = data.astype(native if native in _DTYPES else np.float32)
         aff = np.asarray(image.affine, dtype=np.float64)
+        hdr = getattr(image, "header", None)
+        try:
+            coded = int(hdr["sform_code"]) > 0 or int(hdr["qform_code"]) > 0
+        except (TypeError, KeyError, ValueError):
+            coded = True
+        if not coded:
+            # neither qform nor sform: NIfTI's method 1, the identity scaled by
+            # pixdim (what the core's reader does; nibabel's affine would flip x)
+            zooms = [abs(float(z)) for z in hdr.get_zooms()[:3]]
+            aff = np.diag([z if z > 0 and np.isfinite(z) else 1.0 for z in zooms] + [1.0])
         cols = aff[:3, :3]
         sp = np.linalg.norm(cols, axis=0)
         sp = np.where(sp > 0, sp, 1.0)

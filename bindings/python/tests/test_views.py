@@ -270,6 +270,15 @@ def test_from_nibabel_image_agrees_with_the_core_reader(tmp_path):
         a = spsw.render(ours, spsw.Camera.view(name), size=(S, S))
         b = spsw.render(theirs, spsw.Camera.view(name), size=(S, S))
         np.testing.assert_array_equal(a, b)
+    # neither qform nor sform: the identity, as the core's reader has it
+    p2 = tmp_path / "plain.nii"
+    write_nifti1(p2, np.zeros((6, 7, 8), np.uint8), 2, pixdim=(2.0, 3.0, 4.0))
+    plain_ours, plain_theirs = spsw.Volume.from_nifti(p2), spsw.Volume.from_nifti(nib.load(str(p2)))
+    assert plain_ours.file_info["orient_source"] == "pixdim"
+    np.testing.assert_allclose(np.array(plain_theirs.axes), np.array(plain_ours.axes), atol=1e-12)
+    assert plain_theirs.spacing == plain_ours.spacing == (2.0, 3.0, 4.0)
+    plain_ours.close()
+    plain_theirs.close()
     # a 4-D image gives its first volume; int64 becomes float32
     data = np.zeros((8, 7, 6, 2), np.int64)
     data[2, 3, 4, 0] = 9
