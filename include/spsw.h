@@ -977,9 +977,9 @@ SPSW_API int spsw_volume_visible_box(const spsw_volume_t *vol, const spsw_tf_t *
  * spsw_volume_visible_box gives it, with two voxels around it, for the
  * interpolation and the warp's reconstruction, but at most one beyond
  * the domain): the view direction stays, the
- * eye moves sideways so that the box's centre is on the screen's centre,
- * and the screen is made to hold the box's projection with `margin` (a
- * fraction: 0.05 leaves 5 %) to spare along its tighter side.  Parallel:
+ * eye moves sideways so that the box's projection is centred on the
+ * screen, and the screen is made to hold it with `margin` (a fraction:
+ * 0.05 leaves 5 %) to spare along its tighter side.  Parallel:
  * ortho_height changes; perspective: the eye keeps its depth and the field
  * of view changes.  Apply spsw_camera_zoom afterwards for more.
  * Errors: SPSW_EINVAL (NULL, empty box or one outside the domain, margin

@@ -333,25 +333,46 @@ SPSW_API int spsw_camera_fit_box(spsw_camera_t *cam, const int domain[3], const 
         cam->ortho_height = h;
         return SPSW_OK;
     }
-    /* perspective: move the eye sideways so that the box's centre is on the
-     * view axis (the eye keeps its depth, so it stays outside the domain's
-     * bounding sphere), then narrow (or widen) the field of view to the
-     * corners' largest angle */
-    double cx = 0, cy = 0;
-    for (int k = 0; k < 8; k++) {
-        cx += P[k][0] / 8;
-        cy += P[k][1] / 8;
+    /* perspective: move the eye sideways (it keeps its depth, so it stays
+     * outside the domain's bounding sphere) until the corners' projections
+     * are centred on each screen axis, then narrow (or widen) the field of
+     * view to them */
+    for (int k = 0; k < 8; k++)
+        if (!(-P[k][2] > 1e-9)) return SPSW_EVIEW; /* a corner at or behind the eye */
+    double shift[2], half[2];
+    for (int ax = 0; ax < 2; ax++) {
+        /* g(s) = max + min of (p - s) / z over the corners falls with s from
+         * >= 0 at the smallest p to <= 0 at the largest: bisect for 0 */
+        double a = DBL_MAX, b = -DBL_MAX;
+        for (int k = 0; k < 8; k++) {
+            a = fmin(a, P[k][ax]);
+            b = fmax(b, P[k][ax]);
+        }
+        for (int it = 0; it < 100 && b - a > 1e-12 * (fabs(a) + fabs(b) + 1e-300); it++) {
+            const double m = 0.5 * (a + b);
+            double q0 = DBL_MAX, q1 = -DBL_MAX;
+            for (int k = 0; k < 8; k++) {
+                const double q = (P[k][ax] - m) / -P[k][2];
+                q0 = fmin(q0, q);
+                q1 = fmax(q1, q);
+            }
+            if (q0 + q1 > 0) a = m;
+            else b = m;
+        }
+        shift[ax] = 0.5 * (a + b);
+        double q0 = DBL_MAX, q1 = -DBL_MAX;
+        for (int k = 0; k < 8; k++) {
+            const double q = (P[k][ax] - shift[ax]) / -P[k][2];
+            q0 = fmin(q0, q);
+            q1 = fmax(q1, q);
+        }
+        half[ax] = 0.5 * (q1 - q0);
     }
-    double t = 0;
-    for (int k = 0; k < 8; k++) {
-        double z = -P[k][2];
-        if (!(z > 1e-9)) return SPSW_EVIEW; /* a corner at or behind the eye */
-        t = fmax(t, fmax(fabs(P[k][1] - cy), fabs(P[k][0] - cx) / aspect) / z);
-    }
+    const double t = fmax(half[1], half[0] / aspect);
     double fov = 2.0 * atan(t * (1.0 + margin)) * 180.0 / M_PI;
     if (!(fov > 1e-6 && fov < 170.0)) return SPSW_ERANGE;
-    cam->view[3] -= cx;
-    cam->view[7] -= cy;
+    cam->view[3] -= shift[0];
+    cam->view[7] -= shift[1];
     cam->fov_deg = fov;
     return SPSW_OK;
 }

@@ -263,6 +263,91 @@ static void test_orbit_superior(void **st)
     assert_int_equal(spsw_camera_orbit_superior(NULL, AXES, dom, sp, 0, 0, 0, 0, S, S), SPSW_EINVAL);
 }
 
+/* Screen position (pixels, x right, y down) of world point w; 0 when it is
+ * behind a perspective eye. */
+static int project(const spsw_camera_t *c, const double w[3], double *sx, double *sy)
+{
+    const double *V = c->view;
+    double e[3];
+    for (int r = 0; r < 3; r++) e[r] = V[4 * r] * w[0] + V[4 * r + 1] * w[1] + V[4 * r + 2] * w[2] + V[4 * r + 3];
+    double hx, hy;
+    if (c->projection == SPSW_PARALLEL) {
+        hy = 0.5 * c->ortho_height;
+        hx = hy * c->width / c->height;
+        *sx = (e[0] / hx + 1) * 0.5 * c->width;
+        *sy = (1 - e[1] / hy) * 0.5 * c->height;
+        return 1;
+    }
+    if (!(e[2] < 0)) return 0;
+    const double t = tan(0.5 * c->fov_deg * M_PI / 180.0);
+    hy = t * -e[2];
+    hx = hy * c->width / c->height;
+    *sx = (e[0] / hx + 1) * 0.5 * c->width;
+    *sy = (1 - e[1] / hy) * 0.5 * c->height;
+    return 1;
+}
+
+static int rnd(unsigned *s, int n)
+{
+    *s = *s * 1103515245u + 12345u;
+    return (int)((*s >> 8) % (unsigned)n);
+}
+
+/* The fit's geometry for random boxes, views and screens: every corner of
+ * the framed region is on the screen, the region fills the screen up to
+ * the margin along its tighter side, and the camera factors. */
+static void test_fit_geometry_random(void **st)
+{
+    (void)st;
+    unsigned seed = 99;
+#define RND(n) rnd(&seed, n)
+    const char *const *names = spsw_view_names();
+    for (int it = 0; it < 400; it++) {
+        int dom[3];
+        double sp[3];
+        for (int d = 0; d < 3; d++) {
+            dom[d] = 2 + RND(90);
+            sp[d] = 0.5 + RND(100) / 50.0;
+        }
+        spsw_box_t b;
+        for (int d = 0; d < 3; d++) {
+            b.lo[d] = RND(dom[d]);
+            b.hi[d] = b.lo[d] + 1 + RND(dom[d] - b.lo[d]);
+        }
+        const int w = 16 + RND(300), h = 16 + RND(300);
+        const double fov = RND(2) ? 10 + RND(60) : 0;
+        spsw_camera_t c;
+        if (it % 3 == 0)
+            assert_int_equal(spsw_camera_orbit(&c, dom, sp, RND(360), RND(170) - 85, 0, fov, w, h), 0);
+        else
+            assert_int_equal(spsw_camera_view(&c, names[RND(12)], AXES, dom, sp, 0, fov, w, h), 0);
+        const double margin = RND(3) * 0.05;
+        int rc = spsw_camera_fit_box(&c, dom, sp, &b, margin);
+        assert_int_equal(rc, 0);
+        spsw_factor_t f;
+        assert_int_equal(spsw_factor_compute(&f, &c, dom, sp), 0);
+        double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+        for (int k = 0; k < 8; k++) {
+            double wp[3];
+            for (int d = 0; d < 3; d++) {
+                double a = fmax(b.lo[d] - 2.0, -1.0), z = fmin(b.hi[d] + 1.0, (double)dom[d]);
+                wp[d] = sp[d] * (((k >> d) & 1 ? z : a) - 0.5 * (dom[d] - 1));
+            }
+            double sx = 0, sy = 0;
+            assert_true(project(&c, wp, &sx, &sy));
+            x0 = fmin(x0, sx); x1 = fmax(x1, sx); y0 = fmin(y0, sy); y1 = fmax(y1, sy);
+        }
+        const double tol = 1e-6 * (w + h);
+        if (!(x0 >= -tol && y0 >= -tol && x1 <= w + tol && y1 <= h + tol))
+            fail_msg("it %d: framed region x %.3f..%.3f y %.3f..%.3f outside %dx%d", it, x0, x1, y0, y1, w, h);
+        /* tight: the larger relative extent fills the screen up to the margin */
+        const double fill = fmax((x1 - x0) / w, (y1 - y0) / h) * (1 + margin);
+        if (!(fill > 1 - 1e-6 && fill < 1 + 1e-6))
+            fail_msg("it %d (%s): the framed region fills %.4f of the screen", it, fov > 0 ? "persp" : "par", fill);
+    }
+#undef RND
+}
+
 static void test_view_errors(void **st)
 {
     (void)st;
@@ -387,6 +472,7 @@ int main(void)
         cmocka_unit_test(test_axis_views),
         cmocka_unit_test(test_frames_of_oblique_axes),
         cmocka_unit_test(test_orbit_superior),
+        cmocka_unit_test(test_fit_geometry_random),
         cmocka_unit_test(test_view_errors),
         cmocka_unit_test(test_visible_box),
         cmocka_unit_test(test_fit_frames_the_visible_box),
