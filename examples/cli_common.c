@@ -342,10 +342,29 @@ const spsw_cli_opt_t spsw_cli_view_opts[] = {
     {"size", "WxH", C_SIZE, "screen size (default 512x512)"},
     {"azimuth", "DEG", C_AZIMUTH, "orbit azimuth around the up axis (default 30; 0 looks from -y)"},
     {"elevation", "DEG", C_ELEVATION, "orbit elevation (default 20)"},
-    {"up", "x|y|z|-x|-y|-z", C_UP, "world axis that points up on screen (default z; brainsmall.den: -y)"},
+    {"up", "x|y|z|-x|-y|-z|superior", C_UP,
+     "world axis that points up on screen (default z; brainsmall.den: -y);\n"
+     "superior: the patient's, by a NIfTI file's orientation (azimuth 0 = anterior)"},
     {"distance", "D", C_DISTANCE, "eye distance from the centre, world units (default: fit)"},
     {"perspective", "FOV_DEG", C_PERSPECTIVE, "perspective projection with this vertical field of view (default parallel)"},
     {"zoom", "Z", C_ZOOM, "magnify by Z about the screen centre (default 1: the bounding sphere fits)"},
+    SPSW_CLI_END};
+
+/* Named views and fitting: a table of its own (no heading: --help lists it
+ * under "View:", after spsw_cli_view_opts) */
+enum { C_VIEW = SPSW_CLI_ID_COMMON + 500, C_FIT };
+
+#define VIEW_NAMES "anterior, posterior, left, right, superior, inferior, +x, -x, +y, -y, +z, -z"
+
+const spsw_cli_opt_t spsw_cli_named_view_opts[] = {
+    {"view", "NAME", C_VIEW,
+     "look at the volume from a side: anterior, posterior, left, right (superior\n"
+     "up), superior, inferior (anterior up) by the file's RAS+ orientation\n"
+     "(NIfTI); +x, -x, +y, -y (+z up), +z, -z (+y up) for any volume; not with\n"
+     "--azimuth, --elevation or --up"},
+    {"fit", NULL, C_FIT,
+     "frame the visible part (voxels the transfer function gives opacity > 0)\n"
+     "instead of the whole domain; --zoom then magnifies that"},
     SPSW_CLI_END};
 
 const spsw_cli_opt_t spsw_cli_look_opts[] = {
@@ -359,11 +378,21 @@ const spsw_cli_opt_t spsw_cli_look_opts[] = {
      "opacity by a preset: linear, sigmoid:CENTER,WIDTH, ramp:LO,HI or step:V,\n"
      "positions as fractions of the value range in [0,1], optionally *AMAX\n"
      "(\"ramp:0.2,0.6*0.5\"); default linear, or the --tf preset's; the colours\n"
-     "are gray without --colormap. The value range is 0..255 for 8-bit data,\n"
-     "else the data's min..max"},
+     "are gray without --colormap; the value range is --range's"},
     {"no-shading", NULL, C_NO_SHADING, "emission-absorption only"},
     {"ert", "T", C_ERT, "early ray termination threshold in (0,1]; 1 = off (default)"},
     {"background", "R,G,B[,A]", C_BACKGROUND, "background colour in [0,1] (default 0,0,0,1)"},
+    SPSW_CLI_END};
+
+/* The value range: a table of its own (no heading: --help lists it under
+ * "Look:", after spsw_cli_look_opts) */
+enum { C_RANGE = SPSW_CLI_ID_COMMON + 520 };
+
+const spsw_cli_opt_t spsw_cli_range_opts[] = {
+    {"range", "robust|minmax|LO,HI", C_RANGE,
+     "the value range of the transfer function: robust (default) is 0..255\n"
+     "for 8-bit data, else the 0.5th..99.5th percentiles of the finite values;\n"
+     "minmax the exact finite min..max; LO,HI a fixed range"},
     SPSW_CLI_END};
 
 const spsw_cli_opt_t spsw_cli_render_opts[] = {
@@ -646,10 +675,66 @@ void spsw_cli_apply_clip(const spsw_cli_t *c, spsw_renderer_t *r)
     spsw_renderer_set_clip_planes(r, (const double(*)[4])c->clip, c->nclip);
 }
 
+/* --view and --fit; notes --azimuth, --elevation and --up (they exclude
+ * --view, whichever comes second is the error) and passes them on (1). */
+static int handle_named_view(spsw_cli_t *c, int id, const char *v)
+{
+    const char *orbit = id == C_AZIMUTH ? "--azimuth" : id == C_ELEVATION ? "--elevation" : id == C_UP ? "--up" : NULL;
+    if (orbit) {
+        c->orbit_given = orbit;
+        if (id == C_UP) {
+            c->up_superior = !strcasecmp(v, "superior");
+            if (c->up_superior && !strcmp(spsw_cli_prog_name(), "spsw-insitu-server")) {
+                spsw_cli_error("--up superior needs a volume file's orientation (spsw-render, spsw-server); "
+                               "in situ, give --up x, y, z, -x, -y or -z");
+                return -2;
+            }
+            if (!c->view) return c->up_superior ? 0 : 1;
+        }
+        if (!c->view) return 1;
+    } else if (id == C_VIEW) {
+        if (spsw_view_is_anatomical(v) < 0) {
+            spsw_cli_error("bad value '%s' for --view: the views are " VIEW_NAMES, v);
+            return -2;
+        }
+        c->view = v;
+        if (!c->orbit_given) return 0;
+    } else if (id == C_FIT) {
+        c->fit = 1;
+        return 0;
+    } else {
+        return 1;
+    }
+    spsw_cli_error("--view %s sets the direction and the up axis itself: drop %s (or --view)", c->view,
+                   c->orbit_given);
+    return -2;
+}
+
+/* --range robust|minmax|LO,HI; 1 for another option. */
+static int handle_range(spsw_cli_t *c, int id, const char *v)
+{
+    if (id != C_RANGE) return 1;
+    double l[2];
+    c->range_fixed = 0;
+    if (!strcasecmp(v, "robust")) c->range_mode = SPSW_RANGE_ROBUST;
+    else if (!strcasecmp(v, "minmax")) c->range_mode = SPSW_RANGE_MINMAX;
+    else if (parse_list(v, l, 2, 2) == 2 && l[1] > l[0]) {
+        c->range_fixed = 1;
+        c->range_lo = l[0];
+        c->range_hi = l[1];
+    } else {
+        spsw_cli_error("bad value '%s' for --range: robust, minmax, or LO,HI with HI > LO", v);
+        return -2;
+    }
+    return 0;
+}
+
 int spsw_cli_handle_common(void *cli, int id, const char *value)
 {
     spsw_cli_t *c = cli;
-    int rc = handle_volume(c, id, value);
+    int rc = handle_named_view(c, id, value);
+    if (rc == 1) rc = handle_range(c, id, value);
+    if (rc == 1) rc = handle_volume(c, id, value);
     if (rc == 1) rc = handle_crop(c, id, value);
     if (rc == 1) rc = handle_view(c, id, value);
     if (rc == 1) rc = handle_look(c, id, value);
@@ -710,9 +795,10 @@ static int check_raw_size(const spsw_cli_t *c)
     return -1;
 }
 
-int spsw_cli_load_volume(const spsw_cli_t *c, spsw_volume_t **vol)
+int spsw_cli_load_volume(spsw_cli_t *c, spsw_volume_t **vol)
 {
     int rc;
+    c->have_info = 0;
     if (c->synthetic) {
         rc = spsw_volume_synthetic(vol, c->synthetic, 0, NULL);
         if (rc < 0)
@@ -722,23 +808,26 @@ int spsw_cli_load_volume(const spsw_cli_t *c, spsw_volume_t **vol)
     }
     if (read_as_raw(c->volume_path, &c->read_opts) && check_raw_size(c) < 0) return SPSW_EINVAL;
     char err[512] = "";
-    rc = spsw_volume_read(vol, c->volume_path, &c->read_opts, err, sizeof err);
+    rc = spsw_volume_read_info(vol, c->volume_path, &c->read_opts, &c->info, err, sizeof err);
     if (rc < 0) spsw_cli_error("%s", err[0] ? err : spsw_strerror(rc));
+    c->have_info = rc >= 0;
     return rc;
 }
 
 int spsw_cli_load_tf(const spsw_cli_t *c, const spsw_volume_t *vol, spsw_tf_t **tf)
 {
-    spsw_volume_desc_t d;
-    spsw_volume_get_desc(vol, &d);
-    double lo = 0, hi = 255;
-    if (d.dtype != SPSW_U8) {
-        if (spsw_volume_minmax(vol, &lo, &hi) == SPSW_ERANGE) {
+    double lo = c->range_lo, hi = c->range_hi;
+    if (!c->range_fixed) {
+        int rc = spsw_volume_default_range(vol, c->range_mode, &lo, &hi);
+        if (rc == SPSW_ERANGE) {
             spsw_cli_error("%s: the volume has no finite value (all NaN or infinite): no value range for the "
                            "transfer function", c->volume_path ? c->volume_path : "the volume");
             return SPSW_ERANGE;
         }
-        if (!(hi > lo)) hi = lo + 1;
+        if (rc < 0) {
+            spsw_cli_error("value range: %s", spsw_strerror(rc));
+            return rc;
+        }
     }
     return spsw_cli_make_tf(c, lo, hi, tf);
 }
@@ -769,21 +858,69 @@ void spsw_cli_shading(const spsw_cli_t *c, spsw_shading_t *s)
     if (c->no_shading) s->enabled = 0;
 }
 
+/* Does the volume read carry an anatomical (RAS+) orientation?  NIfTI's
+ * sform, qform or pixdim (method 1: the identity is RAS by definition). */
+static int has_anatomy(const spsw_cli_t *c)
+{
+    const char *o = c->info.orient_source;
+    return c->have_info && (!strcmp(o, "sform") || !strcmp(o, "qform") || !strcmp(o, "pixdim"));
+}
+
+/* The message when `what` needs an anatomical orientation the volume lacks. */
+static void no_anatomy(const spsw_cli_t *c, const char *what, const char *instead)
+{
+    spsw_cli_error("%s needs the volume's anatomical orientation, which only NIfTI files carry; "
+                   "%s has %s: use %s", what, c->volume_path ? c->volume_path : "a synthetic volume",
+                   c->have_info ? (strcmp(c->info.orient_source, "vti") ? "none" : "VTK axes, not RAS") : "none",
+                   instead);
+}
+
+/* The camera of --view NAME.  0 or a negative status after the message. */
+static int named_view(const spsw_cli_t *c, const spsw_volume_desc_t *d, spsw_camera_t *cam)
+{
+    const int anat = spsw_view_is_anatomical(c->view);
+    if (anat && !has_anatomy(c)) {
+        char what[64];
+        snprintf(what, sizeof what, "--view %s", c->view);
+        no_anatomy(c, what, "+x, -x, +y, -y, +z or -z");
+        return SPSW_EINVAL;
+    }
+    int rc = spsw_camera_view(cam, c->view, anat ? (const double(*)[3])c->info.axes : NULL, d->domain, d->spacing,
+                              c->distance, c->fov, c->width, c->height);
+    if (rc < 0) spsw_cli_error("--view %s: %s", c->view, spsw_strerror(rc));
+    return rc;
+}
+
 int spsw_cli_camera(const spsw_cli_t *c, const spsw_volume_t *vol, double azimuth, spsw_camera_t *cam)
 {
     spsw_volume_desc_t d;
     spsw_volume_get_desc(vol, &d);
-    int rc = spsw_camera_orbit_axis(cam, d.domain, d.spacing, c->up_axis, azimuth, c->elevation,
-                                    c->distance, c->fov, c->width, c->height);
+    int rc;
+    if (c->view) {
+        if ((rc = named_view(c, &d, cam)) < 0) return rc;
+    } else if (c->up_superior) {
+        if (!has_anatomy(c)) {
+            no_anatomy(c, "--up superior", "--up x, y, z, -x, -y or -z");
+            return SPSW_EINVAL;
+        }
+        rc = spsw_camera_orbit_superior(cam, (const double(*)[3])c->info.axes, d.domain, d.spacing, azimuth,
+                                        c->elevation, c->distance, c->fov, c->width, c->height);
+    } else {
+        rc = spsw_camera_orbit_axis(cam, d.domain, d.spacing, c->up_axis, azimuth, c->elevation, c->distance,
+                                    c->fov, c->width, c->height);
+    }
+    if (rc == 0 && c->fit) rc = spsw_camera_fit_box(cam, d.domain, d.spacing, &c->fit_box, 0.05);
     if (rc == 0 && c->zoom != 1.0) rc = spsw_camera_zoom(cam, c->zoom);
     if (rc < 0) spsw_cli_error("camera: %s", spsw_strerror(rc));
     return rc;
 }
 
-int spsw_cli_load_scene(const spsw_cli_t *c, spsw_volume_t **vol, spsw_tf_t **tf, spsw_camera_t *cam)
+int spsw_cli_load_scene(spsw_cli_t *c, spsw_volume_t **vol, spsw_tf_t **tf, spsw_camera_t *cam)
 {
     int rc = spsw_cli_load_volume(c, vol);
     if (rc >= 0) rc = spsw_cli_load_tf(c, *vol, tf);
+    if (rc >= 0 && c->fit && spsw_volume_visible_box(*vol, *tf, &c->fit_box) == SPSW_ERANGE)
+        spsw_cli_warning("--fit: the transfer function makes no voxel visible; framing the whole volume");
     if (rc >= 0) rc = spsw_cli_camera(c, *vol, c->azimuth, cam);
     return rc;
 }

@@ -214,6 +214,49 @@ SPSW_API int spsw_volume_get_desc(const spsw_volume_t *vol, spsw_volume_desc_t *
  */
 SPSW_API int spsw_volume_minmax(const spsw_volume_t *vol, double *vmin, double *vmax);
 
+/* ---- Robust value ranges (lib/core/range.c) */
+
+/**
+ * Percentiles of the array's finite values (NaN and +-inf skipped):
+ * *lo is at most the lo_pct-th percentile and *hi at least the hi_pct-th
+ * (nearest rank: the value with ceil(p/100 * n) of the n finite values at
+ * or below it), both values the array holds, each the exact percentile
+ * or within a relative 1e-7 of it (integer data: exact).  Computed by
+ * histograms of 4096 bins over the values' ordered bit patterns (bins of
+ * ulps: a far outlier does not coarsen the bins where the data are),
+ * refined at most three times: at most four passes over the array (the
+ * range and count, then one per level, stopping at the level where each
+ * percentile's bin holds a single value: integer data such as CT takes
+ * three), about 200 KiB from the volume's allocator whatever the array's
+ * size.  0 <= lo_pct <= hi_pct <=
+ * 100; (0, 100) is (min, max).  Errors: SPSW_EINVAL, SPSW_ERANGE (no
+ * finite value; *lo and *hi are then NaN), SPSW_ENOMEM.
+ */
+SPSW_API int spsw_volume_percentiles(const spsw_volume_t *vol, double lo_pct, double hi_pct, double *lo,
+                                     double *hi);
+
+/** How a transfer function's value range is taken from the data. */
+typedef enum spsw_range_mode {
+    SPSW_RANGE_ROBUST = 0, /* the default: 0..255 for u8 volumes, else the
+                              SPSW_RANGE_LO_PCT..SPSW_RANGE_HI_PCT percentiles
+                              (min..max when they coincide) */
+    SPSW_RANGE_MINMAX = 1  /* the exact finite min..max, for every dtype */
+} spsw_range_mode_t;
+#define SPSW_RANGE_LO_PCT 0.5
+#define SPSW_RANGE_HI_PCT 99.5
+
+/**
+ * The value range the programs and the Python binding give a transfer
+ * function when the user gives none (the CLI's --range, Python's
+ * default_tf_range).  A flat result is widened to [v, v + max(1, |v| *
+ * 1e-6)].  The robust range keeps a few extreme voxels (a hot pixel, a
+ * fill value, a far outlier of a simulation) from squeezing the
+ * transfer function's colours into a sliver.  Errors: SPSW_EINVAL,
+ * SPSW_ERANGE (no finite value), SPSW_ENOMEM.
+ */
+SPSW_API int spsw_volume_default_range(const spsw_volume_t *vol, spsw_range_mode_t mode, double *lo,
+                                       double *hi);
+
 /**
  * Copy the global index region [lo, hi) into dst, packed x-fastest, in the
  * volume's dtype.  The region must lie inside the array.  dst_size is checked
@@ -254,7 +297,8 @@ SPSW_API const char *spsw_file_type_name(spsw_file_type_t t);
  * qform_code > 0, else the identity), the Direction matrix's columns for
  * .vti (identity when absent), the identity otherwise.  origin is the world
  * position of voxel (0, 0, 0) in the same frame.  The volume itself stays
- * axis-aligned (index space): orientation is information for the caller.
+ * axis-aligned (index space): orientation is information for the caller
+ * (spsw_camera_view places named views by axes).
  */
 typedef struct spsw_read_info {
     char format[16];              /* "den", "nrrd", "raw", "nifti-1", "nifti-2", "analyze", "vti" */
@@ -445,7 +489,8 @@ SPSW_API void spsw_shading_default(spsw_shading_t *s);
 typedef enum spsw_projection { SPSW_PARALLEL = 0, SPSW_PERSPECTIVE = 1 } spsw_projection_t;
 
 typedef struct spsw_camera {
-    double view[16];        /* world -> eye, row-major, rigid; eye looks down -z, +y up */
+    double view[16];        /* world -> eye, row-major, rigid (or rigid then a mirror of
+                               eye x: spsw_camera_view); eye looks down -z, +y up */
     spsw_projection_t projection;
     double fov_deg;         /* perspective: full vertical field of view, (0, 170) */
     double ortho_height;    /* parallel: world height of the screen */
@@ -948,6 +993,113 @@ SPSW_API int spsw_encode_png(const uint8_t *rgba8, int width, int height, size_t
 /** Release memory that the library allocated for the caller (the buffer of
  *  spsw_encode_png).  NULL is a no-op. */
 SPSW_API void spsw_free(void *p);
+
+/* ------------------------------------------------------------------------ */
+/* Named views and fitting (lib/core/views.c)                                */
+/* ------------------------------------------------------------------------ */
+/**
+ * Named views.  The camera looks at the volume FROM the side the name
+ * says, towards the domain's centre:
+ *
+ *   anatomical (RAS+: x to the patient's Right, y Anterior, z Superior):
+ *     "anterior", "posterior", "left", "right"   up = superior
+ *     "superior", "inferior"                       up = anterior
+ *   the volume's own world axes (index axes scaled by the spacing):
+ *     "+x", "-x", "+y", "-y"                       up = +z
+ *     "+z", "-z"                                   up = +y
+ *
+ * "x" means "+x" (and so on); names are case-insensitive.  So the anterior
+ * view shows the face with the patient's left on the right of the screen,
+ * the superior view is seen from above with the nose up (the patient's
+ * right on the screen's right), the inferior view is the radiological one
+ * from the feet (the patient's left on the screen's right).  With the
+ * identity orientation "anterior" is "+y" and "superior" is "+z".
+ *
+ * The anatomical names need the volume's orientation: axes[i] is the RAS+
+ * unit direction of array axis i, as spsw_read_info_t.axes gives it for
+ * NIfTI files (NULL = the identity: array x, y, z are R, A, S).  A RAS
+ * direction r becomes the volume-frame vector w solving sum_i w_i axes[i]
+ * = r (the axes need not be orthogonal), normalised; up is then made
+ * perpendicular to the view direction.  The axis names ignore axes.
+ */
+/** The names spsw_view_frame knows, in the order above; static, NULL-ended. */
+SPSW_API const char *const *spsw_view_names(void);
+
+/** 1 for an anatomical name, 0 for an axis name, -1 for an unknown name. */
+SPSW_API int spsw_view_is_anatomical(const char *name);
+
+/** The named view in the volume's world frame: eye_dir is the unit vector
+ *  from the domain's centre towards the eye, up the unit screen-up vector
+ *  (perpendicular to eye_dir), right the unit screen-right vector.  right
+ *  is (-eye_dir) x up when the orientation is right-handed (det of axes >
+ *  0, and for the axis names), and the opposite when it is left-handed:
+ *  such an array is the mirror image of the anatomy, and a camera that
+ *  shows the anatomy as it is mirrors the screen (spsw_camera_view).
+ *  Errors: SPSW_EINVAL (NULL outputs, unknown name, singular or non-finite
+ *  axes, up parallel to the view). */
+SPSW_API int spsw_view_frame(const char *name, const double axes[3][3], double eye_dir[3], double up[3],
+                             double right[3]);
+
+/**
+ * Camera of a named view for a domain of `domain` voxels with the given
+ * spacing (NULL = 1), with the distances and the screen height of
+ * spsw_camera_orbit: distance <= 0 is automatic, fov_deg <= 0 is parallel
+ * projection with the bounding sphere fitting the screen.  For a
+ * left-handed orientation (det of axes < 0: many NIfTI files, e.g. LAS or
+ * LPI storage) the view matrix is look-at's with its first row negated, a
+ * rigid motion followed by a mirror of the screen's x, so that the image
+ * shows the anatomy unmirrored; every part of the core accepts it.  Same
+ * errors as spsw_view_frame and spsw_camera_lookat.
+ */
+SPSW_API int spsw_camera_view(spsw_camera_t *cam, const char *name, const double axes[3][3],
+                              const int domain[3], const double spacing[3], double distance,
+                              double fov_deg, int width, int height);
+
+/**
+ * The orbit camera of spsw_camera_orbit in the patient's frame (`--up
+ * superior`): the eye turns about the superior axis of the orientation
+ * `axes` (as for the named views; NULL = the identity).  Azimuth 0,
+ * elevation 0 is the anterior view (spsw_camera_view "anterior"); the
+ * azimuth turns counter-clockwise seen from above: 90 is the left view,
+ * 180 the posterior, 270 the right; the elevation lifts the eye towards
+ * superior (up stays superior at 0 and tilts posterior on the way over the
+ * top, as in spsw_camera_orbit).  A left-handed orientation mirrors the
+ * screen as spsw_camera_view does.  Distances, projections and errors as
+ * spsw_camera_view.
+ */
+SPSW_API int spsw_camera_orbit_superior(spsw_camera_t *cam, const double axes[3][3], const int domain[3],
+                                        const double spacing[3], double azimuth, double elevation,
+                                        double distance, double fov_deg, int width, int height);
+
+/**
+ * The visible part of a volume for a transfer function: the smallest box
+ * (global voxel indices, half-open [lo, hi)) holding every voxel of the
+ * array whose value the table gives an opacity > 0 (the lookup and linear
+ * interpolation of the renderers; NaN and +-inf voxels never count; the
+ * gradient ramp is not applied, so the box may be larger than what shows).
+ * One pass over the array, no allocation, reentrant.
+ * SPSW_ERANGE when no voxel is visible (*box is then the whole array);
+ * SPSW_EINVAL for NULL arguments.
+ */
+SPSW_API int spsw_volume_visible_box(const spsw_volume_t *vol, const spsw_tf_t *tf, spsw_box_t *box);
+
+/**
+ * Frame a box of a domain (global voxel indices, half-open, as
+ * spsw_volume_visible_box gives it, with two voxels around it, for the
+ * interpolation and the warp's reconstruction, but at most one beyond
+ * the domain): the view direction stays, the
+ * eye moves sideways so that the box's projection is centred on the
+ * screen, and the screen is made to hold it with `margin` (a fraction:
+ * 0.05 leaves 5 %) to spare along its tighter side.  Parallel:
+ * ortho_height changes; perspective: the eye keeps its depth and the field
+ * of view changes.  Apply spsw_camera_zoom afterwards for more.
+ * Errors: SPSW_EINVAL (NULL, empty box or one outside the domain, margin
+ * outside [0, 10]),
+ * SPSW_EVIEW (perspective: a corner at or behind the eye), SPSW_ERANGE
+ * (the field of view needed is outside (0, 170) degrees).
+ */
+SPSW_API int spsw_camera_fit_box(spsw_camera_t *cam, const int domain[3], const double spacing[3],
+                                 const spsw_box_t *box, double margin);
 
 #ifdef __cplusplus
 }

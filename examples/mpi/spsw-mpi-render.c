@@ -222,9 +222,11 @@ static int frame(const spsw_cli_t *c, rank_t *k, const spsw_camera_t *cam, const
     return bad ? -1 : write_final(c, k, &f, path);
 }
 
-static int setup(const spsw_cli_t *c, rank_t *k)
+static int setup(spsw_cli_t *c, rank_t *k)
 {
     if (spsw_cli_load_volume(c, &k->vol) < 0 || spsw_cli_load_tf(c, k->vol, &k->tf) < 0) return -1;
+    if (c->fit && spsw_volume_visible_box(k->vol, k->tf, &c->fit_box) == SPSW_ERANGE)
+        spsw_cli_warning("--fit: the transfer function makes no voxel visible; framing the whole volume");
     if (spsw_renderer_create(&k->r, NULL) < 0) return -1;
     spsw_shading_t sh;
     spsw_cli_shading(c, &sh);
