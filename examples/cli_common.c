@@ -398,11 +398,6 @@ const spsw_cli_opt_t spsw_cli_range_opts[] = {
 const spsw_cli_opt_t spsw_cli_render_opts[] = {
     SPSW_CLI_HEADING("Rendering:"),
     {"method", "shearwarp|raycast", C_METHOD, "renderer (default shearwarp)"},
-    {"mode", "composite|mip|minip|average", C_MODE,
-     "what a ray makes of its samples: composite (emission-absorption with\n"
-     "the transfer function and shading, the default), mip / minip (maximum /\n"
-     "minimum intensity projection) or average (X-ray-like); the projected\n"
-     "value is coloured by the transfer function (docs/CLI.md)"},
     {"step", "S", C_STEP, "ray-casting step in voxels (default 0.5)"},
     {"parts", "N", C_PARTS, "partition into N boxes, rendered separately and composited (default 1)"},
     {"threads", "N", C_THREADS, "worker threads per renderer, 0 = every processor (default 0)"},
@@ -411,7 +406,12 @@ const spsw_cli_opt_t spsw_cli_render_opts[] = {
     SPSW_CLI_END};
 
 const spsw_cli_opt_t spsw_cli_crop_opts[] = {
-    SPSW_CLI_HEADING("Cropping and clipping:"),
+    SPSW_CLI_HEADING("Render mode, cropping and clipping:"),
+    {"mode", "composite|mip|minip|average", C_MODE,
+     "what a ray makes of its samples: composite (emission-absorption with\n"
+     "the transfer function and shading, the default), mip / minip (maximum /\n"
+     "minimum intensity projection) or average (X-ray-like); the projected\n"
+     "value is coloured by the transfer function (docs/CLI.md)"},
     {"crop", "X0:X1,Y0:Y1,Z0:Z1", C_CROP,
      "render only the voxel index range [X0,X1) x [Y0,Y1) x [Z0,Z1) (what a\n"
      "partition box with those bounds renders; --parts splits the crop)"},
@@ -591,10 +591,6 @@ static int handle_render(spsw_cli_t *c, int id, const char *v)
         else if (!strcasecmp(v, "raycast")) c->method = SPSW_RAYCAST;
         else return -1;
         return 0;
-    case C_MODE:
-        if (spsw_mode_parse(v, &c->mode) == SPSW_OK) return 0;
-        spsw_cli_error("bad value '%s' for --mode: the modes are composite, mip (max), minip (min), average (mean)", v);
-        return -2;
     case C_STEP:
         if (spsw_cli_parse_double(v, &d) || !(d >= 0.01 && d <= 16)) return -1;
         c->step = (float)d;
@@ -628,6 +624,10 @@ static int parse_range(const char *s, int *lo, int *hi)
 static int handle_crop(spsw_cli_t *c, int id, const char *v)
 {
     switch (id) {
+    case C_MODE:
+        if (spsw_mode_parse(v, &c->mode) == SPSW_OK) return 0;
+        spsw_cli_error("bad value '%s' for --mode: the modes are composite, mip (max), minip (min), average (mean)", v);
+        return -2;
     case C_CROP: {
         const char *p = v;
         for (int d = 0; d < 3; d++) {

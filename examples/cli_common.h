@@ -140,7 +140,7 @@ extern const spsw_cli_opt_t spsw_cli_range_opts[];
 extern const spsw_cli_opt_t spsw_cli_look_opts[];    /* --tf --colormap --opacity --no-shading --ert --background */
 extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --threads --warp */
 extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
-extern const spsw_cli_opt_t spsw_cli_crop_opts[];    /* --crop --clip */
+extern const spsw_cli_opt_t spsw_cli_crop_opts[];    /* --mode --crop --clip */
 /* The crop and clip planes of the options into a renderer. */
 void spsw_cli_apply_clip(const spsw_cli_t *c, spsw_renderer_t *r);
 int spsw_cli_handle_common(void *cli, int id, const char *value);

@@ -117,13 +117,14 @@ int main(int argc, char **argv)
     iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 0, 20, 60, 0, 0};
     const spsw_cli_group_t groups[] = {{insitu_opts, handle_insitu_opt, &ia},
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, &c),
-                                       SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c)};
+                                       SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c),
+                                       SPSW_CLI_COMMON_GROUP(spsw_cli_crop_opts, &c)};
     const spsw_cli_prog_t prog = {
         "spsw-insitu-server", "--nodes P --out PATTERN [options]",
         "The server of an in-situ run (docs/INSITU.md): waits for P simulation ranks, builds the\n"
         "compositing tree from the boxes they declare and renders F frames of the running simulation.",
         "Exit status: 0 frames written (or the simulation ended first), 2 bad arguments, 1 failure.",
-        groups, 3};
+        groups, (int)(sizeof groups / sizeof groups[0])};
     int pr = spsw_cli_parse(&prog, argc, argv);
     if (pr) return pr == SPSW_CLI_DONE ? 0 : pr;
     const char *bind = ia.bind, *epfile = ia.epfile, *curve_key = ia.curve_key, *curve_file = ia.curve_file;
@@ -233,6 +234,9 @@ int main(int argc, char **argv)
     spsw_cli_shading(&c, &sh);
     spsw_server_set_shading(s, &sh);
     spsw_server_set_ert(s, c.ert);
+    spsw_server_set_mode(s, c.mode);
+    spsw_server_set_crop(s, c.has_crop ? &c.crop : NULL);
+    spsw_server_set_clip_planes(s, (const double(*)[4])c.clip, c.nclip);
     size_t stride = (size_t)c.width * 4;
     uint8_t *px = malloc(stride * (size_t)c.height);
     if (!px) {

@@ -359,6 +359,32 @@ def test_insitu_nodes_render_their_blocks_in_place():
         _stop_and_close(srv, threads, errors, nodes)
 
 
+def test_insitu_modes_and_crop():
+    """In situ with a projection mode and a crop: the ranks' blocks render
+    (value, samples) planes merged by the tree, the server finishes them."""
+    a = blob_array()
+    whole = spsw.Volume(a)
+    dims = whole.dims
+    boxes = spsw.partition(dims, 3).boxes
+    cam = spsw.Camera.orbit(40, 25)
+    crop = ((0, 0, 0), (dims[0], dims[1], dims[2] // 2 + 2))
+    with spsw.Server(None, 3, domain=dims, startup_timeout_ms=30000, mode="mip", crop=crop,
+                     tf=spsw.TransferFunction.preset("gray", "linear", 0.0, 255.0)) as srv:
+        blocks = []
+        for b in boxes:
+            g = _ghost(b, dims)
+            blocks.append(spsw.Volume(a[g.slices], offset=g.lo, domain=dims))
+        nodes = [spsw.Node.insitu(srv.endpoint, blk, b) for blk, b in zip(blocks, boxes)]
+        threads, errors = _run_threads(nodes)
+        srv.start()
+        img = srv.render(cam, size=SIZE)
+        ref = spsw.render(whole, cam, size=SIZE, parts=3, mode="mip", crop=crop,
+                          tf=spsw.TransferFunction.preset("gray", "linear", 0.0, 255.0))
+        assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
+        assert np.count_nonzero(img[..., 0] > 40) > 200
+        _stop_and_close(srv, threads, errors, nodes)
+
+
 def test_insitu_server_refuses_a_gap():
     a = blob_array()
     dims = (a.shape[2], a.shape[1], a.shape[0])
