@@ -99,3 +99,60 @@ int spsw_cli_keys_from_fd(int fd, char pub[41], char sec[41])
     memset(buf, 0, sizeof buf);
     return ok ? 0 : -1;
 }
+
+/* ------------------------------------------------------------ connection files */
+
+int spsw_cli_write_connect_file(const char *path, const char *endpoint, const char *pub, const char *sec)
+{
+    char tmp[4096];
+    if (snprintf(tmp, sizeof tmp, "%s.tmp", path) >= (int)sizeof tmp) return -1;
+    unlink(tmp);
+    int fd = open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600); /* only this user may read the keys */
+    if (fd < 0) return -1;
+    char buf[4400];
+    int n = pub ? snprintf(buf, sizeof buf, "%s\ncurve %s %s\n", endpoint, pub, sec)
+                : snprintf(buf, sizeof buf, "%s\n", endpoint);
+    int ok = n > 0 && (size_t)n < sizeof buf && write(fd, buf, (size_t)n) == n;
+    memset(buf, 0, sizeof buf);
+    if (close(fd) != 0) ok = 0;
+    if (ok && rename(tmp, path) != 0) ok = 0;
+    if (!ok) unlink(tmp);
+    return ok ? 0 : -1;
+}
+
+int spsw_cli_read_connect_file(const char *path, char *endpoint, size_t eplen, char pub[41], char sec[41])
+{
+    int fd = open(path, O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return -1;
+    char buf[4400];
+    size_t got = 0;
+    for (;;) {
+        ssize_t r = read(fd, buf + got, sizeof buf - 1 - got);
+        if (r < 0 && errno == EINTR) continue;
+        if (r <= 0) break;
+        got += (size_t)r;
+        if (got == sizeof buf - 1) break;
+    }
+    close(fd);
+    buf[got] = '\0';
+    int rc = -1;
+    char *nl = strchr(buf, '\n');
+    if (nl && (size_t)(nl - buf) < eplen && nl > buf) {
+        memcpy(endpoint, buf, (size_t)(nl - buf));
+        endpoint[nl - buf] = '\0';
+        const char *rest = nl + 1;
+        pub[0] = sec[0] = '\0';
+        if (*rest == '\0') {
+            rc = 0; /* no keys: a server run with --insecure (or without CURVE) */
+        } else if (!strncmp(rest, "curve ", 6) && strlen(rest) == 6 + 40 + 1 + 40 + 1 && rest[46] == ' ' &&
+                   rest[87] == '\n' && z85_key(rest + 6) && z85_key(rest + 47)) {
+            memcpy(pub, rest + 6, 40);
+            pub[40] = '\0';
+            memcpy(sec, rest + 47, 40);
+            sec[40] = '\0';
+            rc = 0;
+        }
+    }
+    memset(buf, 0, sizeof buf);
+    return rc;
+}

@@ -6,6 +6,8 @@
 #ifndef SPSW_CLI_NET_H
 #define SPSW_CLI_NET_H
 
+#include <stddef.h>
+
 /* 1 when ep stays on this machine: ipc://, inproc://, or tcp:// on
  * 127.x.x.x, [::1], localhost or the interface lo; 0 for anything else
  * (0.0.0.0, *, another address or interface: counted as reachable from
@@ -30,5 +32,13 @@ int spsw_cli_pass_fd(int fd);
 /* Read the key pair from fd (as spsw_cli_keys_pipe writes it) and close
  * fd.  0, or -1 when the fd is not open or does not hold two keys. */
 int spsw_cli_keys_from_fd(int fd, char pub[41], char sec[41]);
+
+/* Connection files (spsw-insitu-server --connect-file, spsw-grayscott
+ * --connect-file): line 1 the endpoint, line 2 "curve PUBLIC SECRET" (Z85)
+ * when the server uses CURVE, written 0600 and renamed into place (the
+ * file appears complete or not at all).  pub NULL: no keys line.  Reading:
+ * pub and sec come back "" for a file without keys.  0 or -1. */
+int spsw_cli_write_connect_file(const char *path, const char *endpoint, const char *pub, const char *sec);
+int spsw_cli_read_connect_file(const char *path, char *endpoint, size_t eplen, char pub[41], char sec[41]);
 
 #endif

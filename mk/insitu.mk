@@ -42,10 +42,11 @@ INSTALL_BINS += $(BUILD)/bin/spsw-insitu-server
 
 ifneq ($(MPICC),)
 # mpicc wraps $(CC) with MPI's flags; -D_GNU_SOURCE for pwrite in the demo.
-$(BUILD)/bin/spsw-grayscott: examples/insitu/grayscott.c examples/cli_common.c examples/cli_common.h $(INSITU_NET_A) $(CORE_A)
+$(BUILD)/bin/spsw-grayscott: examples/insitu/grayscott.c examples/cli_common.c examples/cli_common.h \
+    examples/cli_net.c examples/cli_net.h $(INSITU_NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	OMPI_CC=$(CC) $(MPICC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(filter-out -D_POSIX_C_SOURCE=200809L,$(SPSW_CFLAGS)) \
-	  -Iexamples $(CFLAGS) -o $@ $< examples/cli_common.c $(INSITU_LIBS)
+	  -Iexamples $(CFLAGS) -o $@ $< examples/cli_common.c examples/cli_net.c $(INSITU_LIBS)
 ALL_TARGETS += $(BUILD)/bin/spsw-grayscott
 INSTALL_BINS += $(BUILD)/bin/spsw-grayscott
 INSITU_HAVE_MPI := 1
@@ -59,13 +60,13 @@ ifeq ($(INSITU_HAVE_MPI),1)
 insitu-demo: $(BUILD)/bin/spsw-insitu-server $(BUILD)/bin/spsw-grayscott
 	@rm -rf $(INSITU_DIR) && mkdir -p $(INSITU_DIR)
 	@echo "== in situ: Gray-Scott 96^3 on $(INSITU_P) MPI ranks, rendered as it runs"
-	$(BUILD)/bin/spsw-insitu-server --nodes $(INSITU_P) --endpoint-file $(INSITU_DIR)/endpoint \
+	$(BUILD)/bin/spsw-insitu-server --nodes $(INSITU_P) --connect-file $(INSITU_DIR)/connect \
 	  --frames 24 --every 100 --rotate 4 --size 384x384 --elevation 25 \
 	  --tf examples/insitu/grayscott.tf --range 0,0.45 --out $(INSITU_DIR)/frame%03d.png \
 	  > /dev/null & srv=$$!; \
-	for i in $$(seq 100); do [ -s $(INSITU_DIR)/endpoint ] && break; sleep 0.1; done; \
+	for i in $$(seq 100); do [ -s $(INSITU_DIR)/connect ] && break; sleep 0.1; done; \
 	$(MPIRUN_ROOT) timeout 600 mpirun $(MPIRUN_FLAGS) -np $(INSITU_P) $(BUILD)/bin/spsw-grayscott \
-	  --connect $$(cat $(INSITU_DIR)/endpoint) --grid 96 --steps 2600 --every 20; rc=$$?; \
+	  --connect-file $(INSITU_DIR)/connect --grid 96 --steps 2600 --every 20; rc=$$?; \
 	wait $$srv; src=$$?; \
 	if [ $$rc -ne 0 ] || [ $$src -ne 0 ]; then echo "insitu-demo: FAILED (simulation $$rc, server $$src)"; exit 1; fi; \
 	echo "insitu-demo: $$(ls $(INSITU_DIR)/frame*.png | wc -l) frames of the evolving field in $(INSITU_DIR)/ (frame000.png ...)"

@@ -32,6 +32,7 @@
 #include <unistd.h>
 
 #include "cli_common.h"
+#include "cli_net.h"
 #include "spsw_net.h"
 
 #define H 2 /* halo width on every side (the renderer needs 1 below, 2 above) */
@@ -203,11 +204,15 @@ static void log_line(void *user, spsw_log_level_t level, const char *line)
 }
 
 enum { G_CONNECT = 1, G_LISTEN, G_GRID, G_STEPS, G_EVERY, G_STALL_MS, G_F, G_K, G_SEED, G_DUMP_DIR, G_TIMES,
-       G_EXIT_ON_STOP, G_CURVE_KEY, G_CURVE_SECRET, G_QUIET };
+       G_EXIT_ON_STOP, G_CURVE_KEY, G_CURVE_SECRET, G_QUIET, G_CONNECT_FILE };
 
 static const spsw_cli_opt_t gs_opts[] = {
     SPSW_CLI_HEADING("Simulation:"),
-    {"connect", "EP", G_CONNECT, "in-situ server endpoint (none: simulate only)"},
+    {"connect", "EP", G_CONNECT, "in-situ server endpoint (none: simulate only); a server without\n"
+     "keys of its own runs with --insecure, else use --connect-file"},
+    {"connect-file", "FILE", G_CONNECT_FILE,
+     "attach as spsw-insitu-server --connect-file FILE says: its endpoint and this run's\n"
+     "CURVE keys (the file must be readable by the ranks: a shared or the same file system)"},
     {"listen", "EP", G_LISTEN, "where peers reach this rank (default tcp://127.0.0.1:*)"},
     {"grid", "N|X,Y,Z", G_GRID, "global grid, each side >= 4 (default 64)"},
     {"steps", "S", G_STEPS, "time steps (default 1000)"},
@@ -226,7 +231,7 @@ static const spsw_cli_opt_t gs_opts[] = {
 
 typedef struct gargs {
     sim_t *s;
-    const char *connect, *listen, *dump_dir, *times_path, *curve_key, *curve_file;
+    const char *connect, *listen, *dump_dir, *times_path, *curve_key, *curve_file, *connect_file;
     int steps, every, stall_ms, quiet, exit_on_stop, seed;
 } gargs_t;
 
@@ -235,6 +240,7 @@ static int handle_gs_opt(void *user, int id, const char *v)
     gargs_t *a = user;
     switch (id) {
     case G_CONNECT: a->connect = v; return 0;
+    case G_CONNECT_FILE: a->connect_file = v; return 0;
     case G_LISTEN: a->listen = v; return 0;
     case G_DUMP_DIR: a->dump_dir = v; return 0;
     case G_TIMES: a->times_path = v; return 0;
@@ -262,7 +268,7 @@ int main(int argc, char **argv)
     s.Dv = 0.08;
     s.F = 0.035;
     s.k = 0.065;
-    gargs_t ga = {&s, NULL, NULL, NULL, NULL, NULL, NULL, 1000, 10, 50, 0, 0, 1};
+    gargs_t ga = {&s, NULL, NULL, NULL, NULL, NULL, NULL, NULL, 1000, 10, 50, 0, 0, 1};
     const spsw_cli_group_t groups[] = {{gs_opts, handle_gs_opt, &ga}};
     const spsw_cli_prog_t prog = {
         "spsw-grayscott", "[--connect EP] [options]    (under mpirun -np P)",
@@ -294,6 +300,21 @@ int main(int argc, char **argv)
             spsw_cli_error("CURVE needs --curve-server-key and a readable --curve-secret-file");
         MPI_Finalize();
         return 2;
+    }
+    char cf_ep[1024], cf_pub[41];
+    if (ga.connect_file) {
+        if (connect || curve_key ||
+            spsw_cli_read_connect_file(ga.connect_file, cf_ep, sizeof cf_ep, cf_pub, secret) != 0) {
+            if (s.rank == 0)
+                spsw_cli_error(connect || curve_key ? "--connect-file gives the endpoint and keys: drop --connect "
+                                                      "and --curve-*"
+                                                    : "cannot read the connection file %s (written by "
+                                                      "spsw-insitu-server --connect-file)", ga.connect_file);
+            MPI_Finalize();
+            return 2;
+        }
+        connect = cf_ep;
+        if (cf_pub[0]) curve_key = cf_pub;
     }
     int periods[3] = {1, 1, 1};
     MPI_Dims_create(s.nranks, 3, s.pdims);

@@ -19,6 +19,8 @@
 #include <string.h>
 #include <unistd.h>
 
+#include <zmq.h>
+
 #include "cli_common.h"
 #include "cli_net.h"
 #include "spsw.h"
@@ -32,7 +34,8 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 
 
 enum { I_BIND = 1, I_EPFILE, I_NODES, I_FRAMES, I_EVERY, I_ROTATE, I_RANGE, I_LEAD, I_TIMEOUT, I_STARTUP,
-       I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_INSECURE, I_ALLOW_PARTIAL, I_OUT, I_QUIET };
+       I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_INSECURE, I_ALLOW_PARTIAL, I_OUT, I_QUIET,
+       I_CONNECT_FILE };
 
 static const spsw_cli_opt_t insitu_opts[] = {
     SPSW_CLI_HEADING("In situ:"),
@@ -40,7 +43,12 @@ static const spsw_cli_opt_t insitu_opts[] = {
     {"out", "PATTERN", I_OUT,
      SPSW_CLI_PATTERN_HELP},
     {"bind", "EP", I_BIND, "endpoint (default tcp://127.0.0.1:*; the bound one is printed)"},
-    {"endpoint-file", "FILE", I_EPFILE, "also write the bound endpoint to FILE"},
+    {"endpoint-file", "FILE", I_EPFILE, "also write the bound endpoint to FILE (for ranks without keys: --insecure)"},
+    {"connect-file", "FILE", I_CONNECT_FILE,
+     "write what the ranks need to attach to FILE (mode 0600): the endpoint and this\n"
+     "run's CURVE keys; ranks read it with spsw-grayscott --connect-file FILE.  Without\n"
+     "--curve-* keys the server makes a key pair for this run (secure by default):\n"
+     "then --connect-file is required, or --insecure for ranks without authentication"},
     {"frames", "F", I_FRAMES, "frames to render (default 20)"},
     {"every", "K", I_EVERY, "at least K simulation steps between frames (default 0)"},
     {"rotate", "DEG", I_ROTATE, "azimuth step per frame (default 0)"},
@@ -54,7 +62,7 @@ static const spsw_cli_opt_t insitu_opts[] = {
     {"stall-ms", "MS", I_STALL_MS, "test: how long to stop reading"},
     {"curve-server-key", "K", I_CURVE_KEY, "CURVE public key (from spsw-server --curve-keygen)"},
     {"curve-secret-file", "F", I_CURVE_SECRET, "file with its secret key (the ranks need the same two)"},
-    {"insecure", NULL, I_INSECURE, "allow --bind beyond loopback without CURVE keys (no authentication)"},
+    {"insecure", NULL, I_INSECURE, "no authentication: ranks attach without keys (warned beyond loopback)"},
     {"allow-partial", NULL, I_ALLOW_PARTIAL,
      "when a rank is gone, go on with the others: its frame fails, the\n"
      "next ones are partial (logged as such); default: the run ends"},
@@ -63,7 +71,7 @@ static const spsw_cli_opt_t insitu_opts[] = {
 
 typedef struct iargs {
     spsw_cli_t *c;
-    const char *bind, *epfile, *curve_key, *curve_file;
+    const char *bind, *epfile, *curve_key, *curve_file, *connect_file;
     int nodes, frames, lead, quiet, stall_after, stall_ms, fixed_range, every, insecure, allow_partial;
     double rotate, timeout_s, startup_s, rlo, rhi;
 } iargs_t;
@@ -75,6 +83,7 @@ static int handle_insitu_opt(void *user, int id, const char *v)
     switch (id) {
     case I_BIND: a->bind = v; return 0;
     case I_EPFILE: a->epfile = v; return 0;
+    case I_CONNECT_FILE: a->connect_file = v; return 0;
     case I_OUT: a->c->out = v; return 0;
     case I_CURVE_KEY: a->curve_key = v; return 0;
     case I_CURVE_SECRET: a->curve_file = v; return 0;
@@ -114,7 +123,7 @@ int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 0, 20, 60, 0, 0};
+    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 0, 20, 60, 0, 0};
     const spsw_cli_group_t groups[] = {{insitu_opts, handle_insitu_opt, &ia},
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, &c),
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c),
@@ -159,6 +168,26 @@ int main(int argc, char **argv)
         fprintf(stderr, "spsw-insitu-server: warning: --insecure: listening beyond loopback (%s) without CURVE: "
                         "anyone who can reach this port can register as a rank or read the images\n", bind);
     }
+    /* secure by default: without keys and without --insecure, a key pair for
+     * this run, handed to the ranks through the 0600 connection file */
+    char eph_pub[41] = "", eph_sec[41] = "";
+    if (!curve_key && !ia.insecure) {
+        if (!spsw_cli_have_curve()) {
+            fprintf(stderr, "spsw-insitu-server: warning: this libzmq has no CURVE: the ranks attach without "
+                            "authentication\n");
+        } else if (!ia.connect_file) {
+            spsw_cli_error("the ranks need this run's keys: give --connect-file FILE (and start them with "
+                           "spsw-grayscott --connect-file FILE), CURVE keys (--curve-server-key, "
+                           "--curve-secret-file), or --insecure for ranks without authentication");
+            return SPSW_CLI_EXIT_USAGE;
+        } else if (zmq_curve_keypair(eph_pub, eph_sec) != 0) {
+            spsw_cli_error("cannot make a CURVE key pair: %s", zmq_strerror(errno));
+            return 1;
+        } else {
+            curve_key = eph_pub;
+            memcpy(secret, eph_sec, sizeof eph_sec);
+        }
+    }
     spsw_server_opts_t so;
     spsw_server_opts_default(&so);
     if (curve_key) {
@@ -191,6 +220,14 @@ int main(int argc, char **argv)
             return 1;
         }
     }
+    if (ia.connect_file &&
+        spsw_cli_write_connect_file(ia.connect_file, spsw_server_endpoint(s), curve_key ? curve_key : NULL,
+                                    curve_key ? secret : NULL) != 0) {
+        spsw_cli_error("cannot write %s: %s", ia.connect_file, strerror(errno));
+        spsw_server_destroy(s);
+        return 1;
+    }
+    memset(eph_sec, 0, sizeof eph_sec);
     rc = spsw_server_insitu_enable(s, lead);
     if (!rc && ia.allow_partial) rc = spsw_server_allow_partial(s, 1);
     if (!rc) rc = spsw_server_start(s);

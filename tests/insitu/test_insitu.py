@@ -5,6 +5,7 @@ ranks; a stalled viewer does not stall the simulation.
 Real processes on 127.0.0.1 (free ports), each under a timeout; every process
 started here is killed (by its own process group) when a test ends."""
 import os
+import stat
 import re
 import signal
 import struct
@@ -139,18 +140,18 @@ def group():
 def run_insitu(group, tmp, ranks, grid, server_args, sim_args, timeout=120):
     """Start the server, then mpirun the simulation against it.  Returns
     (server rc, server log, sim rc, sim log)."""
-    ep = os.path.join(tmp, "endpoint")
+    # secure by default: the ranks attach with this run's keys from the connection file
+    cf = os.path.join(tmp, "connect")
     slog, mlog = os.path.join(tmp, "server.log"), os.path.join(tmp, "sim.log")
-    srv = group.start([exe("spsw-insitu-server"), "--nodes", str(ranks), "--endpoint-file", ep,
+    srv = group.start([exe("spsw-insitu-server"), "--nodes", str(ranks), "--connect-file", cf,
                        "--tf", TF, "--range", "0,0.45", "--timeout", "30"] + server_args, slog)
     t0 = time.time()
-    while not os.path.exists(ep):
+    while not os.path.exists(cf):
         if srv.poll() is not None or time.time() - t0 > 20:
             pytest.fail("server did not start:\n" + open(slog).read())
         time.sleep(0.05)
-    endpoint = open(ep).read().strip()
     sim = group.start(["mpirun", "--oversubscribe", "--allow-run-as-root", "--bind-to", "none",
-                       "-np", str(ranks), exe("spsw-grayscott"), "--connect", endpoint,
+                       "-np", str(ranks), exe("spsw-grayscott"), "--connect-file", cf,
                        "--grid", ",".join(map(str, grid))] + sim_args, mlog, env=MPI_ENV)
     src = group.wait(srv, timeout)
     mrc = group.wait(sim, timeout)
@@ -340,8 +341,9 @@ def start_ranks(group, tmp, ranks, server_args):
     path, {rank: pid})."""
     ep = os.path.join(tmp, "endpoint")
     slog = os.path.join(tmp, "server.log")
+    # (these ranks are test programs without keys: --insecure, on loopback)
     srv = group.start([exe("spsw-insitu-server"), "--nodes", str(ranks), "--endpoint-file", ep, "--range", "0,1",
-                       "--size", "96x96"] + server_args, slog)
+                       "--size", "96x96", "--insecure"] + server_args, slog)
     t0 = time.time()
     while not os.path.exists(ep):
         if srv.poll() is not None or time.time() - t0 > 20:
@@ -418,3 +420,40 @@ def pid_alive(pid):
             return f.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
     except (FileNotFoundError, ProcessLookupError, IndexError):
         return False
+
+
+@need_mpi
+def test_secure_by_default(group, tmp_path):
+    """Without keys the in-situ server makes a key pair for the run and
+    writes it to the 0600 connection file: ranks that read it attach, a rank
+    without the keys is refused (authentication failed), and running with
+    neither --connect-file nor --insecure is refused before anything binds."""
+    tmp = str(tmp_path)
+    r = subprocess.run([exe("spsw-insitu-server"), "--nodes", "1", "--out", os.path.join(tmp, "x%d.png")],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "--connect-file" in r.stderr and "--insecure" in r.stderr, r.stderr
+    cf = os.path.join(tmp, "connect")
+    slog = os.path.join(tmp, "server.log")
+    srv = group.start([exe("spsw-insitu-server"), "--nodes", "1", "--connect-file", cf, "--frames", "2",
+                       "--every", "20", "--size", "64x64", "--range", "0,0.45", "--timeout", "30",
+                       "--out", os.path.join(tmp, "f%d.png")], slog)
+    t0 = time.time()
+    while not os.path.exists(cf):
+        assert srv.poll() is None and time.time() - t0 < 20, open(slog).read()
+        time.sleep(0.05)
+    assert stat.S_IMODE(os.stat(cf).st_mode) == 0o600
+    lines = open(cf).read().split("\n")
+    assert lines[0].startswith("tcp://127.0.0.1:") and lines[1].startswith("curve ")
+    # a rank with the endpoint only: refused
+    plain = subprocess.run(["mpirun", "--oversubscribe", "--allow-run-as-root", "--bind-to", "none", "-np", "1",
+                            exe("spsw-grayscott"), "--connect", lines[0], "--grid", "16", "--steps", "200"],
+                           capture_output=True, text=True, timeout=60, env=MPI_ENV)
+    assert "authentication failed" in plain.stdout + plain.stderr, plain.stdout + plain.stderr
+    # the rank with the connection file: the frames are written
+    mlog = os.path.join(tmp, "sim.log")
+    sim = group.start(["mpirun", "--oversubscribe", "--allow-run-as-root", "--bind-to", "none", "-np", "1",
+                       exe("spsw-grayscott"), "--connect-file", cf, "--grid", "16", "--steps", "100000",
+                       "--every", "5", "--exit-on-stop"], mlog, env=MPI_ENV)
+    assert group.wait(srv, 120) == 0, open(slog).read()
+    assert group.wait(sim, 120) == 0, open(mlog).read()
+    assert os.path.exists(os.path.join(tmp, "f0.png")) and os.path.exists(os.path.join(tmp, "f1.png"))
