@@ -465,6 +465,27 @@ static void test_image(void **st)
     assert_int_equal(spsw__dec_image(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m), 0);
     assert_int_equal(m.rect.w, 0);
     assert_null(m.enc);
+    /* a well-formed header with a hostile encoding: a run past its row, a
+     * count that wraps, trailing bytes, a missing row: all refused */
+    {
+        const uint32_t encs[][6] = {{1, 4, 3, 0, 0, 0}, {1, 1, 0xffffffffu, 0, 0, 0}, {0, 0, 7, 0, 0, 0}, {0, 0, 0, 0, 0, 0}};
+        const size_t lens[] = {12, 12, 12, 4};
+        for (size_t c = 0; c < 4; c++) {
+            spsw__wbuf_t q;
+            spsw__wbuf_init(&q, NULL);
+            spsw__msg_begin(&q, SPSW__MSG_IMAGE, 4, 2);
+            spsw__put_i32(&q, 6);
+            spsw__put_i32(&q, 3);
+            spsw__put_i32(&q, 4);
+            spsw__put_i32(&q, 5);
+            spsw__put_i32(&q, c == 3 ? 2 : 1); /* h: case 3 has one row of two */
+            spsw__put_u64(&q, 0xfeedull);
+            for (size_t i = 0; i < lens[c] / 4; i++) spsw__put_u32(&q, encs[c][i]);
+            spsw__msg_finish(&q);
+            assert_int_equal(spsw__dec_image(q.p + SPSW__HDR_SIZE, q.len - SPSW__HDR_SIZE, &l, &m), SPSW__R_FIELDS);
+            spsw__wbuf_free(&q);
+        }
+    }
     /* w = 0 with h > 0, negative and huge sizes */
     uint8_t pl[20];
     spsw__wbuf_t q;
