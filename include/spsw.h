@@ -685,6 +685,43 @@ typedef struct spsw_schedule {
 /** The schedule of box `box`.  Errors: SPSW_EINVAL, SPSW_ERANGE (more than
  *  SPSW_MAX_MERGES merges). */
 SPSW_API int spsw_partition_schedule(const spsw_partition_t *p, int box, spsw_schedule_t *out);
+/* ---- Binary-swap compositing (beside the paper's tree)
+ *
+ * Every box's process renders into a plane over the whole image's region
+ * (the root subtree's footprint), then, bottom-up over the kd tree, trades
+ * half of its current region with a partner in the other child subtree:
+ * it keeps the half `keep`, sends the other half of its image to `partner`
+ * and merges the partner's image of its own half (in the view's BSP order
+ * at `kdnode`: spsw_partition_front_child), so that all processes composite
+ * at once; after the rounds each holds one finished piece of the region
+ * (spsw_swap_region), gathered by whoever shows the image.  Any box count:
+ * a balanced kd tree (spsw_partition_create's) whose leaves lie on two
+ * depths first folds each deepest sibling pair (the child[1] leaf sends its
+ * whole image to the child[0] leaf, `fold_to` / `fold_from`), leaving a
+ * perfect tree.  Every pixel is composited in the same grouping as the
+ * tree schedule's, so the image is the same bit for bit.  Regions halve
+ * along their longer side (spsw_rect_half). */
+typedef struct spsw_swap_round {
+    int kdnode;   /* the internal kd node this round composites */
+    int partner;  /* the box traded with */
+    int keep;     /* 0: this box keeps the first half of the region, 1: the second */
+} spsw_swap_round_t;
+
+typedef struct spsw_swap_schedule {
+    int box;
+    int fold_to;      /* >= 0: send the whole image to this box first and take no part in the rounds */
+    int fold_from;    /* >= 0: first merge this box's whole image (order of fold_kdnode), -1: none */
+    int fold_kdnode;
+    int nrounds;
+    spsw_swap_round_t round[SPSW_MAX_MERGES];
+    int pieces;       /* processes that end with a piece (2^nrounds) */
+} spsw_swap_schedule_t;
+
+/** The binary-swap schedule of box `box`.  SPSW_EINVAL for a tree that is
+ *  not balanced as described (spsw_partition_from_boxes can give one):
+ *  use the tree schedule then. */
+SPSW_API int spsw_partition_swap_schedule(const spsw_partition_t *p, int box, spsw_swap_schedule_t *out);
+
 /** The representative box of kd subtree `kdnode` (its leftmost leaf's box),
  *  or a negative status (SPSW_EINVAL). */
 SPSW_API int spsw_partition_representative(const spsw_partition_t *p, int kdnode);
@@ -730,6 +767,15 @@ typedef enum spsw_mode {
 typedef struct spsw_rect {
     int x, y, w, h;         /* w or h == 0: empty */
 } spsw_rect_t;
+
+/* (binary swap, see spsw_partition_swap_schedule) */
+/** Half `which` (0 or 1) of r, split across its longer side (the first
+ *  half the lower coordinates, w/2 or h/2 rounded down). */
+SPSW_API void spsw_rect_half(const spsw_rect_t *r, int which, spsw_rect_t *out);
+/** The region a box holds after `rounds` rounds of its schedule, starting
+ *  from the whole region. */
+SPSW_API void spsw_swap_region(const spsw_swap_schedule_t *s, const spsw_rect_t *whole, int rounds,
+                               spsw_rect_t *out);
 
 /** A premultiplied RGBA float32 image placed at (x, y) of a larger plane
  *  (the global base plane, or the screen for ray casting).  Pixel (px, py)

@@ -258,12 +258,173 @@ static void test_errors(void **state)
     spsw_partition_destroy(p);
 }
 
+/* Binary swap run in one process: every box over the whole region, the
+ * folds, the rounds (each box merges its partner's image of the half it
+ * keeps, in the kd node's order), the pieces gathered: the tree's image,
+ * bit for bit, for 1..11 boxes, views and both projections; and the
+ * regions tile the whole. */
+static void test_binary_swap(void **state)
+{
+    (void)state;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "blobs", 36, NULL), 0);
+    spsw_tf_t *tf = tu_default_tf(v);
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    spsw_renderer_set_tf(r, tf);
+    int dom[3] = {36, 36, 36};
+    const double views[][2] = {{30, 20}, {200, -35}, {90, 0}};
+    for (int n = 1; n <= 11; n++)
+        for (int vi = 0; vi < 3; vi++)
+            for (int persp = 0; persp < 2; persp++) {
+                spsw_camera_t cam;
+                assert_int_equal(spsw_camera_orbit(&cam, dom, NULL, views[vi][0], views[vi][1], 0,
+                                                   persp ? 35.0 : 0.0, 64, 64), 0);
+                spsw_factor_t f;
+                assert_int_equal(spsw_factor_compute(&f, &cam, dom, NULL), 0);
+                spsw_partition_t *p;
+                assert_int_equal(spsw_partition_create(&p, dom, n, NULL), 0);
+                spsw_box_t all;
+                spsw_rect_t whole;
+                assert_int_equal(spsw_partition_subtree_box(p, 0, &all), 0);
+                assert_int_equal(spsw_box_footprint(&f, &all, &whole), 0);
+                spsw_plane_t *pl = calloc((size_t)n, sizeof *pl), *own = calloc((size_t)n, sizeof *own);
+                spsw_swap_schedule_t *sc = calloc((size_t)n, sizeof *sc);
+                for (int i = 0; i < n; i++) {
+                    spsw_box_t b;
+                    spsw_rect_t fp;
+                    spsw_partition_box(p, i, &b, NULL);
+                    assert_int_equal(spsw_box_footprint(&f, &b, &fp), 0);
+                    assert_int_equal(spsw_plane_alloc(&own[i], &fp, NULL), 0);
+                    assert_int_equal(spsw_render_box(r, v, &f, &b, &own[i]), 0);
+                    assert_int_equal(spsw_plane_alloc(&pl[i], &whole, NULL), 0);
+                    assert_int_equal(spsw_plane_merge(&pl[i], &own[i], 0), 0);
+                    assert_int_equal(spsw_partition_swap_schedule(p, i, &sc[i]), 0);
+                }
+                spsw_plane_t ref;
+                assert_int_equal(spsw_plane_alloc(&ref, &whole, NULL), 0);
+                assert_int_equal(spsw_composite_tree(p, &f, own, &ref, NULL), 0);
+                /* folds */
+                int active = 0, rounds = -1;
+                for (int i = 0; i < n; i++) {
+                    if (sc[i].fold_to >= 0) {
+                        assert_int_equal(sc[sc[i].fold_to].fold_from, i);
+                        continue;
+                    }
+                    if (sc[i].fold_from >= 0) {
+                        const int in_front = spsw_partition_front_child(p, sc[i].fold_kdnode, &f) == 1;
+                        assert_int_equal(spsw_plane_merge(&pl[i], &pl[sc[i].fold_from], in_front), 0);
+                    }
+                    active++;
+                    if (rounds < 0) rounds = sc[i].nrounds;
+                    assert_int_equal(sc[i].nrounds, rounds);
+                    assert_int_equal(sc[i].pieces, 1 << rounds);
+                }
+                assert_int_equal(active, 1 << rounds);
+                /* rounds: each box merges the partner's image of its half */
+                for (int k = 0; k < rounds; k++)
+                    for (int i = 0; i < n; i++) {
+                        if (sc[i].fold_to >= 0) continue;
+                        const spsw_swap_round_t *rd = &sc[i].round[k];
+                        const int j = rd->partner;
+                        assert_true(j >= 0 && j < n && sc[j].fold_to < 0);
+                        assert_int_equal(sc[j].round[k].partner, i);
+                        assert_int_equal(sc[j].round[k].keep, 1 - rd->keep);
+                        spsw_rect_t reg, regj, mine;
+                        spsw_swap_region(&sc[i], &whole, k, &reg);
+                        spsw_swap_region(&sc[j], &whole, k, &regj);
+                        assert_memory_equal(&reg, &regj, sizeof reg);
+                        spsw_rect_half(&reg, rd->keep, &mine);
+                        if (mine.w <= 0 || mine.h <= 0) continue;
+                        const size_t off = (size_t)(mine.y - whole.y) * pl[j].stride + 4 * (size_t)(mine.x - whole.x);
+                        spsw_plane_t part = {mine.x, mine.y, mine.w, mine.h, pl[j].stride, pl[j].rgba + off};
+                        const int in_front = spsw_partition_front_child(p, rd->kdnode, &f) == 1 - rd->keep;
+                        assert_int_equal(spsw_plane_merge(&pl[i], &part, in_front), 0);
+                    }
+                /* gather: the final regions tile the whole */
+                spsw_plane_t fin;
+                assert_int_equal(spsw_plane_alloc(&fin, &whole, NULL), 0);
+                long long area = 0;
+                for (int i = 0; i < n; i++) {
+                    if (sc[i].fold_to >= 0) continue;
+                    spsw_rect_t reg;
+                    spsw_swap_region(&sc[i], &whole, rounds, &reg);
+                    area += (long long)reg.w * reg.h;
+                    if (reg.w <= 0 || reg.h <= 0) continue;
+                    const size_t off = (size_t)(reg.y - whole.y) * pl[i].stride + 4 * (size_t)(reg.x - whole.x);
+                    spsw_plane_t part = {reg.x, reg.y, reg.w, reg.h, pl[i].stride, pl[i].rgba + off};
+                    assert_int_equal(spsw_plane_merge(&fin, &part, 0), 0);
+                }
+                assert_int_equal(area, (long long)whole.w * whole.h);
+                if (tu_plane_maxdiff(&ref, &fin) != 0.0)
+                    fail_msg("binary swap differs from the tree: n=%d view %d persp %d", n, vi, persp);
+                for (int i = 0; i < n; i++) {
+                    spsw_plane_free(&pl[i], NULL);
+                    spsw_plane_free(&own[i], NULL);
+                }
+                free(pl);
+                free(own);
+                free(sc);
+                spsw_plane_free(&ref, NULL);
+                spsw_plane_free(&fin, NULL);
+                spsw_partition_destroy(p);
+            }
+    /* declared decompositions: the schedule exists exactly when the leaves
+     * lie on at most two depths with the deeper ones in sibling pairs */
+    const spsw_box_t slabs[4] = {{{0, 0, 0}, {4, 36, 36}}, {{4, 0, 0}, {8, 36, 36}}, {{8, 0, 0}, {12, 36, 36}},
+                                 {{12, 0, 0}, {36, 36, 36}}};
+    for (int nb = 2; nb <= 4; nb++) {
+        spsw_box_t bx[4];
+        memcpy(bx, slabs, sizeof bx);
+        bx[nb - 1].hi[0] = 36;
+        spsw_partition_t *q;
+        char err[256];
+        assert_int_equal(spsw_partition_from_boxes(&q, dom, bx, nb, NULL, err, sizeof err), 0);
+        int lo = 99, hi = -1, pairs_ok = 1;
+        for (int k = 0; k < spsw_partition_node_count(q); k++) {
+            spsw_kdnode_t nd;
+            spsw_partition_node(q, k, &nd);
+            if (nd.axis >= 0) continue;
+            int d = 0;
+            for (spsw_kdnode_t c = nd; c.parent >= 0; d++) spsw_partition_node(q, c.parent, &c);
+            if (d < lo) lo = d;
+            if (d > hi) hi = d;
+        }
+        for (int k = 0; k < spsw_partition_node_count(q); k++) {
+            spsw_kdnode_t nd, par, sib;
+            spsw_partition_node(q, k, &nd);
+            if (nd.axis >= 0 || nd.parent < 0) continue;
+            int d = 0;
+            for (spsw_kdnode_t c = nd; c.parent >= 0; d++) spsw_partition_node(q, c.parent, &c);
+            if (d != hi || hi == lo) continue;
+            spsw_partition_node(q, nd.parent, &par);
+            spsw_partition_node(q, par.child[par.child[0] == k ? 1 : 0], &sib);
+            if (sib.axis >= 0) pairs_ok = 0;
+        }
+        const int want = hi - lo <= 1 && pairs_ok ? SPSW_OK : SPSW_EINVAL;
+        spsw_swap_schedule_t sq;
+        for (int i = 0; i < nb; i++) assert_int_equal(spsw_partition_swap_schedule(q, i, &sq), want);
+        spsw_partition_destroy(q);
+    }
+    spsw_swap_schedule_t s;
+    assert_int_equal(spsw_partition_swap_schedule(NULL, 0, &s), SPSW_EINVAL);
+    spsw_rect_t h, rr = {2, 3, 7, 4};
+    spsw_rect_half(&rr, 0, &h);
+    assert_true(h.x == 2 && h.w == 3 && h.h == 4);
+    spsw_rect_half(&rr, 1, &h);
+    assert_true(h.x == 5 && h.w == 4 && h.y == 3);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_kd_partitions),
         cmocka_unit_test(test_declared_boxes),
         cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_binary_swap),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

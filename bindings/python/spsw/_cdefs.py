@@ -141,6 +141,15 @@ class Schedule(Structure):
                 ("target", c_int), ("target_kdnode", c_int)]
 
 
+class SwapRound(Structure):
+    _fields_ = [("kdnode", c_int), ("partner", c_int), ("keep", c_int)]
+
+
+class SwapSchedule(Structure):
+    _fields_ = [("box", c_int), ("fold_to", c_int), ("fold_from", c_int), ("fold_kdnode", c_int),
+                ("nrounds", c_int), ("round", SwapRound * SPSW_MAX_MERGES), ("pieces", c_int)]
+
+
 class Rect(Structure):
     _fields_ = [("x", c_int), ("y", c_int), ("w", c_int), ("h", c_int)]
 
@@ -311,6 +320,9 @@ CORE_API = {
     "spsw_partition_schedule": (c_int, [PartitionP, c_int, POINTER(Schedule)], PLAIN),
     "spsw_partition_representative": (c_int, [PartitionP, c_int], PLAIN),
     "spsw_partition_subtree_box": (c_int, [PartitionP, c_int, POINTER(BoxStruct)], PLAIN),
+    "spsw_partition_swap_schedule": (c_int, [PartitionP, c_int, POINTER(SwapSchedule)], PLAIN),
+    "spsw_rect_half": (None, [POINTER(Rect), c_int, POINTER(Rect)], None),
+    "spsw_swap_region": (None, [POINTER(SwapSchedule), POINTER(Rect), c_int, POINTER(Rect)], None),
     "spsw_plane_alloc": (c_int, [_plP, POINTER(Rect), AllocP], PLAIN),
     "spsw_plane_free": (None, [_plP, AllocP], None),
     "spsw_plane_clear": (None, [_plP], None),

@@ -137,7 +137,7 @@ def errbuf():
 from ._cdefs import (CORE_API, CORE_STRUCTS, PLAIN, RENDERER, WARP_FN, Allocator,  # noqa: F401
                      out_struct,
                      BoxStruct, CacheInfo, CameraStruct, FactorStruct, KdNode, PartitionP, PlaneStruct,
-                     ReadInfo, ReadOpts, Rect, RenderOpts, RendererP, Schedule, SPSW_F32, SPSW_F64, SPSW_I8, SPSW_I16, SPSW_I32, SPSW_PARALLEL,
+                     ReadInfo, ReadOpts, Rect, RenderOpts, RendererP, Schedule, SwapSchedule, SPSW_F32, SPSW_F64, SPSW_I8, SPSW_I16, SPSW_I32, SPSW_PARALLEL,
                      SPSW_PERSPECTIVE, SPSW_RAYCAST, SPSW_SHEARWARP, SPSW_U16, SPSW_U32, SPSW_U8, Shading,
                      Stats, TfInfo, TfP, TfPoint, VolumeDesc, VolumeP, _fltP, _u8P)
 
@@ -325,7 +325,7 @@ __all__ = ["core", "version", "Error", "LayerUnavailable", "load_layer", "need",
            "as_bytes_path", "CORE_PATH", "SOURCE_ROOT", "API_MAJOR",
            "CORE_API", "CORE_STRUCTS", "PLAIN", "RENDERER", "WARP_FN", "Allocator",
            "BoxStruct", "CameraStruct", "FactorStruct", "KdNode", "PartitionP", "PlaneStruct",
-           "ReadInfo", "ReadOpts", "Rect", "RenderOpts", "RendererP", "Schedule", "SPSW_F32", "SPSW_F64", "SPSW_I8", "SPSW_I16", "SPSW_I32", "SPSW_PARALLEL",
+           "ReadInfo", "ReadOpts", "Rect", "RenderOpts", "RendererP", "Schedule", "SwapSchedule", "SPSW_F32", "SPSW_F64", "SPSW_I8", "SPSW_I16", "SPSW_I32", "SPSW_PARALLEL",
            "SPSW_PERSPECTIVE", "SPSW_RAYCAST", "SPSW_SHEARWARP", "SPSW_U16", "SPSW_U32", "SPSW_U8",
            "Shading", "Stats", "TfInfo", "TfP", "TfPoint", "VolumeDesc", "VolumeP", "_fltP",
            "_u8P", "out_struct"]

@@ -117,6 +117,22 @@ class Partition(_Handle):
         return {"box": sc.box, "leaf": sc.leaf, "merges": merges, "target": sc.target,
                 "target_kdnode": sc.target_kdnode}
 
+    def swap_schedule(self, box):
+        """Box `box`'s part of binary-swap compositing
+        (``spsw_partition_swap_schedule``): a dict with ``fold_to`` /
+        ``fold_from`` / ``fold_kdnode`` (-1: none) and ``rounds``, a list of
+        ``(kdnode, partner_box, keep)`` (keep 0 or 1: the half of the region
+        this box keeps, see spsw.h)."""
+        box = _posint(box, "box", 0)
+        if box >= len(self):
+            raise ValueError("box %d of a partition of %d boxes" % (box, len(self)))
+        sc = _lib.out_struct(_lib.SwapSchedule)
+        core.spsw_partition_swap_schedule(self._handle(), box, byref(sc))
+        return {"box": sc.box, "fold_to": sc.fold_to, "fold_from": sc.fold_from,
+                "fold_kdnode": sc.fold_kdnode,
+                "rounds": [(r.kdnode, r.partner, r.keep) for r in sc.round[:sc.nrounds]],
+                "pieces": sc.pieces}
+
     def _kdnode(self, k):
         k = _posint(k, "kdnode", 0)
         if k >= core.spsw_partition_node_count(self._handle()):

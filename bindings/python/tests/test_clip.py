@@ -129,3 +129,18 @@ def test_server_ray_casts_through_nodes(persp):
                 srv.set_method("splat")
             srv.close()
             assert nodes.codes() == [0, 0, 0]
+
+
+def test_swap_schedules_pair_up():
+    """Binary-swap schedules from Python: partners are mutual with opposite
+    halves, folds pair a box with its sibling, 2^rounds boxes end with a piece."""
+    for n in range(1, 12):
+        p = spsw.partition((40, 40, 40), n)
+        sc = [p.swap_schedule(i) for i in range(n)]
+        active = [s for s in sc if s["fold_to"] < 0]
+        assert len(active) == active[0]["pieces"] == 2 ** len(active[0]["rounds"])
+        for s in sc:
+            if s["fold_to"] >= 0:
+                assert sc[s["fold_to"]]["fold_from"] == s["box"]
+            for k, (node, partner, keep) in enumerate(s["rounds"]):
+                assert sc[partner]["rounds"][k] == (node, s["box"], 1 - keep)
