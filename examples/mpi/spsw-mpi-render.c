@@ -21,20 +21,28 @@
 
 #include "cli_common.h"
 
-enum { M_OUT = 1, M_FRAMES, M_ROTATE };
+enum { M_OUT = 1, M_FRAMES, M_ROTATE, M_COMPOSITING };
 #define TAG_IMAGE 71
+#define TAG_FOLD 72
+#define TAG_SWAP 73
+#define TAG_GATHER 74
 
 static const spsw_cli_opt_t mpi_opts[] = {
     SPSW_CLI_HEADING("Output:"),
     {"out", "FILE", M_OUT, SPSW_CLI_PATTERN_HELP},
     {"frames", "N", M_FRAMES, "render N frames, the camera turning by --rotate between them (default 1)"},
     {"rotate", "DEG", M_ROTATE, "azimuth step between frames in degrees (default 10)"},
+    {"compositing", "tree|swap", M_COMPOSITING,
+     "tree: the paper's binary tree (default); swap: binary swap, every rank\n"
+     "compositing half of its region with a partner each round, the pieces\n"
+     "gathered on rank 0 (spsw_partition_swap_schedule; the same image)"},
     SPSW_CLI_END};
 
 typedef struct margs {
     spsw_cli_t *c;
     int frames;
     double rotate;
+    int swap;
 } margs_t;
 
 static int handle_mpi_opt(void *user, int id, const char *v)
@@ -44,6 +52,11 @@ static int handle_mpi_opt(void *user, int id, const char *v)
     case M_OUT: a->c->out = v; return 0;
     case M_FRAMES: return spsw_cli_parse_int(v, 1, 100000, &a->frames);
     case M_ROTATE: return spsw_cli_parse_double(v, &a->rotate);
+    case M_COMPOSITING:
+        if (!strcmp(v, "tree")) a->swap = 0;
+        else if (!strcmp(v, "swap")) a->swap = 1;
+        else return -1;
+        return 0;
     }
     return 1;
 }
@@ -56,6 +69,7 @@ typedef struct rank {
     spsw_renderer_t *r;
     spsw_partition_t *part;
     spsw_schedule_t sched;
+    spsw_swap_schedule_t swap;
     spsw_box_t box;
     spsw_plane_t own, acc;
     uint8_t *buf;
@@ -222,6 +236,176 @@ static int frame(const spsw_cli_t *c, rank_t *k, const spsw_camera_t *cam, const
     return bad ? -1 : write_final(c, k, &f, path);
 }
 
+/* ---- binary swap (--compositing swap) */
+
+/* The part `r` of the accumulator (which covers `whole`) as a plane view. */
+static spsw_plane_t view_of(const spsw_plane_t *acc, const spsw_rect_t *r)
+{
+    spsw_plane_t v = {r->x, r->y, r->w, r->h, acc->stride, NULL};
+    if (r->w > 0 && r->h > 0)
+        v.rgba = acc->rgba + (size_t)(r->y - acc->y) * acc->stride + 4 * (size_t)(r->x - acc->x);
+    return v;
+}
+
+/* Encode part r of acc into k->buf: 16 bytes (the rect; w = -1 when `bad`)
+ * then the encoding.  The message length, or -1. */
+static long long encode_part(rank_t *k, const spsw_rect_t *r, int bad)
+{
+    const size_t bound = 16 + spsw_plane_sparse_bound(r->w, r->h);
+    if (need_buf(k, bound) < 0) return -1;
+    const int32_t h[4] = {r->x, r->y, bad ? -1 : r->w, bad ? -1 : r->h};
+    memcpy(k->buf, h, sizeof h);
+    if (bad) return 16;
+    const spsw_plane_t v = view_of(&k->acc, r);
+    size_t len = 0;
+    if (spsw_plane_encode_sparse(&v, k->buf + 16, k->cap - 16, &len) < 0) return -1;
+    k->sent_sparse += len + 16;
+    k->sent_dense += 16 + 16ull * (size_t)r->w * (size_t)r->h;
+    return (long long)(len + 16);
+}
+
+/* Merge a received part (16-byte rect, encoding) into acc; -1 if the peer
+ * failed or the part is not the expected rect. */
+static int merge_part(rank_t *k, const uint8_t *m, long long len, const spsw_rect_t *expect, int in_front)
+{
+    if (len < 16) return -1;
+    int32_t h[4];
+    memcpy(h, m, sizeof h);
+    if (h[2] < 0) return -1;
+    const spsw_rect_t r = {h[0], h[1], h[2], h[3]};
+    if (memcmp(&r, expect, sizeof r)) return -1;
+    return spsw_plane_merge_sparse(&k->acc, &r, m + 16, (size_t)(len - 16), in_front,
+                                   spsw_renderer_get_mode(k->r)) < 0 ? -1 : 0;
+}
+
+/* One frame by binary swap; rank 0 gathers the pieces and writes. */
+static int frame_swap(const spsw_cli_t *c, rank_t *k, const spsw_camera_t *cam, const char *path)
+{
+    const spsw_swap_schedule_t *s = &k->swap;
+    if (s->nrounds < 0) {
+        spsw_cli_error("--compositing swap needs a balanced kd tree (spsw_partition_create's)");
+        return -1;
+    }
+    spsw_factor_t f;
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(k->vol, &d);
+    int bad = spsw_factor_compute(&f, cam, d.domain, d.spacing) < 0;
+    spsw_box_t all;
+    spsw_rect_t whole = {0, 0, 0, 0};
+    if (!bad) bad = spsw_partition_subtree_box(k->part, 0, &all) < 0 || footprint(c, &f, &all, &whole) < 0 ||
+                    plane_fit(&k->acc, &whole) < 0;
+    if (!bad) {
+        double t0 = spsw_cli_now_ms();
+        int rc = c->method == SPSW_RAYCAST ? spsw_raycast_box(k->r, k->vol, &f, &k->box, c->step, &k->acc)
+                                           : spsw_render_box(k->r, k->vol, &f, &k->box, &k->acc);
+        if (rc < 0) {
+            spsw_cli_error("rank %d: render failed: %s", k->rank, spsw_renderer_errmsg(k->r));
+            bad = 1;
+        }
+        k->render_ms += spsw_cli_now_ms() - t0;
+    }
+    const double t1 = spsw_cli_now_ms();
+    if (s->fold_to >= 0) { /* the whole image to the sibling; no further part */
+        long long n = encode_part(k, &whole, bad);
+        if (n < 0) n = encode_part(k, &whole, 1);
+        MPI_Send(k->buf, (int)n, MPI_BYTE, s->fold_to, TAG_FOLD, MPI_COMM_WORLD);
+        return bad ? -1 : 0;
+    }
+    uint8_t *rb = NULL;
+    size_t rcap = 0;
+    if (s->fold_from >= 0) {
+        MPI_Status st;
+        int count;
+        MPI_Probe(s->fold_from, TAG_FOLD, MPI_COMM_WORLD, &st);
+        MPI_Get_count(&st, MPI_BYTE, &count);
+        rb = malloc(count > 0 ? (size_t)count : 1);
+        rcap = count > 0 ? (size_t)count : 1;
+        MPI_Recv(rb, count, MPI_BYTE, s->fold_from, TAG_FOLD, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+        const int in_front = spsw_partition_front_child(k->part, s->fold_kdnode, &f) == 1;
+        if (!bad && merge_part(k, rb, count, &whole, in_front) < 0) bad = 1;
+    }
+    for (int i = 0; i < s->nrounds; i++) {
+        const spsw_swap_round_t *rd = &s->round[i];
+        spsw_rect_t reg, mine, theirs;
+        spsw_swap_region(s, &whole, i, &reg);
+        spsw_rect_half(&reg, rd->keep, &mine);
+        spsw_rect_half(&reg, 1 - rd->keep, &theirs);
+        long long n = encode_part(k, &theirs, bad);
+        if (n < 0) {
+            bad = 1;
+            n = encode_part(k, &theirs, 1);
+        }
+        /* sizes first, then the parts, both ways at once (no send waits on a send) */
+        long long rn = 0;
+        MPI_Sendrecv(&n, 1, MPI_LONG_LONG, rd->partner, TAG_SWAP, &rn, 1, MPI_LONG_LONG, rd->partner, TAG_SWAP,
+                     MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+        const size_t want = (size_t)(rn > 0 ? rn : 1);
+        if (want > rcap) {
+            uint8_t *nb = realloc(rb, want);
+            if (!nb) {
+                free(rb);
+                return -1;
+            }
+            rb = nb;
+            rcap = want;
+        }
+        MPI_Sendrecv(k->buf, (int)n, MPI_BYTE, rd->partner, TAG_SWAP, rb, (int)rn, MPI_BYTE, rd->partner, TAG_SWAP,
+                     MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+        const int in_front = spsw_partition_front_child(k->part, rd->kdnode, &f) == 1 - rd->keep;
+        if (!bad && merge_part(k, rb, rn, &mine, in_front) < 0) bad = 1;
+    }
+    spsw_rect_t piece;
+    spsw_swap_region(s, &whole, s->nrounds, &piece);
+    int rc = bad ? -1 : 0;
+    if (k->rank != 0) {
+        long long n = encode_part(k, &piece, bad);
+        if (n < 0) n = encode_part(k, &piece, 1);
+        MPI_Send(k->buf, (int)n, MPI_BYTE, 0, TAG_GATHER, MPI_COMM_WORLD);
+    } else {
+        /* rank 0 (box 0: the leftmost leaf, never folded away): the pieces
+         * are disjoint; each goes into the cleared final plane as a copy */
+        spsw_plane_t fin;
+        memset(&fin, 0, sizeof fin);
+        if (spsw_plane_alloc(&fin, &whole, NULL) < 0) rc = -1;
+        const spsw_plane_t mine = view_of(&k->acc, &piece);
+        if (rc == 0 && !bad && piece.w > 0 && piece.h > 0) spsw_plane_merge(&fin, &mine, 0);
+        for (int got = 1; got < s->pieces; got++) {
+            MPI_Status st;
+            int count;
+            MPI_Probe(MPI_ANY_SOURCE, TAG_GATHER, MPI_COMM_WORLD, &st);
+            MPI_Get_count(&st, MPI_BYTE, &count);
+            const size_t want = (size_t)(count > 0 ? count : 1);
+            if (want > rcap) {
+                uint8_t *nb = realloc(rb, want);
+                if (!nb) {
+                    rc = -1;
+                    break;
+                }
+                rb = nb;
+                rcap = want;
+            }
+            MPI_Recv(rb, count, MPI_BYTE, st.MPI_SOURCE, TAG_GATHER, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+            int32_t h[4];
+            if (count < 16) { rc = -1; continue; }
+            memcpy(h, rb, sizeof h);
+            const spsw_rect_t r = {h[0], h[1], h[2], h[3]};
+            if (h[2] < 0 || spsw_plane_merge_sparse(&fin, &r, rb + 16, (size_t)count - 16, 0,
+                                                    spsw_renderer_get_mode(k->r)) < 0)
+                rc = -1;
+        }
+        k->merge_ms += spsw_cli_now_ms() - t1;
+        if (rc == 0) {
+            spsw_plane_t keep = k->acc;
+            k->acc = fin;
+            rc = write_final(c, k, &f, path);
+            k->acc = keep;
+        }
+        spsw_plane_free(&fin, NULL);
+    }
+    free(rb);
+    return rc;
+}
+
 static int setup(spsw_cli_t *c, rank_t *k)
 {
     if (spsw_cli_load_volume(c, &k->vol) < 0 || spsw_cli_load_tf(c, k->vol, &k->tf) < 0) return -1;
@@ -254,6 +438,7 @@ static int setup(spsw_cli_t *c, rank_t *k)
     if (spsw_partition_box(k->part, k->rank, &k->box, NULL) < 0 ||
         spsw_partition_schedule(k->part, k->rank, &k->sched) < 0)
         return -1;
+    if (spsw_partition_swap_schedule(k->part, k->rank, &k->swap) < 0) k->swap.nrounds = -1; /* tree only */
     return 0;
 }
 
@@ -261,7 +446,7 @@ int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    margs_t ma = {&c, 1, 10.0};
+    margs_t ma = {&c, 1, 10.0, 0};
     const spsw_cli_group_t groups[] = {{mpi_opts, handle_mpi_opt, &ma}, SPSW_CLI_VOLUME_GROUPS(&c)};
     const spsw_cli_prog_t prog = {
         "spsw-mpi-render",
@@ -309,7 +494,7 @@ int main(int argc, char **argv)
                 status = SPSW_CLI_EXIT_USAGE;
                 break;
             }
-            if (frame(&c, &k, &cam, path) < 0) status = 1;
+            if ((ma.swap ? frame_swap(&c, &k, &cam, path) : frame(&c, &k, &cam, path)) < 0) status = 1;
         }
         double t[3] = {k.render_ms, k.merge_ms, k.wait_ms}, tmax[3];
         unsigned long long b[2] = {k.sent_sparse, k.sent_dense}, bsum[2];

@@ -22,9 +22,9 @@ def mpirun(np_, args, timeout=120):
                           text=True, timeout=timeout)
 
 
-def compare(tmp_path, np_, args):
+def compare(tmp_path, np_, args, mpi_only=()):
     a, b = tmp_path / "mpi.raw", tmp_path / "one.raw"
-    r = mpirun(np_, args + ["--threads", "1", "--out", str(a)])
+    r = mpirun(np_, args + list(mpi_only) + ["--threads", "1", "--out", str(a)])
     assert r.returncode == 0, r.stderr
     r = subprocess.run([RENDER] + args + ["--parts", str(np_), "--warp", "cpu", "--out", str(b)],
                        capture_output=True, text=True, timeout=120)
@@ -51,6 +51,16 @@ def test_variants_match_spsw_render(tmp_path, extra):
     compare(tmp_path, 3, BASE + extra)
 
 
+@pytest.mark.parametrize("np_", [1, 2, 3, 5])
+def test_binary_swap_matches_the_tree(tmp_path, np_):
+    compare(tmp_path, np_, BASE + ["--azimuth", "35", "--elevation", "25"], ["--compositing", "swap"])
+
+
+def test_binary_swap_variants(tmp_path):
+    compare(tmp_path, 3, BASE + ["--method", "raycast", "--mode", "mip"], ["--compositing", "swap"])
+    compare(tmp_path, 4, BASE + ["--perspective", "30", "--crop", "2:38,0:40,5:40"], ["--compositing", "swap"])
+
+
 def test_stats_report_sparse_bytes(tmp_path):
     r = mpirun(4, BASE + ["--stats", "--threads", "1", "--out", str(tmp_path / "s.png")])
     assert r.returncode == 0, r.stderr
@@ -68,6 +78,8 @@ def test_frames(tmp_path):
 
 
 def test_errors_end_every_rank(tmp_path):
+    r = mpirun(2, BASE + ["--compositing", "radix", "--out", str(tmp_path / "x.png")])
+    assert r.returncode == 2 and "--compositing" in r.stderr
     r = mpirun(3, BASE + ["--frobnicate"])
     assert r.returncode == 2 and "unknown option" in r.stderr
     r = mpirun(2, BASE)
