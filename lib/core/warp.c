@@ -1,5 +1,6 @@
 /* CPU warp of the base plane to the screen; screen-plane conversion. */
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "internal.h"
@@ -97,11 +98,60 @@ static inline __attribute__((always_inline)) void warp_px(const warp_job_t *J, c
     const v4i lt = x < one;
     x = (v4f)(((v4i)x & lt) | ((v4i)one & ~lt)); /* x >= 1 -> 1 */
     const v4i q = __builtin_convertvector(x * 255.0f + 0.5f, v4i);
-    o[0] = (uint8_t)q[0];
-    o[1] = (uint8_t)q[1];
-    o[2] = (uint8_t)q[2];
-    o[3] = (uint8_t)q[3];
+    /* each lane is 0..255: one 32-bit store, byte order R, G, B, A */
+    const uint32_t w = (uint32_t)q[0] | (uint32_t)q[1] << 8 | (uint32_t)q[2] << 16 | (uint32_t)q[3] << 24;
+    uint8_t b4[4] = {(uint8_t)w, (uint8_t)(w >> 8), (uint8_t)(w >> 16), (uint8_t)(w >> 24)};
+    memcpy(o, b4, 4);
 }
+
+/* Pixels [a, b) of an affine row (u = u0 + px du, v = v0 + px dv, all inside
+ * the plane's footprint): warp_px's arithmetic, with the texel quad loaded
+ * once while consecutive pixels fall into the same one (a magnified base
+ * plane gives runs of them). */
+static void warp_run(const warp_job_t *J, const spsw_plane_t *p, float u0, float v0, float du, float dv, int a,
+                     int b, uint8_t *o)
+{
+    int cx = INT32_MIN, cy = INT32_MIN, empty = 1;
+    v4f t00 = {0, 0, 0, 0}, t10 = t00, t01 = t00, t11 = t00;
+    const v4f bg = {J->b0, J->b1, J->b2, J->b3};
+    const v4f zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
+    for (int px = a; px < b; px++, o += 4) {
+        const float u = u0 + (float)px * du, v = v0 + (float)px * dv;
+        const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
+        if (x0 != cx || y0 != cy) {
+            if (x0 >= 0 && y0 >= 0 && x0 + 1 < p->w && y0 + 1 < p->h) {
+                const float *q0 = p->rgba + (size_t)y0 * p->stride + 4 * (size_t)x0, *q1 = q0 + p->stride;
+                t00 = ld4(q0);
+                t10 = ld4(q0 + 4);
+                t01 = ld4(q1);
+                t11 = ld4(q1 + 4);
+            } else {
+                t00 = texel4(p, x0, y0);
+                t10 = texel4(p, x0 + 1, y0);
+                t01 = texel4(p, x0, y0 + 1);
+                t11 = texel4(p, x0 + 1, y0 + 1);
+            }
+            empty = t00[3] + t10[3] + t01[3] + t11[3] == 0.0f; /* premultiplied: all four empty */
+            cx = x0;
+            cy = y0;
+        }
+        if (empty) {
+            memcpy(o, J->bg8, 4);
+            continue;
+        }
+        const float fx = u - (float)x0, fy = v - (float)y0;
+        const v4f c = (1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11);
+        v4f x = c + (1.0f - c[3]) * bg;
+        x = (v4f)((v4i)x & (x > zero));             /* !(x > 0) -> 0 (NaN too) */
+        const v4i lt = x < one;
+        x = (v4f)(((v4i)x & lt) | ((v4i)one & ~lt)); /* x >= 1 -> 1 */
+        const v4i q = __builtin_convertvector(x * 255.0f + 0.5f, v4i);
+        const uint32_t w = (uint32_t)q[0] | (uint32_t)q[1] << 8 | (uint32_t)q[2] << 16 | (uint32_t)q[3] << 24;
+        uint8_t b4[4] = {(uint8_t)w, (uint8_t)(w >> 8), (uint8_t)(w >> 16), (uint8_t)(w >> 24)};
+        memcpy(o, b4, 4);
+    }
+}
+#define SPSW_WARP_RUN 1
 #else
 static inline void bilinear(const spsw_plane_t *p, float u, float v, float c[4])
 {
@@ -197,7 +247,12 @@ static void warp_rows(void *arg, int t, int nt)
             uint32_t bgw;
             memcpy(&bgw, J->bg8, 4);
             for (int px = 0; px < a; px++, o += 4) memcpy(o, &bgw, 4);
+#ifdef SPSW_WARP_RUN
+            warp_run(J, base, u0, v0, du, dv, a, b, o);
+            o += 4 * (size_t)(b - a);
+#else
             for (int px = a; px < b; px++, o += 4) warp_px(J, base, u0 + (float)px * du, v0 + (float)px * dv, o);
+#endif
             for (int px = b; px < J->width; px++, o += 4) memcpy(o, &bgw, 4);
         } else {
             for (int px = 0; px < J->width; px++, o += 4) {
