@@ -358,6 +358,38 @@ SPSW_API int spsw_volume_read_alloc(spsw_volume_t **out, const char *path, const
                                     size_t errlen);
 
 /**
+ * What spsw_volume_read_info would report about path (format, file_type,
+ * dtype after conversion, dims, spacing, scaling, orientation), from the
+ * header alone: no voxel is read and nothing the size of the volume is
+ * allocated.  The same header checks as the full reader, including that
+ * the file can hold the whole volume; opts->max_bytes is not applied.
+ * .vti files: SPSW_EUNSUPPORTED (read them whole).  Same errors otherwise.
+ */
+SPSW_API int spsw_volume_read_header(const char *path, const spsw_read_opts_t *opts,
+                                     spsw_read_info_t *info, char *err, size_t errlen);
+
+/**
+ * Read the region *region (half-open global voxel indices, inside the
+ * file's dims) of a volume file into a new volume that owns exactly that
+ * region: dims = region size, offset = region->lo, domain = the file's
+ * dims, spacing and dtype as spsw_volume_read gives them (NIfTI scaling
+ * applied).  Raw (opts as for spsw_volume_read), .den, NRRD (attached or
+ * detached header, raw or gzip) and NIfTI (.nii, .nii.gz, .hdr/.img).
+ * Plain data is read by pread of the region's contiguous x-runs (whole
+ * rows or slices merged); gzip streams are inflated sequentially up to
+ * the region's last byte (slower: the cost grows with the region's end in
+ * the file, not its size).  The header is checked as by the full reader
+ * (the file must be able to hold the whole volume); opts->max_bytes bounds
+ * the region's stored bytes (SPSW_ERANGE) before anything is allocated.
+ * The region with the whole volume equals spsw_volume_read's voxels.
+ * Errors: those of spsw_volume_read; SPSW_EINVAL for a NULL argument or a
+ * region that is empty or not inside the dims; SPSW_EUNSUPPORTED for .vti.
+ */
+struct spsw_box; /* spsw_box_t, below under "Partition" */
+SPSW_API int spsw_volume_read_region(spsw_volume_t **out, const char *path, const struct spsw_box *region,
+                                     const spsw_read_opts_t *opts, char *err, size_t errlen);
+
+/**
  * Procedural volumes, n voxels per side (n <= 0: the default size):
  *   "marschner-lobb" f32 in [0,1] (default 41, the classic test signal),
  *   "sphere"         u8 soft-edged ball (default 64),

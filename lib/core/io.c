@@ -740,6 +740,184 @@ static void info_basic(spsw_read_info_t *info, const char *format, const spsw_vo
     snprintf(info->orient_source, sizeof info->orient_source, "none");
 }
 
+/* ---------------------------------------------------------------- layouts */
+/* The layouts of .den, raw and NRRD files for region reading: the same
+ * header checks as read_den, read_raw and read_nrrd, then the data's
+ * position instead of the data. */
+static void layout_init(spsw__layout_t *L, const char *format, const char *data_path)
+{
+    memset(L, 0, sizeof *L);
+    snprintf(L->format, sizeof L->format, "%s", format);
+    snprintf(L->data_path, sizeof L->data_path, "%s", data_path);
+    L->slope = 1.0;
+    for (int i = 0; i < 3; i++) L->sp[i] = 1.0;
+}
+
+static int layout_den(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L, char *err,
+                      size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return SPSW_EIO;
+    }
+    unsigned char h[62];
+    size_t got = fread(h, 1, sizeof h, f);
+    if (got != sizeof h) {
+        fclose(f);
+        spsw__seterr(err, errlen, "%s: truncated .den header (%zu of 62 bytes)", path, got);
+        return got == 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
+    }
+    if (!((h[0] == 1 && h[1] == 0) || (h[0] == 0 && h[1] == 1))) {
+        fclose(f);
+        spsw__seterr(err, errlen, "%s: not a VolPack .den file (bad version field)", path);
+        return SPSW_EFORMAT;
+    }
+    int le = (h[0] == 1);
+    layout_init(L, "den", path);
+    for (int i = 0; i < 3; i++) {
+        const unsigned char *p = h + 2 + 2 * (24 + i);
+        L->dims[i] = le ? (p[0] | p[1] << 8) : (p[1] | p[0] << 8);
+    }
+    const unsigned char *q = h + 58;
+    uint32_t len = le ? (uint32_t)(q[0] | q[1] << 8 | q[2] << 16 | (uint32_t)q[3] << 24)
+                      : (uint32_t)(q[3] | q[2] << 8 | q[1] << 16 | (uint32_t)q[0] << 24);
+    size_t bytes;
+    int rc = check_dims(L->dims, 1, &bytes, err, errlen);
+    if (rc == SPSW_OK && (size_t)len != bytes) {
+        spsw__seterr(err, errlen, "%s: inconsistent .den header: length %u but %dx%dx%d", path, len,
+                     L->dims[0], L->dims[1], L->dims[2]);
+        rc = SPSW_EFORMAT;
+    }
+    if (rc == SPSW_OK) rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
+    fclose(f);
+    L->ft = SPSW_FT_U8;
+    L->data_off = 62;
+    if (o && o->spacing[0] > 0) memcpy(L->sp, o->spacing, sizeof L->sp);
+    return rc;
+}
+
+static int layout_raw(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L, char *err,
+                      size_t errlen)
+{
+    size_t elem = o ? spsw_dtype_size(o->dtype) : 0;
+    if (!elem || o->dims[0] == 0) {
+        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, i8, u16, i16, u32, i32, f32, f64)", path);
+        return SPSW_EINVAL;
+    }
+    size_t bytes;
+    int rc = check_dims(o->dims, elem, &bytes, err, errlen);
+    if (rc < 0) return rc == SPSW_EFORMAT ? SPSW_EINVAL : rc;
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return SPSW_EIO;
+    }
+    uint64_t left = file_left(f);
+    fclose(f);
+    if (left == UINT64_MAX) {
+        spsw__seterr(err, errlen, "%s: not a regular file", path);
+        return SPSW_EIO;
+    }
+    uint64_t hb = o->header_bytes;
+    rc = spsw__read_check_cap(bytes, left > hb ? left - hb : 0, path, "voxel data", err, errlen);
+    if (rc < 0) return rc;
+    layout_init(L, "raw", path);
+    L->ft = spsw__dtype_file_type(o->dtype);
+    L->swap = elem > 1 && o->big_endian != host_big_endian();
+    L->data_off = hb;
+    memcpy(L->dims, o->dims, sizeof L->dims);
+    for (int i = 0; i < 3; i++) L->sp[i] = o->spacing[i] > 0 ? o->spacing[i] : 1.0;
+    return SPSW_OK;
+}
+
+static int layout_nrrd(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L, char *err,
+                       size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+        return SPSW_EIO;
+    }
+    nrrd_hdr_t h;
+    int rc = nrrd_header(f, path, &h, err, errlen);
+    size_t elem = spsw_dtype_size(h.dt), bytes = 0;
+    if (rc == SPSW_OK) rc = check_dims(h.dims, elem, &bytes, err, errlen);
+    char dpath[4096];
+    const char *src = path;
+    if (rc == SPSW_OK && h.datafile[0]) {
+        rc = nrrd_open_data(path, &h, &f, dpath, sizeof dpath, err, errlen);
+        src = dpath;
+    }
+    if (rc == SPSW_OK && file_left(f) == UINT64_MAX) {
+        spsw__seterr(err, errlen, "%s: not a regular file", src);
+        rc = SPSW_EIO;
+    }
+    if (rc == SPSW_OK) rc = nrrd_skip(f, src, &h, bytes, NULL, err, errlen);
+    long pos = rc == SPSW_OK ? ftell(f) : -1;
+    if (rc == SPSW_OK && pos < 0) {
+        spsw__seterr(err, errlen, "%s: cannot tell the data offset", src);
+        rc = SPSW_EIO;
+    }
+    if (f) fclose(f);
+    if (rc < 0) return rc;
+#ifndef SPSW_HAVE_ZLIB
+    if (h.gzip) {
+        spsw__seterr(err, errlen, "%s: gzip NRRD needs spsw built with zlib", src);
+        return SPSW_EUNSUPPORTED;
+    }
+#endif
+    layout_init(L, "nrrd", src);
+    L->ft = spsw__dtype_file_type(h.dt);
+    L->swap = elem > 1 && h.big != host_big_endian();
+    L->gzip = h.gzip;
+    L->data_off = (uint64_t)pos;
+    L->gz_skip = h.gzip ? (uint64_t)h.byte_skip : 0;
+    memcpy(L->dims, h.dims, sizeof L->dims);
+    memcpy(L->sp, h.sp, sizeof L->sp);
+    if (o && o->spacing[0] > 0) memcpy(L->sp, o->spacing, sizeof L->sp);
+    return SPSW_OK;
+}
+
+int spsw__read_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L,
+                      spsw_read_info_t *info, char *err, size_t errlen)
+{
+    spsw_read_info_t scratch;
+    if (!info) info = &scratch;
+    memset(info, 0, sizeof *info);
+    if (err && errlen) err[0] = 0;
+    if (!path || !L) {
+        spsw__seterr(err, errlen, "NULL argument");
+        return SPSW_EINVAL;
+    }
+    int rc;
+    if (ends_with(path, ".den")) {
+        rc = layout_den(path, o, L, err, errlen);
+    } else if (ends_with(path, ".nrrd") || ends_with(path, ".nhdr")) {
+        rc = layout_nrrd(path, o, L, err, errlen);
+    } else if (is_nifti_path(path, o)) {
+        return spsw__nifti_layout(path, o, L, info, err, errlen);
+    } else if (ends_with(path, ".vti")) {
+        spsw__seterr(err, errlen, "%s: region reading of .vti files is not supported (read the whole file)",
+                     path);
+        return SPSW_EUNSUPPORTED;
+    } else {
+        rc = layout_raw(path, o, L, err, errlen);
+    }
+    if (rc < 0) return rc;
+    snprintf(info->format, sizeof info->format, "%s", L->format);
+    info->file_type = L->ft;
+    info->dtype = spsw__stored_dtype(L->ft, 0);
+    for (int i = 0; i < 3; i++) {
+        info->dims[i] = L->dims[i];
+        info->spacing[i] = L->sp[i];
+    }
+    info->scl_slope = 1.0;
+    spsw__info_identity(info);
+    snprintf(info->orient_source, sizeof info->orient_source, "none");
+    return SPSW_OK;
+}
+
 SPSW_API int spsw_volume_read_info(spsw_volume_t **out, const char *path,
                                    const spsw_read_opts_t *opts, spsw_read_info_t *info,
                                    char *err, size_t errlen)

@@ -72,4 +72,33 @@ int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts
 int spsw__read_vti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
                    spsw_read_info_t *info, char *err, size_t errlen);
 
+/* Where and how a file stores its voxels (region reading, io_region.c):
+ * the data file, the offset of voxel (0,0,0), the scalar type and byte
+ * order, the dims, spacing and scaling.  gzip: data_off is where the gzip
+ * stream starts in data_path and gz_skip the inflated bytes before voxel
+ * (0,0,0); else data_off is a byte offset in the plain file.  Filled by
+ * spsw__read_layout after the same header checks as the full readers and
+ * after checking that the file can hold the whole volume (for gzip: what
+ * its compressed bytes can inflate to). */
+typedef struct spsw__layout {
+    char format[16];
+    char data_path[4096];
+    uint64_t data_off, gz_skip;
+    int gzip;
+    spsw_file_type_t ft;
+    int swap, scaled;
+    double slope, inter;
+    int dims[3];
+    double sp[3];
+} spsw__layout_t;
+
+/* The layout of path (chosen by extension as spsw_volume_read does), and
+ * info (may be NULL; zeroed first) as the full reader fills it, without
+ * reading any voxel.  opts->max_bytes is not applied (the caller bounds
+ * what it reads).  .vti: SPSW_EUNSUPPORTED. */
+int spsw__read_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L,
+                      spsw_read_info_t *info, char *err, size_t errlen);
+int spsw__nifti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L,
+                       spsw_read_info_t *info, char *err, size_t errlen);
+
 #endif

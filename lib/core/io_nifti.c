@@ -368,19 +368,36 @@ static int sibling(const char *path, char *out, size_t outlen, const char *to_ex
 /* Long: the header's fields are checked in the order the format defines
  * them, each refusal next to its field, then the data; a split (header,
  * data) is listed in the issue 13 closing note. */
-int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
-                     spsw_read_info_t *info, char *err, size_t errlen)
-{
+/* A NIfTI file opened up to its data: the header checked, the data file
+ * open (s) and the data's size checked against what it can hold. */
+typedef struct nii {
+    src_t s;
+    hdr_t H;
     char hpath[PATH_MAX_LEN], dpath[PATH_MAX_LEN];
+    const char *datapath;
+    int dims[3], scaled;
+    size_t bytes, nvox;
+    spsw_file_type_t ft;
+    double slope, inter;
+    uint64_t voff;
+    int64_t extra;
+} nii_t;
+
+/* The header and the data file of path into N (N->s open on success,
+ * closed on failure).  opts->max_bytes bounds the whole volume. */
+static int nifti_open(nii_t *N, const char *path, const spsw_read_opts_t *o, char *err, size_t errlen)
+{
+    char *hpath = N->hpath, *dpath = N->dpath;
+    hdr_t H;
     int given_img = has_suffix(path, ".img") || has_suffix(path, ".img.gz");
-    if (strlen(path) >= sizeof hpath) {
+    if (strlen(path) >= PATH_MAX_LEN) {
         spsw__seterr(err, errlen, "path too long");
         return SPSW_EINVAL;
     }
     if (given_img) {
-        if (sibling(path, hpath, sizeof hpath, ".hdr") < 0) return SPSW_EINVAL;
+        if (sibling(path, hpath, PATH_MAX_LEN, ".hdr") < 0) return SPSW_EINVAL;
     } else {
-        snprintf(hpath, sizeof hpath, "%s", path);
+        snprintf(hpath, PATH_MAX_LEN, "%s", path);
     }
     src_t s;
     int rc = src_open(&s, hpath, err, errlen);
@@ -399,7 +416,6 @@ int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts
         spsw__seterr(err, errlen, "%s: corrupt gzip stream in the header", hpath);
         return SPSW_EFORMAT;
     }
-    hdr_t H;
     rc = parse_header(&H, h, got, hpath, err, errlen);
     if (rc < 0) {
         src_close(&s);
@@ -491,8 +507,8 @@ int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts
     const char *datapath = hpath;
     if (H.pair) {
         src_close(&s);
-        if (given_img) snprintf(dpath, sizeof dpath, "%s", path);
-        else if (sibling(hpath, dpath, sizeof dpath, ".img") < 0) return SPSW_EINVAL;
+        if (given_img) snprintf(dpath, PATH_MAX_LEN, "%s", path);
+        else if (sibling(hpath, dpath, PATH_MAX_LEN, ".img") < 0) return SPSW_EINVAL;
         datapath = dpath;
         rc = src_open(&s, dpath, err, errlen);
         if (rc < 0) return rc;
@@ -506,54 +522,139 @@ int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts
     uint64_t cap = src_capacity(&s);
     if (!s.gz) cap = s.size > voff ? s.size - voff : 0;
     rc = spsw__read_check_cap(bytes, cap, datapath, "voxel data", err, errlen);
-    if (rc == SPSW_OK) rc = src_skip_to(&s, voff, datapath, err, errlen);
     if (rc < 0) {
         src_close(&s);
+        return rc;
+    }
+    N->s = s;
+    N->H = H;
+    N->datapath = datapath;
+    memcpy(N->dims, dims, sizeof dims);
+    N->scaled = scaled;
+    N->bytes = bytes;
+    N->nvox = nvox;
+    N->ft = ft;
+    N->slope = slope;
+    N->inter = inter;
+    N->voff = voff;
+    N->extra = extra;
+    return SPSW_OK;
+}
+
+/* What the reader tells about the file in info. */
+static void nifti_info(const nii_t *N, const spsw_read_opts_t *o, spsw_dtype_t dt, double sp[3],
+                       spsw_read_info_t *info)
+{
+    for (int i = 0; i < 3; i++) {
+        double p = fabs(N->H.pixdim[i + 1]);
+        sp[i] = (isfinite(p) && p > 0) ? p : 1.0;
+        if (o && o->spacing[i] > 0) sp[i] = o->spacing[i];
+    }
+    snprintf(info->format, sizeof info->format, "%s",
+             N->H.version == 2 ? "nifti-2" : N->H.version == 1 ? "nifti-1" : "analyze");
+    info->file_type = N->ft;
+    info->dtype = dt;
+    for (int i = 0; i < 3; i++) {
+        info->dims[i] = N->dims[i];
+        info->spacing[i] = sp[i];
+    }
+    info->scl_slope = N->scaled ? N->slope : 1.0;
+    info->scl_inter = N->scaled ? N->inter : 0.0;
+    info->scaled = N->scaled;
+    info->extra_volumes = (int)(N->extra - 1);
+    orient(&N->H, info);
+}
+
+int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
+                     spsw_read_info_t *info, char *err, size_t errlen)
+{
+    nii_t *N = malloc(sizeof *N);
+    if (!N) return SPSW_ENOMEM;
+    int rc = nifti_open(N, path, o, err, errlen);
+    if (rc < 0) {
+        free(N);
+        return rc;
+    }
+    src_t s = N->s;
+    size_t bytes = N->bytes;
+    const char *datapath = N->datapath;
+    rc = src_skip_to(&s, N->voff, datapath, err, errlen);
+    if (rc < 0) {
+        src_close(&s);
+        free(N);
         return rc;
     }
     void *raw = malloc(bytes);
     if (!raw) {
         src_close(&s);
+        free(N);
         return SPSW_ENOMEM;
     }
-    got = src_read(&s, raw, bytes, &zerr);
+    int zerr;
+    size_t got = src_read(&s, raw, bytes, &zerr);
     src_close(&s);
     if (got != bytes) {
         free(raw);
         if (zerr < 0) {
             spsw__seterr(err, errlen, "%s: corrupt gzip data after %zu of %zu bytes", datapath, got,
                          bytes);
+            free(N);
             return SPSW_EFORMAT;
         }
         spsw__seterr(err, errlen, "%s: truncated: expected %zu data bytes, found %zu", datapath,
                      bytes, got);
+        free(N);
         return SPSW_ETRUNC;
     }
-    int swap = H.swap;
     void *buf;
     spsw_dtype_t dt;
-    rc = spsw__convert_owned(raw, nvox, ft, swap, scaled, slope, inter, &buf, &dt);
-    if (rc < 0) return rc;
-    double sp[3];
-    for (int i = 0; i < 3; i++) {
-        double p = fabs(H.pixdim[i + 1]);
-        sp[i] = (isfinite(p) && p > 0) ? p : 1.0;
-        if (o && o->spacing[i] > 0) sp[i] = o->spacing[i];
+    rc = spsw__convert_owned(raw, N->nvox, N->ft, N->H.swap, N->scaled, N->slope, N->inter, &buf, &dt);
+    if (rc < 0) {
+        free(N);
+        return rc;
     }
+    double sp[3];
+    spsw_read_info_t got_info = info ? *info : (spsw_read_info_t){0};
+    nifti_info(N, o, dt, sp, &got_info);
+    int dims[3];
+    memcpy(dims, N->dims, sizeof dims);
+    free(N);
     rc = spsw__read_make_owned(out, dt, dims, sp, buf);
     if (rc < 0) return rc;
-    snprintf(info->format, sizeof info->format, "%s",
-             H.version == 2 ? "nifti-2" : H.version == 1 ? "nifti-1" : "analyze");
-    info->file_type = ft;
-    info->dtype = dt;
-    for (int i = 0; i < 3; i++) {
-        info->dims[i] = dims[i];
-        info->spacing[i] = sp[i];
+    if (info) *info = got_info;
+    return SPSW_OK;
+}
+
+int spsw__nifti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L,
+                       spsw_read_info_t *info, char *err, size_t errlen)
+{
+    spsw_read_opts_t uncapped;
+    if (o) {
+        uncapped = *o;
+        uncapped.max_bytes = 0; /* the region, not the volume, is bounded by the caller */
+        o = &uncapped;
     }
-    info->scl_slope = scaled ? slope : 1.0;
-    info->scl_inter = scaled ? inter : 0.0;
-    info->scaled = scaled;
-    info->extra_volumes = (int)(extra - 1);
-    orient(&H, info);
+    nii_t *N = malloc(sizeof *N);
+    if (!N) return SPSW_ENOMEM;
+    int rc = nifti_open(N, path, o, err, errlen);
+    if (rc < 0) {
+        free(N);
+        return rc;
+    }
+    memset(L, 0, sizeof *L);
+    L->gzip = N->s.gz;
+    src_close(&N->s);
+    snprintf(L->data_path, sizeof L->data_path, "%s", N->datapath);
+    L->data_off = L->gzip ? 0 : N->voff;
+    L->gz_skip = L->gzip ? N->voff : 0;
+    L->ft = N->ft;
+    L->swap = N->H.swap;
+    L->scaled = N->scaled;
+    L->slope = N->slope;
+    L->inter = N->inter;
+    memcpy(L->dims, N->dims, sizeof L->dims);
+    nifti_info(N, o, spsw__stored_dtype(N->ft, N->scaled), L->sp, info);
+    snprintf(L->format, sizeof L->format, "%s", info->format);
+    free(N);
     return SPSW_OK;
 }
