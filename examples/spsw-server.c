@@ -38,6 +38,7 @@ typedef struct sopts {
     int insecure;
     int respawn;     /* --spawn: restarts per spawned node */
     double rejoin_s; /* without --spawn: wait for a hand-started replacement */
+    const char *distribute; /* --distribute push|read|auto */
 } sopts_t;
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -47,7 +48,8 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 }
 
 enum { S_BIND = 1, S_NODES, S_SPAWN, S_FRAMES, S_ROTATE, S_OUT, S_RAW, S_TIMEOUT, S_INTERVAL, S_STARTUP,
-       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_RESPAWN, S_REJOIN, S_VERBOSE, S_QUIET };
+       S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_RESPAWN, S_REJOIN, S_VERBOSE, S_QUIET,
+       S_DISTRIBUTE };
 
 static const spsw_cli_opt_t server_opts[] = {
     SPSW_CLI_HEADING("Server:"),
@@ -78,6 +80,10 @@ static const spsw_cli_opt_t server_opts[] = {
     {"insecure", NULL, S_INSECURE,
      "no CURVE: allow --bind beyond loopback without keys, and spawn\n"
      "nodes without the ephemeral key pair (no authentication)"},
+    {"distribute", "HOW", S_DISTRIBUTE,
+     "push: the server reads the volume and sends each node its block; read: each node reads its own block "
+     "from --volume (the same path must be readable on every node; the server reads only the header); "
+     "auto (default): read, pushing the blocks of the nodes that cannot read the file"},
     {"verbose", NULL, S_VERBOSE, "log every message exchange"},
     {"quiet", NULL, S_QUIET, "warnings and errors only"},
     SPSW_CLI_END};
@@ -108,6 +114,10 @@ static int handle_server_opt(void *user, int id, const char *v)
     case S_RESPAWN: return spsw_cli_parse_int(v, 0, 1000, &so->respawn);
     case S_VERBOSE: so->verbose = 1; return 0;
     case S_QUIET: so->quiet = 1; return 0;
+    case S_DISTRIBUTE:
+        if (strcmp(v, "push") && strcmp(v, "read") && strcmp(v, "auto")) return -1;
+        so->distribute = v;
+        return 0;
     }
     if (spsw_cli_parse_double(v, &d)) return -1;
     if (id == S_REJOIN) {
@@ -311,6 +321,66 @@ static int heal(heal_t *h, int frame_rc)
     return 1;
 }
 
+/* --distribute: SPSW_DISTRIBUTE_* for this run, or -1 (an error, said).
+ * read/auto need a file whose header tells everything the server needs:
+ * with --fit, or the default value range of data other than u8, the
+ * server needs the voxels, so auto pushes and read refuses. */
+static int choose_distribute(const spsw_cli_t *c, const sopts_t *so, spsw_read_info_t *info)
+{
+    const char *d = so->distribute ? so->distribute : "auto";
+    if (!strcmp(d, "push")) return SPSW_DISTRIBUTE_PUSH;
+    const int want = !strcmp(d, "read") ? SPSW_DISTRIBUTE_READ : SPSW_DISTRIBUTE_AUTO;
+    char why[700] = "";
+    char err[512] = "";
+    if (c->synthetic) {
+        snprintf(why, sizeof why, "--synthetic has no file to read");
+    } else if (c->fit) {
+        snprintf(why, sizeof why, "--fit needs the voxels at the server");
+    } else {
+        int rc = spsw_volume_read_header(c->volume_path, &c->read_opts, info, err, sizeof err);
+        if (rc < 0) snprintf(why, sizeof why, "%s", err[0] ? err : spsw_strerror(rc));
+        else if (!c->range_fixed && !(info->dtype == SPSW_U8 && c->range_mode == SPSW_RANGE_ROBUST))
+            snprintf(why, sizeof why, "the default value range of %s data needs the voxels at the server (give "
+                     "--range LO,HI)", spsw_file_type_name(info->file_type));
+    }
+    if (!why[0]) return want;
+    if (want == SPSW_DISTRIBUTE_READ) {
+        spsw_cli_error("--distribute read: %s", why);
+        return -1;
+    }
+    fprintf(stderr, "spsw-server: --distribute auto: pushing the blocks (%s)\n", why);
+    return SPSW_DISTRIBUTE_PUSH;
+}
+
+/* The scene when the nodes read the volume: the header's dims, spacing and
+ * orientation in a one-voxel stand-in volume (what the camera needs), the
+ * transfer function over --range or 0..255 (u8). */
+static int header_scene(spsw_cli_t *c, const spsw_read_info_t *info, spsw_volume_t **vol, spsw_tf_t **tf,
+                        spsw_camera_t *cam)
+{
+    static const uint8_t one[8];
+    c->info = *info;
+    c->have_info = 1;
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = info->dtype;
+    d.dims[0] = d.dims[1] = d.dims[2] = 1;
+    d.data = one;
+    for (int i = 0; i < 3; i++) {
+        d.domain[i] = info->dims[i];
+        d.spacing[i] = info->spacing[i];
+    }
+    d.copy = 1;
+    int rc = spsw_volume_create(vol, &d, NULL);
+    if (rc < 0) {
+        spsw_cli_error("%s: %s", c->volume_path, spsw_strerror(rc));
+        return rc;
+    }
+    rc = spsw_cli_make_tf(c, c->range_fixed ? c->range_lo : 0.0, c->range_fixed ? c->range_hi : 255.0, tf);
+    if (rc >= 0) rc = spsw_cli_camera(c, *vol, c->azimuth, cam);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     spsw_cli_t c;
@@ -403,14 +473,23 @@ int main(int argc, char **argv)
     spsw_cli_warp_t warp = {NULL, NULL, NULL};
     int status = SPSW_CLI_EXIT_USAGE;
     spsw_camera_t cam;
-    if (spsw_cli_load_scene(&c, &vol, &tf, &cam) < 0) goto out;
+    spsw_read_info_t vinfo;
+    memset(&vinfo, 0, sizeof vinfo);
+    const int dist = choose_distribute(&c, &so, &vinfo);
+    if (dist < 0) goto out;
+    if (dist == SPSW_DISTRIBUTE_PUSH ? spsw_cli_load_scene(&c, &vol, &tf, &cam) < 0
+                                     : header_scene(&c, &vinfo, &vol, &tf, &cam) < 0)
+        goto out;
     status = 1;
 
     spsw_server_opts_t o;
     spsw_server_opts_default(&o);
     o.bind = so.bind;
     o.nodes = so.nodes;
-    o.volume = vol;
+    o.volume = dist == SPSW_DISTRIBUTE_PUSH ? vol : NULL;
+    o.distribute = dist;
+    o.volume_path = c.volume_path;
+    o.read_opts = &c.read_opts;
     o.frame_timeout_ms = (int)(so.timeout_s * 1000);
     o.startup_timeout_ms = (int)(so.startup_s * 1000);
     o.log = log_stderr;
@@ -480,7 +559,7 @@ int main(int argc, char **argv)
         rc = spsw_server_render_frame(srv, &cam, c.background, px, stride, &st);
         if (rc < 0) {
             spsw_cli_error("%s", spsw_server_errmsg(srv));
-            heal_t h = {srv, vol, &so, &keys, dir, c.threads, pids, restarts};
+            heal_t h = {srv, dist == SPSW_DISTRIBUTE_PUSH ? vol : NULL, &so, &keys, dir, c.threads, pids, restarts};
             if (!heal(&h, rc)) goto out_gl;
             f--; /* the failed frame again, with every slot filled */
             continue;

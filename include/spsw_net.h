@@ -144,7 +144,30 @@ typedef struct spsw_server_opts {
     spsw_log_level_t log_level;   /* lines up to this level; default SPSW_LOG_INFO */
     void *zmq_context;            /* NULL: the server creates and owns one */
     const spsw_allocator_t *alloc;
+    /* How file mode distributes the volume (docs/PROTOCOL.md "LOAD").
+     * SPSW_DISTRIBUTE_PUSH (0, the default): the server sends every node
+     * its block out of `volume` (BLOCK).  READ and AUTO: the server reads
+     * only the header of volume_path (spsw_volume_read_header; volume may
+     * be NULL and is not used) and tells every node the path and the raw
+     * description (read_opts: dims, dtype, header_bytes, big_endian; the
+     * spacing given there overrides the file's); each node reads its own
+     * ghost box (spsw_volume_read_region).  READ: a node that cannot read
+     * the file fails the start-up (SPSW_ENODE, the error names the node).
+     * AUTO: the server reads that node's ghost box from the file itself and
+     * pushes it, and logs so.  Either way the server holds at most one
+     * ghost box, never the volume; replaced nodes (spsw_server_replace_nodes
+     * with vol NULL) get their block pushed from the file the same way. */
+    const char *volume_path;          /* copied */
+    const spsw_read_opts_t *read_opts; /* copied (array ignored); NULL = none */
+    int distribute;                   /* spsw_distribute_t */
 } spsw_server_opts_t;
+
+/** File mode's distribution of the volume (spsw_server_opts_t.distribute). */
+typedef enum spsw_distribute {
+    SPSW_DISTRIBUTE_PUSH = 0, /* the server sends every block (BLOCK) */
+    SPSW_DISTRIBUTE_READ = 1, /* every node reads its block from the file (LOAD) */
+    SPSW_DISTRIBUTE_AUTO = 2  /* read, and push to the nodes that cannot */
+} spsw_distribute_t;
 
 SPSW_API void spsw_server_opts_default(spsw_server_opts_t *o);
 
@@ -258,7 +281,9 @@ SPSW_API int spsw_server_vacancies(spsw_server_t *s);
  * the nodes that send their images to a replaced node its new endpoint
  * (RETARGET), and send the transfer function again with the next frame.
  * vol is the volume the server started with (borrowed during the call;
- * the same domain).  Returns 0 when no slot is vacant, SPSW_ETIMEOUT (the
+ * the same domain); NULL for a server that distributes by file
+ * (opts.distribute READ or AUTO): the server then reads the new node's
+ * ghost box from the file and pushes it.  Returns 0 when no slot is vacant, SPSW_ETIMEOUT (the
  * message names the slots still vacant), SPSW_EUNSUPPORTED (in situ: a
  * rank's data cannot be resent), SPSW_ESTATE (not started), SPSW_EINVAL.
  */

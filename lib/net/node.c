@@ -371,6 +371,7 @@ static int handle_server(spsw_node_t *n)
             switch (h->type) {
             case SPSW__MSG_ASSIGN: rc = spsw__nd_on_assign(n, &rx); break;
             case SPSW__MSG_BLOCK: rc = spsw__nd_on_block(n, &rx); break;
+            case SPSW__MSG_LOAD: rc = spsw__nd_on_load(n, &rx); break;
             case SPSW__MSG_TF: rc = spsw__nd_on_tf(n, &rx); break;
             case SPSW__MSG_FRAME: rc = spsw__nd_on_frame(n, &rx); break;
             case SPSW__MSG_STOP:

@@ -102,6 +102,7 @@ void spsw__nd_send_error(spsw_node_t *n, uint32_t frame, int code, const char *m
 /* node_start.c: handlers of the server's start-up messages (0 or < 0: stop) */
 int spsw__nd_on_assign(spsw_node_t *n, const spsw__rx_t *rx);
 int spsw__nd_on_block(spsw_node_t *n, const spsw__rx_t *rx);
+int spsw__nd_on_load(spsw_node_t *n, const spsw__rx_t *rx);
 int spsw__nd_on_tf(spsw_node_t *n, const spsw__rx_t *rx);
 /* node_heal.c: RETARGET (the target node was replaced; 0 or < 0: stop) */
 int spsw__nd_on_retarget(spsw_node_t *n, const spsw__rx_t *rx);

@@ -100,6 +100,68 @@ int spsw__nd_on_block(spsw_node_t *n, const spsw__rx_t *rx)
     return 0;
 }
 
+/* LOAD: read the ghost box from the file the server names (distribution
+ * by file), check it against the ASSIGN, READY.  When the read fails: with
+ * SPSW__LOAD_FALLBACK an ERROR and the block comes in BLOCKs; else the
+ * node fails (the run loop sends the ERROR). */
+int spsw__nd_on_load(spsw_node_t *n, const spsw__rx_t *rx)
+{
+    spsw__msg_load_t *m = n_alloc(n, sizeof *m);
+    if (!m) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory");
+    if (n->state != ST_ASSIGNED || n->insitu || n->block_got != 0) {
+        n_free(n, m);
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", &rx->hdr, "LOAD when not waiting for a block");
+        return 0;
+    }
+    if (spsw__dec_load(rx->payload, rx->plen, m) != 0 || m->session != n->as.session) {
+        n_free(n, m);
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, "bad LOAD");
+        return 0;
+    }
+    spsw_read_opts_t o;
+    memset(&o, 0, sizeof o);
+    for (int i = 0; i < 3; i++) {
+        o.dims[i] = m->dims[i];
+        o.spacing[i] = n->as.spacing[i]; /* the server's: the same as a pushed block */
+    }
+    o.dtype = (spsw_dtype_t)m->dtype;
+    o.big_endian = m->big_endian;
+    o.header_bytes = (size_t)m->header_bytes;
+    o.max_bytes = n->net.lim.max_volume_bytes;
+    char err[600] = "";
+    spsw_volume_t *v = NULL;
+    int rc = spsw_volume_read_region(&v, m->path, &n->as.ghost, &o, err, sizeof err);
+    if (rc == 0) {
+        spsw_volume_desc_t d;
+        spsw_volume_get_desc(v, &d);
+        if ((uint8_t)d.dtype != n->as.dtype || memcmp(d.domain, n->as.domain, sizeof d.domain) != 0) {
+            snprintf(err, sizeof err, "%.300s: %dx%dx%d of dtype %d, the server's is %dx%dx%d of dtype %d", m->path,
+                     d.domain[0], d.domain[1], d.domain[2], (int)d.dtype, n->as.domain[0], n->as.domain[1],
+                     n->as.domain[2], (int)n->as.dtype);
+            rc = SPSW_EFORMAT;
+            spsw_volume_destroy(v);
+            v = NULL;
+        }
+    }
+    const int fallback = (m->flags & SPSW__LOAD_FALLBACK) != 0;
+    char path[80];
+    snprintf(path, sizeof path, "%.70s", m->path);
+    n_free(n, m);
+    if (rc) {
+        if (!fallback) return spsw__nd_fail(n, rc, "cannot read its block: %s", err[0] ? err : spsw_strerror(rc));
+        spsw__log(&n->net, SPSW_LOG_WARN, "cannot read its block (%s): asking the server to push it", err);
+        spsw__nd_send_error(n, 0, rc, err[0] ? err : spsw_strerror(rc));
+        return 0; /* BLOCKs follow */
+    }
+    n_free(n, n->block); /* allocated at ASSIGN for BLOCKs: not needed */
+    n->block = NULL;
+    n->vol = v;
+    rc = become_ready(n);
+    if (rc) return rc;
+    spsw__log(&n->net, SPSW_LOG_DEBUG, "block of %llu bytes read from %s", (unsigned long long)n->as.block_bytes, path);
+    return 0;
+}
+
 int spsw__nd_on_tf(spsw_node_t *n, const spsw__rx_t *rx)
 {
     spsw__msg_tf_t m;

@@ -13,7 +13,7 @@ const char *spsw__msg_name(int type)
     static const char *const names[] = {"?",     "REGISTER", "ASSIGN", "BLOCK", "READY",
                                         "TF",    "FRAME",    "IMAGE",  "RENDERED", "DONE",
                                         "ERROR", "STOP",     "PING",   "STEP", "AT_STEP",
-                                        "RETARGET", "PARTIAL"};
+                                        "RETARGET", "PARTIAL", "LOAD"};
     if (type < 1 || type > SPSW__MSG_TYPE_MAX) return "unknown";
     return names[type];
 }
@@ -799,5 +799,54 @@ int spsw__dec_partial(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim,
     *gone = spsw__get_u32(&r);
     if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
     if (*session == 0 || *gone < 1 || *gone >= (uint32_t)lim->max_nodes) return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+/* ---------------------------------------------------------------- LOAD (nodes read their boxes) */
+void spsw__enc_load(spsw__wbuf_t *w, const spsw__msg_load_t *m)
+{
+    size_t len = strnlen(m->path, sizeof m->path);
+    spsw__msg_begin(w, SPSW__MSG_LOAD, 0, SPSW__SENDER_SERVER);
+    spsw__put_u64(w, m->session);
+    spsw__put_u32(w, m->flags);
+    for (int i = 0; i < 3; i++) spsw__put_i32(w, m->dims[i]);
+    spsw__put_u8(w, m->dtype);
+    spsw__put_u8(w, m->big_endian);
+    spsw__put_u64(w, m->header_bytes);
+    if (len == 0 || len > SPSW__PATH_MAX) {
+        if (!w->err) w->err = SPSW_ERANGE;
+        return;
+    }
+    spsw__put_u16(w, (uint16_t)len);
+    spsw__put_bytes(w, m->path, len);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_load(const uint8_t *pl, size_t n, spsw__msg_load_t *m)
+{
+    spsw__rbuf_t r;
+    memset(m, 0, sizeof *m);
+    spsw__rbuf_init(&r, pl, n);
+    m->session = spsw__get_u64(&r);
+    m->flags = spsw__get_u32(&r);
+    for (int i = 0; i < 3; i++) m->dims[i] = spsw__get_i32(&r);
+    m->dtype = spsw__get_u8(&r);
+    m->big_endian = spsw__get_u8(&r);
+    m->header_bytes = spsw__get_u64(&r);
+    uint16_t len = spsw__get_u16(&r);
+    const uint8_t *p = r.err ? NULL : spsw__get_bytes(&r, len);
+    if (r.err || !p || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
+    if (m->session == 0 || (m->flags & ~SPSW__LOAD_FALLBACK) != 0 || m->big_endian > 1) return SPSW__R_FIELDS;
+    if (m->header_bytes > ((uint64_t)1 << 48)) return SPSW__R_FIELDS;
+    if (len == 0 || len > SPSW__PATH_MAX || memchr(p, 0, len)) return SPSW__R_FIELDS;
+    int raw = m->dtype != 0;
+    if (raw && spsw_dtype_size((spsw_dtype_t)m->dtype) == 0) return SPSW__R_FIELDS;
+    for (int i = 0; i < 3; i++) {
+        if (raw && (m->dims[i] < 2 || m->dims[i] > 65536)) return SPSW__R_FIELDS;
+        if (!raw && m->dims[i] != 0) return SPSW__R_FIELDS;
+    }
+    if (!raw && (m->big_endian || m->header_bytes)) return SPSW__R_FIELDS;
+    memcpy(m->path, p, len);
+    m->path[len] = 0;
     return SPSW__OK;
 }

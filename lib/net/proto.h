@@ -33,7 +33,9 @@ enum spsw__msg_type {
     SPSW__MSG_RETARGET = 15, /* server -> node: the node it sends to was replaced: its new endpoint */
     SPSW__MSG_PARTIAL = 16,  /* server -> node (in situ, --allow-partial): a rank is gone, send
                                 your own box's image to the server from now on */
-    SPSW__MSG_TYPE_MAX = 16
+    /* data larger than one machine (docs/PROTOCOL.md "LOAD") */
+    SPSW__MSG_LOAD = 17,     /* server -> node: read your ghost box from this file */
+    SPSW__MSG_TYPE_MAX = 17
 };
 
 const char *spsw__msg_name(int type);
@@ -248,6 +250,29 @@ int spsw__dec_retarget(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim
  * (1 .. max_nodes-1: how many ranks are gone, for the log). */
 void spsw__enc_partial(spsw__wbuf_t *w, uint32_t frame, uint64_t session, uint32_t gone);
 int spsw__dec_partial(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, uint64_t *session, uint32_t *gone);
+
+/* LOAD, server -> node, after ASSIGN instead of the BLOCKs (docs/PROTOCOL.md
+ * "LOAD"): the node reads its ghost box from a file itself
+ * (spsw_volume_read_region) and answers READY, or ERROR.  u64 session
+ * (nonzero, the ASSIGN's), u32 flags (SPSW__LOAD_FALLBACK only: after an
+ * ERROR the node stays assigned and takes its block in BLOCKs), raw-file
+ * description: i32 dims[3] (all 0, or each 2..65536), u8 dtype (0 with
+ * dims 0, else a valid spsw_dtype_t), u8 big_endian (0/1), u64
+ * header_bytes (<= 2^48), then u16 length + the path's bytes (1 ..
+ * SPSW__PATH_MAX, no NUL).  The node checks what it reads against its
+ * ASSIGN (domain, dtype, spacing). */
+#define SPSW__LOAD_FALLBACK 1u
+#define SPSW__PATH_MAX 4095
+typedef struct spsw__msg_load {
+    uint64_t session;
+    uint32_t flags;
+    int32_t dims[3];
+    uint8_t dtype, big_endian;
+    uint64_t header_bytes;
+    char path[SPSW__PATH_MAX + 1];
+} spsw__msg_load_t;
+void spsw__enc_load(spsw__wbuf_t *w, const spsw__msg_load_t *m);
+int spsw__dec_load(const uint8_t *pl, size_t n, spsw__msg_load_t *m);
 
 /* Decoders take the payload (after the header); return 0 or SPSW__R_FIELDS. */
 int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m);

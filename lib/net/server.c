@@ -60,6 +60,41 @@ static void peer_label(const spsw_server_t *s, const spsw__rx_t *rx, char *buf, 
         k += snprintf(buf + k, cap - (size_t)k, "%02x", rx->id[j]);
 }
 
+/* Distribution by file: the header of the volume file (domain, spacing,
+ * dtype), never its voxels. */
+static int server_file(spsw_server_t *s, const spsw_server_opts_t *o, char *err, size_t errlen)
+{
+    if (o->distribute != SPSW_DISTRIBUTE_READ && o->distribute != SPSW_DISTRIBUTE_AUTO) {
+        if (err) snprintf(err, errlen, "distribute must be push, read or auto");
+        return SPSW_EINVAL;
+    }
+    if (!o->volume_path || !o->volume_path[0] || strlen(o->volume_path) > SPSW__PATH_MAX) {
+        if (err) snprintf(err, errlen, "distribution by reading needs a volume path (1..%d bytes)", SPSW__PATH_MAX);
+        return SPSW_EINVAL;
+    }
+    s->vpath = spsw__alloc(&s->alloc, strlen(o->volume_path) + 1);
+    if (!s->vpath) return SPSW_ENOMEM;
+    strcpy(s->vpath, o->volume_path);
+    if (o->read_opts) s->vopts = *o->read_opts;
+    s->vopts.array = NULL;
+    s->vopts.max_bytes = 0;
+    spsw_read_info_t info;
+    char rerr[512] = "";
+    int rc = spsw_volume_read_header(s->vpath, &s->vopts, &info, rerr, sizeof rerr);
+    if (rc) {
+        if (err) snprintf(err, errlen, "%s", rerr[0] ? rerr : spsw_strerror(rc));
+        return rc;
+    }
+    for (int i = 0; i < 3; i++) {
+        s->domain[i] = info.dims[i];
+        s->spacing[i] = info.spacing[i] > 0 ? info.spacing[i] : 1.0;
+    }
+    s->file_dtype = (uint8_t)info.dtype;
+    s->distribute = o->distribute;
+    s->volume = NULL;
+    return 0;
+}
+
 /* The object and its settings, no transport yet. */
 static int server_new(spsw_server_t **out, const spsw_server_opts_t *o, char *err, size_t errlen)
 {
@@ -95,7 +130,13 @@ static int server_new(spsw_server_t **out, const spsw_server_opts_t *o, char *er
         return SPSW_ENOMEM;
     }
     int rc = 0;
-    if (s->volume) {
+    if (o->distribute != SPSW_DISTRIBUTE_PUSH) {
+        rc = server_file(s, o, err, errlen);
+        if (rc) {
+            spsw_server_destroy(s);
+            return rc;
+        }
+    } else if (s->volume) {
         spsw_volume_desc_t d;
         rc = spsw_volume_get_desc(s->volume, &d);
         if (rc == 0) {
@@ -229,6 +270,7 @@ SPSW_API void spsw_server_destroy(spsw_server_t *s)
     spsw_tf_destroy(s->tf_obj);
     spsw__srv_free(s, s->base.rgba);
     spsw__srv_partial_free(s);
+    spsw__srv_free(s, s->vpath);
     spsw__srv_free(s, s->nodes);
     spsw__srv_free(s, s);
 }

@@ -159,7 +159,9 @@ static int assign_slot(spsw_server_t *s, int i, double deadline, const spsw__srv
     spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
     spsw__enc_assign(&w, &a);
     rc = w.err ? spsw__srv_fail(s, w.err, "cannot encode ASSIGN") : spsw__srv_send_to(s, i, w.p, w.len, deadline);
-    if (rc == 0) {
+    if (rc == 0 && !s->volume) {
+        rc = spsw__srv_push_from_file(s, i, deadline, drain, &w); /* distribution by file */
+    } else if (rc == 0) {
         size_t bytes = (size_t)a.block_bytes;
         if (bytes > *blk_cap) {
             spsw__srv_free(s, *blk);
@@ -213,8 +215,9 @@ SPSW_API int spsw_server_replace_nodes(spsw_server_t *s, const spsw_volume_t *vo
     if (s->declared)
         return spsw__srv_fail(s, SPSW_EUNSUPPORTED, "in-situ ranks cannot be replaced (their data is theirs)");
     spsw_volume_desc_t d;
-    if (!vol || spsw_volume_get_desc(vol, &d) != 0) return SPSW_EINVAL;
-    for (int k = 0; k < 3; k++)
+    if (!vol && !s->vpath) return SPSW_EINVAL;
+    if (vol && spsw_volume_get_desc(vol, &d) != 0) return SPSW_EINVAL;
+    for (int k = 0; k < 3 && vol; k++)
         if (d.offset[k] != 0 || d.dims[k] != s->domain[k])
             return spsw__srv_fail(s, SPSW_EINVAL, "the volume to replace nodes from is not the one the server "
                                                   "started with (%dx%dx%d)", s->domain[0], s->domain[1], s->domain[2]);

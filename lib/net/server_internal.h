@@ -27,6 +27,9 @@ typedef struct snode {
      * its ASSIGN and block (assigning); vacant until its READY */
     int vacant, fresh, assigning;
     int leaf; /* its box's kd leaf (partial frames: the image it sends) */
+    /* distribution by file (server_start.c): LOAD sent, no answer yet;
+     * its read failed under AUTO: push its block */
+    int loading, want_push;
 } snode_t;
 
 struct spsw_server {
@@ -46,6 +49,12 @@ struct spsw_server {
      * boxes and hold their data (in-situ ranks).  Step scheduling, the other
      * meaning of "in situ", lives in the hooks below (lib/net/insitu.c). */
     int declared;
+    /* file mode by reading (spsw_server_opts_t.distribute READ/AUTO): the
+     * file (vpath, vopts) and its stored dtype; volume is NULL then */
+    int distribute;
+    char *vpath;
+    spsw_read_opts_t vopts;
+    uint8_t file_dtype;
     int domain[3];
     double spacing[3];
     int startup_timeout_ms, frame_timeout_ms, heartbeat_ms;
@@ -146,5 +155,11 @@ int spsw__server_create_mem(spsw_server_t **out, const spsw_server_opts_t *o, sp
 /* Receive and dispatch until done (returns 1), the deadline (0; messages
  * already queued are still taken), or an error (< 0, message set). */
 int spsw__srv_pump(spsw_server_t *s, double deadline_ms, const spsw__srv_phase_t *ph);
+
+/* Node i's ghost box read from the server's file (distribution by file)
+ * and pushed in BLOCKs (the server holds that one box for the call).
+ * 0 or a status (errmsg set). */
+int spsw__srv_push_from_file(spsw_server_t *s, int i, double deadline, const spsw__srv_phase_t *drain,
+                             spsw__wbuf_t *w);
 
 #endif

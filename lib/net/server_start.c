@@ -67,7 +67,8 @@ int spsw__srv_build_assign(spsw_server_t *s, int i, spsw__msg_assign_t *a)
         a->block_bytes = 0;
     } else {
         spsw_volume_desc_t vd;
-        spsw_volume_get_desc(s->volume, &vd);
+        if (s->volume) spsw_volume_get_desc(s->volume, &vd);
+        else vd.dtype = (spsw_dtype_t)s->file_dtype; /* distribution by file */
         a->dtype = (uint8_t)vd.dtype;
         uint64_t bytes = spsw_dtype_size(vd.dtype);
         for (int d = 0; d < 3; d++) bytes *= (uint64_t)(a->ghost.hi[d] - a->ghost.lo[d]);
@@ -108,6 +109,9 @@ static int start_msg(spsw_server_t *s, spsw__rx_t *rx, int i, const char *from, 
 {
     start_t *st = ctx;
     if (rx->hdr.type == SPSW__MSG_READY && spsw__dec_empty(rx->payload, rx->plen) == 0 && !s->nodes[i].ready) {
+        if (s->nodes[i].loading)
+            spsw__log(&s->net, SPSW_LOG_DEBUG, "node %d read its block from the file", i);
+        s->nodes[i].loading = 0;
         s->nodes[i].ready = 1;
         st->nready++;
         spsw__log(&s->net, SPSW_LOG_DEBUG, "node %d ready", i);
@@ -119,6 +123,17 @@ static int start_msg(spsw_server_t *s, spsw__rx_t *rx, int i, const char *from, 
         if (spsw__dec_error(rx->payload, rx->plen, &code, msg, sizeof msg) == 0) {
             char nm[400];
             spsw__srv_node_name(s, i, nm, sizeof nm);
+            if (s->nodes[i].loading && s->distribute == SPSW_DISTRIBUTE_AUTO) {
+                s->nodes[i].loading = 0;
+                s->nodes[i].want_push = 1;
+                spsw__log(&s->net, SPSW_LOG_WARN, "%s cannot read its block from the file (%s): pushing it", nm, msg);
+                return 0;
+            }
+            if (s->nodes[i].loading) {
+                snprintf(s->node_failed, sizeof s->node_failed, "%s cannot read its block from %s (--distribute "
+                         "read): %s (%s)", nm, s->vpath, msg, spsw_errname(code));
+                return 0;
+            }
             snprintf(s->node_failed, sizeof s->node_failed, "%s failed: %s (%s)", nm, msg, spsw_errname(code));
             return 0;
         }
@@ -136,7 +151,10 @@ static int all_registered(spsw_server_t *s, void *ctx)
 static int all_ready(spsw_server_t *s, void *ctx)
 {
     const start_t *st = ctx;
-    return st->nready >= s->nnodes || s->node_failed[0];
+    if (st->nready >= s->nnodes || s->node_failed[0]) return 1;
+    for (int i = 0; i < s->nnodes; i++)
+        if (s->nodes[i].want_push) return 1; /* a block to push first */
+    return 0;
 }
 
 static int box_cmp(const void *pa, const void *pb)
@@ -331,11 +349,78 @@ static int send_blocks(spsw_server_t *s, double deadline, start_t *st)
     return rc;
 }
 
-/* Step 4: wait until every node is ready (or one failed). */
+int spsw__srv_push_from_file(spsw_server_t *s, int i, double deadline, const spsw__srv_phase_t *drain,
+                             spsw__wbuf_t *w)
+{
+    spsw_volume_t *blk = NULL;
+    char err[512] = "";
+    spsw_read_opts_t o = s->vopts;
+    o.max_bytes = s->net.lim.max_volume_bytes;
+    int rc = spsw_volume_read_region(&blk, s->vpath, &s->nodes[i].ghost, &o, err, sizeof err);
+    if (rc) return spsw__srv_fail(s, rc, "cannot read the block of node %d: %s", i, err[0] ? err : spsw_strerror(rc));
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(blk, &d);
+    size_t bytes = spsw_dtype_size(d.dtype);
+    for (int k = 0; k < 3; k++) bytes *= (size_t)d.dims[k];
+    if ((uint8_t)d.dtype != s->file_dtype) rc = spsw__srv_fail(s, SPSW_EFORMAT, "%s changed while the server ran", s->vpath);
+    if (rc == 0) rc = spsw__srv_send_block(s, i, d.data, bytes, deadline, drain, w);
+    spsw_volume_destroy(blk);
+    if (rc == 0) spsw__log(&s->net, SPSW_LOG_DEBUG, "node %d: block of %zu bytes pushed from %s", i, bytes, s->vpath);
+    return rc;
+}
+
+/* Step 3 (file mode, distribution by file): LOAD to every node. */
+static int send_loads(spsw_server_t *s, double deadline)
+{
+    spsw__msg_load_t m;
+    memset(&m, 0, sizeof m);
+    m.session = s->session;
+    m.flags = s->distribute == SPSW_DISTRIBUTE_AUTO ? SPSW__LOAD_FALLBACK : 0;
+    if (s->vopts.dims[0] > 0 && spsw_dtype_size(s->vopts.dtype)) { /* a raw file's description */
+        for (int k = 0; k < 3; k++) m.dims[k] = s->vopts.dims[k];
+        m.dtype = (uint8_t)s->vopts.dtype;
+        m.big_endian = s->vopts.big_endian != 0;
+        m.header_bytes = s->vopts.header_bytes;
+    }
+    snprintf(m.path, sizeof m.path, "%s", s->vpath);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
+    spsw__enc_load(&w, &m);
+    int rc = w.err ? spsw__srv_fail(s, w.err, "cannot encode LOAD") : 0;
+    for (int i = 0; i < s->nnodes && rc == 0; i++) {
+        rc = spsw__srv_send_to(s, i, w.p, w.len, deadline);
+        s->nodes[i].loading = rc == 0;
+    }
+    spsw__wbuf_free(&w);
+    if (rc == 0)
+        spsw__log(&s->net, SPSW_LOG_INFO, "%d nodes read their blocks from %s (%s)", s->nnodes, s->vpath,
+                  s->distribute == SPSW_DISTRIBUTE_AUTO ? "auto: pushed to those that cannot" : "read");
+    return rc;
+}
+
+/* Step 4: wait until every node is ready (or one failed); under AUTO,
+ * push the blocks of the nodes that could not read theirs. */
 static int wait_ready(spsw_server_t *s, double deadline, start_t *st)
 {
     const spsw__srv_phase_t ph = {"during start-up", on_register, start_msg, all_ready, st};
-    int rc = spsw__srv_pump(s, deadline, &ph);
+    int rc;
+    for (;;) {
+        rc = spsw__srv_pump(s, deadline, &ph);
+        if (rc <= 0 || s->node_failed[0]) break;
+        int pushed = 0;
+        for (int i = 0; i < s->nnodes && rc > 0; i++) {
+            if (!s->nodes[i].want_push) continue;
+            s->nodes[i].want_push = 0;
+            spsw__wbuf_t w;
+            spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
+            const spsw__srv_phase_t drain = {"during start-up", on_register, start_msg, NULL, st};
+            int pr = spsw__srv_push_from_file(s, i, deadline, &drain, &w);
+            spsw__wbuf_free(&w);
+            if (pr < 0) return pr;
+            pushed = 1;
+        }
+        if (!pushed) break;
+    }
     if (rc < 0) return rc;
     if (s->node_failed[0]) return spsw__srv_fail(s, SPSW_ENODE, "start-up failed: %s", s->node_failed);
     if (rc == 0) {
@@ -364,7 +449,8 @@ SPSW_API int spsw_server_start(spsw_server_t *s)
     s->session = spsw__session_token();
     int rc = register_all(s, deadline, &st);
     if (rc == 0) rc = assign_all(s, deadline);
-    if (rc == 0 && !s->declared) rc = send_blocks(s, deadline, &st);
+    if (rc == 0 && !s->declared && s->distribute == SPSW_DISTRIBUTE_PUSH) rc = send_blocks(s, deadline, &st);
+    if (rc == 0 && !s->declared && s->distribute != SPSW_DISTRIBUTE_PUSH) rc = send_loads(s, deadline);
     if (rc) return rc;
     if (s->node_failed[0]) return spsw__srv_fail(s, SPSW_ENODE, "start-up failed: %s", s->node_failed);
     rc = wait_ready(s, deadline, &st);
