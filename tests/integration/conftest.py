@@ -106,8 +106,8 @@ def procs(tmp_path):
     """Start processes; kill every one (and its spawned nodes) at teardown."""
     started = []
 
-    def start(args):
-        pr = Proc([str(a) for a in args], str(tmp_path))
+    def start(args, cwd=None):
+        pr = Proc([str(a) for a in args], str(cwd or tmp_path))
         started.append(pr)
         return pr
 
