@@ -795,6 +795,12 @@ static int check_raw_size(const spsw_cli_t *c)
     return -1;
 }
 
+int spsw_cli_check_raw(const spsw_cli_t *c)
+{
+    if (c->volume_path && read_as_raw(c->volume_path, &c->read_opts) && check_raw_size(c) < 0) return SPSW_EINVAL;
+    return 0;
+}
+
 int spsw_cli_load_volume(spsw_cli_t *c, spsw_volume_t **vol)
 {
     int rc;

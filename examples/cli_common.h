@@ -167,6 +167,9 @@ int spsw_cli_validate(const spsw_cli_t *c);
  * --allow-trailing). */
 int spsw_cli_load_volume(spsw_cli_t *c, spsw_volume_t **vol);
 int spsw_cli_load_tf(const spsw_cli_t *c, const spsw_volume_t *vol, spsw_tf_t **tf);
+/* A raw --volume: its size must match --dims/--dtype/--header-bytes (error
+ * said, SPSW_EINVAL); 0 otherwise (and for other files). */
+int spsw_cli_check_raw(const spsw_cli_t *c);
 /* The transfer function the options ask for over [lo, hi]: --tf FILE, a
  * preset (--tf preset:NAME, --colormap, --opacity) or the default.  The
  * range spsw_cli_load_tf passes is --range LO,HI, else

@@ -337,6 +337,7 @@ static int choose_distribute(const spsw_cli_t *c, const sopts_t *so, spsw_read_i
     } else if (c->fit) {
         snprintf(why, sizeof why, "--fit needs the voxels at the server");
     } else {
+        if (spsw_cli_check_raw(c) < 0) return -1;
         int rc = spsw_volume_read_header(c->volume_path, &c->read_opts, info, err, sizeof err);
         if (rc < 0) snprintf(why, sizeof why, "%s", err[0] ? err : spsw_strerror(rc));
         else if (!c->range_fixed && !(info->dtype == SPSW_U8 && c->range_mode == SPSW_RANGE_ROBUST))

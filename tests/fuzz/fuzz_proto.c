@@ -2,7 +2,7 @@
  * chosen at compile time with -DFUZZ_MSG=<name>:
  *   msg       a whole message: spsw__hdr_parse, then the decoder its type
  *             names (the way net.c dispatches)
- *   register assign block tf frame image done error retarget partial
+ *   register assign block tf frame image done error retarget partial load
  *             the payload of one message type
  * Oracle: a payload a decoder accepts re-encodes (spsw__enc_*) to a
  * message whose header parses and whose payload decodes to the same
@@ -24,6 +24,7 @@
 #define MSG_error 10
 #define MSG_retarget 15
 #define MSG_partial 16
+#define MSG_load 17
 #define MSG_msg 100
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
@@ -269,6 +270,32 @@ static void rt_partial(const uint8_t *d, size_t n)
     spsw__wbuf_free(&w);
 }
 
+/* LOAD (nodes read their blocks): bounded fields, a path without NUL, canonical. */
+static void rt_load(const uint8_t *d, size_t n)
+{
+    spsw__msg_load_t *m = malloc(sizeof *m), *m2 = malloc(sizeof *m2);
+    FUZZ_CHECK(m && m2);
+    if (spsw__dec_load(d, n, m) == SPSW__OK) {
+        size_t len = strlen(m->path);
+        FUZZ_CHECK(len >= 1 && len <= SPSW__PATH_MAX && m->session != 0);
+        FUZZ_CHECK((m->flags & ~SPSW__LOAD_FALLBACK) == 0 && m->big_endian <= 1);
+        FUZZ_CHECK(m->dtype == 0 ? (m->dims[0] | m->dims[1] | m->dims[2]) == 0 && m->header_bytes == 0
+                                 : spsw_dtype_size((spsw_dtype_t)m->dtype) != 0);
+        for (int i = 0; i < 3 && m->dtype; i++) FUZZ_CHECK(m->dims[i] >= 2 && m->dims[i] <= 65536);
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, NULL);
+        spsw__enc_load(&w, m);
+        size_t n2;
+        const uint8_t *p2 = reparse(&w, SPSW__MSG_LOAD, &n2);
+        FUZZ_CHECK(spsw__dec_load(p2, n2, m2) == SPSW__OK);
+        FUZZ_CHECK(memcmp(m, m2, sizeof *m) == 0);
+        same_bytes(d, n, p2, n2);
+        spsw__wbuf_free(&w);
+    }
+    free(m);
+    free(m2);
+}
+
 static void dispatch(int type, const uint8_t *d, size_t n)
 {
     switch (type) {
@@ -282,6 +309,7 @@ static void dispatch(int type, const uint8_t *d, size_t n)
     case SPSW__MSG_ERROR: rt_error(d, n); break;
     case SPSW__MSG_RETARGET: rt_retarget(d, n); break;
     case SPSW__MSG_PARTIAL: rt_partial(d, n); break;
+    case SPSW__MSG_LOAD: rt_load(d, n); break;
     default: (void)spsw__dec_empty(d, n); break;
     }
 }

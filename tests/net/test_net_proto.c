@@ -694,6 +694,73 @@ static void test_random_payloads(void **st)
  * tcp/ipc/inproc endpoint, a nonzero session); every truncation and every
  * trailing byte refused; single-byte mutations decoded or refused, and an
  * accepted one is in bounds. */
+/* LOAD (nodes read their blocks): round trip, every prefix refused, each
+ * field's bound. */
+static void test_load(void **st)
+{
+    (void)st;
+    static spsw__msg_load_t m, g;
+    memset(&m, 0, sizeof m);
+    m.session = 0x0123456789abcdefull;
+    m.flags = SPSW__LOAD_FALLBACK;
+    m.dims[0] = 7; m.dims[1] = 5; m.dims[2] = 6;
+    m.dtype = SPSW_I16;
+    m.big_endian = 1;
+    m.header_bytes = 13;
+    snprintf(m.path, sizeof m.path, "data/v.raw");
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_load(&w, &m);
+    assert_int_equal(w.err, 0);
+    spsw__hdr_t h;
+    assert_int_equal(spsw__hdr_parse(w.p, w.len, 1 << 20, &h), SPSW__OK);
+    assert_int_equal(h.type, SPSW__MSG_LOAD);
+    assert_string_equal(spsw__msg_name(SPSW__MSG_LOAD), "LOAD");
+    uint8_t *pl = w.p + SPSW__HDR_SIZE;
+    const size_t n = w.len - SPSW__HDR_SIZE;
+    assert_int_equal(n, 8 + 4 + 12 + 1 + 1 + 8 + 2 + strlen(m.path));
+    assert_int_equal(spsw__dec_load(pl, n, &g), 0);
+    assert_memory_equal(&g, &m, sizeof m);
+    for (size_t k = 0; k < n; k++) assert_int_not_equal(spsw__dec_load(pl, k, &g), 0);
+    /* field bounds: patch the encoded payload */
+    struct { size_t off; uint8_t v; } bad[] = {
+        {0, 0},          /* with the other session bytes zeroed below: session 0 */
+        {8, 2},          /* unknown flag */
+        {12, 1},         /* dims[0] = 1 (low byte; the others zero) */
+        {24, 0},         /* dtype 0 with dims given */
+        {24, 99},        /* no such dtype */
+        {25, 2},         /* big_endian 2 */
+        {n - 3, 0},      /* a NUL in the path */
+    };
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        uint8_t *c = malloc(n);
+        memcpy(c, pl, n);
+        if (k == 0) memset(c, 0, 8);
+        else if (k == 2) memset(c + 12, 0, 4);
+        c[bad[k].off] = bad[k].v;
+        assert_int_not_equal(spsw__dec_load(c, n, &g), 0);
+        free(c);
+    }
+    /* not raw: dims, dtype, byte order and header all 0 */
+    memset(&m.dims, 0, sizeof m.dims);
+    m.dtype = 0;
+    w.len = 0;
+    spsw__enc_load(&w, &m);
+    pl = w.p + SPSW__HDR_SIZE;
+    assert_int_not_equal(spsw__dec_load(pl, w.len - SPSW__HDR_SIZE, &g), 0); /* big_endian/header left */
+    m.big_endian = 0;
+    m.header_bytes = 0;
+    w.len = 0;
+    spsw__enc_load(&w, &m);
+    assert_int_equal(spsw__dec_load(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &g), 0);
+    /* the path: empty and too long refused by the encoder */
+    m.path[0] = 0;
+    w.len = 0;
+    spsw__enc_load(&w, &m);
+    assert_int_not_equal(w.err, 0);
+    spsw__wbuf_free(&w);
+}
+
 static void test_retarget(void **st)
 {
     (void)st;
@@ -937,6 +1004,7 @@ int main(void)
         cmocka_unit_test(test_mutations),        cmocka_unit_test(test_writer_errors),
         cmocka_unit_test(test_endpoint_norm),    cmocka_unit_test(test_rect_in_plane),
         cmocka_unit_test(test_retarget),         cmocka_unit_test(test_partial),
+        cmocka_unit_test(test_load),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
