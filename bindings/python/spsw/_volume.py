@@ -9,6 +9,7 @@ import numpy as np
 
 from . import _lib
 from ._args import _arr3, _float_n, _int3, _posint
+from ._box import Box
 from ._handle import _Handle
 from ._lib import core
 
@@ -363,7 +364,7 @@ class Volume(_Handle):
 
 
 def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, spacing=None,
-                array=None, max_bytes=0):
+                array=None, max_bytes=0, region=None):
     """Read a volume file, chosen by extension: .den (VolPack), .nrrd/.nhdr,
     .nii/.nii.gz/.hdr/.img (NIfTI-1, NIfTI-2, Analyze), .vti (VTK XML
     ImageData); anything else is raw (then ``dims`` (x, y, z) and ``dtype``
@@ -384,7 +385,13 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
     scl_inter, scaled, qform_code, sform_code, orient_source, origin, axes
     (unit world direction of each array axis, RAS+ for NIfTI), axcodes
     ("LPS"...), extra_volumes, whole_extent, extent, array.
-    See docs/FORMATS.md.
+
+    ``region`` (a :class:`Box` or a pair ``(lo, hi)`` of global (x, y, z)
+    voxel indices, half-open) reads only that box of the file: the volume's
+    ``dims`` are the box's size, its ``offset`` the box's ``lo`` and its
+    ``domain`` the file's dims (raw, .den, NRRD raw and gzip, NIfTI; gzip
+    data is inflated up to the box's last byte; .vti is not supported);
+    ``max_bytes`` then caps the box's bytes.  See docs/FORMATS.md.
     """
     opts = _lib.ReadOpts()
     if dims is not None:
@@ -415,8 +422,23 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
     info = _lib.ReadInfo()
     ptr = _lib.VolumeP()
     err = _lib.errbuf()
-    core.spsw_volume_read_info(byref(ptr), _lib.as_bytes_path(path), byref(opts), byref(info),
-                               err, len(err))
+    if region is not None:
+        if isinstance(region, Box):
+            lo, hi = region.lo, region.hi
+        else:
+            try:
+                lo, hi = region
+            except (TypeError, ValueError):
+                raise TypeError("region must be a Box or a pair (lo, hi), got %r" % (region,))
+        box = _lib.BoxStruct()
+        box.lo[:] = _int3(lo, "region lo", 0)
+        box.hi[:] = _int3(hi, "region hi", 0)
+        bpath = _lib.as_bytes_path(path)
+        core.spsw_volume_read_header(bpath, byref(opts), byref(info), err, len(err))
+        core.spsw_volume_read_region(byref(ptr), bpath, byref(box), byref(opts), err, len(err))
+    else:
+        core.spsw_volume_read_info(byref(ptr), _lib.as_bytes_path(path), byref(opts), byref(info),
+                                   err, len(err))
     vol = Volume._from_ptr(ptr)
     vol.file_info = fi = _info_dict(info)
     if fi["orient_source"] in ("sform", "qform", "pixdim"):

@@ -133,3 +133,33 @@ def test_info_cli(tmp_path, render_bin, int16_volume):
     r = subprocess.run([render_bin, "--info", str(tmp_path / "x.nii.gz")], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 2 and "not found" in r.stderr
+
+
+def test_read_region(tmp_path, int16_volume):
+    """read_volume(region=...): the box of the file, equal to the box cut out
+    of the full read, at its offset in the file's domain (raw, NRRD gzip,
+    NIfTI); a box outside the file and .vti refused."""
+    a = int16_volume                                   # (z, y, x)
+    nz, ny, nx = a.shape
+    raw = tmp_path / "v.raw"
+    raw.write_bytes(b"\0" * 16 + a.astype("<i2").tobytes())
+    nrrd = tmp_path / "v.nrrd"
+    nrrd.write_bytes(("NRRD0004\ntype: short\ndimension: 3\nsizes: %d %d %d\nendian: little\n"
+                      "encoding: gzip\n\n" % (nx, ny, nz)).encode() + gzip.compress(a.astype("<i2").tobytes()))
+    nii = tmp_path / "v.nii.gz"
+    write_nifti1(nii, a, 4, slope=2.0, inter=-1.0)
+    raw_kw = dict(dims=(nx, ny, nz), dtype="i16", header_bytes=16)
+    for path, kw in ((raw, raw_kw), (nrrd, {}), (nii, {})):
+        full = spsw.read_volume(path, **kw)
+        for lo, hi in (((0, 0, 0), (nx, ny, nz)), ((1, 2, 0), (nx - 1, ny, 2)),
+                       ((nx - 1, 0, nz - 1), (nx, ny, nz))):
+            part = spsw.read_volume(path, region=spsw.Box(lo, hi), **kw)
+            assert part.offset == lo and part.dims == tuple(h - l for l, h in zip(lo, hi))
+            assert part.domain == full.dims and part.dtype == full.dtype
+            sl = tuple(slice(lo[k], hi[k]) for k in (2, 1, 0))
+            assert np.array_equal(part.array, full.array[sl])
+            assert part.file_info["dims"] == full.file_info["dims"]
+        with pytest.raises(spsw.Error, match="outside"):
+            spsw.read_volume(path, region=((0, 0, 0), (nx + 1, ny, nz)), **kw)
+    with pytest.raises(TypeError):
+        spsw.read_volume(raw, region=5, **raw_kw)
