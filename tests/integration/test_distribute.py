@@ -176,3 +176,24 @@ def test_server_rss_does_not_hold_the_volume(procs, tmp_path):
           % (base, read, read - base, push, push - base))
     assert read - base < 2048, (base, read)
     assert push - base >= 8192, (base, push)
+
+
+def test_node_replaced_reads(procs, tmp_path):
+    """Distributing by read, a spawned node killed mid-run is restarted and
+    its replacement gets its block pushed from the file; frames resume and
+    the last one equals the push path's."""
+    import signal
+    d = str(tmp_path)
+    path, _ = write_files(d)["nrrd"]
+    frames = 24
+    srv = procs([exe("spsw-server"), "--volume", path, "--size", SIZE, "--warp", "cpu", "--nodes", 4, "--spawn",
+                 "--distribute", "read", "--frames", frames, "--rotate", 9, "--interval", "0.05", "--timeout", 2,
+                 "--out", "h%02d.png"])
+    srv.wait_for(r"frame 4/%d" % frames, 60)
+    pids = {int(i): int(p) for i, p in re.findall(r"registered node (\d+) \(pid (\d+) on", srv.buf)}
+    os.kill(pids[1], signal.SIGKILL)
+    srv.wait_for(r"restarting it \(restart 1 of 3\)", 20)
+    assert srv.wait(90) == 0, srv.buf
+    assert re.search(r"slots? filled", srv.buf) and "frame %d/%d" % (frames, frames) in srv.buf, srv.buf
+    run_server(procs, ["--volume", path, "--azimuth", 30 + 9 * (frames - 1)], "push", 4, "ref.png")
+    assert max_diff(os.path.join(d, "h%02d.png" % (frames - 1)), os.path.join(d, "ref.png")) == 0
