@@ -363,7 +363,8 @@ SPSW_API int spsw_volume_read_alloc(spsw_volume_t **out, const char *path, const
  * header alone: no voxel is read and nothing the size of the volume is
  * allocated.  The same header checks as the full reader, including that
  * the file can hold the whole volume; opts->max_bytes is not applied.
- * .vti files: SPSW_EUNSUPPORTED (read them whole).  Same errors otherwise.
+ * .vti files: only those spsw_volume_read_region reads (else
+ * SPSW_EUNSUPPORTED: read them whole).  Same errors otherwise.
  */
 SPSW_API int spsw_volume_read_header(const char *path, const spsw_read_opts_t *opts,
                                      spsw_read_info_t *info, char *err, size_t errlen);
@@ -374,7 +375,8 @@ SPSW_API int spsw_volume_read_header(const char *path, const spsw_read_opts_t *o
  * region: dims = region size, offset = region->lo, domain = the file's
  * dims, spacing and dtype as spsw_volume_read gives them (NIfTI scaling
  * applied).  Raw (opts as for spsw_volume_read), .den, NRRD (attached or
- * detached header, raw or gzip) and NIfTI (.nii, .nii.gz, .hdr/.img).
+ * detached header, raw or gzip), NIfTI (.nii, .nii.gz, .hdr/.img) and .vti
+ * with one piece of raw appended, uncompressed data.
  * Plain data is read by pread of the region's contiguous x-runs (whole
  * rows or slices merged); gzip streams are inflated sequentially up to
  * the region's last byte (slower: the cost grows with the region's end in
@@ -383,7 +385,8 @@ SPSW_API int spsw_volume_read_header(const char *path, const spsw_read_opts_t *o
  * the region's stored bytes (SPSW_ERANGE) before anything is allocated.
  * The region with the whole volume equals spsw_volume_read's voxels.
  * Errors: those of spsw_volume_read; SPSW_EINVAL for a NULL argument or a
- * region that is empty or not inside the dims; SPSW_EUNSUPPORTED for .vti.
+ * region that is empty or not inside the dims; SPSW_EUNSUPPORTED for a
+ * .vti with several pieces, inline, base64 or compressed data.
  */
 struct spsw_box; /* spsw_box_t, below under "Partition" */
 SPSW_API int spsw_volume_read_region(spsw_volume_t **out, const char *path, const struct spsw_box *region,

@@ -898,9 +898,7 @@ int spsw__read_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_
     } else if (is_nifti_path(path, o)) {
         return spsw__nifti_layout(path, o, L, info, err, errlen);
     } else if (ends_with(path, ".vti")) {
-        spsw__seterr(err, errlen, "%s: region reading of .vti files is not supported (read the whole file)",
-                     path);
-        return SPSW_EUNSUPPORTED;
+        return spsw__vti_layout(path, o, L, info, err, errlen);
     } else {
         rc = layout_raw(path, o, L, err, errlen);
     }

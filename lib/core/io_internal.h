@@ -95,10 +95,13 @@ typedef struct spsw__layout {
 /* The layout of path (chosen by extension as spsw_volume_read does), and
  * info (may be NULL; zeroed first) as the full reader fills it, without
  * reading any voxel.  opts->max_bytes is not applied (the caller bounds
- * what it reads).  .vti: SPSW_EUNSUPPORTED. */
+ * what it reads).  .vti: one piece of raw appended, uncompressed data
+ * only (else SPSW_EUNSUPPORTED). */
 int spsw__read_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L,
                       spsw_read_info_t *info, char *err, size_t errlen);
 int spsw__nifti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L,
                        spsw_read_info_t *info, char *err, size_t errlen);
+int spsw__vti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L,
+                     spsw_read_info_t *info, char *err, size_t errlen);
 
 #endif

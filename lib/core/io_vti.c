@@ -878,3 +878,118 @@ int spsw__read_vti(spsw_volume_t **out, const char *path, const spsw_read_opts_t
     }
     return SPSW_OK;
 }
+
+/* The layout of a .vti for region reading: one piece whose array is raw
+ * appended data, uncompressed (anything else: SPSW_EUNSUPPORTED, read the
+ * file whole).  The same header checks as spsw__read_vti, and info as it
+ * fills it. */
+int spsw__vti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L, spsw_read_info_t *info,
+                     char *err, size_t errlen)
+{
+    int fd = open(path, O_RDONLY);
+    if (fd < 0) return spsw__open_error(path, err, errlen);
+    struct stat st;
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode) || st.st_size == 0 || (uint64_t)st.st_size > SIZE_MAX / 2) {
+        close(fd);
+        spsw__seterr(err, errlen, "%s: not a regular, non-empty file", path);
+        return SPSW_EIO;
+    }
+    void *m = mmap(NULL, (size_t)st.st_size, PROT_READ, MAP_PRIVATE, fd, 0);
+    close(fd);
+    if (m == MAP_FAILED) {
+        spsw__seterr(err, errlen, "%s: cannot map: %s", path, strerror(errno));
+        return SPSW_EIO;
+    }
+    vti_t v;
+    memset(&v, 0, sizeof v);
+    v.path = path;
+    v.map = m;
+    v.size = (size_t)st.st_size;
+    v.err = err;
+    v.errlen = errlen;
+    spsw__info_identity(info);
+    piece_t *pieces = NULL;
+    int np = 0, dims[3], wd[3];
+    int rc = parse(&v, o, info, &pieces, &np);
+    const arr_t *a = NULL;
+    if (rc == SPSW_OK && np != 1) {
+        spsw__seterr(err, errlen, "%s: region reading of a .vti needs a single piece (%d here): read the "
+                     "file whole", path, np);
+        rc = SPSW_EUNSUPPORTED;
+    }
+    if (rc == SPSW_OK && (ext_dims(info->whole_extent, wd) < 0 || ext_dims(pieces[0].ext, dims) < 0)) {
+        spsw__seterr(err, errlen, "%s: extent out of range (1..%d points per axis)", path, SPSW__MAX_AXIS);
+        rc = SPSW_EFORMAT;
+    }
+    if (rc == SPSW_OK) {
+        const piece_t *pc = &pieces[0];
+        a = pc->match.present ? &pc->match : (o && o->array && o->array[0]) ? NULL : &pc->first;
+        if (!a || !a->present) {
+            if (o && o->array && o->array[0]) spsw__seterr(err, errlen, "%s: no point-data array named '%s'", path, o->array);
+            else spsw__seterr(err, errlen, "%s: piece 0 has no point-data array", path);
+            rc = o && o->array && o->array[0] ? SPSW_EINVAL : SPSW_EFORMAT;
+        } else if (a->ncomp != 1) {
+            spsw__seterr(err, errlen, "%s: array '%s' has %d components; only scalars (1) are supported", path,
+                         a->name, a->ncomp);
+            rc = SPSW_EUNSUPPORTED;
+        } else if (a->format != 2 || v.app_b64 || v.zlib || !v.app) {
+            spsw__seterr(err, errlen, "%s: region reading of a .vti needs raw appended data without compression "
+                         "(array '%s' is not): read the file whole", path, a->name);
+            rc = SPSW_EUNSUPPORTED;
+        }
+    }
+    size_t nvox = 0, elem = a ? spsw__file_type_size(a->ft) : 0;
+    if (rc == SPSW_OK) rc = spsw__read_check_dims(dims, 1, &nvox, path, err, errlen);
+    uint64_t start = 0;
+    if (rc == SPSW_OK) {
+        /* the block header (UInt32/UInt64 byte count) then the data, inside the file */
+        uint64_t avail = (uint64_t)(v.app_end - v.app);
+        if (a->offset > avail || avail - a->offset < (uint64_t)v.hsize) {
+            spsw__seterr(err, errlen, "%s: array %s: offset %llu beyond the appended data (%llu bytes)", path,
+                         a->name, (unsigned long long)a->offset, (unsigned long long)avail);
+            rc = SPSW_ETRUNC;
+        } else {
+            unsigned char hb[8];
+            memcpy(hb, v.app + a->offset, (size_t)v.hsize);
+            uint64_t len = 0;
+            for (int i = 0; i < v.hsize; i++) {
+                int k = spsw__host_big_endian() != v.swap ? i : v.hsize - 1 - i; /* file order: big first if big */
+                len = len << 8 | hb[k];
+            }
+            uint64_t need = (uint64_t)nvox * elem;
+            start = (uint64_t)(v.app - (const char *)v.map) + a->offset + (uint64_t)v.hsize;
+            if (len != need) {
+                spsw__seterr(err, errlen, "%s: array %s: block header says %llu bytes, the extent needs %llu", path,
+                             a->name, (unsigned long long)len, (unsigned long long)need);
+                rc = len < need ? SPSW_ETRUNC : SPSW_EFORMAT;
+            } else {
+                rc = spsw__read_check_cap(need, (uint64_t)v.size - start, path, "voxel data", err, errlen);
+            }
+        }
+    }
+    if (rc == SPSW_OK) {
+        memset(L, 0, sizeof *L);
+        snprintf(L->format, sizeof L->format, "vti");
+        snprintf(L->data_path, sizeof L->data_path, "%s", path);
+        L->data_off = start;
+        L->ft = a->ft;
+        L->swap = v.swap && elem > 1;
+        L->slope = 1.0;
+        memcpy(L->dims, dims, sizeof dims);
+        for (int i = 0; i < 3; i++) L->sp[i] = o && o->spacing[i] > 0 ? o->spacing[i] : info->spacing[i];
+        snprintf(info->array, sizeof info->array, "%s", a->name);
+        memcpy(info->extent, pieces[0].ext, sizeof info->extent);
+        snprintf(info->format, sizeof info->format, "vti");
+        snprintf(info->orient_source, sizeof info->orient_source, "vti");
+        info->file_type = a->ft;
+        info->dtype = spsw__stored_dtype(a->ft, 0);
+        info->scl_slope = 1.0;
+        for (int i = 0; i < 3; i++) {
+            info->dims[i] = dims[i];
+            info->spacing[i] = L->sp[i];
+        }
+    }
+    free(pieces);
+    munmap(m, v.size);
+    return rc;
+}

@@ -379,6 +379,60 @@ static void test_nifti(void **state)
     free(b.p);
 }
 
+/* .vti: one piece of raw appended data (UInt32 little-endian int16;
+ * UInt64 big-endian float32 with an offset into the appended block and a
+ * second array before it); a wrong block header refused. */
+static void make_vti(const char *p, int big, int h64, int bad_len, size_t cut)
+{
+    buf_t b = {0};
+    char hdr[1024];
+    int e = big ? 4 : 2;
+    size_t bytes = (size_t)NV * (size_t)e;
+    size_t off = big ? 16 : 0; /* the float array after a 16-byte other one (u64 header + 8 bytes) */
+    snprintf(hdr, sizeof hdr,
+             "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"%s\" "
+             "header_type=\"%s\">\n<ImageData WholeExtent=\"0 %d 0 %d 0 %d\" Origin=\"1 2 3\" "
+             "Spacing=\"0.5 1 2\">\n<Piece Extent=\"0 %d 0 %d 0 %d\">\n<PointData Scalars=\"v\">\n"
+             "%s<DataArray type=\"%s\" Name=\"v\" format=\"appended\" offset=\"%zu\"/>\n"
+             "</PointData>\n</Piece>\n</ImageData>\n<AppendedData encoding=\"raw\">\n_",
+             big ? "BigEndian" : "LittleEndian", h64 ? "UInt64" : "UInt32", NX - 1, NY - 1, NZ - 1, NX - 1,
+             NY - 1, NZ - 1, big ? "<DataArray type=\"UInt8\" Name=\"other\" format=\"appended\" offset=\"0\"/>\n" : "",
+             big ? "Float32" : "Int16", off);
+    bstr(&b, hdr);
+    if (big) {
+        unsigned char o8[16];
+        memset(o8, 0, sizeof o8);
+        put(o8, 0, &(uint64_t){8}, 8, big);
+        bput(&b, o8, 16);
+    }
+    uint64_t len = bytes + (bad_len ? 1 : 0);
+    unsigned char lh[8];
+    if (h64) put(lh, 0, &len, 8, big);
+    else put(lh, 0, &(uint32_t){(uint32_t)len}, 4, big);
+    bput(&b, lh, h64 ? 8 : 4);
+    pattern(&b, NV, e, big, big);
+    bstr(&b, "\n</AppendedData>\n</VTKFile>\n");
+    write_buf(p, &b, b.n - cut);
+    free(b.p);
+}
+
+static void test_vti(void **state)
+{
+    (void)state;
+    make_vti(tpath("a.vti"), 0, 0, 0, 0);
+    check_all_regions(tpath("a.vti"), NULL);
+    make_vti(tpath("b.vti"), 1, 1, 0, 0);
+    check_all_regions(tpath("b.vti"), NULL);
+    spsw_volume_t *v = NULL;
+    char err[512];
+    spsw_box_t one = {{0, 0, 0}, {1, 1, 1}};
+    make_vti(tpath("bad.vti"), 0, 0, 1, 0);
+    assert_int_equal(spsw_volume_read_region(&v, tpath("bad.vti"), &one, NULL, err, sizeof err), SPSW_EFORMAT);
+    make_vti(tpath("cut.vti"), 0, 0, 0, 40); /* the tail and 10 bytes of data gone */
+    assert_int_equal(spsw_volume_read_region(&v, tpath("cut.vti"), &one, NULL, err, sizeof err), SPSW_ETRUNC);
+    assert_null(v);
+}
+
 static void test_bounds(void **state)
 {
     (void)state;
@@ -409,13 +463,19 @@ static void test_bounds(void **state)
     assert_int_equal(spsw_volume_read_region(&v, tpath("b.den"), &two, &o, err, sizeof err), SPSW_ERANGE);
     assert_null(v);
     assert_non_null(strstr(err, "max_bytes"));
-    /* .vti: not supported, clearly */
+    /* .vti with inline (base64) data: not supported, clearly */
     FILE *f = fopen(tpath("x.vti"), "wb");
     assert_non_null(f);
-    fputs("<VTKFile type=\"ImageData\"></VTKFile>", f);
+    fprintf(f, "<VTKFile type=\"ImageData\"><ImageData WholeExtent=\"0 1 0 1 0 1\"><Piece Extent=\"0 1 0 1 0 1\">"
+            "<PointData><DataArray type=\"UInt8\" Name=\"a\" format=\"binary\">CAAAAAECAwQFBgcI</DataArray>"
+            "</PointData></Piece></ImageData></VTKFile>");
     fclose(f);
-    assert_int_equal(spsw_volume_read_region(&v, tpath("x.vti"), &slice, NULL, err, sizeof err), SPSW_EUNSUPPORTED);
-    assert_non_null(strstr(err, "vti"));
+    spsw_volume_t *full = NULL;
+    assert_int_equal(spsw_volume_read(&full, tpath("x.vti"), NULL, err, sizeof err), 0); /* a valid file */
+    spsw_volume_destroy(full);
+    spsw_box_t two8 = {{0, 0, 0}, {2, 2, 1}};
+    assert_int_equal(spsw_volume_read_region(&v, tpath("x.vti"), &two8, NULL, err, sizeof err), SPSW_EUNSUPPORTED);
+    assert_non_null(strstr(err, "raw appended"));
     spsw_read_info_t info;
     assert_int_equal(spsw_volume_read_header(tpath("x.vti"), NULL, &info, err, sizeof err), SPSW_EUNSUPPORTED);
     assert_int_equal(spsw_volume_read_header(NULL, NULL, &info, err, sizeof err), SPSW_EINVAL);
@@ -443,6 +503,7 @@ int main(void)
         cmocka_unit_test(test_raw_den),
         cmocka_unit_test(test_nrrd),
         cmocka_unit_test(test_nifti),
+        cmocka_unit_test(test_vti),
         cmocka_unit_test(test_bounds),
     };
     return cmocka_run_group_tests(tests, setup, teardown);

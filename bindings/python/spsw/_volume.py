@@ -389,8 +389,9 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
     ``region`` (a :class:`Box` or a pair ``(lo, hi)`` of global (x, y, z)
     voxel indices, half-open) reads only that box of the file: the volume's
     ``dims`` are the box's size, its ``offset`` the box's ``lo`` and its
-    ``domain`` the file's dims (raw, .den, NRRD raw and gzip, NIfTI; gzip
-    data is inflated up to the box's last byte; .vti is not supported);
+    ``domain`` the file's dims (raw, .den, NRRD raw and gzip, NIfTI, .vti of
+    one piece of raw appended data; gzip data is inflated up to the box's
+    last byte);
     ``max_bytes`` then caps the box's bytes.  See docs/FORMATS.md.
     """
     opts = _lib.ReadOpts()
