@@ -6,7 +6,11 @@
  * the file.  max_bytes caps every read at 16 MiB (the fuzzer's memory).
  * Oracle: success gives a volume with dims in 2..65536, finite positive
  * spacing, a buffer as large as its dims say, info agreeing with it;
- * failure gives no volume and a message. */
+ * failure gives no volume and a message.  Region reading
+ * (spsw_volume_read_region) of a box chosen from the input: after a
+ * successful read it succeeds (.vti: or refuses the layout) with exactly
+ * the voxels of that box of the full read; otherwise it may succeed (a
+ * gzip stream cut after the box) or fail, never crash. */
 #include "fuzz.h"
 
 #define CAP ((size_t)16 << 20)
@@ -40,6 +44,42 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(rc < 0 && v == NULL);
         FUZZ_CHECK(strlen(err) < sizeof err);
     }
+    /* a region: a box from the input's first bytes, inside the dims when known */
+    int d[3] = {2, 2, 2};
+    if (rc == SPSW_OK)
+        for (int i = 0; i < 3; i++) d[i] = info.dims[i];
+    spsw_box_t b;
+    for (int i = 0; i < 3; i++) {
+        unsigned a = size > (size_t)i ? data[i] : 0, c = size > (size_t)(i + 3) ? data[i + 3] : 1;
+        int lo = (int)(a % (unsigned)d[i]), hi = (int)(c % (unsigned)d[i]);
+        if (hi < lo) { int t = lo; lo = hi; hi = t; }
+        b.lo[i] = lo;
+        b.hi[i] = hi + 1;
+    }
+    spsw_volume_t *r = NULL;
+    int rr = spsw_volume_read_region(&r, path, &b, &o, err, sizeof err);
+    if (rr == SPSW_OK) {
+        spsw_volume_desc_t dr;
+        spsw_volume_get_desc(r, &dr);
+        for (int i = 0; i < 3; i++)
+            FUZZ_CHECK(dr.offset[i] == b.lo[i] && dr.dims[i] == b.hi[i] - b.lo[i] && dr.domain[i] >= dr.dims[i]);
+        if (rc == SPSW_OK) {
+            spsw_volume_desc_t df;
+            spsw_volume_get_desc(v, &df);
+            size_t n = spsw_dtype_size(df.dtype);
+            for (int i = 0; i < 3; i++) n *= (size_t)dr.dims[i];
+            FUZZ_CHECK(dr.dtype == df.dtype);
+            unsigned char *cut = malloc(n);
+            FUZZ_CHECK(cut != NULL);
+            FUZZ_CHECK(spsw_volume_copy_region(v, b.lo, b.hi, cut, n) == SPSW_OK);
+            FUZZ_CHECK(memcmp(cut, dr.data, n) == 0);
+            free(cut);
+        }
+    } else {
+        FUZZ_CHECK(rr < 0 && r == NULL);
+        FUZZ_CHECK(rc != SPSW_OK || rr == SPSW_EUNSUPPORTED);
+    }
+    spsw_volume_destroy(r);
     spsw_volume_destroy(v);
     return 0;
 }
