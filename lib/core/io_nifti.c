@@ -365,11 +365,11 @@ static int sibling(const char *path, char *out, size_t outlen, const char *to_ex
 }
 
 /* ---------------------------------------------------------------- reader */
-/* Long: the header's fields are checked in the order the format defines
- * them, each refusal next to its field, then the data; a split (header,
- * data) is listed in the issue 13 closing note. */
 /* A NIfTI file opened up to its data: the header checked, the data file
- * open (s) and the data's size checked against what it can hold. */
+ * open (s) and the data's size checked against what it can hold.
+ * nifti_open is long: the header's fields are checked in the order the
+ * format defines them, each refusal next to its field; the full reader
+ * (spsw__read_nifti) and the region layout (spsw__nifti_layout) share it. */
 typedef struct nii {
     src_t s;
     hdr_t H;

@@ -426,7 +426,8 @@ class ServerOpts(Structure):
                 ("startup_timeout_ms", c_int), ("frame_timeout_ms", c_int),
                 ("heartbeat_ms", c_int), ("limits", NetLimits), ("curve", NetCurve),
                 ("log", LOG_FN), ("log_user", c_void_p), ("log_level", c_int),
-                ("zmq_context", c_void_p), ("alloc", AllocP)]
+                ("zmq_context", c_void_p), ("alloc", AllocP),
+                ("volume_path", c_char_p), ("read_opts", POINTER(ReadOpts)), ("distribute", c_int)]
 
 
 class ServerFrameStats(Structure):

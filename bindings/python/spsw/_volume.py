@@ -9,7 +9,6 @@ import numpy as np
 
 from . import _lib
 from ._args import _arr3, _float_n, _int3, _posint
-from ._box import Box
 from ._handle import _Handle
 from ._lib import core
 
@@ -424,7 +423,7 @@ def read_volume(path, dims=None, dtype=None, header_bytes=0, big_endian=False, s
     ptr = _lib.VolumeP()
     err = _lib.errbuf()
     if region is not None:
-        if isinstance(region, Box):
+        if hasattr(region, "lo") and hasattr(region, "hi"):   # a Box (not imported: a layer above)
             lo, hi = region.lo, region.hi
         else:
             try:
