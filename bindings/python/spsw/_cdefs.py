@@ -266,6 +266,10 @@ CORE_API = {
                                        POINTER(ReadInfo), c_char_p, c_size_t], ("buffer", 5)),
     "spsw_volume_read_info": (c_int, [POINTER(VolumeP), c_char_p, POINTER(ReadOpts),
                                       POINTER(ReadInfo), c_char_p, c_size_t], ("buffer", 4)),
+    "spsw_volume_read_header": (c_int, [c_char_p, POINTER(ReadOpts), POINTER(ReadInfo), c_char_p, c_size_t],
+                                ("buffer", 3)),
+    "spsw_volume_read_region": (c_int, [POINTER(VolumeP), c_char_p, POINTER(BoxStruct), POINTER(ReadOpts),
+                                        c_char_p, c_size_t], ("buffer", 4)),
     "spsw_file_type_name": (c_char_p, [c_int], None),
     "spsw_volume_synthetic": (c_int, [POINTER(VolumeP), c_char_p, c_int, AllocP], PLAIN),
     "spsw_tf_create": (c_int, [POINTER(TfP), c_int, c_double, c_double, AllocP], PLAIN),
@@ -434,7 +438,8 @@ class ServerOpts(Structure):
                 ("startup_timeout_ms", c_int), ("frame_timeout_ms", c_int),
                 ("heartbeat_ms", c_int), ("limits", NetLimits), ("curve", NetCurve),
                 ("log", LOG_FN), ("log_user", c_void_p), ("log_level", c_int),
-                ("zmq_context", c_void_p), ("alloc", AllocP)]
+                ("zmq_context", c_void_p), ("alloc", AllocP),
+                ("volume_path", c_char_p), ("read_opts", POINTER(ReadOpts)), ("distribute", c_int)]
 
 
 class ServerFrameStats(Structure):
