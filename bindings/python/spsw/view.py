@@ -1,0 +1,793 @@
+"""``spsw-view FILE`` (``python -m spsw.view FILE``): an interactive viewer in
+the browser (docs/VIEW.md).
+
+The process serves one page (package data ``spsw/view_static/``) and one
+WebSocket on 127.0.0.1 (``--bind`` for other addresses).  Every request and
+the WebSocket must carry the random token of the printed URL (query
+``token=`` or the cookie the page sets), so that nobody else on the machine
+or the network can drive the renderer or read the data.
+
+The page sends small JSON messages (orbit, pan, zoom, named view, transfer
+function, mode, ...); they update the session's state at once, and a render
+loop renders only the newest state: while the mouse moves, JPEG frames
+(interactive quality), and once it stops one PNG frame at full quality.  A
+frame goes back as one binary WebSocket message: a 4-byte big-endian length,
+a JSON header (sequence number, camera, stage timings), the encoded image.
+
+Rendering is in-process (``spsw.Renderer``) or, with ``--nodes N``, through a
+``spsw.Server`` and N spawned ``python -m spsw.node`` processes.  All
+rendering happens on one worker thread (one spsw object per thread).
+
+aiohttp (and Pillow, for JPEG) are needed only here and are imported when
+the viewer starts: ``pip install aiohttp pillow``.
+"""
+
+import argparse
+import asyncio
+import hmac
+import io
+import json
+import math
+import os
+import secrets
+import signal
+import socket
+import struct
+import sys
+import threading
+import time
+import webbrowser
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from . import _lib
+from ._camera import Camera, view_names
+from ._image import encode_png
+from ._net import Node, Server
+from ._render import Renderer
+from ._tf import TransferFunction, colormaps, default_tf_range, tf_presets
+from ._volume import read_volume
+
+STATIC = os.path.join(os.path.dirname(os.path.abspath(__file__)), "view_static")
+MODES = ("composite", "mip", "minip", "average")
+METHODS = ("shearwarp", "raycast")
+OPACITIES = ("default", "linear", "sigmoid:0.5,0.1", "sigmoid:0.3,0.1", "ramp:0.2,0.6",
+             "ramp:0.4,0.8", "step:0.3", "linear*0.3")
+MAX_SIDE = 2048          # largest image side the page may ask for
+MAX_PARTS = 64
+MAX_MESSAGE = 4096       # bytes of one page message
+RATE = 400.0             # messages per second a page may send (token bucket) ...
+BURST = 800.0            # ... with this burst; the excess is dropped and reported
+ORBIT_DEG_PER_PX = 0.4
+
+
+class BadRequest(ValueError):
+    """A message from the page that is refused (sent back as an error)."""
+
+
+# --------------------------------------------------------------------------
+# camera maths on spsw_camera_t (world -> eye, row-major, eye looks down -z)
+
+def _mat(cam):
+    return np.array(cam.view[:], dtype=np.float64).reshape(4, 4)
+
+
+def _set_mat(cam, m):
+    cam.view[:] = [float(v) for v in m.reshape(16)]
+
+
+def _rot(axis, deg):
+    a = math.radians(deg)
+    c, s = math.cos(a), math.sin(a)
+    r = np.eye(4)
+    if axis == "x":
+        r[1, 1], r[1, 2], r[2, 1], r[2, 2] = c, -s, s, c
+    else:  # y
+        r[0, 0], r[0, 2], r[2, 0], r[2, 2] = c, s, -s, c
+    return r
+
+
+def _trans(t):
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m
+
+
+def camera_to_json(cam):
+    return {"view": list(cam.view[:]), "projection": int(cam.projection),
+            "fov_deg": float(cam.fov_deg), "ortho_height": float(cam.ortho_height)}
+
+
+def camera_from_json(d):
+    """A CameraStruct from the page's (or a test's) camera dict, validated."""
+    if not isinstance(d, dict):
+        raise BadRequest("camera must be an object with view (16 numbers), projection, "
+                         "fov_deg, ortho_height")
+    view = d.get("view")
+    if not isinstance(view, list) or len(view) != 16:
+        raise BadRequest("camera.view must be a list of 16 numbers (row-major world -> eye)")
+    vals = [_finite(v, "camera.view") for v in view]
+    m = np.array(vals).reshape(4, 4)
+    r = m[:3, :3]
+    if not np.allclose(np.abs(np.linalg.det(r)), 1.0, atol=1e-6) or \
+            not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or \
+            not np.allclose(m[3], [0, 0, 0, 1]):
+        raise BadRequest("camera.view must be a rigid transform (orthonormal rotation, last "
+                         "row 0 0 0 1)")
+    if np.abs(m[:3, 3]).max() > 1e9:
+        raise BadRequest("camera.view translation is out of range")
+    proj = d.get("projection", 0)
+    if proj not in (0, 1):
+        raise BadRequest("camera.projection must be 0 (parallel) or 1 (perspective)")
+    fov = _finite(d.get("fov_deg", 0.0), "camera.fov_deg")
+    height = _finite(d.get("ortho_height", 1.0), "camera.ortho_height")
+    if proj == 1 and not 0.01 < fov < 170:
+        raise BadRequest("camera.fov_deg must be in (0.01, 170) for perspective, got %r" % fov)
+    if proj == 0 and not 1e-6 < height < 1e9:
+        raise BadRequest("camera.ortho_height must be in (1e-6, 1e9), got %r" % height)
+    cam = _lib.CameraStruct()
+    cam.view[:] = vals
+    cam.projection = proj
+    cam.fov_deg = fov
+    cam.ortho_height = height
+    return cam
+
+
+def _finite(v, what):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise BadRequest("%s must be a number, got %r" % (what, v))
+    v = float(v)
+    if not math.isfinite(v):
+        raise BadRequest("%s must be finite, got %r" % (what, v))
+    return v
+
+
+# --------------------------------------------------------------------------
+# what the page may choose
+
+class Settings:
+    """The render settings of one page, validated on every change."""
+
+    def __init__(self, size, parts, mode="composite", method="shearwarp", tf="default",
+                 opacity="default"):
+        self.size = size
+        self.parts = parts
+        self.mode = mode
+        self.method = method
+        self.tf = tf
+        self.opacity = opacity
+
+    def copy(self):
+        s = Settings(self.size, self.parts, self.mode, self.method, self.tf, self.opacity)
+        return s
+
+    def update(self, d, nodes):
+        new = self.copy()
+        for k, v in d.items():
+            if k == "size":
+                if not isinstance(v, list) or len(v) != 2 or \
+                        not all(isinstance(x, int) and not isinstance(x, bool) for x in v):
+                    raise BadRequest("size must be [width, height] integers")
+                if not all(16 <= x <= MAX_SIDE for x in v):
+                    raise BadRequest("size %dx%d refused: each side must be in 16..%d"
+                                     % (v[0], v[1], MAX_SIDE))
+                new.size = (v[0], v[1])
+            elif k == "parts":
+                if nodes:
+                    raise BadRequest("parts is the number of nodes (%d) with --nodes" % nodes)
+                if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= MAX_PARTS:
+                    raise BadRequest("parts must be an integer in 1..%d, got %r" % (MAX_PARTS, v))
+                new.parts = v
+            elif k == "mode":
+                if v not in MODES:
+                    raise BadRequest("unknown mode %r; the modes are %s" % (v, ", ".join(MODES)))
+                new.mode = v
+            elif k == "method":
+                if v not in METHODS:
+                    raise BadRequest("unknown method %r; the methods are %s"
+                                     % (v, ", ".join(METHODS)))
+                new.method = v
+            elif k == "tf":
+                names = ["default"] + colormaps() + tf_presets()
+                if v not in names:
+                    raise BadRequest("unknown transfer function %r; the names are %s"
+                                     % (v, ", ".join(names)))
+                new.tf = v
+            elif k == "opacity":
+                if not isinstance(v, str) or len(v) > 64:
+                    raise BadRequest("opacity must be a short spec string such as "
+                                     "'sigmoid:0.5,0.1', got %r" % (v,))
+                new.opacity = v
+            else:
+                raise BadRequest("unknown setting %r" % (k,))
+        return new
+
+    def key(self):
+        return (self.mode, self.tf, self.opacity)
+
+    def to_json(self):
+        return {"size": list(self.size), "parts": self.parts, "mode": self.mode,
+                "method": self.method, "tf": self.tf, "opacity": self.opacity}
+
+
+def make_tf(volume, settings):
+    """The TransferFunction of the settings (None: the renderer's default for
+    the mode, what spsw.render(tf=None) uses).  Raises spsw.Error for a bad
+    opacity spec."""
+    if settings.tf == "default" and settings.opacity == "default":
+        return None
+    vmin, vmax = default_tf_range(volume)
+    name = "gray" if settings.tf == "default" else settings.tf
+    opacity = None if settings.opacity == "default" else settings.opacity
+    return TransferFunction.preset(name, opacity, vmin=vmin, vmax=vmax, entries=1024)
+
+
+# --------------------------------------------------------------------------
+# the renderers behind the page (used on the render thread only)
+
+class LocalBackend:
+    """spsw.Renderer in this process; one per page (its cache is per page)."""
+
+    def __init__(self, volume, threads=0):
+        self.volume = volume
+        self.threads = threads
+        self.nodes = 0
+
+    def open(self):
+        return {"renderer": Renderer(threads=self.threads), "tfkey": None}
+
+    def close(self, st):
+        st["renderer"].close()
+
+    def render(self, st, cam, settings, size):
+        r = st["renderer"]
+        if st["tfkey"] != settings.key():
+            tf = make_tf(self.volume, settings)
+            r.mode = settings.mode
+            old = r.tf
+            r.tf = tf
+            if old is not None and old is not tf:
+                old.close()
+            st["tfkey"] = settings.key()
+        return r.render(self.volume, Camera.from_struct(cam), size=size, parts=settings.parts,
+                        method=settings.method)
+
+    def idle(self):
+        pass
+
+    def shutdown(self):
+        pass
+
+
+class ServerBackend:
+    """spsw.Server with N spawned node processes (python -m spsw.node)."""
+
+    def __init__(self, volume, nodes, log=None):
+        self.volume = volume
+        self.nodes = nodes
+        self.server = Server(volume, nodes, bind="tcp://127.0.0.1:*", startup_timeout_ms=60000,
+                             frame_timeout_ms=10000, log=log)
+        self.procs = [Node.spawn(self.server.endpoint, server_timeout_ms=60000)
+                      for _ in range(nodes)]
+        self.server.start()
+        self.key = None
+        self.method = None
+
+    def open(self):
+        return {}
+
+    def close(self, st):
+        pass
+
+    def render(self, st, cam, settings, size):
+        srv = self.server
+        if self.key != settings.key():
+            self.key = None
+            srv.set_mode(settings.mode)
+            srv.set_tf(make_tf(self.volume, settings))
+            self.key = settings.key()
+        if self.method != settings.method:
+            srv.set_method(settings.method)
+            self.method = settings.method
+        return srv.render(Camera.from_struct(cam), size=size)
+
+    def idle(self):
+        self.server.poll(0)
+
+    def shutdown(self):
+        self.server.close()
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except Exception:
+                p.kill()
+                p.wait(timeout=10)
+
+
+# --------------------------------------------------------------------------
+# one page
+
+class Session:
+    """The state of one connected page and its render loop."""
+
+    def __init__(self, app, ws):
+        self.app = app
+        self.ws = ws
+        v = app["viewer"]
+        self.viewer = v
+        self.settings = Settings(v.size, v.parts)
+        self.cam = v.initial_camera(self.settings.size)
+        self.version = 0          # bumps on every change of what the image shows
+        self.shown = -1           # version of the last frame sent
+        self.final = -1           # version of the last full-quality frame sent
+        self.want_final = False
+        self.seq = 0              # the page's sequence number of the newest message
+        self.wake = asyncio.Event()
+        self.tokens = BURST
+        self.last_refill = time.monotonic()
+        self.dropped = 0
+        self.last_drop_report = 0.0
+        self.backend_state = None
+        self.frames = 0
+        self.closed = False
+
+    # ---- messages
+    def allow(self):
+        now = time.monotonic()
+        self.tokens = min(BURST, self.tokens + (now - self.last_refill) * RATE)
+        self.last_refill = now
+        if self.tokens >= 1:
+            self.tokens -= 1
+            return True
+        self.dropped += 1
+        return False
+
+    def handle(self, msg):
+        """Apply one message to the state; returns a reply dict or None."""
+        t = msg.get("t")
+        seq = msg.get("seq", self.seq)
+        if isinstance(seq, int) and not isinstance(seq, bool) and 0 <= seq < 2 ** 53:
+            self.seq = max(self.seq, seq)
+        if t == "orbit":
+            dx = _finite(msg.get("dx", 0), "dx")
+            dy = _finite(msg.get("dy", 0), "dy")
+            self._orbit(max(-1e4, min(1e4, dx)), max(-1e4, min(1e4, dy)))
+        elif t == "pan":
+            dx = _finite(msg.get("dx", 0), "dx")
+            dy = _finite(msg.get("dy", 0), "dy")
+            self._pan(max(-1e4, min(1e4, dx)), max(-1e4, min(1e4, dy)))
+        elif t == "zoom":
+            f = _finite(msg.get("factor", 1), "factor")
+            if not 0.1 <= f <= 10:
+                raise BadRequest("zoom factor must be in 0.1..10, got %r" % f)
+            self._zoom(f)
+        elif t == "reset":
+            self.cam = self.viewer.initial_camera(self.settings.size)
+        elif t == "view":
+            name = msg.get("name")
+            if name not in self.viewer.views:
+                raise BadRequest("unknown view %r; this volume has %s"
+                                 % (name, ", ".join(self.viewer.views)))
+            self.cam = self.viewer.named_camera(name, self.settings.size)
+        elif t == "camera":
+            self.cam = camera_from_json(msg.get("camera"))
+        elif t == "set":
+            d = msg.get("settings")
+            if not isinstance(d, dict):
+                raise BadRequest("set needs settings: {name: value}")
+            new = self.settings.update(d, self.viewer.nodes)
+            if new.key() != self.settings.key():
+                try:
+                    tf = make_tf(self.viewer.volume, new)
+                    if tf is not None:
+                        tf.close()
+                except (_lib.Error, ValueError, TypeError) as e:
+                    raise BadRequest("transfer function refused: %s" % _reason(e))
+            self.settings = new
+        elif t == "settle":
+            self.want_final = True
+            self.wake.set()
+            return None
+        elif t == "ping":
+            return {"t": "pong", "seq": self.seq}
+        else:
+            raise BadRequest("unknown message type %r" % (t,))
+        self.version += 1
+        self.want_final = bool(msg.get("final", False))
+        self.wake.set()
+        return None
+
+    def _orbit(self, dx, dy):
+        m = _mat(self.cam)
+        pivot = (m @ np.array([0.0, 0.0, 0.0, 1.0]))[:3]     # the domain's centre, in eye space
+        r = _rot("y", dx * ORBIT_DEG_PER_PX) @ _rot("x", dy * ORBIT_DEG_PER_PX)
+        _set_mat(self.cam, _trans(pivot) @ r @ _trans(-pivot) @ m)
+
+    def _world_per_px(self):
+        h = self.settings.size[1]
+        if self.cam.projection == 1:
+            m = _mat(self.cam)
+            depth = max(1e-6, -(m @ np.array([0.0, 0.0, 0.0, 1.0]))[2])
+            return 2 * depth * math.tan(math.radians(self.cam.fov_deg) / 2) / h
+        return self.cam.ortho_height / h
+
+    def _pan(self, dx, dy):
+        s = self._world_per_px()
+        m = _mat(self.cam)
+        _set_mat(self.cam, _trans([dx * s, -dy * s, 0.0]) @ m)
+
+    def _zoom(self, f):
+        if self.cam.projection == 1:
+            t = math.tan(math.radians(self.cam.fov_deg) / 2) / f
+            fov = math.degrees(2 * math.atan(t))
+            self.cam.fov_deg = min(169.0, max(0.05, fov))
+        else:
+            self.cam.ortho_height = min(1e8, max(1e-5, self.cam.ortho_height / f))
+
+    # ---- the render loop
+    async def run(self):
+        v = self.viewer
+        loop = asyncio.get_running_loop()
+        self.backend_state = await loop.run_in_executor(v.executor, v.backend.open)
+        try:
+            while not self.closed:
+                need_inter = self.version != self.shown
+                need_final = self.want_final and self.final != self.version
+                if not need_inter and not need_final:
+                    timeout = v.settle_s if self.final != self.version else None
+                    try:
+                        await asyncio.wait_for(self.wake.wait(), timeout)
+                    except asyncio.TimeoutError:
+                        self.want_final = True     # the mouse stopped: full quality
+                    self.wake.clear()
+                    continue
+                await self.render_one(self.want_final)   # the newest state only
+        finally:
+            st, self.backend_state = self.backend_state, None
+            await loop.run_in_executor(v.executor, v.backend.close, st)
+
+    async def render_one(self, final):
+        v = self.viewer
+        version, seq = self.version, self.seq
+        settings = self.settings.copy()
+        cam = _lib.CameraStruct()
+        _copy_cam(cam, self.cam)
+        w, h = settings.size
+        if not final and v.interactive_scale != 1.0:
+            w = max(16, int(round(w * v.interactive_scale)))
+            h = max(16, int(round(h * v.interactive_scale)))
+        cam.width, cam.height = w, h
+        loop = asyncio.get_running_loop()
+        t0 = time.perf_counter()
+        try:
+            payload, stats = await loop.run_in_executor(
+                v.executor, v.render_encode, self.backend_state, cam, settings, (w, h), final)
+        except (_lib.Error, ValueError, TypeError) as e:
+            self.shown = self.final = version
+            self.want_final = False
+            await self.send_json({"t": "error", "seq": seq,
+                                  "message": "render failed: %s" % _reason(e)})
+            return
+        if self.closed:
+            return
+        self.frames += 1
+        self.shown = version
+        if final:
+            self.final = version
+            self.want_final = False
+        head = {"t": "frame", "seq": seq, "version": version, "final": final,
+                "format": "png" if final else "jpeg", "width": w, "height": h,
+                "size": list(settings.size), "settings": settings.to_json(),
+                "camera": camera_to_json(cam), "stats": stats,
+                "server_ms": (time.perf_counter() - t0) * 1000.0, "nodes": v.nodes}
+        hb = json.dumps(head).encode()
+        await self.send_bytes(struct.pack(">I", len(hb)) + hb + payload)
+
+    async def send_json(self, d):
+        if not self.closed and not self.ws.closed:
+            try:
+                await self.ws.send_str(json.dumps(d))
+            except (ConnectionError, RuntimeError):
+                self.closed = True
+
+    async def send_bytes(self, b):
+        if not self.closed and not self.ws.closed:
+            try:
+                await self.ws.send_bytes(b)
+            except (ConnectionError, RuntimeError):
+                self.closed = True
+
+
+def _copy_cam(dst, src):
+    dst.view[:] = src.view[:]
+    dst.projection = src.projection
+    dst.fov_deg = src.fov_deg
+    dst.ortho_height = src.ortho_height
+    dst.width, dst.height = src.width, src.height
+
+
+def _reason(e):
+    if isinstance(e, _lib.Error):
+        return e.detail or e.strerror or str(e)
+    return str(e)
+
+
+# --------------------------------------------------------------------------
+# the viewer: volume, backend, web application
+
+class Viewer:
+    def __init__(self, volume, nodes=0, size=(512, 512), parts=1, up="z", view=None,
+                 threads=0, interactive_scale=1.0, jpeg_quality=80, settle_ms=250, log=None):
+        self.volume = volume
+        self.size = size
+        self.parts = nodes or parts
+        self.up = up
+        self.initial_view = view
+        self.interactive_scale = interactive_scale
+        self.jpeg_quality = jpeg_quality
+        self.settle_s = settle_ms / 1000.0
+        self.views = [n for n in view_names()
+                      if volume.axes is not None or n.startswith(("+", "-"))]
+        self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="spsw-view-render")
+        self.nodes = nodes
+        if nodes:
+            self.backend = self.executor.submit(ServerBackend, volume, nodes, log).result()
+        else:
+            self.backend = LocalBackend(volume, threads)
+        self.sessions = set()
+        self.token = secrets.token_urlsafe(18)
+        self.frames = 0
+
+    def initial_camera(self, size):
+        if self.initial_view:
+            return self.named_camera(self.initial_view, size)
+        return Camera.orbit(30, 20, up=self.up).struct(self.volume, size)
+
+    def named_camera(self, name, size):
+        return Camera.view(name).struct(self.volume, size)
+
+    def render_encode(self, st, cam, settings, size, final):
+        """On the render thread: render, then encode (PNG by spsw, JPEG by Pillow)."""
+        img = self.backend.render(st, cam, settings, size)
+        t0 = time.perf_counter()
+        if final:
+            data = encode_png(img)
+        else:
+            from PIL import Image as PILImage
+            buf = io.BytesIO()
+            PILImage.fromarray(np.ascontiguousarray(img[..., :3])).save(
+                buf, "JPEG", quality=self.jpeg_quality)
+            data = buf.getvalue()
+        stats = {k: (float(v) if isinstance(v, float) else v) for k, v in (img.stats or {}).items()
+                 if isinstance(v, (int, float))}
+        stats["encode_ms"] = (time.perf_counter() - t0) * 1000.0
+        self.frames += 1
+        return data, stats
+
+    def idle(self):
+        self.backend.idle()
+
+    def info(self):
+        v = self.volume
+        return {"t": "info", "views": self.views, "colormaps": colormaps(),
+                "presets": tf_presets(), "opacities": list(OPACITIES), "modes": list(MODES),
+                "methods": list(METHODS), "dims": list(v.dims),
+                "oriented": v.axes is not None, "nodes": self.nodes,
+                "settings": Settings(self.size, self.parts).to_json(), "max_side": MAX_SIDE,
+                "file": getattr(self, "file_name", "")}
+
+    def shutdown(self):
+        try:
+            self.executor.submit(self.backend.shutdown).result(timeout=30)
+        finally:
+            self.executor.shutdown(wait=True)
+
+
+def make_app(viewer):
+    """The aiohttp application of a Viewer."""
+    from aiohttp import WSMsgType, web
+
+    @web.middleware
+    async def token_check(request, handler):
+        tok = request.query.get("token") or request.cookies.get("spsw_view_token") or ""
+        if not hmac.compare_digest(tok.encode(), viewer.token.encode()):
+            return web.Response(status=403, text="spsw-view: this address needs the token of "
+                                "the URL spsw-view printed (?token=...)\n")
+        resp = await handler(request)
+        if request.query.get("token") and isinstance(resp, web.Response) and \
+                not isinstance(resp, web.WebSocketResponse):
+            resp.set_cookie("spsw_view_token", viewer.token, httponly=True, samesite="Strict")
+        return resp
+
+    async def index(request):
+        return _static_response(web, "index.html", "text/html")
+
+    async def static(request):
+        name = request.match_info["name"]
+        kinds = {"view.js": "application/javascript", "view.css": "text/css"}
+        if name not in kinds:
+            raise web.HTTPNotFound()
+        return _static_response(web, name, kinds[name])
+
+    async def ws_handler(request):
+        ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=20)
+        await ws.prepare(request)
+        s = Session(request.app, ws)
+        viewer.sessions.add(s)
+        await s.send_json(viewer.info())
+        task = asyncio.ensure_future(s.run())
+        s.version += 1            # the first frame, then its full-quality follow-up
+        s.want_final = True
+        s.wake.set()
+        try:
+            async for msg in ws:
+                if msg.type == WSMsgType.TEXT:
+                    if not s.allow():
+                        now = time.monotonic()
+                        if now - s.last_drop_report > 1.0:
+                            s.last_drop_report = now
+                            await s.send_json({"t": "error", "seq": s.seq, "message":
+                                               "too many events: %d dropped (at most %d a "
+                                               "second)" % (s.dropped, RATE)})
+                        continue
+                    try:
+                        d = json.loads(msg.data)
+                        if not isinstance(d, dict):
+                            raise BadRequest("a message must be a JSON object")
+                        reply = s.handle(d)
+                    except (ValueError, BadRequest) as e:
+                        await s.send_json({"t": "error", "seq": s.seq,
+                                           "message": "refused: %s" % e})
+                        continue
+                    if reply is not None:
+                        await s.send_json(reply)
+                elif msg.type == WSMsgType.ERROR:
+                    break
+                else:
+                    await s.send_json({"t": "error", "message": "binary messages are "
+                                       "not understood; send JSON text"})
+        finally:
+            s.closed = True
+            s.wake.set()
+            viewer.sessions.discard(s)
+            try:
+                await asyncio.wait_for(task, 30)
+            except (asyncio.TimeoutError, Exception):
+                task.cancel()
+        return ws
+
+    async def status(request):
+        return web.json_response({"sessions": len(viewer.sessions), "frames": viewer.frames,
+                                  "nodes": viewer.nodes})
+
+    async def idle_poll(app):
+        async def poll():
+            loop = asyncio.get_running_loop()
+            while True:
+                await asyncio.sleep(0.5)
+                try:
+                    await loop.run_in_executor(viewer.executor, viewer.idle)
+                except Exception as e:   # a node lost between frames: reported at next frame
+                    print("spsw-view: %s" % e, file=sys.stderr)
+        t = asyncio.ensure_future(poll())
+        yield
+        t.cancel()
+
+    app = web.Application(middlewares=[token_check], client_max_size=MAX_MESSAGE)
+    app["viewer"] = viewer
+    app.router.add_get("/", index)
+    app.router.add_get("/static/{name}", static)
+    app.router.add_get("/ws", ws_handler)
+    app.router.add_get("/status", status)
+    if viewer.nodes:
+        app.cleanup_ctx.append(idle_poll)
+    return app
+
+
+def _static_response(web, name, ctype):
+    with open(os.path.join(STATIC, name), "rb") as f:
+        body = f.read()
+    return web.Response(body=body, content_type=ctype, headers={"Cache-Control": "no-store"})
+
+
+def _is_loopback(host):
+    try:
+        infos = socket.getaddrinfo(host, None)
+    except socket.gaierror:
+        return False
+    import ipaddress
+    return all(ipaddress.ip_address(i[4][0]).is_loopback for i in infos)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="spsw-view", description="Interactive viewer in the "
+                                 "browser for a volume file (docs/VIEW.md).")
+    ap.add_argument("file", help="a volume file (.den, .nrrd, .nii[.gz], .vti, ...)")
+    ap.add_argument("--port", type=int, default=0, help="TCP port (default: a free one)")
+    ap.add_argument("--bind", default="127.0.0.1",
+                    help="address to listen on (default 127.0.0.1; others are warned about)")
+    ap.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    ap.add_argument("--nodes", type=int, default=0,
+                    help="render through spsw.Server with N spawned node processes")
+    ap.add_argument("--size", default="512x512", help="image size WxH (default 512x512)")
+    ap.add_argument("--parts", type=int, default=1, help="boxes in-process (default 1)")
+    ap.add_argument("--threads", type=int, default=0,
+                    help="renderer threads in-process (default 0: every processor)")
+    ap.add_argument("--up", default="z", help="up axis of the first view (x..-z; "
+                    "brainsmall.den: -y)")
+    ap.add_argument("--view", default=None, help="first view by name (see spsw-render --view)")
+    ap.add_argument("--interactive-scale", type=float, default=1.0,
+                    help="image scale while dragging (default 1: full size, JPEG)")
+    ap.add_argument("--jpeg-quality", type=int, default=80)
+    ap.add_argument("--settle-ms", type=int, default=250,
+                    help="idle time after which the full-quality frame follows (default 250)")
+    a = ap.parse_args(argv)
+    try:
+        import aiohttp  # noqa: F401
+        from aiohttp import web
+        import PIL  # noqa: F401
+    except ImportError as e:
+        print("spsw-view: needs aiohttp and Pillow (pip install aiohttp pillow): %s" % e,
+              file=sys.stderr)
+        return 2
+    try:
+        w, h = (int(x) for x in a.size.lower().split("x"))
+    except ValueError:
+        ap.error("--size must be WxH, e.g. 512x512")
+    if not (16 <= w <= MAX_SIDE and 16 <= h <= MAX_SIDE):
+        ap.error("--size sides must be in 16..%d" % MAX_SIDE)
+    if a.nodes < 0 or a.nodes > 64:
+        ap.error("--nodes must be in 0..64")
+    if not 0.1 <= a.interactive_scale <= 1.0:
+        ap.error("--interactive-scale must be in 0.1..1")
+    if not _is_loopback(a.bind):
+        print("spsw-view: WARNING: listening on %s, not loopback: anyone who can reach it and "
+              "knows the URL's token can drive the renderer and see the data; the traffic "
+              "is not encrypted" % a.bind, file=sys.stderr)
+    try:
+        vol = read_volume(a.file)
+    except (_lib.Error, OSError, ValueError) as e:
+        print("spsw-view: cannot read %s: %s" % (a.file, _reason(e)), file=sys.stderr)
+        return 1
+    try:
+        viewer = Viewer(vol, nodes=a.nodes, size=(w, h), parts=a.parts, up=a.up, view=a.view,
+                        threads=a.threads, interactive_scale=a.interactive_scale,
+                        jpeg_quality=a.jpeg_quality, settle_ms=a.settle_ms)
+        viewer.initial_camera((w, h))
+    except (_lib.Error, ValueError, TypeError) as e:
+        print("spsw-view: %s" % _reason(e), file=sys.stderr)
+        return 1
+    viewer.file_name = os.path.basename(a.file)
+    app = make_app(viewer)
+
+    async def serve():
+        runner = web.AppRunner(app, access_log=None)
+        await runner.setup()
+        site = web.TCPSite(runner, a.bind, a.port)
+        await site.start()
+        port = site._server.sockets[0].getsockname()[1]
+        host = a.bind if ":" not in a.bind else "[%s]" % a.bind
+        url = "http://%s:%d/?token=%s" % (host, port, viewer.token)
+        print("spsw-view: %s" % url, flush=True)
+        if not a.no_browser:
+            threading.Thread(target=webbrowser.open, args=(url,), daemon=True).start()
+        stop = asyncio.Event()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            asyncio.get_running_loop().add_signal_handler(sig, stop.set)
+        try:
+            await stop.wait()
+        finally:
+            await runner.cleanup()
+
+    try:
+        asyncio.run(serve())
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

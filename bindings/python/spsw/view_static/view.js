@@ -1,0 +1,210 @@
+// spsw-view page: sends small JSON messages over one WebSocket, shows the
+// frames the server sends back (binary: 4-byte big-endian header length,
+// JSON header, JPEG or PNG bytes).  No library, no build step.
+"use strict";
+(function () {
+  const token = new URLSearchParams(location.search).get("token") || "";
+  const img = document.getElementById("frame");
+  const statusEl = document.getElementById("status");
+  const errEl = document.getElementById("error");
+  const readout = document.getElementById("readout");
+  const S = {                       // state readable by tests (window.spswView)
+    ws: null, info: null, seq: 0, frames: 0, finals: 0, lastHeader: null,
+    lastFinalHeader: null, lastFinalBlob: null, lastFinalUrl: null, errors: [],
+    sent: new Map(), shownSeq: 0, latencies: [], dragFrames: 0, dragStart: 0,
+    dragTime: 0, displayed: 0, saved: 0,
+  };
+  window.spswView = S;
+  let url = null, pending = null, dragging = null, wheelTimer = null, errTimer = null;
+
+  function showError(msg) {
+    S.errors.push(msg);
+    errEl.textContent = msg;
+    errEl.style.display = "block";
+    clearTimeout(errTimer);
+    errTimer = setTimeout(() => { errEl.style.display = "none"; }, 8000);
+  }
+
+  function send(msg) {
+    if (!S.ws || S.ws.readyState !== 1) return;
+    msg.seq = ++S.seq;
+    S.sent.set(msg.seq, performance.now());
+    S.ws.send(JSON.stringify(msg));
+  }
+  S.send = send;
+
+  function connect() {
+    const proto = location.protocol === "https:" ? "wss:" : "ws:";
+    const ws = new WebSocket(proto + "//" + location.host + "/ws?token=" + encodeURIComponent(token));
+    ws.binaryType = "arraybuffer";
+    S.ws = ws;
+    ws.onopen = () => { statusEl.textContent = "connected"; };
+    ws.onclose = () => { statusEl.textContent = "disconnected (reload the page)"; };
+    ws.onmessage = (ev) => {
+      if (typeof ev.data === "string") {
+        const m = JSON.parse(ev.data);
+        if (m.t === "info") setup(m);
+        else if (m.t === "error") showError(m.message);
+        return;
+      }
+      const dv = new DataView(ev.data);
+      const n = dv.getUint32(0);
+      const head = JSON.parse(new TextDecoder().decode(new Uint8Array(ev.data, 4, n)));
+      const blob = new Blob([new Uint8Array(ev.data, 4 + n)],
+                            { type: head.format === "png" ? "image/png" : "image/jpeg" });
+      show(head, blob);
+    };
+  }
+
+  // newest frame replaces older: a frame that arrives while one is decoding
+  // waits in `pending` and is itself replaced by a newer one
+  function show(head, blob) {
+    if (pending || img.dataset.busy === "1") { pending = [head, blob]; return; }
+    img.dataset.busy = "1";
+    const u = URL.createObjectURL(blob);
+    img.onload = () => {
+      img.style.width = head.size[0] + "px";
+      img.style.height = head.size[1] + "px";
+      const now = performance.now();
+      for (const [seq, t] of S.sent) {
+        if (seq > head.seq) break;
+        if (seq > S.shownSeq && dragging) S.latencies.push(now - t);
+        S.sent.delete(seq);
+      }
+      S.shownSeq = Math.max(S.shownSeq, head.seq);
+      if (url && url !== S.lastFinalUrl) URL.revokeObjectURL(url);
+      url = u;
+      S.frames++;
+      if (dragging) S.dragFrames++;
+      S.lastHeader = head;
+      if (head.final) {
+        if (S.lastFinalUrl && S.lastFinalUrl !== u) URL.revokeObjectURL(S.lastFinalUrl);
+        S.finals++; S.lastFinalHeader = head; S.lastFinalBlob = blob; S.lastFinalUrl = u;
+      }
+      img.dataset.final = head.final ? "1" : "0";
+      img.dataset.version = String(head.version);
+      img.dataset.busy = "0";
+      S.displayed = now;
+      stats(head);
+      if (pending) { const p = pending; pending = null; show(p[0], p[1]); }
+    };
+    img.onerror = () => { img.dataset.busy = "0"; showError("the browser could not decode a frame"); };
+    img.src = u;
+  }
+
+  function fmt(v) { return (typeof v === "number") ? v.toFixed(1) : "-"; }
+  function stats(h) {
+    const s = h.stats || {};
+    let t = (h.final ? "full quality PNG" : "interactive JPEG") + "  " + h.width + "x" + h.height + "\n" +
+      "frame " + fmt(h.server_ms) + " ms (render thread)\n" +
+      "  total " + fmt(s.total_ms) + "  factor " + fmt(s.factor_ms) + "\n" +
+      "  render " + fmt(s.render_ms) + "  composite " + fmt(s.composite_ms) + "\n" +
+      "  warp " + fmt(s.warp_ms) + "  encode " + fmt(s.encode_ms) + "\n";
+    if (h.nodes) t += "  nodes " + h.nodes + (s.frame_ms !== undefined ? "  frame_ms " + fmt(s.frame_ms) : "") + "\n";
+    if (S.latencies.length) {
+      const a = S.latencies.slice(-200).sort((x, y) => x - y);
+      t += "event→frame median " + fmt(a[a.length >> 1]) + " ms\n";
+    }
+    if (S.dragTime > 0) t += "last drag " + fmt(S.lastDragFps) + " frames/s\n";
+    readout.textContent = t;
+  }
+
+  function fill(sel, values, current) {
+    sel.innerHTML = "";
+    for (const v of values) {
+      const o = document.createElement("option");
+      o.value = String(v); o.textContent = String(v);
+      sel.appendChild(o);
+    }
+    sel.value = String(current);
+  }
+
+  function setup(info) {
+    S.info = info;
+    document.getElementById("file").textContent = info.file + " " + info.dims.join("×");
+    const views = document.getElementById("views");
+    views.innerHTML = "";
+    for (const name of info.views) {
+      const b = document.createElement("button");
+      b.textContent = name; b.dataset.view = name;
+      b.onclick = () => send({ t: "view", name: name, final: true });
+      views.appendChild(b);
+    }
+    const st = info.settings;
+    fill(document.getElementById("tf"), ["default"].concat(info.colormaps, info.presets), st.tf);
+    fill(document.getElementById("opacity"), info.opacities, st.opacity);
+    fill(document.getElementById("mode"), info.modes, st.mode);
+    fill(document.getElementById("method"), info.methods, st.method);
+    const parts = info.nodes ? [info.nodes] : [1, 2, 4, 8, 16];
+    fill(document.getElementById("parts"), parts, st.parts);
+    document.getElementById("parts").disabled = !!info.nodes;
+    const sizes = ["256x256", "512x512", "768x768", "1024x1024"];
+    const cur = st.size[0] + "x" + st.size[1];
+    if (!sizes.includes(cur)) sizes.push(cur);
+    fill(document.getElementById("size"), sizes, cur);
+    img.style.width = st.size[0] + "px"; img.style.height = st.size[1] + "px";
+  }
+
+  for (const id of ["tf", "opacity", "mode", "method", "parts", "size"]) {
+    document.getElementById(id).addEventListener("change", (ev) => {
+      let v = ev.target.value;
+      if (id === "parts") v = parseInt(v, 10);
+      if (id === "size") v = v.split("x").map((x) => parseInt(x, 10));
+      const settings = {}; settings[id] = v;
+      send({ t: "set", settings: settings, final: true });
+    });
+  }
+
+  // mouse: the moves of one animation frame go out as one message
+  let acc = null;
+  function flush() {
+    if (acc && (acc.dx || acc.dy)) send({ t: acc.kind, dx: acc.dx, dy: acc.dy });
+    acc = null;
+  }
+  img.addEventListener("pointerdown", (ev) => {
+    if (ev.button !== 0) return;
+    img.setPointerCapture(ev.pointerId);
+    dragging = { x: ev.clientX, y: ev.clientY };
+    S.dragFrames = 0; S.dragStart = performance.now();
+    img.classList.add("dragging");
+    ev.preventDefault();
+  });
+  img.addEventListener("pointermove", (ev) => {
+    if (!dragging) return;
+    const kind = ev.shiftKey ? "pan" : "orbit";
+    const dx = ev.clientX - dragging.x, dy = ev.clientY - dragging.y;
+    dragging.x = ev.clientX; dragging.y = ev.clientY;
+    if (acc && acc.kind !== kind) flush();
+    if (!acc) { acc = { kind: kind, dx: 0, dy: 0 }; requestAnimationFrame(flush); }
+    acc.dx += dx; acc.dy += dy;
+  });
+  function endDrag() {
+    if (!dragging) return;
+    flush();
+    S.dragTime = (performance.now() - S.dragStart) / 1000;
+    S.lastDragFps = S.dragFrames / Math.max(S.dragTime, 1e-3);
+    dragging = null;
+    img.classList.remove("dragging");
+    send({ t: "settle" });
+  }
+  img.addEventListener("pointerup", endDrag);
+  img.addEventListener("pointercancel", endDrag);
+  img.addEventListener("wheel", (ev) => {
+    ev.preventDefault();
+    send({ t: "zoom", factor: Math.min(10, Math.max(0.1, Math.exp(-ev.deltaY * 0.0015))) });
+    clearTimeout(wheelTimer);
+    wheelTimer = setTimeout(() => send({ t: "settle" }), 200);
+  }, { passive: false });
+  img.addEventListener("dblclick", () => send({ t: "reset", final: true }));
+
+  document.getElementById("save").addEventListener("click", () => {
+    if (!S.lastFinalBlob) { showError("no full-quality frame yet"); return; }
+    const a = document.createElement("a");
+    a.href = S.lastFinalUrl;
+    a.download = "spsw-view.png";
+    document.body.appendChild(a); a.click(); a.remove();
+    S.saved++;
+  });
+
+  connect();
+})();
