@@ -648,13 +648,13 @@ def make_app(viewer):
                     await s.send_json({"t": "error", "message": "binary messages are "
                                        "not understood; send JSON text"})
         finally:
-            s.closed = True
+            s.closed = True           # the loop ends after the frame in flight, if any
             s.wake.set()
-            viewer.sessions.discard(s)
             try:
                 await asyncio.wait_for(task, 30)
             except (asyncio.TimeoutError, Exception):
                 task.cancel()
+            viewer.sessions.discard(s)
         return ws
 
     async def status(request):
