@@ -25,10 +25,11 @@
     errTimer = setTimeout(() => { errEl.style.display = "none"; }, 8000);
   }
 
-  function send(msg) {
+  // t0: when the first mouse event the message carries happened (latency)
+  function send(msg, t0) {
     if (!S.ws || S.ws.readyState !== 1) return;
     msg.seq = ++S.seq;
-    S.sent.set(msg.seq, performance.now());
+    S.sent.set(msg.seq, t0 === undefined ? performance.now() : t0);
     S.ws.send(JSON.stringify(msg));
   }
   S.send = send;
@@ -66,11 +67,17 @@
       img.style.width = head.size[0] + "px";
       img.style.height = head.size[1] + "px";
       const now = performance.now();
+      const answered = [];               // the events this frame is the answer to
       for (const [seq, t] of S.sent) {
         if (seq > head.seq) break;
-        if (seq > S.shownSeq && dragging) S.latencies.push(now - t);
+        if (seq > S.shownSeq && dragging) answered.push(t);
         S.sent.delete(seq);
       }
+      // on screen at the next animation frame: event -> frame latency
+      if (answered.length) requestAnimationFrame(() => {
+        const t1 = performance.now();
+        for (const t of answered) S.latencies.push(t1 - t);
+      });
       S.shownSeq = Math.max(S.shownSeq, head.seq);
       if (url && url !== S.lastFinalUrl) URL.revokeObjectURL(url);
       url = u;
@@ -158,7 +165,7 @@
   // mouse: the moves of one animation frame go out as one message
   let acc = null;
   function flush() {
-    if (acc && (acc.dx || acc.dy)) send({ t: acc.kind, dx: acc.dx, dy: acc.dy });
+    if (acc && (acc.dx || acc.dy)) send({ t: acc.kind, dx: acc.dx, dy: acc.dy }, acc.t0);
     acc = null;
   }
   img.addEventListener("pointerdown", (ev) => {
@@ -175,7 +182,7 @@
     const dx = ev.clientX - dragging.x, dy = ev.clientY - dragging.y;
     dragging.x = ev.clientX; dragging.y = ev.clientY;
     if (acc && acc.kind !== kind) flush();
-    if (!acc) { acc = { kind: kind, dx: 0, dy: 0 }; requestAnimationFrame(flush); }
+    if (!acc) { acc = { kind: kind, dx: 0, dy: 0, t0: ev.timeStamp }; requestAnimationFrame(flush); }
     acc.dx += dx; acc.dy += dy;
   });
   function endDrag() {
