@@ -103,11 +103,17 @@
   function stats(h) {
     const s = h.stats || {};
     let t = (h.final ? "full quality PNG" : "interactive JPEG") + "  " + h.width + "x" + h.height + "\n" +
-      "frame " + fmt(h.server_ms) + " ms (render thread)\n" +
-      "  total " + fmt(s.total_ms) + "  factor " + fmt(s.factor_ms) + "\n" +
-      "  render " + fmt(s.render_ms) + "  composite " + fmt(s.composite_ms) + "\n" +
-      "  warp " + fmt(s.warp_ms) + "  encode " + fmt(s.encode_ms) + "\n";
-    if (h.nodes) t += "  nodes " + h.nodes + (s.frame_ms !== undefined ? "  frame_ms " + fmt(s.frame_ms) : "") + "\n";
+      "frame " + fmt(h.server_ms) + " ms on the render thread" + (h.nodes ? ", " + h.nodes + " nodes" : "") + "\n";
+    // the stage timings (Image.stats): in-process factor/render/composite/warp,
+    // through a server nodes/render_max/merge_max/warp; then the encoding
+    const keys = Object.keys(s).filter((k) => k.endsWith("_ms"));
+    let line = " ";
+    for (const k of keys) {
+      const item = " " + k.slice(0, -3) + " " + fmt(s[k]);
+      if (line.length + item.length > 34) { t += line + "\n"; line = " "; }
+      line += item;
+    }
+    t += line + "\n";
     if (S.latencies.length) {
       const a = S.latencies.slice(-200).sort((x, y) => x - y);
       t += "event→frame median " + fmt(a[a.length >> 1]) + " ms\n";
@@ -162,12 +168,8 @@
     });
   }
 
-  // mouse: the moves of one animation frame go out as one message
-  let acc = null;
-  function flush() {
-    if (acc && (acc.dx || acc.dy)) send({ t: acc.kind, dx: acc.dx, dy: acc.dy }, acc.t0);
-    acc = null;
-  }
+  // mouse: every move goes out at once (the server applies each to the
+  // camera and renders only the newest state, so nothing queues up)
   img.addEventListener("pointerdown", (ev) => {
     if (ev.button !== 0) return;
     img.setPointerCapture(ev.pointerId);
@@ -181,13 +183,10 @@
     const kind = ev.shiftKey ? "pan" : "orbit";
     const dx = ev.clientX - dragging.x, dy = ev.clientY - dragging.y;
     dragging.x = ev.clientX; dragging.y = ev.clientY;
-    if (acc && acc.kind !== kind) flush();
-    if (!acc) { acc = { kind: kind, dx: 0, dy: 0, t0: ev.timeStamp }; requestAnimationFrame(flush); }
-    acc.dx += dx; acc.dy += dy;
+    if (dx || dy) send({ t: kind, dx: dx, dy: dy }, ev.timeStamp);
   });
   function endDrag() {
     if (!dragging) return;
-    flush();
     S.dragTime = (performance.now() - S.dragStart) / 1000;
     S.lastDragFps = S.dragFrames / Math.max(S.dragTime, 1e-3);
     dragging = null;
