@@ -62,6 +62,8 @@ def test_wheel_builds_bundles_and_imports(tmp_path):
     modules = sorted(f for f in os.listdir(os.path.join(REPO, "bindings", "python", "spsw"))
                      if f.endswith(".py"))
     assert [m for m in modules if "spsw/" + m not in names] == [], names
+    static = sorted(os.listdir(os.path.join(REPO, "bindings", "python", "spsw", "view_static")))
+    assert [f for f in static if "spsw/view_static/" + f not in names] == [], names
 
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
@@ -83,3 +85,7 @@ def test_wheel_builds_bundles_and_imports(tmp_path):
         if "spsw/libspsw-%s.so.0" % stem in names:
             assert out[stem] == os.path.join(site, "libspsw-%s.so.0" % stem), out
     assert out["pixels"] > 0
+    # the console script of the viewer (docs/VIEW.md)
+    r = subprocess.run([str(venv / "bin" / "spsw-view"), "--help"], cwd=str(elsewhere),
+                       capture_output=True, text=True, timeout=120, env=_clean_env())
+    assert r.returncode == 0 and "--nodes" in r.stdout, r.stderr
