@@ -16,7 +16,6 @@ chromedriver (scripts/setup-view.sh).
 import argparse
 import json
 import math
-import os
 import select
 import shutil
 import statistics

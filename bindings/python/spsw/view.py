@@ -741,6 +741,16 @@ def main(argv=None):
         ap.error("--nodes must be in 0..64")
     if not 0.1 <= a.interactive_scale <= 1.0:
         ap.error("--interactive-scale must be in 0.1..1")
+    if not 1 <= a.jpeg_quality <= 95:
+        ap.error("--jpeg-quality must be in 1..95")
+    if not 10 <= a.settle_ms <= 60000:
+        ap.error("--settle-ms must be in 10..60000")
+    if not 1 <= a.parts <= MAX_PARTS:
+        ap.error("--parts must be in 1..%d" % MAX_PARTS)
+    if not 0 <= a.threads <= 256:
+        ap.error("--threads must be in 0..256")
+    if not 0 <= a.port <= 65535:
+        ap.error("--port must be in 0..65535")
     if not _is_loopback(a.bind):
         print("spsw-view: WARNING: listening on %s, not loopback: anyone who can reach it and "
               "knows the URL's token can drive the renderer and see the data; the traffic "
@@ -765,8 +775,14 @@ def main(argv=None):
         runner = web.AppRunner(app, access_log=None)
         await runner.setup()
         site = web.TCPSite(runner, a.bind, a.port)
-        await site.start()
-        port = site._server.sockets[0].getsockname()[1]
+        try:
+            await site.start()
+        except OSError as e:
+            await runner.cleanup()
+            print("spsw-view: cannot listen on %s port %d: %s" % (a.bind, a.port, e),
+                  file=sys.stderr)
+            return 1
+        port = runner.addresses[0][1]
         host = a.bind if ":" not in a.bind else "[%s]" % a.bind
         url = "http://%s:%d/?token=%s" % (host, port, viewer.token)
         print("spsw-view: %s" % url, flush=True)
@@ -780,13 +796,14 @@ def main(argv=None):
         finally:
             await runner.cleanup()
 
+    rc = 0
     try:
-        asyncio.run(serve())
+        rc = asyncio.run(serve()) or 0
     except KeyboardInterrupt:
         pass
     finally:
         viewer.shutdown()
-    return 0
+    return rc
 
 
 if __name__ == "__main__":

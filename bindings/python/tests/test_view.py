@@ -9,7 +9,6 @@ stops its work, a flood is coalesced (no backlog)."""
 
 import asyncio
 import json
-import os
 import urllib.error
 import urllib.request
 
@@ -17,7 +16,7 @@ import numpy as np
 import pytest
 
 import spsw
-from conftest import BIN_DIR, run_cli
+from conftest import run_cli
 from viewhelp import Client, ViewProc, decode
 
 aiohttp = pytest.importorskip("aiohttp", reason="spsw-view needs aiohttp (pip install aiohttp)")
@@ -81,8 +80,9 @@ def test_drag_streams_jpeg_then_final_equals_render(viewer, brain):
         inter = await c.next()
         await c.send(t="pan", dx=10, dy=5)
         await c.send(t="zoom", factor=1.3)
+        zoom = c.seq            # (the idle timer may give the final frame before settle)
         await c.send(t="settle")
-        final = await c.next(final=True)
+        final = await c.next(final=True, seq=zoom)
         return first, inter, final
     first, inter, final = run(_session(viewer, go))
     assert not inter[0]["final"] and inter[0]["format"] == "jpeg"
@@ -97,13 +97,13 @@ def test_settings_and_named_views_reach_the_renderer(viewer, brain):
         await c.next(final=True)
         await c.send(t="set", settings={"tf": "viridis", "opacity": "sigmoid:0.5,0.1",
                                         "mode": "composite", "parts": 3}, final=True)
-        tf_frame = await c.next(final=True)
+        tf_frame = await c.next(final=True, seq=c.seq)
         await c.send(t="view", name="-z", final=True)
         await c.send(t="set", settings={"mode": "mip", "tf": "default",
                                         "opacity": "default"}, final=True)
-        mip = await c.next(final=True)
+        mip = await c.next(final=True, seq=c.seq)
         await c.send(t="set", settings={"method": "raycast", "size": [96, 80]}, final=True)
-        rc = await c.next(final=True)
+        rc = await c.next(final=True, seq=c.seq)
         return tf_frame, mip, rc
     tf_frame, mip, rc = run(_session(viewer, go))
     lo, hi = spsw.default_tf_range(brain)
@@ -237,6 +237,13 @@ def test_loopback_check_and_cli_errors(tmp_path, brain_path):
     p = subprocess.run([sys.executable, "-m", "spsw.view", brain_path, "--size", "99999x2"],
                        env=package_env(), capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "--size" in p.stderr
+    # not loopback: a warning; 192.0.2.1 (TEST-NET-1) is no local address, so
+    # nothing is bound and the failure to listen is reported
+    p = subprocess.run([sys.executable, "-m", "spsw.view", brain_path, "--no-browser",
+                        "--bind", "192.0.2.1"], env=package_env(), capture_output=True,
+                       text=True, timeout=60)
+    assert "WARNING" in p.stderr and "not loopback" in p.stderr and "token" in p.stderr
+    assert p.returncode == 1 and "cannot listen on 192.0.2.1" in p.stderr, p.stderr
 
 
 def test_nodes_render_through_the_server(brain_path, brain):
@@ -246,7 +253,7 @@ def test_nodes_render_through_the_server(brain_path, brain):
     async def go(c):
         head, data = await c.next(final=True)
         await c.send(t="orbit", dx=-60, dy=20, final=True)
-        head2, data2 = await c.next(final=True)
+        head2, data2 = await c.next(final=True, seq=c.seq)
         return c, (head, data), (head2, data2)
     with ViewProc(brain_path, "--nodes", "2", *ARGS) as v:
         c, first, second = run(_session(v, go))

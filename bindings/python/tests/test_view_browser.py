@@ -9,7 +9,6 @@ Skips with the reason when selenium, chromium or chromedriver is missing
 CI installs them (scripts/setup-view.sh, called by .ci/run)."""
 
 import base64
-import io
 import os
 import shutil
 import tempfile
@@ -160,7 +159,7 @@ def test_browser_drag_preset_save(brain_path, brain, tmp_path):
             finals = d.execute_script("return spswView.finals")
             Select(d.find_element(By.ID, "tf")).select_by_value("viridis")
             wait_for(d, "spswView.finals > %d && spswView.lastFinalHeader.settings.tf == "
-                        "'viridis'" % finals)
+                        "'viridis' && spswView.lastFinalHeader.seq >= spswView.seq" % finals)
             head = d.execute_script("return spswView.lastFinalHeader")
             lo, hi = spsw.default_tf_range(brain)
             tf = spsw.TransferFunction.preset("viridis", None, lo, hi, entries=1024)
@@ -175,10 +174,9 @@ def test_browser_drag_preset_save(brain_path, brain, tmp_path):
             assert err.is_displayed() and "rigid" in err.text
             finals = d.execute_script("return spswView.finals")
             d.find_element(By.CSS_SELECTOR, "#views button[data-view='+x']").click()
-            wait_for(d, "spswView.finals > %d" % finals)
-            head = d.execute_script("return spswView.lastFinalHeader")
+            wait_for(d, "spswView.finals > %d && spswView.lastFinalHeader.seq >= spswView.seq"
+                     % finals)
             plus_x = shown_pixels(d)
-            lo, hi = spsw.default_tf_range(brain)
             assert np.array_equal(plus_x, spsw.render(brain, spsw.Camera.view("+x"), size=SIZE,
                                                       tf=tf))
 

@@ -3,7 +3,6 @@ process on 127.0.0.1 (free port), read the URL it prints, stop it."""
 
 import io
 import json
-import os
 import select
 import struct
 import subprocess
@@ -85,14 +84,16 @@ class Client:
         msg["seq"] = self.seq
         await self.ws.send_str(json.dumps(msg))
 
-    async def next(self, timeout=30, final=None):
-        """The next frame (header, bytes); error messages are collected."""
+    async def next(self, timeout=30, final=None, seq=0):
+        """The next frame (header, bytes), full quality or not when `final`
+        is given, answering message `seq` or a later one; error messages are
+        collected."""
         import aiohttp
         while True:
             m = await self.ws.receive(timeout=timeout)
             if m.type == aiohttp.WSMsgType.BINARY:
                 head, data = parse_frame(m.data)
-                if final is None or head["final"] == final:
+                if (final is None or head["final"] == final) and head["seq"] >= seq:
                     return head, data
             elif m.type == aiohttp.WSMsgType.TEXT:
                 d = json.loads(m.data)
