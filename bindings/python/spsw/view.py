@@ -150,17 +150,18 @@ class Settings:
     """The render settings of one page, validated on every change."""
 
     def __init__(self, size, parts, mode="composite", method="shearwarp", tf="default",
-                 opacity="default"):
+                 opacity="default", curve=None):
         self.size = size
         self.parts = parts
         self.mode = mode
         self.method = method
         self.tf = tf
         self.opacity = opacity
+        self.curve = curve        # ((x, alpha), ...) of opacity "curve", x in [0, 1] of the range
 
     def copy(self):
-        s = Settings(self.size, self.parts, self.mode, self.method, self.tf, self.opacity)
-        return s
+        return Settings(self.size, self.parts, self.mode, self.method, self.tf, self.opacity,
+                        self.curve)
 
     def update(self, d, nodes):
         new = self.copy()
@@ -197,30 +198,109 @@ class Settings:
             elif k == "opacity":
                 if not isinstance(v, str) or len(v) > 64:
                     raise BadRequest("opacity must be a short spec string such as "
-                                     "'sigmoid:0.5,0.1', got %r" % (v,))
+                                     "'sigmoid:0.5,0.1' (or 'curve'), got %r" % (v,))
                 new.opacity = v
+            elif k == "curve":
+                new.curve = _curve(v)
             else:
                 raise BadRequest("unknown setting %r" % (k,))
+        if new.opacity == "curve" and new.curve is None:
+            raise BadRequest("opacity 'curve' needs curve: [[x, alpha], ...]")
         return new
 
     def key(self):
-        return (self.mode, self.tf, self.opacity)
+        return (self.mode, self.tf, self.opacity, self.curve if self.opacity == "curve" else None)
 
     def to_json(self):
         return {"size": list(self.size), "parts": self.parts, "mode": self.mode,
-                "method": self.method, "tf": self.tf, "opacity": self.opacity}
+                "method": self.method, "tf": self.tf, "opacity": self.opacity,
+                "curve": None if self.curve is None else [list(p) for p in self.curve]}
+
+
+MAX_CURVE = 32
+
+
+def _curve(v):
+    """An opacity curve from the page: 2..32 [x, alpha] pairs, both in [0, 1],
+    x not decreasing."""
+    if not isinstance(v, list) or not 2 <= len(v) <= MAX_CURVE:
+        raise BadRequest("curve must be a list of 2..%d [x, alpha] pairs" % MAX_CURVE)
+    out = []
+    for p in v:
+        if not isinstance(p, list) or len(p) != 2:
+            raise BadRequest("curve must be a list of 2..%d [x, alpha] pairs" % MAX_CURVE)
+        x, a = _finite(p[0], "curve x"), _finite(p[1], "curve alpha")
+        if not (0.0 <= x <= 1.0 and 0.0 <= a <= 1.0):
+            raise BadRequest("curve points must be in [0, 1] x [0, 1], got [%r, %r]" % (x, a))
+        if out and x < out[-1][0]:
+            raise BadRequest("curve x must not decrease (%r after %r)" % (x, out[-1][0]))
+        out.append((x, a))
+    return tuple(out)
 
 
 def make_tf(volume, settings):
     """The TransferFunction of the settings (None: the renderer's default for
     the mode, what spsw.render(tf=None) uses).  Raises spsw.Error for a bad
-    opacity spec."""
+    opacity spec.
+
+    A colormap or preset is ``TransferFunction.preset(name, spec, vmin, vmax,
+    entries=1024)`` over ``default_tf_range(volume)`` (the CLI's --colormap
+    NAME --opacity SPEC).  "default" keeps the default's colours (composite:
+    ``TransferFunction.for_volume``; projections: gray) with the spec's
+    opacity.  Opacity "curve": the colours of the name, the opacity the
+    piecewise-linear curve over the range."""
     if settings.tf == "default" and settings.opacity == "default":
         return None
     vmin, vmax = default_tf_range(volume)
-    name = "gray" if settings.tf == "default" else settings.tf
-    opacity = None if settings.opacity == "default" else settings.opacity
-    return TransferFunction.preset(name, opacity, vmin=vmin, vmax=vmax, entries=1024)
+    spec = None if settings.opacity in ("default", "curve") else settings.opacity
+    if settings.tf != "default":
+        tf = TransferFunction.preset(settings.tf, spec, vmin=vmin, vmax=vmax, entries=1024)
+    elif settings.mode != "composite":
+        tf = TransferFunction.preset("gray", spec or "linear", vmin=vmin, vmax=vmax,
+                                     entries=1024)
+    else:
+        tf = TransferFunction.for_volume(volume)
+        if spec is not None:
+            t = tf.table
+            with TransferFunction.preset("gray", spec, vmin=vmin, vmax=vmax,
+                                         entries=len(t)) as g:
+                t[:, 3] = g.table[:, 3]
+            tf.set_table(t)
+    if settings.opacity == "curve":
+        t = tf.table
+        xs, alphas = zip(*settings.curve)
+        t[:, 3] = np.interp(np.linspace(0.0, 1.0, len(t)), xs, alphas)
+        tf.set_table(t)
+    return tf
+
+
+def tf_summary(volume, settings, samples=64):
+    """What the page draws of the transfer function: `samples` RGB colours
+    and opacities over the range."""
+    tf = make_tf(volume, settings)
+    if tf is None:
+        tf = (TransferFunction.for_volume(volume) if settings.mode == "composite" else
+              TransferFunction.preset("gray", "linear", *default_tf_range(volume)))
+    try:
+        t = tf.table
+    finally:
+        tf.close()
+    idx = np.linspace(0, len(t) - 1, samples).round().astype(int)
+    return {"t": "tf", "rgb": np.round(t[idx, :3], 4).tolist(),
+            "alpha": np.round(t[idx, 3], 4).tolist(), "opacity": settings.opacity,
+            "curve": settings.to_json()["curve"]}
+
+
+def histogram(volume, bins=128, max_samples=4_000_000):
+    """Counts of `bins` bins over default_tf_range (a regular subsample of
+    at most max_samples voxels; non-finite values left out)."""
+    lo, hi = default_tf_range(volume)
+    a = np.asarray(volume.array).reshape(-1)
+    a = a[::max(1, a.size // max_samples)]
+    if a.dtype.kind == "f":
+        a = a[np.isfinite(a)]
+    h, _ = np.histogram(a, bins=bins, range=(lo, hi))
+    return {"counts": h.tolist(), "range": [float(lo), float(hi)]}
 
 
 # --------------------------------------------------------------------------
@@ -377,14 +457,17 @@ class Session:
             if not isinstance(d, dict):
                 raise BadRequest("set needs settings: {name: value}")
             new = self.settings.update(d, self.viewer.nodes)
+            reply = None
             if new.key() != self.settings.key():
                 try:
-                    tf = make_tf(self.viewer.volume, new)
-                    if tf is not None:
-                        tf.close()
+                    reply = tf_summary(self.viewer.volume, new)
                 except (_lib.Error, ValueError, TypeError) as e:
                     raise BadRequest("transfer function refused: %s" % _reason(e))
             self.settings = new
+            self.version += 1
+            self.want_final = bool(msg.get("final", False))
+            self.wake.set()
+            return reply
         elif t == "settle":
             self.want_final = True
             self.wake.set()
@@ -536,6 +619,7 @@ class Viewer:
         else:
             self.backend = LocalBackend(volume, threads)
         self.sessions = set()
+        self.hist = histogram(volume)
         self.token = secrets.token_urlsafe(18)
         self.frames = 0
 
@@ -575,6 +659,7 @@ class Viewer:
                 "methods": list(METHODS), "dims": list(v.dims),
                 "oriented": v.axes is not None, "nodes": self.nodes,
                 "settings": Settings(self.size, self.parts).to_json(), "max_side": MAX_SIDE,
+                "histogram": self.hist,
                 "file": getattr(self, "file_name", "")}
 
     def shutdown(self):
@@ -617,6 +702,7 @@ def make_app(viewer):
         viewer.sessions.add(s)
         await s.send_json(viewer.info())
         task = asyncio.ensure_future(s.run())
+        await s.send_json(tf_summary(viewer.volume, s.settings))
         s.version += 1            # the first frame, then its full-quality follow-up
         s.want_final = True
         s.wake.set()

@@ -17,7 +17,7 @@ import pytest
 
 import spsw
 from conftest import run_cli
-from viewhelp import Client, ViewProc, decode
+from viewhelp import Client, ViewProc, curve_tf, decode
 
 aiohttp = pytest.importorskip("aiohttp", reason="spsw-view needs aiohttp (pip install aiohttp)")
 pytest.importorskip("PIL", reason="spsw-view needs Pillow (pip install pillow)")
@@ -115,6 +115,56 @@ def test_settings_and_named_views_reach_the_renderer(viewer, brain):
     assert np.array_equal(decode(mip[1]), ref)
     assert rc[0]["width"] == 96 and rc[0]["height"] == 80
     assert np.array_equal(decode(rc[1]), _render_like(brain, rc[0]))
+
+
+def test_opacity_curve_and_histogram(viewer, brain):
+    pts = [[0, 0], [0.25, 0.0], [0.5, 0.6], [0.8, 0.1], [1, 0.9]]
+
+    async def go(c):
+        tf0 = None
+        while tf0 is None:                   # info, then the tf summary, then frames
+            m = json.loads((await c.ws.receive(timeout=30)).data)
+            if m["t"] == "info":
+                c.info = m
+            elif m["t"] == "tf":
+                tf0 = m
+        await c.next(final=True)
+        await c.send(t="set", settings={"opacity": "curve", "curve": pts}, final=True)
+        default_curve = await c.next(final=True, seq=c.seq)
+        await c.send(t="set", settings={"tf": "bone"}, final=True)
+        bone = await c.next(final=True, seq=c.seq)
+        errs = []
+        for bad in ([[0, 0]], [[0, 0], [0.5, float("nan")]], [[0.5, 0], [0.2, 1]],
+                    [[0, 0], [1, 2]], [[0, 0]] * 40, "linear"):
+            await c.ws.send_str(json.dumps({"t": "set", "settings": {"curve": bad}}))
+            errs.append(await c.error())
+        await c.ws.send_str(json.dumps({"t": "set", "settings": {"opacity": "curve",
+                                                                 "tf": "viridis"}}))
+        return tf0, default_curve, bone, errs
+    tf0, default_curve, bone, errs = run(_session(viewer, go))
+    assert len(tf0["alpha"]) == 64 and len(tf0["rgb"]) == 64 and tf0["opacity"] == "default"
+    ref_alpha = spsw.TransferFunction.for_volume(brain).table[:, 3]
+    assert abs(tf0["alpha"][-1] - ref_alpha[-1]) < 1e-3
+    assert default_curve[0]["settings"]["curve"] == pts
+    assert np.array_equal(decode(default_curve[1]),
+                          _render_like(brain, default_curve[0], tf=curve_tf(brain, None, pts)))
+    assert np.array_equal(decode(bone[1]), _render_like(brain, bone[0],
+                                                        tf=curve_tf(brain, "bone", pts)))
+    text = "\n".join(errs)
+    for needle in ("2..32", "finite", "decrease", "[0, 1]", "2..32", "pairs"):
+        assert needle in text, (needle, text)
+
+
+def test_histogram_of_the_info(viewer, brain):
+    async def go(c):
+        await c.next(final=True)
+        return c.info
+    info = run(_session(viewer, go))
+    h = info["histogram"]
+    lo, hi = spsw.default_tf_range(brain)
+    assert h["range"] == [lo, hi] and len(h["counts"]) == 128
+    ref, _ = np.histogram(brain.array, bins=128, range=(lo, hi))
+    assert h["counts"] == ref.tolist()
 
 
 def test_bad_input_is_answered_and_the_viewer_keeps_serving(viewer):

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import spsw
-from viewhelp import ViewProc, decode
+from viewhelp import ViewProc, curve_tf, decode
 
 pytest.importorskip("aiohttp", reason="spsw-view needs aiohttp (pip install aiohttp)")
 pytest.importorskip("PIL", reason="spsw-view needs Pillow (pip install pillow)")
@@ -165,6 +165,31 @@ def test_browser_drag_preset_save(brain_path, brain, tmp_path):
             tf = spsw.TransferFunction.preset("viridis", None, lo, hi, entries=1024)
             viridis = shown_pixels(d)
             assert np.array_equal(viridis, render_like(brain, head, tf=tf))
+
+            # the opacity curve: drag a point of it up, with the histogram behind
+            assert d.execute_script("return spswView.info.histogram.counts.length") == 128
+            finals = d.execute_script("return spswView.finals")
+            from selenium.webdriver.common.action_chains import ActionChains
+            canvas = d.find_element(By.ID, "tfcurve")
+            w, h = canvas.size["width"], canvas.size["height"]
+            # the handle at x = 3/7 of the range, from the bottom to near the top
+            x0 = int(3 + 3 / 7 * (w - 6)) - w // 2
+            ActionChains(d, duration=40).move_to_element_with_offset(canvas, x0, h // 2 - 12) \
+                .click_and_hold().move_by_offset(0, -20).move_by_offset(0, -40) \
+                .release().perform()
+            wait_for(d, "spswView.finals > %d && spswView.lastFinalHeader.settings.opacity == "
+                        "'curve' && spswView.lastFinalHeader.seq >= spswView.seq" % finals)
+            head = d.execute_script("return spswView.lastFinalHeader")
+            pts = head["settings"]["curve"]
+            assert len(pts) >= 8 and max(a for _, a in pts) > 0.8    # grabbed or inserted
+            assert d.find_element(By.ID, "opacity").get_attribute("value") == "curve"
+            shaped = shown_pixels(d)
+            assert np.count_nonzero(np.any(shaped != viridis, axis=2)) > 500
+            assert np.array_equal(shaped, render_like(brain, head,
+                                                      tf=curve_tf(brain, "viridis", pts)))
+            Select(d.find_element(By.ID, "opacity")).select_by_value("default")
+            wait_for(d, "spswView.lastFinalHeader.settings.opacity == 'default' && "
+                        "spswView.lastFinalHeader.seq >= spswView.seq")
 
             # bad input: a message in the page, the viewer goes on
             d.execute_script("spswView.send({t: 'camera', camera: {view: [2, 0, 0, 0, 0, 1, 0, "

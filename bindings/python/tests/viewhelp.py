@@ -11,7 +11,22 @@ import time
 
 import numpy as np
 
+import spsw
+
 from conftest import package_env
+
+
+def curve_tf(vol, name, curve):
+    """What the page's opacity curve means: the colours of `name` (None: the
+    default's), the opacity the piecewise-linear curve over the range."""
+    lo, hi = spsw.default_tf_range(vol)
+    tf = (spsw.TransferFunction.for_volume(vol) if name is None else
+          spsw.TransferFunction.preset(name, None, lo, hi, entries=1024))
+    t = tf.table
+    xs, al = zip(*curve)
+    t[:, 3] = np.interp(np.linspace(0, 1, len(t)), xs, al)
+    tf.set_table(t)
+    return tf
 
 
 class ViewProc:

@@ -45,6 +45,7 @@
       if (typeof ev.data === "string") {
         const m = JSON.parse(ev.data);
         if (m.t === "info") setup(m);
+        else if (m.t === "tf") tfChanged(m);
         else if (m.t === "error") showError(m.message);
         return;
       }
@@ -156,7 +157,101 @@
     if (!sizes.includes(cur)) sizes.push(cur);
     fill(document.getElementById("size"), sizes, cur);
     img.style.width = st.size[0] + "px"; img.style.height = st.size[1] + "px";
+    drawTF();
   }
+
+  // the opacity curve over the value range, the data's histogram behind it
+  const curve = document.getElementById("tfcurve");
+  let handles = null, dragH = -1;
+  const PAD = 3, STRIP = 7;
+  function cx(x) { return PAD + x * (curve.width - 2 * PAD); }
+  function cy(a) { return PAD + (1 - a) * (curve.height - 2 * PAD - STRIP); }
+  function fromCanvas(ev) {
+    const r = curve.getBoundingClientRect();
+    const x = (ev.clientX - r.left) * curve.width / r.width;
+    const y = (ev.clientY - r.top) * curve.height / r.height;
+    return [Math.min(1, Math.max(0, (x - PAD) / (curve.width - 2 * PAD))),
+            Math.min(1, Math.max(0, 1 - (y - PAD) / (curve.height - 2 * PAD - STRIP)))];
+  }
+  function alphaAt(x) {                  // the server's opacity samples, interpolated
+    const a = S.tf.alpha, f = x * (a.length - 1), i = Math.min(a.length - 2, Math.floor(f));
+    return a[i] + (a[i + 1] - a[i]) * (f - i);
+  }
+  function drawTF() {
+    const g = curve.getContext("2d"), W = curve.width, H = curve.height;
+    g.fillStyle = "#000"; g.fillRect(0, 0, W, H);
+    const h = S.info && S.info.histogram ? S.info.histogram.counts : null;
+    if (h) {                             // log counts
+      const m = Math.log1p(Math.max.apply(null, h)) || 1, bw = (W - 2 * PAD) / h.length;
+      g.fillStyle = "#3b3f4a";
+      h.forEach((v, i) => {
+        const y = (H - 2 * PAD - STRIP) * Math.log1p(v) / m;
+        g.fillRect(PAD + i * bw, H - PAD - STRIP - y, Math.ceil(bw), y);
+      });
+    }
+    if (!S.tf) return;
+    const n = S.tf.rgb.length;
+    S.tf.rgb.forEach((c, i) => {
+      g.fillStyle = "rgb(" + c.map((v) => Math.round(255 * v)).join(",") + ")";
+      g.fillRect(cx(i / n), H - PAD - STRIP + 2, Math.ceil((W - 2 * PAD) / n) + 1, STRIP - 2);
+    });
+    g.strokeStyle = "#fff"; g.lineWidth = 1.5; g.beginPath();
+    S.tf.alpha.forEach((a, i) => { const x = cx(i / (n - 1)), y = cy(a); if (i) g.lineTo(x, y); else g.moveTo(x, y); });
+    g.stroke();
+    if (handles) {
+      g.fillStyle = "#fc6";
+      for (const [x, a] of handles) { g.beginPath(); g.arc(cx(x), cy(a), 3.5, 0, 2 * Math.PI); g.fill(); }
+    }
+  }
+  function tfChanged(m) {
+    S.tf = m;
+    if (dragH < 0) handles = (m.opacity === "curve" && m.curve) ? m.curve.map((p) => p.slice()) : null;
+    const sel = document.getElementById("opacity");
+    if (m.opacity === "curve" && ![...sel.options].some((o) => o.value === "curve")) {
+      const o = document.createElement("option"); o.value = o.textContent = "curve"; sel.appendChild(o);
+    }
+    if (sel.options.length) sel.value = m.opacity;
+    drawTF();
+  }
+  function sendCurve(final) {
+    send({ t: "set", settings: { opacity: "curve", curve: handles }, final: !!final });
+  }
+  curve.addEventListener("pointerdown", (ev) => {
+    if (!S.tf || ev.button !== 0) return;
+    if (!handles) handles = [0, 1, 2, 3, 4, 5, 6, 7].map((i) => [i / 7, alphaAt(i / 7)]);
+    const [x, a] = fromCanvas(ev);
+    let best = -1, bd = 1e9;
+    handles.forEach(([hx, ha], i) => {
+      const d = Math.hypot(cx(hx) - cx(x), cy(ha) - cy(a));
+      if (d < bd) { bd = d; best = i; }
+    });
+    if (bd > 10 && handles.length < 32) {   // a new point between its neighbours
+      let i = handles.findIndex(([hx]) => hx > x);
+      if (i <= 0) i = handles.length - 1;
+      handles.splice(i, 0, [x, a]); best = i;
+    }
+    dragH = best;
+    curve.setPointerCapture(ev.pointerId);
+    ev.preventDefault();
+  });
+  curve.addEventListener("pointermove", (ev) => {
+    if (dragH < 0) return;
+    let [x, a] = fromCanvas(ev);
+    if (dragH === 0) x = 0;
+    else if (dragH === handles.length - 1) x = 1;
+    else x = Math.min(handles[dragH + 1][0], Math.max(handles[dragH - 1][0], x));
+    handles[dragH] = [x, a];
+    drawTF();
+    sendCurve(false);
+  });
+  function endCurve() {
+    if (dragH < 0) return;
+    dragH = -1;
+    sendCurve(true);
+  }
+  curve.addEventListener("pointerup", endCurve);
+  curve.addEventListener("pointercancel", endCurve);
+  curve.addEventListener("dblclick", () => { handles = [[0, 0], [1, 1]]; sendCurve(true); });
 
   for (const id of ["tf", "opacity", "mode", "method", "parts", "size"]) {
     document.getElementById(id).addEventListener("change", (ev) => {
