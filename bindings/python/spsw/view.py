@@ -348,9 +348,14 @@ class ServerBackend:
         self.nodes = nodes
         self.server = Server(volume, nodes, bind="tcp://127.0.0.1:*", startup_timeout_ms=60000,
                              frame_timeout_ms=10000, log=log)
-        self.procs = [Node.spawn(self.server.endpoint, server_timeout_ms=60000)
-                      for _ in range(nodes)]
-        self.server.start()
+        self.procs = []
+        try:
+            for _ in range(nodes):
+                self.procs.append(Node.spawn(self.server.endpoint, server_timeout_ms=60000))
+            self.server.start()
+        except BaseException:
+            self.shutdown()           # no node process outlives a failed start
+            raise
         self.key = None
         self.method = None
 
@@ -376,7 +381,7 @@ class ServerBackend:
         self.server.poll(0)
 
     def shutdown(self):
-        self.server.close()
+        self.server.close()           # STOP to the nodes
         for p in self.procs:
             try:
                 p.wait(timeout=10)
