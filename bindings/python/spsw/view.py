@@ -320,8 +320,10 @@ class LocalBackend:
     def close(self, st):
         st["renderer"].close()
 
-    def render(self, st, cam, settings, size):
+    def render(self, st, cam, settings, size, ert=1.0):
         r = st["renderer"]
+        if r.ert != ert:
+            r.ert = ert
         if st["tfkey"] != settings.key():
             tf = make_tf(self.volume, settings)
             r.mode = settings.mode
@@ -358,6 +360,7 @@ class ServerBackend:
             raise
         self.key = None
         self.method = None
+        self.ert = 1.0
 
     def open(self):
         return {}
@@ -365,8 +368,11 @@ class ServerBackend:
     def close(self, st):
         pass
 
-    def render(self, st, cam, settings, size):
+    def render(self, st, cam, settings, size, ert=1.0):
         srv = self.server
+        if self.ert != ert:
+            srv.set_ert(ert)
+            self.ert = ert
         if self.key != settings.key():
             self.key = None
             srv.set_mode(settings.mode)
@@ -568,7 +574,8 @@ class Session:
                 "format": "png" if final else "jpeg", "width": w, "height": h,
                 "size": list(settings.size), "settings": settings.to_json(),
                 "camera": camera_to_json(cam), "stats": stats,
-                "server_ms": (time.perf_counter() - t0) * 1000.0, "nodes": v.nodes}
+                "server_ms": (time.perf_counter() - t0) * 1000.0, "nodes": v.nodes,
+                "ert": 1.0 if final else v.interactive_ert}
         hb = json.dumps(head).encode()
         await self.send_bytes(struct.pack(">I", len(hb)) + hb + payload)
 
@@ -606,13 +613,15 @@ def _reason(e):
 
 class Viewer:
     def __init__(self, volume, nodes=0, size=(512, 512), parts=1, up="z", view=None,
-                 threads=0, interactive_scale=1.0, jpeg_quality=80, settle_ms=250, log=None):
+                 threads=0, interactive_scale=1.0, jpeg_quality=80, settle_ms=250, log=None,
+                 interactive_ert=0.95):
         self.volume = volume
         self.size = size
         self.parts = nodes or parts
         self.up = up
         self.initial_view = view
         self.interactive_scale = interactive_scale
+        self.interactive_ert = interactive_ert
         self.jpeg_quality = jpeg_quality
         self.settle_s = settle_ms / 1000.0
         self.views = [n for n in view_names()
@@ -638,7 +647,8 @@ class Viewer:
 
     def render_encode(self, st, cam, settings, size, final):
         """On the render thread: render, then encode (PNG by spsw, JPEG by Pillow)."""
-        img = self.backend.render(st, cam, settings, size)
+        img = self.backend.render(st, cam, settings, size,
+                                  ert=1.0 if final else self.interactive_ert)
         t0 = time.perf_counter()
         if final:
             data = encode_png(img)
@@ -810,6 +820,9 @@ def main(argv=None):
     ap.add_argument("--view", default=None, help="first view by name (see spsw-render --view)")
     ap.add_argument("--interactive-scale", type=float, default=1.0,
                     help="image scale while dragging (default 1: full size, JPEG)")
+    ap.add_argument("--interactive-ert", type=float, default=0.95,
+                    help="early-ray-termination threshold while dragging (default 0.95; "
+                    "1 = off; full-quality frames always use 1)")
     ap.add_argument("--jpeg-quality", type=int, default=80)
     ap.add_argument("--settle-ms", type=int, default=250,
                     help="idle time after which the full-quality frame follows (default 250)")
@@ -832,6 +845,8 @@ def main(argv=None):
         ap.error("--nodes must be in 0..64")
     if not 0.1 <= a.interactive_scale <= 1.0:
         ap.error("--interactive-scale must be in 0.1..1")
+    if not 0.5 <= a.interactive_ert <= 1.0:
+        ap.error("--interactive-ert must be in 0.5..1")
     if not 1 <= a.jpeg_quality <= 95:
         ap.error("--jpeg-quality must be in 1..95")
     if not 10 <= a.settle_ms <= 60000:
@@ -854,6 +869,7 @@ def main(argv=None):
     try:
         viewer = Viewer(vol, nodes=a.nodes, size=(w, h), parts=a.parts, up=a.up, view=a.view,
                         threads=a.threads, interactive_scale=a.interactive_scale,
+                        interactive_ert=a.interactive_ert,
                         jpeg_quality=a.jpeg_quality, settle_ms=a.settle_ms)
         viewer.initial_camera((w, h))
     except (_lib.Error, ValueError, TypeError) as e:
