@@ -238,20 +238,21 @@ def _curve(v):
     return tuple(out)
 
 
-def make_tf(volume, settings):
+def make_tf(rng, settings):
     """The TransferFunction of the settings (None: the renderer's default for
     the mode, what spsw.render(tf=None) uses).  Raises spsw.Error for a bad
     opacity spec.
 
     A colormap or preset is ``TransferFunction.preset(name, spec, vmin, vmax,
-    entries=1024)`` over ``default_tf_range(volume)`` (the CLI's --colormap
+    entries=1024)`` over `rng`, ``default_tf_range(volume)`` (the CLI's --colormap
     NAME --opacity SPEC).  "default" keeps the default's colours (composite:
     ``TransferFunction.for_volume``; projections: gray) with the spec's
     opacity.  Opacity "curve": the colours of the name, the opacity the
-    piecewise-linear curve over the range."""
+    piecewise-linear curve over the range.  The volume itself is not
+    touched (the render thread may be using it)."""
     if settings.tf == "default" and settings.opacity == "default":
         return None
-    vmin, vmax = default_tf_range(volume)
+    vmin, vmax = rng
     spec = None if settings.opacity in ("default", "curve") else settings.opacity
     if settings.tf != "default":
         tf = TransferFunction.preset(settings.tf, spec, vmin=vmin, vmax=vmax, entries=1024)
@@ -259,7 +260,7 @@ def make_tf(volume, settings):
         tf = TransferFunction.preset("gray", spec or "linear", vmin=vmin, vmax=vmax,
                                      entries=1024)
     else:
-        tf = TransferFunction.for_volume(volume)
+        tf = TransferFunction.default(vmin, vmax)      # = TransferFunction.for_volume
         if spec is not None:
             t = tf.table
             with TransferFunction.preset("gray", spec, vmin=vmin, vmax=vmax,
@@ -274,13 +275,13 @@ def make_tf(volume, settings):
     return tf
 
 
-def tf_summary(volume, settings, samples=64):
+def tf_summary(rng, settings, samples=64):
     """What the page draws of the transfer function: `samples` RGB colours
     and opacities over the range."""
-    tf = make_tf(volume, settings)
+    tf = make_tf(rng, settings)
     if tf is None:
-        tf = (TransferFunction.for_volume(volume) if settings.mode == "composite" else
-              TransferFunction.preset("gray", "linear", *default_tf_range(volume)))
+        tf = (TransferFunction.default(*rng) if settings.mode == "composite" else
+              TransferFunction.preset("gray", "linear", *rng))
     try:
         t = tf.table
     finally:
@@ -291,10 +292,10 @@ def tf_summary(volume, settings, samples=64):
             "curve": settings.to_json()["curve"]}
 
 
-def histogram(volume, bins=128, max_samples=4_000_000):
-    """Counts of `bins` bins over default_tf_range (a regular subsample of
-    at most max_samples voxels; non-finite values left out)."""
-    lo, hi = default_tf_range(volume)
+def histogram(volume, rng, bins=128, max_samples=4_000_000):
+    """Counts of `bins` bins over rng (a regular subsample of at most
+    max_samples voxels; non-finite values left out)."""
+    lo, hi = rng
     a = np.asarray(volume.array).reshape(-1)
     a = a[::max(1, a.size // max_samples)]
     if a.dtype.kind == "f":
@@ -309,8 +310,9 @@ def histogram(volume, bins=128, max_samples=4_000_000):
 class LocalBackend:
     """spsw.Renderer in this process; one per page (its cache is per page)."""
 
-    def __init__(self, volume, threads=0):
+    def __init__(self, volume, rng, threads=0):
         self.volume = volume
+        self.range = rng
         self.threads = threads
         self.nodes = 0
 
@@ -325,7 +327,7 @@ class LocalBackend:
         if r.ert != ert:
             r.ert = ert
         if st["tfkey"] != settings.key():
-            tf = make_tf(self.volume, settings)
+            tf = make_tf(self.range, settings)
             r.mode = settings.mode
             old = r.tf
             r.tf = tf
@@ -345,8 +347,9 @@ class LocalBackend:
 class ServerBackend:
     """spsw.Server with N spawned node processes (python -m spsw.node)."""
 
-    def __init__(self, volume, nodes, log=None):
+    def __init__(self, volume, nodes, rng, log=None):
         self.volume = volume
+        self.range = rng
         self.nodes = nodes
         self.server = Server(volume, nodes, bind="tcp://127.0.0.1:*", startup_timeout_ms=60000,
                              frame_timeout_ms=10000, log=log)
@@ -376,7 +379,7 @@ class ServerBackend:
         if self.key != settings.key():
             self.key = None
             srv.set_mode(settings.mode)
-            srv.set_tf(make_tf(self.volume, settings))
+            srv.set_tf(make_tf(self.range, settings))
             self.key = settings.key()
         if self.method != settings.method:
             srv.set_method(settings.method)
@@ -408,7 +411,8 @@ class Session:
         v = app["viewer"]
         self.viewer = v
         self.settings = Settings(v.size, v.parts)
-        self.cam = v.initial_camera(self.settings.size)
+        self.cam = _lib.CameraStruct()
+        _copy_cam(self.cam, v.cam0)
         self.version = 0          # bumps on every change of what the image shows
         self.shown = -1           # version of the last frame sent
         self.final = -1           # version of the last full-quality frame sent
@@ -454,13 +458,9 @@ class Session:
                 raise BadRequest("zoom factor must be in 0.1..10, got %r" % f)
             self._zoom(f)
         elif t == "reset":
-            self.cam = self.viewer.initial_camera(self.settings.size)
+            _copy_cam(self.cam, self.viewer.cam0)
         elif t == "view":
-            name = msg.get("name")
-            if name not in self.viewer.views:
-                raise BadRequest("unknown view %r; this volume has %s"
-                                 % (name, ", ".join(self.viewer.views)))
-            self.cam = self.viewer.named_camera(name, self.settings.size)
+            self.cam = msg["_camera"]      # computed on the render thread (view_camera)
         elif t == "camera":
             self.cam = camera_from_json(msg.get("camera"))
         elif t == "set":
@@ -471,7 +471,7 @@ class Session:
             reply = None
             if new.key() != self.settings.key():
                 try:
-                    reply = tf_summary(self.viewer.volume, new)
+                    reply = tf_summary(self.viewer.range, new)
                 except (_lib.Error, ValueError, TypeError) as e:
                     raise BadRequest("transfer function refused: %s" % _reason(e))
             self.settings = new
@@ -491,6 +491,14 @@ class Session:
         self.want_final = bool(msg.get("final", False))
         self.wake.set()
         return None
+
+    def view_camera(self, msg):
+        """On the render thread: the camera of a "view" message."""
+        name = msg.get("name")
+        if name not in self.viewer.views:
+            raise BadRequest("unknown view %r; this volume has %s"
+                             % (name, ", ".join(self.viewer.views)))
+        return self.viewer.named_camera(name, self.settings.size)
 
     def _orbit(self, dx, dy):
         m = _mat(self.cam)
@@ -626,14 +634,20 @@ class Viewer:
         self.settle_s = settle_ms / 1000.0
         self.views = [n for n in view_names()
                       if volume.axes is not None or n.startswith(("+", "-"))]
+        # the volume is used on the render thread only, once serving: what the
+        # page's messages need of it (range, histogram, first camera) is
+        # computed here, named views on the render thread
+        self.range = default_tf_range(volume)
+        self.cam0 = self.initial_camera(size)
         self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="spsw-view-render")
         self.nodes = nodes
         if nodes:
-            self.backend = self.executor.submit(ServerBackend, volume, nodes, log).result()
+            self.backend = self.executor.submit(ServerBackend, volume, nodes, self.range,
+                                                log).result()
         else:
-            self.backend = LocalBackend(volume, threads)
+            self.backend = LocalBackend(volume, self.range, threads)
         self.sessions = set()
-        self.hist = histogram(volume)
+        self.hist = histogram(volume, self.range)
         self.token = secrets.token_urlsafe(18)
         self.frames = 0
 
@@ -717,7 +731,7 @@ def make_app(viewer):
         viewer.sessions.add(s)
         await s.send_json(viewer.info())
         task = asyncio.ensure_future(s.run())
-        await s.send_json(tf_summary(viewer.volume, s.settings))
+        await s.send_json(tf_summary(viewer.range, s.settings))
         s.version += 1            # the first frame, then its full-quality follow-up
         s.want_final = True
         s.wake.set()
@@ -736,6 +750,9 @@ def make_app(viewer):
                         d = json.loads(msg.data)
                         if not isinstance(d, dict):
                             raise BadRequest("a message must be a JSON object")
+                        if d.get("t") == "view":
+                            d["_camera"] = await asyncio.get_running_loop().run_in_executor(
+                                viewer.executor, s.view_camera, d)
                         reply = s.handle(d)
                     except (ValueError, BadRequest) as e:
                         await s.send_json({"t": "error", "seq": s.seq,
@@ -871,7 +888,6 @@ def main(argv=None):
                         threads=a.threads, interactive_scale=a.interactive_scale,
                         interactive_ert=a.interactive_ert,
                         jpeg_quality=a.jpeg_quality, settle_ms=a.settle_ms)
-        viewer.initial_camera((w, h))
     except (_lib.Error, ValueError, TypeError) as e:
         print("spsw-view: %s" % _reason(e), file=sys.stderr)
         return 1
