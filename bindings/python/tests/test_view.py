@@ -314,3 +314,26 @@ def test_nodes_render_through_the_server(brain_path, brain):
         img = decode(data)
         assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1
     assert v.proc.returncode == 0
+
+
+def test_oriented_volume_has_the_anatomical_views(tmp_path):
+    from conftest import blob_array
+    from test_formats import write_nifti1
+    path = tmp_path / "view-oriented.nii"
+    write_nifti1(str(path), blob_array(), 2, pixdim=(1.0, 1.25, 1.5), qform=(0, 0, 0, 0, 0, 0))
+    vol = spsw.read_volume(str(path))
+    assert vol.axes is not None
+
+    async def go(c):
+        await c.next(final=True)
+        await c.send(t="view", name="left", final=True)
+        return await c.next(final=True, seq=c.seq)
+    with ViewProc(path, *ARGS) as v:
+        async def both():
+            async with aiohttp.ClientSession() as s:
+                async with s.ws_connect(v.ws_url) as ws:
+                    c = Client(ws)
+                    return c, await go(c)
+        c, (head, data) = run(both())
+    assert c.info["oriented"] and c.info["views"] == spsw.view_names()
+    assert np.array_equal(decode(data), spsw.render(vol, spsw.Camera.view("left"), size=SIZE))
