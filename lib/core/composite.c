@@ -113,20 +113,6 @@ SPSW_API int spsw_plane_merge_mode(spsw_plane_t *dst, const spsw_plane_t *src, i
                                    spsw_mode_t mode)
 {
     if (!mode_ok(mode)) return SPSW_EINVAL;
-    if (mode == SPSW_MODE_COMPOSITE) return spsw_plane_merge(dst, src, src_in_front);
-    if (!plane_ok(dst) || !plane_ok(src)) return SPSW_EINVAL;
-    if (!contains(dst, src)) return SPSW_ERANGE;
-    for (int y = 0; y < src->h; y++) {
-        const float *s = src->rgba + (size_t)y * src->stride;
-        float *d = dst->rgba + (size_t)((int64_t)y + src->y - dst->y) * dst->stride +
-                   4 * (size_t)((int64_t)src->x - dst->x);
-        merge_row_project(d, s, src->w, mode);
-    }
-    return SPSW_OK;
-}
-
-SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front)
-{
     if (!plane_ok(dst) || !plane_ok(src)) return SPSW_EINVAL;
     if (!contains(dst, src)) return SPSW_ERANGE;
     for (int y = 0; y < src->h; y++) {
@@ -134,25 +120,14 @@ SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int sr
         /* offsets in 64-bit: src->x - dst->x may exceed INT32_MAX */
         float *d = dst->rgba + (size_t)((int64_t)y + src->y - dst->y) * dst->stride +
                    4 * (size_t)((int64_t)src->x - dst->x);
-        if (src_in_front) {
-            for (int x = 0; x < src->w; x++, s += 4, d += 4) {
-                float t = 1.0f - s[3];
-                d[0] = s[0] + t * d[0];
-                d[1] = s[1] + t * d[1];
-                d[2] = s[2] + t * d[2];
-                d[3] = s[3] + t * d[3];
-            }
-        } else {
-            for (int x = 0; x < src->w; x++, s += 4, d += 4) {
-                float t = 1.0f - d[3];
-                d[0] += t * s[0];
-                d[1] += t * s[1];
-                d[2] += t * s[2];
-                d[3] += t * s[3];
-            }
-        }
+        spsw__merge_run(d, s, src->w, src_in_front, mode);
     }
     return SPSW_OK;
+}
+
+SPSW_API int spsw_plane_merge(spsw_plane_t *dst, const spsw_plane_t *src, int src_in_front)
+{
+    return spsw_plane_merge_mode(dst, src, src_in_front, SPSW_MODE_COMPOSITE);
 }
 
 static int same_rect(const spsw_plane_t *a, const spsw_plane_t *b)

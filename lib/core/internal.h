@@ -196,6 +196,17 @@ struct spsw_renderer {
 /* spsw_warp_cpu on the renderer's threads (r NULL: the calling thread). */
 int spsw__warp(spsw_renderer_t *r, const spsw_factor_t *f, const spsw_plane_t *base, const float bg[4],
                uint8_t *rgba8, int width, int height, size_t stride);
+/* The cells [*c0, *c1] a box [lo, hi) along an axis of n voxels samples
+ * from (cell i: voxels i, i + 1); the domain's last sample, at n - 1, lies
+ * in cell n - 2 at fraction 1.  The same clamp in every kernel keeps a
+ * sample's cell independent of the box that takes it. */
+static inline void spsw__cell_range(int lo, int hi, int n, int *c0, int *c1)
+{
+    *c0 = lo < n - 2 ? lo : n - 2;
+    *c1 = hi - 1 < n - 2 ? hi - 1 : n - 2;
+    if (*c1 < *c0) *c1 = *c0;
+}
+
 /* Projection modes (project.c): shear-warp of a box into (value, samples)
  * pixels (out cleared, footprint non-empty, arguments checked), and one
  * sample added to such a pixel (NaN and infinities left out). */

@@ -303,6 +303,39 @@ static int read_voxels(FILE *f, size_t bytes, const char *path, const spsw_read_
 }
 
 /* ---------------------------------------------------------------- .den */
+/* The 62-byte VolPack header at f's position: dims and the voxel bytes
+ * (checked against the header's length field).  f stays open. */
+static int den_header(FILE *f, const char *path, int dims[3], size_t *bytes, char *err, size_t errlen)
+{
+    unsigned char h[62];
+    size_t got = fread(h, 1, sizeof h, f);
+    if (got != sizeof h) {
+        spsw__seterr(err, errlen, "%s: truncated .den header (%zu of 62 bytes)", path, got);
+        return got == 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
+    }
+    if (!((h[0] == 1 && h[1] == 0) || (h[0] == 0 && h[1] == 1))) {
+        spsw__seterr(err, errlen, "%s: not a VolPack .den file (bad version field)", path);
+        return SPSW_EFORMAT;
+    }
+    /* little-endian view of the header: fields as written by the file's host
+     * (voxels are bytes: nothing to swap) */
+    int le = (h[0] == 1);
+    for (int i = 0; i < 3; i++) {
+        const unsigned char *p = h + 2 + 2 * (24 + i); /* map_len after 8 triples of shorts */
+        dims[i] = le ? (p[0] | p[1] << 8) : (p[1] | p[0] << 8);
+    }
+    const unsigned char *q = h + 58;
+    uint32_t len = le ? (uint32_t)(q[0] | q[1] << 8 | q[2] << 16 | (uint32_t)q[3] << 24)
+                      : (uint32_t)(q[3] | q[2] << 8 | q[1] << 16 | (uint32_t)q[0] << 24);
+    int rc = check_dims(dims, 1, bytes, err, errlen);
+    if (rc == SPSW_OK && (size_t)len != *bytes) {
+        spsw__seterr(err, errlen, "%s: inconsistent .den header: length %u but %dx%dx%d", path, len,
+                     dims[0], dims[1], dims[2]);
+        rc = SPSW_EFORMAT;
+    }
+    return rc;
+}
+
 static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
                     size_t errlen)
 {
@@ -311,43 +344,12 @@ static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_
         spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
         return SPSW_EIO;
     }
-    unsigned char h[62];
-    size_t got = fread(h, 1, sizeof h, f);
-    if (got != sizeof h) {
-        fclose(f);
-        spsw__seterr(err, errlen, "%s: truncated .den header (%zu of 62 bytes)", path, got);
-        return got == 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
-    }
-    int swab;
-    if (h[0] == 1 && h[1] == 0) swab = host_big_endian();
-    else if (h[0] == 0 && h[1] == 1) swab = !host_big_endian();
-    else {
-        fclose(f);
-        spsw__seterr(err, errlen, "%s: not a VolPack .den file (bad version field)", path);
-        return SPSW_EFORMAT;
-    }
-    /* little-endian view of the header: fields as written by the file's host */
-    int le = (h[0] == 1);
     int dims[3];
-    for (int i = 0; i < 3; i++) {
-        const unsigned char *p = h + 2 + 2 * (24 + i); /* map_len after 8 triples of shorts */
-        dims[i] = le ? (p[0] | p[1] << 8) : (p[1] | p[0] << 8);
-    }
-    const unsigned char *q = h + 58;
-    uint32_t len = le ? (uint32_t)(q[0] | q[1] << 8 | q[2] << 16 | (uint32_t)q[3] << 24)
-                      : (uint32_t)(q[3] | q[2] << 8 | q[1] << 16 | (uint32_t)q[0] << 24);
-    (void)swab;
     size_t bytes;
-    int rc = check_dims(dims, 1, &bytes, err, errlen);
+    int rc = den_header(f, path, dims, &bytes, err, errlen);
     if (rc < 0) {
         fclose(f);
         return rc;
-    }
-    if ((size_t)len != bytes) {
-        fclose(f);
-        spsw__seterr(err, errlen, "%s: inconsistent .den header: length %u but %dx%dx%d", path, len,
-                     dims[0], dims[1], dims[2]);
-        return SPSW_EFORMAT;
     }
     void *buf = NULL;
     rc = read_voxels(f, bytes, path, o, &buf, err, errlen);
@@ -356,21 +358,26 @@ static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_
 }
 
 /* ---------------------------------------------------------------- raw */
+/* What the options say a raw file holds: element and voxel bytes
+ * (SPSW_EINVAL without dims and a dtype, or for bad dims). */
+static int raw_size(const char *path, const spsw_read_opts_t *o, size_t *elem, size_t *bytes, char *err,
+                    size_t errlen)
+{
+    *elem = o ? spsw_dtype_size(o->dtype) : 0;
+    if (!*elem || o->dims[0] == 0) {
+        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, i8, u16, i16, u32, i32, f32, f64)", path);
+        return SPSW_EINVAL;
+    }
+    int rc = check_dims(o->dims, *elem, bytes, err, errlen);
+    return rc == SPSW_EFORMAT ? SPSW_EINVAL : rc;
+}
+
 static int read_raw(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
                     size_t errlen)
 {
-    if (!o) {
-        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, i8, u16, i16, u32, i32, f32, f64)", path);
-        return SPSW_EINVAL;
-    }
-    size_t elem = spsw_dtype_size(o->dtype);
-    if (!elem || o->dims[0] == 0) {
-        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, i8, u16, i16, u32, i32, f32, f64)", path);
-        return SPSW_EINVAL;
-    }
-    size_t bytes;
-    int rc = check_dims(o->dims, elem, &bytes, err, errlen);
-    if (rc < 0) return rc == SPSW_EFORMAT ? SPSW_EINVAL : rc;
+    size_t elem, bytes;
+    int rc = raw_size(path, o, &elem, &bytes, err, errlen);
+    if (rc < 0) return rc;
     FILE *f = fopen(path, "rb");
     if (!f) {
         spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
@@ -761,34 +768,9 @@ static int layout_den(const char *path, const spsw_read_opts_t *o, spsw__layout_
         spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
         return SPSW_EIO;
     }
-    unsigned char h[62];
-    size_t got = fread(h, 1, sizeof h, f);
-    if (got != sizeof h) {
-        fclose(f);
-        spsw__seterr(err, errlen, "%s: truncated .den header (%zu of 62 bytes)", path, got);
-        return got == 0 ? SPSW_EFORMAT : SPSW_ETRUNC;
-    }
-    if (!((h[0] == 1 && h[1] == 0) || (h[0] == 0 && h[1] == 1))) {
-        fclose(f);
-        spsw__seterr(err, errlen, "%s: not a VolPack .den file (bad version field)", path);
-        return SPSW_EFORMAT;
-    }
-    int le = (h[0] == 1);
     layout_init(L, "den", path);
-    for (int i = 0; i < 3; i++) {
-        const unsigned char *p = h + 2 + 2 * (24 + i);
-        L->dims[i] = le ? (p[0] | p[1] << 8) : (p[1] | p[0] << 8);
-    }
-    const unsigned char *q = h + 58;
-    uint32_t len = le ? (uint32_t)(q[0] | q[1] << 8 | q[2] << 16 | (uint32_t)q[3] << 24)
-                      : (uint32_t)(q[3] | q[2] << 8 | q[1] << 16 | (uint32_t)q[0] << 24);
     size_t bytes;
-    int rc = check_dims(L->dims, 1, &bytes, err, errlen);
-    if (rc == SPSW_OK && (size_t)len != bytes) {
-        spsw__seterr(err, errlen, "%s: inconsistent .den header: length %u but %dx%dx%d", path, len,
-                     L->dims[0], L->dims[1], L->dims[2]);
-        rc = SPSW_EFORMAT;
-    }
+    int rc = den_header(f, path, L->dims, &bytes, err, errlen);
     if (rc == SPSW_OK) rc = spsw__read_check_cap(bytes, file_left(f), path, "voxel data", err, errlen);
     fclose(f);
     L->ft = SPSW_FT_U8;
@@ -800,14 +782,9 @@ static int layout_den(const char *path, const spsw_read_opts_t *o, spsw__layout_
 static int layout_raw(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L, char *err,
                       size_t errlen)
 {
-    size_t elem = o ? spsw_dtype_size(o->dtype) : 0;
-    if (!elem || o->dims[0] == 0) {
-        spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, i8, u16, i16, u32, i32, f32, f64)", path);
-        return SPSW_EINVAL;
-    }
-    size_t bytes;
-    int rc = check_dims(o->dims, elem, &bytes, err, errlen);
-    if (rc < 0) return rc == SPSW_EFORMAT ? SPSW_EINVAL : rc;
+    size_t elem, bytes;
+    int rc = raw_size(path, o, &elem, &bytes, err, errlen);
+    if (rc < 0) return rc;
     FILE *f = fopen(path, "rb");
     if (!f) {
         spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));

@@ -163,15 +163,9 @@ int spsw__project_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_f
     J.out = out;
     J.mode = r->mode;
     spsw__clip_prepare(r, f, &J.clip);
-    const int ni = f->domain[f->iaxis], nj = f->domain[f->jaxis];
-    /* the composite kernel's cell clamp: the last sample of the domain
-     * interpolates cell n - 2 at fraction 1 */
-    J.ci0 = box->lo[f->iaxis] < ni - 2 ? box->lo[f->iaxis] : ni - 2;
-    J.ci1 = box->hi[f->iaxis] - 1 < ni - 2 ? box->hi[f->iaxis] - 1 : ni - 2;
-    if (J.ci1 < J.ci0) J.ci1 = J.ci0;
-    J.cj0 = box->lo[f->jaxis] < nj - 2 ? box->lo[f->jaxis] : nj - 2;
-    J.cj1 = box->hi[f->jaxis] - 1 < nj - 2 ? box->hi[f->jaxis] - 1 : nj - 2;
-    if (J.cj1 < J.cj0) J.cj1 = J.cj0;
+    /* the composite kernel's cells */
+    spsw__cell_range(box->lo[f->iaxis], box->hi[f->iaxis], f->domain[f->iaxis], &J.ci0, &J.ci1);
+    spsw__cell_range(box->lo[f->jaxis], box->hi[f->jaxis], f->domain[f->jaxis], &J.cj0, &J.cj1);
     int nt = r->threads;
     const int nchunks = (out->h + PJ_CHUNK - 1) / PJ_CHUNK;
     if (nt > nchunks) nt = nchunks;

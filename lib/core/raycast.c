@@ -145,45 +145,68 @@ static int skip_brick(const rc_job_t *J, const int c[3], const double o[4], cons
     return 1;
 }
 
+/* Sample m of the ray: its position p (index space); 0 when the box does
+ * not own it or a clip plane removes it, else its cell c (clamped as the
+ * box's cells are) and the fractions fr within it. */
+static inline int sample_at(const rc_job_t *J, const double o[4], const double d[4], long long m, double p[3],
+                            int c[3], float fr[3])
+{
+    const spsw_factor_t *f = J->f;
+    const spsw_box_t *b = J->box;
+    const double tm = (double)m * J->step;
+    int own = 1;
+    for (int a = 0; a < 3; a++) {
+        p[a] = o[a] + tm * d[a];
+        if (p[a] < b->lo[a]) own = 0;
+        else if (b->hi[a] >= f->domain[a] ? p[a] > f->domain[a] - 1 : p[a] >= b->hi[a]) own = 0;
+    }
+    if (!own || (J->clip.n && !spsw__clip_keep(&J->clip, p))) return 0;
+    for (int a = 0; a < 3; a++) {
+        int ci = (int)floor(p[a]);
+        if (ci < J->cl[a]) ci = J->cl[a];
+        if (ci > J->ch[a]) ci = J->ch[a];
+        c[a] = ci;
+        fr[a] = (float)(p[a] - ci);
+    }
+    return 1;
+}
+
+/* The trilinear value in cell c at fractions fr; w gets the corner weights
+ * and *base the cell's first corner. */
+static inline float sample_value(const rc_job_t *J, const int c[3], const float fr[3], float w[8],
+                                 const unsigned char **base)
+{
+    const spsw_volume_t *v = J->v;
+    const float w0 = 1 - fr[0], w1 = 1 - fr[1], w2 = 1 - fr[2];
+    w[0] = w0 * w1 * w2;
+    w[1] = fr[0] * w1 * w2;
+    w[2] = w0 * fr[1] * w2;
+    w[3] = fr[0] * fr[1] * w2;
+    w[4] = w0 * w1 * fr[2];
+    w[5] = fr[0] * w1 * fr[2];
+    w[6] = w0 * fr[1] * fr[2];
+    w[7] = fr[0] * fr[1] * fr[2];
+    *base = v->data + (ptrdiff_t)(c[0] - v->offset[0]) * v->strides[0] +
+            (ptrdiff_t)(c[1] - v->offset[1]) * v->strides[1] + (ptrdiff_t)(c[2] - v->offset[2]) * v->strides[2];
+    float val = 0;
+    for (int q = 0; q < 8; q++) val += w[q] * spsw__load(v->dtype, *base + J->corner[q]);
+    return val;
+}
+
 /* March one ray over steps m0..m1, compositing the box's own samples into px. */
 static void march(const rc_job_t *J, const double o[4], const double d[4], float e, long long m0, long long m1,
                   float *px)
 {
-    const spsw_factor_t *f = J->f;
-    const spsw_box_t *b = J->box;
-    const spsw_volume_t *v = J->v;
     const float ert = J->cls.ert;
-    const double step = J->step;
-    const spsw_dtype_t dt = v->dtype;
     for (long long m = m0; m <= m1; m++) {
         if (ert < 1.0f && px[3] >= ert) break;
-        const double tm = (double)m * step;
         double p[3];
-        int own = 1;
-        for (int a = 0; a < 3; a++) {
-            p[a] = o[a] + tm * d[a];
-            if (p[a] < b->lo[a]) own = 0;
-            else if (b->hi[a] >= f->domain[a] ? p[a] > f->domain[a] - 1 : p[a] >= b->hi[a]) own = 0;
-        }
-        if (!own || (J->clip.n && !spsw__clip_keep(&J->clip, p))) continue;
         int c[3];
-        float fr[3];
-        for (int a = 0; a < 3; a++) {
-            int ci = (int)floor(p[a]);
-            if (ci < J->cl[a]) ci = J->cl[a];
-            if (ci > J->ch[a]) ci = J->ch[a];
-            c[a] = ci;
-            fr[a] = (float)(p[a] - ci);
-        }
+        float fr[3], w[8];
+        if (!sample_at(J, o, d, m, p, c, fr)) continue;
         if (skip_brick(J, c, o, d, &m)) continue;
-        const float w0 = 1 - fr[0], w1 = 1 - fr[1], w2 = 1 - fr[2];
-        const float w[8] = {w0 * w1 * w2, fr[0] * w1 * w2, w0 * fr[1] * w2, fr[0] * fr[1] * w2,
-                            w0 * w1 * fr[2], fr[0] * w1 * fr[2], w0 * fr[1] * fr[2], fr[0] * fr[1] * fr[2]};
-        const unsigned char *base = v->data + (ptrdiff_t)(c[0] - v->offset[0]) * v->strides[0] +
-                                    (ptrdiff_t)(c[1] - v->offset[1]) * v->strides[1] +
-                                    (ptrdiff_t)(c[2] - v->offset[2]) * v->strides[2];
-        float val = 0;
-        for (int q = 0; q < 8; q++) val += w[q] * spsw__load(dt, base + J->corner[q]);
+        const unsigned char *base;
+        const float val = sample_value(J, c, fr, w, &base);
         spsw__tfpos_t pos;
         float al = spsw__tf_alpha(&J->cls, val, &pos);
         if (al <= 0.0f) continue;
@@ -204,38 +227,13 @@ static void march(const rc_job_t *J, const double o[4], const double d[4], float
 static void march_project(const rc_job_t *J, const double o[4], const double d[4], long long m0, long long m1,
                           float *px)
 {
-    const spsw_factor_t *f = J->f;
-    const spsw_box_t *b = J->box;
-    const spsw_volume_t *v = J->v;
-    const spsw_dtype_t dt = v->dtype;
     for (long long m = m0; m <= m1; m++) {
-        const double tm = (double)m * J->step;
         double p[3];
-        int own = 1;
-        for (int a = 0; a < 3; a++) {
-            p[a] = o[a] + tm * d[a];
-            if (p[a] < b->lo[a]) own = 0;
-            else if (b->hi[a] >= f->domain[a] ? p[a] > f->domain[a] - 1 : p[a] >= b->hi[a]) own = 0;
-        }
-        if (!own || (J->clip.n && !spsw__clip_keep(&J->clip, p))) continue;
         int c[3];
-        float fr[3];
-        for (int a = 0; a < 3; a++) {
-            int ci = (int)floor(p[a]);
-            if (ci < J->cl[a]) ci = J->cl[a];
-            if (ci > J->ch[a]) ci = J->ch[a];
-            c[a] = ci;
-            fr[a] = (float)(p[a] - ci);
-        }
-        const float w0 = 1 - fr[0], w1 = 1 - fr[1], w2 = 1 - fr[2];
-        const float w[8] = {w0 * w1 * w2, fr[0] * w1 * w2, w0 * fr[1] * w2, fr[0] * fr[1] * w2,
-                            w0 * w1 * fr[2], fr[0] * w1 * fr[2], w0 * fr[1] * fr[2], fr[0] * fr[1] * fr[2]};
-        const unsigned char *base = v->data + (ptrdiff_t)(c[0] - v->offset[0]) * v->strides[0] +
-                                    (ptrdiff_t)(c[1] - v->offset[1]) * v->strides[1] +
-                                    (ptrdiff_t)(c[2] - v->offset[2]) * v->strides[2];
-        float val = 0;
-        for (int q = 0; q < 8; q++) val += w[q] * spsw__load(dt, base + J->corner[q]);
-        spsw__project_sample(px, val, J->mode);
+        float fr[3], w[8];
+        if (!sample_at(J, o, d, m, p, c, fr)) continue;
+        const unsigned char *base;
+        spsw__project_sample(px, sample_value(J, c, fr, w, &base), J->mode);
     }
 }
 
@@ -296,10 +294,7 @@ SPSW_API int spsw_raycast_box(spsw_renderer_t *r, const spsw_volume_t *vol, cons
     J.need_grad = J.cls.shade || J.cls.grad_ramp;
     if (spsw__mat4_invert(f->obj2eye, J.Einv) < 0) return SPSW_EINVAL;
     for (int a = 0; a < 3; a++) {
-        const int n = f->domain[a];
-        J.cl[a] = box->lo[a] < n - 2 ? box->lo[a] : n - 2;
-        J.ch[a] = box->hi[a] - 1 < n - 2 ? box->hi[a] - 1 : n - 2;
-        if (J.ch[a] < J.cl[a]) J.ch[a] = J.cl[a];
+        spsw__cell_range(box->lo[a], box->hi[a], f->domain[a], &J.cl[a], &J.ch[a]);
         J.nb[a] = (J.ch[a] - J.cl[a]) / RC_BRICK + 1;
     }
     J.mode = r->mode;

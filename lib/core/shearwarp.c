@@ -720,12 +720,8 @@ static int slab_setup(const spsw_allocator_t *a, sw_slab_t *S, const spsw_factor
     S->ia = ia;
     S->ja = ja;
     const int ni = f->domain[ia], nj = f->domain[ja];
-    S->ci0 = b->lo[ia] < ni - 2 ? b->lo[ia] : ni - 2;
-    S->ci1 = (b->hi[ia] - 1 < ni - 2 ? b->hi[ia] - 1 : ni - 2);
-    if (S->ci1 < S->ci0) S->ci1 = S->ci0;
-    S->cj0 = b->lo[ja] < nj - 2 ? b->lo[ja] : nj - 2;
-    S->cj1 = (b->hi[ja] - 1 < nj - 2 ? b->hi[ja] - 1 : nj - 2);
-    if (S->cj1 < S->cj0) S->cj1 = S->cj0;
+    spsw__cell_range(b->lo[ia], b->hi[ia], ni, &S->ci0, &S->ci1);
+    spsw__cell_range(b->lo[ja], b->hi[ja], nj, &S->cj0, &S->cj1);
     S->ncj = S->cj1 - S->cj0 + 1;
     S->kb0 = b->lo[ka];
     S->kb1 = b->hi[ka];
