@@ -596,8 +596,14 @@ typedef struct spsw_factor {
     double warp[9];           /* base plane (u, v, 1) -> screen pixel (x, y, w), row-major;
                                  screen pixel centres at integer + 0.5, row 0 at top */
     double obj2eye[16];       /* voxel index space -> eye space, row-major */
-    double sample_dist;       /* parallel: world distance between samples of consecutive slices */
+    double sample_dist;       /* parallel: world distance between samples of consecutive slices
+                                 (voxel slices; supersampling layers are sample_dist / supersample apart) */
+    int supersample;          /* S: base-plane pixels per voxel (front slice) and samples per voxel
+                                 spacing along the principal axis (1 = classic shear-warp) */
 } spsw_factor_t;
+
+/** Largest supersampling factor. */
+#define SPSW_MAX_SUPERSAMPLE 4
 
 /** Factor the camera for a domain (spacing NULL = 1).  Errors: SPSW_EINVAL
  *  (also an infinite parallel ortho_height), SPSW_EVIEW (perspective eye
@@ -606,6 +612,19 @@ typedef struct spsw_factor {
  *  sample distance, warp — not finite). */
 SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
                                  const double spacing[3]);
+
+/** As spsw_factor_compute, for shear-warp supersampled S times (1 <= S <=
+ *  SPSW_MAX_SUPERSAMPLE; 1 is spsw_factor_compute): the base plane has S
+ *  pixels per voxel of the front slice (width and height about S times
+ *  larger, the warp scaled to match), and the shear-warp kernel takes S
+ *  samples per voxel spacing along the principal axis, from layers
+ *  interpolated between neighbouring voxel slices (docs/QUALITY.md,
+ *  "Supersampling").  Samples stay on one global grid (1/S voxel in the
+ *  slice and along the axis), so the N-box image equals the 1-box image at
+ *  every S.  The ray caster ignores S.  Errors: as spsw_factor_compute,
+ *  SPSW_EINVAL for S out of range. */
+SPSW_API int spsw_factor_compute_supersampled(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
+                                              const double spacing[3], int supersample);
 
 /** Scale and translation of slice k (0 <= k < domain[axis]) on the base plane. */
 SPSW_API void spsw_factor_slice(const spsw_factor_t *f, int k, double *scale, double *tu, double *tv);
@@ -1039,6 +1058,9 @@ typedef struct spsw_render_opts {
     float background[4];    /* default opaque black */
     spsw_warp_fn warp;      /* NULL: spsw_warp_cpu */
     void *warp_user;
+    int supersample;        /* shear-warp quality S, 1..SPSW_MAX_SUPERSAMPLE (0 = 1): S x S
+                               base-plane pixels a voxel and S samples a voxel along the
+                               principal axis (spsw_factor_compute_supersampled); default 1 */
 } spsw_render_opts_t;
 
 SPSW_API void spsw_render_opts_default(spsw_render_opts_t *o);

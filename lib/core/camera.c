@@ -127,19 +127,29 @@ SPSW_API int spsw_camera_zoom(spsw_camera_t *cam, double factor)
 }
 
 /* ---------------------------------------------------------------- factor */
-static void slice_xform(const spsw_factor_t *f, int k, double *s, double *tu, double *tv)
+/* Where the slice at position z (index space along the principal axis; an
+ * integer for a voxel slice, a fraction for a supersampling layer) lands on
+ * the base plane: pixel = s * index + t.  The plane has S = supersample
+ * pixels per voxel of the front slice; off_u/off_v are in voxels. */
+void spsw__slice_xform(const spsw_factor_t *f, double z, double *s, double *tu, double *tv)
 {
+    const double S = f->supersample > 1 ? f->supersample : 1;
     if (f->camera.projection == SPSW_PARALLEL) {
-        *s = 1.0;
-        *tu = f->off_u + f->shear_u * k;
-        *tv = f->off_v + f->shear_v * k;
+        *s = S;
+        *tu = S * (f->off_u + f->shear_u * z);
+        *tv = S * (f->off_v + f->shear_v * z);
     } else {
         double ek = f->eye[f->axis];
-        double sc = ((double)f->kfront - ek) / ((double)k - ek);
-        *s = sc;
-        *tu = (1.0 - sc) * f->eye[f->iaxis] + f->off_u;
-        *tv = (1.0 - sc) * f->eye[f->jaxis] + f->off_v;
+        double sc = ((double)f->kfront - ek) / (z - ek);
+        *s = S * sc;
+        *tu = S * ((1.0 - sc) * f->eye[f->iaxis] + f->off_u);
+        *tv = S * ((1.0 - sc) * f->eye[f->jaxis] + f->off_v);
     }
+}
+
+static void slice_xform(const spsw_factor_t *f, int k, double *s, double *tu, double *tv)
+{
+    spsw__slice_xform(f, (double)k, s, tu, tv);
 }
 
 SPSW_API void spsw_factor_slice(const spsw_factor_t *f, int k, double *scale, double *tu, double *tv)
@@ -247,7 +257,8 @@ static int factor_base_plane(spsw_factor_t *f, int persp)
         if (!isfinite(f->eye[d]) || !isfinite(f->dir[d])) return SPSW_ERANGE;
     f->off_u = -floor(umin);
     f->off_v = -floor(vmin);
-    double W = floor(umax + f->off_u) + 2, H = floor(vmax + f->off_v) + 2;
+    const double S = f->supersample;
+    double W = floor(S * (umax + f->off_u)) + 2, H = floor(S * (vmax + f->off_v)) + 2;
     if (!(W >= 2 && H >= 2 && W <= (double)MAX_BASE_SIDE && H <= (double)MAX_BASE_SIDE &&
           W * H <= (double)MAX_BASE_PIXELS))
         return SPSW_ERANGE;
@@ -273,8 +284,8 @@ static int factor_warp(spsw_factor_t *f, const spsw_camera_t *cam, int persp)
     /* Warp: base plane (u, v, 1) -> object point -> eye -> screen. */
     double B[4][3] = {{0}};
     double kref = persp ? f->kfront : 0.0;
-    B[f->iaxis][0] = 1.0;
-    B[f->jaxis][1] = 1.0;
+    B[f->iaxis][0] = 1.0 / f->supersample; /* S plane pixels a voxel */
+    B[f->jaxis][1] = 1.0 / f->supersample;
     B[f->iaxis][2] = -f->off_u;
     B[f->jaxis][2] = -f->off_v;
     B[k][2] = kref;
@@ -314,7 +325,14 @@ static int factor_warp(spsw_factor_t *f, const spsw_camera_t *cam, int persp)
 SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
                                  const double spacing[3])
 {
+    return spsw_factor_compute_supersampled(f, cam, domain, spacing, 1);
+}
+
+SPSW_API int spsw_factor_compute_supersampled(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
+                                              const double spacing[3], int supersample)
+{
     if (!f || !cam || !domain) return SPSW_EINVAL;
+    if (supersample < 1 || supersample > SPSW_MAX_SUPERSAMPLE) return SPSW_EINVAL;
     if (!sane_size(cam->width, cam->height)) return SPSW_EINVAL;
     if (cam->projection != SPSW_PARALLEL && cam->projection != SPSW_PERSPECTIVE) return SPSW_EINVAL;
     if (cam->projection == SPSW_PERSPECTIVE && !(cam->fov_deg > 0 && cam->fov_deg < 170)) return SPSW_EINVAL;
@@ -324,6 +342,7 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
         if (!isfinite(cam->view[i])) return SPSW_EINVAL;
     memset(f, 0, sizeof *f);
     f->camera = *cam;
+    f->supersample = supersample;
     const int persp = cam->projection == SPSW_PERSPECTIVE;
     int rc = factor_axes(f, cam, domain, spacing);
     if (rc == SPSW_OK) rc = factor_base_plane(f, persp);
@@ -358,11 +377,15 @@ SPSW_API int spsw_box_footprint(const spsw_factor_t *f, const spsw_box_t *box, s
     if (!box_valid(box, f->domain)) return SPSW_EINVAL;
     const int i = f->iaxis, j = f->jaxis, k = f->axis;
     int u0 = f->width, u1 = 0, v0 = f->height, v1 = 0;
-    const int ks[2] = {box->lo[k], box->hi[k] - 1};
+    /* the box's first and last layer (with supersampling S the last lies
+     * 1/S before hi, or at the domain's last slice) */
+    const int S = f->supersample > 1 ? f->supersample : 1;
+    const double zs[2] = {box->lo[k], box->hi[k] >= f->domain[k] ? box->hi[k] - 1
+                                                                  : (double)(box->hi[k] * S - 1) / S};
     for (int a = 0; a < 2; a++) {
         double s, tu, tv;
         int pa, pb, qa, qb;
-        slice_xform(f, ks[a], &s, &tu, &tv);
+        spsw__slice_xform(f, zs[a], &s, &tu, &tv);
         spsw__owned_pixels(box->lo[i], box->hi[i], f->domain[i], s, tu, f->width, &pa, &pb);
         spsw__owned_pixels(box->lo[j], box->hi[j], f->domain[j], s, tv, f->height, &qa, &qb);
         if (pb > pa && qb > qa) {

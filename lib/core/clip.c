@@ -90,13 +90,13 @@ static inline int keep_u(double ci, double rest, double tu, double inv_s, int u)
     return ci * ((u - tu) * inv_s) + rest >= 0;
 }
 
-int spsw__clip_row(const spsw__clip_t *c, int ia, int ja, int ka, double tu, double inv_s, double y, int k,
+int spsw__clip_row(const spsw__clip_t *c, int ia, int ja, int ka, double tu, double inv_s, double y, double z,
                    int *pa, int *pb)
 {
     int a = *pa, b = *pb;
     for (int i = 0; i < c->n && a < b; i++) {
         const double ci = c->c[i][ia];
-        const double rest = c->c[i][ja] * y + c->c[i][ka] * (double)k + c->e[i];
+        const double rest = c->c[i][ja] * y + c->c[i][ka] * z + c->e[i];
         if (ci == 0) {
             if (!(rest >= 0)) return 0;
             continue;

@@ -222,7 +222,7 @@ typedef struct {
 void spsw__clip_prepare(const spsw_renderer_t *r, const spsw_factor_t *f, spsw__clip_t *c);
 /* Narrow a row's pixels [*pa, *pb) of slice k (row coordinate y, pixel
  * u at i coordinate (u - tu) * inv_s) to the kept ones; 0 when none are. */
-int spsw__clip_row(const spsw__clip_t *c, int ia, int ja, int ka, double tu, double inv_s, double y, int k,
+int spsw__clip_row(const spsw__clip_t *c, int ia, int ja, int ka, double tu, double inv_s, double y, double z,
                    int *pa, int *pb);
 static inline int spsw__clip_keep(const spsw__clip_t *c, const double p[3])
 {
@@ -246,6 +246,9 @@ void spsw__renderer_error(spsw_renderer_t *r, const char *fmt, ...)
 /* Base-plane pixel range of a box's owned samples along one in-slice axis
  * for a slice with the given scale and translation: [*p0, *p1). */
 void spsw__owned_pixels(int lo, int hi, int n, double s, double t, int limit, int *p0, int *p1);
+/* Scale and translation on the base plane of the slice or supersampling
+ * layer at index position z along the principal axis (camera.c). */
+void spsw__slice_xform(const spsw_factor_t *f, double z, double *s, double *tu, double *tv);
 
 /* The camera's projection, written once (camera.c): eye space to
  * normalised screen [-1, 1]^2 is x = fl * e0 / (aspect * -e2), y = fl * e1 /

@@ -76,6 +76,7 @@ SPSW_API void spsw_render_opts_default(spsw_render_opts_t *o)
     o->method = SPSW_SHEARWARP;
     o->step = 0.5f;
     o->background[3] = 1.0f;
+    o->supersample = 1;
 }
 
 /* The arguments spsw_render_image accepts (message set otherwise). */
@@ -88,6 +89,10 @@ static int image_args(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_c
     }
     if (o->method != SPSW_SHEARWARP && o->method != SPSW_RAYCAST) {
         spsw__renderer_error(r, "unknown method %d", (int)o->method);
+        return SPSW_EINVAL;
+    }
+    if (o->supersample < 0 || o->supersample > SPSW_MAX_SUPERSAMPLE) {
+        spsw__renderer_error(r, "supersample %d outside 1..%d", o->supersample, SPSW_MAX_SUPERSAMPLE);
         return SPSW_EINVAL;
     }
     if (stride < 4 * (size_t)(cam->width > 0 ? cam->width : 0)) {
@@ -133,7 +138,8 @@ SPSW_API int spsw_render_image(spsw_renderer_t *r, const spsw_volume_t *vol, con
     memset(&st, 0, sizeof st);
     double t0 = spsw__now_ms();
     spsw_factor_t f;
-    rc = spsw_factor_compute(&f, cam, vol->domain, vol->spacing);
+    const int ss = o->method == SPSW_SHEARWARP && o->supersample > 1 ? o->supersample : 1;
+    rc = spsw_factor_compute_supersampled(&f, cam, vol->domain, vol->spacing, ss);
     if (rc < 0) {
         spsw__renderer_error(r, "cannot factor the view: %s", spsw_strerror(rc));
         return rc;

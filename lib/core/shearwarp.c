@@ -54,12 +54,13 @@ typedef struct {
     unsigned long long vol_serial, tf_serial;
     spsw_box_t box;
     int axis;
+    int ss;                    /* supersampling factor S: layers are 1/S voxel apart */
     unsigned long last_use;
     /* geometry */
     int ia, ja;
     int ci0, ci1, cj0, cj1;    /* cells held along i and j (inclusive) */
-    int kb0, kb1;              /* the box's slices [kb0, kb1) */
-    int k0, k1;                /* slices held now [k0, k1) */
+    int kb0, kb1;              /* the box's layers [kb0, kb1) (layer kk at index kk / S) */
+    int k0, k1;                /* layers held now [k0, k1) */
     int ncj;
     int rec;                   /* bytes a voxel record: 8 (int16, u8 data) or 16 (float) */
     uint32_t *rowstart;        /* per held slice: ncj + 1 run indices into its segment */
@@ -83,7 +84,7 @@ struct spsw__swcache {
     unsigned long builds, hits, slabbed;
     unsigned long long nofit_vol, nofit_tf; /* a key known not to fit */
     spsw_box_t nofit_box;
-    int nofit_axis;
+    int nofit_axis, nofit_ss;
     struct {                   /* keys rendered once by slabs: a second frame builds */
         unsigned long long vol, tf;
         spsw_box_t box;
@@ -286,6 +287,23 @@ static void *buf_need(const spsw_allocator_t *a, sw_buf_t *b, size_t n)
     return b->mem;
 }
 
+/* ------------------------------------------------------------ layers */
+/* With supersampling S the kernel samples layers kk at index position kk / S
+ * along the principal axis: voxel slices (kk a multiple of S) and the
+ * layers interpolated between slices kk / S and kk / S + 1.  A box [lo, hi)
+ * owns layers [lo S, hi S), and at the domain's far end only those up to
+ * its last slice (n - 1) S: nothing is sampled beyond the volume. */
+static void box_layers(int lo, int hi, int n, int ss, int *l0, int *l1)
+{
+    *l0 = lo * ss;
+    *l1 = hi >= n ? (n - 1) * ss + 1 : hi * ss;
+}
+
+static inline double layer_z(int kk, int ss)
+{
+    return ss > 1 ? (double)kk / ss : (double)kk;
+}
+
 /* ------------------------------------------------------------ per sample */
 typedef struct {
     spsw__classify_t cls;
@@ -367,7 +385,7 @@ static void mask_hidden(const sw_build_t *B, int k, unsigned char *cell, unsigne
     const int nci = S->ci1 - S->ci0 + 1, ncj = S->ncj;
     const spsw_box_t *b = &S->box;
     double s, tu, tv;
-    spsw_factor_slice(f, k, &s, &tu, &tv);
+    spsw__slice_xform(f, layer_z(k, S->ss), &s, &tu, &tv);
     int pa, pb, qa, qb;
     spsw__owned_pixels(b->lo[S->ia], b->hi[S->ia], f->domain[S->ia], s, tu, f->width, &pa, &pb);
     spsw__owned_pixels(b->lo[S->ja], b->hi[S->ja], f->domain[S->ja], s, tv, f->height, &qa, &qb);
@@ -466,13 +484,12 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
     return any;
 }
 
-/* Central-difference gradients of every voxel of voxel row y (data units per
- * voxel, in axis order x, y, z) into g, and hot[x] = |g| above the ramp's start. */
-static void gradient_row(const sw_build_t *B, int k, int y, float *g, unsigned char *hot)
+/* Central-difference gradients of every voxel of voxel row y of slice k
+ * (data units per voxel, in axis order x, y, z) into g. */
+static void voxel_gradients(const sw_build_t *B, int k, int y, float *g)
 {
     const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
-    const sw_cls_t *C = B->C;
     const int ia = S->ia, ja = S->ja, ka = S->axis;
     const int ni = S->ci1 - S->ci0 + 2;
     const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
@@ -489,8 +506,6 @@ static void gradient_row(const sw_build_t *B, int k, int y, float *g, unsigned c
     const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
     const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
     const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
-    const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
-                isk = C->cls.inv_spacing[ka];
     for (int x = 0; x < ni; x++) {
         const int ii = S->ci0 + x;
         const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
@@ -510,7 +525,29 @@ static void gradient_row(const sw_build_t *B, int k, int y, float *g, unsigned c
         gx[ia] = di;
         gx[ja] = dj;
         gx[ka] = dk;
-        const float wi = di * isi, wj = dj * isj, wk = dk * isk;
+    }
+}
+
+/* The gradients of voxel row y of layer kk into g (a voxel slice's, or
+ * interpolated between the two slices around the layer; tmp: 3 (ni) floats),
+ * and hot[x] = |g| above the ramp's start. */
+static void gradient_row(const sw_build_t *B, int kk, int y, float *g, unsigned char *hot, float *tmp)
+{
+    const sw_slab_t *S = B->S;
+    const sw_cls_t *C = B->C;
+    const int ia = S->ia, ja = S->ja, ka = S->axis, ss = S->ss;
+    const int ni = S->ci1 - S->ci0 + 2;
+    voxel_gradients(B, kk / ss, y, g);
+    if (kk % ss) {
+        const float w = (float)(kk % ss) / (float)ss;
+        voxel_gradients(B, kk / ss + 1, y, tmp);
+        for (int q = 0; q < 3 * ni; q++) g[q] += w * (tmp[q] - g[q]);
+    }
+    const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
+                isk = C->cls.inv_spacing[ka];
+    for (int x = 0; x < ni; x++) {
+        const float *gx = g + 3 * x;
+        const float wi = gx[ia] * isi, wj = gx[ja] * isj, wk = gx[ka] * isk;
         hot[x] = (unsigned char)(wi * wi + wj * wj + wk * wk > gb2);
     }
 }
@@ -520,7 +557,7 @@ static void gradient_row(const sw_build_t *B, int k, int y, float *g, unsigned c
  * picking voxels), and cells whose four corners are all at or below the
  * ramp's start are dropped. */
 static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float *G, unsigned char *cell,
-                              unsigned char *need)
+                              unsigned char *need, float *tmp)
 {
     const int nci = ni - 1, ncj = nj - 1;
     for (int y = 0; y < nj; y++) {
@@ -529,7 +566,7 @@ static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float 
         if (y < ncj) use |= memchr(cell + (size_t)y * nci, 1, (size_t)nci) != NULL;
         unsigned char *hot = need + (size_t)y * ni;
         if (!use) memset(hot, 0, (size_t)ni);
-        else gradient_row(B, k, y, G + (size_t)y * ni * 3, hot);
+        else gradient_row(B, k, y, G + (size_t)y * ni * 3, hot, tmp);
     }
     if (B->C->gb2 >= 0.0f)
         for (int y = 0; y < ncj; y++) {
@@ -619,12 +656,27 @@ static int pack_cell_row(sw_build_t *B, sw_seg_t *sg, const unsigned char *ca, i
     return 0;
 }
 
-/* Build slice k of the slab into segment sg: values, the value test, the
+/* Layer kk's corner values: slice kk / S's, or interpolated between it and
+ * the next slice (tmp: nv floats). */
+static void layer_values(const sw_build_t *B, int kk, int ni, int nj, float *V, float *tmp)
+{
+    const spsw_volume_t *v = B->v;
+    const sw_slab_t *S = B->S;
+    const int ss = S->ss, k = kk / ss;
+    const ptrdiff_t sk = v->strides[S->axis];
+    const unsigned char *base = v->data + (ptrdiff_t)(k - v->offset[S->axis]) * sk;
+    slice_values(B, base, ni, nj, V);
+    if (kk % ss == 0) return;
+    const float w = (float)(kk % ss) / (float)ss;
+    slice_values(B, base + sk, ni, nj, tmp);
+    for (size_t q = 0; q < (size_t)ni * nj; q++) V[q] += w * (tmp[q] - V[q]);
+}
+
+/* Build layer k of the slab into segment sg: values, the value test, the
  * hidden-cell mask (slab mode), the gradient test, then the records and runs
  * of the kept cells.  Returns 0, -1 (no memory). */
 static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, size_t *added)
 {
-    const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
     const int ni = S->ci1 - S->ci0 + 2, nj = S->cj1 - S->cj0 + 2; /* voxels */
     const int nci = ni - 1, ncj = nj - 1;
@@ -635,11 +687,13 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
     unsigned char *need = cell + (size_t)nci * ncj; /* nv */
     int *ivA = (int *)(((uintptr_t)(need + nv) + 15) & ~(uintptr_t)15); /* intervals of two voxel rows */
     int *ivB = ivA + 3 * (ni + 1);
-    slice_values(B, v->data + (ptrdiff_t)(k - v->offset[S->axis]) * v->strides[S->axis], ni, nj, V);
+    unsigned char *vis = (unsigned char *)(ivB + 3 * (ni + 1)); /* nci * ncj */
+    float *tmp = (float *)(((uintptr_t)(vis + (size_t)nci * ncj) + 15) & ~(uintptr_t)15); /* nv (layers) */
+    layer_values(B, k, ni, nj, V, tmp);
     const int any = cells_by_value(B->C, V, ni, nci, ncj, cell);
-    if (any && B->skip) mask_hidden(B, k, cell, (unsigned char *)(ivB + 3 * (ni + 1)));
+    if (any && B->skip) mask_hidden(B, k, cell, vis);
     if (!any) memset(cell, 0, (size_t)nci * ncj);
-    else if (B->C->need_grad) cells_by_gradient(B, k, ni, nj, G, cell, need);
+    else if (B->C->need_grad) cells_by_gradient(B, k, ni, nj, G, cell, need, tmp);
     /* pack: voxel row y holds the corners of the kept cells of rows y - 1 and y */
     int *prev = ivA, *cur = ivB, nprev = 0;
     uint32_t *rs = S->rowstart + (size_t)(k - S->k0) * (ncj + 1);
@@ -669,7 +723,8 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
 static size_t build_scratch_bytes(const sw_slab_t *S)
 {
     const size_t ni = (size_t)(S->ci1 - S->ci0 + 2), nj = (size_t)(S->cj1 - S->cj0 + 2);
-    return ni * nj * 16 + 2 * (ni - 1) * (nj - 1) + ni * nj + 16 + 2 * 3 * (ni + 1) * sizeof(int) + 64;
+    const size_t layer = S->ss > 1 ? ni * nj * sizeof(float) + 3 * ni * sizeof(float) + 16 : 0;
+    return ni * nj * 16 + 2 * (ni - 1) * (nj - 1) + ni * nj + 16 + 2 * 3 * (ni + 1) * sizeof(int) + 64 + layer;
 }
 
 static void build_thread(void *arg, int t, int nt)
@@ -699,12 +754,14 @@ static size_t seg_bytes(const sw_seg_t *s, int rec)
     return s->cap_runs * sizeof(sw_run_t) + s->cap_vox * (size_t)rec;
 }
 
-/* Prepare slab S for the box and axis, slices [k0, k1), nseg segments;
+/* Prepare slab S for the box and axis, layers [k0, k1), nseg segments;
  * keeps the buffers S already has.  0 or -1 (no memory). */
 static int slab_setup(const spsw_allocator_t *a, sw_slab_t *S, const spsw_factor_t *f, const spsw_box_t *b,
                       int k0, int k1, int nseg, spsw_dtype_t dt)
 {
-    const int rec = dt == SPSW_U8 ? 8 : 16;
+    const int ss = f->supersample > 1 ? f->supersample : 1;
+    /* interpolated layers of u8 data are not integers: float records */
+    const int rec = dt == SPSW_U8 && ss == 1 ? 8 : 16;
     if (rec != S->rec) {
         /* record size changes: the voxel buffers' capacities are in records */
         for (int i = 0; i < S->nseg; i++) {
@@ -723,8 +780,8 @@ static int slab_setup(const spsw_allocator_t *a, sw_slab_t *S, const spsw_factor
     spsw__cell_range(b->lo[ia], b->hi[ia], ni, &S->ci0, &S->ci1);
     spsw__cell_range(b->lo[ja], b->hi[ja], nj, &S->cj0, &S->cj1);
     S->ncj = S->cj1 - S->cj0 + 1;
-    S->kb0 = b->lo[ka];
-    S->kb1 = b->hi[ka];
+    S->ss = ss;
+    box_layers(b->lo[ka], b->hi[ka], f->domain[ka], ss, &S->kb0, &S->kb1);
     S->k0 = k0;
     S->k1 = k1;
     const size_t nsl = (size_t)(k1 - k0), nrows = nsl * (size_t)(S->ncj + 1);
@@ -840,7 +897,8 @@ static inline int first_at(double X, double s, double tu, double inv_s, int lo, 
 typedef struct {
     double s, tu, tv, inv_s;   /* scale and translation of the slice */
     int pa, pb, qa, qb;        /* its owned pixels [pa, pb) x [qa, qb), inside the plane */
-    int k;                     /* the slice */
+    int k;                     /* the layer */
+    double z;                  /* its index position along the principal axis */
     const uint32_t *rs;        /* first run of each cell row (ncj + 1) */
     const sw_run_t *runs;
     const unsigned char *vox;  /* corner records */
@@ -867,7 +925,7 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
     int pa = sl->pa, pb = sl->pb;
     long nopaque = 0;
     const double y = (v - tv) * inv_s;
-    if (C->clip.n && !spsw__clip_row(&C->clip, ia, ja, ka, tu, inv_s, y, sl->k, &pa, &pb)) return 0;
+    if (C->clip.n && !spsw__clip_row(&C->clip, ia, ja, ka, tu, inv_s, y, sl->z, &pa, &pb)) return 0;
     int j = (int)y;
     if (j < S->cj0) j = S->cj0;
     if (j > S->cj1) j = S->cj1;
@@ -877,11 +935,14 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
     float *prow = out->rgba + (size_t)(v - out->y) * out->stride;
     int *sk = use_ert ? R->skip + (size_t)(v - out->y) * ((size_t)out->w + 1) : NULL;
     double dyw = 0, dk_world = 0, inv_dk = 0;
+    const double inv_ss = 1.0 / f->supersample; /* plane pixels to voxels of the front slice */
     if (persp) {
+        /* the ray's world length per layer: its direction (from the eye to
+         * the pixel on the front slice) per unit index along the axis, over S */
         const double ek = f->eye[ka];
-        dyw = (v - f->off_v - f->eye[ja]) * f->spacing[ja];
+        dyw = (v * inv_ss - f->off_v - f->eye[ja]) * f->spacing[ja];
         dk_world = ((double)f->kfront - ek) * f->spacing[ka];
-        inv_dk = 1.0 / fabs((double)f->kfront - ek);
+        inv_dk = 1.0 / fabs((double)f->kfront - ek) * inv_ss;
     }
     int u = pa;
     if (use_ert) {
@@ -917,7 +978,7 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
             rec_load(b1 + oi + rec, rec, c11);
             float e = C->e_const;
             if (persp) {
-                const double dxw = (u - f->off_u - f->eye[ia]) * f->spacing[ia];
+                const double dxw = (u * inv_ss - f->off_u - f->eye[ia]) * f->spacing[ia];
                 e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
             }
             float smp[4];
@@ -952,7 +1013,8 @@ static int slice_at(const sw_render_t *R, int k, sw_slice_t *sl)
     const spsw_plane_t *out = R->out;
     const spsw_box_t *b = &S->box;
     const int ia = S->ia, ja = S->ja;
-    spsw_factor_slice(f, k, &sl->s, &sl->tu, &sl->tv);
+    sl->z = layer_z(k, S->ss);
+    spsw__slice_xform(f, sl->z, &sl->s, &sl->tu, &sl->tv);
     sl->k = k;
     spsw__owned_pixels(b->lo[ia], b->hi[ia], f->domain[ia], sl->s, sl->tu, f->width, &sl->pa, &sl->pb);
     spsw__owned_pixels(b->lo[ja], b->hi[ja], f->domain[ja], sl->s, sl->tv, f->height, &sl->qa, &sl->qb);
@@ -1021,13 +1083,16 @@ static long slab_render(spsw_renderer_t *r, const sw_slab_t *S, const spsw_facto
     return n;
 }
 
-/* Are all the pixels slices [k0, k1) of the box can touch opaque already? */
+/* Are all the pixels layers [k0, k1) of the box can touch opaque already?
+ * (The footprint of the voxel slices around the layers holds theirs.) */
 static int slab_hidden(const spsw_factor_t *f, const spsw_box_t *box, int k0, int k1, const spsw_plane_t *out,
                        int *skip)
 {
     spsw_box_t sb = *box;
-    sb.lo[f->axis] = k0;
-    sb.hi[f->axis] = k1;
+    const int S = f->supersample;
+    sb.lo[f->axis] = k0 / S;
+    sb.hi[f->axis] = (k1 - 1) / S + 1 + ((k1 - 1) % S != 0);
+    if (sb.hi[f->axis] > f->domain[f->axis]) sb.hi[f->axis] = f->domain[f->axis];
     spsw_rect_t fp;
     if (spsw_box_footprint(f, &sb, &fp) < 0 || fp.w == 0) return 1;
     const size_t ss = (size_t)out->w + 1;
@@ -1040,9 +1105,9 @@ static int slab_hidden(const spsw_factor_t *f, const spsw_box_t *box, int k0, in
 
 /* ------------------------------------------------------------ entry */
 static int key_match(const sw_slab_t *e, const spsw_volume_t *v, const spsw_tf_t *tf, const spsw_box_t *b,
-                     int axis)
+                     int axis, int ss)
 {
-    return e->vol_serial == v->serial && e->tf_serial == tf->serial && e->axis == axis &&
+    return e->vol_serial == v->serial && e->tf_serial == tf->serial && e->axis == axis && e->ss == ss &&
            !memcmp(&e->box, b, sizeof *b);
 }
 
@@ -1076,7 +1141,8 @@ static int frame_classify(spsw_renderer_t *r, const spsw_factor_t *f, sw_cls_t *
     C->lut.pow_tab = r->pow_tab;
     C->lut.log_tab = r->log_tab;
     C->lut.gb2 = C->gb2;
-    C->e_const = (float)f->sample_dist;
+    const double dist = f->sample_dist / f->supersample; /* between layers */
+    C->e_const = (float)dist;
     spsw__clip_prepare(r, f, &C->clip);
     if (f->camera.projection != SPSW_PARALLEL) return SPSW_OK;
     float *fold = buf_need(&r->alloc, &c->fold, sizeof(float) * (size_t)r->tf->entries);
@@ -1084,7 +1150,7 @@ static int frame_classify(spsw_renderer_t *r, const spsw_factor_t *f, sw_cls_t *
         spsw__renderer_error(r, "out of memory for the opacity table");
         return SPSW_ENOMEM;
     }
-    spsw__classify_fold_into(&C->cls, r->tf, f->sample_dist, fold);
+    spsw__classify_fold_into(&C->cls, r->tf, dist, fold);
     C->e_const = 1.0f;
     if (C->cls.grad_ramp) {
         const float e = C->cls.fold_e;
@@ -1170,7 +1236,9 @@ static int build_and_render(spsw_renderer_t *r, const spsw_volume_t *vol, const 
     if (!S) return SPSW_ENOMEM;
     int rc;
     for (;;) {
-        if (slab_setup(&r->alloc, S, f, box, box->lo[ka], box->hi[ka], r->threads, vol->dtype) < 0) {
+        int l0, l1;
+        box_layers(box->lo[ka], box->hi[ka], f->domain[ka], f->supersample, &l0, &l1);
+        if (slab_setup(&r->alloc, S, f, box, l0, l1, r->threads, vol->dtype) < 0) {
             slab_free(&r->alloc, S);
             spsw__renderer_error(r, "out of memory for the preprocessed box");
             return SPSW_ENOMEM;
@@ -1202,6 +1270,7 @@ static int build_and_render(spsw_renderer_t *r, const spsw_volume_t *vol, const 
     c->nofit_vol = vol->serial;
     c->nofit_tf = r->tf->serial;
     c->nofit_axis = ka;
+    c->nofit_ss = f->supersample;
     c->nofit_box = *box;
     return 0;
 }
@@ -1220,7 +1289,9 @@ static int render_by_slabs(spsw_renderer_t *r, const spsw_volume_t *vol, const s
     }
     const int ka = f->axis;
     const int slab = r->threads * 2 > 4 ? r->threads * 2 : 4;
-    const int kb0 = box->lo[ka], kb1 = box->hi[ka], nsl = kb1 - kb0;
+    int kb0, kb1;
+    box_layers(box->lo[ka], box->hi[ka], f->domain[ka], f->supersample, &kb0, &kb1);
+    const int nsl = kb1 - kb0;
     long opaque = 0;
     const long fp_px = (long)fp->w * fp->h;
     for (int n0 = 0; n0 < nsl; n0 += slab) {
@@ -1274,20 +1345,21 @@ SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const
     const int ka = f->axis;
     c->tick++;
     for (int i = 0; i < c->n; i++) /* a kept entry? */
-        if (key_match(c->e[i], vol, r->tf, box, ka)) {
+        if (key_match(c->e[i], vol, r->tf, box, ka, f->supersample)) {
             c->e[i]->last_use = c->tick;
             c->hits++;
             slab_render(r, c->e[i], f, out, &C, skip, 1);
             return SPSW_OK;
         }
-    if (vol->dtype == SPSW_U8) u8_table(c, r->tf, &C);
+    if (vol->dtype == SPSW_U8 && f->supersample == 1) u8_table(c, r->tf, &C); /* layers: not integers */
     /* The first frame of a key goes by slabs (front to back, and slabs whose
      * pixels are all opaque are never preprocessed): a simulation that renders
      * each step once pays only for what its frame needs.  A second frame of
      * the same key builds the box and keeps it. */
     const int seen = seen_before(c, vol, r->tf, box, ka);
     const int known_nofit = c->nofit_vol == vol->serial && c->nofit_tf == r->tf->serial &&
-                            c->nofit_axis == ka && !memcmp(&c->nofit_box, box, sizeof *box);
+                            c->nofit_axis == ka && c->nofit_ss == f->supersample &&
+                            !memcmp(&c->nofit_box, box, sizeof *box);
     if (r->cache_limit > 0 && !known_nofit && seen) {
         rc = build_and_render(r, vol, f, box, &C, skip, out);
         if (rc != 0) return rc < 0 ? rc : SPSW_OK;

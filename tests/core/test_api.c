@@ -590,16 +590,19 @@ static void test_slab_opacity(void **state)
     sh.enabled = 0;
     spsw_renderer_set_shading(r, &sh);
     const double angles[] = {0, 20, 35, 40};
+    for (int ss = 1; ss <= 3; ss++) /* shear-warp supersampled: S samples a voxel, corrected */
     for (int m = 0; m < 2; m++)
         for (int ai = 0; ai < 4; ai++) {
+            const int ray = m == 1 && ai % 2;
+            if (ray && ss > 1) continue;
             /* looking along -y rotated by the angle about z: the slab is the whole cube;
              * the ray through the centre crosses N-1 voxels of y at 1/cos(angle) length */
             spsw_camera_t cam;
             assert_int_equal(spsw_camera_orbit(&cam, d.dims, NULL, angles[ai], 0, 0, 0, 65, 65), 0);
             spsw_factor_t f;
-            assert_int_equal(spsw_factor_compute(&f, &cam, d.dims, NULL), 0);
+            assert_int_equal(spsw_factor_compute_supersampled(&f, &cam, d.dims, NULL, ss), 0);
             spsw_plane_t pl;
-            tu_render_plane(r, v, &f, m ? 4 : 1, m == 1 && ai % 2, 0.25f, &pl);
+            tu_render_plane(r, v, &f, m ? 4 : 1, ray, 0.25f, &pl);
             /* the centre ray */
             double A;
             if (m == 1 && ai % 2) {
@@ -608,16 +611,17 @@ static void test_slab_opacity(void **state)
                 /* base-plane pixel of the volume centre */
                 double c = (N - 1) / 2.0, s, tu, tv;
                 spsw_factor_slice(&f, (int)c, &s, &tu, &tv);
-                int u = (int)llround(c + tu), vv = (int)llround(c + tv);
+                int u = (int)llround(c * s + tu), vv = (int)llround(c * s + tv);
                 A = pl.rgba[vv * pl.stride + 4 * u + 3];
             }
             double ang = angles[ai] * M_PI / 180.0;
             double len = (N - 1) / cos(ang);
             double expect = 1 - pow(1 - a0, len);
             /* discrete sampling: the ray has one sample per slice (or per step) */
-            double tol = 1 - pow(1 - a0, m == 1 && ai % 2 ? 0.25 : 1.0 / cos(ang)) + 1e-4;
+            double tol = 1 - pow(1 - a0, ray ? 0.25 : 1.0 / (ss * cos(ang))) + 1e-4;
             if (fabs(A - expect) > tol)
-                fprintf(stderr, "slab angle %g method %d: opacity %.5f expected %.5f\n", angles[ai], m, A, expect);
+                fprintf(stderr, "slab angle %g method %d S %d: opacity %.5f expected %.5f\n", angles[ai], m, ss, A,
+                        expect);
             assert_true(fabs(A - expect) <= tol);
             spsw_plane_free(&pl, NULL);
         }

@@ -12,7 +12,8 @@ static const view_t VIEWS[] = {
 };
 static const int PARTS[] = {2, 3, 5, 7, 8, 12, 16};
 
-static void check_volume_tf(spsw_volume_t *vol, spsw_tf_t *tf, const char *name)
+/* At supersampling ss (1, 2, 3: the seam rule on the finer sample grid). */
+static void check_volume_tf_ss(spsw_volume_t *vol, spsw_tf_t *tf, const char *name, int ss)
 {
     spsw_renderer_t *r;
     assert_int_equal(spsw_renderer_create(&r, NULL), 0);
@@ -26,11 +27,12 @@ static void check_volume_tf(spsw_volume_t *vol, spsw_tf_t *tf, const char *name)
     for (int proj = 0; proj < 2; proj++)
         for (int vi = 0; vi < nviews; vi++) {
             if (tu_quick() && vi % 3 != 0) continue;
+            if (ss > 1 && (vi + ss) % 2) continue; /* supersampled: half the views each */
             spsw_camera_t cam;
             assert_int_equal(spsw_camera_orbit(&cam, d.domain, d.spacing, VIEWS[vi].az, VIEWS[vi].el, 0,
                                                proj ? 40.0 : 0.0, 96, 96), 0);
             spsw_factor_t f;
-            assert_int_equal(spsw_factor_compute(&f, &cam, d.domain, d.spacing), 0);
+            assert_int_equal(spsw_factor_compute_supersampled(&f, &cam, d.domain, d.spacing, ss), 0);
             spsw_plane_t ref;
             tu_render_plane(r, vol, &f, 1, 0, 0, &ref);
             assert_true(tu_plane_sum_alpha(&ref) > 1.0); /* something is visible */
@@ -38,13 +40,14 @@ static void check_volume_tf(spsw_volume_t *vol, spsw_tf_t *tf, const char *name)
             assert_int_equal(spsw_warp_cpu(&f, &ref, NULL, img1, 96, 96, 96 * 4), 0);
             for (int pi = 0; pi < nparts; pi++) {
                 if (tu_quick() && pi % 2) continue;
+                if (ss > 1 && pi % 2 != ss % 2) continue; /* and half the box counts */
                 spsw_plane_t pn;
                 tu_render_plane(r, vol, &f, PARTS[pi], 0, 0, &pn);
                 double m = tu_plane_maxdiff(&ref, &pn);
                 assert_int_equal(spsw_warp_cpu(&f, &pn, NULL, imgn, 96, 96, 96 * 4), 0);
                 int m8 = tu_rgba_maxdiff(img1, imgn, 96 * 96 * 4);
                 if (m > 1e-5 || m8 > 1)
-                    fprintf(stderr, "%s %s az=%g el=%g N=%d: float max diff %.3g, 8-bit %d\n", name,
+                    fprintf(stderr, "%s S=%d %s az=%g el=%g N=%d: float max diff %.3g, 8-bit %d\n", name, ss,
                             proj ? "perspective" : "parallel", VIEWS[vi].az, VIEWS[vi].el, PARTS[pi], m, m8);
                 assert_true(m <= 1e-5);
                 assert_true(m8 <= 1);
@@ -57,8 +60,14 @@ static void check_volume_tf(spsw_volume_t *vol, spsw_tf_t *tf, const char *name)
             free(imgn);
             spsw_plane_free(&ref, NULL);
         }
-    printf("%s: %d cases, worst float difference %.3g, worst 8-bit difference %d\n", name, cases, worst, worst8);
+    printf("%s, supersample %d: %d cases, worst float difference %.3g, worst 8-bit difference %d\n", name, ss,
+           cases, worst, worst8);
     spsw_renderer_destroy(r);
+}
+
+static void check_volume_tf(spsw_volume_t *vol, spsw_tf_t *tf, const char *name)
+{
+    for (int ss = 1; ss <= 3; ss++) check_volume_tf_ss(vol, tf, name, ss);
 }
 
 static void check_volume(spsw_volume_t *vol, const char *name)

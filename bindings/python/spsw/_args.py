@@ -126,3 +126,15 @@ def _mode(m):
     if not isinstance(m, str) or m.lower() not in MODES:
         raise ValueError("mode must be one of %s, got %r" % (", ".join(MODES), m))
     return MODES[m.lower()]
+
+
+#: the C library's SPSW_MAX_SUPERSAMPLE
+MAX_SUPERSAMPLE = 4
+
+
+def _supersample(v):
+    """The shear-warp supersampling factor S, an integer 1..4."""
+    s = _posint(v, "supersample")
+    if s > MAX_SUPERSAMPLE:
+        raise ValueError("supersample must be 1..%d, got %d" % (MAX_SUPERSAMPLE, s))
+    return s

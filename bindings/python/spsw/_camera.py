@@ -9,7 +9,7 @@ from ctypes import byref, c_double, c_int
 import numpy as np
 
 from . import _lib
-from ._args import _arr3, _domain_spacing, _float_n, _number, _posint, _size
+from ._args import _arr3, _domain_spacing, _float_n, _number, _posint, _size, _supersample
 from ._box import _box_struct
 from ._lib import core
 from ._tf import TransferFunction
@@ -254,12 +254,12 @@ class Factor:
     ``struct`` (the C struct itself).
     """
 
-    def __init__(self, volume, camera=None, size=(512, 512)):
+    def __init__(self, volume, camera=None, size=(512, 512), supersample=1):
         cam = _camera(camera).struct(volume, size)
         domain, spacing = _domain_spacing(volume)
         self.struct = _lib.FactorStruct()
-        core.spsw_factor_compute(byref(self.struct), byref(cam), _arr3(c_int, domain),
-                                 _arr3(c_double, spacing))
+        core.spsw_factor_compute_supersampled(byref(self.struct), byref(cam), _arr3(c_int, domain),
+                                              _arr3(c_double, spacing), _supersample(supersample))
         self.size = (cam.width, cam.height)
 
     def __getattr__(self, name):

@@ -116,7 +116,8 @@ class FactorStruct(Structure):
                 ("width", c_int), ("height", c_int),
                 ("warp", c_double * 9),
                 ("obj2eye", c_double * 16),
-                ("sample_dist", c_double)]
+                ("sample_dist", c_double),
+                ("supersample", c_int)]
 
 
 class BoxStruct(Structure):
@@ -171,7 +172,8 @@ class RenderOpts(Structure):
                 ("step", c_float),
                 ("background", c_float * 4),
                 ("warp", WARP_FN),
-                ("warp_user", c_void_p)]
+                ("warp_user", c_void_p),
+                ("supersample", c_int)]
 
 
 class CacheInfo(Structure):
@@ -306,6 +308,7 @@ CORE_API = {
     "spsw_camera_fit_box": (c_int, [POINTER(CameraStruct), _int3, _dbl3, POINTER(BoxStruct),
                                     c_double], PLAIN),
     "spsw_factor_compute": (c_int, [_fP, POINTER(CameraStruct), _int3, _dbl3], PLAIN),
+    "spsw_factor_compute_supersampled": (c_int, [_fP, POINTER(CameraStruct), _int3, _dbl3, c_int], PLAIN),
     "spsw_factor_slice": (None, [_fP, c_int, POINTER(c_double), POINTER(c_double),
                                  POINTER(c_double)], None),
     "spsw_partition_create": (c_int, [POINTER(PartitionP), _int3, c_int, AllocP], PLAIN),

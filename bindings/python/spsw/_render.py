@@ -5,7 +5,7 @@ import ctypes
 from ctypes import byref
 
 from . import _lib
-from ._args import _background, _mode, _number, _posint, _size
+from ._args import _background, _mode, _number, _posint, _size, _supersample
 from ._box import _box_struct, _crop_struct, _planes
 from ._camera import _camera, _factor
 from ._handle import _Handle
@@ -161,6 +161,13 @@ class Renderer(_Handle):
                 raise ValueError("the renderer's transfer function was closed; set renderer.tf "
                                  "to a live one (or None for the default)")
             return
+        # the default is made once per data generation (generations are
+        # unique across volumes) and mode: a new one every frame would make
+        # every frame preprocess the volume again
+        key = (volume.generation, self._mode_code)
+        if self._own_tf is not None and getattr(self, "_own_tf_key", None) == key:
+            return
+        self._own_tf_key = key
         if self._mode_code == 0:
             tf = TransferFunction.for_volume(volume)
         else:   # a projection: the projected value as brightness (as the CLI)
@@ -200,11 +207,13 @@ class Renderer(_Handle):
         return {k: getattr(ci, k) for k, _ in _lib.CacheInfo._fields_}
 
     def render(self, volume, camera=None, size=(512, 512), parts=1, method="shearwarp",
-               warp="cpu", step=0.5, background=(0.0, 0.0, 0.0, 1.0)):
+               warp="cpu", step=0.5, background=(0.0, 0.0, 0.0, 1.0), supersample=1):
         """The whole pipeline (``spsw_render_image``): factor, partition into
         `parts` boxes, render each, composite in BSP order, warp.  Returns an
         :class:`Image` (h, w, 4) uint8; ``Image.stats`` and ``last_stats``
-        hold the stage timings."""
+        hold the stage timings.  ``supersample`` S = 1..4: shear-warp with
+        S x S base-plane pixels a voxel and S samples a voxel along the
+        principal axis (docs/QUALITY.md)."""
         if not isinstance(volume, Volume):
             raise TypeError("render needs a spsw.Volume (spsw.Volume(array)), got %s"
                             % type(volume).__name__)
@@ -221,6 +230,7 @@ class Renderer(_Handle):
             raise ValueError("step must be > 0, got %r" % step)
         opts.step = step
         opts.background[:] = _background(background)
+        opts.supersample = _supersample(supersample)
         fn, user = self._warp_opts(warp)
         if fn is not None:
             opts.warp = fn
@@ -280,7 +290,7 @@ class Renderer(_Handle):
 
 def render(volume, camera=None, tf=None, size=(512, 512), parts=1, method="shearwarp",
            warp="cpu", ert=1.0, threads=0, background=(0.0, 0.0, 0.0, 1.0), step=0.5,
-           shading=True, mode="composite", crop=None, clip_planes=None):
+           shading=True, mode="composite", crop=None, clip_planes=None, supersample=1):
     """Render a volume to an (h, w, 4) uint8 :class:`Image`.
 
     The keywords mean what the CLI's options mean: ``camera`` defaults to
@@ -291,9 +301,10 @@ def render(volume, camera=None, tf=None, size=(512, 512), parts=1, method="shear
     [0, 1]; ``shading`` False = --no-shading; ``mode`` "composite", "mip",
     "minip" or "average" (--mode); ``crop`` a box ((x0, y0, z0), (x1, y1,
     z1)) of voxel indices (--crop) and ``clip_planes`` up to 6 (a, b, c, d)
-    world planes (--clip).
+    world planes (--clip); ``supersample`` 1..4 the shear-warp quality
+    (--supersample).
     """
     with Renderer(tf, shading=shading, ert=ert, threads=threads, mode=mode, crop=crop,
                   clip_planes=clip_planes) as r:
         return r.render(volume, camera, size=size, parts=parts, method=method, warp=warp,
-                        step=step, background=background)
+                        step=step, background=background, supersample=supersample)

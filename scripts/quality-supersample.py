@@ -1,0 +1,115 @@
+#!/usr/bin/env python3
+"""Shear-warp supersampling against the ray caster (docs/QUALITY.md,
+"Supersampling"): PSNR to a fine ray cast (step 0.25 voxel) for S = 1..4,
+a stripe measure on a tilted-plane phantom, the cost of a frame, and the
+pictures of the docs.
+
+    SPSW_LIBRARY_PATH=build/lib python3 scripts/quality-supersample.py [--out DIR] [--quick]
+
+Prints a Markdown table; with --out writes side-by-side PNGs there.
+"""
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "bindings", "python"))
+import spsw  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def psnr(a, b):
+    d = a[..., :3].astype(np.float64) - b[..., :3].astype(np.float64)
+    mse = float(np.mean(d * d))
+    return 99.0 if mse == 0 else 10 * np.log10(255.0 ** 2 / mse)
+
+
+def brain():
+    sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+    import testdata
+    p = testdata.brain_path() if hasattr(testdata, "brain_path") else None
+    if p is None:
+        for c in (os.environ.get("SPSW_DATA_DIR", ""), os.path.join(HERE, "..", "tests", "data"),
+                  "/usr/share/doc/libvolpack1-dev/examples"):
+            q = os.path.join(c, "brainsmall.den")
+            if c and os.path.exists(q):
+                p = q
+                break
+    return spsw.read_volume(p) if p else None
+
+
+def ml_tf():
+    return spsw.TransferFunction([(0.40, 1, 0.9, 0.8, 0), (0.5, 1, 0.9, 0.8, 0.5), (0.6, 1, 0.9, 0.8, 0)],
+                                 range=(0.0, 1.0))
+
+
+def tilted_plane(n=64):
+    """A sharp planar surface tilted against every axis: value 1 behind the
+    plane x + 0.6 y + 0.35 z = c, 0 in front, with a one-voxel ramp."""
+    z, y, x = np.mgrid[0:n, 0:n, 0:n].astype(np.float32)
+    d = (x + 0.6 * y + 0.35 * z - 0.9 * n) / np.sqrt(1 + 0.36 + 0.1225)
+    return np.clip(0.5 - d, 0, 1).astype(np.float32)
+
+
+def timed(fn, reps):
+    ts = []
+    out = None
+    for _ in range(reps):
+        t = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t)
+    return out, 1000 * float(np.median(ts))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", help="write pictures into this folder")
+    ap.add_argument("--quick", action="store_true", help="S = 1, 2 only, 256^2")
+    a = ap.parse_args()
+    size = (256, 256) if a.quick else (512, 512)
+    ss_list = (1, 2) if a.quick else (1, 2, 3, 4)
+    reps = 3
+    cases = []
+    b = brain()
+    if b is not None:
+        cases.append(("brainsmall, axis view", b, None, spsw.Camera.orbit(0, 0, zoom=1.25)))
+        cases.append(("brainsmall, 30/20", b, None, spsw.Camera.orbit(30, 20, zoom=1.25)))
+    ml = spsw.synthetic("marschner-lobb", 41)
+    cases.append(("Marschner-Lobb 41³, soft iso 0.5, 30/20", ml, ml_tf(), spsw.Camera.orbit(30, 20, zoom=1.25)))
+    plane = spsw.Volume(tilted_plane())
+    ptf = spsw.TransferFunction([(0.0, 1, 1, 1, 0), (0.45, 1, 1, 1, 0), (0.55, 1, 1, 1, 1), (1.0, 1, 1, 1, 1)],
+                                range=(0.0, 1.0))
+    cases.append(("tilted plane 64³ (stripes), 45/20", plane, ptf, spsw.Camera.orbit(45, 20, zoom=1.25)))
+    print("Machine: %s; image %dx%d; one thread; medians of %d frames" % (
+        os.uname().machine, size[0], size[1], reps))
+    print()
+    print("| volume, view | ray cast 0.25 (ms) | " + " | ".join("S=%d dB" % s for s in ss_list) + " | " +
+          " | ".join("S=%d ms" % s for s in ss_list) + " |")
+    print("|---|---:|" + "---:|" * (2 * len(ss_list)))
+    for name, vol, tf, cam in cases:
+        with spsw.Renderer(tf, threads=1) as r:
+            ref, t_rc = timed(lambda: r.render(vol, cam, size=size, method="raycast", step=0.25), 1)
+            row, times = [], []
+            imgs = []
+            for s in ss_list:
+                r.render(vol, cam, size=size, supersample=s)  # warm the cache
+                img, t = timed(lambda: r.render(vol, cam, size=size, supersample=s), reps)
+                row.append(psnr(img, ref))
+                times.append(t)
+                imgs.append(img)
+        print("| %s | %.0f | %s | %s |" % (name, t_rc, " | ".join("%.2f" % p for p in row),
+                                          " | ".join("%.1f" % t for t in times)))
+        if a.out:
+            os.makedirs(a.out, exist_ok=True)
+            tag = name.split(",")[0].split()[0].lower().replace("-", "")
+            tag += "_" + "".join(ch for ch in name.split(",")[-1] if ch.isalnum())
+            strip = np.concatenate([imgs[0], imgs[1], ref], axis=1)
+            spsw.write_png(os.path.join(a.out, "supersample_%s.png" % tag), strip)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
