@@ -320,7 +320,7 @@ enum {
     C_VOLUME = SPSW_CLI_ID_COMMON, C_SYNTHETIC, C_DIMS, C_DTYPE, C_HEADER_BYTES, C_SPACING, C_ALLOW_TRAILING,
     C_ARRAY, C_SIZE, C_AZIMUTH, C_ELEVATION, C_UP, C_DISTANCE, C_PERSPECTIVE, C_ZOOM, C_TF, C_COLORMAP, C_OPACITY, C_NO_SHADING,
     C_ERT, C_BACKGROUND, C_METHOD, C_STEP, C_PARTS, C_THREADS, C_WARP, C_STATS, C_STATS_JSON, C_MODE,
-    C_CROP, C_CLIP
+    C_CROP, C_CLIP, C_SUPERSAMPLE
 };
 
 const spsw_cli_opt_t spsw_cli_volume_opts[] = {
@@ -400,6 +400,10 @@ const spsw_cli_opt_t spsw_cli_render_opts[] = {
     {"method", "shearwarp|raycast", C_METHOD, "renderer (default shearwarp)"},
     {"step", "S", C_STEP, "ray-casting step in voxels (default 0.5)"},
     {"parts", "N", C_PARTS, "partition into N boxes, rendered separately and composited (default 1)"},
+    {"supersample", "S", C_SUPERSAMPLE,
+     "shear-warp quality 1..4: S x S base-plane pixels a voxel and S samples a\n"
+     "voxel along the view, against stripes and magnification blur (default 1;\n"
+     "costs about S^3; docs/QUALITY.md)"},
     {"threads", "N", C_THREADS, "worker threads per renderer, 0 = every processor (default 0)"},
     {"warp", "gl|cpu", C_WARP,
      "warp by OpenGL texture mapping (OSMesa) or on the CPU (default gl if built);\n" SPSW_CLI_WARP_POLICY},
@@ -436,6 +440,7 @@ void spsw_cli_defaults(spsw_cli_t *c)
     c->ert = 1.0f;
     c->method = SPSW_SHEARWARP;
     c->step = 0.5f;
+    c->supersample = 1;
     c->threads = 0; /* every processor */
     c->background[3] = 1.0f;
     c->up_axis = SPSW_AXIS_POS_Z;
@@ -596,6 +601,7 @@ static int handle_render(spsw_cli_t *c, int id, const char *v)
         c->step = (float)d;
         return 0;
     case C_PARTS: return spsw_cli_parse_int(v, 1, 4096, &c->parts);
+    case C_SUPERSAMPLE: return spsw_cli_parse_int(v, 1, SPSW_MAX_SUPERSAMPLE, &c->supersample);
     case C_THREADS: return spsw_cli_parse_int(v, 0, 256, &c->threads);
     case C_WARP:
         if (strcmp(v, "gl") && strcmp(v, "cpu")) return -1;

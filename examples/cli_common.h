@@ -125,6 +125,8 @@ typedef struct spsw_cli {
     spsw_range_mode_t range_mode; /* --range robust (default) | minmax */
     int range_fixed;           /* --range LO,HI given */
     double range_lo, range_hi;
+
+    int supersample;           /* --supersample S (shear-warp quality, default 1) */
 } spsw_cli_t;
 
 /* The common tables, by theme; a program takes the ones it uses, with
@@ -138,7 +140,7 @@ extern const spsw_cli_opt_t spsw_cli_named_view_opts[];
  * programs: SPSW_CLI_VOLUME_GROUPS) */
 extern const spsw_cli_opt_t spsw_cli_range_opts[];
 extern const spsw_cli_opt_t spsw_cli_look_opts[];    /* --tf --colormap --opacity --no-shading --ert --background */
-extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --threads --warp */
+extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --supersample --threads --warp */
 extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
 extern const spsw_cli_opt_t spsw_cli_crop_opts[];    /* --mode --crop --clip */
 /* The crop and clip planes of the options into a renderer. */

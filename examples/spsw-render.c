@@ -166,6 +166,7 @@ int main(int argc, char **argv)
     o.parts = c.parts;
     o.method = c.method;
     o.step = c.step;
+    o.supersample = c.supersample;
     memcpy(o.background, c.background, sizeof o.background);
     spsw_cli_warp_t warp;
     spsw_cli_warp_open(&c, &warp);

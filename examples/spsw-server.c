@@ -539,6 +539,7 @@ int main(int argc, char **argv)
     spsw_server_set_ert(srv, c.ert);
     spsw_server_set_mode(srv, c.mode);
     spsw_server_set_method(srv, c.method, c.step);
+    spsw_server_set_supersample(srv, c.supersample);
     spsw_server_set_crop(srv, c.has_crop ? &c.crop : NULL);
     spsw_server_set_clip_planes(srv, (const double(*)[4])c.clip, c.nclip);
     spsw_cli_warp_open(&c, &warp);

@@ -61,7 +61,7 @@ extern "C" {
 
 /** Version of the wire protocol (docs/PROTOCOL.md).  A message of another
  *  version is dropped. */
-#define SPSW_PROTOCOL_VERSION 3
+#define SPSW_PROTOCOL_VERSION 4
 
 /* ------------------------------------------------------------------------ */
 /* Logging, limits, counters                                                 */
@@ -209,6 +209,13 @@ SPSW_API int spsw_server_set_crop(spsw_server_t *s, const spsw_box_t *crop);
  *  every `step` voxels, in [0.01, 16]; the server converts the final image
  *  without a warp), the paper's comparison through real processes. */
 SPSW_API int spsw_server_set_method(spsw_server_t *s, spsw_method_t method, float step);
+/** Shear-warp quality of the following frames: S = 1 (default) ..
+ *  SPSW_MAX_SUPERSAMPLE (spsw_factor_compute_supersampled: S x S
+ *  base-plane pixels a voxel, S samples a voxel along the principal axis);
+ *  the nodes' base-plane images grow about S^2 times, and a frame whose base
+ *  plane would exceed the limits' max_image_side fails naming both.  Ray
+ *  casting ignores it.  Errors: SPSW_EINVAL. */
+SPSW_API int spsw_server_set_supersample(spsw_server_t *s, int supersample);
 SPSW_API int spsw_server_set_clip_planes(spsw_server_t *s, const double planes[][4], int n);
 /** Warp function (NULL: spsw_warp_cpu); user is passed to it. */
 SPSW_API int spsw_server_set_warp(spsw_server_t *s, spsw_warp_fn warp, void *user);

@@ -177,6 +177,7 @@ int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     n->h_mode = (spsw_mode_t)m.mode;
     n->h_method = (spsw_method_t)m.method;
     n->h_step = m.step;
+    n->h_ss = m.supersample;
     n->h_has_crop = m.has_crop;
     n->h_crop = m.crop;
     n->h_nclip = m.nclip;
@@ -207,7 +208,8 @@ int spsw__nd_render_frame(spsw_node_t *n)
         spsw__nd_frame_fail(n, SPSW_ESTATE, "transfer function %u not received", (unsigned)n->h_tf_serial);
         return 0;
     }
-    int rc = spsw_factor_compute(&n->f, &n->h_cam, n->as.domain, n->as.spacing);
+    int rc = spsw_factor_compute_supersampled(&n->f, &n->h_cam, n->as.domain, n->as.spacing,
+                                              n->h_ss > 0 ? n->h_ss : 1);
     if (rc) {
         spsw__nd_frame_fail(n, rc, "cannot factor the camera: %s", spsw_strerror(rc));
         return 0;

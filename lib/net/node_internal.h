@@ -76,6 +76,7 @@ struct spsw_node {
     spsw_mode_t h_mode;
     spsw_method_t h_method;   /* shear-warp, or ray casting into screen-space images */
     float h_step;
+    int h_ss;                 /* shear-warp supersampling S */
     int h_has_crop, h_nclip;  /* the held frame's crop and clip planes */
     spsw_box_t h_crop;
     double h_clip[SPSW_MAX_CLIP_PLANES][4];

@@ -504,6 +504,7 @@ void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m
         for (int c = 0; c < 4; c++) spsw__put_f64(w, m->clip[i][c]);
     spsw__put_u8(w, m->method);
     spsw__put_f32(w, m->step);
+    spsw__put_u8(w, m->supersample);
     const spsw_shading_t *s = &m->shading;
     spsw__put_i32(w, s->enabled);
     spsw__put_f32(w, s->ambient);
@@ -552,6 +553,8 @@ int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
     m->step = spsw__get_f32(&r);
     if (r.err || m->method > SPSW_RAYCAST) return SPSW__R_FIELDS;
     if (m->method == SPSW_RAYCAST && !(m->step >= 0.01f && m->step <= 16.0f)) return SPSW__R_FIELDS;
+    m->supersample = spsw__get_u8(&r);
+    if (r.err || m->supersample < 1 || m->supersample > SPSW_MAX_SUPERSAMPLE) return SPSW__R_FIELDS;
     spsw_shading_t *s = &m->shading;
     s->enabled = spsw__get_i32(&r);
     s->ambient = spsw__get_f32(&r);

@@ -176,6 +176,7 @@ typedef struct spsw__msg_frame {
     double clip[SPSW_MAX_CLIP_PLANES][4];
     uint8_t method;        /* spsw_method_t: shear-warp or ray casting (version 3) */
     float step;            /* ray casting: step in voxels, [0.01, 16] */
+    uint8_t supersample;   /* shear-warp: S, 1..SPSW_MAX_SUPERSAMPLE (version 4) */
     spsw_shading_t shading;
     int32_t kdnodes;
     const uint8_t *front; /* kdnodes bytes (0/1; leaves 0), points into the message */

@@ -123,6 +123,7 @@ static int server_new(spsw_server_t **out, const spsw_server_opts_t *o, char *er
     s->heartbeat_ms = o->heartbeat_ms;
     s->ert = 1.0f;
     s->step = 0.5f;
+    s->supersample = 1;
     spsw_shading_default(&s->shading);
     s->nodes = spsw__calloc(&s->alloc, (size_t)s->nnodes, sizeof(snode_t));
     if (!s->nodes) {
@@ -353,6 +354,13 @@ SPSW_API int spsw_server_set_mode(spsw_server_t *s, spsw_mode_t mode)
 {
     if (!s || (int)mode < 0 || (int)mode >= SPSW_MODE_COUNT) return SPSW_EINVAL;
     s->mode = mode;
+    return 0;
+}
+
+SPSW_API int spsw_server_set_supersample(spsw_server_t *s, int supersample)
+{
+    if (!s || supersample < 1 || supersample > SPSW_MAX_SUPERSAMPLE) return SPSW_EINVAL;
+    s->supersample = supersample;
     return 0;
 }
 

@@ -72,8 +72,13 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
  * (the transfer function first when it changed). */
 static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, double deadline)
 {
-    int rc = spsw_factor_compute(&s->factor, cam, s->domain, s->spacing);
+    const int ss = s->method == SPSW_SHEARWARP ? s->supersample : 1;
+    int rc = spsw_factor_compute_supersampled(&s->factor, cam, s->domain, s->spacing, ss);
     if (rc) return spsw__srv_fail(s, rc, "cannot factor the camera: %s", spsw_strerror(rc));
+    if (s->factor.width > s->net.lim.max_image_side || s->factor.height > s->net.lim.max_image_side)
+        return spsw__srv_fail(s, SPSW_ERANGE, "frame %u: the base plane %dx%d (supersample %d) exceeds the "
+                              "limit max_image_side %d", (unsigned)fr, s->factor.width, s->factor.height, ss,
+                              s->net.lim.max_image_side);
     for (int k = 0; k < s->kdn; k++) {
         spsw_kdnode_t nd;
         spsw_partition_node(s->part, k, &nd);
@@ -110,6 +115,7 @@ static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, d
     fm.mode = (uint8_t)s->mode;
     fm.method = (uint8_t)s->method;
     fm.step = s->step;
+    fm.supersample = (uint8_t)ss;
     fm.has_crop = (uint8_t)s->has_crop;
     fm.crop = s->crop;
     fm.nclip = (uint8_t)s->nclip;

@@ -73,6 +73,7 @@ struct spsw_server {
     spsw_mode_t mode;      /* render mode of the frames (spsw_server_set_mode) */
     spsw_method_t method;  /* shear-warp, or ray casting on the nodes (spsw_server_set_method) */
     float step;
+    int supersample;       /* shear-warp S of the frames (spsw_server_set_supersample) */
     int has_crop, nclip;   /* crop box and clip planes of the frames */
     spsw_box_t crop;
     double clip[SPSW_MAX_CLIP_PLANES][4];

@@ -745,6 +745,7 @@ static void frame_msg(nworld_t *w, uint32_t fr)
     fm.tf_serial = 1;
     fm.cam = w->cam;
     fm.ert = 1.0f;
+    fm.supersample = 1;
     spsw_shading_default(&fm.shading);
     fm.kdnodes = nk;
     fm.front = front;

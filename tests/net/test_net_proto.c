@@ -347,6 +347,7 @@ static spsw__msg_frame_t good_frame(uint8_t *front)
     m.nclip = 2;
     m.method = SPSW_RAYCAST;
     m.step = 0.25f;
+    m.supersample = 3;
     m.clip[0][0] = 1; m.clip[0][3] = -2.5;
     m.clip[1][2] = -1; m.clip[1][3] = 0.25;
     spsw_shading_default(&m.shading);
@@ -394,6 +395,7 @@ static void test_frame(void **st)
     assert_int_equal(g.nclip, 2);
     assert_int_equal(g.method, SPSW_RAYCAST);
     assert_true(g.step == 0.25f);
+    assert_int_equal(g.supersample, 3);
     assert_memory_equal(g.clip, m.clip, 2 * sizeof m.clip[0]);
     assert_memory_equal(&g.shading, &m.shading, sizeof m.shading);
     assert_memory_equal(g.front, front, 3);
@@ -418,6 +420,8 @@ static void test_frame(void **st)
     b = m; b.nclip = 7;                assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.method = 2;               assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.step = 0;                 assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.supersample = 0;          assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.supersample = SPSW_MAX_SUPERSAMPLE + 1; assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.step = NAN;               assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.method = SPSW_SHEARWARP; b.step = 0; assert_int_equal(frame_ok(&b), 0); /* unused */
     b = m; b.clip[1][1] = NAN;         assert_int_not_equal(frame_ok(&b), 0);

@@ -489,6 +489,7 @@ NET_API = {
     "spsw_server_set_mode": (c_int, [ServerP, c_int], _SRV),
     "spsw_server_set_crop": (c_int, [ServerP, POINTER(BoxStruct)], _SRV),
     "spsw_server_set_method": (c_int, [ServerP, c_int, c_float], _SRV),
+    "spsw_server_set_supersample": (c_int, [ServerP, c_int], _SRV),
     "spsw_server_set_clip_planes": (c_int, [ServerP, c_void_p, c_int], _SRV),
     "spsw_server_set_warp": (c_int, [ServerP, WARP_FN, c_void_p], _SRV),
     "spsw_server_render_frame": (c_int, [ServerP, POINTER(CameraStruct), _fltP, _u8P, c_size_t,

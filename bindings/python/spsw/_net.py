@@ -9,7 +9,7 @@ from ctypes import byref
 import numpy as np
 
 from . import _cdefs, _lib
-from ._args import _background, _fbuf, _float_n, _int3, _mode, _number, _posint, _size
+from ._args import _background, _fbuf, _float_n, _int3, _mode, _number, _posint, _size, _supersample
 from ._box import Box, _box_from, _box_struct, _crop_struct, _planes
 from ._camera import Factor, _camera
 from ._handle import _Handle
@@ -229,6 +229,11 @@ class Server(_Handle):
         if not 0.01 <= step <= 16:
             raise ValueError("step must be in [0.01, 16] voxels, got %r" % step)
         self._lib.spsw_server_set_method(self._handle(), codes[method], step)
+
+    def set_supersample(self, supersample):
+        """Shear-warp quality S = 1..4 of the next frames, as render(supersample=)
+        (spsw_server_set_supersample)."""
+        self._lib.spsw_server_set_supersample(self._handle(), _supersample(supersample))
 
     def set_crop(self, crop):
         """Crop box of the next frames (as Renderer.crop; the nodes render

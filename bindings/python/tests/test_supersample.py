@@ -56,3 +56,24 @@ def test_bad_supersample():
             spsw.render(vol, None, tf, size=(32, 32), supersample=bad)
     with pytest.raises(TypeError):
         spsw.render(vol, None, tf, size=(32, 32), supersample=1.5)
+
+
+@pytest.mark.parametrize("fov", [None, 30.0])
+def test_server_and_nodes_supersample(fov):
+    """spsw-server's frames at S = 2 through 3 node processes: the image is
+    spsw.render(supersample=2, parts=3)'s; back to S = 1 after."""
+    from test_net import Nodes, SIZE, blob_array
+    vol = spsw.Volume(blob_array())
+    cam = spsw.Camera.orbit(33, 22, fov=fov)
+    with spsw.Server(vol, 3, startup_timeout_ms=30000, frame_timeout_ms=20000) as srv:
+        with Nodes(srv, 3) as nodes:
+            srv.start()
+            for s in (2, 1):
+                srv.set_supersample(s)
+                img = srv.render(cam, size=SIZE)
+                ref = spsw.render(vol, cam, size=SIZE, parts=3, supersample=s)
+                assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1, s
+            with pytest.raises(ValueError):
+                srv.set_supersample(5)
+            srv.close()
+            assert nodes.codes() == [0, 0, 0]
