@@ -54,14 +54,11 @@ def tilted_plane(n=64):
     return np.clip(0.5 - d, 0, 1).astype(np.float32)
 
 
-def timed(fn, reps):
-    ts = []
-    out = None
-    for _ in range(reps):
-        t = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t)
-    return out, 1000 * float(np.median(ts))
+def cpu_ms(fn):
+    """fn() and its thread CPU time in ms (one render thread: the caller's)."""
+    t = time.thread_time()
+    out = fn()
+    return out, 1000 * (time.thread_time() - t)
 
 
 def main():
@@ -71,7 +68,7 @@ def main():
     a = ap.parse_args()
     size = (256, 256) if a.quick else (512, 512)
     ss_list = (1, 2) if a.quick else (1, 2, 3, 4)
-    reps = 3
+    reps = 3 if a.quick else 7
     cases = []
     b = brain()
     if b is not None:
@@ -83,25 +80,35 @@ def main():
     ptf = spsw.TransferFunction([(0.0, 1, 1, 1, 0), (0.45, 1, 1, 1, 0), (0.55, 1, 1, 1, 1), (1.0, 1, 1, 1, 1)],
                                 range=(0.0, 1.0))
     cases.append(("tilted plane 64³ (stripes), 45/20", plane, ptf, spsw.Camera.orbit(45, 20, zoom=1.25)))
-    print("Machine: %s; image %dx%d; one thread; medians of %d frames" % (
-        os.uname().machine, size[0], size[1], reps))
+    cpu = "?"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next(ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    print("Machine: %s, %d cores; image %dx%d; one thread; thread CPU time, medians of %d frames "
+          "(the S alternating frame by frame; the ray cast one frame)" % (cpu, os.cpu_count(), size[0],
+                                                                          size[1], reps))
     print()
-    print("| volume, view | ray cast 0.25 (ms) | " + " | ".join("S=%d dB" % s for s in ss_list) + " | " +
-          " | ".join("S=%d ms" % s for s in ss_list) + " |")
-    print("|---|---:|" + "---:|" * (2 * len(ss_list)))
+    print("| volume, view | " + " | ".join("S=%d dB" % s for s in ss_list) + " | " +
+          " | ".join("S=%d ms" % s for s in ss_list) + " | S=2 / S=1 | ray cast 0.25 ms | ray cast / S=2 |")
+    print("|---|" + "---:|" * (2 * len(ss_list) + 3))
     for name, vol, tf, cam in cases:
         with spsw.Renderer(tf, threads=1) as r:
-            ref, t_rc = timed(lambda: r.render(vol, cam, size=size, method="raycast", step=0.25), 1)
-            row, times = [], []
+            ref, t_rc = cpu_ms(lambda: r.render(vol, cam, size=size, method="raycast", step=0.25))
             imgs = []
-            for s in ss_list:
-                r.render(vol, cam, size=size, supersample=s)  # warm the cache
-                img, t = timed(lambda: r.render(vol, cam, size=size, supersample=s), reps)
-                row.append(psnr(img, ref))
-                times.append(t)
-                imgs.append(img)
-        print("| %s | %.0f | %s | %s |" % (name, t_rc, " | ".join("%.2f" % p for p in row),
-                                          " | ".join("%.1f" % t for t in times)))
+            for s in ss_list:  # two frames each: the second builds the preprocessed box
+                r.render(vol, cam, size=size, supersample=s)
+                imgs.append(r.render(vol, cam, size=size, supersample=s))
+            row = [psnr(img, ref) for img in imgs]
+            ts = {s: [] for s in ss_list}
+            for _ in range(reps):  # the S side by side, frame by frame
+                for s in ss_list:
+                    ts[s].append(cpu_ms(lambda: r.render(vol, cam, size=size, supersample=s))[1])
+            times = [float(np.median(ts[s])) for s in ss_list]
+        print("| %s | %s | %s | %.2f× | %.0f | %.1f× |" % (
+            name, " | ".join("%.2f" % p for p in row), " | ".join("%.1f" % t for t in times),
+            times[1] / times[0], t_rc, t_rc / times[1]))
         if a.out:
             os.makedirs(a.out, exist_ok=True)
             tag = name.split(",")[0].split()[0].lower().replace("-", "")

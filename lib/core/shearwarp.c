@@ -963,6 +963,8 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
         const unsigned char *b0 = sl->vox + rec * rn->o0, *b1 = sl->vox + rec * rn->o1;
         u = ua;
         if (use_ert) u = out->x + skip_find(sk, ua - out->x);
+        float c00[4], c10[4], c01[4], c11[4];
+        int li = rn->c0 - 1; /* the cell whose corners c00..c11 hold (magnified: several pixels a cell) */
         while (u < ub) {
             float *px = prow + 4 * (size_t)(u - out->x);
             const double x = (u - tu) * inv_s;
@@ -970,12 +972,14 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
             if (i < rn->c0) i = rn->c0;
             if (i > rn->c1) i = rn->c1;
             const float fx = (float)(x - i);
-            float c00[4], c10[4], c01[4], c11[4];
-            const size_t oi = rec * (size_t)(i - rn->c0);
-            rec_load(b0 + oi, rec, c00);
-            rec_load(b0 + oi + rec, rec, c10);
-            rec_load(b1 + oi, rec, c01);
-            rec_load(b1 + oi + rec, rec, c11);
+            if (i != li) {
+                const size_t oi = rec * (size_t)(i - rn->c0);
+                rec_load(b0 + oi, rec, c00);
+                rec_load(b0 + oi + rec, rec, c10);
+                rec_load(b1 + oi, rec, c01);
+                rec_load(b1 + oi + rec, rec, c11);
+                li = i;
+            }
             float e = C->e_const;
             if (persp) {
                 const double dxw = (u * inv_ss - f->off_u - f->eye[ia]) * f->spacing[ia];
