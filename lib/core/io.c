@@ -261,6 +261,14 @@ static int read_exact(FILE *f, void *buf, size_t n, const char *path, char *err,
     return SPSW_OK;
 }
 
+/* fopen(path, "rb"), or NULL with "PATH: cannot open: REASON" in err. */
+static FILE *open_rb(const char *path, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
+    return f;
+}
+
 int spsw__host_big_endian(void)
 {
     const uint16_t one = 1;
@@ -339,11 +347,8 @@ static int den_header(FILE *f, const char *path, int dims[3], size_t *bytes, cha
 static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
                     size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
+    FILE *f = open_rb(path, err, errlen);
+    if (!f) return SPSW_EIO;
     int dims[3];
     size_t bytes;
     int rc = den_header(f, path, dims, &bytes, err, errlen);
@@ -359,30 +364,30 @@ static int read_den(spsw_volume_t **out, const char *path, const spsw_read_opts_
 
 /* ---------------------------------------------------------------- raw */
 /* What the options say a raw file holds: element and voxel bytes
- * (SPSW_EINVAL without dims and a dtype, or for bad dims). */
-static int raw_size(const char *path, const spsw_read_opts_t *o, size_t *elem, size_t *bytes, char *err,
-                    size_t errlen)
+ * (SPSW_EINVAL without dims and a dtype, or for bad dims); then the file
+ * opened into *f (at its start). */
+static int raw_open(const char *path, const spsw_read_opts_t *o, size_t *elem, size_t *bytes, FILE **f,
+                    char *err, size_t errlen)
 {
+    *f = NULL;
     *elem = o ? spsw_dtype_size(o->dtype) : 0;
     if (!*elem || o->dims[0] == 0) {
         spsw__seterr(err, errlen, "%s: not .den/.nrrd/.nhdr: a raw volume needs dims and a dtype (u8, i8, u16, i16, u32, i32, f32, f64)", path);
         return SPSW_EINVAL;
     }
     int rc = check_dims(o->dims, *elem, bytes, err, errlen);
-    return rc == SPSW_EFORMAT ? SPSW_EINVAL : rc;
+    if (rc < 0) return rc == SPSW_EFORMAT ? SPSW_EINVAL : rc;
+    *f = open_rb(path, err, errlen);
+    return *f ? SPSW_OK : SPSW_EIO;
 }
 
 static int read_raw(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
                     size_t errlen)
 {
     size_t elem, bytes;
-    int rc = raw_size(path, o, &elem, &bytes, err, errlen);
+    FILE *f;
+    int rc = raw_open(path, o, &elem, &bytes, &f, err, errlen);
     if (rc < 0) return rc;
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
     if (o->header_bytes && fseek(f, (long)o->header_bytes, SEEK_SET) != 0) {
         fclose(f);
         spsw__seterr(err, errlen, "%s: cannot skip %zu header bytes", path, o->header_bytes);
@@ -424,6 +429,8 @@ static int nrrd_type(const char *t, spsw_dtype_t *dt)
             if (!strcmp(t, tab[k].names[i])) { *dt = tab[k].dt; return 0; }
     return -1;
 }
+
+#define NRRD_PATH 4096 /* longest path of a detached header's data file */
 
 /* What a NRRD header says (the fields spsw reads). */
 typedef struct {
@@ -575,6 +582,34 @@ static int nrrd_open_data(const char *path, const nrrd_hdr_t *h, FILE **f, char 
     return SPSW_OK;
 }
 
+/* A NRRD file opened for its data (the common start of read_nrrd and
+ * layout_nrrd): the header, the voxel bytes (checked), and the file that
+ * holds the data (a detached header's data file), positioned after the
+ * header.  f is NULL when it could not be opened; src names it. */
+typedef struct nrrd_file {
+    nrrd_hdr_t h;
+    FILE *f;
+    const char *src;
+    size_t bytes, elem;
+    char dpath[NRRD_PATH];
+} nrrd_file_t;
+
+static int nrrd_open(const char *path, nrrd_file_t *n, char *err, size_t errlen)
+{
+    memset(n, 0, sizeof *n);
+    n->src = path;
+    n->f = open_rb(path, err, errlen);
+    if (!n->f) return SPSW_EIO;
+    int rc = nrrd_header(n->f, path, &n->h, err, errlen);
+    n->elem = spsw_dtype_size(n->h.dt);
+    if (rc == SPSW_OK) rc = check_dims(n->h.dims, n->elem, &n->bytes, err, errlen);
+    if (rc == SPSW_OK && n->h.datafile[0]) {
+        rc = nrrd_open_data(path, &n->h, &n->f, n->dpath, sizeof n->dpath, err, errlen);
+        n->src = n->dpath;
+    }
+    return rc;
+}
+
 /* Skip the header's line and byte skips, then check that the data (bytes;
  * gzip: what the rest of the file can inflate to) is there.  Every skipped
  * line takes at least one byte, every skipped byte one: a skip beyond what
@@ -676,41 +711,28 @@ static int nrrd_read_gzip(FILE *f, const char *src, long long byte_skip, void *b
 static int read_nrrd(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o, char *err,
                      size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
-    nrrd_hdr_t h;
-    int rc = nrrd_header(f, path, &h, err, errlen);
-    size_t elem = spsw_dtype_size(h.dt), bytes = 0;
-    if (rc == SPSW_OK) rc = check_dims(h.dims, elem, &bytes, err, errlen);
-    char dpath[4096];
-    const char *src = path;
-    if (rc == SPSW_OK && h.datafile[0]) {
-        rc = nrrd_open_data(path, &h, &f, dpath, sizeof dpath, err, errlen);
-        src = dpath;
-    }
-    if (rc == SPSW_OK) rc = nrrd_skip(f, src, &h, bytes, o, err, errlen);
-    void *buf = rc == SPSW_OK ? malloc(bytes) : NULL;
+    nrrd_file_t n;
+    int rc = nrrd_open(path, &n, err, errlen);
+    if (rc == SPSW_OK) rc = nrrd_skip(n.f, n.src, &n.h, n.bytes, o, err, errlen);
+    void *buf = rc == SPSW_OK ? malloc(n.bytes) : NULL;
     if (rc == SPSW_OK && !buf) rc = SPSW_ENOMEM;
     if (rc < 0) {
-        if (f) fclose(f);
+        if (n.f) fclose(n.f);
         return rc;
     }
-    if (!h.gzip) {
-        rc = read_exact(f, buf, bytes, src, err, errlen);
-        fclose(f);
+    if (!n.h.gzip) {
+        rc = read_exact(n.f, buf, n.bytes, n.src, err, errlen);
+        fclose(n.f);
     } else {
-        rc = nrrd_read_gzip(f, src, h.byte_skip, buf, bytes, err, errlen);
+        rc = nrrd_read_gzip(n.f, n.src, n.h.byte_skip, buf, n.bytes, err, errlen);
     }
     if (rc < 0) {
         free(buf);
         return rc;
     }
-    if (elem > 1 && h.big != host_big_endian()) swap_bytes(buf, bytes / elem, elem);
-    if (o && o->spacing[0] > 0) memcpy(h.sp, o->spacing, sizeof h.sp);
-    return make_owned(out, h.dt, h.dims, h.sp, buf);
+    if (n.elem > 1 && n.h.big != host_big_endian()) swap_bytes(buf, n.bytes / n.elem, n.elem);
+    if (o && o->spacing[0] > 0) memcpy(n.h.sp, o->spacing, sizeof n.h.sp);
+    return make_owned(out, n.h.dt, n.h.dims, n.h.sp, buf);
 }
 
 static int ends_with(const char *s, const char *suf)
@@ -733,16 +755,24 @@ static int is_nifti_path(const char *path, const spsw_read_opts_t *o)
     return 0;
 }
 
-static void info_basic(spsw_read_info_t *info, const char *format, const spsw_volume_t *v)
+void spsw__info_plain(spsw_read_info_t *info, const char *format, spsw_file_type_t ft, spsw_dtype_t dt,
+                      const int dims[3], const double sp[3])
 {
     snprintf(info->format, sizeof info->format, "%s", format);
-    info->dtype = v->dtype;
-    info->file_type = spsw__dtype_file_type(v->dtype);
+    info->file_type = ft;
+    info->dtype = dt;
     for (int i = 0; i < 3; i++) {
-        info->dims[i] = v->dims[i];
-        info->spacing[i] = v->spacing[i];
+        info->dims[i] = dims[i];
+        info->spacing[i] = sp[i];
     }
     info->scl_slope = 1.0;
+}
+
+/* info of a format without orientation (.den, raw, NRRD): identity axes. */
+static void info_unoriented(spsw_read_info_t *info, const char *format, spsw_file_type_t ft, spsw_dtype_t dt,
+                            const int dims[3], const double sp[3])
+{
+    spsw__info_plain(info, format, ft, dt, dims, sp);
     spsw__info_identity(info);
     snprintf(info->orient_source, sizeof info->orient_source, "none");
 }
@@ -763,11 +793,8 @@ static void layout_init(spsw__layout_t *L, const char *format, const char *data_
 static int layout_den(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L, char *err,
                       size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
+    FILE *f = open_rb(path, err, errlen);
+    if (!f) return SPSW_EIO;
     layout_init(L, "den", path);
     size_t bytes;
     int rc = den_header(f, path, L->dims, &bytes, err, errlen);
@@ -783,13 +810,9 @@ static int layout_raw(const char *path, const spsw_read_opts_t *o, spsw__layout_
                       size_t errlen)
 {
     size_t elem, bytes;
-    int rc = raw_size(path, o, &elem, &bytes, err, errlen);
+    FILE *f;
+    int rc = raw_open(path, o, &elem, &bytes, &f, err, errlen);
     if (rc < 0) return rc;
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
     uint64_t left = file_left(f);
     fclose(f);
     if (left == UINT64_MAX) {
@@ -811,47 +834,34 @@ static int layout_raw(const char *path, const spsw_read_opts_t *o, spsw__layout_
 static int layout_nrrd(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L, char *err,
                        size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        spsw__seterr(err, errlen, "%s: cannot open: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
-    nrrd_hdr_t h;
-    int rc = nrrd_header(f, path, &h, err, errlen);
-    size_t elem = spsw_dtype_size(h.dt), bytes = 0;
-    if (rc == SPSW_OK) rc = check_dims(h.dims, elem, &bytes, err, errlen);
-    char dpath[4096];
-    const char *src = path;
-    if (rc == SPSW_OK && h.datafile[0]) {
-        rc = nrrd_open_data(path, &h, &f, dpath, sizeof dpath, err, errlen);
-        src = dpath;
-    }
-    if (rc == SPSW_OK && file_left(f) == UINT64_MAX) {
-        spsw__seterr(err, errlen, "%s: not a regular file", src);
+    nrrd_file_t n;
+    int rc = nrrd_open(path, &n, err, errlen);
+    if (rc == SPSW_OK && file_left(n.f) == UINT64_MAX) {
+        spsw__seterr(err, errlen, "%s: not a regular file", n.src);
         rc = SPSW_EIO;
     }
-    if (rc == SPSW_OK) rc = nrrd_skip(f, src, &h, bytes, NULL, err, errlen);
-    long pos = rc == SPSW_OK ? ftell(f) : -1;
+    if (rc == SPSW_OK) rc = nrrd_skip(n.f, n.src, &n.h, n.bytes, NULL, err, errlen);
+    long pos = rc == SPSW_OK ? ftell(n.f) : -1;
     if (rc == SPSW_OK && pos < 0) {
-        spsw__seterr(err, errlen, "%s: cannot tell the data offset", src);
+        spsw__seterr(err, errlen, "%s: cannot tell the data offset", n.src);
         rc = SPSW_EIO;
     }
-    if (f) fclose(f);
+    if (n.f) fclose(n.f);
     if (rc < 0) return rc;
 #ifndef SPSW_HAVE_ZLIB
-    if (h.gzip) {
-        spsw__seterr(err, errlen, "%s: gzip NRRD needs spsw built with zlib", src);
+    if (n.h.gzip) {
+        spsw__seterr(err, errlen, "%s: gzip NRRD needs spsw built with zlib", n.src);
         return SPSW_EUNSUPPORTED;
     }
 #endif
-    layout_init(L, "nrrd", src);
-    L->ft = spsw__dtype_file_type(h.dt);
-    L->swap = elem > 1 && h.big != host_big_endian();
-    L->gzip = h.gzip;
+    layout_init(L, "nrrd", n.src);
+    L->ft = spsw__dtype_file_type(n.h.dt);
+    L->swap = n.elem > 1 && n.h.big != host_big_endian();
+    L->gzip = n.h.gzip;
     L->data_off = (uint64_t)pos;
-    L->gz_skip = h.gzip ? (uint64_t)h.byte_skip : 0;
-    memcpy(L->dims, h.dims, sizeof L->dims);
-    memcpy(L->sp, h.sp, sizeof L->sp);
+    L->gz_skip = n.h.gzip ? (uint64_t)n.h.byte_skip : 0;
+    memcpy(L->dims, n.h.dims, sizeof L->dims);
+    memcpy(L->sp, n.h.sp, sizeof L->sp);
     if (o && o->spacing[0] > 0) memcpy(L->sp, o->spacing, sizeof L->sp);
     return SPSW_OK;
 }
@@ -880,16 +890,7 @@ int spsw__read_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_
         rc = layout_raw(path, o, L, err, errlen);
     }
     if (rc < 0) return rc;
-    snprintf(info->format, sizeof info->format, "%s", L->format);
-    info->file_type = L->ft;
-    info->dtype = spsw__stored_dtype(L->ft, 0);
-    for (int i = 0; i < 3; i++) {
-        info->dims[i] = L->dims[i];
-        info->spacing[i] = L->sp[i];
-    }
-    info->scl_slope = 1.0;
-    spsw__info_identity(info);
-    snprintf(info->orient_source, sizeof info->orient_source, "none");
+    info_unoriented(info, L->format, L->ft, spsw__stored_dtype(L->ft, 0), L->dims, L->sp);
     return SPSW_OK;
 }
 
@@ -922,7 +923,9 @@ SPSW_API int spsw_volume_read_info(spsw_volume_t **out, const char *path,
         rc = read_raw(out, path, opts, err, errlen);
         fmt = "raw";
     }
-    if (rc == SPSW_OK) info_basic(info, fmt, *out);
+    if (rc == SPSW_OK)
+        info_unoriented(info, fmt, spsw__dtype_file_type((*out)->dtype), (*out)->dtype, (*out)->dims,
+                        (*out)->spacing);
     return rc;
 }
 

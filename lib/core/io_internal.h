@@ -62,6 +62,10 @@ void spsw__convert(void *dst, spsw_dtype_t dt, const void *src, spsw_file_type_t
 int spsw__convert_owned(void *raw, size_t n, spsw_file_type_t t, int swap, int scaled,
                         double slope, double inter, void **out_buf, spsw_dtype_t *out_dt);
 
+/* The fields every reader fills alike: format, file_type, dtype, dims,
+ * spacing, and scl_slope = 1 (orientation is the reader's). */
+void spsw__info_plain(spsw_read_info_t *info, const char *format, spsw_file_type_t ft, spsw_dtype_t dt,
+                      const int dims[3], const double sp[3]);
 /* Identity axes, zero origin. */
 void spsw__info_identity(spsw_read_info_t *info);
 /* Fill info->axcodes from info->axes (nearest of R/L, A/P, S/I). */

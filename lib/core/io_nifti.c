@@ -177,6 +177,47 @@ typedef struct hdr {
     double srow[3][4];
 } hdr_t;
 
+/* Where the two header versions keep the fields both have: byte offsets,
+ * and the widths of their integers (dim, codes) and reals (pixdim, scaling,
+ * quatern, srow).  The later fields are consecutive in both. */
+typedef struct layout {
+    size_t datatype, dim, pixdim, slope, qform, quatern, srow;
+    int dim_w, code_w, real_w;
+} layout_t;
+
+static const layout_t NII1 = {70, 40, 76, 112, 252, 256, 280, 2, 2, 4};
+static const layout_t NII2 = {12, 16, 104, 176, 344, 352, 400, 8, 4, 8};
+
+static int64_t g_int(const unsigned char *h, size_t off, int w, int swap)
+{
+    return w == 2 ? g16(h, off, swap) : w == 4 ? g32(h, off, swap) : g64(h, off, swap);
+}
+
+static double g_real(const unsigned char *h, size_t off, int w, int swap)
+{
+    return w == 4 ? gf32(h, off, swap) : gf64(h, off, swap);
+}
+
+/* The fields at the places F gives (datatype, bitpix, dim, pixdim; with
+ * xform also scaling, qform and sform). */
+static void read_fields(hdr_t *H, const unsigned char *h, const layout_t *F, int xform)
+{
+    const int swap = H->swap, w = F->real_w;
+    H->datatype = g16(h, F->datatype, swap);
+    H->bitpix = g16(h, F->datatype + 2, swap);
+    for (int i = 0; i < 8; i++) H->dim[i] = g_int(h, F->dim + (size_t)(F->dim_w * i), F->dim_w, swap);
+    for (int i = 0; i < 8; i++) H->pixdim[i] = g_real(h, F->pixdim + (size_t)(w * i), w, swap);
+    if (!xform) return;
+    H->slope = g_real(h, F->slope, w, swap);
+    H->inter = g_real(h, F->slope + (size_t)w, w, swap);
+    H->qform_code = (int)g_int(h, F->qform, F->code_w, swap);
+    H->sform_code = (int)g_int(h, F->qform + (size_t)F->code_w, F->code_w, swap);
+    double *q[6] = {&H->qb, &H->qc, &H->qd, &H->qx, &H->qy, &H->qz};
+    for (int i = 0; i < 6; i++) *q[i] = g_real(h, F->quatern + (size_t)(w * i), w, swap);
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 4; c++) H->srow[r][c] = g_real(h, F->srow + (size_t)(w * (4 * r + c)), w, swap);
+}
+
 static int parse_header(hdr_t *H, const unsigned char *h, size_t got, const char *path, char *err,
                         size_t errlen)
 {
@@ -207,21 +248,8 @@ static int parse_header(hdr_t *H, const unsigned char *h, size_t got, const char
         if (!memcmp(m, "n+1", 4)) H->version = 1;
         else if (!memcmp(m, "ni1", 4)) { H->version = 1; H->pair = 1; }
         else { H->version = 0; H->pair = 1; } /* Analyze 7.5: no magic */
-        for (int i = 0; i < 8; i++) H->dim[i] = g16(h, 40 + 2 * i, swap);
-        H->datatype = g16(h, 70, swap);
-        H->bitpix = g16(h, 72, swap);
-        for (int i = 0; i < 8; i++) H->pixdim[i] = gf32(h, 76 + 4 * i, swap);
+        read_fields(H, h, &NII1, H->version);
         H->vox_offset = gf32(h, 108, swap);
-        if (H->version) {
-            H->slope = gf32(h, 112, swap);
-            H->inter = gf32(h, 116, swap);
-            H->qform_code = g16(h, 252, swap);
-            H->sform_code = g16(h, 254, swap);
-            H->qb = gf32(h, 256, swap); H->qc = gf32(h, 260, swap); H->qd = gf32(h, 264, swap);
-            H->qx = gf32(h, 268, swap); H->qy = gf32(h, 272, swap); H->qz = gf32(h, 276, swap);
-            for (int r = 0; r < 3; r++)
-                for (int c = 0; c < 4; c++) H->srow[r][c] = gf32(h, 280 + 16 * r + 4 * c, swap);
-        }
     } else {
         const unsigned char *m = h + 4;
         static const unsigned char tail[4] = {'\r', '\n', 0x1a, '\n'};
@@ -231,24 +259,13 @@ static int parse_header(hdr_t *H, const unsigned char *h, size_t got, const char
             spsw__seterr(err, errlen, "%s: NIfTI-2 header without a valid magic (n+2 / ni2)", path);
             return SPSW_EFORMAT;
         }
-        H->datatype = g16(h, 12, swap);
-        H->bitpix = g16(h, 14, swap);
-        for (int i = 0; i < 8; i++) H->dim[i] = g64(h, 16 + 8 * i, swap);
-        for (int i = 0; i < 8; i++) H->pixdim[i] = gf64(h, 104 + 8 * i, swap);
+        read_fields(H, h, &NII2, 1);
         int64_t vo = g64(h, 168, swap);
         if (vo < 0) {
             spsw__seterr(err, errlen, "%s: negative vox_offset %lld", path, (long long)vo);
             return SPSW_EFORMAT;
         }
         H->vox_offset = (double)vo;
-        H->slope = gf64(h, 176, swap);
-        H->inter = gf64(h, 184, swap);
-        H->qform_code = g32(h, 344, swap);
-        H->sform_code = g32(h, 348, swap);
-        H->qb = gf64(h, 352, swap); H->qc = gf64(h, 360, swap); H->qd = gf64(h, 368, swap);
-        H->qx = gf64(h, 376, swap); H->qy = gf64(h, 384, swap); H->qz = gf64(h, 392, swap);
-        for (int r = 0; r < 3; r++)
-            for (int c = 0; c < 4; c++) H->srow[r][c] = gf64(h, 400 + 32 * r + 8 * c, swap);
     }
     return SPSW_OK;
 }
@@ -366,15 +383,15 @@ static int sibling(const char *path, char *out, size_t outlen, const char *to_ex
 
 /* ---------------------------------------------------------------- reader */
 /* A NIfTI file opened up to its data: the header checked, the data file
- * open (s) and the data's size checked against what it can hold.
- * nifti_open is long: the header's fields are checked in the order the
- * format defines them, each refusal next to its field; the full reader
- * (spsw__read_nifti) and the region layout (spsw__nifti_layout) share it. */
+ * open (s) and the data's size checked against what it can hold.  The full
+ * reader (spsw__read_nifti) and the region layout (spsw__nifti_layout)
+ * share it. */
 typedef struct nii {
     src_t s;
     hdr_t H;
     char hpath[PATH_MAX_LEN], dpath[PATH_MAX_LEN];
     const char *datapath;
+    int given_img;        /* path names the .img of a pair */
     int dims[3], scaled;
     size_t bytes, nvox;
     spsw_file_type_t ft;
@@ -383,162 +400,144 @@ typedef struct nii {
     int64_t extra;
 } nii_t;
 
-/* The header and the data file of path into N (N->s open on success,
- * closed on failure).  opts->max_bytes bounds the whole volume. */
-static int nifti_open(nii_t *N, const char *path, const spsw_read_opts_t *o, char *err, size_t errlen)
+/* Step 1: the header file (path, or the .hdr beside a given .img) opened
+ * into N->s, and its header read and parsed into N->H. */
+static int nifti_header(nii_t *N, const char *path, char *err, size_t errlen)
 {
-    char *hpath = N->hpath, *dpath = N->dpath;
-    hdr_t H;
-    int given_img = has_suffix(path, ".img") || has_suffix(path, ".img.gz");
+    N->given_img = has_suffix(path, ".img") || has_suffix(path, ".img.gz");
     if (strlen(path) >= PATH_MAX_LEN) {
         spsw__seterr(err, errlen, "path too long");
         return SPSW_EINVAL;
     }
-    if (given_img) {
-        if (sibling(path, hpath, PATH_MAX_LEN, ".hdr") < 0) return SPSW_EINVAL;
+    if (N->given_img) {
+        if (sibling(path, N->hpath, PATH_MAX_LEN, ".hdr") < 0) return SPSW_EINVAL;
     } else {
-        snprintf(hpath, PATH_MAX_LEN, "%s", path);
+        snprintf(N->hpath, PATH_MAX_LEN, "%s", path);
     }
-    src_t s;
-    int rc = src_open(&s, hpath, err, errlen);
+    int rc = src_open(&N->s, N->hpath, err, errlen);
     if (rc < 0) return rc;
     unsigned char h[NII2_HDR];
     memset(h, 0, sizeof h);
     int zerr;
-    size_t got = src_read(&s, h, NII1_HDR, &zerr);
+    size_t got = src_read(&N->s, h, NII1_HDR, &zerr);
     if (got == NII1_HDR) {
         int32_t sz;
         memcpy(&sz, h, 4);
-        if (sz == NII2_HDR || g32(h, 0, 1) == NII2_HDR) got += src_read(&s, h + NII1_HDR, NII2_HDR - NII1_HDR, &zerr);
+        if (sz == NII2_HDR || g32(h, 0, 1) == NII2_HDR)
+            got += src_read(&N->s, h + NII1_HDR, NII2_HDR - NII1_HDR, &zerr);
     }
     if (zerr < 0) {
-        src_close(&s);
-        spsw__seterr(err, errlen, "%s: corrupt gzip stream in the header", hpath);
+        spsw__seterr(err, errlen, "%s: corrupt gzip stream in the header", N->hpath);
         return SPSW_EFORMAT;
     }
-    rc = parse_header(&H, h, got, hpath, err, errlen);
-    if (rc < 0) {
-        src_close(&s);
-        return rc;
-    }
-    int single_ext = has_suffix(path, ".nii") || has_suffix(path, ".nii.gz");
-    if (single_ext && H.pair) {
-        src_close(&s);
+    rc = parse_header(&N->H, h, got, N->hpath, err, errlen);
+    if (rc < 0) return rc;
+    if ((has_suffix(path, ".nii") || has_suffix(path, ".nii.gz")) && N->H.pair) {
         spsw__seterr(err, errlen, "%s: a .nii file needs the single-file magic (n+1 / n+2)", path);
         return SPSW_EFORMAT;
     }
     /* (a .hdr with the single-file magic n+1 carries its data itself) */
+    return SPSW_OK;
+}
 
-    /* dimensions */
-    int64_t nd = H.dim[0];
+/* Step 2: the volume the header describes: dims (the first three axes;
+ * the product of the others is N->extra), the file type, the bytes, the
+ * scaling, bounded by opts->max_bytes. */
+static int nifti_shape(nii_t *N, const spsw_read_opts_t *o, char *err, size_t errlen)
+{
+    const hdr_t *H = &N->H;
+    const char *hpath = N->hpath;
+    int64_t nd = H->dim[0];
     if (nd < 1 || nd > 7) {
-        src_close(&s);
         spsw__seterr(err, errlen, "%s: dim[0] = %lld, not 1..7", hpath, (long long)nd);
         return SPSW_EFORMAT;
     }
-    int dims[3];
     for (int i = 0; i < 3; i++) {
-        int64_t v = i < nd ? H.dim[i + 1] : 1;
+        int64_t v = i < nd ? H->dim[i + 1] : 1;
         if (v < 1 || v > SPSW__MAX_AXIS) {
-            src_close(&s);
             spsw__seterr(err, errlen, "%s: dim[%d] = %lld out of range 1..%d", hpath, i + 1,
                          (long long)v, SPSW__MAX_AXIS);
             return SPSW_EFORMAT;
         }
-        dims[i] = (int)v;
+        N->dims[i] = (int)v;
     }
-    int64_t extra = 1;
+    N->extra = 1;
     for (int i = 4; i <= nd; i++) {
-        if (H.dim[i] < 1) {
-            src_close(&s);
+        if (H->dim[i] < 1) {
             spsw__seterr(err, errlen, "%s: dim[%d] = %lld, must be >= 1", hpath, i,
-                         (long long)H.dim[i]);
+                         (long long)H->dim[i]);
             return SPSW_EFORMAT;
         }
-        extra = extra > INT32_MAX / H.dim[i] ? INT32_MAX : extra * H.dim[i];
+        N->extra = N->extra > INT32_MAX / H->dim[i] ? INT32_MAX : N->extra * H->dim[i];
     }
-    spsw_file_type_t ft = nifti_type(H.datatype);
-    if (ft == SPSW_FT_NONE) {
-        src_close(&s);
+    N->ft = nifti_type(H->datatype);
+    if (N->ft == SPSW_FT_NONE) {
         spsw__seterr(err, errlen, "%s: NIfTI datatype %d not supported (uint8, int8, int16, uint16, "
-                     "int32, uint32, int64, uint64, float32, float64)", hpath, H.datatype);
+                     "int32, uint32, int64, uint64, float32, float64)", hpath, H->datatype);
         return SPSW_EUNSUPPORTED;
     }
-    size_t elem = spsw__file_type_size(ft);
-    if (H.bitpix != (int)(8 * elem)) {
-        src_close(&s);
-        spsw__seterr(err, errlen, "%s: bitpix %d does not match datatype %d (%s)", hpath, H.bitpix,
-                     H.datatype, spsw_file_type_name(ft));
+    size_t elem = spsw__file_type_size(N->ft);
+    if (H->bitpix != (int)(8 * elem)) {
+        spsw__seterr(err, errlen, "%s: bitpix %d does not match datatype %d (%s)", hpath, H->bitpix,
+                     H->datatype, spsw_file_type_name(N->ft));
         return SPSW_EFORMAT;
     }
-    size_t bytes;
-    rc = spsw__read_check_dims(dims, elem, &bytes, hpath, err, errlen);
-    if (rc < 0) {
-        src_close(&s);
-        return rc;
+    int rc = spsw__read_check_dims(N->dims, elem, &N->bytes, hpath, err, errlen);
+    if (rc < 0) return rc;
+    N->nvox = N->bytes / elem;
+    N->scaled = 0;
+    N->slope = 1.0;
+    N->inter = 0.0;
+    if (H->version && isfinite(H->slope) && H->slope != 0.0) {
+        N->slope = H->slope;
+        N->inter = isfinite(H->inter) ? H->inter : 0.0;
+        N->scaled = !(N->slope == 1.0 && N->inter == 0.0);
     }
-    size_t nvox = bytes / elem;
-    int scaled = 0;
-    double slope = 1.0, inter = 0.0;
-    if (H.version && isfinite(H.slope) && H.slope != 0.0) {
-        slope = H.slope;
-        inter = isfinite(H.inter) ? H.inter : 0.0;
-        scaled = !(slope == 1.0 && inter == 0.0);
-    }
-    spsw_dtype_t sdt = spsw__stored_dtype(ft, scaled);
     size_t stored;
-    if (spsw__mul_size(nvox, spsw_dtype_size(sdt), &stored)) {
-        src_close(&s);
+    if (spsw__mul_size(N->nvox, spsw_dtype_size(spsw__stored_dtype(N->ft, N->scaled)), &stored))
         return SPSW_ERANGE;
-    }
-    rc = spsw__read_check_max(stored, o, hpath, err, errlen);
-    if (rc < 0) {
-        src_close(&s);
-        return rc;
-    }
+    return spsw__read_check_max(stored, o, hpath, err, errlen);
+}
 
-    /* where the data is */
-    if (!(H.vox_offset >= 0) || H.vox_offset > 9.0e18) {
-        src_close(&s);
-        spsw__seterr(err, errlen, "%s: bad vox_offset %g", hpath, H.vox_offset);
+/* Step 3: where the data is: vox_offset, the data file of a pair opened
+ * into N->s in place of the header's, and the data's size against what
+ * that file can hold (before anything is allocated). */
+static int nifti_data(nii_t *N, const char *path, char *err, size_t errlen)
+{
+    const hdr_t *H = &N->H;
+    if (!(H->vox_offset >= 0) || H->vox_offset > 9.0e18) {
+        spsw__seterr(err, errlen, "%s: bad vox_offset %g", N->hpath, H->vox_offset);
         return SPSW_EFORMAT;
     }
-    uint64_t voff = (uint64_t)H.vox_offset;
-    const char *datapath = hpath;
-    if (H.pair) {
-        src_close(&s);
-        if (given_img) snprintf(dpath, PATH_MAX_LEN, "%s", path);
-        else if (sibling(hpath, dpath, PATH_MAX_LEN, ".img") < 0) return SPSW_EINVAL;
-        datapath = dpath;
-        rc = src_open(&s, dpath, err, errlen);
+    N->voff = (uint64_t)H->vox_offset;
+    N->datapath = N->hpath;
+    if (H->pair) {
+        src_close(&N->s);
+        if (N->given_img) snprintf(N->dpath, PATH_MAX_LEN, "%s", path);
+        else if (sibling(N->hpath, N->dpath, PATH_MAX_LEN, ".img") < 0) return SPSW_EINVAL;
+        N->datapath = N->dpath;
+        int rc = src_open(&N->s, N->dpath, err, errlen);
         if (rc < 0) return rc;
-    } else if (voff < (uint64_t)(H.version == 2 ? NII2_HDR : NII1_HDR)) {
-        src_close(&s);
-        spsw__seterr(err, errlen, "%s: vox_offset %llu inside the header", hpath,
-                     (unsigned long long)voff);
+    } else if (N->voff < (uint64_t)(H->version == 2 ? NII2_HDR : NII1_HDR)) {
+        spsw__seterr(err, errlen, "%s: vox_offset %llu inside the header", N->hpath,
+                     (unsigned long long)N->voff);
         return SPSW_EFORMAT;
     }
-    /* bound before allocating: the data must fit in what the file can hold */
-    uint64_t cap = src_capacity(&s);
-    if (!s.gz) cap = s.size > voff ? s.size - voff : 0;
-    rc = spsw__read_check_cap(bytes, cap, datapath, "voxel data", err, errlen);
-    if (rc < 0) {
-        src_close(&s);
-        return rc;
-    }
-    N->s = s;
-    N->H = H;
-    N->datapath = datapath;
-    memcpy(N->dims, dims, sizeof dims);
-    N->scaled = scaled;
-    N->bytes = bytes;
-    N->nvox = nvox;
-    N->ft = ft;
-    N->slope = slope;
-    N->inter = inter;
-    N->voff = voff;
-    N->extra = extra;
-    return SPSW_OK;
+    uint64_t cap = src_capacity(&N->s);
+    if (!N->s.gz) cap = N->s.size > N->voff ? N->s.size - N->voff : 0;
+    return spsw__read_check_cap(N->bytes, cap, N->datapath, "voxel data", err, errlen);
+}
+
+/* The header and the data file of path into N (N->s open on success,
+ * closed on failure).  opts->max_bytes bounds the whole volume. */
+static int nifti_open(nii_t *N, const char *path, const spsw_read_opts_t *o, char *err, size_t errlen)
+{
+    memset(N, 0, sizeof *N);
+    int rc = nifti_header(N, path, err, errlen);
+    if (rc == SPSW_OK) rc = nifti_shape(N, o, err, errlen);
+    if (rc == SPSW_OK) rc = nifti_data(N, path, err, errlen);
+    if (rc < 0) src_close(&N->s);
+    return rc;
 }
 
 /* What the reader tells about the file in info. */
