@@ -528,16 +528,54 @@ static int nifti_data(nii_t *N, const char *path, char *err, size_t errlen)
     return spsw__read_check_cap(N->bytes, cap, N->datapath, "voxel data", err, errlen);
 }
 
-/* The header and the data file of path into N (N->s open on success,
- * closed on failure).  opts->max_bytes bounds the whole volume. */
-static int nifti_open(nii_t *N, const char *path, const spsw_read_opts_t *o, char *err, size_t errlen)
+/* The header and the data file of path into *out (allocated here; its s
+ * open), or a status and *out NULL.  opts->max_bytes bounds the whole
+ * volume. */
+static int nifti_open(nii_t **out, const char *path, const spsw_read_opts_t *o, char *err, size_t errlen)
 {
-    memset(N, 0, sizeof *N);
+    nii_t *N = calloc(1, sizeof *N);
+    *out = NULL;
+    if (!N) return SPSW_ENOMEM;
     int rc = nifti_header(N, path, err, errlen);
     if (rc == SPSW_OK) rc = nifti_shape(N, o, err, errlen);
     if (rc == SPSW_OK) rc = nifti_data(N, path, err, errlen);
-    if (rc < 0) src_close(&N->s);
-    return rc;
+    if (rc < 0) {
+        src_close(&N->s);
+        free(N);
+        return rc;
+    }
+    *out = N;
+    return SPSW_OK;
+}
+
+/* The voxels as the file stores them (N->bytes from N->voff) into *raw
+ * (malloc'ed); closes N->s. */
+static int nifti_voxels(nii_t *N, void **raw, char *err, size_t errlen)
+{
+    *raw = NULL;
+    int rc = src_skip_to(&N->s, N->voff, N->datapath, err, errlen);
+    void *buf = rc == SPSW_OK ? malloc(N->bytes) : NULL;
+    if (rc == SPSW_OK && !buf) rc = SPSW_ENOMEM;
+    if (rc < 0) {
+        src_close(&N->s);
+        return rc;
+    }
+    int zerr;
+    size_t got = src_read(&N->s, buf, N->bytes, &zerr);
+    src_close(&N->s);
+    if (got != N->bytes) {
+        free(buf);
+        if (zerr < 0) {
+            spsw__seterr(err, errlen, "%s: corrupt gzip data after %zu of %zu bytes", N->datapath, got,
+                         N->bytes);
+            return SPSW_EFORMAT;
+        }
+        spsw__seterr(err, errlen, "%s: truncated: expected %zu data bytes, found %zu", N->datapath,
+                     N->bytes, got);
+        return SPSW_ETRUNC;
+    }
+    *raw = buf;
+    return SPSW_OK;
 }
 
 /* What the reader tells about the file in info. */
@@ -549,14 +587,8 @@ static void nifti_info(const nii_t *N, const spsw_read_opts_t *o, spsw_dtype_t d
         sp[i] = (isfinite(p) && p > 0) ? p : 1.0;
         if (o && o->spacing[i] > 0) sp[i] = o->spacing[i];
     }
-    snprintf(info->format, sizeof info->format, "%s",
-             N->H.version == 2 ? "nifti-2" : N->H.version == 1 ? "nifti-1" : "analyze");
-    info->file_type = N->ft;
-    info->dtype = dt;
-    for (int i = 0; i < 3; i++) {
-        info->dims[i] = N->dims[i];
-        info->spacing[i] = sp[i];
-    }
+    spsw__info_plain(info, N->H.version == 2 ? "nifti-2" : N->H.version == 1 ? "nifti-1" : "analyze",
+                     N->ft, dt, N->dims, sp);
     info->scl_slope = N->scaled ? N->slope : 1.0;
     info->scl_inter = N->scaled ? N->inter : 0.0;
     info->scaled = N->scaled;
@@ -567,47 +599,14 @@ static void nifti_info(const nii_t *N, const spsw_read_opts_t *o, spsw_dtype_t d
 int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
                      spsw_read_info_t *info, char *err, size_t errlen)
 {
-    nii_t *N = malloc(sizeof *N);
-    if (!N) return SPSW_ENOMEM;
-    int rc = nifti_open(N, path, o, err, errlen);
-    if (rc < 0) {
-        free(N);
-        return rc;
-    }
-    src_t s = N->s;
-    size_t bytes = N->bytes;
-    const char *datapath = N->datapath;
-    rc = src_skip_to(&s, N->voff, datapath, err, errlen);
-    if (rc < 0) {
-        src_close(&s);
-        free(N);
-        return rc;
-    }
-    void *raw = malloc(bytes);
-    if (!raw) {
-        src_close(&s);
-        free(N);
-        return SPSW_ENOMEM;
-    }
-    int zerr;
-    size_t got = src_read(&s, raw, bytes, &zerr);
-    src_close(&s);
-    if (got != bytes) {
-        free(raw);
-        if (zerr < 0) {
-            spsw__seterr(err, errlen, "%s: corrupt gzip data after %zu of %zu bytes", datapath, got,
-                         bytes);
-            free(N);
-            return SPSW_EFORMAT;
-        }
-        spsw__seterr(err, errlen, "%s: truncated: expected %zu data bytes, found %zu", datapath,
-                     bytes, got);
-        free(N);
-        return SPSW_ETRUNC;
-    }
-    void *buf;
+    nii_t *N;
+    int rc = nifti_open(&N, path, o, err, errlen);
+    if (rc < 0) return rc;
+    void *raw, *buf;
     spsw_dtype_t dt;
-    rc = spsw__convert_owned(raw, N->nvox, N->ft, N->H.swap, N->scaled, N->slope, N->inter, &buf, &dt);
+    rc = nifti_voxels(N, &raw, err, errlen);
+    if (rc == SPSW_OK)
+        rc = spsw__convert_owned(raw, N->nvox, N->ft, N->H.swap, N->scaled, N->slope, N->inter, &buf, &dt);
     if (rc < 0) {
         free(N);
         return rc;
@@ -615,10 +614,8 @@ int spsw__read_nifti(spsw_volume_t **out, const char *path, const spsw_read_opts
     double sp[3];
     spsw_read_info_t got_info = info ? *info : (spsw_read_info_t){0};
     nifti_info(N, o, dt, sp, &got_info);
-    int dims[3];
-    memcpy(dims, N->dims, sizeof dims);
+    rc = spsw__read_make_owned(out, dt, N->dims, sp, buf);
     free(N);
-    rc = spsw__read_make_owned(out, dt, dims, sp, buf);
     if (rc < 0) return rc;
     if (info) *info = got_info;
     return SPSW_OK;
@@ -633,13 +630,9 @@ int spsw__nifti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout
         uncapped.max_bytes = 0; /* the region, not the volume, is bounded by the caller */
         o = &uncapped;
     }
-    nii_t *N = malloc(sizeof *N);
-    if (!N) return SPSW_ENOMEM;
-    int rc = nifti_open(N, path, o, err, errlen);
-    if (rc < 0) {
-        free(N);
-        return rc;
-    }
+    nii_t *N;
+    int rc = nifti_open(&N, path, o, err, errlen);
+    if (rc < 0) return rc;
     memset(L, 0, sizeof *L);
     L->gzip = N->s.gz;
     src_close(&N->s);
