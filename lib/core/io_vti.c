@@ -311,41 +311,47 @@ static int fail(vti_t *v, int rc, const char *fmt, ...)
     return rc;
 }
 
-/* Binary array (header + data, maybe compressed) of n values of elem bytes
- * from r into raw (allocated here).  Long: the header's block table and the
- * blocks' bounds are checked where they are read, against what the file
- * can hold; a split is listed in the issue 13 closing note. */
-static int decode_binary(vti_t *v, rd_t *r, const arr_t *a, size_t n, size_t elem, void **raw)
+/* A short read from r while reading `what` of array a: invalid base64, or
+ * the data ends. */
+static int short_read(vti_t *v, const rd_t *r, const arr_t *a, const char *what)
 {
-    uint64_t need = (uint64_t)n * elem;
-    if (!v->zlib) {
-        uint64_t len;
-        if (rd_uint(v, r, &len) < 0)
-            return r->bad ? fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name)
-                          : fail(v, SPSW_ETRUNC, "array %s: truncated block header", a->name);
-        if (len != need)
-            return fail(v, len < need ? SPSW_ETRUNC : SPSW_EFORMAT,
-                        "array %s: block header says %llu bytes, the extent needs %llu", a->name,
-                        (unsigned long long)len, (unsigned long long)need);
-        int rc = spsw__read_check_cap(need, rd_cap(r), v->path, "array data", v->err, v->errlen);
-        if (rc < 0) return rc;
-        void *buf = malloc(need ? (size_t)need : 1);
-        if (!buf) return SPSW_ENOMEM;
-        if (rd_read(r, buf, (size_t)need) != need) {
-            free(buf);
-            if (r->bad) return fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name);
-            return fail(v, SPSW_ETRUNC, "array %s: truncated data", a->name);
-        }
-        *raw = buf;
-        return SPSW_OK;
+    if (r->bad) return fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name);
+    return fail(v, SPSW_ETRUNC, "array %s: truncated %s", a->name, what);
+}
+
+/* Uncompressed: the byte count, then need bytes into *raw (allocated). */
+static int decode_plain(vti_t *v, rd_t *r, const arr_t *a, uint64_t need, void **raw)
+{
+    uint64_t len;
+    if (rd_uint(v, r, &len) < 0) return short_read(v, r, a, "block header");
+    if (len != need)
+        return fail(v, len < need ? SPSW_ETRUNC : SPSW_EFORMAT,
+                    "array %s: block header says %llu bytes, the extent needs %llu", a->name,
+                    (unsigned long long)len, (unsigned long long)need);
+    int rc = spsw__read_check_cap(need, rd_cap(r), v->path, "array data", v->err, v->errlen);
+    if (rc < 0) return rc;
+    void *buf = malloc(need ? (size_t)need : 1);
+    if (!buf) return SPSW_ENOMEM;
+    if (rd_read(r, buf, (size_t)need) != need) {
+        free(buf);
+        return short_read(v, r, a, "data");
     }
+    *raw = buf;
+    return SPSW_OK;
+}
+
 #ifdef SPSW_HAVE_ZLIB
-    uint64_t nb, bs, last;
-    if (rd_uint(v, r, &nb) < 0 || rd_uint(v, r, &bs) < 0 || rd_uint(v, r, &last) < 0)
-        return r->bad ? fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name)
-                      : fail(v, SPSW_ETRUNC, "array %s: truncated compression header", a->name);
+/* vtkZLibDataCompressor's header: the block count nb, the block size bs
+ * and the last block's size (0: a full one), which together must hold
+ * exactly need bytes; then the nb compressed sizes into *cs (allocated),
+ * their sum bounded by what the file holds and what it can inflate to. */
+static int zlib_header(vti_t *v, rd_t *r, const arr_t *a, uint64_t need, uint64_t hdr[3], uint64_t **cs,
+                       uint64_t *cmax)
+{
+    if (rd_uint(v, r, &hdr[0]) < 0 || rd_uint(v, r, &hdr[1]) < 0 || rd_uint(v, r, &hdr[2]) < 0)
+        return short_read(v, r, a, "compression header");
+    const uint64_t nb = hdr[0], bs = hdr[1], last = hdr[2];
     /* the block-size table must fit in the file */
-    int rc = SPSW_OK;
     if (nb > rd_cap(r) / (uint64_t)v->hsize)
         return fail(v, SPSW_ETRUNC, "array %s: %llu compressed blocks cannot fit in the file",
                     a->name, (unsigned long long)nb);
@@ -361,51 +367,60 @@ static int decode_binary(vti_t *v, rd_t *r, const arr_t *a, size_t n, size_t ele
         return fail(v, total < need ? SPSW_ETRUNC : SPSW_EFORMAT,
                     "array %s: compressed blocks hold %llu bytes, the extent needs %llu", a->name,
                     (unsigned long long)total, (unsigned long long)need);
-    uint64_t *cs = malloc(nb ? (size_t)nb * sizeof *cs : 1);
-    if (!cs) return SPSW_ENOMEM;
-    uint64_t csum = 0, cmax = 0;
+    *cs = malloc(nb ? (size_t)nb * sizeof **cs : 1);
+    if (!*cs) return SPSW_ENOMEM;
+    uint64_t csum = 0;
+    *cmax = 0;
     for (uint64_t i = 0; i < nb; i++) {
-        if (rd_uint(v, r, &cs[i]) < 0) {
-            free(cs);
-            return r->bad ? fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name)
-                          : fail(v, SPSW_ETRUNC, "array %s: truncated compression header", a->name);
-        }
-        csum += cs[i];
-        if (cs[i] > cmax) cmax = cs[i];
+        if (rd_uint(v, r, &(*cs)[i]) < 0) return short_read(v, r, a, "compression header");
+        csum += (*cs)[i];
+        if ((*cs)[i] > *cmax) *cmax = (*cs)[i];
         if (csum > rd_cap(r)) break; /* reported below; also keeps csum from overflowing */
     }
-    rc = spsw__read_check_cap(csum, rd_cap(r), v->path, "compressed data", v->err, v->errlen);
+    int rc = spsw__read_check_cap(csum, rd_cap(r), v->path, "compressed data", v->err, v->errlen);
     if (rc == SPSW_OK && need > csum * SPSW__INFLATE_RATIO + SPSW__INFLATE_SLACK)
         rc = fail(v, SPSW_EFORMAT, "array %s: %llu compressed bytes cannot hold %llu", a->name,
                   (unsigned long long)csum, (unsigned long long)need);
-    if (rc < 0) {
-        free(cs);
-        return rc;
-    }
-    unsigned char *buf = malloc(need ? (size_t)need : 1);
-    unsigned char *tmp = malloc(cmax ? (size_t)cmax : 1);
-    if (!buf || !tmp) {
-        free(buf);
-        free(tmp);
-        free(cs);
-        return SPSW_ENOMEM;
-    }
+    return rc;
+}
+
+/* The nb blocks, each inflated to its place in buf. */
+static int zlib_blocks(vti_t *v, rd_t *r, const arr_t *a, const uint64_t hdr[3], const uint64_t *cs,
+                       unsigned char *buf, unsigned char *tmp)
+{
+    const uint64_t nb = hdr[0], bs = hdr[1], last = hdr[2];
     uint64_t pos = 0;
-    for (uint64_t i = 0; i < nb && rc == SPSW_OK; i++) {
+    for (uint64_t i = 0; i < nb; i++) {
         uint64_t want = (i + 1 < nb || !last) ? bs : last;
         if (rd_read(r, tmp, (size_t)cs[i]) != cs[i]) {
-            rc = r->bad ? fail(v, SPSW_EFORMAT, "array %s: invalid base64", a->name)
-                        : fail(v, SPSW_ETRUNC, "array %s: truncated compressed block %llu",
-                               a->name, (unsigned long long)i);
-            break;
+            char what[48];
+            snprintf(what, sizeof what, "compressed block %llu", (unsigned long long)i);
+            return short_read(v, r, a, what);
         }
         uLongf dl = (uLongf)want;
         int z = uncompress(buf + pos, &dl, tmp, (uLong)cs[i]);
         if (z != Z_OK || dl != want)
-            rc = fail(v, SPSW_EFORMAT, "array %s: zlib block %llu does not decompress (%llu bytes)",
-                      a->name, (unsigned long long)i, (unsigned long long)dl);
+            return fail(v, SPSW_EFORMAT, "array %s: zlib block %llu does not decompress (%llu bytes)",
+                        a->name, (unsigned long long)i, (unsigned long long)dl);
         pos += want;
     }
+    return SPSW_OK;
+}
+#endif
+
+/* zlib-compressed: the header and its size table, then the blocks. */
+static int decode_zlib(vti_t *v, rd_t *r, const arr_t *a, uint64_t need, void **raw)
+{
+#ifdef SPSW_HAVE_ZLIB
+    uint64_t hdr[3], *cs = NULL, cmax = 0;
+    int rc = zlib_header(v, r, a, need, hdr, &cs, &cmax);
+    unsigned char *buf = NULL, *tmp = NULL;
+    if (rc == SPSW_OK) {
+        buf = malloc(need ? (size_t)need : 1);
+        tmp = malloc(cmax ? (size_t)cmax : 1);
+        if (!buf || !tmp) rc = SPSW_ENOMEM;
+    }
+    if (rc == SPSW_OK) rc = zlib_blocks(v, r, a, hdr, cs, buf, tmp);
     free(tmp);
     free(cs);
     if (rc < 0) {
@@ -415,10 +430,20 @@ static int decode_binary(vti_t *v, rd_t *r, const arr_t *a, size_t n, size_t ele
     *raw = buf;
     return SPSW_OK;
 #else
-    (void)r; (void)n; (void)elem; (void)raw; (void)need;
+    (void)r; (void)raw; (void)need;
     return fail(v, SPSW_EUNSUPPORTED, "array %s: zlib-compressed data needs spsw built with zlib",
                 a->name);
 #endif
+}
+
+/* Binary array (header + data, maybe compressed) of n values of elem bytes
+ * from r into raw (allocated here): the header's block table and the
+ * blocks' bounds are checked where they are read, against what the file
+ * can hold. */
+static int decode_binary(vti_t *v, rd_t *r, const arr_t *a, size_t n, size_t elem, void **raw)
+{
+    uint64_t need = (uint64_t)n * elem;
+    return v->zlib ? decode_zlib(v, r, a, need, raw) : decode_plain(v, r, a, need, raw);
 }
 
 /* Store a parsed value in host order as file type ft, clamped to its range. */
@@ -555,147 +580,203 @@ static int read_array_attrs(vti_t *v, const tag_t *t, arr_t *a)
     return SPSW_OK;
 }
 
-/* The XML walk: one loop over the elements of the file (VTKFile, ImageData,
- * Piece, PointData, DataArray, AppendedData) with each element's attribute
- * checks in place.  Long for that reason; a split is listed in the issue 13
- * closing note. */
+/* VTKFile: the type (ImageData only), byte order, header size, compressor. */
+static int parse_vtkfile(vti_t *v, const tag_t *t)
+{
+    char buf[256];
+    if (attr(t, "type", buf, sizeof buf) != 1 || strcmp(buf, "ImageData")) {
+        spsw__seterr(v->err, v->errlen, "%s: VTKFile type '%s' is not ImageData", v->path,
+                     attr(t, "type", buf, sizeof buf) == 1 ? buf : "");
+        return SPSW_EUNSUPPORTED;
+    }
+    int big = attr(t, "byte_order", buf, sizeof buf) == 1 && !strcmp(buf, "BigEndian");
+    v->swap = big != spsw__host_big_endian();
+    v->hsize = 4;
+    if (attr(t, "header_type", buf, sizeof buf) == 1) {
+        if (!strcmp(buf, "UInt64")) v->hsize = 8;
+        else if (strcmp(buf, "UInt32")) {
+            spsw__seterr(v->err, v->errlen, "%s: header_type '%s' not supported (UInt32, UInt64)",
+                         v->path, buf);
+            return SPSW_EUNSUPPORTED;
+        }
+    }
+    if (attr(t, "compressor", buf, sizeof buf) == 1 && buf[0]) {
+        if (strcmp(buf, "vtkZLibDataCompressor")) {
+            spsw__seterr(v->err, v->errlen, "%s: compressor '%s' not supported "
+                         "(vtkZLibDataCompressor)", v->path, buf);
+            return SPSW_EUNSUPPORTED;
+        }
+        v->zlib = 1;
+    }
+    return SPSW_OK;
+}
+
+/* An optional attribute of n numbers into d: 1 present, 0 absent, or a
+ * status (bad value). */
+static int attr_doubles(vti_t *v, const tag_t *t, const char *name, double *d, int n)
+{
+    char buf[256];
+    if (attr(t, name, buf, sizeof buf) != 1) return 0;
+    if (parse_doubles(buf, d, n) == 0) return 1;
+    spsw__seterr(v->err, v->errlen, "%s: bad %s '%s'", v->path, name, buf);
+    return SPSW_EFORMAT;
+}
+
+/* ImageData: WholeExtent, Origin, Spacing, Direction into info. */
+static int parse_imagedata(vti_t *v, const tag_t *t, spsw_read_info_t *info)
+{
+    char buf[256];
+    double d[9];
+    if (attr(t, "WholeExtent", buf, sizeof buf) != 1 || parse_ints(buf, info->whole_extent, 6) < 0) {
+        spsw__seterr(v->err, v->errlen, "%s: ImageData without a valid WholeExtent", v->path);
+        return SPSW_EFORMAT;
+    }
+    int k = attr_doubles(v, t, "Origin", d, 3);
+    if (k < 0) return k;
+    if (k) memcpy(info->origin, d, 3 * sizeof d[0]);
+    info->spacing[0] = info->spacing[1] = info->spacing[2] = 1.0;
+    if ((k = attr_doubles(v, t, "Spacing", d, 3)) < 0) return k;
+    if (k)
+        for (int i = 0; i < 3; i++) info->spacing[i] = d[i] > 0 ? d[i] : (d[i] < 0 ? -d[i] : 1.0);
+    if ((k = attr_doubles(v, t, "Direction", d, 9)) < 0) return k;
+    if (k)
+        for (int i = 0; i < 3; i++) /* column i: direction of axis i */
+            for (int j = 0; j < 3; j++) info->axes[i][j] = d[3 * j + i];
+    return SPSW_OK;
+}
+
+/* What the walk over the elements has seen so far. */
+typedef struct walk {
+    int seen_file, seen_image, in_piece, in_pd, cap;
+    char scalars[64];     /* the current PointData's Scalars */
+    const char *want;     /* opts->array, or NULL */
+    piece_t *pc;          /* the current piece */
+    piece_t *pieces;
+    int npieces;
+} walk_t;
+
+/* Piece: a new entry in w->pieces with its Extent. */
+static int parse_piece(vti_t *v, const tag_t *t, walk_t *w)
+{
+    char buf[256];
+    if (w->npieces >= MAX_PIECES) {
+        spsw__seterr(v->err, v->errlen, "%s: more than %d pieces", v->path, MAX_PIECES);
+        return SPSW_EUNSUPPORTED;
+    }
+    if (w->npieces == w->cap) {
+        int nc = w->cap ? 2 * w->cap : 4;
+        piece_t *np = realloc(w->pieces, (size_t)nc * sizeof *np);
+        if (!np) return SPSW_ENOMEM;
+        w->pieces = np;
+        w->cap = nc;
+    }
+    w->pc = &w->pieces[w->npieces++];
+    memset(w->pc, 0, sizeof *w->pc);
+    if (attr(t, "Extent", buf, sizeof buf) != 1 || parse_ints(buf, w->pc->ext, 6) < 0) {
+        spsw__seterr(v->err, v->errlen, "%s: Piece without a valid Extent", v->path);
+        return SPSW_EFORMAT;
+    }
+    w->in_piece = !t->selfclose;
+    w->scalars[0] = 0;
+    return SPSW_OK;
+}
+
+/* DataArray of the current piece's PointData: its first array, and the one
+ * asked for (by name, else the PointData's Scalars). */
+static int parse_dataarray(vti_t *v, const tag_t *t, const char *end, walk_t *w)
+{
+    arr_t a;
+    int rc = read_array_attrs(v, t, &a);
+    if (rc < 0) return rc;
+    /* inline content (ascii or base64) holds no '<' */
+    a.text = t->after;
+    a.tend = t->selfclose ? t->after : memchr(t->after, '<', (size_t)(end - t->after));
+    if (!a.tend) a.tend = end;
+    if (!w->pc->first.present) w->pc->first = a;
+    int is_match = w->want ? !strcmp(a.name, w->want) : (w->scalars[0] && !strcmp(a.name, w->scalars));
+    if (is_match && !w->pc->match.present) w->pc->match = a;
+    return SPSW_OK;
+}
+
+/* AppendedData: its encoding and where its bytes start (after '_'). */
+static int parse_appended(vti_t *v, const tag_t *t, const char *end)
+{
+    char buf[256];
+    v->app_b64 = attr(t, "encoding", buf, sizeof buf) == 1 && !strcmp(buf, "base64");
+    if (!v->app_b64 && attr(t, "encoding", buf, sizeof buf) == 1 && strcmp(buf, "raw")) {
+        spsw__seterr(v->err, v->errlen, "%s: AppendedData encoding '%s' unknown", v->path, buf);
+        return SPSW_EFORMAT;
+    }
+    const char *q = t->after;
+    while (q < end && isws((unsigned char)*q)) q++;
+    if (q >= end || *q != '_') {
+        spsw__seterr(v->err, v->errlen, "%s: AppendedData does not start with '_'", v->path);
+        return SPSW_EFORMAT;
+    }
+    v->app = q + 1;
+    v->app_end = end;
+    if (v->app_b64) { /* base64 text ends at the closing tag */
+        const char *c = memchr(v->app, '<', (size_t)(end - v->app));
+        if (c) v->app_end = c;
+    }
+    return SPSW_OK;
+}
+
+/* One element of the walk: 1 go on, 0 stop (AppendedData, or an element
+ * out of order), or a status. */
+static int parse_element(vti_t *v, const tag_t *t, const char *end, spsw_read_info_t *info, walk_t *w)
+{
+    int rc = SPSW_OK;
+    if (t->closing) {
+        if (same(t->name, t->nlen, "Piece")) w->in_piece = 0;
+        else if (same(t->name, t->nlen, "PointData")) w->in_pd = 0;
+    } else if (same(t->name, t->nlen, "VTKFile")) {
+        w->seen_file = 1;
+        rc = parse_vtkfile(v, t);
+    } else if (same(t->name, t->nlen, "ImageData")) {
+        if (!w->seen_file) return 0;
+        w->seen_image = 1;
+        rc = parse_imagedata(v, t, info);
+    } else if (same(t->name, t->nlen, "Piece")) {
+        if (!w->seen_image) return 0;
+        rc = parse_piece(v, t, w);
+    } else if (same(t->name, t->nlen, "PointData") && w->in_piece) {
+        w->in_pd = !t->selfclose;
+        if (attr(t, "Scalars", w->scalars, sizeof w->scalars) != 1) w->scalars[0] = 0;
+    } else if (same(t->name, t->nlen, "DataArray") && w->in_pd && w->pc) {
+        rc = parse_dataarray(v, t, end, w);
+    } else if (same(t->name, t->nlen, "AppendedData")) {
+        rc = parse_appended(v, t, end);
+        if (rc == SPSW_OK) return 0; /* raw bytes follow: no more tags to scan */
+    }
+    return rc < 0 ? rc : 1;
+}
+
+/* The XML walk: the elements of the file (VTKFile, ImageData, Piece,
+ * PointData, DataArray, AppendedData) in order, into v, info and *pieces
+ * (*npieces of them; malloc'ed, also on failure). */
 static int parse(vti_t *v, const spsw_read_opts_t *o, spsw_read_info_t *info, piece_t **pieces,
                  int *npieces)
 {
     const char *p = (const char *)v->map, *end = p + v->size;
     tag_t t;
-    char buf[256], scalars[64] = "";
-    int seen_file = 0, seen_image = 0, in_piece = 0, in_pd = 0, cap = 0, r;
-    const char *want = o && o->array && o->array[0] ? o->array : NULL;
-    piece_t *pc = NULL;
-    while ((r = next_tag(&p, end, &t)) == 1) {
-        if (t.closing) {
-            if (same(t.name, t.nlen, "Piece")) in_piece = 0;
-            else if (same(t.name, t.nlen, "PointData")) in_pd = 0;
-            continue;
-        }
-        if (same(t.name, t.nlen, "VTKFile")) {
-            seen_file = 1;
-            if (attr(&t, "type", buf, sizeof buf) != 1 || strcmp(buf, "ImageData")) {
-                spsw__seterr(v->err, v->errlen, "%s: VTKFile type '%s' is not ImageData", v->path,
-                             attr(&t, "type", buf, sizeof buf) == 1 ? buf : "");
-                return SPSW_EUNSUPPORTED;
-            }
-            int big = attr(&t, "byte_order", buf, sizeof buf) == 1 && !strcmp(buf, "BigEndian");
-            v->swap = big != spsw__host_big_endian();
-            v->hsize = 4;
-            if (attr(&t, "header_type", buf, sizeof buf) == 1) {
-                if (!strcmp(buf, "UInt64")) v->hsize = 8;
-                else if (strcmp(buf, "UInt32")) {
-                    spsw__seterr(v->err, v->errlen, "%s: header_type '%s' not supported (UInt32, UInt64)",
-                                 v->path, buf);
-                    return SPSW_EUNSUPPORTED;
-                }
-            }
-            if (attr(&t, "compressor", buf, sizeof buf) == 1 && buf[0]) {
-                if (strcmp(buf, "vtkZLibDataCompressor")) {
-                    spsw__seterr(v->err, v->errlen, "%s: compressor '%s' not supported "
-                                 "(vtkZLibDataCompressor)", v->path, buf);
-                    return SPSW_EUNSUPPORTED;
-                }
-                v->zlib = 1;
-            }
-        } else if (same(t.name, t.nlen, "ImageData")) {
-            if (!seen_file) break;
-            seen_image = 1;
-            double d[9];
-            if (attr(&t, "WholeExtent", buf, sizeof buf) != 1 || parse_ints(buf, info->whole_extent, 6) < 0) {
-                spsw__seterr(v->err, v->errlen, "%s: ImageData without a valid WholeExtent", v->path);
-                return SPSW_EFORMAT;
-            }
-            if (attr(&t, "Origin", buf, sizeof buf) == 1) {
-                if (parse_doubles(buf, d, 3) < 0) {
-                    spsw__seterr(v->err, v->errlen, "%s: bad Origin '%s'", v->path, buf);
-                    return SPSW_EFORMAT;
-                }
-                memcpy(info->origin, d, 3 * sizeof d[0]);
-            }
-            info->spacing[0] = info->spacing[1] = info->spacing[2] = 1.0;
-            if (attr(&t, "Spacing", buf, sizeof buf) == 1) {
-                if (parse_doubles(buf, d, 3) < 0) {
-                    spsw__seterr(v->err, v->errlen, "%s: bad Spacing '%s'", v->path, buf);
-                    return SPSW_EFORMAT;
-                }
-                for (int i = 0; i < 3; i++) info->spacing[i] = d[i] > 0 ? d[i] : (d[i] < 0 ? -d[i] : 1.0);
-            }
-            if (attr(&t, "Direction", buf, sizeof buf) == 1) {
-                if (parse_doubles(buf, d, 9) < 0) {
-                    spsw__seterr(v->err, v->errlen, "%s: bad Direction '%s'", v->path, buf);
-                    return SPSW_EFORMAT;
-                }
-                for (int i = 0; i < 3; i++) /* column i: direction of axis i */
-                    for (int k = 0; k < 3; k++) info->axes[i][k] = d[3 * k + i];
-            }
-        } else if (same(t.name, t.nlen, "Piece")) {
-            if (!seen_image) break;
-            if (*npieces >= MAX_PIECES) {
-                spsw__seterr(v->err, v->errlen, "%s: more than %d pieces", v->path, MAX_PIECES);
-                return SPSW_EUNSUPPORTED;
-            }
-            if (*npieces == cap) {
-                int nc = cap ? 2 * cap : 4;
-                piece_t *np = realloc(*pieces, (size_t)nc * sizeof *np);
-                if (!np) return SPSW_ENOMEM;
-                *pieces = np;
-                cap = nc;
-            }
-            pc = &(*pieces)[(*npieces)++];
-            memset(pc, 0, sizeof *pc);
-            if (attr(&t, "Extent", buf, sizeof buf) != 1 || parse_ints(buf, pc->ext, 6) < 0) {
-                spsw__seterr(v->err, v->errlen, "%s: Piece without a valid Extent", v->path);
-                return SPSW_EFORMAT;
-            }
-            in_piece = !t.selfclose;
-            scalars[0] = 0;
-        } else if (same(t.name, t.nlen, "PointData") && in_piece) {
-            in_pd = !t.selfclose;
-            if (attr(&t, "Scalars", scalars, sizeof scalars) != 1) scalars[0] = 0;
-        } else if (same(t.name, t.nlen, "DataArray") && in_pd && pc) {
-            arr_t a;
-            int rc = read_array_attrs(v, &t, &a);
-            if (rc < 0) return rc;
-            /* inline content (ascii or base64) holds no '<' */
-            a.text = t.after;
-            a.tend = t.selfclose ? t.after : memchr(t.after, '<', (size_t)(end - t.after));
-            if (!a.tend) a.tend = end;
-            if (!pc->first.present) pc->first = a;
-            int is_match = want ? !strcmp(a.name, want) : (scalars[0] && !strcmp(a.name, scalars));
-            if (is_match && !pc->match.present) pc->match = a;
-        } else if (same(t.name, t.nlen, "AppendedData")) {
-            v->app_b64 = attr(&t, "encoding", buf, sizeof buf) == 1 && !strcmp(buf, "base64");
-            if (!v->app_b64 && attr(&t, "encoding", buf, sizeof buf) == 1 && strcmp(buf, "raw")) {
-                spsw__seterr(v->err, v->errlen, "%s: AppendedData encoding '%s' unknown", v->path, buf);
-                return SPSW_EFORMAT;
-            }
-            const char *q = t.after;
-            while (q < end && isws((unsigned char)*q)) q++;
-            if (q >= end || *q != '_') {
-                spsw__seterr(v->err, v->errlen, "%s: AppendedData does not start with '_'", v->path);
-                return SPSW_EFORMAT;
-            }
-            v->app = q + 1;
-            v->app_end = end;
-            if (v->app_b64) { /* base64 text ends at the closing tag */
-                const char *c = memchr(v->app, '<', (size_t)(end - v->app));
-                if (c) v->app_end = c;
-            }
-            break; /* raw bytes follow: no more tags to scan */
-        }
-    }
-    if (r < 0) {
+    walk_t w;
+    memset(&w, 0, sizeof w);
+    w.want = o && o->array && o->array[0] ? o->array : NULL;
+    int r = 0, rc = 1;
+    while (rc == 1 && (r = next_tag(&p, end, &t)) == 1) rc = parse_element(v, &t, end, info, &w);
+    *pieces = w.pieces;
+    *npieces = w.npieces;
+    if (rc < 0) return rc;
+    if (rc == 1 && r < 0) {
         spsw__seterr(v->err, v->errlen, "%s: malformed XML (unterminated tag)", v->path);
         return SPSW_EFORMAT;
     }
-    if (!seen_file) {
+    if (!w.seen_file) {
         spsw__seterr(v->err, v->errlen, "%s: not a VTK XML file (no VTKFile element)", v->path);
         return SPSW_EFORMAT;
     }
-    if (!seen_image || *npieces == 0) {
+    if (!w.seen_image || w.npieces == 0) {
         spsw__seterr(v->err, v->errlen, "%s: no ImageData Piece", v->path);
         return SPSW_EFORMAT;
     }
@@ -712,128 +793,132 @@ static int ext_dims(const int e[6], int d[3])
     return 0;
 }
 
-/* Long: the pieces are assembled into the whole extent here, with the
- * conversion; a split (parse, assemble, convert) is listed in the issue 13
- * closing note. */
-int spsw__read_vti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
-                   spsw_read_info_t *info, char *err, size_t errlen)
+/* The file mapped read-only into v and parsed: info (axes the identity
+ * unless Direction says otherwise), *pieces and *np.  vti_unload releases
+ * what this took, whatever it returned. */
+static int vti_load(vti_t *v, const char *path, const spsw_read_opts_t *o, spsw_read_info_t *info,
+                    piece_t **pieces, int *np, char *err, size_t errlen)
 {
+    memset(v, 0, sizeof *v);
+    v->path = path;
+    v->err = err;
+    v->errlen = errlen;
+    *pieces = NULL;
+    *np = 0;
     int fd = open(path, O_RDONLY);
     if (fd < 0) return spsw__open_error(path, err, errlen);
     struct stat st;
-    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-        close(fd);
-        spsw__seterr(err, errlen, "%s: not a regular file", path);
-        return SPSW_EIO;
-    }
-    if (st.st_size == 0) {
-        close(fd);
-        spsw__seterr(err, errlen, "%s: empty file", path);
-        return SPSW_EFORMAT;
-    }
-    if ((uint64_t)st.st_size > SIZE_MAX / 2) {
-        close(fd);
-        return SPSW_ERANGE;
-    }
-    void *m = mmap(NULL, (size_t)st.st_size, PROT_READ, MAP_PRIVATE, fd, 0);
+    int rc = SPSW_OK;
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) rc = fail(v, SPSW_EIO, "not a regular file");
+    else if (st.st_size == 0) rc = fail(v, SPSW_EFORMAT, "empty file");
+    else if ((uint64_t)st.st_size > SIZE_MAX / 2) rc = SPSW_ERANGE;
+    void *m = rc == SPSW_OK ? mmap(NULL, (size_t)st.st_size, PROT_READ, MAP_PRIVATE, fd, 0) : MAP_FAILED;
     close(fd);
-    if (m == MAP_FAILED) {
-        spsw__seterr(err, errlen, "%s: cannot map: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
-    vti_t v;
-    memset(&v, 0, sizeof v);
-    v.path = path;
-    v.map = m;
-    v.size = (size_t)st.st_size;
-    v.err = err;
-    v.errlen = errlen;
+    if (rc < 0) return rc;
+    if (m == MAP_FAILED) return fail(v, SPSW_EIO, "cannot map: %s", strerror(errno));
+    v->map = m;
+    v->size = (size_t)st.st_size;
     spsw__info_identity(info);
-    piece_t *pieces = NULL;
-    int np = 0;
-    void *whole = NULL;
-    int rc = parse(&v, o, info, &pieces, &np);
-    int dims[3], wd[3];
-    int *ext = info->whole_extent;
-    spsw_file_type_t ft = SPSW_FT_NONE;
-    const arr_t *arrs0 = NULL;
-    if (rc == SPSW_OK) {
-        /* one piece smaller than WholeExtent (a parallel writer's piece): read just it */
-        if (np == 1) ext = pieces[0].ext;
-        if (ext_dims(info->whole_extent, wd) < 0 || ext_dims(ext, dims) < 0) {
-            spsw__seterr(err, errlen, "%s: extent out of range (1..%d points per axis)", path,
-                         SPSW__MAX_AXIS);
-            rc = SPSW_EFORMAT;
-        }
+    return parse(v, o, info, pieces, np);
+}
+
+static void vti_unload(vti_t *v, piece_t *pieces)
+{
+    free(pieces);
+    if (v->map) munmap((void *)v->map, v->size);
+    v->map = NULL;
+}
+
+/* The dims of the extent read (ext: the whole extent, or the one piece's)
+ * with the whole extent's checked too. */
+static int vti_dims(vti_t *v, const spsw_read_info_t *info, const int ext[6], int dims[3])
+{
+    int wd[3];
+    if (ext_dims(info->whole_extent, wd) < 0 || ext_dims(ext, dims) < 0)
+        return fail(v, SPSW_EFORMAT, "extent out of range (1..%d points per axis)", SPSW__MAX_AXIS);
+    return SPSW_OK;
+}
+
+/* The array piece i reads: the one asked for (opts->array, else the
+ * PointData's Scalars), else without a name asked for its first; scalar. */
+static int pick_array(vti_t *v, const piece_t *pc, int i, const spsw_read_opts_t *o, const arr_t **out)
+{
+    const int named = o && o->array && o->array[0];
+    const arr_t *a = pc->match.present ? &pc->match : named ? NULL : &pc->first;
+    if (!a || !a->present) {
+        if (named) return fail(v, SPSW_EINVAL, "no point-data array named '%s'", o->array);
+        return fail(v, SPSW_EFORMAT, "piece %d has no point-data array", i);
     }
-    /* choose each piece's array; all must agree on type */
-    for (int i = 0; rc == SPSW_OK && i < np; i++) {
+    if (a->ncomp != 1)
+        return fail(v, SPSW_EUNSUPPORTED, "array '%s' has %d components; only scalars (1) are supported",
+                    a->name, a->ncomp);
+    *out = a;
+    return SPSW_OK;
+}
+
+/* What info says of the array read (a, of the extent ext, dims), and its
+ * spacing sp (opts->spacing where given, else the file's). */
+static void vti_info(spsw_read_info_t *info, const spsw_read_opts_t *o, const arr_t *a, const int ext[6],
+                     const int dims[3], double sp[3])
+{
+    for (int i = 0; i < 3; i++) sp[i] = o && o->spacing[i] > 0 ? o->spacing[i] : info->spacing[i];
+    snprintf(info->array, sizeof info->array, "%s", a->name);
+    memcpy(info->extent, ext, sizeof info->extent);
+    spsw__info_plain(info, "vti", a->ft, spsw__stored_dtype(a->ft, 0), dims, sp);
+    snprintf(info->orient_source, sizeof info->orient_source, "vti");
+}
+
+/* Each piece's array (*first: the first piece's), all of one type, each
+ * piece inside ext. */
+static int vti_choose(vti_t *v, const piece_t *pieces, int np, const spsw_read_opts_t *o, const int ext[6],
+                      const arr_t **first)
+{
+    *first = NULL;
+    for (int i = 0; i < np; i++) {
         const piece_t *pc = &pieces[i];
-        const arr_t *a = pc->match.present ? &pc->match : (o && o->array && o->array[0]) ? NULL
-                                                                                          : &pc->first;
-        if (!a || !a->present) {
-            if (o && o->array && o->array[0])
-                spsw__seterr(err, errlen, "%s: no point-data array named '%s'", path, o->array);
-            else
-                spsw__seterr(err, errlen, "%s: piece %d has no point-data array", path, i);
-            rc = o && o->array && o->array[0] ? SPSW_EINVAL : SPSW_EFORMAT;
-            break;
-        }
-        if (a->ncomp != 1) {
-            spsw__seterr(err, errlen, "%s: array '%s' has %d components; only scalars (1) are "
-                         "supported", path, a->name, a->ncomp);
-            rc = SPSW_EUNSUPPORTED;
-            break;
-        }
-        if (!arrs0) {
-            arrs0 = a;
-            ft = a->ft;
-        } else if (a->ft != ft) {
-            spsw__seterr(err, errlen, "%s: array '%s' changes type between pieces", path, a->name);
-            rc = SPSW_EFORMAT;
-            break;
-        }
+        const arr_t *a;
+        int rc = pick_array(v, pc, i, o, &a);
+        if (rc < 0) return rc;
+        if (!*first) *first = a;
+        else if (a->ft != (*first)->ft)
+            return fail(v, SPSW_EFORMAT, "array '%s' changes type between pieces", a->name);
         for (int k = 0; k < 3; k++)
             if (pc->ext[2 * k] < ext[2 * k] || pc->ext[2 * k + 1] > ext[2 * k + 1] ||
-                pc->ext[2 * k] > pc->ext[2 * k + 1]) {
-                spsw__seterr(err, errlen, "%s: piece %d extent outside WholeExtent", path, i);
-                rc = SPSW_EFORMAT;
-                break;
-            }
+                pc->ext[2 * k] > pc->ext[2 * k + 1])
+                return fail(v, SPSW_EFORMAT, "piece %d extent outside WholeExtent", i);
     }
-    size_t elem = spsw__file_type_size(ft), nvox = 0, stored = 0;
-    spsw_dtype_t sdt = spsw__stored_dtype(ft, 0);
-    if (rc == SPSW_OK) {
-        size_t bytes;
-        rc = spsw__read_check_dims(dims, 1, &bytes, path, err, errlen);
-        nvox = bytes;
+    return SPSW_OK;
+}
+
+/* No allocation beyond what the file could hold: the pieces' values must
+ * be able to fill the nvox voxels, the file must be able to hold them, and
+ * the stored volume must stay within opts->max_bytes. */
+static int vti_bound(vti_t *v, const piece_t *pieces, int np, size_t nvox, spsw_file_type_t ft,
+                     const spsw_read_opts_t *o)
+{
+    const size_t elem = spsw__file_type_size(ft);
+    uint64_t sum = 0;
+    for (int i = 0; i < np; i++) {
+        int pd[3];
+        ext_dims(pieces[i].ext, pd);
+        sum += (uint64_t)pd[0] * pd[1] * pd[2];
     }
-    if (rc == SPSW_OK) {
-        /* no allocation beyond what the file could hold: the pieces'
-         * values must be able to fill the volume, and the file must be
-         * able to hold them */
-        uint64_t sum = 0;
-        for (int i = 0; i < np; i++) {
-            int pd[3];
-            ext_dims(pieces[i].ext, pd);
-            sum += (uint64_t)pd[0] * pd[1] * pd[2];
-        }
-        uint64_t capv = v.zlib ? ((uint64_t)v.size * SPSW__INFLATE_RATIO + SPSW__INFLATE_SLACK) / elem
-                               : (uint64_t)v.size;
-        if (sum < nvox) {
-            spsw__seterr(err, errlen, "%s: the pieces cannot cover the extent", path);
-            rc = SPSW_EFORMAT;
-        } else {
-            rc = spsw__read_check_cap((uint64_t)nvox * elem, capv * elem, path, "voxel data", err, errlen);
-        }
-        if (rc == SPSW_OK) stored = nvox * spsw_dtype_size(sdt);
-        if (rc == SPSW_OK) rc = spsw__read_check_max(stored, o, path, err, errlen);
-    }
-    if (rc == SPSW_OK) {
-        whole = calloc(nvox, spsw_dtype_size(sdt));
-        if (!whole) rc = SPSW_ENOMEM;
-    }
-    for (int i = 0; rc == SPSW_OK && i < np; i++) {
+    uint64_t capv = v->zlib ? ((uint64_t)v->size * SPSW__INFLATE_RATIO + SPSW__INFLATE_SLACK) / elem
+                            : (uint64_t)v->size;
+    if (sum < nvox) return fail(v, SPSW_EFORMAT, "the pieces cannot cover the extent");
+    int rc = spsw__read_check_cap((uint64_t)nvox * elem, capv * elem, v->path, "voxel data", v->err, v->errlen);
+    if (rc < 0) return rc;
+    return spsw__read_check_max(nvox * spsw_dtype_size(spsw__stored_dtype(ft, 0)), o, v->path, v->err,
+                                v->errlen);
+}
+
+/* Every piece decoded, converted to the stored dtype and copied into its
+ * place in whole (dims voxels of the extent ext). */
+static int vti_assemble(vti_t *v, const piece_t *pieces, int np, spsw_file_type_t ft, const int ext[6],
+                        const int dims[3], void *whole)
+{
+    const size_t se = spsw_dtype_size(spsw__stored_dtype(ft, 0));
+    for (int i = 0; i < np; i++) {
         const piece_t *pc = &pieces[i];
         const arr_t *a = pc->match.present ? &pc->match : &pc->first;
         int pd[3];
@@ -842,10 +927,10 @@ int spsw__read_vti(spsw_volume_t **out, const char *path, const spsw_read_opts_t
         void *raw = NULL, *conv = NULL;
         int swap;
         spsw_dtype_t dt;
-        rc = decode_array(&v, a, pn, &raw, &swap);
+        int rc = decode_array(v, a, pn, &raw, &swap);
         if (rc == SPSW_OK) rc = spsw__convert_owned(raw, pn, ft, swap, 0, 1.0, 0.0, &conv, &dt);
-        if (rc < 0) break;
-        size_t se = spsw_dtype_size(sdt), row = (size_t)pd[0] * se;
+        if (rc < 0) return rc;
+        size_t row = (size_t)pd[0] * se;
         for (int z = 0; z < pd[2]; z++)
             for (int y = 0; y < pd[1]; y++) {
                 size_t gx = (size_t)(pc->ext[0] - ext[0]), gy = (size_t)(pc->ext[2] - ext[2] + y),
@@ -855,28 +940,62 @@ int spsw__read_vti(spsw_volume_t **out, const char *path, const spsw_read_opts_t
             }
         free(conv);
     }
-    if (arrs0) snprintf(info->array, sizeof info->array, "%s", arrs0->name);
-    if (rc == SPSW_OK) memcpy(info->extent, ext, sizeof info->extent);
-    free(pieces);
-    munmap(m, v.size);
+    return SPSW_OK;
+}
+
+/* The whole file: load, the extent read (one piece smaller than
+ * WholeExtent, a parallel writer's piece: just it), the arrays chosen,
+ * bounded, assembled. */
+int spsw__read_vti(spsw_volume_t **out, const char *path, const spsw_read_opts_t *o,
+                   spsw_read_info_t *info, char *err, size_t errlen)
+{
+    vti_t v;
+    piece_t *pieces;
+    int np, dims[3];
+    int rc = vti_load(&v, path, o, info, &pieces, &np, err, errlen);
+    const int *ext = np == 1 ? pieces[0].ext : info->whole_extent;
+    const arr_t *a0 = NULL;
+    size_t nvox = 0;
+    void *whole = NULL;
+    if (rc == SPSW_OK) rc = vti_dims(&v, info, ext, dims);
+    if (rc == SPSW_OK) rc = vti_choose(&v, pieces, np, o, ext, &a0);
+    spsw_file_type_t ft = a0 ? a0->ft : SPSW_FT_NONE;
+    if (rc == SPSW_OK) rc = spsw__read_check_dims(dims, 1, &nvox, path, err, errlen);
+    if (rc == SPSW_OK) rc = vti_bound(&v, pieces, np, nvox, ft, o);
+    if (rc == SPSW_OK && !(whole = calloc(nvox, spsw_dtype_size(spsw__stored_dtype(ft, 0))))) rc = SPSW_ENOMEM;
+    if (rc == SPSW_OK) rc = vti_assemble(&v, pieces, np, ft, ext, dims, whole);
+    double sp[3];
+    if (rc == SPSW_OK) vti_info(info, o, a0, ext, dims, sp);
+    else if (a0) snprintf(info->array, sizeof info->array, "%s", a0->name);
+    vti_unload(&v, pieces);
     if (rc < 0) {
         free(whole);
         return rc;
     }
-    double sp[3];
-    for (int i = 0; i < 3; i++) sp[i] = o && o->spacing[i] > 0 ? o->spacing[i] : info->spacing[i];
-    rc = spsw__read_make_owned(out, sdt, dims, sp, whole);
-    if (rc < 0) return rc;
-    snprintf(info->format, sizeof info->format, "vti");
-    snprintf(info->orient_source, sizeof info->orient_source, "vti");
-    info->file_type = ft;
-    info->dtype = sdt;
-    info->scl_slope = 1.0;
-    for (int i = 0; i < 3; i++) {
-        info->dims[i] = dims[i];
-        info->spacing[i] = sp[i];
+    return spsw__read_make_owned(out, spsw__stored_dtype(ft, 0), dims, sp, whole);
+}
+
+/* Where the one array's raw appended bytes start in the file (*start),
+ * after its block header, which must announce need bytes the file holds. */
+static int vti_raw_start(vti_t *v, const arr_t *a, uint64_t need, uint64_t *start)
+{
+    uint64_t avail = (uint64_t)(v->app_end - v->app);
+    if (a->offset > avail || avail - a->offset < (uint64_t)v->hsize)
+        return fail(v, SPSW_ETRUNC, "array %s: offset %llu beyond the appended data (%llu bytes)", a->name,
+                    (unsigned long long)a->offset, (unsigned long long)avail);
+    unsigned char hb[8];
+    memcpy(hb, v->app + a->offset, (size_t)v->hsize);
+    uint64_t len = 0;
+    for (int i = 0; i < v->hsize; i++) {
+        int k = spsw__host_big_endian() != v->swap ? i : v->hsize - 1 - i; /* file order: big first if big */
+        len = len << 8 | hb[k];
     }
-    return SPSW_OK;
+    *start = (uint64_t)(v->app - (const char *)v->map) + a->offset + (uint64_t)v->hsize;
+    if (len != need)
+        return fail(v, len < need ? SPSW_ETRUNC : SPSW_EFORMAT,
+                    "array %s: block header says %llu bytes, the extent needs %llu", a->name,
+                    (unsigned long long)len, (unsigned long long)need);
+    return spsw__read_check_cap(need, (uint64_t)v->size - *start, v->path, "voxel data", v->err, v->errlen);
 }
 
 /* The layout of a .vti for region reading: one piece whose array is raw
@@ -886,110 +1005,34 @@ int spsw__read_vti(spsw_volume_t **out, const char *path, const spsw_read_opts_t
 int spsw__vti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L, spsw_read_info_t *info,
                      char *err, size_t errlen)
 {
-    int fd = open(path, O_RDONLY);
-    if (fd < 0) return spsw__open_error(path, err, errlen);
-    struct stat st;
-    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode) || st.st_size == 0 || (uint64_t)st.st_size > SIZE_MAX / 2) {
-        close(fd);
-        spsw__seterr(err, errlen, "%s: not a regular, non-empty file", path);
-        return SPSW_EIO;
-    }
-    void *m = mmap(NULL, (size_t)st.st_size, PROT_READ, MAP_PRIVATE, fd, 0);
-    close(fd);
-    if (m == MAP_FAILED) {
-        spsw__seterr(err, errlen, "%s: cannot map: %s", path, strerror(errno));
-        return SPSW_EIO;
-    }
     vti_t v;
-    memset(&v, 0, sizeof v);
-    v.path = path;
-    v.map = m;
-    v.size = (size_t)st.st_size;
-    v.err = err;
-    v.errlen = errlen;
-    spsw__info_identity(info);
-    piece_t *pieces = NULL;
-    int np = 0, dims[3], wd[3];
-    int rc = parse(&v, o, info, &pieces, &np);
+    piece_t *pieces;
+    int np, dims[3];
+    int rc = vti_load(&v, path, o, info, &pieces, &np, err, errlen);
     const arr_t *a = NULL;
-    if (rc == SPSW_OK && np != 1) {
-        spsw__seterr(err, errlen, "%s: region reading of a .vti needs a single piece (%d here): read the "
-                     "file whole", path, np);
-        rc = SPSW_EUNSUPPORTED;
-    }
-    if (rc == SPSW_OK && (ext_dims(info->whole_extent, wd) < 0 || ext_dims(pieces[0].ext, dims) < 0)) {
-        spsw__seterr(err, errlen, "%s: extent out of range (1..%d points per axis)", path, SPSW__MAX_AXIS);
-        rc = SPSW_EFORMAT;
-    }
-    if (rc == SPSW_OK) {
-        const piece_t *pc = &pieces[0];
-        a = pc->match.present ? &pc->match : (o && o->array && o->array[0]) ? NULL : &pc->first;
-        if (!a || !a->present) {
-            if (o && o->array && o->array[0]) spsw__seterr(err, errlen, "%s: no point-data array named '%s'", path, o->array);
-            else spsw__seterr(err, errlen, "%s: piece 0 has no point-data array", path);
-            rc = o && o->array && o->array[0] ? SPSW_EINVAL : SPSW_EFORMAT;
-        } else if (a->ncomp != 1) {
-            spsw__seterr(err, errlen, "%s: array '%s' has %d components; only scalars (1) are supported", path,
-                         a->name, a->ncomp);
-            rc = SPSW_EUNSUPPORTED;
-        } else if (a->format != 2 || v.app_b64 || v.zlib || !v.app) {
-            spsw__seterr(err, errlen, "%s: region reading of a .vti needs raw appended data without compression "
-                         "(array '%s' is not): read the file whole", path, a->name);
-            rc = SPSW_EUNSUPPORTED;
-        }
-    }
-    size_t nvox = 0, elem = a ? spsw__file_type_size(a->ft) : 0;
-    if (rc == SPSW_OK) rc = spsw__read_check_dims(dims, 1, &nvox, path, err, errlen);
+    if (rc == SPSW_OK && np != 1)
+        rc = fail(&v, SPSW_EUNSUPPORTED, "region reading of a .vti needs a single piece (%d here): read the "
+                  "file whole", np);
+    if (rc == SPSW_OK) rc = vti_dims(&v, info, pieces[0].ext, dims);
+    if (rc == SPSW_OK) rc = pick_array(&v, &pieces[0], 0, o, &a);
+    if (rc == SPSW_OK && (a->format != 2 || v.app_b64 || v.zlib || !v.app))
+        rc = fail(&v, SPSW_EUNSUPPORTED, "region reading of a .vti needs raw appended data without "
+                  "compression (array '%s' is not): read the file whole", a->name);
+    size_t nvox = 0;
     uint64_t start = 0;
-    if (rc == SPSW_OK) {
-        /* the block header (UInt32/UInt64 byte count) then the data, inside the file */
-        uint64_t avail = (uint64_t)(v.app_end - v.app);
-        if (a->offset > avail || avail - a->offset < (uint64_t)v.hsize) {
-            spsw__seterr(err, errlen, "%s: array %s: offset %llu beyond the appended data (%llu bytes)", path,
-                         a->name, (unsigned long long)a->offset, (unsigned long long)avail);
-            rc = SPSW_ETRUNC;
-        } else {
-            unsigned char hb[8];
-            memcpy(hb, v.app + a->offset, (size_t)v.hsize);
-            uint64_t len = 0;
-            for (int i = 0; i < v.hsize; i++) {
-                int k = spsw__host_big_endian() != v.swap ? i : v.hsize - 1 - i; /* file order: big first if big */
-                len = len << 8 | hb[k];
-            }
-            uint64_t need = (uint64_t)nvox * elem;
-            start = (uint64_t)(v.app - (const char *)v.map) + a->offset + (uint64_t)v.hsize;
-            if (len != need) {
-                spsw__seterr(err, errlen, "%s: array %s: block header says %llu bytes, the extent needs %llu", path,
-                             a->name, (unsigned long long)len, (unsigned long long)need);
-                rc = len < need ? SPSW_ETRUNC : SPSW_EFORMAT;
-            } else {
-                rc = spsw__read_check_cap(need, (uint64_t)v.size - start, path, "voxel data", err, errlen);
-            }
-        }
-    }
+    if (rc == SPSW_OK) rc = spsw__read_check_dims(dims, 1, &nvox, path, err, errlen);
+    if (rc == SPSW_OK) rc = vti_raw_start(&v, a, (uint64_t)nvox * spsw__file_type_size(a->ft), &start);
     if (rc == SPSW_OK) {
         memset(L, 0, sizeof *L);
         snprintf(L->format, sizeof L->format, "vti");
         snprintf(L->data_path, sizeof L->data_path, "%s", path);
         L->data_off = start;
         L->ft = a->ft;
-        L->swap = v.swap && elem > 1;
+        L->swap = v.swap && spsw__file_type_size(a->ft) > 1;
         L->slope = 1.0;
         memcpy(L->dims, dims, sizeof dims);
-        for (int i = 0; i < 3; i++) L->sp[i] = o && o->spacing[i] > 0 ? o->spacing[i] : info->spacing[i];
-        snprintf(info->array, sizeof info->array, "%s", a->name);
-        memcpy(info->extent, pieces[0].ext, sizeof info->extent);
-        snprintf(info->format, sizeof info->format, "vti");
-        snprintf(info->orient_source, sizeof info->orient_source, "vti");
-        info->file_type = a->ft;
-        info->dtype = spsw__stored_dtype(a->ft, 0);
-        info->scl_slope = 1.0;
-        for (int i = 0; i < 3; i++) {
-            info->dims[i] = dims[i];
-            info->spacing[i] = L->sp[i];
-        }
+        vti_info(info, o, a, pieces[0].ext, dims, L->sp);
     }
-    free(pieces);
-    munmap(m, v.size);
+    vti_unload(&v, pieces);
     return rc;
 }
