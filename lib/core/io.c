@@ -755,6 +755,19 @@ static int is_nifti_path(const char *path, const spsw_read_opts_t *o)
     return 0;
 }
 
+typedef enum { FMT_RAW, FMT_DEN, FMT_NRRD, FMT_NIFTI, FMT_VTI } file_format_t;
+
+/* The reader of path, by its extension (the full readers and the layouts
+ * choose alike); anything else is raw. */
+static file_format_t path_format(const char *path, const spsw_read_opts_t *o)
+{
+    if (ends_with(path, ".den")) return FMT_DEN;
+    if (ends_with(path, ".nrrd") || ends_with(path, ".nhdr")) return FMT_NRRD;
+    if (is_nifti_path(path, o)) return FMT_NIFTI;
+    if (ends_with(path, ".vti")) return FMT_VTI;
+    return FMT_RAW;
+}
+
 void spsw__info_plain(spsw_read_info_t *info, const char *format, spsw_file_type_t ft, spsw_dtype_t dt,
                       const int dims[3], const double sp[3])
 {
@@ -878,16 +891,12 @@ int spsw__read_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_
         return SPSW_EINVAL;
     }
     int rc;
-    if (ends_with(path, ".den")) {
-        rc = layout_den(path, o, L, err, errlen);
-    } else if (ends_with(path, ".nrrd") || ends_with(path, ".nhdr")) {
-        rc = layout_nrrd(path, o, L, err, errlen);
-    } else if (is_nifti_path(path, o)) {
-        return spsw__nifti_layout(path, o, L, info, err, errlen);
-    } else if (ends_with(path, ".vti")) {
-        return spsw__vti_layout(path, o, L, info, err, errlen);
-    } else {
-        rc = layout_raw(path, o, L, err, errlen);
+    switch (path_format(path, o)) {
+    case FMT_NIFTI: return spsw__nifti_layout(path, o, L, info, err, errlen);
+    case FMT_VTI: return spsw__vti_layout(path, o, L, info, err, errlen);
+    case FMT_DEN: rc = layout_den(path, o, L, err, errlen); break;
+    case FMT_NRRD: rc = layout_nrrd(path, o, L, err, errlen); break;
+    default: rc = layout_raw(path, o, L, err, errlen); break;
     }
     if (rc < 0) return rc;
     info_unoriented(info, L->format, L->ft, spsw__stored_dtype(L->ft, 0), L->dims, L->sp);
@@ -909,19 +918,21 @@ SPSW_API int spsw_volume_read_info(spsw_volume_t **out, const char *path,
     *out = NULL;
     int rc;
     const char *fmt;
-    if (ends_with(path, ".den")) {
+    switch (path_format(path, opts)) {
+    case FMT_NIFTI: return spsw__read_nifti(out, path, opts, info, err, errlen);
+    case FMT_VTI: return spsw__read_vti(out, path, opts, info, err, errlen);
+    case FMT_DEN:
         rc = read_den(out, path, opts, err, errlen);
         fmt = "den";
-    } else if (ends_with(path, ".nrrd") || ends_with(path, ".nhdr")) {
+        break;
+    case FMT_NRRD:
         rc = read_nrrd(out, path, opts, err, errlen);
         fmt = "nrrd";
-    } else if (is_nifti_path(path, opts)) {
-        return spsw__read_nifti(out, path, opts, info, err, errlen);
-    } else if (ends_with(path, ".vti")) {
-        return spsw__read_vti(out, path, opts, info, err, errlen);
-    } else {
+        break;
+    default:
         rc = read_raw(out, path, opts, err, errlen);
         fmt = "raw";
+        break;
     }
     if (rc == SPSW_OK)
         info_unoriented(info, fmt, spsw__dtype_file_type((*out)->dtype), (*out)->dtype, (*out)->dims,

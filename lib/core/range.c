@@ -1,6 +1,7 @@
-/* Robust value ranges: percentiles of a volume's finite values by a
- * two-level histogram (O(n) time in three passes, bounded memory), and the
- * default range of a transfer function built on them. */
+/* Value ranges: the finite minimum and maximum of a volume, robust
+ * percentiles of its finite values by a two-level histogram (O(n) time in
+ * three passes, bounded memory), and the default range of a transfer
+ * function built on them. */
 #include <float.h>
 #include <math.h>
 #include <string.h>
@@ -59,12 +60,11 @@ static int target_narrow(target_t *t)
     return i;
 }
 
-SPSW_API int spsw_volume_percentiles(const spsw_volume_t *v, double lo_pct, double hi_pct, double *lo,
-                                     double *hi)
+/* The finite minimum and maximum of v's values (NaN and +-inf skipped);
+ * returns how many values are finite. */
+static uint64_t finite_range(const spsw_volume_t *v, double *mn, double *mx)
 {
-    if (!v || !lo || !hi || !(lo_pct >= 0 && lo_pct <= hi_pct && hi_pct <= 100)) return SPSW_EINVAL;
-    /* pass 0: the finite minimum, maximum and count */
-    double mn = DBL_MAX, mx = -DBL_MAX;
+    double lo = DBL_MAX, hi = -DBL_MAX;
     uint64_t n = 0;
     for (int z = 0; z < v->dims[2]; z++)
         for (int y = 0; y < v->dims[1]; y++) {
@@ -73,10 +73,35 @@ SPSW_API int spsw_volume_percentiles(const spsw_volume_t *v, double lo_pct, doub
                 const double s = spsw__load_d(v->dtype, row + (ptrdiff_t)x * v->strides[0]);
                 if (!(s >= -DBL_MAX && s <= DBL_MAX)) continue; /* NaN, +-inf */
                 n++;
-                if (s < mn) mn = s;
-                if (s > mx) mx = s;
+                if (s < lo) lo = s;
+                if (s > hi) hi = s;
             }
         }
+    *mn = lo;
+    *mx = hi;
+    return n;
+}
+
+SPSW_API int spsw_volume_minmax(const spsw_volume_t *v, double *vmin, double *vmax)
+{
+    if (!v || !vmin || !vmax) return SPSW_EINVAL;
+    double lo, hi;
+    if (finite_range(v, &lo, &hi) == 0) {
+        *vmin = *vmax = NAN;
+        return SPSW_ERANGE;
+    }
+    *vmin = lo;
+    *vmax = hi;
+    return SPSW_OK;
+}
+
+SPSW_API int spsw_volume_percentiles(const spsw_volume_t *v, double lo_pct, double hi_pct, double *lo,
+                                     double *hi)
+{
+    if (!v || !lo || !hi || !(lo_pct >= 0 && lo_pct <= hi_pct && hi_pct <= 100)) return SPSW_EINVAL;
+    /* pass 0: the finite minimum, maximum and count */
+    double mn, mx;
+    const uint64_t n = finite_range(v, &mn, &mx);
     if (n == 0) {
         *lo = *hi = NAN;
         return SPSW_ERANGE;

@@ -1,6 +1,4 @@
 /* Volumes: strided scalar arrays placed in a global domain. */
-#include <float.h>
-#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -136,31 +134,6 @@ SPSW_API int spsw_volume_get_desc(const spsw_volume_t *v, spsw_volume_desc_t *ou
         out->domain[d] = v->domain[d];
         out->spacing[d] = v->spacing[d];
     }
-    return SPSW_OK;
-}
-
-SPSW_API int spsw_volume_minmax(const spsw_volume_t *v, double *vmin, double *vmax)
-{
-    if (!v || !vmin || !vmax) return SPSW_EINVAL;
-    double lo = DBL_MAX, hi = -DBL_MAX;
-    int any = 0;
-    for (int z = 0; z < v->dims[2]; z++)
-        for (int y = 0; y < v->dims[1]; y++) {
-            const unsigned char *row = v->data + (ptrdiff_t)y * v->strides[1] + (ptrdiff_t)z * v->strides[2];
-            for (int x = 0; x < v->dims[0]; x++) {
-                const double s = spsw__load_d(v->dtype, row + (ptrdiff_t)x * v->strides[0]);
-                if (!(s >= -DBL_MAX && s <= DBL_MAX)) continue; /* NaN, +-inf */
-                any = 1;
-                if (s < lo) lo = s;
-                if (s > hi) hi = s;
-            }
-        }
-    if (!any) {
-        *vmin = *vmax = NAN;
-        return SPSW_ERANGE;
-    }
-    *vmin = lo;
-    *vmax = hi;
     return SPSW_OK;
 }
 
