@@ -291,12 +291,11 @@ SPSW_API int spsw_volume_visible_box(const spsw_volume_t *v, const spsw_tf_t *tf
     return SPSW_OK;
 }
 
-SPSW_API int spsw_camera_fit_box(spsw_camera_t *cam, const int domain[3], const double spacing[3],
-                                 const spsw_box_t *box, double margin)
+/* The box's corners, in world units around the domain's centre: lo, hi per
+ * axis.  EINVAL for a bad domain, spacing or box. */
+static int fit_bounds(const int domain[3], const double spacing[3], const spsw_box_t *box, double lo[3],
+                      double hi[3])
 {
-    if (!cam || !domain || !box || !(margin >= 0 && margin <= 10)) return SPSW_EINVAL;
-    if (cam->width < 1 || cam->height < 1) return SPSW_EINVAL;
-    double lo[3], hi[3];
     for (int d = 0; d < 3; d++) {
         if (domain[d] < 2) return SPSW_EINVAL;
         if (box->hi[d] <= box->lo[d]) return SPSW_EINVAL;
@@ -312,60 +311,63 @@ SPSW_API int spsw_camera_fit_box(spsw_camera_t *cam, const int domain[3], const 
         lo[d] = sp * (a - c);
         hi[d] = sp * (b - c);
     }
-    /* the eight corners in eye space */
-    double P[8][3];
-    const double *V = cam->view;
+    return SPSW_OK;
+}
+
+/* Parallel: centre the corners' eye-space extent and fit the height. */
+static int fit_parallel(spsw_camera_t *cam, const double P[8][3], double aspect, double margin)
+{
+    double x0 = DBL_MAX, x1 = -DBL_MAX, y0 = DBL_MAX, y1 = -DBL_MAX;
     for (int k = 0; k < 8; k++) {
-        const double w[3] = {(k & 1) ? hi[0] : lo[0], (k & 2) ? hi[1] : lo[1], (k & 4) ? hi[2] : lo[2]};
-        for (int r = 0; r < 3; r++) P[k][r] = V[4 * r] * w[0] + V[4 * r + 1] * w[1] + V[4 * r + 2] * w[2] + V[4 * r + 3];
+        x0 = fmin(x0, P[k][0]); x1 = fmax(x1, P[k][0]);
+        y0 = fmin(y0, P[k][1]); y1 = fmax(y1, P[k][1]);
     }
-    const double aspect = (double)cam->width / cam->height;
-    if (cam->projection == SPSW_PARALLEL) {
-        double x0 = DBL_MAX, x1 = -DBL_MAX, y0 = DBL_MAX, y1 = -DBL_MAX;
-        for (int k = 0; k < 8; k++) {
-            x0 = fmin(x0, P[k][0]); x1 = fmax(x1, P[k][0]);
-            y0 = fmin(y0, P[k][1]); y1 = fmax(y1, P[k][1]);
-        }
-        double h = fmax(y1 - y0, (x1 - x0) / aspect) * (1.0 + margin);
-        if (!(h > 0) || !isfinite(h)) return SPSW_ERANGE;
-        cam->view[3] -= 0.5 * (x0 + x1);
-        cam->view[7] -= 0.5 * (y0 + y1);
-        cam->ortho_height = h;
-        return SPSW_OK;
+    double h = fmax(y1 - y0, (x1 - x0) / aspect) * (1.0 + margin);
+    if (!(h > 0) || !isfinite(h)) return SPSW_ERANGE;
+    cam->view[3] -= 0.5 * (x0 + x1);
+    cam->view[7] -= 0.5 * (y0 + y1);
+    cam->ortho_height = h;
+    return SPSW_OK;
+}
+
+/* The range [q0, q1] of the corners' projections (p - s) / z on axis ax
+ * with the eye moved by s along it. */
+static void proj_range(const double P[8][3], int ax, double s, double *q0, double *q1)
+{
+    *q0 = DBL_MAX;
+    *q1 = -DBL_MAX;
+    for (int k = 0; k < 8; k++) {
+        const double q = (P[k][ax] - s) / -P[k][2];
+        *q0 = fmin(*q0, q);
+        *q1 = fmax(*q1, q);
     }
-    /* perspective: move the eye sideways (it keeps its depth, so it stays
-     * outside the domain's bounding sphere) until the corners' projections
-     * are centred on each screen axis, then narrow (or widen) the field of
-     * view to them */
+}
+
+/* Perspective: move the eye sideways (it keeps its depth, so it stays
+ * outside the domain's bounding sphere) until the corners' projections
+ * are centred on each screen axis, then narrow (or widen) the field of
+ * view to them. */
+static int fit_perspective(spsw_camera_t *cam, const double P[8][3], double aspect, double margin)
+{
     for (int k = 0; k < 8; k++)
         if (!(-P[k][2] > 1e-9)) return SPSW_EVIEW; /* a corner at or behind the eye */
     double shift[2], half[2];
     for (int ax = 0; ax < 2; ax++) {
         /* g(s) = max + min of (p - s) / z over the corners falls with s from
          * >= 0 at the smallest p to <= 0 at the largest: bisect for 0 */
-        double a = DBL_MAX, b = -DBL_MAX;
+        double a = DBL_MAX, b = -DBL_MAX, q0, q1;
         for (int k = 0; k < 8; k++) {
             a = fmin(a, P[k][ax]);
             b = fmax(b, P[k][ax]);
         }
         for (int it = 0; it < 100 && b - a > 1e-12 * (fabs(a) + fabs(b) + 1e-300); it++) {
             const double m = 0.5 * (a + b);
-            double q0 = DBL_MAX, q1 = -DBL_MAX;
-            for (int k = 0; k < 8; k++) {
-                const double q = (P[k][ax] - m) / -P[k][2];
-                q0 = fmin(q0, q);
-                q1 = fmax(q1, q);
-            }
+            proj_range(P, ax, m, &q0, &q1);
             if (q0 + q1 > 0) a = m;
             else b = m;
         }
         shift[ax] = 0.5 * (a + b);
-        double q0 = DBL_MAX, q1 = -DBL_MAX;
-        for (int k = 0; k < 8; k++) {
-            const double q = (P[k][ax] - shift[ax]) / -P[k][2];
-            q0 = fmin(q0, q);
-            q1 = fmax(q1, q);
-        }
+        proj_range(P, ax, shift[ax], &q0, &q1);
         half[ax] = 0.5 * (q1 - q0);
     }
     const double t = fmax(half[1], half[0] / aspect);
@@ -375,4 +377,24 @@ SPSW_API int spsw_camera_fit_box(spsw_camera_t *cam, const int domain[3], const 
     cam->view[7] -= shift[1];
     cam->fov_deg = fov;
     return SPSW_OK;
+}
+
+SPSW_API int spsw_camera_fit_box(spsw_camera_t *cam, const int domain[3], const double spacing[3],
+                                 const spsw_box_t *box, double margin)
+{
+    if (!cam || !domain || !box || !(margin >= 0 && margin <= 10)) return SPSW_EINVAL;
+    if (cam->width < 1 || cam->height < 1) return SPSW_EINVAL;
+    double lo[3], hi[3];
+    int rc = fit_bounds(domain, spacing, box, lo, hi);
+    if (rc < 0) return rc;
+    /* the eight corners in eye space */
+    double P[8][3];
+    const double *V = cam->view;
+    for (int k = 0; k < 8; k++) {
+        const double w[3] = {(k & 1) ? hi[0] : lo[0], (k & 2) ? hi[1] : lo[1], (k & 4) ? hi[2] : lo[2]};
+        for (int r = 0; r < 3; r++) P[k][r] = V[4 * r] * w[0] + V[4 * r + 1] * w[1] + V[4 * r + 2] * w[2] + V[4 * r + 3];
+    }
+    const double aspect = (double)cam->width / cam->height;
+    if (cam->projection == SPSW_PARALLEL) return fit_parallel(cam, (const double(*)[3])P, aspect, margin);
+    return fit_perspective(cam, (const double(*)[3])P, aspect, margin);
 }
