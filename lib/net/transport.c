@@ -33,13 +33,21 @@ static int tpz_send(spsw__tp_t *t, const uint8_t *id, size_t idlen, const void *
     return spsw__send(t->net, t->sock, id, idlen, buf, len, deadline);
 }
 
-void spsw__tp_zmq(spsw__tp_t *t, spsw__net_t *n, void *sock, void *zap)
+/* A transport of the three operations on n (the rest zeroed). */
+static void tp_init(spsw__tp_t *t, spsw__net_t *n, int (*wait)(spsw__tp_t *, double),
+                    int (*recv)(spsw__tp_t *, spsw__rx_t *, const char *),
+                    int (*send)(spsw__tp_t *, const uint8_t *, size_t, const void *, size_t, double))
 {
     memset(t, 0, sizeof *t);
-    t->wait = tpz_wait;
-    t->recv = tpz_recv;
-    t->send = tpz_send;
+    t->wait = wait;
+    t->recv = recv;
+    t->send = send;
     t->net = n;
+}
+
+void spsw__tp_zmq(spsw__tp_t *t, spsw__net_t *n, void *sock, void *zap)
+{
+    tp_init(t, n, tpz_wait, tpz_recv, tpz_send);
     t->sock = sock;
     t->zap = zap;
 }
@@ -134,11 +142,7 @@ static int mem_send(spsw__tp_t *t, const uint8_t *id, size_t idlen, const void *
 
 void spsw__tp_mem(spsw__tp_t *t, spsw__net_t *n, spsw__tp_mem_t *m)
 {
-    memset(t, 0, sizeof *t);
-    t->wait = mem_wait;
-    t->recv = mem_recv;
-    t->send = mem_send;
-    t->net = n;
+    tp_init(t, n, mem_wait, mem_recv, mem_send);
     t->mem = m;
 }
 
