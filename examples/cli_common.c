@@ -675,6 +675,18 @@ void spsw_cli_apply_clip(const spsw_cli_t *c, spsw_renderer_t *r)
     spsw_renderer_set_clip_planes(r, (const double(*)[4])c->clip, c->nclip);
 }
 
+void spsw_cli_setup_renderer(const spsw_cli_t *c, spsw_renderer_t *r, const spsw_tf_t *tf)
+{
+    spsw_shading_t sh;
+    spsw_cli_shading(c, &sh);
+    spsw_renderer_set_tf(r, tf);
+    spsw_renderer_set_shading(r, &sh);
+    spsw_renderer_set_ert(r, c->ert);
+    spsw_renderer_set_mode(r, c->mode);
+    spsw_cli_apply_clip(c, r);
+    spsw_renderer_set_threads(r, c->threads);
+}
+
 /* --view and --fit; notes --azimuth, --elevation and --up (they exclude
  * --view, whichever comes second is the error) and passes them on (1). */
 static int handle_named_view(spsw_cli_t *c, int id, const char *v)

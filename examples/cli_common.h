@@ -143,6 +143,10 @@ extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
 extern const spsw_cli_opt_t spsw_cli_crop_opts[];    /* --mode --crop --clip */
 /* The crop and clip planes of the options into a renderer. */
 void spsw_cli_apply_clip(const spsw_cli_t *c, spsw_renderer_t *r);
+/* Everything the options say about how a renderer renders: the transfer
+ * function tf, shading, early ray termination, mode, crop and clip planes,
+ * worker threads (spsw-render; spsw_cli_setup_server is the server's). */
+void spsw_cli_setup_renderer(const spsw_cli_t *c, spsw_renderer_t *r, const spsw_tf_t *tf);
 int spsw_cli_handle_common(void *cli, int id, const char *value);
 #define SPSW_CLI_COMMON_GROUP(table, cli) {table, spsw_cli_handle_common, cli}
 /* Every common table, for the programs that render a volume they read. */

@@ -75,20 +75,28 @@ static int z85_key(const char *s)
     return 1;
 }
 
-int spsw_cli_keys_from_fd(int fd, char pub[41], char sec[41])
+/* Up to cap - 1 bytes of fd (until its end) into buf, NUL-terminated; closes
+ * fd.  Returns the count. */
+static size_t read_all(int fd, char *buf, size_t cap)
 {
-    char buf[128];
     size_t got = 0;
-    if (fd < 0 || fcntl(fd, F_GETFD) < 0) return -1;
     for (;;) {
-        ssize_t r = read(fd, buf + got, sizeof buf - 1 - got);
+        ssize_t r = read(fd, buf + got, cap - 1 - got);
         if (r < 0 && errno == EINTR) continue;
         if (r <= 0) break;
         got += (size_t)r;
-        if (got == sizeof buf - 1) break;
+        if (got == cap - 1) break;
     }
     close(fd);
     buf[got] = '\0';
+    return got;
+}
+
+int spsw_cli_keys_from_fd(int fd, char pub[41], char sec[41])
+{
+    char buf[128];
+    if (fd < 0 || fcntl(fd, F_GETFD) < 0) return -1;
+    size_t got = read_all(fd, buf, sizeof buf);
     int ok = got == 82 && buf[40] == '\n' && buf[81] == '\n' && z85_key(buf) && z85_key(buf + 41);
     if (ok) {
         memcpy(pub, buf, 40);
@@ -125,16 +133,7 @@ int spsw_cli_read_connect_file(const char *path, char *endpoint, size_t eplen, c
     int fd = open(path, O_RDONLY | O_CLOEXEC);
     if (fd < 0) return -1;
     char buf[4400];
-    size_t got = 0;
-    for (;;) {
-        ssize_t r = read(fd, buf + got, sizeof buf - 1 - got);
-        if (r < 0 && errno == EINTR) continue;
-        if (r <= 0) break;
-        got += (size_t)r;
-        if (got == sizeof buf - 1) break;
-    }
-    close(fd);
-    buf[got] = '\0';
+    read_all(fd, buf, sizeof buf);
     int rc = -1;
     char *nl = strchr(buf, '\n');
     if (nl && (size_t)(nl - buf) < eplen && nl > buf) {
@@ -155,4 +154,20 @@ int spsw_cli_read_connect_file(const char *path, char *endpoint, size_t eplen, c
     }
     memset(buf, 0, sizeof buf);
     return rc;
+}
+
+/* ------------------------------------------------------------ settings */
+/* The settings of spsw_cli_setup_renderer through the server's setters:
+ * alike in shape, but two APIs. */
+void spsw_cli_setup_server(const spsw_cli_t *c, spsw_server_t *s, const spsw_tf_t *tf)
+{
+    spsw_shading_t sh;
+    spsw_cli_shading(c, &sh);
+    spsw_server_set_tf(s, tf);
+    spsw_server_set_shading(s, &sh);
+    spsw_server_set_ert(s, c->ert);
+    spsw_server_set_mode(s, c->mode);
+    spsw_server_set_method(s, c->method, c->step);
+    spsw_server_set_crop(s, c->has_crop ? &c->crop : NULL);
+    spsw_server_set_clip_planes(s, (const double(*)[4])c->clip, c->nclip);
 }

@@ -1,12 +1,16 @@
 /* What the networked programs (spsw-server, spsw-node, spsw-insitu-server)
- * share about security: which endpoints stay on this machine, and the
+ * share: about security, which endpoints stay on this machine, and the
  * ephemeral CURVE key pair that `spsw-server --spawn` hands to the nodes it
  * starts through an inherited pipe (never the command line or the
- * environment).  docs/PROTOCOL.md, "Security". */
+ * environment; docs/PROTOCOL.md, "Security"); and the options' settings
+ * applied to a server. */
 #ifndef SPSW_CLI_NET_H
 #define SPSW_CLI_NET_H
 
 #include <stddef.h>
+
+#include "cli_common.h"
+#include "spsw_net.h"
 
 /* 1 when ep stays on this machine: ipc://, inproc://, or tcp:// on
  * 127.x.x.x, [::1], localhost or the interface lo; 0 for anything else
@@ -40,5 +44,10 @@ int spsw_cli_keys_from_fd(int fd, char pub[41], char sec[41]);
  * pub and sec come back "" for a file without keys.  0 or -1. */
 int spsw_cli_write_connect_file(const char *path, const char *endpoint, const char *pub, const char *sec);
 int spsw_cli_read_connect_file(const char *path, char *endpoint, size_t eplen, char pub[41], char sec[41]);
+
+/* Everything the options say about how the server's frames are rendered:
+ * the transfer function tf, shading, early ray termination, mode, method
+ * and step, crop and clip planes (spsw_cli_setup_renderer's counterpart). */
+void spsw_cli_setup_server(const spsw_cli_t *c, spsw_server_t *s, const spsw_tf_t *tf);
 
 #endif

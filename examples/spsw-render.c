@@ -153,14 +153,7 @@ int main(int argc, char **argv)
     if (spsw_cli_load_scene(&c, &vol, &tf, &cam) < 0) goto out;
     status = 1;
     if (spsw_renderer_create(&r, NULL) < 0) goto out;
-    spsw_shading_t sh;
-    spsw_cli_shading(&c, &sh);
-    spsw_renderer_set_tf(r, tf);
-    spsw_renderer_set_shading(r, &sh);
-    spsw_renderer_set_ert(r, c.ert);
-    spsw_renderer_set_mode(r, c.mode);
-    spsw_cli_apply_clip(&c, r);
-    spsw_renderer_set_threads(r, c.threads);
+    spsw_cli_setup_renderer(&c, r, tf);
     spsw_render_opts_t o;
     spsw_render_opts_default(&o);
     o.parts = c.parts;

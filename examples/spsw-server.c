@@ -532,15 +532,7 @@ int main(int argc, char **argv)
         spsw_cli_error("start-up failed: %s", spsw_server_errmsg(srv));
         goto out;
     }
-    spsw_shading_t sh;
-    spsw_cli_shading(&c, &sh);
-    spsw_server_set_tf(srv, tf);
-    spsw_server_set_shading(srv, &sh);
-    spsw_server_set_ert(srv, c.ert);
-    spsw_server_set_mode(srv, c.mode);
-    spsw_server_set_method(srv, c.method, c.step);
-    spsw_server_set_crop(srv, c.has_crop ? &c.crop : NULL);
-    spsw_server_set_clip_planes(srv, (const double(*)[4])c.clip, c.nclip);
+    spsw_cli_setup_server(&c, srv, tf);
     spsw_cli_warp_open(&c, &warp);
     if (warp.fn) spsw_server_set_warp(srv, warp.fn, warp.user);
     size_t stride = (size_t)c.width * 4;
