@@ -18,6 +18,18 @@ from ._volume import Volume, _axes
 _UP_AXES = {"x": 0, "y": 1, "z": 2, "+x": 0, "+y": 1, "+z": 2, "-x": 3, "-y": 4, "-z": 5}
 
 
+def _distance_fov(distance, fov):
+    """The eye distance and field of view of a view or an orbit as the C
+    side takes them: 0 for None (automatic distance, parallel projection)."""
+    distance = 0.0 if distance is None else _number(distance, "distance")
+    fov = 0.0 if fov is None else _number(fov, "fov")
+    if fov < 0 or fov >= 170:
+        raise ValueError("fov must be in (0, 170) degrees, or None for parallel; got %r" % fov)
+    if distance < 0:
+        raise ValueError("distance must be > 0, or None for automatic; got %r" % distance)
+    return distance, fov
+
+
 class Camera:
     """A view description, resolved against a volume and an image size when
     it is used (:meth:`struct`); one Camera serves volumes of any size.
@@ -70,12 +82,7 @@ class Camera:
             raise ValueError("unknown view %r; the views are %s" % (name, ", ".join(view_names())))
         if axes is not None:
             axes = _axes(axes)
-        distance = 0.0 if distance is None else _number(distance, "distance")
-        fov = 0.0 if fov is None else _number(fov, "fov")
-        if fov < 0 or fov >= 170:
-            raise ValueError("fov must be in (0, 170) degrees, or None for parallel; got %r" % fov)
-        if distance < 0:
-            raise ValueError("distance must be > 0, or None for automatic; got %r" % distance)
+        distance, fov = _distance_fov(distance, fov)
         return cls("view", name=name, axes=axes, distance=distance, fov=fov, zoom=_zoom(zoom),
                    fit=_fit(fit))
 
@@ -87,12 +94,7 @@ class Camera:
                              % (", ".join(sorted(_UP_AXES)), up))
         azimuth = _number(azimuth, "azimuth")
         elevation = _number(elevation, "elevation")
-        distance = 0.0 if distance is None else _number(distance, "distance")
-        fov = 0.0 if fov is None else _number(fov, "fov")
-        if fov < 0 or fov >= 170:
-            raise ValueError("fov must be in (0, 170) degrees, or None for parallel; got %r" % fov)
-        if distance < 0:
-            raise ValueError("distance must be > 0, or None for automatic; got %r" % distance)
+        distance, fov = _distance_fov(distance, fov)
         kw = {"fit": _fit(fit)} if fit is not False else {}
         return cls("orbit", azimuth=azimuth, elevation=elevation, distance=distance, fov=fov,
                    up=up, zoom=_zoom(zoom), **kw)

@@ -12,6 +12,7 @@ from . import _lib
 from ._args import _float_n, _number, _posint
 from ._handle import _Handle
 from ._lib import core
+from ._volume import _finite_range
 
 
 def _names(fn):
@@ -50,15 +51,8 @@ def default_tf_range(volume, mode="robust"):
     no finite value") when there is none."""
     if mode not in _RANGE_MODES:
         raise ValueError('mode must be "robust" or "minmax", got %r' % (mode,))
-    lo, hi = ctypes.c_double(), ctypes.c_double()
-    try:
-        core.spsw_volume_default_range(volume._handle(), _RANGE_MODES[mode], byref(lo), byref(hi))
-    except _lib.Error as e:
-        if e.name != "SPSW_ERANGE":
-            raise
-        raise _lib.Error(e.code, "the volume has no finite value (every voxel is NaN or "
-                         "+-inf)", "spsw_volume_default_range") from None
-    return lo.value, hi.value
+    return _finite_range(core.spsw_volume_default_range, "spsw_volume_default_range",
+                         volume._handle(), _RANGE_MODES[mode])
 
 
 def percentiles(volume, lo_pct, hi_pct):

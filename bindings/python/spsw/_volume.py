@@ -43,6 +43,21 @@ class _ArrayView:
         self.__array_interface__ = iface
 
 
+def _finite_range(fn, name, *args):
+    """(lo, hi) from the C function ``fn(*args, &lo, &hi)`` (named ``name``)
+    that reports a range of a volume's finite values; its SPSW_ERANGE as an
+    :class:`spsw.Error` that says the volume has no finite value."""
+    lo, hi = c_double(), c_double()
+    try:
+        fn(*args, byref(lo), byref(hi))
+    except _lib.Error as e:
+        if e.name != "SPSW_ERANGE":
+            raise
+        raise _lib.Error(e.code, "the volume has no finite value (every voxel is NaN or "
+                         "+-inf)", name) from None
+    return lo.value, hi.value
+
+
 class Volume(_Handle):
     """A scalar volume for rendering (``spsw_volume_t``).
 
@@ -317,15 +332,7 @@ class Volume(_Handle):
         """(min, max) of the finite scalars (scans the array, in double; NaN
         and +-inf are skipped).  Raises :class:`spsw.Error` (SPSW_ERANGE,
         "the volume has no finite value") when there is none."""
-        lo, hi = c_double(), c_double()
-        try:
-            core.spsw_volume_minmax(self._handle(), byref(lo), byref(hi))
-        except _lib.Error as e:
-            if e.name != "SPSW_ERANGE":
-                raise
-            raise _lib.Error(e.code, "the volume has no finite value (every voxel is NaN or "
-                             "+-inf)", "spsw_volume_minmax") from None
-        return lo.value, hi.value
+        return _finite_range(core.spsw_volume_minmax, "spsw_volume_minmax", self._handle())
 
     def set_data(self, array):
         """Point a wrapped volume at a new array of exactly the same shape,

@@ -24,6 +24,7 @@ the viewer starts: ``pip install aiohttp pillow``.
 
 import argparse
 import asyncio
+import dataclasses
 import hmac
 import io
 import json
@@ -146,22 +147,20 @@ def _finite(v, what):
 # --------------------------------------------------------------------------
 # what the page may choose
 
+@dataclasses.dataclass(eq=False)
 class Settings:
     """The render settings of one page, validated on every change."""
 
-    def __init__(self, size, parts, mode="composite", method="shearwarp", tf="default",
-                 opacity="default", curve=None):
-        self.size = size
-        self.parts = parts
-        self.mode = mode
-        self.method = method
-        self.tf = tf
-        self.opacity = opacity
-        self.curve = curve        # ((x, alpha), ...) of opacity "curve", x in [0, 1] of the range
+    size: tuple
+    parts: int
+    mode: str = "composite"
+    method: str = "shearwarp"
+    tf: str = "default"
+    opacity: str = "default"
+    curve: tuple = None       # ((x, alpha), ...) of opacity "curve", x in [0, 1] of the range
 
     def copy(self):
-        return Settings(self.size, self.parts, self.mode, self.method, self.tf, self.opacity,
-                        self.curve)
+        return dataclasses.replace(self)
 
     def update(self, d, nodes):
         new = self.copy()

@@ -67,6 +67,23 @@ def run_cli(exe, args, out, timeout=120):
     return pngdecode.read(str(out))
 
 
+def assert_raw_parity(exe, tmp_path, a, dtype):
+    """Write the numpy volume `a` as a raw file and check that spsw-render
+    --dims X,Y,Z --dtype DTYPE renders what spsw.render renders from `a`
+    (orbit 50, 20; SIZE; 3 parts).  Returns the raw file's path and its
+    (x, y, z) dims."""
+    import spsw
+    raw = tmp_path / "vol.raw"
+    a.tofile(str(raw))
+    nz, ny, nx = a.shape
+    ref = run_cli(exe, ["--volume", str(raw), "--dims", "%d,%d,%d" % (nx, ny, nz),
+                        "--dtype", dtype, "--size", "%dx%d" % SIZE, "--warp", "cpu",
+                        "--azimuth", "50", "--parts", "3"], tmp_path / "raw.png")
+    img = spsw.render(spsw.Volume(a), spsw.Camera.orbit(50, 20), size=SIZE, parts=3)
+    assert np.array_equal(ref, img)
+    return raw, (nx, ny, nz)
+
+
 def blob_array(shape=(40, 48, 56), seed=1):
     """A non-cubic uint8 test volume (nz, ny, nx): two soft balls and a slab,
     asymmetric on every axis so axis mix-ups change the image."""

@@ -52,6 +52,20 @@ def test_renderer_properties_and_errors():
         spsw.render(vol, size=(16, 16), crop=((100, 0, 0), (120, 5, 5)))
 
 
+def _server_modes(srv, vol, cam, **kw):
+    """The server's image in each mode, checked against spsw.render(parts=3,
+    **kw) in that mode; the images."""
+    imgs = []
+    for mode in ("composite", "mip"):
+        srv.set_mode(mode)
+        srv.set_tf(None)
+        img = srv.render(cam, size=SIZE)
+        ref = spsw.render(vol, cam, size=SIZE, parts=3, mode=mode, **kw)
+        assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1, mode
+        imgs.append(img)
+    return imgs
+
+
 def test_server_and_nodes_crop_and_clip():
     vol = _vol()
     cam = spsw.Camera.orbit(40, 25)
@@ -62,13 +76,7 @@ def test_server_and_nodes_crop_and_clip():
                      crop=crop, clip_planes=planes) as srv:
         with Nodes(srv, 3) as nodes:
             srv.start()
-            for mode in ("composite", "mip"):
-                srv.set_mode(mode)
-                srv.set_tf(None)
-                img = srv.render(cam, size=SIZE)
-                ref = spsw.render(vol, cam, size=SIZE, parts=3, mode=mode, crop=crop,
-                                  clip_planes=planes)
-                assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1, mode
+            _server_modes(srv, vol, cam, crop=crop, clip_planes=planes)
             srv.set_crop(None)
             srv.set_clip_planes([])
             srv.set_mode("composite")
@@ -112,12 +120,7 @@ def test_server_ray_casts_through_nodes(persp):
                      method="raycast", step=0.5) as srv:
         with Nodes(srv, 3) as nodes:
             srv.start()
-            for mode in ("composite", "mip"):
-                srv.set_mode(mode)
-                srv.set_tf(None)
-                img = srv.render(cam, size=SIZE)
-                ref = spsw.render(vol, cam, size=SIZE, parts=3, method="raycast", mode=mode)
-                assert np.abs(img.astype(int) - ref.astype(int)).max() <= 1, mode
+            for img in _server_modes(srv, vol, cam, method="raycast"):
                 assert np.count_nonzero(img[..., 0] > 30) > 100
             srv.set_method("shearwarp")
             srv.set_mode("composite")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import spsw
-from conftest import SIZE, blob_array, run_cli
+from conftest import SIZE, assert_raw_parity, blob_array
 
 A8 = None
 
@@ -79,16 +79,9 @@ def test_cli_parity_and_read_volume_native(render_bin, tmp_path, name):
     """The same bytes as a raw file: spsw-render --dtype NAME renders what
     Python renders, and read_volume returns the dtype natively."""
     a = MAPS[name](_a8())
-    raw = tmp_path / "vol.raw"
-    a.tofile(str(raw))
-    nz, ny, nx = a.shape
-    ref = run_cli(render_bin, ["--volume", str(raw), "--dims", "%d,%d,%d" % (nx, ny, nz),
-                               "--dtype", name, "--size", "%dx%d" % SIZE, "--warp", "cpu",
-                               "--azimuth", "50", "--parts", "3"], tmp_path / "raw.png")
-    img = spsw.render(spsw.Volume(a), spsw.Camera.orbit(50, 20), size=SIZE, parts=3)
-    assert np.array_equal(ref, img)
+    raw, dims = assert_raw_parity(render_bin, tmp_path, a, name)
     for dt in (name, NP[name]):
-        rv = spsw.read_volume(raw, dims=(nx, ny, nz), dtype=dt)
+        rv = spsw.read_volume(raw, dims=dims, dtype=dt)
         assert rv.dtype == a.dtype and np.array_equal(rv.array, a)
         assert rv.file_info["dtype"] == a.dtype
 

@@ -5,7 +5,7 @@ import pytest
 
 import spsw
 import pngdecode
-from conftest import SIZE, blob_array, run_cli
+from conftest import SIZE, assert_raw_parity, blob_array, run_cli
 
 # (CLI options, the same as Python keywords)
 CASES = [
@@ -60,16 +60,9 @@ def test_numpy_volume_matches_cli_raw_file(render_bin, tmp_path, dtype):
     as a raw file with --dims x,y,z: the axis order (x = last axis) holds."""
     a8 = blob_array()
     a = {"u8": a8, "u16": a8.astype(np.uint16) * 200, "f32": a8.astype(np.float32) / 7.0}[dtype]
-    raw = tmp_path / "vol.raw"
-    a.tofile(str(raw))
-    nz, ny, nx = a.shape
-    ref = run_cli(render_bin, ["--volume", str(raw), "--dims", "%d,%d,%d" % (nx, ny, nz),
-                               "--dtype", dtype, "--size", "%dx%d" % SIZE, "--warp", "cpu",
-                               "--azimuth", "50", "--parts", "3"], tmp_path / "raw.png")
-    img = spsw.render(spsw.Volume(a), spsw.Camera.orbit(50, 20), size=SIZE, parts=3)
-    assert np.array_equal(ref, img)
+    raw, dims = assert_raw_parity(render_bin, tmp_path, a, dtype)
     # and the library reads the same voxels back
-    rv = spsw.read_volume(raw, dims=(nx, ny, nz), dtype=dtype)
+    rv = spsw.read_volume(raw, dims=dims, dtype=dtype)
     assert rv.shape == a.shape and rv.dtype == a.dtype
     assert np.array_equal(rv.array, a)
 
