@@ -596,7 +596,7 @@ static int handle_render(spsw_cli_t *c, int id, const char *v)
         c->step = (float)d;
         return 0;
     case C_PARTS: return spsw_cli_parse_int(v, 1, 4096, &c->parts);
-    case C_THREADS: return spsw_cli_parse_int(v, 0, 256, &c->threads);
+    case C_THREADS: return spsw_cli_parse_int(v, 0, SPSW_CLI_MAX_THREADS, &c->threads);
     case C_WARP:
         if (strcmp(v, "gl") && strcmp(v, "cpu")) return -1;
         c->warp = v;

@@ -25,7 +25,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 static int online_cpus(void)
 {
     long n = sysconf(_SC_NPROCESSORS_ONLN);
-    return n < 1 ? 1 : (n > 256 ? 256 : (int)n);
+    return n < 1 ? 1 : (n > SPSW_CLI_MAX_THREADS ? SPSW_CLI_MAX_THREADS : (int)n);
 }
 
 enum { N_CONNECT = 1, N_LISTEN, N_THREADS, N_SERVER_TIMEOUT, N_CURVE_KEY, N_CURVE_SECRET, N_CURVE_FD, N_INSECURE,
@@ -66,7 +66,7 @@ static int handle_node_opt(void *user, int id, const char *v)
     case N_CONNECT: o->connect = v; return 0;
     case N_LISTEN: o->listen = v; return 0;
     case N_THREADS:
-        if (spsw_cli_parse_int(v, 0, 256, &o->threads)) return -1;
+        if (spsw_cli_parse_int(v, 0, SPSW_CLI_MAX_THREADS, &o->threads)) return -1;
         if (o->threads == 0) o->threads = online_cpus();
         return 0;
     case N_SERVER_TIMEOUT:

@@ -25,6 +25,7 @@ typedef struct cm_point {
     float r, g, b;
 } cm_point_t;
 
+/* The tables below are data, one per colormap: alike in shape by nature. */
 #define S(i, r, g, b) {(i) / 255.0, r, g, b}
 
 static const cm_point_t cm_viridis[] = {
