@@ -18,7 +18,7 @@
 /* One row of an option table.  A table ends with a row whose name and help
  * are both NULL; a row with a NULL name and a help text is a heading of the
  * --help output.  Every option is in exactly one table, so --help lists it
- * once. */
+ * once.  (The tables of the programs are data, alike in shape by nature.) */
 typedef struct spsw_cli_opt {
     const char *name; /* long name without "--" */
     const char *arg;  /* placeholder of the value ("PATH"), NULL for a flag */
