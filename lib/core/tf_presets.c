@@ -92,16 +92,18 @@ typedef struct colormap {
     int n;
 } colormap_t;
 
-#define CM(name, arr) {name, arr, (int)(sizeof arr / sizeof arr[0])}
-static const colormap_t colormaps[] = {
-    CM("viridis", cm_viridis), CM("magma", cm_magma), CM("inferno", cm_inferno), CM("plasma", cm_plasma),
-    CM("gray", cm_gray),       CM("bone", cm_bone),   CM("cool-warm", cm_cool_warm),
-};
-#undef CM
+/* Each colormap once: its name and its table (the table of colormaps and
+ * the list of names are both made from it). */
+#define COLORMAPS(X)                                                                          \
+    X("viridis", cm_viridis) X("magma", cm_magma) X("inferno", cm_inferno)                    \
+    X("plasma", cm_plasma) X("gray", cm_gray) X("bone", cm_bone) X("cool-warm", cm_cool_warm)
+#define CM_ROW(name, arr) {name, arr, (int)(sizeof arr / sizeof arr[0])},
+#define CM_NAME(name, arr) name,
+static const colormap_t colormaps[] = {COLORMAPS(CM_ROW)};
+static const char *const colormap_names[] = {COLORMAPS(CM_NAME) NULL};
+#undef CM_ROW
+#undef CM_NAME
 #define N_COLORMAPS ((int)(sizeof colormaps / sizeof colormaps[0]))
-
-static const char *const colormap_names[N_COLORMAPS + 1] = {"viridis", "magma", "inferno", "plasma",
-                                                            "gray",    "bone",  "cool-warm", NULL};
 
 /* A whole preset: a colormap over a colour window and an opacity spec, both
  * in data units when `hu` (Hounsfield units, CT), else as fractions of the
@@ -114,17 +116,22 @@ typedef struct preset {
     const char *opacity; /* spec; its positions in HU when hu */
 } preset_t;
 
-static const preset_t presets[] = {
-    /* bone (cancellous from ~200 HU, cortical above ~1000 HU) */
-    {"ct-bone", "bone", 1, -500.0, 1500.0, "ramp:200,1000"},
-    /* fat (-100 HU) bluish and faint, muscle and organs (+20..+80 HU) warm */
-    {"ct-soft-tissue", "cool-warm", 1, -200.0, 300.0, "ramp:-100,100*0.2"},
-    /* no absolute units in MRI: the background below 10% transparent */
-    {"mri", "gray", 0, 0.0, 1.0, "ramp:0.1,0.5*0.6"},
-};
+/* Each preset once (name, colormap, hu, colour window, opacity):
+ *   ct-bone: cancellous bone from ~200 HU, cortical above ~1000 HU;
+ *   ct-soft-tissue: fat (-100 HU) bluish and faint, muscle and organs
+ *     (+20..+80 HU) warm;
+ *   mri: no absolute units in MRI; the background below 10% transparent. */
+#define PRESETS(X)                                                          \
+    X("ct-bone", "bone", 1, -500.0, 1500.0, "ramp:200,1000")                \
+    X("ct-soft-tissue", "cool-warm", 1, -200.0, 300.0, "ramp:-100,100*0.2") \
+    X("mri", "gray", 0, 0.0, 1.0, "ramp:0.1,0.5*0.6")
+#define PRE_ROW(name, cm, hu, lo, hi, op) {name, cm, hu, lo, hi, op},
+#define PRE_NAME(name, cm, hu, lo, hi, op) name,
+static const preset_t presets[] = {PRESETS(PRE_ROW)};
+static const char *const preset_names[] = {PRESETS(PRE_NAME) NULL};
+#undef PRE_ROW
+#undef PRE_NAME
 #define N_PRESETS ((int)(sizeof presets / sizeof presets[0]))
-
-static const char *const preset_names[N_PRESETS + 1] = {"ct-bone", "ct-soft-tissue", "mri", NULL};
 
 SPSW_API const char *const *spsw_tf_colormap_names(void) { return colormap_names; }
 SPSW_API const char *const *spsw_tf_preset_names(void) { return preset_names; }
