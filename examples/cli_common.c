@@ -602,7 +602,7 @@ static int handle_render(spsw_cli_t *c, int id, const char *v)
         return 0;
     case C_PARTS: return spsw_cli_parse_int(v, 1, 4096, &c->parts);
     case C_SUPERSAMPLE: return spsw_cli_parse_int(v, 1, SPSW_MAX_SUPERSAMPLE, &c->supersample);
-    case C_THREADS: return spsw_cli_parse_int(v, 0, 256, &c->threads);
+    case C_THREADS: return spsw_cli_parse_int(v, 0, SPSW_CLI_MAX_THREADS, &c->threads);
     case C_WARP:
         if (strcmp(v, "gl") && strcmp(v, "cpu")) return -1;
         c->warp = v;
@@ -679,6 +679,18 @@ void spsw_cli_apply_clip(const spsw_cli_t *c, spsw_renderer_t *r)
 {
     spsw_renderer_set_crop(r, c->has_crop ? &c->crop : NULL);
     spsw_renderer_set_clip_planes(r, (const double(*)[4])c->clip, c->nclip);
+}
+
+void spsw_cli_setup_renderer(const spsw_cli_t *c, spsw_renderer_t *r, const spsw_tf_t *tf)
+{
+    spsw_shading_t sh;
+    spsw_cli_shading(c, &sh);
+    spsw_renderer_set_tf(r, tf);
+    spsw_renderer_set_shading(r, &sh);
+    spsw_renderer_set_ert(r, c->ert);
+    spsw_renderer_set_mode(r, c->mode);
+    spsw_cli_apply_clip(c, r);
+    spsw_renderer_set_threads(r, c->threads);
 }
 
 /* --view and --fit; notes --azimuth, --elevation and --up (they exclude

@@ -18,7 +18,7 @@
 /* One row of an option table.  A table ends with a row whose name and help
  * are both NULL; a row with a NULL name and a help text is a heading of the
  * --help output.  Every option is in exactly one table, so --help lists it
- * once. */
+ * once.  (The tables of the programs are data, alike in shape by nature.) */
 typedef struct spsw_cli_opt {
     const char *name; /* long name without "--" */
     const char *arg;  /* placeholder of the value ("PATH"), NULL for a flag */
@@ -69,6 +69,10 @@ const char *spsw_cli_prog_name(void);
 void spsw_cli_set_quiet(int quiet);
 void spsw_cli_error(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void spsw_cli_warning(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+
+/* The most worker threads a renderer takes (spsw_renderer_set_threads,
+ * include/spsw.h): --threads' bound in every program. */
+#define SPSW_CLI_MAX_THREADS 256
 
 /* Value parsers for handlers: 0 or -1 (nothing printed). */
 int spsw_cli_parse_int(const char *s, int min, int max, int *out);
@@ -145,6 +149,10 @@ extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
 extern const spsw_cli_opt_t spsw_cli_crop_opts[];    /* --mode --crop --clip */
 /* The crop and clip planes of the options into a renderer. */
 void spsw_cli_apply_clip(const spsw_cli_t *c, spsw_renderer_t *r);
+/* Everything the options say about how a renderer renders: the transfer
+ * function tf, shading, early ray termination, mode, crop and clip planes,
+ * worker threads (spsw-render; spsw_cli_setup_server is the server's). */
+void spsw_cli_setup_renderer(const spsw_cli_t *c, spsw_renderer_t *r, const spsw_tf_t *tf);
 int spsw_cli_handle_common(void *cli, int id, const char *value);
 #define SPSW_CLI_COMMON_GROUP(table, cli) {table, spsw_cli_handle_common, cli}
 /* Every common table, for the programs that render a volume they read. */
