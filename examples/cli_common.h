@@ -72,7 +72,7 @@ void spsw_cli_warning(const char *fmt, ...) __attribute__((format(printf, 1, 2))
 
 /* The most worker threads a renderer takes (spsw_renderer_set_threads,
  * include/spsw.h): --threads' bound in every program. */
-#define SPSW_CLI_MAX_THREADS 256
+#define SPSW_CLI_MAX_THREADS SPSW_MAX_THREADS
 
 /* Value parsers for handlers: 0 or -1 (nothing printed). */
 int spsw_cli_parse_int(const char *s, int min, int max, int *out);

@@ -921,7 +921,9 @@ SPSW_API int spsw_renderer_set_tf(spsw_renderer_t *r, const spsw_tf_t *tf);
 SPSW_API int spsw_renderer_set_shading(spsw_renderer_t *r, const spsw_shading_t *s);
 /** Early ray termination threshold in (0, 1]; 1.0 (the default) turns it off. */
 SPSW_API int spsw_renderer_set_ert(spsw_renderer_t *r, float threshold);
-/** Worker threads, 1..256, or 0 for every online processor (default 1).
+/** Most worker threads a renderer runs. */
+#define SPSW_MAX_THREADS 256
+/** Worker threads, 1..SPSW_MAX_THREADS, or 0 for every online processor (default 1).
  *  The renderer starts them once (at the first render call that uses them)
  *  and keeps them parked between calls until it is destroyed or the count
  *  changes.  Results do not depend on the count. */

@@ -61,7 +61,7 @@ SPSW_API int spsw_camera_lookat(spsw_camera_t *cam, const double eye[3], const d
     return SPSW_OK;
 }
 
-static double bounding_radius(const int domain[3], const double sp[3])
+double spsw__bounding_radius(const int domain[3], const double sp[3])
 {
     double r2 = 0;
     for (int d = 0; d < 3; d++) {
@@ -89,7 +89,7 @@ SPSW_API int spsw_camera_orbit_axis(spsw_camera_t *cam, const int domain[3], con
     A[ax] = neg ? -1 : 1;
     Bv[bx] = 1;
     C[cx] = neg ? -1 : 1;
-    double R = bounding_radius(domain, spacing);
+    double R = spsw__bounding_radius(domain, spacing);
     double a = az * M_PI / 180.0, e = el * M_PI / 180.0;
     double dl[3] = {sin(a) * cos(e), -cos(a) * cos(e), sin(e)};
     double ul[3] = {-sin(a) * sin(e), cos(a) * sin(e), cos(e)};

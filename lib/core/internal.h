@@ -81,7 +81,7 @@ void spsw__tf_changed(spsw_tf_t *tf);
 unsigned long long spsw__next_serial(void);
 
 /* Worker threads owned by a renderer (pool.c). */
-#define SPSW__MAX_THREADS 256
+#define SPSW__MAX_THREADS SPSW_MAX_THREADS
 typedef struct spsw__pool spsw__pool_t;
 int spsw__pool_create(spsw__pool_t **out, int nthreads, const spsw_allocator_t *alloc);
 void spsw__pool_destroy(spsw__pool_t *p);
@@ -259,6 +259,9 @@ typedef struct {
     double fl, aspect, hh, hw;
 } spsw__proj_t;
 void spsw__camera_proj(const spsw_camera_t *cam, spsw__proj_t *p);
+/* Radius of the sphere around the domain's voxel centres, world units
+ * (spacing NULL = 1): what the orbits and named views frame. */
+double spsw__bounding_radius(const int domain[3], const double sp[3]);
 
 /* Matrix helpers (row-major 4x4). */
 void spsw__mat4_mul(const double a[16], const double b[16], double out[16]);

@@ -162,16 +162,6 @@ SPSW_API int spsw_view_frame(const char *name, const double axes[3][3], double e
     return frame_of(v->side, v->up, v->anatomical, axes, eye_dir, up, right);
 }
 
-static double bounding_radius(const int domain[3], const double sp[3])
-{
-    double r2 = 0;
-    for (int d = 0; d < 3; d++) {
-        double h = 0.5 * (domain[d] - 1) * (sp ? sp[d] : 1.0);
-        r2 += h * h;
-    }
-    return sqrt(r2);
-}
-
 static int check_view_args(const spsw_camera_t *cam, const int domain[3], const double spacing[3],
                            double distance, double fov_deg)
 {
@@ -190,7 +180,7 @@ static int camera_of_frame(spsw_camera_t *cam, const double dir[3], const double
                            const int domain[3], const double spacing[3], double distance, double fov_deg,
                            int width, int height)
 {
-    double R = bounding_radius(domain, spacing);
+    double R = spsw__bounding_radius(domain, spacing);
     if (distance <= 0) distance = fov_deg > 0 ? 1.05 * R / sin(0.5 * fov_deg * M_PI / 180.0) : 3.0 * R;
     double eye[3] = {distance * dir[0], distance * dir[1], distance * dir[2]};
     const double c[3] = {0, 0, 0};

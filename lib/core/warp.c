@@ -65,6 +65,25 @@ static inline v4f texel4(const spsw_plane_t *p, int x, int y)
     return ld4(p->rgba + (size_t)y * p->stride + 4 * (size_t)x);
 }
 
+/* The texel quad (x0, y0) .. (x0 + 1, y0 + 1); texels outside the plane
+ * are transparent. */
+static inline __attribute__((always_inline)) void quad4(const spsw_plane_t *p, int x0, int y0, v4f *t00, v4f *t10,
+                                                        v4f *t01, v4f *t11)
+{
+    if (x0 >= 0 && y0 >= 0 && x0 + 1 < p->w && y0 + 1 < p->h) {
+        const float *a = p->rgba + (size_t)y0 * p->stride + 4 * (size_t)x0, *b = a + p->stride;
+        *t00 = ld4(a);
+        *t10 = ld4(a + 4);
+        *t01 = ld4(b);
+        *t11 = ld4(b + 4);
+    } else {
+        *t00 = texel4(p, x0, y0);
+        *t10 = texel4(p, x0 + 1, y0);
+        *t01 = texel4(p, x0, y0 + 1);
+        *t11 = texel4(p, x0 + 1, y0 + 1);
+    }
+}
+
 /* Bilinear texel of the base plane at (u, v) relative to its origin, with
  * u, v > -1 and u < w, v < h, over the background, to 8 bits in o.
  * Texels outside the plane are transparent. */
@@ -74,18 +93,7 @@ static inline __attribute__((always_inline)) void warp_px(const warp_job_t *J, c
     const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
     const float fx = u - (float)x0, fy = v - (float)y0;
     v4f t00, t10, t01, t11;
-    if (x0 >= 0 && y0 >= 0 && x0 + 1 < p->w && y0 + 1 < p->h) {
-        const float *a = p->rgba + (size_t)y0 * p->stride + 4 * (size_t)x0, *b = a + p->stride;
-        t00 = ld4(a);
-        t10 = ld4(a + 4);
-        t01 = ld4(b);
-        t11 = ld4(b + 4);
-    } else {
-        t00 = texel4(p, x0, y0);
-        t10 = texel4(p, x0 + 1, y0);
-        t01 = texel4(p, x0, y0 + 1);
-        t11 = texel4(p, x0 + 1, y0 + 1);
-    }
+    quad4(p, x0, y0, &t00, &t10, &t01, &t11);
     if (t00[3] + t10[3] + t01[3] + t11[3] == 0.0f) { /* premultiplied: all four empty */
         memcpy(o, J->bg8, 4);
         return;
@@ -119,18 +127,7 @@ static void warp_run(const warp_job_t *J, const spsw_plane_t *p, float u0, float
         const float u = u0 + (float)px * du, v = v0 + (float)px * dv;
         const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
         if (x0 != cx || y0 != cy) {
-            if (x0 >= 0 && y0 >= 0 && x0 + 1 < p->w && y0 + 1 < p->h) {
-                const float *q0 = p->rgba + (size_t)y0 * p->stride + 4 * (size_t)x0, *q1 = q0 + p->stride;
-                t00 = ld4(q0);
-                t10 = ld4(q0 + 4);
-                t01 = ld4(q1);
-                t11 = ld4(q1 + 4);
-            } else {
-                t00 = texel4(p, x0, y0);
-                t10 = texel4(p, x0 + 1, y0);
-                t01 = texel4(p, x0, y0 + 1);
-                t11 = texel4(p, x0 + 1, y0 + 1);
-            }
+            quad4(p, x0, y0, &t00, &t10, &t01, &t11);
             empty = t00[3] + t10[3] + t01[3] + t11[3] == 0.0f; /* premultiplied: all four empty */
             cx = x0;
             cy = y0;

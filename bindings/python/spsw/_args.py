@@ -138,3 +138,7 @@ def _supersample(v):
     if s > MAX_SUPERSAMPLE:
         raise ValueError("supersample must be 1..%d, got %d" % (MAX_SUPERSAMPLE, s))
     return s
+
+
+#: the C library's SPSW_MAX_THREADS
+MAX_THREADS = 256

@@ -5,7 +5,7 @@ import ctypes
 from ctypes import byref
 
 from . import _lib
-from ._args import _background, _mode, _number, _posint, _size, _supersample
+from ._args import MAX_THREADS, _background, _mode, _number, _posint, _size, _supersample
 from ._box import _box_struct, _crop_struct, _planes
 from ._camera import _camera, _factor
 from ._handle import _Handle
@@ -105,8 +105,8 @@ class Renderer(_Handle):
         if isinstance(n, bool) or not isinstance(n, (int,)) and not hasattr(n, "__index__"):
             raise TypeError("threads must be an integer, got %r" % (n,))
         n = int(n)
-        if n < 0 or n > 256:
-            raise ValueError("threads must be in 0..256 (0 = every processor), got %d" % n)
+        if n < 0 or n > MAX_THREADS:
+            raise ValueError("threads must be in 0..%d (0 = every processor), got %d" % (MAX_THREADS, n))
         core.spsw_renderer_set_threads(self._handle(), n)
         self._threads = core.spsw_renderer_get_threads(self._handle())
 

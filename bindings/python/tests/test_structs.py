@@ -120,3 +120,22 @@ def test_api_covers_header(header, table):
         # layer's own commits.
         warnings.warn("%s functions not yet wrapped by the Python binding: %s"
                       % (header, ", ".join(missing)))
+
+
+def test_constants_match_the_header(tmp_path):
+    """The limits the binding checks before calling C are the header's."""
+    _args = importlib.util.spec_from_file_location(
+        "spsw_args_only", os.path.join(REPO, "bindings", "python", "spsw", "_args.py"))
+    args = importlib.util.module_from_spec(_args)
+    _args.loader.exec_module(args)
+    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler to read the header")
+    src = tmp_path / "consts.c"
+    src.write_text('#include <stdio.h>\n#include "spsw.h"\nint main(void) { printf("%d %d\\n", '
+                   'SPSW_MAX_THREADS, SPSW_MAX_SUPERSAMPLE); return 0; }\n')
+    exe = tmp_path / "consts"
+    subprocess.run([cc, "-std=c11", "-I", os.path.join(REPO, "include"), str(src), "-o", str(exe)],
+                   check=True, capture_output=True, timeout=60)
+    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True, timeout=30).stdout.split()
+    assert [int(x) for x in out] == [args.MAX_THREADS, args.MAX_SUPERSAMPLE]
