@@ -43,6 +43,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from . import _lib
+from ._args import MAX_SUPERSAMPLE
 from ._camera import Camera, view_names
 from ._image import encode_png
 from ._net import Node, Server
@@ -155,6 +156,7 @@ class Settings:
     parts: int
     mode: str = "composite"
     method: str = "shearwarp"
+    supersample: int = 1      # shear-warp quality S (render(supersample=))
     tf: str = "default"
     opacity: str = "default"
     curve: tuple = None       # ((x, alpha), ...) of opacity "curve", x in [0, 1] of the range
@@ -188,6 +190,11 @@ class Settings:
                     raise BadRequest("unknown method %r; the methods are %s"
                                      % (v, ", ".join(METHODS)))
                 new.method = v
+            elif k == "supersample":
+                if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= MAX_SUPERSAMPLE:
+                    raise BadRequest("supersample must be an integer in 1..%d, got %r"
+                                     % (MAX_SUPERSAMPLE, v))
+                new.supersample = v
             elif k == "tf":
                 names = ["default"] + colormaps() + tf_presets()
                 if v not in names:
@@ -212,7 +219,8 @@ class Settings:
 
     def to_json(self):
         return {"size": list(self.size), "parts": self.parts, "mode": self.mode,
-                "method": self.method, "tf": self.tf, "opacity": self.opacity,
+                "method": self.method, "supersample": self.supersample, "tf": self.tf,
+                "opacity": self.opacity,
                 "curve": None if self.curve is None else [list(p) for p in self.curve]}
 
 
@@ -334,7 +342,7 @@ class LocalBackend:
                 old.close()
             st["tfkey"] = settings.key()
         return r.render(self.volume, Camera.from_struct(cam), size=size, parts=settings.parts,
-                        method=settings.method)
+                        method=settings.method, supersample=settings.supersample)
 
     def idle(self):
         pass
@@ -362,6 +370,7 @@ class ServerBackend:
             raise
         self.key = None
         self.method = None
+        self.supersample = 1
         self.ert = 1.0
 
     def open(self):
@@ -383,6 +392,9 @@ class ServerBackend:
         if self.method != settings.method:
             srv.set_method(settings.method)
             self.method = settings.method
+        if self.supersample != settings.supersample:
+            srv.set_supersample(settings.supersample)
+            self.supersample = settings.supersample
         return srv.render(Camera.from_struct(cam), size=size)
 
     def idle(self):

@@ -46,7 +46,7 @@ def _render_like(vol, head, **kw):
     cam = spsw.Camera.from_struct(_cam_struct(head["camera"]))
     st = head["settings"]
     return spsw.render(vol, cam, size=tuple(head["size"]), parts=st["parts"],
-                       method=st["method"], mode=st["mode"], **kw)
+                       method=st["method"], mode=st["mode"], supersample=st["supersample"], **kw)
 
 
 def _cam_struct(d):
@@ -115,6 +115,24 @@ def test_settings_and_named_views_reach_the_renderer(viewer, brain):
     assert np.array_equal(decode(mip[1]), ref)
     assert rc[0]["width"] == 96 and rc[0]["height"] == 80
     assert np.array_equal(decode(rc[1]), _render_like(brain, rc[0]))
+
+
+def test_supersample_reaches_the_renderer(viewer, brain):
+    async def go(c):
+        await c.next(final=True)
+        await c.send(t="set", settings={"supersample": 2}, final=True)
+        ss = await c.next(final=True, seq=c.seq)
+        await c.send(t="set", settings={"supersample": 9}, final=True)
+        err = None
+        while err is None:
+            m = json.loads((await c.ws.receive(timeout=30)).data)
+            if m.get("t") == "error":
+                err = m
+        return ss, err
+    ss, err = run(_session(viewer, go))
+    assert ss[0]["settings"]["supersample"] == 2
+    assert np.array_equal(decode(ss[1]), _render_like(brain, ss[0]))
+    assert "supersample" in json.dumps(err)
 
 
 def test_opacity_curve_and_histogram(viewer, brain):

@@ -149,6 +149,7 @@
     fill(document.getElementById("opacity"), info.opacities, st.opacity);
     fill(document.getElementById("mode"), info.modes, st.mode);
     fill(document.getElementById("method"), info.methods, st.method);
+    fill(document.getElementById("supersample"), [1, 2, 3, 4], st.supersample);
     const parts = info.nodes ? [info.nodes] : [1, 2, 4, 8, 16];
     fill(document.getElementById("parts"), parts, st.parts);
     document.getElementById("parts").disabled = !!info.nodes;
@@ -253,10 +254,10 @@
   curve.addEventListener("pointercancel", endCurve);
   curve.addEventListener("dblclick", () => { handles = [[0, 0], [1, 1]]; sendCurve(true); });
 
-  for (const id of ["tf", "opacity", "mode", "method", "parts", "size"]) {
+  for (const id of ["tf", "opacity", "mode", "method", "supersample", "parts", "size"]) {
     document.getElementById(id).addEventListener("change", (ev) => {
       let v = ev.target.value;
-      if (id === "parts") v = parseInt(v, 10);
+      if (id === "parts" || id === "supersample") v = parseInt(v, 10);
       if (id === "size") v = v.split("x").map((x) => parseInt(x, 10));
       const settings = {}; settings[id] = v;
       send({ t: "set", settings: settings, final: true });
