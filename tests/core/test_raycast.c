@@ -74,7 +74,9 @@ static void test_raycast_invariance(void **state)
  * the RGB channels and the 99th percentile of the per-pixel max-channel error. */
 typedef struct { double psnr, p99; } agree_t;
 
-static agree_t agreement(spsw_renderer_t *r, const spsw_volume_t *vol, double az, double el, double fov, int S)
+/* Shear-warp supersampled ss times against the ray caster at step, S x S pixels. */
+static agree_t agreement_ss(spsw_renderer_t *r, const spsw_volume_t *vol, double az, double el, double fov, int S,
+                            int ss, float step)
 {
     spsw_volume_desc_t d;
     spsw_volume_get_desc(vol, &d);
@@ -85,9 +87,10 @@ static agree_t agreement(spsw_renderer_t *r, const spsw_volume_t *vol, double az
     size_t n = (size_t)S * S * 4;
     uint8_t *a = malloc(n), *b = malloc(n);
     o.method = SPSW_SHEARWARP;
+    o.supersample = ss;
     assert_int_equal(spsw_render_image(r, vol, &cam, &o, a, (size_t)S * 4, NULL), 0);
     o.method = SPSW_RAYCAST;
-    o.step = 0.5f;
+    o.step = step;
     assert_int_equal(spsw_render_image(r, vol, &cam, &o, b, (size_t)S * 4, NULL), 0);
     double se = 0;
     int hist[256] = {0};
@@ -112,6 +115,11 @@ static agree_t agreement(spsw_renderer_t *r, const spsw_volume_t *vol, double az
     free(a);
     free(b);
     return res;
+}
+
+static agree_t agreement(spsw_renderer_t *r, const spsw_volume_t *vol, double az, double el, double fov, int S)
+{
+    return agreement_ss(r, vol, az, el, fov, S, 1, 0.5f);
 }
 
 static void agree_volume(spsw_volume_t *v, spsw_tf_t *tf, const char *name, double min_psnr, double max_p99)
@@ -164,12 +172,45 @@ static void test_agreement_ml(void **state)
     spsw_volume_destroy(v);
 }
 
+/* Supersampling (docs/QUALITY.md): with S = 2 the shear-warp of
+ * Marschner-Lobb under a gradient-magnitude ramp (opacity follows |g|, so
+ * the layers' interpolated gradients matter) comes much closer to a fine
+ * ray cast (step 0.25) than with S = 1.  Measured at 256^2: S = 1 29.3 and
+ * 26.2 dB, S = 2 38.7 and 36.0 dB; layer gradients left at the slice below
+ * give 30.9 and 28.0 dB. */
+static void test_supersample_agreement(void **state)
+{
+    (void)state;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_synthetic(&v, "marschner-lobb", 41, NULL), 0);
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create(&tf, 1024, 0.0, 1.0, NULL), 0);
+    const spsw_tf_point_t pts[] = {{0.0, 1, 0.9f, 0.8f, 0.6f}, {1.0, 1, 0.9f, 0.8f, 0.6f}};
+    assert_int_equal(spsw_tf_set_points(tf, pts, 2), 0);
+    assert_int_equal(spsw_tf_set_gradient_ramp(tf, 0.0, 0.5), 0);
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    spsw_renderer_set_tf(r, tf);
+    const double views[2][2] = {{30, 20}, {120, -30}};
+    for (int i = 0; i < 2; i++) {
+        agree_t a1 = agreement_ss(r, v, views[i][0], views[i][1], 0, 256, 1, 0.25f);
+        agree_t a2 = agreement_ss(r, v, views[i][0], views[i][1], 0, 256, 2, 0.25f);
+        printf("supersample: view %g/%g: S=1 %.2f dB, S=2 %.2f dB\n", views[i][0], views[i][1], a1.psnr, a2.psnr);
+        assert_true(a2.psnr >= 34.0);
+        assert_true(a2.psnr >= a1.psnr + 6.0);
+    }
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_raycast_invariance),
         cmocka_unit_test(test_agreement_brain),
         cmocka_unit_test(test_agreement_ml),
+        cmocka_unit_test(test_supersample_agreement),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
