@@ -47,11 +47,12 @@ def ml_tf():
 
 
 def tilted_plane(n=64):
-    """A sharp planar surface tilted against every axis: value 1 behind the
-    plane x + 0.6 y + 0.35 z = c, 0 in front, with a one-voxel ramp."""
+    """A planar surface tilted against every axis: value 1 behind the plane
+    x + 0.6 y + 0.35 z = c, 0 in front, a linear ramp two voxels wide (a
+    smooth surface: what stripes remain are the sampling's)."""
     z, y, x = np.mgrid[0:n, 0:n, 0:n].astype(np.float32)
     d = (x + 0.6 * y + 0.35 * z - 0.9 * n) / np.sqrt(1 + 0.36 + 0.1225)
-    return np.clip(0.5 - d, 0, 1).astype(np.float32)
+    return np.clip(0.5 - d / 2, 0, 1).astype(np.float32)
 
 
 def cpu_ms(fn):
@@ -65,6 +66,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", help="write pictures into this folder")
     ap.add_argument("--quick", action="store_true", help="S = 1, 2 only, 256^2")
+    ap.add_argument("--ert", type=float, default=1.0,
+                    help="early ray termination of the timed shear-warp frames (default 1 = off; "
+                         "the PSNR columns are always without)")
     a = ap.parse_args()
     size = (256, 256) if a.quick else (512, 512)
     ss_list = (1, 2) if a.quick else (1, 2, 3, 4)
@@ -77,9 +81,9 @@ def main():
     ml = spsw.synthetic("marschner-lobb", 41)
     cases.append(("Marschner-Lobb 41³, soft iso 0.5, 30/20", ml, ml_tf(), spsw.Camera.orbit(30, 20, zoom=1.25)))
     plane = spsw.Volume(tilted_plane())
-    ptf = spsw.TransferFunction([(0.0, 1, 1, 1, 0), (0.45, 1, 1, 1, 0), (0.55, 1, 1, 1, 1), (1.0, 1, 1, 1, 1)],
-                                range=(0.0, 1.0))
-    cases.append(("tilted plane 64³ (stripes), 45/20", plane, ptf, spsw.Camera.orbit(45, 20, zoom=1.25)))
+    ptf = spsw.TransferFunction([(0.0, 1, 0.85, 0.6, 0), (0.4, 1, 0.85, 0.6, 0), (0.6, 1, 0.85, 0.6, 1),
+                                 (1.0, 1, 0.85, 0.6, 1)], range=(0.0, 1.0))
+    cases.append(("tilted plane 64³ (stripes), 120/20", plane, ptf, spsw.Camera.orbit(120, 20, zoom=1.25)))
     cpu = "?"
     try:
         with open("/proc/cpuinfo") as fh:
@@ -87,8 +91,8 @@ def main():
     except (OSError, StopIteration):
         pass
     print("Machine: %s, %d cores; image %dx%d; one thread; thread CPU time, medians of %d frames "
-          "(the S alternating frame by frame; the ray cast one frame)" % (cpu, os.cpu_count(), size[0],
-                                                                          size[1], reps))
+          "(the S alternating frame by frame; the ray cast one frame); early ray termination of the "
+          "timed frames %g" % (cpu, os.cpu_count(), size[0], size[1], reps, a.ert))
     print()
     print("| volume, view | " + " | ".join("S=%d dB" % s for s in ss_list) + " | " +
           " | ".join("S=%d ms" % s for s in ss_list) + " | S=2 / S=1 | ray cast 0.25 ms | ray cast / S=2 |")
@@ -102,6 +106,9 @@ def main():
                 imgs.append(r.render(vol, cam, size=size, supersample=s))
             row = [psnr(img, ref) for img in imgs]
             ts = {s: [] for s in ss_list}
+            r.ert = a.ert
+            for s in ss_list:
+                r.render(vol, cam, size=size, supersample=s)
             for _ in range(reps):  # the S side by side, frame by frame
                 for s in ss_list:
                     ts[s].append(cpu_ms(lambda: r.render(vol, cam, size=size, supersample=s))[1])

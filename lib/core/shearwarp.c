@@ -62,7 +62,8 @@ typedef struct {
     int kb0, kb1;              /* the box's layers [kb0, kb1) (layer kk at index kk / S) */
     int k0, k1;                /* layers held now [k0, k1) */
     int ncj;
-    int rec;                   /* bytes a voxel record: 8 (int16, u8 data) or 16 (float) */
+    int rec;                   /* bytes a voxel record: 8 (int16, u8 data: S v and 2 S g, exact
+                                  integers, also on interpolated layers) or 16 (float) */
     uint32_t *rowstart;        /* per held slice: ncj + 1 run indices into its segment */
     uint16_t *slice_seg;       /* per held slice: its segment */
     size_t cap_rows, cap_slices;
@@ -581,12 +582,14 @@ static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, cons
 {
     const int grad = B->C->need_grad;
     if (B->S->rec == 8) {
+        /* u8 data: S v and 2 S g are integers on every layer (|.| <= 1020) */
+        const float sv = (float)B->S->ss, sg2 = 2.0f * (float)B->S->ss;
         int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
         for (int q = x0; q <= x1; q++, o += 4) {
-            o[0] = (int16_t)vr[q];
-            o[1] = grad ? (int16_t)(2.0f * gr[3 * q]) : 0;
-            o[2] = grad ? (int16_t)(2.0f * gr[3 * q + 1]) : 0;
-            o[3] = grad ? (int16_t)(2.0f * gr[3 * q + 2]) : 0;
+            o[0] = (int16_t)lrintf(sv * vr[q]);
+            o[1] = grad ? (int16_t)lrintf(sg2 * gr[3 * q]) : 0;
+            o[2] = grad ? (int16_t)lrintf(sg2 * gr[3 * q + 1]) : 0;
+            o[3] = grad ? (int16_t)lrintf(sg2 * gr[3 * q + 2]) : 0;
         }
     } else {
         float *o = (float *)(void *)(sg->vox + 16 * sg->nvox);
@@ -760,8 +763,7 @@ static int slab_setup(const spsw_allocator_t *a, sw_slab_t *S, const spsw_factor
                       int k0, int k1, int nseg, spsw_dtype_t dt)
 {
     const int ss = f->supersample > 1 ? f->supersample : 1;
-    /* interpolated layers of u8 data are not integers: float records */
-    const int rec = dt == SPSW_U8 && ss == 1 ? 8 : 16;
+    const int rec = dt == SPSW_U8 ? 8 : 16;
     if (rec != S->rec) {
         /* record size changes: the voxel buffers' capacities are in records */
         for (int i = 0; i < S->nseg; i++) {
@@ -859,16 +861,17 @@ typedef struct {
     long opaque[SPSW__MAX_THREADS]; /* pixels each share saw become opaque */
 } sw_render_t;
 
-/* A voxel record as 4 floats (int16 records convert exactly). */
-static inline void rec_load(const unsigned char *p, size_t rec, float o[4])
+/* A voxel record as 4 floats (int16 records: value sv q0, gradient sg q;
+ * sv = 1 / S, sg = 1 / 2S, exact for S = 1). */
+static inline void rec_load(const unsigned char *p, size_t rec, float sv, float sg, float o[4])
 {
     if (rec == 8) {
         int16_t q[4];
         memcpy(q, p, sizeof q);
-        o[0] = (float)q[0];
-        o[1] = 0.5f * (float)q[1];
-        o[2] = 0.5f * (float)q[2];
-        o[3] = 0.5f * (float)q[3];
+        o[0] = (float)q[0] * sv;
+        o[1] = sg * (float)q[1];
+        o[2] = sg * (float)q[2];
+        o[3] = sg * (float)q[3];
     } else {
         memcpy(o, p, 4 * sizeof(float));
     }
@@ -921,6 +924,7 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
     const float ert = C->cls.ert;
     const int use_ert = R->skip != NULL;
     const size_t rec = (size_t)S->rec;
+    const float rsv = 1.0f / (float)S->ss, rsg = 0.5f / (float)S->ss; /* int16 records' scales */
     const double s = sl->s, tu = sl->tu, tv = sl->tv, inv_s = sl->inv_s;
     int pa = sl->pa, pb = sl->pb;
     long nopaque = 0;
@@ -974,10 +978,10 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
             const float fx = (float)(x - i);
             if (i != li) {
                 const size_t oi = rec * (size_t)(i - rn->c0);
-                rec_load(b0 + oi, rec, c00);
-                rec_load(b0 + oi + rec, rec, c10);
-                rec_load(b1 + oi, rec, c01);
-                rec_load(b1 + oi + rec, rec, c11);
+                rec_load(b0 + oi, rec, rsv, rsg, c00);
+                rec_load(b0 + oi + rec, rec, rsv, rsg, c10);
+                rec_load(b1 + oi, rec, rsv, rsg, c01);
+                rec_load(b1 + oi + rec, rec, rsv, rsg, c11);
                 li = i;
             }
             float e = C->e_const;
