@@ -129,6 +129,14 @@ $(BUILD)/bin/spsw-render: examples/spsw-render.c examples/cli_common.c examples/
 ALL_TARGETS += $(BUILD)/bin/spsw-render
 INSTALL_BINS += $(BUILD)/bin/spsw-render
 
+# spsw-synth: synthetic volume files of any size, written a few rows at a time.
+$(BUILD)/bin/spsw-synth: examples/spsw-synth.c examples/cli_common.c examples/cli_common.h $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(if $(filter 1,$(HAVE_ZLIB)),-DSPSW_SYNTH_ZLIB) $(CFLAGS) -o $@ examples/spsw-synth.c \
+	  examples/cli_common.c $(CORE_A) $(ALL_LDFLAGS) $(LDLIBS_CORE)
+ALL_TARGETS += $(BUILD)/bin/spsw-synth
+INSTALL_BINS += $(BUILD)/bin/spsw-synth
+
 # The README's API example, built so that it cannot rot.
 $(BUILD)/bin/spsw-example-minimal: examples/minimal.c $(CORE_A)
 	@mkdir -p $(dir $@)
