@@ -24,6 +24,22 @@ static int become_ready(spsw_node_t *n)
     return 0;
 }
 
+/* n->vol over n->block (the ghost box, packed, in the node's memory). */
+static int wrap_block(spsw_node_t *n)
+{
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = (spsw_dtype_t)n->as.dtype;
+    for (int i = 0; i < 3; i++) {
+        d.dims[i] = n->as.ghost.hi[i] - n->as.ghost.lo[i];
+        d.offset[i] = n->as.ghost.lo[i];
+        d.domain[i] = n->as.domain[i];
+        d.spacing[i] = n->as.spacing[i];
+    }
+    d.data = n->block;
+    return spsw_volume_create(&n->vol, &d, n_al(n));
+}
+
 /* ---------------------------------------------------------------- server messages */
 int spsw__nd_on_assign(spsw_node_t *n, const spsw__rx_t *rx)
 {
@@ -82,22 +98,56 @@ int spsw__nd_on_block(spsw_node_t *n, const spsw__rx_t *rx)
     memcpy(n->block + off, data, len);
     n->block_got += len;
     if (n->block_got < total) return 0;
-    spsw_volume_desc_t d;
-    memset(&d, 0, sizeof d);
-    d.dtype = (spsw_dtype_t)n->as.dtype;
-    for (int i = 0; i < 3; i++) {
-        d.dims[i] = n->as.ghost.hi[i] - n->as.ghost.lo[i];
-        d.offset[i] = n->as.ghost.lo[i];
-        d.domain[i] = n->as.domain[i];
-        d.spacing[i] = n->as.spacing[i];
-    }
-    d.data = n->block;
-    int rc = spsw_volume_create(&n->vol, &d, n_al(n));
+    int rc = wrap_block(n);
     if (rc) return spsw__nd_fail(n, rc, "cannot wrap the received block: %s", spsw_strerror(rc));
     rc = become_ready(n);
     if (rc) return rc;
     spsw__log(&n->net, SPSW_LOG_DEBUG, "block of %llu bytes received", (unsigned long long)total);
     return 0;
+}
+
+/* LOAD's read: the ghost box into n->block, the node's allocator's memory
+ * (allocated at ASSIGN, as for BLOCKs), by slabs of whole z slices, each
+ * read by spsw_volume_read_region (malloc'ed by the reader) and copied.
+ * The reader's memory is one slab: at most max(LOAD_SLAB_BYTES, an eighth
+ * of the block), so the node's peak is the block and one slab.  Plain
+ * data costs one pread per row whatever the slab; a gzip stream is
+ * inflated from its start for every slab (at most 8 + 1 passes over the
+ * head of the stream for a big block: gzip is the slow path, read once). */
+#define LOAD_SLAB_BYTES ((size_t)4 << 20)
+static int load_slabs(spsw_node_t *n, const char *path, const spsw_read_opts_t *o, char *err, size_t errlen)
+{
+    const spsw_box_t *g = &n->as.ghost;
+    const int nz = g->hi[2] - g->lo[2];
+    const size_t slice = (size_t)n->as.block_bytes / (size_t)nz, total = (size_t)n->as.block_bytes;
+    size_t budget = total / 8 > LOAD_SLAB_BYTES ? total / 8 : LOAD_SLAB_BYTES;
+    int per = slice && budget / slice < (size_t)nz ? (int)(budget / slice) : nz;
+    if (per < 1) per = 1;
+    size_t done = 0;
+    for (int z = g->lo[2]; z < g->hi[2]; z += per) {
+        spsw_box_t s = *g;
+        s.lo[2] = z;
+        s.hi[2] = z + per < g->hi[2] ? z + per : g->hi[2];
+        spsw_volume_t *v = NULL;
+        int rc = spsw_volume_read_region(&v, path, &s, o, err, errlen);
+        if (rc) return rc;
+        spsw_volume_desc_t d;
+        spsw_volume_get_desc(v, &d);
+        const size_t bytes = slice * (size_t)(s.hi[2] - s.lo[2]);
+        if ((uint8_t)d.dtype != n->as.dtype || memcmp(d.domain, n->as.domain, sizeof d.domain) != 0 ||
+            spsw_dtype_size(d.dtype) * (size_t)d.dims[0] * (size_t)d.dims[1] * (size_t)d.dims[2] != bytes ||
+            done + bytes > total) {
+            snprintf(err, errlen, "%.300s: %dx%dx%d of dtype %d, the server's is %dx%dx%d of dtype %d", path,
+                     d.domain[0], d.domain[1], d.domain[2], (int)d.dtype, n->as.domain[0], n->as.domain[1],
+                     n->as.domain[2], (int)n->as.dtype);
+            spsw_volume_destroy(v);
+            return SPSW_EFORMAT;
+        }
+        memcpy(n->block + done, d.data, bytes);
+        done += bytes;
+        spsw_volume_destroy(v);
+    }
+    return done == total ? SPSW_OK : SPSW_EFORMAT;
 }
 
 /* LOAD: read the ghost box from the file the server names (distribution
@@ -129,20 +179,7 @@ int spsw__nd_on_load(spsw_node_t *n, const spsw__rx_t *rx)
     o.header_bytes = (size_t)m->header_bytes;
     o.max_bytes = n->net.lim.max_volume_bytes;
     char err[600] = "";
-    spsw_volume_t *v = NULL;
-    int rc = spsw_volume_read_region(&v, m->path, &n->as.ghost, &o, err, sizeof err);
-    if (rc == 0) {
-        spsw_volume_desc_t d;
-        spsw_volume_get_desc(v, &d);
-        if ((uint8_t)d.dtype != n->as.dtype || memcmp(d.domain, n->as.domain, sizeof d.domain) != 0) {
-            snprintf(err, sizeof err, "%.300s: %dx%dx%d of dtype %d, the server's is %dx%dx%d of dtype %d", m->path,
-                     d.domain[0], d.domain[1], d.domain[2], (int)d.dtype, n->as.domain[0], n->as.domain[1],
-                     n->as.domain[2], (int)n->as.dtype);
-            rc = SPSW_EFORMAT;
-            spsw_volume_destroy(v);
-            v = NULL;
-        }
-    }
+    int rc = load_slabs(n, m->path, &o, err, sizeof err);
     const int fallback = (m->flags & SPSW__LOAD_FALLBACK) != 0;
     char path[80];
     snprintf(path, sizeof path, "%.70s", m->path);
@@ -153,9 +190,8 @@ int spsw__nd_on_load(spsw_node_t *n, const spsw__rx_t *rx)
         spsw__nd_send_error(n, 0, rc, err[0] ? err : spsw_strerror(rc));
         return 0; /* BLOCKs follow */
     }
-    n_free(n, n->block); /* allocated at ASSIGN for BLOCKs: not needed */
-    n->block = NULL;
-    n->vol = v;
+    rc = wrap_block(n);
+    if (rc) return spsw__nd_fail(n, rc, "cannot wrap the block read: %s", spsw_strerror(rc));
     rc = become_ready(n);
     if (rc) return rc;
     spsw__log(&n->net, SPSW_LOG_DEBUG, "block of %llu bytes read from %s", (unsigned long long)n->as.block_bytes, path);

@@ -13,7 +13,7 @@ import struct
 import pytest
 
 from conftest import BRAIN, exe, free_port
-from pngutil import max_diff
+from pngutil import max_diff, nonblank
 
 SIZE = "96x96"
 DEN_HEADER = 62
@@ -77,6 +77,24 @@ def test_read_equals_push(procs, tmp_path, kind, nodes):
         imgs[how] = os.path.join(str(tmp_path), out)
     assert max_diff(imgs["push"], imgs["read"]) == 0
     assert max_diff(imgs["push"], imgs["auto"]) == 0
+
+
+@pytest.mark.parametrize("fmt", ["nrrd", "nrrd-gzip"])
+def test_read_by_slabs_equals_push(procs, tmp_path, fmt):
+    """A ghost box of several LOAD slabs (4 MiB each; 250x240x256 u16 blobs
+    from spsw-synth, two nodes: 129 slices of 120000 bytes, four slabs the
+    last one short) gives the push path's frame."""
+    import subprocess
+    path = os.path.join(str(tmp_path), "big.nrrd")
+    subprocess.run([exe("spsw-synth"), "--dims", "250,240,256", "--dtype", "u16", "--format", fmt, "--out", path,
+                    "--quiet"], check=True, timeout=120)
+    vol = ["--volume", path, "--range", "0,65535", "--azimuth", 25]
+    run_server(procs, vol, "push", 2, "push.png")
+    log = run_server(procs, vol, "read", 2, "read.png")
+    assert "2 nodes read their blocks" in log, log
+    d = str(tmp_path)
+    assert nonblank(os.path.join(d, "push.png"))
+    assert max_diff(os.path.join(d, "push.png"), os.path.join(d, "read.png")) == 0
 
 
 def test_float_raw_with_range(procs, tmp_path):
@@ -197,3 +215,86 @@ def test_node_replaced_reads(procs, tmp_path):
     assert re.search(r"slots? filled", srv.buf) and "frame %d/%d" % (frames, frames) in srv.buf, srv.buf
     run_server(procs, ["--volume", path, "--azimuth", 30 + 9 * (frames - 1)], "push", 4, "ref.png")
     assert max_diff(os.path.join(d, "h%02d.png" % (frames - 1)), os.path.join(d, "ref.png")) == 0
+
+
+class CountingAllocator:
+    """A spsw_allocator_t over libc malloc that knows every live block."""
+
+    def __init__(self):
+        import ctypes
+        import threading
+        from spsw import _cdefs
+        libc = ctypes.CDLL(None)
+        libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+        libc.free.restype, libc.free.argtypes = None, [ctypes.c_void_p]
+        self.live, self.lock = {}, threading.Lock()
+
+        def alloc(_opaque, size):
+            p = libc.malloc(size)
+            if p:
+                with self.lock:
+                    self.live[p] = size
+            return p
+
+        def free(_opaque, p):
+            if p:
+                with self.lock:
+                    self.live.pop(p)
+                libc.free(p)
+
+        T = _cdefs.Allocator
+        self.struct = T(T._fields_[0][1](alloc), T._fields_[1][1](free), None)
+
+
+@pytest.mark.parametrize("how", ["read", "push"])
+def test_node_block_in_node_allocator(procs, tmp_path, how):
+    """A node created with an allocator holds its ghost box in that
+    allocator's memory, read from the file or pushed: while it renders (at
+    STOP, before it is destroyed) one live block from the allocator has
+    exactly the ghost box's bytes; after spsw_node_destroy nothing is live."""
+    import ctypes
+    import sys as _sys
+    from conftest import BUILD, ROOT
+    os.environ.setdefault("SPSW_LIBRARY_PATH", os.path.join(BUILD, "lib"))
+    _sys.path.insert(0, os.path.join(ROOT, "bindings", "python"))
+    from spsw import _cdefs, _net
+    d = str(tmp_path)
+    n = 48
+    path = os.path.join(d, "b.nrrd")
+    import subprocess
+    subprocess.run([exe("spsw-synth"), "--dims", str(n), "--out", path, "--quiet"], check=True, timeout=60)
+    ep = "tcp://127.0.0.1:%d" % free_port()
+    srv = procs([exe("spsw-server"), "--volume", path, "--size", "48x48", "--warp", "cpu", "--nodes", 2,
+                 "--bind", ep, "--distribute", how, "--frames", 2, "--out", "a%d.png", "--startup-timeout", 30])
+    srv.wait_for("waiting for 2 nodes", 20)
+    procs([exe("spsw-node"), "--connect", ep])
+    lib = _net._net()
+    counting = CountingAllocator()
+    opts = _cdefs.NodeOpts()
+    lib.spsw_node_opts_default(ctypes.byref(opts))
+    opts.connect = ep.encode()
+    opts.threads = 1
+    opts.alloc = ctypes.pointer(counting.struct)
+    node = _cdefs.NodeP()
+    err = ctypes.create_string_buffer(512)
+    lib.spsw_node_create(ctypes.byref(node), ctypes.byref(opts), err, len(err))
+    try:
+        for _ in range(600):
+            if lib.spsw_node_poll(node, 100) == 1:
+                break
+        else:
+            raise AssertionError("no STOP: " + srv.buf)
+        sizes = list(counting.live.values())
+    finally:
+        lib.spsw_node_destroy(node)
+        rc = srv.wait(60)
+        # the node in this process registered with its pid: keep procs' teardown from killing it
+        srv.buf = srv.buf.replace("(pid %d on" % os.getpid(), "(this test's pid on")
+    assert rc == 0, srv.buf
+    if how == "read":
+        assert "2 nodes read their blocks" in srv.buf, srv.buf
+    # two boxes of 48^3 cut in halves across one axis: ghost boxes of 26 and
+    # 25 slices ([0, 24] and [23, 47]); the block is one live block of exactly that
+    ghosts = {n * n * (n // 2 + 2), n * n * (n // 2 + 1)}
+    assert ghosts & set(sizes), (sorted(sizes)[-5:], srv.buf)
+    assert not counting.live, counting.live
