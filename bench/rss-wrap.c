@@ -6,6 +6,10 @@
  * (wait4's ru_maxrss, the kernel's high-water mark, in KiB -- what
  * /proc/PID/status calls VmHWM) to $SPSW_BENCH_RSS_DIR/node-<pid>.txt.
  * SIGTERM/SIGINT/SIGHUP are passed on to the node.  Exit status: the node's.
+ *
+ *   spsw-bench-rsswrap --out FILE PROGRAM [ARGS...]
+ * does the same for any program (the benchmark's spsw-server), writing
+ * "PID KIB STATUS" to FILE; the environment is passed on unchanged.
  */
 #include <errno.h>
 #include <signal.h>
@@ -26,9 +30,12 @@ static void forward(int sig)
 
 int main(int argc, char **argv)
 {
-    (void)argc;
-    const char *node = getenv("SPSW_BENCH_NODE"), *dir = getenv("SPSW_BENCH_RSS_DIR");
-    if (!node || !dir) {
+    const char *node = getenv("SPSW_BENCH_NODE"), *dir = getenv("SPSW_BENCH_RSS_DIR"), *out = NULL;
+    if (argc >= 4 && !strcmp(argv[1], "--out")) {
+        out = argv[2];
+        node = argv[3];
+        argv += 3;
+    } else if (!node || !dir) {
         fprintf(stderr, "spsw-bench-rsswrap: SPSW_BENCH_NODE and SPSW_BENCH_RSS_DIR must be set\n");
         return 127;
     }
@@ -58,7 +65,8 @@ int main(int argc, char **argv)
     } while (w < 0 && errno == EINTR);
     if (w < 0) return 127;
     char path[4096];
-    snprintf(path, sizeof path, "%s/node-%ld.txt", dir, (long)pid);
+    if (out) snprintf(path, sizeof path, "%s", out);
+    else snprintf(path, sizeof path, "%s/node-%ld.txt", dir, (long)pid);
     FILE *f = fopen(path, "w");
     if (f) {
         fprintf(f, "%ld %ld %d\n", (long)pid, (long)ru.ru_maxrss,

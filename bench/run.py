@@ -25,12 +25,14 @@ import sys
 import threading
 import time
 
+import bigdata
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 DEN = "/usr/share/doc/libvolpack1-dev/examples/brainsmall.den"
 REQUIRED = ("experiment", "method", "volume", "dims", "image", "nodes", "threads",
             "metric", "unit", "median", "min", "max", "repeats")
-EXPERIMENTS = ("fig8", "fig9", "volpack", "memory")
+EXPERIMENTS = ("fig8", "fig9", "volpack", "memory", "startup")
 
 # ------------------------------------------------------------------ plans
 # frames: measured frames per configuration (spread over a 36-view rotation);
@@ -386,17 +388,18 @@ def model(tm, tx, tset, n):
     return (n - 1) * ((tm + tx) / n + tset)
 
 
+def machine_lines(machine, mode, elapsed):
+    return ["# spsw benchmark results (%s run)" % mode, "",
+            "Machine: **%s**, %s cores, %s RAM; compiler: %s (%s); Linux %s; libzmq %s; VolPack (libvolpack1-dev) "
+            "%s; spsw git %s; run %s UTC, %.0f s, load average %.2f at the start." %
+            (machine["cpu"], machine["cores"], machine["memory"], machine["compiler"], machine["cflags"],
+             machine["kernel"], machine["libzmq"] or "?", machine["volpack"] or "?", machine["git"] or "?",
+             machine["date_utc"], elapsed, machine["loadavg_start"]), ""]
+
+
 def tables(recs, machine, plan, mode, elapsed, plots_note):
     ix = Index(recs)
-    L = []
-    L.append("# spsw benchmark results (%s run)" % mode)
-    L.append("")
-    L.append("Machine: **%s**, %s cores, %s RAM; compiler: %s (%s); Linux %s; libzmq %s; VolPack (libvolpack1-dev) %s; "
-             "spsw git %s; run %s UTC, %.0f s, load average %.2f at the start." %
-             (machine["cpu"], machine["cores"], machine["memory"], machine["compiler"], machine["cflags"],
-              machine["kernel"], machine["libzmq"] or "?", machine["volpack"] or "?", machine["git"] or "?",
-              machine["date_utc"], elapsed, machine["loadavg_start"]))
-    L.append("")
+    L = machine_lines(machine, mode, elapsed)
     L.append("Cells are `median [min–max]` over the measured frames (views spread over a %d-view rotation, after "
              "warm-up frames); times in ms. Every ratio divides two medians measured in this run." % plan["views"])
     L.append("")
@@ -619,6 +622,8 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
     else:
         L.append("Not measured in this run: spsw-server / spsw-node were not available (see the log).")
         L.append("")
+    if any(r["experiment"] == "startup" for r in recs):
+        L.extend(bigdata.tables(recs, mode, machine.get("bigdata", {})))
     L.append("Plots: %s" % plots_note)
     L.append("")
     return "\n".join(L)
@@ -793,7 +798,7 @@ def check(recs, md, expect):
             errs.append("record %d: repeats %r" % (i, r["repeats"]))
         if not (isinstance(r["dims"], list) and len(r["dims"]) == 3 and all(d >= 1 for d in r["dims"])):
             errs.append("record %d: dims %r" % (i, r["dims"]))
-        if r["unit"] not in ("ms", "MiB", "bytes", "voxels"):
+        if r["unit"] not in ("ms", "MiB", "bytes", "voxels", "ratio"):
             errs.append("record %d: unit %r" % (i, r["unit"]))
         if r["nodes"] < 1 or r["threads"] < 1:
             errs.append("record %d: nodes/threads %r" % (i, r))
@@ -814,6 +819,10 @@ def check(recs, md, expect):
                 errs.append("no volpack/%s records" % m)
         if "### spsw's shear-warp: threads" not in md:
             errs.append("results.md lacks the threads/perspective/cache table")
+    if any(r["experiment"] == "startup" for r in recs):
+        for h in ("## Start-up: spawn to first frame", "## Memory: the read path"):
+            if h not in md:
+                errs.append("results.md lacks %r" % h)
     for h in ("## Fig. 8", "## Fig. 9", "Machine:"):
         if h not in md:
             errs.append("results.md lacks %r" % h)
@@ -823,7 +832,7 @@ def check(recs, md, expect):
 # ------------------------------------------------------------------ main
 def write_outputs(recs, machine, plan, mode, out, no_plots):
     plots_note = "skipped (--no-plots)"
-    if not no_plots and mode != "smoke":
+    if not no_plots and mode not in ("smoke", "large"):
         if ensure_matplotlib():
             try:
                 files = plots(recs, plan, out)
@@ -834,7 +843,11 @@ def write_outputs(recs, machine, plan, mode, out, no_plots):
             plots_note = "skipped: matplotlib could not be installed; the tables above are complete"
     elif mode == "smoke":
         plots_note = "not drawn in the smoke run"
-    md = tables(recs, machine, plan, mode, machine.get("elapsed_s", 0), plots_note)
+    if mode == "large":
+        md = "\n".join(machine_lines(machine, mode, machine.get("elapsed_s", 0)) +
+                       bigdata.tables(recs, mode, machine.get("bigdata", {})))
+    else:
+        md = tables(recs, machine, plan, mode, machine.get("elapsed_s", 0), plots_note)
     with open(os.path.join(out, "results.md"), "w") as f:
         f.write(md + "\n")
     return md
@@ -847,7 +860,7 @@ def tables_only(a, plan):
     with open(os.path.join(out, "machine.json")) as f:
         machine = json.load(f)
     mode = machine.get("mode", "full")
-    write_outputs(recs, machine, dict(PLANS[mode]), mode, out, a.no_plots)
+    write_outputs(recs, machine, dict(PLANS.get(mode, {})), mode, out, a.no_plots)
     log("rewrote %s/results.md from %d records" % (out, len(recs)))
     return 0
 
@@ -859,6 +872,8 @@ def main():
     g = ap.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", help="small volumes, few frames: a smoke run")
     g.add_argument("--smoke", action="store_true", help="tiny run and a check of the records (make bench-smoke)")
+    g.add_argument("--large", action="store_true",
+                   help="only the big-data runs of issue 20 (1024^3 and 2048^3 files; make bench-large)")
     ap.add_argument("--jobs", type=int, default=None, help="in-process harnesses run at once (default 2)")
     ap.add_argument("--den", default=DEN, help="brainsmall.den")
     ap.add_argument("--no-server", action="store_true", help="skip the spsw-server runs")
@@ -866,8 +881,10 @@ def main():
     ap.add_argument("--tables-only", action="store_true",
                     help="measure nothing: rewrite results.md and the plots from OUT/results.json and machine.json")
     a = ap.parse_args()
-    mode = "smoke" if a.smoke else "quick" if a.quick else "full"
-    plan = dict(PLANS[mode])
+    mode = "smoke" if a.smoke else "quick" if a.quick else "large" if a.large else "full"
+    plan = dict(PLANS.get(mode, PLANS["smoke"]))
+    if mode == "large":   # the big-data runs alone
+        plan.update(fig8_volumes=[], volpack=[], server_volumes=[])
     if a.tables_only:
         return tables_only(a, plan)
     if a.jobs:
@@ -881,10 +898,10 @@ def main():
         os.makedirs(d, exist_ok=True)
     bins = {k: os.path.join(build, "bin", v) for k, v in
             (("bench", "spsw-bench"), ("volpack", "spsw-bench-volpack"), ("server", "spsw-server"),
-             ("node", "spsw-node"), ("rsswrap", "spsw-bench-rsswrap"))}
+             ("node", "spsw-node"), ("rsswrap", "spsw-bench-rsswrap"), ("synth", "spsw-synth"))}
     if not os.access(bins["bench"], os.X_OK):
         raise SystemExit("bench: %s is missing: run `make bench`" % bins["bench"])
-    if not os.path.exists(a.den):
+    if not os.path.exists(a.den) and mode != "large":
         if not a.smoke:
             raise SystemExit("bench: %s is missing (Debian package libvolpack1-dev)" % a.den)
         log("%s is missing: the smoke run uses a synthetic volume only" % a.den)
@@ -936,6 +953,11 @@ def main():
             else:
                 log("cannot write %s: %s" % (v, p.stderr.strip()))
         recs.extend(server_records(bins, plan, machine, work, imgdir, tfpath, vols_raw))
+        if os.access(bins["synth"], os.X_OK):
+            big, machine["bigdata"] = bigdata.records(bins, mode, work, tfpath)
+            recs.extend(big)
+        else:
+            log("spsw-synth not built: no start-up table in this run")
         for v in vols_raw.values():
             try:
                 os.remove(v["path"])
@@ -964,8 +986,11 @@ def main():
         if have_vp:
             expect += [("volpack", "volpack"), ("volpack", "spsw")]
         if have_srv:
-            expect += [("fig8", "frame_wall_server"), ("memory", "node_peak_rss")]
+            expect += [("fig8", "frame_wall_server"), ("memory", "node_peak_rss"), ("startup", "startup_wall"),
+                       ("memory", "server_peak_rss_dist")]
         errs = check(recs, md, expect)
+        errs += ["read and push frames differ: %s" % k
+                 for k, same in machine.get("bigdata", {}).get("frames_equal", {}).items() if not same]
         if errs:
             for e in errs[:20]:
                 print("bench-smoke: FAIL: " + e)

@@ -10,6 +10,9 @@
  *   spsw-bench writevol --volume NAME [--den PATH] --out FILE.raw
  *              (writes the volume raw and prints one JSON line with dims,
  *              spacing, so spsw-server can read the same data)
+ *   spsw-bench boxes X,Y,Z N
+ *              (the voxels of each of the N ghost boxes spsw-server's
+ *              partition gives a node: one JSON line)
  *
  * fig8, for each method and node count N: the volume is cut into N boxes
  * (spsw_partition_create, the server's partition); per frame every box is
@@ -342,7 +345,8 @@ static void usage(void)
                     "                  [--methods shearwarp,raycast] [--views 36] [--frames 20] "
                     "[--rc-frames 20]\n"
                     "                  [--warmup 2] [--step 1.0] [--images DIR]\n"
-                    "       spsw-bench writevol --volume NAME [--den PATH] --out FILE.raw\n");
+                    "       spsw-bench writevol --volume NAME [--den PATH] --out FILE.raw\n"
+                    "       spsw-bench boxes X,Y,Z N\n");
 }
 
 static int parse(int argc, char **argv, opts_t *o)
@@ -795,9 +799,39 @@ static int run_writevol(const opts_t *o)
     return ok ? 0 : 1;
 }
 
+/* spsw-bench boxes X,Y,Z N: the ghost box of each box of the server's
+ * partition (spsw_partition_create), i.e. what each node holds. */
+static int run_boxes(int argc, char **argv)
+{
+    int dims[3], n;
+    if (argc != 4 || bench_parse_ints(argv[2], dims, 3) != 3 || (n = atoi(argv[3])) < 1) {
+        usage();
+        return 2;
+    }
+    spsw_partition_t *p = NULL;
+    int rc = spsw_partition_create(&p, dims, n, NULL);
+    if (rc < 0) {
+        fprintf(stderr, "spsw-bench: cannot partition %dx%dx%d into %d: %s\n", dims[0], dims[1], dims[2], n,
+                spsw_strerror(rc));
+        return 2;
+    }
+    printf("{\"dims\": [%d, %d, %d], \"nodes\": %d, \"ghost_voxels\": [", dims[0], dims[1], dims[2], n);
+    for (int i = 0; i < n; i++) {
+        spsw_box_t owned, ghost;
+        spsw_partition_box(p, i, &owned, &ghost);
+        printf("%s%llu", i ? ", " : "", (unsigned long long)(ghost.hi[0] - ghost.lo[0]) *
+                                            (unsigned long long)(ghost.hi[1] - ghost.lo[1]) *
+                                            (unsigned long long)(ghost.hi[2] - ghost.lo[2]));
+    }
+    printf("]}\n");
+    spsw_partition_destroy(p);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     opts_t o;
+    if (argc >= 2 && !strcmp(argv[1], "boxes")) return run_boxes(argc, argv);
     if (argc < 2 || parse(argc, argv, &o) < 0) {
         usage();
         return 2;

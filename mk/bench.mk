@@ -10,6 +10,12 @@
 #   bench/run.py                  the driver: runs them (and spsw-server with
 #                                 real spsw-node processes), writes
 #                                 build/bench/results.{json,md} and PNG plots
+#   bench/bigdata.py              its start-up and read-path memory tables
+#                                 (spsw-synth's files, push vs read)
+#
+# `make bench-large` (issue 20's targets: a 1 GiB and an 8 GiB sparse file
+# written by spsw-synth into build/bench-large/work and removed after their
+# runs; an hour or more on 2 cores) is never part of `make bench` or `make test`.
 
 HAVE_VOLPACK ?= $(shell test -f /usr/include/volpack.h && echo 1 || echo 0)
 
@@ -31,7 +37,7 @@ $(BUILD)/bin/spsw-bench-rsswrap: bench/rss-wrap.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ bench/rss-wrap.c $(ALL_LDFLAGS)
 
-BENCH_BINS := $(BUILD)/bin/spsw-bench $(BUILD)/bin/spsw-bench-rsswrap
+BENCH_BINS := $(BUILD)/bin/spsw-bench $(BUILD)/bin/spsw-bench-rsswrap $(BUILD)/bin/spsw-synth
 ifeq ($(HAVE_VOLPACK),1)
 $(BUILD)/bin/spsw-bench-volpack: bench/bench-volpack.c $(BENCH_DEPS)
 	@mkdir -p $(dir $@)
@@ -50,7 +56,7 @@ endif
 
 BENCH_RUN = $(PYTHON) bench/run.py --build $(BUILD)
 
-.PHONY: bench bench-quick bench-smoke bench-bins
+.PHONY: bench bench-quick bench-smoke bench-bins bench-large
 bench-bins: $(BENCH_BINS) $(BENCH_NET_BINS)
 
 bench: setup
@@ -60,6 +66,10 @@ bench: setup
 bench-quick: setup
 	@$(MAKE) --no-print-directory bench-bins
 	$(BENCH_RUN) --quick
+
+bench-large: setup
+	@$(MAKE) --no-print-directory bench-bins
+	$(BENCH_RUN) --large --out $(BUILD)/bench-large
 
 # The test hook: a seconds-long run into build/bench-smoke, then a check of
 # every record (fields, units, min <= median <= max, repeats) and of the
