@@ -28,19 +28,21 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
-# (name, dims, sparse file, node counts, distribution modes)
+# volumes: (name, dims, sparse file, node counts, distribution modes, frames)
 PLANS = {
-    "smoke": dict(volumes=[("synth64", (64, 64, 64), False, [2], ("push", "read"))],
-                  size=64, frames=2, repeats=1, timeout=120),
-    "quick": dict(volumes=[("synth192", (192, 192, 192), False, [2, 4], ("push", "read"))],
-                  size=128, frames=2, repeats=3, timeout=300),
-    "full": dict(volumes=[("synth256", (256, 256, 256), False, [2, 4, 8], ("push", "read")),
-                          ("synth512", (512, 512, 512), False, [2, 4, 8], ("push", "read"))],
-                 size=256, frames=2, repeats=3, timeout=900),
-    # make bench-large: the targets of issue 20, one run each
-    "large": dict(volumes=[("synth1024", (1024, 1024, 1024), True, [8], ("push", "read")),
-                           ("synth2048", (2048, 2048, 2048), True, [16], ("read",))],
-                  size=512, frames=2, repeats=1, timeout=5400),
+    "smoke": dict(volumes=[("synth64", (64, 64, 64), False, [2], ("push", "read"), 2)],
+                  size=64, repeats=1, timeout=120),
+    "quick": dict(volumes=[("synth192", (192, 192, 192), False, [2, 4], ("push", "read"), 2)],
+                  size=128, repeats=3, timeout=300),
+    "full": dict(volumes=[("synth256", (256, 256, 256), False, [2, 4, 8], ("push", "read"), 2),
+                          ("synth512", (512, 512, 512), False, [2, 4, 8], ("push", "read"), 2)],
+                 size=256, repeats=3, timeout=900),
+    # make bench-large: the targets of issue 20, one run each.  1024^3: two
+    # frames (the second builds the nodes' caches); 2048^3: one frame (a
+    # second would add a cache of up to the 1 GiB bound to each node)
+    "large": dict(volumes=[("synth1024", (1024, 1024, 1024), True, [8], ("push", "read"), 2),
+                           ("synth2048", (2048, 2048, 2048), True, [16], ("read",), 1)],
+                  size=512, repeats=1, timeout=5400),
 }
 
 READY_RE = re.compile(r"(\d+) nodes ready in ([\d.]+) ms")
@@ -120,11 +122,11 @@ def server_dir(bins, work):
     return os.path.join(d, "spsw-server")
 
 
-def one_run(bins, work, tfpath, path, dims, nodes, how, plan):
+def one_run(bins, work, tfpath, path, dims, nodes, how, frames, plan):
     """One spsw-server --spawn run; a dict of the figures, or None."""
     rssdir = os.path.join(work, "rss-big")
-    frames = os.path.join(work, "frames-big-" + how)
-    for d in (rssdir, frames):
+    outdir = os.path.join(work, "frames-big-" + how)
+    for d in (rssdir, outdir):
         shutil.rmtree(d, ignore_errors=True)
         os.makedirs(d)
     srv_rss = os.path.join(work, "server-rss.txt")
@@ -132,9 +134,9 @@ def one_run(bins, work, tfpath, path, dims, nodes, how, plan):
     cmd = [bins["rsswrap"], "--out", srv_rss, server_dir(bins, work), "--spawn", "--insecure",
            "--nodes", str(nodes), "--bind", "tcp://127.0.0.1:0", "--volume", path,
            "--dims", ",".join(map(str, dims)), "--dtype", "u8", "--tf", tfpath, "--ert", "0.95", "--warp", "cpu",
-           "--size", "%dx%d" % (plan["size"], plan["size"]), "--frames", str(plan["frames"]),
+           "--size", "%dx%d" % (plan["size"], plan["size"]), "--frames", str(frames),
            "--distribute", how, "--timeout", t, "--startup-timeout", t,
-           "--out", os.path.join(frames, "f%d.png")]
+           "--out", os.path.join(outdir, "f%d.png")]
     env = dict(os.environ, SPSW_BENCH_NODE=bins["node"], SPSW_BENCH_RSS_DIR=rssdir)
     lines, first = [], []
     t0 = time.monotonic()
@@ -175,7 +177,7 @@ def one_run(bins, work, tfpath, path, dims, nodes, how, plan):
     if len(node_kib) != nodes:
         log("spsw-server %s n=%d: peak RSS of %d of %d nodes" % (how, nodes, len(node_kib), nodes))
         return None
-    with open(os.path.join(frames, "f0.png"), "rb") as f:
+    with open(os.path.join(outdir, "f0.png"), "rb") as f:
         png = f.read()
     return {"startup": 1000.0 * (first[0] - t0), "ready": float(ready.group(2)) if ready else None,
             "frame1": float(frame1.group(1)), "server_kib": read_rss(srv_rss)[1], "node_kib": node_kib,
@@ -187,7 +189,7 @@ def records(bins, mode, work, tfpath):
     plan = PLANS[mode]
     cache = cache_bound_bytes()
     recs, notes = [], {"cache_bound": cache, "frames_equal": {}, "synth": {}}
-    for name, dims, sparse, node_counts, modes in plan["volumes"]:
+    for name, dims, sparse, node_counts, modes, frames in plan["volumes"]:
         made = write_volume(bins, work, name, dims, sparse, plan["timeout"])
         if made is None:
             continue
@@ -201,7 +203,7 @@ def records(bins, mode, work, tfpath):
                 runs = {how: [] for how in modes}
                 for rep in range(plan["repeats"]):
                     for how in modes:
-                        r = one_run(bins, work, tfpath, path, dims, n, how, plan)
+                        r = one_run(bins, work, tfpath, path, dims, n, how, frames, plan)
                         if r is None:
                             continue
                         log("%s n=%d %s #%d: start-up %.0f ms, server %.1f MiB, nodes max %.1f MiB" %
@@ -211,15 +213,15 @@ def records(bins, mode, work, tfpath):
                 if all(runs.get(h) for h in ("push", "read")):
                     notes["frames_equal"]["%s/%d" % (name, n)] = all(a["png"] == b["png"] for a in runs["push"]
                                                            for b in runs["read"])
-                recs.extend(run_records(name, dims, n, plan, runs, ghost, cache))
+                recs.extend(run_records(name, dims, n, frames, plan, runs, ghost, cache))
         finally:
             os.remove(path)
     return recs, notes
 
 
-def run_records(name, dims, n, plan, runs, ghost, cache):
+def run_records(name, dims, n, frames, plan, runs, ghost, cache):
     common = {"volume": name, "dims": list(dims), "image": plan["size"], "nodes": n, "threads": 1,
-              "frames": plan["frames"], "volume_bytes": dims[0] * dims[1] * dims[2],
+              "frames": frames, "volume_bytes": dims[0] * dims[1] * dims[2],
               "cache_bound_bytes": cache, "ghost_bytes": ghost}
     out = []
     for how, rs in runs.items():
@@ -259,6 +261,10 @@ def _get(recs, vol, n, how, metric):
     return None
 
 
+def mib(nbytes):
+    return "%.0f MiB" % (nbytes / 2.0**20) if nbytes >= 10 * 2**20 else "%.2f MiB" % (nbytes / 2.0**20)
+
+
 def _f(r, scale=1.0, fmt="%.0f"):
     return (fmt % (r["median"] * scale)) if r else "–"
 
@@ -273,20 +279,20 @@ def tables(recs, mode, notes):
     cache = notes.get("cache_bound", 0)
     L = ["## Start-up: spawn to first frame, push vs read", "",
          "spsw-server --spawn with N spsw-node processes on spsw-synth's blobs (u8, raw file, in the page cache "
-         "after writing it), push and read run alternately, %d run(s) each, medians, %d² image. Start-up is "
+         "after writing it), push and read run alternately, %d run(s) each, medians, %d² image, ert 0.95. Start-up is "
          "the driver's clock from starting the server to its 'frame 1/' line; 'ready' is the server's own "
          "registration-to-READY time." % (plan["repeats"], plan["size"]), "",
          "| volume | bytes | nodes | push start-up ms | read start-up ms | read / push | push ready ms | "
          "read ready ms | first frame push / read ms | frames equal |",
          "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
-    for name, dims, _sparse, node_counts, _modes in plan["volumes"]:
+    for name, dims, _sparse, node_counts, _modes, _frames in plan["volumes"]:
         for n in node_counts:
             p, r = _get(recs, name, n, "push", "startup_wall"), _get(recs, name, n, "read", "startup_wall")
             if not (p or r):
                 continue
             eq = notes.get("frames_equal", {}).get("%s/%d" % (name, n))
-            L.append("| %s | %.0f MiB | %d | %s | %s | %s | %s | %s | %s / %s | %s |" % (
-                name, dims[0] * dims[1] * dims[2] / 2.0**20, n, _f(p), _f(r), _ratio(r, p),
+            L.append("| %s | %s | %d | %s | %s | %s | %s | %s | %s / %s | %s |" % (
+                name, mib(dims[0] * dims[1] * dims[2]), n, _f(p), _f(r), _ratio(r, p),
                 _f(_get(recs, name, n, "push", "ready_server")), _f(_get(recs, name, n, "read", "ready_server")),
                 _f(_get(recs, name, n, "push", "first_frame_server")),
                 _f(_get(recs, name, n, "read", "first_frame_server")),
@@ -300,13 +306,13 @@ def tables(recs, mode, notes):
           "| volume | nodes | server read | server push | ghost box | node max read | node max push | "
           "node − ghost (read) | of bound (read) |",
           "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for name, dims, _sparse, node_counts, _modes in plan["volumes"]:
+    for name, dims, _sparse, node_counts, _modes, _frames in plan["volumes"]:
         for n in node_counts:
             sr = _get(recs, name, n, "read", "server_peak_rss_dist")
             if not sr:
                 continue
             g = max(sr["ghost_bytes"]) / 2.0**20
-            L.append("| %s | %d | %s | %s | %.0f | %s | %s | %s | %s |" % (
+            L.append("| %s | %d | %s | %s | %.1f | %s | %s | %s | %s |" % (
                 name, n, _f(sr, fmt="%.1f"), _f(_get(recs, name, n, "push", "server_peak_rss_dist"), fmt="%.1f"), g,
                 _f(_get(recs, name, n, "read", "node_peak_rss_dist_max"), fmt="%.1f"),
                 _f(_get(recs, name, n, "push", "node_peak_rss_dist_max"), fmt="%.1f"),
@@ -315,8 +321,8 @@ def tables(recs, mode, notes):
     synth = notes.get("synth", {})
     if synth:
         L += ["", "spsw-synth wrote the files: " + "; ".join(
-            "%s %.0f MiB in %.1f s, %.0f MiB on disk, writer peak RSS %.1f MiB" %
-            (k, v["bytes"] / 2.0**20, v["seconds"], v["disk"] / 2.0**20, v["kib"] / 1024.0)
+            "%s %s in %.1f s, %s on disk, writer peak RSS %.1f MiB" %
+            (k, mib(v["bytes"]), v["seconds"], mib(v["disk"]), v["kib"] / 1024.0)
             for k, v in synth.items()) + "."]
     if mode == "large":
         L += [""] + targets(recs, notes)
