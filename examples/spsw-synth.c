@@ -61,13 +61,11 @@ static double smooth01(double e0, double e1, double x)
 
 static uint32_t hash3(uint32_t x, uint32_t y, uint32_t z, uint32_t seed)
 {
+    /* a linear mix of the four, then MurmurHash3's 32-bit finaliser */
     uint32_t h = (x * 0x8da6b343u) ^ (y * 0xd8163841u) ^ (z * 0xcb1ab31fu) ^ (seed * 0x165667b1u);
-    h ^= h >> 15;
-    h *= 0x2c1b3c6du;
-    h ^= h >> 12;
-    h *= 0x297a2d39u;
-    h ^= h >> 15;
-    return h;
+    h = (h ^ (h >> 16)) * 0x85ebca6bu;
+    h = (h ^ (h >> 13)) * 0xc2b2ae35u;
+    return h ^ (h >> 16);
 }
 
 /* Normalised coordinate of voxel i on an axis of n voxels: -1 .. 1. */

@@ -45,11 +45,9 @@ def field(name, dims, seed=1):
         with np.errstate(over="ignore"):
             h = ((x * np.uint32(0x8da6b343)) ^ (y * np.uint32(0xd8163841)) ^ (z * np.uint32(0xcb1ab31f))
                  ^ np.uint32((seed * 0x165667b1) & 0xffffffff))
-            h ^= h >> np.uint32(15)
-            h *= np.uint32(0x2c1b3c6d)
-            h ^= h >> np.uint32(12)
-            h *= np.uint32(0x297a2d39)
-            h ^= h >> np.uint32(15)
+            h = (h ^ (h >> np.uint32(16))) * np.uint32(0x85ebca6b)
+            h = (h ^ (h >> np.uint32(13))) * np.uint32(0xc2b2ae35)
+            h = h ^ (h >> np.uint32(16))
         return (h >> np.uint32(8)).astype(np.float64) / 16777216.0
     pz, py, px = coords(dims)
     if name == "sphere":
