@@ -9,8 +9,10 @@ fresh spsw-server --spawn with real spsw-node processes:
                 spsw-server to its "frame 1/" line (server start, node
                 spawn, distribution, the first frame); also the server's own
                 "nodes ready in" and the first frame's time
-  memory        the kernel's peak RSS (ru_maxrss from wait4) of the server
-                and of every node, each run under spsw-bench-rsswrap, set
+  memory        the kernel's peak RSS of every node (ru_maxrss from wait4,
+                each node run under spsw-bench-rsswrap) and of the server
+                (VmHWM sampled every 20 ms: its wait4 figure would include
+                its nodes'), set
                 against the node's ghost box (spsw-bench boxes: the server's
                 partition) and the renderer's documented cache bound
                 (SPSW_CACHE_DEFAULT_BYTES, read from include/spsw.h)
@@ -71,6 +73,17 @@ def stat(values):
     return {"median": med, "min": v[0], "max": v[-1], "repeats": n}
 
 
+def vm_hwm_kib(pid):
+    try:
+        with open("/proc/%d/status" % pid) as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
 def read_rss(path):
     with open(path) as f:
         pid, kib, status = f.read().split()
@@ -129,9 +142,8 @@ def one_run(bins, work, tfpath, path, dims, nodes, how, frames, plan):
     for d in (rssdir, outdir):
         shutil.rmtree(d, ignore_errors=True)
         os.makedirs(d)
-    srv_rss = os.path.join(work, "server-rss.txt")
     t = str(plan["timeout"])
-    cmd = [bins["rsswrap"], "--out", srv_rss, server_dir(bins, work), "--spawn", "--insecure",
+    cmd = [server_dir(bins, work), "--spawn", "--insecure",
            "--nodes", str(nodes), "--bind", "tcp://127.0.0.1:0", "--volume", path,
            "--dims", ",".join(map(str, dims)), "--dtype", "u8", "--tf", tfpath, "--ert", "0.95", "--warp", "cpu",
            "--size", "%dx%d" % (plan["size"], plan["size"]), "--frames", str(frames),
@@ -149,11 +161,15 @@ def one_run(bins, work, tfpath, path, dims, nodes, how, frames, plan):
             lines.append(line)
     th = threading.Thread(target=reader, daemon=True)
     th.start()
-    try:
-        proc.wait(plan["timeout"] + 60)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+    # the server's own peak: VmHWM of its memory, sampled until it exits (its
+    # wait4 ru_maxrss would be the largest of it and its reaped nodes)
+    srv_kib, deadline = 0, t0 + plan["timeout"] + 60
+    while proc.poll() is None:
+        srv_kib = max(srv_kib, vm_hwm_kib(proc.pid))
+        if time.monotonic() > deadline:
+            proc.kill()
+            proc.wait()
+        time.sleep(0.02)
     th.join(10)
     text = "".join(lines)
     if proc.returncode != 0 or not first:
@@ -180,7 +196,7 @@ def one_run(bins, work, tfpath, path, dims, nodes, how, frames, plan):
     with open(os.path.join(outdir, "f0.png"), "rb") as f:
         png = f.read()
     return {"startup": 1000.0 * (first[0] - t0), "ready": float(ready.group(2)) if ready else None,
-            "frame1": float(frame1.group(1)), "server_kib": read_rss(srv_rss)[1], "node_kib": node_kib,
+            "frame1": float(frame1.group(1)), "server_kib": srv_kib, "node_kib": node_kib,
             "png": png}
 
 
@@ -237,7 +253,7 @@ def run_records(name, dims, n, frames, plan, runs, ghost, cache):
             if vals:
                 out.append(dict(base, experiment="startup", metric=metric, unit="ms", how=how_text, **stat(vals)))
         out.append(dict(base, experiment="memory", metric="server_peak_rss_dist", unit="MiB",
-                        how="ru_maxrss of spsw-server (under spsw-bench-rsswrap); median over the runs",
+                        how="VmHWM of spsw-server sampled every 20 ms until it exits; median over the runs",
                         **stat([r["server_kib"] / 1024.0 for r in rs])))
         worst = [max(r["node_kib"].values()) / 1024.0 for r in rs]
         out.append(dict(base, experiment="memory", metric="node_peak_rss_dist_max", unit="MiB",
@@ -298,7 +314,8 @@ def tables(recs, mode, notes):
                 _f(_get(recs, name, n, "read", "first_frame_server")),
                 "–" if eq is None else ("yes" if eq else "**no**")))
     L += ["", "## Memory: the read path", "",
-          "Peak RSS (ru_maxrss from wait4) of the server and of every node, each under spsw-bench-rsswrap; "
+          "Peak RSS of every node (ru_maxrss from wait4, each node under spsw-bench-rsswrap) and of the server "
+          "(its VmHWM sampled every 20 ms until it exits: its own wait4 figure would include its nodes'); "
           "ghost box = the largest node's box with its ghost voxels (the server's partition); the bound is "
           "1.25 × the node's own ghost box bytes + the renderer's documented cache bound "
           "(SPSW_CACHE_DEFAULT_BYTES = %.0f MiB); 'of bound' is the worst node's RSS / its bound. "
