@@ -4,7 +4,8 @@ push|read|auto).  Frames from the read path equal those from the push path
 the file (a path relative to the server's working directory, the node
 started in another one) gets its block pushed, and the log says so; under
 read the start-up fails naming the node; distributing by read, the server's
-peak RSS does not grow with the volume."""
+peak RSS does not grow with the volume; a box of several LOAD slabs (raw and
+gzip) equals push; the block lives in the node's allocator's memory."""
 import gzip
 import os
 import re
