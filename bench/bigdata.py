@@ -67,6 +67,7 @@ def cache_bound_bytes():
 
 
 def stat(values):
+    """Median, min, max and count of a list (run.py's records too)."""
     v = sorted(values)
     n = len(v)
     med = v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2])
@@ -74,14 +75,13 @@ def stat(values):
 
 
 def vm_hwm_kib(pid):
+    """VmHWM of a live process in KiB, None when it cannot be read (run.py too)."""
     try:
         with open("/proc/%d/status" % pid) as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1])
+            hwm = [line for line in f if line.startswith("VmHWM:")]
+        return int(hwm[0].split()[1]) if hwm else None
     except (OSError, ValueError, IndexError):
-        pass
-    return 0
+        return None
 
 
 def read_rss(path):
@@ -165,7 +165,7 @@ def one_run(bins, work, tfpath, path, dims, nodes, how, frames, plan):
     # wait4 ru_maxrss would be the largest of it and its reaped nodes)
     srv_kib, deadline = 0, t0 + plan["timeout"] + 60
     while proc.poll() is None:
-        srv_kib = max(srv_kib, vm_hwm_kib(proc.pid))
+        srv_kib = max(srv_kib, vm_hwm_kib(proc.pid) or 0)
         if time.monotonic() > deadline:
             proc.kill()
             proc.wait()

@@ -26,6 +26,7 @@ import threading
 import time
 
 import bigdata
+from bigdata import stat, vm_hwm_kib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -180,24 +181,6 @@ def parse_records(text):
 FRAME_RE = re.compile(r"frame (\d+)/(\d+) azimuth ([-\d.]+): ([\d.]+) ms \(nodes ([\d.]+), render max ([\d.]+), "
                       r"merge max ([\d.]+), warp ([\d.]+)\)")
 PID_RE = re.compile(r"registered node (\d+) \(pid (\d+)")
-
-
-def vm_hwm_kib(pid):
-    try:
-        with open("/proc/%d/status" % pid) as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1])
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
-
-
-def stat(values):
-    v = sorted(values)
-    n = len(v)
-    med = v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2])
-    return {"median": med, "min": v[0], "max": v[-1], "repeats": n}
 
 
 def server_run(bins, vol, raw, size, nodes, frames, warmup, tfpath, workdir, keep_png):
