@@ -78,6 +78,7 @@ def main():
     if b is not None:
         cases.append(("brainsmall, axis view", b, None, spsw.Camera.orbit(0, 0, zoom=1.25)))
         cases.append(("brainsmall, 30/20", b, None, spsw.Camera.orbit(30, 20, zoom=1.25)))
+        cases.append(("brainsmall, 45/20 zoom 1.8", b, None, spsw.Camera.orbit(45, 20, zoom=1.8)))
     ml = spsw.synthetic("marschner-lobb", 41)
     cases.append(("Marschner-Lobb 41³, soft iso 0.5, 30/20", ml, ml_tf(), spsw.Camera.orbit(30, 20, zoom=1.25)))
     plane = spsw.Volume(tilted_plane())
@@ -120,7 +121,10 @@ def main():
             os.makedirs(a.out, exist_ok=True)
             tag = name.split(",")[0].split()[0].lower().replace("-", "")
             tag += "_" + "".join(ch for ch in name.split(",")[-1] if ch.isalnum())
-            strip = np.concatenate([imgs[0], imgs[1], ref], axis=1)
+            # the centre quarter of S = 1, S = 2 and the ray cast, side by side
+            h, w = ref.shape[:2]
+            crop = (slice(h // 4, h // 4 + h // 2), slice(w // 4, w // 4 + w // 2))
+            strip = np.concatenate([imgs[0][crop], imgs[1][crop], ref[crop]], axis=1)
             spsw.write_png(os.path.join(a.out, "supersample_%s.png" % tag), strip)
     return 0
 
