@@ -39,6 +39,10 @@ def test_n_boxes_equal_one_box_at_every_s(fov):
         for n in (2, 5):
             many = spsw.render(vol, cam, tf, size=(64, 64), parts=n, supersample=s).astype(int)
             assert np.abs(one - many).max() <= 1, (s, n)
+    for mode in ("mip", "average"):          # projections: supersampled in the slice
+        one = spsw.render(vol, cam, size=(64, 64), mode=mode, supersample=2).astype(int)
+        many = spsw.render(vol, cam, size=(64, 64), mode=mode, parts=5, supersample=2).astype(int)
+        assert np.abs(one - many).max() <= 1, mode
 
 
 def test_supersampling_approaches_the_fine_ray_cast():
