@@ -48,10 +48,13 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
         s->base.stride = 4;
         return 1;
     }
-    if (nf > s->base_cap) {
+    if (nf > s->base_cap) { /* the old plane first: its pixels are not kept, so no two at once */
+        spsw__srv_free(s, s->base.rgba);
+        s->base.rgba = NULL;
+        s->base_cap = 0;
+        s->have_base = 0;
         float *p = spsw__srv_alloc(s, nf * sizeof(float));
         if (!p) return SPSW_ENOMEM;
-        spsw__srv_free(s, s->base.rgba);
         s->base.rgba = p;
         s->base_cap = nf;
     }
