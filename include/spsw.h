@@ -626,6 +626,26 @@ SPSW_API int spsw_factor_compute(spsw_factor_t *f, const spsw_camera_t *cam, con
 SPSW_API int spsw_factor_compute_supersampled(spsw_factor_t *f, const spsw_camera_t *cam, const int domain[3],
                                               const double spacing[3], int supersample);
 
+/** Most edges of a coverage polygon (spsw_factor_coverage). */
+#define SPSW_COVERAGE_EDGES 8
+/** Width, in base-plane pixels, of the band inside the silhouette over
+ *  which the warps fade the image out (see spsw_factor_coverage). */
+#define SPSW_COVERAGE_RAMP 0.25
+
+/** The base-plane polygon the domain covers: the points whose ray meets the
+ *  box of voxel centres [0, n - 1] on every axis (the projection of its 8
+ *  corners; convex).  Writes its edges as (a, b, c): a u + b v + c is the
+ *  signed distance of base-plane point (u, v) (global pixels) to the edge
+ *  in units of SPSW_COVERAGE_RAMP pixels, positive inside.  Returns the
+ *  number of edges (3..8), or 0 when f is not a factorisation of a domain
+ *  (a bare warp matrix; then nothing is masked).  Both warps
+ *  (spsw_warp_cpu, spsw_glwarp_warp) weight a screen pixel by clamp(min over
+ *  the edges, 0, 1): nothing of the image lies outside the volume's
+ *  silhouette, where the ray caster stops too (the bilinear reconstruction
+ *  would otherwise blend the last covered pixel into its empty neighbour,
+ *  one base-plane pixel beyond the box). */
+SPSW_API int spsw_factor_coverage(const spsw_factor_t *f, double edges[SPSW_COVERAGE_EDGES][3]);
+
 /** Scale and translation of slice k (0 <= k < domain[axis]) on the base plane. */
 SPSW_API void spsw_factor_slice(const spsw_factor_t *f, int k, double *scale, double *tu, double *tv);
 

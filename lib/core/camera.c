@@ -1,5 +1,6 @@
 /* Cameras, the shear-warp factorisation of a view, and footprints. */
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
@@ -457,4 +458,63 @@ SPSW_API int spsw_raycast_footprint(const spsw_factor_t *f, const spsw_box_t *bo
     if (x1 <= x0 || y1 <= y0) *out = (spsw_rect_t){0, 0, 0, 0};
     else *out = (spsw_rect_t){x0, y0, x1 - x0, y1 - y0};
     return SPSW_OK;
+}
+
+/* ---------------------------------------------------------------- coverage */
+static double cross2(const double o[2], const double a[2], const double b[2])
+{
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+}
+
+static int cmp_pt(const void *pa, const void *pb)
+{
+    const double *a = pa, *b = pb;
+    if (a[0] != b[0]) return a[0] < b[0] ? -1 : 1;
+    if (a[1] != b[1]) return a[1] < b[1] ? -1 : 1;
+    return 0;
+}
+
+SPSW_API int spsw_factor_coverage(const spsw_factor_t *f, double edges[SPSW_COVERAGE_EDGES][3])
+{
+    if (!f || !edges) return 0;
+    for (int d = 0; d < 3; d++)
+        if (f->domain[d] < 2) return 0; /* not a factorisation of a domain (a bare warp) */
+    const int i = f->iaxis, j = f->jaxis, k = f->axis;
+    double p[8][2];
+    int n = 0;
+    for (int a = 0; a < 2; a++) {
+        double s, tu, tv;
+        spsw__slice_xform(f, a ? f->domain[k] - 1 : 0, &s, &tu, &tv);
+        for (int b = 0; b < 4; b++) {
+            p[n][0] = s * ((b & 1) ? f->domain[i] - 1 : 0) + tu;
+            p[n][1] = s * ((b & 2) ? f->domain[j] - 1 : 0) + tv;
+            if (!isfinite(p[n][0]) || !isfinite(p[n][1])) return 0;
+            n++;
+        }
+    }
+    /* convex hull, counter-clockwise (Andrew's monotone chain), no collinear points */
+    qsort(p, 8, sizeof p[0], cmp_pt);
+    double h[16][2];
+    int m = 0;
+    for (int q = 0; q < 8; q++) {
+        while (m >= 2 && cross2(h[m - 2], h[m - 1], p[q]) <= 0) m--;
+        memcpy(h[m++], p[q], sizeof p[q]);
+    }
+    for (int q = 6, lo = m + 1; q >= 0; q--) {
+        while (m >= lo && cross2(h[m - 2], h[m - 1], p[q]) <= 0) m--;
+        memcpy(h[m++], p[q], sizeof p[q]);
+    }
+    m--; /* the last point is the first */
+    if (m < 3 || m > SPSW_COVERAGE_EDGES) return 0;
+    for (int e = 0; e < m; e++) {
+        const double *a = h[e], *b = h[(e + 1) % m];
+        const double dx = b[0] - a[0], dy = b[1] - a[1], len = sqrt(dx * dx + dy * dy);
+        if (!(len > 0)) return 0;
+        /* left of a -> b is inside: (dx (v - ay) - dy (u - ax)) / len, over the ramp */
+        const double sc = 1.0 / (len * SPSW_COVERAGE_RAMP);
+        edges[e][0] = -dy * sc;
+        edges[e][1] = dx * sc;
+        edges[e][2] = (dy * a[0] - dx * a[1]) * sc;
+    }
+    return m;
 }

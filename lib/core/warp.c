@@ -43,7 +43,21 @@ typedef struct {
     uint8_t *rgba8;
     int width, height;
     size_t stride;
+    int ncov;                               /* the domain's silhouette (0: no mask) */
+    double cov[SPSW_COVERAGE_EDGES][3];
 } warp_job_t;
+
+/* The silhouette weight of global base-plane point (u, v): 0 outside the
+ * domain's coverage, 1 from SPSW_COVERAGE_RAMP pixels inside it. */
+static inline float cover_w(const warp_job_t *J, double u, double v)
+{
+    double m = 1.0;
+    for (int e = 0; e < J->ncov; e++) {
+        const double d = J->cov[e][0] * u + J->cov[e][1] * v + J->cov[e][2];
+        if (d < m) m = d;
+    }
+    return m <= 0.0 ? 0.0f : (float)m;
+}
 
 #if defined(__GNUC__) || defined(__clang__)
 /* Four channels at once with the compiler's vector extension (SSE on
@@ -88,7 +102,7 @@ static inline __attribute__((always_inline)) void quad4(const spsw_plane_t *p, i
  * u, v > -1 and u < w, v < h, over the background, to 8 bits in o.
  * Texels outside the plane are transparent. */
 static inline __attribute__((always_inline)) void warp_px(const warp_job_t *J, const spsw_plane_t *p, float u,
-                                                          float v, uint8_t *o)
+                                                          float v, float wgt, uint8_t *o)
 {
     const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
     const float fx = u - (float)x0, fy = v - (float)y0;
@@ -98,7 +112,7 @@ static inline __attribute__((always_inline)) void warp_px(const warp_job_t *J, c
         memcpy(o, J->bg8, 4);
         return;
     }
-    const v4f c = (1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11);
+    const v4f c = wgt * ((1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11));
     const v4f bg = {J->b0, J->b1, J->b2, J->b3};
     v4f x = c + (1.0f - c[3]) * bg;
     const v4f zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
@@ -163,10 +177,11 @@ static inline void bilinear(const spsw_plane_t *p, float u, float v, float c[4])
         c[ch] = (1 - fy) * ((1 - fx) * t00[ch] + fx * t10[ch]) + fy * ((1 - fx) * t01[ch] + fx * t11[ch]);
 }
 
-static inline void warp_px(const warp_job_t *J, const spsw_plane_t *p, float u, float v, uint8_t *o)
+static inline void warp_px(const warp_job_t *J, const spsw_plane_t *p, float u, float v, float wgt, uint8_t *o)
 {
     float c[4];
     bilinear(p, u, v, c);
+    for (int ch = 0; ch < 4; ch++) c[ch] *= wgt;
     const float t = 1.0f - c[3];
     o[0] = to8(c[0] + t * J->b0);
     o[1] = to8(c[1] + t * J->b1);
@@ -182,6 +197,46 @@ static inline void put(const warp_job_t *J, uint8_t *o, const float c[4])
     o[1] = to8(c[1] + t * J->b1);
     o[2] = to8(c[2] + t * J->b2);
     o[3] = to8(c[3] + t * J->b3);
+}
+
+/* Along an affine row (global base-plane point U0 + px dU, V0 + px dV) the
+ * silhouette weight's support and its plateau are intervals (the coverage
+ * is convex): narrow [*a, *b) to the pixels with weight > 0 and set
+ * [*a1, *b1) to those at 1 (settled on cover_w itself at the ends). */
+static void cover_span(const warp_job_t *J, double U0, double dU, double V0, double dV, int *a, int *b, int *a1,
+                       int *b1)
+{
+    double lo0 = *a, hi0 = *b, lo1 = *a, hi1 = *b; /* real px: weight > 0 in (lo0, hi0), 1 in [lo1, hi1] */
+    for (int e = 0; e < J->ncov; e++) {
+        const double A = J->cov[e][0] * U0 + J->cov[e][1] * V0 + J->cov[e][2];
+        const double B = J->cov[e][0] * dU + J->cov[e][1] * dV;
+        if (B > 0) {
+            lo0 = fmax(lo0, -A / B);
+            lo1 = fmax(lo1, (1.0 - A) / B);
+        } else if (B < 0) {
+            hi0 = fmin(hi0, -A / B);
+            hi1 = fmin(hi1, (1.0 - A) / B);
+        } else {
+            if (!(A > 0)) hi0 = lo0 - 1;
+            if (!(A >= 1)) hi1 = lo1 - 1;
+        }
+    }
+    const int A0 = *a, B0 = *b;
+#define W(px) cover_w(J, U0 + (px) * dU, V0 + (px) * dV)
+    int p0 = hi0 < lo0 ? B0 : (int)fmax(A0, fmin(B0, floor(lo0)));
+    int p3 = hi0 < lo0 ? B0 : (int)fmax(A0, fmin(B0, ceil(hi0) + 1));
+    while (p0 < p3 && !(W(p0) > 0.0f)) p0++;
+    while (p3 > p0 && !(W(p3 - 1) > 0.0f)) p3--;
+    int p1 = hi1 < lo1 ? p3 : (int)fmax(p0, fmin(p3, ceil(lo1)));
+    int p2 = hi1 < lo1 ? p3 : (int)fmax(p1, fmin(p3, floor(hi1) + 1));
+    while (p1 < p2 && W(p1) < 1.0f) p1++;
+    while (p2 > p1 && W(p2 - 1) < 1.0f) p2--;
+    if (p2 <= p1) p1 = p2 = p3; /* no plateau: the whole support fades */
+#undef W
+    *a = p0;
+    *b = p3;
+    *a1 = p1;
+    *b1 = p2;
 }
 
 /* Rows [h * t / nt, h * (t + 1) / nt) of the screen.  Under a parallel
@@ -243,13 +298,25 @@ static void warp_rows(void *arg, int t, int nt)
 #undef INSIDE
             uint32_t bgw;
             memcpy(&bgw, J->bg8, 4);
+            /* the silhouette: [a, a1) and [b1, b) fade, [a1, b1) is inside */
+            int a1 = a, b1 = b;
+            const double U0 = (Hi[0] * 0.5 * J->sx + Hi[1] * Y + Hi[2]) * iw, dU = Hi[0] * J->sx * iw;
+            const double V0 = (Hi[3] * 0.5 * J->sx + Hi[4] * Y + Hi[5]) * iw, dV = Hi[3] * J->sx * iw;
+            if (J->ncov && a < b) cover_span(J, U0, dU, V0, dV, &a, &b, &a1, &b1);
             for (int px = 0; px < a; px++, o += 4) memcpy(o, &bgw, 4);
+            for (int px = a; px < a1; px++, o += 4)
+                warp_px(J, base, u0 + (float)px * du, v0 + (float)px * dv,
+                        cover_w(J, U0 + px * dU, V0 + px * dV), o);
 #ifdef SPSW_WARP_RUN
-            warp_run(J, base, u0, v0, du, dv, a, b, o);
-            o += 4 * (size_t)(b - a);
+            warp_run(J, base, u0, v0, du, dv, a1, b1, o);
+            o += 4 * (size_t)(b1 - a1);
 #else
-            for (int px = a; px < b; px++, o += 4) warp_px(J, base, u0 + (float)px * du, v0 + (float)px * dv, o);
+            for (int px = a1; px < b1; px++, o += 4)
+                warp_px(J, base, u0 + (float)px * du, v0 + (float)px * dv, 1.0f, o);
 #endif
+            for (int px = b1; px < b; px++, o += 4)
+                warp_px(J, base, u0 + (float)px * du, v0 + (float)px * dv,
+                        cover_w(J, U0 + px * dU, V0 + px * dV), o);
             for (int px = b; px < J->width; px++, o += 4) memcpy(o, &bgw, 4);
         } else {
             for (int px = 0; px < J->width; px++, o += 4) {
@@ -260,8 +327,11 @@ static void warp_rows(void *arg, int t, int nt)
                     const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
                     const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
                     if (u > -1.0 && v > -1.0 && u < base->w && v < base->h) {
-                        warp_px(J, base, (float)u, (float)v, o);
-                        continue;
+                        const float wgt = J->ncov ? cover_w(J, u + base->x, v + base->y) : 1.0f;
+                        if (wgt > 0.0f) {
+                            warp_px(J, base, (float)u, (float)v, wgt, o);
+                            continue;
+                        }
                     }
                 }
                 memcpy(o, J->bg8, 4);
@@ -289,6 +359,7 @@ int spsw__warp(spsw_renderer_t *r, const spsw_factor_t *f, const spsw_plane_t *b
     J.b3 = bg ? bg[3] : 0;
     const float zero[4] = {0, 0, 0, 0};
     put(&J, J.bg8, zero);
+    J.ncov = spsw_factor_coverage(f, J.cov);
     J.base = base;
     J.rgba8 = rgba8;
     J.width = width;

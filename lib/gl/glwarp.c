@@ -34,7 +34,9 @@ struct spsw_glwarp {
     OSMesaContext ctx;
     uint8_t dummy[16];          /* OSMesa's own 1x1 colour buffer; we draw into the FBO */
     GLuint prog, tex, fbo, rb;
-    GLint loc_tex, loc_bg;
+    GLint loc_tex, loc_bg, loc_map, loc_cov, loc_ncov;
+    int ncov;                   /* the frame's silhouette edges (spsw_factor_coverage; 0: none) */
+    double cov[SPSW_COVERAGE_EDGES][3];
     int fb_w, fb_h;             /* render-target size (0 = none yet) */
     int tex_w, tex_h;           /* texture size (0 = none yet) */
     GLenum tex_ifmt;            /* GL_RGBA32F or fallback */
@@ -111,12 +113,25 @@ static const char glw_vs[] =
 
 /* bg is the premultiplied background: out = C + (1 - A) * bg on all four
  * channels is the "over" operator (alpha = A + (1 - A) * bg_a). */
+/* The silhouette weight as spsw_warp_cpu's: the minimum of the coverage
+ * edges (relative to the texture's first texel) at the fragment's texel
+ * position, clamped to [0, 1]; the loop runs to the constant bound. */
 static const char glw_fs[] =
     "#version 120\n"
     "uniform sampler2D tex;\n"
     "uniform vec4 bg;\n"
+    "uniform vec2 map;\n"
+    "uniform vec3 cov[8];\n"
+    "uniform int ncov;\n"
     "varying vec2 tc;\n"
-    "void main() { vec4 c = texture2D(tex, tc); gl_FragColor = c + (1.0 - c.a) * bg; }\n";
+    "void main() {\n"
+    "  vec4 c = texture2D(tex, tc);\n"
+    "  vec3 p = vec3(tc * map - 0.5, 1.0);\n"
+    "  float m = 1.0;\n"
+    "  for (int i = 0; i < 8; i++) if (i < ncov) m = min(m, dot(cov[i], p));\n"
+    "  c *= clamp(m, 0.0, 1.0);\n"
+    "  gl_FragColor = c + (1.0 - c.a) * bg;\n"
+    "}\n";
 
 static int glw_shader(spsw_glwarp_t *g, GLenum type, const char *src, GLuint *out)
 {
@@ -172,6 +187,9 @@ static int glw_program(spsw_glwarp_t *g)
     }
     g->loc_tex = glGetUniformLocation(g->prog, "tex");
     g->loc_bg = glGetUniformLocation(g->prog, "bg");
+    g->loc_map = glGetUniformLocation(g->prog, "map");
+    g->loc_cov = glGetUniformLocation(g->prog, "cov");
+    g->loc_ncov = glGetUniformLocation(g->prog, "ncov");
     glUseProgram(g->prog);
     glUniform1i(g->loc_tex, 0);
     return glw_check(g, "building the shader program");
@@ -313,6 +331,17 @@ static int glw_draw(spsw_glwarp_t *g, const double m[9], double sw, double sh,
         nneg += w < 0;
     }
     glUniform4f(g->loc_bg, bgp[0], bgp[1], bgp[2], bgp[3]);
+    /* the coverage edges relative to the plane's first texel (small
+     * numbers in float), and the texture coordinate to texel map */
+    GLfloat cov[SPSW_COVERAGE_EDGES][3] = {{0}};
+    for (int e = 0; e < g->ncov; e++) {
+        cov[e][0] = (GLfloat)g->cov[e][0];
+        cov[e][1] = (GLfloat)g->cov[e][1];
+        cov[e][2] = (GLfloat)(g->cov[e][2] + g->cov[e][0] * base->x + g->cov[e][1] * base->y);
+    }
+    glUniform2f(g->loc_map, (GLfloat)base->w, (GLfloat)base->h);
+    glUniform3fv(g->loc_cov, SPSW_COVERAGE_EDGES, &cov[0][0]);
+    glUniform1i(g->loc_ncov, g->ncov);
     glBindBuffer(GL_ARRAY_BUFFER, 0);
     glEnableVertexAttribArray(0);
     glEnableVertexAttribArray(1);
@@ -471,6 +500,7 @@ int spsw_glwarp_warp(void *user, const spsw_factor_t *f, const spsw_plane_t *bas
      * another size shows that screen scaled. */
     double sw = f->camera.width > 0 ? f->camera.width : width;
     double sh = f->camera.height > 0 ? f->camera.height : height;
+    g->ncov = spsw_factor_coverage(f, g->cov); /* nothing beyond the silhouette, as spsw_warp_cpu */
     return glw_frame(g, f->warp, sw, sh, base, bg, rgba8, width, height, stride);
 }
 
@@ -483,6 +513,7 @@ static int glw_selftest(spsw_glwarp_t *g)
 {
     float texels[8] = { 1, 0, 0, 1, 0, 0, 0.5f, 0.5f };
     spsw_plane_t p = { 0, 0, 1, 2, 4, texels };
+    g->ncov = 0; /* a bare warp: no silhouette */
     const double m[9] = { 1, 0, 0.5, 0, 1, 0.5, 0, 0, 1 };
     const float bg[4] = { 0, 1, 0, 1 };
     const uint8_t want[16] = { 255, 0, 0, 255, 0, 255, 0, 255, 0, 128, 128, 255, 0, 255, 0, 255 };

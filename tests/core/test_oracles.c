@@ -189,6 +189,35 @@ static double ref_sample(const spsw_plane_t *p, double u, double v, int ch)
            fy * ((1 - fx) * ref_texel(p, ix, iy + 1, ch) + fx * ref_texel(p, ix + 1, iy + 1, ch));
 }
 
+/* The silhouette weight, written independently of spsw_factor_coverage: the
+ * 8 corners of the domain's box of voxel centres on the base plane (from
+ * spsw_factor_slice), every line through two of them with all the others
+ * on its left is a hull edge (brute force instead of a hull algorithm), and
+ * a point's weight is its distance inside all of them over the ramp,
+ * clamped to [0, 1]. */
+static double ref_cover(const spsw_factor_t *f, double u, double v)
+{
+    double p[8][2];
+    for (int q = 0; q < 8; q++) {
+        double s, tu, tv;
+        spsw_factor_slice(f, (q & 4) ? f->domain[f->axis] - 1 : 0, &s, &tu, &tv);
+        p[q][0] = s * ((q & 1) ? f->domain[f->iaxis] - 1 : 0) + tu;
+        p[q][1] = s * ((q & 2) ? f->domain[f->jaxis] - 1 : 0) + tv;
+    }
+    double d = INFINITY;
+    for (int a = 0; a < 8; a++)
+        for (int b = 0; b < 8; b++) {
+            const double ex = p[b][0] - p[a][0], ey = p[b][1] - p[a][1], len = sqrt(ex * ex + ey * ey);
+            if (!(len > 1e-9)) continue;
+            int edge = 1;
+            for (int q = 0; q < 8 && edge; q++)
+                if ((ex * (p[q][1] - p[a][1]) - ey * (p[q][0] - p[a][0])) / len < -1e-9) edge = 0;
+            if (edge) d = fmin(d, (ex * (v - p[a][1]) - ey * (u - p[a][0])) / len);
+        }
+    const double w = d / SPSW_COVERAGE_RAMP;
+    return w <= 0 ? 0 : w >= 1 ? 1 : w;
+}
+
 /* Warp with spsw_warp_cpu and compare every channel of every pixel with the
  * reference rounded to nearest: |out - 255 ref| <= 0.5 (+0.02 for float
  * interpolation), i.e. at most 1 level and never the other side of the
@@ -204,8 +233,10 @@ static void warp_case(const spsw_factor_t *f, const spsw_plane_t *base, const fl
     for (int y = 0; y < H; y++)
         for (int x = 0; x < W; x++) {
             double u = 0, v = 0, c[4] = {0, 0, 0, 0};
-            if (ref_unwarp(f->warp, (x + 0.5) * sx, (y + 0.5) * sy, &u, &v) == 0)
-                for (int ch = 0; ch < 4; ch++) c[ch] = ref_sample(base, u, v, ch);
+            if (ref_unwarp(f->warp, (x + 0.5) * sx, (y + 0.5) * sy, &u, &v) == 0) {
+                const double w = ref_cover(f, u, v); /* nothing beyond the volume's silhouette */
+                for (int ch = 0; ch < 4; ch++) c[ch] = w * ref_sample(base, u, v, ch);
+            }
             if (c[3] > 0) covered++;
             double t = 1 - c[3];
             double bgp[4] = {0, 0, 0, 0};

@@ -204,6 +204,82 @@ static void test_supersample_agreement(void **state)
     spsw_volume_destroy(v);
 }
 
+/* The rim (docs/QUALITY.md): a constant cube under a linear transfer
+ * function, no shading.  The shear-warp image may not reach beyond the
+ * ray caster's silhouette (before the warps masked by the coverage, the
+ * bilinear reconstruction put about one base-plane pixel of the last voxel
+ * layer outside it: 2 screen pixels a side here, up to 178 levels), at S =
+ * 1 and 2, both projections, axis and oblique views. */
+static void test_silhouette_rim(void **state)
+{
+    (void)state;
+    enum { N = 32, W = 128 };
+    float *data = malloc(sizeof(float) * N * N * N);
+    assert_non_null(data);
+    for (int i = 0; i < N * N * N; i++) data[i] = 1.0f;
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = SPSW_F32;
+    d.dims[0] = d.dims[1] = d.dims[2] = N;
+    d.data = data;
+    spsw_volume_t *v;
+    assert_int_equal(spsw_volume_create(&v, &d, NULL), 0);
+    spsw_tf_t *tf;
+    assert_int_equal(spsw_tf_create(&tf, 256, 0, 2, NULL), 0);
+    const spsw_tf_point_t pt = {0, 1, 1, 1, 0.05f};
+    assert_int_equal(spsw_tf_set_points(tf, &pt, 1), 0);
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    spsw_renderer_set_tf(r, tf);
+    spsw_shading_t sh;
+    spsw_shading_default(&sh);
+    sh.enabled = 0;
+    spsw_renderer_set_shading(r, &sh);
+    uint8_t *a = malloc(W * W * 4), *b = malloc(W * W * 4);
+    const double views[3][2] = {{0, 0}, {30, 20}, {200, -35}};
+    for (int vi = 0; vi < 3; vi++)
+        for (int persp = 0; persp < 2; persp++)
+            for (int ss = 1; ss <= 2; ss++) {
+                spsw_camera_t cam;
+                assert_int_equal(spsw_camera_orbit(&cam, d.dims, NULL, views[vi][0], views[vi][1], 0,
+                                                   persp ? 35.0 : 0.0, W, W), 0);
+                spsw_render_opts_t o;
+                spsw_render_opts_default(&o);
+                o.supersample = ss;
+                assert_int_equal(spsw_render_image(r, v, &cam, &o, a, W * 4, NULL), 0);
+                o.method = SPSW_RAYCAST;
+                o.step = 0.25f;
+                assert_int_equal(spsw_render_image(r, v, &cam, &o, b, W * 4, NULL), 0);
+                /* outside the ray caster's silhouette the shear-warp may show only
+                 * what a grazing ray gathers (a path shorter than the ray caster's
+                 * step, which it can miss): a few levels, never the last layer */
+                long outside = 0, inside = 0;
+                int brightest = 0;
+                for (int q = 0; q < W * W; q++) {
+                    if (b[4 * q] == 0 && a[4 * q] != 0) {
+                        outside++;
+                        if (a[4 * q] > brightest) brightest = a[4 * q];
+                    }
+                    if (b[4 * q] != 0) inside++;
+                }
+                printf("rim: view %g/%g %s S=%d: %ld shear-warp pixels outside the ray caster's %ld, "
+                       "brightest %d\n", views[vi][0], views[vi][1], persp ? "perspective" : "parallel", ss,
+                       outside, inside, brightest);
+                assert_true(inside > W * W / 8);
+                /* measured: at most 36 pixels (0.5 %), at most 9 levels -- rays a ray cast at
+                 * step 0.01 gives 1-2 levels, the rest is the reconstruction's blur; without
+                 * the mask 576 pixels (12 %) up to 178 levels */
+                assert_true(brightest <= 16);
+                assert_true(outside * 100 <= inside);
+            }
+    free(a);
+    free(b);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+    free(data);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -211,6 +287,7 @@ int main(void)
         cmocka_unit_test(test_agreement_brain),
         cmocka_unit_test(test_agreement_ml),
         cmocka_unit_test(test_supersample_agreement),
+        cmocka_unit_test(test_silhouette_rim),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

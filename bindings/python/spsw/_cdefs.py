@@ -309,6 +309,7 @@ CORE_API = {
                                     c_double], PLAIN),
     "spsw_factor_compute": (c_int, [_fP, POINTER(CameraStruct), _int3, _dbl3], PLAIN),
     "spsw_factor_compute_supersampled": (c_int, [_fP, POINTER(CameraStruct), _int3, _dbl3, c_int], PLAIN),
+    "spsw_factor_coverage": (c_int, [_fP, POINTER(c_double * 3)], PLAIN),
     "spsw_factor_slice": (None, [_fP, c_int, POINTER(c_double), POINTER(c_double),
                                  POINTER(c_double)], None),
     "spsw_partition_create": (c_int, [POINTER(PartitionP), _int3, c_int, AllocP], PLAIN),
