@@ -1182,6 +1182,55 @@ SPSW_API int spsw_volume_visible_box(const spsw_volume_t *vol, const spsw_tf_t *
 SPSW_API int spsw_camera_fit_box(spsw_camera_t *cam, const int domain[3], const double spacing[3],
                                  const spsw_box_t *box, double margin);
 
+/* ------------------------------------------------------------------------ */
+/* Halo exchange (in situ)                                                   */
+/* ------------------------------------------------------------------------ */
+/* A simulation rank hands over its array with whatever halo its code keeps
+ * (0, 1, 2 ... layers per side).  The renderer needs the ghost range of the
+ * rank's owned box (spsw_box_ghost: one voxel below, two above, clipped to
+ * the domain).  What the array lacks of it is held by the neighbouring
+ * ranks' owned boxes; the schedule below says which slab comes from whom.
+ * It depends on the declared boxes only: compute it once, reuse it every
+ * step (the in-situ layer of spsw_net.h executes it). */
+
+/** One slab of a halo exchange: voxels `box` (global indices, half-open,
+ *  inside the domain) lie in rank `to`'s ghost range but not in its array;
+ *  rank `from` owns them (they are inside its owned box) and sends them. */
+typedef struct spsw_halo_slab {
+    spsw_box_t box;
+    int from;
+    int to;
+} spsw_halo_slab_t;
+
+/**
+ * The halo-exchange schedule of n ranks: rank r owns owned[r] and its array
+ * holds array[r] (global indices, half-open: owned[r] widened by its halo
+ * widths; it may reach outside the domain, as a periodic or boundary halo
+ * does, and that part is never used).  Writes every slab of every rank into
+ * slabs (cap entries), sorted by receiving rank, then sending rank, then the
+ * box's z, y, x start, and their number into *count.  Rank r receives the
+ * slabs with to == r and sends those with from == r; every voxel of r's
+ * ghost range outside its array is covered by exactly one slab, and no slab
+ * holds a voxel the receiver's array has.  A rank whose array holds its
+ * ghost range appears in no `to`; a decomposition where every array does
+ * has *count 0.  Size query: slabs NULL and cap 0 give *count and 0 (only
+ * the filling call detects two ranks owning one needed voxel).  The
+ * pieces of one rank are cut box minus box, axis by axis, so a count is at
+ * most 6 slabs per (receiver, sender) pair.  Reentrant, no allocation.
+ * Errors: SPSW_EINVAL (NULL, n < 1, an owned box empty or outside the
+ * domain, an array not holding its owned box; err says which rank),
+ * SPSW_EDECOMP (a needed voxel that no other rank owns, or two do; err
+ * names the ranks and the box), SPSW_ERANGE (cap < *count, which is set).
+ * err may be NULL.
+ */
+SPSW_API int spsw_halo_schedule(const int domain[3], const spsw_box_t *owned, const spsw_box_t *array, int n,
+                                spsw_halo_slab_t *slabs, int cap, int *count, char *err, size_t errlen);
+
+/** Voxels rank `rank` receives (sent 0) or sends (sent 1) per exchange
+ *  under a schedule of count slabs; multiply by spsw_dtype_size for bytes.
+ *  0 for NULL. */
+SPSW_API long long spsw_halo_voxels(const spsw_halo_slab_t *slabs, int count, int rank, int sent);
+
 #ifdef __cplusplus
 }
 #endif

@@ -8,7 +8,7 @@ every struct size and field offset with what the C compiler says.
 
 import ctypes
 from ctypes import (CFUNCTYPE, POINTER, Structure, c_char, c_char_p, c_double, c_float, c_int,
-                    c_long, c_size_t, c_ssize_t, c_uint8, c_uint32, c_uint64, c_ulong, c_ulonglong,
+                    c_long, c_size_t, c_ssize_t, c_uint8, c_uint32, c_uint64, c_ulong, c_ulonglong, c_longlong,
                     c_void_p)
 
 # --------------------------------------------------------------------------- structs
@@ -123,6 +123,10 @@ class BoxStruct(Structure):
     _fields_ = [("lo", c_int * 3), ("hi", c_int * 3)]
 
 
+class HaloSlab(Structure):
+    _fields_ = [("box", BoxStruct), ("from", c_int), ("to", c_int)]
+
+
 class KdNode(Structure):
     _fields_ = [("axis", c_int), ("cut", c_int), ("child", c_int * 2), ("parent", c_int),
                 ("box", c_int), ("first", c_int), ("count", c_int)]
@@ -199,6 +203,7 @@ CORE_STRUCTS = [
     ("spsw_camera_t", CameraStruct),
     ("spsw_factor_t", FactorStruct),
     ("spsw_box_t", BoxStruct),
+    ("spsw_halo_slab_t", HaloSlab),
     ("spsw_kdnode_t", KdNode),
     ("spsw_merge_step_t", MergeStep),
     ("spsw_schedule_t", Schedule),
@@ -312,6 +317,10 @@ CORE_API = {
     "spsw_partition_from_boxes": (c_int, [POINTER(PartitionP), _int3, POINTER(BoxStruct), c_int,
                                           AllocP, c_char_p, c_size_t], ("buffer", 5)),
     "spsw_partition_destroy": (None, [PartitionP], None),
+    "spsw_halo_schedule": (c_int, [_int3, POINTER(BoxStruct), POINTER(BoxStruct), c_int,
+                                   POINTER(HaloSlab), c_int, POINTER(c_int), c_char_p, c_size_t],
+                           ("buffer", 7)),
+    "spsw_halo_voxels": (c_longlong, [POINTER(HaloSlab), c_int, c_int, c_int], None),
     "spsw_partition_count": (c_int, [PartitionP], PLAIN),
     "spsw_partition_node_count": (c_int, [PartitionP], PLAIN),
     "spsw_partition_get_domain": (c_int, [PartitionP, _int3], PLAIN),

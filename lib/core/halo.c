@@ -1,0 +1,164 @@
+/* The halo-exchange schedule of an in-situ decomposition (spsw.h, "Halo
+ * exchange"): for every rank, the slabs of its ghost range that its array
+ * lacks, each named with the rank that owns it.  A pure function of the
+ * declared boxes: computed once at start-up, reused every step. */
+#include <stdlib.h>
+
+#include "internal.h"
+
+static long long box_voxels(const spsw_box_t *b)
+{
+    long long v = 1;
+    for (int k = 0; k < 3; k++) {
+        if (b->hi[k] <= b->lo[k]) return 0;
+        v *= (long long)(b->hi[k] - b->lo[k]);
+    }
+    return v;
+}
+
+static int box_meet(const spsw_box_t *a, const spsw_box_t *b, spsw_box_t *out)
+{
+    for (int k = 0; k < 3; k++) {
+        out->lo[k] = a->lo[k] > b->lo[k] ? a->lo[k] : b->lo[k];
+        out->hi[k] = a->hi[k] < b->hi[k] ? a->hi[k] : b->hi[k];
+        if (out->lo[k] >= out->hi[k]) return 0;
+    }
+    return 1;
+}
+
+/* g minus a as at most 6 disjoint boxes (slabs cut axis by axis: below and
+ * above a along x over all of g, then along y within a's x range, then
+ * along z within a's x and y ranges).  Returns how many. */
+static int box_minus(const spsw_box_t *g, const spsw_box_t *a, spsw_box_t out[6])
+{
+    spsw_box_t c;
+    if (!box_meet(g, a, &c)) {
+        out[0] = *g;
+        return 1;
+    }
+    int n = 0;
+    spsw_box_t rest = *g;
+    for (int k = 0; k < 3; k++) {
+        if (c.lo[k] > rest.lo[k]) {
+            out[n] = rest;
+            out[n++].hi[k] = c.lo[k];
+        }
+        if (c.hi[k] < rest.hi[k]) {
+            out[n] = rest;
+            out[n++].lo[k] = c.hi[k];
+        }
+        rest.lo[k] = c.lo[k];
+        rest.hi[k] = c.hi[k];
+    }
+    return n;
+}
+
+static int slab_cmp(const void *pa, const void *pb)
+{
+    const spsw_halo_slab_t *a = pa, *b = pb;
+    if (a->to != b->to) return a->to < b->to ? -1 : 1;
+    if (a->from != b->from) return a->from < b->from ? -1 : 1;
+    for (int k = 2; k >= 0; k--)
+        if (a->box.lo[k] != b->box.lo[k]) return a->box.lo[k] < b->box.lo[k] ? -1 : 1;
+    return 0;
+}
+
+#define BOXF "[%d,%d)x[%d,%d)x[%d,%d)"
+#define BOXA(b) (b).lo[0], (b).hi[0], (b).lo[1], (b).hi[1], (b).lo[2], (b).hi[2]
+
+static int check_args(const int domain[3], const spsw_box_t *owned, const spsw_box_t *array, int n, char *err,
+                      size_t errlen)
+{
+    for (int k = 0; k < 3; k++)
+        if (domain[k] < 1) {
+            spsw__seterr(err, errlen, "domain[%d] = %d (>= 1 needed)", k, domain[k]);
+            return SPSW_EINVAL;
+        }
+    for (int r = 0; r < n; r++)
+        for (int k = 0; k < 3; k++) {
+            if (owned[r].lo[k] < 0 || owned[r].hi[k] > domain[k] || owned[r].lo[k] >= owned[r].hi[k]) {
+                spsw__seterr(err, errlen, "rank %d: owned box " BOXF " is empty or outside the domain %dx%dx%d", r,
+                             BOXA(owned[r]), domain[0], domain[1], domain[2]);
+                return SPSW_EINVAL;
+            }
+            if (array[r].lo[k] > owned[r].lo[k] || array[r].hi[k] < owned[r].hi[k]) {
+                spsw__seterr(err, errlen, "rank %d: its array " BOXF " does not hold its owned box " BOXF, r,
+                             BOXA(array[r]), BOXA(owned[r]));
+                return SPSW_EINVAL;
+            }
+        }
+    return SPSW_OK;
+}
+
+/* The slabs of one missing piece of rank r: its intersections with the
+ * other ranks' owned boxes, which must cover it exactly once.  Appends to
+ * out (when there is room) and counts in *count. */
+static int piece_slabs(const spsw_box_t *piece, int r, const spsw_box_t *owned, int n, spsw_halo_slab_t *out,
+                       int cap, long long *count, char *err, size_t errlen)
+{
+    long long covered = 0;
+    const long long first = *count;
+    for (int j = 0; j < n; j++) {
+        spsw_box_t m;
+        if (j == r || !box_meet(piece, &owned[j], &m)) continue;
+        /* exactly once: no two owners share a voxel of the piece */
+        for (long long q = first; q < *count && q < cap; q++) {
+            spsw_box_t x;
+            if (box_meet(&out[q].box, &m, &x)) {
+                spsw__seterr(err, errlen, "ranks %d and %d both own " BOXF ", which rank %d needs", out[q].from, j,
+                             BOXA(x), r);
+                return SPSW_EDECOMP;
+            }
+        }
+        if (*count < cap) {
+            out[*count].box = m;
+            out[*count].from = j;
+            out[*count].to = r;
+        }
+        (*count)++;
+        covered += box_voxels(&m);
+    }
+    if (covered != box_voxels(piece)) {
+        spsw__seterr(err, errlen, "rank %d needs " BOXF " (its ghost range beyond its array), but the other ranks own "
+                     "%lld of its %lld voxels", r, BOXA(*piece), covered, box_voxels(piece));
+        return SPSW_EDECOMP;
+    }
+    return SPSW_OK;
+}
+
+SPSW_API int spsw_halo_schedule(const int domain[3], const spsw_box_t *owned, const spsw_box_t *array, int n,
+                                spsw_halo_slab_t *slabs, int cap, int *count, char *err, size_t errlen)
+{
+    if (err && errlen) err[0] = '\0';
+    if (count) *count = 0;
+    if (!domain || !owned || !array || !count || n < 1 || cap < 0 || (cap > 0 && !slabs)) return SPSW_EINVAL;
+    int rc = check_args(domain, owned, array, n, err, errlen);
+    if (rc) return rc;
+    /* the overlap check reads back what was written: count past cap only
+     * after a first pass that fits (a size query is the same walk) */
+    spsw_halo_slab_t *out = slabs;
+    long long total = 0;
+    for (int r = 0; r < n; r++) {
+        spsw_box_t ghost, pieces[6];
+        spsw_box_ghost(&owned[r], domain, &ghost);
+        const int np = box_minus(&ghost, &array[r], pieces);
+        for (int p = 0; p < np; p++) {
+            rc = piece_slabs(&pieces[p], r, owned, n, out, cap, &total, err, errlen);
+            if (rc) return rc;
+        }
+        if (total > INT32_MAX) return SPSW_ERANGE;
+    }
+    *count = (int)total;
+    if (total > cap) return cap == 0 ? SPSW_OK : SPSW_ERANGE;
+    qsort(out, (size_t)total, sizeof *out, slab_cmp);
+    return SPSW_OK;
+}
+
+SPSW_API long long spsw_halo_voxels(const spsw_halo_slab_t *slabs, int count, int rank, int sent)
+{
+    if (!slabs || count < 0) return 0;
+    long long v = 0;
+    for (int i = 0; i < count; i++)
+        if ((sent ? slabs[i].from : slabs[i].to) == rank) v += box_voxels(&slabs[i].box);
+    return v;
+}
