@@ -441,6 +441,11 @@ typedef struct spsw_insitu_stats {
     uint64_t frames_missed;       /* frames refused: their step had passed here */
     uint64_t reports_sent, reports_dropped; /* STEP reports (dropped: queue full) */
     double max_call_ms;           /* longest spsw_insitu_step call (rendering included) */
+    /* the halo exchange (a halo thinner than the ghost range; 0 otherwise) */
+    uint64_t halo_bytes_sent;     /* slab bytes sent to the neighbours (payload) */
+    uint64_t halo_bytes_received; /* slab bytes received */
+    uint64_t halo_late;           /* frames skipped: a slab of the step did not come in time */
+    size_t halo_stage_bytes;      /* the ghost-box staging buffer a receiving rank renders from */
 } spsw_insitu_stats_t;
 SPSW_API int spsw_insitu_get_stats(const spsw_insitu_t *in, spsw_insitu_stats_t *st);
 SPSW_API spsw_node_t *spsw_insitu_node(spsw_insitu_t *in);

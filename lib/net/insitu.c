@@ -40,6 +40,8 @@ struct spsw_insitu {
     int stopped, failed;
     spsw__wbuf_t w;
     spsw_insitu_stats_t st;
+    spsw__halo_t *halo;  /* the halo exchange (HALO_PLAN), NULL: none */
+    double until;        /* end of this call's budget (0: none yet) */
 };
 
 SPSW_API void spsw_insitu_opts_default(spsw_insitu_opts_t *o)
@@ -72,10 +74,16 @@ static int send_step(spsw_insitu_t *in, uint32_t frame, uint32_t flags)
     return rc;
 }
 
-/* AT_STEP from the server: the step at which to render the next FRAME. */
+/* AT_STEP from the server: the step at which to render the next FRAME;
+ * HALO_PLAN: the slabs this rank exchanges. */
 static int node_rx(void *user, const spsw__rx_t *rx)
 {
     spsw_insitu_t *in = user;
+    if (rx->hdr.type == SPSW__MSG_HALO_PLAN) {
+        int rc = spsw__halo_on_plan(&in->halo, in->node, in->vol, rx);
+        if (rc < 0) in->failed = rc;
+        return 1;
+    }
     if (rx->hdr.type != SPSW__MSG_AT_STEP) return 0;
     uint64_t t;
     if (spsw__dec_at_step(rx->payload, rx->plen, &t) != SPSW__OK || rx->hdr.frame == 0) {
@@ -88,6 +96,37 @@ static int node_rx(void *user, const spsw__rx_t *rx)
     return 1;
 }
 
+/* Peer messages other than images: the neighbours' halo slabs. */
+static int node_peer(void *user, const spsw__rx_t *rx, const char *from)
+{
+    spsw_insitu_t *in = user;
+    if (rx->hdr.type == SPSW__MSG_HALO) return spsw__halo_on_msg(in->halo, in->node, rx, from);
+    spsw__drop(spsw__node_net(in->node), SPSW__DROP_UNEXPECTED, from, &rx->hdr, "not a peer message");
+    return 0;
+}
+
+/* Frame `frame` is to be rendered at the current step: the halo slabs of
+ * this step first (within the call's budget).  0: render; < 0 with msg:
+ * the frame is skipped (reported as missed when the server scheduled it). */
+static int halo_ready(spsw_insitu_t *in, uint32_t frame, int scheduled, char *msg, size_t cap)
+{
+    const double until = in->until > 0 ? in->until : spsw__now_ms() + in->stall_ms;
+    int rc = spsw__halo_exchange(in->halo, in->node, in->cur, until, msg, cap);
+    if (rc == 0) {
+        if (scheduled) {
+            send_step(in, frame, SPSW__STEPF_RENDERED);
+            in->st.frames_rendered++;
+        }
+        return 0;
+    }
+    in->st.halo_late++;
+    if (scheduled) {
+        send_step(in, frame, SPSW__STEPF_MISSED);
+        in->st.frames_missed++;
+    }
+    return rc;
+}
+
 /* 1 when the data attached now is the first step >= t (render now). */
 static int is_first_at_or_after(const spsw_insitu_t *in, uint64_t t)
 {
@@ -97,13 +136,10 @@ static int is_first_at_or_after(const spsw_insitu_t *in, uint64_t t)
 static int node_gate(void *user, uint32_t frame, char *msg, size_t cap)
 {
     spsw_insitu_t *in = user;
-    if (!in->have_at || in->at_frame != frame) return 0; /* plain server: render on arrival */
+    if (!in->have_at || in->at_frame != frame) /* plain server: render on arrival */
+        return halo_ready(in, frame, 0, msg, cap);
     uint64_t t = in->at_step;
-    if (is_first_at_or_after(in, t)) {
-        send_step(in, frame, SPSW__STEPF_RENDERED);
-        in->st.frames_rendered++;
-        return 0;
-    }
+    if (is_first_at_or_after(in, t)) return halo_ready(in, frame, 1, msg, cap);
     if (in->have_cur && in->cur >= t) {
         send_step(in, frame, SPSW__STEPF_MISSED);
         in->st.frames_missed++;
@@ -176,7 +212,7 @@ SPSW_API int spsw_insitu_create(spsw_insitu_t **out, const spsw_insitu_opts_t *o
         spsw_insitu_destroy(in);
         return rc;
     }
-    spsw__node_hooks_t h = {in, node_rx, node_gate};
+    spsw__node_hooks_t h = {in, node_rx, node_gate, node_peer};
     spsw__node_set_hooks(in->node, &h);
     spsw__node_set_send_timeout(in->node, in->stall_ms);
     *out = in;
@@ -191,6 +227,7 @@ SPSW_API void spsw_insitu_destroy(spsw_insitu_t *in)
         send_step(in, 0, SPSW__STEPF_END); /* first: the server reads it before the ERROR below */
         spsw__node_fail_held(in->node, SPSW_ESTATE, "in situ: the simulation ended before the frame's step");
     }
+    spsw__halo_destroy(in->halo, in->node);
     spsw_node_destroy(in->node);
     spsw_volume_destroy(in->vol);
     spsw__wbuf_free(&in->w);
@@ -204,6 +241,7 @@ SPSW_API int spsw_insitu_get_stats(const spsw_insitu_t *in, spsw_insitu_stats_t 
 {
     if (!in || !st) return SPSW_EINVAL;
     *st = in->st;
+    spsw__halo_stats(in->halo, &st->halo_bytes_sent, &st->halo_bytes_received, &st->halo_stage_bytes);
     return 0;
 }
 
@@ -238,8 +276,9 @@ SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data
     in->t_cur = t0;
     in->st.steps++;
     int rendered = 0;
-    /* every send of this call shares one budget of stall_ms */
-    spsw__node_set_send_until(in->node, t0 + in->stall_ms);
+    /* every send of this call, and the wait for halo slabs, share one budget of stall_ms */
+    in->until = t0 + in->stall_ms;
+    spsw__node_set_send_until(in->node, in->until);
     uint64_t before = in->st.frames_rendered;
     /* 1. what arrived since the last step (a FRAME for this step is rendered here) */
     int rc = poll_node(in, 0);
@@ -247,10 +286,10 @@ SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data
     uint32_t hf;
     if (rc == 0 && spsw__node_held(in->node, &hf)) {
         if (in->have_at && in->at_frame == hf && is_first_at_or_after(in, in->at_step)) {
-            send_step(in, hf, SPSW__STEPF_RENDERED);
-            in->st.frames_rendered++;
+            char msg[512] = "";
             spsw__node_set_send_timeout(in->node, in->stall_ms);
-            rc = spsw__node_render_held(in->node);
+            if (halo_ready(in, hf, 1, msg, sizeof msg) == 0) rc = spsw__node_render_held(in->node);
+            else spsw__node_fail_held(in->node, SPSW_ETIMEOUT, msg);
         }
     }
     if (in->st.frames_rendered != before) rendered = 1;
@@ -263,6 +302,7 @@ SPSW_API int spsw_insitu_step(spsw_insitu_t *in, uint64_t step, const void *data
     /* 4. merges of images that came in meanwhile */
     if (rc == 0) rc = poll_node(in, 0);
     spsw__node_set_send_until(in->node, 0);
+    in->until = 0;
     double dt = spsw__now_ms() - t0;
     if (dt > in->st.max_call_ms) in->st.max_call_ms = dt;
     if (rc < 0) return rc;

@@ -15,6 +15,9 @@ typedef struct spsw__node_hooks {
      * later with spsw__node_render_held), or a negative SPSW_E* code to fail
      * the frame with the message written to msg. */
     int (*gate)(void *user, uint32_t frame, char *msg, size_t cap);
+    /* A peer message of a type node.c does not handle (HALO): taken or
+     * dropped by the hook; 0, or a negative status that stops the node. */
+    int (*peer)(void *user, const spsw__rx_t *rx, const char *from);
 } spsw__node_hooks_t;
 
 void spsw__node_set_hooks(spsw_node_t *n, const spsw__node_hooks_t *h);
@@ -60,5 +63,29 @@ int spsw__server_started(const spsw_server_t *s);
 /* 0 when node i's slot is vacant (its rank is gone: --allow-partial). */
 int spsw__server_node_live(const spsw_server_t *s, int i);
 spsw__net_t *spsw__server_net(spsw_server_t *s);
+
+/* ---- the halo exchange (lib/net/halo_net.c) ---- */
+/* Server, start-up of declared boxes: after the partition, refuse a thin
+ * halo unless the server schedules steps (in-situ enabled: the ranks
+ * exchange); after the ASSIGNs, send each rank involved its HALO_PLAN.
+ * 0 or a status (message set). */
+int spsw__srv_halo_check(spsw_server_t *s);
+int spsw__srv_halo_send(spsw_server_t *s, double deadline);
+/* Node: the exchange state of an in-situ rank (NULL: none). */
+typedef struct spsw__halo spsw__halo_t;
+/* HALO_PLAN: set *h up (sockets to the ranks it sends to; buffers; the
+ * staging volume the node renders from when it receives).  array is the
+ * rank's own array.  0, or < 0: the node fails. */
+int spsw__halo_on_plan(spsw__halo_t **h, spsw_node_t *n, const spsw_volume_t *array, const spsw__rx_t *rx);
+/* A HALO from a peer: stored (tagged with its frame and step) or dropped. */
+int spsw__halo_on_msg(spsw__halo_t *h, spsw_node_t *n, const spsw__rx_t *rx, const char *from);
+/* Before rendering the current frame at `step`: send this rank's slabs,
+ * wait until `until` (spsw__now_ms clock) for the missing ones of this
+ * frame and step, stage them.  0, or < 0 with msg (the frame is skipped). */
+int spsw__halo_exchange(spsw__halo_t *h, spsw_node_t *n, uint64_t step, double until, char *msg, size_t cap);
+void spsw__halo_destroy(spsw__halo_t *h, spsw_node_t *n);
+void spsw__halo_stats(const spsw__halo_t *h, uint64_t *sent, uint64_t *recv, size_t *stage);
+/* "rank 3 (node 2, tcp://...)" for a peer of the plan. */
+const char *spsw__halo_peer_name(const spsw__halo_t *h, int index, char *buf, size_t cap);
 
 #endif

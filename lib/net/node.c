@@ -385,7 +385,7 @@ static int handle_server(spsw_node_t *n)
             case SPSW__MSG_PING: break;
             case SPSW__MSG_RETARGET: rc = spsw__nd_on_retarget(n, &rx); break;
             case SPSW__MSG_PARTIAL: rc = spsw__nd_on_partial(n, &rx); break;
-            case SPSW__MSG_AT_STEP: /* in situ only */
+            case SPSW__MSG_AT_STEP: case SPSW__MSG_HALO_PLAN: /* in situ only */
                 if (!n->hk.rx || n->hk.rx(n->hk.user, &rx) != 1)
                     spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", h, "not an in-situ node");
                 break;
@@ -424,6 +424,7 @@ static int handle_peer(spsw_node_t *n)
         else snprintf(from, sizeof from, "a peer");
         int rc = 0;
         if (rx.hdr.type == SPSW__MSG_IMAGE) rc = spsw__nd_on_peer_image(n, &rx, from);
+        else if (n->hk.peer) rc = n->hk.peer(n->hk.user, &rx, from); /* in situ: HALO */
         else spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, from, &rx.hdr, "not a peer message");
         spsw__rx_close(&rx);
         if (rc) return rc;

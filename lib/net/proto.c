@@ -13,7 +13,7 @@ const char *spsw__msg_name(int type)
     static const char *const names[] = {"?",     "REGISTER", "ASSIGN", "BLOCK", "READY",
                                         "TF",    "FRAME",    "IMAGE",  "RENDERED", "DONE",
                                         "ERROR", "STOP",     "PING",   "STEP", "AT_STEP",
-                                        "RETARGET", "PARTIAL", "LOAD"};
+                                        "RETARGET", "PARTIAL", "LOAD", "HALO_PLAN", "HALO"};
     if (type < 1 || type > SPSW__MSG_TYPE_MAX) return "unknown";
     return names[type];
 }
@@ -849,4 +849,117 @@ int spsw__dec_load(const uint8_t *pl, size_t n, spsw__msg_load_t *m)
     memcpy(m->path, p, len);
     m->path[len] = 0;
     return SPSW__OK;
+}
+
+/* ---------------------------------------------------------------- HALO_PLAN, HALO (in-situ halo exchange) */
+#define HALO_COORD_MAX (1 << 30)
+static int halo_box_ok(const spsw_box_t *b)
+{
+    for (int i = 0; i < 3; i++)
+        if (b->lo[i] < 0 || b->lo[i] >= b->hi[i] || b->hi[i] > HALO_COORD_MAX) return 0;
+    return 1;
+}
+
+static void put_halo_ents(spsw__wbuf_t *w, const spsw__halo_ent_t *e, uint32_t n)
+{
+    spsw__put_u32(w, n);
+    for (uint32_t i = 0; i < n && i < SPSW__HALO_MAX_SLABS; i++) {
+        spsw__put_box(w, &e[i].box);
+        spsw__put_i32(w, e[i].peer);
+    }
+}
+
+void spsw__enc_halo_plan(spsw__wbuf_t *w, const spsw__msg_halo_plan_t *m)
+{
+    if (m->npeer > SPSW__HALO_MAX_PEERS || m->nrecv > SPSW__HALO_MAX_SLABS || m->nsend > SPSW__HALO_MAX_SLABS) {
+        if (!w->err) w->err = SPSW_ERANGE;
+        return;
+    }
+    spsw__msg_begin(w, SPSW__MSG_HALO_PLAN, 0, SPSW__SENDER_SERVER);
+    spsw__put_u64(w, m->session);
+    spsw__put_u32(w, m->npeer);
+    for (uint32_t i = 0; i < m->npeer; i++) {
+        spsw__put_i32(w, m->peer[i].index);
+        spsw__put_i32(w, m->peer[i].user_rank);
+        spsw__put_str(w, m->peer[i].endpoint);
+    }
+    put_halo_ents(w, m->recv, m->nrecv);
+    put_halo_ents(w, m->send, m->nsend);
+    spsw__msg_finish(w);
+}
+
+/* n entries naming peers of the table; 0 or SPSW__R_FIELDS. */
+static int get_halo_ents(spsw__rbuf_t *r, const spsw__msg_halo_plan_t *m, spsw__halo_ent_t *e, uint32_t *n)
+{
+    *n = spsw__get_u32(r);
+    if (r->err || *n > SPSW__HALO_MAX_SLABS) return SPSW__R_FIELDS;
+    for (uint32_t i = 0; i < *n; i++) {
+        spsw__get_box(r, &e[i].box);
+        e[i].peer = spsw__get_i32(r);
+        if (r->err || !halo_box_ok(&e[i].box)) return SPSW__R_FIELDS;
+        int known = 0;
+        for (uint32_t j = 0; j < m->npeer; j++) known |= m->peer[j].index == e[i].peer;
+        if (!known) return SPSW__R_FIELDS;
+    }
+    return SPSW__OK;
+}
+
+int spsw__dec_halo_plan(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_halo_plan_t *m)
+{
+    spsw__rbuf_t r;
+    memset(m, 0, sizeof *m);
+    spsw__rbuf_init(&r, pl, n);
+    m->session = spsw__get_u64(&r);
+    m->npeer = spsw__get_u32(&r);
+    if (r.err || m->session == 0 || m->npeer < 1 || m->npeer > SPSW__HALO_MAX_PEERS) return SPSW__R_FIELDS;
+    for (uint32_t i = 0; i < m->npeer; i++) {
+        spsw__halo_peer_t *p = &m->peer[i];
+        p->index = spsw__get_i32(&r);
+        p->user_rank = spsw__get_i32(&r);
+        spsw__get_str(&r, p->endpoint, sizeof p->endpoint);
+        if (r.err || p->index < 0 || p->index >= lim->max_nodes || p->user_rank < -1 || !endpoint_ok(p->endpoint))
+            return SPSW__R_FIELDS;
+        for (uint32_t j = 0; j < i; j++)
+            if (m->peer[j].index == p->index) return SPSW__R_FIELDS;
+    }
+    if (get_halo_ents(&r, m, m->recv, &m->nrecv) || get_halo_ents(&r, m, m->send, &m->nsend)) return SPSW__R_FIELDS;
+    if (spsw__remaining(&r) != 0 || m->nrecv + m->nsend == 0) return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+void spsw__enc_halo(spsw__wbuf_t *w, uint32_t frame, int32_t sender, const spsw__msg_halo_t *m)
+{
+    spsw__msg_begin(w, SPSW__MSG_HALO, frame, sender);
+    spsw__put_u64(w, m->session);
+    spsw__put_u64(w, m->step);
+    spsw__put_box(w, &m->box);
+    spsw__put_u8(w, m->dtype);
+    spsw__put_bytes(w, m->data, m->len);
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_halo(const uint8_t *pl, size_t n, spsw__msg_halo_t *m)
+{
+    spsw__rbuf_t r;
+    memset(m, 0, sizeof *m);
+    spsw__rbuf_init(&r, pl, n);
+    m->session = spsw__get_u64(&r);
+    m->step = spsw__get_u64(&r);
+    spsw__get_box(&r, &m->box);
+    m->dtype = spsw__get_u8(&r);
+    if (r.err || m->session == 0 || !halo_box_ok(&m->box)) return SPSW__R_FIELDS;
+    const size_t ds = spsw_dtype_size((spsw_dtype_t)m->dtype);
+    if (ds == 0) return SPSW__R_FIELDS;
+    /* voxels x size against the bytes that came, without overflow */
+    size_t left = spsw__remaining(&r) / ds;
+    if (spsw__remaining(&r) % ds != 0) return SPSW__R_FIELDS;
+    for (int i = 0; i < 3; i++) {
+        const size_t e = (size_t)(m->box.hi[i] - m->box.lo[i]);
+        if (left % e != 0) return SPSW__R_FIELDS;
+        left /= e;
+    }
+    if (left != 1) return SPSW__R_FIELDS;
+    m->len = spsw__remaining(&r);
+    m->data = m->len ? spsw__get_bytes(&r, m->len) : NULL;
+    return m->data ? SPSW__OK : SPSW__R_FIELDS;
 }

@@ -35,7 +35,10 @@ enum spsw__msg_type {
                                 your own box's image to the server from now on */
     /* data larger than one machine (docs/PROTOCOL.md "LOAD") */
     SPSW__MSG_LOAD = 17,     /* server -> node: read your ghost box from this file */
-    SPSW__MSG_TYPE_MAX = 17
+    /* in situ, halos thinner than the ghost range (docs/PROTOCOL.md "Halo exchange") */
+    SPSW__MSG_HALO_PLAN = 18, /* server -> node: the slabs this rank receives and sends */
+    SPSW__MSG_HALO = 19,      /* node -> node: one slab of a rendered step */
+    SPSW__MSG_TYPE_MAX = 19
 };
 
 const char *spsw__msg_name(int type);
@@ -273,6 +276,47 @@ typedef struct spsw__msg_load {
 } spsw__msg_load_t;
 void spsw__enc_load(spsw__wbuf_t *w, const spsw__msg_load_t *m);
 int spsw__dec_load(const uint8_t *pl, size_t n, spsw__msg_load_t *m);
+
+/* HALO_PLAN, server -> node, after ASSIGN (docs/PROTOCOL.md "Halo
+ * exchange"): the rank's part of spsw_halo_schedule.  u64 session (nonzero,
+ * the ASSIGN's), u32 npeer (1 .. SPSW__HALO_MAX_PEERS), then per peer: i32
+ * index (0 .. max_nodes-1, no repeats), i32 user_rank (-1: none), str
+ * endpoint (tcp/ipc/inproc); u32 nrecv, then nrecv x {box, i32 from}; u32
+ * nsend, then nsend x {box, i32 to} (each 0 .. SPSW__HALO_MAX_SLABS, not
+ * both 0; from/to name a peer of the table; boxes non-empty, 0 <= lo < hi
+ * <= 2^30).  The receiver checks the boxes against its own ASSIGN. */
+#define SPSW__HALO_MAX_PEERS 64
+#define SPSW__HALO_MAX_SLABS 256
+typedef struct spsw__halo_peer {
+    int32_t index, user_rank;
+    char endpoint[SPSW__STR_MAX + 1];
+} spsw__halo_peer_t;
+typedef struct spsw__halo_ent {
+    spsw_box_t box;
+    int32_t peer; /* node index: the sender (recv) or the receiver (send) */
+} spsw__halo_ent_t;
+typedef struct spsw__msg_halo_plan {
+    uint64_t session;
+    uint32_t npeer, nrecv, nsend;
+    spsw__halo_peer_t peer[SPSW__HALO_MAX_PEERS];
+    spsw__halo_ent_t recv[SPSW__HALO_MAX_SLABS], send[SPSW__HALO_MAX_SLABS];
+} spsw__msg_halo_plan_t;
+void spsw__enc_halo_plan(spsw__wbuf_t *w, const spsw__msg_halo_plan_t *m);
+int spsw__dec_halo_plan(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_halo_plan_t *m);
+
+/* HALO, node -> node (frame = the frame it is rendered for, sender = the
+ * owner's node index): u64 session (nonzero), u64 step, box (non-empty,
+ * 0 <= lo < hi <= 2^30), u8 dtype (a valid spsw_dtype_t), then the box's
+ * voxels packed x fastest: exactly voxels x dtype size bytes. */
+typedef struct spsw__msg_halo {
+    uint64_t session, step;
+    spsw_box_t box;
+    uint8_t dtype;
+    const uint8_t *data; /* decoded: into the payload */
+    size_t len;
+} spsw__msg_halo_t;
+void spsw__enc_halo(spsw__wbuf_t *w, uint32_t frame, int32_t sender, const spsw__msg_halo_t *m);
+int spsw__dec_halo(const uint8_t *pl, size_t n, spsw__msg_halo_t *m);
 
 /* Decoders take the payload (after the header); return 0 or SPSW__R_FIELDS. */
 int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m);

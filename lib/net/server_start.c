@@ -183,7 +183,7 @@ static void refuse_all(spsw_server_t *s)
  * domain and that each array holds its box's ghost range. */
 static int declared_partition(spsw_server_t *s)
 {
-    char nm[400], nm2[400], b1[96], b2[96];
+    char nm[400], nm2[400], b1[96];
     qsort(s->nodes, (size_t)s->nnodes, sizeof(snode_t), box_cmp);
     const spsw__msg_register_t *d0 = &s->nodes[0].decl;
     for (int i = 1; i < s->nnodes; i++) {
@@ -221,18 +221,9 @@ static int declared_partition(spsw_server_t *s)
         return spsw__srv_fail(s, SPSW_EDECOMP, "in-situ decomposition refused: %s [%s]", perr[0] ? perr : spsw_strerror(rc),
                     map);
     }
-    for (int i = 0; i < s->nnodes; i++) {
-        const spsw__msg_register_t *d = &s->nodes[i].decl;
-        spsw_box_t need;
-        spsw_box_ghost(&d->owned, s->domain, &need);
-        for (int k = 0; k < 3; k++)
-            if (d->array.lo[k] > need.lo[k] || d->array.hi[k] < need.hi[k])
-                return spsw__srv_fail(s, SPSW_EDECOMP, "in-situ decomposition refused: %s: halo too thin: its array %s "
-                            "lacks part of the ghost range %s (one voxel below, two above the owned box %s, "
-                            "clipped to the domain)", spsw__srv_node_name(s, i, nm, sizeof nm),
-                            box_str(&d->array, b1, sizeof b1), box_str(&need, b2, sizeof b2),
-                            box_str(&d->owned, nm2, sizeof nm2));
-    }
+    /* each array holds its ghost range, or the ranks exchange what it lacks (halo_net.c) */
+    rc = spsw__srv_halo_check(s);
+    if (rc) return rc;
     return 0;
 }
 /* Step 1: wait until every node has registered. */
@@ -287,6 +278,7 @@ static int assign_all(spsw_server_t *s, double deadline)
                   (unsigned)a.nmerge, a.target);
     }
     spsw__wbuf_free(&w);
+    if (rc == 0 && s->declared) rc = spsw__srv_halo_send(s, deadline); /* HALO_PLANs, after the ASSIGNs */
     return rc;
 }
 

@@ -4,7 +4,12 @@
  * Cases: good (3 uneven blocks), gap, overlap, thin-low (a halo without
  * the voxel below the box), thin-high (one voxel above instead of two),
  * pinwheel (a tiling that is no kd tree), periodic (halos reaching out of
- * the domain, as a periodic simulation has: accepted).
+ * the domain, as a periodic simulation has: accepted).  Halos thinner than
+ * the ghost range are accepted on a server with step scheduling (the ranks
+ * exchange the missing layers): thin-low, thin-high, halo0 (4 uneven
+ * blocks without any halo), halo1 (4 blocks with 1 layer each side);
+ * thin-plain is thin-high on a server without spsw_server_insitu_enable:
+ * refused ("halo too thin").
  * Prints one line per rank ("rank R: box ... endpoint EP"), then
  * "server: <message>" and "rank R: <message>" for each refused rank.
  * The ranks hold a procedural field (two soft blobs, halos included, wrapped
@@ -34,24 +39,24 @@ static double now_ms(void)
     return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
 }
 
-/* The simulation's side while the server starts and renders: step all ranks. */
+/* The simulation's side while the server starts and renders: each rank
+ * steps in its own thread, as ranks of a simulation do in their own
+ * processes (a rank that renders waits for its neighbours' halo slabs of
+ * the same step, which they send from their own step call). */
 typedef struct stepper {
-    spsw_insitu_t **in;
-    int n;
-    volatile int stop;
+    spsw_insitu_t *in;
+    volatile int *stop;
     int rendered, err;
 } stepper_t;
 
-static void *step_ranks(void *arg)
+static void *step_rank(void *arg)
 {
     stepper_t *t = arg;
     struct timespec ts = {0, 2000000};
-    for (uint64_t st = 1; !t->stop; st++) {
-        for (int r = 0; r < t->n; r++) {
-            int rc = spsw_insitu_step(t->in[r], st, NULL);
-            if (rc == SPSW_INSITU_RENDERED) t->rendered++;
-            if (rc < 0) t->err = rc;
-        }
+    for (uint64_t st = 1; !*t->stop; st++) {
+        int rc = spsw_insitu_step(t->in, st, NULL);
+        if (rc == SPSW_INSITU_RENDERED) t->rendered++;
+        if (rc < 0) t->err = rc;
         nanosleep(&ts, NULL);
     }
     return NULL;
@@ -106,7 +111,8 @@ static int reference(const int dom[3], const spsw_camera_t *cam, const float bg[
 int main(int argc, char **argv)
 {
     if (argc != 2) {
-        fprintf(stderr, "usage: insitu-decomp good|gap|overlap|thin-low|thin-high|pinwheel|periodic\n");
+        fprintf(stderr, "usage: insitu-decomp good|gap|overlap|thin-low|thin-high|thin-plain|pinwheel|periodic|"
+                        "halo0|halo1\n");
         return 1;
     }
     const char *c = argv[1];
@@ -129,7 +135,13 @@ int main(int argc, char **argv)
         decl_t t[] = {B(0, 8, 0, 16, 0, 12, 1, 2), B(8, 20, 0, 8, 0, 12, 1, 2), B(6, 20, 8, 16, 0, 12, 1, 2)};
         n = 3;
         memcpy(d, t, sizeof t);
-    } else if (!strcmp(c, "thin-low") || !strcmp(c, "thin-high")) {
+    } else if (!strcmp(c, "halo0") || !strcmp(c, "halo1")) {
+        const int h = c[4] - '0';
+        decl_t t[] = {B(0, 7, 0, 16, 0, 12, h, h), B(7, 20, 0, 5, 0, 12, h, h), B(7, 20, 5, 16, 0, 7, h, h),
+                      B(7, 20, 5, 16, 7, 12, h, h)};
+        n = 4;
+        memcpy(d, t, sizeof t);
+    } else if (!strcmp(c, "thin-low") || !strcmp(c, "thin-high") || !strcmp(c, "thin-plain")) {
         decl_t t[] = {B(0, 10, 0, 16, 0, 12, 1, 2), B(10, 20, 0, 16, 0, 12, 1, 2)};
         if (!strcmp(c, "thin-low")) t[1].hlo[0] = 0; /* the second rank lacks x = 9 */
         else t[0].hhi[0] = 1;                       /* the first rank lacks x = 11 */
@@ -154,7 +166,7 @@ int main(int argc, char **argv)
     spsw_server_t *s = NULL;
     char err[512];
     int rc = spsw_server_create(&s, &so, err, sizeof err);
-    if (!rc) rc = spsw_server_insitu_enable(s, 0);
+    if (!rc && strcmp(c, "thin-plain") != 0) rc = spsw_server_insitu_enable(s, 0);
     if (rc) {
         fprintf(stderr, "server: %s\n", err);
         return 1;
@@ -200,10 +212,17 @@ int main(int argc, char **argv)
         printf("rank %d: box [%d,%d)x[%d,%d)x[%d,%d) endpoint %s\n", r, d[r].lo[0], d[r].hi[0], d[r].lo[1],
                d[r].hi[1], d[r].lo[2], d[r].hi[2], spsw_node_endpoint(spsw_insitu_node(in[r])));
     }
-    stepper_t t = {in, n, 0, 0, 0};
-    pthread_t th;
-    int good = !strcmp(c, "good") || !strcmp(c, "periodic");
-    if (good && pthread_create(&th, NULL, step_ranks, &t) != 0) goto out;
+    volatile int stop = 0;
+    stepper_t t[8];
+    pthread_t th[8];
+    int good = !strcmp(c, "good") || !strcmp(c, "periodic") || !strcmp(c, "thin-low") || !strcmp(c, "thin-high") ||
+               !strcmp(c, "halo0") || !strcmp(c, "halo1");
+    int started = 0;
+    for (int r = 0; good && r < n; r++) {
+        t[r] = (stepper_t){in[r], &stop, 0, 0};
+        if (pthread_create(&th[r], NULL, step_rank, &t[r]) != 0) break;
+        started++;
+    }
     rc = spsw_server_start(s);
     if (rc == 0) {
         /* one frame through the tree built from the declared boxes */
@@ -246,11 +265,17 @@ int main(int argc, char **argv)
             }
         }
     }
-    if (good) {
-        t.stop = 1;
-        pthread_join(th, NULL);
-        if (t.err) printf("a rank failed: %s\n", spsw_errname(t.err));
+    stop = 1;
+    for (int r = 0; r < started; r++) {
+        pthread_join(th[r], NULL);
+        if (t[r].err) printf("rank %d failed: %s\n", r, spsw_errname(t[r].err));
+        spsw_insitu_stats_t ist;
+        if (spsw_insitu_get_stats(in[r], &ist) == 0 && ist.halo_stage_bytes)
+            printf("rank %d: halo: %llu bytes sent, %llu received, %zu staged, %llu late\n", r,
+                   (unsigned long long)ist.halo_bytes_sent, (unsigned long long)ist.halo_bytes_received,
+                   ist.halo_stage_bytes, (unsigned long long)ist.halo_late);
     }
+    if (good && started < n) status = 1;
     if (rc == 0) goto out;
     printf("server: %s (%s)\n", spsw_server_errmsg(s), spsw_errname(rc));
     status = rc == SPSW_EDECOMP ? 0 : 1;

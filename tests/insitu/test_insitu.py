@@ -199,8 +199,8 @@ BAD = {
     # case: (texts the server's message must contain, rank whose endpoint it must name or None)
     "gap": (["gap", "box 0 = node 0", "[0,9)x[0,16)x[0,12)", "box 1 = node 1", "[10,20)x[0,16)x[0,12)"], None),
     "overlap": (["boxes 0 and 2 overlap", "[0,8)x[0,16)x[0,12)", "[6,20)x[8,16)x[0,12)"], None),
-    "thin-low": (["halo too thin", "ghost range [9,20)x[0,16)x[0,12)"], 1),
-    "thin-high": (["halo too thin", "ghost range [0,12)x[0,16)x[0,12)"], 0),
+    # a thin halo is refused only by a server without step scheduling (no exchange)
+    "thin-plain": (["halo too thin", "ghost range [0,12)x[0,16)x[0,12)", "spsw_server_insitu_enable"], 0),
     "pinwheel": (["not a guillotine decomposition"], None),
 }
 
@@ -226,8 +226,21 @@ def test_bad_decomposition_refused(case):
     assert len(told) == len(eps), out
 
 
-@pytest.mark.parametrize("case", ["good", "periodic"])
+# case: {rank: bytes of halo slabs it must receive per rendered frame (f32)}
+HALO_RECV = {
+    "good": {}, "periodic": {},
+    "thin-low": {1: 16 * 12 * 4},   # x = 9, one layer below rank 1
+    "thin-high": {0: 16 * 12 * 4},  # x = 11, the second layer above rank 0
+    "halo0": {0: None, 1: None, 2: None, 3: None},
+    "halo1": {0: None, 1: None, 2: None},  # rank 3 ends at the domain's far faces: needs nothing
+}
+
+
+@pytest.mark.parametrize("case", sorted(HALO_RECV))
 def test_good_decomposition_accepted(case):
+    """Accepted decompositions render the field's image; ranks whose halo is
+    thinner than the ghost range (thin-*, halo0/1) get the missing layers
+    from their neighbours (the exchange), and only those ranks stage."""
     r = subprocess.run([exe("insitu-decomp", "tests"), case], capture_output=True, text=True, timeout=60)
     assert r.returncode == 3, r.stdout + r.stderr
     assert "accepted; frame: rendered" in r.stdout
@@ -235,6 +248,14 @@ def test_good_decomposition_accepted(case):
     m = re.search(r"image: max diff (\d+), ([\d.]+)% covered", r.stdout)
     assert m, r.stdout
     assert int(m.group(1)) <= 1 and float(m.group(2)) >= 5.0, r.stdout
+    got = {int(a): (int(b), int(c), int(d)) for a, b, c, d in
+           re.findall(r"rank (\d+): halo: (\d+) bytes sent, (\d+) received, (\d+) staged", r.stdout)}
+    assert sorted(got) == sorted(HALO_RECV[case]), r.stdout
+    for rank, want in HALO_RECV[case].items():
+        assert got[rank][1] > 0 and got[rank][2] > 0, r.stdout
+        if want is not None:
+            # one frame (retries after a skip may add whole frames)
+            assert got[rank][1] % want == 0, r.stdout
 
 
 def sim_stats(log):

@@ -540,7 +540,9 @@ class InsituOpts(Structure):
 class InsituStats(Structure):
     _fields_ = [("steps", c_uint64), ("frames_rendered", c_uint64), ("frames_missed", c_uint64),
                 ("reports_sent", c_uint64), ("reports_dropped", c_uint64),
-                ("max_call_ms", c_double)]
+                ("max_call_ms", c_double), ("halo_bytes_sent", c_uint64),
+                ("halo_bytes_received", c_uint64), ("halo_late", c_uint64),
+                ("halo_stage_bytes", c_size_t)]
 
 
 class ServerStepInfo(Structure):
