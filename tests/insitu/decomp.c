@@ -9,7 +9,9 @@
  * exchange the missing layers): thin-low, thin-high, halo0 (4 uneven
  * blocks without any halo), halo1 (4 blocks with 1 layer each side);
  * thin-plain is thin-high on a server without spsw_server_insitu_enable:
- * refused ("halo too thin").
+ * refused ("halo too thin").  skew is thin-low with ranks that never reach the
+ * same step (rank r steps 2k + r): every frame must be skipped (its halo
+ * slabs are of another step), never rendered: exit 4.
  * Prints one line per rank ("rank R: box ... endpoint EP"), then
  * "server: <message>" and "rank R: <message>" for each refused rank.
  * The ranks hold a procedural field (two soft blobs, halos included, wrapped
@@ -47,6 +49,7 @@ typedef struct stepper {
     spsw_insitu_t *in;
     volatile int *stop;
     int rendered, err;
+    int skew; /* steps 2k + skew instead of k */
 } stepper_t;
 
 static void *step_rank(void *arg)
@@ -54,7 +57,7 @@ static void *step_rank(void *arg)
     stepper_t *t = arg;
     struct timespec ts = {0, 2000000};
     for (uint64_t st = 1; !*t->stop; st++) {
-        int rc = spsw_insitu_step(t->in, st, NULL);
+        int rc = spsw_insitu_step(t->in, t->skew >= 0 ? 2 * st + (uint64_t)t->skew : st, NULL);
         if (rc == SPSW_INSITU_RENDERED) t->rendered++;
         if (rc < 0) t->err = rc;
         nanosleep(&ts, NULL);
@@ -141,9 +144,10 @@ int main(int argc, char **argv)
                       B(7, 20, 5, 16, 7, 12, h, h)};
         n = 4;
         memcpy(d, t, sizeof t);
-    } else if (!strcmp(c, "thin-low") || !strcmp(c, "thin-high") || !strcmp(c, "thin-plain")) {
+    } else if (!strcmp(c, "thin-low") || !strcmp(c, "thin-high") || !strcmp(c, "thin-plain") ||
+               !strcmp(c, "skew")) {
         decl_t t[] = {B(0, 10, 0, 16, 0, 12, 1, 2), B(10, 20, 0, 16, 0, 12, 1, 2)};
-        if (!strcmp(c, "thin-low")) t[1].hlo[0] = 0; /* the second rank lacks x = 9 */
+        if (!strcmp(c, "thin-low") || !strcmp(c, "skew")) t[1].hlo[0] = 0; /* the second rank lacks x = 9 */
         else t[0].hhi[0] = 1;                       /* the first rank lacks x = 11 */
         n = 2;
         memcpy(d, t, sizeof t);
@@ -216,10 +220,11 @@ int main(int argc, char **argv)
     stepper_t t[8];
     pthread_t th[8];
     int good = !strcmp(c, "good") || !strcmp(c, "periodic") || !strcmp(c, "thin-low") || !strcmp(c, "thin-high") ||
-               !strcmp(c, "halo0") || !strcmp(c, "halo1");
+               !strcmp(c, "halo0") || !strcmp(c, "halo1") || !strcmp(c, "skew");
+    const int skew = !strcmp(c, "skew");
     int started = 0;
     for (int r = 0; good && r < n; r++) {
-        t[r] = (stepper_t){in[r], &stop, 0, 0};
+        t[r] = (stepper_t){in[r], &stop, 0, 0, skew ? r : -1};
         if (pthread_create(&th[r], NULL, step_rank, &t[r]) != 0) break;
         started++;
     }
@@ -238,12 +243,13 @@ int main(int argc, char **argv)
         static uint8_t px[64 * 64 * 4];
         spsw_server_step_info_t info;
         int fr = 2;
-        for (int tries = 0; tries < 10 && fr == 2; tries++) /* 2: skipped (a loaded machine), again */
+        for (int tries = 0; tries < (skew ? 4 : 10) && fr == 2; tries++) /* 2: skipped (a loaded machine), again */
             fr = spsw_server_render_step(s, &cam, bg, px, 64 * 4, 0, &info, NULL);
         printf("accepted; frame: %s, step %llu\n", fr == 0 ? "rendered" : spsw_server_errmsg(s),
                (unsigned long long)info.step);
         status = fr == 0 ? 3 : 1;
-        if (fr == 0) {
+        if (skew) status = fr == 2 ? 4 : 1; /* skipped every time, never rendered */
+        if (fr == 0 && !skew) {
             static uint8_t ref[64 * 64 * 4];
             if (reference(domain, &cam, bg, ref) != 0) {
                 printf("reference render failed\n");

@@ -258,6 +258,17 @@ def test_good_decomposition_accepted(case):
             assert got[rank][1] % want == 0, r.stdout
 
 
+def test_halo_of_another_step_never_rendered():
+    """Ranks that never reach the same step (rank r steps 2k + r): the rank
+    that lacks a layer gets slabs of other steps only, so every frame is
+    skipped (a late halo), never rendered with mismatched layers."""
+    r = subprocess.run([exe("insitu-decomp", "tests"), "skew"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 4, r.stdout + r.stderr
+    assert "did not arrive within the step's budget" in r.stdout, r.stdout
+    m = re.search(r"rank 1: halo: \d+ bytes sent, (\d+) received, \d+ staged, (\d+) late", r.stdout)
+    assert m and int(m.group(1)) > 0 and int(m.group(2)) >= 1, r.stdout
+
+
 def sim_stats(log):
     m = re.search(r"mean_ms ([\d.]+) max_ms ([\d.]+) frames (\d+) missed (\d+) dropped (\d+) insitu_max_ms ([\d.]+)", log)
     assert m, log
