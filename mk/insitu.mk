@@ -36,6 +36,15 @@ $(BUILD)/tests/insitu-rank: tests/insitu/rank.c $(INSITU_NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(INSITU_ZMQ_CFLAGS) $(SPSW_CFLAGS) $(CFLAGS) -o $@ $< $(INSITU_LIBS)
 
+# The halo exchange's messages (cmocka).
+ifeq ($(HAVE_CMOCKA),1)
+$(BUILD)/tests/test_net_halo: tests/net/test_net_halo.c lib/net/proto.h lib/net/net.h $(NET_A) $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
+	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)
+CMOCKA_TESTS += $(BUILD)/tests/test_net_halo
+endif
+
 ALL_TARGETS += $(BUILD)/bin/spsw-insitu-server $(BUILD)/tests/insitu-decomp $(BUILD)/tests/insitu-stall-bound \
                $(BUILD)/tests/insitu-rank
 INSTALL_BINS += $(BUILD)/bin/spsw-insitu-server

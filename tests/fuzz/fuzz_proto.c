@@ -3,6 +3,7 @@
  *   msg       a whole message: spsw__hdr_parse, then the decoder its type
  *             names (the way net.c dispatches)
  *   register assign block tf frame image done error retarget partial load
+ *   halo_plan halo
  *             the payload of one message type
  * Oracle: a payload a decoder accepts re-encodes (spsw__enc_*) to a
  * message whose header parses and whose payload decodes to the same
@@ -25,6 +26,8 @@
 #define MSG_retarget 15
 #define MSG_partial 16
 #define MSG_load 17
+#define MSG_halo_plan 18
+#define MSG_halo 19
 #define MSG_msg 100
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
@@ -296,6 +299,62 @@ static void rt_load(const uint8_t *d, size_t n)
     free(m2);
 }
 
+/* HALO_PLAN (in situ, the halo schedule): bounded counts, entries naming
+ * peers of the table, canonical. */
+static void rt_halo_plan(const uint8_t *d, size_t n)
+{
+    spsw__msg_halo_plan_t *m = malloc(sizeof *m), *m2 = malloc(sizeof *m2);
+    FUZZ_CHECK(m && m2);
+    if (spsw__dec_halo_plan(d, n, &lim, m) == SPSW__OK) {
+        FUZZ_CHECK(m->session != 0 && m->npeer >= 1 && m->npeer <= SPSW__HALO_MAX_PEERS);
+        FUZZ_CHECK(m->nrecv <= SPSW__HALO_MAX_SLABS && m->nsend <= SPSW__HALO_MAX_SLABS && m->nrecv + m->nsend > 0);
+        for (uint32_t i = 0; i < m->nrecv + m->nsend; i++) {
+            const spsw__halo_ent_t *e = i < m->nrecv ? &m->recv[i] : &m->send[i - m->nrecv];
+            int known = 0;
+            for (uint32_t j = 0; j < m->npeer; j++) known |= m->peer[j].index == e->peer;
+            FUZZ_CHECK(known);
+            for (int k = 0; k < 3; k++) FUZZ_CHECK(e->box.lo[k] >= 0 && e->box.lo[k] < e->box.hi[k]);
+        }
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, NULL);
+        spsw__enc_halo_plan(&w, m);
+        size_t n2;
+        const uint8_t *p2 = reparse(&w, SPSW__MSG_HALO_PLAN, &n2);
+        FUZZ_CHECK(spsw__dec_halo_plan(p2, n2, &lim, m2) == SPSW__OK);
+        FUZZ_CHECK(memcmp(m, m2, sizeof *m) == 0);
+        same_bytes(d, n, p2, n2);
+        spsw__wbuf_free(&w);
+    }
+    free(m);
+    free(m2);
+}
+
+/* HALO (a slab): its bytes are exactly the box's voxels, canonical. */
+static void rt_halo(const uint8_t *d, size_t n)
+{
+    spsw__msg_halo_t m, m2;
+    if (spsw__dec_halo(d, n, &m) != SPSW__OK) return;
+    const size_t ds = spsw_dtype_size((spsw_dtype_t)m.dtype);
+    FUZZ_CHECK(ds != 0 && m.session != 0);
+    size_t v = ds;
+    for (int k = 0; k < 3; k++) {
+        FUZZ_CHECK(m.box.lo[k] >= 0 && m.box.lo[k] < m.box.hi[k]);
+        v *= (size_t)(m.box.hi[k] - m.box.lo[k]);
+        FUZZ_CHECK(v <= n);
+    }
+    FUZZ_CHECK(v == m.len && m.data >= d && m.data + m.len == d + n);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_halo(&w, 1, 0, &m);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_HALO, &n2);
+    FUZZ_CHECK(spsw__dec_halo(p2, n2, &m2) == SPSW__OK);
+    FUZZ_CHECK(m2.session == m.session && m2.step == m.step && m2.dtype == m.dtype && m2.len == m.len);
+    FUZZ_CHECK(memcmp(&m2.box, &m.box, sizeof m.box) == 0);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
 static void dispatch(int type, const uint8_t *d, size_t n)
 {
     switch (type) {
@@ -310,6 +369,8 @@ static void dispatch(int type, const uint8_t *d, size_t n)
     case SPSW__MSG_RETARGET: rt_retarget(d, n); break;
     case SPSW__MSG_PARTIAL: rt_partial(d, n); break;
     case SPSW__MSG_LOAD: rt_load(d, n); break;
+    case SPSW__MSG_HALO_PLAN: rt_halo_plan(d, n); break;
+    case SPSW__MSG_HALO: rt_halo(d, n); break;
     default: (void)spsw__dec_empty(d, n); break;
     }
 }
