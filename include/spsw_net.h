@@ -325,6 +325,10 @@ typedef struct spsw_node_opts {
     spsw_log_level_t log_level;
     void *zmq_context;            /* NULL: the node creates and owns one */
     const spsw_allocator_t *alloc;
+    int user_rank;                /* in situ: the rank's own number (its MPI rank, or any
+                                     integer >= 0 the code uses), shown in every message of
+                                     the server and the peers that names this rank
+                                     ("rank 3 (node 1, pid ...)"); -1 (default): none */
 } spsw_node_opts_t;
 
 SPSW_API void spsw_node_opts_default(spsw_node_opts_t *o);

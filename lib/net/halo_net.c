@@ -87,7 +87,7 @@ static int plan_peer(spsw_server_t *s, spsw__msg_halo_plan_t *m, int j)
     if (m->npeer >= SPSW__HALO_MAX_PEERS) return SPSW_ERANGE;
     spsw__halo_peer_t *p = &m->peer[m->npeer++];
     p->index = j;
-    p->user_rank = -1;
+    p->user_rank = (s->nodes[j].decl.flags & SPSW__REG_RANK) ? s->nodes[j].decl.user_rank : -1;
     snprintf(p->endpoint, sizeof p->endpoint, "%s", s->nodes[j].endpoint);
     return 0;
 }

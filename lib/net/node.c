@@ -27,6 +27,7 @@ SPSW_API void spsw_node_opts_default(spsw_node_opts_t *o)
     o->server_timeout_ms = 10000;
     spsw_net_limits_default(&o->limits);
     o->log_level = SPSW_LOG_INFO;
+    o->user_rank = -1;
 }
 
 SPSW_API void spsw_node_destroy(spsw_node_t *n)
@@ -254,10 +255,12 @@ static int node_sockets(spsw_node_t *n, const spsw_node_opts_t *o, char *err, si
 
 /* REGISTER: who this node is, where its inbox is, and (in situ) the box it
  * owns and the array it holds. */
-static int node_register(spsw_node_t *n, const spsw_volume_desc_t *bd, const spsw_box_t *owned)
+static int node_register(spsw_node_t *n, const spsw_volume_desc_t *bd, const spsw_box_t *owned, int user_rank)
 {
     spsw__msg_register_t m;
     memset(&m, 0, sizeof m);
+    m.flags = user_rank >= 0 ? SPSW__REG_RANK : 0; /* in situ: the rank's own number */
+    m.user_rank = user_rank;
     m.pid = (uint32_t)getpid();
     if (gethostname(m.host, sizeof m.host - 1) != 0) snprintf(m.host, sizeof m.host, "?");
     m.host[sizeof m.host - 1] = '\0';
@@ -265,7 +268,7 @@ static int node_register(spsw_node_t *n, const spsw_volume_desc_t *bd, const sps
         if (*c < 0x20 || *c > 0x7e) *c = '?';
     snprintf(m.endpoint, sizeof m.endpoint, "%s", n->endpoint);
     if (owned) {
-        m.flags = SPSW__REG_INSITU;
+        m.flags |= SPSW__REG_INSITU;
         m.owned = *owned;
         for (int i = 0; i < 3; i++) {
             m.array.lo[i] = bd->offset[i];
@@ -325,7 +328,7 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
     } else {
         rc = node_sockets(n, o, err, errlen);
     }
-    if (!rc) rc = node_register(n, block ? &bd : NULL, block ? owned : NULL);
+    if (!rc) rc = node_register(n, block ? &bd : NULL, block ? owned : NULL, o->user_rank);
     if (rc) {
         if (err && err[0] == '\0') snprintf(err, errlen, "node set-up failed: %s", spsw_strerror(rc));
         spsw_node_destroy(n);

@@ -300,6 +300,7 @@ void spsw__enc_register(spsw__wbuf_t *w, const spsw__msg_register_t *m)
         for (int i = 0; i < 3; i++) spsw__put_f64(w, m->spacing[i]);
         spsw__put_u8(w, m->dtype);
     }
+    if (m->flags & SPSW__REG_RANK) spsw__put_i32(w, m->user_rank);
     spsw__msg_finish(w);
 }
 
@@ -314,7 +315,7 @@ int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m)
     spsw__get_str(&r, m->host, sizeof m->host);
     spsw__get_str(&r, m->endpoint, sizeof m->endpoint);
     m->flags = spsw__get_u32(&r);
-    if (r.err || (m->flags & ~SPSW__REG_INSITU) || m->endpoint[0] == '\0') return SPSW__R_FIELDS;
+    if (r.err || (m->flags & ~(SPSW__REG_INSITU | SPSW__REG_RANK)) || m->endpoint[0] == '\0') return SPSW__R_FIELDS;
     if (m->flags & SPSW__REG_INSITU) {
         spsw__get_box(&r, &m->owned);
         spsw__get_box(&r, &m->array);
@@ -328,7 +329,9 @@ int spsw__dec_register(const uint8_t *pl, size_t n, spsw__msg_register_t *m)
         }
         if (!box_ok(&m->owned, m->domain) || !box_ok(&m->array, m->domain)) return SPSW__R_FIELDS;
     }
-    if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
+    m->user_rank = (m->flags & SPSW__REG_RANK) ? spsw__get_i32(&r) : -1;
+    if (r.err || spsw__remaining(&r) != 0 || m->user_rank < -1 || (m->user_rank < 0 && (m->flags & SPSW__REG_RANK)))
+        return SPSW__R_FIELDS;
     return SPSW__OK;
 }
 

@@ -131,8 +131,10 @@ typedef struct spsw__msg_register {
     int32_t domain[3];
     double spacing[3];
     uint8_t dtype;
+    int32_t user_rank; /* with SPSW__REG_RANK, else -1 */
 } spsw__msg_register_t;
 #define SPSW__REG_INSITU 1u
+#define SPSW__REG_RANK 4u /* an i32 user_rank (>= 0) follows the other fields */
 
 #define SPSW__MAX_MERGES 64
 typedef struct spsw__merge {

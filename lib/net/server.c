@@ -36,8 +36,11 @@ SPSW_API void spsw_server_opts_default(spsw_server_opts_t *o)
 const char *spsw__srv_node_name(const spsw_server_t *s, int i, char *buf, size_t cap)
 {
     const snode_t *nd = &s->nodes[i];
-    snprintf(buf, cap, "node %d (pid %ld on %s, %s)", i, nd->pid, nd->host[0] ? nd->host : "?",
-             nd->endpoint);
+    if (nd->decl.flags & SPSW__REG_RANK) /* the rank's own number (in situ: its MPI rank) first */
+        snprintf(buf, cap, "rank %d (node %d, pid %ld on %s, %s)", (int)nd->decl.user_rank, i, nd->pid,
+                 nd->host[0] ? nd->host : "?", nd->endpoint);
+    else
+        snprintf(buf, cap, "node %d (pid %ld on %s, %s)", i, nd->pid, nd->host[0] ? nd->host : "?", nd->endpoint);
     return buf;
 }
 

@@ -214,7 +214,9 @@ static int declared_partition(spsw_server_t *s)
         char map[600] = "";
         size_t k = 0;
         for (int i = 0; i < s->nnodes && k + 80 < sizeof map; i++) {
-            int wr = snprintf(map + k, sizeof map - k, "%sbox %d = node %d (pid %ld) %s", i ? "; " : "", i, i,
+            char rk[24] = "";
+            if (s->nodes[i].decl.flags & SPSW__REG_RANK) snprintf(rk, sizeof rk, "rank %d = ", (int)s->nodes[i].decl.user_rank);
+            int wr = snprintf(map + k, sizeof map - k, "%sbox %d = %snode %d (pid %ld) %s", i ? "; " : "", i, rk, i,
                               s->nodes[i].pid, box_str(&s->nodes[i].decl.owned, b1, sizeof b1));
             if (wr > 0) k += (size_t)wr;
         }

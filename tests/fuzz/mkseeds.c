@@ -70,6 +70,10 @@ int main(int argc, char **argv)
     rg.dtype = SPSW_F32;
     spsw__enc_register(&w, &rg);
     emit("register", "insitu", &w);
+    rg.flags |= SPSW__REG_RANK; /* an MPI rank */
+    rg.user_rank = 5;
+    spsw__enc_register(&w, &rg);
+    emit("register", "insitu-rank", &w);
 
     spsw__msg_assign_t as;
     memset(&as, 0, sizeof as);

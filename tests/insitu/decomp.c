@@ -12,6 +12,8 @@
  * refused ("halo too thin").  skew is thin-low with ranks that never reach the
  * same step (rank r steps 2k + r): every frame must be skipped (its halo
  * slabs are of another step), never rendered: exit 4.
+ * Rank r registers with user rank 10 + r (its "MPI rank"), which every
+ * message naming it must show.
  * Prints one line per rank ("rank R: box ... endpoint EP"), then
  * "server: <message>" and "rank R: <message>" for each refused rank.
  * The ranks hold a procedural field (two soft blobs, halos included, wrapped
@@ -197,6 +199,7 @@ int main(int argc, char **argv)
         spsw_insitu_opts_default(&o);
         o.node.connect = spsw_server_endpoint(s);
         o.node.server_timeout_ms = 10000;
+        o.node.user_rank = 10 + r; /* the simulation's own rank numbers: not the server's node indices */
         spsw_insitu_block_t b;
         memset(&b, 0, sizeof b);
         b.data = arr[r];

@@ -197,10 +197,13 @@ def test_frames_match_file_mode(group, tmp_path, ranks):
 
 BAD = {
     # case: (texts the server's message must contain, rank whose endpoint it must name or None)
-    "gap": (["gap", "box 0 = node 0", "[0,9)x[0,16)x[0,12)", "box 1 = node 1", "[10,20)x[0,16)x[0,12)"], None),
+    # (decomp.c's ranks carry user ranks 10 + r: the messages name them)
+    "gap": (["gap", "box 0 = rank 10 = node 0", "[0,9)x[0,16)x[0,12)", "box 1 = rank 11 = node 1",
+             "[10,20)x[0,16)x[0,12)"], None),
     "overlap": (["boxes 0 and 2 overlap", "[0,8)x[0,16)x[0,12)", "[6,20)x[8,16)x[0,12)"], None),
     # a thin halo is refused only by a server without step scheduling (no exchange)
-    "thin-plain": (["halo too thin", "ghost range [0,12)x[0,16)x[0,12)", "spsw_server_insitu_enable"], 0),
+    "thin-plain": (["halo too thin", "rank 10 (node 0, pid", "ghost range [0,12)x[0,16)x[0,12)",
+                    "spsw_server_insitu_enable"], 0),
     "pinwheel": (["not a guillotine decomposition"], None),
 }
 
@@ -265,6 +268,8 @@ def test_halo_of_another_step_never_rendered():
     r = subprocess.run([exe("insitu-decomp", "tests"), "skew"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 4, r.stdout + r.stderr
     assert "did not arrive within the step's budget" in r.stdout, r.stdout
+    # named by the rank's own number (user rank 10 + r), also in the server's blame
+    assert "from rank 10 (node 0," in r.stdout and "failed: rank 11 (node 1, pid" in r.stdout, r.stdout
     m = re.search(r"rank 1: halo: \d+ bytes sent, (\d+) received, \d+ staged, (\d+) late", r.stdout)
     assert m and int(m.group(1)) > 0 and int(m.group(2)) >= 1, r.stdout
 

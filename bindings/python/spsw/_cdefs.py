@@ -467,7 +467,7 @@ class NodeOpts(Structure):
     _fields_ = [("connect", c_char_p), ("listen", c_char_p), ("threads", c_int),
                 ("server_timeout_ms", c_int), ("limits", NetLimits), ("curve", NetCurve),
                 ("log", LOG_FN), ("log_user", c_void_p), ("log_level", c_int),
-                ("zmq_context", c_void_p), ("alloc", AllocP)]
+                ("zmq_context", c_void_p), ("alloc", AllocP), ("user_rank", c_int)]
 
 
 ServerP = POINTER(_opaque("spsw_server"))

@@ -531,7 +531,10 @@ class InSitu(_Handle):
     negative for periodic halos), or ``halo`` = a uniform width (int or per
     axis), or neither when the array is exactly the owned box.  The renderer
     needs one voxel below and two above the owned box (clipped to the
-    domain); the server refuses a thinner halo naming the rank.
+    domain); where the array is thinner (any halo, 0 included) the ranks
+    exchange the missing layers at every rendered step (docs/INSITU.md).
+    ``rank``: the simulation's own number for this rank (its MPI rank),
+    shown in every message of the server and the peers that names it.
 
     Call :meth:`step` once per time step on every rank with the same step
     numbers, after the array holds that step; the server
@@ -541,7 +544,8 @@ class InSitu(_Handle):
 
     def __init__(self, connect, array, owned, domain, origin=None, halo=None, spacing=None,
                  every=1, stall_ms=50, report_range=True, listen="tcp://127.0.0.1:*",
-                 threads=1, server_timeout_ms=10000, log=None, log_level="info", curve=None):
+                 threads=1, server_timeout_ms=10000, log=None, log_level="info", curve=None,
+                 rank=None):
         self._ptr = None
         lib = _net()
         create = _lib.need(lib, "spsw_insitu_create")
@@ -588,6 +592,10 @@ class InSitu(_Handle):
         opts.node = node._opts(lib, connect, listen, threads, server_timeout_ms, log, log_level,
                                curve)
         self._keep_opts = node          # owns the strings and the log callback
+        if rank is not None:            # the rank's own number (MPI rank), shown in messages
+            if isinstance(rank, bool) or not isinstance(rank, (int, np.integer)) or rank < 0:
+                raise ValueError("rank must be an integer >= 0, got %r" % (rank,))
+            opts.node.user_rank = int(rank)
         opts.every = _posint(every, "every")
         opts.stall_ms = _timeout(stall_ms, "stall_ms")
         opts.report_range = 1 if report_range else 0
