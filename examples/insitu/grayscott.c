@@ -6,7 +6,8 @@
  *
  * Explicit Euler, 7-point Laplacian, periodic domain.  The grid is split
  * over a 3D process grid (MPI_Dims_create; uneven blocks when the sizes do
- * not divide); every rank holds u and v with a 2-voxel halo on every side,
+ * not divide); every rank holds u and v with an H-voxel halo on every side
+ * (H = --halo, at least 1),
  * exchanged axis by axis over the full extent of the other axes (halos
  * included), so faces, edges and corners are all filled.  After every step
  * the new v (float32, halo included) is handed to spsw_insitu_step in
@@ -17,6 +18,8 @@
  * Options: see the table gs_opts below (or spsw-grayscott --help).  On
  * exit rank 0 prints one line of statistics:
  *   grayscott: steps S ranks P grid X,Y,Z mean_ms M max_ms X frames R missed Q dropped D
+ *              insitu_max_ms C halo W halo_recv_bytes B (all ranks) halo_frame_bytes_max B1
+ *              (the most one rank received per rendered frame) halo_stage_bytes_max S halo_late L
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -35,9 +38,16 @@
 #include "cli_net.h"
 #include "spsw_net.h"
 
-#define H 2 /* halo width on every side (the renderer needs 1 below, 2 above) */
+/* The halo the simulation keeps (its array: n + 2H per axis) is H = the
+ * --halo it hands to spsw, at least 1 (its 7-point stencil needs one layer).
+ * --halo 2 hands spsw the whole array (enough for the renderer: 1 below, 2
+ * above), 1 the whole array too (spsw exchanges the second layer above),
+ * 0 a view of the owned box only, without the halo (spsw exchanges all
+ * of its ghost layers): the three ways simulations hand their fields over. */
+#define H (s->h)
 
 typedef struct sim {
+    int h;                   /* halo layers of the arrays (>= 1) */
     int rank, nranks;
     MPI_Comm cart;
     int pdims[3], coords[3];
@@ -163,6 +173,13 @@ static void step(sim_t *s)
     s->cur = 1 - s->cur;
 }
 
+/* Where the block handed to spsw starts in the array: its first voxel
+ * when it keeps `halo` layers of the array's H. */
+static size_t block_offset(const sim_t *s, int halo)
+{
+    return idx(s, H - halo, H - halo, H - halo);
+}
+
 /* Every rank writes its owned part of v into DIR/v_STEP.raw (global f32). */
 static int dump(const sim_t *s, const char *dir, uint64_t st)
 {
@@ -204,7 +221,7 @@ static void log_line(void *user, spsw_log_level_t level, const char *line)
 }
 
 enum { G_CONNECT = 1, G_LISTEN, G_GRID, G_STEPS, G_EVERY, G_STALL_MS, G_F, G_K, G_SEED, G_DUMP_DIR, G_TIMES,
-       G_EXIT_ON_STOP, G_CURVE_KEY, G_CURVE_SECRET, G_QUIET, G_CONNECT_FILE };
+       G_EXIT_ON_STOP, G_CURVE_KEY, G_CURVE_SECRET, G_QUIET, G_CONNECT_FILE, G_HALO };
 
 static const spsw_cli_opt_t gs_opts[] = {
     SPSW_CLI_HEADING("Simulation:"),
@@ -217,6 +234,8 @@ static const spsw_cli_opt_t gs_opts[] = {
     {"grid", "N|X,Y,Z", G_GRID, "global grid, each side >= 4 (default 64)"},
     {"steps", "S", G_STEPS, "time steps (default 1000)"},
     {"every", "K", G_EVERY, "report/frame period in steps (default 10)"},
+    {"halo", "0|1|2", G_HALO, "halo layers of the block handed to spsw (default 2; thinner:\n"
+     "spsw exchanges the ghost layers the renderer needs between the ranks)"},
     {"stall-ms", "B", G_STALL_MS, "longest a step may wait on the viewer (default 50)"},
     {"F", "F", G_F, "feed rate (default 0.035)"},
     {"k", "K", G_K, "kill rate (default 0.065)"},
@@ -232,7 +251,7 @@ static const spsw_cli_opt_t gs_opts[] = {
 typedef struct gargs {
     sim_t *s;
     const char *connect, *listen, *dump_dir, *times_path, *curve_key, *curve_file, *connect_file;
-    int steps, every, stall_ms, quiet, exit_on_stop, seed;
+    int steps, every, stall_ms, quiet, exit_on_stop, seed, halo;
 } gargs_t;
 
 static int handle_gs_opt(void *user, int id, const char *v)
@@ -251,6 +270,7 @@ static int handle_gs_opt(void *user, int id, const char *v)
     case G_GRID: return parse_ints(v, a->s->N, 3) || a->s->N[0] < 4 || a->s->N[1] < 4 || a->s->N[2] < 4 ? -1 : 0;
     case G_STEPS: return spsw_cli_parse_int(v, 1, 2147483647, &a->steps);
     case G_EVERY: return spsw_cli_parse_int(v, 1, 2147483647, &a->every);
+    case G_HALO: return spsw_cli_parse_int(v, 0, 2, &a->halo);
     case G_STALL_MS: return spsw_cli_parse_int(v, 0, 3600000, &a->stall_ms);
     case G_SEED: return spsw_cli_parse_int(v, 0, 2147483647, &a->seed);
     case G_F: return spsw_cli_parse_double(v, &a->s->F);
@@ -268,7 +288,7 @@ int main(int argc, char **argv)
     s.Dv = 0.08;
     s.F = 0.035;
     s.k = 0.065;
-    gargs_t ga = {&s, NULL, NULL, NULL, NULL, NULL, NULL, NULL, 1000, 10, 50, 0, 0, 1};
+    gargs_t ga = {&s, NULL, NULL, NULL, NULL, NULL, NULL, NULL, 1000, 10, 50, 0, 0, 1, 2};
     const spsw_cli_group_t groups[] = {{gs_opts, handle_gs_opt, &ga}};
     const spsw_cli_prog_t prog = {
         "spsw-grayscott", "[--connect EP] [options]    (under mpirun -np P)",
@@ -295,6 +315,8 @@ int main(int argc, char **argv)
     char secret[41] = "";
     int steps = ga.steps, every = ga.every, stall_ms = ga.stall_ms, quiet = ga.quiet, exit_on_stop = ga.exit_on_stop;
     unsigned seed = (unsigned)ga.seed;
+    const int halo = ga.halo;
+    s.h = halo > 1 ? halo : 1;
     if ((curve_key == NULL) != (curve_file == NULL) || (curve_file && spsw_cli_read_key(curve_file, secret) != 0)) {
         if (s.rank == 0)
             spsw_cli_error("CURVE needs --curve-server-key and a readable --curve-secret-file");
@@ -330,19 +352,19 @@ int main(int argc, char **argv)
         s.coords[ax] = cc[2 - ax];
         MPI_Cart_shift(s.cart, 2 - ax, 1, &s.nb_lo[ax], &s.nb_hi[ax]);
         split(s.N[ax], s.pdims[ax], s.coords[ax], &s.lo[ax], &s.n[ax]);
-        if (s.n[ax] < H) {
+        if (s.n[ax] < s.h) {
             if (s.rank == 0) spsw_cli_error("grid too small for %d ranks", s.nranks);
             MPI_Finalize();
             return 2;
         }
-        s.a[ax] = s.n[ax] + 2 * H;
+        s.a[ax] = s.n[ax] + 2 * s.h;
     }
     for (int ax = 0; ax < 3; ax++) {
         int c = s.n[ax];
-        s.send_lo[ax] = slab(&s, ax, H);
+        s.send_lo[ax] = slab(&s, ax, s.h);
         s.send_hi[ax] = slab(&s, ax, c);
         s.recv_lo[ax] = slab(&s, ax, 0);
-        s.recv_hi[ax] = slab(&s, ax, c + H);
+        s.recv_hi[ax] = slab(&s, ax, c + s.h);
     }
     size_t cells = (size_t)s.a[0] * s.a[1] * s.a[2];
     for (int b = 0; b < 2; b++) {
@@ -371,17 +393,21 @@ int main(int argc, char **argv)
             o.node.curve.server_public = curve_key;
             o.node.curve.server_secret = secret;
         }
+        o.node.user_rank = s.rank; /* messages name this rank by its MPI rank */
         spsw_insitu_block_t b;
         memset(&b, 0, sizeof b);
-        b.data = s.v[s.cur];
+        b.data = s.v[s.cur] + block_offset(&s, halo);
         b.dtype = SPSW_F32;
         for (int ax = 0; ax < 3; ax++) {
             b.owned_lo[ax] = s.lo[ax];
             b.owned_hi[ax] = s.lo[ax] + s.n[ax];
-            b.halo_lo[ax] = b.halo_hi[ax] = H;
+            b.halo_lo[ax] = b.halo_hi[ax] = halo;
             b.domain[ax] = s.N[ax];
             b.spacing[ax] = 1.0;
         }
+        b.strides[0] = (ptrdiff_t)sizeof(float); /* the array's own: a view when halo < H */
+        b.strides[1] = b.strides[0] * s.a[0];
+        b.strides[2] = b.strides[1] * s.a[1];
         char err[512];
         int rc = spsw_insitu_create(&in, &o, &b, err, sizeof err);
         if (rc) {
@@ -405,7 +431,7 @@ int main(int argc, char **argv)
         double t0 = spsw_cli_now_ms();
         step(&s);
         if (in) {
-            int rc = spsw_insitu_step(in, (uint64_t)st, s.v[s.cur]);
+            int rc = spsw_insitu_step(in, (uint64_t)st, s.v[s.cur] + block_offset(&s, halo));
             if (rc == SPSW_INSITU_RENDERED && dump_dir) dump(&s, dump_dir, (uint64_t)st);
             if (rc == SPSW_INSITU_STOPPED) stopped_here = 1;
             if (rc < 0) {
@@ -444,6 +470,14 @@ int main(int argc, char **argv)
     MPI_Reduce(&fr, &gfr, 1, MPI_UNSIGNED_LONG_LONG, MPI_MIN, 0, MPI_COMM_WORLD);
     MPI_Reduce(&miss, &gmiss, 1, MPI_UNSIGNED_LONG_LONG, MPI_MAX, 0, MPI_COMM_WORLD);
     MPI_Reduce(&drop, &gdrop, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, 0, MPI_COMM_WORLD);
+    /* the halo exchange (--halo 0|1): slab bytes received, staging, late frames */
+    unsigned long long hrecv = ist.halo_bytes_received, hmax = 0, hsum = 0, hst = ist.halo_stage_bytes, ghst = 0,
+                       hlate = ist.halo_late, ghlate = 0;
+    unsigned long long hper = fr ? hrecv / fr : 0; /* this rank's bytes per rendered frame */
+    MPI_Reduce(&hrecv, &hsum, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, 0, MPI_COMM_WORLD);
+    MPI_Reduce(&hper, &hmax, 1, MPI_UNSIGNED_LONG_LONG, MPI_MAX, 0, MPI_COMM_WORLD);
+    MPI_Reduce(&hst, &ghst, 1, MPI_UNSIGNED_LONG_LONG, MPI_MAX, 0, MPI_COMM_WORLD);
+    MPI_Reduce(&hlate, &ghlate, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, 0, MPI_COMM_WORLD);
     /* let the last frame's merges finish before leaving */
     if (in) {
         double end = spsw_cli_now_ms() + 200;
@@ -453,8 +487,10 @@ int main(int argc, char **argv)
     spsw_insitu_destroy(in);
     if (s.rank == 0)
         printf("grayscott: steps %d ranks %d grid %d,%d,%d mean_ms %.3f max_ms %.3f frames %llu missed %llu "
-               "dropped %llu insitu_max_ms %.3f\n",
-               steps, s.nranks, s.N[0], s.N[1], s.N[2], gsum / steps, gmax, gfr, gmiss, gdrop, gcall);
+               "dropped %llu insitu_max_ms %.3f halo %d halo_recv_bytes %llu halo_frame_bytes_max %llu "
+               "halo_stage_bytes_max %llu halo_late %llu\n",
+               steps, s.nranks, s.N[0], s.N[1], s.N[2], gsum / steps, gmax, gfr, gmiss, gdrop, gcall, halo, hsum, hmax,
+               ghst, ghlate);
     for (int ax = 0; ax < 3; ax++) {
         MPI_Type_free(&s.send_lo[ax]);
         MPI_Type_free(&s.send_hi[ax]);

@@ -507,7 +507,9 @@ static int drain_peers(spsw__halo_t *h, spsw_node_t *n)
 int spsw__halo_exchange(spsw__halo_t *h, spsw_node_t *n, uint64_t step, double until, char *msg, size_t cap)
 {
     if (!h) return 0;
-    int rc = halo_send(h, n, step, msg, cap);
+    /* the array of this step (a simulation hands a new pointer every step) */
+    int rc = spsw_volume_get_desc(h->array, &h->ad);
+    if (!rc) rc = halo_send(h, n, step, msg, cap);
     if (rc) {
         snprintf(msg, cap, "halo exchange: %s", spsw_strerror(rc));
         return rc;

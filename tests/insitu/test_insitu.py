@@ -161,16 +161,15 @@ def run_insitu(group, tmp, ranks, grid, server_args, sim_args, timeout=120):
 FRAME_RE = re.compile(r"frame (\d+): step (\d+) .*-> (\S+)")
 
 
-@need_mpi
-@pytest.mark.parametrize("ranks", [1, 2, 3, 4])
-def test_frames_match_file_mode(group, tmp_path, ranks):
-    tmp = str(tmp_path)
+def check_frames_match_file_mode(group, tmp, ranks, sim_extra=()):
+    """3 frames of a 30x26x34 run; frame 1 against spsw-render of the field
+    the ranks dumped at its step.  Returns the simulation's log."""
     grid = (30, 26, 34)  # uneven blocks for 3 and 4 ranks
     size = "128x128"
     src, slog, mrc, mlog = run_insitu(
         group, tmp, ranks, grid,
         ["--frames", "3", "--every", "40", "--size", size, "--out", os.path.join(tmp, "f%d.png")],
-        ["--steps", "100000", "--every", "5", "--exit-on-stop", "--dump-dir", tmp])
+        ["--steps", "100000", "--every", "5", "--exit-on-stop", "--dump-dir", tmp] + list(sim_extra))
     assert src == 0, slog
     assert mrc == 0, mlog
     frames = [(int(a), int(b), c) for a, b, c in FRAME_RE.findall(slog)]
@@ -193,6 +192,32 @@ def test_frames_match_file_mode(group, tmp_path, ranks):
     assert diff <= 1, "in-situ frame differs from the file-mode render by %d levels" % diff
     m = re.search(r"frames (\d+) missed (\d+)", mlog)
     assert m and int(m.group(1)) >= 3, mlog
+    return slog, mlog
+
+
+@need_mpi
+@pytest.mark.parametrize("ranks", [1, 2, 3, 4])
+def test_frames_match_file_mode(group, tmp_path, ranks):
+    check_frames_match_file_mode(group, str(tmp_path), ranks)
+
+
+@need_mpi
+@pytest.mark.parametrize("halo", [0, 1, 2])
+def test_halo_frames_match_file_mode(group, tmp_path, halo):
+    """The seam test with the halo the simulation hands over: 0 (a view of
+    the owned box only), 1 or 2 layers.  4 ranks (uneven 30x26x34 blocks);
+    thinner than the ghost range, the ranks exchange the missing layers, and
+    the frame equals the file-mode render of the dumped field (<= 1 level)."""
+    slog, mlog = check_frames_match_file_mode(group, str(tmp_path), 4, ["--halo", str(halo)])
+    m = re.search(r"halo (\d) halo_recv_bytes (\d+) halo_frame_bytes_max (\d+) halo_stage_bytes_max (\d+) "
+                  r"halo_late (\d+)", mlog)
+    assert m and int(m.group(1)) == halo, mlog
+    recv, per_frame, stage = int(m.group(2)), int(m.group(3)), int(m.group(4))
+    if halo == 2:  # enough halo: nothing exchanged, nothing staged
+        assert recv == 0 and stage == 0, mlog
+    else:
+        # at least one layer of a neighbour's face per frame, and a ghost box staged
+        assert per_frame >= 4 * min(26 * 34, 30 * 34, 30 * 26) // 2 and stage > 0, mlog
 
 
 BAD = {
