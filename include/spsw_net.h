@@ -344,8 +344,11 @@ SPSW_API int spsw_node_create(spsw_node_t **out, const spsw_node_opts_t *o, char
  * the rank owns (no halo), inside the array.  The server must be in in-situ
  * mode (opts.volume NULL): it builds the compositing tree from the boxes
  * all nodes declare (spsw_partition_from_boxes) and refuses, naming the
- * nodes, a decomposition with a gap or overlap or a halo thinner than the
- * ghost range ([lo-1, hi+1] of the owned box, clipped to the domain).
+ * nodes, a decomposition with a gap or overlap, and — unless the server is
+ * in-situ enabled, whose spsw_insitu_create ranks exchange the missing
+ * layers — a halo thinner than the ghost range ([lo-1, hi+1] of the owned
+ * box, clipped to the domain).  A plain node like this one does not take
+ * part in that exchange: its array must hold its ghost range.
  * block must outlive the node; a new time step is spsw_volume_set_data on
  * it between polls, or the same array rewritten in place (frames render
  * whatever it holds when their camera arrives: the node's renderer keeps no
@@ -386,8 +389,15 @@ SPSW_API int spsw_node_get_stats(const spsw_node_t *n, spsw_net_stats_t *st);
  *  index range [owned_lo - halo_lo, owned_hi + halo_hi) on each axis; what
  *  lies outside the domain (periodic or boundary halos) is never read.  The
  *  renderer needs the ghost range of the owned box (one voxel below, two
- *  above, clipped to the domain, DESIGN.md 3): a thinner halo is refused by
- *  the server with an error naming the rank. */
+ *  above, clipped to the domain, DESIGN.md 3).  Any halo is accepted, 0
+ *  included (data then points at the first owned voxel, strides those of
+ *  the code's own array): what the array lacks of the ghost range is
+ *  exchanged between the ranks at every rendered step (spsw_halo_schedule,
+ *  computed once at start-up; docs/INSITU.md "Any halo width").  A rank that
+ *  receives renders from one staging buffer of its ghost box
+ *  (spsw_insitu_stats_t.halo_stage_bytes); a slab of the frame's step that
+ *  does not come within stall_ms skips the frame, never renders it with
+ *  layers of another step.  The rank's name in messages: o.node.user_rank. */
 typedef struct spsw_insitu_block {
     const void *data;             /* the array's first voxel (global index owned_lo - halo_lo) */
     spsw_dtype_t dtype;
