@@ -1226,6 +1226,10 @@ typedef struct spsw_halo_slab {
 SPSW_API int spsw_halo_schedule(const int domain[3], const spsw_box_t *owned, const spsw_box_t *array, int n,
                                 spsw_halo_slab_t *slabs, int cap, int *count, char *err, size_t errlen);
 
+/** 1 with *out = a ∩ b when the two boxes share a voxel, else 0 (*out is
+ *  then unspecified); 0 for NULL.  Boxes half-open, as everywhere. */
+SPSW_API int spsw_box_meet(const spsw_box_t *a, const spsw_box_t *b, spsw_box_t *out);
+
 /** Voxels rank `rank` receives (sent 0) or sends (sent 1) per exchange
  *  under a schedule of count slabs; multiply by spsw_dtype_size for bytes.
  *  0 for NULL. */

@@ -16,8 +16,9 @@ static long long box_voxels(const spsw_box_t *b)
     return v;
 }
 
-static int box_meet(const spsw_box_t *a, const spsw_box_t *b, spsw_box_t *out)
+SPSW_API int spsw_box_meet(const spsw_box_t *a, const spsw_box_t *b, spsw_box_t *out)
 {
+    if (!a || !b || !out) return 0;
     for (int k = 0; k < 3; k++) {
         out->lo[k] = a->lo[k] > b->lo[k] ? a->lo[k] : b->lo[k];
         out->hi[k] = a->hi[k] < b->hi[k] ? a->hi[k] : b->hi[k];
@@ -32,7 +33,7 @@ static int box_meet(const spsw_box_t *a, const spsw_box_t *b, spsw_box_t *out)
 static int box_minus(const spsw_box_t *g, const spsw_box_t *a, spsw_box_t out[6])
 {
     spsw_box_t c;
-    if (!box_meet(g, a, &c)) {
+    if (!spsw_box_meet(g, a, &c)) {
         out[0] = *g;
         return 1;
     }
@@ -100,11 +101,11 @@ static int piece_slabs(const spsw_box_t *piece, int r, const spsw_box_t *owned, 
     const long long first = *count;
     for (int j = 0; j < n; j++) {
         spsw_box_t m;
-        if (j == r || !box_meet(piece, &owned[j], &m)) continue;
+        if (j == r || !spsw_box_meet(piece, &owned[j], &m)) continue;
         /* exactly once: no two owners share a voxel of the piece */
         for (long long q = first; q < *count && q < cap; q++) {
             spsw_box_t x;
-            if (box_meet(&out[q].box, &m, &x)) {
+            if (spsw_box_meet(&out[q].box, &m, &x)) {
                 spsw__seterr(err, errlen, "ranks %d and %d both own " BOXF ", which rank %d needs", out[q].from, j,
                              BOXA(x), r);
                 return SPSW_EDECOMP;

@@ -188,17 +188,6 @@ static long long vox(const spsw_box_t *b)
     return v;
 }
 
-/* 1 and *out = a ∩ b when they share a voxel. */
-static int meet(const spsw_box_t *a, const spsw_box_t *b, spsw_box_t *out)
-{
-    for (int k = 0; k < 3; k++) {
-        out->lo[k] = a->lo[k] > b->lo[k] ? a->lo[k] : b->lo[k];
-        out->hi[k] = a->hi[k] < b->hi[k] ? a->hi[k] : b->hi[k];
-        if (out->lo[k] >= out->hi[k]) return 0;
-    }
-    return 1;
-}
-
 static int inside(const spsw_box_t *a, const spsw_box_t *b)
 {
     for (int k = 0; k < 3; k++)
@@ -306,7 +295,7 @@ static int plan_check(spsw_node_t *n, const spsw__halo_t *h, char *why, size_t c
     array_box(h, &ab);
     for (uint32_t i = 0; i < h->plan->nrecv; i++) {
         const spsw_box_t *b = &h->plan->recv[i].box;
-        if (!inside(b, &h->ghost) || meet(b, &ab, &bb)) {
+        if (!inside(b, &h->ghost) || spsw_box_meet(b, &ab, &bb)) {
             snprintf(why, cap, "slab %s to receive is outside the ghost range or inside the array", box_s(b, b1, sizeof b1));
             return SPSW_EPROTO;
         }
@@ -544,7 +533,7 @@ int spsw__halo_exchange(spsw__halo_t *h, spsw_node_t *n, uint64_t step, double u
     array_box(h, &ab);
     const view_t sv = packed(h->stage_buf, h->stage_buf, &h->ghost, h->vs);
     const view_t av = array_view(h);
-    if (meet(&ab, &h->ghost, &part)) copy_box(&sv, &av, &part, h->vs);
+    if (spsw_box_meet(&ab, &h->ghost, &part)) copy_box(&sv, &av, &part, h->vs);
     for (uint32_t i = 0; i < h->plan->nrecv; i++) {
         const view_t rv = packed(h->recv[i].buf, h->recv[i].buf, &h->recv[i].box, h->vs);
         copy_box(&sv, &rv, &h->recv[i].box, h->vs);

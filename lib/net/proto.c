@@ -909,8 +909,8 @@ static int get_halo_ents(spsw__rbuf_t *r, const spsw__msg_halo_plan_t *m, spsw__
 
 int spsw__dec_halo_plan(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_halo_plan_t *m)
 {
+    memset(m, 0, sizeof *m); /* all fields 0 whatever is refused */
     spsw__rbuf_t r;
-    memset(m, 0, sizeof *m);
     spsw__rbuf_init(&r, pl, n);
     m->session = spsw__get_u64(&r);
     m->npeer = spsw__get_u32(&r);
@@ -930,21 +930,10 @@ int spsw__dec_halo_plan(const uint8_t *pl, size_t n, const spsw_net_limits_t *li
     return SPSW__OK;
 }
 
-void spsw__enc_halo(spsw__wbuf_t *w, uint32_t frame, int32_t sender, const spsw__msg_halo_t *m)
-{
-    spsw__msg_begin(w, SPSW__MSG_HALO, frame, sender);
-    spsw__put_u64(w, m->session);
-    spsw__put_u64(w, m->step);
-    spsw__put_box(w, &m->box);
-    spsw__put_u8(w, m->dtype);
-    spsw__put_bytes(w, m->data, m->len);
-    spsw__msg_finish(w);
-}
-
 int spsw__dec_halo(const uint8_t *pl, size_t n, spsw__msg_halo_t *m)
 {
+    memset(m, 0, sizeof *m); /* all fields 0 whatever is refused */
     spsw__rbuf_t r;
-    memset(m, 0, sizeof *m);
     spsw__rbuf_init(&r, pl, n);
     m->session = spsw__get_u64(&r);
     m->step = spsw__get_u64(&r);
@@ -965,4 +954,15 @@ int spsw__dec_halo(const uint8_t *pl, size_t n, spsw__msg_halo_t *m)
     m->len = spsw__remaining(&r);
     m->data = m->len ? spsw__get_bytes(&r, m->len) : NULL;
     return m->data ? SPSW__OK : SPSW__R_FIELDS;
+}
+
+void spsw__enc_halo(spsw__wbuf_t *w, uint32_t frame, int32_t sender, const spsw__msg_halo_t *m)
+{
+    spsw__msg_begin(w, SPSW__MSG_HALO, frame, sender);
+    spsw__put_u64(w, m->session);
+    spsw__put_u64(w, m->step);
+    spsw__put_box(w, &m->box);
+    spsw__put_u8(w, m->dtype);
+    spsw__put_bytes(w, m->data, m->len);
+    spsw__msg_finish(w);
 }

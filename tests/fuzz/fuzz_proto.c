@@ -303,30 +303,31 @@ static void rt_load(const uint8_t *d, size_t n)
  * peers of the table, canonical. */
 static void rt_halo_plan(const uint8_t *d, size_t n)
 {
-    spsw__msg_halo_plan_t *m = malloc(sizeof *m), *m2 = malloc(sizeof *m2);
-    FUZZ_CHECK(m && m2);
-    if (spsw__dec_halo_plan(d, n, &lim, m) == SPSW__OK) {
-        FUZZ_CHECK(m->session != 0 && m->npeer >= 1 && m->npeer <= SPSW__HALO_MAX_PEERS);
-        FUZZ_CHECK(m->nrecv <= SPSW__HALO_MAX_SLABS && m->nsend <= SPSW__HALO_MAX_SLABS && m->nrecv + m->nsend > 0);
-        for (uint32_t i = 0; i < m->nrecv + m->nsend; i++) {
-            const spsw__halo_ent_t *e = i < m->nrecv ? &m->recv[i] : &m->send[i - m->nrecv];
-            int known = 0;
-            for (uint32_t j = 0; j < m->npeer; j++) known |= m->peer[j].index == e->peer;
-            FUZZ_CHECK(known);
-            for (int k = 0; k < 3; k++) FUZZ_CHECK(e->box.lo[k] >= 0 && e->box.lo[k] < e->box.hi[k]);
-        }
-        spsw__wbuf_t w;
-        spsw__wbuf_init(&w, NULL);
-        spsw__enc_halo_plan(&w, m);
+    /* two plans: decoded, and decoded again from its re-encoding */
+    spsw__msg_halo_plan_t *m = calloc(2, sizeof *m);
+    FUZZ_CHECK(m != NULL);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    const int ok = spsw__dec_halo_plan(d, n, &lim, &m[0]) == SPSW__OK;
+    for (uint32_t i = 0; ok && i < m[0].nrecv + m[0].nsend; i++) {
+        const spsw__halo_ent_t *e = i < m[0].nrecv ? &m[0].recv[i] : &m[0].send[i - m[0].nrecv];
+        int known = 0;
+        for (uint32_t j = 0; j < m[0].npeer; j++) known |= m[0].peer[j].index == e->peer;
+        FUZZ_CHECK(known);
+        for (int k = 0; k < 3; k++) FUZZ_CHECK(e->box.lo[k] >= 0 && e->box.lo[k] < e->box.hi[k]);
+    }
+    if (ok) {
+        FUZZ_CHECK(m[0].session != 0 && m[0].npeer >= 1 && m[0].npeer <= SPSW__HALO_MAX_PEERS);
+        FUZZ_CHECK(m[0].nrecv + m[0].nsend > 0 && m[0].nrecv <= SPSW__HALO_MAX_SLABS &&
+                   m[0].nsend <= SPSW__HALO_MAX_SLABS);
+        spsw__enc_halo_plan(&w, &m[0]);
         size_t n2;
         const uint8_t *p2 = reparse(&w, SPSW__MSG_HALO_PLAN, &n2);
-        FUZZ_CHECK(spsw__dec_halo_plan(p2, n2, &lim, m2) == SPSW__OK);
-        FUZZ_CHECK(memcmp(m, m2, sizeof *m) == 0);
+        FUZZ_CHECK(spsw__dec_halo_plan(p2, n2, &lim, &m[1]) == SPSW__OK && memcmp(&m[0], &m[1], sizeof *m) == 0);
         same_bytes(d, n, p2, n2);
-        spsw__wbuf_free(&w);
     }
+    spsw__wbuf_free(&w);
     free(m);
-    free(m2);
 }
 
 /* HALO (a slab): its bytes are exactly the box's voxels, canonical. */

@@ -14,25 +14,22 @@
 
 static spsw_net_limits_t L;
 
-/* Every strict prefix and the payload plus one byte are refused. */
+/* The payload of w is accepted at its own length only: every shorter
+ * length and one more byte are refused (each length in a buffer of exactly
+ * that size, so ASan sees a read past it). */
 static void check_prefixes(const spsw__wbuf_t *w, int (*dec)(const uint8_t *, size_t))
 {
-    spsw__hdr_t h;
-    assert_int_equal(spsw__hdr_parse(w->p, w->len, 1 << 28, &h), SPSW__OK);
-    const uint8_t *pl = w->p + SPSW__HDR_SIZE;
     const size_t n = w->len - SPSW__HDR_SIZE;
-    assert_int_equal(dec(pl, n), SPSW__OK);
-    for (size_t k = 0; k < n; k++) {
-        uint8_t *c = malloc(k ? k : 1);
-        memcpy(c, pl, k);
-        assert_int_not_equal(dec(c, k), SPSW__OK);
+    for (size_t len = 0; len <= n + 1; len++) {
+        uint8_t *c = calloc(len + 1, 1);
+        assert_non_null(c);
+        memcpy(c, w->p + SPSW__HDR_SIZE, len <= n ? len : n);
+        uint8_t *at = c + 1; /* len bytes end the allocation */
+        memmove(at, c, len);
+        if (len == n) assert_int_equal(dec(at, len), SPSW__OK);
+        else assert_int_not_equal(dec(at, len), SPSW__OK);
         free(c);
     }
-    uint8_t *c = malloc(n + 1);
-    memcpy(c, pl, n);
-    c[n] = 0;
-    assert_int_not_equal(dec(c, n + 1), SPSW__OK);
-    free(c);
 }
 
 static int dec_plan(const uint8_t *pl, size_t n)

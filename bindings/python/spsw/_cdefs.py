@@ -321,6 +321,7 @@ CORE_API = {
                                    POINTER(HaloSlab), c_int, POINTER(c_int), c_char_p, c_size_t],
                            ("buffer", 7)),
     "spsw_halo_voxels": (c_longlong, [POINTER(HaloSlab), c_int, c_int, c_int], None),
+    "spsw_box_meet": (c_int, [POINTER(BoxStruct), POINTER(BoxStruct), POINTER(BoxStruct)], None),
     "spsw_partition_count": (c_int, [PartitionP], PLAIN),
     "spsw_partition_node_count": (c_int, [PartitionP], PLAIN),
     "spsw_partition_get_domain": (c_int, [PartitionP, _int3], PLAIN),
