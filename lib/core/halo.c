@@ -151,7 +151,7 @@ SPSW_API int spsw_halo_schedule(const int domain[3], const spsw_box_t *owned, co
     }
     *count = (int)total;
     if (total > cap) return cap == 0 ? SPSW_OK : SPSW_ERANGE;
-    qsort(out, (size_t)total, sizeof *out, slab_cmp);
+    if (total > 1) qsort(out, (size_t)total, sizeof *out, slab_cmp);
     return SPSW_OK;
 }
 
