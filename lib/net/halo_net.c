@@ -384,7 +384,9 @@ int spsw__halo_on_plan(spsw__halo_t **out, spsw_node_t *n, const spsw_volume_t *
     if (!rc) rc = plan_setup(n, h, why, sizeof why);
     if (rc) {
         spsw__halo_destroy(h, n);
-        return spsw__nd_fail(n, rc, "halo exchange refused: %s", why[0] ? why : spsw_strerror(rc));
+        rc = spsw__nd_fail(n, rc, "halo exchange refused: %s", why[0] ? why : spsw_strerror(rc));
+        spsw__nd_send_error(n, 0, rc, n->errmsg); /* start-up fails at the server, naming this rank */
+        return rc;
     }
     if (h->stage) n->insitu = h->stage; /* frames render the ghost box staged at their step */
     spsw__log(&n->net, SPSW_LOG_INFO, "halo exchange: receives %u slabs, sends %u; staging %zu bytes",
@@ -418,7 +420,7 @@ int spsw__halo_on_msg(spsw__halo_t *h, spsw_node_t *n, const spsw__rx_t *rx, con
     return 0;
 }
 
-static int halo_send(spsw__halo_t *h, spsw_node_t *n, uint64_t step, char *msg, size_t cap)
+static int halo_send(spsw__halo_t *h, spsw_node_t *n, uint64_t step)
 {
     const view_t av = array_view(h);
     for (uint32_t i = 0; i < h->plan->nsend; i++) {
@@ -444,8 +446,6 @@ static int halo_send(spsw__halo_t *h, spsw_node_t *n, uint64_t step, char *msg, 
             char nm[300];
             spsw__log(&n->net, SPSW_LOG_WARN, "frame %u: halo slab for %s not sent: %s", (unsigned)n->frame,
                       spsw__halo_peer_name(h, e->peer, nm, sizeof nm), spsw_strerror(rc));
-            (void)msg;
-            (void)cap;
             continue;
         }
         h->bytes_sent += bytes;
@@ -498,7 +498,7 @@ int spsw__halo_exchange(spsw__halo_t *h, spsw_node_t *n, uint64_t step, double u
     if (!h) return 0;
     /* the array of this step (a simulation hands a new pointer every step) */
     int rc = spsw_volume_get_desc(h->array, &h->ad);
-    if (!rc) rc = halo_send(h, n, step, msg, cap);
+    if (!rc) rc = halo_send(h, n, step);
     if (rc) {
         snprintf(msg, cap, "halo exchange: %s", spsw_strerror(rc));
         return rc;
