@@ -3,6 +3,7 @@
  *   msg       a whole message: spsw__hdr_parse, then the decoder its type
  *             names (the way net.c dispatches)
  *   register assign block tf frame image done error retarget partial load
+ *   halo_plan halo
  *             the payload of one message type
  * Oracle: a payload a decoder accepts re-encodes (spsw__enc_*) to a
  * message whose header parses and whose payload decodes to the same
@@ -25,6 +26,8 @@
 #define MSG_retarget 15
 #define MSG_partial 16
 #define MSG_load 17
+#define MSG_halo_plan 18
+#define MSG_halo 19
 #define MSG_msg 100
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
@@ -296,6 +299,63 @@ static void rt_load(const uint8_t *d, size_t n)
     free(m2);
 }
 
+/* HALO_PLAN (in situ, the halo schedule): bounded counts, entries naming
+ * peers of the table, canonical. */
+static void rt_halo_plan(const uint8_t *d, size_t n)
+{
+    /* two plans: decoded, and decoded again from its re-encoding */
+    spsw__msg_halo_plan_t *m = calloc(2, sizeof *m);
+    FUZZ_CHECK(m != NULL);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    const int ok = spsw__dec_halo_plan(d, n, &lim, &m[0]) == SPSW__OK;
+    for (uint32_t i = 0; ok && i < m[0].nrecv + m[0].nsend; i++) {
+        const spsw__halo_ent_t *e = i < m[0].nrecv ? &m[0].recv[i] : &m[0].send[i - m[0].nrecv];
+        int known = 0;
+        for (uint32_t j = 0; j < m[0].npeer; j++) known |= m[0].peer[j].index == e->peer;
+        FUZZ_CHECK(known);
+        for (int k = 0; k < 3; k++) FUZZ_CHECK(e->box.lo[k] >= 0 && e->box.lo[k] < e->box.hi[k]);
+    }
+    if (ok) {
+        FUZZ_CHECK(m[0].session != 0 && m[0].npeer >= 1 && m[0].npeer <= SPSW__HALO_MAX_PEERS);
+        FUZZ_CHECK(m[0].nrecv + m[0].nsend > 0 && m[0].nrecv <= SPSW__HALO_MAX_SLABS &&
+                   m[0].nsend <= SPSW__HALO_MAX_SLABS);
+        spsw__enc_halo_plan(&w, &m[0]);
+        size_t n2;
+        const uint8_t *p2 = reparse(&w, SPSW__MSG_HALO_PLAN, &n2);
+        FUZZ_CHECK(spsw__dec_halo_plan(p2, n2, &lim, &m[1]) == SPSW__OK && memcmp(&m[0], &m[1], sizeof *m) == 0);
+        same_bytes(d, n, p2, n2);
+    }
+    spsw__wbuf_free(&w);
+    free(m);
+}
+
+/* HALO (a slab): its bytes are exactly the box's voxels, canonical. */
+static void rt_halo(const uint8_t *d, size_t n)
+{
+    spsw__msg_halo_t m, m2;
+    if (spsw__dec_halo(d, n, &m) != SPSW__OK) return;
+    const size_t ds = spsw_dtype_size((spsw_dtype_t)m.dtype);
+    FUZZ_CHECK(ds != 0 && m.session != 0);
+    size_t v = ds;
+    for (int k = 0; k < 3; k++) {
+        FUZZ_CHECK(m.box.lo[k] >= 0 && m.box.lo[k] < m.box.hi[k]);
+        v *= (size_t)(m.box.hi[k] - m.box.lo[k]);
+        FUZZ_CHECK(v <= n);
+    }
+    FUZZ_CHECK(v == m.len && m.data >= d && m.data + m.len == d + n);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_halo(&w, 1, 0, &m);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_HALO, &n2);
+    FUZZ_CHECK(spsw__dec_halo(p2, n2, &m2) == SPSW__OK);
+    FUZZ_CHECK(m2.session == m.session && m2.step == m.step && m2.dtype == m.dtype && m2.len == m.len);
+    FUZZ_CHECK(memcmp(&m2.box, &m.box, sizeof m.box) == 0);
+    same_bytes(d, n, p2, n2);
+    spsw__wbuf_free(&w);
+}
+
 static void dispatch(int type, const uint8_t *d, size_t n)
 {
     switch (type) {
@@ -310,6 +370,8 @@ static void dispatch(int type, const uint8_t *d, size_t n)
     case SPSW__MSG_RETARGET: rt_retarget(d, n); break;
     case SPSW__MSG_PARTIAL: rt_partial(d, n); break;
     case SPSW__MSG_LOAD: rt_load(d, n); break;
+    case SPSW__MSG_HALO_PLAN: rt_halo_plan(d, n); break;
+    case SPSW__MSG_HALO: rt_halo(d, n); break;
     default: (void)spsw__dec_empty(d, n); break;
     }
 }

@@ -70,6 +70,10 @@ int main(int argc, char **argv)
     rg.dtype = SPSW_F32;
     spsw__enc_register(&w, &rg);
     emit("register", "insitu", &w);
+    rg.flags |= SPSW__REG_RANK; /* an MPI rank */
+    rg.user_rank = 5;
+    spsw__enc_register(&w, &rg);
+    emit("register", "insitu-rank", &w);
 
     spsw__msg_assign_t as;
     memset(&as, 0, sizeof as);
@@ -201,6 +205,29 @@ int main(int argc, char **argv)
     snprintf(ld.path, sizeof ld.path, "relative/volume.raw");
     spsw__enc_load(&w, &ld);
     emit("load", "raw", &w);
+    /* the halo exchange: rank 1 of a 2x1x1 decomposition without halo */
+    spsw__msg_halo_plan_t *hp = calloc(1, sizeof *hp);
+    if (!hp) return 1;
+    hp->session = 0x5e551011ull;
+    hp->npeer = 1;
+    hp->peer[0].index = 0;
+    hp->peer[0].user_rank = 0;
+    snprintf(hp->peer[0].endpoint, sizeof hp->peer[0].endpoint, "tcp://127.0.0.1:40123");
+    hp->nrecv = hp->nsend = 1;
+    const spsw_box_t below = {{9, 0, 0}, {10, 16, 12}}, own = {{10, 0, 0}, {12, 16, 12}};
+    hp->recv[0].box = below;
+    hp->send[0].box = own;
+    spsw__enc_halo_plan(&w, hp);
+    emit("halo_plan", "two", &w);
+    hp->nrecv = 0;
+    hp->peer[0].user_rank = -1;
+    spsw__enc_halo_plan(&w, hp);
+    emit("halo_plan", "send-only", &w);
+    free(hp);
+    float slab[2 * 3] = {0, 0.5f, 1, 0.25f, 0.75f, 0.125f};
+    spsw__msg_halo_t hm = {0x5e551011ull, 1200, {{10, 4, 7}, {12, 7, 8}}, SPSW_F32, (const uint8_t *)slab, sizeof slab};
+    spsw__enc_halo(&w, 3, 1, &hm);
+    emit("halo", "f32", &w);
     spsw__enc_simple(&w, SPSW__MSG_READY, 0, 0);
     put_file("proto_msg", "ready", w.p, w.len);
     w.len = 0;

@@ -161,16 +161,15 @@ def run_insitu(group, tmp, ranks, grid, server_args, sim_args, timeout=120):
 FRAME_RE = re.compile(r"frame (\d+): step (\d+) .*-> (\S+)")
 
 
-@need_mpi
-@pytest.mark.parametrize("ranks", [1, 2, 3, 4])
-def test_frames_match_file_mode(group, tmp_path, ranks):
-    tmp = str(tmp_path)
+def check_frames_match_file_mode(group, tmp, ranks, sim_extra=()):
+    """3 frames of a 30x26x34 run; frame 1 against spsw-render of the field
+    the ranks dumped at its step.  Returns the simulation's log."""
     grid = (30, 26, 34)  # uneven blocks for 3 and 4 ranks
     size = "128x128"
     src, slog, mrc, mlog = run_insitu(
         group, tmp, ranks, grid,
         ["--frames", "3", "--every", "40", "--size", size, "--out", os.path.join(tmp, "f%d.png")],
-        ["--steps", "100000", "--every", "5", "--exit-on-stop", "--dump-dir", tmp])
+        ["--steps", "100000", "--every", "5", "--exit-on-stop", "--dump-dir", tmp] + list(sim_extra))
     assert src == 0, slog
     assert mrc == 0, mlog
     frames = [(int(a), int(b), c) for a, b, c in FRAME_RE.findall(slog)]
@@ -193,14 +192,43 @@ def test_frames_match_file_mode(group, tmp_path, ranks):
     assert diff <= 1, "in-situ frame differs from the file-mode render by %d levels" % diff
     m = re.search(r"frames (\d+) missed (\d+)", mlog)
     assert m and int(m.group(1)) >= 3, mlog
+    return slog, mlog
+
+
+@need_mpi
+@pytest.mark.parametrize("ranks", [1, 2, 3, 4])
+def test_frames_match_file_mode(group, tmp_path, ranks):
+    check_frames_match_file_mode(group, str(tmp_path), ranks)
+
+
+@need_mpi
+@pytest.mark.parametrize("halo", [0, 1, 2])
+def test_halo_frames_match_file_mode(group, tmp_path, halo):
+    """The seam test with the halo the simulation hands over: 0 (a view of
+    the owned box only), 1 or 2 layers.  4 ranks (uneven 30x26x34 blocks);
+    thinner than the ghost range, the ranks exchange the missing layers, and
+    the frame equals the file-mode render of the dumped field (<= 1 level)."""
+    slog, mlog = check_frames_match_file_mode(group, str(tmp_path), 4, ["--halo", str(halo)])
+    m = re.search(r"halo (\d) halo_recv_bytes (\d+) halo_frame_bytes_max (\d+) halo_stage_bytes_max (\d+) "
+                  r"halo_late (\d+)", mlog)
+    assert m and int(m.group(1)) == halo, mlog
+    recv, per_frame, stage = int(m.group(2)), int(m.group(3)), int(m.group(4))
+    if halo == 2:  # enough halo: nothing exchanged, nothing staged
+        assert recv == 0 and stage == 0, mlog
+    else:
+        # at least one layer of a neighbour's face per frame, and a ghost box staged
+        assert per_frame >= 4 * min(26 * 34, 30 * 34, 30 * 26) // 2 and stage > 0, mlog
 
 
 BAD = {
     # case: (texts the server's message must contain, rank whose endpoint it must name or None)
-    "gap": (["gap", "box 0 = node 0", "[0,9)x[0,16)x[0,12)", "box 1 = node 1", "[10,20)x[0,16)x[0,12)"], None),
+    # (decomp.c's ranks carry user ranks 10 + r: the messages name them)
+    "gap": (["gap", "box 0 = rank 10 = node 0", "[0,9)x[0,16)x[0,12)", "box 1 = rank 11 = node 1",
+             "[10,20)x[0,16)x[0,12)"], None),
     "overlap": (["boxes 0 and 2 overlap", "[0,8)x[0,16)x[0,12)", "[6,20)x[8,16)x[0,12)"], None),
-    "thin-low": (["halo too thin", "ghost range [9,20)x[0,16)x[0,12)"], 1),
-    "thin-high": (["halo too thin", "ghost range [0,12)x[0,16)x[0,12)"], 0),
+    # a thin halo is refused only by a server without step scheduling (no exchange)
+    "thin-plain": (["halo too thin", "rank 10 (node 0, pid", "ghost range [0,12)x[0,16)x[0,12)",
+                    "spsw_server_insitu_enable"], 0),
     "pinwheel": (["not a guillotine decomposition"], None),
 }
 
@@ -226,8 +254,21 @@ def test_bad_decomposition_refused(case):
     assert len(told) == len(eps), out
 
 
-@pytest.mark.parametrize("case", ["good", "periodic"])
+# case: {rank: bytes of halo slabs it must receive per rendered frame (f32)}
+HALO_RECV = {
+    "good": {}, "periodic": {},
+    "thin-low": {1: 16 * 12 * 4},   # x = 9, one layer below rank 1
+    "thin-high": {0: 16 * 12 * 4},  # x = 11, the second layer above rank 0
+    "halo0": {0: None, 1: None, 2: None, 3: None},
+    "halo1": {0: None, 1: None, 2: None},  # rank 3 ends at the domain's far faces: needs nothing
+}
+
+
+@pytest.mark.parametrize("case", sorted(HALO_RECV))
 def test_good_decomposition_accepted(case):
+    """Accepted decompositions render the field's image; ranks whose halo is
+    thinner than the ghost range (thin-*, halo0/1) get the missing layers
+    from their neighbours (the exchange), and only those ranks stage."""
     r = subprocess.run([exe("insitu-decomp", "tests"), case], capture_output=True, text=True, timeout=60)
     assert r.returncode == 3, r.stdout + r.stderr
     assert "accepted; frame: rendered" in r.stdout
@@ -235,6 +276,27 @@ def test_good_decomposition_accepted(case):
     m = re.search(r"image: max diff (\d+), ([\d.]+)% covered", r.stdout)
     assert m, r.stdout
     assert int(m.group(1)) <= 1 and float(m.group(2)) >= 5.0, r.stdout
+    got = {int(a): (int(b), int(c), int(d)) for a, b, c, d in
+           re.findall(r"rank (\d+): halo: (\d+) bytes sent, (\d+) received, (\d+) staged", r.stdout)}
+    assert sorted(got) == sorted(HALO_RECV[case]), r.stdout
+    for rank, want in HALO_RECV[case].items():
+        assert got[rank][1] > 0 and got[rank][2] > 0, r.stdout
+        if want is not None:
+            # one frame (retries after a skip may add whole frames)
+            assert got[rank][1] % want == 0, r.stdout
+
+
+def test_halo_of_another_step_never_rendered():
+    """Ranks that never reach the same step (rank r steps 2k + r): the rank
+    that lacks a layer gets slabs of other steps only, so every frame is
+    skipped (a late halo), never rendered with mismatched layers."""
+    r = subprocess.run([exe("insitu-decomp", "tests"), "skew"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 4, r.stdout + r.stderr
+    assert "did not arrive within the step's budget" in r.stdout, r.stdout
+    # named by the rank's own number (user rank 10 + r), also in the server's blame
+    assert "from rank 10 (node 0," in r.stdout and "failed: rank 11 (node 1, pid" in r.stdout, r.stdout
+    m = re.search(r"rank 1: halo: \d+ bytes sent, (\d+) received, \d+ staged, (\d+) late", r.stdout)
+    assert m and int(m.group(1)) > 0 and int(m.group(2)) >= 1, r.stdout
 
 
 def sim_stats(log):
