@@ -98,6 +98,22 @@ static inline __attribute__((always_inline)) void quad4(const spsw_plane_t *p, i
     }
 }
 
+/* Premultiplied colour c over the background, clamped to [0, 1], to 8
+ * bits in o (one 32-bit store, byte order R, G, B, A). */
+static inline __attribute__((always_inline)) void store8(const warp_job_t *J, v4f c, uint8_t *o)
+{
+    const v4f bg = {J->b0, J->b1, J->b2, J->b3};
+    v4f x = c + (1.0f - c[3]) * bg;
+    const v4f zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
+    x = (v4f)((v4i)x & (x > zero));             /* !(x > 0) -> 0 (NaN too) */
+    const v4i lt = x < one;
+    x = (v4f)(((v4i)x & lt) | ((v4i)one & ~lt)); /* x >= 1 -> 1 */
+    const v4i q = __builtin_convertvector(x * 255.0f + 0.5f, v4i);
+    const uint32_t w = (uint32_t)q[0] | (uint32_t)q[1] << 8 | (uint32_t)q[2] << 16 | (uint32_t)q[3] << 24;
+    uint8_t b4[4] = {(uint8_t)w, (uint8_t)(w >> 8), (uint8_t)(w >> 16), (uint8_t)(w >> 24)};
+    memcpy(o, b4, 4);
+}
+
 /* Bilinear texel of the base plane at (u, v) relative to its origin, with
  * u, v > -1 and u < w, v < h, over the background, to 8 bits in o.
  * Texels outside the plane are transparent. */
@@ -112,18 +128,7 @@ static inline __attribute__((always_inline)) void warp_px(const warp_job_t *J, c
         memcpy(o, J->bg8, 4);
         return;
     }
-    const v4f c = wgt * ((1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11));
-    const v4f bg = {J->b0, J->b1, J->b2, J->b3};
-    v4f x = c + (1.0f - c[3]) * bg;
-    const v4f zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
-    x = (v4f)((v4i)x & (x > zero));             /* !(x > 0) -> 0 (NaN too) */
-    const v4i lt = x < one;
-    x = (v4f)(((v4i)x & lt) | ((v4i)one & ~lt)); /* x >= 1 -> 1 */
-    const v4i q = __builtin_convertvector(x * 255.0f + 0.5f, v4i);
-    /* each lane is 0..255: one 32-bit store, byte order R, G, B, A */
-    const uint32_t w = (uint32_t)q[0] | (uint32_t)q[1] << 8 | (uint32_t)q[2] << 16 | (uint32_t)q[3] << 24;
-    uint8_t b4[4] = {(uint8_t)w, (uint8_t)(w >> 8), (uint8_t)(w >> 16), (uint8_t)(w >> 24)};
-    memcpy(o, b4, 4);
+    store8(J, wgt * ((1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11)), o);
 }
 
 /* Pixels [a, b) of an affine row (u = u0 + px du, v = v0 + px dv, all inside
@@ -135,8 +140,6 @@ static void warp_run(const warp_job_t *J, const spsw_plane_t *p, float u0, float
 {
     int cx = INT32_MIN, cy = INT32_MIN, empty = 1;
     v4f t00 = {0, 0, 0, 0}, t10 = t00, t01 = t00, t11 = t00;
-    const v4f bg = {J->b0, J->b1, J->b2, J->b3};
-    const v4f zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
     for (int px = a; px < b; px++, o += 4) {
         const float u = u0 + (float)px * du, v = v0 + (float)px * dv;
         const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
@@ -151,15 +154,7 @@ static void warp_run(const warp_job_t *J, const spsw_plane_t *p, float u0, float
             continue;
         }
         const float fx = u - (float)x0, fy = v - (float)y0;
-        const v4f c = (1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11);
-        v4f x = c + (1.0f - c[3]) * bg;
-        x = (v4f)((v4i)x & (x > zero));             /* !(x > 0) -> 0 (NaN too) */
-        const v4i lt = x < one;
-        x = (v4f)(((v4i)x & lt) | ((v4i)one & ~lt)); /* x >= 1 -> 1 */
-        const v4i q = __builtin_convertvector(x * 255.0f + 0.5f, v4i);
-        const uint32_t w = (uint32_t)q[0] | (uint32_t)q[1] << 8 | (uint32_t)q[2] << 16 | (uint32_t)q[3] << 24;
-        uint8_t b4[4] = {(uint8_t)w, (uint8_t)(w >> 8), (uint8_t)(w >> 16), (uint8_t)(w >> 24)};
-        memcpy(o, b4, 4);
+        store8(J, (1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11), o);
     }
 }
 #define SPSW_WARP_RUN 1

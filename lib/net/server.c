@@ -437,6 +437,15 @@ int spsw__srv_send_to(spsw_server_t *s, int i, const void *buf, size_t len, doub
 }
 
 
+int spsw__srv_endpoint_ok(spsw_server_t *s, const spsw__rx_t *rx, const char *from, const char *endpoint)
+{
+    if (strncmp(endpoint, "tcp://", 6) == 0 || strncmp(endpoint, "ipc://", 6) == 0 ||
+        strncmp(endpoint, "inproc://", 9) == 0)
+        return 1;
+    spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "REGISTER endpoint is not tcp/ipc/inproc");
+    return 0;
+}
+
 void spsw__srv_refuse(spsw_server_t *s, const spsw__rx_t *rx, const char *why)
 {
     spsw__wbuf_t w;

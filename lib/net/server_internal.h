@@ -106,6 +106,9 @@ int spsw__srv_fail(spsw_server_t *s, int code, const char *fmt, ...) __attribute
 const char *spsw__srv_node_name(const spsw_server_t *s, int i, char *buf, size_t cap);
 /* Tell a peer that is not (and will not be) a node why (ERROR, best effort). */
 void spsw__srv_refuse(spsw_server_t *s, const spsw__rx_t *rx, const char *why);
+/* A REGISTER's endpoint is tcp://, ipc:// or inproc:// (1); else the
+ * message is dropped as a bad field (0). */
+int spsw__srv_endpoint_ok(spsw_server_t *s, const spsw__rx_t *rx, const char *from, const char *endpoint);
 /* Registered node of a connection id, or -1. */
 int spsw__srv_find_node(const spsw_server_t *s, const uint8_t *id, size_t idlen);
 /* Send to node i by its deadline; fails (with the message set) naming it. */

@@ -33,11 +33,7 @@ static void on_register(spsw_server_t *s, spsw__rx_t *rx, const char *from)
         spsw__srv_refuse(s, rx, why);
         return;
     }
-    if (strncmp(m.endpoint, "tcp://", 6) != 0 && strncmp(m.endpoint, "ipc://", 6) != 0 &&
-        strncmp(m.endpoint, "inproc://", 9) != 0) {
-        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "REGISTER endpoint is not tcp/ipc/inproc");
-        return;
-    }
+    if (!spsw__srv_endpoint_ok(s, rx, from, m.endpoint)) return;
     snode_t *nd = &s->nodes[s->nreg];
     memcpy(nd->id, rx->id, rx->idlen);
     nd->idlen = rx->idlen;
