@@ -267,13 +267,7 @@ int main(int argc, char **argv)
         spsw_server_destroy(s);
         return 1;
     }
-    spsw_shading_t sh;
-    spsw_cli_shading(&c, &sh);
-    spsw_server_set_shading(s, &sh);
-    spsw_server_set_ert(s, c.ert);
-    spsw_server_set_mode(s, c.mode);
-    spsw_server_set_crop(s, c.has_crop ? &c.crop : NULL);
-    spsw_server_set_clip_planes(s, (const double(*)[4])c.clip, c.nclip);
+    spsw_cli_setup_server(&c, s, tf); /* shading, ERT, mode, crop and clip planes from the options */
     size_t stride = (size_t)c.width * 4;
     uint8_t *px = malloc(stride * (size_t)c.height);
     if (!px) {
