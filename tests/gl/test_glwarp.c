@@ -901,6 +901,48 @@ static void test_volume_perspective(void **state)
 }
 
 /* Non-square screens, partial planes of a sub-box, transparent background. */
+/* The silhouette mask (spsw_factor_coverage): a constant cube under a
+ * linear transfer function fills its base plane up to the box, so without
+ * the mask in the shader the GL image would keep the one-pixel rim the CPU
+ * warp removes (up to 178 levels apart); with it they agree within TOL. */
+static void test_volume_silhouette(void **state)
+{
+    spsw_glwarp_t *g = *state;
+    enum { N = 24 };
+    float *data = malloc(sizeof(float) * N * N * N);
+    assert_non_null(data);
+    for (int i = 0; i < N * N * N; i++)
+        data[i] = 1.0f;
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = SPSW_F32;
+    d.dims[0] = d.dims[1] = d.dims[2] = N;
+    d.data = data;
+    vol_fixture_t v;
+    memset(&v, 0, sizeof v);
+    v.g = g;
+    memcpy(v.dims, d.dims, sizeof v.dims);
+    assert_int_equal(spsw_volume_create(&v.vol, &d, NULL), 0);
+    assert_int_equal(spsw_tf_create(&v.tf, 256, 0, 2, NULL), 0);
+    const spsw_tf_point_t pt = { 0, 1, 1, 1, 0.05f };
+    assert_int_equal(spsw_tf_set_points(v.tf, &pt, 1), 0);
+    assert_int_equal(spsw_renderer_create(&v.r, NULL), 0);
+    spsw_renderer_set_tf(v.r, v.tf);
+    spsw_shading_t sh;
+    spsw_shading_default(&sh);
+    sh.enabled = 0;
+    spsw_renderer_set_shading(v.r, &sh);
+    const view_t views[] = { { 0, 0, 0, 0 }, { 30, 20, 0, 0 }, { 200, -35, 0, 0 }, { 30, 20, 0, 35 },
+                             { 0, 0, 0, 40 } };
+    const float bg[4] = { 0.1f, 0.2f, 0.3f, 1.0f };
+    for (size_t i = 0; i < sizeof views / sizeof views[0]; i++)
+        check_view(&v, "cube", &views[i], 160, 128, NULL, bg);
+    spsw_renderer_destroy(v.r);
+    spsw_tf_destroy(v.tf);
+    spsw_volume_destroy(v.vol);
+    free(data);
+}
+
 static void test_volume_partial(void **state)
 {
     vol_fixture_t *v = *state;
@@ -1082,6 +1124,7 @@ int main(int argc, char **argv)
         cmocka_unit_test_setup_teardown(test_volume_parallel, setup_vol, teardown_vol),
         cmocka_unit_test_setup_teardown(test_volume_perspective, setup_vol, teardown_vol),
         cmocka_unit_test_setup_teardown(test_volume_partial, setup_vol, teardown_vol),
+        cmocka_unit_test_setup_teardown(test_volume_silhouette, setup_gl, teardown_gl),
         cmocka_unit_test(test_concurrent),
         cmocka_unit_test_setup_teardown(test_thread_migration, setup_gl, teardown_gl),
         cmocka_unit_test(test_create_no_gl2),
