@@ -400,13 +400,18 @@ const spsw_cli_opt_t spsw_cli_render_opts[] = {
     {"method", "shearwarp|raycast", C_METHOD, "renderer (default shearwarp)"},
     {"step", "S", C_STEP, "ray-casting step in voxels (default 0.5)"},
     {"parts", "N", C_PARTS, "partition into N boxes, rendered separately and composited (default 1)"},
+    {"threads", "N", C_THREADS, "worker threads per renderer, 0 = every processor (default 0)"},
+    {"warp", "gl|cpu", C_WARP,
+     "warp by OpenGL texture mapping (OSMesa) or on the CPU (default gl if built);\n" SPSW_CLI_WARP_POLICY},
+    SPSW_CLI_END};
+
+/* Shear-warp quality: a table of its own (no heading: --help lists it under
+ * "Rendering:"), so that spsw-insitu-server takes it without the rest */
+const spsw_cli_opt_t spsw_cli_quality_opts[] = {
     {"supersample", "S", C_SUPERSAMPLE,
      "shear-warp quality 1..4: S x S base-plane pixels a voxel and S samples a\n"
      "voxel along the view, against stripes and magnification blur (default 1;\n"
      "costs about S^3; docs/QUALITY.md)"},
-    {"threads", "N", C_THREADS, "worker threads per renderer, 0 = every processor (default 0)"},
-    {"warp", "gl|cpu", C_WARP,
-     "warp by OpenGL texture mapping (OSMesa) or on the CPU (default gl if built);\n" SPSW_CLI_WARP_POLICY},
     SPSW_CLI_END};
 
 const spsw_cli_opt_t spsw_cli_crop_opts[] = {

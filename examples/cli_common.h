@@ -144,7 +144,8 @@ extern const spsw_cli_opt_t spsw_cli_named_view_opts[];
  * programs: SPSW_CLI_VOLUME_GROUPS) */
 extern const spsw_cli_opt_t spsw_cli_range_opts[];
 extern const spsw_cli_opt_t spsw_cli_look_opts[];    /* --tf --colormap --opacity --no-shading --ert --background */
-extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --supersample --threads --warp */
+extern const spsw_cli_opt_t spsw_cli_render_opts[];  /* --method --step --parts --threads --warp */
+extern const spsw_cli_opt_t spsw_cli_quality_opts[]; /* --supersample (listed under Rendering) */
 extern const spsw_cli_opt_t spsw_cli_stats_opts[];   /* --stats --stats-json */
 extern const spsw_cli_opt_t spsw_cli_crop_opts[];    /* --mode --crop --clip */
 /* The crop and clip planes of the options into a renderer. */
@@ -160,7 +161,8 @@ int spsw_cli_handle_common(void *cli, int id, const char *value);
     SPSW_CLI_COMMON_GROUP(spsw_cli_volume_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, cli),   \
         SPSW_CLI_COMMON_GROUP(spsw_cli_named_view_opts, cli),                                           \
         SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_range_opts, cli),   \
-        SPSW_CLI_COMMON_GROUP(spsw_cli_render_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_crop_opts, cli), \
+        SPSW_CLI_COMMON_GROUP(spsw_cli_render_opts, cli), SPSW_CLI_COMMON_GROUP(spsw_cli_quality_opts, cli), \
+        SPSW_CLI_COMMON_GROUP(spsw_cli_crop_opts, cli),                                                  \
         SPSW_CLI_COMMON_GROUP(spsw_cli_stats_opts, cli)
 /* Ids of the common options (a program's own ids stay below SPSW_CLI_ID_COMMON). */
 enum { SPSW_CLI_ID_COMMON = 1000 };

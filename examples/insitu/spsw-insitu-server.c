@@ -127,6 +127,7 @@ int main(int argc, char **argv)
     const spsw_cli_group_t groups[] = {{insitu_opts, handle_insitu_opt, &ia},
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, &c),
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c),
+                                       SPSW_CLI_COMMON_GROUP(spsw_cli_quality_opts, &c),
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_crop_opts, &c)};
     const spsw_cli_prog_t prog = {
         "spsw-insitu-server", "--nodes P --out PATTERN [options]",

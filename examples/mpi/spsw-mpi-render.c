@@ -213,15 +213,22 @@ static int write_final(const spsw_cli_t *c, rank_t *k, const spsw_factor_t *f, c
     return rc < 0 ? -1 : 0;
 }
 
+/* The frame's factorisation (shear-warp: at --supersample). */
+static int factor_of(const spsw_cli_t *c, const rank_t *k, const spsw_camera_t *cam, spsw_factor_t *f)
+{
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(k->vol, &d);
+    const int ss = c->method == SPSW_SHEARWARP ? c->supersample : 1;
+    return spsw_factor_compute_supersampled(f, cam, d.domain, d.spacing, ss);
+}
+
 /* One frame on this rank; the final rank also warps and writes.  0 or -1.
  * A rank that fails still receives every scheduled image and tells its
  * target, so no rank waits for ever. */
 static int frame(const spsw_cli_t *c, rank_t *k, const spsw_camera_t *cam, const char *path)
 {
     spsw_factor_t f;
-    spsw_volume_desc_t d;
-    spsw_volume_get_desc(k->vol, &d);
-    int bad = spsw_factor_compute(&f, cam, d.domain, d.spacing) < 0;
+    int bad = factor_of(c, k, cam, &f) < 0;
     if (bad) spsw_cli_error("cannot factor the view");
     if (!bad) bad = render_own(c, k, &f) < 0;
     for (int i = 0; i < k->sched.nmerge; i++)
@@ -287,9 +294,7 @@ static int frame_swap(const spsw_cli_t *c, rank_t *k, const spsw_camera_t *cam, 
         return -1;
     }
     spsw_factor_t f;
-    spsw_volume_desc_t d;
-    spsw_volume_get_desc(k->vol, &d);
-    int bad = spsw_factor_compute(&f, cam, d.domain, d.spacing) < 0;
+    int bad = factor_of(c, k, cam, &f) < 0;
     spsw_box_t all;
     spsw_rect_t whole = {0, 0, 0, 0};
     if (!bad) bad = spsw_partition_subtree_box(k->part, 0, &all) < 0 || footprint(c, &f, &all, &whole) < 0 ||

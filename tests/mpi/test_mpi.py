@@ -46,7 +46,8 @@ def test_shearwarp_matches_spsw_render(tmp_path, np_):
 
 @pytest.mark.parametrize("extra", [["--perspective", "35"], ["--method", "raycast"], ["--mode", "mip"],
                                    ["--mode", "average", "--perspective", "30"],
-                                   ["--crop", "5:35,0:40,10:40", "--clip", "0.3,0.2,1,4"]])
+                                   ["--crop", "5:35,0:40,10:40", "--clip", "0.3,0.2,1,4"],
+                                   ["--supersample", "2", "--perspective", "30"]])
 def test_variants_match_spsw_render(tmp_path, extra):
     compare(tmp_path, 3, BASE + extra)
 
@@ -59,6 +60,7 @@ def test_binary_swap_matches_the_tree(tmp_path, np_):
 def test_binary_swap_variants(tmp_path):
     compare(tmp_path, 3, BASE + ["--method", "raycast", "--mode", "mip"], ["--compositing", "swap"])
     compare(tmp_path, 4, BASE + ["--perspective", "30", "--crop", "2:38,0:40,5:40"], ["--compositing", "swap"])
+    compare(tmp_path, 3, BASE + ["--supersample", "2"], ["--compositing", "swap"])
 
 
 def test_stats_report_sparse_bytes(tmp_path):
