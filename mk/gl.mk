@@ -6,6 +6,9 @@ ifeq ($(HAVE_OSMESA),1)
 
 OSMESA_CFLAGS := $(shell $(PKG_CONFIG) --cflags osmesa)
 OSMESA_LIBS   := $(shell $(PKG_CONFIG) --libs osmesa)
+# libspsw-gl loads OSMesa itself (dlopen) when a GL warp is created: nothing
+# links it, so a program that warps on the CPU never maps it (glwarp.c)
+GL_LOAD_LIBS  := -ldl
 
 GL_SRC    := $(wildcard lib/gl/*.c)
 GL_OBJ    := $(GL_SRC:%.c=$(BUILD)/obj/%.o) $(COMMON_OBJ)
@@ -22,7 +25,7 @@ $(GL_A): $(GL_OBJ)
 $(GL_SO): $(GL_OBJ) $(BUILD)/lib/libspsw.so
 	@mkdir -p $(dir $@)
 	$(CC) -shared -Wl,-soname,$(GL_SONAME) $(ALL_LDFLAGS) -o $@ $(GL_OBJ) \
-	  -L$(BUILD)/lib -lspsw $(OSMESA_LIBS) $(LDLIBS_CORE)
+	  -L$(BUILD)/lib -lspsw $(GL_LOAD_LIBS) $(LDLIBS_CORE)
 
 $(BUILD)/lib/libspsw-gl.so: $(GL_SO)
 	ln -sf libspsw-gl.so.$(VERSION) $(BUILD)/lib/$(GL_SONAME)
@@ -35,7 +38,7 @@ INSTALL_LIBS    += $(GL_A) $(GL_SO) $(BUILD)/lib/$(GL_SONAME) $(BUILD)/lib/libsp
 # spsw-render --warp gl|cpu (the rule is in the top-level Makefile).
 RENDER_EXTRA_DEPS   := $(GL_A)
 RENDER_EXTRA_CFLAGS := -DSPSW_HAVE_GL
-RENDER_EXTRA_LIBS   := $(GL_A) $(OSMESA_LIBS)
+RENDER_EXTRA_LIBS   := $(GL_A) $(GL_LOAD_LIBS)
 
 # cmocka suites: tests/gl/test_*.c, each one binary, headless (OSMesa needs no X).
 ifeq ($(HAVE_CMOCKA),1)
@@ -43,7 +46,7 @@ GL_TESTS := $(patsubst tests/gl/%.c,$(BUILD)/tests/gl/%,$(wildcard tests/gl/test
 $(GL_TESTS): $(BUILD)/tests/gl/%: tests/gl/%.c $(wildcard tests/gl/*.h) tests/testdata.h $(GL_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(PROG_CFLAGS) $(OSMESA_CFLAGS) -Itests/gl $(CFLAGS) -o $@ $< $(GL_A) $(CORE_A) \
-	  $(ALL_LDFLAGS) $$($(PKG_CONFIG) --libs cmocka) $(OSMESA_LIBS) $(LDLIBS_CORE)
+	  $(ALL_LDFLAGS) $$($(PKG_CONFIG) --libs cmocka) $(GL_LOAD_LIBS) $(LDLIBS_CORE)
 CMOCKA_TESTS += $(GL_TESTS)
 endif
 

@@ -27,6 +27,130 @@
 #include <stdlib.h>
 #include <string.h>
 
+
+/* OSMesa and GL are loaded when the first warp is created (dlopen), not
+ * linked: a program that links libspsw-gl but warps on the CPU never maps
+ * libOSMesa and the LLVM it pulls in (about 45 MB of resident pages in every
+ * process otherwise).  The table of entry points is process-wide, filled
+ * once (pthread_once) and read-only afterwards; every call below goes
+ * through it by the macros that follow (the GL headers' prototypes give the
+ * pointer types). */
+#include <dlfcn.h>
+#include <pthread.h>
+
+#define GLW_FUNCS(X) X(OSMesaCreateContextAttribs) X(OSMesaCreateContextExt) X(OSMesaDestroyContext) \
+    X(OSMesaGetProcAddress) X(OSMesaMakeCurrent) X(glActiveTexture) X(glAttachShader) \
+    X(glBindAttribLocation) X(glBindBuffer) X(glBindFramebuffer) X(glBindRenderbuffer) X(glBindTexture) \
+    X(glCheckFramebufferStatus) X(glClear) X(glClearColor) X(glCompileShader) X(glCreateProgram) \
+    X(glCreateShader) X(glDeleteFramebuffers) X(glDeleteProgram) X(glDeleteRenderbuffers) X(glDeleteShader) \
+    X(glDeleteTextures) X(glDisable) X(glDisableVertexAttribArray) X(glDrawArrays) \
+    X(glEnableVertexAttribArray) X(glFinish) X(glFramebufferRenderbuffer) X(glGenFramebuffers) \
+    X(glGenRenderbuffers) X(glGenTextures) X(glGetError) X(glGetIntegerv) X(glGetProgramInfoLog) \
+    X(glGetProgramiv) X(glGetShaderInfoLog) X(glGetShaderiv) X(glGetString) X(glGetStringi) \
+    X(glGetUniformLocation) X(glLinkProgram) X(glPixelStorei) X(glReadBuffer) X(glReadPixels) \
+    X(glRenderbufferStorage) X(glShaderSource) X(glTexImage2D) X(glTexParameterfv) X(glTexParameteri) \
+    X(glTexSubImage2D) X(glUniform1i) X(glUniform2f) X(glUniform3fv) X(glUniform4f) X(glUseProgram) \
+    X(glVertexAttribPointer) X(glViewport)
+
+static struct {
+#define X(f) __typeof__(&f) f;
+    GLW_FUNCS(X)
+#undef X
+} glw_fn;
+static pthread_once_t glw_once = PTHREAD_ONCE_INIT;
+static char glw_load_err[192];   /* set once by glw_load_once; "" = loaded */
+
+static void glw_load_once(void)
+{
+    static const char *const sonames[] = { "libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so" };
+    void *h = NULL;
+    for (size_t i = 0; i < sizeof sonames / sizeof sonames[0] && !h; i++)
+        h = dlopen(sonames[i], RTLD_NOW | RTLD_LOCAL);
+    if (!h) {
+        const char *e = dlerror();
+        snprintf(glw_load_err, sizeof glw_load_err, "cannot load libOSMesa (%s)", e ? e : "not found");
+        return;
+    }
+    void *p;
+#define X(f)                                                                                         \
+    p = dlsym(h, #f);                                                                                \
+    if (!p && glw_fn.OSMesaGetProcAddress) p = (void *)glw_fn.OSMesaGetProcAddress(#f);              \
+    if (!p) {                                                                                        \
+        snprintf(glw_load_err, sizeof glw_load_err, "libOSMesa has no %s", #f);                      \
+        return;                                                                                      \
+    }                                                                                                \
+    memcpy(&glw_fn.f, &p, sizeof p);
+    GLW_FUNCS(X)
+#undef X
+    glw_load_err[0] = 0; /* the handle stays open for the process */
+}
+
+/* 0, or the reason OSMesa cannot be used. */
+static const char *glw_load(void)
+{
+    pthread_once(&glw_once, glw_load_once);
+    return glw_load_err[0] ? glw_load_err : NULL;
+}
+
+#define OSMesaCreateContextAttribs (glw_fn.OSMesaCreateContextAttribs)
+#define OSMesaCreateContextExt (glw_fn.OSMesaCreateContextExt)
+#define OSMesaDestroyContext (glw_fn.OSMesaDestroyContext)
+#define OSMesaGetProcAddress (glw_fn.OSMesaGetProcAddress)
+#define OSMesaMakeCurrent (glw_fn.OSMesaMakeCurrent)
+#define glActiveTexture (glw_fn.glActiveTexture)
+#define glAttachShader (glw_fn.glAttachShader)
+#define glBindAttribLocation (glw_fn.glBindAttribLocation)
+#define glBindBuffer (glw_fn.glBindBuffer)
+#define glBindFramebuffer (glw_fn.glBindFramebuffer)
+#define glBindRenderbuffer (glw_fn.glBindRenderbuffer)
+#define glBindTexture (glw_fn.glBindTexture)
+#define glCheckFramebufferStatus (glw_fn.glCheckFramebufferStatus)
+#define glClear (glw_fn.glClear)
+#define glClearColor (glw_fn.glClearColor)
+#define glCompileShader (glw_fn.glCompileShader)
+#define glCreateProgram (glw_fn.glCreateProgram)
+#define glCreateShader (glw_fn.glCreateShader)
+#define glDeleteFramebuffers (glw_fn.glDeleteFramebuffers)
+#define glDeleteProgram (glw_fn.glDeleteProgram)
+#define glDeleteRenderbuffers (glw_fn.glDeleteRenderbuffers)
+#define glDeleteShader (glw_fn.glDeleteShader)
+#define glDeleteTextures (glw_fn.glDeleteTextures)
+#define glDisable (glw_fn.glDisable)
+#define glDisableVertexAttribArray (glw_fn.glDisableVertexAttribArray)
+#define glDrawArrays (glw_fn.glDrawArrays)
+#define glEnableVertexAttribArray (glw_fn.glEnableVertexAttribArray)
+#define glFinish (glw_fn.glFinish)
+#define glFramebufferRenderbuffer (glw_fn.glFramebufferRenderbuffer)
+#define glGenFramebuffers (glw_fn.glGenFramebuffers)
+#define glGenRenderbuffers (glw_fn.glGenRenderbuffers)
+#define glGenTextures (glw_fn.glGenTextures)
+#define glGetError (glw_fn.glGetError)
+#define glGetIntegerv (glw_fn.glGetIntegerv)
+#define glGetProgramInfoLog (glw_fn.glGetProgramInfoLog)
+#define glGetProgramiv (glw_fn.glGetProgramiv)
+#define glGetShaderInfoLog (glw_fn.glGetShaderInfoLog)
+#define glGetShaderiv (glw_fn.glGetShaderiv)
+#define glGetString (glw_fn.glGetString)
+#define glGetStringi (glw_fn.glGetStringi)
+#define glGetUniformLocation (glw_fn.glGetUniformLocation)
+#define glLinkProgram (glw_fn.glLinkProgram)
+#define glPixelStorei (glw_fn.glPixelStorei)
+#define glReadBuffer (glw_fn.glReadBuffer)
+#define glReadPixels (glw_fn.glReadPixels)
+#define glRenderbufferStorage (glw_fn.glRenderbufferStorage)
+#define glShaderSource (glw_fn.glShaderSource)
+#define glTexImage2D (glw_fn.glTexImage2D)
+#define glTexParameterfv (glw_fn.glTexParameterfv)
+#define glTexParameteri (glw_fn.glTexParameteri)
+#define glTexSubImage2D (glw_fn.glTexSubImage2D)
+#define glUniform1i (glw_fn.glUniform1i)
+#define glUniform2f (glw_fn.glUniform2f)
+#define glUniform3fv (glw_fn.glUniform3fv)
+#define glUniform4f (glw_fn.glUniform4f)
+#define glUseProgram (glw_fn.glUseProgram)
+#define glVertexAttribPointer (glw_fn.glVertexAttribPointer)
+#define glViewport (glw_fn.glViewport)
+
 #define GLW_ERRLEN 256
 
 struct spsw_glwarp {
@@ -578,6 +702,11 @@ static int glw_objects(spsw_glwarp_t *g)
 
 static int glw_init(spsw_glwarp_t *g)
 {
+    const char *why = glw_load();
+    if (why) {
+        glw_seterr(g, "GL warp: %s", why);
+        return SPSW_ENOGL;
+    }
     static const int attribs[] = {
         OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 0, OSMESA_STENCIL_BITS, 0,
         OSMESA_ACCUM_BITS, 0, OSMESA_PROFILE, OSMESA_COMPAT_PROFILE,

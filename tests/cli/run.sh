@@ -187,7 +187,7 @@ PY
 fi
 # the one GL fallback policy, in spsw-server too: a GL without shaders gives
 # a warning and the CPU warp's image, not a failed frame
-if [ -x "$S" ] && ldd "$S" | grep -q OSMesa; then
+if [ -x "$S" ] && grep -q libOSMesa "$S"; then   # built with the GL warp (it loads OSMesa itself)
   expect 0 "OpenGL warp unavailable (.*); using the CPU warp" -- env MESA_GL_VERSION_OVERRIDE=1.4 timeout 120 \
     $S --synthetic sphere:24 --size 32x32 --nodes 1 --spawn --quiet --out "$T/gl14.png"
   expect 0 "" -- timeout 120 $S --synthetic sphere:24 --size 32x32 --nodes 1 --spawn --quiet --warp cpu --out "$T/cpu.png"
