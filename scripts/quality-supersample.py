@@ -55,6 +55,30 @@ def tilted_plane(n=64):
     return np.clip(0.5 - d / 2, 0, 1).astype(np.float32)
 
 
+def shepp_logan(n=128):
+    """The 3-D Shepp-Logan head phantom (Kak and Slaney's ten ellipsoids,
+    contrast as in the modified 2-D one), smoothed twice by a [1 2 1] / 4
+    filter along each axis: a head shape with a skull, ventricles and small
+    tumours, values 0..1."""
+    ells = [(1.0, .69, .92, .81, 0, 0, 0, 0), (-.8, .6624, .874, .78, 0, -.0184, 0, 0),
+            (-.2, .11, .31, .22, .22, 0, 0, -18), (-.2, .16, .41, .28, -.22, 0, 0, 18),
+            (.1, .21, .25, .41, 0, .35, -.15, 0), (.1, .046, .046, .05, 0, .1, .25, 0),
+            (.1, .046, .046, .05, 0, -.1, .25, 0), (.1, .046, .023, .05, -.08, -.605, 0, 0),
+            (.1, .023, .023, .02, 0, -.606, 0, 0), (.1, .023, .046, .02, .06, -.605, 0, 0)]
+    g = (np.arange(n) - (n - 1) / 2) / ((n - 1) / 2)
+    z, y, x = np.meshgrid(g, g, g, indexing="ij")
+    v = np.zeros((n, n, n), np.float32)
+    for amp, a, b, c, x0, y0, z0, phi in ells:
+        t = np.deg2rad(phi)
+        xr = (x - x0) * np.cos(t) + (y - y0) * np.sin(t)
+        yr = -(x - x0) * np.sin(t) + (y - y0) * np.cos(t)
+        v += amp * (((xr / a) ** 2 + (yr / b) ** 2 + ((z - z0) / c) ** 2) <= 1)
+    for _ in range(2):
+        for ax in range(3):
+            v = (np.roll(v, 1, ax) + 2 * v + np.roll(v, -1, ax)) / 4
+    return np.ascontiguousarray(v, dtype=np.float32)
+
+
 def cpu_ms(fn):
     """fn() and its thread CPU time in ms (one render thread: the caller's)."""
     t = time.thread_time()
@@ -79,6 +103,11 @@ def main():
         cases.append(("brainsmall, axis view", b, None, spsw.Camera.orbit(0, 0, zoom=1.25)))
         cases.append(("brainsmall, 30/20", b, None, spsw.Camera.orbit(30, 20, zoom=1.25)))
         cases.append(("brainsmall, 45/20 zoom 1.8", b, None, spsw.Camera.orbit(45, 20, zoom=1.8)))
+    head = spsw.Volume(shepp_logan())
+    htf = spsw.TransferFunction([(0.0, 1, 1, 1, 0), (0.05, 1, 1, 1, 0), (0.15, 1, 0.8, 0.7, 0.3),
+                                 (0.3, 1, 0.9, 0.8, 0.6), (1.0, 1, 1, 1, 0.9)], range=(0.0, 1.0))
+    cases.append(("Shepp-Logan head 128³, axis view", head, htf, spsw.Camera.orbit(0, 0, zoom=1.25)))
+    cases.append(("Shepp-Logan head 128³, 30/20", head, htf, spsw.Camera.orbit(30, 20, zoom=1.25)))
     ml = spsw.synthetic("marschner-lobb", 41)
     cases.append(("Marschner-Lobb 41³, soft iso 0.5, 30/20", ml, ml_tf(), spsw.Camera.orbit(30, 20, zoom=1.25)))
     plane = spsw.Volume(tilted_plane())
