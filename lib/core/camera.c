@@ -148,15 +148,10 @@ void spsw__slice_xform(const spsw_factor_t *f, double z, double *s, double *tu, 
     }
 }
 
-static void slice_xform(const spsw_factor_t *f, int k, double *s, double *tu, double *tv)
-{
-    spsw__slice_xform(f, (double)k, s, tu, tv);
-}
-
 SPSW_API void spsw_factor_slice(const spsw_factor_t *f, int k, double *scale, double *tu, double *tv)
 {
     double s = 1, a = 0, b = 0;
-    if (f) slice_xform(f, k, &s, &a, &b);
+    if (f) spsw__slice_xform(f, (double)k, &s, &a, &b);
     if (scale) *scale = s;
     if (tu) *tu = a;
     if (tv) *tv = b;

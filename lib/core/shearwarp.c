@@ -302,7 +302,7 @@ static void box_layers(int lo, int hi, int n, int ss, int *l0, int *l1)
 
 static inline double layer_z(int kk, int ss)
 {
-    return ss > 1 ? (double)kk / ss : (double)kk;
+    return (double)kk / ss; /* exact for S = 1 */
 }
 
 /* ------------------------------------------------------------ per sample */

@@ -568,27 +568,11 @@ static void test_slab_opacity(void **state)
 {
     (void)state;
     enum { N = 40 };
-    float *data = malloc(sizeof(float) * N * N * N);
-    for (int i = 0; i < N * N * N; i++) data[i] = 1.0f;
-    spsw_volume_desc_t d;
-    memset(&d, 0, sizeof d);
-    d.dtype = SPSW_F32;
-    d.dims[0] = d.dims[1] = d.dims[2] = N;
-    d.data = data;
-    spsw_volume_t *v;
-    assert_int_equal(spsw_volume_create(&v, &d, NULL), 0);
-    spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create(&tf, 256, 0, 2, NULL), 0);
     const float a0 = 0.02f;
-    spsw_tf_point_t pt = {0, 1, 1, 1, a0};
-    assert_int_equal(spsw_tf_set_points(tf, &pt, 1), 0);
-    spsw_renderer_t *r;
-    spsw_renderer_create(&r, NULL);
-    spsw_renderer_set_tf(r, tf);
-    spsw_shading_t sh;
-    spsw_shading_default(&sh);
-    sh.enabled = 0;
-    spsw_renderer_set_shading(r, &sh);
+    tu_cube_t cube;
+    tu_cube_open(&cube, N, a0);
+    spsw_renderer_t *r = cube.r;
+    const spsw_volume_t *v = cube.v;
     const double angles[] = {0, 20, 35, 40};
     for (int ss = 1; ss <= 3; ss++) /* shear-warp supersampled: S samples a voxel, corrected */
     for (int m = 0; m < 2; m++)
@@ -598,9 +582,9 @@ static void test_slab_opacity(void **state)
             /* looking along -y rotated by the angle about z: the slab is the whole cube;
              * the ray through the centre crosses N-1 voxels of y at 1/cos(angle) length */
             spsw_camera_t cam;
-            assert_int_equal(spsw_camera_orbit(&cam, d.dims, NULL, angles[ai], 0, 0, 0, 65, 65), 0);
+            assert_int_equal(spsw_camera_orbit(&cam, cube.dims, NULL, angles[ai], 0, 0, 0, 65, 65), 0);
             spsw_factor_t f;
-            assert_int_equal(spsw_factor_compute_supersampled(&f, &cam, d.dims, NULL, ss), 0);
+            assert_int_equal(spsw_factor_compute_supersampled(&f, &cam, cube.dims, NULL, ss), 0);
             spsw_plane_t pl;
             tu_render_plane(r, v, &f, m ? 4 : 1, ray, 0.25f, &pl);
             /* the centre ray */
@@ -625,10 +609,7 @@ static void test_slab_opacity(void **state)
             assert_true(fabs(A - expect) <= tol);
             spsw_plane_free(&pl, NULL);
         }
-    spsw_renderer_destroy(r);
-    spsw_tf_destroy(tf);
-    spsw_volume_destroy(v);
-    free(data);
+    tu_cube_close(&cube);
 }
 
 /* A strided view of a larger array renders exactly like its packed copy. */

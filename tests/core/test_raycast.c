@@ -214,34 +214,17 @@ static void test_silhouette_rim(void **state)
 {
     (void)state;
     enum { N = 32, W = 128 };
-    float *data = malloc(sizeof(float) * N * N * N);
-    assert_non_null(data);
-    for (int i = 0; i < N * N * N; i++) data[i] = 1.0f;
-    spsw_volume_desc_t d;
-    memset(&d, 0, sizeof d);
-    d.dtype = SPSW_F32;
-    d.dims[0] = d.dims[1] = d.dims[2] = N;
-    d.data = data;
-    spsw_volume_t *v;
-    assert_int_equal(spsw_volume_create(&v, &d, NULL), 0);
-    spsw_tf_t *tf;
-    assert_int_equal(spsw_tf_create(&tf, 256, 0, 2, NULL), 0);
-    const spsw_tf_point_t pt = {0, 1, 1, 1, 0.05f};
-    assert_int_equal(spsw_tf_set_points(tf, &pt, 1), 0);
-    spsw_renderer_t *r;
-    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
-    spsw_renderer_set_tf(r, tf);
-    spsw_shading_t sh;
-    spsw_shading_default(&sh);
-    sh.enabled = 0;
-    spsw_renderer_set_shading(r, &sh);
+    tu_cube_t cube;
+    tu_cube_open(&cube, N, 0.05f);
+    spsw_renderer_t *r = cube.r;
+    const spsw_volume_t *v = cube.v;
     uint8_t *a = malloc(W * W * 4), *b = malloc(W * W * 4);
     const double views[3][2] = {{0, 0}, {30, 20}, {200, -35}};
     for (int vi = 0; vi < 3; vi++)
         for (int persp = 0; persp < 2; persp++)
             for (int ss = 1; ss <= 2; ss++) {
                 spsw_camera_t cam;
-                assert_int_equal(spsw_camera_orbit(&cam, d.dims, NULL, views[vi][0], views[vi][1], 0,
+                assert_int_equal(spsw_camera_orbit(&cam, cube.dims, NULL, views[vi][0], views[vi][1], 0,
                                                    persp ? 35.0 : 0.0, W, W), 0);
                 spsw_render_opts_t o;
                 spsw_render_opts_default(&o);
@@ -274,10 +257,7 @@ static void test_silhouette_rim(void **state)
             }
     free(a);
     free(b);
-    spsw_renderer_destroy(r);
-    spsw_tf_destroy(tf);
-    spsw_volume_destroy(v);
-    free(data);
+    tu_cube_close(&cube);
 }
 
 int main(void)

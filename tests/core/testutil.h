@@ -102,4 +102,46 @@ static inline int tu_rgba_maxdiff(const uint8_t *a, const uint8_t *b, size_t n)
     return m;
 }
 
+/* A constant cube of value 1 (f32, n^3) under a flat transfer function of
+ * opacity alpha over 0..2, and a renderer without shading: the volume of
+ * the opacity and silhouette checks. */
+typedef struct {
+    float *data;
+    int dims[3];
+    spsw_volume_t *v;
+    spsw_tf_t *tf;
+    spsw_renderer_t *r;
+} tu_cube_t;
+
+static inline void tu_cube_open(tu_cube_t *c, int n, float alpha)
+{
+    c->data = malloc(sizeof(float) * (size_t)n * n * n);
+    assert_non_null(c->data);
+    for (size_t i = 0; i < (size_t)n * n * n; i++) c->data[i] = 1.0f;
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dtype = SPSW_F32;
+    d.dims[0] = d.dims[1] = d.dims[2] = n;
+    d.data = c->data;
+    c->dims[0] = c->dims[1] = c->dims[2] = n;
+    assert_int_equal(spsw_volume_create(&c->v, &d, NULL), 0);
+    assert_int_equal(spsw_tf_create(&c->tf, 256, 0, 2, NULL), 0);
+    const spsw_tf_point_t pt = {0, 1, 1, 1, alpha};
+    assert_int_equal(spsw_tf_set_points(c->tf, &pt, 1), 0);
+    assert_int_equal(spsw_renderer_create(&c->r, NULL), 0);
+    assert_int_equal(spsw_renderer_set_tf(c->r, c->tf), 0);
+    spsw_shading_t sh;
+    spsw_shading_default(&sh);
+    sh.enabled = 0;
+    assert_int_equal(spsw_renderer_set_shading(c->r, &sh), 0);
+}
+
+static inline void tu_cube_close(tu_cube_t *c)
+{
+    spsw_renderer_destroy(c->r);
+    spsw_tf_destroy(c->tf);
+    spsw_volume_destroy(c->v);
+    free(c->data);
+}
+
 #endif

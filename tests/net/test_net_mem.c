@@ -277,6 +277,24 @@ static void register_all(rig_t *r, int dup_of)
     spsw__wbuf_free(&w);
 }
 
+/* The sphere, its TF, the rig and its nodes registered and started: the
+ * prologue of the frame cases; rig_finish is their epilogue. */
+static spsw_server_t *rig_started(rig_t *r, spsw_volume_t **v, spsw_tf_t **tf)
+{
+    sphere_and_tf(v, tf);
+    spsw_server_t *s = rig_up(r, *v, *tf);
+    register_all(r, -1);
+    assert_int_equal(spsw_server_start(s), 0);
+    return s;
+}
+
+static void rig_finish(rig_t *r, spsw_server_t *s, spsw_volume_t *v, spsw_tf_t *tf)
+{
+    rig_down(r, s);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(v);
+}
+
 static void frame(spsw_server_t *s, int want_rc, const char *want_msg)
 {
     static uint8_t px[W * H * 4];
@@ -301,11 +319,8 @@ static void test_frames(void **st)
     (void)st;
     spsw_volume_t *v;
     spsw_tf_t *tf;
-    sphere_and_tf(&v, &tf);
     rig_t r;
-    spsw_server_t *s = rig_up(&r, v, tf);
-    register_all(&r, -1);
-    assert_int_equal(spsw_server_start(s), 0);
+    spsw_server_t *s = rig_started(&r, &v, &tf);
     for (int i = 0; i < NN; i++) assert_int_equal(r.nd[i].block_got, r.nd[i].block_bytes);
     assert_true(root_of(&r) >= 0);
     for (int f = 0; f < 3; f++) frame(s, 0, NULL);
@@ -313,9 +328,7 @@ static void test_frames(void **st)
     const spsw_plane_t *base;
     assert_int_equal(spsw_server_last_base(s, &base, NULL), 0);
     assert_int_equal(base->w, 2); /* the root's image */
-    rig_down(&r, s);
-    spsw_tf_destroy(tf);
-    spsw_volume_destroy(v);
+    rig_finish(&r, s, v, tf);
 }
 
 /* The server partitions a volume of any dtype: each ASSIGN names it and
@@ -353,11 +366,8 @@ static void test_every_step(void **st)
     (void)st;
     spsw_volume_t *v;
     spsw_tf_t *tf;
-    sphere_and_tf(&v, &tf);
     rig_t r;
-    spsw_server_t *s = rig_up(&r, v, tf);
-    register_all(&r, -1);
-    assert_int_equal(spsw_server_start(s), 0);
+    spsw_server_t *s = rig_started(&r, &v, &tf);
     const int root = root_of(&r), leaf = (root + 1) % NN;
     int cases = 0;
     for (int who = 0; who < 2; who++) {
@@ -391,9 +401,7 @@ static void test_every_step(void **st)
     spsw_net_stats_t ns;
     spsw_server_get_stats(s, &ns);
     assert_true(ns.dropped_stale >= 5); /* every stale answer was counted as such */
-    rig_down(&r, s);
-    spsw_tf_destroy(tf);
-    spsw_volume_destroy(v);
+    rig_finish(&r, s, v, tf);
 }
 
 /* A node that dies: that frame and every later one fail naming it. */
@@ -402,11 +410,8 @@ static void test_killed_node(void **st)
     (void)st;
     spsw_volume_t *v;
     spsw_tf_t *tf;
-    sphere_and_tf(&v, &tf);
     rig_t r;
-    spsw_server_t *s = rig_up(&r, v, tf);
-    register_all(&r, -1);
-    assert_int_equal(spsw_server_start(s), 0);
+    spsw_server_t *s = rig_started(&r, &v, &tf);
     frame(s, 0, NULL);
     const int k = (root_of(&r) + 2) % NN;
     r.f_node = k;
@@ -416,9 +421,7 @@ static void test_killed_node(void **st)
     frame(s, SPSW_ETIMEOUT, name);
     r.f_what = F_NONE;
     frame(s, SPSW_ETIMEOUT, name);
-    rig_down(&r, s);
-    spsw_tf_destroy(tf);
-    spsw_volume_destroy(v);
+    rig_finish(&r, s, v, tf);
 }
 
 /* In situ with partial frames: a rank whose connection is gone fails its
@@ -518,11 +521,8 @@ static void test_frame_blamed(void **st)
     (void)st;
     spsw_volume_t *v;
     spsw_tf_t *tf;
-    sphere_and_tf(&v, &tf);
     rig_t r;
-    spsw_server_t *s = rig_up(&r, v, tf);
-    register_all(&r, -1);
-    assert_int_equal(spsw_server_start(s), 0);
+    spsw_server_t *s = rig_started(&r, &v, &tf);
     frame(s, 0, NULL);
     for (int i = 0; i < NN; i++) assert_int_equal(spsw_server_frame_blamed(s, i), 0);
     const int k = (root_of(&r) + 1) % NN;
@@ -531,9 +531,7 @@ static void test_frame_blamed(void **st)
     frame(s, SPSW_ETIMEOUT, NULL);
     for (int i = 0; i < NN; i++) assert_int_equal(spsw_server_frame_blamed(s, i), i == k);
     assert_int_equal(spsw_server_frame_blamed(s, NN), SPSW_EINVAL);
-    rig_down(&r, s);
-    spsw_tf_destroy(tf);
-    spsw_volume_destroy(v);
+    rig_finish(&r, s, v, tf);
 }
 
 /* A cluster that heals: a node whose connection is gone fails the frame
@@ -546,11 +544,8 @@ static void test_replace_node(void **st)
     (void)st;
     spsw_volume_t *v;
     spsw_tf_t *tf;
-    sphere_and_tf(&v, &tf);
     rig_t r;
-    spsw_server_t *s = rig_up(&r, v, tf);
-    register_all(&r, -1);
-    assert_int_equal(spsw_server_start(s), 0);
+    spsw_server_t *s = rig_started(&r, &v, &tf);
     frame(s, 0, NULL);
     /* a node that some other node sends to */
     int k = -1, sender = -1;
@@ -612,9 +607,7 @@ static void test_replace_node(void **st)
     frame(s, 0, NULL);
     /* no slot vacant: nothing to do */
     assert_int_equal(spsw_server_replace_nodes(s, v, 0), 0);
-    rig_down(&r, s);
-    spsw_tf_destroy(tf);
-    spsw_volume_destroy(v);
+    rig_finish(&r, s, v, tf);
 }
 
 /* Start-up faults: a duplicate REGISTER is dropped and start-up goes on; a
