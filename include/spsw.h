@@ -1274,6 +1274,36 @@ SPSW_API int spsw_halo_schedule(const int domain[3], const spsw_box_t *owned, co
  *  then unspecified); 0 for NULL.  Boxes half-open, as everywhere. */
 SPSW_API int spsw_box_meet(const spsw_box_t *a, const spsw_box_t *b, spsw_box_t *out);
 
+/** The most pieces spsw_box_pieces makes: 6 rims and the interior. */
+#define SPSW_BOX_PIECES_MAX 7
+
+/**
+ * Rendering a box straight from an array that lacks part of its ghost
+ * range (a rank's block with a thin halo), without copying the array:
+ * cuts `owned` into pieces that tile it, written to out[0..*n): up to 6
+ * rims (along x the one below and the one above, then along y within the
+ * rest, then along z), then the interior, the largest sub-box whose ghost
+ * range (spsw_box_ghost) lies inside `array` (global indices; `array`
+ * holds `owned`).  Render the interior from the array itself and each rim
+ * from a small volume of its own ghost range (the array's layers next to
+ * it and the received slabs), then composite the pieces in
+ * spsw_box_pieces_order: the image equals the box's own to float rounding
+ * (boxes are exact at seams).  A rim is 1 voxel thick below and 2 above at
+ * most, less by the halo the array has; an array that holds the ghost
+ * range gives the one piece `owned`; an interior that would be empty is
+ * left out.  Errors: SPSW_EINVAL (NULL, owned empty or outside the domain,
+ * array not holding owned).
+ */
+SPSW_API int spsw_box_pieces(const spsw_box_t *owned, const spsw_box_t *array, const int domain[3],
+                             spsw_box_t out[SPSW_BOX_PIECES_MAX], int *n);
+
+/** Front-to-back order of n pieces (1..SPSW_BOX_PIECES_MAX) that tile a
+ *  box by axis-aligned cuts (spsw_box_pieces' pieces, or any guillotine
+ *  tiling) for the view f: order[0] is the index of the front piece.  The
+ *  rule is the BSP's (spsw_partition_front_child).  SPSW_EINVAL for NULL,
+ *  n out of range, an empty piece or pieces no cut separates. */
+SPSW_API int spsw_box_pieces_order(const spsw_box_t *pieces, int n, const spsw_factor_t *f, int *order);
+
 /** Voxels rank `rank` receives (sent 0) or sends (sent 1) per exchange
  *  under a schedule of count slabs; multiply by spsw_dtype_size for bytes.
  *  0 for NULL. */

@@ -384,12 +384,13 @@ SPSW_API int spsw_box_footprint(const spsw_factor_t *f, const spsw_box_t *box, s
         spsw__slice_xform(f, zs[a], &s, &tu, &tv);
         spsw__owned_pixels(box->lo[i], box->hi[i], f->domain[i], s, tu, f->width, &pa, &pb);
         spsw__owned_pixels(box->lo[j], box->hi[j], f->domain[j], s, tv, f->height, &qa, &qb);
-        if (pb > pa && qb > qa) {
-            if (pa < u0) u0 = pa;
-            if (pb > u1) u1 = pb;
-            if (qa < v0) v0 = qa;
-            if (qb > v1) v1 = qb;
-        }
+        /* a layer's pixel ranges start and end monotonically with its
+         * depth: the extreme layers bound every layer's, even when one of
+         * their ranges is empty (a box thinner than a pixel there) */
+        if (pa < u0) u0 = pa;
+        if (pb > u1) u1 = pb;
+        if (qa < v0) v0 = qa;
+        if (qb > v1) v1 = qb;
     }
     if (u1 <= u0 || v1 <= v0) {
         *out = (spsw_rect_t){0, 0, 0, 0};

@@ -163,3 +163,91 @@ SPSW_API long long spsw_halo_voxels(const spsw_halo_slab_t *slabs, int count, in
         if ((sent ? slabs[i].from : slabs[i].to) == rank) v += box_voxels(&slabs[i].box);
     return v;
 }
+
+/* ---- rendering a box from an array that lacks part of its ghost range */
+
+SPSW_API int spsw_box_pieces(const spsw_box_t *owned, const spsw_box_t *array, const int domain[3],
+                             spsw_box_t out[SPSW_BOX_PIECES_MAX], int *n)
+{
+    if (n) *n = 0;
+    if (!owned || !array || !domain || !out || !n) return SPSW_EINVAL;
+    for (int k = 0; k < 3; k++)
+        if (domain[k] < 1 || owned->lo[k] < 0 || owned->hi[k] > domain[k] || owned->lo[k] >= owned->hi[k] ||
+            array->lo[k] > owned->lo[k] || array->hi[k] < owned->hi[k])
+            return SPSW_EINVAL;
+    /* the interior: the largest sub-box whose ghost range (one below, two
+     * above, clipped to the domain) lies in the array */
+    spsw_box_t in;
+    for (int k = 0; k < 3; k++) {
+        const int lo = owned->lo[k], hi = owned->hi[k];
+        in.lo[k] = lo == 0 || lo - 1 >= array->lo[k] ? lo : array->lo[k] + 1;
+        const int ghi = hi + 2 < domain[k] ? hi + 2 : domain[k];
+        in.hi[k] = ghi <= array->hi[k] ? hi : array->hi[k] - 2;
+        if (in.lo[k] > hi) in.lo[k] = hi;
+        if (in.hi[k] < in.lo[k]) in.hi[k] = in.lo[k];
+    }
+    /* the rims, cut axis by axis around it (a guillotine) */
+    int m = 0;
+    spsw_box_t rest = *owned;
+    for (int k = 0; k < 3; k++) {
+        if (in.lo[k] > rest.lo[k]) {
+            out[m] = rest;
+            out[m++].hi[k] = in.lo[k];
+        }
+        if (in.hi[k] < rest.hi[k]) {
+            out[m] = rest;
+            out[m++].lo[k] = in.hi[k];
+        }
+        rest.lo[k] = in.lo[k];
+        rest.hi[k] = in.hi[k];
+        if (rest.lo[k] >= rest.hi[k]) break; /* no interior: the rims so far tile the box */
+    }
+    if (box_voxels(&rest) > 0) out[m++] = rest;
+    *n = m;
+    return SPSW_OK;
+}
+
+/* Which side of the plane x_axis = cut is in front: 0 the low side (the
+ * rule of spsw_partition_front_child, whose child 0 is the low side). */
+static int low_in_front(const spsw_factor_t *f, int axis, int cut)
+{
+    if (f->camera.projection == SPSW_PERSPECTIVE) return f->eye[axis] < (double)cut;
+    return f->dir[axis] >= 0;
+}
+
+/* order[] gets the pieces idx[0..n) front to back, by recursive cuts. */
+static int order_rec(const spsw_box_t *pc, int *idx, int n, const spsw_factor_t *f, int *order, int *at)
+{
+    if (n == 1) {
+        order[(*at)++] = idx[0];
+        return SPSW_OK;
+    }
+    for (int k = 0; k < 3; k++)
+        for (int c = 0; c < n; c++) {
+            /* a cut at a piece's lower face that no piece straddles */
+            const int cut = pc[idx[c]].lo[k];
+            int low = 0, ok = 1;
+            for (int j = 0; j < n && ok; j++) {
+                if (pc[idx[j]].hi[k] <= cut) low++;
+                else if (pc[idx[j]].lo[k] < cut) ok = 0;
+            }
+            if (!ok || low == 0 || low == n) continue;
+            int tmp[SPSW_BOX_PIECES_MAX], a = 0, b = low;
+            for (int j = 0; j < n; j++) tmp[pc[idx[j]].hi[k] <= cut ? a++ : b++] = idx[j];
+            const int front_low = low_in_front(f, k, cut);
+            int rc = order_rec(pc, front_low ? tmp : tmp + low, front_low ? low : n - low, f, order, at);
+            if (!rc) rc = order_rec(pc, front_low ? tmp + low : tmp, front_low ? n - low : low, f, order, at);
+            return rc;
+        }
+    return SPSW_EINVAL; /* not a guillotine */
+}
+
+SPSW_API int spsw_box_pieces_order(const spsw_box_t *pieces, int n, const spsw_factor_t *f, int *order)
+{
+    if (!pieces || !f || !order || n < 1 || n > SPSW_BOX_PIECES_MAX) return SPSW_EINVAL;
+    for (int i = 0; i < n; i++)
+        if (box_voxels(&pieces[i]) <= 0) return SPSW_EINVAL;
+    int idx[SPSW_BOX_PIECES_MAX], at = 0;
+    for (int i = 0; i < n; i++) idx[i] = i;
+    return order_rec(pieces, idx, n, f, order, &at);
+}

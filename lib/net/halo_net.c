@@ -8,9 +8,13 @@
  * Node side: the rank connects one DEALER to the peer inbox of every rank
  * it sends to.  At every step it renders, it sends its slabs (HALO, tagged
  * with the frame and the step) and waits, within the step's budget, for the
- * slabs it lacks; they land in buffers kept across steps.  The renderer
- * reads one volume, so a receiving rank renders from a staging copy of its
- * ghost box (its array's part and the received slabs): its bytes are
+ * slabs it lacks; they land in buffers kept across steps.  The array is
+ * never copied: a receiving rank renders its box in pieces
+ * (spsw_box_pieces): the interior straight from its array, and each thin
+ * rim (1 voxel below, 2 above at most) from a small volume of the rim's
+ * ghost range, filled at every step from the array's layers next to it and
+ * the received slabs; the pieces are composited in the view's order
+ * (spsw_box_pieces_order) into the node's image.  The rims' bytes are
  * reported (spsw_insitu_stats_t.halo_stage_bytes).  A slab of another step
  * or frame is never used: past the budget the frame is skipped. */
 #include <stdio.h>
@@ -164,6 +168,13 @@ typedef struct hrecv {
     uint64_t step;
 } hrecv_t;
 
+/* One rim of the box: its ghost range as a packed volume. */
+typedef struct hrim {
+    spsw_box_t ghost;
+    uint8_t *buf;
+    spsw_volume_t *vol;
+} hrim_t;
+
 struct spsw__halo {
     spsw__msg_halo_plan_t *plan;
     hrecv_t *recv;
@@ -172,9 +183,14 @@ struct spsw__halo {
     spsw_volume_desc_t ad; /* the array's description */
     size_t vs;         /* dtype size */
     spsw_box_t ghost;
-    spsw_volume_t *stage; /* the ghost box: the array's part and the received slabs */
-    uint8_t *stage_buf;
-    size_t stage_bytes;
+    /* the box in pieces (when slabs are received): pc[interior] renders from
+     * the array, the others from their rims */
+    spsw_box_t pc[SPSW_BOX_PIECES_MAX];
+    int npc, interior;
+    hrim_t rim[SPSW_BOX_PIECES_MAX];
+    size_t stage_bytes;    /* the rims' */
+    spsw_plane_t img;      /* a piece's image before it is merged (kept across frames) */
+    size_t img_cap;
     uint8_t *tmp;      /* one slab to send */
     size_t tmp_cap;
     spsw__wbuf_t w;
@@ -277,8 +293,12 @@ void spsw__halo_destroy(spsw__halo_t *h, spsw_node_t *n)
             zmq_close(h->sock[k]);
         }
     for (uint32_t k = 0; h->recv && k < h->plan->nrecv; k++) n_free(n, h->recv[k].buf);
-    spsw_volume_destroy(h->stage);
-    n_free(n, h->stage_buf);
+    for (int i = 0; i < h->npc; i++) {
+        spsw_volume_destroy(h->rim[i].vol);
+        n_free(n, h->rim[i].buf);
+    }
+    n_free(n, h->img.rgba);
+    if (n && n->halo == h) n->halo = NULL;
     n_free(n, h->tmp);
     n_free(n, h->recv);
     n_free(n, h->sock);
@@ -326,21 +346,35 @@ static int plan_setup(spsw_node_t *n, spsw__halo_t *h, char *why, size_t cap)
         if (!r->buf) return SPSW_ENOMEM;
     }
     if (m->nrecv) {
-        spsw_volume_desc_t d;
-        memset(&d, 0, sizeof d);
-        d.dtype = h->ad.dtype;
-        h->stage_bytes = (size_t)vox(&h->ghost) * h->vs;
-        h->stage_buf = n_alloc(n, h->stage_bytes);
-        if (!h->stage_buf) return SPSW_ENOMEM;
-        for (int k = 0; k < 3; k++) {
-            d.dims[k] = h->ghost.hi[k] - h->ghost.lo[k];
-            d.offset[k] = h->ghost.lo[k];
-            d.domain[k] = h->ad.domain[k];
-            d.spacing[k] = h->ad.spacing[k];
-        }
-        d.data = h->stage_buf;
-        int rc = spsw_volume_create(&h->stage, &d, n_al(n));
+        spsw_box_t ab;
+        array_box(h, &ab);
+        int rc = spsw_box_pieces(&n->as.owned, &ab, n->as.domain, h->pc, &h->npc);
         if (rc) return rc;
+        h->interior = -1;
+        for (int i = 0; i < h->npc; i++) {
+            hrim_t *rm = &h->rim[i];
+            spsw_box_ghost(&h->pc[i], n->as.domain, &rm->ghost);
+            if (inside(&rm->ghost, &ab)) { /* (spsw_box_pieces: only the last) */
+                h->interior = i;
+                continue;
+            }
+            const size_t bytes = (size_t)vox(&rm->ghost) * h->vs;
+            rm->buf = n_alloc(n, bytes);
+            if (!rm->buf) return SPSW_ENOMEM;
+            h->stage_bytes += bytes;
+            spsw_volume_desc_t d;
+            memset(&d, 0, sizeof d);
+            d.dtype = h->ad.dtype;
+            for (int k = 0; k < 3; k++) {
+                d.dims[k] = rm->ghost.hi[k] - rm->ghost.lo[k];
+                d.offset[k] = rm->ghost.lo[k];
+                d.domain[k] = h->ad.domain[k];
+                d.spacing[k] = h->ad.spacing[k];
+            }
+            d.data = rm->buf;
+            rc = spsw_volume_create(&rm->vol, &d, n_al(n));
+            if (rc) return rc;
+        }
     }
     for (uint32_t i = 0; i < m->nsend; i++)
         for (uint32_t k = 0; k < m->npeer; k++) {
@@ -388,9 +422,9 @@ int spsw__halo_on_plan(spsw__halo_t **out, spsw_node_t *n, const spsw_volume_t *
         spsw__nd_send_error(n, 0, rc, n->errmsg); /* start-up fails at the server, naming this rank */
         return rc;
     }
-    if (h->stage) n->insitu = h->stage; /* frames render the ghost box staged at their step */
-    spsw__log(&n->net, SPSW_LOG_INFO, "halo exchange: receives %u slabs, sends %u; staging %zu bytes",
-              (unsigned)h->plan->nrecv, (unsigned)h->plan->nsend, h->stage_bytes);
+    if (h->npc) n->halo = h; /* frames render the box in pieces */
+    spsw__log(&n->net, SPSW_LOG_INFO, "halo exchange: receives %u slabs, sends %u; %d pieces, rims of %zu bytes",
+              (unsigned)h->plan->nrecv, (unsigned)h->plan->nsend, h->npc, h->stage_bytes);
     *out = h;
     return 0;
 }
@@ -527,18 +561,58 @@ int spsw__halo_exchange(spsw__halo_t *h, spsw_node_t *n, uint64_t step, double u
         }
         if (n->zap) spsw__zap_serve(&n->net, n->zap); /* a neighbour's CURVE handshake */
     }
-    if (!h->stage) return 0;
-    /* the staging volume: the array's part of the ghost box, then the slabs */
+    /* the rims: the array's layers next to them, then the slabs */
     spsw_box_t ab, part;
     array_box(h, &ab);
-    const view_t sv = packed(h->stage_buf, h->stage_buf, &h->ghost, h->vs);
     const view_t av = array_view(h);
-    if (spsw_box_meet(&ab, &h->ghost, &part)) copy_box(&sv, &av, &part, h->vs);
-    for (uint32_t i = 0; i < h->plan->nrecv; i++) {
-        const view_t rv = packed(h->recv[i].buf, h->recv[i].buf, &h->recv[i].box, h->vs);
-        copy_box(&sv, &rv, &h->recv[i].box, h->vs);
+    for (int i = 0; i < h->npc; i++) {
+        hrim_t *rm = &h->rim[i];
+        if (!rm->vol) continue;
+        const view_t sv = packed(rm->buf, rm->buf, &rm->ghost, h->vs);
+        if (spsw_box_meet(&ab, &rm->ghost, &part)) copy_box(&sv, &av, &part, h->vs);
+        for (uint32_t j = 0; j < h->plan->nrecv; j++) {
+            const view_t rv = packed(h->recv[j].buf, h->recv[j].buf, &h->recv[j].box, h->vs);
+            if (spsw_box_meet(&h->recv[j].box, &rm->ghost, &part)) copy_box(&sv, &rv, &part, h->vs);
+        }
+        rc = spsw_volume_touch(rm->vol);
+        if (rc) return rc;
     }
-    return spsw_volume_touch(h->stage);
+    return 0;
+}
+
+int spsw__halo_render(spsw__halo_t *h, spsw_node_t *n, int ray, spsw_plane_t *acc)
+{
+    int ord[SPSW_BOX_PIECES_MAX];
+    int rc = spsw_box_pieces_order(h->pc, h->npc, &n->f, ord);
+    int first = 1;
+    for (int q = 0; q < h->npc && !rc; q++) {
+        const int i = ord[q];
+        const spsw_volume_t *v = i == h->interior ? h->array : h->rim[i].vol;
+        const spsw_box_t *b = &h->pc[i];
+        if (first) { /* the front piece straight into the image (cleared by the render) */
+            rc = ray ? spsw_raycast_box(n->r, v, &n->f, b, n->h_step, acc) : spsw_render_box(n->r, v, &n->f, b, acc);
+            first = 0;
+            continue;
+        }
+        spsw_rect_t fp;
+        rc = ray ? spsw_raycast_footprint(&n->f, b, &fp) : spsw_box_footprint(&n->f, b, &fp);
+        if (rc || fp.w <= 0 || fp.h <= 0) continue;
+        const size_t need = (size_t)fp.w * (size_t)fp.h * 4;
+        if (need > h->img_cap) {
+            n_free(n, h->img.rgba);
+            h->img.rgba = n_alloc(n, need * sizeof(float));
+            h->img_cap = h->img.rgba ? need : 0;
+            if (!h->img.rgba) return SPSW_ENOMEM;
+        }
+        h->img.x = fp.x;
+        h->img.y = fp.y;
+        h->img.w = fp.w;
+        h->img.h = fp.h;
+        h->img.stride = 4 * (size_t)fp.w;
+        rc = ray ? spsw_raycast_box(n->r, v, &n->f, b, n->h_step, &h->img) : spsw_render_box(n->r, v, &n->f, b, &h->img);
+        if (!rc) rc = spsw_plane_merge_mode(acc, &h->img, 0, n->h_mode); /* behind what is there */
+    }
+    return rc;
 }
 
 void spsw__halo_stats(const spsw__halo_t *h, uint64_t *sent, uint64_t *recv, size_t *stage)

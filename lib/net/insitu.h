@@ -83,6 +83,9 @@ int spsw__halo_on_msg(spsw__halo_t *h, spsw_node_t *n, const spsw__rx_t *rx, con
  * wait until `until` (spsw__now_ms clock) for the missing ones of this
  * frame and step, stage them.  0, or < 0 with msg (the frame is skipped). */
 int spsw__halo_exchange(spsw__halo_t *h, spsw_node_t *n, uint64_t step, double until, char *msg, size_t cap);
+/* Render the node's box of the frame in n->f into acc: its pieces in the
+ * view's order, the interior from the array, the rims from their volumes. */
+int spsw__halo_render(spsw__halo_t *h, spsw_node_t *n, int ray, spsw_plane_t *acc);
 void spsw__halo_destroy(spsw__halo_t *h, spsw_node_t *n);
 void spsw__halo_stats(const spsw__halo_t *h, uint64_t *sent, uint64_t *recv, size_t *stage);
 /* "rank 3 (node 2, tcp://...)" for a peer of the plan. */

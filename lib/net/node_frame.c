@@ -227,7 +227,7 @@ int spsw__nd_render_frame(spsw_node_t *n)
     rc = ray ? spsw_raycast_footprint(&n->f, tb, &fp) : spsw_box_footprint(&n->f, tb, &fp);
     if (!rc) rc = acc_fit(n, &fp);
     if (!rc && n->acc.w > 0)
-        rc = ray ? spsw_raycast_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, n->h_step, &n->acc)
+        rc = n->halo ? spsw__halo_render(n->halo, n, ray, &n->acc) : ray ? spsw_raycast_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, n->h_step, &n->acc)
                  : spsw_render_box(n->r, n->insitu ? n->insitu : n->vol, &n->f, &n->as.owned, &n->acc);
     if (rc) {
         spsw__nd_frame_fail(n, rc, "render failed: %s %s", spsw_strerror(rc), spsw_renderer_errmsg(n->r));

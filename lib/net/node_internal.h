@@ -50,6 +50,7 @@ struct spsw_node {
     uint64_t block_got;
     spsw_volume_t *vol;
     const spsw_volume_t *insitu; /* borrowed block (in situ), else NULL */
+    spsw__halo_t *halo;          /* in situ with received slabs: renders its box in pieces (halo_net.c) */
     spsw_box_t insitu_owned;
     spsw_renderer_t *r;
     spsw_tf_t *tf;
