@@ -400,9 +400,11 @@ SPSW_API int spsw_node_get_stats(const spsw_node_t *n, spsw_net_stats_t *st);
  *  included (data then points at the first owned voxel, strides those of
  *  the code's own array): what the array lacks of the ghost range is
  *  exchanged between the ranks at every rendered step (spsw_halo_schedule,
- *  computed once at start-up; docs/INSITU.md "Any halo width").  A rank that
- *  receives renders from one staging buffer of its ghost box
- *  (spsw_insitu_stats_t.halo_stage_bytes); a slab of the frame's step that
+ *  computed once at start-up; docs/INSITU.md "Any halo width").  The array
+ *  is never copied: a rank that receives renders its box in pieces
+ *  (spsw_box_pieces), the interior straight from the array and the thin
+ *  rims next to the missing layers from small buffers of their ghost
+ *  ranges (spsw_insitu_stats_t.halo_stage_bytes); a slab of the frame's step that
  *  does not come within stall_ms skips the frame, never renders it with
  *  layers of another step.  The rank's name in messages: o.node.user_rank. */
 typedef struct spsw_insitu_block {
@@ -466,7 +468,7 @@ typedef struct spsw_insitu_stats {
     uint64_t halo_bytes_sent;     /* slab bytes sent to the neighbours (payload) */
     uint64_t halo_bytes_received; /* slab bytes received */
     uint64_t halo_late;           /* frames skipped: a slab of the step did not come in time */
-    size_t halo_stage_bytes;      /* the ghost-box staging buffer a receiving rank renders from */
+    size_t halo_stage_bytes;      /* the rims' buffers a receiving rank renders its box's edges from */
 } spsw_insitu_stats_t;
 SPSW_API int spsw_insitu_get_stats(const spsw_insitu_t *in, spsw_insitu_stats_t *st);
 SPSW_API spsw_node_t *spsw_insitu_node(spsw_insitu_t *in);
