@@ -23,6 +23,7 @@
  *     slice) alone, so the image does not depend on the box split, the
  *     thread count, the cache or the slab size.
  */
+#include <float.h>
 #include <math.h>
 #include <stdatomic.h>
 #include <stdint.h>
@@ -428,14 +429,41 @@ static int grow(const spsw_allocator_t *a, void **p, size_t *cap, size_t need, s
     return 0;
 }
 
-/* Slice k's voxel values (the cells' corners) as floats, row by row. */
-static void slice_values(const sw_build_t *B, const unsigned char *base, int ni, int nj, float *V)
+/* Slice k's voxel values (the cells' corners) as floats, row by row: the
+ * rows y with use[y] (NULL: all). */
+static void slice_values(const sw_build_t *B, const unsigned char *base, int ni, int nj, float *V,
+                         const unsigned char *use)
 {
     const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
     const ptrdiff_t si = v->strides[S->ia], sj = v->strides[S->ja];
     const int oi = v->offset[S->ia], oj = v->offset[S->ja];
+    const ptrdiff_t asi = si < 0 ? -si : si, ds = (ptrdiff_t)spsw_dtype_size(v->dtype);
+    if (sj == ds && asi > 8 * ds) {
+        /* the rows are strided, the columns contiguous: read in memory
+         * order, column by column, each run of rows in use at once */
+        const unsigned char *p0 = base + (ptrdiff_t)(S->cj0 - oj) * sj + (ptrdiff_t)(S->ci0 - oi) * si;
+        for (int y0 = 0; y0 < nj;) {
+            if (use && !use[y0]) {
+                y0++;
+                continue;
+            }
+            int y1 = y0 + 1;
+            while (y1 < nj && (!use || use[y1])) y1++;
+            for (int x = 0; x < ni; x++) {
+                const unsigned char *col = p0 + (ptrdiff_t)x * si + (ptrdiff_t)y0 * sj;
+                float *o = V + (size_t)y0 * ni + x;
+                if (v->dtype == SPSW_U8)
+                    for (int y = 0; y < y1 - y0; y++) o[(size_t)y * ni] = (float)col[y];
+                else
+                    for (int y = 0; y < y1 - y0; y++) o[(size_t)y * ni] = spsw__load(v->dtype, col + (ptrdiff_t)y * sj);
+            }
+            y0 = y1;
+        }
+        return;
+    }
     for (int y = 0; y < nj; y++) {
+        if (use && !use[y]) continue;
         const unsigned char *row = base + (ptrdiff_t)(S->cj0 + y - oj) * sj + (ptrdiff_t)(S->ci0 - oi) * si;
         float *o = V + (size_t)y * ni;
         if (v->dtype == SPSW_U8 && si == 1)
@@ -445,9 +473,128 @@ static void slice_values(const sw_build_t *B, const unsigned char *base, int ni,
     }
 }
 
+/* Elementwise lo = min(lo, c), hi = max(hi, c) over n bytes (vectorised). */
+static void minmax_u8(const unsigned char *restrict c, int n, unsigned char *restrict lo, unsigned char *restrict hi)
+{
+    int y = 0;
+    for (; y + 16 <= n; y += 16) /* fixed-length blocks: vectorised at -O2 too */
+        for (int q = y; q < y + 16; q++) {
+            lo[q] = c[q] < lo[q] ? c[q] : lo[q];
+            hi[q] = c[q] > hi[q] ? c[q] : hi[q];
+        }
+    for (; y < n; y++) {
+        lo[y] = c[y] < lo[y] ? c[y] : lo[y];
+        hi[y] = c[y] > hi[y] ? c[y] : hi[y];
+    }
+}
+
+/* The least and greatest of n bytes (vectorised). */
+static void range_u8(const unsigned char *restrict c, int n, unsigned char *lo_out, unsigned char *hi_out)
+{
+    unsigned char l16[16], h16[16], lo = 255, hi = 0;
+    memset(l16, 255, 16);
+    memset(h16, 0, 16);
+    int x = 0;
+    for (; x + 16 <= n; x += 16) minmax_u8(c + x, 16, l16, h16);
+    for (int q = 0; q < 16; q++) {
+        lo = l16[q] < lo ? l16[q] : lo;
+        hi = h16[q] > hi ? h16[q] : hi;
+    }
+    for (; x < n; x++) {
+        lo = c[x] < lo ? c[x] : lo;
+        hi = c[x] > hi ? c[x] : hi;
+    }
+    *lo_out = lo;
+    *hi_out = hi;
+}
+
+/* The value ranges of slice base's voxel rows (the cells' corners, x from
+ * ci0 to ci1 + 1), widened into rmn[y], rmx[y] (nj rows); *nan set when
+ * one holds a NaN.  One pass without conversions, in memory order (rows
+ * along x, or columns when the rows are strided): most of what an empty
+ * region costs. */
+static void slice_ranges(const sw_build_t *B, const unsigned char *base, int ni, int nj, float *rmn, float *rmx,
+                         int *nan)
+{
+    const spsw_volume_t *v = B->v;
+    const sw_slab_t *S = B->S;
+    const ptrdiff_t si = v->strides[S->ia], sj = v->strides[S->ja];
+    const unsigned char *p0 =
+        base + (ptrdiff_t)(S->cj0 - v->offset[S->ja]) * sj + (ptrdiff_t)(S->ci0 - v->offset[S->ia]) * si;
+    if (v->dtype == SPSW_U8 && si == 1) {
+        for (int y = 0; y < nj; y++) {
+            unsigned char lo, hi;
+            range_u8(p0 + (ptrdiff_t)y * sj, ni, &lo, &hi);
+            rmn[y] = (float)lo < rmn[y] ? (float)lo : rmn[y];
+            rmx[y] = (float)hi > rmx[y] ? (float)hi : rmx[y];
+        }
+        return;
+    }
+    if (v->dtype == SPSW_U8 && sj == 1 && nj <= 4096) {
+        unsigned char lo[4096], hi[4096];
+        memset(lo, 255, (size_t)nj);
+        memset(hi, 0, (size_t)nj);
+        for (int x = 0; x < ni; x++) minmax_u8(p0 + (ptrdiff_t)x * si, nj, lo, hi);
+        for (int y = 0; y < nj; y++) {
+            rmn[y] = (float)lo[y] < rmn[y] ? (float)lo[y] : rmn[y];
+            rmx[y] = (float)hi[y] > rmx[y] ? (float)hi[y] : rmx[y];
+        }
+        return;
+    }
+    const spsw_dtype_t dt = v->dtype;
+    const int by_col = sj != 0 && (sj < 0 ? -sj : sj) < (si < 0 ? -si : si);
+    for (int a = 0; a < (by_col ? ni : nj); a++)
+        for (int b = 0; b < (by_col ? nj : ni); b++) {
+            const int x = by_col ? a : b, y = by_col ? b : a;
+            const float q = spsw__load(dt, p0 + (ptrdiff_t)x * si + (ptrdiff_t)y * sj);
+            if (!(q == q)) *nan = 1;
+            rmn[y] = q < rmn[y] ? q : rmn[y];
+            rmx[y] = q > rmx[y] ? q : rmx[y];
+        }
+}
+
+/* Which cell rows of layer kk can pass the value test (live[y], ncj
+ * bytes), and which voxel rows their corners need (use[y], nj bytes):
+ * a cell row whose two voxel rows (of both slices around an interpolated
+ * layer) span a value range of no opacity cannot pass.  The range is
+ * widened by more than any cell's (range_opaque widens by 1e-5 of the
+ * bounds' sum), so the test never drops a cell the per-cell test keeps.
+ * Returns whether any cell row is live.  rmn, rmx: nj floats. */
+static int live_rows(const sw_build_t *B, int kk, int ni, int nj, float *rmn, float *rmx, unsigned char *live,
+                     unsigned char *use)
+{
+    const spsw_volume_t *v = B->v;
+    const sw_slab_t *S = B->S;
+    const int ss = S->ss, k = kk / ss;
+    const ptrdiff_t sk = v->strides[S->axis];
+    const unsigned char *base = v->data + (ptrdiff_t)(k - v->offset[S->axis]) * sk;
+    int nan = 0;
+    if (nj < 2) return 0;
+    for (int y = 0; y < nj; y++) {
+        rmn[y] = INFINITY;
+        rmx[y] = -INFINITY;
+    }
+    slice_ranges(B, base, ni, nj, rmn, rmx, &nan);
+    if (kk % ss) slice_ranges(B, base + sk, ni, nj, rmn, rmx, &nan);
+    const int ncj = nj - 1;
+    int any = 0;
+    memset(use, 0, (size_t)nj);
+    for (int y = 0; y < ncj; y++) {
+        const float a = rmn[y] < rmn[y + 1] ? rmn[y] : rmn[y + 1], b = rmx[y] > rmx[y + 1] ? rmx[y] : rmx[y + 1];
+        const float m = fabsf(a) > fabsf(b) ? fabsf(a) : fabsf(b);
+        const float d = 4e-5f * m + FLT_MIN;
+        live[y] = (unsigned char)(nan || range_opaque(B->C, a - d, b + d));
+        if (live[y]) use[y] = use[y + 1] = 1;
+        any |= live[y];
+    }
+    return any;
+}
+
 /* The value test per cell: cell = 1 where a sample interpolated from its four
- * corners can have opacity.  Returns whether any cell passed. */
-static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, int ncj, unsigned char *cell)
+ * corners can have opacity (cell rows with live[y] only; the others are 0).
+ * Returns whether any cell passed. */
+static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, int ncj, unsigned char *cell,
+                          const unsigned char *live)
 {
     int any = 0;
     if (C->u8_first) {
@@ -455,6 +602,10 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
         for (int y = 0; y < ncj; y++) {
             const float *r0 = V + (size_t)y * ni, *r1 = r0 + ni;
             unsigned char *cr = cell + (size_t)y * nci;
+            if (!live[y]) {
+                memset(cr, 0, (size_t)nci);
+                continue;
+            }
             int pmn = (int)(r0[0] < r1[0] ? r0[0] : r1[0]), pmx = (int)(r0[0] < r1[0] ? r1[0] : r0[0]);
             for (int x = 0; x < nci; x++) {
                 const int a = (int)r0[x + 1], b = (int)r1[x + 1];
@@ -471,6 +622,10 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
     for (int y = 0; y < ncj; y++) {
         const float *r0 = V + (size_t)y * ni, *r1 = r0 + ni;
         unsigned char *cr = cell + (size_t)y * nci;
+        if (!live[y]) {
+            memset(cr, 0, (size_t)nci);
+            continue;
+        }
         float pmn = r0[0] < r1[0] ? r0[0] : r1[0], pmx = r0[0] < r1[0] ? r1[0] : r0[0];
         for (int x = 0; x < nci; x++) {
             const float a = r0[x + 1], b = r1[x + 1];
@@ -485,9 +640,9 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
     return any;
 }
 
-/* Central-difference gradients of every voxel of voxel row y of slice k
- * (data units per voxel, in axis order x, y, z) into g. */
-static void voxel_gradients(const sw_build_t *B, int k, int y, float *g)
+/* Central-difference gradients of voxels [x0, x1] of voxel row y of slice k
+ * (data units per voxel, in axis order x, y, z) into g (indexed from 0). */
+static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
 {
     const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
@@ -507,7 +662,8 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g)
     const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
     const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
     const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
-    for (int x = 0; x < ni; x++) {
+    (void)ni;
+    for (int x = x0; x <= x1; x++) {
         const int ii = S->ci0 + x;
         const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
         const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
@@ -529,45 +685,59 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g)
     }
 }
 
-/* The gradients of voxel row y of layer kk into g (a voxel slice's, or
- * interpolated between the two slices around the layer; tmp: 3 (ni) floats),
- * and hot[x] = |g| above the ramp's start. */
-static void gradient_row(const sw_build_t *B, int kk, int y, float *g, unsigned char *hot, float *tmp)
+/* The gradients of voxels [x0, x1] of voxel row y of layer kk into g (a
+ * voxel slice's, or interpolated between the two slices around the layer;
+ * tmp: 3 (ni) floats), and hot[x] = |g| above the ramp's start (0 outside). */
+static void gradient_row(const sw_build_t *B, int kk, int y, float *g, unsigned char *hot, float *tmp, int x0,
+                         int x1)
 {
     const sw_slab_t *S = B->S;
     const sw_cls_t *C = B->C;
     const int ia = S->ia, ja = S->ja, ka = S->axis, ss = S->ss;
     const int ni = S->ci1 - S->ci0 + 2;
-    voxel_gradients(B, kk / ss, y, g);
+    voxel_gradients(B, kk / ss, y, g, x0, x1);
     if (kk % ss) {
         const float w = (float)(kk % ss) / (float)ss;
-        voxel_gradients(B, kk / ss + 1, y, tmp);
-        for (int q = 0; q < 3 * ni; q++) g[q] += w * (tmp[q] - g[q]);
+        voxel_gradients(B, kk / ss + 1, y, tmp, x0, x1);
+        for (int q = 3 * x0; q < 3 * (x1 + 1); q++) g[q] += w * (tmp[q] - g[q]);
     }
     const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
                 isk = C->cls.inv_spacing[ka];
-    for (int x = 0; x < ni; x++) {
+    memset(hot, 0, (size_t)x0);
+    memset(hot + x1 + 1, 0, (size_t)(ni - 1 - x1));
+    for (int x = x0; x <= x1; x++) {
         const float *gx = g + 3 * x;
         const float wi = gx[ia] * isi, wj = gx[ja] * isj, wk = gx[ka] * isk;
         hot[x] = (unsigned char)(wi * wi + wj * wj + wk * wk > gb2);
     }
 }
 
-/* The gradient test: gradients of every voxel of the voxel rows that hold a
- * corner of a cell that passed (whole rows, without branches: cheaper than
- * picking voxels), and cells whose four corners are all at or below the
- * ramp's start are dropped. */
+/* First and last byte of n that is nonzero ([*a, *b], widened), if any. */
+static void nz_span(const unsigned char *c, int n, int *a, int *b)
+{
+    const unsigned char *f = memchr(c, 1, (size_t)n);
+    if (!f) return;
+    int l = (int)(f - c), h = n - 1;
+    while (!c[h]) h--;
+    if (l < *a) *a = l;
+    if (h > *b) *b = h;
+}
+
+/* The gradient test: gradients of the voxel rows that hold a corner of a
+ * cell that passed (from the first such corner to the last, without
+ * branches: cheaper than picking voxels), and cells whose four corners are
+ * all at or below the ramp's start are dropped. */
 static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float *G, unsigned char *cell,
                               unsigned char *need, float *tmp)
 {
     const int nci = ni - 1, ncj = nj - 1;
     for (int y = 0; y < nj; y++) {
-        int use = 0;
-        if (y > 0) use |= memchr(cell + (size_t)(y - 1) * nci, 1, (size_t)nci) != NULL;
-        if (y < ncj) use |= memchr(cell + (size_t)y * nci, 1, (size_t)nci) != NULL;
+        int a = nci, b = -1; /* cells [a, b] of rows y - 1 and y: voxels [a, b + 1] */
+        if (y > 0) nz_span(cell + (size_t)(y - 1) * nci, nci, &a, &b);
+        if (y < ncj) nz_span(cell + (size_t)y * nci, nci, &a, &b);
         unsigned char *hot = need + (size_t)y * ni;
-        if (!use) memset(hot, 0, (size_t)ni);
-        else gradient_row(B, k, y, G + (size_t)y * ni * 3, hot, tmp);
+        if (b < a) memset(hot, 0, (size_t)ni);
+        else gradient_row(B, k, y, G + (size_t)y * ni * 3, hot, tmp, a, b + 1);
     }
     if (B->C->gb2 >= 0.0f)
         for (int y = 0; y < ncj; y++) {
@@ -640,8 +810,9 @@ static int pack_cell_row(sw_build_t *B, sw_seg_t *sg, const unsigned char *ca, i
     int pa = 0, pb = 0, x = 0;
     while (x < nci) {
         if (!ca[x]) {
-            x++;
-            continue;
+            const unsigned char *hit = memchr(ca + x, 1, (size_t)(nci - x));
+            if (!hit) break;
+            x = (int)(hit - ca);
         }
         int x1 = x;
         while (x1 + 1 < nci && ca[x1 + 1]) x1++;
@@ -659,20 +830,31 @@ static int pack_cell_row(sw_build_t *B, sw_seg_t *sg, const unsigned char *ca, i
     return 0;
 }
 
+/* o = a | b over n bytes (vectorised). */
+static void or_bytes(const unsigned char *restrict a, const unsigned char *restrict b, int n, unsigned char *restrict o)
+{
+    for (int q = 0; q < n; q++) o[q] = a[q] | b[q];
+}
+
 /* Layer kk's corner values: slice kk / S's, or interpolated between it and
  * the next slice (tmp: nv floats). */
-static void layer_values(const sw_build_t *B, int kk, int ni, int nj, float *V, float *tmp)
+static void layer_values(const sw_build_t *B, int kk, int ni, int nj, float *V, float *tmp, const unsigned char *use)
 {
     const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
     const int ss = S->ss, k = kk / ss;
     const ptrdiff_t sk = v->strides[S->axis];
     const unsigned char *base = v->data + (ptrdiff_t)(k - v->offset[S->axis]) * sk;
-    slice_values(B, base, ni, nj, V);
+    slice_values(B, base, ni, nj, V, use);
     if (kk % ss == 0) return;
     const float w = (float)(kk % ss) / (float)ss;
-    slice_values(B, base + sk, ni, nj, tmp);
-    for (size_t q = 0; q < (size_t)ni * nj; q++) V[q] += w * (tmp[q] - V[q]);
+    slice_values(B, base + sk, ni, nj, tmp, use);
+    for (int y = 0; y < nj; y++) {
+        if (!use[y]) continue;
+        float *vr = V + (size_t)y * ni;
+        const float *tr = tmp + (size_t)y * ni;
+        for (int x = 0; x < ni; x++) vr[x] += w * (tr[x] - vr[x]);
+    }
 }
 
 /* Build layer k of the slab into segment sg: values, the value test, the
@@ -691,9 +873,16 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
     int *ivA = (int *)(((uintptr_t)(need + nv) + 15) & ~(uintptr_t)15); /* intervals of two voxel rows */
     int *ivB = ivA + 3 * (ni + 1);
     unsigned char *vis = (unsigned char *)(ivB + 3 * (ni + 1)); /* nci * ncj */
-    float *tmp = (float *)(((uintptr_t)(vis + (size_t)nci * ncj) + 15) & ~(uintptr_t)15); /* nv (layers) */
-    layer_values(B, k, ni, nj, V, tmp);
-    const int any = cells_by_value(B->C, V, ni, nci, ncj, cell);
+    float *rmn = (float *)(((uintptr_t)(vis + (size_t)nci * ncj) + 15) & ~(uintptr_t)15); /* nj */
+    float *rmx = rmn + nj;                         /* nj */
+    unsigned char *live = (unsigned char *)(rmx + nj); /* ncj */
+    unsigned char *use = live + ncj;               /* nj */
+    float *tmp = (float *)(((uintptr_t)(use + nj) + 15) & ~(uintptr_t)15); /* nv (layers) */
+    int any = live_rows(B, k, ni, nj, rmn, rmx, live, use);
+    if (any) {
+        layer_values(B, k, ni, nj, V, tmp, use);
+        any = cells_by_value(B->C, V, ni, nci, ncj, cell, live);
+    }
     if (any && B->skip) mask_hidden(B, k, cell, vis);
     if (!any) memset(cell, 0, (size_t)nci * ncj);
     else if (B->C->need_grad) cells_by_gradient(B, k, ni, nj, G, cell, need, tmp);
@@ -703,16 +892,21 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
     for (int y = 0; y < nj; y++) {
         const unsigned char *ca = y > 0 ? cell + (size_t)(y - 1) * nci : NULL;
         const unsigned char *cb = y < ncj ? cell + (size_t)y * nci : NULL;
-        /* cells of rows y - 1 and y, or-ed (into need, no longer used for this row) */
-        unsigned char *both = need + (size_t)y * ni;
-        if (ca && cb) for (int q = 0; q < nci; q++) both[q] = ca[q] | cb[q];
-        else memcpy(both, ca ? ca : cb, (size_t)nci);
-        both[nci] = 0; /* sentinel */
-        const int ncur = pack_voxel_row(B, sg, V + (size_t)y * ni, G + (size_t)y * ni * 3, both, nci, cur, added);
-        if (ncur < 0) return -1;
+        /* a cell row that failed the row test has no cells (live: any = 0 clears them all) */
+        const int la = ca && any && live[y - 1], lb = cb && any && live[y];
+        int ncur = 0;
+        if (la || lb) {
+            /* cells of rows y - 1 and y, or-ed (into need, no longer used for this row) */
+            unsigned char *both = need + (size_t)y * ni;
+            if (la && lb) or_bytes(ca, cb, nci, both);
+            else memcpy(both, la ? ca : cb, (size_t)nci);
+            both[nci] = 0; /* sentinel */
+            ncur = pack_voxel_row(B, sg, V + (size_t)y * ni, G + (size_t)y * ni * 3, both, nci, cur, added);
+            if (ncur < 0) return -1;
+        }
         if (y > 0) { /* runs of cell row y - 1: voxels in rows y - 1 (prev) and y (cur) */
             rs[y - 1] = (uint32_t)sg->nruns;
-            if (pack_cell_row(B, sg, ca, nci, prev, nprev, cur, ncur, added) < 0) return -1;
+            if (la && pack_cell_row(B, sg, ca, nci, prev, nprev, cur, ncur, added) < 0) return -1;
         }
         int *t = prev;
         prev = cur;
@@ -727,7 +921,8 @@ static size_t build_scratch_bytes(const sw_slab_t *S)
 {
     const size_t ni = (size_t)(S->ci1 - S->ci0 + 2), nj = (size_t)(S->cj1 - S->cj0 + 2);
     const size_t layer = S->ss > 1 ? ni * nj * sizeof(float) + 3 * ni * sizeof(float) + 16 : 0;
-    return ni * nj * 16 + 2 * (ni - 1) * (nj - 1) + ni * nj + 16 + 2 * 3 * (ni + 1) * sizeof(int) + 64 + layer;
+    const size_t rows = 2 * nj * sizeof(float) + 2 * nj + 16;
+    return ni * nj * 16 + 2 * (ni - 1) * (nj - 1) + ni * nj + 16 + 2 * 3 * (ni + 1) * sizeof(int) + 64 + rows + layer;
 }
 
 static void build_thread(void *arg, int t, int nt)
