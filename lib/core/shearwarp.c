@@ -97,6 +97,7 @@ struct spsw__swcache {
     unsigned long long u8_tf;  /* the transfer function u8_first was made for (0: none) */
     uint16_t u8_first[256];
     sw_buf_t scr[SPSW__MAX_THREADS]; /* preprocessing scratch per thread */
+    sw_buf_t chunk[SPSW__MAX_THREADS]; /* a chunk of slices in slice order (build_chunk) */
     sw_buf_t skip;             /* opaque-pixel links */
     sw_buf_t fold;             /* folded opacity table */
 };
@@ -156,7 +157,10 @@ SPSW_API void spsw_renderer_destroy(spsw_renderer_t *r)
     spsw__swcache_t *c = r->sw;
     for (int i = 0; i < c->n; i++) slab_free(&a, c->e[i]);
     slab_free(&a, c->work);
-    for (int t = 0; t < SPSW__MAX_THREADS; t++) spsw__free(&a, c->scr[t].mem);
+    for (int t = 0; t < SPSW__MAX_THREADS; t++) {
+        spsw__free(&a, c->scr[t].mem);
+        spsw__free(&a, c->chunk[t].mem);
+    }
     spsw__free(&a, c->skip.mem);
     spsw__free(&a, c->fold.mem);
     spsw__free(&a, c);
@@ -356,16 +360,21 @@ static inline int range_opaque(const sw_cls_t *C, float mn, float mx)
 
 /* ------------------------------------------------------------ preprocess */
 typedef struct {
+    atomic_int next;           /* next slice (or chunk) to build (index from k0) */
+    atomic_size_t bytes;       /* bytes appended so far */
+    atomic_int overflow, nomem;
+} sw_sync_t;
+
+typedef struct {
     const spsw_volume_t *v;
     const spsw_factor_t *f;
     sw_slab_t *S;
     const sw_cls_t *C;
     const spsw_allocator_t *alloc;
     spsw__swcache_t *cache;
-    atomic_int next;           /* next slice to build (index from k0) */
-    atomic_size_t bytes;       /* bytes appended so far */
+    sw_sync_t *sy;
     size_t budget;             /* stop (overflow) above this */
-    atomic_int overflow, nomem;
+    int chunk;                 /* > 0: layers per chunk, built from a copy in slice order (build_chunk) */
     const int *skip;           /* slab mode with ERT: opaque-pixel links at the slab's start */
     const spsw_plane_t *out;
 } sw_build_t;
@@ -860,7 +869,7 @@ static void layer_values(const sw_build_t *B, int kk, int ni, int nj, float *V, 
 /* Build layer k of the slab into segment sg: values, the value test, the
  * hidden-cell mask (slab mode), the gradient test, then the records and runs
  * of the kept cells.  Returns 0, -1 (no memory). */
-static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, size_t *added)
+static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, size_t *added, int *rows)
 {
     const sw_slab_t *S = B->S;
     const int ni = S->ci1 - S->ci0 + 2, nj = S->cj1 - S->cj0 + 2; /* voxels */
@@ -878,7 +887,18 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
     unsigned char *live = (unsigned char *)(rmx + nj); /* ncj */
     unsigned char *use = live + ncj;               /* nj */
     float *tmp = (float *)(((uintptr_t)(use + nj) + 15) & ~(uintptr_t)15); /* nv (layers) */
-    int any = live_rows(B, k, ni, nj, rmn, rmx, live, use);
+    /* the row test where it pays (*rows: 1 test, then 1 when it found most
+     * rows live, 0 when not; 0 on entry: every row is live) */
+    int any = 1;
+    if (*rows) {
+        any = live_rows(B, k, ni, nj, rmn, rmx, live, use);
+        int nl = 0;
+        for (int y = 0; y < ncj; y++) nl += live[y];
+        *rows = nl * 8 >= ncj * 7;
+    } else {
+        memset(live, 1, (size_t)ncj);
+        memset(use, 1, (size_t)nj);
+    }
     if (any) {
         layer_values(B, k, ni, nj, V, tmp, use);
         any = cells_by_value(B->C, V, ni, nci, ncj, cell, live);
@@ -925,26 +945,124 @@ static size_t build_scratch_bytes(const sw_slab_t *S)
     return ni * nj * 16 + 2 * (ni - 1) * (nj - 1) + ni * nj + 16 + 2 * 3 * (ni + 1) * sizeof(int) + 64 + rows + layer;
 }
 
+/* Build layers [a, b) of the slab (indices from k0) into segment t. */
+static void build_layers(sw_build_t *B, int t, int a, int b)
+{
+    sw_slab_t *S = B->S;
+    sw_seg_t *sg = &S->seg[t];
+    unsigned char *scr = B->cache->scr[t].mem;
+    int dense = 0; /* slices since the row test found most rows live (it then rests 7 slices) */
+    for (int n = a; n < b; n++) {
+        if (atomic_load(&B->sy->overflow) || atomic_load(&B->sy->nomem)) return;
+        size_t added = 0;
+        int rows = dense == 0;
+        if (build_slice(B, S->k0 + n, sg, scr, &added, &rows) < 0) {
+            atomic_store(&B->sy->nomem, 1);
+            return;
+        }
+        dense = dense > 0 ? (dense + 1) % 8 : rows; /* dense data: the test only costs */
+        S->slice_seg[n] = (uint16_t)t;
+        if (atomic_fetch_add(&B->sy->bytes, added) + added > B->budget) atomic_store(&B->sy->overflow, 1);
+    }
+}
+
+/* The slices [s0, s1] of volume v (principal axis ka) copied into buf in
+ * slice order (x of the slice fastest, then its y, then the slice) as a
+ * volume cv over the same i and j ranges: read in the volume's memory
+ * order, a run of s1 - s0 + 1 voxels at a time, instead of one voxel per
+ * cache line when the principal axis is the volume's contiguous one. */
+static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, int s1, unsigned char *buf,
+                       spsw_volume_t *cv)
+{
+    const size_t ds = spsw_dtype_size(v->dtype);
+    const int ni = v->dims[ia], nj = v->dims[ja], ns = s1 - s0 + 1;
+    *cv = *v;
+    cv->owned = NULL;
+    cv->data = buf;
+    cv->offset[ka] = s0;
+    cv->dims[ka] = ns;
+    cv->strides[ia] = (ptrdiff_t)ds;
+    cv->strides[ja] = (ptrdiff_t)(ds * (size_t)ni);
+    cv->strides[ka] = (ptrdiff_t)(ds * (size_t)ni * (size_t)nj);
+    const unsigned char *src = v->data + (ptrdiff_t)(s0 - v->offset[ka]) * v->strides[ka];
+    const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
+    const ptrdiff_t di = cv->strides[ia], dk = cv->strides[ka];
+    const int by_i = (si < 0 ? -si : si) > (sj < 0 ? -sj : sj); /* outer loop over the larger stride */
+    for (int a = 0; a < (by_i ? ni : nj); a++)
+        for (int b = 0; b < (by_i ? nj : ni); b++) {
+            const int x = by_i ? a : b, y = by_i ? b : a;
+            const unsigned char *p = src + (ptrdiff_t)x * si + (ptrdiff_t)y * sj;
+            unsigned char *q = buf + (ptrdiff_t)x * di + (ptrdiff_t)y * cv->strides[ja];
+#if defined(__GNUC__)
+            if (b + 16 < (by_i ? nj : ni)) /* the hardware does not follow this stride */
+                __builtin_prefetch(p + 16 * (by_i ? sj : si));
+#endif
+            if (ds == 1)
+                for (int z = 0; z < ns; z++) q[(ptrdiff_t)z * dk] = p[(ptrdiff_t)z * sk];
+            else
+                for (int z = 0; z < ns; z++) memcpy(q + (ptrdiff_t)z * dk, p + (ptrdiff_t)z * sk, ds);
+        }
+}
+
+/* Chunk c of B->chunk layers: the slices they read (their own, the next
+ * one of an interpolated layer, and the gradients' neighbours, as far as
+ * the volume has them: clamping at its ends is unchanged) copied in slice
+ * order, then built from the copy. */
+static void build_chunk(const sw_build_t *B, int t, int a, int b)
+{
+    const sw_slab_t *S = B->S;
+    const spsw_volume_t *v = B->v;
+    const int ka = S->axis, ss = S->ss;
+    const int lk = v->offset[ka], hk = v->offset[ka] + v->dims[ka] - 1;
+    int s0 = (S->k0 + a) / ss - 1, s1 = (S->k0 + b - 1) / ss + 2;
+    if (s0 < lk) s0 = lk;
+    if (s1 > hk) s1 = hk;
+    const size_t need = spsw_dtype_size(v->dtype) * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja] *
+                        (size_t)(s1 - s0 + 1);
+    unsigned char *buf = buf_need(B->alloc, &B->cache->chunk[t], need);
+    if (!buf) {
+        atomic_store(&B->sy->nomem, 1);
+        return;
+    }
+    spsw_volume_t cv;
+    chunk_copy(v, S->ia, S->ja, ka, s0, s1, buf, &cv);
+    sw_build_t Bc = *B;
+    Bc.v = &cv;
+    build_layers(&Bc, t, a, b);
+}
+
 static void build_thread(void *arg, int t, int nt)
 {
     (void)nt;
     sw_build_t *B = arg;
-    sw_slab_t *S = B->S;
-    sw_seg_t *sg = &S->seg[t];
-    unsigned char *scr = B->cache->scr[t].mem;
-    const int nsl = S->k1 - S->k0;
+    const sw_slab_t *S = B->S;
+    const int nsl = S->k1 - S->k0, per = B->chunk > 0 ? B->chunk : 1;
     for (;;) {
-        if (atomic_load(&B->overflow) || atomic_load(&B->nomem)) return;
-        const int n = atomic_fetch_add(&B->next, 1);
-        if (n >= nsl) return;
-        size_t added = 0;
-        if (build_slice(B, S->k0 + n, sg, scr, &added) < 0) {
-            atomic_store(&B->nomem, 1);
-            return;
-        }
-        S->slice_seg[n] = (uint16_t)t;
-        if (atomic_fetch_add(&B->bytes, added) + added > B->budget) atomic_store(&B->overflow, 1);
+        if (atomic_load(&B->sy->overflow) || atomic_load(&B->sy->nomem)) return;
+        const int a = atomic_fetch_add(&B->sy->next, 1) * per;
+        if (a >= nsl) return;
+        const int b = a + per < nsl ? a + per : nsl;
+        if (B->chunk > 0) build_chunk(B, t, a, b);
+        else build_layers(B, t, a, b);
     }
+}
+
+/* Layers per chunk when the principal axis is the volume's contiguous one
+ * (its slices then hold one voxel per cache line): enough to use the lines
+ * a run reads, within SW_CHUNK_BYTES per thread; 0: build in place. */
+#define SW_CHUNK_BYTES ((size_t)8 << 20)
+static int chunk_layers(const spsw_volume_t *v, const sw_slab_t *S)
+{
+    const ptrdiff_t ds = (ptrdiff_t)spsw_dtype_size(v->dtype);
+    const ptrdiff_t sk = v->strides[S->axis] < 0 ? -v->strides[S->axis] : v->strides[S->axis];
+    const ptrdiff_t si = v->strides[S->ia] < 0 ? -v->strides[S->ia] : v->strides[S->ia];
+    const ptrdiff_t sj = v->strides[S->ja] < 0 ? -v->strides[S->ja] : v->strides[S->ja];
+    if (sk > 4 * ds || (si <= sk || sj <= sk)) return 0; /* slices are made of runs already */
+    const size_t slice = (size_t)ds * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja];
+    size_t n = SW_CHUNK_BYTES / (slice ? slice : 1);
+    if (n > 32) n = 32; /* half a cache line per run; chunks enough to share among threads */
+    if (n < 8) return 0; /* too large a slice to gain */
+    return (int)((n - 3) * (size_t)S->ss);
 }
 
 static size_t seg_bytes(const sw_seg_t *s, int rec)
@@ -1031,17 +1149,20 @@ static int slab_build(spsw_renderer_t *r, sw_slab_t *S, const spsw_volume_t *v, 
     B.budget = budget;
     B.skip = skip;
     B.out = out;
+    sw_sync_t sy;
+    B.sy = &sy;
+    B.chunk = chunk_layers(v, S);
     size_t held = 0;
     for (int i = 0; i < S->nseg; i++) held += seg_bytes(&S->seg[i], S->rec);
     held += S->cap_rows * sizeof(uint32_t) + S->cap_slices * sizeof(uint16_t);
-    atomic_init(&B.next, 0);
-    atomic_init(&B.bytes, held);
-    atomic_init(&B.overflow, held > budget);
-    atomic_init(&B.nomem, 0);
+    atomic_init(&sy.next, 0);
+    atomic_init(&sy.bytes, held);
+    atomic_init(&sy.overflow, held > budget);
+    atomic_init(&sy.nomem, 0);
     spsw__renderer_run(r, nt, build_thread, &B);
-    S->bytes = atomic_load(&B.bytes);
-    if (atomic_load(&B.nomem)) return SPSW_ENOMEM;
-    if (atomic_load(&B.overflow)) return 1;
+    S->bytes = atomic_load(&sy.bytes);
+    if (atomic_load(&sy.nomem)) return SPSW_ENOMEM;
+    if (atomic_load(&sy.overflow)) return 1;
     return 0;
 }
 

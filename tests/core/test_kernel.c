@@ -245,6 +245,95 @@ static int exact_vs_tables(const spsw_volume_t *v, const spsw_tf_t *tf, int pers
     return worst;
 }
 
+/* The same voxels in other memory layouts (x, y or z fastest; a negative
+ * stride; u8 and f32) give the same pixels bit for bit: the preprocessing
+ * reads slices in place, in memory order, or from a copy in slice order
+ * (when the principal axis is the contiguous one), and none of that shows. */
+static void test_layouts_same(void **state)
+{
+    (void)state;
+    spsw_volume_t *src = tu_brain();
+    if (!src) assert_int_equal(spsw_volume_synthetic(&src, "blobs", 40, NULL), 0);
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(src, &d);
+    const int nx = d.dims[0], ny = d.dims[1], nz = d.dims[2];
+    const size_t n = (size_t)nx * ny * nz;
+    const uint8_t *s8 = d.data;
+    spsw_tf_t *tf = ramp_tf();
+    spsw_renderer_t *r = renderer(tf, 1.0f, 2, SPSW_CACHE_DEFAULT_BYTES);
+    for (int dt = 0; dt < 2; dt++) {
+        const size_t ds = dt ? 4 : 1;
+        /* layout L: fastest axis perm[L][0], then [1], then [2]; L = 3: x fastest, y reversed */
+        static const int perm[4][3] = {{0, 1, 2}, {1, 2, 0}, {2, 0, 1}, {0, 1, 2}};
+        spsw_volume_t *vol[4];
+        unsigned char *buf[4];
+        for (int L = 0; L < 4; L++) {
+            ptrdiff_t st[3];
+            size_t acc = ds;
+            for (int q = 0; q < 3; q++) {
+                st[perm[L][q]] = (ptrdiff_t)acc;
+                acc *= (size_t)d.dims[perm[L][q]];
+            }
+            buf[L] = malloc(n * ds);
+            assert_non_null(buf[L]);
+            unsigned char *first = buf[L];
+            if (L == 3) { /* y runs backwards in memory */
+                first = buf[L] + (size_t)(ny - 1) * (size_t)st[1];
+                st[1] = -st[1];
+            }
+            for (int z = 0; z < nz; z++)
+                for (int y = 0; y < ny; y++)
+                    for (int x = 0; x < nx; x++) {
+                        const uint8_t v8 = s8[((size_t)z * ny + y) * nx + x];
+                        unsigned char *o = first + x * st[0] + y * st[1] + z * st[2];
+                        if (dt) {
+                            const float fv = (float)v8;
+                            memcpy(o, &fv, 4);
+                        } else {
+                            *o = v8;
+                        }
+                    }
+            spsw_volume_desc_t e;
+            memset(&e, 0, sizeof e);
+            e.dtype = dt ? SPSW_F32 : SPSW_U8;
+            memcpy(e.dims, d.dims, sizeof e.dims);
+            memcpy(e.strides, st, sizeof st);
+            memcpy(e.spacing, d.spacing, sizeof e.spacing);
+            e.data = first;
+            assert_int_equal(spsw_volume_create(&vol[L], &e, NULL), 0);
+        }
+        const double views[][2] = {{90, 0}, {270, 10}, {0, 0}, {35, 20}, {10, 80}, {100, -40}};
+        for (int persp = 0; persp < 3; persp++)
+            for (size_t q = 0; q < sizeof views / sizeof views[0]; q++) {
+                spsw_factor_t f;
+                view(&f, vol[0], views[q][0], views[q][1], persp == 1);
+                if (persp == 2) { /* supersampled: interpolated layers read the next slice too */
+                    const spsw_camera_t cam = f.camera;
+                    assert_int_equal(spsw_factor_compute_supersampled(&f, &cam, d.dims, d.spacing, 2), 0);
+                }
+                spsw_plane_t ref;
+                tu_render_plane(r, vol[0], &f, 2, 0, 0, &ref);
+                assert_true(tu_plane_sum_alpha(&ref) > 1.0);
+                for (int L = 1; L < 4; L++) {
+                    spsw_plane_t p;
+                    tu_render_plane(r, vol[L], &f, 2, 0, 0, &p);
+                    const double m = tu_plane_maxdiff(&ref, &p);
+                    if (m != 0) printf("dtype %d view %zu persp %d layout %d: max diff %g\n", dt, q, persp, L, m);
+                    assert_true(m == 0);
+                    spsw_plane_free(&p, NULL);
+                }
+                spsw_plane_free(&ref, NULL);
+            }
+        for (int L = 0; L < 4; L++) {
+            spsw_volume_destroy(vol[L]);
+            free(buf[L]);
+        }
+    }
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(src);
+}
+
 static void test_tables_within_two_levels(void **state)
 {
     (void)state;
@@ -285,6 +374,7 @@ int main(void)
         cmocka_unit_test(test_api_errors),
         cmocka_unit_test(test_cache_slabs_threads_same),
         cmocka_unit_test(test_generations),
+        cmocka_unit_test(test_layouts_same),
         cmocka_unit_test(test_tables_within_two_levels),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
