@@ -48,13 +48,13 @@ $(BUILD)/tests/spsw-net-inject: tests/net/inject.c lib/net/proto.h $(NET_A) $(CO
 
 ALL_TARGETS += $(NET_SO) $(BUILD)/lib/libspsw-net.so $(NET_A) $(BUILD)/bin/spsw-node \
                $(BUILD)/bin/spsw-server $(BUILD)/tests/spsw-net-inject
-INSTALL_HEADERS += include/spsw_net.h
+INSTALL_HEADERS += include/spsw_net.h include/spsw_control.h
 INSTALL_LIBS += $(NET_SO) $(BUILD)/lib/$(NET_SONAME) $(BUILD)/lib/libspsw-net.so $(NET_A)
 INSTALL_BINS += $(BUILD)/bin/spsw-node $(BUILD)/bin/spsw-server
 
 ifeq ($(HAVE_CMOCKA),1)
 NET_TESTS := $(BUILD)/tests/test_net_proto $(BUILD)/tests/test_net_loop $(BUILD)/tests/test_net_fake \
-  $(BUILD)/tests/test_net_mem
+  $(BUILD)/tests/test_net_mem $(BUILD)/tests/test_net_control
 $(BUILD)/tests/test_net_proto: tests/net/test_net_proto.c lib/net/proto.h lib/net/net.h $(NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
@@ -68,6 +68,10 @@ $(BUILD)/tests/test_net_fake: tests/net/test_net_fake.c lib/net/proto.h $(NET_A)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
 	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)
 $(BUILD)/tests/test_net_mem: tests/net/test_net_mem.c lib/net/server_internal.h lib/net/node_internal.h lib/net/net.h $(NET_A) $(CORE_A)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
+	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)
+$(BUILD)/tests/test_net_control: tests/net/test_net_control.c lib/net/control.h lib/net/proto.h include/spsw_control.h $(NET_A) $(CORE_A)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(ZMQ_CFLAGS) $(SPSW_CFLAGS) -Ilib/net $(CFLAGS) -o $@ $< \
 	  $(NET_PROG_LIBS) $$($(PKG_CONFIG) --libs cmocka)
