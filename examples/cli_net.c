@@ -3,6 +3,7 @@
 #include "cli_net.h"
 
 #include <errno.h>
+#include <stdio.h>
 #include <fcntl.h>
 #include <string.h>
 #include <unistd.h>
@@ -171,4 +172,60 @@ void spsw_cli_setup_server(const spsw_cli_t *c, spsw_server_t *s, const spsw_tf_
     spsw_server_set_supersample(s, c->supersample);
     spsw_server_set_crop(s, c->has_crop ? &c->crop : NULL);
     spsw_server_set_clip_planes(s, (const double(*)[4])c->clip, c->nclip);
+}
+
+/* ------------------------------------------------------------ control channel */
+int spsw_cli_control_open(const char *prog, const char *ep, const char *pub, const char *sec, int insecure,
+                          const char *file, spsw_control_t **out)
+{
+    *out = NULL;
+    if (!pub && !spsw_cli_ep_local(ep)) {
+        if (!insecure) {
+            spsw_cli_error("--control %s is reachable from other machines: it needs CURVE keys (a secure run), "
+                           "or --insecure to let anyone who reaches it drive the renderer and read the images",
+                           ep);
+            return SPSW_CLI_EXIT_USAGE;
+        }
+        fprintf(stderr, "%s: warning: --insecure: the control channel listens beyond loopback (%s) without "
+                        "CURVE: anyone who can reach it can set the camera and read the images\n", prog, ep);
+    }
+    spsw_control_opts_t o;
+    spsw_control_opts_default(&o);
+    o.bind = ep;
+    o.curve.server_public = pub;
+    o.curve.server_secret = sec;
+    char err[512] = "";
+    int rc = spsw_control_create(out, &o, err, sizeof err);
+    if (rc) {
+        spsw_cli_error("%s", err[0] ? err : spsw_strerror(rc));
+        return 1;
+    }
+    printf("control %s\n", spsw_control_endpoint(*out));
+    fflush(stdout);
+    if (file && spsw_cli_write_connect_file(file, spsw_control_endpoint(*out), pub, pub ? sec : NULL) != 0) {
+        spsw_cli_error("cannot write %s: %s", file, strerror(errno));
+        spsw_control_destroy(*out);
+        *out = NULL;
+        return 1;
+    }
+    fprintf(stderr, "%s: control channel on %s (%s)\n", prog, spsw_control_endpoint(*out),
+            pub ? "CURVE: a viewer needs the keys of --control-file" : "no CURVE");
+    return 0;
+}
+
+int spsw_cli_control_tf(const spsw_control_request_t *r, const float *table, double lo, double hi, spsw_tf_t **out)
+{
+    *out = NULL;
+    if (!(r->flags & SPSW_CONTROL_TF_PROGRAM_RANGE)) {
+        lo = r->tf_vmin;
+        hi = r->tf_vmax;
+    }
+    if (!(hi > lo)) hi = lo + 1e-6;
+    int rc = spsw_tf_create(out, r->tf_entries, lo, hi, NULL);
+    if (rc == 0) rc = spsw_tf_set_table(*out, table, r->tf_entries);
+    if (rc) {
+        spsw_tf_destroy(*out);
+        *out = NULL;
+    }
+    return rc;
 }

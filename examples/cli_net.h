@@ -11,6 +11,7 @@
 
 #include "cli_common.h"
 #include "spsw_net.h"
+#include "spsw_control.h"
 
 /* 1 when ep stays on this machine: ipc://, inproc://, or tcp:// on
  * 127.x.x.x, [::1], localhost or the interface lo; 0 for anything else
@@ -49,5 +50,17 @@ int spsw_cli_read_connect_file(const char *path, char *endpoint, size_t eplen, c
  * the transfer function tf, shading, early ray termination, mode, method
  * and step, crop and clip planes (spsw_cli_setup_renderer's counterpart). */
 void spsw_cli_setup_server(const spsw_cli_t *c, spsw_server_t *s, const spsw_tf_t *tf);
+
+/* The control channel of a program (--control EP, --control-file FILE;
+ * docs/PROTOCOL.md "Control channel"): refuses an endpoint beyond loopback
+ * without keys unless insecure; binds; prints "control ENDPOINT" on
+ * stdout; writes FILE (the connection-file format: endpoint, then the
+ * CURVE keys when pub is set; mode 0600).  prog names the program in
+ * messages.  0, or the exit status (2 usage, 1 failure) with a message. */
+int spsw_cli_control_open(const char *prog, const char *ep, const char *pub, const char *sec, int insecure,
+                          const char *file, spsw_control_t **out);
+/* A viewer's transfer function as a table: over the program's range lo..hi
+ * with SPSW_CONTROL_TF_PROGRAM_RANGE, else its own.  0 or < 0. */
+int spsw_cli_control_tf(const spsw_control_request_t *r, const float *table, double lo, double hi, spsw_tf_t **out);
 
 #endif

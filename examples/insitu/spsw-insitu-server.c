@@ -12,8 +12,13 @@
  * skips steps, it never holds the simulation back).  Progress per frame on
  * stderr, e.g. "frame 3: step 140 ...".  Exit 0 when the frames are
  * written, or when the simulation ended first (with a message).
+ *
+ * --control EP (docs/INSITU.md "Watching it live"): a viewer (spsw-view
+ * --insitu) sets the camera, transfer function and mode of the next frame
+ * and fetches every finished frame with its step and simulation time.
  */
 #include <errno.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -35,7 +40,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 
 enum { I_BIND = 1, I_EPFILE, I_NODES, I_FRAMES, I_EVERY, I_ROTATE, I_RANGE, I_LEAD, I_TIMEOUT, I_STARTUP,
        I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_INSECURE, I_ALLOW_PARTIAL, I_OUT, I_QUIET,
-       I_CONNECT_FILE };
+       I_CONNECT_FILE, I_CONTROL, I_CONTROL_FILE, I_SIM_DT };
 
 static const spsw_cli_opt_t insitu_opts[] = {
     SPSW_CLI_HEADING("In situ:"),
@@ -49,7 +54,15 @@ static const spsw_cli_opt_t insitu_opts[] = {
      "run's CURVE keys; ranks read it with spsw-grayscott --connect-file FILE.  Without\n"
      "--curve-* keys the server makes a key pair for this run (secure by default):\n"
      "then --connect-file is required, or --insecure for ranks without authentication"},
-    {"frames", "F", I_FRAMES, "frames to render (default 20)"},
+    {"frames", "F", I_FRAMES, "frames to render (default 20; 0 with --control: until the simulation\n"
+                              "ends or SIGINT/SIGTERM)"},
+    {"control", "EP", I_CONTROL,
+     "control channel for a viewer (spsw-view --insitu): e.g. tcp://127.0.0.1:* (a\n"
+     "free port, printed as 'control EP' on stdout); default off.  CURVE with this\n"
+     "run's keys unless --insecure; beyond loopback only with keys or --insecure"},
+    {"control-file", "FILE", I_CONTROL_FILE,
+     "write the control endpoint and keys to FILE (mode 0600; spsw-view --connect-file)"},
+    {"sim-dt", "DT", I_SIM_DT, "simulation time of one step, for the viewer (default 1: time = step)"},
     {"every", "K", I_EVERY, "at least K simulation steps between frames (default 0)"},
     {"rotate", "DEG", I_ROTATE, "azimuth step per frame (default 0)"},
     {"range", "LO,HI", I_RANGE,
@@ -71,7 +84,8 @@ static const spsw_cli_opt_t insitu_opts[] = {
 
 typedef struct iargs {
     spsw_cli_t *c;
-    const char *bind, *epfile, *curve_key, *curve_file, *connect_file;
+    const char *bind, *epfile, *curve_key, *curve_file, *connect_file, *control, *control_file;
+    double sim_dt;
     int nodes, frames, lead, quiet, stall_after, stall_ms, fixed_range, every, insecure, allow_partial;
     double rotate, timeout_s, startup_s, rlo, rhi;
 } iargs_t;
@@ -84,6 +98,12 @@ static int handle_insitu_opt(void *user, int id, const char *v)
     case I_BIND: a->bind = v; return 0;
     case I_EPFILE: a->epfile = v; return 0;
     case I_CONNECT_FILE: a->connect_file = v; return 0;
+    case I_CONTROL: a->control = v; return 0;
+    case I_CONTROL_FILE: a->control_file = v; return 0;
+    case I_SIM_DT:
+        if (spsw_cli_parse_double(v, &d) || !(d > 0 && d < 1e30)) return -1;
+        a->sim_dt = d;
+        return 0;
     case I_OUT: a->c->out = v; return 0;
     case I_CURVE_KEY: a->curve_key = v; return 0;
     case I_CURVE_SECRET: a->curve_file = v; return 0;
@@ -91,7 +111,7 @@ static int handle_insitu_opt(void *user, int id, const char *v)
     case I_INSECURE: a->insecure = 1; return 0;
     case I_ALLOW_PARTIAL: a->allow_partial = 1; return 0;
     case I_NODES: return spsw_cli_parse_int(v, 1, 100000, &a->nodes);
-    case I_FRAMES: return spsw_cli_parse_int(v, 1, 100000000, &a->frames);
+    case I_FRAMES: return spsw_cli_parse_int(v, 0, 100000000, &a->frames);
     case I_EVERY: return spsw_cli_parse_int(v, 0, 2147483647, &a->every);
     case I_LEAD: return spsw_cli_parse_int(v, 0, 64, &a->lead);
     case I_STALL_AFTER: return spsw_cli_parse_int(v, -1, 100000000, &a->stall_after);
@@ -119,11 +139,19 @@ static int make_tf(const spsw_cli_t *c, double lo, double hi, spsw_tf_t **tf)
     return spsw_cli_make_tf(c, lo, hi, tf);
 }
 
+static volatile sig_atomic_t stop_requested;
+static void on_signal(int sig)
+{
+    (void)sig;
+    stop_requested = 1;
+}
+
 int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 0, 20, 60, 0, 0};
+    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, NULL, NULL, NULL, 1.0, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0,
+                  0, 20, 60, 0, 0};
     const spsw_cli_group_t groups[] = {{insitu_opts, handle_insitu_opt, &ia},
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, &c),
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c),
@@ -144,16 +172,26 @@ int main(int argc, char **argv)
     long every = ia.every;
     double rotate = ia.rotate, timeout_s = ia.timeout_s, startup_s = ia.startup_s, rlo = ia.rlo, rhi = ia.rhi;
     int nconv;
-    if (nodes < 1 || !c.out) {
-        spsw_cli_error("--nodes P >= 1 and --out PATTERN are required (see --help)");
+    if (nodes < 1 || (!c.out && !ia.control)) {
+        spsw_cli_error("--nodes P >= 1 and --out PATTERN (or --control EP) are required (see --help)");
         return SPSW_CLI_EXIT_USAGE;
     }
-    if (spsw_cli_frame_pattern(c.out, &nconv) < 0) {
+    if (frames == 0 && !ia.control) {
+        spsw_cli_error("--frames 0 (until the simulation ends) needs --control");
+        return SPSW_CLI_EXIT_USAGE;
+    }
+    if (ia.control_file && !ia.control) {
+        spsw_cli_error("--control-file needs --control EP");
+        return SPSW_CLI_EXIT_USAGE;
+    }
+    if (!c.out) {
+        nconv = 1; /* no files: the frames go to the viewer only */
+    } else if (spsw_cli_frame_pattern(c.out, &nconv) < 0) {
         spsw_cli_error("--out pattern may hold one %%d conversion (e.g. %%04d) and %%%%");
         return SPSW_CLI_EXIT_USAGE;
     }
-    if (spsw_cli_check_image_path("--out", c.out) < 0) return SPSW_CLI_EXIT_USAGE;
-    if (frames > 1 && nconv == 0) {
+    if (c.out && spsw_cli_check_image_path("--out", c.out) < 0) return SPSW_CLI_EXIT_USAGE;
+    if (frames != 1 && nconv == 0) {
         spsw_cli_error("--frames %d needs a frame number in --out (e.g. frames/f%%04d.png)", frames);
         return SPSW_CLI_EXIT_USAGE;
     }
@@ -228,7 +266,21 @@ int main(int argc, char **argv)
         spsw_server_destroy(s);
         return 1;
     }
+    spsw_control_t *ctl = NULL;
+    if (ia.control) {
+        int crc = spsw_cli_control_open("spsw-insitu-server", ia.control, curve_key, curve_key ? secret : NULL,
+                                        ia.insecure, ia.control_file, &ctl);
+        if (crc) {
+            spsw_server_destroy(s);
+            return crc;
+        }
+    }
     memset(eph_sec, 0, sizeof eph_sec);
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
     rc = spsw_server_insitu_enable(s, lead);
     if (!rc && ia.allow_partial) rc = spsw_server_allow_partial(s, 1);
     if (!rc) rc = spsw_server_start(s);
@@ -236,6 +288,7 @@ int main(int argc, char **argv)
         spsw_cli_error("%s", spsw_server_errmsg(s)[0] ? spsw_server_errmsg(s)
                                                                                    : spsw_strerror(rc));
         spsw_server_destroy(s);
+        spsw_control_destroy(ctl);
         return 1;
     }
     int domain[3] = {0, 0, 0};
@@ -257,6 +310,7 @@ int main(int argc, char **argv)
             if (spsw_cli_now_ms() > end) {
                 spsw_cli_error("no value range reported within %.0f s", timeout_s);
                 spsw_server_destroy(s);
+                spsw_control_destroy(ctl);
                 return 1;
             }
             spsw_server_poll(s, 20);
@@ -266,24 +320,75 @@ int main(int argc, char **argv)
     if (make_tf(&c, lo, hi, &tf) < 0 || spsw_server_set_tf(s, tf) != 0) {
         spsw_tf_destroy(tf);
         spsw_server_destroy(s);
+        spsw_control_destroy(ctl);
         return 1;
     }
     spsw_cli_setup_server(&c, s, tf); /* shading, ERT, mode, crop and clip planes from the options */
     size_t stride = (size_t)c.width * 4;
+    int width = c.width, height = c.height;
     uint8_t *px = malloc(stride * (size_t)c.height);
     if (!px) {
         spsw_tf_destroy(tf);
         spsw_server_destroy(s);
+        spsw_control_destroy(ctl);
         return 1;
     }
+    /* what a viewer chose (--control): its camera, mode and table */
+    int have_vcam = 0, have_vtf = 0;
+    spsw_camera_t vcam;
+    spsw_control_request_t vtf;
+    float *vtab = NULL;
+    uint32_t vserial = 0;
     double spacing[3] = {1, 1, 1};
     uint64_t min_step = 0;
     int f = 0, status = 0, skipped = 0, lost_frames = 0, partial_frames = 0;
-    while (f < frames) {
+    while ((frames == 0 || f < frames) && !stop_requested) {
+        int tf_changed = 0;
+        if (ctl) { /* the viewer's newest settings take effect at this step */
+            spsw_control_request_t rq;
+            if (spsw_control_poll(ctl, 0, &rq) == 1) {
+                vserial = rq.serial;
+                if (rq.flags & SPSW_CONTROL_CAMERA) {
+                    vcam = rq.camera;
+                    have_vcam = 1;
+                }
+                if (rq.flags & SPSW_CONTROL_MODE) spsw_server_set_mode(s, rq.mode);
+                if (rq.flags & SPSW_CONTROL_TF) {
+                    float *t = malloc((size_t)rq.tf_entries * 4 * sizeof *t);
+                    if (t) {
+                        memcpy(t, rq.tf_table, (size_t)rq.tf_entries * 4 * sizeof *t);
+                        free(vtab);
+                        vtab = t;
+                        vtf = rq;
+                        vtf.tf_table = NULL;
+                        have_vtf = 1;
+                        tf_changed = 1;
+                    }
+                }
+                if (rq.flags & SPSW_CONTROL_STOP)
+                    fprintf(stderr, "spsw-insitu-server: a viewer asked to stop: ignored (the simulation decides; "
+                                    "SIGINT/SIGTERM end this server)\n");
+            }
+        }
         spsw_camera_t cam;
-        rc = spsw_camera_orbit_axis(&cam, domain, spacing, c.up_axis, c.azimuth + f * rotate, c.elevation,
-                                    c.distance, c.fov, c.width, c.height);
-        if (rc == 0 && c.zoom != 1.0) rc = spsw_camera_zoom(&cam, c.zoom);
+        if (have_vcam) {
+            cam = vcam;
+            rc = 0;
+        } else {
+            rc = spsw_camera_orbit_axis(&cam, domain, spacing, c.up_axis, c.azimuth + f * rotate, c.elevation,
+                                        c.distance, c.fov, c.width, c.height);
+            if (rc == 0 && c.zoom != 1.0) rc = spsw_camera_zoom(&cam, c.zoom);
+        }
+        if (rc == 0 && (cam.width != width || cam.height != height)) {
+            uint8_t *p2 = realloc(px, (size_t)cam.width * 4 * (size_t)cam.height);
+            if (!p2) rc = SPSW_ENOMEM;
+            else {
+                px = p2;
+                width = cam.width;
+                height = cam.height;
+                stride = (size_t)width * 4;
+            }
+        }
         if (rc) {
             spsw_cli_error("camera: %s", spsw_strerror(rc));
             status = 1;
@@ -294,12 +399,15 @@ int main(int argc, char **argv)
             if (spsw_server_insitu_range(s, &a, &b) == 0 && (a < lo || b > hi)) {
                 lo = a < lo ? a : lo;
                 hi = b > hi ? b : hi;
-                spsw_tf_t *t2 = NULL;
-                if (make_tf(&c, lo, hi, &t2) == 0) {
-                    spsw_server_set_tf(s, t2);
-                    spsw_tf_destroy(tf);
-                    tf = t2;
-                }
+                tf_changed = 1;
+            }
+        }
+        if (tf_changed) { /* the viewer's table (over the range in force), else the options' */
+            spsw_tf_t *t2 = NULL;
+            if (have_vtf ? spsw_cli_control_tf(&vtf, vtab, lo, hi, &t2) == 0 : make_tf(&c, lo, hi, &t2) == 0) {
+                spsw_server_set_tf(s, t2);
+                spsw_tf_destroy(tf);
+                tf = t2;
             }
         }
         spsw_server_step_info_t info;
@@ -322,6 +430,7 @@ int main(int argc, char **argv)
             }
             continue;
         }
+        if (rc < 0 && stop_requested) break;
         if (rc < 0) {
             spsw_cli_error("frame %d: %s", f,
                     spsw_server_errmsg(s)[0] ? spsw_server_errmsg(s) : spsw_strerror(rc));
@@ -340,15 +449,31 @@ int main(int argc, char **argv)
         lost_frames = 0;
         const int missing = spsw_server_last_partial(s);
         skipped = 0;
-        char path[1024];
-        if (spsw_cli_frame_path(path, sizeof path, c.out, f) < 0) {
+        char path[1024] = "(viewer)";
+        if (c.out && spsw_cli_frame_path(path, sizeof path, c.out, f) < 0) {
             spsw_cli_error("--out %s: the path of frame %d is too long", c.out, f);
             status = 1;
             break;
         }
-        if (spsw_cli_write_image(path, px, c.width, c.height, stride) < 0) {
+        if (c.out && spsw_cli_write_image(path, px, width, height, stride) < 0) {
             status = 1;
             break;
+        }
+        if (ctl) {
+            spsw_control_meta_t meta;
+            memset(&meta, 0, sizeof meta);
+            meta.step = info.step;
+            meta.sim_time = (double)info.step * ia.sim_dt;
+            meta.serial = vserial;
+            meta.insitu = 1;
+            meta.total_ms = st.total_ms;
+            meta.nodes_ms = st.nodes_ms;
+            meta.render_ms = st.render_max_ms;
+            meta.merge_ms = st.merge_max_ms;
+            meta.warp_ms = st.warp_ms;
+            meta.vmin = lo;
+            meta.vmax = hi;
+            spsw_control_publish(ctl, px, width, height, stride, &meta);
         }
         if (missing > 0) partial_frames++;
         if (!quiet || missing > 0)
@@ -363,13 +488,16 @@ int main(int argc, char **argv)
         }
         f++;
     }
+    if (stop_requested) fprintf(stderr, "spsw-insitu-server: stopped by a signal after %d frames\n", f);
     if (status == 0)
-        fprintf(stderr, "spsw-insitu-server: %d frames written (%s)%s\n", f, c.out,
+        fprintf(stderr, "spsw-insitu-server: %d frames written (%s)%s\n", f, c.out ? c.out : "to the viewer",
                 partial_frames ? ", some partial" : "");
     if (status == 0 && partial_frames)
         fprintf(stderr, "spsw-insitu-server: %d of them partial (a rank was gone)\n", partial_frames);
     free(px);
+    free(vtab);
     spsw_tf_destroy(tf);
+    spsw_control_destroy(ctl);
     spsw_server_destroy(s);
     return status;
 }
