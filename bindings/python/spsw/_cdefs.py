@@ -579,3 +579,59 @@ INSITU_API = {
                                         POINTER(ServerFrameStats)], _SRV),
     "spsw_server_insitu_range": (c_int, [ServerP, POINTER(c_double), POINTER(c_double)], _SRV),
 }
+
+
+# --------------------------------------------------------------------------- control channel (spsw_control.h)
+SPSW_CONTROL_CAMERA, SPSW_CONTROL_TF, SPSW_CONTROL_MODE, SPSW_CONTROL_STOP = 1, 2, 4, 8
+SPSW_CONTROL_TF_PROGRAM_RANGE = 16
+
+
+class ControlOpts(Structure):
+    _fields_ = [("bind", c_char_p), ("curve", NetCurve), ("max_side", c_int),
+                ("max_tf_entries", c_int), ("max_waiting", c_int), ("hwm", c_int),
+                ("log", LOG_FN), ("log_user", c_void_p), ("log_level", c_int)]
+
+
+class ControlRequest(Structure):
+    _fields_ = [("flags", c_uint32), ("serial", c_uint32), ("camera", CameraStruct),
+                ("mode", c_int), ("tf_entries", c_int), ("tf_vmin", c_double),
+                ("tf_vmax", c_double), ("tf_table", POINTER(c_float))]
+
+
+class ControlMeta(Structure):
+    _fields_ = [("frame", c_uint64), ("step", c_uint64), ("sim_time", c_double),
+                ("serial", c_uint32), ("insitu", c_uint32), ("total_ms", c_double),
+                ("nodes_ms", c_double), ("render_ms", c_double), ("merge_ms", c_double),
+                ("warp_ms", c_double), ("vmin", c_double), ("vmax", c_double),
+                ("width", c_int), ("height", c_int)]
+
+
+ControlP = POINTER(_opaque("spsw_control"))
+ControlClientP = POINTER(_opaque("spsw_control_client"))
+
+CONTROL_STRUCTS = [("spsw_control_opts_t", ControlOpts), ("spsw_control_request_t", ControlRequest),
+                   ("spsw_control_meta_t", ControlMeta)]
+
+# Functions whose status the caller reads itself (a refusal is an answer,
+# not an exception) have no errcheck.
+CONTROL_API = {
+    "spsw_control_opts_default": (None, [POINTER(ControlOpts)], None),
+    "spsw_control_create": (c_int, [POINTER(ControlP), POINTER(ControlOpts), c_char_p, c_size_t],
+                            ("buffer", 2)),
+    "spsw_control_destroy": (None, [ControlP], None),
+    "spsw_control_endpoint": (c_char_p, [ControlP], None),
+    "spsw_control_poll": (c_int, [ControlP, c_int, POINTER(ControlRequest)], None),
+    "spsw_control_publish": (c_int, [ControlP, _u8P, c_int, c_int, c_size_t, POINTER(ControlMeta)],
+                             None),
+    "spsw_control_get_stats": (c_int, [ControlP, POINTER(NetStats)], None),
+    "spsw_control_client_create": (c_int, [POINTER(ControlClientP), c_char_p, POINTER(NetCurve),
+                                           c_char_p, c_size_t], ("buffer", 3)),
+    "spsw_control_client_destroy": (None, [ControlClientP], None),
+    "spsw_control_client_set": (c_int, [ControlClientP, POINTER(ControlRequest), c_int], None),
+    "spsw_control_client_fetch": (c_int, [ControlClientP, c_uint64, c_int, c_int,
+                                          POINTER(ControlMeta)], None),
+    "spsw_control_client_image": (c_void_p, [ControlClientP], None),
+    "spsw_control_client_raw": (c_int, [ControlClientP, c_char_p, c_size_t, c_int, c_char_p,
+                                        c_size_t, POINTER(c_size_t)], None),
+    "spsw_control_client_errmsg": (c_char_p, [ControlClientP], None),
+}
