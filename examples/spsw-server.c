@@ -6,7 +6,11 @@
  *
  * Waits for N spsw-node processes (or starts them itself with --spawn),
  * sends each its box, renders F frames (frame f at azimuth + f * DEG) and
- * writes them to PATTERN (printf-style frame number, e.g. frames/f%04d.png). */
+ * writes them to PATTERN (printf-style frame number, e.g. frames/f%04d.png).
+ *
+ * --serve --control EP: keeps the nodes and renders on request from the
+ * control channel (spsw-view --connect; docs/VIEW.md) until SIGINT/SIGTERM
+ * or a viewer's STOP. */
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
@@ -39,6 +43,8 @@ typedef struct sopts {
     int respawn;     /* --spawn: restarts per spawned node */
     double rejoin_s; /* without --spawn: wait for a hand-started replacement */
     const char *distribute; /* --distribute push|read|auto */
+    int serve;              /* --serve: render on request from --control */
+    const char *control, *control_file;
 } sopts_t;
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -49,7 +55,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 
 enum { S_BIND = 1, S_NODES, S_SPAWN, S_FRAMES, S_ROTATE, S_OUT, S_RAW, S_TIMEOUT, S_INTERVAL, S_STARTUP,
        S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_RESPAWN, S_REJOIN, S_VERBOSE, S_QUIET,
-       S_DISTRIBUTE };
+       S_DISTRIBUTE, S_SERVE, S_CONTROL, S_CONTROL_FILE };
 
 static const spsw_cli_opt_t server_opts[] = {
     SPSW_CLI_HEADING("Server:"),
@@ -84,6 +90,15 @@ static const spsw_cli_opt_t server_opts[] = {
      "push: the server reads the volume and sends each node its block; read: each node reads its own block "
      "from --volume (the same path must be readable on every node; the server reads only the header); "
      "auto (default): read, pushing the blocks of the nodes that cannot read the file"},
+    {"serve", NULL, S_SERVE,
+     "serve mode: instead of --frames, keep the nodes and render a frame whenever a\n"
+     "viewer on --control asks (spsw-view --connect), until SIGINT/SIGTERM or a\n"
+     "viewer's STOP; --out is not needed"},
+    {"control", "EP", S_CONTROL,
+     "control endpoint of --serve, e.g. tcp://127.0.0.1:* (a free port, printed as\n"
+     "'control EP' on stdout); CURVE with the cluster or ephemeral keys when the\n"
+     "server has them, else loopback only unless --insecure"},
+    {"control-file", "FILE", S_CONTROL_FILE, "write the control endpoint (and keys) to FILE, mode 0600"},
     {"verbose", NULL, S_VERBOSE, "log every message exchange"},
     {"quiet", NULL, S_QUIET, "warnings and errors only"},
     SPSW_CLI_END};
@@ -113,6 +128,9 @@ static int handle_server_opt(void *user, int id, const char *v)
     case S_INSECURE: so->insecure = 1; return 0;
     case S_RESPAWN: return spsw_cli_parse_int(v, 0, 1000, &so->respawn);
     case S_VERBOSE: so->verbose = 1; return 0;
+    case S_SERVE: so->serve = 1; return 0;
+    case S_CONTROL: so->control = v; return 0;
+    case S_CONTROL_FILE: so->control_file = v; return 0;
     case S_QUIET: so->quiet = 1; return 0;
     case S_DISTRIBUTE:
         if (strcmp(v, "push") && strcmp(v, "read") && strcmp(v, "auto")) return -1;
@@ -382,6 +400,105 @@ static int header_scene(spsw_cli_t *c, const spsw_read_info_t *info, spsw_volume
     return rc;
 }
 
+static volatile sig_atomic_t stop_requested;
+static void on_signal(int sig)
+{
+    (void)sig;
+    stop_requested = 1;
+}
+
+/* --serve: a frame whenever a viewer's settings arrive (and one at the
+ * start), published on the control channel; 0 when stopped by a signal or
+ * a viewer, 1 on a failure. */
+static int serve(spsw_cli_t *c, spsw_server_t *srv, spsw_control_t *ctl, spsw_tf_t **tf, spsw_camera_t cam,
+                 heal_t *h, int quiet)
+{
+    spsw_tf_info_t ti;
+    spsw_tf_get_info(*tf, &ti);
+    const double lo = ti.vmin, hi = ti.vmax; /* the program's range of a viewer's table */
+    int width = 0, height = 0, dirty = 1, frames = 0;
+    uint8_t *px = NULL;
+    uint32_t serial = 0;
+    int status = 0;
+    while (!stop_requested) {
+        spsw_control_request_t rq;
+        int pr = spsw_control_poll(ctl, dirty ? 0 : 100, &rq);
+        if (pr < 0) {
+            spsw_cli_error("control channel: %s", spsw_strerror(pr));
+            status = 1;
+            break;
+        }
+        if (pr == 1) {
+            if (rq.flags & SPSW_CONTROL_STOP) {
+                fprintf(stderr, "spsw-server: a viewer asked to stop\n");
+                break;
+            }
+            serial = rq.serial;
+            if (rq.flags & SPSW_CONTROL_CAMERA) cam = rq.camera;
+            if (rq.flags & SPSW_CONTROL_MODE) spsw_server_set_mode(srv, rq.mode);
+            if (rq.flags & SPSW_CONTROL_TF) {
+                spsw_tf_t *t2 = NULL;
+                if (spsw_cli_control_tf(&rq, rq.tf_table, lo, hi, &t2) == 0 && spsw_server_set_tf(srv, t2) == 0) {
+                    spsw_tf_destroy(*tf);
+                    *tf = t2;
+                } else {
+                    spsw_tf_destroy(t2);
+                }
+            }
+            dirty = 1;
+        }
+        if (spsw_server_poll(srv, 0) < 0) {
+            spsw_cli_error("%s", spsw_server_errmsg(srv));
+            status = 1;
+            break;
+        }
+        if (!dirty) continue;
+        if (cam.width != width || cam.height != height) {
+            uint8_t *p2 = realloc(px, (size_t)cam.width * 4 * (size_t)cam.height);
+            if (!p2) {
+                spsw_cli_error("out of memory");
+                status = 1;
+                break;
+            }
+            px = p2;
+            width = cam.width;
+            height = cam.height;
+        }
+        spsw_server_frame_stats_t st;
+        int rc = spsw_server_render_frame(srv, &cam, c->background, px, (size_t)width * 4, &st);
+        if (rc < 0) {
+            spsw_cli_error("%s", spsw_server_errmsg(srv));
+            if (stop_requested) break;
+            if (!heal(h, rc)) {
+                status = 1;
+                break;
+            }
+            continue; /* the same settings again, with every slot filled */
+        }
+        spsw_control_meta_t meta;
+        memset(&meta, 0, sizeof meta);
+        meta.serial = serial;
+        meta.total_ms = st.total_ms;
+        meta.nodes_ms = st.nodes_ms;
+        meta.render_ms = st.render_max_ms;
+        meta.merge_ms = st.merge_max_ms;
+        meta.warp_ms = st.warp_ms;
+        spsw_tf_get_info(*tf, &ti);
+        meta.vmin = ti.vmin;
+        meta.vmax = ti.vmax;
+        meta.camera = cam;
+        spsw_control_publish(ctl, px, width, height, (size_t)width * 4, &meta);
+        frames++;
+        if (!quiet)
+            fprintf(stderr, "spsw-server: served frame %llu (settings %u): %.1f ms (nodes %.1f, warp %.1f)\n",
+                    (unsigned long long)meta.frame, (unsigned)serial, st.total_ms, st.nodes_ms, st.warp_ms);
+        dirty = 0;
+    }
+    if (stop_requested) fprintf(stderr, "spsw-server: stopped by a signal after %d served frames\n", frames);
+    free(px);
+    return status;
+}
+
 int main(int argc, char **argv)
 {
     spsw_cli_t c;
@@ -410,17 +527,27 @@ int main(int argc, char **argv)
     if (sa.keygen) return curve_keygen(sa.keygen);
     if (spsw_cli_validate(&c) < 0) return SPSW_CLI_EXIT_USAGE;
     if (so.nodes == 0) so.nodes = c.parts > 0 ? c.parts : 1;
-    if (!c.out) {
+    if (so.serve != (so.control != NULL) || (so.control_file && !so.control)) {
+        spsw_cli_error("--serve and --control EP go together (--control-file needs them)");
+        return SPSW_CLI_EXIT_USAGE;
+    }
+    if (!c.out && !so.serve) {
         spsw_cli_error("--out PATTERN is required");
         return SPSW_CLI_EXIT_USAGE;
     }
-    int nconv, nconv_raw = 0;
-    if (spsw_cli_frame_pattern(c.out, &nconv) < 0 ||
+    if (so.serve && (c.out || so.raw_pattern)) {
+        spsw_cli_error("--serve renders for the viewer only: leave out --out and --raw");
+        return SPSW_CLI_EXIT_USAGE;
+    }
+    int nconv = 1, nconv_raw = 0;
+    if (so.serve) {
+        /* no files */
+    } else if (spsw_cli_frame_pattern(c.out, &nconv) < 0 ||
         (so.raw_pattern && spsw_cli_frame_pattern(so.raw_pattern, &nconv_raw) < 0)) {
         spsw_cli_error("--out/--raw pattern may hold one %%d conversion (e.g. %%04d) and %%%%");
         return SPSW_CLI_EXIT_USAGE;
     }
-    if (spsw_cli_check_image_path("--out", c.out) < 0) return SPSW_CLI_EXIT_USAGE;
+    if (c.out && spsw_cli_check_image_path("--out", c.out) < 0) return SPSW_CLI_EXIT_USAGE;
     if (so.frames > 1 && (nconv == 0 || (so.raw_pattern && nconv_raw == 0))) {
         spsw_cli_error("--frames %d needs a frame number in --out (e.g. frames/f%%04d.png)", so.frames);
         return SPSW_CLI_EXIT_USAGE;
@@ -464,6 +591,7 @@ int main(int argc, char **argv)
                         "who can reach this port can register as a node or read the images\n", so.bind);
     }
     signal(SIGPIPE, SIG_IGN);
+    spsw_control_t *ctl = NULL;
 
     spsw_volume_t *vol = NULL;
     spsw_tf_t *tf = NULL;
@@ -535,6 +663,23 @@ int main(int argc, char **argv)
     spsw_cli_setup_server(&c, srv, tf);
     spsw_cli_warp_open(&c, &warp);
     if (warp.fn) spsw_server_set_warp(srv, warp.fn, warp.user);
+    if (so.serve) {
+        int crc = spsw_cli_control_open("spsw-server", so.control, keys.pub, keys.sec, so.insecure, so.control_file,
+                                        &ctl);
+        if (crc) {
+            status = crc;
+            goto out_gl;
+        }
+        struct sigaction sig;
+        memset(&sig, 0, sizeof sig);
+        sig.sa_handler = on_signal;
+        sigaction(SIGINT, &sig, NULL);
+        sigaction(SIGTERM, &sig, NULL);
+        if (spsw_cli_camera(&c, vol, c.azimuth, &cam) < 0) goto out_gl;
+        heal_t h = {srv, dist == SPSW_DISTRIBUTE_PUSH ? vol : NULL, &so, &keys, dir, c.threads, pids, restarts};
+        status = serve(&c, srv, ctl, &tf, cam, &h, so.quiet);
+        goto out_gl;
+    }
     size_t stride = (size_t)c.width * 4;
     px = malloc(stride * (size_t)c.height);
     if (!px) {
@@ -603,6 +748,7 @@ out_gl:
                     (unsigned long long)ns.dropped_unexpected);
     }
 out:
+    spsw_control_destroy(ctl);
     spsw_cli_warp_close(&warp);
     spsw_server_destroy(srv); /* STOP to the nodes */
     if (pids) reap_children(pids, so.nodes, 3000);

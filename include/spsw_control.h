@@ -82,6 +82,7 @@ typedef struct spsw_control_meta {
     double total_ms, nodes_ms, render_ms, merge_ms, warp_ms; /* stage timings */
     double vmin, vmax;       /* the value range of the transfer function used */
     int width, height;       /* image size (RGBA8, top row first) */
+    spsw_camera_t camera;    /* the camera of the frame (a viewer starts from it) */
 } spsw_control_meta_t;
 
 typedef struct spsw_control spsw_control_t;

@@ -473,6 +473,7 @@ int main(int argc, char **argv)
             meta.warp_ms = st.warp_ms;
             meta.vmin = lo;
             meta.vmax = hi;
+            meta.camera = cam;
             spsw_control_publish(ctl, px, width, height, stride, &meta);
         }
         if (missing > 0) partial_frames++;

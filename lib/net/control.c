@@ -186,6 +186,12 @@ static void put_meta(spsw__wbuf_t *w, const spsw_control_meta_t *m, int width, i
     spsw__put_f64(w, m->warp_ms);
     spsw__put_f64(w, m->vmin);
     spsw__put_f64(w, m->vmax);
+    for (int i = 0; i < 16; i++) spsw__put_f64(w, m->camera.view[i]);
+    spsw__put_u8(w, (uint8_t)m->camera.projection);
+    spsw__put_f64(w, m->camera.fov_deg);
+    spsw__put_f64(w, m->camera.ortho_height);
+    spsw__put_i32(w, m->camera.width);
+    spsw__put_i32(w, m->camera.height);
     spsw__put_i32(w, width);
     spsw__put_i32(w, height);
 }
@@ -217,9 +223,16 @@ int spsw__ctl_dec_frame(const uint8_t *pl, size_t n, int max_side, spsw_control_
     m->warp_ms = spsw__get_f64(&b);
     m->vmin = spsw__get_f64(&b);
     m->vmax = spsw__get_f64(&b);
+    for (int i = 0; i < 16; i++) m->camera.view[i] = spsw__get_f64(&b);
+    uint8_t proj = spsw__get_u8(&b);
+    m->camera.projection = proj ? SPSW_PERSPECTIVE : SPSW_PARALLEL;
+    m->camera.fov_deg = spsw__get_f64(&b);
+    m->camera.ortho_height = spsw__get_f64(&b);
+    m->camera.width = spsw__get_i32(&b);
+    m->camera.height = spsw__get_i32(&b);
     m->width = spsw__get_i32(&b);
     m->height = spsw__get_i32(&b);
-    if (b.err || m->insitu > 1) return SPSW__R_FIELDS;
+    if (b.err || m->insitu > 1 || proj > 1) return SPSW__R_FIELDS;
     if (m->width == 0 && m->height == 0) return spsw__remaining(&b) == 0 ? SPSW__OK : SPSW__R_FIELDS;
     if (m->width < 1 || m->height < 1 || m->width > max_side || m->height > max_side) return SPSW__R_FIELDS;
     size_t bytes = (size_t)m->width * (size_t)m->height * 4;

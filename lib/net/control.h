@@ -21,7 +21,7 @@ enum {
 /* Largest GET wait the program honours, ms. */
 #define SPSW__CTL_MAX_WAIT_MS 60000
 /* Fixed bytes of a FRAME payload before the pixels. */
-#define SPSW__CTL_FRAME_FIXED (8 + 8 + 8 + 4 + 4 + 5 * 8 + 2 * 8 + 4 + 4)
+#define SPSW__CTL_FRAME_FIXED (8 + 8 + 8 + 4 + 4 + 5 * 8 + 2 * 8 + (16 * 8 + 1 + 8 + 8 + 4 + 4) + 4 + 4)
 
 const char *spsw__ctl_msg_name(int type);
 
@@ -43,8 +43,9 @@ int spsw__ctl_dec_set(const uint8_t *pl, size_t n, int max_side, int max_tf, sps
 void spsw__ctl_enc_get(spsw__wbuf_t *w, uint32_t id, uint64_t have, uint32_t wait_ms);
 int spsw__ctl_dec_get(const uint8_t *pl, size_t n, uint64_t *have, uint32_t *wait_ms);
 /* FRAME: u64 frame, u64 step, f64 sim_time, u32 serial, u32 insitu (0/1),
- * f64 total/nodes/render/merge/warp ms, f64 vmin, f64 vmax, i32 width,
- * i32 height, then width x height x 4 bytes RGBA8.  width = height = 0:
+ * f64 total/nodes/render/merge/warp ms, f64 vmin, f64 vmax, the camera
+ * (as in SET; all zero before a frame), i32 width, i32 height, then width
+ * x height x 4 bytes RGBA8.  width = height = 0:
  * no frame newer than the GET's `have` (the numbers are then those of the
  * newest, or 0). */
 void spsw__ctl_enc_frame(spsw__wbuf_t *w, uint32_t id, const spsw_control_meta_t *m, const uint8_t *px);

@@ -603,7 +603,7 @@ class ControlMeta(Structure):
                 ("serial", c_uint32), ("insitu", c_uint32), ("total_ms", c_double),
                 ("nodes_ms", c_double), ("render_ms", c_double), ("merge_ms", c_double),
                 ("warp_ms", c_double), ("vmin", c_double), ("vmax", c_double),
-                ("width", c_int), ("height", c_int)]
+                ("width", c_int), ("height", c_int), ("camera", CameraStruct)]
 
 
 ControlP = POINTER(_opaque("spsw_control"))

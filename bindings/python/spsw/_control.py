@@ -57,12 +57,14 @@ def _curve(pub, sec):
 
 
 def _meta(m):
+    cam = _cdefs.CameraStruct()
+    ctypes.pointer(cam)[0] = m.camera
     return {"frame": int(m.frame), "step": int(m.step), "sim_time": float(m.sim_time),
             "serial": int(m.serial), "insitu": bool(m.insitu), "total_ms": float(m.total_ms),
             "nodes_ms": float(m.nodes_ms), "render_ms": float(m.render_ms),
             "merge_ms": float(m.merge_ms), "warp_ms": float(m.warp_ms),
             "vmin": float(m.vmin), "vmax": float(m.vmax), "width": int(m.width),
-            "height": int(m.height)}
+            "height": int(m.height), "camera": cam}
 
 
 def _request(camera=None, mode=None, tf_table=None, tf_range=None, stop=False, serial=0):
