@@ -330,7 +330,11 @@ int spsw_control_create(spsw_control_t **out, const spsw_control_opts_t *o, char
     snprintf(c->net.who, sizeof c->net.who, "control");
     spsw_net_limits_default(&c->net.lim);
     c->net.lim.hwm = o->hwm;
-    c->net.lim.max_msg_bytes = spsw__ctl_set_max_bytes(c->max_tf);
+    /* the transport's bound (ZMQ_MAXMSGSIZE: libzmq closes the connection
+     * of a peer that sends more) sits above the largest valid SET, so that
+     * a table or camera out of bounds gets an answer naming the field */
+    c->net.lim.max_msg_bytes = spsw__ctl_set_max_bytes(c->max_tf) * 2;
+    if (c->net.lim.max_msg_bytes < ((size_t)1 << 20)) c->net.lim.max_msg_bytes = (size_t)1 << 20;
     spsw__wbuf_init(&c->out, NULL);
     c->tf_pend = malloc((size_t)c->max_tf * 4 * sizeof(float));
     c->tf_out = malloc((size_t)c->max_tf * 4 * sizeof(float));

@@ -15,8 +15,16 @@ frame goes back as one binary WebSocket message: a 4-byte big-endian length,
 a JSON header (sequence number, camera, stage timings), the encoded image.
 
 Rendering is in-process (``spsw.Renderer``) or, with ``--nodes N``, through a
-``spsw.Server`` and N spawned ``python -m spsw.node`` processes.  All
-rendering happens on one worker thread (one spsw object per thread).
+``spsw.Server`` and N spawned ``python -m spsw.node`` processes, or, with
+``--connect ENDPOINT``, through a running ``spsw-server --serve`` (its control
+channel, spsw._control).  All rendering happens on one worker thread (one
+spsw object per thread).
+
+``spsw-view --insitu ENDPOINT`` (or ``--connect-file FILE`` without a volume)
+attaches to a running ``spsw-insitu-server --control``: the page shows the
+newest frame of the simulation as it computes (step and simulation time in
+the header), and the camera, mode and transfer function chosen in the page
+go to the simulation's server, taking effect at its next rendered step.
 
 aiohttp (and Pillow, for JPEG) are needed only here and are imported when
 the viewer starts: ``pip install aiohttp pillow``.
@@ -45,6 +53,7 @@ import numpy as np
 from . import _lib
 from ._args import MAX_SUPERSAMPLE
 from ._camera import Camera, view_names
+from ._control import ControlClient, ControlRefused, read_connect_file
 from ._image import encode_png
 from ._net import Node, Server
 from ._render import Renderer
@@ -410,6 +419,87 @@ class ServerBackend:
                 p.wait(timeout=10)
 
 
+class _Frame(np.ndarray):
+    """A frame from a remote program, with the stats of its stages."""
+    stats = None
+
+
+def _frame(img, meta):
+    f = np.ascontiguousarray(img).view(_Frame)
+    f.stats = {k: meta[k] for k in ("total_ms", "nodes_ms", "render_ms", "merge_ms", "warp_ms")}
+    return f
+
+
+def tf_table(rng, settings):
+    """The RGBA table (entries, 4) of the settings over rng (the default's
+    for the mode when make_tf gives None), for a remote program."""
+    tf = make_tf(rng, settings)
+    if tf is None:
+        tf = (TransferFunction.default(*rng) if settings.mode == "composite" else
+              TransferFunction.preset("gray", "linear", *rng))
+    try:
+        return np.array(tf.table, dtype=np.float32)
+    finally:
+        tf.close()
+
+
+class RemoteBackend:
+    """A running ``spsw-server --serve`` (``--connect``): each frame is a SET
+    of the camera, mode and table (over the file's range), then the fetch
+    of the frame rendered with those settings."""
+
+    def __init__(self, volume, rng, endpoint, pub=None, sec=None, timeout_ms=30000):
+        self.volume = volume
+        self.range = rng
+        self.nodes = 0
+        self.timeout_ms = timeout_ms
+        self.client = ControlClient(endpoint, pub, sec)
+        self.have = 0
+        self.key = None
+        self.table = None
+        # the server must be there: its first frame
+        got = self.client.fetch(0, wait_ms=min(timeout_ms, 60000), timeout_ms=timeout_ms + 5000)
+        if got is None:
+            raise ValueError("spsw-server at %s sent no frame within %d ms" % (endpoint, timeout_ms))
+        self.have = got[0]["frame"]
+
+    def open(self):
+        return {}
+
+    def close(self, st):
+        pass
+
+    def render(self, st, cam, settings, size, ert=1.0):
+        if self.key != settings.key():
+            self.table = tf_table(self.range, settings)
+            self.key = settings.key()
+        c = _lib.CameraStruct()
+        _copy_cam(c, cam)
+        c.width, c.height = size
+        try:
+            serial = self.client.set(camera=c, mode=settings.mode, tf_table=self.table,
+                                     tf_range=self.range, timeout_ms=self.timeout_ms)
+        except ControlRefused as e:
+            raise BadRequest(str(e))
+        deadline = time.monotonic() + self.timeout_ms / 1000.0
+        while time.monotonic() < deadline:
+            got = self.client.fetch(self.have, wait_ms=1000)
+            if got is None:
+                continue
+            meta, img = got
+            self.have = meta["frame"]
+            if meta["serial"] >= serial:
+                return _frame(img, meta)
+        raise TimeoutError("spsw-server sent no frame for these settings within %d ms"
+                           % self.timeout_ms)
+
+    def idle(self):
+        pass
+
+    def shutdown(self):
+        self.client.close()
+
+
 # --------------------------------------------------------------------------
 # one page
 
@@ -478,6 +568,10 @@ class Session:
             d = msg.get("settings")
             if not isinstance(d, dict):
                 raise BadRequest("set needs settings: {name: value}")
+            fixed = [k for k in ("parts", "method", "supersample") if k in d]
+            if self.viewer.remote and fixed:
+                raise BadRequest("%s: chosen by the server with %s" % (", ".join(fixed),
+                                                                       self.viewer.remote))
             new = self.settings.update(d, self.viewer.nodes)
             reply = None
             if new.key() != self.settings.key():
@@ -540,6 +634,8 @@ class Session:
 
     # ---- the render loop
     async def run(self):
+        if self.viewer.insitu:
+            return await self.run_insitu()
         v = self.viewer
         loop = asyncio.get_running_loop()
         self.backend_state = await loop.run_in_executor(v.executor, v.backend.open)
@@ -598,6 +694,61 @@ class Session:
         hb = json.dumps(head).encode()
         await self.send_bytes(struct.pack(">I", len(hb)) + hb + payload)
 
+    async def run_insitu(self):
+        """In situ: push the page's changes to the simulation's server (the
+        newest state only), and send each newer frame of the simulation."""
+        v = self.viewer
+        loop = asyncio.get_running_loop()
+        pushed, pushed_key, have = self.version, self.settings.key(), 0
+        while not self.closed:
+            if self.version != pushed:
+                version, seq = self.version, self.seq
+                settings = self.settings.copy()
+                cam = _lib.CameraStruct()
+                _copy_cam(cam, self.cam)
+                cam.width, cam.height = settings.size
+                with_tf = settings.key() != pushed_key
+                try:
+                    await loop.run_in_executor(v.executor, v.push, cam, settings, with_tf, seq)
+                    pushed_key = settings.key() if with_tf else pushed_key
+                except (ControlRefused, BadRequest, TimeoutError, _lib.Error, ValueError) as e:
+                    await self.send_json({"t": "error", "seq": seq,
+                                          "message": "the simulation's server refused: %s"
+                                          % _reason(e)})
+                pushed = version
+                continue
+            latest = v.latest
+            if latest is not None and latest[0]["frame"] > have:
+                meta, img = latest
+                have = meta["frame"]
+                t0 = time.perf_counter()
+                data = await loop.run_in_executor(None, encode_png, img)
+                if self.closed:
+                    break
+                self.frames += 1
+                seq = v.seq_of_serial(meta["serial"])
+                h, w = img.shape[:2]
+                head = {"t": "frame", "seq": seq, "version": self.version, "final": True,
+                        "format": "png", "width": w, "height": h, "size": [w, h],
+                        "settings": self.settings.to_json(), "camera": camera_to_json(meta["camera"]),
+                        "stats": {k: meta[k] for k in ("total_ms", "nodes_ms", "render_ms",
+                                                       "merge_ms", "warp_ms")},
+                        "server_ms": (time.perf_counter() - t0) * 1000.0, "nodes": 0,
+                        "ert": 1.0,
+                        "insitu": {"frame": meta["frame"], "step": meta["step"],
+                                   "sim_time": meta["sim_time"], "serial": meta["serial"],
+                                   "range": [meta["vmin"], meta["vmax"]]}}
+                hb = json.dumps(head).encode()
+                await self.send_bytes(struct.pack(">I", len(hb)) + hb + data)
+                continue
+            if v.gone and self.frames == 0:
+                await self.send_json({"t": "error", "message": v.gone})
+            try:
+                await asyncio.wait_for(self.wake.wait(), 1.0)
+            except asyncio.TimeoutError:
+                pass
+            self.wake.clear()
+
     async def send_json(self, d):
         if not self.closed and not self.ws.closed:
             try:
@@ -633,7 +784,7 @@ def _reason(e):
 class Viewer:
     def __init__(self, volume, nodes=0, size=(512, 512), parts=1, up="z", view=None,
                  threads=0, interactive_scale=1.0, jpeg_quality=80, settle_ms=250, log=None,
-                 interactive_ert=0.95):
+                 interactive_ert=0.95, connect=None):
         self.volume = volume
         self.size = size
         self.parts = nodes or parts
@@ -652,7 +803,13 @@ class Viewer:
         self.cam0 = self.initial_camera(size)
         self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="spsw-view-render")
         self.nodes = nodes
-        if nodes:
+        self.insitu = False
+        self.remote = "--connect" if connect else None
+        if connect:
+            ep, pub, sec = connect
+            self.backend = self.executor.submit(RemoteBackend, volume, self.range, ep, pub,
+                                                sec).result()
+        elif nodes:
             self.backend = self.executor.submit(ServerBackend, volume, nodes, self.range,
                                                 log).result()
         else:
@@ -699,12 +856,145 @@ class Viewer:
                 "methods": list(METHODS), "dims": list(v.dims),
                 "oriented": v.axes is not None, "nodes": self.nodes,
                 "settings": Settings(self.size, self.parts).to_json(), "max_side": MAX_SIDE,
-                "histogram": self.hist,
+                "histogram": self.hist, "remote": self.remote, "insitu": False,
                 "file": getattr(self, "file_name", "")}
 
     def shutdown(self):
         try:
             self.executor.submit(self.backend.shutdown).result(timeout=30)
+        finally:
+            self.executor.shutdown(wait=True)
+
+
+class _NoBackend:
+    def open(self):
+        return {}
+
+    def close(self, st):
+        pass
+
+    def idle(self):
+        pass
+
+    def shutdown(self):
+        pass
+
+
+class InsituViewer:
+    """The viewer of a running simulation (``--insitu``): no volume here; the
+    frames, their camera and value range come from spsw-insitu-server's
+    control channel.  A pump thread keeps the newest frame (long-polling);
+    the page's settings go out on the render thread (its own client)."""
+
+    def __init__(self, endpoint, pub=None, sec=None, timeout_s=60.0, settle_ms=250):
+        self.endpoint = endpoint
+        self.insitu = True
+        self.remote = "--insitu"
+        self.nodes = 0
+        self.parts = 1
+        self.views = []
+        self.settle_s = settle_ms / 1000.0
+        self.interactive_scale = 1.0
+        self.interactive_ert = 1.0
+        self.backend = _NoBackend()
+        self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="spsw-view-control")
+        self.sessions = set()
+        self.token = secrets.token_urlsafe(18)
+        self.frames = 0
+        self.loop = None
+        self.gone = None
+        self.latest = None
+        self.serials = {}           # the SET serials the pages' messages became -> page seq
+        self._keys = (pub, sec)
+        self._stop = threading.Event()
+        self.setter = self.executor.submit(ControlClient, endpoint, pub, sec).result()
+        self.fetcher = ControlClient(endpoint, pub, sec)
+        got = None
+        deadline = time.monotonic() + timeout_s
+        while got is None and time.monotonic() < deadline:
+            try:
+                got = self.fetcher.fetch(0, wait_ms=1000)
+            except TimeoutError:
+                pass
+        if got is None:
+            self.close_clients()
+            raise ValueError("no frame from the in-situ server at %s within %.0f s (is it "
+                             "running with --control, and are the keys right?)"
+                             % (endpoint, timeout_s))
+        meta, img = got
+        self.latest = got
+        self.size = (meta["width"], meta["height"])
+        self.cam0 = meta["camera"]
+        self.range = (meta["vmin"], meta["vmax"])
+        self.hist = {"counts": [], "range": [meta["vmin"], meta["vmax"]]}
+        self.pump = threading.Thread(target=self._pump, name="spsw-view-pump", daemon=True)
+        self.pump.start()
+
+    def _pump(self):
+        have = self.latest[0]["frame"]
+        while not self._stop.is_set():
+            try:
+                got = self.fetcher.fetch(have, wait_ms=500)
+            except (TimeoutError, _lib.Error) as e:
+                self.gone = "the in-situ server does not answer: %s" % e
+                self._notify()
+                continue
+            self.gone = None
+            if got is None:
+                continue
+            self.latest = got
+            have = got[0]["frame"]
+            self.frames += 1
+            self._notify()
+
+    def _notify(self):
+        loop = self.loop
+        if loop is not None:
+            try:
+                loop.call_soon_threadsafe(self._wake_all)
+            except RuntimeError:
+                pass
+
+    def _wake_all(self):
+        for s in list(self.sessions):
+            s.wake.set()
+
+    def seq_of_serial(self, serial):
+        return self.serials.get(serial, 0)
+
+    def push(self, cam, settings, with_tf, seq):
+        """On the control thread: the page's camera and mode (and table over
+        the simulation's own range) for the next rendered step."""
+        table = tf_table((0.0, 1.0), settings) if with_tf else None
+        serial = self.setter.set(camera=cam, mode=settings.mode, tf_table=table, tf_range=None)
+        self.serials[serial] = seq
+        if len(self.serials) > 1000:
+            for k in sorted(self.serials)[:500]:
+                del self.serials[k]
+
+    def named_camera(self, name, size):
+        raise BadRequest("named views need the volume: not available in situ")
+
+    def idle(self):
+        pass
+
+    def info(self):
+        return {"t": "info", "views": [], "colormaps": colormaps(), "presets": tf_presets(),
+                "opacities": list(OPACITIES), "modes": list(MODES), "methods": ["shearwarp"],
+                "dims": [], "oriented": False, "nodes": 0, "insitu": True, "remote": self.remote,
+                "settings": Settings(self.size, 1).to_json(), "max_side": MAX_SIDE,
+                "histogram": self.hist, "file": "in situ: %s" % self.endpoint}
+
+    def close_clients(self):
+        self.fetcher.close()
+        self.executor.submit(self.setter.close).result(timeout=30)
+
+    def shutdown(self):
+        self._stop.set()
+        if getattr(self, "pump", None) is not None:
+            self.pump.join(timeout=10)
+        try:
+            self.close_clients()
         finally:
             self.executor.shutdown(wait=True)
 
@@ -743,8 +1033,9 @@ def make_app(viewer):
         await s.send_json(viewer.info())
         task = asyncio.ensure_future(s.run())
         await s.send_json(tf_summary(viewer.range, s.settings))
-        s.version += 1            # the first frame, then its full-quality follow-up
-        s.want_final = True
+        if not viewer.insitu:
+            s.version += 1        # the first frame, then its full-quality follow-up
+            s.want_final = True
         s.wake.set()
         try:
             async for msg in ws:
@@ -803,7 +1094,11 @@ def make_app(viewer):
         yield
         t.cancel()
 
+    async def remember_loop(app):
+        viewer.loop = asyncio.get_running_loop()
+
     app = web.Application(middlewares=[token_check], client_max_size=MAX_MESSAGE)
+    app.on_startup.append(remember_loop)
     app["viewer"] = viewer
     app.router.add_get("/", index)
     app.router.add_get("/static/{name}", static)
@@ -831,8 +1126,20 @@ def _is_loopback(host):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="spsw-view", description="Interactive viewer in the "
-                                 "browser for a volume file (docs/VIEW.md).")
-    ap.add_argument("file", help="a volume file (.den, .nrrd, .nii[.gz], .vti, ...)")
+                                 "browser for a volume file, a running spsw-server --serve "
+                                 "(--connect) or a running simulation (--insitu) (docs/VIEW.md).")
+    ap.add_argument("file", nargs="?", default=None,
+                    help="a volume file (.den, .nrrd, .nii[.gz], .vti, ...); not with --insitu")
+    ap.add_argument("--connect", metavar="ENDPOINT", default=None,
+                    help="render through a running spsw-server --serve --control ENDPOINT "
+                    "(FILE gives the views, range and histogram: the server's volume)")
+    ap.add_argument("--insitu", metavar="ENDPOINT", default=None,
+                    help="attach to a running spsw-insitu-server --control ENDPOINT (no FILE)")
+    ap.add_argument("--connect-file", metavar="CFILE", default=None,
+                    help="the endpoint and CURVE keys from a --control-file: --insitu without "
+                    "FILE, --connect with FILE")
+    ap.add_argument("--attach-timeout", type=float, default=60.0,
+                    help="seconds to wait for the first frame of --insitu/--connect (default 60)")
     ap.add_argument("--port", type=int, default=0, help="TCP port (default: a free one)")
     ap.add_argument("--bind", default="127.0.0.1",
                     help="address to listen on (default 127.0.0.1; others are warned about)")
@@ -855,6 +1162,27 @@ def main(argv=None):
     ap.add_argument("--settle-ms", type=int, default=250,
                     help="idle time after which the full-quality frame follows (default 250)")
     a = ap.parse_args(argv)
+    remote = None                      # (endpoint, public key, secret key)
+    if sum(x is not None for x in (a.connect, a.insitu, a.connect_file)) > 1:
+        ap.error("give one of --connect, --insitu, --connect-file")
+    if a.insitu and a.file:
+        ap.error("--insitu shows the simulation's frames: no FILE")
+    if a.connect and not a.file:
+        ap.error("--connect needs FILE (the volume the server renders: views, range, histogram)")
+    if not a.file and not (a.insitu or a.connect_file):
+        ap.error("give a volume FILE, or --insitu ENDPOINT / --connect-file CFILE")
+    if a.connect_file:
+        try:
+            remote = read_connect_file(a.connect_file)
+        except (OSError, ValueError) as e:
+            print("spsw-view: cannot read %s: %s" % (a.connect_file, e), file=sys.stderr)
+            return 1
+    elif a.connect or a.insitu:
+        remote = (a.connect or a.insitu, None, None)
+    if remote and a.nodes:
+        ap.error("--nodes starts a server of its own: not with --connect/--insitu")
+    if not 1 <= a.attach_timeout <= 3600:
+        ap.error("--attach-timeout must be in 1..3600")
     try:
         import aiohttp  # noqa: F401
         from aiohttp import web
@@ -889,20 +1217,28 @@ def main(argv=None):
         print("spsw-view: WARNING: listening on %s, not loopback: anyone who can reach it and "
               "knows the URL's token can drive the renderer and see the data; the traffic "
               "is not encrypted" % a.bind, file=sys.stderr)
-    try:
-        vol = read_volume(a.file)
-    except (_lib.Error, OSError, ValueError) as e:
-        print("spsw-view: cannot read %s: %s" % (a.file, _reason(e)), file=sys.stderr)
-        return 1
-    try:
-        viewer = Viewer(vol, nodes=a.nodes, size=(w, h), parts=a.parts, up=a.up, view=a.view,
-                        threads=a.threads, interactive_scale=a.interactive_scale,
-                        interactive_ert=a.interactive_ert,
-                        jpeg_quality=a.jpeg_quality, settle_ms=a.settle_ms)
-    except (_lib.Error, ValueError, TypeError) as e:
-        print("spsw-view: %s" % _reason(e), file=sys.stderr)
-        return 1
-    viewer.file_name = os.path.basename(a.file)
+    if a.file is None:
+        try:
+            viewer = InsituViewer(*remote, timeout_s=a.attach_timeout, settle_ms=a.settle_ms)
+        except (_lib.Error, ValueError, TypeError, TimeoutError, _lib.LayerUnavailable) as e:
+            print("spsw-view: %s" % _reason(e), file=sys.stderr)
+            return 1
+        print("spsw-view: attached to the in-situ server at %s" % remote[0], file=sys.stderr)
+    else:
+        try:
+            vol = read_volume(a.file)
+        except (_lib.Error, OSError, ValueError) as e:
+            print("spsw-view: cannot read %s: %s" % (a.file, _reason(e)), file=sys.stderr)
+            return 1
+        try:
+            viewer = Viewer(vol, nodes=a.nodes, size=(w, h), parts=a.parts, up=a.up, view=a.view,
+                            threads=a.threads, interactive_scale=a.interactive_scale,
+                            interactive_ert=a.interactive_ert,
+                            jpeg_quality=a.jpeg_quality, settle_ms=a.settle_ms, connect=remote)
+        except (_lib.Error, ValueError, TypeError, TimeoutError, _lib.LayerUnavailable) as e:
+            print("spsw-view: %s" % _reason(e), file=sys.stderr)
+            return 1
+        viewer.file_name = os.path.basename(a.file)
     app = make_app(viewer)
 
     async def serve():

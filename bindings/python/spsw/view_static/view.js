@@ -8,11 +8,12 @@
   const statusEl = document.getElementById("status");
   const errEl = document.getElementById("error");
   const readout = document.getElementById("readout");
+  const simEl = document.getElementById("sim");
   const S = {                       // state readable by tests (window.spswView)
     ws: null, info: null, seq: 0, frames: 0, finals: 0, lastHeader: null,
     lastFinalHeader: null, lastFinalBlob: null, lastFinalUrl: null, errors: [],
     sent: new Map(), shownSeq: 0, latencies: [], dragFrames: 0, dragStart: 0,
-    dragTime: 0, displayed: 0, saved: 0,
+    dragTime: 0, displayed: 0, saved: 0, step: null, simTime: null,
   };
   window.spswView = S;
   let url = null, pending = null, dragging = null, wheelTimer = null, errTimer = null;
@@ -93,6 +94,12 @@
       img.dataset.version = String(head.version);
       img.dataset.busy = "0";
       S.displayed = now;
+      if (head.insitu) {               // a frame of a running simulation
+        S.step = head.insitu.step; S.simTime = head.insitu.sim_time;
+        simEl.textContent = "step " + head.insitu.step + " · t = " + Number(head.insitu.sim_time).toPrecision(6);
+        simEl.dataset.step = String(head.insitu.step);
+        simEl.style.display = "block";
+      }
       stats(head);
       if (pending) { const p = pending; pending = null; show(p[0], p[1]); }
     };
@@ -103,7 +110,9 @@
   function fmt(v) { return (typeof v === "number") ? v.toFixed(1) : "-"; }
   function stats(h) {
     const s = h.stats || {};
-    let t = (h.final ? "full quality PNG" : "interactive JPEG") + "  " + h.width + "x" + h.height + "\n" +
+    let t = (h.insitu ? "simulation step " + h.insitu.step + ", time " + h.insitu.sim_time +
+             " (frame " + h.insitu.frame + ")\n" : "") +
+      (h.final ? "full quality PNG" : "interactive JPEG") + "  " + h.width + "x" + h.height + "\n" +
       "frame " + fmt(h.server_ms) + " ms on the render thread" + (h.nodes ? ", " + h.nodes + " nodes" : "") + "\n";
     // the stage timings (Image.stats): in-process factor/render/composite/warp,
     // through a server nodes/render_max/merge_max/warp; then the encoding
@@ -152,7 +161,10 @@
     fill(document.getElementById("supersample"), [1, 2, 3, 4], st.supersample);
     const parts = info.nodes ? [info.nodes] : [1, 2, 4, 8, 16];
     fill(document.getElementById("parts"), parts, st.parts);
-    document.getElementById("parts").disabled = !!info.nodes;
+    document.getElementById("parts").disabled = !!info.nodes || !!info.remote;
+    // in situ and with --connect the server decides the method and quality
+    document.getElementById("method").disabled = !!info.remote;
+    document.getElementById("supersample").disabled = !!info.remote;
     const sizes = ["256x256", "512x512", "768x768", "1024x1024"];
     const cur = st.size[0] + "x" + st.size[1];
     if (!sizes.includes(cur)) sizes.push(cur);
