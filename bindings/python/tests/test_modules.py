@@ -23,7 +23,8 @@ PKG = "spsw"
 #: The layer order of the module map (README.md), lowest first: a module may
 #: import only modules listed before it.
 LAYERS = ["_cdefs", "_lib", "_args", "_handle", "_volume", "_tf", "_box", "_camera",
-          "_partition", "_image", "_gl", "_warp", "_render", "_net", "__init__", "node", "view"]
+          "_partition", "_image", "_gl", "_warp", "_render", "_net", "_control", "__init__", "node",
+          "view"]
 
 #: Imports inside functions that are there on purpose, with the reason.
 LAZY = {
