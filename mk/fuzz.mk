@@ -27,7 +27,7 @@ FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fn
 # target -> source and flags
 FUZZ_CORE_TARGETS := read_raw read_den read_nrrd read_nifti read_vti tf tf_preset sparse
 FUZZ_PROTO_MSGS   := msg register assign block tf frame image done error retarget partial load halo_plan halo
-FUZZ_NET_TARGETS  := $(addprefix proto_,$(FUZZ_PROTO_MSGS)) insitu_step factor
+FUZZ_NET_TARGETS  := $(addprefix proto_,$(FUZZ_PROTO_MSGS)) insitu_step factor control
 FUZZ_TARGETS      := $(FUZZ_CORE_TARGETS)
 ifeq ($(HAVE_ZMQ),1)
 FUZZ_TARGETS      += $(FUZZ_NET_TARGETS)
@@ -35,11 +35,12 @@ FUZZ_ZMQ_CFLAGS   := $(shell $(PKG_CONFIG) --cflags libzmq 2>/dev/null)
 endif
 
 fuzz_src = $(if $(filter tf_preset,$(1)),tests/fuzz/fuzz_tf_preset.c,$(if $(filter sparse,$(1)),tests/fuzz/fuzz_sparse.c,$(call fuzz_src_,$(1))))
-fuzz_src_ = $(if $(filter read_%,$(1)),tests/fuzz/fuzz_read.c,$(if $(filter proto_%,$(1)),tests/fuzz/fuzz_proto.c lib/net/proto.c,$(if $(filter insitu_step,$(1)),tests/fuzz/fuzz_step.c lib/net/proto.c,$(if $(filter factor,$(1)),tests/fuzz/fuzz_factor.c lib/net/proto.c,tests/fuzz/fuzz_tf.c))))
+fuzz_src_ = $(if $(filter read_%,$(1)),tests/fuzz/fuzz_read.c,$(if $(filter proto_%,$(1)),tests/fuzz/fuzz_proto.c lib/net/proto.c,$(if $(filter insitu_step,$(1)),tests/fuzz/fuzz_step.c lib/net/proto.c,$(if $(filter factor,$(1)),tests/fuzz/fuzz_factor.c lib/net/proto.c,$(if $(filter control,$(1)),tests/fuzz/fuzz_control.c lib/net/control_codec.c lib/net/proto.c,tests/fuzz/fuzz_tf.c)))))
 fuzz_def = $(if $(filter read_raw,$(1)),-DFUZZ_RAW,$(if $(filter read_den,$(1)),-DFUZZ_EXT='".den"',$(if $(filter read_nrrd,$(1)),-DFUZZ_EXT='".nrrd"',$(if $(filter read_nifti,$(1)),-DFUZZ_EXT='".nii"',$(if $(filter read_vti,$(1)),-DFUZZ_EXT='".vti"',$(if $(filter proto_%,$(1)),-DFUZZ_MSG=$(patsubst proto_%,%,$(1)),))))))
 fuzz_dict = $(wildcard tests/fuzz/dict/$(1).dict)
 FUZZ_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iinclude -Ilib/net -Itests/fuzz $(FUZZ_ZMQ_CFLAGS)
-FUZZ_DEPS := $(wildcard tests/fuzz/*.c tests/fuzz/*.h) lib/net/proto.c lib/net/proto.h
+FUZZ_DEPS := $(wildcard tests/fuzz/*.c tests/fuzz/*.h) lib/net/proto.c lib/net/proto.h lib/net/control_codec.c \
+  lib/net/control.h include/spsw_control.h
 
 # ------------------------------------------------------------ replay (any CC)
 FUZZ_REPLAY := $(addprefix $(BUILD)/tests/fuzz-replay-,$(FUZZ_TARGETS))
