@@ -175,20 +175,23 @@ void spsw_cli_setup_server(const spsw_cli_t *c, spsw_server_t *s, const spsw_tf_
 }
 
 /* ------------------------------------------------------------ control channel */
+int spsw_cli_control_check(const char *ep, const char *pub, int insecure)
+{
+    if (pub || insecure || spsw_cli_ep_local(ep)) return 0;
+    spsw_cli_error("--control %s is reachable from other machines: it needs CURVE keys (a secure run), "
+                   "or --insecure to let anyone who reaches it drive the renderer and read the images",
+                   ep);
+    return SPSW_CLI_EXIT_USAGE;
+}
+
 int spsw_cli_control_open(const char *prog, const char *ep, const char *pub, const char *sec, int insecure,
                           const char *file, spsw_control_t **out)
 {
     *out = NULL;
-    if (!pub && !spsw_cli_ep_local(ep)) {
-        if (!insecure) {
-            spsw_cli_error("--control %s is reachable from other machines: it needs CURVE keys (a secure run), "
-                           "or --insecure to let anyone who reaches it drive the renderer and read the images",
-                           ep);
-            return SPSW_CLI_EXIT_USAGE;
-        }
+    if (spsw_cli_control_check(ep, pub, insecure)) return SPSW_CLI_EXIT_USAGE;
+    if (!pub && !spsw_cli_ep_local(ep))
         fprintf(stderr, "%s: warning: --insecure: the control channel listens beyond loopback (%s) without "
                         "CURVE: anyone who can reach it can set the camera and read the images\n", prog, ep);
-    }
     spsw_control_opts_t o;
     spsw_control_opts_default(&o);
     o.bind = ep;

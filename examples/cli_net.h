@@ -57,6 +57,7 @@ void spsw_cli_setup_server(const spsw_cli_t *c, spsw_server_t *s, const spsw_tf_
  * stdout; writes FILE (the connection-file format: endpoint, then the
  * CURVE keys when pub is set; mode 0600).  prog names the program in
  * messages.  0, or the exit status (2 usage, 1 failure) with a message. */
+int spsw_cli_control_check(const char *ep, const char *pub, int insecure); /* the refusal alone: 0 or 2 */
 int spsw_cli_control_open(const char *prog, const char *ep, const char *pub, const char *sec, int insecure,
                           const char *file, spsw_control_t **out);
 /* A viewer's transfer function as a table: over the program's range lo..hi

@@ -590,6 +590,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "spsw-server: warning: --insecure: listening beyond loopback (%s) without CURVE: anyone "
                         "who can reach this port can register as a node or read the images\n", so.bind);
     }
+    if (so.serve && spsw_cli_control_check(so.control, keys.pub, so.insecure)) return SPSW_CLI_EXIT_USAGE;
     signal(SIGPIPE, SIG_IGN);
     spsw_control_t *ctl = NULL;
 

@@ -227,6 +227,7 @@ int main(int argc, char **argv)
             memcpy(secret, eph_sec, sizeof eph_sec);
         }
     }
+    if (ia.control && spsw_cli_control_check(ia.control, curve_key, ia.insecure)) return SPSW_CLI_EXIT_USAGE;
     spsw_server_opts_t so;
     spsw_server_opts_default(&so);
     if (curve_key) {

@@ -322,3 +322,44 @@ def test_browser_sees_the_step_advance(procs, tmp_path):
         assert d.execute_script("return spswView.errors") == []
     finally:
         stop_browser(d)
+
+
+def test_option_refusals(tmp_path):
+    """The new options refuse what makes no sense, with exit status 2."""
+    srv, isrv = exe("spsw-server"), exe("spsw-insitu-server")
+    cases = [
+        ([isrv, "--nodes", "1", "--frames", "0", "--out", str(tmp_path / "f%d.png")], "needs --control"),
+        ([isrv, "--nodes", "1", "--control-file", str(tmp_path / "c"), "--out", str(tmp_path / "f.png")],
+         "--control-file needs --control"),
+        ([isrv, "--nodes", "1"], "--control EP"),
+        ([isrv, "--nodes", "1", "--insecure", "--control", "tcp://0.0.0.0:*", "--frames", "0",
+          "--startup-timeout", "1"], None),
+        ([srv, "--synthetic", "sphere", "--serve"], "go together"),
+        ([srv, "--synthetic", "sphere", "--control", "tcp://127.0.0.1:*"], "go together"),
+        ([srv, "--synthetic", "sphere", "--serve", "--control", "tcp://127.0.0.1:*", "--out",
+          str(tmp_path / "f.png")], "leave out --out"),
+        ([srv, "--synthetic", "sphere", "--serve", "--control", "tcp://0.0.0.0:*"],
+         "reachable from other machines"),
+    ]
+    for args, needle in cases:
+        r = subprocess.run(args, capture_output=True, text=True, timeout=60)
+        if needle is None:
+            # --insecure beyond loopback: allowed with a warning (then no ranks come: status 1)
+            assert "warning: --insecure: the control channel listens beyond loopback" in r.stderr, r.stderr
+            assert r.returncode == 1, r.stderr
+            continue
+        assert r.returncode == 2 and needle in r.stderr, (args, r.returncode, r.stderr)
+    view = [sys.executable, "-m", "spsw.view", "--no-browser"]
+    for args, needle in [(["--insitu", "tcp://127.0.0.1:1", "x.den"], "no FILE"),
+                         (["--connect", "tcp://127.0.0.1:1"], "--connect needs FILE"),
+                         ([], "give a volume FILE"),
+                         (["--insitu", "tcp://127.0.0.1:1", "--connect-file", "x"], "give one of")]:
+        r = subprocess.run(view + args, capture_output=True, text=True, timeout=60, env=package_env())
+        assert r.returncode == 2 and needle in r.stderr, (args, r.stderr)
+    r = subprocess.run(view + ["--connect-file", str(tmp_path / "missing")], capture_output=True,
+                       text=True, timeout=60, env=package_env())
+    assert r.returncode == 1 and "cannot read" in r.stderr
+    # nothing answers there: a clear message after the attach timeout, status 1
+    r = subprocess.run(view + ["--insitu", "tcp://127.0.0.1:9", "--attach-timeout", "2"],
+                       capture_output=True, text=True, timeout=60, env=package_env())
+    assert r.returncode == 1 and "no frame from the in-situ server" in r.stderr, r.stderr
