@@ -371,8 +371,11 @@ int spsw_control_publish(spsw_control_t *c, const uint8_t *rgba8, int width, int
     if (c->nwait) {
         c->out.len = 0;
         spsw__ctl_enc_frame(&c->out, 0, &c->meta, c->px);
+        if (c->out.err) { /* out of memory: the waiters stay parked (their waits expire) */
+            c->out.err = 0;
+            return SPSW_ENOMEM;
+        }
         for (int i = 0; i < c->nwait; i++) {
-            if (c->out.err) break;
             /* the request id of each waiter goes into the header's frame field */
             c->out.p[8] = (uint8_t)c->wait[i].req;
             c->out.p[9] = (uint8_t)(c->wait[i].req >> 8);
