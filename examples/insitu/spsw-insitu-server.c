@@ -2,6 +2,7 @@
  *
  *   spsw-insitu-server --nodes P [--bind tcp://127.0.0.1:PORT] --out frames/f%04d.png
  *                      [--frames F] [--every K] [--rotate DEG] [--range LO,HI]
+ *                      [--control EP [--control-file FILE] [--sim-dt DT]]
  *                      [view, transfer-function and size options of spsw-render; --help]
  *
  * Waits for P in-situ nodes (simulation ranks using spsw_insitu_create),

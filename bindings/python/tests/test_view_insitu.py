@@ -215,7 +215,13 @@ def test_insitu_server_refuses_bad_settings_and_goes_on(procs, tmp_path):
     changes nothing; hostile bytes are answered or dropped; frames go on."""
     tmp = str(tmp_path)
     ctl = start_insitu(procs, tmp, dump=False)
-    from spsw._control import ControlClient, ControlRefused
+    from spsw._control import ControlClient, ControlRefused, read_connect_file
+    ep, pub, sec = read_connect_file(ctl)
+    assert pub and sec and oct(os.stat(ctl).st_mode & 0o777) == "0o600"
+    # secure by default: without this run's keys nothing gets through (CURVE handshake refused)
+    with ControlClient(ep) as nokeys:
+        with pytest.raises(TimeoutError):
+            nokeys.fetch(0, wait_ms=0, timeout_ms=1500)
     with ControlClient.from_connect_file(ctl) as c:
         m0, img0 = c.fetch(0, wait_ms=30000)
         cam = spsw.Camera.orbit(10, 10).struct(_grid_volume(), (64, 48))
