@@ -172,3 +172,17 @@ void spsw_cli_setup_server(const spsw_cli_t *c, spsw_server_t *s, const spsw_tf_
     spsw_server_set_crop(s, c->has_crop ? &c->crop : NULL);
     spsw_server_set_clip_planes(s, (const double(*)[4])c->clip, c->nclip);
 }
+
+int spsw_cli_parse_compositing(const char *v, int *out)
+{
+    if (!strcmp(v, "tree")) *out = SPSW_COMPOSITING_TREE;
+    else if (!strcmp(v, "swap")) *out = SPSW_COMPOSITING_SWAP;
+    else if (!strcmp(v, "auto")) *out = SPSW_COMPOSITING_AUTO;
+    else return -1;
+    return 0;
+}
+
+const char *spsw_cli_compositing_name(int c)
+{
+    return c == SPSW_COMPOSITING_SWAP ? "swap" : c == SPSW_COMPOSITING_AUTO ? "auto" : "tree";
+}

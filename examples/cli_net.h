@@ -50,4 +50,14 @@ int spsw_cli_read_connect_file(const char *path, char *endpoint, size_t eplen, c
  * and step, crop and clip planes (spsw_cli_setup_renderer's counterpart). */
 void spsw_cli_setup_server(const spsw_cli_t *c, spsw_server_t *s, const spsw_tf_t *tf);
 
+/* --compositing tree|swap|auto: the spsw_compositing_t into *out; -1 for
+ * another word.  SPSW_CLI_COMPOSITING_HELP is the option's help text. */
+int spsw_cli_parse_compositing(const char *v, int *out);
+const char *spsw_cli_compositing_name(int c);
+#define SPSW_CLI_COMPOSITING_HELP                                                                    \
+    "tree (default): the paper's binary tree, the root sends the image; swap:\n"                      \
+    "binary swap, every node composites a part at once and the server gathers\n"                      \
+    "the pieces (the same image); auto: by image size and node count\n"                               \
+    "(docs/BENCH.md, \"tree vs swap\")"
+
 #endif

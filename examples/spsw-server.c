@@ -39,6 +39,7 @@ typedef struct sopts {
     int respawn;     /* --spawn: restarts per spawned node */
     double rejoin_s; /* without --spawn: wait for a hand-started replacement */
     const char *distribute; /* --distribute push|read|auto */
+    int compositing;        /* --compositing: spsw_compositing_t */
 } sopts_t;
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -49,7 +50,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 
 enum { S_BIND = 1, S_NODES, S_SPAWN, S_FRAMES, S_ROTATE, S_OUT, S_RAW, S_TIMEOUT, S_INTERVAL, S_STARTUP,
        S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_RESPAWN, S_REJOIN, S_VERBOSE, S_QUIET,
-       S_DISTRIBUTE };
+       S_DISTRIBUTE, S_COMPOSITING };
 
 static const spsw_cli_opt_t server_opts[] = {
     SPSW_CLI_HEADING("Server:"),
@@ -84,6 +85,7 @@ static const spsw_cli_opt_t server_opts[] = {
      "push: the server reads the volume and sends each node its block; read: each node reads its own block "
      "from --volume (the same path must be readable on every node; the server reads only the header); "
      "auto (default): read, pushing the blocks of the nodes that cannot read the file"},
+    {"compositing", "tree|swap|auto", S_COMPOSITING, SPSW_CLI_COMPOSITING_HELP},
     {"verbose", NULL, S_VERBOSE, "log every message exchange"},
     {"quiet", NULL, S_QUIET, "warnings and errors only"},
     SPSW_CLI_END};
@@ -114,6 +116,7 @@ static int handle_server_opt(void *user, int id, const char *v)
     case S_RESPAWN: return spsw_cli_parse_int(v, 0, 1000, &so->respawn);
     case S_VERBOSE: so->verbose = 1; return 0;
     case S_QUIET: so->quiet = 1; return 0;
+    case S_COMPOSITING: return spsw_cli_parse_compositing(v, &so->compositing);
     case S_DISTRIBUTE:
         if (strcmp(v, "push") && strcmp(v, "read") && strcmp(v, "auto")) return -1;
         so->distribute = v;
@@ -533,6 +536,7 @@ int main(int argc, char **argv)
         goto out;
     }
     spsw_cli_setup_server(&c, srv, tf);
+    spsw_server_set_compositing(srv, (spsw_compositing_t)so.compositing);
     spsw_cli_warp_open(&c, &warp);
     if (warp.fn) spsw_server_set_warp(srv, warp.fn, warp.user);
     size_t stride = (size_t)c.width * 4;
@@ -577,9 +581,10 @@ int main(int argc, char **argv)
         }
         fprintf(stderr,
                 "spsw-server: frame %d/%d azimuth %.1f: %.1f ms (nodes %.1f, render max %.1f, merge max %.1f, "
-                "warp %.1f) base %dx%d -> %s\n",
+                "warp %.1f, %s) base %dx%d -> %s\n",
                 f + 1, so.frames, az, st.total_ms, st.nodes_ms, st.render_max_ms, st.merge_max_ms,
-                st.warp_ms, st.base_width, st.base_height, name);
+                st.warp_ms, spsw_cli_compositing_name(spsw_server_last_compositing(srv)), st.base_width,
+                st.base_height, name);
         if (c.stats) {
             spsw_net_stats_t ns;
             spsw_server_get_stats(srv, &ns);

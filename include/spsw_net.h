@@ -61,7 +61,7 @@ extern "C" {
 
 /** Version of the wire protocol (docs/PROTOCOL.md).  A message of another
  *  version is dropped. */
-#define SPSW_PROTOCOL_VERSION 4
+#define SPSW_PROTOCOL_VERSION 5
 
 /* ------------------------------------------------------------------------ */
 /* Logging, limits, counters                                                 */
@@ -217,6 +217,24 @@ SPSW_API int spsw_server_set_method(spsw_server_t *s, spsw_method_t method, floa
  *  casting ignores it.  Errors: SPSW_EINVAL. */
 SPSW_API int spsw_server_set_supersample(spsw_server_t *s, int supersample);
 SPSW_API int spsw_server_set_clip_planes(spsw_server_t *s, const double planes[][4], int n);
+/** How the nodes composite (docs/PROTOCOL.md "Binary swap"). */
+typedef enum spsw_compositing {
+    SPSW_COMPOSITING_TREE = 0, /* the paper's binary tree: the root sends the final image (default) */
+    SPSW_COMPOSITING_SWAP = 1, /* binary swap: all nodes composite at once, the server gathers the pieces */
+    SPSW_COMPOSITING_AUTO = 2  /* per frame by image size and node count (docs/BENCH.md, "tree vs swap") */
+} spsw_compositing_t;
+/** Compositing schedule of the following frames.  Swap needs the balanced
+ *  kd tree of spsw_partition_create (file mode; an in-situ partition built
+ *  from declared boxes may not be one) and no replaced or missing node
+ *  since start-up: otherwise a frame asked to swap uses the tree (a logged
+ *  warning; spsw_server_last_compositing says which ran).  SPSW_EINVAL for
+ *  another value. */
+SPSW_API int spsw_server_set_compositing(spsw_server_t *s, spsw_compositing_t c);
+/** The setting (what spsw_server_set_compositing set). */
+SPSW_API spsw_compositing_t spsw_server_get_compositing(const spsw_server_t *s);
+/** The schedule the last rendered frame used (TREE or SWAP; TREE before
+ *  any frame), or a negative status for s NULL. */
+SPSW_API int spsw_server_last_compositing(const spsw_server_t *s);
 /** Warp function (NULL: spsw_warp_cpu); user is passed to it. */
 SPSW_API int spsw_server_set_warp(spsw_server_t *s, spsw_warp_fn warp, void *user);
 

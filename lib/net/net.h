@@ -137,7 +137,8 @@ void spsw__tp_mem(spsw__tp_t *t, spsw__net_t *n, spsw__tp_mem_t *m);
  * node.c; spsw__ntp_mem_t is the in-memory one for the deterministic tests:
  * sends go to on_send, the test pushes what the node receives and the
  * monitor events (SPSW__NT_EV_*). */
-enum { SPSW__NT_SERVER = 1, SPSW__NT_PEERS = 2, SPSW__NT_EVENTS = 4, SPSW__NT_TARGET = 8 };
+enum { SPSW__NT_SERVER = 1, SPSW__NT_PEERS = 2, SPSW__NT_EVENTS = 4, SPSW__NT_TARGET = 8,
+       SPSW__NT_SWAP = 16 /* a binary-swap partner (any: the test reads the message) */ };
 enum { SPSW__NT_EV_NONE = 0, SPSW__NT_EV_CONNECTED, SPSW__NT_EV_GONE, SPSW__NT_EV_AUTH };
 typedef struct spsw__ntp_mem {
     spsw__tp_mem_t srv, peers;  /* what the node receives (ids ignored) */

@@ -52,9 +52,12 @@ SPSW_API void spsw_node_destroy(spsw_node_t *n)
     if (n->srv) zmq_close(n->srv);
     if (n->peer) zmq_close(n->peer);
     if (n->out) zmq_close(n->out);
+    for (int i = 0; i <= SPSW__SWAP_MAX_ROUNDS; i++)
+        if (n->swap_out[i]) zmq_close(n->swap_out[i]);
     if (n->zap) zmq_close(n->zap);
     if (n->own_ctx && n->ctx) zmq_ctx_term(n->ctx);
     for (int i = 0; i < SPSW__MAX_MERGES; i++) n_free(n, n->pend[i].enc);
+    for (int i = 0; i <= SPSW__SWAP_MAX_ROUNDS; i++) n_free(n, n->spend[i].enc);
     spsw__nd_plane_release(n, &n->acc);
     spsw_renderer_destroy(n->r);
     spsw_tf_destroy(n->tf);
@@ -115,6 +118,13 @@ int spsw__nd_connect_target(spsw_node_t *n, const char *endpoint)
         zmq_connect(n->out, endpoint) != 0)
         return SPSW_ENET;
     return 0;
+}
+
+int spsw__nd_send_swap(spsw_node_t *n, int k, const void *buf, size_t len)
+{
+    if (n->mem) return spsw__ntp_mem_send(n->mem, &n->net, SPSW__NT_SWAP, buf, len);
+    if (k < 0 || k > SPSW__SWAP_MAX_ROUNDS || !n->swap_out[k]) return SPSW_ESTATE;
+    return spsw__send(&n->net, n->swap_out[k], NULL, 0, buf, len, spsw__nd_send_deadline(n));
 }
 
 /* The next usable message from the server or the peers: 1; 0 when none is
@@ -387,6 +397,7 @@ static int handle_server(spsw_node_t *n)
                 break;
             case SPSW__MSG_PING: break;
             case SPSW__MSG_RETARGET: rc = spsw__nd_on_retarget(n, &rx); break;
+            case SPSW__MSG_SWAP_PLAN: rc = spsw__nd_on_swap_plan(n, &rx); break;
             case SPSW__MSG_PARTIAL: rc = spsw__nd_on_partial(n, &rx); break;
             case SPSW__MSG_AT_STEP: case SPSW__MSG_HALO_PLAN: /* in situ only */
                 if (!n->hk.rx || n->hk.rx(n->hk.user, &rx) != 1)
@@ -427,6 +438,7 @@ static int handle_peer(spsw_node_t *n)
         else snprintf(from, sizeof from, "a peer");
         int rc = 0;
         if (rx.hdr.type == SPSW__MSG_IMAGE) rc = spsw__nd_on_peer_image(n, &rx, from);
+        else if (rx.hdr.type == SPSW__MSG_SWAP_IMAGE) rc = spsw__nd_on_swap_image(n, &rx, from);
         else if (n->hk.peer) rc = n->hk.peer(n->hk.user, &rx, from); /* in situ: HALO */
         else spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, from, &rx.hdr, "not a peer message");
         spsw__rx_close(&rx);

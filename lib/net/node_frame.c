@@ -147,6 +147,190 @@ static void progress(spsw_node_t *n)
     n->busy = 0; /* (acc's memory is kept for the next frame) */
 }
 
+/* ---------------------------------------------------------------- binary swap
+ * (docs/PROTOCOL.md "Binary swap", the MPI version in examples/mpi/):
+ * acc covers the whole region; the fold's image (whole) is merged first,
+ * then round r sends the half given away and merges the partner's image of
+ * the half kept; the piece left goes to the server. */
+
+/* A rect as the wire carries it: empty ones as w = h = 0 at their corner. */
+static spsw_rect_t wire_rect(const spsw_rect_t *r)
+{
+    spsw_rect_t o = *r;
+    if (o.w <= 0 || o.h <= 0) o.w = o.h = 0;
+    return o;
+}
+
+/* The part r (inside acc) of acc as a plane view. */
+static spsw_plane_t acc_view(const spsw_plane_t *acc, const spsw_rect_t *r)
+{
+    spsw_plane_t v = {r->x, r->y, 0, 0, acc->stride, NULL};
+    if (r->w > 0 && r->h > 0) {
+        v.w = r->w;
+        v.h = r->h;
+        v.rgba = acc->rgba + (size_t)(r->y - acc->y) * acc->stride + 4 * (size_t)(r->x - acc->x);
+    }
+    return v;
+}
+
+/* The region held before round r (r = nrounds: the final piece). */
+static void swap_region_at(const spsw_node_t *n, int r, spsw_rect_t *out)
+{
+    spsw_rect_t reg = n->swhole, h;
+    for (int i = 0; i < r && i < (int)n->sw.nrounds; i++) {
+        spsw_rect_half(&reg, n->sw.round[i].keep, &h);
+        reg = h;
+    }
+    *out = reg;
+}
+
+/* Send part r of acc as SWAP_IMAGE of this stage on link k (-1: server). */
+static int swap_send(spsw_node_t *n, int k, int32_t stage, const spsw_rect_t *r)
+{
+    const spsw_plane_t v = acc_view(&n->acc, r);
+    n->w.len = 0;
+    spsw__enc_swap_image(&n->w, n->frame, n->as.index, stage, n->as.session, &v);
+    if (n->w.err) return n->w.err;
+    return k < 0 ? spsw__nd_send_srv(n, n->w.p, n->w.len) : spsw__nd_send_swap(n, k, n->w.p, n->w.len);
+}
+
+/* Merge pending image p (expected over rect want) into acc; 1 merged, 0
+ * not usable (dropped, counted: the frame waits for a right one), < 0 a
+ * status. */
+static int swap_merge(spsw_node_t *n, pend_t *p, const spsw_rect_t *want, int in_front, int from)
+{
+    p->valid = 0;
+    const spsw_rect_t w = wire_rect(want);
+    if (memcmp(&p->rect, &w, sizeof w) != 0) {
+        spsw__log(&n->net, SPSW_LOG_WARN, "dropped swap image of node %d for frame %u: rect %dx%d+%d+%d, "
+                  "expected %dx%d+%d+%d", from, (unsigned)p->frame, p->rect.w, p->rect.h, p->rect.x, p->rect.y,
+                  w.w, w.h, w.x, w.y);
+        n->net.stats.dropped++;
+        n->net.stats.dropped_malformed++;
+        return 0;
+    }
+    if (w.w == 0) return 1;
+    int rc = spsw_plane_merge_sparse(&n->acc, &p->rect, p->enc, p->len, in_front, n->h_mode);
+    return rc ? rc : 1;
+}
+
+static void swap_progress(spsw_node_t *n)
+{
+    if (!n->busy || n->held || !n->h_swap) return;
+    const spsw__msg_swap_plan_t *sp = &n->sw;
+    int rc;
+    if (sp->fold_to >= 0) { /* the whole image to the sibling leaf; no further part */
+        rc = swap_send(n, SPSW__SWAP_MAX_ROUNDS, SPSW__SWAP_FOLD, &n->swhole);
+        if (rc) {
+            spsw__nd_frame_fail(n, rc, "cannot send the fold image to node %d", sp->fold_to);
+            return;
+        }
+    } else {
+        if (n->sstage < 0) {
+            pend_t *p = &n->spend[SPSW__SWAP_MAX_ROUNDS];
+            if (!p->valid || p->frame != n->frame) return;
+            rc = swap_merge(n, p, &n->swhole, n->front[sp->fold_kdnode] == 1, sp->fold_from);
+            if (rc < 0) {
+                spsw__nd_frame_fail(n, rc, "merging the fold image of node %d failed: %s", sp->fold_from,
+                                    spsw_strerror(rc));
+                return;
+            }
+            if (rc == 0) return;
+            n->sstage = 0;
+        }
+        while (n->sstage < (int)sp->nrounds) {
+            const spsw__swap_round_t *rd = &sp->round[n->sstage];
+            spsw_rect_t reg, mine, theirs;
+            swap_region_at(n, n->sstage, &reg);
+            spsw_rect_half(&reg, rd->keep, &mine);
+            spsw_rect_half(&reg, 1 - rd->keep, &theirs);
+            if (!n->swap_sent) {
+                rc = swap_send(n, n->sstage, n->sstage, &theirs);
+                if (rc) {
+                    spsw__nd_frame_fail(n, rc, "cannot send round %d's half to node %d", n->sstage, (int)rd->partner);
+                    return;
+                }
+                n->swap_sent = 1;
+            }
+            pend_t *p = &n->spend[n->sstage];
+            if (!p->valid || p->frame != n->frame) return;
+            /* the partner's image is of the other child of rd->kdnode */
+            rc = swap_merge(n, p, &mine, n->front[rd->kdnode] == 1 - rd->keep, (int)rd->partner);
+            if (rc < 0) {
+                spsw__nd_frame_fail(n, rc, "merging round %d's half of node %d failed: %s", n->sstage,
+                                    (int)rd->partner, spsw_strerror(rc));
+                return;
+            }
+            if (rc == 0) return;
+            n->sstage++;
+            n->swap_sent = 0;
+        }
+        spsw_rect_t piece;
+        swap_region_at(n, (int)sp->nrounds, &piece);
+        rc = swap_send(n, -1, SPSW__SWAP_PIECE, &piece);
+        if (rc) {
+            spsw__nd_frame_fail(n, rc, "cannot send the final piece");
+            return;
+        }
+    }
+    double merge_ms = spsw__now_ms() - n->t_merge0;
+    n->w.len = 0;
+    spsw__enc_done(&n->w, n->frame, n->as.index, n->t_render_ms, merge_ms);
+    if (!n->w.err) spsw__nd_send_srv(n, n->w.p, n->w.len);
+    n->busy = 0;
+}
+
+/* A partner's SWAP_IMAGE: this session's, from the node the plan names for
+ * its stage, of the current frame (a stage not merged yet) or the next. */
+int spsw__nd_on_swap_image(spsw_node_t *n, const spsw__rx_t *rx, const char *from)
+{
+    spsw__msg_image_t m;
+    const spsw__hdr_t *h = &rx->hdr;
+    if (n->state != ST_READY || !n->have_swap) {
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, from, h, "SWAP_IMAGE without a swap plan");
+        return 0;
+    }
+    if (spsw__dec_swap_image(rx->payload, rx->plen, &n->net.lim, &m) != 0) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, from, h, "bad SWAP_IMAGE");
+        return 0;
+    }
+    if (m.token != n->as.session) {
+        spsw__drop(&n->net, SPSW__R_FIELDS, from, h, "SWAP_IMAGE without this session's token");
+        return 0;
+    }
+    const int stage = m.kdnode;
+    int slot = -1;
+    if (stage == SPSW__SWAP_FOLD && n->sw.fold_from >= 0 && h->sender == n->sw.fold_from) slot = SPSW__SWAP_MAX_ROUNDS;
+    else if (stage >= 0 && stage < (int)n->sw.nrounds && n->sw.fold_to < 0 && h->sender == n->sw.round[stage].partner)
+        slot = stage;
+    if (slot < 0) {
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, from, h, "not a swap image this node merges");
+        return 0;
+    }
+    int cur_ok = h->frame == n->frame && n->busy && n->h_swap && stage >= n->sstage;
+    int next_ok = h->frame == n->frame + 1;
+    if (!cur_ok && !next_ok) {
+        spsw__drop(&n->net, SPSW__DROP_STALE, from, h, NULL);
+        return 0;
+    }
+    pend_t *p = &n->spend[slot];
+    p->valid = 0;
+    if (m.enc_len > p->cap) {
+        uint8_t *b = n_alloc(n, m.enc_len);
+        if (!b) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a swap image");
+        n_free(n, p->enc);
+        p->enc = b;
+        p->cap = m.enc_len;
+    }
+    if (m.enc_len) memcpy(p->enc, m.enc, m.enc_len);
+    p->len = m.enc_len;
+    p->rect = m.rect;
+    p->valid = 1;
+    p->frame = h->frame;
+    swap_progress(n);
+    return 0;
+}
+
 int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
 {
     spsw__msg_frame_t m;
@@ -172,6 +356,15 @@ int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx)
     for (uint32_t i = 0; i < n->as.nmerge; i++)
         if (n->pend[i].valid && n->pend[i].frame != n->frame) n->pend[i].valid = 0;
     memcpy(n->front, m.front, (size_t)m.kdnodes);
+    n->h_swap = m.compositing == SPSW_COMPOSITING_SWAP;
+    n->sstage = n->h_swap && n->sw.fold_from >= 0 ? -1 : 0;
+    n->swap_sent = 0;
+    for (int i = 0; i <= SPSW__SWAP_MAX_ROUNDS; i++)
+        if (n->spend[i].valid && n->spend[i].frame != n->frame) n->spend[i].valid = 0;
+    if (n->h_swap && !n->have_swap) {
+        spsw__nd_frame_fail(n, SPSW_ESTATE, "binary swap asked without a SWAP_PLAN");
+        return 0;
+    }
     n->h_cam = m.cam;
     n->h_ert = m.ert;
     n->h_mode = (spsw_mode_t)m.mode;
@@ -223,7 +416,8 @@ int spsw__nd_render_frame(spsw_node_t *n)
      * rendered into, merged into in place, sent from */
     spsw_rect_t fp;
     const int ray = n->h_method == SPSW_RAYCAST;
-    const spsw_box_t *tb = &n->as.target_box;
+    /* (binary swap: every node renders over the whole region's footprint) */
+    const spsw_box_t *tb = n->h_swap ? &n->sw.whole : &n->as.target_box;
     rc = ray ? spsw_raycast_footprint(&n->f, tb, &fp) : spsw_box_footprint(&n->f, tb, &fp);
     if (!rc) rc = acc_fit(n, &fp);
     if (!rc && n->acc.w > 0)
@@ -239,7 +433,12 @@ int spsw__nd_render_frame(spsw_node_t *n)
     n->w.len = 0;
     spsw__enc_simple(&n->w, SPSW__MSG_RENDERED, n->frame, n->as.index);
     if (!n->w.err) spsw__nd_send_srv(n, n->w.p, n->w.len);
-    progress(n);
+    if (n->h_swap) {
+        n->swhole = (spsw_rect_t){n->acc.x, n->acc.y, n->acc.w, n->acc.h};
+        swap_progress(n);
+    } else {
+        progress(n);
+    }
     return 0;
 }
 

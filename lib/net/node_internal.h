@@ -82,6 +82,17 @@ struct spsw_node {
     double h_clip[SPSW_MAX_CLIP_PLANES][4];
     spsw_shading_t h_shading;
     uint32_t h_tf_serial;
+    /* binary swap (SWAP_PLAN; node_frame.c): the plan, a link per partner
+     * (swap_out[r] for round r, [SPSW__SWAP_MAX_ROUNDS] to fold_to), and
+     * the frame's progress: stage -1 waits for the fold, r for round r's
+     * half (sent already when swap_sent), nrounds: the piece goes out */
+    int have_swap;
+    spsw__msg_swap_plan_t sw;
+    void *swap_out[SPSW__SWAP_MAX_ROUNDS + 1];
+    int h_swap;               /* this frame composites by binary swap */
+    int sstage, swap_sent;
+    spsw_rect_t swhole;       /* this frame's whole region (acc's rect when rendered) */
+    pend_t spend[SPSW__SWAP_MAX_ROUNDS + 1]; /* per round, [SPSW__SWAP_MAX_ROUNDS] the fold */
 };
 
 static inline const spsw_allocator_t *n_al(const spsw_node_t *n) { return spsw__alloc_or_null(&n->alloc); }
@@ -108,6 +119,10 @@ int spsw__nd_on_tf(spsw_node_t *n, const spsw__rx_t *rx);
 /* node_heal.c: RETARGET (the target node was replaced; 0 or < 0: stop) */
 int spsw__nd_on_retarget(spsw_node_t *n, const spsw__rx_t *rx);
 int spsw__nd_on_partial(spsw_node_t *n, const spsw__rx_t *rx);
+/* node_start.c: SWAP_PLAN (0 or < 0: stop); the link of swap slot k
+ * (round k, or SPSW__SWAP_MAX_ROUNDS: fold_to) and a send on it */
+int spsw__nd_on_swap_plan(spsw_node_t *n, const spsw__rx_t *rx);
+int spsw__nd_send_swap(spsw_node_t *n, int k, const void *buf, size_t len);
 /* node_frame.c */
 void spsw__nd_plane_release(spsw_node_t *n, spsw_plane_t *p);
 int spsw__nd_plane_new(spsw_node_t *n, spsw_plane_t *p, const spsw_rect_t *r);
@@ -115,5 +130,6 @@ void spsw__nd_frame_fail(spsw_node_t *n, int code, const char *fmt, ...) __attri
 int spsw__nd_on_frame(spsw_node_t *n, const spsw__rx_t *rx);
 int spsw__nd_render_frame(spsw_node_t *n);
 int spsw__nd_on_peer_image(spsw_node_t *n, const spsw__rx_t *rx, const char *from);
+int spsw__nd_on_swap_image(spsw_node_t *n, const spsw__rx_t *rx, const char *from);
 
 #endif

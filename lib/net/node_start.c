@@ -229,3 +229,68 @@ int spsw__nd_on_tf(spsw_node_t *n, const spsw__rx_t *rx)
     n->have_tf = 1;
     return 0;
 }
+
+/* ---------------------------------------------------------------- SWAP_PLAN (binary swap) */
+static int swap_link(spsw_node_t *n, int k, const char *endpoint)
+{
+    if (n->mem) return 0; /* the in-memory transport: every swap send goes to on_send */
+    void *s = zmq_socket(n->ctx, ZMQ_DEALER);
+    if (!s) return SPSW_ENET;
+    if (spsw__sock_common(&n->net, s, 0, 0) != 0 || spsw__sock_curve(&n->net, s, 0) != 0 || zmq_connect(s, endpoint) != 0) {
+        int zero = 0;
+        zmq_setsockopt(s, ZMQ_LINGER, &zero, sizeof zero);
+        zmq_close(s);
+        return SPSW_ENET;
+    }
+    n->swap_out[k] = s;
+    return 0;
+}
+
+/* The node's part of the binary-swap schedule, once, after its ASSIGN:
+ * checked against the ASSIGN (indices, kd nodes, the whole box), then one
+ * link per partner it sends to. */
+int spsw__nd_on_swap_plan(spsw_node_t *n, const spsw__rx_t *rx)
+{
+    spsw__msg_swap_plan_t *m = n_alloc(n, sizeof *m);
+    if (!m) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory");
+    const char *why = NULL;
+    if (n->state == ST_REGISTERED || n->have_swap) {
+        n_free(n, m);
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", &rx->hdr,
+                   n->have_swap ? "a second SWAP_PLAN" : "SWAP_PLAN before ASSIGN");
+        return 0;
+    }
+    if (spsw__dec_swap_plan(rx->payload, rx->plen, &n->net.lim, m) != 0) why = "bad SWAP_PLAN";
+    else if (m->session != n->as.session) why = "SWAP_PLAN of another session";
+    if (!why) {
+        const int nn = n->as.nnodes, self = n->as.index;
+        if (m->fold_to >= nn || m->fold_from >= nn || m->fold_to == self || m->fold_from == self ||
+            m->fold_kdnode >= n->as.kdnodes)
+            why = "SWAP_PLAN fold outside the cluster";
+        for (uint32_t r = 0; !why && r < m->nrounds; r++)
+            if (m->round[r].partner >= nn || m->round[r].partner == self || m->round[r].kdnode >= n->as.kdnodes)
+                why = "SWAP_PLAN round outside the cluster";
+        for (int d = 0; !why && d < 3; d++)
+            if (m->whole.hi[d] > n->as.domain[d] || m->whole.lo[d] > n->as.owned.lo[d] ||
+                m->whole.hi[d] < n->as.owned.hi[d])
+                why = "SWAP_PLAN region does not hold the node's box";
+    }
+    if (why) {
+        n_free(n, m);
+        spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, why);
+        return 0;
+    }
+    int rc = 0;
+    if (m->fold_to >= 0) rc = swap_link(n, SPSW__SWAP_MAX_ROUNDS, m->fold_endpoint);
+    for (uint32_t r = 0; !rc && r < m->nrounds; r++) rc = swap_link(n, (int)r, m->round[r].endpoint);
+    if (rc) {
+        n_free(n, m);
+        return spsw__nd_fail(n, rc, "cannot connect to its binary-swap partners");
+    }
+    n->sw = *m;
+    n->have_swap = 1;
+    spsw__log(&n->net, SPSW_LOG_DEBUG, "binary swap: %u rounds%s", (unsigned)m->nrounds,
+              m->fold_to >= 0 ? ", folds into its sibling" : m->fold_from >= 0 ? ", takes its sibling's fold" : "");
+    n_free(n, m);
+    return 0;
+}

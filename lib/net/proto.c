@@ -13,7 +13,8 @@ const char *spsw__msg_name(int type)
     static const char *const names[] = {"?",     "REGISTER", "ASSIGN", "BLOCK", "READY",
                                         "TF",    "FRAME",    "IMAGE",  "RENDERED", "DONE",
                                         "ERROR", "STOP",     "PING",   "STEP", "AT_STEP",
-                                        "RETARGET", "PARTIAL", "LOAD", "HALO_PLAN", "HALO"};
+                                        "RETARGET", "PARTIAL", "LOAD", "HALO_PLAN", "HALO",
+                                        "SWAP_PLAN", "SWAP_IMAGE"};
     if (type < 1 || type > SPSW__MSG_TYPE_MAX) return "unknown";
     return names[type];
 }
@@ -508,6 +509,7 @@ void spsw__enc_frame(spsw__wbuf_t *w, uint32_t frame, const spsw__msg_frame_t *m
     spsw__put_u8(w, m->method);
     spsw__put_f32(w, m->step);
     spsw__put_u8(w, m->supersample);
+    spsw__put_u8(w, m->compositing);
     const spsw_shading_t *s = &m->shading;
     spsw__put_i32(w, s->enabled);
     spsw__put_f32(w, s->ambient);
@@ -558,6 +560,8 @@ int spsw__dec_frame(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
     if (m->method == SPSW_RAYCAST && !(m->step >= 0.01f && m->step <= 16.0f)) return SPSW__R_FIELDS;
     m->supersample = spsw__get_u8(&r);
     if (r.err || m->supersample < 1 || m->supersample > SPSW_MAX_SUPERSAMPLE) return SPSW__R_FIELDS;
+    m->compositing = spsw__get_u8(&r);
+    if (r.err || m->compositing > SPSW_COMPOSITING_SWAP) return SPSW__R_FIELDS;
     spsw_shading_t *s = &m->shading;
     s->enabled = spsw__get_i32(&r);
     s->ambient = spsw__get_f32(&r);
@@ -603,13 +607,13 @@ void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kd
 
 /* IMAGE (version 3): kdnode, rect, token, then the pixels sparse-encoded
  * straight into the buffer (room for the bound, then the unused tail given
- * back). */
-void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
-                         const spsw_plane_t *p)
+ * back).  SWAP_IMAGE the same with the stage in kdnode's place. */
+static void enc_img(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender, int32_t first, uint64_t token,
+                    const spsw_plane_t *p)
 {
     int pw = (p->w > 0 && p->h > 0) ? p->w : 0, ph = pw ? p->h : 0;
-    spsw__msg_begin(w, SPSW__MSG_IMAGE, frame, sender);
-    spsw__put_i32(w, kdnode);
+    spsw__msg_begin(w, type, frame, sender);
+    spsw__put_i32(w, first);
     spsw__put_i32(w, p->x);
     spsw__put_i32(w, p->y);
     spsw__put_i32(w, pw);
@@ -630,18 +634,27 @@ void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_
     spsw__msg_finish(w);
 }
 
-int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_image_t *m)
+void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
+                         const spsw_plane_t *p)
 {
-    spsw__rbuf_t r;
-    spsw__rbuf_init(&r, pl, n);
-    memset(m, 0, sizeof *m);
-    m->kdnode = spsw__get_i32(&r);
-    m->rect.x = spsw__get_i32(&r);
-    m->rect.y = spsw__get_i32(&r);
-    m->rect.w = spsw__get_i32(&r);
-    m->rect.h = spsw__get_i32(&r);
-    m->token = spsw__get_u64(&r);
-    if (r.err || m->kdnode < 0 || m->kdnode >= SPSW__MAX_KDNODES) return SPSW__R_FIELDS;
+    enc_img(w, SPSW__MSG_IMAGE, frame, sender, kdnode, token, p);
+}
+
+void spsw__enc_swap_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t stage, uint64_t token,
+                          const spsw_plane_t *p)
+{
+    enc_img(w, SPSW__MSG_SWAP_IMAGE, frame, sender, stage, token, p);
+}
+
+/* The fields after the first i32 (kdnode or stage): rect, token, encoding. */
+static int dec_img_rest(spsw__rbuf_t *r, const spsw_net_limits_t *lim, spsw__msg_image_t *m)
+{
+    m->rect.x = spsw__get_i32(r);
+    m->rect.y = spsw__get_i32(r);
+    m->rect.w = spsw__get_i32(r);
+    m->rect.h = spsw__get_i32(r);
+    m->token = spsw__get_u64(r);
+    if (r->err) return SPSW__R_FIELDS;
     if (m->rect.w < 0 || m->rect.h < 0 || m->rect.w > lim->max_image_side ||
         m->rect.h > lim->max_image_side || (m->rect.w == 0) != (m->rect.h == 0))
         return SPSW__R_FIELDS;
@@ -651,12 +664,33 @@ int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
         return SPSW__R_FIELDS;
     /* the encoding: no longer than the rect can take, and well formed (every
      * run inside its row, in order, the length exact) */
-    const size_t len = spsw__remaining(&r);
+    const size_t len = spsw__remaining(r);
     if (len > spsw_plane_sparse_bound(m->rect.w, m->rect.h)) return SPSW__R_FIELDS;
-    m->enc = len ? spsw__get_bytes(&r, len) : NULL;
+    m->enc = len ? spsw__get_bytes(r, len) : NULL;
     m->enc_len = len;
-    if (r.err || spsw_plane_sparse_check(&m->rect, m->enc, len, NULL) != 0) return SPSW__R_FIELDS;
+    if (r->err || spsw_plane_sparse_check(&m->rect, m->enc, len, NULL) != 0) return SPSW__R_FIELDS;
     return SPSW__OK;
+}
+
+int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_image_t *m)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    memset(m, 0, sizeof *m);
+    m->kdnode = spsw__get_i32(&r);
+    if (r.err || m->kdnode < 0 || m->kdnode >= SPSW__MAX_KDNODES) return SPSW__R_FIELDS;
+    return dec_img_rest(&r, lim, m);
+}
+
+int spsw__dec_swap_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_image_t *m)
+{
+    spsw__rbuf_t r;
+    spsw__rbuf_init(&r, pl, n);
+    memset(m, 0, sizeof *m);
+    m->kdnode = spsw__get_i32(&r);
+    if (r.err || (m->kdnode != SPSW__SWAP_PIECE && (m->kdnode < SPSW__SWAP_FOLD || m->kdnode >= SPSW__SWAP_MAX_ROUNDS)))
+        return SPSW__R_FIELDS;
+    return dec_img_rest(&r, lim, m);
 }
 
 void spsw__enc_simple(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender)
@@ -785,6 +819,64 @@ int spsw__dec_retarget(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim
     if (m->target < 0 || m->target >= lim->max_nodes) return SPSW__R_FIELDS;
     if (m->target_kdnode < 1 || m->target_kdnode >= SPSW__MAX_KDNODES) return SPSW__R_FIELDS;
     if (!endpoint_ok(m->endpoint) || m->session == 0) return SPSW__R_FIELDS;
+    return SPSW__OK;
+}
+
+/* ---------------------------------------------------------------- SWAP_PLAN (binary swap) */
+void spsw__enc_swap_plan(spsw__wbuf_t *w, const spsw__msg_swap_plan_t *m)
+{
+    spsw__msg_begin(w, SPSW__MSG_SWAP_PLAN, 0, SPSW__SENDER_SERVER);
+    spsw__put_u64(w, m->session);
+    spsw__put_i32(w, m->fold_to);
+    spsw__put_i32(w, m->fold_from);
+    spsw__put_i32(w, m->fold_kdnode);
+    spsw__put_box(w, &m->whole);
+    spsw__put_str(w, m->fold_endpoint);
+    spsw__put_u32(w, m->nrounds);
+    for (uint32_t i = 0; i < m->nrounds && i < SPSW__SWAP_MAX_ROUNDS; i++) {
+        spsw__put_i32(w, m->round[i].kdnode);
+        spsw__put_i32(w, m->round[i].partner);
+        spsw__put_u8(w, m->round[i].keep);
+        spsw__put_str(w, m->round[i].endpoint);
+    }
+    spsw__msg_finish(w);
+}
+
+int spsw__dec_swap_plan(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_swap_plan_t *m)
+{
+    spsw__rbuf_t r;
+    memset(m, 0, sizeof *m);
+    spsw__rbuf_init(&r, pl, n);
+    m->session = spsw__get_u64(&r);
+    m->fold_to = spsw__get_i32(&r);
+    m->fold_from = spsw__get_i32(&r);
+    m->fold_kdnode = spsw__get_i32(&r);
+    spsw__get_box(&r, &m->whole);
+    spsw__get_str(&r, m->fold_endpoint, sizeof m->fold_endpoint);
+    m->nrounds = spsw__get_u32(&r);
+    if (r.err || m->session == 0 || m->nrounds > SPSW__SWAP_MAX_ROUNDS) return SPSW__R_FIELDS;
+    for (uint32_t i = 0; i < m->nrounds; i++) {
+        m->round[i].kdnode = spsw__get_i32(&r);
+        m->round[i].partner = spsw__get_i32(&r);
+        m->round[i].keep = spsw__get_u8(&r);
+        spsw__get_str(&r, m->round[i].endpoint, sizeof m->round[i].endpoint);
+        if (r.err) return SPSW__R_FIELDS;
+        if (m->round[i].kdnode < 0 || m->round[i].kdnode >= SPSW__MAX_KDNODES || m->round[i].partner < 0 ||
+            m->round[i].partner >= lim->max_nodes || m->round[i].keep > 1 || !endpoint_ok(m->round[i].endpoint))
+            return SPSW__R_FIELDS;
+    }
+    if (r.err || spsw__remaining(&r) != 0) return SPSW__R_FIELDS;
+    if (m->fold_to < -1 || m->fold_to >= lim->max_nodes || m->fold_from < -1 || m->fold_from >= lim->max_nodes)
+        return SPSW__R_FIELDS;
+    if (m->fold_to >= 0 && m->fold_from >= 0) return SPSW__R_FIELDS;
+    if ((m->fold_kdnode >= 0) != (m->fold_to >= 0 || m->fold_from >= 0) || m->fold_kdnode < -1 ||
+        m->fold_kdnode >= SPSW__MAX_KDNODES)
+        return SPSW__R_FIELDS;
+    if (m->fold_to >= 0 ? (m->nrounds != 0 || !endpoint_ok(m->fold_endpoint)) : m->fold_endpoint[0] != '\0')
+        return SPSW__R_FIELDS;
+    for (int i = 0; i < 3; i++)
+        if (m->whole.lo[i] < 0 || m->whole.lo[i] >= m->whole.hi[i] || m->whole.hi[i] > (1 << 20))
+            return SPSW__R_FIELDS;
     return SPSW__OK;
 }
 

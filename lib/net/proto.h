@@ -38,7 +38,10 @@ enum spsw__msg_type {
     /* in situ, halos thinner than the ghost range (docs/PROTOCOL.md "Halo exchange") */
     SPSW__MSG_HALO_PLAN = 18, /* server -> node: the slabs this rank receives and sends */
     SPSW__MSG_HALO = 19,      /* node -> node: one slab of a rendered step */
-    SPSW__MSG_TYPE_MAX = 19
+    /* binary-swap compositing (docs/PROTOCOL.md "Binary swap") */
+    SPSW__MSG_SWAP_PLAN = 20,  /* server -> node, after ASSIGN: the node's swap rounds and partners */
+    SPSW__MSG_SWAP_IMAGE = 21, /* node -> node (fold, rounds), node -> server (the final piece) */
+    SPSW__MSG_TYPE_MAX = 21
 };
 
 const char *spsw__msg_name(int type);
@@ -182,6 +185,7 @@ typedef struct spsw__msg_frame {
     uint8_t method;        /* spsw_method_t: shear-warp or ray casting (version 3) */
     float step;            /* ray casting: step in voxels, [0.01, 16] */
     uint8_t supersample;   /* shear-warp: S, 1..SPSW_MAX_SUPERSAMPLE (version 4) */
+    uint8_t compositing;   /* SPSW_COMPOSITING_TREE or _SWAP (version 5; never AUTO on the wire) */
     spsw_shading_t shading;
     int32_t kdnodes;
     const uint8_t *front; /* kdnodes bytes (0/1; leaves 0), points into the message */
@@ -195,6 +199,45 @@ typedef struct spsw__msg_image {
                                  checked, points into the message */
     size_t enc_len;
 } spsw__msg_image_t;
+
+/* SWAP_PLAN, server -> node, after ASSIGN (docs/PROTOCOL.md "Binary
+ * swap"): the node's part of spsw_partition_swap_schedule.  u64 session
+ * (nonzero, the ASSIGN's), i32 fold_to, i32 fold_from, i32 fold_kdnode
+ * (-1 or a node index / kd node; fold_to and fold_from not both >= 0,
+ * fold_kdnode >= 0 exactly when one is), box whole (the root subtree's box:
+ * every node renders over its footprint), str fold_endpoint (fold_to's
+ * inbox; empty unless fold_to >= 0), u32 nrounds (0 ..
+ * SPSW__SWAP_MAX_ROUNDS; 0 when fold_to >= 0), then per round: i32 kdnode,
+ * i32 partner, u8 keep (0/1), str endpoint.  The receiver checks indices
+ * and the box against its own ASSIGN. */
+typedef struct spsw_net_limits spsw_net_limits_t;
+#define SPSW__SWAP_MAX_ROUNDS 16
+typedef struct spsw__swap_round {
+    int32_t kdnode, partner;
+    uint8_t keep;
+    char endpoint[SPSW__STR_MAX + 1];
+} spsw__swap_round_t;
+typedef struct spsw__msg_swap_plan {
+    uint64_t session;
+    int32_t fold_to, fold_from, fold_kdnode;
+    spsw_box_t whole;
+    char fold_endpoint[SPSW__STR_MAX + 1];
+    uint32_t nrounds;
+    spsw__swap_round_t round[SPSW__SWAP_MAX_ROUNDS];
+} spsw__msg_swap_plan_t;
+void spsw__enc_swap_plan(spsw__wbuf_t *w, const spsw__msg_swap_plan_t *m);
+int spsw__dec_swap_plan(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_swap_plan_t *m);
+
+/* SWAP_IMAGE (frame = the frame, sender = the node index): i32 stage
+ * (SPSW__SWAP_FOLD: the folded leaf's whole image; 0 .. nrounds-1: the half
+ * given away in that round; SPSW__SWAP_PIECE: the final piece, to the
+ * server), then as IMAGE: rect, u64 token, the sparse encoding.  Decoded
+ * into spsw__msg_image_t with kdnode holding the stage. */
+#define SPSW__SWAP_FOLD (-1)
+#define SPSW__SWAP_PIECE 1000
+void spsw__enc_swap_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t stage, uint64_t token,
+                          const spsw_plane_t *p);
+int spsw__dec_swap_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_image_t *m);
 
 /* Encoders append a whole message (header included) to w. */
 void spsw__enc_register(spsw__wbuf_t *w, const spsw__msg_register_t *m);

@@ -270,6 +270,8 @@ SPSW_API void spsw_server_destroy(spsw_server_t *s)
     if (s->own_ctx && s->ctx) zmq_ctx_term(s->ctx);
     spsw_partition_destroy(s->part);
     spsw__srv_free(s, s->front);
+    spsw__srv_free(s, s->swap);
+    spsw__srv_free(s, s->piece_got);
     spsw__srv_free(s, s->tf_table);
     spsw_tf_destroy(s->tf_obj);
     spsw__srv_free(s, s->base.rgba);
@@ -375,6 +377,22 @@ SPSW_API int spsw_server_set_method(spsw_server_t *s, spsw_method_t method, floa
     s->step = step;
     return 0;
 }
+
+SPSW_API int spsw_server_set_compositing(spsw_server_t *s, spsw_compositing_t c)
+{
+    if (!s || (c != SPSW_COMPOSITING_TREE && c != SPSW_COMPOSITING_SWAP && c != SPSW_COMPOSITING_AUTO))
+        return SPSW_EINVAL;
+    s->compositing = (int)c;
+    s->swap_warned = 0;
+    return 0;
+}
+
+SPSW_API spsw_compositing_t spsw_server_get_compositing(const spsw_server_t *s)
+{
+    return s ? (spsw_compositing_t)s->compositing : SPSW_COMPOSITING_TREE;
+}
+
+SPSW_API int spsw_server_last_compositing(const spsw_server_t *s) { return s ? s->last_comp : SPSW_EINVAL; }
 
 SPSW_API int spsw_server_set_crop(spsw_server_t *s, const spsw_box_t *crop)
 {

@@ -14,6 +14,44 @@ static int cpu_warp(void *user, const spsw_factor_t *f, const spsw_plane_t *base
     (void)user;
     return spsw_warp_cpu(f, base, bg, rgba8, w, h, stride);
 }
+/* s->base over rect r, cleared: 1, or 0 when r is empty (a 1x1
+ * transparent plane then, so that every warp accepts it), or SPSW_ENOMEM. */
+static int base_fit(spsw_server_t *s, const spsw_rect_t *r)
+{
+    size_t nf = (size_t)r->w * (size_t)r->h * 4;
+    if (nf == 0) { /* nothing visible: a 1x1 transparent plane, so every warp accepts it */
+        if (s->base_cap < 4) {
+            float *p = spsw__srv_alloc(s, 4 * sizeof(float));
+            if (!p) return SPSW_ENOMEM;
+            spsw__srv_free(s, s->base.rgba);
+            s->base.rgba = p;
+            s->base_cap = 4;
+        }
+        memset(s->base.rgba, 0, 4 * sizeof(float));
+        s->base.x = s->base.y = 0;
+        s->base.w = s->base.h = 1;
+        s->base.stride = 4;
+        return 0;
+    }
+    if (nf > s->base_cap) { /* the old plane first: its pixels are not kept, so no two at once */
+        spsw__srv_free(s, s->base.rgba);
+        s->base.rgba = NULL;
+        s->base_cap = 0;
+        s->have_base = 0;
+        float *p = spsw__srv_alloc(s, nf * sizeof(float));
+        if (!p) return SPSW_ENOMEM;
+        s->base.rgba = p;
+        s->base_cap = nf;
+    }
+    s->base.x = r->x;
+    s->base.y = r->y;
+    s->base.w = r->w;
+    s->base.h = r->h;
+    s->base.stride = (size_t)r->w * 4;
+    spsw_plane_clear(&s->base);
+    return 1;
+}
+
 /* Take the final IMAGE of the frame into s->base. */
 static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
 {
@@ -33,44 +71,100 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE outside the base plane");
         return 0;
     }
-    size_t nf = (size_t)r->w * (size_t)r->h * 4;
-    if (nf == 0) { /* nothing visible: a 1x1 transparent plane, so every warp accepts it */
-        if (s->base_cap < 4) {
-            float *p = spsw__srv_alloc(s, 4 * sizeof(float));
-            if (!p) return SPSW_ENOMEM;
-            spsw__srv_free(s, s->base.rgba);
-            s->base.rgba = p;
-            s->base_cap = 4;
-        }
-        memset(s->base.rgba, 0, 4 * sizeof(float));
-        s->base.x = s->base.y = 0;
-        s->base.w = s->base.h = 1;
-        s->base.stride = 4;
-        return 1;
-    }
-    if (nf > s->base_cap) { /* the old plane first: its pixels are not kept, so no two at once */
-        spsw__srv_free(s, s->base.rgba);
-        s->base.rgba = NULL;
-        s->base_cap = 0;
-        s->have_base = 0;
-        float *p = spsw__srv_alloc(s, nf * sizeof(float));
-        if (!p) return SPSW_ENOMEM;
-        s->base.rgba = p;
-        s->base_cap = nf;
-    }
-    s->base.x = r->x;
-    s->base.y = r->y;
-    s->base.w = r->w;
-    s->base.h = r->h;
-    s->base.stride = (size_t)r->w * 4;
+    int rc = base_fit(s, r);
+    if (rc <= 0) return rc < 0 ? rc : 1; /* (empty: the 1x1 transparent plane) */
     /* into the cleared plane straight from the encoding (checked by the decoder) */
-    spsw_plane_clear(&s->base);
     if (spsw_plane_merge_sparse(&s->base, r, m.enc, m.enc_len, 0, s->mode) != 0) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE with a bad encoding");
         return 0;
     }
     return 1;
 }
+int spsw__srv_auto_swap(int nnodes, double pixels)
+{
+    return nnodes >= 4 && pixels >= 256.0 * 256.0; /* provisional: measured below */
+}
+
+/* Binary swap: node i's final piece of the frame into s->base (over the
+ * whole region, cleared when the frame was sent): from a node that ends
+ * with a piece, once, exactly the rect its schedule leaves it.  1 taken, 0
+ * dropped (counted), < 0 a status. */
+static int take_piece(spsw_server_t *s, const spsw__rx_t *rx, int i, const char *from)
+{
+    spsw__msg_image_t m;
+    if (spsw__dec_swap_image(rx->payload, rx->plen, &s->net.lim, &m) != 0 || m.kdnode != SPSW__SWAP_PIECE) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "bad SWAP_IMAGE piece");
+        return 0;
+    }
+    if (m.token != s->session) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "SWAP_IMAGE without this session's token");
+        return 0;
+    }
+    const spsw_swap_schedule_t *sc = &s->swap[i];
+    if (sc->fold_to >= 0 || s->piece_got[i]) {
+        spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, &rx->hdr,
+                   s->piece_got[i] ? "a second piece of the frame" : "a node that folds has no piece");
+        return 0;
+    }
+    spsw_rect_t want;
+    spsw_swap_region(sc, &s->swap_whole, sc->nrounds, &want);
+    if (want.w <= 0 || want.h <= 0) want.w = want.h = 0;
+    if (memcmp(&want, &m.rect, sizeof want) != 0) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "SWAP_IMAGE piece of another rect than its schedule's");
+        return 0;
+    }
+    /* pieces are disjoint: each lands on the cleared plane as a copy */
+    if (want.w > 0 && spsw_plane_merge_sparse(&s->base, &m.rect, m.enc, m.enc_len, 0, s->mode) != 0) {
+        spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "SWAP_IMAGE piece with a bad encoding");
+        return 0;
+    }
+    s->piece_got[i] = 1;
+    s->npieces++;
+    return 1;
+}
+
+/* The schedule of a frame: the setting, AUTO resolved by the rule of
+ * docs/BENCH.md ("tree vs swap"), SWAP only where the cluster can. */
+static int frame_compositing(spsw_server_t *s)
+{
+    int c = s->compositing;
+    if (c == SPSW_COMPOSITING_AUTO) {
+        const int ray = s->method == SPSW_RAYCAST;
+        const double px = ray ? (double)s->factor.camera.width * s->factor.camera.height
+                              : (double)s->factor.width * s->factor.height;
+        c = spsw__srv_auto_swap(s->nnodes, px) ? SPSW_COMPOSITING_SWAP : SPSW_COMPOSITING_TREE;
+    }
+    if (c == SPSW_COMPOSITING_SWAP && (!s->swap_ok || s->gather || s->nnodes < 2)) {
+        if (!s->swap_warned && s->compositing == SPSW_COMPOSITING_SWAP && s->nnodes >= 2)
+            spsw__log(&s->net, SPSW_LOG_WARN, "binary swap is not available on this cluster (%s): the tree composites",
+                      s->gather ? "partial frames" : "no swap plan, or a node was replaced");
+        s->swap_warned = 1;
+        c = SPSW_COMPOSITING_TREE;
+    }
+    return c;
+}
+
+/* Binary swap: the whole region of the frame, s->base over it (cleared),
+ * no piece yet. */
+static int swap_begin(spsw_server_t *s)
+{
+    spsw_box_t whole;
+    int rc = spsw_partition_subtree_box(s->part, 0, &whole);
+    spsw_rect_t r = {0, 0, 0, 0};
+    if (!rc) rc = s->method == SPSW_RAYCAST ? spsw_raycast_footprint(&s->factor, &whole, &r)
+                                            : spsw_box_footprint(&s->factor, &whole, &r);
+    if (rc) return rc;
+    if (r.w <= 0 || r.h <= 0) r.w = r.h = 0;
+    s->swap_whole = r;
+    rc = base_fit(s, &r);
+    if (rc < 0) return rc;
+    memset(s->piece_got, 0, (size_t)s->nnodes);
+    s->npieces = 0;
+    s->pieces_want = 0;
+    for (int i = 0; i < s->nnodes; i++) s->pieces_want += s->swap[i].fold_to < 0;
+    return 0;
+}
+
 /* Step 1: factor the view, each kd node's front child, and send the frame
  * (the transfer function first when it changed). */
 static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, double deadline)
@@ -95,6 +189,9 @@ static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, d
         rc = spsw__srv_partial_begin(s, fr, deadline);
         if (rc) return rc;
     }
+    s->frame_comp = frame_compositing(s);
+    if (s->frame_comp == SPSW_COMPOSITING_SWAP && (rc = swap_begin(s)) != 0)
+        return spsw__srv_fail(s, rc, "frame %u: cannot set up the binary swap: %s", (unsigned)fr, spsw_strerror(rc));
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
     if (s->tf_sent != s->tf_serial) {
@@ -119,6 +216,7 @@ static int frame_send(spsw_server_t *s, const spsw_camera_t *cam, uint32_t fr, d
     fm.method = (uint8_t)s->method;
     fm.step = s->step;
     fm.supersample = (uint8_t)ss;
+    fm.compositing = (uint8_t)s->frame_comp;
     fm.has_crop = (uint8_t)s->has_crop;
     fm.crop = s->crop;
     fm.nclip = (uint8_t)s->nclip;
@@ -174,7 +272,12 @@ static int frame_msg(spsw_server_t *s, spsw__rx_t *rx, int i, const char *from, 
         int t = spsw__srv_partial_image(s, rx, i, from);
         if (t < 0) return spsw__srv_fail(s, t, "frame %u: out of memory for a partial image", (unsigned)fs->fr);
         if (t > 0) fs->t_img = spsw__now_ms();
-    } else if (h->type == SPSW__MSG_IMAGE && s->nodes[i].target == -1 && !fs->have_img) {
+    } else if (h->type == SPSW__MSG_SWAP_IMAGE && s->frame_comp == SPSW_COMPOSITING_SWAP) {
+        int t = take_piece(s, rx, i, from);
+        if (t < 0) return spsw__srv_fail(s, t, "frame %u: taking a piece failed", (unsigned)fs->fr);
+        if (t > 0 && s->npieces == s->pieces_want) fs->t_img = spsw__now_ms();
+    } else if (h->type == SPSW__MSG_IMAGE && s->nodes[i].target == -1 && !fs->have_img &&
+               s->frame_comp == SPSW_COMPOSITING_TREE) {
         int t = take_image(s, rx, from);
         if (t < 0) return spsw__srv_fail(s, t, "frame %u: out of memory for the base plane", (unsigned)fs->fr);
         if (t > 0) {
@@ -201,6 +304,7 @@ static int frame_complete(spsw_server_t *s, void *ctx)
 {
     const frame_t *fs = ctx;
     if (s->gather) return spsw__srv_partial_complete(s, fs->ndone);
+    if (s->frame_comp == SPSW_COMPOSITING_SWAP) return s->npieces == s->pieces_want && fs->ndone == s->nnodes;
     return fs->have_img && fs->ndone == s->nnodes;
 }
 
@@ -224,7 +328,9 @@ static int frame_blame(spsw_server_t *s, uint32_t fr)
             nblame++;
         }
     }
-    if (nblame == 0) snprintf(list, sizeof list, "the root node (final image missing)");
+    if (nblame == 0)
+        snprintf(list, sizeof list, "%s", s->frame_comp == SPSW_COMPOSITING_SWAP ? "the nodes (a swap piece missing)"
+                                                                             : "the root node (final image missing)");
     return spsw__srv_fail(s, SPSW_ETIMEOUT, "frame %u failed: no answer within %d ms from %s", (unsigned)fr,
                           s->frame_timeout_ms, list);
 }
@@ -287,6 +393,7 @@ SPSW_API int spsw_server_render_frame(spsw_server_t *s, const spsw_camera_t *cam
     }
     if (rc) return spsw__srv_fail(s, rc, "frame %u: warp failed: %s", (unsigned)fs.fr, spsw_strerror(rc));
     s->have_base = 1;
+    s->last_comp = s->frame_comp;
     if (st) frame_stats(s, &fs, t0, t1, spsw__now_ms(), st);
     return 0;
 }

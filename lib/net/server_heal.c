@@ -148,6 +148,10 @@ static int assign_slot(spsw_server_t *s, int i, double deadline, const spsw__srv
     snode_t *nd = &s->nodes[i];
     nd->fresh = 0;
     nd->assigning = 1;
+    if (s->swap_ok) { /* the partners' SWAP_PLANs name the old endpoint: the tree from now on */
+        s->swap_ok = 0;
+        spsw__log(&s->net, SPSW_LOG_WARN, "node %d replaced: binary swap is off for this cluster, frames use the tree", i);
+    }
     spsw__msg_assign_t a;
     int rc = spsw__srv_build_assign(s, i, &a);
     if (rc) return spsw__srv_fail(s, rc, "cannot build the compositing schedule of node %d", i);

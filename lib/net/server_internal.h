@@ -93,6 +93,16 @@ struct spsw_server {
     spsw_plane_t *gplanes; /* per node, this frame's image */
     uint8_t *ghave;
     int last_missing;      /* ranks missing from the last frame */
+    /* binary swap (SWAP_PLANs at start-up, server_start.c; the pieces
+     * gathered into base, server_frame.c) */
+    int compositing;          /* spsw_compositing_t: the setting */
+    int frame_comp, last_comp; /* this frame's schedule, the last finished one's (TREE / SWAP) */
+    int swap_ok;              /* every node has its SWAP_PLAN and none was replaced since */
+    int swap_warned;
+    spsw_swap_schedule_t *swap; /* per node */
+    spsw_rect_t swap_whole;   /* this frame's whole region (the root box's footprint) */
+    uint8_t *piece_got;       /* per node: its piece of this frame taken */
+    int npieces, pieces_want;
     char errmsg[1024];
     char node_failed[900]; /* start-up: a node reported ERROR */
 };
@@ -151,6 +161,13 @@ int spsw__srv_partial_image(spsw_server_t *s, const spsw__rx_t *rx, int i, const
 int spsw__srv_partial_complete(const spsw_server_t *s, int ndone);
 int spsw__srv_partial_finish(spsw_server_t *s);
 void spsw__srv_partial_free(spsw_server_t *s);
+
+/* Binary swap: each node's schedule and its SWAP_PLAN (server_start.c);
+ * s->swap_ok says whether frames may swap. */
+int spsw__srv_swap_plans(spsw_server_t *s, double deadline);
+/* AUTO's rule (docs/BENCH.md, "tree vs swap"): swap for this node count and
+ * image size (pixels of the base plane, or of the screen when ray casting)? */
+int spsw__srv_auto_swap(int nnodes, double pixels);
 
 /* A server on the in-memory transport m (tests: no sockets). */
 int spsw__server_create_mem(spsw_server_t **out, const spsw_server_opts_t *o, spsw__tp_mem_t *m, char *err,

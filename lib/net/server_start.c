@@ -276,7 +276,60 @@ static int assign_all(spsw_server_t *s, double deadline)
                   (unsigned)a.nmerge, a.target);
     }
     spsw__wbuf_free(&w);
+    if (rc == 0) rc = spsw__srv_swap_plans(s, deadline); /* SWAP_PLANs, after the ASSIGNs */
     if (rc == 0 && s->declared) rc = spsw__srv_halo_send(s, deadline); /* HALO_PLANs, after the ASSIGNs */
+    return rc;
+}
+
+/* Every node's binary-swap schedule (the core's), each sent as SWAP_PLAN
+ * with its partners' endpoints.  A partition the core cannot swap on (a
+ * declared one that is not balanced) leaves s->swap_ok 0: frames use the
+ * tree. */
+int spsw__srv_swap_plans(spsw_server_t *s, double deadline)
+{
+    s->swap_ok = 0;
+    if (!s->swap) s->swap = spsw__srv_alloc(s, (size_t)s->nnodes * sizeof *s->swap);
+    if (!s->piece_got) s->piece_got = spsw__srv_alloc(s, (size_t)s->nnodes);
+    if (!s->swap || !s->piece_got) return spsw__srv_fail(s, SPSW_ENOMEM, "out of memory");
+    if (s->nnodes < 2) return 0; /* one node: nothing to swap, no plan */
+    spsw_box_t whole;
+    int rc = spsw_partition_subtree_box(s->part, 0, &whole);
+    for (int i = 0; i < s->nnodes && rc == 0; i++) {
+        rc = spsw_partition_swap_schedule(s->part, i, &s->swap[i]);
+        if (rc == 0 && s->swap[i].nrounds > SPSW__SWAP_MAX_ROUNDS) rc = SPSW_ERANGE;
+    }
+    if (rc) {
+        spsw__log(&s->net, SPSW_LOG_INFO, "binary swap unavailable on this partition (%s): frames use the tree",
+                  spsw_strerror(rc));
+        return 0;
+    }
+    spsw__msg_swap_plan_t *m = spsw__srv_alloc(s, sizeof *m);
+    if (!m) return spsw__srv_fail(s, SPSW_ENOMEM, "out of memory");
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, spsw__alloc_or_null(&s->alloc));
+    for (int i = 0; i < s->nnodes && rc == 0; i++) {
+        const spsw_swap_schedule_t *sc = &s->swap[i];
+        memset(m, 0, sizeof *m);
+        m->session = s->session;
+        m->fold_to = sc->fold_to;
+        m->fold_from = sc->fold_from;
+        m->fold_kdnode = sc->fold_kdnode;
+        m->whole = whole;
+        if (sc->fold_to >= 0) snprintf(m->fold_endpoint, sizeof m->fold_endpoint, "%s", s->nodes[sc->fold_to].endpoint);
+        m->nrounds = (uint32_t)sc->nrounds;
+        for (int r = 0; r < sc->nrounds; r++) {
+            m->round[r].kdnode = sc->round[r].kdnode;
+            m->round[r].partner = sc->round[r].partner;
+            m->round[r].keep = (uint8_t)sc->round[r].keep;
+            snprintf(m->round[r].endpoint, sizeof m->round[r].endpoint, "%s", s->nodes[sc->round[r].partner].endpoint);
+        }
+        w.len = 0;
+        spsw__enc_swap_plan(&w, m);
+        rc = w.err ? spsw__srv_fail(s, w.err, "cannot encode SWAP_PLAN") : spsw__srv_send_to(s, i, w.p, w.len, deadline);
+    }
+    spsw__wbuf_free(&w);
+    spsw__srv_free(s, m);
+    if (rc == 0) s->swap_ok = 1;
     return rc;
 }
 

@@ -67,6 +67,14 @@ static int fake_recv(void *sock, spsw__hdr_t *h, uint8_t **pl, size_t *n, int ms
     *pl = malloc(*n ? *n : 1);
     memcpy(*pl, (uint8_t *)zmq_msg_data(&m) + SPSW__HDR_SIZE, *n);
     zmq_msg_close(&m);
+    if (h->type == SPSW__MSG_SWAP_PLAN) { /* (after ASSIGN with 2+ nodes: well formed, then skipped) */
+        spsw_net_limits_t l;
+        spsw_net_limits_default(&l);
+        spsw__msg_swap_plan_t sp;
+        assert_int_equal(spsw__dec_swap_plan(*pl, *n, &l, &sp), 0);
+        free(*pl);
+        return fake_recv(sock, h, pl, n, ms);
+    }
     return h->type;
 }
 
