@@ -658,7 +658,18 @@ typedef struct {
     uint32_t last_frame;
     uint8_t *img;   /* the last IMAGE to the server (payload copy) */
     size_t img_len;
+    int to_swap, pieces, errors; /* binary swap: halves to partners, pieces and ERRORs to the server */
+    uint8_t *half, *piece;       /* the last of each (payload copies) */
+    size_t half_len, piece_len;
 } nrig_t;
+
+static void keep_copy(uint8_t **dst, size_t *dlen, const uint8_t *buf, size_t len)
+{
+    free(*dst);
+    *dlen = len - SPSW__HDR_SIZE;
+    *dst = malloc(*dlen ? *dlen : 1);
+    memcpy(*dst, buf + SPSW__HDR_SIZE, *dlen);
+}
 
 static int n_on_send(void *user, int to, const uint8_t *buf, size_t len)
 {
@@ -669,8 +680,19 @@ static int n_on_send(void *user, int to, const uint8_t *buf, size_t len)
         r->to_target++;
         return 0;
     }
+    if (to == SPSW__NT_SWAP) {
+        assert_int_equal(h.type, SPSW__MSG_SWAP_IMAGE);
+        r->to_swap++;
+        keep_copy(&r->half, &r->half_len, buf, len);
+        return 0;
+    }
     assert_int_equal(to, SPSW__NT_SERVER);
     r->last_frame = h.frame;
+    if (h.type == SPSW__MSG_SWAP_IMAGE) {
+        r->pieces++;
+        keep_copy(&r->piece, &r->piece_len, buf, len);
+    }
+    if (h.type == SPSW__MSG_ERROR) r->errors++;
     if (h.type == SPSW__MSG_READY) r->readys++;
     if (h.type == SPSW__MSG_RENDERED) r->rendered++;
     if (h.type == SPSW__MSG_DONE) r->dones++;
@@ -724,7 +746,9 @@ static void peer_image(nworld_t *w, uint32_t fr, int32_t sender, const spsw_plan
     peer_image_tok(w, fr, sender, p, NSESSION);
 }
 
-static void frame_msg(nworld_t *w, uint32_t fr)
+static void frame_msg_c(nworld_t *w, uint32_t fr, int comp);
+static void frame_msg(nworld_t *w, uint32_t fr) { frame_msg_c(w, fr, SPSW_COMPOSITING_TREE); }
+static void frame_msg_c(nworld_t *w, uint32_t fr, int comp)
 {
     spsw__msg_frame_t fm;
     memset(&fm, 0, sizeof fm);
@@ -739,6 +763,7 @@ static void frame_msg(nworld_t *w, uint32_t fr)
     fm.cam = w->cam;
     fm.ert = 1.0f;
     fm.supersample = 1;
+    fm.compositing = (uint8_t)comp;
     spsw_shading_default(&fm.shading);
     fm.kdnodes = nk;
     fm.front = front;
@@ -866,6 +891,8 @@ static void nworld_down(nworld_t *w)
     spsw_node_destroy(w->node);
     spsw__ntp_mem_clear(&w->r.mem);
     free(w->r.img);
+    free(w->r.half);
+    free(w->r.piece);
     for (int i = 0; i < 2; i++) spsw_plane_free(&w->pl[i], NULL);
     spsw_partition_destroy(w->p);
     spsw_tf_destroy(w->tf);
@@ -1119,6 +1146,183 @@ static void test_node_events(void **st)
     }
 }
 
+
+/* ================================================================ binary swap at the node
+ * Node 0 of the 2-box world: one round with box 1.  Its SWAP_PLAN is
+ * checked against its ASSIGN; under a swap FRAME it renders over the whole
+ * region, sends the half it gives away (exactly its own box's pixels
+ * there), and merges box 1's image of the half it keeps: the piece it
+ * sends the server is the over of the two boxes there, bit for bit.  Every
+ * hostile SWAP_IMAGE is a counted drop. */
+static void swap_plan_msg(nworld_t *w, const spsw_swap_schedule_t *sc, uint64_t session, int32_t partner,
+                          const spsw_box_t *whole)
+{
+    spsw__msg_swap_plan_t m;
+    memset(&m, 0, sizeof m);
+    m.session = session;
+    m.fold_to = m.fold_from = m.fold_kdnode = -1;
+    m.whole = *whole;
+    m.nrounds = (uint32_t)sc->nrounds;
+    for (int r = 0; r < sc->nrounds; r++) {
+        m.round[r].kdnode = sc->round[r].kdnode;
+        m.round[r].partner = partner;
+        m.round[r].keep = (uint8_t)sc->round[r].keep;
+        snprintf(m.round[r].endpoint, sizeof m.round[r].endpoint, "tcp://127.0.0.1:7");
+    }
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_swap_plan(&b, &m);
+    npush(w, SPSW__NT_SERVER, &b);
+    spsw__wbuf_free(&b);
+}
+
+static spsw_plane_t view_of(const spsw_plane_t *p, const spsw_rect_t *r)
+{
+    spsw_plane_t v = {r->x, r->y, r->w, r->h, p->stride,
+                      p->rgba + (size_t)(r->y - p->y) * p->stride + 4 * (size_t)(r->x - p->x)};
+    return v;
+}
+
+static void swap_image(nworld_t *w, uint32_t fr, int32_t sender, int32_t stage, uint64_t tok, const spsw_plane_t *p)
+{
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_swap_image(&b, fr, sender, stage, tok, p);
+    npush(w, SPSW__NT_PEERS, &b);
+    spsw__wbuf_free(&b);
+}
+
+/* The pixels of message payload (SWAP_IMAGE) equal plane ref over rect r. */
+static void check_swap_payload(const uint8_t *pl, size_t n, int32_t stage, const spsw_rect_t *r, const spsw_plane_t *ref)
+{
+    spsw_net_limits_t lim;
+    spsw_net_limits_default(&lim);
+    spsw__msg_image_t m;
+    assert_int_equal(spsw__dec_swap_image(pl, n, &lim, &m), 0);
+    assert_int_equal(m.kdnode, stage);
+    assert_int_equal(m.token, NSESSION);
+    assert_memory_equal(&m.rect, r, sizeof *r);
+    spsw_plane_t got;
+    assert_int_equal(spsw_plane_alloc(&got, r, NULL), 0);
+    assert_int_equal(spsw_plane_merge_sparse(&got, r, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE), 0);
+    for (int y = 0; y < r->h; y++)
+        for (int x = 0; x < 4 * r->w; x++) {
+            const float a = got.rgba[(size_t)y * got.stride + (size_t)x];
+            const float e = ref->rgba[(size_t)(y + r->y - ref->y) * ref->stride + 4 * (size_t)(r->x - ref->x) + (size_t)x];
+            if (a != e) fail_msg("swap image differs at row %d float %d: %g vs %g", y, x, a, e);
+        }
+    spsw_plane_free(&got, NULL);
+}
+
+static void test_node_swap(void **st)
+{
+    (void)st;
+    nworld_t w;
+    nworld_up(&w);
+    spsw_swap_schedule_t sc;
+    assert_int_equal(spsw_partition_swap_schedule(w.p, 0, &sc), 0);
+    assert_int_equal(sc.nrounds, 1);
+    assert_int_equal(sc.round[0].partner, 1);
+    spsw_box_t whole, b0, b1;
+    assert_int_equal(spsw_partition_subtree_box(w.p, 0, &whole), 0);
+    spsw_partition_box(w.p, 0, &b0, NULL);
+    spsw_partition_box(w.p, 1, &b1, NULL);
+    /* the oracle: both boxes over the whole region, and their over */
+    spsw_rect_t WR;
+    assert_int_equal(spsw_box_footprint(&w.f, &whole, &WR), 0);
+    spsw_plane_t A, B, O;
+    assert_int_equal(spsw_plane_alloc(&A, &WR, NULL), 0);
+    assert_int_equal(spsw_plane_alloc(&B, &WR, NULL), 0);
+    assert_int_equal(spsw_plane_alloc(&O, &WR, NULL), 0);
+    spsw_renderer_t *rr;
+    assert_int_equal(spsw_renderer_create(&rr, NULL), 0);
+    assert_int_equal(spsw_renderer_set_tf(rr, w.tf), 0);
+    assert_int_equal(spsw_render_box(rr, w.v, &w.f, &b0, &A), 0);
+    assert_int_equal(spsw_render_box(rr, w.v, &w.f, &b1, &B), 0);
+    spsw_renderer_destroy(rr);
+    const int f1 = spsw_partition_front_child(w.p, 0, &w.f) == 1;
+    assert_int_equal(f1 ? spsw_composite_over(&B, &A, &O) : spsw_composite_over(&A, &B, &O), 0);
+    spsw_rect_t mine, theirs;
+    spsw_rect_half(&WR, sc.round[0].keep, &mine);
+    spsw_rect_half(&WR, 1 - sc.round[0].keep, &theirs);
+    assert_true(mine.w > 0 && theirs.w > 0);
+    spsw_net_stats_t s0, s1;
+
+    /* 1. a swap FRAME before any plan fails the frame (ERROR), no hang */
+    frame_msg_c(&w, 1, SPSW_COMPOSITING_SWAP);
+    npoll(&w);
+    assert_int_equal(w.r.errors, 1);
+    assert_int_equal(w.r.to_swap, 0);
+    /* 2. hostile plans are dropped: another session, the node itself as
+     *    partner, a partner outside the cluster, a region without its box */
+    spsw_node_get_stats(w.node, &s0);
+    swap_plan_msg(&w, &sc, NSESSION + 1, 1, &whole);
+    swap_plan_msg(&w, &sc, NSESSION, 0, &whole);
+    swap_plan_msg(&w, &sc, NSESSION, 2, &whole);
+    spsw_box_t small = b1;
+    swap_plan_msg(&w, &sc, NSESSION, 1, &small);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped, s0.dropped + 4);
+    frame_msg_c(&w, 2, SPSW_COMPOSITING_SWAP);
+    npoll(&w);
+    assert_int_equal(w.r.errors, 2); /* still no plan */
+    /* 3. the right plan; a second one is dropped */
+    swap_plan_msg(&w, &sc, NSESSION, 1, &whole);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s0);
+    swap_plan_msg(&w, &sc, NSESSION, 1, &whole);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped_unexpected, s0.dropped_unexpected + 1);
+    /* 4. frame 3: the half given away is box 0's pixels, exactly */
+    frame_msg_c(&w, 3, SPSW_COMPOSITING_SWAP);
+    npoll(&w);
+    assert_int_equal(w.r.to_swap, 1);
+    assert_int_equal(w.r.pieces, 0);
+    check_swap_payload(w.r.half, w.r.half_len, 0, &theirs, &A);
+    /* 5. hostile images: wrong token, a sender the plan does not name, a
+     *    stage not in the plan, the fold and the piece stage, the other
+     *    half's rect, a stale frame: all dropped, the frame waits */
+    const spsw_plane_t bm = view_of(&B, &mine), bt = view_of(&B, &theirs);
+    spsw_node_get_stats(w.node, &s0);
+    swap_image(&w, 3, 1, 0, NSESSION + 1, &bm);
+    swap_image(&w, 3, 5, 0, NSESSION, &bm);
+    swap_image(&w, 3, 1, 1, NSESSION, &bm);
+    swap_image(&w, 3, 1, SPSW__SWAP_FOLD, NSESSION, &bm);
+    swap_image(&w, 3, 1, SPSW__SWAP_PIECE, NSESSION, &bm);
+    swap_image(&w, 3, 1, 0, NSESSION, &bt);
+    swap_image(&w, 2, 1, 0, NSESSION, &bm);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped, s0.dropped + 7);
+    assert_int_equal(w.r.pieces, 0);
+    /* 6. the right one: the piece is the over of both boxes, exactly */
+    swap_image(&w, 3, 1, 0, NSESSION, &bm);
+    npoll(&w);
+    assert_int_equal(w.r.pieces, 1);
+    assert_int_equal(w.r.last_frame, 3);
+    check_swap_payload(w.r.piece, w.r.piece_len, SPSW__SWAP_PIECE, &mine, &O);
+    /* 7. the partner is faster: frame 4's half before frame 4's FRAME */
+    swap_image(&w, 4, 1, 0, NSESSION, &bm);
+    npoll(&w);
+    frame_msg_c(&w, 4, SPSW_COMPOSITING_SWAP);
+    npoll(&w);
+    assert_int_equal(w.r.pieces, 2);
+    check_swap_payload(w.r.piece, w.r.piece_len, SPSW__SWAP_PIECE, &mine, &O);
+    /* 8. a tree frame after swap frames still merges the tree way */
+    frame_msg(&w, 5);
+    npoll(&w);
+    peer_image(&w, 5, 1, &w.pl[1]);
+    npoll(&w);
+    assert_int_equal(w.r.images, 1);
+    check_final(&w);
+    spsw_plane_free(&A, NULL);
+    spsw_plane_free(&B, NULL);
+    spsw_plane_free(&O, NULL);
+    nworld_down(&w);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1135,6 +1339,7 @@ int main(void)
         cmocka_unit_test(test_node_events),
         cmocka_unit_test(test_node_retarget),
         cmocka_unit_test(test_node_partial),
+        cmocka_unit_test(test_node_swap),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

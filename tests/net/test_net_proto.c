@@ -421,6 +421,9 @@ static void test_frame(void **st)
     b = m; b.method = 2;               assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.step = 0;                 assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.supersample = 0;          assert_int_not_equal(frame_ok(&b), 0);
+    b = m; b.compositing = SPSW_COMPOSITING_SWAP; assert_int_equal(frame_ok(&b), 0);
+    b = m; b.compositing = SPSW_COMPOSITING_AUTO; assert_int_not_equal(frame_ok(&b), 0); /* resolved by the server */
+    b = m; b.compositing = 255;        assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.supersample = SPSW_MAX_SUPERSAMPLE + 1; assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.step = NAN;               assert_int_not_equal(frame_ok(&b), 0);
     b = m; b.method = SPSW_SHEARWARP; b.step = 0; assert_int_equal(frame_ok(&b), 0); /* unused */
@@ -1018,6 +1021,163 @@ static void test_rect_in_plane(void **st)
     }
 }
 
+/* SWAP_PLAN: exact length, every bound one field at a time, mutations. */
+static spsw__msg_swap_plan_t good_plan(void)
+{
+    spsw__msg_swap_plan_t m;
+    memset(&m, 0, sizeof m);
+    m.session = 0x1122334455667788ull;
+    m.fold_to = -1;
+    m.fold_from = 4;
+    m.fold_kdnode = 7;
+    for (int d = 0; d < 3; d++) {
+        m.whole.lo[d] = 0;
+        m.whole.hi[d] = 32 + d;
+    }
+    m.nrounds = 2;
+    for (int r = 0; r < 2; r++) {
+        m.round[r].kdnode = 3 - 2 * r;
+        m.round[r].partner = 1 + r;
+        m.round[r].keep = (uint8_t)r;
+        snprintf(m.round[r].endpoint, sizeof m.round[r].endpoint, "tcp://127.0.0.1:%d", 4000 + r);
+    }
+    return m;
+}
+
+static int plan_ok(const spsw__msg_swap_plan_t *m)
+{
+    spsw_net_limits_t l = lim();
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_swap_plan(&w, m);
+    spsw__msg_swap_plan_t g;
+    int rc = w.err ? -1 : spsw__dec_swap_plan(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &g);
+    spsw__wbuf_free(&w);
+    return rc;
+}
+
+static void test_swap_plan(void **st)
+{
+    (void)st;
+    spsw_net_limits_t l = lim();
+    spsw__msg_swap_plan_t m = good_plan(), g, b;
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_swap_plan(&w, &m);
+    spsw__hdr_t h;
+    assert_int_equal(spsw__hdr_parse(w.p, w.len, l.max_msg_bytes, &h), SPSW__OK);
+    assert_int_equal(h.type, SPSW__MSG_SWAP_PLAN);
+    assert_string_equal(spsw__msg_name(SPSW__MSG_SWAP_PLAN), "SWAP_PLAN");
+    assert_string_equal(spsw__msg_name(SPSW__MSG_SWAP_IMAGE), "SWAP_IMAGE");
+    const uint8_t *pl = w.p + SPSW__HDR_SIZE;
+    const size_t n = w.len - SPSW__HDR_SIZE;
+    assert_int_equal(spsw__dec_swap_plan(pl, n, &l, &g), 0);
+    assert_memory_equal(&g, &m, sizeof m);
+    for (size_t k = 0; k < n; k++) assert_int_not_equal(spsw__dec_swap_plan(pl, k, &l, &g), 0);
+    uint8_t *longer = malloc(n + 1);
+    memcpy(longer, pl, n);
+    longer[n] = 0;
+    assert_int_not_equal(spsw__dec_swap_plan(longer, n + 1, &l, &g), 0);
+    free(longer);
+    b = m; b.session = 0;                          assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.fold_from = -1; b.fold_kdnode = -1;  assert_int_equal(plan_ok(&b), 0);
+    b = m; b.fold_from = -1;                       assert_int_not_equal(plan_ok(&b), 0); /* kd node without a fold */
+    b = m; b.fold_kdnode = -1;                     assert_int_not_equal(plan_ok(&b), 0); /* fold without a kd node */
+    b = m; b.fold_kdnode = SPSW__MAX_KDNODES;      assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.fold_from = l.max_nodes;              assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.fold_from = -2;                       assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.fold_to = 3;                          assert_int_not_equal(plan_ok(&b), 0); /* both folds */
+    b = m; b.fold_from = -1; b.fold_to = 3;        assert_int_not_equal(plan_ok(&b), 0); /* rounds and no endpoint */
+    b = m; b.fold_from = -1; b.fold_to = 3; b.nrounds = 0;
+    assert_int_not_equal(plan_ok(&b), 0); /* still no endpoint */
+    snprintf(b.fold_endpoint, sizeof b.fold_endpoint, "tcp://127.0.0.1:9"); assert_int_equal(plan_ok(&b), 0);
+    b.nrounds = 1;                                 assert_int_not_equal(plan_ok(&b), 0); /* a folded node has no rounds */
+    b = m; snprintf(b.fold_endpoint, sizeof b.fold_endpoint, "tcp://127.0.0.1:9");
+    assert_int_not_equal(plan_ok(&b), 0); /* an endpoint without fold_to */
+    b = m; b.nrounds = SPSW__SWAP_MAX_ROUNDS + 1;  assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.round[1].keep = 2;                    assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.round[0].partner = -1;                assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.round[0].partner = l.max_nodes;       assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.round[1].kdnode = -1;                 assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.round[1].kdnode = SPSW__MAX_KDNODES;  assert_int_not_equal(plan_ok(&b), 0);
+    b = m; snprintf(b.round[0].endpoint, sizeof b.round[0].endpoint, "udp://x"); assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.round[0].endpoint[0] = '\0';          assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.whole.lo[1] = b.whole.hi[1];          assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.whole.lo[0] = -1;                     assert_int_not_equal(plan_ok(&b), 0);
+    b = m; b.whole.hi[2] = (1 << 20) + 1;          assert_int_not_equal(plan_ok(&b), 0);
+    /* mutations: whatever decodes keeps every bound */
+    srand(2020);
+    for (int it = 0; it < 20000; it++) {
+        uint8_t buf[256];
+        assert_true(n <= sizeof buf);
+        memcpy(buf, pl, n);
+        int k = 1 + rand() % 3;
+        for (int j = 0; j < k; j++) buf[(size_t)rand() % n] = (uint8_t)rand();
+        if (spsw__dec_swap_plan(buf, n, &l, &g) == 0) {
+            assert_true(g.session != 0 && g.nrounds <= SPSW__SWAP_MAX_ROUNDS);
+            assert_true(g.fold_to >= -1 && g.fold_to < l.max_nodes && g.fold_from >= -1 && g.fold_from < l.max_nodes);
+            for (uint32_t r = 0; r < g.nrounds; r++)
+                assert_true(g.round[r].partner >= 0 && g.round[r].partner < l.max_nodes && g.round[r].keep <= 1 &&
+                            g.round[r].kdnode >= 0 && g.round[r].kdnode < SPSW__MAX_KDNODES);
+        }
+    }
+    spsw__wbuf_free(&w);
+}
+
+/* SWAP_IMAGE: the stage's bounds; otherwise IMAGE's checks (rect, encoding). */
+static void test_swap_image(void **st)
+{
+    (void)st;
+    spsw_net_limits_t l = lim();
+    spsw_rect_t r = {3, 5, 6, 4};
+    spsw_plane_t p;
+    assert_int_equal(spsw_plane_alloc(&p, &r, NULL), 0);
+    for (int i = 0; i < 6 * 4 * 4; i += 3) p.rgba[i] = 0.25f;
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    const int32_t stages[] = {SPSW__SWAP_FOLD, 0, SPSW__SWAP_MAX_ROUNDS - 1, SPSW__SWAP_PIECE,
+                              -2, SPSW__SWAP_MAX_ROUNDS, SPSW__SWAP_PIECE - 1, SPSW__SWAP_PIECE + 1, INT32_MIN};
+    for (size_t c = 0; c < sizeof stages / sizeof stages[0]; c++) {
+        w.len = 0;
+        spsw__enc_swap_image(&w, 4, 1, stages[c], 77, &p);
+        spsw__msg_image_t m;
+        int rc = spsw__dec_swap_image(w.p + SPSW__HDR_SIZE, w.len - SPSW__HDR_SIZE, &l, &m);
+        if ((rc == 0) != (c < 4)) fail_msg("stage %d: rc %d", (int)stages[c], rc);
+        if (rc == 0) {
+            assert_int_equal(m.kdnode, stages[c]);
+            assert_int_equal(m.token, 77);
+            assert_memory_equal(&m.rect, &r, sizeof r);
+            spsw_plane_t q;
+            assert_int_equal(spsw_plane_alloc(&q, &r, NULL), 0);
+            assert_int_equal(spsw_plane_merge_sparse(&q, &r, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE), 0);
+            assert_memory_equal(q.rgba, p.rgba, sizeof(float) * 6 * 4 * 4);
+            spsw_plane_free(&q, NULL);
+        }
+    }
+    w.len = 0;
+    spsw__enc_swap_image(&w, 4, 1, 0, 77, &p);
+    const uint8_t *pl = w.p + SPSW__HDR_SIZE;
+    const size_t n = w.len - SPSW__HDR_SIZE;
+    spsw__msg_image_t m;
+    for (size_t k = 0; k < 28; k++) assert_int_not_equal(spsw__dec_swap_image(pl, k, &l, &m), 0);
+    /* a hostile rect or encoding: every byte mutated, nothing decodes past the rect */
+    srand(77);
+    for (int it = 0; it < 20000; it++) {
+        uint8_t buf[1024];
+        assert_true(n <= sizeof buf);
+        memcpy(buf, pl, n);
+        int k = 1 + rand() % 3;
+        for (int j = 0; j < k; j++) buf[(size_t)rand() % n] = (uint8_t)rand();
+        if (spsw__dec_swap_image(buf, n, &l, &m) == 0) {
+            assert_true(m.kdnode == SPSW__SWAP_PIECE || (m.kdnode >= SPSW__SWAP_FOLD && m.kdnode < SPSW__SWAP_MAX_ROUNDS));
+            assert_true(m.rect.w >= 0 && m.rect.h >= 0 && m.rect.w <= l.max_image_side);
+            assert_true(m.enc_len <= spsw_plane_sparse_bound(m.rect.w, m.rect.h));
+        }
+    }
+    spsw_plane_free(&p, NULL);
+    spsw__wbuf_free(&w);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1030,6 +1190,7 @@ int main(void)
         cmocka_unit_test(test_endpoint_norm),    cmocka_unit_test(test_rect_in_plane),
         cmocka_unit_test(test_retarget),         cmocka_unit_test(test_partial),
         cmocka_unit_test(test_load),
+        cmocka_unit_test(test_swap_plan),        cmocka_unit_test(test_swap_image),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
