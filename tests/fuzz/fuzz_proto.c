@@ -3,7 +3,7 @@
  *   msg       a whole message: spsw__hdr_parse, then the decoder its type
  *             names (the way net.c dispatches)
  *   register assign block tf frame image done error retarget partial load
- *   halo_plan halo
+ *   halo_plan halo swap_plan swap_image
  *             the payload of one message type
  * Oracle: a payload a decoder accepts re-encodes (spsw__enc_*) to a
  * message whose header parses and whose payload decodes to the same
@@ -28,6 +28,8 @@
 #define MSG_load 17
 #define MSG_halo_plan 18
 #define MSG_halo 19
+#define MSG_swap_plan 20
+#define MSG_swap_image 21
 #define MSG_msg 100
 #define CAT_(a, b) a##b
 #define CAT(a, b) CAT_(a, b)
@@ -356,6 +358,69 @@ static void rt_halo(const uint8_t *d, size_t n)
     spsw__wbuf_free(&w);
 }
 
+/* SWAP_PLAN (binary swap): bounded fields, a fold xor rounds, canonical. */
+static void rt_swap_plan(const uint8_t *d, size_t n)
+{
+    spsw__msg_swap_plan_t *m = calloc(2, sizeof *m);
+    FUZZ_CHECK(m != NULL);
+    if (spsw__dec_swap_plan(d, n, &lim, &m[0]) == SPSW__OK) {
+        const spsw__msg_swap_plan_t *a = &m[0];
+        FUZZ_CHECK(a->session != 0 && a->nrounds <= SPSW__SWAP_MAX_ROUNDS);
+        FUZZ_CHECK(a->fold_to >= -1 && a->fold_to < lim.max_nodes && a->fold_from >= -1 && a->fold_from < lim.max_nodes);
+        FUZZ_CHECK(!(a->fold_to >= 0 && a->fold_from >= 0) && (a->fold_to < 0 || a->nrounds == 0));
+        for (uint32_t r = 0; r < a->nrounds; r++)
+            FUZZ_CHECK(a->round[r].partner >= 0 && a->round[r].partner < lim.max_nodes && a->round[r].keep <= 1 &&
+                       a->round[r].kdnode >= 0 && a->round[r].kdnode < SPSW__MAX_KDNODES);
+        for (int k = 0; k < 3; k++) FUZZ_CHECK(a->whole.lo[k] >= 0 && a->whole.lo[k] < a->whole.hi[k]);
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, NULL);
+        spsw__enc_swap_plan(&w, a);
+        size_t n2;
+        const uint8_t *p2 = reparse(&w, SPSW__MSG_SWAP_PLAN, &n2);
+        FUZZ_CHECK(spsw__dec_swap_plan(p2, n2, &lim, &m[1]) == SPSW__OK && memcmp(&m[0], &m[1], sizeof *m) == 0);
+        same_bytes(d, n, p2, n2);
+        spsw__wbuf_free(&w);
+    }
+    free(m);
+}
+
+/* SWAP_IMAGE (a half or a piece): the stage bounded, then IMAGE's oracle:
+ * the checked encoding merges into its rect, and re-encodes to the same pixels. */
+static void rt_swap_image(const uint8_t *d, size_t n)
+{
+    spsw__msg_image_t m, m2;
+    if (spsw__dec_swap_image(d, n, &lim, &m) != SPSW__OK) return;
+    FUZZ_CHECK(m.kdnode == SPSW__SWAP_PIECE || (m.kdnode >= SPSW__SWAP_FOLD && m.kdnode < SPSW__SWAP_MAX_ROUNDS));
+    spsw_plane_t src;
+    memset(&src, 0, sizeof src);
+    src.x = m.rect.x;
+    src.y = m.rect.y;
+    src.w = m.rect.w;
+    src.h = m.rect.h;
+    src.stride = 4 * (size_t)m.rect.w;
+    size_t np = (size_t)m.rect.w * (size_t)m.rect.h * 4;
+    src.rgba = calloc(np ? np : 1, sizeof(float));
+    FUZZ_CHECK(src.rgba != NULL);
+    FUZZ_CHECK(spsw_plane_merge_sparse(&src, &m.rect, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
+    spsw__wbuf_t w;
+    spsw__wbuf_init(&w, NULL);
+    spsw__enc_swap_image(&w, 3, 1, m.kdnode, m.token, &src);
+    size_t n2;
+    const uint8_t *p2 = reparse(&w, SPSW__MSG_SWAP_IMAGE, &n2);
+    FUZZ_CHECK(spsw__dec_swap_image(p2, n2, &lim, &m2) == SPSW__OK);
+    FUZZ_CHECK(m2.kdnode == m.kdnode && memcmp(&m2.rect, &m.rect, sizeof m.rect) == 0 && m2.token == m.token);
+    FUZZ_CHECK(n2 <= n);
+    float *again = calloc(np ? np : 1, sizeof(float));
+    FUZZ_CHECK(again != NULL);
+    spsw_plane_t ag = src;
+    ag.rgba = again;
+    FUZZ_CHECK(spsw_plane_merge_sparse(&ag, &m.rect, m2.enc, m2.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
+    for (size_t i = 0; i < np; i++) FUZZ_CHECK(again[i] == src.rgba[i] || (again[i] != again[i] && src.rgba[i] != src.rgba[i]));
+    free(again);
+    spsw__wbuf_free(&w);
+    free(src.rgba);
+}
+
 static void dispatch(int type, const uint8_t *d, size_t n)
 {
     switch (type) {
@@ -372,6 +437,8 @@ static void dispatch(int type, const uint8_t *d, size_t n)
     case SPSW__MSG_LOAD: rt_load(d, n); break;
     case SPSW__MSG_HALO_PLAN: rt_halo_plan(d, n); break;
     case SPSW__MSG_HALO: rt_halo(d, n); break;
+    case SPSW__MSG_SWAP_PLAN: rt_swap_plan(d, n); break;
+    case SPSW__MSG_SWAP_IMAGE: rt_swap_image(d, n); break;
     default: (void)spsw__dec_empty(d, n); break;
     }
 }

@@ -169,6 +169,42 @@ int main(int argc, char **argv)
     spsw__enc_image_tok(&w, 1, 1, 0, 0x5e551011ull, &pl);
     emit("image", "empty", &w);
 
+    pl = (spsw_plane_t){8, 16, 2, 3, 8, px};
+    spsw__enc_swap_image(&w, 1, 1, 0, 0x5e551011ull, &pl);
+    emit("swap_image", "round0-2x3", &w);
+    spsw__enc_swap_image(&w, 1, 1, SPSW__SWAP_PIECE, 0x5e551011ull, &pl);
+    emit("swap_image", "piece-2x3", &w);
+    pl = (spsw_plane_t){40, 70, 0, 0, 0, NULL};
+    spsw__enc_swap_image(&w, 1, 1, SPSW__SWAP_FOLD, 0x5e551011ull, &pl);
+    emit("swap_image", "fold-empty", &w);
+    {
+        spsw__msg_swap_plan_t sp;
+        memset(&sp, 0, sizeof sp);
+        sp.session = 0x5e551011ull;
+        sp.fold_to = -1;
+        sp.fold_from = 5;
+        sp.fold_kdnode = 9;
+        for (int k = 0; k < 3; k++) sp.whole.hi[k] = 64;
+        sp.nrounds = 2;
+        for (int r = 0; r < 2; r++) {
+            sp.round[r].kdnode = 3 - 2 * r;
+            sp.round[r].partner = 1 + 2 * r;
+            sp.round[r].keep = (uint8_t)r;
+            snprintf(sp.round[r].endpoint, sizeof sp.round[r].endpoint, "tcp://127.0.0.1:%d", 40100 + r);
+        }
+        spsw__enc_swap_plan(&w, &sp);
+        emit("swap_plan", "rounds", &w);
+        memset(&sp, 0, sizeof sp);
+        sp.session = 0x5e551011ull;
+        sp.fold_to = 0;
+        sp.fold_from = -1;
+        sp.fold_kdnode = 4;
+        for (int k = 0; k < 3; k++) sp.whole.hi[k] = 64;
+        snprintf(sp.fold_endpoint, sizeof sp.fold_endpoint, "ipc:///tmp/spsw-node-0");
+        spsw__enc_swap_plan(&w, &sp);
+        emit("swap_plan", "fold", &w);
+    }
+
     spsw__enc_done(&w, 1, 0, 12.5, 3.25);
     emit("done", "times", &w);
     spsw__enc_error(&w, 1, 0, SPSW_ERANGE, "volume array lacks the box's ghost range");
