@@ -123,7 +123,7 @@ class Server(_Handle):
                  ert=1.0, warp="cpu", startup_timeout_ms=60000, frame_timeout_ms=5000,
                  heartbeat_ms=1000, log=None, log_level="info", curve=None, domain=None,
                  spacing=None, value_range=(0.0, 255.0), mode="composite", crop=None,
-                 clip_planes=None, method="shearwarp", step=0.5):
+                 clip_planes=None, method="shearwarp", step=0.5, compositing="tree"):
         self._ptr = None
         lib = _net()
         if volume is None:
@@ -171,6 +171,7 @@ class Server(_Handle):
         self.set_crop(crop)
         self.set_clip_planes(clip_planes)
         self.set_method(method, step)
+        self.set_compositing(compositing)
         self.set_tf(tf)
         self.set_shading(shading)
         self.set_ert(ert)
@@ -229,6 +230,29 @@ class Server(_Handle):
         if not 0.01 <= step <= 16:
             raise ValueError("step must be in [0.01, 16] voxels, got %r" % step)
         self._lib.spsw_server_set_method(self._handle(), codes[method], step)
+
+    _COMPOSITING = ("tree", "swap", "auto")
+
+    def set_compositing(self, compositing):
+        """How the nodes composite the next frames (spsw_server_set_compositing):
+        "tree" (default: the paper's binary tree), "swap" (binary swap, the
+        server gathers the pieces; the same image) or "auto" (by image size
+        and node count, docs/BENCH.md).  Swap needs a balanced partition and
+        no replaced node: otherwise the frame runs on the tree (logged)."""
+        if compositing not in self._COMPOSITING:
+            raise ValueError('compositing must be "tree", "swap" or "auto", got %r' % (compositing,))
+        self._lib.spsw_server_set_compositing(self._handle(), self._COMPOSITING.index(compositing))
+
+    @property
+    def compositing(self):
+        """The setting of set_compositing: "tree", "swap" or "auto"."""
+        return self._COMPOSITING[self._lib.spsw_server_get_compositing(self._handle())]
+
+    @property
+    def last_compositing(self):
+        """The schedule the last frame ran on: "tree" or "swap" ("tree"
+        before any frame)."""
+        return self._COMPOSITING[self._lib.spsw_server_last_compositing(self._handle())]
 
     def set_supersample(self, supersample):
         """Shear-warp quality S = 1..4 of the next frames, as render(supersample=)
