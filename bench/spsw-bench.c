@@ -182,6 +182,14 @@ typedef struct {
     gbuf_t spbuf[2 * MAXN];
     double render_ms[MAXN], render_cpu[MAXN];
     link_t *link;
+    /* binary swap in the same frame (swap_sim): a plane over the whole
+     * region per box, the gathered image, a second encoding buffer */
+    gbuf_t swbuf[MAXN], finbuf;
+    spsw_plane_t swp[MAXN], fin;
+    uint8_t *enc2;
+    size_t enc2_cap;
+    double sw_ms, sw_tx_ms, sw_bytes;   /* its critical path (with the transfers), bytes sent */
+    double tsrv_ms, tsrv_tx_ms;         /* the tree's last hop: the root's image to the server */
 } tree_t;
 
 /* The nodes' compositing since protocol 3, in the same frame as the dense
@@ -258,6 +266,180 @@ static int tree_sparse(tree_t *t, int ray, int n)
                 return SPSW_EFORMAT;
             }
         }
+    return 0;
+}
+
+static int enc_room(uint8_t **b, size_t *cap, size_t need)
+{
+    if (need <= *cap) return 0;
+    uint8_t *nb = realloc(*b, need ? need : 1);
+    if (!nb) return -1;
+    memset(nb, 0, need); /* touch the pages outside the timings */
+    *b = nb;
+    *cap = need;
+    return 0;
+}
+
+/* The part r of plane p (which holds r) as a view. */
+static spsw_plane_t part_of(const spsw_plane_t *p, const spsw_rect_t *r)
+{
+    spsw_plane_t v = {r->x, r->y, 0, 0, p->stride, NULL};
+    if (r->w > 0 && r->h > 0) {
+        v.w = r->w;
+        v.h = r->h;
+        v.rgba = p->rgba + (size_t)(r->y - p->y) * p->stride + 4 * (size_t)(r->x - p->x);
+    }
+    return v;
+}
+
+/* One sparse hop: encode part `from` of plane src (timed), send it (timed
+ * when the link is up), merge it into dst (timed).  *enc_ms, *tx_ms,
+ * *merge_ms; the bytes sent added to t->sw_bytes when count. */
+static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, const spsw_rect_t *from,
+               spsw_plane_t *dst, int in_front, double *enc_ms, double *tx_ms, double *merge_ms, int count)
+{
+    *enc_ms = *tx_ms = *merge_ms = 0;
+    if (from->w <= 0 || from->h <= 0) return 0;
+    const spsw_plane_t v = part_of(src, from);
+    const size_t bound = spsw_plane_sparse_bound(v.w, v.h);
+    if (enc_room(buf, cap, bound) < 0) return -1;
+    size_t len = 0;
+    double t0 = bench_now_ms();
+    if (spsw_plane_encode_sparse(&v, *buf, bound, &len) < 0) return -1;
+    *enc_ms = bench_now_ms() - t0;
+    if (t->link && t->link->ok) {
+        double tx = link_send(t->link, *buf, len);
+        *tx_ms = tx < 0 ? NAN : tx;
+    }
+    t0 = bench_now_ms();
+    if (spsw_plane_merge_sparse(dst, from, *buf, len, in_front, SPSW_MODE_COMPOSITE) < 0) return -1;
+    *merge_ms = bench_now_ms() - t0;
+    if (count) t->sw_bytes += (double)len;
+    return 0;
+}
+
+/* Binary swap in the same frame, the way the nodes do it since protocol 5
+ * (spsw_partition_swap_schedule; lib/net/node_frame.c): every box's process
+ * holds a plane over the whole region (its rendered image copied in,
+ * untimed: the nodes render straight into it).  Stages, each ending when its
+ * slowest process does: the folds (a deepest pair's child[1] leaf sends its
+ * whole image), then each round, every process encodes the half it gives
+ * away, sends it, and its partner merges it into the half it keeps (a
+ * process's step: the slower of the two encodes, the transfer, its merge);
+ * last the gather: every piece encoded and sent to the server (the slowest)
+ * and merged there one after the other (their sum).  The gathered image
+ * must be the dense tree's bit for bit.  Also times the tree's last hop
+ * (the root's image to the server), which composite_tree_sparse leaves out. */
+static int swap_sim(tree_t *t, int ray, int n)
+{
+    spsw_box_t whole;
+    spsw_rect_t W;
+    t->sw_ms = t->sw_tx_ms = t->sw_bytes = 0;
+    if (n < 2) return 0;
+    int rc = spsw_partition_subtree_box(t->p, 0, &whole);
+    if (rc == 0) rc = ray ? spsw_raycast_footprint(t->f, &whole, &W) : spsw_box_footprint(t->f, &whole, &W);
+    if (rc < 0) return rc;
+    if (W.w <= 0 || W.h <= 0) return 0;
+    spsw_swap_schedule_t sc[MAXN];
+    for (int i = 0; i < n; i++) {
+        if ((rc = spsw_partition_swap_schedule(t->p, i, &sc[i])) < 0) return rc;
+        if ((rc = gbuf_plane(&t->swbuf[i], &W, &t->swp[i])) < 0) return rc;
+        spsw_plane_clear(&t->swp[i]);
+        if (t->leaf[i].w > 0 && (rc = spsw_plane_merge(&t->swp[i], &t->leaf[i], 0)) < 0) return rc;
+    }
+    double e, x, m;
+    /* folds */
+    double st = 0, st_tx = 0;
+    for (int i = 0; i < n; i++) {
+        if (sc[i].fold_from < 0) continue;
+        const int in_front = spsw_partition_front_child(t->p, sc[i].fold_kdnode, t->f) == 1;
+        if (hop(t, &t->enc, &t->enc_cap, &t->swp[sc[i].fold_from], &W, &t->swp[i], in_front, &e, &x, &m, 1) < 0)
+            return SPSW_ENOMEM;
+        if (e + m > st) st = e + m;
+        if (e + x + m > st_tx) st_tx = e + x + m;
+    }
+    t->sw_ms += st;
+    t->sw_tx_ms += st_tx;
+    /* rounds: a pair (i, p) trades its halves */
+    int rounds = -1, lead = -1;
+    for (int i = 0; i < n; i++)
+        if (sc[i].fold_to < 0) {
+            if (rounds >= 0 && sc[i].nrounds != rounds) return SPSW_EINVAL;
+            rounds = sc[i].nrounds;
+            if (lead < 0) lead = i;
+        }
+    spsw_rect_t reg[MAXN];
+    for (int i = 0; i < n; i++) reg[i] = W;
+    for (int r = 0; r < rounds; r++) {
+        st = st_tx = 0;
+        for (int i = 0; i < n; i++) {
+            const int p = sc[i].fold_to < 0 ? sc[i].round[r].partner : -1;
+            if (p < 0 || p < i) continue; /* each pair once, from its lower box */
+            const spsw_swap_round_t *ri = &sc[i].round[r], *rp = &sc[p].round[r];
+            spsw_rect_t mi, ti, mp, tp;
+            spsw_rect_half(&reg[i], ri->keep, &mi);
+            spsw_rect_half(&reg[i], 1 - ri->keep, &ti);
+            spsw_rect_half(&reg[p], rp->keep, &mp);
+            spsw_rect_half(&reg[p], 1 - rp->keep, &tp);
+            if (memcmp(&mi, &tp, sizeof mi) || memcmp(&mp, &ti, sizeof mp)) return SPSW_EINVAL;
+            const int fc = spsw_partition_front_child(t->p, ri->kdnode, t->f);
+            double ei, xi, mi_ms, ep, xp, mp_ms;
+            /* p's half into i, then i's half into p: disjoint parts of the two planes */
+            if (hop(t, &t->enc, &t->enc_cap, &t->swp[p], &mi, &t->swp[i], fc == 1 - ri->keep, &ep, &xp, &mi_ms, 1) < 0 ||
+                hop(t, &t->enc2, &t->enc2_cap, &t->swp[i], &mp, &t->swp[p], fc == 1 - rp->keep, &ei, &xi, &mp_ms, 1) < 0)
+                return SPSW_ENOMEM;
+            const double enc = ei > ep ? ei : ep, mrg = mi_ms > mp_ms ? mi_ms : mp_ms, tx = xi > xp ? xi : xp;
+            if (enc + mrg > st) st = enc + mrg;
+            if (enc + tx + mrg > st_tx) st_tx = enc + tx + mrg;
+            reg[i] = mi;
+            reg[p] = mp;
+        }
+        t->sw_ms += st;
+        t->sw_tx_ms += st_tx;
+    }
+    /* gather at the server */
+    if ((rc = gbuf_plane(&t->finbuf, &W, &t->fin)) < 0) return rc;
+    spsw_plane_clear(&t->fin);
+    double emax = 0, exmax = 0, msum = 0;
+    for (int i = 0; i < n; i++) {
+        if (sc[i].fold_to >= 0) continue;
+        if (hop(t, &t->enc, &t->enc_cap, &t->swp[i], &reg[i], &t->fin, 0, &e, &x, &m, 1) < 0) return SPSW_ENOMEM;
+        if (e > emax) emax = e;
+        if (e + x > exmax) exmax = e + x;
+        msum += m;
+    }
+    t->sw_ms += emax + msum;
+    t->sw_tx_ms += exmax + msum;
+    /* the same image as the dense tree's */
+    const spsw_plane_t *d = &t->res[0];
+    for (int y = 0; y < W.h; y++)
+        for (int xx = 0; xx < W.w; xx++) {
+            const float *q = t->fin.rgba + (size_t)y * t->fin.stride + 4 * (size_t)xx;
+            const int dx = W.x + xx - d->x, dy = W.y + y - d->y;
+            static const float zero[4] = {0, 0, 0, 0};
+            const float *pp = dx >= 0 && dy >= 0 && dx < d->w && dy < d->h ? d->rgba + (size_t)dy * d->stride + 4 * (size_t)dx
+                                                                             : zero;
+            if (memcmp(pp, q, 16)) {
+                fprintf(stderr, "spsw-bench: the binary swap's image differs from the tree's\n");
+                return SPSW_EFORMAT;
+            }
+        }
+    /* the tree's last hop: the root's accumulator to the server */
+    int root = -1;
+    for (int i = 0; i < n && root < 0; i++) {
+        spsw_schedule_t ts;
+        if (spsw_partition_schedule(t->p, i, &ts) == 0 && ts.target < 0) root = i;
+    }
+    if (root < 0) return SPSW_EINVAL;
+    const spsw_plane_t *ra = &t->spres[root];
+    const spsw_rect_t rr = {ra->x, ra->y, ra->w, ra->h};
+    if ((rc = gbuf_plane(&t->finbuf, &rr, &t->fin)) < 0) return rc;
+    spsw_plane_clear(&t->fin);
+    const double keep = t->sw_bytes;
+    if (hop(t, &t->enc, &t->enc_cap, ra, &rr, &t->fin, 0, &e, &x, &m, 0) < 0) return SPSW_ENOMEM;
+    t->sw_bytes = keep;
+    t->tsrv_ms = e + m;
+    t->tsrv_tx_ms = e + x + m;
     return 0;
 }
 
@@ -397,13 +579,15 @@ typedef struct {
     double *crit, *crit_tx, *rmax, *rsum, *chain, *warp, *comp, *comp_tx;
     double *crit_cpu, *rmax_cpu, *rsum_cpu, *warp_cpu, *comp_cpu;
     double *comp_sp, *comp_sp_tx, *bytes_dense, *bytes_sparse; /* the sparse path */
+    double *sw, *sw_tx, *sw_bytes, *tsrv, *tsrv_tx;              /* binary swap; the tree's hop to the server */
 } series_t;
 
 static int series_alloc(series_t *s, int n)
 {
     double **f[] = {&s->crit, &s->crit_tx, &s->rmax, &s->rsum, &s->chain, &s->warp, &s->comp, &s->comp_tx,
                     &s->crit_cpu, &s->rmax_cpu, &s->rsum_cpu, &s->warp_cpu, &s->comp_cpu,
-                    &s->comp_sp, &s->comp_sp_tx, &s->bytes_dense, &s->bytes_sparse};
+                    &s->comp_sp, &s->comp_sp_tx, &s->bytes_dense, &s->bytes_sparse,
+                    &s->sw, &s->sw_tx, &s->sw_bytes, &s->tsrv, &s->tsrv_tx};
     for (size_t i = 0; i < sizeof f / sizeof f[0]; i++) {
         *f[i] = calloc((size_t)n, sizeof(double));
         if (!*f[i]) return -1;
@@ -417,6 +601,7 @@ static void series_free(series_t *s)
     free(s->chain); free(s->warp); free(s->comp); free(s->comp_tx);
     free(s->crit_cpu); free(s->rmax_cpu); free(s->rsum_cpu); free(s->warp_cpu); free(s->comp_cpu);
     free(s->comp_sp); free(s->comp_sp_tx); free(s->bytes_dense); free(s->bytes_sparse);
+    free(s->sw); free(s->sw_tx); free(s->sw_bytes); free(s->tsrv); free(s->tsrv_tx);
 }
 
 typedef struct {
@@ -464,7 +649,8 @@ static int frame_nodes(tree_t *t, spsw_renderer_t *r, const spsw_volume_t *vol, 
         }
     }
     int rc = tree_merge(t, 0);
-    return rc < 0 ? rc : tree_sparse(t, ray, n);
+    if (rc >= 0) rc = tree_sparse(t, ray, n);
+    return rc < 0 ? rc : swap_sim(t, ray, n);
 }
 
 static void frame_stats(const tree_t *t, int n, series_t *s, int k)
@@ -481,6 +667,11 @@ static void frame_stats(const tree_t *t, int n, series_t *s, int k)
     s->comp_sp_tx[k] = t->link && t->link->ok ? tree_crit_sparse(t, 0, 1) : NAN;
     s->bytes_dense[k] = t->bytes_dense;
     s->bytes_sparse[k] = t->bytes_sparse;
+    s->sw[k] = t->sw_ms;
+    s->sw_tx[k] = t->link && t->link->ok ? t->sw_tx_ms : NAN;
+    s->sw_bytes[k] = t->sw_bytes;
+    s->tsrv[k] = t->tsrv_ms;
+    s->tsrv_tx[k] = t->link && t->link->ok ? t->tsrv_tx_ms : NAN;
     double mx = 0, sum = 0, mxc = 0, sumc = 0;
     for (int i = 0; i < n; i++) {
         if (t->render_ms[i] > mx) mx = t->render_ms[i];
@@ -533,6 +724,21 @@ static void emit_series(const ctx_t *c, int image, int n, series_t *s, int frame
     memcpy(tmp, s->comp_sp, (size_t)frames * sizeof *tmp);
     emit(c, "fig9", image, n, "composite_tree_sparse", "ms", tmp, frames, extra);
     if (n > 1) {
+        /* binary swap (its figure includes the gather at the server), and the
+         * tree's path with its last hop to the server, for the comparison */
+        memcpy(tmp, s->sw, (size_t)frames * sizeof *tmp);
+        emit(c, "fig9", image, n, "composite_swap_sparse", "ms", tmp, frames, extra);
+        for (int k = 0; k < frames; k++) tmp[k] = s->comp_sp[k] + s->tsrv[k];
+        emit(c, "fig9", image, n, "composite_tree_sparse_to_server", "ms", tmp, frames, extra);
+        if (have_tx) {
+            memcpy(tmp, s->sw_tx, (size_t)frames * sizeof *tmp);
+            emit(c, "fig9", image, n, "composite_swap_sparse_with_loopback_transfers", "ms", tmp, frames, extra);
+            for (int k = 0; k < frames; k++) tmp[k] = s->comp_sp_tx[k] + s->tsrv_tx[k];
+            emit(c, "fig9", image, n, "composite_tree_sparse_to_server_with_loopback_transfers", "ms", tmp, frames,
+                 extra);
+        }
+        memcpy(tmp, s->sw_bytes, (size_t)frames * sizeof *tmp);
+        emit(c, "fig9", image, n, "image_bytes_swap_sparse", "bytes", tmp, frames, extra);
         memcpy(tmp, s->bytes_dense, (size_t)frames * sizeof *tmp);
         emit(c, "fig9", image, n, "image_bytes_dense", "bytes", tmp, frames, extra);
         memcpy(tmp, s->bytes_sparse, (size_t)frames * sizeof *tmp);
@@ -768,6 +974,9 @@ out:
         for (int i = 0; i < 2 * MAXN; i++) free(t->nodebuf[i].buf);
         for (int i = 0; i < 2 * MAXN; i++) free(t->spbuf[i].buf);
         free(t->enc);
+        free(t->enc2);
+        for (int i = 0; i < MAXN; i++) free(t->swbuf[i].buf);
+        free(t->finbuf.buf);
         free(t);
     }
     free(px);
