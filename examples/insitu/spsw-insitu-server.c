@@ -35,7 +35,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 
 enum { I_BIND = 1, I_EPFILE, I_NODES, I_FRAMES, I_EVERY, I_ROTATE, I_RANGE, I_LEAD, I_TIMEOUT, I_STARTUP,
        I_STALL_AFTER, I_STALL_MS, I_CURVE_KEY, I_CURVE_SECRET, I_INSECURE, I_ALLOW_PARTIAL, I_OUT, I_QUIET,
-       I_CONNECT_FILE };
+       I_CONNECT_FILE, I_COMPOSITING };
 
 static const spsw_cli_opt_t insitu_opts[] = {
     SPSW_CLI_HEADING("In situ:"),
@@ -66,6 +66,7 @@ static const spsw_cli_opt_t insitu_opts[] = {
     {"allow-partial", NULL, I_ALLOW_PARTIAL,
      "when a rank is gone, go on with the others: its frame fails, the\n"
      "next ones are partial (logged as such); default: the run ends"},
+    {"compositing", "tree|swap|auto", I_COMPOSITING, SPSW_CLI_COMPOSITING_HELP},
     {"quiet", NULL, I_QUIET, "errors only"},
     SPSW_CLI_END};
 
@@ -74,6 +75,7 @@ typedef struct iargs {
     const char *bind, *epfile, *curve_key, *curve_file, *connect_file;
     int nodes, frames, lead, quiet, stall_after, stall_ms, fixed_range, every, insecure, allow_partial;
     double rotate, timeout_s, startup_s, rlo, rhi;
+    int compositing; /* --compositing: spsw_compositing_t */
 } iargs_t;
 
 static int handle_insitu_opt(void *user, int id, const char *v)
@@ -90,6 +92,7 @@ static int handle_insitu_opt(void *user, int id, const char *v)
     case I_QUIET: a->quiet = 1; return 0;
     case I_INSECURE: a->insecure = 1; return 0;
     case I_ALLOW_PARTIAL: a->allow_partial = 1; return 0;
+    case I_COMPOSITING: return spsw_cli_parse_compositing(v, &a->compositing);
     case I_NODES: return spsw_cli_parse_int(v, 1, 100000, &a->nodes);
     case I_FRAMES: return spsw_cli_parse_int(v, 1, 100000000, &a->frames);
     case I_EVERY: return spsw_cli_parse_int(v, 0, 2147483647, &a->every);
@@ -123,7 +126,7 @@ int main(int argc, char **argv)
 {
     spsw_cli_t c;
     spsw_cli_defaults(&c);
-    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 0, 20, 60, 0, 0};
+    iargs_t ia = {&c, "tcp://127.0.0.1:*", NULL, NULL, NULL, NULL, 0, 20, 0, 0, -1, 0, 0, 0, 0, 0, 0, 20, 60, 0, 0, SPSW_COMPOSITING_TREE};
     const spsw_cli_group_t groups[] = {{insitu_opts, handle_insitu_opt, &ia},
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_view_opts, &c),
                                        SPSW_CLI_COMMON_GROUP(spsw_cli_look_opts, &c),
@@ -269,6 +272,7 @@ int main(int argc, char **argv)
         return 1;
     }
     spsw_cli_setup_server(&c, s, tf); /* shading, ERT, mode, crop and clip planes from the options */
+    spsw_server_set_compositing(s, (spsw_compositing_t)ia.compositing);
     size_t stride = (size_t)c.width * 4;
     uint8_t *px = malloc(stride * (size_t)c.height);
     if (!px) {
