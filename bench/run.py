@@ -483,12 +483,18 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
                  "before protocol 3). Sparse: the nodes' path now — the image sparse-encoded "
                  "(spsw_plane_encode_sparse), sent, merged straight from the encoding (spsw_plane_merge_sparse); "
                  "its result is checked bit for bit against the dense merge in every frame. Bytes: all merges' "
-                 "images of one frame.")
+                 "images of one frame. *Tree → server*: that sparse tree plus its last hop (the root's image "
+                 "encoded, sent, placed by the server). *Swap → server*: binary swap in the same frames "
+                 "(spsw_partition_swap_schedule: folds, log2 rounds of half-region trades, each stage as long as "
+                 "its slowest process, then the pieces gathered and placed by the server one after the other), "
+                 "with the loopback transfers; its image is checked bit for bit against the tree's. Both as "
+                 "if every node had a core of its own (the harness runs them one after the other).")
         L.append("")
-        L.append("| nodes | SW merges | SW merges + transfers | SW sparse + transfers | SW bytes dense → sparse "
-                 "| SW model | RC %d² merges | RC %d² merges + transfers | RC sparse + transfers "
-                 "| RC bytes dense → sparse | RC %d² model |" % (big, big, big))
-        L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        L.append("| nodes | SW merges | SW merges + transfers | SW sparse + transfers | SW tree → server "
+                 "| SW swap → server | SW bytes dense → sparse (swap) "
+                 "| SW model | RC %d² merges | RC %d² merges + transfers | RC sparse + transfers | RC tree → server "
+                 "| RC swap → server | RC bytes dense → sparse (swap) | RC %d² model |" % (big, big, big))
+        L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         rtm = ix.get("fig9", "raycast", v, big, 2, "Tm_merge_full_image")
         rtx = ix.get("fig9", "raycast", v, big, 2, "Tx_transfer_full_image")
         for n in plan["nodes"]:
@@ -501,15 +507,22 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
             def nbytes(meth):
                 bd = ix.get("fig9", meth, v, big, n, "image_bytes_dense")
                 bsp = ix.get("fig9", meth, v, big, n, "image_bytes_sparse")
+                bsw = ix.get("fig9", meth, v, big, n, "image_bytes_swap_sparse")
                 if not bd or not bsp or not bd["median"]:
                     return "—"
-                return "%.0f → %.0f KiB (%.0f%%)" % (bd["median"] / 1024, bsp["median"] / 1024,
-                                                      100.0 * bsp["median"] / bd["median"])
+                return "%.0f → %.0f KiB (%.0f%%; swap %s KiB)" % (
+                    bd["median"] / 1024, bsp["median"] / 1024, 100.0 * bsp["median"] / bd["median"],
+                    "%.0f" % (bsw["median"] / 1024) if bsw else "—")
+            # binary swap beside the tree, both to the server (the gather, the root's last hop)
+            tsw = ix.get("fig9", "shearwarp", v, big, n, "composite_tree_sparse_to_server_with_loopback_transfers")
+            ssw = ix.get("fig9", "shearwarp", v, big, n, "composite_swap_sparse_with_loopback_transfers")
+            trc = ix.get("fig9", "raycast", v, big, n, "composite_tree_sparse_to_server_with_loopback_transfers")
+            src = ix.get("fig9", "raycast", v, big, n, "composite_swap_sparse_with_loopback_transfers")
             ms = model(swm["median"], swx["median"], tset["median"], n) if (swm and swx and tset) else None
             mr = model(rtm["median"], rtx["median"], tset["median"], n) if (rtm and rtx and tset) else None
-            L.append("| %d | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
-                n, cell(a), cell(b), cell(bs), nbytes("shearwarp"), fmt(ms), cell(c), cell(d), cell(ds),
-                nbytes("raycast"), fmt(mr)))
+            L.append("| %d | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+                n, cell(a), cell(b), cell(bs), cell(tsw), cell(ssw), nbytes("shearwarp"), fmt(ms), cell(c), cell(d),
+                cell(ds), cell(trc), cell(src), nbytes("raycast"), fmt(mr)))
         L.append("")
     # --- volpack
     vp = [r for r in recs if r["experiment"] == "volpack"]
