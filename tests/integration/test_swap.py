@@ -5,7 +5,9 @@ methods, the swap frame equals the tree frame byte for byte and spsw-render
 and clip planes; a node killed mid-run under swap."""
 import os
 import re
+import shutil
 import subprocess
+import time
 
 import pytest
 
@@ -109,3 +111,41 @@ def test_swap_node_killed_respawned(procs, tmp_path):
     assert re.search(r"error: frame \d+", srv.buf), srv.buf  # the frame it was in failed, then was redone
     ref = render(tmp_path, view + ["--parts", 5, "--azimuth", 20 + 39 * 9], "ref.png")
     assert max_diff(os.path.join(str(tmp_path), "k39.png"), ref) <= 1
+
+
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not found")
+def test_insitu_swap_equals_file_mode(tmp_path):
+    """spsw-insitu-server --compositing swap with 4 Gray-Scott ranks: frame 1
+    equals spsw-render of the field the ranks dumped at its step."""
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    tf = os.path.join(root, "examples", "insitu", "grayscott.tf")
+    d = str(tmp_path)
+    cf = os.path.join(d, "cf")
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    srv = subprocess.Popen([exe("spsw-insitu-server"), "--nodes", "4", "--connect-file", cf, "--tf", tf,
+                            "--range", "0,0.45", "--timeout", "30", "--frames", "3", "--every", "40",
+                            "--size", "96x96", "--out", os.path.join(d, "f%d.png"), "--compositing", "swap"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        t0 = time.time()
+        while not os.path.exists(cf):
+            assert srv.poll() is None and time.time() - t0 < 20, "the server did not start"
+            time.sleep(0.05)
+        sim = subprocess.run(["mpirun", "--oversubscribe", "--allow-run-as-root", "--bind-to", "none", "-np", "4",
+                              exe("spsw-grayscott"), "--connect-file", cf, "--grid", "30,26,34", "--steps", "100000",
+                              "--every", "5", "--exit-on-stop", "--dump-dir", d],
+                             capture_output=True, text=True, timeout=120, env=env)
+        out, _ = srv.communicate(timeout=60)
+    finally:
+        if srv.poll() is None:
+            srv.kill()
+            srv.wait()
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    assert srv.returncode == 0, out
+    assert "binary swap" not in out, out  # no fallback warning: the frames swapped
+    step = int(re.search(r"frame 1: step (\d+)", out).group(1))
+    ref = render(tmp_path, ["--volume", os.path.join(d, "v_%06d.raw" % step), "--dims", "30,26,34", "--dtype", "f32",
+                            "--tf", tf, "--size", "96x96"], "ref.png")
+    got = os.path.join(d, "f1.png")
+    assert max_diff(got, ref) <= 1
+    assert nonblank(got) > 300
