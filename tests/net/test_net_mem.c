@@ -49,7 +49,13 @@ typedef struct {
     /* the fault of the next frame: node, kind, what */
     int f_node, f_kind, f_what;
     int frames_seen;
+    /* binary swap (test_swap_frames): each node's SWAP_PLAN, the pieces sent */
+    spsw__msg_swap_plan_t plan[NN];
+    int have_plan[NN], pieces;
 } rig_t;
+
+enum { S_RECT = 100, S_TOKEN, S_DUP, S_STALE }; /* f_what of a swap frame's piece */
+static void swap_answer(rig_t *r, int i, uint32_t fr, const spsw__msg_frame_t *fm);
 
 static int node_of(rig_t *r, const uint8_t *id, size_t idlen)
 {
@@ -165,10 +171,21 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         assert_int_equal(m.target_kdnode, r->nd[i].target_kdnode);
         assert_true(m.session == r->nd[i].session);
         snprintf(r->nd[i].retarget, sizeof r->nd[i].retarget, "%s", m.endpoint);
+    } else if (h.type == SPSW__MSG_SWAP_PLAN) {
+        assert_int_equal(spsw__dec_swap_plan(pl, pn, &lim, &r->plan[i]), 0);
+        assert_true(r->plan[i].session == r->nd[i].session);
+        assert_false(r->have_plan[i]);
+        r->have_plan[i] = 1;
     } else if (h.type == SPSW__MSG_FRAME) {
         r->frames_seen++;
         if (r->f_what == F_KILL && r->f_node == i) {
             r->nd[i].dead = 1;
+            return 0;
+        }
+        spsw__msg_frame_t fm;
+        assert_int_equal(spsw__dec_frame(pl, pn, &lim, &fm), 0);
+        if (fm.compositing == SPSW_COMPOSITING_SWAP) {
+            swap_answer(r, i, h.frame, &fm);
             return 0;
         }
         const int root = r->nd[i].target == -1 || r->nd[i].partial;
@@ -183,6 +200,48 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         }
     }
     return 0;
+}
+
+/* Node i's answer to a swap FRAME: RENDERED, its piece (the region its
+ * plan leaves it, every float 0.1 (i + 1)) unless it folds, DONE; the
+ * fault f_what (S_*) of node f_node bends the piece. */
+static void swap_piece_rect(const rig_t *r, int i, const spsw_camera_t *cam, spsw_rect_t *out)
+{
+    const int dom[3] = {16, 16, 16};
+    spsw_factor_t f;
+    assert_int_equal(spsw_factor_compute(&f, cam, dom, NULL), 0);
+    spsw_rect_t reg, h;
+    assert_int_equal(spsw_box_footprint(&f, &r->plan[i].whole, &reg), 0);
+    for (uint32_t k = 0; k < r->plan[i].nrounds; k++) {
+        spsw_rect_half(&reg, r->plan[i].round[k].keep, &h);
+        reg = h;
+    }
+    *out = reg;
+}
+
+static void swap_answer(rig_t *r, int i, uint32_t fr, const spsw__msg_frame_t *fm)
+{
+    assert_true(r->have_plan[i]);
+    answer(r, i, K_RENDERED, fr);
+    const int fault = r->f_node == i ? r->f_what : F_NONE;
+    if (r->plan[i].fold_to < 0) {
+        spsw_rect_t pr;
+        swap_piece_rect(r, i, &fm->cam, &pr);
+        if (fault == S_RECT) pr.w -= 1; /* not the rect its schedule leaves it */
+        spsw_plane_t p;
+        assert_int_equal(spsw_plane_alloc(&p, &pr, NULL), 0);
+        for (size_t k = 0; k < (size_t)pr.w * pr.h * 4; k++) p.rgba[k] = 0.1f * (float)(i + 1);
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, NULL);
+        spsw__enc_swap_image(&w, fault == S_STALE ? fr - 1 : fr, r->nd[i].index, SPSW__SWAP_PIECE,
+                             fault == S_TOKEN ? r->nd[i].session + 1 : r->nd[i].session, &p);
+        push(r, i, &w);
+        r->pieces++;
+        if (fault == S_DUP) push(r, i, &w);
+        spsw__wbuf_free(&w);
+        spsw_plane_free(&p, NULL);
+    }
+    answer(r, i, K_DONE, fr);
 }
 
 /* The sphere in dtype dt (values s, or s - 128 for i8), owned. */
@@ -1323,6 +1382,89 @@ static void test_node_swap(void **st)
     nworld_down(&w);
 }
 
+/* Binary swap at the server: each node gets one SWAP_PLAN; a swap frame
+ * completes with every piece placed where its schedule says; a piece of
+ * another rect, without the session's token, of an older frame, twice, or
+ * from a node that folds is a counted drop (and a missing piece fails the
+ * frame by its deadline, blaming the pieces); auto and one node fall back
+ * as documented. */
+static void test_swap_frames(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    spsw_tf_t *tf;
+    rig_t r;
+    spsw_server_t *s = rig_started(&r, &v, &tf);
+    for (int i = 0; i < NN; i++) {
+        assert_true(r.have_plan[i]);
+        assert_int_equal(r.plan[i].nrounds, 2); /* 4 nodes: no fold */
+        assert_int_equal(r.plan[i].fold_to, -1);
+    }
+    assert_int_equal(spsw_server_last_compositing(s), SPSW_COMPOSITING_TREE);
+    assert_int_equal(spsw_server_set_compositing(s, (spsw_compositing_t)7), SPSW_EINVAL);
+    assert_int_equal(spsw_server_set_compositing(s, SPSW_COMPOSITING_SWAP), 0);
+    assert_int_equal(spsw_server_get_compositing(s), SPSW_COMPOSITING_SWAP);
+    /* 1. a clean swap frame: the pieces tile the region */
+    frame(s, 0, NULL);
+    assert_int_equal(spsw_server_last_compositing(s), SPSW_COMPOSITING_SWAP);
+    assert_int_equal(r.pieces, NN);
+    spsw_camera_t cam;
+    int dom[3] = {16, 16, 16};
+    assert_int_equal(spsw_camera_orbit(&cam, dom, NULL, 30, 20, 0, 0, W, H), 0);
+    const spsw_plane_t *base;
+    assert_int_equal(spsw_server_last_base(s, &base, NULL), 0);
+    long covered = 0;
+    for (int i = 0; i < NN; i++) {
+        spsw_rect_t pr;
+        swap_piece_rect(&r, i, &cam, &pr);
+        for (int y = pr.y; y < pr.y + pr.h; y++)
+            for (int x = pr.x; x < pr.x + pr.w; x++) {
+                assert_true(x >= base->x && y >= base->y && x < base->x + base->w && y < base->y + base->h);
+                const float *q = base->rgba + (size_t)(y - base->y) * base->stride + 4 * (size_t)(x - base->x);
+                /* (the server finishes nothing in composite mode: the pieces as sent) */
+                if (q[0] != 0.1f * (float)(i + 1)) fail_msg("piece of node %d wrong at (%d, %d): %g", i, x, y, q[0]);
+                covered++;
+            }
+    }
+    assert_int_equal(covered, (long)base->w * base->h); /* the pieces tile the whole region */
+    /* 2. hostile pieces: each dropped and counted; the frame fails by its
+     *    deadline naming the missing piece, and the next one works again */
+    const int faults[] = {S_RECT, S_TOKEN, S_STALE};
+    for (size_t k = 0; k < sizeof faults / sizeof faults[0]; k++) {
+        spsw_net_stats_t s0, s1;
+        spsw_server_get_stats(s, &s0);
+        r.f_node = 2;
+        r.f_what = faults[k];
+        frame(s, SPSW_ETIMEOUT, "swap piece missing");
+        spsw_server_get_stats(s, &s1);
+        assert_int_equal(s1.dropped, s0.dropped + 1);
+        r.f_node = -1;
+        r.f_what = F_NONE;
+        frame(s, 0, NULL);
+    }
+    /* 3. a duplicate piece is dropped, the frame completes */
+    {
+        spsw_net_stats_t s0, s1;
+        spsw_server_get_stats(s, &s0);
+        r.f_node = 1;
+        r.f_what = S_DUP;
+        frame(s, 0, NULL);
+        spsw_server_get_stats(s, &s1);
+        assert_int_equal(s1.dropped_unexpected, s0.dropped_unexpected + 1);
+        r.f_node = -1;
+        r.f_what = F_NONE;
+    }
+    /* 4. auto on this small base plane picks the tree */
+    assert_int_equal(spsw_server_set_compositing(s, SPSW_COMPOSITING_AUTO), 0);
+    frame(s, 0, NULL);
+    assert_int_equal(spsw_server_last_compositing(s), SPSW_COMPOSITING_TREE);
+    rig_finish(&r, s, v, tf);
+    /* the rule's corners */
+    assert_true(spsw__srv_auto_swap(4, 512.0 * 512.0));
+    assert_false(spsw__srv_auto_swap(3, 1e7));
+    assert_false(spsw__srv_auto_swap(16, 511.0 * 512.0));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1340,6 +1482,7 @@ int main(void)
         cmocka_unit_test(test_node_retarget),
         cmocka_unit_test(test_node_partial),
         cmocka_unit_test(test_node_swap),
+        cmocka_unit_test(test_swap_frames),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
