@@ -647,14 +647,14 @@ void spsw__enc_swap_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32
 }
 
 /* The fields after the first i32 (kdnode or stage): rect, token, encoding. */
-static int dec_img_rest(spsw__rbuf_t *r, const spsw_net_limits_t *lim, spsw__msg_image_t *m)
+static int dec_img_rest(spsw__rbuf_t r, const spsw_net_limits_t *lim, spsw__msg_image_t *m)
 {
-    m->rect.x = spsw__get_i32(r);
-    m->rect.y = spsw__get_i32(r);
-    m->rect.w = spsw__get_i32(r);
-    m->rect.h = spsw__get_i32(r);
-    m->token = spsw__get_u64(r);
-    if (r->err) return SPSW__R_FIELDS;
+    m->rect.x = spsw__get_i32(&r);
+    m->rect.y = spsw__get_i32(&r);
+    m->rect.w = spsw__get_i32(&r);
+    m->rect.h = spsw__get_i32(&r);
+    m->token = spsw__get_u64(&r);
+    if (r.err) return SPSW__R_FIELDS;
     if (m->rect.w < 0 || m->rect.h < 0 || m->rect.w > lim->max_image_side ||
         m->rect.h > lim->max_image_side || (m->rect.w == 0) != (m->rect.h == 0))
         return SPSW__R_FIELDS;
@@ -664,11 +664,11 @@ static int dec_img_rest(spsw__rbuf_t *r, const spsw_net_limits_t *lim, spsw__msg
         return SPSW__R_FIELDS;
     /* the encoding: no longer than the rect can take, and well formed (every
      * run inside its row, in order, the length exact) */
-    const size_t len = spsw__remaining(r);
+    const size_t len = spsw__remaining(&r);
     if (len > spsw_plane_sparse_bound(m->rect.w, m->rect.h)) return SPSW__R_FIELDS;
-    m->enc = len ? spsw__get_bytes(r, len) : NULL;
+    m->enc = len ? spsw__get_bytes(&r, len) : NULL;
     m->enc_len = len;
-    if (r->err || spsw_plane_sparse_check(&m->rect, m->enc, len, NULL) != 0) return SPSW__R_FIELDS;
+    if (r.err || spsw_plane_sparse_check(&m->rect, m->enc, len, NULL) != 0) return SPSW__R_FIELDS;
     return SPSW__OK;
 }
 
@@ -679,7 +679,7 @@ int spsw__dec_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, s
     memset(m, 0, sizeof *m);
     m->kdnode = spsw__get_i32(&r);
     if (r.err || m->kdnode < 0 || m->kdnode >= SPSW__MAX_KDNODES) return SPSW__R_FIELDS;
-    return dec_img_rest(&r, lim, m);
+    return dec_img_rest(r, lim, m);
 }
 
 int spsw__dec_swap_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_image_t *m)
@@ -690,7 +690,7 @@ int spsw__dec_swap_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *l
     m->kdnode = spsw__get_i32(&r);
     if (r.err || (m->kdnode != SPSW__SWAP_PIECE && (m->kdnode < SPSW__SWAP_FOLD || m->kdnode >= SPSW__SWAP_MAX_ROUNDS)))
         return SPSW__R_FIELDS;
-    return dec_img_rest(&r, lim, m);
+    return dec_img_rest(r, lim, m);
 }
 
 void spsw__enc_simple(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender)

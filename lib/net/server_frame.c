@@ -99,7 +99,7 @@ static int take_piece(spsw_server_t *s, const spsw__rx_t *rx, int i, const char 
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "bad SWAP_IMAGE piece");
         return 0;
     }
-    if (m.token != s->session) {
+    if (s->session != m.token) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "SWAP_IMAGE without this session's token");
         return 0;
     }
@@ -279,8 +279,9 @@ static int frame_msg(spsw_server_t *s, spsw__rx_t *rx, int i, const char *from, 
         int t = take_piece(s, rx, i, from);
         if (t < 0) return spsw__srv_fail(s, t, "frame %u: taking a piece failed", (unsigned)fs->fr);
         if (t > 0 && s->npieces == s->pieces_want) fs->t_img = spsw__now_ms();
-    } else if (h->type == SPSW__MSG_IMAGE && s->nodes[i].target == -1 && !fs->have_img &&
-               s->frame_comp == SPSW_COMPOSITING_TREE) {
+    } else if (h->type == SPSW__MSG_IMAGE && s->frame_comp == SPSW_COMPOSITING_SWAP) {
+        spsw__drop(&s->net, SPSW__DROP_UNEXPECTED, from, h, "an IMAGE during a binary-swap frame");
+    } else if (h->type == SPSW__MSG_IMAGE && s->nodes[i].target == -1 && !fs->have_img) {
         int t = take_image(s, rx, from);
         if (t < 0) return spsw__srv_fail(s, t, "frame %u: out of memory for the base plane", (unsigned)fs->fr);
         if (t > 0) {
