@@ -179,7 +179,7 @@ def parse_records(text):
 
 # ------------------------------------------------------------------ server runs
 FRAME_RE = re.compile(r"frame (\d+)/(\d+) azimuth ([-\d.]+): ([\d.]+) ms \(nodes ([\d.]+), render max ([\d.]+), "
-                      r"merge max ([\d.]+), warp ([\d.]+)\)")
+                      r"merge max ([\d.]+), warp ([\d.]+)(?:, (?:tree|swap))?\)")
 PID_RE = re.compile(r"registered node (\d+) \(pid (\d+)")
 
 
