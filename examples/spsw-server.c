@@ -273,12 +273,23 @@ static int heal(heal_t *h, int frame_rc)
 {
     const sopts_t *so = h->so;
     if (so->spawn) {
+        /* who the frame blames, before any slot is vacated (a vacated dead
+         * node would shift the blame onto the nodes that waited for it) */
+        unsigned char *blamed = calloc((size_t)so->nodes, 1);
+        if (!blamed) {
+            spsw_cli_error("out of memory");
+            return 0;
+        }
+        for (int k = 0; k < so->nodes; k++) {
+            const int slot = h->pids[k] > 0 ? slot_of(h->srv, so->nodes, h->pids[k]) : -1;
+            blamed[k] = slot >= 0 && spsw_server_frame_blamed(h->srv, slot) == 1;
+        }
         for (int k = 0; k < so->nodes; k++) {
             if (h->pids[k] <= 0) continue;
             int st;
             pid_t w = waitpid(h->pids[k], &st, WNOHANG);
             const int slot = slot_of(h->srv, so->nodes, h->pids[k]);
-            if (w == 0 && frame_rc == SPSW_ETIMEOUT && slot >= 0 && spsw_server_frame_blamed(h->srv, slot) == 1) {
+            if (w == 0 && frame_rc == SPSW_ETIMEOUT && slot >= 0 && blamed[k]) {
                 if (h->restarts[k] >= so->respawn) continue; /* the run ends with the frame's error */
                 fprintf(stderr, "spsw-server: node %d (pid %ld) stalled past the frame deadline: killing it\n", slot,
                         (long)h->pids[k]);
@@ -293,12 +304,14 @@ static int heal(heal_t *h, int frame_rc)
             if (h->restarts[k] >= so->respawn) {
                 spsw_cli_error("node %d (pid %ld) died%s; not restarted (--respawn %d)", slot, (long)dead,
                                so->respawn ? " again" : "", so->respawn);
+                free(blamed);
                 return 0;
             }
             h->pids[k] = spawn_node(h->dir, spsw_server_endpoint(h->srv), h->threads, so, h->keys);
             if (h->pids[k] < 0) {
                 spsw_cli_error("fork: %s", strerror(errno));
                 h->pids[k] = 0;
+                free(blamed);
                 return 0;
             }
             h->restarts[k]++;
@@ -306,6 +319,7 @@ static int heal(heal_t *h, int frame_rc)
                     (long)dead, WIFSIGNALED(st) ? "signal" : "exit status", WIFSIGNALED(st) ? WTERMSIG(st) : WEXITSTATUS(st),
                     h->restarts[k], so->respawn);
         }
+        free(blamed);
     }
     int vac = spsw_server_vacancies(h->srv);
     if (vac <= 0) return 0; /* every node is there: not a lost node */

@@ -223,12 +223,14 @@ typedef enum spsw_compositing {
     SPSW_COMPOSITING_SWAP = 1, /* binary swap: all nodes composite at once, the server gathers the pieces */
     SPSW_COMPOSITING_AUTO = 2  /* per frame by image size and node count (docs/BENCH.md, "tree vs swap") */
 } spsw_compositing_t;
-/** Compositing schedule of the following frames.  Swap needs the balanced
- *  kd tree of spsw_partition_create (file mode; an in-situ partition built
- *  from declared boxes may not be one) and no replaced or missing node
- *  since start-up: otherwise a frame asked to swap uses the tree (a logged
- *  warning; spsw_server_last_compositing says which ran).  SPSW_EINVAL for
- *  another value. */
+/** Compositing schedule of the following frames.  Swap needs at least 2
+ *  nodes, the balanced kd tree of spsw_partition_create (file mode; an
+ *  in-situ partition built from declared boxes may not be one) and no
+ *  partial frames; spsw_server_replace_nodes sends every node a new plan
+ *  (the replacement's endpoint), so frames swap again after it.
+ *  Otherwise a frame asked to swap uses the tree (a logged warning;
+ *  spsw_server_last_compositing says which ran).  SPSW_EINVAL for another
+ *  value. */
 SPSW_API int spsw_server_set_compositing(spsw_server_t *s, spsw_compositing_t c);
 /** The setting (what spsw_server_set_compositing set). */
 SPSW_API spsw_compositing_t spsw_server_get_compositing(const spsw_server_t *s);

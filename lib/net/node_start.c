@@ -246,18 +246,19 @@ static int swap_link(spsw_node_t *n, int k, const char *endpoint)
     return 0;
 }
 
-/* The node's part of the binary-swap schedule, once, after its ASSIGN:
- * checked against the ASSIGN (indices, kd nodes, the whole box), then one
- * link per partner it sends to. */
+/* The node's part of the binary-swap schedule, after its ASSIGN (again
+ * after a replacement: the new plan replaces the old one): checked against
+ * the ASSIGN (session, indices, kd nodes, the whole box), then one link per
+ * partner it sends to.  A plan that fails the checks is dropped and the
+ * earlier one, if any, stays. */
 int spsw__nd_on_swap_plan(spsw_node_t *n, const spsw__rx_t *rx)
 {
     spsw__msg_swap_plan_t *m = n_alloc(n, sizeof *m);
     if (!m) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory");
     const char *why = NULL;
-    if (n->state == ST_REGISTERED || n->have_swap) {
+    if (n->state == ST_REGISTERED) {
         n_free(n, m);
-        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", &rx->hdr,
-                   n->have_swap ? "a second SWAP_PLAN" : "SWAP_PLAN before ASSIGN");
+        spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, "server", &rx->hdr, "SWAP_PLAN before ASSIGN");
         return 0;
     }
     if (spsw__dec_swap_plan(rx->payload, rx->plen, &n->net.lim, m) != 0) why = "bad SWAP_PLAN";
@@ -280,6 +281,22 @@ int spsw__nd_on_swap_plan(spsw_node_t *n, const spsw__rx_t *rx)
         spsw__drop(&n->net, SPSW__R_FIELDS, "server", &rx->hdr, why);
         return 0;
     }
+    /* a later plan (after a node was replaced: new endpoints) replaces this
+     * one: its links go, a swap frame in progress is abandoned */
+    for (int k = 0; k <= SPSW__SWAP_MAX_ROUNDS; k++) {
+        if (n->swap_out[k]) {
+            int zero = 0;
+            zmq_setsockopt(n->swap_out[k], ZMQ_LINGER, &zero, sizeof zero);
+            zmq_close(n->swap_out[k]);
+            n->swap_out[k] = NULL;
+        }
+        n->spend[k].valid = 0;
+    }
+    if (n->have_swap && n->busy && n->h_swap) {
+        spsw__log(&n->net, SPSW_LOG_WARN, "frame %u abandoned: a new swap plan", (unsigned)n->frame);
+        n->busy = 0;
+    }
+    n->have_swap = 0;
     int rc = 0;
     if (m->fold_to >= 0) rc = swap_link(n, SPSW__SWAP_MAX_ROUNDS, m->fold_endpoint);
     for (uint32_t r = 0; !rc && r < m->nrounds; r++) rc = swap_link(n, (int)r, m->round[r].endpoint);

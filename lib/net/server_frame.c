@@ -140,7 +140,7 @@ static int frame_compositing(spsw_server_t *s)
     if (c == SPSW_COMPOSITING_SWAP && (!s->swap_ok || s->gather || s->nnodes < 2)) {
         if (!s->swap_warned && s->compositing == SPSW_COMPOSITING_SWAP && s->nnodes >= 2)
             spsw__log(&s->net, SPSW_LOG_WARN, "binary swap is not available on this cluster (%s): the tree composites",
-                      s->gather ? "partial frames" : "no swap plan, or a node was replaced");
+                      s->gather ? "partial frames" : "no swap plan: a partition without one, or a node lost");
         s->swap_warned = 1;
         c = SPSW_COMPOSITING_TREE;
     }

@@ -148,10 +148,7 @@ static int assign_slot(spsw_server_t *s, int i, double deadline, const spsw__srv
     snode_t *nd = &s->nodes[i];
     nd->fresh = 0;
     nd->assigning = 1;
-    if (s->swap_ok) { /* the partners' SWAP_PLANs name the old endpoint: the tree from now on */
-        s->swap_ok = 0;
-        spsw__log(&s->net, SPSW_LOG_WARN, "node %d replaced: binary swap is off for this cluster, frames use the tree", i);
-    }
+    s->swap_ok = 0; /* the partners' SWAP_PLANs name the old endpoint: new plans once every slot is filled */
     spsw__msg_assign_t a;
     int rc = spsw__srv_build_assign(s, i, &a);
     if (rc) return spsw__srv_fail(s, rc, "cannot build the compositing schedule of node %d", i);
@@ -266,6 +263,14 @@ SPSW_API int spsw_server_replace_nodes(spsw_server_t *s, const spsw_volume_t *vo
     s->volume = NULL;
     if (rc == 0) rc = retarget(s, replaced, deadline);
     spsw__srv_free(s, replaced);
+    if (rc == 0 && s->swap && s->nnodes >= 2) { /* binary swap: every node's plan again, with the new endpoints */
+        rc = spsw__srv_swap_plans(s, deadline);
+        if (rc == SPSW_ENODE || rc == SPSW_ETIMEOUT) { /* a node went meanwhile: the next frame says so */
+            spsw__log(&s->net, SPSW_LOG_WARN, "binary swap is off until the next replacement: %s", s->errmsg);
+            s->swap_ok = 0;
+            rc = 0;
+        }
+    }
     if (rc) return rc;
     s->tf_sent = 0; /* the new nodes need it; the others take it again */
     spsw__log(&s->net, SPSW_LOG_INFO, "every node slot is filled again (%.0f ms)", spsw__now_ms() - t0);

@@ -92,8 +92,9 @@ def test_one_node_swap_is_tree(procs, tmp_path):
 
 def test_swap_node_killed_respawned(procs, tmp_path):
     """A node killed under swap: the frame it was in fails and is redone
-    after the replacement, which turns swap off (logged), and the frames
-    still equal spsw-render's."""
+    after the replacement; the server sends every node a new plan (the
+    replacement's endpoint), the frames swap again and still equal
+    spsw-render's."""
     view = VIEW + ["--method", "raycast"]
     srv = procs([exe("spsw-server")] + view + ["--nodes", 5, "--spawn", "--compositing", "swap", "--frames", 40,
                                                 "--rotate", 9, "--warp", "cpu", "--out", "k%02d.png",
@@ -105,9 +106,9 @@ def test_swap_node_killed_respawned(procs, tmp_path):
     os.kill(int(out[2]), 9)
     rc = srv.wait(180)
     assert rc == 0, srv.buf
-    assert "binary swap is off" in srv.buf, srv.buf
+    assert "replaced" in srv.buf or "vacant slot" in srv.buf, srv.buf
     used = re.findall(r"warp [0-9.]+, (tree|swap)\)", srv.buf)
-    assert len(used) == 40 and used[0] == "swap" and used[-1] == "tree", used
+    assert used == ["swap"] * 40, used
     assert re.search(r"error: frame \d+", srv.buf), srv.buf  # the frame it was in failed, then was redone
     ref = render(tmp_path, view + ["--parts", 5, "--azimuth", 20 + 39 * 9], "ref.png")
     assert max_diff(os.path.join(str(tmp_path), "k39.png"), ref) <= 1

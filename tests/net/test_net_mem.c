@@ -174,8 +174,7 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
     } else if (h.type == SPSW__MSG_SWAP_PLAN) {
         assert_int_equal(spsw__dec_swap_plan(pl, pn, &lim, &r->plan[i]), 0);
         assert_true(r->plan[i].session == r->nd[i].session);
-        assert_false(r->have_plan[i]);
-        r->have_plan[i] = 1;
+        r->have_plan[i]++; /* (again after a replacement) */
     } else if (h.type == SPSW__MSG_FRAME) {
         r->frames_seen++;
         if (r->f_what == F_KILL && r->f_node == i) {
@@ -664,6 +663,22 @@ static void test_replace_node(void **st)
     frame(s, 0, NULL);
     assert_int_equal(r.nd[k].tfs, 1); /* the TF came before its first frame */
     frame(s, 0, NULL);
+    /* binary swap after the replacement: every node got a new SWAP_PLAN,
+     * naming the replacement's endpoint where it is a partner */
+    int named = 0;
+    for (int i = 0; i < NN; i++) {
+        assert_int_equal(r.have_plan[i], 2); /* start-up, then after the replacement (slot k: its new node) */
+        for (uint32_t q = 0; q < r.plan[i].nrounds; q++)
+            if (r.plan[i].round[q].partner == k) {
+                assert_string_equal(r.plan[i].round[q].endpoint, m.endpoint);
+                named++;
+            }
+    }
+    assert_true(named >= 2); /* 4 nodes, 2 rounds: k is the partner of two */
+    assert_int_equal(spsw_server_set_compositing(s, SPSW_COMPOSITING_SWAP), 0);
+    frame(s, 0, NULL);
+    assert_int_equal(spsw_server_last_compositing(s), SPSW_COMPOSITING_SWAP);
+    assert_int_equal(spsw_server_set_compositing(s, SPSW_COMPOSITING_TREE), 0);
     /* no slot vacant: nothing to do */
     assert_int_equal(spsw_server_replace_nodes(s, v, 0), 0);
     rig_finish(&r, s, v, tf);
@@ -1326,14 +1341,16 @@ static void test_node_swap(void **st)
     frame_msg_c(&w, 2, SPSW_COMPOSITING_SWAP);
     npoll(&w);
     assert_int_equal(w.r.errors, 2); /* still no plan */
-    /* 3. the right plan; a second one is dropped */
+    /* 3. the right plan; a second one (after a replacement) replaces it;
+     *    a bad one later is dropped and the plan stays */
     swap_plan_msg(&w, &sc, NSESSION, 1, &whole);
     npoll(&w);
     spsw_node_get_stats(w.node, &s0);
     swap_plan_msg(&w, &sc, NSESSION, 1, &whole);
+    swap_plan_msg(&w, &sc, NSESSION, 0, &whole);
     npoll(&w);
     spsw_node_get_stats(w.node, &s1);
-    assert_int_equal(s1.dropped_unexpected, s0.dropped_unexpected + 1);
+    assert_int_equal(s1.dropped, s0.dropped + 1);
     /* 4. frame 3: the half given away is box 0's pixels, exactly */
     frame_msg_c(&w, 3, SPSW_COMPOSITING_SWAP);
     npoll(&w);
@@ -1396,7 +1413,7 @@ static void test_swap_frames(void **st)
     rig_t r;
     spsw_server_t *s = rig_started(&r, &v, &tf);
     for (int i = 0; i < NN; i++) {
-        assert_true(r.have_plan[i]);
+        assert_int_equal(r.have_plan[i], 1);
         assert_int_equal(r.plan[i].nrounds, 2); /* 4 nodes: no fold */
         assert_int_equal(r.plan[i].fold_to, -1);
     }
