@@ -232,3 +232,18 @@ int spsw_cli_control_tf(const spsw_control_request_t *r, const float *table, dou
     }
     return rc;
 }
+
+/* ------------------------------------------------------------ compositing */
+int spsw_cli_parse_compositing(const char *v, int *out)
+{
+    if (!strcmp(v, "tree")) *out = SPSW_COMPOSITING_TREE;
+    else if (!strcmp(v, "swap")) *out = SPSW_COMPOSITING_SWAP;
+    else if (!strcmp(v, "auto")) *out = SPSW_COMPOSITING_AUTO;
+    else return -1;
+    return 0;
+}
+
+const char *spsw_cli_compositing_name(int c)
+{
+    return c == SPSW_COMPOSITING_SWAP ? "swap" : c == SPSW_COMPOSITING_AUTO ? "auto" : "tree";
+}

@@ -63,5 +63,14 @@ int spsw_cli_control_open(const char *prog, const char *ep, const char *pub, con
 /* A viewer's transfer function as a table: over the program's range lo..hi
  * with SPSW_CONTROL_TF_PROGRAM_RANGE, else its own.  0 or < 0. */
 int spsw_cli_control_tf(const spsw_control_request_t *r, const float *table, double lo, double hi, spsw_tf_t **out);
+/* --compositing tree|swap|auto: the spsw_compositing_t into *out; -1 for
+ * another word.  SPSW_CLI_COMPOSITING_HELP is the option's help text. */
+int spsw_cli_parse_compositing(const char *v, int *out);
+const char *spsw_cli_compositing_name(int c);
+#define SPSW_CLI_COMPOSITING_HELP                                                                    \
+    "tree (default): the paper's binary tree, the root sends the image; swap:\n"                      \
+    "binary swap, every node composites a part at once and the server gathers\n"                      \
+    "the pieces (the same image); auto: by image size and node count\n"                               \
+    "(docs/BENCH.md, \"tree vs swap\")"
 
 #endif

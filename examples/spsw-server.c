@@ -45,6 +45,7 @@ typedef struct sopts {
     const char *distribute; /* --distribute push|read|auto */
     int serve;              /* --serve: render on request from --control */
     const char *control, *control_file;
+    int compositing;        /* --compositing: spsw_compositing_t */
 } sopts_t;
 
 static void log_stderr(void *user, spsw_log_level_t level, const char *line)
@@ -55,7 +56,7 @@ static void log_stderr(void *user, spsw_log_level_t level, const char *line)
 
 enum { S_BIND = 1, S_NODES, S_SPAWN, S_FRAMES, S_ROTATE, S_OUT, S_RAW, S_TIMEOUT, S_INTERVAL, S_STARTUP,
        S_CURVE_KEY, S_CURVE_SECRET, S_KEYGEN, S_INSECURE, S_RESPAWN, S_REJOIN, S_VERBOSE, S_QUIET,
-       S_DISTRIBUTE, S_SERVE, S_CONTROL, S_CONTROL_FILE };
+       S_DISTRIBUTE, S_SERVE, S_CONTROL, S_CONTROL_FILE, S_COMPOSITING };
 
 static const spsw_cli_opt_t server_opts[] = {
     SPSW_CLI_HEADING("Server:"),
@@ -99,6 +100,7 @@ static const spsw_cli_opt_t server_opts[] = {
      "'control EP' on stdout); CURVE with the cluster or ephemeral keys when the\n"
      "server has them, else loopback only unless --insecure"},
     {"control-file", "FILE", S_CONTROL_FILE, "write the control endpoint (and keys) to FILE, mode 0600"},
+    {"compositing", "tree|swap|auto", S_COMPOSITING, SPSW_CLI_COMPOSITING_HELP},
     {"verbose", NULL, S_VERBOSE, "log every message exchange"},
     {"quiet", NULL, S_QUIET, "warnings and errors only"},
     SPSW_CLI_END};
@@ -132,6 +134,7 @@ static int handle_server_opt(void *user, int id, const char *v)
     case S_CONTROL: so->control = v; return 0;
     case S_CONTROL_FILE: so->control_file = v; return 0;
     case S_QUIET: so->quiet = 1; return 0;
+    case S_COMPOSITING: return spsw_cli_parse_compositing(v, &so->compositing);
     case S_DISTRIBUTE:
         if (strcmp(v, "push") && strcmp(v, "read") && strcmp(v, "auto")) return -1;
         so->distribute = v;
@@ -288,12 +291,23 @@ static int heal(heal_t *h, int frame_rc)
 {
     const sopts_t *so = h->so;
     if (so->spawn) {
+        /* who the frame blames, before any slot is vacated (a vacated dead
+         * node would shift the blame onto the nodes that waited for it) */
+        unsigned char *blamed = calloc((size_t)so->nodes, 1);
+        if (!blamed) {
+            spsw_cli_error("out of memory");
+            return 0;
+        }
+        for (int k = 0; k < so->nodes; k++) {
+            const int slot = h->pids[k] > 0 ? slot_of(h->srv, so->nodes, h->pids[k]) : -1;
+            blamed[k] = slot >= 0 && spsw_server_frame_blamed(h->srv, slot) == 1;
+        }
         for (int k = 0; k < so->nodes; k++) {
             if (h->pids[k] <= 0) continue;
             int st;
             pid_t w = waitpid(h->pids[k], &st, WNOHANG);
             const int slot = slot_of(h->srv, so->nodes, h->pids[k]);
-            if (w == 0 && frame_rc == SPSW_ETIMEOUT && slot >= 0 && spsw_server_frame_blamed(h->srv, slot) == 1) {
+            if (w == 0 && frame_rc == SPSW_ETIMEOUT && slot >= 0 && blamed[k]) {
                 if (h->restarts[k] >= so->respawn) continue; /* the run ends with the frame's error */
                 fprintf(stderr, "spsw-server: node %d (pid %ld) stalled past the frame deadline: killing it\n", slot,
                         (long)h->pids[k]);
@@ -308,12 +322,14 @@ static int heal(heal_t *h, int frame_rc)
             if (h->restarts[k] >= so->respawn) {
                 spsw_cli_error("node %d (pid %ld) died%s; not restarted (--respawn %d)", slot, (long)dead,
                                so->respawn ? " again" : "", so->respawn);
+                free(blamed);
                 return 0;
             }
             h->pids[k] = spawn_node(h->dir, spsw_server_endpoint(h->srv), h->threads, so, h->keys);
             if (h->pids[k] < 0) {
                 spsw_cli_error("fork: %s", strerror(errno));
                 h->pids[k] = 0;
+                free(blamed);
                 return 0;
             }
             h->restarts[k]++;
@@ -321,6 +337,7 @@ static int heal(heal_t *h, int frame_rc)
                     (long)dead, WIFSIGNALED(st) ? "signal" : "exit status", WIFSIGNALED(st) ? WTERMSIG(st) : WEXITSTATUS(st),
                     h->restarts[k], so->respawn);
         }
+        free(blamed);
     }
     int vac = spsw_server_vacancies(h->srv);
     if (vac <= 0) return 0; /* every node is there: not a lost node */
@@ -662,6 +679,7 @@ int main(int argc, char **argv)
         goto out;
     }
     spsw_cli_setup_server(&c, srv, tf);
+    spsw_server_set_compositing(srv, (spsw_compositing_t)so.compositing);
     spsw_cli_warp_open(&c, &warp);
     if (warp.fn) spsw_server_set_warp(srv, warp.fn, warp.user);
     if (so.serve) {
@@ -723,9 +741,10 @@ int main(int argc, char **argv)
         }
         fprintf(stderr,
                 "spsw-server: frame %d/%d azimuth %.1f: %.1f ms (nodes %.1f, render max %.1f, merge max %.1f, "
-                "warp %.1f) base %dx%d -> %s\n",
+                "warp %.1f, %s) base %dx%d -> %s\n",
                 f + 1, so.frames, az, st.total_ms, st.nodes_ms, st.render_max_ms, st.merge_max_ms,
-                st.warp_ms, st.base_width, st.base_height, name);
+                st.warp_ms, spsw_cli_compositing_name(spsw_server_last_compositing(srv)), st.base_width,
+                st.base_height, name);
         if (c.stats) {
             spsw_net_stats_t ns;
             spsw_server_get_stats(srv, &ns);

@@ -49,7 +49,13 @@ typedef struct {
     /* the fault of the next frame: node, kind, what */
     int f_node, f_kind, f_what;
     int frames_seen;
+    /* binary swap (test_swap_frames): each node's SWAP_PLAN, the pieces sent */
+    spsw__msg_swap_plan_t plan[NN];
+    int have_plan[NN], pieces;
 } rig_t;
+
+enum { S_RECT = 100, S_TOKEN, S_DUP, S_STALE }; /* f_what of a swap frame's piece */
+static void swap_answer(rig_t *r, int i, uint32_t fr, const spsw__msg_frame_t *fm);
 
 static int node_of(rig_t *r, const uint8_t *id, size_t idlen)
 {
@@ -165,10 +171,20 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         assert_int_equal(m.target_kdnode, r->nd[i].target_kdnode);
         assert_true(m.session == r->nd[i].session);
         snprintf(r->nd[i].retarget, sizeof r->nd[i].retarget, "%s", m.endpoint);
+    } else if (h.type == SPSW__MSG_SWAP_PLAN) {
+        assert_int_equal(spsw__dec_swap_plan(pl, pn, &lim, &r->plan[i]), 0);
+        assert_true(r->plan[i].session == r->nd[i].session);
+        r->have_plan[i]++; /* (again after a replacement) */
     } else if (h.type == SPSW__MSG_FRAME) {
         r->frames_seen++;
         if (r->f_what == F_KILL && r->f_node == i) {
             r->nd[i].dead = 1;
+            return 0;
+        }
+        spsw__msg_frame_t fm;
+        assert_int_equal(spsw__dec_frame(pl, pn, &lim, &fm), 0);
+        if (fm.compositing == SPSW_COMPOSITING_SWAP) {
+            swap_answer(r, i, h.frame, &fm);
             return 0;
         }
         const int root = r->nd[i].target == -1 || r->nd[i].partial;
@@ -183,6 +199,48 @@ static int on_send(void *user, const uint8_t *id, size_t idlen, const uint8_t *b
         }
     }
     return 0;
+}
+
+/* Node i's answer to a swap FRAME: RENDERED, its piece (the region its
+ * plan leaves it, every float 0.1 (i + 1)) unless it folds, DONE; the
+ * fault f_what (S_*) of node f_node bends the piece. */
+static void swap_piece_rect(const rig_t *r, int i, const spsw_camera_t *cam, spsw_rect_t *out)
+{
+    const int dom[3] = {16, 16, 16};
+    spsw_factor_t f;
+    assert_int_equal(spsw_factor_compute(&f, cam, dom, NULL), 0);
+    spsw_rect_t reg, h;
+    assert_int_equal(spsw_box_footprint(&f, &r->plan[i].whole, &reg), 0);
+    for (uint32_t k = 0; k < r->plan[i].nrounds; k++) {
+        spsw_rect_half(&reg, r->plan[i].round[k].keep, &h);
+        reg = h;
+    }
+    *out = reg;
+}
+
+static void swap_answer(rig_t *r, int i, uint32_t fr, const spsw__msg_frame_t *fm)
+{
+    assert_true(r->have_plan[i]);
+    answer(r, i, K_RENDERED, fr);
+    const int fault = r->f_node == i ? r->f_what : F_NONE;
+    if (r->plan[i].fold_to < 0) {
+        spsw_rect_t pr;
+        swap_piece_rect(r, i, &fm->cam, &pr);
+        if (fault == S_RECT) pr.w -= 1; /* not the rect its schedule leaves it */
+        spsw_plane_t p;
+        assert_int_equal(spsw_plane_alloc(&p, &pr, NULL), 0);
+        for (size_t k = 0; k < (size_t)pr.w * pr.h * 4; k++) p.rgba[k] = 0.1f * (float)(i + 1);
+        spsw__wbuf_t w;
+        spsw__wbuf_init(&w, NULL);
+        spsw__enc_swap_image(&w, fault == S_STALE ? fr - 1 : fr, r->nd[i].index, SPSW__SWAP_PIECE,
+                             fault == S_TOKEN ? r->nd[i].session + 1 : r->nd[i].session, &p);
+        push(r, i, &w);
+        r->pieces++;
+        if (fault == S_DUP) push(r, i, &w);
+        spsw__wbuf_free(&w);
+        spsw_plane_free(&p, NULL);
+    }
+    answer(r, i, K_DONE, fr);
 }
 
 /* The sphere in dtype dt (values s, or s - 128 for i8), owned. */
@@ -605,6 +663,22 @@ static void test_replace_node(void **st)
     frame(s, 0, NULL);
     assert_int_equal(r.nd[k].tfs, 1); /* the TF came before its first frame */
     frame(s, 0, NULL);
+    /* binary swap after the replacement: every node got a new SWAP_PLAN,
+     * naming the replacement's endpoint where it is a partner */
+    int named = 0;
+    for (int i = 0; i < NN; i++) {
+        assert_int_equal(r.have_plan[i], 2); /* start-up, then after the replacement (slot k: its new node) */
+        for (uint32_t q = 0; q < r.plan[i].nrounds; q++)
+            if (r.plan[i].round[q].partner == k) {
+                assert_string_equal(r.plan[i].round[q].endpoint, m.endpoint);
+                named++;
+            }
+    }
+    assert_true(named >= 2); /* 4 nodes, 2 rounds: k is the partner of two */
+    assert_int_equal(spsw_server_set_compositing(s, SPSW_COMPOSITING_SWAP), 0);
+    frame(s, 0, NULL);
+    assert_int_equal(spsw_server_last_compositing(s), SPSW_COMPOSITING_SWAP);
+    assert_int_equal(spsw_server_set_compositing(s, SPSW_COMPOSITING_TREE), 0);
     /* no slot vacant: nothing to do */
     assert_int_equal(spsw_server_replace_nodes(s, v, 0), 0);
     rig_finish(&r, s, v, tf);
@@ -658,7 +732,18 @@ typedef struct {
     uint32_t last_frame;
     uint8_t *img;   /* the last IMAGE to the server (payload copy) */
     size_t img_len;
+    int to_swap, pieces, errors; /* binary swap: halves to partners, pieces and ERRORs to the server */
+    uint8_t *half, *piece;       /* the last of each (payload copies) */
+    size_t half_len, piece_len;
 } nrig_t;
+
+static void keep_copy(uint8_t **dst, size_t *dlen, const uint8_t *buf, size_t len)
+{
+    free(*dst);
+    *dlen = len - SPSW__HDR_SIZE;
+    *dst = malloc(*dlen ? *dlen : 1);
+    memcpy(*dst, buf + SPSW__HDR_SIZE, *dlen);
+}
 
 static int n_on_send(void *user, int to, const uint8_t *buf, size_t len)
 {
@@ -669,8 +754,19 @@ static int n_on_send(void *user, int to, const uint8_t *buf, size_t len)
         r->to_target++;
         return 0;
     }
+    if (to == SPSW__NT_SWAP) {
+        assert_int_equal(h.type, SPSW__MSG_SWAP_IMAGE);
+        r->to_swap++;
+        keep_copy(&r->half, &r->half_len, buf, len);
+        return 0;
+    }
     assert_int_equal(to, SPSW__NT_SERVER);
     r->last_frame = h.frame;
+    if (h.type == SPSW__MSG_SWAP_IMAGE) {
+        r->pieces++;
+        keep_copy(&r->piece, &r->piece_len, buf, len);
+    }
+    if (h.type == SPSW__MSG_ERROR) r->errors++;
     if (h.type == SPSW__MSG_READY) r->readys++;
     if (h.type == SPSW__MSG_RENDERED) r->rendered++;
     if (h.type == SPSW__MSG_DONE) r->dones++;
@@ -724,7 +820,9 @@ static void peer_image(nworld_t *w, uint32_t fr, int32_t sender, const spsw_plan
     peer_image_tok(w, fr, sender, p, NSESSION);
 }
 
-static void frame_msg(nworld_t *w, uint32_t fr)
+static void frame_msg_c(nworld_t *w, uint32_t fr, int comp);
+static void frame_msg(nworld_t *w, uint32_t fr) { frame_msg_c(w, fr, SPSW_COMPOSITING_TREE); }
+static void frame_msg_c(nworld_t *w, uint32_t fr, int comp)
 {
     spsw__msg_frame_t fm;
     memset(&fm, 0, sizeof fm);
@@ -739,6 +837,7 @@ static void frame_msg(nworld_t *w, uint32_t fr)
     fm.cam = w->cam;
     fm.ert = 1.0f;
     fm.supersample = 1;
+    fm.compositing = (uint8_t)comp;
     spsw_shading_default(&fm.shading);
     fm.kdnodes = nk;
     fm.front = front;
@@ -866,6 +965,8 @@ static void nworld_down(nworld_t *w)
     spsw_node_destroy(w->node);
     spsw__ntp_mem_clear(&w->r.mem);
     free(w->r.img);
+    free(w->r.half);
+    free(w->r.piece);
     for (int i = 0; i < 2; i++) spsw_plane_free(&w->pl[i], NULL);
     spsw_partition_destroy(w->p);
     spsw_tf_destroy(w->tf);
@@ -1119,6 +1220,268 @@ static void test_node_events(void **st)
     }
 }
 
+
+/* ================================================================ binary swap at the node
+ * Node 0 of the 2-box world: one round with box 1.  Its SWAP_PLAN is
+ * checked against its ASSIGN; under a swap FRAME it renders over the whole
+ * region, sends the half it gives away (exactly its own box's pixels
+ * there), and merges box 1's image of the half it keeps: the piece it
+ * sends the server is the over of the two boxes there, bit for bit.  Every
+ * hostile SWAP_IMAGE is a counted drop. */
+static void swap_plan_msg(nworld_t *w, const spsw_swap_schedule_t *sc, uint64_t session, int32_t partner,
+                          const spsw_box_t *whole)
+{
+    spsw__msg_swap_plan_t m;
+    memset(&m, 0, sizeof m);
+    m.session = session;
+    m.fold_to = m.fold_from = m.fold_kdnode = -1;
+    m.whole = *whole;
+    m.nrounds = (uint32_t)sc->nrounds;
+    for (int r = 0; r < sc->nrounds; r++) {
+        m.round[r].kdnode = sc->round[r].kdnode;
+        m.round[r].partner = partner;
+        m.round[r].keep = (uint8_t)sc->round[r].keep;
+        snprintf(m.round[r].endpoint, sizeof m.round[r].endpoint, "tcp://127.0.0.1:7");
+    }
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_swap_plan(&b, &m);
+    npush(w, SPSW__NT_SERVER, &b);
+    spsw__wbuf_free(&b);
+}
+
+static spsw_plane_t view_of(const spsw_plane_t *p, const spsw_rect_t *r)
+{
+    spsw_plane_t v = {r->x, r->y, r->w, r->h, p->stride,
+                      p->rgba + (size_t)(r->y - p->y) * p->stride + 4 * (size_t)(r->x - p->x)};
+    return v;
+}
+
+static void swap_image(nworld_t *w, uint32_t fr, int32_t sender, int32_t stage, uint64_t tok, const spsw_plane_t *p)
+{
+    spsw__wbuf_t b;
+    spsw__wbuf_init(&b, NULL);
+    spsw__enc_swap_image(&b, fr, sender, stage, tok, p);
+    npush(w, SPSW__NT_PEERS, &b);
+    spsw__wbuf_free(&b);
+}
+
+/* The pixels of message payload (SWAP_IMAGE) equal plane ref over rect r. */
+static void check_swap_payload(const uint8_t *pl, size_t n, int32_t stage, const spsw_rect_t *r, const spsw_plane_t *ref)
+{
+    spsw_net_limits_t lim;
+    spsw_net_limits_default(&lim);
+    spsw__msg_image_t m;
+    assert_int_equal(spsw__dec_swap_image(pl, n, &lim, &m), 0);
+    assert_int_equal(m.kdnode, stage);
+    assert_int_equal(m.token, NSESSION);
+    assert_memory_equal(&m.rect, r, sizeof *r);
+    spsw_plane_t got;
+    assert_int_equal(spsw_plane_alloc(&got, r, NULL), 0);
+    assert_int_equal(spsw_plane_merge_sparse(&got, r, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE), 0);
+    for (int y = 0; y < r->h; y++)
+        for (int x = 0; x < 4 * r->w; x++) {
+            const float a = got.rgba[(size_t)y * got.stride + (size_t)x];
+            const float e = ref->rgba[(size_t)(y + r->y - ref->y) * ref->stride + 4 * (size_t)(r->x - ref->x) + (size_t)x];
+            if (a != e) fail_msg("swap image differs at row %d float %d: %g vs %g", y, x, a, e);
+        }
+    spsw_plane_free(&got, NULL);
+}
+
+static void test_node_swap(void **st)
+{
+    (void)st;
+    nworld_t w;
+    nworld_up(&w);
+    spsw_swap_schedule_t sc;
+    assert_int_equal(spsw_partition_swap_schedule(w.p, 0, &sc), 0);
+    assert_int_equal(sc.nrounds, 1);
+    assert_int_equal(sc.round[0].partner, 1);
+    spsw_box_t whole, b0, b1;
+    assert_int_equal(spsw_partition_subtree_box(w.p, 0, &whole), 0);
+    spsw_partition_box(w.p, 0, &b0, NULL);
+    spsw_partition_box(w.p, 1, &b1, NULL);
+    /* the oracle: both boxes over the whole region, and their over */
+    spsw_rect_t WR;
+    assert_int_equal(spsw_box_footprint(&w.f, &whole, &WR), 0);
+    spsw_plane_t A, B, O;
+    assert_int_equal(spsw_plane_alloc(&A, &WR, NULL), 0);
+    assert_int_equal(spsw_plane_alloc(&B, &WR, NULL), 0);
+    assert_int_equal(spsw_plane_alloc(&O, &WR, NULL), 0);
+    spsw_renderer_t *rr;
+    assert_int_equal(spsw_renderer_create(&rr, NULL), 0);
+    assert_int_equal(spsw_renderer_set_tf(rr, w.tf), 0);
+    assert_int_equal(spsw_render_box(rr, w.v, &w.f, &b0, &A), 0);
+    assert_int_equal(spsw_render_box(rr, w.v, &w.f, &b1, &B), 0);
+    spsw_renderer_destroy(rr);
+    const int f1 = spsw_partition_front_child(w.p, 0, &w.f) == 1;
+    assert_int_equal(f1 ? spsw_composite_over(&B, &A, &O) : spsw_composite_over(&A, &B, &O), 0);
+    spsw_rect_t mine, theirs;
+    spsw_rect_half(&WR, sc.round[0].keep, &mine);
+    spsw_rect_half(&WR, 1 - sc.round[0].keep, &theirs);
+    assert_true(mine.w > 0 && theirs.w > 0);
+    spsw_net_stats_t s0, s1;
+
+    /* 1. a swap FRAME before any plan fails the frame (ERROR), no hang */
+    frame_msg_c(&w, 1, SPSW_COMPOSITING_SWAP);
+    npoll(&w);
+    assert_int_equal(w.r.errors, 1);
+    assert_int_equal(w.r.to_swap, 0);
+    /* 2. hostile plans are dropped: another session, the node itself as
+     *    partner, a partner outside the cluster, a region without its box */
+    spsw_node_get_stats(w.node, &s0);
+    swap_plan_msg(&w, &sc, NSESSION + 1, 1, &whole);
+    swap_plan_msg(&w, &sc, NSESSION, 0, &whole);
+    swap_plan_msg(&w, &sc, NSESSION, 2, &whole);
+    spsw_box_t small = b1;
+    swap_plan_msg(&w, &sc, NSESSION, 1, &small);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped, s0.dropped + 4);
+    frame_msg_c(&w, 2, SPSW_COMPOSITING_SWAP);
+    npoll(&w);
+    assert_int_equal(w.r.errors, 2); /* still no plan */
+    /* 3. the right plan; a second one (after a replacement) replaces it;
+     *    a bad one later is dropped and the plan stays */
+    swap_plan_msg(&w, &sc, NSESSION, 1, &whole);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s0);
+    swap_plan_msg(&w, &sc, NSESSION, 1, &whole);
+    swap_plan_msg(&w, &sc, NSESSION, 0, &whole);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped, s0.dropped + 1);
+    /* 4. frame 3: the half given away is box 0's pixels, exactly */
+    frame_msg_c(&w, 3, SPSW_COMPOSITING_SWAP);
+    npoll(&w);
+    assert_int_equal(w.r.to_swap, 1);
+    assert_int_equal(w.r.pieces, 0);
+    check_swap_payload(w.r.half, w.r.half_len, 0, &theirs, &A);
+    /* 5. hostile images: wrong token, a sender the plan does not name, a
+     *    stage not in the plan, the fold and the piece stage, the other
+     *    half's rect, a stale frame: all dropped, the frame waits */
+    const spsw_plane_t bm = view_of(&B, &mine), bt = view_of(&B, &theirs);
+    spsw_node_get_stats(w.node, &s0);
+    swap_image(&w, 3, 1, 0, NSESSION + 1, &bm);
+    swap_image(&w, 3, 5, 0, NSESSION, &bm);
+    swap_image(&w, 3, 1, 1, NSESSION, &bm);
+    swap_image(&w, 3, 1, SPSW__SWAP_FOLD, NSESSION, &bm);
+    swap_image(&w, 3, 1, SPSW__SWAP_PIECE, NSESSION, &bm);
+    swap_image(&w, 3, 1, 0, NSESSION, &bt);
+    swap_image(&w, 2, 1, 0, NSESSION, &bm);
+    npoll(&w);
+    spsw_node_get_stats(w.node, &s1);
+    assert_int_equal(s1.dropped, s0.dropped + 7);
+    assert_int_equal(w.r.pieces, 0);
+    /* 6. the right one: the piece is the over of both boxes, exactly */
+    swap_image(&w, 3, 1, 0, NSESSION, &bm);
+    npoll(&w);
+    assert_int_equal(w.r.pieces, 1);
+    assert_int_equal(w.r.last_frame, 3);
+    check_swap_payload(w.r.piece, w.r.piece_len, SPSW__SWAP_PIECE, &mine, &O);
+    /* 7. the partner is faster: frame 4's half before frame 4's FRAME */
+    swap_image(&w, 4, 1, 0, NSESSION, &bm);
+    npoll(&w);
+    frame_msg_c(&w, 4, SPSW_COMPOSITING_SWAP);
+    npoll(&w);
+    assert_int_equal(w.r.pieces, 2);
+    check_swap_payload(w.r.piece, w.r.piece_len, SPSW__SWAP_PIECE, &mine, &O);
+    /* 8. a tree frame after swap frames still merges the tree way */
+    frame_msg(&w, 5);
+    npoll(&w);
+    peer_image(&w, 5, 1, &w.pl[1]);
+    npoll(&w);
+    assert_int_equal(w.r.images, 1);
+    check_final(&w);
+    spsw_plane_free(&A, NULL);
+    spsw_plane_free(&B, NULL);
+    spsw_plane_free(&O, NULL);
+    nworld_down(&w);
+}
+
+/* Binary swap at the server: each node gets one SWAP_PLAN; a swap frame
+ * completes with every piece placed where its schedule says; a piece of
+ * another rect, without the session's token, of an older frame, twice, or
+ * from a node that folds is a counted drop (and a missing piece fails the
+ * frame by its deadline, blaming the pieces); auto and one node fall back
+ * as documented. */
+static void test_swap_frames(void **st)
+{
+    (void)st;
+    spsw_volume_t *v;
+    spsw_tf_t *tf;
+    rig_t r;
+    spsw_server_t *s = rig_started(&r, &v, &tf);
+    for (int i = 0; i < NN; i++) {
+        assert_int_equal(r.have_plan[i], 1);
+        assert_int_equal(r.plan[i].nrounds, 2); /* 4 nodes: no fold */
+        assert_int_equal(r.plan[i].fold_to, -1);
+    }
+    assert_int_equal(spsw_server_last_compositing(s), SPSW_COMPOSITING_TREE);
+    assert_int_equal(spsw_server_set_compositing(s, (spsw_compositing_t)7), SPSW_EINVAL);
+    assert_int_equal(spsw_server_set_compositing(s, SPSW_COMPOSITING_SWAP), 0);
+    assert_int_equal(spsw_server_get_compositing(s), SPSW_COMPOSITING_SWAP);
+    /* 1. a clean swap frame: the pieces tile the region */
+    frame(s, 0, NULL);
+    assert_int_equal(spsw_server_last_compositing(s), SPSW_COMPOSITING_SWAP);
+    assert_int_equal(r.pieces, NN);
+    spsw_camera_t cam;
+    int dom[3] = {16, 16, 16};
+    assert_int_equal(spsw_camera_orbit(&cam, dom, NULL, 30, 20, 0, 0, W, H), 0);
+    const spsw_plane_t *base;
+    assert_int_equal(spsw_server_last_base(s, &base, NULL), 0);
+    long covered = 0;
+    for (int i = 0; i < NN; i++) {
+        spsw_rect_t pr;
+        swap_piece_rect(&r, i, &cam, &pr);
+        for (int y = pr.y; y < pr.y + pr.h; y++)
+            for (int x = pr.x; x < pr.x + pr.w; x++) {
+                assert_true(x >= base->x && y >= base->y && x < base->x + base->w && y < base->y + base->h);
+                const float *q = base->rgba + (size_t)(y - base->y) * base->stride + 4 * (size_t)(x - base->x);
+                /* (the server finishes nothing in composite mode: the pieces as sent) */
+                if (q[0] != 0.1f * (float)(i + 1)) fail_msg("piece of node %d wrong at (%d, %d): %g", i, x, y, q[0]);
+                covered++;
+            }
+    }
+    assert_int_equal(covered, (long)base->w * base->h); /* the pieces tile the whole region */
+    /* 2. hostile pieces: each dropped and counted; the frame fails by its
+     *    deadline naming the missing piece, and the next one works again */
+    const int faults[] = {S_RECT, S_TOKEN, S_STALE};
+    for (size_t k = 0; k < sizeof faults / sizeof faults[0]; k++) {
+        spsw_net_stats_t s0, s1;
+        spsw_server_get_stats(s, &s0);
+        r.f_node = 2;
+        r.f_what = faults[k];
+        frame(s, SPSW_ETIMEOUT, "swap piece missing");
+        spsw_server_get_stats(s, &s1);
+        assert_int_equal(s1.dropped, s0.dropped + 1);
+        r.f_node = -1;
+        r.f_what = F_NONE;
+        frame(s, 0, NULL);
+    }
+    /* 3. a duplicate piece is dropped, the frame completes */
+    {
+        spsw_net_stats_t s0, s1;
+        spsw_server_get_stats(s, &s0);
+        r.f_node = 1;
+        r.f_what = S_DUP;
+        frame(s, 0, NULL);
+        spsw_server_get_stats(s, &s1);
+        assert_int_equal(s1.dropped_unexpected, s0.dropped_unexpected + 1);
+        r.f_node = -1;
+        r.f_what = F_NONE;
+    }
+    /* 4. auto on this small base plane picks the tree */
+    assert_int_equal(spsw_server_set_compositing(s, SPSW_COMPOSITING_AUTO), 0);
+    frame(s, 0, NULL);
+    assert_int_equal(spsw_server_last_compositing(s), SPSW_COMPOSITING_TREE);
+    rig_finish(&r, s, v, tf);
+    /* the rule's corners */
+    assert_true(spsw__srv_auto_swap(4, 512.0 * 512.0));
+    assert_false(spsw__srv_auto_swap(3, 1e7));
+    assert_false(spsw__srv_auto_swap(16, 511.0 * 512.0));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1135,6 +1498,8 @@ int main(void)
         cmocka_unit_test(test_node_events),
         cmocka_unit_test(test_node_retarget),
         cmocka_unit_test(test_node_partial),
+        cmocka_unit_test(test_node_swap),
+        cmocka_unit_test(test_swap_frames),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
