@@ -26,7 +26,7 @@ FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fn
 
 # target -> source and flags
 FUZZ_CORE_TARGETS := read_raw read_den read_nrrd read_nifti read_vti tf tf_preset sparse
-FUZZ_PROTO_MSGS   := msg register assign block tf frame image done error retarget partial load halo_plan halo
+FUZZ_PROTO_MSGS   := msg register assign block tf frame image done error retarget partial load halo_plan halo swap_plan swap_image
 FUZZ_NET_TARGETS  := $(addprefix proto_,$(FUZZ_PROTO_MSGS)) insitu_step factor control
 FUZZ_TARGETS      := $(FUZZ_CORE_TARGETS)
 ifeq ($(HAVE_ZMQ),1)
