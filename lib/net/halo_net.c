@@ -495,8 +495,9 @@ static int missing(const spsw__halo_t *h, uint32_t frame, uint64_t step)
     return -1;
 }
 
-/* What the peer inbox holds now: slabs, and images of this frame (kept for
- * after the render: the frame counts as held meanwhile). */
+/* What the peer inbox holds now: slabs, and images of this frame, the
+ * tree's or binary swap's (kept for after the render: the frame counts as
+ * held meanwhile). */
 static int drain_peers(spsw__halo_t *h, spsw_node_t *n)
 {
     const int held = n->held;
@@ -519,6 +520,7 @@ static int drain_peers(spsw__halo_t *h, spsw_node_t *n)
         snprintf(from, sizeof from, "node %d", (int)rx.hdr.sender);
         if (rx.hdr.type == SPSW__MSG_HALO) rc = spsw__halo_on_msg(h, n, &rx, from);
         else if (rx.hdr.type == SPSW__MSG_IMAGE) rc = spsw__nd_on_peer_image(n, &rx, from);
+        else if (rx.hdr.type == SPSW__MSG_SWAP_IMAGE) rc = spsw__nd_on_swap_image(n, &rx, from);
         else spsw__drop(&n->net, SPSW__DROP_UNEXPECTED, from, &rx.hdr, "not a peer message");
         spsw__rx_close(&rx);
         if (rc) break;

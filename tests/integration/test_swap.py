@@ -115,9 +115,11 @@ def test_swap_node_killed_respawned(procs, tmp_path):
 
 
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not found")
-def test_insitu_swap_equals_file_mode(tmp_path):
+@pytest.mark.parametrize("halo", [2, 0])
+def test_insitu_swap_equals_file_mode(tmp_path, halo):
     """spsw-insitu-server --compositing swap with 4 Gray-Scott ranks: frame 1
-    equals spsw-render of the field the ranks dumped at its step."""
+    equals spsw-render of the field the ranks dumped at its step (halo 0:
+    the ranks exchange the missing layers and render their boxes in pieces)."""
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     tf = os.path.join(root, "examples", "insitu", "grayscott.tf")
     d = str(tmp_path)
@@ -134,7 +136,7 @@ def test_insitu_swap_equals_file_mode(tmp_path):
             time.sleep(0.05)
         sim = subprocess.run(["mpirun", "--oversubscribe", "--allow-run-as-root", "--bind-to", "none", "-np", "4",
                               exe("spsw-grayscott"), "--connect-file", cf, "--grid", "30,26,34", "--steps", "100000",
-                              "--every", "5", "--exit-on-stop", "--dump-dir", d],
+                              "--every", "5", "--exit-on-stop", "--dump-dir", d, "--halo", str(halo)],
                              capture_output=True, text=True, timeout=120, env=env)
         out, _ = srv.communicate(timeout=60)
     finally:
