@@ -981,6 +981,21 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
     cv->data = buf;
     cv->offset[ka] = s0;
     cv->dims[ka] = ns;
+    const int fa = v->strides[ia] == (ptrdiff_t)ds ? ia : v->strides[ja] == (ptrdiff_t)ds ? ja : -1;
+    if (fa >= 0) {
+        /* an axis of the slice is contiguous: keep the slice's layout, the
+         * slices one after the other; a row at a time */
+        const int sa = fa == ia ? ja : ia, nf = v->dims[fa], nsl = v->dims[sa];
+        cv->strides[fa] = (ptrdiff_t)ds;
+        cv->strides[sa] = (ptrdiff_t)(ds * (size_t)nf);
+        cv->strides[ka] = (ptrdiff_t)(ds * (size_t)nf * (size_t)nsl);
+        const unsigned char *src = v->data + (ptrdiff_t)(s0 - v->offset[ka]) * v->strides[ka];
+        for (int z = 0; z < ns; z++)
+            for (int r = 0; r < nsl; r++)
+                memcpy(buf + (size_t)ds * nf * ((size_t)z * nsl + r),
+                       src + (ptrdiff_t)z * v->strides[ka] + (ptrdiff_t)r * v->strides[sa], ds * (size_t)nf);
+        return;
+    }
     cv->strides[ia] = (ptrdiff_t)ds;
     cv->strides[ja] = (ptrdiff_t)(ds * (size_t)ni);
     cv->strides[ka] = (ptrdiff_t)(ds * (size_t)ni * (size_t)nj);
@@ -1057,7 +1072,13 @@ static int chunk_layers(const spsw_volume_t *v, const sw_slab_t *S)
     const ptrdiff_t sk = v->strides[S->axis] < 0 ? -v->strides[S->axis] : v->strides[S->axis];
     const ptrdiff_t si = v->strides[S->ia] < 0 ? -v->strides[S->ia] : v->strides[S->ia];
     const ptrdiff_t sj = v->strides[S->ja] < 0 ? -v->strides[S->ja] : v->strides[S->ja];
-    if (sk > 4 * ds || (si <= sk || sj <= sk)) return 0; /* slices are made of runs already */
+    /* the principal axis the contiguous one (a slice holds a voxel a cache
+     * line), or the slices not contiguous planes (runs of a row, a stride
+     * apart: the hardware does not follow); slices that are planes in
+     * memory are read in place */
+    const int across = sk <= 4 * ds && si > sk && sj > sk;
+    const int rows = (v->strides[S->ia] == ds || v->strides[S->ja] == ds) && (sk < si || sk < sj);
+    if (!across && !rows) return 0;
     const size_t slice = (size_t)ds * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja];
     size_t n = SW_CHUNK_BYTES / (slice ? slice : 1);
     if (n > 32) n = 32; /* half a cache line per run; chunks enough to share among threads */
