@@ -586,33 +586,31 @@ int spsw__halo_render(spsw__halo_t *h, spsw_node_t *n, int ray, spsw_plane_t *ac
 {
     int ord[SPSW_BOX_PIECES_MAX];
     int rc = spsw_box_pieces_order(h->pc, h->npc, &n->f, ord);
-    int first = 1;
     for (int q = 0; q < h->npc && !rc; q++) {
         const int i = ord[q];
         const spsw_volume_t *v = i == h->interior ? h->array : h->rim[i].vol;
         const spsw_box_t *b = &h->pc[i];
-        if (first) { /* the front piece straight into the image (cleared by the render) */
-            rc = ray ? spsw_raycast_box(n->r, v, &n->f, b, n->h_step, acc) : spsw_render_box(n->r, v, &n->f, b, acc);
-            first = 0;
-            continue;
+        spsw_plane_t *dst = acc; /* the front piece straight into the image (cleared by the render) */
+        if (q > 0) {             /* the others over their footprints, then merged behind */
+            spsw_rect_t fp;
+            rc = ray ? spsw_raycast_footprint(&n->f, b, &fp) : spsw_box_footprint(&n->f, b, &fp);
+            if (rc || fp.w <= 0 || fp.h <= 0) continue;
+            const size_t need = (size_t)fp.w * (size_t)fp.h * 4;
+            if (need > h->img_cap) {
+                n_free(n, h->img.rgba);
+                h->img.rgba = n_alloc(n, need * sizeof(float));
+                h->img_cap = h->img.rgba ? need : 0;
+                if (!h->img.rgba) return SPSW_ENOMEM;
+            }
+            h->img.x = fp.x;
+            h->img.y = fp.y;
+            h->img.w = fp.w;
+            h->img.h = fp.h;
+            h->img.stride = 4 * (size_t)fp.w;
+            dst = &h->img;
         }
-        spsw_rect_t fp;
-        rc = ray ? spsw_raycast_footprint(&n->f, b, &fp) : spsw_box_footprint(&n->f, b, &fp);
-        if (rc || fp.w <= 0 || fp.h <= 0) continue;
-        const size_t need = (size_t)fp.w * (size_t)fp.h * 4;
-        if (need > h->img_cap) {
-            n_free(n, h->img.rgba);
-            h->img.rgba = n_alloc(n, need * sizeof(float));
-            h->img_cap = h->img.rgba ? need : 0;
-            if (!h->img.rgba) return SPSW_ENOMEM;
-        }
-        h->img.x = fp.x;
-        h->img.y = fp.y;
-        h->img.w = fp.w;
-        h->img.h = fp.h;
-        h->img.stride = 4 * (size_t)fp.w;
-        rc = ray ? spsw_raycast_box(n->r, v, &n->f, b, n->h_step, &h->img) : spsw_render_box(n->r, v, &n->f, b, &h->img);
-        if (!rc) rc = spsw_plane_merge_mode(acc, &h->img, 0, n->h_mode); /* behind what is there */
+        rc = ray ? spsw_raycast_box(n->r, v, &n->f, b, n->h_step, dst) : spsw_render_box(n->r, v, &n->f, b, dst);
+        if (!rc && dst != acc) rc = spsw_plane_merge_mode(acc, dst, 0, n->h_mode);
     }
     return rc;
 }

@@ -282,6 +282,26 @@ static void swap_progress(spsw_node_t *n)
 
 /* A partner's SWAP_IMAGE: this session's, from the node the plan names for
  * its stage, of the current frame (a stage not merged yet) or the next. */
+/* Keep the checked encoding of image m (frame `frame`) in p, its buffer
+ * kept across frames.  0, or -1 when out of memory (p then invalid). */
+static int pend_keep(spsw_node_t *n, pend_t *p, const spsw__msg_image_t *m, uint32_t frame)
+{
+    p->valid = 0;
+    if (m->enc_len > p->cap) {
+        uint8_t *b = n_alloc(n, m->enc_len);
+        if (!b) return -1;
+        n_free(n, p->enc);
+        p->enc = b;
+        p->cap = m->enc_len;
+    }
+    if (m->enc_len) memcpy(p->enc, m->enc, m->enc_len);
+    p->len = m->enc_len;
+    p->rect = m->rect;
+    p->valid = 1;
+    p->frame = frame;
+    return 0;
+}
+
 int spsw__nd_on_swap_image(spsw_node_t *n, const spsw__rx_t *rx, const char *from)
 {
     spsw__msg_image_t m;
@@ -313,20 +333,8 @@ int spsw__nd_on_swap_image(spsw_node_t *n, const spsw__rx_t *rx, const char *fro
         spsw__drop(&n->net, SPSW__DROP_STALE, from, h, NULL);
         return 0;
     }
-    pend_t *p = &n->spend[slot];
-    p->valid = 0;
-    if (m.enc_len > p->cap) {
-        uint8_t *b = n_alloc(n, m.enc_len);
-        if (!b) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a swap image");
-        n_free(n, p->enc);
-        p->enc = b;
-        p->cap = m.enc_len;
-    }
-    if (m.enc_len) memcpy(p->enc, m.enc, m.enc_len);
-    p->len = m.enc_len;
-    p->rect = m.rect;
-    p->valid = 1;
-    p->frame = h->frame;
+    if (pend_keep(n, &n->spend[slot], &m, h->frame) != 0)
+        return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a swap image");
     swap_progress(n);
     return 0;
 }
@@ -473,20 +481,8 @@ int spsw__nd_on_peer_image(spsw_node_t *n, const spsw__rx_t *rx, const char *fro
         spsw__drop(&n->net, SPSW__DROP_STALE, from, h, NULL);
         return 0;
     }
-    pend_t *p = &n->pend[k];
-    p->valid = 0;
-    if (m.enc_len > p->cap) { /* the buffer is kept across frames */
-        uint8_t *b = n_alloc(n, m.enc_len);
-        if (!b) return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a peer image");
-        n_free(n, p->enc);
-        p->enc = b;
-        p->cap = m.enc_len;
-    }
-    if (m.enc_len) memcpy(p->enc, m.enc, m.enc_len);
-    p->len = m.enc_len;
-    p->rect = m.rect;
-    p->valid = 1;
-    p->frame = h->frame;
+    if (pend_keep(n, &n->pend[k], &m, h->frame) != 0)
+        return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a peer image");
     progress(n);
     return 0;
 }

@@ -238,7 +238,6 @@ static int check_pieces(const int dom[3], const spsw_box_t *owned, const spsw_bo
         for (int j = 0; j < i; j++) assert_false(box_meets(&pc[i], &pc[j]));
     }
     assert_int_equal(sum, vox(owned));
-    int interior = 0;
     for (int i = 0; i < n; i++) {
         spsw_box_t g;
         spsw_box_ghost(&pc[i], dom, &g);
@@ -247,7 +246,6 @@ static int check_pieces(const int dom[3], const spsw_box_t *owned, const spsw_bo
             if (g.lo[k] < array->lo[k] || g.hi[k] > array->hi[k]) in = 0;
         if (in) {
             assert_int_equal(i, n - 1); /* only the interior needs nothing */
-            interior = 1;
         } else {
             int thin = 0; /* a rim: thin along some axis, against an owned face */
             for (int k = 0; k < 3; k++)
@@ -264,7 +262,6 @@ static int check_pieces(const int dom[3], const spsw_box_t *owned, const spsw_bo
     for (int k = 0; k < 3; k++)
         if (g.lo[k] < array->lo[k] || g.hi[k] > array->hi[k]) all = 0;
     if (all) assert_true(n == 1 && memcmp(&pc[0], owned, sizeof *owned) == 0);
-    (void)interior;
     return n;
 }
 

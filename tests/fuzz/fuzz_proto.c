@@ -155,40 +155,53 @@ static void rt_frame(const uint8_t *d, size_t n)
     spsw__wbuf_free(&w);
 }
 
-static void rt_image(const uint8_t *d, size_t n)
+typedef void (*img_enc_fn)(spsw__wbuf_t *, uint32_t, int32_t, int32_t, uint64_t, const spsw_plane_t *);
+typedef int (*img_dec_fn)(const uint8_t *, size_t, const spsw_net_limits_t *, spsw__msg_image_t *);
+
+/* The oracle IMAGE and SWAP_IMAGE share: the checked encoding of m (n
+ * payload bytes) merges into a cleared plane over its rect (*src, its
+ * pixels the caller's to free); re-encoded (enc, message type) it decodes
+ * (dec) to the same stage, rect and token, no longer, and to the same
+ * pixels (a non-canonical encoding, e.g. a run of zero pixels, may shrink). */
+static void image_round_trip(const spsw__msg_image_t *m, size_t n, int type, img_enc_fn enc, img_dec_fn dec,
+                             spsw_plane_t *src)
 {
-    spsw__msg_image_t m, m2;
-    if (spsw__dec_image(d, n, &lim, &m) != SPSW__OK) return;
-    spsw_plane_t src;
-    memset(&src, 0, sizeof src);
-    src.x = m.rect.x;
-    src.y = m.rect.y;
-    src.w = m.rect.w;
-    src.h = m.rect.h;
-    src.stride = 4 * (size_t)m.rect.w;
-    size_t np = (size_t)m.rect.w * (size_t)m.rect.h * 4;
-    src.rgba = calloc(np ? np : 1, sizeof(float));
-    FUZZ_CHECK(src.rgba != NULL);
-    /* the decoder checked the encoding: decoding it into a cleared plane works */
-    FUZZ_CHECK(spsw_plane_merge_sparse(&src, &m.rect, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
-    /* round trip: the re-encoded image decodes to the same pixels (a
-     * non-canonical encoding, e.g. a run of zero pixels, may shrink) */
+    memset(src, 0, sizeof *src);
+    src->x = m->rect.x;
+    src->y = m->rect.y;
+    src->w = m->rect.w;
+    src->h = m->rect.h;
+    src->stride = 4 * (size_t)m->rect.w;
+    size_t np = (size_t)m->rect.w * (size_t)m->rect.h * 4;
+    src->rgba = calloc(np ? np : 1, sizeof(float));
+    FUZZ_CHECK(src->rgba != NULL);
+    FUZZ_CHECK(spsw_plane_merge_sparse(src, &m->rect, m->enc, m->enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
     spsw__wbuf_t w;
     spsw__wbuf_init(&w, NULL);
-    spsw__enc_image_tok(&w, 3, 1, m.kdnode, m.token, &src);
+    enc(&w, 3, 1, m->kdnode, m->token, src);
     size_t n2;
-    const uint8_t *p2 = reparse(&w, SPSW__MSG_IMAGE, &n2);
-    FUZZ_CHECK(spsw__dec_image(p2, n2, &lim, &m2) == SPSW__OK);
-    FUZZ_CHECK(m2.kdnode == m.kdnode && memcmp(&m2.rect, &m.rect, sizeof m.rect) == 0 && m2.token == m.token);
+    const uint8_t *p2 = reparse(&w, type, &n2);
+    spsw__msg_image_t m2;
+    FUZZ_CHECK(dec(p2, n2, &lim, &m2) == SPSW__OK);
+    FUZZ_CHECK(m2.kdnode == m->kdnode && memcmp(&m2.rect, &m->rect, sizeof m->rect) == 0 && m2.token == m->token);
     FUZZ_CHECK(n2 <= n);
     float *again = calloc(np ? np : 1, sizeof(float));
     FUZZ_CHECK(again != NULL);
-    spsw_plane_t ag = src;
+    spsw_plane_t ag = *src;
     ag.rgba = again;
-    FUZZ_CHECK(spsw_plane_merge_sparse(&ag, &m.rect, m2.enc, m2.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
-    for (size_t i = 0; i < np; i++) FUZZ_CHECK(again[i] == src.rgba[i] || (again[i] != again[i] && src.rgba[i] != src.rgba[i]));
+    FUZZ_CHECK(spsw_plane_merge_sparse(&ag, &m->rect, m2.enc, m2.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
+    for (size_t i = 0; i < np; i++)
+        FUZZ_CHECK(again[i] == src->rgba[i] || (again[i] != again[i] && src->rgba[i] != src->rgba[i]));
     free(again);
     spsw__wbuf_free(&w);
+}
+
+static void rt_image(const uint8_t *d, size_t n)
+{
+    spsw__msg_image_t m;
+    if (spsw__dec_image(d, n, &lim, &m) != SPSW__OK) return;
+    spsw_plane_t src;
+    image_round_trip(&m, n, SPSW__MSG_IMAGE, spsw__enc_image_tok, spsw__dec_image, &src);
     /* into a 64 x 64 plane at (-8, 16): merge succeeds exactly when the
      * rect fits (64-bit arithmetic here), else it is refused */
     spsw_plane_t dst;
@@ -388,36 +401,11 @@ static void rt_swap_plan(const uint8_t *d, size_t n)
  * the checked encoding merges into its rect, and re-encodes to the same pixels. */
 static void rt_swap_image(const uint8_t *d, size_t n)
 {
-    spsw__msg_image_t m, m2;
+    spsw__msg_image_t m;
     if (spsw__dec_swap_image(d, n, &lim, &m) != SPSW__OK) return;
     FUZZ_CHECK(m.kdnode == SPSW__SWAP_PIECE || (m.kdnode >= SPSW__SWAP_FOLD && m.kdnode < SPSW__SWAP_MAX_ROUNDS));
     spsw_plane_t src;
-    memset(&src, 0, sizeof src);
-    src.x = m.rect.x;
-    src.y = m.rect.y;
-    src.w = m.rect.w;
-    src.h = m.rect.h;
-    src.stride = 4 * (size_t)m.rect.w;
-    size_t np = (size_t)m.rect.w * (size_t)m.rect.h * 4;
-    src.rgba = calloc(np ? np : 1, sizeof(float));
-    FUZZ_CHECK(src.rgba != NULL);
-    FUZZ_CHECK(spsw_plane_merge_sparse(&src, &m.rect, m.enc, m.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
-    spsw__wbuf_t w;
-    spsw__wbuf_init(&w, NULL);
-    spsw__enc_swap_image(&w, 3, 1, m.kdnode, m.token, &src);
-    size_t n2;
-    const uint8_t *p2 = reparse(&w, SPSW__MSG_SWAP_IMAGE, &n2);
-    FUZZ_CHECK(spsw__dec_swap_image(p2, n2, &lim, &m2) == SPSW__OK);
-    FUZZ_CHECK(m2.kdnode == m.kdnode && memcmp(&m2.rect, &m.rect, sizeof m.rect) == 0 && m2.token == m.token);
-    FUZZ_CHECK(n2 <= n);
-    float *again = calloc(np ? np : 1, sizeof(float));
-    FUZZ_CHECK(again != NULL);
-    spsw_plane_t ag = src;
-    ag.rgba = again;
-    FUZZ_CHECK(spsw_plane_merge_sparse(&ag, &m.rect, m2.enc, m2.enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
-    for (size_t i = 0; i < np; i++) FUZZ_CHECK(again[i] == src.rgba[i] || (again[i] != again[i] && src.rgba[i] != src.rgba[i]));
-    free(again);
-    spsw__wbuf_free(&w);
+    image_round_trip(&m, n, SPSW__MSG_SWAP_IMAGE, spsw__enc_swap_image, spsw__dec_swap_image, &src);
     free(src.rgba);
 }
 
