@@ -32,6 +32,10 @@
 
 #include "internal.h"
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #define SW_CHUNK 16        /* base-plane rows per unit of render work */
 #define SW_MAX_ENTRIES 64  /* (box, axis) entries a renderer keeps */
 
@@ -482,33 +486,47 @@ static void slice_values(const sw_build_t *B, const unsigned char *base, int ni,
     }
 }
 
-/* Elementwise lo = min(lo, c), hi = max(hi, c) over n bytes (vectorised). */
+/* Elementwise lo = min(lo, c), hi = max(hi, c) over n bytes (SSE2 where
+ * the target has it: compilers do not vectorise this loop at -O2). */
 static void minmax_u8(const unsigned char *restrict c, int n, unsigned char *restrict lo, unsigned char *restrict hi)
 {
     int y = 0;
-    for (; y + 16 <= n; y += 16) /* fixed-length blocks: vectorised at -O2 too */
-        for (int q = y; q < y + 16; q++) {
-            lo[q] = c[q] < lo[q] ? c[q] : lo[q];
-            hi[q] = c[q] > hi[q] ? c[q] : hi[q];
-        }
+#if defined(__SSE2__)
+    for (; y + 16 <= n; y += 16) {
+        const __m128i v = _mm_loadu_si128((const __m128i *)(const void *)(c + y));
+        __m128i *l = (__m128i *)(void *)(lo + y), *h = (__m128i *)(void *)(hi + y);
+        _mm_storeu_si128(l, _mm_min_epu8(_mm_loadu_si128(l), v));
+        _mm_storeu_si128(h, _mm_max_epu8(_mm_loadu_si128(h), v));
+    }
+#endif
     for (; y < n; y++) {
         lo[y] = c[y] < lo[y] ? c[y] : lo[y];
         hi[y] = c[y] > hi[y] ? c[y] : hi[y];
     }
 }
 
-/* The least and greatest of n bytes (vectorised). */
+/* The least and greatest of n bytes. */
 static void range_u8(const unsigned char *restrict c, int n, unsigned char *lo_out, unsigned char *hi_out)
 {
-    unsigned char l16[16], h16[16], lo = 255, hi = 0;
-    memset(l16, 255, 16);
-    memset(h16, 0, 16);
+    unsigned char lo = 255, hi = 0;
     int x = 0;
-    for (; x + 16 <= n; x += 16) minmax_u8(c + x, 16, l16, h16);
-    for (int q = 0; q < 16; q++) {
-        lo = l16[q] < lo ? l16[q] : lo;
-        hi = h16[q] > hi ? h16[q] : hi;
+#if defined(__SSE2__)
+    if (n >= 16) {
+        __m128i l = _mm_set1_epi8((char)-1), h = _mm_setzero_si128();
+        for (; x + 16 <= n; x += 16) {
+            const __m128i v = _mm_loadu_si128((const __m128i *)(const void *)(c + x));
+            l = _mm_min_epu8(l, v);
+            h = _mm_max_epu8(h, v);
+        }
+        unsigned char l16[16], h16[16];
+        _mm_storeu_si128((__m128i *)(void *)l16, l);
+        _mm_storeu_si128((__m128i *)(void *)h16, h);
+        for (int q = 0; q < 16; q++) {
+            lo = l16[q] < lo ? l16[q] : lo;
+            hi = h16[q] > hi ? h16[q] : hi;
+        }
     }
+#endif
     for (; x < n; x++) {
         lo = c[x] < lo ? c[x] : lo;
         hi = c[x] > hi ? c[x] : hi;
