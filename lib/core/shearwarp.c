@@ -633,8 +633,29 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
                 memset(cr, 0, (size_t)nci);
                 continue;
             }
-            int pmn = (int)(r0[0] < r1[0] ? r0[0] : r1[0]), pmx = (int)(r0[0] < r1[0] ? r1[0] : r0[0]);
-            for (int x = 0; x < nci; x++) {
+            int x = 0;
+#if defined(__SSE2__)
+            /* four cells at a time: their corners' least and greatest value
+             * (truncated as below), then the table per cell */
+            int acc = 0;
+            for (; x + 4 <= nci; x += 4) {
+                const __m128i a0 = _mm_cvttps_epi32(_mm_min_ps(_mm_min_ps(_mm_loadu_ps(r0 + x), _mm_loadu_ps(r0 + x + 1)),
+                                                               _mm_min_ps(_mm_loadu_ps(r1 + x), _mm_loadu_ps(r1 + x + 1))));
+                const __m128i b0 = _mm_cvttps_epi32(_mm_max_ps(_mm_max_ps(_mm_loadu_ps(r0 + x), _mm_loadu_ps(r0 + x + 1)),
+                                                               _mm_max_ps(_mm_loadu_ps(r1 + x), _mm_loadu_ps(r1 + x + 1))));
+                int mn4[4], mx4[4];
+                _mm_storeu_si128((__m128i *)(void *)mn4, a0);
+                _mm_storeu_si128((__m128i *)(void *)mx4, b0);
+                for (int q = 0; q < 4; q++) {
+                    cr[x + q] = (unsigned char)(mx4[q] >= T[mn4[q]]);
+                    acc |= cr[x + q];
+                }
+            }
+            any |= acc;
+#endif
+            if (x >= nci) continue;
+            int pmn = (int)(r0[x] < r1[x] ? r0[x] : r1[x]), pmx = (int)(r0[x] < r1[x] ? r1[x] : r0[x]);
+            for (; x < nci; x++) {
                 const int a = (int)r0[x + 1], b = (int)r1[x + 1];
                 const int qmn = a < b ? a : b, qmx = a < b ? b : a;
                 const int mn = pmn < qmn ? pmn : qmn, mx = pmx > qmx ? pmx : qmx;
@@ -774,6 +795,17 @@ static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float 
         }
 }
 
+/* lrintf without the call: the nearest integer, ties to even (SSE2's
+ * conversion in the default rounding mode, as lrintf's). */
+static inline int round_int(float x)
+{
+#if defined(__SSE2__)
+    return _mm_cvtss_si32(_mm_set_ss(x));
+#else
+    return (int)lrintf(x);
+#endif
+}
+
 /* Append voxels [x0, x1] of voxel row y (value and gradient) as records. */
 static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, const float *gr, int x0, int x1)
 {
@@ -783,10 +815,10 @@ static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, cons
         const float sv = (float)B->S->ss, sg2 = 2.0f * (float)B->S->ss;
         int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
         for (int q = x0; q <= x1; q++, o += 4) {
-            o[0] = (int16_t)lrintf(sv * vr[q]);
-            o[1] = grad ? (int16_t)lrintf(sg2 * gr[3 * q]) : 0;
-            o[2] = grad ? (int16_t)lrintf(sg2 * gr[3 * q + 1]) : 0;
-            o[3] = grad ? (int16_t)lrintf(sg2 * gr[3 * q + 2]) : 0;
+            o[0] = (int16_t)round_int(sv * vr[q]);
+            o[1] = grad ? (int16_t)round_int(sg2 * gr[3 * q]) : 0;
+            o[2] = grad ? (int16_t)round_int(sg2 * gr[3 * q + 1]) : 0;
+            o[3] = grad ? (int16_t)round_int(sg2 * gr[3 * q + 2]) : 0;
         }
     } else {
         float *o = (float *)(void *)(sg->vox + 16 * sg->nvox);
@@ -857,10 +889,16 @@ static int pack_cell_row(sw_build_t *B, sw_seg_t *sg, const unsigned char *ca, i
     return 0;
 }
 
-/* o = a | b over n bytes (vectorised). */
+/* o = a | b over n bytes. */
 static void or_bytes(const unsigned char *restrict a, const unsigned char *restrict b, int n, unsigned char *restrict o)
 {
-    for (int q = 0; q < n; q++) o[q] = a[q] | b[q];
+    int q = 0;
+#if defined(__SSE2__)
+    for (; q + 16 <= n; q += 16)
+        _mm_storeu_si128((__m128i *)(void *)(o + q), _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(a + q)),
+                                                               _mm_loadu_si128((const __m128i *)(const void *)(b + q))));
+#endif
+    for (; q < n; q++) o[q] = a[q] | b[q];
 }
 
 /* Layer kk's corner values: slice kk / S's, or interpolated between it and
