@@ -108,4 +108,9 @@ int spsw__nifti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout
 int spsw__vti_layout(const char *path, const spsw_read_opts_t *o, spsw__layout_t *L,
                      spsw_read_info_t *info, char *err, size_t errlen);
 
+/* io_region.c: the most bytes one pread of a region's rows takes (rows of
+ * a slice with small gaps between them are read together); 4 MiB.  Tests
+ * lower it to cross group boundaries. */
+extern size_t spsw__region_group_bytes;
+
 #endif

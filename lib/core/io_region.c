@@ -104,6 +104,31 @@ static int pread_all(int fd, void *buf, size_t n, uint64_t off, const char *path
     return SPSW_OK;
 }
 
+/* Rows of a slice one pread each cost a system call per row: a box half
+ * as wide as a 1024^3 volume is 262144 calls of 514 bytes.  Where the gap
+ * between a slice's rows is small (at most 4 KiB, or 4 rows' data), one
+ * pread takes up to spsw__region_group_bytes of consecutive rows, gaps
+ * included, into a staging buffer, and the rows are copied out of it. */
+size_t spsw__region_group_bytes = (size_t)4 << 20;
+
+/* Rows [first, first + m) of the region's current slice out of stage
+ * (rows `row` bytes apart) into the sink. */
+static void take_rows(sink_t *k, const spans_t *S, const unsigned char *stage, size_t row, size_t m)
+{
+    const spsw__layout_t *L = k->L;
+    const size_t sb = S->span * k->fe;
+    for (size_t r = 0; r < m; r++) {
+        const unsigned char *src = stage + r * row;
+        if (native(k)) {
+            memcpy(k->dst, src, sb);
+            spsw__convert(k->dst, k->dt, k->dst, L->ft, S->span, L->swap, 0, 1, 0);
+        } else {
+            spsw__convert(k->dst, k->dt, src, L->ft, S->span, L->swap, L->scaled, L->slope, L->inter);
+        }
+        k->dst += S->span * k->de;
+    }
+}
+
 static int read_plain(const spsw__layout_t *L, const spsw_box_t *b, sink_t *k, char *err, size_t errlen)
 {
     int fd = open(L->data_path, O_RDONLY);
@@ -111,8 +136,25 @@ static int read_plain(const spsw__layout_t *L, const spsw_box_t *b, sink_t *k, c
     spans_t S;
     spans_init(&S, L, b);
     int rc = SPSW_OK;
+    const size_t row = (size_t)L->dims[0] * k->fe, sb = S.span * k->fe, gap = row - sb;
+    size_t group = 1; /* rows a pread */
+    unsigned char *stage = NULL;
+    if (S.mode == 0 && S.ny > 1 && (gap <= 4096 || gap <= 4 * sb) && row <= spsw__region_group_bytes) {
+        group = spsw__region_group_bytes / row;
+        if (group > (size_t)S.ny) group = (size_t)S.ny;
+        if (group > 1) stage = malloc((group - 1) * row + sb);
+        if (!stage) group = 1; /* no memory for it: a row at a time */
+    }
     for (size_t i = 0; i < S.count && rc == SPSW_OK; i++) {
         uint64_t off = L->data_off + span_start(&S, L, b, i) * k->fe;
+        size_t m = group > 1 ? (size_t)S.ny - i % (size_t)S.ny : 1; /* rows left in this slice */
+        if (m > group) m = group;
+        if (m > 1) {
+            rc = pread_all(fd, stage, (m - 1) * row + sb, off, L->data_path, err, errlen);
+            if (rc == SPSW_OK) take_rows(k, &S, stage, row, m);
+            i += m - 1;
+            continue;
+        }
         if (native(k)) {
             rc = pread_all(fd, k->dst, S.span * k->fe, off, L->data_path, err, errlen);
             if (rc == SPSW_OK) spsw__convert(k->dst, k->dt, k->dst, L->ft, S.span, L->swap, 0, 1, 0);
@@ -128,6 +170,7 @@ static int read_plain(const spsw__layout_t *L, const spsw_box_t *b, sink_t *k, c
             done += n;
         }
     }
+    free(stage);
     close(fd);
     return rc;
 }

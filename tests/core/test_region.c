@@ -5,6 +5,7 @@
  * refused; opts->max_bytes bounds the region, not the volume.  Files are
  * written here byte by byte (gzip with stored deflate blocks). */
 #include "testutil.h"
+#include "io_internal.h" /* spsw__region_group_bytes */
 
 #include <unistd.h>
 
@@ -221,6 +222,42 @@ static void make_nii(buf_t *b, int datatype, int bitpix, float slope, float inte
     memcpy(h + 344, "n+1", 4);
     bput(b, h, sizeof h);
     pattern(b, NV, e, big, datatype == 16);
+}
+
+/* Rows of a slice read a group at a time (io_region.c): groups of 1, 2
+ * and 3 rows, so every region crosses group and slice boundaries; u8,
+ * big-endian i16 (swapped in place) and f32. */
+static void test_row_groups(void **state)
+{
+    (void)state;
+    const size_t keep = spsw__region_group_bytes;
+    buf_t b8 = {0}, b16 = {0}, b32 = {0};
+    pattern(&b8, NV, 1, 0, 0);
+    write_buf(tpath("g8.raw"), &b8, b8.n);
+    pattern(&b16, NV, 2, 1, 0);
+    write_buf(tpath("g16.raw"), &b16, b16.n);
+    pattern(&b32, NV, 4, 0, 1);
+    write_buf(tpath("g32.raw"), &b32, b32.n);
+    for (size_t rows = 1; rows <= 3; rows++) {
+        spsw_read_opts_t o;
+        memset(&o, 0, sizeof o);
+        o.dims[0] = NX; o.dims[1] = NY; o.dims[2] = NZ;
+        o.dtype = SPSW_U8;
+        spsw__region_group_bytes = rows * NX;
+        check_all_regions(tpath("g8.raw"), &o);
+        o.dtype = SPSW_I16;
+        o.big_endian = 1;
+        spsw__region_group_bytes = rows * NX * 2;
+        check_all_regions(tpath("g16.raw"), &o);
+        o.dtype = SPSW_F32;
+        o.big_endian = 0;
+        spsw__region_group_bytes = rows * NX * 4 + 3; /* not a multiple of a row */
+        check_all_regions(tpath("g32.raw"), &o);
+    }
+    spsw__region_group_bytes = keep;
+    free(b8.p);
+    free(b16.p);
+    free(b32.p);
 }
 
 static void test_raw_den(void **state)
@@ -501,6 +538,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_raw_den),
+        cmocka_unit_test(test_row_groups),
         cmocka_unit_test(test_nrrd),
         cmocka_unit_test(test_nifti),
         cmocka_unit_test(test_vti),
