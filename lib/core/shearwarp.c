@@ -776,19 +776,22 @@ static void nz_span(const unsigned char *c, int n, int *a, int *b)
  * branches: cheaper than picking voxels), and cells whose four corners are
  * all at or below the ramp's start are dropped. */
 static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float *G, unsigned char *cell,
-                              unsigned char *need, float *tmp)
+                              unsigned char *need, float *tmp, const unsigned char *live)
 {
     const int nci = ni - 1, ncj = nj - 1;
     for (int y = 0; y < nj; y++) {
         int a = nci, b = -1; /* cells [a, b] of rows y - 1 and y: voxels [a, b + 1] */
-        if (y > 0) nz_span(cell + (size_t)(y - 1) * nci, nci, &a, &b);
-        if (y < ncj) nz_span(cell + (size_t)y * nci, nci, &a, &b);
+        const int la = y > 0 && live[y - 1], lb = y < ncj && live[y];
+        if (!la && !lb) continue; /* no cells around: its need row is never read */
+        if (la) nz_span(cell + (size_t)(y - 1) * nci, nci, &a, &b);
+        if (lb) nz_span(cell + (size_t)y * nci, nci, &a, &b);
         unsigned char *hot = need + (size_t)y * ni;
         if (b < a) memset(hot, 0, (size_t)ni);
         else gradient_row(B, k, y, G + (size_t)y * ni * 3, hot, tmp, a, b + 1);
     }
     if (B->C->gb2 >= 0.0f)
         for (int y = 0; y < ncj; y++) {
+            if (!live[y]) continue; /* no cells */
             unsigned char *cr = cell + (size_t)y * nci;
             const unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
             for (int x = 0; x < nci; x++) cr[x] &= (unsigned char)(n0[x] | n0[x + 1] | n1[x] | n1[x + 1]);
@@ -961,7 +964,7 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
     }
     if (any && B->skip) mask_hidden(B, k, cell, vis);
     if (!any) memset(cell, 0, (size_t)nci * ncj);
-    else if (B->C->need_grad) cells_by_gradient(B, k, ni, nj, G, cell, need, tmp);
+    else if (B->C->need_grad) cells_by_gradient(B, k, ni, nj, G, cell, need, tmp, live);
     /* pack: voxel row y holds the corners of the kept cells of rows y - 1 and y */
     int *prev = ivA, *cur = ivB, nprev = 0;
     uint32_t *rs = S->rowstart + (size_t)(k - S->k0) * (ncj + 1);
