@@ -320,16 +320,16 @@ int main(int argc, char **argv)
         double *t1 = calloc((size_t)frames, sizeof *t1), *t2 = calloc((size_t)frames, sizeof *t2);
         double *tp = calloc((size_t)frames, sizeof *tp), *tq = calloc((size_t)frames, sizeof *tq);
         int ok = t1 && t2 && tp && tq;
-        /* threads: all frames with one thread, then all with two (each
-         * renderer's preprocessed boxes warm in the cache, as a viewer's are) */
-        for (int pass = 0; ok && pass < 2; pass++) {
-            spsw_renderer_t *rr = pass ? r2 : r;
-            for (int k = -warmup; ok && k < frames; k++) {
-                int view = bench_view_index(k < 0 ? frames + k : k, frames, views);
-                spsw_camera_t cam;
-                if (bench_camera(&cam, vol, view, views, size, size) < 0) { ok = 0; break; }
+        /* threads: each view with one thread, then with two, frame by frame
+         * (so a change of the machine's load hits both sides alike; each
+         * renderer's preprocessed boxes warm in its cache, as a viewer's are) */
+        for (int k = -warmup; ok && k < frames; k++) {
+            int view = bench_view_index(k < 0 ? frames + k : k, frames, views);
+            spsw_camera_t cam;
+            if (bench_camera(&cam, vol, view, views, size, size) < 0) { ok = 0; break; }
+            for (int pass = 0; ok && pass < 2; pass++) {
                 double a = bench_now_ms();
-                ok = spsw_render_image(rr, vol, &cam, &ro, px, 4 * (size_t)size, NULL) == 0;
+                ok = spsw_render_image(pass ? r2 : r, vol, &cam, &ro, px, 4 * (size_t)size, NULL) == 0;
                 double b = bench_now_ms();
                 if (k >= 0) (pass ? t2 : t1)[k] = b - a;
             }
@@ -357,7 +357,7 @@ int main(int argc, char **argv)
         }
         if (ok) {
             snprintf(extra, sizeof extra, "\"views\": %d, \"warmup\": %d, \"ert\": %.2f, \"how\": \"wall clock, "
-                     "all frames with 1 thread, then all with 2 (separate renderers)\"", frames < views ? frames : views, warmup,
+                     "1 thread and 2 threads alternating frame by frame (separate renderers)\"", frames < views ? frames : views, warmup,
                      (double)BENCH_ERT);
             emit_t("spsw", volname, d.dims, size, 1, "frame_wall_1thread", "ms", t1, frames, extra);
             emit_t("spsw", volname, d.dims, size, 2, "frame_wall_2threads", "ms", t2, frames, extra);

@@ -568,7 +568,7 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
         L.append("### spsw's shear-warp: threads, perspective, preprocessed-box memory")
         L.append("")
         L.append("From the same runs (each VolPack job runs alone on the machine). *Threads*: the per-frame "
-                 "render of the table above, all frames with 1 thread, then all with 2 (two renderers, each with "
+                 "render of the table above, with 1 thread and with 2 alternating frame by frame (two renderers, each with "
                  "its preprocessed boxes warm), wall clock (thread scaling). *Perspective*: the same orbit with a "
                  "30° perspective camera against the parallel one, alternating frame by frame, one thread, thread "
                  "CPU time. *Cache*: what the renderer keeps after the rotation (one entry per principal axis "
