@@ -442,6 +442,24 @@ static int grow(const spsw_allocator_t *a, void **p, size_t *cap, size_t need, s
     return 0;
 }
 
+/* o[x] = c[x] as floats, n of them. */
+static void u8_to_float(const unsigned char *restrict c, int n, float *restrict o)
+{
+    int x = 0;
+#if defined(__SSE2__)
+    const __m128i z = _mm_setzero_si128();
+    for (; x + 16 <= n; x += 16) {
+        const __m128i b = _mm_loadu_si128((const __m128i *)(const void *)(c + x));
+        const __m128i lo = _mm_unpacklo_epi8(b, z), hi = _mm_unpackhi_epi8(b, z);
+        _mm_storeu_ps(o + x, _mm_cvtepi32_ps(_mm_unpacklo_epi16(lo, z)));
+        _mm_storeu_ps(o + x + 4, _mm_cvtepi32_ps(_mm_unpackhi_epi16(lo, z)));
+        _mm_storeu_ps(o + x + 8, _mm_cvtepi32_ps(_mm_unpacklo_epi16(hi, z)));
+        _mm_storeu_ps(o + x + 12, _mm_cvtepi32_ps(_mm_unpackhi_epi16(hi, z)));
+    }
+#endif
+    for (; x < n; x++) o[x] = (float)c[x];
+}
+
 /* Slice k's voxel values (the cells' corners) as floats, row by row: the
  * rows y with use[y] (NULL: all). */
 static void slice_values(const sw_build_t *B, const unsigned char *base, int ni, int nj, float *V,
@@ -480,7 +498,7 @@ static void slice_values(const sw_build_t *B, const unsigned char *base, int ni,
         const unsigned char *row = base + (ptrdiff_t)(S->cj0 + y - oj) * sj + (ptrdiff_t)(S->ci0 - oi) * si;
         float *o = V + (size_t)y * ni;
         if (v->dtype == SPSW_U8 && si == 1)
-            for (int x = 0; x < ni; x++) o[x] = (float)row[x];
+            u8_to_float(row, ni, o);
         else
             for (int x = 0; x < ni; x++) o[x] = spsw__load(v->dtype, row + (ptrdiff_t)x * si);
     }
