@@ -393,6 +393,21 @@ SPSW_API int spsw_volume_read_region(spsw_volume_t **out, const char *path, cons
                                      const spsw_read_opts_t *opts, char *err, size_t errlen);
 
 /**
+ * The voxels spsw_volume_read_region gives, into the caller's memory: dst
+ * holds cap bytes, and the region's voxels are written there x fastest,
+ * then y, then z, without padding, in the stored dtype (*dtype when not
+ * NULL, set before reading: spsw_volume_read_header tells it in advance).
+ * Nothing is allocated beyond a few MiB of scratch (opts->max_bytes is
+ * not applied: cap bounds the read).  Errors: those of
+ * spsw_volume_read_region (SPSW_EINVAL also for a NULL dst), SPSW_ERANGE
+ * when the region's bytes exceed cap.  On an error dst may hold part of
+ * the region.
+ */
+SPSW_API int spsw_volume_read_region_into(const char *path, const struct spsw_box *region,
+                                          const spsw_read_opts_t *opts, void *dst, size_t cap,
+                                          spsw_dtype_t *dtype, char *err, size_t errlen);
+
+/**
  * Procedural volumes, n voxels per side (n <= 0: the default size):
  *   "marschner-lobb" f32 in [0,1] (default 41, the classic test signal),
  *   "sphere"         u8 soft-edged ball (default 64),

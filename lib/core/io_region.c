@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <sys/uio.h>
 #include <unistd.h>
 #ifdef SPSW_HAVE_ZLIB
 #include <zlib.h>
@@ -107,9 +108,66 @@ static int pread_all(int fd, void *buf, size_t n, uint64_t off, const char *path
 /* Rows of a slice one pread each cost a system call per row: a box half
  * as wide as a 1024^3 volume is 262144 calls of 514 bytes.  Where the gap
  * between a slice's rows is small (at most 4 KiB, or 4 rows' data), one
- * pread takes up to spsw__region_group_bytes of consecutive rows, gaps
- * included, into a staging buffer, and the rows are copied out of it. */
+ * call takes up to spsw__region_group_bytes of consecutive rows, gaps
+ * included: data the sink takes as it is go straight to their place by
+ * preadv (the gaps into one small scratch buffer), the others into a
+ * staging buffer and are converted out of it. */
 size_t spsw__region_group_bytes = (size_t)4 << 20;
+#define GROUP_IOV 1024 /* iovecs a preadv (IOV_MAX on Linux) */
+#define GAP_MAX 4096
+
+/* preadv of n iovecs (all of them, or an error as pread_all's). */
+static int preadv_all(int fd, struct iovec *iov, int n, uint64_t off, const char *path, char *err, size_t errlen)
+{
+    while (n > 0) {
+        ssize_t got = preadv(fd, iov, n, (off_t)off);
+        if (got < 0) {
+            if (errno == EINTR) continue;
+            spsw__seterr(err, errlen, "%s: read error: %s", path, strerror(errno));
+            return SPSW_EIO;
+        }
+        if (got == 0) {
+            spsw__seterr(err, errlen, "%s: truncated: the file ends at byte %llu", path,
+                         (unsigned long long)off);
+            return SPSW_ETRUNC;
+        }
+        off += (uint64_t)got;
+        while (n > 0 && (size_t)got >= iov->iov_len) { /* drop what is full, trim a partial one */
+            got -= (ssize_t)iov->iov_len;
+            iov++;
+            n--;
+        }
+        if (n > 0) {
+            iov->iov_base = (unsigned char *)iov->iov_base + got;
+            iov->iov_len -= (size_t)got;
+        }
+    }
+    return SPSW_OK;
+}
+
+/* m rows of the current slice, the first at file offset off, straight into
+ * the sink by preadv (native data), then swapped in place if need be. */
+static int rows_direct(int fd, sink_t *k, const spans_t *S, size_t row, size_t m, uint64_t off,
+                       unsigned char *gapbuf, char *err, size_t errlen)
+{
+    const spsw__layout_t *L = k->L;
+    const size_t sb = S->span * k->fe, gap = row - sb;
+    struct iovec iov[GROUP_IOV];
+    int n = 0;
+    unsigned char *first = k->dst;
+    for (size_t r = 0; r < m; r++) {
+        iov[n].iov_base = k->dst;
+        iov[n++].iov_len = sb;
+        k->dst += sb;
+        if (r + 1 < m && gap) {
+            iov[n].iov_base = gapbuf;
+            iov[n++].iov_len = gap;
+        }
+    }
+    int rc = preadv_all(fd, iov, n, off, L->data_path, err, errlen);
+    if (rc == SPSW_OK && L->swap) spsw__convert(first, k->dt, first, L->ft, S->span * m, L->swap, 0, 1, 0);
+    return rc;
+}
 
 /* Rows [first, first + m) of the region's current slice out of stage
  * (rows `row` bytes apart) into the sink. */
@@ -137,12 +195,14 @@ static int read_plain(const spsw__layout_t *L, const spsw_box_t *b, sink_t *k, c
     spans_init(&S, L, b);
     int rc = SPSW_OK;
     const size_t row = (size_t)L->dims[0] * k->fe, sb = S.span * k->fe, gap = row - sb;
-    size_t group = 1; /* rows a pread */
+    size_t group = 1; /* rows a call */
     unsigned char *stage = NULL;
-    if (S.mode == 0 && S.ny > 1 && (gap <= 4096 || gap <= 4 * sb) && row <= spsw__region_group_bytes) {
+    const int direct = native(k) && gap <= GAP_MAX; /* preadv into the sink: gaps into GAP_MAX bytes */
+    if (S.mode == 0 && S.ny > 1 && (gap <= GAP_MAX || gap <= 4 * sb) && row <= spsw__region_group_bytes) {
         group = spsw__region_group_bytes / row;
+        if (direct && group > GROUP_IOV / 2) group = GROUP_IOV / 2;
         if (group > (size_t)S.ny) group = (size_t)S.ny;
-        if (group > 1) stage = malloc((group - 1) * row + sb);
+        if (group > 1) stage = malloc(direct ? GAP_MAX : (group - 1) * row + sb);
         if (!stage) group = 1; /* no memory for it: a row at a time */
     }
     for (size_t i = 0; i < S.count && rc == SPSW_OK; i++) {
@@ -150,8 +210,12 @@ static int read_plain(const spsw__layout_t *L, const spsw_box_t *b, sink_t *k, c
         size_t m = group > 1 ? (size_t)S.ny - i % (size_t)S.ny : 1; /* rows left in this slice */
         if (m > group) m = group;
         if (m > 1) {
-            rc = pread_all(fd, stage, (m - 1) * row + sb, off, L->data_path, err, errlen);
-            if (rc == SPSW_OK) take_rows(k, &S, stage, row, m);
+            if (direct) {
+                rc = rows_direct(fd, k, &S, row, m, off, stage, err, errlen);
+            } else {
+                rc = pread_all(fd, stage, (m - 1) * row + sb, off, L->data_path, err, errlen);
+                if (rc == SPSW_OK) take_rows(k, &S, stage, row, m);
+            }
             i += m - 1;
             continue;
         }
@@ -261,15 +325,12 @@ SPSW_API int spsw_volume_read_header(const char *path, const spsw_read_opts_t *o
     return rc;
 }
 
-SPSW_API int spsw_volume_read_region(spsw_volume_t **out, const char *path, const struct spsw_box *region,
-                                     const spsw_read_opts_t *opts, char *err, size_t errlen)
+/* The layout of path and the sink for region (bounds checked; *bytes: the
+ * region's stored bytes).  On success the caller frees *Lp. */
+static int region_begin(const char *path, const struct spsw_box *region, const spsw_read_opts_t *opts,
+                        spsw__layout_t **Lp, sink_t *k, size_t *bytes, char *err, size_t errlen)
 {
-    if (err && errlen) err[0] = 0;
-    if (!out || !path || !region) {
-        spsw__seterr(err, errlen, "NULL argument");
-        return SPSW_EINVAL;
-    }
-    *out = NULL;
+    *Lp = NULL;
     spsw__layout_t *L = malloc(sizeof *L);
     if (!L) return SPSW_ENOMEM;
     int rc = spsw__read_layout(path, opts, L, NULL, err, errlen);
@@ -286,31 +347,57 @@ SPSW_API int spsw_volume_read_region(spsw_volume_t **out, const char *path, cons
             free(L);
             return SPSW_EINVAL;
         }
-    sink_t k;
-    memset(&k, 0, sizeof k);
-    k.L = L;
-    k.dt = spsw__stored_dtype(L->ft, L->scaled);
-    k.fe = spsw__file_type_size(L->ft);
-    k.de = spsw_dtype_size(k.dt);
-    size_t n = (size_t)(region->hi[0] - region->lo[0]), bytes;
+    memset(k, 0, sizeof *k);
+    k->L = L;
+    k->dt = spsw__stored_dtype(L->ft, L->scaled);
+    k->fe = spsw__file_type_size(L->ft);
+    k->de = spsw_dtype_size(k->dt);
+    size_t n = (size_t)(region->hi[0] - region->lo[0]);
     if (spsw__mul_size(n, (size_t)(region->hi[1] - region->lo[1]), &n) ||
         spsw__mul_size(n, (size_t)(region->hi[2] - region->lo[2]), &n) ||
-        spsw__mul_size(n, k.de, &bytes)) {
+        spsw__mul_size(n, k->de, bytes)) {
         free(L);
         return SPSW_ERANGE;
     }
+    *Lp = L;
+    return SPSW_OK;
+}
+
+/* The region's voxels into k->dst. */
+static int region_read(const spsw__layout_t *L, const struct spsw_box *region, sink_t *k, char *err,
+                       size_t errlen)
+{
+    if (!native(k)) {
+        k->tmp = malloc((size_t)CHUNK_ELEMS * k->fe);
+        if (!k->tmp) return SPSW_ENOMEM;
+    }
+    int rc = L->gzip ? read_gzip(L, region, k, err, errlen) : read_plain(L, region, k, err, errlen);
+    free(k->tmp);
+    k->tmp = NULL;
+    return rc;
+}
+
+SPSW_API int spsw_volume_read_region(spsw_volume_t **out, const char *path, const struct spsw_box *region,
+                                     const spsw_read_opts_t *opts, char *err, size_t errlen)
+{
+    if (err && errlen) err[0] = 0;
+    if (!out || !path || !region) {
+        spsw__seterr(err, errlen, "NULL argument");
+        return SPSW_EINVAL;
+    }
+    *out = NULL;
+    spsw__layout_t *L;
+    sink_t k;
+    size_t bytes;
+    int rc = region_begin(path, region, opts, &L, &k, &bytes, err, errlen);
+    if (rc < 0) return rc;
     rc = spsw__read_check_max(bytes, opts, path, err, errlen);
     unsigned char *buf = rc == SPSW_OK ? malloc(bytes) : NULL;
     if (rc == SPSW_OK && !buf) rc = SPSW_ENOMEM;
-    if (rc == SPSW_OK && !native(&k)) {
-        k.tmp = malloc((size_t)CHUNK_ELEMS * k.fe);
-        if (!k.tmp) rc = SPSW_ENOMEM;
-    }
     if (rc == SPSW_OK) {
         k.dst = buf;
-        rc = L->gzip ? read_gzip(L, region, &k, err, errlen) : read_plain(L, region, &k, err, errlen);
+        rc = region_read(L, region, &k, err, errlen);
     }
-    free(k.tmp);
     spsw_volume_desc_t d;
     memset(&d, 0, sizeof d);
     d.dtype = k.dt;
@@ -330,4 +417,30 @@ SPSW_API int spsw_volume_read_region(spsw_volume_t **out, const char *path, cons
     }
     (*out)->owned = buf; /* malloc'ed: the volume uses the default allocator */
     return SPSW_OK;
+}
+
+SPSW_API int spsw_volume_read_region_into(const char *path, const struct spsw_box *region,
+                                          const spsw_read_opts_t *opts, void *dst, size_t cap,
+                                          spsw_dtype_t *dtype, char *err, size_t errlen)
+{
+    if (err && errlen) err[0] = 0;
+    if (!path || !region || !dst) {
+        spsw__seterr(err, errlen, "NULL argument");
+        return SPSW_EINVAL;
+    }
+    spsw__layout_t *L;
+    sink_t k;
+    size_t bytes;
+    int rc = region_begin(path, region, opts, &L, &k, &bytes, err, errlen);
+    if (rc < 0) return rc;
+    if (dtype) *dtype = k.dt;
+    if (bytes > cap) {
+        spsw__seterr(err, errlen, "%s: the region's %zu bytes do not fit the buffer's %zu", path, bytes, cap);
+        free(L);
+        return SPSW_ERANGE;
+    }
+    k.dst = dst;
+    rc = region_read(L, region, &k, err, errlen);
+    free(L);
+    return rc;
 }

@@ -106,48 +106,31 @@ int spsw__nd_on_block(spsw_node_t *n, const spsw__rx_t *rx)
     return 0;
 }
 
-/* LOAD's read: the ghost box into n->block, the node's allocator's memory
- * (allocated at ASSIGN, as for BLOCKs), by slabs of whole z slices, each
- * read by spsw_volume_read_region (malloc'ed by the reader) and copied.
- * The reader's memory is one slab: at most max(LOAD_SLAB_BYTES, an eighth
- * of the block), so the node's peak is the block and one slab.  Plain
- * data costs one pread per row whatever the slab; a gzip stream is
- * inflated from its start for every slab (at most 8 + 1 passes over the
- * head of the stream for a big block: gzip is the slow path, read once). */
-#define LOAD_SLAB_BYTES ((size_t)4 << 20)
-static int load_slabs(spsw_node_t *n, const char *path, const spsw_read_opts_t *o, char *err, size_t errlen)
+/* LOAD's read: the ghost box straight into n->block, the node's
+ * allocator's memory (allocated at ASSIGN, as for BLOCKs), by
+ * spsw_volume_read_region_into after the header is checked against the
+ * ASSIGN: no copy of the block, and nothing allocated beyond the reader's
+ * few MiB of scratch (a gzip stream is inflated once, up to the box's
+ * last byte). */
+static int load_block(spsw_node_t *n, const char *path, const spsw_read_opts_t *o, char *err, size_t errlen)
 {
+    spsw_read_info_t info;
+    int rc = spsw_volume_read_header(path, o, &info, err, errlen);
+    if (rc) return rc;
     const spsw_box_t *g = &n->as.ghost;
-    const int nz = g->hi[2] - g->lo[2];
-    const size_t slice = (size_t)n->as.block_bytes / (size_t)nz, total = (size_t)n->as.block_bytes;
-    size_t budget = total / 8 > LOAD_SLAB_BYTES ? total / 8 : LOAD_SLAB_BYTES;
-    int per = slice && budget / slice < (size_t)nz ? (int)(budget / slice) : nz;
-    if (per < 1) per = 1;
-    size_t done = 0;
-    for (int z = g->lo[2]; z < g->hi[2]; z += per) {
-        spsw_box_t s = *g;
-        s.lo[2] = z;
-        s.hi[2] = z + per < g->hi[2] ? z + per : g->hi[2];
-        spsw_volume_t *v = NULL;
-        int rc = spsw_volume_read_region(&v, path, &s, o, err, errlen);
-        if (rc) return rc;
-        spsw_volume_desc_t d;
-        spsw_volume_get_desc(v, &d);
-        const size_t bytes = slice * (size_t)(s.hi[2] - s.lo[2]);
-        if ((uint8_t)d.dtype != n->as.dtype || memcmp(d.domain, n->as.domain, sizeof d.domain) != 0 ||
-            spsw_dtype_size(d.dtype) * (size_t)d.dims[0] * (size_t)d.dims[1] * (size_t)d.dims[2] != bytes ||
-            done + bytes > total) {
-            snprintf(err, errlen, "%.300s: %dx%dx%d of dtype %d, the server's is %dx%dx%d of dtype %d", path,
-                     d.domain[0], d.domain[1], d.domain[2], (int)d.dtype, n->as.domain[0], n->as.domain[1],
-                     n->as.domain[2], (int)n->as.dtype);
-            spsw_volume_destroy(v);
-            return SPSW_EFORMAT;
-        }
-        memcpy(n->block + done, d.data, bytes);
-        done += bytes;
-        spsw_volume_destroy(v);
+    const size_t want = spsw_dtype_size(info.dtype) * (size_t)(g->hi[0] - g->lo[0]) *
+                        (size_t)(g->hi[1] - g->lo[1]) * (size_t)(g->hi[2] - g->lo[2]);
+    if ((uint8_t)info.dtype != n->as.dtype || memcmp(info.dims, n->as.domain, sizeof info.dims) != 0 ||
+        want != (size_t)n->as.block_bytes) {
+        snprintf(err, errlen, "%.300s: %dx%dx%d of dtype %d, the server's is %dx%dx%d of dtype %d", path,
+                 info.dims[0], info.dims[1], info.dims[2], (int)info.dtype, n->as.domain[0], n->as.domain[1],
+                 n->as.domain[2], (int)n->as.dtype);
+        return SPSW_EFORMAT;
     }
-    return done == total ? SPSW_OK : SPSW_EFORMAT;
+    spsw_dtype_t dt;
+    rc = spsw_volume_read_region_into(path, g, o, n->block, (size_t)n->as.block_bytes, &dt, err, errlen);
+    if (rc == SPSW_OK && (uint8_t)dt != n->as.dtype) rc = SPSW_EFORMAT; /* the file changed under us */
+    return rc;
 }
 
 /* LOAD: read the ghost box from the file the server names (distribution
@@ -179,7 +162,7 @@ int spsw__nd_on_load(spsw_node_t *n, const spsw__rx_t *rx)
     o.header_bytes = (size_t)m->header_bytes;
     o.max_bytes = n->net.lim.max_volume_bytes;
     char err[600] = "";
-    int rc = load_slabs(n, m->path, &o, err, sizeof err);
+    int rc = load_block(n, m->path, &o, err, sizeof err);
     const int fallback = (m->flags & SPSW__LOAD_FALLBACK) != 0;
     char path[80];
     snprintf(path, sizeof path, "%.70s", m->path);

@@ -1,4 +1,4 @@
-/* Region reading (spsw_volume_read_region, spsw_volume_read_header): for
+/* Region reading (spsw_volume_read_region, _into, spsw_volume_read_header): for
  * every format, every region read equals the same region cut out of the
  * full read (edges, single slices, rows, columns, the whole volume, random
  * boxes); truncated files, hostile headers and regions outside the volume
@@ -128,6 +128,19 @@ static void check_region(const char *path, const spsw_read_opts_t *o, const spsw
     assert_non_null(cut);
     assert_int_equal(spsw_volume_copy_region(full, b->lo, b->hi, cut, n), 0);
     assert_int_equal(memcmp(cut, dr.data, n), 0);
+    /* the same into the caller's memory: exactly n bytes, nothing beyond */
+    unsigned char *into = malloc(n + 16);
+    assert_non_null(into);
+    memset(into, 0xa5, n + 16);
+    spsw_dtype_t dt = (spsw_dtype_t)0;
+    rc = spsw_volume_read_region_into(path, b, o, into, n, &dt, err, sizeof err);
+    if (rc) fail_msg("%s: into: %s", path, err);
+    assert_int_equal(dt, df.dtype);
+    assert_int_equal(memcmp(cut, into, n), 0);
+    for (size_t i = n; i < n + 16; i++) assert_int_equal(into[i], 0xa5);
+    assert_int_equal(spsw_volume_read_region_into(path, b, o, into, n - 1, &dt, err, sizeof err), SPSW_ERANGE);
+    assert_non_null(strstr(err, "do not fit"));
+    free(into);
     free(cut);
     spsw_volume_destroy(r);
 }
@@ -226,7 +239,8 @@ static void make_nii(buf_t *b, int datatype, int bitpix, float slope, float inte
 
 /* Rows of a slice read a group at a time (io_region.c): groups of 1, 2
  * and 3 rows, so every region crosses group and slice boundaries; u8,
- * big-endian i16 (swapped in place) and f32. */
+ * big-endian i16 (swapped in place) and f32 by preadv into place, scaled
+ * NIfTI int16 (stored as f32) through the staging buffer. */
 static void test_row_groups(void **state)
 {
     (void)state;
@@ -238,6 +252,9 @@ static void test_row_groups(void **state)
     write_buf(tpath("g16.raw"), &b16, b16.n);
     pattern(&b32, NV, 4, 0, 1);
     write_buf(tpath("g32.raw"), &b32, b32.n);
+    buf_t bs = {0};
+    make_nii(&bs, 4, 16, 2.0f, -3.0f, 2, 0);
+    write_buf(tpath("gs.nii"), &bs, bs.n);
     for (size_t rows = 1; rows <= 3; rows++) {
         spsw_read_opts_t o;
         memset(&o, 0, sizeof o);
@@ -253,11 +270,14 @@ static void test_row_groups(void **state)
         o.big_endian = 0;
         spsw__region_group_bytes = rows * NX * 4 + 3; /* not a multiple of a row */
         check_all_regions(tpath("g32.raw"), &o);
+        spsw__region_group_bytes = rows * NX * 2; /* int16 scaled: f32, out of the staging buffer */
+        check_all_regions(tpath("gs.nii"), NULL);
     }
     spsw__region_group_bytes = keep;
     free(b8.p);
     free(b16.p);
     free(b32.p);
+    free(bs.p);
 }
 
 static void test_raw_den(void **state)
@@ -483,11 +503,17 @@ static void test_bounds(void **state)
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         assert_int_equal(spsw_volume_read_region(&v, tpath("b.den"), &bad[k], NULL, err, sizeof err), SPSW_EINVAL);
         assert_null(v);
+        unsigned char mem[NV];
+        assert_int_equal(spsw_volume_read_region_into(tpath("b.den"), &bad[k], NULL, mem, sizeof mem, NULL, err,
+                                                      sizeof err), SPSW_EINVAL);
         assert_non_null(strstr(err, "outside"));
     }
     assert_int_equal(spsw_volume_read_region(NULL, tpath("b.den"), &bad[0], NULL, err, sizeof err), SPSW_EINVAL);
     assert_int_equal(spsw_volume_read_region(&v, tpath("b.den"), NULL, NULL, err, sizeof err), SPSW_EINVAL);
     assert_int_equal(spsw_volume_read_region(&v, tpath("missing.den"), &bad[0], NULL, err, sizeof err), SPSW_EIO);
+    spsw_box_t first = {{0, 0, 0}, {1, 1, 1}};
+    assert_int_equal(spsw_volume_read_region_into(tpath("b.den"), &first, NULL, NULL, 1, NULL, err, sizeof err),
+                     SPSW_EINVAL);
     /* max_bytes bounds the region: the whole volume is over it, a slice is not */
     spsw_read_opts_t o;
     memset(&o, 0, sizeof o);

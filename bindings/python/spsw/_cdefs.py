@@ -277,6 +277,8 @@ CORE_API = {
                                 ("buffer", 3)),
     "spsw_volume_read_region": (c_int, [POINTER(VolumeP), c_char_p, POINTER(BoxStruct), POINTER(ReadOpts),
                                         c_char_p, c_size_t], ("buffer", 4)),
+    "spsw_volume_read_region_into": (c_int, [c_char_p, POINTER(BoxStruct), POINTER(ReadOpts), c_void_p, c_size_t,
+                                             POINTER(c_int), c_char_p, c_size_t], ("buffer", 6)),
     "spsw_file_type_name": (c_char_p, [c_int], None),
     "spsw_volume_synthetic": (c_int, [POINTER(VolumeP), c_char_p, c_int, AllocP], PLAIN),
     "spsw_tf_create": (c_int, [POINTER(TfP), c_int, c_double, c_double, AllocP], PLAIN),
