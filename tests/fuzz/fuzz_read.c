@@ -10,7 +10,9 @@
  * (spsw_volume_read_region) of a box chosen from the input: after a
  * successful read it succeeds (.vti: or refuses the layout) with exactly
  * the voxels of that box of the full read; otherwise it may succeed (a
- * gzip stream cut after the box) or fail, never crash. */
+ * gzip stream cut after the box) or fail, never crash; when it succeeds,
+ * spsw_volume_read_region_into gives the same voxels into exactly their
+ * bytes. */
 #include "fuzz.h"
 
 #define CAP ((size_t)16 << 20)
@@ -75,6 +77,17 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             FUZZ_CHECK(memcmp(cut, dr.data, n) == 0);
             free(cut);
         }
+        /* into the caller's memory: the same voxels, nothing beyond */
+        size_t n = spsw_dtype_size(dr.dtype);
+        for (int i = 0; i < 3; i++) n *= (size_t)dr.dims[i];
+        unsigned char *into = malloc(n + 8);
+        FUZZ_CHECK(into != NULL);
+        memset(into, 0x5a, n + 8);
+        spsw_dtype_t dt = (spsw_dtype_t)0;
+        FUZZ_CHECK(spsw_volume_read_region_into(path, &b, &o, into, n, &dt, err, sizeof err) == SPSW_OK);
+        FUZZ_CHECK(dt == dr.dtype && memcmp(into, dr.data, n) == 0);
+        for (size_t i = n; i < n + 8; i++) FUZZ_CHECK(into[i] == 0x5a);
+        free(into);
     } else {
         FUZZ_CHECK(rr < 0 && r == NULL);
         FUZZ_CHECK(rc != SPSW_OK || rr == SPSW_EUNSUPPORTED);
