@@ -481,7 +481,20 @@ static void slice_values(const sw_build_t *B, const unsigned char *base, int ni,
             }
             int y1 = y0 + 1;
             while (y1 < nj && (!use || use[y1])) y1++;
-            for (int x = 0; x < ni; x++) {
+            int x = 0;
+            if (v->dtype == SPSW_U8) /* four columns at a time: a row's four floats in one store */
+                for (; x + 4 <= ni; x += 4) {
+                    const unsigned char *c0 = p0 + (ptrdiff_t)x * si + (ptrdiff_t)y0 * sj;
+                    const unsigned char *c1 = c0 + si, *c2 = c1 + si, *c3 = c2 + si;
+                    float *o = V + (size_t)y0 * ni + x;
+                    for (int y = 0; y < y1 - y0; y++, o += ni) {
+                        o[0] = (float)c0[y];
+                        o[1] = (float)c1[y];
+                        o[2] = (float)c2[y];
+                        o[3] = (float)c3[y];
+                    }
+                }
+            for (; x < ni; x++) {
                 const unsigned char *col = p0 + (ptrdiff_t)x * si + (ptrdiff_t)y0 * sj;
                 float *o = V + (size_t)y0 * ni + x;
                 if (v->dtype == SPSW_U8)
@@ -708,6 +721,7 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
 
 /* Central-difference gradients of voxels [x0, x1] of voxel row y of slice k
  * (data units per voxel, in axis order x, y, z) into g (indexed from 0). */
+static void voxel_gradients_at(const sw_build_t *B, int k, int y, float *g, int x0, int x1);
 static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
 {
     const spsw_volume_t *v = B->v;
@@ -729,6 +743,46 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0,
     const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
     const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
     (void)ni;
+    if (dt == SPSW_U8) {
+        /* the voxels with both x neighbours inside: no clamps, the same sums */
+        const int xa = li + 1 - S->ci0 > x0 ? li + 1 - S->ci0 : x0, xb = hi_i - 1 - S->ci0 < x1 ? hi_i - 1 - S->ci0 : x1;
+        if (xa <= xb) {
+            const unsigned char *r0 = row + (ptrdiff_t)(S->ci0 + xa - oi) * si, *pj0 = rjm + (r0 - row),
+                                *pj1 = rjp + (r0 - row), *pk0 = rkm + (r0 - row), *pk1 = rkp + (r0 - row);
+            float *gx = g + 3 * xa;
+            for (int x = xa; x <= xb; x++, gx += 3, r0 += si, pj0 += si, pj1 += si, pk0 += si, pk1 += si) {
+                gx[ia] = 0.5f * ((float)r0[si] - (float)r0[-si]);
+                gx[ja] = 0.5f * ((float)*pj1 - (float)*pj0);
+                gx[ka] = 0.5f * ((float)*pk1 - (float)*pk0);
+            }
+            if (x0 < xa) voxel_gradients_at(B, k, y, g, x0, xa - 1);
+            if (xb < x1) voxel_gradients_at(B, k, y, g, xb + 1, x1);
+            return;
+        }
+    }
+    voxel_gradients_at(B, k, y, g, x0, x1);
+}
+
+/* voxel_gradients for every dtype, the clamps per voxel. */
+static void voxel_gradients_at(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
+{
+    const spsw_volume_t *v = B->v;
+    const sw_slab_t *S = B->S;
+    const int ia = S->ia, ja = S->ja, ka = S->axis;
+    const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
+    const int oi = v->offset[ia], oj = v->offset[ja], ok = v->offset[ka];
+    const int li = oi, hi_i = oi + v->dims[ia] - 1, lj = oj, hj = oj + v->dims[ja] - 1;
+    const int lk = ok, hk = ok + v->dims[ka] - 1;
+    const int km = k > lk ? k - 1 : lk, kp = k < hk ? k + 1 : hk;
+    const spsw_dtype_t dt = v->dtype;
+    const unsigned char *base = v->data + (ptrdiff_t)(k - ok) * sk;
+    const int jj = S->cj0 + y;
+    const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
+    const unsigned char *row = base + (ptrdiff_t)(jj - oj) * sj;
+    const unsigned char *rjm = base + (ptrdiff_t)(jm - oj) * sj;
+    const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
+    const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
+    const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
     for (int x = x0; x <= x1; x++) {
         const int ii = S->ci0 + x;
         const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
