@@ -866,7 +866,18 @@ static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float 
             if (!live[y]) continue; /* no cells */
             unsigned char *cr = cell + (size_t)y * nci;
             const unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
-            for (int x = 0; x < nci; x++) cr[x] &= (unsigned char)(n0[x] | n0[x + 1] | n1[x] | n1[x + 1]);
+            int x = 0;
+#if defined(__SSE2__)
+            for (; x + 16 <= nci; x += 16) { /* n0, n1 hold ni = nci + 1 bytes: x + 16 <= nci reads inside */
+                const __m128i a = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(n0 + x)),
+                                               _mm_loadu_si128((const __m128i *)(const void *)(n0 + x + 1)));
+                const __m128i b = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(n1 + x)),
+                                               _mm_loadu_si128((const __m128i *)(const void *)(n1 + x + 1)));
+                __m128i *c = (__m128i *)(void *)(cr + x);
+                _mm_storeu_si128(c, _mm_and_si128(_mm_loadu_si128(c), _mm_or_si128(a, b)));
+            }
+#endif
+            for (; x < nci; x++) cr[x] &= (unsigned char)(n0[x] | n0[x + 1] | n1[x] | n1[x + 1]);
         }
 }
 
