@@ -719,90 +719,96 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
     return any;
 }
 
-/* Central-difference gradients of voxels [x0, x1] of voxel row y of slice k
- * (data units per voxel, in axis order x, y, z) into g (indexed from 0). */
-static void voxel_gradients_at(const sw_build_t *B, int k, int y, float *g, int x0, int x1);
-static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
+/* The rows a voxel row's central differences read: row y of slice k, its
+ * neighbours along j and k (clamped at the volume's ends), and the clamp
+ * bounds along i. */
+typedef struct {
+    const unsigned char *row, *rjm, *rjp, *rkm, *rkp;
+    ptrdiff_t si;
+    int oi, li, hi_i;
+} sw_grows_t;
+
+static void grad_rows(const sw_build_t *B, int k, int y, sw_grows_t *R)
 {
     const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
     const int ia = S->ia, ja = S->ja, ka = S->axis;
-    const int ni = S->ci1 - S->ci0 + 2;
-    const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
-    const int oi = v->offset[ia], oj = v->offset[ja], ok = v->offset[ka];
-    const int li = oi, hi_i = oi + v->dims[ia] - 1, lj = oj, hj = oj + v->dims[ja] - 1;
-    const int lk = ok, hk = ok + v->dims[ka] - 1;
+    const ptrdiff_t sj = v->strides[ja], sk = v->strides[ka];
+    const int oj = v->offset[ja], ok = v->offset[ka];
+    const int lj = oj, hj = oj + v->dims[ja] - 1, lk = ok, hk = ok + v->dims[ka] - 1;
     const int km = k > lk ? k - 1 : lk, kp = k < hk ? k + 1 : hk;
-    const spsw_dtype_t dt = v->dtype;
     const unsigned char *base = v->data + (ptrdiff_t)(k - ok) * sk;
     const int jj = S->cj0 + y;
     const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
-    const unsigned char *row = base + (ptrdiff_t)(jj - oj) * sj;
-    const unsigned char *rjm = base + (ptrdiff_t)(jm - oj) * sj;
-    const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
-    const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
-    const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
-    (void)ni;
-    if (dt == SPSW_U8) {
-        /* the voxels with both x neighbours inside: no clamps, the same sums */
-        const int xa = li + 1 - S->ci0 > x0 ? li + 1 - S->ci0 : x0, xb = hi_i - 1 - S->ci0 < x1 ? hi_i - 1 - S->ci0 : x1;
-        if (xa <= xb) {
-            const unsigned char *r0 = row + (ptrdiff_t)(S->ci0 + xa - oi) * si, *pj0 = rjm + (r0 - row),
-                                *pj1 = rjp + (r0 - row), *pk0 = rkm + (r0 - row), *pk1 = rkp + (r0 - row);
-            float *gx = g + 3 * xa;
-            for (int x = xa; x <= xb; x++, gx += 3, r0 += si, pj0 += si, pj1 += si, pk0 += si, pk1 += si) {
-                gx[ia] = 0.5f * ((float)r0[si] - (float)r0[-si]);
-                gx[ja] = 0.5f * ((float)*pj1 - (float)*pj0);
-                gx[ka] = 0.5f * ((float)*pk1 - (float)*pk0);
-            }
-            if (x0 < xa) voxel_gradients_at(B, k, y, g, x0, xa - 1);
-            if (xb < x1) voxel_gradients_at(B, k, y, g, xb + 1, x1);
-            return;
-        }
-    }
-    voxel_gradients_at(B, k, y, g, x0, x1);
+    R->si = v->strides[ia];
+    R->oi = v->offset[ia];
+    R->li = R->oi;
+    R->hi_i = R->oi + v->dims[ia] - 1;
+    R->row = base + (ptrdiff_t)(jj - oj) * sj;
+    R->rjm = base + (ptrdiff_t)(jm - oj) * sj;
+    R->rjp = base + (ptrdiff_t)(jp - oj) * sj;
+    R->rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
+    R->rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
 }
 
-/* voxel_gradients for every dtype, the clamps per voxel. */
-static void voxel_gradients_at(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
+/* Voxels [x0, x1] with the clamps per voxel (every dtype). */
+static void voxel_gradients_at(const sw_build_t *B, const sw_grows_t *R, float *g, int x0, int x1)
 {
-    const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
     const int ia = S->ia, ja = S->ja, ka = S->axis;
-    const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
-    const int oi = v->offset[ia], oj = v->offset[ja], ok = v->offset[ka];
-    const int li = oi, hi_i = oi + v->dims[ia] - 1, lj = oj, hj = oj + v->dims[ja] - 1;
-    const int lk = ok, hk = ok + v->dims[ka] - 1;
-    const int km = k > lk ? k - 1 : lk, kp = k < hk ? k + 1 : hk;
-    const spsw_dtype_t dt = v->dtype;
-    const unsigned char *base = v->data + (ptrdiff_t)(k - ok) * sk;
-    const int jj = S->cj0 + y;
-    const int jm = jj > lj ? jj - 1 : lj, jp = jj < hj ? jj + 1 : hj;
-    const unsigned char *row = base + (ptrdiff_t)(jj - oj) * sj;
-    const unsigned char *rjm = base + (ptrdiff_t)(jm - oj) * sj;
-    const unsigned char *rjp = base + (ptrdiff_t)(jp - oj) * sj;
-    const unsigned char *rkm = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(km - ok) * sk;
-    const unsigned char *rkp = v->data + (ptrdiff_t)(jj - oj) * sj + (ptrdiff_t)(kp - ok) * sk;
+    const spsw_dtype_t dt = B->v->dtype;
+    const ptrdiff_t si = R->si;
+    const int oi = R->oi;
     for (int x = x0; x <= x1; x++) {
         const int ii = S->ci0 + x;
         const ptrdiff_t o = (ptrdiff_t)(ii - oi) * si;
-        const int im = ii > li ? ii - 1 : li, ip = ii < hi_i ? ii + 1 : hi_i;
+        const int im = ii > R->li ? ii - 1 : R->li, ip = ii < R->hi_i ? ii + 1 : R->hi_i;
         float di, dj, dk;
         if (dt == SPSW_U8) {
-            di = 0.5f * ((float)row[(ptrdiff_t)(ip - oi) * si] - (float)row[(ptrdiff_t)(im - oi) * si]);
-            dj = 0.5f * ((float)rjp[o] - (float)rjm[o]);
-            dk = 0.5f * ((float)rkp[o] - (float)rkm[o]);
+            di = 0.5f * ((float)R->row[(ptrdiff_t)(ip - oi) * si] - (float)R->row[(ptrdiff_t)(im - oi) * si]);
+            dj = 0.5f * ((float)R->rjp[o] - (float)R->rjm[o]);
+            dk = 0.5f * ((float)R->rkp[o] - (float)R->rkm[o]);
         } else {
-            di = 0.5f * (spsw__load(dt, row + (ptrdiff_t)(ip - oi) * si) -
-                         spsw__load(dt, row + (ptrdiff_t)(im - oi) * si));
-            dj = 0.5f * (spsw__load(dt, rjp + o) - spsw__load(dt, rjm + o));
-            dk = 0.5f * (spsw__load(dt, rkp + o) - spsw__load(dt, rkm + o));
+            di = 0.5f * (spsw__load(dt, R->row + (ptrdiff_t)(ip - oi) * si) -
+                         spsw__load(dt, R->row + (ptrdiff_t)(im - oi) * si));
+            dj = 0.5f * (spsw__load(dt, R->rjp + o) - spsw__load(dt, R->rjm + o));
+            dk = 0.5f * (spsw__load(dt, R->rkp + o) - spsw__load(dt, R->rkm + o));
         }
         float *gx = g + 3 * x;
         gx[ia] = di;
         gx[ja] = dj;
         gx[ka] = dk;
     }
+}
+
+/* Central-difference gradients of voxels [x0, x1] of voxel row y of slice k
+ * (data units per voxel, in axis order x, y, z) into g (indexed from 0). */
+static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
+{
+    const sw_slab_t *S = B->S;
+    const int ia = S->ia, ja = S->ja, ka = S->axis;
+    sw_grows_t R;
+    grad_rows(B, k, y, &R);
+    if (B->v->dtype == SPSW_U8) {
+        /* the voxels with both x neighbours inside: no clamps, the same sums */
+        const int xa = R.li + 1 - S->ci0 > x0 ? R.li + 1 - S->ci0 : x0;
+        const int xb = R.hi_i - 1 - S->ci0 < x1 ? R.hi_i - 1 - S->ci0 : x1;
+        if (xa <= xb) {
+            const ptrdiff_t si = R.si, o0 = (ptrdiff_t)(S->ci0 + xa - R.oi) * si;
+            const unsigned char *r0 = R.row + o0, *pj0 = R.rjm + o0, *pj1 = R.rjp + o0, *pk0 = R.rkm + o0,
+                                *pk1 = R.rkp + o0;
+            float *gx = g + 3 * xa;
+            for (int x = xa; x <= xb; x++, gx += 3, r0 += si, pj0 += si, pj1 += si, pk0 += si, pk1 += si) {
+                gx[ia] = 0.5f * ((float)r0[si] - (float)r0[-si]);
+                gx[ja] = 0.5f * ((float)*pj1 - (float)*pj0);
+                gx[ka] = 0.5f * ((float)*pk1 - (float)*pk0);
+            }
+            if (x0 < xa) voxel_gradients_at(B, &R, g, x0, xa - 1);
+            if (xb < x1) voxel_gradients_at(B, &R, g, xb + 1, x1);
+            return;
+        }
+    }
+    voxel_gradients_at(B, &R, g, x0, x1);
 }
 
 /* The gradients of voxels [x0, x1] of voxel row y of layer kk into g (a
