@@ -39,12 +39,13 @@ PLANS = {
     "full": dict(volumes=[("synth256", (256, 256, 256), False, [2, 4, 8], ("push", "read"), 2),
                           ("synth512", (512, 512, 512), False, [2, 4, 8], ("push", "read"), 2)],
                  size=256, repeats=3, timeout=900),
-    # make bench-large: the targets of issue 20, one run each.  1024^3: two
-    # frames (the second builds the nodes' caches); 2048^3: one frame (a
-    # second would add a cache of up to the 1 GiB bound to each node)
+    # make bench-large: the targets of issue 20.  1024^3: two frames (the
+    # second builds the nodes' caches), push and read alternating 3 times
+    # (start-up is noisy: the ratio is the medians'); 2048^3: one frame (a
+    # second would add a cache of up to the 1 GiB bound to each node), once
     "large": dict(volumes=[("synth1024", (1024, 1024, 1024), True, [8], ("push", "read"), 2),
                            ("synth2048", (2048, 2048, 2048), True, [16], ("read",), 1)],
-                  size=512, repeats=1, timeout=5400),
+                  size=512, repeats=3, repeats_of={"synth2048": 1}, timeout=5400),
 }
 
 READY_RE = re.compile(r"(\d+) nodes ready in ([\d.]+) ms")
@@ -217,7 +218,7 @@ def records(bins, mode, work, tfpath):
             for n in node_counts:
                 ghost = ghost_voxels(bins, dims, n)
                 runs = {how: [] for how in modes}
-                for rep in range(plan["repeats"]):
+                for rep in range(repeats_of(plan, name)):
                     for how in modes:
                         r = one_run(bins, work, tfpath, path, dims, n, how, frames, plan)
                         if r is None:
@@ -289,15 +290,29 @@ def _ratio(a, b):
     return ("%.2f×" % (a["median"] / b["median"])) if (a and b and b["median"]) else "–"
 
 
+def repeats_of(plan, name):
+    """How many times push and read alternate for a volume of the plan."""
+    return plan.get("repeats_of", {}).get(name, plan["repeats"])
+
+
+def runs_text(plan):
+    """'3 run(s) each' and the volumes that run otherwise."""
+    t = "%d run(s) each" % plan["repeats"]
+    other = plan.get("repeats_of", {})
+    if other:
+        t += " (%s)" % ", ".join("%s: %d" % kv for kv in sorted(other.items()))
+    return t
+
+
 def tables(recs, mode, notes):
     """The start-up and read-path memory tables (markdown lines)."""
     plan = PLANS[mode]
     cache = notes.get("cache_bound", 0)
     L = ["## Start-up: spawn to first frame, push vs read", "",
          "spsw-server --spawn with N spsw-node processes on spsw-synth's blobs (u8, raw file, in the page cache "
-         "after writing it), push and read run alternately, %d run(s) each, medians, %d² image, ert 0.95. Start-up is "
+         "after writing it), push and read run alternately, %s, medians, %d² image, ert 0.95. Start-up is "
          "the driver's clock from starting the server to its 'frame 1/' line; 'ready' is the server's own "
-         "registration-to-READY time." % (plan["repeats"], plan["size"]), "",
+         "registration-to-READY time." % (runs_text(plan), plan["size"]), "",
          "| volume | bytes | nodes | push start-up ms | read start-up ms | read / push | push ready ms | "
          "read ready ms | first frame push / read ms | frames equal |",
          "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
