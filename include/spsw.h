@@ -903,12 +903,33 @@ SPSW_API int spsw_plane_merge_mode(spsw_plane_t *dst, const spsw_plane_t *src, i
  * in order, not overlapping, at most ceil(w/2) a row, the length exact)
  * and returns SPSW_EFORMAT without touching dst when anything is wrong.
  * spsw_plane_sparse_check runs that check alone (*active_px may be NULL).
+ *
+ * spsw_plane_encode_sparse_active writes the same bytes as
+ * spsw_plane_encode_sparse but reads only the pixels of p inside `active`
+ * (global coordinates; NULL: all of p): the caller's promise that every
+ * pixel of p outside it is (+0, +0, +0, +0), e.g. the bounding rect of
+ * what was rendered and merged into a cleared plane.  Rows outside cost 4
+ * bytes and no reading.  spsw_plane_merge_sparse_extent is
+ * spsw_plane_merge_sparse that also gives the bounding rect of the image's
+ * active pixels in *extent (empty, w = h = 0, when it has none or on an
+ * error; extent may be NULL), to grow the receiver's active rect by.
+ * spsw_plane_place_sparse gives dst what spsw_plane_merge_sparse(dst,
+ * rect, buf, len, 0, mode) gives when dst is transparent (+0.0) under the
+ * image's active pixels (a cleared plane the pieces of one image land on),
+ * bit for bit, without reading dst (SPSW_MODE_COMPOSITE; the other modes
+ * merge); the same checks and errors.
  */
 SPSW_API size_t spsw_plane_sparse_bound(int w, int h);
 SPSW_API int spsw_plane_encode_sparse(const spsw_plane_t *p, uint8_t *buf, size_t cap, size_t *len);
+SPSW_API int spsw_plane_encode_sparse_active(const spsw_plane_t *p, const spsw_rect_t *active, uint8_t *buf,
+                                             size_t cap, size_t *len);
 SPSW_API int spsw_plane_sparse_check(const spsw_rect_t *rect, const uint8_t *buf, size_t len, size_t *active_px);
 SPSW_API int spsw_plane_merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf, size_t len,
                                      int src_in_front, spsw_mode_t mode);
+SPSW_API int spsw_plane_merge_sparse_extent(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf,
+                                            size_t len, int src_in_front, spsw_mode_t mode, spsw_rect_t *extent);
+SPSW_API int spsw_plane_place_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf, size_t len,
+                                     spsw_mode_t mode);
 
 /** Composite per-box planes (planes[i] for box i) along the kd tree in the
  *  view's BSP order into out (which must contain every plane's rect). */

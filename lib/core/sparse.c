@@ -52,7 +52,7 @@ static inline void get_px(const uint8_t *p, float o[4])
 #endif
 }
 
-static inline int active(const float *px)
+static inline int px_active(const float *px)
 {
     uint32_t u[4];
     memcpy(u, px, sizeof u);
@@ -70,30 +70,64 @@ SPSW_API size_t spsw_plane_sparse_bound(int w, int h)
     return (size_t)n;
 }
 
-SPSW_API int spsw_plane_encode_sparse(const spsw_plane_t *p, uint8_t *buf, size_t cap, size_t *len)
+/* The rows and columns of p that `active` (global coordinates; NULL: all
+ * of p) covers: [*y0, *y1) x [*x0, *x1) in p's pixel offsets, empty when
+ * they do not meet. */
+static void active_span(const spsw_plane_t *p, const spsw_rect_t *active, int *x0, int *x1, int *y0, int *y1)
+{
+    *x0 = *y0 = 0;
+    *x1 = p->w;
+    *y1 = p->h;
+    if (!active) return;
+    if (active->w <= 0 || active->h <= 0) {
+        *x1 = *y1 = 0;
+        return;
+    }
+    /* in 64-bit: the offsets of two valid rects may not fit an int */
+    const int64_t ax0 = (int64_t)active->x - p->x, ay0 = (int64_t)active->y - p->y;
+    const int64_t ax1 = ax0 + active->w, ay1 = ay0 + active->h;
+    const int64_t cx0 = ax0 > 0 ? ax0 : 0, cy0 = ay0 > 0 ? ay0 : 0;
+    const int64_t cx1 = ax1 < p->w ? ax1 : p->w, cy1 = ay1 < p->h ? ay1 : p->h;
+    if (cx1 <= cx0 || cy1 <= cy0) {
+        *x1 = *y1 = 0;
+        return;
+    }
+    *x0 = (int)cx0;
+    *x1 = (int)cx1;
+    *y0 = (int)cy0;
+    *y1 = (int)cy1;
+}
+
+SPSW_API int spsw_plane_encode_sparse_active(const spsw_plane_t *p, const spsw_rect_t *active, uint8_t *buf,
+                                             size_t cap, size_t *len)
 {
     if (!p || !len || (cap && !buf) || p->w < 0 || p->h < 0) return SPSW_EINVAL;
     if (p->w > 0 && p->h > 0 && (!p->rgba || p->stride < 4 * (size_t)p->w)) return SPSW_EINVAL;
+    if (active && (active->w < 0 || active->h < 0)) return SPSW_EINVAL;
+    int ax0, ax1, ay0, ay1;
+    active_span(p, active, &ax0, &ax1, &ay0, &ay1);
     size_t n = 0;
     for (int y = 0; y < p->h; y++) {
-        const float *row = p->rgba + (size_t)y * p->stride;
         const size_t at = n;
         if (cap - n < 4 || n > cap) return SPSW_ERANGE;
         n += 4;
         uint32_t runs = 0;
-        int x = 0;
-        while (x < p->w) {
-            while (x < p->w && !active(row + 4 * (size_t)x)) x++;
-            if (x == p->w) break;
-            const int x0 = x;
-            while (x < p->w && active(row + 4 * (size_t)x)) x++;
-            const size_t cnt = (size_t)(x - x0), bytes = 8 + 16 * cnt;
-            if (cap - n < bytes) return SPSW_ERANGE;
-            put_u32(buf + n, (uint32_t)x0);
-            put_u32(buf + n + 4, (uint32_t)cnt);
-            put_floats(buf + n + 8, row + 4 * (size_t)x0, 4 * cnt);
-            n += bytes;
-            runs++;
+        if (y >= ay0 && y < ay1) { /* rows outside the active rect have no runs */
+            const float *row = p->rgba + (size_t)y * p->stride;
+            int x = ax0;
+            while (x < ax1) {
+                while (x < ax1 && !px_active(row + 4 * (size_t)x)) x++;
+                if (x == ax1) break;
+                const int x0 = x;
+                while (x < ax1 && px_active(row + 4 * (size_t)x)) x++;
+                const size_t cnt = (size_t)(x - x0), bytes = 8 + 16 * cnt;
+                if (cap - n < bytes) return SPSW_ERANGE;
+                put_u32(buf + n, (uint32_t)x0);
+                put_u32(buf + n + 4, (uint32_t)cnt);
+                put_floats(buf + n + 8, row + 4 * (size_t)x0, 4 * cnt);
+                n += bytes;
+                runs++;
+            }
         }
         put_u32(buf + at, runs);
     }
@@ -101,14 +135,22 @@ SPSW_API int spsw_plane_encode_sparse(const spsw_plane_t *p, uint8_t *buf, size_
     return SPSW_OK;
 }
 
+SPSW_API int spsw_plane_encode_sparse(const spsw_plane_t *p, uint8_t *buf, size_t cap, size_t *len)
+{
+    return spsw_plane_encode_sparse_active(p, NULL, buf, cap, len);
+}
+
 /* Walk the encoding's headers: SPSW_OK when it is well formed for a w x h
  * rect and exactly len bytes long; *active gets its pixel count. */
-static int sparse_check(const uint8_t *buf, size_t len, int w, int h, size_t *nactive)
+static int sparse_check(const uint8_t *buf, size_t len, int w, int h, size_t *nactive, int ext[4])
 {
     size_t n = 0, act = 0;
+    /* the active pixels' bounding box: columns [ext[0], ext[1]), rows [ext[2], ext[3]) */
+    int ex0 = w, ex1 = 0, ey0 = h, ey1 = 0;
     const uint32_t max_runs = (uint32_t)(((uint64_t)w + 1) / 2);
     for (int y = 0; y < h; y++) {
         if (len - n < 4 || n > len) return SPSW_EFORMAT;
+        const size_t row_at = n;
         const uint32_t runs = get_u32(buf + n);
         n += 4;
         if (runs > max_runs) return SPSW_EFORMAT;
@@ -123,31 +165,68 @@ static int sparse_check(const uint8_t *buf, size_t len, int w, int h, size_t *na
             act += cnt;
             end = (uint64_t)x0 + cnt;
         }
+        if (runs) { /* (runs in order: the first starts the row's, the last ends it) */
+            const uint32_t first = get_u32(buf + row_at + 4);
+            if ((int)first < ex0) ex0 = (int)first;
+            if ((int)end > ex1) ex1 = (int)end;
+            if (ey0 > y) ey0 = y;
+            ey1 = y + 1;
+        }
     }
     if (n != len) return SPSW_EFORMAT;
     if (nactive) *nactive = act;
+    if (ext) {
+        ext[0] = ex0;
+        ext[1] = ex1;
+        ext[2] = ey0;
+        ext[3] = ey1;
+    }
     return SPSW_OK;
 }
 
 SPSW_API int spsw_plane_sparse_check(const spsw_rect_t *rect, const uint8_t *buf, size_t len, size_t *active_px)
 {
     if (!rect || (len && !buf) || rect->w < 0 || rect->h < 0) return SPSW_EINVAL;
-    return sparse_check(buf, len, rect->w, rect->h, active_px);
+    return sparse_check(buf, len, rect->w, rect->h, active_px, NULL);
 }
 
-SPSW_API int spsw_plane_merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf, size_t len,
-                                     int src_in_front, spsw_mode_t mode)
+/* cnt pixels of the encoding at p onto transparent pixels d: what the
+ * "over" merge gives there (0 + (1 - 0) * s = s + 0: -0 becomes +0, as in
+ * the merge), without reading d. */
+static void place_run(float *d, const uint8_t *p, size_t cnt)
 {
+    for (size_t q = 0; q < 4 * cnt; q++) {
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+        float v;
+        memcpy(&v, p + 4 * q, sizeof v);
+#else
+        const uint32_t u = get_u32(p + 4 * q);
+        float v;
+        memcpy(&v, &u, sizeof v);
+#endif
+        d[q] = v + 0.0f;
+    }
+}
+
+/* place: dst is transparent under the image (spsw_plane_place_sparse). */
+static int merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf, size_t len,
+                        int src_in_front, spsw_mode_t mode, spsw_rect_t *extent, int place)
+{
+    if (extent) *extent = (spsw_rect_t){0, 0, 0, 0};
     if (!dst || !rect || (len && !buf) || rect->w < 0 || rect->h < 0) return SPSW_EINVAL;
     if ((int)mode < 0 || (int)mode >= SPSW_MODE_COUNT) return SPSW_EINVAL;
     if (!spsw__rect_valid(dst->x, dst->y, dst->w, dst->h) || !spsw__rect_valid(rect->x, rect->y, rect->w, rect->h))
         return SPSW_EINVAL;
     if (dst->w > 0 && dst->h > 0 && (!dst->rgba || dst->stride < 4 * (size_t)dst->w)) return SPSW_EINVAL;
-    int rc = sparse_check(buf, len, rect->w, rect->h, NULL);
+    int ext[4];
+    int rc = sparse_check(buf, len, rect->w, rect->h, NULL, ext);
     if (rc < 0) return rc;
     if (rect->w == 0 || rect->h == 0) return SPSW_OK;
     if (!spsw__rect_contains(dst->x, dst->y, dst->w, dst->h, rect->x, rect->y, rect->w, rect->h))
         return SPSW_ERANGE;
+    /* (inside rect, which is valid: the sums fit an int) */
+    if (extent && ext[1] > ext[0] && ext[3] > ext[2])
+        *extent = (spsw_rect_t){rect->x + ext[0], rect->y + ext[2], ext[1] - ext[0], ext[3] - ext[2]};
     size_t n = 0;
     for (int y = 0; y < rect->h; y++) {
         const uint32_t runs = get_u32(buf + n);
@@ -157,6 +236,11 @@ SPSW_API int spsw_plane_merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect,
         for (uint32_t r = 0; r < runs; r++) {
             const uint32_t x0 = get_u32(buf + n), cnt = get_u32(buf + n + 4);
             n += 8;
+            if (place) {
+                place_run(drow + 4 * (size_t)x0, buf + n, cnt);
+                n += 16 * (size_t)cnt;
+                continue;
+            }
             /* through a small aligned buffer: the encoding has no alignment */
             for (uint32_t i = 0; i < cnt;) {
                 float s[4 * 64];
@@ -169,4 +253,23 @@ SPSW_API int spsw_plane_merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect,
         }
     }
     return SPSW_OK;
+}
+
+SPSW_API int spsw_plane_merge_sparse_extent(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf,
+                                            size_t len, int src_in_front, spsw_mode_t mode, spsw_rect_t *extent)
+{
+    return merge_sparse(dst, rect, buf, len, src_in_front, mode, extent, 0);
+}
+
+SPSW_API int spsw_plane_merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf, size_t len,
+                                     int src_in_front, spsw_mode_t mode)
+{
+    return merge_sparse(dst, rect, buf, len, src_in_front, mode, NULL, 0);
+}
+
+SPSW_API int spsw_plane_place_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_t *buf, size_t len,
+                                     spsw_mode_t mode)
+{
+    /* (a projection mode's merge onto empty pixels is its own: merged) */
+    return merge_sparse(dst, rect, buf, len, 0, mode, NULL, mode == SPSW_MODE_COMPOSITE);
 }

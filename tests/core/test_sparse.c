@@ -150,6 +150,11 @@ static void test_hostile(void **state)
         const int rc = spsw_plane_merge_sparse(&d, &r, b, len, 1, SPSW_MODE_COMPOSITE);
         if (rc != SPSW_EFORMAT) fprintf(stderr, "%s: %d\n", cases[c].what, rc);
         assert_int_equal(rc, SPSW_EFORMAT);
+        spsw_rect_t ext = {1, 2, 3, 4};
+        assert_int_equal(spsw_plane_merge_sparse_extent(&d, &r, b, len, 0, SPSW_MODE_COMPOSITE, &ext), SPSW_EFORMAT);
+        assert_int_equal(ext.w, 0);
+        assert_int_equal(ext.h, 0);
+        assert_int_equal(spsw_plane_place_sparse(&d, &r, b, len, SPSW_MODE_COMPOSITE), SPSW_EFORMAT);
         assert_int_equal(spsw_plane_sparse_check(&r, b, len, NULL), SPSW_EFORMAT);
         assert_memory_equal(d.rgba, keep, sizeof keep);
     }
@@ -162,6 +167,113 @@ static void test_hostile(void **state)
     assert_int_equal(spsw_plane_merge_sparse(&d, &r, b, 4, 0, (spsw_mode_t)9), SPSW_EINVAL);
     assert_memory_equal(d.rgba, keep, sizeof keep);
     spsw_plane_free(&d, NULL);
+}
+
+/* Reading only an active rect gives the encoding of the whole plane
+ * (content inside the rect, zeros outside; rects larger than the content,
+ * reaching past the plane, or missing it when it is empty; a view with a
+ * larger stride); the merge's extent is the content's bounding rect; the
+ * placement on a cleared plane is the merge's result bit for bit (-0.0
+ * included) in every mode. */
+static void test_active_rect_extent_place(void **state)
+{
+    (void)state;
+    const spsw_rect_t pr = {5, 9, 41, 23};
+    spsw_plane_t big, p;
+    spsw_rect_t br = {5, 9, 41 + 6, 23};
+    assert_int_equal(spsw_plane_alloc(&big, &br, NULL), 0);
+    p = big; /* a view: the first 41 columns of a 47-wide plane */
+    p.w = pr.w;
+    for (int it = 0; it < 200; it++) {
+        spsw_plane_clear(&big);
+        /* content inside a random sub-rect c (in global coordinates) */
+        const int cx = (int)(frand() * pr.w), cy = (int)(frand() * pr.h);
+        const int cw = (int)(frand() * (pr.w - cx + 1)), ch = (int)(frand() * (pr.h - cy + 1));
+        const float dens = it % 5 == 0 ? 1.0f : frand();
+        for (int y = cy; y < cy + ch; y++)
+            for (int x = cx; x < cx + cw; x++) {
+                float *q = p.rgba + (size_t)y * p.stride + 4 * (size_t)x;
+                if (frand() < dens) {
+                    const float a = frand();
+                    q[0] = a * frand();
+                    q[1] = it % 7 == 0 ? -0.0f : a * frand(); /* (active: -0.0 is not +0.0) */
+                    q[2] = a * frand();
+                    q[3] = a;
+                }
+            }
+        /* the content's true bounding rect */
+        int bx0 = pr.w, bx1 = 0, by0 = pr.h, by1 = 0;
+        for (int y = 0; y < pr.h; y++)
+            for (int x = 0; x < pr.w; x++) {
+                uint32_t u[4];
+                memcpy(u, p.rgba + (size_t)y * p.stride + 4 * (size_t)x, sizeof u);
+                if (u[0] | u[1] | u[2] | u[3]) {
+                    if (x < bx0) bx0 = x;
+                    if (x + 1 > bx1) bx1 = x + 1;
+                    if (y < by0) by0 = y;
+                    if (y + 1 > by1) by1 = y + 1;
+                }
+            }
+        size_t len, alen;
+        uint8_t *want = encode(&p, &len);
+        const size_t cap = spsw_plane_sparse_bound(p.w, p.h);
+        uint8_t *got = malloc(cap);
+        const int m = (int)(frand() * 4); /* a margin, possibly past the plane */
+        const spsw_rect_t acts[] = {
+            {pr.x + cx, pr.y + cy, cw, ch},
+            {pr.x + cx - m, pr.y + cy - m, cw + 2 * m, ch + 2 * m},
+            {pr.x - 100, pr.y - 100, 1000, 1000},
+        };
+        for (int a = 0; a < 3; a++) {
+            memset(got, 0xa5, cap);
+            assert_int_equal(spsw_plane_encode_sparse_active(&p, &acts[a], got, cap, &alen), 0);
+            assert_int_equal(alen, len);
+            assert_memory_equal(got, want, len);
+        }
+        if (bx1 <= bx0) { /* nothing: a rect that misses the plane, or an empty one, says so too */
+            const spsw_rect_t off[] = {{0, 0, 5, 9}, {pr.x + 3, pr.y + 3, 0, 0}};
+            for (int a = 0; a < 2; a++) {
+                assert_int_equal(spsw_plane_encode_sparse_active(&p, &off[a], got, cap, &alen), 0);
+                assert_int_equal(alen, len);
+                assert_memory_equal(got, want, len);
+            }
+        }
+        /* the extent, and the placement against the merge */
+        spsw_plane_t d1, d2;
+        assert_int_equal(spsw_plane_alloc(&d1, &pr, NULL), 0);
+        assert_int_equal(spsw_plane_alloc(&d2, &pr, NULL), 0);
+        for (int mode = 0; mode < SPSW_MODE_COUNT; mode++) {
+            spsw_plane_clear(&d1);
+            spsw_plane_clear(&d2);
+            spsw_rect_t ext;
+            assert_int_equal(spsw_plane_merge_sparse_extent(&d1, &pr, want, len, mode & 1, (spsw_mode_t)mode, &ext),
+                             0);
+            if (bx1 <= bx0) {
+                assert_int_equal(ext.w, 0);
+                assert_int_equal(ext.h, 0);
+            } else {
+                assert_int_equal(ext.x, pr.x + bx0);
+                assert_int_equal(ext.y, pr.y + by0);
+                assert_int_equal(ext.w, bx1 - bx0);
+                assert_int_equal(ext.h, by1 - by0);
+            }
+            spsw_plane_clear(&d1);
+            assert_int_equal(spsw_plane_merge_sparse(&d1, &pr, want, len, 0, (spsw_mode_t)mode), 0);
+            assert_int_equal(spsw_plane_place_sparse(&d2, &pr, want, len, (spsw_mode_t)mode), 0);
+            assert_memory_equal(d1.rgba, d2.rgba, sizeof(float) * 4 * (size_t)pr.w * pr.h);
+        }
+        spsw_plane_free(&d1, NULL);
+        spsw_plane_free(&d2, NULL);
+        free(want);
+        free(got);
+    }
+    /* a negative active rect is refused; a too small buffer as before */
+    size_t len;
+    uint8_t tiny[8];
+    assert_int_equal(spsw_plane_encode_sparse_active(&p, &(spsw_rect_t){0, 0, -1, 3}, tiny, sizeof tiny, &len),
+                     SPSW_EINVAL);
+    assert_int_equal(spsw_plane_encode_sparse_active(&p, NULL, tiny, sizeof tiny, &len), SPSW_ERANGE);
+    spsw_plane_free(&big, NULL);
 }
 
 /* The paper's tree from sparse images (the schedule of the core, one
@@ -245,6 +357,7 @@ int main(void)
         cmocka_unit_test(test_merge_equals_plane_merge),
         cmocka_unit_test(test_hostile),
         cmocka_unit_test(test_schedule_with_sparse_images),
+        cmocka_unit_test(test_active_rect_extent_place),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -2,8 +2,13 @@
  * Input: u8 w-1 (1..64), u8 h-1 (1..64), u8 mode and front flag, then the
  * encoding.  Oracles: a refused encoding leaves the destination's bits
  * unchanged; an accepted one never writes outside its rect, and the
- * check and the merge agree; encoding any plane and merging it into a
- * cleared one gives the plane back bit for bit. */
+ * check and the merge agree; the merge's extent (spsw_plane_merge_sparse_
+ * extent) lies inside the rect and holds every pixel the merge changed,
+ * and placing (spsw_plane_place_sparse) on a cleared plane gives what the
+ * merge gives there, bit for bit; encoding any plane and merging it into a
+ * cleared one gives the plane back bit for bit, and encoding it reading
+ * only the extent of its nonzero pixels (spsw_plane_encode_sparse_active)
+ * gives the same bytes. */
 #include "fuzz.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -23,11 +28,39 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     memcpy(keep.rgba, dst.rgba, nf * sizeof(float));
     size_t act = 0;
     const int ck = spsw_plane_sparse_check(&rect, enc, len, &act);
-    const int rc = spsw_plane_merge_sparse(&dst, &rect, enc, len, front, mode);
+    spsw_rect_t ext;
+    const int rc = spsw_plane_merge_sparse_extent(&dst, &rect, enc, len, front, mode, &ext);
     FUZZ_CHECK((ck == 0) == (rc == 0));
+    FUZZ_CHECK(rc == spsw_plane_merge_sparse(&keep, &rect, enc, len, front, mode));
+    if (rc == 0) { /* the same merge without the extent: the same bits; then keep back */
+        FUZZ_CHECK(memcmp(dst.rgba, keep.rgba, nf * sizeof(float)) == 0);
+        for (size_t i = 0; i < nf; i++) keep.rgba[i] = (float)(i % 7) * 0.125f;
+    }
     if (rc != 0) {
         FUZZ_CHECK(memcmp(dst.rgba, keep.rgba, nf * sizeof(float)) == 0);
+        FUZZ_CHECK(ext.w == 0 && ext.h == 0);
+        spsw_plane_t cl = dst;
+        FUZZ_CHECK(spsw_plane_place_sparse(&cl, &rect, enc, len, mode) == rc);
+        FUZZ_CHECK(memcmp(dst.rgba, keep.rgba, nf * sizeof(float)) == 0);
     } else {
+        FUZZ_CHECK(ext.w >= 0 && ext.h >= 0 && (ext.w == 0) == (ext.h == 0) && (ext.w == 0) == (act == 0));
+        if (ext.w)
+            FUZZ_CHECK(ext.x >= rect.x && ext.y >= rect.y && ext.x + ext.w <= rect.x + w && ext.y + ext.h <= rect.y + h);
+        for (int y = 0; y < dr.h; y++)
+            for (int x = 0; x < dr.w; x++) {
+                const size_t o = (size_t)y * dst.stride + 4 * (size_t)x;
+                const int gx = dr.x + x, gy = dr.y + y;
+                const int in = ext.w && gx >= ext.x && gx < ext.x + ext.w && gy >= ext.y && gy < ext.y + ext.h;
+                if (!in) FUZZ_CHECK(memcmp(dst.rgba + o, keep.rgba + o, 16) == 0);
+            }
+        /* placing on a cleared plane: the merge's result there */
+        spsw_plane_t c1, c2;
+        FUZZ_CHECK(spsw_plane_alloc(&c1, &dr, NULL) == 0 && spsw_plane_alloc(&c2, &dr, NULL) == 0);
+        FUZZ_CHECK(spsw_plane_merge_sparse(&c1, &rect, enc, len, 0, mode) == 0);
+        FUZZ_CHECK(spsw_plane_place_sparse(&c2, &rect, enc, len, mode) == 0);
+        FUZZ_CHECK(memcmp(c1.rgba, c2.rgba, nf * sizeof(float)) == 0);
+        spsw_plane_free(&c1, NULL);
+        spsw_plane_free(&c2, NULL);
         FUZZ_CHECK(act <= (size_t)w * h);
         /* the margin is never written */
         for (int x = 0; x < dr.w; x++) {
@@ -46,6 +79,26 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     uint8_t *buf = malloc(cap);
     size_t n = 0;
     FUZZ_CHECK(buf && spsw_plane_encode_sparse(&p, buf, cap, &n) == 0 && n <= cap);
+    {   /* reading only the bounding rect of the nonzero pixels: the same bytes */
+        int x0 = w, x1 = 0, y0 = h, y1 = 0;
+        for (int y = 0; y < h; y++)
+            for (int x = 0; x < w; x++) {
+                uint32_t u[4];
+                memcpy(u, p.rgba + 4 * ((size_t)y * w + x), sizeof u);
+                if (u[0] | u[1] | u[2] | u[3]) {
+                    if (x < x0) x0 = x;
+                    if (x >= x1) x1 = x + 1;
+                    if (y < y0) y0 = y;
+                    if (y >= y1) y1 = y + 1;
+                }
+            }
+        const spsw_rect_t bb = x1 > x0 ? (spsw_rect_t){x0, y0, x1 - x0, y1 - y0} : (spsw_rect_t){0, 0, 0, 0};
+        uint8_t *b2 = malloc(cap);
+        size_t n2 = 0;
+        FUZZ_CHECK(b2 && spsw_plane_encode_sparse_active(&p, &bb, b2, cap, &n2) == 0);
+        FUZZ_CHECK(n2 == n && memcmp(b2, buf, n) == 0);
+        free(b2);
+    }
     spsw_plane_t back;
     FUZZ_CHECK(spsw_plane_alloc(&back, &pr, NULL) == 0);
     /* a cleared plane and the over merge behind it: an exact copy */
