@@ -90,8 +90,12 @@ static int merge_into(spsw_node_t *n, const pend_t *p, int in_front)
         *acc = out;
         n->acc_cap = (size_t)out.w * (size_t)out.h * 4;
     }
-    /* a projection mode merges (value, samples) by max / min / sum */
-    return spsw_plane_merge_sparse(acc, &p->rect, p->enc, p->len, in_front, mode);
+    /* a projection mode merges (value, samples) by max / min / sum; the
+     * active rect grows by the image's active pixels */
+    spsw_rect_t ext;
+    int rc = spsw_plane_merge_sparse_extent(acc, &p->rect, p->enc, p->len, in_front, mode, &ext);
+    if (!rc) spsw_rect_union(&n->acc_act, &ext, &n->acc_act);
+    return rc;
 }
 
 /* Merge pending images in schedule order; pass the result on when complete. */
@@ -125,7 +129,7 @@ static void progress(spsw_node_t *n)
     }
     /* complete: send on */
     n->w.len = 0;
-    spsw__enc_image_tok(&n->w, n->frame, n->as.index, n->as.target_kdnode, n->as.session, &n->acc);
+    spsw__enc_image_act(&n->w, n->frame, n->as.index, n->as.target_kdnode, n->as.session, &n->acc, &n->acc_act);
     if (n->w.err) {
         spsw__nd_frame_fail(n, n->w.err, "cannot encode the image");
         return;
@@ -189,7 +193,7 @@ static int swap_send(spsw_node_t *n, int k, int32_t stage, const spsw_rect_t *r)
 {
     const spsw_plane_t v = acc_view(&n->acc, r);
     n->w.len = 0;
-    spsw__enc_swap_image(&n->w, n->frame, n->as.index, stage, n->as.session, &v);
+    spsw__enc_swap_image_act(&n->w, n->frame, n->as.index, stage, n->as.session, &v, &n->acc_act);
     if (n->w.err) return n->w.err;
     return k < 0 ? spsw__nd_send_srv(n, n->w.p, n->w.len) : spsw__nd_send_swap(n, k, n->w.p, n->w.len);
 }
@@ -210,7 +214,9 @@ static int swap_merge(spsw_node_t *n, pend_t *p, const spsw_rect_t *want, int in
         return 0;
     }
     if (w.w == 0) return 1;
-    int rc = spsw_plane_merge_sparse(&n->acc, &p->rect, p->enc, p->len, in_front, n->h_mode);
+    spsw_rect_t ext;
+    int rc = spsw_plane_merge_sparse_extent(&n->acc, &p->rect, p->enc, p->len, in_front, n->h_mode, &ext);
+    if (!rc) spsw_rect_union(&n->acc_act, &ext, &n->acc_act);
     return rc ? rc : 1;
 }
 
@@ -434,6 +440,15 @@ int spsw__nd_render_frame(spsw_node_t *n)
     if (rc) {
         spsw__nd_frame_fail(n, rc, "render failed: %s %s", spsw_strerror(rc), spsw_renderer_errmsg(n->r));
         return 0;
+    }
+    /* What the render can have written: the footprint of the owned box (the
+     * renderers clear the plane and write inside the box's footprint only);
+     * with halo pieces, all of acc. */
+    n->acc_act = (spsw_rect_t){n->acc.x, n->acc.y, n->acc.w, n->acc.h};
+    if (!n->halo && n->acc.w > 0) {
+        spsw_rect_t own;
+        if ((ray ? spsw_raycast_footprint(&n->f, &n->as.owned, &own) : spsw_box_footprint(&n->f, &n->as.owned, &own)) == 0)
+            n->acc_act = own;
     }
     double t1 = spsw__now_ms();
     n->t_render_ms = t1 - t0;

@@ -63,6 +63,8 @@ struct spsw_node {
     spsw_factor_t f;
     spsw_plane_t acc;      /* the image this node sends, over its target subtree's footprint */
     size_t acc_cap;        /* floats allocated behind acc (kept across frames) */
+    spsw_rect_t acc_act;   /* acc's active rect: every pixel of acc outside it is transparent (what
+                            * was rendered, grown by every merge); encoding reads only inside it */
     uint8_t *front; /* per kd node: which child is in front this frame */
     pend_t pend[SPSW__MAX_MERGES];
     double t_render_ms, t_merge0;

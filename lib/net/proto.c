@@ -607,9 +607,11 @@ void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kd
 
 /* IMAGE (version 3): kdnode, rect, token, then the pixels sparse-encoded
  * straight into the buffer (room for the bound, then the unused tail given
- * back).  SWAP_IMAGE the same with the stage in kdnode's place. */
+ * back), reading only the pixels inside `active` (NULL: all; the caller
+ * vouches that the others are transparent: the bytes are the same).
+ * SWAP_IMAGE the same with the stage in kdnode's place. */
 static void enc_img(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender, int32_t first, uint64_t token,
-                    const spsw_plane_t *p)
+                    const spsw_plane_t *p, const spsw_rect_t *active)
 {
     int pw = (p->w > 0 && p->h > 0) ? p->w : 0, ph = pw ? p->h : 0;
     spsw__msg_begin(w, type, frame, sender);
@@ -627,7 +629,7 @@ static void enc_img(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender, i
         if (d) {
             const spsw_plane_t q = {p->x, p->y, pw, ph, p->stride, p->rgba};
             size_t used = 0;
-            if (spsw_plane_encode_sparse(&q, d, bound, &used) < 0) w->err = SPSW_ERANGE;
+            if (spsw_plane_encode_sparse_active(&q, active, d, bound, &used) < 0) w->err = SPSW_ERANGE;
             else w->len -= bound - used;
         }
     }
@@ -637,13 +639,25 @@ static void enc_img(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender, i
 void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
                          const spsw_plane_t *p)
 {
-    enc_img(w, SPSW__MSG_IMAGE, frame, sender, kdnode, token, p);
+    enc_img(w, SPSW__MSG_IMAGE, frame, sender, kdnode, token, p, NULL);
+}
+
+void spsw__enc_image_act(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
+                         const spsw_plane_t *p, const spsw_rect_t *active)
+{
+    enc_img(w, SPSW__MSG_IMAGE, frame, sender, kdnode, token, p, active);
 }
 
 void spsw__enc_swap_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t stage, uint64_t token,
                           const spsw_plane_t *p)
 {
-    enc_img(w, SPSW__MSG_SWAP_IMAGE, frame, sender, stage, token, p);
+    enc_img(w, SPSW__MSG_SWAP_IMAGE, frame, sender, stage, token, p, NULL);
+}
+
+void spsw__enc_swap_image_act(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t stage, uint64_t token,
+                              const spsw_plane_t *p, const spsw_rect_t *active)
+{
+    enc_img(w, SPSW__MSG_SWAP_IMAGE, frame, sender, stage, token, p, active);
 }
 
 /* The fields after the first i32 (kdnode or stage): rect, token, encoding. */

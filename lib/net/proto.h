@@ -237,6 +237,10 @@ int spsw__dec_swap_plan(const uint8_t *pl, size_t n, const spsw_net_limits_t *li
 #define SPSW__SWAP_PIECE 1000
 void spsw__enc_swap_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t stage, uint64_t token,
                           const spsw_plane_t *p);
+/* The same bytes, reading only p's pixels inside `active` (every other one
+ * must be transparent; NULL: all of p; spsw_plane_encode_sparse_active). */
+void spsw__enc_swap_image_act(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t stage, uint64_t token,
+                              const spsw_plane_t *p, const spsw_rect_t *active);
 int spsw__dec_swap_image(const uint8_t *pl, size_t n, const spsw_net_limits_t *lim, spsw__msg_image_t *m);
 
 /* Encoders append a whole message (header included) to w. */
@@ -252,6 +256,9 @@ void spsw__enc_image(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kd
 /* The same with the session token (what nodes and the server accept). */
 void spsw__enc_image_tok(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
                         const spsw_plane_t *p);
+/* The same bytes, reading only p's pixels inside `active` (as above). */
+void spsw__enc_image_act(spsw__wbuf_t *w, uint32_t frame, int32_t sender, int32_t kdnode, uint64_t token,
+                         const spsw_plane_t *p, const spsw_rect_t *active);
 void spsw__enc_simple(spsw__wbuf_t *w, int type, uint32_t frame, int32_t sender);
 void spsw__enc_done(spsw__wbuf_t *w, uint32_t frame, int32_t sender, double render_ms,
                     double merge_ms);

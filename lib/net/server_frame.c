@@ -74,7 +74,7 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
     int rc = base_fit(s, r);
     if (rc <= 0) return rc < 0 ? rc : 1; /* (empty: the 1x1 transparent plane) */
     /* into the cleared plane straight from the encoding (checked by the decoder) */
-    if (spsw_plane_merge_sparse(&s->base, r, m.enc, m.enc_len, 0, s->mode) != 0) {
+    if (spsw_plane_place_sparse(&s->base, r, m.enc, m.enc_len, s->mode) != 0) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE with a bad encoding");
         return 0;
     }
@@ -117,7 +117,7 @@ static int take_piece(spsw_server_t *s, const spsw__rx_t *rx, int i, const char 
         return 0;
     }
     /* pieces are disjoint: each lands on the cleared plane as a copy */
-    if (want.w > 0 && spsw_plane_merge_sparse(&s->base, &m.rect, m.enc, m.enc_len, 0, s->mode) != 0) {
+    if (want.w > 0 && spsw_plane_place_sparse(&s->base, &m.rect, m.enc, m.enc_len, s->mode) != 0) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "SWAP_IMAGE piece with a bad encoding");
         return 0;
     }

@@ -157,14 +157,17 @@ static void rt_frame(const uint8_t *d, size_t n)
 
 typedef void (*img_enc_fn)(spsw__wbuf_t *, uint32_t, int32_t, int32_t, uint64_t, const spsw_plane_t *);
 typedef int (*img_dec_fn)(const uint8_t *, size_t, const spsw_net_limits_t *, spsw__msg_image_t *);
+typedef void (*img_enc_act_fn)(spsw__wbuf_t *, uint32_t, int32_t, int32_t, uint64_t, const spsw_plane_t *,
+                               const spsw_rect_t *);
 
 /* The oracle IMAGE and SWAP_IMAGE share: the checked encoding of m (n
  * payload bytes) merges into a cleared plane over its rect (*src, its
  * pixels the caller's to free); re-encoded (enc, message type) it decodes
  * (dec) to the same stage, rect and token, no longer, and to the same
- * pixels (a non-canonical encoding, e.g. a run of zero pixels, may shrink). */
-static void image_round_trip(const spsw__msg_image_t *m, size_t n, int type, img_enc_fn enc, img_dec_fn dec,
-                             spsw_plane_t *src)
+ * pixels (a non-canonical encoding, e.g. a run of zero pixels, may shrink);
+ * encoded reading only the merge's extent (enca) it is the same message. */
+static void image_round_trip(const spsw__msg_image_t *m, size_t n, int type, img_enc_fn enc, img_enc_act_fn enca,
+                             img_dec_fn dec, spsw_plane_t *src)
 {
     memset(src, 0, sizeof *src);
     src->x = m->rect.x;
@@ -175,10 +178,15 @@ static void image_round_trip(const spsw__msg_image_t *m, size_t n, int type, img
     size_t np = (size_t)m->rect.w * (size_t)m->rect.h * 4;
     src->rgba = calloc(np ? np : 1, sizeof(float));
     FUZZ_CHECK(src->rgba != NULL);
-    FUZZ_CHECK(spsw_plane_merge_sparse(src, &m->rect, m->enc, m->enc_len, 0, SPSW_MODE_COMPOSITE) == 0);
-    spsw__wbuf_t w;
+    spsw_rect_t ext;
+    FUZZ_CHECK(spsw_plane_merge_sparse_extent(src, &m->rect, m->enc, m->enc_len, 0, SPSW_MODE_COMPOSITE, &ext) == 0);
+    spsw__wbuf_t w, wa;
     spsw__wbuf_init(&w, NULL);
+    spsw__wbuf_init(&wa, NULL);
     enc(&w, 3, 1, m->kdnode, m->token, src);
+    enca(&wa, 3, 1, m->kdnode, m->token, src, &ext);
+    FUZZ_CHECK(w.err == wa.err && w.len == wa.len && (!w.len || memcmp(w.p, wa.p, w.len) == 0));
+    spsw__wbuf_free(&wa);
     size_t n2;
     const uint8_t *p2 = reparse(&w, type, &n2);
     spsw__msg_image_t m2;
@@ -201,7 +209,7 @@ static void rt_image(const uint8_t *d, size_t n)
     spsw__msg_image_t m;
     if (spsw__dec_image(d, n, &lim, &m) != SPSW__OK) return;
     spsw_plane_t src;
-    image_round_trip(&m, n, SPSW__MSG_IMAGE, spsw__enc_image_tok, spsw__dec_image, &src);
+    image_round_trip(&m, n, SPSW__MSG_IMAGE, spsw__enc_image_tok, spsw__enc_image_act, spsw__dec_image, &src);
     /* into a 64 x 64 plane at (-8, 16): merge succeeds exactly when the
      * rect fits (64-bit arithmetic here), else it is refused */
     spsw_plane_t dst;
@@ -405,7 +413,8 @@ static void rt_swap_image(const uint8_t *d, size_t n)
     if (spsw__dec_swap_image(d, n, &lim, &m) != SPSW__OK) return;
     FUZZ_CHECK(m.kdnode == SPSW__SWAP_PIECE || (m.kdnode >= SPSW__SWAP_FOLD && m.kdnode < SPSW__SWAP_MAX_ROUNDS));
     spsw_plane_t src;
-    image_round_trip(&m, n, SPSW__MSG_SWAP_IMAGE, spsw__enc_swap_image, spsw__dec_swap_image, &src);
+    image_round_trip(&m, n, SPSW__MSG_SWAP_IMAGE, spsw__enc_swap_image, spsw__enc_swap_image_act, spsw__dec_swap_image,
+                     &src);
     free(src.rgba);
 }
 
