@@ -179,6 +179,7 @@ typedef struct {
     uint8_t *enc;                         /* the encoding buffer */
     size_t enc_cap;
     spsw_plane_t spres[2 * MAXN];         /* the sparse path's result planes (checked against res) */
+    spsw_rect_t spact[MAXN];              /* each one's active rect: nothing outside it but zeros */
     gbuf_t spbuf[2 * MAXN];
     double render_ms[MAXN], render_cpu[MAXN];
     link_t *link;
@@ -186,6 +187,7 @@ typedef struct {
      * region per box, the gathered image, a second encoding buffer */
     gbuf_t swbuf[MAXN], finbuf;
     spsw_plane_t swp[MAXN], fin;
+    spsw_rect_t swact[MAXN];            /* the active rect of each swp */
     uint8_t *enc2;
     size_t enc2_cap;
     double sw_ms, sw_tx_ms, sw_bytes;   /* its critical path (with the transfers), bytes sent */
@@ -220,7 +222,7 @@ static int sparse_rec(tree_t *t, int node)
     const int in_front = spsw_partition_front_child(t->p, node, t->f) == 1;
     double t0 = bench_now_ms();
     size_t len = 0;
-    if (spsw_plane_encode_sparse(in, t->enc, cap, &len) < 0) return -1;
+    if (spsw_plane_encode_sparse_active(in, &t->spact[r1], t->enc, cap, &len) < 0) return -1;
     double t1 = bench_now_ms();
     if (t->link && t->link->ok) {
         double tx = link_send(t->link, t->enc, len);
@@ -228,7 +230,9 @@ static int sparse_rec(tree_t *t, int node)
     }
     double t2 = bench_now_ms();
     const spsw_rect_t ir = {in->x, in->y, in->w, in->h};
-    if (spsw_plane_merge_sparse(acc, &ir, t->enc, len, in_front, SPSW_MODE_COMPOSITE) < 0) return -1;
+    spsw_rect_t ext;
+    if (spsw_plane_merge_sparse_extent(acc, &ir, t->enc, len, in_front, SPSW_MODE_COMPOSITE, &ext) < 0) return -1;
+    spsw_rect_union(&t->spact[r0], &ext, &t->spact[r0]);
     t->sp_ms[node] = (t1 - t0) + (bench_now_ms() - t2);
     t->bytes_sparse += (double)len;
     t->bytes_dense += 16.0 * in->w * in->h;
@@ -250,6 +254,8 @@ static int tree_sparse(tree_t *t, int ray, int n)
         if (rc < 0) return rc;
         spsw_plane_clear(&t->spres[i]);
         if (t->leaf[i].w > 0 && (rc = spsw_plane_merge(&t->spres[i], &t->leaf[i], 0)) < 0) return rc;
+        /* what the node knows: it rendered its own box's footprint, nothing else */
+        t->spact[i] = (spsw_rect_t){t->leaf[i].x, t->leaf[i].y, t->leaf[i].w, t->leaf[i].h};
     }
     const int root = sparse_rec(t, 0);
     if (root < 0) return SPSW_ENOMEM;
@@ -292,11 +298,14 @@ static spsw_plane_t part_of(const spsw_plane_t *p, const spsw_rect_t *r)
     return v;
 }
 
-/* One sparse hop: encode part `from` of plane src (timed), send it (timed
- * when the link is up), merge it into dst (timed).  *enc_ms, *tx_ms,
+/* One sparse hop: encode part `from` of plane src (timed; reading only its
+ * active rect sact), send it (timed when the link is up), merge it into dst
+ * (timed; dact, when not NULL, grows by what arrived; NULL: dst is the
+ * server's cleared plane, the image placed on it as the server does).  *enc_ms, *tx_ms,
  * *merge_ms; the bytes sent added to t->sw_bytes when count. */
-static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, const spsw_rect_t *from,
-               spsw_plane_t *dst, int in_front, double *enc_ms, double *tx_ms, double *merge_ms, int count)
+static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, const spsw_rect_t *sact,
+               const spsw_rect_t *from, spsw_plane_t *dst, spsw_rect_t *dact, int in_front, double *enc_ms,
+               double *tx_ms, double *merge_ms, int count)
 {
     *enc_ms = *tx_ms = *merge_ms = 0;
     if (from->w <= 0 || from->h <= 0) return 0;
@@ -305,17 +314,39 @@ static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, c
     if (enc_room(buf, cap, bound) < 0) return -1;
     size_t len = 0;
     double t0 = bench_now_ms();
-    if (spsw_plane_encode_sparse(&v, *buf, bound, &len) < 0) return -1;
+    if (spsw_plane_encode_sparse_active(&v, sact, *buf, bound, &len) < 0) return -1;
     *enc_ms = bench_now_ms() - t0;
     if (t->link && t->link->ok) {
         double tx = link_send(t->link, *buf, len);
         *tx_ms = tx < 0 ? NAN : tx;
     }
     t0 = bench_now_ms();
-    if (spsw_plane_merge_sparse(dst, from, *buf, len, in_front, SPSW_MODE_COMPOSITE) < 0) return -1;
+    spsw_rect_t ext = {0, 0, 0, 0};
+    /* dact NULL: the server, placing the image on its cleared plane */
+    if ((dact ? spsw_plane_merge_sparse_extent(dst, from, *buf, len, in_front, SPSW_MODE_COMPOSITE, &ext)
+              : spsw_plane_place_sparse(dst, from, *buf, len, SPSW_MODE_COMPOSITE)) < 0)
+        return -1;
     *merge_ms = bench_now_ms() - t0;
+    if (dact) spsw_rect_union(dact, &ext, dact);
     if (count) t->sw_bytes += (double)len;
     return 0;
+}
+
+/* When a single server that merges n images in their order of arrival
+ * (image i arrives at at[i] and takes m[i]) is done. */
+static double serve_in_order(const double *at, const double *m, int n)
+{
+    int ord[MAXN];
+    for (int i = 0; i < n; i++) ord[i] = i;
+    for (int i = 1; i < n; i++) /* (insertion sort by arrival) */
+        for (int j = i; j > 0 && at[ord[j]] < at[ord[j - 1]]; j--) {
+            const int k = ord[j];
+            ord[j] = ord[j - 1];
+            ord[j - 1] = k;
+        }
+    double done = 0;
+    for (int i = 0; i < n; i++) done = (at[ord[i]] > done ? at[ord[i]] : done) + m[ord[i]];
+    return done;
 }
 
 /* Binary swap in the same frame, the way the nodes do it since protocol 5
@@ -326,8 +357,8 @@ static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, c
  * whole image), then each round, every process encodes the half it gives
  * away, sends it, and its partner merges it into the half it keeps (a
  * process's step: the slower of the two encodes, the transfer, its merge);
- * last the gather: every piece encoded and sent to the server (the slowest)
- * and merged there one after the other (their sum).  The gathered image
+ * last the gather: every piece encoded and sent to the server, which merges
+ * them one after the other as they arrive (serve_in_order).  The gathered image
  * must be the dense tree's bit for bit.  Also times the tree's last hop
  * (the root's image to the server), which composite_tree_sparse leaves out. */
 static int swap_sim(tree_t *t, int ray, int n)
@@ -346,6 +377,7 @@ static int swap_sim(tree_t *t, int ray, int n)
         if ((rc = gbuf_plane(&t->swbuf[i], &W, &t->swp[i])) < 0) return rc;
         spsw_plane_clear(&t->swp[i]);
         if (t->leaf[i].w > 0 && (rc = spsw_plane_merge(&t->swp[i], &t->leaf[i], 0)) < 0) return rc;
+        t->swact[i] = (spsw_rect_t){t->leaf[i].x, t->leaf[i].y, t->leaf[i].w, t->leaf[i].h};
     }
     double e, x, m;
     /* folds */
@@ -353,7 +385,9 @@ static int swap_sim(tree_t *t, int ray, int n)
     for (int i = 0; i < n; i++) {
         if (sc[i].fold_from < 0) continue;
         const int in_front = spsw_partition_front_child(t->p, sc[i].fold_kdnode, t->f) == 1;
-        if (hop(t, &t->enc, &t->enc_cap, &t->swp[sc[i].fold_from], &W, &t->swp[i], in_front, &e, &x, &m, 1) < 0)
+        const int ff = sc[i].fold_from;
+        if (hop(t, &t->enc, &t->enc_cap, &t->swp[ff], &t->swact[ff], &W, &t->swp[i], &t->swact[i], in_front, &e,
+                &x, &m, 1) < 0)
             return SPSW_ENOMEM;
         if (e + m > st) st = e + m;
         if (e + x + m > st_tx) st_tx = e + x + m;
@@ -385,8 +419,12 @@ static int swap_sim(tree_t *t, int ray, int n)
             const int fc = spsw_partition_front_child(t->p, ri->kdnode, t->f);
             double ei, xi, mi_ms, ep, xp, mp_ms;
             /* p's half into i, then i's half into p: disjoint parts of the two planes */
-            if (hop(t, &t->enc, &t->enc_cap, &t->swp[p], &mi, &t->swp[i], fc == 1 - ri->keep, &ep, &xp, &mi_ms, 1) < 0 ||
-                hop(t, &t->enc2, &t->enc2_cap, &t->swp[i], &mp, &t->swp[p], fc == 1 - rp->keep, &ei, &xi, &mp_ms, 1) < 0)
+            /* (each side's active rect read before either grows: the halves are disjoint) */
+            const spsw_rect_t ai = t->swact[i], ap = t->swact[p];
+            if (hop(t, &t->enc, &t->enc_cap, &t->swp[p], &ap, &mi, &t->swp[i], &t->swact[i], fc == 1 - ri->keep,
+                    &ep, &xp, &mi_ms, 1) < 0 ||
+                hop(t, &t->enc2, &t->enc2_cap, &t->swp[i], &ai, &mp, &t->swp[p], &t->swact[p], fc == 1 - rp->keep,
+                    &ei, &xi, &mp_ms, 1) < 0)
                 return SPSW_ENOMEM;
             const double enc = ei > ep ? ei : ep, mrg = mi_ms > mp_ms ? mi_ms : mp_ms, tx = xi > xp ? xi : xp;
             if (enc + mrg > st) st = enc + mrg;
@@ -400,16 +438,23 @@ static int swap_sim(tree_t *t, int ray, int n)
     /* gather at the server */
     if ((rc = gbuf_plane(&t->finbuf, &W, &t->fin)) < 0) return rc;
     spsw_plane_clear(&t->fin);
-    double emax = 0, exmax = 0, msum = 0;
+    /* the server merges each piece as it arrives (lib/net/server_frame.c),
+     * one after the other: in the order of their arrival (encode, or encode
+     * + transfer, after the last round), each starting when it has arrived
+     * and the one before is merged */
+    double arr[MAXN], arr_tx[MAXN], mrg[MAXN];
+    int np = 0;
     for (int i = 0; i < n; i++) {
         if (sc[i].fold_to >= 0) continue;
-        if (hop(t, &t->enc, &t->enc_cap, &t->swp[i], &reg[i], &t->fin, 0, &e, &x, &m, 1) < 0) return SPSW_ENOMEM;
-        if (e > emax) emax = e;
-        if (e + x > exmax) exmax = e + x;
-        msum += m;
+        if (hop(t, &t->enc, &t->enc_cap, &t->swp[i], &t->swact[i], &reg[i], &t->fin, NULL, 0, &e, &x, &m, 1) < 0)
+            return SPSW_ENOMEM;
+        arr[np] = e;
+        arr_tx[np] = e + x;
+        mrg[np++] = m;
     }
-    t->sw_ms += emax + msum;
-    t->sw_tx_ms += exmax + msum;
+    const double g = serve_in_order(arr, mrg, np), g_tx = serve_in_order(arr_tx, mrg, np);
+    t->sw_ms += g;
+    t->sw_tx_ms += g_tx;
     /* the same image as the dense tree's */
     const spsw_plane_t *d = &t->res[0];
     for (int y = 0; y < W.h; y++)
@@ -436,7 +481,8 @@ static int swap_sim(tree_t *t, int ray, int n)
     if ((rc = gbuf_plane(&t->finbuf, &rr, &t->fin)) < 0) return rc;
     spsw_plane_clear(&t->fin);
     const double keep = t->sw_bytes;
-    if (hop(t, &t->enc, &t->enc_cap, ra, &rr, &t->fin, 0, &e, &x, &m, 0) < 0) return SPSW_ENOMEM;
+    if (hop(t, &t->enc, &t->enc_cap, ra, &t->spact[root], &rr, &t->fin, NULL, 0, &e, &x, &m, 0) < 0)
+        return SPSW_ENOMEM;
     t->sw_bytes = keep;
     t->tsrv_ms = e + m;
     t->tsrv_tx_ms = e + x + m;
