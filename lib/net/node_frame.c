@@ -93,7 +93,7 @@ static int merge_into(spsw_node_t *n, const pend_t *p, int in_front)
     /* a projection mode merges (value, samples) by max / min / sum; the
      * active rect grows by the image's active pixels */
     spsw_rect_t ext;
-    int rc = spsw_plane_merge_sparse_extent(acc, &p->rect, p->enc, p->len, in_front, mode, &ext);
+    int rc = spsw_plane_merge_sparse_extent(acc, &p->rect, p->data, p->len, in_front, mode, &ext);
     if (!rc) spsw_rect_union(&n->acc_act, &ext, &n->acc_act);
     return rc;
 }
@@ -215,7 +215,7 @@ static int swap_merge(spsw_node_t *n, pend_t *p, const spsw_rect_t *want, int in
     }
     if (w.w == 0) return 1;
     spsw_rect_t ext;
-    int rc = spsw_plane_merge_sparse_extent(&n->acc, &p->rect, p->enc, p->len, in_front, n->h_mode, &ext);
+    int rc = spsw_plane_merge_sparse_extent(&n->acc, &p->rect, p->data, p->len, in_front, n->h_mode, &ext);
     if (!rc) spsw_rect_union(&n->acc_act, &ext, &n->acc_act);
     return rc ? rc : 1;
 }
@@ -301,11 +301,29 @@ static int pend_keep(spsw_node_t *n, pend_t *p, const spsw__msg_image_t *m, uint
         p->cap = m->enc_len;
     }
     if (m->enc_len) memcpy(p->enc, m->enc, m->enc_len);
+    p->data = p->enc;
     p->len = m->enc_len;
     p->rect = m->rect;
     p->valid = 1;
     p->frame = frame;
     return 0;
+}
+
+/* The image m is the one the frame waits for now: lend its bytes to p and
+ * let step() merge it straight from the message; when step() did not take
+ * it (the frame waits for something else after all), keep a copy.  0, or
+ * -1 when out of memory. */
+static int pend_lend(spsw_node_t *n, pend_t *p, const spsw__msg_image_t *m, uint32_t frame,
+                     void (*step)(spsw_node_t *))
+{
+    p->data = m->enc;
+    p->len = m->enc_len;
+    p->rect = m->rect;
+    p->frame = frame;
+    p->valid = 1;
+    step(n);
+    if (!p->valid || p->data != m->enc) return 0; /* merged (or dropped) */
+    return pend_keep(n, p, m, frame);
 }
 
 int spsw__nd_on_swap_image(spsw_node_t *n, const spsw__rx_t *rx, const char *from)
@@ -337,6 +355,13 @@ int spsw__nd_on_swap_image(spsw_node_t *n, const spsw__rx_t *rx, const char *fro
     int next_ok = h->frame == n->frame + 1;
     if (!cur_ok && !next_ok) {
         spsw__drop(&n->net, SPSW__DROP_STALE, from, h, NULL);
+        return 0;
+    }
+    /* the stage the frame waits for: merged from the message */
+    const int now = cur_ok && !n->held && (n->sstage < 0 ? slot == SPSW__SWAP_MAX_ROUNDS : slot == n->sstage);
+    if (now) {
+        if (pend_lend(n, &n->spend[slot], &m, h->frame, swap_progress) != 0)
+            return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a swap image");
         return 0;
     }
     if (pend_keep(n, &n->spend[slot], &m, h->frame) != 0)
@@ -494,6 +519,11 @@ int spsw__nd_on_peer_image(spsw_node_t *n, const spsw__rx_t *rx, const char *fro
     int next_ok = h->frame == n->frame + 1;
     if (!cur_ok && !next_ok) {
         spsw__drop(&n->net, SPSW__DROP_STALE, from, h, NULL);
+        return 0;
+    }
+    if (cur_ok && !n->held && (uint32_t)k == n->step) { /* the step the frame waits for: from the message */
+        if (pend_lend(n, &n->pend[k], &m, h->frame, progress) != 0)
+            return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a peer image");
         return 0;
     }
     if (pend_keep(n, &n->pend[k], &m, h->frame) != 0)

@@ -27,8 +27,10 @@ typedef struct pend {
     int valid;
     uint32_t frame;
     spsw_rect_t rect;      /* the image's rect */
-    uint8_t *enc;          /* its sparse encoding (checked), merged straight from here */
-    size_t len, cap;       /* bytes in enc, allocated (kept across frames) */
+    uint8_t *enc;          /* the kept copy of its sparse encoding (checked) */
+    const uint8_t *data;   /* the encoding merged from: enc, or (borrowed) the received message
+                            * while its handler runs (the image merged at once, never copied) */
+    size_t len, cap;       /* bytes at data, allocated behind enc (kept across frames) */
 } pend_t;
 
 struct spsw_node {
