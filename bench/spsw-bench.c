@@ -74,11 +74,16 @@ typedef struct {
     char *rbuf;
     size_t rcap;
     int ok;
+#ifdef BENCH_HAVE_ZMQ
+    zmq_msg_t msg;            /* the last message link_xfer received (its bytes merged from) */
+    int have_msg;
+#endif
 } link_t;
 
 static void link_close(link_t *l)
 {
 #ifdef BENCH_HAVE_ZMQ
+    if (l->have_msg) zmq_msg_close(&l->msg);
     if (l->a) zmq_close(l->a);
     if (l->b) zmq_close(l->b);
     if (l->ctx) zmq_ctx_term(l->ctx);
@@ -143,6 +148,29 @@ static double link_send(link_t *l, const void *data, size_t n)
     return t1 - t0;
 #else
     (void)l; (void)data; (void)n;
+    return -1;
+#endif
+}
+
+/* The same, received as a message (as the nodes receive): *got points at
+ * its bytes until the next call (the receiver merges from there, no copy). */
+static double link_xfer(link_t *l, const void *data, size_t n, const uint8_t **got)
+{
+#ifdef BENCH_HAVE_ZMQ
+    if (!l->ok) return -1;
+    if (l->have_msg) zmq_msg_close(&l->msg);
+    l->have_msg = 0;
+    zmq_msg_init(&l->msg);
+    l->have_msg = 1;
+    double t0 = bench_now_ms();
+    if (zmq_send(l->a, data, n, 0) != (int)n) return -1;
+    int rc = zmq_msg_recv(&l->msg, l->b, 0);
+    double t1 = bench_now_ms();
+    if (rc != (int)n) return -1;
+    *got = zmq_msg_data(&l->msg);
+    return t1 - t0;
+#else
+    (void)l; (void)data; (void)n; (void)got;
     return -1;
 #endif
 }
@@ -224,14 +252,16 @@ static int sparse_rec(tree_t *t, int node)
     size_t len = 0;
     if (spsw_plane_encode_sparse_active(in, &t->spact[r1], t->enc, cap, &len) < 0) return -1;
     double t1 = bench_now_ms();
+    const uint8_t *got = t->enc; /* merged from what arrived */
     if (t->link && t->link->ok) {
-        double tx = link_send(t->link, t->enc, len);
+        double tx = link_xfer(t->link, t->enc, len, &got);
         t->sp_tx_ms[node] = tx < 0 ? NAN : tx;
+        if (tx < 0) got = t->enc;
     }
     double t2 = bench_now_ms();
     const spsw_rect_t ir = {in->x, in->y, in->w, in->h};
     spsw_rect_t ext;
-    if (spsw_plane_merge_sparse_extent(acc, &ir, t->enc, len, in_front, SPSW_MODE_COMPOSITE, &ext) < 0) return -1;
+    if (spsw_plane_merge_sparse_extent(acc, &ir, got, len, in_front, SPSW_MODE_COMPOSITE, &ext) < 0) return -1;
     spsw_rect_union(&t->spact[r0], &ext, &t->spact[r0]);
     t->sp_ms[node] = (t1 - t0) + (bench_now_ms() - t2);
     t->bytes_sparse += (double)len;
@@ -316,15 +346,17 @@ static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, c
     double t0 = bench_now_ms();
     if (spsw_plane_encode_sparse_active(&v, sact, *buf, bound, &len) < 0) return -1;
     *enc_ms = bench_now_ms() - t0;
+    const uint8_t *got = *buf; /* merged from what arrived */
     if (t->link && t->link->ok) {
-        double tx = link_send(t->link, *buf, len);
+        double tx = link_xfer(t->link, *buf, len, &got);
         *tx_ms = tx < 0 ? NAN : tx;
+        if (tx < 0) got = *buf;
     }
     t0 = bench_now_ms();
     spsw_rect_t ext = {0, 0, 0, 0};
     /* dact NULL: the server, placing the image on its cleared plane */
-    if ((dact ? spsw_plane_merge_sparse_extent(dst, from, *buf, len, in_front, SPSW_MODE_COMPOSITE, &ext)
-              : spsw_plane_place_sparse(dst, from, *buf, len, SPSW_MODE_COMPOSITE)) < 0)
+    if ((dact ? spsw_plane_merge_sparse_extent(dst, from, got, len, in_front, SPSW_MODE_COMPOSITE, &ext)
+              : spsw_plane_place_sparse(dst, from, got, len, SPSW_MODE_COMPOSITE)) < 0)
         return -1;
     *merge_ms = bench_now_ms() - t0;
     if (dact) spsw_rect_union(dact, &ext, dact);
