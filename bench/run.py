@@ -480,13 +480,17 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
                 L.append("| ray casting | screen %d² | %s | %s |" % (s, cell(tm), cell(tx)))
         L.append("")
         L.append("Dense: each merge's image sent as w×h×16 bytes and merged by spsw_composite_over (the path "
-                 "before protocol 3). Sparse: the nodes' path now — the image sparse-encoded "
-                 "(spsw_plane_encode_sparse), sent, merged straight from the encoding (spsw_plane_merge_sparse); "
+                 "before protocol 3). Sparse: the nodes' path now — the image sparse-encoded reading only the "
+                 "accumulator's active rect (spsw_plane_encode_sparse_active), sent, received as a message and "
+                 "merged straight from its bytes (spsw_plane_merge_sparse_extent, which grows the receiver's "
+                 "active rect); "
                  "its result is checked bit for bit against the dense merge in every frame. Bytes: all merges' "
                  "images of one frame. *Tree → server*: that sparse tree plus its last hop (the root's image "
-                 "encoded, sent, placed by the server). *Swap → server*: binary swap in the same frames "
+                 "encoded, sent, placed by the server: spsw_plane_place_sparse). *Swap → server*: binary swap in "
+                 "the same frames "
                  "(spsw_partition_swap_schedule: folds, log2 rounds of half-region trades, each stage as long as "
-                 "its slowest process, then the pieces gathered and placed by the server one after the other), "
+                 "its slowest process, then the pieces gathered: the server places them one after the other in "
+                 "their order of arrival), "
                  "with the loopback transfers; its image is checked bit for bit against the tree's. Both as "
                  "if every node had a core of its own (the harness runs them one after the other).")
         L.append("")

@@ -202,7 +202,7 @@ typedef struct {
     gbuf_t nodebuf[2 * MAXN];
     double merge_ms[2 * MAXN], tx_ms[2 * MAXN], merge_cpu[2 * MAXN];
     /* the nodes' path since protocol 3: encode sparse, send, merge from the encoding */
-    double sp_ms[2 * MAXN], sp_tx_ms[2 * MAXN];
+    double sp_ms[2 * MAXN], sp_tx_ms[2 * MAXN], sp_enc_ms[2 * MAXN]; /* encode + merge, transfer; encode */
     double bytes_dense, bytes_sparse;     /* per frame, every merge's image */
     uint8_t *enc;                         /* the encoding buffer */
     size_t enc_cap;
@@ -233,7 +233,7 @@ typedef struct {
 static int sparse_rec(tree_t *t, int node)
 {
     const spsw_kdnode_t *nd = &t->nodes[node];
-    t->sp_ms[node] = t->sp_tx_ms[node] = 0;
+    t->sp_ms[node] = t->sp_tx_ms[node] = t->sp_enc_ms[node] = 0;
     if (nd->axis < 0) return nd->box;
     const int r0 = sparse_rec(t, nd->child[0]), r1 = sparse_rec(t, nd->child[1]);
     if (r0 < 0 || r1 < 0) return -1;
@@ -264,6 +264,7 @@ static int sparse_rec(tree_t *t, int node)
     if (spsw_plane_merge_sparse_extent(acc, &ir, got, len, in_front, SPSW_MODE_COMPOSITE, &ext) < 0) return -1;
     spsw_rect_union(&t->spact[r0], &ext, &t->spact[r0]);
     t->sp_ms[node] = (t1 - t0) + (bench_now_ms() - t2);
+    t->sp_enc_ms[node] = t1 - t0;
     t->bytes_sparse += (double)len;
     t->bytes_dense += 16.0 * in->w * in->h;
     return r0;
@@ -384,13 +385,14 @@ static double serve_in_order(const double *at, const double *m, int n)
 /* Binary swap in the same frame, the way the nodes do it since protocol 5
  * (spsw_partition_swap_schedule; lib/net/node_frame.c): every box's process
  * holds a plane over the whole region (its rendered image copied in,
- * untimed: the nodes render straight into it).  Stages, each ending when its
- * slowest process does: the folds (a deepest pair's child[1] leaf sends its
+ * untimed: the nodes render straight into it), and a clock of its own (0
+ * after the render): the folds (a deepest pair's child[1] leaf sends its
  * whole image), then each round, every process encodes the half it gives
- * away, sends it, and its partner merges it into the half it keeps (a
- * process's step: the slower of the two encodes, the transfer, its merge);
- * last the gather: every piece encoded and sent to the server, which merges
- * them one after the other as they arrive (serve_in_order).  The gathered image
+ * away, sends it, and merges its partner's into the half it keeps once
+ * that has arrived (its partner's clock + encode + transfer); no barrier
+ * between rounds, as on the nodes; last the gather: every piece encoded
+ * and sent to the server, which places them one after the other as they
+ * arrive (serve_in_order).  The gathered image
  * must be the dense tree's bit for bit.  Also times the tree's last hop
  * (the root's image to the server), which composite_tree_sparse leaves out. */
 static int swap_sim(tree_t *t, int ray, int n)
@@ -412,8 +414,13 @@ static int swap_sim(tree_t *t, int ray, int n)
         t->swact[i] = (spsw_rect_t){t->leaf[i].x, t->leaf[i].y, t->leaf[i].w, t->leaf[i].h};
     }
     double e, x, m;
+    /* each process's clock (leaves at 0), without and with the transfers:
+     * a process encodes and sends what it gives away, then merges what it
+     * receives once it has arrived (swap_progress in lib/net/node_frame.c);
+     * no process waits for any other than the one it receives from */
+    double ck[MAXN], ck_tx[MAXN];
+    for (int i = 0; i < n; i++) ck[i] = ck_tx[i] = 0;
     /* folds */
-    double st = 0, st_tx = 0;
     for (int i = 0; i < n; i++) {
         if (sc[i].fold_from < 0) continue;
         const int in_front = spsw_partition_front_child(t->p, sc[i].fold_kdnode, t->f) == 1;
@@ -421,11 +428,9 @@ static int swap_sim(tree_t *t, int ray, int n)
         if (hop(t, &t->enc, &t->enc_cap, &t->swp[ff], &t->swact[ff], &W, &t->swp[i], &t->swact[i], in_front, &e,
                 &x, &m, 1) < 0)
             return SPSW_ENOMEM;
-        if (e + m > st) st = e + m;
-        if (e + x + m > st_tx) st_tx = e + x + m;
+        ck[i] = (ck[i] > ck[ff] + e ? ck[i] : ck[ff] + e) + m;
+        ck_tx[i] = (ck_tx[i] > ck_tx[ff] + e + x ? ck_tx[i] : ck_tx[ff] + e + x) + m;
     }
-    t->sw_ms += st;
-    t->sw_tx_ms += st_tx;
     /* rounds: a pair (i, p) trades its halves */
     int rounds = -1, lead = -1;
     for (int i = 0; i < n; i++)
@@ -437,7 +442,6 @@ static int swap_sim(tree_t *t, int ray, int n)
     spsw_rect_t reg[MAXN];
     for (int i = 0; i < n; i++) reg[i] = W;
     for (int r = 0; r < rounds; r++) {
-        st = st_tx = 0;
         for (int i = 0; i < n; i++) {
             const int p = sc[i].fold_to < 0 ? sc[i].round[r].partner : -1;
             if (p < 0 || p < i) continue; /* each pair once, from its lower box */
@@ -458,35 +462,35 @@ static int swap_sim(tree_t *t, int ray, int n)
                 hop(t, &t->enc2, &t->enc2_cap, &t->swp[i], &ai, &mp, &t->swp[p], &t->swact[p], fc == 1 - rp->keep,
                     &ei, &xi, &mp_ms, 1) < 0)
                 return SPSW_ENOMEM;
-            const double enc = ei > ep ? ei : ep, mrg = mi_ms > mp_ms ? mi_ms : mp_ms, tx = xi > xp ? xi : xp;
-            if (enc + mrg > st) st = enc + mrg;
-            if (enc + tx + mrg > st_tx) st_tx = enc + tx + mrg;
+            /* each merges once its own half is sent and the partner's has arrived */
+            const double ci = ck[i], cp = ck[p], ti_ = ck_tx[i], tp_ = ck_tx[p];
+            ck[i] = (ci + ei > cp + ep ? ci + ei : cp + ep) + mi_ms;
+            ck[p] = (cp + ep > ci + ei ? cp + ep : ci + ei) + mp_ms;
+            ck_tx[i] = (ti_ + ei > tp_ + ep + xp ? ti_ + ei : tp_ + ep + xp) + mi_ms;
+            ck_tx[p] = (tp_ + ep > ti_ + ei + xi ? tp_ + ep : ti_ + ei + xi) + mp_ms;
             reg[i] = mi;
             reg[p] = mp;
         }
-        t->sw_ms += st;
-        t->sw_tx_ms += st_tx;
     }
     /* gather at the server */
     if ((rc = gbuf_plane(&t->finbuf, &W, &t->fin)) < 0) return rc;
     spsw_plane_clear(&t->fin);
     /* the server merges each piece as it arrives (lib/net/server_frame.c),
-     * one after the other: in the order of their arrival (encode, or encode
-     * + transfer, after the last round), each starting when it has arrived
-     * and the one before is merged */
+     * one after the other: in the order of their arrival (the process's
+     * clock + its encode, + the transfer), each starting when it has
+     * arrived and the one before is placed */
     double arr[MAXN], arr_tx[MAXN], mrg[MAXN];
     int np = 0;
     for (int i = 0; i < n; i++) {
         if (sc[i].fold_to >= 0) continue;
         if (hop(t, &t->enc, &t->enc_cap, &t->swp[i], &t->swact[i], &reg[i], &t->fin, NULL, 0, &e, &x, &m, 1) < 0)
             return SPSW_ENOMEM;
-        arr[np] = e;
-        arr_tx[np] = e + x;
+        arr[np] = ck[i] + e;
+        arr_tx[np] = ck_tx[i] + e + x;
         mrg[np++] = m;
     }
-    const double g = serve_in_order(arr, mrg, np), g_tx = serve_in_order(arr_tx, mrg, np);
-    t->sw_ms += g;
-    t->sw_tx_ms += g_tx;
+    t->sw_ms = serve_in_order(arr, mrg, np);
+    t->sw_tx_ms = serve_in_order(arr_tx, mrg, np);
     /* the same image as the dense tree's */
     const spsw_plane_t *d = &t->res[0];
     for (int y = 0; y < W.h; y++)
@@ -578,14 +582,18 @@ static double tree_crit(const tree_t *t, int node, int leaves0, int with_tx, int
     return f1 + step;
 }
 
-/* The compositing critical path of the sparse path (leaves at 0): encode +
- * merge, plus the transfer when with_tx. */
+/* The compositing critical path of the sparse path (leaves at 0): at each
+ * kd node child[1]'s encode (plus the transfer when with_tx), then the
+ * merge once child[0]'s subtree is done as well. */
 static double tree_crit_sparse(const tree_t *t, int node, int with_tx)
 {
     const spsw_kdnode_t *nd = &t->nodes[node];
     if (nd->axis < 0) return 0;
     double f0 = tree_crit_sparse(t, nd->child[0], with_tx), f1 = tree_crit_sparse(t, nd->child[1], with_tx);
-    return (f0 > f1 ? f0 : f1) + t->sp_ms[node] + (with_tx ? t->sp_tx_ms[node] : 0);
+    /* child[1]'s image arrives after its encode (and transfer); child[0]'s
+     * representative merges it once its own subtree is done too */
+    const double enc = t->sp_enc_ms[node], arrive = f1 + enc + (with_tx ? t->sp_tx_ms[node] : 0);
+    return (f0 > arrive ? f0 : arrive) + (t->sp_ms[node] - enc);
 }
 
 /* ---------------------------------------------------------------- options */
