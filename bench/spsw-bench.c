@@ -203,6 +203,10 @@ typedef struct {
     double merge_ms[2 * MAXN], tx_ms[2 * MAXN], merge_cpu[2 * MAXN];
     /* the nodes' path since protocol 3: encode sparse, send, merge from the encoding */
     double sp_ms[2 * MAXN], sp_tx_ms[2 * MAXN], sp_enc_ms[2 * MAXN]; /* encode + merge, transfer; encode */
+    double sp_keep_ms[2 * MAXN];          /* a copy of the message (a node keeps an image that comes early) */
+    uint8_t *keep;                        /* its buffer */
+    size_t keep_cap;
+    double hop_keep_ms;                   /* the same for the last hop() */
     double bytes_dense, bytes_sparse;     /* per frame, every merge's image */
     uint8_t *enc;                         /* the encoding buffer */
     size_t enc_cap;
@@ -233,7 +237,7 @@ typedef struct {
 static int sparse_rec(tree_t *t, int node)
 {
     const spsw_kdnode_t *nd = &t->nodes[node];
-    t->sp_ms[node] = t->sp_tx_ms[node] = t->sp_enc_ms[node] = 0;
+    t->sp_ms[node] = t->sp_tx_ms[node] = t->sp_enc_ms[node] = t->sp_keep_ms[node] = 0;
     if (nd->axis < 0) return nd->box;
     const int r0 = sparse_rec(t, nd->child[0]), r1 = sparse_rec(t, nd->child[1]);
     if (r0 < 0 || r1 < 0) return -1;
@@ -265,6 +269,18 @@ static int sparse_rec(tree_t *t, int node)
     spsw_rect_union(&t->spact[r0], &ext, &t->spact[r0]);
     t->sp_ms[node] = (t1 - t0) + (bench_now_ms() - t2);
     t->sp_enc_ms[node] = t1 - t0;
+    /* what keeping it costs, when it arrives before the receiver's turn */
+    if (len > t->keep_cap) {
+        uint8_t *b = realloc(t->keep, len);
+        if (!b) return -1;
+        memset(b, 0, len);
+        t->keep = b;
+        t->keep_cap = len;
+    }
+    double t3 = bench_now_ms();
+    if (len) memcpy(t->keep, got, len);
+    t->sp_keep_ms[node] = bench_now_ms() - t3;
+    t->hop_keep_ms = 0;
     t->bytes_sparse += (double)len;
     t->bytes_dense += 16.0 * in->w * in->h;
     return r0;
@@ -361,6 +377,11 @@ static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, c
         return -1;
     *merge_ms = bench_now_ms() - t0;
     if (dact) spsw_rect_union(dact, &ext, dact);
+    /* what keeping it costs, when it arrives before the receiver's turn */
+    if (enc_room(&t->keep, &t->keep_cap, len) < 0) return -1;
+    t0 = bench_now_ms();
+    if (len) memcpy(t->keep, got, len);
+    t->hop_keep_ms = bench_now_ms() - t0;
     if (count) t->sw_bytes += (double)len;
     return 0;
 }
@@ -457,17 +478,23 @@ static int swap_sim(tree_t *t, int ray, int n)
             /* p's half into i, then i's half into p: disjoint parts of the two planes */
             /* (each side's active rect read before either grows: the halves are disjoint) */
             const spsw_rect_t ai = t->swact[i], ap = t->swact[p];
+            double ki, kp; /* keeping the image i (p) receives */
             if (hop(t, &t->enc, &t->enc_cap, &t->swp[p], &ap, &mi, &t->swp[i], &t->swact[i], fc == 1 - ri->keep,
-                    &ep, &xp, &mi_ms, 1) < 0 ||
-                hop(t, &t->enc2, &t->enc2_cap, &t->swp[i], &ai, &mp, &t->swp[p], &t->swact[p], fc == 1 - rp->keep,
+                    &ep, &xp, &mi_ms, 1) < 0)
+                return SPSW_ENOMEM;
+            ki = t->hop_keep_ms;
+            if (hop(t, &t->enc2, &t->enc2_cap, &t->swp[i], &ai, &mp, &t->swp[p], &t->swact[p], fc == 1 - rp->keep,
                     &ei, &xi, &mp_ms, 1) < 0)
                 return SPSW_ENOMEM;
-            /* each merges once its own half is sent and the partner's has arrived */
+            kp = t->hop_keep_ms;
+            /* each merges once its own half is sent and the partner's has
+             * arrived; one that arrived before this round began (the
+             * receiver still in an earlier stage) was copied then */
             const double ci = ck[i], cp = ck[p], ti_ = ck_tx[i], tp_ = ck_tx[p];
-            ck[i] = (ci + ei > cp + ep ? ci + ei : cp + ep) + mi_ms;
-            ck[p] = (cp + ep > ci + ei ? cp + ep : ci + ei) + mp_ms;
-            ck_tx[i] = (ti_ + ei > tp_ + ep + xp ? ti_ + ei : tp_ + ep + xp) + mi_ms;
-            ck_tx[p] = (tp_ + ep > ti_ + ei + xi ? tp_ + ep : ti_ + ei + xi) + mp_ms;
+            ck[i] = (ci + ei > cp + ep ? ci + ei : cp + ep) + mi_ms + (cp + ep < ci ? ki : 0);
+            ck[p] = (cp + ep > ci + ei ? cp + ep : ci + ei) + mp_ms + (ci + ei < cp ? kp : 0);
+            ck_tx[i] = (ti_ + ei > tp_ + ep + xp ? ti_ + ei : tp_ + ep + xp) + mi_ms + (tp_ + ep + xp < ti_ ? ki : 0);
+            ck_tx[p] = (tp_ + ep > ti_ + ei + xi ? tp_ + ep : ti_ + ei + xi) + mp_ms + (ti_ + ei + xi < tp_ ? kp : 0);
             reg[i] = mi;
             reg[p] = mp;
         }
@@ -591,9 +618,10 @@ static double tree_crit_sparse(const tree_t *t, int node, int with_tx)
     if (nd->axis < 0) return 0;
     double f0 = tree_crit_sparse(t, nd->child[0], with_tx), f1 = tree_crit_sparse(t, nd->child[1], with_tx);
     /* child[1]'s image arrives after its encode (and transfer); child[0]'s
-     * representative merges it once its own subtree is done too */
+     * representative merges it once its own subtree is done too, having
+     * copied it on arrival when that came first (the node keeps it) */
     const double enc = t->sp_enc_ms[node], arrive = f1 + enc + (with_tx ? t->sp_tx_ms[node] : 0);
-    return (f0 > arrive ? f0 : arrive) + (t->sp_ms[node] - enc);
+    return (f0 > arrive ? f0 + t->sp_keep_ms[node] : arrive) + (t->sp_ms[node] - enc);
 }
 
 /* ---------------------------------------------------------------- options */
@@ -1061,6 +1089,7 @@ out:
         for (int i = 0; i < 2 * MAXN; i++) free(t->spbuf[i].buf);
         free(t->enc);
         free(t->enc2);
+        free(t->keep);
         for (int i = 0; i < MAXN; i++) free(t->swbuf[i].buf);
         free(t->finbuf.buf);
         free(t);
