@@ -472,8 +472,9 @@ int spsw__nd_render_frame(spsw_node_t *n)
     n->acc_act = (spsw_rect_t){n->acc.x, n->acc.y, n->acc.w, n->acc.h};
     if (!n->halo && n->acc.w > 0) {
         spsw_rect_t own;
-        if ((ray ? spsw_raycast_footprint(&n->f, &n->as.owned, &own) : spsw_box_footprint(&n->f, &n->as.owned, &own)) == 0)
-            n->acc_act = own;
+        const int frc = ray ? spsw_raycast_footprint(&n->f, &n->as.owned, &own)
+                            : spsw_box_footprint(&n->f, &n->as.owned, &own);
+        if (frc == 0) n->acc_act = own;
     }
     double t1 = spsw__now_ms();
     n->t_render_ms = t1 - t0;
