@@ -81,8 +81,9 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
     return 1;
 }
 /* Binary swap from 4 nodes and 512 x 512 pixels on: there the harness
- * (one core per node) has it at 0.55-0.85x the tree's path to the server;
- * below, the gain is within the noise and swap sends 1.3-2.3x the bytes. */
+ * (one core per node) has it at 0.34-0.51x the tree's path to the server
+ * (docs/BENCH.md); below, the gain is smaller and swap sends 1.2-2.4x the
+ * bytes. */
 int spsw__srv_auto_swap(int nnodes, double pixels)
 {
     return nnodes >= 4 && pixels >= 512.0 * 512.0;
