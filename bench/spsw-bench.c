@@ -74,11 +74,16 @@ typedef struct {
     char *rbuf;
     size_t rcap;
     int ok;
+#ifdef BENCH_HAVE_ZMQ
+    zmq_msg_t msg;            /* the last message link_xfer received (its bytes merged from) */
+    int have_msg;
+#endif
 } link_t;
 
 static void link_close(link_t *l)
 {
 #ifdef BENCH_HAVE_ZMQ
+    if (l->have_msg) zmq_msg_close(&l->msg);
     if (l->a) zmq_close(l->a);
     if (l->b) zmq_close(l->b);
     if (l->ctx) zmq_ctx_term(l->ctx);
@@ -147,6 +152,29 @@ static double link_send(link_t *l, const void *data, size_t n)
 #endif
 }
 
+/* The same, received as a message (as the nodes receive): *got points at
+ * its bytes until the next call (the receiver merges from there, no copy). */
+static double link_xfer(link_t *l, const void *data, size_t n, const uint8_t **got)
+{
+#ifdef BENCH_HAVE_ZMQ
+    if (!l->ok) return -1;
+    if (l->have_msg) zmq_msg_close(&l->msg);
+    l->have_msg = 0;
+    zmq_msg_init(&l->msg);
+    l->have_msg = 1;
+    double t0 = bench_now_ms();
+    if (zmq_send(l->a, data, n, 0) != (int)n) return -1;
+    int rc = zmq_msg_recv(&l->msg, l->b, 0);
+    double t1 = bench_now_ms();
+    if (rc != (int)n) return -1;
+    *got = zmq_msg_data(&l->msg);
+    return t1 - t0;
+#else
+    (void)l; (void)data; (void)n; (void)got;
+    return -1;
+#endif
+}
+
 /* Half a small-message round trip, ms. */
 static double link_ping(link_t *l)
 {
@@ -174,11 +202,16 @@ typedef struct {
     gbuf_t nodebuf[2 * MAXN];
     double merge_ms[2 * MAXN], tx_ms[2 * MAXN], merge_cpu[2 * MAXN];
     /* the nodes' path since protocol 3: encode sparse, send, merge from the encoding */
-    double sp_ms[2 * MAXN], sp_tx_ms[2 * MAXN];
+    double sp_ms[2 * MAXN], sp_tx_ms[2 * MAXN], sp_enc_ms[2 * MAXN]; /* encode + merge, transfer; encode */
+    double sp_keep_ms[2 * MAXN];          /* a copy of the message (a node keeps an image that comes early) */
+    uint8_t *keep;                        /* its buffer */
+    size_t keep_cap;
+    double hop_keep_ms;                   /* the same for the last hop() */
     double bytes_dense, bytes_sparse;     /* per frame, every merge's image */
     uint8_t *enc;                         /* the encoding buffer */
     size_t enc_cap;
     spsw_plane_t spres[2 * MAXN];         /* the sparse path's result planes (checked against res) */
+    spsw_rect_t spact[MAXN];              /* each one's active rect: nothing outside it but zeros */
     gbuf_t spbuf[2 * MAXN];
     double render_ms[MAXN], render_cpu[MAXN];
     link_t *link;
@@ -186,6 +219,7 @@ typedef struct {
      * region per box, the gathered image, a second encoding buffer */
     gbuf_t swbuf[MAXN], finbuf;
     spsw_plane_t swp[MAXN], fin;
+    spsw_rect_t swact[MAXN];            /* the active rect of each swp */
     uint8_t *enc2;
     size_t enc2_cap;
     double sw_ms, sw_tx_ms, sw_bytes;   /* its critical path (with the transfers), bytes sent */
@@ -203,7 +237,7 @@ typedef struct {
 static int sparse_rec(tree_t *t, int node)
 {
     const spsw_kdnode_t *nd = &t->nodes[node];
-    t->sp_ms[node] = t->sp_tx_ms[node] = 0;
+    t->sp_ms[node] = t->sp_tx_ms[node] = t->sp_enc_ms[node] = t->sp_keep_ms[node] = 0;
     if (nd->axis < 0) return nd->box;
     const int r0 = sparse_rec(t, nd->child[0]), r1 = sparse_rec(t, nd->child[1]);
     if (r0 < 0 || r1 < 0) return -1;
@@ -220,16 +254,33 @@ static int sparse_rec(tree_t *t, int node)
     const int in_front = spsw_partition_front_child(t->p, node, t->f) == 1;
     double t0 = bench_now_ms();
     size_t len = 0;
-    if (spsw_plane_encode_sparse(in, t->enc, cap, &len) < 0) return -1;
+    if (spsw_plane_encode_sparse_active(in, &t->spact[r1], t->enc, cap, &len) < 0) return -1;
     double t1 = bench_now_ms();
+    const uint8_t *got = t->enc; /* merged from what arrived */
     if (t->link && t->link->ok) {
-        double tx = link_send(t->link, t->enc, len);
+        double tx = link_xfer(t->link, t->enc, len, &got);
         t->sp_tx_ms[node] = tx < 0 ? NAN : tx;
+        if (tx < 0) got = t->enc;
     }
     double t2 = bench_now_ms();
     const spsw_rect_t ir = {in->x, in->y, in->w, in->h};
-    if (spsw_plane_merge_sparse(acc, &ir, t->enc, len, in_front, SPSW_MODE_COMPOSITE) < 0) return -1;
+    spsw_rect_t ext;
+    if (spsw_plane_merge_sparse_extent(acc, &ir, got, len, in_front, SPSW_MODE_COMPOSITE, &ext) < 0) return -1;
+    spsw_rect_union(&t->spact[r0], &ext, &t->spact[r0]);
     t->sp_ms[node] = (t1 - t0) + (bench_now_ms() - t2);
+    t->sp_enc_ms[node] = t1 - t0;
+    /* what keeping it costs, when it arrives before the receiver's turn */
+    if (len > t->keep_cap) {
+        uint8_t *b = realloc(t->keep, len);
+        if (!b) return -1;
+        memset(b, 0, len);
+        t->keep = b;
+        t->keep_cap = len;
+    }
+    double t3 = bench_now_ms();
+    if (len) memcpy(t->keep, got, len);
+    t->sp_keep_ms[node] = bench_now_ms() - t3;
+    t->hop_keep_ms = 0;
     t->bytes_sparse += (double)len;
     t->bytes_dense += 16.0 * in->w * in->h;
     return r0;
@@ -250,6 +301,8 @@ static int tree_sparse(tree_t *t, int ray, int n)
         if (rc < 0) return rc;
         spsw_plane_clear(&t->spres[i]);
         if (t->leaf[i].w > 0 && (rc = spsw_plane_merge(&t->spres[i], &t->leaf[i], 0)) < 0) return rc;
+        /* what the node knows: it rendered its own box's footprint, nothing else */
+        t->spact[i] = (spsw_rect_t){t->leaf[i].x, t->leaf[i].y, t->leaf[i].w, t->leaf[i].h};
     }
     const int root = sparse_rec(t, 0);
     if (root < 0) return SPSW_ENOMEM;
@@ -292,11 +345,14 @@ static spsw_plane_t part_of(const spsw_plane_t *p, const spsw_rect_t *r)
     return v;
 }
 
-/* One sparse hop: encode part `from` of plane src (timed), send it (timed
- * when the link is up), merge it into dst (timed).  *enc_ms, *tx_ms,
+/* One sparse hop: encode part `from` of plane src (timed; reading only its
+ * active rect sact), send it (timed when the link is up), merge it into dst
+ * (timed; dact, when not NULL, grows by what arrived; NULL: dst is the
+ * server's cleared plane, the image placed on it as the server does).  *enc_ms, *tx_ms,
  * *merge_ms; the bytes sent added to t->sw_bytes when count. */
-static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, const spsw_rect_t *from,
-               spsw_plane_t *dst, int in_front, double *enc_ms, double *tx_ms, double *merge_ms, int count)
+static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, const spsw_rect_t *sact,
+               const spsw_rect_t *from, spsw_plane_t *dst, spsw_rect_t *dact, int in_front, double *enc_ms,
+               double *tx_ms, double *merge_ms, int count)
 {
     *enc_ms = *tx_ms = *merge_ms = 0;
     if (from->w <= 0 || from->h <= 0) return 0;
@@ -305,29 +361,59 @@ static int hop(tree_t *t, uint8_t **buf, size_t *cap, const spsw_plane_t *src, c
     if (enc_room(buf, cap, bound) < 0) return -1;
     size_t len = 0;
     double t0 = bench_now_ms();
-    if (spsw_plane_encode_sparse(&v, *buf, bound, &len) < 0) return -1;
+    if (spsw_plane_encode_sparse_active(&v, sact, *buf, bound, &len) < 0) return -1;
     *enc_ms = bench_now_ms() - t0;
+    const uint8_t *got = *buf; /* merged from what arrived */
     if (t->link && t->link->ok) {
-        double tx = link_send(t->link, *buf, len);
+        double tx = link_xfer(t->link, *buf, len, &got);
         *tx_ms = tx < 0 ? NAN : tx;
+        if (tx < 0) got = *buf;
     }
     t0 = bench_now_ms();
-    if (spsw_plane_merge_sparse(dst, from, *buf, len, in_front, SPSW_MODE_COMPOSITE) < 0) return -1;
+    spsw_rect_t ext = {0, 0, 0, 0};
+    /* dact NULL: the server, placing the image on its cleared plane */
+    if ((dact ? spsw_plane_merge_sparse_extent(dst, from, got, len, in_front, SPSW_MODE_COMPOSITE, &ext)
+              : spsw_plane_place_sparse(dst, from, got, len, SPSW_MODE_COMPOSITE)) < 0)
+        return -1;
     *merge_ms = bench_now_ms() - t0;
+    if (dact) spsw_rect_union(dact, &ext, dact);
+    /* what keeping it costs, when it arrives before the receiver's turn */
+    if (enc_room(&t->keep, &t->keep_cap, len) < 0) return -1;
+    t0 = bench_now_ms();
+    if (len) memcpy(t->keep, got, len);
+    t->hop_keep_ms = bench_now_ms() - t0;
     if (count) t->sw_bytes += (double)len;
     return 0;
+}
+
+/* When a single server that merges n images in their order of arrival
+ * (image i arrives at at[i] and takes m[i]) is done. */
+static double serve_in_order(const double *at, const double *m, int n)
+{
+    int ord[MAXN];
+    for (int i = 0; i < n; i++) ord[i] = i;
+    for (int i = 1; i < n; i++) /* (insertion sort by arrival) */
+        for (int j = i; j > 0 && at[ord[j]] < at[ord[j - 1]]; j--) {
+            const int k = ord[j];
+            ord[j] = ord[j - 1];
+            ord[j - 1] = k;
+        }
+    double done = 0;
+    for (int i = 0; i < n; i++) done = (at[ord[i]] > done ? at[ord[i]] : done) + m[ord[i]];
+    return done;
 }
 
 /* Binary swap in the same frame, the way the nodes do it since protocol 5
  * (spsw_partition_swap_schedule; lib/net/node_frame.c): every box's process
  * holds a plane over the whole region (its rendered image copied in,
- * untimed: the nodes render straight into it).  Stages, each ending when its
- * slowest process does: the folds (a deepest pair's child[1] leaf sends its
+ * untimed: the nodes render straight into it), and a clock of its own (0
+ * after the render): the folds (a deepest pair's child[1] leaf sends its
  * whole image), then each round, every process encodes the half it gives
- * away, sends it, and its partner merges it into the half it keeps (a
- * process's step: the slower of the two encodes, the transfer, its merge);
- * last the gather: every piece encoded and sent to the server (the slowest)
- * and merged there one after the other (their sum).  The gathered image
+ * away, sends it, and merges its partner's into the half it keeps once
+ * that has arrived (its partner's clock + encode + transfer); no barrier
+ * between rounds, as on the nodes; last the gather: every piece encoded
+ * and sent to the server, which places them one after the other as they
+ * arrive (serve_in_order).  The gathered image
  * must be the dense tree's bit for bit.  Also times the tree's last hop
  * (the root's image to the server), which composite_tree_sparse leaves out. */
 static int swap_sim(tree_t *t, int ray, int n)
@@ -346,20 +432,26 @@ static int swap_sim(tree_t *t, int ray, int n)
         if ((rc = gbuf_plane(&t->swbuf[i], &W, &t->swp[i])) < 0) return rc;
         spsw_plane_clear(&t->swp[i]);
         if (t->leaf[i].w > 0 && (rc = spsw_plane_merge(&t->swp[i], &t->leaf[i], 0)) < 0) return rc;
+        t->swact[i] = (spsw_rect_t){t->leaf[i].x, t->leaf[i].y, t->leaf[i].w, t->leaf[i].h};
     }
     double e, x, m;
+    /* each process's clock (leaves at 0), without and with the transfers:
+     * a process encodes and sends what it gives away, then merges what it
+     * receives once it has arrived (swap_progress in lib/net/node_frame.c);
+     * no process waits for any other than the one it receives from */
+    double ck[MAXN], ck_tx[MAXN];
+    for (int i = 0; i < n; i++) ck[i] = ck_tx[i] = 0;
     /* folds */
-    double st = 0, st_tx = 0;
     for (int i = 0; i < n; i++) {
         if (sc[i].fold_from < 0) continue;
         const int in_front = spsw_partition_front_child(t->p, sc[i].fold_kdnode, t->f) == 1;
-        if (hop(t, &t->enc, &t->enc_cap, &t->swp[sc[i].fold_from], &W, &t->swp[i], in_front, &e, &x, &m, 1) < 0)
+        const int ff = sc[i].fold_from;
+        if (hop(t, &t->enc, &t->enc_cap, &t->swp[ff], &t->swact[ff], &W, &t->swp[i], &t->swact[i], in_front, &e,
+                &x, &m, 1) < 0)
             return SPSW_ENOMEM;
-        if (e + m > st) st = e + m;
-        if (e + x + m > st_tx) st_tx = e + x + m;
+        ck[i] = (ck[i] > ck[ff] + e ? ck[i] : ck[ff] + e) + m;
+        ck_tx[i] = (ck_tx[i] > ck_tx[ff] + e + x ? ck_tx[i] : ck_tx[ff] + e + x) + m;
     }
-    t->sw_ms += st;
-    t->sw_tx_ms += st_tx;
     /* rounds: a pair (i, p) trades its halves */
     int rounds = -1, lead = -1;
     for (int i = 0; i < n; i++)
@@ -371,7 +463,6 @@ static int swap_sim(tree_t *t, int ray, int n)
     spsw_rect_t reg[MAXN];
     for (int i = 0; i < n; i++) reg[i] = W;
     for (int r = 0; r < rounds; r++) {
-        st = st_tx = 0;
         for (int i = 0; i < n; i++) {
             const int p = sc[i].fold_to < 0 ? sc[i].round[r].partner : -1;
             if (p < 0 || p < i) continue; /* each pair once, from its lower box */
@@ -385,31 +476,48 @@ static int swap_sim(tree_t *t, int ray, int n)
             const int fc = spsw_partition_front_child(t->p, ri->kdnode, t->f);
             double ei, xi, mi_ms, ep, xp, mp_ms;
             /* p's half into i, then i's half into p: disjoint parts of the two planes */
-            if (hop(t, &t->enc, &t->enc_cap, &t->swp[p], &mi, &t->swp[i], fc == 1 - ri->keep, &ep, &xp, &mi_ms, 1) < 0 ||
-                hop(t, &t->enc2, &t->enc2_cap, &t->swp[i], &mp, &t->swp[p], fc == 1 - rp->keep, &ei, &xi, &mp_ms, 1) < 0)
+            /* (each side's active rect read before either grows: the halves are disjoint) */
+            const spsw_rect_t ai = t->swact[i], ap = t->swact[p];
+            double ki, kp; /* keeping the image i (p) receives */
+            if (hop(t, &t->enc, &t->enc_cap, &t->swp[p], &ap, &mi, &t->swp[i], &t->swact[i], fc == 1 - ri->keep,
+                    &ep, &xp, &mi_ms, 1) < 0)
                 return SPSW_ENOMEM;
-            const double enc = ei > ep ? ei : ep, mrg = mi_ms > mp_ms ? mi_ms : mp_ms, tx = xi > xp ? xi : xp;
-            if (enc + mrg > st) st = enc + mrg;
-            if (enc + tx + mrg > st_tx) st_tx = enc + tx + mrg;
+            ki = t->hop_keep_ms;
+            if (hop(t, &t->enc2, &t->enc2_cap, &t->swp[i], &ai, &mp, &t->swp[p], &t->swact[p], fc == 1 - rp->keep,
+                    &ei, &xi, &mp_ms, 1) < 0)
+                return SPSW_ENOMEM;
+            kp = t->hop_keep_ms;
+            /* each merges once its own half is sent and the partner's has
+             * arrived; one that arrived before this round began (the
+             * receiver still in an earlier stage) was copied then */
+            const double ci = ck[i], cp = ck[p], ti_ = ck_tx[i], tp_ = ck_tx[p];
+            ck[i] = (ci + ei > cp + ep ? ci + ei : cp + ep) + mi_ms + (cp + ep < ci ? ki : 0);
+            ck[p] = (cp + ep > ci + ei ? cp + ep : ci + ei) + mp_ms + (ci + ei < cp ? kp : 0);
+            ck_tx[i] = (ti_ + ei > tp_ + ep + xp ? ti_ + ei : tp_ + ep + xp) + mi_ms + (tp_ + ep + xp < ti_ ? ki : 0);
+            ck_tx[p] = (tp_ + ep > ti_ + ei + xi ? tp_ + ep : ti_ + ei + xi) + mp_ms + (ti_ + ei + xi < tp_ ? kp : 0);
             reg[i] = mi;
             reg[p] = mp;
         }
-        t->sw_ms += st;
-        t->sw_tx_ms += st_tx;
     }
     /* gather at the server */
     if ((rc = gbuf_plane(&t->finbuf, &W, &t->fin)) < 0) return rc;
     spsw_plane_clear(&t->fin);
-    double emax = 0, exmax = 0, msum = 0;
+    /* the server merges each piece as it arrives (lib/net/server_frame.c),
+     * one after the other: in the order of their arrival (the process's
+     * clock + its encode, + the transfer), each starting when it has
+     * arrived and the one before is placed */
+    double arr[MAXN], arr_tx[MAXN], mrg[MAXN];
+    int np = 0;
     for (int i = 0; i < n; i++) {
         if (sc[i].fold_to >= 0) continue;
-        if (hop(t, &t->enc, &t->enc_cap, &t->swp[i], &reg[i], &t->fin, 0, &e, &x, &m, 1) < 0) return SPSW_ENOMEM;
-        if (e > emax) emax = e;
-        if (e + x > exmax) exmax = e + x;
-        msum += m;
+        if (hop(t, &t->enc, &t->enc_cap, &t->swp[i], &t->swact[i], &reg[i], &t->fin, NULL, 0, &e, &x, &m, 1) < 0)
+            return SPSW_ENOMEM;
+        arr[np] = ck[i] + e;
+        arr_tx[np] = ck_tx[i] + e + x;
+        mrg[np++] = m;
     }
-    t->sw_ms += emax + msum;
-    t->sw_tx_ms += exmax + msum;
+    t->sw_ms = serve_in_order(arr, mrg, np);
+    t->sw_tx_ms = serve_in_order(arr_tx, mrg, np);
     /* the same image as the dense tree's */
     const spsw_plane_t *d = &t->res[0];
     for (int y = 0; y < W.h; y++)
@@ -436,7 +544,8 @@ static int swap_sim(tree_t *t, int ray, int n)
     if ((rc = gbuf_plane(&t->finbuf, &rr, &t->fin)) < 0) return rc;
     spsw_plane_clear(&t->fin);
     const double keep = t->sw_bytes;
-    if (hop(t, &t->enc, &t->enc_cap, ra, &rr, &t->fin, 0, &e, &x, &m, 0) < 0) return SPSW_ENOMEM;
+    if (hop(t, &t->enc, &t->enc_cap, ra, &t->spact[root], &rr, &t->fin, NULL, 0, &e, &x, &m, 0) < 0)
+        return SPSW_ENOMEM;
     t->sw_bytes = keep;
     t->tsrv_ms = e + m;
     t->tsrv_tx_ms = e + x + m;
@@ -500,14 +609,19 @@ static double tree_crit(const tree_t *t, int node, int leaves0, int with_tx, int
     return f1 + step;
 }
 
-/* The compositing critical path of the sparse path (leaves at 0): encode +
- * merge, plus the transfer when with_tx. */
+/* The compositing critical path of the sparse path (leaves at 0): at each
+ * kd node child[1]'s encode (plus the transfer when with_tx), then the
+ * merge once child[0]'s subtree is done as well. */
 static double tree_crit_sparse(const tree_t *t, int node, int with_tx)
 {
     const spsw_kdnode_t *nd = &t->nodes[node];
     if (nd->axis < 0) return 0;
     double f0 = tree_crit_sparse(t, nd->child[0], with_tx), f1 = tree_crit_sparse(t, nd->child[1], with_tx);
-    return (f0 > f1 ? f0 : f1) + t->sp_ms[node] + (with_tx ? t->sp_tx_ms[node] : 0);
+    /* child[1]'s image arrives after its encode (and transfer); child[0]'s
+     * representative merges it once its own subtree is done too, having
+     * copied it on arrival when that came first (the node keeps it) */
+    const double enc = t->sp_enc_ms[node], arrive = f1 + enc + (with_tx ? t->sp_tx_ms[node] : 0);
+    return (f0 > arrive ? f0 + t->sp_keep_ms[node] : arrive) + (t->sp_ms[node] - enc);
 }
 
 /* ---------------------------------------------------------------- options */
@@ -975,6 +1089,7 @@ out:
         for (int i = 0; i < 2 * MAXN; i++) free(t->spbuf[i].buf);
         free(t->enc);
         free(t->enc2);
+        free(t->keep);
         for (int i = 0; i < MAXN; i++) free(t->swbuf[i].buf);
         free(t->finbuf.buf);
         free(t);

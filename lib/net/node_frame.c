@@ -90,8 +90,12 @@ static int merge_into(spsw_node_t *n, const pend_t *p, int in_front)
         *acc = out;
         n->acc_cap = (size_t)out.w * (size_t)out.h * 4;
     }
-    /* a projection mode merges (value, samples) by max / min / sum */
-    return spsw_plane_merge_sparse(acc, &p->rect, p->enc, p->len, in_front, mode);
+    /* a projection mode merges (value, samples) by max / min / sum; the
+     * active rect grows by the image's active pixels */
+    spsw_rect_t ext;
+    int rc = spsw_plane_merge_sparse_extent(acc, &p->rect, p->data, p->len, in_front, mode, &ext);
+    if (!rc) spsw_rect_union(&n->acc_act, &ext, &n->acc_act);
+    return rc;
 }
 
 /* Merge pending images in schedule order; pass the result on when complete. */
@@ -125,7 +129,7 @@ static void progress(spsw_node_t *n)
     }
     /* complete: send on */
     n->w.len = 0;
-    spsw__enc_image_tok(&n->w, n->frame, n->as.index, n->as.target_kdnode, n->as.session, &n->acc);
+    spsw__enc_image_act(&n->w, n->frame, n->as.index, n->as.target_kdnode, n->as.session, &n->acc, &n->acc_act);
     if (n->w.err) {
         spsw__nd_frame_fail(n, n->w.err, "cannot encode the image");
         return;
@@ -189,7 +193,7 @@ static int swap_send(spsw_node_t *n, int k, int32_t stage, const spsw_rect_t *r)
 {
     const spsw_plane_t v = acc_view(&n->acc, r);
     n->w.len = 0;
-    spsw__enc_swap_image(&n->w, n->frame, n->as.index, stage, n->as.session, &v);
+    spsw__enc_swap_image_act(&n->w, n->frame, n->as.index, stage, n->as.session, &v, &n->acc_act);
     if (n->w.err) return n->w.err;
     return k < 0 ? spsw__nd_send_srv(n, n->w.p, n->w.len) : spsw__nd_send_swap(n, k, n->w.p, n->w.len);
 }
@@ -210,7 +214,9 @@ static int swap_merge(spsw_node_t *n, pend_t *p, const spsw_rect_t *want, int in
         return 0;
     }
     if (w.w == 0) return 1;
-    int rc = spsw_plane_merge_sparse(&n->acc, &p->rect, p->enc, p->len, in_front, n->h_mode);
+    spsw_rect_t ext;
+    int rc = spsw_plane_merge_sparse_extent(&n->acc, &p->rect, p->data, p->len, in_front, n->h_mode, &ext);
+    if (!rc) spsw_rect_union(&n->acc_act, &ext, &n->acc_act);
     return rc ? rc : 1;
 }
 
@@ -295,11 +301,29 @@ static int pend_keep(spsw_node_t *n, pend_t *p, const spsw__msg_image_t *m, uint
         p->cap = m->enc_len;
     }
     if (m->enc_len) memcpy(p->enc, m->enc, m->enc_len);
+    p->data = p->enc;
     p->len = m->enc_len;
     p->rect = m->rect;
     p->valid = 1;
     p->frame = frame;
     return 0;
+}
+
+/* The image m is the one the frame waits for now: lend its bytes to p and
+ * let step() merge it straight from the message; when step() did not take
+ * it (the frame waits for something else after all), keep a copy.  0, or
+ * -1 when out of memory. */
+static int pend_lend(spsw_node_t *n, pend_t *p, const spsw__msg_image_t *m, uint32_t frame,
+                     void (*step)(spsw_node_t *))
+{
+    p->data = m->enc;
+    p->len = m->enc_len;
+    p->rect = m->rect;
+    p->frame = frame;
+    p->valid = 1;
+    step(n);
+    if (!p->valid || p->data != m->enc) return 0; /* merged (or dropped) */
+    return pend_keep(n, p, m, frame);
 }
 
 int spsw__nd_on_swap_image(spsw_node_t *n, const spsw__rx_t *rx, const char *from)
@@ -331,6 +355,13 @@ int spsw__nd_on_swap_image(spsw_node_t *n, const spsw__rx_t *rx, const char *fro
     int next_ok = h->frame == n->frame + 1;
     if (!cur_ok && !next_ok) {
         spsw__drop(&n->net, SPSW__DROP_STALE, from, h, NULL);
+        return 0;
+    }
+    /* the stage the frame waits for: merged from the message */
+    const int now = cur_ok && !n->held && (n->sstage < 0 ? slot == SPSW__SWAP_MAX_ROUNDS : slot == n->sstage);
+    if (now) {
+        if (pend_lend(n, &n->spend[slot], &m, h->frame, swap_progress) != 0)
+            return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a swap image");
         return 0;
     }
     if (pend_keep(n, &n->spend[slot], &m, h->frame) != 0)
@@ -435,6 +466,16 @@ int spsw__nd_render_frame(spsw_node_t *n)
         spsw__nd_frame_fail(n, rc, "render failed: %s %s", spsw_strerror(rc), spsw_renderer_errmsg(n->r));
         return 0;
     }
+    /* What the render can have written: the footprint of the owned box (the
+     * renderers clear the plane and write inside the box's footprint only);
+     * with halo pieces, all of acc. */
+    n->acc_act = (spsw_rect_t){n->acc.x, n->acc.y, n->acc.w, n->acc.h};
+    if (!n->halo && n->acc.w > 0) {
+        spsw_rect_t own;
+        const int frc = ray ? spsw_raycast_footprint(&n->f, &n->as.owned, &own)
+                            : spsw_box_footprint(&n->f, &n->as.owned, &own);
+        if (frc == 0) n->acc_act = own;
+    }
     double t1 = spsw__now_ms();
     n->t_render_ms = t1 - t0;
     n->t_merge0 = t1;
@@ -479,6 +520,11 @@ int spsw__nd_on_peer_image(spsw_node_t *n, const spsw__rx_t *rx, const char *fro
     int next_ok = h->frame == n->frame + 1;
     if (!cur_ok && !next_ok) {
         spsw__drop(&n->net, SPSW__DROP_STALE, from, h, NULL);
+        return 0;
+    }
+    if (cur_ok && !n->held && (uint32_t)k == n->step) { /* the step the frame waits for: from the message */
+        if (pend_lend(n, &n->pend[k], &m, h->frame, progress) != 0)
+            return spsw__nd_fail(n, SPSW_ENOMEM, "out of memory for a peer image");
         return 0;
     }
     if (pend_keep(n, &n->pend[k], &m, h->frame) != 0)

@@ -27,8 +27,10 @@ typedef struct pend {
     int valid;
     uint32_t frame;
     spsw_rect_t rect;      /* the image's rect */
-    uint8_t *enc;          /* its sparse encoding (checked), merged straight from here */
-    size_t len, cap;       /* bytes in enc, allocated (kept across frames) */
+    uint8_t *enc;          /* the kept copy of its sparse encoding (checked) */
+    const uint8_t *data;   /* the encoding merged from: enc, or (borrowed) the received message
+                            * while its handler runs (the image merged at once, never copied) */
+    size_t len, cap;       /* bytes at data, allocated behind enc (kept across frames) */
 } pend_t;
 
 struct spsw_node {
@@ -63,6 +65,8 @@ struct spsw_node {
     spsw_factor_t f;
     spsw_plane_t acc;      /* the image this node sends, over its target subtree's footprint */
     size_t acc_cap;        /* floats allocated behind acc (kept across frames) */
+    spsw_rect_t acc_act;   /* acc's active rect: every pixel of acc outside it is transparent (what
+                            * was rendered, grown by every merge); encoding reads only inside it */
     uint8_t *front; /* per kd node: which child is in front this frame */
     pend_t pend[SPSW__MAX_MERGES];
     double t_render_ms, t_merge0;

@@ -74,15 +74,16 @@ static int take_image(spsw_server_t *s, const spsw__rx_t *rx, const char *from)
     int rc = base_fit(s, r);
     if (rc <= 0) return rc < 0 ? rc : 1; /* (empty: the 1x1 transparent plane) */
     /* into the cleared plane straight from the encoding (checked by the decoder) */
-    if (spsw_plane_merge_sparse(&s->base, r, m.enc, m.enc_len, 0, s->mode) != 0) {
+    if (spsw_plane_place_sparse(&s->base, r, m.enc, m.enc_len, s->mode) != 0) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "final IMAGE with a bad encoding");
         return 0;
     }
     return 1;
 }
 /* Binary swap from 4 nodes and 512 x 512 pixels on: there the harness
- * (one core per node) has it at 0.55-0.85x the tree's path to the server;
- * below, the gain is within the noise and swap sends 1.3-2.3x the bytes. */
+ * (one core per node) has it at 0.34-0.51x the tree's path to the server
+ * (docs/BENCH.md); below, the gain is smaller and swap sends 1.2-2.4x the
+ * bytes. */
 int spsw__srv_auto_swap(int nnodes, double pixels)
 {
     return nnodes >= 4 && pixels >= 512.0 * 512.0;
@@ -117,7 +118,7 @@ static int take_piece(spsw_server_t *s, const spsw__rx_t *rx, int i, const char 
         return 0;
     }
     /* pieces are disjoint: each lands on the cleared plane as a copy */
-    if (want.w > 0 && spsw_plane_merge_sparse(&s->base, &m.rect, m.enc, m.enc_len, 0, s->mode) != 0) {
+    if (want.w > 0 && spsw_plane_place_sparse(&s->base, &m.rect, m.enc, m.enc_len, s->mode) != 0) {
         spsw__drop(&s->net, SPSW__R_FIELDS, from, &rx->hdr, "SWAP_IMAGE piece with a bad encoding");
         return 0;
     }
