@@ -100,6 +100,7 @@ struct spsw__swcache {
     unsigned long slabs_skipped; /* slabs behind opaque pixels, never preprocessed */
     unsigned long long u8_tf;  /* the transfer function u8_first was made for (0: none) */
     uint16_t u8_first[256];
+    int u8_iv, u8_a, u8_b;     /* u8_first is an interval's: a cell passes iff mn <= b and mx >= a */
     sw_buf_t scr[SPSW__MAX_THREADS]; /* preprocessing scratch per thread */
     sw_buf_t chunk[SPSW__MAX_THREADS]; /* a chunk of slices in slice order (build_chunk) */
     sw_buf_t skip;             /* opaque-pixel links */
@@ -324,6 +325,7 @@ typedef struct {
     float e_const;         /* parallel: opacity exponent (1 when folded) */
     spsw__luts_t lut;       /* tables of the per-sample arithmetic */
     const uint16_t *u8_first; /* u8 data: [mn] = least mx with range_opaque(mn, mx), 256: none */
+    int u8_iv, u8_a, u8_b;    /* u8_first as the interval test (u8_iv: it is one) */
     spsw__clip_t clip;     /* the frame's clip planes in index space (clip.n = 0: none) */
 } sw_cls_t;
 
@@ -667,8 +669,27 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
             int x = 0;
 #if defined(__SSE2__)
             /* four cells at a time: their corners' least and greatest value
-             * (truncated as below), then the table per cell */
+             * (truncated as below), then the table per cell, or the
+             * interval's two compares (eight cells, no table) */
             int acc = 0;
+            if (C->u8_iv) {
+                const __m128i am1 = _mm_set1_epi32(C->u8_a - 1), bp1 = _mm_set1_epi32(C->u8_b + 1),
+                              one = _mm_set1_epi8(1);
+                for (; x + 8 <= nci; x += 8) {
+                    __m128i m[2];
+                    for (int h = 0; h < 2; h++) {
+                        const float *a0 = r0 + x + 4 * h, *a1 = r1 + x + 4 * h;
+                        const __m128i lo = _mm_cvttps_epi32(_mm_min_ps(_mm_min_ps(_mm_loadu_ps(a0), _mm_loadu_ps(a0 + 1)),
+                                                                       _mm_min_ps(_mm_loadu_ps(a1), _mm_loadu_ps(a1 + 1))));
+                        const __m128i hi = _mm_cvttps_epi32(_mm_max_ps(_mm_max_ps(_mm_loadu_ps(a0), _mm_loadu_ps(a0 + 1)),
+                                                                       _mm_max_ps(_mm_loadu_ps(a1), _mm_loadu_ps(a1 + 1))));
+                        m[h] = _mm_and_si128(_mm_cmpgt_epi32(hi, am1), _mm_cmplt_epi32(lo, bp1));
+                    }
+                    const __m128i p = _mm_packs_epi16(_mm_packs_epi32(m[0], m[1]), _mm_setzero_si128());
+                    _mm_storel_epi64((__m128i *)(void *)(cr + x), _mm_and_si128(p, one));
+                    acc |= _mm_movemask_epi8(p);
+                }
+            }
             for (; x + 4 <= nci; x += 4) {
                 const __m128i a0 = _mm_cvttps_epi32(_mm_min_ps(_mm_min_ps(_mm_loadu_ps(r0 + x), _mm_loadu_ps(r0 + x + 1)),
                                                                _mm_min_ps(_mm_loadu_ps(r1 + x), _mm_loadu_ps(r1 + x + 1))));
@@ -682,7 +703,7 @@ static int cells_by_value(const sw_cls_t *C, const float *V, int ni, int nci, in
                     acc |= cr[x + q];
                 }
             }
-            any |= acc;
+            any |= acc != 0;
 #endif
             if (x >= nci) continue;
             int pmn = (int)(r0[x] < r1[x] ? r0[x] : r1[x]), pmx = (int)(r0[x] < r1[x] ? r1[x] : r0[x]);
@@ -1661,6 +1682,27 @@ static int frame_classify(spsw_renderer_t *r, const spsw_factor_t *f, sw_cls_t *
     return SPSW_OK;
 }
 
+/* Whether the table is that of one interval [a, b] of values with opacity
+ * (the usual transfer function: a ramp up from a threshold, or a window):
+ * T[mn] = max(mn, a) for mn <= b and none above, so mx >= T[mn] exactly
+ * when mn <= b and mx >= a (mx >= mn).  No opacity at all: b = -1. */
+static void u8_interval(spsw__swcache_t *c)
+{
+    const uint16_t *T = c->u8_first;
+    const int a = T[0];
+    int b = -1;
+    c->u8_iv = 0;
+    for (int mn = 0; mn < 256 && T[mn] <= 255; mn++) {
+        if (T[mn] != (mn > a ? mn : a)) return;
+        b = mn;
+    }
+    for (int mn = b + 1; mn < 256; mn++)
+        if (T[mn] <= 255) return;
+    c->u8_iv = 1;
+    c->u8_a = a;
+    c->u8_b = b;
+}
+
 /* u8 data: range_opaque(mn, mx) is monotone in mx, so the least opaque mx
  * per mn is a table, built once per transfer-function generation. */
 static void u8_table(spsw__swcache_t *c, const spsw_tf_t *tf, sw_cls_t *C)
@@ -1672,8 +1714,12 @@ static void u8_table(spsw__swcache_t *c, const spsw_tf_t *tf, sw_cls_t *C)
             c->u8_first[mn] = (uint16_t)mx;
         }
         c->u8_tf = tf->serial;
+        u8_interval(c);
     }
     C->u8_first = c->u8_first;
+    C->u8_iv = c->u8_iv;
+    C->u8_a = c->u8_a;
+    C->u8_b = c->u8_b;
 }
 
 /* Has this key (data and TF generation, box, axis) been rendered before?

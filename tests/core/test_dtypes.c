@@ -108,6 +108,86 @@ static const int PARTS[] = {1, 3, 8};
 #define SW_FLOAT_BOUND 1e-5
 #define RGBA8_BOUND 1
 
+/* The u8 cell value test (a table per transfer function, and its two
+ * compares when the table is one interval of values with opacity) keeps
+ * exactly the cells the float test keeps: a smooth u8 field, whose cells
+ * span narrow ranges of every value, renders as its float32 copy (==)
+ * under a threshold, a window, two windows (not an interval: the table),
+ * opacity at 0 only, at 255 only, and none at all. */
+static void test_u8_value_tests_as_float32(void **state)
+{
+    (void)state;
+    enum { M = 40 };
+    unsigned char *u = malloc(M * M * M);
+    float *fl = malloc(M * M * M * sizeof *fl);
+    assert_true(u && fl);
+    for (int z = 0; z < M; z++)
+        for (int y = 0; y < M; y++)
+            for (int x = 0; x < M; x++) {
+                const double w = 127.5 + 127.5 * sin(x / 5.0) * cos(y / 7.0) * sin(z / 3.0 + 1.0);
+                const size_t i = ((size_t)z * M + y) * M + x;
+                u[i] = (unsigned char)lrint(w);
+                fl[i] = (float)u[i];
+            }
+    spsw_volume_desc_t d;
+    memset(&d, 0, sizeof d);
+    d.dims[0] = d.dims[1] = d.dims[2] = M;
+    d.dtype = SPSW_U8;
+    d.data = u;
+    spsw_volume_t *vu, *vf;
+    assert_int_equal(spsw_volume_create(&vu, &d, NULL), 0);
+    d.dtype = SPSW_F32;
+    d.data = fl;
+    assert_int_equal(spsw_volume_create(&vf, &d, NULL), 0);
+    /* opacity points (value, alpha): up to 8 */
+    static const double TFS[][8][2] = {
+        {{0, 0}, {24, 0}, {40, 0.8}, {255, 0.8}},                               /* threshold */
+        {{0, 0}, {60, 0}, {61, 0.5}, {119, 0.5}, {120, 0}, {255, 0}},             /* window */
+        {{0, 0}, {30, 0}, {31, 0.6}, {50, 0}, {200, 0}, {201, 0.6}, {255, 0.6}}, /* two windows */
+        {{0, 0.7}, {1, 0}, {255, 0}},                                           /* at 0 only */
+        {{0, 0}, {254, 0}, {255, 0.9}},                                         /* at 255 only */
+        {{0, 0}, {255, 0}},                                                     /* none */
+    };
+    static const int NP[] = {4, 6, 7, 3, 3, 2};
+    spsw_renderer_t *r;
+    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+    for (size_t k = 0; k < sizeof NP / sizeof NP[0]; k++) {
+        spsw_tf_point_t pts[8];
+        for (int i = 0; i < NP[k]; i++)
+            pts[i] = (spsw_tf_point_t){TFS[k][i][0], 1.0f, 0.8f, 0.6f, (float)TFS[k][i][1]};
+        spsw_tf_t *tf;
+        assert_int_equal(spsw_tf_create(&tf, 256, 0, 255, NULL), 0);
+        assert_int_equal(spsw_tf_set_points(tf, pts, NP[k]), 0);
+        assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
+        for (size_t vi = 0; vi < sizeof VIEWS / sizeof VIEWS[0]; vi++)
+            for (int ert = 0; ert < 2; ert++) {
+                spsw_camera_t cam;
+                assert_int_equal(spsw_camera_orbit(&cam, d.dims, (double[3]){1, 1, 1}, VIEWS[vi].az, VIEWS[vi].el,
+                                                   0, 0.0, S, S), 0);
+                spsw_factor_t f;
+                assert_int_equal(spsw_factor_compute(&f, &cam, d.dims, (double[3]){1, 1, 1}), 0);
+                assert_int_equal(spsw_renderer_set_ert(r, ert ? 0.95f : 1.0f), 0);
+                spsw_plane_t pu, pf;
+                tu_render_plane(r, vu, &f, 1, 0, 0.5f, &pu);
+                tu_render_plane(r, vf, &f, 1, 0, 0.5f, &pf);
+                const double m = tu_plane_maxdiff(&pu, &pf);
+                if (m != 0) fail_msg("transfer function %zu, view %zu, ert %d: u8 differs from float32 by %.3g", k, vi, ert, m);
+                if (k < 5) assert_true(tu_plane_sum_alpha(&pu) > 0.0);
+                else assert_true(tu_plane_sum_alpha(&pu) == 0.0);
+                spsw_plane_free(&pu, NULL);
+                spsw_plane_free(&pf, NULL);
+            }
+        spsw_renderer_destroy(r); /* the TF is borrowed: a fresh renderer for the next */
+        assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+        spsw_tf_destroy(tf);
+    }
+    spsw_renderer_destroy(r);
+    spsw_volume_destroy(vu);
+    spsw_volume_destroy(vf);
+    free(u);
+    free(fl);
+}
+
 static void test_each_dtype_renders_as_float32(void **state)
 {
     (void)state;
@@ -463,6 +543,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_dtype_sizes),
         cmocka_unit_test(test_each_dtype_renders_as_float32),
+        cmocka_unit_test(test_u8_value_tests_as_float32),
         cmocka_unit_test(test_render_image_each_dtype),
         cmocka_unit_test(test_minmax_strides_copy),
         cmocka_unit_test(test_minmax_nonfinite),
