@@ -650,6 +650,73 @@ static int live_rows(const sw_build_t *B, int kk, int ni, int nj, float *rmn, fl
     return any;
 }
 
+/* u8 slice k's first row at the slab's first cell (S = 1), *sj its row
+ * stride; NULL when its rows are not contiguous. */
+static const unsigned char *u8_slice(const sw_build_t *B, int k, ptrdiff_t *sj)
+{
+    const spsw_volume_t *v = B->v;
+    const sw_slab_t *S = B->S;
+    if (v->dtype != SPSW_U8 || S->ss != 1 || v->strides[S->ia] != 1) return NULL;
+    *sj = v->strides[S->ja];
+    return v->data + (ptrdiff_t)(k - v->offset[S->axis]) * v->strides[S->axis] +
+           (ptrdiff_t)(S->cj0 - v->offset[S->ja]) * *sj + (ptrdiff_t)(S->ci0 - v->offset[S->ia]);
+}
+
+/* cells_by_value's u8 test on the slice's bytes (rows sj apart, ni = nci +
+ * 1 voxels each): the same cells, sixteen at a time where SSE2 is. */
+static int cells_by_bytes(const sw_cls_t *C, const unsigned char *U, ptrdiff_t sj, int nci, int ncj,
+                          unsigned char *cell, const unsigned char *live)
+{
+    const uint16_t *T = C->u8_first;
+    int any = 0;
+    for (int y = 0; y < ncj; y++) {
+        const unsigned char *r0 = U + (ptrdiff_t)y * sj, *r1 = r0 + sj;
+        unsigned char *cr = cell + (size_t)y * nci;
+        if (!live[y]) {
+            memset(cr, 0, (size_t)nci);
+            continue;
+        }
+        int x = 0;
+#if defined(__SSE2__)
+        int acc = 0;
+        const int iv = C->u8_iv && C->u8_a <= 255 && C->u8_b >= 0;
+        const __m128i A = _mm_set1_epi8((char)(iv ? C->u8_a : 0)), Bv = _mm_set1_epi8((char)(iv ? C->u8_b : 0)),
+                      one = _mm_set1_epi8(1);
+        for (; x + 16 <= nci; x += 16) { /* reads r0[x + 16] <= r0[nci]: inside the row */
+            const __m128i a0 = _mm_loadu_si128((const __m128i *)(const void *)(r0 + x)),
+                          a1 = _mm_loadu_si128((const __m128i *)(const void *)(r0 + x + 1)),
+                          b0 = _mm_loadu_si128((const __m128i *)(const void *)(r1 + x)),
+                          b1 = _mm_loadu_si128((const __m128i *)(const void *)(r1 + x + 1));
+            const __m128i mn = _mm_min_epu8(_mm_min_epu8(a0, a1), _mm_min_epu8(b0, b1));
+            const __m128i mx = _mm_max_epu8(_mm_max_epu8(a0, a1), _mm_max_epu8(b0, b1));
+            if (iv) { /* mx >= a and mn <= b */
+                const __m128i p = _mm_and_si128(_mm_cmpeq_epi8(_mm_max_epu8(mx, A), mx),
+                                                _mm_cmpeq_epi8(_mm_min_epu8(mn, Bv), mn));
+                _mm_storeu_si128((__m128i *)(void *)(cr + x), _mm_and_si128(p, one));
+                acc |= _mm_movemask_epi8(p);
+            } else {
+                unsigned char l16[16], h16[16];
+                _mm_storeu_si128((__m128i *)(void *)l16, mn);
+                _mm_storeu_si128((__m128i *)(void *)h16, mx);
+                for (int q = 0; q < 16; q++) {
+                    cr[x + q] = (unsigned char)(h16[q] >= T[l16[q]]);
+                    acc |= cr[x + q];
+                }
+            }
+        }
+        any |= acc != 0;
+#endif
+        for (; x < nci; x++) {
+            const int a = r0[x] < r0[x + 1] ? r0[x] : r0[x + 1], b = r1[x] < r1[x + 1] ? r1[x] : r1[x + 1];
+            const int c = r0[x] > r0[x + 1] ? r0[x] : r0[x + 1], d = r1[x] > r1[x + 1] ? r1[x] : r1[x + 1];
+            const int mn = a < b ? a : b, mx = c > d ? c : d;
+            cr[x] = (unsigned char)(mx >= T[mn]);
+            any |= cr[x];
+        }
+    }
+    return any;
+}
+
 /* The value test per cell: cell = 1 where a sample interpolated from its four
  * corners can have opacity (cell rows with live[y] only; the others are 0).
  * Returns whether any cell passed. */
@@ -920,10 +987,19 @@ static inline int round_int(float x)
 }
 
 /* Append voxels [x0, x1] of voxel row y (value and gradient) as records. */
-static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, const float *gr, int x0, int x1)
+static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, const unsigned char *ur,
+                        const float *gr, int x0, int x1)
 {
     const int grad = B->C->need_grad;
-    if (B->S->rec == 8) {
+    if (ur) { /* u8 slice bytes (S = 1): the value is the byte */
+        int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
+        for (int q = x0; q <= x1; q++, o += 4) {
+            o[0] = (int16_t)ur[q];
+            o[1] = grad ? (int16_t)round_int(2.0f * gr[3 * q]) : 0;
+            o[2] = grad ? (int16_t)round_int(2.0f * gr[3 * q + 1]) : 0;
+            o[3] = grad ? (int16_t)round_int(2.0f * gr[3 * q + 2]) : 0;
+        }
+    } else if (B->S->rec == 8) {
         /* u8 data: S v and 2 S g are integers on every layer (|.| <= 1020) */
         const float sv = (float)B->S->ss, sg2 = 2.0f * (float)B->S->ss;
         int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
@@ -949,8 +1025,8 @@ static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, cons
  * (or-ed into both, nci + 1 bytes): append its runs of voxels; cur gets
  * (first voxel, last voxel, record offset) per run.  Returns the number of
  * runs, or -1 (no memory). */
-static int pack_voxel_row(sw_build_t *B, sw_seg_t *sg, const float *vr, const float *gr, const unsigned char *both,
-                          int nci, int *cur, size_t *added)
+static int pack_voxel_row(sw_build_t *B, sw_seg_t *sg, const float *vr, const unsigned char *ur, const float *gr,
+                          const unsigned char *both, int nci, int *cur, size_t *added)
 {
     int ncur = 0, x = 0;
     while (x < nci) {
@@ -966,7 +1042,7 @@ static int pack_voxel_row(sw_build_t *B, sw_seg_t *sg, const float *vr, const fl
         cur[3 * ncur] = x;
         cur[3 * ncur + 1] = x1 + 1;
         cur[3 * ncur + 2] = (int)sg->nvox;
-        put_records(B, sg, vr, gr, x, x1 + 1);
+        put_records(B, sg, vr, ur, gr, x, x1 + 1);
         ncur++;
         x = x1 + 2;
     }
@@ -1068,7 +1144,13 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
         memset(live, 1, (size_t)ncj);
         memset(use, 1, (size_t)nj);
     }
-    if (any) {
+    /* u8 slices at S = 1 with rows contiguous: the value test and the
+     * records read the bytes (no float copy of the slice) */
+    ptrdiff_t usj = 0;
+    const unsigned char *U = B->C->u8_first ? u8_slice(B, k, &usj) : NULL;
+    if (any && U) {
+        any = cells_by_bytes(B->C, U, usj, nci, ncj, cell, live);
+    } else if (any) {
         layer_values(B, k, ni, nj, V, tmp, use);
         any = cells_by_value(B->C, V, ni, nci, ncj, cell, live);
     }
@@ -1090,7 +1172,8 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
             if (la && lb) or_bytes(ca, cb, nci, both);
             else memcpy(both, la ? ca : cb, (size_t)nci);
             both[nci] = 0; /* sentinel */
-            ncur = pack_voxel_row(B, sg, V + (size_t)y * ni, G + (size_t)y * ni * 3, both, nci, cur, added);
+            ncur = pack_voxel_row(B, sg, U ? NULL : V + (size_t)y * ni, U ? U + (ptrdiff_t)y * usj : NULL,
+                                  G + (size_t)y * ni * 3, both, nci, cur, added);
             if (ncur < 0) return -1;
         }
         if (y > 0) { /* runs of cell row y - 1: voxels in rows y - 1 (prev) and y (cur) */
@@ -1151,6 +1234,29 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
     cv->offset[ka] = s0;
     cv->dims[ka] = ns;
     const int fa = v->strides[ia] == (ptrdiff_t)ds ? ia : v->strides[ja] == (ptrdiff_t)ds ? ja : -1;
+    if (fa == ja && ds == 1) {
+        /* bytes contiguous along j only: transposed, in 16 x 16 blocks, so
+         * that the pass reads rows along i (the value test, the records and
+         * the gradients then run along memory) */
+        cv->strides[ia] = 1;
+        cv->strides[ja] = (ptrdiff_t)ni;
+        cv->strides[ka] = (ptrdiff_t)ni * nj;
+        const ptrdiff_t si = v->strides[ia];
+        const unsigned char *src = v->data + (ptrdiff_t)(s0 - v->offset[ka]) * v->strides[ka];
+        for (int z = 0; z < ns; z++) {
+            const unsigned char *sz = src + (ptrdiff_t)z * v->strides[ka];
+            unsigned char *dz = buf + (size_t)z * ni * nj;
+            for (int i0 = 0; i0 < ni; i0 += 16) /* 16 source rows (pages apart) swept along j */
+                for (int j0 = 0; j0 < nj; j0 += 16) {
+                    const int j1 = j0 + 16 < nj ? j0 + 16 : nj, i1 = i0 + 16 < ni ? i0 + 16 : ni;
+                    for (int i = i0; i < i1; i++) {
+                        const unsigned char *p = sz + (ptrdiff_t)i * si;
+                        for (int j = j0; j < j1; j++) dz[(size_t)j * ni + i] = p[j];
+                    }
+                }
+        }
+        return;
+    }
     if (fa >= 0) {
         /* an axis of the slice is contiguous: keep the slice's layout, the
          * slices one after the other; a row at a time */
