@@ -1234,29 +1234,6 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
     cv->offset[ka] = s0;
     cv->dims[ka] = ns;
     const int fa = v->strides[ia] == (ptrdiff_t)ds ? ia : v->strides[ja] == (ptrdiff_t)ds ? ja : -1;
-    if (fa == ja && ds == 1) {
-        /* bytes contiguous along j only: transposed, in 16 x 16 blocks, so
-         * that the pass reads rows along i (the value test, the records and
-         * the gradients then run along memory) */
-        cv->strides[ia] = 1;
-        cv->strides[ja] = (ptrdiff_t)ni;
-        cv->strides[ka] = (ptrdiff_t)ni * nj;
-        const ptrdiff_t si = v->strides[ia];
-        const unsigned char *src = v->data + (ptrdiff_t)(s0 - v->offset[ka]) * v->strides[ka];
-        for (int z = 0; z < ns; z++) {
-            const unsigned char *sz = src + (ptrdiff_t)z * v->strides[ka];
-            unsigned char *dz = buf + (size_t)z * ni * nj;
-            for (int i0 = 0; i0 < ni; i0 += 16) /* 16 source rows (pages apart) swept along j */
-                for (int j0 = 0; j0 < nj; j0 += 16) {
-                    const int j1 = j0 + 16 < nj ? j0 + 16 : nj, i1 = i0 + 16 < ni ? i0 + 16 : ni;
-                    for (int i = i0; i < i1; i++) {
-                        const unsigned char *p = sz + (ptrdiff_t)i * si;
-                        for (int j = j0; j < j1; j++) dz[(size_t)j * ni + i] = p[j];
-                    }
-                }
-        }
-        return;
-    }
     if (fa >= 0) {
         /* an axis of the slice is contiguous: keep the slice's layout, the
          * slices one after the other; a row at a time */

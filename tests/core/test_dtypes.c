@@ -149,8 +149,6 @@ static void test_u8_value_tests_as_float32(void **state)
         {{0, 0}, {255, 0}},                                                     /* none */
     };
     static const int NP[] = {4, 6, 7, 3, 3, 2};
-    spsw_renderer_t *r;
-    assert_int_equal(spsw_renderer_create(&r, NULL), 0);
     for (size_t k = 0; k < sizeof NP / sizeof NP[0]; k++) {
         spsw_tf_point_t pts[8];
         for (int i = 0; i < NP[k]; i++)
@@ -158,30 +156,43 @@ static void test_u8_value_tests_as_float32(void **state)
         spsw_tf_t *tf;
         assert_int_equal(spsw_tf_create(&tf, 256, 0, 255, NULL), 0);
         assert_int_equal(spsw_tf_set_points(tf, pts, NP[k]), 0);
-        assert_int_equal(spsw_renderer_set_tf(r, tf), 0);
+        spsw_renderer_t *ru, *rf; /* one each: their kept boxes are compared too */
+        assert_int_equal(spsw_renderer_create(&ru, NULL), 0);
+        assert_int_equal(spsw_renderer_create(&rf, NULL), 0);
+        assert_int_equal(spsw_renderer_set_tf(ru, tf), 0);
+        assert_int_equal(spsw_renderer_set_tf(rf, tf), 0);
         for (size_t vi = 0; vi < sizeof VIEWS / sizeof VIEWS[0]; vi++)
-            for (int ert = 0; ert < 2; ert++) {
+            for (int pass = 0; pass < 3; pass++) { /* by slabs (ERT on, off), then from the kept box */
+                const int ert = pass == 0;
                 spsw_camera_t cam;
                 assert_int_equal(spsw_camera_orbit(&cam, d.dims, (double[3]){1, 1, 1}, VIEWS[vi].az, VIEWS[vi].el,
                                                    0, 0.0, S, S), 0);
                 spsw_factor_t f;
                 assert_int_equal(spsw_factor_compute(&f, &cam, d.dims, (double[3]){1, 1, 1}), 0);
-                assert_int_equal(spsw_renderer_set_ert(r, ert ? 0.95f : 1.0f), 0);
+                assert_int_equal(spsw_renderer_set_ert(ru, ert ? 0.95f : 1.0f), 0);
+                assert_int_equal(spsw_renderer_set_ert(rf, ert ? 0.95f : 1.0f), 0);
                 spsw_plane_t pu, pf;
-                tu_render_plane(r, vu, &f, 1, 0, 0.5f, &pu);
-                tu_render_plane(r, vf, &f, 1, 0, 0.5f, &pf);
+                tu_render_plane(ru, vu, &f, 1, 0, 0.5f, &pu);
+                tu_render_plane(rf, vf, &f, 1, 0, 0.5f, &pf);
                 const double m = tu_plane_maxdiff(&pu, &pf);
-                if (m != 0) fail_msg("transfer function %zu, view %zu, ert %d: u8 differs from float32 by %.3g", k, vi, ert, m);
+                if (m != 0) fail_msg("transfer function %zu, view %zu, pass %d: u8 differs from float32 by %.3g", k, vi, pass, m);
                 if (k < 5) assert_true(tu_plane_sum_alpha(&pu) > 0.0);
                 else assert_true(tu_plane_sum_alpha(&pu) == 0.0);
                 spsw_plane_free(&pu, NULL);
                 spsw_plane_free(&pf, NULL);
+                /* the same cells kept (a looser u8 test would keep more) */
+                spsw_cache_info_t cu, cf;
+                assert_int_equal(spsw_renderer_get_cache_info(ru, &cu), 0);
+                assert_int_equal(spsw_renderer_get_cache_info(rf, &cf), 0);
+                if (cu.voxels != cf.voxels || cu.runs != cf.runs)
+                    fail_msg("transfer function %zu, view %zu: u8 keeps %zu voxels in %zu runs, float32 %zu in %zu", k,
+                             vi, cu.voxels, cu.runs, cf.voxels, cf.runs);
+                if (pass == 2 && k < 5) assert_true(cu.voxels > 0 && cu.hits > 0);
             }
-        spsw_renderer_destroy(r); /* the TF is borrowed: a fresh renderer for the next */
-        assert_int_equal(spsw_renderer_create(&r, NULL), 0);
+        spsw_renderer_destroy(ru);
+        spsw_renderer_destroy(rf);
         spsw_tf_destroy(tf);
     }
-    spsw_renderer_destroy(r);
     spsw_volume_destroy(vu);
     spsw_volume_destroy(vf);
     free(u);
