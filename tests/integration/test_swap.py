@@ -1,7 +1,8 @@
 """Binary swap through real spsw-server and spawned spsw-node processes on
 127.0.0.1 (issue 15): for 3, 5 and 8 nodes, both projections and both
-methods, the swap frame equals the tree frame byte for byte and spsw-render
---parts N within the tolerance of the tree tests; the projection modes, crop
+methods, the swap frame equals the tree frame byte for byte, and both equal
+spsw-render --parts N and the one-box render --parts 1 within the tolerance
+of the tree tests (8-bit 1); the projection modes, crop
 and clip planes; a node killed mid-run under swap."""
 import os
 import re
@@ -51,6 +52,9 @@ def test_swap_equals_tree_and_render(procs, tmp_path, nodes, method, fov):
     ref = render(tmp_path, view + ["--parts", nodes], "ref.png")
     got = os.path.join(str(tmp_path), "s00.png")
     assert max_diff(got, ref) <= 1, "swap differs from spsw-render --parts %d" % nodes
+    one = render(tmp_path, view + ["--parts", 1], "one.png")  # N boxes through real nodes == 1 box
+    assert max_diff(got, one) <= 1, "swap over %d nodes differs from the one-box render" % nodes
+    assert max_diff(os.path.join(str(tmp_path), "t00.png"), one) <= 1, "tree over %d nodes differs from one box" % nodes
     assert nonblank(got) > 300
 
 
