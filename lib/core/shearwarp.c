@@ -650,16 +650,112 @@ static int live_rows(const sw_build_t *B, int kk, int ni, int nj, float *rmn, fl
     return any;
 }
 
-/* u8 slice k's first row at the slab's first cell (S = 1), *sj its row
- * stride; NULL when its rows are not contiguous. */
-static const unsigned char *u8_slice(const sw_build_t *B, int k, ptrdiff_t *sj)
+/* u8 slice k's voxel at the slab's first cell (S = 1), *si and *sj its
+ * strides along i and j; NULL unless one of them is 1. */
+static const unsigned char *u8_slice(const sw_build_t *B, int k, ptrdiff_t *si, ptrdiff_t *sj)
 {
     const spsw_volume_t *v = B->v;
     const sw_slab_t *S = B->S;
-    if (v->dtype != SPSW_U8 || S->ss != 1 || v->strides[S->ia] != 1) return NULL;
+    if (v->dtype != SPSW_U8 || S->ss != 1 || (v->strides[S->ia] != 1 && v->strides[S->ja] != 1)) return NULL;
+    *si = v->strides[S->ia];
     *sj = v->strides[S->ja];
     return v->data + (ptrdiff_t)(k - v->offset[S->axis]) * v->strides[S->axis] +
-           (ptrdiff_t)(S->cj0 - v->offset[S->ja]) * *sj + (ptrdiff_t)(S->ci0 - v->offset[S->ia]);
+           (ptrdiff_t)(S->cj0 - v->offset[S->ja]) * *sj + (ptrdiff_t)(S->ci0 - v->offset[S->ia]) * *si;
+}
+
+#if defined(__SSE2__)
+/* dst[c * ds + r] = src[r * ss + c] for a 16 x 16 block of bytes: four
+ * rounds of interleaving (bytes, pairs, quads, eights). */
+static void transpose16(const unsigned char *src, ptrdiff_t ss, unsigned char *dst, ptrdiff_t ds)
+{
+    __m128i a[16], b[16];
+    for (int r = 0; r < 16; r++) a[r] = _mm_loadu_si128((const __m128i *)(const void *)(src + r * ss));
+    for (int r = 0; r < 8; r++) {
+        b[2 * r] = _mm_unpacklo_epi8(a[2 * r], a[2 * r + 1]);
+        b[2 * r + 1] = _mm_unpackhi_epi8(a[2 * r], a[2 * r + 1]);
+    }
+    for (int q = 0; q < 4; q++)
+        for (int h = 0; h < 2; h++) {
+            a[4 * q + 2 * h] = _mm_unpacklo_epi16(b[4 * q + h], b[4 * q + 2 + h]);
+            a[4 * q + 2 * h + 1] = _mm_unpackhi_epi16(b[4 * q + h], b[4 * q + 2 + h]);
+        }
+    for (int q = 0; q < 2; q++)
+        for (int h = 0; h < 4; h++) {
+            b[8 * q + 2 * h] = _mm_unpacklo_epi32(a[8 * q + h], a[8 * q + 4 + h]);
+            b[8 * q + 2 * h + 1] = _mm_unpackhi_epi32(a[8 * q + h], a[8 * q + 4 + h]);
+        }
+    for (int h = 0; h < 8; h++) {
+        a[2 * h] = _mm_unpacklo_epi64(b[h], b[8 + h]);
+        a[2 * h + 1] = _mm_unpackhi_epi64(b[h], b[8 + h]);
+    }
+    for (int c = 0; c < 16; c++) _mm_storeu_si128((__m128i *)(void *)(dst + c * ds), a[c]);
+}
+#endif
+
+/* cells_by_bytes for slices contiguous along j (rows si apart): the cells
+ * of a column at a time (sixteen a step) into the scratch colT (nci x ncj,
+ * column after column), then transposed into the rows of cell. */
+static int cells_by_columns(const sw_cls_t *C, const unsigned char *U, ptrdiff_t si, int nci, int ncj,
+                            unsigned char *cell, const unsigned char *live, unsigned char *colT)
+{
+    const uint16_t *T = C->u8_first;
+    int any = 0;
+    for (int x = 0; x < nci; x++) {
+        const unsigned char *c0 = U + (ptrdiff_t)x * si, *c1 = c0 + si;
+        unsigned char *ct = colT + (size_t)x * ncj;
+        int y = 0;
+#if defined(__SSE2__)
+        int acc = 0;
+        const int iv = C->u8_iv && C->u8_a <= 255 && C->u8_b >= 0;
+        const __m128i A = _mm_set1_epi8((char)(iv ? C->u8_a : 0)), Bv = _mm_set1_epi8((char)(iv ? C->u8_b : 0)),
+                      one = _mm_set1_epi8(1);
+        for (; y + 16 <= ncj; y += 16) { /* reads c0[y + 16] <= c0[ncj]: inside the column */
+            const __m128i a0 = _mm_loadu_si128((const __m128i *)(const void *)(c0 + y)),
+                          a1 = _mm_loadu_si128((const __m128i *)(const void *)(c0 + y + 1)),
+                          b0 = _mm_loadu_si128((const __m128i *)(const void *)(c1 + y)),
+                          b1 = _mm_loadu_si128((const __m128i *)(const void *)(c1 + y + 1));
+            const __m128i mn = _mm_min_epu8(_mm_min_epu8(a0, a1), _mm_min_epu8(b0, b1));
+            const __m128i mx = _mm_max_epu8(_mm_max_epu8(a0, a1), _mm_max_epu8(b0, b1));
+            const __m128i lv = _mm_loadu_si128((const __m128i *)(const void *)(live + y));
+            if (iv) {
+                const __m128i p = _mm_and_si128(_mm_cmpeq_epi8(_mm_max_epu8(mx, A), mx),
+                                                _mm_cmpeq_epi8(_mm_min_epu8(mn, Bv), mn));
+                const __m128i r = _mm_and_si128(_mm_and_si128(p, one), lv);
+                _mm_storeu_si128((__m128i *)(void *)(ct + y), r);
+                acc |= _mm_movemask_epi8(_mm_cmpgt_epi8(r, _mm_setzero_si128()));
+            } else {
+                unsigned char l16[16], h16[16];
+                _mm_storeu_si128((__m128i *)(void *)l16, mn);
+                _mm_storeu_si128((__m128i *)(void *)h16, mx);
+                for (int q = 0; q < 16; q++) {
+                    ct[y + q] = (unsigned char)(live[y + q] && h16[q] >= T[l16[q]]);
+                    acc |= ct[y + q];
+                }
+            }
+        }
+        any |= acc != 0;
+#endif
+        for (; y < ncj; y++) {
+            const int a = c0[y] < c0[y + 1] ? c0[y] : c0[y + 1], b = c1[y] < c1[y + 1] ? c1[y] : c1[y + 1];
+            const int c = c0[y] > c0[y + 1] ? c0[y] : c0[y + 1], d = c1[y] > c1[y + 1] ? c1[y] : c1[y + 1];
+            const int mn = a < b ? a : b, mx = c > d ? c : d;
+            ct[y] = (unsigned char)(live[y] && mx >= T[mn]);
+            any |= ct[y];
+        }
+    }
+    for (int x0 = 0; x0 < nci; x0 += 16)
+        for (int y0 = 0; y0 < ncj; y0 += 16) {
+            const int x1 = x0 + 16 < nci ? x0 + 16 : nci, y1 = y0 + 16 < ncj ? y0 + 16 : ncj;
+#if defined(__SSE2__)
+            if (x1 - x0 == 16 && y1 - y0 == 16) {
+                transpose16(colT + (size_t)x0 * ncj + y0, ncj, cell + (size_t)y0 * nci + x0, nci);
+                continue;
+            }
+#endif
+            for (int x = x0; x < x1; x++)
+                for (int y = y0; y < y1; y++) cell[(size_t)y * nci + x] = colT[(size_t)x * ncj + y];
+        }
+    return any;
 }
 
 /* cells_by_value's u8 test on the slice's bytes (rows sj apart, ni = nci +
@@ -986,15 +1082,16 @@ static inline int round_int(float x)
 #endif
 }
 
-/* Append voxels [x0, x1] of voxel row y (value and gradient) as records. */
-static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, const unsigned char *ur,
+/* Append voxels [x0, x1] of voxel row y (value and gradient) as records:
+ * values from vr, or from the bytes ur (us apart). */
+static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, const unsigned char *ur, ptrdiff_t us,
                         const float *gr, int x0, int x1)
 {
     const int grad = B->C->need_grad;
-    if (ur) { /* u8 slice bytes (S = 1): the value is the byte */
+    if (ur) { /* u8 slice bytes (S = 1), us apart: the value is the byte */
         int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
         for (int q = x0; q <= x1; q++, o += 4) {
-            o[0] = (int16_t)ur[q];
+            o[0] = (int16_t)ur[(ptrdiff_t)q * us];
             o[1] = grad ? (int16_t)round_int(2.0f * gr[3 * q]) : 0;
             o[2] = grad ? (int16_t)round_int(2.0f * gr[3 * q + 1]) : 0;
             o[3] = grad ? (int16_t)round_int(2.0f * gr[3 * q + 2]) : 0;
@@ -1025,8 +1122,8 @@ static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, cons
  * (or-ed into both, nci + 1 bytes): append its runs of voxels; cur gets
  * (first voxel, last voxel, record offset) per run.  Returns the number of
  * runs, or -1 (no memory). */
-static int pack_voxel_row(sw_build_t *B, sw_seg_t *sg, const float *vr, const unsigned char *ur, const float *gr,
-                          const unsigned char *both, int nci, int *cur, size_t *added)
+static int pack_voxel_row(sw_build_t *B, sw_seg_t *sg, const float *vr, const unsigned char *ur, ptrdiff_t us,
+                          const float *gr, const unsigned char *both, int nci, int *cur, size_t *added)
 {
     int ncur = 0, x = 0;
     while (x < nci) {
@@ -1042,7 +1139,7 @@ static int pack_voxel_row(sw_build_t *B, sw_seg_t *sg, const float *vr, const un
         cur[3 * ncur] = x;
         cur[3 * ncur + 1] = x1 + 1;
         cur[3 * ncur + 2] = (int)sg->nvox;
-        put_records(B, sg, vr, ur, gr, x, x1 + 1);
+        put_records(B, sg, vr, ur, us, gr, x, x1 + 1);
         ncur++;
         x = x1 + 2;
     }
@@ -1146,10 +1243,11 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
     }
     /* u8 slices at S = 1 with rows contiguous: the value test and the
      * records read the bytes (no float copy of the slice) */
-    ptrdiff_t usj = 0;
-    const unsigned char *U = B->C->u8_first ? u8_slice(B, k, &usj) : NULL;
+    ptrdiff_t usi = 0, usj = 0;
+    const unsigned char *U = B->C->u8_first ? u8_slice(B, k, &usi, &usj) : NULL;
     if (any && U) {
-        any = cells_by_bytes(B->C, U, usj, nci, ncj, cell, live);
+        any = usi == 1 ? cells_by_bytes(B->C, U, usj, nci, ncj, cell, live)
+                       : cells_by_columns(B->C, U, usi, nci, ncj, cell, live, vis);
     } else if (any) {
         layer_values(B, k, ni, nj, V, tmp, use);
         any = cells_by_value(B->C, V, ni, nci, ncj, cell, live);
@@ -1172,7 +1270,7 @@ static int build_slice(sw_build_t *B, int k, sw_seg_t *sg, unsigned char *scr, s
             if (la && lb) or_bytes(ca, cb, nci, both);
             else memcpy(both, la ? ca : cb, (size_t)nci);
             both[nci] = 0; /* sentinel */
-            ncur = pack_voxel_row(B, sg, U ? NULL : V + (size_t)y * ni, U ? U + (ptrdiff_t)y * usj : NULL,
+            ncur = pack_voxel_row(B, sg, U ? NULL : V + (size_t)y * ni, U ? U + (ptrdiff_t)y * usj : NULL, usi,
                                   G + (size_t)y * ni * 3, both, nci, cur, added);
             if (ncur < 0) return -1;
         }
