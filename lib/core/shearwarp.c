@@ -663,6 +663,51 @@ static const unsigned char *u8_slice(const sw_build_t *B, int k, ptrdiff_t *si, 
            (ptrdiff_t)(S->cj0 - v->offset[S->ja]) * *sj + (ptrdiff_t)(S->ci0 - v->offset[S->ia]) * *si;
 }
 
+/* The least and greatest of a cell's four corner bytes: p[0], p[1] of one
+ * voxel line and q[0], q[1] of the next. */
+static inline void corner_range(const unsigned char *p, const unsigned char *q, int *mn, int *mx)
+{
+    const int a = p[0] < p[1] ? p[0] : p[1], b = q[0] < q[1] ? q[0] : q[1];
+    const int c = p[0] > p[1] ? p[0] : p[1], d = q[0] > q[1] ? q[0] : q[1];
+    *mn = a < b ? a : b;
+    *mx = c > d ? c : d;
+}
+
+#if defined(__SSE2__)
+/* The byte value test of sixteen cells along two voxel lines p and q
+ * (corners p[k], p[k + 1], q[k], q[k + 1]): 1 where the cell passes, else
+ * 0.  iv: the interval test (mx >= A and mn <= B, A and B broadcast);
+ * otherwise the table T. */
+static inline __m128i cells16(const unsigned char *p, const unsigned char *q, int iv, __m128i A, __m128i B,
+                              const uint16_t *T)
+{
+    const __m128i a0 = _mm_loadu_si128((const __m128i *)(const void *)p),
+                  a1 = _mm_loadu_si128((const __m128i *)(const void *)(p + 1)),
+                  b0 = _mm_loadu_si128((const __m128i *)(const void *)q),
+                  b1 = _mm_loadu_si128((const __m128i *)(const void *)(q + 1));
+    const __m128i mn = _mm_min_epu8(_mm_min_epu8(a0, a1), _mm_min_epu8(b0, b1));
+    const __m128i mx = _mm_max_epu8(_mm_max_epu8(a0, a1), _mm_max_epu8(b0, b1));
+    if (iv)
+        return _mm_and_si128(_mm_and_si128(_mm_cmpeq_epi8(_mm_max_epu8(mx, A), mx),
+                                           _mm_cmpeq_epi8(_mm_min_epu8(mn, B), mn)),
+                             _mm_set1_epi8(1));
+    unsigned char l16[16], h16[16], r[16];
+    _mm_storeu_si128((__m128i *)(void *)l16, mn);
+    _mm_storeu_si128((__m128i *)(void *)h16, mx);
+    for (int k = 0; k < 16; k++) r[k] = (unsigned char)(h16[k] >= T[l16[k]]);
+    return _mm_loadu_si128((const __m128i *)(const void *)r);
+}
+
+/* Whether the interval test applies, and its bounds broadcast. */
+static inline int cells16_setup(const sw_cls_t *C, __m128i *A, __m128i *B)
+{
+    const int iv = C->u8_iv && C->u8_a <= 255 && C->u8_b >= 0;
+    *A = _mm_set1_epi8((char)(iv ? C->u8_a : 0));
+    *B = _mm_set1_epi8((char)(iv ? C->u8_b : 0));
+    return iv;
+}
+#endif
+
 #if defined(__SSE2__)
 /* dst[c * ds + r] = src[r * ss + c] for a 16 x 16 block of bytes: four
  * rounds of interleaving (bytes, pairs, quads, eights). */
@@ -705,40 +750,19 @@ static int cells_by_columns(const sw_cls_t *C, const unsigned char *U, ptrdiff_t
         unsigned char *ct = colT + (size_t)x * ncj;
         int y = 0;
 #if defined(__SSE2__)
-        int acc = 0;
-        const int iv = C->u8_iv && C->u8_a <= 255 && C->u8_b >= 0;
-        const __m128i A = _mm_set1_epi8((char)(iv ? C->u8_a : 0)), Bv = _mm_set1_epi8((char)(iv ? C->u8_b : 0)),
-                      one = _mm_set1_epi8(1);
+        __m128i A, Bv, acc = _mm_setzero_si128();
+        const int iv = cells16_setup(C, &A, &Bv);
         for (; y + 16 <= ncj; y += 16) { /* reads c0[y + 16] <= c0[ncj]: inside the column */
-            const __m128i a0 = _mm_loadu_si128((const __m128i *)(const void *)(c0 + y)),
-                          a1 = _mm_loadu_si128((const __m128i *)(const void *)(c0 + y + 1)),
-                          b0 = _mm_loadu_si128((const __m128i *)(const void *)(c1 + y)),
-                          b1 = _mm_loadu_si128((const __m128i *)(const void *)(c1 + y + 1));
-            const __m128i mn = _mm_min_epu8(_mm_min_epu8(a0, a1), _mm_min_epu8(b0, b1));
-            const __m128i mx = _mm_max_epu8(_mm_max_epu8(a0, a1), _mm_max_epu8(b0, b1));
             const __m128i lv = _mm_loadu_si128((const __m128i *)(const void *)(live + y));
-            if (iv) {
-                const __m128i p = _mm_and_si128(_mm_cmpeq_epi8(_mm_max_epu8(mx, A), mx),
-                                                _mm_cmpeq_epi8(_mm_min_epu8(mn, Bv), mn));
-                const __m128i r = _mm_and_si128(_mm_and_si128(p, one), lv);
-                _mm_storeu_si128((__m128i *)(void *)(ct + y), r);
-                acc |= _mm_movemask_epi8(_mm_cmpgt_epi8(r, _mm_setzero_si128()));
-            } else {
-                unsigned char l16[16], h16[16];
-                _mm_storeu_si128((__m128i *)(void *)l16, mn);
-                _mm_storeu_si128((__m128i *)(void *)h16, mx);
-                for (int q = 0; q < 16; q++) {
-                    ct[y + q] = (unsigned char)(live[y + q] && h16[q] >= T[l16[q]]);
-                    acc |= ct[y + q];
-                }
-            }
+            const __m128i r = _mm_and_si128(cells16(c0 + y, c1 + y, iv, A, Bv, T), lv);
+            _mm_storeu_si128((__m128i *)(void *)(ct + y), r);
+            acc = _mm_or_si128(acc, r);
         }
-        any |= acc != 0;
+        any |= _mm_movemask_epi8(_mm_cmpeq_epi8(acc, _mm_setzero_si128())) != 0xffff;
 #endif
         for (; y < ncj; y++) {
-            const int a = c0[y] < c0[y + 1] ? c0[y] : c0[y + 1], b = c1[y] < c1[y + 1] ? c1[y] : c1[y + 1];
-            const int c = c0[y] > c0[y + 1] ? c0[y] : c0[y + 1], d = c1[y] > c1[y + 1] ? c1[y] : c1[y + 1];
-            const int mn = a < b ? a : b, mx = c > d ? c : d;
+            int mn, mx;
+            corner_range(c0 + y, c1 + y, &mn, &mx);
             ct[y] = (unsigned char)(live[y] && mx >= T[mn]);
             any |= ct[y];
         }
@@ -774,38 +798,18 @@ static int cells_by_bytes(const sw_cls_t *C, const unsigned char *U, ptrdiff_t s
         }
         int x = 0;
 #if defined(__SSE2__)
-        int acc = 0;
-        const int iv = C->u8_iv && C->u8_a <= 255 && C->u8_b >= 0;
-        const __m128i A = _mm_set1_epi8((char)(iv ? C->u8_a : 0)), Bv = _mm_set1_epi8((char)(iv ? C->u8_b : 0)),
-                      one = _mm_set1_epi8(1);
+        __m128i A, Bv, acc = _mm_setzero_si128();
+        const int iv = cells16_setup(C, &A, &Bv);
         for (; x + 16 <= nci; x += 16) { /* reads r0[x + 16] <= r0[nci]: inside the row */
-            const __m128i a0 = _mm_loadu_si128((const __m128i *)(const void *)(r0 + x)),
-                          a1 = _mm_loadu_si128((const __m128i *)(const void *)(r0 + x + 1)),
-                          b0 = _mm_loadu_si128((const __m128i *)(const void *)(r1 + x)),
-                          b1 = _mm_loadu_si128((const __m128i *)(const void *)(r1 + x + 1));
-            const __m128i mn = _mm_min_epu8(_mm_min_epu8(a0, a1), _mm_min_epu8(b0, b1));
-            const __m128i mx = _mm_max_epu8(_mm_max_epu8(a0, a1), _mm_max_epu8(b0, b1));
-            if (iv) { /* mx >= a and mn <= b */
-                const __m128i p = _mm_and_si128(_mm_cmpeq_epi8(_mm_max_epu8(mx, A), mx),
-                                                _mm_cmpeq_epi8(_mm_min_epu8(mn, Bv), mn));
-                _mm_storeu_si128((__m128i *)(void *)(cr + x), _mm_and_si128(p, one));
-                acc |= _mm_movemask_epi8(p);
-            } else {
-                unsigned char l16[16], h16[16];
-                _mm_storeu_si128((__m128i *)(void *)l16, mn);
-                _mm_storeu_si128((__m128i *)(void *)h16, mx);
-                for (int q = 0; q < 16; q++) {
-                    cr[x + q] = (unsigned char)(h16[q] >= T[l16[q]]);
-                    acc |= cr[x + q];
-                }
-            }
+            const __m128i r = cells16(r0 + x, r1 + x, iv, A, Bv, T);
+            _mm_storeu_si128((__m128i *)(void *)(cr + x), r);
+            acc = _mm_or_si128(acc, r);
         }
-        any |= acc != 0;
+        any |= _mm_movemask_epi8(_mm_cmpeq_epi8(acc, _mm_setzero_si128())) != 0xffff;
 #endif
         for (; x < nci; x++) {
-            const int a = r0[x] < r0[x + 1] ? r0[x] : r0[x + 1], b = r1[x] < r1[x + 1] ? r1[x] : r1[x + 1];
-            const int c = r0[x] > r0[x + 1] ? r0[x] : r0[x + 1], d = r1[x] > r1[x + 1] ? r1[x] : r1[x + 1];
-            const int mn = a < b ? a : b, mx = c > d ? c : d;
+            int mn, mx;
+            corner_range(r0 + x, r1 + x, &mn, &mx);
             cr[x] = (unsigned char)(mx >= T[mn]);
             any |= cr[x];
         }
@@ -1088,20 +1092,13 @@ static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, cons
                         const float *gr, int x0, int x1)
 {
     const int grad = B->C->need_grad;
-    if (ur) { /* u8 slice bytes (S = 1), us apart: the value is the byte */
-        int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
-        for (int q = x0; q <= x1; q++, o += 4) {
-            o[0] = (int16_t)ur[(ptrdiff_t)q * us];
-            o[1] = grad ? (int16_t)round_int(2.0f * gr[3 * q]) : 0;
-            o[2] = grad ? (int16_t)round_int(2.0f * gr[3 * q + 1]) : 0;
-            o[3] = grad ? (int16_t)round_int(2.0f * gr[3 * q + 2]) : 0;
-        }
-    } else if (B->S->rec == 8) {
-        /* u8 data: S v and 2 S g are integers on every layer (|.| <= 1020) */
+    if (B->S->rec == 8) {
+        /* u8 data: S v and 2 S g are integers on every layer (|.| <= 1020);
+         * from the slice's bytes (S = 1, us apart) the value is the byte */
         const float sv = (float)B->S->ss, sg2 = 2.0f * (float)B->S->ss;
         int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
         for (int q = x0; q <= x1; q++, o += 4) {
-            o[0] = (int16_t)round_int(sv * vr[q]);
+            o[0] = ur ? (int16_t)ur[(ptrdiff_t)q * us] : (int16_t)round_int(sv * vr[q]);
             o[1] = grad ? (int16_t)round_int(sg2 * gr[3 * q]) : 0;
             o[2] = grad ? (int16_t)round_int(sg2 * gr[3 * q + 1]) : 0;
             o[3] = grad ? (int16_t)round_int(sg2 * gr[3 * q + 2]) : 0;
