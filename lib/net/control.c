@@ -49,6 +49,25 @@ void spsw_control_opts_default(spsw_control_opts_t *o)
     o->log_level = SPSW_LOG_WARN;
 }
 
+/* The context and socket of either side: the server's ROUTER (unroutable
+ * replies are errors, not silently dropped) or the client's DEALER (no
+ * queueing before the connection is up), the common options and CURVE.
+ * 0, SPSW_ENET (err may be empty: the caller names it) or CURVE's error. */
+static int open_socket(spsw__net_t *net, void **ctx, void **sock, int server, char *err, size_t errlen)
+{
+    *ctx = zmq_ctx_new();
+    if (!*ctx) return SPSW_ENET;
+    *sock = zmq_socket(*ctx, server ? ZMQ_ROUTER : ZMQ_DEALER);
+    if (!*sock) return SPSW_ENET;
+    int one = 1;
+    if (spsw__sock_common(net, *sock, 0, 0) != 0 ||
+        zmq_setsockopt(*sock, server ? ZMQ_ROUTER_MANDATORY : ZMQ_IMMEDIATE, &one, sizeof one) != 0)
+        return SPSW_ENET;
+    int rc = spsw__sock_curve(net, *sock, server);
+    if (rc) spsw__seterr(err, errlen, "control: CURVE %ssetup failed (%s)", server ? "" : "client ", spsw_strerror(rc));
+    return rc;
+}
+
 static int bad_opts(char *err, size_t errlen, const char *what)
 {
     spsw__seterr(err, errlen, "control: %s", what);
@@ -95,19 +114,8 @@ int spsw_control_create(spsw_control_t **out, const spsw_control_opts_t *o, char
         rc = bad_opts(err, errlen, "bad endpoint");
         goto fail;
     }
-    c->ctx = zmq_ctx_new();
-    if (!c->ctx) goto fail;
-    c->sock = zmq_socket(c->ctx, ZMQ_ROUTER);
-    if (!c->sock) goto fail;
-    int one = 1;
-    if (spsw__sock_common(&c->net, c->sock, 0, 0) != 0 ||
-        zmq_setsockopt(c->sock, ZMQ_ROUTER_MANDATORY, &one, sizeof one) != 0)
-        goto fail;
-    rc = spsw__sock_curve(&c->net, c->sock, 1);
-    if (rc) {
-        spsw__seterr(err, errlen, "control: CURVE setup failed (%s)", spsw_strerror(rc));
-        goto fail;
-    }
+    rc = open_socket(&c->net, &c->ctx, &c->sock, 1, err, errlen);
+    if (rc) goto fail;
     rc = spsw__zap_open(&c->net, c->ctx, &c->zap);
     if (rc) goto fail;
     if (zmq_bind(c->sock, ep) != 0) {
@@ -417,20 +425,8 @@ int spsw_control_client_create(spsw_control_client_t **out, const char *endpoint
     c->net.lim.hwm = 8;
     spsw__wbuf_init(&c->out, NULL);
     c->next_id = 1;
-    int rc = SPSW_ENET;
-    c->ctx = zmq_ctx_new();
-    if (!c->ctx) goto fail;
-    c->sock = zmq_socket(c->ctx, ZMQ_DEALER);
-    if (!c->sock) goto fail;
-    int one = 1;
-    if (spsw__sock_common(&c->net, c->sock, 0, 0) != 0 ||
-        zmq_setsockopt(c->sock, ZMQ_IMMEDIATE, &one, sizeof one) != 0)
-        goto fail;
-    rc = spsw__sock_curve(&c->net, c->sock, 0);
-    if (rc) {
-        spsw__seterr(err, errlen, "control: CURVE client setup failed (%s)", spsw_strerror(rc));
-        goto fail;
-    }
+    int rc = open_socket(&c->net, &c->ctx, &c->sock, 0, err, errlen);
+    if (rc) goto fail;
     rc = SPSW_ENET;
     if (zmq_connect(c->sock, endpoint) != 0) {
         spsw__seterr(err, errlen, "control: cannot connect to %s: %s", endpoint, zmq_strerror(zmq_errno()));
