@@ -164,6 +164,10 @@ struct spsw_partition {
 };
 
 typedef struct spsw__swcache spsw__swcache_t; /* shearwarp.c */
+/* Samples the shear-warp kernel classifies at once: 4 (SSE2: sample4, the
+ * default) or 1 (the scalar sample(), which exact mode always takes).  The
+ * two give bit-identical planes; a knob for tests, not an option. */
+extern int spsw__sw_lanes;
 
 #define SPSW__POW_N 2048  /* specular power table: h in [0, 1] */
 #define SPSW__LOG_N 4096  /* log(1 - a) table: a in [0, 1] */

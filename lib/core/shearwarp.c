@@ -37,6 +37,8 @@
 #endif
 
 #define SW_CHUNK 16        /* base-plane rows per unit of render work */
+
+int spsw__sw_lanes = 4;    /* internal.h: 1 = one sample at a time (tests compare the two) */
 #define SW_MAX_ENTRIES 64  /* (box, axis) entries a renderer keeps */
 
 /* ------------------------------------------------------------ data layout */
@@ -327,6 +329,7 @@ typedef struct {
     const uint16_t *u8_first; /* u8 data: [mn] = least mx with range_opaque(mn, mx), 256: none */
     int u8_iv, u8_a, u8_b;    /* u8_first as the interval test (u8_iv: it is one) */
     spsw__clip_t clip;     /* the frame's clip planes in index space (clip.n = 0: none) */
+    int batch;             /* samples four at a time (sample4): not exact, spsw__sw_lanes > 1, SSE2 */
 } sw_cls_t;
 
 /* Bilinear sample of the four corner records, classified and shaded. */
@@ -342,6 +345,222 @@ static inline float sample(const sw_cls_t *C, const float *p00, const float *p10
     for (int c = 0; c < 3; c++) g[c] = w00 * p00[1 + c] + w10 * p10[1 + c] + w01 * p01[1 + c] + w11 * p11[1 + c];
     return spsw__shade(&C->cls, &pos, a, g, e, out, C->exact ? NULL : &C->lut);
 }
+
+#if defined(__SSE2__)
+/* ---- four samples at once ----
+ * render_row hands the samples of up to four pixels of a row to sample4,
+ * which classifies and shades them in the lanes of SSE registers: the
+ * arithmetic of sample() and spsw__shade() lane by lane, the same
+ * operations in the same order (no FMA: C11 without fp-contract, SSE2
+ * only), so the planes are bit-identical to the scalar code, which exact
+ * mode keeps.  Branches become masks: a sample's many outcomes (transparent,
+ * under the ramp, partly ramped, corrected) no longer cost mispredictions,
+ * and four independent dependency chains run side by side. */
+#define SW_LANES 4
+
+typedef struct {
+    int n;
+    float *px[SW_LANES];
+    int lu[SW_LANES];          /* plane-relative pixel (opaque-pixel links) */
+    float e[SW_LANES];         /* opacity exponent */
+    __m128 vg[SW_LANES];       /* interpolated (value, gradient) */
+} sw_batch_t;
+
+static inline __m128 sel4(__m128 m, __m128 a, __m128 b)
+{
+    return _mm_or_ps(_mm_and_ps(m, a), _mm_andnot_ps(m, b));
+}
+
+static inline __m128i seli4(__m128i m, __m128i a, __m128i b)
+{
+    return _mm_or_si128(_mm_and_si128(m, a), _mm_andnot_si128(m, b));
+}
+
+/* spsw__lerp01 on each lane (x >= 0 and finite in every lane). */
+static inline __m128 lerp01_4(const float *t, int n, __m128 x)
+{
+    const __m128 fx = _mm_mul_ps(x, _mm_set1_ps((float)n));
+    const __m128i iv = _mm_cvttps_epi32(fx);
+    int i[SW_LANES];
+    float fr[SW_LANES], o[SW_LANES];
+    _mm_storeu_si128((__m128i *)i, iv);
+    _mm_storeu_ps(fr, _mm_sub_ps(fx, _mm_cvtepi32_ps(iv)));
+    for (int l = 0; l < SW_LANES; l++) o[l] = i[l] >= n ? t[n] : t[i[l]] + fr[l] * (t[i[l] + 1] - t[i[l]]);
+    return _mm_setr_ps(o[0], o[1], o[2], o[3]); /* not a load of o: four narrow stores do not forward */
+}
+
+/* Classify and shade the batch's samples (every lane holds one: unused
+ * lanes a copy of lane 0); smp[l] is lane l's premultiplied rgba.  Returns
+ * the lanes to composite (bit l: sample() would have returned > 0). */
+static inline int sample4(const sw_cls_t *C, const sw_batch_t *bt, __m128 smp[SW_LANES])
+{
+    const spsw__classify_t *c = &C->cls;
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    __m128 V = bt->vg[0], G0 = bt->vg[1], G1 = bt->vg[2], G2 = bt->vg[3];
+    _MM_TRANSPOSE4_PS(V, G0, G1, G2);
+    /* spsw__tf_alpha */
+    const int last = c->entries - 1;
+    const __m128 fi = _mm_mul_ps(_mm_sub_ps(V, _mm_set1_ps(c->vmin)), _mm_set1_ps(c->scale));
+    const __m128 mpos = _mm_cmpgt_ps(fi, zero);
+    const __m128 mhi = _mm_and_ps(mpos, _mm_cmpge_ps(fi, _mm_set1_ps((float)last)));
+    const __m128 mmid = _mm_andnot_ps(mhi, mpos);
+    __m128i iv = _mm_cvttps_epi32(fi);
+    __m128 fr = _mm_sub_ps(fi, _mm_cvtepi32_ps(iv));
+    const __m128i lastm1 = _mm_set1_epi32(last - 1);
+    const __m128i fix = _mm_cmpgt_epi32(iv, lastm1); /* a mid lane's i >= last (never, but as the scalar) */
+    iv = seli4(fix, lastm1, iv);
+    fr = sel4(_mm_castsi128_ps(fix), one, fr);
+    iv = seli4(_mm_castps_si128(mmid), iv, seli4(_mm_castps_si128(mhi), lastm1, _mm_setzero_si128()));
+    fr = sel4(mmid, fr, _mm_and_ps(mhi, one));
+    const __m128 none = _mm_or_ps(_mm_andnot_ps(mpos, _mm_cmpnge_ps(V, _mm_set1_ps(-FLT_MAX))),
+                                  _mm_and_ps(mhi, _mm_cmpgt_ps(V, _mm_set1_ps(FLT_MAX))));
+    int ii[SW_LANES];
+    _mm_storeu_si128((__m128i *)ii, iv);
+    const ptrdiff_t as = c->astride;
+    const float *p0 = c->atab + (ptrdiff_t)ii[0] * as, *p1 = c->atab + (ptrdiff_t)ii[1] * as;
+    const float *p2 = c->atab + (ptrdiff_t)ii[2] * as, *p3 = c->atab + (ptrdiff_t)ii[3] * as;
+    const __m128 A0 = _mm_setr_ps(p0[0], p1[0], p2[0], p3[0]);
+    const __m128 A1 = _mm_setr_ps(p0[as], p1[as], p2[as], p3[as]);
+    __m128 A = _mm_andnot_ps(none, _mm_add_ps(A0, _mm_mul_ps(fr, _mm_sub_ps(A1, A0))));
+    __m128 act = _mm_cmpgt_ps(A, zero);
+    if (!_mm_movemask_ps(act)) return 0;
+    /* spsw__shade */
+    __m128 col[SW_LANES];
+    {
+        float frs[SW_LANES];
+        _mm_storeu_ps(frs, fr);
+        for (int l = 0; l < SW_LANES; l++) {
+            const float *t0 = c->table + 4 * (ptrdiff_t)ii[l];
+            const __m128 r0 = _mm_loadu_ps(t0);
+            col[l] = _mm_add_ps(r0, _mm_mul_ps(_mm_set1_ps(frs[l]), _mm_sub_ps(_mm_loadu_ps(t0 + 4), r0)));
+        }
+    }
+    __m128 R = col[0], Gc = col[1], B = col[2], Araw = col[3];
+    _MM_TRANSPOSE4_PS(R, Gc, B, Araw);
+    const __m128 gw0 = _mm_mul_ps(G0, _mm_set1_ps(c->inv_spacing[0]));
+    const __m128 gw1 = _mm_mul_ps(G1, _mm_set1_ps(c->inv_spacing[1]));
+    const __m128 gw2 = _mm_mul_ps(G2, _mm_set1_ps(c->inv_spacing[2]));
+    const __m128 gm2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(gw0, gw0), _mm_mul_ps(gw1, gw1)), _mm_mul_ps(gw2, gw2));
+    __m128 E = _mm_setr_ps(bt->e[0], bt->e[1], bt->e[2], bt->e[3]);
+    if (c->grad_ramp) {
+        act = _mm_and_ps(act, _mm_cmpgt_ps(gm2, _mm_set1_ps(C->lut.gb2)));
+        if (!_mm_movemask_ps(act)) return 0;
+    }
+    const __m128 gm = _mm_sqrt_ps(gm2);
+    if (c->grad_ramp) {
+        const __m128 m = _mm_mul_ps(_mm_sub_ps(gm, _mm_set1_ps(c->g_lo)), _mm_set1_ps(c->g_inv));
+        act = _mm_and_ps(act, _mm_cmpgt_ps(m, zero));
+        const __m128 mlt = _mm_cmplt_ps(m, one);
+        if (c->folded) {
+            A = sel4(mlt, Araw, A);
+            E = sel4(mlt, _mm_set1_ps(c->fold_e), E);
+        }
+        A = sel4(mlt, _mm_mul_ps(A, m), A);
+        act = _mm_and_ps(act, _mm_cmpnle_ps(A, zero));
+        if (!_mm_movemask_ps(act)) return 0;
+    }
+    A = sel4(_mm_cmpgt_ps(A, one), one, A);
+    const int corr = _mm_movemask_ps(_mm_and_ps(act, _mm_cmpneq_ps(E, one)));
+    if (corr) {
+        float a[SW_LANES], e[SW_LANES];
+        _mm_storeu_ps(a, A);
+        _mm_storeu_ps(e, E);
+        for (int l = 0; l < SW_LANES; l++) {
+            if (!(corr >> l & 1)) continue;
+            if (C->lut.corr_tab && e[l] == c->fold_e) a[l] = spsw__lerp01(C->lut.corr_tab, SPSW__CORR_N, a[l]);
+            else a[l] = spsw__corr_alpha(C->lut.log_tab, a[l], e[l]);
+        }
+        A = _mm_setr_ps(a[0], a[1], a[2], a[3]);
+    }
+    if (c->shade) {
+        const __m128 ka = _mm_set1_ps(c->ka), kd = _mm_set1_ps(c->kd), ks = _mm_set1_ps(c->ks);
+        const __m128 mdir = _mm_and_ps(_mm_cmpgt_ps(gm, _mm_set1_ps(1e-6f)), _mm_cmple_ps(gm, _mm_set1_ps(FLT_MAX)));
+        const __m128 absm = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        __m128 cr = ka, cg = ka, cb = ka, sr = zero, sg = zero, sb = zero;
+        if (_mm_movemask_ps(_mm_and_ps(act, mdir))) {
+            const __m128 inv = _mm_div_ps(one, gm);
+            const __m128 n0 = _mm_mul_ps(gw0, inv), n1 = _mm_mul_ps(gw1, inv), n2 = _mm_mul_ps(gw2, inv);
+            for (int l = 0; l < c->n_lights; l++) {
+                const __m128 d = _mm_and_ps(absm, _mm_add_ps(_mm_add_ps(_mm_mul_ps(n0, _mm_set1_ps(c->L[l][0])),
+                                                                        _mm_mul_ps(n1, _mm_set1_ps(c->L[l][1]))),
+                                                             _mm_mul_ps(n2, _mm_set1_ps(c->L[l][2]))));
+                __m128 sp = zero;
+                if (c->ks > 0.0f) {
+                    __m128 h = _mm_and_ps(absm, _mm_add_ps(_mm_add_ps(_mm_mul_ps(n0, _mm_set1_ps(c->Hv[l][0])),
+                                                                      _mm_mul_ps(n1, _mm_set1_ps(c->Hv[l][1]))),
+                                                           _mm_mul_ps(n2, _mm_set1_ps(c->Hv[l][2]))));
+                    h = _mm_and_ps(mdir, h); /* lanes without a direction: any index, left out below */
+                    sp = _mm_mul_ps(lerp01_4(C->lut.pow_tab, SPSW__POW_N, h), ks);
+                }
+                const __m128 kdd = _mm_mul_ps(kd, d);
+                cr = _mm_add_ps(cr, _mm_mul_ps(kdd, _mm_set1_ps(c->Lc[l][0])));
+                cg = _mm_add_ps(cg, _mm_mul_ps(kdd, _mm_set1_ps(c->Lc[l][1])));
+                cb = _mm_add_ps(cb, _mm_mul_ps(kdd, _mm_set1_ps(c->Lc[l][2])));
+                sr = _mm_add_ps(sr, _mm_mul_ps(sp, _mm_set1_ps(c->Lc[l][0])));
+                sg = _mm_add_ps(sg, _mm_mul_ps(sp, _mm_set1_ps(c->Lc[l][1])));
+                sb = _mm_add_ps(sb, _mm_mul_ps(sp, _mm_set1_ps(c->Lc[l][2])));
+            }
+            cr = sel4(mdir, cr, ka);
+            cg = sel4(mdir, cg, ka);
+            cb = sel4(mdir, cb, ka);
+            sr = _mm_and_ps(mdir, sr);
+            sg = _mm_and_ps(mdir, sg);
+            sb = _mm_and_ps(mdir, sb);
+        }
+        R = _mm_add_ps(_mm_mul_ps(R, cr), sr);
+        Gc = _mm_add_ps(_mm_mul_ps(Gc, cg), sg);
+        B = _mm_add_ps(_mm_mul_ps(B, cb), sb);
+        R = sel4(_mm_cmpgt_ps(R, one), one, R);
+        Gc = sel4(_mm_cmpgt_ps(Gc, one), one, Gc);
+        B = sel4(_mm_cmpgt_ps(B, one), one, B);
+    }
+    act = _mm_and_ps(act, _mm_cmpgt_ps(A, zero));
+    smp[0] = _mm_mul_ps(R, A);
+    smp[1] = _mm_mul_ps(Gc, A);
+    smp[2] = _mm_mul_ps(B, A);
+    smp[3] = A;
+    _MM_TRANSPOSE4_PS(smp[0], smp[1], smp[2], smp[3]);
+    return _mm_movemask_ps(act);
+}
+
+/* Composite the batch's samples over their pixels, mark the pixels that
+ * became opaque (sk: links, NULL without ERT); returns how many did. */
+static inline long batch_flush(const sw_cls_t *C, sw_batch_t *bt, int *sk, float ert)
+{
+    const int n = bt->n;
+    for (int l = n; l < SW_LANES; l++) {
+        bt->vg[l] = bt->vg[0];
+        bt->e[l] = bt->e[0];
+    }
+    __m128 smp[SW_LANES];
+    const int m = sample4(C, bt, smp) & ((1 << n) - 1);
+    long nop = 0;
+    for (int l = 0; l < n; l++) {
+        float *px = bt->px[l];
+        if (m >> l & 1) {
+            const __m128 p = _mm_loadu_ps(px);
+            _mm_storeu_ps(px, _mm_add_ps(p, _mm_mul_ps(_mm_set1_ps(1.0f - px[3]), smp[l])));
+        }
+        if (sk && px[3] >= ert) {
+            sk[bt->lu[l]] = bt->lu[l] + 1;
+            nop++;
+        }
+    }
+    bt->n = 0;
+    return nop;
+}
+
+/* A corner record as (value, gradient) in a register (rec_load's scales). */
+static inline __m128 rec_load4(const unsigned char *p, size_t rec, __m128 scl)
+{
+    if (rec == 8) {
+        __m128i q = _mm_loadl_epi64((const __m128i *)(const void *)p);
+        q = _mm_srai_epi32(_mm_unpacklo_epi16(q, q), 16);
+        return _mm_mul_ps(_mm_cvtepi32_ps(q), scl);
+    }
+    return _mm_loadu_ps((const float *)(const void *)p);
+}
+#endif
 
 /* Can a sample interpolated from corner values in [mn, mx] have opacity?
  * (Conservative: the range is widened against rounding of the bilinear
@@ -1637,6 +1856,12 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
         u = out->x + skip_find(sk, pa - out->x);
         if (u >= pb) return 0;
     }
+#if defined(__SSE2__)
+    const int batch = C->batch;
+    const __m128 scl = _mm_setr_ps(rsv, rsg, rsg, rsg);
+    sw_batch_t bt;
+    bt.n = 0;
+#endif
     for (uint32_t q = r0; q < r1 && u < pb; q++) {
         const sw_run_t *rn = &sl->runs[q];
         if (use_ert && rn->c1 < S->ci1) {
@@ -1653,6 +1878,58 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
         if (use_ert) u = out->x + skip_find(sk, ua - out->x);
         float c00[4], c10[4], c01[4], c11[4];
         int li = rn->c0 - 1; /* the cell whose corners c00..c11 hold (magnified: several pixels a cell) */
+#if defined(__SSE2__)
+        if (batch) {
+            /* the samples go to sample4 four at a time; a pixel that turns
+             * opaque is marked when its batch is composited, which changes
+             * no pixel this row visits (the walk only moves right of it) */
+            __m128 q00 = _mm_setzero_ps(), q10 = q00, q01 = q00, q11 = q00;
+            li = rn->c0 - 2; /* nothing loaded (i >= c0: never li + 1) */
+            while (u < ub) {
+                const double x = (u - tu) * inv_s;
+                int i = (int)x;
+                if (i < rn->c0) i = rn->c0;
+                if (i > rn->c1) i = rn->c1;
+                const float fx = (float)(x - i);
+                if (i != li) {
+                    const size_t oi = rec * (size_t)(i - rn->c0);
+                    if (i == li + 1) { /* the next cell: its left corners are this one's right */
+                        q00 = q10;
+                        q01 = q11;
+                    } else {
+                        q00 = rec_load4(b0 + oi, rec, scl);
+                        q01 = rec_load4(b1 + oi, rec, scl);
+                    }
+                    q10 = rec_load4(b0 + oi + rec, rec, scl);
+                    q11 = rec_load4(b1 + oi + rec, rec, scl);
+                    li = i;
+                }
+                float e = C->e_const;
+                if (persp) {
+                    const double dxw = (u * inv_ss - f->off_u - f->eye[ia]) * f->spacing[ia];
+                    e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
+                }
+                const float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
+                const int l = bt.n;
+                bt.vg[l] = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00), q00),
+                                                            _mm_mul_ps(_mm_set1_ps(w10), q10)),
+                                                 _mm_mul_ps(_mm_set1_ps(w01), q01)),
+                                      _mm_mul_ps(_mm_set1_ps(w11), q11));
+                bt.px[l] = prow + 4 * (size_t)(u - out->x);
+                bt.lu[l] = u - out->x;
+                bt.e[l] = e;
+                if (++bt.n == SW_LANES) nopaque += batch_flush(C, &bt, sk, ert);
+                if (use_ert) {
+                    const int lu = u - out->x;
+                    u = sk[lu + 1] == lu + 1 ? u + 1 : out->x + skip_find(sk, lu + 1);
+                } else {
+                    u++;
+                }
+            }
+            if (!use_ert) u = pa;
+            continue;
+        }
+#endif
         while (u < ub) {
             float *px = prow + 4 * (size_t)(u - out->x);
             const double x = (u - tu) * inv_s;
@@ -1694,6 +1971,9 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
         }
         if (!use_ert) u = pa; /* without links every run starts from its own first pixel */
     }
+#if defined(__SSE2__)
+    if (bt.n) nopaque += batch_flush(C, &bt, sk, ert);
+#endif
     return nopaque;
 }
 
@@ -1824,6 +2104,9 @@ static int frame_classify(spsw_renderer_t *r, const spsw_factor_t *f, sw_cls_t *
     C->nz = r->tf->nz_prefix;
     C->need_grad = C->cls.shade || C->cls.grad_ramp;
     C->exact = r->exact;
+#if defined(__SSE2__)
+    C->batch = !r->exact && spsw__sw_lanes > 1;
+#endif
     C->gb2 = -1.0f;
     if (C->cls.grad_ramp && C->cls.g_lo > 0.0f) {
         const float gb = C->cls.g_lo * (1.0f - 1e-4f); /* margin against rounding */

@@ -14,6 +14,7 @@
 #include <cmocka.h>
 
 #include "spsw.h"
+#include "internal.h" /* spsw__sw_lanes */
 #include "testutil.h"
 
 /* VolPack's example classification (the benchmark's): opacity ramp 0..24 in
@@ -351,6 +352,103 @@ static void test_tables_within_two_levels(void **state)
     if (!brain) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON); /* the synthetic volume ran */
 }
 
+/* The four-lane kernel (sample4) against one sample at a time: == . */
+static void lanes_case(const spsw_volume_t *v, const spsw_tf_t *tf, const spsw_shading_t *sh, const char *name,
+                       int *compared)
+{
+    const double views[][2] = {{20, 15}, {110, -35}, {250, 60}};
+    const int nv = tu_quick() ? 2 : 3;
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(v, &d);
+    for (int persp = 0; persp < 2; persp++)
+        for (int e = 0; e < 2; e++)
+            for (int S = 1; S <= 2; S++)
+                for (int q = 0; q < nv; q++) {
+                    spsw_camera_t cam;
+                    assert_int_equal(spsw_camera_orbit(&cam, d.domain, d.spacing, views[q][0], views[q][1], 0,
+                                                       persp ? 30 : 0, 80, 72), 0);
+                    spsw_factor_t f;
+                    assert_int_equal(spsw_factor_compute_supersampled(&f, &cam, d.domain, d.spacing, S), 0);
+                    spsw_plane_t pl[2];
+                    for (int k = 0; k < 2; k++) {
+                        spsw__sw_lanes = k ? 1 : 4;
+                        spsw_renderer_t *r = renderer(tf, e ? 0.95f : 1.0f, 1 + k, SPSW_CACHE_DEFAULT_BYTES);
+                        assert_int_equal(spsw_renderer_set_shading(r, sh), 0);
+                        tu_render_plane(r, v, &f, 3, 0, 0, &pl[k]);
+                        spsw_renderer_destroy(r);
+                    }
+                    spsw__sw_lanes = 4;
+                    const double diff = tu_plane_maxdiff(&pl[0], &pl[1]);
+                    if (diff != 0)
+                        printf("%s persp %d ert %d S %d view %d: 4 lanes vs 1 differ by %g\n", name, persp, e, S,
+                               q, diff);
+                    assert_true(diff == 0);
+                    assert_true(tu_plane_sum_alpha(&pl[0]) > 1.0);
+                    spsw_plane_free(&pl[0], NULL);
+                    spsw_plane_free(&pl[1], NULL);
+                    (*compared)++;
+                }
+}
+
+static void test_lanes_as_scalar(void **state)
+{
+    (void)state;
+    spsw_volume_t *ml = NULL, *blobs = NULL, *odd = NULL;
+    assert_int_equal(spsw_volume_synthetic(&ml, "marschner-lobb", 33, NULL), 0);
+    assert_int_equal(spsw_volume_synthetic(&blobs, "blobs", 48, NULL), 0);
+    /* float data with NaN and infinities: the lanes that classify to nothing */
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(ml, &d);
+    const size_t n = (size_t)d.dims[0] * d.dims[1] * d.dims[2];
+    assert_int_equal(d.dtype, SPSW_F32);
+    float *vals = malloc(n * sizeof *vals);
+    assert_non_null(vals);
+    memcpy(vals, d.data, n * sizeof *vals);
+    for (size_t i = 0; i < n; i += 97) vals[i] = i % 3 == 0 ? NAN : i % 3 == 1 ? INFINITY : -INFINITY;
+    spsw_volume_desc_t od = d;
+    od.data = vals;
+    od.copy = 1;
+    assert_int_equal(spsw_volume_create(&odd, &od, NULL), 0);
+    free(vals);
+    spsw_tf_t *tml = tu_default_tf(ml), *tb = tu_default_tf(blobs), *tr = ramp_tf(), *tmr = tu_default_tf(ml);
+    assert_int_equal(spsw_tf_set_gradient_ramp(tmr, 0.02, 0.3), 0);
+    spsw_shading_t sh[3];
+    spsw_shading_default(&sh[0]);
+    sh[1] = sh[0];
+    sh[1].n_lights = 2;
+    sh[1].specular = 0.0f;
+    sh[1].light_dir[1][0] = -0.5f;
+    sh[1].light_dir[1][1] = 0.2f;
+    sh[1].light_dir[1][2] = 0.8f;
+    sh[1].light_color[1][0] = 0.3f;
+    sh[1].light_color[1][1] = 0.5f;
+    sh[1].light_color[1][2] = 0.9f;
+    sh[2] = sh[0];
+    sh[2].enabled = 0;
+    int compared = 0;
+    for (int k = 0; k < 3; k++) {
+        lanes_case(ml, tml, &sh[k], "marschner-lobb", &compared);
+        lanes_case(ml, tmr, &sh[k], "marschner-lobb, gradient ramp", &compared);
+        lanes_case(odd, tmr, &sh[k], "marschner-lobb with NaN and infinities", &compared);
+        lanes_case(blobs, tb, &sh[k], "blobs", &compared);
+        lanes_case(blobs, tr, &sh[k], "blobs, gradient ramp", &compared);
+    }
+    spsw_volume_t *brain = tu_brain();
+    if (brain) {
+        lanes_case(brain, tr, &sh[0], "brainsmall, gradient ramp", &compared);
+        spsw_volume_destroy(brain);
+    }
+    printf("4 lanes == 1 lane in %d planes\n", compared);
+    spsw_tf_destroy(tml);
+    spsw_tf_destroy(tb);
+    spsw_tf_destroy(tr);
+    spsw_tf_destroy(tmr);
+    spsw_volume_destroy(ml);
+    spsw_volume_destroy(blobs);
+    spsw_volume_destroy(odd);
+    if (!brain) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON); /* the synthetic volumes ran */
+}
+
 static void test_api_errors(void **state)
 {
     (void)state;
@@ -376,6 +474,7 @@ int main(void)
         cmocka_unit_test(test_generations),
         cmocka_unit_test(test_layouts_same),
         cmocka_unit_test(test_tables_within_two_levels),
+        cmocka_unit_test(test_lanes_as_scalar),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
