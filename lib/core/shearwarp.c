@@ -376,17 +376,69 @@ static inline __m128i seli4(__m128i m, __m128i a, __m128i b)
     return _mm_or_si128(_mm_and_si128(m, a), _mm_andnot_si128(m, b));
 }
 
-/* spsw__lerp01 on each lane (x >= 0 and finite in every lane). */
+/* The lanes of ic (each in [0, n]) as four table entries t[ic], and the
+ * entries after them: four scalar loads into a register, never a store
+ * and reload of the lanes (narrow stores do not forward to a wide load). */
+static inline void gather4(const float *t, __m128i ic, __m128 *t0, __m128 *t1)
+{
+    const int i0 = _mm_cvtsi128_si32(ic), i1 = _mm_cvtsi128_si32(_mm_shuffle_epi32(ic, 1));
+    const int i2 = _mm_cvtsi128_si32(_mm_shuffle_epi32(ic, 2)), i3 = _mm_cvtsi128_si32(_mm_shuffle_epi32(ic, 3));
+    *t0 = _mm_setr_ps(t[i0], t[i1], t[i2], t[i3]);
+    *t1 = _mm_setr_ps(t[i0 + 1], t[i1 + 1], t[i2 + 1], t[i3 + 1]);
+}
+
+/* spsw__lerp01 on each lane (t has n + 2 entries; a lane below 0 or NaN
+ * reads t[0], for lanes whose result is not used). */
 static inline __m128 lerp01_4(const float *t, int n, __m128 x)
 {
     const __m128 fx = _mm_mul_ps(x, _mm_set1_ps((float)n));
     const __m128i iv = _mm_cvttps_epi32(fx);
-    int i[SW_LANES];
-    float fr[SW_LANES], o[SW_LANES];
-    _mm_storeu_si128((__m128i *)i, iv);
-    _mm_storeu_ps(fr, _mm_sub_ps(fx, _mm_cvtepi32_ps(iv)));
-    for (int l = 0; l < SW_LANES; l++) o[l] = i[l] >= n ? t[n] : t[i[l]] + fr[l] * (t[i[l] + 1] - t[i[l]]);
-    return _mm_setr_ps(o[0], o[1], o[2], o[3]); /* not a load of o: four narrow stores do not forward */
+    const __m128i top = _mm_cmpgt_epi32(iv, _mm_set1_epi32(n - 1));
+    const __m128i ic = _mm_andnot_si128(_mm_cmplt_epi32(iv, _mm_setzero_si128()), seli4(top, _mm_set1_epi32(n), iv));
+    __m128 t0, t1;
+    gather4(t, ic, &t0, &t1);
+    const __m128 r = _mm_add_ps(t0, _mm_mul_ps(_mm_sub_ps(fx, _mm_cvtepi32_ps(iv)), _mm_sub_ps(t1, t0)));
+    return sel4(_mm_castsi128_ps(top), _mm_set1_ps(t[n]), r);
+}
+
+/* spsw__exp_neg on each lane. */
+static inline __m128 exp_neg4(__m128 x)
+{
+    const __m128 t = _mm_mul_ps(x, _mm_set1_ps(1.44269504f));
+    const __m128i n = _mm_cvttps_epi32(_mm_sub_ps(t, _mm_set1_ps(0.5f)));
+    const __m128 f = _mm_mul_ps(_mm_sub_ps(t, _mm_cvtepi32_ps(n)), _mm_set1_ps(0.693147181f));
+    __m128 p = _mm_add_ps(_mm_set1_ps(1.0f / 120), _mm_mul_ps(f, _mm_set1_ps(1.0f / 720)));
+    p = _mm_add_ps(_mm_set1_ps(1.0f / 24), _mm_mul_ps(f, p));
+    p = _mm_add_ps(_mm_set1_ps(1.0f / 6), _mm_mul_ps(f, p));
+    p = _mm_add_ps(_mm_set1_ps(0.5f), _mm_mul_ps(f, p));
+    p = _mm_add_ps(_mm_set1_ps(1.0f), _mm_mul_ps(f, p));
+    p = _mm_add_ps(_mm_set1_ps(1.0f), _mm_mul_ps(f, p));
+    const __m128 sc = _mm_castsi128_ps(_mm_slli_epi32(_mm_add_epi32(n, _mm_set1_epi32(127)), 23));
+    return _mm_and_ps(_mm_cmpgt_ps(x, _mm_set1_ps(-87.0f)), _mm_mul_ps(p, sc));
+}
+
+/* spsw__corr_alpha on each lane (a in [0, 1], e finite). */
+static inline __m128 corr_alpha4(const float *lt, __m128 a, __m128 e)
+{
+    const __m128 one = _mm_set1_ps(1.0f);
+    const __m128 fa = _mm_mul_ps(a, _mm_set1_ps((float)SPSW__LOG_N));
+    const __m128i iv = _mm_cvttps_epi32(fa);
+    const __m128i big = _mm_cmpgt_epi32(iv, _mm_set1_epi32(SPSW__LOG_N - 2)); /* i >= LOG_N - 1: log1pf */
+    const __m128i ic = _mm_andnot_si128(big, _mm_andnot_si128(_mm_cmplt_epi32(iv, _mm_setzero_si128()), iv));
+    __m128 t0, t1;
+    gather4(lt, ic, &t0, &t1);
+    __m128 L = _mm_add_ps(t0, _mm_mul_ps(_mm_sub_ps(fa, _mm_cvtepi32_ps(iv)), _mm_sub_ps(t1, t0)));
+    const int nb = _mm_movemask_ps(_mm_castsi128_ps(big));
+    if (nb) { /* near a = 1: rare */
+        float av[SW_LANES], Lv[SW_LANES];
+        _mm_storeu_ps(av, a);
+        _mm_storeu_ps(Lv, L);
+        for (int l = 0; l < SW_LANES; l++)
+            if (nb >> l & 1) Lv[l] = log1pf(-av[l]);
+        L = _mm_loadu_ps(Lv);
+    }
+    const __m128 r = _mm_sub_ps(one, exp_neg4(_mm_mul_ps(e, L)));
+    return sel4(_mm_cmpge_ps(a, one), one, r);
 }
 
 /* Classify and shade the batch's samples (every lane holds one: unused
@@ -460,17 +512,17 @@ static inline int sample4(const sw_cls_t *C, const sw_batch_t *bt, __m128 smp[SW
         if (!_mm_movemask_ps(act)) return 0;
     }
     A = sel4(_mm_cmpgt_ps(A, one), one, A);
-    const int corr = _mm_movemask_ps(_mm_and_ps(act, _mm_cmpneq_ps(E, one)));
-    if (corr) {
-        float a[SW_LANES], e[SW_LANES];
-        _mm_storeu_ps(a, A);
-        _mm_storeu_ps(e, E);
-        for (int l = 0; l < SW_LANES; l++) {
-            if (!(corr >> l & 1)) continue;
-            if (C->lut.corr_tab && e[l] == c->fold_e) a[l] = spsw__lerp01(C->lut.corr_tab, SPSW__CORR_N, a[l]);
-            else a[l] = spsw__corr_alpha(C->lut.log_tab, a[l], e[l]);
-        }
-        A = _mm_setr_ps(a[0], a[1], a[2], a[3]);
+    /* opacity correction 1 - (1 - a)^e where e != 1: the view's table for
+     * e = fold_e, else log table and exp */
+    const __m128 corr = _mm_and_ps(act, _mm_cmpneq_ps(E, one));
+    if (_mm_movemask_ps(corr)) {
+        __m128 bytab = _mm_setzero_ps();
+        if (C->lut.corr_tab) bytab = _mm_and_ps(corr, _mm_cmpeq_ps(E, _mm_set1_ps(c->fold_e)));
+        const __m128 bylog = _mm_andnot_ps(bytab, corr);
+        __m128 Ac = A;
+        if (_mm_movemask_ps(bytab)) Ac = sel4(bytab, lerp01_4(C->lut.corr_tab, SPSW__CORR_N, A), Ac);
+        if (_mm_movemask_ps(bylog)) Ac = sel4(bylog, corr_alpha4(C->lut.log_tab, A, E), Ac);
+        A = Ac;
     }
     if (c->shade) {
         const __m128 ka = _mm_set1_ps(c->ka), kd = _mm_set1_ps(c->kd), ks = _mm_set1_ps(c->ks);
