@@ -37,9 +37,9 @@
 #endif
 
 #define SW_CHUNK 16        /* base-plane rows per unit of render work */
+#define SW_MAX_ENTRIES 64  /* (box, axis) entries a renderer keeps */
 
 int spsw__sw_lanes = 4;    /* internal.h: 1 = one sample at a time (tests compare the two) */
-#define SW_MAX_ENTRIES 64  /* (box, axis) entries a renderer keeps */
 
 /* ------------------------------------------------------------ data layout */
 typedef struct {
@@ -1913,6 +1913,8 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
     const __m128 scl = _mm_setr_ps(rsv, rsg, rsg, rsg);
     sw_batch_t bt;
     bt.n = 0;
+    float wfx = NAN; /* the fraction W00..W11 were made for */
+    __m128 W00 = _mm_setzero_ps(), W10 = W00, W01 = W00, W11 = W00;
 #endif
     for (uint32_t q = r0; q < r1 && u < pb; q++) {
         const sw_run_t *rn = &sl->runs[q];
@@ -1961,12 +1963,17 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
                     const double dxw = (u * inv_ss - f->off_u - f->eye[ia]) * f->spacing[ia];
                     e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
                 }
-                const float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
+                if (!(fx == wfx)) { /* a new fraction (unmagnified parallel rows: the same one throughout) */
+                    wfx = fx;
+                    W00 = _mm_set1_ps((1 - fx) * (1 - fy));
+                    W10 = _mm_set1_ps(fx * (1 - fy));
+                    W01 = _mm_set1_ps((1 - fx) * fy);
+                    W11 = _mm_set1_ps(fx * fy);
+                }
                 const int l = bt.n;
-                bt.vg[l] = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00), q00),
-                                                            _mm_mul_ps(_mm_set1_ps(w10), q10)),
-                                                 _mm_mul_ps(_mm_set1_ps(w01), q01)),
-                                      _mm_mul_ps(_mm_set1_ps(w11), q11));
+                bt.vg[l] = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(W00, q00), _mm_mul_ps(W10, q10)),
+                                                 _mm_mul_ps(W01, q01)),
+                                      _mm_mul_ps(W11, q11));
                 bt.px[l] = prow + 4 * (size_t)(u - out->x);
                 bt.lu[l] = u - out->x;
                 bt.e[l] = e;
