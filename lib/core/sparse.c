@@ -59,6 +59,31 @@ static inline int px_active(const float *px)
     return (u[0] | u[1] | u[2] | u[3]) != 0;
 }
 
+/* The first pixel at or after x (before end) that is active, else end:
+ * four pixels (64 bytes) a test while they are all transparent. */
+static inline int skip_clear(const float *row, int x, int end)
+{
+    for (; x + 4 <= end; x += 4) {
+        uint64_t u[8];
+        memcpy(u, row + 4 * (size_t)x, sizeof u);
+        if ((u[0] | u[1] | u[2] | u[3] | u[4] | u[5] | u[6] | u[7]) != 0) break;
+    }
+    while (x < end && !px_active(row + 4 * (size_t)x)) x++;
+    return x;
+}
+
+/* The first pixel at or after x (before end) that is transparent, else end. */
+static inline int skip_active(const float *row, int x, int end)
+{
+    for (; x + 4 <= end; x += 4) {
+        uint64_t u[8];
+        memcpy(u, row + 4 * (size_t)x, sizeof u);
+        if (!((u[0] | u[1]) && (u[2] | u[3]) && (u[4] | u[5]) && (u[6] | u[7]))) break;
+    }
+    while (x < end && px_active(row + 4 * (size_t)x)) x++;
+    return x;
+}
+
 SPSW_API size_t spsw_plane_sparse_bound(int w, int h)
 {
     if (w < 0 || h < 0) return 0;
@@ -116,10 +141,10 @@ SPSW_API int spsw_plane_encode_sparse_active(const spsw_plane_t *p, const spsw_r
             const float *row = p->rgba + (size_t)y * p->stride;
             int x = ax0;
             while (x < ax1) {
-                while (x < ax1 && !px_active(row + 4 * (size_t)x)) x++;
+                x = skip_clear(row, x, ax1);
                 if (x == ax1) break;
                 const int x0 = x;
-                while (x < ax1 && px_active(row + 4 * (size_t)x)) x++;
+                x = skip_active(row, x, ax1);
                 const size_t cnt = (size_t)(x - x0), bytes = 8 + 16 * cnt;
                 if (cap - n < bytes) return SPSW_ERANGE;
                 put_u32(buf + n, (uint32_t)x0);

@@ -350,6 +350,95 @@ static void test_schedule_with_sparse_images(void **state)
     spsw_volume_destroy(v);
 }
 
+/* The encoding of plane p read pixel by pixel (the format's definition:
+ * a pixel is active when any of its four floats has a bit set), against
+ * which the encoder's block-wise scans are checked. */
+static size_t ref_encode(const spsw_plane_t *p, uint8_t *b)
+{
+    size_t n = 0;
+    for (int y = 0; y < p->h; y++) {
+        const size_t at = n;
+        uint32_t runs = 0;
+        n += 4;
+        const float *row = p->rgba + (size_t)y * p->stride;
+        for (int x = 0; x < p->w;) {
+            uint32_t u[4];
+            memcpy(u, row + 4 * (size_t)x, 16);
+            if (!(u[0] | u[1] | u[2] | u[3])) {
+                x++;
+                continue;
+            }
+            int e = x;
+            for (; e < p->w; e++) {
+                memcpy(u, row + 4 * (size_t)e, 16);
+                if (!(u[0] | u[1] | u[2] | u[3])) break;
+            }
+            put32(b + n, (uint32_t)x);
+            put32(b + n + 4, (uint32_t)(e - x));
+            memcpy(b + n + 8, row + 4 * (size_t)x, 16 * (size_t)(e - x));
+            n += 8 + 16 * (size_t)(e - x);
+            runs++;
+            x = e;
+        }
+        put32(b + at, runs);
+    }
+    return n;
+}
+
+/* Runs and gaps of every length from 1 to 9 at every offset of the
+ * encoder's 4-pixel blocks, pixels with a single float set (each of the
+ * four, -0.0 among them), inside and outside an active rect: the bytes are
+ * the pixel-by-pixel encoding's. */
+static void test_block_scan_equals_pixel_scan(void **state)
+{
+    (void)state;
+    const spsw_rect_t r = {3, 5, 61, 40};
+    spsw_plane_t p;
+    assert_int_equal(spsw_plane_alloc(&p, &r, NULL), 0);
+    const size_t cap = spsw_plane_sparse_bound(r.w, r.h);
+    uint8_t *want = malloc(cap), *got = malloc(cap);
+    assert_non_null(want);
+    assert_non_null(got);
+    for (int pass = 0; pass < 24; pass++) {
+        memset(p.rgba, 0, sizeof(float) * 4 * (size_t)r.w * (size_t)r.h);
+        for (int y = 0; y < r.h; y++) {
+            float *row = p.rgba + (size_t)y * p.stride;
+            int x = (y + pass) % 5; /* the first run's offset */
+            const int on = 1 + (y + pass) % 9, off = 1 + (y * 7 + pass * 3) % 9;
+            while (x < r.w) {
+                for (int k = 0; k < on && x < r.w; k++, x++) {
+                    const int which = (x + y + pass) % 5; /* 0..3: that float only; 4: all */
+                    if (which == 4) {
+                        row[4 * x] = row[4 * x + 1] = row[4 * x + 2] = 0.25f;
+                        row[4 * x + 3] = 0.5f;
+                    } else {
+                        row[4 * x + which] = (pass & 1) ? -0.0f : 1e-30f * (float)(k + 1);
+                    }
+                }
+                x += off;
+            }
+        }
+        const size_t wl = ref_encode(&p, want);
+        size_t len = 0;
+        assert_int_equal(spsw_plane_encode_sparse(&p, got, cap, &len), 0);
+        assert_int_equal(len, wl);
+        assert_memory_equal(got, want, wl);
+        /* through an active rect: the pixels outside it cleared first */
+        const spsw_rect_t act = {r.x + pass % 7, r.y + 2, r.w - pass % 7 - 3, r.h - 5};
+        for (int y = 0; y < r.h; y++)
+            for (int x = 0; x < r.w; x++)
+                if (x + r.x < act.x || x + r.x >= act.x + act.w || y + r.y < act.y || y + r.y >= act.y + act.h)
+                    memset(p.rgba + (size_t)y * p.stride + 4 * (size_t)x, 0, 16);
+        const size_t wl2 = ref_encode(&p, want);
+        assert_int_equal(spsw_plane_encode_sparse_active(&p, &act, got, cap, &len), 0);
+        assert_int_equal(len, wl2);
+        assert_memory_equal(got, want, wl2);
+    }
+    free(want);
+    free(got);
+    spsw_plane_free(&p, NULL);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -358,6 +447,7 @@ int main(void)
         cmocka_unit_test(test_hostile),
         cmocka_unit_test(test_schedule_with_sparse_images),
         cmocka_unit_test(test_active_rect_extent_place),
+        cmocka_unit_test(test_block_scan_equals_pixel_scan),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
