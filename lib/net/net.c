@@ -339,6 +339,66 @@ int spsw__send(spsw__net_t *n, void *sock, const uint8_t *id, size_t idlen, cons
     }
 }
 
+spsw__zbuf_t *spsw__zbuf_new(const spsw_allocator_t *a)
+{
+    spsw__zbuf_t *z = spsw__alloc(a, sizeof *z);
+    if (!z) return NULL;
+    spsw__wbuf_init(&z->w, a);
+    atomic_init(&z->busy, 0);
+    return z;
+}
+
+int spsw__zbuf_free(spsw__zbuf_t *z, int wait_ms)
+{
+    if (!z) return 0;
+    for (int waited = 0; !spsw__zbuf_idle(z); waited++) {
+        if (waited >= wait_ms) return -1; /* (left to libzmq) */
+        const struct timespec ms = {0, 1000000};
+        nanosleep(&ms, NULL);
+    }
+    const spsw_allocator_t *a = z->w.alloc;
+    spsw__wbuf_free(&z->w);
+    spsw__free(a, z);
+    return 0;
+}
+
+/* libzmq is done with the message's bytes (any thread) */
+static void zbuf_release(void *data, void *hint)
+{
+    (void)data;
+    atomic_store(&((spsw__zbuf_t *)hint)->busy, 0);
+}
+
+int spsw__send_zc(spsw__net_t *n, void *sock, spsw__zbuf_t *z, double deadline_ms)
+{
+    if (!spsw__zbuf_idle(z) || z->w.err || !z->w.p) return SPSW_EINVAL;
+    zmq_msg_t m;
+    atomic_store(&z->busy, 1);
+    if (zmq_msg_init_data(&m, z->w.p, z->w.len, zbuf_release, z) != 0) {
+        atomic_store(&z->busy, 0);
+        return SPSW_ENOMEM;
+    }
+    for (;;) {
+        if (zmq_msg_send(&m, sock, ZMQ_DONTWAIT) >= 0) { /* (the message is libzmq's now) */
+            n->stats.msgs_out++;
+            n->stats.bytes_out += z->w.len;
+            return 0;
+        }
+        int e = zmq_errno(), rc = 0;
+        if (e == EHOSTUNREACH) rc = SPSW_ENODE;
+        else if (e != EAGAIN && e != EINTR) {
+            spsw__log(n, SPSW_LOG_ERROR, "send failed: %s", zmq_strerror(e));
+            rc = SPSW_ENET;
+        } else if (spsw__now_ms() >= deadline_ms) rc = SPSW_ETIMEOUT;
+        if (rc) {
+            zmq_msg_close(&m); /* (calls zbuf_release: idle again) */
+            return rc;
+        }
+        zmq_pollitem_t it = {sock, 0, ZMQ_POLLOUT, 0};
+        zmq_poll(&it, 1, 2);
+    }
+}
+
 uint64_t spsw__session_token(void)
 {
     uint64_t t = 0;

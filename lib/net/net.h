@@ -3,6 +3,7 @@
 #define SPSW_NET_INTERNAL_H
 
 #include <stdarg.h>
+#include <stdatomic.h>
 #include "../common/common.h"
 #include "proto.h"
 #include "spsw_net.h"
@@ -86,6 +87,28 @@ int spsw__rx_take(spsw__net_t *n, spsw__rx_t *rx, const uint8_t *data, size_t le
  * SPSW_ENET. */
 int spsw__send(spsw__net_t *n, void *sock, const uint8_t *id, size_t idlen, const void *buf,
                size_t len, double deadline_ms);
+
+/* A send buffer handed to libzmq without a copy (zmq_msg_init_data): busy
+ * from spsw__send_zc until libzmq lets the message go (its free callback,
+ * in an I/O thread once the bytes are written to the socket, or in the
+ * receiver's thread over inproc); only an idle one is written or freed.
+ * The nodes encode their image messages into one and send from it. */
+typedef struct spsw__zbuf {
+    spsw__wbuf_t w;
+    atomic_int busy;
+} spsw__zbuf_t;
+
+/* A new idle buffer (its memory grows as spsw__wbuf_t's), or NULL. */
+spsw__zbuf_t *spsw__zbuf_new(const spsw_allocator_t *a);
+static inline int spsw__zbuf_idle(spsw__zbuf_t *z) { return atomic_load(&z->busy) == 0; }
+/* Free z (NULL: nothing) once idle, waiting at most wait_ms for libzmq to
+ * let it go: 0, or -1 when it is still held: then z and its memory are
+ * left to libzmq (whose callback still writes to z), never freed under a
+ * message. */
+int spsw__zbuf_free(spsw__zbuf_t *z, int wait_ms);
+/* spsw__send without a routing id, of z's bytes, without copying them
+ * (z busy until libzmq is done with them; on failure it is idle again). */
+int spsw__send_zc(spsw__net_t *n, void *sock, spsw__zbuf_t *z, double deadline_ms);
 
 void spsw__copy_limits(spsw_net_limits_t *dst, const spsw_net_limits_t *src);
 

@@ -65,6 +65,12 @@ SPSW_API void spsw_node_destroy(spsw_node_t *n)
     n_free(n, n->block);
     n_free(n, n->front);
     spsw__wbuf_free(&n->w);
+    /* (with its own context, terminated above, libzmq holds no message;
+     * in a caller's context one may still be queued for a while) */
+    for (int i = 0; i < 2; i++)
+        if (spsw__zbuf_free(n->zb[i], n->own_ctx ? 0 : 2000) != 0)
+            spsw__log(&n->net, SPSW_LOG_WARN, "an image message is still queued in the caller's ZeroMQ context: "
+                      "its buffer is left to it");
     n_free(n, n);
 }
 
@@ -93,6 +99,34 @@ int spsw__nd_send_srv(spsw_node_t *n, const void *buf, size_t len)
 {
     if (n->mem) return spsw__ntp_mem_send(n->mem, &n->net, SPSW__NT_SERVER, buf, len);
     return spsw__send(&n->net, n->srv, NULL, 0, buf, len, spsw__nd_send_deadline(n));
+}
+
+spsw__wbuf_t *spsw__nd_image_buf(spsw_node_t *n, spsw__zbuf_t **z)
+{
+    *z = NULL;
+    for (int i = 0; i < 2 && !n->mem; i++)
+        if (n->zb[i] && spsw__zbuf_idle(n->zb[i])) {
+            *z = n->zb[i];
+            (*z)->w.len = 0;
+            (*z)->w.err = 0;
+            return &(*z)->w;
+        }
+    n->w.len = 0;
+    return &n->w;
+}
+
+int spsw__nd_send_image(spsw_node_t *n, int link, spsw__zbuf_t *z, const spsw__wbuf_t *w)
+{
+    void *sock = NULL;
+    if (z && !n->mem) {
+        if (link == SPSW__ND_SERVER) sock = n->srv;
+        else if (link == SPSW__ND_TARGET) sock = n->out;
+        else if (link >= 0 && link <= SPSW__SWAP_MAX_ROUNDS) sock = n->swap_out[link];
+    }
+    if (sock && &z->w == w) return spsw__send_zc(&n->net, sock, z, spsw__nd_send_deadline(n));
+    if (link == SPSW__ND_SERVER) return spsw__nd_send_srv(n, w->p, w->len);
+    if (link == SPSW__ND_TARGET) return spsw__nd_send_target(n, w->p, w->len);
+    return spsw__nd_send_swap(n, link, w->p, w->len);
 }
 
 int spsw__nd_send_target(spsw_node_t *n, const void *buf, size_t len)
@@ -315,6 +349,7 @@ static int node_create(spsw_node_t **out, const spsw_node_opts_t *o, const spsw_
     if (!n) return SPSW_ENOMEM;
     spsw__alloc_copy(&n->alloc, o->alloc);
     spsw__wbuf_init(&n->w, n_al(n));
+    for (int i = 0; i < 2; i++) n->zb[i] = spsw__zbuf_new(n_al(n)); /* (NULL: images sent by copy) */
     n->net.log = o->log;
     n->net.log_user = o->log_user;
     n->net.log_level = o->log_level;

@@ -127,16 +127,15 @@ static void progress(spsw_node_t *n)
         }
         n->step++;
     }
-    /* complete: send on */
-    n->w.len = 0;
-    spsw__enc_image_act(&n->w, n->frame, n->as.index, n->as.target_kdnode, n->as.session, &n->acc, &n->acc_act);
-    if (n->w.err) {
-        spsw__nd_frame_fail(n, n->w.err, "cannot encode the image");
+    /* complete: send on (from the buffer encoded into) */
+    spsw__zbuf_t *z;
+    spsw__wbuf_t *w = spsw__nd_image_buf(n, &z);
+    spsw__enc_image_act(w, n->frame, n->as.index, n->as.target_kdnode, n->as.session, &n->acc, &n->acc_act);
+    if (w->err) {
+        spsw__nd_frame_fail(n, w->err, "cannot encode the image");
         return;
     }
-    int rc;
-    if (n->as.target < 0) rc = spsw__nd_send_srv(n, n->w.p, n->w.len);
-    else rc = spsw__nd_send_target(n, n->w.p, n->w.len);
+    int rc = spsw__nd_send_image(n, n->as.target < 0 ? SPSW__ND_SERVER : SPSW__ND_TARGET, z, w);
     if (rc) {
         if (n->as.target >= 0)
             spsw__nd_frame_fail(n, rc, "cannot send the image to node %d (%s)", n->as.target, n->as.target_endpoint);
@@ -192,10 +191,11 @@ static void swap_region_at(const spsw_node_t *n, int r, spsw_rect_t *out)
 static int swap_send(spsw_node_t *n, int k, int32_t stage, const spsw_rect_t *r)
 {
     const spsw_plane_t v = acc_view(&n->acc, r);
-    n->w.len = 0;
-    spsw__enc_swap_image_act(&n->w, n->frame, n->as.index, stage, n->as.session, &v, &n->acc_act);
-    if (n->w.err) return n->w.err;
-    return k < 0 ? spsw__nd_send_srv(n, n->w.p, n->w.len) : spsw__nd_send_swap(n, k, n->w.p, n->w.len);
+    spsw__zbuf_t *z;
+    spsw__wbuf_t *w = spsw__nd_image_buf(n, &z);
+    spsw__enc_swap_image_act(w, n->frame, n->as.index, stage, n->as.session, &v, &n->acc_act);
+    if (w->err) return w->err;
+    return spsw__nd_send_image(n, k < 0 ? SPSW__ND_SERVER : k, z, w);
 }
 
 /* Merge pending image p (expected over rect want) into acc; 1 merged, 0

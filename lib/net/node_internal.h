@@ -71,6 +71,7 @@ struct spsw_node {
     pend_t pend[SPSW__MAX_MERGES];
     double t_render_ms, t_merge0;
     spsw__wbuf_t w;
+    spsw__zbuf_t *zb[2];  /* image messages: encoded into an idle one, sent from it without a copy */
     char errmsg[512];
     /* in situ (lib/net/insitu.c): hooks, a held frame, send deadline */
     spsw__node_hooks_t hk;
@@ -108,6 +109,15 @@ static inline void n_free(spsw_node_t *n, void *p) { spsw__free(&n->alloc, p); }
 int spsw__nd_fail(spsw_node_t *n, int code, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 double spsw__nd_send_deadline(const spsw_node_t *n);
 int spsw__nd_send_srv(spsw_node_t *n, const void *buf, size_t len);
+/* An image message's buffer: an idle zb (*z set: spsw__nd_send_image sends
+ * from it without a copy), else n->w (*z NULL; also on the in-memory
+ * transport).  Its length is 0. */
+spsw__wbuf_t *spsw__nd_image_buf(spsw_node_t *n, spsw__zbuf_t **z);
+/* Send the image message in w (from spsw__nd_image_buf) to the server
+ * (link SPSW__ND_SERVER), the tree's target (SPSW__ND_TARGET) or swap link k. */
+#define SPSW__ND_SERVER (-1)
+#define SPSW__ND_TARGET (-2)
+int spsw__nd_send_image(spsw_node_t *n, int link, spsw__zbuf_t *z, const spsw__wbuf_t *w);
 /* The transport seam (ZeroMQ sockets, or n->mem): the subtree's image to the
  * target node, and the target link itself. */
 int spsw__nd_send_target(spsw_node_t *n, const void *buf, size_t len);

@@ -9,6 +9,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "net.h"
 #include "proto.h"
@@ -1178,6 +1179,87 @@ static void test_swap_image(void **st)
     spsw__wbuf_free(&w);
 }
 
+/* Zero-copy image sends (spsw__send_zc): the bytes arrive as written, the
+ * buffer is busy until libzmq lets it go and idle again after; a send that
+ * fails (no peer before the deadline) leaves it idle; freeing waits. */
+static void test_zero_copy_send(void **st)
+{
+    (void)st;
+    spsw__net_t n;
+    memset(&n, 0, sizeof n);
+    spsw_net_limits_default(&n.lim);
+    void *ctx = zmq_ctx_new();
+    void *a = zmq_socket(ctx, ZMQ_DEALER), *b = zmq_socket(ctx, ZMQ_ROUTER), *lone = zmq_socket(ctx, ZMQ_DEALER);
+    assert_non_null(a);
+    assert_non_null(b);
+    assert_non_null(lone);
+    int zero = 0, tmo = 5000;
+    zmq_setsockopt(a, ZMQ_LINGER, &zero, sizeof zero);
+    zmq_setsockopt(b, ZMQ_LINGER, &zero, sizeof zero);
+    zmq_setsockopt(lone, ZMQ_LINGER, &zero, sizeof zero);
+    zmq_setsockopt(b, ZMQ_RCVTIMEO, &tmo, sizeof tmo);
+    assert_int_equal(zmq_bind(b, "tcp://127.0.0.1:*"), 0);
+    char ep[256];
+    assert_int_equal(spsw__last_endpoint(b, ep, sizeof ep), 0);
+    assert_int_equal(zmq_connect(a, ep), 0);
+    spsw__zbuf_t *z = spsw__zbuf_new(NULL);
+    assert_non_null(z);
+    assert_true(spsw__zbuf_idle(z));
+    const size_t sizes[] = {40, 9000, 700000};
+    for (int k = 0; k < 3; k++) {
+        z->w.len = 0;
+        for (size_t i = 0; i < sizes[k]; i++) spsw__put_u8(&z->w, (uint8_t)(i * 7 + (size_t)k));
+        assert_int_equal(z->w.err, 0);
+        assert_int_equal(spsw__send_zc(&n, a, z, spsw__now_ms() + 5000), 0);
+        zmq_msg_t id, m;
+        zmq_msg_init(&id);
+        zmq_msg_init(&m);
+        assert_true(zmq_msg_recv(&id, b, 0) >= 0);
+        assert_int_equal(zmq_msg_recv(&m, b, 0), (int)sizes[k]);
+        const uint8_t *d = zmq_msg_data(&m);
+        for (size_t i = 0; i < sizes[k]; i++)
+            if (d[i] != (uint8_t)(i * 7 + (size_t)k)) fail_msg("byte %zu of message %d", i, k);
+        zmq_msg_close(&id);
+        zmq_msg_close(&m);
+        for (int w = 0; w < 5000 && !spsw__zbuf_idle(z); w++) {
+            const struct timespec ms = {0, 1000000};
+            nanosleep(&ms, NULL);
+        }
+        assert_true(spsw__zbuf_idle(z));
+    }
+    /* over inproc the receiver gets the buffer itself: busy (not written,
+     * not sent again) until it closes the message */
+    void *pa = zmq_socket(ctx, ZMQ_PAIR), *pb = zmq_socket(ctx, ZMQ_PAIR);
+    zmq_setsockopt(pa, ZMQ_LINGER, &zero, sizeof zero);
+    zmq_setsockopt(pb, ZMQ_LINGER, &zero, sizeof zero);
+    zmq_setsockopt(pb, ZMQ_RCVTIMEO, &tmo, sizeof tmo);
+    assert_int_equal(zmq_bind(pb, "inproc://zc-test"), 0);
+    assert_int_equal(zmq_connect(pa, "inproc://zc-test"), 0);
+    assert_int_equal(spsw__send_zc(&n, pa, z, spsw__now_ms() + 5000), 0);
+    assert_false(spsw__zbuf_idle(z));
+    assert_int_equal(spsw__send_zc(&n, pa, z, spsw__now_ms() + 5000), SPSW_EINVAL);
+    zmq_msg_t pm;
+    zmq_msg_init(&pm);
+    assert_int_equal(zmq_msg_recv(&pm, pb, 0), (int)z->w.len);
+    assert_ptr_equal(zmq_msg_data(&pm), z->w.p); /* (no copy) */
+    assert_false(spsw__zbuf_idle(z));
+    assert_int_equal(spsw__zbuf_free(z, 5), -1); /* still held: not freed */
+    zmq_msg_close(&pm);
+    assert_true(spsw__zbuf_idle(z));
+    zmq_close(pa);
+    zmq_close(pb);
+    /* a socket without a peer: times out, the buffer idle again */
+    assert_int_equal(spsw__send_zc(&n, lone, z, spsw__now_ms() + 20), SPSW_ETIMEOUT);
+    assert_true(spsw__zbuf_idle(z));
+    assert_int_equal(n.stats.msgs_out, 4);
+    assert_int_equal(spsw__zbuf_free(z, 0), 0);
+    assert_int_equal(spsw__zbuf_free(NULL, 0), 0);
+    zmq_close(a);
+    zmq_close(b);
+    zmq_close(lone);
+    zmq_ctx_term(ctx);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1191,6 +1273,7 @@ int main(void)
         cmocka_unit_test(test_retarget),         cmocka_unit_test(test_partial),
         cmocka_unit_test(test_load),
         cmocka_unit_test(test_swap_plan),        cmocka_unit_test(test_swap_image),
+        cmocka_unit_test(test_zero_copy_send),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
