@@ -28,10 +28,12 @@
  */
 #include <errno.h>
 #include <math.h>
+#include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "common.h"
 #include "spsw.h"
@@ -77,8 +79,17 @@ typedef struct {
 #ifdef BENCH_HAVE_ZMQ
     zmq_msg_t msg;            /* the last message link_xfer received (its bytes merged from) */
     int have_msg;
+    atomic_int zbusy;         /* libzmq holds the buffer link_xfer sent from */
 #endif
 } link_t;
+
+#ifdef BENCH_HAVE_ZMQ
+static void link_release(void *data, void *hint)
+{
+    (void)data;
+    atomic_store(&((link_t *)hint)->zbusy, 0);
+}
+#endif
 
 static void link_close(link_t *l)
 {
@@ -162,11 +173,27 @@ static double link_xfer(link_t *l, const void *data, size_t n, const uint8_t **g
     l->have_msg = 0;
     zmq_msg_init(&l->msg);
     l->have_msg = 1;
+    /* sent from the encoding without a copy, as the nodes send their images
+     * (lib/net/net.c, spsw__send_zc): libzmq lets the buffer go by a callback */
+    zmq_msg_t sm;
+    atomic_store(&l->zbusy, 1);
+    if (zmq_msg_init_data(&sm, (void *)data, n, link_release, l) != 0) {
+        atomic_store(&l->zbusy, 0);
+        return -1;
+    }
     double t0 = bench_now_ms();
-    if (zmq_send(l->a, data, n, 0) != (int)n) return -1;
+    if (zmq_msg_send(&sm, l->a, 0) != (int)n) {
+        zmq_msg_close(&sm);
+        return -1;
+    }
     int rc = zmq_msg_recv(&l->msg, l->b, 0);
     double t1 = bench_now_ms();
-    if (rc != (int)n) return -1;
+    /* the caller encodes into the buffer next: wait until libzmq is done */
+    for (int k = 0; atomic_load(&l->zbusy) && k < 100000; k++) {
+        const struct timespec us = {0, 10000};
+        nanosleep(&us, NULL);
+    }
+    if (rc != (int)n || atomic_load(&l->zbusy)) return -1;
     *got = zmq_msg_data(&l->msg);
     return t1 - t0;
 #else
