@@ -1913,8 +1913,9 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
     const __m128 scl = _mm_setr_ps(rsv, rsg, rsg, rsg);
     sw_batch_t bt;
     bt.n = 0;
-    float wfx = NAN; /* the fraction W00..W11 were made for */
-    __m128 W00 = _mm_setzero_ps(), W10 = W00, W01 = W00, W11 = W00;
+    float wfx[2] = {NAN, NAN}; /* the fractions W[0], W[1] were made for */
+    __m128 W[2][4];
+    int wnext = 0;             /* the slot a new fraction takes */
 #endif
     for (uint32_t q = r0; q < r1 && u < pb; q++) {
         const sw_run_t *rn = &sl->runs[q];
@@ -1963,17 +1964,26 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
                     const double dxw = (u * inv_ss - f->off_u - f->eye[ia]) * f->spacing[ia];
                     e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
                 }
-                if (!(fx == wfx)) { /* a new fraction (unmagnified parallel rows: the same one throughout) */
-                    wfx = fx;
-                    W00 = _mm_set1_ps((1 - fx) * (1 - fy));
-                    W10 = _mm_set1_ps(fx * (1 - fy));
-                    W01 = _mm_set1_ps((1 - fx) * fy);
-                    W11 = _mm_set1_ps(fx * fy);
+                /* the weights of the last two fractions are kept: an
+                 * unmagnified parallel row has one fraction throughout, a
+                 * row supersampled twice two that alternate */
+                int ws = 0;
+                if (!(fx == wfx[0])) {
+                    ws = 1;
+                    if (!(fx == wfx[1])) {
+                        ws = wnext;
+                        wnext ^= 1;
+                        wfx[ws] = fx;
+                        W[ws][0] = _mm_set1_ps((1 - fx) * (1 - fy));
+                        W[ws][1] = _mm_set1_ps(fx * (1 - fy));
+                        W[ws][2] = _mm_set1_ps((1 - fx) * fy);
+                        W[ws][3] = _mm_set1_ps(fx * fy);
+                    }
                 }
                 const int l = bt.n;
-                bt.vg[l] = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(W00, q00), _mm_mul_ps(W10, q10)),
-                                                 _mm_mul_ps(W01, q01)),
-                                      _mm_mul_ps(W11, q11));
+                bt.vg[l] = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(W[ws][0], q00), _mm_mul_ps(W[ws][1], q10)),
+                                                 _mm_mul_ps(W[ws][2], q01)),
+                                      _mm_mul_ps(W[ws][3], q11));
                 bt.px[l] = prow + 4 * (size_t)(u - out->x);
                 bt.lu[l] = u - out->x;
                 bt.e[l] = e;
