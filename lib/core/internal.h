@@ -168,6 +168,10 @@ typedef struct spsw__swcache spsw__swcache_t; /* shearwarp.c */
  * default) or 1 (the scalar sample(), which exact mode always takes).  The
  * two give bit-identical planes; a knob for tests, not an option. */
 extern int spsw__sw_lanes;
+/* The CPU warp's perspective rows by intervals (1, the default: the drawn
+ * pixels and those at silhouette weight 1 found per row) or pixel by pixel
+ * (0).  Bit-identical; a knob for tests. */
+extern int spsw__warp_spans;
 
 #define SPSW__POW_N 2048  /* specular power table: h in [0, 1] */
 #define SPSW__LOG_N 4096  /* log(1 - a) table: a in [0, 1] */

@@ -234,6 +234,169 @@ static void cover_span(const warp_job_t *J, double U0, double dU, double V0, dou
     *b1 = p2;
 }
 
+int spsw__warp_spans = 1; /* internal.h */
+
+/* One pixel of a perspective row: its base-plane point by one division;
+ * the silhouette weight from cover_w unless known (then 1).  Returns the
+ * weight (0 outside the plane, -1 where w is 0). */
+static inline float persp_px(const warp_job_t *J, double Y, int px, int known, uint8_t *o)
+{
+    const spsw_plane_t *base = J->base;
+    const double *Hi = J->Hi;
+    const double X = (px + 0.5) * J->sx;
+    const double w = Hi[6] * X + Hi[7] * Y + Hi[8];
+    if (!(w > 0 || w < 0)) {
+        memcpy(o, J->bg8, 4);
+        return -1.0f;
+    }
+    const double iw = 1.0 / w;
+    const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
+    const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
+    if (!(u > -1.0 && v > -1.0 && u < base->w && v < base->h)) {
+        memcpy(o, J->bg8, 4);
+        return 0.0f;
+    }
+    const float wgt = known || !J->ncov ? 1.0f : cover_w(J, u + base->x, v + base->y);
+    if (wgt > 0.0f) warp_px(J, base, (float)u, (float)v, wgt, o);
+    else memcpy(o, J->bg8, 4);
+    return wgt;
+}
+
+/* Would pixel px of a perspective row be drawn (w not 0, inside the
+ * plane, silhouette weight > 0)?  persp_px's tests. */
+static inline int persp_live(const warp_job_t *J, double Y, int px)
+{
+    const spsw_plane_t *base = J->base;
+    const double *Hi = J->Hi;
+    const double X = (px + 0.5) * J->sx;
+    const double w = Hi[6] * X + Hi[7] * Y + Hi[8];
+    if (!(w > 0 || w < 0)) return 0;
+    const double iw = 1.0 / w;
+    const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
+    const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
+    if (!(u > -1.0 && v > -1.0 && u < base->w && v < base->h)) return 0;
+    return cover_w(J, u + base->x, v + base->y) > 0.0f;
+}
+
+/* A perspective row.  A screen row is a straight line on the base plane
+ * (the warp is projective) and the silhouette is convex, so while w keeps
+ * its sign along the row the pixels at weight 1 form one interval: it is
+ * found by walking in from both ends with cover_w (which those pixels
+ * need anyway) up to the first pixel at weight 1, and the pixels between
+ * take weight 1 without the edge tests.  The same pixels as cover_w per
+ * pixel: a weight is the float of a double within rounding of 1 there. */
+static void persp_row(const warp_job_t *J, double Y, uint8_t *o)
+{
+    const double *Hi = J->Hi;
+    int W = J->width;
+    const double wa = Hi[6] * (0.5 * J->sx) + Hi[7] * Y + Hi[8];
+    const double wb = Hi[6] * ((W - 0.5) * J->sx) + Hi[7] * Y + Hi[8];
+    if (!spsw__warp_spans || !J->ncov || !((wa > 0 && wb > 0) || (wa < 0 && wb < 0))) {
+        for (int px = 0; px < W; px++) persp_px(J, Y, px, 0, o + 4 * (size_t)px);
+        return;
+    }
+    /* The pixels with a weight > 0 inside the plane form an interval too:
+     * times w (sign sg), every condition is linear in px.  Estimate it,
+     * settle its ends on the per-pixel test, fill the rest with the
+     * background without a division. */
+    int a = 0, b = W;
+    {
+        const spsw_plane_t *base = J->base;
+        const double sg = wa > 0 ? 1.0 : -1.0;
+        const double nu0 = Hi[0] * 0.5 * J->sx + Hi[1] * Y + Hi[2], nu1 = Hi[0] * J->sx;
+        const double nv0 = Hi[3] * 0.5 * J->sx + Hi[4] * Y + Hi[5], nv1 = Hi[3] * J->sx;
+        const double d0 = Hi[6] * 0.5 * J->sx + Hi[7] * Y + Hi[8], d1 = Hi[6] * J->sx;
+        double lo = -1.0, hi = (double)W; /* real px with every condition > 0 in (lo, hi) */
+        /* alpha + beta px > 0, times sg */
+        double al[4 + SPSW_COVERAGE_EDGES], be[4 + SPSW_COVERAGE_EDGES];
+        int nc = 0;
+        const double ux0 = base->x - 1.0, ux1 = (double)base->x + base->w;
+        const double vy0 = base->y - 1.0, vy1 = (double)base->y + base->h;
+        al[nc] = nu0 - ux0 * d0, be[nc++] = nu1 - ux0 * d1;   /* u > -1 */
+        al[nc] = ux1 * d0 - nu0, be[nc++] = ux1 * d1 - nu1;   /* u < w */
+        al[nc] = nv0 - vy0 * d0, be[nc++] = nv1 - vy0 * d1;   /* v > -1 */
+        al[nc] = vy1 * d0 - nv0, be[nc++] = vy1 * d1 - nv1;   /* v < h */
+        for (int e = 0; e < J->ncov; e++) {                    /* inside the silhouette */
+            al[nc] = J->cov[e][0] * nu0 + J->cov[e][1] * nv0 + J->cov[e][2] * d0;
+            be[nc++] = J->cov[e][0] * nu1 + J->cov[e][1] * nv1 + J->cov[e][2] * d1;
+        }
+        for (int c = 0; c < nc; c++) {
+            const double A = sg * al[c], B = sg * be[c];
+            if (B > 0) {
+                if (-A / B > lo) lo = -A / B;
+            } else if (B < 0) {
+                if (-A / B < hi) hi = -A / B;
+            } else if (!(A > 0)) {
+                hi = lo;
+            }
+        }
+        if (!(hi > lo)) {
+            a = b = 0;
+        } else {
+            a = lo < 0 ? 0 : (lo > W ? W : (int)lo);
+            b = hi > W - 1 ? W : (hi < 0 ? 0 : (int)hi + 1);
+            if (a > b) a = b;
+        }
+        /* settle on the per-pixel test (a weight > 0 inside the plane) */
+#define LIVE(p) (persp_live(J, Y, (p)))
+        while (a > 0 && LIVE(a - 1)) a--;
+        while (a < b && !LIVE(a)) a++;
+        while (b < W && LIVE(b)) b++;
+        while (b > a && !LIVE(b - 1)) b--;
+#undef LIVE
+        for (int px = 0; px < a; px++) memcpy(o + 4 * (size_t)px, J->bg8, 4);
+        for (int px = b; px < W; px++) memcpy(o + 4 * (size_t)px, J->bg8, 4);
+        if (a >= b) return;
+        o += 4 * (size_t)a; /* the walks below are relative to a */
+    }
+    const int a0 = a;
+    W = b - a0;
+    b = W; /* [b, W) done */
+    while (b > 0) {
+        b--;
+        if (persp_px(J, Y, a0 + b, 0, o + 4 * (size_t)b) >= 1.0f) break;
+    }
+    /* b: the last pixel at weight 1 (done), or 0 */
+    int px = 0;
+    for (; px < b; px++)
+        if (persp_px(J, Y, a0 + px, 0, o + 4 * (size_t)px) >= 1.0f) break;
+#ifdef SPSW_WARP_RUN
+    /* (px, b): weight 1; a magnified plane gives runs of pixels in one
+     * texel quad, loaded once (warp_px's arithmetic, as warp_run) */
+    const spsw_plane_t *base = J->base;
+    int cx = INT32_MIN, cy = INT32_MIN, empty = 1;
+    v4f t00 = {0, 0, 0, 0}, t10 = t00, t01 = t00, t11 = t00;
+    for (px++; px < b; px++) {
+        uint8_t *op = o + 4 * (size_t)px;
+        const double X = (a0 + px + 0.5) * J->sx;
+        const double w = Hi[6] * X + Hi[7] * Y + Hi[8];
+        const double iw = 1.0 / w; /* w keeps the sign of wa, wb: not 0 */
+        const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
+        const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
+        if (!(u > -1.0 && v > -1.0 && u < base->w && v < base->h)) {
+            memcpy(op, J->bg8, 4);
+            continue;
+        }
+        const float fu = (float)u, fv = (float)v;
+        const int x0 = (int)(fu + 1.0f) - 1, y0 = (int)(fv + 1.0f) - 1;
+        if (x0 != cx || y0 != cy) {
+            quad4(base, x0, y0, &t00, &t10, &t01, &t11);
+            empty = t00[3] + t10[3] + t01[3] + t11[3] == 0.0f;
+            cx = x0;
+            cy = y0;
+        }
+        if (empty) {
+            memcpy(op, J->bg8, 4);
+            continue;
+        }
+        const float fx = fu - (float)x0, fy = fv - (float)y0;
+        store8(J, (1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11), op);
+    }
+#else
+    for (px++; px < b; px++) persp_px(J, Y, a0 + px, 1, o + 4 * (size_t)px);
+#endif
+}
+
 /* Rows [h * t / nt, h * (t + 1) / nt) of the screen.  Under a parallel
  * projection the warp is affine: base-plane coordinates are linear along a
  * screen row, so a row costs two multiply-adds a pixel and no division;
@@ -314,23 +477,7 @@ static void warp_rows(void *arg, int t, int nt)
                         cover_w(J, U0 + px * dU, V0 + px * dV), o);
             for (int px = b; px < J->width; px++, o += 4) memcpy(o, &bgw, 4);
         } else {
-            for (int px = 0; px < J->width; px++, o += 4) {
-                const double X = (px + 0.5) * J->sx;
-                const double w = Hi[6] * X + Hi[7] * Y + Hi[8];
-                if (w > 0 || w < 0) {
-                    const double iw = 1.0 / w;
-                    const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
-                    const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
-                    if (u > -1.0 && v > -1.0 && u < base->w && v < base->h) {
-                        const float wgt = J->ncov ? cover_w(J, u + base->x, v + base->y) : 1.0f;
-                        if (wgt > 0.0f) {
-                            warp_px(J, base, (float)u, (float)v, wgt, o);
-                            continue;
-                        }
-                    }
-                }
-                memcpy(o, J->bg8, 4);
-            }
+            persp_row(J, Y, o);
         }
     }
 }

@@ -449,6 +449,63 @@ static void test_lanes_as_scalar(void **state)
     if (!brain) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON); /* the synthetic volumes ran */
 }
 
+/* The CPU warp's perspective rows by intervals against pixel by pixel:
+ * the same bytes, over fields of view, zooms, off-centre and tilted
+ * views, eyes close to the volume, odd screen sizes and backgrounds. */
+static void test_perspective_warp_spans(void **state)
+{
+    (void)state;
+    spsw_volume_t *ml = NULL;
+    assert_int_equal(spsw_volume_synthetic(&ml, "marschner-lobb", 33, NULL), 0);
+    spsw_tf_t *tf = tu_default_tf(ml);
+    spsw_renderer_t *r = renderer(tf, 0.95f, 2, SPSW_CACHE_DEFAULT_BYTES);
+    spsw_volume_desc_t d;
+    spsw_volume_get_desc(ml, &d);
+    const struct { double az, el, dist, fov, zoom; int w, h; } cs[] = {
+        {20, 15, 0, 30, 1.0, 96, 96},    {110, -35, 0, 60, 1.6, 120, 72}, {250, 60, 0, 100, 0.6, 64, 101},
+        {45, 35.26, 0, 40, 3.0, 97, 89}, {0, 0, 60, 90, 1.0, 80, 80},     {300, 80, 45, 120, 2.2, 111, 67},
+        {180, -89, 0, 20, 5.0, 72, 72},  {90, 5, 38, 150, 1.0, 90, 60},
+    };
+    const int n = (int)(sizeof cs / sizeof cs[0]);
+    int compared = 0;
+    size_t drawn = 0;
+    for (int c = 0; c < n; c++) {
+        spsw_camera_t cam;
+        assert_int_equal(spsw_camera_orbit(&cam, d.domain, d.spacing, cs[c].az, cs[c].el, cs[c].dist, cs[c].fov,
+                                           cs[c].w, cs[c].h), 0);
+        if (cs[c].zoom != 1.0) assert_int_equal(spsw_camera_zoom(&cam, cs[c].zoom), 0);
+        spsw_render_opts_t ro;
+        spsw_render_opts_default(&ro);
+        ro.parts = 1 + c % 3;
+        const float bgs[2][4] = {{0, 0, 0, 0}, {0.2f, 0.4f, 0.9f, 1}};
+        memcpy(ro.background, bgs[c & 1], sizeof ro.background);
+        const size_t sz = (size_t)cs[c].w * cs[c].h * 4;
+        uint8_t *img[2] = {malloc(sz), malloc(sz)};
+        assert_non_null(img[0]);
+        assert_non_null(img[1]);
+        for (int k = 0; k < 2; k++) {
+            spsw__warp_spans = !k;
+            const int rc = spsw_render_image(r, ml, &cam, &ro, img[k], 4 * (size_t)cs[c].w, NULL);
+            if (rc != 0) printf("case %d: %s\n", c, spsw_renderer_errmsg(r));
+            assert_int_equal(rc, 0);
+        }
+        spsw__warp_spans = 1;
+        size_t differ = 0;
+        for (size_t i = 0; i < sz; i++) differ += img[0][i] != img[1][i];
+        for (size_t i = 0; i < sz; i += 4) drawn += memcmp(img[0] + i, img[0], 4) != 0;
+        if (differ) printf("perspective case %d: %zu bytes differ between spans and pixels\n", c, differ);
+        assert_true(differ == 0);
+        free(img[0]);
+        free(img[1]);
+        compared++;
+    }
+    printf("perspective warp: spans == pixels in %d views (%zu pixels not the corner's colour)\n", compared, drawn);
+    assert_true(drawn > 1000);
+    spsw_renderer_destroy(r);
+    spsw_tf_destroy(tf);
+    spsw_volume_destroy(ml);
+}
+
 static void test_api_errors(void **state)
 {
     (void)state;
@@ -475,6 +532,7 @@ int main(void)
         cmocka_unit_test(test_layouts_same),
         cmocka_unit_test(test_tables_within_two_levels),
         cmocka_unit_test(test_lanes_as_scalar),
+        cmocka_unit_test(test_perspective_warp_spans),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
