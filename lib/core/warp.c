@@ -400,7 +400,8 @@ static void persp_row(const warp_job_t *J, double Y, uint8_t *o)
 /* Rows [h * t / nt, h * (t + 1) / nt) of the screen.  Under a parallel
  * projection the warp is affine: base-plane coordinates are linear along a
  * screen row, so a row costs two multiply-adds a pixel and no division;
- * under perspective one division a pixel. */
+ * under perspective one division a pixel of the row's drawn interval
+ * (persp_row). */
 static void warp_rows(void *arg, int t, int nt)
 {
     const warp_job_t *J = arg;
