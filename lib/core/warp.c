@@ -5,6 +5,10 @@
 
 #include "internal.h"
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 static int invert3(const double m[9], double o[9])
 {
     double a = m[0], b = m[1], c = m[2], d = m[3], e = m[4], f = m[5], g = m[6], h = m[7], i = m[8];
@@ -109,9 +113,18 @@ static inline __attribute__((always_inline)) void store8(const warp_job_t *J, v4
     const v4i lt = x < one;
     x = (v4f)(((v4i)x & lt) | ((v4i)one & ~lt)); /* x >= 1 -> 1 */
     const v4i q = __builtin_convertvector(x * 255.0f + 0.5f, v4i);
+#if defined(__SSE2__)
+    /* q is in [0, 255]: the saturating packs keep it, four bytes in order */
+    __m128i qi;
+    memcpy(&qi, &q, sizeof qi);
+    qi = _mm_packs_epi32(qi, qi);
+    const int32_t w = _mm_cvtsi128_si32(_mm_packus_epi16(qi, qi));
+    memcpy(o, &w, 4);
+#else
     const uint32_t w = (uint32_t)q[0] | (uint32_t)q[1] << 8 | (uint32_t)q[2] << 16 | (uint32_t)q[3] << 24;
     uint8_t b4[4] = {(uint8_t)w, (uint8_t)(w >> 8), (uint8_t)(w >> 16), (uint8_t)(w >> 24)};
     memcpy(o, b4, 4);
+#endif
 }
 
 /* Bilinear texel of the base plane at (u, v) relative to its origin, with
