@@ -3,6 +3,7 @@
  * share 0 itself, so a pool of n shares has n - 1 workers. */
 #include <pthread.h>
 #include <stdatomic.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "internal.h"
@@ -12,6 +13,8 @@ struct spsw__pool {
     pthread_mutex_t mu;
     pthread_cond_t go, done;
     unsigned long gen;     /* bumped for every section */
+    atomic_ulong agen;     /* gen, for workers spinning outside the mutex */
+    atomic_int apending;   /* pending, for the caller spinning outside it */
     int quit;
     int nworkers;          /* started */
     int nt;                /* shares of the current section */
@@ -27,6 +30,52 @@ typedef struct {
     int t;
 } worker_arg_t;
 
+/* How long a thread polls before it sleeps on the condition variable: a
+ * frame's parallel sections (clear, render, warp) follow each other within
+ * microseconds, and waking a sleeping thread costs more than a short
+ * section (measured here: two threads 1.75x one on a cube256 frame with
+ * sleeping only, 1.92-1.96x with the poll).  Bounded in time, so an idle
+ * renderer's workers sleep after at most this long. */
+#define SPSW__SPIN_NS 100000
+
+static inline void cpu_relax(void)
+{
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+}
+
+static long long mono_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+/* Poll until *v != old (gen) or, with old < 0, *n == 0 (pending), for at
+ * most SPSW__SPIN_NS. */
+static void spin_gen(atomic_ulong *v, unsigned long old)
+{
+    const long long end = mono_ns() + SPSW__SPIN_NS;
+    do {
+        for (int i = 0; i < 64; i++) {
+            if (atomic_load_explicit(v, memory_order_acquire) != old) return;
+            cpu_relax();
+        }
+    } while (mono_ns() < end);
+}
+
+static void spin_pending(atomic_int *n)
+{
+    const long long end = mono_ns() + SPSW__SPIN_NS;
+    do {
+        for (int i = 0; i < 64; i++) {
+            if (atomic_load_explicit(n, memory_order_acquire) <= 0) return;
+            cpu_relax();
+        }
+    } while (mono_ns() < end);
+}
+
 static void *worker_main(void *a)
 {
     spsw__pool_t *p = ((worker_arg_t *)a)->p;
@@ -34,6 +83,12 @@ static void *worker_main(void *a)
     unsigned long seen = 0;
     pthread_mutex_lock(&p->mu);
     for (;;) {
+        if (!p->quit && p->gen == seen) {
+            /* poll a while before sleeping (the mutex is the truth: checked again below) */
+            pthread_mutex_unlock(&p->mu);
+            spin_gen(&p->agen, seen);
+            pthread_mutex_lock(&p->mu);
+        }
         while (!p->quit && p->gen == seen) pthread_cond_wait(&p->go, &p->mu);
         if (p->quit) break;
         seen = p->gen;
@@ -45,6 +100,7 @@ static void *worker_main(void *a)
             fn(arg, t, nt);
             pthread_mutex_lock(&p->mu);
             if (--p->pending == 0) pthread_cond_signal(&p->done);
+            atomic_store_explicit(&p->apending, p->pending, memory_order_release);
         }
     }
     pthread_mutex_unlock(&p->mu);
@@ -65,6 +121,8 @@ int spsw__pool_create(spsw__pool_t **out, int nthreads, const spsw_allocator_t *
     spsw__pool_t *p = spsw__calloc(alloc, 1, sizeof *p + sizeof(worker_arg_t) * SPSW__MAX_THREADS);
     if (!p) return SPSW_ENOMEM;
     spsw__alloc_copy(&p->alloc, alloc);
+    atomic_init(&p->agen, 0);
+    atomic_init(&p->apending, 0);
     if (pthread_mutex_init(&p->mu, NULL) != 0) goto fail_mu;
     if (pthread_cond_init(&p->go, NULL) != 0) goto fail_go;
     if (pthread_cond_init(&p->done, NULL) != 0) goto fail_done;
@@ -117,10 +175,13 @@ void spsw__pool_run(spsw__pool_t *p, int nt, void (*fn)(void *arg, int t, int nt
     p->arg = arg;
     p->nt = workers + 1;
     p->pending = workers;
+    atomic_store_explicit(&p->apending, workers, memory_order_relaxed);
     p->gen++;
+    atomic_store_explicit(&p->agen, p->gen, memory_order_release);
     pthread_cond_broadcast(&p->go);
     pthread_mutex_unlock(&p->mu);
     fn(arg, 0, workers + 1);
+    spin_pending(&p->apending);
     pthread_mutex_lock(&p->mu);
     while (p->pending > 0) pthread_cond_wait(&p->done, &p->mu);
     pthread_mutex_unlock(&p->mu);

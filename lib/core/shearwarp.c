@@ -2386,13 +2386,28 @@ static int render_by_slabs(spsw_renderer_t *r, const spsw_volume_t *vol, const s
     return SPSW_OK;
 }
 
+static void clear_rows(void *arg, int t, int nt)
+{
+    spsw_plane_t *p = arg;
+    const int y0 = (int)((long long)p->h * t / nt), y1 = (int)((long long)p->h * (t + 1) / nt);
+    for (int y = y0; y < y1; y++) memset(p->rgba + (size_t)y * p->stride, 0, 4 * sizeof(float) * (size_t)p->w);
+}
+
+/* spsw_plane_clear on the renderer's threads when the plane is large. */
+static void plane_clear(spsw_renderer_t *r, spsw_plane_t *p)
+{
+    const size_t bytes = (size_t)p->h * (size_t)p->w * 4 * sizeof(float);
+    if (r->threads > 1 && bytes >= ((size_t)1 << 20)) spsw__renderer_run(r, r->threads, clear_rows, p);
+    else spsw_plane_clear(p);
+}
+
 SPSW_API int spsw_render_box(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
                              const spsw_box_t *whole, spsw_plane_t *out)
 {
     spsw_rect_t fp;
     int rc = spsw__check_render(r, vol, f, whole, out, 0, &fp);
     if (rc < 0) return rc;
-    spsw_plane_clear(out);
+    plane_clear(r, out);
     spsw_box_t cropped; /* the box's part inside the crop: what it renders */
     if (!spsw__crop_box(r, whole, &cropped)) return SPSW_OK;
     const spsw_box_t *box = &cropped;

@@ -423,8 +423,9 @@ static void warp_rows(void *arg, int t, int nt)
     const int empty = base->w == 0 || base->h == 0;
     const int affine = Hi[6] == 0.0 && Hi[7] == 0.0;
     const float bw = (float)base->w, bh = (float)base->h;
-    const int y0 = (int)((long long)J->height * t / nt), y1 = (int)((long long)J->height * (t + 1) / nt);
-    for (int py = y0; py < y1; py++) {
+    /* rows in chunks of 8 dealt round the shares, so the busy rows (the
+     * volume's silhouette) spread over all of them */
+    for (int py = 8 * t; py < J->height; py += (py & 7) == 7 ? 1 + 8 * (nt - 1) : 1) {
         uint8_t *o = J->rgba8 + (size_t)py * J->stride;
         const double Y = (py + 0.5) * J->sy;
         if (empty || (affine && !(Hi[8] > 0 || Hi[8] < 0))) {
