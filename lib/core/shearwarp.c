@@ -1008,35 +1008,44 @@ static void transpose16(const unsigned char *src, ptrdiff_t ss, unsigned char *d
 }
 #endif
 
+/* The byte value test of n cells whose corners are p[k], p[k + 1], q[k],
+ * q[k + 1] (two voxel rows or columns), into out; with live, a cell is
+ * kept only where live[k] is set.  Returns whether any is kept. */
+static int cells_span(const sw_cls_t *C, const unsigned char *p, const unsigned char *q, int n,
+                      const unsigned char *live, unsigned char *out)
+{
+    const uint16_t *T = C->u8_first;
+    int any = 0, k = 0;
+#if defined(__SSE2__)
+    __m128i A, Bv, acc = _mm_setzero_si128();
+    const int iv = cells16_setup(C, &A, &Bv);
+    for (; k + 16 <= n; k += 16) { /* reads p[k + 16] <= p[n]: inside the row or column */
+        __m128i r = cells16(p + k, q + k, iv, A, Bv, T);
+        if (live) r = _mm_and_si128(r, _mm_loadu_si128((const __m128i *)(const void *)(live + k)));
+        _mm_storeu_si128((__m128i *)(void *)(out + k), r);
+        acc = _mm_or_si128(acc, r);
+    }
+    any = _mm_movemask_epi8(_mm_cmpeq_epi8(acc, _mm_setzero_si128())) != 0xffff;
+#endif
+    for (; k < n; k++) {
+        int mn, mx;
+        corner_range(p + k, q + k, &mn, &mx);
+        out[k] = (unsigned char)((!live || live[k]) && mx >= T[mn]);
+        any |= out[k];
+    }
+    return any;
+}
+
 /* cells_by_bytes for slices contiguous along j (rows si apart): the cells
  * of a column at a time (sixteen a step) into the scratch colT (nci x ncj,
  * column after column), then transposed into the rows of cell. */
 static int cells_by_columns(const sw_cls_t *C, const unsigned char *U, ptrdiff_t si, int nci, int ncj,
                             unsigned char *cell, const unsigned char *live, unsigned char *colT)
 {
-    const uint16_t *T = C->u8_first;
     int any = 0;
     for (int x = 0; x < nci; x++) {
-        const unsigned char *c0 = U + (ptrdiff_t)x * si, *c1 = c0 + si;
-        unsigned char *ct = colT + (size_t)x * ncj;
-        int y = 0;
-#if defined(__SSE2__)
-        __m128i A, Bv, acc = _mm_setzero_si128();
-        const int iv = cells16_setup(C, &A, &Bv);
-        for (; y + 16 <= ncj; y += 16) { /* reads c0[y + 16] <= c0[ncj]: inside the column */
-            const __m128i lv = _mm_loadu_si128((const __m128i *)(const void *)(live + y));
-            const __m128i r = _mm_and_si128(cells16(c0 + y, c1 + y, iv, A, Bv, T), lv);
-            _mm_storeu_si128((__m128i *)(void *)(ct + y), r);
-            acc = _mm_or_si128(acc, r);
-        }
-        any |= _mm_movemask_epi8(_mm_cmpeq_epi8(acc, _mm_setzero_si128())) != 0xffff;
-#endif
-        for (; y < ncj; y++) {
-            int mn, mx;
-            corner_range(c0 + y, c1 + y, &mn, &mx);
-            ct[y] = (unsigned char)(live[y] && mx >= T[mn]);
-            any |= ct[y];
-        }
+        const unsigned char *c0 = U + (ptrdiff_t)x * si;
+        any |= cells_span(C, c0, c0 + si, ncj, live, colT + (size_t)x * ncj);
     }
     for (int x0 = 0; x0 < nci; x0 += 16)
         for (int y0 = 0; y0 < ncj; y0 += 16) {
@@ -1058,32 +1067,15 @@ static int cells_by_columns(const sw_cls_t *C, const unsigned char *U, ptrdiff_t
 static int cells_by_bytes(const sw_cls_t *C, const unsigned char *U, ptrdiff_t sj, int nci, int ncj,
                           unsigned char *cell, const unsigned char *live)
 {
-    const uint16_t *T = C->u8_first;
     int any = 0;
     for (int y = 0; y < ncj; y++) {
-        const unsigned char *r0 = U + (ptrdiff_t)y * sj, *r1 = r0 + sj;
+        const unsigned char *r0 = U + (ptrdiff_t)y * sj;
         unsigned char *cr = cell + (size_t)y * nci;
         if (!live[y]) {
             memset(cr, 0, (size_t)nci);
             continue;
         }
-        int x = 0;
-#if defined(__SSE2__)
-        __m128i A, Bv, acc = _mm_setzero_si128();
-        const int iv = cells16_setup(C, &A, &Bv);
-        for (; x + 16 <= nci; x += 16) { /* reads r0[x + 16] <= r0[nci]: inside the row */
-            const __m128i r = cells16(r0 + x, r1 + x, iv, A, Bv, T);
-            _mm_storeu_si128((__m128i *)(void *)(cr + x), r);
-            acc = _mm_or_si128(acc, r);
-        }
-        any |= _mm_movemask_epi8(_mm_cmpeq_epi8(acc, _mm_setzero_si128())) != 0xffff;
-#endif
-        for (; x < nci; x++) {
-            int mn, mx;
-            corner_range(r0 + x, r1 + x, &mn, &mx);
-            cr[x] = (unsigned char)(mx >= T[mn]);
-            any |= cr[x];
-        }
+        any |= cells_span(C, r0, r0 + sj, nci, NULL, cr);
     }
     return any;
 }
@@ -1862,6 +1854,32 @@ typedef struct {
     const unsigned char *vox;  /* corner records */
 } sw_slice_t;
 
+/* The cell of run rn pixel u falls in (clamped to the run) and its fraction. */
+static inline int pixel_cell(int u, double tu, double inv_s, const sw_run_t *rn, float *fx)
+{
+    const double x = (u - tu) * inv_s;
+    int i = (int)x;
+    if (i < rn->c0) i = rn->c0;
+    if (i > rn->c1) i = rn->c1;
+    *fx = (float)(x - i);
+    return i;
+}
+
+/* Perspective: the opacity exponent of pixel u's ray (its world length per
+ * layer over the front slice's; dyw, dkw, inv_dk are the row's). */
+static inline float ray_e(const spsw_factor_t *f, int ia, double inv_ss, double dyw, double dkw, double inv_dk, int u)
+{
+    const double dxw = (u * inv_ss - f->off_u - f->eye[ia]) * f->spacing[ia];
+    return (float)(sqrt(dxw * dxw + dyw * dyw + dkw * dkw) * inv_dk);
+}
+
+/* The next pixel after u that is not opaque (links sk of a row starting at x0). */
+static inline int next_pixel(int *sk, int x0, int u)
+{
+    const int lu = u - x0;
+    return sk[lu + 1] == lu + 1 ? u + 1 : x0 + skip_find(sk, lu + 1);
+}
+
 /* Composite slice sl into base-plane row v: walk the row's runs of cells
  * and the row's non-opaque pixels together (a run whose pixels are all
  * opaque costs an integer compare).  Returns the pixels that became opaque.
@@ -1941,11 +1959,8 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
             __m128 q00 = _mm_setzero_ps(), q10 = q00, q01 = q00, q11 = q00;
             li = rn->c0 - 2; /* nothing loaded (i >= c0: never li + 1) */
             while (u < ub) {
-                const double x = (u - tu) * inv_s;
-                int i = (int)x;
-                if (i < rn->c0) i = rn->c0;
-                if (i > rn->c1) i = rn->c1;
-                const float fx = (float)(x - i);
+                float fx;
+                const int i = pixel_cell(u, tu, inv_s, rn, &fx);
                 if (i != li) {
                     const size_t oi = rec * (size_t)(i - rn->c0);
                     if (i == li + 1) { /* the next cell: its left corners are this one's right */
@@ -1959,11 +1974,7 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
                     q11 = rec_load4(b1 + oi + rec, rec, scl);
                     li = i;
                 }
-                float e = C->e_const;
-                if (persp) {
-                    const double dxw = (u * inv_ss - f->off_u - f->eye[ia]) * f->spacing[ia];
-                    e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
-                }
+                const float e = persp ? ray_e(f, ia, inv_ss, dyw, dk_world, inv_dk, u) : C->e_const;
                 /* the weights of the last two fractions are kept: an
                  * unmagnified parallel row has one fraction throughout, a
                  * row supersampled twice two that alternate */
@@ -1988,12 +1999,7 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
                 bt.lu[l] = u - out->x;
                 bt.e[l] = e;
                 if (++bt.n == SW_LANES) nopaque += batch_flush(C, &bt, sk, ert);
-                if (use_ert) {
-                    const int lu = u - out->x;
-                    u = sk[lu + 1] == lu + 1 ? u + 1 : out->x + skip_find(sk, lu + 1);
-                } else {
-                    u++;
-                }
+                u = use_ert ? next_pixel(sk, out->x, u) : u + 1;
             }
             if (!use_ert) u = pa;
             continue;
@@ -2001,11 +2007,8 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
 #endif
         while (u < ub) {
             float *px = prow + 4 * (size_t)(u - out->x);
-            const double x = (u - tu) * inv_s;
-            int i = (int)x;
-            if (i < rn->c0) i = rn->c0;
-            if (i > rn->c1) i = rn->c1;
-            const float fx = (float)(x - i);
+            float fx;
+            const int i = pixel_cell(u, tu, inv_s, rn, &fx);
             if (i != li) {
                 const size_t oi = rec * (size_t)(i - rn->c0);
                 rec_load(b0 + oi, rec, rsv, rsg, c00);
@@ -2014,11 +2017,7 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
                 rec_load(b1 + oi + rec, rec, rsv, rsg, c11);
                 li = i;
             }
-            float e = C->e_const;
-            if (persp) {
-                const double dxw = (u * inv_ss - f->off_u - f->eye[ia]) * f->spacing[ia];
-                e = (float)(sqrt(dxw * dxw + dyw * dyw + dk_world * dk_world) * inv_dk);
-            }
+            const float e = persp ? ray_e(f, ia, inv_ss, dyw, dk_world, inv_dk, u) : C->e_const;
             float smp[4];
             if (sample(C, c00, c10, c01, c11, fx, fy, e, smp) > 0.0f) {
                 const float tr = 1.0f - px[3];
@@ -2033,7 +2032,7 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
                     sk[lu] = lu + 1;
                     nopaque++;
                 }
-                u = sk[lu + 1] == lu + 1 ? u + 1 : out->x + skip_find(sk, lu + 1);
+                u = next_pixel(sk, out->x, u);
             } else {
                 u++;
             }

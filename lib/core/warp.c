@@ -144,31 +144,47 @@ static inline __attribute__((always_inline)) void warp_px(const warp_job_t *J, c
     store8(J, wgt * ((1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11)), o);
 }
 
+/* A texel quad kept while consecutive pixels fall into it (a magnified
+ * base plane gives runs of them). */
+typedef struct {
+    int cx, cy, empty;
+    v4f t00, t10, t01, t11;
+} quad_cache_t;
+
+static inline void quad_cache_init(quad_cache_t *q)
+{
+    q->cx = q->cy = INT32_MIN;
+    q->empty = 1;
+    q->t00 = q->t10 = q->t01 = q->t11 = (v4f){0, 0, 0, 0};
+}
+
+/* warp_px at weight 1 through the quad cache. */
+static inline __attribute__((always_inline)) void warp_px_cached(const warp_job_t *J, const spsw_plane_t *p,
+                                                                 quad_cache_t *q, float u, float v, uint8_t *o)
+{
+    const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
+    if (x0 != q->cx || y0 != q->cy) {
+        quad4(p, x0, y0, &q->t00, &q->t10, &q->t01, &q->t11);
+        q->empty = q->t00[3] + q->t10[3] + q->t01[3] + q->t11[3] == 0.0f; /* premultiplied: all four empty */
+        q->cx = x0;
+        q->cy = y0;
+    }
+    if (q->empty) {
+        memcpy(o, J->bg8, 4);
+        return;
+    }
+    const float fx = u - (float)x0, fy = v - (float)y0;
+    store8(J, (1 - fy) * ((1 - fx) * q->t00 + fx * q->t10) + fy * ((1 - fx) * q->t01 + fx * q->t11), o);
+}
+
 /* Pixels [a, b) of an affine row (u = u0 + px du, v = v0 + px dv, all inside
- * the plane's footprint): warp_px's arithmetic, with the texel quad loaded
- * once while consecutive pixels fall into the same one (a magnified base
- * plane gives runs of them). */
+ * the plane's footprint, weight 1). */
 static void warp_run(const warp_job_t *J, const spsw_plane_t *p, float u0, float v0, float du, float dv, int a,
                      int b, uint8_t *o)
 {
-    int cx = INT32_MIN, cy = INT32_MIN, empty = 1;
-    v4f t00 = {0, 0, 0, 0}, t10 = t00, t01 = t00, t11 = t00;
-    for (int px = a; px < b; px++, o += 4) {
-        const float u = u0 + (float)px * du, v = v0 + (float)px * dv;
-        const int x0 = (int)(u + 1.0f) - 1, y0 = (int)(v + 1.0f) - 1;
-        if (x0 != cx || y0 != cy) {
-            quad4(p, x0, y0, &t00, &t10, &t01, &t11);
-            empty = t00[3] + t10[3] + t01[3] + t11[3] == 0.0f; /* premultiplied: all four empty */
-            cx = x0;
-            cy = y0;
-        }
-        if (empty) {
-            memcpy(o, J->bg8, 4);
-            continue;
-        }
-        const float fx = u - (float)x0, fy = v - (float)y0;
-        store8(J, (1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11), o);
-    }
+    quad_cache_t q;
+    quad_cache_init(&q);
+    for (int px = a; px < b; px++, o += 4) warp_px_cached(J, p, &q, u0 + (float)px * du, v0 + (float)px * dv, o);
 }
 #define SPSW_WARP_RUN 1
 #else
@@ -249,35 +265,10 @@ static void cover_span(const warp_job_t *J, double U0, double dU, double V0, dou
 
 int spsw__warp_spans = 1; /* internal.h */
 
-/* One pixel of a perspective row: its base-plane point by one division;
- * the silhouette weight from cover_w unless known (then 1).  Returns the
- * weight (0 outside the plane, -1 where w is 0). */
-static inline float persp_px(const warp_job_t *J, double Y, int px, int known, uint8_t *o)
-{
-    const spsw_plane_t *base = J->base;
-    const double *Hi = J->Hi;
-    const double X = (px + 0.5) * J->sx;
-    const double w = Hi[6] * X + Hi[7] * Y + Hi[8];
-    if (!(w > 0 || w < 0)) {
-        memcpy(o, J->bg8, 4);
-        return -1.0f;
-    }
-    const double iw = 1.0 / w;
-    const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
-    const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
-    if (!(u > -1.0 && v > -1.0 && u < base->w && v < base->h)) {
-        memcpy(o, J->bg8, 4);
-        return 0.0f;
-    }
-    const float wgt = known || !J->ncov ? 1.0f : cover_w(J, u + base->x, v + base->y);
-    if (wgt > 0.0f) warp_px(J, base, (float)u, (float)v, wgt, o);
-    else memcpy(o, J->bg8, 4);
-    return wgt;
-}
-
-/* Would pixel px of a perspective row be drawn (w not 0, inside the
- * plane, silhouette weight > 0)?  persp_px's tests. */
-static inline int persp_live(const warp_job_t *J, double Y, int px)
+/* Pixel px of a perspective row (screen y Y): its point (u, v) on the
+ * base plane, relative to the plane, by one division.  0 when it lies
+ * outside the plane's texels (or w is 0). */
+static inline int persp_uv(const warp_job_t *J, double Y, int px, double *u, double *v)
 {
     const spsw_plane_t *base = J->base;
     const double *Hi = J->Hi;
@@ -285,10 +276,29 @@ static inline int persp_live(const warp_job_t *J, double Y, int px)
     const double w = Hi[6] * X + Hi[7] * Y + Hi[8];
     if (!(w > 0 || w < 0)) return 0;
     const double iw = 1.0 / w;
-    const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
-    const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
-    if (!(u > -1.0 && v > -1.0 && u < base->w && v < base->h)) return 0;
-    return cover_w(J, u + base->x, v + base->y) > 0.0f;
+    *u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
+    *v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
+    return *u > -1.0 && *v > -1.0 && *u < base->w && *v < base->h;
+}
+
+/* One pixel of a perspective row, the silhouette weight from cover_w
+ * unless known (then 1).  Returns the weight (0 where nothing is drawn). */
+static inline float persp_px(const warp_job_t *J, double Y, int px, int known, uint8_t *o)
+{
+    const spsw_plane_t *base = J->base;
+    double u, v;
+    float wgt = 0.0f;
+    if (persp_uv(J, Y, px, &u, &v)) wgt = known || !J->ncov ? 1.0f : cover_w(J, u + base->x, v + base->y);
+    if (wgt > 0.0f) warp_px(J, base, (float)u, (float)v, wgt, o);
+    else memcpy(o, J->bg8, 4);
+    return wgt;
+}
+
+/* Would pixel px of a perspective row be drawn?  persp_px's tests. */
+static inline int persp_live(const warp_job_t *J, double Y, int px)
+{
+    double u, v;
+    return persp_uv(J, Y, px, &u, &v) && cover_w(J, u + J->base->x, v + J->base->y) > 0.0f;
 }
 
 /* A perspective row.  A screen row is a straight line on the base plane
@@ -374,36 +384,14 @@ static void persp_row(const warp_job_t *J, double Y, uint8_t *o)
     for (; px < b; px++)
         if (persp_px(J, Y, a0 + px, 0, o + 4 * (size_t)px) >= 1.0f) break;
 #ifdef SPSW_WARP_RUN
-    /* (px, b): weight 1; a magnified plane gives runs of pixels in one
-     * texel quad, loaded once (warp_px's arithmetic, as warp_run) */
-    const spsw_plane_t *base = J->base;
-    int cx = INT32_MIN, cy = INT32_MIN, empty = 1;
-    v4f t00 = {0, 0, 0, 0}, t10 = t00, t01 = t00, t11 = t00;
+    /* (px, b): weight 1, through the quad cache (warp_px's arithmetic) */
+    quad_cache_t q;
+    quad_cache_init(&q);
     for (px++; px < b; px++) {
         uint8_t *op = o + 4 * (size_t)px;
-        const double X = (a0 + px + 0.5) * J->sx;
-        const double w = Hi[6] * X + Hi[7] * Y + Hi[8];
-        const double iw = 1.0 / w; /* w keeps the sign of wa, wb: not 0 */
-        const double u = (Hi[0] * X + Hi[1] * Y + Hi[2]) * iw - base->x;
-        const double v = (Hi[3] * X + Hi[4] * Y + Hi[5]) * iw - base->y;
-        if (!(u > -1.0 && v > -1.0 && u < base->w && v < base->h)) {
-            memcpy(op, J->bg8, 4);
-            continue;
-        }
-        const float fu = (float)u, fv = (float)v;
-        const int x0 = (int)(fu + 1.0f) - 1, y0 = (int)(fv + 1.0f) - 1;
-        if (x0 != cx || y0 != cy) {
-            quad4(base, x0, y0, &t00, &t10, &t01, &t11);
-            empty = t00[3] + t10[3] + t01[3] + t11[3] == 0.0f;
-            cx = x0;
-            cy = y0;
-        }
-        if (empty) {
-            memcpy(op, J->bg8, 4);
-            continue;
-        }
-        const float fx = fu - (float)x0, fy = fv - (float)y0;
-        store8(J, (1 - fy) * ((1 - fx) * t00 + fx * t10) + fy * ((1 - fx) * t01 + fx * t11), op);
+        double u, v;
+        if (persp_uv(J, Y, a0 + px, &u, &v)) warp_px_cached(J, J->base, &q, (float)u, (float)v, op);
+        else memcpy(op, J->bg8, 4);
     }
 #else
     for (px++; px < b; px++) persp_px(J, Y, a0 + px, 1, o + 4 * (size_t)px);
