@@ -464,20 +464,27 @@ def tables(recs, machine, plan, mode, elapsed, plots_note):
         if tset:
             L.append("Tset = %s ms." % cell(tset))
             L.append("")
-        L.append("| method | image | Tm (full image) | Tx (full image) |")
-        L.append("|---|---|---:|---:|")
+        L.append("| method | image | Tm (full image) | Tm, the reference loop | Tx (full image) |")
+        L.append("|---|---|---:|---:|---:|")
         swm = next((r for r in recs if r["experiment"] == "fig9" and r["volume"] == v and r["method"] == "shearwarp"
                     and r["metric"] == "Tm_merge_full_image"), None)
         swx = next((r for r in recs if r["experiment"] == "fig9" and r["volume"] == v and r["method"] == "shearwarp"
                     and r["metric"] == "Tx_transfer_full_image"), None)
+        swr = next((r for r in recs if r["experiment"] == "fig9" and r["volume"] == v and r["method"] == "shearwarp"
+                    and r["metric"] == "Tm_reference_merge_full_image"), None)
         if swm:
-            L.append("| shear-warp | base plane %d×%d (view 0) | %s | %s |" % (swm["pixels"][0], swm["pixels"][1],
-                                                                          cell(swm), cell(swx)))
+            L.append("| shear-warp | base plane %d×%d (view 0) | %s | %s | %s |" % (
+                swm["pixels"][0], swm["pixels"][1], cell(swm), cell(swr), cell(swx)))
         for s in plan["sizes"]:
             tm = ix.get("fig9", "raycast", v, s, 2, "Tm_merge_full_image")
             tx = ix.get("fig9", "raycast", v, s, 2, "Tx_transfer_full_image")
+            tr = ix.get("fig9", "raycast", v, s, 2, "Tm_reference_merge_full_image")
             if tm:
-                L.append("| ray casting | screen %d² | %s | %s |" % (s, cell(tm), cell(tx)))
+                L.append("| ray casting | screen %d² | %s | %s | %s |" % (s, cell(tm), cell(tr), cell(tx)))
+        L.append("")
+        L.append("Tm, the reference loop: the same full-image over by the plain scalar loops spsw_composite_over "
+                 "ran when the compositing targets were set (the library's merge is vectorised since): the "
+                 "machine's yardstick, for bounds scaled by the run's Tm.")
         L.append("")
         L.append("Dense: each merge's image sent as w×h×16 bytes and merged by spsw_composite_over (the path "
                  "before protocol 3). Sparse: the nodes' path now — the image sparse-encoded reading only the "

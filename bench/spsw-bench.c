@@ -888,6 +888,39 @@ static void emit_series(const ctx_t *c, int image, int n, series_t *s, int frame
     free(tmp);
 }
 
+/* The machine's yardstick for Tm: the full-image "over" as spsw_composite_over
+ * ran it when the compositing targets were set (clear the output, merge the
+ * back image, merge the front one; one plain per-channel loop each, scalar).
+ * The library's own merge has since been vectorised, so Tm_merge_full_image
+ * measures the code as well as the machine; bounds scaled "by the same run's
+ * Tm" take this one (docs/BENCH.md, Fig. 9). */
+static void ref_over_full(const spsw_plane_t *front, const spsw_plane_t *back, spsw_plane_t *o)
+{
+    for (int y = 0; y < o->h; y++) memset(o->rgba + (size_t)y * o->stride, 0, sizeof(float) * 4 * (size_t)o->w);
+    for (int y = 0; y < o->h; y++) {
+        float *d = o->rgba + (size_t)y * o->stride;
+        const float *s = back->rgba + (size_t)y * back->stride;
+        for (int x = 0; x < o->w; x++, s += 4, d += 4) {
+            const float t = 1.0f - d[3];
+            d[0] += t * s[0];
+            d[1] += t * s[1];
+            d[2] += t * s[2];
+            d[3] += t * s[3];
+        }
+    }
+    for (int y = 0; y < o->h; y++) {
+        float *d = o->rgba + (size_t)y * o->stride;
+        const float *s = front->rgba + (size_t)y * front->stride;
+        for (int x = 0; x < o->w; x++, s += 4, d += 4) {
+            const float t = 1.0f - s[3];
+            d[0] = s[0] + t * d[0];
+            d[1] = s[1] + t * d[1];
+            d[2] = s[2] + t * d[2];
+            d[3] = s[3] + t * d[3];
+        }
+    }
+}
+
 /* Tm, Tx of a full w x h image, and Tset, for the Fig. 9 model. */
 static void model_inputs(const ctx_t *c, link_t *link, int image, int w, int h, int reps)
 {
@@ -914,6 +947,13 @@ static void model_inputs(const ctx_t *c, link_t *link, int image, int w, int h, 
             v[k] = bench_now_ms() - t0;
         }
         emit(c, "fig9", image, 2, "Tm_merge_full_image", "ms", v, reps, extra);
+        ref_over_full(&a, &b, &o); /* warm */
+        for (int k = 0; k < reps; k++) {
+            double t0 = bench_now_ms();
+            ref_over_full(&a, &b, &o);
+            v[k] = bench_now_ms() - t0;
+        }
+        emit(c, "fig9", image, 2, "Tm_reference_merge_full_image", "ms", v, reps, extra);
         if (link && link->ok) {
             size_t bytes = (size_t)w * h * 16;
             double ping[64];

@@ -3,6 +3,10 @@
 
 #include "internal.h"
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 SPSW_API int spsw_plane_alloc(spsw_plane_t *p, const spsw_rect_t *r, const spsw_allocator_t *alloc)
 {
     if (!p || !r || r->w < 0 || r->h < 0) return SPSW_EINVAL;
@@ -80,12 +84,55 @@ static void merge_row_project(float *d, const float *s, int n, spsw_mode_t mode)
     }
 }
 
+#if defined(__SSE2__)
+/* "over" on pixels held in registers: the scalar loops' operations, lane
+ * by lane (t = 1 - alpha broadcast, one multiply, one add: no FMA in C11
+ * without fp-contract), so the bits are the scalar code's. */
+static inline __m128 over_front(__m128 s, __m128 d)
+{
+    const __m128 t = _mm_sub_ps(_mm_set1_ps(1.0f), _mm_shuffle_ps(s, s, _MM_SHUFFLE(3, 3, 3, 3)));
+    return _mm_add_ps(s, _mm_mul_ps(t, d));
+}
+
+static inline __m128 over_back(__m128 s, __m128 d)
+{
+    const __m128 t = _mm_sub_ps(_mm_set1_ps(1.0f), _mm_shuffle_ps(d, d, _MM_SHUFFLE(3, 3, 3, 3)));
+    return _mm_add_ps(d, _mm_mul_ps(t, s));
+}
+
+/* n pixels at s (any alignment: unaligned loads) over or under d. */
+static void over_run(float *d, const void *s, int n, int src_in_front)
+{
+    const unsigned char *p = s;
+    for (int x = 0; x < n; x++, p += 16, d += 4) {
+        const __m128 sv = _mm_loadu_ps((const float *)(const void *)p), dv = _mm_loadu_ps(d);
+        _mm_storeu_ps(d, src_in_front ? over_front(sv, dv) : over_back(sv, dv));
+    }
+}
+#endif
+
+int spsw__merge_bytes(float *d, const uint8_t *p, int n, int src_in_front)
+{
+#if defined(__SSE2__) && defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    over_run(d, p, n, src_in_front);
+    return 1;
+#else
+    (void)d; (void)p; (void)n; (void)src_in_front;
+    return 0;
+#endif
+}
+
 /* One row of any mode's merge: n pixels of s into d. */
 void spsw__merge_run(float *d, const float *s, int n, int src_in_front, spsw_mode_t mode)
 {
     if (mode != SPSW_MODE_COMPOSITE) {
         merge_row_project(d, s, n, mode);
-    } else if (src_in_front) {
+        return;
+    }
+#if defined(__SSE2__)
+    over_run(d, s, n, src_in_front);
+#else
+    if (src_in_front) {
         for (int x = 0; x < n; x++, s += 4, d += 4) {
             const float t = 1.0f - s[3];
             d[0] = s[0] + t * d[0];
@@ -102,6 +149,7 @@ void spsw__merge_run(float *d, const float *s, int n, int src_in_front, spsw_mod
             d[3] += t * s[3];
         }
     }
+#endif
 }
 
 static int mode_ok(spsw_mode_t m)

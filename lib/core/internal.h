@@ -242,6 +242,9 @@ static inline int spsw__clip_keep(const spsw__clip_t *c, const double p[3])
 int spsw__crop_box(const spsw_renderer_t *r, const spsw_box_t *box, spsw_box_t *out);
 /* n pixels of s merged into d by the mode's rule (composite.c). */
 void spsw__merge_run(float *d, const float *s, int n, int src_in_front, spsw_mode_t mode);
+/* The composite merge of n pixels stored as little-endian f32 at p (any
+ * alignment) into d; 0 when this build cannot (the caller copies first). */
+int spsw__merge_bytes(float *d, const uint8_t *p, int n, int src_in_front);
 /* Release what spsw_render_image keeps in the renderer. */
 void spsw__renderer_free_scratch(spsw_renderer_t *r);
 

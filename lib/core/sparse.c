@@ -266,6 +266,10 @@ static int merge_sparse(spsw_plane_t *dst, const spsw_rect_t *rect, const uint8_
                 n += 16 * (size_t)cnt;
                 continue;
             }
+            if (mode == SPSW_MODE_COMPOSITE && spsw__merge_bytes(drow + 4 * (size_t)x0, buf + n, (int)cnt, src_in_front)) {
+                n += 16 * (size_t)cnt;
+                continue;
+            }
             /* through a small aligned buffer: the encoding has no alignment */
             for (uint32_t i = 0; i < cnt;) {
                 float s[4 * 64];

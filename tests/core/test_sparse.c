@@ -111,6 +111,74 @@ static void test_merge_equals_plane_merge(void **state)
         }
 }
 
+/* The over merge (plane and sparse, both orders) gives the bits of the
+ * plain scalar loop: t = 1 - alpha, one multiply and one add per channel,
+ * whatever the build vectorises; pixels with -0, subnormals, values above 1
+ * and a NaN, runs starting at every offset of the encoding. */
+static void ref_over(float *d, const float *s, int n, int front)
+{
+    for (int x = 0; x < n; x++, s += 4, d += 4) {
+        const float t = 1.0f - (front ? s[3] : d[3]);
+        for (int c = 0; c < 4; c++) d[c] = front ? s[c] + t * d[c] : d[c] + t * s[c];
+    }
+}
+
+static void test_over_bits_equal_scalar(void **state)
+{
+    (void)state;
+    const float odd[] = {-0.0f, 1e-40f, 1.5f, 0.999999f, 3e-39f, NAN, 1.0f, -0.25f};
+    for (int front = 0; front < 2; front++) {
+        spsw_rect_t dr = {0, 0, 41, 9}, sr = {3, 1, 33, 7};
+        spsw_plane_t d1, d2, d3, s;
+        assert_int_equal(spsw_plane_alloc(&d1, &dr, NULL), 0);
+        assert_int_equal(spsw_plane_alloc(&d2, &dr, NULL), 0);
+        assert_int_equal(spsw_plane_alloc(&d3, &dr, NULL), 0);
+        assert_int_equal(spsw_plane_alloc(&s, &sr, NULL), 0);
+        fill(&d1, 0.8f);
+        fill(&s, 0.7f);
+        for (int i = 0; i < 40; i++) {
+            s.rgba[(size_t)(frand() * 4 * 33 * 7)] = odd[i % 8];
+            d1.rgba[(size_t)(frand() * 4 * 41 * 9)] = odd[(i + 3) % 8];
+        }
+        memcpy(d2.rgba, d1.rgba, sizeof(float) * 4 * 41 * 9);
+        memcpy(d3.rgba, d1.rgba, sizeof(float) * 4 * 41 * 9);
+        for (int y = 0; y < 7; y++)
+            ref_over(d1.rgba + (size_t)(y + 1) * d1.stride + 4 * 3, s.rgba + (size_t)y * s.stride, 33, front);
+        assert_int_equal(spsw_plane_merge(&d2, &s, front), 0);
+        assert_memory_equal(d1.rgba, d2.rgba, sizeof(float) * 4 * 41 * 9);
+        size_t len;
+        uint8_t *b = encode(&s, &len);
+        for (int shift = 1; shift < 16; shift += 7) { /* the encoding at odd addresses */
+            uint8_t *u = malloc(len + 16);
+            memcpy(u + shift, b, len);
+            spsw_plane_t e;
+            assert_int_equal(spsw_plane_alloc(&e, &dr, NULL), 0);
+            memcpy(e.rgba, d3.rgba, sizeof(float) * 4 * 41 * 9);
+            assert_int_equal(spsw_plane_merge_sparse(&e, &sr, u + shift, len, front, SPSW_MODE_COMPOSITE), 0);
+            /* the sparse merge leaves transparent source pixels alone: so
+             * does the scalar loop up to NaN-free identities; compare where
+             * the source was active, and elsewhere with the unmerged copy */
+            for (int y = 0; y < 9; y++)
+                for (int x = 0; x < 41; x++) {
+                    const int in = y >= 1 && y < 8 && x >= 3 && x < 36;
+                    const float *sp = in ? s.rgba + (size_t)(y - 1) * s.stride + 4 * (size_t)(x - 3) : NULL;
+                    uint32_t su[4] = {0, 0, 0, 0};
+                    if (sp) memcpy(su, sp, sizeof su);
+                    const int act = sp && (su[0] | su[1] | su[2] | su[3]);
+                    const float *want = (act ? d1.rgba : d3.rgba) + (size_t)y * d1.stride + 4 * (size_t)x;
+                    assert_memory_equal(want, e.rgba + (size_t)y * e.stride + 4 * (size_t)x, 16);
+                }
+            spsw_plane_free(&e, NULL);
+            free(u);
+        }
+        free(b);
+        spsw_plane_free(&d1, NULL);
+        spsw_plane_free(&d2, NULL);
+        spsw_plane_free(&d3, NULL);
+        spsw_plane_free(&s, NULL);
+    }
+}
+
 static void put32(uint8_t *p, uint32_t v) { memcpy(p, &v, 4); } /* (the test host is little endian) */
 
 /* Hostile encodings: refused, nothing written. */
@@ -444,6 +512,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_round_trip_and_sizes),
         cmocka_unit_test(test_merge_equals_plane_merge),
+        cmocka_unit_test(test_over_bits_equal_scalar),
         cmocka_unit_test(test_hostile),
         cmocka_unit_test(test_schedule_with_sparse_images),
         cmocka_unit_test(test_active_rect_extent_place),
