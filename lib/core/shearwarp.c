@@ -105,6 +105,7 @@ struct spsw__swcache {
     int u8_iv, u8_a, u8_b;     /* u8_first is an interval's: a cell passes iff mn <= b and mx >= a */
     sw_buf_t scr[SPSW__MAX_THREADS]; /* preprocessing scratch per thread */
     sw_buf_t chunk[SPSW__MAX_THREADS]; /* a chunk of slices in slice order (build_chunk) */
+    sw_buf_t win;              /* slab mode: a window of slices in slice order (render_by_slabs) */
     sw_buf_t skip;             /* opaque-pixel links */
     sw_buf_t fold;             /* folded opacity table */
 };
@@ -168,6 +169,7 @@ SPSW_API void spsw_renderer_destroy(spsw_renderer_t *r)
         spsw__free(&a, c->scr[t].mem);
         spsw__free(&a, c->chunk[t].mem);
     }
+    spsw__free(&a, c->win.mem);
     spsw__free(&a, c->skip.mem);
     spsw__free(&a, c->fold.mem);
     spsw__free(&a, c);
@@ -1580,9 +1582,11 @@ static void build_layers(sw_build_t *B, int t, int a, int b)
  * slice order (x of the slice fastest, then its y, then the slice) as a
  * volume cv over the same i and j ranges: read in the volume's memory
  * order, a run of s1 - s0 + 1 voxels at a time, instead of one voxel per
- * cache line when the principal axis is the volume's contiguous one. */
+ * cache line when the principal axis is the volume's contiguous one.  Only
+ * the rows [j0, j1) of the j axis (array indices) are copied: threads share
+ * a copy by rows; cv is the whole copy's. */
 static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, int s1, unsigned char *buf,
-                       spsw_volume_t *cv)
+                       spsw_volume_t *cv, int j0, int j1)
 {
     const size_t ds = spsw_dtype_size(v->dtype);
     const int ni = v->dims[ia], nj = v->dims[ja], ns = s1 - s0 + 1;
@@ -1591,35 +1595,63 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
     cv->data = buf;
     cv->offset[ka] = s0;
     cv->dims[ka] = ns;
+    const unsigned char *src = v->data + (ptrdiff_t)(s0 - v->offset[ka]) * v->strides[ka];
     const int fa = v->strides[ia] == (ptrdiff_t)ds ? ia : v->strides[ja] == (ptrdiff_t)ds ? ja : -1;
     if (fa >= 0) {
         /* an axis of the slice is contiguous: keep the slice's layout, the
-         * slices one after the other; a row at a time */
+         * slices one after the other; a row at a time (a j row, or the
+         * part [j0, j1) of an i row) */
         const int sa = fa == ia ? ja : ia, nf = v->dims[fa], nsl = v->dims[sa];
         cv->strides[fa] = (ptrdiff_t)ds;
         cv->strides[sa] = (ptrdiff_t)(ds * (size_t)nf);
         cv->strides[ka] = (ptrdiff_t)(ds * (size_t)nf * (size_t)nsl);
-        const unsigned char *src = v->data + (ptrdiff_t)(s0 - v->offset[ka]) * v->strides[ka];
+        const int r0 = sa == ja ? j0 : 0, r1 = sa == ja ? j1 : nsl;
+        const size_t c0 = sa == ja ? 0 : (size_t)j0, c1 = sa == ja ? (size_t)nf : (size_t)j1;
         for (int z = 0; z < ns; z++)
-            for (int r = 0; r < nsl; r++)
-                memcpy(buf + (size_t)ds * nf * ((size_t)z * nsl + r),
-                       src + (ptrdiff_t)z * v->strides[ka] + (ptrdiff_t)r * v->strides[sa], ds * (size_t)nf);
+            for (int r = r0; r < r1; r++)
+                memcpy(buf + ds * ((size_t)nf * ((size_t)z * nsl + r) + c0),
+                       src + (ptrdiff_t)z * v->strides[ka] + (ptrdiff_t)r * v->strides[sa] + (ptrdiff_t)(ds * c0),
+                       ds * (c1 - c0));
         return;
     }
     cv->strides[ia] = (ptrdiff_t)ds;
     cv->strides[ja] = (ptrdiff_t)(ds * (size_t)ni);
     cv->strides[ka] = (ptrdiff_t)(ds * (size_t)ni * (size_t)nj);
-    const unsigned char *src = v->data + (ptrdiff_t)(s0 - v->offset[ka]) * v->strides[ka];
     const ptrdiff_t si = v->strides[ia], sj = v->strides[ja], sk = v->strides[ka];
-    const ptrdiff_t di = cv->strides[ia], dk = cv->strides[ka];
+    const ptrdiff_t di = cv->strides[ia], dj = cv->strides[ja], dk = cv->strides[ka];
     const int by_i = (si < 0 ? -si : si) > (sj < 0 ? -sj : sj); /* outer loop over the larger stride */
-    for (int a = 0; a < (by_i ? ni : nj); a++)
-        for (int b = 0; b < (by_i ? nj : ni); b++) {
-            const int x = by_i ? a : b, y = by_i ? b : a;
+    const int nr = j1 - j0;
+#if defined(__SSE2__)
+    if (ds == 1 && sk == 1 && ni >= 16) {
+        /* bytes, the principal axis contiguous: 16 x 16 blocks (16 voxels
+         * of a slice row by 16 slices) transposed in registers, the rest
+         * of each row and run one byte at a time */
+        const int nb = ni / 16, nz = ns / 16 * 16;
+        for (int a = 0; a < (by_i ? nb : nr); a++)
+            for (int b = 0; b < (by_i ? nr : nb); b++) {
+                const int x0 = 16 * (by_i ? a : b), y = j0 + (by_i ? b : a);
+                const unsigned char *p = src + (ptrdiff_t)x0 * si + (ptrdiff_t)y * sj;
+                unsigned char *q = buf + (ptrdiff_t)x0 + (ptrdiff_t)y * dj;
+                for (int z = 0; z < nz; z += 16) transpose16(p + z, si, q + (ptrdiff_t)z * dk, dk);
+                for (int z = nz; z < ns; z++)
+                    for (int x = 0; x < 16; x++) q[(ptrdiff_t)z * dk + x] = p[(ptrdiff_t)x * si + z];
+            }
+        for (int y = j0; y < j1; y++) /* the columns after the last block */
+            for (int x = 16 * nb; x < ni; x++) {
+                const unsigned char *p = src + (ptrdiff_t)x * si + (ptrdiff_t)y * sj;
+                unsigned char *q = buf + (ptrdiff_t)x + (ptrdiff_t)y * dj;
+                for (int z = 0; z < ns; z++) q[(ptrdiff_t)z * dk] = p[z];
+            }
+        return;
+    }
+#endif
+    for (int a = 0; a < (by_i ? ni : nr); a++)
+        for (int b = 0; b < (by_i ? nr : ni); b++) {
+            const int x = by_i ? a : b, y = j0 + (by_i ? b : a);
             const unsigned char *p = src + (ptrdiff_t)x * si + (ptrdiff_t)y * sj;
-            unsigned char *q = buf + (ptrdiff_t)x * di + (ptrdiff_t)y * cv->strides[ja];
+            unsigned char *q = buf + (ptrdiff_t)x * di + (ptrdiff_t)y * dj;
 #if defined(__GNUC__)
-            if (b + 16 < (by_i ? nj : ni)) /* the hardware does not follow this stride */
+            if (b + 16 < (by_i ? nr : ni)) /* the hardware does not follow this stride */
                 __builtin_prefetch(p + 16 * (by_i ? sj : si));
 #endif
             if (ds == 1)
@@ -1627,6 +1659,19 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
             else
                 for (int z = 0; z < ns; z++) memcpy(q + (ptrdiff_t)z * dk, p + (ptrdiff_t)z * sk, ds);
         }
+}
+
+/* The slices chunk_copy reads for layers [k0, k1) of S (their own, the next
+ * one of an interpolated layer, and the gradients' neighbours), as far as
+ * the volume has them: clamping at its ends is unchanged in a copy. */
+static void chunk_slices(const spsw_volume_t *v, const sw_slab_t *S, int k0, int k1, int *s0, int *s1)
+{
+    const int ka = S->axis, ss = S->ss;
+    const int lk = v->offset[ka], hk = v->offset[ka] + v->dims[ka] - 1;
+    *s0 = k0 / ss - 1;
+    *s1 = (k1 - 1) / ss + 2;
+    if (*s0 < lk) *s0 = lk;
+    if (*s1 > hk) *s1 = hk;
 }
 
 /* Chunk c of B->chunk layers: the slices they read (their own, the next
@@ -1637,11 +1682,9 @@ static void build_chunk(const sw_build_t *B, int t, int a, int b)
 {
     const sw_slab_t *S = B->S;
     const spsw_volume_t *v = B->v;
-    const int ka = S->axis, ss = S->ss;
-    const int lk = v->offset[ka], hk = v->offset[ka] + v->dims[ka] - 1;
-    int s0 = (S->k0 + a) / ss - 1, s1 = (S->k0 + b - 1) / ss + 2;
-    if (s0 < lk) s0 = lk;
-    if (s1 > hk) s1 = hk;
+    const int ka = S->axis;
+    int s0, s1;
+    chunk_slices(v, S, S->k0 + a, S->k0 + b, &s0, &s1);
     const size_t need = spsw_dtype_size(v->dtype) * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja] *
                         (size_t)(s1 - s0 + 1);
     unsigned char *buf = buf_need(B->alloc, &B->cache->chunk[t], need);
@@ -1650,7 +1693,7 @@ static void build_chunk(const sw_build_t *B, int t, int a, int b)
         return;
     }
     spsw_volume_t cv;
-    chunk_copy(v, S->ia, S->ja, ka, s0, s1, buf, &cv);
+    chunk_copy(v, S->ia, S->ja, ka, s0, s1, buf, &cv, 0, v->dims[S->ja]);
     sw_build_t Bc = *B;
     Bc.v = &cv;
     build_layers(&Bc, t, a, b);
@@ -1672,11 +1715,11 @@ static void build_thread(void *arg, int t, int nt)
     }
 }
 
-/* Layers per chunk when the principal axis is the volume's contiguous one
+/* Slices per chunk when the principal axis is the volume's contiguous one
  * (its slices then hold one voxel per cache line): enough to use the lines
- * a run reads, within SW_CHUNK_BYTES per thread; 0: build in place. */
+ * a run reads, within SW_CHUNK_BYTES, at most most_n; 0: build in place. */
 #define SW_CHUNK_BYTES ((size_t)8 << 20)
-static int chunk_layers(const spsw_volume_t *v, const sw_slab_t *S)
+static int chunk_n(const spsw_volume_t *v, const sw_slab_t *S, size_t most_n)
 {
     const ptrdiff_t ds = (ptrdiff_t)spsw_dtype_size(v->dtype);
     const ptrdiff_t sk = v->strides[S->axis] < 0 ? -v->strides[S->axis] : v->strides[S->axis];
@@ -1691,9 +1734,17 @@ static int chunk_layers(const spsw_volume_t *v, const sw_slab_t *S)
     if (!across && !rows) return 0;
     const size_t slice = (size_t)ds * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja];
     size_t n = SW_CHUNK_BYTES / (slice ? slice : 1);
-    if (n > 32) n = 32; /* half a cache line per run; chunks enough to share among threads */
+    if (n > most_n) n = most_n;
     if (n < 8) return 0; /* too large a slice to gain */
-    return (int)((n - 3) * (size_t)S->ss);
+    return (int)n;
+}
+
+/* Layers per chunk of a build (per thread): half a cache line per run, and
+ * chunks enough to share among threads. */
+static int chunk_layers(const spsw_volume_t *v, const sw_slab_t *S)
+{
+    const int n = chunk_n(v, S, 32);
+    return n ? (n - 3) * S->ss : 0;
 }
 
 static size_t seg_bytes(const sw_seg_t *s, int rec)
@@ -2343,6 +2394,46 @@ static int build_and_render(spsw_renderer_t *r, const spsw_volume_t *vol, const 
     return 0;
 }
 
+typedef struct {
+    const spsw_volume_t *v;
+    const sw_slab_t *S;
+    int s0, s1;
+    unsigned char *buf;
+    spsw_volume_t cv;
+} sw_window_t;
+
+static void window_thread(void *arg, int t, int nt)
+{
+    sw_window_t *w = arg;
+    const int nj = w->v->dims[w->S->ja];
+    spsw_volume_t cv;
+    chunk_copy(w->v, w->S->ia, w->S->ja, w->S->axis, w->s0, w->s1, w->buf, &cv, (int)((long)nj * t / nt),
+               (int)((long)nj * (t + 1) / nt));
+    if (t == 0) w->cv = cv;
+}
+
+/* Slices [s0, s1] of v copied in slice order into the cache's window (the
+ * renderer's threads share the rows); *cv: the copy as a volume. */
+static int window_copy(spsw_renderer_t *r, const spsw_volume_t *v, const sw_slab_t *S, int s0, int s1,
+                       spsw_volume_t *cv)
+{
+    const size_t need = spsw_dtype_size(v->dtype) * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja] *
+                        (size_t)(s1 - s0 + 1);
+    sw_window_t w;
+    memset(&w, 0, sizeof w);
+    w.v = v;
+    w.S = S;
+    w.s0 = s0;
+    w.s1 = s1;
+    w.buf = buf_need(&r->alloc, &r->sw->win, need);
+    if (!w.buf) return SPSW_ENOMEM;
+    int nt = r->threads;
+    if (nt > v->dims[S->ja]) nt = v->dims[S->ja];
+    spsw__renderer_run(r, nt > 0 ? nt : 1, window_thread, &w);
+    *cv = w.cv;
+    return SPSW_OK;
+}
+
 /* Slab mode: preprocess and render a few slices at a time, front to back;
  * slabs whose pixels are all opaque already are skipped. */
 static int render_by_slabs(spsw_renderer_t *r, const spsw_volume_t *vol, const spsw_factor_t *f,
@@ -2362,6 +2453,8 @@ static int render_by_slabs(spsw_renderer_t *r, const spsw_volume_t *vol, const s
     const int nsl = kb1 - kb0;
     long opaque = 0;
     const long fp_px = (long)fp->w * fp->h;
+    int wn = -1, wlo = 0, whi = -1; /* the window: slices per copy (0: none), slices [wlo, whi] */
+    spsw_volume_t wv;
     for (int n0 = 0; n0 < nsl; n0 += slab) {
         const int n1 = n0 + slab < nsl ? n0 + slab : nsl;
         const int k0 = f->kstep > 0 ? kb0 + n0 : kb1 - n1, k1 = f->kstep > 0 ? kb0 + n1 : kb1 - n0;
@@ -2374,8 +2467,29 @@ static int render_by_slabs(spsw_renderer_t *r, const spsw_volume_t *vol, const s
             spsw__renderer_error(r, "out of memory for a slab of slices");
             return SPSW_ENOMEM;
         }
+        if (wn < 0) wn = chunk_n(vol, W, 64); /* a cache line per run */
+        /* a slab's few layers would read each cache line of a contiguous
+         * principal axis for a few bytes: the slabs read a copy of a
+         * window of slices in slice order, made when a slab leaves it */
+        const spsw_volume_t *src = vol;
+        if (wn) {
+            int s0, s1;
+            chunk_slices(vol, W, k0, k1, &s0, &s1);
+            if (s0 < wlo || s1 > whi) {
+                const int lk = vol->offset[ka], hk = lk + vol->dims[ka] - 1;
+                const int n = wn > s1 - s0 + 1 ? wn : s1 - s0 + 1;
+                wlo = f->kstep > 0 ? s0 : s1 - n + 1;
+                if (wlo < lk) wlo = lk;
+                whi = wlo + n - 1 > hk ? hk : wlo + n - 1;
+                if (window_copy(r, vol, W, wlo, whi, &wv) < 0) {
+                    spsw__renderer_error(r, "out of memory for a window of slices");
+                    return SPSW_ENOMEM;
+                }
+            }
+            src = &wv;
+        }
         /* hidden cells are worth looking for once a quarter of the footprint is opaque */
-        int rc = slab_build(r, W, vol, f, C, SIZE_MAX, skip && 4 * opaque >= fp_px ? skip : NULL, out);
+        int rc = slab_build(r, W, src, f, C, SIZE_MAX, skip && 4 * opaque >= fp_px ? skip : NULL, out);
         if (rc < 0) {
             spsw__renderer_error(r, "out of memory while preprocessing a slab");
             return rc;

@@ -250,13 +250,15 @@ static int exact_vs_tables(const spsw_volume_t *v, const spsw_tf_t *tf, int pers
  * stride; u8 and f32) give the same pixels bit for bit: the preprocessing
  * reads slices in place, in memory order, or from a copy in slice order
  * (when the principal axis is the contiguous one), and none of that shows. */
-static void test_layouts_same(void **state)
+/* One u8 volume in four memory layouts (and as float): the same planes,
+ * whichever axis is contiguous, through the slab path (first frame of a
+ * key: slices read in place, or through the window copy when the principal
+ * axis is the contiguous one) and the build (in chunks). */
+static void layouts_same(const spsw_volume_t *src)
 {
-    (void)state;
-    spsw_volume_t *src = tu_brain();
-    if (!src) assert_int_equal(spsw_volume_synthetic(&src, "blobs", 40, NULL), 0);
     spsw_volume_desc_t d;
     spsw_volume_get_desc(src, &d);
+    assert_int_equal(d.dtype, SPSW_U8);
     const int nx = d.dims[0], ny = d.dims[1], nz = d.dims[2];
     const size_t n = (size_t)nx * ny * nz;
     const uint8_t *s8 = d.data;
@@ -332,7 +334,18 @@ static void test_layouts_same(void **state)
     }
     spsw_renderer_destroy(r);
     spsw_tf_destroy(tf);
-    spsw_volume_destroy(src);
+}
+
+static void test_layouts_same(void **state)
+{
+    (void)state;
+    spsw_volume_t *brain = tu_brain(), *odd = NULL;
+    /* 37: slice rows not a multiple of the 16-byte blocks of the copies */
+    assert_int_equal(spsw_volume_synthetic(&odd, "blobs", 37, NULL), 0);
+    layouts_same(odd);
+    if (brain) layouts_same(brain);
+    spsw_volume_destroy(odd);
+    spsw_volume_destroy(brain);
 }
 
 static void test_tables_within_two_levels(void **state)
