@@ -1234,6 +1234,37 @@ static void voxel_gradients_at(const sw_build_t *B, const sw_grows_t *R, float *
     }
 }
 
+#if defined(__SSE2__)
+/* Four bytes at p as floats. */
+static inline __m128 u8x4(const unsigned char *p)
+{
+    int32_t w;
+    memcpy(&w, p, sizeof w);
+    const __m128i z = _mm_setzero_si128();
+    return _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(_mm_cvtsi32_si128(w), z), z));
+}
+
+/* Four voxels' (x, y, z) vectors stored interleaved as g[0..11], and back. */
+static inline void put_xyz4(float *g, __m128 X, __m128 Y, __m128 Z)
+{
+    const __m128 xy0 = _mm_unpacklo_ps(X, Y), xy1 = _mm_unpackhi_ps(X, Y); /* x0 y0 x1 y1, x2 y2 x3 y3 */
+    const __m128 yz0 = _mm_unpacklo_ps(Y, Z), yz1 = _mm_unpackhi_ps(Y, Z); /* y0 z0 y1 z1, y2 z2 y3 z3 */
+    _mm_storeu_ps(g, _mm_shuffle_ps(xy0, _mm_shuffle_ps(Z, X, _MM_SHUFFLE(1, 1, 0, 0)), _MM_SHUFFLE(2, 0, 1, 0)));
+    _mm_storeu_ps(g + 4, _mm_shuffle_ps(yz0, xy1, _MM_SHUFFLE(1, 0, 3, 2)));
+    _mm_storeu_ps(g + 8, _mm_shuffle_ps(_mm_shuffle_ps(Z, X, _MM_SHUFFLE(3, 3, 2, 2)), yz1, _MM_SHUFFLE(3, 2, 2, 0)));
+}
+
+static inline void get_xyz4(const float *g, __m128 v[3])
+{
+    const __m128 o0 = _mm_loadu_ps(g), o1 = _mm_loadu_ps(g + 4), o2 = _mm_loadu_ps(g + 8);
+    v[0] = _mm_shuffle_ps(o0, _mm_shuffle_ps(o1, o2, _MM_SHUFFLE(1, 1, 2, 2)), _MM_SHUFFLE(2, 0, 3, 0));
+    v[1] = _mm_shuffle_ps(_mm_shuffle_ps(o0, o1, _MM_SHUFFLE(0, 0, 1, 1)), _mm_shuffle_ps(o1, o2, _MM_SHUFFLE(2, 2, 3, 3)),
+                          _MM_SHUFFLE(2, 0, 2, 0));
+    v[2] = _mm_shuffle_ps(_mm_shuffle_ps(o0, o1, _MM_SHUFFLE(1, 1, 2, 2)), _mm_shuffle_ps(o2, o2, _MM_SHUFFLE(3, 3, 0, 0)),
+                          _MM_SHUFFLE(2, 0, 2, 0));
+}
+#endif
+
 /* Central-difference gradients of voxels [x0, x1] of voxel row y of slice k
  * (data units per voxel, in axis order x, y, z) into g (indexed from 0). */
 static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
@@ -1251,7 +1282,20 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0,
             const unsigned char *r0 = R.row + o0, *pj0 = R.rjm + o0, *pj1 = R.rjp + o0, *pk0 = R.rkm + o0,
                                 *pk1 = R.rkp + o0;
             float *gx = g + 3 * xa;
-            for (int x = xa; x <= xb; x++, gx += 3, r0 += si, pj0 += si, pj1 += si, pk0 += si, pk1 += si) {
+            int x = xa;
+#if defined(__SSE2__)
+            if (si == 1) { /* four voxels at a time, the same operations */
+                const __m128 h = _mm_set1_ps(0.5f);
+                for (; x + 3 <= xb; x += 4, gx += 12, r0 += 4, pj0 += 4, pj1 += 4, pk0 += 4, pk1 += 4) {
+                    __m128 d[3];
+                    d[ia] = _mm_mul_ps(h, _mm_sub_ps(u8x4(r0 + 1), u8x4(r0 - 1)));
+                    d[ja] = _mm_mul_ps(h, _mm_sub_ps(u8x4(pj1), u8x4(pj0)));
+                    d[ka] = _mm_mul_ps(h, _mm_sub_ps(u8x4(pk1), u8x4(pk0)));
+                    put_xyz4(gx, d[0], d[1], d[2]);
+                }
+            }
+#endif
+            for (; x <= xb; x++, gx += 3, r0 += si, pj0 += si, pj1 += si, pk0 += si, pk1 += si) {
                 gx[ia] = 0.5f * ((float)r0[si] - (float)r0[-si]);
                 gx[ja] = 0.5f * ((float)*pj1 - (float)*pj0);
                 gx[ka] = 0.5f * ((float)*pk1 - (float)*pk0);
@@ -1284,7 +1328,21 @@ static void gradient_row(const sw_build_t *B, int kk, int y, float *g, unsigned 
                 isk = C->cls.inv_spacing[ka];
     memset(hot, 0, (size_t)x0);
     memset(hot + x1 + 1, 0, (size_t)(ni - 1 - x1));
-    for (int x = x0; x <= x1; x++) {
+    int x = x0;
+#if defined(__SSE2__)
+    { /* four voxels at a time: the scalar sums in the same order */
+        const __m128 vi = _mm_set1_ps(isi), vj = _mm_set1_ps(isj), vk = _mm_set1_ps(isk), vb = _mm_set1_ps(gb2);
+        for (; x + 3 <= x1; x += 4) {
+            __m128 c[3];
+            get_xyz4(g + 3 * x, c);
+            const __m128 wi = _mm_mul_ps(c[ia], vi), wj = _mm_mul_ps(c[ja], vj), wk = _mm_mul_ps(c[ka], vk);
+            const __m128 m2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(wi, wi), _mm_mul_ps(wj, wj)), _mm_mul_ps(wk, wk));
+            const int m = _mm_movemask_ps(_mm_cmpgt_ps(m2, vb));
+            for (int l = 0; l < 4; l++) hot[x + l] = (unsigned char)(m >> l & 1);
+        }
+    }
+#endif
+    for (; x <= x1; x++) {
         const float *gx = g + 3 * x;
         const float wi = gx[ia] * isi, wj = gx[ja] * isj, wk = gx[ka] * isk;
         hot[x] = (unsigned char)(wi * wi + wj * wj + wk * wk > gb2);
