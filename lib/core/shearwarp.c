@@ -1690,6 +1690,15 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
                 const int x0 = 16 * (by_i ? a : b), y = j0 + (by_i ? b : a);
                 const unsigned char *p = src + (ptrdiff_t)x0 * si + (ptrdiff_t)y * sj;
                 unsigned char *q = buf + (ptrdiff_t)x0 + (ptrdiff_t)y * dj;
+#if defined(__GNUC__)
+                if (b + 4 < (by_i ? nr : nb)) { /* 16 rows a stride apart: the hardware does not follow */
+                    const unsigned char *pf = p + 4 * (by_i ? sj : 16 * si);
+                    for (int r = 0; r < 16; r++) {
+                        __builtin_prefetch(pf + r * si);
+                        __builtin_prefetch(pf + r * si + ns - 1);
+                    }
+                }
+#endif
                 for (int z = 0; z < nz; z += 16) transpose16(p + z, si, q + (ptrdiff_t)z * dk, dk);
                 for (int z = nz; z < ns; z++)
                     for (int x = 0; x < 16; x++) q[(ptrdiff_t)z * dk + x] = p[(ptrdiff_t)x * si + z];
