@@ -692,6 +692,24 @@ static void mask_hidden(const sw_build_t *B, int k, unsigned char *cell, unsigne
         if (j > S->cj1) j = S->cj1;
         unsigned char *vr = vis + (size_t)(j - S->cj0) * nci;
         const int *sk = B->skip + (size_t)(v - out->y) * ss;
+        if (inv_s <= 1.0) {
+            /* a pixel further moves at most one cell: a run of pixels that
+             * are not opaque covers the cells from its first pixel's to
+             * its last's, each of them, as the walk pixel by pixel finds */
+            for (int u = out->x + skip_peek(sk, pa - out->x); u < pb;) {
+                int ue = u; /* the run's last pixel */
+                while (ue + 1 < pb && sk[ue + 1 - out->x] == ue + 1 - out->x) ue++;
+                int i0 = (int)((u - tu) * inv_s), i1 = (int)((ue - tu) * inv_s);
+                if (i0 < S->ci0) i0 = S->ci0;
+                if (i1 > S->ci1) i1 = S->ci1;
+                if (i1 < S->ci0) i1 = S->ci0;
+                if (i0 > S->ci1) i0 = S->ci1;
+                memset(vr + (i0 - S->ci0), 1, (size_t)(i1 - i0 + 1));
+                if (ue + 1 >= pb) break;
+                u = out->x + skip_peek(sk, ue + 1 - out->x);
+            }
+            continue;
+        }
         for (int u = out->x + skip_peek(sk, pa - out->x); u < pb; u = out->x + skip_peek(sk, u + 1 - out->x)) {
             int i = (int)((u - tu) * inv_s);
             if (i < S->ci0) i = S->ci0;
@@ -1337,8 +1355,12 @@ static void gradient_row(const sw_build_t *B, int kk, int y, float *g, unsigned 
             get_xyz4(g + 3 * x, c);
             const __m128 wi = _mm_mul_ps(c[ia], vi), wj = _mm_mul_ps(c[ja], vj), wk = _mm_mul_ps(c[ka], vk);
             const __m128 m2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(wi, wi), _mm_mul_ps(wj, wj)), _mm_mul_ps(wk, wk));
-            const int m = _mm_movemask_ps(_mm_cmpgt_ps(m2, vb));
-            for (int l = 0; l < 4; l++) hot[x + l] = (unsigned char)(m >> l & 1);
+            /* the four flags as bytes: lane l's bit to byte l */
+            const uint32_t m = (uint32_t)_mm_movemask_ps(_mm_cmpgt_ps(m2, vb));
+            const uint32_t bytes = ((m & 1u) | (m & 2u) << 7 | (m & 4u) << 14 | (m & 8u) << 21);
+            const unsigned char hb[4] = {(unsigned char)bytes, (unsigned char)(bytes >> 8),
+                                         (unsigned char)(bytes >> 16), (unsigned char)(bytes >> 24)};
+            memcpy(hot + x, hb, 4);
         }
     }
 #endif
