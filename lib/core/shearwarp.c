@@ -1677,6 +1677,27 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
     cv->dims[ka] = ns;
     const unsigned char *src = v->data + (ptrdiff_t)(s0 - v->offset[ka]) * v->strides[ka];
     const int fa = v->strides[ia] == (ptrdiff_t)ds ? ia : v->strides[ja] == (ptrdiff_t)ds ? ja : -1;
+#if defined(__SSE2__)
+    if (fa == ja && ds == 1 && fa != ia) {
+        /* bytes, the slice's j rows contiguous: each slice transposed into
+         * i-contiguous order (16 x 16 register blocks, the edges one byte
+         * at a time), so that the pass walks its rows in memory order */
+        cv->strides[ia] = 1;
+        cv->strides[ja] = (ptrdiff_t)ni;
+        cv->strides[ka] = (ptrdiff_t)ni * nj;
+        const ptrdiff_t si = v->strides[ia], sk = v->strides[ka];
+        const int i16 = ni / 16 * 16, jb = j0 + (j1 - j0) / 16 * 16;
+        for (int z = 0; z < ns; z++) {
+            const unsigned char *sz = src + (ptrdiff_t)z * sk;
+            unsigned char *dz = buf + (size_t)z * ni * nj;
+            for (int i = 0; i < i16; i += 16)
+                for (int j = j0; j < jb; j += 16) transpose16(sz + (ptrdiff_t)i * si + j, si, dz + (size_t)j * ni + i, ni);
+            for (int i = 0; i < ni; i++) /* the edges */
+                for (int j = i < i16 ? jb : j0; j < j1; j++) dz[(size_t)j * ni + i] = sz[(ptrdiff_t)i * si + j];
+        }
+        return;
+    }
+#endif
     if (fa >= 0) {
         /* an axis of the slice is contiguous: keep the slice's layout, the
          * slices one after the other; a row at a time (a j row, or the
