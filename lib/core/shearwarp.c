@@ -1442,7 +1442,21 @@ static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, cons
          * from the slice's bytes (S = 1, us apart) the value is the byte */
         const float sv = (float)B->S->ss, sg2 = 2.0f * (float)B->S->ss;
         int16_t *o = (int16_t *)(void *)(sg->vox + 8 * sg->nvox);
-        for (int q = x0; q <= x1; q++, o += 4) {
+        int q = x0;
+#if defined(__SSE2__)
+        if (grad) { /* the four products in lanes, rounded as round_int does (|.| <= 1020: no saturation) */
+            const __m128 scl = _mm_setr_ps(ur ? 1.0f : sv, sg2, sg2, sg2);
+            for (; q <= x1; q++, o += 4) {
+                const float val = ur ? (float)ur[(ptrdiff_t)q * us] : vr[q];
+                const __m128 lo = _mm_castpd_ps(_mm_load_sd((const double *)(const void *)(gr + 3 * q)));
+                const __m128 g = _mm_shuffle_ps(lo, _mm_load_ss(gr + 3 * q + 2), _MM_SHUFFLE(1, 0, 1, 0));
+                const __m128 vg = _mm_move_ss(_mm_castsi128_ps(_mm_slli_si128(_mm_castps_si128(g), 4)), _mm_set_ss(val));
+                const __m128i r = _mm_cvtps_epi32(_mm_mul_ps(vg, scl));
+                _mm_storel_epi64((__m128i *)(void *)o, _mm_packs_epi32(r, r));
+            }
+        }
+#endif
+        for (; q <= x1; q++, o += 4) {
             o[0] = ur ? (int16_t)ur[(ptrdiff_t)q * us] : (int16_t)round_int(sv * vr[q]);
             o[1] = grad ? (int16_t)round_int(sg2 * gr[3 * q]) : 0;
             o[2] = grad ? (int16_t)round_int(sg2 * gr[3 * q + 1]) : 0;
