@@ -717,7 +717,14 @@ static void mask_hidden(const sw_build_t *B, int k, unsigned char *cell, unsigne
             vr[i - S->ci0] = 1;
         }
     }
-    for (size_t q = 0; q < (size_t)nci * ncj; q++) cell[q] &= vis[q];
+    size_t q = 0;
+#if defined(__SSE2__)
+    for (; q + 16 <= (size_t)nci * ncj; q += 16) {
+        __m128i *c = (__m128i *)(void *)(cell + q);
+        _mm_storeu_si128(c, _mm_and_si128(_mm_loadu_si128(c), _mm_loadu_si128((const __m128i *)(const void *)(vis + q))));
+    }
+#endif
+    for (; q < (size_t)nci * ncj; q++) cell[q] &= vis[q];
 }
 
 static int grow(const spsw_allocator_t *a, void **p, size_t *cap, size_t need, size_t elem, size_t *bytes)
@@ -1474,6 +1481,20 @@ static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, cons
     sg->nvox += (size_t)(x1 - x0 + 1);
 }
 
+/* The first byte at or after x (before n) that is 0, else n. */
+static inline int run_end(const unsigned char *c, int x, int n)
+{
+#if defined(__SSE2__) && defined(__GNUC__)
+    for (; x + 16 <= n; x += 16) {
+        const int m = _mm_movemask_epi8(_mm_cmpeq_epi8(_mm_loadu_si128((const __m128i *)(const void *)(c + x)),
+                                                       _mm_setzero_si128()));
+        if (m) return x + __builtin_ctz((unsigned)m);
+    }
+#endif
+    while (x < n && c[x]) x++;
+    return x;
+}
+
 /* Voxel row y holds the corners of the kept cells of cell rows y - 1 and y
  * (or-ed into both, nci + 1 bytes): append its runs of voxels; cur gets
  * (first voxel, last voxel, record offset) per run.  Returns the number of
@@ -1486,8 +1507,7 @@ static int pack_voxel_row(sw_build_t *B, sw_seg_t *sg, const float *vr, const un
         const unsigned char *hit = memchr(both + x, 1, (size_t)(nci - x));
         if (!hit) break;
         x = (int)(hit - both);
-        int x1 = x;
-        while (both[x1 + 1]) x1++;
+        const int x1 = run_end(both, x + 1, nci) - 1; /* (both[nci] = 0) */
         /* voxels [x, x1 + 1] */
         const size_t cnt = (size_t)(x1 + 2 - x);
         if (grow(B->alloc, (void **)&sg->vox, &sg->cap_vox, sg->nvox + cnt, (size_t)B->S->rec, added) < 0)
@@ -1515,8 +1535,7 @@ static int pack_cell_row(sw_build_t *B, sw_seg_t *sg, const unsigned char *ca, i
             if (!hit) break;
             x = (int)(hit - ca);
         }
-        int x1 = x;
-        while (x1 + 1 < nci && ca[x1 + 1]) x1++;
+        const int x1 = run_end(ca, x + 1, nci) - 1;
         while (pa < nprev && prev[3 * pa + 1] < x) pa++;
         while (pb < ncur && cur[3 * pb + 1] < x) pb++;
         if (grow(B->alloc, (void **)&sg->runs, &sg->cap_runs, sg->nruns + 1, sizeof(sw_run_t), added) < 0)
