@@ -940,20 +940,17 @@ static void model_inputs(const ctx_t *c, link_t *link, int image, int w, int h, 
     char extra[128];
     snprintf(extra, sizeof extra, "\"pixels\": [%d, %d]", w, h);
     if (v) {
-        spsw_composite_over(&a, &b, &o); /* warm */
-        for (int k = 0; k < reps; k++) {
-            double t0 = bench_now_ms();
-            spsw_composite_over(&a, &b, &o);
-            v[k] = bench_now_ms() - t0;
+        /* the library's over, then the reference loop */
+        for (int which = 0; which < 2; which++) {
+            for (int k = -1; k < reps; k++) { /* (k = -1: warm) */
+                double t0 = bench_now_ms();
+                if (which == 0) spsw_composite_over(&a, &b, &o);
+                else ref_over_full(&a, &b, &o);
+                if (k >= 0) v[k] = bench_now_ms() - t0;
+            }
+            emit(c, "fig9", image, 2, which ? "Tm_reference_merge_full_image" : "Tm_merge_full_image", "ms", v, reps,
+                 extra);
         }
-        emit(c, "fig9", image, 2, "Tm_merge_full_image", "ms", v, reps, extra);
-        ref_over_full(&a, &b, &o); /* warm */
-        for (int k = 0; k < reps; k++) {
-            double t0 = bench_now_ms();
-            ref_over_full(&a, &b, &o);
-            v[k] = bench_now_ms() - t0;
-        }
-        emit(c, "fig9", image, 2, "Tm_reference_merge_full_image", "ms", v, reps, extra);
         if (link && link->ok) {
             size_t bytes = (size_t)w * h * 16;
             double ping[64];
