@@ -1455,7 +1455,7 @@ static void put_records(const sw_build_t *B, sw_seg_t *sg, const float *vr, cons
             const __m128 scl = _mm_setr_ps(ur ? 1.0f : sv, sg2, sg2, sg2);
             for (; q <= x1; q++, o += 4) {
                 const float val = ur ? (float)ur[(ptrdiff_t)q * us] : vr[q];
-                const __m128 lo = _mm_castpd_ps(_mm_load_sd((const double *)(const void *)(gr + 3 * q)));
+                const __m128 lo = _mm_castsi128_ps(_mm_loadl_epi64((const __m128i *)(const void *)(gr + 3 * q)));
                 const __m128 g = _mm_shuffle_ps(lo, _mm_load_ss(gr + 3 * q + 2), _MM_SHUFFLE(1, 0, 1, 0));
                 const __m128 vg = _mm_move_ss(_mm_castsi128_ps(_mm_slli_si128(_mm_castps_si128(g), 4)), _mm_set_ss(val));
                 const __m128i r = _mm_cvtps_epi32(_mm_mul_ps(vg, scl));
