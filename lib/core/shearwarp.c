@@ -1817,9 +1817,13 @@ static void chunk_slices(const spsw_volume_t *v, const sw_slab_t *S, int k0, int
     if (*s1 > hk) *s1 = hk;
 }
 
-/* Chunk c of B->chunk layers: the slices they read (their own, the next
- * one of an interpolated layer, and the gradients' neighbours, as far as
- * the volume has them: clamping at its ends is unchanged) copied in slice
+/* Bytes of a copy of slices [s0, s1] of v (whole slices of its array). */
+static size_t chunk_bytes(const spsw_volume_t *v, const sw_slab_t *S, int s0, int s1)
+{
+    return spsw_dtype_size(v->dtype) * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja] * (size_t)(s1 - s0 + 1);
+}
+
+/* Chunk c of B->chunk layers: its slices (chunk_slices) copied in slice
  * order, then built from the copy. */
 static void build_chunk(const sw_build_t *B, int t, int a, int b)
 {
@@ -1828,9 +1832,7 @@ static void build_chunk(const sw_build_t *B, int t, int a, int b)
     const int ka = S->axis;
     int s0, s1;
     chunk_slices(v, S, S->k0 + a, S->k0 + b, &s0, &s1);
-    const size_t need = spsw_dtype_size(v->dtype) * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja] *
-                        (size_t)(s1 - s0 + 1);
-    unsigned char *buf = buf_need(B->alloc, &B->cache->chunk[t], need);
+    unsigned char *buf = buf_need(B->alloc, &B->cache->chunk[t], chunk_bytes(v, S, s0, s1));
     if (!buf) {
         atomic_store(&B->sy->nomem, 1);
         return;
@@ -2560,15 +2562,8 @@ static void window_thread(void *arg, int t, int nt)
 static int window_copy(spsw_renderer_t *r, const spsw_volume_t *v, const sw_slab_t *S, int s0, int s1,
                        spsw_volume_t *cv)
 {
-    const size_t need = spsw_dtype_size(v->dtype) * (size_t)v->dims[S->ia] * (size_t)v->dims[S->ja] *
-                        (size_t)(s1 - s0 + 1);
-    sw_window_t w;
-    memset(&w, 0, sizeof w);
-    w.v = v;
-    w.S = S;
-    w.s0 = s0;
-    w.s1 = s1;
-    w.buf = buf_need(&r->alloc, &r->sw->win, need);
+    sw_window_t w = {.v = v, .S = S, .s0 = s0, .s1 = s1};
+    w.buf = buf_need(&r->alloc, &r->sw->win, chunk_bytes(v, S, s0, s1));
     if (!w.buf) return SPSW_ENOMEM;
     int nt = r->threads;
     if (nt > v->dims[S->ja]) nt = v->dims[S->ja];
