@@ -359,13 +359,18 @@ static inline float sample(const sw_cls_t *C, const float *p00, const float *p10
  * under the ramp, partly ramped, corrected) no longer cost mispredictions,
  * and four independent dependency chains run side by side. */
 #define SW_LANES 4
+/* A batch is two registers' worth: sample4 is one long dependency chain
+ * (table reads, square root, division, the exp polynomial), and two
+ * independent chains back to back keep the core busy where one leaves it
+ * waiting. */
+#define SW_BATCH (2 * SW_LANES)
 
 typedef struct {
     int n;
-    float *px[SW_LANES];
-    int lu[SW_LANES];          /* plane-relative pixel (opaque-pixel links) */
-    float e[SW_LANES];         /* opacity exponent */
-    __m128 vg[SW_LANES];       /* interpolated (value, gradient) */
+    float *px[SW_BATCH];
+    int lu[SW_BATCH];          /* plane-relative pixel (opaque-pixel links) */
+    float e[SW_BATCH];         /* opacity exponent */
+    __m128 vg[SW_BATCH];       /* interpolated (value, gradient) */
 } sw_batch_t;
 
 static inline __m128 sel4(__m128 m, __m128 a, __m128 b)
@@ -443,14 +448,15 @@ static inline __m128 corr_alpha4(const float *lt, __m128 a, __m128 e)
     return sel4(_mm_cmpge_ps(a, one), one, r);
 }
 
-/* Classify and shade the batch's samples (every lane holds one: unused
- * lanes a copy of lane 0); smp[l] is lane l's premultiplied rgba.  Returns
- * the lanes to composite (bit l: sample() would have returned > 0). */
-static inline int sample4(const sw_cls_t *C, const sw_batch_t *bt, __m128 smp[SW_LANES])
+/* Classify and shade four samples, (value, gradient) vg[l] with opacity
+ * exponent e[l] (every lane holds one: unused lanes a copy of lane 0);
+ * smp[l] is lane l's premultiplied rgba.  Returns the lanes to composite
+ * (bit l: sample() would have returned > 0). */
+static inline int sample4(const sw_cls_t *C, const __m128 *vg, const float *el, __m128 smp[SW_LANES])
 {
     const spsw__classify_t *c = &C->cls;
     const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-    __m128 V = bt->vg[0], G0 = bt->vg[1], G1 = bt->vg[2], G2 = bt->vg[3];
+    __m128 V = vg[0], G0 = vg[1], G1 = vg[2], G2 = vg[3];
     _MM_TRANSPOSE4_PS(V, G0, G1, G2);
     /* spsw__tf_alpha */
     const int last = c->entries - 1;
@@ -495,7 +501,7 @@ static inline int sample4(const sw_cls_t *C, const sw_batch_t *bt, __m128 smp[SW
     const __m128 gw1 = _mm_mul_ps(G1, _mm_set1_ps(c->inv_spacing[1]));
     const __m128 gw2 = _mm_mul_ps(G2, _mm_set1_ps(c->inv_spacing[2]));
     const __m128 gm2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(gw0, gw0), _mm_mul_ps(gw1, gw1)), _mm_mul_ps(gw2, gw2));
-    __m128 E = _mm_setr_ps(bt->e[0], bt->e[1], bt->e[2], bt->e[3]);
+    __m128 E = _mm_setr_ps(el[0], el[1], el[2], el[3]);
     if (c->grad_ramp) {
         act = _mm_and_ps(act, _mm_cmpgt_ps(gm2, _mm_set1_ps(C->lut.gb2)));
         if (!_mm_movemask_ps(act)) return 0;
@@ -582,12 +588,16 @@ static inline int sample4(const sw_cls_t *C, const sw_batch_t *bt, __m128 smp[SW
 static inline long batch_flush(const sw_cls_t *C, sw_batch_t *bt, int *sk, float ert)
 {
     const int n = bt->n;
-    for (int l = n; l < SW_LANES; l++) {
-        bt->vg[l] = bt->vg[0];
-        bt->e[l] = bt->e[0];
+    const int top = (n + SW_LANES - 1) / SW_LANES * SW_LANES; /* the lanes sampled */
+    for (int l = n; l < top; l++) {
+        const int from = l / SW_LANES * SW_LANES;
+        bt->vg[l] = bt->vg[from];
+        bt->e[l] = bt->e[from];
     }
-    __m128 smp[SW_LANES];
-    const int m = sample4(C, bt, smp) & ((1 << n) - 1);
+    __m128 smp[SW_BATCH];
+    int m = 0;
+    for (int h = 0; h < top; h += SW_LANES) m |= sample4(C, bt->vg + h, bt->e + h, smp + h) << h;
+    m &= (1 << n) - 1;
     long nop = 0;
     for (int l = 0; l < n; l++) {
         float *px = bt->px[l];
@@ -2194,7 +2204,7 @@ static inline long render_row(const sw_render_t *R, const sw_slice_t *sl, int v)
                 bt.px[l] = prow + 4 * (size_t)(u - out->x);
                 bt.lu[l] = u - out->x;
                 bt.e[l] = e;
-                if (++bt.n == SW_LANES) nopaque += batch_flush(C, &bt, sk, ert);
+                if (++bt.n == SW_BATCH) nopaque += batch_flush(C, &bt, sk, ert);
                 u = use_ert ? next_pixel(sk, out->x, u) : u + 1;
             }
             if (!use_ert) u = pa;
