@@ -164,9 +164,10 @@ struct spsw_partition {
 };
 
 typedef struct spsw__swcache spsw__swcache_t; /* shearwarp.c */
-/* Samples the shear-warp kernel classifies at once: 4 (SSE2: sample4, the
- * default) or 1 (the scalar sample(), which exact mode always takes).  The
- * two give bit-identical planes; a knob for tests, not an option. */
+/* Samples the shear-warp kernel classifies at once: 8 (the default: AVX2's
+ * sample8 where the CPU has it, else as 4), 4 (SSE2: sample4) or 1 (the
+ * scalar sample(), which exact mode always takes).  All give bit-identical
+ * planes; a knob for tests, not an option. */
 extern int spsw__sw_lanes;
 /* The CPU warp's perspective rows by intervals (1, the default: the drawn
  * pixels and those at silhouette weight 1 found per row) or pixel by pixel

@@ -35,11 +35,17 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__SSE2__) && defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define SW_HAVE_AVX2 1     /* sample8, compiled for AVX2 by attribute, run where the CPU has it */
+#include <immintrin.h>
+#else
+#define SW_HAVE_AVX2 0
+#endif
 
 #define SW_CHUNK 16        /* base-plane rows per unit of render work */
 #define SW_MAX_ENTRIES 64  /* (box, axis) entries a renderer keeps */
 
-int spsw__sw_lanes = 4;    /* internal.h: 1 = one sample at a time (tests compare the two) */
+int spsw__sw_lanes = 8;    /* internal.h: the widest samples at once: 8 (AVX2 where the CPU has it, else 4), 4, 1 (tests compare them) */
 
 /* ------------------------------------------------------------ data layout */
 typedef struct {
@@ -332,6 +338,7 @@ typedef struct {
     int u8_iv, u8_a, u8_b;    /* u8_first as the interval test (u8_iv: it is one) */
     spsw__clip_t clip;     /* the frame's clip planes in index space (clip.n = 0: none) */
     int batch;             /* samples four at a time (sample4): not exact, spsw__sw_lanes > 1, SSE2 */
+    int wide;              /* and eight at a time (sample8): spsw__sw_lanes >= 8, the CPU has AVX2 */
 } sw_cls_t;
 
 /* Bilinear sample of the four corner records, classified and shaded. */
@@ -363,7 +370,7 @@ static inline float sample(const sw_cls_t *C, const float *p00, const float *p10
  * (table reads, square root, division, the exp polynomial), and two
  * independent chains back to back keep the core busy where one leaves it
  * waiting. */
-#define SW_BATCH (2 * SW_LANES)
+#define SW_BATCH (4 * SW_LANES)
 
 typedef struct {
     int n;
@@ -583,20 +590,273 @@ static inline int sample4(const sw_cls_t *C, const __m128 *vg, const float *el, 
     return _mm_movemask_ps(act);
 }
 
+#if SW_HAVE_AVX2
+/* ---- eight samples at once, where the CPU has AVX2 ----
+ * sample4's arithmetic in 256-bit registers: the same operations in the
+ * same order lane by lane (AVX2 without FMA; C11 contracts nothing), so the
+ * planes stay bit-identical to the scalar code.  Compiled for AVX2 by
+ * attribute and called only when the CPU reports it (sw_avx2). */
+#define SW_AVX2 __attribute__((target("avx2")))
+
+SW_AVX2 static inline __m256 sel8(__m256 m, __m256 a, __m256 b)
+{
+    return _mm256_or_ps(_mm256_and_ps(m, a), _mm256_andnot_ps(m, b));
+}
+
+SW_AVX2 static inline __m256i seli8(__m256i m, __m256i a, __m256i b)
+{
+    return _mm256_or_si256(_mm256_and_si256(m, a), _mm256_andnot_si256(m, b));
+}
+
+/* t[ic] and t[ic + 1] of each lane (gather8: scalar loads; a wide store
+ * of the indices forwards to the narrow loads that read them back). */
+SW_AVX2 static inline void gather8(const float *t, __m256i ic, __m256 *t0, __m256 *t1)
+{
+    int i[8];
+    _mm256_storeu_si256((__m256i *)(void *)i, ic);
+    *t0 = _mm256_setr_ps(t[i[0]], t[i[1]], t[i[2]], t[i[3]], t[i[4]], t[i[5]], t[i[6]], t[i[7]]);
+    *t1 = _mm256_setr_ps(t[i[0] + 1], t[i[1] + 1], t[i[2] + 1], t[i[3] + 1], t[i[4] + 1], t[i[5] + 1], t[i[6] + 1],
+                         t[i[7] + 1]);
+}
+
+SW_AVX2 static inline __m256 lerp01_8(const float *t, int n, __m256 x)
+{
+    const __m256 fx = _mm256_mul_ps(x, _mm256_set1_ps((float)n));
+    const __m256i iv = _mm256_cvttps_epi32(fx);
+    const __m256i top = _mm256_cmpgt_epi32(iv, _mm256_set1_epi32(n - 1));
+    const __m256i ic = _mm256_andnot_si256(_mm256_cmpgt_epi32(_mm256_setzero_si256(), iv),
+                                           seli8(top, _mm256_set1_epi32(n), iv));
+    __m256 t0, t1;
+    gather8(t, ic, &t0, &t1);
+    const __m256 r = _mm256_add_ps(t0, _mm256_mul_ps(_mm256_sub_ps(fx, _mm256_cvtepi32_ps(iv)), _mm256_sub_ps(t1, t0)));
+    return sel8(_mm256_castsi256_ps(top), _mm256_set1_ps(t[n]), r);
+}
+
+SW_AVX2 static inline __m256 exp_neg8(__m256 x)
+{
+    const __m256 t = _mm256_mul_ps(x, _mm256_set1_ps(1.44269504f));
+    const __m256i n = _mm256_cvttps_epi32(_mm256_sub_ps(t, _mm256_set1_ps(0.5f)));
+    const __m256 f = _mm256_mul_ps(_mm256_sub_ps(t, _mm256_cvtepi32_ps(n)), _mm256_set1_ps(0.693147181f));
+    __m256 p = _mm256_add_ps(_mm256_set1_ps(1.0f / 120), _mm256_mul_ps(f, _mm256_set1_ps(1.0f / 720)));
+    p = _mm256_add_ps(_mm256_set1_ps(1.0f / 24), _mm256_mul_ps(f, p));
+    p = _mm256_add_ps(_mm256_set1_ps(1.0f / 6), _mm256_mul_ps(f, p));
+    p = _mm256_add_ps(_mm256_set1_ps(0.5f), _mm256_mul_ps(f, p));
+    p = _mm256_add_ps(_mm256_set1_ps(1.0f), _mm256_mul_ps(f, p));
+    p = _mm256_add_ps(_mm256_set1_ps(1.0f), _mm256_mul_ps(f, p));
+    const __m256 sc = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_add_epi32(n, _mm256_set1_epi32(127)), 23));
+    return _mm256_and_ps(_mm256_cmp_ps(x, _mm256_set1_ps(-87.0f), _CMP_GT_OQ), _mm256_mul_ps(p, sc));
+}
+
+SW_AVX2 static inline __m256 corr_alpha8(const float *lt, __m256 a, __m256 e)
+{
+    const __m256 one = _mm256_set1_ps(1.0f);
+    const __m256 fa = _mm256_mul_ps(a, _mm256_set1_ps((float)SPSW__LOG_N));
+    const __m256i iv = _mm256_cvttps_epi32(fa);
+    const __m256i big = _mm256_cmpgt_epi32(iv, _mm256_set1_epi32(SPSW__LOG_N - 2)); /* i >= LOG_N - 1: log1pf */
+    const __m256i ic =
+        _mm256_andnot_si256(big, _mm256_andnot_si256(_mm256_cmpgt_epi32(_mm256_setzero_si256(), iv), iv));
+    __m256 t0, t1;
+    gather8(lt, ic, &t0, &t1);
+    __m256 L = _mm256_add_ps(t0, _mm256_mul_ps(_mm256_sub_ps(fa, _mm256_cvtepi32_ps(iv)), _mm256_sub_ps(t1, t0)));
+    const int nb = _mm256_movemask_ps(_mm256_castsi256_ps(big));
+    if (nb) { /* near a = 1: rare */
+        float av[8], Lv[8];
+        _mm256_storeu_ps(av, a);
+        _mm256_storeu_ps(Lv, L);
+        for (int l = 0; l < 8; l++)
+            if (nb >> l & 1) Lv[l] = log1pf(-av[l]);
+        L = _mm256_loadu_ps(Lv);
+    }
+    const __m256 r = _mm256_sub_ps(one, exp_neg8(_mm256_mul_ps(e, L)));
+    return sel8(_mm256_cmp_ps(a, one, _CMP_GE_OQ), one, r);
+}
+
+/* Four (value, gradient) registers of lanes 0-3 and four of lanes 4-7 as
+ * four registers of eight lanes each (and back). */
+SW_AVX2 static inline void soa8(const __m128 *v, __m256 o[4])
+{
+    __m128 a0 = v[0], a1 = v[1], a2 = v[2], a3 = v[3], b0 = v[4], b1 = v[5], b2 = v[6], b3 = v[7];
+    _MM_TRANSPOSE4_PS(a0, a1, a2, a3);
+    _MM_TRANSPOSE4_PS(b0, b1, b2, b3);
+    o[0] = _mm256_set_m128(b0, a0);
+    o[1] = _mm256_set_m128(b1, a1);
+    o[2] = _mm256_set_m128(b2, a2);
+    o[3] = _mm256_set_m128(b3, a3);
+}
+
+SW_AVX2 static inline void aos8(const __m256 o[4], __m128 *v)
+{
+    __m128 a0 = _mm256_castps256_ps128(o[0]), a1 = _mm256_castps256_ps128(o[1]);
+    __m128 a2 = _mm256_castps256_ps128(o[2]), a3 = _mm256_castps256_ps128(o[3]);
+    __m128 b0 = _mm256_extractf128_ps(o[0], 1), b1 = _mm256_extractf128_ps(o[1], 1);
+    __m128 b2 = _mm256_extractf128_ps(o[2], 1), b3 = _mm256_extractf128_ps(o[3], 1);
+    _MM_TRANSPOSE4_PS(a0, a1, a2, a3);
+    _MM_TRANSPOSE4_PS(b0, b1, b2, b3);
+    v[0] = a0;
+    v[1] = a1;
+    v[2] = a2;
+    v[3] = a3;
+    v[4] = b0;
+    v[5] = b1;
+    v[6] = b2;
+    v[7] = b3;
+}
+
+/* sample4 for eight samples: vg[0..7], el[0..7]; smp[l] lane l's rgba. */
+SW_AVX2 static int sample8(const sw_cls_t *C, const __m128 *vg, const float *el, __m128 smp[SW_BATCH])
+{
+    const spsw__classify_t *c = &C->cls;
+    const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
+    __m256 in[4];
+    soa8(vg, in);
+    const __m256 V = in[0], G0 = in[1], G1 = in[2], G2 = in[3];
+    /* spsw__tf_alpha */
+    const int last = c->entries - 1;
+    const __m256 fi = _mm256_mul_ps(_mm256_sub_ps(V, _mm256_set1_ps(c->vmin)), _mm256_set1_ps(c->scale));
+    const __m256 mpos = _mm256_cmp_ps(fi, zero, _CMP_GT_OQ);
+    const __m256 mhi = _mm256_and_ps(mpos, _mm256_cmp_ps(fi, _mm256_set1_ps((float)last), _CMP_GE_OQ));
+    const __m256 mmid = _mm256_andnot_ps(mhi, mpos);
+    __m256i iv = _mm256_cvttps_epi32(fi);
+    __m256 fr = _mm256_sub_ps(fi, _mm256_cvtepi32_ps(iv));
+    const __m256i lastm1 = _mm256_set1_epi32(last - 1);
+    const __m256i fix = _mm256_cmpgt_epi32(iv, lastm1);
+    iv = seli8(fix, lastm1, iv);
+    fr = sel8(_mm256_castsi256_ps(fix), one, fr);
+    iv = seli8(_mm256_castps_si256(mmid), iv, seli8(_mm256_castps_si256(mhi), lastm1, _mm256_setzero_si256()));
+    fr = sel8(mmid, fr, _mm256_and_ps(mhi, one));
+    const __m256 none =
+        _mm256_or_ps(_mm256_andnot_ps(mpos, _mm256_cmp_ps(V, _mm256_set1_ps(-FLT_MAX), _CMP_NGE_UQ)),
+                     _mm256_and_ps(mhi, _mm256_cmp_ps(V, _mm256_set1_ps(FLT_MAX), _CMP_GT_OQ)));
+    int ii[8];
+    _mm256_storeu_si256((__m256i *)(void *)ii, iv);
+    const ptrdiff_t as = c->astride;
+    const float *p[8];
+    for (int l = 0; l < 8; l++) p[l] = c->atab + (ptrdiff_t)ii[l] * as;
+    const __m256 A0 = _mm256_setr_ps(p[0][0], p[1][0], p[2][0], p[3][0], p[4][0], p[5][0], p[6][0], p[7][0]);
+    const __m256 A1 = _mm256_setr_ps(p[0][as], p[1][as], p[2][as], p[3][as], p[4][as], p[5][as], p[6][as], p[7][as]);
+    __m256 A = _mm256_andnot_ps(none, _mm256_add_ps(A0, _mm256_mul_ps(fr, _mm256_sub_ps(A1, A0))));
+    __m256 act = _mm256_cmp_ps(A, zero, _CMP_GT_OQ);
+    if (!_mm256_movemask_ps(act)) return 0;
+    /* spsw__shade */
+    __m128 col[8];
+    {
+        float frs[8];
+        _mm256_storeu_ps(frs, fr);
+        for (int l = 0; l < 8; l++) {
+            const float *t0 = c->table + 4 * (ptrdiff_t)ii[l];
+            const __m128 r0 = _mm_loadu_ps(t0);
+            col[l] = _mm_add_ps(r0, _mm_mul_ps(_mm_set1_ps(frs[l]), _mm_sub_ps(_mm_loadu_ps(t0 + 4), r0)));
+        }
+    }
+    __m256 rgba[4];
+    soa8(col, rgba);
+    __m256 R = rgba[0], Gc = rgba[1], B = rgba[2];
+    const __m256 Araw = rgba[3];
+    const __m256 gw0 = _mm256_mul_ps(G0, _mm256_set1_ps(c->inv_spacing[0]));
+    const __m256 gw1 = _mm256_mul_ps(G1, _mm256_set1_ps(c->inv_spacing[1]));
+    const __m256 gw2 = _mm256_mul_ps(G2, _mm256_set1_ps(c->inv_spacing[2]));
+    const __m256 gm2 =
+        _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(gw0, gw0), _mm256_mul_ps(gw1, gw1)), _mm256_mul_ps(gw2, gw2));
+    __m256 E = _mm256_loadu_ps(el);
+    if (c->grad_ramp) {
+        act = _mm256_and_ps(act, _mm256_cmp_ps(gm2, _mm256_set1_ps(C->lut.gb2), _CMP_GT_OQ));
+        if (!_mm256_movemask_ps(act)) return 0;
+    }
+    const __m256 gm = _mm256_sqrt_ps(gm2);
+    if (c->grad_ramp) {
+        const __m256 m = _mm256_mul_ps(_mm256_sub_ps(gm, _mm256_set1_ps(c->g_lo)), _mm256_set1_ps(c->g_inv));
+        act = _mm256_and_ps(act, _mm256_cmp_ps(m, zero, _CMP_GT_OQ));
+        const __m256 mlt = _mm256_cmp_ps(m, one, _CMP_LT_OQ);
+        if (c->folded) {
+            A = sel8(mlt, Araw, A);
+            E = sel8(mlt, _mm256_set1_ps(c->fold_e), E);
+        }
+        A = sel8(mlt, _mm256_mul_ps(A, m), A);
+        act = _mm256_and_ps(act, _mm256_cmp_ps(A, zero, _CMP_NLE_UQ));
+        if (!_mm256_movemask_ps(act)) return 0;
+    }
+    A = sel8(_mm256_cmp_ps(A, one, _CMP_GT_OQ), one, A);
+    const __m256 corr = _mm256_and_ps(act, _mm256_cmp_ps(E, one, _CMP_NEQ_UQ));
+    if (_mm256_movemask_ps(corr)) {
+        __m256 bytab = _mm256_setzero_ps();
+        if (C->lut.corr_tab) bytab = _mm256_and_ps(corr, _mm256_cmp_ps(E, _mm256_set1_ps(c->fold_e), _CMP_EQ_OQ));
+        const __m256 bylog = _mm256_andnot_ps(bytab, corr);
+        __m256 Ac = A;
+        if (_mm256_movemask_ps(bytab)) Ac = sel8(bytab, lerp01_8(C->lut.corr_tab, SPSW__CORR_N, A), Ac);
+        if (_mm256_movemask_ps(bylog)) Ac = sel8(bylog, corr_alpha8(C->lut.log_tab, A, E), Ac);
+        A = Ac;
+    }
+    if (c->shade) {
+        const __m256 ka = _mm256_set1_ps(c->ka), kd = _mm256_set1_ps(c->kd), ks = _mm256_set1_ps(c->ks);
+        const __m256 mdir = _mm256_and_ps(_mm256_cmp_ps(gm, _mm256_set1_ps(1e-6f), _CMP_GT_OQ),
+                                          _mm256_cmp_ps(gm, _mm256_set1_ps(FLT_MAX), _CMP_LE_OQ));
+        const __m256 absm = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+        __m256 cr = ka, cg = ka, cb = ka, sr = zero, sg = zero, sb = zero;
+        if (_mm256_movemask_ps(_mm256_and_ps(act, mdir))) {
+            const __m256 inv = _mm256_div_ps(one, gm);
+            const __m256 n0 = _mm256_mul_ps(gw0, inv), n1 = _mm256_mul_ps(gw1, inv), n2 = _mm256_mul_ps(gw2, inv);
+            for (int l = 0; l < c->n_lights; l++) {
+                const __m256 d = _mm256_and_ps(
+                    absm, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(n0, _mm256_set1_ps(c->L[l][0])),
+                                                      _mm256_mul_ps(n1, _mm256_set1_ps(c->L[l][1]))),
+                                        _mm256_mul_ps(n2, _mm256_set1_ps(c->L[l][2]))));
+                __m256 sp = zero;
+                if (c->ks > 0.0f) {
+                    __m256 h = _mm256_and_ps(
+                        absm, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(n0, _mm256_set1_ps(c->Hv[l][0])),
+                                                          _mm256_mul_ps(n1, _mm256_set1_ps(c->Hv[l][1]))),
+                                            _mm256_mul_ps(n2, _mm256_set1_ps(c->Hv[l][2]))));
+                    h = _mm256_and_ps(mdir, h);
+                    sp = _mm256_mul_ps(lerp01_8(C->lut.pow_tab, SPSW__POW_N, h), ks);
+                }
+                const __m256 kdd = _mm256_mul_ps(kd, d);
+                cr = _mm256_add_ps(cr, _mm256_mul_ps(kdd, _mm256_set1_ps(c->Lc[l][0])));
+                cg = _mm256_add_ps(cg, _mm256_mul_ps(kdd, _mm256_set1_ps(c->Lc[l][1])));
+                cb = _mm256_add_ps(cb, _mm256_mul_ps(kdd, _mm256_set1_ps(c->Lc[l][2])));
+                sr = _mm256_add_ps(sr, _mm256_mul_ps(sp, _mm256_set1_ps(c->Lc[l][0])));
+                sg = _mm256_add_ps(sg, _mm256_mul_ps(sp, _mm256_set1_ps(c->Lc[l][1])));
+                sb = _mm256_add_ps(sb, _mm256_mul_ps(sp, _mm256_set1_ps(c->Lc[l][2])));
+            }
+            cr = sel8(mdir, cr, ka);
+            cg = sel8(mdir, cg, ka);
+            cb = sel8(mdir, cb, ka);
+            sr = _mm256_and_ps(mdir, sr);
+            sg = _mm256_and_ps(mdir, sg);
+            sb = _mm256_and_ps(mdir, sb);
+        }
+        R = _mm256_add_ps(_mm256_mul_ps(R, cr), sr);
+        Gc = _mm256_add_ps(_mm256_mul_ps(Gc, cg), sg);
+        B = _mm256_add_ps(_mm256_mul_ps(B, cb), sb);
+        R = sel8(_mm256_cmp_ps(R, one, _CMP_GT_OQ), one, R);
+        Gc = sel8(_mm256_cmp_ps(Gc, one, _CMP_GT_OQ), one, Gc);
+        B = sel8(_mm256_cmp_ps(B, one, _CMP_GT_OQ), one, B);
+    }
+    act = _mm256_and_ps(act, _mm256_cmp_ps(A, zero, _CMP_GT_OQ));
+    const __m256 o[4] = {_mm256_mul_ps(R, A), _mm256_mul_ps(Gc, A), _mm256_mul_ps(B, A), A};
+    aos8(o, smp);
+    return _mm256_movemask_ps(act);
+}
+#endif /* SW_HAVE_AVX2 */
+
 /* Composite the batch's samples over their pixels, mark the pixels that
  * became opaque (sk: links, NULL without ERT); returns how many did. */
 static inline long batch_flush(const sw_cls_t *C, sw_batch_t *bt, int *sk, float ert)
 {
     const int n = bt->n;
-    const int top = (n + SW_LANES - 1) / SW_LANES * SW_LANES; /* the lanes sampled */
+    const int W = C->wide ? 2 * SW_LANES : SW_LANES;
+    const int top = (n + W - 1) / W * W; /* the lanes sampled */
     for (int l = n; l < top; l++) {
-        const int from = l / SW_LANES * SW_LANES;
+        const int from = l / W * W;
         bt->vg[l] = bt->vg[from];
         bt->e[l] = bt->e[from];
     }
     __m128 smp[SW_BATCH];
     int m = 0;
-    for (int h = 0; h < top; h += SW_LANES) m |= sample4(C, bt->vg + h, bt->e + h, smp + h) << h;
+#if SW_HAVE_AVX2
+    if (C->wide) for (int h = 0; h < top; h += 8) m |= sample8(C, bt->vg + h, bt->e + h, smp + h) << h;
+    else
+#endif
+        for (int h = 0; h < top; h += SW_LANES) m |= sample4(C, bt->vg + h, bt->e + h, smp + h) << h;
     m &= (1 << n) - 1;
     long nop = 0;
     for (int l = 0; l < n; l++) {
@@ -2380,6 +2640,11 @@ static int frame_classify(spsw_renderer_t *r, const spsw_factor_t *f, sw_cls_t *
     C->exact = r->exact;
 #if defined(__SSE2__)
     C->batch = !r->exact && spsw__sw_lanes > 1;
+#if SW_HAVE_AVX2
+    C->wide = C->batch && spsw__sw_lanes >= 8 && __builtin_cpu_supports("avx2");
+#else
+    C->wide = 0;
+#endif
 #endif
     C->gb2 = -1.0f;
     if (C->cls.grad_ramp && C->cls.g_lo > 0.0f) {

@@ -365,7 +365,8 @@ static void test_tables_within_two_levels(void **state)
     if (!brain) SPSW_TEST_SKIP(SPSW_NO_BRAIN_REASON); /* the synthetic volume ran */
 }
 
-/* The four-lane kernel (sample4) against one sample at a time: == . */
+/* The eight-lane kernel (sample8, where the CPU has AVX2) and the four-lane
+ * one (sample4) against one sample at a time: == . */
 static void lanes_case(const spsw_volume_t *v, const spsw_tf_t *tf, const spsw_shading_t *sh, const char *name,
                        int *compared)
 {
@@ -382,23 +383,25 @@ static void lanes_case(const spsw_volume_t *v, const spsw_tf_t *tf, const spsw_s
                                                        persp ? 30 : 0, 80, 72), 0);
                     spsw_factor_t f;
                     assert_int_equal(spsw_factor_compute_supersampled(&f, &cam, d.domain, d.spacing, S), 0);
-                    spsw_plane_t pl[2];
-                    for (int k = 0; k < 2; k++) {
-                        spsw__sw_lanes = k ? 1 : 4;
-                        spsw_renderer_t *r = renderer(tf, e ? 0.95f : 1.0f, 1 + k, SPSW_CACHE_DEFAULT_BYTES);
+                    static const int lanes[3] = {8, 4, 1};
+                    spsw_plane_t pl[3];
+                    for (int k = 0; k < 3; k++) {
+                        spsw__sw_lanes = lanes[k];
+                        spsw_renderer_t *r = renderer(tf, e ? 0.95f : 1.0f, 1 + k % 2, SPSW_CACHE_DEFAULT_BYTES);
                         assert_int_equal(spsw_renderer_set_shading(r, sh), 0);
                         tu_render_plane(r, v, &f, 3, 0, 0, &pl[k]);
                         spsw_renderer_destroy(r);
                     }
-                    spsw__sw_lanes = 4;
-                    const double diff = tu_plane_maxdiff(&pl[0], &pl[1]);
-                    if (diff != 0)
-                        printf("%s persp %d ert %d S %d view %d: 4 lanes vs 1 differ by %g\n", name, persp, e, S,
-                               q, diff);
-                    assert_true(diff == 0);
+                    spsw__sw_lanes = 8;
+                    for (int k = 0; k < 2; k++) {
+                        const double diff = tu_plane_maxdiff(&pl[k], &pl[2]);
+                        if (diff != 0)
+                            printf("%s persp %d ert %d S %d view %d: %d lanes vs 1 differ by %g\n", name, persp, e,
+                                   S, q, lanes[k], diff);
+                        assert_true(diff == 0);
+                    }
                     assert_true(tu_plane_sum_alpha(&pl[0]) > 1.0);
-                    spsw_plane_free(&pl[0], NULL);
-                    spsw_plane_free(&pl[1], NULL);
+                    for (int k = 0; k < 3; k++) spsw_plane_free(&pl[k], NULL);
                     (*compared)++;
                 }
 }
