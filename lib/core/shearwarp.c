@@ -47,6 +47,16 @@
 
 int spsw__sw_lanes = 8;    /* internal.h: the widest samples at once: 8 (AVX2 where the CPU has it, else 4), 4, 1 (tests compare them) */
 
+#if SW_HAVE_AVX2
+#define SW_AVX2 __attribute__((target("avx2")))
+/* The AVX2 code (sample8, the build's eight- and 32-byte loops): where the
+ * CPU has it and spsw__sw_lanes allows. */
+static int sw_wide(void)
+{
+    return spsw__sw_lanes >= 8 && __builtin_cpu_supports("avx2");
+}
+#endif
+
 /* ------------------------------------------------------------ data layout */
 typedef struct {
     int32_t c0, c1;        /* cells [c0, c1] (global index along i) */
@@ -596,8 +606,6 @@ static inline int sample4(const sw_cls_t *C, const __m128 *vg, const float *el, 
  * same order lane by lane (AVX2 without FMA; C11 contracts nothing), so the
  * planes stay bit-identical to the scalar code.  Compiled for AVX2 by
  * attribute and called only when the CPU reports it (sw_avx2). */
-#define SW_AVX2 __attribute__((target("avx2")))
-
 SW_AVX2 static inline __m256 sel8(__m256 m, __m256 a, __m256 b)
 {
     return _mm256_or_ps(_mm256_and_ps(m, a), _mm256_andnot_ps(m, b));
@@ -1303,6 +1311,50 @@ static void transpose16(const unsigned char *src, ptrdiff_t ss, unsigned char *d
     }
     for (int c = 0; c < 16; c++) _mm_storeu_si128((__m128i *)(void *)(dst + c * ds), a[c]);
 }
+
+#if SW_HAVE_AVX2
+/* transpose16 of the blocks at src and src + 16 side by side, one in each
+ * half of 256-bit registers (the unpacks work within halves). */
+SW_AVX2 static void transpose16x2(const unsigned char *src, ptrdiff_t ss, unsigned char *dst, ptrdiff_t ds)
+{
+    __m256i a[16], b[16];
+    for (int r = 0; r < 16; r++) a[r] = _mm256_loadu_si256((const __m256i *)(const void *)(src + r * ss));
+    for (int r = 0; r < 8; r++) {
+        b[2 * r] = _mm256_unpacklo_epi8(a[2 * r], a[2 * r + 1]);
+        b[2 * r + 1] = _mm256_unpackhi_epi8(a[2 * r], a[2 * r + 1]);
+    }
+    for (int q = 0; q < 4; q++)
+        for (int h = 0; h < 2; h++) {
+            a[4 * q + 2 * h] = _mm256_unpacklo_epi16(b[4 * q + h], b[4 * q + 2 + h]);
+            a[4 * q + 2 * h + 1] = _mm256_unpackhi_epi16(b[4 * q + h], b[4 * q + 2 + h]);
+        }
+    for (int q = 0; q < 2; q++)
+        for (int h = 0; h < 4; h++) {
+            b[8 * q + 2 * h] = _mm256_unpacklo_epi32(a[8 * q + h], a[8 * q + 4 + h]);
+            b[8 * q + 2 * h + 1] = _mm256_unpackhi_epi32(a[8 * q + h], a[8 * q + 4 + h]);
+        }
+    for (int h = 0; h < 8; h++) {
+        a[2 * h] = _mm256_unpacklo_epi64(b[h], b[8 + h]);
+        a[2 * h + 1] = _mm256_unpackhi_epi64(b[h], b[8 + h]);
+    }
+    for (int c = 0; c < 16; c++) {
+        _mm_storeu_si128((__m128i *)(void *)(dst + c * ds), _mm256_castsi256_si128(a[c]));
+        _mm_storeu_si128((__m128i *)(void *)(dst + (16 + c) * ds), _mm256_extracti128_si256(a[c], 1));
+    }
+}
+#endif
+
+/* n 16 x 16 blocks along the rows (block b at src + 16 b, to dst + 16 b ds),
+ * two at a time where the CPU has AVX2. */
+static void transpose16_run(const unsigned char *src, ptrdiff_t ss, unsigned char *dst, ptrdiff_t ds, int n)
+{
+    int b = 0;
+#if SW_HAVE_AVX2
+    if (sw_wide())
+        for (; b + 2 <= n; b += 2) transpose16x2(src + 16 * b, ss, dst + 16 * b * ds, ds);
+#endif
+    for (; b < n; b++) transpose16(src + 16 * b, ss, dst + 16 * b * ds, ds);
+}
 #endif
 
 /* The byte value test of n cells whose corners are p[k], p[k + 1], q[k],
@@ -1560,6 +1612,43 @@ static inline void get_xyz4(const float *g, __m128 v[3])
 }
 #endif
 
+#if SW_HAVE_AVX2
+SW_AVX2 static inline __m256 u8x8(const unsigned char *p)
+{
+    return _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64((const __m128i *)(const void *)p)));
+}
+
+/* The u8 gradient loop of voxel_gradients eight voxels at a time (contiguous
+ * rows, both x neighbours inside): the same operations; put_xyz4's
+ * interleave in each half, the halves stored in order.  Returns the voxels
+ * done (a multiple of 8, at most n). */
+SW_AVX2 static int grad_u8x8(const unsigned char *r0, const unsigned char *pj0, const unsigned char *pj1,
+                             const unsigned char *pk0, const unsigned char *pk1, float *g, int n, int ia, int ja,
+                             int ka)
+{
+    const __m256 h = _mm256_set1_ps(0.5f);
+    int x = 0;
+    for (; x + 8 <= n; x += 8, g += 24) {
+        __m256 d[3];
+        d[ia] = _mm256_mul_ps(h, _mm256_sub_ps(u8x8(r0 + x + 1), u8x8(r0 + x - 1)));
+        d[ja] = _mm256_mul_ps(h, _mm256_sub_ps(u8x8(pj1 + x), u8x8(pj0 + x)));
+        d[ka] = _mm256_mul_ps(h, _mm256_sub_ps(u8x8(pk1 + x), u8x8(pk0 + x)));
+        const __m256 X = d[0], Y = d[1], Z = d[2];
+        const __m256 xy0 = _mm256_unpacklo_ps(X, Y), xy1 = _mm256_unpackhi_ps(X, Y);
+        const __m256 yz0 = _mm256_unpacklo_ps(Y, Z), yz1 = _mm256_unpackhi_ps(Y, Z);
+        const __m256 o0 =
+            _mm256_shuffle_ps(xy0, _mm256_shuffle_ps(Z, X, _MM_SHUFFLE(1, 1, 0, 0)), _MM_SHUFFLE(2, 0, 1, 0));
+        const __m256 o1 = _mm256_shuffle_ps(yz0, xy1, _MM_SHUFFLE(1, 0, 3, 2));
+        const __m256 o2 =
+            _mm256_shuffle_ps(_mm256_shuffle_ps(Z, X, _MM_SHUFFLE(3, 3, 2, 2)), yz1, _MM_SHUFFLE(3, 2, 2, 0));
+        _mm256_storeu_ps(g, _mm256_permute2f128_ps(o0, o1, 0x20));
+        _mm256_storeu_ps(g + 8, _mm256_permute2f128_ps(o2, o0, 0x30));
+        _mm256_storeu_ps(g + 16, _mm256_permute2f128_ps(o1, o2, 0x31));
+    }
+    return x;
+}
+#endif
+
 /* Central-difference gradients of voxels [x0, x1] of voxel row y of slice k
  * (data units per voxel, in axis order x, y, z) into g (indexed from 0). */
 static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
@@ -1579,6 +1668,18 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0,
             float *gx = g + 3 * xa;
             int x = xa;
 #if defined(__SSE2__)
+#if SW_HAVE_AVX2
+            if (si == 1 && sw_wide()) {
+                const int d = grad_u8x8(r0, pj0, pj1, pk0, pk1, gx, xb - x + 1, ia, ja, ka);
+                x += d;
+                gx += 3 * d;
+                r0 += d;
+                pj0 += d;
+                pj1 += d;
+                pk0 += d;
+                pk1 += d;
+            }
+#endif
             if (si == 1) { /* four voxels at a time, the same operations */
                 const __m128 h = _mm_set1_ps(0.5f);
                 for (; x + 3 <= xb; x += 4, gx += 12, r0 += 4, pj0 += 4, pj1 += 4, pk0 += 4, pk1 += 4) {
@@ -1994,7 +2095,7 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
             const unsigned char *sz = src + (ptrdiff_t)z * sk;
             unsigned char *dz = buf + (size_t)z * ni * nj;
             for (int i = 0; i < i16; i += 16)
-                for (int j = j0; j < jb; j += 16) transpose16(sz + (ptrdiff_t)i * si + j, si, dz + (size_t)j * ni + i, ni);
+                transpose16_run(sz + (ptrdiff_t)i * si + j0, si, dz + (size_t)j0 * ni + i, ni, (jb - j0) / 16);
             for (int i = 0; i < ni; i++) /* the edges */
                 for (int j = i < i16 ? jb : j0; j < j1; j++) dz[(size_t)j * ni + i] = sz[(ptrdiff_t)i * si + j];
         }
@@ -2045,7 +2146,7 @@ static void chunk_copy(const spsw_volume_t *v, int ia, int ja, int ka, int s0, i
                     }
                 }
 #endif
-                for (int z = 0; z < nz; z += 16) transpose16(p + z, si, q + (ptrdiff_t)z * dk, dk);
+                transpose16_run(p, si, q, dk, nz / 16);
                 for (int z = nz; z < ns; z++)
                     for (int x = 0; x < 16; x++) q[(ptrdiff_t)z * dk + x] = p[(ptrdiff_t)x * si + z];
             }
@@ -2641,7 +2742,7 @@ static int frame_classify(spsw_renderer_t *r, const spsw_factor_t *f, sw_cls_t *
 #if defined(__SSE2__)
     C->batch = !r->exact && spsw__sw_lanes > 1;
 #if SW_HAVE_AVX2
-    C->wide = C->batch && spsw__sw_lanes >= 8 && __builtin_cpu_supports("avx2");
+    C->wide = C->batch && sw_wide();
 #else
     C->wide = 0;
 #endif
