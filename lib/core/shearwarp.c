@@ -1704,6 +1704,39 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0,
     voxel_gradients_at(B, &R, g, x0, x1);
 }
 
+#if SW_HAVE_AVX2
+/* gradient_row's ramp test eight voxels at a time from x (g: interleaved
+ * gradients, get_xyz4's deinterleave in each half; the same sums): the
+ * flags into hot; returns where it stopped. */
+SW_AVX2 static int hot8(const float *g, unsigned char *hot, int x, int x1, int ia, int ja, int ka, float isi,
+                            float isj, float isk, float gb2)
+{
+    const __m256 vi = _mm256_set1_ps(isi), vj = _mm256_set1_ps(isj), vk = _mm256_set1_ps(isk);
+    const __m256 vb = _mm256_set1_ps(gb2);
+    for (; x + 7 <= x1; x += 8) {
+        const float *p = g + 3 * x;
+        const __m256 l0 = _mm256_loadu_ps(p), l1 = _mm256_loadu_ps(p + 8), l2 = _mm256_loadu_ps(p + 16);
+        const __m256 o0 = _mm256_permute2f128_ps(l0, l1, 0x30), o1 = _mm256_permute2f128_ps(l0, l2, 0x21);
+        const __m256 o2 = _mm256_permute2f128_ps(l1, l2, 0x30);
+        __m256 c[3];
+        c[0] = _mm256_shuffle_ps(o0, _mm256_shuffle_ps(o1, o2, _MM_SHUFFLE(1, 1, 2, 2)), _MM_SHUFFLE(2, 0, 3, 0));
+        c[1] = _mm256_shuffle_ps(_mm256_shuffle_ps(o0, o1, _MM_SHUFFLE(0, 0, 1, 1)),
+                                 _mm256_shuffle_ps(o1, o2, _MM_SHUFFLE(2, 2, 3, 3)), _MM_SHUFFLE(2, 0, 2, 0));
+        c[2] = _mm256_shuffle_ps(_mm256_shuffle_ps(o0, o1, _MM_SHUFFLE(1, 1, 2, 2)),
+                                 _mm256_shuffle_ps(o2, o2, _MM_SHUFFLE(3, 3, 0, 0)), _MM_SHUFFLE(2, 0, 2, 0));
+        const __m256 wi = _mm256_mul_ps(c[ia], vi), wj = _mm256_mul_ps(c[ja], vj), wk = _mm256_mul_ps(c[ka], vk);
+        const __m256 m2 =
+            _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(wi, wi), _mm256_mul_ps(wj, wj)), _mm256_mul_ps(wk, wk));
+        /* the flags as 0 / 1 bytes, voxels 0-3 from the low half, 4-7 from the high one */
+        const __m256i f = _mm256_srli_epi32(_mm256_castps_si256(_mm256_cmp_ps(m2, vb, _CMP_GT_OQ)), 31);
+        __m128i b = _mm_packs_epi32(_mm256_castsi256_si128(f), _mm256_extracti128_si256(f, 1));
+        b = _mm_packus_epi16(b, b);
+        _mm_storel_epi64((__m128i *)(void *)(hot + x), b);
+    }
+    return x;
+}
+#endif
+
 /* The gradients of voxels [x0, x1] of voxel row y of layer kk into g (a
  * voxel slice's, or interpolated between the two slices around the layer;
  * tmp: 3 (ni) floats), and hot[x] = |g| above the ramp's start (0 outside). */
@@ -1725,6 +1758,9 @@ static void gradient_row(const sw_build_t *B, int kk, int y, float *g, unsigned 
     memset(hot, 0, (size_t)x0);
     memset(hot + x1 + 1, 0, (size_t)(ni - 1 - x1));
     int x = x0;
+#if SW_HAVE_AVX2
+    if (sw_wide()) x = hot8(g, hot, x, x1, ia, ja, ka, isi, isj, isk, gb2);
+#endif
 #if defined(__SSE2__)
     { /* four voxels at a time: the scalar sums in the same order */
         const __m128 vi = _mm_set1_ps(isi), vj = _mm_set1_ps(isj), vk = _mm_set1_ps(isk), vb = _mm_set1_ps(gb2);
@@ -1755,6 +1791,18 @@ static void nz_span(const unsigned char *c, int n, int *a, int *b)
     const unsigned char *f = memchr(c, 1, (size_t)n);
     if (!f) return;
     int l = (int)(f - c), h = n - 1;
+#if defined(__SSE2__) && defined(__GNUC__)
+    /* the last nonzero byte, 16 at a time from the end (c[l] stops it) */
+    for (; h - 15 >= l; h -= 16) {
+        const unsigned nz = ~(unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(
+                                _mm_loadu_si128((const __m128i *)(const void *)(c + h - 15)), _mm_setzero_si128())) &
+                            0xffffu;
+        if (nz) {
+            h = h - 15 + (31 - __builtin_clz(nz));
+            break;
+        }
+    }
+#endif
     while (!c[h]) h--;
     if (l < *a) *a = l;
     if (h > *b) *b = h;
