@@ -376,10 +376,10 @@ static inline float sample(const sw_cls_t *C, const float *p00, const float *p10
  * under the ramp, partly ramped, corrected) no longer cost mispredictions,
  * and four independent dependency chains run side by side. */
 #define SW_LANES 4
-/* A batch is two registers' worth: sample4 is one long dependency chain
- * (table reads, square root, division, the exp polynomial), and two
- * independent chains back to back keep the core busy where one leaves it
- * waiting. */
+/* A batch is 16 samples, classified as independent chains back to back
+ * (four sample4 or two sample8): one chain (table reads, square root,
+ * division, the exp polynomial) leaves the core waiting, several keep it
+ * busy. */
 #define SW_BATCH (4 * SW_LANES)
 
 typedef struct {
@@ -605,7 +605,7 @@ static inline int sample4(const sw_cls_t *C, const __m128 *vg, const float *el, 
  * sample4's arithmetic in 256-bit registers: the same operations in the
  * same order lane by lane (AVX2 without FMA; C11 contracts nothing), so the
  * planes stay bit-identical to the scalar code.  Compiled for AVX2 by
- * attribute and called only when the CPU reports it (sw_avx2). */
+ * attribute and called only when the CPU reports it (sw_wide). */
 SW_AVX2 static inline __m256 sel8(__m256 m, __m256 a, __m256 b)
 {
     return _mm256_or_ps(_mm256_and_ps(m, a), _mm256_andnot_ps(m, b));
