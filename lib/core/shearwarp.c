@@ -975,8 +975,21 @@ static void mask_hidden(const sw_build_t *B, int k, unsigned char *cell, unsigne
              * are not opaque covers the cells from its first pixel's to
              * its last's, each of them, as the walk pixel by pixel finds */
             for (int u = out->x + skip_peek(sk, pa - out->x); u < pb;) {
-                int ue = u; /* the run's last pixel */
-                while (ue + 1 < pb && sk[ue + 1 - out->x] == ue + 1 - out->x) ue++;
+                int e = u + 1; /* after the run's last pixel */
+#if defined(__SSE2__) && defined(__GNUC__)
+                for (; e + 3 < pb; e += 4) { /* four links at a time */
+                    const int le = e - out->x;
+                    const int m = _mm_movemask_ps(_mm_castsi128_ps(
+                        _mm_cmpeq_epi32(_mm_loadu_si128((const __m128i *)(const void *)(sk + le)),
+                                        _mm_add_epi32(_mm_set1_epi32(le), _mm_setr_epi32(0, 1, 2, 3)))));
+                    if (m != 0xf) {
+                        e += __builtin_ctz(~(unsigned)m & 0xfu);
+                        break;
+                    }
+                }
+#endif
+                while (e < pb && sk[e - out->x] == e - out->x) e++;
+                const int ue = e - 1; /* the run's last pixel */
                 int i0 = (int)((u - tu) * inv_s), i1 = (int)((ue - tu) * inv_s);
                 if (i0 < S->ci0) i0 = S->ci0;
                 if (i1 > S->ci1) i1 = S->ci1;
@@ -1624,7 +1637,7 @@ SW_AVX2 static inline __m256 u8x8(const unsigned char *p)
  * done (a multiple of 8, at most n). */
 SW_AVX2 static int grad_u8x8(const unsigned char *r0, const unsigned char *pj0, const unsigned char *pj1,
                              const unsigned char *pk0, const unsigned char *pk1, float *g, int n, int ia, int ja,
-                             int ka)
+                             int ka, unsigned char *hot, const float *hk)
 {
     const __m256 h = _mm256_set1_ps(0.5f);
     int x = 0;
@@ -1644,15 +1657,31 @@ SW_AVX2 static int grad_u8x8(const unsigned char *r0, const unsigned char *pj0, 
         _mm256_storeu_ps(g, _mm256_permute2f128_ps(o0, o1, 0x20));
         _mm256_storeu_ps(g + 8, _mm256_permute2f128_ps(o2, o0, 0x30));
         _mm256_storeu_ps(g + 16, _mm256_permute2f128_ps(o1, o2, 0x31));
+        if (hot) { /* hot8's test on the registers just stored (the same values) */
+            const __m256 wi = _mm256_mul_ps(d[ia], _mm256_set1_ps(hk[0]));
+            const __m256 wj = _mm256_mul_ps(d[ja], _mm256_set1_ps(hk[1]));
+            const __m256 wk = _mm256_mul_ps(d[ka], _mm256_set1_ps(hk[2]));
+            const __m256 m2 =
+                _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(wi, wi), _mm256_mul_ps(wj, wj)), _mm256_mul_ps(wk, wk));
+            const __m256i f =
+                _mm256_srli_epi32(_mm256_castps_si256(_mm256_cmp_ps(m2, _mm256_set1_ps(hk[3]), _CMP_GT_OQ)), 31);
+            __m128i b = _mm_packs_epi32(_mm256_castsi256_si128(f), _mm256_extracti128_si256(f, 1));
+            b = _mm_packus_epi16(b, b);
+            _mm_storel_epi64((__m128i *)(void *)(hot + x), b);
+        }
     }
     return x;
 }
 #endif
 
 /* Central-difference gradients of voxels [x0, x1] of voxel row y of slice k
- * (data units per voxel, in axis order x, y, z) into g (indexed from 0). */
-static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
+ * (data units per voxel, in axis order x, y, z) into g (indexed from 0).
+ * With hot (hk: gradient_row's inv_spacing along i, j, k and ramp bound),
+ * the ramp flags of the voxels [*ha, *hb) are set too (none: *ha = *hb). */
+static void voxel_gradients_hot(const sw_build_t *B, int k, int y, float *g, int x0, int x1, unsigned char *hot,
+                                const float *hk, int *ha, int *hb)
 {
+    if (hot) *ha = *hb = x0;
     const sw_slab_t *S = B->S;
     const int ia = S->ia, ja = S->ja, ka = S->axis;
     sw_grows_t R;
@@ -1670,7 +1699,11 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0,
 #if defined(__SSE2__)
 #if SW_HAVE_AVX2
             if (si == 1 && sw_wide()) {
-                const int d = grad_u8x8(r0, pj0, pj1, pk0, pk1, gx, xb - x + 1, ia, ja, ka);
+                const int d = grad_u8x8(r0, pj0, pj1, pk0, pk1, gx, xb - x + 1, ia, ja, ka, hot ? hot + x : NULL, hk);
+                if (hot) {
+                    *ha = x;
+                    *hb = x + d;
+                }
                 x += d;
                 gx += 3 * d;
                 r0 += d;
@@ -1702,6 +1735,11 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0,
         }
     }
     voxel_gradients_at(B, &R, g, x0, x1);
+}
+
+static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0, int x1)
+{
+    voxel_gradients_hot(B, k, y, g, x0, x1, NULL, NULL, NULL, NULL);
 }
 
 #if SW_HAVE_AVX2
@@ -1737,6 +1775,8 @@ SW_AVX2 static int hot8(const float *g, unsigned char *hot, int x, int x1, int i
 }
 #endif
 
+static void hot_flags(const float *g, unsigned char *hot, int x, int x1, int ia, int ja, int ka, const float *hk);
+
 /* The gradients of voxels [x0, x1] of voxel row y of layer kk into g (a
  * voxel slice's, or interpolated between the two slices around the layer;
  * tmp: 3 (ni) floats), and hot[x] = |g| above the ramp's start (0 outside). */
@@ -1747,17 +1787,28 @@ static void gradient_row(const sw_build_t *B, int kk, int y, float *g, unsigned 
     const sw_cls_t *C = B->C;
     const int ia = S->ia, ja = S->ja, ka = S->axis, ss = S->ss;
     const int ni = S->ci1 - S->ci0 + 2;
-    voxel_gradients(B, kk / ss, y, g, x0, x1);
+    const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
+                isk = C->cls.inv_spacing[ka];
+    const float hk[4] = {isi, isj, isk, gb2};
+    int ha = x0, hb = x0; /* flags set with the gradients (a voxel slice's) */
     if (kk % ss) {
+        voxel_gradients(B, kk / ss, y, g, x0, x1);
         const float w = (float)(kk % ss) / (float)ss;
         voxel_gradients(B, kk / ss + 1, y, tmp, x0, x1);
         for (int q = 3 * x0; q < 3 * (x1 + 1); q++) g[q] += w * (tmp[q] - g[q]);
+    } else {
+        voxel_gradients_hot(B, kk / ss, y, g, x0, x1, hot, hk, &ha, &hb);
     }
-    const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
-                isk = C->cls.inv_spacing[ka];
     memset(hot, 0, (size_t)x0);
     memset(hot + x1 + 1, 0, (size_t)(ni - 1 - x1));
-    int x = x0;
+    hot_flags(g, hot, x0, ha - 1, ia, ja, ka, hk);
+    hot_flags(g, hot, hb, x1, ia, ja, ka, hk);
+}
+
+/* The ramp flags of voxels [x, x1] from their gradients g. */
+static void hot_flags(const float *g, unsigned char *hot, int x, int x1, int ia, int ja, int ka, const float *hk)
+{
+    const float isi = hk[0], isj = hk[1], isk = hk[2], gb2 = hk[3];
 #if SW_HAVE_AVX2
     if (sw_wide()) x = hot8(g, hot, x, x1, ia, ja, ka, isi, isj, isk, gb2);
 #endif
@@ -1840,6 +1891,16 @@ static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float 
                                                _mm_loadu_si128((const __m128i *)(const void *)(n1 + x + 1)));
                 __m128i *c = (__m128i *)(void *)(cr + x);
                 _mm_storeu_si128(c, _mm_and_si128(_mm_loadu_si128(c), _mm_or_si128(a, b)));
+            }
+            if (x < nci && nci >= 16) { /* the tail as the last 16 bytes (and-ing again changes nothing) */
+                x = nci - 16;
+                const __m128i a = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(n0 + x)),
+                                               _mm_loadu_si128((const __m128i *)(const void *)(n0 + x + 1)));
+                const __m128i b = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(n1 + x)),
+                                               _mm_loadu_si128((const __m128i *)(const void *)(n1 + x + 1)));
+                __m128i *c = (__m128i *)(void *)(cr + x);
+                _mm_storeu_si128(c, _mm_and_si128(_mm_loadu_si128(c), _mm_or_si128(a, b)));
+                x = nci;
             }
 #endif
             for (; x < nci; x++) cr[x] &= (unsigned char)(n0[x] | n0[x + 1] | n1[x] | n1[x + 1]);
