@@ -1631,6 +1631,22 @@ SW_AVX2 static inline __m256 u8x8(const unsigned char *p)
     return _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64((const __m128i *)(const void *)p)));
 }
 
+/* The ramp test of eight voxels whose gradient components along i, j, k
+ * are gi, gj, gk (hk: inv_spacing along i, j, k and the bound; the scalar
+ * sums in the same order): 0 / 1 flags into hot[0..7], voxels 0-3 from the
+ * low half, 4-7 from the high one. */
+SW_AVX2 static inline void ramp_flags8(__m256 gi, __m256 gj, __m256 gk, const float *hk, unsigned char *hot)
+{
+    const __m256 wi = _mm256_mul_ps(gi, _mm256_set1_ps(hk[0]));
+    const __m256 wj = _mm256_mul_ps(gj, _mm256_set1_ps(hk[1]));
+    const __m256 wk = _mm256_mul_ps(gk, _mm256_set1_ps(hk[2]));
+    const __m256 m2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(wi, wi), _mm256_mul_ps(wj, wj)), _mm256_mul_ps(wk, wk));
+    const __m256i f = _mm256_srli_epi32(_mm256_castps_si256(_mm256_cmp_ps(m2, _mm256_set1_ps(hk[3]), _CMP_GT_OQ)), 31);
+    __m128i b = _mm_packs_epi32(_mm256_castsi256_si128(f), _mm256_extracti128_si256(f, 1));
+    b = _mm_packus_epi16(b, b);
+    _mm_storel_epi64((__m128i *)(void *)hot, b);
+}
+
 /* The u8 gradient loop of voxel_gradients eight voxels at a time (contiguous
  * rows, both x neighbours inside): the same operations; put_xyz4's
  * interleave in each half, the halves stored in order.  Returns the voxels
@@ -1657,18 +1673,7 @@ SW_AVX2 static int grad_u8x8(const unsigned char *r0, const unsigned char *pj0, 
         _mm256_storeu_ps(g, _mm256_permute2f128_ps(o0, o1, 0x20));
         _mm256_storeu_ps(g + 8, _mm256_permute2f128_ps(o2, o0, 0x30));
         _mm256_storeu_ps(g + 16, _mm256_permute2f128_ps(o1, o2, 0x31));
-        if (hot) { /* hot8's test on the registers just stored (the same values) */
-            const __m256 wi = _mm256_mul_ps(d[ia], _mm256_set1_ps(hk[0]));
-            const __m256 wj = _mm256_mul_ps(d[ja], _mm256_set1_ps(hk[1]));
-            const __m256 wk = _mm256_mul_ps(d[ka], _mm256_set1_ps(hk[2]));
-            const __m256 m2 =
-                _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(wi, wi), _mm256_mul_ps(wj, wj)), _mm256_mul_ps(wk, wk));
-            const __m256i f =
-                _mm256_srli_epi32(_mm256_castps_si256(_mm256_cmp_ps(m2, _mm256_set1_ps(hk[3]), _CMP_GT_OQ)), 31);
-            __m128i b = _mm_packs_epi32(_mm256_castsi256_si128(f), _mm256_extracti128_si256(f, 1));
-            b = _mm_packus_epi16(b, b);
-            _mm_storel_epi64((__m128i *)(void *)(hot + x), b);
-        }
+        if (hot) ramp_flags8(d[ia], d[ja], d[ka], hk, hot + x); /* the registers just stored */
     }
     return x;
 }
@@ -1746,11 +1751,8 @@ static void voxel_gradients(const sw_build_t *B, int k, int y, float *g, int x0,
 /* gradient_row's ramp test eight voxels at a time from x (g: interleaved
  * gradients, get_xyz4's deinterleave in each half; the same sums): the
  * flags into hot; returns where it stopped. */
-SW_AVX2 static int hot8(const float *g, unsigned char *hot, int x, int x1, int ia, int ja, int ka, float isi,
-                            float isj, float isk, float gb2)
+SW_AVX2 static int hot8(const float *g, unsigned char *hot, int x, int x1, int ia, int ja, int ka, const float *hk)
 {
-    const __m256 vi = _mm256_set1_ps(isi), vj = _mm256_set1_ps(isj), vk = _mm256_set1_ps(isk);
-    const __m256 vb = _mm256_set1_ps(gb2);
     for (; x + 7 <= x1; x += 8) {
         const float *p = g + 3 * x;
         const __m256 l0 = _mm256_loadu_ps(p), l1 = _mm256_loadu_ps(p + 8), l2 = _mm256_loadu_ps(p + 16);
@@ -1762,14 +1764,7 @@ SW_AVX2 static int hot8(const float *g, unsigned char *hot, int x, int x1, int i
                                  _mm256_shuffle_ps(o1, o2, _MM_SHUFFLE(2, 2, 3, 3)), _MM_SHUFFLE(2, 0, 2, 0));
         c[2] = _mm256_shuffle_ps(_mm256_shuffle_ps(o0, o1, _MM_SHUFFLE(1, 1, 2, 2)),
                                  _mm256_shuffle_ps(o2, o2, _MM_SHUFFLE(3, 3, 0, 0)), _MM_SHUFFLE(2, 0, 2, 0));
-        const __m256 wi = _mm256_mul_ps(c[ia], vi), wj = _mm256_mul_ps(c[ja], vj), wk = _mm256_mul_ps(c[ka], vk);
-        const __m256 m2 =
-            _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(wi, wi), _mm256_mul_ps(wj, wj)), _mm256_mul_ps(wk, wk));
-        /* the flags as 0 / 1 bytes, voxels 0-3 from the low half, 4-7 from the high one */
-        const __m256i f = _mm256_srli_epi32(_mm256_castps_si256(_mm256_cmp_ps(m2, vb, _CMP_GT_OQ)), 31);
-        __m128i b = _mm_packs_epi32(_mm256_castsi256_si128(f), _mm256_extracti128_si256(f, 1));
-        b = _mm_packus_epi16(b, b);
-        _mm_storel_epi64((__m128i *)(void *)(hot + x), b);
+        ramp_flags8(c[ia], c[ja], c[ka], hk, hot + x);
     }
     return x;
 }
@@ -1787,9 +1782,7 @@ static void gradient_row(const sw_build_t *B, int kk, int y, float *g, unsigned 
     const sw_cls_t *C = B->C;
     const int ia = S->ia, ja = S->ja, ka = S->axis, ss = S->ss;
     const int ni = S->ci1 - S->ci0 + 2;
-    const float gb2 = C->gb2, isi = C->cls.inv_spacing[ia], isj = C->cls.inv_spacing[ja],
-                isk = C->cls.inv_spacing[ka];
-    const float hk[4] = {isi, isj, isk, gb2};
+    const float hk[4] = {C->cls.inv_spacing[ia], C->cls.inv_spacing[ja], C->cls.inv_spacing[ka], C->gb2};
     int ha = x0, hb = x0; /* flags set with the gradients (a voxel slice's) */
     if (kk % ss) {
         voxel_gradients(B, kk / ss, y, g, x0, x1);
@@ -1810,7 +1803,7 @@ static void hot_flags(const float *g, unsigned char *hot, int x, int x1, int ia,
 {
     const float isi = hk[0], isj = hk[1], isk = hk[2], gb2 = hk[3];
 #if SW_HAVE_AVX2
-    if (sw_wide()) x = hot8(g, hot, x, x1, ia, ja, ka, isi, isj, isk, gb2);
+    if (sw_wide()) x = hot8(g, hot, x, x1, ia, ja, ka, hk);
 #endif
 #if defined(__SSE2__)
     { /* four voxels at a time: the scalar sums in the same order */
@@ -1863,6 +1856,19 @@ static void nz_span(const unsigned char *c, int n, int *a, int *b)
  * cell that passed (from the first such corner to the last, without
  * branches: cheaper than picking voxels), and cells whose four corners are
  * all at or below the ramp's start are dropped. */
+
+#if defined(__SSE2__)
+/* c[x] &= n0[x] | n0[x + 1] | n1[x] | n1[x + 1] for x in 0..15 (a cell
+ * keeps its value test only where one of its corners needs it). */
+static inline void need16(unsigned char *c, const unsigned char *n0, const unsigned char *n1)
+{
+    const __m128i a = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)n0),
+                                   _mm_loadu_si128((const __m128i *)(const void *)(n0 + 1)));
+    const __m128i b = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)n1),
+                                   _mm_loadu_si128((const __m128i *)(const void *)(n1 + 1)));
+    _mm_storeu_si128((__m128i *)(void *)c, _mm_and_si128(_mm_loadu_si128((const __m128i *)(const void *)c), _mm_or_si128(a, b)));
+}
+#endif
 static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float *G, unsigned char *cell,
                               unsigned char *need, float *tmp, const unsigned char *live)
 {
@@ -1884,22 +1890,10 @@ static void cells_by_gradient(const sw_build_t *B, int k, int ni, int nj, float 
             const unsigned char *n0 = need + (size_t)y * ni, *n1 = n0 + ni;
             int x = 0;
 #if defined(__SSE2__)
-            for (; x + 16 <= nci; x += 16) { /* n0, n1 hold ni = nci + 1 bytes: x + 16 <= nci reads inside */
-                const __m128i a = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(n0 + x)),
-                                               _mm_loadu_si128((const __m128i *)(const void *)(n0 + x + 1)));
-                const __m128i b = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(n1 + x)),
-                                               _mm_loadu_si128((const __m128i *)(const void *)(n1 + x + 1)));
-                __m128i *c = (__m128i *)(void *)(cr + x);
-                _mm_storeu_si128(c, _mm_and_si128(_mm_loadu_si128(c), _mm_or_si128(a, b)));
-            }
+            /* n0, n1 hold ni = nci + 1 bytes: x + 16 <= nci reads inside */
+            for (; x + 16 <= nci; x += 16) need16(cr + x, n0 + x, n1 + x);
             if (x < nci && nci >= 16) { /* the tail as the last 16 bytes (and-ing again changes nothing) */
-                x = nci - 16;
-                const __m128i a = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(n0 + x)),
-                                               _mm_loadu_si128((const __m128i *)(const void *)(n0 + x + 1)));
-                const __m128i b = _mm_or_si128(_mm_loadu_si128((const __m128i *)(const void *)(n1 + x)),
-                                               _mm_loadu_si128((const __m128i *)(const void *)(n1 + x + 1)));
-                __m128i *c = (__m128i *)(void *)(cr + x);
-                _mm_storeu_si128(c, _mm_and_si128(_mm_loadu_si128(c), _mm_or_si128(a, b)));
+                need16(cr + nci - 16, n0 + nci - 16, n1 + nci - 16);
                 x = nci;
             }
 #endif
